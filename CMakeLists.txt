@@ -1,0 +1,34 @@
+cmake_minimum_required(VERSION 3.25)
+project(Tessera VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+set(TESSERA_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address;undefined")
+add_compile_options(-Wall -Wextra)
+if(TESSERA_SANITIZE)
+  list(JOIN TESSERA_SANITIZE "," _san)
+  add_compile_options(-fsanitize=${_san} -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${_san})
+endif()
+
+include(cmake/Dependencies.cmake)
+
+enable_testing()
+
+add_subdirectory(common)
+add_subdirectory(worker)
+add_subdirectory(client)
+add_subdirectory(tests)
+add_subdirectory(bench)

@@ -1,0 +1,12 @@
+# Pieces shared by the client, the worker and the coordinator. No Embree here: the
+# coordinator links only this and the protocol.
+add_library(tessera_common STATIC
+  src/error.cpp
+  src/weighted_tile.cpp
+  src/accumulator.cpp
+  src/image.cpp
+  src/tiling.cpp
+)
+target_include_directories(tessera_common PUBLIC include)
+target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE OpenImageIO::OpenImageIO)
+target_compile_definitions(tessera_common PUBLIC TESSERA_VERSION="${PROJECT_VERSION}")

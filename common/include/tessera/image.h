@@ -1,0 +1,39 @@
+// A linear float RGB image and its file formats.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace tessera {
+
+struct Image {
+    int width = 0, height = 0;
+    std::vector<float> rgb;  // row-major, 3 floats per pixel
+    Image() = default;
+    Image(int w, int h) : width(w), height(h), rgb(size_t(w) * h * 3, 0.0f) {}
+    float* at(int x, int y) { return &rgb[(size_t(y) * width + x) * 3]; }
+    const float* at(int x, int y) const { return &rgb[(size_t(y) * width + x) * 3]; }
+};
+
+using Metadata = std::map<std::string, std::string>;
+
+// Float RGB EXR (OpenEXR), with string attributes.
+void writeExr(const std::string& path, const Image& img, const Metadata& meta = {});
+// Reads R, G, B of any EXR (OpenEXR); metadata strings into `meta` if given.
+Image readExr(const std::string& path, Metadata* meta = nullptr);
+// 8-bit sRGB PNG preview (OpenImageIO), exposure in stops applied before encoding.
+void writePng(const std::string& path, const Image& img, float exposure = 0.0f);
+// Encodes the same preview into memory.
+std::string encodePng(const Image& img, float exposure = 0.0f);
+
+// The error metrics Tessera reports; `ref` is the reference.
+struct ImageDiff {
+    double mse = 0, rmse = 0, relmse = 0, maxAbs = 0;
+    size_t differingPixels = 0;
+    size_t pixels = 0;
+};
+// relMSE = mean over pixels and channels of (a - r)^2 / (r^2 + 0.01).
+ImageDiff compareImages(const Image& a, const Image& ref);
+
+}  // namespace tessera

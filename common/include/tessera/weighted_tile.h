@@ -1,0 +1,38 @@
+// The unit of work a render produces and the farm ships: for every pixel of a tile plus its
+// filter border, Σ w·L per channel, Σ w, and the number of camera samples that originated in
+// the pixel. Tiles merge by adding; the image is Σ w·L / Σ w, divided once at the end.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tessera/rect.h"
+
+namespace tessera {
+
+struct WeightedTile {
+    Rect tile;    // the pixels whose samples this tile holds
+    Rect region;  // tile grown by the filter border, clipped to the image: what is stored
+    int imageWidth = 0, imageHeight = 0;
+    uint64_t sampleBegin = 0, sampleEnd = 0;  // samples [begin, end) of every pixel
+    // Per pixel of `region`, row-major: R, G, B, W.
+    std::vector<float> rgbw;
+    // Per pixel of `region`: camera samples that started in this pixel.
+    std::vector<uint32_t> count;
+    uint64_t invalidSamples = 0;
+
+    void allocate(const Rect& tile, int border, int imageW, int imageH);
+    size_t index(int x, int y) const {
+        return size_t(y - region.y0) * size_t(region.width()) + size_t(x - region.x0);
+    }
+    size_t pixelCount() const { return size_t(region.area()); }
+};
+
+// Encodes a tile as an OpenEXR file in memory: float channels R, G, B, W, and uint N, with
+// the rectangles and the sample range in header attributes (see docs/tile-format.md).
+std::string encodeTileExr(const WeightedTile& t);
+// Decodes and validates (throws tessera::Error on anything malformed).
+WeightedTile decodeTileExr(const std::string& bytes);
+
+}  // namespace tessera

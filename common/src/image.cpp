@@ -1,0 +1,132 @@
+#include "tessera/image.h"
+
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <ImfStringAttribute.h>
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "tessera/error.h"
+
+namespace tessera {
+
+void writeExr(const std::string& path, const Image& img, const Metadata& meta) {
+    try {
+        Imf::Header h(img.width, img.height);
+        h.compression() = Imf::ZIP_COMPRESSION;
+        for (const char* c : {"R", "G", "B"}) h.channels().insert(c, Imf::Channel(Imf::FLOAT));
+        for (auto& [k, v] : meta) h.insert(k, Imf::StringAttribute(v));
+        Imf::FrameBuffer fb;
+        const size_t xs = 3 * sizeof(float), ys = xs * size_t(img.width);
+        char* base = reinterpret_cast<char*>(const_cast<float*>(img.rgb.data()));
+        for (int c = 0; c < 3; ++c)
+            fb.insert(std::string(1, "RGB"[c]), Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys));
+        // Write to a temporary name and rename: a crash never leaves a half-written image.
+        std::string tmp = path + ".tmp";
+        {
+            Imf::OutputFile out(tmp.c_str(), h);
+            out.setFrameBuffer(fb);
+            out.writePixels(img.height);
+        }
+        std::filesystem::rename(tmp, path);
+    } catch (const std::exception& e) {
+        throwError("cannot write {}: {}", path, e.what());
+    }
+}
+
+Image readExr(const std::string& path, Metadata* meta) {
+    try {
+        Imf::InputFile in(path.c_str());
+        const Imf::Header& h = in.header();
+        Imath::Box2i dw = h.dataWindow();
+        int w = dw.max.x - dw.min.x + 1, hh = dw.max.y - dw.min.y + 1;
+        Image img(w, hh);
+        Imf::FrameBuffer fb;
+        const size_t xs = 3 * sizeof(float), ys = xs * size_t(w);
+        char* base = reinterpret_cast<char*>(img.rgb.data()) -
+                     (ptrdiff_t(dw.min.y) * w + dw.min.x) * ptrdiff_t(xs);
+        for (int c = 0; c < 3; ++c)
+            fb.insert(std::string(1, "RGB"[c]), Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys, 1, 1, 0.0));
+        in.setFrameBuffer(fb);
+        in.readPixels(dw.min.y, dw.max.y);
+        if (meta)
+            for (auto it = h.begin(); it != h.end(); ++it)
+                if (auto* s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
+                    (*meta)[it.name()] = s->value();
+        return img;
+    } catch (const std::exception& e) {
+        throwError("cannot read {}: {}", path, e.what());
+    }
+}
+
+namespace {
+std::vector<unsigned char> toSrgb8(const Image& img, float exposure) {
+    std::vector<unsigned char> px(img.rgb.size());
+    float scale = std::exp2(exposure);
+    for (size_t i = 0; i < img.rgb.size(); ++i) {
+        float v = img.rgb[i] * scale;
+        if (!(v > 0)) v = 0;  // also maps NaN to black
+        v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+        px[i] = (unsigned char)std::lround(std::min(v, 1.0f) * 255.0f);
+    }
+    return px;
+}
+}  // namespace
+
+void writePng(const std::string& path, const Image& img, float exposure) {
+    auto px = toSrgb8(img, exposure);
+    auto out = OIIO::ImageOutput::create(path);
+    if (!out) throwError("cannot write {}: {}", path, OIIO::geterror());
+    OIIO::ImageSpec spec(img.width, img.height, 3, OIIO::TypeDesc::UINT8);
+    if (!out->open(path, spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()))
+        throwError("cannot write {}: {}", path, out->geterror());
+    out->close();
+}
+
+std::string encodePng(const Image& img, float exposure) {
+    auto px = toSrgb8(img, exposure);
+    std::vector<unsigned char> buf;
+    OIIO::Filesystem::IOVecOutput vec(buf);
+    auto out = OIIO::ImageOutput::create("png");
+    if (!out) throwError("PNG support missing from OpenImageIO");
+    out->set_ioproxy(&vec);
+    OIIO::ImageSpec spec(img.width, img.height, 3, OIIO::TypeDesc::UINT8);
+    if (!out->open("mem.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()))
+        throwError("cannot encode PNG: {}", out->geterror());
+    out->close();
+    return std::string(buf.begin(), buf.end());
+}
+
+ImageDiff compareImages(const Image& a, const Image& ref) {
+    if (a.width != ref.width || a.height != ref.height)
+        throwError("images differ in size: {}x{} vs {}x{}", a.width, a.height, ref.width,
+                   ref.height);
+    ImageDiff d;
+    d.pixels = size_t(a.width) * a.height;
+    double se = 0, rel = 0;
+    for (size_t i = 0; i < d.pixels; ++i) {
+        bool differs = false;
+        for (int c = 0; c < 3; ++c) {
+            double x = a.rgb[i * 3 + c], r = ref.rgb[i * 3 + c];
+            double e = x - r;
+            se += e * e;
+            rel += e * e / (r * r + 0.01);
+            d.maxAbs = std::max(d.maxAbs, std::abs(e));
+            differs |= x != r;
+        }
+        d.differingPixels += differs;
+    }
+    double n = double(d.pixels) * 3;
+    d.mse = n > 0 ? se / n : 0;
+    d.rmse = std::sqrt(d.mse);
+    d.relmse = n > 0 ? rel / n : 0;
+    return d;
+}
+
+}  // namespace tessera

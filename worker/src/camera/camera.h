@@ -1,0 +1,33 @@
+#pragma once
+
+#include <memory>
+
+#include "core/ray.h"
+#include "filters/rfilter.h"
+#include "scene/object.h"
+
+namespace tessera {
+
+class Camera : public Object {
+public:
+    static constexpr ObjectType kObjectType = ObjectType::Camera;
+    ObjectType objectType() const override { return kObjectType; }
+
+    // `samplePosition` is in pixels over [0, width] x [0, height]; returns the importance
+    // weight of the ray (1 for a pinhole).
+    virtual Color3f sampleRay(Ray3f& ray, const Point2f& samplePosition,
+                              const Point2f& apertureSample) const = 0;
+
+    int width() const { return width_; }
+    int height() const { return height_; }
+    const ReconstructionFilter* filter() const { return filter_.get(); }
+
+    void addChild(std::shared_ptr<Object> child) override;
+    void activate() override;
+
+protected:
+    int width_ = 1280, height_ = 720;
+    std::shared_ptr<ReconstructionFilter> filter_;
+};
+
+}  // namespace tessera

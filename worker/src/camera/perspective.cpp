@@ -1,0 +1,60 @@
+/* Plugin `perspective` (camera): pinhole camera.
+ *
+ * Parameters:
+ *   integer   width, height  image size in pixels (default 1280 x 720)
+ *   float     fov            horizontal field of view in degrees (default 30)
+ *   float     nearClip       near clip distance (default 1e-4)
+ *   float     farClip        far clip distance (default 1e4)
+ *   transform toWorld        camera-to-world; the camera looks along +z with +y up
+ *
+ * Image x runs towards camera -x, as in Nori: exported scenes add <scale value="-1,1,1"/>
+ * before their lookat, and this mapping turns that back into a right-way-round image.
+ */
+#include <cmath>
+
+#include "camera/camera.h"
+#include "core/transform.h"
+
+namespace tessera {
+
+class Perspective final : public Camera {
+public:
+    explicit Perspective(const PropertyList& p) {
+        width_ = p.getInteger("width", 1280);
+        height_ = p.getInteger("height", 720);
+        if (width_ <= 0) p.fail("width", "must be positive");
+        if (height_ <= 0) p.fail("height", "must be positive");
+        if (width_ > 65536) p.fail("width", "is larger than 65536");
+        if (height_ > 65536) p.fail("height", "is larger than 65536");
+        fov_ = p.getFloat("fov", 30.0f);
+        if (!(fov_ > 0 && fov_ < 180)) p.fail("fov", "must lie in (0, 180) degrees");
+        near_ = p.getFloat("nearClip", 1e-4f);
+        far_ = p.getFloat("farClip", 1e4f);
+        if (!(near_ >= 0 && far_ > near_)) p.fail("farClip", "needs 0 <= nearClip < farClip");
+        toWorld_ = p.getTransform("toWorld", Transform());
+        tanHalf_ = std::tan(degToRad(fov_) * 0.5f);
+        aspect_ = float(width_) / float(height_);
+        origin_ = toWorld_.point(Point3f(0, 0, 0));
+    }
+
+    Color3f sampleRay(Ray3f& ray, const Point2f& pos, const Point2f&) const override {
+        float u = pos.x / float(width_), v = pos.y / float(height_);
+        Vector3f dCam((2 * u - 1) * tanHalf_, (1 - 2 * v) * tanHalf_ / aspect_, 1.0f);
+        Vector3f dn = normalize(dCam);
+        float invZ = 1.0f / dn.z;
+        ray.o = origin_;
+        ray.d = normalize(toWorld_.vector(dn));
+        ray.mint = near_ * invZ;
+        ray.maxt = far_ * invZ;
+        return Color3f(1.0f);
+    }
+
+private:
+    float fov_, near_, far_, tanHalf_, aspect_;
+    Transform toWorld_;
+    Point3f origin_;
+};
+
+TESSERA_REGISTER_CLASS(Perspective, "perspective");
+
+}  // namespace tessera

@@ -1,0 +1,30 @@
+/* Plugin `gaussian` (rfilter): truncated Gaussian, shifted to reach zero at the radius.
+ *
+ * Parameters:
+ *   float radius  support radius in pixels (default 2)
+ *   float stddev  standard deviation in pixels (default 0.5)
+ */
+#include "filters/rfilter.h"
+
+namespace tessera {
+
+class GaussianFilter final : public ReconstructionFilter {
+public:
+    explicit GaussianFilter(const PropertyList& p) {
+        radius_ = p.getFloat("radius", 2.0f);
+        stddev_ = p.getFloat("stddev", 0.5f);
+        if (!(radius_ > 0 && radius_ <= 16)) p.fail("radius", "must lie in (0, 16] pixels");
+        if (!(stddev_ > 0)) p.fail("stddev", "must be positive");
+    }
+    float eval(float x) const override {
+        float alpha = -1.0f / (2.0f * stddev_ * stddev_);
+        return std::max(0.0f, std::exp(alpha * x * x) - std::exp(alpha * radius_ * radius_));
+    }
+
+private:
+    float stddev_;
+};
+
+TESSERA_REGISTER_CLASS(GaussianFilter, "gaussian");
+
+}  // namespace tessera

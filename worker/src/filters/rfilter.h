@@ -1,0 +1,24 @@
+// Pixel reconstruction filter, separable: w(x, y) = eval(x) * eval(y).
+#pragma once
+
+#include <cmath>
+
+#include "scene/object.h"
+
+namespace tessera {
+
+class ReconstructionFilter : public Object {
+public:
+    static constexpr ObjectType kObjectType = ObjectType::ReconstructionFilter;
+    ObjectType objectType() const override { return kObjectType; }
+    float radius() const { return radius_; }
+    virtual float eval(float x) const = 0;
+    // Pixels a tile must carry beyond its edges so that neighbouring tiles merge seamlessly:
+    // a sample in the edge pixel reaches ceil(radius - 0.5) pixels outwards.
+    int borderSize() const { return std::max(0, int(std::ceil(radius_ - 0.5f))); }
+
+protected:
+    float radius_ = 0.5f;
+};
+
+}  // namespace tessera

@@ -1,0 +1,21 @@
+/* Plugin `tent` (rfilter): linear falloff to zero at the radius.
+ *
+ * Parameters:
+ *   float radius  support radius in pixels (default 1)
+ */
+#include "filters/rfilter.h"
+
+namespace tessera {
+
+class TentFilter final : public ReconstructionFilter {
+public:
+    explicit TentFilter(const PropertyList& p) {
+        radius_ = p.getFloat("radius", 1.0f);
+        if (!(radius_ > 0 && radius_ <= 16)) p.fail("radius", "must lie in (0, 16] pixels");
+    }
+    float eval(float x) const override { return std::max(0.0f, 1.0f - std::abs(x) / radius_); }
+};
+
+TESSERA_REGISTER_CLASS(TentFilter, "tent");
+
+}  // namespace tessera

@@ -1,0 +1,130 @@
+#include "geometry/accel.h"
+
+#include <mutex>
+
+#include "core/error.h"
+
+namespace tessera {
+
+namespace {
+void embreeError(void*, RTCError code, const char* str) {
+    // Embree calls this from inside its API; a throw from here would cross C frames, so
+    // remember the message and let the caller check rtcGetDeviceError.
+    fmt::print(stderr, "embree error {}: {}\n", int(code), str ? str : "");
+}
+}  // namespace
+
+RTCDevice embreeDevice() {
+    static std::once_flag once;
+    static RTCDevice device = nullptr;
+    std::call_once(once, [] {
+        device = rtcNewDevice(nullptr);
+        if (!device) throwError("cannot create the Embree device (error {})", int(rtcGetDeviceError(nullptr)));
+        rtcSetDeviceErrorFunction(device, embreeError, nullptr);
+    });
+    return device;
+}
+
+Accel::Accel() {
+    scene_ = rtcNewScene(embreeDevice());
+    // Robust traversal: no missed hits on shared edges and vertices (watertightness).
+    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
+}
+
+Accel::~Accel() {
+    if (scene_) rtcReleaseScene(scene_);
+}
+
+void Accel::addMesh(const Mesh* mesh) {
+    RTCGeometry g = rtcNewGeometry(embreeDevice(), RTC_GEOMETRY_TYPE_TRIANGLE);
+    // Shared buffers: Embree reads the mesh's own arrays, no copy.
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                               mesh->positionData(), 0, 3 * sizeof(float), mesh->vertexCount());
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh->indexData(),
+                               0, 3 * sizeof(uint32_t), mesh->triangleCount());
+    rtcCommitGeometry(g);
+    unsigned id = rtcAttachGeometry(scene_, g);
+    rtcReleaseGeometry(g);
+    if (id != meshes_.size()) throwError("unexpected Embree geometry id {}", id);
+    meshes_.push_back(mesh);
+}
+
+void Accel::build() {
+    rtcCommitScene(scene_);
+    RTCError e = rtcGetDeviceError(embreeDevice());
+    if (e != RTC_ERROR_NONE) throwError("Embree scene build failed (error {})", int(e));
+}
+
+bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh;
+    rh.ray.org_x = ray.o.x;
+    rh.ray.org_y = ray.o.y;
+    rh.ray.org_z = ray.o.z;
+    rh.ray.dir_x = ray.d.x;
+    rh.ray.dir_y = ray.d.y;
+    rh.ray.dir_z = ray.d.z;
+    rh.ray.tnear = ray.mint;
+    rh.ray.tfar = ray.maxt;
+    rh.ray.time = 0;
+    rh.ray.mask = 0xFFFFFFFFu;
+    rh.ray.id = 0;
+    rh.ray.flags = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene_, &ctx, &rh);
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+
+    const Mesh* mesh = meshes_[rh.hit.geomID];
+    uint32_t f = rh.hit.primID;
+    const uint32_t* t = mesh->triangle(f);
+    float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1 - b1 - b2;
+    Point3f p0 = mesh->position(t[0]), p1 = mesh->position(t[1]), p2 = mesh->position(t[2]);
+
+    its.t = rh.ray.tfar;
+    its.mesh = mesh;
+    its.primIndex = f;
+    // The barycentric position is more accurate than o + t d far from the origin.
+    its.p = p0 * b0 + p1 * b1 + p2 * b2;
+    Normal3f ng = normalize(cross(p1 - p0, p2 - p0));
+    its.geoFrame = Frame(ng);
+    if (mesh->hasUVs()) {
+        Point2f u0 = mesh->uv(t[0]), u1 = mesh->uv(t[1]), u2 = mesh->uv(t[2]);
+        its.uv = Point2f(u0.x * b0 + u1.x * b1 + u2.x * b2, u0.y * b0 + u1.y * b1 + u2.y * b2);
+    } else {
+        its.uv = Point2f(b1, b2);
+    }
+    if (mesh->hasNormals()) {
+        Normal3f n = normalize(mesh->normal(t[0]) * b0 + mesh->normal(t[1]) * b1 +
+                               mesh->normal(t[2]) * b2);
+        its.shFrame = (n.isFinite() && squaredNorm(n) > 0.5f) ? Frame(n) : its.geoFrame;
+    } else {
+        its.shFrame = its.geoFrame;
+    }
+    return true;
+}
+
+bool Accel::occluded(const Ray3f& ray) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRay r;
+    r.org_x = ray.o.x;
+    r.org_y = ray.o.y;
+    r.org_z = ray.o.z;
+    r.dir_x = ray.d.x;
+    r.dir_y = ray.d.y;
+    r.dir_z = ray.d.z;
+    r.tnear = ray.mint;
+    r.tfar = ray.maxt;
+    r.time = 0;
+    r.mask = 0xFFFFFFFFu;
+    r.id = 0;
+    r.flags = 0;
+    rtcOccluded1(scene_, &ctx, &r);
+    // Embree sets tfar to -inf on a hit.
+    return r.tfar < 0;
+}
+
+}  // namespace tessera

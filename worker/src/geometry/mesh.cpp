@@ -1,0 +1,75 @@
+#include "geometry/mesh.h"
+
+#include "bsdfs/bsdf.h"
+#include "core/error.h"
+#include "core/warp.h"
+#include "emitters/emitter.h"
+
+namespace tessera {
+
+void Mesh::addChild(std::shared_ptr<Object> child) {
+    switch (child->objectType()) {
+        case ObjectType::BSDF:
+            if (bsdf_)
+                throwSceneError(child->sourceLoc(), "a mesh can have only one bsdf (\"{}\")",
+                                bsdf_->pluginName());
+            bsdf_ = std::static_pointer_cast<BSDF>(child);
+            break;
+        case ObjectType::Emitter:
+            if (emitter_)
+                throwSceneError(child->sourceLoc(), "a mesh can have only one emitter");
+            emitter_ = std::static_pointer_cast<Emitter>(child);
+            emitter_->setMesh(this);
+            break;
+        default: Object::addChild(child);
+    }
+}
+
+void Mesh::activate() {
+    if (!bsdf_) {
+        // Nori's default: a diffuse BSDF with albedo 0.5.
+        PropertyList p;
+        bsdf_ = std::static_pointer_cast<BSDF>(ObjectFactory::create("bsdf/diffuse", p));
+        bsdf_->setIdentity("diffuse", loc_);
+    }
+}
+
+float Mesh::triangleArea(uint32_t f) const {
+    const uint32_t* t = triangle(f);
+    Point3f a = position(t[0]), b = position(t[1]), c = position(t[2]);
+    return 0.5f * norm(cross(b - a, c - a));
+}
+
+void Mesh::buildAreaDistribution() {
+    areaDistr_.clear();
+    areaDistr_.reserve(triangleCount());
+    for (uint32_t f = 0; f < triangleCount(); ++f) areaDistr_.append(triangleArea(f));
+    area_ = areaDistr_.normalize();
+}
+
+MeshSample Mesh::samplePosition(Point2f s) const {
+    MeshSample r;
+    if (!(area_ > 0)) return r;
+    float u = s.x;
+    uint32_t f = uint32_t(areaDistr_.sampleReuse(u));
+    Point2f b = warp::squareToUniformTriangle({u, s.y});
+    const uint32_t* t = triangle(f);
+    Point3f p0 = position(t[0]), p1 = position(t[1]), p2 = position(t[2]);
+    r.p = p0 * (1 - b.x - b.y) + p1 * b.x + p2 * b.y;
+    r.n = normalize(cross(p1 - p0, p2 - p0));
+    if (hasNormals()) {
+        // Keep the geometric normal, but orient it like the shading normals so that
+        // one-sided emitters shine to the side the modeller meant.
+        Normal3f sn = normal(t[0]) * (1 - b.x - b.y) + normal(t[1]) * b.x + normal(t[2]) * b.y;
+        if (dot(sn, r.n) < 0) r.n = -r.n;
+    }
+    r.pdfArea = 1.0f / area_;
+    return r;
+}
+
+size_t Mesh::memoryBytes() const {
+    return positions_.capacity() * sizeof(float) + normals_.capacity() * sizeof(float) +
+           uvs_.capacity() * sizeof(float) + indices_.capacity() * sizeof(uint32_t);
+}
+
+}  // namespace tessera

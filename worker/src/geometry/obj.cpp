@@ -1,0 +1,238 @@
+/* Plugin `obj` (mesh): a Wavefront OBJ triangle mesh.
+ *
+ * Parameters:
+ *   string    filename  path of the .obj file, relative to the scene file's folder
+ *   transform toWorld   object-to-world transform applied to positions and normals
+ *
+ * Understood statements: v, vt, vn, f (triangles or polygons, fan-triangulated; the forms
+ * v, v/vt, v//vn, v/vt/vn; negative, relative indices). Grouping and material statements are
+ * ignored. Any malformed line is an error naming file and line.
+ *
+ * Hand-written rather than tinyobjloader: that loader is lenient by design (it skips or clamps
+ * bad indices) and reports no line numbers, while a farm must reject a bad mesh at submit
+ * time with the exact place to fix.
+ */
+#include <charconv>
+#include <fstream>
+#include <sstream>
+#include <string_view>
+#include <unordered_map>
+
+#include "core/error.h"
+#include "geometry/mesh.h"
+#include "scene/resolver.h"
+
+namespace tessera {
+
+namespace {
+
+struct VertexKey {
+    int p, t, n;
+    bool operator==(const VertexKey& o) const { return p == o.p && t == o.t && n == o.n; }
+};
+struct VertexKeyHash {
+    size_t operator()(const VertexKey& k) const {
+        uint64_t h = uint64_t(uint32_t(k.p)) * 0x9e3779b97f4a7c15ULL;
+        h ^= uint64_t(uint32_t(k.t)) * 0xc2b2ae3d27d4eb4fULL + (h << 6);
+        h ^= uint64_t(uint32_t(k.n)) * 0x165667b19e3779f9ULL + (h >> 2);
+        return size_t(h);
+    }
+};
+
+std::string_view nextToken(std::string_view& s) {
+    size_t b = s.find_first_not_of(" \t\r");
+    if (b == std::string_view::npos) {
+        s = {};
+        return {};
+    }
+    size_t e = s.find_first_of(" \t\r", b);
+    std::string_view tok = s.substr(b, e == std::string_view::npos ? s.size() - b : e - b);
+    s = e == std::string_view::npos ? std::string_view{} : s.substr(e);
+    return tok;
+}
+
+}  // namespace
+
+class WavefrontOBJ final : public Mesh {
+public:
+    explicit WavefrontOBJ(const PropertyList& props) {
+        std::string name = props.getString("filename");
+        Transform toWorld = props.getTransform("toWorld", Transform());
+        std::string path = resolveScenePath(props, name);
+        load(path, name, toWorld, props.where("filename"));
+    }
+
+private:
+    void load(const std::string& path, const std::string& shownName, const Transform& toWorld,
+              const SourceLoc& refLoc) {
+        std::ifstream in(path, std::ios::binary);
+        if (!in) throwSceneError(refLoc, "cannot open mesh file \"{}\"", shownName);
+
+        std::vector<Point3f> vp;
+        std::vector<Point2f> vt;
+        std::vector<Normal3f> vn;
+        std::vector<VertexKey> corners;  // three per output triangle
+        std::vector<int> cornerLine;
+        SourceLoc loc{path, 0, 1};
+
+        auto fail = [&](const std::string& msg) { throw SceneError(loc, msg); };
+        auto parseFloat = [&](std::string_view tok, const char* what) {
+            float v = 0;
+            if (tok.empty()) fail(fmt::format("missing {} coordinate", what));
+            const char* b = tok.data();
+            if (*b == '+') ++b;
+            auto [ptr, ec] = std::from_chars(b, tok.data() + tok.size(), v);
+            if (ec == std::errc::result_out_of_range)
+                fail(fmt::format("{} coordinate \"{}\" is out of range", what, tok));
+            if (ec != std::errc() || ptr != tok.data() + tok.size())
+                fail(fmt::format("bad {} coordinate \"{}\"", what, tok));
+            if (!std::isfinite(v))
+                fail(fmt::format("{} coordinate \"{}\" is not finite", what, tok));
+            return v;
+        };
+        auto parseIndex = [&](std::string_view tok, size_t count, const char* what) {
+            int v = 0;
+            auto [ptr, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
+            if (ec != std::errc() || ptr != tok.data() + tok.size())
+                fail(fmt::format("bad {} index \"{}\"", what, tok));
+            long idx = v > 0 ? long(v) - 1 : long(count) + v;
+            if (v == 0 || idx < 0 || idx >= long(count))
+                fail(fmt::format("{} index {} is out of range (there are {} so far)", what, v,
+                                 count));
+            return int(idx);
+        };
+
+        std::string line;
+        std::vector<VertexKey> poly;
+        while (std::getline(in, line)) {
+            ++loc.line;
+            std::string_view s(line);
+            std::string_view cmd = nextToken(s);
+            if (cmd.empty() || cmd[0] == '#') continue;
+            if (cmd == "v") {
+                Point3f p;
+                p.x = parseFloat(nextToken(s), "vertex");
+                p.y = parseFloat(nextToken(s), "vertex");
+                p.z = parseFloat(nextToken(s), "vertex");
+                vp.push_back(toWorld.point(p));
+                if (!vp.back().isFinite())
+                    fail("vertex is not finite after applying toWorld");
+            } else if (cmd == "vt") {
+                Point2f t;
+                t.x = parseFloat(nextToken(s), "texture");
+                std::string_view tv = nextToken(s);
+                t.y = tv.empty() ? 0.0f : parseFloat(tv, "texture");
+                vt.push_back(t);
+            } else if (cmd == "vn") {
+                Normal3f n;
+                n.x = parseFloat(nextToken(s), "normal");
+                n.y = parseFloat(nextToken(s), "normal");
+                n.z = parseFloat(nextToken(s), "normal");
+                vn.push_back(n);
+            } else if (cmd == "f") {
+                poly.clear();
+                for (std::string_view tok = nextToken(s); !tok.empty(); tok = nextToken(s)) {
+                    VertexKey k{-1, -1, -1};
+                    size_t s1 = tok.find('/');
+                    k.p = parseIndex(tok.substr(0, s1), vp.size(), "vertex");
+                    if (s1 != std::string_view::npos) {
+                        std::string_view rest = tok.substr(s1 + 1);
+                        size_t s2 = rest.find('/');
+                        std::string_view ts = rest.substr(0, s2);
+                        if (!ts.empty()) k.t = parseIndex(ts, vt.size(), "texture");
+                        if (s2 != std::string_view::npos) {
+                            std::string_view ns = rest.substr(s2 + 1);
+                            if (ns.empty()) fail(fmt::format("bad face vertex \"{}\"", tok));
+                            k.n = parseIndex(ns, vn.size(), "normal");
+                        }
+                    }
+                    poly.push_back(k);
+                }
+                if (poly.size() < 3)
+                    fail(fmt::format("a face needs at least 3 vertices, this one has {}",
+                                     poly.size()));
+                for (size_t i = 1; i + 1 < poly.size(); ++i) {
+                    corners.push_back(poly[0]);
+                    corners.push_back(poly[i]);
+                    corners.push_back(poly[i + 1]);
+                }
+            } else if (cmd == "o" || cmd == "g" || cmd == "s" || cmd == "usemtl" ||
+                       cmd == "mtllib" || cmd == "l" || cmd == "p" || cmd == "vp") {
+                continue;  // grouping, smoothing, materials, lines, points: not rendered
+            } else {
+                fail(fmt::format("unknown OBJ statement \"{}\"", cmd));
+            }
+        }
+        loc.line = 0;
+        if (corners.empty()) throwSceneError(refLoc, "mesh \"{}\" has no faces", shownName);
+
+        // Attributes are stored only if every corner has them: a partly normal-mapped mesh
+        // would otherwise need a per-triangle flag in the hot path.
+        bool allN = true, allT = true;
+        for (const VertexKey& k : corners) {
+            allN &= k.n >= 0;
+            allT &= k.t >= 0;
+        }
+
+        std::unordered_map<VertexKey, uint32_t, VertexKeyHash> remap;
+        remap.reserve(corners.size());
+        std::vector<uint32_t> idx;
+        idx.reserve(corners.size());
+        for (VertexKey k : corners) {
+            if (!allN) k.n = -1;
+            if (!allT) k.t = -1;
+            auto [it, inserted] = remap.emplace(k, uint32_t(remap.size()));
+            if (inserted) {
+                Point3f p = vp[k.p];
+                positions_.insert(positions_.end(), {p.x, p.y, p.z});
+                if (allN) {
+                    Normal3f n = normalize(toWorld.normal(vn[k.n]));
+                    if (!n.isFinite() || squaredNorm(n) == 0) n = Normal3f(0, 0, 0);
+                    normals_.insert(normals_.end(), {n.x, n.y, n.z});
+                }
+                if (allT) uvs_.insert(uvs_.end(), {vt[k.t].x, vt[k.t].y});
+            }
+            idx.push_back(it->second);
+        }
+
+        // Zero-area triangles can never be hit meaningfully nor sampled: drop them here so
+        // that neither Embree nor the light sampler ever sees one.
+        indices_.reserve(idx.size());
+        for (size_t f = 0; f + 2 < idx.size(); f += 3) {
+            Point3f a = position(idx[f]), b = position(idx[f + 1]), c = position(idx[f + 2]);
+            float area2 = squaredNorm(cross(b - a, c - a));
+            if (!(area2 > 0)) {
+                ++degenerate_;
+                continue;
+            }
+            indices_.insert(indices_.end(), {idx[f], idx[f + 1], idx[f + 2]});
+        }
+        if (indices_.empty())
+            throwSceneError(refLoc, "mesh \"{}\" has only degenerate (zero-area) triangles",
+                            shownName);
+        if (allN) {
+            // Zero normals (from a zero-length "vn"): fall back to face normals entirely.
+            for (size_t i = 0; i < normals_.size(); i += 3)
+                if (normals_[i] == 0 && normals_[i + 1] == 0 && normals_[i + 2] == 0) {
+                    normals_.clear();
+                    break;
+                }
+        }
+        positions_.push_back(0.0f);  // Embree's 16-byte read of the last vertex
+        positions_.shrink_to_fit();
+        area_ = 0;
+        for (uint32_t f = 0; f < triangleCount(); ++f) area_ += triangleArea(f);
+    }
+
+    size_t degenerate_ = 0;
+
+public:
+    std::string toString() const override {
+        return fmt::format("obj({} vertices, {} triangles, {} degenerate dropped)",
+                           vertexCount(), triangleCount(), degenerate_);
+    }
+};
+
+TESSERA_REGISTER_CLASS(WavefrontOBJ, "obj");
+
+}  // namespace tessera

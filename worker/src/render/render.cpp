@@ -1,0 +1,160 @@
+#include "render/render.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <chrono>
+#include <mutex>
+
+#include "camera/camera.h"
+#include "scene/scene.h"
+
+namespace tessera {
+
+namespace {
+
+// Splats one sample into the buffer with the separable reconstruction filter. Pixel centres
+// are at integer + 0.5.
+inline void splat(WeightedTile& out, const ReconstructionFilter& f, float radius, Point2f pos,
+                  const Color3f& L) {
+    float cx = pos.x - 0.5f, cy = pos.y - 0.5f;
+    int xa = std::max(out.region.x0, int(std::ceil(cx - radius)));
+    int xb = std::min(out.region.x1 - 1, int(std::floor(cx + radius)));
+    int ya = std::max(out.region.y0, int(std::ceil(cy - radius)));
+    int yb = std::min(out.region.y1 - 1, int(std::floor(cy + radius)));
+    float wx[64];
+    int nx = std::min(xb - xa + 1, 64);
+    for (int i = 0; i < nx; ++i) wx[i] = f.eval(float(xa + i) - cx);
+    for (int y = ya; y <= yb; ++y) {
+        float wy = f.eval(float(y) - cy);
+        if (wy == 0) continue;
+        float* row = &out.rgbw[out.index(xa, y) * 4];
+        for (int i = 0; i < nx; ++i) {
+            float w = wx[i] * wy;
+            if (w == 0) continue;
+            row[4 * i + 0] += w * L.r;
+            row[4 * i + 1] += w * L.g;
+            row[4 * i + 2] += w * L.b;
+            row[4 * i + 3] += w;
+        }
+    }
+}
+
+void renderRows(const Scene& scene, const Rect& tile, int y0, int y1, SampleRange range,
+                uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid) {
+    const Camera& cam = *scene.camera();
+    const ReconstructionFilter& f = *cam.filter();
+    const Integrator& integ = *scene.integrator();
+    const float radius = f.radius();
+    for (int y = y0; y < y1; ++y)
+        for (int x = tile.x0; x < tile.x1; ++x) {
+            for (uint64_t s = range.begin; s < range.end; ++s) {
+                sampler.startSample(seed, uint32_t(x), uint32_t(y), s);
+                Point2f pos = Point2f(float(x), float(y)) + sampler.next2D();
+                Ray3f ray;
+                Color3f w = cam.sampleRay(ray, pos, sampler.next2D());
+                Color3f L = w * integ.Li(scene, sampler, ray);
+                // A NaN, infinite or negative sample would poison every pixel it touches and
+                // every pass merged after it: count it, drop it.
+                if (!L.isValid()) {
+                    ++invalid;
+                    continue;
+                }
+                splat(out, f, radius, pos, L);
+            }
+            out.count[out.index(x, y)] += uint32_t(range.count());
+        }
+}
+
+}  // namespace
+
+void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
+                Sampler& sampler, WeightedTile& out) {
+    const Camera& cam = *scene.camera();
+    out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+    out.sampleBegin = range.begin;
+    out.sampleEnd = range.end;
+    uint64_t invalid = 0;
+    renderRows(scene, tile, tile.y0, tile.y1, range, seed, sampler, out, invalid);
+    out.invalidSamples = invalid;
+}
+
+void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
+                        WeightedTile& out) {
+    const Camera& cam = *scene.camera();
+    out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+    out.sampleBegin = range.begin;
+    out.sampleEnd = range.end;
+    // Rows split across threads would race on the shared border rows: render row bands
+    // into private buffers and add them, which is exact because buffers only add.
+    struct Local {
+        std::unique_ptr<Sampler> sampler;
+        WeightedTile buf;
+        uint64_t invalid = 0;
+    };
+    tbb::enumerable_thread_specific<Local> locals([&] {
+        Local l;
+        l.sampler = scene.sampler()->clone();
+        l.buf.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+        return l;
+    });
+    tbb::parallel_for(tbb::blocked_range<int>(tile.y0, tile.y1, 1), [&](auto r) {
+        Local& l = locals.local();
+        renderRows(scene, tile, r.begin(), r.end(), range, seed, *l.sampler, l.buf, l.invalid);
+    });
+    uint64_t invalid = 0;
+    for (Local& l : locals) {
+        for (size_t i = 0; i < out.rgbw.size(); ++i) out.rgbw[i] += l.buf.rgbw[i];
+        for (size_t i = 0; i < out.count.size(); ++i) out.count[i] += l.buf.count[i];
+        invalid += l.invalid;
+    }
+    out.invalidSamples = invalid;
+}
+
+LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts) {
+    using Clock = std::chrono::steady_clock;
+    auto t0 = Clock::now();
+    std::unique_ptr<tbb::global_control> limit;
+    if (opts.threads > 0)
+        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                      size_t(opts.threads));
+    const Camera& cam = *scene.camera();
+    uint64_t spp = opts.spp ? opts.spp : scene.sampler()->sampleCount();
+    auto tiles = makeTiles(cam.width(), cam.height(), opts.tileSize);
+    auto passes = makePasses(spp, opts.passSpp);
+
+    LocalRenderResult res;
+    res.spp = spp;
+    res.accumulator.reset(cam.width(), cam.height());
+    std::mutex mergeMutex;
+    std::atomic<size_t> done{0};
+    const size_t total = tiles.size() * passes.size();
+    tbb::enumerable_thread_specific<std::unique_ptr<Sampler>> samplers(
+        [&] { return scene.sampler()->clone(); });
+
+    for (size_t p = 0; p < passes.size(); ++p) {
+        tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
+            WeightedTile t;
+            renderTile(scene, tiles[i], passes[p], opts.seed, *samplers.local(), t);
+            {
+                std::lock_guard<std::mutex> g(mergeMutex);
+                res.accumulator.add(t);
+            }
+            size_t d = ++done;
+            if (opts.onProgress) {
+                std::lock_guard<std::mutex> g(mergeMutex);
+                opts.onProgress(d, total);
+            }
+        });
+        if (opts.onPass)
+            opts.onPass(p, res.accumulator,
+                        std::chrono::duration<double>(Clock::now() - t0).count());
+    }
+    res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    return res;
+}
+
+}  // namespace tessera

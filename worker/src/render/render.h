@@ -1,0 +1,48 @@
+// The one entry point the worker and the local renderer share: "render samples [a, b) of
+// tile T". Everything else (tiling, passes, merging) is bookkeeping around it.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+
+#include "tessera/accumulator.h"
+#include "tessera/tiling.h"
+#include "tessera/weighted_tile.h"
+
+namespace tessera {
+
+class Scene;
+class Sampler;
+
+// Renders samples [range.begin, range.end) of every pixel of `tile` into `out` (tile plus
+// filter border, clipped to the image). `sampler` is a thread's own clone.
+void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
+                Sampler& sampler, WeightedTile& out);
+
+// Renders a whole tile with TBB over its rows; for the worker, which gets one tile at a time.
+void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
+                        WeightedTile& out);
+
+struct LocalRenderOptions {
+    uint64_t spp = 0;        // 0: the scene's sampleCount
+    uint64_t passSpp = 0;    // samples per pass; 0: about 8 passes
+    int tileSize = 32;
+    uint64_t seed = 0;
+    int threads = 0;         // 0: all cores
+    // Called after every completed pass (in order) with the pass index, the accumulator and
+    // the seconds since the start; runs on the calling thread.
+    std::function<void(size_t pass, const Accumulator&, double seconds)> onPass;
+    // Called as units complete, for a progress bar: (done, total).
+    std::function<void(size_t, size_t)> onProgress;
+};
+
+struct LocalRenderResult {
+    Accumulator accumulator;
+    double seconds = 0;
+    uint64_t spp = 0;
+};
+
+// Renders the whole image pass by pass (pass-major, like the farm).
+LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts);
+
+}  // namespace tessera

@@ -1,0 +1,66 @@
+// A loaded scene: meshes in an Embree BVH, emitters, camera, sampler and integrator.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "camera/camera.h"
+#include "emitters/emitter.h"
+#include "geometry/accel.h"
+#include "geometry/mesh.h"
+#include "integrators/integrator.h"
+#include "samplers/sampler.h"
+
+namespace tessera {
+
+class Scene : public Object {
+public:
+    static constexpr ObjectType kObjectType = ObjectType::Scene;
+    ObjectType objectType() const override { return kObjectType; }
+
+    explicit Scene(const PropertyList& props);
+    void addChild(std::shared_ptr<Object> child) override;
+    void activate() override;
+
+    // Replaces the integrator before activate() (the --integrator override).
+    void setIntegrator(std::shared_ptr<Integrator> integrator);
+
+    bool rayIntersect(const Ray3f& ray, Intersection& its) const {
+        return accel_->intersect(ray, its);
+    }
+    bool rayOccluded(const Ray3f& ray) const { return accel_->occluded(ray); }
+
+    const Camera* camera() const { return camera_.get(); }
+    const Integrator* integrator() const { return integrator_.get(); }
+    Integrator* integrator() { return integrator_.get(); }
+    const Sampler* sampler() const { return sampler_.get(); }
+    const std::vector<std::shared_ptr<Mesh>>& meshes() const { return meshes_; }
+    // All emitters: area lights of meshes, point lights, lights at infinity.
+    const std::vector<std::shared_ptr<Emitter>>& emitters() const { return emitters_; }
+    const std::vector<const Emitter*>& infiniteEmitters() const { return infinite_; }
+
+    // Picks one emitter uniformly (Nori's strategy); returns its selection probability.
+    const Emitter* sampleEmitter(float& u, float& pdf) const;
+    float emitterSelectionPdf() const { return emitters_.empty() ? 0.0f : 1.0f / emitters_.size(); }
+
+    // Radiance reaching a ray that leaves the scene (from emitters at infinity).
+    Color3f evalEnvironment(const Ray3f& ray) const;
+
+    // Scene bounds (valid after activate()).
+    Point3f boundsMin() const { return bmin_; }
+    Point3f boundsMax() const { return bmax_; }
+
+    std::string toString() const override;
+
+private:
+    std::vector<std::shared_ptr<Mesh>> meshes_;
+    std::vector<std::shared_ptr<Emitter>> emitters_;
+    std::vector<const Emitter*> infinite_;
+    std::shared_ptr<Camera> camera_;
+    std::shared_ptr<Integrator> integrator_;
+    std::shared_ptr<Sampler> sampler_;
+    std::unique_ptr<Accel> accel_;
+    Point3f bmin_, bmax_;
+};
+
+}  // namespace tessera
