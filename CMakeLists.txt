@@ -29,6 +29,12 @@ enable_testing()
 
 add_subdirectory(common)
 add_subdirectory(worker)
+# The farm: protocol, coordinator, worker service (each folder present once it exists).
+foreach(_d proto coordinator worker/service)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/${_d}/CMakeLists.txt)
+    add_subdirectory(${_d})
+  endif()
+endforeach()
 add_subdirectory(client)
 add_subdirectory(tests)
 add_subdirectory(bench)

@@ -16,7 +16,7 @@ struct DiffArgs {
 };
 }  // namespace
 
-void addDiffCommand(CLI::App& app, std::function<int()>& run) {
+static void addDiffCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<DiffArgs>();
     CLI::App* c = app.add_subcommand("diff", "Compare an EXR against a reference EXR");
     c->add_option("image", a->a, "Image to judge")->required()->check(CLI::ExistingFile);
@@ -41,5 +41,7 @@ void addDiffCommand(CLI::App& app, std::function<int()>& run) {
         };
     });
 }
+
+TESSERA_COMMAND(20, addDiffCommand);
 
 }  // namespace tessera::cli

@@ -20,7 +20,7 @@ struct RenderArgs {
 };
 }  // namespace
 
-void addRenderCommand(CLI::App& app, std::function<int()>& run) {
+static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<RenderArgs>();
     CLI::App* c = app.add_subcommand("render", "Render a scene locally to EXR (+ PNG preview)");
     c->add_option("scene", a->scene, "Scene XML file (Nori format)")->required()->check(CLI::ExistingFile);
@@ -78,5 +78,7 @@ void addRenderCommand(CLI::App& app, std::function<int()>& run) {
         };
     });
 }
+
+TESSERA_COMMAND(10, addRenderCommand);
 
 }  // namespace tessera::cli

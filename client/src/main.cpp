@@ -1,5 +1,6 @@
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
 
@@ -11,8 +12,9 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", std::string("tessera ") + TESSERA_VERSION);
     app.require_subcommand(1);
     std::function<int()> run;
-    tessera::cli::addRenderCommand(app, run);
-    tessera::cli::addDiffCommand(app, run);
+    auto cmds = tessera::cli::commandRegistry();
+    std::sort(cmds.begin(), cmds.end(), [](auto& a, auto& b) { return a.first < b.first; });
+    for (auto& [order, add] : cmds) add(app, run);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
