@@ -1,0 +1,119 @@
+// Reconstruction filters: integrals, support, border sizes, and that the image is
+// normalised by the filter weights (a constant scene renders as that constant).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "filters/rfilter.h"
+#include "render/render.h"
+#include "scene/parser.h"
+#include "scene/scene.h"
+#include "test_util.h"
+
+namespace tessera {
+namespace {
+
+std::shared_ptr<ReconstructionFilter> makeFilter(const std::string& name, float radius = -1,
+                                                 float stddev = -1) {
+    PropertyList p;
+    if (radius > 0) p.setFloat("radius", radius);
+    if (stddev > 0) p.setFloat("stddev", stddev);
+    auto obj = ObjectFactory::create("rfilter/" + name, p);
+    obj->activate();
+    return std::static_pointer_cast<ReconstructionFilter>(obj);
+}
+
+// Midpoint rule over [-r, r]; fine enough for smooth kernels, exact enough for the box.
+double integrate(const ReconstructionFilter& f) {
+    const int n = 200000;
+    double r = f.radius(), h = 2 * r / n, s = 0;
+    for (int i = 0; i < n; ++i) s += f.eval(float(-r + (i + 0.5) * h));
+    return s * h;
+}
+
+TEST(Filter, DefaultRadii) {
+    EXPECT_FLOAT_EQ(makeFilter("box")->radius(), 0.5f);
+    EXPECT_FLOAT_EQ(makeFilter("tent")->radius(), 1.0f);
+    EXPECT_FLOAT_EQ(makeFilter("gaussian")->radius(), 2.0f);
+    EXPECT_FLOAT_EQ(makeFilter("mitchell")->radius(), 2.0f);
+}
+
+TEST(Filter, Integrals) {
+    EXPECT_NEAR(integrate(*makeFilter("box")), 1.0, 1e-4);
+    EXPECT_NEAR(integrate(*makeFilter("box", 1.5f)), 3.0, 1e-4);
+    EXPECT_NEAR(integrate(*makeFilter("tent")), 1.0, 1e-6);
+    EXPECT_NEAR(integrate(*makeFilter("tent", 2.5f)), 2.5, 1e-6);
+    // Mitchell-Netravali integrates to 1 over its natural support [-2, 2]; scaled to radius r
+    // it integrates to r / 2.
+    EXPECT_NEAR(integrate(*makeFilter("mitchell")), 1.0, 1e-5);
+    EXPECT_NEAR(integrate(*makeFilter("mitchell", 3.0f)), 1.5, 1e-5);
+    // Gaussian shifted down to reach 0 at r: sigma sqrt(2 pi) erf(r / (sigma sqrt 2)) minus
+    // the 2 r exp(-r^2 / 2 sigma^2) removed by the shift.
+    for (float sigma : {0.5f, 1.0f}) {
+        double r = 2.0, s = sigma;
+        double expected = s * std::sqrt(2 * M_PI) * std::erf(r / (s * std::sqrt(2.0))) -
+                          2 * r * std::exp(-r * r / (2 * s * s));
+        EXPECT_NEAR(integrate(*makeFilter("gaussian", 2.0f, sigma)), expected, 1e-5) << sigma;
+    }
+}
+
+TEST(Filter, SupportAndSymmetry) {
+    for (const char* name : {"box", "tent", "gaussian", "mitchell"}) {
+        auto f = makeFilter(name);
+        float r = f->radius();
+        EXPECT_EQ(f->eval(r + 1e-3f), 0.0f) << name;
+        EXPECT_EQ(f->eval(-r - 1e-3f), 0.0f) << name;
+        EXPECT_GT(f->eval(0.0f), 0.0f) << name;
+        for (float x : {0.1f, 0.3f, 0.45f})
+            EXPECT_NEAR(f->eval(x * r), f->eval(-x * r), 1e-6f) << name << " " << x;
+    }
+    // Gaussian and tent are non-negative everywhere; Mitchell has negative lobes.
+    auto m = makeFilter("mitchell");
+    EXPECT_LT(m->eval(1.5f), 0.0f);
+}
+
+TEST(Filter, BorderSizeIsCeilOfRadiusMinusHalf) {
+    struct Case {
+        const char* name;
+        float radius;
+        int border;
+    } cases[] = {{"box", 0.5f, 0}, {"box", 0.4f, 0}, {"box", 0.75f, 1}, {"tent", 1.0f, 1},
+                 {"tent", 1.5f, 1}, {"tent", 1.51f, 2}, {"gaussian", 2.0f, 2},
+                 {"mitchell", 2.0f, 2}, {"gaussian", 3.2f, 3}};
+    for (auto& c : cases)
+        EXPECT_EQ(makeFilter(c.name, c.radius)->borderSize(), c.border)
+            << c.name << " radius " << c.radius;
+}
+
+TEST(Filter, BadParameters) {
+    EXPECT_THROW(makeFilter("gaussian", 100.0f), SceneError);
+    PropertyList p;
+    p.setFloat("stddev", -1.0f);
+    EXPECT_THROW(ObjectFactory::create("rfilter/gaussian", p), SceneError);
+    PropertyList q;
+    q.setFloat("radius", 0.0f);
+    EXPECT_THROW(ObjectFactory::create("rfilter/tent", q), SceneError);
+}
+
+// A scene with no geometry under `av` is radiance 1 everywhere: after dividing by the
+// summed weights every pixel must be exactly 1, including the image edges, where part of
+// the filter falls outside. Rendered with more tiles than one so that borders merge.
+TEST(Filter, ImageIsNormalisedByTheWeights) {
+    for (const char* f : {"box", "tent", "gaussian", "mitchell"}) {
+        std::string xml = std::string("<scene>\n<integrator type=\"av\"/>\n") +
+                          "<camera type=\"perspective\"><integer name=\"width\" value=\"19\"/>"
+                          "<integer name=\"height\" value=\"13\"/><rfilter type=\"" + f +
+                          "\"/></camera>\n<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"3\"/></sampler>\n</scene>\n";
+        auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "c.xml", "."));
+        LocalRenderOptions o;
+        o.tileSize = 5;
+        o.threads = 1;
+        auto res = renderLocal(*scene, o);
+        Image img = res.accumulator.resolve();
+        for (float v : img.rgb) ASSERT_NEAR(v, 1.0f, 2e-6f) << f;
+        EXPECT_EQ(res.accumulator.totalSamples(), 19u * 13u * 3u);
+    }
+}
+
+}  // namespace
+}  // namespace tessera

@@ -1,0 +1,91 @@
+// The independent sampler: a pure function of (seed, pixel, sample index, dimension).
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "core/sampler_rng.h"
+#include "samplers/sampler.h"
+
+namespace tessera {
+namespace {
+
+std::unique_ptr<Sampler> makeSampler(int spp = 4) {
+    PropertyList p;
+    p.setInteger("sampleCount", spp);
+    auto obj = ObjectFactory::create("sampler/independent", p);
+    return std::static_pointer_cast<Sampler>(obj)->clone();
+}
+
+std::vector<float> draw(Sampler& s, uint64_t seed, uint32_t x, uint32_t y, uint64_t i, int n = 8) {
+    s.startSample(seed, x, y, i);
+    std::vector<float> v;
+    for (int k = 0; k < n / 2; ++k) {
+        v.push_back(s.next1D());
+        Point2f p = s.next2D();
+        v.push_back(p.x);
+        v.push_back(p.y);
+    }
+    return v;
+}
+
+TEST(Sampler, SampleCount) { EXPECT_EQ(makeSampler(7)->sampleCount(), 7u); }
+
+TEST(Sampler, SameKeySameNumbersWhateverCameBefore) {
+    auto a = makeSampler(), b = makeSampler();
+    auto ref = draw(*a, 42, 3, 9, 17);
+    // b has drawn other samples first, and a clone is used.
+    draw(*b, 1, 2, 3, 4, 50);
+    draw(*b, 42, 3, 9, 16);
+    EXPECT_EQ(draw(*b, 42, 3, 9, 17), ref);
+    auto c = b->clone();
+    EXPECT_EQ(draw(*c, 42, 3, 9, 17), ref);
+    // And restarting the same sample resets the dimension counter.
+    EXPECT_EQ(draw(*a, 42, 3, 9, 17), ref);
+}
+
+TEST(Sampler, DifferentKeysDifferentNumbers) {
+    auto s = makeSampler();
+    auto ref = draw(*s, 42, 3, 9, 17);
+    EXPECT_NE(draw(*s, 43, 3, 9, 17), ref);
+    EXPECT_NE(draw(*s, 42, 4, 9, 17), ref);
+    EXPECT_NE(draw(*s, 42, 9, 3, 17), ref);  // x and y are not interchangeable
+    EXPECT_NE(draw(*s, 42, 3, 9, 18), ref);
+    // Dimensions within one sample differ from each other.
+    std::set<float> distinct(ref.begin(), ref.end());
+    EXPECT_EQ(distinct.size(), ref.size());
+}
+
+TEST(Sampler, UnitIntervalAndRoughlyUniform) {
+    auto s = makeSampler();
+    double sum = 0, sum2 = 0;
+    const int n = 200000;
+    int k = 0;
+    for (uint32_t px = 0; px < 100; ++px)
+        for (uint64_t i = 0; i < uint64_t(n / 100); ++i) {
+            s->startSample(7, px, 0, i);
+            float u = s->next1D();
+            ASSERT_GE(u, 0.0f);
+            ASSERT_LT(u, 1.0f);
+            sum += u;
+            sum2 += u * u;
+            ++k;
+        }
+    // Mean 1/2 and variance 1/12; 6 standard errors (fixed seed, deterministic).
+    double mean = sum / k, var = sum2 / k - mean * mean;
+    EXPECT_NEAR(mean, 0.5, 6 * std::sqrt(1.0 / 12 / k));
+    EXPECT_NEAR(var, 1.0 / 12, 6 * std::sqrt(1.0 / 180 / k));
+}
+
+TEST(Sampler, ToUnitFloatNeverReachesOne) {
+    EXPECT_LT(toUnitFloat(~uint64_t(0)), 1.0f);
+    EXPECT_EQ(toUnitFloat(0), 0.0f);
+}
+
+TEST(Sampler, BadSampleCount) {
+    PropertyList p;
+    p.setInteger("sampleCount", 0);
+    EXPECT_THROW(ObjectFactory::create("sampler/independent", p), SceneError);
+}
+
+}  // namespace
+}  // namespace tessera

@@ -1,0 +1,104 @@
+// Split invariance: the image does not depend on how it is cut into tiles and passes, nor on
+// how many threads render it (the sampler is a pure function of the sample's identity).
+#include <gtest/gtest.h>
+
+#include "render/render.h"
+#include "scene/parser.h"
+#include "scene/scene.h"
+
+namespace tessera {
+namespace {
+
+// Tessera's Cornell box meshes at 64 x 64, with a filter whose border spans two pixels.
+std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string& filter) {
+    std::string meshes;
+    for (const char* m : {"floor", "ceiling", "back", "left", "right", "sphere1", "sphere2"})
+        meshes += std::string("<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/") + m +
+                  ".obj\"/><bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.6 0.5 0.4\"/></bsdf></mesh>\n";
+    std::string xml =
+        "<scene>\n<integrator type=\"" + integrator + "\"/>\n"
+        "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
+        "<integer name=\"width\" value=\"64\"/><integer name=\"height\" value=\"64\"/>"
+        "<transform name=\"toWorld\"><scale value=\"-1,1,1\"/>"
+        "<lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/></transform>"
+        "<rfilter type=\"" + filter + "\"/></camera>\n"
+        "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"8\"/></sampler>\n" +
+        meshes +
+        "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/light.obj\"/>"
+        "<emitter type=\"area\"><color name=\"radiance\" value=\"18 18 18\"/></emitter></mesh>\n"
+        "</scene>\n";
+    return std::static_pointer_cast<Scene>(
+        loadSceneString(xml, "split.xml", std::string(TESSERA_SCENES_DIR) + "/cbox"));
+}
+
+Image render(const Scene& scene, int tileSize, uint64_t passSpp, int threads, uint64_t seed = 5) {
+    LocalRenderOptions o;
+    o.tileSize = tileSize;
+    o.passSpp = passSpp;
+    o.threads = threads;
+    o.seed = seed;
+    return renderLocal(scene, o).accumulator.resolve();
+}
+
+// Relative per-pixel agreement; returns the number of values that differ by more.
+size_t countDisagreeing(const Image& a, const Image& b, double rel) {
+    size_t bad = 0;
+    for (size_t i = 0; i < a.rgb.size(); ++i) {
+        double x = a.rgb[i], y = b.rgb[i];
+        if (std::abs(x - y) > rel * std::max(std::abs(x), std::abs(y))) ++bad;
+    }
+    return bad;
+}
+
+class SplitInvariance : public ::testing::TestWithParam<std::tuple<const char*, const char*>> {};
+
+TEST_P(SplitInvariance, OneTileOnePassEqualsSixteenTilesFourPasses) {
+    auto [integrator, filter] = GetParam();
+    auto scene = smallBox(integrator, filter);
+    Image whole = render(*scene, 64, 8, 1);    // 1 tile x 1 pass
+    Image split = render(*scene, 16, 2, 2);    // 16 tiles x 4 passes, 2 threads
+    ASSERT_EQ(whole.rgb.size(), split.rgb.size());
+    EXPECT_EQ(countDisagreeing(whole, split, 1e-5), 0u);
+    // The image is not trivially black (the test could not fail otherwise).
+    double sum = 0;
+    for (float v : whole.rgb) sum += v;
+    EXPECT_GT(sum / whole.rgb.size(), 0.01);
+    // And a different seed does change it: the comparison is sensitive.
+    Image other = render(*scene, 64, 8, 1, 6);
+    EXPECT_GT(countDisagreeing(whole, other, 1e-5), whole.rgb.size() / 10);
+}
+
+INSTANTIATE_TEST_SUITE_P(, SplitInvariance,
+                         ::testing::Values(std::make_tuple("direct_mis", "gaussian"),
+                                           std::make_tuple("direct_ems", "mitchell"),
+                                           std::make_tuple("ao", "tent"),
+                                           std::make_tuple("direct_mats", "box")),
+                         [](const auto& info) {
+                             return std::string(std::get<0>(info.param)) + "_" +
+                                    std::get<1>(info.param);
+                         });
+
+// The worker renders one tile with renderTileParallel: same numbers as the serial path.
+TEST(SplitInvarianceTile, ParallelTileEqualsSerialTile) {
+    auto scene = smallBox("direct_mis", "gaussian");
+    Rect tile{16, 8, 48, 40};
+    SampleRange range{2, 7};
+    WeightedTile serial, parallel;
+    auto sampler = scene->sampler()->clone();
+    renderTile(*scene, tile, range, 11, *sampler, serial);
+    renderTileParallel(*scene, tile, range, 11, parallel);
+    ASSERT_EQ(serial.region, parallel.region);
+    ASSERT_EQ(serial.rgbw.size(), parallel.rgbw.size());
+    EXPECT_EQ(serial.count, parallel.count);
+    size_t bad = 0;
+    for (size_t i = 0; i < serial.rgbw.size(); ++i) {
+        double x = serial.rgbw[i], y = parallel.rgbw[i];
+        if (std::abs(x - y) > 1e-5 * std::max(std::abs(x), std::abs(y))) ++bad;
+    }
+    EXPECT_EQ(bad, 0u);
+    EXPECT_EQ(serial.sampleBegin, 2u);
+    EXPECT_EQ(serial.sampleEnd, 7u);
+}
+
+}  // namespace
+}  // namespace tessera
