@@ -1,0 +1,124 @@
+// Hypothesis tests shared by the statistical tests.
+#pragma once
+
+#include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
+#include <boost/math/distributions/normal.hpp>
+#include <boost/math/distributions/students_t.hpp>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace tessera::stats {
+
+// Uniform floats in [0, 1) from a fixed-seed 64-bit Mersenne Twister; the conversion is ours,
+// since std::uniform_real_distribution's is implementation-defined.
+class Uniform {
+public:
+    explicit Uniform(uint64_t seed) : rng_(seed) {}
+    float operator()() { return float(rng_() >> 40) * 0x1p-24f; }
+
+private:
+    std::mt19937_64 rng_;
+};
+
+struct Chi2Result {
+    double statistic = 0;
+    int dof = 0;
+    double pValue = 1;
+    std::string details;
+};
+
+// Pearson's χ² test of observed against expected counts, in the manner of Nori's warptest:
+// cells whose expected count is below `minExpected` are pooled into one cell (after sorting
+// by expected count); a pooled cell with zero expectation but observations fails outright.
+inline Chi2Result chi2Test(const std::vector<double>& observed, const std::vector<double>& expected,
+                           double minExpected = 5.0) {
+    std::vector<size_t> order(observed.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::sort(order.begin(), order.end(),
+              [&](size_t a, size_t b) { return expected[a] < expected[b]; });
+    Chi2Result r;
+    double pooledObs = 0, pooledExp = 0;
+    int cells = 0;
+    for (size_t i : order) {
+        if (expected[i] < minExpected) {
+            pooledObs += observed[i];
+            pooledExp += expected[i];
+        } else {
+            double d = observed[i] - expected[i];
+            r.statistic += d * d / expected[i];
+            ++cells;
+        }
+    }
+    std::ostringstream det;
+    if (pooledExp > 0 || pooledObs > 0) {
+        if (pooledExp == 0) {
+            det << pooledObs << " samples fell where the density is zero";
+            r.statistic = std::numeric_limits<double>::infinity();
+            r.pValue = 0;
+            r.details = det.str();
+            return r;
+        }
+        double d = pooledObs - pooledExp;
+        r.statistic += d * d / pooledExp;
+        ++cells;
+    }
+    r.dof = cells - 1;
+    boost::math::chi_squared dist(std::max(1, r.dof));
+    r.pValue = boost::math::cdf(boost::math::complement(dist, r.statistic));
+    det << "chi2 = " << r.statistic << ", dof = " << r.dof << ", p = " << r.pValue;
+    r.details = det.str();
+    return r;
+}
+
+// Two-sided threshold |z| for significance `alpha` under the standard normal.
+inline double zThreshold(double alpha) {
+    return boost::math::quantile(boost::math::complement(boost::math::normal(), alpha / 2));
+}
+
+// Two-sided threshold |t| for significance `alpha` with `dof` degrees of freedom.
+inline double tThreshold(double alpha, double dof) {
+    return boost::math::quantile(boost::math::complement(boost::math::students_t(dof), alpha / 2));
+}
+
+struct MeanEstimate {
+    double mean = 0, stdError = 0;
+    size_t n = 0;
+};
+
+// Mean and standard error of independent, identically distributed values.
+inline MeanEstimate meanOf(const std::vector<double>& v) {
+    MeanEstimate e;
+    e.n = v.size();
+    for (double x : v) e.mean += x;
+    e.mean /= double(v.size());
+    double ss = 0;
+    for (double x : v) ss += (x - e.mean) * (x - e.mean);
+    e.stdError = std::sqrt(ss / double(v.size() - 1) / double(v.size()));
+    return e;
+}
+
+// Gauss-Legendre 4-point nodes and weights on [-1, 1]: exact for polynomials of degree 7 and
+// never evaluates the integrand on a cell boundary (where densities may jump).
+constexpr double kGLNodes[4] = {-0.8611363115940526, -0.3399810435848563, 0.3399810435848563,
+                                0.8611363115940526};
+constexpr double kGLWeights[4] = {0.3478548451374538, 0.6521451548625461, 0.6521451548625461,
+                                  0.3478548451374538};
+
+template <typename F>
+double integrate2D(F&& f, double x0, double x1, double y0, double y1) {
+    double hx = 0.5 * (x1 - x0), hy = 0.5 * (y1 - y0), s = 0;
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j)
+            s += kGLWeights[i] * kGLWeights[j] *
+                 f(x0 + hx * (kGLNodes[i] + 1), y0 + hy * (kGLNodes[j] + 1));
+    return s * hx * hy;
+}
+
+}  // namespace tessera::stats

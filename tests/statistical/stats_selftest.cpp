@@ -1,0 +1,45 @@
+// The statistics helpers themselves, against known values, so that a broken helper cannot
+// make every statistical test pass.
+#include <gtest/gtest.h>
+
+#include "stats.h"
+
+namespace tessera::stats {
+namespace {
+
+TEST(StatsHelpers, Chi2PValuesMatchTables) {
+    // Upper 5% and 1% points of chi-squared: 3.841 (1 dof), 18.307 (10 dof), 23.209 (10 dof).
+    boost::math::chi_squared c1(1), c10(10);
+    EXPECT_NEAR(boost::math::cdf(boost::math::complement(c1, 3.841459)), 0.05, 1e-6);
+    EXPECT_NEAR(boost::math::cdf(boost::math::complement(c10, 18.307038)), 0.05, 1e-6);
+    EXPECT_NEAR(boost::math::cdf(boost::math::complement(c10, 23.209251)), 0.01, 1e-6);
+}
+
+TEST(StatsHelpers, Chi2TestAcceptsAndRejects) {
+    std::vector<double> exp(10, 100.0), same(10, 100.0), skew(10, 100.0);
+    EXPECT_NEAR(chi2Test(same, exp).pValue, 1.0, 1e-12);
+    skew[0] = 150;
+    skew[9] = 50;
+    Chi2Result r = chi2Test(skew, exp);
+    EXPECT_NEAR(r.statistic, 50.0, 1e-9);
+    EXPECT_EQ(r.dof, 9);
+    EXPECT_LT(r.pValue, 1e-6);
+    // Observations where nothing is expected fail outright.
+    std::vector<double> e2 = {0, 100, 100}, o2 = {1, 99, 100};
+    EXPECT_EQ(chi2Test(o2, e2).pValue, 0.0);
+}
+
+TEST(StatsHelpers, Thresholds) {
+    EXPECT_NEAR(zThreshold(0.05), 1.959964, 1e-5);
+    EXPECT_NEAR(zThreshold(0.001), 3.290527, 1e-5);
+    EXPECT_NEAR(tThreshold(0.05, 10), 2.228139, 1e-5);
+}
+
+TEST(StatsHelpers, GaussLegendreIsExactForCubics) {
+    auto f = [](double x, double y) { return x * x * x + 3 * y * y - x * y + 1; };
+    // Integral over [0,2] x [1,3]: 8 + 52 - 8 + 4 = 56.
+    EXPECT_NEAR(integrate2D(f, 0, 2, 1, 3), 56.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace tessera::stats
