@@ -6,6 +6,8 @@ add_library(tessera_common STATIC
   src/accumulator.cpp
   src/image.cpp
   src/tiling.cpp
+  src/convergence.cpp
+  src/error_estimator.cpp
 )
 target_include_directories(tessera_common PUBLIC include)
 target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE OpenImageIO::OpenImageIO)

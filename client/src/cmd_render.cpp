@@ -1,13 +1,20 @@
-// `tessera render`: render a scene on this machine, without a farm.
+// `tessera render`: render a scene on this machine, without a farm. Every render keeps a
+// convergence log (docs/convergence.md): per merged pass the time, the samples and the error
+// (estimated from the passes, and against a reference when given).
 #include <fmt/format.h>
 
 #include <filesystem>
+#include <optional>
 
 #include "commands.h"
 #include "progress.h"
+#include "render/adaptive.h"
 #include "render/render.h"
 #include "scene/parser.h"
 #include "scene/scene.h"
+#include "tessera/convergence.h"
+#include "tessera/error.h"
+#include "tessera/error_estimator.h"
 #include "tessera/image.h"
 
 namespace tessera::cli {
@@ -17,6 +24,103 @@ struct RenderArgs {
     std::string scene, output, integrator;
     uint64_t spp = 0, passSpp = 0, seed = 0;
     int threads = 0, tile = 32;
+    // Convergence.
+    std::string log, reference, label;
+    bool noLog = false, writeHalves = false;
+    double targetError = 0;
+    uint64_t maxSpp = 0;
+};
+
+// Difference of two accumulator states as one full-image weighted tile: the pass just merged.
+WeightedTile passDelta(const Accumulator& now, const std::vector<double>& prevSums,
+                       const std::vector<uint32_t>& prevCounts, uint64_t prevInvalid) {
+    WeightedTile t;
+    t.allocate(Rect{0, 0, now.width(), now.height()}, 0, now.width(), now.height());
+    for (size_t i = 0; i < t.rgbw.size(); ++i) t.rgbw[i] = float(now.sums()[i] - prevSums[i]);
+    for (size_t i = 0; i < t.count.size(); ++i) t.count[i] = now.counts()[i] - prevCounts[i];
+    t.invalidSamples = now.invalidSamples() - prevInvalid;
+    return t;
+}
+
+// Log records and the running summary, shared by the uniform and the adaptive render.
+class ConvergenceTracker {
+public:
+    ConvergenceTracker(const RenderArgs& a, const std::string& out, const Scene& scene) {
+        meta_.scene = std::filesystem::path(a.scene).filename().string();
+        meta_.integrator = scene.integrator()->pluginName();
+        meta_.label = a.label;
+        if (!a.reference.empty()) {
+            ref_ = readExr(a.reference);
+            if (ref_->width != scene.camera()->width() || ref_->height != scene.camera()->height())
+                throwError("reference {} is {}x{}, the render is {}x{}", a.reference,
+                           ref_->width, ref_->height, scene.camera()->width(),
+                           scene.camera()->height());
+            meta_.reference = std::filesystem::path(a.reference).filename().string();
+            meta_.referenceSelfRelMSE = referenceSelfRelMSE(a.reference);
+        }
+        if (!a.noLog) {
+            std::string path = a.log.empty()
+                                   ? std::filesystem::path(out).replace_extension("").string() +
+                                         ".convergence.csv"
+                                   : a.log;
+            writer_.open(path, meta_);
+        }
+        cpu0_ = processCpuSeconds();
+    }
+
+    void record(size_t pass, double seconds, const ErrorEstimator& est) {
+        const Accumulator& acc = est.accumulator();
+        ConvergenceRecord r;
+        r.pass = pass;
+        r.seconds = seconds;
+        r.cpuSeconds = processCpuSeconds() - cpu0_;
+        r.samples = acc.totalSamples();
+        size_t px = size_t(acc.width()) * acc.height();
+        r.spp = double(r.samples) / double(px);
+        uint32_t mn = UINT32_MAX;
+        for (uint32_t c : acc.counts()) mn = std::min(mn, c);
+        r.sppMin = mn;
+        r.estRelMSE = est.estimatedRelMSE();
+        r.invalidSamples = acc.invalidSamples();
+        if (ref_) {
+            ImageDiff d = compareImages(acc.resolve(), *ref_);
+            r.relMSE = d.relmse;
+            r.mse = d.mse;
+        }
+        last_ = r;
+        if (writer_.isOpen()) writer_.append(r);
+    }
+
+    const ConvergenceRecord& last() const { return last_; }
+    const ConvergenceMeta& meta() const { return meta_; }
+    std::string logPath() const { return writer_.isOpen() ? writer_.path() : std::string(); }
+
+    void printSummary() const {
+        std::string s = fmt::format("  error: estimated relMSE {}", fmtErr(last_.estRelMSE));
+        if (hasValue(last_.relMSE))
+            s += fmt::format(", true relMSE {} (MSE {:.4g}) vs {}", fmtErr(last_.relMSE),
+                             last_.mse, meta_.reference);
+        if (hasValue(meta_.referenceSelfRelMSE))
+            s += fmt::format(", reference self-relMSE {:.3g}", meta_.referenceSelfRelMSE);
+        if (writer_.isOpen()) s += fmt::format("; log {}", writer_.path());
+        fmt::print("{}\n", s);
+        if (hasValue(meta_.referenceSelfRelMSE) && hasValue(last_.relMSE) &&
+            meta_.referenceSelfRelMSE > 0.01 * last_.relMSE)
+            fmt::print(stderr,
+                       "tessera: warning: the reference's own noise ({:.3g}) is above 1% of the "
+                       "error measured ({:.3g}); render it with more samples\n",
+                       meta_.referenceSelfRelMSE, last_.relMSE);
+    }
+
+private:
+    static std::string fmtErr(double e) {
+        return hasValue(e) ? fmt::format("{:.4g}", e) : std::string("n/a (needs 2 passes)");
+    }
+    ConvergenceMeta meta_;
+    ConvergenceLogWriter writer_;
+    std::optional<Image> ref_;
+    ConvergenceRecord last_;
+    double cpu0_ = 0;
 };
 }  // namespace
 
@@ -31,8 +135,25 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--tile", a->tile, "Tile size in pixels")->check(CLI::PositiveNumber);
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
+    c->add_option("--log", a->log, "Convergence log CSV (default: OUT.convergence.csv)");
+    c->add_flag("--no-log", a->noLog, "Do not write a convergence log");
+    c->add_option("--label", a->label, "Curve name in the log (default: the integrator)");
+    c->add_option("--reference", a->reference, "Reference EXR: log the true error after every pass")
+        ->check(CLI::ExistingFile);
+    c->add_flag("--write-halves", a->writeHalves,
+                "Also write OUT.half0.exr / OUT.half1.exr (first / second half of the passes), "
+                "so that OUT.exr can serve as a reference whose own noise is known");
+    c->add_option("--target-error", a->targetError,
+                  "Render each tile until its estimated relMSE is below this (adaptive)")
+        ->check(CLI::PositiveNumber);
+    c->add_option("--max-spp", a->maxSpp,
+                  "With --target-error: samples per pixel cap (default: --spp or the scene's)");
     c->callback([a, &run] {
         run = [a] {
+            if (a->targetError > 0 && a->writeHalves)
+                throwError("--write-halves needs a uniform render, not --target-error");
+            if (a->maxSpp > 0 && a->targetError <= 0)
+                throwError("--max-spp goes with --target-error");
             std::string out = a->output;
             if (out.empty())
                 out = std::filesystem::path(a->scene).filename().replace_extension(".exr").string();
@@ -43,37 +164,124 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             auto scene = loadScene(a->scene, po);
             double loadSec =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-
-            LocalRenderOptions ro;
-            ro.spp = a->spp;
-            ro.passSpp = a->passSpp;
-            ro.seed = a->seed;
-            ro.threads = a->threads;
-            ro.tileSize = a->tile;
-            ProgressBar bar("rendering");
-            ro.onProgress = [&](size_t done, size_t total) {
-                bar.update(double(done) / double(total));
-            };
-            LocalRenderResult r = renderLocal(*scene, ro);
-            bar.finish();
-
-            Image img = r.accumulator.resolve();
-            Metadata meta{{"tessera.integrator", scene->integrator()->pluginName()},
-                          {"tessera.spp", std::to_string(r.spp)},
-                          {"tessera.seed", std::to_string(a->seed)},
-                          {"tessera.renderSeconds", fmt::format("{:.3f}", r.seconds)},
-                          {"tessera.invalidSamples", std::to_string(r.accumulator.invalidSamples())},
-                          {"tessera.version", TESSERA_VERSION},
-                          {"tessera.scene", std::filesystem::path(a->scene).filename().string()}};
             if (auto dir = std::filesystem::path(out).parent_path(); !dir.empty())
                 std::filesystem::create_directories(dir);
+            ConvergenceTracker track(*a, out, *scene);
+
+            Accumulator acc;
+            double seconds = 0;
+            uint64_t spp = 0;
+            std::optional<Image> half0, half1;
+            std::optional<Accumulator> firstHalf;
+            uint64_t half0Spp = 0;
+            std::string adaptiveNote;
+            if (a->targetError > 0) {
+                AdaptiveRenderOptions ao;
+                ao.targetError = a->targetError;
+                ao.maxSpp = a->maxSpp ? a->maxSpp : a->spp;
+                ao.passSpp = a->passSpp;
+                ao.seed = a->seed;
+                ao.threads = a->threads;
+                ao.tileSize = a->tile;
+                ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
+                    track.record(round, sec, est);
+                    fmt::print(stderr, "\rround {}: {:.1f} spp, estimated relMSE {:.4g}   ", round,
+                               track.last().spp, track.last().estRelMSE);
+                };
+                AdaptiveRenderResult r = renderAdaptive(*scene, ao);
+                fmt::print(stderr, "\n");
+                acc = r.estimator.accumulator();
+                seconds = r.seconds;
+                spp = r.maxSpp;
+                adaptiveNote = fmt::format(
+                    "  target relMSE {:.4g}: {} after {} rounds of {} spp, {:.1f} spp on average "
+                    "({} samples, {:.1f}% of a uniform {} spp)\n",
+                    a->targetError, r.reachedTarget ? "reached" : "NOT reached (sample cap)",
+                    r.rounds, r.passSpp, track.last().spp, r.totalSamples,
+                    100.0 * double(r.totalSamples) /
+                        (double(r.maxSpp) * acc.width() * acc.height()),
+                    r.maxSpp);
+            } else {
+                LocalRenderOptions ro;
+                ro.spp = a->spp;
+                ro.passSpp = a->passSpp;
+                ro.seed = a->seed;
+                ro.threads = a->threads;
+                ro.tileSize = a->tile;
+                const size_t nPasses =
+                    makePasses(a->spp ? a->spp : scene->sampler()->sampleCount(), a->passSpp)
+                        .size();
+                if (a->writeHalves && nPasses < 2)
+                    throwError("--write-halves needs at least 2 passes");
+                ErrorEstimator est(scene->camera()->width(), scene->camera()->height());
+                std::vector<double> prevSums(est.accumulator().sums().size(), 0.0);
+                std::vector<uint32_t> prevCounts(est.accumulator().counts().size(), 0u);
+                uint64_t prevInvalid = 0;
+                ProgressBar bar("rendering");
+                ro.onProgress = [&](size_t done, size_t total) {
+                    bar.update(double(done) / double(total));
+                };
+                ro.onPass = [&](size_t pass, const Accumulator& now, double sec) {
+                    est.add(passDelta(now, prevSums, prevCounts, prevInvalid));
+                    prevSums = now.sums();
+                    prevCounts = now.counts();
+                    prevInvalid = now.invalidSamples();
+                    track.record(pass, sec, est);
+                    if (a->writeHalves && pass + 1 == nPasses / 2) {
+                        firstHalf = now;
+                        half0Spp = now.counts().empty() ? 0 : now.counts()[0];
+                    }
+                };
+                LocalRenderResult r = renderLocal(*scene, ro);
+                bar.finish();
+                acc = std::move(r.accumulator);
+                seconds = r.seconds;
+                spp = r.spp;
+                if (a->writeHalves) {
+                    // The second half is what the later passes added: full sums minus the
+                    // first half's, resolved.
+                    Accumulator second = acc;
+                    auto& s = second.sums();
+                    for (size_t i = 0; i < s.size(); ++i) s[i] -= firstHalf->sums()[i];
+                    half0 = firstHalf->resolve();
+                    half1 = second.resolve();
+                }
+            }
+
+            Image img = acc.resolve();
+            Metadata meta{{"tessera.integrator", scene->integrator()->pluginName()},
+                          {"tessera.spp", std::to_string(spp)},
+                          {"tessera.seed", std::to_string(a->seed)},
+                          {"tessera.renderSeconds", fmt::format("{:.3f}", seconds)},
+                          {"tessera.invalidSamples", std::to_string(acc.invalidSamples())},
+                          {"tessera.version", TESSERA_VERSION},
+                          {"tessera.scene", std::filesystem::path(a->scene).filename().string()}};
+            if (hasValue(track.last().estRelMSE))
+                meta["tessera.estRelMSE"] = fmt::format("{:.6g}", track.last().estRelMSE);
+            if (a->targetError > 0) {
+                meta["tessera.targetError"] = fmt::format("{:.6g}", a->targetError);
+                meta["tessera.meanSpp"] = fmt::format("{:.3f}", track.last().spp);
+            }
             writeExr(out, img, meta);
             std::string png = std::filesystem::path(out).replace_extension(".png").string();
             writePng(png, img);
-            double sps = r.seconds > 0 ? double(r.accumulator.totalSamples()) / r.seconds : 0;
+            if (half0) {
+                Metadata m0 = meta, m1 = meta;
+                m0["tessera.spp"] = std::to_string(half0Spp);
+                m1["tessera.spp"] = std::to_string(spp - half0Spp);
+                writeExr(referenceHalfPath(out, 0), *half0, m0);
+                writeExr(referenceHalfPath(out, 1), *half1, m1);
+            }
+            double sps = seconds > 0 ? double(acc.totalSamples()) / seconds : 0;
             fmt::print("{}: {}x{} {} spp {} in {:.2f}s (load {:.2f}s), {:.3g} samples/s, {} invalid samples -> {}\n",
-                       a->scene, img.width, img.height, r.spp, scene->integrator()->pluginName(),
-                       r.seconds, loadSec, sps, r.accumulator.invalidSamples(), out);
+                       a->scene, img.width, img.height, spp, scene->integrator()->pluginName(),
+                       seconds, loadSec, sps, acc.invalidSamples(), out);
+            fmt::print("{}", adaptiveNote);
+            track.printSummary();
+            if (half0)
+                fmt::print("  halves ({} + {} spp): {}, {}; self-relMSE of {} {:.3g}\n", half0Spp,
+                           spp - half0Spp, referenceHalfPath(out, 0), referenceHalfPath(out, 1),
+                           out, referenceSelfRelMSE(out));
             return int(kOk);
         };
     });

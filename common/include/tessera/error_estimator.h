@@ -1,0 +1,65 @@
+// The error of a render without a reference. Sample passes are independent estimates of the
+// same image, so the spread of the per-pass pixel values around the merged value estimates
+// the variance of the merged image, and from it the relMSE the image would have against the
+// converged one. Works tile by tile, like the farm's merge: add every (tile, pass) result
+// once, in any order; tiles may have different numbers of passes and samples per pass.
+//
+// Per pixel p and channel, with pass k contributing S_k = Σ w·L and W_k = Σ w from the
+// samples of the pixel's own tile, the pass estimate is x_k = S_k / W_k. Its variance falls
+// as 1/W_k (W_k grows with the samples of the pass), Var(x_k) = c / W_k, so the weighted
+// spread Q = Σ_k W_k (x_k − x')² = Σ S_k²/W_k − S'²/W' (x' = S'/W', S' = Σ S_k, W' = Σ W_k)
+// has expectation c (P − 1) for P passes: c ≈ Q / (P − 1), an unbiased estimate. The merged
+// pixel, with total weight W (which also holds the filter border splats of the neighbouring
+// tiles), has variance c / W. See docs/convergence.md for the relMSE bias correction.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "tessera/accumulator.h"
+#include "tessera/image.h"
+#include "tessera/rect.h"
+#include "tessera/weighted_tile.h"
+
+namespace tessera {
+
+class ErrorEstimator {
+public:
+    ErrorEstimator() = default;
+    ErrorEstimator(int width, int height) { reset(width, height); }
+    void reset(int width, int height);
+
+    // One (tile, pass) result as rendered (tile plus border). Its whole region is merged;
+    // only its `tile` pixels feed the variance (the border pixels belong to other tiles,
+    // whose pass estimates they would bias).
+    void add(const WeightedTile& t);
+
+    int width() const { return acc_.width(); }
+    int height() const { return acc_.height(); }
+    // Passes that reached pixel (x, y) of its own tile.
+    uint32_t passes(int x, int y) const { return passes_[idx(x, y)]; }
+    uint32_t minPasses(const Rect& r) const;
+
+    // Estimated variance of the merged value of channel c at (x, y); NaN with < 2 passes.
+    double variance(int x, int y, int c) const;
+    // Expected (x − μ)² / (μ² + 0.01) of the pixel, mean over channels; NaN with < 2 passes.
+    double pixelRelMSE(int x, int y) const;
+    // Mean of pixelRelMSE over the rectangle (clipped to the image), i.e. the expected
+    // compareImages relMSE of that part; NaN if any pixel of it has < 2 passes.
+    double tileRelMSE(const Rect& r) const;
+    // The same for the whole image.
+    double estimatedRelMSE() const { return tileRelMSE(Rect{0, 0, width(), height()}); }
+
+    // The merged image (identical to an Accumulator fed the same tiles).
+    const Accumulator& accumulator() const { return acc_; }
+    Image resolve() const { return acc_.resolve(); }
+
+private:
+    size_t idx(int x, int y) const { return size_t(y) * size_t(acc_.width()) + size_t(x); }
+    Accumulator acc_;
+    // Per pixel: own-tile Σ S_k (RGB), Σ W_k, Σ S_k²/W_k (RGB).
+    std::vector<double> own_;
+    std::vector<uint32_t> passes_;
+};
+
+}  // namespace tessera

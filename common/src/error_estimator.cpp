@@ -1,0 +1,85 @@
+#include "tessera/error_estimator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "tessera/error.h"
+
+namespace tessera {
+
+namespace {
+constexpr int kOwn = 7;  // doubles per pixel in own_
+}
+
+void ErrorEstimator::reset(int width, int height) {
+    acc_.reset(width, height);
+    own_.assign(size_t(width) * height * kOwn, 0.0);
+    passes_.assign(size_t(width) * height, 0u);
+}
+
+void ErrorEstimator::add(const WeightedTile& t) {
+    acc_.add(t);  // validates the tile against the image
+    if (!t.region.contains(t.tile)) throwError("tile rectangle lies outside its region");
+    for (int y = t.tile.y0; y < t.tile.y1; ++y)
+        for (int x = t.tile.x0; x < t.tile.x1; ++x) {
+            const float* s = &t.rgbw[t.index(x, y) * 4];
+            double w = s[3];
+            // A pass that put no weight here says nothing about the pixel's mean.
+            if (!(w > 0)) continue;
+            double* o = &own_[idx(x, y) * kOwn];
+            for (int c = 0; c < 3; ++c) {
+                o[c] += s[c];
+                o[4 + c] += double(s[c]) * double(s[c]) / w;
+            }
+            o[3] += w;
+            ++passes_[idx(x, y)];
+        }
+}
+
+uint32_t ErrorEstimator::minPasses(const Rect& r) const {
+    Rect c = r.intersect(Rect{0, 0, width(), height()});
+    uint32_t m = std::numeric_limits<uint32_t>::max();
+    for (int y = c.y0; y < c.y1; ++y)
+        for (int x = c.x0; x < c.x1; ++x) m = std::min(m, passes_[idx(x, y)]);
+    return c.empty() ? 0 : m;
+}
+
+double ErrorEstimator::variance(int x, int y, int c) const {
+    uint32_t p = passes_[idx(x, y)];
+    if (p < 2) return std::numeric_limits<double>::quiet_NaN();
+    const double* o = &own_[idx(x, y) * kOwn];
+    double ownW = o[3];
+    double q = o[4 + c] - o[c] * o[c] / ownW;
+    double W = acc_.sums()[idx(x, y) * 4 + 3];
+    // Cancellation can leave a tiny negative Q for a constant pixel.
+    return std::max(q, 0.0) / (double(p - 1) * W);
+}
+
+double ErrorEstimator::pixelRelMSE(int x, int y) const {
+    if (passes_[idx(x, y)] < 2) return std::numeric_limits<double>::quiet_NaN();
+    const double* a = &acc_.sums()[idx(x, y) * 4];
+    double e = 0;
+    for (int c = 0; c < 3; ++c) {
+        double v = variance(x, y, c);
+        double m = a[c] / a[3];
+        // E[m²] = μ² + v: m² − v is the unbiased estimate of μ² in the denominator.
+        e += v / (std::max(m * m - v, 0.0) + 0.01);
+    }
+    return e / 3;
+}
+
+double ErrorEstimator::tileRelMSE(const Rect& r) const {
+    Rect c = r.intersect(Rect{0, 0, width(), height()});
+    if (c.empty()) return std::numeric_limits<double>::quiet_NaN();
+    double s = 0;
+    for (int y = c.y0; y < c.y1; ++y)
+        for (int x = c.x0; x < c.x1; ++x) {
+            double e = pixelRelMSE(x, y);
+            if (std::isnan(e)) return e;
+            s += e;
+        }
+    return s / double(c.area());
+}
+
+}  // namespace tessera

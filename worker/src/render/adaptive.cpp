@@ -1,0 +1,88 @@
+#include "render/adaptive.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+
+#include "camera/camera.h"
+#include "render/render.h"
+#include "samplers/sampler.h"
+#include "scene/scene.h"
+#include "tessera/error.h"
+
+namespace tessera {
+
+AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOptions& opts) {
+    using Clock = std::chrono::steady_clock;
+    auto t0 = Clock::now();
+    if (opts.targetError < 0 || std::isnan(opts.targetError))
+        throwError("the target error must be positive, not {}", opts.targetError);
+    std::unique_ptr<tbb::global_control> limit;
+    if (opts.threads > 0)
+        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                      size_t(opts.threads));
+    const Camera& cam = *scene.camera();
+    AdaptiveRenderResult res;
+    res.maxSpp = opts.maxSpp ? opts.maxSpp : scene.sampler()->sampleCount();
+    if (res.maxSpp == 0) throwError("the sample cap must be positive");
+    res.passSpp = opts.passSpp ? opts.passSpp : std::max<uint64_t>(1, res.maxSpp / 32);
+    const uint32_t minPasses = std::max<uint32_t>(2, opts.minPasses);
+    auto tiles = makeTiles(cam.width(), cam.height(), opts.tileSize);
+    std::vector<uint64_t> next(tiles.size(), 0);  // next sample index of every tile
+    std::vector<uint32_t> passes(tiles.size(), 0);
+    res.estimator.reset(cam.width(), cam.height());
+
+    tbb::enumerable_thread_specific<std::unique_ptr<Sampler>> samplers(
+        [&] { return scene.sampler()->clone(); });
+    std::mutex mergeMutex;
+    size_t done = 0, scheduled = 0;
+    for (size_t round = 0;; ++round) {
+        // (tile, error) of the tiles that get a pass this round, worst first.
+        std::vector<std::pair<size_t, double>> todo;
+        for (size_t i = 0; i < tiles.size(); ++i) {
+            if (next[i] >= res.maxSpp) continue;
+            if (passes[i] < minPasses || opts.targetError == 0) {
+                todo.push_back({i, INFINITY});
+                continue;
+            }
+            double e = res.estimator.tileRelMSE(tiles[i]);
+            if (e > opts.targetError) todo.push_back({i, e});
+        }
+        if (todo.empty()) break;
+        std::stable_sort(todo.begin(), todo.end(),
+                         [](auto& a, auto& b) { return a.second > b.second; });
+        scheduled += todo.size();
+        tbb::parallel_for(size_t(0), todo.size(), [&](size_t k) {
+            size_t i = todo[k].first;
+            SampleRange r{next[i], std::min(res.maxSpp, next[i] + res.passSpp)};
+            WeightedTile t;
+            renderTile(scene, tiles[i], r, opts.seed, *samplers.local(), t);
+            std::lock_guard<std::mutex> g(mergeMutex);
+            res.estimator.add(t);
+            ++done;
+            if (opts.onProgress) opts.onProgress(done, scheduled);
+        });
+        for (auto& [i, e] : todo) {
+            next[i] = std::min(res.maxSpp, next[i] + res.passSpp);
+            ++passes[i];
+        }
+        res.rounds = round + 1;
+        if (opts.onPass)
+            opts.onPass(round, res.estimator,
+                        std::chrono::duration<double>(Clock::now() - t0).count());
+    }
+    res.reachedTarget = opts.targetError > 0;
+    if (opts.targetError > 0)
+        for (auto& t : tiles)
+            if (!(res.estimator.tileRelMSE(t) <= opts.targetError)) res.reachedTarget = false;
+    res.totalSamples = res.estimator.accumulator().totalSamples();
+    res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    return res;
+}
+
+}  // namespace tessera
