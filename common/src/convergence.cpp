@@ -23,7 +23,7 @@ std::string clean(std::string s) {
     return s;
 }
 
-std::string num(double v) { return hasValue(v) ? fmt::format("{:.9g}", v) : std::string(); }
+std::string num(double v) { return hasValue(v) ? fmt::format("{:.10g}", v) : std::string(); }
 
 const std::vector<std::string>& columns() {
     static const std::vector<std::string> c{

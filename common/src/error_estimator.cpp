@@ -64,7 +64,7 @@ double ErrorEstimator::pixelRelMSE(int x, int y) const {
         double v = variance(x, y, c);
         double m = a[c] / a[3];
         // E[m²] = μ² + v: m² − v is the unbiased estimate of μ² in the denominator.
-        e += v / (std::max(m * m - v, 0.0) + 0.01);
+        e += v / std::max(m * m - v + 0.01, 0.5 * (m * m + 0.01));
     }
     return e / 3;
 }

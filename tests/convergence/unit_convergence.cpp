@@ -1,0 +1,238 @@
+// Unit tests of the convergence log, the report's curve analysis and the error estimator on
+// synthetic data of known variance.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "tessera/convergence.h"
+#include "tessera/error.h"
+#include "tessera/error_estimator.h"
+
+using namespace tessera;
+
+namespace {
+std::string tmpPath(const std::string& name) {
+    auto d = std::filesystem::temp_directory_path() /
+             ("tessera-conv-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(d);
+    return (d / name).string();
+}
+}  // namespace
+
+TEST(ConvergenceLog, RoundTrip) {
+    std::string p = tmpPath("rt.csv");
+    ConvergenceMeta m;
+    m.scene = "cbox.xml";
+    m.integrator = "direct_mis";
+    m.label = "mis, 2 spp passes";
+    m.reference = "ref.exr";
+    m.referenceSelfRelMSE = 1.5e-6;
+    std::vector<ConvergenceRecord> recs(3);
+    for (size_t i = 0; i < recs.size(); ++i) {
+        recs[i].pass = i;
+        recs[i].seconds = 0.5 * double(i + 1);
+        recs[i].cpuSeconds = 1.0 * double(i + 1);
+        recs[i].spp = 2.0 * double(i + 1);
+        recs[i].sppMin = 2.0 * double(i + 1);
+        recs[i].samples = 1000 * (i + 1);
+        recs[i].invalidSamples = i;
+        recs[i].relMSE = 0.1 / double(i + 1);
+        recs[i].mse = 0.2 / double(i + 1);
+    }
+    recs[0].estRelMSE = kNoValue;  // one pass: no estimate yet
+    recs[1].estRelMSE = 0.051;
+    recs[2].estRelMSE = 0.0333;
+    {
+        ConvergenceLogWriter w(p, m);
+        for (auto& r : recs) w.append(r);
+    }
+    ConvergenceLog log = readConvergenceLog(p);
+    EXPECT_EQ(log.meta.scene, "cbox.xml");
+    EXPECT_EQ(log.meta.integrator, "direct_mis");
+    EXPECT_EQ(log.meta.label, "mis  2 spp passes");  // the separator is replaced
+    EXPECT_EQ(log.meta.reference, "ref.exr");
+    EXPECT_DOUBLE_EQ(log.meta.referenceSelfRelMSE, 1.5e-6);
+    ASSERT_EQ(log.records.size(), 3u);
+    for (size_t i = 0; i < recs.size(); ++i) {
+        const auto &a = recs[i], &b = log.records[i];
+        EXPECT_EQ(a.pass, b.pass);
+        EXPECT_DOUBLE_EQ(a.seconds, b.seconds);
+        EXPECT_DOUBLE_EQ(a.cpuSeconds, b.cpuSeconds);
+        EXPECT_DOUBLE_EQ(a.spp, b.spp);
+        EXPECT_EQ(a.samples, b.samples);
+        EXPECT_EQ(a.invalidSamples, b.invalidSamples);
+        EXPECT_NEAR(a.relMSE, b.relMSE, 1e-9 * a.relMSE);
+        EXPECT_NEAR(a.mse, b.mse, 1e-9 * a.mse);
+        EXPECT_EQ(hasValue(a.estRelMSE), hasValue(b.estRelMSE));
+        if (hasValue(a.estRelMSE)) EXPECT_NEAR(a.estRelMSE, b.estRelMSE, 1e-9);
+    }
+}
+
+TEST(ConvergenceLog, MalformedNamesFileAndLine) {
+    std::string p = tmpPath("bad.csv");
+    {
+        std::ofstream o(p);
+        o << "# tessera convergence log v1\n" << convergenceCsvHeader() << "\n";
+        o << "a,a,0,1,1,1,1,10,,,,0\n";
+        o << "a,a,1,oops,1,1,1,10,,,,0\n";
+    }
+    try {
+        readConvergenceLog(p);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("bad.csv:4"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("seconds"), std::string::npos) << e.what();
+    }
+    {
+        std::ofstream o(p);
+        o << "x,y\n1,2\n";
+    }
+    EXPECT_THROW(readConvergenceLog(p), Error);
+    EXPECT_THROW(readConvergenceLog(tmpPath("missing.csv")), Error);
+}
+
+TEST(CurveAnalysis, PowerLawSlopeInterpolationAndTimeToError) {
+    // e = 0.1 / t exactly: slope −1, and log-log interpolation is exact on a power law.
+    std::vector<CurvePoint> pts;
+    for (double t : {1.0, 10.0, 1000.0}) pts.push_back({t, 0.1 / t});
+    ASSERT_TRUE(fitLogLogSlope(pts));
+    EXPECT_NEAR(*fitLogLogSlope(pts), -1.0, 1e-12);
+    ASSERT_TRUE(errorAtTime(pts, 100.0));
+    EXPECT_NEAR(*errorAtTime(pts, 100.0), 1e-3, 1e-15);
+    EXPECT_NEAR(*errorAtTime(pts, 3.0), 0.1 / 3.0, 1e-12);
+    EXPECT_FALSE(errorAtTime(pts, 0.5));
+    EXPECT_FALSE(errorAtTime(pts, 2000.0));
+    ASSERT_TRUE(timeToError(pts, 1e-3));
+    EXPECT_NEAR(*timeToError(pts, 1e-3), 100.0, 1e-9);
+    EXPECT_NEAR(*timeToError(pts, 0.5), 1.0, 0);  // already below at the first point
+    EXPECT_FALSE(timeToError(pts, 1e-5));         // never reached
+    // A slope −0.5 curve with noise-free points.
+    std::vector<CurvePoint> q;
+    for (double t : {2.0, 4.0, 8.0, 16.0}) q.push_back({t, 0.3 / std::sqrt(t)});
+    EXPECT_NEAR(*fitLogLogSlope(q), -0.5, 1e-12);
+    EXPECT_FALSE(fitLogLogSlope({q[0]}));
+}
+
+TEST(CurveAnalysis, PointsPreferTrueError) {
+    ConvergenceLog log;
+    ConvergenceRecord a, b;
+    a.seconds = 1;
+    a.estRelMSE = 0.2;
+    a.relMSE = 0.1;
+    b.seconds = 2;
+    b.estRelMSE = 0.1;
+    b.relMSE = 0.05;
+    log.records = {a, b};
+    bool used = false;
+    auto p = curvePoints(log, &used);
+    EXPECT_TRUE(used);
+    ASSERT_EQ(p.size(), 2u);
+    EXPECT_DOUBLE_EQ(p[0].error, 0.1);
+    log.records[1].relMSE = kNoValue;
+    p = curvePoints(log, &used);
+    EXPECT_FALSE(used);
+    EXPECT_DOUBLE_EQ(p[0].error, 0.2);
+}
+
+namespace {
+// Synthetic passes: every pixel's pass value is mu + N(0, sigma² / W_k) with a random pass
+// weight W_k, so the merged pixel has variance sigma² / Σ W_k exactly.
+struct Synth {
+    int w = 64, h = 64, tile = 32;
+    std::vector<double> mu, sigma;  // per pixel (same in all channels)
+};
+
+void addPasses(const Synth& s, ErrorEstimator& est, int passes, std::mt19937_64& rng,
+               std::vector<double>& totalW, bool unequal) {
+    std::normal_distribution<double> n01;
+    std::uniform_real_distribution<double> u(0.5, 1.5);
+    for (int k = 0; k < passes; ++k)
+        for (int ty = 0; ty < s.h; ty += s.tile)
+            for (int tx = 0; tx < s.w; tx += s.tile) {
+                WeightedTile t;
+                t.allocate(Rect{tx, ty, tx + s.tile, ty + s.tile}, 0, s.w, s.h);
+                // Passes of different sizes (e.g. adaptive rounds) carry different weight.
+                double scale = unequal ? (k % 2 ? 4.0 : 1.0) : 1.0;
+                for (int y = ty; y < ty + s.tile; ++y)
+                    for (int x = tx; x < tx + s.tile; ++x) {
+                        size_t i = size_t(y) * s.w + x;
+                        double W = scale * u(rng);
+                        totalW[i] += W;
+                        float* p = &t.rgbw[t.index(x, y) * 4];
+                        for (int c = 0; c < 3; ++c)
+                            p[c] = float(W * (s.mu[i] + s.sigma[i] / std::sqrt(W) * n01(rng)));
+                        p[3] = float(W);
+                        t.count[t.index(x, y)] = 1;
+                    }
+                est.add(t);
+            }
+}
+
+double expectedRelMSE(const Synth& s, const std::vector<double>& W, const Rect& r) {
+    double e = 0;
+    for (int y = r.y0; y < r.y1; ++y)
+        for (int x = r.x0; x < r.x1; ++x) {
+            size_t i = size_t(y) * s.w + x;
+            e += s.sigma[i] * s.sigma[i] / W[i] / (s.mu[i] * s.mu[i] + 0.01);
+        }
+    return e / double(r.area());
+}
+}  // namespace
+
+TEST(ErrorEstimator, SyntheticKnownVariance) {
+    for (bool unequal : {false, true}) {
+        Synth s;
+        s.mu.resize(size_t(s.w) * s.h);
+        s.sigma.resize(s.mu.size());
+        for (int y = 0; y < s.h; ++y)
+            for (int x = 0; x < s.w; ++x) {
+                size_t i = size_t(y) * s.w + x;
+                s.mu[i] = 0.1 + 0.01 * x;  // from dark (the 0.01 term matters) to bright
+                // Tiles differ in noise by 3x so that tileRelMSE must tell them apart.
+                s.sigma[i] = (x < 32 ? 0.04 : 0.12) * (1 + 0.005 * y);
+            }
+        ErrorEstimator est(s.w, s.h);
+        std::mt19937_64 rng(12345);
+        std::vector<double> W(s.mu.size(), 0.0);
+        addPasses(s, est, 1, rng, W, unequal);
+        EXPECT_TRUE(std::isnan(est.estimatedRelMSE())) << "one pass gives no estimate";
+        addPasses(s, est, 15, rng, W, unequal);
+        EXPECT_EQ(est.minPasses(Rect{0, 0, 64, 64}), 16u);
+        // 4096 pixels x 3 channels x 15 degrees of freedom: the relative standard deviation
+        // of the image estimate is ~0.4% (~0.7% per tile), so ±4% (±5% per tile) are
+        // >5-sigma bounds. The denominator's bias terms are O(var / (mu² + 0.01)) < 1% here.
+        double want = expectedRelMSE(s, W, Rect{0, 0, 64, 64});
+        EXPECT_NEAR(est.estimatedRelMSE() / want, 1.0, 0.04) << "unequal=" << unequal;
+        for (Rect r : {Rect{0, 0, 32, 32}, Rect{32, 0, 64, 32}, Rect{0, 32, 32, 64}}) {
+            double wt = expectedRelMSE(s, W, r);
+            EXPECT_NEAR(est.tileRelMSE(r) / wt, 1.0, 0.05) << r.x0 << "," << r.y0;
+        }
+        // The merge is the plain weighted mean.
+        Image img = est.resolve();
+        EXPECT_NEAR(img.at(5, 5)[1], s.mu[5 * 64 + 5], 0.05);
+    }
+}
+
+TEST(ErrorEstimator, ConstantImageHasNoError) {
+    ErrorEstimator est(8, 8);
+    for (int k = 0; k < 4; ++k) {
+        WeightedTile t;
+        t.allocate(Rect{0, 0, 8, 8}, 0, 8, 8);
+        for (size_t i = 0; i < t.pixelCount(); ++i) {
+            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = 0.3f * float(k + 1);
+            t.rgbw[i * 4 + 3] = float(k + 1);
+        }
+        est.add(t);
+    }
+    EXPECT_NEAR(est.estimatedRelMSE(), 0.0, 1e-12);
+}
+
+TEST(ErrorEstimator, RejectsForeignTiles) {
+    ErrorEstimator est(8, 8);
+    WeightedTile t;
+    t.allocate(Rect{0, 0, 4, 4}, 0, 16, 16);
+    EXPECT_THROW(est.add(t), Error);
+}
