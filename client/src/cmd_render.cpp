@@ -63,6 +63,10 @@ public:
                                    ? std::filesystem::path(out).replace_extension("").string() +
                                          ".convergence.csv"
                                    : a.log;
+            namespace fs = std::filesystem;
+            meta_.image = fs::relative(fs::absolute(out),
+                                       fs::absolute(fs::path(path)).parent_path())
+                              .string();
             writer_.open(path, meta_);
         }
         cpu0_ = processCpuSeconds();

@@ -62,6 +62,7 @@ void ConvergenceLogWriter::open(const std::string& path, const ConvergenceMeta& 
     out_ << "# scene=" << clean(meta.scene) << "\n";
     out_ << "# integrator=" << clean(meta.integrator) << "\n";
     if (!meta.label.empty()) out_ << "# label=" << clean(meta.label) << "\n";
+    if (!meta.image.empty()) out_ << "# image=" << clean(meta.image) << "\n";
     if (!meta.reference.empty()) out_ << "# reference=" << clean(meta.reference) << "\n";
     if (hasValue(meta.referenceSelfRelMSE))
         out_ << "# reference_self_relmse=" << num(meta.referenceSelfRelMSE) << "\n";
@@ -105,6 +106,7 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
             else if (k == "label") log.meta.label = v;
             else if (k == "source") log.meta.source = v;
             else if (k == "reference") log.meta.reference = v;
+            else if (k == "image") log.meta.image = v;
             else if (k == "reference_self_relmse") log.meta.referenceSelfRelMSE = std::atof(v.c_str());
             continue;
         }
@@ -153,6 +155,7 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
         r.relMSE = dbl("relmse");
         r.mse = dbl("mse");
         r.invalidSamples = u64("invalid_samples");
+        r.curve = get("curve");
         if (log.meta.integrator.empty()) log.meta.integrator = get("integrator");
         if (log.meta.label.empty() && get("curve") != log.meta.integrator) log.meta.label = get("curve");
         log.records.push_back(r);

@@ -3,3 +3,11 @@ include(GoogleTest)
 add_executable(tessera_convergence_unit unit_convergence.cpp)
 target_link_libraries(tessera_convergence_unit PRIVATE tessera_common GTest::gtest_main)
 gtest_discover_tests(tessera_convergence_unit PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# `tessera report` on a committed log, without the plot (no venv needed): the table row must
+# carry the fitted slope and the efficiency of that log.
+add_test(NAME convergence.report_table
+  COMMAND tessera report ${CMAKE_CURRENT_SOURCE_DIR}/data/sample.convergence.csv
+          -o ${CMAKE_CURRENT_BINARY_DIR}/report-table --no-plot)
+set_tests_properties(convergence.report_table PROPERTIES LABELS unit
+  PASS_REGULAR_EXPRESSION "\\| direct_ems \\| box.xml \\| true \\| 8 \\| 16.0 \\| [0-9.]+ \\| 0.003631 \\| [^|]+\\| – \\| [0-9.]+ \\| -0.9[0-9] \\|")

@@ -27,6 +27,7 @@ struct ConvergenceRecord {
     double relMSE = kNoValue;     // against the reference, when there is one
     double mse = kNoValue;
     uint64_t invalidSamples = 0;
+    std::string curve;  // set by readConvergenceLog (a merged CSV holds several curves)
 };
 
 // Written as `# key=value` lines before the CSV header.
@@ -35,6 +36,7 @@ struct ConvergenceMeta {
     double referenceSelfRelMSE = kNoValue;  // the reference's own noise (split halves)
     std::string label;                       // curve name in reports; default: integrator
     std::string source = "render";           // "render" or "farm"
+    std::string image;                       // the output EXR, relative to the log's folder
     std::string curveName() const { return label.empty() ? integrator : label; }
 };
 
