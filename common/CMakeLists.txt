@@ -8,7 +8,8 @@ add_library(tessera_common STATIC
   src/tiling.cpp
   src/convergence.cpp
   src/error_estimator.cpp
+  src/digest.cpp
 )
 target_include_directories(tessera_common PUBLIC include)
-target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE OpenImageIO::OpenImageIO)
+target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE OpenImageIO::OpenImageIO OpenSSL::Crypto)
 target_compile_definitions(tessera_common PUBLIC TESSERA_VERSION="${PROJECT_VERSION}")

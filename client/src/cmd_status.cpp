@@ -1,0 +1,77 @@
+// `tessera status [JOB]`: one job in detail, or a summary of the farm.
+#include <fmt/format.h>
+
+#include <map>
+
+#include "farm_client.h"
+
+namespace tessera::cli {
+
+namespace {
+struct StatusArgs {
+    std::string job, address;
+    bool json = false;
+};
+
+int status(const StatusArgs& a) {
+    FarmClient fc(a.address);
+    if (!a.job.empty()) {
+        v1::JobInfo j = fc.getJob(a.job);
+        if (a.json) {
+            std::printf("%s\n", toJson(j).dump(2).c_str());
+            return kOk;
+        }
+        fmt::print("job        {} ({})\n", j.job_id(), j.name());
+        fmt::print("state      {}\n", farm::stateName(j.state()));
+        fmt::print("image      {}x{}, {} spp, seed {}, {}, priority {}\n", j.width(), j.height(),
+                   j.spp(), j.seed(), j.integrator_name(), j.priority());
+        fmt::print("units      {} tiles of {} px x {} passes = {}\n", j.tiles(), j.tile_size(),
+                   j.passes(), j.units_total());
+        fmt::print("progress   {} ({} leased)\n", progressText(j), j.units_leased());
+        fmt::print("time       {:.2f}s rendering\n", j.render_seconds());
+        fmt::print("dropped    {} late/duplicate results, {} failed attempts, {} invalid samples\n",
+                   j.duplicates_dropped(), j.failed_attempts(), j.invalid_samples());
+        if (!j.error().empty()) fmt::print("error      {}\n", j.error());
+        return kOk;
+    }
+    v1::ListJobsReply jobs;
+    v1::ListWorkersReply workers;
+    {
+        auto ctx = FarmClient::context(10);
+        fc.check(fc.stub().ListJobs(ctx.get(), {}, &jobs), "ListJobs");
+    }
+    {
+        auto ctx = FarmClient::context(10);
+        fc.check(fc.stub().ListWorkers(ctx.get(), {}, &workers), "ListWorkers");
+    }
+    std::map<std::string, int> byState;
+    for (auto& j : jobs.jobs()) ++byState[farm::stateName(j.state())];
+    int online = 0;
+    for (auto& w : workers.workers()) online += w.online();
+    if (a.json) {
+        nlohmann::json o{{"coordinator", fc.address()},
+                         {"jobs", byState},
+                         {"workers_online", online},
+                         {"workers_known", workers.workers_size()}};
+        std::printf("%s\n", o.dump(2).c_str());
+        return kOk;
+    }
+    fmt::print("coordinator {}: {} jobs", fc.address(), jobs.jobs_size());
+    for (auto& [s, n] : byState) fmt::print(", {} {}", n, s);
+    fmt::print("; {} of {} workers online\n", online, workers.workers_size());
+    return kOk;
+}
+}  // namespace
+
+static void addStatusCommand(CLI::App& app, std::function<int()>& run) {
+    auto a = std::make_shared<StatusArgs>();
+    CLI::App* c = app.add_subcommand("status", "Show a job, or a summary of the farm");
+    c->add_option("job", a->job, "Job id");
+    addCoordinatorOption(c, a->address);
+    c->add_flag("--json", a->json, "Machine-readable output");
+    c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return status(*a); }); }; });
+}
+
+TESSERA_COMMAND(21, addStatusCommand);
+
+}  // namespace tessera::cli

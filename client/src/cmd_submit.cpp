@@ -1,0 +1,217 @@
+// `tessera submit`: send a scene to the farm. Only the XML and the files it references are
+// hashed and offered, and only what the coordinator lacks is uploaded.
+#include <fmt/format.h>
+
+#include <pugixml.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "farm_client.h"
+#include "scene/parser.h"
+#include "scene/scene.h"
+#include "tessera/digest.h"
+#include "tessera/error.h"
+
+namespace tessera::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct SubmitArgs {
+    std::string scene, address, output, integrator, name;
+    uint64_t spp = 0, passSpp = 0, seed = 0;
+    int tile = 32, priority = 0;
+    bool wait = false, noValidate = false;
+};
+
+struct LocalFile {
+    std::string rel;   // path in the manifest, relative to the scene's folder
+    std::string path;  // where it is here
+    Digest digest;
+};
+
+// What a scene needs from a light read of its XML when it is not parsed here.
+struct SceneFacts {
+    int width = 1280, height = 720;
+    uint64_t spp = 1;
+    std::string integrator;
+};
+
+SceneFacts readFactsFromXml(const std::string& path) {
+    pugi::xml_document doc;
+    if (!doc.load_file(path.c_str())) throw SceneError(SourceLoc{path, 0, 0}, "not a valid XML file");
+    SceneFacts f;
+    if (auto n = doc.select_node("//camera/integer[@name='width']")) f.width = n.node().attribute("value").as_int();
+    if (auto n = doc.select_node("//camera/integer[@name='height']")) f.height = n.node().attribute("value").as_int();
+    if (auto n = doc.select_node("//sampler/integer[@name='sampleCount']"))
+        f.spp = n.node().attribute("value").as_ullong();
+    if (auto n = doc.select_node("/scene/integrator")) f.integrator = n.node().attribute("type").value();
+    return f;
+}
+
+std::string manifestPath(const fs::path& file, const fs::path& sceneDir) {
+    fs::path rel = fs::weakly_canonical(file).lexically_relative(fs::weakly_canonical(sceneDir));
+    if (rel.empty() || *rel.begin() == "..")
+        throw FarmError(kUsage, fmt::format("{} lies outside the scene's folder {}; the farm ships "
+                                            "only files inside it",
+                                            file.string(), sceneDir.string()));
+    return rel.generic_string();
+}
+
+void upload(FarmClient& fc, const std::vector<const LocalFile*>& files) {
+    v1::UploadBlobsReply rep;
+    auto ctx = FarmClient::context(600);
+    auto writer = fc.stub().UploadBlobs(ctx.get(), &rep);
+    std::string buf(1 << 20, '\0');
+    for (const LocalFile* f : files) {
+        std::ifstream in(f->path, std::ios::binary);
+        if (!in) throw FarmError(kFailed, fmt::format("cannot read {}", f->path));
+        uint64_t sent = 0;
+        do {
+            in.read(buf.data(), std::streamsize(buf.size()));
+            size_t n = size_t(in.gcount());
+            v1::UploadBlobsRequest msg;
+            *msg.mutable_digest() = farm::toProto(f->digest);
+            msg.set_data(buf.substr(0, n));
+            sent += n;
+            if (!writer->Write(msg)) break;
+        } while (in && sent < f->digest.size);
+        if (sent != f->digest.size)
+            throw FarmError(kFailed, fmt::format("{} changed while it was being uploaded", f->path));
+    }
+    writer->WritesDone();
+    fc.check(writer->Finish(), "UploadBlobs");
+}
+
+int submit(const SubmitArgs& a) {
+    const fs::path scenePath(a.scene);
+    const fs::path sceneDir = scenePath.parent_path().empty() ? fs::path(".") : scenePath.parent_path();
+    SceneFacts facts;
+    try {
+        if (a.noValidate) {
+            facts = readFactsFromXml(a.scene);
+        } else {
+            // Parsing here catches a broken scene (a missing mesh, a typo) before anything is
+            // uploaded, with the file:line:col of the problem.
+            ParseOptions po;
+            po.integratorOverride = a.integrator;
+            po.sampleCountOverride = uint32_t(a.spp);
+            auto scene = loadScene(a.scene, po);
+            facts.width = scene->camera()->width();
+            facts.height = scene->camera()->height();
+            facts.spp = scene->sampler()->sampleCount();
+            facts.integrator = scene->integrator()->pluginName();
+        }
+    } catch (const Error& e) {
+        throw FarmError(kUsage, fmt::format("the scene cannot be submitted: {}", e.what()));
+    }
+    if (!a.integrator.empty()) facts.integrator = a.integrator;
+    uint64_t spp = a.spp ? a.spp : facts.spp;
+
+    std::vector<LocalFile> files;
+    files.push_back({scenePath.filename().generic_string(), a.scene, {}});
+    for (const std::string& f : listReferencedFiles(a.scene)) {
+        if (!fs::is_regular_file(f))
+            throw FarmError(kUsage, fmt::format("the scene references {}, which does not exist", f));
+        files.push_back({manifestPath(f, sceneDir), f, {}});
+    }
+    uint64_t totalBytes = 0;
+    for (auto& f : files) {
+        f.digest = digestOfFile(f.path);
+        totalBytes += f.digest.size;
+    }
+
+    FarmClient fc(a.address);
+    v1::FindMissingBlobsRequest fr;
+    for (auto& f : files) *fr.add_digests() = farm::toProto(f.digest);
+    v1::FindMissingBlobsReply missing;
+    {
+        auto ctx = FarmClient::context(10);
+        fc.check(fc.stub().FindMissingBlobs(ctx.get(), fr, &missing), "FindMissingBlobs");
+    }
+    std::vector<const LocalFile*> toSend;
+    uint64_t sendBytes = 0;
+    for (const auto& m : missing.missing())
+        for (auto& f : files)
+            if (f.digest == farm::fromProto(m)) {
+                // One scene may name the same bytes under two paths: send them once.
+                bool dup = false;
+                for (auto* s : toSend) dup |= s->digest == f.digest;
+                if (!dup) {
+                    toSend.push_back(&f);
+                    sendBytes += f.digest.size;
+                }
+                break;
+            }
+    if (!toSend.empty()) upload(fc, toSend);
+    std::fprintf(stderr, "uploaded %zu of %zu files (%llu of %llu bytes)\n", toSend.size(),
+                 files.size(), (unsigned long long)sendBytes, (unsigned long long)totalBytes);
+
+    v1::SubmitJobRequest sr;
+    v1::JobSpec* s = sr.mutable_spec();
+    s->set_name(a.name);
+    v1::SceneManifest* m = s->mutable_manifest();
+    for (size_t i = 0; i < files.size(); ++i) {
+        v1::SceneFile* sf = i == 0 ? m->mutable_scene() : m->add_files();
+        sf->set_path(files[i].rel);
+        *sf->mutable_digest() = farm::toProto(files[i].digest);
+    }
+    s->set_width(facts.width);
+    s->set_height(facts.height);
+    s->set_spp(spp);
+    s->set_seed(a.seed);
+    s->set_tile_size(a.tile);
+    s->set_pass_spp(a.passSpp);
+    s->set_integrator(a.integrator);
+    s->set_integrator_name(facts.integrator);
+    s->set_priority(a.priority);
+    v1::SubmitJobReply rep;
+    {
+        auto ctx = FarmClient::context(30);
+        fc.check(fc.stub().SubmitJob(ctx.get(), sr, &rep), "SubmitJob");
+    }
+    std::printf("%s\n", rep.job_id().c_str());
+    std::fflush(stdout);
+    if (!a.wait) return kOk;
+
+    v1::JobInfo fin = watchWithProgress(fc, rep.job_id());
+    int code = exitForJob(fin);
+    if (code != kOk) return code;
+    std::string out = a.output;
+    if (out.empty()) out = scenePath.filename().replace_extension(".exr").string();
+    fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_EXR, out);
+    std::string png = fs::path(out).replace_extension(".png").string();
+    fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_PNG, png);
+    std::fprintf(stderr, "%s: done, %ux%u %llu spp %s in %.2fs -> %s\n", rep.job_id().c_str(),
+                 fin.width(), fin.height(), (unsigned long long)fin.spp(),
+                 fin.integrator_name().c_str(), fin.render_seconds(), out.c_str());
+    return kOk;
+}
+
+}  // namespace
+
+static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
+    auto a = std::make_shared<SubmitArgs>();
+    CLI::App* c = app.add_subcommand("submit", "Submit a scene to a farm; prints the job id");
+    c->add_option("scene", a->scene, "Scene XML file (Nori format)")->required()->check(CLI::ExistingFile);
+    addCoordinatorOption(c, a->address);
+    c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)");
+    c->add_option("--tile", a->tile, "Tile size in pixels")->check(CLI::PositiveNumber);
+    c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)");
+    c->add_option("--seed", a->seed, "Random seed");
+    c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
+    c->add_option("--priority", a->priority, "Higher runs first");
+    c->add_option("--name", a->name, "Job name (default: the scene's file name)");
+    c->add_flag("--wait", a->wait, "Wait with a progress bar and write the result");
+    c->add_option("-o,--output", a->output, "With --wait: output EXR (default: <scene>.exr; a PNG is written beside it)");
+    c->add_flag("--no-validate", a->noValidate,
+                "Do not parse the scene here (e.g. when the workers have plugins this client "
+                "lacks); its size, spp and integrator are read from the XML");
+    c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return submit(*a); }); }; });
+}
+
+TESSERA_COMMAND(20, addSubmitCommand);
+
+}  // namespace tessera::cli

@@ -1,0 +1,220 @@
+#include "farm_client.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "progress.h"
+
+namespace tessera::cli {
+
+namespace {
+constexpr int kMaxMessageBytes = 64 << 20;
+}
+
+FarmClient::FarmClient(const std::string& address) : address_(address) {
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(kMaxMessageBytes);
+    args.SetMaxSendMessageSize(kMaxMessageBytes);
+    channel_ = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+    stub_ = v1::ClientService::NewStub(channel_);
+}
+
+std::unique_ptr<grpc::ClientContext> FarmClient::context(double seconds) {
+    auto ctx = std::make_unique<grpc::ClientContext>();
+    if (seconds > 0)
+        ctx->set_deadline(std::chrono::system_clock::now() +
+                          std::chrono::milliseconds(int64_t(seconds * 1000)));
+    return ctx;
+}
+
+void FarmClient::check(const grpc::Status& s, const std::string& what) const {
+    if (s.ok()) return;
+    switch (s.error_code()) {
+        case grpc::StatusCode::UNAVAILABLE:
+        case grpc::StatusCode::DEADLINE_EXCEEDED:
+            throw FarmError(kUnreachable, fmt::format("cannot reach the coordinator at {} ({}): {}",
+                                                      address_, what, s.error_message()));
+        case grpc::StatusCode::INVALID_ARGUMENT:
+            throw FarmError(kUsage, fmt::format("{}: {}", what, s.error_message()));
+        default:
+            throw FarmError(kFailed, fmt::format("{}: {}", what, s.error_message()));
+    }
+}
+
+v1::JobInfo FarmClient::getJob(const std::string& id) {
+    v1::GetJobRequest req;
+    req.set_job_id(id);
+    v1::GetJobReply rep;
+    auto ctx = context(10);
+    check(stub_->GetJob(ctx.get(), req, &rep), "GetJob");
+    return rep.job();
+}
+
+v1::JobInfo FarmClient::watch(
+    const std::string& id,
+    const std::function<void(const v1::WatchJobReply&, const v1::JobInfo&)>& onEvent) {
+    uint64_t last = 0;
+    int failures = 0;
+    v1::JobInfo info = getJob(id);
+    for (;;) {
+        v1::WatchJobRequest req;
+        req.set_job_id(id);
+        req.set_from_sequence(last);
+        auto ctx = context(0);
+        auto reader = stub_->WatchJob(ctx.get(), req);
+        v1::WatchJobReply ev;
+        while (reader->Read(&ev)) {
+            failures = 0;
+            last = ev.sequence();
+            info.set_state(ev.state());
+            info.set_units_done(ev.units_done());
+            info.set_units_total(ev.units_total());
+            info.set_spp_reached(ev.spp_reached());
+            onEvent(ev, info);
+        }
+        grpc::Status s = reader->Finish();
+        if (s.ok()) return getJob(id);
+        if (s.error_code() != grpc::StatusCode::UNAVAILABLE || ++failures > 20) check(s, "WatchJob");
+        std::this_thread::sleep_for(std::chrono::milliseconds(250 * failures));
+    }
+}
+
+uint64_t FarmClient::fetch(const std::string& id, bool partial, v1::ResultFormat format,
+                           const std::string& path, bool* final) {
+    v1::FetchResultRequest req;
+    req.set_job_id(id);
+    req.set_partial(partial);
+    req.set_format(format);
+    auto ctx = context(300);
+    auto reader = stub_->FetchResult(ctx.get(), req);
+    std::string data;
+    v1::FetchResultReply chunk;
+    uint64_t spp = 0;
+    bool first = true, fin = false;
+    while (reader->Read(&chunk)) {
+        if (first) {
+            spp = chunk.spp_reached();
+            fin = chunk.final();
+            first = false;
+        }
+        data += chunk.data();
+    }
+    check(reader->Finish(), "FetchResult");
+    if (auto dir = std::filesystem::path(path).parent_path(); !dir.empty())
+        std::filesystem::create_directories(dir);
+    std::string tmp = path + ".part";
+    {
+        std::ofstream out(tmp, std::ios::binary);
+        out.write(data.data(), std::streamsize(data.size()));
+        if (!out) throw FarmError(kFailed, fmt::format("cannot write {}", path));
+    }
+    std::filesystem::rename(tmp, path);
+    if (final) *final = fin;
+    return spp;
+}
+
+void addCoordinatorOption(CLI::App* c, std::string& address) {
+    address = farm::defaultCoordinatorAddress();
+    c->add_option("--coordinator", address,
+                  fmt::format("Coordinator address (default: $TESSERA_COORDINATOR, else "
+                              "127.0.0.1:{})",
+                              farm::kDefaultPort));
+}
+
+int runFarmCommand(const std::function<int()>& f) {
+    try {
+        return f();
+    } catch (const FarmError& e) {
+        std::fprintf(stderr, "tessera: error: %s\n", e.what());
+        return e.code();
+    }
+}
+
+nlohmann::json toJson(const v1::JobInfo& j) {
+    return {{"job_id", j.job_id()},
+            {"name", j.name()},
+            {"state", farm::stateName(j.state())},
+            {"priority", j.priority()},
+            {"width", j.width()},
+            {"height", j.height()},
+            {"spp", j.spp()},
+            {"seed", j.seed()},
+            {"tile_size", j.tile_size()},
+            {"tiles", j.tiles()},
+            {"passes", j.passes()},
+            {"units_total", j.units_total()},
+            {"units_done", j.units_done()},
+            {"units_leased", j.units_leased()},
+            {"passes_done", j.passes_done()},
+            {"spp_reached", j.spp_reached()},
+            {"error", j.error()},
+            {"duplicates_dropped", j.duplicates_dropped()},
+            {"failed_attempts", j.failed_attempts()},
+            {"invalid_samples", j.invalid_samples()},
+            {"submitted_unix", j.submitted_unix()},
+            {"started_unix", j.started_unix()},
+            {"finished_unix", j.finished_unix()},
+            {"render_seconds", j.render_seconds()},
+            {"integrator", j.integrator_name()}};
+}
+
+nlohmann::json toJson(const v1::WorkerInfo& w) {
+    return {{"worker_id", w.worker_id()},   {"name", w.name()},
+            {"threads", w.threads()},       {"memory_bytes", w.memory_bytes()},
+            {"version", w.version()},       {"online", w.online()},
+            {"leases", w.leases()},         {"units_done", w.units_done()},
+            {"units_failed", w.units_failed()}, {"last_seen_unix", w.last_seen_unix()}};
+}
+
+std::string progressText(const v1::JobInfo& j) {
+    double f = j.units_total() ? double(j.units_done()) / j.units_total() : 0;
+    return fmt::format("{:.0f}% {}/{} passes {}/{} units {} spp", f * 100, j.passes_done(),
+                       j.passes(), j.units_done(), j.units_total(), j.spp_reached());
+}
+
+v1::JobInfo watchWithProgress(FarmClient& fc, const std::string& id) {
+    v1::JobInfo base = fc.getJob(id);
+    ProgressBar bar(id);
+    const bool tty = isatty(fileno(stderr)) != 0;
+    const uint32_t tiles = std::max(1u, base.tiles());
+    auto t0 = std::chrono::steady_clock::now();
+    uint32_t doneAtStart = base.units_done();
+    uint64_t lastSpp = base.spp_reached();
+    v1::JobInfo fin = fc.watch(id, [&](const v1::WatchJobReply& e, const v1::JobInfo& j) {
+        double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        double rate = secs > 0 ? (j.units_done() - doneAtStart) / secs : 0;
+        uint32_t passes = j.units_done() / tiles;
+        std::string extra = fmt::format("pass {}/{} units {}/{} {} spp {:.1f} units/s", passes,
+                                        base.passes(), j.units_done(), j.units_total(),
+                                        j.spp_reached(), rate);
+        if (e.error_estimate() >= 0) extra += fmt::format(" err~{:.3g}", e.error_estimate());
+        if (tty) {
+            bar.update(j.units_total() ? double(j.units_done()) / j.units_total() : 0, extra);
+        } else if (e.kind() == v1::EVENT_KIND_STATE ||
+                   (e.kind() == v1::EVENT_KIND_UNIT_DONE && j.spp_reached() != lastSpp)) {
+            std::fprintf(stderr, "%s: %s %s\n", id.c_str(), farm::stateName(e.state()).c_str(),
+                         extra.c_str());
+        }
+        lastSpp = j.spp_reached();
+    });
+    bar.finish();
+    return fin;
+}
+
+int exitForJob(const v1::JobInfo& j) {
+    if (j.state() == v1::JOB_STATE_DONE) return kOk;
+    if (j.state() == v1::JOB_STATE_FAILED)
+        std::fprintf(stderr, "tessera: job %s failed: %s\n", j.job_id().c_str(), j.error().c_str());
+    else
+        std::fprintf(stderr, "tessera: job %s is %s\n", j.job_id().c_str(),
+                     farm::stateName(j.state()).c_str());
+    return kFailed;
+}
+
+}  // namespace tessera::cli

@@ -1,0 +1,70 @@
+// What the farm subcommands share: the connection, error → exit-code mapping, JSON views,
+// the progress watcher and result download.
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "tessera/farm.h"
+#include "tessera/v1/client.grpc.pb.h"
+
+namespace tessera::cli {
+
+// An error that ends a farm command with a given exit code.
+class FarmError : public std::runtime_error {
+public:
+    FarmError(int code, const std::string& msg) : std::runtime_error(msg), code_(code) {}
+    int code() const { return code_; }
+
+private:
+    int code_;
+};
+
+class FarmClient {
+public:
+    explicit FarmClient(const std::string& address);
+    v1::ClientService::Stub& stub() { return *stub_; }
+    const std::string& address() const { return address_; }
+    // Throws FarmError: kUnreachable when the coordinator cannot be reached, kFailed (or
+    // kUsage for a bad request) otherwise.
+    void check(const grpc::Status& s, const std::string& what) const;
+    // A context with a deadline (seconds; 0: none).
+    static std::unique_ptr<grpc::ClientContext> context(double seconds = 30);
+
+    v1::JobInfo getJob(const std::string& id);
+    // Follows a job's events until it ends (reconnecting and resuming from the last sequence
+    // if the stream breaks); calls `onEvent` for each, returns the final job info.
+    v1::JobInfo watch(const std::string& id, const std::function<void(const v1::WatchJobReply&,
+                                                                      const v1::JobInfo&)>& onEvent);
+    // Downloads the result into `path`; returns spp reached. `format` EXR or PNG.
+    uint64_t fetch(const std::string& id, bool partial, v1::ResultFormat format,
+                   const std::string& path, bool* final = nullptr);
+
+private:
+    std::string address_;
+    std::shared_ptr<grpc::Channel> channel_;
+    std::unique_ptr<v1::ClientService::Stub> stub_;
+};
+
+// Adds --coordinator to a subcommand, defaulting to $TESSERA_COORDINATOR or the local port.
+void addCoordinatorOption(CLI::App* c, std::string& address);
+// Runs a farm command, turning FarmError into its exit code and message.
+int runFarmCommand(const std::function<int()>& f);
+
+nlohmann::json toJson(const v1::JobInfo& j);
+nlohmann::json toJson(const v1::WorkerInfo& w);
+// "42% 3/8 passes 120/320 units 24 spp"
+std::string progressText(const v1::JobInfo& j);
+// Watches with a progress bar (a line per pass when stderr is not a terminal); returns the
+// final job info.
+v1::JobInfo watchWithProgress(FarmClient& fc, const std::string& id);
+// Exit code for a job that ended in `j`'s state, after printing why when it did not succeed.
+int exitForJob(const v1::JobInfo& j);
+
+}  // namespace tessera::cli

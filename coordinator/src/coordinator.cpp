@@ -1,0 +1,677 @@
+#include "coordinator.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "tessera/error.h"
+#include "tessera/weighted_tile.h"
+
+namespace tessera::coord {
+
+namespace fs = std::filesystem;
+using grpc::Status;
+using grpc::StatusCode;
+
+namespace {
+
+// A manifest path must stay inside the job's folder when a worker materialises it.
+bool safeRelativePath(const std::string& p) {
+    if (p.empty() || p.front() == '/' || p.find('\\') != std::string::npos) return false;
+    fs::path path(p);
+    for (const auto& part : path)
+        if (part == ".." || part == "." || part.empty()) return false;
+    return true;
+}
+
+std::string readWhole(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    if (!in) throwError("cannot read {}", p.string());
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return std::move(ss).str();
+}
+
+// Relative RMS difference of two images: how much the last pass moved the estimate.
+double relativeChange(const Image& a, const Image& b) {
+    if (a.rgb.size() != b.rgb.size() || a.rgb.empty()) return -1;
+    double s = 0;
+    for (size_t i = 0; i < a.rgb.size(); ++i) {
+        double d = double(a.rgb[i]) - double(b.rgb[i]);
+        double r = double(b.rgb[i]);
+        s += d * d / (r * r + 0.01);
+    }
+    return std::sqrt(s / double(a.rgb.size()));
+}
+
+}  // namespace
+
+Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store)
+    : opts_(std::move(opts)), store_(std::move(store)), blobs_(opts_.stateDir / "blobs"),
+      resultsDir_(opts_.stateDir / "results"), tmpDir_(opts_.stateDir / "tmp") {
+    fs::create_directories(resultsDir_);
+    fs::create_directories(tmpDir_);
+    std::random_device rd;
+    instance_ = fmt::format("{:04x}", rd() & 0xffff);
+    reaper_ = std::thread([this] {
+        auto period = std::max(std::chrono::milliseconds(20), opts_.leaseTtl / 10);
+        std::unique_lock<std::mutex> lk(mu_);
+        while (!stopping_) {
+            workCv_.wait_for(lk, period);
+            if (stopping_) break;
+            lk.unlock();
+            expireLeases();
+            lk.lock();
+        }
+    });
+}
+
+Coordinator::~Coordinator() {
+    shutdown();
+    if (reaper_.joinable()) reaper_.join();
+}
+
+void Coordinator::shutdown() {
+    std::lock_guard<std::mutex> g(mu_);
+    stopping_ = true;
+    workCv_.notify_all();
+    eventCv_.notify_all();
+}
+
+Coordinator::Job* Coordinator::findJob(const std::string& id) {
+    auto it = jobs_.find(id);
+    return it == jobs_.end() ? nullptr : it->second.get();
+}
+
+Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
+    v1::JobSpec spec = specIn;
+    if (spec.width() <= 0 || spec.height() <= 0 || spec.width() > 65536 || spec.height() > 65536)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("bad image size {}x{}", spec.width(), spec.height()));
+    if (spec.spp() == 0) return Status(StatusCode::INVALID_ARGUMENT, "spp must be positive");
+    if (spec.tile_size() < 0) return Status(StatusCode::INVALID_ARGUMENT, "bad tile size");
+    if (spec.tile_size() == 0) spec.set_tile_size(32);
+    if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
+    if (!spec.has_manifest() || !spec.manifest().has_scene())
+        return Status(StatusCode::INVALID_ARGUMENT, "the job has no scene");
+    std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
+    for (const auto& f : spec.manifest().files()) files.push_back(&f);
+    std::set<std::string> paths;
+    for (const v1::SceneFile* f : files) {
+        if (!safeRelativePath(f->path()))
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("scene file path '{}' is not a plain relative path inside "
+                                      "the scene's folder",
+                                      f->path()));
+        if (!paths.insert(f->path()).second)
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("scene file '{}' is listed twice", f->path()));
+        Digest d = farm::fromProto(f->digest());
+        if (!isValidSha256Hex(d.sha256))
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("'{}' has a malformed digest", f->path()));
+        if (!blobs_.has(d))
+            return Status(StatusCode::FAILED_PRECONDITION,
+                          fmt::format("blob {} ('{}') has not been uploaded", d.str(), f->path()));
+    }
+
+    auto job = std::make_unique<Job>();
+    try {
+        job->tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
+        job->passes = makePasses(spec.spp(), spec.pass_spp());
+    } catch (const Error& e) {
+        return Status(StatusCode::INVALID_ARGUMENT, e.what());
+    }
+    uint64_t nUnits = uint64_t(job->tiles.size()) * job->passes.size();
+    if (nUnits > opts_.maxUnitsPerJob)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("the job would have {} units (limit {}): use larger tiles or "
+                                  "passes",
+                                  nUnits, opts_.maxUnitsPerJob));
+    if (spec.name().empty()) spec.set_name(fs::path(spec.manifest().scene().path()).filename());
+    job->units.resize(nUnits);
+    for (uint32_t u = 0; u < nUnits; ++u) job->pending.insert(u);
+    job->passDone.assign(job->passes.size(), 0);
+    job->acc.reset(spec.width(), spec.height());
+
+    std::lock_guard<std::mutex> g(mu_);
+    job->order = nextJob_++;
+    job->rec.id = fmt::format("job-{}-{}", instance_, job->order);
+    job->rec.spec = std::move(spec);
+    job->rec.submittedUnix = farm::nowUnix();
+    *jobId = job->rec.id;
+    Job& j = *job;
+    jobs_[j.rec.id] = std::move(job);
+    spdlog::info("job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} priority={}",
+                 j.rec.id, j.rec.spec.name(), j.rec.spec.width(), j.rec.spec.height(),
+                 j.rec.spec.spp(), j.tiles.size(), j.passes.size(), j.rec.spec.priority());
+    setState(j, v1::JOB_STATE_QUEUED, "submitted");
+    workCv_.notify_all();
+    return Status::OK;
+}
+
+void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
+    const auto& s = j.rec.spec;
+    o->set_job_id(j.rec.id);
+    o->set_name(s.name());
+    o->set_state(j.rec.state);
+    o->set_priority(s.priority());
+    o->set_width(s.width());
+    o->set_height(s.height());
+    o->set_spp(s.spp());
+    o->set_seed(s.seed());
+    o->set_tile_size(s.tile_size());
+    o->set_tiles(uint32_t(j.tiles.size()));
+    o->set_passes(uint32_t(j.passes.size()));
+    o->set_units_total(uint32_t(j.units.size()));
+    o->set_units_done(j.done);
+    o->set_units_leased(j.leased);
+    o->set_passes_done(j.passesDone);
+    o->set_spp_reached(j.passesDone ? j.passes[j.passesDone - 1].end : 0);
+    o->set_error(j.rec.error);
+    o->set_duplicates_dropped(j.duplicates);
+    o->set_failed_attempts(j.failedAttempts);
+    o->set_invalid_samples(j.acc.invalidSamples());
+    o->set_submitted_unix(j.rec.submittedUnix);
+    o->set_started_unix(j.rec.startedUnix);
+    o->set_finished_unix(j.rec.finishedUnix);
+    double secs = j.renderSeconds;
+    if (j.rec.state == v1::JOB_STATE_RUNNING)
+        secs = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+    o->set_render_seconds(secs);
+    o->set_integrator_name(s.integrator_name());
+}
+
+void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
+                            const std::string& worker, int unit) {
+    v1::WatchJobReply e;
+    e.set_sequence(j.events.size() + 1);
+    e.set_kind(kind);
+    e.set_state(j.rec.state);
+    if (unit >= 0) {
+        e.set_pass(uint32_t(unit) / uint32_t(j.tiles.size()));
+        e.set_tile(uint32_t(unit) % uint32_t(j.tiles.size()));
+    }
+    e.set_units_done(j.done);
+    e.set_units_total(uint32_t(j.units.size()));
+    e.set_spp_reached(j.passesDone ? j.passes[j.passesDone - 1].end : 0);
+    e.set_error_estimate(j.errorEstimate);
+    e.set_message(message);
+    e.set_time_unix(farm::nowUnix());
+    e.set_worker(worker);
+    j.events.push_back(std::move(e));
+    eventCv_.notify_all();
+}
+
+void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
+    if (s == v1::JOB_STATE_RUNNING) {
+        j.rec.startedUnix = farm::nowUnix();
+        j.startedSteady = Clock::now();
+    }
+    if (farm::isTerminal(s)) {
+        j.rec.finishedUnix = farm::nowUnix();
+        if (j.rec.startedUnix > 0)
+            j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+    }
+    j.rec.state = s;
+    spdlog::info("job={} event=state state={} {}", j.rec.id, farm::stateName(s), message);
+    pushEvent(j, v1::EVENT_KIND_STATE, message);
+    persist(j);
+}
+
+Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    fillInfo(*j, out);
+    return Status::OK;
+}
+
+std::vector<v1::JobInfo> Coordinator::listJobs() {
+    std::lock_guard<std::mutex> g(mu_);
+    std::vector<std::pair<uint64_t, v1::JobInfo>> v;
+    for (auto& [id, j] : jobs_) {
+        v1::JobInfo info;
+        fillInfo(*j, &info);
+        v.emplace_back(j->order, std::move(info));
+    }
+    std::sort(v.begin(), v.end(), [](auto& a, auto& b) { return a.first < b.first; });
+    std::vector<v1::JobInfo> out;
+    for (auto& p : v) out.push_back(std::move(p.second));
+    return out;
+}
+
+void Coordinator::revokeLeasesOf(Job& j) {
+    for (auto it = leases_.begin(); it != leases_.end();) {
+        if (it->second.jobId == j.rec.id) {
+            j.units[it->second.unit].state = UnitState::Pending;
+            spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id,
+                         it->second.unit, it->second.workerId, it->first);
+            it = leases_.erase(it);
+        } else {
+            ++it;
+        }
+    }
+    j.leased = 0;
+    j.pending.clear();
+}
+
+Status Coordinator::cancel(const std::string& id, v1::JobState* state) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    if (!farm::isTerminal(j->rec.state)) {
+        revokeLeasesOf(*j);
+        setState(*j, v1::JOB_STATE_CANCELLED, "cancelled by the client");
+    }
+    *state = j->rec.state;
+    return Status::OK;
+}
+
+Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::time_point until,
+                               std::vector<v1::WatchJobReply>* out, bool* ended) {
+    std::unique_lock<std::mutex> lk(mu_);
+    *ended = false;
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    for (;;) {
+        if (after < j->events.size()) {
+            for (size_t i = after; i < j->events.size(); ++i) out->push_back(j->events[i]);
+            *ended = farm::isTerminal(j->rec.state);
+            return Status::OK;
+        }
+        if (farm::isTerminal(j->rec.state)) {
+            *ended = true;
+            return Status::OK;
+        }
+        if (stopping_) return Status(StatusCode::UNAVAILABLE, "the coordinator is stopping");
+        if (eventCv_.wait_until(lk, until) == std::cv_status::timeout) return Status::OK;
+    }
+}
+
+Metadata Coordinator::metadata(const Job& j) const {
+    const auto& s = j.rec.spec;
+    return {{"tessera.integrator", s.integrator_name()},
+            {"tessera.spp", std::to_string(s.spp())},
+            {"tessera.seed", std::to_string(s.seed())},
+            {"tessera.renderSeconds", fmt::format("{:.3f}", j.renderSeconds)},
+            {"tessera.invalidSamples", std::to_string(j.acc.invalidSamples())},
+            {"tessera.version", TESSERA_VERSION},
+            {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
+            {"tessera.job", j.rec.id}};
+}
+
+Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat format,
+                           std::string* bytes, uint64_t* sppReached, bool* final) {
+    Image img;
+    Metadata meta;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        Job* j = findJob(id);
+        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
+        if (j->rec.state == v1::JOB_STATE_DONE) {
+            *final = true;
+            try {
+                *bytes = readWhole(format == v1::RESULT_FORMAT_PNG ? j->rec.resultPng
+                                                                   : j->rec.resultExr);
+            } catch (const Error& e) {
+                return Status(StatusCode::INTERNAL, e.what());
+            }
+            return Status::OK;
+        }
+        if (!partial)
+            return Status(StatusCode::FAILED_PRECONDITION,
+                          fmt::format("job {} is {}; ask for the partial image instead", id,
+                                      farm::stateName(j->rec.state)));
+        *final = false;
+        img = j->acc.resolve();
+        meta = metadata(*j);
+        meta["tessera.partial"] = "1";
+        meta["tessera.unitsDone"] = std::to_string(j->done);
+    }
+    try {
+        if (format == v1::RESULT_FORMAT_PNG) {
+            *bytes = encodePng(img);
+        } else {
+            static std::atomic<uint64_t> n{0};
+            fs::path tmp = tmpDir_ / fmt::format("partial-{}-{}.exr", id, ++n);
+            writeExr(tmp.string(), img, meta);
+            *bytes = readWhole(tmp);
+            fs::remove(tmp);
+        }
+    } catch (const std::exception& e) {
+        return Status(StatusCode::INTERNAL, e.what());
+    }
+    return Status::OK;
+}
+
+std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
+    std::lock_guard<std::mutex> g(mu_);
+    std::map<std::string, uint32_t> leases;
+    for (auto& [id, l] : leases_) ++leases[l.workerId];
+    std::vector<v1::WorkerInfo> out;
+    auto offline = std::max(opts_.leaseTtl * 3, std::chrono::milliseconds(10000));
+    for (auto& [id, w] : workers_) {
+        v1::WorkerInfo i;
+        i.set_worker_id(id);
+        i.set_name(w.rec.name);
+        i.set_threads(w.rec.threads);
+        i.set_memory_bytes(w.rec.memoryBytes);
+        i.set_version(w.rec.version);
+        i.set_online(Clock::now() - w.lastSeen < offline);
+        i.set_leases(leases[id]);
+        i.set_units_done(w.done);
+        i.set_units_failed(w.failed);
+        i.set_last_seen_unix(w.lastSeenUnix);
+        out.push_back(std::move(i));
+    }
+    return out;
+}
+
+v1::RegisterWorkerReply Coordinator::registerWorker(const v1::RegisterWorkerRequest& req) {
+    std::lock_guard<std::mutex> g(mu_);
+    Worker w;
+    w.rec.id = fmt::format("w-{}-{}", instance_, nextWorker_++);
+    w.rec.name = req.name().empty() ? w.rec.id : req.name();
+    w.rec.threads = req.threads();
+    w.rec.memoryBytes = req.memory_bytes();
+    w.rec.version = req.version();
+    w.lastSeen = Clock::now();
+    w.lastSeenUnix = farm::nowUnix();
+    store_->saveWorker(w.rec);
+    spdlog::info("worker={} event=registered name={} threads={} version={}", w.rec.id,
+                 w.rec.name, w.rec.threads, w.rec.version);
+    v1::RegisterWorkerReply r;
+    r.set_worker_id(w.rec.id);
+    r.set_lease_ttl_ms(uint32_t(opts_.leaseTtl.count()));
+    r.set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, opts_.leaseTtl.count() / 3)));
+    workers_[w.rec.id] = std::move(w);
+    return r;
+}
+
+bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
+    Job* best = nullptr;
+    for (auto& [id, jp] : jobs_) {
+        Job& j = *jp;
+        if (farm::isTerminal(j.rec.state) || j.pending.empty()) continue;
+        auto f = j.workerFailures.find(workerId);
+        if (f != j.workerFailures.end() && f->second >= opts_.blocklistAfter) continue;
+        if (!best) {
+            best = &j;
+            continue;
+        }
+        int pj = j.rec.spec.priority(), pb = best->rec.spec.priority();
+        if (pj != pb) {
+            if (pj > pb) best = &j;
+        } else if (j.served != best->served ? j.served < best->served : j.order < best->order) {
+            best = &j;
+        }
+    }
+    if (!best) return false;
+    Job& j = *best;
+    uint32_t u = *j.pending.begin();
+    j.pending.erase(j.pending.begin());
+    j.units[u].state = UnitState::Leased;
+    ++j.leased;
+    ++j.served;
+    if (j.rec.state == v1::JOB_STATE_QUEUED) setState(j, v1::JOB_STATE_RUNNING, "first unit leased");
+
+    Lease l;
+    l.id = fmt::format("l-{}-{}", instance_, nextLease_++);
+    l.jobId = j.rec.id;
+    l.workerId = workerId;
+    l.unit = u;
+    l.deadline = Clock::now() + opts_.leaseTtl;
+    leaseJob_[l.id] = j.rec.id;
+
+    const uint32_t tileIdx = u % uint32_t(j.tiles.size()), pass = u / uint32_t(j.tiles.size());
+    const Rect& t = j.tiles[tileIdx];
+    out->set_has_work(true);
+    out->set_lease_id(l.id);
+    out->set_deadline_unix(farm::nowUnix() + double(opts_.leaseTtl.count()) / 1000.0);
+    v1::WorkUnit* wu = out->mutable_unit();
+    wu->set_job_id(j.rec.id);
+    wu->set_unit(u);
+    wu->set_tile_index(tileIdx);
+    wu->set_pass(pass);
+    wu->mutable_tile()->set_x0(t.x0);
+    wu->mutable_tile()->set_y0(t.y0);
+    wu->mutable_tile()->set_x1(t.x1);
+    wu->mutable_tile()->set_y1(t.y1);
+    wu->set_sample_begin(j.passes[pass].begin);
+    wu->set_sample_end(j.passes[pass].end);
+    wu->set_seed(j.rec.spec.seed());
+    *wu->mutable_manifest() = j.rec.spec.manifest();
+    wu->set_integrator(j.rec.spec.integrator());
+    wu->set_width(j.rec.spec.width());
+    wu->set_height(j.rec.spec.height());
+    spdlog::debug("job={} unit={} worker={} lease={} event=leased tile={} pass={}", j.rec.id, u,
+                  workerId, l.id, tileIdx, pass);
+    leases_[l.id] = std::move(l);
+    return true;
+}
+
+Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds wait,
+                          v1::LeaseWorkReply* out) {
+    std::unique_lock<std::mutex> lk(mu_);
+    auto until = Clock::now() + std::min(wait, std::chrono::milliseconds(30000));
+    for (;;) {
+        auto w = workers_.find(workerId);
+        if (w == workers_.end())
+            return Status(StatusCode::NOT_FOUND,
+                          fmt::format("unknown worker '{}': register again", workerId));
+        w->second.lastSeen = Clock::now();
+        w->second.lastSeenUnix = farm::nowUnix();
+        if (assign(workerId, out)) return Status::OK;
+        if (stopping_ || workCv_.wait_until(lk, until) == std::cv_status::timeout) {
+            out->set_has_work(false);
+            return Status::OK;
+        }
+    }
+}
+
+Status Coordinator::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    auto w = workers_.find(req.worker_id());
+    if (w == workers_.end())
+        return Status(StatusCode::NOT_FOUND,
+                      fmt::format("unknown worker '{}': register again", req.worker_id()));
+    w->second.lastSeen = Clock::now();
+    w->second.lastSeenUnix = farm::nowUnix();
+    for (const std::string& id : req.lease_ids()) {
+        auto it = leases_.find(id);
+        if (it == leases_.end() || it->second.workerId != req.worker_id())
+            out->add_revoked_lease_ids(id);
+        else
+            it->second.deadline = Clock::now() + opts_.leaseTtl;
+    }
+    return Status::OK;
+}
+
+void Coordinator::expireLeases() {
+    std::lock_guard<std::mutex> g(mu_);
+    auto now = Clock::now();
+    bool any = false;
+    for (auto it = leases_.begin(); it != leases_.end();) {
+        if (it->second.deadline > now) {
+            ++it;
+            continue;
+        }
+        Lease& l = it->second;
+        Job* j = findJob(l.jobId);
+        if (j && j->units[l.unit].state == UnitState::Leased) {
+            j->units[l.unit].state = UnitState::Pending;
+            j->pending.insert(l.unit);
+            --j->leased;
+        }
+        spdlog::warn("job={} unit={} worker={} lease={} event=lease-expired requeued", l.jobId,
+                     l.unit, l.workerId, l.id);
+        it = leases_.erase(it);
+        any = true;
+    }
+    if (any) workCv_.notify_all();
+}
+
+void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
+                           const std::string& msg) {
+    Unit& unit = j.units[u];
+    ++unit.attempts;
+    ++j.failedAttempts;
+    int wf = ++j.workerFailures[workerId];
+    if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.failed;
+    const uint32_t tileIdx = u % uint32_t(j.tiles.size()), pass = u / uint32_t(j.tiles.size());
+    spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
+                 workerId, unit.attempts, msg);
+    if (wf == opts_.blocklistAfter)
+        spdlog::warn("job={} worker={} event=blocklisted failures={}", j.rec.id, workerId, wf);
+    if (unit.attempts >= opts_.maxAttempts) {
+        unit.state = UnitState::Pending;
+        j.rec.error = fmt::format("unit {} (tile {}, pass {}) failed {} times; last error from "
+                                  "worker {}: {}",
+                                  u, tileIdx, pass, unit.attempts, workerId, msg);
+        revokeLeasesOf(j);
+        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+    } else {
+        unit.state = UnitState::Pending;
+        j.pending.insert(u);
+        workCv_.notify_all();
+    }
+}
+
+Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
+    const std::string& lid = req.lease_id();
+    std::string jobId;
+    uint32_t unit = 0;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        if (auto w = workers_.find(req.worker_id()); w != workers_.end()) {
+            w->second.lastSeen = Clock::now();
+            w->second.lastSeenUnix = farm::nowUnix();
+        }
+        auto lj = leaseJob_.find(lid);
+        if (lj == leaseJob_.end())
+            return Status(StatusCode::NOT_FOUND, fmt::format("unknown lease '{}'", lid));
+        if (completedLeases_.count(lid)) {
+            out->set_merged(false);
+            out->set_note("lease already completed");
+            return Status::OK;
+        }
+        auto it = leases_.find(lid);
+        if (it == leases_.end() || it->second.workerId != req.worker_id()) {
+            Job* j = findJob(lj->second);
+            if (j && req.has_tile_exr()) ++j->duplicates;
+            completedLeases_.insert(lid);
+            spdlog::info("job={} worker={} lease={} event=late-result dropped", lj->second,
+                         req.worker_id(), lid);
+            out->set_merged(false);
+            out->set_note("lease expired or revoked: result dropped");
+            return Status::OK;
+        }
+        jobId = it->second.jobId;
+        unit = it->second.unit;
+        if (req.result_case() != v1::CompleteWorkRequest::kTileExr) {
+            Job& j = *findJob(jobId);
+            leases_.erase(it);
+            completedLeases_.insert(lid);
+            --j.leased;
+            std::string msg = req.has_error() ? req.error() : "the worker sent no result";
+            failUnit(j, unit, req.worker_id(), msg);
+            out->set_merged(false);
+            out->set_note("failure recorded");
+            return Status::OK;
+        }
+    }
+
+    // Decoding is the expensive part: do it without holding the lock.
+    WeightedTile tile;
+    std::string bad;
+    try {
+        tile = decodeTileExr(req.tile_exr());
+    } catch (const Error& e) {
+        bad = e.what();
+    }
+
+    std::lock_guard<std::mutex> g(mu_);
+    auto it = leases_.find(lid);
+    Job* jp = findJob(jobId);
+    if (it == leases_.end() || !jp) {
+        if (jp) ++jp->duplicates;
+        completedLeases_.insert(lid);
+        out->set_merged(false);
+        out->set_note("lease expired or revoked while decoding: result dropped");
+        return Status::OK;
+    }
+    Job& j = *jp;
+    leases_.erase(it);
+    completedLeases_.insert(lid);
+    --j.leased;
+    const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
+    if (bad.empty()) {
+        const Rect& want = j.tiles[tileIdx];
+        if (tile.imageWidth != j.rec.spec.width() || tile.imageHeight != j.rec.spec.height())
+            bad = fmt::format("tile is of a {}x{} image, the job's is {}x{}", tile.imageWidth,
+                              tile.imageHeight, j.rec.spec.width(), j.rec.spec.height());
+        else if (!(tile.tile == want))
+            bad = "tile rectangle does not match the unit";
+        else if (tile.sampleBegin != j.passes[pass].begin || tile.sampleEnd != j.passes[pass].end)
+            bad = "tile sample range does not match the unit";
+    }
+    if (!bad.empty()) {
+        failUnit(j, unit, req.worker_id(), "bad tile result: " + bad);
+        out->set_merged(false);
+        out->set_note(bad);
+        return Status::OK;
+    }
+    if (j.units[unit].state == UnitState::Done || farm::isTerminal(j.rec.state)) {
+        ++j.duplicates;
+        out->set_merged(false);
+        out->set_note("unit already merged: dropped");
+        return Status::OK;
+    }
+    j.acc.add(tile);
+    j.units[unit].state = UnitState::Done;
+    ++j.done;
+    ++j.passDone[pass];
+    if (auto w = workers_.find(req.worker_id()); w != workers_.end()) ++w->second.done;
+    bool passAdvanced = false;
+    while (j.passesDone < j.passes.size() && j.passDone[j.passesDone] == j.tiles.size()) {
+        ++j.passesDone;
+        passAdvanced = true;
+    }
+    if (passAdvanced && j.done < j.units.size()) {
+        Image now = j.acc.resolve();
+        if (!j.lastPassImage.rgb.empty()) j.errorEstimate = relativeChange(j.lastPassImage, now);
+        j.lastPassImage = std::move(now);
+    }
+    spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
+                  req.worker_id(), lid, j.done, j.units.size());
+    pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", req.worker_id(), int(unit));
+    out->set_merged(true);
+    if (j.done == j.units.size()) {
+        j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+        Image img = j.acc.resolve();
+        j.lastPassImage = Image();
+        fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
+        try {
+            writeExr(exr.string(), img, metadata(j));
+            writePng(png.string(), img);
+            j.rec.resultExr = exr.string();
+            j.rec.resultPng = png.string();
+            setState(j, v1::JOB_STATE_DONE,
+                     fmt::format("{} units merged, {} duplicates dropped", j.done, j.duplicates));
+        } catch (const std::exception& e) {
+            j.rec.error = fmt::format("cannot write the result: {}", e.what());
+            setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+        }
+    }
+    return Status::OK;
+}
+
+}  // namespace tessera::coord

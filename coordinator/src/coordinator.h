@@ -1,0 +1,141 @@
+// The coordinator's state machine: jobs cut into units (tile x pass), the pass-major
+// scheduler with priorities, leases with a TTL, retries and the per-job worker blocklist,
+// and the exactly-once merge of returned tiles into each job's accumulation buffer.
+// Thread-safe; the gRPC services are thin wrappers around it.
+#pragma once
+
+#include <grpcpp/support/status.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "store.h"
+#include "tessera/accumulator.h"
+#include "tessera/image.h"
+#include "tessera/farm.h"
+#include "tessera/tiling.h"
+#include "tessera/v1/client.pb.h"
+#include "tessera/v1/worker.pb.h"
+
+namespace tessera::coord {
+
+struct CoordinatorOptions {
+    std::filesystem::path stateDir;
+    std::chrono::milliseconds leaseTtl{15000};
+    int maxAttempts = 3;     // failures of one unit before the job fails
+    int blocklistAfter = 3;  // failed units of a job before a worker gets no more of it
+    uint64_t maxUnitsPerJob = 4'000'000;
+};
+
+class Coordinator {
+public:
+    using Clock = std::chrono::steady_clock;
+
+    Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store);
+    ~Coordinator();
+    void shutdown();  // wakes every waiter; long polls return empty
+
+    farm::BlobDir& blobs() { return blobs_; }
+    const CoordinatorOptions& options() const { return opts_; }
+
+    // Client side.
+    grpc::Status submit(const v1::JobSpec& spec, std::string* jobId);
+    grpc::Status getJob(const std::string& id, v1::JobInfo* out);
+    std::vector<v1::JobInfo> listJobs();
+    grpc::Status cancel(const std::string& id, v1::JobState* state);
+    // Events with sequence > `after`; blocks until there is one, the job ends, `until`
+    // passes or `stop()` says so. Sets *ended when the job's last event has been returned.
+    grpc::Status waitEvents(const std::string& id, uint64_t after, Clock::time_point until,
+                            std::vector<v1::WatchJobReply>* out, bool* ended);
+    // The final image's file, or a partial one encoded now.
+    grpc::Status result(const std::string& id, bool partial, v1::ResultFormat fmt,
+                        std::string* bytes, uint64_t* sppReached, bool* final);
+    std::vector<v1::WorkerInfo> listWorkers();
+
+    // Worker side.
+    v1::RegisterWorkerReply registerWorker(const v1::RegisterWorkerRequest& req);
+    grpc::Status lease(const std::string& workerId, std::chrono::milliseconds wait,
+                       v1::LeaseWorkReply* out);
+    grpc::Status heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out);
+    grpc::Status complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out);
+
+    // Expires leases whose deadline passed (also run by a background thread).
+    void expireLeases();
+
+private:
+    enum class UnitState { Pending, Leased, Done };
+    struct Unit {
+        UnitState state = UnitState::Pending;
+        int attempts = 0;  // failed attempts
+    };
+    struct Job {
+        JobRecord rec;
+        uint64_t order = 0;   // submission order, for ties
+        uint64_t served = 0;  // units handed out, for fairness between equal priorities
+        std::vector<Rect> tiles;
+        std::vector<SampleRange> passes;
+        std::vector<Unit> units;       // index = pass * tiles + tile
+        std::set<uint32_t> pending;    // pass-major order falls out of the index order
+        std::vector<uint32_t> passDone;
+        uint32_t done = 0, leased = 0, duplicates = 0, failedAttempts = 0;
+        std::map<std::string, int> workerFailures;
+        Accumulator acc;
+        Clock::time_point startedSteady{};
+        double renderSeconds = 0;
+        uint32_t passesDone = 0;
+        double errorEstimate = -1;
+        Image lastPassImage;
+        std::vector<v1::WatchJobReply> events;
+    };
+    struct Lease {
+        std::string id, jobId, workerId;
+        uint32_t unit = 0;
+        Clock::time_point deadline;
+    };
+    struct Worker {
+        WorkerRecord rec;
+        Clock::time_point lastSeen;
+        double lastSeenUnix = 0;
+        uint32_t done = 0, failed = 0;
+    };
+
+    Job* findJob(const std::string& id);
+    void fillInfo(const Job& j, v1::JobInfo* out) const;
+    void pushEvent(Job& j, v1::EventKind kind, const std::string& message,
+                   const std::string& worker = "", int unit = -1);
+    void setState(Job& j, v1::JobState s, const std::string& message);
+    void revokeLeasesOf(Job& j);
+    void failUnit(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
+    bool assign(const std::string& workerId, v1::LeaseWorkReply* out);
+    Metadata metadata(const Job& j) const;
+    void persist(const Job& j) { store_->saveJob(j.rec); }
+
+    CoordinatorOptions opts_;
+    std::unique_ptr<StateStore> store_;
+    farm::BlobDir blobs_;
+    std::filesystem::path resultsDir_, tmpDir_;
+
+    std::mutex mu_;
+    std::condition_variable workCv_, eventCv_;
+    bool stopping_ = false;
+    std::map<std::string, std::unique_ptr<Job>> jobs_;
+    std::map<std::string, Lease> leases_;          // active leases
+    std::map<std::string, std::string> leaseJob_;  // every lease ever handed out → job
+    std::set<std::string> completedLeases_;
+    std::map<std::string, Worker> workers_;
+    uint64_t nextJob_ = 1, nextLease_ = 1, nextWorker_ = 1;
+    std::string instance_;  // random prefix so ids from two coordinator runs never collide
+    std::thread reaper_;
+};
+
+}  // namespace tessera::coord

@@ -1,0 +1,71 @@
+// tessera-coordinator: hands out units, merges tiles, serves clients. See docs/farm.md.
+#include <CLI/CLI.hpp>
+#include <signal.h>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <fstream>
+#include <thread>
+
+#include "coordinator.h"
+#include "services.h"
+
+int main(int argc, char** argv) {
+    CLI::App app{"Tessera coordinator: schedules units, merges tiles, serves clients and workers"};
+    std::string listen = "127.0.0.1:" + std::to_string(tessera::farm::kDefaultPort);
+    std::string state = "tessera-state", portFile, logLevel = "info";
+    int ttlMs = 15000, attempts = 3, blocklist = 3;
+    app.add_option("--listen", listen, "Address to listen on (port 0: any free port)");
+    app.add_option("--state", state, "State folder (blobs, results)");
+    app.add_option("--lease-ttl-ms", ttlMs, "Lease time-to-live without a heartbeat")
+        ->check(CLI::Range(50, 3600000));
+    app.add_option("--max-attempts", attempts, "Failures of one unit before its job fails")
+        ->check(CLI::Range(1, 100));
+    app.add_option("--blocklist-after", blocklist,
+                   "Failed units of a job after which a worker gets no more of it")
+        ->check(CLI::Range(1, 1000));
+    app.add_option("--port-file", portFile, "Write the bound port to this file once listening");
+    app.add_option("--log-level", logLevel, "trace, debug, info, warn, error");
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        int code = app.exit(e);
+        return code == 0 ? 0 : 2;
+    }
+    spdlog::set_level(spdlog::level::from_str(logLevel));
+    spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e coordinator %l %v");
+
+    // Signals are taken by a dedicated thread so that shutdown runs outside a handler.
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &set, nullptr);
+
+    try {
+        tessera::coord::CoordinatorOptions o;
+        o.stateDir = state;
+        o.leaseTtl = std::chrono::milliseconds(ttlMs);
+        o.maxAttempts = attempts;
+        o.blocklistAfter = blocklist;
+        tessera::coord::Coordinator coord(o, std::make_unique<tessera::coord::MemoryStateStore>());
+        auto server = tessera::coord::startServer(coord, listen);
+        spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={}", listen,
+                     server->port, state, ttlMs);
+        if (!portFile.empty()) {
+            std::string tmp = portFile + ".tmp";
+            std::ofstream(tmp) << server->port << "\n";
+            std::rename(tmp.c_str(), portFile.c_str());
+        }
+        int sig = 0;
+        sigwait(&set, &sig);
+        spdlog::info("event=stopping signal={}", sig);
+        coord.shutdown();
+        server->server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
+        server->server->Wait();
+    } catch (const std::exception& e) {
+        spdlog::error("event=fatal error={}", e.what());
+        return 1;
+    }
+    return 0;
+}

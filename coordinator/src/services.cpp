@@ -1,0 +1,202 @@
+#include "services.h"
+
+#include <fmt/format.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <spdlog/spdlog.h>
+
+#include <fstream>
+#include <map>
+
+#include "tessera/error.h"
+
+namespace tessera::coord {
+
+using grpc::ServerContext;
+using grpc::Status;
+using grpc::StatusCode;
+
+Status ClientServiceImpl::FindMissingBlobs(ServerContext*, const v1::FindMissingBlobsRequest* req,
+                                           v1::FindMissingBlobsReply* out) {
+    for (const auto& d : req->digests()) {
+        if (!isValidSha256Hex(d.sha256()))
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("'{}' is not a SHA-256 hex digest", d.sha256()));
+        if (!c_.blobs().has(farm::fromProto(d))) *out->add_missing() = d;
+    }
+    return Status::OK;
+}
+
+Status ClientServiceImpl::UploadBlobs(ServerContext*, grpc::ServerReader<v1::UploadBlobsRequest>* r,
+                                      v1::UploadBlobsReply* out) {
+    v1::UploadBlobsRequest msg;
+    std::unique_ptr<farm::BlobDir::Writer> cur;
+    Digest curDigest;
+    uint64_t total = 0;
+    try {
+        while (r->Read(&msg)) {
+            Digest d = farm::fromProto(msg.digest());
+            if (!cur || !(d == curDigest)) {
+                if (cur)
+                    return Status(StatusCode::INVALID_ARGUMENT,
+                                  fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
+                                              cur->received(), curDigest.size));
+                cur = std::make_unique<farm::BlobDir::Writer>(c_.blobs(), d);
+                curDigest = d;
+            }
+            cur->append(msg.data());
+            total += msg.data().size();
+            if (cur->complete()) {
+                cur->commit();
+                spdlog::info("event=blob-stored digest={}", d.str());
+                *out->add_stored() = msg.digest();
+                cur.reset();
+            }
+        }
+    } catch (const Error& e) {
+        return Status(StatusCode::INVALID_ARGUMENT, e.what());
+    }
+    if (cur)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
+                                  cur->received(), curDigest.size));
+    out->set_bytes_received(total);
+    return Status::OK;
+}
+
+Status ClientServiceImpl::SubmitJob(ServerContext*, const v1::SubmitJobRequest* req,
+                                    v1::SubmitJobReply* out) {
+    std::string id;
+    Status s = c_.submit(req->spec(), &id);
+    if (s.ok()) out->set_job_id(id);
+    return s;
+}
+
+Status ClientServiceImpl::GetJob(ServerContext*, const v1::GetJobRequest* req, v1::GetJobReply* out) {
+    return c_.getJob(req->job_id(), out->mutable_job());
+}
+
+Status ClientServiceImpl::ListJobs(ServerContext*, const v1::ListJobsRequest*, v1::ListJobsReply* out) {
+    for (auto& j : c_.listJobs()) *out->add_jobs() = std::move(j);
+    return Status::OK;
+}
+
+Status ClientServiceImpl::WatchJob(ServerContext* ctx, const v1::WatchJobRequest* req,
+                                   grpc::ServerWriter<v1::WatchJobReply>* w) {
+    uint64_t after = req->from_sequence();
+    for (;;) {
+        if (ctx->IsCancelled()) return Status::CANCELLED;
+        std::vector<v1::WatchJobReply> evs;
+        bool ended = false;
+        Status s = c_.waitEvents(req->job_id(), after,
+                                 Coordinator::Clock::now() + std::chrono::milliseconds(500), &evs,
+                                 &ended);
+        if (!s.ok()) return s;
+        for (auto& e : evs) {
+            after = e.sequence();
+            if (!w->Write(e)) return Status::CANCELLED;
+        }
+        if (ended) return Status::OK;
+    }
+}
+
+Status ClientServiceImpl::CancelJob(ServerContext*, const v1::CancelJobRequest* req,
+                                    v1::CancelJobReply* out) {
+    v1::JobState st;
+    Status s = c_.cancel(req->job_id(), &st);
+    if (s.ok()) out->set_state(st);
+    return s;
+}
+
+Status ClientServiceImpl::FetchResult(ServerContext*, const v1::FetchResultRequest* req,
+                                      grpc::ServerWriter<v1::FetchResultReply>* w) {
+    std::string bytes;
+    uint64_t spp = 0;
+    bool final = false;
+    Status s = c_.result(req->job_id(), req->partial(), req->format(), &bytes, &spp, &final);
+    if (!s.ok()) return s;
+    size_t off = 0;
+    do {
+        v1::FetchResultReply r;
+        size_t n = std::min(kChunkBytes, bytes.size() - off);
+        r.set_data(bytes.substr(off, n));
+        if (off == 0) {
+            r.set_spp_reached(spp);
+            r.set_final(final);
+        }
+        off += n;
+        if (!w->Write(r)) return Status::CANCELLED;
+    } while (off < bytes.size());
+    return Status::OK;
+}
+
+Status ClientServiceImpl::ListWorkers(ServerContext*, const v1::ListWorkersRequest*,
+                                      v1::ListWorkersReply* out) {
+    for (auto& w : c_.listWorkers()) *out->add_workers() = std::move(w);
+    return Status::OK;
+}
+
+Status WorkerServiceImpl::RegisterWorker(ServerContext*, const v1::RegisterWorkerRequest* req,
+                                         v1::RegisterWorkerReply* out) {
+    *out = c_.registerWorker(*req);
+    return Status::OK;
+}
+
+Status WorkerServiceImpl::LeaseWork(ServerContext* ctx, const v1::LeaseWorkRequest* req,
+                                    v1::LeaseWorkReply* out) {
+    auto wait = std::chrono::milliseconds(req->wait_ms());
+    // Never hold a lease past the caller's own deadline: it would be lost in transit.
+    auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        ctx->deadline() - std::chrono::system_clock::now());
+    if (left < wait + std::chrono::milliseconds(500))
+        wait = std::max(std::chrono::milliseconds(0), left - std::chrono::milliseconds(500));
+    return c_.lease(req->worker_id(), wait, out);
+}
+
+Status WorkerServiceImpl::Heartbeat(ServerContext*, const v1::HeartbeatRequest* req,
+                                    v1::HeartbeatReply* out) {
+    return c_.heartbeat(*req, out);
+}
+
+Status WorkerServiceImpl::CompleteWork(ServerContext*, const v1::CompleteWorkRequest* req,
+                                       v1::CompleteWorkReply* out) {
+    return c_.complete(*req, out);
+}
+
+Status WorkerServiceImpl::FetchBlob(ServerContext*, const v1::FetchBlobRequest* req,
+                                    grpc::ServerWriter<v1::FetchBlobReply>* w) {
+    Digest d = farm::fromProto(req->digest());
+    if (!c_.blobs().has(d))
+        return Status(StatusCode::NOT_FOUND, fmt::format("no blob {}", d.str()));
+    std::ifstream in(c_.blobs().pathOf(d), std::ios::binary);
+    if (!in) return Status(StatusCode::INTERNAL, fmt::format("cannot read blob {}", d.str()));
+    std::string buf(kChunkBytes, '\0');
+    uint64_t sent = 0;
+    do {
+        in.read(buf.data(), std::streamsize(buf.size()));
+        size_t n = size_t(in.gcount());
+        v1::FetchBlobReply r;
+        r.set_data(buf.substr(0, n));
+        sent += n;
+        if (!w->Write(r)) return Status::CANCELLED;
+    } while (in && sent < d.size);
+    return Status::OK;
+}
+
+std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen) {
+    auto s = std::make_unique<CoordinatorServer>();
+    s->client = std::make_unique<ClientServiceImpl>(c);
+    s->worker = std::make_unique<WorkerServiceImpl>(c);
+    grpc::EnableDefaultHealthCheckService(true);
+    grpc::ServerBuilder b;
+    b.AddListeningPort(listen, grpc::InsecureServerCredentials(), &s->port);
+    b.SetMaxReceiveMessageSize(kMaxMessageBytes);
+    b.SetMaxSendMessageSize(kMaxMessageBytes);
+    b.RegisterService(s->client.get());
+    b.RegisterService(s->worker.get());
+    s->server = b.BuildAndStart();
+    if (!s->server || s->port == 0) throwError("cannot listen on {}", listen);
+    s->server->GetHealthCheckService()->SetServingStatus(true);
+    return s;
+}
+
+}  // namespace tessera::coord

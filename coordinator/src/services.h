@@ -1,0 +1,72 @@
+// The gRPC faces of the coordinator: the client service, the worker service, and a server
+// that hosts both plus the standard health service.
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <memory>
+#include <string>
+
+#include "coordinator.h"
+#include "tessera/v1/client.grpc.pb.h"
+#include "tessera/v1/worker.grpc.pb.h"
+
+namespace tessera::coord {
+
+class ClientServiceImpl final : public v1::ClientService::Service {
+public:
+    explicit ClientServiceImpl(Coordinator& c) : c_(c) {}
+    grpc::Status FindMissingBlobs(grpc::ServerContext*, const v1::FindMissingBlobsRequest*,
+                                  v1::FindMissingBlobsReply*) override;
+    grpc::Status UploadBlobs(grpc::ServerContext*, grpc::ServerReader<v1::UploadBlobsRequest>*,
+                             v1::UploadBlobsReply*) override;
+    grpc::Status SubmitJob(grpc::ServerContext*, const v1::SubmitJobRequest*,
+                           v1::SubmitJobReply*) override;
+    grpc::Status GetJob(grpc::ServerContext*, const v1::GetJobRequest*, v1::GetJobReply*) override;
+    grpc::Status ListJobs(grpc::ServerContext*, const v1::ListJobsRequest*,
+                          v1::ListJobsReply*) override;
+    grpc::Status WatchJob(grpc::ServerContext*, const v1::WatchJobRequest*,
+                          grpc::ServerWriter<v1::WatchJobReply>*) override;
+    grpc::Status CancelJob(grpc::ServerContext*, const v1::CancelJobRequest*,
+                           v1::CancelJobReply*) override;
+    grpc::Status FetchResult(grpc::ServerContext*, const v1::FetchResultRequest*,
+                             grpc::ServerWriter<v1::FetchResultReply>*) override;
+    grpc::Status ListWorkers(grpc::ServerContext*, const v1::ListWorkersRequest*,
+                             v1::ListWorkersReply*) override;
+
+private:
+    Coordinator& c_;
+};
+
+class WorkerServiceImpl final : public v1::WorkerService::Service {
+public:
+    explicit WorkerServiceImpl(Coordinator& c) : c_(c) {}
+    grpc::Status RegisterWorker(grpc::ServerContext*, const v1::RegisterWorkerRequest*,
+                                v1::RegisterWorkerReply*) override;
+    grpc::Status LeaseWork(grpc::ServerContext*, const v1::LeaseWorkRequest*,
+                           v1::LeaseWorkReply*) override;
+    grpc::Status Heartbeat(grpc::ServerContext*, const v1::HeartbeatRequest*,
+                           v1::HeartbeatReply*) override;
+    grpc::Status CompleteWork(grpc::ServerContext*, const v1::CompleteWorkRequest*,
+                              v1::CompleteWorkReply*) override;
+    grpc::Status FetchBlob(grpc::ServerContext*, const v1::FetchBlobRequest*,
+                           grpc::ServerWriter<v1::FetchBlobReply>*) override;
+
+private:
+    Coordinator& c_;
+};
+
+// Both services and health on `listen`; *port receives the bound port (for ":0").
+struct CoordinatorServer {
+    std::unique_ptr<ClientServiceImpl> client;
+    std::unique_ptr<WorkerServiceImpl> worker;
+    std::unique_ptr<grpc::Server> server;
+    int port = 0;
+};
+std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen);
+
+// The largest message either side sends (tiles, blob chunks).
+inline constexpr int kMaxMessageBytes = 64 << 20;
+inline constexpr size_t kChunkBytes = 1 << 20;
+
+}  // namespace tessera::coord

@@ -1,0 +1,66 @@
+// Pieces every farm program shares: addresses, digest conversions, the content-addressed
+// blob directory, state names.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "tessera/digest.h"
+#include "tessera/v1/common.pb.h"
+
+namespace tessera::farm {
+
+inline constexpr int kDefaultPort = 7411;
+
+// $TESSERA_COORDINATOR, else 127.0.0.1:<kDefaultPort>.
+std::string defaultCoordinatorAddress();
+
+v1::Digest toProto(const Digest& d);
+Digest fromProto(const v1::Digest& d);
+// Lower-case state name without the prefix ("queued", "running", ...).
+std::string stateName(v1::JobState s);
+bool isTerminal(v1::JobState s);
+double nowUnix();
+
+// Blobs as files named by their SHA-256 under one folder; a file is written to a temporary
+// name and renamed once its bytes were checked, so a present file is always complete.
+class BlobDir {
+public:
+    explicit BlobDir(std::filesystem::path dir);
+    const std::filesystem::path& dir() const { return dir_; }
+    std::filesystem::path pathOf(const Digest& d) const;
+    // True when the blob is present with the right size (its hash was checked on entry).
+    bool has(const Digest& d) const;
+    // Stores `data` if it matches `d`; throws tessera::Error otherwise.
+    void put(const Digest& d, const std::string& data);
+    std::string read(const Digest& d) const;
+    // Total bytes of the blobs present.
+    uint64_t totalBytes() const;
+
+    // Writes one blob that arrives in chunks.
+    class Writer {
+    public:
+        Writer(BlobDir& dir, Digest d);
+        ~Writer();
+        void append(const std::string& chunk);
+        uint64_t received() const { return received_; }
+        bool complete() const { return received_ == digest_.size; }
+        // Checks the hash and renames into place; throws on a mismatch.
+        void commit();
+
+    private:
+        BlobDir& dir_;
+        Digest digest_;
+        std::filesystem::path tmp_;
+        std::FILE* f_ = nullptr;
+        Sha256 hash_;
+        uint64_t received_ = 0;
+        bool done_ = false;
+    };
+
+private:
+    std::filesystem::path dir_;
+};
+
+}  // namespace tessera::farm

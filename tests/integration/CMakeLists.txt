@@ -1,0 +1,15 @@
+# Two-process farm tests: a Python (stdlib only) driver starts a coordinator and workers on
+# 127.0.0.1 with ephemeral ports, runs one scenario, and stops every process it started.
+add_executable(tessera-compare-exr compare_exr.cpp)
+target_link_libraries(tessera-compare-exr PRIVATE tessera_common)
+
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+set(_cases one_worker two_workers tiles_and_passes cancel priorities worker_killed
+    late_duplicate missing_mesh worker_failure blob_reuse)
+foreach(_c IN LISTS _cases)
+  add_test(NAME integration.farm.${_c}
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/farm_test.py
+      --bin $<TARGET_FILE_DIR:tessera> --scenes ${CMAKE_CURRENT_SOURCE_DIR}/scenes
+      --work ${CMAKE_CURRENT_BINARY_DIR}/work --case ${_c})
+  set_tests_properties(integration.farm.${_c} PROPERTIES LABELS integration TIMEOUT 240)
+endforeach()

@@ -1,0 +1,390 @@
+#!/usr/bin/env python3
+"""Two-process integration tests of the farm (label `integration`).
+
+Each case starts its own coordinator (port 0, the bound port read from --port-file) and
+workers as separate processes on 127.0.0.1, drives them with the `tessera` client, and stops
+every process it started, also when the case fails (try/finally, plus SIGTERM/atexit).
+Images are compared with tessera-compare-exr: 1e-5 relative per pixel and channel.
+Python standard library only.
+"""
+import argparse
+import atexit
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+ARGS = None
+PROCS = []
+
+
+def kill_all():
+    for p in PROCS:
+        if p.poll() is None:
+            try:
+                p.kill()
+            except OSError:
+                pass
+    for p in PROCS:
+        try:
+            p.wait(timeout=5)
+        except Exception:
+            pass
+
+
+atexit.register(kill_all)
+signal.signal(signal.SIGTERM, lambda *a: sys.exit(1))
+
+
+class Failure(Exception):
+    pass
+
+
+def check(cond, msg):
+    if not cond:
+        raise Failure(msg)
+
+
+def wait_until(pred, timeout, what):
+    end = time.time() + timeout
+    while time.time() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise Failure("timed out waiting for " + what)
+
+
+class Farm:
+    def __init__(self, name, ttl_ms=3000, max_attempts=3):
+        self.dir = os.path.join(ARGS.work, name)
+        shutil.rmtree(self.dir, ignore_errors=True)
+        os.makedirs(self.dir)
+        self.bin = ARGS.bin
+        self.workers = {}
+        port_file = os.path.join(self.dir, "port")
+        self.coord_log = os.path.join(self.dir, "coordinator.log")
+        self.coord = self._spawn(
+            [self.exe("tessera-coordinator"), "--listen", "127.0.0.1:0", "--state",
+             os.path.join(self.dir, "state"), "--port-file", port_file, "--lease-ttl-ms",
+             str(ttl_ms), "--max-attempts", str(max_attempts), "--log-level", "debug"],
+            self.coord_log)
+        wait_until(lambda: os.path.exists(port_file) or self.coord.poll() is not None, 20,
+                   "the coordinator's port")
+        check(self.coord.poll() is None, "the coordinator exited at start")
+        self.addr = "127.0.0.1:" + open(port_file).read().strip()
+
+    def exe(self, name):
+        return os.path.join(self.bin, name)
+
+    def _spawn(self, cmd, log):
+        p = subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                             cwd=self.dir)
+        PROCS.append(p)
+        return p
+
+    def start_worker(self, name, threads=1, delay_ms=0, cache=None):
+        log = os.path.join(self.dir, name + ".log")
+        cmd = [self.exe("tessera-worker"), "--coordinator", self.addr, "--threads", str(threads),
+               "--cache", cache or os.path.join(self.dir, "cache-" + name), "--name", name,
+               "--poll-ms", "1000", "--log-level", "debug"]
+        if delay_ms:
+            cmd += ["--debug-unit-delay-ms", str(delay_ms)]
+        p = self._spawn(cmd, log)
+        self.workers[name] = (p, log)
+        return p
+
+    def tessera(self, *args, check_rc=None, timeout=120):
+        cmd = [self.exe("tessera")] + [str(a) for a in args]
+        if args and args[0] not in ("render", "diff"):
+            cmd += ["--coordinator", self.addr]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=self.dir)
+        if check_rc is not None and r.returncode != check_rc:
+            raise Failure("`%s` exited %d (expected %d)\nstdout: %s\nstderr: %s" %
+                          (" ".join(cmd), r.returncode, check_rc, r.stdout, r.stderr))
+        return r
+
+    def submit(self, scene, *args, wait=False):
+        extra = list(args) + (["--wait"] if wait else [])
+        r = self.tessera("submit", scene, *extra, check_rc=0)
+        return r.stdout.strip().splitlines()[0], r
+
+    def job(self, job_id):
+        return json.loads(self.tessera("status", job_id, "--json", check_rc=0).stdout)
+
+    def workers_info(self):
+        return {w["name"]: w for w in json.loads(self.tessera("workers", "--json",
+                                                              check_rc=0).stdout)}
+
+    def wait_state(self, job_id, states, timeout=120):
+        return wait_until(lambda: (lambda j: j if j["state"] in states else None)(self.job(job_id)),
+                          timeout, "job %s to reach %s" % (job_id, states))
+
+    def stop_worker(self, name):
+        p, _ = self.workers[name]
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+            try:
+                rc = p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                raise Failure("worker %s did not exit within 15 s of SIGTERM" % name)
+            check(rc == 0, "worker %s exited %d after SIGTERM" % (name, rc))
+
+    def stop(self):
+        for name in list(self.workers):
+            self.stop_worker(name)
+        if self.coord.poll() is None:
+            self.coord.send_signal(signal.SIGTERM)
+            try:
+                rc = self.coord.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                raise Failure("the coordinator did not exit within 15 s of SIGTERM")
+            check(rc == 0, "the coordinator exited %d after SIGTERM" % rc)
+
+    def dump_logs(self):
+        for log in [self.coord_log] + [l for _, l in self.workers.values()]:
+            try:
+                lines = open(log).read().splitlines()
+            except OSError:
+                continue
+            print("---- %s (last 40 lines)" % log)
+            print("\n".join(lines[-40:]))
+
+    def path(self, *p):
+        return os.path.join(self.dir, *p)
+
+
+SMALL = None  # the small test scene
+
+
+def local_render(farm, out, spp, seed, *extra):
+    farm.tessera("render", SMALL, "-o", out, "--spp", spp, "--seed", seed, "--threads", 2,
+                 *extra, check_rc=0)
+
+
+def same_image(farm, a, b):
+    r = subprocess.run([farm.exe("tessera-compare-exr"), a, b], capture_output=True, text=True)
+    check(r.returncode == 0, "images %s and %s differ: %s%s" % (a, b, r.stdout, r.stderr))
+
+
+# ---- cases -------------------------------------------------------------------------------
+
+def case_one_worker(f):
+    f.start_worker("w1", threads=2)
+    local_render(f, f.path("local.exr"), 8, 7)
+    job, r = f.submit(SMALL, "--spp", 8, "--seed", 7, "-o", f.path("farm.exr"), wait=True)
+    check(os.path.exists(f.path("farm.png")), "no PNG beside the farm's EXR")
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    j = f.job(job)
+    check(j["state"] == "done" and j["units_done"] == j["units_total"] == 4 * 8,
+          "unexpected job record %s" % j)
+    # fetch gives the same image again, and the read commands work.
+    f.tessera("fetch", job, "-o", f.path("fetched.exr"), check_rc=0)
+    same_image(f, f.path("fetched.exr"), f.path("local.exr"))
+    check(job in f.tessera("jobs", check_rc=0).stdout, "job missing from `tessera jobs`")
+    check(len(json.loads(f.tessera("jobs", "--json", check_rc=0).stdout)) == 1, "jobs --json")
+    check("w1" in f.tessera("workers", check_rc=0).stdout, "worker missing from `tessera workers`")
+    # An unknown job is an error, not a crash.
+    f.tessera("status", "no-such-job", check_rc=1)
+
+
+def case_two_workers(f):
+    # A small delay per unit keeps both workers busy, so both must take part.
+    f.start_worker("w1", threads=1, delay_ms=20)
+    f.start_worker("w2", threads=1, delay_ms=20)
+    local_render(f, f.path("local.exr"), 8, 11)
+    f.submit(SMALL, "--spp", 8, "--seed", 11, "--tile", 16, "-o", f.path("farm.exr"), wait=True)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    w = f.workers_info()
+    check(w["w1"]["units_done"] > 0 and w["w2"]["units_done"] > 0,
+          "both workers should have rendered units: %s" % w)
+    check(w["w1"]["units_done"] + w["w2"]["units_done"] == 12 * 8, "unit count %s" % w)
+
+
+def case_tiles_and_passes(f):
+    f.start_worker("w1", threads=2)
+    local_render(f, f.path("local.exr"), 16, 5)
+    for tile in (16, 32, 64):
+        for pass_spp in (1, 4, 16):
+            out = f.path("farm-%d-%d.exr" % (tile, pass_spp))
+            f.submit(SMALL, "--spp", 16, "--seed", 5, "--tile", tile, "--pass-spp", pass_spp,
+                     "-o", out, wait=True)
+            same_image(f, out, f.path("local.exr"))
+
+
+def case_cancel(f):
+    f.start_worker("w1", threads=1, delay_ms=50)
+    job, _ = f.submit(SMALL, "--spp", 16, "--pass-spp", 1)
+    wait_until(lambda: f.job(job)["units_done"] >= 2, 60, "some units to complete")
+    out = f.tessera("cancel", job, check_rc=0).stdout
+    check("cancelled" in out, "cancel printed %r" % out)
+    j = f.job(job)
+    check(j["state"] == "cancelled" and j["units_leased"] == 0, "after cancel: %s" % j)
+    done = j["units_done"]
+    check(done < j["units_total"], "the job finished before it was cancelled")
+    time.sleep(0.5)
+    check(f.job(job)["units_done"] == done, "units were merged after the cancel")
+    f.tessera("watch", job, check_rc=1)           # a cancelled job is exit code 1
+    f.tessera("fetch", job, "-o", f.path("x.exr"), check_rc=1)  # no final image
+    f.tessera("fetch", job, "--partial", "-o", f.path("partial.exr"), check_rc=0)
+    # The worker is free again: a new job completes.
+    f.submit(SMALL, "--spp", 2, "-o", f.path("after.exr"), wait=True)
+
+
+def case_priorities(f):
+    f.start_worker("w1", threads=1, delay_ms=30)
+    # The low-priority job is long enough (128 units of >= 30 ms) to be running when the
+    # high-priority one arrives.
+    low, _ = f.submit(SMALL, "--spp", 32, "--pass-spp", 1, "--priority", 0)
+    high, _ = f.submit(SMALL, "--spp", 8, "--pass-spp", 1, "--priority", 10)
+    jh = f.wait_state(high, ["done"])
+    jl = f.job(low)
+    check(jl["state"] in ("queued", "running") and jl["units_done"] < jl["units_total"],
+          "the low-priority job should still be unfinished when the high one is done: %s" % jl)
+    jl = f.wait_state(low, ["done"])
+    check(jh["finished_unix"] < jl["finished_unix"], "priority order")
+    # Pass-major: the event stream of a job merges every tile of pass p before pass p+2 starts
+    # on a single worker.
+    evs = [json.loads(l) for l in f.tessera("watch", high, "--json", check_rc=0).stdout.splitlines()]
+    passes = [e["pass"] for e in evs if e["kind"] == "unit"]
+    check(passes == sorted(passes), "units were not merged pass by pass: %s" % passes)
+
+
+def case_worker_killed(f):
+    # The doomed worker sleeps 3 s per unit, so it surely holds a lease when it is killed.
+    f.start_worker("doomed", threads=1, delay_ms=3000)
+    local_render(f, f.path("local.exr"), 4, 9)
+    job, _ = f.submit(SMALL, "--spp", 4, "--seed", 9, "--pass-spp", 2)
+    wait_until(lambda: f.workers_info().get("doomed", {}).get("leases", 0) > 0, 30,
+               "the doomed worker to hold a lease")
+    f.workers["doomed"][0].kill()  # SIGKILL
+    f.workers["doomed"][0].wait()
+    f.start_worker("healthy", threads=2)
+    f.wait_state(job, ["done"], timeout=60)
+    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    log = open(f.coord_log).read()
+    check("event=lease-expired" in log, "the killed worker's lease was not expired")
+    del f.workers["doomed"]
+
+
+def case_late_duplicate(f):
+    # A worker frozen (SIGSTOP) mid-lease loses its lease after the TTL; when it resumes and
+    # returns its result, the coordinator drops it and counts it.
+    f.start_worker("frozen", threads=1, delay_ms=1500)
+    local_render(f, f.path("local.exr"), 4, 13)
+    job, _ = f.submit(SMALL, "--spp", 4, "--seed", 13, "--pass-spp", 2)
+    wait_until(lambda: f.workers_info().get("frozen", {}).get("leases", 0) > 0, 30,
+               "the worker to hold a lease")
+    frozen = f.workers["frozen"][0]
+    frozen.send_signal(signal.SIGSTOP)
+    try:
+        f.start_worker("healthy", threads=2)
+        f.wait_state(job, ["done"], timeout=60)
+    finally:
+        frozen.send_signal(signal.SIGCONT)
+    wait_until(lambda: f.job(job)["duplicates_dropped"] >= 1, 30, "the late result to be dropped")
+    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+
+
+def case_missing_mesh(f):
+    f.start_worker("w1")
+    d = f.path("broken")
+    os.makedirs(d)
+    xml = open(SMALL).read().replace("meshes/box.obj", "meshes/missing.obj")
+    shutil.copytree(os.path.join(os.path.dirname(SMALL), "meshes"), os.path.join(d, "meshes"))
+    open(os.path.join(d, "broken.xml"), "w").write(xml)
+    r = f.tessera("submit", os.path.join(d, "broken.xml"), check_rc=2)
+    check("missing.obj" in r.stderr and "cannot be submitted" in r.stderr,
+          "unclear message: %r" % r.stderr)
+    check(re.search(r"broken\.xml:\d+:\d+", r.stderr) or "missing.obj" in r.stderr,
+          "no location in %r" % r.stderr)
+    blobs = os.listdir(f.path("state", "blobs"))
+    check(blobs == [], "blobs were uploaded for a scene that failed to submit: %s" % blobs)
+    check(json.loads(f.tessera("jobs", "--json", check_rc=0).stdout) == [], "a job was created")
+    # An unreachable coordinator is exit code 3.
+    r = subprocess.run([f.exe("tessera"), "jobs", "--coordinator", "127.0.0.1:1"],
+                       capture_output=True, text=True)
+    check(r.returncode == 3, "unreachable coordinator gave exit code %d" % r.returncode)
+
+
+def case_worker_failure(f):
+    f.start_worker("w1")
+    d = f.path("bad")
+    os.makedirs(d)
+    xml = open(SMALL).read().replace('<bsdf type="diffuse">\n      <color name="albedo" '
+                                     'value="0.8, 0.3, 0.2"/>',
+                                     '<bsdf type="no_such_bsdf">\n      <color name="albedo" '
+                                     'value="0.8, 0.3, 0.2"/>')
+    check("no_such_bsdf" in xml, "test scene edit failed")
+    shutil.copytree(os.path.join(os.path.dirname(SMALL), "meshes"), os.path.join(d, "meshes"))
+    open(os.path.join(d, "bad.xml"), "w").write(xml)
+    # Checked here it fails at submit; unchecked, it reaches the workers and fails there.
+    f.tessera("submit", os.path.join(d, "bad.xml"), check_rc=2)
+    r = f.tessera("submit", os.path.join(d, "bad.xml"), "--no-validate", "--spp", 2, "--wait",
+                  check_rc=1)
+    check("failed 3 times" in r.stderr and "unknown bsdf type" in r.stderr and
+          "no_such_bsdf" in r.stderr and "bad.xml:" in r.stderr,
+          "the job's error does not carry the worker's message: %r" % r.stderr)
+    job = r.stdout.strip().splitlines()[0]
+    j = f.job(job)
+    check(j["state"] == "failed" and j["failed_attempts"] == 3, "job record %s" % j)
+
+
+def case_blob_reuse(f):
+    cache = f.path("shared-cache")
+    f.start_worker("w1", threads=2, cache=cache)
+    _, r1 = f.submit(SMALL, "--spp", 2, "-o", f.path("a.exr"), wait=True)
+    check("uploaded 4 of 4 files" in r1.stderr, "first upload: %r" % r1.stderr)
+    _, r2 = f.submit(SMALL, "--spp", 4, "--seed", 3, "-o", f.path("b.exr"), wait=True)
+    check("uploaded 0 of 4 files (0 of" in r2.stderr, "second upload: %r" % r2.stderr)
+    # Exactly the scene's files are on the coordinator: not the unrelated file beside them.
+    blobs = sorted(os.listdir(f.path("state", "blobs")))
+    check(len(blobs) == 4, "coordinator blobs: %s" % blobs)
+    log = open(f.workers["w1"][1]).read()
+    fetched = re.findall(r"event=scene-files fetched=(\d+) cached=(\d+)", log)
+    check(fetched == [("4", "0"), ("0", "4")], "worker cache use: %s" % fetched)
+    # A worker restarted on the same cache fetches nothing either.
+    f.stop_worker("w1")
+    f.start_worker("w1b", threads=2, cache=cache)
+    f.submit(SMALL, "--spp", 1, "-o", f.path("c.exr"), wait=True)
+    log = open(f.workers["w1b"][1]).read()
+    check(re.findall(r"event=scene-files fetched=(\d+)", log) == ["0"], "restarted cache reuse")
+
+
+def main():
+    global ARGS, SMALL
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", required=True)
+    ap.add_argument("--scenes", required=True)
+    ap.add_argument("--work", required=True)
+    ap.add_argument("--case", required=True)
+    ARGS = ap.parse_args()
+    SMALL = os.path.join(ARGS.scenes, "small", "small.xml")
+    fn = globals().get("case_" + ARGS.case)
+    if not fn:
+        print("unknown case", ARGS.case)
+        return 2
+    ttl = {"worker_killed": 1000, "late_duplicate": 800}.get(ARGS.case, 3000)
+    farm = Farm(ARGS.case, ttl_ms=ttl)
+    t0 = time.time()
+    try:
+        fn(farm)
+        farm.stop()
+    except Failure as e:
+        print("FAIL:", e)
+        farm.dump_logs()
+        return 1
+    finally:
+        kill_all()
+    print("PASS %s (%.1f s)" % (ARGS.case, time.time() - t0))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

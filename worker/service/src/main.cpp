@@ -1,0 +1,75 @@
+// tessera-worker: renders units for a coordinator. Opens no port of its own.
+#include <CLI/CLI.hpp>
+#include <signal.h>
+#include <spdlog/spdlog.h>
+#include <tbb/global_control.h>
+#include <unistd.h>
+
+#include <memory>
+#include <thread>
+
+#include "tessera/farm.h"
+#include "worker.h"
+
+int main(int argc, char** argv) {
+    CLI::App app{"Tessera worker: pulls units from a coordinator and renders them"};
+    tessera::workersvc::WorkerOptions o;
+    o.coordinator = tessera::farm::defaultCoordinatorAddress();
+    std::string cache = "tessera-cache", logLevel = "info";
+    uint64_t cacheMb = 4096;
+    int pollMs = 5000, delayMs = 0;
+    app.add_option("--coordinator", o.coordinator, "Coordinator address (default: "
+                   "$TESSERA_COORDINATOR, else the local default port)");
+    app.add_option("--threads", o.threads, "Render threads (default: all cores)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--cache", cache, "Content-addressed blob cache folder");
+    app.add_option("--cache-limit-mb", cacheMb, "Cache size above which old blobs are evicted");
+    app.add_option("--name", o.name, "Name shown by `tessera workers` (default: host-pid)");
+    app.add_option("--poll-ms", pollMs, "Long-poll wait for work")->check(CLI::Range(10, 30000));
+    app.add_option("--debug-unit-delay-ms", delayMs,
+                   "Sleep before each unit (for tests that need a worker caught mid-lease)")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option("--log-level", logLevel, "trace, debug, info, warn, error");
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        int code = app.exit(e);
+        return code == 0 ? 0 : 2;
+    }
+    if (o.name.empty()) {
+        char host[256] = {0};
+        gethostname(host, sizeof(host) - 1);
+        o.name = std::string(host) + "-" + std::to_string(getpid());
+    }
+    o.cacheDir = cache;
+    o.cacheLimitBytes = cacheMb << 20;
+    o.pollWait = std::chrono::milliseconds(pollMs);
+    o.unitDelay = std::chrono::milliseconds(delayMs);
+    spdlog::set_level(spdlog::level::from_str(logLevel));
+    spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e worker " + o.name + " %l %v");
+
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &set, nullptr);
+
+    std::unique_ptr<tbb::global_control> limit;
+    if (o.threads > 0)
+        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                      size_t(o.threads));
+    try {
+        tessera::workersvc::Worker w(o);
+        std::thread sig([&] {
+            int s = 0;
+            sigwait(&set, &s);
+            spdlog::info("event=stopping signal={}", s);
+            w.stop();
+        });
+        sig.detach();
+        return w.run();
+    } catch (const std::exception& e) {
+        spdlog::error("event=fatal error=\"{}\"", e.what());
+        return 1;
+    }
+}

@@ -1,0 +1,337 @@
+#include "worker.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <thread>
+
+#include "render/render.h"
+#include "scene/parser.h"
+#include "scene/scene.h"
+#include "tessera/error.h"
+#include "tessera/weighted_tile.h"
+
+namespace tessera::workersvc {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+constexpr int kMaxMessageBytes = 64 << 20;
+
+std::chrono::system_clock::time_point after(std::chrono::milliseconds d) {
+    return std::chrono::system_clock::now() + d;
+}
+
+void replaceAll(std::string& s, const std::string& from, const std::string& to) {
+    if (from.empty()) return;
+    for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size()))
+        s.replace(p, from.size(), to);
+}
+
+}  // namespace
+
+Worker::Worker(WorkerOptions opts)
+    : opts_(std::move(opts)), blobs_(opts_.cacheDir / "blobs") {
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(kMaxMessageBytes);
+    args.SetMaxSendMessageSize(kMaxMessageBytes);
+    // Reconnect quickly once the coordinator is back; our own loop adds the backoff.
+    args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
+    channel_ = grpc::CreateCustomChannel(opts_.coordinator, grpc::InsecureChannelCredentials(), args);
+    stub_ = v1::WorkerService::NewStub(channel_);
+}
+
+Worker::~Worker() = default;
+
+void Worker::stop() {
+    stop_ = true;
+    std::lock_guard<std::mutex> g(mu_);
+    if (pollCtx_) pollCtx_->TryCancel();
+    cv_.notify_all();
+    hbCv_.notify_all();
+}
+
+bool Worker::sleepUnlessStopped(std::chrono::milliseconds d) {
+    std::unique_lock<std::mutex> lk(mu_);
+    return !cv_.wait_for(lk, d, [&] { return stop_.load(); });
+}
+
+bool Worker::registerWithBackoff() {
+    auto backoff = std::chrono::milliseconds(100);
+    while (!stop_) {
+        v1::RegisterWorkerRequest req;
+        req.set_name(opts_.name);
+        req.set_threads(opts_.threads > 0 ? opts_.threads
+                                          : int(std::thread::hardware_concurrency()));
+        req.set_memory_bytes(uint64_t(sysconf(_SC_PHYS_PAGES)) * uint64_t(sysconf(_SC_PAGE_SIZE)));
+        req.set_version(TESSERA_VERSION);
+        v1::RegisterWorkerReply rep;
+        grpc::ClientContext ctx;
+        ctx.set_deadline(after(std::chrono::seconds(5)));
+        grpc::Status s = stub_->RegisterWorker(&ctx, req, &rep);
+        if (s.ok()) {
+            std::lock_guard<std::mutex> g(mu_);
+            workerId_ = rep.worker_id();
+            heartbeatInterval_ = std::chrono::milliseconds(std::max(10u, rep.heartbeat_interval_ms()));
+            spdlog::info("worker={} event=registered coordinator={} lease_ttl_ms={}", workerId_,
+                         opts_.coordinator, rep.lease_ttl_ms());
+            return true;
+        }
+        spdlog::warn("event=register-failed coordinator={} error=\"{}\" retry_ms={}",
+                     opts_.coordinator, s.error_message(), backoff.count());
+        if (!sleepUnlessStopped(backoff)) return false;
+        backoff = std::min(backoff * 2, std::chrono::milliseconds(5000));
+    }
+    return false;
+}
+
+void Worker::heartbeatLoop() {
+    std::unique_lock<std::mutex> lk(mu_);
+    while (!stop_ || !currentLease_.empty()) {
+        hbCv_.wait_for(lk, heartbeatInterval_);
+        if (currentLease_.empty() || workerId_.empty()) {
+            if (stop_) break;
+            continue;
+        }
+        v1::HeartbeatRequest req;
+        req.set_worker_id(workerId_);
+        req.add_lease_ids(currentLease_);
+        std::string lease = currentLease_;
+        lk.unlock();
+        v1::HeartbeatReply rep;
+        grpc::ClientContext ctx;
+        ctx.set_deadline(after(std::chrono::seconds(2)));
+        grpc::Status s = stub_->Heartbeat(&ctx, req, &rep);
+        lk.lock();
+        if (!s.ok()) {
+            spdlog::warn("worker={} lease={} event=heartbeat-failed error=\"{}\"", workerId_, lease,
+                         s.error_message());
+        } else if (rep.revoked_lease_ids_size() > 0 && lease == currentLease_ && !currentRevoked_ &&
+                   !sending_) {
+            currentRevoked_ = true;
+            spdlog::warn("worker={} lease={} event=lease-revoked", workerId_, lease);
+        }
+    }
+}
+
+int Worker::run() {
+    std::thread hb([this] { heartbeatLoop(); });
+    auto backoff = std::chrono::milliseconds(100);
+    while (!stop_) {
+        if (workerId_.empty() && !registerWithBackoff()) break;
+        v1::LeaseWorkRequest req;
+        req.set_worker_id(workerId_);
+        req.set_wait_ms(uint32_t(opts_.pollWait.count()));
+        v1::LeaseWorkReply rep;
+        grpc::ClientContext ctx;
+        ctx.set_deadline(after(opts_.pollWait + std::chrono::seconds(5)));
+        {
+            std::lock_guard<std::mutex> g(mu_);
+            if (stop_) break;
+            pollCtx_ = &ctx;
+        }
+        grpc::Status s = stub_->LeaseWork(&ctx, req, &rep);
+        {
+            std::lock_guard<std::mutex> g(mu_);
+            pollCtx_ = nullptr;
+        }
+        if (stop_ && !rep.has_work()) break;
+        if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
+            spdlog::warn("worker={} event=forgotten error=\"{}\"", workerId_, s.error_message());
+            std::lock_guard<std::mutex> g(mu_);
+            workerId_.clear();
+            continue;
+        }
+        if (!s.ok()) {
+            spdlog::warn("worker={} event=lease-failed error=\"{}\" retry_ms={}", workerId_,
+                         s.error_message(), backoff.count());
+            sleepUnlessStopped(backoff);
+            backoff = std::min(backoff * 2, std::chrono::milliseconds(5000));
+            continue;
+        }
+        backoff = std::chrono::milliseconds(100);
+        if (rep.has_work()) process(rep);
+    }
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        stop_ = true;
+        cv_.notify_all();
+        hbCv_.notify_all();
+    }
+    hb.join();
+    spdlog::info("worker={} event=stopped fetched_blobs={} fetched_bytes={} cached_blobs={}",
+                 workerId_, fetchedBlobs_, fetchedBytes_, cachedBlobs_);
+    return 0;
+}
+
+void Worker::fetchBlob(const Digest& d) {
+    v1::FetchBlobRequest req;
+    *req.mutable_digest() = farm::toProto(d);
+    grpc::ClientContext ctx;
+    ctx.set_deadline(after(std::chrono::minutes(10)));
+    auto reader = stub_->FetchBlob(&ctx, req);
+    farm::BlobDir::Writer w(blobs_, d);
+    v1::FetchBlobReply chunk;
+    while (reader->Read(&chunk)) w.append(chunk.data());
+    grpc::Status s = reader->Finish();
+    if (!s.ok()) throwError("cannot fetch blob {}: {}", d.str(), s.error_message());
+    w.commit();  // checks the digest
+    ++fetchedBlobs_;
+    fetchedBytes_ += d.size;
+}
+
+void Worker::evictCache(const std::set<std::string>& keep) {
+    if (blobs_.totalBytes() <= opts_.cacheLimitBytes) return;
+    std::vector<std::pair<fs::file_time_type, fs::path>> files;
+    std::error_code ec;
+    for (auto& e : fs::directory_iterator(blobs_.dir(), ec)) {
+        std::string n = e.path().filename().string();
+        if (isValidSha256Hex(n) && !keep.count(n)) files.emplace_back(e.last_write_time(ec), e.path());
+    }
+    std::sort(files.begin(), files.end());
+    uint64_t total = blobs_.totalBytes();
+    for (auto& [t, p] : files) {
+        if (total <= opts_.cacheLimitBytes) break;
+        uint64_t sz = fs::file_size(p, ec);
+        if (fs::remove(p, ec)) {
+            total -= sz;
+            spdlog::info("worker={} event=cache-evicted blob={}", workerId_, p.filename().string());
+        }
+    }
+}
+
+void Worker::prepareScene(const v1::WorkUnit& unit) {
+    if (scene_ && sceneJob_ == unit.job_id()) return;
+    scene_.reset();
+    if (!sceneJob_.empty()) {
+        std::error_code ec;
+        fs::remove_all(opts_.cacheDir / "jobs" / sceneJob_, ec);
+    }
+    sceneJob_.clear();
+    const auto& m = unit.manifest();
+    std::vector<const v1::SceneFile*> files{&m.scene()};
+    for (const auto& f : m.files()) files.push_back(&f);
+    uint64_t fetched = 0, cached = 0;
+    std::set<std::string> keep;
+    for (const v1::SceneFile* f : files) {
+        Digest d = farm::fromProto(f->digest());
+        keep.insert(d.sha256);
+        if (blobs_.has(d)) {
+            ++cached;
+            std::error_code ec;
+            fs::last_write_time(blobs_.pathOf(d), fs::file_time_type::clock::now(), ec);
+        } else {
+            fetchBlob(d);
+            ++fetched;
+        }
+    }
+    cachedBlobs_ += cached;
+    // The scene's files at their original relative paths, so that its references resolve.
+    fs::path dir = opts_.cacheDir / "jobs" / unit.job_id();
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+    for (const v1::SceneFile* f : files) {
+        fs::path rel(f->path());
+        if (rel.empty() || rel.is_absolute())
+            throwError("manifest path '{}' is not relative", f->path());
+        for (auto& part : rel)
+            if (part == "..") throwError("manifest path '{}' leaves the scene folder", f->path());
+        fs::path dst = dir / rel;
+        fs::create_directories(dst.parent_path());
+        fs::path src = blobs_.pathOf(farm::fromProto(f->digest()));
+        fs::create_hard_link(src, dst, ec);
+        if (ec) fs::copy_file(src, dst, fs::copy_options::overwrite_existing);
+    }
+    spdlog::info("worker={} job={} event=scene-files fetched={} cached={}", workerId_,
+                 unit.job_id(), fetched, cached);
+    ParseOptions po;
+    po.integratorOverride = unit.integrator();
+    auto t0 = Clock::now();
+    try {
+        scene_ = loadScene((dir / m.scene().path()).string(), po);
+    } catch (const std::exception& e) {
+        // Name files as the client knows them, not by the worker's cache folder.
+        std::string msg = e.what();
+        replaceAll(msg, (dir.string() + "/"), "");
+        throw Error(msg);
+    }
+    const Camera& cam = *scene_->camera();
+    if (cam.width() != unit.width() || cam.height() != unit.height()) {
+        scene_.reset();
+        throwError("the scene renders {}x{} here but the job expects {}x{}", cam.width(),
+                   cam.height(), unit.width(), unit.height());
+    }
+    sceneJob_ = unit.job_id();
+    spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={}", workerId_,
+                 unit.job_id(), std::chrono::duration<double>(Clock::now() - t0).count(),
+                 scene_->integrator()->pluginName());
+    evictCache(keep);
+}
+
+void Worker::sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& unit) {
+    auto backoff = std::chrono::milliseconds(100);
+    for (int attempt = 0; attempt < 8; ++attempt) {
+        v1::CompleteWorkReply rep;
+        grpc::ClientContext ctx;
+        ctx.set_deadline(after(std::chrono::seconds(30)));
+        grpc::Status s = stub_->CompleteWork(&ctx, req, &rep);
+        if (s.ok()) {
+            spdlog::log(rep.merged() ? spdlog::level::debug : spdlog::level::info,
+                        "worker={} job={} unit={} lease={} event=completed merged={} note=\"{}\"",
+                        workerId_, unit.job_id(), unit.unit(), req.lease_id(), rep.merged(),
+                        rep.note());
+            return;
+        }
+        if (s.error_code() == grpc::StatusCode::NOT_FOUND) break;
+        spdlog::warn("worker={} lease={} event=complete-failed error=\"{}\"", workerId_,
+                     req.lease_id(), s.error_message());
+        // Waiting out a stop would lose the unit anyway: retry even while stopping.
+        std::this_thread::sleep_for(backoff);
+        backoff = std::min(backoff * 2, std::chrono::milliseconds(3000));
+    }
+    spdlog::warn("worker={} lease={} event=result-lost", workerId_, req.lease_id());
+}
+
+void Worker::process(const v1::LeaseWorkReply& lease) {
+    const v1::WorkUnit& u = lease.unit();
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        currentLease_ = lease.lease_id();
+        currentRevoked_ = false;
+        sending_ = false;
+    }
+    spdlog::debug("worker={} job={} unit={} lease={} event=leased", workerId_, u.job_id(), u.unit(),
+                  lease.lease_id());
+    v1::CompleteWorkRequest req;
+    req.set_worker_id(workerId_);
+    req.set_lease_id(lease.lease_id());
+    auto t0 = Clock::now();
+    try {
+        if (opts_.unitDelay.count() > 0) std::this_thread::sleep_for(opts_.unitDelay);
+        prepareScene(u);
+        Rect tile{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
+        WeightedTile out;
+        renderTileParallel(*scene_, tile, SampleRange{u.sample_begin(), u.sample_end()}, u.seed(),
+                           out);
+        req.set_tile_exr(encodeTileExr(out));
+    } catch (const std::exception& e) {
+        spdlog::warn("worker={} job={} unit={} event=unit-failed error=\"{}\"", workerId_,
+                     u.job_id(), u.unit(), e.what());
+        req.set_error(e.what());
+    }
+    req.set_render_seconds(std::chrono::duration<double>(Clock::now() - t0).count());
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        sending_ = true;
+    }
+    // Sent even when the lease was revoked meanwhile: the coordinator is the one that
+    // decides what is merged, and counts what it drops.
+    sendCompletion(req, u);
+    std::lock_guard<std::mutex> g(mu_);
+    currentLease_.clear();
+}
+
+}  // namespace tessera::workersvc

@@ -1,0 +1,76 @@
+// The worker's loop: register, long-poll for units, render, return tiles; heartbeats on the
+// side; reconnects with backoff when the coordinator is away.
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+
+#include "tessera/farm.h"
+#include "tessera/v1/worker.grpc.pb.h"
+
+namespace tessera {
+class Scene;
+}
+
+namespace tessera::workersvc {
+
+struct WorkerOptions {
+    std::string coordinator;
+    std::string name;
+    int threads = 0;  // 0: all cores
+    std::filesystem::path cacheDir;
+    uint64_t cacheLimitBytes = uint64_t(4) << 30;
+    std::chrono::milliseconds pollWait{5000};
+    // Sleeps this long before rendering each unit: lets tests catch a worker mid-lease.
+    std::chrono::milliseconds unitDelay{0};
+};
+
+class Worker {
+public:
+    explicit Worker(WorkerOptions opts);
+    ~Worker();
+    // Runs until stop(); returns the process exit code.
+    int run();
+    // Asks the loop to finish the current unit (if any) and return. Safe from any thread.
+    void stop();
+
+private:
+    bool registerWithBackoff();
+    void heartbeatLoop();
+    void process(const v1::LeaseWorkReply& lease);
+    // Loads the unit's scene unless it is the one already loaded; throws with a message.
+    void prepareScene(const v1::WorkUnit& unit);
+    void fetchBlob(const Digest& d);
+    void evictCache(const std::set<std::string>& keep);
+    bool sleepUnlessStopped(std::chrono::milliseconds d);
+    void sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& unit);
+
+    WorkerOptions opts_;
+    std::shared_ptr<grpc::Channel> channel_;
+    std::unique_ptr<v1::WorkerService::Stub> stub_;
+    farm::BlobDir blobs_;
+
+    std::mutex mu_;
+    std::condition_variable cv_, hbCv_;
+    std::atomic<bool> stop_{false};
+    std::string workerId_;
+    std::string currentLease_;
+    bool currentRevoked_ = false;
+    bool sending_ = false;  // the result is on its way: the lease ends any moment
+    std::chrono::milliseconds heartbeatInterval_{3000};
+    grpc::ClientContext* pollCtx_ = nullptr;
+
+    std::string sceneJob_;
+    std::shared_ptr<Scene> scene_;
+    uint64_t fetchedBlobs_ = 0, fetchedBytes_ = 0, cachedBlobs_ = 0;
+};
+
+}  // namespace tessera::workersvc
