@@ -21,7 +21,7 @@ namespace tessera::cli {
 
 namespace {
 struct RenderArgs {
-    std::string scene, output, integrator;
+    std::string scene, output, integrator, resolution;
     uint64_t spp = 0, passSpp = 0, seed = 0;
     int threads = 0, tile = 32;
     // Convergence.
@@ -126,6 +126,18 @@ private:
     ConvergenceRecord last_;
     double cpu0_ = 0;
 };
+// "WxH" with both sides in 1..65536.
+bool parseResolution(const std::string& s, int& w, int& h) {
+    size_t x = s.find_first_of("xX");
+    if (x == std::string::npos || x == 0 || x + 1 >= s.size()) return false;
+    auto num = [](const std::string& t, int& out) {
+        if (t.empty() || t.size() > 5 || t.find_first_not_of("0123456789") != std::string::npos)
+            return false;
+        out = std::stoi(t);
+        return out >= 1 && out <= 65536;
+    };
+    return num(s.substr(0, x), w) && num(s.substr(x + 1), h);
+}
 }  // namespace
 
 static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
@@ -152,6 +164,11 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
         ->check(CLI::PositiveNumber);
     c->add_option("--max-spp", a->maxSpp,
                   "With --target-error: samples per pixel cap (default: --spp or the scene's)");
+    c->add_option("--resolution", a->resolution, "Replace the camera's image size, WxH (e.g. 160x120)")
+        ->check([](const std::string& s) -> std::string {
+            int w = 0, h = 0;
+            return parseResolution(s, w, h) ? "" : "expected WxH with both in 1..65536, got \"" + s + "\"";
+        });
     c->callback([a, &run] {
         run = [a] {
             if (a->targetError > 0 && a->writeHalves)
@@ -164,6 +181,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             ParseOptions po;
             po.integratorOverride = a->integrator;
             po.sampleCountOverride = uint32_t(a->spp);
+            if (!a->resolution.empty()) parseResolution(a->resolution, po.widthOverride, po.heightOverride);
             auto t0 = std::chrono::steady_clock::now();
             auto scene = loadScene(a->scene, po);
             double loadSec =

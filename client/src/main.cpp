@@ -18,8 +18,11 @@ int main(int argc, char** argv) {
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        int code = app.exit(e);
-        return code == 0 ? 0 : tessera::cli::kUsage;
+        // --help and --version are "errors" with exit code 0: let CLI11 print them.
+        if (e.get_exit_code() == 0) return app.exit(e);
+        // Anything else is one line, like every other error.
+        std::fprintf(stderr, "tessera: error: %s (see --help)\n", e.what());
+        return tessera::cli::kUsage;
     }
     try {
         return run();

@@ -36,7 +36,7 @@ std::string diskObj(double r, double d) {
         s += fmt::format("v {:.9g} {:.9g} {:.9g}\n", r * std::cos(phi), r * std::sin(phi), d);
     }
     s += "f";
-    for (int i = 1; i <= kPolygonSides; ++i) s += " " + std::to_string(i);
+    for (int i = 1; i <= kPolygonSides; ++i) s += fmt::format(" {}", i);
     return s + "\n";
 }
 
@@ -93,7 +93,6 @@ std::vector<double> channel(const Image& img, int c) {
 struct D3 {
     double x, y, z;
 };
-D3 sub(D3 a, D3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 double dot3(D3 a, D3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 D3 cross3(D3 a, D3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 double len(D3 a) { return std::sqrt(dot3(a, a)); }

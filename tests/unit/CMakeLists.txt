@@ -8,3 +8,6 @@ target_compile_definitions(tessera_unit_tests PRIVATE
 gtest_discover_tests(tessera_unit_tests
   PROPERTIES LABELS unit
   DISCOVERY_TIMEOUT 60)
+# The CLI tests run the `tessera` program itself.
+target_compile_definitions(tessera_unit_tests PRIVATE TESSERA_BIN="$<TARGET_FILE:tessera>")
+add_dependencies(tessera_unit_tests tessera)

@@ -214,6 +214,22 @@ TEST_F(ParserTest, IntegratorOverrideSkipsTheScenesIntegrator) {
     EXPECT_EQ(scene->sampler()->sampleCount(), 3u);
 }
 
+TEST_F(ParserTest, ResolutionOverride) {
+    ParseOptions opts;
+    opts.widthOverride = 40;
+    opts.heightOverride = 30;
+    auto scene = std::static_pointer_cast<Scene>(loadSceneString(
+        sceneWith("    <integer name=\"width\" value=\"800\"/>\n"
+                  "    <integer name=\"height\" value=\"600\"/>\n"),
+        "t.xml", dir_.path(), opts));
+    EXPECT_EQ(scene->camera()->width(), 40);
+    EXPECT_EQ(scene->camera()->height(), 30);
+    // Also when the scene relies on the defaults.
+    scene = std::static_pointer_cast<Scene>(loadSceneString(sceneWith(""), "t.xml", dir_.path(), opts));
+    EXPECT_EQ(scene->camera()->width(), 40);
+    EXPECT_EQ(scene->camera()->height(), 30);
+}
+
 TEST_F(ParserTest, FileNamesResolveAgainstTheScenesFolder) {
     std::filesystem::create_directories(dir_.file("sub/meshes"));
     dir_.write("sub/meshes/t.obj", kTriangle);

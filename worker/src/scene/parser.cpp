@@ -106,6 +106,10 @@ private:
         return loc(off);
     }
 
+    bool resolutionOverridden() const {
+        return opts_.widthOverride > 0 && opts_.heightOverride > 0;
+    }
+
     void checkAttributes(const pugi::xml_node& n, std::initializer_list<const char*> allowed) {
         for (pugi::xml_attribute a = n.first_attribute(); a; a = a.next_attribute()) {
             bool ok = false;
@@ -217,8 +221,17 @@ private:
             } else if (t >= Tag::Translate && t <= Tag::Matrix) {
                 throwSceneError(at(ch), "<{}> may appear only inside <transform>", cn);
             } else {
+                // An overridden resolution replaces the camera's own width and height.
+                if (otype == ObjectType::Camera && resolutionOverridden() && t == Tag::Integer) {
+                    std::string pn = ch.attribute("name").value();
+                    if (pn == "width" || pn == "height") continue;
+                }
                 parseProperty(ch, t, props);
             }
+        }
+        if (otype == ObjectType::Camera && resolutionOverridden()) {
+            props.setInteger("width", opts_.widthOverride, at(node));
+            props.setInteger("height", opts_.heightOverride, at(node));
         }
 
         std::shared_ptr<Object> obj;

@@ -16,6 +16,9 @@ struct ParseOptions {
     std::string integratorOverride;
     // Replaces the sampler's sampleCount when nonzero.
     uint32_t sampleCountOverride = 0;
+    // Replaces the camera's width and height when both are nonzero (e.g. `--resolution`),
+    // for quick previews and smoke tests; the field of view stays horizontal.
+    int widthOverride = 0, heightOverride = 0;
 };
 
 // Parses a file whose root is <scene> or <test>.
