@@ -100,10 +100,12 @@ def main():
         if a.integrator == "own" and "unknown integrator" in err:
             skip(f"{rel}: its integrator \"{own}\" is not implemented yet ({err})")
         fail(f"{rel}: tessera render exited with {p.returncode}: {err}")
+    # The summary is the first line; `render` may add indented detail lines after it (the
+    # convergence log's).
     lines = [l for l in p.stdout.splitlines() if l.strip()]
-    if len(lines) != 1:
-        fail(f"{rel}: expected a one-line summary, got {len(lines)} lines: {p.stdout!r}")
-    print(lines[0])
+    if not lines or lines[0].startswith(" "):
+        fail(f"{rel}: no summary line in {p.stdout!r}")
+    print(p.stdout.rstrip())
     m = re.search(r"(\d+) invalid samples", lines[0])
     if not m:
         fail(f"{rel}: the summary does not report invalid samples: {lines[0]}")

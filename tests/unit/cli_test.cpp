@@ -48,7 +48,14 @@ TEST(Cli, RenderWritesExrWithMetadataAndPng) {
                     "\" --spp 2 --seed 9 --threads 2 --resolution 40x30 --integrator direct_ems",
                 dir);
     ASSERT_EQ(r.status, 0) << r.err;
-    EXPECT_EQ(lines(r.out), 1u) << r.out;
+    // The summary is the first line (further indented lines are details, e.g. the
+    // convergence log's).
+    ASSERT_GE(lines(r.out), 1u);
+    std::string summary = r.out.substr(0, r.out.find('\n'));
+    EXPECT_NE(summary.find("cbox-diffuse.xml: 40x30 2 spp direct_ems in "), std::string::npos) << r.out;
+    for (size_t p = r.out.find('\n'); p != std::string::npos && p + 1 < r.out.size();
+         p = r.out.find('\n', p + 1))
+        EXPECT_EQ(r.out[p + 1], ' ') << "an unindented second line: " << r.out;
     EXPECT_NE(r.out.find("40x30"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("direct_ems"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("0 invalid samples"), std::string::npos) << r.out;
