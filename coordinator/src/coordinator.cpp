@@ -38,18 +38,6 @@ std::string readWhole(const fs::path& p) {
     return std::move(ss).str();
 }
 
-// Relative RMS difference of two images: how much the last pass moved the estimate.
-double relativeChange(const Image& a, const Image& b) {
-    if (a.rgb.size() != b.rgb.size() || a.rgb.empty()) return -1;
-    double s = 0;
-    for (size_t i = 0; i < a.rgb.size(); ++i) {
-        double d = double(a.rgb[i]) - double(b.rgb[i]);
-        double r = double(b.rgb[i]);
-        s += d * d / (r * r + 0.01);
-    }
-    return std::sqrt(s / double(a.rgb.size()));
-}
-
 }  // namespace
 
 Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store)
@@ -139,6 +127,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
     for (uint32_t u = 0; u < nUnits; ++u) job->pending.insert(u);
     job->passDone.assign(job->passes.size(), 0);
     job->acc.reset(spec.width(), spec.height());
+    job->estimator.reset(spec.width(), spec.height());
 
     std::lock_guard<std::mutex> g(mu_);
     job->order = nextJob_++;
@@ -297,7 +286,7 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
 
 Metadata Coordinator::metadata(const Job& j) const {
     const auto& s = j.rec.spec;
-    return {{"tessera.integrator", s.integrator_name()},
+    Metadata m{{"tessera.integrator", s.integrator_name()},
             {"tessera.spp", std::to_string(s.spp())},
             {"tessera.seed", std::to_string(s.seed())},
             {"tessera.renderSeconds", fmt::format("{:.3f}", j.renderSeconds)},
@@ -305,6 +294,8 @@ Metadata Coordinator::metadata(const Job& j) const {
             {"tessera.version", TESSERA_VERSION},
             {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
             {"tessera.job", j.rec.id}};
+    if (j.errorEstimate >= 0) m["tessera.estRelMSE"] = fmt::format("{:.6g}", j.errorEstimate);
+    return m;
 }
 
 Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat format,
@@ -645,10 +636,10 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         ++j.passesDone;
         passAdvanced = true;
     }
-    if (passAdvanced && j.done < j.units.size()) {
-        Image now = j.acc.resolve();
-        if (!j.lastPassImage.rgb.empty()) j.errorEstimate = relativeChange(j.lastPassImage, now);
-        j.lastPassImage = std::move(now);
+    j.estimator.add(tile);
+    if (passAdvanced) {
+        double e = j.estimator.estimatedRelMSE();
+        j.errorEstimate = std::isnan(e) ? -1.0 : e;
     }
     spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
                   req.worker_id(), lid, j.done, j.units.size());
@@ -657,7 +648,6 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     if (j.done == j.units.size()) {
         j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
         Image img = j.acc.resolve();
-        j.lastPassImage = Image();
         fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
         try {
             writeExr(exr.string(), img, metadata(j));

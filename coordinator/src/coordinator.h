@@ -21,6 +21,7 @@
 
 #include "store.h"
 #include "tessera/accumulator.h"
+#include "tessera/error_estimator.h"
 #include "tessera/image.h"
 #include "tessera/farm.h"
 #include "tessera/tiling.h"
@@ -94,7 +95,7 @@ private:
         double renderSeconds = 0;
         uint32_t passesDone = 0;
         double errorEstimate = -1;
-        Image lastPassImage;
+        ErrorEstimator estimator;  // relMSE without a reference, from the spread of passes
         std::vector<v1::WatchJobReply> events;
     };
     struct Lease {

@@ -1,0 +1,318 @@
+// The coordinator's scheduling, leases and merge, driven in-process with synthetic tiles (no
+// renderer): pass-major order, priorities and fairness, exactly-once merge, late results,
+// retries, the blocklist, cancel, and a merge that equals a direct accumulation.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <thread>
+
+#include "coordinator.h"
+#include "tessera/digest.h"
+#include "tessera/weighted_tile.h"
+
+using namespace tessera;
+using namespace tessera::coord;
+using namespace std::chrono_literals;
+
+namespace {
+
+class CoordinatorTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        dir_ = std::filesystem::path("coord-test") /
+               ::testing::UnitTest::GetInstance()->current_test_info()->name();
+        std::filesystem::remove_all(dir_);
+    }
+    void start(std::chrono::milliseconds ttl = 10s) {
+        CoordinatorOptions o;
+        o.stateDir = dir_;
+        o.leaseTtl = ttl;
+        c_ = std::make_unique<Coordinator>(o, std::make_unique<MemoryStateStore>());
+        scene_ = digestOf("<scene/>");
+        c_->blobs().put(scene_, "<scene/>");
+    }
+    // A 64x32 job: tiles of 32 → 2 tiles; spp/passSpp passes.
+    std::string submit(int priority = 0, uint64_t spp = 4, uint64_t passSpp = 1, int w = 64,
+                       int h = 32) {
+        v1::JobSpec s;
+        s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
+        *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(scene_);
+        s.set_width(w);
+        s.set_height(h);
+        s.set_spp(spp);
+        s.set_pass_spp(passSpp);
+        s.set_tile_size(32);
+        s.set_priority(priority);
+        s.set_integrator_name("test");
+        std::string id;
+        grpc::Status st = c_->submit(s, &id);
+        EXPECT_TRUE(st.ok()) << st.error_message();
+        return id;
+    }
+    std::string worker(const std::string& name) {
+        v1::RegisterWorkerRequest r;
+        r.set_name(name);
+        return c_->registerWorker(r).worker_id();
+    }
+    bool lease(const std::string& w, v1::LeaseWorkReply* out) {
+        *out = v1::LeaseWorkReply();
+        EXPECT_TRUE(c_->lease(w, 0ms, out).ok());
+        return out->has_work();
+    }
+    // A tile whose every pixel holds value `v` per sample, for the unit's rectangle and range.
+    static std::string tileFor(const v1::WorkUnit& u, float v) {
+        WeightedTile t;
+        Rect r{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
+        t.allocate(r, 0, u.width(), u.height());
+        t.sampleBegin = u.sample_begin();
+        t.sampleEnd = u.sample_end();
+        float n = float(u.sample_end() - u.sample_begin());
+        for (size_t i = 0; i < t.pixelCount(); ++i) {
+            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = v * n;
+            t.rgbw[i * 4 + 3] = n;
+            t.count[i] = uint32_t(n);
+        }
+        return encodeTileExr(t);
+    }
+    v1::CompleteWorkReply complete(const std::string& w, const v1::LeaseWorkReply& l, float v) {
+        v1::CompleteWorkRequest r;
+        r.set_worker_id(w);
+        r.set_lease_id(l.lease_id());
+        r.set_tile_exr(tileFor(l.unit(), v));
+        v1::CompleteWorkReply rep;
+        EXPECT_TRUE(c_->complete(r, &rep).ok());
+        return rep;
+    }
+    v1::CompleteWorkReply fail(const std::string& w, const v1::LeaseWorkReply& l,
+                               const std::string& msg) {
+        v1::CompleteWorkRequest r;
+        r.set_worker_id(w);
+        r.set_lease_id(l.lease_id());
+        r.set_error(msg);
+        v1::CompleteWorkReply rep;
+        EXPECT_TRUE(c_->complete(r, &rep).ok());
+        return rep;
+    }
+    v1::JobInfo info(const std::string& id) {
+        v1::JobInfo j;
+        EXPECT_TRUE(c_->getJob(id, &j).ok());
+        return j;
+    }
+
+    std::filesystem::path dir_;
+    std::unique_ptr<Coordinator> c_;
+    Digest scene_;
+};
+
+TEST_F(CoordinatorTest, HandsOutPassMajor) {
+    start();
+    std::string job = submit(0, 3, 1);
+    std::string w = worker("w");
+    std::vector<std::pair<uint32_t, uint32_t>> order;
+    v1::LeaseWorkReply l;
+    while (lease(w, &l)) order.emplace_back(l.unit().pass(), l.unit().tile_index());
+    std::vector<std::pair<uint32_t, uint32_t>> want{{0, 0}, {0, 1}, {1, 0}, {1, 1}, {2, 0}, {2, 1}};
+    EXPECT_EQ(order, want);
+    EXPECT_EQ(info(job).state(), v1::JOB_STATE_RUNNING);
+}
+
+TEST_F(CoordinatorTest, HigherPriorityFirstAndEqualPrioritiesShare) {
+    start();
+    std::string a = submit(0), b = submit(0), hi = submit(5);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    for (int i = 0; i < 8; ++i) {  // hi has 2 tiles x 4 passes
+        ASSERT_TRUE(lease(w, &l));
+        EXPECT_EQ(l.unit().job_id(), hi);
+    }
+    int fromA = 0, fromB = 0;
+    for (int i = 0; i < 8; ++i) {
+        ASSERT_TRUE(lease(w, &l));
+        (l.unit().job_id() == a ? fromA : fromB)++;
+    }
+    EXPECT_EQ(fromA, 4);
+    EXPECT_EQ(fromB, 4);
+}
+
+TEST_F(CoordinatorTest, MergesEachUnitOnceAndDropsDuplicates) {
+    start();
+    std::string job = submit(0, 2, 1);
+    std::string w = worker("w");
+    std::vector<v1::LeaseWorkReply> ls(4);
+    for (auto& l : ls) ASSERT_TRUE(lease(w, &l));
+    for (auto& l : ls) EXPECT_TRUE(complete(w, l, 0.5f).merged());
+    // The same lease again: idempotent, nothing merged.
+    EXPECT_FALSE(complete(w, ls[0], 100.0f).merged());
+    v1::JobInfo j = info(job);
+    EXPECT_EQ(j.state(), v1::JOB_STATE_DONE);
+    EXPECT_EQ(j.units_done(), 4u);
+    EXPECT_EQ(j.spp_reached(), 2u);
+    std::string exr;
+    uint64_t spp = 0;
+    bool final = false;
+    ASSERT_TRUE(c_->result(job, false, v1::RESULT_FORMAT_EXR, &exr, &spp, &final).ok());
+    EXPECT_TRUE(final);
+    Metadata meta;
+    Image img = readExr((dir_ / "results" / (job + ".exr")).string(), &meta);
+    for (float v : img.rgb) ASSERT_FLOAT_EQ(v, 0.5f);
+    EXPECT_EQ(meta["tessera.spp"], "2");
+    EXPECT_EQ(meta["tessera.integrator"], "test");
+}
+
+TEST_F(CoordinatorTest, ExpiredLeaseIsRequeuedAndItsLateResultDropped) {
+    start(100ms);
+    std::string job = submit(0, 1, 1);
+    std::string slow = worker("slow"), fast = worker("fast");
+    v1::LeaseWorkReply s, f1, f2;
+    ASSERT_TRUE(lease(slow, &s));
+    std::this_thread::sleep_for(150ms);
+    c_->expireLeases();
+    // The heartbeat tells the slow worker its lease is gone.
+    v1::HeartbeatRequest hb;
+    hb.set_worker_id(slow);
+    hb.add_lease_ids(s.lease_id());
+    v1::HeartbeatReply hr;
+    ASSERT_TRUE(c_->heartbeat(hb, &hr).ok());
+    ASSERT_EQ(hr.revoked_lease_ids_size(), 1);
+    ASSERT_TRUE(lease(fast, &f1));
+    ASSERT_TRUE(lease(fast, &f2));
+    EXPECT_EQ(f1.unit().unit(), s.unit().unit());  // the requeued unit comes first
+    EXPECT_TRUE(complete(fast, f1, 1.0f).merged());
+    EXPECT_TRUE(complete(fast, f2, 1.0f).merged());
+    EXPECT_FALSE(complete(slow, s, 7.0f).merged());
+    v1::JobInfo j = info(job);
+    EXPECT_EQ(j.state(), v1::JOB_STATE_DONE);
+    EXPECT_EQ(j.duplicates_dropped(), 1u);
+    Image img = readExr((dir_ / "results" / (job + ".exr")).string());
+    for (float v : img.rgb) ASSERT_FLOAT_EQ(v, 1.0f);
+}
+
+TEST_F(CoordinatorTest, HeartbeatsKeepALeaseAlive) {
+    start(200ms);
+    submit(0, 1, 1);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    for (int i = 0; i < 6; ++i) {
+        std::this_thread::sleep_for(80ms);
+        v1::HeartbeatRequest hb;
+        hb.set_worker_id(w);
+        hb.add_lease_ids(l.lease_id());
+        v1::HeartbeatReply hr;
+        ASSERT_TRUE(c_->heartbeat(hb, &hr).ok());
+        ASSERT_EQ(hr.revoked_lease_ids_size(), 0) << "after " << i;
+    }
+    EXPECT_TRUE(complete(w, l, 1.0f).merged());
+}
+
+TEST_F(CoordinatorTest, UnitFailingThreeTimesFailsTheJobWithTheWorkersMessage) {
+    start();
+    std::string job = submit(0, 1, 1);
+    std::string a = worker("a"), b = worker("b"), c = worker("c");
+    v1::LeaseWorkReply l;
+    for (const std::string* w : {&a, &b, &c}) {
+        ASSERT_TRUE(lease(*w, &l));
+        EXPECT_EQ(l.unit().unit(), 0u);  // the failed unit is retried first
+        fail(*w, l, "out of memory on " + *w);
+    }
+    v1::JobInfo j = info(job);
+    EXPECT_EQ(j.state(), v1::JOB_STATE_FAILED);
+    EXPECT_NE(j.error().find("failed 3 times"), std::string::npos) << j.error();
+    EXPECT_NE(j.error().find("out of memory on " + c), std::string::npos) << j.error();
+    EXPECT_FALSE(lease(a, &l));
+}
+
+TEST_F(CoordinatorTest, WorkerFailingThreeUnitsOfAJobIsBlocklisted) {
+    start();
+    std::string job = submit(0, 4, 1);  // 8 units
+    std::string bad = worker("bad"), good = worker("good");
+    v1::LeaseWorkReply l;
+    for (int i = 0; i < 3; ++i) {
+        ASSERT_TRUE(lease(bad, &l));
+        fail(bad, l, "broken GPU");
+        // Let a healthy worker take the failed unit so that no unit reaches its own limit.
+        ASSERT_TRUE(lease(good, &l));
+        EXPECT_TRUE(complete(good, l, 1.0f).merged());
+    }
+    EXPECT_FALSE(lease(bad, &l)) << "a blocklisted worker got a unit of the job";
+    std::string other = submit(0, 1, 1);
+    ASSERT_TRUE(lease(bad, &l));  // other jobs still go to it
+    EXPECT_EQ(l.unit().job_id(), other);
+    EXPECT_EQ(info(job).state(), v1::JOB_STATE_RUNNING);
+}
+
+TEST_F(CoordinatorTest, CancelRevokesLeases) {
+    start();
+    std::string job = submit(0, 4, 1);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    v1::JobState st;
+    ASSERT_TRUE(c_->cancel(job, &st).ok());
+    EXPECT_EQ(st, v1::JOB_STATE_CANCELLED);
+    v1::HeartbeatRequest hb;
+    hb.set_worker_id(w);
+    hb.add_lease_ids(l.lease_id());
+    v1::HeartbeatReply hr;
+    ASSERT_TRUE(c_->heartbeat(hb, &hr).ok());
+    EXPECT_EQ(hr.revoked_lease_ids_size(), 1);
+    EXPECT_FALSE(complete(w, l, 1.0f).merged());
+    EXPECT_FALSE(lease(w, &l));
+    EXPECT_EQ(info(job).units_done(), 0u);
+}
+
+TEST_F(CoordinatorTest, RejectsBadTilesAndBadSubmissions) {
+    start();
+    std::string job = submit(0, 2, 1);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l1, l2;
+    ASSERT_TRUE(lease(w, &l1));
+    ASSERT_TRUE(lease(w, &l2));
+    // The tile of another unit is not accepted for this lease.
+    v1::CompleteWorkRequest r;
+    r.set_worker_id(w);
+    r.set_lease_id(l1.lease_id());
+    r.set_tile_exr(tileFor(l2.unit(), 1.0f));
+    v1::CompleteWorkReply rep;
+    ASSERT_TRUE(c_->complete(r, &rep).ok());
+    EXPECT_FALSE(rep.merged());
+    r.set_lease_id(l2.lease_id());
+    r.set_tile_exr("not an EXR");
+    ASSERT_TRUE(c_->complete(r, &rep).ok());
+    EXPECT_FALSE(rep.merged());
+    EXPECT_EQ(info(job).failed_attempts(), 2u);
+
+    v1::JobSpec s;
+    std::string id;
+    EXPECT_EQ(c_->submit(s, &id).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    s.set_width(8);
+    s.set_height(8);
+    s.set_spp(1);
+    s.mutable_manifest()->mutable_scene()->set_path("../scene.xml");
+    *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(scene_);
+    EXPECT_EQ(c_->submit(s, &id).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
+    *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(digestOf("absent"));
+    EXPECT_EQ(c_->submit(s, &id).error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+TEST_F(CoordinatorTest, PartialResultWhileRunning) {
+    start();
+    std::string job = submit(0, 2, 1);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    complete(w, l, 2.0f);
+    std::string bytes;
+    uint64_t spp = 0;
+    bool final = true;
+    EXPECT_FALSE(c_->result(job, false, v1::RESULT_FORMAT_EXR, &bytes, &spp, &final).ok());
+    ASSERT_TRUE(c_->result(job, true, v1::RESULT_FORMAT_EXR, &bytes, &spp, &final).ok());
+    EXPECT_FALSE(final);
+    EXPECT_EQ(spp, 0u);  // pass 0 is not complete yet (1 of 2 tiles)
+    EXPECT_GT(bytes.size(), 100u);
+    ASSERT_TRUE(c_->result(job, true, v1::RESULT_FORMAT_PNG, &bytes, &spp, &final).ok());
+    EXPECT_EQ(bytes.substr(1, 3), "PNG");
+}
+
+}  // namespace
