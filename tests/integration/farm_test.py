@@ -66,13 +66,19 @@ class Farm:
         os.makedirs(self.dir)
         self.bin = ARGS.bin
         self.workers = {}
-        port_file = os.path.join(self.dir, "port")
+        self.ttl_ms, self.max_attempts = ttl_ms, max_attempts
         self.coord_log = os.path.join(self.dir, "coordinator.log")
+        self.start_coordinator("127.0.0.1:0")
+
+    def start_coordinator(self, listen):
+        port_file = os.path.join(self.dir, "port")
+        if os.path.exists(port_file):
+            os.remove(port_file)
         self.coord = self._spawn(
-            [self.exe("tessera-coordinator"), "--listen", "127.0.0.1:0", "--state",
+            [self.exe("tessera-coordinator"), "--listen", listen, "--state",
              os.path.join(self.dir, "state"), "--port-file", port_file, "--lease-ttl-ms",
-             str(ttl_ms), "--max-attempts", str(max_attempts), "--log-level", "debug"],
-            self.coord_log)
+             str(self.ttl_ms), "--max-attempts", str(self.max_attempts), "--log-level", "debug"],
+            self.coord_log, append=True)
         wait_until(lambda: os.path.exists(port_file) or self.coord.poll() is not None, 20,
                    "the coordinator's port")
         check(self.coord.poll() is None, "the coordinator exited at start")
@@ -81,8 +87,8 @@ class Farm:
     def exe(self, name):
         return os.path.join(self.bin, name)
 
-    def _spawn(self, cmd, log):
-        p = subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
+    def _spawn(self, cmd, log, append=False):
+        p = subprocess.Popen(cmd, stdout=open(log, "a" if append else "w"), stderr=subprocess.STDOUT,
                              cwd=self.dir)
         PROCS.append(p)
         return p
@@ -236,22 +242,32 @@ def case_cancel(f):
 
 
 def case_priorities(f):
-    f.start_worker("w1", threads=1, delay_ms=30)
-    # The low-priority job is long enough (128 units of >= 30 ms) to be running when the
-    # high-priority one arrives.
-    low, _ = f.submit(SMALL, "--spp", 32, "--pass-spp", 1, "--priority", 0)
+    # Both jobs are queued before a worker exists, so the order does not depend on how fast
+    # processes start: every unit of the high-priority job goes before any of the low one.
+    low, _ = f.submit(SMALL, "--spp", 16, "--pass-spp", 1, "--priority", 0)
     high, _ = f.submit(SMALL, "--spp", 8, "--pass-spp", 1, "--priority", 10)
+    f.start_worker("w1", threads=1, delay_ms=20)
     jh = f.wait_state(high, ["done"])
     jl = f.job(low)
     check(jl["state"] in ("queued", "running") and jl["units_done"] < jl["units_total"],
           "the low-priority job should still be unfinished when the high one is done: %s" % jl)
     jl = f.wait_state(low, ["done"])
     check(jh["finished_unix"] < jl["finished_unix"], "priority order")
-    # Pass-major: the event stream of a job merges every tile of pass p before pass p+2 starts
-    # on a single worker.
+    # Pass-major: on a single worker, every tile of pass p is merged before pass p+1.
     evs = [json.loads(l) for l in f.tessera("watch", high, "--json", check_rc=0).stdout.splitlines()]
     passes = [e["pass"] for e in evs if e["kind"] == "unit"]
-    check(passes == sorted(passes), "units were not merged pass by pass: %s" % passes)
+    check(passes == sorted(passes) and len(passes) == 4 * 8,
+          "units were not merged pass by pass: %s" % passes)
+    # Equal priorities share a worker unit by unit, and it loads each scene once.
+    f.stop_worker("w1")
+    a, _ = f.submit(SMALL, "--spp", 8, "--pass-spp", 1)
+    b, _ = f.submit(SMALL, "--spp", 8, "--pass-spp", 1)
+    f.start_worker("w2", threads=1)
+    ja, jb = f.wait_state(a, ["done"]), f.wait_state(b, ["done"])
+    check(jb["started_unix"] < ja["finished_unix"] and ja["started_unix"] < jb["finished_unix"],
+          "equal priorities did not share the worker: %s %s" % (ja, jb))
+    loads = open(f.workers["w2"][1]).read().count("event=scene-loaded")
+    check(loads == 2, "the worker loaded scenes %d times for 2 jobs" % loads)
 
 
 def case_worker_killed(f):
@@ -355,6 +371,27 @@ def case_blob_reuse(f):
     f.submit(SMALL, "--spp", 1, "-o", f.path("c.exr"), wait=True)
     log = open(f.workers["w1b"][1]).read()
     check(re.findall(r"event=scene-files fetched=(\d+)", log) == ["0"], "restarted cache reuse")
+
+
+def case_coordinator_restart(f):
+    # The worker outlives its coordinator: it retries with backoff while it is away and
+    # registers again with the new one (which has forgotten it).
+    f.start_worker("w1", threads=2)
+    f.submit(SMALL, "--spp", 2, "-o", f.path("a.exr"), wait=True)
+    addr = f.addr
+    f.coord.send_signal(signal.SIGTERM)
+    check(f.coord.wait(timeout=15) == 0, "coordinator exit code")
+    r = f.tessera("jobs")
+    check(r.returncode == 3, "`tessera jobs` with no coordinator exited %d" % r.returncode)
+    time.sleep(1.0)  # the worker's polls fail meanwhile
+    f.start_coordinator(addr)
+    check(f.addr == addr, "the coordinator came back on another address")
+    local_render(f, f.path("local.exr"), 4, 21)
+    f.submit(SMALL, "--spp", 4, "--seed", 21, "-o", f.path("b.exr"), wait=True)
+    same_image(f, f.path("b.exr"), f.path("local.exr"))
+    log = open(f.workers["w1"][1]).read()
+    check(log.count("event=registered") == 2, "the worker did not register again")
+    check(f.workers["w1"][0].poll() is None, "the worker died with its coordinator")
 
 
 def main():

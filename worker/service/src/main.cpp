@@ -29,6 +29,8 @@ int main(int argc, char** argv) {
     app.add_option("--debug-unit-delay-ms", delayMs,
                    "Sleep before each unit (for tests that need a worker caught mid-lease)")
         ->check(CLI::NonNegativeNumber);
+    app.add_option("--max-scenes", o.maxScenes, "Scenes kept loaded, one per job")
+        ->check(CLI::Range(1, 64));
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error");
     try {
         app.parse(argc, argv);

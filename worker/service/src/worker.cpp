@@ -204,13 +204,21 @@ void Worker::evictCache(const std::set<std::string>& keep) {
 }
 
 void Worker::prepareScene(const v1::WorkUnit& unit) {
-    if (scene_ && sceneJob_ == unit.job_id()) return;
+    for (size_t i = 0; i < scenes_.size(); ++i)
+        if (scenes_[i].job == unit.job_id()) {
+            LoadedScene l = scenes_[i];
+            scenes_.erase(scenes_.begin() + ptrdiff_t(i));
+            scenes_.push_back(l);
+            scene_ = l.scene;
+            return;
+        }
     scene_.reset();
-    if (!sceneJob_.empty()) {
+    while (!scenes_.empty() && scenes_.size() >= std::max<size_t>(1, opts_.maxScenes)) {
         std::error_code ec;
-        fs::remove_all(opts_.cacheDir / "jobs" / sceneJob_, ec);
+        fs::remove_all(opts_.cacheDir / "jobs" / scenes_.front().job, ec);
+        spdlog::info("worker={} job={} event=scene-unloaded", workerId_, scenes_.front().job);
+        scenes_.erase(scenes_.begin());
     }
-    sceneJob_.clear();
     const auto& m = unit.manifest();
     std::vector<const v1::SceneFile*> files{&m.scene()};
     for (const auto& f : m.files()) files.push_back(&f);
@@ -250,24 +258,25 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     ParseOptions po;
     po.integratorOverride = unit.integrator();
     auto t0 = Clock::now();
+    std::shared_ptr<Scene> scene;
     try {
-        scene_ = loadScene((dir / m.scene().path()).string(), po);
+        scene = loadScene((dir / m.scene().path()).string(), po);
     } catch (const std::exception& e) {
         // Name files as the client knows them, not by the worker's cache folder.
         std::string msg = e.what();
         replaceAll(msg, (dir.string() + "/"), "");
         throw Error(msg);
     }
-    const Camera& cam = *scene_->camera();
+    const Camera& cam = *scene->camera();
     if (cam.width() != unit.width() || cam.height() != unit.height()) {
-        scene_.reset();
         throwError("the scene renders {}x{} here but the job expects {}x{}", cam.width(),
                    cam.height(), unit.width(), unit.height());
     }
-    sceneJob_ = unit.job_id();
+    scenes_.push_back({unit.job_id(), scene});
+    scene_ = scene;
     spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={}", workerId_,
                  unit.job_id(), std::chrono::duration<double>(Clock::now() - t0).count(),
-                 scene_->integrator()->pluginName());
+                 scene->integrator()->pluginName());
     evictCache(keep);
 }
 

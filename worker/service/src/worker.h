@@ -31,6 +31,7 @@ struct WorkerOptions {
     std::chrono::milliseconds pollWait{5000};
     // Sleeps this long before rendering each unit: lets tests catch a worker mid-lease.
     std::chrono::milliseconds unitDelay{0};
+    size_t maxScenes = 2;  // scenes kept loaded (one per job)
 };
 
 class Worker {
@@ -68,8 +69,14 @@ private:
     std::chrono::milliseconds heartbeatInterval_{3000};
     grpc::ClientContext* pollCtx_ = nullptr;
 
-    std::string sceneJob_;
-    std::shared_ptr<Scene> scene_;
+    // Loaded scenes by job, most recently used last: two jobs of equal priority share a
+    // worker unit by unit, and each must not be reloaded at every switch.
+    struct LoadedScene {
+        std::string job;
+        std::shared_ptr<Scene> scene;
+    };
+    std::vector<LoadedScene> scenes_;
+    std::shared_ptr<Scene> scene_;  // the current unit's
     uint64_t fetchedBlobs_ = 0, fetchedBytes_ = 0, cachedBlobs_ = 0;
 };
 
