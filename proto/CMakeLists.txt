@@ -1,13 +1,13 @@
 # The protocol: C++ messages and gRPC stubs for tessera.v1, one library for the coordinator,
 # the worker and the client.
-set(_proto_names common client worker)
+set(_proto_names tessera/v1/common tessera/v1/client tessera/v1/worker grpc/health/v1/health)
 set(_gen_dir ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${_gen_dir})
 get_target_property(_grpc_plugin gRPC::grpc_cpp_plugin LOCATION)
 set(_srcs "")
 foreach(_n IN LISTS _proto_names)
-  set(_proto ${CMAKE_CURRENT_SOURCE_DIR}/tessera/v1/${_n}.proto)
-  set(_base ${_gen_dir}/tessera/v1/${_n})
+  set(_proto ${CMAKE_CURRENT_SOURCE_DIR}/${_n}.proto)
+  set(_base ${_gen_dir}/${_n})
   add_custom_command(
     OUTPUT ${_base}.pb.cc ${_base}.pb.h ${_base}.grpc.pb.cc ${_base}.grpc.pb.h
     COMMAND protobuf::protoc

@@ -195,7 +195,10 @@ std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string
     b.RegisterService(s->worker.get());
     s->server = b.BuildAndStart();
     if (!s->server || s->port == 0) throwError("cannot listen on {}", listen);
-    s->server->GetHealthCheckService()->SetServingStatus(true);
+    auto* health = s->server->GetHealthCheckService();
+    health->SetServingStatus(true);
+    health->SetServingStatus(v1::ClientService::service_full_name(), true);
+    health->SetServingStatus(v1::WorkerService::service_full_name(), true);
     return s;
 }
 

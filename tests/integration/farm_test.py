@@ -288,6 +288,22 @@ def case_worker_killed(f):
     del f.workers["doomed"]
 
 
+def case_worker_sigterm(f):
+    # SIGTERM mid-lease: the worker finishes its unit, returns it, and exits 0; nothing is
+    # requeued by expiry.
+    f.start_worker("w1", threads=1, delay_ms=1500)
+    job, _ = f.submit(SMALL, "--spp", 2, "--pass-spp", 1)
+    wait_until(lambda: f.workers_info().get("w1", {}).get("leases", 0) > 0, 30,
+               "the worker to hold a lease")
+    f.stop_worker("w1")  # SIGTERM, expects exit code 0
+    j = f.job(job)
+    check(j["units_done"] == 1 and j["units_leased"] == 0,
+          "the unit in hand at SIGTERM was not returned: %s" % j)
+    check("event=lease-expired" not in open(f.coord_log).read(), "a lease expired")
+    f.start_worker("w2", threads=2)
+    f.wait_state(job, ["done"])
+
+
 def case_late_duplicate(f):
     # A worker frozen (SIGSTOP) mid-lease loses its lease after the TTL; when it resumes and
     # returns its result, the coordinator drops it and counts it.
