@@ -39,6 +39,8 @@ WeightedTile passDelta(const Accumulator& now, const std::vector<double>& prevSu
     for (size_t i = 0; i < t.rgbw.size(); ++i) t.rgbw[i] = float(now.sums()[i] - prevSums[i]);
     for (size_t i = 0; i < t.count.size(); ++i) t.count[i] = now.counts()[i] - prevCounts[i];
     t.invalidSamples = now.invalidSamples() - prevInvalid;
+    t.sampleEnd = now.counts().empty() ? 0 : now.counts()[0];
+    t.sampleBegin = prevCounts.empty() ? 0 : prevCounts[0];
     return t;
 }
 
@@ -87,7 +89,7 @@ public:
         r.estRelMSE = est.estimatedRelMSE();
         r.invalidSamples = acc.invalidSamples();
         if (ref_) {
-            ImageDiff d = compareImages(acc.resolve(), *ref_);
+            ImageDiff d = compareImages(est.resolve(), *ref_);
             r.relMSE = d.relmse;
             r.mse = d.mse;
         }
@@ -197,6 +199,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             std::optional<Accumulator> firstHalf;
             uint64_t half0Spp = 0;
             std::string adaptiveNote;
+            std::optional<Image> adaptiveImage;  // density-normalised (error_estimator.h)
             if (a->targetError > 0) {
                 AdaptiveRenderOptions ao;
                 ao.targetError = a->targetError;
@@ -213,6 +216,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 AdaptiveRenderResult r = renderAdaptive(*scene, ao);
                 fmt::print(stderr, "\n");
                 acc = r.estimator.accumulator();
+                adaptiveImage = r.estimator.resolve();
                 seconds = r.seconds;
                 spp = r.maxSpp;
                 adaptiveNote = fmt::format(
@@ -270,7 +274,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 }
             }
 
-            Image img = acc.resolve();
+            Image img = adaptiveImage ? *adaptiveImage : acc.resolve();
             Metadata meta{{"tessera.integrator", scene->integrator()->pluginName()},
                           {"tessera.spp", std::to_string(spp)},
                           {"tessera.seed", std::to_string(a->seed)},

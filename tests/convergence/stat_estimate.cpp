@@ -12,68 +12,12 @@
 // failure means a real bias, not bad luck).
 #include <gtest/gtest.h>
 
-#include <fstream>
-#include <sstream>
-
-#include "render/adaptive.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
-#include "tessera/image.h"
+#include "small_scene.h"
 
 using namespace tessera;
+using namespace testscenes;
 
 namespace {
-
-std::string readText(const std::string& p) {
-    std::ifstream in(p);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
-
-// The project scene at a small resolution.
-std::shared_ptr<Scene> smallScene(const std::string& file, const std::string& integrator,
-                                  int size) {
-    std::string dir = std::string(TESSERA_SCENES_DIR) + "/cbox";
-    std::string xml = readText(dir + "/" + file);
-    if (xml.empty()) throw std::runtime_error("cannot read " + dir + "/" + file);
-    for (const char* k : {"width", "height"}) {
-        std::string from = std::string("name=\"") + k + "\" value=\"256\"";
-        auto pos = xml.find(from);
-        if (pos == std::string::npos) throw std::runtime_error(std::string("no 256 ") + k);
-        xml.replace(pos, from.size(),
-                    std::string("name=\"") + k + "\" value=\"" + std::to_string(size) + "\"");
-    }
-    ParseOptions po;
-    po.integratorOverride = integrator;
-    auto obj = loadSceneString(xml, file, dir, po);
-    return std::static_pointer_cast<Scene>(obj);
-}
-
-struct Reference {
-    Image image;
-    double selfRelMSE = 0;
-};
-
-Reference renderReference(const Scene& scene, uint64_t spp) {
-    AdaptiveRenderOptions o;
-    o.maxSpp = spp;
-    o.passSpp = spp / 8;
-    o.tileSize = 32;
-    o.seed = 1000003;  // independent of the renders compared with it
-    Accumulator half;
-    o.onPass = [&](size_t round, const ErrorEstimator& est, double) {
-        if (round == 3) half = est.accumulator();
-    };
-    AdaptiveRenderResult r = renderAdaptive(scene, o);
-    Reference ref;
-    ref.image = r.estimator.resolve();
-    Accumulator second = r.estimator.accumulator();
-    for (size_t i = 0; i < second.sums().size(); ++i) second.sums()[i] -= half.sums()[i];
-    // Two equal halves: relMSE(h0, h1) estimates 4x the full reference's own relMSE.
-    ref.selfRelMSE = compareImages(half.resolve(), second.resolve()).relmse / 4;
-    return ref;
-}
 
 void checkEstimate(const std::string& file, const std::string& integrator, uint64_t refSpp) {
     auto scene = smallScene(file, integrator, 64);

@@ -11,9 +11,20 @@
 // has expectation c (P − 1) for P passes: c ≈ Q / (P − 1), an unbiased estimate. The merged
 // pixel, with total weight W (which also holds the filter border splats of the neighbouring
 // tiles), has variance c / W. See docs/convergence.md for the relMSE bias correction.
+//
+// Tiles at different sample counts (target-error rendering): with a filter wider than a
+// pixel, a pixel at a tile edge also holds splats of the neighbouring tile. Summing them as
+// they come weights each side by its sample density, which shifts the pixel's filter footprint
+// towards the side with more samples: a bias against the uniform image that no number of
+// samples removes. So the estimator keeps every tile's sums apart and resolves each pixel as
+// Σ_t (S_t / n_t) / Σ_t (W_t / n_t), n_t being tile t's samples per pixel: each tile's part
+// of the footprint then counts as in a uniform render, whatever its sample count. With equal
+// counts this is the plain merge. The variance becomes c · Σ_t W_t/n_t² / (Σ_t W_t/n_t)²
+// (= c / W for equal counts).
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <vector>
 
 #include "tessera/accumulator.h"
@@ -50,12 +61,26 @@ public:
     // The same for the whole image.
     double estimatedRelMSE() const { return tileRelMSE(Rect{0, 0, width(), height()}); }
 
-    // The merged image (identical to an Accumulator fed the same tiles).
+    // The image: each tile's sums divided by its samples per pixel before they are added
+    // (see above; the plain Σ w·L / Σ w when all tiles have the same sample count).
+    Image resolve() const;
+    // The plain merge of everything added (Σ w·L, Σ w, sample counts): for sample counts and
+    // checkpoints; its resolve() is biased at the edges between tiles of different counts.
     const Accumulator& accumulator() const { return acc_; }
-    Image resolve() const { return acc_.resolve(); }
 
 private:
     size_t idx(int x, int y) const { return size_t(y) * size_t(acc_.width()) + size_t(x); }
+    void update() const;
+    struct TileSums {
+        Rect tile, region;
+        uint64_t spp = 0;          // samples per pixel of this tile so far
+        std::vector<double> rgbw;  // Σ over its passes, per pixel of `region`
+    };
+    std::vector<TileSums> tiles_;
+    std::map<std::pair<int, int>, size_t> tileIndex_;  // tile origin -> tiles_ index
+    // Derived per pixel, recomputed after adds: Σ S_t/n_t (RGB), Σ W_t/n_t, Σ W_t/n_t².
+    mutable std::vector<double> norm_;
+    mutable bool dirty_ = true;
     Accumulator acc_;
     // Per pixel: own-tile Σ S_k (RGB), Σ W_k, Σ S_k²/W_k (RGB).
     std::vector<double> own_;

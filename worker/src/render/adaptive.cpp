@@ -42,7 +42,31 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
     std::mutex mergeMutex;
     size_t done = 0, scheduled = 0;
     for (size_t round = 0;; ++round) {
-        // (tile, error) of the tiles that get a pass this round, worst first.
+        // Per-tile targets. Tile t's error falls as c_t / n_t; the image error (the area-
+        // weighted mean over tiles) is lowest for a given sample budget when n_t ∝ √c_t, i.e.
+        // when tile errors are ∝ √c_t. So tile t's target is E·√c_t / mean(√c): the targets
+        // average E, and "every tile below its target" is the cheapest way to an image at E.
+        // (Equal targets, E for every tile, would cost as much as a uniform render.)
+        std::vector<double> err(tiles.size(), INFINITY), target(tiles.size(), opts.targetError);
+        if (opts.targetError > 0) {
+            double sumA = 0, sumARoot = 0;
+            bool all = true;
+            for (size_t i = 0; i < tiles.size(); ++i) {
+                if (passes[i] < minPasses) {
+                    all = false;
+                    continue;
+                }
+                err[i] = res.estimator.tileRelMSE(tiles[i]);
+                double a = double(tiles[i].area());
+                sumA += a;
+                sumARoot += a * std::sqrt(std::max(err[i], 0.0) * double(next[i]));
+            }
+            if (all && sumARoot > 0)
+                for (size_t i = 0; i < tiles.size(); ++i)
+                    target[i] = opts.targetError * std::sqrt(err[i] * double(next[i])) * sumA /
+                                sumARoot;
+        }
+        // (tile, priority) of the tiles that get a pass this round, worst first.
         std::vector<std::pair<size_t, double>> todo;
         for (size_t i = 0; i < tiles.size(); ++i) {
             if (next[i] >= res.maxSpp) continue;
@@ -50,8 +74,7 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
                 todo.push_back({i, INFINITY});
                 continue;
             }
-            double e = res.estimator.tileRelMSE(tiles[i]);
-            if (e > opts.targetError) todo.push_back({i, e});
+            if (err[i] > target[i]) todo.push_back({i, err[i] / target[i]});
         }
         if (todo.empty()) break;
         std::stable_sort(todo.begin(), todo.end(),
@@ -76,10 +99,9 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
             opts.onPass(round, res.estimator,
                         std::chrono::duration<double>(Clock::now() - t0).count());
     }
-    res.reachedTarget = opts.targetError > 0;
-    if (opts.targetError > 0)
-        for (auto& t : tiles)
-            if (!(res.estimator.tileRelMSE(t) <= opts.targetError)) res.reachedTarget = false;
+    // The image-level criterion the tile targets were chosen for.
+    res.reachedTarget =
+        opts.targetError > 0 && res.estimator.estimatedRelMSE() <= opts.targetError;
     res.totalSamples = res.estimator.accumulator().totalSamples();
     res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     return res;

@@ -1,0 +1,70 @@
+// Shared by the convergence tests: the project's scenes at a small size, and references.
+#pragma once
+
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+#include "render/adaptive.h"
+#include "scene/parser.h"
+#include "scene/scene.h"
+#include "tessera/image.h"
+
+namespace testscenes {
+
+using namespace tessera;
+
+inline std::string readText(const std::string& p) {
+    std::ifstream in(p);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+// scenes/cbox/FILE at size x size pixels (the files say 256x256).
+inline std::shared_ptr<Scene> smallScene(const std::string& file, const std::string& integrator,
+                                         int size) {
+    std::string dir = std::string(TESSERA_SCENES_DIR) + "/cbox";
+    std::string xml = readText(dir + "/" + file);
+    if (xml.empty()) throw std::runtime_error("cannot read " + dir + "/" + file);
+    for (const char* k : {"width", "height"}) {
+        std::string from = std::string("name=\"") + k + "\" value=\"256\"";
+        auto pos = xml.find(from);
+        if (pos == std::string::npos) throw std::runtime_error(std::string("no 256 ") + k);
+        xml.replace(pos, from.size(),
+                    std::string("name=\"") + k + "\" value=\"" + std::to_string(size) + "\"");
+    }
+    ParseOptions po;
+    po.integratorOverride = integrator;
+    return std::static_pointer_cast<Scene>(loadSceneString(xml, file, dir, po));
+}
+
+struct Reference {
+    Image image;
+    double selfRelMSE = 0;  // its own expected relMSE, from its two halves
+};
+
+// `spp` samples in 8 passes, seed 1000003 (independent of the renders compared with it).
+inline Reference renderReference(const Scene& scene, uint64_t spp) {
+    AdaptiveRenderOptions o;
+    o.maxSpp = spp;
+    o.passSpp = spp / 8;
+    o.tileSize = 32;
+    o.seed = 1000003;
+    Accumulator half;
+    o.onPass = [&](size_t round, const ErrorEstimator& est, double) {
+        if (round == 3) half = est.accumulator();
+    };
+    AdaptiveRenderResult r = renderAdaptive(scene, o);
+    Reference ref;
+    ref.image = r.estimator.resolve();
+    Accumulator second = r.estimator.accumulator();
+    for (size_t i = 0; i < second.sums().size(); ++i) second.sums()[i] -= half.sums()[i];
+    // Two equal halves: relMSE(h0, h1) estimates 4x the full reference's own relMSE.
+    ref.selfRelMSE = compareImages(half.resolve(), second.resolve()).relmse / 4;
+    return ref;
+}
+
+}  // namespace testscenes

@@ -1,0 +1,53 @@
+// Target-error rendering (label `statistical`): on the project's Cornell box at 64x64
+// (direct_mis, 16-pixel tiles, passes of 1 spp, seed 7) rendering each tile until its
+// estimated relMSE is below E = 3e-3 must end with a true relMSE within 20% of E, measured
+// against a 1536-spp reference of another seed (its own noise, from its halves, must be
+// below 1% of E and is subtracted), and with fewer samples than a uniform render of the
+// same seed needs for the same true error (the uniform curve is interpolated in log-log
+// between its passes). Deterministic: fixed seeds, no timing.
+#include <gtest/gtest.h>
+
+#include "small_scene.h"
+#include "tessera/convergence.h"
+
+using namespace tessera;
+
+TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
+    auto scene = testscenes::smallScene("cbox-diffuse.xml", "direct_mis", 64);
+    testscenes::Reference ref = testscenes::renderReference(*scene, 1536);
+    const double E = 3e-3;
+    ASSERT_LT(ref.selfRelMSE, 0.01 * E) << "reference too noisy";
+
+    AdaptiveRenderOptions o;
+    o.targetError = E;
+    o.maxSpp = 256;
+    o.passSpp = 1;
+    o.tileSize = 16;
+    o.seed = 7;
+    AdaptiveRenderResult r = renderAdaptive(*scene, o);
+    EXPECT_TRUE(r.reachedTarget);
+    double adaptiveTrue = compareImages(r.estimator.resolve(), ref.image).relmse - ref.selfRelMSE;
+    double pixels = 64.0 * 64.0;
+
+    // The uniform render's true error against its samples per pixel.
+    AdaptiveRenderOptions u = o;
+    u.targetError = 0;
+    u.maxSpp = 48;
+    std::vector<CurvePoint> curve;  // (spp, true relMSE)
+    u.onPass = [&](size_t round, const ErrorEstimator& est, double) {
+        curve.push_back({double(round + 1),
+                         compareImages(est.resolve(), ref.image).relmse - ref.selfRelMSE});
+    };
+    renderAdaptive(*scene, u);
+    auto uniformSpp = timeToError(curve, adaptiveTrue);
+    ASSERT_TRUE(uniformSpp) << "uniform render did not reach " << adaptiveTrue << " by 48 spp";
+    double uniformSamples = *uniformSpp * pixels;
+    std::printf("target %.3g: adaptive true relMSE %.4g (estimated %.4g) with %.0f samples "
+                "(%.2f spp mean); uniform needs %.2f spp = %.0f samples for that error: "
+                "%.1f%% fewer\n",
+                E, adaptiveTrue, r.estimator.estimatedRelMSE(), double(r.totalSamples),
+                double(r.totalSamples) / pixels, *uniformSpp, uniformSamples,
+                100.0 * (1.0 - double(r.totalSamples) / uniformSamples));
+    EXPECT_NEAR(adaptiveTrue / E, 1.0, 0.2);
+    EXPECT_LT(double(r.totalSamples), uniformSamples);
+}
