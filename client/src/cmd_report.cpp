@@ -182,7 +182,8 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
             md += "\n|---|---|---|---|---|---|---|---|---|---|---|";
             if (ref) md += "---|";
             md += "\n";
-            double smallest = INFINITY;
+            double smallestVsArg = INFINITY;  // against --reference
+            std::map<std::string, double> smallestVsLogRef;  // per reference named in logs
             for (size_t i = 0; i < curves.size(); ++i) {
                 auto& cv = curves[i];
                 auto& p = pts[i];
@@ -191,7 +192,10 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
                 if (!p.empty()) {
                     finalErr = p.back().error;
                     eff = 1.0 / (p.back().error * p.back().seconds);
-                    smallest = std::min(smallest, p.back().error);
+                    if (trueErr[i] && !cv.reference.empty()) {
+                        double& m = smallestVsLogRef.try_emplace(cv.reference, INFINITY).first->second;
+                        for (auto& q : p) m = std::min(m, q.error);
+                    }
                     // The first pass carries start-up costs (threads, caches): leave it out
                     // of the fit when there is enough left.
                     std::vector<CurvePoint> fit(p.size() >= 3 ? p.begin() + 1 : p.begin(),
@@ -203,7 +207,7 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
                     if (!cv.image.empty() && fs::exists(cv.image)) {
                         double e = compareImages(readExr(cv.image), *ref).relmse;
                         refCol = fmt::format(" {:.4g} |", e);
-                        smallest = std::min(smallest, e);
+                        smallestVsArg = std::min(smallestVsArg, e);
                     } else {
                         refCol = " (image not found) |";
                     }
@@ -232,13 +236,16 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
                                      fs::path(a->reference).filename().string(),
                                      hasValue(refSelf) ? fmt::format("{:.3g}", refSelf)
                                                        : std::string("unknown (no halves)"));
-            double worstSelf = hasValue(refSelf) ? refSelf : 0;
-            for (auto& [n, s] : refs)
-                if (hasValue(s)) worstSelf = std::max(worstSelf, s);
-            if (worstSelf > 0 && std::isfinite(smallest) && worstSelf > 0.01 * smallest)
-                notes += fmt::format("\nWARNING: a reference's own noise ({:.3g}) is above 1% of "
-                                     "the smallest error reported ({:.3g}).\n",
-                                     worstSelf, smallest);
+            // Each reference against the smallest error measured with it.
+            auto warn = [&](const std::string& name, double self, double smallest) {
+                if (hasValue(self) && std::isfinite(smallest) && self > 0.01 * smallest)
+                    notes += fmt::format("\nWARNING: the own noise of {} ({:.3g}) is above 1% of "
+                                         "the smallest error measured against it ({:.3g}).\n",
+                                         name, self, smallest);
+            };
+            for (auto& [name, self] : refs)
+                if (smallestVsLogRef.count(name)) warn(name, self, smallestVsLogRef[name]);
+            if (ref) warn(fs::path(a->reference).filename().string(), refSelf, smallestVsArg);
 
             // The plot.
             std::string plotNote;
