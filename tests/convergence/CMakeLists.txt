@@ -18,3 +18,9 @@ add_executable(tessera_convergence_stat stat_estimate.cpp stat_target.cpp)
 target_link_libraries(tessera_convergence_stat PRIVATE tessera_renderer tessera_common GTest::gtest_main)
 target_compile_definitions(tessera_convergence_stat PRIVATE TESSERA_SCENES_DIR="${TESSERA_SCENES_DIR}")
 gtest_discover_tests(tessera_convergence_stat PROPERTIES LABELS statistical DISCOVERY_TIMEOUT 60)
+
+# The CLI end to end: render with a log and a reference, report, target error (cheap: 32x32).
+add_test(NAME convergence.cli_render_log
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_render_log.sh $<TARGET_FILE:tessera>
+          ${TESSERA_SCENES_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-render-log)
+set_tests_properties(convergence.cli_render_log PROPERTIES LABELS integration)
