@@ -1,0 +1,90 @@
+// Shared machinery of the stability suite: the result table, scene generation into a work
+// folder, rendering, and the statistics every statistical case uses.
+//
+// Significance: every statistical row is a two-sided test at level kAlpha = 1e-3 (blocks or
+// several estimates inside one row are Šidák-corrected to that level), so with the ~40 rows
+// of the suite the chance of a false alarm on a correct renderer is about 4%, and every seed
+// is fixed, so a given build gives the same verdict on every run.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/vector.h"
+#include "tessera/image.h"
+
+namespace tessera {
+class Scene;
+struct Ray3f;
+}  // namespace tessera
+
+namespace stab {
+
+using namespace tessera;
+
+constexpr double kAlpha = 1e-3;
+
+struct Row {
+    std::string caseId;  // issue 6 case number and short name
+    std::string expected, measured, tolerance;
+    uint64_t invalid = 0;
+    bool pass = false;
+};
+void record(const Row& r);
+const std::vector<Row>& rows();
+std::string markdownTable();
+std::string textTable();
+
+// Folder (created on demand) that generated scenes and renders go to.
+std::string workDir();
+void setWorkDir(const std::string& d);
+
+// A triangle soup for OBJ output; normals optional (one per vertex when present).
+struct MeshData {
+    std::vector<Point3f> p;
+    std::vector<Normal3f> n;
+    std::vector<std::array<uint32_t, 3>> f;
+    void addQuad(Point3f a, Point3f b, Point3f c, Point3f d);  // a b c d counter-clockwise
+    void append(const MeshData& o);
+    MeshData transformed(float scale, Vector3f translate) const;
+    MeshData flipped() const;  // reversed winding, normals kept
+    void setFaceNormals(bool inward = false);
+};
+void writeObj(const std::string& path, const MeshData& m);
+std::string fmtf(double v);  // shortest round-trip text of a float
+std::string vec(const Vector3f& v);
+
+// Writes `xml` to workDir()/name.xml and loads it.
+std::shared_ptr<Scene> loadGenerated(const std::string& name, const std::string& xml);
+
+struct RenderResult {
+    Image img;
+    uint64_t invalid = 0;
+};
+RenderResult render(const Scene& scene, uint64_t seed, uint64_t spp = 0);
+
+// Mean of Li along one ray over n samples (channel average), with its standard error.
+struct Estimate {
+    double mean = 0, se = 0;
+    uint64_t invalid = 0, n = 0;
+};
+Estimate estimateLi(const Scene& scene, const Ray3f& ray, uint64_t n, uint64_t seed);
+
+// Two independent renders of what should be the same image: the image is cut into
+// blocks x blocks regions and the mean difference of each is z-tested against the standard
+// error estimated from the difference itself (pixels are independent), Šidák-corrected so
+// the whole comparison has level kAlpha. `maxAbsZ` is the worst block.
+struct Comparison {
+    double maxAbsZ = 0, zCrit = 0, meanA = 0, meanB = 0, relDiff = 0;
+    bool pass = false;
+};
+Comparison compareRenders(const Image& a, const Image& b, int blocks = 4);
+
+// Two-sided normal critical value for level alpha split over m tests (Šidák).
+double zCritical(double alpha, int m = 1);
+double imageMean(const Image& img);
+
+}  // namespace stab

@@ -1,0 +1,229 @@
+// Cases 2-4 of issue 6: ray-origin offsets and watertightness, checked on the acceleration
+// structure directly (Accel + spawnRay/spawnRayTo), with geometry generated here.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <random>
+
+#include "geometry/accel.h"
+#include "geometry/intersection.h"
+#include "geometry/mesh.h"
+#include "harness.h"
+
+namespace stab {
+namespace {
+
+// A mesh made from arrays, bypassing the OBJ loader (which would drop nothing here anyway).
+class RawMesh final : public Mesh {
+public:
+    RawMesh(const std::vector<Point3f>& p, const std::vector<std::array<uint32_t, 3>>& f) {
+        for (const Point3f& q : p) positions_.insert(positions_.end(), {q.x, q.y, q.z});
+        positions_.push_back(0.0f);
+        for (auto t : f) indices_.insert(indices_.end(), {t[0], t[1], t[2]});
+    }
+};
+
+struct Rng {
+    std::mt19937_64 g;
+    explicit Rng(uint64_t s) : g(s) {}
+    double uni(double a = 0, double b = 1) { return std::uniform_real_distribution<double>(a, b)(g); }
+    Vector3f sphere() {
+        double z = uni(-1, 1), phi = uni(0, 2 * M_PI), r = std::sqrt(std::max(0.0, 1 - z * z));
+        return Vector3f(float(r * std::cos(phi)), float(r * std::sin(phi)), float(z));
+    }
+    // A unit direction on the side `side` (+1/-1) of normal n: uniform half of the time, else
+    // grazing with sin(elevation) spread over 10^[-5, 0].
+    Vector3f hemisphere(const Normal3f& n, float side) {
+        Vector3f d = sphere();
+        if (uni() < 0.5) {
+            Vector3f t = normalize(d - n * dot(d, n));
+            float e = float(std::pow(10.0, uni(-5, 0)));
+            d = normalize(t * std::sqrt(std::max(0.0f, 1 - e * e)) + n * e);
+        }
+        return dot(d, n) * side >= 0 ? d : d - n * (2 * dot(d, n));
+    }
+};
+
+float signedPow10(Rng& r, double lo, double hi) {
+    return float((r.uni() < 0.5 ? -1 : 1) * std::pow(10.0, r.uni(lo, hi)));
+}
+
+TEST(Stability, ReintersectionRandomTriangles) {
+    Rng rng(0x5eed0002);
+    const int kTris = 4000, kRays = 12;
+    std::vector<Point3f> p;
+    std::vector<std::array<uint32_t, 3>> f;
+    std::vector<float> size;
+    while (int(f.size()) < kTris) {
+        Point3f c(signedPow10(rng, -8, 8), signedPow10(rng, -8, 8), signedPow10(rng, -8, 8));
+        float cmax = std::max({std::abs(c.x), std::abs(c.y), std::abs(c.z)});
+        // Half the triangles are small next to their distance from the origin (the hard case
+        // for offsets: few significant bits), half have an absolute size over 10^[-8, 8].
+        float s = rng.uni() < 0.5 ? cmax * float(std::pow(10.0, rng.uni(-5, 0)))
+                                  : float(std::pow(10.0, rng.uni(-8, 8)));
+        Point3f v[3];
+        for (auto& q : v) q = c + Vector3f(float(rng.uni(-1, 1)), float(rng.uni(-1, 1)),
+                                           float(rng.uni(-1, 1))) * s;
+        Vector3f cr = cross(v[1] - v[0], v[2] - v[0]);
+        // Keep only triangles the OBJ loader would keep, with a sane aspect ratio.
+        if (!(squaredNorm(cr) > 0) || !cr.isFinite()) continue;
+        if (norm(cr) < 1e-3f * squaredNorm(v[1] - v[0])) continue;
+        uint32_t o = uint32_t(p.size());
+        p.insert(p.end(), {v[0], v[1], v[2]});
+        f.push_back({o, o + 1, o + 2});
+        size.push_back(std::max({norm(v[1] - v[0]), norm(v[2] - v[0]), norm(v[2] - v[1])}));
+    }
+    RawMesh mesh(p, f);
+    Accel accel;
+    accel.addMesh(&mesh);
+    accel.build();
+
+    uint64_t tested = 0, selfHits = 0, shadowSelf = 0, notHit = 0;
+    for (uint32_t i = 0; i < uint32_t(f.size()); ++i) {
+        Point3f v0 = p[f[i][0]], v1 = p[f[i][1]], v2 = p[f[i][2]];
+        Normal3f n = normalize(cross(v1 - v0, v2 - v0));
+        for (int k = 0; k < kRays; ++k) {
+            double b1 = rng.uni(), b2 = rng.uni();
+            if (b1 + b2 > 1) b1 = 1 - b1, b2 = 1 - b2;
+            Point3f q = v0 * float(1 - b1 - b2) + v1 * float(b1) + v2 * float(b2);
+            float side = rng.uni() < 0.5 ? 1.0f : -1.0f;
+            Vector3f w = -rng.hemisphere(n, side);  // arrives from `side`
+            Ray3f ray(q - w * (4 * size[i]), w);
+            Intersection its;
+            if (!accel.intersect(ray, its) || its.primIndex != i) {
+                ++notHit;  // another triangle in the way: not a test of this one
+                continue;
+            }
+            for (float out : {side, -side}) {  // reflected and transmitted continuations
+                Vector3f d = rng.hemisphere(n, out);
+                Intersection h;
+                ++tested;
+                if (accel.intersect(spawnRay(its, d), h) && h.primIndex == i) ++selfHits;
+                Ray3f sr = spawnRayTo(its, its.p + d * (2 * size[i]));
+                if (accel.occluded(sr) && accel.intersect(sr, h) && h.primIndex == i)
+                    ++shadowSelf;
+            }
+        }
+    }
+    Row r;
+    r.caseId = "2 re-intersection, 10^±8";
+    r.expected = "0 self-hits";
+    r.measured = fmt::format("{} + {} shadow of {} rays", selfHits, shadowSelf, 2 * tested);
+    r.tolerance = "0";
+    r.pass = selfHits == 0 && shadowSelf == 0 && tested > uint64_t(kTris) * kRays;
+    record(r);
+    EXPECT_EQ(selfHits, 0u);
+    EXPECT_EQ(shadowSelf, 0u);
+    EXPECT_GT(tested, uint64_t(kTris) * kRays) << notHit << " primary rays were blocked";
+}
+
+// UV sphere of radius r around the origin, outward winding.
+std::pair<std::vector<Point3f>, std::vector<std::array<uint32_t, 3>>> uvSphere(float r) {
+    const int nu = 48, nv = 24;
+    std::vector<Point3f> p;
+    std::vector<std::array<uint32_t, 3>> f;
+    for (int j = 0; j <= nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
+            p.push_back(Point3f(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)),
+                                float(std::cos(th))) * r);
+        }
+    auto id = [&](int i, int j) { return uint32_t(j * nu + (i % nu)); };
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            if (j > 0) f.push_back({id(i, j), id(i, j + 1), id(i + 1, j)});
+            if (j + 1 < nv) f.push_back({id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)});
+        }
+    return {p, f};
+}
+
+TEST(Stability, ConcentricSpheres) {
+    for (float R : {1e-3f, 1.0f, 1e3f}) {
+        auto [po, fo] = uvSphere(R);
+        auto [pi, fi] = uvSphere(R * (1 - 4e-5f));
+        RawMesh outer(po, fo), inner(pi, fi);
+        Accel accel;
+        accel.addMesh(&outer);
+        accel.addMesh(&inner);
+        accel.build();
+        Rng rng(0x5eed0003);
+        uint64_t tested = 0, wrong = 0;
+        const int kRays = 20000;
+        for (int k = 0; k < kRays; ++k) {
+            // Inwards: through the outer shell, which must be left for the inner one.
+            Vector3f w = rng.sphere();
+            Point3f aim = rng.sphere() * (0.9f * R * float(rng.uni()));
+            Ray3f ray(aim - w * (3 * R), w);
+            Intersection its, h;
+            if (accel.intersect(ray, its) && its.mesh == &outer) {
+                ++tested;
+                if (!accel.intersect(spawnRay(its, w), h) || h.mesh != &inner) ++wrong;
+            }
+            // Outwards: from inside the inner sphere across the gap to the outer one.
+            Ray3f out(aim, w);
+            if (accel.intersect(out, its) && its.mesh == &inner) {
+                ++tested;
+                if (!accel.intersect(spawnRay(its, w), h) || h.mesh != &outer) ++wrong;
+            }
+        }
+        Row r;
+        r.caseId = fmt::format("3 concentric spheres R={}", fmtf(R));
+        r.expected = "gap 4e-5 R crossed";
+        r.measured = fmt::format("{} wrong of {}", wrong, tested);
+        r.tolerance = "0";
+        r.pass = wrong == 0 && tested >= uint64_t(kRays);
+        record(r);
+        EXPECT_EQ(wrong, 0u) << "R = " << R;
+        EXPECT_GE(tested, uint64_t(kRays));
+    }
+}
+
+TEST(Stability, SharedEdgeNoHoles) {
+    struct V {
+        float s;
+        Vector3f t;
+        const char* name;
+    };
+    for (V v : {V{1, {0, 0, 0}, "scale 1"}, V{1e-4f, {0, 0, 0}, "scale 1e-4"},
+                V{1e4f, {0, 0, 0}, "scale 1e4"}, V{1, {1e4f, -1e4f, 1e4f}, "at 1e4"}}) {
+        std::vector<Point3f> p = {Point3f(0, 0, 0), Point3f(1, 0, 0.3f), Point3f(1, 1, 0),
+                                  Point3f(0, 1, -0.2f)};
+        for (auto& q : p) q = q * v.s + v.t;
+        RawMesh mesh(p, {{0, 1, 2}, {0, 2, 3}});
+        Accel accel;
+        accel.addMesh(&mesh);
+        accel.build();
+        Rng rng(0x5eed0004);
+        uint64_t holes = 0;
+        const int kRays = 50000;
+        Normal3f n0 = normalize(cross(p[1] - p[0], p[2] - p[0]));
+        Normal3f n1 = normalize(cross(p[2] - p[0], p[3] - p[0]));
+        Normal3f n = normalize(n0 + n1);
+        for (int k = 0; k < kRays; ++k) {
+            float u = float(rng.uni(0.05, 0.95));
+            Point3f q = p[0] + (p[2] - p[0]) * u;  // on the shared edge
+            Vector3f w = -rng.hemisphere(n, rng.uni() < 0.5 ? 1.0f : -1.0f);
+            // Some of the grazing rays run almost along the edge itself.
+            if (k % 4 == 0) {
+                Vector3f e = normalize(p[2] - p[0]);
+                float s = float(std::pow(10.0, rng.uni(-5, -1)));
+                w = normalize(e * (rng.uni() < 0.5 ? 1.0f : -1.0f) + n * s * (k % 8 ? 1.f : -1.f) +
+                              cross(n, e) * s * float(rng.uni(-1, 1)));
+            }
+            Ray3f ray(q - w * (2 * v.s), w);
+            Intersection its;
+            if (!accel.intersect(ray, its)) ++holes;
+        }
+        Row r;
+        r.caseId = fmt::format("4 shared edge, {}", v.name);
+        r.expected = "0 holes";
+        r.measured = fmt::format("{} of {}", holes, kRays);
+        r.tolerance = "0";
+        r.pass = holes == 0;
+        record(r);
+        EXPECT_EQ(holes, 0u) << v.name;
+    }
+}
+
+}  // namespace
+}  // namespace stab
