@@ -1,5 +1,6 @@
 #include "geometry/accel.h"
 
+#include <algorithm>
 #include <mutex>
 
 #include "core/error.h"
@@ -89,6 +90,12 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
     // The barycentric position is more accurate than o + t d far from the origin.
     its.p = p0 * b0 + p1 * b1 + p2 * b2;
     Normal3f ng = normalize(cross(p1 - p0, p2 - p0));
+    // Where the vertex coordinates cancel exactly (a triangle in the plane z = 0) the bound
+    // is exactly zero, but Embree's own test of the spawned ray rounds at the scale of the
+    // triangle: keep a floor of a few ULPs of its longest edge along the normal.
+    float edge = std::max({norm(p1 - p0), norm(p2 - p0), norm(p2 - p1)});
+    its.pError = barycentricError(p0, p1, p2, b0, b1, b2) + vabs(ng) * (floatGamma(3) * edge);
+    its.wi = -ray.d;
     its.geoFrame = Frame(ng);
     if (mesh->hasUVs()) {
         Point2f u0 = mesh->uv(t[0]), u1 = mesh->uv(t[1]), u2 = mesh->uv(t[2]);

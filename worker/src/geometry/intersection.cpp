@@ -1,49 +1,75 @@
 #include "geometry/intersection.h"
 
-#include <bit>
-#include <cstring>
+#include <cmath>
 
 namespace tessera {
 
 namespace {
-constexpr float kOrigin = 1.0f / 32.0f;
-constexpr float kFloatScale = 1.0f / 65536.0f;
-constexpr float kIntScale = 256.0f;
 
-float offsetComponent(float p, float n) {
-    int32_t off = int32_t(kIntScale * n);
-    int32_t bits = std::bit_cast<int32_t>(p);
-    float pi = std::bit_cast<float>(bits + ((p < 0) ? -off : off));
-    return std::abs(p) < kOrigin ? p + kFloatScale * n : pi;
+// Safety factor over pbrt's bound: Embree's watertight test computes the plane distance of
+// the new origin from vertex differences with a few roundings of its own.
+constexpr float kErrorScale = 1.0f;
+
+// A point known only by value (a light sample, a point light): bound its error like a
+// barycentric combination of vertices of the same magnitude.
+Vector3f magnitudeError(const Point3f& p) { return vabs(p) * floatGamma(7); }
+
+// Normal on the side of the surface a ray towards d must start from (see spawnRay).
+Normal3f leavingSide(const Intersection& its, const Vector3f& d) {
+    const Normal3f& ng = its.geoFrame.n;
+    float gd = dot(ng, d);
+    float gi = dot(ng, its.wi), si = dot(its.shFrame.n, its.wi), sd = dot(its.shFrame.n, d);
+    if (gi * gd != 0 && si * sd != 0 && ((gi * gd > 0) != (si * sd > 0))) {
+        Normal3f incoming = gi > 0 ? ng : -ng;
+        return si * sd > 0 ? incoming : -incoming;
+    }
+    return gd >= 0 ? ng : -ng;
 }
-}  // namespace
 
-Point3f offsetRayOrigin(const Point3f& p, const Normal3f& n) {
-    return {offsetComponent(p.x, n.x), offsetComponent(p.y, n.y), offsetComponent(p.z, n.z)};
-}
-
-Ray3f spawnRay(const Intersection& its, const Vector3f& d) {
-    Normal3f n = dot(its.geoFrame.n, d) >= 0 ? its.geoFrame.n : -its.geoFrame.n;
-    return Ray3f(offsetRayOrigin(its.p, n), d, 0.0f, kInfinity);
-}
-
-Ray3f spawnRayTo(const Point3f& p, const Normal3f& ng, const Point3f& target,
-                 const Normal3f* targetNormal) {
-    Vector3f d = target - p;
-    Point3f o = offsetRayOrigin(p, dot(ng, d) >= 0 ? ng : -ng);
+Ray3f segment(const Point3f& o, const Point3f& target, const Normal3f* targetNormal) {
     Point3f t = target;
-    if (targetNormal) t = offsetRayOrigin(target, dot(*targetNormal, d) <= 0 ? *targetNormal
-                                                                             : -*targetNormal);
+    if (targetNormal) t = offsetRayOrigin(target, magnitudeError(target), *targetNormal, o - target);
     Vector3f dd = t - o;
     float len = norm(dd);
-    if (!(len > 0)) return Ray3f(o, Vector3f(0, 0, 1), 0.0f, 0.0f);
+    if (!(len > 0) || !std::isfinite(len)) return Ray3f(o, Vector3f(0, 0, 1), 0.0f, 0.0f);
     // Both ends already sit off their surfaces; stopping a hair short of the target keeps a
     // point light lying exactly on a surface from being shadowed by it.
     return Ray3f(o, dd / len, 0.0f, len * (1.0f - 1e-5f));
 }
 
-Ray3f spawnRayTo(const Intersection& its, const Point3f& target) {
-    return spawnRayTo(its.p, its.geoFrame.n, target, nullptr);
+}  // namespace
+
+Point3f offsetRayOrigin(const Point3f& p, const Vector3f& pError, const Normal3f& n,
+                        const Vector3f& w) {
+    float d = dot(vabs(n), pError) * kErrorScale;
+    Vector3f offset = n * d;
+    if (dot(w, n) < 0) offset = -offset;
+    Point3f po = p + offset;
+    // Round each component away from p, so that the rounding of the addition cannot undo it.
+    for (int i = 0; i < 3; ++i) {
+        float& c = i == 0 ? po.x : (i == 1 ? po.y : po.z);
+        float o = i == 0 ? offset.x : (i == 1 ? offset.y : offset.z);
+        if (o > 0) c = std::nextafter(c, kInfinity);
+        else if (o < 0) c = std::nextafter(c, -kInfinity);
+    }
+    return po;
+}
+
+Ray3f spawnRay(const Intersection& its, const Vector3f& d) {
+    Normal3f n = leavingSide(its, d);
+    return Ray3f(offsetRayOrigin(its.p, its.pError, n, n), d, 0.0f, kInfinity);
+}
+
+Ray3f spawnRayTo(const Intersection& its, const Point3f& target, const Normal3f* targetNormal) {
+    Normal3f n = leavingSide(its, target - its.p);
+    return segment(offsetRayOrigin(its.p, its.pError, n, n), target, targetNormal);
+}
+
+Ray3f spawnRayTo(const Point3f& p, const Normal3f& ng, const Point3f& target,
+                 const Normal3f* targetNormal) {
+    Vector3f d = target - p;
+    Normal3f n = dot(ng, d) >= 0 ? ng : -ng;
+    return segment(offsetRayOrigin(p, magnitudeError(p), n, n), target, targetNormal);
 }
 
 }  // namespace tessera

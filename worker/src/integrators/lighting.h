@@ -12,7 +12,7 @@ namespace tessera {
 // Shadow ray from a hit point to an emitter sample (towards infinity for distant lights).
 inline Ray3f shadowRay(const Intersection& its, const EmitterQueryRecord& rec, bool delta) {
     if (!std::isfinite(rec.dist)) return spawnRay(its, rec.wi);
-    return spawnRayTo(its.p, its.geoFrame.n, rec.p, delta ? nullptr : &rec.n);
+    return spawnRayTo(its, rec.p, delta ? nullptr : &rec.n);
 }
 
 // Radiance emitted by the surface at `its` towards the ray's origin.
