@@ -13,6 +13,7 @@
  * time with the exact place to fix.
  */
 #include <charconv>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 #include <string_view>
@@ -201,6 +202,13 @@ private:
         for (size_t f = 0; f + 2 < idx.size(); f += 3) {
             Point3f a = position(idx[f]), b = position(idx[f + 1]), c = position(idx[f + 2]);
             float area2 = squaredNorm(cross(b - a, c - a));
+            // Coordinates near the float limit make the normal overflow: inf or NaN in every
+            // shading computation, so refuse the mesh rather than drop a real triangle.
+            if (std::isnan(area2) || std::isinf(area2))
+                throwSceneError(refLoc,
+                                "mesh \"{}\": triangle {} is too large for float arithmetic "
+                                "(its normal overflows); scale the mesh down",
+                                shownName, f / 3 + 1);
             if (!(area2 > 0)) {
                 ++degenerate_;
                 continue;
