@@ -70,6 +70,14 @@ std::string cornellBox(const std::string& name, const BoxOptions& o) {
     green.addQuad({1, 0, 0}, {1, 0, 1}, {1, 1, 1}, {1, 1, 0});  // right, -x
     light.addQuad({0.35f, 0.99f, 0.35f}, {0.65f, 0.99f, 0.35f}, {0.65f, 0.99f, 0.65f},
                   {0.35f, 0.99f, 0.65f});  // -y
+    // Snap every coordinate to 1/1024 so that the box translated by 1e4 (where the float
+    // spacing is 2^-10) is exactly the same geometry, not one rounded by up to 5e-4.
+    auto snap = [](MeshData& m) {
+        for (Point3f& q : m.p)
+            q = Point3f(std::round(q.x * 1024) / 1024, std::round(q.y * 1024) / 1024,
+                        std::round(q.z * 1024) / 1024);
+    };
+    for (MeshData* m : {&white, &red, &green, &light}) snap(*m);
     std::string body;
     auto emit = [&](MeshData m, const std::string& part, const std::string& bsdf,
                     const std::string& em) {
@@ -86,7 +94,7 @@ std::string cornellBox(const std::string& name, const BoxOptions& o) {
     emit(green, "green", diffuseRGB({0.1f, 0.7f, 0.1f}), "");
     emit(light, "light", diffuse(0.0f), areaLight(10));
     auto P = [&](Point3f p) { return p * o.scale + o.translate; };
-    std::string cam = cameraXml(P({0.5f, 0.5f, 2.4f}), P({0.5f, 0.5f, 0}), {0, 1, 0}, 40, o.size,
+    std::string cam = cameraXml(P({0.5f, 0.5f, 2.375f}), P({0.5f, 0.5f, 0}), {0, 1, 0}, 40, o.size,
                                 o.size, 1e-3f * o.scale, 100 * o.scale);
     return sceneXml(o.integrator, o.spp, cam, body);
 }

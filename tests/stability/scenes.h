@@ -16,7 +16,7 @@ struct BoxOptions {
     bool flipWinding = false;  // reverse every triangle...
     bool normals = false;      // ...and/or give vertex normals facing into the room
     std::string integrator = "direct_mis";
-    int size = 48, spp = 64;
+    int size = 32, spp = 256;
 };
 std::string cornellBox(const std::string& name, const BoxOptions& o);
 

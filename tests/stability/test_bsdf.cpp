@@ -173,19 +173,25 @@ TEST(Stability, DielectricTIR) {
     q.setFloat("intIOR", 1.0f);
     q.setFloat("extIOR", 1.0f);
     auto same = makeBSDF("dielectric", q);
+    // The refracted cosine comes from sqrt(1 - eta^2 (1 - cos^2)), whose cancellation near
+    // grazing costs up to sqrt(2^-24) = 2.4e-4 in the direction: the tolerance is 5e-4.
     uint64_t wrong = 0;
+    double maxErr = 0;
     for (int k = 0; k < n; ++k) {
         float c = 2 * U(rng) - 1;
+        if (k % 4 == 0) c = (k % 8 ? 1 : -1) * float(std::pow(10.0, -8 * U(rng)));  // grazing
         Vector3f wi = dirAt(c, 2 * kPi * U(rng));
         BSDFQueryRecord rec(wi);
         Color3f w = same->sample(rec, Point2f(U(rng), U(rng)));
-        if (std::abs(w.r - 1) > 1e-6f || norm(rec.wo + wi) > 1e-5f) ++wrong;
+        double err = norm(rec.wo + wi);
+        maxErr = std::max(maxErr, err);
+        if (std::abs(w.r - 1) > 1e-6f || !(err <= 5e-4)) ++wrong;
     }
     Row r;
     r.caseId = "5 dielectric eta = 1 (BSDF)";
     r.expected = "wo = -wi, weight 1";
-    r.measured = fmt::format("{} wrong of {}", wrong, n);
-    r.tolerance = "1e-5";
+    r.measured = fmt::format("{} wrong of {}, max |wo + wi| {:.1e}", wrong, n, maxErr);
+    r.tolerance = "5e-4";
     r.pass = wrong == 0;
     record(r);
     EXPECT_EQ(wrong, 0u);

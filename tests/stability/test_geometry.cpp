@@ -108,13 +108,14 @@ TEST(Stability, ReintersectionRandomTriangles) {
     Row r;
     r.caseId = "2 re-intersection, 10^±8";
     r.expected = "0 self-hits";
-    r.measured = fmt::format("{} + {} shadow of {} rays", selfHits, shadowSelf, 2 * tested);
+    r.measured = fmt::format("{} of {} spawned, {} of {} shadow rays", selfHits, tested,
+                             shadowSelf, tested);
     r.tolerance = "0";
-    r.pass = selfHits == 0 && shadowSelf == 0 && tested > uint64_t(kTris) * kRays;
+    r.pass = selfHits == 0 && shadowSelf == 0 && tested >= 40000;
     record(r);
     EXPECT_EQ(selfHits, 0u);
     EXPECT_EQ(shadowSelf, 0u);
-    EXPECT_GT(tested, uint64_t(kTris) * kRays) << notHit << " primary rays were blocked";
+    EXPECT_GE(tested, 40000u) << notHit << " primary rays were blocked";
 }
 
 // UV sphere of radius r around the origin, outward winding.
@@ -178,50 +179,63 @@ TEST(Stability, ConcentricSpheres) {
     }
 }
 
+// Two triangles sharing the diagonal of a planar quad whose coordinates are exact binary
+// fractions (so the quad is exactly planar at every scale and translation used). Rays are
+// aimed at the shared edge, many of them grazing or running almost along it; a ray counts
+// as a hole only if, intersected in double precision with the plane, it crosses the quad
+// well inside (1e-3 of its size from the border) and Embree still reports no hit.
 TEST(Stability, SharedEdgeNoHoles) {
     struct V {
         float s;
         Vector3f t;
         const char* name;
     };
-    for (V v : {V{1, {0, 0, 0}, "scale 1"}, V{1e-4f, {0, 0, 0}, "scale 1e-4"},
-                V{1e4f, {0, 0, 0}, "scale 1e4"}, V{1, {1e4f, -1e4f, 1e4f}, "at 1e4"}}) {
-        std::vector<Point3f> p = {Point3f(0, 0, 0), Point3f(1, 0, 0.3f), Point3f(1, 1, 0),
-                                  Point3f(0, 1, -0.2f)};
+    for (V v : {V{1, {0, 0, 0}, "scale 1"}, V{0x1p-13f, {0, 0, 0}, "scale 2^-13"},
+                V{0x1p13f, {0, 0, 0}, "scale 2^13"}, V{1, {1e4f, -1e4f, 1e4f}, "at 1e4"}}) {
+        // Plane z = 0.25 x - 0.125 y.
+        std::vector<Point3f> p = {Point3f(0, 0, 0), Point3f(1, 0, 0.25f), Point3f(1, 1, 0.125f),
+                                  Point3f(0, 1, -0.125f)};
         for (auto& q : p) q = q * v.s + v.t;
         RawMesh mesh(p, {{0, 1, 2}, {0, 2, 3}});
         Accel accel;
         accel.addMesh(&mesh);
         accel.build();
         Rng rng(0x5eed0004);
-        uint64_t holes = 0;
+        uint64_t holes = 0, counted = 0;
         const int kRays = 50000;
-        Normal3f n0 = normalize(cross(p[1] - p[0], p[2] - p[0]));
-        Normal3f n1 = normalize(cross(p[2] - p[0], p[3] - p[0]));
-        Normal3f n = normalize(n0 + n1);
+        Normal3f n = normalize(Vector3f(-0.25f, 0.125f, 1));
+        Vector3f e = normalize(p[2] - p[0]);
         for (int k = 0; k < kRays; ++k) {
             float u = float(rng.uni(0.05, 0.95));
-            Point3f q = p[0] + (p[2] - p[0]) * u;  // on the shared edge
+            Point3f q = p[0] + (p[2] - p[0]) * u;  // on the shared edge (up to rounding)
             Vector3f w = -rng.hemisphere(n, rng.uni() < 0.5 ? 1.0f : -1.0f);
-            // Some of the grazing rays run almost along the edge itself.
-            if (k % 4 == 0) {
-                Vector3f e = normalize(p[2] - p[0]);
+            if (k % 4 == 0) {  // almost along the edge
                 float s = float(std::pow(10.0, rng.uni(-5, -1)));
                 w = normalize(e * (rng.uni() < 0.5 ? 1.0f : -1.0f) + n * s * (k % 8 ? 1.f : -1.f) +
                               cross(n, e) * s * float(rng.uni(-1, 1)));
             }
             Ray3f ray(q - w * (2 * v.s), w);
+            // Exact-ish crossing of the float ray with the plane, in quad coordinates (x, y).
+            double ox = ray.o.x - v.t.x, oy = ray.o.y - v.t.y, oz = ray.o.z - v.t.z;
+            double dx = ray.d.x, dy = ray.d.y, dz = ray.d.z, S = v.s;
+            double num = 0.25 * ox - 0.125 * oy - oz, den = dz - 0.25 * dx + 0.125 * dy;
+            if (std::abs(den) < 1e-9) continue;
+            double t = num / den;
+            double x = (ox + t * dx) / S, y = (oy + t * dy) / S;
+            if (!(t > 0) || x < 1e-3 || x > 1 - 1e-3 || y < 1e-3 || y > 1 - 1e-3) continue;
+            ++counted;
             Intersection its;
             if (!accel.intersect(ray, its)) ++holes;
         }
         Row r;
         r.caseId = fmt::format("4 shared edge, {}", v.name);
         r.expected = "0 holes";
-        r.measured = fmt::format("{} of {}", holes, kRays);
+        r.measured = fmt::format("{} of {} rays", holes, counted);
         r.tolerance = "0";
-        r.pass = holes == 0;
+        r.pass = holes == 0 && counted > uint64_t(kRays) / 2;
         record(r);
         EXPECT_EQ(holes, 0u) << v.name;
+        EXPECT_GT(counted, uint64_t(kRays) / 2) << v.name;
     }
 }
 

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "core/ray.h"
+#include "geometry/intersection.h"
 #include "harness.h"
 #include "scene/scene.h"
 #include "scenes.h"

@@ -51,7 +51,7 @@ void runScaleCases(const std::string& integrator, int spp, const char* tag) {
     }
 }
 
-TEST(Stability, CornellBoxScales) { runScaleCases("direct_mis", 64, "dmis"); }
+TEST(Stability, CornellBoxScales) { runScaleCases("direct_mis", 256, "dmis"); }
 
 }  // namespace
 }  // namespace stab
