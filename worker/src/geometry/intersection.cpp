@@ -6,8 +6,10 @@ namespace tessera {
 
 namespace {
 
-// Safety factor over pbrt's bound: Embree's watertight test computes the plane distance of
-// the new origin from vertex differences with a few roundings of its own.
+// Multiplier on the bound. Embree's watertight test rounds the plane distance of the new
+// origin at the scale of the triangle, which the edge-length floor in Accel covers: the
+// stability suite sees 0 self-hits over 10^±8 down to a multiplier of 0.25 and hundreds
+// of them at 0; 1 keeps that margin without pushing origins further than pbrt would.
 constexpr float kErrorScale = 1.0f;
 
 // A point known only by value (a light sample, a point light): bound its error like a
