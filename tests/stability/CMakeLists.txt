@@ -4,7 +4,7 @@
 # stability-doc` reruns it and writes the table to docs/stability.md.
 add_executable(stability_tests
   harness.cpp main.cpp scenes.cpp
-  test_geometry.cpp test_scale.cpp test_bsdf.cpp test_lights.cpp test_scenes.cpp)
+  test_geometry.cpp test_scale.cpp test_bsdf.cpp test_lights.cpp test_scenes.cpp test_paths.cpp)
 target_link_libraries(stability_tests PRIVATE tessera_renderer GTest::gtest)
 set(_work ${CMAKE_CURRENT_BINARY_DIR}/work)
 add_test(NAME stability.suite

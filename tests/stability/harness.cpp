@@ -33,9 +33,13 @@ std::string markdownTable() {
     std::string s =
         "| case | expected | measured | tolerance | invalid | pass |\n"
         "|---|---|---|---|---|---|\n";
+    auto esc = [](std::string v) {
+        for (size_t i = 0; (i = v.find('|', i)) != std::string::npos; i += 2) v.insert(i, "\\");
+        return v;
+    };
     for (const Row& r : rows())
-        s += fmt::format("| {} | {} | {} | {} | {} | {} |\n", r.caseId, r.expected, r.measured,
-                         r.tolerance, r.invalid, r.pass ? "yes" : "**NO**");
+        s += fmt::format("| {} | {} | {} | {} | {} | {} |\n", esc(r.caseId), esc(r.expected),
+                         esc(r.measured), esc(r.tolerance), r.invalid, r.pass ? "yes" : "**NO**");
     return s;
 }
 

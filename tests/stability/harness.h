@@ -2,9 +2,10 @@
 // folder, rendering, and the statistics every statistical case uses.
 //
 // Significance: every statistical row is a two-sided test at level kAlpha = 1e-3 (blocks or
-// several estimates inside one row are Šidák-corrected to that level), so with the ~40 rows
-// of the suite the chance of a false alarm on a correct renderer is about 4%, and every seed
-// is fixed, so a given build gives the same verdict on every run.
+// several estimates inside one row are Šidák-corrected to that level). About 90 rows are
+// statistical, so a correct renderer would fail some row for about 9% of all seed choices;
+// every seed is fixed, so a given build gives the same verdict on every run, and a change
+// that flips a row deserves a look at its numbers before any reseeding.
 #pragma once
 
 #include <cstdint>

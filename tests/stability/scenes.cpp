@@ -13,10 +13,14 @@ std::string meshXml(const std::string& file, const std::string& bsdf, const std:
 
 std::string sceneXml(const std::string& integrator, int spp, const std::string& camera,
                      const std::string& body) {
+    // A full <integrator> element may be passed instead of a bare plugin name.
+    std::string integ = integrator.rfind("<", 0) == 0
+                            ? integrator
+                            : fmt::format("<integrator type=\"{}\"/>", integrator);
     return fmt::format(
-        "<scene>\n  <integrator type=\"{}\"/>\n  <sampler type=\"independent\">\n"
+        "<scene>\n  {}\n  <sampler type=\"independent\">\n"
         "    <integer name=\"sampleCount\" value=\"{}\"/>\n  </sampler>\n{}{}</scene>\n",
-        integrator, spp, camera, body);
+        integ, spp, camera, body);
 }
 
 std::string cameraXml(Point3f o, Point3f t, Vector3f up, float fov, int w, int h, float nearClip,
@@ -60,6 +64,24 @@ MeshData cube(Point3f c, Vector3f h, float rotYDeg, bool inward) {
     return inward ? m.flipped() : m;
 }
 
+MeshData uvSphere(Point3f c, float r) {
+    const int nu = 48, nv = 24;
+    MeshData m;
+    for (int j = 0; j <= nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
+            m.p.push_back(c + Point3f(float(std::sin(th) * std::cos(ph)),
+                                      float(std::sin(th) * std::sin(ph)), float(std::cos(th))) * r);
+        }
+    auto id = [&](int i, int j) { return uint32_t(j * nu + (i % nu)); };
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            if (j > 0) m.f.push_back({id(i, j), id(i, j + 1), id(i + 1, j)});
+            if (j + 1 < nv) m.f.push_back({id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)});
+        }
+    return m;
+}
+
 std::string cornellBox(const std::string& name, const BoxOptions& o) {
     MeshData white, red, green, light;
     white.addQuad({0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0});  // floor, +y
@@ -93,6 +115,13 @@ std::string cornellBox(const std::string& name, const BoxOptions& o) {
     emit(red, "red", diffuseRGB({0.7f, 0.1f, 0.1f}), "");
     emit(green, "green", diffuseRGB({0.1f, 0.7f, 0.1f}), "");
     emit(light, "light", diffuse(0.0f), areaLight(10));
+    if (o.sphereIOR > 0) {
+        MeshData sph = uvSphere({0.7f, 0.2f, 0.7f}, 0.2f);
+        snap(sph);
+        emit(sph, "sphere", fmt::format("    <bsdf type=\"dielectric\"><float name=\"intIOR\" value=\"{}\"/>"
+                                        "<float name=\"extIOR\" value=\"1\"/></bsdf>\n",
+                                        fmtf(o.sphereIOR)), "");
+    }
     auto P = [&](Point3f p) { return p * o.scale + o.translate; };
     std::string cam = cameraXml(P({0.5f, 0.5f, 2.375f}), P({0.5f, 0.5f, 0}), {0, 1, 0}, 40, o.size,
                                 o.size, 1e-3f * o.scale, 100 * o.scale);

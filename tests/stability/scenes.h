@@ -15,10 +15,14 @@ struct BoxOptions {
     Vector3f translate{0, 0, 0};
     bool flipWinding = false;  // reverse every triangle...
     bool normals = false;      // ...and/or give vertex normals facing into the room
+    float sphereIOR = 0;       // > 0: a dielectric sphere of this intIOR on the floor
     std::string integrator = "direct_mis";
     int size = 32, spp = 256;
 };
 std::string cornellBox(const std::string& name, const BoxOptions& o);
+
+// UV sphere (48 x 24 segments), outward winding.
+MeshData uvSphere(Point3f center, float radius);
 
 // Axis-aligned quad helpers: a cube with outward (or inward) winding, rotated about y.
 MeshData cube(Point3f center, Vector3f half, float rotYDeg, bool inward = false);

@@ -36,7 +36,7 @@ TEST(Stability, FlippedWindingSameImage) {
 }
 
 // A closed box lit only from outside (a large light above it) must be exactly black inside,
-// for every direct integrator, with flat normals and with shading normals tilted far
+// for every direct integrator and path tracer, with flat normals and with shading normals tilted far
 // towards the light (which tempts a naive integrator to light the inside through the wall).
 TEST(Stability, ClosedBoxBlackInside) {
     for (bool tilted : {false, true}) {
@@ -51,7 +51,8 @@ TEST(Stability, ClosedBoxBlackInside) {
         writeObj(workDir() + "/closed_light.obj", light);
         std::string body = meshXml("closed_box.obj", diffuse(0.8f)) +
                            meshXml("closed_light.obj", diffuse(0), areaLight(5));
-        for (const char* integ : {"direct_ems", "direct_mats", "direct_mis", "direct"}) {
+        for (const char* integ : {"direct_ems", "direct_mats", "direct_mis", "direct", "whitted",
+                                  "path_mats", "path_ems", "path_mis"}) {
             std::string cam = cameraXml({-0.5f, -0.7f, 0.6f}, {0.6f, 0.9f, -0.5f}, {0, 1, 0}, 100,
                                         32, 32, 1e-4f, 100);
             std::string name = fmt::format("closed_{}_{}", integ, tilted);
