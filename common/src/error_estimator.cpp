@@ -19,7 +19,6 @@ void ErrorEstimator::reset(int width, int height) {
     tiles_.clear();
     tileIndex_.clear();
     norm_.assign(size_t(width) * height * 5, 0.0);
-    dirty_ = true;
 }
 
 void ErrorEstimator::add(const WeightedTile& t) {
@@ -36,9 +35,27 @@ void ErrorEstimator::add(const WeightedTile& t) {
     TileSums& ts = tiles_[it->second];
     if (!(ts.tile == t.tile) || !(ts.region == t.region))
         throwError("tile at ({}, {}) added with two different rectangles", t.tile.x0, t.tile.y0);
-    for (size_t i = 0; i < t.rgbw.size(); ++i) ts.rgbw[i] += t.rgbw[i];
+    // The normalised sums change only where this tile reaches: replace its old share
+    // (sums / old spp) by the new one, O(region) per add instead of O(image).
+    double oldInv = ts.spp > 0 ? 1.0 / double(ts.spp) : 1.0;
     ts.spp += t.sampleEnd - t.sampleBegin;
-    dirty_ = true;
+    double newInv = ts.spp > 0 ? 1.0 / double(ts.spp) : 1.0;
+    for (int y = ts.region.y0; y < ts.region.y1; ++y)
+        for (int x = ts.region.x0; x < ts.region.x1; ++x) {
+            size_t k = t.index(x, y) * 4;
+            double* n = &norm_[idx(x, y) * 5];
+            double* s = &ts.rgbw[k];
+            for (int c = 0; c < 3; ++c) {
+                n[c] -= s[c] * oldInv;
+                s[c] += t.rgbw[k + c];
+                n[c] += s[c] * newInv;
+            }
+            n[3] -= s[3] * oldInv;
+            n[4] -= s[3] * oldInv * oldInv;
+            s[3] += t.rgbw[k + 3];
+            n[3] += s[3] * newInv;
+            n[4] += s[3] * newInv * newInv;
+        }
     for (int y = t.tile.y0; y < t.tile.y1; ++y)
         for (int x = t.tile.x0; x < t.tile.x1; ++x) {
             const float* s = &t.rgbw[t.index(x, y) * 4];
@@ -69,33 +86,12 @@ double ErrorEstimator::variance(int x, int y, int c) const {
     const double* o = &own_[idx(x, y) * kOwn];
     double ownW = o[3];
     double q = o[4 + c] - o[c] * o[c] / ownW;
-    update();
     const double* n = &norm_[idx(x, y) * 5];
     // Cancellation can leave a tiny negative Q for a constant pixel.
     return std::max(q, 0.0) / double(p - 1) * n[4] / (n[3] * n[3]);
 }
 
-void ErrorEstimator::update() const {
-    if (!dirty_) return;
-    std::fill(norm_.begin(), norm_.end(), 0.0);
-    for (const TileSums& ts : tiles_) {
-        // A tile added without a sample range (spp 0) still counts, with unit density.
-        double inv = ts.spp > 0 ? 1.0 / double(ts.spp) : 1.0;
-        for (int y = ts.region.y0; y < ts.region.y1; ++y)
-            for (int x = ts.region.x0; x < ts.region.x1; ++x) {
-                const double* s = &ts.rgbw[(size_t(y - ts.region.y0) * ts.region.width() +
-                                            size_t(x - ts.region.x0)) * 4];
-                double* n = &norm_[idx(x, y) * 5];
-                for (int c = 0; c < 3; ++c) n[c] += s[c] * inv;
-                n[3] += s[3] * inv;
-                n[4] += s[3] * inv * inv;
-            }
-    }
-    dirty_ = false;
-}
-
 Image ErrorEstimator::resolve() const {
-    update();
     Image img(width(), height());
     for (size_t i = 0; i < size_t(width()) * height(); ++i) {
         const double* n = &norm_[i * 5];
@@ -106,7 +102,6 @@ Image ErrorEstimator::resolve() const {
 
 double ErrorEstimator::pixelRelMSE(int x, int y) const {
     if (passes_[idx(x, y)] < 2) return std::numeric_limits<double>::quiet_NaN();
-    update();
     const double* a = &norm_[idx(x, y) * 5];
     double e = 0;
     for (int c = 0; c < 3; ++c) {

@@ -236,3 +236,35 @@ TEST(ErrorEstimator, RejectsForeignTiles) {
     t.allocate(Rect{0, 0, 4, 4}, 0, 16, 16);
     EXPECT_THROW(est.add(t), Error);
 }
+
+TEST(ErrorEstimator, TilesAtDifferentSampleCountsResolveAsUniform) {
+    // Two 2x2 tiles side by side with a 1-pixel border; every sample of tile A has radiance
+    // 1, of tile B radiance 3; per sample, weight 1 on its own pixel and 0.5 on the pixel
+    // across the tile edge. Uniformly, the edge pixel of A is (1·1 + 0.5·3) / 1.5 whatever
+    // the spp; with B at 4x A's samples the plain merge drifts towards 3, the estimator's
+    // density-normalised image must not.
+    auto pass = [](int tx, float L, uint64_t b, uint64_t e) {
+        WeightedTile t;
+        t.allocate(Rect{tx, 0, tx + 2, 2}, 1, 4, 2);
+        t.sampleBegin = b;
+        t.sampleEnd = e;
+        float n = float(e - b);
+        for (int y = 0; y < 2; ++y)
+            for (int x = t.region.x0; x < t.region.x1; ++x) {
+                float w = t.tile.contains(x, y) ? 1.0f : 0.5f;
+                float* p = &t.rgbw[t.index(x, y) * 4];
+                for (int c = 0; c < 3; ++c) p[c] = n * w * L;
+                p[3] = n * w;
+            }
+        return t;
+    };
+    ErrorEstimator est(4, 2);
+    est.add(pass(0, 1.0f, 0, 1));
+    for (uint64_t k = 0; k < 4; ++k) est.add(pass(2, 3.0f, k, k + 1));
+    Image img = est.resolve();
+    EXPECT_NEAR(img.at(1, 0)[0], (1.0 + 0.5 * 3.0) / 1.5, 1e-6);  // A's edge pixel
+    EXPECT_NEAR(img.at(2, 0)[0], (3.0 + 0.5 * 1.0) / 1.5, 1e-6);  // B's edge pixel
+    EXPECT_NEAR(img.at(0, 0)[0], 1.0, 1e-6);
+    Image plain = est.accumulator().resolve();
+    EXPECT_NEAR(plain.at(1, 0)[0], (1.0 + 0.5 * 4 * 3.0) / 3.0, 1e-6);
+}

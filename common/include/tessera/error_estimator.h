@@ -70,7 +70,6 @@ public:
 
 private:
     size_t idx(int x, int y) const { return size_t(y) * size_t(acc_.width()) + size_t(x); }
-    void update() const;
     struct TileSums {
         Rect tile, region;
         uint64_t spp = 0;          // samples per pixel of this tile so far
@@ -78,9 +77,8 @@ private:
     };
     std::vector<TileSums> tiles_;
     std::map<std::pair<int, int>, size_t> tileIndex_;  // tile origin -> tiles_ index
-    // Derived per pixel, recomputed after adds: Σ S_t/n_t (RGB), Σ W_t/n_t, Σ W_t/n_t².
-    mutable std::vector<double> norm_;
-    mutable bool dirty_ = true;
+    // Derived per pixel, kept up to date by add: Σ S_t/n_t (RGB), Σ W_t/n_t, Σ W_t/n_t².
+    std::vector<double> norm_;
     Accumulator acc_;
     // Per pixel: own-tile Σ S_k (RGB), Σ W_k, Σ S_k²/W_k (RGB).
     std::vector<double> own_;
