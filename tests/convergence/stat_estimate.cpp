@@ -5,11 +5,14 @@
 // after 4, 6 and 8 passes must lie within ±25% of the true relMSE against a 1024- or 1536-spp reference
 // of an independent seed. The true relMSE measured against a reference contains the
 // reference's own noise; it is subtracted (it must be below 1% of the error compared,
-// checked from the reference's two halves). Seeds are fixed. The estimate averages 4096
-// pixels x 3 channels with 3-7 degrees of freedom each, so its own noise is a few per cent;
-// the ratios measured (docs/convergence.md: 0.89-1.13) are the estimator's small-pass-count
-// bias, and ±25% leaves a margin of more than 3 standard deviations of that noise (a
-// failure means a real bias, not bad luck).
+// checked from the reference's two halves). The seed is fixed (7), which makes the test
+// deterministic, but note what one render can promise: across seeds 1-8 (direct_mis, same
+// set-up) the estimate/true ratio ranged 0.71-1.20 after 4 passes and 0.80-1.26 after 8
+// (standard deviation ~0.15, mean ~1.04): rare bright samples move both the true error of
+// one render and its estimate. So ±25% on a single 64x64 render is not a 5-sigma bound; the
+// test catches biases larger than that (e.g. dropping the P-1 correction, the plain-merge
+// edge bias, an unlimited denominator correction: 40x), not every bad seed. See
+// docs/convergence.md.
 #include <gtest/gtest.h>
 
 #include "small_scene.h"
