@@ -25,6 +25,13 @@ std::chrono::system_clock::time_point after(std::chrono::milliseconds d) {
     return std::chrono::system_clock::now() + d;
 }
 
+// A failure of the connection rather than of the unit: not worth an attempt of the unit's
+// retry budget. The lease is left to expire and the unit goes back to the queue.
+class TransientError : public Error {
+public:
+    using Error::Error;
+};
+
 void replaceAll(std::string& s, const std::string& from, const std::string& to) {
     if (from.empty()) return;
     for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size()))
@@ -177,6 +184,9 @@ void Worker::fetchBlob(const Digest& d) {
     v1::FetchBlobReply chunk;
     while (reader->Read(&chunk)) w.append(chunk.data());
     grpc::Status s = reader->Finish();
+    if (s.error_code() == grpc::StatusCode::UNAVAILABLE ||
+        s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED)
+        throw TransientError(fmt::format("cannot fetch blob {}: {}", d.str(), s.error_message()));
     if (!s.ok()) throwError("cannot fetch blob {}: {}", d.str(), s.error_message());
     w.commit();  // checks the digest
     ++fetchedBlobs_;
@@ -326,6 +336,12 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
         renderTileParallel(*scene_, tile, SampleRange{u.sample_begin(), u.sample_end()}, u.seed(),
                            out);
         req.set_tile_exr(encodeTileExr(out));
+    } catch (const TransientError& e) {
+        spdlog::warn("worker={} job={} unit={} lease={} event=unit-abandoned error=\"{}\"",
+                     workerId_, u.job_id(), u.unit(), lease.lease_id(), e.what());
+        std::lock_guard<std::mutex> g(mu_);
+        currentLease_.clear();
+        return;
     } catch (const std::exception& e) {
         spdlog::warn("worker={} job={} unit={} event=unit-failed error=\"{}\"", workerId_,
                      u.job_id(), u.unit(), e.what());
