@@ -248,11 +248,11 @@ def case_priorities(f):
     high, _ = f.submit(SMALL, "--spp", 8, "--pass-spp", 1, "--priority", 10)
     f.start_worker("w1", threads=1, delay_ms=20)
     jh = f.wait_state(high, ["done"])
-    jl = f.job(low)
-    check(jl["state"] in ("queued", "running") and jl["units_done"] < jl["units_total"],
-          "the low-priority job should still be unfinished when the high one is done: %s" % jl)
     jl = f.wait_state(low, ["done"])
-    check(jh["finished_unix"] < jl["finished_unix"], "priority order")
+    # One worker renders one unit at a time, so the low job's first lease (its start) comes
+    # after the high job's last merge (its end) only if every high unit went first.
+    check(jh["finished_unix"] <= jl["started_unix"],
+          "the low-priority job started before the high one was done: %s %s" % (jh, jl))
     # Pass-major: on a single worker, every tile of pass p is merged before pass p+1.
     evs = [json.loads(l) for l in f.tessera("watch", high, "--json", check_rc=0).stdout.splitlines()]
     passes = [e["pass"] for e in evs if e["kind"] == "unit"]
