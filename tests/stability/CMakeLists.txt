@@ -9,10 +9,10 @@ target_link_libraries(stability_tests PRIVATE tessera_renderer GTest::gtest)
 set(_work ${CMAKE_CURRENT_BINARY_DIR}/work)
 add_test(NAME stability.suite
   COMMAND stability_tests --work-dir ${_work} --markdown ${CMAKE_CURRENT_BINARY_DIR}/stability.md
-          --tessera $<TARGET_FILE:tessera>)
+          --tessera $<TARGET_FILE:tessera> --scenes ${TESSERA_SCENES_DIR})
 set_tests_properties(stability.suite PROPERTIES LABELS stability TIMEOUT 600)
 add_custom_target(stability-doc
   COMMAND stability_tests --work-dir ${_work} --markdown ${PROJECT_SOURCE_DIR}/docs/stability.md
-          --tessera $<TARGET_FILE:tessera>
+          --tessera $<TARGET_FILE:tessera> --scenes ${TESSERA_SCENES_DIR}
   DEPENDS stability_tests tessera
   COMMENT "Running the stability suite and writing docs/stability.md")

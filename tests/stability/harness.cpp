@@ -8,6 +8,8 @@
 #include <fstream>
 #include <mutex>
 
+#include <sys/wait.h>
+
 #include "render/render.h"
 #include "samplers/sampler.h"
 #include "scene/parser.h"
@@ -169,6 +171,27 @@ Estimate estimateLi(const Scene& scene, const Ray3f& ray, uint64_t n, uint64_t s
     e.mean = m;
     e.se = k > 1 ? std::sqrt(m2 / double(k - 1) / double(k)) : 0.0;
     return e;
+}
+
+std::string runCommand(const std::string& cmd, int& status) {
+    std::string out;
+    status = -1;
+    if (FILE* p = popen((cmd + " 2>&1").c_str(), "r")) {
+        char buf[512];
+        while (fgets(buf, sizeof buf, p)) out += buf;
+        int st = pclose(p);
+        status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    }
+    return out;
+}
+
+std::string& tesseraBinary() {
+    static std::string b;
+    return b;
+}
+std::string& scenesDir() {
+    static std::string d;
+    return d;
 }
 
 double zCritical(double alpha, int m) {

@@ -84,6 +84,12 @@ struct Comparison {
 };
 Comparison compareRenders(const Image& a, const Image& b, int blocks = 4);
 
+// Runs a shell command, returns its combined output and sets `status` to its exit code.
+std::string runCommand(const std::string& cmd, int& status);
+// Paths from the command line: the tessera client and the repository's scenes/ folder.
+std::string& tesseraBinary();
+std::string& scenesDir();
+
 // Two-sided normal critical value for level alpha split over m tests (Šidák).
 double zCritical(double alpha, int m = 1);
 double imageMean(const Image& img);

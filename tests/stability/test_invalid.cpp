@@ -3,8 +3,6 @@
 // and printed by `tessera render` and stored in its EXR metadata.
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -36,7 +34,6 @@ TESSERA_REGISTER_CLASS(PoisonIntegrator, "stability_poison");
 }  // namespace tessera
 
 namespace stab {
-std::string& tesseraBinary();  // set by main from --tessera
 namespace {
 
 TEST(Stability, InvalidSampleAccounting) {
@@ -108,14 +105,10 @@ TEST(Stability, InvalidSamplesReported) {
                                    meshXml("hot_light.obj", diffuse(0), areaLight(3e38f)));
     std::string sceneFile = workDir() + "/hot.xml", exr = workDir() + "/hot.exr";
     std::ofstream(sceneFile) << xml;
-    std::string cmd = "\"" + tesseraBinary() + "\" render \"" + sceneFile + "\" -o \"" + exr +
-                      "\" --threads 2 2>&1";
-    std::string out;
-    if (FILE* p = popen(cmd.c_str(), "r")) {
-        std::array<char, 512> buf;
-        while (fgets(buf.data(), buf.size(), p)) out += buf.data();
-        pclose(p);
-    }
+    int status = 0;
+    std::string out = runCommand("\"" + tesseraBinary() + "\" render \"" + sceneFile + "\" -o \"" +
+                                     exr + "\" --threads 2",
+                                 status);
     uint64_t printed = 0;
     bool found = false;
     if (size_t k = out.find(" invalid samples"); k != std::string::npos) {
@@ -136,7 +129,7 @@ TEST(Stability, InvalidSamplesReported) {
     }
     r.measured = fmt::format("printed {}, stored {}, image {}", found ? std::to_string(printed) : "none",
                              stored, finite ? "finite" : "NOT finite");
-    r.pass = found && printed > 0 && stored == printed && finite;
+    r.pass = status == 0 && found && printed > 0 && stored == printed && finite;
     record(r);
     EXPECT_TRUE(r.pass) << r.measured << "\n" << out;
 }

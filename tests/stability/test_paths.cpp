@@ -230,6 +230,30 @@ TEST(Stability, MicrofacetFurnaceAndConsistency) {
     }
 }
 
+// Case 6c: chi-square of sampling against pdf() at grazing incidence (cos 0.05 and 0.001)
+// for the diffuse and four microfacet BSDFs, with the project's own Nori test file (issue 3).
+TEST(Stability, MicrofacetChi2Grazing) {
+    Row r;
+    r.caseId = "6 χ² at grazing (scenes/tests/chi2test-grazing.xml)";
+    r.expected = "tessera test passes (Šidák level 1e-3 per case)";
+    r.tolerance = "p >= level";
+    std::string file = scenesDir() + "/tests/chi2test-grazing.xml";
+    if (tesseraBinary().empty() || scenesDir().empty()) {
+        r.measured = "no --tessera / --scenes given";
+        record(r);
+        FAIL() << r.measured;
+    }
+    int status = 0;
+    std::string out = runCommand("\"" + tesseraBinary() + "\" test \"" + file + "\"", status);
+    size_t passed = 0, failed = 0;
+    for (size_t k = 0; (k = out.find("[pass]", k)) != std::string::npos; ++k) ++passed;
+    for (size_t k = 0; (k = out.find("[FAIL]", k)) != std::string::npos; ++k) ++failed;
+    r.measured = fmt::format("{} cases pass, {} fail, exit {}", passed, failed, status);
+    r.pass = status == 0 && passed >= 10 && failed == 0;
+    record(r);
+    EXPECT_TRUE(r.pass) << out;
+}
+
 // Expected mean path length (segments, camera segment included) in a furnace whose every
 // BSDF sample has weight `a` exactly (diffuse, cosine sampled), under the path tracers'
 // roulette: from the 4th vertex on, continue with q = min(t * eta^2, 0.99), t /= q. The
