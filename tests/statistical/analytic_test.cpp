@@ -203,6 +203,33 @@ TEST_P(DiskCase, AreaLightDirect) {
     }
 }
 
+// A one-sided light modelled with its winding facing up but vertex normals facing down emits
+// downwards (it is oriented like its normals): light sampling, BSDF sampling (which finds it
+// by intersection) and MIS must all agree on that orientation.
+TEST(Analytic, AreaLightOrientedByVertexNormals) {
+    const double r = 1.0, d = 1.0;
+    testing::ScratchDir dir;
+    std::string obj;
+    for (int i = 0; i < kPolygonSides; ++i) {
+        double phi = 2 * M_PI * i / kPolygonSides;  // counter-clockwise from above: faces up
+        obj += fmt::format("v {:.9g} {:.9g} {:.9g}\n", r * std::cos(phi), r * std::sin(phi), d);
+    }
+    obj += "vn 0 0 -1\nf";
+    for (int i = 1; i <= kPolygonSides; ++i) obj += fmt::format(" {}//1", i);
+    dir.write("disk.obj", obj + "\n");
+    double expected = 0.6 / M_PI * 3.0 * projectedSolidAngle(r, d);
+    for (const char* integ : {"direct_ems", "direct_mats", "direct_mis"}) {
+        SceneSetup s;
+        s.integrator = fmt::format("<integrator type=\"{}\"/>", integ);
+        s.extra = "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/>"
+                  "<emitter type=\"area\"><color name=\"radiance\" value=\"3\"/></emitter></mesh>";
+        s.d = d;
+        s.spp = 64;
+        s.seed = 11;
+        EXPECT_TRUE(agrees(renderSetup(dir, s), expected, integ));
+    }
+}
+
 INSTANTIATE_TEST_SUITE_P(, DiskCase,
                          ::testing::Values(std::pair{1.0, 1.0}, std::pair{0.5, 2.0}),
                          [](const auto& info) {

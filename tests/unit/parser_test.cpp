@@ -131,6 +131,36 @@ TEST_F(ParserTest, MissingMeshFile) {
                                    dir_.file("scene.xml")));
 }
 
+TEST_F(ParserTest, MeshFileThatIsAFolder) {
+    std::filesystem::create_directories(dir_.file("meshes"));
+    std::string xml = sceneWith("", "  <mesh type=\"obj\">\n"                         // 6
+                                    "    <string name=\"filename\" value=\"meshes\"/>\n"  // 7
+                                    "  </mesh>\n");
+    EXPECT_TRUE(throwsSceneErrorAt([&] { load(xml); }, 7, "not a regular file"));
+}
+
+TEST_F(ParserTest, PointLightInsideAMeshRefused) {
+    std::string xml = sceneWith("", "  <mesh type=\"obj\">\n"                          // 6
+                                    "    <string name=\"filename\" value=\"tri.obj\"/>\n"  // 7
+                                    "    <emitter type=\"point\"/>\n"                  // 8
+                                    "  </mesh>\n");
+    EXPECT_TRUE(throwsSceneErrorAt([&] { load(xml); }, 8, "cannot be nested inside a mesh"));
+}
+
+TEST_F(ParserTest, AreaLightOutsideAMeshRefused) {
+    std::string xml = sceneWith("", "  <emitter type=\"area\"><color name=\"radiance\" value=\"1\"/></emitter>\n");
+    EXPECT_TRUE(throwsSceneErrorAt([&] { load(xml); }, 6, "must be nested inside a mesh"));
+}
+
+TEST_F(ParserTest, TwoBsdfsRefused) {
+    std::string xml = sceneWith("", "  <mesh type=\"obj\">\n"                          // 6
+                                    "    <string name=\"filename\" value=\"tri.obj\"/>\n"  // 7
+                                    "    <bsdf type=\"diffuse\"/>\n"                   // 8
+                                    "    <bsdf type=\"mirror\"/>\n"                    // 9
+                                    "  </mesh>\n");
+    EXPECT_TRUE(throwsSceneErrorAt([&] { load(xml); }, 9, "only one bsdf"));
+}
+
 TEST_F(ParserTest, UnusedPropertyIsATypo) {
     EXPECT_TRUE(throwsSceneErrorAt(
         [&] { load(sceneWith("    <float name=\"fvo\" value=\"30\"/>\n")); }, 5,

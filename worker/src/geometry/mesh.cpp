@@ -19,6 +19,13 @@ void Mesh::addChild(std::shared_ptr<Object> child) {
             if (emitter_)
                 throwSceneError(child->sourceLoc(), "a mesh can have only one emitter");
             emitter_ = std::static_pointer_cast<Emitter>(child);
+            // A point or infinite light has no use for a surface; nested, it would be taken
+            // for the mesh's own emission.
+            if (emitter_->isDelta() || emitter_->isInfinite())
+                throwSceneError(child->sourceLoc(),
+                                "a \"{}\" emitter cannot be nested inside a mesh (only area "
+                                "emitters can)",
+                                child->pluginName());
             emitter_->setMesh(this);
             break;
         default: Object::addChild(child);

@@ -14,6 +14,7 @@
  */
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string_view>
@@ -68,6 +69,9 @@ private:
               const SourceLoc& refLoc) {
         std::ifstream in(path, std::ios::binary);
         if (!in) throwSceneError(refLoc, "cannot open mesh file \"{}\"", shownName);
+        // A folder opens as an empty stream on Linux; say what is wrong with it.
+        if (!std::filesystem::is_regular_file(path))
+            throwSceneError(refLoc, "cannot open mesh file \"{}\": not a regular file", shownName);
 
         std::vector<Point3f> vp;
         std::vector<Point2f> vt;
