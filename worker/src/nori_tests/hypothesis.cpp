@@ -91,40 +91,4 @@ Result chi2Test(const std::vector<double>& obs, const std::vector<double>& exp, 
     return r;
 }
 
-namespace {
-
-double simpson1D(const std::function<double(double)>& f, double a, double b, double fa,
-                 double fm, double fb, double whole, double eps, int depth, int minDepth,
-                 int maxDepth) {
-    double m = 0.5 * (a + b);
-    double lm = 0.5 * (a + m), rm = 0.5 * (m + b);
-    double flm = f(lm), frm = f(rm);
-    double h = (b - a) / 12.0;
-    double left = h * (fa + 4 * flm + fm);
-    double right = h * (fm + 4 * frm + fb);
-    double delta = left + right - whole;
-    if (depth >= maxDepth || (depth >= minDepth && std::abs(delta) <= 15 * eps))
-        return left + right + delta / 15.0;
-    return simpson1D(f, a, m, fa, flm, fm, left, 0.5 * eps, depth + 1, minDepth, maxDepth) +
-           simpson1D(f, m, b, fm, frm, fb, right, 0.5 * eps, depth + 1, minDepth, maxDepth);
-}
-
-double adaptiveSimpson(const std::function<double(double)>& f, double a, double b, double eps,
-                       int minDepth, int maxDepth) {
-    double fa = f(a), fb = f(b), fm = f(0.5 * (a + b));
-    double whole = (b - a) / 6.0 * (fa + 4 * fm + fb);
-    return simpson1D(f, a, b, fa, fm, fb, whole, eps, 0, minDepth, maxDepth);
-}
-
-}  // namespace
-
-double adaptiveSimpson2D(const std::function<double(double, double)>& f, double x0, double y0,
-                         double x1, double y1, double eps, int minDepth, int maxDepth) {
-    auto inner = [&](double x) {
-        return adaptiveSimpson([&](double y) { return f(x, y); }, y0, y1, eps, minDepth,
-                               maxDepth);
-    };
-    return adaptiveSimpson(inner, x0, x1, eps, minDepth, maxDepth);
-}
-
 }  // namespace tessera::hypothesis
