@@ -3,6 +3,9 @@
 # configures and builds the release preset. Idempotent: a second run only rebuilds.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# --deps-only: install the packages and stop (the container build stage uses this).
+DEPS_ONLY=0
+[ "${1:-}" = "--deps-only" ] && DEPS_ONLY=1
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache git python3 python3-venv
@@ -24,6 +27,8 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
+
+[ "$DEPS_ONLY" = 1 ] && exit 0
 
 PRESET="${TESSERA_PRESET:-release}"
 if [ ! -f "build/CMakeCache.txt" ] || [ "$PRESET" != release ]; then

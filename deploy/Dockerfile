@@ -1,0 +1,55 @@
+# Tessera container images: one build stage, two slim runtime targets.
+#
+#   podman build -f deploy/Dockerfile --target worker      -t tessera-worker .
+#   podman build -f deploy/Dockerfile --target coordinator -t tessera-coordinator .
+#
+# BASE_IMAGE is any Debian 12 (bookworm) image: the official one where a registry is
+# reachable, or a local one made with debootstrap (tests/container/base-image.sh).
+ARG BASE_IMAGE=debian:bookworm-slim
+
+FROM ${BASE_IMAGE} AS build
+WORKDIR /src
+COPY scripts/setup.sh scripts/setup.sh
+# The same package list as a developer machine, so the image never drifts from it.
+RUN scripts/setup.sh --deps-only && rm -rf /var/lib/apt/lists/*
+COPY . .
+RUN cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
+ && cmake --build build --parallel "$(nproc)" --target tessera tessera-worker tessera-coordinator
+# Runtime packages are derived from what each binary links, not kept by hand.
+RUN for b in tessera tessera-worker tessera-coordinator; do \
+      ldd build/bin/$b | awk '/=> \//{print $3}' | xargs -r realpath | xargs -r dpkg -S 2>/dev/null \
+        | cut -d: -f1 | sort -u > build/$b.packages; \
+    done
+
+FROM ${BASE_IMAGE} AS runtime-base
+RUN apt-get update -qq \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends catatonit \
+ && rm -rf /var/lib/apt/lists/* \
+ && useradd --system --create-home --home-dir /var/lib/tessera --uid 10001 tessera
+
+FROM runtime-base AS worker
+COPY --from=build /src/build/tessera-worker.packages /tmp/packages
+RUN apt-get update -qq \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(cat /tmp/packages) \
+ && rm -rf /var/lib/apt/lists/* /tmp/packages
+COPY --from=build /src/build/bin/tessera-worker /usr/local/bin/tessera-worker
+USER tessera
+WORKDIR /var/lib/tessera
+# catatonit is PID 1: it forwards SIGTERM to the worker, which returns its lease and exits.
+# Settings come from flags or TESSERA_* environment variables (see `tessera-worker --help`).
+ENTRYPOINT ["/usr/bin/catatonit", "--", "/usr/local/bin/tessera-worker"]
+CMD ["--cache", "/var/lib/tessera/cache"]
+
+FROM runtime-base AS coordinator
+COPY --from=build /src/build/tessera-coordinator.packages /tmp/packages
+RUN apt-get update -qq \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(cat /tmp/packages) \
+ && rm -rf /var/lib/apt/lists/* /tmp/packages \
+ && mkdir -p /var/lib/tessera/state && chown tessera /var/lib/tessera/state
+COPY --from=build /src/build/bin/tessera-coordinator /usr/local/bin/tessera-coordinator
+USER tessera
+WORKDIR /var/lib/tessera
+VOLUME /var/lib/tessera/state
+EXPOSE 7411
+ENTRYPOINT ["/usr/bin/catatonit", "--", "/usr/local/bin/tessera-coordinator"]
+CMD ["--listen", "0.0.0.0:7411", "--state", "/var/lib/tessera/state"]

@@ -1,0 +1,60 @@
+# The coordinator: a single replica holding the farm's state on one volume. `Recreate`, so
+# that an update never runs two coordinators on the same state.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: tessera-coordinator
+  labels: {app.kubernetes.io/name: tessera, app.kubernetes.io/component: coordinator}
+spec:
+  replicas: 1
+  strategy: {type: Recreate}
+  selector:
+    matchLabels: {app.kubernetes.io/name: tessera, app.kubernetes.io/component: coordinator}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: tessera, app.kubernetes.io/component: coordinator}
+    spec:
+      securityContext: {runAsNonRoot: true, runAsUser: 10001, fsGroup: 10001}
+      terminationGracePeriodSeconds: 30
+      containers:
+        - name: coordinator
+          image: tessera-coordinator:latest
+          imagePullPolicy: IfNotPresent
+          args: ["--listen", "0.0.0.0:7411", "--state", "/var/lib/tessera/state"]
+          ports:
+            - {name: grpc, containerPort: 7411}
+          readinessProbe:
+            grpc: {port: 7411}
+            periodSeconds: 5
+          livenessProbe:
+            grpc: {port: 7411}
+            initialDelaySeconds: 10
+            periodSeconds: 20
+          resources:
+            requests: {cpu: 500m, memory: 512Mi}
+            limits: {cpu: "2", memory: 2Gi}
+          volumeMounts:
+            - {name: state, mountPath: /var/lib/tessera/state}
+      volumes:
+        - name: state
+          persistentVolumeClaim: {claimName: tessera-coordinator-state}
+---
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: tessera-coordinator-state
+  labels: {app.kubernetes.io/name: tessera, app.kubernetes.io/component: coordinator}
+spec:
+  accessModes: [ReadWriteOnce]
+  resources:
+    requests: {storage: 10Gi}
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: tessera-coordinator
+  labels: {app.kubernetes.io/name: tessera, app.kubernetes.io/component: coordinator}
+spec:
+  selector: {app.kubernetes.io/name: tessera, app.kubernetes.io/component: coordinator}
+  ports:
+    - {name: grpc, port: 7411, targetPort: grpc}
