@@ -15,6 +15,10 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev libboost-math-dev libsqlite3-dev libssl-dev openssl
 )
 
+# For the container tests and images (not needed inside an image's own build stage).
+CONTAINER_PACKAGES=(podman runc catatonit iptables debootstrap uidmap)
+[ "$DEPS_ONLY" = 1 ] || PACKAGES+=("${CONTAINER_PACKAGES[@]}")
+
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
