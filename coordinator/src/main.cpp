@@ -15,17 +15,23 @@ int main(int argc, char** argv) {
     std::string listen = "127.0.0.1:" + std::to_string(tessera::farm::kDefaultPort);
     std::string state = "tessera-state", portFile, logLevel = "info";
     int ttlMs = 15000, attempts = 3, blocklist = 3;
-    app.add_option("--listen", listen, "Address to listen on (port 0: any free port)");
-    app.add_option("--state", state, "State folder (blobs, results)");
+    app.add_option("--listen", listen, "Address to listen on (port 0: any free port)")
+        ->envname("TESSERA_LISTEN");
+    app.add_option("--state", state, "State folder (blobs, results)")
+        ->envname("TESSERA_STATE");
     app.add_option("--lease-ttl-ms", ttlMs, "Lease time-to-live without a heartbeat")
-        ->check(CLI::Range(50, 3600000));
+        ->check(CLI::Range(50, 3600000))
+        ->envname("TESSERA_LEASE_TTL_MS");
     app.add_option("--max-attempts", attempts, "Failures of one unit before its job fails")
-        ->check(CLI::Range(1, 100));
+        ->check(CLI::Range(1, 100))
+        ->envname("TESSERA_MAX_ATTEMPTS");
     app.add_option("--blocklist-after", blocklist,
                    "Failed units of a job after which a worker gets no more of it")
-        ->check(CLI::Range(1, 1000));
+        ->check(CLI::Range(1, 1000))
+        ->envname("TESSERA_BLOCKLIST_AFTER");
     app.add_option("--port-file", portFile, "Write the bound port to this file once listening");
-    app.add_option("--log-level", logLevel, "trace, debug, info, warn, error");
+    app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
+        ->envname("TESSERA_LOG_LEVEL");
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

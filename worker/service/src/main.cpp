@@ -19,19 +19,25 @@ int main(int argc, char** argv) {
     uint64_t cacheMb = 4096;
     int pollMs = 5000, delayMs = 0;
     app.add_option("--coordinator", o.coordinator, "Coordinator address (default: "
-                   "$TESSERA_COORDINATOR, else the local default port)");
+                   "$TESSERA_COORDINATOR, else the local default port)")
+        ->envname("TESSERA_COORDINATOR");
     app.add_option("--threads", o.threads, "Render threads (default: all cores)")
-        ->check(CLI::NonNegativeNumber);
-    app.add_option("--cache", cache, "Content-addressed blob cache folder");
-    app.add_option("--cache-limit-mb", cacheMb, "Cache size above which old blobs are evicted");
-    app.add_option("--name", o.name, "Name shown by `tessera workers` (default: host-pid)");
+        ->check(CLI::NonNegativeNumber)
+        ->envname("TESSERA_THREADS");
+    app.add_option("--cache", cache, "Content-addressed blob cache folder")
+        ->envname("TESSERA_CACHE");
+    app.add_option("--cache-limit-mb", cacheMb, "Cache size above which old blobs are evicted")
+        ->envname("TESSERA_CACHE_LIMIT_MB");
+    app.add_option("--name", o.name, "Name shown by `tessera workers` (default: host-pid)")
+        ->envname("TESSERA_WORKER_NAME");
     app.add_option("--poll-ms", pollMs, "Long-poll wait for work")->check(CLI::Range(10, 30000));
     app.add_option("--debug-unit-delay-ms", delayMs,
                    "Sleep before each unit (for tests that need a worker caught mid-lease)")
         ->check(CLI::NonNegativeNumber);
     app.add_option("--max-scenes", o.maxScenes, "Scenes kept loaded, one per job")
         ->check(CLI::Range(1, 64));
-    app.add_option("--log-level", logLevel, "trace, debug, info, warn, error");
+    app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
+        ->envname("TESSERA_LOG_LEVEL");
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
