@@ -12,7 +12,10 @@ endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  # Paths relative to the tree and the compiler judged by content: a clone elsewhere, or the
+  # container build stage with the host's cache mounted, then hits the same cache entries.
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${PROJECT_SOURCE_DIR}
+      CCACHE_COMPILERCHECK=content ${CCACHE_PROGRAM})
 endif()
 
 set(TESSERA_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address;undefined")

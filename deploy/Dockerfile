@@ -8,12 +8,19 @@
 ARG BASE_IMAGE=debian:bookworm-slim
 
 FROM ${BASE_IMAGE} AS build
+# Optional compiler cache mounted by the builder (tests/container/run.sh does); unset, the
+# build simply compiles everything.
+ARG CCACHE_DIR=
+ENV CCACHE_DIR=${CCACHE_DIR}
 WORKDIR /src
 COPY scripts/setup.sh scripts/setup.sh
-# The same package list as a developer machine, so the image never drifts from it.
-RUN scripts/setup.sh --deps-only && rm -rf /var/lib/apt/lists/*
+# The same package list as a developer machine, so the image never drifts from it. Keep the
+# downloaded .deb files out of the layer (they may come from a mounted cache).
+RUN echo 'Binary::apt::APT::Keep-Downloaded-Packages "true";' > /etc/apt/apt.conf.d/10keep \
+ && scripts/setup.sh --deps-only && rm -rf /var/lib/apt/lists/* /etc/apt/apt.conf.d/10keep
 COPY . .
-RUN cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
+RUN if [ -z "$CCACHE_DIR" ]; then export CCACHE_DISABLE=1; fi \
+ && cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
  && cmake --build build --parallel "$(nproc)" --target tessera tessera-worker tessera-coordinator
 # Runtime packages are derived from what each binary links, not kept by hand.
 RUN for b in tessera tessera-worker tessera-coordinator; do \

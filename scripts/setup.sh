@@ -9,7 +9,7 @@ DEPS_ONLY=0
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache git python3 python3-venv
-  libembree-dev libopenimageio-dev openimageio-tools libopenexr-dev
+  libembree-dev libopenimageio-dev openimageio-tools libopenexr-dev libpng-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libtbb-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libboost-math-dev libsqlite3-dev libssl-dev openssl

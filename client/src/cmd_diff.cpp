@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "image_any.h"
 #include "tessera/image.h"
 
 namespace tessera::cli {
@@ -18,14 +19,14 @@ struct DiffArgs {
 
 static void addDiffCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<DiffArgs>();
-    CLI::App* c = app.add_subcommand("diff", "Compare an EXR against a reference EXR");
+    CLI::App* c = app.add_subcommand("diff", "Compare an image against a reference (EXR, or any format OpenImageIO reads)");
     c->add_option("image", a->a, "Image to judge")->required()->check(CLI::ExistingFile);
     c->add_option("reference", a->b, "Reference image")->required()->check(CLI::ExistingFile);
     c->add_flag("--json", a->json, "Print JSON");
     c->add_option("--max-relmse", a->maxRelmse, "Exit 1 when relMSE exceeds this");
     c->callback([a, &run] {
         run = [a] {
-            ImageDiff d = compareImages(readExr(a->a), readExr(a->b));
+            ImageDiff d = compareImages(readAnyImage(a->a), readAnyImage(a->b));
             bool fail = a->maxRelmse >= 0 && !(d.relmse <= a->maxRelmse);
             if (a->json) {
                 nlohmann::json j{{"mse", d.mse},         {"rmse", d.rmse},

@@ -6,11 +6,11 @@
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <ImfStringAttribute.h>
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
+#include <png.h>
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
 #include "tessera/error.h"
 
@@ -79,28 +79,48 @@ std::vector<unsigned char> toSrgb8(const Image& img, float exposure) {
 }
 }  // namespace
 
-void writePng(const std::string& path, const Image& img, float exposure) {
-    auto px = toSrgb8(img, exposure);
-    auto out = OIIO::ImageOutput::create(path);
-    if (!out) throwError("cannot write {}: {}", path, OIIO::geterror());
-    OIIO::ImageSpec spec(img.width, img.height, 3, OIIO::TypeDesc::UINT8);
-    if (!out->open(path, spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()))
-        throwError("cannot write {}: {}", path, out->geterror());
-    out->close();
-}
-
 std::string encodePng(const Image& img, float exposure) {
     auto px = toSrgb8(img, exposure);
-    std::vector<unsigned char> buf;
-    OIIO::Filesystem::IOVecOutput vec(buf);
-    auto out = OIIO::ImageOutput::create("png");
-    if (!out) throwError("PNG support missing from OpenImageIO");
-    out->set_ioproxy(&vec);
-    OIIO::ImageSpec spec(img.width, img.height, 3, OIIO::TypeDesc::UINT8);
-    if (!out->open("mem.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, px.data()))
-        throwError("cannot encode PNG: {}", out->geterror());
-    out->close();
-    return std::string(buf.begin(), buf.end());
+    std::string out;
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    if (!png || !info) {
+        png_destroy_write_struct(&png, &info);
+        throwError("cannot encode PNG: out of memory");
+    }
+    // libpng reports errors by longjmp; nothing with a destructor may live between here and
+    // the calls below, which is why `rows` is filled before setjmp.
+    std::vector<png_bytep> rows(size_t(img.height));
+    for (int y = 0; y < img.height; ++y) rows[size_t(y)] = &px[size_t(y) * img.width * 3];
+    if (setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, &info);
+        throwError("cannot encode PNG of {}x{}", img.width, img.height);
+    }
+    png_set_write_fn(
+        png, &out,
+        [](png_structp p, png_bytep data, png_size_t n) {
+            static_cast<std::string*>(png_get_io_ptr(p))->append(reinterpret_cast<char*>(data), n);
+        },
+        [](png_structp) {});
+    png_set_IHDR(png, info, png_uint_32(img.width), png_uint_32(img.height), 8, PNG_COLOR_TYPE_RGB,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
+    png_write_info(png, info);
+    png_write_image(png, rows.data());
+    png_write_end(png, nullptr);
+    png_destroy_write_struct(&png, &info);
+    return out;
+}
+
+void writePng(const std::string& path, const Image& img, float exposure) {
+    std::string bytes = encodePng(img, exposure);
+    std::string tmp = path + ".tmp";
+    {
+        std::ofstream f(tmp, std::ios::binary);
+        f.write(bytes.data(), std::streamsize(bytes.size()));
+        if (!f) throwError("cannot write {}", path);
+    }
+    std::filesystem::rename(tmp, path);
 }
 
 ImageDiff compareImages(const Image& a, const Image& ref) {

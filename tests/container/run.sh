@@ -43,9 +43,19 @@ mkdir -p "$CTX"
 (cd "$REPO" && git ls-files -z --cached --others --exclude-standard | xargs -0 -I{} cp --parents {} "$CTX/" 2>/dev/null || true)
 [ -f "$CTX/deploy/Dockerfile" ] || { echo "FAIL: build context has no deploy/Dockerfile"; exit 1; }
 
+# The build stage may reuse what this machine already has: the .deb files apt downloaded for
+# the host build, and the host's compiler cache (paths made relative by CCACHE_BASEDIR).
+# Both only save time; the image content is the same without them.
+cache_args=()
+[ -d /var/cache/apt/archives ] && cache_args+=(-v /var/cache/apt/archives:/var/cache/apt/archives)
+ccache_dir=$(ccache -k cache_dir 2>/dev/null || true)
+if [ -n "$ccache_dir" ] && [ -d "$ccache_dir" ]; then
+  cache_args+=(-v "$ccache_dir:/ccache" --build-arg CCACHE_DIR=/ccache)
+fi
+
 t1=$(date +%s)
 for target in coordinator worker; do
-  podman build -q --build-arg BASE_IMAGE="$BASE" -f "$CTX/deploy/Dockerfile" --target "$target" \
+  podman build -q "${cache_args[@]}" --build-arg BASE_IMAGE="$BASE" -f "$CTX/deploy/Dockerfile" --target "$target" \
     -t "localhost/tessera-$target:$TAG" "$CTX" >"$WORK/build-$target.log" 2>&1 \
     || { tail -40 "$WORK/build-$target.log"; echo "FAIL: image $target did not build"; exit 1; }
 done

@@ -22,7 +22,7 @@ using Metadata = std::map<std::string, std::string>;
 void writeExr(const std::string& path, const Image& img, const Metadata& meta = {});
 // Reads R, G, B of any EXR (OpenEXR); metadata strings into `meta` if given.
 Image readExr(const std::string& path, Metadata* meta = nullptr);
-// 8-bit sRGB PNG preview (OpenImageIO), exposure in stops applied before encoding.
+// 8-bit sRGB PNG preview (libpng: small enough for the worker and coordinator images), exposure in stops applied before encoding.
 void writePng(const std::string& path, const Image& img, float exposure = 0.0f);
 // Encodes the same preview into memory.
 std::string encodePng(const Image& img, float exposure = 0.0f);
