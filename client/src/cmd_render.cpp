@@ -102,7 +102,7 @@ public:
     std::string logPath() const { return writer_.isOpen() ? writer_.path() : std::string(); }
 
     void printSummary() const {
-        std::string s = fmt::format("  error: estimated relMSE {}", fmtErr(last_.estRelMSE));
+        std::string s = fmt::format("  convergence: estimated relMSE {}", fmtErr(last_.estRelMSE));
         if (hasValue(last_.relMSE))
             s += fmt::format(", true relMSE {} (MSE {:.4g}) vs {}", fmtErr(last_.relMSE),
                              last_.mse, meta_.reference);

@@ -1,7 +1,7 @@
 # Comparison with an independent renderer (label `reference`): Tessera's path_mis against
 # Mitsuba 3 (scalar_rgb, path, max_depth -1, box filter on both sides) on scenes/cbox, by
 # relMSE against a bound derived from both renderers' seed-to-seed noise (tools/mitsuba/
-# compare.py). Skipped with a message when the project venv with Mitsuba is absent.
+# compare.py). Mitsuba is pip-installed into the project venv by the driver.
 add_test(NAME reference/mitsuba-cbox-path_mis
   COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/run_mitsuba_compare.sh ${PROJECT_SOURCE_DIR}
           $<TARGET_FILE:tessera> ${CMAKE_CURRENT_BINARY_DIR}/mitsuba-cbox)

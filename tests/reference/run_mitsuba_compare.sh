@@ -1,11 +1,10 @@
 #!/bin/sh
 # ctest driver (label `reference`): path_mis against Mitsuba 3's path integrator on the
-# project's Cornell box, in the project venv. Exit 77 (skipped) with a message when the venv
-# or Mitsuba is missing: create it with tools/mitsuba/setup_venv.sh (needs network once).
+# project's Cornell box. Installs the pinned Mitsuba into the project venv first (the package
+# index is reachable in CI); skipped (exit 77) with the reason only when that install fails.
 ROOT="$1"; TESSERA="$2"; WORK="$3"
-PY="$ROOT/.venv/bin/python"
-if [ ! -x "$PY" ]; then
-  echo "SKIP: no project venv at $ROOT/.venv (run tools/mitsuba/setup_venv.sh; it needs network access once)"
+if ! PY=$("$ROOT/scripts/venv.sh" "$ROOT/tools/mitsuba/requirements.txt"); then
+  echo "SKIP: could not install Mitsuba 3 into the project venv (see the pip message above)"
   exit 77
 fi
 exec "$PY" "$ROOT/tools/mitsuba/compare.py" --tessera "$TESSERA" \

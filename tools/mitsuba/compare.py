@@ -9,7 +9,7 @@ through a copy of the scene with <rfilter type="box"/>). With n_T = relMSE(T1, T
 n_M = relMSE(M1, M2), the noise of independent unbiased estimates predicts
 relMSE(T, M) ~ (n_T + n_M) / 2; a bias adds to it. The check passes when the mean cross
 relMSE of the checked integrator is below F times that prediction (default F = 1.5).
-Run inside the project venv (tools/mitsuba/setup_venv.sh); exit 77 if Mitsuba is missing.
+Run inside the project venv (scripts/venv.sh tools/mitsuba/requirements.txt); exit 77 if Mitsuba is missing.
 """
 import argparse
 import json
@@ -46,7 +46,7 @@ def main():
     try:
         import mitsuba  # noqa: F401
     except ImportError:
-        print("SKIP: mitsuba is not installed in this Python (run tools/mitsuba/setup_venv.sh)")
+        print("SKIP: mitsuba is not installed in this Python (run scripts/venv.sh tools/mitsuba/requirements.txt)")
         return 77
     os.makedirs(a.work, exist_ok=True)
     base = os.path.dirname(os.path.abspath(a.scene))
