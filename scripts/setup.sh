@@ -13,11 +13,14 @@ PACKAGES=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libtbb-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libboost-math-dev libsqlite3-dev libssl-dev openssl
+  libcpp-httplib-dev
 )
 
 # For the container tests and images (not needed inside an image's own build stage).
-CONTAINER_PACKAGES=(podman runc catatonit iptables debootstrap uidmap)
-[ "$DEPS_ONLY" = 1 ] || PACKAGES+=("${CONTAINER_PACKAGES[@]}")
+CONTAINER_PACKAGES=(podman runc catatonit iptables debootstrap uidmap podman-compose)
+# The dashboard's browser test drives the system Chromium headless.
+TEST_PACKAGES=(chromium)
+[ "$DEPS_ONLY" = 1 ] || PACKAGES+=("${CONTAINER_PACKAGES[@]}" "${TEST_PACKAGES[@]}")
 
 missing=()
 for p in "${PACKAGES[@]}"; do
