@@ -29,7 +29,8 @@ target_link_libraries(tessera_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_compile_options(tessera_proto PRIVATE -w)
 
 # Farm helpers shared by every gRPC program (no Embree): digests are in tessera_common.
-add_library(tessera_farm_common STATIC ${PROJECT_SOURCE_DIR}/proto/src/farm_common.cpp)
+add_library(tessera_farm_common STATIC ${PROJECT_SOURCE_DIR}/proto/src/farm_common.cpp
+  ${PROJECT_SOURCE_DIR}/proto/src/security.cpp)
 target_include_directories(tessera_farm_common PUBLIC ${PROJECT_SOURCE_DIR}/proto/include)
 target_link_libraries(tessera_farm_common PUBLIC tessera_proto tessera_common spdlog::spdlog)
 

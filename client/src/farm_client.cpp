@@ -10,6 +10,8 @@
 #include <thread>
 
 #include "progress.h"
+#include "tessera/error.h"
+#include "tessera/security_cli.h"
 
 namespace tessera::cli {
 
@@ -21,7 +23,11 @@ FarmClient::FarmClient(const std::string& address) : address_(address) {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(kMaxMessageBytes);
     args.SetMaxSendMessageSize(kMaxMessageBytes);
-    channel_ = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+    try {
+        channel_ = farm::makeChannel(address, securityFlags().resolve(), args);
+    } catch (const Error& e) {
+        throw FarmError(kUsage, e.what());
+    }
     stub_ = v1::ClientService::NewStub(channel_);
 }
 
@@ -40,6 +46,11 @@ void FarmClient::check(const grpc::Status& s, const std::string& what) const {
         case grpc::StatusCode::DEADLINE_EXCEEDED:
             throw FarmError(kUnreachable, fmt::format("cannot reach the coordinator at {} ({}): {}",
                                                       address_, what, s.error_message()));
+        case grpc::StatusCode::UNAUTHENTICATED:
+        case grpc::StatusCode::PERMISSION_DENIED:
+            throw FarmError(kFailed, fmt::format("the coordinator at {} refused {}: {} (see "
+                                                 "--token-file / $TESSERA_CLIENT_TOKEN)",
+                                                 address_, what, s.error_message()));
         case grpc::StatusCode::INVALID_ARGUMENT:
             throw FarmError(kUsage, fmt::format("{}: {}", what, s.error_message()));
         default:
@@ -119,12 +130,19 @@ uint64_t FarmClient::fetch(const std::string& id, bool partial, v1::ResultFormat
     return spp;
 }
 
+farm::SecurityFlags& securityFlags() {
+    // One command per process, so one set of connection flags.
+    static farm::SecurityFlags flags;
+    return flags;
+}
+
 void addCoordinatorOption(CLI::App* c, std::string& address) {
     address = farm::defaultCoordinatorAddress();
     c->add_option("--coordinator", address,
                   fmt::format("Coordinator address (default: $TESSERA_COORDINATOR, else "
                               "127.0.0.1:{})",
                               farm::kDefaultPort));
+    farm::addSecurityOptions(c, securityFlags(), "TESSERA_CLIENT_TOKEN");
 }
 
 int runFarmCommand(const std::function<int()>& f) {

@@ -4,11 +4,48 @@
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <thread>
 
+#include "auth.h"
 #include "coordinator.h"
+#include "tessera/error.h"
 #include "services.h"
+
+namespace {
+
+// Tokens from the files, else from $TESSERA_{CLIENT,WORKER}_TOKEN. Without any, only a
+// loopback coordinator may run: anyone who can reach its port could otherwise submit work or
+// pose as a worker and feed it wrong tiles.
+tessera::coord::Authenticator makeAuthenticator(const std::string& clientFile,
+                                                const std::string& workerFile,
+                                                const std::string& listen) {
+    auto tokens = [](const std::string& file, const char* env) {
+        if (!file.empty()) return tessera::coord::readTokens(file);
+        std::vector<std::string> v;
+        if (const char* t = std::getenv(env); t && *t) {
+            tessera::coord::checkTokenStrength(t, std::string("$") + env);
+            v.push_back(t);
+        }
+        return v;
+    };
+    auto client = tokens(clientFile, "TESSERA_CLIENT_TOKEN");
+    auto worker = tokens(workerFile, "TESSERA_WORKER_TOKEN");
+    tessera::coord::Authenticator auth(client, worker);
+    if (!auth.enabled() && !tessera::coord::isLoopbackAddress(listen))
+        tessera::throwError("--listen {} is reachable from other machines: configure tokens "
+                            "(--client-token-file and --worker-token-file, or "
+                            "$TESSERA_CLIENT_TOKEN and $TESSERA_WORKER_TOKEN), or listen on "
+                            "127.0.0.1",
+                            listen);
+    if (auth.enabled() && (client.empty() || worker.empty()))
+        spdlog::warn("event=auth-partial only {} tokens are configured: {} calls will be refused",
+                     client.empty() ? "worker" : "client", client.empty() ? "client" : "worker");
+    return auth;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
     CLI::App app{"Tessera coordinator: schedules units, merges tiles, serves clients and workers"};
@@ -32,6 +69,21 @@ int main(int argc, char** argv) {
     app.add_option("--port-file", portFile, "Write the bound port to this file once listening");
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
         ->envname("TESSERA_LOG_LEVEL");
+    std::string clientTokenFile, workerTokenFile;
+    tessera::coord::ServerTls tls;
+    app.add_option("--client-token-file", clientTokenFile,
+                   "Tokens clients must present, one per line (or $TESSERA_CLIENT_TOKEN)")
+        ->envname("TESSERA_CLIENT_TOKEN_FILE");
+    app.add_option("--worker-token-file", workerTokenFile,
+                   "Tokens workers must present, one per line (or $TESSERA_WORKER_TOKEN)")
+        ->envname("TESSERA_WORKER_TOKEN_FILE");
+    app.add_option("--tls-cert", tls.certFile, "PEM certificate chain: serve TLS")
+        ->envname("TESSERA_TLS_CERT");
+    app.add_option("--tls-key", tls.keyFile, "PEM private key of --tls-cert")
+        ->envname("TESSERA_TLS_KEY");
+    app.add_option("--tls-client-ca", tls.clientCaFile,
+                   "PEM CA: require client certificates it signed (mutual TLS)")
+        ->envname("TESSERA_TLS_CLIENT_CA");
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -54,10 +106,13 @@ int main(int argc, char** argv) {
         o.leaseTtl = std::chrono::milliseconds(ttlMs);
         o.maxAttempts = attempts;
         o.blocklistAfter = blocklist;
+        const tessera::coord::Authenticator auth = makeAuthenticator(clientTokenFile,
+                                                                     workerTokenFile, listen);
         tessera::coord::Coordinator coord(o, std::make_unique<tessera::coord::MemoryStateStore>());
-        auto server = tessera::coord::startServer(coord, listen);
-        spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={}", listen,
-                     server->port, state, ttlMs);
+        auto server = tessera::coord::startServer(coord, listen, auth, tls);
+        spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={} auth={} tls={}",
+                     listen, server->port, state, ttlMs, auth.enabled() ? "tokens" : "off",
+                     tls.enabled() ? (tls.clientCaFile.empty() ? "on" : "mutual") : "off");
         if (!portFile.empty()) {
             std::string tmp = portFile + ".tmp";
             std::ofstream(tmp) << server->port << "\n";

@@ -15,8 +15,9 @@ using grpc::ServerContext;
 using grpc::Status;
 using grpc::StatusCode;
 
-Status ClientServiceImpl::FindMissingBlobs(ServerContext*, const v1::FindMissingBlobsRequest* req,
+Status ClientServiceImpl::FindMissingBlobs(ServerContext* ctx, const v1::FindMissingBlobsRequest* req,
                                            v1::FindMissingBlobsReply* out) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     for (const auto& d : req->digests()) {
         if (!isValidSha256Hex(d.sha256()))
             return Status(StatusCode::INVALID_ARGUMENT,
@@ -26,8 +27,9 @@ Status ClientServiceImpl::FindMissingBlobs(ServerContext*, const v1::FindMissing
     return Status::OK;
 }
 
-Status ClientServiceImpl::UploadBlobs(ServerContext*, grpc::ServerReader<v1::UploadBlobsRequest>* r,
+Status ClientServiceImpl::UploadBlobs(ServerContext* ctx, grpc::ServerReader<v1::UploadBlobsRequest>* r,
                                       v1::UploadBlobsReply* out) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     v1::UploadBlobsRequest msg;
     std::unique_ptr<farm::BlobDir::Writer> cur;
     Digest curDigest;
@@ -63,25 +65,29 @@ Status ClientServiceImpl::UploadBlobs(ServerContext*, grpc::ServerReader<v1::Upl
     return Status::OK;
 }
 
-Status ClientServiceImpl::SubmitJob(ServerContext*, const v1::SubmitJobRequest* req,
+Status ClientServiceImpl::SubmitJob(ServerContext* ctx, const v1::SubmitJobRequest* req,
                                     v1::SubmitJobReply* out) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     std::string id;
     Status s = c_.submit(req->spec(), &id);
     if (s.ok()) out->set_job_id(id);
     return s;
 }
 
-Status ClientServiceImpl::GetJob(ServerContext*, const v1::GetJobRequest* req, v1::GetJobReply* out) {
+Status ClientServiceImpl::GetJob(ServerContext* ctx, const v1::GetJobRequest* req, v1::GetJobReply* out) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     return c_.getJob(req->job_id(), out->mutable_job());
 }
 
-Status ClientServiceImpl::ListJobs(ServerContext*, const v1::ListJobsRequest*, v1::ListJobsReply* out) {
+Status ClientServiceImpl::ListJobs(ServerContext* ctx, const v1::ListJobsRequest*, v1::ListJobsReply* out) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     for (auto& j : c_.listJobs()) *out->add_jobs() = std::move(j);
     return Status::OK;
 }
 
 Status ClientServiceImpl::WatchJob(ServerContext* ctx, const v1::WatchJobRequest* req,
                                    grpc::ServerWriter<v1::WatchJobReply>* w) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     uint64_t after = req->from_sequence();
     for (;;) {
         if (ctx->IsCancelled()) return Status::CANCELLED;
@@ -99,16 +105,18 @@ Status ClientServiceImpl::WatchJob(ServerContext* ctx, const v1::WatchJobRequest
     }
 }
 
-Status ClientServiceImpl::CancelJob(ServerContext*, const v1::CancelJobRequest* req,
+Status ClientServiceImpl::CancelJob(ServerContext* ctx, const v1::CancelJobRequest* req,
                                     v1::CancelJobReply* out) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     v1::JobState st;
     Status s = c_.cancel(req->job_id(), &st);
     if (s.ok()) out->set_state(st);
     return s;
 }
 
-Status ClientServiceImpl::FetchResult(ServerContext*, const v1::FetchResultRequest* req,
+Status ClientServiceImpl::FetchResult(ServerContext* ctx, const v1::FetchResultRequest* req,
                                       grpc::ServerWriter<v1::FetchResultReply>* w) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     std::string bytes;
     uint64_t spp = 0;
     bool final = false;
@@ -129,20 +137,23 @@ Status ClientServiceImpl::FetchResult(ServerContext*, const v1::FetchResultReque
     return Status::OK;
 }
 
-Status ClientServiceImpl::ListWorkers(ServerContext*, const v1::ListWorkersRequest*,
+Status ClientServiceImpl::ListWorkers(ServerContext* ctx, const v1::ListWorkersRequest*,
                                       v1::ListWorkersReply* out) {
+    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     for (auto& w : c_.listWorkers()) *out->add_workers() = std::move(w);
     return Status::OK;
 }
 
-Status WorkerServiceImpl::RegisterWorker(ServerContext*, const v1::RegisterWorkerRequest* req,
+Status WorkerServiceImpl::RegisterWorker(ServerContext* ctx, const v1::RegisterWorkerRequest* req,
                                          v1::RegisterWorkerReply* out) {
+    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
     *out = c_.registerWorker(*req);
     return Status::OK;
 }
 
 Status WorkerServiceImpl::LeaseWork(ServerContext* ctx, const v1::LeaseWorkRequest* req,
                                     v1::LeaseWorkReply* out) {
+    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
     auto wait = std::chrono::milliseconds(req->wait_ms());
     // Never hold a lease past the caller's own deadline: it would be lost in transit.
     auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
@@ -152,18 +163,21 @@ Status WorkerServiceImpl::LeaseWork(ServerContext* ctx, const v1::LeaseWorkReque
     return c_.lease(req->worker_id(), wait, out);
 }
 
-Status WorkerServiceImpl::Heartbeat(ServerContext*, const v1::HeartbeatRequest* req,
+Status WorkerServiceImpl::Heartbeat(ServerContext* ctx, const v1::HeartbeatRequest* req,
                                     v1::HeartbeatReply* out) {
+    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
     return c_.heartbeat(*req, out);
 }
 
-Status WorkerServiceImpl::CompleteWork(ServerContext*, const v1::CompleteWorkRequest* req,
+Status WorkerServiceImpl::CompleteWork(ServerContext* ctx, const v1::CompleteWorkRequest* req,
                                        v1::CompleteWorkReply* out) {
+    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
     return c_.complete(*req, out);
 }
 
-Status WorkerServiceImpl::FetchBlob(ServerContext*, const v1::FetchBlobRequest* req,
+Status WorkerServiceImpl::FetchBlob(ServerContext* ctx, const v1::FetchBlobRequest* req,
                                     grpc::ServerWriter<v1::FetchBlobReply>* w) {
+    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
     Digest d = farm::fromProto(req->digest());
     if (!c_.blobs().has(d))
         return Status(StatusCode::NOT_FOUND, fmt::format("no blob {}", d.str()));
@@ -182,13 +196,14 @@ Status WorkerServiceImpl::FetchBlob(ServerContext*, const v1::FetchBlobRequest* 
     return Status::OK;
 }
 
-std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen) {
+std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen,
+                                               const Authenticator& auth, const ServerTls& tls) {
     auto s = std::make_unique<CoordinatorServer>();
-    s->client = std::make_unique<ClientServiceImpl>(c);
-    s->worker = std::make_unique<WorkerServiceImpl>(c);
+    s->client = std::make_unique<ClientServiceImpl>(c, auth);
+    s->worker = std::make_unique<WorkerServiceImpl>(c, auth);
     grpc::EnableDefaultHealthCheckService(true);
     grpc::ServerBuilder b;
-    b.AddListeningPort(listen, grpc::InsecureServerCredentials(), &s->port);
+    b.AddListeningPort(listen, serverCredentials(tls), &s->port);
     b.SetMaxReceiveMessageSize(kMaxMessageBytes);
     b.SetMaxSendMessageSize(kMaxMessageBytes);
     b.RegisterService(s->client.get());

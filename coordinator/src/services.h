@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "auth.h"
 #include "coordinator.h"
 #include "tessera/v1/client.grpc.pb.h"
 #include "tessera/v1/worker.grpc.pb.h"
@@ -15,7 +16,7 @@ namespace tessera::coord {
 
 class ClientServiceImpl final : public v1::ClientService::Service {
 public:
-    explicit ClientServiceImpl(Coordinator& c) : c_(c) {}
+    ClientServiceImpl(Coordinator& c, const Authenticator& auth) : c_(c), auth_(auth) {}
     grpc::Status FindMissingBlobs(grpc::ServerContext*, const v1::FindMissingBlobsRequest*,
                                   v1::FindMissingBlobsReply*) override;
     grpc::Status UploadBlobs(grpc::ServerContext*, grpc::ServerReader<v1::UploadBlobsRequest>*,
@@ -36,11 +37,12 @@ public:
 
 private:
     Coordinator& c_;
+    const Authenticator& auth_;
 };
 
 class WorkerServiceImpl final : public v1::WorkerService::Service {
 public:
-    explicit WorkerServiceImpl(Coordinator& c) : c_(c) {}
+    WorkerServiceImpl(Coordinator& c, const Authenticator& auth) : c_(c), auth_(auth) {}
     grpc::Status RegisterWorker(grpc::ServerContext*, const v1::RegisterWorkerRequest*,
                                 v1::RegisterWorkerReply*) override;
     grpc::Status LeaseWork(grpc::ServerContext*, const v1::LeaseWorkRequest*,
@@ -54,6 +56,7 @@ public:
 
 private:
     Coordinator& c_;
+    const Authenticator& auth_;
 };
 
 // Both services and health on `listen`; *port receives the bound port (for ":0").
@@ -63,7 +66,10 @@ struct CoordinatorServer {
     std::unique_ptr<grpc::Server> server;
     int port = 0;
 };
-std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen);
+// `auth` must outlive the server.
+std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen,
+                                               const Authenticator& auth = Authenticator::off(),
+                                               const ServerTls& tls = {});
 
 // The largest message either side sends (tiles, blob chunks).
 inline constexpr int kMaxMessageBytes = 64 << 20;

@@ -68,18 +68,23 @@ user=$(podman image inspect --format '{{.Config.User}}' "localhost/tessera-worke
 [ "$user" = tessera ] || { echo "FAIL: worker image runs as '$user', not tessera"; exit 1; }
 
 podman network create "$NET" >/dev/null
+# Beyond loopback the coordinator refuses to run without tokens (issue 7): one per role.
+CLIENT_TOKEN=$(openssl rand -hex 24)
+WORKER_TOKEN=$(openssl rand -hex 24)
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 podman run -d --name "coord-$TAG" --network "$NET" --network-alias coordinator \
-  -p "127.0.0.1:$port:7411" "localhost/tessera-coordinator:$TAG" \
+  -p "127.0.0.1:$port:7411" -e TESSERA_CLIENT_TOKEN="$CLIENT_TOKEN" \
+  -e TESSERA_WORKER_TOKEN="$WORKER_TOKEN" "localhost/tessera-coordinator:$TAG" \
   --listen 0.0.0.0:7411 --state /var/lib/tessera/state --lease-ttl-ms 1500 >/dev/null
 started+=("coord-$TAG")
 for i in 1 2; do
-  podman run -d --name "worker$i-$TAG" --network "$NET" "localhost/tessera-worker:$TAG" \
+  podman run -d --name "worker$i-$TAG" --network "$NET" -e TESSERA_WORKER_TOKEN="$WORKER_TOKEN" \
+    "localhost/tessera-worker:$TAG" \
     --coordinator coordinator:7411 --threads 1 --name "w$i" --cache /var/lib/tessera/cache >/dev/null
   started+=("worker$i-$TAG")
 done
 
-export TESSERA_COORDINATOR="127.0.0.1:$port"
+export TESSERA_COORDINATOR="127.0.0.1:$port" TESSERA_CLIENT_TOKEN="$CLIENT_TOKEN"
 for _ in $(seq 1 100); do "$BIN/tessera" workers >/dev/null 2>&1 && break; sleep 0.1; done
 
 SCENE="$REPO/scenes/cbox/cbox-diffuse.xml"

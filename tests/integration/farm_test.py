@@ -60,7 +60,7 @@ def wait_until(pred, timeout, what):
 
 
 class Farm:
-    def __init__(self, name, ttl_ms=3000, max_attempts=3):
+    def __init__(self, name, ttl_ms=3000, max_attempts=3, start=True):
         self.dir = os.path.join(ARGS.work, name)
         shutil.rmtree(self.dir, ignore_errors=True)
         os.makedirs(self.dir)
@@ -68,7 +68,13 @@ class Farm:
         self.workers = {}
         self.ttl_ms, self.max_attempts = ttl_ms, max_attempts
         self.coord_log = os.path.join(self.dir, "coordinator.log")
-        self.start_coordinator("127.0.0.1:0")
+        # Extra flags for every coordinator start, and for the client and the workers
+        # (tokens, TLS): cases that test security set them before starting.
+        self.coord_args, self.client_args, self.worker_args = [], [], []
+        self.client_env, self.worker_env = {}, {}
+        self.scheme = ""
+        if start:
+            self.start_coordinator("127.0.0.1:0")
 
     def start_coordinator(self, listen):
         port_file = os.path.join(self.dir, "port")
@@ -77,7 +83,8 @@ class Farm:
         self.coord = self._spawn(
             [self.exe("tessera-coordinator"), "--listen", listen, "--state",
              os.path.join(self.dir, "state"), "--port-file", port_file, "--lease-ttl-ms",
-             str(self.ttl_ms), "--max-attempts", str(self.max_attempts), "--log-level", "debug"],
+             str(self.ttl_ms), "--max-attempts", str(self.max_attempts), "--log-level", "debug"]
+            + self.coord_args,
             self.coord_log, append=True)
         wait_until(lambda: os.path.exists(port_file) or self.coord.poll() is not None, 20,
                    "the coordinator's port")
@@ -87,9 +94,13 @@ class Farm:
     def exe(self, name):
         return os.path.join(self.bin, name)
 
-    def _spawn(self, cmd, log, append=False):
+    def _spawn(self, cmd, log, append=False, env=None):
+        e = None
+        if env:
+            e = dict(os.environ)
+            e.update(env)
         p = subprocess.Popen(cmd, stdout=open(log, "a" if append else "w"), stderr=subprocess.STDOUT,
-                             cwd=self.dir)
+                             cwd=self.dir, env=e)
         PROCS.append(p)
         return p
 
@@ -100,15 +111,18 @@ class Farm:
                "--poll-ms", "1000", "--log-level", "debug"]
         if delay_ms:
             cmd += ["--debug-unit-delay-ms", str(delay_ms)]
-        p = self._spawn(cmd, log)
+        p = self._spawn(cmd + self.worker_args, log, env=self.worker_env)
         self.workers[name] = (p, log)
         return p
 
     def tessera(self, *args, check_rc=None, timeout=120):
         cmd = [self.exe("tessera")] + [str(a) for a in args]
         if args and args[0] not in ("render", "diff"):
-            cmd += ["--coordinator", self.addr]
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=self.dir)
+            cmd += ["--coordinator", self.addr] + self.client_args
+        env = dict(os.environ)
+        env.update(self.client_env)
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=self.dir,
+                           env=env)
         if check_rc is not None and r.returncode != check_rc:
             raise Failure("`%s` exited %d (expected %d)\nstdout: %s\nstderr: %s" %
                           (" ".join(cmd), r.returncode, check_rc, r.stdout, r.stderr))
@@ -410,6 +424,130 @@ def case_coordinator_restart(f):
     check(f.workers["w1"][0].poll() is None, "the worker died with its coordinator")
 
 
+# ---- security (issue 7): tokens per role, TLS, no open port without tokens ---------------
+
+CLIENT_TOKEN = "c" * 8 + "-client-token-0123456789abcdef"
+WORKER_TOKEN = "w" * 8 + "-worker-token-0123456789abcdef"
+
+
+def write(path, text):
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def with_tokens(f):
+    f.coord_args += ["--client-token-file", write(f.path("client.tokens"),
+                                                  "# clients\n" + CLIENT_TOKEN + "\n"),
+                     "--worker-token-file", write(f.path("worker.tokens"), WORKER_TOKEN + "\n")]
+    f.client_env = {"TESSERA_CLIENT_TOKEN": CLIENT_TOKEN}
+    f.worker_env = {"TESSERA_WORKER_TOKEN": WORKER_TOKEN}
+
+
+def case_tokens(f):
+    with_tokens(f)
+    f.start_coordinator("127.0.0.1:0")
+    f.start_worker("w1", threads=2)
+    local_render(f, f.path("local.exr"), 4, 3)
+    job, _ = f.submit(SMALL, "--spp", 4, "--seed", 3, "-o", f.path("farm.exr"), wait=True)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    # No token, a wrong token, and the worker's token are all refused for client calls, each
+    # with a message that says which.
+    for env, want in [({"TESSERA_CLIENT_TOKEN": ""}, "token is required"),
+                      ({"TESSERA_CLIENT_TOKEN": "x" * 32}, "not valid"),
+                      ({"TESSERA_CLIENT_TOKEN": WORKER_TOKEN}, "worker token cannot make client")]:
+        f.client_env = env
+        for cmd in (["jobs"], ["status", job], ["cancel", job]):
+            r = f.tessera(*cmd)
+            check(r.returncode == 1 and want in r.stderr,
+                  "`tessera %s` with %s: rc %d, %s" % (" ".join(cmd), env, r.returncode, r.stderr))
+    f.client_env = {"TESSERA_CLIENT_TOKEN": CLIENT_TOKEN}
+    check(f.job(job)["state"] == "done", "a refused cancel changed the job")
+    # A token file works as well as the environment.
+    f.client_env = {"TESSERA_CLIENT_TOKEN": ""}
+    f.client_args = ["--token-file", f.path("client.tokens")]
+    f.tessera("jobs", check_rc=0)
+    # A worker holding the client's token cannot lease work: it stops with exit code 3.
+    f.worker_env = {"TESSERA_WORKER_TOKEN": CLIENT_TOKEN}
+    p = f.start_worker("intruder")
+    rc = p.wait(timeout=20)
+    log = open(f.workers["intruder"][1]).read()
+    check(rc == 3 and "client token cannot make worker calls" in log,
+          "a worker with a client token: rc %s, log %s" % (rc, log[-400:]))
+    del f.workers["intruder"]
+
+
+def case_open_port_needs_tokens(f):
+    # Listening beyond loopback without tokens is refused before any port opens.
+    r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "0.0.0.0:0", "--state",
+                        f.path("state")], capture_output=True, text=True, timeout=30,
+                       env={k: v for k, v in os.environ.items()
+                            if not k.startswith("TESSERA_")})
+    check(r.returncode != 0 and "configure tokens" in (r.stdout + r.stderr),
+          "0.0.0.0 without tokens: rc %d, %s%s" % (r.returncode, r.stdout, r.stderr))
+    # A weak token is refused with the file and line.
+    r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "127.0.0.1:0", "--state",
+                        f.path("state"), "--client-token-file",
+                        write(f.path("weak.tokens"), "# c\nshort\n")],
+                       capture_output=True, text=True, timeout=30)
+    check(r.returncode != 0 and "weak.tokens:2" in (r.stdout + r.stderr),
+          "weak token: rc %d, %s%s" % (r.returncode, r.stdout, r.stderr))
+
+
+def openssl(*args, cwd):
+    r = subprocess.run(["openssl"] + list(args), capture_output=True, text=True, cwd=cwd)
+    check(r.returncode == 0, "openssl %s: %s" % (" ".join(args), r.stderr))
+
+
+def make_certificates(d):
+    """A test CA, a server certificate for 127.0.0.1/localhost and a client certificate."""
+    os.makedirs(d, exist_ok=True)
+    openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out",
+            "ca.pem", "-days", "2", "-subj", "/CN=tessera test CA", cwd=d)
+    write(os.path.join(d, "server.ext"),
+          "subjectAltName=IP:127.0.0.1,DNS:localhost\nextendedKeyUsage=serverAuth\n")
+    write(os.path.join(d, "client.ext"), "extendedKeyUsage=clientAuth\n")
+    for who in ("server", "client"):
+        openssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", who + ".key", "-out",
+                who + ".csr", "-subj", "/CN=tessera " + who, cwd=d)
+        openssl("x509", "-req", "-in", who + ".csr", "-CA", "ca.pem", "-CAkey", "ca.key",
+                "-CAcreateserial", "-out", who + ".pem", "-days", "2", "-extfile", who + ".ext",
+                cwd=d)
+    return lambda n: os.path.join(d, n)
+
+
+def case_tls(f):
+    if shutil.which("openssl") is None:
+        raise Failure("the openssl command is missing (scripts/setup.sh installs it)")
+    c = make_certificates(f.path("pki"))
+    with_tokens(f)
+    f.coord_args += ["--tls-cert", c("server.pem"), "--tls-key", c("server.key"),
+                     "--tls-client-ca", c("ca.pem")]
+    f.start_coordinator("127.0.0.1:0")
+    mtls = ["--tls-ca", c("ca.pem"), "--tls-cert", c("client.pem"), "--tls-key", c("client.key")]
+    f.worker_args = mtls
+    f.client_args = mtls
+    f.start_worker("w1", threads=2)
+    local_render(f, f.path("local.exr"), 4, 5)
+    f.submit(SMALL, "--spp", 4, "--seed", 5, "-o", f.path("farm.exr"), wait=True)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    # Without a client certificate, or in plaintext, the coordinator cannot be reached at all.
+    for args in (["--tls-ca", c("ca.pem")], []):
+        f.client_args = args
+        r = f.tessera("jobs", timeout=60)
+        check(r.returncode == 3, "`tessera jobs %s` against mutual TLS: rc %d, %s" %
+              (" ".join(args), r.returncode, r.stderr))
+    # A CA that did not sign the server's certificate is refused too.
+    other = make_certificates(f.path("other-pki"))
+    f.client_args = ["--tls-ca", other("ca.pem"), "--tls-cert", c("client.pem"), "--tls-key",
+                     c("client.key")]
+    check(f.tessera("jobs", timeout=60).returncode == 3, "a foreign CA was trusted")
+    f.client_args = mtls
+
+
+NO_START = {"tokens", "open_port_needs_tokens", "tls"}
+
+
 def main():
     global ARGS, SMALL
     ap = argparse.ArgumentParser()
@@ -424,11 +562,12 @@ def main():
         print("unknown case", ARGS.case)
         return 2
     ttl = {"worker_killed": 1000, "late_duplicate": 800}.get(ARGS.case, 3000)
-    farm = Farm(ARGS.case, ttl_ms=ttl)
+    farm = Farm(ARGS.case, ttl_ms=ttl, start=ARGS.case not in NO_START)
     t0 = time.time()
     try:
         fn(farm)
-        farm.stop()
+        if hasattr(farm, "coord"):
+            farm.stop()
     except Failure as e:
         print("FAIL:", e)
         farm.dump_logs()

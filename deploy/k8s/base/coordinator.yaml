@@ -21,6 +21,15 @@ spec:
           image: tessera-coordinator:latest
           imagePullPolicy: IfNotPresent
           args: ["--listen", "0.0.0.0:7411", "--state", "/var/lib/tessera/state"]
+          # The coordinator refuses to listen beyond loopback without tokens. Create them once:
+          #   kubectl create secret generic tessera-tokens \
+          #     --from-literal=client-token=$(openssl rand -hex 32) \
+          #     --from-literal=worker-token=$(openssl rand -hex 32)
+          env:
+            - name: TESSERA_CLIENT_TOKEN
+              valueFrom: {secretKeyRef: {name: tessera-tokens, key: client-token}}
+            - name: TESSERA_WORKER_TOKEN
+              valueFrom: {secretKeyRef: {name: tessera-tokens, key: worker-token}}
           ports:
             - {name: grpc, containerPort: 7411}
           readinessProbe:

@@ -22,6 +22,9 @@ spec:
           imagePullPolicy: IfNotPresent
           args: ["--coordinator", "tessera-coordinator:7411", "--threads", "2",
                  "--cache", "/var/lib/tessera/cache"]
+          env:
+            - name: TESSERA_WORKER_TOKEN
+              valueFrom: {secretKeyRef: {name: tessera-tokens, key: worker-token}}
           resources:
             requests: {cpu: "2", memory: 2Gi}
             limits: {cpu: "2", memory: 4Gi}

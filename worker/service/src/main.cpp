@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "tessera/farm.h"
+#include "tessera/security_cli.h"
 #include "worker.h"
 
 int main(int argc, char** argv) {
@@ -38,6 +39,8 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1, 64));
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
         ->envname("TESSERA_LOG_LEVEL");
+    tessera::farm::SecurityFlags security;
+    tessera::farm::addSecurityOptions(&app, security, "TESSERA_WORKER_TOKEN");
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -67,6 +70,7 @@ int main(int argc, char** argv) {
         limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
                                                       size_t(o.threads));
     try {
+        o.security = security.resolve();
         tessera::workersvc::Worker w(o);
         std::thread sig([&] {
             int s = 0;

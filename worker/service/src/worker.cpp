@@ -47,7 +47,7 @@ Worker::Worker(WorkerOptions opts)
     args.SetMaxSendMessageSize(kMaxMessageBytes);
     // Reconnect quickly once the coordinator is back; our own loop adds the backoff.
     args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
-    channel_ = grpc::CreateCustomChannel(opts_.coordinator, grpc::InsecureChannelCredentials(), args);
+    channel_ = farm::makeChannel(opts_.coordinator, opts_.security, args);
     stub_ = v1::WorkerService::NewStub(channel_);
 }
 
@@ -86,6 +86,16 @@ bool Worker::registerWithBackoff() {
             spdlog::info("worker={} event=registered coordinator={} lease_ttl_ms={}", workerId_,
                          opts_.coordinator, rep.lease_ttl_ms());
             return true;
+        }
+        // A refused token will not become valid by retrying: stop so that the operator (or
+        // the container runtime's restart counter) sees it.
+        if (s.error_code() == grpc::StatusCode::UNAUTHENTICATED ||
+            s.error_code() == grpc::StatusCode::PERMISSION_DENIED)
+        {
+            spdlog::error("event=refused coordinator={} error=\"{}\"", opts_.coordinator,
+                          s.error_message());
+            refused_ = true;
+            return false;
         }
         spdlog::warn("event=register-failed coordinator={} error=\"{}\" retry_ms={}",
                      opts_.coordinator, s.error_message(), backoff.count());
@@ -171,7 +181,7 @@ int Worker::run() {
     hb.join();
     spdlog::info("worker={} event=stopped fetched_blobs={} fetched_bytes={} cached_blobs={}",
                  workerId_, fetchedBlobs_, fetchedBytes_, cachedBlobs_);
-    return 0;
+    return refused_ ? 3 : 0;
 }
 
 void Worker::fetchBlob(const Digest& d) {

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "tessera/farm.h"
+#include "tessera/security.h"
 #include "tessera/v1/worker.grpc.pb.h"
 
 namespace tessera {
@@ -32,6 +33,7 @@ struct WorkerOptions {
     // Sleeps this long before rendering each unit: lets tests catch a worker mid-lease.
     std::chrono::milliseconds unitDelay{0};
     size_t maxScenes = 2;  // scenes kept loaded (one per job)
+    farm::ChannelSecurity security;  // worker token, TLS
 };
 
 class Worker {
@@ -55,6 +57,7 @@ private:
     void sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& unit);
 
     WorkerOptions opts_;
+    bool refused_ = false;  // the coordinator rejected our token: exit non-zero
     std::shared_ptr<grpc::Channel> channel_;
     std::unique_ptr<v1::WorkerService::Stub> stub_;
     farm::BlobDir blobs_;

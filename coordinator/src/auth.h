@@ -1,0 +1,56 @@
+// Who may call what. Clients (submit, watch, cancel, fetch) and workers (register, lease,
+// complete, fetch blobs) each present a bearer token of their own role; a worker token
+// cannot submit or cancel, a client token cannot lease work. Tokens are compared by their
+// SHA-256 in constant time. With no token configured at all, authentication is off — which
+// the coordinator only allows when it listens on loopback (see requireAuthFor).
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <array>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace tessera::coord {
+
+enum class Role { Client, Worker };
+const char* roleName(Role r);
+
+class Authenticator {
+public:
+    Authenticator() = default;  // off
+    Authenticator(const std::vector<std::string>& clientTokens,
+                  const std::vector<std::string>& workerTokens);
+
+    static const Authenticator& off();  // accepts every call (loopback farms, tests)
+
+    bool enabled() const { return enabled_; }
+    // `authorization` is the raw header value ("Bearer <token>"), empty when absent.
+    grpc::Status check(Role role, std::string_view authorization) const;
+    grpc::Status check(const grpc::ServerContext* ctx, Role role) const;
+
+private:
+    using Hash = std::array<unsigned char, 32>;
+    bool enabled_ = false;
+    std::vector<Hash> client_, worker_;
+};
+
+// Every token in a file: one per line, blank lines and '#' comments ignored. Throws
+// tessera::Error naming the file (and line) for an unreadable file or a weak token.
+std::vector<std::string> readTokens(const std::string& path);
+// Throws unless the token is long enough to resist guessing.
+void checkTokenStrength(const std::string& token, const std::string& where);
+
+// True for addresses only this machine can reach: 127.0.0.0/8, ::1, localhost, unix sockets.
+bool isLoopbackAddress(const std::string& listen);
+
+// TLS for the coordinator's port: certificate chain and key (PEM), and when `clientCaFile` is
+// set, mutual TLS that requires and verifies a client certificate signed by that CA.
+struct ServerTls {
+    std::string certFile, keyFile, clientCaFile;
+    bool enabled() const { return !certFile.empty() || !keyFile.empty(); }
+};
+std::shared_ptr<grpc::ServerCredentials> serverCredentials(const ServerTls& tls);
+
+}  // namespace tessera::coord
