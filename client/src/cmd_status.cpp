@@ -29,9 +29,18 @@ int status(const StatusArgs& a) {
                    j.passes(), j.units_total());
         fmt::print("progress   {} ({} leased)\n", progressText(j), j.units_leased());
         fmt::print("time       {:.2f}s rendering\n", j.render_seconds());
+        fmt::print("samples    {} ({:.2f} spp mean, {}–{} per tile)\n", j.samples_total(),
+                   double(j.samples_total()) / std::max(1.0, double(j.width()) * j.height()),
+                   j.spp_reached(), std::max(j.spp_reached(), j.spp_max_reached()));
+        if (j.error_estimate() >= 0)
+            fmt::print("error      estimated relMSE {:.4g}{}\n", j.error_estimate(),
+                       j.target_error() > 0 ? fmt::format(" (target {:.4g})", j.target_error())
+                                            : std::string());
+        else if (j.target_error() > 0)
+            fmt::print("error      not estimated yet (target {:.4g})\n", j.target_error());
         fmt::print("dropped    {} late/duplicate results, {} failed attempts, {} invalid samples\n",
                    j.duplicates_dropped(), j.failed_attempts(), j.invalid_samples());
-        if (!j.error().empty()) fmt::print("error      {}\n", j.error());
+        if (!j.error().empty()) fmt::print("failure    {}\n", j.error());
         return kOk;
     }
     v1::ListJobsReply jobs;

@@ -21,7 +21,8 @@ namespace {
 
 struct SubmitArgs {
     std::string scene, address, output, integrator, name;
-    uint64_t spp = 0, passSpp = 0, seed = 0;
+    uint64_t spp = 0, passSpp = 0, seed = 0, maxSpp = 0;
+    double targetError = 0;
     int tile = 32, priority = 0;
     bool wait = false, noValidate = false;
 };
@@ -109,6 +110,8 @@ int submit(const SubmitArgs& a) {
     }
     if (!a.integrator.empty()) facts.integrator = a.integrator;
     uint64_t spp = a.spp ? a.spp : facts.spp;
+    // With a target error the sample count is a cap: --max-spp, else the scene's.
+    if (a.targetError > 0 && a.maxSpp) spp = a.maxSpp;
 
     std::vector<LocalFile> files;
     files.push_back({scenePath.filename().generic_string(), a.scene, {}});
@@ -167,6 +170,7 @@ int submit(const SubmitArgs& a) {
     s->set_integrator(a.integrator);
     s->set_integrator_name(facts.integrator);
     s->set_priority(a.priority);
+    s->set_target_error(a.targetError);
     v1::SubmitJobReply rep;
     {
         auto ctx = FarmClient::context(30);
@@ -184,9 +188,15 @@ int submit(const SubmitArgs& a) {
     fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_EXR, out);
     std::string png = fs::path(out).replace_extension(".png").string();
     fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_PNG, png);
-    std::fprintf(stderr, "%s: done, %ux%u %llu spp %s in %.2fs -> %s\n", rep.job_id().c_str(),
-                 fin.width(), fin.height(), (unsigned long long)fin.spp(),
-                 fin.integrator_name().c_str(), fin.render_seconds(), out.c_str());
+    std::string sppText = fmt::format("{} spp", fin.spp());
+    if (fin.target_error() > 0)
+        sppText = fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} for target {:.3g}",
+                              double(fin.samples_total()) / (double(fin.width()) * fin.height()),
+                              fin.spp_reached(), fin.spp_max_reached(), fin.error_estimate(),
+                              fin.target_error());
+    std::fprintf(stderr, "%s: done, %ux%u %s %s in %.2fs -> %s\n", rep.job_id().c_str(),
+                 fin.width(), fin.height(), sppText.c_str(), fin.integrator_name().c_str(),
+                 fin.render_seconds(), out.c_str());
     return kOk;
 }
 
@@ -203,6 +213,13 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
     c->add_option("--priority", a->priority, "Higher runs first");
+    c->add_option("--target-error", a->targetError,
+                  "Stop at this estimated relMSE: tiles get passes worst first (e.g. 1e-3)")
+        ->check(CLI::PositiveNumber);
+    c->add_option("--max-spp", a->maxSpp,
+                  "With --target-error: samples per pixel no tile exceeds (default: the "
+                  "scene's sampleCount)")
+        ->check(CLI::PositiveNumber);
     c->add_option("--name", a->name, "Job name (default: the scene's file name)");
     c->add_flag("--wait", a->wait, "Wait with a progress bar and write the result");
     c->add_option("-o,--output", a->output, "With --wait: output EXR (default: <scene>.exr; a PNG is written beside it)");

@@ -83,6 +83,10 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("bad image size {}x{}", spec.width(), spec.height()));
     if (spec.spp() == 0) return Status(StatusCode::INVALID_ARGUMENT, "spp must be positive");
+    if (!(spec.target_error() >= 0) || !std::isfinite(spec.target_error()))
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("the target error must be a positive number, not {}",
+                                  spec.target_error()));
     if (spec.tile_size() < 0) return Status(StatusCode::INVALID_ARGUMENT, "bad tile size");
     if (spec.tile_size() == 0) spec.set_tile_size(32);
     if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
@@ -124,10 +128,20 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
                                   nUnits, opts_.maxUnitsPerJob));
     if (spec.name().empty()) spec.set_name(fs::path(spec.manifest().scene().path()).filename());
     job->units.resize(nUnits);
-    for (uint32_t u = 0; u < nUnits; ++u) job->pending.insert(u);
     job->passDone.assign(job->passes.size(), 0);
-    job->acc.reset(spec.width(), spec.height());
     job->estimator.reset(spec.width(), spec.height());
+    const auto nTiles = uint32_t(job->tiles.size()), nPasses = uint32_t(job->passes.size());
+    job->adaptive = spec.target_error() > 0;
+    // Below two passes a tile has no error estimate; four make it trustworthy (the estimate
+    // is validated from four passes on, see tests/convergence).
+    job->minPasses = std::min(nPasses, spec.min_passes() ? std::max(2u, spec.min_passes()) : 4u);
+    uint32_t initialPasses = job->adaptive ? job->minPasses : nPasses;
+    for (uint32_t u = 0; u < initialPasses * nTiles; ++u) job->pending.insert({0.0, u});
+    if (job->adaptive) {
+        job->tileScheduled.assign(nTiles, initialPasses);
+        job->tileMerged.assign(nTiles, 0);
+        job->tileError.assign(nTiles, INFINITY);
+    }
 
     std::lock_guard<std::mutex> g(mu_);
     job->order = nextJob_++;
@@ -166,7 +180,13 @@ void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
     o->set_error(j.rec.error);
     o->set_duplicates_dropped(j.duplicates);
     o->set_failed_attempts(j.failedAttempts);
-    o->set_invalid_samples(j.acc.invalidSamples());
+    o->set_invalid_samples(acc(j).invalidSamples());
+    o->set_error_estimate(j.errorEstimate);
+    o->set_target_error(s.target_error());
+    o->set_samples_total(acc(j).totalSamples());
+    uint64_t sppMax = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
+    for (uint32_t m : j.tileMerged) sppMax = std::max(sppMax, m ? j.passes[m - 1].end : 0);
+    o->set_spp_max_reached(sppMax);
     o->set_submitted_unix(j.rec.submittedUnix);
     o->set_started_unix(j.rec.startedUnix);
     o->set_finished_unix(j.rec.finishedUnix);
@@ -290,11 +310,13 @@ Metadata Coordinator::metadata(const Job& j) const {
             {"tessera.spp", std::to_string(s.spp())},
             {"tessera.seed", std::to_string(s.seed())},
             {"tessera.renderSeconds", fmt::format("{:.3f}", j.renderSeconds)},
-            {"tessera.invalidSamples", std::to_string(j.acc.invalidSamples())},
+            {"tessera.invalidSamples", std::to_string(acc(j).invalidSamples())},
+            {"tessera.samplesTotal", std::to_string(acc(j).totalSamples())},
             {"tessera.version", TESSERA_VERSION},
             {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
             {"tessera.job", j.rec.id}};
     if (j.errorEstimate >= 0) m["tessera.estRelMSE"] = fmt::format("{:.6g}", j.errorEstimate);
+    if (j.adaptive) m["tessera.targetError"] = fmt::format("{:.6g}", s.target_error());
     return m;
 }
 
@@ -322,7 +344,7 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
                           fmt::format("job {} is {}; ask for the partial image instead", id,
                                       farm::stateName(j->rec.state)));
         *final = false;
-        img = j->acc.resolve();
+        img = image(*j);
         meta = metadata(*j);
         meta["tessera.partial"] = "1";
         meta["tessera.unitsDone"] = std::to_string(j->done);
@@ -407,7 +429,7 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
     }
     if (!best) return false;
     Job& j = *best;
-    uint32_t u = *j.pending.begin();
+    uint32_t u = j.pending.begin()->second;
     j.pending.erase(j.pending.begin());
     j.units[u].state = UnitState::Leased;
     ++j.leased;
@@ -499,7 +521,7 @@ void Coordinator::expireLeases() {
         Job* j = findJob(l.jobId);
         if (j && j->units[l.unit].state == UnitState::Leased) {
             j->units[l.unit].state = UnitState::Pending;
-            j->pending.insert(l.unit);
+            j->pending.insert({j->units[l.unit].key, l.unit});
             --j->leased;
         }
         spdlog::warn("job={} unit={} worker={} lease={} event=lease-expired requeued", l.jobId,
@@ -531,7 +553,7 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
         setState(j, v1::JOB_STATE_FAILED, j.rec.error);
     } else {
         unit.state = UnitState::Pending;
-        j.pending.insert(u);
+        j.pending.insert({unit.key, u});
         workCv_.notify_all();
     }
 }
@@ -626,7 +648,6 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         out->set_note("unit already merged: dropped");
         return Status::OK;
     }
-    j.acc.add(tile);
     j.units[unit].state = UnitState::Done;
     ++j.done;
     ++j.passDone[pass];
@@ -637,7 +658,9 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         passAdvanced = true;
     }
     j.estimator.add(tile);
-    if (passAdvanced) {
+    if (j.adaptive) {
+        refine(j, tileIdx);
+    } else if (passAdvanced) {
         double e = j.estimator.estimatedRelMSE();
         j.errorEstimate = std::isnan(e) ? -1.0 : e;
     }
@@ -645,9 +668,9 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
                   req.worker_id(), lid, j.done, j.units.size());
     pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", req.worker_id(), int(unit));
     out->set_merged(true);
-    if (j.done == j.units.size()) {
+    if (j.pending.empty() && j.leased == 0) {
         j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-        Image img = j.acc.resolve();
+        Image img = image(j);
         fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
         try {
             writeExr(exr.string(), img, metadata(j));
@@ -662,6 +685,60 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         }
     }
     return Status::OK;
+}
+
+void Coordinator::queueUnit(Job& j, uint32_t u, double key) {
+    j.units[u].key = key;
+    j.units[u].state = UnitState::Pending;
+    j.pending.insert({key, u});
+}
+
+void Coordinator::refine(Job& j, uint32_t tile) {
+    const uint32_t nTiles = uint32_t(j.tiles.size()), nPasses = uint32_t(j.passes.size());
+    ++j.tileMerged[tile];
+    // Only this tile's own pixels changed much; its neighbours' estimates move a little with
+    // its border splats and are refreshed at their own next merge.
+    double e = j.estimator.tileRelMSE(j.tiles[tile]);
+    j.tileError[tile] = std::isnan(e) ? INFINITY : e;
+    for (uint32_t m : j.tileMerged)
+        if (m < j.minPasses) return;  // targets need every tile's error
+
+    // As in the local target-error render (worker/src/render/adaptive.cpp): tile t's error
+    // falls as c_t / n_t, and the image error (area-weighted mean of tile errors) is cheapest
+    // for a given number of samples when tile errors are ∝ √c_t. So t's target is
+    // E·√c_t / mean(√c) and the job ends when every tile is below its target or at the cap.
+    const double E = j.rec.spec.target_error();
+    double sumA = 0, sumARoot = 0, sumAErr = 0;
+    for (uint32_t t = 0; t < nTiles; ++t) {
+        double a = double(j.tiles[t].area());
+        double n = double(j.passes[j.tileMerged[t] - 1].end);
+        sumA += a;
+        sumAErr += a * j.tileError[t];
+        sumARoot += a * std::sqrt(std::max(j.tileError[t], 0.0) * n);
+    }
+    j.errorEstimate = std::isfinite(sumAErr) ? sumAErr / sumA : -1.0;
+    for (uint32_t t = 0; t < nTiles; ++t) {
+        if (j.tileScheduled[t] != j.tileMerged[t] || j.tileScheduled[t] >= nPasses) continue;
+        double n = double(j.passes[j.tileMerged[t] - 1].end);
+        double target = sumARoot > 0 ? E * std::sqrt(j.tileError[t] * n) * sumA / sumARoot : E;
+        if (!(j.tileError[t] > target)) continue;
+        // Passes the tile still needs if its error keeps falling as 1/n, at most as many as
+        // it has (the estimate is noisy) and at least one.
+        double more = std::ceil(double(j.tileMerged[t]) * (j.tileError[t] / target - 1.0));
+        uint32_t k = uint32_t(std::clamp(more, 1.0, double(j.tileMerged[t])));
+        k = std::min(k, nPasses - j.tileScheduled[t]);
+        for (uint32_t q = 0; q < k; ++q)
+            queueUnit(j, (j.tileScheduled[t] + q) * nTiles + t, -j.tileError[t] / target);
+        j.tileScheduled[t] += k;
+    }
+    workCv_.notify_all();
+}
+
+Image Coordinator::image(const Job& j) const {
+    // With tiles at different sample counts only the estimator's per-tile normalisation
+    // keeps tile edges unbiased; a uniform job keeps the plain merge, bit-identical to a
+    // local render.
+    return j.adaptive ? j.estimator.resolve() : acc(j).resolve();
 }
 
 }  // namespace tessera::coord

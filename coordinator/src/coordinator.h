@@ -78,6 +78,7 @@ private:
     struct Unit {
         UnitState state = UnitState::Pending;
         int attempts = 0;  // failed attempts
+        double key = 0;    // order in `pending`: lower first, then by unit index
     };
     struct Job {
         JobRecord rec;
@@ -85,17 +86,26 @@ private:
         uint64_t served = 0;  // units handed out, for fairness between equal priorities
         std::vector<Rect> tiles;
         std::vector<SampleRange> passes;
-        std::vector<Unit> units;       // index = pass * tiles + tile
-        std::set<uint32_t> pending;    // pass-major order falls out of the index order
+        std::vector<Unit> units;  // index = pass * tiles + tile
+        // (key, unit): uniform jobs use key 0, so pass-major order falls out of the index
+        // order; target-error jobs give refinement passes key −(error / target), worst first.
+        std::set<std::pair<double, uint32_t>> pending;
         std::vector<uint32_t> passDone;
         uint32_t done = 0, leased = 0, duplicates = 0, failedAttempts = 0;
         std::map<std::string, int> workerFailures;
-        Accumulator acc;
         Clock::time_point startedSteady{};
         double renderSeconds = 0;
         uint32_t passesDone = 0;
         double errorEstimate = -1;
-        ErrorEstimator estimator;  // relMSE without a reference, from the spread of passes
+        // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
+        // without a reference, from the spread of passes.
+        ErrorEstimator estimator;
+        // Target-error jobs: passes scheduled and merged per tile, and each tile's estimated
+        // relMSE as of its last merge.
+        bool adaptive = false;
+        uint32_t minPasses = 0;
+        std::vector<uint32_t> tileScheduled, tileMerged;
+        std::vector<double> tileError;
         std::vector<v1::WatchJobReply> events;
     };
     struct Lease {
@@ -117,6 +127,11 @@ private:
     void setState(Job& j, v1::JobState s, const std::string& message);
     void revokeLeasesOf(Job& j);
     void failUnit(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
+    void queueUnit(Job& j, uint32_t unit, double key);
+    // Target-error jobs: after a merge of `tile`, gives passes to the tiles above their target.
+    void refine(Job& j, uint32_t tile);
+    Image image(const Job& j) const;
+    const Accumulator& acc(const Job& j) const { return j.estimator.accumulator(); }
     bool assign(const std::string& workerId, v1::LeaseWorkReply* out);
     Metadata metadata(const Job& j) const;
     void persist(const Job& j) { store_->saveJob(j.rec); }

@@ -545,6 +545,81 @@ def case_tls(f):
     f.client_args = mtls
 
 
+# ---- target error (issue 5) --------------------------------------------------------------
+
+def read_log(path):
+    """(spp, relmse) rows and the reference's own relMSE from a tessera convergence log."""
+    rows, self_relmse, header = [], 0.0, None
+    for line in open(path):
+        line = line.strip()
+        if line.startswith("# reference_self_relmse="):
+            self_relmse = float(line.split("=", 1)[1])
+        if not line or line.startswith("#"):
+            continue
+        f = line.split(",")
+        if header is None:
+            header = f
+            continue
+        r = dict(zip(header, f))
+        rows.append((float(r["spp"]), float(r["relmse"])))
+    return rows, self_relmse
+
+
+def loglog_x_at(rows, y):
+    """The x at which the curve of (x, y) rows first falls to y, interpolated in log-log."""
+    import math
+    for (x0, y0), (x1, y1) in zip(rows, rows[1:]):
+        if y0 >= y >= y1 and y0 > 0 and y1 > 0 and y0 != y1:
+            t = (math.log(y) - math.log(y0)) / (math.log(y1) - math.log(y0))
+            return math.exp(math.log(x0) + t * (math.log(x1) - math.log(x0)))
+    return None
+
+
+def case_target_error(f):
+    # The project's Cornell box at 64x64 (direct_mis, 16-pixel tiles, passes of 1 spp): the
+    # farm renders each tile until the image's estimated relMSE is about E. The final true
+    # relMSE, against a 1536-spp reference of another seed with its own noise removed, must be
+    # within 20% of E, with fewer samples than a uniform render needs for that error.
+    E = 3e-3
+    cbox = os.path.join(os.path.dirname(ARGS.scenes.rstrip("/")), "..", "..", "scenes", "cbox")
+    cbox = os.path.normpath(cbox)
+    shutil.copytree(os.path.join(cbox, "meshes"), f.path("meshes"))
+    xml = open(os.path.join(cbox, "cbox-diffuse.xml")).read()
+    for k in ("width", "height"):
+        xml = xml.replace('name="%s" value="256"' % k, 'name="%s" value="64"' % k)
+    scene = write(f.path("cbox64.xml"), xml)
+    f.tessera("render", scene, "--spp", 1536, "--seed", 1000003, "--threads", 2,
+              "--write-halves", "--no-log", "-o", f.path("ref.exr"), check_rc=0, timeout=300)
+    f.start_worker("w1", threads=1)
+    f.start_worker("w2", threads=1)
+    job, r = f.submit(scene, "--target-error", E, "--max-spp", 256, "--pass-spp", 1, "--tile",
+                      16, "--seed", 7, "-o", f.path("adaptive.exr"), wait=True)
+    j = f.job(job)
+    check(j["state"] == "done", "job record %s" % j)
+    # The uniform curve: true error against spp, same seed, one log row per pass.
+    f.tessera("render", scene, "--spp", 48, "--pass-spp", 1, "--seed", 7, "--threads", 2,
+              "--tile", 16, "--reference", f.path("ref.exr"), "--log", f.path("uniform.csv"),
+              "-o", f.path("uniform.exr"), check_rc=0, timeout=300)
+    rows, self_relmse = read_log(f.path("uniform.csv"))
+    check(self_relmse > 0 and self_relmse < 0.01 * E,
+          "reference self relMSE %g is not below 1%% of E" % self_relmse)
+    d = json.loads(f.tessera("diff", f.path("adaptive.exr"), f.path("ref.exr"), "--json",
+                             check_rc=0).stdout)
+    true = d["relmse"] - self_relmse
+    pixels = 64 * 64
+    uniform_spp = loglog_x_at([(x, y - self_relmse) for x, y in rows], true)
+    check(uniform_spp is not None, "the uniform render never reached %g by 48 spp" % true)
+    samples = j["samples_total"]
+    print("target %.3g: farm true relMSE %.4g (estimated %.4g), %d samples (%.2f spp mean, "
+          "%d-%d per tile); uniform needs %.2f spp = %.0f samples: %.1f%% fewer" %
+          (E, true, j["error_estimate"], samples, samples / pixels, j["spp_reached"],
+           j["spp_max_reached"], uniform_spp, uniform_spp * pixels,
+           100 * (1 - samples / (uniform_spp * pixels))))
+    check(abs(true / E - 1) <= 0.2, "true relMSE %g is not within 20%% of %g" % (true, E))
+    check(samples < uniform_spp * pixels, "no fewer samples than a uniform render")
+    check(j["spp_max_reached"] > j["spp_reached"], "every tile got the same samples")
+
+
 NO_START = {"tokens", "open_port_needs_tokens", "tls"}
 
 
