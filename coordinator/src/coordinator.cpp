@@ -311,7 +311,6 @@ Metadata Coordinator::metadata(const Job& j) const {
             {"tessera.seed", std::to_string(s.seed())},
             {"tessera.renderSeconds", fmt::format("{:.3f}", j.renderSeconds)},
             {"tessera.invalidSamples", std::to_string(acc(j).invalidSamples())},
-            {"tessera.samplesTotal", std::to_string(acc(j).totalSamples())},
             {"tessera.version", TESSERA_VERSION},
             {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
             {"tessera.job", j.rec.id}};
