@@ -4,11 +4,15 @@
   1. `tessera render --threads T` against one worker with T threads through a local farm
      (coordinator + worker as separate processes on loopback): farm overhead.
   2. Two single-thread workers against one: scaling.
+  3. The worker's peak resident memory (VmHWM) after a job, for --scene and, with --heavy,
+     for a heavy scene. (Bytes per tile: bench/embree measures the encoded results.)
 
 Times are the coordinator's render time of the job (first lease to last merge) and, for the
 whole path, the wall time of `tessera submit --wait` (hashing, upload, scheduling, fetch).
-Each figure is the best of --repeat runs. Usage:
-  bench/farm/farm_bench.py --bin build/bin --scene scenes/cbox/cbox.xml --spp 16
+Each figure is the median of --repeat runs, with min and max; `--json FILE` writes them all.
+Usage:
+  bench/farm/farm_bench.py --bin build/bin --scene scenes/cbox/cbox.xml --spp 16 \
+      [--heavy HEAVY.xml --heavy-spp 4] [--json out.json]
 """
 import argparse
 import json
@@ -17,6 +21,7 @@ import re
 import resource
 import shutil
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -24,7 +29,11 @@ import time
 
 
 def run(cmd, **kw):
-    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, check=True, **kw)
+    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
+    if r.returncode != 0:
+        sys.exit("farm_bench: %s failed (%d):\n%s%s" % (" ".join(map(str, cmd)), r.returncode,
+                                                        r.stdout, r.stderr))
+    return r
 
 
 class Farm:
@@ -57,7 +66,7 @@ class Farm:
 
     def job(self, scene, spp, out):
         """(job render seconds, wall seconds of submit --wait, CPU seconds of the farm's
-        processes plus the client's)."""
+        processes plus the client's); self.last holds the job's status and I/O figures."""
         pids = [p.pid for p in self.procs]
         t0, c0, cc0 = time.time(), cpu_of(pids), children_cpu()
         r = self.tessera("submit", scene, "--spp", spp, "--seed", 1, "--wait", "-o", out)
@@ -65,6 +74,8 @@ class Farm:
         cpu = cpu_of(pids) - c0 + children_cpu() - cc0
         job = r.stdout.split()[0]
         info = json.loads(self.tessera("status", job, "--json").stdout)
+        self.last = {"info": info,
+                     "worker_vmhwm_bytes": [vmhwm(p.pid) for p in self.procs[1:]]}
         return info["render_seconds"], wall, cpu
 
     def stop(self):
@@ -87,6 +98,19 @@ def cpu_of(pids):
     return total
 
 
+def vmhwm(pid):
+    """Peak resident set size of a process in bytes (Linux /proc)."""
+    for line in open("/proc/%d/status" % pid):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
+    return 0
+
+
+def med(runs):
+    """Median, min and max of each field of a list of equal-length tuples."""
+    return [{"median": statistics.median(v), "min": min(v), "max": max(v)} for v in zip(*runs)]
+
+
 def children_cpu():
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -102,22 +126,39 @@ def one_local(args, work, threads, i):
 
 
 def compare(args, work, workers, threads, local_threads):
-    """Best of --repeat of the farm and of the local render, run alternately so that load
-    from elsewhere on the machine hits both alike."""
+    """Medians (with min and max) of --repeat runs of the farm and of the local render, run
+    alternately so that load from elsewhere on the machine hits both alike. Returns
+    (farm [render, wall, cpu], local [render, wall, cpu] or None, farm runs, local runs)."""
     d = tempfile.mkdtemp(dir=work)
     f = Farm(args.bin, d, workers, threads)
     try:
         f.job(args.scene, 1, os.path.join(d, "warm.exr"))  # uploads, worker cache, first load
-        best_f = best_l = None
+        fr, lr = [], []
         for i in range(args.repeat):
-            l = one_local(args, d, local_threads, i) if local_threads else None
-            r = f.job(args.scene, args.spp, os.path.join(d, "farm%d.exr" % i))
-            best_f = r if best_f is None or r[0] < best_f[0] else best_f
-            if l:
-                best_l = l if best_l is None or l[0] < best_l[0] else best_l
-        return best_f, best_l
+            if local_threads:
+                lr.append(one_local(args, d, local_threads, i))
+            fr.append(f.job(args.scene, args.spp, os.path.join(d, "farm%d.exr" % i)))
+        return med(fr), (med(lr) if lr else None), fr, lr, f.last
     finally:
         f.stop()
+
+
+def worker_memory(args, work, scene, spp):
+    """Peak RSS of a one-worker farm after one job of `scene`, and the job's I/O figures."""
+    d = tempfile.mkdtemp(dir=work)
+    f = Farm(args.bin, d, 1, args.threads)
+    try:
+        f.job(scene, spp, os.path.join(d, "mem.exr"))
+        info = f.last["info"]
+        return {"scene": scene, "spp": spp, "worker_vmhwm_bytes": f.last["worker_vmhwm_bytes"][0],
+                "units": info["units_total"],
+                "render_seconds": info["render_seconds"]}
+    finally:
+        f.stop()
+
+
+def m(x):
+    return x["median"]
 
 
 def main():
@@ -127,27 +168,56 @@ def main():
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--threads", type=int, default=2, help="threads for the overhead test")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--heavy", help="a heavy scene for the worker-memory figure")
+    ap.add_argument("--heavy-spp", type=int, default=4)
+    ap.add_argument("--json", help="write every figure here")
     args = ap.parse_args()
     work = tempfile.mkdtemp(prefix="tessera-farm-bench-")
+    res = {"scene": args.scene, "spp": args.spp, "threads": args.threads,
+           "repeat": args.repeat, "load_before": os.getloadavg()}
     try:
         print("load average before: %.1f %.1f %.1f" % os.getloadavg())
-        one, loc = compare(args, work, 1, args.threads, args.threads)
-        print("overhead: %s, %d spp, %d threads" % (args.scene, args.spp, args.threads))
-        print("  tessera render          %7.2f s render (%.2f s wall, %.2f s CPU)" % loc)
+        one, loc, fr, lr, last = compare(args, work, 1, args.threads, args.threads)
+        ratio = med([(a[0] / b[0], a[1] / b[1], a[2] / b[2]) for a, b in zip(fr, lr)])
+        print("overhead: %s, %d spp, %d threads (median of %d, min-max)" %
+              (args.scene, args.spp, args.threads, args.repeat))
+        print("  tessera render          %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, loc)))
         print("  farm, 1 worker          %7.2f s render (%.2f s wall of submit --wait, "
-              "%.2f s CPU of coordinator + worker + client)" % one)
-        print("  farm / local            %7.3f (render), %.3f (wall), %.3f (CPU)" %
-              (one[0] / loc[0], one[1] / loc[1], one[2] / loc[2]))
-        s1, l1 = compare(args, work, 1, 1, 1)
-        s2, _ = compare(args, work, 2, 1, 0)
+              "%.2f s CPU of coordinator + worker + client)" % tuple(map(m, one)))
+        print("  farm / local            %7.3f (%.3f-%.3f) render, %.3f wall, %.3f CPU" %
+              (m(ratio[0]), ratio[0]["min"], ratio[0]["max"], m(ratio[1]), m(ratio[2])))
+        units = last["info"]["units_total"]
+        res["overhead"] = {"local": loc, "farm": one, "farm_over_local": ratio,
+                           "units": units, "tile_size": last["info"]["tile_size"],
+                           "passes": last["info"]["passes"],
+                           "unit_seconds_one_worker": m(one[0]) / max(1, units)}
+        print("  %d units (%d tiles x %d passes): %.4f s per unit for one worker" %
+              (units, last["info"]["tiles"], last["info"]["passes"],
+               res["overhead"]["unit_seconds_one_worker"]))
+        s1, l1, f1, _, _ = compare(args, work, 1, 1, 1)
+        s2, _, f2, _, _ = compare(args, work, 2, 1, 0)
+        speed = med([(a[0] / b[0], a[1] / b[1]) for a, b in zip(f1, f2)])
         print("scaling: single-thread workers")
-        print("  tessera render, 1 thread %6.2f s render (%.2f s wall, %.2f s CPU)" % l1)
-        print("  1 worker                %7.2f s render (%.2f s wall, %.2f s CPU)" % s1)
-        print("  2 workers               %7.2f s render (%.2f s wall, %.2f s CPU)" % s2)
-        print("  speed-up                %7.2fx (render), %.2fx (wall)" %
-              (s1[0] / s2[0], s1[1] / s2[1]))
+        print("  tessera render, 1 thread %6.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, l1)))
+        print("  1 worker                %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s1)))
+        print("  2 workers               %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s2)))
+        print("  speed-up                %7.2fx (%.2f-%.2f) render, %.2fx wall" %
+              (m(speed[0]), speed[0]["min"], speed[0]["max"], m(speed[1])))
+        res["scaling"] = {"local_1thread": l1, "one_worker": s1, "two_workers": s2,
+                          "speedup": speed}
+        if args.heavy:
+            small = worker_memory(args, work, args.scene, 1)
+            big = worker_memory(args, work, args.heavy, args.heavy_spp)
+            res["memory"] = {"small": small, "heavy": big}
+            print("worker peak RSS: %.1f MiB after a job of %s, %.1f MiB after %s" %
+                  (small["worker_vmhwm_bytes"] / 2**20, small["scene"],
+                   big["worker_vmhwm_bytes"] / 2**20, big["scene"]))
         print("  (machine: %d cores; load average after: %.1f %.1f %.1f; not controlled)" %
               ((os.cpu_count(),) + os.getloadavg()))
+        res["load_after"] = os.getloadavg()
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(res, f, indent=2)
     finally:
         shutil.rmtree(work, ignore_errors=True)
 

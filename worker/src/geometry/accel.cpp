@@ -1,6 +1,8 @@
 #include "geometry/accel.h"
 
 #include <algorithm>
+#include <atomic>
+#include <deque>
 #include <mutex>
 
 #include "core/error.h"
@@ -13,7 +15,39 @@ void embreeError(void*, RTCError code, const char* str) {
     // remember the message and let the caller check rtcGetDeviceError.
     fmt::print(stderr, "embree error {}: {}\n", int(code), str ? str : "");
 }
+// One slot per thread that ever traced a ray; slots live until the process ends (threads are
+// pool threads, few and long-lived), so the sum never loses a finished thread's rays.
+struct alignas(64) RaySlot {
+    std::atomic<uint64_t> intersect{0}, occluded{0};
+};
+std::mutex slotsMutex;
+std::deque<RaySlot> slots;
+
+RaySlot* newSlot() {
+    std::lock_guard<std::mutex> lock(slotsMutex);
+    return &slots.emplace_back();
+}
+
+RaySlot& mySlot() {
+    thread_local RaySlot* slot = newSlot();
+    return *slot;
+}
+
+// Only the owning thread writes its slot: relaxed load + store is a plain increment.
+inline void bump(std::atomic<uint64_t>& c) {
+    c.store(c.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+}
 }  // namespace
+
+RayCounts rayCounts() {
+    std::lock_guard<std::mutex> lock(slotsMutex);
+    RayCounts r;
+    for (const RaySlot& s : slots) {
+        r.intersect += s.intersect.load(std::memory_order_relaxed);
+        r.occluded += s.occluded.load(std::memory_order_relaxed);
+    }
+    return r;
+}
 
 RTCDevice embreeDevice() {
     static std::once_flag once;
@@ -76,6 +110,7 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(scene_, &ctx, &rh);
+    bump(mySlot().intersect);
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
 
     const Mesh* mesh = meshes_[rh.hit.geomID];
@@ -130,6 +165,7 @@ bool Accel::occluded(const Ray3f& ray) const {
     r.id = 0;
     r.flags = 0;
     rtcOccluded1(scene_, &ctx, &r);
+    bump(mySlot().occluded);
     // Embree sets tfar to -inf on a hit.
     return r.tfar < 0;
 }

@@ -33,6 +33,17 @@ private:
     std::vector<const Mesh*> meshes_;  // indexed by Embree geometry id
 };
 
+// Rays traced through Accel (all scenes, all threads) since the process started: for the
+// benchmarks (bench/embree), which compare the integrators' ray rate with raw Embree. Each
+// thread bumps its own cache-line-sized counter with plain loads and stores (no atomic
+// read-modify-write, no branch after the first ray of a thread); rayCounts() sums them and
+// may be off by the few rays in flight while it runs.
+struct RayCounts {
+    uint64_t intersect = 0;  // intersect() calls (closest hit)
+    uint64_t occluded = 0;   // occluded() calls (any hit, shadow rays)
+};
+RayCounts rayCounts();
+
 // The process-wide Embree device (created on first use).
 RTCDevice embreeDevice();
 
