@@ -1,4 +1,5 @@
-// tessera-worker: renders units for a coordinator. Opens no port of its own.
+// tessera-worker: renders units for a coordinator. Opens no port of its own, except the
+// optional Prometheus endpoint (--metrics-listen).
 #include <CLI/CLI.hpp>
 #include <signal.h>
 #include <spdlog/spdlog.h>
@@ -16,7 +17,7 @@ int main(int argc, char** argv) {
     CLI::App app{"Tessera worker: pulls units from a coordinator and renders them"};
     tessera::workersvc::WorkerOptions o;
     o.coordinator = tessera::farm::defaultCoordinatorAddress();
-    std::string cache = "tessera-cache", logLevel = "info";
+    std::string cache = "tessera-cache", logLevel = "info", metricsListen;
     uint64_t cacheMb = 4096;
     int pollMs = 5000, delayMs = 0;
     app.add_option("--coordinator", o.coordinator, "Coordinator address (default: "
@@ -37,6 +38,10 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber);
     app.add_option("--max-scenes", o.maxScenes, "Scenes kept loaded, one per job")
         ->check(CLI::Range(1, 64));
+    app.add_option("--metrics-listen", metricsListen,
+                   "Serve Prometheus metrics at http://ADDR/metrics (HOST:PORT, e.g. "
+                   "0.0.0.0:9464; port 0 picks a free one; default: off)")
+        ->envname("TESSERA_METRICS_LISTEN");
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
         ->envname("TESSERA_LOG_LEVEL");
     tessera::farm::SecurityFlags security;
@@ -72,6 +77,12 @@ int main(int argc, char** argv) {
     try {
         o.security = security.resolve();
         tessera::workersvc::Worker w(o);
+        std::unique_ptr<tessera::workersvc::MetricsServer> metrics;
+        if (!metricsListen.empty()) {
+            metrics = std::make_unique<tessera::workersvc::MetricsServer>(metricsListen,
+                                                                          w.metrics(), o.name);
+            spdlog::info("event=metrics-listening addr={}", metrics->address());
+        }
         std::thread sig([&] {
             int s = 0;
             sigwait(&set, &s);

@@ -49,6 +49,8 @@ Worker::Worker(WorkerOptions opts)
     args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
     channel_ = farm::makeChannel(opts_.coordinator, opts_.security, args);
     stub_ = v1::WorkerService::NewStub(channel_);
+    metrics_.threads = opts_.threads > 0 ? opts_.threads : int(std::thread::hardware_concurrency());
+    metrics_.blobCacheBytes = blobs_.totalBytes();
 }
 
 Worker::~Worker() = default;
@@ -82,6 +84,7 @@ bool Worker::registerWithBackoff() {
         if (s.ok()) {
             std::lock_guard<std::mutex> g(mu_);
             workerId_ = rep.worker_id();
+            metrics_.registered = 1;
             heartbeatInterval_ = std::chrono::milliseconds(std::max(10u, rep.heartbeat_interval_ms()));
             spdlog::info("worker={} event=registered coordinator={} lease_ttl_ms={}", workerId_,
                          opts_.coordinator, rep.lease_ttl_ms());
@@ -160,6 +163,7 @@ int Worker::run() {
             spdlog::warn("worker={} event=forgotten error=\"{}\"", workerId_, s.error_message());
             std::lock_guard<std::mutex> g(mu_);
             workerId_.clear();
+            metrics_.registered = 0;
             continue;
         }
         if (!s.ok()) {
@@ -179,6 +183,7 @@ int Worker::run() {
         hbCv_.notify_all();
     }
     hb.join();
+    metrics_.registered = 0;
     spdlog::info("worker={} event=stopped fetched_blobs={} fetched_bytes={} cached_blobs={}",
                  workerId_, fetchedBlobs_, fetchedBytes_, cachedBlobs_);
     return refused_ ? 3 : 0;
@@ -201,6 +206,8 @@ void Worker::fetchBlob(const Digest& d) {
     w.commit();  // checks the digest
     ++fetchedBlobs_;
     fetchedBytes_ += d.size;
+    ++metrics_.blobMisses;
+    metrics_.blobFetchedBytes += d.size;
 }
 
 void Worker::evictCache(const std::set<std::string>& keep) {
@@ -230,6 +237,7 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
             scenes_.erase(scenes_.begin() + ptrdiff_t(i));
             scenes_.push_back(l);
             scene_ = l.scene;
+            ++metrics_.sceneReuses;
             return;
         }
     scene_.reset();
@@ -257,6 +265,7 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
         }
     }
     cachedBlobs_ += cached;
+    metrics_.blobHits += cached;
     // The scene's files at their original relative paths, so that its references resolve.
     fs::path dir = opts_.cacheDir / "jobs" / unit.job_id();
     std::error_code ec;
@@ -294,10 +303,15 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     }
     scenes_.push_back({unit.job_id(), scene});
     scene_ = scene;
+    auto loadTime = Clock::now() - t0;
+    ++metrics_.sceneLoads;
+    metrics_.sceneLoadMicros +=
+        uint64_t(std::chrono::duration_cast<std::chrono::microseconds>(loadTime).count());
     spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={}", workerId_,
-                 unit.job_id(), std::chrono::duration<double>(Clock::now() - t0).count(),
+                 unit.job_id(), std::chrono::duration<double>(loadTime).count(),
                  scene->integrator()->pluginName());
     evictCache(keep);
+    metrics_.blobCacheBytes = blobs_.totalBytes();
 }
 
 void Worker::sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& unit) {
@@ -343,12 +357,26 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
         prepareScene(u);
         Rect tile{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
         WeightedTile out;
-        renderTileParallel(*scene_, tile, SampleRange{u.sample_begin(), u.sample_end()}, u.seed(),
-                           out);
+        auto r0 = Clock::now();
+        metrics_.busyThreads = metrics_.threads.load();
+        try {
+            renderTileParallel(*scene_, tile, SampleRange{u.sample_begin(), u.sample_end()},
+                               u.seed(), out);
+        } catch (...) {
+            metrics_.busyThreads = 0;
+            throw;
+        }
+        metrics_.busyThreads = 0;
+        metrics_.renderMicros += uint64_t(
+            std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - r0).count());
         req.set_tile_exr(encodeTileExr(out));
+        ++metrics_.unitsDone;
+        metrics_.samples += uint64_t(tile.area()) * (u.sample_end() - u.sample_begin());
+        metrics_.invalidSamples += out.invalidSamples;
     } catch (const TransientError& e) {
         spdlog::warn("worker={} job={} unit={} lease={} event=unit-abandoned error=\"{}\"",
                      workerId_, u.job_id(), u.unit(), lease.lease_id(), e.what());
+        ++metrics_.unitsAbandoned;
         std::lock_guard<std::mutex> g(mu_);
         currentLease_.clear();
         return;
@@ -356,6 +384,7 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
         spdlog::warn("worker={} job={} unit={} event=unit-failed error=\"{}\"", workerId_,
                      u.job_id(), u.unit(), e.what());
         req.set_error(e.what());
+        ++metrics_.unitsFailed;
     }
     req.set_render_seconds(std::chrono::duration<double>(Clock::now() - t0).count());
     {

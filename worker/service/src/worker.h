@@ -13,6 +13,7 @@
 #include <set>
 #include <string>
 
+#include "metrics.h"
 #include "tessera/farm.h"
 #include "tessera/security.h"
 #include "tessera/v1/worker.grpc.pb.h"
@@ -44,6 +45,7 @@ public:
     int run();
     // Asks the loop to finish the current unit (if any) and return. Safe from any thread.
     void stop();
+    const WorkerMetrics& metrics() const { return metrics_; }
 
 private:
     bool registerWithBackoff();
@@ -81,6 +83,7 @@ private:
     std::vector<LoadedScene> scenes_;
     std::shared_ptr<Scene> scene_;  // the current unit's
     uint64_t fetchedBlobs_ = 0, fetchedBytes_ = 0, cachedBlobs_ = 0;
+    WorkerMetrics metrics_;
 };
 
 }  // namespace tessera::workersvc
