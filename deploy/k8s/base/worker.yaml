@@ -13,6 +13,10 @@ spec:
   template:
     metadata:
       labels: {app.kubernetes.io/name: tessera, app.kubernetes.io/component: worker}
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
     spec:
       securityContext: {runAsNonRoot: true, runAsUser: 10001}
       terminationGracePeriodSeconds: 120
@@ -23,8 +27,11 @@ spec:
           args: ["--coordinator", "tessera-coordinator:7411", "--threads", "2",
                  "--cache", "/var/lib/tessera/cache"]
           env:
+            - {name: TESSERA_METRICS_LISTEN, value: "0.0.0.0:9464"}
             - name: TESSERA_WORKER_TOKEN
               valueFrom: {secretKeyRef: {name: tessera-tokens, key: worker-token}}
+          ports:
+            - {name: metrics, containerPort: 9464}
           resources:
             requests: {cpu: "2", memory: 2Gi}
             limits: {cpu: "2", memory: 4Gi}
