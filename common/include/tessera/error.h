@@ -5,6 +5,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace tessera {
 
@@ -15,6 +16,10 @@ struct SourceLoc {
     bool valid() const { return !file.empty(); }
     std::string str() const;
 };
+
+// `s` made fit for a one-line message: control and non-ASCII bytes as \xNN, cut after `max`
+// bytes with "...". Input files may hold anything; logs and gRPC statuses must stay readable.
+std::string printable(std::string_view s, size_t max = 60);
 
 class Error : public std::runtime_error {
 public:

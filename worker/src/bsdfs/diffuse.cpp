@@ -13,7 +13,12 @@ namespace tessera {
 
 class Diffuse final : public BSDF {
 public:
-    explicit Diffuse(const PropertyList& p) { albedo_ = p.getColor("albedo", Color3f(0.5f)); }
+    explicit Diffuse(const PropertyList& p) {
+        albedo_ = p.getColor("albedo", Color3f(0.5f));
+        // A negative albedo makes negative radiance that the error estimate and the tone
+        // mapping cannot recover from; NaN never parses, but a plugin may be built from code.
+        if (!albedo_.isValid()) p.fail("albedo", "must be finite and non-negative");
+    }
 
     Color3f eval(const BSDFQueryRecord& r) const override {
         if (r.measure != Measure::SolidAngle || Frame::cosTheta(r.wi) <= 0 ||

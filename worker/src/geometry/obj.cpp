@@ -88,18 +88,18 @@ private:
             if (*b == '+') ++b;
             auto [ptr, ec] = std::from_chars(b, tok.data() + tok.size(), v);
             if (ec == std::errc::result_out_of_range)
-                fail(fmt::format("{} coordinate \"{}\" is out of range", what, tok));
+                fail(fmt::format("{} coordinate \"{}\" is out of range", what, printable(tok)));
             if (ec != std::errc() || ptr != tok.data() + tok.size())
-                fail(fmt::format("bad {} coordinate \"{}\"", what, tok));
+                fail(fmt::format("bad {} coordinate \"{}\"", what, printable(tok)));
             if (!std::isfinite(v))
-                fail(fmt::format("{} coordinate \"{}\" is not finite", what, tok));
+                fail(fmt::format("{} coordinate \"{}\" is not finite", what, printable(tok)));
             return v;
         };
         auto parseIndex = [&](std::string_view tok, size_t count, const char* what) {
             int v = 0;
             auto [ptr, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
             if (ec != std::errc() || ptr != tok.data() + tok.size())
-                fail(fmt::format("bad {} index \"{}\"", what, tok));
+                fail(fmt::format("bad {} index \"{}\"", what, printable(tok)));
             long idx = v > 0 ? long(v) - 1 : long(count) + v;
             if (v == 0 || idx < 0 || idx >= long(count))
                 fail(fmt::format("{} index {} is out of range (there are {} so far)", what, v,
@@ -147,7 +147,7 @@ private:
                         if (!ts.empty()) k.t = parseIndex(ts, vt.size(), "texture");
                         if (s2 != std::string_view::npos) {
                             std::string_view ns = rest.substr(s2 + 1);
-                            if (ns.empty()) fail(fmt::format("bad face vertex \"{}\"", tok));
+                            if (ns.empty()) fail(fmt::format("bad face vertex \"{}\"", printable(tok)));
                             k.n = parseIndex(ns, vn.size(), "normal");
                         }
                     }
@@ -165,7 +165,7 @@ private:
                        cmd == "mtllib" || cmd == "l" || cmd == "p" || cmd == "vp") {
                 continue;  // grouping, smoothing, materials, lines, points: not rendered
             } else {
-                fail(fmt::format("unknown OBJ statement \"{}\"", cmd));
+                fail(fmt::format("unknown OBJ statement \"{}\"", printable(cmd)));
             }
         }
         loc.line = 0;

@@ -116,7 +116,7 @@ private:
             for (const char* s : allowed) ok |= std::string(a.name()) == s;
             if (!ok)
                 throwSceneError(at(n), "<{}> has an unexpected attribute \"{}\"", n.name(),
-                                a.name());
+                                printable(a.name()));
         }
         for (const char* s : allowed)
             if (!n.attribute(s))
@@ -139,7 +139,8 @@ private:
                 const char* e = p;
                 while (*e && !std::isspace(static_cast<unsigned char>(*e))) ++e;
                 throwSceneError(at(n), "<{}>: \"{}\" is not a number (in {}=\"{}\")", n.name(),
-                                std::string(p, e), attr, n.attribute(attr).value());
+                                printable(std::string(p, e)), attr,
+                                printable(n.attribute(attr).value()));
             }
             if (!std::isfinite(v) || errno == ERANGE) {
                 if (!std::isfinite(v) || std::abs(v) > 1.0f)
@@ -190,7 +191,8 @@ private:
             auto known = ObjectFactory::names(otype);
             std::string list;
             for (auto& k : known) list += (list.empty() ? "" : ", ") + k;
-            throwSceneError(at(node), "unknown {} type \"{}\" (known: {})", tag, type, list);
+            throwSceneError(at(node), "unknown {} type \"{}\" (known: {})", tag, printable(type),
+                            list);
         }
 
         PropertyList props;
@@ -202,8 +204,16 @@ private:
             if (ch.type() == pugi::node_comment || ch.type() == pugi::node_declaration) continue;
             if (ch.type() == pugi::node_pcdata || ch.type() == pugi::node_cdata) {
                 std::string s = ch.value();
-                if (s.find_first_not_of(" \t\r\n") != std::string::npos)
-                    throwSceneError(at(ch), "unexpected text \"{}\" inside <{}>", s, tag);
+                size_t b = s.find_first_not_of(" \t\r\n");
+                if (b != std::string::npos) {
+                    // Point at the text itself, not at the whitespace that precedes it.
+                    SourceLoc l = ch.type() == pugi::node_pcdata
+                                      ? loc(offset_ + size_t(ch.offset_debug()) + b)
+                                      : at(ch);
+                    size_t e = s.find_last_not_of(" \t\r\n");
+                    throwSceneError(l, "unexpected text \"{}\" inside <{}>",
+                                    printable(std::string_view(s).substr(b, e - b + 1)), tag);
+                }
                 continue;
             }
             if (ch.type() != pugi::node_element) continue;
@@ -217,7 +227,7 @@ private:
                     continue;
                 children.push_back(parseObject(ch, depth + 1));
             } else if (t == Tag::Invalid) {
-                throwSceneError(at(ch), "unknown tag <{}>", cn);
+                throwSceneError(at(ch), "unknown tag <{}>", printable(cn));
             } else if (t >= Tag::Translate && t <= Tag::Matrix) {
                 throwSceneError(at(ch), "<{}> may appear only inside <transform>", cn);
             } else {
@@ -310,7 +320,7 @@ private:
             case Tag::Boolean:
                 if (value == "true") props.setBoolean(name, true, l);
                 else if (value == "false") props.setBoolean(name, false, l);
-                else throwSceneError(l, "<boolean>: \"{}\" is neither true nor false", value);
+                else throwSceneError(l, "<boolean>: \"{}\" is neither true nor false", printable(value));
                 break;
             case Tag::Integer: {
                 char* end = nullptr;
@@ -318,9 +328,9 @@ private:
                 long v = std::strtol(value.c_str(), &end, 10);
                 while (end && std::isspace(static_cast<unsigned char>(*end))) ++end;
                 if (value.empty() || *end)
-                    throwSceneError(l, "<integer>: \"{}\" is not an integer", value);
+                    throwSceneError(l, "<integer>: \"{}\" is not an integer", printable(value));
                 if (errno == ERANGE || v > INT32_MAX || v < INT32_MIN)
-                    throwSceneError(l, "<integer>: {} is out of range", value);
+                    throwSceneError(l, "<integer>: {} is out of range", printable(value));
                 props.setInteger(name, int(v), l);
                 break;
             }
@@ -393,7 +403,7 @@ private:
                     break;
                 }
                 default:
-                    throwSceneError(at(ch), "<{}> is not allowed inside <transform>", cn);
+                    throwSceneError(at(ch), "<{}> is not allowed inside <transform>", printable(cn));
             }
             // Each step applies after the ones before it (left-multiplies), as in Nori.
             acc = step * acc;

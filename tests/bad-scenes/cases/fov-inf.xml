@@ -1,0 +1,9 @@
+<?xml version="1.0"?>
+<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <integer name="width" value="4"/>
+    <integer name="height" value="4"/>
+    <float name="fov" value="-inf"/>
+  </camera>
+</scene>

@@ -1,0 +1,15 @@
+<?xml version="1.0"?>
+<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <integer name="width" value="4"/>
+    <integer name="height" value="4"/>
+  </camera>
+  <mesh type="obj">
+    <string name="filename" value="unit.obj"/>
+    <transform name="toWorld">
+      <scale value="3e38"/>
+      <scale value="3e38"/>
+    </transform>
+  </mesh>
+</scene>

@@ -1,0 +1,14 @@
+<?xml version="1.0"?>
+<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <integer name="width" value="4"/>
+    <integer name="height" value="4"/>
+  </camera>
+  <mesh type="obj">
+    <string name="filename" value="tri.obj"/>
+    <bsdf type="microfacet">
+      <color name="kd" value="-0.5 0.2 0.2"/>
+    </bsdf>
+  </mesh>
+</scene>

@@ -1,0 +1,7 @@
+<?xml version="1.0"?>
+<scene>
+  <camera type="perspective">
+    <integer name="width" value="4"/>
+    <integer name="height" value="4"/>
+  </camera>
+</scene>

@@ -1,0 +1,2 @@
+This is a scene, honest.
+width = 4

@@ -1,0 +1,15 @@
+<?xml version="1.0"?>
+<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <integer name="width" value="4"/>
+    <integer name="height" value="4"/>
+  </camera>
+  <mesh type="obj">
+    <string name="filename" value="tri.obj"/>
+    <emitter type="point">
+      <point name="position" value="0 1 0"/>
+      <color name="power" value="1"/>
+    </emitter>
+  </mesh>
+</scene>

@@ -1,0 +1,11 @@
+<?xml version="1.0"?>
+<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <integer name="width" value="4"/>
+    <integer name="height" value="4"/>
+    <transform name="toWorld">
+      <scale value="1 0 1"/>
+    </transform>
+  </camera>
+</scene>

@@ -1,0 +1,3 @@
+<test type="chi2test">
+  <bsdf type="diffuse"/>
+</test>

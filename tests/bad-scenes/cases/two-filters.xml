@@ -1,0 +1,10 @@
+<?xml version="1.0"?>
+<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <integer name="width" value="4"/>
+    <integer name="height" value="4"/>
+    <rfilter type="box"/>
+    <rfilter type="tent"/>
+  </camera>
+</scene>

@@ -1,0 +1,3 @@
+<nori>
+  <camera/>
+</nori>
