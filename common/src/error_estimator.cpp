@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "tessera/error.h"
@@ -124,6 +125,117 @@ double ErrorEstimator::tileRelMSE(const Rect& r) const {
             s += e;
         }
     return s / double(c.area());
+}
+
+namespace {
+
+// Native-endian, fixed-width: checkpoints are read back by the same build on the same host.
+class Writer {
+public:
+    template <class T>
+    void pod(const T& v) {
+        out.append(reinterpret_cast<const char*>(&v), sizeof(T));
+    }
+    template <class T>
+    void vec(const std::vector<T>& v) {
+        pod(uint64_t(v.size()));
+        out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+    }
+    std::string out;
+};
+
+class Reader {
+public:
+    explicit Reader(const std::string& s) : s_(s) {}
+    template <class T>
+    T pod() {
+        T v;
+        need(sizeof(T));
+        std::memcpy(&v, s_.data() + off_, sizeof(T));
+        off_ += sizeof(T);
+        return v;
+    }
+    template <class T>
+    void vec(std::vector<T>& v, size_t expected) {
+        auto n = pod<uint64_t>();
+        if (n != expected) throwError("estimator state: an array of {} where {} are due", n, expected);
+        need(n * sizeof(T));
+        v.resize(n);
+        std::memcpy(v.data(), s_.data() + off_, n * sizeof(T));
+        off_ += n * sizeof(T);
+    }
+    bool atEnd() const { return off_ == s_.size(); }
+
+private:
+    void need(size_t n) const {
+        if (s_.size() - off_ < n) throwError("estimator state is truncated");
+    }
+    const std::string& s_;
+    size_t off_ = 0;
+};
+
+constexpr uint32_t kMagic = 0x45455354;  // "TSEE"
+constexpr uint32_t kVersion = 1;
+
+void putRect(Writer& w, const Rect& r) {
+    w.pod(int32_t(r.x0)), w.pod(int32_t(r.y0)), w.pod(int32_t(r.x1)), w.pod(int32_t(r.y1));
+}
+Rect getRect(Reader& r) {
+    Rect x;
+    x.x0 = r.pod<int32_t>(), x.y0 = r.pod<int32_t>(), x.x1 = r.pod<int32_t>(),
+    x.y1 = r.pod<int32_t>();
+    return x;
+}
+
+}  // namespace
+
+std::string ErrorEstimator::save() const {
+    Writer w;
+    w.pod(kMagic), w.pod(kVersion);
+    w.pod(int32_t(width())), w.pod(int32_t(height()));
+    w.pod(uint64_t(acc_.invalidSamples()));
+    w.vec(acc_.sums()), w.vec(acc_.counts());
+    w.vec(own_), w.vec(passes_), w.vec(norm_);
+    w.pod(uint64_t(tiles_.size()));
+    for (const TileSums& t : tiles_) {
+        putRect(w, t.tile), putRect(w, t.region);
+        w.pod(t.spp);
+        w.vec(t.rgbw);
+    }
+    return std::move(w.out);
+}
+
+void ErrorEstimator::load(const std::string& bytes) {
+    Reader r(bytes);
+    if (r.pod<uint32_t>() != kMagic) throwError("not an estimator state");
+    if (uint32_t v = r.pod<uint32_t>(); v != kVersion)
+        throwError("estimator state of version {}, this build reads {}", v, kVersion);
+    int w = r.pod<int32_t>(), h = r.pod<int32_t>();
+    if (w <= 0 || h <= 0 || w > 65536 || h > 65536) throwError("estimator state of a bad size");
+    reset(w, h);
+    const size_t px = size_t(w) * size_t(h);
+    acc_.setInvalidSamples(r.pod<uint64_t>());
+    r.vec(acc_.sums(), px * 4);
+    r.vec(acc_.counts(), px);
+    r.vec(own_, px * kOwn);
+    r.vec(passes_, px);
+    r.vec(norm_, px * 5);
+    auto n = r.pod<uint64_t>();
+    if (n > px) throwError("estimator state with {} tiles for {} pixels", n, px);
+    const Rect image{0, 0, w, h};
+    for (uint64_t i = 0; i < n; ++i) {
+        TileSums t;
+        t.tile = getRect(r);
+        t.region = getRect(r);
+        if (t.tile.empty() || !image.contains(t.region) || !t.region.contains(t.tile))
+            throwError("estimator state with a bad tile rectangle");
+        t.spp = r.pod<uint64_t>();
+        r.vec(t.rgbw, size_t(t.region.area()) * 4);
+        if (!tileIndex_.try_emplace({t.tile.x0, t.tile.y0}, tiles_.size()).second)
+            throwError("estimator state with a tile twice");
+        tiles_.push_back(std::move(t));
+    }
+    if (!r.atEnd()) throwError("estimator state has trailing bytes");
 }
 
 }  // namespace tessera

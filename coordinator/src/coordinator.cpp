@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -42,11 +44,28 @@ std::string readWhole(const fs::path& p) {
 
 Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store)
     : opts_(std::move(opts)), store_(std::move(store)), blobs_(opts_.stateDir / "blobs"),
-      resultsDir_(opts_.stateDir / "results"), tmpDir_(opts_.stateDir / "tmp") {
+      resultsDir_(opts_.stateDir / "results"), tmpDir_(opts_.stateDir / "tmp"),
+      jobsDir_(opts_.stateDir / "jobs") {
     fs::create_directories(resultsDir_);
     fs::create_directories(tmpDir_);
+    fs::create_directories(jobsDir_);
     std::random_device rd;
     instance_ = fmt::format("{:04x}", rd() & 0xffff);
+    recover();
+    checkpointer_ = std::thread([this] {
+        std::unique_lock<std::mutex> lk(mu_);
+        while (!stopping_) {
+            stopCv_.wait_for(lk, std::chrono::milliseconds(500));
+            if (stopping_) break;
+            lk.unlock();
+            try {
+                checkpointDue(false);
+            } catch (const std::exception& e) {
+                spdlog::error("event=checkpoint-failed error=\"{}\"", e.what());
+            }
+            lk.lock();
+        }
+    });
     reaper_ = std::thread([this] {
         auto period = std::max(std::chrono::milliseconds(20), opts_.leaseTtl / 10);
         std::unique_lock<std::mutex> lk(mu_);
@@ -63,6 +82,7 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
 Coordinator::~Coordinator() {
     shutdown();
     if (reaper_.joinable()) reaper_.join();
+    if (checkpointer_.joinable()) checkpointer_.join();
 }
 
 void Coordinator::shutdown() {
@@ -70,6 +90,7 @@ void Coordinator::shutdown() {
     stopping_ = true;
     workCv_.notify_all();
     eventCv_.notify_all();
+    stopCv_.notify_all();
 }
 
 Coordinator::Job* Coordinator::findJob(const std::string& id) {
@@ -114,41 +135,29 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
     }
 
     auto job = std::make_unique<Job>();
+    if (spec.name().empty()) spec.set_name(fs::path(spec.manifest().scene().path()).filename());
+    job->rec.spec = std::move(spec);
     try {
-        job->tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
-        job->passes = makePasses(spec.spp(), spec.pass_spp());
+        setupUnits(*job, opts_.maxUnitsPerJob);
     } catch (const Error& e) {
         return Status(StatusCode::INVALID_ARGUMENT, e.what());
     }
-    uint64_t nUnits = uint64_t(job->tiles.size()) * job->passes.size();
-    if (nUnits > opts_.maxUnitsPerJob)
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      fmt::format("the job would have {} units (limit {}): use larger tiles or "
-                                  "passes",
-                                  nUnits, opts_.maxUnitsPerJob));
-    if (spec.name().empty()) spec.set_name(fs::path(spec.manifest().scene().path()).filename());
-    job->units.resize(nUnits);
-    job->passDone.assign(job->passes.size(), 0);
-    job->estimator.reset(spec.width(), spec.height());
-    const auto nTiles = uint32_t(job->tiles.size()), nPasses = uint32_t(job->passes.size());
-    job->adaptive = spec.target_error() > 0;
-    // Below two passes a tile has no error estimate; four make it trustworthy (the estimate
-    // is validated from four passes on, see tests/convergence).
-    job->minPasses = std::min(nPasses, spec.min_passes() ? std::max(2u, spec.min_passes()) : 4u);
-    uint32_t initialPasses = job->adaptive ? job->minPasses : nPasses;
+    const uint32_t nTiles = uint32_t(job->tiles.size());
+    uint32_t initialPasses = job->adaptive ? job->minPasses : uint32_t(job->passes.size());
     for (uint32_t u = 0; u < initialPasses * nTiles; ++u) job->pending.insert({0.0, u});
-    if (job->adaptive) {
-        job->tileScheduled.assign(nTiles, initialPasses);
-        job->tileMerged.assign(nTiles, 0);
-        job->tileError.assign(nTiles, INFINITY);
-    }
+    if (job->adaptive) job->tileScheduled.assign(nTiles, initialPasses);
 
     std::lock_guard<std::mutex> g(mu_);
     job->order = nextJob_++;
+    job->rec.seq = job->order;
     job->rec.id = fmt::format("job-{}-{}", instance_, job->order);
-    job->rec.spec = std::move(spec);
     job->rec.submittedUnix = farm::nowUnix();
     *jobId = job->rec.id;
+    try {
+        job->journal = std::make_unique<Journal>(jobDir(job->rec.id), opts_.fsync);
+    } catch (const Error& e) {
+        return Status(StatusCode::INTERNAL, e.what());
+    }
     Job& j = *job;
     jobs_[j.rec.id] = std::move(job);
     spdlog::info("job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} priority={}",
@@ -157,6 +166,29 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
     setState(j, v1::JOB_STATE_QUEUED, "submitted");
     workCv_.notify_all();
     return Status::OK;
+}
+
+void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
+    const v1::JobSpec& spec = j.rec.spec;
+    j.tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
+    j.passes = makePasses(spec.spp(), spec.pass_spp());
+    uint64_t nUnits = uint64_t(j.tiles.size()) * j.passes.size();
+    if (nUnits > maxUnits)
+        throwError("the job would have {} units (limit {}): use larger tiles or passes", nUnits,
+                   maxUnits);
+    j.units.assign(nUnits, Unit{});
+    j.passDone.assign(j.passes.size(), 0);
+    j.estimator.reset(spec.width(), spec.height());
+    const auto nTiles = uint32_t(j.tiles.size()), nPasses = uint32_t(j.passes.size());
+    j.adaptive = spec.target_error() > 0;
+    // Below two passes a tile has no error estimate; four make it trustworthy (the estimate
+    // is validated from four passes on, see tests/convergence).
+    j.minPasses = std::min(nPasses, spec.min_passes() ? std::max(2u, spec.min_passes()) : 4u);
+    if (j.adaptive) {
+        j.tileScheduled.assign(nTiles, 0);
+        j.tileMerged.assign(nTiles, 0);
+        j.tileError.assign(nTiles, INFINITY);
+    }
 }
 
 void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
@@ -178,12 +210,14 @@ void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
     o->set_passes_done(j.passesDone);
     o->set_spp_reached(j.passesDone ? j.passes[j.passesDone - 1].end : 0);
     o->set_error(j.rec.error);
-    o->set_duplicates_dropped(j.duplicates);
-    o->set_failed_attempts(j.failedAttempts);
-    o->set_invalid_samples(acc(j).invalidSamples());
+    o->set_duplicates_dropped(j.rec.duplicates);
+    o->set_failed_attempts(j.rec.failedAttempts);
+    // A finished job's buffer is gone: its record keeps the totals.
+    const bool buffer = acc(j).width() > 0;
+    o->set_invalid_samples(buffer ? acc(j).invalidSamples() : j.rec.invalidSamples);
     o->set_error_estimate(j.errorEstimate);
     o->set_target_error(s.target_error());
-    o->set_samples_total(acc(j).totalSamples());
+    o->set_samples_total(buffer ? acc(j).totalSamples() : j.rec.samplesTotal);
     uint64_t sppMax = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
     for (uint32_t m : j.tileMerged) sppMax = std::max(sppMax, m ? j.passes[m - 1].end : 0);
     o->set_spp_max_reached(sppMax);
@@ -232,6 +266,35 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
     spdlog::info("job={} event=state state={} {}", j.rec.id, farm::stateName(s), message);
     pushEvent(j, v1::EVENT_KIND_STATE, message);
     persist(j);
+    if (farm::isTerminal(s)) {
+        // The record above is final: the journal and checkpoint have nothing left to protect.
+        j.journal.reset();
+        if (!j.checkpointing) {
+            std::error_code ec;
+            fs::remove_all(jobDir(j.rec.id), ec);
+        }
+        // A done job is served from its result files; a failed or cancelled one keeps its
+        // buffer for `fetch --partial` until the coordinator restarts.
+        if (s == v1::JOB_STATE_DONE) j.estimator = ErrorEstimator();
+    }
+}
+
+void Coordinator::persist(Job& j) {
+    if (acc(j).width() > 0) {
+        j.rec.invalidSamples = acc(j).invalidSamples();
+        j.rec.samplesTotal = acc(j).totalSamples();
+    }
+    j.rec.errorEstimate = j.errorEstimate;
+    if (j.rec.state == v1::JOB_STATE_RUNNING)
+        j.rec.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+    else if (farm::isTerminal(j.rec.state))
+        j.rec.renderSeconds = j.renderSeconds;
+    try {
+        store_->saveJob(j.rec);
+    } catch (const Error& e) {
+        // The job goes on in memory; its record is retried at the next save.
+        spdlog::error("job={} event=store-failed error=\"{}\"", j.rec.id, e.what());
+    }
 }
 
 Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
@@ -343,6 +406,10 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
                           fmt::format("job {} is {}; ask for the partial image instead", id,
                                       farm::stateName(j->rec.state)));
         *final = false;
+        if (acc(*j).width() == 0)
+            return Status(StatusCode::FAILED_PRECONDITION,
+                          fmt::format("job {} is {} and its buffer was not kept across a restart",
+                                      id, farm::stateName(j->rec.state)));
         img = image(*j);
         meta = metadata(*j);
         meta["tessera.partial"] = "1";
@@ -413,8 +480,8 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
     for (auto& [id, jp] : jobs_) {
         Job& j = *jp;
         if (farm::isTerminal(j.rec.state) || j.pending.empty()) continue;
-        auto f = j.workerFailures.find(workerId);
-        if (f != j.workerFailures.end() && f->second >= opts_.blocklistAfter) continue;
+        auto f = j.rec.workerFailures.find(workerId);
+        if (f != j.rec.workerFailures.end() && f->second >= opts_.blocklistAfter) continue;
         if (!best) {
             best = &j;
             continue;
@@ -535,8 +602,13 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
                            const std::string& msg) {
     Unit& unit = j.units[u];
     ++unit.attempts;
-    ++j.failedAttempts;
-    int wf = ++j.workerFailures[workerId];
+    ++j.rec.failedAttempts;
+    int wf = ++j.rec.workerFailures[workerId];
+    try {
+        store_->saveUnitAttempts(j.rec.id, u, unit.attempts);
+    } catch (const Error& e) {
+        spdlog::error("job={} event=store-failed error=\"{}\"", j.rec.id, e.what());
+    }
     if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.failed;
     const uint32_t tileIdx = u % uint32_t(j.tiles.size()), pass = u / uint32_t(j.tiles.size());
     spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
@@ -553,6 +625,7 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
     } else {
         unit.state = UnitState::Pending;
         j.pending.insert({unit.key, u});
+        persist(j);
         workCv_.notify_all();
     }
 }
@@ -578,7 +651,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         auto it = leases_.find(lid);
         if (it == leases_.end() || it->second.workerId != req.worker_id()) {
             Job* j = findJob(lj->second);
-            if (j && req.has_tile_exr()) ++j->duplicates;
+            if (j && req.has_tile_exr()) ++j->rec.duplicates;
             completedLeases_.insert(lid);
             spdlog::info("job={} worker={} lease={} event=late-result dropped", lj->second,
                          req.worker_id(), lid);
@@ -610,11 +683,11 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         bad = e.what();
     }
 
-    std::lock_guard<std::mutex> g(mu_);
+    std::unique_lock<std::mutex> lk(mu_);
     auto it = leases_.find(lid);
     Job* jp = findJob(jobId);
     if (it == leases_.end() || !jp) {
-        if (jp) ++jp->duplicates;
+        if (jp) ++jp->rec.duplicates;
         completedLeases_.insert(lid);
         out->set_merged(false);
         out->set_note("lease expired or revoked while decoding: result dropped");
@@ -624,33 +697,80 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     leases_.erase(it);
     completedLeases_.insert(lid);
     --j.leased;
-    const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
-    if (bad.empty()) {
-        const Rect& want = j.tiles[tileIdx];
-        if (tile.imageWidth != j.rec.spec.width() || tile.imageHeight != j.rec.spec.height())
-            bad = fmt::format("tile is of a {}x{} image, the job's is {}x{}", tile.imageWidth,
-                              tile.imageHeight, j.rec.spec.width(), j.rec.spec.height());
-        else if (!(tile.tile == want))
-            bad = "tile rectangle does not match the unit";
-        else if (tile.sampleBegin != j.passes[pass].begin || tile.sampleEnd != j.passes[pass].end)
-            bad = "tile sample range does not match the unit";
-    }
+    if (bad.empty()) bad = checkTile(j, unit, tile);
     if (!bad.empty()) {
         failUnit(j, unit, req.worker_id(), "bad tile result: " + bad);
         out->set_merged(false);
         out->set_note(bad);
         return Status::OK;
     }
-    if (j.units[unit].state == UnitState::Done || farm::isTerminal(j.rec.state)) {
-        ++j.duplicates;
+    if (j.units[unit].state == UnitState::Done || j.units[unit].state == UnitState::Merging ||
+        farm::isTerminal(j.rec.state)) {
+        ++j.rec.duplicates;
         out->set_merged(false);
         out->set_note("unit already merged: dropped");
         return Status::OK;
     }
+
+    // Durable before acknowledged: the journal record is synced (outside the lock, so that
+    // one fsync can cover several merges) before the tile is merged and the worker told.
+    j.units[unit].state = UnitState::Merging;
+    j.inflight[unit] = &req.tile_exr();
+    Journal* journal = j.journal.get();
+    std::string ioError;
+    try {
+        journal->append(unit, req.tile_exr());
+        lk.unlock();
+        journal->sync();
+        lk.lock();
+    } catch (const Error& e) {
+        if (!lk.owns_lock()) lk.lock();
+        ioError = e.what();
+    }
+    j.inflight.erase(unit);
+    if (!ioError.empty()) {
+        spdlog::error("job={} unit={} event=journal-failed error=\"{}\"", j.rec.id, unit, ioError);
+        if (!farm::isTerminal(j.rec.state)) queueUnit(j, unit, j.units[unit].key);
+        workCv_.notify_all();
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("the coordinator cannot record the result: {}", ioError));
+    }
+    if (farm::isTerminal(j.rec.state)) {
+        ++j.rec.duplicates;
+        out->set_merged(false);
+        out->set_note("the job ended while the result was being recorded: dropped");
+        return Status::OK;
+    }
+    mergeTile(j, unit, tile, req.worker_id());
+    spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
+                  req.worker_id(), lid, j.done, j.units.size());
+    pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", req.worker_id(), int(unit));
+    out->set_merged(true);
+    if (j.pending.empty() && j.leased == 0 && j.inflight.empty()) finish(j);
+    return Status::OK;
+}
+
+std::string Coordinator::checkTile(const Job& j, uint32_t unit, const WeightedTile& tile) const {
+    if (unit >= j.units.size()) return fmt::format("unit {} is not part of the job", unit);
+    const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
+    const Rect& want = j.tiles[tileIdx];
+    if (tile.imageWidth != j.rec.spec.width() || tile.imageHeight != j.rec.spec.height())
+        return fmt::format("tile is of a {}x{} image, the job's is {}x{}", tile.imageWidth,
+                           tile.imageHeight, j.rec.spec.width(), j.rec.spec.height());
+    if (!(tile.tile == want)) return "tile rectangle does not match the unit";
+    if (tile.sampleBegin != j.passes[pass].begin || tile.sampleEnd != j.passes[pass].end)
+        return "tile sample range does not match the unit";
+    return {};
+}
+
+void Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
+                            const std::string& workerId) {
+    const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
     j.units[unit].state = UnitState::Done;
     ++j.done;
     ++j.passDone[pass];
-    if (auto w = workers_.find(req.worker_id()); w != workers_.end()) ++w->second.done;
+    ++j.mergedSinceCheckpoint;
+    if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.done;
     bool passAdvanced = false;
     while (j.passesDone < j.passes.size() && j.passDone[j.passesDone] == j.tiles.size()) {
         ++j.passesDone;
@@ -663,27 +783,23 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         double e = j.estimator.estimatedRelMSE();
         j.errorEstimate = std::isnan(e) ? -1.0 : e;
     }
-    spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
-                  req.worker_id(), lid, j.done, j.units.size());
-    pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", req.worker_id(), int(unit));
-    out->set_merged(true);
-    if (j.pending.empty() && j.leased == 0) {
-        j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-        Image img = image(j);
-        fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
-        try {
-            writeExr(exr.string(), img, metadata(j));
-            writePng(png.string(), img);
-            j.rec.resultExr = exr.string();
-            j.rec.resultPng = png.string();
-            setState(j, v1::JOB_STATE_DONE,
-                     fmt::format("{} units merged, {} duplicates dropped", j.done, j.duplicates));
-        } catch (const std::exception& e) {
-            j.rec.error = fmt::format("cannot write the result: {}", e.what());
-            setState(j, v1::JOB_STATE_FAILED, j.rec.error);
-        }
+}
+
+void Coordinator::finish(Job& j) {
+    j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+    Image img = image(j);
+    fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
+    try {
+        writeExr(exr.string(), img, metadata(j));
+        writePng(png.string(), img);
+        j.rec.resultExr = exr.string();
+        j.rec.resultPng = png.string();
+        setState(j, v1::JOB_STATE_DONE,
+                 fmt::format("{} units merged, {} duplicates dropped", j.done, j.rec.duplicates));
+    } catch (const std::exception& e) {
+        j.rec.error = fmt::format("cannot write the result: {}", e.what());
+        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
     }
-    return Status::OK;
 }
 
 void Coordinator::queueUnit(Job& j, uint32_t u, double key) {
@@ -693,12 +809,16 @@ void Coordinator::queueUnit(Job& j, uint32_t u, double key) {
 }
 
 void Coordinator::refine(Job& j, uint32_t tile) {
-    const uint32_t nTiles = uint32_t(j.tiles.size()), nPasses = uint32_t(j.passes.size());
     ++j.tileMerged[tile];
     // Only this tile's own pixels changed much; its neighbours' estimates move a little with
     // its border splats and are refreshed at their own next merge.
     double e = j.estimator.tileRelMSE(j.tiles[tile]);
     j.tileError[tile] = std::isnan(e) ? INFINITY : e;
+    scheduleRefinement(j);
+}
+
+void Coordinator::scheduleRefinement(Job& j) {
+    const uint32_t nTiles = uint32_t(j.tiles.size()), nPasses = uint32_t(j.passes.size());
     for (uint32_t m : j.tileMerged)
         if (m < j.minPasses) return;  // targets need every tile's error
 
@@ -738,6 +858,221 @@ Image Coordinator::image(const Job& j) const {
     // keeps tile edges unbiased; a uniform job keeps the plain merge, bit-identical to a
     // local render.
     return j.adaptive ? j.estimator.resolve() : acc(j).resolve();
+}
+
+// ---- durability ------------------------------------------------------------------------
+
+namespace {
+
+constexpr uint32_t kCheckpointMagic = 0x4b435354;  // "TSCK"
+constexpr uint32_t kCheckpointVersion = 1;
+
+}  // namespace
+
+void Coordinator::blobStored(const Digest& d) {
+    try {
+        store_->saveBlob(d, farm::nowUnix());
+    } catch (const Error& e) {
+        spdlog::error("event=store-failed blob={} error=\"{}\"", d.str(), e.what());
+    }
+}
+
+Coordinator::Snapshot Coordinator::snapshot(Job& j) {
+    Snapshot s;
+    s.job = &j;
+    const uint32_t n = uint32_t(j.units.size());
+    s.bytes.resize(12 + (n + 7) / 8);
+    auto put32 = [&](size_t off, uint32_t v) { std::memcpy(&s.bytes[off], &v, 4); };
+    put32(0, kCheckpointMagic);
+    put32(4, kCheckpointVersion);
+    put32(8, n);
+    for (uint32_t u = 0; u < n; ++u)
+        if (j.units[u].state == UnitState::Done) s.bytes[12 + u / 8] |= char(1 << (u % 8));
+    s.bytes += j.estimator.save();
+    // Results synced to the old journal but not merged yet are not in this snapshot: the new
+    // journal carries them, so the old files can go once the checkpoint is in place.
+    std::vector<std::pair<uint32_t, const std::string*>> carry(j.inflight.begin(),
+                                                               j.inflight.end());
+    s.obsolete = j.journal->rotate(carry);
+    j.lastCheckpoint = Clock::now();
+    j.mergedSinceCheckpoint = 0;
+    j.checkpointing = true;
+    persist(j);
+    return s;
+}
+
+void Coordinator::writeCheckpoint(Snapshot& s) {
+    Job& j = *s.job;
+    std::string error;
+    try {
+        Journal::writeCheckpoint(jobDir(j.rec.id), s.bytes, opts_.fsync);
+    } catch (const std::exception& e) {
+        error = e.what();
+    }
+    std::lock_guard<std::mutex> g(mu_);
+    j.checkpointing = false;
+    if (!error.empty()) {
+        // The old journals stay, so nothing is lost; the next checkpoint tries again.
+        spdlog::error("job={} event=checkpoint-failed error=\"{}\"", j.rec.id, error);
+        return;
+    }
+    if (j.journal) {
+        j.journal->retire(s.obsolete);
+    } else if (farm::isTerminal(j.rec.state)) {
+        std::error_code ec;
+        fs::remove_all(jobDir(j.rec.id), ec);
+    }
+    spdlog::debug("job={} event=checkpoint bytes={}", j.rec.id, s.bytes.size());
+}
+
+void Coordinator::checkpointDue(bool all) {
+    std::vector<Snapshot> todo;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        auto now = Clock::now();
+        for (auto& [id, jp] : jobs_) {
+            Job& j = *jp;
+            if (farm::isTerminal(j.rec.state) || !j.journal || j.checkpointing ||
+                j.mergedSinceCheckpoint == 0)
+                continue;
+            if (all || now - j.lastCheckpoint >= opts_.checkpointEvery ||
+                j.journal->bytesSinceRotate() >= opts_.checkpointJournalBytes)
+                todo.push_back(snapshot(j));
+        }
+    }
+    for (Snapshot& s : todo) writeCheckpoint(s);
+}
+
+void Coordinator::flush() { checkpointDue(true); }
+
+void Coordinator::recover() {
+    std::vector<JobRecord> recs = store_->loadJobs();
+    for (JobRecord& r : recs) {
+        auto job = std::make_unique<Job>();
+        Job& j = *job;
+        j.rec = std::move(r);
+        j.order = j.rec.seq;
+        nextJob_ = std::max(nextJob_, j.order + 1);
+        try {
+            setupUnits(j, std::numeric_limits<uint64_t>::max());
+        } catch (const Error& e) {
+            spdlog::error("job={} event=unrecoverable error=\"{}\"", j.rec.id, e.what());
+            continue;
+        }
+        j.renderSeconds = j.rec.renderSeconds;
+        j.errorEstimate = j.rec.errorEstimate;
+        if (farm::isTerminal(j.rec.state)) {
+            // Listed with its record; its units count as they ended.
+            j.estimator = ErrorEstimator();
+            if (j.rec.state == v1::JOB_STATE_DONE) j.done = uint32_t(j.units.size());
+            jobs_[j.rec.id] = std::move(job);
+            continue;
+        }
+        try {
+            resume(j);
+        } catch (const std::exception& e) {
+            j.rec.error = fmt::format("cannot resume after a restart: {}", e.what());
+            spdlog::error("job={} event=resume-failed error=\"{}\"", j.rec.id, e.what());
+            jobs_[j.rec.id] = std::move(job);
+            setState(*jobs_[j.rec.id], v1::JOB_STATE_FAILED, jobs_[j.rec.id]->rec.error);
+            continue;
+        }
+        Job* jp = job.get();
+        jobs_[j.rec.id] = std::move(job);
+        if (jp->pending.empty() && jp->leased == 0) finish(*jp);
+    }
+}
+
+void Coordinator::resume(Job& j) {
+    const fs::path dir = jobDir(j.rec.id);
+    const uint32_t n = uint32_t(j.units.size()), nTiles = uint32_t(j.tiles.size());
+    uint32_t fromCheckpoint = 0;
+    std::string cp = Journal::readCheckpoint(dir);
+    if (!cp.empty()) {
+        uint32_t magic = 0, version = 0, units = 0;
+        if (cp.size() >= 12) {
+            std::memcpy(&magic, &cp[0], 4);
+            std::memcpy(&version, &cp[4], 4);
+            std::memcpy(&units, &cp[8], 4);
+        }
+        if (magic != kCheckpointMagic || version != kCheckpointVersion || units != n ||
+            cp.size() < 12 + (n + 7) / 8)
+            throwError("{} is not a checkpoint of this job", (dir / "checkpoint.bin").string());
+        j.estimator.load(cp.substr(12 + (n + 7) / 8));
+        if (j.estimator.width() != j.rec.spec.width() || j.estimator.height() != j.rec.spec.height())
+            throwError("the checkpoint is of another image size");
+        for (uint32_t u = 0; u < n; ++u)
+            if (cp[12 + u / 8] & char(1 << (u % 8))) {
+                j.units[u].state = UnitState::Done;
+                ++fromCheckpoint;
+            }
+    }
+    uint32_t replayed = 0, skipped = 0;
+    size_t torn = Journal::replay(dir, [&](uint32_t u, std::string bytes) {
+        if (u >= n || j.units[u].state == UnitState::Done) {
+            ++skipped;  // also the carried copies of records the checkpoint already holds
+            return;
+        }
+        WeightedTile t;
+        try {
+            t = decodeTileExr(bytes);
+        } catch (const Error& e) {
+            spdlog::warn("job={} unit={} event=journal-record-dropped error=\"{}\"", j.rec.id, u,
+                         e.what());
+            return;
+        }
+        if (std::string bad = checkTile(j, u, t); !bad.empty()) {
+            spdlog::warn("job={} unit={} event=journal-record-dropped error=\"{}\"", j.rec.id, u, bad);
+            return;
+        }
+        j.estimator.add(t);
+        j.units[u].state = UnitState::Done;
+        ++replayed;
+        spdlog::debug("job={} unit={} event=replayed", j.rec.id, u);
+    });
+    // Counters, passes and (target-error jobs) per-tile progress from the merged set.
+    for (uint32_t u = 0; u < n; ++u) {
+        if (j.units[u].state != UnitState::Done) continue;
+        ++j.done;
+        ++j.passDone[u / nTiles];
+        if (j.adaptive) ++j.tileMerged[u % nTiles];
+    }
+    while (j.passesDone < j.passes.size() && j.passDone[j.passesDone] == nTiles) ++j.passesDone;
+    for (auto& [u, a] : store_->loadUnitAttempts(j.rec.id))
+        if (u < n) j.units[u].attempts = a;
+    if (!j.adaptive) {
+        for (uint32_t u = 0; u < n; ++u)
+            if (j.units[u].state != UnitState::Done) j.pending.insert({0.0, u});
+        if (j.passesDone >= 2) {
+            double e = j.estimator.estimatedRelMSE();
+            j.errorEstimate = std::isnan(e) ? -1.0 : e;
+        }
+    } else {
+        // Every tile gets back the passes it was given below its highest merged one (units in
+        // flight at the crash), and at least the minimum; the targets then decide the rest.
+        for (uint32_t t = 0; t < nTiles; ++t) {
+            uint32_t upTo = j.minPasses;
+            for (uint32_t p = 0; p < j.passes.size(); ++p)
+                if (j.units[p * nTiles + t].state == UnitState::Done) upTo = std::max(upTo, p + 1);
+            for (uint32_t p = 0; p < upTo; ++p)
+                if (j.units[p * nTiles + t].state != UnitState::Done)
+                    queueUnit(j, p * nTiles + t, 0.0);
+            j.tileScheduled[t] = upTo;
+            double e = j.estimator.tileRelMSE(j.tiles[t]);
+            j.tileError[t] = std::isnan(e) ? INFINITY : e;
+        }
+        scheduleRefinement(j);
+    }
+    j.journal = std::make_unique<Journal>(dir, opts_.fsync);
+    j.mergedSinceCheckpoint = replayed;  // folds the replayed journals at the next checkpoint
+    j.lastCheckpoint = Clock::now() - opts_.checkpointEvery;
+    j.startedSteady = Clock::now() - std::chrono::duration_cast<Clock::duration>(
+                                         std::chrono::duration<double>(j.rec.renderSeconds));
+    spdlog::info("job={} event=resumed state={} merged={} from_checkpoint={} replayed={} "
+                 "skipped={} torn={} pending={}",
+                 j.rec.id, farm::stateName(j.rec.state), j.done, fromCheckpoint, replayed, skipped,
+                 torn, j.pending.size());
+    pushEvent(j, v1::EVENT_KIND_STATE, "resumed after a coordinator restart");
 }
 
 }  // namespace tessera::coord

@@ -19,12 +19,14 @@
 #include <thread>
 #include <vector>
 
+#include "journal.h"
 #include "store.h"
 #include "tessera/accumulator.h"
 #include "tessera/error_estimator.h"
 #include "tessera/image.h"
 #include "tessera/farm.h"
 #include "tessera/tiling.h"
+#include "tessera/weighted_tile.h"
 #include "tessera/v1/client.pb.h"
 #include "tessera/v1/worker.pb.h"
 
@@ -36,15 +38,25 @@ struct CoordinatorOptions {
     int maxAttempts = 3;     // failures of one unit before the job fails
     int blocklistAfter = 3;  // failed units of a job before a worker gets no more of it
     uint64_t maxUnitsPerJob = 4'000'000;
+    // A running job's buffer is checkpointed this often (when it changed), or sooner once
+    // its journal holds this many bytes; the journal makes every merge durable meanwhile.
+    std::chrono::milliseconds checkpointEvery{30000};
+    uint64_t checkpointJournalBytes = uint64_t(256) << 20;
+    bool fsync = true;  // off only in benchmarks that measure the merge itself
 };
 
 class Coordinator {
 public:
     using Clock = std::chrono::steady_clock;
 
+    // Resumes every job the store knows that had not finished (see docs/farm.md, "State").
     Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store);
     ~Coordinator();
     void shutdown();  // wakes every waiter; long polls return empty
+    // Checkpoints every running job now (SIGTERM: nothing to replay at the next start).
+    void flush();
+    // The blob index in the store (called once a blob is on disk).
+    void blobStored(const Digest& d);
 
     farm::BlobDir& blobs() { return blobs_; }
     const CoordinatorOptions& options() const { return opts_; }
@@ -74,7 +86,8 @@ public:
     void expireLeases();
 
 private:
-    enum class UnitState { Pending, Leased, Done };
+    // Merging: its journal record is being synced; the result is not acknowledged yet.
+    enum class UnitState { Pending, Leased, Merging, Done };
     struct Unit {
         UnitState state = UnitState::Pending;
         int attempts = 0;  // failed attempts
@@ -91,8 +104,7 @@ private:
         // order; target-error jobs give refinement passes key −(error / target), worst first.
         std::set<std::pair<double, uint32_t>> pending;
         std::vector<uint32_t> passDone;
-        uint32_t done = 0, leased = 0, duplicates = 0, failedAttempts = 0;
-        std::map<std::string, int> workerFailures;
+        uint32_t done = 0, leased = 0;
         Clock::time_point startedSteady{};
         double renderSeconds = 0;
         uint32_t passesDone = 0;
@@ -107,6 +119,13 @@ private:
         std::vector<uint32_t> tileScheduled, tileMerged;
         std::vector<double> tileError;
         std::vector<v1::WatchJobReply> events;
+        // Durability of the merges (journal.h): the unit results appended to the journal but
+        // not merged yet (pointers into the requests being served), and checkpoint state.
+        std::unique_ptr<Journal> journal;
+        std::map<uint32_t, const std::string*> inflight;
+        Clock::time_point lastCheckpoint{};
+        uint32_t mergedSinceCheckpoint = 0;
+        bool checkpointing = false;
     };
     struct Lease {
         std::string id, jobId, workerId;
@@ -130,19 +149,37 @@ private:
     void queueUnit(Job& j, uint32_t unit, double key);
     // Target-error jobs: after a merge of `tile`, gives passes to the tiles above their target.
     void refine(Job& j, uint32_t tile);
+    void scheduleRefinement(Job& j);
     Image image(const Job& j) const;
     const Accumulator& acc(const Job& j) const { return j.estimator.accumulator(); }
     bool assign(const std::string& workerId, v1::LeaseWorkReply* out);
     Metadata metadata(const Job& j) const;
-    void persist(const Job& j) { store_->saveJob(j.rec); }
+    void persist(Job& j);
+    static void setupUnits(Job& j, uint64_t maxUnits);
+    // Empty when the tile is the result of `unit`, else what is wrong with it.
+    std::string checkTile(const Job& j, uint32_t unit, const WeightedTile& tile) const;
+    void mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
+    std::filesystem::path jobDir(const std::string& id) const { return jobsDir_ / id; }
+    void recover();
+    void resume(Job& j);
+    void finish(Job& j);
+    // Snapshot under the lock; the caller writes it with writeCheckpoint() after unlocking.
+    struct Snapshot {
+        Job* job = nullptr;
+        std::string bytes;
+        std::vector<std::filesystem::path> obsolete;
+    };
+    Snapshot snapshot(Job& j);
+    void writeCheckpoint(Snapshot& s);
+    void checkpointDue(bool all);
 
     CoordinatorOptions opts_;
     std::unique_ptr<StateStore> store_;
     farm::BlobDir blobs_;
-    std::filesystem::path resultsDir_, tmpDir_;
+    std::filesystem::path resultsDir_, tmpDir_, jobsDir_;
 
     std::mutex mu_;
-    std::condition_variable workCv_, eventCv_;
+    std::condition_variable workCv_, eventCv_, stopCv_;
     bool stopping_ = false;
     std::map<std::string, std::unique_ptr<Job>> jobs_;
     std::map<std::string, Lease> leases_;          // active leases
@@ -151,7 +188,7 @@ private:
     std::map<std::string, Worker> workers_;
     uint64_t nextJob_ = 1, nextLease_ = 1, nextWorker_ = 1;
     std::string instance_;  // random prefix so ids from two coordinator runs never collide
-    std::thread reaper_;
+    std::thread reaper_, checkpointer_;
 };
 
 }  // namespace tessera::coord

@@ -5,11 +5,13 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <thread>
 
 #include "auth.h"
 #include "coordinator.h"
+#include "sqlite_store.h"
 #include "tessera/error.h"
 #include "services.h"
 
@@ -54,8 +56,16 @@ int main(int argc, char** argv) {
     int ttlMs = 15000, attempts = 3, blocklist = 3;
     app.add_option("--listen", listen, "Address to listen on (port 0: any free port)")
         ->envname("TESSERA_LISTEN");
-    app.add_option("--state", state, "State folder (blobs, results)")
+    app.add_option("--state", state,
+                   "State folder: tessera.db (jobs, workers, blob index), blobs/, jobs/ "
+                   "(checkpoints and journals of running jobs), results/")
         ->envname("TESSERA_STATE");
+    int checkpointSeconds = 30;
+    app.add_option("--checkpoint-seconds", checkpointSeconds,
+                   "How often a running job's buffer is checkpointed (every merge is journaled "
+                   "in between)")
+        ->check(CLI::Range(1, 86400))
+        ->envname("TESSERA_CHECKPOINT_SECONDS");
     app.add_option("--lease-ttl-ms", ttlMs, "Lease time-to-live without a heartbeat")
         ->check(CLI::Range(50, 3600000))
         ->envname("TESSERA_LEASE_TTL_MS");
@@ -106,9 +116,13 @@ int main(int argc, char** argv) {
         o.leaseTtl = std::chrono::milliseconds(ttlMs);
         o.maxAttempts = attempts;
         o.blocklistAfter = blocklist;
+        o.checkpointEvery = std::chrono::seconds(checkpointSeconds);
         const tessera::coord::Authenticator auth = makeAuthenticator(clientTokenFile,
                                                                      workerTokenFile, listen);
-        tessera::coord::Coordinator coord(o, std::make_unique<tessera::coord::MemoryStateStore>());
+        std::filesystem::create_directories(state);
+        tessera::coord::Coordinator coord(
+            o, std::make_unique<tessera::coord::SqliteStateStore>(std::filesystem::path(state) /
+                                                                  "tessera.db"));
         auto server = tessera::coord::startServer(coord, listen, auth, tls);
         spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={} auth={} tls={}",
                      listen, server->port, state, ttlMs, auth.enabled() ? "tokens" : "off",
@@ -121,9 +135,13 @@ int main(int argc, char** argv) {
         int sig = 0;
         sigwait(&set, &sig);
         spdlog::info("event=stopping signal={}", sig);
+        // Stop taking calls first, then write every running job's checkpoint: the next start
+        // then resumes without replaying journals.
         coord.shutdown();
         server->server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(2));
         server->server->Wait();
+        coord.flush();
+        spdlog::info("event=stopped");
     } catch (const std::exception& e) {
         spdlog::error("event=fatal error={}", e.what());
         return 1;

@@ -49,6 +49,7 @@ Status ClientServiceImpl::UploadBlobs(ServerContext* ctx, grpc::ServerReader<v1:
             total += msg.data().size();
             if (cur->complete()) {
                 cur->commit();
+                c_.blobStored(d);
                 spdlog::info("event=blob-stored digest={}", d.str());
                 *out->add_stored() = msg.digest();
                 cur.reset();

@@ -1,42 +1,57 @@
-// Where the coordinator keeps what must outlive a request. Today the records live in memory
-// (blobs are already files under --state); the interface is what a persistent store (SQLite,
-// issue 7) implements, so the scheduler does not change when it arrives.
+// Where the coordinator keeps what must outlive it: job records (spec, state, counters), unit
+// failure counts, workers and the blob index. The embedded default is SQLite under --state
+// (sqlite_store.h); MemoryStateStore keeps everything in memory for tests and benchmarks.
+// The accumulation buffers are not here: each running job's checkpoint and journal live in
+// files beside the database (journal.h), written far more often than these records.
 #pragma once
 
+#include <cstdint>
+#include <algorithm>
 #include <map>
 #include <mutex>
 #include <string>
 #include <vector>
 
+#include "tessera/digest.h"
 #include "tessera/v1/client.pb.h"
 
 namespace tessera::coord {
 
-// The durable part of a job: what was asked and how far it got. Units, leases and the
-// accumulation buffer are rebuilt or checkpointed separately.
 struct JobRecord {
     std::string id;
+    uint64_t seq = 0;  // submission order
     v1::JobSpec spec;
     v1::JobState state = v1::JOB_STATE_QUEUED;
     std::string error;
     double submittedUnix = 0, startedUnix = 0, finishedUnix = 0;
+    double renderSeconds = 0;          // as of the last save while running; final once done
     std::string resultExr, resultPng;  // paths of the final image, once done
+    uint32_t duplicates = 0, failedAttempts = 0;
+    std::map<std::string, int> workerFailures;  // for the blocklist
+    // Kept for finished jobs, whose buffers are gone.
+    uint64_t invalidSamples = 0, samplesTotal = 0;
+    double errorEstimate = -1;
 };
 
 struct WorkerRecord {
     std::string id, name, version;
     int threads = 0;
     uint64_t memoryBytes = 0;
+    double lastSeenUnix = 0;
 };
 
 class StateStore {
 public:
     virtual ~StateStore() = default;
     virtual void saveJob(const JobRecord& job) = 0;
+    virtual void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) = 0;
     virtual void saveWorker(const WorkerRecord& worker) = 0;
-    // Everything saved so far (for a restart).
+    virtual void saveBlob(const Digest& d, double storedUnix) = 0;
+    // Everything saved so far (for a restart), jobs in submission order.
     virtual std::vector<JobRecord> loadJobs() = 0;
+    virtual std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) = 0;
     virtual std::vector<WorkerRecord> loadWorkers() = 0;
+    virtual uint64_t blobCount() = 0;
 };
 
 // Records in memory only: a restart forgets the jobs (the blobs stay on disk).
@@ -46,15 +61,28 @@ public:
         std::lock_guard<std::mutex> g(mu_);
         jobs_[job.id] = job;
     }
+    void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) override {
+        std::lock_guard<std::mutex> g(mu_);
+        attempts_[jobId][unit] = attempts;
+    }
     void saveWorker(const WorkerRecord& w) override {
         std::lock_guard<std::mutex> g(mu_);
         workers_[w.id] = w;
+    }
+    void saveBlob(const Digest& d, double) override {
+        std::lock_guard<std::mutex> g(mu_);
+        blobs_[d.sha256] = d.size;
     }
     std::vector<JobRecord> loadJobs() override {
         std::lock_guard<std::mutex> g(mu_);
         std::vector<JobRecord> v;
         for (auto& [k, j] : jobs_) v.push_back(j);
+        std::sort(v.begin(), v.end(), [](auto& a, auto& b) { return a.seq < b.seq; });
         return v;
+    }
+    std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) override {
+        std::lock_guard<std::mutex> g(mu_);
+        return attempts_[jobId];
     }
     std::vector<WorkerRecord> loadWorkers() override {
         std::lock_guard<std::mutex> g(mu_);
@@ -62,11 +90,17 @@ public:
         for (auto& [k, w] : workers_) v.push_back(w);
         return v;
     }
+    uint64_t blobCount() override {
+        std::lock_guard<std::mutex> g(mu_);
+        return blobs_.size();
+    }
 
 private:
     std::mutex mu_;
     std::map<std::string, JobRecord> jobs_;
+    std::map<std::string, std::map<uint32_t, int>> attempts_;
     std::map<std::string, WorkerRecord> workers_;
+    std::map<std::string, uint64_t> blobs_;
 };
 
 }  // namespace tessera::coord

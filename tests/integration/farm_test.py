@@ -620,6 +620,95 @@ def case_target_error(f):
     check(j["spp_max_reached"] > j["spp_reached"], "every tile got the same samples")
 
 
+# ---- fault injection (issue 7): kill -9 of workers and of the coordinator ----------------
+
+def log_units(path, job, event):
+    """Unit ids of `event` lines of one job in a coordinator or worker log."""
+    pat = re.compile(r"job=%s unit=(\d+) .*event=%s\b" % (re.escape(job), event))
+    out = []
+    for line in open(path, errors="replace"):
+        m = pat.search(line)
+        if m:
+            out.append(int(m.group(1)))
+    return out
+
+
+def case_worker_kill9_loop(f):
+    # One of two workers is killed with SIGKILL at 10 random moments during one job and
+    # started again each time; the job completes with the image of a fault-free render.
+    import random
+    rnd = random.Random(20261212)
+    f.start_worker("steady", threads=1, delay_ms=100)
+    f.start_worker("victim", threads=1, delay_ms=100)
+    local_render(f, f.path("local.exr"), 32, 17, "--tile", 16, "--pass-spp", 2)
+    job, _ = f.submit(SMALL, "--spp", 32, "--seed", 17, "--tile", 16, "--pass-spp", 2)
+    kills = 0
+    while kills < 10:
+        time.sleep(rnd.uniform(0.1, 0.6))
+        if f.job(job)["state"] == "done":
+            break
+        p = f.workers["victim"][0]
+        p.kill()
+        p.wait(timeout=10)
+        kills += 1
+        f.start_worker("victim", threads=1, delay_ms=100)
+    check(kills == 10, "the job ended after %d kills: make it longer" % kills)
+    f.wait_state(job, ["done"], timeout=120)
+    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    print("10 kills survived; %d late results dropped" % f.job(job)["duplicates_dropped"])
+
+
+def case_coordinator_kill9(f):
+    # SIGKILL to the coordinator mid-job, then a new one on the same state and address: the
+    # job completes with the fault-free image, and no unit the first one had merged (from its
+    # checkpoint or its journal) is merged or rendered again.
+    f.coord_args += ["--checkpoint-seconds", "1"]
+    f.coord.send_signal(signal.SIGTERM)
+    f.coord.wait(timeout=15)
+    f.start_coordinator(f.addr)
+    f.start_worker("w1", threads=1, delay_ms=80)
+    f.start_worker("w2", threads=1, delay_ms=80)
+    local_render(f, f.path("local.exr"), 16, 23, "--tile", 16, "--pass-spp", 2)
+    job, _ = f.submit(SMALL, "--spp", 16, "--seed", 23, "--tile", 16, "--pass-spp", 2)
+    total = f.job(job)["units_total"]
+    # Past the first checkpoint (1 s) and well into the job.
+    wait_until(lambda: f.job(job)["units_done"] >= total // 2, 60, "half of the units")
+    time.sleep(0.3)
+    f.coord.kill()
+    f.coord.wait(timeout=10)
+    before = open(f.coord_log).read().count("\n")
+    f.start_coordinator(f.addr)
+    f.wait_state(job, ["done"], timeout=120)
+    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+
+    lines = open(f.coord_log).read().splitlines(True)
+    first, second = f.path("run1.log"), f.path("run2.log")
+    write(first, "".join(lines[:before]))
+    write(second, "".join(lines[before:]))
+    merged1, merged2 = log_units(first, job, "merged"), log_units(second, job, "merged")
+    replayed = log_units(second, job, "replayed")
+    resumed = [l for l in lines[before:] if "event=resumed" in l and job in l]
+    check(resumed, "the second coordinator did not resume the job")
+    from_checkpoint = int(re.search(r"from_checkpoint=(\d+)", resumed[0]).group(1))
+    check(len(set(merged2)) == len(merged2), "a unit was merged twice after the restart")
+    check(not set(merged2) & (set(merged1) | set(replayed)),
+          "units merged before the crash were merged again: %s" %
+          sorted(set(merged2) & (set(merged1) | set(replayed))))
+    check(from_checkpoint + len(replayed) + len(merged2) == total,
+          "checkpoint %d + replayed %d + merged after %d != %d units" %
+          (from_checkpoint, len(replayed), len(merged2), total))
+    check(from_checkpoint > 0, "no checkpoint was taken before the crash")
+    # Renders: every unit once, plus at most the one each worker held at the crash.
+    renders = sum(len(log_units(l, job, "leased")) for _, l in f.workers.values())
+    check(renders <= total + len(f.workers),
+          "%d renders for %d units with %d workers" % (renders, total, len(f.workers)))
+    print("kill -9 at %d/%d merged: %d from the checkpoint, %d replayed from the journal, "
+          "%d merged after the restart, %d renders in all" %
+          (len(merged1), total, from_checkpoint, len(replayed), len(merged2), renders))
+
+
 NO_START = {"tokens", "open_port_needs_tokens", "tls"}
 
 

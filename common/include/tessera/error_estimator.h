@@ -25,6 +25,7 @@
 
 #include <cstdint>
 #include <map>
+#include <string>
 #include <vector>
 
 #include "tessera/accumulator.h"
@@ -67,6 +68,11 @@ public:
     // The plain merge of everything added (Σ w·L, Σ w, sample counts): for sample counts and
     // checkpoints; its resolve() is biased at the edges between tiles of different counts.
     const Accumulator& accumulator() const { return acc_; }
+
+    // Everything add() has gathered, as bytes (for the coordinator's checkpoints), and back.
+    // load() throws tessera::Error on bytes that are not a whole state of this version.
+    std::string save() const;
+    void load(const std::string& bytes);
 
 private:
     size_t idx(int x, int y) const { return size_t(y) * size_t(acc_.width()) + size_t(x); }

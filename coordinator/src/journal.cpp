@@ -1,0 +1,214 @@
+#include "journal.h"
+
+#include <fcntl.h>
+#include <fmt/format.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "tessera/error.h"
+
+namespace tessera::coord {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr uint32_t kRecordMagic = 0x4a535354;  // "TSSJ"
+
+struct RecordHeader {
+    uint32_t magic, unit;
+    uint64_t length;
+    uint32_t crc;  // of the payload
+    uint32_t headerCrc;  // of the fields above
+};
+
+uint32_t crcOf(const void* p, size_t n) {
+    uLong c = crc32(0L, Z_NULL, 0);
+    // zlib takes uInt lengths: feed large payloads in pieces.
+    const auto* b = static_cast<const Bytef*>(p);
+    while (n > 0) {
+        uInt k = uInt(std::min<size_t>(n, 1u << 30));
+        c = crc32(c, b, k);
+        b += k;
+        n -= k;
+    }
+    return uint32_t(c);
+}
+
+void writeAll(int fd, const char* p, size_t n, const fs::path& path) {
+    while (n > 0) {
+        ssize_t w = ::write(fd, p, n);
+        if (w < 0) {
+            if (errno == EINTR) continue;
+            throwError("cannot write {}: {}", path.string(), std::strerror(errno));
+        }
+        p += w;
+        n -= size_t(w);
+    }
+}
+
+void syncDir(const fs::path& dir) {
+    int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+    if (fd >= 0) {
+        ::fsync(fd);
+        ::close(fd);
+    }
+}
+
+std::string journalName(uint64_t g) { return fmt::format("journal-{:08d}.bin", g); }
+
+std::vector<std::pair<uint64_t, fs::path>> journals(const fs::path& dir) {
+    std::vector<std::pair<uint64_t, fs::path>> v;
+    if (!fs::exists(dir)) return v;
+    for (const auto& e : fs::directory_iterator(dir)) {
+        std::string n = e.path().filename().string();
+        if (n.rfind("journal-", 0) != 0 || e.path().extension() != ".bin") continue;
+        try {
+            v.emplace_back(std::stoull(n.substr(8)), e.path());
+        } catch (const std::exception&) {
+        }
+    }
+    std::sort(v.begin(), v.end());
+    return v;
+}
+
+}  // namespace
+
+struct Journal::File {
+    fs::path path;
+    int fd = -1;
+    ~File() {
+        if (fd >= 0) ::close(fd);
+    }
+};
+
+Journal::Journal(fs::path dir, bool fsync) : dir_(std::move(dir)), fsync_(fsync) {
+    fs::create_directories(dir_);
+    auto existing = journals(dir_);
+    generation_ = existing.empty() ? 1 : existing.back().first + 1;
+    cur_ = open(generation_);
+}
+
+Journal::~Journal() = default;
+
+std::shared_ptr<Journal::File> Journal::open(uint64_t g) {
+    auto f = std::make_shared<File>();
+    f->path = dir_ / journalName(g);
+    f->fd = ::open(f->path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (f->fd < 0) throwError("cannot open {}: {}", f->path.string(), std::strerror(errno));
+    if (fsync_) syncDir(dir_);
+    return f;
+}
+
+void Journal::append(uint32_t unit, const std::string& tileExr) {
+    RecordHeader h{kRecordMagic, unit, tileExr.size(), crcOf(tileExr.data(), tileExr.size()), 0};
+    h.headerCrc = crcOf(&h, offsetof(RecordHeader, headerCrc));
+    // One write per record, so that a crash tears at most the last one.
+    std::string rec(reinterpret_cast<const char*>(&h), sizeof h);
+    rec += tileExr;
+    std::shared_ptr<File> f;
+    {
+        std::lock_guard<std::mutex> g(fileMu_);
+        f = cur_;
+    }
+    writeAll(f->fd, rec.data(), rec.size(), f->path);
+    bytes_ += rec.size();
+}
+
+void Journal::sync() {
+    if (!fsync_) return;
+    std::shared_ptr<File> f;
+    {
+        std::lock_guard<std::mutex> g(fileMu_);
+        f = cur_;
+    }
+    if (::fdatasync(f->fd) != 0)
+        throwError("cannot sync {}: {}", f->path.string(), std::strerror(errno));
+}
+
+std::vector<fs::path> Journal::rotate(
+    const std::vector<std::pair<uint32_t, const std::string*>>& carry) {
+    std::vector<fs::path> obsolete;
+    for (auto& [g, p] : journals(dir_)) obsolete.push_back(p);
+    auto next = open(++generation_);
+    {
+        std::lock_guard<std::mutex> g(fileMu_);
+        cur_ = next;
+    }
+    bytes_ = 0;
+    for (auto& [unit, bytes] : carry) append(unit, *bytes);
+    return obsolete;
+}
+
+void Journal::retire(const std::vector<fs::path>& obsolete) {
+    sync();
+    for (const auto& p : obsolete) {
+        std::error_code ec;
+        fs::remove(p, ec);
+    }
+    if (fsync_) syncDir(dir_);
+}
+
+size_t Journal::replay(const fs::path& dir,
+                       const std::function<void(uint32_t, std::string)>& fn) {
+    size_t torn = 0;
+    for (auto& [g, path] : journals(dir)) {
+        std::ifstream in(path, std::ios::binary);
+        if (!in) throwError("cannot read {}", path.string());
+        for (;;) {
+            RecordHeader h;
+            in.read(reinterpret_cast<char*>(&h), sizeof h);
+            if (in.gcount() == 0) break;
+            if (size_t(in.gcount()) != sizeof h || h.magic != kRecordMagic ||
+                h.headerCrc != crcOf(&h, offsetof(RecordHeader, headerCrc)) ||
+                h.length > (uint64_t(1) << 34)) {
+                ++torn;
+                break;
+            }
+            std::string payload(h.length, '\0');
+            in.read(payload.data(), std::streamsize(h.length));
+            if (uint64_t(in.gcount()) != h.length || crcOf(payload.data(), payload.size()) != h.crc) {
+                ++torn;
+                break;
+            }
+            fn(h.unit, std::move(payload));
+        }
+    }
+    return torn;
+}
+
+void Journal::writeCheckpoint(const fs::path& dir, const std::string& bytes, bool fsync) {
+    fs::create_directories(dir);
+    fs::path tmp = dir / "checkpoint.bin.tmp", fin = dir / "checkpoint.bin";
+    int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) throwError("cannot write {}: {}", tmp.string(), std::strerror(errno));
+    try {
+        writeAll(fd, bytes.data(), bytes.size(), tmp);
+        if (fsync && ::fsync(fd) != 0)
+            throwError("cannot sync {}: {}", tmp.string(), std::strerror(errno));
+    } catch (...) {
+        ::close(fd);
+        throw;
+    }
+    ::close(fd);
+    fs::rename(tmp, fin);
+    if (fsync) syncDir(dir);
+}
+
+std::string Journal::readCheckpoint(const fs::path& dir) {
+    fs::path p = dir / "checkpoint.bin";
+    if (!fs::exists(p)) return {};
+    std::ifstream in(p, std::ios::binary);
+    if (!in) throwError("cannot read {}", p.string());
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return std::move(ss).str();
+}
+
+}  // namespace tessera::coord
