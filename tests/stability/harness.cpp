@@ -10,6 +10,7 @@
 
 #include <sys/wait.h>
 
+#include "geometry/accel.h"
 #include "render/render.h"
 #include "samplers/sampler.h"
 #include "scene/parser.h"
@@ -152,11 +153,15 @@ RenderResult render(const Scene& scene, uint64_t seed, uint64_t spp) {
 Estimate estimateLi(const Scene& scene, const Ray3f& ray, uint64_t n, uint64_t seed) {
     auto sampler = scene.sampler()->clone();
     Estimate e;
-    double m = 0, m2 = 0;
+    double m = 0, m2 = 0, rm = 0, rm2 = 0;
     uint64_t k = 0;
     for (uint64_t i = 0; i < n; ++i) {
         sampler->startSample(seed, 0, 0, i);
+        uint64_t before = rayCounts().intersect;
         Color3f L = scene.integrator()->Li(scene, *sampler, ray);
+        double rays = double(rayCounts().intersect - before), rd = rays - rm;
+        rm += rd / double(i + 1);
+        rm2 += rd * (rays - rm);
         if (!L.isValid()) {
             ++e.invalid;
             continue;
@@ -168,6 +173,8 @@ Estimate estimateLi(const Scene& scene, const Ray3f& ray, uint64_t n, uint64_t s
         m2 += d * (x - m);
     }
     e.n = k;
+    e.raysMean = rm;
+    e.raysVar = n > 1 ? rm2 / double(n - 1) : 0.0;
     e.mean = m;
     e.se = k > 1 ? std::sqrt(m2 / double(k - 1) / double(k)) : 0.0;
     return e;

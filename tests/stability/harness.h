@@ -67,10 +67,14 @@ struct RenderResult {
 };
 RenderResult render(const Scene& scene, uint64_t seed, uint64_t spp = 0);
 
-// Mean of Li along one ray over n samples (channel average), with its standard error.
+// Mean of Li along one ray over n samples (channel average), with its standard error, and
+// the closest-hit rays each Li call traced (Accel's ray counters, summed over threads: exact
+// here, nothing else traces while this runs; for the path tracers one per path segment,
+// the camera segment included), their mean and sample variance over all n calls.
 struct Estimate {
     double mean = 0, se = 0;
     uint64_t invalid = 0, n = 0;
+    double raysMean = 0, raysVar = 0;
 };
 Estimate estimateLi(const Scene& scene, const Ray3f& ray, uint64_t n, uint64_t seed);
 

@@ -254,28 +254,39 @@ TEST(Stability, MicrofacetChi2Grazing) {
     EXPECT_TRUE(r.pass) << out;
 }
 
-// Expected mean path length (segments, camera segment included) in a furnace whose every
-// BSDF sample has weight `a` exactly (diffuse, cosine sampled), under the path tracers'
-// roulette: from the 4th vertex on, continue with q = min(t * eta^2, 0.99), t /= q. The
-// integrators expose no depth statistics, so this figure is computed, not measured.
-double meanPathLength(double a, int maxDepth) {
-    double alive = 1, len = 0, t = 1;
+// Distribution of the path length N (segments, camera segment included) in a closed furnace
+// whose every BSDF sample has weight `a` exactly (diffuse, cosine sampled) under the path
+// tracers' roulette (path_common.h): from the 4th vertex on, continue with
+// q = min(t * eta^2, 0.99), t /= q, in the integrators' float arithmetic. With
+// S_k = P(N >= k): E[N] = sum S_k and E[N^2] = sum (2k - 1) S_k.
+struct LengthModel {
+    double mean = 0, var = 0;
+};
+LengthModel pathLengthModel(float a, int maxDepth) {
+    double alive = 1, m1 = 0, m2 = 0;
+    float t = 1;
     for (int depth = 1; depth <= maxDepth; ++depth) {
-        len += alive;  // reaches vertex `depth`
+        m1 += alive;  // P(N >= depth): the path traces segment `depth`
+        m2 += (2.0 * depth - 1) * alive;
         if (depth == maxDepth) break;
-        int bounces = depth - 1;
-        if (bounces >= 3) {
-            double q = std::min(t, 0.99);
-            alive *= q;
-            t /= q;
+        if (depth - 1 >= 3) {
+            float q = std::min(t, 0.99f);
+            alive *= double(q);
+            t = t / q;
         }
         t *= a;
     }
-    return len;
+    return {m1, m2 - m1 * m1};
 }
 
 // Case 9: furnace of albedo a with roulette and a depth cap of D bounces (maxDepth D + 1
 // segments): L = sum_{k=0}^{D} a^k = 100 (1 - 0.99^(D+1)) at a = 0.99 and D + 1 at a = 1.
+// The same samples also measure the mean path length: the closest-hit rays each Li call
+// traces (Accel's ray counter; every segment of a path in a closed box is one),
+// z-tested against pathLengthModel with the model's exact variance, i.e. the variance the
+// length has if the integrator follows its roulette rule (the null hypothesis). A length is
+// in [1, D + 1], so this variance is also at most D^2 / 4 (Popoviciu); the rows show the
+// measured sample standard deviation next to the model's.
 TEST(Stability, RouletteFurnaces) {
     uint64_t seed = 600;
     for (float a : {0.99f, 1.0f})
@@ -287,15 +298,30 @@ TEST(Stability, RouletteFurnaces) {
                     integ, D + 1);
                 std::string xml = sceneXml(integXml, 1, cameraInside(), furnaceWalls(tag, a));
                 auto scene = loadGenerated(tag, xml);
+                uint64_t n = D > 50 ? 16000 : 20000;
                 Estimate e = estimateLi(*scene, Ray3f({0, 0, 0}, normalize(Vector3f(0.3f, 0.5f, -1))),
-                                        D > 50 ? 16000 : 20000, seed++);
+                                        n, seed++);
                 double expected = a < 1 ? 100.0 * (1 - std::pow(0.99, D + 1)) : D + 1.0;
                 // float(0.99) != 0.99: the expectation uses the albedo actually rendered.
                 if (a < 1) expected = (1 - std::pow(double(a), D + 1)) / (1 - double(a));
                 Row r = zRow(fmt::format("9 furnace a={} D={} {}", fmtf(a), D, integ), expected, e);
-                r.expected += fmt::format(", mean length {:.1f}", meanPathLength(a, D + 1));
                 record(r);
                 EXPECT_TRUE(r.pass) << r.caseId << " " << r.measured;
+
+                LengthModel lm = pathLengthModel(a, D + 1);
+                double se = std::sqrt(lm.var / double(n)), zc = zCritical(kAlpha);
+                Row l;
+                l.caseId = fmt::format("9 mean path length a={} D={} {}", fmtf(a), D, integ);
+                l.expected = fmt::format("{:.3f} segments (roulette model, sd {:.2f})", lm.mean,
+                                         std::sqrt(lm.var));
+                l.measured = fmt::format("{:.3f} (traced rays / sample, sd {:.2f}, n {})",
+                                         e.raysMean, std::sqrt(e.raysVar), n);
+                l.tolerance = fmt::format("±{:.1e} ({:.2f} model se)", zc * se, zc);
+                l.invalid = e.invalid;
+                l.pass = std::abs(e.raysMean - lm.mean) <= zc * se && e.invalid == 0 &&
+                         lm.var <= 0.25 * D * D;
+                record(l);
+                EXPECT_TRUE(l.pass) << l.caseId << " " << l.measured << " vs " << l.expected;
             }
 }
 
