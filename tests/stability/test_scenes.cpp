@@ -1,9 +1,14 @@
 // Cases 11 and 12 of issue 6: orientation conventions and bad meshes.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
+#include <random>
 
 #include "core/error.h"
+#include "core/ray.h"
+#include "geometry/intersection.h"
+#include "geometry/mesh.h"
 #include "harness.h"
 #include "scene/parser.h"
 #include "scene/scene.h"
@@ -76,6 +81,139 @@ TEST(Stability, ClosedBoxBlackInside) {
             EXPECT_EQ(maxv, 0.0) << integ << " tilted=" << tilted;
         }
     }
+}
+
+// Black fringes (case 11): where shading and geometric normals disagree, a surface that is
+// lit must not go black. A diffuse plane (albedo a) on a coarse grid whose vertex normals
+// tilt by up to 80° in all directions lies inside a closed box that emits radiance 1
+// everywhere (walls of albedo 0), so light arrives from the whole geometric hemisphere.
+// With shading normal n at angle θ from the geometric normal, directions of n's hemisphere
+// below the plane are blocked by the plane itself (the light-leak rule) and the rest see
+// radiance 1, so one bounce gives exactly
+//     L1 = a/π ∫_{H(n) ∩ H(ng)} cos_n dω = a (1 + cos θ) / 2
+// (the projected solid angle of the geometric hemisphere seen from n is π(1 + cos θ)/2),
+// whatever the view direction. `direct_mis` must equal L1 along every ray, θ taken from the
+// renderer's own shading frame at the hit, which must stay inside the 80° cone, so
+// L1 >= a (1 + cos 80°) / 2 = 0.587 a. A path tracer can only add light the plane reflects
+// once more (blocked directions come back to it), and never more than flat normals give,
+// so `path_mis` must lie in [L1, a]. Each ray: 1024 samples, z = distance outside the
+// expected value or interval in measured standard errors, Šidák-corrected over the rays to
+// level kAlpha. A fringe is a ray that sees the plane from its geometric front but below
+// the hemisphere of the interpolated normal (the test counts them and requires some): a
+// renderer that evaluates the BSDF there as is returns exactly 0. Every row also renders
+// the plane (48 x 32, 16 spp) and requires no pixel to be exactly 0. Flat normals are the
+// control: a along every ray for both integrators.
+TEST(Stability, ShadingNormalsNoBlackFringes) {
+    const float albedo = 0.8f, maxTiltDeg = 80;
+    const int cells = 6;  // coarse: strongly interpolated normals over large triangles
+    auto planeMesh = [&](bool tilted) {
+        MeshData m;
+        std::mt19937 rng(0x5eed0011);
+        std::uniform_real_distribution<float> U(0, 1);
+        const float tilts[] = {0, 40, 60, 70, maxTiltDeg};
+        auto id = [&](int i, int j) { return uint32_t(i * (cells + 1) + j); };
+        for (int i = 0; i <= cells; ++i)
+            for (int j = 0; j <= cells; ++j) {
+                m.p.push_back(Point3f(-1 + 2.0f * i / cells, 0, -1 + 2.0f * j / cells));
+                float th = tilts[std::min(4, int(U(rng) * 5))] * float(M_PI / 180);
+                float ph = U(rng) * float(2 * M_PI);
+                if (tilted)
+                    m.n.push_back(Normal3f(std::sin(th) * std::cos(ph), std::cos(th),
+                                           std::sin(th) * std::sin(ph)));
+            }
+        for (int i = 0; i < cells; ++i)
+            for (int j = 0; j < cells; ++j) {  // wound to face +y
+                m.f.push_back({id(i, j), id(i, j + 1), id(i + 1, j + 1)});
+                m.f.push_back({id(i, j), id(i + 1, j + 1), id(i + 1, j)});
+            }
+        return m;
+    };
+    writeObj(workDir() + "/fringe_box.obj", cube({0, 0, 0}, {2, 2, 2}, 0, /*inward=*/true));
+    const Point3f eye(0.1f, 0.9f, 1.8f);
+    uint64_t seed = 1100;
+    for (bool tilted : {true, false})
+        for (const char* integ : {"direct_mis", "path_mis"}) {
+            std::string tag = fmt::format("fringe_{}_{}", integ, tilted ? "tilted" : "flat");
+            writeObj(workDir() + "/" + tag + ".obj", planeMesh(tilted));
+            std::string body = meshXml("fringe_box.obj", diffuse(0), areaLight(1)) +
+                               meshXml(tag + ".obj", diffuse(albedo));
+            std::string cam = cameraXml(eye, {0, 0, -0.3f}, {0, 1, 0}, 75, 48, 32, 1e-4f, 100);
+            auto scene = loadGenerated(tag, sceneXml(integ, 16, cam, body));
+
+            // One ray per target on a grid over the plane (away from its rim).
+            const int k = tilted ? 20 : 8;
+            const uint64_t n = 1024;
+            const double zc = zCritical(kAlpha, k * k);
+            double maxZ = 0, minRatio = INFINITY, minRatioSe = 0, minLo = INFINITY;
+            uint64_t invalid = 0, fringes = 0, zeroRays = 0, missed = 0;
+            for (int u = 0; u < k; ++u)
+                for (int v = 0; v < k; ++v) {
+                    Point3f target(-0.95f + 1.9f * (u + 0.5f) / k, 0, -0.95f + 1.9f * (v + 0.5f) / k);
+                    Ray3f ray(eye, normalize(target - eye));
+                    Intersection its;
+                    if (!scene->rayIntersect(ray, its) || its.mesh->emitter()) {
+                        ++missed;
+                        continue;
+                    }
+                    // The interpolated normal as the mesh gives it (barycentrics from the hit
+                    // point), before anything the renderer may do to it.
+                    const Mesh& mesh = *its.mesh;
+                    const uint32_t* t = mesh.triangle(its.primIndex);
+                    Point3f p0 = mesh.position(t[0]), p1 = mesh.position(t[1]),
+                            p2 = mesh.position(t[2]);
+                    float area = norm(cross(p1 - p0, p2 - p0));
+                    float b1 = norm(cross(its.p - p0, p2 - p0)) / area,
+                          b2 = norm(cross(p1 - p0, its.p - p0)) / area, b0 = 1 - b1 - b2;
+                    Normal3f ni = tilted ? normalize(mesh.normal(t[0]) * b0 +
+                                                     mesh.normal(t[1]) * b1 +
+                                                     mesh.normal(t[2]) * b2)
+                                         : its.geoFrame.n;
+                    fringes += dot(ni, -ray.d) <= 0 && dot(its.geoFrame.n, -ray.d) > 0;
+                    double cosTilt = std::abs(dot(its.shFrame.n, its.geoFrame.n));
+                    double lo = albedo * (1 + cosTilt) / 2, hi = albedo;
+                    minLo = std::min(minLo, lo);
+                    if (std::string(integ) == "direct_mis") hi = lo;
+                    Estimate e = estimateLi(*scene, ray, n, seed++);
+                    invalid += e.invalid;
+                    zeroRays += e.mean == 0;
+                    if (e.mean / albedo < minRatio) {
+                        minRatio = e.mean / albedo;
+                        minRatioSe = e.se / albedo;
+                    }
+                    // Distance outside [lo, hi] in standard errors (0 inside).
+                    double off = std::max({0.0, lo - e.mean, e.mean - hi});
+                    maxZ = std::max(maxZ, off == 0 ? 0.0 : (e.se > 0 ? off / e.se : INFINITY));
+                }
+            RenderResult img = render(*scene, seed++);
+            size_t zeroPixels = 0;
+            for (int y = 0; y < img.img.height; ++y)
+                for (int x = 0; x < img.img.width; ++x) {
+                    const float* c = img.img.at(x, y);
+                    zeroPixels += c[0] == 0 && c[1] == 0 && c[2] == 0;
+                }
+            Row r;
+            r.caseId = fmt::format("11 {} normals, uniform light, {}",
+                                   tilted ? "shading (≤80° tilt)" : "flat", integ);
+            r.expected = !tilted ? fmt::format("L = a = {} per ray", fmtf(albedo))
+                         : std::string(integ) == "direct_mis"
+                             ? "L = a(1+cosθ)/2 per ray (≥ 0.587 a)"
+                             : "a(1+cosθ)/2 ≤ L ≤ a per ray";
+            r.measured = fmt::format(
+                "max z {:.2f}; min (1+cosθ)/2 {:.3f}, min L/a {:.3f} (se {:.3f}); {} rays{}, {} "
+                "zero; {} of {} pixels zero",
+                maxZ, minLo / albedo, minRatio, minRatioSe, k * k - missed,
+                tilted ? fmt::format(" ({} fringe)", fringes) : "", zeroRays, zeroPixels,
+                img.img.width * img.img.height);
+            r.tolerance = fmt::format("z <= {:.2f} ({} rays x {} spp)", zc, k * k, n);
+            r.invalid = invalid + img.invalid;
+            // Coverage: every target is on the plane, and the tilted plane has fringe rays.
+            // The shading frame the renderer uses stays within the 80° cone of the normals.
+            const double floor = albedo * (1 + std::cos(maxTiltDeg * M_PI / 180)) / 2 - 1e-6;
+            r.pass = maxZ <= zc && missed == 0 && zeroRays == 0 && zeroPixels == 0 &&
+                     r.invalid == 0 && minLo >= floor && (!tilted || fringes >= 10);
+            record(r);
+            EXPECT_TRUE(r.pass) << r.caseId << ": " << r.measured;
+        }
 }
 
 void writeText(const std::string& path, const std::string& text) {

@@ -10,6 +10,22 @@
 namespace tessera {
 
 namespace {
+// A shading normal that puts the view direction wi on the other side than the triangle
+// does (above the triangle but below the shading horizon, or the reverse) makes every BSDF
+// return 0 there: black fringes on lit surfaces. Such a normal is bent towards the
+// geometric normal (oriented like it) until wi is 1% of its geometric cosine on the
+// triangle's side of the shading horizon; normals that agree with the triangle are kept,
+// so the shading stays continuous across the edge of the fringe.
+Normal3f viewConsistentNormal(const Normal3f& ns, const Normal3f& ng, const Vector3f& wi) {
+    Normal3f g = dot(ng, ns) < 0 ? -ng : ng;
+    float s = dot(ns, wi), c = dot(g, wi);
+    if (c == 0 || s * c > 0) return ns;
+    // (ns + t g) . wi = 0.01 c with t > 0; |ns + t g| >= 1 because ns . g >= 0.
+    float t = (0.01f * c - s) / c;
+    Normal3f b = normalize(ns + g * t);
+    return b.isFinite() ? b : g;
+}
+
 void embreeError(void*, RTCError code, const char* str) {
     // Embree calls this from inside its API; a throw from here would cross C frames, so
     // remember the message and let the caller check rtcGetDeviceError.
@@ -141,7 +157,18 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
     if (mesh->hasNormals()) {
         Normal3f n = normalize(mesh->normal(t[0]) * b0 + mesh->normal(t[1]) * b1 +
                                mesh->normal(t[2]) * b2);
-        its.shFrame = (n.isFinite() && squaredNorm(n) > 0.5f) ? Frame(n) : its.geoFrame;
+        bool valid = n.isFinite() && squaredNorm(n) > 0.5f;
+        // A ray starting within the error bound of this triangle's plane that hits it is
+        // one spawnRay sent into the surface to be blocked by it: that light stays blocked,
+        // so the normal is not bent for it. Bending there would bounce it on along chains of
+        // such hits that creep into corners, where float rounding lets them out of the box.
+        // (That origin is offset by the previous hit's bound plus an ULP; 4 is the margin
+        // for the two bounds differing.)
+        float bound = 4 * (dot(vabs(ng), its.pError) + floatGamma(1) * norm(its.p));
+        bool blockedRay = std::abs(dot(ng, ray.o - its.p)) <= bound;
+        its.shFrame = !valid       ? its.geoFrame
+                      : blockedRay ? Frame(n)
+                                   : Frame(viewConsistentNormal(n, ng, its.wi));
     } else {
         its.shFrame = its.geoFrame;
     }
