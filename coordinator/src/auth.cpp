@@ -108,6 +108,17 @@ Status Authenticator::check(const grpc::ServerContext* ctx, Role role) const {
     return check(role, v);
 }
 
+std::string Authenticator::clientId(const grpc::ServerContext* ctx) const {
+    if (!enabled_) return "local";
+    const auto& md = ctx->client_metadata();
+    auto it = md.find("authorization");
+    if (it == md.end()) return "anonymous";
+    auto h = hashOf(std::string_view(it->second.data(), it->second.size()));
+    std::string id = "token-";
+    for (int i = 0; i < 6; ++i) id += fmt::format("{:02x}", h[i]);
+    return id;
+}
+
 bool isLoopbackAddress(const std::string& listen) {
     if (listen.rfind("unix:", 0) == 0) return true;
     std::string host = listen;

@@ -29,6 +29,9 @@ public:
     // `authorization` is the raw header value ("Bearer <token>"), empty when absent.
     grpc::Status check(Role role, std::string_view authorization) const;
     grpc::Status check(const grpc::ServerContext* ctx, Role role) const;
+    // Who is calling, for per-client limits: the fingerprint of the token presented (never
+    // the token itself), or "local" without authentication.
+    std::string clientId(const grpc::ServerContext* ctx) const;
 
 private:
     using Hash = std::array<unsigned char, 32>;

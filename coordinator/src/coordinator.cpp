@@ -98,12 +98,23 @@ Coordinator::Job* Coordinator::findJob(const std::string& id) {
     return it == jobs_.end() ? nullptr : it->second.get();
 }
 
-Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
+Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
+                           const std::string& client) {
     v1::JobSpec spec = specIn;
-    if (spec.width() <= 0 || spec.height() <= 0 || spec.width() > 65536 || spec.height() > 65536)
+    const Limits& lim = opts_.limits;
+    if (spec.width() <= 0 || spec.height() <= 0)
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("bad image size {}x{}", spec.width(), spec.height()));
+    if (spec.width() > lim.maxResolution || spec.height() > lim.maxResolution)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("the image is {}x{}; this coordinator renders at most {} pixels "
+                                  "per side (--max-resolution)",
+                                  spec.width(), spec.height(), lim.maxResolution));
     if (spec.spp() == 0) return Status(StatusCode::INVALID_ARGUMENT, "spp must be positive");
+    if (spec.spp() > lim.maxSpp)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("{} samples per pixel asked; the limit is {} (--max-spp)",
+                                  spec.spp(), lim.maxSpp));
     if (!(spec.target_error() >= 0) || !std::isfinite(spec.target_error()))
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("the target error must be a positive number, not {}",
@@ -115,6 +126,16 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
         return Status(StatusCode::INVALID_ARGUMENT, "the job has no scene");
     std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
     for (const auto& f : spec.manifest().files()) files.push_back(&f);
+    if (files.size() > lim.maxFilesPerJob)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("the job has {} files; the limit is {} (--max-files-per-job)",
+                                  files.size(), lim.maxFilesPerJob));
+    uint64_t jobBytes = 0;
+    for (const v1::SceneFile* f : files) jobBytes += f->digest().size_bytes();
+    if (jobBytes > lim.maxJobBytes)
+        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                      fmt::format("the job's files hold {} bytes; the limit is {} (--max-job-bytes)",
+                                  jobBytes, lim.maxJobBytes));
     std::set<std::string> paths;
     for (const v1::SceneFile* f : files) {
         if (!safeRelativePath(f->path()))
@@ -148,6 +169,15 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId) {
     if (job->adaptive) job->tileScheduled.assign(nTiles, initialPasses);
 
     std::lock_guard<std::mutex> g(mu_);
+    uint32_t active = 0;
+    for (auto& [id, other] : jobs_)
+        active += other->rec.client == client && !farm::isTerminal(other->rec.state);
+    if (active >= lim.maxActiveJobsPerClient)
+        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                      fmt::format("{} jobs of this client are queued or running; the limit is {} "
+                                  "(--max-jobs-per-client): wait for one to finish",
+                                  active, lim.maxActiveJobsPerClient));
+    job->rec.client = client;
     job->order = nextJob_++;
     job->rec.seq = job->order;
     job->rec.id = fmt::format("job-{}-{}", instance_, job->order);

@@ -32,7 +32,20 @@
 
 namespace tessera::coord {
 
+// What one submission may ask for. Each is a flag of tessera-coordinator (see main.cpp);
+// a request beyond one is refused with RESOURCE_EXHAUSTED or INVALID_ARGUMENT naming it.
+struct Limits {
+    int maxResolution = 16384;              // pixels per side
+    uint64_t maxSpp = uint64_t(1) << 20;
+    uint32_t maxFilesPerJob = 10000;        // scene + meshes + textures
+    uint64_t maxBlobBytes = uint64_t(4) << 30;
+    uint64_t maxJobBytes = uint64_t(16) << 30;  // all files of one job
+    uint32_t maxActiveJobsPerClient = 100;  // queued or running
+};
+
 struct CoordinatorOptions {
+    Limits limits;
+    uint64_t maxMessageBytes = 64 << 20;  // largest request accepted (tiles, blob chunks)
     std::filesystem::path stateDir;
     std::chrono::milliseconds leaseTtl{15000};
     int maxAttempts = 3;     // failures of one unit before the job fails
@@ -62,7 +75,9 @@ public:
     const CoordinatorOptions& options() const { return opts_; }
 
     // Client side.
-    grpc::Status submit(const v1::JobSpec& spec, std::string* jobId);
+    // `client` identifies the submitter for the per-client job limit.
+    grpc::Status submit(const v1::JobSpec& spec, std::string* jobId,
+                        const std::string& client = "local");
     grpc::Status getJob(const std::string& id, v1::JobInfo* out);
     std::vector<v1::JobInfo> listJobs();
     grpc::Status cancel(const std::string& id, v1::JobState* state);

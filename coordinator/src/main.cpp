@@ -79,6 +79,30 @@ int main(int argc, char** argv) {
     app.add_option("--port-file", portFile, "Write the bound port to this file once listening");
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
         ->envname("TESSERA_LOG_LEVEL");
+    tessera::coord::Limits lim;
+    uint64_t maxMessageBytes = 64 << 20;
+    app.add_option("--max-resolution", lim.maxResolution, "Largest image side a job may ask for")
+        ->check(CLI::Range(1, 65536))
+        ->envname("TESSERA_MAX_RESOLUTION");
+    app.add_option("--max-spp", lim.maxSpp, "Most samples per pixel a job may ask for")
+        ->check(CLI::PositiveNumber)
+        ->envname("TESSERA_MAX_SPP");
+    app.add_option("--max-files-per-job", lim.maxFilesPerJob, "Most files (scene, meshes) per job")
+        ->check(CLI::PositiveNumber)
+        ->envname("TESSERA_MAX_FILES_PER_JOB");
+    app.add_option("--max-blob-bytes", lim.maxBlobBytes, "Largest file a client may upload")
+        ->check(CLI::PositiveNumber)
+        ->envname("TESSERA_MAX_BLOB_BYTES");
+    app.add_option("--max-job-bytes", lim.maxJobBytes, "Most bytes of files one job may use")
+        ->check(CLI::PositiveNumber)
+        ->envname("TESSERA_MAX_JOB_BYTES");
+    app.add_option("--max-jobs-per-client", lim.maxActiveJobsPerClient,
+                   "Most queued or running jobs per client token")
+        ->check(CLI::PositiveNumber)
+        ->envname("TESSERA_MAX_JOBS_PER_CLIENT");
+    app.add_option("--max-message-bytes", maxMessageBytes, "Largest gRPC request accepted")
+        ->check(CLI::Range(uint64_t(4) << 20, uint64_t(1) << 30))
+        ->envname("TESSERA_MAX_MESSAGE_BYTES");
     std::string clientTokenFile, workerTokenFile;
     tessera::coord::ServerTls tls;
     app.add_option("--client-token-file", clientTokenFile,
@@ -117,6 +141,8 @@ int main(int argc, char** argv) {
         o.maxAttempts = attempts;
         o.blocklistAfter = blocklist;
         o.checkpointEvery = std::chrono::seconds(checkpointSeconds);
+        o.limits = lim;
+        o.maxMessageBytes = maxMessageBytes;
         const tessera::coord::Authenticator auth = makeAuthenticator(clientTokenFile,
                                                                      workerTokenFile, listen);
         std::filesystem::create_directories(state);

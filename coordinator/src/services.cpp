@@ -38,6 +38,11 @@ Status ClientServiceImpl::UploadBlobs(ServerContext* ctx, grpc::ServerReader<v1:
         while (r->Read(&msg)) {
             Digest d = farm::fromProto(msg.digest());
             if (!cur || !(d == curDigest)) {
+                if (d.size > c_.options().limits.maxBlobBytes)
+                    return Status(StatusCode::RESOURCE_EXHAUSTED,
+                                  fmt::format("blob {} has {} bytes; the limit is {} "
+                                              "(--max-blob-bytes)",
+                                              d.str(), d.size, c_.options().limits.maxBlobBytes));
                 if (cur)
                     return Status(StatusCode::INVALID_ARGUMENT,
                                   fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
@@ -70,7 +75,7 @@ Status ClientServiceImpl::SubmitJob(ServerContext* ctx, const v1::SubmitJobReque
                                     v1::SubmitJobReply* out) {
     if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
     std::string id;
-    Status s = c_.submit(req->spec(), &id);
+    Status s = c_.submit(req->spec(), &id, auth_.clientId(ctx));
     if (s.ok()) out->set_job_id(id);
     return s;
 }
@@ -205,7 +210,7 @@ std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string
     grpc::EnableDefaultHealthCheckService(true);
     grpc::ServerBuilder b;
     b.AddListeningPort(listen, serverCredentials(tls), &s->port);
-    b.SetMaxReceiveMessageSize(kMaxMessageBytes);
+    b.SetMaxReceiveMessageSize(int(c.options().maxMessageBytes));
     b.SetMaxSendMessageSize(kMaxMessageBytes);
     b.RegisterService(s->client.get());
     b.RegisterService(s->worker.get());

@@ -83,7 +83,8 @@ SqliteStateStore::SqliteStateStore(const std::filesystem::path& file) : file_(fi
                   state INTEGER NOT NULL, error TEXT, submitted REAL, started REAL,
                   finished REAL, render_seconds REAL, result_exr TEXT, result_png TEXT,
                   duplicates INTEGER, failed_attempts INTEGER, worker_failures TEXT,
-                  invalid_samples INTEGER, samples_total INTEGER, error_estimate REAL))");
+                  invalid_samples INTEGER, samples_total INTEGER, error_estimate REAL,
+                  client TEXT))");
         exec(R"(CREATE TABLE IF NOT EXISTS unit_attempts (
                   job TEXT NOT NULL REFERENCES jobs(id), unit INTEGER NOT NULL,
                   attempts INTEGER NOT NULL, PRIMARY KEY (job, unit)))");
@@ -117,7 +118,7 @@ void SqliteStateStore::exec(const char* sql) {
 void SqliteStateStore::saveJob(const JobRecord& j) {
     std::lock_guard<std::mutex> g(mu_);
     Stmt s(db_, R"(INSERT OR REPLACE INTO jobs VALUES
-                   (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17))",
+                   (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18))",
            file_);
     s.text(1, j.id).i64(2, int64_t(j.seq)).blob(3, j.spec.SerializeAsString()).i64(4, j.state);
     s.text(5, j.error).real(6, j.submittedUnix).real(7, j.startedUnix).real(8, j.finishedUnix);
@@ -125,6 +126,7 @@ void SqliteStateStore::saveJob(const JobRecord& j) {
     s.i64(12, j.duplicates).i64(13, j.failedAttempts);
     s.text(14, nlohmann::json(j.workerFailures).dump());
     s.i64(15, int64_t(j.invalidSamples)).i64(16, int64_t(j.samplesTotal)).real(17, j.errorEstimate);
+    s.text(18, j.client);
     s.step();
 }
 
@@ -176,6 +178,7 @@ std::vector<JobRecord> SqliteStateStore::loadJobs() {
         }
         j.invalidSamples = uint64_t(q.colI64(14)), j.samplesTotal = uint64_t(q.colI64(15));
         j.errorEstimate = q.colReal(16);
+        j.client = q.colText(17);
         out.push_back(std::move(j));
     }
     return out;

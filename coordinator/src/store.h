@@ -20,6 +20,7 @@ namespace tessera::coord {
 struct JobRecord {
     std::string id;
     uint64_t seq = 0;  // submission order
+    std::string client;  // who submitted it (a token's fingerprint), for per-client limits
     v1::JobSpec spec;
     v1::JobState state = v1::JOB_STATE_QUEUED;
     std::string error;

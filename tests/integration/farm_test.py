@@ -709,6 +709,46 @@ def case_coordinator_kill9(f):
           (len(merged1), total, from_checkpoint, len(replayed), len(merged2), renders))
 
 
+def case_limits(f):
+    # Every limit is a flag, and a request beyond one is refused with a message naming it.
+    def restart(*args):
+        f.coord.send_signal(signal.SIGTERM)
+        check(f.coord.wait(timeout=15) == 0, "coordinator exit code")
+        f.coord_args = list(args)
+        f.start_coordinator(f.addr)
+
+    def refused(want, *args):
+        r = f.tessera("submit", SMALL, *args)
+        check(r.returncode != 0 and want in r.stderr,
+              "submit %s: rc %d, %s" % (" ".join(map(str, args)), r.returncode, r.stderr))
+
+    restart("--max-spp", "64", "--max-jobs-per-client", "1", "--max-resolution", "64")
+    refused("--max-spp", "--spp", 128)
+    first, _ = f.submit(SMALL, "--spp", 4)  # no worker: it stays queued
+    refused("--max-jobs-per-client", "--spp", 4)
+    f.tessera("cancel", first, check_rc=0)
+    second, _ = f.submit(SMALL, "--spp", 4)
+    f.tessera("cancel", second, check_rc=0)
+    restart("--max-resolution", "32")
+    refused("--max-resolution", "--spp", 4)
+    restart("--max-job-bytes", "100")
+    refused("--max-job-bytes", "--spp", 4)
+    restart("--max-files-per-job", "1")
+    refused("--max-files-per-job", "--spp", 4)
+    # A fresh state, so that the scene's files must be uploaded again.
+    f.coord.send_signal(signal.SIGTERM)
+    f.coord.wait(timeout=15)
+    shutil.rmtree(f.path("state"))
+    f.coord_args = ["--max-blob-bytes", "100"]
+    f.start_coordinator(f.addr)
+    refused("--max-blob-bytes", "--spp", 4)
+    # A bad limit value is refused at start.
+    r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "127.0.0.1:0", "--state",
+                        f.path("state2"), "--max-spp", "0"], capture_output=True, text=True,
+                       timeout=30)
+    check(r.returncode == 2 and "max-spp" in r.stderr, "--max-spp 0: %d %s" % (r.returncode, r.stderr))
+
+
 NO_START = {"tokens", "open_port_needs_tokens", "tls"}
 
 
