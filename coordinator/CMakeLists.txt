@@ -1,13 +1,33 @@
-# The coordinator: scheduler, merger and gRPC services. It never links Embree: only the
-# common library and the protocol.
+# The coordinator: scheduler, merger, gRPC services and the HTTP dashboard. It never links
+# Embree: only the common library and the protocol.
 file(GLOB _coord_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(REMOVE_ITEM _coord_sources ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
-add_library(tessera_coordinator_core STATIC ${_coord_sources})
+
+# The dashboard's files are compiled in, so the binary serves them wherever it runs.
+set(_web_files index.html app.js style.css)
+set(_web_deps "")
+foreach(_f IN LISTS _web_files)
+  list(APPEND _web_deps ${CMAKE_CURRENT_SOURCE_DIR}/web/${_f})
+endforeach()
+set(_web_cpp ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp)
+list(JOIN _web_files "," _web_arg)
+add_custom_command(OUTPUT ${_web_cpp}
+  COMMAND ${CMAKE_COMMAND} -DSRC_DIR=${CMAKE_CURRENT_SOURCE_DIR}/web -DOUT=${_web_cpp}
+    -DFILES=${_web_arg} -P ${CMAKE_CURRENT_SOURCE_DIR}/web/embed.cmake
+  DEPENDS ${_web_deps} ${CMAKE_CURRENT_SOURCE_DIR}/web/embed.cmake
+  COMMENT "Embedding the dashboard's files" VERBATIM)
+
+# Debian's cpp-httplib is compiled (libcpp-httplib.so): its pkg-config flags carry the
+# feature macros the library was built with, which the header's declarations depend on.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+
+add_library(tessera_coordinator_core STATIC ${_coord_sources} ${_web_cpp})
 target_include_directories(tessera_coordinator_core PUBLIC src)
 find_package(ZLIB REQUIRED)
 find_package(SQLite3 REQUIRED)
 target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm_common tessera_common spdlog::spdlog
-  Threads::Threads ZLIB::ZLIB SQLite::SQLite3)
+  Threads::Threads ZLIB::ZLIB SQLite::SQLite3 PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 
 add_executable(tessera-coordinator src/main.cpp)
 target_link_libraries(tessera-coordinator PRIVATE tessera_coordinator_core CLI11::CLI11)

@@ -14,7 +14,8 @@ OUT=out
 mkdir -p "$OUT/logs"
 STATE="$OUT/state"
 PORT_FILE="$OUT/state/port"
-rm -f "$PORT_FILE"
+HTTP_PORT_FILE="$OUT/state/http-port"
+rm -f "$PORT_FILE" "$HTTP_PORT_FILE"
 
 PIDS=()
 cleanup() {
@@ -31,12 +32,14 @@ trap cleanup EXIT INT TERM
 
 # Port 0: the coordinator takes any free port and writes it to a file.
 "$BIN/tessera-coordinator" --listen 127.0.0.1:0 --state "$STATE" --port-file "$PORT_FILE" \
+  --http-listen 127.0.0.1:0 --http-port-file "$HTTP_PORT_FILE" \
   >"$OUT/logs/coordinator.log" 2>&1 &
 PIDS+=($!)
 for _ in $(seq 100); do [ -s "$PORT_FILE" ] && break; sleep 0.1; done
 [ -s "$PORT_FILE" ] || { echo "demo: the coordinator did not start (see $OUT/logs/coordinator.log)" >&2; exit 1; }
 export TESSERA_COORDINATOR="127.0.0.1:$(cat "$PORT_FILE")"
 echo "demo: coordinator on $TESSERA_COORDINATOR"
+echo "demo: dashboard at http://127.0.0.1:$(cat "$HTTP_PORT_FILE")/ (open it while the job runs)"
 
 THREADS=$(( $(nproc) / 2 ))
 [ "$THREADS" -ge 1 ] || THREADS=1

@@ -624,6 +624,7 @@ void Coordinator::expireLeases() {
                      l.unit, l.workerId, l.id);
         it = leases_.erase(it);
         any = true;
+        ++leaseExpiries_;
     }
     if (any) workCv_.notify_all();
 }
@@ -705,6 +706,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     }
 
     // Decoding is the expensive part: do it without holding the lock.
+    const auto mergeStart = Clock::now();
     WeightedTile tile;
     std::string bad;
     try {
@@ -714,6 +716,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     }
 
     std::unique_lock<std::mutex> lk(mu_);
+    tileBytes_ += req.tile_exr().size();
     auto it = leases_.find(lid);
     Job* jp = findJob(jobId);
     if (it == leases_.end() || !jp) {
@@ -772,6 +775,8 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         return Status::OK;
     }
     mergeTile(j, unit, tile, req.worker_id());
+    ++merges_;
+    mergeSeconds_ += std::chrono::duration<double>(Clock::now() - mergeStart).count();
     spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
                   req.worker_id(), lid, j.done, j.units.size());
     pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", req.worker_id(), int(unit));
@@ -1103,6 +1108,136 @@ void Coordinator::resume(Job& j) {
                  j.rec.id, farm::stateName(j.rec.state), j.done, fromCheckpoint, replayed, skipped,
                  torn, j.pending.size());
     pushEvent(j, v1::EVENT_KIND_STATE, "resumed after a coordinator restart");
+}
+
+// ---- Dashboard and metrics (issue 10) ----
+
+bool Coordinator::isOnline(const Worker& w) const {
+    // The same rule as listWorkers.
+    auto offline = std::max(opts_.leaseTtl * 3, std::chrono::milliseconds(10000));
+    return Clock::now() - w.lastSeen < offline;
+}
+
+Status Coordinator::setPriority(const std::string& id, int priority, v1::JobInfo* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    if (farm::isTerminal(j->rec.state))
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      fmt::format("job {} is {}: its priority no longer matters", id,
+                                  farm::stateName(j->rec.state)));
+    if (j->rec.spec.priority() != priority) {
+        spdlog::info("job={} event=priority from={} to={}", id, j->rec.spec.priority(), priority);
+        j->rec.spec.set_priority(priority);
+        persist(*j);
+        // Idle long polls re-run assign with the new order.
+        workCv_.notify_all();
+    }
+    fillInfo(*j, out);
+    return Status::OK;
+}
+
+Status Coordinator::preview(const std::string& id, float exposure, std::string* png,
+                            uint64_t* sppReached) {
+    Image img;
+    std::string finalExr;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        Job* j = findJob(id);
+        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
+        if (j->rec.state == v1::JOB_STATE_DONE && !j->rec.resultExr.empty())
+            finalExr = j->rec.resultExr;
+        else
+            img = image(*j);
+    }
+    try {
+        if (!finalExr.empty()) img = readExr(finalExr);
+        *png = encodePng(img, exposure);
+    } catch (const std::exception& e) {
+        return Status(StatusCode::INTERNAL, e.what());
+    }
+    return Status::OK;
+}
+
+Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    out->clear();
+    out->reserve(j->tiles.size());
+    const size_t nTiles = j->tiles.size();
+    for (size_t ti = 0; ti < nTiles; ++ti) {
+        const Rect& r = j->tiles[ti];
+        TileStat t;
+        t.rect = r;
+        for (size_t p = 0; p < j->passes.size(); ++p) {
+            if (j->units[p * nTiles + ti].state != UnitState::Done) continue;
+            t.spp += j->passes[p].end - j->passes[p].begin;
+            ++t.passes;
+        }
+        if (t.passes >= 2) {
+            // A done job's estimator is freed: target-error jobs still have each tile's last
+            // estimate, uniform ones only the image's.
+            double e = j->estimator.width() > 0 ? j->estimator.tileRelMSE(r)
+                       : ti < j->tileError.size() ? j->tileError[ti]
+                                                   : NAN;
+            t.relMse = std::isfinite(e) ? e : -1.0;
+        }
+        out->push_back(t);
+    }
+    return Status::OK;
+}
+
+Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePoint>* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    out->clear();
+    double last = -1;
+    for (const auto& e : j->events) {
+        if (e.error_estimate() < 0 || e.error_estimate() == last) continue;
+        last = e.error_estimate();
+        ConvergencePoint p;
+        p.seconds = std::max(0.0, e.time_unix() - j->rec.startedUnix);
+        p.spp = e.spp_reached();
+        p.errorEstimate = e.error_estimate();
+        out->push_back(p);
+    }
+    return Status::OK;
+}
+
+std::map<std::string, std::vector<std::string>> Coordinator::blocklists() {
+    std::lock_guard<std::mutex> g(mu_);
+    std::map<std::string, std::vector<std::string>> out;
+    for (auto& [id, j] : jobs_)
+        for (auto& [worker, failures] : j->rec.workerFailures)
+            if (failures >= opts_.blocklistAfter) out[worker].push_back(id);
+    return out;
+}
+
+Coordinator::Metrics Coordinator::metrics() {
+    std::lock_guard<std::mutex> g(mu_);
+    Metrics m;
+    for (auto& [id, jp] : jobs_) {
+        const Job& j = *jp;
+        ++m.jobsByState[j.rec.state];
+        m.unitsDone += j.done;
+        m.unitsLeased += j.leased;
+        m.unitsPending += j.pending.size();
+        m.duplicatesDropped += j.rec.duplicates;
+        m.failedAttempts += j.rec.failedAttempts;
+        // A done job's buffer is freed; its record keeps the count.
+        m.invalidSamples += acc(j).width() > 0 ? acc(j).invalidSamples() : j.rec.invalidSamples;
+    }
+    m.leasesActive = leases_.size();
+    m.leaseExpiries = leaseExpiries_;
+    m.workersRegistered = workers_.size();
+    for (auto& [id, w] : workers_) m.workersOnline += isOnline(w) ? 1 : 0;
+    m.merges = merges_;
+    m.mergeSeconds = mergeSeconds_;
+    m.tileBytesReceived = tileBytes_;
+    return m;
 }
 
 }  // namespace tessera::coord

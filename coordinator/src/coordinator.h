@@ -100,6 +100,41 @@ public:
     // Expires leases whose deadline passed (also run by a background thread).
     void expireLeases();
 
+    // ---- Dashboard and metrics (issue 10) ----
+    // Re-prioritises a queued or running job; its pending units are scheduled by the new
+    // priority from the next lease on. Terminal jobs refuse (FAILED_PRECONDITION).
+    grpc::Status setPriority(const std::string& id, int priority, v1::JobInfo* out);
+    // The current image as an 8-bit sRGB PNG, `exposure` stops applied: the final image
+    // once done, else the accumulation buffer as it stands.
+    grpc::Status preview(const std::string& id, float exposure, std::string* png,
+                         uint64_t* sppReached);
+    struct TileStat {
+        Rect rect;
+        uint64_t spp = 0;     // samples per pixel merged into the tile
+        uint32_t passes = 0;  // passes merged into the tile
+        double relMse = -1;   // estimated relMSE of the tile, -1 before two passes
+    };
+    grpc::Status tileStats(const std::string& id, std::vector<TileStat>* out);
+    struct ConvergencePoint {
+        double seconds = 0;  // since the job started running
+        uint64_t spp = 0;
+        double errorEstimate = 0;
+    };
+    // One point per change of the job's error estimate, in time order.
+    grpc::Status convergence(const std::string& id, std::vector<ConvergencePoint>* out);
+    // Worker id -> ids of the jobs it is blocklisted from.
+    std::map<std::string, std::vector<std::string>> blocklists();
+    struct Metrics {
+        std::map<v1::JobState, uint64_t> jobsByState;
+        uint64_t unitsDone = 0, unitsLeased = 0, unitsPending = 0;
+        uint64_t leasesActive = 0, leaseExpiries = 0, duplicatesDropped = 0;
+        uint64_t failedAttempts = 0, invalidSamples = 0;
+        uint64_t workersRegistered = 0, workersOnline = 0;
+        uint64_t merges = 0, tileBytesReceived = 0;
+        double mergeSeconds = 0;
+    };
+    Metrics metrics();
+
 private:
     // Merging: its journal record is being synced; the result is not acknowledged yet.
     enum class UnitState { Pending, Leased, Merging, Done };
@@ -204,6 +239,10 @@ private:
     uint64_t nextJob_ = 1, nextLease_ = 1, nextWorker_ = 1;
     std::string instance_;  // random prefix so ids from two coordinator runs never collide
     std::thread reaper_, checkpointer_;
+    // Counters for /metrics (issue 10).
+    uint64_t leaseExpiries_ = 0, merges_ = 0, tileBytes_ = 0;
+    double mergeSeconds_ = 0;  // decoding and merging returned tiles
+    bool isOnline(const Worker& w) const;
 };
 
 }  // namespace tessera::coord

@@ -11,6 +11,7 @@
 
 #include "auth.h"
 #include "coordinator.h"
+#include "http_server.h"
 #include "sqlite_store.h"
 #include "tessera/error.h"
 #include "services.h"
@@ -53,6 +54,7 @@ int main(int argc, char** argv) {
     CLI::App app{"Tessera coordinator: schedules units, merges tiles, serves clients and workers"};
     std::string listen = "127.0.0.1:" + std::to_string(tessera::farm::kDefaultPort);
     std::string state = "tessera-state", portFile, logLevel = "info";
+    std::string httpListen, httpPortFile;
     int ttlMs = 15000, attempts = 3, blocklist = 3;
     app.add_option("--listen", listen, "Address to listen on (port 0: any free port)")
         ->envname("TESSERA_LISTEN");
@@ -77,6 +79,12 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1, 1000))
         ->envname("TESSERA_BLOCKLIST_AFTER");
     app.add_option("--port-file", portFile, "Write the bound port to this file once listening");
+    app.add_option("--http-listen", httpListen,
+                   "Serve the web dashboard, its JSON API and /metrics on this address "
+                   "(host:port, port 0: any free port; off when empty)")
+        ->envname("TESSERA_HTTP_LISTEN");
+    app.add_option("--http-port-file", httpPortFile,
+                   "Write the bound HTTP port to this file once listening");
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
         ->envname("TESSERA_LOG_LEVEL");
     tessera::coord::Limits lim;
@@ -153,6 +161,15 @@ int main(int argc, char** argv) {
         spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={} auth={} tls={}",
                      listen, server->port, state, ttlMs, auth.enabled() ? "tokens" : "off",
                      tls.enabled() ? (tls.clientCaFile.empty() ? "on" : "mutual") : "off");
+        std::unique_ptr<tessera::coord::HttpServer> http;
+        if (!httpListen.empty()) {
+            http = tessera::coord::startHttpServer(coord, httpListen, auth, tls);
+            if (!httpPortFile.empty()) {
+                std::string tmp = httpPortFile + ".tmp";
+                std::ofstream(tmp) << http->port() << "\n";
+                std::rename(tmp.c_str(), httpPortFile.c_str());
+            }
+        }
         if (!portFile.empty()) {
             std::string tmp = portFile + ".tmp";
             std::ofstream(tmp) << server->port << "\n";
@@ -161,6 +178,7 @@ int main(int argc, char** argv) {
         int sig = 0;
         sigwait(&set, &sig);
         spdlog::info("event=stopping signal={}", sig);
+        if (http) http->stop();
         // Stop taking calls first, then write every running job's checkpoint: the next start
         // then resumes without replaying journals.
         coord.shutdown();

@@ -1,0 +1,459 @@
+#include "http_server.h"
+
+#include <fmt/format.h>
+#include <httplib.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "tessera/error.h"
+#include "tessera/farm.h"
+#include "web_assets.h"
+
+namespace tessera::coord {
+
+using json = nlohmann::json;
+using grpc::Status;
+using grpc::StatusCode;
+
+namespace {
+
+int httpCode(StatusCode c) {
+    switch (c) {
+        case StatusCode::OK: return 200;
+        case StatusCode::INVALID_ARGUMENT: return 400;
+        case StatusCode::UNAUTHENTICATED: return 401;
+        case StatusCode::PERMISSION_DENIED: return 403;
+        case StatusCode::NOT_FOUND: return 404;
+        case StatusCode::FAILED_PRECONDITION: return 409;
+        case StatusCode::UNAVAILABLE: return 503;
+        default: return 500;
+    }
+}
+
+void sendJson(httplib::Response& res, const json& body, int code = 200) {
+    res.status = code;
+    res.set_header("Cache-Control", "no-store");
+    res.set_content(body.dump(), "application/json");
+}
+
+void sendError(httplib::Response& res, const Status& s) {
+    sendJson(res, json{{"error", s.error_message()}}, httpCode(s.error_code()));
+}
+
+// JSON has no NaN or infinity: those become null, and so does "not known yet" (-1).
+json number(double v) {
+    return std::isfinite(v) && v >= 0 ? json(v) : json(nullptr);
+}
+
+json jobJson(const v1::JobInfo& j) {
+    const bool running = j.state() == v1::JOB_STATE_RUNNING;
+    const double secs = j.render_seconds();
+    const double errorEstimate = j.error_estimate();
+    // Rates over the whole run so far: passes take similar time, so this is a fair ETA
+    // without keeping a history per job.
+    const double unitRate = secs > 0 ? j.units_done() / secs : -1;
+    const double sppRate = secs > 0 ? double(j.spp_reached()) / secs : -1;
+    double progress = j.units_total() ? double(j.units_done()) / j.units_total() : 0.0;
+    double eta = -1;
+    if (running && unitRate > 0) eta = (j.units_total() - j.units_done()) / unitRate;
+    if (j.target_error() > 0) {
+        // A target-error job ends at its target, usually long before its units run out
+        // (those are the spp cap). The error falls as 1/t, so t·(error/target) is its whole
+        // run: progress and ETA from that, capped by the units left.
+        eta = -1;
+        if (errorEstimate > 0) {
+            progress = std::max(progress, std::min(1.0, j.target_error() / errorEstimate));
+            if (running && secs > 0)
+                eta = std::max(0.0, secs * (errorEstimate / j.target_error() - 1.0));
+        }
+    }
+    if (j.state() == v1::JOB_STATE_DONE) {
+        eta = 0;
+        progress = 1;
+    }
+    return json{
+        {"id", j.job_id()},
+        {"name", j.name()},
+        {"state", farm::stateName(j.state())},
+        {"priority", j.priority()},
+        {"width", j.width()},
+        {"height", j.height()},
+        {"spp", j.spp()},
+        {"spp_reached", j.spp_reached()},
+        {"seed", j.seed()},
+        {"tile_size", j.tile_size()},
+        {"tiles", j.tiles()},
+        {"passes", j.passes()},
+        {"passes_done", j.passes_done()},
+        {"units_total", j.units_total()},
+        {"units_done", j.units_done()},
+        {"units_leased", j.units_leased()},
+        {"progress", progress},
+        {"units_per_second", number(unitRate)},
+        {"spp_per_second", number(sppRate)},
+        {"eta_seconds", number(eta)},
+        {"error_estimate", number(errorEstimate)},
+        {"target_error", number(j.target_error() > 0 ? j.target_error() : -1)},
+        {"samples_total", j.samples_total()},
+        {"spp_max_reached", j.spp_max_reached()},
+        {"invalid_samples", j.invalid_samples()},
+        {"duplicates_dropped", j.duplicates_dropped()},
+        {"failed_attempts", j.failed_attempts()},
+        {"error", j.error()},
+        {"integrator", j.integrator_name()},
+        {"submitted_unix", j.submitted_unix()},
+        {"started_unix", j.started_unix()},
+        {"finished_unix", j.finished_unix()},
+        {"render_seconds", secs},
+    };
+}
+
+// "host:port" or "[v6]:port".
+std::pair<std::string, int> splitAddress(const std::string& addr) {
+    auto colon = addr.rfind(':');
+    if (colon == std::string::npos || colon + 1 == addr.size())
+        throwError("--http-listen '{}' is not host:port", addr);
+    std::string host = addr.substr(0, colon), port = addr.substr(colon + 1);
+    if (host.size() >= 2 && host.front() == '[' && host.back() == ']')
+        host = host.substr(1, host.size() - 2);
+    if (host.empty()) throwError("--http-listen '{}' has no host (use 0.0.0.0 for all)", addr);
+    int p = -1;
+    try {
+        size_t used = 0;
+        p = std::stoi(port, &used);
+        if (used != port.size()) p = -1;
+    } catch (const std::exception&) {
+        p = -1;
+    }
+    if (p < 0 || p > 65535) throwError("--http-listen '{}': bad port '{}'", addr, port);
+    return {host, p};
+}
+
+void metric(std::string& out, const char* name, const char* type, const char* help) {
+    out += fmt::format("# HELP {} {}\n# TYPE {} {}\n", name, help, name, type);
+}
+
+}  // namespace
+
+std::string prometheusText(const Coordinator::Metrics& m) {
+    std::string o;
+    metric(o, "tessera_jobs", "gauge", "Jobs by state.");
+    for (auto s : {v1::JOB_STATE_QUEUED, v1::JOB_STATE_RUNNING, v1::JOB_STATE_DONE,
+                   v1::JOB_STATE_FAILED, v1::JOB_STATE_CANCELLED}) {
+        auto it = m.jobsByState.find(s);
+        o += fmt::format("tessera_jobs{{state=\"{}\"}} {}\n", farm::stateName(s),
+                         it == m.jobsByState.end() ? 0 : it->second);
+    }
+    metric(o, "tessera_units", "gauge", "Work units (tile x pass) of all jobs by state.");
+    o += fmt::format("tessera_units{{state=\"pending\"}} {}\n", m.unitsPending);
+    o += fmt::format("tessera_units{{state=\"leased\"}} {}\n", m.unitsLeased);
+    o += fmt::format("tessera_units{{state=\"done\"}} {}\n", m.unitsDone);
+    metric(o, "tessera_leases_active", "gauge", "Leases held by workers now.");
+    o += fmt::format("tessera_leases_active {}\n", m.leasesActive);
+    metric(o, "tessera_lease_expiries_total", "counter",
+           "Leases that expired without a heartbeat (their units were requeued).");
+    o += fmt::format("tessera_lease_expiries_total {}\n", m.leaseExpiries);
+    metric(o, "tessera_duplicates_dropped_total", "counter",
+           "Late or repeated unit results that were not merged.");
+    o += fmt::format("tessera_duplicates_dropped_total {}\n", m.duplicatesDropped);
+    metric(o, "tessera_unit_failures_total", "counter", "Failed unit attempts reported.");
+    o += fmt::format("tessera_unit_failures_total {}\n", m.failedAttempts);
+    metric(o, "tessera_invalid_samples_total", "counter",
+           "NaN, infinite or negative samples dropped by the merge.");
+    o += fmt::format("tessera_invalid_samples_total {}\n", m.invalidSamples);
+    metric(o, "tessera_workers_registered", "gauge", "Workers registered since start.");
+    o += fmt::format("tessera_workers_registered {}\n", m.workersRegistered);
+    metric(o, "tessera_workers_online", "gauge", "Workers seen recently.");
+    o += fmt::format("tessera_workers_online {}\n", m.workersOnline);
+    metric(o, "tessera_merges_total", "counter", "Tile results merged.");
+    o += fmt::format("tessera_merges_total {}\n", m.merges);
+    metric(o, "tessera_merge_seconds_total", "counter",
+           "Time spent decoding and merging tile results.");
+    o += fmt::format("tessera_merge_seconds_total {:.6f}\n", m.mergeSeconds);
+    metric(o, "tessera_tile_bytes_received_total", "counter", "Bytes of tile results received.");
+    o += fmt::format("tessera_tile_bytes_received_total {}\n", m.tileBytesReceived);
+    return o;
+}
+
+struct HttpServer::Impl {
+    Coordinator& coord;
+    HttpOptions opts;
+    std::unique_ptr<httplib::Server> server;
+    httplib::Server& svr;
+    std::thread thread;
+    int port = 0;
+    bool stopped = false;
+
+    static std::unique_ptr<httplib::Server> make(const HttpOptions& o) {
+        if (o.certFile.empty() && o.keyFile.empty()) return std::make_unique<httplib::Server>();
+        if (o.certFile.empty() || o.keyFile.empty())
+            throwError("HTTPS needs both a certificate and a key");
+        auto s = std::make_unique<httplib::SSLServer>(
+            o.certFile.c_str(), o.keyFile.c_str(),
+            o.clientCaFile.empty() ? nullptr : o.clientCaFile.c_str());
+        if (!s->is_valid())
+            throwError("cannot serve HTTPS with certificate {} and key {}{} (unreadable, or "
+                       "not a matching PEM pair?)",
+                       o.certFile, o.keyFile,
+                       o.clientCaFile.empty() ? "" : " and client CA " + o.clientCaFile);
+        return s;
+    }
+
+    Impl(Coordinator& c, HttpOptions o)
+        : coord(c), opts(std::move(o)), server(make(opts)), svr(*server) {}
+
+    // Every /api/ request passes here before its handler.
+    bool allowed(const httplib::Request& req, httplib::Response& res, HttpAccess access) {
+        if (access == HttpAccess::Write) {
+            // A page on another origin can POST a form but not a JSON body without a CORS
+            // preflight, which this server never grants: this keeps cross-site requests out
+            // even when no tokens are configured.
+            const std::string ct = req.get_header_value("Content-Type");
+            if (ct.rfind("application/json", 0) != 0) {
+                sendJson(res, json{{"error", "POST bodies must be application/json"}}, 415);
+                return false;
+            }
+        }
+        if (!opts.check) return true;
+        Status s = opts.check(req.get_header_value("Authorization"), access);
+        if (s.ok()) return true;
+        if (s.error_code() == StatusCode::UNAUTHENTICATED)
+            res.set_header("WWW-Authenticate", "Bearer");
+        sendError(res, s);
+        return false;
+    }
+
+    void routes() {
+        using Req = const httplib::Request&;
+        using Res = httplib::Response&;
+        for (size_t i = 0; i < kWebAssetCount; ++i) {
+            const WebAsset& a = kWebAssets[i];
+            auto serve = [&a](Req, Res res) {
+                res.set_header("Cache-Control", "no-cache");
+                res.set_header("X-Content-Type-Options", "nosniff");
+                res.set_header("Content-Security-Policy",
+                               "default-src 'self'; img-src 'self' blob:; frame-ancestors 'none'");
+                res.set_content(reinterpret_cast<const char*>(a.data), a.size, a.mime);
+            };
+            svr.Get(a.path, serve);
+            if (std::string(a.path) == "/index.html") svr.Get("/", serve);
+        }
+
+        svr.Get("/metrics", [this](Req, Res res) {
+            res.set_header("Cache-Control", "no-store");
+            res.set_content(prometheusText(coord.metrics()), "text/plain; version=0.0.4");
+        });
+
+        svr.Get("/api/jobs", [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Read)) return;
+            json arr = json::array();
+            for (const auto& j : coord.listJobs()) arr.push_back(jobJson(j));
+            sendJson(res, json{{"jobs", arr}});
+        });
+
+        const std::string job = R"(/api/jobs/([A-Za-z0-9._-]+))";
+        svr.Get(job, [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Read)) return;
+            v1::JobInfo info;
+            Status s = coord.getJob(req.matches[1], &info);
+            if (!s.ok()) return sendError(res, s);
+            sendJson(res, jobJson(info));
+        });
+
+        svr.Get(job + "/image.png", [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Read)) return;
+            float exposure = 0;
+            if (req.has_param("exposure")) {
+                const std::string v = req.get_param_value("exposure");
+                char* end = nullptr;
+                exposure = std::strtof(v.c_str(), &end);
+                if (v.empty() || *end || !std::isfinite(exposure) || std::fabs(exposure) > 20)
+                    return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
+                                                 "exposure must be a number of stops in "
+                                                 "[-20, 20]"));
+            }
+            std::string png;
+            uint64_t spp = 0;
+            Status s = coord.preview(req.matches[1], exposure, &png, &spp);
+            if (!s.ok()) return sendError(res, s);
+            res.set_header("Cache-Control", "no-store");
+            res.set_header("X-Tessera-Spp", std::to_string(spp));
+            res.set_content(png, "image/png");
+        });
+
+        svr.Get(job + "/tiles", [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Read)) return;
+            std::vector<Coordinator::TileStat> tiles;
+            Status s = coord.tileStats(req.matches[1], &tiles);
+            if (!s.ok()) return sendError(res, s);
+            json arr = json::array();
+            for (const auto& t : tiles)
+                arr.push_back(json{{"x0", t.rect.x0},
+                                   {"y0", t.rect.y0},
+                                   {"x1", t.rect.x1},
+                                   {"y1", t.rect.y1},
+                                   {"spp", t.spp},
+                                   {"passes", t.passes},
+                                   {"rel_mse", number(t.relMse)}});
+            sendJson(res, json{{"tiles", arr}});
+        });
+
+        svr.Get(job + "/convergence", [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Read)) return;
+            std::vector<Coordinator::ConvergencePoint> pts;
+            Status s = coord.convergence(req.matches[1], &pts);
+            if (!s.ok()) return sendError(res, s);
+            json arr = json::array();
+            for (const auto& p : pts)
+                arr.push_back(json{{"seconds", p.seconds},
+                                   {"spp", p.spp},
+                                   {"error_estimate", p.errorEstimate}});
+            sendJson(res, json{{"points", arr}});
+        });
+
+        svr.Post(job + "/cancel", [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Write)) return;
+            v1::JobState state;
+            Status s = coord.cancel(req.matches[1], &state);
+            if (!s.ok()) return sendError(res, s);
+            sendJson(res, json{{"id", std::string(req.matches[1])},
+                               {"state", farm::stateName(state)}});
+        });
+
+        svr.Post(job + "/priority", [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Write)) return;
+            json body = json::parse(req.body, nullptr, /*allow_exceptions=*/false);
+            if (!body.is_object() || !body.contains("priority") ||
+                !body["priority"].is_number_integer())
+                return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
+                                             "the body must be {\"priority\": INTEGER}"));
+            const int64_t p = body["priority"].get<int64_t>();
+            if (p < std::numeric_limits<int32_t>::min() || p > std::numeric_limits<int32_t>::max())
+                return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
+                                             "priority out of the 32-bit range"));
+            v1::JobInfo info;
+            Status s = coord.setPriority(req.matches[1], int(p), &info);
+            if (!s.ok()) return sendError(res, s);
+            sendJson(res, jobJson(info));
+        });
+
+        svr.Get("/api/workers", [this](Req req, Res res) {
+            if (!allowed(req, res, HttpAccess::Read)) return;
+            auto blocked = coord.blocklists();
+            const double now = farm::nowUnix();
+            json arr = json::array();
+            for (const auto& w : coord.listWorkers()) {
+                const char* state = !w.online() ? "offline" : w.leases() > 0 ? "busy" : "idle";
+                json b = json::array();
+                if (auto it = blocked.find(w.worker_id()); it != blocked.end())
+                    for (const auto& id : it->second) b.push_back(id);
+                arr.push_back(json{{"id", w.worker_id()},
+                                   {"name", w.name()},
+                                   {"state", state},
+                                   {"threads", w.threads()},
+                                   {"memory_bytes", w.memory_bytes()},
+                                   {"version", w.version()},
+                                   {"leases", w.leases()},
+                                   {"units_done", w.units_done()},
+                                   {"units_failed", w.units_failed()},
+                                   {"last_heartbeat_unix", w.last_seen_unix()},
+                                   {"seconds_since_heartbeat",
+                                    std::max(0.0, now - w.last_seen_unix())},
+                                   {"blocklisted_jobs", b}});
+            }
+            sendJson(res, json{{"workers", arr}});
+        });
+
+        // Unknown routes under /api/ answer JSON too, so the page can show the message.
+        svr.set_error_handler([](Req req, Res res) {
+            if (req.path.rfind("/api/", 0) != 0 || !res.body.empty()) return;
+            std::string msg = res.status == 404
+                                  ? fmt::format("no such route {} {}", req.method, req.path)
+                                  : fmt::format("HTTP {} for {} {} (a POST needs a body, "
+                                                "e.g. {{}})",
+                                                res.status, req.method, req.path);
+            sendJson(res, json{{"error", msg}}, res.status);
+        });
+        svr.set_exception_handler([](Req req, Res res, std::exception_ptr ep) {
+            std::string what = "unknown error";
+            try {
+                std::rethrow_exception(ep);
+            } catch (const std::exception& e) {
+                what = e.what();
+            } catch (...) {
+            }
+            spdlog::error("event=http-error path={} error={}", req.path, what);
+            sendJson(res, json{{"error", what}}, 500);
+        });
+        svr.set_logger([](Req req, const httplib::Response& res) {
+            spdlog::debug("event=http method={} path={} status={}", req.method, req.path,
+                          res.status);
+        });
+    }
+};
+
+HttpServer::HttpServer(Coordinator& coord, HttpOptions opts)
+    : impl_(std::make_unique<Impl>(coord, std::move(opts))) {
+    auto [host, port] = splitAddress(impl_->opts.listen);
+    impl_->routes();
+    // httplib's default adds SO_REUSEPORT, which lets a second coordinator bind the same
+    // port and silently take half the requests: only SO_REUSEADDR (fast restarts).
+    // An idle keep-alive connection holds a server thread, and stop() waits for it.
+    impl_->svr.set_keep_alive_timeout(2);
+    impl_->svr.set_socket_options([](socket_t sock) {
+        int yes = 1;
+        setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
+    });
+    if (port == 0) {
+        impl_->port = impl_->svr.bind_to_any_port(host);
+        if (impl_->port <= 0) throwError("cannot listen for HTTP on {}", impl_->opts.listen);
+    } else {
+        if (!impl_->svr.bind_to_port(host, port))
+            throwError("cannot listen for HTTP on {} (in use, or not an address of this host?)",
+                       impl_->opts.listen);
+        impl_->port = port;
+    }
+    impl_->thread = std::thread([this] { impl_->svr.listen_after_bind(); });
+    // httplib's stop() only takes effect once the accept loop runs: wait for it, so that a
+    // stop right after start cannot leave the thread serving forever.
+    while (!impl_->svr.is_running()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+}
+
+HttpServer::~HttpServer() { stop(); }
+
+std::unique_ptr<HttpServer> startHttpServer(Coordinator& coord, const std::string& listen,
+                                            const Authenticator& auth, const ServerTls& tls) {
+    if (!auth.enabled() && !isLoopbackAddress(listen))
+        throwError("--http-listen {} is reachable from other machines: configure tokens "
+                   "(--client-token-file and --worker-token-file, or $TESSERA_CLIENT_TOKEN and "
+                   "$TESSERA_WORKER_TOKEN), or listen on 127.0.0.1",
+                   listen);
+    HttpOptions o;
+    o.listen = listen;
+    o.certFile = tls.certFile;
+    o.keyFile = tls.keyFile;
+    o.clientCaFile = tls.clientCaFile;
+    o.check = [&auth](const std::string& authorization, HttpAccess) {
+        // The dashboard reads and cancels like the `tessera` client: the client role both ways.
+        return auth.check(Role::Client, authorization);
+    };
+    auto http = std::make_unique<HttpServer>(coord, std::move(o));
+    spdlog::info("event=http-listening address={} port={} tls={} auth={}", listen, http->port(),
+                 tls.enabled() ? "on" : "off", auth.enabled() ? "tokens" : "off");
+    return http;
+}
+
+int HttpServer::port() const { return impl_->port; }
+
+void HttpServer::stop() {
+    if (impl_->stopped) return;
+    impl_->stopped = true;
+    impl_->svr.stop();
+    if (impl_->thread.joinable()) impl_->thread.join();
+}
+
+}  // namespace tessera::coord

@@ -1,0 +1,63 @@
+// The coordinator's HTTP side (issue 10): the web dashboard (static files built into the
+// binary), its JSON API under /api/, and Prometheus metrics on /metrics. See
+// docs/dashboard.md for the routes.
+#pragma once
+
+#include <grpcpp/support/status.h>
+
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "auth.h"
+#include "coordinator.h"
+
+namespace tessera::coord {
+
+// What a request wants to do, for the access check.
+enum class HttpAccess {
+    Read,   // GET under /api/
+    Write,  // POST under /api/ (cancel, priority)
+};
+
+// The one place every /api/ request is judged: given the request's Authorization header
+// (empty when absent), OK lets it through; UNAUTHENTICATED or PERMISSION_DENIED turn it
+// away with 401 / 403 and the status message. Unset: every request is allowed (the gRPC
+// side has no tokens either then).
+using HttpAccessCheck =
+    std::function<grpc::Status(const std::string& authorization, HttpAccess access)>;
+
+struct HttpOptions {
+    std::string listen;  // host:port; port 0 takes any free port
+    // PEM certificate chain and key: serve HTTPS (the coordinator passes its --tls-cert);
+    // with a client CA, only clients with a certificate it signed get through (mutual TLS).
+    std::string certFile, keyFile, clientCaFile;
+    HttpAccessCheck check;
+};
+
+class HttpServer {
+public:
+    // Binds at once (throws tessera::Error when it cannot) and serves from its own threads.
+    HttpServer(Coordinator& coord, HttpOptions opts);
+    ~HttpServer();
+    HttpServer(const HttpServer&) = delete;
+    HttpServer& operator=(const HttpServer&) = delete;
+
+    int port() const;
+    void stop();  // idempotent; in-flight requests finish
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+// The coordinator's --http-listen: beyond loopback only with tokens (the gRPC port's rule),
+// /api/ calls need a client token when tokens are on, HTTPS with the gRPC port's
+// certificate when it has one. `auth` must outlive the server.
+std::unique_ptr<HttpServer> startHttpServer(Coordinator& coord, const std::string& listen,
+                                            const Authenticator& auth, const ServerTls& tls);
+
+// The Prometheus text exposition (format 0.0.4) of a metrics snapshot.
+std::string prometheusText(const Coordinator::Metrics& m);
+
+}  // namespace tessera::coord
