@@ -104,9 +104,10 @@ class Farm:
         PROCS.append(p)
         return p
 
-    def start_worker(self, name, threads=1, delay_ms=0, cache=None):
+    def start_worker(self, name, threads=1, delay_ms=0, cache=None, prefix=(), addr=None):
         log = os.path.join(self.dir, name + ".log")
-        cmd = [self.exe("tessera-worker"), "--coordinator", self.addr, "--threads", str(threads),
+        cmd = list(prefix) + [
+               self.exe("tessera-worker"), "--coordinator", addr or self.addr, "--threads", str(threads),
                "--cache", cache or os.path.join(self.dir, "cache-" + name), "--name", name,
                "--poll-ms", "1000", "--log-level", "debug"]
         if delay_ms:
@@ -749,7 +750,62 @@ def case_limits(f):
     check(r.returncode == 2 and "max-spp" in r.stderr, "--max-spp 0: %d %s" % (r.returncode, r.stderr))
 
 
-NO_START = {"tokens", "open_port_needs_tokens", "tls"}
+class Skip(Exception):
+    pass
+
+
+def sh(*cmd):
+    r = subprocess.run(list(cmd), capture_output=True, text=True)
+    if r.returncode != 0:
+        raise Failure("%s: %s" % (" ".join(cmd), r.stderr.strip()))
+
+
+def case_network_cut(f):
+    # A worker in its own network namespace, joined to the host by a veth pair, is cut off
+    # (the host end goes down) while it holds a lease: the lease expires, the unit is
+    # requeued and rendered by a worker on the host, and the image is the fault-free one.
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        raise Skip("needs root and iproute2's `ip` to make a network namespace")
+    tag = "%x" % (os.getpid() & 0xfff)
+    ns, host_if, ns_if = "tsn" + tag, "tsh" + tag, "tsn" + tag
+    subnet = "10.%d.%d" % (200 + (os.getpid() >> 8) % 50, os.getpid() % 250)
+    r = subprocess.run(["ip", "netns", "add", ns], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise Skip("cannot make a network namespace here: " + r.stderr.strip())
+    try:
+        sh("ip", "link", "add", host_if, "type", "veth", "peer", "name", ns_if, "netns", ns)
+        sh("ip", "addr", "add", subnet + ".1/30", "dev", host_if)
+        sh("ip", "link", "set", host_if, "up")
+        sh("ip", "netns", "exec", ns, "ip", "addr", "add", subnet + ".2/30", "dev", ns_if)
+        sh("ip", "netns", "exec", ns, "ip", "link", "set", ns_if, "up")
+        sh("ip", "netns", "exec", ns, "ip", "link", "set", "lo", "up")
+        with_tokens(f)
+        f.start_coordinator("0.0.0.0:0")
+        port = f.addr.rsplit(":", 1)[1]
+        f.addr = "127.0.0.1:" + port
+        local_render(f, f.path("local.exr"), 4, 29)
+        f.start_worker("isolated", threads=1, delay_ms=2000, prefix=["ip", "netns", "exec", ns],
+                       addr="%s.1:%s" % (subnet, port))
+        job, _ = f.submit(SMALL, "--spp", 4, "--seed", 29, "--pass-spp", 2)
+        wait_until(lambda: f.workers_info().get("isolated", {}).get("leases", 0) > 0, 30,
+                   "the isolated worker to hold a lease")
+        sh("ip", "link", "set", host_if, "down")
+        f.start_worker("host", threads=2)
+        f.wait_state(job, ["done"], timeout=60)
+        log = open(f.coord_log).read()
+        check(re.search(r"worker=\S+ lease=\S+ event=lease-expired", log),
+              "no lease expired in the coordinator's log")
+        f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+        same_image(f, f.path("farm.exr"), f.path("local.exr"))
+        p = f.workers.pop("isolated")[0]
+        p.kill()
+        p.wait(timeout=10)
+    finally:
+        subprocess.run(["ip", "link", "del", host_if], capture_output=True)
+        subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+NO_START = {"tokens", "open_port_needs_tokens", "tls", "network_cut"}
 
 
 def main():
@@ -772,6 +828,9 @@ def main():
         fn(farm)
         if hasattr(farm, "coord"):
             farm.stop()
+    except Skip as e:
+        print("SKIP:", e)
+        return 77
     except Failure as e:
         print("FAIL:", e)
         farm.dump_logs()
