@@ -3,7 +3,8 @@
 # workers on loopback, submits Tessera's Cornell box, waits with a progress bar and writes
 # out/cbox.exr and out/cbox.png. Everything it starts is stopped when it exits, however it
 # exits. State and logs stay under out/ (out/state, out/logs).
-# Extra arguments go to `tessera submit`, e.g. `scripts/demo.sh --spp 16`.
+# Extra arguments go to `tessera submit`, e.g. `scripts/demo.sh --spp 16`. It prints the
+# dashboard's URL; TESSERA_DEMO_KEEP=1 keeps the farm up after the job until Ctrl-C.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -53,3 +54,8 @@ echo "demo: 2 workers with $THREADS thread(s) each"
 "$BIN/tessera" submit scenes/cbox/cbox.xml --wait -o "$OUT/cbox.exr" "$@"
 "$BIN/tessera" workers
 echo "demo: wrote $OUT/cbox.exr and $OUT/cbox.png"
+# TESSERA_DEMO_KEEP=1: keep the farm (and its dashboard) up until Ctrl-C.
+if [ -n "${TESSERA_DEMO_KEEP:-}" ]; then
+  echo "demo: the dashboard stays at http://127.0.0.1:$(cat "$HTTP_PORT_FILE")/ until Ctrl-C"
+  wait
+fi
