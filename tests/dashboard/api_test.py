@@ -36,8 +36,9 @@ def expect_http_error(code, fn, what):
 
 def run(f, scene):
     f.start_worker("w1", threads=1, delay_ms=40)
-    # 4 tiles x 16 passes, each unit slowed to >= 40 ms: several seconds of running.
-    job = f.submit(scene, "--spp", 32, "--pass-spp", 2, "--seed", 3)
+    # 4 tiles x 32 passes, each unit slowed to >= 40 ms: at least 5 s of running, more than
+    # the checks below need before they cancel it (it never runs to the end).
+    job = f.submit(scene, "--spp", 64, "--pass-spp", 2, "--seed", 3)
     other = f.submit(scene, "--spp", 8, "--priority", -5, "--name", "second")
 
     jobs = f.get_json("/api/jobs")["jobs"]

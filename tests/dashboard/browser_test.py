@@ -107,8 +107,9 @@ class Browser:
 
 def run(f, b, scene, artifacts):
     f.start_worker("w1", threads=1, delay_ms=60)
-    # 4 tiles x 32 passes, each unit >= 60 ms: about 8 s of running at the least.
-    job = f.submit(scene, "--spp", 64, "--pass-spp", 2, "--seed", 11, "--name", "browser-test")
+    # 4 tiles x 64 passes, each unit >= 60 ms: at least 15 s of running, well beyond what
+    # the page checks need before they cancel it (it never runs to the end).
+    job = f.submit(scene, "--spp", 128, "--pass-spp", 2, "--seed", 11, "--name", "browser-test")
 
     b.call("Page.navigate", url=f.http + "/")
     b.wait_for("document.readyState === 'complete'", 30, "the page to load")
