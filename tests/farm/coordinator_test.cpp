@@ -101,13 +101,13 @@ TEST_F(CoordinatorTest, ExpiredLeaseIsRequeuedAndItsLateResultDropped) {
 }
 
 TEST_F(CoordinatorTest, HeartbeatsKeepALeaseAlive) {
-    start(200ms);
+    start(1000ms);  // generous: a loaded machine may oversleep by hundreds of ms
     submit(0, 1, 1);
     std::string w = worker("w");
     v1::LeaseWorkReply l;
     ASSERT_TRUE(lease(w, &l));
     for (int i = 0; i < 6; ++i) {
-        std::this_thread::sleep_for(80ms);
+        std::this_thread::sleep_for(300ms);  // 6 x 300 ms outlives the TTL
         v1::HeartbeatRequest hb;
         hb.set_worker_id(w);
         hb.add_lease_ids(l.lease_id());

@@ -641,8 +641,8 @@ def case_worker_kill9_loop(f):
     rnd = random.Random(20261212)
     f.start_worker("steady", threads=1, delay_ms=100)
     f.start_worker("victim", threads=1, delay_ms=100)
-    local_render(f, f.path("local.exr"), 32, 17, "--tile", 16, "--pass-spp", 2)
-    job, _ = f.submit(SMALL, "--spp", 32, "--seed", 17, "--tile", 16, "--pass-spp", 2)
+    local_render(f, f.path("local.exr"), 48, 17, "--tile", 16, "--pass-spp", 2)
+    job, _ = f.submit(SMALL, "--spp", 48, "--seed", 17, "--tile", 16, "--pass-spp", 2)
     kills = 0
     while kills < 10:
         time.sleep(rnd.uniform(0.1, 0.6))
