@@ -15,14 +15,15 @@ public:
         stddev_ = p.getFloat("stddev", 0.5f);
         if (!(radius_ > 0 && radius_ <= 16)) p.fail("radius", "must lie in (0, 16] pixels");
         if (!(stddev_ > 0)) p.fail("stddev", "must be positive");
+        alpha_ = -1.0f / (2.0f * stddev_ * stddev_);
+        // The shift is the same for every sample: one exp per evaluation instead of two
+        // (splatting calls eval about 2 x (2 radius + 1) times per sample).
+        shift_ = std::exp(alpha_ * radius_ * radius_);
     }
-    float eval(float x) const override {
-        float alpha = -1.0f / (2.0f * stddev_ * stddev_);
-        return std::max(0.0f, std::exp(alpha * x * x) - std::exp(alpha * radius_ * radius_));
-    }
+    float eval(float x) const override { return std::max(0.0f, std::exp(alpha_ * x * x) - shift_); }
 
 private:
-    float stddev_;
+    float stddev_, alpha_, shift_;
 };
 
 TESSERA_REGISTER_CLASS(GaussianFilter, "gaussian");
