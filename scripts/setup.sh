@@ -14,6 +14,7 @@ PACKAGES=(
   libtbb-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libboost-math-dev libsqlite3-dev libssl-dev openssl
   libcpp-httplib-dev zlib1g-dev
+  clang-14 libclang-rt-14-dev
 )
 
 # For the container tests and images (not needed inside an image's own build stage).

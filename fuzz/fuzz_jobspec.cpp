@@ -1,0 +1,50 @@
+// Request validation on submit: the bytes are a serialized JobSpec (as the SubmitJob RPC
+// receives it); it is parsed and handed to Coordinator::submit in-process, against a state
+// folder that holds the blobs the seeds name (fuzz_seeds writes the same ones). Any input
+// must be accepted or refused with a status; a crash, a sanitizer report or an escaping
+// exception is a finding.
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "coordinator.h"
+#include "store.h"
+#include "tessera/digest.h"
+#include "tessera/farm.h"
+#include "fuzz_blobs.h"
+
+using namespace tessera;
+
+namespace {
+
+std::unique_ptr<coord::Coordinator> makeCoordinator(const std::filesystem::path& dir) {
+    coord::CoordinatorOptions o;
+    o.stateDir = dir;
+    auto c = std::make_unique<coord::Coordinator>(o, std::make_unique<coord::MemoryStateStore>());
+    for (const std::string& b : fuzzing::seedBlobs()) c->blobs().put(digestOf(b), b);
+    return c;
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+    static const std::filesystem::path dir = [] {
+        spdlog::set_level(spdlog::level::off);
+        const char* t = std::getenv("TMPDIR");
+        return std::filesystem::path(t ? t : "/tmp") /
+               ("tessera-fuzz-jobspec-" + std::to_string(::getpid()));
+    }();
+    static std::unique_ptr<coord::Coordinator> c = makeCoordinator(dir);
+    v1::JobSpec spec;
+    if (!spec.ParseFromArray(data, int(size))) return 0;
+    std::string id;
+    grpc::Status st = c->submit(spec, &id);
+    // An accepted job holds its buffers until the coordinator goes: start afresh so that
+    // memory stays flat over millions of inputs.
+    if (st.ok()) c = makeCoordinator(dir);
+    return 0;
+}
