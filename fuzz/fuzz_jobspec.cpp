@@ -24,6 +24,10 @@ namespace {
 std::unique_ptr<coord::Coordinator> makeCoordinator(const std::filesystem::path& dir) {
     coord::CoordinatorOptions o;
     o.stateDir = dir;
+    // The default limits admit 16384x16384 jobs, whose buffers take gigabytes: legitimate for
+    // a farm, but over libFuzzer's memory limit. Smaller caps keep every check in play.
+    o.limits.maxResolution = 2048;
+    o.fsync = false;
     auto c = std::make_unique<coord::Coordinator>(o, std::make_unique<coord::MemoryStateStore>());
     for (const std::string& b : fuzzing::seedBlobs()) c->blobs().put(digestOf(b), b);
     return c;
