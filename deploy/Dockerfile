@@ -42,6 +42,8 @@ RUN apt-get update -qq \
 COPY --from=build /src/build/bin/tessera-worker /usr/local/bin/tessera-worker
 USER tessera
 WORKDIR /var/lib/tessera
+# Prometheus metrics, served only when TESSERA_METRICS_LISTEN (or --metrics-listen) is set.
+EXPOSE 9464
 # catatonit is PID 1: it forwards SIGTERM to the worker, which returns its lease and exits.
 # Settings come from flags or TESSERA_* environment variables (see `tessera-worker --help`).
 ENTRYPOINT ["/usr/bin/catatonit", "--", "/usr/local/bin/tessera-worker"]
@@ -57,6 +59,7 @@ COPY --from=build /src/build/bin/tessera-coordinator /usr/local/bin/tessera-coor
 USER tessera
 WORKDIR /var/lib/tessera
 VOLUME /var/lib/tessera/state
-EXPOSE 7411
+# gRPC; 8080 is the HTTP listener (dashboard, /metrics) when TESSERA_HTTP_LISTEN is set.
+EXPOSE 7411 8080
 ENTRYPOINT ["/usr/bin/catatonit", "--", "/usr/local/bin/tessera-coordinator"]
 CMD ["--listen", "0.0.0.0:7411", "--state", "/var/lib/tessera/state"]

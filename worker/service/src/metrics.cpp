@@ -52,7 +52,10 @@ std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
         escapeLabel(workerName), escapeLabel(TESSERA_VERSION));
     w.gauge("tessera_worker_registered", "1 while registered with a coordinator.", registered);
     w.gauge("tessera_worker_threads", "Render threads.", threads);
-    w.gauge("tessera_worker_busy_threads", "Render threads working on a unit now.", busyThreads);
+    w.gauge("tessera_worker_busy_threads",
+            "Render threads while a unit renders (all of them: a unit is one parallel tile), "
+            "else 0.",
+            busyThreads);
     w.counter("tessera_worker_units_done_total", "Units rendered (their tile is sent to the coordinator).",
               unitsDone);
     w.counter("tessera_worker_units_failed_total",
