@@ -18,6 +18,11 @@ COPY scripts/setup.sh scripts/setup.sh
 # downloaded .deb files out of the layer (they may come from a mounted cache).
 RUN echo 'Binary::apt::APT::Keep-Downloaded-Packages "true";' > /etc/apt/apt.conf.d/10keep \
  && scripts/setup.sh --deps-only && rm -rf /var/lib/apt/lists/* /etc/apt/apt.conf.d/10keep
+# Where the tree is built. A builder that mounts the host's compiler cache passes the tree's
+# path on the host, so that the host build's cache entries (keyed by absolute paths) hit; it
+# only matters for this stage, not for the images.
+ARG SRC_DIR=/src
+WORKDIR ${SRC_DIR}
 COPY . .
 RUN if [ -z "$CCACHE_DIR" ]; then export CCACHE_DISABLE=1; fi \
  && cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
@@ -35,11 +40,12 @@ RUN apt-get update -qq \
  && useradd --system --create-home --home-dir /var/lib/tessera --uid 10001 tessera
 
 FROM runtime-base AS worker
-COPY --from=build /src/build/tessera-worker.packages /tmp/packages
+ARG SRC_DIR=/src
+COPY --from=build ${SRC_DIR}/build/tessera-worker.packages /tmp/packages
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(cat /tmp/packages) \
  && rm -rf /var/lib/apt/lists/* /tmp/packages
-COPY --from=build /src/build/bin/tessera-worker /usr/local/bin/tessera-worker
+COPY --from=build ${SRC_DIR}/build/bin/tessera-worker /usr/local/bin/tessera-worker
 USER tessera
 WORKDIR /var/lib/tessera
 # Prometheus metrics, served only when TESSERA_METRICS_LISTEN (or --metrics-listen) is set.
@@ -50,12 +56,13 @@ ENTRYPOINT ["/usr/bin/catatonit", "--", "/usr/local/bin/tessera-worker"]
 CMD ["--cache", "/var/lib/tessera/cache"]
 
 FROM runtime-base AS coordinator
-COPY --from=build /src/build/tessera-coordinator.packages /tmp/packages
+ARG SRC_DIR=/src
+COPY --from=build ${SRC_DIR}/build/tessera-coordinator.packages /tmp/packages
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(cat /tmp/packages) \
  && rm -rf /var/lib/apt/lists/* /tmp/packages \
  && mkdir -p /var/lib/tessera/state && chown tessera /var/lib/tessera/state
-COPY --from=build /src/build/bin/tessera-coordinator /usr/local/bin/tessera-coordinator
+COPY --from=build ${SRC_DIR}/build/bin/tessera-coordinator /usr/local/bin/tessera-coordinator
 USER tessera
 WORKDIR /var/lib/tessera
 VOLUME /var/lib/tessera/state

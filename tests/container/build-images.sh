@@ -22,13 +22,15 @@ mkdir -p "$CTX"
 [ -f "$CTX/deploy/Dockerfile" ] || { echo "FAIL: build context has no deploy/Dockerfile"; exit 1; }
 
 # The build stage may reuse what this machine already has: the .deb files apt downloaded for
-# the host build, and the host's compiler cache (paths made relative by CCACHE_BASEDIR).
-# Both only save time; the image content is the same without them.
+# the host build, and the host's compiler cache. ccache's direct mode keys entries by the
+# absolute paths of sources and headers, so the tree is built at its host path (SRC_DIR):
+# then what the host build just compiled is not compiled again. Both only save time; the
+# image content is the same without them.
 cache_args=()
 [ -d /var/cache/apt/archives ] && cache_args+=(-v /var/cache/apt/archives:/var/cache/apt/archives)
 ccache_dir=$(ccache -k cache_dir 2>/dev/null || true)
 if [ -n "$ccache_dir" ] && [ -d "$ccache_dir" ]; then
-  cache_args+=(-v "$ccache_dir:/ccache" --build-arg CCACHE_DIR=/ccache)
+  cache_args+=(-v "$ccache_dir:/ccache" --build-arg CCACHE_DIR=/ccache --build-arg SRC_DIR="$REPO")
 fi
 
 t1=$(date +%s)
