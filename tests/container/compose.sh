@@ -2,7 +2,8 @@
 # Compose test (label `container`): deploy/compose.yaml brought up with podman-compose, the
 # images of the container.images fixture and two workers; a job submitted from the host CLI
 # must equal a local render; both workers' metrics ports answer and together count the job's
-# units; results and blobs survive a coordinator restart (its state volume); `down` and then
+# units; the job, its result and the blobs survive a coordinator restart (its state volume);
+# `down` and then
 # nothing the test created is left (containers, volume, network).
 #
 # usage: compose.sh REPO_DIR BUILD_BIN_DIR TAG
@@ -89,19 +90,21 @@ done
 [ "$sum" -eq "$units_total" ] \
   || { echo "FAIL: the workers' metrics count $sum units done, the job had $units_total"; exit 1; }
 
-# The state volume outlives the coordinator's container: after a restart (which forgets the
-# job table, see docs/farm.md) the result is still on it, and the scene's blobs are too, so
-# that submitting the scene again uploads nothing.
+# The state volume outlives the coordinator's process: after a restart the job is still
+# known and done (its database), its result is on the volume, and so are the scene's blobs,
+# so that submitting the scene again uploads nothing.
 vol=$(podman volume ls -q --filter "label=io.podman.compose.project=$PROJ")
 [ "$(echo "$vol" | wc -w)" -eq 1 ] || { echo "FAIL: expected one project volume, found: $vol"; exit 1; }
 podman restart -t 10 "$coord" >/dev/null
 [ -f "$(podman volume inspect --format '{{.Mountpoint}}' "$vol")/results/$job.exr" ] \
   || { echo "FAIL: job $job's result is not on the state volume after a restart"; exit 1; }
-again=""
-for _ in $(seq 1 50); do
-  again=$("$BIN/tessera" submit "$SCENE" "${ARGS[@]}" 2>&1) && break
+state=""
+for _ in $(seq 1 100); do
+  state=$("$BIN/tessera" status "$job" --json 2>/dev/null | python3 -c 'import json,sys; print(json.load(sys.stdin)["state"])' 2>/dev/null) && break
   sleep 0.2
 done
+[ "$state" = done ] || { echo "FAIL: after a coordinator restart job $job is '$state', not done"; exit 1; }
+again=$("$BIN/tessera" submit "$SCENE" "${ARGS[@]}" 2>&1)
 echo "$again" | grep -q "uploaded 0 of" \
   || { echo "$again"; echo "FAIL: after a restart the coordinator had lost the scene's blobs"; exit 1; }
 
