@@ -38,3 +38,16 @@ wait_workers() {
   done
   echo "FAIL: $got of $n workers registered with the coordinator"; return 1
 }
+
+# Prints the value of an unlabelled sample NAME from the Prometheus text at URL, or "missing".
+scrape_metric() {
+  python3 - "$1" "$2" <<'PY'
+import re, sys, urllib.request
+try:
+    text = urllib.request.urlopen(sys.argv[1], timeout=10).read().decode()
+except Exception as e:
+    print("missing"); sys.exit(0)
+m = re.search(r"^%s (\S+)$" % re.escape(sys.argv[2]), text, re.M)
+print(int(float(m.group(1))) if m else "missing")
+PY
+}

@@ -2,9 +2,9 @@
 # Compose test (label `container`): deploy/compose.yaml brought up with podman-compose, the
 # images of the container.images fixture and two workers; a job submitted from the host CLI
 # must equal a local render; both workers' metrics ports answer and together count the job's
-# units; the job, its result and the blobs survive a coordinator restart (its state volume);
-# `down` and then
-# nothing the test created is left (containers, volume, network).
+# units, and the coordinator's /metrics (HTTP port) counts its merges; the job, its result
+# and the blobs survive a coordinator restart (its state volume); after `down` nothing the
+# test created is left (containers, volume, network).
 #
 # usage: compose.sh REPO_DIR BUILD_BIN_DIR TAG
 # exit 77 (ctest SKIP) where podman cannot run or podman-compose is not installed.
@@ -77,18 +77,16 @@ sum=0
 for i in 1 2; do
   hp=$(podman port "${PROJ}_worker_$i" 9464/tcp | head -1)
   [ -n "$hp" ] || { echo "FAIL: worker $i publishes no metrics port"; exit 1; }
-  n=$(python3 - "$hp" <<'PY'
-import re, sys, urllib.request
-text = urllib.request.urlopen("http://%s/metrics" % sys.argv[1], timeout=10).read().decode()
-m = re.search(r"^tessera_worker_units_done_total (\d+)$", text, re.M)
-print(m.group(1) if m else "missing")
-PY
-)
+  n=$(scrape_metric "http://$hp/metrics" tessera_worker_units_done_total)
   [ "$n" != missing ] || { echo "FAIL: worker $i's /metrics has no units_done counter"; exit 1; }
   sum=$((sum + n))
 done
 [ "$sum" -eq "$units_total" ] \
   || { echo "FAIL: the workers' metrics count $sum units done, the job had $units_total"; exit 1; }
+# The coordinator's own metrics (its HTTP listener, set by TESSERA_HTTP_LISTEN).
+merged=$(scrape_metric "http://127.0.0.1:$TESSERA_HTTP_PORT/metrics" tessera_merges_total)
+[ "$merged" != missing ] && [ "$merged" -ge "$units_total" ] \
+  || { echo "FAIL: the coordinator's /metrics gives tessera_merges_total=$merged for a job of $units_total units"; exit 1; }
 
 # The state volume outlives the coordinator's process: after a restart the job is still
 # known and done (its database), its result is on the volume, and so are the scene's blobs,

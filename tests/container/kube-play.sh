@@ -2,7 +2,7 @@
 # Kubernetes smoke test (label `container`): the local overlay as kustomize renders it, run
 # with `podman kube play` on the images of the container.images fixture. The coordinator and
 # the workers come up, a job submitted from the host CLI equals a local render, the workers'
-# metrics answer on the annotated port; then `podman kube down` and nothing is left.
+# and the coordinator's metrics answer on their annotated ports; then `podman kube down` and nothing is left.
 #
 # What podman kube play (4.3) does differently from Kubernetes, and how the test bridges it:
 #  - no Services: the coordinator's pod joins the network with the Service's name as a DNS
@@ -119,18 +119,17 @@ units_total=$("$BIN/tessera" status "$job" --json | python3 -c 'import json,sys;
 sum=0
 for ((i = 0; i < replicas; i++)); do
   wip=$(ip_of "tessera-worker-pod-$i-worker")
-  n=$(python3 - "$wip:$mport" <<'PY'
-import re, sys, urllib.request
-text = urllib.request.urlopen("http://%s/metrics" % sys.argv[1], timeout=10).read().decode()
-m = re.search(r"^tessera_worker_units_done_total (\d+)$", text, re.M)
-print(m.group(1) if m else "missing")
-PY
-)
+  n=$(scrape_metric "http://$wip:$mport/metrics" tessera_worker_units_done_total)
   [ "$n" != missing ] || { echo "FAIL: worker pod $i's /metrics has no units_done counter"; exit 1; }
   sum=$((sum + n))
 done
 [ "$sum" -eq "$units_total" ] \
   || { echo "FAIL: the worker pods' metrics count $sum units done, the job had $units_total"; exit 1; }
+# The coordinator's own metrics (its HTTP listener, set by TESSERA_HTTP_LISTEN).
+cport=$(awk -F'"' '/prometheus.io\/port/{print $2; exit}' "$WORK/coordinator.yaml")
+merged=$(scrape_metric "http://$coord_ip:$cport/metrics" tessera_merges_total)
+[ "$merged" != missing ] && [ "$merged" -ge "$units_total" ] \
+  || { echo "FAIL: the coordinator's /metrics gives tessera_merges_total=$merged for a job of $units_total units"; exit 1; }
 
 for f in "${played[@]}"; do
   podman kube down "$f" >"$WORK/down.log" 2>&1 || { cat "$WORK/down.log"; echo "FAIL: podman kube down"; exit 1; }
