@@ -14,13 +14,13 @@ PACKAGES=(
   libtbb-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libboost-math-dev libsqlite3-dev libssl-dev openssl
   libcpp-httplib-dev zlib1g-dev
-  clang-14 libclang-rt-14-dev
 )
 
 # For the container tests and images (not needed inside an image's own build stage).
 CONTAINER_PACKAGES=(podman runc catatonit iptables debootstrap uidmap podman-compose)
-# The dashboard's browser test drives the system Chromium headless.
-TEST_PACKAGES=(chromium)
+# The dashboard's browser test drives the system Chromium headless; the fuzz targets need
+# clang's libFuzzer. Neither belongs in an image's build stage.
+TEST_PACKAGES=(chromium clang-14 libclang-rt-14-dev)
 [ "$DEPS_ONLY" = 1 ] || PACKAGES+=("${CONTAINER_PACKAGES[@]}" "${TEST_PACKAGES[@]}")
 
 missing=()
