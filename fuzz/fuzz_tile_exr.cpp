@@ -7,6 +7,13 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     try {
+        // A valid header may still declare a data window of up to 65536x65536 pixels, which
+        // decodeTileExr allocates before reading: the coordinator must compare the window
+        // with the lease's first (it knows the expected rectangle). Past a few million pixels
+        // here, only the libFuzzer memory limit would be tested.
+        if (tessera::peekTileExrDataWindow(std::string(reinterpret_cast<const char*>(data), size))
+                .area() > (int64_t(1) << 22))
+            return 0;
         tessera::WeightedTile t =
             tessera::decodeTileExr(std::string(reinterpret_cast<const char*>(data), size));
         // What the coordinator does next with a decoded tile: read every pixel.

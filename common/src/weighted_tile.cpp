@@ -67,7 +67,64 @@ Imath::Box2i box(const Rect& r) {
 }
 Rect rect(const Imath::Box2i& b) { return {b.min.x, b.min.y, b.max.x + 1, b.max.y + 1}; }
 
+uint32_t le32(const unsigned char* p) {
+    return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
+}
+
 }  // namespace
+
+Rect peekTileExrDataWindow(const std::string& bytes) {
+    // OpenEXR allocates what a header declares before it checks it against the stream (a
+    // 500-byte file declaring a 2 GB string attribute made it allocate 2 GB, found by
+    // fuzz_tile_exr): walk the header here first, trusting nothing.
+    const auto* d = reinterpret_cast<const unsigned char*>(bytes.data());
+    const size_t n = bytes.size();
+    if (n < 8 || d[0] != 0x76 || d[1] != 0x2f || d[2] != 0x31 || d[3] != 0x01)
+        throwError("a tile is not an EXR file");
+    const uint32_t version = le32(d + 4);
+    // Workers write single-part scanline images; multi-part and deep files take other paths.
+    if ((version & 0xff) != 2 || (version & 0x1800) != 0)
+        throwError("tile EXR is not a single-part flat image (version field {:#x})", version);
+    size_t pos = 8;
+    auto cstr = [&](const char* what) {
+        size_t end = pos;
+        while (end < n && d[end] != 0 && end - pos < 256) ++end;
+        if (end >= n || d[end] != 0) throwError("tile EXR header is cut or has a bad {}", what);
+        std::string out(bytes, pos, end - pos);
+        pos = end + 1;
+        return out;
+    };
+    bool haveData = false, haveDisplay = false;
+    int win[2][4] = {};
+    while (true) {
+        std::string name = cstr("attribute name");
+        if (name.empty()) break;
+        std::string type = cstr("attribute type");
+        if (n - pos < 4) throwError("tile EXR header is cut");
+        const uint32_t size = le32(d + pos);
+        pos += 4;
+        if (size > n - pos)
+            throwError("tile EXR attribute \"{}\" declares {} bytes, more than the file holds",
+                       printable(name), size);
+        const int which = name == "dataWindow" ? 0 : name == "displayWindow" ? 1 : -1;
+        if (which >= 0) {
+            if (type != "box2i" || size != 16) throwError("tile EXR has a malformed {}", name);
+            for (int k = 0; k < 4; ++k) win[which][k] = int32_t(le32(d + pos + 4 * k));
+            (which == 0 ? haveData : haveDisplay) = true;
+        }
+        pos += size;
+    }
+    if (!haveData || !haveDisplay) throwError("tile EXR lacks its data or display window");
+    // No image of the renderer is wider or taller than 65536 (the camera's limit), and
+    // bounds here keep every later width/height computation far from int overflow.
+    const int* dw = win[0];
+    const int* sw = win[1];
+    if (sw[0] != 0 || sw[1] != 0 || sw[2] < 0 || sw[3] < 0 || sw[2] >= 65536 || sw[3] >= 65536)
+        throwError("tile EXR has a bad display window");
+    if (dw[0] < 0 || dw[1] < 0 || dw[2] < dw[0] || dw[3] < dw[1] || dw[2] > sw[2] || dw[3] > sw[3])
+        throwError("tile EXR data window lies outside the image");
+    return Rect{dw[0], dw[1], dw[2] + 1, dw[3] + 1};
+}
 
 std::string encodeTileExr(const WeightedTile& t) {
     if (t.region.empty()) throwError("cannot encode an empty tile");
@@ -103,6 +160,7 @@ std::string encodeTileExr(const WeightedTile& t) {
 }
 
 WeightedTile decodeTileExr(const std::string& bytes) {
+    peekTileExrDataWindow(bytes);
     try {
         MemIStream is(bytes);
         Imf::InputFile in(is, 1);

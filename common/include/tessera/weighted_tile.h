@@ -32,6 +32,11 @@ struct WeightedTile {
 // Encodes a tile as an OpenEXR file in memory: float channels R, G, B, W, and uint N, with
 // the rectangles and the sample range in header attributes (see docs/tile-format.md).
 std::string encodeTileExr(const WeightedTile& t);
+// Reads only the header of a tile EXR and returns its data window: the pixels decodeTileExr
+// will allocate, to compare with what the caller expects before paying for them. Throws
+// tessera::Error on a header OpenEXR must not see (attribute sizes beyond the file, multi-part
+// or deep files, windows outside the image or beyond 65536 pixels a side).
+Rect peekTileExrDataWindow(const std::string& bytes);
 // Decodes and validates (throws tessera::Error on anything malformed).
 WeightedTile decodeTileExr(const std::string& bytes);
 
