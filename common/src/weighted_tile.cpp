@@ -106,6 +106,35 @@ Rect peekTileExrDataWindow(const std::string& bytes) {
         if (size > n - pos)
             throwError("tile EXR attribute \"{}\" declares {} bytes, more than the file holds",
                        printable(name), size);
+        // OpenEXR reads a typed value by its type, not by the declared size: only where the
+        // two agree does this walk see what OpenEXR will. Hence only the types a worker's
+        // tile carries, each checked to fill its size exactly.
+        static const std::pair<const char*, uint32_t> kFixed[] = {
+            {"box2i", 16}, {"compression", 1}, {"lineOrder", 1}, {"float", 4}, {"v2f", 8}};
+        bool known = type == "string";
+        for (const auto& [t, sz] : kFixed)
+            if (type == t) {
+                if (size != sz)
+                    throwError("tile EXR attribute \"{}\" of type {} has {} bytes, not {}",
+                               printable(name), t, size, sz);
+                known = true;
+            }
+        if (type == "chlist") {
+            // Entries: name, NUL, 16 bytes; a NUL ends the list, on the last byte.
+            size_t q = pos, end = pos + size;
+            while (q < end && d[q] != 0) {
+                size_t z = q;
+                while (z < end && d[z] != 0) ++z;
+                if (z >= end || z - q > 255 || end - (z + 1) < 16)
+                    throwError("tile EXR has a malformed channel list");
+                q = z + 1 + 16;
+            }
+            if (q + 1 != end) throwError("tile EXR has a malformed channel list");
+            known = true;
+        }
+        if (!known)
+            throwError("tile EXR attribute \"{}\" has type \"{}\", which tiles never carry",
+                       printable(name), printable(type));
         const int which = name == "dataWindow" ? 0 : name == "displayWindow" ? 1 : -1;
         if (which >= 0) {
             if (type != "box2i" || size != 16) throwError("tile EXR has a malformed {}", name);
