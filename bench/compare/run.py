@@ -5,8 +5,8 @@ Run through bench/compare.sh (it builds release, installs libllvm19 and the venv
   run.py --build BUILD --out OUT [--quick] [--docs] [--skip-farm] [--new-reference]
 
 A. relMSE against seconds (issue 5): for each case (scene + path depth), Tessera's integrator
-   families at an spp ladder (one render, one convergence-log row per pass) and Mitsuba 3
-   `llvm_ad_rgb` and `scalar_rgb` (one standalone render per ladder step), all against ONE
+   families and Mitsuba 3 `llvm_ad_rgb` and `scalar_rgb` at an spp ladder (one standalone
+   render per step and renderer, scene loading outside the clock), all against ONE
    reference per case: a high-spp Tessera path_mis render whose own noise (from its halves)
    must be below 1% of the smallest error reported. Box filter on both sides. Writes
    OUT/compare.csv, OUT/compare.md (table) and OUT/compare.png (plot).
@@ -79,8 +79,17 @@ def mitsuba_scene(py, nori, dst, depth):
 def digest(paths):
     h = hashlib.sha256()
     for p in paths:
-        h.update(open(p, "rb").read())
+        h.update(open(p, "rb").read() if os.path.exists(p) else p.encode())
     return h.hexdigest()[:16]
+
+
+def renderer_key(tessera):
+    r = subprocess.run(["git", "-C", ROOT, "rev-parse", "HEAD:worker/src"], capture_output=True, text=True)
+    dirty = subprocess.run(["git", "-C", ROOT, "status", "--porcelain", "worker/src"],
+                           capture_output=True, text=True)
+    if r.returncode == 0 and dirty.returncode == 0 and not dirty.stdout.strip():
+        return "worker/src " + r.stdout.strip()
+    return tessera
 
 
 # ---------------------------------------------------------------- curves and summaries
@@ -174,12 +183,23 @@ def main():
     ap.add_argument("--new-reference", action="store_true",
                     help="render the references even when a cached one matches")
     ap.add_argument("--repeat", type=int, default=3, help="runs per ratio (median, min-max)")
+    ap.add_argument("--from-json", action="store_true",
+                    help="only rewrite the tables and the plot from OUT/performance.json")
     a = ap.parse_args()
     a.out = a.out or os.path.join(a.build, "bench-compare" + ("-quick" if a.quick else ""))
     a.tessera = os.path.join(a.build, "bin", "tessera")
     a.py = sys.executable
+    a.renderer_key = renderer_key(a.tessera)
     a.env = dict(os.environ)
     os.makedirs(a.out, exist_ok=True)
+    if a.from_json:
+        results = json.load(open(os.path.join(a.out, "performance.json")))
+        write_compare_md(a, results)
+        plot(a, results)
+        write_performance_md(a, results)
+        if a.docs:
+            copy_docs(a)
+        return 0
     t_start = time.time()
     load_before = os.getloadavg()
 
@@ -211,8 +231,7 @@ def main():
              src=os.path.join(ROOT, "scenes/cbox/cbox-diffuse.xml"), dir=cbox_dir, depth=2,
              tessera=["direct_mis", "path_mis"]),
     ]
-    # Ladder: passes of 1 spp up to `top` for Tessera (one render, one log row per pass),
-    # standalone Mitsuba renders at 1, 2, 4, ... top. Reference: ref_spp, so that its own
+    # Ladder: standalone renders at 1, 2, 4, ... top spp. Reference: ref_spp, so that its own
     # noise is ~top/ref_spp of the error at `top` (below 1% needs ref_spp > 100 top).
     top = 4 if a.quick else 16
     ref_spp = 256 if a.quick else 2560
@@ -231,9 +250,11 @@ def main():
             ET.ElementTree(root).write(tscene)
         mscene = base + ".mitsuba.xml"
         mitsuba_scene(a.py, tscene, mscene, c["depth"])
-        # Reference (cached by scene content, spp and renderer binary).
+        # Reference, cached by scene content, spp and the renderer's source tree (the git
+        # tree id of worker/src; without git, the binary): a rebuild of the same renderer
+        # keeps it, a change of the renderer renders it again.
         meshes = sorted(os.path.join(c["dir"], "meshes", f) for f in os.listdir(os.path.join(c["dir"], "meshes")))
-        key = digest([tscene, a.tessera] + meshes) + "-%d" % ref_spp
+        key = digest([tscene] + meshes + [a.renderer_key]) + "-%d" % ref_spp
         ref = os.path.join(a.out, "ref-%s-%s.exr" % (c["name"], key))
         if a.new_reference or not os.path.exists(ref.replace(".exr", ".half1.exr")):
             log("%s: reference, path_mis %d spp ..." % (c["name"], ref_spp))
@@ -246,8 +267,13 @@ def main():
             out = os.path.join(a.out, "%s-%s.exr" % (c["name"], integ))
             iscene = "%s-%s.xml" % (base, integ)
             variant(tscene, iscene, None if integ.startswith("direct") else c["depth"], integ)
-            tessera_render(a, iscene, out, top, 1, 7, reference=ref)
-            curves[integ] = read_log(out.replace(".exr", ".convergence.csv"))
+            # Standalone renders at each ladder step (one pass each), like the Mitsuba
+            # side: a render in passes of 1 spp would pay a pass barrier per point.
+            pts = []
+            for i, spp in enumerate(ladder):
+                tessera_render(a, iscene, out, spp, spp, 7 + 1000 * i, reference=ref)
+                pts += read_log(out.replace(".exr", ".convergence.csv"))
+            curves[integ] = pts
         for v in (llvm, "scalar_rgb"):
             save = os.path.join(a.out, "%s-%s.exr" % (c["name"], v))
             m = mitsuba(a, mscene, v, ladder=",".join(map(str, ladder)), reference=ref,
@@ -371,6 +397,12 @@ def main():
     log("wrote %s/{compare.md,compare.csv,compare.png,performance.md,performance.json} in %.0f s" %
         (a.out, time.time() - t_start))
     if a.docs:
+        copy_docs(a)
+    return 0
+
+
+def copy_docs(a):
+    if True:
         d1 = os.path.join(ROOT, "docs/convergence/mitsuba")
         d2 = os.path.join(ROOT, "docs/performance")
         os.makedirs(d1, exist_ok=True)
@@ -380,7 +412,6 @@ def main():
         for f in ("performance.md", "performance.json"):
             shutil.copy(os.path.join(a.out, f), d2)
         log("copied into docs/convergence/mitsuba/ and docs/performance/")
-    return 0
 
 
 def read_log_any(path):
@@ -426,6 +457,11 @@ def write_compare_md(a, results):
     open(os.path.join(a.out, "compare.md"), "w").write("\n".join(L) + "\n")
 
 
+# One colour per curve across the panels.
+COLOURS = {"path_mats": "C0", "path_ems": "C1", "path_mis": "C2", "direct_mis": "C4",
+           "mitsuba llvm_ad_rgb": "C3", "mitsuba scalar_rgb": "C5"}
+
+
 def plot(a, results):
     import matplotlib
     matplotlib.use("Agg")
@@ -441,7 +477,8 @@ def plot(a, results):
             pts = rows[(c["name"], t["curve"])]
             ts, es = zip(*pts)
             style = "--s" if t["curve"].startswith("mitsuba") else "-o"
-            ax.plot(ts, es, style, markersize=3, linewidth=1.3, label=t["curve"])
+            ax.plot(ts, es, style, markersize=3, linewidth=1.3, label=t["curve"],
+                    color=COLOURS.get(t["curve"]))
         t0 = min(p[0][0] for k, p in rows.items() if k[0] == c["name"])
         t1 = max(p[-1][0] for k, p in rows.items() if k[0] == c["name"])
         e0 = rows[(c["name"], "path_mis")][0][1] * rows[(c["name"], "path_mis")][0][0] / t0
@@ -513,8 +550,10 @@ def write_performance_md(a, results):
             mesh = p["embree"]["heavy"]["mesh_bytes"]
             fixed = small["worker_vmhwm_bytes"]
             ratio = (big["worker_vmhwm_bytes"] - fixed) / mesh
+            bvh = p["embree"]["heavy"].get("raw_bvh_resident_bytes")
             row("worker peak RSS for the heavy scene: (RSS − RSS with cbox) / mesh data (%.0f MiB − "
-                "%.0f MiB fixed) / %.0f MiB" % (big["worker_vmhwm_bytes"] / 2**20, fixed / 2**20, mesh / 2**20),
+                "%.0f MiB fixed) / %.0f MiB%s" % (big["worker_vmhwm_bytes"] / 2**20, fixed / 2**20, mesh / 2**20,
+                                                 "; a raw Embree BVH of it alone: %.0f MiB" % (bvh / 2**20) if bvh else ""),
                 "%.2f" % ratio, "≤ 2", ratio <= 2)
     L.append("")
     L.append("Load average before %.1f, after %.1f (2 cores, shared with other builds); run took %.0f s."

@@ -68,6 +68,15 @@ Stat stat(std::vector<double> v) {
     return s;
 }
 
+// VmRSS of this process (Linux /proc), 0 where unavailable.
+size_t residentBytes() {
+    std::ifstream f("/proc/self/status");
+    std::string line;
+    while (std::getline(f, line))
+        if (line.rfind("VmRSS:", 0) == 0) return size_t(std::stoull(line.substr(6))) * 1024;
+    return 0;
+}
+
 nlohmann::json toJson(const Stat& s) {
     return {{"median", s.median}, {"min", s.min}, {"max", s.max}};
 }
@@ -298,7 +307,13 @@ int main(int argc, char** argv) {
                stat(rawDefT).median);
 
     // --- 2. raw rays
+    size_t rss0 = residentBytes();
     RTCScene raw = rawScene(*scene, true);
+    // What the BVH (and Embree's build-time pools it keeps) adds to the process, for the
+    // worker-memory figure: the mesh arrays are shared, not copied.
+    out["raw_bvh_resident_bytes"] = residentBytes() > rss0 ? residentBytes() - rss0 : 0;
+    fmt::print("  raw Embree scene (robust, high) adds {:.1f} MiB resident\n",
+               out["raw_bvh_resident_bytes"].get<double>() / 1048576.0);
     RTCBounds bb;
     rtcGetSceneBounds(raw, &bb);
     Vector3f ext(bb.upper_x - bb.lower_x, bb.upper_y - bb.lower_y, bb.upper_z - bb.lower_z);
