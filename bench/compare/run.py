@@ -95,8 +95,12 @@ def renderer_key(tessera):
 # ---------------------------------------------------------------- curves and summaries
 
 def loglog_at(pts, t):
-    """relMSE at time t, linear in log-log between the points around t (None outside)."""
-    for (t0, e0), (t1, e1) in zip(pts, pts[1:]):
+    """relMSE at time t, linear in log-log between the points around t (None outside). The
+    last such pair counts: on a loaded machine a standalone render at more spp can finish
+    sooner than the one before it, and the later point carries the lower error."""
+    if pts and t == pts[-1][0]:
+        return pts[-1][1]
+    for (t0, e0), (t1, e1) in reversed(list(zip(pts, pts[1:]))):
         if t0 <= t <= t1:
             if t1 == t0:
                 return e0
@@ -194,6 +198,9 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     if a.from_json:
         results = json.load(open(os.path.join(a.out, "performance.json")))
+        cv = curves_from_csv(os.path.join(a.out, "compare.csv"))
+        for c in results["cases"]:
+            c.update(summarize(cv[c["name"]], c["reference_self_relmse"]))
         write_compare_md(a, results)
         plot(a, results)
         write_performance_md(a, results)
@@ -284,36 +291,14 @@ def main():
             if abs(d - m["ladder"][-1]["relmse"]) > 1e-3 * d + 1e-9:
                 sys.exit("compare: relMSE of %s disagrees with tessera diff: %g vs %g" %
                          (save, m["ladder"][-1]["relmse"], d))
-        tmax = min(p[-1]["seconds"] for p in curves.values())
-        emin = min(min(r["relmse"] for r in p) for p in curves.values())
-        table = []
         for name, pts in curves.items():
-            tp = [(r["seconds"], r["relmse"]) for r in pts]
-            tt, extrap = time_to(tp, 1e-3)
-            e_eq = loglog_at(tp, tmax)
-            table.append(dict(curve=name, spp=pts[-1]["spp"], seconds=pts[-1]["seconds"],
-                              final=pts[-1]["relmse"], at_t=e_eq, time_1e3=tt, extrap=extrap,
-                              eff=1 / (pts[-1]["relmse"] * pts[-1]["seconds"]), slope=slope(tp),
-                              samples_per_cpu=pts[-1]["samples"] / pts[-1]["cpu_seconds"]))
             for i, r in enumerate(pts):
                 rows.append([c["name"], name, i, r["seconds"], r["cpu_seconds"], r["spp"],
                              r["samples"], r["relmse"]])
-        by = {t["curve"]: t for t in table}
-        pm = by.get("path_mis")
-        ratios = {}
-        for v in (llvm, "scalar_rgb"):
-            mv = by["mitsuba " + v]
-            if pm and pm["at_t"] and mv["at_t"]:
-                ratios[v] = pm["at_t"] / mv["at_t"]
-        # Time for path_mis to reach the error llvm_ad_rgb ends at, against llvm's time.
-        mv = by["mitsuba " + llvm]
-        tp = [(r["seconds"], r["relmse"]) for r in curves["path_mis"]]
-        t_eq, t_eq_ex = time_to(tp, mv["final"])
         case = dict(name=c["name"], title=c["title"], depth=c["depth"], reference_spp=ref_spp,
-                    reference_self_relmse=ref_self, smallest_error=emin,
-                    reference_ok=ref_self < 0.01 * emin, t_equal=tmax, table=table,
-                    equal_time_ratio=ratios, time_to_llvm_error_ratio=t_eq / mv["seconds"],
-                    time_to_llvm_error_extrapolated=t_eq_ex)
+                    reference_self_relmse=ref_self)
+        case.update(summarize(curves, ref_self))
+        tmax, emin, table = case["t_equal"], case["smallest_error"], case["table"]
         results["cases"].append(case)
         log("%s: reference self-relMSE %.3g (%.2f%% of the smallest error %.3g)%s" %
             (c["name"], ref_self, 100 * ref_self / emin, emin,
@@ -392,7 +377,9 @@ def main():
     perf["load_before"], perf["load_after"] = load_before, os.getloadavg()
     perf["seconds"] = time.time() - t_start
     results["performance"] = perf
-    json.dump(results, open(os.path.join(a.out, "performance.json"), "w"), indent=2)
+    # Paths relative to the repository: the JSON goes into docs/ with --docs.
+    text = json.dumps(results, indent=2).replace(ROOT + os.sep, "")
+    open(os.path.join(a.out, "performance.json"), "w").write(text + "\n")
     write_performance_md(a, results)
     log("wrote %s/{compare.md,compare.csv,compare.png,performance.md,performance.json} in %.0f s" %
         (a.out, time.time() - t_start))
@@ -414,6 +401,56 @@ def copy_docs(a):
         log("copied into docs/convergence/mitsuba/ and docs/performance/")
 
 
+def summarize(curves, ref_self):
+    """The per-curve table and the ratios of one case. Equal time T (wall) and equal CPU
+    time Tc are the last times every curve reached."""
+    llvm = "llvm_ad_rgb"
+    tmax = min(p[-1]["seconds"] for p in curves.values())
+    cmax = min(p[-1]["cpu_seconds"] for p in curves.values())
+    emin = min(min(r["relmse"] for r in p) for p in curves.values())
+    table = []
+    for name, pts in curves.items():
+        tp = [(r["seconds"], r["relmse"]) for r in pts]
+        cp = [(r["cpu_seconds"], r["relmse"]) for r in pts]
+        tt, extrap = time_to(tp, 1e-3)
+        last = pts[-1]
+        table.append(dict(curve=name, spp=last["spp"], seconds=last["seconds"],
+                          cpu_seconds=last["cpu_seconds"], final=last["relmse"],
+                          at_t=loglog_at(tp, tmax), at_cpu=loglog_at(cp, cmax), time_1e3=tt,
+                          extrap=extrap, eff=1 / (last["relmse"] * last["seconds"]),
+                          eff_cpu=1 / (last["relmse"] * last["cpu_seconds"]), slope=slope(tp),
+                          samples_per_cpu=last["samples"] / last["cpu_seconds"]))
+    by = {t["curve"]: t for t in table}
+    pm = by.get("path_mis")
+    ratios, cratios = {}, {}
+    for v in (llvm, "scalar_rgb"):
+        mv = by["mitsuba " + v]
+        if pm and pm["at_t"] and mv["at_t"]:
+            ratios[v] = pm["at_t"] / mv["at_t"]
+        if pm and pm["at_cpu"] and mv["at_cpu"]:
+            cratios[v] = pm["at_cpu"] / mv["at_cpu"]
+    # Time for path_mis to reach the error llvm_ad_rgb ends at, against llvm's time (wall
+    # and CPU).
+    mv = by["mitsuba " + llvm]
+    t_eq, t_eq_ex = time_to([(r["seconds"], r["relmse"]) for r in curves["path_mis"]], mv["final"])
+    c_eq, c_eq_ex = time_to([(r["cpu_seconds"], r["relmse"]) for r in curves["path_mis"]], mv["final"])
+    return dict(smallest_error=emin, reference_ok=ref_self < 0.01 * emin, t_equal=tmax,
+                cpu_equal=cmax, table=table, equal_time_ratio=ratios, equal_cpu_ratio=cratios,
+                time_to_llvm_error_ratio=t_eq / mv["seconds"],
+                time_to_llvm_error_extrapolated=t_eq_ex,
+                cpu_to_llvm_error_ratio=c_eq / mv["cpu_seconds"],
+                cpu_to_llvm_error_extrapolated=c_eq_ex)
+
+
+def curves_from_csv(path):
+    out = {}
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            out.setdefault(r["case"], {}).setdefault(r["curve"], []).append(
+                {k: float(r[k]) for k in ("seconds", "cpu_seconds", "spp", "samples", "relmse")})
+    return out
+
+
 def read_log_any(path):
     return read_log_rows(path)[-1]
 
@@ -433,24 +470,28 @@ def write_compare_md(a, results):
     L = []
     for c in results["cases"]:
         L.append("**%s** — reference: Tessera path_mis, %d spp, own noise (self-relMSE from its "
-                 "halves) %.3g = %.2f%% of the smallest error reported (%.3g)%s. Equal time T = %.3g s."
+                 "halves) %.3g = %.2f%% of the smallest error reported (%.3g)%s."
                  % (c["title"], c["reference_spp"], c["reference_self_relmse"],
                     100 * c["reference_self_relmse"] / c["smallest_error"], c["smallest_error"],
-                    "" if c["reference_ok"] else " — **above 1%**", c["t_equal"]))
+                    "" if c["reference_ok"] else " — **above 1%**"))
         L.append("")
-        L.append("| curve | spp | seconds | final relMSE | relMSE at T | time to 1e-3 (s) | "
-                 "efficiency 1/(relMSE·s) | slope | samples per CPU-s |")
-        L.append("|---|---|---|---|---|---|---|---|---|")
+        L.append("| curve | spp | seconds | CPU-s | final relMSE | relMSE at T | relMSE at equal "
+                 "CPU-s | time to 1e-3 (s) | efficiency 1/(relMSE·s) | per CPU-s | slope | "
+                 "samples per CPU-s |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for t in c["table"]:
             tt = ("≈%.3g*" if t["extrap"] else "%.3g") % t["time_1e3"]
-            L.append("| %s | %g | %.3g | %.4g | %s | %s | %.4g | %.2f | %.3g M |" %
-                     (t["curve"], t["spp"], t["seconds"], t["final"], fmt(t["at_t"], "%.4g"), tt,
-                      t["eff"], t["slope"], t["samples_per_cpu"] / 1e6))
-        r = c["equal_time_ratio"]
+            L.append("| %s | %g | %.3g | %.3g | %.4g | %s | %s | %s | %.4g | %.4g | %.2f | %.3g M |" %
+                     (t["curve"], t["spp"], t["seconds"], t["cpu_seconds"], t["final"],
+                      fmt(t["at_t"], "%.4g"), fmt(t["at_cpu"], "%.4g"), tt, t["eff"],
+                      t["eff_cpu"], t["slope"], t["samples_per_cpu"] / 1e6))
+        r, rc = c["equal_time_ratio"], c["equal_cpu_ratio"]
         L.append("")
-        L.append("Equal-time relMSE ratio path_mis / Mitsuba: %s against llvm_ad_rgb, %s against "
-                 "scalar_rgb (below 1: Tessera better)." %
-                 (fmt(r.get("llvm_ad_rgb"), "%.2f"), fmt(r.get("scalar_rgb"), "%.2f")))
+        L.append("Equal-time relMSE ratio path_mis / Mitsuba (T = %.3g s wall): **%s** against "
+                 "llvm_ad_rgb, **%s** against scalar_rgb; at equal CPU time (%.3g CPU-s): %s and "
+                 "%s (below 1: Tessera better)." %
+                 (c["t_equal"], fmt(r.get("llvm_ad_rgb"), "%.2f"), fmt(r.get("scalar_rgb"), "%.2f"),
+                  c["cpu_equal"], fmt(rc.get("llvm_ad_rgb"), "%.2f"), fmt(rc.get("scalar_rgb"), "%.2f")))
         L.append("")
     L.append("\\* not reached within the ladder: extrapolated from the last point with slope −1 "
              "(= 1/(efficiency × 1e-3)).")
@@ -467,30 +508,30 @@ def plot(a, results):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     cs = results["cases"]
-    fig, axs = plt.subplots(1, len(cs), figsize=(5.2 * len(cs), 4.4), dpi=100)
-    rows = {}
-    with open(os.path.join(a.out, "compare.csv")) as f:
-        for r in csv.DictReader(f):
-            rows.setdefault((r["case"], r["curve"]), []).append((float(r["seconds"]), float(r["relmse"])))
-    for ax, c in zip(axs, cs):
-        for t in c["table"]:
-            pts = rows[(c["name"], t["curve"])]
-            ts, es = zip(*pts)
-            style = "--s" if t["curve"].startswith("mitsuba") else "-o"
-            ax.plot(ts, es, style, markersize=3, linewidth=1.3, label=t["curve"],
-                    color=COLOURS.get(t["curve"]))
-        t0 = min(p[0][0] for k, p in rows.items() if k[0] == c["name"])
-        t1 = max(p[-1][0] for k, p in rows.items() if k[0] == c["name"])
-        e0 = rows[(c["name"], "path_mis")][0][1] * rows[(c["name"], "path_mis")][0][0] / t0
-        ax.plot([t0, t1], [e0, e0 * t0 / t1], ":", color="gray", label="slope −1")
-        ax.axvline(c["t_equal"], color="gray", linewidth=0.6, alpha=0.5)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("wall-clock seconds (2 cores)")
-        ax.set_ylabel("relMSE")
-        ax.set_title(c["title"], fontsize=9)
-        ax.grid(True, which="both", alpha=0.25)
-        ax.legend(fontsize=7)
+    fig, axs = plt.subplots(2, len(cs), figsize=(5.2 * len(cs), 8.4), dpi=100)
+    cv = curves_from_csv(os.path.join(a.out, "compare.csv"))
+    for col, c in enumerate(cs):
+        for row, (key, label, tref) in enumerate((("seconds", "wall-clock seconds (2 cores)", c["t_equal"]),
+                                                   ("cpu_seconds", "CPU seconds (all threads)", c["cpu_equal"]))):
+            ax = axs[row][col]
+            curves = cv[c["name"]]
+            for name, pts in curves.items():
+                style = "--s" if name.startswith("mitsuba") else "-o"
+                ax.plot([p[key] for p in pts], [p["relmse"] for p in pts], style, markersize=3,
+                        linewidth=1.3, label=name, color=COLOURS.get(name))
+            t0 = min(p[0][key] for p in curves.values())
+            t1 = max(p[-1][key] for p in curves.values())
+            pm = curves["path_mis"][0]
+            e0 = pm["relmse"] * pm[key] / t0
+            ax.plot([t0, t1], [e0, e0 * t0 / t1], ":", color="gray", label="slope −1")
+            ax.axvline(tref, color="gray", linewidth=0.6, alpha=0.5)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(label)
+            ax.set_ylabel("relMSE")
+            ax.set_title(c["title"], fontsize=9)
+            ax.grid(True, which="both", alpha=0.25)
+            ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(a.out, "compare.png"))
 
@@ -509,12 +550,13 @@ def write_performance_md(a, results):
         row("path_mis / llvm_ad_rgb samples per CPU-s, %s (%.3g M vs %.3g M)" %
             (k, v["path_mis"]["median"] / 1e6, v["llvm_ad_rgb"]["median"] / 1e6),
             mm(v["ratio"]), "≥ 1.5", v["ratio"]["median"] >= 1.5)
-    for k, v in p["time_to_equal_relmse"].items():
-        if k == "direct":
+    for c in results["cases"]:
+        if c["name"] == "direct":
             continue
-        row("path_mis time to llvm_ad_rgb's final relMSE / llvm's time, %s depth 8" % k,
-            "%.2f%s" % (v["ratio"], " (extrapolated)" if v["extrapolated"] else ""), "≤ 0.67",
-            v["ratio"] <= 0.67)
+        for what, key in (("wall", "time"), ("CPU", "cpu")):
+            v, ex = c[key + "_to_llvm_error_ratio"], c[key + "_to_llvm_error_extrapolated"]
+            row("path_mis %s time to llvm_ad_rgb's final relMSE / llvm's, %s depth 8" % (what, c["name"]),
+                "%.2f%s" % (v, " (extrapolated)" if ex else ""), "≤ 0.67", v <= 0.67)
     for k, e in p["embree"].items():
         r = e["raw_rays_per_second"]
         i = e["integrator"]
