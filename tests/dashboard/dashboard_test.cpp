@@ -13,7 +13,7 @@
 #include <sstream>
 #include <thread>
 
-#include "coordinator.h"
+#include "coordinator_fixture.h"
 #include "http_server.h"
 #include "tessera/digest.h"
 #include "tessera/error.h"
@@ -26,82 +26,12 @@ using json = nlohmann::json;
 
 namespace {
 
-class DashboardTest : public ::testing::Test {
+// The farm tests' in-process coordinator, workers and constant-valued tiles.
+class DashboardTest : public tessera::coord::testing::CoordinatorTest {
 protected:
-    void SetUp() override {
-        dir_ = std::filesystem::path("dashboard-test") /
-               ::testing::UnitTest::GetInstance()->current_test_info()->name();
-        std::filesystem::remove_all(dir_);
-    }
-    void start(std::chrono::milliseconds ttl = 10s) {
-        CoordinatorOptions o;
-        o.stateDir = dir_;
-        o.leaseTtl = ttl;
-        c_ = std::make_unique<Coordinator>(o, std::make_unique<MemoryStateStore>());
-        scene_ = digestOf("<scene/>");
-        c_->blobs().put(scene_, "<scene/>");
-    }
-    // A 64x32 job: tiles of 32 → 2 tiles; spp/passSpp passes.
-    std::string submit(int priority = 0, uint64_t spp = 4, uint64_t passSpp = 1) {
-        v1::JobSpec s;
-        s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
-        *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(scene_);
-        s.set_width(64);
-        s.set_height(32);
-        s.set_spp(spp);
-        s.set_pass_spp(passSpp);
-        s.set_tile_size(32);
-        s.set_priority(priority);
-        s.set_integrator_name("test");
-        std::string id;
-        grpc::Status st = c_->submit(s, &id);
-        EXPECT_TRUE(st.ok()) << st.error_message();
-        return id;
-    }
-    std::string worker(const std::string& name) {
-        v1::RegisterWorkerRequest r;
-        r.set_name(name);
-        return c_->registerWorker(r).worker_id();
-    }
-    bool lease(const std::string& w, v1::LeaseWorkReply* out) {
-        *out = v1::LeaseWorkReply();
-        EXPECT_TRUE(c_->lease(w, 0ms, out).ok());
-        return out->has_work();
-    }
-    // Every pixel of the unit's tile holds `v` per sample.
-    v1::CompleteWorkReply complete(const std::string& w, const v1::LeaseWorkReply& l, float v) {
-        const v1::WorkUnit& u = l.unit();
-        WeightedTile t;
-        t.allocate(Rect{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()}, 0,
-                   u.width(), u.height());
-        t.sampleBegin = u.sample_begin();
-        t.sampleEnd = u.sample_end();
-        float n = float(u.sample_end() - u.sample_begin());
-        for (size_t i = 0; i < t.pixelCount(); ++i) {
-            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = v * n;
-            t.rgbw[i * 4 + 3] = n;
-            t.count[i] = uint32_t(n);
-        }
-        v1::CompleteWorkRequest r;
-        r.set_worker_id(w);
-        r.set_lease_id(l.lease_id());
-        r.set_tile_exr(encodeTileExr(t));
-        v1::CompleteWorkReply rep;
-        EXPECT_TRUE(c_->complete(r, &rep).ok());
-        return rep;
-    }
     void fail(const std::string& w, const v1::LeaseWorkReply& l) {
-        v1::CompleteWorkRequest r;
-        r.set_worker_id(w);
-        r.set_lease_id(l.lease_id());
-        r.set_error("broken");
-        v1::CompleteWorkReply rep;
-        EXPECT_TRUE(c_->complete(r, &rep).ok());
+        CoordinatorTest::fail(w, l, "broken");
     }
-
-    std::filesystem::path dir_;
-    std::unique_ptr<Coordinator> c_;
-    Digest scene_;
 };
 
 // Parses Prometheus text exposition 0.0.4 strictly enough to catch format slips: every
