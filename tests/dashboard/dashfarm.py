@@ -4,7 +4,6 @@ Python standard library only. Every process started is stopped by stop(), also o
 (the drivers call it from finally, and atexit/SIGTERM catch the rest). Ports are ephemeral:
 the coordinator writes the gRPC and HTTP ports it bound to files.
 """
-import atexit
 import json
 import os
 import shutil
@@ -16,44 +15,9 @@ import time
 import urllib.error
 import urllib.request
 
-PROCS = []
-
-
-def _kill_all():
-    for p in PROCS:
-        if p.poll() is None:
-            try:
-                p.kill()
-            except OSError:
-                pass
-    for p in PROCS:
-        try:
-            p.wait(timeout=5)
-        except Exception:
-            pass
-
-
-atexit.register(_kill_all)
-signal.signal(signal.SIGTERM, lambda *a: sys.exit(1))
-
-
-class Failure(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Failure(msg)
-
-
-def wait_until(pred, timeout, what, period=0.05):
-    end = time.time() + timeout
-    while time.time() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(period)
-    raise Failure("timed out after %.0f s waiting for %s" % (timeout, what))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
+from procs import PROCS, Failure, check, wait_until  # noqa: E402,F401
+from procs import kill_all as _kill_all  # noqa: E402
 
 
 class HttpError(Exception):

@@ -8,7 +8,6 @@ Images are compared with tessera-compare-exr: 1e-5 relative per pixel and channe
 Python standard library only.
 """
 import argparse
-import atexit
 import json
 import os
 import re
@@ -18,45 +17,10 @@ import subprocess
 import sys
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from procs import PROCS, Failure, check, kill_all, wait_until  # noqa: E402,F401
+
 ARGS = None
-PROCS = []
-
-
-def kill_all():
-    for p in PROCS:
-        if p.poll() is None:
-            try:
-                p.kill()
-            except OSError:
-                pass
-    for p in PROCS:
-        try:
-            p.wait(timeout=5)
-        except Exception:
-            pass
-
-
-atexit.register(kill_all)
-signal.signal(signal.SIGTERM, lambda *a: sys.exit(1))
-
-
-class Failure(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Failure(msg)
-
-
-def wait_until(pred, timeout, what):
-    end = time.time() + timeout
-    while time.time() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise Failure("timed out waiting for " + what)
 
 
 class Farm:

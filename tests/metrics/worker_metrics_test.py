@@ -14,7 +14,6 @@ from the worker's log) on 127.0.0.1, renders two small jobs of the same scene an
 Stops every process it started. Python standard library only.
 """
 import argparse
-import atexit
 import json
 import os
 import re
@@ -25,39 +24,8 @@ import time
 import urllib.request
 import xml.etree.ElementTree as ET
 
-PROCS = []
-
-
-def kill_all():
-    for p in PROCS:
-        if p.poll() is None:
-            p.kill()
-        try:
-            p.wait(timeout=5)
-        except Exception:
-            pass
-
-
-atexit.register(kill_all)
-
-
-class Failure(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Failure(msg)
-
-
-def wait_until(pred, timeout, what):
-    end = time.time() + timeout
-    while time.time() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise Failure("timed out waiting for " + what)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
+from procs import PROCS, Failure, check, kill_all, wait_until  # noqa: E402,F401
 
 
 SAMPLE = re.compile(r'^([a-zA-Z_:][a-zA-Z0-9_:]*)(\{[^}]*\})? (\S+)$')
