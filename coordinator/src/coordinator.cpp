@@ -184,7 +184,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     job->rec.submittedUnix = farm::nowUnix();
     *jobId = job->rec.id;
     try {
-        job->journal = std::make_unique<Journal>(jobDir(job->rec.id), opts_.fsync);
+        job->journal = std::make_shared<Journal>(jobDir(job->rec.id), opts_.fsync);
     } catch (const Error& e) {
         return Status(StatusCode::INTERNAL, e.what());
     }
@@ -749,7 +749,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     // one fsync can cover several merges) before the tile is merged and the worker told.
     j.units[unit].state = UnitState::Merging;
     j.inflight[unit] = &req.tile_exr();
-    Journal* journal = j.journal.get();
+    std::shared_ptr<Journal> journal = j.journal;
     std::string ioError;
     try {
         journal->append(unit, req.tile_exr());
@@ -1098,7 +1098,7 @@ void Coordinator::resume(Job& j) {
         }
         scheduleRefinement(j);
     }
-    j.journal = std::make_unique<Journal>(dir, opts_.fsync);
+    j.journal = std::make_shared<Journal>(dir, opts_.fsync);
     j.mergedSinceCheckpoint = replayed;  // folds the replayed journals at the next checkpoint
     j.lastCheckpoint = Clock::now() - opts_.checkpointEvery;
     j.startedSteady = Clock::now() - std::chrono::duration_cast<Clock::duration>(

@@ -171,7 +171,8 @@ private:
         std::vector<v1::WatchJobReply> events;
         // Durability of the merges (journal.h): the unit results appended to the journal but
         // not merged yet (pointers into the requests being served), and checkpoint state.
-        std::unique_ptr<Journal> journal;
+        // Shared: a merge syncs it outside the lock while a cancel may drop it.
+        std::shared_ptr<Journal> journal;
         std::map<uint32_t, const std::string*> inflight;
         Clock::time_point lastCheckpoint{};
         uint32_t mergedSinceCheckpoint = 0;
