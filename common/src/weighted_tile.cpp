@@ -47,7 +47,9 @@ class MemIStream : public Imf::IStream {
 public:
     explicit MemIStream(const std::string& d) : Imf::IStream("memory"), d_(d) {}
     bool read(char c[], int n) override {
-        if (n < 0 || pos_ + size_t(n) > d_.size())
+        // Written so that no sum can wrap: a corrupt offset table seeks anywhere (a seek to
+        // 2^64-1 made pos_ + n wrap and read before the buffer; found by fuzz_tile_exr).
+        if (n < 0 || pos_ > d_.size() || size_t(n) > d_.size() - pos_)
             throw Iex::InputExc("unexpected end of tile data");
         std::memcpy(c, d_.data() + pos_, size_t(n));
         pos_ += size_t(n);
