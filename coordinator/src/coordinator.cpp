@@ -200,12 +200,19 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
 
 void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
     const v1::JobSpec& spec = j.rec.spec;
-    j.tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
+    // Counted before anything is allocated: a huge image in 1-pixel tiles is refused here.
+    if (spec.tile_size() <= 0) throwError("bad tile size {}", spec.tile_size());
+    auto per = [&](int64_t n) { return uint64_t((n + spec.tile_size() - 1) / spec.tile_size()); };
+    uint64_t tileCount = per(spec.width()) * per(spec.height());
+    if (tileCount > maxUnits)
+        throwError("the job would have {} tiles (limit {} units): use larger tiles", tileCount,
+                   maxUnits);
     j.passes = makePasses(spec.spp(), spec.pass_spp());
-    uint64_t nUnits = uint64_t(j.tiles.size()) * j.passes.size();
+    uint64_t nUnits = tileCount * j.passes.size();
     if (nUnits > maxUnits)
         throwError("the job would have {} units (limit {}): use larger tiles or passes", nUnits,
                    maxUnits);
+    j.tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
     j.units.assign(nUnits, Unit{});
     j.passDone.assign(j.passes.size(), 0);
     j.estimator.reset(spec.width(), spec.height());
@@ -665,6 +672,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     const std::string& lid = req.lease_id();
     std::string jobId;
     uint32_t unit = 0;
+    Rect expected, allowed;  // the unit's tile, and where its border may reach
     {
         std::lock_guard<std::mutex> g(mu_);
         if (auto w = workers_.find(req.worker_id()); w != workers_.end()) {
@@ -692,6 +700,13 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         }
         jobId = it->second.jobId;
         unit = it->second.unit;
+        if (const Job* j = findJob(jobId)) {
+            // Filters reach at most 16 pixels (their radius limit) beyond the tile.
+            constexpr int kMaxBorder = 16;
+            expected = j->tiles[unit % uint32_t(j->tiles.size())];
+            allowed = expected.expanded(kMaxBorder)
+                          .intersect(Rect{0, 0, j->rec.spec.width(), j->rec.spec.height()});
+        }
         if (req.result_case() != v1::CompleteWorkRequest::kTileExr) {
             Job& j = *findJob(jobId);
             leases_.erase(it);
@@ -710,7 +725,14 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     WeightedTile tile;
     std::string bad;
     try {
-        tile = decodeTileExr(req.tile_exr());
+        // The header first: a window the unit cannot have is refused before OpenEXR
+        // allocates for it.
+        Rect win = peekTileExrDataWindow(req.tile_exr());
+        if (!allowed.contains(win) || !win.contains(expected))
+            bad = fmt::format("the tile's data window ({}, {})–({}, {}) does not fit the unit",
+                              win.x0, win.y0, win.x1, win.y1);
+        else
+            tile = decodeTileExr(req.tile_exr());
     } catch (const Error& e) {
         bad = e.what();
     }

@@ -229,3 +229,42 @@ TEST_F(CoordinatorTest, PartialResultWhileRunning) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST_F(CoordinatorTest, HugeJobsAndOversizedTilesAreRefusedBeforeAllocating) {
+    start();
+    // 16384² in 1-pixel tiles: 268 M tiles, refused from the count alone.
+    v1::JobSpec s;
+    s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
+    *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(scene_);
+    s.set_width(16384);
+    s.set_height(16384);
+    s.set_spp(1);
+    s.set_tile_size(1);
+    std::string id;
+    grpc::Status st = c_->submit(s, &id);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(st.error_message().find("tiles"), std::string::npos) << st.error_message();
+
+    // A result whose window reaches far beyond its unit's tile is a failed attempt.
+    std::string job = submit(0, 2, 1);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    WeightedTile t;
+    t.allocate(Rect{0, 0, 64, 32}, 0, 64, 32);  // the whole image, not tile (0..32)
+    t.sampleBegin = l.unit().sample_begin();
+    t.sampleEnd = l.unit().sample_end();
+    v1::CompleteWorkRequest r;
+    r.set_worker_id(w);
+    r.set_lease_id(l.lease_id());
+    r.set_tile_exr(encodeTileExr(t));
+    v1::CompleteWorkReply rep;
+    ASSERT_TRUE(c_->complete(r, &rep).ok());
+    EXPECT_FALSE(rep.merged());
+    EXPECT_NE(rep.note().find("data window"), std::string::npos) << rep.note();
+    EXPECT_EQ(info(job).failed_attempts(), 1u);
+}
+
+}  // namespace
