@@ -30,4 +30,5 @@ target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm_common tesser
   Threads::Threads ZLIB::ZLIB SQLite::SQLite3 PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 
 add_executable(tessera-coordinator src/main.cpp)
-target_link_libraries(tessera-coordinator PRIVATE tessera_coordinator_core CLI11::CLI11)
+target_link_libraries(tessera-coordinator PRIVATE tessera_coordinator_core CLI11::CLI11
+  tessera_metrics_server)

@@ -13,6 +13,7 @@
 #include "coordinator.h"
 #include "http_server.h"
 #include "sqlite_store.h"
+#include "tessera/metrics_server.h"
 #include "tessera/error.h"
 #include "services.h"
 
@@ -85,6 +86,11 @@ int main(int argc, char** argv) {
         ->envname("TESSERA_HTTP_LISTEN");
     app.add_option("--http-port-file", httpPortFile,
                    "Write the bound HTTP port to this file once listening");
+    std::string metricsListen;
+    app.add_option("--metrics-listen", metricsListen,
+                   "Serve only Prometheus /metrics on this address (host:port), e.g. for a "
+                   "scraper that must not reach the dashboard; it shows no job ids or names")
+        ->envname("TESSERA_METRICS_LISTEN");
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
         ->envname("TESSERA_LOG_LEVEL");
     tessera::coord::Limits lim;
@@ -170,6 +176,13 @@ int main(int argc, char** argv) {
                 std::rename(tmp.c_str(), httpPortFile.c_str());
             }
         }
+        std::unique_ptr<tessera::farm::MetricsServer> metricsServer;
+        if (!metricsListen.empty()) {
+            metricsServer = std::make_unique<tessera::farm::MetricsServer>(
+                metricsListen, [&coord] { return tessera::coord::prometheusText(coord.metrics()); },
+                "tessera-coordinator");
+            spdlog::info("event=metrics-listening addr={}", metricsServer->address());
+        }
         if (!portFile.empty()) {
             std::string tmp = portFile + ".tmp";
             std::ofstream(tmp) << server->port << "\n";
@@ -179,6 +192,7 @@ int main(int argc, char** argv) {
         sigwait(&set, &sig);
         spdlog::info("event=stopping signal={}", sig);
         if (http) http->stop();
+        metricsServer.reset();
         // Stop taking calls first, then write every running job's checkpoint: the next start
         // then resumes without replaying journals.
         coord.shutdown();

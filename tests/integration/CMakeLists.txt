@@ -6,7 +6,7 @@ target_link_libraries(tessera-compare-exr PRIVATE tessera_common)
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 set(_cases one_worker two_workers tiles_and_passes cancel priorities worker_killed
     late_duplicate missing_mesh worker_failure blob_reuse coordinator_restart
-    worker_sigterm tokens open_port_needs_tokens tls target_error worker_kill9_loop coordinator_kill9 limits network_cut)
+    worker_sigterm tokens open_port_needs_tokens tls target_error worker_kill9_loop coordinator_kill9 limits network_cut coordinator_metrics)
 foreach(_c IN LISTS _cases)
   add_test(NAME integration.farm.${_c}
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/farm_test.py

@@ -769,6 +769,42 @@ def case_network_cut(f):
         subprocess.run(["ip", "netns", "del", ns], capture_output=True)
 
 
+def case_coordinator_metrics(f):
+    # `--metrics-listen` serves only /metrics (no dashboard, no API) and its counters move.
+    import urllib.request
+    import urllib.error
+    f.coord_args = ["--metrics-listen", "127.0.0.1:0"]
+    f.coord.send_signal(signal.SIGTERM)
+    f.coord.wait(timeout=15)
+    f.start_coordinator(f.addr)
+    m = wait_until(lambda: re.search(r"event=metrics-listening addr=(\S+)",
+                                     open(f.coord_log).read()), 20, "the metrics address")
+    url = "http://%s" % m.group(1)
+
+    def scrape():
+        text = urllib.request.urlopen(url + "/metrics", timeout=10).read().decode()
+        values = {}
+        for line in text.splitlines():
+            if line and not line.startswith("#"):
+                name, value = line.rsplit(" ", 1)
+                values[name] = float(value)
+        return values
+
+    before = scrape()
+    check(before.get("tessera_merges_total") == 0, "merges before any job: %s" % before)
+    f.start_worker("w1", threads=2)
+    job, _ = f.submit(SMALL, "--spp", 4, wait=True)
+    after = scrape()
+    units = f.job(job)["units_total"]
+    check(after.get("tessera_merges_total") == units,
+          "merges %s after a job of %d units" % (after.get("tessera_merges_total"), units))
+    try:
+        urllib.request.urlopen(url + "/api/jobs", timeout=10)
+        raise Failure("the metrics port serves the API")
+    except urllib.error.HTTPError as e:
+        check(e.code == 404, "the metrics port answered /api/jobs with %d" % e.code)
+
+
 NO_START = {"tokens", "open_port_needs_tokens", "tls", "network_cut"}
 
 

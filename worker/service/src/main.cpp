@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "tessera/farm.h"
+#include "tessera/metrics_server.h"
 #include "tessera/security_cli.h"
 #include "worker.h"
 
@@ -77,10 +78,11 @@ int main(int argc, char** argv) {
     try {
         o.security = security.resolve();
         tessera::workersvc::Worker w(o);
-        std::unique_ptr<tessera::workersvc::MetricsServer> metrics;
+        std::unique_ptr<tessera::farm::MetricsServer> metrics;
         if (!metricsListen.empty()) {
-            metrics = std::make_unique<tessera::workersvc::MetricsServer>(metricsListen,
-                                                                          w.metrics(), o.name);
+            metrics = std::make_unique<tessera::farm::MetricsServer>(
+                metricsListen, [&w, name = o.name] { return w.metrics().prometheusText(name); },
+                "tessera-worker");
             spdlog::info("event=metrics-listening addr={}", metrics->address());
         }
         std::thread sig([&] {

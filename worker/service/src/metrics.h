@@ -9,10 +9,6 @@
 #include <string>
 #include <thread>
 
-namespace httplib {
-class Server;
-}
-
 namespace tessera::workersvc {
 
 struct WorkerMetrics {
@@ -35,23 +31,6 @@ struct WorkerMetrics {
 
     // The whole exposition in Prometheus text format 0.0.4.
     std::string prometheusText(const std::string& workerName) const;
-};
-
-// Serves GET /metrics on its own thread until destroyed.
-class MetricsServer {
-public:
-    // `listen` is HOST:PORT (HOST may be empty or a bracketed IPv6 address; PORT 0 picks a
-    // free one). Throws tessera::Error when the address is malformed or cannot be bound.
-    MetricsServer(const std::string& listen, const WorkerMetrics& metrics, std::string workerName);
-    ~MetricsServer();
-    // The address actually bound, HOST:PORT.
-    const std::string& address() const { return address_; }
-
-private:
-    std::unique_ptr<httplib::Server> server_;
-    std::thread thread_;
-    std::atomic<bool> finished_{false};
-    std::string address_;
 };
 
 }  // namespace tessera::workersvc
