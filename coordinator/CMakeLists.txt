@@ -27,8 +27,8 @@ target_include_directories(tessera_coordinator_core PUBLIC src)
 find_package(ZLIB REQUIRED)
 find_package(SQLite3 REQUIRED)
 target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm_common tessera_common spdlog::spdlog
-  Threads::Threads ZLIB::ZLIB SQLite::SQLite3 PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
+  Threads::Threads ZLIB::ZLIB SQLite::SQLite3 tessera_metrics_server
+  PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 
 add_executable(tessera-coordinator src/main.cpp)
-target_link_libraries(tessera-coordinator PRIVATE tessera_coordinator_core CLI11::CLI11
-  tessera_metrics_server)
+target_link_libraries(tessera-coordinator PRIVATE tessera_coordinator_core CLI11::CLI11)

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "tessera/error.h"
+#include "tessera/metrics_server.h"
 #include "tessera/farm.h"
 #include "web_assets.h"
 
@@ -112,71 +113,39 @@ json jobJson(const v1::JobInfo& j) {
     };
 }
 
-// "host:port" or "[v6]:port".
-std::pair<std::string, int> splitAddress(const std::string& addr) {
-    auto colon = addr.rfind(':');
-    if (colon == std::string::npos || colon + 1 == addr.size())
-        throwError("--http-listen '{}' is not host:port", addr);
-    std::string host = addr.substr(0, colon), port = addr.substr(colon + 1);
-    if (host.size() >= 2 && host.front() == '[' && host.back() == ']')
-        host = host.substr(1, host.size() - 2);
-    if (host.empty()) throwError("--http-listen '{}' has no host (use 0.0.0.0 for all)", addr);
-    int p = -1;
-    try {
-        size_t used = 0;
-        p = std::stoi(port, &used);
-        if (used != port.size()) p = -1;
-    } catch (const std::exception&) {
-        p = -1;
-    }
-    if (p < 0 || p > 65535) throwError("--http-listen '{}': bad port '{}'", addr, port);
-    return {host, p};
-}
-
-void metric(std::string& out, const char* name, const char* type, const char* help) {
-    out += fmt::format("# HELP {} {}\n# TYPE {} {}\n", name, help, name, type);
-}
-
 }  // namespace
 
 std::string prometheusText(const Coordinator::Metrics& m) {
-    std::string o;
-    metric(o, "tessera_jobs", "gauge", "Jobs by state.");
+    farm::PrometheusText w;
+    w.family("tessera_jobs", "gauge", "Jobs by state.");
     for (auto s : {v1::JOB_STATE_QUEUED, v1::JOB_STATE_RUNNING, v1::JOB_STATE_DONE,
                    v1::JOB_STATE_FAILED, v1::JOB_STATE_CANCELLED}) {
         auto it = m.jobsByState.find(s);
-        o += fmt::format("tessera_jobs{{state=\"{}\"}} {}\n", farm::stateName(s),
-                         it == m.jobsByState.end() ? 0 : it->second);
+        w.sample("tessera_jobs", "state=" + farm::PrometheusText::label(farm::stateName(s)),
+                 std::to_string(it == m.jobsByState.end() ? 0 : it->second));
     }
-    metric(o, "tessera_units", "gauge", "Work units (tile x pass) of all jobs by state.");
-    o += fmt::format("tessera_units{{state=\"pending\"}} {}\n", m.unitsPending);
-    o += fmt::format("tessera_units{{state=\"leased\"}} {}\n", m.unitsLeased);
-    o += fmt::format("tessera_units{{state=\"done\"}} {}\n", m.unitsDone);
-    metric(o, "tessera_leases_active", "gauge", "Leases held by workers now.");
-    o += fmt::format("tessera_leases_active {}\n", m.leasesActive);
-    metric(o, "tessera_lease_expiries_total", "counter",
-           "Leases that expired without a heartbeat (their units were requeued).");
-    o += fmt::format("tessera_lease_expiries_total {}\n", m.leaseExpiries);
-    metric(o, "tessera_duplicates_dropped_total", "counter",
-           "Late or repeated unit results that were not merged.");
-    o += fmt::format("tessera_duplicates_dropped_total {}\n", m.duplicatesDropped);
-    metric(o, "tessera_unit_failures_total", "counter", "Failed unit attempts reported.");
-    o += fmt::format("tessera_unit_failures_total {}\n", m.failedAttempts);
-    metric(o, "tessera_invalid_samples_total", "counter",
-           "NaN, infinite or negative samples dropped by the merge.");
-    o += fmt::format("tessera_invalid_samples_total {}\n", m.invalidSamples);
-    metric(o, "tessera_workers_registered", "gauge", "Workers registered since start.");
-    o += fmt::format("tessera_workers_registered {}\n", m.workersRegistered);
-    metric(o, "tessera_workers_online", "gauge", "Workers seen recently.");
-    o += fmt::format("tessera_workers_online {}\n", m.workersOnline);
-    metric(o, "tessera_merges_total", "counter", "Tile results merged.");
-    o += fmt::format("tessera_merges_total {}\n", m.merges);
-    metric(o, "tessera_merge_seconds_total", "counter",
-           "Time spent decoding and merging tile results.");
-    o += fmt::format("tessera_merge_seconds_total {:.6f}\n", m.mergeSeconds);
-    metric(o, "tessera_tile_bytes_received_total", "counter", "Bytes of tile results received.");
-    o += fmt::format("tessera_tile_bytes_received_total {}\n", m.tileBytesReceived);
-    return o;
+    w.family("tessera_units", "gauge", "Work units (tile x pass) of all jobs by state.");
+    w.sample("tessera_units", "state=\"pending\"", std::to_string(m.unitsPending));
+    w.sample("tessera_units", "state=\"leased\"", std::to_string(m.unitsLeased));
+    w.sample("tessera_units", "state=\"done\"", std::to_string(m.unitsDone));
+    w.gauge("tessera_leases_active", "Leases held by workers now.", int64_t(m.leasesActive));
+    w.counter("tessera_lease_expiries_total",
+              "Leases that expired without a heartbeat (their units were requeued).",
+              m.leaseExpiries);
+    w.counter("tessera_duplicates_dropped_total",
+              "Late or repeated unit results that were not merged.", m.duplicatesDropped);
+    w.counter("tessera_unit_failures_total", "Failed unit attempts reported.", m.failedAttempts);
+    w.counter("tessera_invalid_samples_total",
+              "NaN, infinite or negative samples dropped by the merge.", m.invalidSamples);
+    w.gauge("tessera_workers_registered", "Workers registered since start.",
+            int64_t(m.workersRegistered));
+    w.gauge("tessera_workers_online", "Workers seen recently.", int64_t(m.workersOnline));
+    w.counter("tessera_merges_total", "Tile results merged.", m.merges);
+    w.seconds("tessera_merge_seconds_total", "Time spent decoding and merging tile results.",
+              m.mergeSeconds);
+    w.counter("tessera_tile_bytes_received_total", "Bytes of tile results received.",
+              m.tileBytesReceived);
+    return w.text();
 }
 
 struct HttpServer::Impl {
@@ -398,7 +367,7 @@ struct HttpServer::Impl {
 
 HttpServer::HttpServer(Coordinator& coord, HttpOptions opts)
     : impl_(std::make_unique<Impl>(coord, std::move(opts))) {
-    auto [host, port] = splitAddress(impl_->opts.listen);
+    auto [host, port] = farm::parseHostPort(impl_->opts.listen, "--http-listen");
     impl_->routes();
     // httplib's default adds SO_REUSEPORT, which lets a second coordinator bind the same
     // port and silently take half the requests: only SO_REUSEADDR (fast restarts).

@@ -2,18 +2,58 @@
 
 #include <httplib.h>
 
+#include <fmt/format.h>
+
 #include <chrono>
 
 #include "tessera/error.h"
 
 namespace tessera::farm {
 
-MetricsServer::MetricsServer(const std::string& listen, std::function<std::string()> render,
-                             const std::string& program)
-    : server_(std::make_unique<httplib::Server>()) {
+void PrometheusText::family(std::string_view name, std::string_view type, std::string_view help) {
+    out_ += fmt::format("# HELP {} {}\n# TYPE {} {}\n", name, help, name, type);
+}
+
+void PrometheusText::sample(std::string_view name, std::string_view labels,
+                            std::string_view value) {
+    if (labels.empty())
+        out_ += fmt::format("{} {}\n", name, value);
+    else
+        out_ += fmt::format("{}{{{}}} {}\n", name, labels, value);
+}
+
+void PrometheusText::counter(std::string_view name, std::string_view help, uint64_t v) {
+    family(name, "counter", help);
+    sample(name, "", std::to_string(v));
+}
+
+void PrometheusText::gauge(std::string_view name, std::string_view help, int64_t v) {
+    family(name, "gauge", help);
+    sample(name, "", std::to_string(v));
+}
+
+void PrometheusText::seconds(std::string_view name, std::string_view help, double seconds) {
+    family(name, "counter", help);
+    sample(name, "", fmt::format("{:.6f}", seconds));
+}
+
+std::string PrometheusText::label(std::string_view v) {
+    std::string out = "\"";
+    for (char c : v) {
+        if (c == '\n') {
+            out += "\\n";
+            continue;
+        }
+        if (c == '\\' || c == '"') out += '\\';
+        out += c;
+    }
+    return out + "\"";
+}
+
+std::pair<std::string, int> parseHostPort(const std::string& listen, const std::string& flag) {
     size_t colon = listen.rfind(':');
     if (colon == std::string::npos)
-        throwError("--metrics-listen '{}': expected HOST:PORT (for example 0.0.0.0:9464)", listen);
+        throwError("{} '{}': expected HOST:PORT (for example 0.0.0.0:9464)", flag, listen);
     std::string host = listen.substr(0, colon), portText = listen.substr(colon + 1);
     if (host.size() >= 2 && host.front() == '[' && host.back() == ']')
         host = host.substr(1, host.size() - 2);
@@ -26,8 +66,14 @@ MetricsServer::MetricsServer(const std::string& listen, std::function<std::strin
     } catch (const std::exception&) {
     }
     if (port < 0 || port > 65535)
-        throwError("--metrics-listen '{}': '{}' is not a port number", listen, portText);
+        throwError("{} '{}': '{}' is not a port number", flag, listen, portText);
+    return {host, port};
+}
 
+MetricsServer::MetricsServer(const std::string& listen, std::function<std::string()> render,
+                             const std::string& program)
+    : server_(std::make_unique<httplib::Server>()) {
+    auto [host, port] = parseHostPort(listen, "--metrics-listen");
     // Scrapes are rare and tiny: two HTTP threads, not one per core.
     server_->new_task_queue = [] { return new httplib::ThreadPool(2); };
     server_->Get("/metrics", [render = std::move(render)](const httplib::Request&,

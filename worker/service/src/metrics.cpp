@@ -5,50 +5,18 @@
 #include <chrono>
 
 #include "tessera/error.h"
+#include "tessera/metrics_server.h"
 
 namespace tessera::workersvc {
 
-namespace {
-
-std::string escapeLabel(const std::string& v) {
-    std::string out;
-    for (char c : v) {
-        if (c == '\\' || c == '"') out += '\\';
-        if (c == '\n') {
-            out += "\\n";
-            continue;
-        }
-        out += c;
-    }
-    return out;
-}
-
-struct Writer {
-    std::string out;
-    void metric(const char* name, const char* type, const char* help, const std::string& value) {
-        out += fmt::format("# HELP {} {}\n# TYPE {} {}\n{} {}\n", name, help, name, type, name,
-                           value);
-    }
-    void counter(const char* name, const char* help, uint64_t v) {
-        metric(name, "counter", help, std::to_string(v));
-    }
-    void gauge(const char* name, const char* help, int64_t v) {
-        metric(name, "gauge", help, std::to_string(v));
-    }
-    void seconds(const char* name, const char* help, uint64_t micros) {
-        metric(name, "counter", help, fmt::format("{:.6f}", double(micros) * 1e-6));
-    }
-};
-
-}  // namespace
 
 std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
-    Writer w;
-    w.out = fmt::format(
-        "# HELP tessera_worker_info The worker's name and version.\n"
-        "# TYPE tessera_worker_info gauge\n"
-        "tessera_worker_info{{name=\"{}\",version=\"{}\"}} 1\n",
-        escapeLabel(workerName), escapeLabel(TESSERA_VERSION));
+    farm::PrometheusText w;
+    w.family("tessera_worker_info", "gauge", "The worker's name and version.");
+    w.sample("tessera_worker_info",
+             "name=" + farm::PrometheusText::label(workerName) +
+                 ",version=" + farm::PrometheusText::label(TESSERA_VERSION),
+             "1");
     w.gauge("tessera_worker_registered", "1 while registered with a coordinator.", registered);
     w.gauge("tessera_worker_threads", "Render threads.", threads);
     w.gauge("tessera_worker_busy_threads",
@@ -68,9 +36,9 @@ std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
     w.counter("tessera_worker_invalid_samples_total",
               "Samples dropped by the film as NaN, infinite or negative.", invalidSamples);
     w.seconds("tessera_worker_render_seconds_total", "Wall seconds spent rendering tiles.",
-              renderMicros);
+              double(renderMicros.load()) * 1e-6);
     w.seconds("tessera_worker_scene_load_seconds_total", "Wall seconds spent loading scenes.",
-              sceneLoadMicros);
+              double(sceneLoadMicros.load()) * 1e-6);
     w.counter("tessera_worker_scene_loads_total", "Scenes parsed and built.", sceneLoads);
     w.counter("tessera_worker_scene_reuses_total",
               "Units served by a scene that was still loaded.", sceneReuses);
@@ -82,7 +50,7 @@ std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
               "Bytes of scene files fetched from the coordinator.", blobFetchedBytes);
     w.gauge("tessera_worker_blob_cache_bytes", "Bytes held in the blob cache.",
             int64_t(blobCacheBytes.load()));
-    return w.out;
+    return w.text();
 }
 
 }  // namespace tessera::workersvc
