@@ -21,14 +21,15 @@ RUN echo 'Binary::apt::APT::Keep-Downloaded-Packages "true";' > /etc/apt/apt.con
 # Where the tree is built. A builder that mounts the host's compiler cache passes the tree's
 # path on the host, so that the host build's cache entries (keyed by absolute paths) hit; it
 # only matters for this stage, not for the images.
+# The destination is spelled out and every RUN changes into it: podman's layer cache reused a
+# relative `COPY . .` made under another SRC_DIR's WORKDIR, which left the tree elsewhere.
 ARG SRC_DIR=/src
-WORKDIR ${SRC_DIR}
-COPY . .
-RUN if [ -z "$CCACHE_DIR" ]; then export CCACHE_DISABLE=1; fi \
+COPY . ${SRC_DIR}/
+RUN cd "$SRC_DIR" && if [ -z "$CCACHE_DIR" ]; then export CCACHE_DISABLE=1; fi \
  && cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
  && cmake --build build --parallel "$(nproc)" --target tessera tessera-worker tessera-coordinator
 # Runtime packages are derived from what each binary links, not kept by hand.
-RUN for b in tessera tessera-worker tessera-coordinator; do \
+RUN cd "$SRC_DIR" && for b in tessera tessera-worker tessera-coordinator; do \
       ldd build/bin/$b | awk '/=> \//{print $3}' | xargs -r realpath | xargs -r dpkg -S 2>/dev/null \
         | cut -d: -f1 | sort -u > build/$b.packages; \
     done
