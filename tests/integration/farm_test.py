@@ -228,10 +228,14 @@ def case_priorities(f):
     f.start_worker("w1", threads=1, delay_ms=20)
     jh = f.wait_state(high, ["done"])
     jl = f.wait_state(low, ["done"])
-    # One worker renders one unit at a time, so the low job's first lease (its start) comes
-    # after the high job's last merge (its end) only if every high unit went first.
-    check(jh["finished_unix"] <= jl["started_unix"],
-          "the low-priority job started before the high one was done: %s %s" % (jh, jl))
+    # One worker leases one unit at a time (it sends a result while it renders the next
+    # unit, so the high job's last merge may come after the low job's first lease): the order
+    # of its leases is the order the coordinator chose, and every high unit goes first.
+    leased = re.findall(r"job=(\S+) unit=\d+ lease=\S+ event=leased", open(f.workers["w1"][1]).read())
+    check(leased.count(high) == 4 * 8 and leased.count(low) == 4 * 16, "leases: %s" % leased)
+    check(max(i for i, j in enumerate(leased) if j == high) < leased.index(low),
+          "a low-priority unit was leased before the high job's last one: %s" % leased)
+    check(jh["started_unix"] <= jl["started_unix"], "the low job started first: %s %s" % (jh, jl))
     # Pass-major: on a single worker, every tile of pass p is merged before pass p+1.
     evs = [json.loads(l) for l in f.tessera("watch", high, "--json", check_rc=0).stdout.splitlines()]
     passes = [e["pass"] for e in evs if e["kind"] == "unit"]

@@ -110,15 +110,16 @@ bool Worker::registerWithBackoff() {
 
 void Worker::heartbeatLoop() {
     std::unique_lock<std::mutex> lk(mu_);
-    while (!stop_ || !currentLease_.empty()) {
+    while (!stop_ || !currentLease_.empty() || !outbox_.empty()) {
         hbCv_.wait_for(lk, heartbeatInterval_);
-        if (currentLease_.empty() || workerId_.empty()) {
+        if ((currentLease_.empty() && outbox_.empty()) || workerId_.empty()) {
             if (stop_) break;
             continue;
         }
         v1::HeartbeatRequest req;
         req.set_worker_id(workerId_);
-        req.add_lease_ids(currentLease_);
+        if (!currentLease_.empty()) req.add_lease_ids(currentLease_);
+        for (const Outgoing& o : outbox_) req.add_lease_ids(o.req.lease_id());
         std::string lease = currentLease_;
         lk.unlock();
         v1::HeartbeatReply rep;
@@ -129,8 +130,9 @@ void Worker::heartbeatLoop() {
         if (!s.ok()) {
             spdlog::warn("worker={} lease={} event=heartbeat-failed error=\"{}\"", workerId_, lease,
                          s.error_message());
-        } else if (rep.revoked_lease_ids_size() > 0 && lease == currentLease_ && !currentRevoked_ &&
-                   !sending_) {
+        } else if (!lease.empty() && lease == currentLease_ && !currentRevoked_ && !sending_ &&
+                   std::find(rep.revoked_lease_ids().begin(), rep.revoked_lease_ids().end(),
+                             lease) != rep.revoked_lease_ids().end()) {
             currentRevoked_ = true;
             spdlog::warn("worker={} lease={} event=lease-revoked", workerId_, lease);
         }
@@ -139,6 +141,7 @@ void Worker::heartbeatLoop() {
 
 int Worker::run() {
     std::thread hb([this] { heartbeatLoop(); });
+    std::thread sender([this] { senderLoop(); });
     auto backoff = std::chrono::milliseconds(100);
     while (!stop_) {
         if (workerId_.empty() && !registerWithBackoff()) break;
@@ -177,11 +180,16 @@ int Worker::run() {
         if (rep.has_work()) process(rep);
     }
     {
-        std::lock_guard<std::mutex> g(mu_);
+        // What is rendered is not lost to a stop: the sender delivers the outbox first.
+        std::unique_lock<std::mutex> lk(mu_);
         stop_ = true;
         cv_.notify_all();
+        outCv_.wait(lk, [&] { return outbox_.empty(); });
+        senderStop_ = true;
+        outCv_.notify_all();
         hbCv_.notify_all();
     }
+    sender.join();
     hb.join();
     metrics_.registered = 0;
     spdlog::info("worker={} event=stopped fetched_blobs={} fetched_bytes={} cached_blobs={}",
@@ -393,9 +401,38 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
     }
     // Sent even when the lease was revoked meanwhile: the coordinator is the one that
     // decides what is merged, and counts what it drops.
-    sendCompletion(req, u);
-    std::lock_guard<std::mutex> g(mu_);
+    post(std::move(req), u);
+}
+
+void Worker::post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit) {
+    std::unique_lock<std::mutex> lk(mu_);
+    // A failure is acknowledged before the next lease: the coordinator's retry and blocklist
+    // decisions then see each failure before this worker asks for more of the same job.
+    const bool failed = !req.error().empty();
+    // The current lease moves into the outbox in one step, so the heartbeat never misses it.
+    outbox_.push_back({std::move(req), unit.job_id(), unit.unit()});
     currentLease_.clear();
+    outCv_.notify_all();
+    // Bounded: a coordinator that is slow to merge slows the worker down instead of letting
+    // rendered results pile up in memory.
+    outCv_.wait(lk, [&] { return outbox_.size() <= (failed ? 0 : kOutboxDepth); });
+}
+
+void Worker::senderLoop() {
+    std::unique_lock<std::mutex> lk(mu_);
+    for (;;) {
+        outCv_.wait(lk, [&] { return !outbox_.empty() || senderStop_; });
+        if (outbox_.empty()) return;
+        Outgoing& o = outbox_.front();
+        lk.unlock();
+        v1::WorkUnit unit;
+        unit.set_job_id(o.jobId);
+        unit.set_unit(o.unit);
+        sendCompletion(o.req, unit);
+        lk.lock();
+        outbox_.pop_front();
+        outCv_.notify_all();
+    }
 }
 
 }  // namespace tessera::workersvc

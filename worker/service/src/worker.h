@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <deque>
 #include <filesystem>
 #include <memory>
 #include <mutex>
@@ -57,6 +58,11 @@ private:
     void evictCache(const std::set<std::string>& keep);
     bool sleepUnlessStopped(std::chrono::milliseconds d);
     void sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& unit);
+    // Hands a finished unit's result to the sender thread (waits while more than
+    // kOutboxDepth results are unacknowledged), so that the next unit is leased and rendered while the coordinator
+    // merges this one and makes it durable.
+    void post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit);
+    void senderLoop();
 
     WorkerOptions opts_;
     bool refused_ = false;  // the coordinator rejected our token: exit non-zero
@@ -71,6 +77,18 @@ private:
     std::string currentLease_;
     bool currentRevoked_ = false;
     bool sending_ = false;  // the result is on its way: the lease ends any moment
+
+    // Results rendered but not yet acknowledged, oldest first. Their leases stay in the
+    // heartbeat until the coordinator has them, so none expires while waiting its turn.
+    struct Outgoing {
+        v1::CompleteWorkRequest req;
+        std::string jobId;
+        uint32_t unit = 0;
+    };
+    static constexpr size_t kOutboxDepth = 1;
+    std::deque<Outgoing> outbox_;
+    bool senderStop_ = false;  // run() has drained the outbox: the sender may return
+    std::condition_variable outCv_;
     std::chrono::milliseconds heartbeatInterval_{3000};
     grpc::ClientContext* pollCtx_ = nullptr;
 
