@@ -44,9 +44,11 @@ RaySlot* newSlot() {
     return &slots.emplace_back();
 }
 
-RaySlot& mySlot() {
-    thread_local RaySlot* slot = newSlot();
-    return *slot;
+// A constant-initialised thread_local: no TLS init guard on every ray.
+thread_local RaySlot* tlsSlot = nullptr;
+inline RaySlot& mySlot() {
+    if (!tlsSlot) [[unlikely]] tlsSlot = newSlot();
+    return *tlsSlot;
 }
 
 // Only the owning thread writes its slot: relaxed load + store is a plain increment.
@@ -144,7 +146,7 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
     // Where the vertex coordinates cancel exactly (a triangle in the plane z = 0) the bound
     // is exactly zero, but Embree's own test of the spawned ray rounds at the scale of the
     // triangle: keep a floor of a few ULPs of its longest edge along the normal.
-    float edge = std::max({norm(p1 - p0), norm(p2 - p0), norm(p2 - p1)});
+    float edge = std::sqrt(std::max({squaredNorm(p1 - p0), squaredNorm(p2 - p0), squaredNorm(p2 - p1)}));
     its.pError = barycentricError(p0, p1, p2, b0, b1, b2) + vabs(ng) * (floatGamma(3) * edge);
     its.wi = -ray.d;
     its.geoFrame = Frame(ng);

@@ -1,6 +1,8 @@
 #include "geometry/intersection.h"
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 
 namespace tessera {
 
@@ -41,6 +43,20 @@ Ray3f segment(const Point3f& o, const Point3f& target, const Normal3f* targetNor
 
 }  // namespace
 
+namespace {
+// One ULP away from c in the direction of o's sign (c unchanged for o == 0): std::nextafter
+// without its library call, for the finite values it is used on here (pbrt's NextFloatUp
+// and NextFloatDown; -0 and +0 both step to the smallest denormal of o's sign).
+inline float stepAway(float c, float o) {
+    if (o == 0 || !std::isfinite(c)) return c;
+    if (c == 0) return o > 0 ? 0x1p-149f : -0x1p-149f;
+    uint32_t bits = std::bit_cast<uint32_t>(c);
+    // Away from zero when c and o agree in sign, towards it otherwise.
+    bits += ((c > 0) == (o > 0)) ? 1 : uint32_t(-1);
+    return std::bit_cast<float>(bits);
+}
+}  // namespace
+
 Point3f offsetRayOrigin(const Point3f& p, const Vector3f& pError, const Normal3f& n,
                         const Vector3f& w) {
     float d = dot(vabs(n), pError) * kErrorScale;
@@ -48,12 +64,9 @@ Point3f offsetRayOrigin(const Point3f& p, const Vector3f& pError, const Normal3f
     if (dot(w, n) < 0) offset = -offset;
     Point3f po = p + offset;
     // Round each component away from p, so that the rounding of the addition cannot undo it.
-    for (int i = 0; i < 3; ++i) {
-        float& c = i == 0 ? po.x : (i == 1 ? po.y : po.z);
-        float o = i == 0 ? offset.x : (i == 1 ? offset.y : offset.z);
-        if (o > 0) c = std::nextafter(c, kInfinity);
-        else if (o < 0) c = std::nextafter(c, -kInfinity);
-    }
+    po.x = stepAway(po.x, offset.x);
+    po.y = stepAway(po.y, offset.y);
+    po.z = stepAway(po.z, offset.z);
     return po;
 }
 
