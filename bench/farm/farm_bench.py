@@ -12,7 +12,8 @@ whole path, the wall time of `tessera submit --wait` (hashing, upload, schedulin
 Each figure is the median of --repeat runs, with min and max; `--json FILE` writes them all.
 Usage:
   bench/farm/farm_bench.py --bin build/bin --scene scenes/cbox/cbox.xml --spp 16 \
-      [--heavy HEAVY.xml --heavy-spp 4] [--json out.json]
+      [--heavy HEAVY.xml --heavy-spp 4] [--memory-only] [--json out.json]
+--memory-only skips 1 and 2 (it needs --heavy).
 """
 import argparse
 import json
@@ -170,41 +171,46 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--heavy", help="a heavy scene for the worker-memory figure")
     ap.add_argument("--heavy-spp", type=int, default=4)
+    ap.add_argument("--memory-only", action="store_true",
+                    help="only the worker-memory figure (needs --heavy)")
     ap.add_argument("--json", help="write every figure here")
     args = ap.parse_args()
+    if args.memory_only and not args.heavy:
+        ap.error("--memory-only needs --heavy")
     work = tempfile.mkdtemp(prefix="tessera-farm-bench-")
     res = {"scene": args.scene, "spp": args.spp, "threads": args.threads,
            "repeat": args.repeat, "load_before": os.getloadavg()}
     try:
         print("load average before: %.1f %.1f %.1f" % os.getloadavg())
-        one, loc, fr, lr, last = compare(args, work, 1, args.threads, args.threads)
-        ratio = med([(a[0] / b[0], a[1] / b[1], a[2] / b[2]) for a, b in zip(fr, lr)])
-        print("overhead: %s, %d spp, %d threads (median of %d, min-max)" %
-              (args.scene, args.spp, args.threads, args.repeat))
-        print("  tessera render          %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, loc)))
-        print("  farm, 1 worker          %7.2f s render (%.2f s wall of submit --wait, "
-              "%.2f s CPU of coordinator + worker + client)" % tuple(map(m, one)))
-        print("  farm / local            %7.3f (%.3f-%.3f) render, %.3f wall, %.3f CPU" %
-              (m(ratio[0]), ratio[0]["min"], ratio[0]["max"], m(ratio[1]), m(ratio[2])))
-        units = last["info"]["units_total"]
-        res["overhead"] = {"local": loc, "farm": one, "farm_over_local": ratio,
-                           "units": units, "tile_size": last["info"]["tile_size"],
-                           "passes": last["info"]["passes"],
-                           "unit_seconds_one_worker": m(one[0]) / max(1, units)}
-        print("  %d units (%d tiles x %d passes): %.4f s per unit for one worker" %
-              (units, last["info"]["tiles"], last["info"]["passes"],
-               res["overhead"]["unit_seconds_one_worker"]))
-        s1, l1, f1, _, _ = compare(args, work, 1, 1, 1)
-        s2, _, f2, _, _ = compare(args, work, 2, 1, 0)
-        speed = med([(a[0] / b[0], a[1] / b[1]) for a, b in zip(f1, f2)])
-        print("scaling: single-thread workers")
-        print("  tessera render, 1 thread %6.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, l1)))
-        print("  1 worker                %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s1)))
-        print("  2 workers               %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s2)))
-        print("  speed-up                %7.2fx (%.2f-%.2f) render, %.2fx wall" %
-              (m(speed[0]), speed[0]["min"], speed[0]["max"], m(speed[1])))
-        res["scaling"] = {"local_1thread": l1, "one_worker": s1, "two_workers": s2,
-                          "speedup": speed}
+        if not args.memory_only:
+            one, loc, fr, lr, last = compare(args, work, 1, args.threads, args.threads)
+            ratio = med([(a[0] / b[0], a[1] / b[1], a[2] / b[2]) for a, b in zip(fr, lr)])
+            print("overhead: %s, %d spp, %d threads (median of %d, min-max)" %
+                  (args.scene, args.spp, args.threads, args.repeat))
+            print("  tessera render          %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, loc)))
+            print("  farm, 1 worker          %7.2f s render (%.2f s wall of submit --wait, "
+                  "%.2f s CPU of coordinator + worker + client)" % tuple(map(m, one)))
+            print("  farm / local            %7.3f (%.3f-%.3f) render, %.3f wall, %.3f CPU" %
+                  (m(ratio[0]), ratio[0]["min"], ratio[0]["max"], m(ratio[1]), m(ratio[2])))
+            units = last["info"]["units_total"]
+            res["overhead"] = {"local": loc, "farm": one, "farm_over_local": ratio,
+                               "units": units, "tile_size": last["info"]["tile_size"],
+                               "passes": last["info"]["passes"],
+                               "unit_seconds_one_worker": m(one[0]) / max(1, units)}
+            print("  %d units (%d tiles x %d passes): %.4f s per unit for one worker" %
+                  (units, last["info"]["tiles"], last["info"]["passes"],
+                   res["overhead"]["unit_seconds_one_worker"]))
+            s1, l1, f1, _, _ = compare(args, work, 1, 1, 1)
+            s2, _, f2, _, _ = compare(args, work, 2, 1, 0)
+            speed = med([(a[0] / b[0], a[1] / b[1]) for a, b in zip(f1, f2)])
+            print("scaling: single-thread workers")
+            print("  tessera render, 1 thread %6.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, l1)))
+            print("  1 worker                %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s1)))
+            print("  2 workers               %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s2)))
+            print("  speed-up                %7.2fx (%.2f-%.2f) render, %.2fx wall" %
+                  (m(speed[0]), speed[0]["min"], speed[0]["max"], m(speed[1])))
+            res["scaling"] = {"local_1thread": l1, "one_worker": s1, "two_workers": s2,
+                              "speedup": speed}
         if args.heavy:
             small = worker_memory(args, work, args.scene, 1)
             big = worker_memory(args, work, args.heavy, args.heavy_spp)
@@ -212,6 +218,8 @@ def main():
             print("worker peak RSS: %.1f MiB after a job of %s, %.1f MiB after %s" %
                   (small["worker_vmhwm_bytes"] / 2**20, small["scene"],
                    big["worker_vmhwm_bytes"] / 2**20, big["scene"]))
+            print("  difference              %7.1f MiB" %
+                  ((big["worker_vmhwm_bytes"] - small["worker_vmhwm_bytes"]) / 2**20))
         print("  (machine: %d cores; load average after: %.1f %.1f %.1f; not controlled)" %
               ((os.cpu_count(),) + os.getloadavg()))
         res["load_after"] = os.getloadavg()

@@ -18,7 +18,6 @@
 #include <fstream>
 #include <sstream>
 #include <string_view>
-#include <unordered_map>
 
 #include "core/error.h"
 #include "geometry/mesh.h"
@@ -32,13 +31,52 @@ struct VertexKey {
     int p, t, n;
     bool operator==(const VertexKey& o) const { return p == o.p && t == o.t && n == o.n; }
 };
-struct VertexKeyHash {
-    size_t operator()(const VertexKey& k) const {
+// The distinct (position, texture, normal) triples of the file's face corners, numbered in
+// order of first appearance. Open addressing over the vertex numbers (4 bytes a slot) rather
+// than std::unordered_map: the map's node per vertex and bucket per corner were most of the
+// loader's peak memory and stayed behind, fragmented, in the worker's heap.
+class VertexTable {
+public:
+    uint32_t insert(const VertexKey& k) {
+        if (4 * (keys_.size() + 1) > 3 * slots_.size()) grow();
+        size_t i = hash(k) & mask_;
+        for (; slots_[i] != 0; i = (i + 1) & mask_)
+            if (keys_[slots_[i] - 1] == k) return slots_[i] - 1;
+        keys_.push_back(k);
+        slots_[i] = uint32_t(keys_.size());
+        return slots_[i] - 1;
+    }
+    const std::vector<VertexKey>& keys() const { return keys_; }
+    std::vector<VertexKey> takeKeys() {
+        std::vector<uint32_t>().swap(slots_);
+        return std::move(keys_);
+    }
+
+private:
+    static size_t hash(const VertexKey& k) {
         uint64_t h = uint64_t(uint32_t(k.p)) * 0x9e3779b97f4a7c15ULL;
         h ^= uint64_t(uint32_t(k.t)) * 0xc2b2ae3d27d4eb4fULL + (h << 6);
         h ^= uint64_t(uint32_t(k.n)) * 0x165667b19e3779f9ULL + (h >> 2);
+        h ^= h >> 33;  // the low bits index the table: fold the high ones in
+        h *= 0xff51afd7ed558ccdULL;
+        h ^= h >> 33;
         return size_t(h);
     }
+    void grow() {
+        if (keys_.size() >= 0xfffffffeu) throwError("OBJ mesh has too many vertices");
+        std::vector<uint32_t>().swap(slots_);  // free before allocating the larger table
+        slots_.assign(std::max<size_t>(1024, 2 * capacity_), 0);
+        capacity_ = slots_.size();
+        mask_ = capacity_ - 1;
+        for (size_t v = 0; v < keys_.size(); ++v) {
+            size_t i = hash(keys_[v]) & mask_;
+            while (slots_[i] != 0) i = (i + 1) & mask_;
+            slots_[i] = uint32_t(v + 1);
+        }
+    }
+    std::vector<VertexKey> keys_;
+    std::vector<uint32_t> slots_;  // vertex number + 1; 0 is empty
+    size_t capacity_ = 0, mask_ = 0;
 };
 
 std::string_view nextToken(std::string_view& s) {
@@ -76,8 +114,9 @@ private:
         std::vector<Point3f> vp;
         std::vector<Point2f> vt;
         std::vector<Normal3f> vn;
-        std::vector<VertexKey> corners;  // three per output triangle
-        std::vector<int> cornerLine;
+        VertexTable verts;
+        std::vector<uint32_t> idx;  // three vertex numbers per triangle
+        bool allN = true, allT = true, anyN = false, anyT = false;
         SourceLoc loc{path, 0, 1};
 
         auto fail = [&](const std::string& msg) { throw SceneError(loc, msg); };
@@ -156,10 +195,18 @@ private:
                 if (poly.size() < 3)
                     fail(fmt::format("a face needs at least 3 vertices, this one has {}",
                                      poly.size()));
-                for (size_t i = 1; i + 1 < poly.size(); ++i) {
-                    corners.push_back(poly[0]);
-                    corners.push_back(poly[i]);
-                    corners.push_back(poly[i + 1]);
+                // Numbered while parsing, so that no per-corner copy of the keys exists.
+                uint32_t first = verts.insert(poly[0]), prev = verts.insert(poly[1]);
+                for (size_t i = 2; i < poly.size(); ++i) {
+                    uint32_t v = verts.insert(poly[i]);
+                    idx.insert(idx.end(), {first, prev, v});
+                    prev = v;
+                }
+                for (const VertexKey& k : poly) {
+                    allN &= k.n >= 0;
+                    allT &= k.t >= 0;
+                    anyN |= k.n >= 0;
+                    anyT |= k.t >= 0;
                 }
             } else if (cmd == "o" || cmd == "g" || cmd == "s" || cmd == "usemtl" ||
                        cmd == "mtllib" || cmd == "l" || cmd == "p" || cmd == "vp") {
@@ -169,40 +216,50 @@ private:
             }
         }
         loc.line = 0;
-        if (corners.empty()) throwSceneError(refLoc, "mesh \"{}\" has no faces", shownName);
+        if (idx.empty()) throwSceneError(refLoc, "mesh \"{}\" has no faces", shownName);
 
         // Attributes are stored only if every corner has them: a partly normal-mapped mesh
-        // would otherwise need a per-triangle flag in the hot path.
-        bool allN = true, allT = true;
-        for (const VertexKey& k : corners) {
-            allN &= k.n >= 0;
-            allT &= k.t >= 0;
+        // would otherwise need a per-triangle flag in the hot path. Corners that differed
+        // only by a dropped attribute are then one vertex; numbering the reduced keys in the
+        // order of the full ones keeps the order of first appearance.
+        std::vector<VertexKey> keys;
+        if ((anyN && !allN) || (anyT && !allT)) {
+            VertexTable reduced;
+            std::vector<uint32_t> to;
+            to.reserve(verts.keys().size());
+            for (VertexKey k : verts.keys()) {
+                if (!allN) k.n = -1;
+                if (!allT) k.t = -1;
+                to.push_back(reduced.insert(k));
+            }
+            verts = VertexTable();
+            for (uint32_t& v : idx) v = to[v];
+            keys = reduced.takeKeys();
+        } else {
+            keys = verts.takeKeys();
         }
 
-        std::unordered_map<VertexKey, uint32_t, VertexKeyHash> remap;
-        remap.reserve(corners.size());
-        std::vector<uint32_t> idx;
-        idx.reserve(corners.size());
-        for (VertexKey k : corners) {
-            if (!allN) k.n = -1;
-            if (!allT) k.t = -1;
-            auto [it, inserted] = remap.emplace(k, uint32_t(remap.size()));
-            if (inserted) {
-                Point3f p = vp[k.p];
-                positions_.insert(positions_.end(), {p.x, p.y, p.z});
-                if (allN) {
-                    Normal3f n = normalize(toWorld.normal(vn[k.n]));
-                    if (!n.isFinite() || squaredNorm(n) == 0) n = Normal3f(0, 0, 0);
-                    normals_.insert(normals_.end(), {n.x, n.y, n.z});
-                }
-                if (allT) uvs_.insert(uvs_.end(), {vt[k.t].x, vt[k.t].y});
+        positions_.reserve(3 * keys.size() + 1);
+        if (allN) normals_.reserve(3 * keys.size());
+        if (allT) uvs_.reserve(2 * keys.size());
+        for (const VertexKey& k : keys) {
+            Point3f p = vp[k.p];
+            positions_.insert(positions_.end(), {p.x, p.y, p.z});
+            if (allN) {
+                Normal3f n = normalize(toWorld.normal(vn[k.n]));
+                if (!n.isFinite() || squaredNorm(n) == 0) n = Normal3f(0, 0, 0);
+                normals_.insert(normals_.end(), {n.x, n.y, n.z});
             }
-            idx.push_back(it->second);
+            if (allT) uvs_.insert(uvs_.end(), {vt[k.t].x, vt[k.t].y});
         }
+        std::vector<VertexKey>().swap(keys);
+        std::vector<Point3f>().swap(vp);
+        std::vector<Point2f>().swap(vt);
+        std::vector<Normal3f>().swap(vn);
 
         // Zero-area triangles can never be hit meaningfully nor sampled: drop them here so
         // that neither Embree nor the light sampler ever sees one.
-        indices_.reserve(idx.size());
+        size_t kept = 0;
         for (size_t f = 0; f + 2 < idx.size(); f += 3) {
             Point3f a = position(idx[f]), b = position(idx[f + 1]), c = position(idx[f + 2]);
             float area2 = squaredNorm(cross(b - a, c - a));
@@ -217,8 +274,11 @@ private:
                 ++degenerate_;
                 continue;
             }
-            indices_.insert(indices_.end(), {idx[f], idx[f + 1], idx[f + 2]});
+            for (size_t i = 0; i < 3; ++i) idx[kept++] = idx[f + i];  // in place: kept <= f
         }
+        idx.resize(kept);
+        indices_ = std::move(idx);
+        indices_.shrink_to_fit();
         if (indices_.empty())
             throwSceneError(refLoc, "mesh \"{}\" has only degenerate (zero-area) triangles",
                             shownName);
@@ -230,8 +290,7 @@ private:
                     break;
                 }
         }
-        positions_.push_back(0.0f);  // Embree's 16-byte read of the last vertex
-        positions_.shrink_to_fit();
+        positions_.push_back(0.0f);  // Embree's 16-byte read of the last vertex (reserved)
         area_ = 0;
         for (uint32_t f = 0; f < triangleCount(); ++f) area_ += triangleArea(f);
     }
