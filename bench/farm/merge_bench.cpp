@@ -12,7 +12,10 @@
 #include <filesystem>
 #include <thread>
 
+#include <sys/resource.h>
+
 #include "coordinator.h"
+#include "journal.h"
 #include "services.h"
 #include "tessera/digest.h"
 #include "tessera/tiling.h"
@@ -25,7 +28,7 @@ int main(int argc, char** argv) {
     CLI::App app{"Coordinator merge throughput with simulated workers"};
     int workers = 16, width = 1920, height = 1080, tile = 32, border = 2;
     uint64_t spp = 8, passSpp = 1;
-    bool useGrpc = false;
+    bool useGrpc = false, noFsync = false, sharedChannel = false;
     std::string state = "merge-bench-state";
     app.add_option("--workers", workers);
     app.add_option("--width", width);
@@ -36,12 +39,17 @@ int main(int argc, char** argv) {
     app.add_option("--pass-spp", passSpp);
     app.add_flag("--grpc", useGrpc, "Go through the gRPC worker service on loopback");
     app.add_option("--state", state);
+    app.add_flag("--shared-channel", sharedChannel,
+                 "All simulated workers on one gRPC connection (as this bench first did)");
+    app.add_flag("--no-fsync", noFsync,
+                 "Journal records written but never synced (the cost of durability, measured)");
     CLI11_PARSE(app, argc, argv);
     spdlog::set_level(spdlog::level::warn);
 
     std::filesystem::remove_all(state);
     CoordinatorOptions o;
     o.stateDir = state;
+    o.fsync = !noFsync;
     Coordinator c(o, std::make_unique<MemoryStateStore>());
     Digest scene = digestOf("<scene/>");
     c.blobs().put(scene, "<scene/>");
@@ -71,15 +79,20 @@ int main(int argc, char** argv) {
     for (auto& e : encoded) bytes += e.size();
 
     std::unique_ptr<CoordinatorServer> server;
-    std::shared_ptr<grpc::Channel> channel;
-    if (useGrpc) {
-        server = startServer(c, "127.0.0.1:0");
+    if (useGrpc) server = startServer(c, "127.0.0.1:0");
+    // One connection per simulated worker, as real workers (one process each) have; on
+    // loopback the shared one measured the same within the noise.
+    auto connect = [&](int i) {
         grpc::ChannelArguments args;
         args.SetMaxSendMessageSize(kMaxMessageBytes);
         args.SetMaxReceiveMessageSize(kMaxMessageBytes);
-        channel = grpc::CreateCustomChannel(fmt::format("127.0.0.1:{}", server->port),
-                                            grpc::InsecureChannelCredentials(), args);
-    }
+        if (!sharedChannel) {
+            args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+            args.SetInt("tessera.bench.worker", i);  // distinct args: no channel reuse
+        }
+        return grpc::CreateCustomChannel(fmt::format("127.0.0.1:{}", server->port),
+                                         grpc::InsecureChannelCredentials(), args);
+    };
 
     v1::JobSpec s;
     s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
@@ -93,6 +106,14 @@ int main(int argc, char** argv) {
     if (!c.submit(s, &job).ok()) return 1;
 
     std::atomic<size_t> merged{0}, dropped{0};
+    auto cpuSeconds = [] {
+        rusage u;
+        getrusage(RUSAGE_SELF, &u);
+        return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+               1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    };
+    const double cpu0 = cpuSeconds();
+    const uint64_t syncs0 = Journal::totalSyncs();
     auto t0 = std::chrono::steady_clock::now();
     std::vector<std::thread> ths;
     for (int i = 0; i < workers; ++i)
@@ -102,7 +123,7 @@ int main(int argc, char** argv) {
             std::unique_ptr<v1::WorkerService::Stub> stub;
             std::string id;
             if (useGrpc) {
-                stub = v1::WorkerService::NewStub(channel);
+                stub = v1::WorkerService::NewStub(connect(i));
                 grpc::ClientContext ctx;
                 v1::RegisterWorkerReply rep;
                 if (!stub->RegisterWorker(&ctx, rr, &rep).ok()) return;
@@ -140,6 +161,7 @@ int main(int argc, char** argv) {
         });
     for (auto& t : ths) t.join();
     double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double cpu = cpuSeconds() - cpu0;
     v1::JobInfo info;
     c.getJob(job, &info);
     fmt::print("{} simulated workers ({}), {}x{} image, {} tiles x {} passes = {} units, "
@@ -150,6 +172,12 @@ int main(int argc, char** argv) {
                "final EXR + PNG)\n",
                merged.load(), dropped.load(), secs, merged.load() / secs,
                farm::stateName(info.state()));
+    // CPU time moves less than wall time on a shared machine; it includes the simulated
+    // workers' side of each call (gRPC client), so it overstates the coordinator's own.
+    fmt::print("CPU {:.3f} s ({:.0f} us per tile, all threads of this process)\n", cpu,
+               1e6 * cpu / std::max<size_t>(1, merged.load()));
+    fmt::print("journal: {} fdatasync calls for {} merges{}\n", Journal::totalSyncs() - syncs0,
+               merged.load(), noFsync ? " (--no-fsync)" : "");
     if (server) server->server->Shutdown();
     c.shutdown();
     std::filesystem::remove_all(state);

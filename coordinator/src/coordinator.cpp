@@ -736,6 +736,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     } catch (const Error& e) {
         bad = e.what();
     }
+    const uint32_t crc = bad.empty() ? Journal::checksum(req.tile_exr()) : 0;
 
     std::unique_lock<std::mutex> lk(mu_);
     tileBytes_ += req.tile_exr().size();
@@ -768,15 +769,16 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     }
 
     // Durable before acknowledged: the journal record is synced (outside the lock, so that
-    // one fsync can cover several merges) before the tile is merged and the worker told.
+    // one fsync covers the records of every merge that arrives meanwhile: group commit)
+    // before the tile is merged and the worker told.
     j.units[unit].state = UnitState::Merging;
     j.inflight[unit] = &req.tile_exr();
     std::shared_ptr<Journal> journal = j.journal;
     std::string ioError;
     try {
-        journal->append(unit, req.tile_exr());
+        const uint64_t ticket = journal->append(unit, req.tile_exr(), crc);
         lk.unlock();
-        journal->sync();
+        journal->sync(ticket);
         lk.lock();
     } catch (const Error& e) {
         if (!lk.owns_lock()) lk.lock();

@@ -1,11 +1,13 @@
 #include "journal.h"
 
 #include <fcntl.h>
+#include <sys/uio.h>
 #include <fmt/format.h>
 #include <unistd.h>
 #include <zlib.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -106,43 +108,125 @@ std::shared_ptr<Journal::File> Journal::open(uint64_t g) {
     return f;
 }
 
-void Journal::append(uint32_t unit, const std::string& tileExr) {
-    RecordHeader h{kRecordMagic, unit, tileExr.size(), crcOf(tileExr.data(), tileExr.size()), 0};
+uint32_t Journal::checksum(const std::string& tileExr) {
+    return crcOf(tileExr.data(), tileExr.size());
+}
+
+uint64_t Journal::append(uint32_t unit, const std::string& tileExr) {
+    return append(unit, tileExr, checksum(tileExr));
+}
+
+void Journal::write(const File& f, uint32_t unit, const std::string& tileExr, uint32_t crc) {
+    RecordHeader h{kRecordMagic, unit, tileExr.size(), crc, 0};
     h.headerCrc = crcOf(&h, offsetof(RecordHeader, headerCrc));
-    // One write per record, so that a crash tears at most the last one.
-    std::string rec(reinterpret_cast<const char*>(&h), sizeof h);
-    rec += tileExr;
-    std::shared_ptr<File> f;
-    {
-        std::lock_guard<std::mutex> g(fileMu_);
-        f = cur_;
+    // One writev per record (no copy of the payload), so that a crash tears at most the last
+    // one; a short write (disk full) is finished by plain writes.
+    iovec iov[2] = {{&h, sizeof h}, {const_cast<char*>(tileExr.data()), tileExr.size()}};
+    ssize_t w;
+    do {
+        w = ::writev(f.fd, iov, 2);
+    } while (w < 0 && errno == EINTR);
+    if (w < 0) throwError("cannot write {}: {}", f.path.string(), std::strerror(errno));
+    size_t done = size_t(w);
+    if (done < sizeof h) {
+        writeAll(f.fd, reinterpret_cast<const char*>(&h) + done, sizeof h - done, f.path);
+        done = sizeof h;
     }
-    writeAll(f->fd, rec.data(), rec.size(), f->path);
-    bytes_ += rec.size();
+    done -= sizeof h;
+    if (done < tileExr.size())
+        writeAll(f.fd, tileExr.data() + done, tileExr.size() - done, f.path);
+}
+
+uint64_t Journal::append(uint32_t unit, const std::string& tileExr, uint32_t crc) {
+    std::lock_guard<std::mutex> g(mu_);
+    if (broken_) throwError("{} ends in a torn record; no more appends to it", cur_->path.string());
+    try {
+        write(*cur_, unit, tileExr, crc);
+    } catch (const Error&) {
+        // A torn record in the middle would hide every later one from replay: cut it off.
+        if (::ftruncate(cur_->fd, off_t(bytes_)) != 0) broken_ = true;
+        throw;
+    }
+    bytes_ += sizeof(RecordHeader) + tileExr.size();
+    return ++appended_;
+}
+
+uint64_t Journal::bytesSinceRotate() const {
+    std::lock_guard<std::mutex> g(mu_);
+    return bytes_;
+}
+
+namespace {
+std::atomic<uint64_t> gTotalSyncs{0};
+}
+
+uint64_t Journal::totalSyncs() { return gTotalSyncs.load(); }
+
+uint64_t Journal::syncs() const {
+    std::lock_guard<std::mutex> g(syncMu_);
+    return syncs_;
 }
 
 void Journal::sync() {
+    uint64_t t;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        t = appended_;
+    }
+    sync(t);
+}
+
+void Journal::sync(uint64_t ticket) {
     if (!fsync_) return;
+    std::unique_lock<std::mutex> l(syncMu_);
+    for (;;) {
+        for (const auto& [range, error] : failed_)
+            if (ticket > range.first && ticket <= range.second) throwError("{}", error);
+        if (synced_ >= ticket) return;
+        if (!syncing_) break;
+        syncCv_.wait(l);
+    }
+    // This caller syncs for everyone appended so far.
+    syncing_ = true;
+    const uint64_t from = synced_;
+    uint64_t upTo;
     std::shared_ptr<File> f;
     {
-        std::lock_guard<std::mutex> g(fileMu_);
+        std::lock_guard<std::mutex> g(mu_);
+        upTo = appended_;
         f = cur_;
     }
+    l.unlock();
+    std::string error;
     if (::fdatasync(f->fd) != 0)
-        throwError("cannot sync {}: {}", f->path.string(), std::strerror(errno));
+        error = fmt::format("cannot sync {}: {}", f->path.string(), std::strerror(errno));
+    l.lock();
+    syncing_ = false;
+    ++syncs_;
+    ++gTotalSyncs;
+    if (error.empty())
+        synced_ = std::max(synced_, upTo);
+    else
+        failed_.push_back({{from, upTo}, error});
+    syncCv_.notify_all();
+    if (!error.empty()) throwError("{}", error);
 }
 
 std::vector<fs::path> Journal::rotate(
     const std::vector<std::pair<uint32_t, const std::string*>>& carry) {
     std::vector<fs::path> obsolete;
     for (auto& [g, p] : journals(dir_)) obsolete.push_back(p);
-    auto next = open(++generation_);
-    {
-        std::lock_guard<std::mutex> g(fileMu_);
-        cur_ = next;
-    }
+    auto next = open(generation_ + 1);
+    std::lock_guard<std::mutex> g(mu_);
+    ++generation_;
+    cur_ = next;
     bytes_ = 0;
-    for (auto& [unit, bytes] : carry) append(unit, *bytes);
+    broken_ = false;
+    for (auto& [unit, bytes] : carry) {
+        write(*cur_, unit, *bytes, checksum(*bytes));
+        bytes_ += sizeof(RecordHeader) + bytes->size();
+        ++appended_;
+    }
     return obsolete;
 }
 

@@ -12,6 +12,7 @@
 // (a crash mid-append: that unit was never acknowledged).
 #pragma once
 
+#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -28,22 +29,34 @@ public:
     explicit Journal(std::filesystem::path dir, bool fsync = true);
     ~Journal();
 
-    // Appends one record (written, not yet synced). Not thread-safe against rotate(): the
-    // coordinator calls both under its lock.
-    void append(uint32_t unit, const std::string& tileExr);
-    // Makes every record appended so far durable. Thread-safe, and cheap to call from
-    // several threads at once (one fsync covers them all).
+    // The payload checksum append() stores; callers may compute it before taking their locks.
+    static uint32_t checksum(const std::string& tileExr);
+    // Appends one record (written, not yet synced) and returns its ticket for sync(). Records
+    // are written whole, one at a time, in ticket order; thread-safe.
+    uint64_t append(uint32_t unit, const std::string& tileExr);
+    uint64_t append(uint32_t unit, const std::string& tileExr, uint32_t crc);
+    // Returns once the record of `ticket` (and every earlier one) is durable. Group commit:
+    // one caller at a time runs fdatasync, for every record appended when it starts; callers
+    // arriving meanwhile wait for it and, if it did not cover them, one of them runs the next.
+    // So N concurrent callers share about two syncs instead of queueing N. Throws
+    // tessera::Error if the sync that covered `ticket` failed (the record may not be on disk).
+    void sync(uint64_t ticket);
+    // Every record appended so far.
     void sync();
+    uint64_t syncs() const;  // fdatasync calls of this journal so far (for tests)
+    static uint64_t totalSyncs();  // of every journal of this process (for benchmarks)
 
     // Starts a new generation holding copies of `carry` (records still needed after the
-    // checkpoint being taken) and returns the files the checkpoint makes obsolete.
+    // checkpoint being taken) and returns the files the checkpoint makes obsolete. Records
+    // appended to the old generation but not yet synced are covered by a later sync() only
+    // through their copies in `carry`: the caller must carry every record not yet merged.
     std::vector<std::filesystem::path> rotate(
         const std::vector<std::pair<uint32_t, const std::string*>>& carry);
     // The new generation's copies on disk, then the obsolete files deleted: call after the
     // checkpoint that rotate() prepared for has been renamed into place.
     void retire(const std::vector<std::filesystem::path>& obsolete);
 
-    uint64_t bytesSinceRotate() const { return bytes_; }
+    uint64_t bytesSinceRotate() const;
 
     // Every record of every journal in `dir`, oldest generation first. Returns the number of
     // torn or corrupt tails skipped.
@@ -59,12 +72,25 @@ public:
 private:
     struct File;
     std::shared_ptr<File> open(uint64_t generation);
+    void write(const File& f, uint32_t unit, const std::string& tileExr, uint32_t crc);
 
     std::filesystem::path dir_;
     bool fsync_;
-    uint64_t generation_ = 0, bytes_ = 0;
-    std::mutex fileMu_;  // guards cur_ against rotate() while sync() reads it
+    // mu_ orders records: it guards cur_, the ticket counter and the byte count, and is held
+    // across each write, so that a sync sees either the old generation or the new one with
+    // its carried records, never the new one before they are written.
+    mutable std::mutex mu_;
+    uint64_t generation_ = 0, bytes_ = 0, appended_ = 0;  // bytes_: the file's size
+    bool broken_ = false;  // a torn record could not be cut off
     std::shared_ptr<File> cur_;
+    // Group commit (syncMu_ never held during I/O).
+    mutable std::mutex syncMu_;
+    std::condition_variable syncCv_;
+    bool syncing_ = false;
+    uint64_t synced_ = 0, syncs_ = 0;
+    // (first, last] ticket ranges of syncs that failed, with their error: a record in one may
+    // not be on disk even if a later sync succeeded (Linux forgets the failed dirty pages).
+    std::vector<std::pair<std::pair<uint64_t, uint64_t>, std::string>> failed_;
 };
 
 }  // namespace tessera::coord

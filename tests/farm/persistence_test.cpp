@@ -4,8 +4,10 @@
 // merged twice, and the units that were leased handed out again.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <fstream>
 #include <set>
+#include <thread>
 
 #include "coordinator_fixture.h"
 #include "journal.h"
@@ -83,6 +85,68 @@ TEST(Journal, RotationCarriesInFlightRecordsAndRetiresTheOldFiles) {
     EXPECT_EQ(v[0], std::make_pair(2u, std::string("two")));
     EXPECT_EQ(v[1], std::make_pair(5u, std::string("five")));
     EXPECT_EQ(Journal::readCheckpoint(dir), "snapshot");
+}
+
+TEST(Journal, ConcurrentSyncsShareOneFdatasync) {
+    // Group commit: callers whose records were all appended before the first sync starts are
+    // covered by that one sync; the others find their ticket synced and return.
+    fs::path dir = "journal-group";
+    fs::remove_all(dir);
+    Journal j(dir);
+    constexpr int kThreads = 8;
+    std::vector<uint64_t> tickets(kThreads);
+    for (int i = 0; i < kThreads; ++i)
+        tickets[i] = j.append(uint32_t(i), std::string(1000 + i, char('a' + i)));
+    for (int i = 1; i < kThreads; ++i) EXPECT_EQ(tickets[i], tickets[i - 1] + 1);
+    std::vector<std::thread> ths;
+    for (int i = 0; i < kThreads; ++i) ths.emplace_back([&, i] { j.sync(tickets[i]); });
+    for (auto& t : ths) t.join();
+    EXPECT_EQ(j.syncs(), 1u);
+    j.sync(tickets[3]);  // already durable: no second fdatasync
+    EXPECT_EQ(j.syncs(), 1u);
+    uint64_t next = j.append(42, "late");
+    j.sync(next);
+    EXPECT_EQ(j.syncs(), 2u);
+    size_t torn = 0;
+    auto v = replayAll(dir, &torn);
+    ASSERT_EQ(v.size(), size_t(kThreads) + 1);
+    for (int i = 0; i < kThreads; ++i) {
+        EXPECT_EQ(v[i].first, uint32_t(i));
+        EXPECT_EQ(v[i].second, std::string(1000 + i, char('a' + i)));
+    }
+    EXPECT_EQ(torn, 0u);
+}
+
+TEST(Journal, ConcurrentAppendsAndSyncsKeepEveryRecordWhole) {
+    // Many threads appending and syncing at once: every sync returns (no lost wake-up) and
+    // every record replays whole (writes of one record never interleave with another's).
+    fs::path dir = "journal-concurrent";
+    fs::remove_all(dir);
+    Journal j(dir);
+    constexpr int kThreads = 8, kEach = 40;
+    std::atomic<int> calls{0};
+    std::vector<std::thread> ths;
+    for (int i = 0; i < kThreads; ++i)
+        ths.emplace_back([&, i] {
+            for (int k = 0; k < kEach; ++k) {
+                uint32_t u = uint32_t(i * kEach + k);
+                std::string payload(500 + u, char('A' + u % 26));
+                j.sync(j.append(u, payload, Journal::checksum(payload)));
+                ++calls;
+            }
+        });
+    for (auto& t : ths) t.join();
+    EXPECT_EQ(calls.load(), kThreads * kEach);
+    size_t torn = 0;
+    auto v = replayAll(dir, &torn);
+    EXPECT_EQ(torn, 0u);
+    ASSERT_EQ(v.size(), size_t(kThreads * kEach));
+    std::set<uint32_t> seen;
+    for (auto& [u, b] : v) {
+        EXPECT_EQ(b, std::string(500 + u, char('A' + u % 26)));
+        seen.insert(u);
+    }
+    EXPECT_EQ(seen.size(), size_t(kThreads * kEach));
 }
 
 WeightedTile constantTile(Rect r, int w, int h, uint64_t b, uint64_t e, float v) {
