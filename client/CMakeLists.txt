@@ -2,8 +2,16 @@
 file(GLOB TESSERA_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_executable(tessera ${TESSERA_CLIENT_SOURCES})
 target_include_directories(tessera PRIVATE src)
-target_link_libraries(tessera PRIVATE tessera_renderer tessera_common CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO)
+target_link_libraries(tessera PRIVATE tessera_renderer tessera_common CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 # Libraries other parts of the tree add to the client (e.g. the farm's gRPC client code).
 if(TARGET tessera_client_extra)
   target_link_libraries(tessera PRIVATE tessera_client_extra)
 endif()
+
+# OpenImageIO lives in a module the client loads only for `tessera diff` of non-EXR images:
+# linked into the client it made every command start ~0.3 s slower (see imageio/).
+add_library(tessera-imageio MODULE imageio/imageio_module.cpp)
+target_link_libraries(tessera-imageio PRIVATE OpenImageIO::OpenImageIO)
+set_target_properties(tessera-imageio PROPERTIES PREFIX "lib" CXX_VISIBILITY_PRESET hidden
+                      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+add_dependencies(tessera tessera-imageio)

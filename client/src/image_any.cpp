@@ -1,36 +1,86 @@
 #include "image_any.h"
 
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
+#include <dlfcn.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <memory>
+#include <vector>
+
+#include <fmt/format.h>
 
 #include "tessera/error.h"
 
 namespace tessera::cli {
 
+namespace {
+
+namespace fs = std::filesystem;
+
+using ReadFn = int (*)(const char*, int*, int*, float**, char*, size_t);
+using FreeFn = void (*)(float*);
+
+struct Module {
+    ReadFn read = nullptr;
+    FreeFn free = nullptr;
+    std::string error;  // why it could not be loaded
+};
+
+// Beside the executable (build/bin, or an install's bin), then lib/ next to bin/.
+const Module& module() {
+    static const Module m = [] {
+        Module r;
+        std::error_code ec;
+        fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+        std::vector<fs::path> candidates;
+        if (!ec) {
+            candidates.push_back(exe.parent_path() / kModuleFile);
+            candidates.push_back(exe.parent_path().parent_path() / "lib" / kModuleFile);
+        }
+        std::string tried;
+        for (const fs::path& p : candidates) {
+            if (!fs::exists(p, ec)) {
+                tried += (tried.empty() ? "" : ", ") + p.string();
+                continue;
+            }
+            void* h = dlopen(p.c_str(), RTLD_NOW | RTLD_LOCAL);
+            if (!h) {
+                r.error = fmt::format("cannot load {}: {}", p.string(), dlerror());
+                return r;
+            }
+            r.read = reinterpret_cast<ReadFn>(dlsym(h, "tessera_imageio_read"));
+            r.free = reinterpret_cast<FreeFn>(dlsym(h, "tessera_imageio_free"));
+            if (!r.read || !r.free) r.error = fmt::format("{} lacks its entry points", p.string());
+            return r;
+        }
+        r.error = fmt::format("the OpenImageIO module {} is not installed (looked at {})",
+                              kModuleFile, tried);
+        return r;
+    }();
+    return m;
+}
+
+}  // namespace
+
 Image readAnyImage(const std::string& path) {
-    std::string ext = std::filesystem::path(path).extension().string();
+    std::string ext = fs::path(path).extension().string();
     if (ext == ".exr" || ext == ".EXR") return readExr(path);
-    OIIO::ImageBuf buf(path);
-    if (!buf.read(0, 0, true, OIIO::TypeDesc::FLOAT))
-        throwError("cannot read {}: {}", path, buf.geterror());
-    const OIIO::ImageSpec& spec = buf.spec();
-    if (spec.nchannels < 1) throwError("{} has no channels", path);
-    // 8-bit formats store sRGB-encoded values: compare in linear light.
-    if (spec.format.basetype == OIIO::TypeDesc::UINT8 || spec.format.basetype == OIIO::TypeDesc::UINT16) {
-        OIIO::ImageBuf lin;
-        if (OIIO::ImageBufAlgo::colorconvert(lin, buf, "sRGB", "linear")) buf = std::move(lin);
-    }
-    Image img(spec.width, spec.height);
-    for (int y = 0; y < spec.height; ++y)
-        for (int x = 0; x < spec.width; ++x) {
-            float px[4] = {0, 0, 0, 0};
-            buf.getpixel(spec.x + x, spec.y + y, px, std::min(spec.nchannels, 4));
+    const Module& m = module();
+    if (!m.read) throwError("cannot read {}: only EXR is built in, and {}", path, m.error);
+    int w = 0, h = 0;
+    float* rgb = nullptr;
+    char err[512] = "";
+    if (m.read(path.c_str(), &w, &h, &rgb, err, sizeof err) != 0)
+        throwError("cannot read {}: {}", path, err);
+    std::unique_ptr<float, FreeFn> owned(rgb, m.free);
+    Image img(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float* s = rgb + (size_t(y) * size_t(w) + size_t(x)) * 3;
             float* o = img.at(x, y);
-            o[0] = px[0];
-            o[1] = spec.nchannels >= 3 ? px[1] : px[0];
-            o[2] = spec.nchannels >= 3 ? px[2] : px[0];
+            o[0] = s[0];
+            o[1] = s[1];
+            o[2] = s[2];
         }
     return img;
 }

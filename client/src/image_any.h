@@ -6,8 +6,13 @@
 
 namespace tessera::cli {
 
+// File name of the module that reads non-EXR images (client/imageio), loaded on first use.
+inline constexpr const char* kModuleFile = "libtessera-imageio.so";
+
 // Reads an image of any format OpenImageIO knows (EXR, HDR, PFM, TIFF, PNG, ...) as linear
-// RGB, so that `tessera diff` can judge against references from other renderers.
+// RGB, so that `tessera diff` can judge against references from other renderers. EXR is
+// read directly; other formats go through the OpenImageIO module, with a clear error when
+// it is not installed.
 Image readAnyImage(const std::string& path);
 
 }  // namespace tessera::cli

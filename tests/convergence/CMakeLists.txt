@@ -24,3 +24,8 @@ add_test(NAME convergence.cli_render_log
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_render_log.sh $<TARGET_FILE:tessera>
           ${TESSERA_SCENES_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli-render-log)
 set_tests_properties(convergence.cli_render_log PROPERTIES LABELS integration)
+
+add_test(NAME convergence.diff_formats
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/diff_formats.sh $<TARGET_FILE:tessera>
+          ${TESSERA_SCENES_DIR} ${CMAKE_CURRENT_BINARY_DIR}/diff-formats)
+set_tests_properties(convergence.diff_formats PROPERTIES LABELS unit)

@@ -232,7 +232,8 @@ def case_priorities(f):
     # unit, so the high job's last merge may come after the low job's first lease): the order
     # of its leases is the order the coordinator chose, and every high unit goes first.
     leased = re.findall(r"job=(\S+) unit=\d+ lease=\S+ event=leased", open(f.workers["w1"][1]).read())
-    check(leased.count(high) == 4 * 8 and leased.count(low) == 4 * 16, "leases: %s" % leased)
+    # (At least: a lease that expires on a loaded machine is leased again.)
+    check(leased.count(high) >= 4 * 8 and leased.count(low) >= 4 * 16, "leases: %s" % leased)
     check(max(i for i, j in enumerate(leased) if j == high) < leased.index(low),
           "a low-priority unit was leased before the high job's last one: %s" % leased)
     check(jh["started_unix"] <= jl["started_unix"], "the low job started first: %s %s" % (jh, jl))
