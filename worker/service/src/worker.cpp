@@ -359,17 +359,18 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
     v1::CompleteWorkRequest req;
     req.set_worker_id(workerId_);
     req.set_lease_id(lease.lease_id());
+    std::unique_ptr<WeightedTile> result;
     auto t0 = Clock::now();
     try {
         if (opts_.unitDelay.count() > 0) std::this_thread::sleep_for(opts_.unitDelay);
         prepareScene(u);
         Rect tile{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
-        WeightedTile out;
+        auto out = std::make_unique<WeightedTile>();
         auto r0 = Clock::now();
         metrics_.busyThreads = metrics_.threads.load();
         try {
             renderTileParallel(*scene_, tile, SampleRange{u.sample_begin(), u.sample_end()},
-                               u.seed(), out);
+                               u.seed(), *out);
         } catch (...) {
             metrics_.busyThreads = 0;
             throw;
@@ -377,10 +378,10 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
         metrics_.busyThreads = 0;
         metrics_.renderMicros += uint64_t(
             std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - r0).count());
-        req.set_tile_exr(encodeTileExr(out));
         ++metrics_.unitsDone;
         metrics_.samples += uint64_t(tile.area()) * (u.sample_end() - u.sample_begin());
-        metrics_.invalidSamples += out.invalidSamples;
+        metrics_.invalidSamples += out->invalidSamples;
+        result = std::move(out);
     } catch (const TransientError& e) {
         spdlog::warn("worker={} job={} unit={} lease={} event=unit-abandoned error=\"{}\"",
                      workerId_, u.job_id(), u.unit(), lease.lease_id(), e.what());
@@ -401,16 +402,17 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
     }
     // Sent even when the lease was revoked meanwhile: the coordinator is the one that
     // decides what is merged, and counts what it drops.
-    post(std::move(req), u);
+    post(std::move(req), u, std::move(result));
 }
 
-void Worker::post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit) {
+void Worker::post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit,
+                  std::unique_ptr<WeightedTile> tile) {
     std::unique_lock<std::mutex> lk(mu_);
     // A failure is acknowledged before the next lease: the coordinator's retry and blocklist
     // decisions then see each failure before this worker asks for more of the same job.
     const bool failed = !req.error().empty();
     // The current lease moves into the outbox in one step, so the heartbeat never misses it.
-    outbox_.push_back({std::move(req), unit.job_id(), unit.unit()});
+    outbox_.push_back({std::move(req), std::move(tile), unit.job_id(), unit.unit()});
     currentLease_.clear();
     outCv_.notify_all();
     // Bounded: a coordinator that is slow to merge slows the worker down instead of letting
@@ -428,6 +430,15 @@ void Worker::senderLoop() {
         v1::WorkUnit unit;
         unit.set_job_id(o.jobId);
         unit.set_unit(o.unit);
+        if (o.tile) {
+            try {
+                o.req.set_tile_exr(encodeTileExr(*o.tile));
+            } catch (const std::exception& e) {
+                o.req.set_error(fmt::format("cannot encode the tile: {}", e.what()));
+                ++metrics_.unitsFailed;
+            }
+            o.tile.reset();
+        }
         sendCompletion(o.req, unit);
         lk.lock();
         outbox_.pop_front();

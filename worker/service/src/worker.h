@@ -18,6 +18,7 @@
 #include "tessera/farm.h"
 #include "tessera/security.h"
 #include "tessera/v1/worker.grpc.pb.h"
+#include "tessera/weighted_tile.h"
 
 namespace tessera {
 class Scene;
@@ -61,7 +62,8 @@ private:
     // Hands a finished unit's result to the sender thread (waits while more than
     // kOutboxDepth results are unacknowledged), so that the next unit is leased and rendered while the coordinator
     // merges this one and makes it durable.
-    void post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit);
+    void post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit,
+              std::unique_ptr<WeightedTile> tile);
     void senderLoop();
 
     WorkerOptions opts_;
@@ -82,6 +84,9 @@ private:
     // heartbeat until the coordinator has them, so none expires while waiting its turn.
     struct Outgoing {
         v1::CompleteWorkRequest req;
+        // Encoded into req by the sender: EXR compression is serial work that would
+        // otherwise leave the render threads idle between units.
+        std::unique_ptr<WeightedTile> tile;
         std::string jobId;
         uint32_t unit = 0;
     };
