@@ -26,7 +26,7 @@ struct RenderArgs {
     int threads = 0, tile = 32;
     // Convergence.
     std::string log, reference, label;
-    bool noLog = false, writeHalves = false;
+    bool noLog = false, writeHalves = false, compactBvh = false;
     double targetError = 0;
     uint64_t maxSpp = 0;
 };
@@ -155,6 +155,8 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
     c->add_option("--log", a->log, "Convergence log CSV (default: OUT.convergence.csv)");
     c->add_flag("--no-log", a->noLog, "Do not write a convergence log");
+    c->add_flag("--compact-bvh", a->compactBvh,
+                "Compact BVH: about half its memory, roughly 15-20% slower tracing");
     c->add_option("--label", a->label, "Curve name in the log (default: the integrator)");
     c->add_option("--reference", a->reference, "Reference EXR: log the true error after every pass")
         ->check(CLI::ExistingFile);
@@ -182,6 +184,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 out = std::filesystem::path(a->scene).filename().replace_extension(".exr").string();
             ParseOptions po;
             po.integratorOverride = a->integrator;
+            po.compactBvh = a->compactBvh;
             po.sampleCountOverride = uint32_t(a->spp);
             if (!a->resolution.empty()) parseResolution(a->resolution, po.widthOverride, po.heightOverride);
             auto t0 = std::chrono::steady_clock::now();

@@ -10,7 +10,8 @@ namespace tessera {
 namespace {
 
 // Tessera's Cornell box meshes at 64 x 64, with a filter whose border spans two pixels.
-std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string& filter) {
+std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string& filter,
+                                const ParseOptions& po = {}) {
     std::string meshes;
     for (const char* m : {"floor", "ceiling", "back", "left", "right", "sphere1", "sphere2"})
         meshes += std::string("<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/") + m +
@@ -28,7 +29,7 @@ std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string
         "<emitter type=\"area\"><color name=\"radiance\" value=\"18 18 18\"/></emitter></mesh>\n"
         "</scene>\n";
     return std::static_pointer_cast<Scene>(
-        loadSceneString(xml, "split.xml", std::string(TESSERA_SCENES_DIR) + "/cbox"));
+        loadSceneString(xml, "split.xml", std::string(TESSERA_SCENES_DIR) + "/cbox", po));
 }
 
 Image render(const Scene& scene, int tileSize, uint64_t passSpp, int threads, uint64_t seed = 5) {
@@ -98,6 +99,21 @@ TEST(SplitInvarianceTile, ParallelTileEqualsSerialTile) {
     EXPECT_EQ(bad, 0u);
     EXPECT_EQ(serial.sampleBegin, 2u);
     EXPECT_EQ(serial.sampleEnd, 7u);
+}
+
+// The compact BVH (--compact-bvh) is another layout of the same robust BVH: the same hits,
+// so the same image, only less memory.
+TEST(BvhLayout, CompactRendersTheSameImage) {
+    ParseOptions po;
+    po.compactBvh = true;
+    auto compact = smallBox("path_mis", "gaussian", po);
+    auto fast = smallBox("path_mis", "gaussian");
+    EXPECT_TRUE(rtcGetSceneFlags(compact->accel().handle()) & RTC_SCENE_FLAG_COMPACT);
+    EXPECT_FALSE(rtcGetSceneFlags(fast->accel().handle()) & RTC_SCENE_FLAG_COMPACT);
+    EXPECT_TRUE(rtcGetSceneFlags(compact->accel().handle()) & RTC_SCENE_FLAG_ROBUST);
+    Image a = render(*compact, 16, 4, 2), b = render(*fast, 16, 4, 2);
+    ASSERT_EQ(a.rgb.size(), b.rgb.size());
+    EXPECT_EQ(countDisagreeing(a, b, 1e-5), 0u);
 }
 
 }  // namespace

@@ -37,6 +37,9 @@ int main(int argc, char** argv) {
     app.add_option("--debug-unit-delay-ms", delayMs,
                    "Sleep before each unit (for tests that need a worker caught mid-lease)")
         ->check(CLI::NonNegativeNumber);
+    app.add_flag("--compact-bvh", o.compactBvh,
+                 "Build compact BVHs: about half their memory, roughly 15-20% slower tracing")
+        ->envname("TESSERA_COMPACT_BVH");
     app.add_option("--max-scenes", o.maxScenes, "Scenes kept loaded, one per job")
         ->check(CLI::Range(1, 64));
     app.add_option("--metrics-listen", metricsListen,

@@ -294,6 +294,7 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
                  unit.job_id(), fetched, cached);
     ParseOptions po;
     po.integratorOverride = unit.integrator();
+    po.compactBvh = opts_.compactBvh;
     auto t0 = Clock::now();
     std::shared_ptr<Scene> scene;
     try {
@@ -315,9 +316,9 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     ++metrics_.sceneLoads;
     metrics_.sceneLoadMicros +=
         uint64_t(std::chrono::duration_cast<std::chrono::microseconds>(loadTime).count());
-    spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={}", workerId_,
+    spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={} bvh={}", workerId_,
                  unit.job_id(), std::chrono::duration<double>(loadTime).count(),
-                 scene->integrator()->pluginName());
+                 scene->integrator()->pluginName(), opts_.compactBvh ? "compact" : "fast");
     evictCache(keep);
     metrics_.blobCacheBytes = blobs_.totalBytes();
 }

@@ -36,6 +36,7 @@ struct WorkerOptions {
     // Sleeps this long before rendering each unit: lets tests catch a worker mid-lease.
     std::chrono::milliseconds unitDelay{0};
     size_t maxScenes = 2;  // scenes kept loaded (one per job)
+    bool compactBvh = false;  // less memory per scene, slower tracing (BvhLayout)
     farm::ChannelSecurity security;  // worker token, TLS
 };
 

@@ -78,10 +78,12 @@ RTCDevice embreeDevice() {
     return device;
 }
 
-Accel::Accel() {
+Accel::Accel(BvhLayout layout) {
     scene_ = rtcNewScene(embreeDevice());
     // Robust traversal: no missed hits on shared edges and vertices (watertightness).
-    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
+    int flags = RTC_SCENE_FLAG_ROBUST;
+    if (layout == BvhLayout::Compact) flags |= RTC_SCENE_FLAG_COMPACT;
+    rtcSetSceneFlags(scene_, RTCSceneFlags(flags));
     rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
 }
 

@@ -11,9 +11,15 @@
 
 namespace tessera {
 
+// How Embree lays out the BVH. Compact (RTC_SCENE_FLAG_COMPACT) stores triangles by index
+// into the mesh's own arrays instead of copying their vertices: about half the BVH memory
+// and no build-time copy, for roughly 15-20% slower tracing (docs/performance.md, "Worker
+// memory"). Both stay robust (watertight).
+enum class BvhLayout { Fast, Compact };
+
 class Accel {
 public:
-    Accel();
+    explicit Accel(BvhLayout layout = BvhLayout::Fast);
     ~Accel();
     Accel(const Accel&) = delete;
     Accel& operator=(const Accel&) = delete;

@@ -294,6 +294,8 @@ private:
                 throwSceneError(c->sourceLoc(), "{}", e.what());
             }
         }
+        if (opts_.compactBvh && obj->objectType() == ObjectType::Scene)
+            static_cast<Scene*>(obj.get())->setBvhLayout(BvhLayout::Compact);
         try {
             obj->activate();
         } catch (const SceneError&) {

@@ -19,6 +19,8 @@ struct ParseOptions {
     // Replaces the camera's width and height when both are nonzero (e.g. `--resolution`),
     // for quick previews and smoke tests; the field of view stays horizontal.
     int widthOverride = 0, heightOverride = 0;
+    // Builds the compact BVH (less memory, slower tracing; see BvhLayout).
+    bool compactBvh = false;
 };
 
 // Parses a file whose root is <scene> or <test>.

@@ -69,7 +69,7 @@ void Scene::activate() {
     for (auto& e : emitters_)
         if (e->isInfinite()) infinite_.push_back(e.get());
 
-    accel_ = std::make_unique<Accel>();
+    accel_ = std::make_unique<Accel>(bvhLayout_);
     bmin_ = Point3f(kInfinity);
     bmax_ = Point3f(-kInfinity);
     for (auto& m : meshes_) {

@@ -24,11 +24,14 @@ public:
 
     // Replaces the integrator before activate() (the --integrator override).
     void setIntegrator(std::shared_ptr<Integrator> integrator);
+    // The BVH layout activate() builds (the --compact-bvh option); Fast unless set.
+    void setBvhLayout(BvhLayout layout) { bvhLayout_ = layout; }
 
     bool rayIntersect(const Ray3f& ray, Intersection& its) const {
         return accel_->intersect(ray, its);
     }
     bool rayOccluded(const Ray3f& ray) const { return accel_->occluded(ray); }
+    const Accel& accel() const { return *accel_; }
 
     const Camera* camera() const { return camera_.get(); }
     const Integrator* integrator() const { return integrator_.get(); }
@@ -60,6 +63,7 @@ private:
     std::shared_ptr<Integrator> integrator_;
     std::shared_ptr<Sampler> sampler_;
     std::unique_ptr<Accel> accel_;
+    BvhLayout bvhLayout_ = BvhLayout::Fast;
     Point3f bmin_, bmax_;
 };
 
