@@ -597,6 +597,11 @@ def write_performance_md(a, results):
                 "%.0f MiB fixed) / %.0f MiB%s" % (big["worker_vmhwm_bytes"] / 2**20, fixed / 2**20, mesh / 2**20,
                                                  "; a raw Embree BVH of it alone: %.0f MiB" % (bvh / 2**20) if bvh else ""),
                 "%.2f" % ratio, "≤ 2", ratio <= 2)
+            comp = f["memory"].get("heavy_compact")
+            if comp:
+                rc = (comp["worker_vmhwm_bytes"] - fixed) / mesh
+                row("the same with tessera-worker --compact-bvh (%.0f MiB; tracing ~15-20%% slower)"
+                    % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "≤ 2", rc <= 2)
     L.append("")
     L.append("Load average before %.1f, after %.1f (2 cores, shared with other builds); run took %.0f s."
              % (p["load_before"][0], p["load_after"][0], p["seconds"]))

@@ -38,7 +38,7 @@ def run(cmd, **kw):
 
 
 class Farm:
-    def __init__(self, bin_dir, work, workers, threads):
+    def __init__(self, bin_dir, work, workers, threads, worker_args=()):
         self.bin, self.procs = bin_dir, []
         port_file = os.path.join(work, "port")
         self.procs.append(subprocess.Popen(
@@ -54,7 +54,8 @@ class Farm:
             self.procs.append(subprocess.Popen(
                 [os.path.join(bin_dir, "tessera-worker"), "--coordinator", self.addr,
                  "--threads", str(threads), "--cache", os.path.join(work, "cache%d" % i),
-                 "--log-level", "warn"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                 "--log-level", "warn", *worker_args], stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL))
         deadline = time.time() + 20
         while time.time() < deadline:
             w = json.loads(self.tessera("workers", "--json").stdout)
@@ -144,10 +145,10 @@ def compare(args, work, workers, threads, local_threads):
         f.stop()
 
 
-def worker_memory(args, work, scene, spp):
+def worker_memory(args, work, scene, spp, worker_args=()):
     """Peak RSS of a one-worker farm after one job of `scene`, and the job's I/O figures."""
     d = tempfile.mkdtemp(dir=work)
-    f = Farm(args.bin, d, 1, args.threads)
+    f = Farm(args.bin, d, 1, args.threads, worker_args)
     try:
         f.job(scene, spp, os.path.join(d, "mem.exr"))
         info = f.last["info"]
@@ -214,12 +215,16 @@ def main():
         if args.heavy:
             small = worker_memory(args, work, args.scene, 1)
             big = worker_memory(args, work, args.heavy, args.heavy_spp)
-            res["memory"] = {"small": small, "heavy": big}
+            compact = worker_memory(args, work, args.heavy, args.heavy_spp, ["--compact-bvh"])
+            res["memory"] = {"small": small, "heavy": big, "heavy_compact": compact}
             print("worker peak RSS: %.1f MiB after a job of %s, %.1f MiB after %s" %
                   (small["worker_vmhwm_bytes"] / 2**20, small["scene"],
                    big["worker_vmhwm_bytes"] / 2**20, big["scene"]))
             print("  difference              %7.1f MiB" %
                   ((big["worker_vmhwm_bytes"] - small["worker_vmhwm_bytes"]) / 2**20))
+            print("  with --compact-bvh      %7.1f MiB (difference %.1f MiB)" %
+                  (compact["worker_vmhwm_bytes"] / 2**20,
+                   (compact["worker_vmhwm_bytes"] - small["worker_vmhwm_bytes"]) / 2**20))
         print("  (machine: %d cores; load average after: %.1f %.1f %.1f; not controlled)" %
               ((os.cpu_count(),) + os.getloadavg()))
         res["load_after"] = os.getloadavg()
