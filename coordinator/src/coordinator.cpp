@@ -122,6 +122,26 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     if (spec.tile_size() < 0) return Status(StatusCode::INVALID_ARGUMENT, "bad tile size");
     if (spec.tile_size() == 0) spec.set_tile_size(32);
     if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
+    bool sized = false;
+    if (spec.pass_spp() == 0 && spec.target_error() == 0 && opts_.unitSeconds > 0) {
+        const uint64_t side = uint64_t(spec.tile_size());
+        const uint64_t tiles = ((uint64_t(spec.width()) + side - 1) / side) *
+                               ((uint64_t(spec.height()) + side - 1) / side);
+        std::lock_guard<std::mutex> g(mu_);
+        double rate = 0;
+        for (const std::string& key : {rateKey(spec), std::string()})
+            if (auto r = unitRates_.find(key); r != unitRates_.end() && r->second.seconds > 0) {
+                rate = r->second.samples / r->second.seconds;
+                break;
+            }
+        uint32_t online = 0;
+        for (auto& [id, w] : workers_) online += isOnline(w) ? 1 : 0;
+        if (rate > 0) {
+            spec.set_pass_spp(passSppForUnitTime(spec.spp(), side * side, tiles, rate,
+                                                 opts_.unitSeconds, online));
+            sized = true;
+        }
+    }
     if (!spec.has_manifest() || !spec.manifest().has_scene())
         return Status(StatusCode::INVALID_ARGUMENT, "the job has no scene");
     std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
@@ -190,9 +210,12 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     }
     Job& j = *job;
     jobs_[j.rec.id] = std::move(job);
-    spdlog::info("job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} priority={}",
+    spdlog::info("job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
+                 "pass_spp={}{} priority={}",
                  j.rec.id, j.rec.spec.name(), j.rec.spec.width(), j.rec.spec.height(),
-                 j.rec.spec.spp(), j.tiles.size(), j.passes.size(), j.rec.spec.priority());
+                 j.rec.spec.spp(), j.tiles.size(), j.passes.size(),
+                 j.passes.empty() ? 0 : j.passes[0].count(), sized ? " (sized to --unit-seconds)" : "",
+                 j.rec.spec.priority());
     setState(j, v1::JOB_STATE_QUEUED, "submitted");
     workCv_.notify_all();
     return Status::OK;
@@ -799,6 +822,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         return Status::OK;
     }
     mergeTile(j, unit, tile, req.worker_id());
+    noteUnitTime(j, unit, req.render_seconds());
     ++merges_;
     mergeSeconds_ += std::chrono::duration<double>(Clock::now() - mergeStart).count();
     spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
@@ -807,6 +831,39 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     out->set_merged(true);
     if (j.pending.empty() && j.leased == 0 && j.inflight.empty()) finish(j);
     return Status::OK;
+}
+
+uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
+                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline) {
+    const uint64_t finest = std::max<uint64_t>(1, (spp + 7) / 8);  // makePasses' default
+    if (!(samplesPerSecond > 0) || !(unitSeconds > 0) || tilePixels == 0 || tiles == 0)
+        return finest;
+    const uint64_t minPasses =
+        std::max<uint64_t>(2, (2 * uint64_t(workersOnline) + tiles - 1) / tiles);
+    const uint64_t coarsest = std::max<uint64_t>(finest, spp / minPasses);
+    const double want = unitSeconds * samplesPerSecond / double(tilePixels);
+    if (!(want < double(coarsest))) return coarsest;
+    return std::clamp<uint64_t>(uint64_t(std::llround(want)), finest, coarsest);
+}
+
+std::string Coordinator::rateKey(const v1::JobSpec& s) {
+    return s.manifest().scene().digest().sha256() + "/" + s.integrator();
+}
+
+void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
+    if (!(seconds > 0) || !std::isfinite(seconds)) return;
+    const Rect& r = j.tiles[unit % uint32_t(j.tiles.size())];
+    const double samples =
+        double(r.area()) * double(j.passes[unit / uint32_t(j.tiles.size())].count());
+    // Decay: the latest ~20 units count, so a worker's first unit (which also loaded the
+    // scene) and a changed farm fade out.
+    constexpr double kKeep = 0.95;
+    if (unitRates_.size() > 10000) unitRates_.clear();  // scenes come and go; relearnt
+    for (const std::string& key : {rateKey(j.rec.spec), std::string()}) {
+        UnitRate& u = unitRates_[key];
+        u.samples = u.samples * kKeep + samples;
+        u.seconds = u.seconds * kKeep + seconds;
+    }
 }
 
 std::string Coordinator::checkTile(const Job& j, uint32_t unit, const WeightedTile& tile) const {

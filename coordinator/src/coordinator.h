@@ -56,7 +56,21 @@ struct CoordinatorOptions {
     std::chrono::milliseconds checkpointEvery{30000};
     uint64_t checkpointJournalBytes = uint64_t(256) << 20;
     bool fsync = true;  // off only in benchmarks that measure the merge itself
+    // A uniform job whose client left pass_spp at 0 gets passes sized so that one unit lasts
+    // about this long on a worker, from the render times workers reported for earlier units
+    // of the same scene (else of any scene); never finer than about 8 passes, the default
+    // without measurements or with 0 here. Bookkeeping per unit (decode, merge, journal,
+    // two RPCs) costs the coordinator ~0.5 ms, so 5 ms units spend a tenth of the farm on it.
+    double unitSeconds = 2.0;
 };
+
+// The samples per pass of a uniform job of `spp` samples in `tiles` tiles of `tilePixels`
+// pixels, so that one unit takes about `unitSeconds` at `samplesPerSecond` (one worker's rate
+// on one unit): at least ceil(spp / 8) (the default split, also what an unknown rate gives),
+// and coarse only as long as the job keeps at least two passes (an error estimate needs two)
+// and two units per online worker. The image does not depend on the split.
+uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
+                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline);
 
 class Coordinator {
 public:
@@ -244,6 +258,14 @@ private:
     uint64_t leaseExpiries_ = 0, merges_ = 0, tileBytes_ = 0;
     double mergeSeconds_ = 0;  // decoding and merging returned tiles
     bool isOnline(const Worker& w) const;
+    // One worker's rendering rate on a unit, as decayed sums of the samples and seconds of
+    // recent units: per scene digest + integrator, and over all scenes under "".
+    struct UnitRate {
+        double samples = 0, seconds = 0;
+    };
+    std::map<std::string, UnitRate> unitRates_;
+    static std::string rateKey(const v1::JobSpec& s);
+    void noteUnitTime(const Job& j, uint32_t unit, double seconds);
 };
 
 }  // namespace tessera::coord

@@ -69,6 +69,13 @@ int main(int argc, char** argv) {
                    "in between)")
         ->check(CLI::Range(1, 86400))
         ->envname("TESSERA_CHECKPOINT_SECONDS");
+    double unitSeconds = tessera::coord::CoordinatorOptions{}.unitSeconds;
+    app.add_option("--unit-seconds", unitSeconds,
+                   "Jobs submitted without --pass-spp get passes sized so that one unit lasts "
+                   "about this long on a worker (measured on earlier units of the scene; 0: "
+                   "about 8 passes)")
+        ->check(CLI::Range(0.0, 3600.0))
+        ->envname("TESSERA_UNIT_SECONDS");
     app.add_option("--lease-ttl-ms", ttlMs, "Lease time-to-live without a heartbeat")
         ->check(CLI::Range(50, 3600000))
         ->envname("TESSERA_LEASE_TTL_MS");
@@ -155,6 +162,7 @@ int main(int argc, char** argv) {
         o.maxAttempts = attempts;
         o.blocklistAfter = blocklist;
         o.checkpointEvery = std::chrono::seconds(checkpointSeconds);
+        o.unitSeconds = unitSeconds;
         o.limits = lim;
         o.maxMessageBytes = maxMessageBytes;
         const tessera::coord::Authenticator auth = makeAuthenticator(clientTokenFile,

@@ -30,6 +30,7 @@ protected:
         o.stateDir = dir_;
         o.leaseTtl = ttl;
         o.checkpointEvery = std::chrono::hours(1);  // tests checkpoint with flush()
+        o.unitSeconds = unitSeconds_;
         std::unique_ptr<StateStore> store;
         std::filesystem::create_directories(dir_);
         if (sqlite)
@@ -83,11 +84,14 @@ protected:
         }
         return encodeTileExr(t);
     }
-    v1::CompleteWorkReply complete(const std::string& w, const v1::LeaseWorkReply& l, float v) {
+    // `seconds`: the render time the worker reports (0: none).
+    v1::CompleteWorkReply complete(const std::string& w, const v1::LeaseWorkReply& l, float v,
+                                   double seconds = 0) {
         v1::CompleteWorkRequest r;
         r.set_worker_id(w);
         r.set_lease_id(l.lease_id());
         r.set_tile_exr(tileFor(l.unit(), v));
+        r.set_render_seconds(seconds);
         v1::CompleteWorkReply rep;
         EXPECT_TRUE(c_->complete(r, &rep).ok());
         return rep;
@@ -109,6 +113,7 @@ protected:
     }
 
     std::filesystem::path dir_;
+    double unitSeconds_ = CoordinatorOptions{}.unitSeconds;  // set before start()
     std::unique_ptr<Coordinator> c_;
     Digest scene_;
 };

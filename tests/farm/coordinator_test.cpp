@@ -267,4 +267,63 @@ TEST_F(CoordinatorTest, HugeJobsAndOversizedTilesAreRefusedBeforeAllocating) {
     EXPECT_EQ(info(job).failed_attempts(), 1u);
 }
 
+// ---- Unit sizing (--unit-seconds) ----------------------------------------------------
+
+TEST(UnitSizing, PassesLastAboutTheTargetWithinTheirBounds) {
+    // 64 spp, 100 tiles of 32x32, one worker at 1024 samples per second: one spp of a tile
+    // takes 1 s, so a 10 s unit is 10 spp.
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 10.0, 1), 10u);
+    // Unknown rate, or sizing off: the default split (about 8 passes).
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 0, 10.0, 1), 8u);
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 0.0, 1), 8u);
+    // Never finer than the default split.
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1.0, 1), 8u);
+    // At least two passes: the error estimate needs them.
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 1), 32u);
+    EXPECT_EQ(passSppForUnitTime(65, 1024, 100, 1024, 1000.0, 1), 32u);  // 3 passes: 32+32+1
+    // Two units per online worker: 100 tiles and 200 workers need 4 passes.
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 200), 16u);
+    // ...unless that would be finer than the default split.
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 100000), 8u);
+    // One sample per pixel cannot be split.
+    EXPECT_EQ(passSppForUnitTime(1, 1024, 100, 1024, 1000.0, 1), 1u);
+}
+
+TEST_F(CoordinatorTest, JobsWithoutPassSppGetUnitsSizedByMeasuredRenderTimes) {
+    unitSeconds_ = 0.01;
+    start();
+    // Nothing measured yet: the default split of 64 spp, 8 passes.
+    std::string first = submit(0, 64, 0);
+    EXPECT_EQ(info(first).passes(), 8u);
+    // Its units (32x32 tiles, 8 spp) take 8192 samples / 0.008 s = 1.024 M samples/s.
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    while (lease(w, &l)) EXPECT_TRUE(complete(w, l, 0.25f, 0.008).merged());
+    EXPECT_EQ(info(first).state(), v1::JOB_STATE_DONE);
+    // The same scene again: 0.01 s at that rate is 10 spp per 32x32 unit, 7 passes.
+    std::string second = submit(0, 64, 0);
+    EXPECT_EQ(info(second).passes(), 7u);
+    // An explicit pass size is kept.
+    std::string explicitPasses = submit(0, 64, 4);
+    EXPECT_EQ(info(explicitPasses).passes(), 16u);
+    // Every sample of the coarser job still counts once: the image of a uniform 0.25.
+    while (lease(w, &l)) EXPECT_TRUE(complete(w, l, 0.25f, 0.01).merged());
+    v1::JobInfo j = info(second);
+    EXPECT_EQ(j.state(), v1::JOB_STATE_DONE);
+    EXPECT_EQ(j.units_done(), 2u * 7u);
+    Image img = readExr((dir_ / "results" / (second + ".exr")).string());
+    ASSERT_EQ(img.rgb.size(), size_t(64 * 32 * 3));
+    for (float v : img.rgb) ASSERT_FLOAT_EQ(v, 0.25f);
+}
+
+TEST_F(CoordinatorTest, UnitSizingOffKeepsTheDefaultSplit) {
+    unitSeconds_ = 0;
+    start();
+    std::string first = submit(0, 64, 0);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    while (lease(w, &l)) EXPECT_TRUE(complete(w, l, 0.25f, 0.008).merged());
+    EXPECT_EQ(info(submit(0, 64, 0)).passes(), 8u);
+}
+
 }  // namespace
