@@ -59,9 +59,10 @@ struct CoordinatorOptions {
     // A uniform job whose client left pass_spp at 0 gets passes sized so that one unit lasts
     // about this long on a worker, from the render times workers reported for earlier units
     // of the same scene (else of any scene); never finer than about 8 passes, the default
-    // without measurements or with 0 here. Bookkeeping per unit (decode, merge, journal,
-    // two RPCs) costs the coordinator ~0.5 ms, so 5 ms units spend a tenth of the farm on it.
-    double unitSeconds = 2.0;
+    // without measurements or with 0 here. Each unit costs the coordinator ~0.5 ms of CPU
+    // (two RPCs, EXR decode, merge, journal): 64 workers on 5 ms units would need ~6 cores
+    // of it, on 3 s units ~21 merges per second, ~1.5% of what one merges (docs/performance.md).
+    double unitSeconds = 3.0;
 };
 
 // The samples per pass of a uniform job of `spp` samples in `tiles` tiles of `tilePixels`
