@@ -198,7 +198,7 @@ void Journal::sync(uint64_t ticket) {
     }
     l.unlock();
     std::string error;
-    if (::fdatasync(f->fd) != 0)
+    if (syncFn_(f->fd) != 0)
         error = fmt::format("cannot sync {}: {}", f->path.string(), std::strerror(errno));
     l.lock();
     syncing_ = false;

@@ -12,6 +12,8 @@
 // (a crash mid-append: that unit was never acknowledged).
 #pragma once
 
+#include <unistd.h>
+
 #include <condition_variable>
 #include <cstdint>
 #include <filesystem>
@@ -45,6 +47,8 @@ public:
     void sync();
     uint64_t syncs() const;  // fdatasync calls of this journal so far (for tests)
     static uint64_t totalSyncs();  // of every journal of this process (for benchmarks)
+    // Tests: what sync() calls instead of fdatasync (returns 0 or sets errno and returns -1).
+    void setSyncFunctionForTesting(int (*fn)(int fd)) { syncFn_ = fn; }
 
     // Starts a new generation holding copies of `carry` (records still needed after the
     // checkpoint being taken) and returns the files the checkpoint makes obsolete. Records
@@ -87,6 +91,7 @@ private:
     mutable std::mutex syncMu_;
     std::condition_variable syncCv_;
     bool syncing_ = false;
+    int (*syncFn_)(int) = ::fdatasync;
     uint64_t synced_ = 0, syncs_ = 0;
     // (first, last] ticket ranges of syncs that failed, with their error: a record in one may
     // not be on disk even if a later sync succeeded (Linux forgets the failed dirty pages).

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cerrno>
 #include <fstream>
 #include <set>
 #include <thread>
@@ -147,6 +148,39 @@ TEST(Journal, ConcurrentAppendsAndSyncsKeepEveryRecordWhole) {
         seen.insert(u);
     }
     EXPECT_EQ(seen.size(), size_t(kThreads * kEach));
+}
+
+namespace failing {
+std::atomic<bool> fail{false};
+int sync(int fd) {
+    if (fail) {
+        errno = EIO;
+        return -1;
+    }
+    return ::fdatasync(fd);
+}
+}  // namespace failing
+
+TEST(Journal, AFailedSyncFailsEveryRecordItCoveredEvenAfterALaterSuccess) {
+    // After a failed fdatasync Linux may drop the dirty pages and report the next sync clean,
+    // so a record covered by a failed sync must never be reported durable.
+    fs::path dir = "journal-failing";
+    fs::remove_all(dir);
+    Journal j(dir);
+    j.setSyncFunctionForTesting(failing::sync);
+    uint64_t ok = j.append(1, "one");
+    j.sync(ok);
+    uint64_t a = j.append(2, "two"), b = j.append(3, "three");
+    failing::fail = true;
+    EXPECT_THROW(j.sync(a), Error);
+    failing::fail = false;
+    uint64_t c = j.append(4, "four");
+    EXPECT_NO_THROW(j.sync(c));
+    // `b` was appended before the failed sync started, so that sync covered it: its caller,
+    // arriving late, learns of the failure although a sync has succeeded since.
+    EXPECT_THROW(j.sync(b), Error);
+    EXPECT_NO_THROW(j.sync(ok));  // durable before the failure
+    EXPECT_EQ(j.syncs(), 3u);
 }
 
 WeightedTile constantTile(Rect r, int w, int h, uint64_t b, uint64_t e, float v) {
