@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
     int workers = 16, width = 1920, height = 1080, tile = 32, border = 2;
     uint64_t spp = 8, passSpp = 1;
     bool useGrpc = false, noFsync = false, sharedChannel = false;
+    double checkpointSeconds = 30;
     std::string state = "merge-bench-state";
     app.add_option("--workers", workers);
     app.add_option("--width", width);
@@ -41,6 +42,8 @@ int main(int argc, char** argv) {
     app.add_option("--state", state);
     app.add_flag("--shared-channel", sharedChannel,
                  "All simulated workers on one gRPC connection (as this bench first did)");
+    app.add_option("--checkpoint-seconds", checkpointSeconds,
+                   "How often the running job is checkpointed (the coordinator's default: 30)");
     app.add_flag("--no-fsync", noFsync,
                  "Journal records written but never synced (the cost of durability, measured)");
     CLI11_PARSE(app, argc, argv);
@@ -50,6 +53,7 @@ int main(int argc, char** argv) {
     CoordinatorOptions o;
     o.stateDir = state;
     o.fsync = !noFsync;
+    o.checkpointEvery = std::chrono::milliseconds(int64_t(checkpointSeconds * 1000));
     Coordinator c(o, std::make_unique<MemoryStateStore>());
     Digest scene = digestOf("<scene/>");
     c.blobs().put(scene, "<scene/>");
