@@ -839,7 +839,7 @@ uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
     if (!(samplesPerSecond > 0) || !(unitSeconds > 0) || tilePixels == 0 || tiles == 0)
         return finest;
     const uint64_t minPasses =
-        std::max<uint64_t>(2, (2 * uint64_t(workersOnline) + tiles - 1) / tiles);
+        std::max<uint64_t>(4, (2 * uint64_t(workersOnline) + tiles - 1) / tiles);
     const uint64_t coarsest = std::max<uint64_t>(finest, spp / minPasses);
     const double want = unitSeconds * samplesPerSecond / double(tilePixels);
     if (!(want < double(coarsest))) return coarsest;

@@ -68,8 +68,9 @@ struct CoordinatorOptions {
 // The samples per pass of a uniform job of `spp` samples in `tiles` tiles of `tilePixels`
 // pixels, so that one unit takes about `unitSeconds` at `samplesPerSecond` (one worker's rate
 // on one unit): at least ceil(spp / 8) (the default split, also what an unknown rate gives),
-// and coarse only as long as the job keeps at least two passes (an error estimate needs two)
-// and two units per online worker. The image does not depend on the split.
+// and coarse only as long as the job keeps at least four passes (the live error estimate is
+// trustworthy from four, and the convergence log needs points to plot) and two units per
+// online worker. The image does not depend on the split.
 uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
                             double samplesPerSecond, double unitSeconds, uint32_t workersOnline);
 

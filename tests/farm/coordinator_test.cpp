@@ -278,11 +278,12 @@ TEST(UnitSizing, PassesLastAboutTheTargetWithinTheirBounds) {
     EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 0.0, 1), 8u);
     // Never finer than the default split.
     EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1.0, 1), 8u);
-    // At least two passes: the error estimate needs them.
-    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 1), 32u);
-    EXPECT_EQ(passSppForUnitTime(65, 1024, 100, 1024, 1000.0, 1), 32u);  // 3 passes: 32+32+1
-    // Two units per online worker: 100 tiles and 200 workers need 4 passes.
-    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 200), 16u);
+    // At least four passes: the error estimate and the convergence log need them.
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 1), 16u);
+    EXPECT_EQ(passSppForUnitTime(65, 1024, 100, 1024, 1000.0, 1), 16u);  // 5 passes: 4x16+1
+    // Two units per online worker: 100 tiles and 400 workers need 8 passes.
+    EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 400), 8u);
+    EXPECT_EQ(passSppForUnitTime(128, 1024, 100, 1024, 1000.0, 300), 21u);  // 6x21+2
     // ...unless that would be finer than the default split.
     EXPECT_EQ(passSppForUnitTime(64, 1024, 100, 1024, 1000.0, 100000), 8u);
     // One sample per pixel cannot be split.
