@@ -374,6 +374,15 @@ def main():
                 "--heavy", os.path.join(heavy_dir, "heavy-d8.xml"), "--heavy-spp", 1, "--json", fj]
         log(run(farm).rstrip())
         perf["farm"] = json.load(open(fj))
+        # The same at a job size a farm is for: 128 spp gives units of ~25 ms instead of
+        # ~5 ms, so the fixed cost per unit (two calls, merge, encode) shows less.
+        if not a.quick:
+            fj2 = os.path.join(a.out, "farm-128.json")
+            farm2 = [sys.executable, os.path.join(ROOT, "bench/farm/farm_bench.py"), "--bin",
+                     os.path.join(a.build, "bin"), "--scene", os.path.join(cbox_dir, "cbox-d8.xml"),
+                     "--spp", 128, "--repeat", a.repeat, "--json", fj2]
+            log(run(farm2).rstrip())
+            perf["farm_large"] = json.load(open(fj2))
     perf["load_before"], perf["load_after"] = load_before, os.getloadavg()
     perf["seconds"] = time.time() - t_start
     results["performance"] = perf
@@ -581,7 +590,16 @@ def write_performance_md(a, results):
         o = f["overhead"]["farm_over_local"][0]
         row("farm, 1 worker (2 threads) / local render time, cbox %d spp" % f["spp"], mm(o, "%.3f"), "≤ 1.05", o["median"] <= 1.05)
         s = f["scaling"]["speedup"][0]
-        row("2 single-thread workers / 1, speed-up", mm(s), "≥ 1.8", s["median"] >= 1.8)
+        row("2 single-thread workers / 1, speed-up, cbox %d spp" % f["spp"], mm(s), "≥ 1.8", s["median"] >= 1.8)
+        if "farm_large" in p:
+            g = p["farm_large"]
+            o2 = g["overhead"]["farm_over_local"][0]
+            row("farm, 1 worker (2 threads) / local render time, cbox %d spp (%.3f s per unit)"
+                % (g["spp"], g["overhead"]["unit_seconds_one_worker"]), mm(o2, "%.3f"), "≤ 1.05",
+                o2["median"] <= 1.05)
+            s2 = g["scaling"]["speedup"][0]
+            row("2 single-thread workers / 1, speed-up, cbox %d spp" % g["spp"], mm(s2), "≥ 1.8",
+                s2["median"] >= 1.8)
         unit = f["overhead"]["unit_seconds_one_worker"]
         mt = p["merge_tiles_per_second"]
         frac = 64 / unit / mt["median"]
