@@ -21,9 +21,11 @@ RUN echo 'Binary::apt::APT::Keep-Downloaded-Packages "true";' > /etc/apt/apt.con
 # Where the tree is built. A builder that mounts the host's compiler cache passes the tree's
 # path on the host, so that the host build's cache entries (keyed by absolute paths) hit; it
 # only matters for this stage, not for the images.
-# The destination is spelled out and every RUN changes into it: podman's layer cache reused a
-# relative `COPY . .` made under another SRC_DIR's WORKDIR, which left the tree elsewhere.
+# podman's layer cache keys a COPY by its content, not by the value of SRC_DIR in its
+# destination: the same tree built before under another path was reused, and left the tree
+# there. A RUN that uses SRC_DIR carries its value into the cache key of every later step.
 ARG SRC_DIR=/src
+RUN mkdir -p "$SRC_DIR"
 COPY . ${SRC_DIR}/
 RUN cd "$SRC_DIR" && if [ -z "$CCACHE_DIR" ]; then export CCACHE_DISABLE=1; fi \
  && cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
