@@ -119,7 +119,7 @@ void Worker::heartbeatLoop() {
         v1::HeartbeatRequest req;
         req.set_worker_id(workerId_);
         if (!currentLease_.empty()) req.add_lease_ids(currentLease_);
-        for (const Outgoing& o : outbox_) req.add_lease_ids(o.req.lease_id());
+        for (const Outgoing& o : outbox_) req.add_lease_ids(o.leaseId);
         std::string lease = currentLease_;
         lk.unlock();
         v1::HeartbeatReply rep;
@@ -413,7 +413,8 @@ void Worker::post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit,
     // decisions then see each failure before this worker asks for more of the same job.
     const bool failed = !req.error().empty();
     // The current lease moves into the outbox in one step, so the heartbeat never misses it.
-    outbox_.push_back({std::move(req), std::move(tile), unit.job_id(), unit.unit()});
+    std::string leaseId = req.lease_id();
+    outbox_.push_back({std::move(req), std::move(tile), unit.job_id(), unit.unit(), std::move(leaseId)});
     currentLease_.clear();
     outCv_.notify_all();
     // Bounded: a coordinator that is slow to merge slows the worker down instead of letting

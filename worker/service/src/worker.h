@@ -90,6 +90,8 @@ private:
         std::unique_ptr<WeightedTile> tile;
         std::string jobId;
         uint32_t unit = 0;
+        // The heartbeat reads this under the lock while the sender fills req without it.
+        std::string leaseId;
     };
     static constexpr size_t kOutboxDepth = 1;
     std::deque<Outgoing> outbox_;
