@@ -323,7 +323,8 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     metrics_.blobCacheBytes = blobs_.totalBytes();
 }
 
-void Worker::sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& unit) {
+void Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId,
+                            uint32_t unit) {
     auto backoff = std::chrono::milliseconds(100);
     for (int attempt = 0; attempt < 8; ++attempt) {
         v1::CompleteWorkReply rep;
@@ -333,7 +334,7 @@ void Worker::sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& un
         if (s.ok()) {
             spdlog::log(rep.merged() ? spdlog::level::debug : spdlog::level::info,
                         "worker={} job={} unit={} lease={} event=completed merged={} note=\"{}\"",
-                        workerId_, unit.job_id(), unit.unit(), req.lease_id(), rep.merged(),
+                        workerId_, jobId, unit, req.lease_id(), rep.merged(),
                         rep.note());
             return;
         }
@@ -429,9 +430,6 @@ void Worker::senderLoop() {
         if (outbox_.empty()) return;
         Outgoing& o = outbox_.front();
         lk.unlock();
-        v1::WorkUnit unit;
-        unit.set_job_id(o.jobId);
-        unit.set_unit(o.unit);
         if (o.tile) {
             try {
                 o.req.set_tile_exr(encodeTileExr(*o.tile));
@@ -441,7 +439,7 @@ void Worker::senderLoop() {
             }
             o.tile.reset();
         }
-        sendCompletion(o.req, unit);
+        sendCompletion(o.req, o.jobId, o.unit);
         lk.lock();
         outbox_.pop_front();
         outCv_.notify_all();

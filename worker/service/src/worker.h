@@ -59,7 +59,7 @@ private:
     void fetchBlob(const Digest& d);
     void evictCache(const std::set<std::string>& keep);
     bool sleepUnlessStopped(std::chrono::milliseconds d);
-    void sendCompletion(v1::CompleteWorkRequest& req, const v1::WorkUnit& unit);
+    void sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit);
     // Hands a finished unit's result to the sender thread (waits while more than
     // kOutboxDepth results are unacknowledged), so that the next unit is leased and rendered while the coordinator
     // merges this one and makes it durable.
