@@ -2,6 +2,10 @@
 // how many threads render it (the sampler is a pure function of the sample's identity).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <iostream>
+
+#include "hit_agreement.h"
 #include "render/render.h"
 #include "scene/parser.h"
 #include "scene/scene.h"
@@ -101,9 +105,28 @@ TEST(SplitInvarianceTile, ParallelTileEqualsSerialTile) {
     EXPECT_EQ(serial.sampleEnd, 7u);
 }
 
-// The compact BVH (--compact-bvh) is another layout of the same robust BVH: the same hits,
-// so the same image, only less memory.
-TEST(BvhLayout, CompactRendersTheSameImage) {
+// The compact BVH (--compact-bvh) is another layout of the same robust BVH. Embree does not
+// promise the same bits from another layout (a ray on a shared edge may find the other
+// triangle, t may round differently), and a path tracer amplifies such a difference into a
+// different path: so the hits agree within the bounds of hit_agreement.h, and the images
+// agree within a small fraction of their Monte Carlo noise, not pixel for pixel.
+test::PrimaryHit traceAccel(const Scene& scene, const Ray3f& ray) {
+    test::PrimaryHit h;
+    Intersection its;
+    if (!scene.accel().intersect(ray, its)) return h;
+    h.hit = true;
+    const auto& meshes = scene.meshes();
+    h.geom = uint32_t(std::find_if(meshes.begin(), meshes.end(),
+                                   [&](const auto& m) { return m.get() == its.mesh; }) -
+                      meshes.begin());
+    h.prim = its.primIndex;
+    h.t = its.t;
+    h.u = its.p.x;  // the hit point stands in for the barycentrics in the bit comparison
+    h.v = its.p.y;
+    return h;
+}
+
+TEST(BvhLayout, CompactAgreesWithFast) {
     ParseOptions po;
     po.compactBvh = true;
     auto compact = smallBox("path_mis", "gaussian", po);
@@ -111,9 +134,27 @@ TEST(BvhLayout, CompactRendersTheSameImage) {
     EXPECT_TRUE(rtcGetSceneFlags(compact->accel().handle()) & RTC_SCENE_FLAG_COMPACT);
     EXPECT_FALSE(rtcGetSceneFlags(fast->accel().handle()) & RTC_SCENE_FLAG_COMPACT);
     EXPECT_TRUE(rtcGetSceneFlags(compact->accel().handle()) & RTC_SCENE_FLAG_ROBUST);
+
+    // Primary rays, 16 per pixel.
+    auto hits = [](const Scene& s) {
+        return test::primaryHits(*s.camera(), 4, [&](const Ray3f& r) { return traceAccel(s, r); });
+    };
+    test::HitAgreement h = test::compareHits(hits(*compact), hits(*fast));
+    std::cout << "compact vs fast primary hits: " << h.summary() << "\n";
+    EXPECT_GT(h.bothHit, h.rays / 2) << h.summary();  // the rays see the box
+    EXPECT_LE(h.hitMissDiffer, h.rays / 1000) << h.summary();
+    EXPECT_LE(h.primDiffer, h.rays / 1000) << h.summary();
+    EXPECT_LE(h.maxRelT, 1e-5) << h.summary();
+
+    // The images: the layouts' difference is a small part of the noise between two seeds.
     Image a = render(*compact, 16, 4, 2), b = render(*fast, 16, 4, 2);
-    ASSERT_EQ(a.rgb.size(), b.rgb.size());
-    EXPECT_EQ(countDisagreeing(a, b, 1e-5), 0u);
+    Image other = render(*fast, 16, 4, 2, 6);
+    ImageDiff layout = compareImages(a, b), noise = compareImages(other, b);
+    std::cout << "compact vs fast image: relMSE " << layout.relmse << ", " << layout.differingPixels
+              << " of " << layout.pixels << " pixels differ; another seed: relMSE " << noise.relmse
+              << "\n";
+    EXPECT_GT(noise.relmse, 0);
+    EXPECT_LT(layout.relmse, 0.05 * noise.relmse);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <memory>
 #include <thread>
 
+#include "geometry/accel.h"
 #include "tessera/farm.h"
 #include "tessera/metrics_server.h"
 #include "tessera/security_cli.h"
@@ -40,6 +41,12 @@ int main(int argc, char** argv) {
     app.add_flag("--compact-bvh", o.compactBvh,
                  "Build compact BVHs: about half their memory, roughly 15-20% slower tracing")
         ->envname("TESSERA_COMPACT_BVH");
+    std::string embreeIsa;
+    app.add_option("--embree-isa", embreeIsa,
+                   "Force Embree's code path (sse2, sse4.2, avx, avx2, avx512; default: the "
+                   "widest this CPU has). For reproducing another machine's hits, not for speed")
+        ->check(CLI::IsMember({"sse2", "sse4.2", "avx", "avx2", "avx512"}))
+        ->envname("TESSERA_EMBREE_ISA");
     app.add_option("--max-scenes", o.maxScenes, "Scenes kept loaded, one per job")
         ->check(CLI::Range(1, 64));
     app.add_option("--metrics-listen", metricsListen,
@@ -79,6 +86,9 @@ int main(int argc, char** argv) {
         limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
                                                       size_t(o.threads));
     try {
+        tessera::setEmbreeIsa(embreeIsa);
+        // Fails here, before registering, on a CPU that lacks the forced code path.
+        tessera::embreeDevice();
         o.security = security.resolve();
         tessera::workersvc::Worker w(o);
         std::unique_ptr<tessera::farm::MetricsServer> metrics;

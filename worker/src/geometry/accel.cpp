@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdlib>
 #include <deque>
 #include <mutex>
+#include <string>
 
 #include "core/error.h"
 
@@ -67,13 +69,48 @@ RayCounts rayCounts() {
     return r;
 }
 
+namespace {
+std::mutex isaMutex;
+std::string isaChoice;  // empty: Embree picks the widest code path this CPU has
+bool deviceMade = false;
+
+void checkIsaName(const std::string& isa) {
+    static const char* const known[] = {"sse2", "sse4.2", "avx", "avx2", "avx512"};
+    // Embree reads a name it does not know as sse2, without a word.
+    if (!isa.empty() && std::find(std::begin(known), std::end(known), isa) == std::end(known))
+        throwError("unknown Embree ISA \"{}\" (sse2, sse4.2, avx, avx2 or avx512)", isa);
+}
+}  // namespace
+
+void setEmbreeIsa(const std::string& isa) {
+    checkIsaName(isa);
+    std::lock_guard<std::mutex> lock(isaMutex);
+    if (deviceMade && isa != isaChoice)
+        throwError("the Embree ISA must be chosen before the first scene is loaded");
+    isaChoice = isa;
+}
+
 RTCDevice embreeDevice() {
     static std::once_flag once;
     static RTCDevice device = nullptr;
     std::call_once(once, [] {
-        device = rtcNewDevice(nullptr);
-        if (!device) throwError("cannot create the Embree device (error {})", int(rtcGetDeviceError(nullptr)));
+        std::lock_guard<std::mutex> lock(isaMutex);
+        if (isaChoice.empty()) {
+            const char* env = std::getenv("TESSERA_EMBREE_ISA");
+            if (env) checkIsaName(isaChoice = env);
+        }
+        // "isa=NAME" forces that code path; Embree refuses one this CPU does not have.
+        std::string config = isaChoice.empty() ? "" : "isa=" + isaChoice;
+        device = rtcNewDevice(config.empty() ? nullptr : config.c_str());
+        if (!device) {
+            RTCError e = rtcGetDeviceError(nullptr);
+            if (e == RTC_ERROR_UNSUPPORTED_CPU)
+                throwError("this CPU cannot run Embree's {} code (--embree-isa, TESSERA_EMBREE_ISA)",
+                           isaChoice);
+            throwError("cannot create the Embree device (error {})", int(e));
+        }
         rtcSetDeviceErrorFunction(device, embreeError, nullptr);
+        deviceMade = true;
     });
     return device;
 }

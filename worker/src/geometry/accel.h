@@ -4,6 +4,7 @@
 #include <embree3/rtcore.h>
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "geometry/intersection.h"
@@ -49,6 +50,13 @@ struct RayCounts {
     uint64_t occluded = 0;   // occluded() calls (any hit, shadow rays)
 };
 RayCounts rayCounts();
+
+// Forces Embree's code path (its device configuration "isa=NAME"): sse2, sse4.2, avx, avx2
+// or avx512; empty lets Embree pick the widest this CPU has. Hits are not bit-identical
+// across code paths (nor across CPU makers, whose reciprocal estimates Embree refines), so
+// this is for reproducing one machine's numbers on another, not for speed. Call it before
+// the first scene is loaded; without it, TESSERA_EMBREE_ISA gives the choice.
+void setEmbreeIsa(const std::string& isa);
 
 // The process-wide Embree device (created on first use).
 RTCDevice embreeDevice();
