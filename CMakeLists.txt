@@ -31,13 +31,11 @@ include(cmake/Dependencies.cmake)
 enable_testing()
 
 add_subdirectory(common)
+add_subdirectory(proto)
+add_subdirectory(farm)
 add_subdirectory(worker)
-# The farm: protocol, coordinator, worker service (each folder present once it exists).
-foreach(_d proto coordinator worker/service)
-  if(EXISTS ${PROJECT_SOURCE_DIR}/${_d}/CMakeLists.txt)
-    add_subdirectory(${_d})
-  endif()
-endforeach()
+add_subdirectory(worker/service)
+add_subdirectory(coordinator)
 add_subdirectory(client)
 # libFuzzer targets (clang only); fuzz/run.sh configures a separate build with this on.
 option(TESSERA_FUZZ "Build the libFuzzer targets of fuzz/" OFF)

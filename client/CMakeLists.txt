@@ -2,11 +2,8 @@
 file(GLOB TESSERA_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_executable(tessera ${TESSERA_CLIENT_SOURCES})
 target_include_directories(tessera PRIVATE src)
-target_link_libraries(tessera PRIVATE tessera_renderer tessera_common CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
-# Libraries other parts of the tree add to the client (e.g. the farm's gRPC client code).
-if(TARGET tessera_client_extra)
-  target_link_libraries(tessera PRIVATE tessera_client_extra)
-endif()
+target_link_libraries(tessera PRIVATE tessera_renderer tessera_farm tessera_common CLI11::CLI11
+  spdlog::spdlog nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 
 # OpenImageIO lives in a module the client loads only for `tessera diff` of non-EXR images:
 # linked into the client it made every command start ~0.3 s slower (see imageio/).

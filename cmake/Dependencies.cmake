@@ -18,6 +18,12 @@ find_package(SQLite3 REQUIRED)
 # Debian ships no protobuf CMake config; CMake's own FindProtobuf module does the job.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(Boost 1.74 REQUIRED CONFIG)
+# Debian's cpp-httplib is a compiled library (libcpp-httplib.so) whose pkg-config flags carry
+# the feature macros it was built with, which the header's declarations depend on.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 
 # Debian's OpenImageIO export names /usr/include/opencv4 even when OpenCV's headers are not
 # installed, which makes every consumer fail to configure: keep only directories that exist.

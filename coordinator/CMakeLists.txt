@@ -17,17 +17,10 @@ add_custom_command(OUTPUT ${_web_cpp}
   DEPENDS ${_web_deps} ${CMAKE_CURRENT_SOURCE_DIR}/web/embed.cmake
   COMMENT "Embedding the dashboard's files" VERBATIM)
 
-# Debian's cpp-httplib is compiled (libcpp-httplib.so): its pkg-config flags carry the
-# feature macros the library was built with, which the header's declarations depend on.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
-
 add_library(tessera_coordinator_core STATIC ${_coord_sources} ${_web_cpp})
 target_include_directories(tessera_coordinator_core PUBLIC src)
-find_package(ZLIB REQUIRED)
-find_package(SQLite3 REQUIRED)
-target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm_common tessera_common spdlog::spdlog
-  Threads::Threads ZLIB::ZLIB SQLite::SQLite3 tessera_metrics_server
+target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm tessera_common spdlog::spdlog
+  Threads::Threads ZLIB::ZLIB SQLite::SQLite3 tessera_farm_metrics
   PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 
 add_executable(tessera-coordinator src/main.cpp)

@@ -15,8 +15,8 @@ endfunction()
 tessera_fuzz_target(fuzz_scene tessera_renderer tessera_common)
 tessera_fuzz_target(fuzz_obj tessera_renderer tessera_common)
 tessera_fuzz_target(fuzz_tile_exr tessera_common)
-tessera_fuzz_target(fuzz_jobspec tessera_coordinator_core tessera_farm_common)
+tessera_fuzz_target(fuzz_jobspec tessera_coordinator_core tessera_farm)
 
 # Writes seed inputs that exist only in memory otherwise: encoded tiles and JobSpecs.
 add_executable(fuzz_seeds fuzz_seeds.cpp)
-target_link_libraries(fuzz_seeds PRIVATE tessera_common tessera_farm_common tessera_proto)
+target_link_libraries(fuzz_seeds PRIVATE tessera_common tessera_farm tessera_proto)

@@ -14,7 +14,7 @@
 #include "coordinator.h"
 #include "store.h"
 #include "tessera/digest.h"
-#include "tessera/farm.h"
+#include "tessera/farm/common.h"
 #include "fuzz_blobs.h"
 
 using namespace tessera;

@@ -7,7 +7,7 @@
 
 #include "fuzz_blobs.h"
 #include "tessera/digest.h"
-#include "tessera/farm.h"
+#include "tessera/farm/common.h"
 #include "tessera/v1/client.pb.h"
 #include "tessera/weighted_tile.h"
 

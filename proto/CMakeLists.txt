@@ -27,23 +27,3 @@ target_include_directories(tessera_proto SYSTEM PUBLIC ${_gen_dir})
 target_link_libraries(tessera_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 # Generated code is not ours to warn about.
 target_compile_options(tessera_proto PRIVATE -w)
-
-# Farm helpers shared by every gRPC program (no Embree): digests are in tessera_common.
-add_library(tessera_farm_common STATIC ${PROJECT_SOURCE_DIR}/proto/src/farm_common.cpp
-  ${PROJECT_SOURCE_DIR}/proto/src/security.cpp)
-target_include_directories(tessera_farm_common PUBLIC ${PROJECT_SOURCE_DIR}/proto/include)
-target_link_libraries(tessera_farm_common PUBLIC tessera_proto tessera_common spdlog::spdlog)
-
-# What the `tessera` client links to speak to a farm (see client/CMakeLists.txt).
-add_library(tessera_client_extra INTERFACE)
-target_link_libraries(tessera_client_extra INTERFACE tessera_farm_common)
-
-find_package(Threads REQUIRED)
-# The Prometheus scrape endpoint of the worker and the coordinator. Debian's cpp-httplib is a
-# compiled library whose pkg-config flags carry its feature macros, hence pkg-config.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(METRICS_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-add_library(tessera_metrics_server STATIC ${PROJECT_SOURCE_DIR}/proto/src/metrics_server.cpp)
-target_include_directories(tessera_metrics_server PUBLIC ${PROJECT_SOURCE_DIR}/proto/include)
-target_link_libraries(tessera_metrics_server PUBLIC tessera_common Threads::Threads
-  PRIVATE PkgConfig::METRICS_HTTPLIB)

@@ -11,7 +11,7 @@
 
 #include "progress.h"
 #include "tessera/error.h"
-#include "tessera/security_cli.h"
+#include "tessera/farm/security_cli.h"
 
 namespace tessera::cli {
 

@@ -11,8 +11,8 @@
 #include <string>
 
 #include "commands.h"
-#include "tessera/farm.h"
-#include "tessera/security_cli.h"
+#include "tessera/farm/common.h"
+#include "tessera/farm/security_cli.h"
 #include "tessera/v1/client.grpc.pb.h"
 
 namespace tessera::cli {
@@ -54,7 +54,7 @@ private:
 };
 
 // Adds --coordinator to a subcommand, defaulting to $TESSERA_COORDINATOR or the local port.
-// --coordinator plus the token and TLS options (see tessera/security_cli.h).
+// --coordinator plus the token and TLS options (see tessera/farm/security_cli.h).
 void addCoordinatorOption(CLI::App* c, std::string& address);
 farm::SecurityFlags& securityFlags();
 // Runs a farm command, turning FarmError into its exit code and message.

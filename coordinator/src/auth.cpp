@@ -7,7 +7,7 @@
 #include <fstream>
 
 #include "tessera/error.h"
-#include "tessera/security.h"
+#include "tessera/farm/security.h"
 
 namespace tessera::coord {
 

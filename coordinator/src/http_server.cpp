@@ -10,8 +10,8 @@
 #include <thread>
 
 #include "tessera/error.h"
-#include "tessera/metrics_server.h"
-#include "tessera/farm.h"
+#include "tessera/farm/metrics_server.h"
+#include "tessera/farm/common.h"
 #include "web_assets.h"
 
 namespace tessera::coord {

@@ -13,7 +13,7 @@
 #include "coordinator.h"
 #include "http_server.h"
 #include "sqlite_store.h"
-#include "tessera/metrics_server.h"
+#include "tessera/farm/metrics_server.h"
 #include "tessera/error.h"
 #include "services.h"
 

@@ -4,7 +4,8 @@
 
 #include "tessera/digest.h"
 #include "tessera/error.h"
-#include "tessera/farm.h"
+#include "tessera/farm/blob_dir.h"
+#include "tessera/farm/common.h"
 
 using namespace tessera;
 

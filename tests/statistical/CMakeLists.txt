@@ -1,6 +1,4 @@
 # Statistical tests (label `statistical`): fixed seeds, significance levels stated in each file.
-# Boost.Math (header-only) provides the chi-squared, normal and Student t distributions.
-find_package(Boost 1.74 REQUIRED)
 include(GoogleTest)
 file(GLOB _stat_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(tessera_statistical_tests ${_stat_sources})

@@ -10,9 +10,9 @@
 #include <thread>
 
 #include "geometry/accel.h"
-#include "tessera/farm.h"
-#include "tessera/metrics_server.h"
-#include "tessera/security_cli.h"
+#include "tessera/farm/common.h"
+#include "tessera/farm/metrics_server.h"
+#include "tessera/farm/security_cli.h"
 #include "worker.h"
 
 int main(int argc, char** argv) {

@@ -5,7 +5,7 @@
 #include <chrono>
 
 #include "tessera/error.h"
-#include "tessera/metrics_server.h"
+#include "tessera/farm/metrics_server.h"
 
 namespace tessera::workersvc {
 

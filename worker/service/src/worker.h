@@ -15,8 +15,9 @@
 #include <string>
 
 #include "metrics.h"
-#include "tessera/farm.h"
-#include "tessera/security.h"
+#include "tessera/farm/blob_dir.h"
+#include "tessera/farm/common.h"
+#include "tessera/farm/security.h"
 #include "tessera/v1/worker.grpc.pb.h"
 #include "tessera/weighted_tile.h"
 

@@ -1,4 +1,4 @@
-#include "tessera/metrics_server.h"
+#include "tessera/farm/metrics_server.h"
 
 #include <httplib.h>
 

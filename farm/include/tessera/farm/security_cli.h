@@ -4,7 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "tessera/security.h"
+#include "tessera/farm/security.h"
 
 namespace tessera::farm {
 

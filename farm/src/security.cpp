@@ -1,4 +1,4 @@
-#include "tessera/security.h"
+#include "tessera/farm/security.h"
 
 #include <grpcpp/support/client_interceptor.h>
 

@@ -1,27 +1,15 @@
-// Pieces every farm program shares: addresses, digest conversions, the content-addressed
-// blob directory, state names.
+// The content-addressed blob directory shared by the coordinator (uploads) and the worker
+// (its cache): blobs as files named by their SHA-256 under one folder.
 #pragma once
 
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <string>
 
 #include "tessera/digest.h"
-#include "tessera/v1/common.pb.h"
 
 namespace tessera::farm {
-
-inline constexpr int kDefaultPort = 7411;
-
-// $TESSERA_COORDINATOR, else 127.0.0.1:<kDefaultPort>.
-std::string defaultCoordinatorAddress();
-
-v1::Digest toProto(const Digest& d);
-Digest fromProto(const v1::Digest& d);
-// Lower-case state name without the prefix ("queued", "running", ...).
-std::string stateName(v1::JobState s);
-bool isTerminal(v1::JobState s);
-double nowUnix();
 
 // Blobs as files named by their SHA-256 under one folder; a file is written to a temporary
 // name and renamed once its bytes were checked, so a present file is always complete.
