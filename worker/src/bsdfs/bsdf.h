@@ -39,8 +39,9 @@ public:
     virtual Color3f eval(const BSDFQueryRecord& rec) const = 0;
     // Solid-angle density of sample() producing rec.wo; zero for discrete lobes.
     virtual float pdf(const BSDFQueryRecord& rec) const = 0;
-    // True when the BSDF has a smooth (non-delta) component worth emitter sampling.
-    virtual bool isDiffuse() const { return false; }
+    // True when the BSDF has a smooth (non-delta) lobe, so that emitter sampling can reach
+    // it; false for purely specular BSDFs (mirror, dielectric).
+    virtual bool hasSmoothComponent() const { return false; }
 };
 
 }  // namespace tessera

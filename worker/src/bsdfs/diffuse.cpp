@@ -42,7 +42,7 @@ public:
         if (Frame::cosTheta(r.wo) <= 0) return Color3f(0.0f);
         return albedo_;
     }
-    bool isDiffuse() const override { return true; }
+    bool hasSmoothComponent() const override { return true; }
     std::string toString() const override {
         return "diffuse(albedo=" + tessera::toString(albedo_) + ")";
     }

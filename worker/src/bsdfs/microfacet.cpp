@@ -84,7 +84,7 @@ public:
         return eval(r) * (Frame::cosTheta(r.wo) / p);
     }
 
-    bool isDiffuse() const override { return true; }
+    bool hasSmoothComponent() const override { return true; }
     std::string toString() const override {
         return "microfacet(alpha=" + std::to_string(alpha_) + ", kd=" + tessera::toString(kd_) +
                ")";

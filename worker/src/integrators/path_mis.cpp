@@ -44,7 +44,7 @@ public:
             if (maxDepth_ > 0 && depth >= maxDepth_) break;
             const BSDF& bsdf = *its.mesh->bsdf();
             Vector3f wi = its.toLocal(-ray.d);
-            if (bsdf.isDiffuse()) L += t * sampleDirect(scene, sampler, its, bsdf, wi, true);
+            if (bsdf.hasSmoothComponent()) L += t * sampleDirect(scene, sampler, its, bsdf, wi, true);
             if (!russianRoulette(sampler, depth - 1, t, eta)) break;
             BSDFQueryRecord b(wi);
             b.uv = its.uv;

@@ -25,7 +25,7 @@ public:
             L += t * emitted(its, ray);
             const BSDF& bsdf = *its.mesh->bsdf();
             Vector3f wi = its.toLocal(-ray.d);
-            if (bsdf.isDiffuse()) {
+            if (bsdf.hasSmoothComponent()) {
                 L += t * sampleDirect(scene, sampler, its, bsdf, wi, false);
                 break;
             }
