@@ -20,7 +20,7 @@ public:
         if (dot(d, its.geoFrame.n) * dot(f.n, its.geoFrame.n) <= 0) return Color3f(0.0f);
         return scene.rayOccluded(spawnRay(its, d)) ? Color3f(0.0f) : Color3f(1.0f);
     }
-    IntegratorNeeds needs() const override { return {false, false, true, false}; }
+    IntegratorNeeds needs() const override { return {.bsdfs = false, .emitters = false}; }
 };
 
 TESSERA_REGISTER_CLASS(AOIntegrator, "ao");

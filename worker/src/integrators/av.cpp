@@ -25,7 +25,7 @@ public:
         r.maxt = length_;
         return scene.rayOccluded(r) ? Color3f(0.0f) : Color3f(1.0f);
     }
-    IntegratorNeeds needs() const override { return {false, false, true, false}; }
+    IntegratorNeeds needs() const override { return {.bsdfs = false, .emitters = false}; }
 
 private:
     float length_;

@@ -23,7 +23,7 @@ public:
         if (!scene.rayIntersect(next, hit)) return L + w * scene.evalEnvironment(next);
         return L + w * emitted(hit, next);
     }
-    IntegratorNeeds needs() const override { return {true, false, true, false}; }
+    IntegratorNeeds needs() const override { return {.emitters = false}; }
 };
 
 TESSERA_REGISTER_CLASS(DirectMATS, "direct_mats");

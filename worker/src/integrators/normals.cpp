@@ -15,7 +15,7 @@ public:
         Normal3f n = its.shFrame.n;
         return Color3f(std::abs(n.x), std::abs(n.y), std::abs(n.z));
     }
-    IntegratorNeeds needs() const override { return {false, false, true, false}; }
+    IntegratorNeeds needs() const override { return {.bsdfs = false, .emitters = false}; }
 };
 
 TESSERA_REGISTER_CLASS(NormalIntegrator, "normals");

@@ -38,7 +38,7 @@ public:
         }
         return L;
     }
-    IntegratorNeeds needs() const override { return {true, false, true, false}; }
+    IntegratorNeeds needs() const override { return {.emitters = false}; }
 
 private:
     int maxDepth_;

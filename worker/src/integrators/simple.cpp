@@ -28,7 +28,7 @@ public:
         if (scene.rayOccluded(spawnRayTo(its, position_))) return Color3f(0.0f);
         return energy_ * (cosTheta / (4 * kPi * kPi * dist2));
     }
-    IntegratorNeeds needs() const override { return {false, false, true, false}; }
+    IntegratorNeeds needs() const override { return {.bsdfs = false, .emitters = false}; }
 
 private:
     Point3f position_;
