@@ -52,9 +52,9 @@ struct HitAgreement {
     double maxRelT = 0;        // max |t_a - t_b| / t over the rays both hit
 
     std::string summary() const {
-        return fmt::format("{} rays: {} bit-identical, {} hit/miss differ, {} other triangle, "
-                           "max relative t difference {:.3g}",
-                           rays, bitIdentical, hitMissDiffer, primDiffer, maxRelT);
+        return fmt::format("{} rays, {} hit both: {} bit-identical, {} hit/miss differ, {} other "
+                           "triangle, max relative t difference {:.3g}",
+                           rays, bothHit, bitIdentical, hitMissDiffer, primDiffer, maxRelT);
     }
 };
 
