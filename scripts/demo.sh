@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The main job on one machine: builds (scripts/setup.sh), starts a coordinator and two
+# The main job on one machine: builds what it runs (scripts/setup.sh --mode demo: the build
+# packages and the three programs, not the tests), starts a coordinator and two
 # workers on loopback, submits Tessera's Cornell box, waits with a progress bar and writes
 # out/cbox.exr and out/cbox.png. Everything it starts is stopped when it exits, however it
 # exits. State and logs stay under out/ (out/state, out/logs).
@@ -8,7 +9,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-scripts/setup.sh
+scripts/setup.sh --mode demo
 
 BIN=build/bin
 OUT=out

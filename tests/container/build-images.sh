@@ -3,7 +3,7 @@
 # from a clean copy of the tree (what git tracks plus new unignored files), on a local
 # debootstrap base. The other container tests use them; container.images_remove removes them.
 #
-# usage: build-images.sh REPO_DIR TAG      exit 77 (ctest SKIP) only where podman cannot run.
+# usage: build-images.sh REPO_DIR TAG      fails with the reason where podman cannot run.
 set -euo pipefail
 REPO=$(cd "$1" && pwd)
 TAG=$2

@@ -7,17 +7,17 @@
 # test created is left (containers, volume, network).
 #
 # usage: compose.sh REPO_DIR BUILD_BIN_DIR TAG
-# exit 77 (ctest SKIP) where podman cannot run or podman-compose is not installed.
+# Fails first, with the reason, where podman or podman-compose cannot run, the images are
+# missing or names do not resolve on a podman network (common.sh).
 set -euo pipefail
 REPO=$(cd "$1" && pwd)
 BIN=$(cd "$2" && pwd)
 TAG=$3
 HERE=$(cd "$(dirname "$0")" && pwd)
 source "$HERE/common.sh"
-if ! command -v podman-compose >/dev/null; then
-  echo "SKIP: podman-compose is not installed (scripts/setup.sh installs it)"; exit $SKIP
-fi
+command -v podman-compose >/dev/null || fail "podman-compose is not installed (scripts/setup.sh installs it)"
 require_images
+require_name_resolution
 
 PROJ="tessera-compose-$$"
 WORK=$(mktemp -d)
@@ -62,7 +62,7 @@ workers=$(podman ps -q --filter "label=io.podman.compose.project=$PROJ" \
 
 export TESSERA_COORDINATOR="127.0.0.1:$port"
 coord="${PROJ}_coordinator_1"
-wait_workers 2 || { podman logs "$coord" 2>&1 | tail -20; exit 1; }
+wait_workers 2 || { show_logs "$coord" "${PROJ}_worker_1" "${PROJ}_worker_2"; exit 1; }
 
 SCENE="$REPO/scenes/cbox/cbox-diffuse.xml"
 ARGS=(--spp 4 --seed 5 --integrator direct_mis)

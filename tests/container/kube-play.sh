@@ -15,7 +15,9 @@
 #    access mode ignored), gRPC probes are not run.
 #
 # usage: kube-play.sh REPO_DIR BUILD_BIN_DIR TAG
-# exit 77 (ctest SKIP) where podman cannot run or kubectl (for kustomize) is not installed.
+# exit 77 (ctest SKIP) where kubectl (for kustomize) is not installed: Debian 12 has none that
+# reads this kustomization. Fails first, with the reason, where podman cannot run, the
+# images are missing or names do not resolve on a podman network (common.sh).
 set -euo pipefail
 REPO=$(cd "$1" && pwd)
 BIN=$(cd "$2" && pwd)
@@ -23,11 +25,12 @@ TAG=$3
 HERE=$(cd "$(dirname "$0")" && pwd)
 source "$HERE/common.sh"
 if ! command -v kubectl >/dev/null; then
-  echo "SKIP: kubectl is not installed: it renders the kustomize overlays (any kubectl >= 1.14)"
+  echo "SKIP: kubectl is not installed: it renders the kustomize overlays (kubectl >= 1.21)"
   exit $SKIP
 fi
-podman kube --help >/dev/null 2>&1 || { echo "SKIP: this podman has no 'kube play'"; exit $SKIP; }
+podman kube --help >/dev/null 2>&1 || fail "this podman has no 'kube play' (podman >= 4 has)"
 require_images
+require_name_resolution
 
 RUN="k$$"
 NET="tessera-kube-$RUN"
@@ -103,8 +106,9 @@ coord_ip=$(ip_of tessera-coordinator-pod-0-coordinator)
 [ -n "$coord_ip" ] || { echo "FAIL: the coordinator pod has no address on $NET"; exit 1; }
 export TESSERA_COORDINATOR="$coord_ip:7411"
 wait_workers "$replicas" || {
-  podman logs tessera-coordinator-pod-0-coordinator 2>&1 | tail -10
-  podman logs tessera-worker-pod-0-worker 2>&1 | tail -10; exit 1; }
+  pods=(tessera-coordinator-pod-0-coordinator)
+  for ((i = 0; i < replicas; i++)); do pods+=("tessera-worker-pod-$i-worker"); done
+  show_logs "${pods[@]}"; exit 1; }
 
 SCENE="$REPO/scenes/cbox/cbox-diffuse.xml"
 ARGS=(--spp 4 --seed 6 --integrator direct_mis)

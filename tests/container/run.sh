@@ -5,7 +5,8 @@
 # completes; then removes everything it created.
 #
 # usage: run.sh REPO_DIR BUILD_BIN_DIR TAG
-# exit 77 (ctest SKIP) only where podman cannot run at all.
+# Fails first, with the reason, where podman cannot run, the images are missing or names do
+# not resolve on a podman network (common.sh).
 set -euo pipefail
 REPO=$(cd "$1" && pwd)
 BIN=$(cd "$2" && pwd)
@@ -13,6 +14,7 @@ TAG=$3
 HERE=$(cd "$(dirname "$0")" && pwd)
 source "$HERE/common.sh"
 require_images
+require_name_resolution
 
 RUN="r$$"
 NET="tessera-net-$RUN"
@@ -41,7 +43,7 @@ for i in 1 2; do
 done
 
 export TESSERA_COORDINATOR="127.0.0.1:$port"
-wait_workers 2 || { podman logs "coord-$RUN" 2>&1 | tail -20; exit 1; }
+wait_workers 2 || { show_logs "coord-$RUN" "worker1-$RUN" "worker2-$RUN"; exit 1; }
 
 SCENE="$REPO/scenes/cbox/cbox-diffuse.xml"
 ARGS=(--spp 8 --seed 3)
