@@ -37,12 +37,13 @@ add_subdirectory(worker)
 add_subdirectory(worker/service)
 add_subdirectory(coordinator)
 add_subdirectory(client)
-# libFuzzer targets (clang only); fuzz/run.sh configures a separate build with this on.
+# libFuzzer targets (clang only); fuzz/run.sh configures a separate build with this on. The
+# tests build their replay twins instead (fuzz/CMakeLists.txt).
 option(TESSERA_FUZZ "Build the libFuzzer targets of fuzz/" OFF)
-if(TESSERA_FUZZ)
+option(TESSERA_BUILD_TESTS "Build the tests and benchmarks" ON)
+if(TESSERA_FUZZ OR TESSERA_BUILD_TESTS)
   add_subdirectory(fuzz)
 endif()
-option(TESSERA_BUILD_TESTS "Build the tests and benchmarks" ON)
 if(TESSERA_BUILD_TESTS)
   add_subdirectory(tests)
   add_subdirectory(bench)

@@ -1,15 +1,24 @@
-# libFuzzer targets (issue 7), built only with -DTESSERA_FUZZ=ON by clang with
-# TESSERA_SANITIZE="fuzzer-no-link;address;undefined" so that the libraries under test carry
-# coverage and sanitizer instrumentation; fuzz/run.sh configures such a build.
-if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+# The libFuzzer targets of fuzz/ and their replay twins.
+#  - With -DTESSERA_FUZZ=ON (fuzz/run.sh configures such a build, with clang and
+#    TESSERA_SANITIZE="fuzzer-no-link;address;undefined" so that the libraries under test
+#    carry coverage and sanitizer instrumentation): fuzz_NAME, driven by libFuzzer.
+#  - In the ordinary build (with the tests): fuzz_NAME_replay, the same harness under
+#    replay_main.cpp, which runs given inputs through it: the ctest fuzz.replay replays the
+#    seeds and fuzz/regressions/ with them on every test run, without that second build.
+if(TESSERA_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "TESSERA_FUZZ needs clang (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}; "
                       "use fuzz/run.sh")
 endif()
 
 function(tessera_fuzz_target name)
-  add_executable(${name} ${name}.cpp)
+  if(TESSERA_FUZZ)
+    add_executable(${name} ${name}.cpp)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  else()
+    set(name ${name}_replay)
+    add_executable(${name} ${CMAKE_CURRENT_SOURCE_DIR}/${ARGV0}.cpp replay_main.cpp)
+  endif()
   target_link_libraries(${name} PRIVATE ${ARGN})
-  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
 endfunction()
 
 tessera_fuzz_target(fuzz_scene tessera_renderer tessera_common)

@@ -4,44 +4,58 @@
 # meshes, tile EXRs and JobSpecs made by fuzz_seeds, and the reproducers of fuzz/regressions/.
 #
 #   fuzz/run.sh [SECONDS] [TARGET...]     TARGET: scene obj tile_exr jobspec (default: all)
+#   fuzz/run.sh --replay BIN [TARGET...]  no fuzzing and no build of its own: the seeds and
+#                                         regressions through BIN/fuzz_TARGET_replay, the
+#                                         ordinary build's replay twins (the ctest fuzz.replay)
 #
 # Environment: TESSERA_FUZZ_BUILD (build dir, default build-fuzz/), TESSERA_FUZZ_WORK (corpora,
 # crashes and logs; default BUILD/fuzz-work), TESSERA_FUZZ_JOBS (build parallelism, 2).
 # Exit code 1 if any target found a crash (the input is in WORK/artifacts/) or did not build.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
-SECONDS_PER_TARGET="${1:-60}"
-shift || true
+REPLAY_BIN=""
+if [ "${1:-}" = --replay ]; then
+  REPLAY_BIN="$(cd "${2:?fuzz: --replay needs the folder of the replay programs}" && pwd)"
+  shift 2
+else
+  SECONDS_PER_TARGET="${1:-60}"
+  shift || true
+fi
 TARGETS=("$@")
 [ ${#TARGETS[@]} -gt 0 ] || TARGETS=(scene obj tile_exr jobspec)
 BUILD="${TESSERA_FUZZ_BUILD:-$ROOT/build-fuzz}"
 WORK="${TESSERA_FUZZ_WORK:-$BUILD/fuzz-work}"
 JOBS="${TESSERA_FUZZ_JOBS:-2}"
 
-CC_BIN="$(command -v clang-14 || true)"
-CXX_BIN="$(command -v clang++-14 || true)"
-if [ -z "$CC_BIN" ] || [ -z "$CXX_BIN" ]; then
-  echo "fuzz: clang-14 is not installed (scripts/setup.sh installs clang-14 and libclang-rt-14-dev)" >&2
-  exit 1
-fi
+SEEDER="$BUILD/bin/fuzz_seeds"
+if [ -n "$REPLAY_BIN" ]; then
+  SEEDER="$REPLAY_BIN/fuzz_seeds"
+else
+  CC_BIN="$(command -v clang-14 || true)"
+  CXX_BIN="$(command -v clang++-14 || true)"
+  if [ -z "$CC_BIN" ] || [ -z "$CXX_BIN" ]; then
+    echo "fuzz: clang-14 is not installed (scripts/setup.sh --mode fuzz installs clang-14 and libclang-rt-14-dev)" >&2
+    exit 1
+  fi
 
-# A separate build tree: the instrumentation applies to every library under test.
-if [ ! -f "$BUILD/CMakeCache.txt" ]; then
-  CC="$CC_BIN" CXX="$CXX_BIN" cmake -G Ninja -S "$ROOT" -B "$BUILD" \
-    -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
-    "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" -DTESSERA_BUILD_TESTS=OFF -DTESSERA_FUZZ=ON \
-    "-DTESSERA_SANITIZE=fuzzer-no-link;address;undefined" >/dev/null
+  # A separate build tree: the instrumentation applies to every library under test.
+  if [ ! -f "$BUILD/CMakeCache.txt" ]; then
+    CC="$CC_BIN" CXX="$CXX_BIN" cmake -G Ninja -S "$ROOT" -B "$BUILD" \
+      -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" \
+      "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only" -DTESSERA_BUILD_TESTS=OFF -DTESSERA_FUZZ=ON \
+      "-DTESSERA_SANITIZE=fuzzer-no-link;address;undefined" >/dev/null
+  fi
+  EXES=()
+  for t in "${TARGETS[@]}"; do EXES+=("fuzz_$t"); done
+  nice -n 10 cmake --build "$BUILD" -j "$JOBS" --target "${EXES[@]}" fuzz_seeds
 fi
-EXES=()
-for t in "${TARGETS[@]}"; do EXES+=("fuzz_$t"); done
-nice -n 10 cmake --build "$BUILD" -j "$JOBS" --target "${EXES[@]}" fuzz_seeds
 
 # Seeds, rebuilt every run from what is in the tree; the corpora under WORK keep growing.
 SEEDS="$WORK/seeds"
 BASE="$WORK/base"   # the folder fuzz_scene resolves mesh file names against
 rm -rf "$SEEDS" "$BASE"
 mkdir -p "$SEEDS"/{scene,obj} "$BASE" "$WORK/artifacts"
-"$BUILD/bin/fuzz_seeds" "$SEEDS" >/dev/null
+"$SEEDER" "$SEEDS" >/dev/null
 n=0
 while IFS= read -r -d '' xml; do
   n=$((n + 1))
@@ -64,6 +78,15 @@ export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=0}"
 status=0
 SUMMARY="$WORK/summary.txt"
 : > "$SUMMARY"
+if [ -n "$REPLAY_BIN" ]; then
+  for t in "${TARGETS[@]}"; do
+    dirs=("$SEEDS/$t")
+    [ -d "$ROOT/fuzz/regressions/$t" ] && dirs+=("$ROOT/fuzz/regressions/$t")
+    line="$t: $("$REPLAY_BIN/fuzz_${t}_replay" "${dirs[@]}" 2>&1 | tail -3 | tr '\n' ' ')" || status=1
+    echo "fuzz: $line" | tee -a "$SUMMARY"
+  done
+  exit $status
+fi
 for t in "${TARGETS[@]}"; do
   exe="$BUILD/bin/fuzz_$t"
   corpus="$WORK/corpus/$t"

@@ -3,13 +3,14 @@
 # tests use, then configures and builds the release preset. Idempotent: a second run only
 # rebuilds what changed.
 #
-#   scripts/setup.sh [--mode demo|test] [TARGET...]
+#   scripts/setup.sh [--mode demo|test|fuzz] [TARGET...]
 #   scripts/setup.sh --deps-only
 #
 #   --mode test (default)  every package, the container tests' podman networking
 #                          (scripts/podman-network.sh), and every target: what scripts/test.sh runs.
 #   --mode demo            the build packages only, and the programs the demo runs: tessera (with
 #                          the module it loads), tessera-worker, tessera-coordinator.
+#   --mode fuzz            test, plus clang-14 for fuzz/run.sh's libFuzzer build.
 #   TARGET...              build only these targets (the mode still picks the packages).
 #   --deps-only            the build packages and nothing else (the image build stage).
 set -euo pipefail
@@ -23,15 +24,15 @@ while [ $# -gt 0 ]; do
     --deps-only) DEPS_ONLY=1 ;;
     --mode) MODE=${2:-}; shift ;;
     --mode=*) MODE=${1#--mode=} ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "setup: unknown option $1 (see --help)" >&2; exit 2 ;;
     *) TARGETS+=("$1") ;;
   esac
   shift
 done
 case "$MODE" in
-  demo|test) ;;
-  *) echo "setup: --mode is demo or test, not '$MODE'" >&2; exit 2 ;;
+  demo|test|fuzz) ;;
+  *) echo "setup: --mode is demo, test or fuzz, not '$MODE'" >&2; exit 2 ;;
 esac
 
 PACKAGES=(
@@ -48,10 +49,17 @@ PACKAGES=(
 # the CNI backend of Debian's podman lacks without recommends (see scripts/podman-network.sh).
 CONTAINER_PACKAGES=(podman runc catatonit iptables debootstrap uidmap podman-compose
   netavark aardvark-dns)
-# The dashboard's browser test drives the system Chromium headless; the fuzz targets need
-# clang's libFuzzer. Neither belongs in an image's build stage.
-TEST_PACKAGES=(chromium clang-14 libclang-rt-14-dev)
-[ "$DEPS_ONLY" = 0 ] && [ "$MODE" = test ] && PACKAGES+=("${CONTAINER_PACKAGES[@]}" "${TEST_PACKAGES[@]}")
+# The dashboard's browser test drives the system Chromium headless. Not for an image's
+# build stage.
+TEST_PACKAGES=(chromium)
+# fuzz/run.sh's libFuzzer build (the tests replay the harnesses without it).
+FUZZ_PACKAGES=(clang-14 libclang-rt-14-dev)
+if [ "$DEPS_ONLY" = 0 ]; then
+  case "$MODE" in
+    test) PACKAGES+=("${CONTAINER_PACKAGES[@]}" "${TEST_PACKAGES[@]}") ;;
+    fuzz) PACKAGES+=("${CONTAINER_PACKAGES[@]}" "${TEST_PACKAGES[@]}" "${FUZZ_PACKAGES[@]}") ;;
+  esac
+fi
 
 SUDO=""
 [ "$(id -u)" -ne 0 ] && SUDO="sudo"
@@ -70,7 +78,7 @@ fi
 
 [ "$DEPS_ONLY" = 1 ] && exit 0
 
-if [ "$MODE" = test ]; then
+if [ "$MODE" != demo ]; then
   $SUDO scripts/podman-network.sh
 fi
 
