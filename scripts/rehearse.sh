@@ -67,12 +67,13 @@ inner='set -e
 rm -f /etc/apt/sources.list /etc/apt/sources.list.d/*
 cp -r /work/apt/. /etc/apt/
 cd /work/tessera
-s=$(date +%s)
 status=0
-"$@" || status=$?
-echo "rehearse-inner: command exit $status after $(( $(date +%s) - s )) s"
+# CPU seconds beside the wall time: on a shared machine the wall time says little alone.
+TIMEFORMAT="rehearse-inner: %R s wall, %U s user + %S s system CPU"
+time { "$@" || status=$?; }
+echo "rehearse-inner: exit $status"
 exit $status'
-say "running ${cmd[*]} in a fresh container (log: $LOG)"
+say "running ${cmd[*]} in a fresh container (log: $LOG; load average: $(cut -d' ' -f1-3 /proc/loadavg))"
 t1=$(date +%s)
 rc=0
 podman run --name "$NAME" --network host "${mounts[@]}" -v "$WORK/apt:/work/apt:ro" "${envs[@]}" \
