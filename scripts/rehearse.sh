@@ -22,6 +22,8 @@ WHAT=${1:-test}
 case "$WHAT" in demo|test) ;; *) echo "rehearse: demo or test, not '$WHAT'" >&2; exit 2 ;; esac
 command -v podman >/dev/null || { echo "rehearse: podman is not installed (scripts/setup.sh)" >&2; exit 1; }
 say() { echo "rehearse: $*"; }
+# The containers.conf the container tests use here (runc, ulimits this sandbox allows).
+source "$ROOT/tests/container/podman-env.sh"
 
 WORK=$(mktemp -d /tmp/tessera-rehearsal.XXXXXX)
 NAME="tessera-rehearsal-$$"
@@ -29,7 +31,7 @@ LOG=${TESSERA_REHEARSAL_LOG:-$WORK.log}
 cleanup() {
   podman rm -f -t 5 "$NAME" >/dev/null 2>&1 || true
   # The build tree was written by the container's root: remove it the same way.
-  rm -rf "$WORK"
+  rm -rf "$WORK" "$(dirname "$CONTAINERS_CONF")"
 }
 trap cleanup EXIT
 
