@@ -72,7 +72,16 @@ if [ ${#missing[@]} -gt 0 ]; then
   echo "setup: installing ${missing[*]}"
   # apt uses whatever mirror the system is configured with; nothing is named here.
   $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  # The .deb files are kept in a folder of their own, which the container tests' image build
+  # mounts (tests/container/build-images.sh) so that it does not download them again: some
+  # Debian images (the official Docker ones among them) delete /var/cache/apt/archives/*.deb
+  # after every install.
+  archives=()
+  if [ "$MODE" != demo ] && [ "$DEPS_ONLY" = 0 ]; then
+    $SUDO mkdir -p /var/cache/tessera/apt-archives/partial
+    archives=(-o Dir::Cache::Archives=/var/cache/tessera/apt-archives/)
+  fi
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${archives[@]}" "${missing[@]}"
   echo "setup: ${#missing[@]} packages installed in $(( $(date +%s) - t0 )) s"
 fi
 

@@ -27,7 +27,12 @@ mkdir -p "$CTX"
 # then what the host build just compiled is not compiled again. Both only save time; the
 # image content is the same without them.
 cache_args=()
-[ -d /var/cache/apt/archives ] && cache_args+=(-v /var/cache/apt/archives:/var/cache/apt/archives)
+# scripts/setup.sh keeps them in /var/cache/tessera/apt-archives.
+if [ -d /var/cache/tessera/apt-archives ]; then
+  cache_args+=(-v /var/cache/tessera/apt-archives:/var/cache/apt/archives)
+elif [ -d /var/cache/apt/archives ]; then
+  cache_args+=(-v /var/cache/apt/archives:/var/cache/apt/archives)
+fi
 ccache_dir=$(ccache -k cache_dir 2>/dev/null || true)
 if [ -n "$ccache_dir" ] && [ -d "$ccache_dir" ]; then
   cache_args+=(-v "$ccache_dir:/ccache" --build-arg CCACHE_DIR=/ccache --build-arg SRC_DIR="$REPO")
