@@ -14,7 +14,10 @@ find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   # Paths relative to the tree and the compiler judged by content: a clone elsewhere, or the
   # container build stage with the host's cache mounted, then hits the same cache entries.
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${PROJECT_SOURCE_DIR}
+  # ccache also hashes the locale variables (they change the compiler's messages): one fixed
+  # locale, so that the image build (no LANG) hits what the host build compiled.
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env --unset=LC_ALL --unset=LC_CTYPE
+      --unset=LC_MESSAGES LANG=C.UTF-8 CCACHE_BASEDIR=${PROJECT_SOURCE_DIR}
       CCACHE_COMPILERCHECK=content ${CCACHE_PROGRAM})
 endif()
 
