@@ -34,6 +34,7 @@ cleanup() {
   rm -rf "$WORK" "$(dirname "$CONTAINERS_CONF")"
 }
 trap cleanup EXIT
+trap 'exit 130' INT TERM   # so that the EXIT trap removes the container and the clone
 
 t0=$(date +%s)
 BASE=$("$ROOT/tests/container/base-image.sh")
