@@ -80,7 +80,8 @@ say "running ${cmd[*]} in a fresh container (log: $LOG; load average: $(cut -d' 
 t1=$(date +%s)
 rc=0
 podman run --name "$NAME" --network host "${mounts[@]}" -v "$WORK/apt:/work/apt:ro" "${envs[@]}" \
-  -w /work/tessera "$BASE" bash -c "$inner" rehearse "${cmd[@]}" >"$LOG" 2>&1 || rc=$?
+  -w /work/tessera "$BASE" bash -c "$inner" rehearse "${cmd[@]}" >"$LOG" 2>&1 &
+wait $! || rc=$?   # in the background, so that a signal reaches the traps at once
 wall=$(( $(date +%s) - t1 ))
 
 grep -E '^(setup|demo|rehearse-inner):' "$LOG" || true
