@@ -133,7 +133,9 @@ int main(int argc, char** argv) {
                 if (!stub->RegisterWorker(&ctx, rr, &rep).ok()) return;
                 id = rep.worker_id();
             } else {
-                id = c.registerWorker(rr).worker_id();
+                v1::RegisterWorkerReply rep;
+                c.registerWorker(rr, &rep);
+                id = rep.worker_id();
             }
             for (;;) {
                 v1::LeaseWorkRequest lr;

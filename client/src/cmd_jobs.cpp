@@ -13,9 +13,7 @@ struct JobsArgs {
 
 int jobsCmd(const JobsArgs& a) {
     FarmClient fc(a.address);
-    v1::ListJobsReply rep;
-    auto ctx = FarmClient::context(10);
-    fc.check(fc.stub().ListJobs(ctx.get(), {}, &rep), "ListJobs");
+    v1::ListJobsReply rep = fc.listJobs();
     if (a.json) {
         nlohmann::json arr = nlohmann::json::array();
         for (auto& j : rep.jobs()) arr.push_back(toJson(j));

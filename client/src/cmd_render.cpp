@@ -149,9 +149,9 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("-o,--output", a->output, "Output EXR (default: the scene's name, .exr)");
     c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)");
     c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)");
-    c->add_option("--threads", a->threads, "Render threads (default: all cores)")->check(CLI::NonNegativeNumber);
+    c->add_option("--threads", a->threads, "Render threads (default: all cores)")->check(CLI::Range(0, 4096));
     c->add_option("--seed", a->seed, "Random seed");
-    c->add_option("--tile", a->tile, "Tile size in pixels")->check(CLI::PositiveNumber);
+    c->add_option("--tile", a->tile, "Tile size in pixels")->check(positive());
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
     c->add_option("--log", a->log, "Convergence log CSV (default: OUT.convergence.csv)");
     c->add_flag("--no-log", a->noLog, "Do not write a convergence log");
@@ -165,7 +165,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 "so that OUT.exr can serve as a reference whose own noise is known");
     c->add_option("--target-error", a->targetError,
                   "Render each tile until its estimated relMSE is below this (adaptive)")
-        ->check(CLI::PositiveNumber);
+        ->check(positive());
     c->add_option("--max-spp", a->maxSpp,
                   "With --target-error: samples per pixel cap (default: --spp or the scene's)");
     c->add_option("--resolution", a->resolution, "Replace the camera's image size, WxH (e.g. 160x120)")

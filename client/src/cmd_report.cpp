@@ -98,9 +98,9 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
         ->check(CLI::ExistingFile);
     c->add_option("--time", a->time, "Time of the equal-time comparison (default: the shortest "
                                      "curve's last point)")
-        ->check(CLI::PositiveNumber);
+        ->check(positive());
     c->add_option("--target", a->target, "relMSE for the time-to-error column")
-        ->check(CLI::PositiveNumber);
+        ->check(positive());
     c->add_flag("--no-plot", a->noPlot, "Do not draw convergence.png");
     c->callback([a, &run] {
         run = [a] {

@@ -22,7 +22,8 @@ int status(const StatusArgs& a) {
             return kOk;
         }
         fmt::print("job        {} ({})\n", j.job_id(), j.name());
-        fmt::print("state      {}\n", farm::stateName(j.state()));
+        fmt::print("state      {}{}\n", farm::stateName(j.state()),
+                   j.storage_error().empty() ? "" : " (stalled: the coordinator cannot write its state)");
         fmt::print("image      {}x{}, {} spp, seed {}, {}, priority {}\n", j.width(), j.height(),
                    j.spp(), j.seed(), j.integrator_name(), j.priority());
         fmt::print("units      {} tiles of {} px x {} passes = {}\n", j.tiles(), j.tile_size(),
@@ -41,14 +42,14 @@ int status(const StatusArgs& a) {
         fmt::print("dropped    {} late/duplicate results, {} failed attempts, {} invalid samples\n",
                    j.duplicates_dropped(), j.failed_attempts(), j.invalid_samples());
         if (!j.error().empty()) fmt::print("failure    {}\n", j.error());
+        if (!j.storage_error().empty())
+            fmt::print("storage    FAILING: {}; no units are handed out until the coordinator "
+                       "can write its state folder again\n",
+                       j.storage_error());
         return kOk;
     }
-    v1::ListJobsReply jobs;
+    v1::ListJobsReply jobs = fc.listJobs();
     v1::ListWorkersReply workers;
-    {
-        auto ctx = FarmClient::context(10);
-        fc.check(fc.stub().ListJobs(ctx.get(), {}, &jobs), "ListJobs");
-    }
     {
         auto ctx = FarmClient::context(10);
         fc.check(fc.stub().ListWorkers(ctx.get(), {}, &workers), "ListWorkers");

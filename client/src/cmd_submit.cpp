@@ -8,6 +8,8 @@
 #include <fstream>
 
 #include "farm_client.h"
+#include "camera/camera.h"
+#include "filters/rfilter.h"
 #include "scene/parser.h"
 #include "scene/scene.h"
 #include "tessera/digest.h"
@@ -38,7 +40,28 @@ struct SceneFacts {
     int width = 1280, height = 720;
     uint64_t spp = 1;
     std::string integrator;
+    // The reconstruction filter, for the coordinator's check of every returned tile.
+    bool filterKnown = false;
+    v1::FilterFacts filter;
 };
+
+// The filter's border and the extremes of its separable 2-D weight eval(x)·eval(y).
+v1::FilterFacts filterFacts(const ReconstructionFilter& f) {
+    float lo = 0, hi = 0;
+    const float r = f.radius();
+    constexpr int kSteps = 4096;
+    for (int i = 0; i <= kSteps; ++i) {
+        float v = f.eval(-r + 2 * r * float(i) / kSteps);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+    hi = std::max(hi, f.eval(0));
+    v1::FilterFacts out;
+    out.set_border(f.borderSize());
+    out.set_weight_min(std::min(0.0f, lo * hi));
+    out.set_weight_max(std::max(hi * hi, lo * lo));
+    return out;
+}
 
 SceneFacts readFactsFromXml(const std::string& path) {
     pugi::xml_document doc;
@@ -104,6 +127,8 @@ int submit(const SubmitArgs& a) {
             facts.height = scene->camera()->height();
             facts.spp = scene->sampler()->sampleCount();
             facts.integrator = scene->integrator()->pluginName();
+            facts.filterKnown = true;
+            facts.filter = filterFacts(*scene->camera()->filter());
         }
     } catch (const Error& e) {
         throw FarmError(kUsage, fmt::format("the scene cannot be submitted: {}", e.what()));
@@ -171,6 +196,7 @@ int submit(const SubmitArgs& a) {
     s->set_integrator_name(facts.integrator);
     s->set_priority(a.priority);
     s->set_target_error(a.targetError);
+    if (facts.filterKnown) *s->mutable_filter() = facts.filter;
     v1::SubmitJobReply rep;
     {
         auto ctx = FarmClient::context(30);
@@ -208,18 +234,18 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("scene", a->scene, "Scene XML file (Nori format)")->required()->check(CLI::ExistingFile);
     addCoordinatorOption(c, a->address);
     c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)");
-    c->add_option("--tile", a->tile, "Tile size in pixels")->check(CLI::PositiveNumber);
+    c->add_option("--tile", a->tile, "Tile size in pixels")->check(CLI::Range(1, 65536));
     c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)");
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
     c->add_option("--priority", a->priority, "Higher runs first");
     c->add_option("--target-error", a->targetError,
                   "Stop at this estimated relMSE: tiles get passes worst first (e.g. 1e-3)")
-        ->check(CLI::PositiveNumber);
+        ->check(positive());
     c->add_option("--max-spp", a->maxSpp,
                   "With --target-error: samples per pixel no tile exceeds (default: the "
                   "scene's sampleCount)")
-        ->check(CLI::PositiveNumber);
+        ->check(positive());
     c->add_option("--name", a->name, "Job name (default: the scene's file name)");
     c->add_flag("--wait", a->wait, "Wait with a progress bar and write the result");
     c->add_option("-o,--output", a->output, "With --wait: output EXR (default: <scene>.exr; a PNG is written beside it)");

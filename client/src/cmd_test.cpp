@@ -27,7 +27,7 @@ static void addTestCommand(CLI::App& app, std::function<int()>& run) {
         ->check(CLI::ExistingFile);
     c->add_option("--seed", a->seed, "Random seed (default 0)");
     c->add_option("--threads", a->threads, "Threads (default: all cores)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(CLI::Range(0, 4096));
     c->callback([a, &run] {
         run = [a] {
             std::unique_ptr<tbb::global_control> limit;

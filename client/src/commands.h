@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include <functional>
+#include <string>
 #include <vector>
 
 namespace tessera::cli {
@@ -24,6 +25,23 @@ inline std::vector<std::pair<int, CommandAdder>>& commandRegistry() {
 struct CommandRegistrar {
     CommandRegistrar(int order, CommandAdder f) { commandRegistry().push_back({order, f}); }
 };
+
+// For options that must be > 0: CLI::PositiveNumber's message prints its range, whose upper
+// end is the largest double written out in full (309 digits).
+inline const CLI::Validator& positive() {
+    static const CLI::Validator v(
+        [](std::string& s) -> std::string {
+            try {
+                size_t used = 0;
+                double x = std::stod(s, &used);
+                if (used == s.size() && x > 0) return {};
+            } catch (const std::exception&) {
+            }
+            return "must be a number greater than 0, not '" + s + "'";
+        },
+        "POSITIVE");
+    return v;
+}
 
 // `order` fixes where the subcommand appears in --help.
 #define TESSERA_COMMAND(order, fn) \

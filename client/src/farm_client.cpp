@@ -67,6 +67,19 @@ v1::JobInfo FarmClient::getJob(const std::string& id) {
     return rep.job();
 }
 
+v1::ListJobsReply FarmClient::listJobs() {
+    v1::ListJobsReply all;
+    v1::ListJobsRequest req;
+    do {
+        v1::ListJobsReply page;
+        auto ctx = context(10);
+        check(stub_->ListJobs(ctx.get(), req, &page), "ListJobs");
+        for (auto& j : *page.mutable_jobs()) *all.add_jobs() = std::move(j);
+        req.set_page_token(page.next_page_token());
+    } while (!req.page_token().empty());
+    return all;
+}
+
 v1::JobInfo FarmClient::watch(
     const std::string& id,
     const std::function<void(const v1::WatchJobReply&, const v1::JobInfo&)>& onEvent) {
@@ -183,7 +196,8 @@ nlohmann::json toJson(const v1::JobInfo& j) {
             {"started_unix", j.started_unix()},
             {"finished_unix", j.finished_unix()},
             {"render_seconds", j.render_seconds()},
-            {"integrator", j.integrator_name()}};
+            {"integrator", j.integrator_name()},
+            {"storage_error", j.storage_error()}};
 }
 
 nlohmann::json toJson(const v1::WorkerInfo& w) {

@@ -39,6 +39,8 @@ public:
     static std::unique_ptr<grpc::ClientContext> context(double seconds = 30);
 
     v1::JobInfo getJob(const std::string& id);
+    // Every job, page by page (ListJobs answers at most 1000 at a time).
+    v1::ListJobsReply listJobs();
     // Follows a job's events until it ends (reconnecting and resuming from the last sequence
     // if the stream breaks); calls `onEvent` for each, returns the final job info.
     v1::JobInfo watch(const std::string& id, const std::function<void(const v1::WatchJobReply&,

@@ -23,8 +23,15 @@ void ErrorEstimator::reset(int width, int height) {
 }
 
 void ErrorEstimator::add(const WeightedTile& t) {
-    acc_.add(t);  // validates the tile against the image
+    // Every check before anything changes: a refused tile leaves the state as it was.
     if (!t.region.contains(t.tile)) throwError("tile rectangle lies outside its region");
+    if (auto known = tileIndex_.find({t.tile.x0, t.tile.y0}); known != tileIndex_.end()) {
+        const TileSums& ts = tiles_[known->second];
+        if (!(ts.tile == t.tile) || !(ts.region == t.region))
+            throwError("tile at ({}, {}) added with two different rectangles", t.tile.x0,
+                       t.tile.y0);
+    }
+    acc_.add(t);  // validates the tile against the image
     auto [it, fresh] = tileIndex_.try_emplace({t.tile.x0, t.tile.y0}, tiles_.size());
     if (fresh) {
         TileSums ts;
@@ -34,8 +41,6 @@ void ErrorEstimator::add(const WeightedTile& t) {
         tiles_.push_back(std::move(ts));
     }
     TileSums& ts = tiles_[it->second];
-    if (!(ts.tile == t.tile) || !(ts.region == t.region))
-        throwError("tile at ({}, {}) added with two different rectangles", t.tile.x0, t.tile.y0);
     // The normalised sums change only where this tile reaches: replace its old share
     // (sums / old spp) by the new one, O(region) per add instead of O(image).
     double oldInv = ts.spp > 0 ? 1.0 / double(ts.spp) : 1.0;
@@ -71,6 +76,12 @@ void ErrorEstimator::add(const WeightedTile& t) {
             o[3] += w;
             ++passes_[idx(x, y)];
         }
+}
+
+std::optional<Rect> ErrorEstimator::regionOf(const Rect& tile) const {
+    auto it = tileIndex_.find({tile.x0, tile.y0});
+    if (it == tileIndex_.end()) return std::nullopt;
+    return tiles_[it->second].region;
 }
 
 uint32_t ErrorEstimator::minPasses(const Rect& r) const {

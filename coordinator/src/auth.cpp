@@ -4,7 +4,14 @@
 #include <openssl/crypto.h>
 #include <openssl/sha.h>
 
+#include <arpa/inet.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <cstring>
 #include <fstream>
+#include <sstream>
 
 #include "tessera/error.h"
 #include "tessera/farm/security.h"
@@ -119,18 +126,107 @@ std::string Authenticator::clientId(const grpc::ServerContext* ctx) const {
     return id;
 }
 
-bool isLoopbackAddress(const std::string& listen) {
-    if (listen.rfind("unix:", 0) == 0) return true;
+std::string hostOf(const std::string& listen) {
     std::string host = listen;
     if (!host.empty() && host[0] == '[') {
         auto close = host.find(']');
-        host = host.substr(1, close == std::string::npos ? std::string::npos : close - 1);
-    } else if (auto colon = host.rfind(':'); colon != std::string::npos &&
-                                             host.find(':') == colon) {
-        host = host.substr(0, colon);
+        return host.substr(1, close == std::string::npos ? std::string::npos : close - 1);
     }
-    if (host == "localhost" || host == "::1") return true;
-    return host.rfind("127.", 0) == 0;
+    // One colon: host:port. More: a bare IPv6 address.
+    if (auto colon = host.rfind(':'); colon != std::string::npos && host.find(':') == colon)
+        host = host.substr(0, colon);
+    return host;
+}
+
+std::vector<std::string> resolveHost(const std::string& host) {
+    addrinfo hints{};
+    hints.ai_family = AF_UNSPEC;
+    hints.ai_socktype = SOCK_STREAM;
+    hints.ai_flags = AI_PASSIVE;
+    addrinfo* res = nullptr;
+    std::vector<std::string> out;
+    if (getaddrinfo(host.empty() ? nullptr : host.c_str(), nullptr, &hints, &res) != 0) return out;
+    for (addrinfo* a = res; a; a = a->ai_next) {
+        char buf[INET6_ADDRSTRLEN] = {};
+        const void* src = a->ai_family == AF_INET
+                              ? static_cast<const void*>(&reinterpret_cast<sockaddr_in*>(a->ai_addr)->sin_addr)
+                              : static_cast<const void*>(&reinterpret_cast<sockaddr_in6*>(a->ai_addr)->sin6_addr);
+        if ((a->ai_family == AF_INET || a->ai_family == AF_INET6) &&
+            inet_ntop(a->ai_family, src, buf, sizeof buf))
+            out.push_back(buf);
+    }
+    freeaddrinfo(res);
+    return out;
+}
+
+bool isLoopbackIp(const std::string& ip) {
+    in_addr v4{};
+    if (inet_pton(AF_INET, ip.c_str(), &v4) == 1) return (ntohl(v4.s_addr) >> 24) == 127;
+    in6_addr v6{};
+    if (inet_pton(AF_INET6, ip.c_str(), &v6) != 1) return false;
+    if (IN6_IS_ADDR_LOOPBACK(&v6)) return true;
+    return IN6_IS_ADDR_V4MAPPED(&v6) && v6.s6_addr[12] == 127;
+}
+
+bool isLoopbackAddress(const std::string& listen, const Resolver& resolve) {
+    if (listen.rfind("unix:", 0) == 0 || listen.rfind("unix-abstract:", 0) == 0) return true;
+    std::string host = hostOf(listen);
+    if (host.rfind("ipv4:", 0) == 0 || host.rfind("ipv6:", 0) == 0) host = host.substr(5);
+    if (host.empty()) return false;  // ":7411" binds every interface
+    std::vector<std::string> addrs = resolve(host);
+    if (addrs.empty()) return false;
+    for (const std::string& a : addrs)
+        if (!isLoopbackIp(a)) return false;
+    return true;
+}
+
+namespace {
+
+std::string readText(const char* path) {
+    std::ifstream in(path);
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+// /proc/net/tcp lines: "sl local_address rem_address st ...", addresses as hex ADDR:PORT in
+// host byte order per 32-bit word; state 0A is LISTEN.
+void parseProcNet(const std::string& text, bool v6, int port, std::vector<std::string>* out) {
+    std::istringstream in(text);
+    std::string line;
+    std::getline(in, line);  // the header
+    while (std::getline(in, line)) {
+        std::istringstream f(line);
+        std::string sl, local, remote, state;
+        if (!(f >> sl >> local >> remote >> state) || state != "0A") continue;
+        auto colon = local.find(':');
+        if (colon == std::string::npos) continue;
+        if (std::strtol(local.c_str() + colon + 1, nullptr, 16) != port) continue;
+        const std::string hex = local.substr(0, colon);
+        unsigned char bytes[16] = {};
+        const size_t words = v6 ? 4 : 1;
+        if (hex.size() != words * 8) continue;
+        for (size_t w = 0; w < words; ++w) {
+            uint32_t v = uint32_t(std::strtoul(hex.substr(w * 8, 8).c_str(), nullptr, 16));
+            std::memcpy(bytes + w * 4, &v, 4);  // the kernel printed the word in host order
+        }
+        char buf[INET6_ADDRSTRLEN] = {};
+        if (inet_ntop(v6 ? AF_INET6 : AF_INET, bytes, buf, sizeof buf)) out->push_back(buf);
+    }
+}
+
+}  // namespace
+
+std::vector<std::string> listeningAddresses(int port, const std::string& tcp,
+                                            const std::string& tcp6) {
+    std::vector<std::string> out;
+    parseProcNet(tcp, false, port, &out);
+    parseProcNet(tcp6, true, port, &out);
+    return out;
+}
+
+std::vector<std::string> listeningAddresses(int port) {
+    return listeningAddresses(port, readText("/proc/net/tcp"), readText("/proc/net/tcp6"));
 }
 
 std::shared_ptr<grpc::ServerCredentials> serverCredentials(const ServerTls& tls) {

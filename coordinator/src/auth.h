@@ -8,6 +8,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <array>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -45,8 +46,22 @@ std::vector<std::string> readTokens(const std::string& path);
 // Throws unless the token is long enough to resist guessing.
 void checkTokenStrength(const std::string& token, const std::string& where);
 
-// True for addresses only this machine can reach: 127.0.0.0/8, ::1, localhost, unix sockets.
-bool isLoopbackAddress(const std::string& listen);
+// The numeric addresses a host name stands for (getaddrinfo); empty when it does not resolve.
+using Resolver = std::function<std::vector<std::string>(const std::string& host)>;
+std::vector<std::string> resolveHost(const std::string& host);
+// The host part of "host:port", "[v6]:port" or "host" (brackets removed).
+std::string hostOf(const std::string& listen);
+// True for a numeric address in 127.0.0.0/8 or ::1 (or ::ffff:127.x.y.z).
+bool isLoopbackIp(const std::string& ip);
+// True for addresses only this machine can reach: unix sockets, and host names or numeric
+// addresses every one of whose resolved addresses is a loopback address. The text alone does
+// not decide: "127.farm.test" may resolve anywhere. A name that does not resolve is not
+// loopback (the server would fail to bind it anyway).
+bool isLoopbackAddress(const std::string& listen, const Resolver& resolve = resolveHost);
+// The local addresses of the listening TCP sockets on `port` (from /proc/net/tcp and tcp6,
+// whose text can be passed for tests): what the server actually bound.
+std::vector<std::string> listeningAddresses(int port);
+std::vector<std::string> listeningAddresses(int port, const std::string& tcp, const std::string& tcp6);
 
 // TLS for the coordinator's port: certificate chain and key (PEM), and when `clientCaFile` is
 // set, mutual TLS that requires and verifies a client certificate signed by that CA.

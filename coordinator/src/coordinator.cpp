@@ -12,6 +12,7 @@
 #include <random>
 #include <sstream>
 
+#include "random_id.h"
 #include "tessera/error.h"
 #include "tessera/weighted_tile.h"
 
@@ -22,15 +23,6 @@ using grpc::Status;
 using grpc::StatusCode;
 
 namespace {
-
-// A manifest path must stay inside the job's folder when a worker materialises it.
-bool safeRelativePath(const std::string& p) {
-    if (p.empty() || p.front() == '/' || p.find('\\') != std::string::npos) return false;
-    fs::path path(p);
-    for (const auto& part : path)
-        if (part == ".." || part == "." || part.empty()) return false;
-    return true;
-}
 
 std::string readWhole(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
@@ -46,11 +38,17 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
     : opts_(std::move(opts)), store_(std::move(store)), blobs_(opts_.stateDir / "blobs"),
       resultsDir_(opts_.stateDir / "results"), tmpDir_(opts_.stateDir / "tmp"),
       jobsDir_(opts_.stateDir / "jobs") {
+    opts_.limits = resolveLimits(opts_.limits);
     fs::create_directories(resultsDir_);
     fs::create_directories(tmpDir_);
     fs::create_directories(jobsDir_);
-    std::random_device rd;
-    instance_ = fmt::format("{:04x}", rd() & 0xffff);
+    // What a killed coordinator left half-written: uploads, partial images being streamed.
+    // No other process owns these (one coordinator per state folder).
+    if (size_t n = blobs_.removeTemporaries(); n > 0)
+        spdlog::warn("event=partial-uploads-removed count={} dir={}", n, blobs_.dir().string());
+    std::error_code ec;
+    for (auto& e : fs::directory_iterator(tmpDir_, ec)) fs::remove_all(e.path(), ec);
+    instance_ = randomHex(2);
     recover();
     checkpointer_ = std::thread([this] {
         std::unique_lock<std::mutex> lk(mu_);
@@ -59,6 +57,13 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
             if (stopping_) break;
             lk.unlock();
             try {
+                // While the state folder fails, a probe finds out when it works again: then
+                // long polls hand out units and finished jobs write their results.
+                if (storage_.failing() && storage_.probe(opts_.stateDir, opts_.syncFunction)) {
+                    retryPendingFinishes();
+                    std::lock_guard<std::mutex> g(mu_);
+                    workCv_.notify_all();
+                }
                 checkpointDue(false);
             } catch (const std::exception& e) {
                 spdlog::error("event=checkpoint-failed error=\"{}\"", e.what());
@@ -102,26 +107,9 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
                            const std::string& client) {
     v1::JobSpec spec = specIn;
     const Limits& lim = opts_.limits;
-    if (spec.width() <= 0 || spec.height() <= 0)
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      fmt::format("bad image size {}x{}", spec.width(), spec.height()));
-    if (spec.width() > lim.maxResolution || spec.height() > lim.maxResolution)
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      fmt::format("the image is {}x{}; this coordinator renders at most {} pixels "
-                                  "per side (--max-resolution)",
-                                  spec.width(), spec.height(), lim.maxResolution));
-    if (spec.spp() == 0) return Status(StatusCode::INVALID_ARGUMENT, "spp must be positive");
-    if (spec.spp() > lim.maxSpp)
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      fmt::format("{} samples per pixel asked; the limit is {} (--max-spp)",
-                                  spec.spp(), lim.maxSpp));
-    if (!(spec.target_error() >= 0) || !std::isfinite(spec.target_error()))
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      fmt::format("the target error must be a positive number, not {}",
-                                  spec.target_error()));
-    if (spec.tile_size() < 0) return Status(StatusCode::INVALID_ARGUMENT, "bad tile size");
-    if (spec.tile_size() == 0) spec.set_tile_size(32);
-    if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
+    if (Status st = checkSpec(spec, lim, [this](const Digest& d) { return blobs_.has(d); });
+        !st.ok())
+        return st;
     bool sized = false;
     if (spec.pass_spp() == 0 && spec.target_error() == 0 && opts_.unitSeconds > 0) {
         const uint64_t side = uint64_t(spec.tile_size());
@@ -142,42 +130,10 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
             sized = true;
         }
     }
-    if (!spec.has_manifest() || !spec.manifest().has_scene())
-        return Status(StatusCode::INVALID_ARGUMENT, "the job has no scene");
-    std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
-    for (const auto& f : spec.manifest().files()) files.push_back(&f);
-    if (files.size() > lim.maxFilesPerJob)
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      fmt::format("the job has {} files; the limit is {} (--max-files-per-job)",
-                                  files.size(), lim.maxFilesPerJob));
-    uint64_t jobBytes = 0;
-    for (const v1::SceneFile* f : files) jobBytes += f->digest().size_bytes();
-    if (jobBytes > lim.maxJobBytes)
-        return Status(StatusCode::RESOURCE_EXHAUSTED,
-                      fmt::format("the job's files hold {} bytes; the limit is {} (--max-job-bytes)",
-                                  jobBytes, lim.maxJobBytes));
-    std::set<std::string> paths;
-    for (const v1::SceneFile* f : files) {
-        if (!safeRelativePath(f->path()))
-            return Status(StatusCode::INVALID_ARGUMENT,
-                          fmt::format("scene file path '{}' is not a plain relative path inside "
-                                      "the scene's folder",
-                                      f->path()));
-        if (!paths.insert(f->path()).second)
-            return Status(StatusCode::INVALID_ARGUMENT,
-                          fmt::format("scene file '{}' is listed twice", f->path()));
-        Digest d = farm::fromProto(f->digest());
-        if (!isValidSha256Hex(d.sha256))
-            return Status(StatusCode::INVALID_ARGUMENT,
-                          fmt::format("'{}' has a malformed digest", f->path()));
-        if (!blobs_.has(d))
-            return Status(StatusCode::FAILED_PRECONDITION,
-                          fmt::format("blob {} ('{}') has not been uploaded", d.str(), f->path()));
-    }
 
     auto job = std::make_unique<Job>();
-    if (spec.name().empty()) spec.set_name(fs::path(spec.manifest().scene().path()).filename());
     job->rec.spec = std::move(spec);
+    job->memoryBytes = jobMemoryBytes(job->rec.spec);
     try {
         setupUnits(*job, opts_.maxUnitsPerJob);
     } catch (const Error& e) {
@@ -197,28 +153,55 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
                       fmt::format("{} jobs of this client are queued or running; the limit is {} "
                                   "(--max-jobs-per-client): wait for one to finish",
                                   active, lim.maxActiveJobsPerClient));
+    if (const uint64_t reserved = memoryReserved(); reserved + job->memoryBytes > lim.maxMemory)
+        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                      fmt::format("the job needs {:.2f} GiB of merge buffers and the queued and "
+                                  "running jobs hold {:.2f} GiB of the {:.2f} GiB all jobs may use "
+                                  "(--max-memory): wait for a job to finish",
+                                  double(job->memoryBytes) / double(1 << 30),
+                                  double(reserved) / double(1 << 30),
+                                  double(lim.maxMemory) / double(1 << 30)));
+    if (storage_.failing())
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("the coordinator cannot write its state folder: {}",
+                                  storage_.message()));
     job->rec.client = client;
     job->order = nextJob_++;
     job->rec.seq = job->order;
     job->rec.id = fmt::format("job-{}-{}", instance_, job->order);
     job->rec.submittedUnix = farm::nowUnix();
-    *jobId = job->rec.id;
     try {
         job->journal = std::make_shared<Journal>(jobDir(job->rec.id), opts_.fsync);
-    } catch (const Error& e) {
-        return Status(StatusCode::INTERNAL, e.what());
+        if (opts_.syncFunction) job->journal->setSyncFunctionForTesting(opts_.syncFunction);
+    } catch (const std::exception& e) {
+        storage_.failed("creating a job's journal", e.what());
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("the coordinator cannot write its state folder: {}", e.what()));
     }
+    *jobId = job->rec.id;
     Job& j = *job;
     jobs_[j.rec.id] = std::move(job);
     spdlog::info("job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
-                 "pass_spp={}{} priority={}",
+                 "pass_spp={}{} priority={} buffer_mib={:.1f}",
                  j.rec.id, j.rec.spec.name(), j.rec.spec.width(), j.rec.spec.height(),
                  j.rec.spec.spp(), j.tiles.size(), j.passes.size(),
                  j.passes.empty() ? 0 : j.passes[0].count(), sized ? " (sized to --unit-seconds)" : "",
-                 j.rec.spec.priority());
+                 j.rec.spec.priority(), double(j.memoryBytes) / double(1 << 20));
     setState(j, v1::JOB_STATE_QUEUED, "submitted");
     workCv_.notify_all();
     return Status::OK;
+}
+
+uint64_t Coordinator::memoryReserved() const {
+    uint64_t n = 0;
+    for (auto& [id, j] : jobs_)
+        if (!farm::isTerminal(j->rec.state)) n += j->memoryBytes;
+    return n;
+}
+
+ErrorEstimator& Coordinator::buffer(Job& j) {
+    if (!hasBuffer(j)) j.estimator.reset(j.rec.spec.width(), j.rec.spec.height());
+    return j.estimator;
 }
 
 void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
@@ -238,7 +221,6 @@ void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
     j.tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
     j.units.assign(nUnits, Unit{});
     j.passDone.assign(j.passes.size(), 0);
-    j.estimator.reset(spec.width(), spec.height());
     const auto nTiles = uint32_t(j.tiles.size()), nPasses = uint32_t(j.passes.size());
     j.adaptive = spec.target_error() > 0;
     // Below two passes a tile has no error estimate; four make it trustworthy (the estimate
@@ -272,8 +254,9 @@ void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
     o->set_error(j.rec.error);
     o->set_duplicates_dropped(j.rec.duplicates);
     o->set_failed_attempts(j.rec.failedAttempts);
-    // A finished job's buffer is gone: its record keeps the totals.
-    const bool buffer = acc(j).width() > 0;
+    // A finished job's buffer is gone (and a queued one has none yet): the record keeps the
+    // totals.
+    const bool buffer = hasBuffer(j);
     o->set_invalid_samples(buffer ? acc(j).invalidSamples() : j.rec.invalidSamples);
     o->set_error_estimate(j.errorEstimate);
     o->set_target_error(s.target_error());
@@ -289,6 +272,7 @@ void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
         secs = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
     o->set_render_seconds(secs);
     o->set_integrator_name(s.integrator_name());
+    if (!farm::isTerminal(j.rec.state)) o->set_storage_error(storage_.message());
 }
 
 void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
@@ -322,6 +306,16 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
         if (j.rec.startedUnix > 0)
             j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
     }
+    if (farm::isTerminal(s)) {
+        // A done job is served from its result files, a failed or cancelled one from the
+        // partial image written here: no ended job holds merge buffers.
+        if (hasBuffer(j)) {
+            j.rec.invalidSamples = acc(j).invalidSamples();
+            j.rec.samplesTotal = acc(j).totalSamples();
+        }
+        if (s != v1::JOB_STATE_DONE) keepPartial(j);
+        j.estimator = ErrorEstimator();
+    }
     j.rec.state = s;
     spdlog::info("job={} event=state state={} {}", j.rec.id, farm::stateName(s), message);
     pushEvent(j, v1::EVENT_KIND_STATE, message);
@@ -333,14 +327,26 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
             std::error_code ec;
             fs::remove_all(jobDir(j.rec.id), ec);
         }
-        // A done job is served from its result files; a failed or cancelled one keeps its
-        // buffer for `fetch --partial` until the coordinator restarts.
-        if (s == v1::JOB_STATE_DONE) j.estimator = ErrorEstimator();
+    }
+}
+
+void Coordinator::keepPartial(Job& j) {
+    if (!hasBuffer(j) || j.done == 0) return;
+    const fs::path exr = resultsDir_ / (j.rec.id + ".partial.exr");
+    try {
+        Metadata meta = metadata(j);
+        meta["tessera.partial"] = "1";
+        meta["tessera.unitsDone"] = std::to_string(j.done);
+        writeExr(exr.string(), image(j), meta);
+        j.rec.resultExr = exr.string();
+    } catch (const std::exception& e) {
+        storage_.failed("writing a partial image", e.what());
+        spdlog::error("job={} event=partial-lost error=\"{}\"", j.rec.id, e.what());
     }
 }
 
 void Coordinator::persist(Job& j) {
-    if (acc(j).width() > 0) {
+    if (hasBuffer(j)) {
         j.rec.invalidSamples = acc(j).invalidSamples();
         j.rec.samplesTotal = acc(j).totalSamples();
     }
@@ -351,9 +357,9 @@ void Coordinator::persist(Job& j) {
         j.rec.renderSeconds = j.renderSeconds;
     try {
         store_->saveJob(j.rec);
-    } catch (const Error& e) {
+    } catch (const std::exception& e) {
         // The job goes on in memory; its record is retried at the next save.
-        spdlog::error("job={} event=store-failed error=\"{}\"", j.rec.id, e.what());
+        storage_.failed("saving job " + j.rec.id, e.what());
     }
 }
 
@@ -365,17 +371,25 @@ Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
     return Status::OK;
 }
 
-std::vector<v1::JobInfo> Coordinator::listJobs() {
-    std::lock_guard<std::mutex> g(mu_);
-    std::vector<std::pair<uint64_t, v1::JobInfo>> v;
-    for (auto& [id, j] : jobs_) {
-        v1::JobInfo info;
-        fillInfo(*j, &info);
-        v.emplace_back(j->order, std::move(info));
+std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::string& pageToken,
+                                              std::string* next) {
+    if (pageSize == 0 || pageSize > kMaxPageSize) pageSize = kMaxPageSize;
+    // The token is the submission order of the last job of the previous page: stable while
+    // jobs come and go.
+    uint64_t after = 0;
+    if (!pageToken.empty()) {
+        char* end = nullptr;
+        after = std::strtoull(pageToken.c_str(), &end, 10);
+        if (*end) after = std::numeric_limits<uint64_t>::max();  // no job follows a bad token
     }
-    std::sort(v.begin(), v.end(), [](auto& a, auto& b) { return a.first < b.first; });
+    std::lock_guard<std::mutex> g(mu_);
+    std::vector<const Job*> v;
+    for (auto& [id, j] : jobs_)
+        if (j->order > after) v.push_back(j.get());
+    std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->order < b->order; });
     std::vector<v1::JobInfo> out;
-    for (auto& p : v) out.push_back(std::move(p.second));
+    for (size_t i = 0; i < v.size() && i < pageSize; ++i) fillInfo(*v[i], &out.emplace_back());
+    if (next) *next = v.size() > pageSize ? std::to_string(v[pageSize - 1]->order) : "";
     return out;
 }
 
@@ -444,39 +458,40 @@ Metadata Coordinator::metadata(const Job& j) const {
 
 Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat format,
                            std::string* bytes, uint64_t* sppReached, bool* final) {
+    // One image resolved at a time (its bytes are counted once in the memory bound).
+    std::lock_guard<std::mutex> one(resolveMu_);
     Image img;
     Metadata meta;
+    std::string file;
     {
         std::lock_guard<std::mutex> g(mu_);
         Job* j = findJob(id);
         if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
         *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
-        if (j->rec.state == v1::JOB_STATE_DONE) {
-            *final = true;
-            try {
-                *bytes = readWhole(format == v1::RESULT_FORMAT_PNG ? j->rec.resultPng
-                                                                   : j->rec.resultExr);
-            } catch (const Error& e) {
-                return Status(StatusCode::INTERNAL, e.what());
-            }
-            return Status::OK;
-        }
-        if (!partial)
+        *final = j->rec.state == v1::JOB_STATE_DONE;
+        if (!*final && !partial)
             return Status(StatusCode::FAILED_PRECONDITION,
                           fmt::format("job {} is {}; ask for the partial image instead", id,
                                       farm::stateName(j->rec.state)));
-        *final = false;
-        if (acc(*j).width() == 0)
-            return Status(StatusCode::FAILED_PRECONDITION,
-                          fmt::format("job {} is {} and its buffer was not kept across a restart",
-                                      id, farm::stateName(j->rec.state)));
-        img = image(*j);
-        meta = metadata(*j);
-        meta["tessera.partial"] = "1";
-        meta["tessera.unitsDone"] = std::to_string(j->done);
+        if (farm::isTerminal(j->rec.state)) {
+            if (j->rec.resultExr.empty())
+                return Status(StatusCode::FAILED_PRECONDITION,
+                              fmt::format("job {} is {} and nothing of it was merged", id,
+                                          farm::stateName(j->rec.state)));
+            file = *final && format == v1::RESULT_FORMAT_PNG ? j->rec.resultPng : j->rec.resultExr;
+        } else {
+            img = hasBuffer(*j) ? image(*j) : Image(j->rec.spec.width(), j->rec.spec.height());
+            meta = metadata(*j);
+            meta["tessera.partial"] = "1";
+            meta["tessera.unitsDone"] = std::to_string(j->done);
+        }
     }
     try {
-        if (format == v1::RESULT_FORMAT_PNG) {
+        if (!file.empty()) {
+            // A done job's files as written; a partial one's PNG is made from its EXR.
+            const bool convert = format == v1::RESULT_FORMAT_PNG && !*final;
+            *bytes = convert ? encodePng(readExr(file)) : readWhole(file);
+        } else if (format == v1::RESULT_FORMAT_PNG) {
             *bytes = encodePng(img);
         } else {
             static std::atomic<uint64_t> n{0};
@@ -514,25 +529,35 @@ std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
     return out;
 }
 
-v1::RegisterWorkerReply Coordinator::registerWorker(const v1::RegisterWorkerRequest& req) {
+Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
+                                   v1::RegisterWorkerReply* r) {
+    for (auto [text, what] : {std::pair{&req.name(), "worker name"},
+                              std::pair{&req.version(), "worker version"}})
+        if (std::string bad = checkText(*text, kMaxIdentifierBytes, what); !bad.empty())
+            return Status(StatusCode::INVALID_ARGUMENT, bad);
     std::lock_guard<std::mutex> g(mu_);
     Worker w;
-    w.rec.id = fmt::format("w-{}-{}", instance_, nextWorker_++);
+    // The id names the worker in every later call: a random part keeps other workers from
+    // acting in its name.
+    w.rec.id = fmt::format("w-{}-{}-{}", instance_, nextWorker_++, randomHex(8));
     w.rec.name = req.name().empty() ? w.rec.id : req.name();
     w.rec.threads = req.threads();
     w.rec.memoryBytes = req.memory_bytes();
     w.rec.version = req.version();
     w.lastSeen = Clock::now();
     w.lastSeenUnix = farm::nowUnix();
-    store_->saveWorker(w.rec);
+    try {
+        store_->saveWorker(w.rec);
+    } catch (const std::exception& e) {
+        storage_.failed("saving a worker", e.what());
+    }
     spdlog::info("worker={} event=registered name={} threads={} version={}", w.rec.id,
                  w.rec.name, w.rec.threads, w.rec.version);
-    v1::RegisterWorkerReply r;
-    r.set_worker_id(w.rec.id);
-    r.set_lease_ttl_ms(uint32_t(opts_.leaseTtl.count()));
-    r.set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, opts_.leaseTtl.count() / 3)));
+    r->set_worker_id(w.rec.id);
+    r->set_lease_ttl_ms(uint32_t(opts_.leaseTtl.count()));
+    r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, opts_.leaseTtl.count() / 3)));
     workers_[w.rec.id] = std::move(w);
-    return r;
+    return Status::OK;
 }
 
 bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
@@ -563,12 +588,13 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
     if (j.rec.state == v1::JOB_STATE_QUEUED) setState(j, v1::JOB_STATE_RUNNING, "first unit leased");
 
     Lease l;
-    l.id = fmt::format("l-{}-{}", instance_, nextLease_++);
+    // Unguessable: whoever names a lease can complete or fail it.
+    l.id = "l-" + randomHex(16);
     l.jobId = j.rec.id;
     l.workerId = workerId;
     l.unit = u;
     l.deadline = Clock::now() + opts_.leaseTtl;
-    leaseJob_[l.id] = j.rec.id;
+    leaseJob_[l.id] = {j.rec.id, workerId};
 
     const uint32_t tileIdx = u % uint32_t(j.tiles.size()), pass = u / uint32_t(j.tiles.size());
     const Rect& t = j.tiles[tileIdx];
@@ -608,7 +634,9 @@ Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds
                           fmt::format("unknown worker '{}': register again", workerId));
         w->second.lastSeen = Clock::now();
         w->second.lastSeenUnix = farm::nowUnix();
-        if (assign(workerId, out)) return Status::OK;
+        // While results cannot be recorded, rendering more would only waste the workers:
+        // they wait here until the state folder takes writes again.
+        if (!storage_.failing() && assign(workerId, out)) return Status::OK;
         if (stopping_ || workCv_.wait_until(lk, until) == std::cv_status::timeout) {
             out->set_has_work(false);
             return Status::OK;
@@ -617,6 +645,11 @@ Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds
 }
 
 Status Coordinator::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out) {
+    constexpr int kMaxLeasesPerHeartbeat = 1024;
+    if (req.lease_ids_size() > kMaxLeasesPerHeartbeat)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("a heartbeat names at most {} leases, not {}",
+                                  kMaxLeasesPerHeartbeat, req.lease_ids_size()));
     std::lock_guard<std::mutex> g(mu_);
     auto w = workers_.find(req.worker_id());
     if (w == workers_.end())
@@ -667,8 +700,8 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
     int wf = ++j.rec.workerFailures[workerId];
     try {
         store_->saveUnitAttempts(j.rec.id, u, unit.attempts);
-    } catch (const Error& e) {
-        spdlog::error("job={} event=store-failed error=\"{}\"", j.rec.id, e.what());
+    } catch (const std::exception& e) {
+        storage_.failed("saving unit attempts of " + j.rec.id, e.what());
     }
     if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.failed;
     const uint32_t tileIdx = u % uint32_t(j.tiles.size()), pass = u / uint32_t(j.tiles.size());
@@ -691,11 +724,32 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
     }
 }
 
+TileContract Coordinator::contract(const Job& j, uint32_t unit) const {
+    const auto& spec = j.rec.spec;
+    const uint32_t nTiles = uint32_t(j.tiles.size());
+    TileContract c;
+    c.tile = j.tiles[unit % nTiles];
+    c.imageWidth = spec.width();
+    c.imageHeight = spec.height();
+    c.sampleBegin = j.passes[unit / nTiles].begin;
+    c.sampleEnd = j.passes[unit / nTiles].end;
+    if (spec.has_filter()) {
+        c.region = regionOf(c.tile, spec.filter().border(), c.imageWidth, c.imageHeight);
+        c.weightsKnown = true;
+        c.weightMin = spec.filter().weight_min();
+        c.weightMax = spec.filter().weight_max();
+    } else if (hasBuffer(j)) {
+        // Without the filter's facts, a tile's results must at least agree with each other.
+        c.region = j.estimator.regionOf(c.tile);
+    }
+    return c;
+}
+
 Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
     const std::string& lid = req.lease_id();
     std::string jobId;
     uint32_t unit = 0;
-    Rect expected, allowed;  // the unit's tile, and where its border may reach
+    TileContract want;
     {
         std::lock_guard<std::mutex> g(mu_);
         if (auto w = workers_.find(req.worker_id()); w != workers_.end()) {
@@ -704,18 +758,24 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         }
         auto lj = leaseJob_.find(lid);
         if (lj == leaseJob_.end())
-            return Status(StatusCode::NOT_FOUND, fmt::format("unknown lease '{}'", lid));
+            return Status(StatusCode::NOT_FOUND, fmt::format("unknown lease '{}'", lid.substr(0, 64)));
+        // Only the worker the lease was handed to may complete or fail it: anything else would
+        // let one worker void another's work.
+        if (lj->second.workerId != req.worker_id())
+            return Status(StatusCode::PERMISSION_DENIED,
+                          fmt::format("lease {} was not handed to worker '{}'", lid,
+                                      req.worker_id().substr(0, 64)));
         if (completedLeases_.count(lid)) {
             out->set_merged(false);
             out->set_note("lease already completed");
             return Status::OK;
         }
         auto it = leases_.find(lid);
-        if (it == leases_.end() || it->second.workerId != req.worker_id()) {
-            Job* j = findJob(lj->second);
+        if (it == leases_.end()) {
+            Job* j = findJob(lj->second.jobId);
             if (j && req.has_tile_exr()) ++j->rec.duplicates;
             completedLeases_.insert(lid);
-            spdlog::info("job={} worker={} lease={} event=late-result dropped", lj->second,
+            spdlog::info("job={} worker={} lease={} event=late-result dropped", lj->second.jobId,
                          req.worker_id(), lid);
             out->set_merged(false);
             out->set_note("lease expired or revoked: result dropped");
@@ -723,40 +783,39 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         }
         jobId = it->second.jobId;
         unit = it->second.unit;
-        if (const Job* j = findJob(jobId)) {
-            // Filters reach at most 16 pixels (their radius limit) beyond the tile.
-            constexpr int kMaxBorder = 16;
-            expected = j->tiles[unit % uint32_t(j->tiles.size())];
-            allowed = expected.expanded(kMaxBorder)
-                          .intersect(Rect{0, 0, j->rec.spec.width(), j->rec.spec.height()});
-        }
+        Job& j = *findJob(jobId);
         if (req.result_case() != v1::CompleteWorkRequest::kTileExr) {
-            Job& j = *findJob(jobId);
             leases_.erase(it);
             completedLeases_.insert(lid);
             --j.leased;
             std::string msg = req.has_error() ? req.error() : "the worker sent no result";
+            if (msg.size() > kMaxMessageTextBytes) msg = msg.substr(0, kMaxMessageTextBytes) + "…";
             failUnit(j, unit, req.worker_id(), msg);
             out->set_merged(false);
             out->set_note("failure recorded");
             return Status::OK;
         }
+        // Nothing can be made durable now: the lease stays, the worker retries later.
+        if (storage_.failing())
+            return Status(StatusCode::UNAVAILABLE,
+                          fmt::format("the coordinator cannot record results now: {}",
+                                      storage_.message()));
+        want = contract(j, unit);
     }
 
-    // Decoding is the expensive part: do it without holding the lock.
+    // Decoding and checking every value is the expensive part: without the lock.
     const auto mergeStart = Clock::now();
     WeightedTile tile;
     std::string bad;
     try {
         // The header first: a window the unit cannot have is refused before OpenEXR
         // allocates for it.
-        Rect win = peekTileExrDataWindow(req.tile_exr());
-        if (!allowed.contains(win) || !win.contains(expected))
-            bad = fmt::format("the tile's data window ({}, {})–({}, {}) does not fit the unit",
-                              win.x0, win.y0, win.x1, win.y1);
-        else
+        bad = checkDataWindow(want, peekTileExrDataWindow(req.tile_exr()));
+        if (bad.empty()) {
             tile = decodeTileExr(req.tile_exr());
-    } catch (const Error& e) {
+            bad = checkTileResult(want, tile);
+        }
+    } catch (const std::exception& e) {
         bad = e.what();
     }
     const uint32_t crc = bad.empty() ? Journal::checksum(req.tile_exr()) : 0;
@@ -773,16 +832,29 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         return Status::OK;
     }
     Job& j = *jp;
-    leases_.erase(it);
-    completedLeases_.insert(lid);
-    --j.leased;
-    if (bad.empty()) bad = checkTile(j, unit, tile);
+    // The region of a job without filter facts may have been fixed by a result merged
+    // meanwhile.
+    if (bad.empty() && !want.region) {
+        if (auto r = hasBuffer(j) ? j.estimator.regionOf(want.tile) : std::nullopt;
+            r && !(*r == tile.region))
+            bad = checkDataWindow(contract(j, unit), tile.region);
+    }
     if (!bad.empty()) {
+        leases_.erase(it);
+        completedLeases_.insert(lid);
+        --j.leased;
         failUnit(j, unit, req.worker_id(), "bad tile result: " + bad);
         out->set_merged(false);
         out->set_note(bad);
         return Status::OK;
     }
+    if (storage_.failing())
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("the coordinator cannot record results now: {}",
+                                  storage_.message()));
+    leases_.erase(it);
+    completedLeases_.insert(lid);
+    --j.leased;
     if (j.units[unit].state == UnitState::Done || j.units[unit].state == UnitState::Merging ||
         farm::isTerminal(j.rec.state)) {
         ++j.rec.duplicates;
@@ -803,25 +875,38 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         lk.unlock();
         journal->sync(ticket);
         lk.lock();
-    } catch (const Error& e) {
+    } catch (const std::exception& e) {
         if (!lk.owns_lock()) lk.lock();
         ioError = e.what();
     }
     j.inflight.erase(unit);
     if (!ioError.empty()) {
-        spdlog::error("job={} unit={} event=journal-failed error=\"{}\"", j.rec.id, unit, ioError);
+        storage_.failed("recording a result of " + j.rec.id, ioError);
         if (!farm::isTerminal(j.rec.state)) queueUnit(j, unit, j.units[unit].key);
         workCv_.notify_all();
         return Status(StatusCode::UNAVAILABLE,
                       fmt::format("the coordinator cannot record the result: {}", ioError));
     }
+    storage_.succeeded();
     if (farm::isTerminal(j.rec.state)) {
         ++j.rec.duplicates;
         out->set_merged(false);
         out->set_note("the job ended while the result was being recorded: dropped");
         return Status::OK;
     }
-    mergeTile(j, unit, tile, req.worker_id());
+    try {
+        mergeTile(j, unit, tile, req.worker_id());
+    } catch (const std::exception& e) {
+        // The checks above make this unreachable; should it happen, the job ends with the
+        // reason instead of waiting forever for a unit that can never be merged.
+        j.rec.error = fmt::format("unit {} could not be merged: {}", unit, e.what());
+        spdlog::error("job={} unit={} event=merge-failed error=\"{}\"", j.rec.id, unit, e.what());
+        revokeLeasesOf(j);
+        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+        out->set_merged(false);
+        out->set_note(j.rec.error);
+        return Status::OK;
+    }
     noteUnitTime(j, unit, req.render_seconds());
     ++merges_;
     mergeSeconds_ += std::chrono::duration<double>(Clock::now() - mergeStart).count();
@@ -866,22 +951,11 @@ void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
     }
 }
 
-std::string Coordinator::checkTile(const Job& j, uint32_t unit, const WeightedTile& tile) const {
-    if (unit >= j.units.size()) return fmt::format("unit {} is not part of the job", unit);
-    const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
-    const Rect& want = j.tiles[tileIdx];
-    if (tile.imageWidth != j.rec.spec.width() || tile.imageHeight != j.rec.spec.height())
-        return fmt::format("tile is of a {}x{} image, the job's is {}x{}", tile.imageWidth,
-                           tile.imageHeight, j.rec.spec.width(), j.rec.spec.height());
-    if (!(tile.tile == want)) return "tile rectangle does not match the unit";
-    if (tile.sampleBegin != j.passes[pass].begin || tile.sampleEnd != j.passes[pass].end)
-        return "tile sample range does not match the unit";
-    return {};
-}
-
 void Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
                             const std::string& workerId) {
     const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
+    // First, as the only step that can throw: a refused tile changes nothing.
+    buffer(j).add(tile);
     j.units[unit].state = UnitState::Done;
     ++j.done;
     ++j.passDone[pass];
@@ -892,7 +966,6 @@ void Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
         ++j.passesDone;
         passAdvanced = true;
     }
-    j.estimator.add(tile);
     if (j.adaptive) {
         refine(j, tileIdx);
     } else if (passAdvanced) {
@@ -912,10 +985,19 @@ void Coordinator::finish(Job& j) {
         j.rec.resultPng = png.string();
         setState(j, v1::JOB_STATE_DONE,
                  fmt::format("{} units merged, {} duplicates dropped", j.done, j.rec.duplicates));
+        j.finishPending = false;
     } catch (const std::exception& e) {
-        j.rec.error = fmt::format("cannot write the result: {}", e.what());
-        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+        // Every unit is merged and journaled: the job waits (running) until the result can
+        // be written, instead of failing for a disk that comes back.
+        storage_.failed("writing the result of " + j.rec.id, e.what());
+        j.finishPending = true;
     }
+}
+
+void Coordinator::retryPendingFinishes() {
+    std::lock_guard<std::mutex> g(mu_);
+    for (auto& [id, j] : jobs_)
+        if (j->finishPending && !farm::isTerminal(j->rec.state)) finish(*j);
 }
 
 void Coordinator::queueUnit(Job& j, uint32_t u, double key) {
@@ -980,16 +1062,19 @@ Image Coordinator::image(const Job& j) const {
 
 namespace {
 
+// checkpoint.bin: magic, version, unit count, CRC-32 of everything after these 16 bytes,
+// then a bit per unit (merged) and the estimator's state. Version 1 had no checksum.
 constexpr uint32_t kCheckpointMagic = 0x4b435354;  // "TSCK"
-constexpr uint32_t kCheckpointVersion = 1;
+constexpr uint32_t kCheckpointVersion = 2;
+constexpr size_t kCheckpointHeader = 16;
 
 }  // namespace
 
 void Coordinator::blobStored(const Digest& d) {
     try {
         store_->saveBlob(d, farm::nowUnix());
-    } catch (const Error& e) {
-        spdlog::error("event=store-failed blob={} error=\"{}\"", d.str(), e.what());
+    } catch (const std::exception& e) {
+        storage_.failed("saving blob " + d.str(), e.what());
     }
 }
 
@@ -997,14 +1082,17 @@ Coordinator::Snapshot Coordinator::snapshot(Job& j) {
     Snapshot s;
     s.job = &j;
     const uint32_t n = uint32_t(j.units.size());
-    s.bytes.resize(12 + (n + 7) / 8);
+    s.bytes.resize(kCheckpointHeader + (n + 7) / 8);
     auto put32 = [&](size_t off, uint32_t v) { std::memcpy(&s.bytes[off], &v, 4); };
     put32(0, kCheckpointMagic);
     put32(4, kCheckpointVersion);
     put32(8, n);
     for (uint32_t u = 0; u < n; ++u)
-        if (j.units[u].state == UnitState::Done) s.bytes[12 + u / 8] |= char(1 << (u % 8));
-    s.bytes += j.estimator.save();
+        if (j.units[u].state == UnitState::Done)
+            s.bytes[kCheckpointHeader + u / 8] |= char(1 << (u % 8));
+    s.bytes += buffer(j).save();
+    put32(12, Journal::checksum(s.bytes.data() + kCheckpointHeader,
+                                s.bytes.size() - kCheckpointHeader));
     // Results synced to the old journal but not merged yet are not in this snapshot: the new
     // journal carries them, so the old files can go once the checkpoint is in place.
     std::vector<std::pair<uint32_t, const std::string*>> carry(j.inflight.begin(),
@@ -1105,26 +1193,55 @@ void Coordinator::resume(Job& j) {
     uint32_t fromCheckpoint = 0;
     std::string cp = Journal::readCheckpoint(dir);
     if (!cp.empty()) {
-        uint32_t magic = 0, version = 0, units = 0;
-        if (cp.size() >= 12) {
+        // A checkpoint that is not intact is not used: its units are rendered again (the
+        // journals it covered are gone), never merged from damaged bytes.
+        std::string bad;
+        uint32_t magic = 0, version = 0, units = 0, crc = 0;
+        const size_t header = cp.size() >= 8 && cp.compare(4, 4, "\1\0\0\0", 4) == 0
+                                  ? 12
+                                  : kCheckpointHeader;
+        if (cp.size() >= header) {
             std::memcpy(&magic, &cp[0], 4);
             std::memcpy(&version, &cp[4], 4);
             std::memcpy(&units, &cp[8], 4);
+            if (header == kCheckpointHeader) std::memcpy(&crc, &cp[12], 4);
         }
-        if (magic != kCheckpointMagic || version != kCheckpointVersion || units != n ||
-            cp.size() < 12 + (n + 7) / 8)
-            throwError("{} is not a checkpoint of this job", (dir / "checkpoint.bin").string());
-        j.estimator.load(cp.substr(12 + (n + 7) / 8));
-        if (j.estimator.width() != j.rec.spec.width() || j.estimator.height() != j.rec.spec.height())
-            throwError("the checkpoint is of another image size");
-        for (uint32_t u = 0; u < n; ++u)
-            if (cp[12 + u / 8] & char(1 << (u % 8))) {
-                j.units[u].state = UnitState::Done;
-                ++fromCheckpoint;
+        if (magic != kCheckpointMagic || (version != 1 && version != kCheckpointVersion))
+            bad = "it is not a checkpoint of this version";
+        else if (units != n || cp.size() < header + (n + 7) / 8)
+            bad = fmt::format("it holds {} units where the job has {}", units, n);
+        else if (version == kCheckpointVersion &&
+                 Journal::checksum(cp.data() + header, cp.size() - header) != crc)
+            bad = "its checksum does not match (the file was damaged)";
+        if (version == 1 && bad.empty())
+            spdlog::warn("job={} event=checkpoint-unverified: written by an older version "
+                         "without a checksum",
+                         j.rec.id);
+        if (bad.empty()) {
+            try {
+                j.estimator.load(cp.substr(header + (n + 7) / 8));
+                if (j.estimator.width() != j.rec.spec.width() ||
+                    j.estimator.height() != j.rec.spec.height())
+                    bad = "it is of another image size";
+            } catch (const Error& e) {
+                bad = e.what();
             }
+        }
+        if (bad.empty()) {
+            for (uint32_t u = 0; u < n; ++u)
+                if (cp[header + u / 8] & char(1 << (u % 8))) {
+                    j.units[u].state = UnitState::Done;
+                    ++fromCheckpoint;
+                }
+        } else {
+            j.estimator = ErrorEstimator();
+            spdlog::warn("job={} event=checkpoint-discarded file={} error=\"{}\": the units it "
+                         "held are rendered again",
+                         j.rec.id, (dir / "checkpoint.bin").string(), bad);
+        }
     }
     uint32_t replayed = 0, skipped = 0;
-    size_t torn = Journal::replay(dir, [&](uint32_t u, std::string bytes) {
+    const Journal::ReplayStats replay = Journal::replay(dir, [&](uint32_t u, std::string bytes) {
         if (u >= n || j.units[u].state == UnitState::Done) {
             ++skipped;  // also the carried copies of records the checkpoint already holds
             return;
@@ -1137,11 +1254,11 @@ void Coordinator::resume(Job& j) {
                          e.what());
             return;
         }
-        if (std::string bad = checkTile(j, u, t); !bad.empty()) {
+        if (std::string bad = checkTileResult(contract(j, u), t); !bad.empty()) {
             spdlog::warn("job={} unit={} event=journal-record-dropped error=\"{}\"", j.rec.id, u, bad);
             return;
         }
-        j.estimator.add(t);
+        buffer(j).add(t);
         j.units[u].state = UnitState::Done;
         ++replayed;
         spdlog::debug("job={} unit={} event=replayed", j.rec.id, u);
@@ -1180,14 +1297,21 @@ void Coordinator::resume(Job& j) {
         scheduleRefinement(j);
     }
     j.journal = std::make_shared<Journal>(dir, opts_.fsync);
+    if (opts_.syncFunction) j.journal->setSyncFunctionForTesting(opts_.syncFunction);
     j.mergedSinceCheckpoint = replayed;  // folds the replayed journals at the next checkpoint
     j.lastCheckpoint = Clock::now() - opts_.checkpointEvery;
     j.startedSteady = Clock::now() - std::chrono::duration_cast<Clock::duration>(
                                          std::chrono::duration<double>(j.rec.renderSeconds));
     spdlog::info("job={} event=resumed state={} merged={} from_checkpoint={} replayed={} "
-                 "skipped={} torn={} pending={}",
+                 "skipped={} torn={} damaged={} pending={}",
                  j.rec.id, farm::stateName(j.rec.state), j.done, fromCheckpoint, replayed, skipped,
-                 torn, j.pending.size());
+                 replay.tornTails, replay.damaged, j.pending.size());
+    // A torn tail is what a crash leaves (that record was never acknowledged); damage before
+    // intact records means acknowledged merges were lost and are rendered again.
+    if (replay.damaged > 0)
+        spdlog::warn("job={} event=journal-damaged stretches={} bytes_skipped={}: the merges "
+                     "recorded there are lost; {} units of the job are rendered again",
+                     j.rec.id, replay.damaged, replay.bytesSkipped, j.pending.size());
     pushEvent(j, v1::EVENT_KIND_STATE, "resumed after a coordinator restart");
 }
 
@@ -1220,20 +1344,26 @@ Status Coordinator::setPriority(const std::string& id, int priority, v1::JobInfo
 
 Status Coordinator::preview(const std::string& id, float exposure, std::string* png,
                             uint64_t* sppReached) {
+    std::lock_guard<std::mutex> one(resolveMu_);
     Image img;
-    std::string finalExr;
+    std::string exr;
     {
         std::lock_guard<std::mutex> g(mu_);
         Job* j = findJob(id);
         if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
         *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
-        if (j->rec.state == v1::JOB_STATE_DONE && !j->rec.resultExr.empty())
-            finalExr = j->rec.resultExr;
-        else
-            img = image(*j);
+        if (farm::isTerminal(j->rec.state)) {
+            if (j->rec.resultExr.empty())
+                return Status(StatusCode::FAILED_PRECONDITION,
+                              fmt::format("job {} is {} and nothing of it was merged", id,
+                                          farm::stateName(j->rec.state)));
+            exr = j->rec.resultExr;
+        } else {
+            img = hasBuffer(*j) ? image(*j) : Image(j->rec.spec.width(), j->rec.spec.height());
+        }
     }
     try {
-        if (!finalExr.empty()) img = readExr(finalExr);
+        if (!exr.empty()) img = readExr(exr);
         *png = encodePng(img, exposure);
     } catch (const std::exception& e) {
         return Status(StatusCode::INTERNAL, e.what());
@@ -1260,7 +1390,7 @@ Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out)
         if (t.passes >= 2) {
             // A done job's estimator is freed: target-error jobs still have each tile's last
             // estimate, uniform ones only the image's.
-            double e = j->estimator.width() > 0 ? j->estimator.tileRelMSE(r)
+            double e = hasBuffer(*j) ? j->estimator.tileRelMSE(r)
                        : ti < j->tileError.size() ? j->tileError[ti]
                                                    : NAN;
             t.relMse = std::isfinite(e) ? e : -1.0;
@@ -1309,7 +1439,7 @@ Coordinator::Metrics Coordinator::metrics() {
         m.duplicatesDropped += j.rec.duplicates;
         m.failedAttempts += j.rec.failedAttempts;
         // A done job's buffer is freed; its record keeps the count.
-        m.invalidSamples += acc(j).width() > 0 ? acc(j).invalidSamples() : j.rec.invalidSamples;
+        m.invalidSamples += hasBuffer(j) ? acc(j).invalidSamples() : j.rec.invalidSamples;
     }
     m.leasesActive = leases_.size();
     m.leaseExpiries = leaseExpiries_;
@@ -1318,6 +1448,10 @@ Coordinator::Metrics Coordinator::metrics() {
     m.merges = merges_;
     m.mergeSeconds = mergeSeconds_;
     m.tileBytesReceived = tileBytes_;
+    m.storageFailing = storage_.failing();
+    m.storageErrors = storage_.errors();
+    m.bufferBytesReserved = memoryReserved();
+    m.bufferBytesLimit = opts_.limits.maxMemory;
     return m;
 }
 

@@ -20,6 +20,9 @@
 #include <vector>
 
 #include "journal.h"
+#include "spec_check.h"
+#include "storage_health.h"
+#include "tile_check.h"
 #include "store.h"
 #include "tessera/accumulator.h"
 #include "tessera/error_estimator.h"
@@ -32,17 +35,6 @@
 #include "tessera/v1/worker.pb.h"
 
 namespace tessera::coord {
-
-// What one submission may ask for. Each is a flag of tessera-coordinator (see main.cpp);
-// a request beyond one is refused with RESOURCE_EXHAUSTED or INVALID_ARGUMENT naming it.
-struct Limits {
-    int maxResolution = 16384;              // pixels per side
-    uint64_t maxSpp = uint64_t(1) << 20;
-    uint32_t maxFilesPerJob = 10000;        // scene + meshes + textures
-    uint64_t maxBlobBytes = uint64_t(4) << 30;
-    uint64_t maxJobBytes = uint64_t(16) << 30;  // all files of one job
-    uint32_t maxActiveJobsPerClient = 100;  // queued or running
-};
 
 struct CoordinatorOptions {
     Limits limits;
@@ -57,6 +49,9 @@ struct CoordinatorOptions {
     std::chrono::milliseconds checkpointEvery{30000};
     uint64_t checkpointJournalBytes = uint64_t(256) << 20;
     bool fsync = true;  // off only in benchmarks that measure the merge itself
+    // Tests: what journals and the storage probe call instead of fdatasync (0 or -1 + errno),
+    // to make the disk fail for a while.
+    int (*syncFunction)(int fd) = nullptr;
     // A uniform job whose client left pass_spp at 0 gets passes sized so that one unit lasts
     // about this long on a worker, from the render times workers reported for earlier units
     // of the same scene (else of any scene); never finer than about 8 passes, the default
@@ -96,7 +91,11 @@ public:
     grpc::Status submit(const v1::JobSpec& spec, std::string* jobId,
                         const std::string& client = "local");
     grpc::Status getJob(const std::string& id, v1::JobInfo* out);
-    std::vector<v1::JobInfo> listJobs();
+    // A page of jobs in submission order after the one `pageToken` names (empty: from the
+    // first); *next is the token of the following page, empty after the last.
+    std::vector<v1::JobInfo> listJobs(uint32_t pageSize = 0, const std::string& pageToken = "",
+                                      std::string* next = nullptr);
+    static constexpr uint32_t kMaxPageSize = 1000;
     grpc::Status cancel(const std::string& id, v1::JobState* state);
     // Events with sequence > `after`; blocks until there is one, the job ends, `until`
     // passes or `stop()` says so. Sets *ended when the job's last event has been returned.
@@ -108,7 +107,8 @@ public:
     std::vector<v1::WorkerInfo> listWorkers();
 
     // Worker side.
-    v1::RegisterWorkerReply registerWorker(const v1::RegisterWorkerRequest& req);
+    grpc::Status registerWorker(const v1::RegisterWorkerRequest& req,
+                                v1::RegisterWorkerReply* out);
     grpc::Status lease(const std::string& workerId, std::chrono::milliseconds wait,
                        v1::LeaseWorkReply* out);
     grpc::Status heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out);
@@ -149,6 +149,9 @@ public:
         uint64_t workersRegistered = 0, workersOnline = 0;
         uint64_t merges = 0, tileBytesReceived = 0;
         double mergeSeconds = 0;
+        bool storageFailing = false;
+        uint64_t storageErrors = 0;
+        uint64_t bufferBytesReserved = 0, bufferBytesLimit = 0;
     };
     Metrics metrics();
 
@@ -162,6 +165,7 @@ private:
     };
     struct Job {
         JobRecord rec;
+        uint64_t memoryBytes = 0;  // jobMemoryBytes(spec): counted against --max-memory
         uint64_t order = 0;   // submission order, for ties
         uint64_t served = 0;  // units handed out, for fairness between equal priorities
         std::vector<Rect> tiles;
@@ -194,6 +198,12 @@ private:
         Clock::time_point lastCheckpoint{};
         uint32_t mergedSinceCheckpoint = 0;
         bool checkpointing = false;
+        // Every unit is merged but the result could not be written (the state folder failed):
+        // retried once it can be written again.
+        bool finishPending = false;
+    };
+    struct LeaseOwner {
+        std::string jobId, workerId;
     };
     struct Lease {
         std::string id, jobId, workerId;
@@ -219,13 +229,19 @@ private:
     void refine(Job& j, uint32_t tile);
     void scheduleRefinement(Job& j);
     Image image(const Job& j) const;
+    // The job's merge buffers, allocated at its first merge (a queued job holds none).
+    ErrorEstimator& buffer(Job& j);
+    bool hasBuffer(const Job& j) const { return j.estimator.width() > 0; }
+    // A cancelled or failed job's merge so far goes to results/ and its buffers are freed.
+    void keepPartial(Job& j);
+    // What the unit's result must look like (tile_check.h).
+    TileContract contract(const Job& j, uint32_t unit) const;
+    uint64_t memoryReserved() const;  // of every queued or running job
     const Accumulator& acc(const Job& j) const { return j.estimator.accumulator(); }
     bool assign(const std::string& workerId, v1::LeaseWorkReply* out);
     Metadata metadata(const Job& j) const;
     void persist(Job& j);
     static void setupUnits(Job& j, uint64_t maxUnits);
-    // Empty when the tile is the result of `unit`, else what is wrong with it.
-    std::string checkTile(const Job& j, uint32_t unit, const WeightedTile& tile) const;
     void mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
     std::filesystem::path jobDir(const std::string& id) const { return jobsDir_ / id; }
     void recover();
@@ -251,11 +267,16 @@ private:
     bool stopping_ = false;
     std::map<std::string, std::unique_ptr<Job>> jobs_;
     std::map<std::string, Lease> leases_;          // active leases
-    std::map<std::string, std::string> leaseJob_;  // every lease ever handed out → job
+    std::map<std::string, LeaseOwner> leaseJob_;  // every lease ever handed out
     std::set<std::string> completedLeases_;
     std::map<std::string, Worker> workers_;
     uint64_t nextJob_ = 1, nextLease_ = 1, nextWorker_ = 1;
     std::string instance_;  // random prefix so ids from two coordinator runs never collide
+    StorageHealth storage_;
+    // Final images and partial results are resolved one at a time: each takes 12 bytes a
+    // pixel beyond the job's buffers (counted once in jobMemoryBytes).
+    std::mutex resolveMu_;
+    void retryPendingFinishes();
     std::thread reaper_, checkpointer_;
     // Counters for /metrics (issue 10).
     uint64_t leaseExpiries_ = 0, merges_ = 0, tileBytes_ = 0;

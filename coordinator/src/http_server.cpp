@@ -1,9 +1,12 @@
 #include "http_server.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -110,10 +113,58 @@ json jobJson(const v1::JobInfo& j) {
         {"started_unix", j.started_unix()},
         {"finished_unix", j.finished_unix()},
         {"render_seconds", secs},
+        {"storage_error", j.storage_error()},
     };
 }
 
+std::string lower(std::string s) {
+    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+// "name:port" / "[v6]:port" / "name" -> (name, port or -1); port -2 when it is not a number.
+std::pair<std::string, int> splitHostPort(const std::string& hp) {
+    std::string host = hp, port;
+    if (!hp.empty() && hp[0] == '[') {
+        auto close = hp.find(']');
+        if (close == std::string::npos) return {hp, -2};
+        host = hp.substr(1, close - 1);
+        if (close + 1 < hp.size()) {
+            if (hp[close + 1] != ':') return {host, -2};
+            port = hp.substr(close + 2);
+        }
+    } else if (auto colon = hp.rfind(':'); colon != std::string::npos) {
+        host = hp.substr(0, colon);
+        port = hp.substr(colon + 1);
+    }
+    if (port.empty()) return {lower(host), -1};
+    if (port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos)
+        return {lower(host), -2};
+    return {lower(host), std::stoi(port)};
+}
+
 }  // namespace
+
+std::string checkHostHeader(const std::string& hostHeader, const std::string& origin,
+                            const std::vector<std::string>& allowed, int port) {
+    auto ok = [&](const std::string& hp) {
+        auto [host, p] = splitHostPort(hp);
+        if (p == -2 || (p >= 0 && p != port)) return false;
+        for (const std::string& a : allowed)
+            if (lower(a) == host) return true;
+        return false;
+    };
+    if (!ok(hostHeader))
+        return fmt::format("this server answers only for {} (Host: '{}')", fmt::join(allowed, ", "),
+                           hostHeader.substr(0, 100));
+    if (!origin.empty()) {
+        auto scheme = origin.find("://");
+        if (scheme == std::string::npos || !ok(origin.substr(scheme + 3)))
+            return fmt::format("requests from the page at '{}' are not accepted",
+                               origin.substr(0, 100));
+    }
+    return {};
+}
 
 std::string prometheusText(const Coordinator::Metrics& m) {
     farm::PrometheusText w;
@@ -145,6 +196,15 @@ std::string prometheusText(const Coordinator::Metrics& m) {
               m.mergeSeconds);
     w.counter("tessera_tile_bytes_received_total", "Bytes of tile results received.",
               m.tileBytesReceived);
+    w.gauge("tessera_storage_failing",
+            "1 while the state folder cannot be written (no units are handed out meanwhile).",
+            int64_t(m.storageFailing ? 1 : 0));
+    w.counter("tessera_storage_errors_total", "Failed writes to the state folder.",
+              m.storageErrors);
+    w.gauge("tessera_buffer_bytes_reserved",
+            "Merge buffer bytes of the queued and running jobs (bounded by --max-memory).",
+            int64_t(m.bufferBytesReserved));
+    w.gauge("tessera_buffer_bytes_limit", "--max-memory.", int64_t(m.bufferBytesLimit));
     return w.text();
 }
 
@@ -199,6 +259,17 @@ struct HttpServer::Impl {
     void routes() {
         using Req = const httplib::Request&;
         using Res = httplib::Response&;
+        svr.set_pre_routing_handler([this](Req req, Res res) {
+            if (opts.allowedHosts.empty()) return httplib::Server::HandlerResponse::Unhandled;
+            // Browsers send Origin with every POST (and cross-origin GETs); other clients none.
+            std::string why = checkHostHeader(req.get_header_value("Host"),
+                                              req.get_header_value("Origin"), opts.allowedHosts,
+                                              port);
+            if (why.empty()) return httplib::Server::HandlerResponse::Unhandled;
+            spdlog::warn("event=http-refused path={} reason=\"{}\"", req.path, why);
+            sendJson(res, json{{"error", why}}, 403);
+            return httplib::Server::HandlerResponse::Handled;
+        });
         for (size_t i = 0; i < kWebAssetCount; ++i) {
             const WebAsset& a = kWebAssets[i];
             auto serve = [&a](Req, Res res) {
@@ -219,9 +290,20 @@ struct HttpServer::Impl {
 
         svr.Get("/api/jobs", [this](Req req, Res res) {
             if (!allowed(req, res, HttpAccess::Read)) return;
+            // Pages as ListJobs: ?limit=N (at most 1000) &page_token=T (next_page_token).
+            uint32_t limit = 0;
+            if (req.has_param("limit")) {
+                const std::string v = req.get_param_value("limit");
+                if (v.empty() || v.size() > 6 || v.find_first_not_of("0123456789") != std::string::npos)
+                    return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
+                                                 "limit must be a number of jobs"));
+                limit = uint32_t(std::stoul(v));
+            }
+            std::string next;
             json arr = json::array();
-            for (const auto& j : coord.listJobs()) arr.push_back(jobJson(j));
-            sendJson(res, json{{"jobs", arr}});
+            for (const auto& j : coord.listJobs(limit, req.get_param_value("page_token"), &next))
+                arr.push_back(jobJson(j));
+            sendJson(res, json{{"jobs", arr}, {"next_page_token", next}});
         });
 
         const std::string job = R"(/api/jobs/([A-Za-z0-9._-]+))";
@@ -410,6 +492,14 @@ std::unique_ptr<HttpServer> startHttpServer(Coordinator& coord, const std::strin
         // The dashboard reads and cancels like the `tessera` client: the client role both ways.
         return auth.check(Role::Client, authorization);
     };
+    // With tokens a rebound page cannot authenticate; without, only loopback names pass.
+    if (!auth.enabled()) {
+        o.allowedHosts = {"localhost", "127.0.0.1", "::1"};
+        const std::string host = hostOf(listen);
+        if (!host.empty() && std::find(o.allowedHosts.begin(), o.allowedHosts.end(), host) ==
+                                 o.allowedHosts.end())
+            o.allowedHosts.push_back(host);
+    }
     auto http = std::make_unique<HttpServer>(coord, std::move(o));
     spdlog::info("event=http-listening address={} port={} tls={} auth={}", listen, http->port(),
                  tls.enabled() ? "on" : "off", auth.enabled() ? "tokens" : "off");

@@ -8,6 +8,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "auth.h"
 #include "coordinator.h"
@@ -33,7 +34,17 @@ struct HttpOptions {
     // with a client CA, only clients with a certificate it signed get through (mutual TLS).
     std::string certFile, keyFile, clientCaFile;
     HttpAccessCheck check;
+    // Host names a request's Host header (and a POST's Origin) may name, compared without
+    // case; the port, when given, must be the bound one. Empty: any. Without tokens the
+    // coordinator sets the loopback names: a page of another site whose name an attacker
+    // points at 127.0.0.1 (DNS rebinding) then gets no answer.
+    std::vector<std::string> allowedHosts;
 };
+
+// Empty when `hostHeader` ("name", "name:port", "[v6]:port") names an allowed host on `port`,
+// else why not. `origin` ("scheme://host[:port]"), when not empty, must name one too.
+std::string checkHostHeader(const std::string& hostHeader, const std::string& origin,
+                            const std::vector<std::string>& allowed, int port);
 
 class HttpServer {
 public:

@@ -112,6 +112,8 @@ uint32_t Journal::checksum(const std::string& tileExr) {
     return crcOf(tileExr.data(), tileExr.size());
 }
 
+uint32_t Journal::checksum(const char* data, size_t size) { return crcOf(data, size); }
+
 uint64_t Journal::append(uint32_t unit, const std::string& tileExr) {
     return append(unit, tileExr, checksum(tileExr));
 }
@@ -139,7 +141,14 @@ void Journal::write(const File& f, uint32_t unit, const std::string& tileExr, ui
 
 uint64_t Journal::append(uint32_t unit, const std::string& tileExr, uint32_t crc) {
     std::lock_guard<std::mutex> g(mu_);
-    if (broken_) throwError("{} ends in a torn record; no more appends to it", cur_->path.string());
+    if (broken_) {
+        // Throws while the folder stays unwritable; the records before stay where they are.
+        auto next = open(generation_ + 1);
+        ++generation_;
+        cur_ = next;
+        bytes_ = 0;
+        broken_ = false;
+    }
     try {
         write(*cur_, unit, tileExr, crc);
     } catch (const Error&) {
@@ -204,10 +213,20 @@ void Journal::sync(uint64_t ticket) {
     syncing_ = false;
     ++syncs_;
     ++gTotalSyncs;
-    if (error.empty())
+    if (error.empty()) {
         synced_ = std::max(synced_, upTo);
-    else
-        failed_.push_back({{from, upTo}, error});
+    } else {
+        // Linux may have dropped the pages of this file that the sync was to write: every
+        // record in it so far fails (their units are rendered again), and new records go to
+        // a fresh file, so that nothing acknowledged later depends on this one.
+        uint64_t all;
+        {
+            std::lock_guard<std::mutex> g(mu_);
+            all = appended_;
+            if (cur_ == f) broken_ = true;
+        }
+        failed_.push_back({{from, std::max(upTo, all)}, error});
+    }
     syncCv_.notify_all();
     if (!error.empty()) throwError("{}", error);
 }
@@ -223,7 +242,12 @@ std::vector<fs::path> Journal::rotate(
     bytes_ = 0;
     broken_ = false;
     for (auto& [unit, bytes] : carry) {
-        write(*cur_, unit, *bytes, checksum(*bytes));
+        try {
+            write(*cur_, unit, *bytes, checksum(*bytes));
+        } catch (const Error&) {
+            if (::ftruncate(cur_->fd, off_t(bytes_)) != 0) broken_ = true;
+            throw;
+        }
         bytes_ += sizeof(RecordHeader) + bytes->size();
         ++appended_;
     }
@@ -239,32 +263,85 @@ void Journal::retire(const std::vector<fs::path>& obsolete) {
     if (fsync_) syncDir(dir_);
 }
 
-size_t Journal::replay(const fs::path& dir,
-                       const std::function<void(uint32_t, std::string)>& fn) {
-    size_t torn = 0;
+namespace {
+
+// One journal file, read record by record; after damage, the next offset at which an intact
+// record starts (its magic, a header that checks and a payload that checks).
+class RecordReader {
+public:
+    explicit RecordReader(const fs::path& path) : path_(path), in_(path, std::ios::binary) {
+        if (!in_) throwError("cannot read {}", path.string());
+        in_.seekg(0, std::ios::end);
+        size_ = uint64_t(in_.tellg());
+        in_.seekg(0);
+    }
+    uint64_t size() const { return size_; }
+    // The record at `off`, if it is intact.
+    bool readAt(uint64_t off, RecordHeader* h, std::string* payload) {
+        if (size_ - off < sizeof *h) return false;
+        in_.clear();
+        in_.seekg(std::streamoff(off));
+        in_.read(reinterpret_cast<char*>(h), sizeof *h);
+        if (size_t(in_.gcount()) != sizeof *h || h->magic != kRecordMagic ||
+            h->headerCrc != crcOf(h, offsetof(RecordHeader, headerCrc)) ||
+            h->length > size_ - off - sizeof *h)
+            return false;
+        payload->assign(h->length, '\0');
+        in_.read(payload->data(), std::streamsize(h->length));
+        return uint64_t(in_.gcount()) == h->length &&
+               crcOf(payload->data(), payload->size()) == h->crc;
+    }
+    // The first offset > `from` where an intact record starts, or size() if none.
+    uint64_t nextIntact(uint64_t from) {
+        const uint32_t magic = kRecordMagic;
+        std::string buf(1 << 20, '\0');
+        for (uint64_t base = from + 1; base + sizeof(RecordHeader) <= size_;) {
+            in_.clear();
+            in_.seekg(std::streamoff(base));
+            in_.read(buf.data(), std::streamsize(buf.size()));
+            const size_t got = size_t(in_.gcount());
+            if (got < sizeof magic) break;
+            for (size_t i = 0; i + sizeof magic <= got; ++i) {
+                if (std::memcmp(&buf[i], &magic, sizeof magic) != 0) continue;
+                RecordHeader h;
+                std::string payload;
+                if (readAt(base + i, &h, &payload)) return base + i;
+            }
+            base += got - (sizeof magic - 1);  // a magic may straddle two reads
+        }
+        return size_;
+    }
+
+private:
+    fs::path path_;
+    std::ifstream in_;
+    uint64_t size_ = 0;
+};
+
+}  // namespace
+
+Journal::ReplayStats Journal::replay(const fs::path& dir,
+                                     const std::function<void(uint32_t, std::string)>& fn) {
+    ReplayStats st;
     for (auto& [g, path] : journals(dir)) {
-        std::ifstream in(path, std::ios::binary);
-        if (!in) throwError("cannot read {}", path.string());
-        for (;;) {
+        RecordReader r(path);
+        uint64_t off = 0;
+        while (off < r.size()) {
             RecordHeader h;
-            in.read(reinterpret_cast<char*>(&h), sizeof h);
-            if (in.gcount() == 0) break;
-            if (size_t(in.gcount()) != sizeof h || h.magic != kRecordMagic ||
-                h.headerCrc != crcOf(&h, offsetof(RecordHeader, headerCrc)) ||
-                h.length > (uint64_t(1) << 34)) {
-                ++torn;
-                break;
+            std::string payload;
+            if (r.readAt(off, &h, &payload)) {
+                off += sizeof h + h.length;
+                ++st.records;
+                fn(h.unit, std::move(payload));
+                continue;
             }
-            std::string payload(h.length, '\0');
-            in.read(payload.data(), std::streamsize(h.length));
-            if (uint64_t(in.gcount()) != h.length || crcOf(payload.data(), payload.size()) != h.crc) {
-                ++torn;
-                break;
-            }
-            fn(h.unit, std::move(payload));
+            const uint64_t next = r.nextIntact(off);
+            st.bytesSkipped += next - off;
+            (next < r.size() ? st.damaged : st.tornTails) += 1;
+            off = next;
         }
     }
-    return torn;
+    return st;
 }
 
 void Journal::writeCheckpoint(const fs::path& dir, const std::string& bytes, bool fsync) {

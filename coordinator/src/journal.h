@@ -9,7 +9,13 @@
 // journal-<generation>.bin. A checkpoint starts a new journal generation that carries over
 // the records of units still in flight (appended but not yet merged), so the older journals
 // can be deleted once the checkpoint is durable. Replaying tolerates a torn last record
-// (a crash mid-append: that unit was never acknowledged).
+// (a crash mid-append: that unit was never acknowledged) and skips a damaged record in the
+// middle (a bad disk block) by searching for the next intact one, so that the records after
+// it, which were acknowledged, still count.
+//
+// A failed write or sync does not end the journal: the next append opens a new generation
+// (the failed record may be half on disk, and Linux forgets the pages of a failed sync), so
+// merges go on as soon as the disk takes writes again.
 #pragma once
 
 #include <unistd.h>
@@ -33,6 +39,7 @@ public:
 
     // The payload checksum append() stores; callers may compute it before taking their locks.
     static uint32_t checksum(const std::string& tileExr);
+    static uint32_t checksum(const char* data, size_t size);
     // Appends one record (written, not yet synced) and returns its ticket for sync(). Records
     // are written whole, one at a time, in ticket order; thread-safe.
     uint64_t append(uint32_t unit, const std::string& tileExr);
@@ -62,10 +69,16 @@ public:
 
     uint64_t bytesSinceRotate() const;
 
-    // Every record of every journal in `dir`, oldest generation first. Returns the number of
-    // torn or corrupt tails skipped.
-    static size_t replay(const std::filesystem::path& dir,
-                         const std::function<void(uint32_t unit, std::string tileExr)>& fn);
+    struct ReplayStats {
+        size_t records = 0;     // intact records passed to the callback
+        size_t tornTails = 0;   // files ending in a partial record (a crash mid-append)
+        size_t damaged = 0;     // damaged stretches followed by intact records
+        uint64_t bytesSkipped = 0;  // in damaged stretches and torn tails
+        size_t problems() const { return tornTails + damaged; }
+    };
+    // Every record of every journal in `dir`, oldest generation first.
+    static ReplayStats replay(const std::filesystem::path& dir,
+                              const std::function<void(uint32_t unit, std::string tileExr)>& fn);
 
     // The checkpoint: `bytes` replace checkpoint.bin atomically (tmp, fsync, rename, fsync dir).
     static void writeCheckpoint(const std::filesystem::path& dir, const std::string& bytes,
@@ -85,7 +98,9 @@ private:
     // its carried records, never the new one before they are written.
     mutable std::mutex mu_;
     uint64_t generation_ = 0, bytes_ = 0, appended_ = 0;  // bytes_: the file's size
-    bool broken_ = false;  // a torn record could not be cut off
+    // The current file cannot take more records: a torn record could not be cut off, or a
+    // sync failed. The next append starts a new generation.
+    bool broken_ = false;
     std::shared_ptr<File> cur_;
     // Group commit (syncMu_ never held during I/O).
     mutable std::mutex syncMu_;

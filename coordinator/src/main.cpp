@@ -100,27 +100,49 @@ int main(int argc, char** argv) {
         ->envname("TESSERA_METRICS_LISTEN");
     app.add_option("--log-level", logLevel, "trace, debug, info, warn, error")
         ->envname("TESSERA_LOG_LEVEL");
+    // CLI::PositiveNumber's message prints its range up to the largest double, in full.
+    const CLI::Validator positive(
+        [](std::string& s) -> std::string {
+            try {
+                size_t used = 0;
+                if (std::stod(s, &used) > 0 && used == s.size()) return {};
+            } catch (const std::exception&) {
+            }
+            return "must be a number greater than 0, not '" + s + "'";
+        },
+        "POSITIVE");
     tessera::coord::Limits lim;
     uint64_t maxMessageBytes = 64 << 20;
     app.add_option("--max-resolution", lim.maxResolution, "Largest image side a job may ask for")
         ->check(CLI::Range(1, 65536))
         ->envname("TESSERA_MAX_RESOLUTION");
     app.add_option("--max-spp", lim.maxSpp, "Most samples per pixel a job may ask for")
-        ->check(CLI::PositiveNumber)
+        ->check(positive)
         ->envname("TESSERA_MAX_SPP");
     app.add_option("--max-files-per-job", lim.maxFilesPerJob, "Most files (scene, meshes) per job")
-        ->check(CLI::PositiveNumber)
+        ->check(positive)
         ->envname("TESSERA_MAX_FILES_PER_JOB");
     app.add_option("--max-blob-bytes", lim.maxBlobBytes, "Largest file a client may upload")
-        ->check(CLI::PositiveNumber)
+        ->check(positive)
         ->envname("TESSERA_MAX_BLOB_BYTES");
     app.add_option("--max-job-bytes", lim.maxJobBytes, "Most bytes of files one job may use")
-        ->check(CLI::PositiveNumber)
+        ->check(positive)
         ->envname("TESSERA_MAX_JOB_BYTES");
     app.add_option("--max-jobs-per-client", lim.maxActiveJobsPerClient,
                    "Most queued or running jobs per client token")
-        ->check(CLI::PositiveNumber)
+        ->check(positive)
         ->envname("TESSERA_MAX_JOBS_PER_CLIENT");
+    app.add_option("--max-memory", lim.maxMemory,
+                   "Merge buffers all queued and running jobs may hold together, in bytes "
+                   "(suffixes: KiB, MiB, GiB); a job beyond it is refused (default: half of "
+                   "this machine's memory)")
+        ->transform(CLI::AsSizeValue(false))
+        ->envname("TESSERA_MAX_MEMORY");
+    app.add_option("--max-job-memory", lim.maxJobMemory,
+                   "Merge buffers one job may hold, in bytes (about 190 per pixel; default: "
+                   "--max-memory)")
+        ->transform(CLI::AsSizeValue(false))
+        ->envname("TESSERA_MAX_JOB_MEMORY");
     app.add_option("--max-message-bytes", maxMessageBytes, "Largest gRPC request accepted")
         ->check(CLI::Range(uint64_t(4) << 20, uint64_t(1) << 30))
         ->envname("TESSERA_MAX_MESSAGE_BYTES");
@@ -172,6 +194,14 @@ int main(int argc, char** argv) {
             o, std::make_unique<tessera::coord::SqliteStateStore>(std::filesystem::path(state) /
                                                                   "tessera.db"));
         auto server = tessera::coord::startServer(coord, listen, auth, tls);
+        if (!auth.enabled() && server->port > 0) {
+            // The name was resolved before binding; what was bound is what counts.
+            for (const std::string& a : tessera::coord::listeningAddresses(server->port))
+                if (!tessera::coord::isLoopbackIp(a))
+                    tessera::throwError("--listen {} bound {} port {}, which other machines can "
+                                        "reach: configure tokens or listen on 127.0.0.1",
+                                        listen, a, server->port);
+        }
         spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={} auth={} tls={}",
                      listen, server->port, state, ttlMs, auth.enabled() ? "tokens" : "off",
                      tls.enabled() ? (tls.clientCaFile.empty() ? "on" : "mutual") : "off");

@@ -15,191 +15,238 @@ using grpc::ServerContext;
 using grpc::Status;
 using grpc::StatusCode;
 
+namespace {
+
+// Whatever throws in a call becomes its error, logged with the call's name, never gRPC's
+// bare "Unexpected error in RPC handling".
+template <class F>
+Status guarded(const char* rpc, F&& f) {
+    try {
+        return f();
+    } catch (const std::exception& e) {
+        spdlog::error("event=rpc-failed rpc={} error=\"{}\"", rpc, e.what());
+        return Status(StatusCode::INTERNAL, fmt::format("{} failed: {}", rpc, e.what()));
+    }
+}
+
+}  // namespace
+
 Status ClientServiceImpl::FindMissingBlobs(ServerContext* ctx, const v1::FindMissingBlobsRequest* req,
                                            v1::FindMissingBlobsReply* out) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    for (const auto& d : req->digests()) {
-        if (!isValidSha256Hex(d.sha256()))
-            return Status(StatusCode::INVALID_ARGUMENT,
-                          fmt::format("'{}' is not a SHA-256 hex digest", d.sha256()));
-        if (!c_.blobs().has(farm::fromProto(d))) *out->add_missing() = d;
-    }
-    return Status::OK;
+    return guarded("FindMissingBlobs", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        for (const auto& d : req->digests()) {
+            if (!isValidSha256Hex(d.sha256()))
+                return Status(StatusCode::INVALID_ARGUMENT,
+                              fmt::format("'{}' is not a SHA-256 hex digest", d.sha256().substr(0, 80)));
+            if (!c_.blobs().has(farm::fromProto(d))) *out->add_missing() = d;
+        }
+        return Status::OK;
+    });
 }
 
 Status ClientServiceImpl::UploadBlobs(ServerContext* ctx, grpc::ServerReader<v1::UploadBlobsRequest>* r,
                                       v1::UploadBlobsReply* out) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    v1::UploadBlobsRequest msg;
-    std::unique_ptr<farm::BlobDir::Writer> cur;
-    Digest curDigest;
-    uint64_t total = 0;
-    try {
-        while (r->Read(&msg)) {
-            Digest d = farm::fromProto(msg.digest());
-            if (!cur || !(d == curDigest)) {
-                if (d.size > c_.options().limits.maxBlobBytes)
-                    return Status(StatusCode::RESOURCE_EXHAUSTED,
-                                  fmt::format("blob {} has {} bytes; the limit is {} "
-                                              "(--max-blob-bytes)",
-                                              d.str(), d.size, c_.options().limits.maxBlobBytes));
-                if (cur)
-                    return Status(StatusCode::INVALID_ARGUMENT,
-                                  fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
-                                              cur->received(), curDigest.size));
-                cur = std::make_unique<farm::BlobDir::Writer>(c_.blobs(), d);
-                curDigest = d;
+    return guarded("UploadBlobs", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        v1::UploadBlobsRequest msg;
+        std::unique_ptr<farm::BlobDir::Writer> cur;
+        Digest curDigest;
+        uint64_t total = 0;
+        try {
+            while (r->Read(&msg)) {
+                Digest d = farm::fromProto(msg.digest());
+                if (!cur || !(d == curDigest)) {
+                    if (d.size > c_.options().limits.maxBlobBytes)
+                        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                                      fmt::format("blob {} has {} bytes; the limit is {} "
+                                                  "(--max-blob-bytes)",
+                                                  d.str(), d.size, c_.options().limits.maxBlobBytes));
+                    if (cur)
+                        return Status(StatusCode::INVALID_ARGUMENT,
+                                      fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
+                                                  cur->received(), curDigest.size));
+                    cur = std::make_unique<farm::BlobDir::Writer>(c_.blobs(), d);
+                    curDigest = d;
+                }
+                cur->append(msg.data());
+                total += msg.data().size();
+                if (cur->complete()) {
+                    cur->commit();
+                    c_.blobStored(d);
+                    spdlog::info("event=blob-stored digest={}", d.str());
+                    *out->add_stored() = msg.digest();
+                    cur.reset();
+                }
             }
-            cur->append(msg.data());
-            total += msg.data().size();
-            if (cur->complete()) {
-                cur->commit();
-                c_.blobStored(d);
-                spdlog::info("event=blob-stored digest={}", d.str());
-                *out->add_stored() = msg.digest();
-                cur.reset();
-            }
+        } catch (const Error& e) {
+            return Status(StatusCode::INVALID_ARGUMENT, e.what());
         }
-    } catch (const Error& e) {
-        return Status(StatusCode::INVALID_ARGUMENT, e.what());
-    }
-    if (cur)
-        return Status(StatusCode::INVALID_ARGUMENT,
-                      fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
-                                  cur->received(), curDigest.size));
-    out->set_bytes_received(total);
-    return Status::OK;
+        if (cur)
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
+                                      cur->received(), curDigest.size));
+        out->set_bytes_received(total);
+        return Status::OK;
+    });
 }
 
 Status ClientServiceImpl::SubmitJob(ServerContext* ctx, const v1::SubmitJobRequest* req,
                                     v1::SubmitJobReply* out) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    std::string id;
-    Status s = c_.submit(req->spec(), &id, auth_.clientId(ctx));
-    if (s.ok()) out->set_job_id(id);
-    return s;
+    return guarded("SubmitJob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        std::string id;
+        Status s = c_.submit(req->spec(), &id, auth_.clientId(ctx));
+        if (s.ok()) out->set_job_id(id);
+        return s;
+    });
 }
 
 Status ClientServiceImpl::GetJob(ServerContext* ctx, const v1::GetJobRequest* req, v1::GetJobReply* out) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    return c_.getJob(req->job_id(), out->mutable_job());
+    return guarded("GetJob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        return c_.getJob(req->job_id(), out->mutable_job());
+    });
 }
 
-Status ClientServiceImpl::ListJobs(ServerContext* ctx, const v1::ListJobsRequest*, v1::ListJobsReply* out) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    for (auto& j : c_.listJobs()) *out->add_jobs() = std::move(j);
-    return Status::OK;
+Status ClientServiceImpl::ListJobs(ServerContext* ctx, const v1::ListJobsRequest* req,
+                                   v1::ListJobsReply* out) {
+    return guarded("ListJobs", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        std::string next;
+        for (auto& j : c_.listJobs(req->page_size(), req->page_token(), &next))
+            *out->add_jobs() = std::move(j);
+        out->set_next_page_token(next);
+        return Status::OK;
+    });
 }
 
 Status ClientServiceImpl::WatchJob(ServerContext* ctx, const v1::WatchJobRequest* req,
                                    grpc::ServerWriter<v1::WatchJobReply>* w) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    uint64_t after = req->from_sequence();
-    for (;;) {
-        if (ctx->IsCancelled()) return Status::CANCELLED;
-        std::vector<v1::WatchJobReply> evs;
-        bool ended = false;
-        Status s = c_.waitEvents(req->job_id(), after,
-                                 Coordinator::Clock::now() + std::chrono::milliseconds(500), &evs,
-                                 &ended);
-        if (!s.ok()) return s;
-        for (auto& e : evs) {
-            after = e.sequence();
-            if (!w->Write(e)) return Status::CANCELLED;
+    return guarded("WatchJob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        uint64_t after = req->from_sequence();
+        for (;;) {
+            if (ctx->IsCancelled()) return Status::CANCELLED;
+            std::vector<v1::WatchJobReply> evs;
+            bool ended = false;
+            Status s = c_.waitEvents(req->job_id(), after,
+                                     Coordinator::Clock::now() + std::chrono::milliseconds(500), &evs,
+                                     &ended);
+            if (!s.ok()) return s;
+            for (auto& e : evs) {
+                after = e.sequence();
+                if (!w->Write(e)) return Status::CANCELLED;
+            }
+            if (ended) return Status::OK;
         }
-        if (ended) return Status::OK;
-    }
+    });
 }
 
 Status ClientServiceImpl::CancelJob(ServerContext* ctx, const v1::CancelJobRequest* req,
                                     v1::CancelJobReply* out) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    v1::JobState st;
-    Status s = c_.cancel(req->job_id(), &st);
-    if (s.ok()) out->set_state(st);
-    return s;
+    return guarded("CancelJob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        v1::JobState st;
+        Status s = c_.cancel(req->job_id(), &st);
+        if (s.ok()) out->set_state(st);
+        return s;
+    });
 }
 
 Status ClientServiceImpl::FetchResult(ServerContext* ctx, const v1::FetchResultRequest* req,
                                       grpc::ServerWriter<v1::FetchResultReply>* w) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    std::string bytes;
-    uint64_t spp = 0;
-    bool final = false;
-    Status s = c_.result(req->job_id(), req->partial(), req->format(), &bytes, &spp, &final);
-    if (!s.ok()) return s;
-    size_t off = 0;
-    do {
-        v1::FetchResultReply r;
-        size_t n = std::min(kChunkBytes, bytes.size() - off);
-        r.set_data(bytes.substr(off, n));
-        if (off == 0) {
-            r.set_spp_reached(spp);
-            r.set_final(final);
-        }
-        off += n;
-        if (!w->Write(r)) return Status::CANCELLED;
-    } while (off < bytes.size());
-    return Status::OK;
+    return guarded("FetchResult", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        std::string bytes;
+        uint64_t spp = 0;
+        bool final = false;
+        Status s = c_.result(req->job_id(), req->partial(), req->format(), &bytes, &spp, &final);
+        if (!s.ok()) return s;
+        size_t off = 0;
+        do {
+            v1::FetchResultReply r;
+            size_t n = std::min(kChunkBytes, bytes.size() - off);
+            r.set_data(bytes.substr(off, n));
+            if (off == 0) {
+                r.set_spp_reached(spp);
+                r.set_final(final);
+            }
+            off += n;
+            if (!w->Write(r)) return Status::CANCELLED;
+        } while (off < bytes.size());
+        return Status::OK;
+    });
 }
 
 Status ClientServiceImpl::ListWorkers(ServerContext* ctx, const v1::ListWorkersRequest*,
                                       v1::ListWorkersReply* out) {
-    if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
-    for (auto& w : c_.listWorkers()) *out->add_workers() = std::move(w);
-    return Status::OK;
+    return guarded("ListWorkers", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        for (auto& w : c_.listWorkers()) *out->add_workers() = std::move(w);
+        return Status::OK;
+    });
 }
 
 Status WorkerServiceImpl::RegisterWorker(ServerContext* ctx, const v1::RegisterWorkerRequest* req,
                                          v1::RegisterWorkerReply* out) {
-    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
-    *out = c_.registerWorker(*req);
-    return Status::OK;
+    return guarded("RegisterWorker", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
+        return c_.registerWorker(*req, out);
+    });
 }
 
 Status WorkerServiceImpl::LeaseWork(ServerContext* ctx, const v1::LeaseWorkRequest* req,
                                     v1::LeaseWorkReply* out) {
-    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
-    auto wait = std::chrono::milliseconds(req->wait_ms());
-    // Never hold a lease past the caller's own deadline: it would be lost in transit.
-    auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-        ctx->deadline() - std::chrono::system_clock::now());
-    if (left < wait + std::chrono::milliseconds(500))
-        wait = std::max(std::chrono::milliseconds(0), left - std::chrono::milliseconds(500));
-    return c_.lease(req->worker_id(), wait, out);
+    return guarded("LeaseWork", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
+        auto wait = std::chrono::milliseconds(req->wait_ms());
+        // Never hold a lease past the caller's own deadline: it would be lost in transit.
+        auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+            ctx->deadline() - std::chrono::system_clock::now());
+        if (left < wait + std::chrono::milliseconds(500))
+            wait = std::max(std::chrono::milliseconds(0), left - std::chrono::milliseconds(500));
+        return c_.lease(req->worker_id(), wait, out);
+    });
 }
 
 Status WorkerServiceImpl::Heartbeat(ServerContext* ctx, const v1::HeartbeatRequest* req,
                                     v1::HeartbeatReply* out) {
-    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
-    return c_.heartbeat(*req, out);
+    return guarded("Heartbeat", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
+        return c_.heartbeat(*req, out);
+    });
 }
 
 Status WorkerServiceImpl::CompleteWork(ServerContext* ctx, const v1::CompleteWorkRequest* req,
                                        v1::CompleteWorkReply* out) {
-    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
-    return c_.complete(*req, out);
+    return guarded("CompleteWork", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
+        return c_.complete(*req, out);
+    });
 }
 
 Status WorkerServiceImpl::FetchBlob(ServerContext* ctx, const v1::FetchBlobRequest* req,
                                     grpc::ServerWriter<v1::FetchBlobReply>* w) {
-    if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
-    Digest d = farm::fromProto(req->digest());
-    if (!c_.blobs().has(d))
-        return Status(StatusCode::NOT_FOUND, fmt::format("no blob {}", d.str()));
-    std::ifstream in(c_.blobs().pathOf(d), std::ios::binary);
-    if (!in) return Status(StatusCode::INTERNAL, fmt::format("cannot read blob {}", d.str()));
-    std::string buf(kChunkBytes, '\0');
-    uint64_t sent = 0;
-    do {
-        in.read(buf.data(), std::streamsize(buf.size()));
-        size_t n = size_t(in.gcount());
-        v1::FetchBlobReply r;
-        r.set_data(buf.substr(0, n));
-        sent += n;
-        if (!w->Write(r)) return Status::CANCELLED;
-    } while (in && sent < d.size);
-    return Status::OK;
+    return guarded("FetchBlob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
+        Digest d = farm::fromProto(req->digest());
+        if (!c_.blobs().has(d))
+            return Status(StatusCode::NOT_FOUND, fmt::format("no blob {}", d.str()));
+        std::ifstream in(c_.blobs().pathOf(d), std::ios::binary);
+        if (!in) return Status(StatusCode::INTERNAL, fmt::format("cannot read blob {}", d.str()));
+        std::string buf(kChunkBytes, '\0');
+        uint64_t sent = 0;
+        do {
+            in.read(buf.data(), std::streamsize(buf.size()));
+            size_t n = size_t(in.gcount());
+            v1::FetchBlobReply r;
+            r.set_data(buf.substr(0, n));
+            sent += n;
+            if (!w->Write(r)) return Status::CANCELLED;
+        } while (in && sent < d.size);
+        return Status::OK;
+    });
 }
 
 std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen,

@@ -144,6 +144,7 @@ function renderJob() {
     ["integrator", j.integrator || "–"],
   ];
   if (j.error) facts.push(["error", j.error]);
+  if (j.storage_error) facts.push(["storage", "FAILING, no units handed out: " + j.storage_error]);
   const dl = $("job-facts");
   dl.textContent = "";
   for (const [k, v] of facts) {
@@ -364,8 +365,11 @@ async function poll(reschedule = true) {
     renderJob();
     renderWorkers();
     await refreshSelected();
-    $("status").textContent = "updated " + new Date().toLocaleTimeString();
-    $("status").className = "muted";
+    const stalled = state.jobs.find((j) => j.storage_error);
+    $("status").textContent = stalled
+      ? "the coordinator cannot write its state folder: " + stalled.storage_error
+      : "updated " + new Date().toLocaleTimeString();
+    $("status").className = stalled ? "st-failed" : "muted";
     // When the page first shows real data: the load time that matters to a user.
     if (!performance.getEntriesByName("tessera:first-data").length)
       performance.mark("tessera:first-data");

@@ -49,6 +49,19 @@ uint64_t BlobDir::totalBytes() const {
     return n;
 }
 
+size_t BlobDir::removeTemporaries() {
+    size_t n = 0;
+    std::error_code ec;
+    for (auto& e : fs::directory_iterator(dir_, ec)) {
+        const std::string name = e.path().filename().string();
+        // Writer's names: <sha256>.tmp.<pid>.<n>
+        if (name.size() > 64 && isValidSha256Hex(name.substr(0, 64)) &&
+            name.compare(64, 5, ".tmp.") == 0 && fs::remove(e.path(), ec))
+            ++n;
+    }
+    return n;
+}
+
 BlobDir::Writer::Writer(BlobDir& dir, Digest d) : dir_(dir), digest_(std::move(d)) {
     static std::atomic<uint64_t> counter{0};
     fs::path target = dir_.pathOf(digest_);

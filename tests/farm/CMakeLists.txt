@@ -1,7 +1,8 @@
 # The coordinator's state machine and the digest code, in-process (label unit).
 add_executable(tessera_farm_tests coordinator_test.cpp digest_test.cpp health_test.cpp
-  auth_test.cpp persistence_test.cpp)
-target_link_libraries(tessera_farm_tests PRIVATE tessera_coordinator_core GTest::gtest_main)
+  auth_test.cpp persistence_test.cpp hostile_test.cpp)
+target_link_libraries(tessera_farm_tests PRIVATE tessera_coordinator_core GTest::gtest_main
+  PkgConfig::HTTPLIB)
 include(GoogleTest)
 gtest_discover_tests(tessera_farm_tests PROPERTIES LABELS unit
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

@@ -62,7 +62,9 @@ protected:
     std::string worker(const std::string& name) {
         v1::RegisterWorkerRequest r;
         r.set_name(name);
-        return c_->registerWorker(r).worker_id();
+        v1::RegisterWorkerReply rep;
+        EXPECT_TRUE(c_->registerWorker(r, &rep).ok());
+        return rep.worker_id();
     }
     bool lease(const std::string& w, v1::LeaseWorkReply* out) {
         *out = v1::LeaseWorkReply();

@@ -234,7 +234,7 @@ namespace {
 
 TEST_F(CoordinatorTest, HugeJobsAndOversizedTilesAreRefusedBeforeAllocating) {
     start();
-    // 16384² in 1-pixel tiles: 268 M tiles, refused from the count alone.
+    // 16384² in 1-pixel tiles: 268 M tiles, refused from the memory they would take.
     v1::JobSpec s;
     s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
     *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(scene_);
@@ -244,8 +244,17 @@ TEST_F(CoordinatorTest, HugeJobsAndOversizedTilesAreRefusedBeforeAllocating) {
     s.set_tile_size(1);
     std::string id;
     grpc::Status st = c_->submit(s, &id);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+    EXPECT_NE(st.error_message().find("--max-job-memory"), std::string::npos) << st.error_message();
+    // Small images in many passes: refused from the unit count.
+    s.set_width(64);
+    s.set_height(64);
+    s.set_tile_size(1);
+    s.set_spp(1024);
+    s.set_pass_spp(1);
+    st = c_->submit(s, &id);
     EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-    EXPECT_NE(st.error_message().find("tiles"), std::string::npos) << st.error_message();
+    EXPECT_NE(st.error_message().find("units"), std::string::npos) << st.error_message();
 
     // A result whose window reaches far beyond its unit's tile is a failed attempt.
     std::string job = submit(0, 2, 1);

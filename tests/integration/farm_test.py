@@ -455,6 +455,14 @@ def case_open_port_needs_tokens(f):
                             if not k.startswith("TESSERA_")})
     check(r.returncode != 0 and "configure tokens" in (r.stdout + r.stderr),
           "0.0.0.0 without tokens: rc %d, %s%s" % (r.returncode, r.stdout, r.stderr))
+    # A name is loopback only if its addresses are: one that starts with "127." but resolves
+    # elsewhere (or nowhere) is refused too.
+    r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "127.farm.test.invalid:0",
+                        "--state", f.path("state")], capture_output=True, text=True, timeout=30,
+                       env={k: v for k, v in os.environ.items()
+                            if not k.startswith("TESSERA_")})
+    check(r.returncode != 0 and "configure tokens" in (r.stdout + r.stderr),
+          "127.farm.test.invalid without tokens: rc %d, %s%s" % (r.returncode, r.stdout, r.stderr))
     # A weak token is refused with the file and line.
     r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "127.0.0.1:0", "--state",
                         f.path("state"), "--client-token-file",

@@ -114,6 +114,15 @@ TEST(Cli, BadInputGivesOneLineAndNonzeroStatus) {
         EXPECT_EQ(lines(r.err), 1u) << a << ": " << r.err;
         EXPECT_EQ(r.err.rfind("tessera: error: ", 0), 0u) << a << ": " << r.err;
     }
+    // A value that must be positive says so in a few words (CLI11's own check printed a
+    // range ending in a 309-digit number).
+    for (const std::string& a : {"render \"" + kBox + "\" --tile 0",
+                                 "submit \"" + kBox + "\" --tile 0",
+                                 "submit \"" + kBox + "\" --target-error 0"}) {
+        CliRun r = runTessera(a, dir);
+        EXPECT_EQ(r.status, 2) << a;
+        EXPECT_LT(r.err.size(), 120u) << a << ": " << r.err;
+    }
     CliRun r = runTessera(args[0], dir);
     EXPECT_NE(r.err.find("bad.xml:4:5"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("fvo"), std::string::npos) << r.err;

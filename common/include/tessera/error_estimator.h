@@ -25,6 +25,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -51,6 +52,9 @@ public:
     // Passes that reached pixel (x, y) of its own tile.
     uint32_t passes(int x, int y) const { return passes_[idx(x, y)]; }
     uint32_t minPasses(const Rect& r) const;
+    // The region of the results added for the tile at `tile`'s origin; nullopt before the
+    // first (every later result of the tile must have the same one).
+    std::optional<Rect> regionOf(const Rect& tile) const;
 
     // Estimated variance of the merged value of channel c at (x, y); NaN with < 2 passes.
     double variance(int x, int y, int c) const;

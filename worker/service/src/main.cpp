@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
                    "$TESSERA_COORDINATOR, else the local default port)")
         ->envname("TESSERA_COORDINATOR");
     app.add_option("--threads", o.threads, "Render threads (default: all cores)")
-        ->check(CLI::NonNegativeNumber)
+        ->check(CLI::Range(0, 4096))
         ->envname("TESSERA_THREADS");
     app.add_option("--cache", cache, "Content-addressed blob cache folder")
         ->envname("TESSERA_CACHE");
@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
     app.add_option("--poll-ms", pollMs, "Long-poll wait for work")->check(CLI::Range(10, 30000));
     app.add_option("--debug-unit-delay-ms", delayMs,
                    "Sleep before each unit (for tests that need a worker caught mid-lease)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(CLI::Range(0, 3600000));
     app.add_flag("--compact-bvh", o.compactBvh,
                  "Build compact BVHs: about half their memory, roughly 15-20% slower tracing")
         ->envname("TESSERA_COMPACT_BVH");

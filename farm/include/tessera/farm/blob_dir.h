@@ -25,6 +25,9 @@ public:
     std::string read(const Digest& d) const;
     // Total bytes of the blobs present.
     uint64_t totalBytes() const;
+    // Deletes the temporary files of writes that never finished (a process killed mid-upload
+    // or mid-fetch); call at start, when no writer of this folder runs. Returns their number.
+    size_t removeTemporaries();
 
     // Writes one blob that arrives in chunks.
     class Writer {

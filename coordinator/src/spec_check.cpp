@@ -1,0 +1,153 @@
+#include "spec_check.h"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <set>
+
+namespace tessera::coord {
+
+using grpc::Status;
+using grpc::StatusCode;
+
+uint64_t physicalMemoryBytes() {
+    long pages = sysconf(_SC_PHYS_PAGES), size = sysconf(_SC_PAGE_SIZE);
+    return pages > 0 && size > 0 ? uint64_t(pages) * uint64_t(size) : uint64_t(8) << 30;
+}
+
+Limits resolveLimits(Limits l) {
+    if (l.maxMemory == 0) l.maxMemory = physicalMemoryBytes() / 2;
+    if (l.maxJobMemory == 0) l.maxJobMemory = l.maxMemory;
+    return l;
+}
+
+uint64_t jobMemoryBytes(const v1::JobSpec& s) {
+    const uint64_t w = uint64_t(std::max(0, s.width())), h = uint64_t(std::max(0, s.height()));
+    const uint64_t side = uint64_t(s.tile_size() > 0 ? s.tile_size() : 32);
+    // Without filter facts, the widest border a worker's tile is allowed to have.
+    const uint64_t border = s.has_filter() ? uint64_t(std::clamp(s.filter().border(), 0, 16)) : 16;
+    // ErrorEstimator: Σ w·L, Σ w (doubles) and a count per pixel (36 bytes), the own-tile
+    // sums (7 doubles), pass counts (4) and the normalised sums (5 doubles): 136 bytes; plus
+    // a float RGB image when a result or preview is resolved (12).
+    uint64_t bytes = w * h * (136 + 12);
+    // Each tile's own Σ w·L, Σ w over its region (4 doubles a pixel), the border included.
+    const uint64_t tx = (w + side - 1) / side, ty = (h + side - 1) / side;
+    const uint64_t rw = std::min(side, w) + 2 * border, rh = std::min(side, h) + 2 * border;
+    bytes += tx * ty * rw * rh * 32;
+    // Tiles being decoded (float RGBW + a count per region pixel), a few at a time.
+    bytes += 4 * rw * rh * 20;
+    // Per unit: its state and its place in the pending set.
+    const uint64_t perPass = s.pass_spp() ? s.pass_spp() : std::max<uint64_t>(1, (s.spp() + 7) / 8);
+    bytes += tx * ty * ((s.spp() + perPass - 1) / perPass) * 64;
+    return bytes;
+}
+
+std::string checkText(const std::string& s, size_t max, const char* what) {
+    if (s.size() > max)
+        return fmt::format("the {} has {} bytes; at most {} are accepted", what, s.size(), max);
+    for (unsigned char c : s)
+        if (c < 0x20 || c == 0x7f) return fmt::format("the {} holds a control character", what);
+    return {};
+}
+
+std::string checkManifestPath(const std::string& p) {
+    // Printed into messages below only once it is known to be short and printable.
+    if (std::string bad = checkText(p, kMaxPathBytes, "scene file path"); !bad.empty()) return bad;
+    if (p.empty()) return "a scene file path is empty";
+    auto shown = [&] { return fmt::format("scene file path '{}'", p); };
+    if (p.front() == '/' || p.find('\\') != std::string::npos)
+        return shown() + " is not a plain relative path inside the scene's folder";
+    // Split on '/' by hand: std::filesystem folds "a//b" into "a/b", which would let two
+    // spellings of one file pass the duplicate check.
+    size_t start = 0;
+    for (;;) {
+        size_t end = p.find('/', start);
+        std::string part = p.substr(start, end == std::string::npos ? std::string::npos : end - start);
+        if (part.empty() || part == "." || part == "..")
+            return shown() + " is not a plain relative path inside the scene's folder (no empty, "
+                             "'.' or '..' component)";
+        if (part.size() > kMaxPathComponentBytes)
+            return shown() + fmt::format(" has a component of {} bytes (at most {})", part.size(),
+                                         kMaxPathComponentBytes);
+        if (end == std::string::npos) break;
+        start = end + 1;
+    }
+    return {};
+}
+
+Status checkSpec(v1::JobSpec& spec, const Limits& lim,
+                 const std::function<bool(const Digest&)>& hasBlob) {
+    auto invalid = [](std::string msg) { return Status(StatusCode::INVALID_ARGUMENT, msg); };
+    if (spec.width() <= 0 || spec.height() <= 0)
+        return invalid(fmt::format("bad image size {}x{}", spec.width(), spec.height()));
+    if (spec.width() > lim.maxResolution || spec.height() > lim.maxResolution)
+        return invalid(fmt::format("the image is {}x{}; this coordinator renders at most {} pixels "
+                                   "per side (--max-resolution)",
+                                   spec.width(), spec.height(), lim.maxResolution));
+    if (spec.spp() == 0) return invalid("spp must be positive");
+    if (spec.spp() > lim.maxSpp)
+        return invalid(fmt::format("{} samples per pixel asked; the limit is {} (--max-spp)",
+                                   spec.spp(), lim.maxSpp));
+    if (!(spec.target_error() >= 0) || !std::isfinite(spec.target_error()))
+        return invalid(fmt::format("the target error must be a positive number, not {}",
+                                   spec.target_error()));
+    if (spec.tile_size() < 0) return invalid("bad tile size");
+    if (spec.tile_size() == 0) spec.set_tile_size(32);
+    if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
+    for (auto [text, max, what] :
+         {std::tuple{&spec.name(), kMaxNameBytes, "job name"},
+          std::tuple{&spec.integrator(), kMaxIdentifierBytes, "integrator name"},
+          std::tuple{&spec.integrator_name(), kMaxIdentifierBytes, "integrator name"}})
+        if (std::string bad = checkText(*text, max, what); !bad.empty()) return invalid(bad);
+    if (spec.has_filter()) {
+        const v1::FilterFacts& f = spec.filter();
+        if (f.border() < 0 || f.border() > 16 || !std::isfinite(f.weight_min()) ||
+            !std::isfinite(f.weight_max()) || f.weight_min() > f.weight_max() ||
+            f.weight_max() <= 0 || f.weight_max() > 1e6f || f.weight_min() < -1e6f)
+            return invalid(fmt::format("bad filter facts: border {}, weights [{}, {}] (a border "
+                                       "of 0 to 16 pixels and finite weights are expected)",
+                                       f.border(), f.weight_min(), f.weight_max()));
+    }
+    if (!spec.has_manifest() || !spec.manifest().has_scene()) return invalid("the job has no scene");
+    std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
+    for (const auto& f : spec.manifest().files()) files.push_back(&f);
+    if (files.size() > lim.maxFilesPerJob)
+        return invalid(fmt::format("the job has {} files; the limit is {} (--max-files-per-job)",
+                                   files.size(), lim.maxFilesPerJob));
+    uint64_t jobBytes = 0;
+    for (const v1::SceneFile* f : files) jobBytes += f->digest().size_bytes();
+    if (jobBytes > lim.maxJobBytes)
+        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                      fmt::format("the job's files hold {} bytes; the limit is {} (--max-job-bytes)",
+                                  jobBytes, lim.maxJobBytes));
+    std::set<std::string> paths;
+    for (const v1::SceneFile* f : files) {
+        if (std::string bad = checkManifestPath(f->path()); !bad.empty()) return invalid(bad);
+        if (!paths.insert(f->path()).second)
+            return invalid(fmt::format("scene file '{}' is listed twice", f->path()));
+        Digest d = farm::fromProto(f->digest());
+        if (!isValidSha256Hex(d.sha256))
+            return invalid(fmt::format("'{}' has a malformed digest", f->path()));
+        if (!hasBlob(d))
+            return Status(StatusCode::FAILED_PRECONDITION,
+                          fmt::format("blob {} ('{}') has not been uploaded", d.str(), f->path()));
+    }
+    if (spec.name().empty()) {
+        std::string base = std::filesystem::path(spec.manifest().scene().path()).filename();
+        spec.set_name(base.substr(0, kMaxNameBytes));
+    }
+    const uint64_t mem = jobMemoryBytes(spec);
+    if (mem > lim.maxJobMemory)
+        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                      fmt::format("a {}x{} job needs {:.2f} GiB of merge buffers; one job may use "
+                                  "{:.2f} GiB (--max-job-memory)",
+                                  spec.width(), spec.height(), double(mem) / double(1 << 30),
+                                  double(lim.maxJobMemory) / double(1 << 30)));
+    return Status::OK;
+}
+
+}  // namespace tessera::coord

@@ -1,0 +1,40 @@
+// What a worker's tile result must be before it is merged: the unit's rectangle, image and
+// sample range, a region the job's filter explains, and values a render can produce (finite,
+// counts equal to the unit's samples, weights within what the filter can splat, no negative
+// sums from a non-negative filter). A result that fails is a failed attempt of the worker that
+// sent it, like a render error.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "tessera/rect.h"
+#include "tessera/weighted_tile.h"
+
+namespace tessera::coord {
+
+// Filters reach at most this many pixels beyond their tile (their radius limit).
+inline constexpr int kMaxFilterBorder = 16;
+
+struct TileContract {
+    Rect tile;
+    int imageWidth = 0, imageHeight = 0;
+    uint64_t sampleBegin = 0, sampleEnd = 0;
+    // The region a result must cover exactly: from the job's filter facts, else from an
+    // earlier merged result of the same tile; unset: any border up to kMaxFilterBorder.
+    std::optional<Rect> region;
+    // The filter's splat weights, when the client's parse reported them.
+    bool weightsKnown = false;
+    float weightMin = 0, weightMax = 1;
+};
+
+// The region of `tile` grown by `border` and clipped to the image.
+Rect regionOf(const Rect& tile, int border, int imageWidth, int imageHeight);
+
+// Empty when a tile EXR with this data window may be decoded for the unit, else why not.
+std::string checkDataWindow(const TileContract& c, const Rect& window);
+// Empty when the decoded tile is the unit's result with values a render can produce.
+std::string checkTileResult(const TileContract& c, const WeightedTile& t);
+
+}  // namespace tessera::coord
