@@ -25,6 +25,7 @@ tessera_fuzz_target(fuzz_scene tessera_renderer tessera_common)
 tessera_fuzz_target(fuzz_obj tessera_renderer tessera_common)
 tessera_fuzz_target(fuzz_tile_exr tessera_common)
 tessera_fuzz_target(fuzz_jobspec tessera_coordinator_core tessera_farm)
+tessera_fuzz_target(fuzz_complete tessera_coordinator_core tessera_farm)
 
 # Writes seed inputs that exist only in memory otherwise: encoded tiles and JobSpecs.
 add_executable(fuzz_seeds fuzz_seeds.cpp)

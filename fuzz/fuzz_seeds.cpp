@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
     fs::path out = argv[1];
     fs::create_directories(out / "tile_exr");
     fs::create_directories(out / "jobspec");
+    fs::create_directories(out / "complete");
 
     struct T { Rect tile; int border, w, h; uint64_t b, e; };
     const T tiles[] = {{{0, 0, 4, 4}, 0, 4, 4, 0, 1},
@@ -67,6 +68,30 @@ int main(int argc, char** argv) {
     write(out / "jobspec" / "plain.bin", spec(64, 32, 4, 32, 1, 0));
     write(out / "jobspec" / "adaptive.bin", spec(16, 16, 64, 8, 4, 0.01));
     write(out / "jobspec" / "defaults.bin", spec(8, 8, 1, 0, 0, 0));
+    // fuzz_complete: its job's first units (48x40 image, 16-pixel tiles, border 2, passes of
+    // 2 samples) as an honest worker returns them, raw (mode byte 0) and as the bytes its
+    // tile builder reads (mode byte 1: zeros pick the honest value everywhere).
+    for (int unit = 0; unit < 3; ++unit) {
+        WeightedTile t;
+        const Rect tile{16 * unit, 0, 16 * unit + 16, 16};
+        t.allocate(tile, 2, 48, 40);
+        t.sampleBegin = 0;
+        t.sampleEnd = 2;
+        for (int y = t.region.y0; y < t.region.y1; ++y)
+            for (int x = t.region.x0; x < t.region.x1; ++x) {
+                size_t k = t.index(x, y);
+                bool own = tile.contains(x, y);
+                for (int c = 0; c < 3; ++c) t.rgbw[k * 4 + c] = own ? 1.0f : 0.1f;
+                t.rgbw[k * 4 + 3] = own ? 2.0f : 0.2f;
+                t.count[k] = own ? 2 : 0;
+            }
+        std::string raw = encodeTileExr(t);
+        raw.insert(raw.begin(), '\0');
+        write(out / "complete" / ("raw" + std::to_string(unit) + ".bin"), raw);
+    }
+    std::string built(4097, '\0');
+    built[0] = '\1';
+    write(out / "complete" / "built.bin", built);
     std::cout << "seeds in " << out.string() << "\n";
     return 0;
 }

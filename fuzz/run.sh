@@ -3,7 +3,7 @@
 # (default 60), one after the other, niced, with a corpus seeded from the project's scenes and
 # meshes, tile EXRs and JobSpecs made by fuzz_seeds, and the reproducers of fuzz/regressions/.
 #
-#   fuzz/run.sh [SECONDS] [TARGET...]     TARGET: scene obj tile_exr jobspec (default: all)
+#   fuzz/run.sh [SECONDS] [TARGET...]     TARGET: scene obj tile_exr jobspec complete (default: all)
 #   fuzz/run.sh --replay BIN [TARGET...]  no fuzzing and no build of its own: the seeds and
 #                                         regressions through BIN/fuzz_TARGET_replay, the
 #                                         ordinary build's replay twins (the ctest fuzz.replay)
@@ -22,7 +22,7 @@ else
   shift || true
 fi
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(scene obj tile_exr jobspec)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(scene obj tile_exr jobspec complete)
 BUILD="${TESSERA_FUZZ_BUILD:-$ROOT/build-fuzz}"
 WORK="${TESSERA_FUZZ_WORK:-$BUILD/fuzz-work}"
 JOBS="${TESSERA_FUZZ_JOBS:-2}"
@@ -69,7 +69,7 @@ while IFS= read -r -d '' obj; do
   m=$((m + 1))
   cp "$obj" "$SEEDS/obj/$m-$(basename "$obj")"
 done < <(find "$ROOT/scenes" "$ROOT/tests" -type f -name '*.obj' -size -64k -not -path '*/build*' -print0)
-echo "fuzz: seeds: $n scenes, $m meshes, $(ls "$SEEDS/tile_exr" | wc -l) tiles, $(ls "$SEEDS/jobspec" | wc -l) job specs"
+echo "fuzz: seeds: $n scenes, $m meshes, $(ls "$SEEDS/tile_exr" | wc -l) tiles, $(ls "$SEEDS/jobspec" | wc -l) job specs, $(ls "$SEEDS/complete" | wc -l) completions"
 
 export TESSERA_FUZZ_BASEDIR="$BASE"
 # UBSan findings must stop the run like ASan's do.
