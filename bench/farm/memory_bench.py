@@ -67,8 +67,8 @@ def main():
     ap.add_argument("--side", type=int, default=4096)
     ap.add_argument("--units", type=int, default=8)
     a = ap.parse_args()
-    farm_test.ARGS = argparse.Namespace(bin=a.bin, work=a.work)
-    f = farm_test.Farm("memory")
+    farm_test.ARGS = argparse.Namespace(bin=os.path.abspath(a.bin), work=os.path.abspath(a.work))
+    f = farm_test.Farm("memory", ttl_ms=15000)
     res = {}
     try:
         huge = scene_of_size(f, 16384)
@@ -98,6 +98,10 @@ def main():
             job, _ = f.submit(scene, *common)
             wait_until(lambda: f.job(job)["units_done"] >= a.units, 600, "merges")
             f.tessera("cancel", job, check_rc=0)
+            # The merge so far is written (and its buffers freed) by a background thread.
+            partial = f.path("state", "results", job + ".partial.exr")
+            wait_until(lambda: os.path.exists(partial), 600, "the partial image")
+            time.sleep(1)
             rows.append(rss(f.coord.pid))
         res["C_%d_merged_then_cancelled" % a.side] = {"units_merged_per_cycle": a.units,
                                                        "rss_mib": rows}

@@ -64,6 +64,7 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
                     std::lock_guard<std::mutex> g(mu_);
                     workCv_.notify_all();
                 }
+                writePartials();
                 checkpointDue(false);
             } catch (const std::exception& e) {
                 spdlog::error("event=checkpoint-failed error=\"{}\"", e.what());
@@ -170,6 +171,8 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     job->rec.seq = job->order;
     job->rec.id = fmt::format("job-{}-{}", instance_, job->order);
     job->rec.submittedUnix = farm::nowUnix();
+    // The first checkpoint comes a period after the first merges, not right at the first.
+    job->lastCheckpoint = Clock::now();
     try {
         job->journal = std::make_shared<Journal>(jobDir(job->rec.id), opts_.fsync);
         if (opts_.syncFunction) job->journal->setSyncFunctionForTesting(opts_.syncFunction);
@@ -314,7 +317,7 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
             j.rec.samplesTotal = acc(j).totalSamples();
         }
         if (s != v1::JOB_STATE_DONE) keepPartial(j);
-        j.estimator = ErrorEstimator();
+        j.estimator = ErrorEstimator();  // moved to the partial writer, or freed
     }
     j.rec.state = s;
     spdlog::info("job={} event=state state={} {}", j.rec.id, farm::stateName(s), message);
@@ -332,16 +335,52 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
 
 void Coordinator::keepPartial(Job& j) {
     if (!hasBuffer(j) || j.done == 0) return;
-    const fs::path exr = resultsDir_ / (j.rec.id + ".partial.exr");
-    try {
-        Metadata meta = metadata(j);
-        meta["tessera.partial"] = "1";
-        meta["tessera.unitsDone"] = std::to_string(j.done);
-        writeExr(exr.string(), image(j), meta);
-        j.rec.resultExr = exr.string();
-    } catch (const std::exception& e) {
-        storage_.failed("writing a partial image", e.what());
-        spdlog::error("job={} event=partial-lost error=\"{}\"", j.rec.id, e.what());
+    // Resolving and writing a large image takes seconds: the checkpointer thread does it
+    // without the lock (writePartials); the buffers go with it.
+    Partial p;
+    p.jobId = j.rec.id;
+    p.adaptive = j.adaptive;
+    p.meta = metadata(j);
+    p.meta["tessera.partial"] = "1";
+    p.meta["tessera.unitsDone"] = std::to_string(j.done);
+    p.estimator = std::move(j.estimator);
+    partials_.push_back(std::move(p));
+    j.partialPending = true;
+    stopCv_.notify_all();
+}
+
+void Coordinator::writePartials() {
+    std::vector<Partial> todo;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        todo.swap(partials_);
+    }
+    for (Partial& p : todo) {
+        const fs::path exr = resultsDir_ / (p.jobId + ".partial.exr");
+        std::string error;
+        try {
+            writeExr(exr.string(), p.adaptive ? p.estimator.resolve() : p.estimator.accumulator().resolve(),
+                     p.meta);
+        } catch (const std::exception& e) {
+            error = e.what();
+        }
+        p.estimator = ErrorEstimator();
+        std::lock_guard<std::mutex> g(mu_);
+        Job* j = findJob(p.jobId);
+        if (j) j->partialPending = false;
+        partialCv_.notify_all();
+        if (!error.empty()) {
+            storage_.failed("writing the partial image of " + p.jobId, error);
+        } else if (j) {
+            j->rec.resultExr = exr.string();
+            persist(*j);
+        }
+    }
+}
+
+void Coordinator::awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id) {
+    for (Job* j = findJob(id); j && j->partialPending; j = findJob(id)) {
+        if (partialCv_.wait_for(lk, std::chrono::seconds(60)) == std::cv_status::timeout) break;
     }
 }
 
@@ -464,7 +503,8 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
     Metadata meta;
     std::string file;
     {
-        std::lock_guard<std::mutex> g(mu_);
+        std::unique_lock<std::mutex> g(mu_);
+        awaitPartial(g, id);
         Job* j = findJob(id);
         if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
         *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
@@ -750,6 +790,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     std::string jobId;
     uint32_t unit = 0;
     TileContract want;
+    bool needBuffer = false;
     {
         std::lock_guard<std::mutex> g(mu_);
         if (auto w = workers_.find(req.worker_id()); w != workers_.end()) {
@@ -801,6 +842,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
                           fmt::format("the coordinator cannot record results now: {}",
                                       storage_.message()));
         want = contract(j, unit);
+        needBuffer = !hasBuffer(j);
     }
 
     // Decoding and checking every value is the expensive part: without the lock.
@@ -819,6 +861,10 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         bad = e.what();
     }
     const uint32_t crc = bad.empty() ? Journal::checksum(req.tile_exr()) : 0;
+    // A job's first merge allocates its buffers (136 bytes a pixel: seconds for a large
+    // image), here rather than under the lock that every call needs.
+    ErrorEstimator fresh;
+    if (bad.empty() && needBuffer) fresh.reset(want.imageWidth, want.imageHeight);
 
     std::unique_lock<std::mutex> lk(mu_);
     tileBytes_ += req.tile_exr().size();
@@ -832,6 +878,8 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         return Status::OK;
     }
     Job& j = *jp;
+    if (!hasBuffer(j) && fresh.width() > 0 && !farm::isTerminal(j.rec.state))
+        j.estimator = std::move(fresh);
     // The region of a job without filter facts may have been fixed by a result merged
     // meanwhile.
     if (bad.empty() && !want.region) {
@@ -1147,7 +1195,10 @@ void Coordinator::checkpointDue(bool all) {
     for (Snapshot& s : todo) writeCheckpoint(s);
 }
 
-void Coordinator::flush() { checkpointDue(true); }
+void Coordinator::flush() {
+    writePartials();
+    checkpointDue(true);
+}
 
 void Coordinator::recover() {
     std::vector<JobRecord> recs = store_->loadJobs();
@@ -1348,7 +1399,8 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
     Image img;
     std::string exr;
     {
-        std::lock_guard<std::mutex> g(mu_);
+        std::unique_lock<std::mutex> g(mu_);
+        awaitPartial(g, id);
         Job* j = findJob(id);
         if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
         *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;

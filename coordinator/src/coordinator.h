@@ -201,6 +201,7 @@ private:
         // Every unit is merged but the result could not be written (the state folder failed):
         // retried once it can be written again.
         bool finishPending = false;
+        bool partialPending = false;  // its partial image is being written (keepPartial)
     };
     struct LeaseOwner {
         std::string jobId, workerId;
@@ -277,6 +278,18 @@ private:
     // pixel beyond the job's buffers (counted once in jobMemoryBytes).
     std::mutex resolveMu_;
     void retryPendingFinishes();
+    // Merges of cancelled and failed jobs waiting to be written to results/ (keepPartial).
+    struct Partial {
+        std::string jobId;
+        bool adaptive = false;
+        Metadata meta;
+        ErrorEstimator estimator;
+    };
+    std::vector<Partial> partials_;
+    std::condition_variable partialCv_;
+    void writePartials();
+    // Waits (up to a minute) while the job's partial image is being written.
+    void awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id);
     std::thread reaper_, checkpointer_;
     // Counters for /metrics (issue 10).
     uint64_t leaseExpiries_ = 0, merges_ = 0, tileBytes_ = 0;
