@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct SubmitArgs {
-    std::string scene, address, output, integrator, name;
+    std::string scene, address, output, integrator, name, cameraConvention = "nori";
     uint64_t spp = 0, passSpp = 0, seed = 0, maxSpp = 0;
     double targetError = 0;
     int tile = 32, priority = 0;
@@ -121,6 +121,7 @@ int submit(const SubmitArgs& a) {
             // uploaded, with the file:line:col of the problem.
             ParseOptions po;
             po.integratorOverride = a.integrator;
+            po.cameraConvention = *parseCameraConvention(a.cameraConvention);
             po.sampleCountOverride = uint32_t(a.spp);
             auto scene = loadScene(a.scene, po);
             facts.width = scene->camera()->width();
@@ -194,6 +195,7 @@ int submit(const SubmitArgs& a) {
     s->set_pass_spp(a.passSpp);
     s->set_integrator(a.integrator);
     s->set_integrator_name(facts.integrator);
+    s->set_camera_convention(a.cameraConvention);
     s->set_priority(a.priority);
     s->set_target_error(a.targetError);
     if (facts.filterKnown) *s->mutable_filter() = facts.filter;
@@ -238,6 +240,7 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)");
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
+    addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--priority", a->priority, "Higher runs first");
     c->add_option("--target-error", a->targetError,
                   "Stop at this estimated relMSE: tiles get passes worst first (e.g. 1e-3)")

@@ -15,6 +15,14 @@ namespace tessera::cli {
 // Exit codes shared by every subcommand.
 enum Exit { kOk = 0, kFailed = 1, kUsage = 2, kUnreachable = 3 };
 
+// `--camera-convention nori|nori2015`, shared by `render` and `submit`.
+inline void addCameraConventionOption(CLI::App* c, std::string& value) {
+    c->add_option("--camera-convention", value,
+                  "Film x direction of the perspective camera: nori (today's Nori and Mitsuba, "
+                  "the default) or nori2015 (the 2015 ETH course code, mirrored against it)")
+        ->check(CLI::IsMember({"nori", "nori2015"}));
+}
+
 using CommandAdder = void (*)(CLI::App& app, std::function<int()>& run);
 
 inline std::vector<std::pair<int, CommandAdder>>& commandRegistry() {

@@ -655,6 +655,7 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
     wu->set_seed(j.rec.spec.seed());
     *wu->mutable_manifest() = j.rec.spec.manifest();
     wu->set_integrator(j.rec.spec.integrator());
+    wu->set_camera_convention(j.rec.spec.camera_convention());
     wu->set_width(j.rec.spec.width());
     wu->set_height(j.rec.spec.height());
     spdlog::debug("job={} unit={} worker={} lease={} event=leased tile={} pass={}", j.rec.id, u,

@@ -96,6 +96,9 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
         return invalid(fmt::format("the target error must be a positive number, not {}",
                                    spec.target_error()));
     if (spec.tile_size() < 0) return invalid("bad tile size");
+    if (!spec.camera_convention().empty() && spec.camera_convention() != "nori" &&
+        spec.camera_convention() != "nori2015")
+        return invalid("the camera convention must be \"nori\" or \"nori2015\"");
     if (spec.tile_size() == 0) spec.set_tile_size(32);
     if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
     for (auto [text, max, what] :

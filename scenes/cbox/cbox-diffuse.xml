@@ -7,9 +7,7 @@
 		<float name="fov" value="38"/>
 		<integer name="width" value="256"/>
 		<integer name="height" value="256"/>
-		<!-- Flipped x before the lookat, as in scenes exported for Nori. -->
 		<transform name="toWorld">
-			<scale value="-1,1,1"/>
 			<lookat origin="0, 1, 3.7" target="0, 1, 0" up="0, 1, 0"/>
 		</transform>
 	</camera>

@@ -25,7 +25,6 @@ SCENE = """<?xml version="1.0" encoding="utf-8"?>
 		<integer name="width" value="256"/>
 		<integer name="height" value="256"/>
 		<transform name="toWorld">
-			<scale value="-1,1,1"/>
 			<lookat origin="0, 1, 3.7" target="0, 1, 0" up="0, 1, 0"/>
 		</transform>
 	</camera>

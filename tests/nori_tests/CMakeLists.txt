@@ -38,3 +38,16 @@ foreach(_xml IN LISTS _own)
   file(RELATIVE_PATH _rel "${TESSERA_SCENES_DIR}" "${_xml}")
   _tessera_test_file(nori-test/own/${_rel} "${_xml}" --own)
 endforeach()
+
+# Image orientation against what Nori itself renders from its scenes (needs the corpus;
+# reported as skipped with the path when it is absent).
+include(GoogleTest)
+add_executable(tessera_nori_orientation_test orientation_test.cpp)
+target_link_libraries(tessera_nori_orientation_test PRIVATE tessera_renderer tessera_common
+                      GTest::gtest_main)
+target_compile_definitions(tessera_nori_orientation_test PRIVATE
+  TESSERA_SHARED_DIR="${TESSERA_SHARED_DIR}")
+gtest_discover_tests(tessera_nori_orientation_test
+  TEST_PREFIX nori-orientation/
+  PROPERTIES LABELS nori SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]"
+  DISCOVERY_TIMEOUT 60)

@@ -24,7 +24,7 @@ std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string
         "<scene>\n<integrator type=\"" + integrator + "\"/>\n"
         "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
         "<integer name=\"width\" value=\"64\"/><integer name=\"height\" value=\"64\"/>"
-        "<transform name=\"toWorld\"><scale value=\"-1,1,1\"/>"
+        "<transform name=\"toWorld\">"
         "<lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/></transform>"
         "<rfilter type=\"" + filter + "\"/></camera>\n"
         "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"8\"/></sampler>\n" +

@@ -8,7 +8,9 @@ Both renderers use a box filter and render the scene twice with different seeds 
 through a copy of the scene with <rfilter type="box"/>). With n_T = relMSE(T1, T2) and
 n_M = relMSE(M1, M2), the noise of independent unbiased estimates predicts
 relMSE(T, M) ~ (n_T + n_M) / 2; a bias adds to it. The check passes when the mean cross
-relMSE of the checked integrator is below F times that prediction (default F = 1.5).
+relMSE of the checked integrator is below F times that prediction (default F = 1.5), and
+when against Mitsuba's image of the mirrored camera (the converter's nori2015 convention)
+it is far above it: the scene is asymmetric enough that a mirrored camera would fail.
 Run inside the project venv (scripts/venv.sh tools/mitsuba/requirements.txt); exit 77 if Mitsuba is missing.
 """
 import argparse
@@ -69,6 +71,12 @@ def main():
         run([sys.executable, os.path.join(HERE, "render_mitsuba.py"), mscene, out, str(seed)])
         m.append(out)
     n_m = relmse(a.tessera, m[0], m[1])
+    mirrored_scene = os.path.join(a.work, "mitsuba_mirrored.xml")
+    run([sys.executable, os.path.join(HERE, "nori2mitsuba.py"), a.scene, mirrored_scene,
+         "--spp", str(a.spp), "--width", str(a.size), "--height", str(a.size),
+         "--camera-convention", "nori2015"])
+    mirrored = os.path.join(a.work, "mitsuba_mirrored.exr")
+    run([sys.executable, os.path.join(HERE, "render_mitsuba.py"), mirrored_scene, mirrored, "1"])
     ok = True
     for integ in a.integrators.split(","):
         t = []
@@ -84,8 +92,12 @@ def main():
         verdict = ""
         if integ == a.check:
             passed = cross <= a.factor * expect
-            ok &= passed
+            mirror = relmse(a.tessera, t[0], mirrored)
+            mirror_caught = mirror > 4 * a.factor * expect
+            ok &= passed and mirror_caught
             verdict = " PASS" if passed else " FAIL"
+            verdict += (f"; against the mirrored camera {mirror:.4g}" +
+                        (" (caught)" if mirror_caught else " NOT CAUGHT: the scene is too symmetric"))
         print(f"{integ}: relMSE vs Mitsuba {cross:.4g} at {a.spp} spp "
               f"(noise prediction {expect:.4g}: Tessera {n_t:.4g}, Mitsuba {n_m:.4g}; "
               f"bound {a.factor:g}x){verdict}")

@@ -2,11 +2,13 @@
 """Translates a Nori scene into a Mitsuba 3 scene (stdlib only), for the reference comparison.
 
 Usage: nori2mitsuba.py NORI.xml OUT.xml [--spp N] [--width W --height H]
+                       [--camera-convention nori|nori2015]
 
 Mapping: mesh/obj -> shape obj (face_normals when the OBJ has no vn lines), diffuse albedo ->
 diffuse reflectance, mirror -> conductor with material "none", dielectric -> dielectric
 (int_ior/ext_ior), area emitter -> area radiance, perspective camera -> perspective sensor
-with fov_axis x and an extra x-mirror applied first (Nori's image x runs the other way), box
+with fov_axis x (today's Nori and Mitsuba 3 map film x alike, so the transform is copied as it
+is; --camera-convention nori2015 adds the x-mirror that the 2015 course code's camera implies), box
 reconstruction filter (the comparison renders Tessera with a box filter too), integrator ->
 path with max_depth -1. Anything else is an error: a silent approximation would make the
 comparison meaningless.
@@ -76,6 +78,8 @@ def main():
     ap.add_argument("--spp", type=int)
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
+    ap.add_argument("--camera-convention", choices=("nori", "nori2015"), default="nori",
+                    help="the convention the scene is rendered with in Tessera")
     a = ap.parse_args()
     base = os.path.dirname(os.path.abspath(a.nori))
     with open(a.nori, "rb") as f:
@@ -95,7 +99,8 @@ def main():
     ET.SubElement(s, "float", name="fov", value=cp.get("fov", ("float", "30"))[1])
     ET.SubElement(s, "float", name="near_clip", value=cp.get("nearClip", ("float", "1e-4"))[1])
     ET.SubElement(s, "float", name="far_clip", value=cp.get("farClip", ("float", "1e4"))[1])
-    transform(cam, "to_world", s, extra_first=("scale", {"value": "-1, 1, 1"}))
+    mirror = ("scale", {"value": "-1, 1, 1"}) if a.camera_convention == "nori2015" else None
+    transform(cam, "to_world", s, extra_first=mirror)
     sampler = root.find("sampler")
     spp = a.spp or int(props(sampler).get("sampleCount", ("integer", "1"))[1]) if sampler is not None else (a.spp or 1)
     sm = ET.SubElement(s, "sampler", type="independent")

@@ -294,6 +294,11 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
                  unit.job_id(), fetched, cached);
     ParseOptions po;
     po.integratorOverride = unit.integrator();
+    if (!unit.camera_convention().empty()) {
+        auto c = parseCameraConvention(unit.camera_convention());
+        if (!c) throwError("unknown camera convention '{}'", unit.camera_convention());
+        po.cameraConvention = *c;
+    }
     po.compactBvh = opts_.compactBvh;
     auto t0 = Clock::now();
     std::shared_ptr<Scene> scene;

@@ -2,6 +2,7 @@
 
 #include <memory>
 
+#include "camera/convention.h"
 #include "core/ray.h"
 #include "filters/rfilter.h"
 #include "scene/object.h"
@@ -22,12 +23,17 @@ public:
     int height() const { return height_; }
     const ReconstructionFilter* filter() const { return filter_.get(); }
 
+    // Set by the parser before activate(); never guessed from the scene.
+    void setConvention(CameraConvention c) { convention_ = c; }
+    CameraConvention convention() const { return convention_; }
+
     void addChild(std::shared_ptr<Object> child) override;
     void activate() override;
 
 protected:
     int width_ = 1280, height_ = 720;
     std::shared_ptr<ReconstructionFilter> filter_;
+    CameraConvention convention_ = CameraConvention::Nori;
 };
 
 }  // namespace tessera

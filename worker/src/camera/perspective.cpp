@@ -7,8 +7,9 @@
  *   float     farClip        far clip distance (default 1e4)
  *   transform toWorld        camera-to-world; the camera looks along +z with +y up
  *
- * Image x runs towards camera -x, as in Nori: exported scenes add <scale value="-1,1,1"/>
- * before their lookat, and this mapping turns that back into a right-way-round image.
+ * Film x from 0 to 1 runs over camera-space x from +1 to -1 (today's Nori and Mitsuba:
+ * camera +x is the lookat's "left", up x dir); CameraConvention::Nori2015 runs it from -1 to
+ * +1 instead, as the 2015 ETH course code does. Film y runs from +y at the top to -y.
  */
 #include <cmath>
 
@@ -39,7 +40,8 @@ public:
 
     Color3f sampleRay(Ray3f& ray, const Point2f& pos, const Point2f&) const override {
         float u = pos.x / float(width_), v = pos.y / float(height_);
-        Vector3f dCam((2 * u - 1) * tanHalf_, (1 - 2 * v) * tanHalf_ / aspect_, 1.0f);
+        float x = convention_ == CameraConvention::Nori2015 ? 2 * u - 1 : 1 - 2 * u;
+        Vector3f dCam(x * tanHalf_, (1 - 2 * v) * tanHalf_ / aspect_, 1.0f);
         Vector3f dn = normalize(dCam);
         float invZ = 1.0f / dn.z;
         ray.o = origin_;

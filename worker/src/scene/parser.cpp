@@ -294,6 +294,8 @@ private:
                 throwSceneError(c->sourceLoc(), "{}", e.what());
             }
         }
+        if (obj->objectType() == ObjectType::Camera)
+            static_cast<Camera*>(obj.get())->setConvention(opts_.cameraConvention);
         if (opts_.compactBvh && obj->objectType() == ObjectType::Scene)
             static_cast<Scene*>(obj.get())->setBvhLayout(BvhLayout::Compact);
         try {

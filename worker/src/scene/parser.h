@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "camera/convention.h"
 #include "scene/object.h"
 
 namespace tessera {
@@ -19,6 +20,9 @@ struct ParseOptions {
     // Replaces the camera's width and height when both are nonzero (e.g. `--resolution`),
     // for quick previews and smoke tests; the field of view stays horizontal.
     int widthOverride = 0, heightOverride = 0;
+    // How film x maps onto camera space (see CameraConvention); an explicit choice of the
+    // user's, never inferred from the scene.
+    CameraConvention cameraConvention = CameraConvention::Nori;
     // Builds the compact BVH (less memory, slower tracing; see BvhLayout).
     bool compactBvh = false;
 };
