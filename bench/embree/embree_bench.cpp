@@ -14,11 +14,12 @@
 //      occluded1 / occluded16 (incoherent): from the hits of those rays to uniform points on
 //        the emitting meshes (shadow rays of next-event estimation);
 //      intersect16 / occluded16 (coherent): 4x4 pixel blocks of the scene's camera, and
-//        shadow rays from a block's hits to one light point, with the coherent context flag.
+//        shadow rays from those hits to a light point each, with the coherent context flag.
 //    The packet results are checked against the single-ray results (same hits).
 // 3. The integrator: renderLocal at --spp with the ray counter of the Accel wrapper
-//    (rayCounts()): closest-hit and shadow rays per second, and the ratio to the raw rate of
-//    the same mix, (I/R_intersect1 + O/R_occluded1) / render seconds.
+//    (rayCounts()): closest-hit and shadow rays per second, and the ratio of the time raw
+//    Embree needs for the same rays, each kind at the rate of the call the renderer uses for
+//    it (coherent or incoherent packets, single rays), to the render time.
 // Each timed figure is the median of --reps runs, with min and max. --quick (the ctest)
 // shrinks everything to a smoke run; the consistency checks still apply, and the exit
 // status is 1 when one fails.
@@ -358,14 +359,13 @@ int main(int argc, char** argv) {
             shadow[i] = shadowRay(p, lightPoint(p));
         }
         // Camera rays in 4x4 pixel blocks, jittered, block after block over the image until
-        // nRays; shadow rays from each block's hits to one light point per block.
+        // nRays, as the wavefront renderer traces them; shadow rays from their hits to a
+        // light point of each ray's own, as its next event estimation draws them.
         const Camera* cam = scene->camera();
         int W = cam->width(), H = cam->height();
         size_t blocksX = std::max(1, W / 4), blocksY = std::max(1, H / 4);
         for (size_t blk = 0; camera.size() < nRays; ++blk) {
             size_t bx = blk % blocksX, by = (blk / blocksX) % blocksY;
-            Point3f q;
-            bool haveQ = false;
             for (int k = 0; k < 16; ++k) {
                 Ray3f ray;
                 cam->sampleRay(ray, Point2f(float(bx * 4 + k % 4) + U(rng), float(by * 4 + k / 4) + U(rng)),
@@ -374,8 +374,7 @@ int main(int argc, char** argv) {
                 camera.push_back(r);
                 RTCRayHit h = hit1(raw, r, &ctx);
                 Point3f p = ray.o + ray.d * (h.hit.geomID == RTC_INVALID_GEOMETRY_ID ? 1.0f : h.ray.tfar * 0.999f);
-                if (!haveQ) q = lightPoint(p), haveQ = true;
-                camShadow.push_back(shadowRay(p, q));
+                camShadow.push_back(shadowRay(p, lightPoint(p)));
             }
         }
     }
@@ -448,7 +447,21 @@ int main(int argc, char** argv) {
     std::vector<double> secs, ratio;
     RayCounts d;
     uint64_t samples = 0;
-    double rI = rayJ["intersect1_incoherent"]["median"], rO = rayJ["occluded1_incoherent"]["median"];
+    // Each kind of ray the renderer traces against the raw call it uses for it: camera rays in
+    // coherent packets, other closest-hit rays in incoherent packets, shadow rays of the
+    // first vertex in packets flagged coherent and later ones in incoherent packets; rays
+    // traced one at a time (the scalar integrators) against the single-ray calls.
+    auto rate = [&](const char* k) { return rayJ[k]["median"].get<double>(); };
+    auto rawSeconds = [&](const RayCounts& c) {
+        uint64_t i1 = c.intersect - c.intersectCoherent - c.intersectIncoherent;
+        uint64_t o1 = c.occluded - c.occludedCoherent - c.occludedIncoherent;
+        return double(c.intersectCoherent) / rate("intersect16_camera_coherent") +
+               double(c.intersectIncoherent) / rate("intersect16_incoherent") +
+               double(i1) / rate("intersect1_incoherent") +
+               double(c.occludedCoherent) / rate("occluded16_camera_shadow_coherent") +
+               double(c.occludedIncoherent) / rate("occluded16_incoherent") +
+               double(o1) / rate("occluded1_incoherent");
+    };
     for (int i = 0; i < reps; ++i) {
         RayCounts c0 = rayCounts();
         auto t0 = Clock::now();
@@ -457,9 +470,13 @@ int main(int argc, char** argv) {
         RayCounts c1 = rayCounts();
         d.intersect = c1.intersect - c0.intersect;
         d.occluded = c1.occluded - c0.occluded;
+        d.intersectCoherent = c1.intersectCoherent - c0.intersectCoherent;
+        d.intersectIncoherent = c1.intersectIncoherent - c0.intersectIncoherent;
+        d.occludedCoherent = c1.occludedCoherent - c0.occludedCoherent;
+        d.occludedIncoherent = c1.occludedIncoherent - c0.occludedIncoherent;
         samples = r.accumulator.totalSamples();
         secs.push_back(s);
-        ratio.push_back((double(d.intersect) / rI + double(d.occluded) / rO) / s);
+        ratio.push_back(rawSeconds(d) / s);
     }
     if (d.intersect < samples) {
         fmt::print(stderr, "FAIL: the ray counter saw {} closest-hit rays for {} camera samples\n",
@@ -474,6 +491,10 @@ int main(int argc, char** argv) {
     ij["samples"] = samples;
     ij["intersect_rays"] = d.intersect;
     ij["occluded_rays"] = d.occluded;
+    ij["intersect_rays_coherent_packets"] = d.intersectCoherent;
+    ij["intersect_rays_incoherent_packets"] = d.intersectIncoherent;
+    ij["occluded_rays_coherent_packets"] = d.occludedCoherent;
+    ij["occluded_rays_incoherent_packets"] = d.occludedIncoherent;
     ij["render_seconds"] = toJson(st);
     ij["rays_per_second"] = toJson(Stat{rays / st.median, rays / st.max, rays / st.min});
     ij["ratio_to_raw"] = toJson(rs);
@@ -483,8 +504,8 @@ int main(int argc, char** argv) {
                integrator.empty() ? "the scene's integrator" : integrator, spp,
                double(d.intersect) / samples, double(d.occluded) / samples,
                rays / st.median / 1e6, st.median);
-    fmt::print("  integrator rays/s against raw incoherent rtcIntersect1/rtcOccluded1 of the same "
-               "mix: {:.2f} ({:.2f}-{:.2f})\n",
+    fmt::print("  integrator rays/s against the raw calls it uses for each kind of ray: "
+               "{:.2f} ({:.2f}-{:.2f})\n",
                rs.median, rs.min, rs.max);
     // --- 4. bytes of a (tile, pass) result as a worker ships it: every tile of the image
     // rendered for one pass of --pass-spp samples and EXR-encoded (the CompleteWork payload;

@@ -21,12 +21,13 @@ namespace tessera::cli {
 
 namespace {
 struct RenderArgs {
-    std::string scene, output, integrator, resolution;
+    std::string scene, output, integrator, resolution, cameraConvention = "nori";
     uint64_t spp = 0, passSpp = 0, seed = 0;
     int threads = 0, tile = 32;
     // Convergence.
     std::string log, reference, label;
     bool noLog = false, writeHalves = false, compactBvh = false;
+    std::string core = "wavefront";
     double targetError = 0;
     uint64_t maxSpp = 0;
 };
@@ -153,6 +154,11 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--tile", a->tile, "Tile size in pixels")->check(positive());
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
+    addCameraConventionOption(c, a->cameraConvention);
+    c->add_option("--render-core", a->core,
+                  "Path tracers run on the wavefront renderer (default) or, for comparison, "
+                  "on the scalar loop of one path at a time")
+        ->check(CLI::IsMember({"wavefront", "scalar"}));
     c->add_option("--log", a->log, "Convergence log CSV (default: OUT.convergence.csv)");
     c->add_flag("--no-log", a->noLog, "Do not write a convergence log");
     c->add_flag("--compact-bvh", a->compactBvh,
@@ -185,6 +191,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             ParseOptions po;
             po.integratorOverride = a->integrator;
             po.compactBvh = a->compactBvh;
+            po.cameraConvention = *parseCameraConvention(a->cameraConvention);
             po.sampleCountOverride = uint32_t(a->spp);
             if (!a->resolution.empty()) parseResolution(a->resolution, po.widthOverride, po.heightOverride);
             auto t0 = std::chrono::steady_clock::now();
@@ -210,6 +217,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 ao.passSpp = a->passSpp;
                 ao.seed = a->seed;
                 ao.threads = a->threads;
+                ao.core = a->core == "scalar" ? RenderCore::Scalar : RenderCore::Wavefront;
                 ao.tileSize = a->tile;
                 ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
                     track.record(round, sec, est);
@@ -236,6 +244,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 ro.passSpp = a->passSpp;
                 ro.seed = a->seed;
                 ro.threads = a->threads;
+                ro.core = a->core == "scalar" ? RenderCore::Scalar : RenderCore::Wavefront;
                 ro.tileSize = a->tile;
                 const size_t nPasses =
                     makePasses(a->spp ? a->spp : scene->sampler()->sampleCount(), a->passSpp)

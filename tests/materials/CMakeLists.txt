@@ -15,3 +15,11 @@ target_compile_definitions(tessera_materials_statistical_tests PRIVATE
   TESSERA_SCENES_DIR="${TESSERA_SCENES_DIR}" TESSERA_SHARED_DIR="${TESSERA_SHARED_DIR}")
 gtest_discover_tests(tessera_materials_statistical_tests
   PROPERTIES LABELS statistical DISCOVERY_TIMEOUT 60)
+
+add_executable(tessera_wavefront_tests wavefront_test.cpp)
+target_link_libraries(tessera_wavefront_tests PRIVATE tessera_renderer tessera_common
+  GTest::gtest_main)
+target_compile_definitions(tessera_wavefront_tests PRIVATE
+  TESSERA_SCENES_DIR="${TESSERA_SCENES_DIR}")
+gtest_discover_tests(tessera_wavefront_tests
+  PROPERTIES LABELS statistical DISCOVERY_TIMEOUT 60)

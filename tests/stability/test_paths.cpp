@@ -256,7 +256,7 @@ TEST(Stability, MicrofacetChi2Grazing) {
 
 // Distribution of the path length N (segments, camera segment included) in a closed furnace
 // whose every BSDF sample has weight `a` exactly (diffuse, cosine sampled) under the path
-// tracers' roulette (path_common.h): from the 4th vertex on, continue with
+// tracers' roulette (integrators/montecarlo.h): from the 4th vertex on, continue with
 // q = min(t * eta^2, 0.99), t /= q, in the integrators' float arithmetic. With
 // S_k = P(N >= k): E[N] = sum S_k and E[N^2] = sum (2k - 1) S_k.
 struct LengthModel {

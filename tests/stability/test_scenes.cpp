@@ -167,9 +167,9 @@ TEST(Stability, ShadingNormalsNoBlackFringes) {
                     Normal3f ni = tilted ? normalize(mesh.normal(t[0]) * b0 +
                                                      mesh.normal(t[1]) * b1 +
                                                      mesh.normal(t[2]) * b2)
-                                         : its.geoFrame.n;
-                    fringes += dot(ni, -ray.d) <= 0 && dot(its.geoFrame.n, -ray.d) > 0;
-                    double cosTilt = std::abs(dot(its.shFrame.n, its.geoFrame.n));
+                                         : its.ng;
+                    fringes += dot(ni, -ray.d) <= 0 && dot(its.ng, -ray.d) > 0;
+                    double cosTilt = std::abs(dot(its.shFrame.n, its.ng));
                     double lo = albedo * (1 + cosTilt) / 2, hi = albedo;
                     minLo = std::min(minLo, lo);
                     if (std::string(integ) == "direct_mis") hi = lo;

@@ -14,7 +14,7 @@
 
 namespace tessera {
 
-class Dielectric final : public BSDF {
+class Dielectric final : public BatchedBSDF<Dielectric> {
 public:
     explicit Dielectric(const PropertyList& p) {
         intIOR_ = p.getFloat("intIOR", 1.5046f);

@@ -11,7 +11,7 @@
 
 namespace tessera {
 
-class Diffuse final : public BSDF {
+class Diffuse final : public BatchedBSDF<Diffuse> {
 public:
     explicit Diffuse(const PropertyList& p) {
         albedo_ = p.getColor("albedo", Color3f(0.5f));

@@ -21,7 +21,7 @@
 
 namespace tessera {
 
-class Microfacet final : public BSDF {
+class Microfacet final : public BatchedBSDF<Microfacet> {
 public:
     explicit Microfacet(const PropertyList& p) {
         alpha_ = p.getFloat("alpha", 0.1f);

@@ -4,7 +4,7 @@
 
 namespace tessera {
 
-class Mirror final : public BSDF {
+class Mirror final : public BatchedBSDF<Mirror> {
 public:
     explicit Mirror(const PropertyList&) {}
     Color3f eval(const BSDFQueryRecord&) const override { return Color3f(0.0f); }

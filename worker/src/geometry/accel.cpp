@@ -37,6 +37,8 @@ void embreeError(void*, RTCError code, const char* str) {
 // pool threads, few and long-lived), so the sum never loses a finished thread's rays.
 struct alignas(64) RaySlot {
     std::atomic<uint64_t> intersect{0}, occluded{0};
+    std::atomic<uint64_t> intersectCoherent{0}, intersectIncoherent{0};
+    std::atomic<uint64_t> occludedCoherent{0}, occludedIncoherent{0};
 };
 std::mutex slotsMutex;
 std::deque<RaySlot> slots;
@@ -54,8 +56,8 @@ inline RaySlot& mySlot() {
 }
 
 // Only the owning thread writes its slot: relaxed load + store is a plain increment.
-inline void bump(std::atomic<uint64_t>& c) {
-    c.store(c.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+inline void bump(std::atomic<uint64_t>& c, uint64_t by = 1) {
+    c.store(c.load(std::memory_order_relaxed) + by, std::memory_order_relaxed);
 }
 }  // namespace
 
@@ -65,6 +67,10 @@ RayCounts rayCounts() {
     for (const RaySlot& s : slots) {
         r.intersect += s.intersect.load(std::memory_order_relaxed);
         r.occluded += s.occluded.load(std::memory_order_relaxed);
+        r.intersectCoherent += s.intersectCoherent.load(std::memory_order_relaxed);
+        r.intersectIncoherent += s.intersectIncoherent.load(std::memory_order_relaxed);
+        r.occludedCoherent += s.occludedCoherent.load(std::memory_order_relaxed);
+        r.occludedIncoherent += s.occludedIncoherent.load(std::memory_order_relaxed);
     }
     return r;
 }
@@ -169,14 +175,24 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
     rtcIntersect1(scene_, &ctx, &rh);
     bump(mySlot().intersect);
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+    RayHit h;
+    h.t = rh.ray.tfar;
+    h.u = rh.hit.u;
+    h.v = rh.hit.v;
+    h.geomID = rh.hit.geomID;
+    h.primID = rh.hit.primID;
+    fill(ray, h, its);
+    return true;
+}
 
-    const Mesh* mesh = meshes_[rh.hit.geomID];
-    uint32_t f = rh.hit.primID;
+void Accel::fill(const Ray3f& ray, const RayHit& hit, Intersection& its) const {
+    const Mesh* mesh = meshes_[hit.geomID];
+    uint32_t f = hit.primID;
     const uint32_t* t = mesh->triangle(f);
-    float b1 = rh.hit.u, b2 = rh.hit.v, b0 = 1 - b1 - b2;
+    float b1 = hit.u, b2 = hit.v, b0 = 1 - b1 - b2;
     Point3f p0 = mesh->position(t[0]), p1 = mesh->position(t[1]), p2 = mesh->position(t[2]);
 
-    its.t = rh.ray.tfar;
+    its.t = hit.t;
     its.mesh = mesh;
     its.primIndex = f;
     // The barycentric position is more accurate than o + t d far from the origin.
@@ -188,7 +204,7 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
     float edge = std::sqrt(std::max({squaredNorm(p1 - p0), squaredNorm(p2 - p0), squaredNorm(p2 - p1)}));
     its.pError = barycentricError(p0, p1, p2, b0, b1, b2) + vabs(ng) * (floatGamma(3) * edge);
     its.wi = -ray.d;
-    its.geoFrame = Frame(ng);
+    its.ng = ng;
     if (mesh->hasUVs()) {
         Point2f u0 = mesh->uv(t[0]), u1 = mesh->uv(t[1]), u2 = mesh->uv(t[2]);
         its.uv = Point2f(u0.x * b0 + u1.x * b1 + u2.x * b2, u0.y * b0 + u1.y * b1 + u2.y * b2);
@@ -207,13 +223,12 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
         // for the two bounds differing.)
         float bound = 4 * (dot(vabs(ng), its.pError) + floatGamma(1) * norm(its.p));
         bool blockedRay = std::abs(dot(ng, ray.o - its.p)) <= bound;
-        its.shFrame = !valid       ? its.geoFrame
+        its.shFrame = !valid       ? Frame(ng)
                       : blockedRay ? Frame(n)
                                    : Frame(viewConsistentNormal(n, ng, its.wi));
     } else {
-        its.shFrame = its.geoFrame;
+        its.shFrame = Frame(ng);
     }
-    return true;
 }
 
 bool Accel::occluded(const Ray3f& ray) const {
@@ -236,6 +251,94 @@ bool Accel::occluded(const Ray3f& ray) const {
     bump(mySlot().occluded);
     // Embree sets tfar to -inf on a hit.
     return r.tfar < 0;
+}
+
+namespace {
+constexpr uint32_t kPacket = 16;
+
+// Fills packet lanes [0, m) from rays lanes[0..m) and marks the rest invalid. Where the
+// CPU has no 16-wide kernels Embree traces a packet as a stream, which ignores the valid
+// mask and takes a ray with tnear > tfar as inactive: the unused lanes get such a ray.
+template <class Packet>
+void loadPacket(Packet& r, int* valid, const Ray3f* rays, const uint32_t* lanes, uint32_t m) {
+    for (uint32_t j = 0; j < kPacket; ++j) {
+        if (j >= m) {
+            valid[j] = 0;
+            r.org_x[j] = r.org_y[j] = r.org_z[j] = 0;
+            r.dir_x[j] = r.dir_y[j] = 0;
+            r.dir_z[j] = 1;
+            r.tnear[j] = 1;
+            r.tfar[j] = 0;
+            r.time[j] = 0;
+            r.mask[j] = 0;
+            r.id[j] = j;
+            r.flags[j] = 0;
+            continue;
+        }
+        const Ray3f& ray = rays[lanes[j]];
+        valid[j] = -1;
+        r.org_x[j] = ray.o.x;
+        r.org_y[j] = ray.o.y;
+        r.org_z[j] = ray.o.z;
+        r.dir_x[j] = ray.d.x;
+        r.dir_y[j] = ray.d.y;
+        r.dir_z[j] = ray.d.z;
+        r.tnear[j] = ray.mint;
+        r.tfar[j] = ray.maxt;
+        r.time[j] = 0;
+        r.mask[j] = 0xFFFFFFFFu;
+        r.id[j] = j;
+        r.flags[j] = 0;
+    }
+}
+}  // namespace
+
+void Accel::intersect(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool coherent,
+                      RayHit* hits) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[kPacket];
+    for (uint32_t k = 0; k < n; k += kPacket) {
+        uint32_t m = std::min(kPacket, n - k);
+        loadPacket(rh.ray, valid, rays, lanes + k, m);
+        for (uint32_t j = 0; j < kPacket; ++j) {
+            rh.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, scene_, &ctx, &rh);
+        for (uint32_t j = 0; j < m; ++j) {
+            RayHit& h = hits[lanes[k + j]];
+            h.geomID = rh.hit.geomID[j];
+            h.primID = rh.hit.primID[j];
+            h.t = rh.ray.tfar[j];
+            h.u = rh.hit.u[j];
+            h.v = rh.hit.v[j];
+        }
+    }
+    RaySlot& slot = mySlot();
+    bump(slot.intersect, n);
+    bump(coherent ? slot.intersectCoherent : slot.intersectIncoherent, n);
+}
+
+void Accel::occluded(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool coherent,
+                     uint8_t* blocked) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    alignas(64) RTCRay16 r;
+    alignas(64) int valid[kPacket];
+    for (uint32_t k = 0; k < n; k += kPacket) {
+        uint32_t m = std::min(kPacket, n - k);
+        loadPacket(r, valid, rays, lanes + k, m);
+        rtcOccluded16(valid, scene_, &ctx, &r);
+        // Embree sets tfar to -inf on a hit.
+        for (uint32_t j = 0; j < m; ++j) blocked[lanes[k + j]] = r.tfar[j] < 0 ? 1 : 0;
+    }
+    RaySlot& slot = mySlot();
+    bump(slot.occluded, n);
+    bump(coherent ? slot.occludedCoherent : slot.occludedIncoherent, n);
 }
 
 }  // namespace tessera

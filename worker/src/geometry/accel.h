@@ -18,6 +18,14 @@ namespace tessera {
 // memory"). Both stay robust (watertight).
 enum class BvhLayout { Fast, Compact };
 
+// What a closest-hit query returns before the surface record is computed.
+struct RayHit {
+    float t = 0, u = 0, v = 0;
+    uint32_t geomID = RTC_INVALID_GEOMETRY_ID;
+    uint32_t primID = 0;
+    bool found() const { return geomID != RTC_INVALID_GEOMETRY_ID; }
+};
+
 class Accel {
 public:
     explicit Accel(BvhLayout layout = BvhLayout::Fast);
@@ -32,6 +40,18 @@ public:
     bool intersect(const Ray3f& ray, Intersection& its) const;
     // Any hit within [ray.mint, ray.maxt].
     bool occluded(const Ray3f& ray) const;
+
+    // Streams of rays, traced as packets of up to 16 (rtcIntersect16 / rtcOccluded16).
+    // `coherent` tells Embree that neighbouring lanes travel alike (camera rays, or shadow
+    // rays from nearby points to one light). Arrays are indexed by lane: entry lanes[k] for
+    // k < n.
+    void intersect(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool coherent,
+                   RayHit* hits) const;
+    // blocked[lane] = 1 when something lies within [ray.mint, ray.maxt], else 0.
+    void occluded(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool coherent,
+                  uint8_t* blocked) const;
+    // The surface record of a hit found by the stream call (hit.geomID valid).
+    void fill(const Ray3f& ray, const RayHit& hit, Intersection& its) const;
 
     RTCScene handle() const { return scene_; }
 
@@ -48,6 +68,10 @@ private:
 struct RayCounts {
     uint64_t intersect = 0;  // intersect() calls (closest hit)
     uint64_t occluded = 0;   // occluded() calls (any hit, shadow rays)
+    // Of the rays above, those traced by the stream calls, in packets with and without the
+    // coherent flag; the rest went one at a time.
+    uint64_t intersectCoherent = 0, intersectIncoherent = 0;
+    uint64_t occludedCoherent = 0, occludedIncoherent = 0;
 };
 RayCounts rayCounts();
 

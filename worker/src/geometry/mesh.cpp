@@ -50,7 +50,28 @@ float Mesh::triangleArea(uint32_t f) const {
 void Mesh::buildAreaDistribution() {
     areaDistr_.clear();
     areaDistr_.reserve(triangleCount());
-    for (uint32_t f = 0; f < triangleCount(); ++f) areaDistr_.append(triangleArea(f));
+    triangleNormals_.resize(triangleCount());
+    orientation_.resize(triangleCount());
+    for (uint32_t f = 0; f < triangleCount(); ++f) {
+        areaDistr_.append(triangleArea(f));
+        const uint32_t* t = triangle(f);
+        Point3f p0 = position(t[0]), p1 = position(t[1]), p2 = position(t[2]);
+        Normal3f n = normalize(cross(p1 - p0, p2 - p0));
+        triangleNormals_[f] = n;
+        Orientation o = kAsWound;
+        if (hasNormals()) {
+            // The interpolated normal is a convex combination of the vertex normals: when
+            // all three lie on one side of the triangle, so does it everywhere.
+            int above = 0, below = 0;
+            for (int k = 0; k < 3; ++k) {
+                float d = dot(normal(t[k]), n);
+                above += d > 0;
+                below += d < 0;
+            }
+            o = above == 3 ? kAsWound : below == 3 ? kFlipped : kMixed;
+        }
+        orientation_[f] = o;
+    }
     area_ = areaDistr_.normalize();
 }
 
@@ -63,10 +84,12 @@ MeshSample Mesh::samplePosition(Point2f s) const {
     const uint32_t* t = triangle(f);
     Point3f p0 = position(t[0]), p1 = position(t[1]), p2 = position(t[2]);
     r.p = p0 * (1 - b.x - b.y) + p1 * b.x + p2 * b.y;
-    r.n = normalize(cross(p1 - p0, p2 - p0));
-    if (hasNormals()) {
-        // Keep the geometric normal, but orient it like the shading normals so that
-        // one-sided emitters shine to the side the modeller meant.
+    // The geometric normal, oriented like the shading normals so that one-sided emitters
+    // shine to the side the modeller meant.
+    r.n = triangleNormals_[f];
+    if (orientation_[f] == kFlipped) {
+        r.n = -r.n;
+    } else if (orientation_[f] == kMixed) {
         Normal3f sn = normal(t[0]) * (1 - b.x - b.y) + normal(t[1]) * b.x + normal(t[2]) * b.y;
         if (dot(sn, r.n) < 0) r.n = -r.n;
     }
@@ -76,7 +99,9 @@ MeshSample Mesh::samplePosition(Point2f s) const {
 
 size_t Mesh::memoryBytes() const {
     return positions_.capacity() * sizeof(float) + normals_.capacity() * sizeof(float) +
-           uvs_.capacity() * sizeof(float) + indices_.capacity() * sizeof(uint32_t);
+           uvs_.capacity() * sizeof(float) + indices_.capacity() * sizeof(uint32_t) +
+           triangleNormals_.capacity() * sizeof(Normal3f) +
+           orientation_.capacity() * sizeof(Orientation);
 }
 
 }  // namespace tessera

@@ -57,7 +57,12 @@ public:
     float pdfArea() const { return area_ > 0 ? 1.0f / area_ : 0.0f; }
 
     // Drops the shading-normal array (when the integrator never reads it).
-    void dropNormals() { normals_.clear(); normals_.shrink_to_fit(); }
+    void dropNormals() {
+        normals_.clear();
+        normals_.shrink_to_fit();
+        // Without vertex normals an emitter shines along its winding.
+        orientation_.assign(orientation_.size(), kAsWound);
+    }
     void dropUVs() { uvs_.clear(); uvs_.shrink_to_fit(); }
     size_t memoryBytes() const;
 
@@ -71,6 +76,11 @@ protected:
     std::shared_ptr<Emitter> emitter_;
     DiscretePDF areaDistr_;
     float area_ = 0;
+    // Emitters only, per triangle: the unit geometric normal, and how the vertex normals
+    // orient it (kAsWound, kFlipped, or kMixed: decided per sampled point).
+    enum Orientation : uint8_t { kAsWound, kFlipped, kMixed };
+    std::vector<Normal3f> triangleNormals_;
+    std::vector<Orientation> orientation_;
 };
 
 }  // namespace tessera

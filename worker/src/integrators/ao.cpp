@@ -17,7 +17,7 @@ public:
         // Occlusion of the side the camera sees, whichever way the normal was modelled.
         Frame f = dot(its.shFrame.n, ray.d) > 0 ? Frame(-its.shFrame.n) : its.shFrame;
         Vector3f d = f.toWorld(warp::squareToCosineHemisphere(sampler.next2D()));
-        if (dot(d, its.geoFrame.n) * dot(f.n, its.geoFrame.n) <= 0) return Color3f(0.0f);
+        if (dot(d, its.ng) * dot(f.n, its.ng) <= 0) return Color3f(0.0f);
         return scene.rayOccluded(spawnRay(its, d)) ? Color3f(0.0f) : Color3f(1.0f);
     }
     IntegratorNeeds needs() const override { return {.bsdfs = false, .emitters = false}; }

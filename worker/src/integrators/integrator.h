@@ -7,6 +7,7 @@
 namespace tessera {
 
 class Scene;
+class PathTracer;
 
 // What an integrator reads from the scene, so the scene builds nothing else.
 struct IntegratorNeeds {
@@ -25,6 +26,8 @@ public:
     // Radiance arriving along `ray`.
     virtual Color3f Li(const Scene& scene, Sampler& sampler, const Ray3f& ray) const = 0;
     virtual IntegratorNeeds needs() const { return {}; }
+    // Non-null for the integrators the wavefront renderer runs (render/wavefront.h).
+    virtual const PathTracer* pathTracer() const { return nullptr; }
 };
 
 }  // namespace tessera

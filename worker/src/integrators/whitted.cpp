@@ -5,7 +5,7 @@
  * No parameters.
  */
 #include "integrators/integrator.h"
-#include "integrators/path_common.h"
+#include "integrators/lighting.h"
 
 namespace tessera {
 

@@ -20,8 +20,10 @@
 #include "bsdfs/bsdf.h"
 #include "camera/camera.h"
 #include "core/sampler_rng.h"
+#include "integrators/path_tracer.h"
 #include "nori_tests/hypothesis.h"
 #include "nori_tests/test.h"
+#include "render/wavefront.h"
 #include "scene/scene.h"
 
 namespace tessera {
@@ -153,6 +155,19 @@ public:
             Moments m = parallelMoments(sampleCount_, [&](long long a, long long b,
                                                           Moments& acc) {
                 auto sampler = scene.sampler()->clone();
+                if (const PathTracer* pt = integ.pathTracer()) {
+                    // The path tracers run on the wavefront renderer, as in a render.
+                    static thread_local PathBatch batch;
+                    tracePaths(
+                        scene, *pt, *sampler, batch, uint64_t(b - a),
+                        Point2f(float(cam.width()), float(cam.height())),
+                        [&](uint64_t k, SampleId& id, Point2f& origin) {
+                            id = makeSampleId(opts.seed, uint32_t(si), 0, uint64_t(a) + k);
+                            origin = Point2f(0.0f, 0.0f);
+                        },
+                        [&](uint64_t, const Color3f& L) { acc.add(double(L.luminance())); });
+                    return;
+                }
                 for (long long k = a; k < b; ++k) {
                     sampler->startSample(opts.seed, uint32_t(si), 0, uint64_t(k));
                     Point2f u = sampler->next2D();

@@ -84,7 +84,7 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
             size_t i = todo[k].first;
             SampleRange r{next[i], std::min(res.maxSpp, next[i] + res.passSpp)};
             WeightedTile t;
-            renderTile(scene, tiles[i], r, opts.seed, *samplers.local(), t);
+            renderTile(scene, tiles[i], r, opts.seed, *samplers.local(), t, opts.core);
             std::lock_guard<std::mutex> g(mergeMutex);
             res.estimator.add(t);
             ++done;

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 
+#include "render/render.h"
 #include "tessera/error_estimator.h"
 #include "tessera/tiling.h"
 
@@ -22,6 +23,7 @@ struct AdaptiveRenderOptions {
     int tileSize = 32;
     uint64_t seed = 0;
     int threads = 0;  // 0: all cores
+    RenderCore core = RenderCore::Wavefront;
     // After every round (all tiles scheduled in it merged): round index, the estimator,
     // seconds since the start. Runs on the calling thread.
     std::function<void(size_t round, const ErrorEstimator&, double seconds)> onPass;

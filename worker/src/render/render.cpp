@@ -10,41 +10,17 @@
 #include <mutex>
 
 #include "camera/camera.h"
+#include "integrators/path_tracer.h"
+#include "render/wavefront.h"
+#include "render/splat.h"
 #include "scene/scene.h"
 
 namespace tessera {
 
 namespace {
 
-// Splats one sample into the buffer with the separable reconstruction filter. Pixel centres
-// are at integer + 0.5.
-inline void splat(WeightedTile& out, const ReconstructionFilter& f, float radius, Point2f pos,
-                  const Color3f& L) {
-    float cx = pos.x - 0.5f, cy = pos.y - 0.5f;
-    int xa = std::max(out.region.x0, int(std::ceil(cx - radius)));
-    int xb = std::min(out.region.x1 - 1, int(std::floor(cx + radius)));
-    int ya = std::max(out.region.y0, int(std::ceil(cy - radius)));
-    int yb = std::min(out.region.y1 - 1, int(std::floor(cy + radius)));
-    float wx[64];
-    int nx = std::min(xb - xa + 1, 64);
-    for (int i = 0; i < nx; ++i) wx[i] = f.eval(float(xa + i) - cx);
-    for (int y = ya; y <= yb; ++y) {
-        float wy = f.eval(float(y) - cy);
-        if (wy == 0) continue;
-        float* row = &out.rgbw[out.index(xa, y) * 4];
-        for (int i = 0; i < nx; ++i) {
-            float w = wx[i] * wy;
-            if (w == 0) continue;
-            row[4 * i + 0] += w * L.r;
-            row[4 * i + 1] += w * L.g;
-            row[4 * i + 2] += w * L.b;
-            row[4 * i + 3] += w;
-        }
-    }
-}
-
-void renderRows(const Scene& scene, const Rect& tile, int y0, int y1, SampleRange range,
-                uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid) {
+void renderRowsScalar(const Scene& scene, const Rect& tile, int y0, int y1, SampleRange range,
+                      uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid) {
     const Camera& cam = *scene.camera();
     const ReconstructionFilter& f = *cam.filter();
     const Integrator& integ = *scene.integrator();
@@ -69,21 +45,32 @@ void renderRows(const Scene& scene, const Rect& tile, int y0, int y1, SampleRang
         }
 }
 
+void renderRows(const Scene& scene, const Rect& tile, int y0, int y1, SampleRange range,
+                uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid,
+                RenderCore core) {
+    const PathTracer* paths = scene.integrator()->pathTracer();
+    if (!paths || core == RenderCore::Scalar)
+        return renderRowsScalar(scene, tile, y0, y1, range, seed, sampler, out, invalid);
+    // One batch per thread for the life of the thread: its memory is fixed by its capacity.
+    static thread_local PathBatch batch;
+    renderRowsWavefront(scene, *paths, tile, y0, y1, range, seed, sampler, out, invalid, batch);
+}
+
 }  // namespace
 
 void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
-                Sampler& sampler, WeightedTile& out) {
+                Sampler& sampler, WeightedTile& out, RenderCore core) {
     const Camera& cam = *scene.camera();
     out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
     out.sampleBegin = range.begin;
     out.sampleEnd = range.end;
     uint64_t invalid = 0;
-    renderRows(scene, tile, tile.y0, tile.y1, range, seed, sampler, out, invalid);
+    renderRows(scene, tile, tile.y0, tile.y1, range, seed, sampler, out, invalid, core);
     out.invalidSamples = invalid;
 }
 
 void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
-                        WeightedTile& out) {
+                        WeightedTile& out, RenderCore core) {
     const Camera& cam = *scene.camera();
     out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
     out.sampleBegin = range.begin;
@@ -101,9 +88,11 @@ void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range,
         l.buf.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
         return l;
     });
-    tbb::parallel_for(tbb::blocked_range<int>(tile.y0, tile.y1, 1), [&](auto r) {
+    // Bands of at least four rows: the wavefront renderer traces 4x4 pixel blocks together.
+    tbb::parallel_for(tbb::blocked_range<int>(tile.y0, tile.y1, 4), [&](auto r) {
         Local& l = locals.local();
-        renderRows(scene, tile, r.begin(), r.end(), range, seed, *l.sampler, l.buf, l.invalid);
+        renderRows(scene, tile, r.begin(), r.end(), range, seed, *l.sampler, l.buf, l.invalid,
+                   core);
     });
     uint64_t invalid = 0;
     for (Local& l : locals) {
@@ -138,7 +127,7 @@ LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts
     for (size_t p = 0; p < passes.size(); ++p) {
         tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
             WeightedTile t;
-            renderTile(scene, tiles[i], passes[p], opts.seed, *samplers.local(), t);
+            renderTile(scene, tiles[i], passes[p], opts.seed, *samplers.local(), t, opts.core);
             {
                 std::lock_guard<std::mutex> g(mergeMutex);
                 res.accumulator.add(t);

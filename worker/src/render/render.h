@@ -14,14 +14,19 @@ namespace tessera {
 class Scene;
 class Sampler;
 
+// Which renderer runs the path tracers: the wavefront renderer (render/wavefront.h), or the
+// scalar loop of one path at a time that it is tested against. Other integrators always run
+// scalar.
+enum class RenderCore { Wavefront, Scalar };
+
 // Renders samples [range.begin, range.end) of every pixel of `tile` into `out` (tile plus
 // filter border, clipped to the image). `sampler` is a thread's own clone.
 void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
-                Sampler& sampler, WeightedTile& out);
+                Sampler& sampler, WeightedTile& out, RenderCore core = RenderCore::Wavefront);
 
 // Renders a whole tile with TBB over its rows; for the worker, which gets one tile at a time.
 void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
-                        WeightedTile& out);
+                        WeightedTile& out, RenderCore core = RenderCore::Wavefront);
 
 struct LocalRenderOptions {
     uint64_t spp = 0;        // 0: the scene's sampleCount
@@ -29,6 +34,7 @@ struct LocalRenderOptions {
     int tileSize = 32;
     uint64_t seed = 0;
     int threads = 0;         // 0: all cores
+    RenderCore core = RenderCore::Wavefront;
     // Called after every completed pass (in order) with the pass index, the accumulator and
     // the seconds since the start; runs on the calling thread.
     std::function<void(size_t pass, const Accumulator&, double seconds)> onPass;

@@ -21,20 +21,17 @@ public:
     std::unique_ptr<Sampler> clone() const override {
         return std::make_unique<Independent>(*this);
     }
-    void startSample(uint64_t seed, uint32_t px, uint32_t py, uint64_t index) override {
-        key_ = hashKey(seed, px, py, index);
-        dim_ = 0;
+    float value(const SampleId& id, uint32_t dim) const override {
+        return sampleDimension(id.key, dim);
     }
-    float next1D() override { return sampleDimension(key_, dim_++); }
-    Point2f next2D() override {
-        float a = sampleDimension(key_, dim_++);
-        float b = sampleDimension(key_, dim_++);
-        return {a, b};
+    void values(const SampleId* ids, const uint32_t* first, const uint32_t* lanes, uint32_t n,
+                uint32_t count, float* out) const override {
+        for (uint32_t k = 0; k < n; ++k) {
+            uint32_t i = lanes[k];
+            for (uint32_t j = 0; j < count; ++j)
+                out[i * count + j] = sampleDimension(ids[i].key, first[i] + j);
+        }
     }
-
-private:
-    uint64_t key_ = 0;
-    uint32_t dim_ = 0;
 };
 
 TESSERA_REGISTER_CLASS(Independent, "independent");

@@ -1,0 +1,114 @@
+// The wavefront renderer against the scalar path loop it replaces (label `statistical`).
+//
+// Both draw the same sample dimensions for a path (integrators/path_dimensions.h), so with
+// one seed they compute the same paths: images agree per pixel up to the float rounding of
+// packet against single-ray traversal, which can flip a rare hit on an edge. Batch capacity
+// must not change anything but the order of the sums.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "camera/camera.h"
+#include "integrators/path_tracer.h"
+#include "render/render.h"
+#include "render/wavefront.h"
+#include "scene/parser.h"
+#include "scene/scene.h"
+#include "tessera/image.h"
+
+namespace tessera {
+namespace {
+
+std::shared_ptr<Scene> cbox(const std::string& integrator, int size = 48) {
+    ParseOptions po;
+    po.integratorOverride = integrator;
+    po.widthOverride = size;
+    po.heightOverride = size;
+    return loadScene(std::string(TESSERA_SCENES_DIR) + "/cbox/cbox.xml", po);
+}
+
+Image renderWith(const Scene& scene, RenderCore core, uint64_t spp, uint64_t seed) {
+    LocalRenderOptions o;
+    o.spp = spp;
+    o.seed = seed;
+    o.threads = 2;
+    o.core = core;
+    return renderLocal(scene, o).accumulator.resolve();
+}
+
+struct Agreement {
+    size_t differing = 0;  // values differing by more than 1e-4 relative
+    double relMse = 0;     // of a against b
+};
+
+Agreement agreement(const Image& a, const Image& b) {
+    Agreement r;
+    for (size_t i = 0; i < a.rgb.size(); ++i) {
+        double x = a.rgb[i], y = b.rgb[i];
+        if (std::abs(x - y) > 1e-4 * std::max({std::abs(x), std::abs(y), 1e-3})) ++r.differing;
+        r.relMse += (x - y) * (x - y) / (y * y + 1e-2);
+    }
+    r.relMse /= double(a.rgb.size());
+    return r;
+}
+
+class WavefrontAgainstScalar : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(WavefrontAgainstScalar, SamePathsSameImage) {
+    auto scene = cbox(GetParam());
+    ASSERT_NE(scene->integrator()->pathTracer(), nullptr);
+    Image w = renderWith(*scene, RenderCore::Wavefront, 8, 3);
+    Image s = renderWith(*scene, RenderCore::Scalar, 8, 3);
+    Agreement a = agreement(w, s);
+    std::printf("%s: %zu of %zu values differ, relMSE %.3g\n", GetParam(), a.differing,
+                w.rgb.size(), a.relMse);
+    // A few paths may take another turn at an edge; a different estimator would differ in
+    // nearly every pixel.
+    EXPECT_LE(a.differing, w.rgb.size() / 200) << GetParam();
+    EXPECT_LT(a.relMse, 1e-4) << GetParam();
+    // The check can fail: another seed makes other paths.
+    Image other = renderWith(*scene, RenderCore::Scalar, 8, 4);
+    EXPECT_GT(agreement(w, other).differing, w.rgb.size() / 2) << GetParam();
+}
+
+INSTANTIATE_TEST_SUITE_P(Strategies, WavefrontAgainstScalar,
+                         ::testing::Values("path_mats", "path_ems", "path_mis", "direct_mats",
+                                           "direct_ems", "direct_mis"));
+
+// Capacities from a handful of paths (constant refill, packets mostly partial) to more paths
+// than the tile has samples.
+TEST(Wavefront, BatchCapacityChangesNothingButSummationOrder) {
+    auto scene = cbox("path_mis", 32);
+    const Camera& cam = *scene->camera();
+    const PathTracer& pt = *scene->integrator()->pathTracer();
+    auto sampler = scene->sampler()->clone();
+    Rect tile{0, 0, 32, 32};
+    std::vector<Image> images;
+    for (uint32_t cap : {16u, 100u, 4096u}) {
+        PathBatch batch(cap);
+        WeightedTile t;
+        t.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+        uint64_t invalid = 0;
+        renderRowsWavefront(*scene, pt, tile, 0, 32, SampleRange{0, 4}, 9, *sampler, t, invalid,
+                            batch);
+        Accumulator acc;
+        acc.reset(cam.width(), cam.height());
+        acc.add(t);
+        images.push_back(acc.resolve());
+        EXPECT_EQ(invalid, 0u);
+    }
+    for (size_t k = 1; k < images.size(); ++k)
+        for (size_t i = 0; i < images[0].rgb.size(); ++i)
+            ASSERT_NEAR(images[k].rgb[i], images[0].rgb[i],
+                        1e-5 * std::max(1.0f, std::abs(images[0].rgb[i])))
+                << "capacity variant " << k << ", value " << i;
+}
+
+TEST(Wavefront, MemoryIsFixedByCapacity) {
+    PathBatch small(64), large(1024);
+    EXPECT_EQ(small.memoryBytes(), 64 * PathBatch::bytesPerPath());
+    EXPECT_EQ(large.memoryBytes(), 1024 * PathBatch::bytesPerPath());
+}
+
+}  // namespace
+}  // namespace tessera
