@@ -40,7 +40,9 @@
 #include "camera/camera.h"
 #include "geometry/accel.h"
 #include "geometry/mesh.h"
+#include "integrators/integrator.h"
 #include "render/render.h"
+#include "render/wavefront.h"
 #include "scene/parser.h"
 #include "scene/scene.h"
 #include "tessera/tiling.h"
@@ -498,6 +500,10 @@ int main(int argc, char** argv) {
     ij["render_seconds"] = toJson(st);
     ij["rays_per_second"] = toJson(Stat{rays / st.median, rays / st.max, rays / st.min});
     ij["ratio_to_raw"] = toJson(rs);
+    // Each render thread of the wavefront core holds one path batch of fixed capacity.
+    const size_t pathState =
+        scene->integrator()->pathTracer() ? PathBatch().memoryBytes() : size_t(0);
+    ij["path_state_bytes_per_thread"] = pathState;
     out["integrator"] = ij;
     fmt::print("  {} at {} spp: {:.2f} closest-hit + {:.2f} shadow rays per sample, "
                "{:.2f} M rays/s ({:.3f} s render)\n",
@@ -507,6 +513,9 @@ int main(int argc, char** argv) {
     fmt::print("  integrator rays/s against the raw calls it uses for each kind of ray: "
                "{:.2f} ({:.2f}-{:.2f})\n",
                rs.median, rs.min, rs.max);
+    if (pathState > 0)
+        fmt::print("  path state: {:.0f} KiB per render thread ({} paths)\n",
+                   double(pathState) / 1024, PathBatch::kDefaultCapacity);
     // --- 4. bytes of a (tile, pass) result as a worker ships it: every tile of the image
     // rendered for one pass of --pass-spp samples and EXR-encoded (the CompleteWork payload;
     // gRPC framing adds a few dozen bytes).

@@ -104,10 +104,23 @@ TEST(Wavefront, BatchCapacityChangesNothingButSummationOrder) {
                 << "capacity variant " << k << ", value " << i;
 }
 
+// A thread's path state is bounded by the batch capacity alone: linear in it, and the same
+// before and after rendering more samples than the batch holds.
 TEST(Wavefront, MemoryIsFixedByCapacity) {
     PathBatch small(64), large(1024);
-    EXPECT_EQ(small.memoryBytes(), 64 * PathBatch::bytesPerPath());
-    EXPECT_EQ(large.memoryBytes(), 1024 * PathBatch::bytesPerPath());
+    EXPECT_GT(small.memoryBytes(), 0u);
+    EXPECT_EQ(large.memoryBytes(), 16 * small.memoryBytes());
+    auto scene = cbox("path_mis", 24);
+    const Camera& cam = *scene->camera();
+    auto sampler = scene->sampler()->clone();
+    Rect tile{0, 0, 24, 24};
+    WeightedTile t;
+    t.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+    uint64_t invalid = 0;
+    const size_t before = small.memoryBytes();
+    renderRowsWavefront(*scene, *scene->integrator()->pathTracer(), tile, 0, 24,
+                        SampleRange{0, 4}, 1, *sampler, t, invalid, small);
+    EXPECT_EQ(small.memoryBytes(), before);
 }
 
 }  // namespace

@@ -93,21 +93,25 @@ struct PathBatch::Impl {
             l->reserve(c);
     }
 
-    static size_t perPath() {
-        return sizeof(SampleId) + sizeof(uint64_t) + sizeof(Point2f) + sizeof(PathState) + 2 * sizeof(Ray3f) +
-               sizeof(RayHit) + sizeof(Intersection) + sizeof(Vector3f) + 2 * sizeof(uint32_t) +
-               pathdim::kPerBounce * sizeof(float) + sizeof(LightQuery) +
-               2 * sizeof(BSDFQueryRecord) + 3 * sizeof(Color3f) + 3 * sizeof(float) +
-               sizeof(Point2f) +
-               sizeof(uint8_t) + 12 * sizeof(uint32_t);
+    // Bytes held, from the arrays themselves, so that a new array is counted too.
+    size_t bytes() const {
+        size_t b = 0;
+        auto add = [&b](const auto& v) { b += v.capacity() * sizeof(v[0]); };
+        add(id), add(item), add(film), add(st), add(ray), add(hit), add(its), add(wi), add(bsdf);
+        add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
+        add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
+        add(uBsdf);
+        for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &next, &lights, &evals,
+                               &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
+            add(l->v);
+        return b;
     }
 };
 
 PathBatch::PathBatch(uint32_t capacity) : impl_(std::make_unique<Impl>(std::max(capacity, 16u))) {}
 PathBatch::~PathBatch() = default;
 uint32_t PathBatch::capacity() const { return impl_->cap; }
-size_t PathBatch::bytesPerPath() { return Impl::perPath(); }
-size_t PathBatch::memoryBytes() const { return size_t(impl_->cap) * Impl::perPath(); }
+size_t PathBatch::memoryBytes() const { return impl_->bytes(); }
 
 namespace {
 

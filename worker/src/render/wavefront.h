@@ -21,7 +21,7 @@ class Scene;
 class PathTracer;
 
 // One thread's path batch; reused across tiles so that rendering allocates nothing per tile.
-// Its memory is fixed by the capacity (bytesPerPath() each).
+// Its memory is fixed by the capacity: the same for every scene and image size.
 class PathBatch {
 public:
     static constexpr uint32_t kDefaultCapacity = 256;
@@ -32,7 +32,6 @@ public:
 
     uint32_t capacity() const;
     size_t memoryBytes() const;
-    static size_t bytesPerPath();
 
     struct Impl;
 
