@@ -58,7 +58,7 @@ class Farm:
                 stderr=subprocess.DEVNULL))
         deadline = time.time() + 20
         while time.time() < deadline:
-            w = json.loads(self.tessera("workers", "--json").stdout)
+            w = json.loads(self.tessera("workers", "--json").stdout)["workers"]
             if len(w) == workers:
                 break
             time.sleep(0.1)

@@ -6,6 +6,7 @@ namespace tessera::cli {
 namespace {
 struct CancelArgs {
     std::string job, address;
+    bool json = false;
 };
 
 int cancelCmd(const CancelArgs& a) {
@@ -15,7 +16,10 @@ int cancelCmd(const CancelArgs& a) {
     v1::CancelJobReply rep;
     auto ctx = FarmClient::context(10);
     fc.check(fc.stub().CancelJob(ctx.get(), req, &rep), "CancelJob");
-    std::printf("%s %s\n", a.job.c_str(), farm::stateName(rep.state()).c_str());
+    if (a.json)
+        std::printf("%s\n", farm::jobJson(fc.getJob(a.job)).dump(2).c_str());
+    else
+        std::printf("%s %s\n", a.job.c_str(), farm::stateName(rep.state()).c_str());
     return kOk;
 }
 }  // namespace
@@ -25,6 +29,7 @@ static void addCancelCommand(CLI::App& app, std::function<int()>& run) {
     CLI::App* c = app.add_subcommand("cancel", "Cancel a job");
     c->add_option("job", a->job, "Job id")->required();
     addCoordinatorOption(c, a->address);
+    c->add_flag("--json", a->json, "Print the job as JSON");
     c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return cancelCmd(*a); }); }; });
 }
 

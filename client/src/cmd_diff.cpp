@@ -43,6 +43,6 @@ static void addDiffCommand(CLI::App& app, std::function<int()>& run) {
     });
 }
 
-TESSERA_COMMAND(20, addDiffCommand);
+TESSERA_COMMAND(14, addDiffCommand);
 
 }  // namespace tessera::cli

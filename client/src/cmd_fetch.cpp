@@ -8,7 +8,7 @@ namespace tessera::cli {
 namespace {
 struct FetchArgs {
     std::string job, address, output;
-    bool partial = false, noPng = false;
+    bool partial = false, noPng = false, json = false;
 };
 
 int fetchCmd(const FetchArgs& a) {
@@ -16,9 +16,16 @@ int fetchCmd(const FetchArgs& a) {
     std::string out = a.output.empty() ? a.job + ".exr" : a.output;
     bool final = false;
     uint64_t spp = fc.fetch(a.job, a.partial, v1::RESULT_FORMAT_EXR, out, &final);
-    if (!a.noPng)
-        fc.fetch(a.job, a.partial, v1::RESULT_FORMAT_PNG,
-                 std::filesystem::path(out).replace_extension(".png").string());
+    std::string png = std::filesystem::path(out).replace_extension(".png").string();
+    if (!a.noPng) fc.fetch(a.job, a.partial, v1::RESULT_FORMAT_PNG, png);
+    if (a.json)
+        std::printf("%s\n", nlohmann::json{{"id", a.job},
+                                           {"output", out},
+                                           {"png", a.noPng ? nlohmann::json() : nlohmann::json(png)},
+                                           {"final", final},
+                                           {"spp_reached", spp}}
+                                 .dump(2)
+                                 .c_str());
     std::fprintf(stderr, "%s: %s image, %llu spp complete -> %s\n", a.job.c_str(),
                  final ? "final" : "partial", (unsigned long long)spp, out.c_str());
     return kOk;
@@ -33,6 +40,7 @@ static void addFetchCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("-o,--output", a->output, "Output EXR (default: <job>.exr)");
     c->add_flag("--partial", a->partial, "The current merge of a job that is not done");
     c->add_flag("--no-png", a->noPng, "Do not write the PNG preview");
+    c->add_flag("--json", a->json, "Print what was written as JSON");
     c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return fetchCmd(*a); }); }; });
 }
 

@@ -7,7 +7,9 @@
 #include <optional>
 
 #include "commands.h"
+#include "interrupt.h"
 #include "progress.h"
+#include "resolution.h"
 #include "render/adaptive.h"
 #include "render/render.h"
 #include "scene/parser.h"
@@ -55,9 +57,9 @@ public:
         if (!a.reference.empty()) {
             ref_ = readExr(a.reference);
             if (ref_->width != scene.camera()->width() || ref_->height != scene.camera()->height())
-                throwError("reference {} is {}x{}, the render is {}x{}", a.reference,
+                throw UsageError(fmt::format("reference {} is {}x{}, the render is {}x{}", a.reference,
                            ref_->width, ref_->height, scene.camera()->width(),
-                           scene.camera()->height());
+                           scene.camera()->height()));
             meta_.reference = std::filesystem::path(a.reference).filename().string();
             meta_.referenceSelfRelMSE = referenceSelfRelMSE(a.reference);
         }
@@ -129,18 +131,6 @@ private:
     ConvergenceRecord last_;
     double cpu0_ = 0;
 };
-// "WxH" with both sides in 1..65536.
-bool parseResolution(const std::string& s, int& w, int& h) {
-    size_t x = s.find_first_of("xX");
-    if (x == std::string::npos || x == 0 || x + 1 >= s.size()) return false;
-    auto num = [](const std::string& t, int& out) {
-        if (t.empty() || t.size() > 5 || t.find_first_not_of("0123456789") != std::string::npos)
-            return false;
-        out = std::stoi(t);
-        return out >= 1 && out <= 65536;
-    };
-    return num(s.substr(0, x), w) && num(s.substr(x + 1), h);
-}
 }  // namespace
 
 static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
@@ -148,8 +138,10 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     CLI::App* c = app.add_subcommand("render", "Render a scene locally to EXR (+ PNG preview)");
     c->add_option("scene", a->scene, "Scene XML file (Nori format)")->required()->check(CLI::ExistingFile);
     c->add_option("-o,--output", a->output, "Output EXR (default: the scene's name, .exr)");
-    c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)");
-    c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)");
+    c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)")
+        ->check(positive());
+    c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)")
+        ->check(positive());
     c->add_option("--threads", a->threads, "Render threads (default: all cores)")->check(CLI::Range(0, 4096));
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--tile", a->tile, "Tile size in pixels")->check(positive());
@@ -173,18 +165,16 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                   "Render each tile until its estimated relMSE is below this (adaptive)")
         ->check(positive());
     c->add_option("--max-spp", a->maxSpp,
-                  "With --target-error: samples per pixel cap (default: --spp or the scene's)");
+                  "With --target-error: samples per pixel cap (default: --spp or the scene's)")
+        ->check(positive());
     c->add_option("--resolution", a->resolution, "Replace the camera's image size, WxH (e.g. 160x120)")
-        ->check([](const std::string& s) -> std::string {
-            int w = 0, h = 0;
-            return parseResolution(s, w, h) ? "" : "expected WxH with both in 1..65536, got \"" + s + "\"";
-        });
+        ->check(checkResolution);
     c->callback([a, &run] {
         run = [a] {
             if (a->targetError > 0 && a->writeHalves)
-                throwError("--write-halves needs a uniform render, not --target-error");
+                throw UsageError("--write-halves needs a uniform render, not --target-error");
             if (a->maxSpp > 0 && a->targetError <= 0)
-                throwError("--max-spp goes with --target-error");
+                throw UsageError("--max-spp goes with --target-error");
             std::string out = a->output;
             if (out.empty())
                 out = std::filesystem::path(a->scene).filename().replace_extension(".exr").string();
@@ -193,7 +183,13 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             po.compactBvh = a->compactBvh;
             po.cameraConvention = *parseCameraConvention(a->cameraConvention);
             po.sampleCountOverride = uint32_t(a->spp);
-            if (!a->resolution.empty()) parseResolution(a->resolution, po.widthOverride, po.heightOverride);
+            if (!a->resolution.empty()) {
+                parseResolution(a->resolution, po.widthOverride, po.heightOverride);
+                auto [sw, sh] = sceneImageSize(a->scene);
+                if (std::string w = aspectWarning(sw, sh, po.widthOverride, po.heightOverride);
+                    !w.empty())
+                    fmt::print(stderr, "tessera: warning: {}\n", w);
+            }
             auto t0 = std::chrono::steady_clock::now();
             auto scene = loadScene(a->scene, po);
             double loadSec =
@@ -201,6 +197,11 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             if (auto dir = std::filesystem::path(out).parent_path(); !dir.empty())
                 std::filesystem::create_directories(dir);
             ConvergenceTracker track(*a, out, *scene);
+            // Ctrl-C: no new tile starts, and what the finished passes hold is written.
+            const std::atomic<bool>& stop = interruptFlag(
+                "finishing the tiles in flight, then writing what the finished passes hold "
+                "(Ctrl-C again quits at once)");
+            bool interrupted = false;
 
             Accumulator acc;
             double seconds = 0;
@@ -219,6 +220,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 ao.threads = a->threads;
                 ao.core = a->core == "scalar" ? RenderCore::Scalar : RenderCore::Wavefront;
                 ao.tileSize = a->tile;
+                ao.stop = &stop;
                 ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
                     track.record(round, sec, est);
                     fmt::print(stderr, "\rround {}: {:.1f} spp, estimated relMSE {:.4g}   ", round,
@@ -226,6 +228,8 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 };
                 AdaptiveRenderResult r = renderAdaptive(*scene, ao);
                 fmt::print(stderr, "\n");
+                // Every tile pass it merged is whole: all of them are kept.
+                interrupted = r.interrupted;
                 acc = r.estimator.accumulator();
                 adaptiveImage = r.estimator.resolve();
                 seconds = r.seconds;
@@ -233,7 +237,10 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 adaptiveNote = fmt::format(
                     "  target relMSE {:.4g}: {} after {} rounds of {} spp, {:.1f} spp on average "
                     "({} samples, {:.1f}% of a uniform {} spp)\n",
-                    a->targetError, r.reachedTarget ? "reached" : "NOT reached (sample cap)",
+                    a->targetError,
+                    r.reachedTarget ? "reached"
+                    : interrupted   ? "NOT reached (interrupted)"
+                                    : "NOT reached (sample cap)",
                     r.rounds, r.passSpp, track.last().spp, r.totalSamples,
                     100.0 * double(r.totalSamples) /
                         (double(r.maxSpp) * acc.width() * acc.height()),
@@ -246,15 +253,17 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 ro.threads = a->threads;
                 ro.core = a->core == "scalar" ? RenderCore::Scalar : RenderCore::Wavefront;
                 ro.tileSize = a->tile;
+                ro.stop = &stop;
                 const size_t nPasses =
                     makePasses(a->spp ? a->spp : scene->sampler()->sampleCount(), a->passSpp)
                         .size();
                 if (a->writeHalves && nPasses < 2)
-                    throwError("--write-halves needs at least 2 passes");
+                    throw UsageError("--write-halves needs at least 2 passes");
                 ErrorEstimator est(scene->camera()->width(), scene->camera()->height());
                 std::vector<double> prevSums(est.accumulator().sums().size(), 0.0);
                 std::vector<uint32_t> prevCounts(est.accumulator().counts().size(), 0u);
                 uint64_t prevInvalid = 0;
+                double passSeconds = 0;  // at the end of the last finished pass
                 ProgressBar bar("rendering");
                 ro.onProgress = [&](size_t done, size_t total) {
                     bar.update(double(done) / double(total));
@@ -264,6 +273,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                     prevSums = now.sums();
                     prevCounts = now.counts();
                     prevInvalid = now.invalidSamples();
+                    passSeconds = sec;
                     track.record(pass, sec, est);
                     if (a->writeHalves && pass + 1 == nPasses / 2) {
                         firstHalf = now;
@@ -275,7 +285,22 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 acc = std::move(r.accumulator);
                 seconds = r.seconds;
                 spp = r.spp;
-                if (a->writeHalves) {
+                interrupted = r.interrupted;
+                if (interrupted) {
+                    // The pass cut short is dropped: the image is the finished passes'.
+                    acc.sums() = prevSums;
+                    acc.counts() = prevCounts;
+                    acc.setInvalidSamples(prevInvalid);
+                    seconds = passSeconds;
+                    spp = prevCounts.empty() ? 0 : prevCounts[0];
+                    if (spp == 0) {
+                        std::string log = track.logPath();
+                        fmt::print(stderr, "tessera: no pass had finished: nothing written\n");
+                        if (!log.empty()) std::filesystem::remove(log);
+                        return int(kInterrupted);
+                    }
+                }
+                if (a->writeHalves && !interrupted) {
                     // The second half is what the later passes added: full sums minus the
                     // first half's, resolved.
                     Accumulator second = acc;
@@ -287,26 +312,36 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             }
 
             Image img = adaptiveImage ? *adaptiveImage : acc.resolve();
-            Metadata meta{{"tessera.integrator", scene->integrator()->pluginName()},
-                          {"tessera.spp", std::to_string(spp)},
-                          {"tessera.seed", std::to_string(a->seed)},
-                          {"tessera.renderSeconds", fmt::format("{:.3f}", seconds)},
-                          {"tessera.invalidSamples", std::to_string(acc.invalidSamples())},
-                          {"tessera.version", TESSERA_VERSION},
-                          {"tessera.scene", std::filesystem::path(a->scene).filename().string()}};
-            if (hasValue(track.last().estRelMSE))
-                meta["tessera.estRelMSE"] = fmt::format("{:.6g}", track.last().estRelMSE);
-            if (a->targetError > 0) {
-                meta["tessera.targetError"] = fmt::format("{:.6g}", a->targetError);
-                meta["tessera.meanSpp"] = fmt::format("{:.3f}", track.last().spp);
+            ExrAttributes meta{
+                {"tessera.integrator", scene->integrator()->pluginName()},
+                {"tessera.spp", int(spp)},
+                {"tessera.seed", std::to_string(a->seed)},
+                {"tessera.renderSeconds", seconds},
+                {"renderTimeSeconds", float(seconds)},
+                {"tessera.invalidSamples", double(acc.invalidSamples())},
+                {"tessera.version", std::string(TESSERA_VERSION)},
+                {"tessera.scene", std::filesystem::path(a->scene).filename().string()}};
+            Matrix44f worldToCamera, worldToNdc;
+            if (scene->camera()->headerMatrices(worldToCamera, worldToNdc)) {
+                meta["worldToCamera"] = worldToCamera;
+                meta["worldToNDC"] = worldToNdc;
             }
+            if (hasValue(track.last().estRelMSE)) meta["tessera.estRelMSE"] = track.last().estRelMSE;
+            if (a->targetError > 0) {
+                // Tiles differ in samples: tessera.spp is the cap, meanSpp what they got.
+                meta["tessera.targetError"] = a->targetError;
+                meta["tessera.meanSpp"] = track.last().spp;
+            } else {
+                meta["samplesPerPixel"] = int(spp);
+            }
+            if (interrupted) meta["tessera.interrupted"] = 1;
             writeExr(out, img, meta);
             std::string png = std::filesystem::path(out).replace_extension(".png").string();
             writePng(png, img);
             if (half0) {
-                Metadata m0 = meta, m1 = meta;
-                m0["tessera.spp"] = std::to_string(half0Spp);
-                m1["tessera.spp"] = std::to_string(spp - half0Spp);
+                ExrAttributes m0 = meta, m1 = meta;
+                m0["tessera.spp"] = m0["samplesPerPixel"] = int(half0Spp);
+                m1["tessera.spp"] = m1["samplesPerPixel"] = int(spp - half0Spp);
                 writeExr(referenceHalfPath(out, 0), *half0, m0);
                 writeExr(referenceHalfPath(out, 1), *half1, m1);
             }
@@ -320,6 +355,13 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 fmt::print("  halves ({} + {} spp): {}, {}; self-relMSE of {} {:.3g}\n", half0Spp,
                            spp - half0Spp, referenceHalfPath(out, 0), referenceHalfPath(out, 1),
                            out, referenceSelfRelMSE(out));
+            if (interrupted) {
+                fmt::print(stderr,
+                           "tessera: interrupted: {} holds what the finished passes rendered "
+                           "({:.1f} spp)\n",
+                           out, track.last().spp);
+                return int(kInterrupted);
+            }
             return int(kOk);
         };
     });

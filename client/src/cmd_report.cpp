@@ -290,6 +290,6 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
     });
 }
 
-TESSERA_COMMAND(60, addReportCommand);
+TESSERA_COMMAND(16, addReportCommand);
 
 }  // namespace tessera::cli

@@ -18,9 +18,10 @@ int status(const StatusArgs& a) {
     if (!a.job.empty()) {
         v1::JobInfo j = fc.getJob(a.job);
         if (a.json) {
-            std::printf("%s\n", toJson(j).dump(2).c_str());
+            std::printf("%s\n", farm::jobJson(j).dump(2).c_str());
             return kOk;
         }
+        const farm::JobProgress p = farm::jobProgress(j);
         fmt::print("job        {} ({})\n", j.job_id(), j.name());
         fmt::print("state      {}{}\n", farm::stateName(j.state()),
                    j.storage_error().empty() ? "" : " (stalled: the coordinator cannot write its state)");
@@ -29,7 +30,13 @@ int status(const StatusArgs& a) {
         fmt::print("units      {} tiles of {} px x {} passes = {}\n", j.tiles(), j.tile_size(),
                    j.passes(), j.units_total());
         fmt::print("progress   {} ({} leased)\n", progressText(j), j.units_leased());
-        fmt::print("time       {:.2f}s rendering\n", j.render_seconds());
+        std::string time = fmt::format("submitted {} ago", formatSeconds(std::max(
+                                                               0.0, farm::nowUnix() - j.submitted_unix())));
+        if (j.started_unix() > 0) time += fmt::format(", {:.2f}s rendering", j.render_seconds());
+        if (p.unitsPerSecond) time += fmt::format(", {:.2f} units/s", *p.unitsPerSecond);
+        if (p.etaSeconds && j.state() == v1::JOB_STATE_RUNNING)
+            time += fmt::format(", ETA {}", formatSeconds(*p.etaSeconds));
+        fmt::print("time       {}\n", time);
         fmt::print("samples    {} ({:.2f} spp mean, {}–{} per tile)\n", j.samples_total(),
                    double(j.samples_total()) / std::max(1.0, double(j.width()) * j.height()),
                    j.spp_reached(), std::max(j.spp_reached(), j.spp_max_reached()));
@@ -78,7 +85,8 @@ static void addStatusCommand(CLI::App& app, std::function<int()>& run) {
     CLI::App* c = app.add_subcommand("status", "Show a job, or a summary of the farm");
     c->add_option("job", a->job, "Job id");
     addCoordinatorOption(c, a->address);
-    c->add_flag("--json", a->json, "Machine-readable output");
+    c->add_flag("--json", a->json,
+                "Machine-readable: the job as GET /api/jobs/ID, or the farm's summary");
     c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return status(*a); }); }; });
 }
 

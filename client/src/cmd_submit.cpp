@@ -8,6 +8,8 @@
 #include <fstream>
 
 #include "farm_client.h"
+#include "interrupt.h"
+#include "resolution.h"
 #include "camera/camera.h"
 #include "filters/rfilter.h"
 #include "scene/parser.h"
@@ -22,11 +24,11 @@ namespace fs = std::filesystem;
 namespace {
 
 struct SubmitArgs {
-    std::string scene, address, output, integrator, name, cameraConvention = "nori";
+    std::string scene, address, output, integrator, name, resolution, cameraConvention = "nori";
     uint64_t spp = 0, passSpp = 0, seed = 0, maxSpp = 0;
     double targetError = 0;
     int tile = 32, priority = 0;
-    bool wait = false, noValidate = false;
+    bool wait = false, noValidate = false, json = false;
 };
 
 struct LocalFile {
@@ -43,6 +45,9 @@ struct SceneFacts {
     // The reconstruction filter, for the coordinator's check of every returned tile.
     bool filterKnown = false;
     v1::FilterFacts filter;
+    // For the result's EXR header; unknown without a parse here (--no-validate).
+    bool hasCamera = false;
+    std::array<float, 16> worldToCamera{}, worldToNdc{};
 };
 
 // The filter's border and the extremes of its separable 2-D weight eval(x)·eval(y).
@@ -113,9 +118,12 @@ int submit(const SubmitArgs& a) {
     const fs::path scenePath(a.scene);
     const fs::path sceneDir = scenePath.parent_path().empty() ? fs::path(".") : scenePath.parent_path();
     SceneFacts facts;
+    int resW = 0, resH = 0;
+    if (!a.resolution.empty()) parseResolution(a.resolution, resW, resH);
     try {
         if (a.noValidate) {
             facts = readFactsFromXml(a.scene);
+            if (resW > 0) facts.width = resW, facts.height = resH;
         } else {
             // Parsing here catches a broken scene (a missing mesh, a typo) before anything is
             // uploaded, with the file:line:col of the problem.
@@ -123,6 +131,8 @@ int submit(const SubmitArgs& a) {
             po.integratorOverride = a.integrator;
             po.cameraConvention = *parseCameraConvention(a.cameraConvention);
             po.sampleCountOverride = uint32_t(a.spp);
+            po.widthOverride = resW;
+            po.heightOverride = resH;
             auto scene = loadScene(a.scene, po);
             facts.width = scene->camera()->width();
             facts.height = scene->camera()->height();
@@ -130,9 +140,15 @@ int submit(const SubmitArgs& a) {
             facts.integrator = scene->integrator()->pluginName();
             facts.filterKnown = true;
             facts.filter = filterFacts(*scene->camera()->filter());
+            facts.hasCamera = scene->camera()->headerMatrices(facts.worldToCamera, facts.worldToNdc);
         }
     } catch (const Error& e) {
         throw FarmError(kUsage, fmt::format("the scene cannot be submitted: {}", e.what()));
+    }
+    if (resW > 0) {
+        auto [sw, sh] = sceneImageSize(a.scene);
+        if (std::string w = aspectWarning(sw, sh, resW, resH); !w.empty())
+            std::fprintf(stderr, "tessera: warning: %s\n", w.c_str());
     }
     if (!a.integrator.empty()) facts.integrator = a.integrator;
     uint64_t spp = a.spp ? a.spp : facts.spp;
@@ -199,16 +215,31 @@ int submit(const SubmitArgs& a) {
     s->set_priority(a.priority);
     s->set_target_error(a.targetError);
     if (facts.filterKnown) *s->mutable_filter() = facts.filter;
+    if (facts.hasCamera)
+        for (size_t i = 0; i < 16; ++i) {
+            s->add_world_to_camera(facts.worldToCamera[i]);
+            s->add_world_to_ndc(facts.worldToNdc[i]);
+        }
     v1::SubmitJobReply rep;
     {
         auto ctx = FarmClient::context(30);
         fc.check(fc.stub().SubmitJob(ctx.get(), sr, &rep), "SubmitJob");
     }
-    std::printf("%s\n", rep.job_id().c_str());
+    const std::string& id = rep.job_id();
+    if (a.json && !a.wait)
+        std::printf("%s\n", farm::jobJson(fc.getJob(id)).dump(2).c_str());
+    else if (!a.json)
+        std::printf("%s\n", id.c_str());
     std::fflush(stdout);
     if (!a.wait) return kOk;
 
-    v1::JobInfo fin = watchWithProgress(fc, rep.job_id());
+    // The job belongs to the farm now: leaving the wait leaves it running.
+    onInterrupt(fmt::format("job {} goes on without this command: `tessera watch {}` follows "
+                            "it, `tessera fetch {} -o OUT.exr` gets the image once it is done, "
+                            "`tessera cancel {}` stops it",
+                            id, id, id, id));
+    v1::JobInfo fin = watchWithProgress(fc, id);
+    if (a.json) std::printf("%s\n", farm::jobJson(fin).dump(2).c_str());
     int code = exitForJob(fin);
     if (code != kOk) return code;
     std::string out = a.output;
@@ -232,12 +263,21 @@ int submit(const SubmitArgs& a) {
 
 static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<SubmitArgs>();
-    CLI::App* c = app.add_subcommand("submit", "Submit a scene to a farm; prints the job id");
+    CLI::App* c = app.add_subcommand(
+        "submit", "Send a scene to a farm (only the files the coordinator lacks are uploaded); "
+                  "prints the job id");
     c->add_option("scene", a->scene, "Scene XML file (Nori format)")->required()->check(CLI::ExistingFile);
     addCoordinatorOption(c, a->address);
-    c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)");
+    c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)")
+        ->check(positive());
+    c->add_option("--resolution", a->resolution,
+                  "Replace the camera's image size, WxH (e.g. 160x120)")
+        ->check(checkResolution);
     c->add_option("--tile", a->tile, "Tile size in pixels")->check(CLI::Range(1, 65536));
-    c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)");
+    c->add_option("--pass-spp", a->passSpp,
+                  "Samples per pass (default: the coordinator sizes passes to its "
+                  "--unit-seconds)")
+        ->check(positive());
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
     addCameraConventionOption(c, a->cameraConvention);
@@ -250,7 +290,11 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
                   "scene's sampleCount)")
         ->check(positive());
     c->add_option("--name", a->name, "Job name (default: the scene's file name)");
-    c->add_flag("--wait", a->wait, "Wait with a progress bar and write the result");
+    c->add_flag("--wait", a->wait,
+                "Wait with a progress bar and write the result (Ctrl-C leaves the job running)");
+    c->add_flag("--json", a->json,
+                "Print the job as JSON (as GET /api/jobs/ID) instead of its id; with --wait, "
+                "the finished job");
     c->add_option("-o,--output", a->output, "With --wait: output EXR (default: <scene>.exr; a PNG is written beside it)");
     c->add_flag("--no-validate", a->noValidate,
                 "Do not parse the scene here (e.g. when the workers have plugins this client "

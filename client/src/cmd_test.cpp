@@ -48,6 +48,6 @@ static void addTestCommand(CLI::App& app, std::function<int()>& run) {
     });
 }
 
-TESSERA_COMMAND(30, addTestCommand);
+TESSERA_COMMAND(12, addTestCommand);
 
 }  // namespace tessera::cli

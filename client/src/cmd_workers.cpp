@@ -1,4 +1,4 @@
-// `tessera workers`: the workers that registered with the coordinator.
+// `tessera workers`: the workers that registered with the coordinator, what they do now.
 #include <fmt/format.h>
 
 #include "farm_client.h"
@@ -16,27 +16,37 @@ int workersCmd(const WorkersArgs& a) {
     v1::ListWorkersReply rep;
     auto ctx = FarmClient::context(10);
     fc.check(fc.stub().ListWorkers(ctx.get(), {}, &rep), "ListWorkers");
+    const double now = farm::nowUnix();
     if (a.json) {
         nlohmann::json arr = nlohmann::json::array();
-        for (auto& w : rep.workers()) arr.push_back(toJson(w));
-        std::printf("%s\n", arr.dump(2).c_str());
+        for (auto& w : rep.workers()) arr.push_back(farm::workerJson(w, now));
+        std::printf("%s\n", nlohmann::json{{"workers", arr}}.dump(2).c_str());
         return kOk;
     }
-    fmt::print("{:<16} {:<24} {:<8} {:>7} {:>6} {:>6} {:>6}\n", "WORKER", "NAME", "STATUS",
-               "THREADS", "LEASES", "DONE", "FAILED");
-    for (auto& w : rep.workers())
-        fmt::print("{:<16} {:<24} {:<8} {:>7} {:>6} {:>6} {:>6}\n", w.worker_id(), w.name(),
-                   w.online() ? "online" : "offline", w.threads(), w.leases(), w.units_done(),
-                   w.units_failed());
+    fmt::print("{:<16} {:<20} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", "WORKER", "NAME",
+               "STATE", "THREADS", "DONE", "FAILED", "SEEN", "JOB", "BLOCKLISTED");
+    for (auto& w : rep.workers()) {
+        std::string jobs = w.job_ids_size() ? fmt::format("{}", fmt::join(w.job_ids(), ","))
+                                            : std::string("-");
+        std::string blocked = w.blocklisted_job_ids_size()
+                                  ? fmt::format("{}", fmt::join(w.blocklisted_job_ids(), ","))
+                                  : std::string("-");
+        fmt::print("{:<16} {:<20} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", w.worker_id(),
+                   w.name(), farm::workerStateName(w), w.threads(), w.units_done(),
+                   w.units_failed(), formatSeconds(std::max(0.0, now - w.last_seen_unix())),
+                   jobs, blocked);
+    }
     return kOk;
 }
 }  // namespace
 
 static void addWorkersCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<WorkersArgs>();
-    CLI::App* c = app.add_subcommand("workers", "List the farm's workers");
+    CLI::App* c = app.add_subcommand(
+        "workers", "List the farm's workers: state (idle, busy, draining, drained, disabled, "
+                   "offline, stopped), the job each works on, blocklists");
     addCoordinatorOption(c, a->address);
-    c->add_flag("--json", a->json, "Machine-readable output");
+    c->add_flag("--json", a->json, "Machine-readable: {\"workers\": [...]}, as GET /api/workers");
     c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return workersCmd(*a); }); }; });
 }
 

@@ -7,13 +7,27 @@
 #include <CLI/CLI.hpp>
 
 #include <functional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 namespace tessera::cli {
 
-// Exit codes shared by every subcommand.
-enum Exit { kOk = 0, kFailed = 1, kUsage = 2, kUnreachable = 3 };
+// Exit codes shared by every subcommand (README, "The farm").
+enum Exit {
+    kOk = 0,
+    kFailed = 1,       // the job failed or was cancelled; any other failure
+    kUsage = 2,        // bad arguments, a bad scene, a request the coordinator refused
+    kUnreachable = 3,  // no coordinator at the address
+    kNotFound = 4,     // no such job or worker
+    kInterrupted = 130,  // Ctrl-C (128 + SIGINT, as shells report it)
+};
+
+// A bad argument or combination of them: exit code kUsage.
+class UsageError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
 
 // `--camera-convention nori|nori2015`, shared by `render` and `submit`.
 inline void addCameraConventionOption(CLI::App* c, std::string& value) {

@@ -11,6 +11,7 @@
 
 #include "progress.h"
 #include "tessera/error.h"
+#include "tessera/farm/json.h"
 #include "tessera/farm/security_cli.h"
 
 namespace tessera::cli {
@@ -53,6 +54,8 @@ void FarmClient::check(const grpc::Status& s, const std::string& what) const {
                                                  address_, what, s.error_message()));
         case grpc::StatusCode::INVALID_ARGUMENT:
             throw FarmError(kUsage, fmt::format("{}: {}", what, s.error_message()));
+        case grpc::StatusCode::NOT_FOUND:
+            throw FarmError(kNotFound, s.error_message());
         default:
             throw FarmError(kFailed, fmt::format("{}: {}", what, s.error_message()));
     }
@@ -96,10 +99,21 @@ v1::JobInfo FarmClient::watch(
         while (reader->Read(&ev)) {
             failures = 0;
             last = ev.sequence();
+            if (ev.kind() == v1::EVENT_KIND_STATE && ev.state() != info.state()) {
+                // Started, or ended: the record has the start time and final counters.
+                v1::JobInfo fresh = getJob(id);
+                fresh.set_state(ev.state());
+                info = fresh;
+            }
             info.set_state(ev.state());
             info.set_units_done(ev.units_done());
             info.set_units_total(ev.units_total());
             info.set_spp_reached(ev.spp_reached());
+            info.set_error_estimate(ev.error_estimate());
+            // Time since the job started, on the coordinator's clock (the event's time): a
+            // watcher that joins mid-job sees the job's own rate, not its own.
+            if (info.started_unix() > 0 && !farm::isTerminal(ev.state()))
+                info.set_render_seconds(std::max(0.0, ev.time_unix() - info.started_unix()));
             onEvent(ev, info);
         }
         grpc::Status s = reader->Finish();
@@ -167,75 +181,47 @@ int runFarmCommand(const std::function<int()>& f) {
     }
 }
 
-nlohmann::json toJson(const v1::JobInfo& j) {
-    return {{"job_id", j.job_id()},
-            {"name", j.name()},
-            {"state", farm::stateName(j.state())},
-            {"priority", j.priority()},
-            {"width", j.width()},
-            {"height", j.height()},
-            {"spp", j.spp()},
-            {"seed", j.seed()},
-            {"tile_size", j.tile_size()},
-            {"tiles", j.tiles()},
-            {"passes", j.passes()},
-            {"units_total", j.units_total()},
-            {"units_done", j.units_done()},
-            {"units_leased", j.units_leased()},
-            {"passes_done", j.passes_done()},
-            {"spp_reached", j.spp_reached()},
-            {"error", j.error()},
-            {"duplicates_dropped", j.duplicates_dropped()},
-            {"failed_attempts", j.failed_attempts()},
-            {"invalid_samples", j.invalid_samples()},
-            {"error_estimate", j.error_estimate()},
-            {"target_error", j.target_error()},
-            {"samples_total", j.samples_total()},
-            {"spp_max_reached", j.spp_max_reached()},
-            {"submitted_unix", j.submitted_unix()},
-            {"started_unix", j.started_unix()},
-            {"finished_unix", j.finished_unix()},
-            {"render_seconds", j.render_seconds()},
-            {"integrator", j.integrator_name()},
-            {"storage_error", j.storage_error()}};
-}
-
-nlohmann::json toJson(const v1::WorkerInfo& w) {
-    return {{"worker_id", w.worker_id()},   {"name", w.name()},
-            {"threads", w.threads()},       {"memory_bytes", w.memory_bytes()},
-            {"version", w.version()},       {"online", w.online()},
-            {"leases", w.leases()},         {"units_done", w.units_done()},
-            {"units_failed", w.units_failed()}, {"last_seen_unix", w.last_seen_unix()}};
-}
-
 std::string progressText(const v1::JobInfo& j) {
-    double f = j.units_total() ? double(j.units_done()) / j.units_total() : 0;
-    return fmt::format("{:.0f}% {}/{} passes {}/{} units {} spp", f * 100, j.passes_done(),
-                       j.passes(), j.units_done(), j.units_total(), j.spp_reached());
+    const farm::JobProgress p = farm::jobProgress(j);
+    // A target-error job's units are its spp cap: it ends when the error is reached, mostly
+    // long before, so its percentage follows the error.
+    std::string units = p.byError ? fmt::format("{} units (at most {})", j.units_done(),
+                                                j.units_total())
+                                  : fmt::format("{}/{} units", j.units_done(), j.units_total());
+    std::string spp = p.byError && j.spp_max_reached() > j.spp_reached()
+                          ? fmt::format("{}-{} spp", j.spp_reached(), j.spp_max_reached())
+                          : fmt::format("{} spp", j.spp_reached());
+    return fmt::format("{:.0f}% {}/{} passes {} {}", p.fraction * 100, j.passes_done(),
+                       j.passes(), units, spp);
+}
+
+std::string formatSeconds(double s) {
+    if (!(s >= 0)) return "-";
+    if (s < 60) return fmt::format("{:.1f}s", s);
+    if (s < 3600) return fmt::format("{}m{:02}s", int(s / 60), int(s) % 60);
+    if (s < 86400) return fmt::format("{}h{:02}m", int(s / 3600), int(s / 60) % 60);
+    return fmt::format("{}d{:02}h", int(s / 86400), int(s / 3600) % 24);
 }
 
 v1::JobInfo watchWithProgress(FarmClient& fc, const std::string& id) {
-    v1::JobInfo base = fc.getJob(id);
     ProgressBar bar(id);
     const bool tty = isatty(fileno(stderr)) != 0;
-    const uint32_t tiles = std::max(1u, base.tiles());
-    auto t0 = std::chrono::steady_clock::now();
-    uint32_t doneAtStart = base.units_done();
-    uint64_t lastSpp = base.spp_reached();
+    uint64_t lastSpp = UINT64_MAX;
     v1::JobInfo fin = fc.watch(id, [&](const v1::WatchJobReply& e, const v1::JobInfo& j) {
-        double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        double rate = secs > 0 ? (j.units_done() - doneAtStart) / secs : 0;
-        uint32_t passes = j.units_done() / tiles;
-        std::string extra = fmt::format("pass {}/{} units {}/{} {} spp {:.1f} units/s", passes,
-                                        base.passes(), j.units_done(), j.units_total(),
-                                        j.spp_reached(), rate);
+        const farm::JobProgress p = farm::jobProgress(j);
+        std::string extra =
+            fmt::format("{}/{} units {} spp", j.units_done(), j.units_total(), j.spp_reached());
+        if (p.unitsPerSecond) extra += fmt::format(" {:.1f} units/s", *p.unitsPerSecond);
         if (e.error_estimate() >= 0) extra += fmt::format(" err~{:.3g}", e.error_estimate());
         if (tty) {
-            bar.update(j.units_total() ? double(j.units_done()) / j.units_total() : 0, extra);
+            bar.update(p.fraction, extra, j.render_seconds(), p.etaSeconds);
         } else if (e.kind() == v1::EVENT_KIND_STATE ||
                    (e.kind() == v1::EVENT_KIND_UNIT_DONE && j.spp_reached() != lastSpp)) {
-            std::fprintf(stderr, "%s: %s %s\n", id.c_str(), farm::stateName(e.state()).c_str(),
-                         extra.c_str());
+            std::string eta = p.etaSeconds && !farm::isTerminal(e.state())
+                                  ? " ETA " + formatSeconds(*p.etaSeconds)
+                                  : std::string();
+            std::fprintf(stderr, "%s: %s %s%s\n", id.c_str(), farm::stateName(e.state()).c_str(),
+                         extra.c_str(), eta.c_str());
         }
         lastSpp = j.spp_reached();
     });

@@ -12,6 +12,7 @@
 
 #include "commands.h"
 #include "tessera/farm/common.h"
+#include "tessera/farm/json.h"
 #include "tessera/farm/security_cli.h"
 #include "tessera/v1/client.grpc.pb.h"
 
@@ -62,12 +63,12 @@ farm::SecurityFlags& securityFlags();
 // Runs a farm command, turning FarmError into its exit code and message.
 int runFarmCommand(const std::function<int()>& f);
 
-nlohmann::json toJson(const v1::JobInfo& j);
-nlohmann::json toJson(const v1::WorkerInfo& w);
-// "42% 3/8 passes 120/320 units 24 spp"
+// "42% 3/8 passes 120/320 units 24 spp" (the percentage from farm::jobProgress).
 std::string progressText(const v1::JobInfo& j);
-// Watches with a progress bar (a line per pass when stderr is not a terminal); returns the
-// final job info.
+// "4.2s", "3m07s", "2h05m", "1d03h"; "-" for a negative value.
+std::string formatSeconds(double s);
+// Watches with a progress bar (a line per pass when stderr is not a terminal), rate and
+// ETA from the job's start; returns the final job info.
 v1::JobInfo watchWithProgress(FarmClient& fc, const std::string& id);
 // Exit code for a job that ended in `j`'s state, after printing why when it did not succeed.
 int exitForJob(const v1::JobInfo& j);

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <chrono>
+#include <optional>
 #include <string>
 
 namespace tessera::cli {
@@ -9,7 +10,10 @@ namespace tessera::cli {
 class ProgressBar {
 public:
     explicit ProgressBar(std::string label);
-    void update(double fraction, const std::string& extra = "");
+    // Without `elapsed`, the time since construction and an ETA extrapolated from it;
+    // with it (a farm job's own time), `eta` as given ("-" when unknown).
+    void update(double fraction, const std::string& extra = "",
+                std::optional<double> elapsed = {}, std::optional<double> eta = {});
     void finish();
 
 private:

@@ -5,10 +5,16 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfDoubleAttribute.h>
+#include <ImfFloatAttribute.h>
+#include <ImfIntAttribute.h>
+#include <ImfMatrixAttribute.h>
 #include <ImfStringAttribute.h>
+#include <fmt/format.h>
 #include <png.h>
 
 #include <cmath>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 
@@ -16,12 +22,56 @@
 
 namespace tessera {
 
-void writeExr(const std::string& path, const Image& img, const Metadata& meta) {
+namespace {
+
+void insertAttribute(Imf::Header& h, const std::string& name, const ExrValue& v) {
+    std::visit(
+        [&](const auto& x) {
+            using T = std::decay_t<decltype(x)>;
+            if constexpr (std::is_same_v<T, std::string>) {
+                h.insert(name, Imf::StringAttribute(x));
+            } else if constexpr (std::is_same_v<T, int>) {
+                h.insert(name, Imf::IntAttribute(x));
+            } else if constexpr (std::is_same_v<T, float>) {
+                h.insert(name, Imf::FloatAttribute(x));
+            } else if constexpr (std::is_same_v<T, double>) {
+                h.insert(name, Imf::DoubleAttribute(x));
+            } else {
+                float m[4][4];
+                for (int i = 0; i < 16; ++i) m[i / 4][i % 4] = x[size_t(i)];
+                h.insert(name, Imf::M44fAttribute(Imath::M44f(m)));
+            }
+        },
+        v);
+}
+
+std::string utcNow() {
+    std::time_t t = std::time(nullptr);
+    std::tm tm{};
+    gmtime_r(&t, &tm);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y:%m:%d %H:%M:%S", &tm);
+    return buf;
+}
+
+// The shortest text that reads back as the same number; integers without a fraction.
+std::string numberText(double v) {
+    if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 9007199254740992.0)
+        return fmt::format("{:.0f}", v);
+    return fmt::format("{}", v);
+}
+
+}  // namespace
+
+void writeExr(const std::string& path, const Image& img, const ExrAttributes& attrs) {
     try {
         Imf::Header h(img.width, img.height);
         h.compression() = Imf::ZIP_COMPRESSION;
         for (const char* c : {"R", "G", "B"}) h.channels().insert(c, Imf::Channel(Imf::FLOAT));
-        for (auto& [k, v] : meta) h.insert(k, Imf::StringAttribute(v));
+        if (!attrs.count("Software"))
+            h.insert("Software", Imf::StringAttribute(std::string("tessera ") + TESSERA_VERSION));
+        if (!attrs.count("DateTime")) h.insert("DateTime", Imf::StringAttribute(utcNow()));
+        for (auto& [k, v] : attrs) insertAttribute(h, k, v);
         Imf::FrameBuffer fb;
         const size_t xs = 3 * sizeof(float), ys = xs * size_t(img.width);
         char* base = reinterpret_cast<char*>(const_cast<float*>(img.rgb.data()));
@@ -56,9 +106,24 @@ Image readExr(const std::string& path, Metadata* meta) {
         in.setFrameBuffer(fb);
         in.readPixels(dw.min.y, dw.max.y);
         if (meta)
-            for (auto it = h.begin(); it != h.end(); ++it)
-                if (auto* s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
+            for (auto it = h.begin(); it != h.end(); ++it) {
+                const Imf::Attribute& a = it.attribute();
+                if (auto* s = dynamic_cast<const Imf::StringAttribute*>(&a)) {
                     (*meta)[it.name()] = s->value();
+                } else if (auto* i = dynamic_cast<const Imf::IntAttribute*>(&a)) {
+                    (*meta)[it.name()] = std::to_string(i->value());
+                } else if (auto* f = dynamic_cast<const Imf::FloatAttribute*>(&a)) {
+                    (*meta)[it.name()] = fmt::format("{}", f->value());
+                } else if (auto* d = dynamic_cast<const Imf::DoubleAttribute*>(&a)) {
+                    (*meta)[it.name()] = numberText(d->value());
+                } else if (auto* m = dynamic_cast<const Imf::M44fAttribute*>(&a)) {
+                    std::string t;
+                    for (int r = 0; r < 4; ++r)
+                        for (int c = 0; c < 4; ++c)
+                            t += fmt::format("{}{}", t.empty() ? "" : " ", m->value()[r][c]);
+                    (*meta)[it.name()] = t;
+                }
+            }
         return img;
     } catch (const std::exception& e) {
         throwError("cannot read {}: {}", path, e.what());

@@ -301,8 +301,11 @@ void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& messa
 
 void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
     if (s == v1::JOB_STATE_RUNNING) {
-        j.rec.startedUnix = farm::nowUnix();
-        j.startedSteady = Clock::now();
+        // A retried job goes on from the render time it had, so that rates and ETAs count
+        // the units it kept.
+        j.rec.startedUnix = farm::nowUnix() - j.renderSeconds;
+        j.startedSteady = Clock::now() - std::chrono::duration_cast<Clock::duration>(
+                                             std::chrono::duration<double>(j.renderSeconds));
     }
     if (farm::isTerminal(s)) {
         j.rec.finishedUnix = farm::nowUnix();
@@ -340,9 +343,7 @@ void Coordinator::keepPartial(Job& j) {
     Partial p;
     p.jobId = j.rec.id;
     p.adaptive = j.adaptive;
-    p.meta = metadata(j);
-    p.meta["tessera.partial"] = "1";
-    p.meta["tessera.unitsDone"] = std::to_string(j.done);
+    p.meta = metadata(j, /*partial=*/true);
     p.estimator = std::move(j.estimator);
     partials_.push_back(std::move(p));
     j.partialPending = true;
@@ -477,22 +478,9 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
         }
         if (stopping_) return Status(StatusCode::UNAVAILABLE, "the coordinator is stopping");
         if (eventCv_.wait_until(lk, until) == std::cv_status::timeout) return Status::OK;
+        j = findJob(id);  // it may have been deleted meanwhile
+        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("job '{}' was deleted", id));
     }
-}
-
-Metadata Coordinator::metadata(const Job& j) const {
-    const auto& s = j.rec.spec;
-    Metadata m{{"tessera.integrator", s.integrator_name()},
-            {"tessera.spp", std::to_string(s.spp())},
-            {"tessera.seed", std::to_string(s.seed())},
-            {"tessera.renderSeconds", fmt::format("{:.3f}", j.renderSeconds)},
-            {"tessera.invalidSamples", std::to_string(acc(j).invalidSamples())},
-            {"tessera.version", TESSERA_VERSION},
-            {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
-            {"tessera.job", j.rec.id}};
-    if (j.errorEstimate >= 0) m["tessera.estRelMSE"] = fmt::format("{:.6g}", j.errorEstimate);
-    if (j.adaptive) m["tessera.targetError"] = fmt::format("{:.6g}", s.target_error());
-    return m;
 }
 
 Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat format,
@@ -500,7 +488,7 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
     // One image resolved at a time (its bytes are counted once in the memory bound).
     std::lock_guard<std::mutex> one(resolveMu_);
     Image img;
-    Metadata meta;
+    ExrAttributes meta;
     std::string file;
     {
         std::unique_lock<std::mutex> g(mu_);
@@ -521,9 +509,7 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
             file = *final && format == v1::RESULT_FORMAT_PNG ? j->rec.resultPng : j->rec.resultExr;
         } else {
             img = hasBuffer(*j) ? image(*j) : Image(j->rec.spec.width(), j->rec.spec.height());
-            meta = metadata(*j);
-            meta["tessera.partial"] = "1";
-            meta["tessera.unitsDone"] = std::to_string(j->done);
+            meta = metadata(*j, /*partial=*/true);
         }
     }
     try {
@@ -548,24 +534,8 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
 
 std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
     std::lock_guard<std::mutex> g(mu_);
-    std::map<std::string, uint32_t> leases;
-    for (auto& [id, l] : leases_) ++leases[l.workerId];
     std::vector<v1::WorkerInfo> out;
-    auto offline = std::max(opts_.leaseTtl * 3, std::chrono::milliseconds(10000));
-    for (auto& [id, w] : workers_) {
-        v1::WorkerInfo i;
-        i.set_worker_id(id);
-        i.set_name(w.rec.name);
-        i.set_threads(w.rec.threads);
-        i.set_memory_bytes(w.rec.memoryBytes);
-        i.set_version(w.rec.version);
-        i.set_online(Clock::now() - w.lastSeen < offline);
-        i.set_leases(leases[id]);
-        i.set_units_done(w.done);
-        i.set_units_failed(w.failed);
-        i.set_last_seen_unix(w.lastSeenUnix);
-        out.push_back(std::move(i));
-    }
+    for (auto& [id, w] : workers_) fillWorker(id, w, &out.emplace_back());
     return out;
 }
 
@@ -601,6 +571,7 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
 }
 
 bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
+    if (!takesWork(workerId)) return false;
     Job* best = nullptr;
     for (auto& [id, jp] : jobs_) {
         Job& j = *jp;
@@ -739,6 +710,7 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
     ++unit.attempts;
     ++j.rec.failedAttempts;
     int wf = ++j.rec.workerFailures[workerId];
+    noteFailure(j, u, workerId, msg);
     try {
         store_->saveUnitAttempts(j.rec.id, u, unit.attempts);
     } catch (const std::exception& e) {
@@ -957,6 +929,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         return Status::OK;
     }
     noteUnitTime(j, unit, req.render_seconds());
+    noteMerged(j, unit, req.worker_id(), req.render_seconds());
     ++merges_;
     mergeSeconds_ += std::chrono::duration<double>(Clock::now() - mergeStart).count();
     spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
@@ -1028,7 +1001,7 @@ void Coordinator::finish(Job& j) {
     Image img = image(j);
     fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
     try {
-        writeExr(exr.string(), img, metadata(j));
+        writeExr(exr.string(), img, metadata(j, /*partial=*/false));
         writePng(png.string(), img);
         j.rec.resultExr = exr.string();
         j.rec.resultPng = png.string();
@@ -1372,7 +1345,7 @@ void Coordinator::resume(Job& j) {
 bool Coordinator::isOnline(const Worker& w) const {
     // The same rule as listWorkers.
     auto offline = std::max(opts_.leaseTtl * 3, std::chrono::milliseconds(10000));
-    return Clock::now() - w.lastSeen < offline;
+    return !w.stopped && Clock::now() - w.lastSeen < offline;
 }
 
 Status Coordinator::setPriority(const std::string& id, int priority, v1::JobInfo* out) {

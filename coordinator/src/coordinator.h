@@ -155,6 +155,24 @@ public:
     };
     Metrics metrics();
 
+    // ---- Job and worker control (operations.cpp) ----
+    // A failed or cancelled job back to queued; refused for others (FAILED_PRECONDITION).
+    grpc::Status retry(const std::string& id, v1::JobInfo* out);
+    // Cancels the job if it is queued or running, then forgets it and removes its files;
+    // *before receives the state it had.
+    grpc::Status remove(const std::string& id, v1::JobState* before);
+    grpc::Status units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out);
+    // `worker` is an id or a name; a mode is kept per name, so that a worker that registers
+    // again under the same name keeps it (for this coordinator run).
+    grpc::Status setWorkerMode(const std::string& worker, v1::WorkerMode mode,
+                               std::vector<v1::WorkerInfo>* out);
+    // Forgets the worker's failures on `jobId` (empty: on every job); *cleared receives the
+    // jobs that had blocklisted it.
+    grpc::Status clearBlocklist(const std::string& worker, const std::string& jobId,
+                                std::vector<std::string>* cleared);
+    // A stopping worker: shown as stopped at once, the units it still holds are requeued.
+    grpc::Status deregisterWorker(const std::string& workerId);
+
 private:
     // Merging: its journal record is being synced; the result is not acknowledged yet.
     enum class UnitState { Pending, Leased, Merging, Done };
@@ -162,6 +180,8 @@ private:
         UnitState state = UnitState::Pending;
         int attempts = 0;  // failed attempts
         double key = 0;    // order in `pending`: lower first, then by unit index
+        uint16_t by = 0;   // who rendered it: Job::unitWorkers[by - 1]; 0: nobody yet
+        float seconds = 0; // render time the worker reported
     };
     struct Job {
         JobRecord rec;
@@ -202,6 +222,10 @@ private:
         // retried once it can be written again.
         bool finishPending = false;
         bool partialPending = false;  // its partial image is being written (keepPartial)
+        // For the unit list: the failed attempts of this run per unit, and the workers
+        // that rendered units (names, indexed by Unit::by).
+        std::map<uint32_t, std::vector<v1::UnitAttempt>> failures;
+        std::vector<std::string> unitWorkers;
     };
     struct LeaseOwner {
         std::string jobId, workerId;
@@ -216,6 +240,7 @@ private:
         Clock::time_point lastSeen;
         double lastSeenUnix = 0;
         uint32_t done = 0, failed = 0;
+        bool stopped = false;  // deregistered
     };
 
     Job* findJob(const std::string& id);
@@ -240,7 +265,8 @@ private:
     uint64_t memoryReserved() const;  // of every queued or running job
     const Accumulator& acc(const Job& j) const { return j.estimator.accumulator(); }
     bool assign(const std::string& workerId, v1::LeaseWorkReply* out);
-    Metadata metadata(const Job& j) const;
+    // The result's EXR header (exr_header.cpp); `partial`: what is merged so far.
+    ExrAttributes metadata(const Job& j, bool partial) const;
     void persist(Job& j);
     static void setupUnits(Job& j, uint64_t maxUnits);
     void mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
@@ -282,7 +308,7 @@ private:
     struct Partial {
         std::string jobId;
         bool adaptive = false;
-        Metadata meta;
+        ExrAttributes meta;
         ErrorEstimator estimator;
     };
     std::vector<Partial> partials_;
@@ -303,6 +329,15 @@ private:
     std::map<std::string, UnitRate> unitRates_;
     static std::string rateKey(const v1::JobSpec& s);
     void noteUnitTime(const Job& j, uint32_t unit, double seconds);
+    // operations.cpp: what the unit list shows, the modes by worker name.
+    void noteMerged(Job& j, uint32_t unit, const std::string& workerId, double seconds);
+    void noteFailure(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
+    bool takesWork(const std::string& workerId) const;
+    // Ends the worker's leases, their units back in the queue; returns how many.
+    uint32_t requeueLeasesOf(const std::string& workerId, const char* reason);
+    std::vector<std::string> matchWorkers(const std::string& idOrName) const;
+    void fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* out) const;
+    std::map<std::string, v1::WorkerMode> modes_;  // by worker name
 };
 
 }  // namespace tessera::coord

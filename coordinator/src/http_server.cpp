@@ -13,8 +13,10 @@
 #include <thread>
 
 #include "tessera/error.h"
-#include "tessera/farm/metrics_server.h"
 #include "tessera/farm/common.h"
+#include "tessera/farm/json.h"
+#include "tessera/farm/metrics_server.h"
+#include "http_util.h"
 #include "web_assets.h"
 
 namespace tessera::coord {
@@ -25,97 +27,12 @@ using grpc::StatusCode;
 
 namespace {
 
-int httpCode(StatusCode c) {
-    switch (c) {
-        case StatusCode::OK: return 200;
-        case StatusCode::INVALID_ARGUMENT: return 400;
-        case StatusCode::UNAUTHENTICATED: return 401;
-        case StatusCode::PERMISSION_DENIED: return 403;
-        case StatusCode::NOT_FOUND: return 404;
-        case StatusCode::FAILED_PRECONDITION: return 409;
-        case StatusCode::UNAVAILABLE: return 503;
-        default: return 500;
-    }
-}
-
-void sendJson(httplib::Response& res, const json& body, int code = 200) {
-    res.status = code;
-    res.set_header("Cache-Control", "no-store");
-    res.set_content(body.dump(), "application/json");
-}
-
-void sendError(httplib::Response& res, const Status& s) {
-    sendJson(res, json{{"error", s.error_message()}}, httpCode(s.error_code()));
-}
-
 // JSON has no NaN or infinity: those become null, and so does "not known yet" (-1).
 json number(double v) {
     return std::isfinite(v) && v >= 0 ? json(v) : json(nullptr);
 }
 
-json jobJson(const v1::JobInfo& j) {
-    const bool running = j.state() == v1::JOB_STATE_RUNNING;
-    const double secs = j.render_seconds();
-    const double errorEstimate = j.error_estimate();
-    // Rates over the whole run so far: passes take similar time, so this is a fair ETA
-    // without keeping a history per job.
-    const double unitRate = secs > 0 ? j.units_done() / secs : -1;
-    const double sppRate = secs > 0 ? double(j.spp_reached()) / secs : -1;
-    double progress = j.units_total() ? double(j.units_done()) / j.units_total() : 0.0;
-    double eta = -1;
-    if (running && unitRate > 0) eta = (j.units_total() - j.units_done()) / unitRate;
-    if (j.target_error() > 0) {
-        // A target-error job ends at its target, usually long before its units run out
-        // (those are the spp cap). The error falls as 1/t, so t·(error/target) is its whole
-        // run: progress and ETA from that, capped by the units left.
-        eta = -1;
-        if (errorEstimate > 0) {
-            progress = std::max(progress, std::min(1.0, j.target_error() / errorEstimate));
-            if (running && secs > 0)
-                eta = std::max(0.0, secs * (errorEstimate / j.target_error() - 1.0));
-        }
-    }
-    if (j.state() == v1::JOB_STATE_DONE) {
-        eta = 0;
-        progress = 1;
-    }
-    return json{
-        {"id", j.job_id()},
-        {"name", j.name()},
-        {"state", farm::stateName(j.state())},
-        {"priority", j.priority()},
-        {"width", j.width()},
-        {"height", j.height()},
-        {"spp", j.spp()},
-        {"spp_reached", j.spp_reached()},
-        {"seed", j.seed()},
-        {"tile_size", j.tile_size()},
-        {"tiles", j.tiles()},
-        {"passes", j.passes()},
-        {"passes_done", j.passes_done()},
-        {"units_total", j.units_total()},
-        {"units_done", j.units_done()},
-        {"units_leased", j.units_leased()},
-        {"progress", progress},
-        {"units_per_second", number(unitRate)},
-        {"spp_per_second", number(sppRate)},
-        {"eta_seconds", number(eta)},
-        {"error_estimate", number(errorEstimate)},
-        {"target_error", number(j.target_error() > 0 ? j.target_error() : -1)},
-        {"samples_total", j.samples_total()},
-        {"spp_max_reached", j.spp_max_reached()},
-        {"invalid_samples", j.invalid_samples()},
-        {"duplicates_dropped", j.duplicates_dropped()},
-        {"failed_attempts", j.failed_attempts()},
-        {"error", j.error()},
-        {"integrator", j.integrator_name()},
-        {"submitted_unix", j.submitted_unix()},
-        {"started_unix", j.started_unix()},
-        {"finished_unix", j.finished_unix()},
-        {"render_seconds", secs},
-        {"storage_error", j.storage_error()},
-    };
-}
+using farm::jobJson;
 
 std::string lower(std::string s) {
     for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -394,29 +311,14 @@ struct HttpServer::Impl {
 
         svr.Get("/api/workers", [this](Req req, Res res) {
             if (!allowed(req, res, HttpAccess::Read)) return;
-            auto blocked = coord.blocklists();
             const double now = farm::nowUnix();
             json arr = json::array();
-            for (const auto& w : coord.listWorkers()) {
-                const char* state = !w.online() ? "offline" : w.leases() > 0 ? "busy" : "idle";
-                json b = json::array();
-                if (auto it = blocked.find(w.worker_id()); it != blocked.end())
-                    for (const auto& id : it->second) b.push_back(id);
-                arr.push_back(json{{"id", w.worker_id()},
-                                   {"name", w.name()},
-                                   {"state", state},
-                                   {"threads", w.threads()},
-                                   {"memory_bytes", w.memory_bytes()},
-                                   {"version", w.version()},
-                                   {"leases", w.leases()},
-                                   {"units_done", w.units_done()},
-                                   {"units_failed", w.units_failed()},
-                                   {"last_heartbeat_unix", w.last_seen_unix()},
-                                   {"seconds_since_heartbeat",
-                                    std::max(0.0, now - w.last_seen_unix())},
-                                   {"blocklisted_jobs", b}});
-            }
+            for (const auto& w : coord.listWorkers()) arr.push_back(farm::workerJson(w, now));
             sendJson(res, json{{"workers", arr}});
+        });
+
+        addOperationRoutes(svr, coord, [this](Req req, Res res, HttpAccess access) {
+            return allowed(req, res, access);
         });
 
         // Unknown routes under /api/ answer JSON too, so the page can show the message.

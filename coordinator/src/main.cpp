@@ -13,6 +13,7 @@
 #include "coordinator.h"
 #include "http_server.h"
 #include "sqlite_store.h"
+#include "state_lock.h"
 #include "tessera/farm/metrics_server.h"
 #include "tessera/error.h"
 #include "services.h"
@@ -53,6 +54,8 @@ tessera::coord::Authenticator makeAuthenticator(const std::string& clientFile,
 
 int main(int argc, char** argv) {
     CLI::App app{"Tessera coordinator: schedules units, merges tiles, serves clients and workers"};
+    // --help shows every default (lease TTL, unit seconds, limits) beside its flag.
+    app.option_defaults()->always_capture_default();
     std::string listen = "127.0.0.1:" + std::to_string(tessera::farm::kDefaultPort);
     std::string state = "tessera-state", portFile, logLevel = "info";
     std::string httpListen, httpPortFile;
@@ -190,6 +193,7 @@ int main(int argc, char** argv) {
         const tessera::coord::Authenticator auth = makeAuthenticator(clientTokenFile,
                                                                      workerTokenFile, listen);
         std::filesystem::create_directories(state);
+        tessera::coord::StateLock lock(state);
         tessera::coord::Coordinator coord(
             o, std::make_unique<tessera::coord::SqliteStateStore>(std::filesystem::path(state) /
                                                                   "tessera.db"));
@@ -202,6 +206,7 @@ int main(int argc, char** argv) {
                                         "reach: configure tokens or listen on 127.0.0.1",
                                         listen, a, server->port);
         }
+        lock.describe(fmt::format("listening on {}, port {}", listen, server->port));
         spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={} auth={} tls={}",
                      listen, server->port, state, ttlMs, auth.enabled() ? "tokens" : "off",
                      tls.enabled() ? (tls.clientCaFile.empty() ? "on" : "mutual") : "off");

@@ -1,9 +1,11 @@
 #include "services.h"
 
 #include <fmt/format.h>
+#include <grpc/support/log.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
 
+#include <atomic>
 #include <fstream>
 #include <map>
 
@@ -249,20 +251,47 @@ Status WorkerServiceImpl::FetchBlob(ServerContext* ctx, const v1::FetchBlobReque
     });
 }
 
+namespace {
+
+// gRPC's own log lines go to spdlog, in the coordinator's format. While the port is being
+// bound they are debug lines: a failed bind is reported once, by the caller, in one line
+// (gRPC's is a multi-line dump of nested statuses).
+std::atomic<bool> gBinding{false};
+
+void grpcLog(gpr_log_func_args* a) {
+    auto level = a->severity == GPR_LOG_SEVERITY_ERROR  ? spdlog::level::err
+                 : a->severity == GPR_LOG_SEVERITY_INFO ? spdlog::level::info
+                                                        : spdlog::level::debug;
+    if (gBinding.load()) level = spdlog::level::debug;
+    spdlog::log(level, "event=grpc file={}:{} message=\"{}\"", a->file, a->line,
+                printable(a->message, 2000));
+}
+
+}  // namespace
+
 std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string& listen,
                                                const Authenticator& auth, const ServerTls& tls) {
+    gpr_set_log_function(grpcLog);
     auto s = std::make_unique<CoordinatorServer>();
     s->client = std::make_unique<ClientServiceImpl>(c, auth);
     s->worker = std::make_unique<WorkerServiceImpl>(c, auth);
     grpc::EnableDefaultHealthCheckService(true);
     grpc::ServerBuilder b;
+    // gRPC sets SO_REUSEPORT by default, which lets a second coordinator bind the same port
+    // and take a share of the calls: a port in use must be an error.
+    b.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
     b.AddListeningPort(listen, serverCredentials(tls), &s->port);
     b.SetMaxReceiveMessageSize(int(c.options().maxMessageBytes));
     b.SetMaxSendMessageSize(kMaxMessageBytes);
     b.RegisterService(s->client.get());
     b.RegisterService(s->worker.get());
+    gBinding = true;
     s->server = b.BuildAndStart();
-    if (!s->server || s->port == 0) throwError("cannot listen on {}", listen);
+    gBinding = false;
+    if (!s->server || s->port == 0)
+        throwError("cannot listen on {}: the port is in use (another coordinator?) or the "
+                   "address is not one of this host's",
+                   listen);
     auto* health = s->server->GetHealthCheckService();
     health->SetServingStatus(true);
     health->SetServingStatus(v1::ClientService::service_full_name(), true);

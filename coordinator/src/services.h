@@ -34,6 +34,19 @@ public:
                              grpc::ServerWriter<v1::FetchResultReply>*) override;
     grpc::Status ListWorkers(grpc::ServerContext*, const v1::ListWorkersRequest*,
                              v1::ListWorkersReply*) override;
+    // Job and worker control (services_ops.cpp).
+    grpc::Status SetJobPriority(grpc::ServerContext*, const v1::SetJobPriorityRequest*,
+                                v1::SetJobPriorityReply*) override;
+    grpc::Status RetryJob(grpc::ServerContext*, const v1::RetryJobRequest*,
+                          v1::RetryJobReply*) override;
+    grpc::Status DeleteJob(grpc::ServerContext*, const v1::DeleteJobRequest*,
+                           v1::DeleteJobReply*) override;
+    grpc::Status ListUnits(grpc::ServerContext*, const v1::ListUnitsRequest*,
+                           v1::ListUnitsReply*) override;
+    grpc::Status SetWorkerMode(grpc::ServerContext*, const v1::SetWorkerModeRequest*,
+                               v1::SetWorkerModeReply*) override;
+    grpc::Status ClearBlocklist(grpc::ServerContext*, const v1::ClearBlocklistRequest*,
+                                v1::ClearBlocklistReply*) override;
 
 private:
     Coordinator& c_;
@@ -53,6 +66,8 @@ public:
                               v1::CompleteWorkReply*) override;
     grpc::Status FetchBlob(grpc::ServerContext*, const v1::FetchBlobRequest*,
                            grpc::ServerWriter<v1::FetchBlobReply>*) override;
+    grpc::Status DeregisterWorker(grpc::ServerContext*, const v1::DeregisterWorkerRequest*,
+                                  v1::DeregisterWorkerReply*) override;
 
 private:
     Coordinator& c_;

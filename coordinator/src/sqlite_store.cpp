@@ -152,6 +152,19 @@ void SqliteStateStore::saveBlob(const Digest& d, double storedUnix) {
     s.step();
 }
 
+void SqliteStateStore::deleteJob(const std::string& jobId) {
+    std::lock_guard<std::mutex> g(mu_);
+    exec("BEGIN");
+    try {
+        Stmt(db_, "DELETE FROM unit_attempts WHERE job = ?1", file_).text(1, jobId).step();
+        Stmt(db_, "DELETE FROM jobs WHERE id = ?1", file_).text(1, jobId).step();
+        exec("COMMIT");
+    } catch (...) {
+        exec("ROLLBACK");
+        throw;
+    }
+}
+
 std::vector<JobRecord> SqliteStateStore::loadJobs() {
     std::lock_guard<std::mutex> g(mu_);
     Stmt q(db_, "SELECT * FROM jobs ORDER BY seq", file_);

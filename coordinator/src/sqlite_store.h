@@ -23,6 +23,7 @@ public:
     void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) override;
     void saveWorker(const WorkerRecord& worker) override;
     void saveBlob(const Digest& d, double storedUnix) override;
+    void deleteJob(const std::string& jobId) override;
     std::vector<JobRecord> loadJobs() override;
     std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) override;
     std::vector<WorkerRecord> loadWorkers() override;

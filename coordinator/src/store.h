@@ -48,6 +48,8 @@ public:
     virtual void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) = 0;
     virtual void saveWorker(const WorkerRecord& worker) = 0;
     virtual void saveBlob(const Digest& d, double storedUnix) = 0;
+    // Forgets a job and its unit attempts.
+    virtual void deleteJob(const std::string& jobId) = 0;
     // Everything saved so far (for a restart), jobs in submission order.
     virtual std::vector<JobRecord> loadJobs() = 0;
     virtual std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) = 0;
@@ -73,6 +75,11 @@ public:
     void saveBlob(const Digest& d, double) override {
         std::lock_guard<std::mutex> g(mu_);
         blobs_[d.sha256] = d.size;
+    }
+    void deleteJob(const std::string& jobId) override {
+        std::lock_guard<std::mutex> g(mu_);
+        jobs_.erase(jobId);
+        attempts_.erase(jobId);
     }
     std::vector<JobRecord> loadJobs() override {
         std::lock_guard<std::mutex> g(mu_);

@@ -1,6 +1,6 @@
 // Every malformed scene and mesh of cases/ (listed with its expectation in cases.tsv, written
 // by generate.py) must be refused with a one-line message at the stated FILE:LINE that
-// contains the stated fragment: once through `tessera render` (exit code 1; a signal or a
+// contains the stated fragment: once through `tessera render` (exit code 2; a signal or a
 // timeout is a failure) and once in this process through loadScene(). good.xml is the
 // positive control: it must render, so a renderer that refuses everything fails here too.
 //
@@ -162,8 +162,8 @@ int main(int argc, char** argv) {
             fail(c, "render", "killed by signal " + std::to_string(r.signal) + "; stderr: " + r.err);
         else if (r.timedOut)
             fail(c, "render", "did not finish within 60 s");
-        else if (r.code != 1)
-            fail(c, "render", "exit code " + std::to_string(r.code) + " (expected 1); stderr: " + r.err);
+        else if (r.code != 2)
+            fail(c, "render", "exit code " + std::to_string(r.code) + " (expected 2); stderr: " + r.err);
         else if (r.err.rfind("tessera: error: ", 0) != 0 || r.err.find('\n') != r.err.size() - 1)
             fail(c, "render", "not one \"tessera: error:\" line: " + r.err);
         else if (r.err.find(where) == std::string::npos)

@@ -70,7 +70,7 @@ free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",
 wait_workers() {
   local n=$1 tries=${2:-200} got=0
   for _ in $(seq 1 "$tries"); do
-    got=$("$BIN/tessera" workers --json 2>/dev/null | python3 -c 'import json,sys; print(len(json.load(sys.stdin)))' 2>/dev/null || echo 0)
+    got=$("$BIN/tessera" workers --json 2>/dev/null | python3 -c 'import json,sys; print(len(json.load(sys.stdin)["workers"]))' 2>/dev/null || echo 0)
     [ "$got" -ge "$n" ] && return 0
     sleep 0.2
   done

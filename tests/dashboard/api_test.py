@@ -131,6 +131,33 @@ def run(f, scene):
     check(m3["tessera_jobs{state=\"cancelled\"}"] == 1 and m3["tessera_jobs{state=\"done\"}"] == 1,
           "jobs by state after cancel")
     check(m3["tessera_units{state=\"pending\"}"] == 0, "a cancelled job still has pending units")
+    j = f.job(job)
+
+    # Operator routes: the unit list, the EXR, retry and delete, worker modes.
+    units = f.get_json("/api/jobs/%s/units?limit=2" % job)
+    check(units["total"] == j["units_total"] and [u["unit"] for u in units["units"]] == [0, 1] and
+          units["units"][0]["state"] == "done" and units["units"][0]["worker"] == "w1",
+          "units %s" % units)
+    expect_http_error(400, lambda: f.get_json("/api/jobs/%s/units?limit=-1" % job), "bad limit")
+    status, h, exr = f.request("GET", "/api/jobs/%s/image.exr" % job)
+    check(exr[:4] == b"\x76\x2f\x31\x01" and "partial" in h["Content-Disposition"],
+          "image.exr of a cancelled job: %s" % h)
+    r = f.post_json("/api/jobs/%s/retry" % job, {})
+    check(r["state"] == "queued" and r["units_done"] == 0, "retry %s" % r)
+    expect_http_error(409, lambda: f.post_json("/api/jobs/%s/retry" % job, {}), "retry twice")
+    r = f.post_json("/api/jobs/%s/delete" % job, {})
+    check(r["deleted"] and r["state"] in ("queued", "running"), "delete %s" % r)
+    expect_http_error(404, lambda: f.job(job), "a deleted job")
+    wid = workers[0]["id"]
+    r = f.post_json("/api/workers/%s/mode" % wid, {"mode": "drain"})
+    check(r["workers"][0]["mode"] == "drain" and r["workers"][0]["state"] in ("draining", "drained"),
+          "drain %s" % r)
+    f.post_json("/api/workers/%s/mode" % wid, {"mode": "active"})
+    expect_http_error(400, lambda: f.post_json("/api/workers/%s/mode" % wid, {"mode": "x"}),
+                      "a bad mode")
+    check(f.post_json("/api/workers/%s/clear-blocklist" % wid, {})["jobs"] == [], "blocklist")
+    expect_http_error(404, lambda: f.post_json("/api/workers/nobody/mode", {"mode": "drain"}),
+                      "an unknown worker")
 
     # A target-error job: its target is reported, and once done its progress is whole and
     # its tiles' sample counts match the job's range.

@@ -15,3 +15,15 @@ foreach(_c IN LISTS _cases)
   set_tests_properties(integration.farm.${_c} PROPERTIES LABELS integration TIMEOUT 240
     SKIP_RETURN_CODE 77)
 endforeach()
+
+# Day-to-day operation: coordinators per port and state, CLI codes and JSON, watch's ETA,
+# Ctrl-C, job control, the EXR header (ops_test.py, which drives farm_test's Farm).
+set(_ops_cases two_coordinators worker_deregisters exit_codes json_schema watch_eta interrupt
+    job_control resolution coordinator_help exr_metadata)
+foreach(_c IN LISTS _ops_cases)
+  add_test(NAME integration.ops.${_c}
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/ops_test.py
+      --bin $<TARGET_FILE_DIR:tessera> --scenes ${CMAKE_CURRENT_SOURCE_DIR}/scenes
+      --work ${CMAKE_CURRENT_BINARY_DIR}/work --case ${_c})
+  set_tests_properties(integration.ops.${_c} PROPERTIES LABELS integration TIMEOUT 240)
+endforeach()

@@ -103,7 +103,7 @@ class Farm:
 
     def workers_info(self):
         return {w["name"]: w for w in json.loads(self.tessera("workers", "--json",
-                                                              check_rc=0).stdout)}
+                                                              check_rc=0).stdout)["workers"]}
 
     def wait_state(self, job_id, states, timeout=120):
         return wait_until(lambda: (lambda j: j if j["state"] in states else None)(self.job(job_id)),
@@ -171,10 +171,11 @@ def case_one_worker(f):
     f.tessera("fetch", job, "-o", f.path("fetched.exr"), check_rc=0)
     same_image(f, f.path("fetched.exr"), f.path("local.exr"))
     check(job in f.tessera("jobs", check_rc=0).stdout, "job missing from `tessera jobs`")
-    check(len(json.loads(f.tessera("jobs", "--json", check_rc=0).stdout)) == 1, "jobs --json")
+    check(len(json.loads(f.tessera("jobs", "--json", check_rc=0).stdout)["jobs"]) == 1,
+          "jobs --json")
     check("w1" in f.tessera("workers", check_rc=0).stdout, "worker missing from `tessera workers`")
-    # An unknown job is an error, not a crash.
-    f.tessera("status", "no-such-job", check_rc=1)
+    # An unknown job is an error of its own (exit code 4), not a crash.
+    f.tessera("status", "no-such-job", check_rc=4)
 
 
 def case_two_workers(f):
@@ -322,7 +323,8 @@ def case_missing_mesh(f):
           "no location in %r" % r.stderr)
     blobs = os.listdir(f.path("state", "blobs"))
     check(blobs == [], "blobs were uploaded for a scene that failed to submit: %s" % blobs)
-    check(json.loads(f.tessera("jobs", "--json", check_rc=0).stdout) == [], "a job was created")
+    check(json.loads(f.tessera("jobs", "--json", check_rc=0).stdout)["jobs"] == [],
+          "a job was created")
     # An unreachable coordinator is exit code 3.
     r = subprocess.run([f.exe("tessera"), "jobs", "--coordinator", "127.0.0.1:1"],
                        capture_output=True, text=True)

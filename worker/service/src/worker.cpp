@@ -191,10 +191,28 @@ int Worker::run() {
     }
     sender.join();
     hb.join();
+    deregister();
     metrics_.registered = 0;
     spdlog::info("worker={} event=stopped fetched_blobs={} fetched_bytes={} cached_blobs={}",
                  workerId_, fetchedBlobs_, fetchedBytes_, cachedBlobs_);
     return refused_ ? 3 : 0;
+}
+
+void Worker::deregister() {
+    // Without this the coordinator shows a stopped worker online until its heartbeats are
+    // missed for long enough. Best effort: a coordinator that is away learns it that way.
+    if (workerId_.empty() || refused_) return;
+    v1::DeregisterWorkerRequest req;
+    req.set_worker_id(workerId_);
+    v1::DeregisterWorkerReply rep;
+    grpc::ClientContext ctx;
+    ctx.set_deadline(after(std::chrono::seconds(2)));
+    grpc::Status s = stub_->DeregisterWorker(&ctx, req, &rep);
+    if (s.ok())
+        spdlog::info("worker={} event=deregistered", workerId_);
+    else
+        spdlog::warn("worker={} event=deregister-failed error=\"{}\"", workerId_,
+                     s.error_message());
 }
 
 void Worker::fetchBlob(const Digest& d) {
@@ -300,6 +318,10 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
         po.cameraConvention = *c;
     }
     po.compactBvh = opts_.compactBvh;
+    // The job's image size is the one its client asked for (`submit --resolution`, else the
+    // scene's as the client parsed it): the tiles must be of that image.
+    po.widthOverride = unit.width();
+    po.heightOverride = unit.height();
     auto t0 = Clock::now();
     std::shared_ptr<Scene> scene;
     try {
@@ -309,11 +331,6 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
         std::string msg = e.what();
         replaceAll(msg, (dir.string() + "/"), "");
         throw Error(msg);
-    }
-    const Camera& cam = *scene->camera();
-    if (cam.width() != unit.width() || cam.height() != unit.height()) {
-        throwError("the scene renders {}x{} here but the job expects {}x{}", cam.width(),
-                   cam.height(), unit.width(), unit.height());
     }
     scenes_.push_back({unit.job_id(), scene});
     scene_ = scene;

@@ -53,6 +53,8 @@ public:
 
 private:
     bool registerWithBackoff();
+    // Tells the coordinator this worker is gone (at the end of run()).
+    void deregister();
     void heartbeatLoop();
     void process(const v1::LeaseWorkReply& lease);
     // Loads the unit's scene unless it is the one already loaded; throws with a message.

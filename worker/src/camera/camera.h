@@ -1,5 +1,6 @@
 #pragma once
 
+#include <array>
 #include <memory>
 
 #include "camera/convention.h"
@@ -18,6 +19,16 @@ public:
     // weight of the ray (1 for a pinhole).
     virtual Color3f sampleRay(Ray3f& ray, const Point2f& samplePosition,
                               const Point2f& apertureSample) const = 0;
+
+    // For the image's EXR header, as pbrt-v4 writes them (row-major, for column vectors):
+    // world to camera space, and world to OpenEXR's NDC ((0, 0) at the image's top left,
+    // (1, 1) at its bottom right, after the division by w). False: the camera has none.
+    virtual bool headerMatrices(std::array<float, 16>& worldToCamera,
+                                std::array<float, 16>& worldToNdc) const {
+        (void)worldToCamera;
+        (void)worldToNdc;
+        return false;
+    }
 
     int width() const { return width_; }
     int height() const { return height_; }

@@ -51,6 +51,26 @@ public:
         return Color3f(1.0f);
     }
 
+    bool headerMatrices(std::array<float, 16>& worldToCamera,
+                        std::array<float, 16>& worldToNdc) const override {
+        const auto& w2c = toWorld_.inverseMatrix().m;
+        // sampleRay's film mapping inverted: u = (x/z / tanHalf + 1) / 2 and
+        // v = (1 - y/z · aspect / tanHalf) / 2, with the depth between the clip planes in [0, 1].
+        const float f = far_, n = near_;
+        const float proj[4][4] = {{0.5f / tanHalf_, 0, 0.5f, 0},
+                                  {0, -0.5f * aspect_ / tanHalf_, 0.5f, 0},
+                                  {0, 0, f / (f - n), -f * n / (f - n)},
+                                  {0, 0, 1, 0}};
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) {
+                double sum = 0;
+                for (int k = 0; k < 4; ++k) sum += double(proj[r][k]) * w2c[k][c];
+                worldToCamera[size_t(r * 4 + c)] = float(w2c[r][c]);
+                worldToNdc[size_t(r * 4 + c)] = float(sum);
+            }
+        return true;
+    }
+
 private:
     float fov_, near_, far_, tanHalf_, aspect_;
     Transform toWorld_;

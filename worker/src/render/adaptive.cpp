@@ -80,17 +80,22 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
         std::stable_sort(todo.begin(), todo.end(),
                          [](auto& a, auto& b) { return a.second > b.second; });
         scheduled += todo.size();
+        std::vector<char> merged(todo.size(), 0);
         tbb::parallel_for(size_t(0), todo.size(), [&](size_t k) {
+            if (opts.stop && opts.stop->load()) return;
             size_t i = todo[k].first;
             SampleRange r{next[i], std::min(res.maxSpp, next[i] + res.passSpp)};
             WeightedTile t;
             renderTile(scene, tiles[i], r, opts.seed, *samplers.local(), t, opts.core);
             std::lock_guard<std::mutex> g(mergeMutex);
             res.estimator.add(t);
+            merged[k] = 1;
             ++done;
             if (opts.onProgress) opts.onProgress(done, scheduled);
         });
-        for (auto& [i, e] : todo) {
+        for (size_t k = 0; k < todo.size(); ++k) {
+            if (!merged[k]) continue;
+            const size_t i = todo[k].first;
             next[i] = std::min(res.maxSpp, next[i] + res.passSpp);
             ++passes[i];
         }
@@ -98,6 +103,10 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
         if (opts.onPass)
             opts.onPass(round, res.estimator,
                         std::chrono::duration<double>(Clock::now() - t0).count());
+        if (opts.stop && opts.stop->load()) {
+            res.interrupted = true;
+            break;
+        }
     }
     // The image-level criterion the tile targets were chosen for.
     res.reachedTarget =

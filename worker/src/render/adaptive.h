@@ -4,6 +4,7 @@
 // (docs/convergence.md); this is the local version.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 
@@ -28,6 +29,9 @@ struct AdaptiveRenderOptions {
     // seconds since the start. Runs on the calling thread.
     std::function<void(size_t round, const ErrorEstimator&, double seconds)> onPass;
     std::function<void(size_t done, size_t scheduledSoFar)> onProgress;
+    // Set: no new tile pass is started; the round in flight ends with the tiles already
+    // rendering (its onPass still runs: every merged tile pass is whole), then the render.
+    const std::atomic<bool>* stop = nullptr;
 };
 
 struct AdaptiveRenderResult {
@@ -38,6 +42,7 @@ struct AdaptiveRenderResult {
     uint64_t maxSpp = 0;
     uint64_t passSpp = 0;
     bool reachedTarget = false;  // every tile below the target (false when capped)
+    bool interrupted = false;
 };
 
 AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOptions& opts);

@@ -126,6 +126,7 @@ LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts
 
     for (size_t p = 0; p < passes.size(); ++p) {
         tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
+            if (opts.stop && opts.stop->load()) return;
             WeightedTile t;
             renderTile(scene, tiles[i], passes[p], opts.seed, *samplers.local(), t, opts.core);
             {
@@ -138,6 +139,10 @@ LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts
                 opts.onProgress(d, total);
             }
         });
+        if (opts.stop && opts.stop->load()) {
+            res.interrupted = true;
+            break;
+        }
         if (opts.onPass)
             opts.onPass(p, res.accumulator,
                         std::chrono::duration<double>(Clock::now() - t0).count());

@@ -2,6 +2,7 @@
 // tile T". Everything else (tiling, passes, merging) is bookkeeping around it.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 
@@ -40,12 +41,18 @@ struct LocalRenderOptions {
     std::function<void(size_t pass, const Accumulator&, double seconds)> onPass;
     // Called as units complete, for a progress bar: (done, total).
     std::function<void(size_t, size_t)> onProgress;
+    // Set (e.g. by a SIGINT handler): no new tile is started, and the render returns once
+    // the tiles in flight are done, with `interrupted` set.
+    const std::atomic<bool>* stop = nullptr;
 };
 
 struct LocalRenderResult {
+    // Interrupted: also the tiles of the pass that was cut short; the passes before it
+    // were all handed to onPass.
     Accumulator accumulator;
     double seconds = 0;
     uint64_t spp = 0;
+    bool interrupted = false;
 };
 
 // Renders the whole image pass by pass (pass-major, like the farm).

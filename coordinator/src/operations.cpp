@@ -1,0 +1,355 @@
+// Job and worker control for operators (the CLI's priority/retry/delete/units/worker
+// commands and the dashboard's buttons): retrying and deleting jobs, the unit list with its
+// attempts, worker modes (drain, disable), blocklists and deregistration.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include "coordinator.h"
+#include "tessera/error.h"
+
+namespace tessera::coord {
+
+namespace fs = std::filesystem;
+using grpc::Status;
+using grpc::StatusCode;
+
+namespace {
+
+Status noJob(const std::string& id) {
+    return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+}
+
+}  // namespace
+
+void Coordinator::noteMerged(Job& j, uint32_t unit, const std::string& workerId, double seconds) {
+    auto w = workers_.find(workerId);
+    const std::string& name = w == workers_.end() ? workerId : w->second.rec.name;
+    auto it = std::find(j.unitWorkers.begin(), j.unitWorkers.end(), name);
+    if (it == j.unitWorkers.end()) {
+        // A job rendered by more workers than this names none beyond them: Unit::by is small.
+        if (j.unitWorkers.size() >= 65535) return;
+        it = j.unitWorkers.insert(j.unitWorkers.end(), name);
+    }
+    j.units[unit].by = uint16_t(it - j.unitWorkers.begin() + 1);
+    j.units[unit].seconds = std::isfinite(seconds) && seconds > 0 ? float(seconds) : 0.0f;
+}
+
+void Coordinator::noteFailure(Job& j, uint32_t unit, const std::string& workerId,
+                              const std::string& msg) {
+    v1::UnitAttempt a;
+    a.set_worker_id(workerId);
+    if (auto w = workers_.find(workerId); w != workers_.end()) a.set_worker(w->second.rec.name);
+    a.set_error(msg);
+    a.set_time_unix(farm::nowUnix());
+    auto& v = j.failures[unit];
+    v.push_back(std::move(a));
+    // The attempt count is what limits a unit; of its errors the latest few tell the story.
+    constexpr size_t kKeep = 10;
+    if (v.size() > kKeep) v.erase(v.begin(), v.end() - kKeep);
+}
+
+uint32_t Coordinator::requeueLeasesOf(const std::string& workerId, const char* reason) {
+    uint32_t requeued = 0;
+    for (auto it = leases_.begin(); it != leases_.end();) {
+        const Lease& l = it->second;
+        if (l.workerId != workerId) {
+            ++it;
+            continue;
+        }
+        if (Job* j = findJob(l.jobId); j && j->units[l.unit].state == UnitState::Leased) {
+            j->units[l.unit].state = UnitState::Pending;
+            j->pending.insert({j->units[l.unit].key, l.unit});
+            --j->leased;
+            ++requeued;
+        }
+        spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}", l.jobId, l.unit,
+                     l.workerId, it->first, reason);
+        it = leases_.erase(it);
+    }
+    if (requeued) workCv_.notify_all();
+    return requeued;
+}
+
+bool Coordinator::takesWork(const std::string& workerId) const {
+    auto w = workers_.find(workerId);
+    if (w == workers_.end()) return true;
+    auto m = modes_.find(w->second.rec.name);
+    return m == modes_.end() || m->second == v1::WORKER_MODE_ACTIVE;
+}
+
+std::vector<std::string> Coordinator::matchWorkers(const std::string& idOrName) const {
+    std::vector<std::string> ids;
+    if (workers_.count(idOrName)) return {idOrName};
+    for (const auto& [id, w] : workers_)
+        if (w.rec.name == idOrName) ids.push_back(id);
+    return ids;
+}
+
+void Coordinator::fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* i) const {
+    i->set_worker_id(id);
+    i->set_name(w.rec.name);
+    i->set_threads(w.rec.threads);
+    i->set_memory_bytes(w.rec.memoryBytes);
+    i->set_version(w.rec.version);
+    i->set_online(isOnline(w));
+    i->set_stopped(w.stopped);
+    uint32_t leases = 0;
+    std::set<std::string> jobs;
+    for (const auto& [lid, l] : leases_)
+        if (l.workerId == id) {
+            ++leases;
+            jobs.insert(l.jobId);
+        }
+    i->set_leases(leases);
+    for (const auto& j : jobs) i->add_job_ids(j);
+    for (const auto& [jid, j] : jobs_)
+        if (auto f = j->rec.workerFailures.find(id);
+            f != j->rec.workerFailures.end() && f->second >= opts_.blocklistAfter)
+            i->add_blocklisted_job_ids(jid);
+    i->set_units_done(w.done);
+    i->set_units_failed(w.failed);
+    i->set_last_seen_unix(w.lastSeenUnix);
+    auto m = modes_.find(w.rec.name);
+    i->set_mode(m == modes_.end() ? v1::WORKER_MODE_ACTIVE : m->second);
+}
+
+Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* jp = findJob(id);
+    if (!jp) return noJob(id);
+    Job& j = *jp;
+    if (j.rec.state != v1::JOB_STATE_FAILED && j.rec.state != v1::JOB_STATE_CANCELLED)
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      fmt::format("job {} is {}: only a failed or cancelled job can be retried", id,
+                                  farm::stateName(j.rec.state)));
+    if (j.checkpointing)
+        return Status(StatusCode::UNAVAILABLE, "the job's last checkpoint is being written: "
+                                               "try again in a moment");
+    // Back in the queue, it holds merge memory again: the submission limit applies.
+    if (const uint64_t reserved = memoryReserved();
+        reserved + j.memoryBytes > opts_.limits.maxMemory)
+        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                      fmt::format("the job needs {:.2f} GiB of merge buffers and the queued and "
+                                  "running jobs hold {:.2f} GiB of the {:.2f} GiB all jobs may use "
+                                  "(--max-memory): wait for a job to finish",
+                                  double(j.memoryBytes) / double(1 << 30),
+                                  double(reserved) / double(1 << 30),
+                                  double(opts_.limits.maxMemory) / double(1 << 30)));
+    if (storage_.failing())
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("the coordinator cannot write its state folder: {}",
+                                  storage_.message()));
+    try {
+        j.journal = std::make_shared<Journal>(jobDir(j.rec.id), opts_.fsync);
+        if (opts_.syncFunction) j.journal->setSyncFunctionForTesting(opts_.syncFunction);
+    } catch (const std::exception& e) {
+        storage_.failed("creating a job's journal", e.what());
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("the coordinator cannot write its state folder: {}", e.what()));
+    }
+    // An ended job keeps no merge buffers (only its partial image): it starts over, and its
+    // units get their attempts back.
+    std::vector<uint32_t> attempted;
+    for (uint32_t u = 0; u < j.units.size(); ++u)
+        if (j.units[u].attempts > 0) attempted.push_back(u);
+    setupUnits(j, std::numeric_limits<uint64_t>::max());
+    j.done = j.leased = j.passesDone = 0;
+    j.errorEstimate = -1;
+    j.renderSeconds = 0;
+    j.pending.clear();
+    j.failures.clear();
+    j.unitWorkers.clear();
+    const uint32_t nTiles = uint32_t(j.tiles.size());
+    const uint32_t initial = j.adaptive ? j.minPasses : uint32_t(j.passes.size());
+    if (j.adaptive) j.tileScheduled.assign(nTiles, initial);
+    for (uint32_t u = 0; u < initial * nTiles; ++u) queueUnit(j, u, 0.0);
+    for (uint32_t u : attempted) {
+        try {
+            store_->saveUnitAttempts(j.rec.id, u, 0);
+        } catch (const std::exception& e) {
+            storage_.failed("saving unit attempts of " + j.rec.id, e.what());
+        }
+    }
+    for (const std::string& f : {j.rec.resultExr, j.rec.resultPng})
+        if (!f.empty()) {
+            std::error_code ec;
+            fs::remove(f, ec);
+        }
+    j.rec.error.clear();
+    j.rec.resultExr.clear();
+    j.rec.resultPng.clear();
+    j.rec.startedUnix = j.rec.finishedUnix = 0;
+    j.rec.invalidSamples = j.rec.samplesTotal = 0;
+    j.mergedSinceCheckpoint = 0;
+    j.lastCheckpoint = Clock::now();
+    j.finishPending = false;
+    spdlog::info("job={} event=retried units={}", id, j.pending.size());
+    setState(j, v1::JOB_STATE_QUEUED, "retried by the client: it starts over");
+    workCv_.notify_all();
+    fillInfo(j, out);
+    return Status::OK;
+}
+
+Status Coordinator::remove(const std::string& id, v1::JobState* before) {
+    std::unique_lock<std::mutex> lk(mu_);
+    Job* j = findJob(id);
+    if (!j) return noJob(id);
+    *before = j->rec.state;
+    if (!farm::isTerminal(j->rec.state)) {
+        revokeLeasesOf(*j);
+        setState(*j, v1::JOB_STATE_CANCELLED, "cancelled to be deleted");
+    }
+    // A merge being synced or a checkpoint being written holds the job without the lock:
+    // both end within an fsync.
+    for (;;) {
+        j = findJob(id);
+        if (!j) return noJob(id);  // deleted by a concurrent call
+        if (j->inflight.empty() && !j->checkpointing) break;
+        lk.unlock();
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        lk.lock();
+    }
+    std::vector<fs::path> files{jobDir(id)};
+    if (!j->rec.resultExr.empty()) files.emplace_back(j->rec.resultExr);
+    if (!j->rec.resultPng.empty()) files.emplace_back(j->rec.resultPng);
+    try {
+        store_->deleteJob(id);
+    } catch (const Error& e) {
+        return Status(StatusCode::INTERNAL, e.what());
+    }
+    jobs_.erase(id);
+    spdlog::info("job={} event=deleted was={}", id, farm::stateName(*before));
+    // Watchers wake up and find the job gone.
+    eventCv_.notify_all();
+    lk.unlock();
+    for (const auto& f : files) {
+        std::error_code ec;
+        fs::remove_all(f, ec);
+    }
+    return Status::OK;
+}
+
+Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* jp = findJob(req.job_id());
+    if (!jp) return noJob(req.job_id());
+    const Job& j = *jp;
+    const uint32_t nTiles = uint32_t(j.tiles.size());
+    std::map<uint32_t, const Lease*> leased;
+    for (const auto& [lid, l] : leases_)
+        if (l.jobId == j.rec.id) leased[l.unit] = &l;
+    uint32_t matched = 0;
+    for (uint32_t u = 0; u < j.units.size(); ++u) {
+        const Unit& unit = j.units[u];
+        if (req.failed_only() && unit.attempts == 0 && !j.failures.count(u)) continue;
+        if (matched++ < req.offset()) continue;
+        if (req.limit() && uint32_t(out->units_size()) >= req.limit()) continue;
+        v1::UnitInfo* i = out->add_units();
+        const uint32_t tile = u % nTiles, pass = u / nTiles;
+        i->set_unit(u);
+        i->set_tile(tile);
+        i->set_pass(pass);
+        const Rect& r = j.tiles[tile];
+        i->mutable_rect()->set_x0(r.x0);
+        i->mutable_rect()->set_y0(r.y0);
+        i->mutable_rect()->set_x1(r.x1);
+        i->mutable_rect()->set_y1(r.y1);
+        i->set_sample_begin(j.passes[pass].begin);
+        i->set_sample_end(j.passes[pass].end);
+        v1::UnitState st = v1::UNIT_STATE_PENDING;
+        switch (unit.state) {
+            case UnitState::Pending:
+                st = j.adaptive && j.tileScheduled.size() == nTiles &&
+                             pass >= j.tileScheduled[tile]
+                         ? v1::UNIT_STATE_UNSCHEDULED
+                         : v1::UNIT_STATE_PENDING;
+                break;
+            case UnitState::Leased: st = v1::UNIT_STATE_LEASED; break;
+            case UnitState::Merging: st = v1::UNIT_STATE_MERGING; break;
+            case UnitState::Done: st = v1::UNIT_STATE_DONE; break;
+        }
+        // A finished job's units are all done, also after a restart that kept only its record.
+        if (j.rec.state == v1::JOB_STATE_DONE && st != v1::UNIT_STATE_UNSCHEDULED &&
+            !j.adaptive)
+            st = v1::UNIT_STATE_DONE;
+        i->set_state(st);
+        i->set_attempts(uint32_t(unit.attempts));
+        if (auto f = j.failures.find(u); f != j.failures.end())
+            for (const auto& a : f->second) *i->add_failures() = a;
+        if (auto l = leased.find(u); l != leased.end()) {
+            auto w = workers_.find(l->second->workerId);
+            i->set_worker(w == workers_.end() ? l->second->workerId : w->second.rec.name);
+        } else if (unit.by > 0 && unit.by <= j.unitWorkers.size()) {
+            i->set_worker(j.unitWorkers[unit.by - 1]);
+        }
+        i->set_render_seconds(unit.seconds);
+    }
+    out->set_total(matched);
+    return Status::OK;
+}
+
+Status Coordinator::setWorkerMode(const std::string& worker, v1::WorkerMode mode,
+                                  std::vector<v1::WorkerInfo>* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    std::vector<std::string> ids = matchWorkers(worker);
+    if (ids.empty())
+        return Status(StatusCode::NOT_FOUND, fmt::format("no worker with id or name '{}'", worker));
+    const std::string name = workers_.at(ids.front()).rec.name;
+    if (mode == v1::WORKER_MODE_ACTIVE)
+        modes_.erase(name);
+    else
+        modes_[name] = mode;
+    // Every worker of that name follows, whichever was named.
+    ids = matchWorkers(name);
+    if (mode == v1::WORKER_MODE_DISABLED)
+        for (const auto& id : ids) requeueLeasesOf(id, "disabled");
+    spdlog::info("worker={} event=mode mode={}", name, v1::WorkerMode_Name(mode));
+    for (const auto& id : ids) fillWorker(id, workers_.at(id), &out->emplace_back());
+    workCv_.notify_all();
+    return Status::OK;
+}
+
+Status Coordinator::clearBlocklist(const std::string& worker, const std::string& jobId,
+                                   std::vector<std::string>* cleared) {
+    std::lock_guard<std::mutex> g(mu_);
+    std::vector<std::string> ids = matchWorkers(worker);
+    if (ids.empty())
+        return Status(StatusCode::NOT_FOUND, fmt::format("no worker with id or name '{}'", worker));
+    if (!jobId.empty() && !findJob(jobId)) return noJob(jobId);
+    for (auto& [jid, jp] : jobs_) {
+        if (!jobId.empty() && jid != jobId) continue;
+        bool any = false, was = false;
+        for (const auto& id : ids) {
+            auto f = jp->rec.workerFailures.find(id);
+            if (f == jp->rec.workerFailures.end()) continue;
+            was |= f->second >= opts_.blocklistAfter;
+            jp->rec.workerFailures.erase(f);
+            any = true;
+        }
+        if (was) cleared->push_back(jid);
+        if (any) persist(*jp);
+    }
+    spdlog::info("worker={} event=blocklist-cleared jobs={}", worker, cleared->size());
+    workCv_.notify_all();
+    return Status::OK;
+}
+
+Status Coordinator::deregisterWorker(const std::string& workerId) {
+    std::lock_guard<std::mutex> g(mu_);
+    auto w = workers_.find(workerId);
+    if (w == workers_.end())
+        return Status(StatusCode::NOT_FOUND, fmt::format("unknown worker '{}'", workerId));
+    w->second.stopped = true;
+    w->second.lastSeenUnix = farm::nowUnix();
+    const uint32_t requeued = requeueLeasesOf(workerId, "deregistered");
+    spdlog::info("worker={} event=deregistered name={} requeued={}", workerId, w->second.rec.name,
+                 requeued);
+    return Status::OK;
+}
+
+}  // namespace tessera::coord
