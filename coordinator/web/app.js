@@ -1,13 +1,16 @@
 // Tessera dashboard: polls the coordinator's /api/ once a second and draws what it says.
-// No framework and no build step: the coordinator embeds this file as it is.
+// No framework and no build step: the coordinator embeds this file as it is (plots.js draws
+// the heat map and the convergence plot).
 "use strict";
 
 const POLL_MS = 1000;
+const UNITS_SHOWN = 200;
 const $ = (id) => document.getElementById(id);
 const state = {
   jobs: [], workers: [], selected: null, exposure: 0, heatMode: "spp",
-  imageKey: "", imageUrl: null, cancelArmedUntil: 0, tiles: [], points: [],
+  imageKey: "", imageUrl: null, armed: {}, tiles: [], points: [], units: [], unitsTotal: 0,
 };
+const TERMINAL = ["done", "failed", "cancelled"];
 
 // ---- talking to the coordinator ------------------------------------------------------
 
@@ -32,9 +35,10 @@ async function api(path, opts) {
   return r;
 }
 const getJson = async (path) => (await api(path)).json();
-const post = (path, body) => api(path, {
+const post = async (path, body) => (await api(path, {
   method: "POST", headers: {"Content-Type": "application/json"}, body: JSON.stringify(body || {}),
-});
+})).json();
+const jobPath = (id, rest) => "/api/jobs/" + encodeURIComponent(id) + (rest || "");
 
 // ---- formatting ----------------------------------------------------------------------
 
@@ -42,14 +46,22 @@ function fmtSeconds(s) {
   if (s === null || s === undefined) return "–";
   if (s < 60) return s.toFixed(s < 10 ? 1 : 0) + " s";
   if (s < 3600) return Math.floor(s / 60) + " min " + Math.round(s % 60) + " s";
-  return Math.floor(s / 3600) + " h " + Math.round((s % 3600) / 60) + " min";
+  if (s < 86400) return Math.floor(s / 3600) + " h " + Math.round((s % 3600) / 60) + " min";
+  return Math.floor(s / 86400) + " d " + Math.round((s % 86400) / 3600) + " h";
 }
+const age = (unix) => unix ? fmtSeconds(Math.max(0, Date.now() / 1000 - unix)) + " ago" : "–";
+const when = (unix) => unix ? new Date(unix * 1000).toLocaleString() : "–";
 const fmtErr = (e) => (e === null || e === undefined) ? "–" : e.toExponential(2);
 // Target-error jobs: every tile has spp_reached, the worst ones up to spp_max_reached.
 const fmtSpp = (j) => j.target_error && j.spp_max_reached > j.spp_reached
   ? j.spp_reached + "–" + j.spp_max_reached + "/" + j.spp : j.spp_reached + "/" + j.spp;
-const fmtRate = (j) => j.spp_per_second === null ? "–" :
+const fmtRate = (j) => j.units_per_second === null ? "–" :
   j.units_per_second.toFixed(1) + " u/s, " + j.spp_per_second.toFixed(1) + " spp/s";
+// A target-error job's units are its spp cap: it usually ends long before they run out.
+const fmtUnits = (j) => j.target_error
+  ? j.units_done + " units" + (j.state === "done" ? "" : " (≤ " + j.units_total + ")")
+  : j.units_done + "/" + j.units_total;
+const fmtEta = (j) => j.state === "running" ? fmtSeconds(j.eta_seconds) : "–";
 
 function cell(tr, text, cls) {
   const td = document.createElement("td");
@@ -59,14 +71,31 @@ function cell(tr, text, cls) {
   return td;
 }
 
+function button(label, onClick, cls) {
+  const b = document.createElement("button");
+  b.type = "button";
+  b.textContent = label;
+  if (cls) b.className = cls;
+  b.addEventListener("click", onClick);
+  return b;
+}
+
 // ---- job list ------------------------------------------------------------------------
+
+function visibleJobs() {
+  const st = $("filter-state").value, name = $("filter-name").value.trim().toLowerCase();
+  return state.jobs.filter((j) =>
+    (!st || (st === "active" ? !TERMINAL.includes(j.state) : j.state === st)) &&
+    (!name || j.name.toLowerCase().includes(name) || j.id.toLowerCase().includes(name)));
+}
 
 function renderJobs() {
   const tbody = $("jobs").querySelector("tbody");
   const focusedId = document.activeElement && document.activeElement.dataset
     ? document.activeElement.dataset.job : null;
   tbody.textContent = "";
-  for (const j of state.jobs) {
+  const shown = visibleJobs();
+  for (const j of shown) {
     const tr = document.createElement("tr");
     tr.dataset.job = j.id;
     tr.tabIndex = 0;
@@ -74,6 +103,7 @@ function renderJobs() {
     cell(tr, j.name + " (" + j.id + ")");
     cell(tr, j.state, "st-" + j.state);
     cell(tr, String(j.priority));
+    cell(tr, age(j.submitted_unix)).title = when(j.submitted_unix);
     const p = cell(tr, "");
     const bar = document.createElement("span");
     bar.className = "bar";
@@ -81,10 +111,10 @@ function renderJobs() {
     fill.style.width = (100 * j.progress).toFixed(1) + "%";
     bar.appendChild(fill);
     p.appendChild(bar);
-    p.appendChild(document.createTextNode(j.units_done + "/" + j.units_total));
+    p.appendChild(document.createTextNode(fmtUnits(j)));
     cell(tr, fmtSpp(j));
     cell(tr, fmtRate(j));
-    cell(tr, j.state === "running" ? fmtSeconds(j.eta_seconds) : "–");
+    cell(tr, fmtEta(j));
     cell(tr, fmtErr(j.error_estimate) + (j.target_error ? " → " + fmtErr(j.target_error) : ""));
     cell(tr, String(j.invalid_samples));
     tr.addEventListener("click", () => select(j.id));
@@ -93,6 +123,8 @@ function renderJobs() {
     if (j.id === focusedId) tr.focus();
   }
   $("no-jobs").hidden = state.jobs.length > 0;
+  $("jobs-count").textContent = shown.length === state.jobs.length ? state.jobs.length + " jobs"
+    : shown.length + " of " + state.jobs.length + " jobs shown";
 }
 
 function select(id) {
@@ -101,22 +133,34 @@ function select(id) {
     state.imageKey = "";
     state.tiles = [];
     state.points = [];
-    disarmCancel();
+    state.units = [];
+    state.unitsTotal = 0;
+    disarmAll();
     $("action-msg").textContent = "";
+    $("job-error").classList.remove("open");
+    // The address bar links to the job.
+    if (id && location.hash !== "#job=" + encodeURIComponent(id))
+      history.replaceState(null, "", "#job=" + encodeURIComponent(id));
   }
   renderJobs();
   renderJob();
-  refreshSelected();
+  refreshSelected().catch(showError);
 }
 
 function moveSelection(step) {
-  if (!state.jobs.length) return;
-  let i = state.jobs.findIndex((j) => j.id === state.selected);
-  i = i < 0 ? 0 : Math.min(state.jobs.length - 1, Math.max(0, i + step));
-  select(state.jobs[i].id);
-  const row = $("jobs").querySelector('tr[data-job="' + CSS.escape(state.jobs[i].id) + '"]');
+  const jobs = visibleJobs();
+  if (!jobs.length) return;
+  let i = jobs.findIndex((j) => j.id === state.selected);
+  i = i < 0 ? 0 : Math.min(jobs.length - 1, Math.max(0, i + step));
+  select(jobs[i].id);
+  const row = $("jobs").querySelector('tr[data-job="' + CSS.escape(jobs[i].id) + '"]');
   if (row) row.focus();
 }
+
+const jobFromHash = () => {
+  const m = /^#job=(.+)$/.exec(location.hash);
+  return m ? decodeURIComponent(m[1]) : null;
+};
 
 // ---- one job -------------------------------------------------------------------------
 
@@ -126,24 +170,27 @@ function renderJob() {
   const j = selectedJob();
   $("job").hidden = !j;
   if (!j) return;
-  $("job-h").textContent = "Job " + j.name + " (" + j.id + ")";
-  const terminal = ["done", "failed", "cancelled"].includes(j.state);
+  $("job-title").textContent = "Job " + j.name + " (" + j.id + ")";
+  $("job-link").href = "#job=" + encodeURIComponent(j.id);
+  const terminal = TERMINAL.includes(j.state);
   $("cancel").disabled = terminal;
+  $("retry").disabled = !(j.state === "failed" || j.state === "cancelled");
+  $("download-exr").disabled = j.units_done === 0 && j.state !== "done";
   for (const b of ["prio-down", "prio-up", "prio-set", "prio"]) $(b).disabled = terminal;
   if (document.activeElement !== $("prio")) $("prio").value = j.priority;
   const facts = [
     ["state", j.state], ["size", j.width + "×" + j.height], ["spp", fmtSpp(j)],
     ["passes", j.passes_done + " / " + j.passes], ["tiles", j.tiles],
-    ["units", j.units_done + " / " + j.units_total + " (" + j.units_leased + " leased)"],
-    ["rate", fmtRate(j)], ["render time", fmtSeconds(j.render_seconds)],
-    ["ETA", j.state === "running" ? fmtSeconds(j.eta_seconds) : "–"],
+    ["units", fmtUnits(j) + " (" + j.units_leased + " leased)"],
+    ["rate", fmtRate(j)], ["render time", fmtSeconds(j.render_seconds)], ["ETA", fmtEta(j)],
+    ["submitted", age(j.submitted_unix)], ["started", when(j.started_unix)],
+    ["finished", when(j.finished_unix)],
     ["est. relMSE", fmtErr(j.error_estimate)],
     ["target relMSE", j.target_error ? fmtErr(j.target_error) : "– (fixed spp)"],
     ["invalid samples", j.invalid_samples],
     ["duplicates dropped", j.duplicates_dropped], ["failed attempts", j.failed_attempts],
     ["integrator", j.integrator || "–"],
   ];
-  if (j.error) facts.push(["error", j.error]);
   if (j.storage_error) facts.push(["storage", "FAILING, no units handed out: " + j.storage_error]);
   const dl = $("job-facts");
   dl.textContent = "";
@@ -153,23 +200,27 @@ function renderJob() {
     dt.textContent = k;
     const dd = document.createElement("dd");
     dd.textContent = String(v);
+    if (k === "submitted") dd.title = when(j.submitted_unix);
     d.append(dt, dd);
     dl.appendChild(d);
   }
+  // One line, cut with an ellipsis; a click shows all of it.
+  const err = $("job-error");
+  err.hidden = !j.error;
+  err.textContent = j.error ? "error: " + j.error : "";
 }
 
 async function refreshImage(j) {
   // A new image only when something new was merged or the exposure moved.
   const key = j.id + "|" + j.units_done + "|" + j.state + "|" + state.exposure;
   if (key === state.imageKey) return;
-  const r = await api("/api/jobs/" + encodeURIComponent(j.id) + "/image.png?exposure=" +
-    state.exposure);
+  const r = await api(jobPath(j.id, "/image.png?exposure=" + state.exposure));
   const blob = await r.blob();
   if (state.selected !== j.id) return;
   const url = URL.createObjectURL(blob);
   const img = $("preview");
   // Small renders are enlarged (pixelated), large ones shrunk, to one comfortable size.
-  const scale = Math.min(512 / j.width, 384 / j.height);
+  const scale = Math.min(400 / j.width, 300 / j.height);
   img.style.width = Math.round(j.width * scale) + "px";
   await new Promise((ok) => { img.onload = ok; img.onerror = ok; img.src = url; });
   if (state.imageUrl) URL.revokeObjectURL(state.imageUrl);
@@ -184,133 +235,119 @@ async function refreshImage(j) {
 async function refreshSelected() {
   const j = selectedJob();
   if (!j) return;
-  const id = encodeURIComponent(j.id);
-  const [tiles, conv] = await Promise.all([
-    getJson("/api/jobs/" + id + "/tiles"), getJson("/api/jobs/" + id + "/convergence"),
+  const failed = $("units-failed").checked ? "&failed=1" : "";
+  const [tiles, conv, units] = await Promise.all([
+    getJson(jobPath(j.id, "/tiles")), getJson(jobPath(j.id, "/convergence")),
+    getJson(jobPath(j.id, "/units?limit=" + UNITS_SHOWN + failed)),
   ]);
   if (state.selected !== j.id) return;
   state.tiles = tiles.tiles;
   state.points = conv.points;
-  drawHeat(j);
-  drawConvergence();
+  state.units = units.units;
+  state.unitsTotal = units.total;
+  drawHeat($("heat"), $("heat-bar"), $("heat-legend"), j, state.tiles, state.heatMode);
+  drawConvergence($("conv"), state.points, j.target_error);
+  renderUnits();
   await refreshImage(j);
 }
 
-// A perceptually ordered ramp (dark blue → green → yellow), linear between stops.
-const RAMP = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
-function ramp(t) {
-  t = Math.min(1, Math.max(0, t)) * (RAMP.length - 1);
-  const i = Math.min(RAMP.length - 2, Math.floor(t)), f = t - i;
-  const c = RAMP[i].map((a, k) => Math.round(a + f * (RAMP[i + 1][k] - a)));
-  return "rgb(" + c.join(",") + ")";
-}
-
-function drawHeat(j) {
-  const cv = $("heat"), ctx = cv.getContext("2d");
-  const scale = Math.min(320 / j.width, 320 / j.height);
-  cv.width = Math.max(1, Math.round(j.width * scale));
-  cv.height = Math.max(1, Math.round(j.height * scale));
-  ctx.fillStyle = "#222";
-  ctx.fillRect(0, 0, cv.width, cv.height);
-  const mode = state.heatMode;
-  const vals = state.tiles.map((t) => t[mode]).filter((v) => v !== null && v > 0);
-  let lo = Math.min(...vals), hi = Math.max(...vals);
-  // Errors span decades: colour them by log; samples linearly from zero.
-  const f = mode === "rel_mse" ? Math.log10 : (v) => v;
-  if (mode === "spp") lo = 0;
-  for (const t of state.tiles) {
-    const v = t[mode];
-    if (v === null || !vals.length) continue;
-    const u = hi > lo ? (f(Math.max(v, mode === "spp" ? 0 : lo)) - f(lo)) / (f(hi) - f(lo)) : 1;
-    ctx.fillStyle = ramp(u);
-    ctx.fillRect(t.x0 * scale, t.y0 * scale, (t.x1 - t.x0) * scale, (t.y1 - t.y0) * scale);
+function renderUnits() {
+  const tbody = $("units").querySelector("tbody");
+  tbody.textContent = "";
+  for (const u of state.units) {
+    const tr = document.createElement("tr");
+    tr.dataset.unit = String(u.unit);
+    cell(tr, String(u.unit));
+    cell(tr, String(u.tile));
+    cell(tr, String(u.pass));
+    cell(tr, "[" + u.sample_begin + ", " + u.sample_end + ")");
+    cell(tr, u.state, "st-" + u.state);
+    cell(tr, String(u.attempts), u.attempts ? "st-failed" : "");
+    cell(tr, u.worker || "–");
+    cell(tr, u.render_seconds === null ? "–" : u.render_seconds.toFixed(2));
+    const last = u.failures.length ? u.failures[u.failures.length - 1] : null;
+    const td = cell(tr, last ? (u.failures.length > 1 ? u.failures.length + "×, last: " : "") +
+      (last.worker ? last.worker + ": " : "") + last.error : "–", last ? "clip" : "");
+    if (last) td.title = u.failures.map((a) => when(a.time_unix) + " " + (a.worker || "") +
+      ": " + a.error).join("\n");
+    tbody.appendChild(tr);
   }
-  ctx.strokeStyle = "rgba(255,255,255,0.25)";
-  for (const t of state.tiles)
-    ctx.strokeRect(t.x0 * scale + 0.5, t.y0 * scale + 0.5, (t.x1 - t.x0) * scale - 1,
-      (t.y1 - t.y0) * scale - 1);
-  const name = mode === "spp" ? "spp" : "relMSE";
-  $("heat-legend").textContent = vals.length
-    ? name + " " + (mode === "spp" ? lo : lo.toExponential(1)) + " … " +
-      (mode === "spp" ? hi : hi.toExponential(1))
-    : (mode === "spp" ? "no samples yet" : "error known after two passes of a tile");
-}
-
-function drawConvergence() {
-  const cv = $("conv"), ctx = cv.getContext("2d");
-  const W = cv.width, H = cv.height, L = 54, R = 10, T = 10, B = 30;
-  ctx.clearRect(0, 0, W, H);
-  ctx.font = "11px system-ui, sans-serif";
-  ctx.fillStyle = "#667";
-  const pts = state.points.filter((p) => p.seconds > 0 && p.error_estimate > 0);
-  if (pts.length < 1) {
-    ctx.fillText("no error estimate yet (needs two passes)", L, H / 2);
-    return;
-  }
-  const lx = pts.map((p) => Math.log10(p.seconds)), ly = pts.map((p) => Math.log10(p.error_estimate));
-  let x0 = Math.floor(Math.min(...lx)), x1 = Math.ceil(Math.max(...lx));
-  let y0 = Math.floor(Math.min(...ly)), y1 = Math.ceil(Math.max(...ly));
-  if (x1 === x0) x1 += 1;
-  if (y1 === y0) y0 -= 1;
-  const X = (v) => L + (v - x0) / (x1 - x0) * (W - L - R);
-  const Y = (v) => T + (y1 - v) / (y1 - y0) * (H - T - B);
-  ctx.strokeStyle = "#d8dbe2";
-  ctx.lineWidth = 1;
-  ctx.textAlign = "center";
-  for (let d = x0; d <= x1; ++d) {
-    ctx.beginPath(); ctx.moveTo(X(d), T); ctx.lineTo(X(d), H - B); ctx.stroke();
-    ctx.fillText(d >= 0 ? String(10 ** d) : (10 ** d).toPrecision(1), X(d), H - B + 13);
-  }
-  ctx.fillText("seconds", (L + W - R) / 2, H - 3);
-  ctx.textAlign = "right";
-  for (let d = y0; d <= y1; ++d) {
-    ctx.beginPath(); ctx.moveTo(L, Y(d)); ctx.lineTo(W - R, Y(d)); ctx.stroke();
-    ctx.fillText("1e" + d, L - 4, Y(d) + 4);
-  }
-  // Monte Carlo error falls as 1/t at a constant rate: the dashed line from the first point.
-  ctx.save();
-  ctx.beginPath();
-  ctx.rect(L, T, W - L - R, H - T - B);
-  ctx.clip();
-  ctx.setLineDash([4, 4]);
-  ctx.strokeStyle = "#999";
-  ctx.beginPath();
-  ctx.moveTo(X(lx[0]), Y(ly[0]));
-  ctx.lineTo(X(x1), Y(ly[0] - (x1 - lx[0])));
-  ctx.stroke();
-  ctx.restore();
-  ctx.strokeStyle = "#2a62c9";
-  ctx.fillStyle = "#2a62c9";
-  ctx.lineWidth = 2;
-  ctx.beginPath();
-  pts.forEach((p, i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, X(lx[i]), Y(ly[i])));
-  ctx.stroke();
-  for (let i = 0; i < pts.length; ++i) ctx.fillRect(X(lx[i]) - 2, Y(ly[i]) - 2, 4, 4);
+  $("units-count").textContent = state.units.length < state.unitsTotal
+    ? "(" + state.units.length + " of " + state.unitsTotal + " shown)"
+    : "(" + state.unitsTotal + ")";
 }
 
 // ---- actions -------------------------------------------------------------------------
 
-function disarmCancel() {
-  state.cancelArmedUntil = 0;
-  $("cancel").classList.remove("armed");
-  $("cancel").textContent = "Cancel job";
+const LABELS = {cancel: "Cancel job", delete: "Delete job"};
+
+function disarmAll() {
+  for (const k of Object.keys(LABELS)) {
+    state.armed[k] = 0;
+    $(k).classList.remove("armed");
+    $(k).textContent = LABELS[k];
+  }
+}
+
+// Destructive actions take two presses, no modal dialog: the second within 4 s confirms.
+function armed(kind) {
+  if (Date.now() <= (state.armed[kind] || 0)) {
+    disarmAll();
+    return true;
+  }
+  disarmAll();
+  state.armed[kind] = Date.now() + 4000;
+  $(kind).classList.add("armed");
+  $(kind).textContent = "Press again to " + kind;
+  setTimeout(() => { if (Date.now() > (state.armed[kind] || 0)) disarmAll(); }, 4100);
+  return false;
 }
 
 async function cancelPressed() {
   const j = selectedJob();
-  if (!j) return;
-  // Two presses, no modal dialog: the second within 4 s confirms.
-  if (Date.now() > state.cancelArmedUntil) {
-    state.cancelArmedUntil = Date.now() + 4000;
-    $("cancel").classList.add("armed");
-    $("cancel").textContent = "Press again to cancel";
-    setTimeout(() => { if (Date.now() > state.cancelArmedUntil) disarmCancel(); }, 4100);
-    return;
-  }
-  disarmCancel();
+  if (!j || !armed("cancel")) return;
   await act(async () => {
-    const r = await (await post("/api/jobs/" + encodeURIComponent(j.id) + "/cancel")).json();
+    const r = await post(jobPath(j.id, "/cancel"));
     return "job " + r.id + " is " + r.state;
+  });
+}
+
+async function deletePressed() {
+  const j = selectedJob();
+  if (!j || !armed("delete")) return;
+  await act(async () => {
+    const r = await post(jobPath(j.id, "/delete"));
+    state.selected = null;
+    history.replaceState(null, "", "#");
+    return "job " + r.id + " (" + r.state + ") deleted";
+  });
+}
+
+async function retryPressed() {
+  const j = selectedJob();
+  if (!j || !(j.state === "failed" || j.state === "cancelled")) return;
+  await act(async () => {
+    const r = await post(jobPath(j.id, "/retry"));
+    return "job " + r.id + " is " + r.state + " again: it starts over";
+  });
+}
+
+async function downloadExr() {
+  const j = selectedJob();
+  if (!j) return;
+  await act(async () => {
+    const r = await api(jobPath(j.id, "/image.exr"));
+    const blob = await r.blob();
+    const a = document.createElement("a");
+    a.href = URL.createObjectURL(blob);
+    a.download = (r.headers.get("Content-Disposition") || "").match(/filename="([^"]+)"/)?.[1]
+      || j.id + ".exr";
+    document.body.appendChild(a);
+    a.click();
+    a.remove();
+    setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+    return "downloaded " + a.download + " (" + blob.size + " bytes, " +
+      (r.headers.get("X-Tessera-Spp") || "?") + " spp)";
   });
 }
 
@@ -318,19 +355,31 @@ async function setPriority(p) {
   const j = selectedJob();
   if (!j || !Number.isInteger(p)) return;
   await act(async () => {
-    const r = await (await post("/api/jobs/" + encodeURIComponent(j.id) + "/priority",
-      {priority: p})).json();
+    const r = await post(jobPath(j.id, "/priority"), {priority: p});
     return "priority of " + r.id + " is now " + r.priority;
   });
 }
 
-async function act(fn) {
+async function act(fn, where) {
+  const out = $(where || "action-msg");
   try {
-    $("action-msg").textContent = await fn();
+    out.textContent = await fn();
   } catch (e) {
-    $("action-msg").textContent = "refused: " + e.message;
+    out.textContent = "refused: " + e.message;
   }
   await poll(false);
+}
+
+function workerAction(w, what) {
+  const path = "/api/workers/" + encodeURIComponent(w.id);
+  return act(async () => {
+    if (what === "clear-blocklist") {
+      const r = await post(path + "/clear-blocklist");
+      return w.name + " may take units of " + (r.jobs.join(", ") || "every job") + " again";
+    }
+    const r = await post(path + "/mode", {mode: what});
+    return w.name + " is " + r.workers.map((x) => x.state).join(", ");
+  }, "worker-msg");
 }
 
 function setExposure(v) {
@@ -339,6 +388,45 @@ function setExposure(v) {
   $("exposure-val").textContent = (state.exposure >= 0 ? "+" : "") + state.exposure.toFixed(1) + " EV";
   const j = selectedJob();
   if (j) refreshImage(j).catch(showError);
+}
+
+// ---- workers -------------------------------------------------------------------------
+
+function renderWorkers() {
+  const tbody = $("workers").querySelector("tbody");
+  tbody.textContent = "";
+  for (const w of state.workers) {
+    const tr = document.createElement("tr");
+    tr.dataset.worker = w.id;
+    cell(tr, w.name).title = w.id + ", version " + w.version;
+    cell(tr, w.state, "st-" + w.state);
+    const on = cell(tr, w.jobs.length ? "" : "–");
+    for (const id of w.jobs) {
+      const job = state.jobs.find((j) => j.id === id);
+      const a = document.createElement("a");
+      a.href = "#job=" + encodeURIComponent(id);
+      a.textContent = job ? job.name + " (" + id + ")" : id;
+      on.appendChild(a);
+    }
+    cell(tr, String(w.threads));
+    cell(tr, String(w.units_done));
+    cell(tr, String(w.units_failed));
+    cell(tr, w.seconds_since_heartbeat === null ? "–" : fmtSeconds(w.seconds_since_heartbeat) + " ago");
+    cell(tr, w.blocklisted_jobs.length ? w.blocklisted_jobs.join(", ") : "–");
+    const ctl = cell(tr, "");
+    if (w.state !== "stopped" && w.state !== "offline") {
+      if (w.mode === "active") {
+        ctl.appendChild(button("Drain", () => workerAction(w, "drain")));
+        ctl.appendChild(button("Disable", () => workerAction(w, "disabled")));
+      } else {
+        ctl.appendChild(button("Enable", () => workerAction(w, "active")));
+      }
+    }
+    if (w.blocklisted_jobs.length)
+      ctl.appendChild(button("Clear blocklist", () => workerAction(w, "clear-blocklist")));
+    tbody.appendChild(tr);
+  }
+  $("no-workers").hidden = state.workers.length > 0;
 }
 
 // ---- the loop ------------------------------------------------------------------------
@@ -356,10 +444,14 @@ async function poll(reschedule = true) {
     const [jobs, workers] = await Promise.all([getJson("/api/jobs"), getJson("/api/workers")]);
     state.jobs = jobs.jobs;
     state.workers = workers.workers;
+    const linked = jobFromHash();
+    if (linked && state.jobs.some((j) => j.id === linked)) state.selected = linked;
+    if (state.selected && !state.jobs.some((j) => j.id === state.selected)) state.selected = null;
     if (!state.selected && state.jobs.length) {
       // Start on the newest job that is still running, else the newest.
-      const live = state.jobs.filter((j) => j.state === "running" || j.state === "queued");
+      const live = state.jobs.filter((j) => !TERMINAL.includes(j.state));
       state.selected = (live.length ? live[live.length - 1] : state.jobs[state.jobs.length - 1]).id;
+      history.replaceState(null, "", "#job=" + encodeURIComponent(state.selected));
     }
     renderJobs();
     renderJob();
@@ -379,24 +471,6 @@ async function poll(reschedule = true) {
   if (reschedule) timer = setTimeout(poll, POLL_MS);
 }
 
-function renderWorkers() {
-  const tbody = $("workers").querySelector("tbody");
-  tbody.textContent = "";
-  for (const w of state.workers) {
-    const tr = document.createElement("tr");
-    cell(tr, w.name);
-    cell(tr, w.state, "st-" + w.state);
-    cell(tr, String(w.threads));
-    cell(tr, String(w.leases));
-    cell(tr, String(w.units_done));
-    cell(tr, String(w.units_failed));
-    cell(tr, fmtSeconds(w.seconds_since_heartbeat) + " ago");
-    cell(tr, w.blocklisted_jobs.length ? w.blocklisted_jobs.join(", ") : "–");
-    tbody.appendChild(tr);
-  }
-  $("no-workers").hidden = state.workers.length > 0;
-}
-
 function onKey(e) {
   const t = e.target;
   if (e.ctrlKey || e.metaKey || e.altKey) return;
@@ -406,6 +480,8 @@ function onKey(e) {
     case "j": case "ArrowDown": moveSelection(1); break;
     case "k": case "ArrowUp": moveSelection(-1); break;
     case "c": cancelPressed(); break;
+    case "r": retryPressed(); break;
+    case "Delete": deletePressed(); break;
     case "+": case "=": if (j) setPriority(j.priority + 1); break;
     case "-": if (j) setPriority(j.priority - 1); break;
     case "]": setExposure(state.exposure + 0.5); break;
@@ -414,8 +490,9 @@ function onKey(e) {
     case "h":
       state.heatMode = state.heatMode === "spp" ? "rel_mse" : "spp";
       $("heat-mode").value = state.heatMode;
-      if (j) drawHeat(j);
+      if (j) drawHeat($("heat"), $("heat-bar"), $("heat-legend"), j, state.tiles, state.heatMode);
       break;
+    case "/": $("filter-name").focus(); break;
     case "?": toggleHelp(); break;
     default: return;
   }
@@ -435,6 +512,9 @@ function init() {
     poll(false);
   });
   $("cancel").addEventListener("click", cancelPressed);
+  $("retry").addEventListener("click", retryPressed);
+  $("delete").addEventListener("click", deletePressed);
+  $("download-exr").addEventListener("click", downloadExr);
   $("prio-up").addEventListener("click", () => { const j = selectedJob(); if (j) setPriority(j.priority + 1); });
   $("prio-down").addEventListener("click", () => { const j = selectedJob(); if (j) setPriority(j.priority - 1); });
   $("prio-set").addEventListener("click", () => setPriority(Number($("prio").value)));
@@ -443,10 +523,22 @@ function init() {
   $("heat-mode").addEventListener("change", () => {
     state.heatMode = $("heat-mode").value;
     const j = selectedJob();
-    if (j) drawHeat(j);
+    if (j) drawHeat($("heat"), $("heat-bar"), $("heat-legend"), j, state.tiles, state.heatMode);
+  });
+  for (const id of ["filter-state", "filter-name"])
+    $(id).addEventListener("input", () => renderJobs());
+  $("units-failed").addEventListener("change", () => refreshSelected().catch(showError));
+  $("job-error").addEventListener("click", () => $("job-error").classList.toggle("open"));
+  $("job-error").addEventListener("keydown", (e) => {
+    if (e.key === "Enter") $("job-error").classList.toggle("open");
+  });
+  window.addEventListener("hashchange", () => {
+    const id = jobFromHash();
+    if (id && state.jobs.some((j) => j.id === id)) select(id);
   });
   $("help-toggle").addEventListener("click", toggleHelp);
   document.addEventListener("keydown", onKey);
+  state.selected = jobFromHash();
   poll();
 }
 

@@ -2,11 +2,14 @@
 """The dashboard in a real browser (label `integration`): headless Chromium, driven over the
 DevTools protocol, against a coordinator and a slowed-down worker on loopback.
 
-Checks: the page loads without script errors and the job list shows the job; the preview
-image is replaced while the job runs (more units merged each time); the keyboard changes the
-exposure (and the image reloads); the cancel button (two presses) cancels the job, which the
-API and the page then show. Prints the page's load time from the Performance API and saves
-screenshots as test artifacts. Run by run_browser_test.sh, which skips (77) when Chromium
+Checks: the page loads without script errors, the job list shows the job with its age and
+the address bar links to it; a finished target-error job's bar is full; the preview image is
+replaced while the job runs; the keyboard changes the exposure; the worker's row names its
+job, the unit list fills, the heat map has a colour bar and switching its mode moves nothing
+else; the EXR download; state and name filters; drain and enable a worker; cancel (two
+presses), retry, delete (two presses); a failed job opened from its link shows its error on
+one line and its failed unit with the error. Prints the page's load time from the
+Performance API and saves screenshots as test artifacts. Run by run_browser_test.sh, which skips (77) when Chromium
 or the pinned websocket-client cannot be had.
 """
 import argparse
@@ -83,7 +86,11 @@ class Browser:
                       text=key if kind == "keyDown" else "")
 
     def screenshot(self, path):
-        data = self.call("Page.captureScreenshot", format="png")["data"]
+        # The whole page, also what lies below the window (units, workers).
+        size = self.call("Page.getLayoutMetrics")["cssContentSize"]
+        data = self.call("Page.captureScreenshot", format="png", captureBeyondViewport=True,
+                         clip={"x": 0, "y": 0, "width": size["width"],
+                               "height": size["height"], "scale": 1})["data"]
         with open(path, "wb") as f:
             f.write(base64.b64decode(data))
         print("screenshot:", path)
@@ -105,8 +112,29 @@ class Browser:
                 self.proc.kill()
 
 
+def failing_scene(f, scene):
+    """A copy of the scene whose BSDF no worker knows: with --no-validate it fails on them."""
+    d = f.path("failing")
+    shutil.rmtree(d, ignore_errors=True)
+    shutil.copytree(os.path.dirname(scene), d)
+    # A long name: the job's error is longer than the page is wide.
+    xml = open(scene).read().replace('"diffuse"', '"no_such_bsdf_whose_name_is_long"', 1)
+    path = os.path.join(d, "failing.xml")
+    open(path, "w").write(xml)
+    return path
+
+
+def rect(b, element_id):
+    return b.eval("(() => { const r = document.getElementById('%s').getBoundingClientRect(); "
+                  "return [r.x, r.y, r.width, r.height]; })()" % element_id)
+
+
 def run(f, b, scene, artifacts):
     f.start_worker("w1", threads=1, delay_ms=60)
+    # A target-error job first: once done, its bar is full and it names no unit total.
+    adaptive = f.submit(scene, "--target-error", "0.01", "--max-spp", 64, "--pass-spp", 2,
+                        "--name", "adaptive")
+    wait_until(lambda: f.job(adaptive)["state"] == "done", 120, "the target-error job")
     # 4 tiles x 64 passes, each unit >= 60 ms: at least 15 s of running, well beyond what
     # the page checks need before they cancel it (it never runs to the end).
     job = f.submit(scene, "--spp", 128, "--pass-spp", 2, "--seed", 11, "--name", "browser-test")
@@ -122,11 +150,17 @@ def run(f, b, scene, artifacts):
           "%.1f ms (Performance API, headless Chromium, loopback)" %
           (nav["load"], nav["dcl"], first))
 
-    # The job list shows the job, and the page picked it.
+    # The job list shows the job, and the page picked it and links to it.
     row = "document.querySelector('#jobs tr[data-job=\"%s\"]')" % job
     b.wait_for("!!" + row, 20, "the job's row")
     check("browser-test" in b.eval(row + ".textContent"), "the row does not name the job")
     b.wait_for(row + ".getAttribute('aria-selected') === 'true'", 20, "the job to be selected")
+    check(b.eval("location.hash") == "#job=" + job, "the address bar does not link to the job")
+    check("ago" in b.eval(row + ".cells[3].textContent"), "no age in the Submitted column")
+    arow = "document.querySelector('#jobs tr[data-job=\"%s\"]')" % adaptive
+    check(b.eval("parseFloat(%s.querySelector('.bar > i').style.width)" % arow) == 100 and
+          "/" not in b.eval(arow + ".cells[4].textContent"),
+          "a finished target-error job shows %r" % b.eval(arow + ".cells[4].textContent"))
 
     # The image is replaced while the job runs, with more units merged each time.
     img = "document.getElementById('preview')"
@@ -151,13 +185,66 @@ def run(f, b, scene, artifacts):
     b.wait_for("Number(%s.dataset.loads) > %d" % (img, loads2), 10,
                "the image to reload at the new exposure")
 
+    # The worker's row says which job it renders; the units table lists the job's units.
+    wrow = "document.querySelector('#workers tr[data-worker]')"
+    b.wait_for("%s && %s.cells[2].textContent.includes('%s')" % (wrow, wrow, job), 20,
+               "the worker's row to name its job")
+    b.wait_for("document.querySelectorAll('#units tbody tr').length > 0", 20, "the unit list")
+    check("done" in b.eval("document.querySelector('#units tbody').textContent"),
+          "no merged unit in the unit list")
+
     # Wait for a few error estimates so the screenshot shows the plot, then take it.
     wait_until(lambda: len(f.get_json("/api/jobs/%s/convergence" % job)["points"]) >= 4, 60,
                "four points of the convergence series")
-    b.wait_for("document.getElementById('heat-legend').textContent.startsWith('spp')", 10,
-               "the heat map legend")
+    b.wait_for("Number(document.getElementById('conv').dataset.points) >= 4", 10,
+               "the plot's points")
+    b.wait_for("document.getElementById('heat-bar').dataset.drawn === '1' && "
+               "document.querySelectorAll('#heat-legend span').length === 3", 10,
+               "the heat map's colour bar")
+    # Switching the heat map's mode moves nothing else on the page.
+    before = rect(b, "conv-fig")
+    b.key("h", "KeyH")
+    b.wait_for("document.getElementById('heat-mode').value === 'rel_mse'", 5, "the error mode")
+    time.sleep(1.2)  # a poll redraws in the new mode
+    check(rect(b, "conv-fig") == before, "the plot moved when the heat map switched mode: %s -> %s"
+          % (before, rect(b, "conv-fig")))
+    check("relMSE" in b.eval("document.getElementById('heat-legend').textContent"),
+          "the legend does not name the error scale")
+    b.screenshot(os.path.join(artifacts, "dashboard-error-map.png"))
+    b.key("h", "KeyH")
     time.sleep(1.2)  # one more poll, so the plot has the points just seen
     b.screenshot(os.path.join(artifacts, "dashboard.png"))
+
+    # The EXR download: a partial EXR of the running job.
+    magic = b.eval("fetch('/api/jobs/%s/image.exr').then(r => r.arrayBuffer())"
+                   ".then(a => Array.from(new Uint8Array(a.slice(0, 4))))" % job)
+    check(magic == [0x76, 0x2f, 0x31, 0x01], "image.exr is not an EXR: %s" % magic)
+    b.eval("document.getElementById('download-exr').click()")
+    b.wait_for("document.getElementById('action-msg').textContent.includes('downloaded %s-partial.exr')"
+               % job, 10, "the download to be reported")
+
+    # Filters: a state filter hides the running job, the name filter finds it.
+    b.eval("(() => { const s = document.getElementById('filter-state'); s.value = 'done';"
+           " s.dispatchEvent(new Event('input')); })()")
+    check(b.eval("!" + row), "the state filter did not hide the running job")
+    b.eval("(() => { const s = document.getElementById('filter-state'); s.value = '';"
+           " s.dispatchEvent(new Event('input')); const n = document.getElementById('filter-name');"
+           " n.value = 'browser'; n.dispatchEvent(new Event('input')); })()")
+    check(b.eval("!!" + row) and b.eval("!" + arow), "the name filter did not keep only the job")
+    b.eval("(() => { const n = document.getElementById('filter-name'); n.value = '';"
+           " n.dispatchEvent(new Event('input')); })()")
+
+    # Worker control: drain from the page, the API shows it, enable again.
+    b.eval(wrow + ".querySelector('button').click()")  # the first button: Drain
+    wait_until(lambda: f.get_json("/api/workers")["workers"][0]["mode"] == "drain", 10,
+               "the worker to drain")
+    b.wait_for("document.getElementById('worker-msg').textContent.includes('drain')", 10,
+               "the page to report the drain")
+    b.wait_for("[...%s.querySelectorAll('button')].some(x => x.textContent === 'Enable')" % wrow,
+               10, "the Enable button")
+    b.eval("[...%s.querySelectorAll('button')].find(x => x.textContent === 'Enable').click()" % wrow)
+    wait_until(lambda: f.get_json("/api/workers")["workers"][0]["mode"] == "active", 10,
+               "the worker to take work again")
 
     # Cancel: the first press arms the button, the second cancels.
     check(f.job(job)["state"] == "running", "the job ended before the cancel test")
@@ -172,6 +259,46 @@ def run(f, b, scene, artifacts):
                "the page to report the cancel")
     check(b.eval("document.getElementById('cancel').disabled"), "cancel stays enabled")
     b.screenshot(os.path.join(artifacts, "dashboard-cancelled.png"))
+
+    # Retry brings it back; delete (two presses) removes it.
+    b.wait_for("!document.getElementById('retry').disabled", 10, "the retry button")
+    b.eval("document.getElementById('retry').click()")
+    wait_until(lambda: f.job(job)["state"] in ("queued", "running"), 10, "the job to be retried")
+    b.eval("document.getElementById('delete').click()")
+    check(f.job(job)["state"] in ("queued", "running"), "one press already deleted the job")
+    b.eval("document.getElementById('delete').click()")
+    wait_until(lambda: job not in [x["id"] for x in f.get_json("/api/jobs")["jobs"]], 10,
+               "the job to be deleted")
+    b.wait_for("!" + row, 10, "the deleted job's row to go")
+
+    # A failed job opened from its link: one line of error, its failed units listed.
+    failed = f.submit(failing_scene(f, scene), "--no-validate", "--spp", 2, "--name", "failing")
+    wait_until(lambda: f.job(failed)["state"] == "failed", 60, "the failing job to fail")
+    # A fresh load of the link (a hash change alone would not reload the page).
+    b.call("Page.navigate", url="about:blank")
+    b.wait_for("location.href === 'about:blank'", 10, "a blank page")
+    b.call("Page.navigate", url=f.http + "/#job=" + failed)
+    b.wait_for("document.readyState === 'complete'", 30, "the page to load again")
+    b.wait_for("document.getElementById('job-title').textContent.includes('%s')" % failed, 20,
+               "the linked job to open")
+    b.wait_for("!document.getElementById('job-error').hidden", 10, "the job's error")
+    lines = b.eval("(() => { const e = document.getElementById('job-error');"
+                   " return e.getBoundingClientRect().height /"
+                   " parseFloat(getComputedStyle(e).lineHeight); })()")
+    check(lines < 1.5, "the error takes %.1f lines" % lines)
+    b.eval("(() => { const c = document.getElementById('units-failed'); c.checked = true;"
+           " c.dispatchEvent(new Event('change')); })()")
+    b.wait_for("document.querySelectorAll('#units tbody tr').length === 1 && "
+               "document.querySelector('#units tbody').textContent.includes('no_such_bsdf')",
+               20, "the failed unit with its errors")
+    b.screenshot(os.path.join(artifacts, "dashboard-failed.png"))
+    err = "document.getElementById('job-error')"
+    check(b.eval("%s.scrollWidth > %s.clientWidth" % (err, err)),
+          "the error is not cut to one line (or too short to test it)")
+    b.eval(err + ".click()")
+    check(b.eval("%s.scrollWidth <= %s.clientWidth + 1 && %s.getBoundingClientRect().height > "
+                 "1.5 * parseFloat(getComputedStyle(%s).lineHeight)" % (err, err, err, err)),
+          "a click did not show the whole error")
 
     errors = b.script_errors()
     check(not errors, "script errors on the page: %s" % errors)
