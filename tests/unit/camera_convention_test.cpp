@@ -82,6 +82,61 @@ TEST(CameraConvention, Nori2015PutsCameraPlusXOnTheRight) {
     EXPECT_NEAR(c.y, 20.0, 0.25);
 }
 
+// The EXR header's matrices must say where the camera put things: the square's centre
+// projects through worldToNDC onto the pixel position worked out above, in both conventions,
+// and a point on any camera ray projects back onto the film position it was sampled at.
+TEST(CameraConvention, HeaderMatricesProjectWhereTheCameraLooks) {
+    const std::string xml = R"(<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <float name="fov" value="90"/>
+    <integer name="width" value="100"/>
+    <integer name="height" value="50"/>
+    <transform name="toWorld"><lookat origin="0,0,0" target="0,0,1" up="0,1,0"/></transform>
+  </camera>
+</scene>)";
+    const std::string tilted = R"(<scene>
+  <integrator type="normals"/>
+  <camera type="perspective">
+    <float name="fov" value="40"/>
+    <integer name="width" value="64"/>
+    <integer name="height" value="48"/>
+    <transform name="toWorld"><lookat origin="1,2,3" target="-1,0.5,-2" up="0.2,1,0"/></transform>
+  </camera>
+</scene>)";
+    auto project = [](const std::array<float, 16>& m, const Point3f& p) {
+        float v[4];
+        for (int r = 0; r < 4; ++r)
+            v[r] = m[size_t(4 * r)] * p.x + m[size_t(4 * r + 1)] * p.y + m[size_t(4 * r + 2)] * p.z +
+                   m[size_t(4 * r + 3)];
+        return Point2f(v[0] / v[3], v[1] / v[3]);
+    };
+    testing::ScratchDir dir;
+    for (CameraConvention c : {CameraConvention::Nori, CameraConvention::Nori2015}) {
+        SCOPED_TRACE(cameraConventionName(c));
+        ParseOptions po;
+        po.cameraConvention = c;
+        auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "s.xml", dir.path(), po));
+        std::array<float, 16> w2c{}, ndc{};
+        ASSERT_TRUE(scene->camera()->headerMatrices(w2c, ndc));
+        Point2f q = project(ndc, Point3f(1, 0.5f, 5));
+        EXPECT_NEAR(q.x, c == CameraConvention::Nori ? 0.4 : 0.6, 1e-5);
+        EXPECT_NEAR(q.y, 0.4, 1e-5);
+        // The lookat is the identity here: world-to-camera leaves the point where it is.
+        EXPECT_NEAR(w2c[0] * 1 + w2c[1] * 0.5f + w2c[2] * 5 + w2c[3], 1.0, 1e-5);
+
+        auto cam = std::static_pointer_cast<Scene>(loadSceneString(tilted, "t.xml", dir.path(), po));
+        ASSERT_TRUE(cam->camera()->headerMatrices(w2c, ndc));
+        for (Point2f film : {Point2f(3.5f, 7.25f), Point2f(60.f, 2.f), Point2f(32.f, 24.f)}) {
+            Ray3f ray;
+            cam->camera()->sampleRay(ray, film, Point2f(0.5f, 0.5f));
+            Point2f back = project(ndc, ray(7.0f));
+            EXPECT_NEAR(back.x, film.x / 64.0, 1e-4);
+            EXPECT_NEAR(back.y, film.y / 48.0, 1e-4);
+        }
+    }
+}
+
 TEST(CameraConvention, NamesRoundTrip) {
     for (CameraConvention c : {CameraConvention::Nori, CameraConvention::Nori2015})
         EXPECT_EQ(parseCameraConvention(cameraConventionName(c)), c);

@@ -54,10 +54,12 @@ public:
     bool headerMatrices(std::array<float, 16>& worldToCamera,
                         std::array<float, 16>& worldToNdc) const override {
         const auto& w2c = toWorld_.inverseMatrix().m;
-        // sampleRay's film mapping inverted: u = (x/z / tanHalf + 1) / 2 and
-        // v = (1 - y/z · aspect / tanHalf) / 2, with the depth between the clip planes in [0, 1].
+        // sampleRay's film mapping inverted: u = (1 - x/z / tanHalf) / 2 (Nori2015:
+        // (1 + x/z / tanHalf) / 2) and v = (1 - y/z · aspect / tanHalf) / 2, with the depth
+        // between the clip planes in [0, 1].
         const float f = far_, n = near_;
-        const float proj[4][4] = {{0.5f / tanHalf_, 0, 0.5f, 0},
+        const float sx = convention_ == CameraConvention::Nori2015 ? 0.5f : -0.5f;
+        const float proj[4][4] = {{sx / tanHalf_, 0, 0.5f, 0},
                                   {0, -0.5f * aspect_ / tanHalf_, 0.5f, 0},
                                   {0, 0, f / (f - n), -f * n / (f - n)},
                                   {0, 0, 1, 0}};
