@@ -214,11 +214,20 @@ async function refreshImage(j) {
   // A new image only when something new was merged or the exposure moved.
   const key = j.id + "|" + j.units_done + "|" + j.state + "|" + state.exposure;
   if (key === state.imageKey) return;
+  const img = $("preview");
+  if (j.units_done === 0) {
+    // Nothing merged (queued, or failed before any unit): there is no image to ask for.
+    img.hidden = true;
+    img.removeAttribute("src");
+    state.imageKey = key;
+    $("preview-info").textContent = "no image yet: no unit merged";
+    return;
+  }
   const r = await api(jobPath(j.id, "/image.png?exposure=" + state.exposure));
   const blob = await r.blob();
   if (state.selected !== j.id) return;
   const url = URL.createObjectURL(blob);
-  const img = $("preview");
+  img.hidden = false;
   // Small renders are enlarged (pixelated), large ones shrunk, to one comfortable size.
   const scale = Math.min(400 / j.width, 300 / j.height);
   img.style.width = Math.round(j.width * scale) + "px";
@@ -434,6 +443,7 @@ function renderWorkers() {
 function showError(e) {
   $("status").textContent = e.status === 401 || e.status === 403
     ? "access refused: " + e.message + " (enter the client token above)"
+    : e.status ? "the coordinator refused a request: " + e.message
     : "cannot reach the coordinator: " + e.message;
   $("status").className = "st-failed";
 }

@@ -73,10 +73,12 @@ function logTicks(a, b) {
   return out;
 }
 
+// Seconds as plain decimals (0.1, 0.2, 0.5, 1, ... 5000), exponents only beyond that, so
+// that neighbouring ticks read alike.
 function tickLabel(v) {
   const x = 10 ** v;
-  if (Math.abs(v - Math.round(v)) < 1e-9) return v >= 0 && v <= 4 ? String(Math.round(x)) : "1e" + Math.round(v);
-  return x >= 1 && x < 1e4 ? String(Math.round(x)) : x.toPrecision(1);
+  if (v < -3.5 || v > 4.5) return x.toExponential(0);
+  return String(Number(x.toPrecision(1)));
 }
 
 // Estimated relMSE (`points`: {seconds error_estimate}) against render seconds on log-log

@@ -282,6 +282,13 @@ def run(f, b, scene, artifacts):
     b.wait_for("document.getElementById('job-title').textContent.includes('%s')" % failed, 20,
                "the linked job to open")
     b.wait_for("!document.getElementById('job-error').hidden", 10, "the job's error")
+    # Nothing of it was merged: no image is asked for, and the page does not claim the
+    # coordinator is away.
+    b.wait_for("document.getElementById('preview-info').textContent.includes('no unit merged')",
+               10, "the preview to say there is no image")
+    check(b.eval("document.getElementById('preview').hidden"), "an empty job shows a broken image")
+    status = b.eval("document.getElementById('status').textContent")
+    check(status.startswith("updated"), "the status line says %r for a failed job" % status)
     lines = b.eval("(() => { const e = document.getElementById('job-error');"
                    " return e.getBoundingClientRect().height /"
                    " parseFloat(getComputedStyle(e).lineHeight); })()")
