@@ -1,4 +1,6 @@
 // `tessera jobs [--state S] [--limit N]`: the jobs the coordinator knows, oldest first.
+#include <algorithm>
+
 #include <fmt/format.h>
 
 #include "farm_client.h"
@@ -30,13 +32,19 @@ int jobsCmd(const JobsArgs& a) {
         return kOk;
     }
     const double now = farm::nowUnix();
-    fmt::print("{:<20} {:<10} {:>4} {:>6} {:<20} {:>7} {}\n", "JOB", "STATE", "PRIO", "AGE", "NAME",
-               "ETA", "PROGRESS");
+    // Columns as wide as their longest entry (job names are the user's).
+    size_t idW = 3, nameW = 4;
+    for (const auto* j : jobs) {
+        idW = std::max(idW, j->job_id().size());
+        nameW = std::max(nameW, j->name().size());
+    }
+    fmt::print("{:<{}} {:<10} {:>4} {:>6} {:<{}} {:>7} {}\n", "JOB", idW, "STATE", "PRIO", "AGE",
+               "NAME", nameW, "ETA", "PROGRESS");
     for (const auto* j : jobs) {
         const farm::JobProgress p = farm::jobProgress(*j);
-        fmt::print("{:<20} {:<10} {:>4} {:>6} {:<20} {:>7} {}\n", j->job_id(),
+        fmt::print("{:<{}} {:<10} {:>4} {:>6} {:<{}} {:>7} {}\n", j->job_id(), idW,
                    farm::stateName(j->state()), j->priority(),
-                   formatSeconds(std::max(0.0, now - j->submitted_unix())), j->name(),
+                   formatSeconds(std::max(0.0, now - j->submitted_unix())), j->name(), nameW,
                    p.etaSeconds ? formatSeconds(*p.etaSeconds) : "-", progressText(*j));
     }
     return kOk;

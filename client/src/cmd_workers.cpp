@@ -1,4 +1,6 @@
 // `tessera workers`: the workers that registered with the coordinator, what they do now.
+#include <algorithm>
+
 #include <fmt/format.h>
 
 #include "farm_client.h"
@@ -23,16 +25,22 @@ int workersCmd(const WorkersArgs& a) {
         std::printf("%s\n", nlohmann::json{{"workers", arr}}.dump(2).c_str());
         return kOk;
     }
-    fmt::print("{:<16} {:<20} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", "WORKER", "NAME",
-               "STATE", "THREADS", "DONE", "FAILED", "SEEN", "JOB", "BLOCKLISTED");
+    // Columns as wide as their longest entry: worker ids and names vary in length.
+    size_t idW = 6, nameW = 4;
+    for (auto& w : rep.workers()) {
+        idW = std::max(idW, w.worker_id().size());
+        nameW = std::max(nameW, w.name().size());
+    }
+    fmt::print("{:<{}} {:<{}} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", "WORKER", idW, "NAME",
+               nameW, "STATE", "THREADS", "DONE", "FAILED", "SEEN", "JOB", "BLOCKLISTED");
     for (auto& w : rep.workers()) {
         std::string jobs = w.job_ids_size() ? fmt::format("{}", fmt::join(w.job_ids(), ","))
                                             : std::string("-");
         std::string blocked = w.blocklisted_job_ids_size()
                                   ? fmt::format("{}", fmt::join(w.blocklisted_job_ids(), ","))
                                   : std::string("-");
-        fmt::print("{:<16} {:<20} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", w.worker_id(),
-                   w.name(), farm::workerStateName(w), w.threads(), w.units_done(),
+        fmt::print("{:<{}} {:<{}} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", w.worker_id(), idW,
+                   w.name(), nameW, farm::workerStateName(w), w.threads(), w.units_done(),
                    w.units_failed(), formatSeconds(std::max(0.0, now - w.last_seen_unix())),
                    jobs, blocked);
     }

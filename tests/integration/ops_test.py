@@ -113,6 +113,10 @@ def case_worker_deregisters(f):
     f.start_worker("w1", threads=1)
     wait_until(lambda: f.workers_info().get("w1", {}).get("state") == "idle", 30,
                "the worker to register")
+    # The table's columns line up under their headings, however long the worker's id.
+    head, row = f.tessera("workers", check_rc=0).stdout.splitlines()[:2]
+    check(row.find(" idle ") + 1 == head.find("STATE") and row.find(" w1 ") + 1 == head.find("NAME"),
+          "workers table misaligned:\n%s\n%s" % (head, row))
     f.stop_worker("w1")  # SIGTERM; waits for exit 0
     w = f.workers_info()["w1"]
     check(w["state"] == "stopped" and w["leases"] == 0, "after SIGTERM: %s" % w)
@@ -301,6 +305,9 @@ def case_job_control(f):
     f.tessera("cancel", c, check_rc=0)
     table = f.tessera("jobs", check_rc=0).stdout.splitlines()
     check(table[0].split()[:4] == ["JOB", "STATE", "PRIO", "AGE"], "header %s" % table[0])
+    check(all(r.find(" first ") + 1 == table[0].find("NAME") for r in table[1:2]) and
+          all(r[table[0].find("STATE"):].split()[0] in ("done", "cancelled") for r in table[1:]),
+          "jobs table misaligned:\n%s" % "\n".join(table))
     done = json.loads(f.tessera("jobs", "--state", "done", "--json", check_rc=0).stdout)["jobs"]
     check([j["id"] for j in done] == [a, b], "--state done: %s" % [j["id"] for j in done])
     last = json.loads(f.tessera("jobs", "--limit", 1, "--json", check_rc=0).stdout)["jobs"]
