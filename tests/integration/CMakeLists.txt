@@ -18,7 +18,7 @@ endforeach()
 
 # Day-to-day operation: coordinators per port and state, CLI codes and JSON, watch's ETA,
 # Ctrl-C, job control, the EXR header (ops_test.py, which drives farm_test's Farm).
-set(_ops_cases two_coordinators worker_deregisters exit_codes json_schema watch_eta interrupt
+set(_ops_cases two_coordinators worker_deregisters exit_codes json_schema watch_eta adaptive_eta interrupt
     job_control resolution coordinator_help exr_metadata)
 foreach(_c IN LISTS _ops_cases)
   add_test(NAME integration.ops.${_c}

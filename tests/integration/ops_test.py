@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Day-to-day operation of a farm (label `integration`), as separate processes on loopback:
 one coordinator per port and per state folder, workers that deregister on SIGTERM, the CLI's
-exit codes and JSON (one schema with the dashboard's /api/), watch's rate and ETA, Ctrl-C of
-`submit --wait` and of a local render, job control (priority, retry, delete, jobs --state
---limit), --resolution, argument checks, the coordinator's --help, and the EXR header.
+exit codes and JSON (one schema with the dashboard's /api/), watch's rate and ETA (also a
+target-error job's), Ctrl-C of `submit --wait` and of a local render, job control (priority,
+retry, delete, jobs --state --limit), --resolution, argument checks, the coordinator's --help,
+and the EXR header.
 
 Uses farm_test.Farm (coordinator and workers with ephemeral ports, all stopped at exit).
 Python standard library only. Never asserts on wall-clock durations.
@@ -254,6 +255,40 @@ def case_watch_eta(f):
     m = re.findall(r"([\d.]+) units/s", r.stderr)
     check(m and float(m[-1]) <= rec["units_total"] / rec["render_seconds"] * 1.001,
           "watch of a finished job: %r" % r.stderr)
+
+
+def case_adaptive_eta(f):
+    # A target-error job's ETA follows its error (relMSE ∝ 1/t), not its unit cap: once the
+    # estimate has settled (after the first quarter of the job), each ETA points at about
+    # when the job ended. Checked against the job's own record, not a stopwatch.
+    f.start_worker("w1", threads=1, delay_ms=100)
+    job, _ = f.submit(SMALL, "--target-error", "6e-4", "--max-spp", 1024, "--pass-spp", 2)
+    p = subprocess.Popen([f.exe("tessera"), "watch", job, "--json", "--coordinator", f.addr],
+                         stdout=subprocess.PIPE, text=True)
+    PROCS.append(p)
+    evs = [json.loads(l) for l in p.stdout]
+    p.wait(timeout=120)
+    rec = f.job(job)
+    check(rec["state"] == "done" and rec["units_done"] < rec["units_total"],
+          "the job did not end by its error: %s" % rec)
+    started, ended = rec["started_unix"], rec["finished_unix"]
+    span = ended - started
+    late = [e for e in evs if e["kind"] == "unit" and e["state"] == "running" and
+            e["eta_seconds"] is not None and e["time_unix"] - started >= 0.25 * span]
+    check(len(late) >= 5, "too few events with an ETA: %d of %d" % (len(late), len(evs)))
+    # The cap alone would predict the end of all units_total units.
+    for e in late:
+        predicted = e["time_unix"] + e["eta_seconds"] - started
+        check(abs(predicted - span) < 0.5 * span,
+              "event %d at +%.2f s predicted the end at +%.2f s; the job ended at +%.2f s "
+              "(error %s, target %s)" % (e["sequence"], e["time_unix"] - started, predicted, span,
+                                          e["error_estimate"], rec["target_error"]))
+    worst = max((abs(e["time_unix"] + e["eta_seconds"] - started - span) for e in late))
+    print("target-error ETA: worst predicted end %.0f%% of the job's %d units' span off, over %d "
+          "events (cap: %d units)" % (100 * worst / span, rec["units_done"], len(late),
+                                      rec["units_total"]))
+    check(all(0 <= e["progress"] <= 1 for e in evs) and evs[-1]["progress"] == 1,
+          "progress of a target-error job: %s" % [e["progress"] for e in evs[-3:]])
 
 
 def case_interrupt(f):
