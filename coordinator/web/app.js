@@ -256,6 +256,7 @@ async function refreshSelected() {
   state.unitsTotal = units.total;
   drawHeat($("heat"), $("heat-bar"), $("heat-legend"), j, state.tiles, state.heatMode);
   drawConvergence($("conv"), state.points, j.target_error);
+  $("conv-target").hidden = !(j.target_error > 0);
   renderUnits();
   await refreshImage(j);
 }

@@ -210,6 +210,8 @@ def run(f, b, scene, artifacts):
           % (before, rect(b, "conv-fig")))
     check("relMSE" in b.eval("document.getElementById('heat-legend').textContent"),
           "the legend does not name the error scale")
+    check(b.eval("document.getElementById('conv-target').hidden"),
+          "the plot's caption names a target line for a fixed-spp job")
     b.screenshot(os.path.join(artifacts, "dashboard-error-map.png"))
     b.key("h", "KeyH")
     time.sleep(1.2)  # one more poll, so the plot has the points just seen
@@ -306,6 +308,14 @@ def run(f, b, scene, artifacts):
     check(b.eval("%s.scrollWidth <= %s.clientWidth + 1 && %s.getBoundingClientRect().height > "
                  "1.5 * parseFloat(getComputedStyle(%s).lineHeight)" % (err, err, err, err)),
           "a click did not show the whole error")
+
+    # The target-error job, opened by changing the link: its plot names the target line.
+    b.eval("location.hash = '#job=%s'" % adaptive)
+    b.wait_for("document.getElementById('job-title').textContent.includes('%s')" % adaptive, 20,
+               "the job of the new link to open")
+    b.wait_for("!document.getElementById('conv-target').hidden", 10,
+               "the caption to name the target line")
+    b.screenshot(os.path.join(artifacts, "dashboard-target-error.png"))
 
     errors = b.script_errors()
     check(not errors, "script errors on the page: %s" % errors)
