@@ -289,6 +289,13 @@ def case_adaptive_eta(f):
                                       rec["units_total"]))
     check(all(0 <= e["progress"] <= 1 for e in evs) and evs[-1]["progress"] == 1,
           "progress of a target-error job: %s" % [e["progress"] for e in evs[-3:]])
+    # Done by its error, well short of its unit cap: whole, in the text views too.
+    progress = [l for l in f.tessera("status", job, check_rc=0).stdout.splitlines()
+                if l.startswith("progress")]
+    check(progress and re.match(r"progress\s+100% ", progress[0]) and
+          "(at most %d)" % rec["units_total"] in progress[0], "status says %s" % progress)
+    row = [l for l in f.tessera("jobs", check_rc=0).stdout.splitlines() if l.startswith(job)]
+    check(row and " 100% " in row[0], "jobs says %s" % row)
 
 
 def case_interrupt(f):
