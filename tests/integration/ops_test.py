@@ -253,8 +253,10 @@ def case_watch_eta(f):
     # On a finished job the text view gives the job's own rate.
     r = f.tessera("watch", job, check_rc=0)
     m = re.findall(r"([\d.]+) units/s", r.stderr)
-    check(m and float(m[-1]) <= rec["units_total"] / rec["render_seconds"] * 1.001,
-          "watch of a finished job: %r" % r.stderr)
+    # (printed to one decimal)
+    check(m and abs(float(m[-1]) - rec["units_total"] / rec["render_seconds"]) <= 0.05 + 1e-9,
+          "watch of a finished job: %r against %.3f units/s" %
+          (r.stderr, rec["units_total"] / rec["render_seconds"]))
 
 
 def case_adaptive_eta(f):
