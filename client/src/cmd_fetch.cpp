@@ -8,7 +8,7 @@ namespace tessera::cli {
 namespace {
 struct FetchArgs {
     std::string job, address, output;
-    bool partial = false, noPng = false, json = false;
+    bool partial = false, noPng = false, json = false, log = false;
 };
 
 int fetchCmd(const FetchArgs& a) {
@@ -28,6 +28,11 @@ int fetchCmd(const FetchArgs& a) {
                                  .c_str());
     std::fprintf(stderr, "%s: %s image, %llu spp complete -> %s\n", a.job.c_str(),
                  final ? "final" : "partial", (unsigned long long)spp, out.c_str());
+    if (a.log) {
+        const std::string log = logPathBeside(out);
+        fc.fetchLog(a.job, log, std::filesystem::path(out).filename().string());
+        std::fprintf(stderr, "%s: convergence log -> %s\n", a.job.c_str(), log.c_str());
+    }
     return kOk;
 }
 }  // namespace
@@ -41,6 +46,8 @@ static void addFetchCommand(CLI::App& app, std::function<int()>& run) {
     c->add_flag("--partial", a->partial, "The current merge of a job that is not done");
     c->add_flag("--no-png", a->noPng, "Do not write the PNG preview");
     c->add_flag("--json", a->json, "Print what was written as JSON");
+    c->add_flag("--log", a->log,
+                "Also write the job's convergence log, OUT.convergence.csv beside the image");
     c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return fetchCmd(*a); }); }; });
 }
 

@@ -1,7 +1,8 @@
-// `tessera report LOG... [--reference REF.exr] -o DIR`: convergence logs (of local renders or
-// farm jobs, same format: docs/convergence.md) into DIR/convergence.csv, a summary table
+// `tessera report LOG|JOB... [--reference REF.exr] -o DIR`: convergence logs (of local renders
+// or farm jobs, same format: docs/convergence.md) into DIR/convergence.csv, a summary table
 // (printed and DIR/summary.md) and the log-log plot DIR/convergence.png, drawn by
-// tools/report/plot.py in the project's venv.
+// tools/report/plot.py in the project's venv. An argument that is not a file is a job id:
+// its log (and its image, once done) is fetched into DIR/jobs/ and read like any other.
 #include <fmt/format.h>
 
 #include <array>
@@ -15,6 +16,7 @@
 #include <unistd.h>
 
 #include "commands.h"
+#include "farm_client.h"
 #include "tessera/convergence.h"
 #include "tessera/error.h"
 #include "tessera/image.h"
@@ -26,7 +28,7 @@ namespace fs = std::filesystem;
 namespace {
 struct ReportArgs {
     std::vector<std::string> logs;
-    std::string outDir, reference;
+    std::string outDir, reference, address;
     double time = 0, target = 1e-3;
     bool noPlot = false;
 };
@@ -73,6 +75,30 @@ std::string fmtG(std::optional<double> v, const char* f = "{:.3g}") {
     return v ? fmt::format(fmt::runtime(f), *v) : std::string("–");
 }
 
+// Job ids among `args` become logs fetched into DIR/jobs/ (with the final image beside, for
+// --reference); files stay as they are.
+std::vector<std::string> resolveLogs(const ReportArgs& a) {
+    std::vector<std::string> out;
+    std::unique_ptr<FarmClient> fc;
+    for (const std::string& arg : a.logs) {
+        if (fs::exists(arg)) {
+            out.push_back(arg);
+            continue;
+        }
+        if (arg.find('/') != std::string::npos || fs::path(arg).extension() == ".csv")
+            throw FarmError(kUsage, fmt::format("{}: no such file", arg));
+        if (!fc) fc = std::make_unique<FarmClient>(a.address);
+        v1::JobInfo j = fc->getJob(arg);
+        const fs::path dir = fs::path(a.outDir) / "jobs";
+        const std::string image = arg + ".exr";
+        fc->fetchLog(arg, (dir / (arg + ".convergence.csv")).string(), image);
+        if (j.state() == v1::JOB_STATE_DONE)
+            fc->fetch(arg, false, v1::RESULT_FORMAT_EXR, (dir / image).string());
+        out.push_back((dir / (arg + ".convergence.csv")).string());
+    }
+    return out;
+}
+
 struct Curve {
     std::string name, integrator, scene, image, reference, logPath;
     double refSelf = kNoValue;
@@ -89,10 +115,12 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<ReportArgs>();
     CLI::App* c = app.add_subcommand(
         "report", "Convergence report of render or job logs: CSV, summary table, log-log plot");
-    c->add_option("logs", a->logs, "Convergence logs (OUT.convergence.csv)")
-        ->required()
-        ->check(CLI::ExistingFile);
+    c->add_option("logs", a->logs,
+                  "Convergence logs (OUT.convergence.csv), or ids of farm jobs whose logs are "
+                  "fetched (from --coordinator)")
+        ->required();
     c->add_option("-o,--output", a->outDir, "Output folder")->required();
+    addCoordinatorOption(c, a->address);
     c->add_option("--reference", a->reference,
                   "Reference EXR: true relMSE of each log's final image (named in the log)")
         ->check(CLI::ExistingFile);
@@ -103,11 +131,11 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
         ->check(positive());
     c->add_flag("--no-plot", a->noPlot, "Do not draw convergence.png");
     c->callback([a, &run] {
-        run = [a] {
+        run = [a] { return runFarmCommand([a] {
             // Curves: one per (log, curve column), so a merged convergence.csv reads back.
             std::vector<Curve> curves;
             std::map<std::string, int> seen;
-            for (const std::string& p : a->logs) {
+            for (const std::string& p : resolveLogs(*a)) {
                 ConvergenceLog log = readConvergenceLog(p);
                 std::map<std::string, size_t> idx;
                 for (auto& r : log.records) {
@@ -177,9 +205,9 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
             md += "| curve | scene | error | passes | spp | seconds | final relMSE | "
                   "relMSE at " + fmt::format("{:.3g}", tEq) + " s | time to " +
                   fmt::format("{:.0e}", a->target) + " (s) | efficiency 1/(relMSE·s) | "
-                  "slope |";
+                  "slope | final estimated relMSE |";
             if (ref) md += " final vs --reference |";
-            md += "\n|---|---|---|---|---|---|---|---|---|---|---|";
+            md += "\n|---|---|---|---|---|---|---|---|---|---|---|---|";
             if (ref) md += "---|";
             md += "\n";
             double smallestVsArg = INFINITY;  // against --reference
@@ -202,6 +230,10 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
                                                 p.end());
                     slope = fitLogLogSlope(fit);
                 }
+                // The live estimate beside the true error: how far it can be trusted.
+                std::optional<double> lastEst;
+                for (const ConvergenceRecord& r : cv.records)
+                    if (hasValue(r.estRelMSE)) lastEst = r.estRelMSE;
                 std::string refCol;
                 if (ref) {
                     if (!cv.image.empty() && fs::exists(cv.image)) {
@@ -212,12 +244,12 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
                         refCol = " (image not found) |";
                     }
                 }
-                md += fmt::format("| {} | {} | {} | {} | {:.1f} | {:.3g} | {} | {} | {} | {} | {} |{}\n",
+                md += fmt::format("| {} | {} | {} | {} | {:.1f} | {:.3g} | {} | {} | {} | {} | {} | {} |{}\n",
                                   cv.name, cv.scene, p.empty() ? "none" : trueErr[i] ? "true" : "estimated",
                                   cv.records.size(), last.spp, last.seconds,
                                   fmtG(finalErr, "{:.4g}"), fmtG(errorAtTime(p, tEq), "{:.4g}"),
                                   fmtG(timeToError(p, a->target)), fmtG(eff, "{:.4g}"),
-                                  fmtG(slope, "{:.2f}"), refCol);
+                                  fmtG(slope, "{:.2f}"), fmtG(lastEst, "{:.4g}"), refCol);
             }
             std::string notes;
             notes += "\n'error' says whether a curve's relMSE is against a reference (true) or the "
@@ -286,7 +318,7 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
             std::ofstream(mdPath) << summary;
             fmt::print("{}{}\n{}\nwrote {}, {}\n", md, notes, plotNote, csvPath, mdPath);
             return int(kOk);
-        };
+        }); };
     });
 }
 

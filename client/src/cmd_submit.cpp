@@ -16,6 +16,8 @@
 #include "scene/scene.h"
 #include "tessera/digest.h"
 #include "tessera/error.h"
+#include "tessera/farm/reference.h"
+#include "tessera/image.h"
 
 namespace tessera::cli {
 
@@ -24,7 +26,8 @@ namespace fs = std::filesystem;
 namespace {
 
 struct SubmitArgs {
-    std::string scene, address, output, integrator, name, resolution, cameraConvention = "nori";
+    std::string scene, address, output, integrator, name, resolution, reference,
+        cameraConvention = "nori";
     uint64_t spp = 0, passSpp = 0, seed = 0, maxSpp = 0;
     double targetError = 0;
     int tile = 32, priority = 0;
@@ -35,6 +38,7 @@ struct LocalFile {
     std::string rel;   // path in the manifest, relative to the scene's folder
     std::string path;  // where it is here
     Digest digest;
+    const std::string* bytes = nullptr;  // or its bytes, made here (the reference)
 };
 
 // What a scene needs from a light read of its XML when it is not parsed here.
@@ -95,6 +99,15 @@ void upload(FarmClient& fc, const std::vector<const LocalFile*>& files) {
     auto writer = fc.stub().UploadBlobs(ctx.get(), &rep);
     std::string buf(1 << 20, '\0');
     for (const LocalFile* f : files) {
+        if (f->bytes) {
+            for (uint64_t off = 0; off < f->bytes->size() || off == 0; off += buf.size()) {
+                v1::UploadBlobsRequest msg;
+                *msg.mutable_digest() = farm::toProto(f->digest);
+                msg.set_data(f->bytes->substr(off, buf.size()));
+                if (!writer->Write(msg)) break;
+            }
+            continue;
+        }
         std::ifstream in(f->path, std::ios::binary);
         if (!in) throw FarmError(kFailed, fmt::format("cannot read {}", f->path));
         uint64_t sent = 0;
@@ -167,10 +180,28 @@ int submit(const SubmitArgs& a) {
         f.digest = digestOfFile(f.path);
         totalBytes += f.digest.size;
     }
+    // The reference goes up as a blob of its own, in the tile format the coordinator reads
+    // safely; it is not in the manifest, so no worker ever fetches it.
+    std::string referenceBytes;
+    std::vector<LocalFile> blobs = files;
+    if (!a.reference.empty()) {
+        Image ref;
+        try {
+            ref = readExr(a.reference);
+        } catch (const Error& e) {
+            throw FarmError(kUsage, fmt::format("--reference: {}", e.what()));
+        }
+        if (ref.width != facts.width || ref.height != facts.height)
+            throw FarmError(kUsage, fmt::format("--reference {} is {}x{}; the scene renders {}x{}",
+                                                a.reference, ref.width, ref.height, facts.width,
+                                                facts.height));
+        referenceBytes = farm::encodeReference(ref);
+        blobs.push_back({"", a.reference, digestOf(referenceBytes), &referenceBytes});
+    }
 
     FarmClient fc(a.address);
     v1::FindMissingBlobsRequest fr;
-    for (auto& f : files) *fr.add_digests() = farm::toProto(f.digest);
+    for (auto& f : blobs) *fr.add_digests() = farm::toProto(f.digest);
     v1::FindMissingBlobsReply missing;
     {
         auto ctx = FarmClient::context(10);
@@ -179,7 +210,7 @@ int submit(const SubmitArgs& a) {
     std::vector<const LocalFile*> toSend;
     uint64_t sendBytes = 0;
     for (const auto& m : missing.missing())
-        for (auto& f : files)
+        for (auto& f : blobs)
             if (f.digest == farm::fromProto(m)) {
                 // One scene may name the same bytes under two paths: send them once.
                 bool dup = false;
@@ -220,6 +251,10 @@ int submit(const SubmitArgs& a) {
             s->add_world_to_camera(facts.worldToCamera[i]);
             s->add_world_to_ndc(facts.worldToNdc[i]);
         }
+    if (!a.reference.empty()) {
+        *s->mutable_reference() = farm::toProto(blobs.back().digest);
+        s->set_reference_name(fs::path(a.reference).filename().string());
+    }
     v1::SubmitJobReply rep;
     {
         auto ctx = FarmClient::context(30);
@@ -247,15 +282,18 @@ int submit(const SubmitArgs& a) {
     fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_EXR, out);
     std::string png = fs::path(out).replace_extension(".png").string();
     fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_PNG, png);
+    // Beside the image, as `tessera render` writes it: the job's error against time.
+    const std::string log = logPathBeside(out);
+    fc.fetchLog(rep.job_id(), log, fs::path(out).filename().string());
     std::string sppText = fmt::format("{} spp", fin.spp());
     if (fin.target_error() > 0)
         sppText = fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} for target {:.3g}",
                               double(fin.samples_total()) / (double(fin.width()) * fin.height()),
                               fin.spp_reached(), fin.spp_max_reached(), fin.error_estimate(),
                               fin.target_error());
-    std::fprintf(stderr, "%s: done, %ux%u %s %s in %.2fs -> %s\n", rep.job_id().c_str(),
+    std::fprintf(stderr, "%s: done, %ux%u %s %s in %.2fs -> %s (log %s)\n", rep.job_id().c_str(),
                  fin.width(), fin.height(), sppText.c_str(), fin.integrator_name().c_str(),
-                 fin.render_seconds(), out.c_str());
+                 fin.render_seconds(), out.c_str(), log.c_str());
     return kOk;
 }
 
@@ -290,6 +328,10 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
                   "scene's sampleCount)")
         ->check(positive());
     c->add_option("--name", a->name, "Job name (default: the scene's file name)");
+    c->add_option("--reference", a->reference,
+                  "Reference EXR of the scene's size: the job's convergence log gets the true "
+                  "relMSE and MSE of every row (uploaded, never sent to workers)")
+        ->check(CLI::ExistingFile);
     c->add_flag("--wait", a->wait,
                 "Wait with a progress bar and write the result (Ctrl-C leaves the job running)");
     c->add_flag("--json", a->json,

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "progress.h"
+#include "tessera/convergence.h"
 #include "tessera/error.h"
 #include "tessera/farm/json.h"
 #include "tessera/farm/security_cli.h"
@@ -81,6 +82,40 @@ v1::ListJobsReply FarmClient::listJobs() {
         req.set_page_token(page.next_page_token());
     } while (!req.page_token().empty());
     return all;
+}
+
+void FarmClient::fetchLog(const std::string& id, const std::string& csvPath,
+                          const std::string& imageName) {
+    v1::GetConvergenceLogRequest req;
+    req.set_job_id(id);
+    v1::GetConvergenceLogReply rep;
+    auto ctx = context(60);
+    check(stub_->GetConvergenceLog(ctx.get(), req, &rep), "GetConvergenceLog");
+    // Through the format's one reader and writer, so that what is written is a valid log.
+    const std::string part = csvPath + ".part";
+    if (auto dir = std::filesystem::path(csvPath).parent_path(); !dir.empty())
+        std::filesystem::create_directories(dir);
+    {
+        std::ofstream o(part, std::ios::binary);
+        o << rep.csv();
+        if (!o) throw FarmError(kFailed, fmt::format("cannot write {}", part));
+    }
+    ConvergenceLog log;
+    try {
+        log = readConvergenceLog(part);
+    } catch (const Error& e) {
+        std::filesystem::remove(part);
+        throw FarmError(kFailed, fmt::format("the convergence log of {} is not valid: {}", id,
+                                             e.what()));
+    }
+    std::filesystem::remove(part);
+    log.meta.image = imageName;
+    ConvergenceLogWriter w(csvPath, log.meta);
+    for (const ConvergenceRecord& r : log.records) w.append(r);
+}
+
+std::string logPathBeside(const std::string& exr) {
+    return std::filesystem::path(exr).replace_extension("").string() + ".convergence.csv";
 }
 
 v1::JobInfo FarmClient::watch(

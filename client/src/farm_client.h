@@ -46,6 +46,9 @@ public:
     // if the stream breaks); calls `onEvent` for each, returns the final job info.
     v1::JobInfo watch(const std::string& id, const std::function<void(const v1::WatchJobReply&,
                                                                       const v1::JobInfo&)>& onEvent);
+    // The job's convergence log (docs/convergence.md) into `csvPath`, its `# image=` naming
+    // `imageName` (the job's image as it lies beside the log here).
+    void fetchLog(const std::string& id, const std::string& csvPath, const std::string& imageName);
     // Downloads the result into `path`; returns spp reached. `format` EXR or PNG.
     uint64_t fetch(const std::string& id, bool partial, v1::ResultFormat format,
                    const std::string& path, bool* final = nullptr);
@@ -55,6 +58,9 @@ private:
     std::shared_ptr<grpc::Channel> channel_;
     std::unique_ptr<v1::ClientService::Stub> stub_;
 };
+
+// OUT.convergence.csv beside OUT.exr, as `tessera render` names its log.
+std::string logPathBeside(const std::string& exr);
 
 // Adds --coordinator to a subcommand, defaulting to $TESSERA_COORDINATOR or the local port.
 // --coordinator plus the token and TLS options (see tessera/farm/security_cli.h).

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "random_id.h"
+#include "tessera/farm/reference.h"
 #include "tessera/error.h"
 #include "tessera/weighted_tile.h"
 
@@ -140,6 +141,14 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     } catch (const Error& e) {
         return Status(StatusCode::INVALID_ARGUMENT, e.what());
     }
+    if (job->rec.spec.has_reference()) {
+        // Decoded before the lock; kept (it is counted in jobMemoryBytes) for every log row.
+        try {
+            job->reference = loadReference(job->rec.spec);
+        } catch (const std::exception& e) {
+            return Status(StatusCode::INVALID_ARGUMENT, fmt::format("the reference: {}", e.what()));
+        }
+    }
     const uint32_t nTiles = uint32_t(job->tiles.size());
     uint32_t initialPasses = job->adaptive ? job->minPasses : uint32_t(job->passes.size());
     for (uint32_t u = 0; u < initialPasses * nTiles; ++u) job->pending.insert({0.0, u});
@@ -183,6 +192,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     }
     *jobId = job->rec.id;
     Job& j = *job;
+    openLog(j);
     jobs_[j.rec.id] = std::move(job);
     spdlog::info("job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
                  "pass_spp={}{} priority={} buffer_mib={:.1f}",
@@ -327,6 +337,8 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
     pushEvent(j, v1::EVENT_KIND_STATE, message);
     persist(j);
     if (farm::isTerminal(s)) {
+        j.log.close();  // its file stays beside the results
+        j.reference = Image();
         // The record above is final: the journal and checkpoint have nothing left to protect.
         j.journal.reset();
         if (!j.checkpointing) {
@@ -915,8 +927,9 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         out->set_note("the job ended while the result was being recorded: dropped");
         return Status::OK;
     }
+    bool passCompleted = false;
     try {
-        mergeTile(j, unit, tile, req.worker_id());
+        passCompleted = mergeTile(j, unit, tile, req.worker_id());
     } catch (const std::exception& e) {
         // The checks above make this unreachable; should it happen, the job ends with the
         // reason instead of waiting forever for a unit that can never be merged.
@@ -930,6 +943,16 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     }
     noteUnitTime(j, unit, req.render_seconds());
     noteMerged(j, unit, req.worker_id(), req.render_seconds());
+    // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
+    double cpu = req.cpu_seconds();
+    if (!(cpu > 0 && std::isfinite(cpu))) {
+        auto w = workers_.find(req.worker_id());
+        const double r = std::isfinite(req.render_seconds()) ? std::max(0.0, req.render_seconds()) : 0;
+        cpu = r * double(w != workers_.end() ? std::max(1, w->second.rec.threads) : 1);
+    }
+    j.cpuSeconds += std::min(cpu, 1e7);
+    const bool last = j.pending.empty() && j.leased == 0 && j.inflight.empty();
+    if (j.log.due(j.done, passCompleted, last)) logRow(j);
     ++merges_;
     mergeSeconds_ += std::chrono::duration<double>(Clock::now() - mergeStart).count();
     spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
@@ -973,7 +996,7 @@ void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
     }
 }
 
-void Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
+bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
                             const std::string& workerId) {
     const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
     // First, as the only step that can throw: a refused tile changes nothing.
@@ -994,6 +1017,75 @@ void Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
         double e = j.estimator.estimatedRelMSE();
         j.errorEstimate = std::isnan(e) ? -1.0 : e;
     }
+    return passAdvanced;
+}
+
+void Coordinator::openLog(Job& j) {
+    const auto& spec = j.rec.spec;
+    ConvergenceMeta m;
+    m.source = "farm";
+    m.scene = fs::path(spec.manifest().scene().path()).filename().string();
+    m.integrator = spec.integrator_name();
+    // The curve is the integrator's, as for a local render, unless the job was named.
+    if (spec.name() != m.scene) m.label = spec.name();
+    m.image = j.rec.id + ".exr";
+    m.reference = spec.reference_name();
+    try {
+        j.log.open(logPath(j.rec.id), m,
+                   JobLog::stepFor(uint32_t(j.tiles.size()), j.units.size()), j.done);
+        j.cpuSeconds = std::max(j.cpuSeconds, j.log.lastCpuSeconds());
+    } catch (const std::exception& e) {
+        storage_.failed("opening the convergence log of " + j.rec.id, e.what());
+    }
+}
+
+Image Coordinator::loadReference(const v1::JobSpec& s) {
+    return farm::decodeReference(blobs_.read(farm::fromProto(s.reference())), s.width(),
+                                 s.height());
+}
+
+void Coordinator::reloadReference(Job& j) {
+    if (!j.rec.spec.has_reference()) return;
+    try {
+        j.reference = loadReference(j.rec.spec);
+    } catch (const std::exception& e) {
+        spdlog::warn("job={} event=reference-lost error=\"{}\": its log goes on without the "
+                     "true error",
+                     j.rec.id, e.what());
+    }
+}
+
+void Coordinator::logRow(Job& j) {
+    if (!hasBuffer(j)) return;
+    const ErrorEstimator& est = j.estimator;
+    const double pixels = double(j.rec.spec.width()) * double(j.rec.spec.height());
+    ConvergenceRecord r;
+    r.seconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+    r.cpuSeconds = j.cpuSeconds;
+    r.samples = est.accumulator().totalSamples();
+    r.spp = double(r.samples) / pixels;
+    // Passes go out in order: the lowest count is that of the leading complete passes (of
+    // the least refined tile, in a target-error job).
+    uint64_t sppMin = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
+    if (j.adaptive) {
+        sppMin = std::numeric_limits<uint64_t>::max();
+        for (uint32_t m : j.tileMerged) sppMin = std::min<uint64_t>(sppMin, m ? j.passes[m - 1].end : 0);
+    }
+    // Until every pixel has a sample the image is partly black: no point of its curve.
+    if (sppMin == 0) return;
+    r.sppMin = double(sppMin);
+    r.invalidSamples = est.accumulator().invalidSamples();
+    // The image's estimate: between passes too (tiles then differ by a pass), once every
+    // pixel has two; a target-error job's is the area-weighted mean of its tiles'.
+    const double e = j.adaptive ? j.errorEstimate : est.estimatedRelMSE();
+    r.estRelMSE = std::isfinite(e) && e >= 0 ? e : kNoValue;
+    if (j.reference.width > 0) {
+        // The density-normalised image: unbiased while tiles have different sample counts.
+        const ImageDiff d = compareImages(est.resolve(), j.reference);
+        r.relMSE = d.relmse;
+        r.mse = d.mse;
+    }
+    j.log.append(r, j.done);
 }
 
 void Coordinator::finish(Job& j) {
@@ -1091,6 +1183,22 @@ constexpr uint32_t kCheckpointVersion = 2;
 constexpr size_t kCheckpointHeader = 16;
 
 }  // namespace
+
+bool Coordinator::workersMayFetch(const Digest& d) {
+    std::lock_guard<std::mutex> g(mu_);
+    bool reference = false;
+    for (const auto& [id, j] : jobs_)
+        if (j->rec.spec.has_reference() && farm::fromProto(j->rec.spec.reference()) == d)
+            reference = true;
+    if (!reference) return true;
+    for (const auto& [id, j] : jobs_) {
+        const v1::SceneManifest& m = j->rec.spec.manifest();
+        if (farm::fromProto(m.scene().digest()) == d) return true;
+        for (const v1::SceneFile& f : m.files())
+            if (farm::fromProto(f.digest()) == d) return true;
+    }
+    return false;
+}
 
 void Coordinator::blobStored(const Digest& d) {
     try {
@@ -1323,10 +1431,16 @@ void Coordinator::resume(Job& j) {
     }
     j.journal = std::make_shared<Journal>(dir, opts_.fsync);
     if (opts_.syncFunction) j.journal->setSyncFunctionForTesting(opts_.syncFunction);
+    openLog(j);
+    reloadReference(j);
     j.mergedSinceCheckpoint = replayed;  // folds the replayed journals at the next checkpoint
     j.lastCheckpoint = Clock::now() - opts_.checkpointEvery;
+    // The job's time goes on from the later of its record and its log (the record is
+    // saved less often), so that the log's seconds never go back.
+    const double ranFor = std::max(j.rec.renderSeconds,
+                                   j.log.rows().empty() ? 0.0 : j.log.rows().back().seconds);
     j.startedSteady = Clock::now() - std::chrono::duration_cast<Clock::duration>(
-                                         std::chrono::duration<double>(j.rec.renderSeconds));
+                                         std::chrono::duration<double>(ranFor));
     spdlog::info("job={} event=resumed state={} merged={} from_checkpoint={} replayed={} "
                  "skipped={} torn={} damaged={} pending={}",
                  j.rec.id, farm::stateName(j.rec.state), j.done, fromCheckpoint, replayed, skipped,
@@ -1427,19 +1541,51 @@ Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out)
 }
 
 Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePoint>* out) {
-    std::lock_guard<std::mutex> g(mu_);
-    Job* j = findJob(id);
-    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    std::vector<ConvergenceRecord> rows;
+    fs::path file;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        Job* j = findJob(id);
+        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        if (j->log.isOpen())
+            rows = j->log.rows();
+        else
+            file = logPath(id);
+    }
+    // An ended job's log is read back from its file (the rows are not kept in memory).
+    std::error_code ec;
+    if (!file.empty() && fs::exists(file, ec)) {
+        try {
+            rows = readConvergenceLog(file.string()).records;
+        } catch (const Error& e) {
+            return Status(StatusCode::INTERNAL, e.what());
+        }
+    }
     out->clear();
-    double last = -1;
-    for (const auto& e : j->events) {
-        if (e.error_estimate() < 0 || e.error_estimate() == last) continue;
-        last = e.error_estimate();
+    for (const ConvergenceRecord& r : rows) {
+        if (!hasValue(r.estRelMSE) && !hasValue(r.relMSE)) continue;
         ConvergencePoint p;
-        p.seconds = std::max(0.0, e.time_unix() - j->rec.startedUnix);
-        p.spp = e.spp_reached();
-        p.errorEstimate = e.error_estimate();
+        p.seconds = r.seconds;
+        p.spp = r.spp;
+        p.errorEstimate = hasValue(r.estRelMSE) ? r.estRelMSE : -1.0;
+        p.relMse = hasValue(r.relMSE) ? r.relMSE : -1.0;
         out->push_back(p);
+    }
+    return Status::OK;
+}
+
+Status Coordinator::convergenceLog(const std::string& id, std::string* csv) {
+    fs::path file;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        if (!findJob(id)) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        file = logPath(id);
+    }
+    try {
+        *csv = readWhole(file);
+    } catch (const Error& e) {
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      fmt::format("job {} has no convergence log: {}", id, e.what()));
     }
     return Status::OK;
 }

@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "job_log.h"
 #include "journal.h"
 #include "spec_check.h"
 #include "storage_health.h"
@@ -84,6 +85,9 @@ public:
     void blobStored(const Digest& d);
 
     farm::BlobDir& blobs() { return blobs_; }
+    // Whether workers may fetch blob `d`: not if it is a job's reference (which only the
+    // coordinator reads) and no job's scene file.
+    bool workersMayFetch(const Digest& d);
     const CoordinatorOptions& options() const { return opts_; }
 
     // Client side.
@@ -134,11 +138,14 @@ public:
     grpc::Status tileStats(const std::string& id, std::vector<TileStat>* out);
     struct ConvergencePoint {
         double seconds = 0;  // since the job started running
-        uint64_t spp = 0;
-        double errorEstimate = 0;
+        double spp = 0;      // mean samples per pixel
+        double errorEstimate = -1;  // -1: not known (before two passes)
+        double relMse = -1;         // against the job's reference; -1: none
     };
-    // One point per change of the job's error estimate, in time order.
+    // The rows of the job's convergence log that have an error, in time order.
     grpc::Status convergence(const std::string& id, std::vector<ConvergencePoint>* out);
+    // The job's convergence log as CSV (results/JOB.convergence.csv).
+    grpc::Status convergenceLog(const std::string& id, std::string* csv);
     // Worker id -> ids of the jobs it is blocklisted from.
     std::map<std::string, std::vector<std::string>> blocklists();
     struct Metrics {
@@ -226,6 +233,11 @@ private:
         // that rendered units (names, indexed by Unit::by).
         std::map<uint32_t, std::vector<v1::UnitAttempt>> failures;
         std::vector<std::string> unitWorkers;
+        // The convergence log, the workers' CPU seconds so far and the reference image
+        // (width 0: none), for the true error of its rows.
+        JobLog log;
+        double cpuSeconds = 0;
+        Image reference;
     };
     struct LeaseOwner {
         std::string jobId, workerId;
@@ -269,7 +281,17 @@ private:
     ExrAttributes metadata(const Job& j, bool partial) const;
     void persist(Job& j);
     static void setupUnits(Job& j, uint64_t maxUnits);
-    void mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
+    // Returns whether a leading pass completed with it.
+    bool mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
+    void openLog(Job& j);
+    void logRow(Job& j);
+    // The job's reference image, decoded from its blob; throws if it is missing or bad.
+    Image loadReference(const v1::JobSpec& s);
+    // The same for a job that goes on (resumed, retried): without it, its log has no true error.
+    void reloadReference(Job& j);
+    std::filesystem::path logPath(const std::string& id) const {
+        return resultsDir_ / (id + ".convergence.csv");
+    }
     std::filesystem::path jobDir(const std::string& id) const { return jobsDir_ / id; }
     void recover();
     void resume(Job& j);

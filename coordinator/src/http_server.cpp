@@ -279,7 +279,8 @@ struct HttpServer::Impl {
             for (const auto& p : pts)
                 arr.push_back(json{{"seconds", p.seconds},
                                    {"spp", p.spp},
-                                   {"error_estimate", p.errorEstimate}});
+                                   {"error_estimate", number(p.errorEstimate)},
+                                   {"rel_mse", number(p.relMse)}});
             sendJson(res, json{{"points", arr}});
         });
 

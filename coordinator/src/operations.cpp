@@ -180,6 +180,14 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
             std::error_code ec;
             fs::remove(f, ec);
         }
+    // Its convergence log starts over too, with the reference (dropped when the job ended).
+    {
+        std::error_code ec;
+        fs::remove(logPath(j.rec.id), ec);
+    }
+    j.cpuSeconds = 0;
+    reloadReference(j);
+    openLog(j);
     j.rec.error.clear();
     j.rec.resultExr.clear();
     j.rec.resultPng.clear();
@@ -217,6 +225,7 @@ Status Coordinator::remove(const std::string& id, v1::JobState* before) {
     std::vector<fs::path> files{jobDir(id)};
     if (!j->rec.resultExr.empty()) files.emplace_back(j->rec.resultExr);
     if (!j->rec.resultPng.empty()) files.emplace_back(j->rec.resultPng);
+    files.push_back(logPath(id));
     try {
         store_->deleteJob(id);
     } catch (const Error& e) {

@@ -190,6 +190,15 @@ Status ClientServiceImpl::ListWorkers(ServerContext* ctx, const v1::ListWorkersR
     });
 }
 
+Status ClientServiceImpl::GetConvergenceLog(ServerContext* ctx,
+                                            const v1::GetConvergenceLogRequest* req,
+                                            v1::GetConvergenceLogReply* out) {
+    return guarded("GetConvergenceLog", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        return c_.convergenceLog(req->job_id(), out->mutable_csv());
+    });
+}
+
 Status WorkerServiceImpl::RegisterWorker(ServerContext* ctx, const v1::RegisterWorkerRequest* req,
                                          v1::RegisterWorkerReply* out) {
     return guarded("RegisterWorker", [&]() -> Status {
@@ -233,7 +242,8 @@ Status WorkerServiceImpl::FetchBlob(ServerContext* ctx, const v1::FetchBlobReque
     return guarded("FetchBlob", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
         Digest d = farm::fromProto(req->digest());
-        if (!c_.blobs().has(d))
+        // A reference is refused as if absent: a worker has no use for it.
+        if (!c_.blobs().has(d) || !c_.workersMayFetch(d))
             return Status(StatusCode::NOT_FOUND, fmt::format("no blob {}", d.str()));
         std::ifstream in(c_.blobs().pathOf(d), std::ios::binary);
         if (!in) return Status(StatusCode::INTERNAL, fmt::format("cannot read blob {}", d.str()));

@@ -47,6 +47,8 @@ public:
                                v1::SetWorkerModeReply*) override;
     grpc::Status ClearBlocklist(grpc::ServerContext*, const v1::ClearBlocklistRequest*,
                                 v1::ClearBlocklistReply*) override;
+    grpc::Status GetConvergenceLog(grpc::ServerContext*, const v1::GetConvergenceLogRequest*,
+                                   v1::GetConvergenceLogReply*) override;
 
 private:
     Coordinator& c_;

@@ -40,6 +40,8 @@ uint64_t jobMemoryBytes(const v1::JobSpec& s) {
     bytes += tx * ty * rw * rh * 32;
     // Tiles being decoded (float RGBW + a count per region pixel), a few at a time.
     bytes += 4 * rw * rh * 20;
+    // A reference: kept as a float image (12 bytes a pixel), decoded from the tile format (20).
+    if (s.has_reference()) bytes += w * h * 32;
     // Per unit: its state and its place in the pending set.
     const uint64_t perPass = s.pass_spp() ? s.pass_spp() : std::max<uint64_t>(1, (s.spp() + 7) / 8);
     bytes += tx * ty * ((s.spp() + perPass - 1) / perPass) * 64;
@@ -106,6 +108,16 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
           std::tuple{&spec.integrator(), kMaxIdentifierBytes, "integrator name"},
           std::tuple{&spec.integrator_name(), kMaxIdentifierBytes, "integrator name"}})
         if (std::string bad = checkText(*text, max, what); !bad.empty()) return invalid(bad);
+    if (std::string bad = checkText(spec.reference_name(), kMaxNameBytes, "reference name");
+        !bad.empty())
+        return invalid(bad);
+    if (spec.has_reference()) {
+        Digest d = farm::fromProto(spec.reference());
+        if (!isValidSha256Hex(d.sha256)) return invalid("the reference has a malformed digest");
+        if (!hasBlob(d))
+            return Status(StatusCode::FAILED_PRECONDITION,
+                          fmt::format("the reference blob {} has not been uploaded", d.str()));
+    }
     if (spec.has_filter()) {
         const v1::FilterFacts& f = spec.filter();
         if (f.border() < 0 || f.border() > 16 || !std::isfinite(f.weight_min()) ||

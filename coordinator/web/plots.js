@@ -81,24 +81,33 @@ function tickLabel(v) {
   return String(Number(x.toPrecision(1)));
 }
 
-// Estimated relMSE (`points`: {seconds error_estimate}) against render seconds on log-log
-// axes, a dashed ∝ 1/t line from the first point, and the target when there is one.
+// relMSE (`points`: {seconds error_estimate rel_mse}) against render seconds on log-log axes:
+// the estimate and, for a job with a reference, the true error; a dashed ∝ 1/t line from the
+// first point, and the target when there is one.
 function drawConvergence(cv, points, target) {
   const ctx = cv.getContext("2d");
   const W = cv.width, H = cv.height, L = 62, R = 12, T = 10, B = 34;
   ctx.clearRect(0, 0, W, H);
   ctx.font = "11px system-ui, sans-serif";
   ctx.fillStyle = "#667";
-  const pts = points.filter((p) => p.seconds > 0 && p.error_estimate > 0);
-  if (pts.length < 1) {
+  const series = [
+    { key: "error_estimate", name: "estimated", color: "#2a62c9" },
+    { key: "rel_mse", name: "true (reference)", color: "#d2691e" },
+  ].map((s) => ({ ...s, pts: points.filter((p) => p.seconds > 0 && p[s.key] > 0) }))
+    .filter((s) => s.pts.length > 0);
+  if (series.length < 1) {
     ctx.textAlign = "center";
     ctx.fillText("no error estimate yet", W / 2, H / 2 - 7);
     ctx.fillText("(it needs two passes)", W / 2, H / 2 + 8);
     cv.dataset.points = "0";
     return;
   }
-  cv.dataset.points = String(pts.length);
-  const lx = pts.map((p) => Math.log10(p.seconds)), ly = pts.map((p) => Math.log10(p.error_estimate));
+  cv.dataset.points = String(Math.max(...series.map((s) => s.pts.length)));
+  for (const s of series) {
+    s.lx = s.pts.map((p) => Math.log10(p.seconds));
+    s.ly = s.pts.map((p) => Math.log10(p[s.key]));
+  }
+  const lx = series.flatMap((s) => s.lx), ly = series.flatMap((s) => s.ly);
   const ys = target > 0 ? ly.concat([Math.log10(target)]) : ly;
   let x0 = Math.floor(Math.min(...lx)), x1 = Math.ceil(Math.max(...lx));
   let y0 = Math.floor(Math.min(...ys)), y1 = Math.ceil(Math.max(...ys));
@@ -124,18 +133,19 @@ function drawConvergence(cv, points, target) {
   ctx.translate(12, (T + H - B) / 2);
   ctx.rotate(-Math.PI / 2);
   ctx.textAlign = "center";
-  ctx.fillText("estimated relMSE", 0, 0);
+  ctx.fillText(series.length > 1 ? "relMSE" : series[0].name + " relMSE", 0, 0);
   ctx.restore();
   ctx.save();
   ctx.beginPath();
   ctx.rect(L, T, W - L - R, H - T - B);
   ctx.clip();
   // Monte Carlo error falls as 1/t at a constant rate: the dashed line from the first point.
+  const fx = series[0].lx[0], fy = series[0].ly[0];
   ctx.setLineDash([4, 4]);
   ctx.strokeStyle = "#999";
   ctx.beginPath();
-  ctx.moveTo(X(lx[0]), Y(ly[0]));
-  ctx.lineTo(X(x1), Y(ly[0] - (x1 - lx[0])));
+  ctx.moveTo(X(fx), Y(fy));
+  ctx.lineTo(X(x1), Y(fy - (x1 - fx)));
   ctx.stroke();
   if (target > 0) {
     ctx.strokeStyle = "#b3261e";
@@ -145,11 +155,17 @@ function drawConvergence(cv, points, target) {
     ctx.stroke();
   }
   ctx.restore();
-  ctx.strokeStyle = "#2a62c9";
-  ctx.fillStyle = "#2a62c9";
   ctx.lineWidth = 2;
-  ctx.beginPath();
-  pts.forEach((p, i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, X(lx[i]), Y(ly[i])));
-  ctx.stroke();
-  for (let i = 0; i < pts.length; ++i) ctx.fillRect(X(lx[i]) - 2, Y(ly[i]) - 2, 4, 4);
+  series.forEach((s, k) => {
+    ctx.strokeStyle = s.color;
+    ctx.fillStyle = s.color;
+    ctx.beginPath();
+    s.pts.forEach((p, i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, X(s.lx[i]), Y(s.ly[i])));
+    ctx.stroke();
+    for (let i = 0; i < s.pts.length; ++i) ctx.fillRect(X(s.lx[i]) - 2, Y(s.ly[i]) - 2, 4, 4);
+    if (series.length > 1) {
+      ctx.textAlign = "left";
+      ctx.fillText(s.name, L + 8, T + 12 + 13 * k);
+    }
+  });
 }

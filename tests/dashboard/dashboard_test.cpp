@@ -171,15 +171,19 @@ TEST_F(DashboardTest, TileStatsAndConvergenceFollowThePasses) {
         EXPECT_EQ(t.passes, 3u);
     }
     ASSERT_TRUE(c_->convergence(job, &pts).ok());
-    // Error estimates exist from the second pass on: passes 2 and 3.
-    ASSERT_EQ(pts.size(), 2u);
-    EXPECT_EQ(pts[0].spp, 2u);
-    EXPECT_EQ(pts[1].spp, 3u);
-    EXPECT_LE(pts[0].seconds, pts[1].seconds);
-    EXPECT_GT(pts[1].errorEstimate, 0);
+    // The log has a row per merged unit here (a quarter of 2 tiles); error estimates exist
+    // once every pixel has two passes: after units 4, 5 and 6 (2, 2.5 and 3 spp).
+    ASSERT_EQ(pts.size(), 3u);
+    EXPECT_DOUBLE_EQ(pts[0].spp, 2.0);
+    EXPECT_DOUBLE_EQ(pts[1].spp, 2.5);
+    EXPECT_DOUBLE_EQ(pts[2].spp, 3.0);
+    EXPECT_LE(pts[0].seconds, pts[2].seconds);
+    EXPECT_GT(pts[2].errorEstimate, 0);
+    EXPECT_LT(pts[2].relMse, 0);  // no reference
     v1::JobInfo info;
     ASSERT_TRUE(c_->getJob(job, &info).ok());
-    EXPECT_DOUBLE_EQ(info.error_estimate(), pts[1].errorEstimate);
+    // The log keeps 10 significant digits (the job is done: its rows are read from the file).
+    EXPECT_NEAR(info.error_estimate(), pts[2].errorEstimate, 1e-9 * info.error_estimate());
     EXPECT_EQ(c_->tileStats("nope", &tiles).error_code(), grpc::StatusCode::NOT_FOUND);
 }
 

@@ -27,3 +27,11 @@ foreach(_c IN LISTS _ops_cases)
       --work ${CMAKE_CURRENT_BINARY_DIR}/work --case ${_c})
   set_tests_properties(integration.ops.${_c} PROPERTIES LABELS integration TIMEOUT 240)
 endforeach()
+
+# A farm job's convergence log: submit --reference, report JOB, fetch --log.
+add_test(NAME integration.farm.convergence_log
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/farm_log_test.py
+    --bin $<TARGET_FILE_DIR:tessera> --scenes ${CMAKE_CURRENT_SOURCE_DIR}/scenes
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work --case farm_log)
+set_tests_properties(integration.farm.convergence_log PROPERTIES LABELS integration TIMEOUT 300
+  SKIP_RETURN_CODE 77)

@@ -821,6 +821,8 @@ def case_coordinator_metrics(f):
 
 
 NO_START = {"tokens", "open_port_needs_tokens", "tls", "network_cut"}
+# Cases of other driver scripts that reuse this one's farm and main (name -> function).
+EXTRA_CASES = {}
 
 
 def main():
@@ -832,7 +834,7 @@ def main():
     ap.add_argument("--case", required=True)
     ARGS = ap.parse_args()
     SMALL = os.path.join(ARGS.scenes, "small", "small.xml")
-    fn = globals().get("case_" + ARGS.case)
+    fn = EXTRA_CASES.get(ARGS.case) or globals().get("case_" + ARGS.case)
     if not fn:
         print("unknown case", ARGS.case)
         return 2

@@ -9,6 +9,7 @@
 #include "render/render.h"
 #include "scene/parser.h"
 #include "scene/scene.h"
+#include "tessera/convergence.h"
 #include "tessera/error.h"
 #include "tessera/weighted_tile.h"
 
@@ -385,6 +386,9 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
     req.set_lease_id(lease.lease_id());
     std::unique_ptr<WeightedTile> result;
     auto t0 = Clock::now();
+    // The process's CPU time: the render threads, and the sender encoding the previous
+    // result meanwhile (a cost of the farm too). The job's convergence log sums these.
+    const double cpu0 = processCpuSeconds();
     try {
         if (opts_.unitDelay.count() > 0) std::this_thread::sleep_for(opts_.unitDelay);
         prepareScene(u);
@@ -420,6 +424,7 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
         ++metrics_.unitsFailed;
     }
     req.set_render_seconds(std::chrono::duration<double>(Clock::now() - t0).count());
+    req.set_cpu_seconds(std::max(0.0, processCpuSeconds() - cpu0));
     {
         std::lock_guard<std::mutex> g(mu_);
         sending_ = true;
