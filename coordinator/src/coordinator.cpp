@@ -13,7 +13,6 @@
 #include <sstream>
 
 #include "random_id.h"
-#include "tessera/farm/reference.h"
 #include "tessera/error.h"
 #include "tessera/weighted_tile.h"
 
@@ -1020,74 +1019,6 @@ bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
     return passAdvanced;
 }
 
-void Coordinator::openLog(Job& j) {
-    const auto& spec = j.rec.spec;
-    ConvergenceMeta m;
-    m.source = "farm";
-    m.scene = fs::path(spec.manifest().scene().path()).filename().string();
-    m.integrator = spec.integrator_name();
-    // The curve is the integrator's, as for a local render, unless the job was named.
-    if (spec.name() != m.scene) m.label = spec.name();
-    m.image = j.rec.id + ".exr";
-    m.reference = spec.reference_name();
-    try {
-        j.log.open(logPath(j.rec.id), m,
-                   JobLog::stepFor(uint32_t(j.tiles.size()), j.units.size()), j.done);
-        j.cpuSeconds = std::max(j.cpuSeconds, j.log.lastCpuSeconds());
-    } catch (const std::exception& e) {
-        storage_.failed("opening the convergence log of " + j.rec.id, e.what());
-    }
-}
-
-Image Coordinator::loadReference(const v1::JobSpec& s) {
-    return farm::decodeReference(blobs_.read(farm::fromProto(s.reference())), s.width(),
-                                 s.height());
-}
-
-void Coordinator::reloadReference(Job& j) {
-    if (!j.rec.spec.has_reference()) return;
-    try {
-        j.reference = loadReference(j.rec.spec);
-    } catch (const std::exception& e) {
-        spdlog::warn("job={} event=reference-lost error=\"{}\": its log goes on without the "
-                     "true error",
-                     j.rec.id, e.what());
-    }
-}
-
-void Coordinator::logRow(Job& j) {
-    if (!hasBuffer(j)) return;
-    const ErrorEstimator& est = j.estimator;
-    const double pixels = double(j.rec.spec.width()) * double(j.rec.spec.height());
-    ConvergenceRecord r;
-    r.seconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-    r.cpuSeconds = j.cpuSeconds;
-    r.samples = est.accumulator().totalSamples();
-    r.spp = double(r.samples) / pixels;
-    // Passes go out in order: the lowest count is that of the leading complete passes (of
-    // the least refined tile, in a target-error job).
-    uint64_t sppMin = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
-    if (j.adaptive) {
-        sppMin = std::numeric_limits<uint64_t>::max();
-        for (uint32_t m : j.tileMerged) sppMin = std::min<uint64_t>(sppMin, m ? j.passes[m - 1].end : 0);
-    }
-    // Until every pixel has a sample the image is partly black: no point of its curve.
-    if (sppMin == 0) return;
-    r.sppMin = double(sppMin);
-    r.invalidSamples = est.accumulator().invalidSamples();
-    // The image's estimate: between passes too (tiles then differ by a pass), once every
-    // pixel has two; a target-error job's is the area-weighted mean of its tiles'.
-    const double e = j.adaptive ? j.errorEstimate : est.estimatedRelMSE();
-    r.estRelMSE = std::isfinite(e) && e >= 0 ? e : kNoValue;
-    if (j.reference.width > 0) {
-        // The density-normalised image: unbiased while tiles have different sample counts.
-        const ImageDiff d = compareImages(est.resolve(), j.reference);
-        r.relMSE = d.relmse;
-        r.mse = d.mse;
-    }
-    j.log.append(r, j.done);
-}
-
 void Coordinator::finish(Job& j) {
     j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
     Image img = image(j);
@@ -1183,22 +1114,6 @@ constexpr uint32_t kCheckpointVersion = 2;
 constexpr size_t kCheckpointHeader = 16;
 
 }  // namespace
-
-bool Coordinator::workersMayFetch(const Digest& d) {
-    std::lock_guard<std::mutex> g(mu_);
-    bool reference = false;
-    for (const auto& [id, j] : jobs_)
-        if (j->rec.spec.has_reference() && farm::fromProto(j->rec.spec.reference()) == d)
-            reference = true;
-    if (!reference) return true;
-    for (const auto& [id, j] : jobs_) {
-        const v1::SceneManifest& m = j->rec.spec.manifest();
-        if (farm::fromProto(m.scene().digest()) == d) return true;
-        for (const v1::SceneFile& f : m.files())
-            if (farm::fromProto(f.digest()) == d) return true;
-    }
-    return false;
-}
 
 void Coordinator::blobStored(const Digest& d) {
     try {
@@ -1536,56 +1451,6 @@ Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out)
             t.relMse = std::isfinite(e) ? e : -1.0;
         }
         out->push_back(t);
-    }
-    return Status::OK;
-}
-
-Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePoint>* out) {
-    std::vector<ConvergenceRecord> rows;
-    fs::path file;
-    {
-        std::lock_guard<std::mutex> g(mu_);
-        Job* j = findJob(id);
-        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
-        if (j->log.isOpen())
-            rows = j->log.rows();
-        else
-            file = logPath(id);
-    }
-    // An ended job's log is read back from its file (the rows are not kept in memory).
-    std::error_code ec;
-    if (!file.empty() && fs::exists(file, ec)) {
-        try {
-            rows = readConvergenceLog(file.string()).records;
-        } catch (const Error& e) {
-            return Status(StatusCode::INTERNAL, e.what());
-        }
-    }
-    out->clear();
-    for (const ConvergenceRecord& r : rows) {
-        if (!hasValue(r.estRelMSE) && !hasValue(r.relMSE)) continue;
-        ConvergencePoint p;
-        p.seconds = r.seconds;
-        p.spp = r.spp;
-        p.errorEstimate = hasValue(r.estRelMSE) ? r.estRelMSE : -1.0;
-        p.relMse = hasValue(r.relMSE) ? r.relMSE : -1.0;
-        out->push_back(p);
-    }
-    return Status::OK;
-}
-
-Status Coordinator::convergenceLog(const std::string& id, std::string* csv) {
-    fs::path file;
-    {
-        std::lock_guard<std::mutex> g(mu_);
-        if (!findJob(id)) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
-        file = logPath(id);
-    }
-    try {
-        *csv = readWhole(file);
-    } catch (const Error& e) {
-        return Status(StatusCode::FAILED_PRECONDITION,
-                      fmt::format("job {} has no convergence log: {}", id, e.what()));
     }
     return Status::OK;
 }

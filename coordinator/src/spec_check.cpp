@@ -40,8 +40,9 @@ uint64_t jobMemoryBytes(const v1::JobSpec& s) {
     bytes += tx * ty * rw * rh * 32;
     // Tiles being decoded (float RGBW + a count per region pixel), a few at a time.
     bytes += 4 * rw * rh * 20;
-    // A reference: kept as a float image (12 bytes a pixel), decoded from the tile format (20).
-    if (s.has_reference()) bytes += w * h * 32;
+    // A reference: kept as a float image (12 bytes a pixel); while it is decoded, also its
+    // blob's bytes and the decoded tile (20 each at most).
+    if (s.has_reference()) bytes += w * h * 52;
     // Per unit: its state and its place in the pending set.
     const uint64_t perPass = s.pass_spp() ? s.pass_spp() : std::max<uint64_t>(1, (s.spp() + 7) / 8);
     bytes += tx * ty * ((s.spp() + perPass - 1) / perPass) * 64;

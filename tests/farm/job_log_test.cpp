@@ -180,6 +180,27 @@ TEST_F(FarmLog, RowsCarryTrueAndEstimatedErrorAndSurviveACrash) {
     EXPECT_EQ(fetchLog(job).records.size(), 15u);
 }
 
+TEST_F(FarmLog, ARetriedJobsLogStartsOverAndADeletedJobsGoes) {
+    start();
+    const std::string job = submitWithReference(4);
+    std::string w = worker("w");
+    completeUnits(w, 4);
+    ASSERT_EQ(fetchLog(job).records.size(), 3u);
+    v1::JobState st;
+    ASSERT_TRUE(c_->cancel(job, &st).ok());
+    v1::JobInfo j;
+    ASSERT_TRUE(c_->retry(job, &j).ok());
+    EXPECT_EQ(fetchLog(job).records.size(), 0u);
+    completeUnits(w, 100);
+    ASSERT_EQ(info(job).state(), v1::JOB_STATE_DONE);
+    ConvergenceLog log = fetchLog(job);
+    ASSERT_EQ(log.records.size(), 7u);  // 8 units, from the first pass complete on
+    EXPECT_TRUE(hasValue(log.records.back().relMSE));  // the reference came back with it
+    EXPECT_DOUBLE_EQ(log.records.back().cpuSeconds, 0.5 * 8);
+    ASSERT_TRUE(c_->remove(job, &st).ok());
+    EXPECT_FALSE(fs::exists(dir_ / "results" / (job + ".convergence.csv")));
+}
+
 TEST_F(FarmLog, AReferenceMustBeUploadedAndOfTheImagesSize) {
     start();
     v1::JobSpec s;
