@@ -10,10 +10,11 @@ that spp; each gives wall seconds, CPU seconds of this process (all threads) and
 metric of `tessera diff`). Scene loading is outside the clock, as for Tessera's logs.
 --warm renders the whole ladder once first, untimed, so that llvm_ad_rgb's kernels are
 compiled and in Dr.Jit's cache. --repeat-spp/--repeat: R more renders at N spp for the
-samples-per-CPU-second figure. Prints one JSON object.
+samples-per-CPU-second figure. Prints one JSON object, with the process's peak RSS.
 """
 import argparse
 import json
+import resource
 import sys
 import time
 
@@ -76,6 +77,9 @@ def main():
     if a.save and last is not None:
         mi.Bitmap(last).write(a.save)
     out["threads"] = mi.Thread.thread_count() if hasattr(mi.Thread, "thread_count") else None
+    # This process's peak resident set (Linux reports KiB): interpreter, Dr.Jit, the compiled
+    # kernels and the scene, as a worker's VmHWM covers its whole process.
+    out["peak_rss_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     json.dump(out, sys.stdout)
     return 0
 
