@@ -6,6 +6,11 @@
 
 namespace tessera::coord {
 
+namespace {
+// Far above any radiance a renderer produces, far below float's limit (3.4e38).
+constexpr double kMaxValuePerWeight = 1e30;
+}  // namespace
+
 Rect regionOf(const Rect& tile, int border, int w, int h) {
     return tile.expanded(border).intersect(Rect{0, 0, w, h});
 }
@@ -60,6 +65,14 @@ std::string checkTileResult(const TileContract& c, const WeightedTile& t) {
                                        "negative weights",
                                        at(), "RGBW"[k], p[k]);
             }
+            // Each channel's value per unit weight, which is what a merge of such tiles
+            // averages (a mediant cannot exceed the largest of its parts): bounded, so that
+            // the merged float image stays finite. A pixel without weight holds nothing.
+            for (int k = 0; k < 3; ++k)
+                if (std::abs(double(p[k])) > kMaxValuePerWeight * std::abs(double(p[3])))
+                    return fmt::format("{} holds {} = {} with a weight of {}: beyond {:g} per "
+                                       "unit weight",
+                                       at(), "RGB"[k], p[k], p[3], kMaxValuePerWeight);
             if (c.weightsKnown && (p[3] < wLo || p[3] > wHi))
                 return fmt::format("{} has a weight of {}, beyond what {} samples of the filter "
                                    "can splat",

@@ -93,6 +93,19 @@ TEST_F(HostileTest, BadPixelValuesAreRefused) {
              t.count[t.index(x, t.tile.y0)] = 1;
          }},
         {"invalid > samples", [](WeightedTile& t) { t.invalidSamples = 1u << 30; }},
+        // Finite sums whose value per weight (what the merge averages) is beyond float.
+        {"R=1e30 at W=1e-10",
+         [](WeightedTile& t) {
+             float* p = &t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4];
+             p[0] = 1e30f;
+             p[3] = 1e-10f;
+         }},
+        {"G=1 at W=0",
+         [](WeightedTile& t) {
+             float* p = &t.rgbw[t.index(t.tile.x0 + 1, t.tile.y0) * 4];
+             p[1] = 1;
+             p[3] = 0;
+         }},
     };
     for (const auto& [what, spoil] : spoilers) {
         v1::LeaseWorkReply l;
