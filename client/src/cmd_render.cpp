@@ -23,7 +23,7 @@ namespace tessera::cli {
 
 namespace {
 struct RenderArgs {
-    std::string scene, output, integrator, resolution, cameraConvention = "nori";
+    std::string scene, output, integrator, sampler, resolution, cameraConvention = "nori";
     uint64_t spp = 0, passSpp = 0, seed = 0;
     int threads = 0, tile = 32;
     // Convergence.
@@ -146,6 +146,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--tile", a->tile, "Tile size in pixels")->check(positive());
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
+    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol), keeping its sampleCount");
     addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--render-core", a->core,
                   "Path tracers run on the wavefront renderer (default) or, for comparison, "
@@ -180,6 +181,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 out = std::filesystem::path(a->scene).filename().replace_extension(".exr").string();
             ParseOptions po;
             po.integratorOverride = a->integrator;
+            po.samplerOverride = a->sampler;
             po.compactBvh = a->compactBvh;
             po.cameraConvention = *parseCameraConvention(a->cameraConvention);
             po.sampleCountOverride = uint32_t(a->spp);

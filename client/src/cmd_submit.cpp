@@ -26,7 +26,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct SubmitArgs {
-    std::string scene, address, output, integrator, name, resolution, reference,
+    std::string scene, address, output, integrator, sampler, name, resolution, reference,
         cameraConvention = "nori";
     uint64_t spp = 0, passSpp = 0, seed = 0, maxSpp = 0;
     double targetError = 0;
@@ -142,6 +142,7 @@ int submit(const SubmitArgs& a) {
             // uploaded, with the file:line:col of the problem.
             ParseOptions po;
             po.integratorOverride = a.integrator;
+            po.samplerOverride = a.sampler;
             po.cameraConvention = *parseCameraConvention(a.cameraConvention);
             po.sampleCountOverride = uint32_t(a.spp);
             po.widthOverride = resW;
@@ -241,6 +242,7 @@ int submit(const SubmitArgs& a) {
     s->set_tile_size(a.tile);
     s->set_pass_spp(a.passSpp);
     s->set_integrator(a.integrator);
+    s->set_sampler(a.sampler);
     s->set_integrator_name(facts.integrator);
     s->set_camera_convention(a.cameraConvention);
     s->set_priority(a.priority);
@@ -318,6 +320,7 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
         ->check(positive());
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
+    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol), keeping its sampleCount");
     addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--priority", a->priority, "Higher runs first");
     c->add_option("--target-error", a->targetError,

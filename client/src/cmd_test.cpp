@@ -13,7 +13,7 @@ namespace tessera::cli {
 
 namespace {
 struct TestArgs {
-    std::string file;
+    std::string file, sampler;
     uint64_t seed = 0;
     int threads = 0;
 };
@@ -28,13 +28,17 @@ static void addTestCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--seed", a->seed, "Random seed (default 0)");
     c->add_option("--threads", a->threads, "Threads (default: all cores)")
         ->check(CLI::Range(0, 4096));
+    c->add_option("--sampler", a->sampler,
+                  "Replace every test scene's sampler (independent, sobol), keeping its sampleCount");
     c->callback([a, &run] {
         run = [a] {
             std::unique_ptr<tbb::global_control> limit;
             if (a->threads > 0)
                 limit = std::make_unique<tbb::global_control>(
                     tbb::global_control::max_allowed_parallelism, size_t(a->threads));
-            auto obj = loadSceneFile(a->file);
+            ParseOptions po;
+            po.samplerOverride = a->sampler;
+            auto obj = loadSceneFile(a->file, po);
             if (obj->objectType() != ObjectType::Test)
                 throw Error(a->file + ": the root element is not <test> (use `tessera render`)");
             const Test& test = static_cast<const Test&>(*obj);

@@ -637,6 +637,7 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
     wu->set_seed(j.rec.spec.seed());
     *wu->mutable_manifest() = j.rec.spec.manifest();
     wu->set_integrator(j.rec.spec.integrator());
+    wu->set_sampler(j.rec.spec.sampler());
     wu->set_camera_convention(j.rec.spec.camera_convention());
     wu->set_width(j.rec.spec.width());
     wu->set_height(j.rec.spec.height());

@@ -13,6 +13,16 @@ function(_tessera_test_file name file)
   set_tests_properties(${name} PROPERTIES LABELS nori SKIP_RETURN_CODE 77 TIMEOUT 300)
 endfunction()
 
+# The same t-tests with the sobol sampler replacing each scene's own (label `statistical`):
+# its images must be unbiased for every integrator the files cover. The chi2 tests draw
+# directions from the BSDF alone (no sampler), so only the t-test files are repeated.
+function(_tessera_sobol_test_file name file)
+  add_test(NAME ${name}
+    COMMAND ${Python3_EXECUTABLE} ${_driver} --tessera $<TARGET_FILE:tessera> --file ${file}
+            --sampler sobol ${ARGN})
+  set_tests_properties(${name} PROPERTIES LABELS statistical SKIP_RETURN_CODE 77 TIMEOUT 300)
+endfunction()
+
 # The corpus's <test> files, named explicitly so that a corpus missing on this machine still
 # shows up as skipped tests rather than as no tests.
 set(_corpus_tests
@@ -29,6 +39,9 @@ set(_corpus_tests
   eth2015/pa4/tests/test-furnace.xml)
 foreach(_rel IN LISTS _corpus_tests)
   _tessera_test_file(nori-test/${_rel} "${_corpus}/${_rel}")
+  if(NOT _rel MATCHES "chi2test")
+    _tessera_sobol_test_file(nori-test-sobol/${_rel} "${_corpus}/${_rel}")
+  endif()
 endforeach()
 
 file(GLOB _own CONFIGURE_DEPENDS
@@ -37,6 +50,9 @@ list(SORT _own)
 foreach(_xml IN LISTS _own)
   file(RELATIVE_PATH _rel "${TESSERA_SCENES_DIR}" "${_xml}")
   _tessera_test_file(nori-test/own/${_rel} "${_xml}" --own)
+  if(NOT _rel MATCHES "chi2test")
+    _tessera_sobol_test_file(nori-test-sobol/own/${_rel} "${_xml}" --own)
+  endif()
 endforeach()
 
 # Image orientation against what Nori itself renders from its scenes (needs the corpus;

@@ -21,6 +21,7 @@ def main():
     ap.add_argument("--file", required=True)
     ap.add_argument("--own", action="store_true")
     ap.add_argument("--threads", default="2")
+    ap.add_argument("--sampler", help="passed on: replaces every test scene's sampler")
     a = ap.parse_args()
 
     missing_status = 1 if a.own else SKIP
@@ -43,7 +44,10 @@ def main():
                       f"{a.file} needs {node.get('value')}, which does not exist")
                 return missing_status
     sys.stdout.flush()
-    return subprocess.call([a.tessera, "test", a.file, "--threads", a.threads])
+    cmd = [a.tessera, "test", a.file, "--threads", a.threads]
+    if a.sampler:
+        cmd += ["--sampler", a.sampler]
+    return subprocess.call(cmd)
 
 
 if __name__ == "__main__":

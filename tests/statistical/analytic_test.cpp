@@ -46,6 +46,7 @@ struct SceneSetup {
     double d = 1;              // height of the disk / light; the camera is at d/2
     int spp = 64;
     uint64_t seed = 1;
+    std::string sampler = "independent";  // the sampler's plugin name
 };
 
 Image renderSetup(const testing::ScratchDir& dir, const SceneSetup& s) {
@@ -56,10 +57,10 @@ Image renderSetup(const testing::ScratchDir& dir, const SceneSetup& s) {
         "<integer name=\"width\" value=\"16\"/><integer name=\"height\" value=\"16\"/>"
         "<transform name=\"toWorld\"><lookat origin=\"0,0,{}\" target=\"0,0,0\" up=\"0,1,0\"/></transform>"
         "<rfilter type=\"box\"/></camera>\n"
-        "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"{}\"/></sampler>\n"
+        "<sampler type=\"{}\"><integer name=\"sampleCount\" value=\"{}\"/></sampler>\n"
         "<mesh type=\"obj\"><string name=\"filename\" value=\"plane.obj\"/>"
         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.6\"/></bsdf></mesh>\n{}\n</scene>\n",
-        s.integrator, s.d / 2, s.spp, s.extra);
+        s.integrator, s.d / 2, s.sampler, s.spp, s.extra);
     auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "analytic.xml", dir.path()));
     LocalRenderOptions o;
     o.seed = s.seed;
@@ -149,17 +150,24 @@ TEST(Analytic, PolygonIsCloseToTheDisk) {
     }
 }
 
-class DiskCase : public ::testing::TestWithParam<std::pair<double, double>> {};
+// Each disk case runs with the independent and the sobol sampler: with sobol every pixel has
+// its own scramble, so pixel values stay independent estimates and the t-test holds.
+struct DiskParam {
+    double r, d;
+    const char* sampler;
+};
+class DiskCase : public ::testing::TestWithParam<DiskParam> {};
 
 // ao = 1 - (projected solid angle of the occluder)/π = d²/(d²+r²) for a disk.
 TEST_P(DiskCase, AmbientOcclusion) {
-    auto [r, d] = GetParam();
+    auto [r, d, sampler] = GetParam();
     testing::ScratchDir dir;
     dir.write("disk.obj", diskObj(r, d));
     SceneSetup s;
     s.integrator = "<integrator type=\"ao\"/>";
     s.extra = "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/></mesh>";
     s.d = d;
+    s.sampler = sampler;
     Image img = renderSetup(dir, s);
     double expected = 1 - projectedSolidAngle(r, d) / M_PI;
     EXPECT_NEAR(expected, d * d / (d * d + r * r), 1e-4);
@@ -168,13 +176,14 @@ TEST_P(DiskCase, AmbientOcclusion) {
 
 // av = 1 - (solid angle of the occluder)/2π = d/√(d²+r²) when `length` reaches the disk.
 TEST_P(DiskCase, AverageVisibility) {
-    auto [r, d] = GetParam();
+    auto [r, d, sampler] = GetParam();
     testing::ScratchDir dir;
     dir.write("disk.obj", diskObj(r, d));
     SceneSetup s;
     s.integrator = "<integrator type=\"av\"><float name=\"length\" value=\"100\"/></integrator>";
     s.extra = "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/></mesh>";
     s.d = d;
+    s.sampler = sampler;
     Image img = renderSetup(dir, s);
     double expected = 1 - solidAngle(r, d) / (2 * M_PI);
     EXPECT_NEAR(expected, d / std::sqrt(d * d + r * r), 1e-4);
@@ -184,7 +193,7 @@ TEST_P(DiskCase, AverageVisibility) {
 // A disk light of radiance Le facing the plane: L = ρ Le r²/(d²+r²) (ρ/π times the irradiance
 // π Le r²/(d²+r²)), for every unbiased direct-lighting strategy.
 TEST_P(DiskCase, AreaLightDirect) {
-    auto [r, d] = GetParam();
+    auto [r, d, sampler] = GetParam();
     testing::ScratchDir dir;
     dir.write("disk.obj", diskObj(r, d));
     const double rho = 0.6, Le = 3.0;
@@ -198,6 +207,7 @@ TEST_P(DiskCase, AreaLightDirect) {
         s.d = d;
         s.spp = 128;
         s.seed = 7;
+        s.sampler = sampler;
         Image img = renderSetup(dir, s);
         EXPECT_TRUE(agrees(img, expected, integ));
     }
@@ -231,9 +241,14 @@ TEST(Analytic, AreaLightOrientedByVertexNormals) {
 }
 
 INSTANTIATE_TEST_SUITE_P(, DiskCase,
-                         ::testing::Values(std::pair{1.0, 1.0}, std::pair{0.5, 2.0}),
+                         ::testing::Values(DiskParam{1.0, 1.0, "independent"},
+                                           DiskParam{0.5, 2.0, "independent"},
+                                           DiskParam{1.0, 1.0, "sobol"},
+                                           DiskParam{0.5, 2.0, "sobol"}),
                          [](const auto& info) {
-                             return info.index == 0 ? std::string("r1_d1") : std::string("r05_d2");
+                             const DiskParam& p = info.param;
+                             std::string name = p.r == 1.0 ? "r1_d1" : "r05_d2";
+                             return std::string(p.sampler) == "sobol" ? name + "_sobol" : name;
                          });
 
 // With `length` shorter than the way to the occluder nothing is ever occluded: exactly 1.

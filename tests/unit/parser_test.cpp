@@ -244,6 +244,37 @@ TEST_F(ParserTest, IntegratorOverrideSkipsTheScenesIntegrator) {
     EXPECT_EQ(scene->sampler()->sampleCount(), 3u);
 }
 
+TEST_F(ParserTest, SamplerOverrideKeepsTheSampleCount) {
+    // The scene's sampler type is unknown and has parameters of its own: only its sampleCount
+    // carries over to the replacement.
+    std::string xml = "<scene>\n  <integrator type=\"normals\"/><sampler type=\"stratified\"><integer name=\"sampleCount\" value=\"24\"/>"
+                      "<boolean name=\"jitter\" value=\"true\"/></sampler>\n"
+                      "  <camera type=\"perspective\"/>\n</scene>\n";
+    ParseOptions opts;
+    opts.samplerOverride = "sobol";
+    auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "t.xml", dir_.path(), opts));
+    EXPECT_EQ(scene->sampler()->pluginName(), "sobol");
+    EXPECT_EQ(scene->sampler()->sampleCount(), 24u);
+    // Without a sampler in the scene: sampleCount 1, as Nori's default; --spp still applies.
+    opts.sampleCountOverride = 5;
+    scene = std::static_pointer_cast<Scene>(loadSceneString(sceneWith(""), "t.xml", dir_.path(), opts));
+    EXPECT_EQ(scene->sampler()->pluginName(), "sobol");
+    EXPECT_EQ(scene->sampler()->sampleCount(), 5u);
+    // A bad sampleCount is still the scene's error, with its line.
+    std::string bad = "<scene>\n  <integrator type=\"normals\"/><sampler type=\"independent\">\n    <integer name=\"sampleCount\" value=\"x\"/>\n"
+                      "  </sampler>\n  <camera type=\"perspective\"/>\n</scene>\n";
+    opts.sampleCountOverride = 0;
+    EXPECT_TRUE(throwsSceneErrorAt([&] { loadSceneString(bad, "t.xml", dir_.path(), opts); }, 3,
+                                   "not an integer"));
+    opts.samplerOverride = "halton";
+    try {
+        loadSceneString(sceneWith(""), "t.xml", dir_.path(), opts);
+        ADD_FAILURE() << "an unknown sampler was accepted";
+    } catch (const std::exception& e) {
+        EXPECT_NE(std::string(e.what()).find("unknown sampler \"halton\""), std::string::npos) << e.what();
+    }
+}
+
 TEST_F(ParserTest, ResolutionOverride) {
     ParseOptions opts;
     opts.widthOverride = 40;

@@ -1,7 +1,10 @@
-// The independent sampler: a pure function of (seed, pixel, sample index, dimension).
+// The samplers: pure functions of (seed, pixel, sample index, dimension); the batched draw
+// equals the scalar one.
 #include <gtest/gtest.h>
 
 #include <set>
+#include <string>
+#include <vector>
 
 #include "core/sampler_rng.h"
 #include "samplers/sampler.h"
@@ -85,6 +88,58 @@ TEST(Sampler, BadSampleCount) {
     PropertyList p;
     p.setInteger("sampleCount", 0);
     EXPECT_THROW(ObjectFactory::create("sampler/independent", p), SceneError);
+}
+
+std::shared_ptr<Sampler> makeNamed(const std::string& name, int replicate = -1) {
+    PropertyList p;
+    p.setInteger("sampleCount", 16);
+    if (replicate >= 0) p.setInteger("replicate", replicate);
+    return std::static_pointer_cast<Sampler>(ObjectFactory::create("sampler/" + name, p));
+}
+
+TEST(Sampler, BatchEqualsScalarForEverySampler) {
+    for (auto s : {makeNamed("independent"), makeNamed("sobol"), makeNamed("sobol", 0),
+                   makeNamed("sobol", 1)}) {
+        // Lanes in a scrambled order, each starting at its own dimension, odd ones included.
+        const uint32_t n = 37, count = 7;
+        std::vector<SampleId> ids(n);
+        std::vector<uint32_t> first(n), lanes;
+        for (uint32_t i = 0; i < n; ++i) {
+            ids[i] = makeSampleId(9, i % 5, i / 5, uint64_t(i) * 13 + (uint64_t(1) << 33) * (i % 2));
+            first[i] = (i * 7) % 11;
+        }
+        for (uint32_t i = 0; i < n; i += 2) lanes.push_back((i * 17) % n);
+        std::vector<float> out(size_t(n) * count, -1.0f);
+        s->values(ids.data(), first.data(), lanes.data(), uint32_t(lanes.size()), count, out.data());
+        for (uint32_t l : lanes)
+            for (uint32_t j = 0; j < count; ++j)
+                ASSERT_EQ(out[size_t(l) * count + j], s->value(ids[l], first[l] + j))
+                    << s->pluginName() << " lane " << l << " dimension " << first[l] + j;
+    }
+}
+
+TEST(Sampler, SobolIsAPureFunctionOfItsKey) {
+    auto s = makeNamed("sobol");
+    SampleId id = makeSampleId(42, 3, 9, 17);
+    float v = s->value(id, 5);
+    EXPECT_EQ(s->clone()->value(id, 5), v);
+    EXPECT_NE(s->value(makeSampleId(43, 3, 9, 17), 5), v);
+    EXPECT_NE(s->value(makeSampleId(42, 9, 3, 17), 5), v);
+    EXPECT_NE(s->value(id, 4), v);
+    // The next replicate is another randomisation: sample 17 + 32 differs from sample 17.
+    EXPECT_NE(s->value(makeSampleId(42, 3, 9, 17 + 32), 5), v);
+    EXPECT_EQ(s->replicate(), 32u);
+    EXPECT_EQ(makeNamed("sobol", 0)->replicate(), 0u);
+    EXPECT_EQ(makeNamed("independent")->replicate(), 1u);
+    EXPECT_EQ(s->sampleCount(), 16u);
+}
+
+TEST(Sampler, SobolRejectsBadReplicates) {
+    for (int r : {-1, 3, 48}) {
+        PropertyList p;
+        p.setInteger("replicate", r);
+        EXPECT_THROW(ObjectFactory::create("sampler/sobol", p), SceneError) << r;
+    }
 }
 
 }  // namespace

@@ -313,6 +313,7 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
                  unit.job_id(), fetched, cached);
     ParseOptions po;
     po.integratorOverride = unit.integrator();
+    po.samplerOverride = unit.sampler();
     if (!unit.camera_convention().empty()) {
         auto c = parseCameraConvention(unit.camera_convention());
         if (!c) throwError("unknown camera convention '{}'", unit.camera_convention());

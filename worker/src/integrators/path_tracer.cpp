@@ -45,6 +45,7 @@ Color3f PathTracer::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         if (lights && bsdf.hasSmoothComponent()) {
             sampler.setDimension(d + pathdim::kLightSelect);
             float uSelect = sampler.next1D();
+            sampler.setDimension(d + pathdim::kLightPoint);
             Point2f uPoint = sampler.next2D();
             LightQuery q;
             BSDFQueryRecord lb;

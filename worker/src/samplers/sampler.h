@@ -63,6 +63,12 @@ public:
         return {a, b};
     }
 
+    // How the samples of a pixel depend on each other, for the error estimate: blocks of
+    // this many consecutive sample indices ([k·R, (k+1)·R)) are independent of each other,
+    // the samples inside one block need not be (one randomised-QMC replicate). 1: every
+    // sample is independent; 0: one block holds all samples.
+    virtual uint64_t replicate() const { return 1; }
+
     uint32_t sampleCount() const { return sampleCount_; }
     void setSampleCount(uint32_t n) { sampleCount_ = n; }
 

@@ -199,6 +199,8 @@ private:
         props.setObjectLoc(at(node));
         props.setBaseDir(baseDir_);
         std::vector<std::shared_ptr<Object>> children;
+        // The sampleCount of an overridden sampler, which its replacement keeps.
+        PropertyList replacedSampler;
 
         for (pugi::xml_node ch = node.first_child(); ch; ch = ch.next_sibling()) {
             if (ch.type() == pugi::node_comment || ch.type() == pugi::node_declaration) continue;
@@ -225,6 +227,14 @@ private:
                 if (otype == ObjectType::Scene && cn == "integrator" &&
                     !opts_.integratorOverride.empty())
                     continue;
+                // Likewise an overridden sampler; only its sampleCount is read.
+                if (otype == ObjectType::Scene && cn == "sampler" &&
+                    !opts_.samplerOverride.empty()) {
+                    for (pugi::xml_node q = ch.child("integer"); q; q = q.next_sibling("integer"))
+                        if (std::string(q.attribute("name").value()) == "sampleCount")
+                            parseProperty(q, Tag::Integer, replacedSampler);
+                    continue;
+                }
                 children.push_back(parseObject(ch, depth + 1));
             } else if (t == Tag::Invalid) {
                 throwSceneError(at(ch), "unknown tag <{}>", printable(cn));
@@ -267,6 +277,24 @@ private:
                 auto integ = ObjectFactory::create(ikey, ip);
                 integ->setIdentity(opts_.integratorOverride, at(node));
                 children.push_back(integ);
+            }
+            if (!opts_.samplerOverride.empty()) {
+                PropertyList sp;
+                std::string skey = "sampler/" + opts_.samplerOverride;
+                ObjectType st;
+                if (!ObjectFactory::lookup(skey, st)) {
+                    std::string list;
+                    for (auto& k : ObjectFactory::names(ObjectType::Sampler))
+                        list += (list.empty() ? "" : ", ") + k;
+                    throw Error("unknown sampler \"" + opts_.samplerOverride + "\" (known: " +
+                                list + ")");
+                }
+                if (replacedSampler.has("sampleCount"))
+                    sp.setInteger("sampleCount", replacedSampler.getInteger("sampleCount"),
+                                  replacedSampler.where("sampleCount"));
+                auto smp = ObjectFactory::create(skey, sp);
+                smp->setIdentity(opts_.samplerOverride, at(node));
+                children.push_back(smp);
             }
             if (opts_.sampleCountOverride > 0) {
                 bool found = false;

@@ -15,6 +15,9 @@ class Scene;
 struct ParseOptions {
     // Replaces the scene's integrator (by Nori name), e.g. `--integrator direct_mis`.
     std::string integratorOverride;
+    // Replaces the scene's sampler (by Nori name), e.g. `--sampler sobol`. The replacement
+    // keeps the scene's sampleCount; the old sampler's other parameters are dropped.
+    std::string samplerOverride;
     // Replaces the sampler's sampleCount when nonzero.
     uint32_t sampleCountOverride = 0;
     // Replaces the camera's width and height when both are nonzero (e.g. `--resolution`),
