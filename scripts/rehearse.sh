@@ -45,9 +45,9 @@ git clone -q --no-hardlinks "$ROOT" "$WORK/tessera"
 git -C "$WORK/tessera" checkout -q "$(git -C "$ROOT" rev-parse HEAD)"
 say "clone of $(git -C "$ROOT" rev-parse --short HEAD) (uncommitted changes are not in it)"
 
-mounts=(-v "$WORK/tessera:/work/tessera")
+mounts=(-v "$WORK/tessera:/rehearsal/tessera")
 shared=$(cd "$ROOT/.." && pwd)/shared
-[ -d "$shared" ] && mounts+=(-v "$shared:/work/shared:ro")
+[ -d "$shared" ] && mounts+=(-v "$shared:/rehearsal/shared:ro")
 # How this machine reaches its package sources.
 mkdir -p "$WORK/apt/sources.list.d" "$WORK/apt/apt.conf.d"
 [ -f /etc/apt/sources.list ] && cp /etc/apt/sources.list "$WORK/apt/"
@@ -68,8 +68,8 @@ fi
 # Inside: the apt configuration replaced by the host's, then the command, timed.
 inner='set -e
 rm -f /etc/apt/sources.list /etc/apt/sources.list.d/*
-cp -r /work/apt/. /etc/apt/
-cd /work/tessera
+cp -r /rehearsal/apt/. /etc/apt/
+cd /rehearsal/tessera
 status=0
 # CPU seconds beside the wall time: on a shared machine the wall time says little alone.
 TIMEFORMAT="rehearse-inner: %R s wall, %U s user + %S s system CPU"
@@ -79,8 +79,8 @@ exit $status'
 say "running ${cmd[*]} in a fresh container (log: $LOG; load average: $(cut -d' ' -f1-3 /proc/loadavg))"
 t1=$(date +%s)
 rc=0
-podman run --name "$NAME" --network host "${mounts[@]}" -v "$WORK/apt:/work/apt:ro" "${envs[@]}" \
-  -w /work/tessera "$BASE" bash -c "$inner" rehearse "${cmd[@]}" >"$LOG" 2>&1 &
+podman run --name "$NAME" --network host "${mounts[@]}" -v "$WORK/apt:/rehearsal/apt:ro" "${envs[@]}" \
+  -w /rehearsal/tessera "$BASE" bash -c "$inner" rehearse "${cmd[@]}" >"$LOG" 2>&1 &
 wait $! || rc=$?   # in the background, so that a signal reaches the traps at once
 wall=$(( $(date +%s) - t1 ))
 
