@@ -36,8 +36,10 @@ struct RenderArgs {
 
 // Difference of two accumulator states as one full-image weighted tile: the pass just merged.
 WeightedTile passDelta(const Accumulator& now, const std::vector<double>& prevSums,
-                       const std::vector<uint32_t>& prevCounts, uint64_t prevInvalid) {
+                       const std::vector<uint32_t>& prevCounts, uint64_t prevInvalid,
+                       uint64_t replicate) {
     WeightedTile t;
+    t.replicate = replicate;  // which passes the estimate may take as independent
     t.allocate(Rect{0, 0, now.width(), now.height()}, 0, now.width(), now.height());
     for (size_t i = 0; i < t.rgbw.size(); ++i) t.rgbw[i] = float(now.sums()[i] - prevSums[i]);
     for (size_t i = 0; i < t.count.size(); ++i) t.count[i] = now.counts()[i] - prevCounts[i];
@@ -90,6 +92,7 @@ public:
         for (uint32_t c : acc.counts()) mn = std::min(mn, c);
         r.sppMin = mn;
         r.estRelMSE = est.estimatedRelMSE();
+        reliable_ = est.reliable();
         r.invalidSamples = acc.invalidSamples();
         if (ref_) {
             ImageDiff d = compareImages(est.resolve(), *ref_);
@@ -101,11 +104,14 @@ public:
     }
 
     const ConvergenceRecord& last() const { return last_; }
+    bool reliable() const { return reliable_; }
     const ConvergenceMeta& meta() const { return meta_; }
     std::string logPath() const { return writer_.isOpen() ? writer_.path() : std::string(); }
 
     void printSummary() const {
-        std::string s = fmt::format("  convergence: estimated relMSE {}", fmtErr(last_.estRelMSE));
+        std::string s = fmt::format("  convergence: estimated relMSE {}{}", fmtErr(last_.estRelMSE),
+                                    reliable_ ? "" : " (not yet reliable: too few independent "
+                                                     "passes, or its two halves disagree)");
         if (hasValue(last_.relMSE))
             s += fmt::format(", true relMSE {} (MSE {:.4g}) vs {}", fmtErr(last_.relMSE),
                              last_.mse, meta_.reference);
@@ -129,6 +135,7 @@ private:
     ConvergenceLogWriter writer_;
     std::optional<Image> ref_;
     ConvergenceRecord last_;
+    bool reliable_ = false;  // ErrorEstimator::reliable() after the last record
     double cpu0_ = 0;
 };
 }  // namespace
@@ -271,7 +278,8 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                     bar.update(double(done) / double(total));
                 };
                 ro.onPass = [&](size_t pass, const Accumulator& now, double sec) {
-                    est.add(passDelta(now, prevSums, prevCounts, prevInvalid));
+                    est.add(passDelta(now, prevSums, prevCounts, prevInvalid,
+                                      scene->sampler()->replicate()));
                     prevSums = now.sums();
                     prevCounts = now.counts();
                     prevInvalid = now.invalidSamples();

@@ -167,6 +167,9 @@ std::string encodeTileExr(const WeightedTile& t) {
     h.insert("tessera.samples",
              Imf::StringAttribute(std::to_string(t.sampleBegin) + " " + std::to_string(t.sampleEnd)));
     h.insert("tessera.invalid", Imf::StringAttribute(std::to_string(t.invalidSamples)));
+    // Absent means 1 (every sample independent): tiles of older workers decode as before.
+    if (t.replicate != 1)
+        h.insert("tessera.replicate", Imf::StringAttribute(std::to_string(t.replicate)));
 
     const int w = t.region.width();
     const size_t xs = 4 * sizeof(float), ys = xs * size_t(w);
@@ -227,6 +230,13 @@ WeightedTile decodeTileExr(const std::string& bytes) {
         t.sampleBegin = b;
         t.sampleEnd = e;
         t.invalidSamples = inv;
+        if (auto* ra = h.findTypedAttribute<Imf::StringAttribute>("tessera.replicate")) {
+            unsigned long long r = 0;
+            char extra = 0;
+            if (std::sscanf(ra->value().c_str(), "%llu%c", &r, &extra) != 1 || (r & (r - 1)) != 0)
+                throwError("bad tessera.replicate attribute (a power of two or 0)");
+            t.replicate = r;
+        }
         t.rgbw.assign(t.pixelCount() * 4, 0.0f);
         t.count.assign(t.pixelCount(), 0u);
 

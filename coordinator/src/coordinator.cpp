@@ -242,6 +242,7 @@ void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
         j.tileScheduled.assign(nTiles, 0);
         j.tileMerged.assign(nTiles, 0);
         j.tileError.assign(nTiles, INFINITY);
+        j.tileReliable.assign(nTiles, 0);
     }
 }
 
@@ -1058,6 +1059,7 @@ void Coordinator::refine(Job& j, uint32_t tile) {
     // its border splats and are refreshed at their own next merge.
     double e = j.estimator.tileRelMSE(j.tiles[tile]);
     j.tileError[tile] = std::isnan(e) ? INFINITY : e;
+    j.tileReliable[tile] = j.estimator.reliable(j.tiles[tile]);
     scheduleRefinement(j);
 }
 
@@ -1084,14 +1086,17 @@ void Coordinator::scheduleRefinement(Job& j) {
         if (j.tileScheduled[t] != j.tileMerged[t] || j.tileScheduled[t] >= nPasses) continue;
         double n = double(j.passes[j.tileMerged[t] - 1].end);
         double target = sumARoot > 0 ? E * std::sqrt(j.tileError[t] * n) * sumA / sumARoot : E;
-        if (!(j.tileError[t] > target)) continue;
+        // Below its target on an estimate that cannot be trusted yet (heavy tails, too few
+        // independent groups): one more pass, as the local render does.
+        if (!(j.tileError[t] > target) && j.tileReliable[t]) continue;
         // Passes the tile still needs if its error keeps falling as 1/n, at most as many as
         // it has (the estimate is noisy) and at least one.
         double more = std::ceil(double(j.tileMerged[t]) * (j.tileError[t] / target - 1.0));
         uint32_t k = uint32_t(std::clamp(more, 1.0, double(j.tileMerged[t])));
         k = std::min(k, nPasses - j.tileScheduled[t]);
         for (uint32_t q = 0; q < k; ++q)
-            queueUnit(j, (j.tileScheduled[t] + q) * nTiles + t, -j.tileError[t] / target);
+            queueUnit(j, (j.tileScheduled[t] + q) * nTiles + t,
+                      -std::max(j.tileError[t] / target, 1.0));
         j.tileScheduled[t] += k;
     }
     workCv_.notify_all();
@@ -1342,6 +1347,7 @@ void Coordinator::resume(Job& j) {
             j.tileScheduled[t] = upTo;
             double e = j.estimator.tileRelMSE(j.tiles[t]);
             j.tileError[t] = std::isnan(e) ? INFINITY : e;
+            j.tileReliable[t] = j.estimator.reliable(j.tiles[t]);
         }
         scheduleRefinement(j);
     }

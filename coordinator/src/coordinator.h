@@ -211,11 +211,14 @@ private:
         // without a reference, from the spread of passes.
         ErrorEstimator estimator;
         // Target-error jobs: passes scheduled and merged per tile, and each tile's estimated
-        // relMSE as of its last merge.
+        // relMSE as of its last merge and whether that estimate can be trusted yet
+        // (ErrorEstimator::reliable; a tile below its target on an unreliable estimate
+        // renders on).
         bool adaptive = false;
         uint32_t minPasses = 0;
         std::vector<uint32_t> tileScheduled, tileMerged;
         std::vector<double> tileError;
+        std::vector<uint8_t> tileReliable;
         std::vector<v1::WatchJobReply> events;
         // Durability of the merges (journal.h): the unit results appended to the journal but
         // not merged yet (pointers into the requests being served), and checkpoint state.

@@ -23,9 +23,10 @@ inline std::string readText(const std::string& p) {
     return ss.str();
 }
 
-// scenes/cbox/FILE at size x size pixels (the files say 256x256).
+// scenes/cbox/FILE at size x size pixels (the files say 256x256), optionally with another
+// sampler (by name).
 inline std::shared_ptr<Scene> smallScene(const std::string& file, const std::string& integrator,
-                                         int size) {
+                                         int size, const std::string& sampler = "") {
     std::string dir = std::string(TESSERA_SCENES_DIR) + "/cbox";
     std::string xml = readText(dir + "/" + file);
     if (xml.empty()) throw std::runtime_error("cannot read " + dir + "/" + file);
@@ -38,6 +39,7 @@ inline std::shared_ptr<Scene> smallScene(const std::string& file, const std::str
     }
     ParseOptions po;
     po.integratorOverride = integrator;
+    po.samplerOverride = sampler;
     return std::static_pointer_cast<Scene>(loadSceneString(xml, file, dir, po));
 }
 

@@ -58,5 +58,4 @@ void checkEstimate(const std::string& file, const std::string& integrator, uint6
 TEST(ErrorEstimate, DirectMisCornellBox) { checkEstimate("cbox-diffuse.xml", "direct_mis", 1536); }
 TEST(ErrorEstimate, DirectEmsCornellBox) { checkEstimate("cbox-diffuse.xml", "direct_ems", 1536); }
 TEST(ErrorEstimate, PathMisDiffuseCornellBox) { checkEstimate("cbox-diffuse.xml", "path_mis", 1024); }
-// Not cbox.xml: its glass sphere makes caustic fireflies, which the estimate misses (see
-// docs/convergence.md, limits).
+// cbox.xml (glass sphere, caustic fireflies) is tested with passes of 8 spp in stat_heavy.cpp.

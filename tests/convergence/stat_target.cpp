@@ -51,3 +51,32 @@ TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
     EXPECT_NEAR(adaptiveTrue / E, 1.0, 0.2);
     EXPECT_LT(double(r.totalSamples), uniformSamples);
 }
+
+// The same on the glass sphere (cbox.xml, path_mis), whose caustic paths are rare bright
+// samples: an estimate from a few of them is too low, and a stop on it would end far above
+// the target. The stop must end with a true relMSE at most 1.33x the target, with either
+// sampler (passes of 8 spp; the sobol sampler's replicates of 32 samples are its independent
+// groups). The reference (4096 spp, another seed) has its own noise subtracted.
+TEST(TargetError, GlassSphereStopsAtMostAThirdAboveTarget) {
+    auto refScene = testscenes::smallScene("cbox.xml", "path_mis", 64);
+    testscenes::Reference ref = testscenes::renderReference(*refScene, 4096);
+    const double E = 0.01;
+    ASSERT_LT(ref.selfRelMSE, 0.1 * E) << "reference too noisy";
+    for (const char* sampler : {"independent", "sobol"}) {
+        auto scene = testscenes::smallScene("cbox.xml", "path_mis", 64, sampler);
+        AdaptiveRenderOptions o;
+        o.targetError = E;
+        o.maxSpp = 2048;
+        o.passSpp = 8;
+        o.tileSize = 16;
+        o.seed = 7;
+        AdaptiveRenderResult r = renderAdaptive(*scene, o);
+        double truth = compareImages(r.estimator.resolve(), ref.image).relmse - ref.selfRelMSE;
+        std::printf("%s: target %.3g, true relMSE %.4g (estimated %.4g, %s) with %.1f spp mean\n",
+                    sampler, E, truth, r.estimator.estimatedRelMSE(),
+                    r.estimator.reliable() ? "reliable" : "not reliable",
+                    double(r.totalSamples) / (64.0 * 64.0));
+        EXPECT_TRUE(r.reachedTarget) << sampler;
+        EXPECT_LE(truth, 1.33 * E) << sampler;
+    }
+}

@@ -10,6 +10,7 @@
 #include "tessera/convergence.h"
 #include "tessera/error.h"
 #include "tessera/error_estimator.h"
+#include "tessera/weighted_tile.h"
 
 using namespace tessera;
 
@@ -267,4 +268,138 @@ TEST(ErrorEstimator, TilesAtDifferentSampleCountsResolveAsUniform) {
     EXPECT_NEAR(img.at(0, 0)[0], 1.0, 1e-6);
     Image plain = est.accumulator().resolve();
     EXPECT_NEAR(plain.at(1, 0)[0], (1.0 + 0.5 * 4 * 3.0) / 3.0, 1e-6);
+}
+
+namespace {
+// Passes of one sample each from a sampler whose blocks of R samples are one randomisation:
+// inside block k the four passes of a pixel are mu + g_k + a, + a, − a, − a (they cancel
+// over the block, as a stratified sample's deviations do), g_k ~ N(0, sigma²) independent
+// per block. The
+// merged pixel after K blocks is mu + mean(g), of variance sigma² / K; taken as independent
+// passes the ±a would make the estimate ~(a/sigma)² too high.
+// `label` is the replicate the tiles say they have (the true one unless a test lies).
+void addReplicatedPasses(ErrorEstimator& est, int w, int h, uint64_t replicate, int blocks,
+                         double mu, double sigma, double a, std::mt19937_64& rng,
+                         uint64_t label = 0) {
+    std::normal_distribution<double> n01;
+    std::vector<double> g(size_t(w) * h);
+    for (int k = 0; k < blocks; ++k) {
+        for (double& v : g) v = sigma * n01(rng);
+        for (uint64_t j = 0; j < replicate; ++j) {
+            WeightedTile t;
+            t.allocate(Rect{0, 0, w, h}, 0, w, h);
+            t.sampleBegin = uint64_t(k) * replicate + j;
+            t.sampleEnd = t.sampleBegin + 1;
+            t.replicate = label ? label : replicate;
+            const double d = ((j / 2) % 2 ? -a : a);  // + + − −: cancels over a block
+            for (size_t i = 0; i < t.pixelCount(); ++i) {
+                for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(mu + g[i] + d);
+                t.rgbw[i * 4 + 3] = 1.0f;
+                t.count[i] = 1;
+            }
+            est.add(t);
+        }
+    }
+}
+}  // namespace
+
+TEST(ErrorEstimator, PassesInsideOneReplicateAreOneGroup) {
+    const int w = 32, h = 32, blocks = 16;
+    const double mu = 0.5, sigma = 0.05, a = 0.3;
+    ErrorEstimator est(w, h);
+    std::mt19937_64 rng(99);
+    addReplicatedPasses(est, w, h, 4, blocks, mu, sigma, a, rng);
+    EXPECT_EQ(est.passes(3, 3), uint32_t(4 * blocks));
+    EXPECT_EQ(est.groups(3, 3), uint32_t(blocks));
+    // 1024 pixels x 3 channels (equal across channels here: 1024 independent values) x
+    // ~7 degrees of freedom per half: the image estimate's relative standard deviation is
+    // ~2%, so ±10% is a 5-sigma bound.
+    const double want = sigma * sigma / blocks / (mu * mu + 0.01);
+    EXPECT_NEAR(est.estimatedRelMSE() / want, 1.0, 0.1);
+    EXPECT_TRUE(est.reliable());
+
+    // The same passes labelled replicate 1 (every pass independent) overstate the error.
+    ErrorEstimator naive(w, h);
+    std::mt19937_64 rng2(99);
+    addReplicatedPasses(naive, w, h, 4, blocks, mu, sigma, a, rng2, 1);
+    EXPECT_GT(naive.estimatedRelMSE(), 5 * want);
+}
+
+TEST(ErrorEstimator, TooFewGroupsOrDisagreeingHalvesAreNotReliable) {
+    const int w = 16, h = 16;
+    ErrorEstimator est(w, h);
+    std::mt19937_64 rng(5);
+    // Three blocks of 4: an estimate (from the pixels' own means) but not 2 groups per half.
+    addReplicatedPasses(est, w, h, 4, 3, 0.5, 0.05, 0.3, rng);
+    EXPECT_FALSE(std::isnan(est.estimatedRelMSE()));
+    EXPECT_FALSE(est.reliable());
+
+    // Gaussian passes of one sample each (replicate 1): 16 groups, halves agree.
+    ErrorEstimator g(w, h);
+    std::normal_distribution<double> n01;
+    auto pass = [&](ErrorEstimator& e, uint64_t k, double spike) {
+        WeightedTile t;
+        t.allocate(Rect{0, 0, w, h}, 0, w, h);
+        t.sampleBegin = k;
+        t.sampleEnd = k + 1;
+        for (size_t i = 0; i < t.pixelCount(); ++i) {
+            double v = 0.5 + 0.05 * n01(rng) + (i == 7 ? spike : 0.0);
+            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
+            t.rgbw[i * 4 + 3] = 1.0f;
+            t.count[i] = 1;
+        }
+        e.add(t);
+    };
+    for (uint64_t k = 0; k < 16; ++k) pass(g, k, 0.0);
+    EXPECT_TRUE(g.reliable());
+    // One rare bright sample (a caustic path) in one half only: the halves disagree.
+    ErrorEstimator s(w, h);
+    for (uint64_t k = 0; k < 16; ++k) pass(s, k, k == 6 ? 200.0 : 0.0);
+    auto [ha, hb] = s.halfRelMSE(Rect{0, 0, w, h});
+    EXPECT_GT(std::max(ha, hb), 3 * std::min(ha, hb));
+    EXPECT_FALSE(s.reliable());
+}
+
+TEST(ErrorEstimator, SaveLoadKeepsOpenReplicates) {
+    // Half a replicate, saved and loaded, then the rest: the same state as without the save.
+    const int w = 8, h = 8;
+    auto fill = [&](ErrorEstimator& e, uint64_t from, uint64_t to) {
+        std::mt19937_64 rng(1);
+        std::normal_distribution<double> n01;
+        for (uint64_t k = 0; k < to; ++k) {
+            WeightedTile t;
+            t.allocate(Rect{0, 0, w, h}, 0, w, h);
+            t.sampleBegin = k;
+            t.sampleEnd = k + 1;
+            t.replicate = 8;
+            for (size_t i = 0; i < t.pixelCount(); ++i) {
+                double v = 0.5 + 0.1 * n01(rng);
+                for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
+                t.rgbw[i * 4 + 3] = 1.0f;
+                t.count[i] = 1;
+            }
+            if (k >= from) e.add(t);
+        }
+    };
+    ErrorEstimator whole(w, h), first(w, h), second;
+    fill(whole, 0, 36);
+    fill(first, 0, 20);  // blocks 0 and 1 complete, block 2 half
+    second.load(first.save());
+    fill(second, 20, 36);
+    EXPECT_EQ(second.groups(2, 2), whole.groups(2, 2));
+    EXPECT_EQ(second.groups(2, 2), 5u);
+    EXPECT_DOUBLE_EQ(second.estimatedRelMSE(), whole.estimatedRelMSE());
+}
+
+TEST(WeightedTileExr, ReplicateRoundTripsAndIsChecked) {
+    WeightedTile t;
+    t.allocate(Rect{0, 0, 2, 2}, 0, 2, 2);
+    t.sampleEnd = 4;
+    for (uint64_t r : {uint64_t(0), uint64_t(1), uint64_t(32)}) {
+        t.replicate = r;
+        EXPECT_EQ(decodeTileExr(encodeTileExr(t)).replicate, r);
+    }
+    ErrorEstimator est(2, 2);
+    t.replicate = 3;
+    EXPECT_THROW(est.add(t), Error);
 }

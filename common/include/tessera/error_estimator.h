@@ -1,16 +1,31 @@
-// The error of a render without a reference. Sample passes are independent estimates of the
-// same image, so the spread of the per-pass pixel values around the merged value estimates
-// the variance of the merged image, and from it the relMSE the image would have against the
-// converged one. Works tile by tile, like the farm's merge: add every (tile, pass) result
-// once, in any order; tiles may have different numbers of passes and samples per pass.
+// The error of a render without a reference. Independent estimates of the same image — sample
+// passes, or with a randomised-QMC sampler whole replicates — spread around their mean by
+// the error of the mean, so the spread estimates the variance of the merged image, and from
+// it the relMSE the image would have against the converged one. Works tile by tile, like the
+// farm's merge: add every (tile, pass) result once, in any order; tiles may have different
+// numbers of passes and samples per pass.
 //
-// Per pixel p and channel, with pass k contributing S_k = Σ w·L and W_k = Σ w from the
-// samples of the pixel's own tile, the pass estimate is x_k = S_k / W_k. Its variance falls
-// as 1/W_k (W_k grows with the samples of the pass), Var(x_k) = c / W_k, so the weighted
-// spread Q = Σ_k W_k (x_k − x')² = Σ S_k²/W_k − S'²/W' (x' = S'/W', S' = Σ S_k, W' = Σ W_k)
-// has expectation c (P − 1) for P passes: c ≈ Q / (P − 1), an unbiased estimate. The merged
-// pixel, with total weight W (which also holds the filter border splats of the neighbouring
-// tiles), has variance c / W. See docs/convergence.md for the relMSE bias correction.
+// Groups. Passes are independent only where their samples are: WeightedTile::replicate
+// says which sample blocks the sampler randomised independently (Sampler::replicate). Passes
+// inside one block are summed into one group before the spread is taken; a pass of one or
+// more whole blocks is a group of its own. (A pass that covers parts of two blocks is taken
+// as a group of its own too; its correlation with the neighbouring passes is then ignored.)
+//
+// Per pixel p and channel, with group k contributing S_k = Σ w·L and W_k = Σ w from the
+// samples of the pixel's own tile, the group estimate is x_k = S_k / W_k. Its variance falls
+// as 1/W_k, Var(x_k) = c / W_k, so the weighted spread Q = Σ_k W_k (x_k − x')² =
+// Σ S_k²/W_k − S'²/W' (x' = S'/W', S' = Σ S_k, W' = Σ W_k) has expectation c (P − 1) for P
+// groups: c ≈ Q / (P − 1), an unbiased estimate. The merged pixel, with total weight W
+// (which also holds the filter border splats of the neighbouring tiles), has variance c / W.
+//
+// Cross-fitting. relMSE divides the variance by μ² + 0.01, μ unknown. The groups alternate
+// between two halves; each half's variance is divided by a denominator from the other half
+// only, and the two are averaged. A denominator from the same samples as its numerator
+// fails on heavy tails: a pixel that caught a rare bright sample (a caustic path) has a high
+// mean and a high spread together, and its own mean shrinks its own relative error (the
+// estimate was 2x too low on a glass sphere). Across halves the two are independent. The
+// two halves' estimates also tell how far the estimate can be trusted (reliable()). See
+// docs/convergence.md.
 //
 // Tiles at different sample counts (target-error rendering): with a filter wider than a
 // pixel, a pixel at a tile edge also holds splats of the neighbouring tile. Summing them as
@@ -27,6 +42,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "tessera/accumulator.h"
@@ -55,16 +71,29 @@ public:
     // The region of the results added for the tile at `tile`'s origin; nullopt before the
     // first (every later result of the tile must have the same one).
     std::optional<Rect> regionOf(const Rect& tile) const;
+    // Independent groups (see above) that reached pixel (x, y) of its own tile.
+    uint32_t groups(int x, int y) const;
 
-    // Estimated variance of the merged value of channel c at (x, y); NaN with < 2 passes.
+    // Estimated variance of the merged value of channel c at (x, y); NaN with < 2 groups.
     double variance(int x, int y, int c) const;
-    // Expected (x − μ)² / (μ² + 0.01) of the pixel, mean over channels; NaN with < 2 passes.
+    // Expected (x − μ)² / (μ² + 0.01) of the pixel, mean over channels; NaN with < 2 groups
+    // (cross-fitted from 2 groups and 32 samples per half on, from the pixel's own mean
+    // below that).
     double pixelRelMSE(int x, int y) const;
     // Mean of pixelRelMSE over the rectangle (clipped to the image), i.e. the expected
-    // compareImages relMSE of that part; NaN if any pixel of it has < 2 passes.
+    // compareImages relMSE of that part; NaN if any pixel of it has < 2 groups.
     double tileRelMSE(const Rect& r) const;
     // The same for the whole image.
     double estimatedRelMSE() const { return tileRelMSE(Rect{0, 0, width(), height()}); }
+
+    // Whether the estimate of the rectangle can be trusted: at least 4 groups everywhere
+    // and the two halves' estimates agree (see docs/convergence.md for the bound and what it
+    // was measured on). A target-error render must not stop on an unreliable estimate.
+    bool reliable(const Rect& r) const;
+    bool reliable() const { return reliable(Rect{0, 0, width(), height()}); }
+    // The estimates of the rectangle from each half's spread (each scaled to the whole
+    // image's samples); both NaN where some pixel has < 4 groups. Their mean is tileRelMSE.
+    std::pair<double, double> halfRelMSE(const Rect& r) const;
 
     // The image: each tile's sums divided by its samples per pixel before they are added
     // (see above; the plain Σ w·L / Σ w when all tiles have the same sample count).
@@ -80,19 +109,36 @@ public:
 
 private:
     size_t idx(int x, int y) const { return size_t(y) * size_t(acc_.width()) + size_t(x); }
+    // A group still collecting passes: those inside one sampler block, until the block is
+    // complete. Per pixel of the tile: its Σ S (RGB), Σ W.
+    struct OpenGroup {
+        uint64_t samples = 0;  // per pixel, of the block's
+        uint32_t half = 0;
+        std::vector<double> sums;
+    };
     struct TileSums {
         Rect tile, region;
         uint64_t spp = 0;          // samples per pixel of this tile so far
         std::vector<double> rgbw;  // Σ over its passes, per pixel of `region`
+        uint64_t standalone = 0;   // passes without a sample range seen (for their half)
+        std::map<uint64_t, OpenGroup> open;  // by block index
     };
+    // Adds one pass's own-tile sums (s, w at pixel i) to a group in `half` whose sums so
+    // far are g (nullptr: a new group).
+    void addToGroup(size_t i, uint32_t half, const float* s, uint32_t count, double* g);
+    // The pixel's estimate from each half's spread divided by the other half's denominator;
+    // false when a half has < 2 groups.
+    bool pixelHalves(int x, int y, double& fromA, double& fromB) const;
     std::vector<TileSums> tiles_;
     std::map<std::pair<int, int>, size_t> tileIndex_;  // tile origin -> tiles_ index
     // Derived per pixel, kept up to date by add: Σ S_t/n_t (RGB), Σ W_t/n_t, Σ W_t/n_t².
     std::vector<double> norm_;
     Accumulator acc_;
-    // Per pixel: own-tile Σ S_k (RGB), Σ W_k, Σ S_k²/W_k (RGB).
+    // Per pixel and half: own-tile Σ S_k (RGB), Σ W_k, Σ S_k²/W_k (RGB) over its groups, and
+    // its camera samples.
     std::vector<double> own_;
     std::vector<uint32_t> passes_;
+    std::vector<uint32_t> groups_;  // per pixel and half
 };
 
 }  // namespace tessera

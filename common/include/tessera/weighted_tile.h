@@ -16,6 +16,9 @@ struct WeightedTile {
     Rect region;  // tile grown by the filter border, clipped to the image: what is stored
     int imageWidth = 0, imageHeight = 0;
     uint64_t sampleBegin = 0, sampleEnd = 0;  // samples [begin, end) of every pixel
+    // The sampler's independence structure (Sampler::replicate): sample blocks
+    // [k·R, (k+1)·R) are independent randomisations; 1 = every sample, 0 = one for all.
+    uint64_t replicate = 1;
     // Per pixel of `region`, row-major: R, G, B, W.
     std::vector<float> rgbw;
     // Per pixel of `region`: camera samples that started in this pixel.

@@ -74,7 +74,14 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
                 todo.push_back({i, INFINITY});
                 continue;
             }
-            if (err[i] > target[i]) todo.push_back({i, err[i] / target[i]});
+            if (err[i] > target[i]) {
+                todo.push_back({i, err[i] / target[i]});
+            } else if (!res.estimator.reliable(tiles[i])) {
+                // Below its target by an estimate that rests on a few samples (the halves
+                // disagree, or too few independent groups): the tile renders on until the
+                // estimate can be trusted (docs/convergence.md, heavy tails).
+                todo.push_back({i, 1.0});
+            }
         }
         if (todo.empty()) break;
         std::stable_sort(todo.begin(), todo.end(),
@@ -109,8 +116,8 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
         }
     }
     // The image-level criterion the tile targets were chosen for.
-    res.reachedTarget =
-        opts.targetError > 0 && res.estimator.estimatedRelMSE() <= opts.targetError;
+    res.reachedTarget = opts.targetError > 0 && res.estimator.reliable() &&
+                        res.estimator.estimatedRelMSE() <= opts.targetError;
     res.totalSamples = res.estimator.accumulator().totalSamples();
     res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     return res;

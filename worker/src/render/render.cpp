@@ -64,6 +64,7 @@ void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_
     out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
     out.sampleBegin = range.begin;
     out.sampleEnd = range.end;
+    out.replicate = sampler.replicate();
     uint64_t invalid = 0;
     renderRows(scene, tile, tile.y0, tile.y1, range, seed, sampler, out, invalid, core);
     out.invalidSamples = invalid;
@@ -75,6 +76,7 @@ void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range,
     out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
     out.sampleBegin = range.begin;
     out.sampleEnd = range.end;
+    out.replicate = scene.sampler()->replicate();
     // Rows split across threads would race on the shared border rows: render row bands
     // into private buffers and add them, which is exact because buffers only add.
     struct Local {
