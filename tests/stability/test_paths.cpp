@@ -80,7 +80,7 @@ TEST(Stability, GlassFurnace) {
             int k = 0;
             for (float off : {0.0f, 0.4f, 0.79f}) {
                 Point3f o(off, 0, 1.9f);
-                es.push_back(estimateLi(*scene, Ray3f(o, Vector3f(0, 0, -1)), 6000, seed + k++));
+                es.push_back(estimateLi(*scene, Ray3f(o, Vector3f(0, 0, -1)), 48000, seed + k++));
             }
             seed += 10;
             Row r = zRow(fmt::format("5 glass furnace IOR {} {}", fmtf(ior), integ), 2.0,

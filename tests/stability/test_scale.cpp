@@ -53,7 +53,7 @@ void runScaleCases(const std::string& integrator, int spp, const char* tag) {
 
 TEST(Stability, CornellBoxScales) { runScaleCases("direct_mis", 256, "dmis"); }
 // Indirect light too: every bounce spawns rays from hit points at the scale in question.
-TEST(Stability, CornellBoxScalesPathMIS) { runScaleCases("path_mis", 128, "pmis"); }
+TEST(Stability, CornellBoxScalesPathMIS) { runScaleCases("path_mis", 256, "pmis"); }
 
 }  // namespace
 }  // namespace stab
