@@ -9,6 +9,7 @@ add_library(tessera_common STATIC
   src/convergence.cpp
   src/error_estimator.cpp
   src/digest.cpp
+  src/file.cpp
 )
 target_include_directories(tessera_common PUBLIC include)
 target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE PNG::PNG OpenSSL::Crypto)

@@ -10,6 +10,8 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include <sys/resource.h>
@@ -18,6 +20,7 @@
 #include "journal.h"
 #include "services.h"
 #include "tessera/digest.h"
+#include "tessera/farm/common.h"
 #include "tessera/tiling.h"
 #include "tessera/weighted_tile.h"
 
@@ -30,7 +33,7 @@ int main(int argc, char** argv) {
     uint64_t spp = 8, passSpp = 1;
     bool useGrpc = false, noFsync = false, sharedChannel = false;
     double checkpointSeconds = 30;
-    std::string state = "merge-bench-state";
+    std::string state = "merge-bench-state", jsonPath;
     app.add_option("--workers", workers);
     app.add_option("--width", width);
     app.add_option("--height", height);
@@ -46,6 +49,7 @@ int main(int argc, char** argv) {
                    "How often the running job is checkpointed (the coordinator's default: 30)");
     app.add_flag("--no-fsync", noFsync,
                  "Journal records written but never synced (the cost of durability, measured)");
+    app.add_option("--json", jsonPath, "Also write the figures to this file as JSON");
     CLI11_PARSE(app, argc, argv);
     spdlog::set_level(spdlog::level::warn);
 
@@ -88,8 +92,8 @@ int main(int argc, char** argv) {
     // loopback the shared one measured the same within the noise.
     auto connect = [&](int i) {
         grpc::ChannelArguments args;
-        args.SetMaxSendMessageSize(kMaxMessageBytes);
-        args.SetMaxReceiveMessageSize(kMaxMessageBytes);
+        args.SetMaxSendMessageSize(farm::kMaxMessageBytes);
+        args.SetMaxReceiveMessageSize(farm::kMaxMessageBytes);
         if (!sharedChannel) {
             args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
             args.SetInt("tessera.bench.worker", i);  // distinct args: no channel reuse
@@ -182,8 +186,28 @@ int main(int argc, char** argv) {
     // workers' side of each call (gRPC client), so it overstates the coordinator's own.
     fmt::print("CPU {:.3f} s ({:.0f} us per tile, all threads of this process)\n", cpu,
                1e6 * cpu / std::max<size_t>(1, merged.load()));
-    fmt::print("journal: {} fdatasync calls for {} merges{}\n", Journal::totalSyncs() - syncs0,
-               merged.load(), noFsync ? " (--no-fsync)" : "");
+    const uint64_t syncs = Journal::totalSyncs() - syncs0;
+    fmt::print("journal: {} fdatasync calls for {} merges{}\n", syncs, merged.load(),
+               noFsync ? " (--no-fsync)" : "");
+    if (!jsonPath.empty()) {
+        nlohmann::json j = {{"workers", workers},
+                            {"grpc", useGrpc},
+                            {"width", width},
+                            {"height", height},
+                            {"tiles", tiles.size()},
+                            {"passes", passes.size()},
+                            {"units", encoded.size()},
+                            {"mean_tile_bytes", double(bytes) / double(encoded.size())},
+                            {"merged", merged.load()},
+                            {"dropped", dropped.load()},
+                            {"seconds", secs},
+                            {"tiles_per_second", merged.load() / secs},
+                            {"cpu_seconds", cpu},
+                            {"fdatasyncs", syncs},
+                            {"fsync", !noFsync},
+                            {"job_state", farm::stateName(info.state())}};
+        std::ofstream(jsonPath) << j.dump(2) << "\n";
+    }
     if (server) server->server->Shutdown();
     c.shutdown();
     std::filesystem::remove_all(state);

@@ -1,5 +1,7 @@
 #include "tessera/accumulator.h"
 
+#include <utility>
+
 #include "tessera/error.h"
 
 namespace tessera {
@@ -36,6 +38,28 @@ Image Accumulator::resolve() const {
             img.rgb[i * 3 + c] = w != 0 ? float(sum_[i * 4 + c] / w) : 0.0f;
     }
     return img;
+}
+
+Accumulator Accumulator::since(const Accumulator& earlier) const {
+    if (earlier.w_ != w_ || earlier.h_ != h_)
+        throwError("a {}x{} accumulator compared with a {}x{} one", earlier.w_, earlier.h_, w_,
+                   h_);
+    Accumulator d = *this;
+    for (size_t i = 0; i < d.sum_.size(); ++i) d.sum_[i] -= earlier.sum_[i];
+    for (size_t i = 0; i < d.count_.size(); ++i) d.count_[i] -= earlier.count_[i];
+    d.invalid_ -= earlier.invalid_;
+    return d;
+}
+
+void Accumulator::restore(std::vector<double> sums, std::vector<uint32_t> counts,
+                          uint64_t invalid) {
+    const size_t px = size_t(w_) * size_t(h_);
+    if (sums.size() != px * 4 || counts.size() != px)
+        throwError("an accumulator state of {} sums and {} counts for {} pixels", sums.size(),
+                   counts.size(), px);
+    sum_ = std::move(sums);
+    count_ = std::move(counts);
+    invalid_ = invalid;
 }
 
 uint64_t Accumulator::totalSamples() const {

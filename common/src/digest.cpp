@@ -3,6 +3,7 @@
 #include <openssl/evp.h>
 
 #include <fstream>
+#include <utility>
 #include <vector>
 
 #include "tessera/error.h"
@@ -15,6 +16,16 @@ Sha256::Sha256() : ctx_(EVP_MD_CTX_new()) {
 }
 
 Sha256::~Sha256() { EVP_MD_CTX_free(static_cast<EVP_MD_CTX*>(ctx_)); }
+
+Sha256::Sha256(Sha256&& other) noexcept : ctx_(std::exchange(other.ctx_, nullptr)) {}
+
+Sha256& Sha256::operator=(Sha256&& other) noexcept {
+    if (this != &other) {
+        EVP_MD_CTX_free(static_cast<EVP_MD_CTX*>(ctx_));
+        ctx_ = std::exchange(other.ctx_, nullptr);
+    }
+    return *this;
+}
 
 void Sha256::update(std::string_view data) {
     EVP_DigestUpdate(static_cast<EVP_MD_CTX*>(ctx_), data.data(), data.size());

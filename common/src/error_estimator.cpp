@@ -343,9 +343,12 @@ void ErrorEstimator::load(const std::string& bytes) {
     if (w <= 0 || h <= 0 || w > 65536 || h > 65536) throwError("estimator state of a bad size");
     reset(w, h);
     const size_t px = size_t(w) * size_t(h);
-    acc_.setInvalidSamples(r.pod<uint64_t>());
-    r.vec(acc_.sums(), px * 4);
-    r.vec(acc_.counts(), px);
+    const auto invalid = r.pod<uint64_t>();
+    std::vector<double> sums;
+    std::vector<uint32_t> counts;
+    r.vec(sums, px * 4);
+    r.vec(counts, px);
+    acc_.restore(std::move(sums), std::move(counts), invalid);
     r.vec(own_, px * kOwn);
     r.vec(passes_, px);
     r.vec(groups_, px * 2);

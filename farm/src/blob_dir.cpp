@@ -3,10 +3,10 @@
 #include <unistd.h>
 
 #include <atomic>
-#include <fstream>
-#include <sstream>
+#include <utility>
 
 #include "tessera/error.h"
+#include "tessera/file.h"
 
 namespace tessera::farm {
 
@@ -33,11 +33,9 @@ void BlobDir::put(const Digest& d, const std::string& data) {
 }
 
 std::string BlobDir::read(const Digest& d) const {
-    std::ifstream in(pathOf(d), std::ios::binary);
-    if (!in) throwError("blob {} is not stored", d.str());
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return std::move(ss).str();
+    std::optional<std::string> data = readWholeFile(pathOf(d));
+    if (!data) throwError("blob {} is not stored", d.str());
+    return std::move(*data);
 }
 
 uint64_t BlobDir::totalBytes() const {
@@ -62,45 +60,67 @@ size_t BlobDir::removeTemporaries() {
     return n;
 }
 
-BlobDir::Writer::Writer(BlobDir& dir, Digest d) : dir_(dir), digest_(std::move(d)) {
+BlobDir::Writer::Writer(BlobDir& dir, Digest d) : dir_(&dir), digest_(std::move(d)) {
     static std::atomic<uint64_t> counter{0};
-    fs::path target = dir_.pathOf(digest_);
-    tmp_ = target;
+    tmp_ = dir_->pathOf(digest_);
     tmp_ += ".tmp." + std::to_string(getpid()) + "." + std::to_string(++counter);
-    f_ = std::fopen(tmp_.c_str(), "wb");
+    f_.reset(std::fopen(tmp_.c_str(), "wb"));
     if (!f_) throwError("cannot write {}", tmp_.string());
 }
 
-BlobDir::Writer::~Writer() {
-    if (f_) std::fclose(f_);
-    if (!done_) {
+BlobDir::Writer::Writer(Writer&& other) noexcept
+    : dir_(other.dir_),
+      digest_(std::move(other.digest_)),
+      tmp_(std::exchange(other.tmp_, {})),
+      f_(std::move(other.f_)),
+      hash_(std::move(other.hash_)),
+      received_(other.received_) {}
+
+BlobDir::Writer& BlobDir::Writer::operator=(Writer&& other) noexcept {
+    if (this != &other) {
+        discard();
+        dir_ = other.dir_;
+        digest_ = std::move(other.digest_);
+        tmp_ = std::exchange(other.tmp_, {});
+        f_ = std::move(other.f_);
+        hash_ = std::move(other.hash_);
+        received_ = other.received_;
+    }
+    return *this;
+}
+
+BlobDir::Writer::~Writer() { discard(); }
+
+void BlobDir::Writer::discard() noexcept {
+    f_.reset();
+    if (!tmp_.empty()) {
         std::error_code ec;
         fs::remove(tmp_, ec);
+        tmp_.clear();
     }
 }
 
 void BlobDir::Writer::append(const std::string& chunk) {
+    if (!f_) throwError("blob {} is no longer being written", digest_.str());
     if (received_ + chunk.size() > digest_.size)
         throwError("blob {} is longer than its digest says", digest_.str());
-    if (!chunk.empty() && std::fwrite(chunk.data(), 1, chunk.size(), f_) != chunk.size())
+    if (!chunk.empty() && std::fwrite(chunk.data(), 1, chunk.size(), f_.get()) != chunk.size())
         throwError("cannot write {}", tmp_.string());
     hash_.update(chunk);
     received_ += chunk.size();
 }
 
 void BlobDir::Writer::commit() {
+    if (!f_) throwError("blob {} is no longer being written", digest_.str());
     if (received_ != digest_.size)
         throwError("blob {} ended after {} bytes", digest_.str(), received_);
     std::string got = hash_.finishHex();
     if (got != digest_.sha256)
         throwError("blob data does not match its digest {} (got sha256 {})", digest_.str(), got);
-    if (std::fflush(f_) != 0 || std::fclose(f_) != 0) {
-        f_ = nullptr;
-        throwError("cannot write {}", tmp_.string());
-    }
-    f_ = nullptr;
-    fs::rename(tmp_, dir_.pathOf(digest_));
-    done_ = true;
+    std::FILE* f = f_.release();
+    if (std::fflush(f) != 0 || std::fclose(f) != 0) throwError("cannot write {}", tmp_.string());
+    fs::rename(tmp_, dir_->pathOf(digest_));
+    tmp_.clear();
 }
 
 }  // namespace tessera::farm

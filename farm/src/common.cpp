@@ -39,4 +39,16 @@ double nowUnix() {
     return duration<double>(system_clock::now().time_since_epoch()).count();
 }
 
+bool isSafeRelativePath(std::string_view path) {
+    if (path.empty() || path.front() == '/' || path.find('\\') != std::string_view::npos)
+        return false;
+    for (size_t begin = 0;;) {
+        size_t end = path.find('/', begin);
+        std::string_view part = path.substr(begin, end - begin);
+        if (part.empty() || part == "." || part == "..") return false;
+        if (end == std::string_view::npos) return true;
+        begin = end + 1;
+    }
+}
+
 }  // namespace tessera::farm

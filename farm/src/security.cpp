@@ -4,9 +4,9 @@
 
 #include <cstdlib>
 #include <fstream>
-#include <sstream>
 
 #include "tessera/error.h"
+#include "tessera/file.h"
 
 namespace tessera::farm {
 
@@ -49,12 +49,10 @@ private:
 }  // namespace
 
 std::string readPemFile(const std::string& path, const char* what) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throwError("cannot read the {} file '{}'", what, path);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    if (ss.str().empty()) throwError("the {} file '{}' is empty", what, path);
-    return std::move(ss).str();
+    std::optional<std::string> pem = readWholeFile(path);
+    if (!pem) throwError("cannot read the {} file '{}'", what, path);
+    if (pem->empty()) throwError("the {} file '{}' is empty", what, path);
+    return std::move(*pem);
 }
 
 std::string readTokenFile(const std::string& path) {

@@ -24,6 +24,7 @@
 #include "scene/parser.h"
 #include "scene/scene.h"
 #include "tessera/error.h"
+#include "tessera/file.h"
 
 extern char** environ;
 
@@ -42,12 +43,7 @@ struct RunResult {
     std::string err;
 };
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
+std::string slurp(const fs::path& p) { return tessera::readWholeFile(p).value_or(""); }
 
 // Runs argv with stdout/stderr to files; kills it after `timeoutSec` (a hang is a failure too).
 RunResult run(const std::vector<std::string>& args, const fs::path& errFile, int timeoutSec) {

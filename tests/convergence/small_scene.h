@@ -1,15 +1,15 @@
 // Shared by the convergence tests: the project's scenes at a small size, and references.
 #pragma once
 
-#include <fstream>
 #include <memory>
-#include <sstream>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
 #include "render/adaptive.h"
 #include "scene/parser.h"
 #include "scene/scene.h"
+#include "tessera/file.h"
 #include "tessera/image.h"
 
 namespace testscenes {
@@ -17,10 +17,9 @@ namespace testscenes {
 using namespace tessera;
 
 inline std::string readText(const std::string& p) {
-    std::ifstream in(p);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
+    std::optional<std::string> text = readWholeFile(p);
+    if (!text) throwError("cannot read {}", p);
+    return *text;
 }
 
 // scenes/cbox/FILE at size x size pixels (the files say 256x256), optionally with another
@@ -62,8 +61,7 @@ inline Reference renderReference(const Scene& scene, uint64_t spp) {
     AdaptiveRenderResult r = renderAdaptive(scene, o);
     Reference ref;
     ref.image = r.estimator.resolve();
-    Accumulator second = r.estimator.accumulator();
-    for (size_t i = 0; i < second.sums().size(); ++i) second.sums()[i] -= half.sums()[i];
+    Accumulator second = r.estimator.accumulator().since(half);
     // Two equal halves: relMSE(h0, h1) estimates 4x the full reference's own relMSE.
     ref.selfRelMSE = compareImages(half.resolve(), second.resolve()).relmse / 4;
     return ref;

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <type_traits>
+#include <utility>
 
 #include "tessera/digest.h"
 #include "tessera/error.h"
@@ -50,4 +52,45 @@ TEST(BlobDir, StoresOnlyMatchingData) {
     for (auto& e : std::filesystem::directory_iterator(dir)) (void)e, ++files;
     EXPECT_EQ(files, 1u);
     EXPECT_THROW(b.pathOf(Digest{"../x", 1}), Error);
+}
+
+size_t filesIn(const std::filesystem::path& dir) {
+    size_t n = 0;
+    for (auto& e : std::filesystem::directory_iterator(dir)) (void)e, ++n;
+    return n;
+}
+
+TEST(BlobDir, WriterIsMoveOnlyAndOwnsItsFile) {
+    static_assert(!std::is_copy_constructible_v<farm::BlobDir::Writer>);
+    static_assert(!std::is_copy_assignable_v<farm::BlobDir::Writer>);
+    static_assert(std::is_nothrow_move_constructible_v<farm::BlobDir::Writer>);
+    auto dir = std::filesystem::path("blobdir-writer-test");
+    std::filesystem::remove_all(dir);
+    farm::BlobDir b(dir);
+    Digest d = digestOf("hello world");
+    {
+        farm::BlobDir::Writer w(b, d);
+        w.append("hello ");
+        farm::BlobDir::Writer moved(std::move(w));  // the moved-from one must not close or remove
+        moved.append("world");
+        moved.commit();
+    }
+    EXPECT_EQ(b.read(d), "hello world");
+    EXPECT_EQ(filesIn(dir), 1u);
+    {
+        // Assigning over a writer in progress discards its temporary file.
+        farm::BlobDir::Writer a(b, digestOf("a"));
+        a.append("a");
+        a = farm::BlobDir::Writer(b, digestOf("b"));
+        EXPECT_EQ(filesIn(dir), 2u);  // the blob and b's temporary file
+    }
+    EXPECT_EQ(filesIn(dir), 1u);  // an uncommitted writer leaves nothing behind
+}
+
+TEST(FarmCommon, SafeRelativePaths) {
+    EXPECT_TRUE(farm::isSafeRelativePath("scene.xml"));
+    EXPECT_TRUE(farm::isSafeRelativePath("meshes/a b.obj"));
+    for (const char* bad : {"", "/etc/passwd", "../x", "a/../../x", "a/./b", "./a", "a//b", "a/",
+                            "a\\b", "..", "."})
+        EXPECT_FALSE(farm::isSafeRelativePath(bad)) << bad;
 }

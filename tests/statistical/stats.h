@@ -1,17 +1,12 @@
-// Hypothesis tests shared by the statistical tests.
+// Helpers shared by the statistical tests: seeded uniforms, t and z thresholds, means with
+// standard errors, Gauss-Legendre cells. The χ² test is Nori's, in nori_tests/hypothesis.h.
 #pragma once
 
-#include <algorithm>
-#include <boost/math/distributions/chi_squared.hpp>
 #include <boost/math/distributions/normal.hpp>
 #include <boost/math/distributions/students_t.hpp>
 #include <cmath>
 #include <cstdint>
-#include <limits>
-#include <numeric>
 #include <random>
-#include <sstream>
-#include <string>
 #include <vector>
 
 namespace tessera::stats {
@@ -26,56 +21,6 @@ public:
 private:
     std::mt19937_64 rng_;
 };
-
-struct Chi2Result {
-    double statistic = 0;
-    int dof = 0;
-    double pValue = 1;
-    std::string details;
-};
-
-// Pearson's χ² test of observed against expected counts, in the manner of Nori's warptest:
-// cells whose expected count is below `minExpected` are pooled into one cell (after sorting
-// by expected count); a pooled cell with zero expectation but observations fails outright.
-inline Chi2Result chi2Test(const std::vector<double>& observed, const std::vector<double>& expected,
-                           double minExpected = 5.0) {
-    std::vector<size_t> order(observed.size());
-    std::iota(order.begin(), order.end(), size_t(0));
-    std::sort(order.begin(), order.end(),
-              [&](size_t a, size_t b) { return expected[a] < expected[b]; });
-    Chi2Result r;
-    double pooledObs = 0, pooledExp = 0;
-    int cells = 0;
-    for (size_t i : order) {
-        if (expected[i] < minExpected) {
-            pooledObs += observed[i];
-            pooledExp += expected[i];
-        } else {
-            double d = observed[i] - expected[i];
-            r.statistic += d * d / expected[i];
-            ++cells;
-        }
-    }
-    std::ostringstream det;
-    if (pooledExp > 0 || pooledObs > 0) {
-        if (pooledExp == 0) {
-            det << pooledObs << " samples fell where the density is zero";
-            r.statistic = std::numeric_limits<double>::infinity();
-            r.pValue = 0;
-            r.details = det.str();
-            return r;
-        }
-        double d = pooledObs - pooledExp;
-        r.statistic += d * d / pooledExp;
-        ++cells;
-    }
-    r.dof = cells - 1;
-    boost::math::chi_squared dist(std::max(1, r.dof));
-    r.pValue = boost::math::cdf(boost::math::complement(dist, r.statistic));
-    det << "chi2 = " << r.statistic << ", dof = " << r.dof << ", p = " << r.pValue;
-    r.details = det.str();
-    return r;
-}
 
 // Two-sided threshold |z| for significance `alpha` under the standard normal.
 inline double zThreshold(double alpha) {

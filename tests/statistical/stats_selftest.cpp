@@ -2,6 +2,7 @@
 // make every statistical test pass.
 #include <gtest/gtest.h>
 
+#include "nori_tests/hypothesis.h"
 #include "stats.h"
 
 namespace tessera::stats {
@@ -9,24 +10,26 @@ namespace {
 
 TEST(StatsHelpers, Chi2PValuesMatchTables) {
     // Upper 5% and 1% points of chi-squared: 3.841 (1 dof), 18.307 (10 dof), 23.209 (10 dof).
-    boost::math::chi_squared c1(1), c10(10);
-    EXPECT_NEAR(boost::math::cdf(boost::math::complement(c1, 3.841459)), 0.05, 1e-6);
-    EXPECT_NEAR(boost::math::cdf(boost::math::complement(c10, 18.307038)), 0.05, 1e-6);
-    EXPECT_NEAR(boost::math::cdf(boost::math::complement(c10, 23.209251)), 0.01, 1e-6);
+    EXPECT_NEAR(hypothesis::chi2ComplementCdf(3.841459, 1), 0.05, 1e-6);
+    EXPECT_NEAR(hypothesis::chi2ComplementCdf(18.307038, 10), 0.05, 1e-6);
+    EXPECT_NEAR(hypothesis::chi2ComplementCdf(23.209251, 10), 0.01, 1e-6);
 }
 
 TEST(StatsHelpers, Chi2TestAcceptsAndRejects) {
     std::vector<double> exp(10, 100.0), same(10, 100.0), skew(10, 100.0);
-    EXPECT_NEAR(chi2Test(same, exp).pValue, 1.0, 1e-12);
+    hypothesis::Result r = hypothesis::chi2Test(same, exp, 1000, 5, 0.01, 1);
+    EXPECT_TRUE(r.passed);
+    EXPECT_NEAR(r.pValue, 1.0, 1e-12);
     skew[0] = 150;
     skew[9] = 50;
-    Chi2Result r = chi2Test(skew, exp);
+    r = hypothesis::chi2Test(skew, exp, 1000, 5, 0.01, 1);
     EXPECT_NEAR(r.statistic, 50.0, 1e-9);
     EXPECT_EQ(r.dof, 9);
     EXPECT_LT(r.pValue, 1e-6);
+    EXPECT_FALSE(r.passed);
     // Observations where nothing is expected fail outright.
     std::vector<double> e2 = {0, 100, 100}, o2 = {1, 99, 100};
-    EXPECT_EQ(chi2Test(o2, e2).pValue, 0.0);
+    EXPECT_FALSE(hypothesis::chi2Test(o2, e2, 200, 5, 0.01, 1).passed);
 }
 
 TEST(StatsHelpers, Thresholds) {

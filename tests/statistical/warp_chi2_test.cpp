@@ -9,12 +9,16 @@
 // a correct warp with a random seed would fail with probability ≤ α.
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <functional>
+#include <string>
 
 #include "core/frame.h"
 #include "core/warp.h"
 #include "geometry/mesh.h"
+#include "nori_tests/hypothesis.h"
 #include "scene/object.h"
 #include "stats.h"
 #include "../unit/test_util.h"
@@ -24,8 +28,18 @@ namespace {
 
 using stats::Uniform;
 
-const double kAlpha = 1.0 - std::pow(1.0 - 0.01, 1.0 / 5.0);
 constexpr int kSamples = 1000000;
+
+// One test of the family of five at α = 0.01 (Šidák-corrected inside chi2Test); cells
+// expecting fewer than 5 samples are pooled.
+hypothesis::Result chi2(const std::vector<double>& observed, const std::vector<double>& expected) {
+    return hypothesis::chi2Test(observed, expected, kSamples, 5.0, 0.01, 5);
+}
+
+std::string describe(const hypothesis::Result& r) {
+    return fmt::format("chi2 = {:.6g}, dof = {}, p = {:.3g} (level {:.3g}) {}", r.statistic, r.dof,
+                       r.pValue, r.alpha, r.message);
+}
 
 // Directions are binned in (z = cos θ, φ): the measure dω = dz dφ, so the expected count of
 // a cell is N ∫∫ pdf dz dφ.
@@ -80,8 +94,8 @@ void checkSphereWarp(const char* name, const std::function<Vector3f(const Point2
     auto exp = SphereHistogram::expected(pdf, kSamples, &total);
     // The density must integrate to one over the sphere.
     EXPECT_NEAR(total, 1.0, 1e-4) << name;
-    stats::Chi2Result r = stats::chi2Test(h.counts, exp);
-    EXPECT_GT(r.pValue, kAlpha) << name << ": " << r.details;
+    hypothesis::Result r = chi2(h.counts, exp);
+    EXPECT_TRUE(r.passed) << name << ": " << describe(r);
 }
 
 TEST(WarpChi2, UniformSphere) {
@@ -134,8 +148,8 @@ TEST(WarpChi2, SquareToUniformDisk) {
         }
     EXPECT_NEAR(total, 1.0, 1e-4);
     EXPECT_EQ(warp::squareToUniformDiskPdf(Point2f(0.8f, 0.8f)), 0.0f);
-    stats::Chi2Result r = stats::chi2Test(counts, exp);
-    EXPECT_GT(r.pValue, kAlpha) << r.details;
+    hypothesis::Result r = chi2(counts, exp);
+    EXPECT_TRUE(r.passed) << describe(r);
 }
 
 // Area of a convex polygon clipped to an axis-aligned rectangle (Sutherland-Hodgman).
@@ -219,8 +233,8 @@ TEST(WarpChi2, TriangleAreaSampling) {
             total += a;
         }
     EXPECT_NEAR(total, area, 1e-9);
-    stats::Chi2Result r = stats::chi2Test(counts, exp);
-    EXPECT_GT(r.pValue, kAlpha) << r.details;
+    hypothesis::Result r = chi2(counts, exp);
+    EXPECT_TRUE(r.passed) << describe(r);
 }
 
 // The test can fail: a warp that is not uniform (r = s instead of r = sqrt(s)) is rejected.
@@ -238,7 +252,7 @@ TEST(WarpChi2, DetectsAWrongWarp) {
     }
     double total;
     auto exp = SphereHistogram::expected(warp::squareToUniformHemispherePdf, kSamples, &total);
-    EXPECT_LT(stats::chi2Test(h.counts, exp).pValue, 1e-6);
+    EXPECT_LT(chi2(h.counts, exp).pValue, 1e-6);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <iostream>
 
+#include "geometry/accel.h"
 #include "hit_agreement.h"
 #include "render/render.h"
 #include "scene/parser.h"

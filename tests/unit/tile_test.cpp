@@ -106,6 +106,32 @@ TEST(Accumulator, OrderOfAdditionDoesNotMatter) {
     for (size_t i = 0; i < ia.rgb.size(); ++i) EXPECT_NEAR(ia.rgb[i], ib.rgb[i], 1e-6f * ia.rgb[i]);
 }
 
+TEST(Accumulator, SinceIsWhatTheLaterTilesAdded) {
+    Accumulator all(16, 16), later(16, 16);
+    std::vector<WeightedTile> tiles;
+    uint32_t seed = 40;
+    for (const Rect& r : makeTiles(16, 16, 8)) tiles.push_back(randomTile(r, 1, 16, 16, seed++));
+    for (size_t i = 0; i < 2; ++i) all.add(tiles[i]);
+    Accumulator firstHalf = all;
+    for (size_t i = 2; i < tiles.size(); ++i) all.add(tiles[i]), later.add(tiles[i]);
+    Accumulator d = all.since(firstHalf);
+    ASSERT_EQ(d.counts(), later.counts());
+    EXPECT_EQ(d.invalidSamples(), later.invalidSamples());
+    for (size_t i = 0; i < d.sums().size(); ++i)
+        EXPECT_NEAR(d.sums()[i], later.sums()[i], 1e-5 * (1 + std::abs(later.sums()[i])));
+    EXPECT_THROW(all.since(Accumulator(8, 8)), Error);
+}
+
+TEST(Accumulator, RestoreChecksSizes) {
+    Accumulator a(4, 2), b(4, 2);
+    a.add(randomTile(Rect{0, 0, 4, 2}, 0, 4, 2, 3));
+    b.restore(a.sums(), a.counts(), a.invalidSamples());
+    EXPECT_EQ(b.sums(), a.sums());
+    EXPECT_EQ(b.counts(), a.counts());
+    EXPECT_THROW(b.restore(std::vector<double>(3), a.counts(), 0), Error);
+    EXPECT_THROW(b.restore(a.sums(), std::vector<uint32_t>(9), 0), Error);
+}
+
 TEST(Tiling, TilesCoverTheImageOnce) {
     auto tiles = makeTiles(70, 33, 16);
     EXPECT_EQ(tiles.size(), 5u * 3u);

@@ -25,12 +25,18 @@ public:
     Image resolve() const;
     uint64_t invalidSamples() const { return invalid_; }
     uint64_t totalSamples() const;
-    // Raw access for checkpoints and error estimates.
+    // Read access for checkpoints and error estimates.
     const std::vector<double>& sums() const { return sum_; }
     const std::vector<uint32_t>& counts() const { return count_; }
     std::vector<double>& sums() { return sum_; }
     std::vector<uint32_t>& counts() { return count_; }
     void setInvalidSamples(uint64_t n) { invalid_ = n; }
+    // What was added after `earlier`, an earlier state of this accumulator (e.g. the second
+    // half of the passes: the final state since the state after the first half).
+    Accumulator since(const Accumulator& earlier) const;
+    // Puts back a state saved from sums(), counts() and invalidSamples(); throws when the
+    // sizes do not fit the image.
+    void restore(std::vector<double> sums, std::vector<uint32_t> counts, uint64_t invalid);
 
 private:
     int w_ = 0, h_ = 0;

@@ -31,6 +31,9 @@ public:
     ~Sha256();
     Sha256(const Sha256&) = delete;
     Sha256& operator=(const Sha256&) = delete;
+    // A moved-from Sha256 may only be destroyed or assigned to.
+    Sha256(Sha256&& other) noexcept;
+    Sha256& operator=(Sha256&& other) noexcept;
     void update(std::string_view data);
     std::string finishHex();
 

@@ -9,6 +9,11 @@
 
 namespace tessera {
 
+// Reconstruction filters reach at most this many pixels, so a tile's border (the pixels its
+// samples reach beyond it) is never wider: the renderer checks scenes against it, the
+// coordinator the tiles workers return.
+inline constexpr int kMaxFilterRadius = 16;
+
 // Row-major tiles of `size` pixels (the last row/column may be smaller).
 std::vector<Rect> makeTiles(int width, int height, int size);
 

@@ -20,8 +20,6 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr int kMaxMessageBytes = 64 << 20;
-
 std::chrono::system_clock::time_point after(std::chrono::milliseconds d) {
     return std::chrono::system_clock::now() + d;
 }
@@ -33,10 +31,12 @@ public:
     using Error::Error;
 };
 
-void replaceAll(std::string& s, const std::string& from, const std::string& to) {
-    if (from.empty()) return;
-    for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size()))
-        s.replace(p, from.size(), to);
+// `s` with every occurrence of `part` removed.
+std::string eraseAll(std::string s, const std::string& part) {
+    if (part.empty()) return s;
+    for (size_t p = s.find(part); p != std::string::npos; p = s.find(part, p))
+        s.erase(p, part.size());
+    return s;
 }
 
 }  // namespace
@@ -44,8 +44,8 @@ void replaceAll(std::string& s, const std::string& from, const std::string& to) 
 Worker::Worker(WorkerOptions opts)
     : opts_(std::move(opts)), blobs_(opts_.cacheDir / "blobs") {
     grpc::ChannelArguments args;
-    args.SetMaxReceiveMessageSize(kMaxMessageBytes);
-    args.SetMaxSendMessageSize(kMaxMessageBytes);
+    args.SetMaxReceiveMessageSize(farm::kMaxMessageBytes);
+    args.SetMaxSendMessageSize(farm::kMaxMessageBytes);
     // Reconnect quickly once the coordinator is back; our own loop adds the backoff.
     args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
     channel_ = farm::makeChannel(opts_.coordinator, opts_.security, args);
@@ -298,12 +298,10 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     std::error_code ec;
     fs::remove_all(dir, ec);
     for (const v1::SceneFile* f : files) {
-        fs::path rel(f->path());
-        if (rel.empty() || rel.is_absolute())
-            throwError("manifest path '{}' is not relative", f->path());
-        for (auto& part : rel)
-            if (part == "..") throwError("manifest path '{}' leaves the scene folder", f->path());
-        fs::path dst = dir / rel;
+        if (!farm::isSafeRelativePath(f->path()))
+            throwError("manifest path '{}' is not a plain relative path inside the scene folder",
+                       printable(f->path()));
+        fs::path dst = dir / f->path();
         fs::create_directories(dst.parent_path());
         fs::path src = blobs_.pathOf(farm::fromProto(f->digest()));
         fs::create_hard_link(src, dst, ec);
@@ -328,11 +326,13 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     std::shared_ptr<Scene> scene;
     try {
         scene = loadScene((dir / m.scene().path()).string(), po);
-    } catch (const std::exception& e) {
+    } catch (const SceneError& e) {
         // Name files as the client knows them, not by the worker's cache folder.
-        std::string msg = e.what();
-        replaceAll(msg, (dir.string() + "/"), "");
-        throw Error(msg);
+        SourceLoc loc = e.where();
+        loc.file = eraseAll(loc.file, dir.string() + "/");
+        throw SceneError(loc, eraseAll(e.bareMessage(), dir.string() + "/"));
+    } catch (const std::exception& e) {
+        throw Error(eraseAll(e.what(), dir.string() + "/"));
     }
     scenes_.push_back({unit.job_id(), scene});
     scene_ = scene;

@@ -9,10 +9,7 @@ namespace tessera {
 
 class BoxFilter final : public ReconstructionFilter {
 public:
-    explicit BoxFilter(const PropertyList& p) {
-        radius_ = p.getFloat("radius", 0.5f);
-        if (!(radius_ > 0 && radius_ <= 16)) p.fail("radius", "must lie in (0, 16] pixels");
-    }
+    explicit BoxFilter(const PropertyList& p) : ReconstructionFilter(p, 0.5f) {}
     // Half-open so that a sample exactly between two pixels lands in one of them only.
     float eval(float x) const override { return (x >= -radius_ && x < radius_) ? 1.0f : 0.0f; }
 };

@@ -10,10 +10,8 @@ namespace tessera {
 
 class GaussianFilter final : public ReconstructionFilter {
 public:
-    explicit GaussianFilter(const PropertyList& p) {
-        radius_ = p.getFloat("radius", 2.0f);
+    explicit GaussianFilter(const PropertyList& p) : ReconstructionFilter(p, 2.0f) {
         stddev_ = p.getFloat("stddev", 0.5f);
-        if (!(radius_ > 0 && radius_ <= 16)) p.fail("radius", "must lie in (0, 16] pixels");
         if (!(stddev_ > 0)) p.fail("stddev", "must be positive");
         alpha_ = -1.0f / (2.0f * stddev_ * stddev_);
         // The shift is the same for every sample: one exp per evaluation instead of two

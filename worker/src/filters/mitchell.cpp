@@ -10,11 +10,9 @@ namespace tessera {
 
 class MitchellFilter final : public ReconstructionFilter {
 public:
-    explicit MitchellFilter(const PropertyList& p) {
-        radius_ = p.getFloat("radius", 2.0f);
+    explicit MitchellFilter(const PropertyList& p) : ReconstructionFilter(p, 2.0f) {
         B_ = p.getFloat("B", 1.0f / 3.0f);
         C_ = p.getFloat("C", 1.0f / 3.0f);
-        if (!(radius_ > 0 && radius_ <= 16)) p.fail("radius", "must lie in (0, 16] pixels");
     }
     float eval(float x) const override {
         x = std::abs(2.0f * x / radius_);

@@ -1,9 +1,12 @@
 // Pixel reconstruction filter, separable: w(x, y) = eval(x) * eval(y).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "scene/object.h"
+#include "tessera/tiling.h"
 
 namespace tessera {
 
@@ -18,7 +21,14 @@ public:
     int borderSize() const { return std::max(0, int(std::ceil(radius_ - 0.5f))); }
 
 protected:
-    float radius_ = 0.5f;
+    // Reads `radius` (default `defaultRadius`); fails the scene outside (0, kMaxFilterRadius].
+    ReconstructionFilter(const PropertyList& p, float defaultRadius)
+        : radius_(p.getFloat("radius", defaultRadius)) {
+        if (!(radius_ > 0 && radius_ <= float(kMaxFilterRadius)))
+            p.fail("radius", "must lie in (0, " + std::to_string(kMaxFilterRadius) + "] pixels");
+    }
+
+    float radius_;
 };
 
 }  // namespace tessera

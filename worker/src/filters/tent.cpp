@@ -9,10 +9,7 @@ namespace tessera {
 
 class TentFilter final : public ReconstructionFilter {
 public:
-    explicit TentFilter(const PropertyList& p) {
-        radius_ = p.getFloat("radius", 1.0f);
-        if (!(radius_ > 0 && radius_ <= 16)) p.fail("radius", "must lie in (0, 16] pixels");
-    }
+    explicit TentFilter(const PropertyList& p) : ReconstructionFilter(p, 1.0f) {}
     float eval(float x) const override { return std::max(0.0f, 1.0f - std::abs(x) / radius_); }
 };
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "camera/camera.h"
+#include "geometry/accel.h"
 #include "integrators/path_dimensions.h"
 #include "integrators/path_tracer.h"
 #include "render/splat.h"

@@ -36,11 +36,10 @@ void ObjectFactory::registerClass(const std::string& name, ObjectType type, Cons
     registry()[std::string(objectTypeName(type)) + "/" + name] = Entry{type, std::move(ctor)};
 }
 
-bool ObjectFactory::lookup(const std::string& key, ObjectType& type) {
+std::optional<ObjectType> ObjectFactory::lookup(const std::string& key) {
     auto it = registry().find(key);
-    if (it == registry().end()) return false;
-    type = it->second.type;
-    return true;
+    if (it == registry().end()) return std::nullopt;
+    return it->second.type;
 }
 
 std::shared_ptr<Object> ObjectFactory::create(const std::string& key, const PropertyList& p) {

@@ -9,6 +9,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,8 +61,8 @@ public:
         Constructor ctor;
     };
     static void registerClass(const std::string& name, ObjectType type, Constructor ctor);
-    // The object type of a registered plugin name, or false if unknown.
-    static bool lookup(const std::string& name, ObjectType& type);
+    // The object type of a registered plugin ("kind/name"), or nothing if none is registered.
+    static std::optional<ObjectType> lookup(const std::string& name);
     static std::shared_ptr<Object> create(const std::string& name, const PropertyList& props);
     static std::vector<std::string> names(ObjectType type);
 

@@ -7,15 +7,15 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <set>
-#include <sstream>
 
 #include "core/error.h"
+#include "geometry/accel.h"
 #include "integrators/integrator.h"
 #include "samplers/sampler.h"
 #include "scene/resolver.h"
 #include "scene/scene.h"
+#include "tessera/file.h"
 
 namespace tessera {
 
@@ -186,8 +186,7 @@ private:
         }
         ObjectType otype = objectTypeOfTag(tag);
         std::string key = std::string(objectTypeName(otype)) + "/" + type;
-        ObjectType registered;
-        if (!ObjectFactory::lookup(key, registered)) {
+        if (!ObjectFactory::lookup(key)) {
             auto known = ObjectFactory::names(otype);
             std::string list;
             for (auto& k : known) list += (list.empty() ? "" : ", ") + k;
@@ -271,8 +270,7 @@ private:
             if (!opts_.integratorOverride.empty()) {
                 PropertyList ip;
                 std::string ikey = "integrator/" + opts_.integratorOverride;
-                ObjectType it;
-                if (!ObjectFactory::lookup(ikey, it))
+                if (!ObjectFactory::lookup(ikey))
                     throw Error("unknown integrator \"" + opts_.integratorOverride + "\"");
                 auto integ = ObjectFactory::create(ikey, ip);
                 integ->setIdentity(opts_.integratorOverride, at(node));
@@ -450,12 +448,10 @@ private:
     size_t offset_ = 0;
 };
 
-std::string readFile(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw SceneError(SourceLoc{path, 0, 0}, "cannot open scene file");
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
+std::string readSceneFile(const std::string& path) {
+    std::optional<std::string> text = readWholeFile(path);
+    if (!text) throw SceneError(SourceLoc{path, 0, 0}, "cannot open scene file");
+    return std::move(*text);
 }
 
 std::string parentDir(const std::string& path) {
@@ -471,7 +467,7 @@ std::shared_ptr<Object> loadSceneString(const std::string& xml, const std::strin
 }
 
 std::shared_ptr<Object> loadSceneFile(const std::string& path, const ParseOptions& opts) {
-    return loadSceneString(readFile(path), path, parentDir(path), opts);
+    return loadSceneString(readSceneFile(path), path, parentDir(path), opts);
 }
 
 std::shared_ptr<Scene> loadScene(const std::string& path, const ParseOptions& opts) {
@@ -484,7 +480,7 @@ std::shared_ptr<Scene> loadScene(const std::string& path, const ParseOptions& op
 }
 
 std::vector<std::string> listReferencedFiles(const std::string& path) {
-    std::string text = readFile(path);
+    std::string text = readSceneFile(path);
     size_t start = text.find_first_not_of(" \t\r\n");
     pugi::xml_document doc;
     if (start == std::string::npos ||

@@ -1,10 +1,17 @@
 #include "scene/scene.h"
 
 #include "core/error.h"
+#include "geometry/accel.h"
 
 namespace tessera {
 
-Scene::Scene(const PropertyList&) {}
+Scene::Scene(const PropertyList&) : bvhLayout_(BvhLayout::Fast) {}
+Scene::~Scene() = default;
+
+bool Scene::rayIntersect(const Ray3f& ray, Intersection& its) const {
+    return accel_->intersect(ray, its);
+}
+bool Scene::rayOccluded(const Ray3f& ray) const { return accel_->occluded(ray); }
 
 void Scene::addChild(std::shared_ptr<Object> child) {
     switch (child->objectType()) {

@@ -1,4 +1,5 @@
-// A loaded scene: meshes in an Embree BVH, emitters, camera, sampler and integrator.
+// A loaded scene: meshes in an Embree BVH, emitters, camera, sampler and integrator. Embree
+// stays behind geometry/accel.h, which only what traces rays or builds the BVH includes.
 #pragma once
 
 #include <memory>
@@ -6,12 +7,15 @@
 
 #include "camera/camera.h"
 #include "emitters/emitter.h"
-#include "geometry/accel.h"
+#include "geometry/intersection.h"
 #include "geometry/mesh.h"
 #include "integrators/integrator.h"
 #include "samplers/sampler.h"
 
 namespace tessera {
+
+class Accel;
+enum class BvhLayout;  // geometry/accel.h
 
 class Scene : public Object {
 public:
@@ -19,6 +23,7 @@ public:
     ObjectType objectType() const override { return kObjectType; }
 
     explicit Scene(const PropertyList& props);
+    ~Scene() override;
     void addChild(std::shared_ptr<Object> child) override;
     void activate() override;
 
@@ -27,10 +32,9 @@ public:
     // The BVH layout activate() builds (the --compact-bvh option); Fast unless set.
     void setBvhLayout(BvhLayout layout) { bvhLayout_ = layout; }
 
-    bool rayIntersect(const Ray3f& ray, Intersection& its) const {
-        return accel_->intersect(ray, its);
-    }
-    bool rayOccluded(const Ray3f& ray) const { return accel_->occluded(ray); }
+    // Closest hit within [ray.mint, ray.maxt] / any hit (shadow rays), valid after activate().
+    bool rayIntersect(const Ray3f& ray, Intersection& its) const;
+    bool rayOccluded(const Ray3f& ray) const;
     const Accel& accel() const { return *accel_; }
 
     const Camera* camera() const { return camera_.get(); }
@@ -63,7 +67,7 @@ private:
     std::shared_ptr<Integrator> integrator_;
     std::shared_ptr<Sampler> sampler_;
     std::unique_ptr<Accel> accel_;
-    BvhLayout bvhLayout_ = BvhLayout::Fast;
+    BvhLayout bvhLayout_;
     Point3f bmin_, bmax_;
 };
 

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <string>
 
 #include "tessera/digest.h"
@@ -29,10 +30,15 @@ public:
     // or mid-fetch); call at start, when no writer of this folder runs. Returns their number.
     size_t removeTemporaries();
 
-    // Writes one blob that arrives in chunks.
+    // Writes one blob that arrives in chunks into a temporary file, which it owns: move-only,
+    // and the file is closed once and removed unless commit() put it in place.
     class Writer {
     public:
         Writer(BlobDir& dir, Digest d);
+        Writer(Writer&& other) noexcept;
+        Writer& operator=(Writer&& other) noexcept;
+        Writer(const Writer&) = delete;
+        Writer& operator=(const Writer&) = delete;
         ~Writer();
         void append(const std::string& chunk);
         uint64_t received() const { return received_; }
@@ -41,13 +47,17 @@ public:
         void commit();
 
     private:
-        BlobDir& dir_;
+        struct FileCloser {
+            void operator()(std::FILE* f) const { std::fclose(f); }
+        };
+        void discard() noexcept;
+
+        BlobDir* dir_;
         Digest digest_;
-        std::filesystem::path tmp_;
-        std::FILE* f_ = nullptr;
+        std::filesystem::path tmp_;  // empty once committed or moved from
+        std::unique_ptr<std::FILE, FileCloser> f_;
         Sha256 hash_;
         uint64_t received_ = 0;
-        bool done_ = false;
     };
 
 private:
