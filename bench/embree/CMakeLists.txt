@@ -6,4 +6,4 @@ target_link_libraries(tessera-bench-embree PRIVATE tessera_renderer tessera_comm
   nlohmann_json::nlohmann_json)
 add_test(NAME bench.embree_quick
   COMMAND tessera-bench-embree --quick --threads 2 --scene ${PROJECT_SOURCE_DIR}/scenes/cbox/cbox.xml)
-set_tests_properties(bench.embree_quick PROPERTIES LABELS "bench;unit" TIMEOUT 60)
+set_tests_properties(bench.embree_quick PROPERTIES LABELS bench TIMEOUT 60)

@@ -3,9 +3,7 @@ add_executable(tessera_dashboard_tests dashboard_test.cpp)
 target_link_libraries(tessera_dashboard_tests PRIVATE tessera_coordinator_core PkgConfig::HTTPLIB
   nlohmann_json::nlohmann_json GTest::gtest_main)
 target_include_directories(tessera_dashboard_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/farm)
-include(GoogleTest)
-gtest_discover_tests(tessera_dashboard_tests PROPERTIES LABELS unit
-  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+tessera_gtests(tessera_dashboard_tests unit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
 # Against a running coordinator and worker on loopback (label integration).
 find_package(Python3 COMPONENTS Interpreter REQUIRED)

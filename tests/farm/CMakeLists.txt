@@ -4,6 +4,4 @@ add_executable(tessera_farm_tests coordinator_test.cpp digest_test.cpp health_te
   job_log_test.cpp)
 target_link_libraries(tessera_farm_tests PRIVATE tessera_coordinator_core GTest::gtest_main
   PkgConfig::HTTPLIB)
-include(GoogleTest)
-gtest_discover_tests(tessera_farm_tests PROPERTIES LABELS unit
-  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+tessera_gtests(tessera_farm_tests unit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

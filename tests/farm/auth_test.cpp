@@ -1,4 +1,4 @@
-// Bearer tokens per role and the loopback rule (issue 7), without a network.
+// Bearer tokens per role and the loopback rule, without a network.
 #include <gtest/gtest.h>
 
 #include <fstream>

@@ -1,4 +1,4 @@
-// The coordinator's durable state (issue 7), in-process: the journal and its torn tails, the
+// The coordinator's durable state, in-process: the journal and its torn tails, the
 // estimator's checkpoint bytes, the SQLite records, and a coordinator destroyed mid-job (as by
 // kill -9: no flush) that resumes on the same state with every acknowledged merge kept, none
 // merged twice, and the units that were leased handed out again.

@@ -4,9 +4,20 @@ add_executable(tessera-compare-exr compare_exr.cpp)
 target_link_libraries(tessera-compare-exr PRIVATE tessera_common)
 
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
-set(_cases one_worker two_workers tiles_and_passes cancel priorities worker_killed
-    late_duplicate missing_mesh worker_failure blob_reuse coordinator_restart
-    worker_sigterm tokens open_port_needs_tokens tls target_error worker_kill9_loop coordinator_kill9 limits network_cut coordinator_metrics)
+# The cases of a driver script: the names it prints with --list (its case_* functions), so
+# a case is added in the script alone. CMake configures again when the script changes.
+function(tessera_driver_cases out driver)
+  execute_process(COMMAND ${Python3_EXECUTABLE} ${driver} --list
+    OUTPUT_VARIABLE _list RESULT_VARIABLE _rc OUTPUT_STRIP_TRAILING_WHITESPACE)
+  if(NOT _rc EQUAL 0 OR _list STREQUAL "")
+    message(FATAL_ERROR "${driver} --list failed (${_rc})")
+  endif()
+  string(REPLACE "\n" ";" _list "${_list}")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${driver})
+  set(${out} ${_list} PARENT_SCOPE)
+endfunction()
+
+tessera_driver_cases(_cases ${CMAKE_CURRENT_SOURCE_DIR}/farm_test.py)
 foreach(_c IN LISTS _cases)
   add_test(NAME integration.farm.${_c}
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/farm_test.py

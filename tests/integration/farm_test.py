@@ -18,6 +18,9 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools",
+                                "python"))
+import convergence_log  # noqa: E402
 from procs import PROCS, Failure, check, kill_all, wait_until  # noqa: E402,F401
 
 ARGS = None
@@ -396,7 +399,7 @@ def case_coordinator_restart(f):
     check(f.workers["w1"][0].poll() is None, "the worker died with its coordinator")
 
 
-# ---- security (issue 7): tokens per role, TLS, no open port without tokens ---------------
+# ---- security: tokens per role, TLS, no open port without tokens ---------------
 
 CLIENT_TOKEN = "c" * 8 + "-client-token-0123456789abcdef"
 WORKER_TOKEN = "w" * 8 + "-worker-token-0123456789abcdef"
@@ -525,25 +528,7 @@ def case_tls(f):
     f.client_args = mtls
 
 
-# ---- target error (issue 5) --------------------------------------------------------------
-
-def read_log(path):
-    """(spp, relmse) rows and the reference's own relMSE from a tessera convergence log."""
-    rows, self_relmse, header = [], 0.0, None
-    for line in open(path):
-        line = line.strip()
-        if line.startswith("# reference_self_relmse="):
-            self_relmse = float(line.split("=", 1)[1])
-        if not line or line.startswith("#"):
-            continue
-        f = line.split(",")
-        if header is None:
-            header = f
-            continue
-        r = dict(zip(header, f))
-        rows.append((float(r["spp"]), float(r["relmse"])))
-    return rows, self_relmse
-
+# ---- target error --------------------------------------------------------------------
 
 def loglog_x_at(rows, y):
     """The x at which the curve of (x, y) rows first falls to y, interpolated in log-log."""
@@ -580,7 +565,8 @@ def case_target_error(f):
     f.tessera("render", scene, "--spp", 48, "--pass-spp", 1, "--seed", 7, "--threads", 2,
               "--tile", 16, "--reference", f.path("ref.exr"), "--log", f.path("uniform.csv"),
               "-o", f.path("uniform.exr"), check_rc=0, timeout=300)
-    rows, self_relmse = read_log(f.path("uniform.csv"))
+    log = convergence_log.read(f.path("uniform.csv"))
+    rows, self_relmse = [(r["spp"], r["relmse"]) for r in log.rows], log.self_relmse()
     check(self_relmse > 0 and self_relmse < 0.01 * E,
           "reference self relMSE %g is not below 1%% of E" % self_relmse)
     d = json.loads(f.tessera("diff", f.path("adaptive.exr"), f.path("ref.exr"), "--json",
@@ -600,7 +586,7 @@ def case_target_error(f):
     check(j["spp_max_reached"] > j["spp_reached"], "every tile got the same samples")
 
 
-# ---- fault injection (issue 7): kill -9 of workers and of the coordinator ----------------
+# ---- fault injection: kill -9 of workers and of the coordinator ----------------
 
 def log_units(path, job, event):
     """Unit ids of `event` lines of one job in a coordinator or worker log."""
@@ -828,11 +814,18 @@ EXTRA_CASES = {}
 def main():
     global ARGS, SMALL
     ap = argparse.ArgumentParser()
-    ap.add_argument("--bin", required=True)
-    ap.add_argument("--scenes", required=True)
-    ap.add_argument("--work", required=True)
-    ap.add_argument("--case", required=True)
+    ap.add_argument("--list", action="store_true",
+                    help="print the case names, one a line (ctest makes one test of each)")
+    ap.add_argument("--bin")
+    ap.add_argument("--scenes")
+    ap.add_argument("--work")
+    ap.add_argument("--case")
     ARGS = ap.parse_args()
+    if ARGS.list:
+        print("\n".join(n[len("case_"):] for n in globals() if n.startswith("case_")))
+        return 0
+    if not (ARGS.bin and ARGS.scenes and ARGS.work and ARGS.case):
+        ap.error("--bin, --scenes, --work and --case are required")
     SMALL = os.path.join(ARGS.scenes, "small", "small.xml")
     fn = EXTRA_CASES.get(ARGS.case) or globals().get("case_" + ARGS.case)
     if not fn:

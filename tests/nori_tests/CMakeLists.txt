@@ -38,9 +38,10 @@ set(_corpus_tests
   eth2015/pa4/tests/test-direct.xml
   eth2015/pa4/tests/test-furnace.xml)
 foreach(_rel IN LISTS _corpus_tests)
-  _tessera_test_file(nori-test/${_rel} "${_corpus}/${_rel}")
+  string(REGEX REPLACE "\\.xml$" "" _case "${_rel}")
+  _tessera_test_file(nori.test.${_case} "${_corpus}/${_rel}")
   if(NOT _rel MATCHES "chi2test")
-    _tessera_sobol_test_file(nori-test-sobol/${_rel} "${_corpus}/${_rel}")
+    _tessera_sobol_test_file(statistical.nori_test_sobol.${_case} "${_corpus}/${_rel}")
   endif()
 endforeach()
 
@@ -49,21 +50,18 @@ file(GLOB _own CONFIGURE_DEPENDS
 list(SORT _own)
 foreach(_xml IN LISTS _own)
   file(RELATIVE_PATH _rel "${TESSERA_SCENES_DIR}" "${_xml}")
-  _tessera_test_file(nori-test/own/${_rel} "${_xml}" --own)
+  string(REGEX REPLACE "\\.xml$" "" _case "${_rel}")
+  _tessera_test_file(nori.test.own/${_case} "${_xml}" --own)
   if(NOT _rel MATCHES "chi2test")
-    _tessera_sobol_test_file(nori-test-sobol/own/${_rel} "${_xml}" --own)
+    _tessera_sobol_test_file(statistical.nori_test_sobol.own/${_case} "${_xml}" --own)
   endif()
 endforeach()
 
 # Image orientation against what Nori itself renders from its scenes (needs the corpus;
 # reported as skipped with the path when it is absent).
-include(GoogleTest)
 add_executable(tessera_nori_orientation_test orientation_test.cpp)
 target_link_libraries(tessera_nori_orientation_test PRIVATE tessera_renderer tessera_common
                       GTest::gtest_main)
 target_compile_definitions(tessera_nori_orientation_test PRIVATE
   TESSERA_SHARED_DIR="${TESSERA_SHARED_DIR}")
-gtest_discover_tests(tessera_nori_orientation_test
-  TEST_PREFIX nori-orientation/
-  PROPERTIES LABELS nori SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]"
-  DISCOVERY_TIMEOUT 60)
+tessera_gtests(tessera_nori_orientation_test nori SKIPPABLE)

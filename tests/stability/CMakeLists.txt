@@ -1,16 +1,16 @@
-# Numerical-stability suite (issue 6): one GoogleTest case per stiff or extreme case. Every
-# case generates its own scene or geometry at run time, records one row (expected, measured,
-# tolerance, invalid samples) and the run prints the table. `cmake --build build --target
-# stability-doc` reruns it and writes the table to docs/stability.md.
+# Numerical-stability suite: one GoogleTest case per stiff or extreme case, each its own
+# ctest (stability.Paths.GlassFurnace, ...). Every case generates its own scene or geometry
+# at run time into its own work folder, records rows (expected, measured, tolerance,
+# invalid samples) and prints them. `cmake --build build --target stability-doc` runs the
+# whole suite at once and writes the table to docs/stability.md.
 add_executable(stability_tests
   harness.cpp main.cpp scenes.cpp
   test_geometry.cpp test_scale.cpp test_bsdf.cpp test_lights.cpp test_scenes.cpp test_paths.cpp test_invalid.cpp)
 target_link_libraries(stability_tests PRIVATE tessera_renderer GTest::gtest)
+add_dependencies(stability_tests tessera)
 set(_work ${CMAKE_CURRENT_BINARY_DIR}/work)
-add_test(NAME stability.suite
-  COMMAND stability_tests --work-dir ${_work} --markdown ${CMAKE_CURRENT_BINARY_DIR}/stability.md
-          --tessera $<TARGET_FILE:tessera> --scenes ${TESSERA_SCENES_DIR})
-set_tests_properties(stability.suite PROPERTIES LABELS stability TIMEOUT 600)
+tessera_gtests(stability_tests stability TIMEOUT 600
+  EXTRA_ARGS --work-dir ${_work} --tessera $<TARGET_FILE:tessera> --scenes ${TESSERA_SCENES_DIR})
 add_custom_target(stability-doc
   COMMAND stability_tests --work-dir ${_work} --markdown ${PROJECT_SOURCE_DIR}/docs/stability.md
           --tessera $<TARGET_FILE:tessera> --scenes ${TESSERA_SCENES_DIR}

@@ -1,6 +1,7 @@
 #include "harness.h"
 
 #include <fmt/format.h>
+#include <gtest/gtest.h>
 
 #include <charconv>
 #include <cmath>
@@ -65,8 +66,12 @@ std::string textTable() {
 }
 
 std::string workDir() {
-    std::filesystem::create_directories(workDirRef());
-    return workDirRef();
+    // One folder per case, so that cases running as parallel ctests never share a file.
+    std::filesystem::path d = workDirRef();
+    if (const auto* t = ::testing::UnitTest::GetInstance()->current_test_info())
+        d /= std::string(t->test_suite_name()) + "." + t->name();
+    std::filesystem::create_directories(d);
+    return d.string();
 }
 void setWorkDir(const std::string& d) { workDirRef() = d; }
 

@@ -29,7 +29,7 @@ using namespace tessera;
 constexpr double kAlpha = 1e-3;
 
 struct Row {
-    std::string caseId;  // issue 6 case number and short name
+    std::string caseId;  // case number (docs/stability.md) and short name
     std::string expected, measured, tolerance;
     uint64_t invalid = 0;
     bool pass = false;
@@ -39,7 +39,7 @@ const std::vector<Row>& rows();
 std::string markdownTable();
 std::string textTable();
 
-// Folder (created on demand) that generated scenes and renders go to.
+// Folder (created on demand) that the current case's generated scenes and renders go to.
 std::string workDir();
 void setWorkDir(const std::string& d);
 

@@ -1,4 +1,4 @@
-// Case 5 (dielectric, direct part) of issue 6, and the mechanism "BSDF eval/pdf/sample at
+// Case 5 (dielectric, direct part) of the suite (docs/stability.md), and the mechanism "BSDF eval/pdf/sample at
 // cos(theta) -> 0 return finite values (0 where they must)" for every registered BSDF.
 #include <gtest/gtest.h>
 
@@ -49,7 +49,7 @@ std::vector<std::pair<std::string, PropertyList>> variants(const std::string& na
 bool finiteNonNeg(const Color3f& c) { return c.isValid(); }
 bool finiteNonNeg(float f) { return std::isfinite(f) && f >= 0; }
 
-TEST(Stability, GrazingBSDFsFinite) {
+TEST(Bsdf, GrazingBSDFsFinite) {
     const float cosines[] = {1, 0.5f, 1e-2f, 1e-4f, 1e-6f, 1e-8f, 1e-30f, 0.0f, -0.0f,
                              -1e-8f, -1e-4f, -0.5f, -1};
     std::mt19937 rng(0x5eed0005);
@@ -126,7 +126,7 @@ double fresnel(double cosI, double eta) {
     return 0.5 * (rs * rs + rp * rp);
 }
 
-TEST(Stability, DielectricTIR) {
+TEST(Bsdf, DielectricTIR) {
     const float ior = 1.5f;  // critical angle asin(1/1.5) = 41.81 degrees
     PropertyList p;
     p.setFloat("intIOR", ior);

@@ -1,4 +1,4 @@
-// Cases 2-4 of issue 6: ray-origin offsets and watertightness, checked on the acceleration
+// Cases 2-4 of the suite (docs/stability.md): ray-origin offsets and watertightness, checked on the acceleration
 // structure directly (Accel + spawnRay/spawnRayTo), with geometry generated here.
 #include <gtest/gtest.h>
 
@@ -48,7 +48,7 @@ float signedPow10(Rng& r, double lo, double hi) {
     return float((r.uni() < 0.5 ? -1 : 1) * std::pow(10.0, r.uni(lo, hi)));
 }
 
-TEST(Stability, ReintersectionRandomTriangles) {
+TEST(Geometry, ReintersectionRandomTriangles) {
     Rng rng(0x5eed0002);
     const int kTris = 4000, kRays = 12;
     std::vector<Point3f> p;
@@ -138,7 +138,7 @@ std::pair<std::vector<Point3f>, std::vector<std::array<uint32_t, 3>>> uvSphere(f
     return {p, f};
 }
 
-TEST(Stability, ConcentricSpheres) {
+TEST(Geometry, ConcentricSpheres) {
     for (float R : {1e-3f, 1.0f, 1e3f}) {
         auto [po, fo] = uvSphere(R);
         auto [pi, fi] = uvSphere(R * (1 - 4e-5f));
@@ -184,7 +184,7 @@ TEST(Stability, ConcentricSpheres) {
 // aimed at the shared edge, many of them grazing or running almost along it; a ray counts
 // as a hole only if, intersected in double precision with the plane, it crosses the quad
 // well inside (1e-3 of its size from the border) and Embree still reports no hit.
-TEST(Stability, SharedEdgeNoHoles) {
+TEST(Geometry, SharedEdgeNoHoles) {
     struct V {
         float s;
         Vector3f t;

@@ -36,7 +36,7 @@ TESSERA_REGISTER_CLASS(PoisonIntegrator, "stability_poison");
 namespace stab {
 namespace {
 
-TEST(Stability, InvalidSampleAccounting) {
+TEST(InvalidSamples, InvalidSampleAccounting) {
     MeshData q;
     q.addQuad({-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0});
     writeObj(workDir() + "/poison.obj", q);
@@ -81,7 +81,7 @@ TEST(Stability, InvalidSampleAccounting) {
 }
 
 // `tessera render` on a light so bright (3e38, still finite) that emitter samples overflow.
-TEST(Stability, InvalidSamplesReported) {
+TEST(InvalidSamples, InvalidSamplesReported) {
     Row r;
     r.caseId = "invalid samples: tessera render output + EXR";
     r.expected = "N > 0 printed and in tessera.invalidSamples";

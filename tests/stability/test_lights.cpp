@@ -1,4 +1,4 @@
-// Cases 7, 8 and 10 of issue 6: lights at extreme sizes, distances and angles, checked by
+// Cases 7, 8 and 10 of the suite (docs/stability.md): lights at extreme sizes, distances and angles, checked by
 // estimating Li along one ray that hits a white (albedo 1) diffuse receiver at the origin,
 // whose outgoing radiance is E / pi with E the irradiance computed here in closed form.
 #include <gtest/gtest.h>
@@ -78,7 +78,7 @@ Check checkEstimate(const Estimate& e, double expected, double relFloat, int m =
 
 // Case 7: a 1e-3-wide light of radiance 1e6 and a 1-wide light of radiance 1 have the same
 // power; 100 away they give the same irradiance (to 1e-4, and each its exact value).
-TEST(Stability, TinyBrightVsLargeDim) {
+TEST(Lights, TinyBrightVsLargeDim) {
     double values[2];
     int i = 0;
     for (auto [side, L] : {std::pair{1e-3, 1e6}, std::pair{1.0, 1.0}}) {
@@ -118,7 +118,7 @@ TEST(Stability, TinyBrightVsLargeDim) {
 
 // Case 8: point light of intensity 1 at distance d, angle theta: E = cos(theta) / d^2.
 // `direct` is deterministic for a point light, so the tolerance is float rounding only.
-TEST(Stability, PointLightInverseSquare) {
+TEST(Lights, PointLightInverseSquare) {
     int k = 0;
     for (double d : {1e-3, 1e-1, 1.0, 1e1, 1e3})
         for (double thDeg : {0.0, 60.0}) {
@@ -149,7 +149,7 @@ TEST(Stability, PointLightInverseSquare) {
 
 // Case 8: a point light 1e-6 above a surface and exactly on it: the image of the surface
 // around it stays finite (its peak is huge but a float).
-TEST(Stability, PointLightOnSurface) {
+TEST(Lights, PointLightOnSurface) {
     for (float h : {1e-6f, 0.0f})
         for (const char* integ : {"direct", "direct_ems", "direct_mis"}) {
             std::string light = fmt::format(
@@ -182,7 +182,7 @@ TEST(Stability, PointLightOnSurface) {
 
 // Case 10: a 2 x 2 light 2 away whose normal makes cos = 0, 1e-4, 1e-2 with the direction
 // to the receiver: the estimate of each direct integrator matches Lambert's formula.
-TEST(Stability, GrazingLight) {
+TEST(Lights, GrazingLight) {
     const double elev = 30 * M_PI / 180;
     V3 w = {std::sin(elev), 0, std::cos(elev)};  // receiver -> light centre
     V3 C = {2 * w.x, 2 * w.y, 2 * w.z};

@@ -1,4 +1,4 @@
-// Cases of issue 6 that need the path tracers (issue 3): glass furnaces and the index-matched
+// Cases of the suite (docs/stability.md) that need the path tracers: glass furnaces and the index-matched
 // sphere (5), microfacet limits (6), Russian roulette with depth caps (9), and the path
 // tracers in the scale and closed-box cases.
 #include <gtest/gtest.h>
@@ -60,7 +60,7 @@ Row zRow(const std::string& id, double expected, const Estimate& e, int m = 1,
 // Case 5: a lossless glass sphere in a closed white furnace (walls: albedo 0.5, radiance 1)
 // changes nothing: L = 1 / (1 - 0.5) = 2 along rays through the sphere's centre, its
 // middle and its rim, for IOR 1.5, 10 and 1000 (internal reflection at 1000 is extreme).
-TEST(Stability, GlassFurnace) {
+TEST(Paths, GlassFurnace) {
     uint64_t seed = 500;
     for (float ior : {1.5f, 10.0f, 1000.0f})
         for (const char* integ : {"path_mis", "path_mats"}) {
@@ -91,7 +91,7 @@ TEST(Stability, GlassFurnace) {
 }
 
 // Case 5: an index-matched (IOR 1) glass sphere in the Cornell box renders like no sphere.
-TEST(Stability, IndexMatchedSphere) {
+TEST(Paths, IndexMatchedSphere) {
     BoxOptions o;
     o.integrator = "path_mis";
     o.spp = 128;
@@ -113,7 +113,7 @@ TEST(Stability, IndexMatchedSphere) {
 
 // Case 6a: alpha 1e-4 renders like a mirror. The microfacet model has a dielectric Fresnel
 // coating, so the comparison uses kd = 0 and intIOR 1e4 (F > 0.9996 at every angle).
-TEST(Stability, MicrofacetNearMirror) {
+TEST(Paths, MicrofacetNearMirror) {
     auto scene = [&](const std::string& tag, const std::string& bsdf) {
         MeshData floor;
         floor.addQuad({-1, 0, -1}, {-1, 0, 1}, {1, 0, 1}, {1, 0, -1});  // +y
@@ -151,7 +151,7 @@ TEST(Stability, MicrofacetNearMirror) {
 
 // Case 6b: the Beckmann density of normals integrates to 1 against cos(theta_m)
 // (midpoint rule in cos(theta) and phi, double accumulation of the float density).
-TEST(Stability, BeckmannNormalisation) {
+TEST(Paths, BeckmannNormalisation) {
     for (float alpha : {1e-2f, 0.1f, 1.0f}) {
         const int nt = 200000;
         double sum = 0;
@@ -178,7 +178,7 @@ TEST(Stability, BeckmannNormalisation) {
 // ∫ f cos dω is at most 1 (single scattering loses energy, never gains it), and the albedo
 // estimated by sample() matches the quadrature of eval(): the sampling routine and the
 // density agree, here at grazing incidence (cos 0.05, 0.001) and at alpha 1.
-TEST(Stability, MicrofacetFurnaceAndConsistency) {
+TEST(Paths, MicrofacetFurnaceAndConsistency) {
     PropertyList p;
     p.setFloat("alpha", 1.0f);
     p.setColor("kd", Color3f(0.0f));
@@ -231,8 +231,8 @@ TEST(Stability, MicrofacetFurnaceAndConsistency) {
 }
 
 // Case 6c: chi-square of sampling against pdf() at grazing incidence (cos 0.05 and 0.001)
-// for the diffuse and four microfacet BSDFs, with the project's own Nori test file (issue 3).
-TEST(Stability, MicrofacetChi2Grazing) {
+// for the diffuse and four microfacet BSDFs, with the project's own Nori test file.
+TEST(Paths, MicrofacetChi2Grazing) {
     Row r;
     r.caseId = "6 χ² at grazing (scenes/tests/chi2test-grazing.xml)";
     r.expected = "tessera test passes (Šidák level 1e-3 per case)";
@@ -287,7 +287,7 @@ LengthModel pathLengthModel(float a, int maxDepth) {
 // length has if the integrator follows its roulette rule (the null hypothesis). A length is
 // in [1, D + 1], so this variance is also at most D^2 / 4 (Popoviciu); the rows show the
 // measured sample standard deviation next to the model's.
-TEST(Stability, RouletteFurnaces) {
+TEST(Paths, RouletteFurnaces) {
     uint64_t seed = 600;
     for (float a : {0.99f, 1.0f})
         for (int D : {10, 100})

@@ -1,4 +1,4 @@
-// Case 1 of issue 6: the same Cornell-like box at scales 1e-4 ... 1e4 and translated by 1e4
+// Case 1 of the suite (docs/stability.md): the same Cornell-like box at scales 1e-4 ... 1e4 and translated by 1e4
 // must render like the box at scale 1 (block z-test of two independent renders, see
 // compareRenders), with no invalid sample. Acne or light leaks at a scale would show up as a
 // systematic darkening or brightening of some block.
@@ -51,9 +51,9 @@ void runScaleCases(const std::string& integrator, int spp, const char* tag) {
     }
 }
 
-TEST(Stability, CornellBoxScales) { runScaleCases("direct_mis", 256, "dmis"); }
+TEST(Scale, CornellBoxScales) { runScaleCases("direct_mis", 256, "dmis"); }
 // Indirect light too: every bounce spawns rays from hit points at the scale in question.
-TEST(Stability, CornellBoxScalesPathMIS) { runScaleCases("path_mis", 256, "pmis"); }
+TEST(Scale, CornellBoxScalesPathMIS) { runScaleCases("path_mis", 256, "pmis"); }
 
 }  // namespace
 }  // namespace stab

@@ -1,4 +1,4 @@
-// Cases 11 and 12 of issue 6: orientation conventions and bad meshes.
+// Cases 11 and 12 of the suite (docs/stability.md): orientation conventions and bad meshes.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -21,7 +21,7 @@ namespace {
 // side and ray offsets all follow the normals, so the image must not change (z-test against
 // the plain box); without normals the walls would face away, which Nori semantics render
 // black, so that variant is not a "must be equal" case.
-TEST(Stability, FlippedWindingSameImage) {
+TEST(Scenes, FlippedWindingSameImage) {
     BoxOptions o;
     auto plain = loadGenerated("wind_plain", cornellBox("wind_plain", o));
     o.normals = true;
@@ -43,7 +43,7 @@ TEST(Stability, FlippedWindingSameImage) {
 // A closed box lit only from outside (a large light above it) must be exactly black inside,
 // for every direct integrator and path tracer, with flat normals and with shading normals tilted far
 // towards the light (which tempts a naive integrator to light the inside through the wall).
-TEST(Stability, ClosedBoxBlackInside) {
+TEST(Scenes, ClosedBoxBlackInside) {
     for (bool tilted : {false, true}) {
         MeshData box = cube({0, 0, 0}, {1, 1, 1}, 0, /*inward=*/true);
         if (tilted) {
@@ -103,7 +103,7 @@ TEST(Stability, ClosedBoxBlackInside) {
 // renderer that evaluates the BSDF there as is returns exactly 0. Every row also renders
 // the plane (48 x 32, 16 spp) and requires no pixel to be exactly 0. Flat normals are the
 // control: a along every ray for both integrators.
-TEST(Stability, ShadingNormalsNoBlackFringes) {
+TEST(Scenes, ShadingNormalsNoBlackFringes) {
     const float albedo = 0.8f, maxTiltDeg = 80;
     const int cells = 6;  // coarse: strongly interpolated normals over large triangles
     auto planeMesh = [&](bool tilted) {
@@ -223,7 +223,7 @@ void writeText(const std::string& path, const std::string& text) {
 
 // Case 12: meshes with NaN/Inf vertices are rejected with the file and line; degenerate
 // triangles (repeated or collinear vertices) are dropped and change nothing at all.
-TEST(Stability, BadMeshes) {
+TEST(Scenes, BadMeshes) {
     struct Bad {
         const char* name;
         const char* obj;

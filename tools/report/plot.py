@@ -8,8 +8,8 @@ the curve has it at every point, else the estimated one, dashed) and a slope -1 
 usage: plot.py CONVERGENCE.csv OUT.png [--title TITLE]
 """
 import argparse
-import csv
 import math
+import os
 import sys
 
 import matplotlib
@@ -17,24 +17,18 @@ import matplotlib
 matplotlib.use("Agg")  # no display on render machines
 import matplotlib.pyplot as plt  # noqa: E402
 
-
-def read_curves(path):
-    curves = {}
-    with open(path, newline="") as f:
-        rows = [line for line in f if not line.startswith("#")]
-    for r in csv.DictReader(rows):
-        curves.setdefault(r["curve"], []).append(r)
-    return curves
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+import convergence_log  # noqa: E402
 
 
 def points(rows):
-    use_true = all(r["relmse"] != "" for r in rows)
+    use_true = all(r["relmse"] is not None for r in rows)
     key = "relmse" if use_true else "est_relmse"
     pts = []
     for r in rows:
-        if r[key] == "":
+        if r[key] is None:
             continue
-        t, e = float(r["seconds"]), float(r[key])
+        t, e = r["seconds"], r[key]
         if t > 0 and e > 0:
             pts.append((t, e))
     pts.sort()
@@ -47,7 +41,7 @@ def main():
     ap.add_argument("png")
     ap.add_argument("--title", default="Error against run time")
     a = ap.parse_args()
-    curves = read_curves(a.csv)
+    curves = convergence_log.read(a.csv).curves()
     fig, ax = plt.subplots(figsize=(6.4, 4.6), dpi=100)
     tmin, tmax, anchors = math.inf, 0.0, []
     for name, rows in curves.items():
