@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# One benchmark command for issues 5 and 9: Tessera against Mitsuba 3 (relMSE against
-# seconds, samples per CPU-second) and against raw Embree, plus the farm figures, in one run.
+# The one benchmark command: Tessera against Mitsuba 3 (relMSE against seconds, samples per
+# CPU-second) and against raw Embree, plus the farm figures, in one run.
 # Builds the release preset, installs Debian's libllvm19 when missing (Mitsuba's llvm_ad_rgb
 # crashes with the LLVM 15 that may be present), makes the project venv with the pinned
 # Mitsuba and matplotlib, then runs bench/compare/run.py (see its header for what it writes).

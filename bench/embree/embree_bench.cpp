@@ -1,5 +1,5 @@
-// Embree's own limit against what Tessera's integrators trace, on the same geometry
-// (issue 9, item 2), and scene load + BVH build against a raw Embree build (item 3).
+// Embree's own limit against what Tessera's integrators trace, on the same geometry, and
+// scene load + BVH build against a raw Embree build.
 //
 //   tessera-bench-embree --scene S.xml [--integrator path_mis] [--spp 8] [--threads 2]
 //                        [--rays N] [--reps R] [--quick] [--json FILE]

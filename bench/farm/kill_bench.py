@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""What kill -9 costs (issue 7): one job rendered by two single-thread workers, once without
+"""What kill -9 costs: one job rendered by two single-thread workers, once without
 faults and once while one worker is killed with SIGKILL N times (restarted each time), and
 optionally while the coordinator is killed and restarted on its state. Prints the wall time
 of each, the overhead, and checks that every faulty run gave the fault-free image. Not a

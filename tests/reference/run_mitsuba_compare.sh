@@ -7,5 +7,5 @@ if ! PY=$("$ROOT/scripts/venv.sh" "$ROOT/tools/mitsuba/requirements.txt"); then
   echo "SKIP: could not install Mitsuba 3 into the project venv (see the pip message above)"
   exit 77
 fi
-exec "$PY" "$ROOT/tools/mitsuba/compare.py" --tessera "$TESSERA" \
+exec "$PY" "$ROOT/bench/compare/reference.py" --tessera "$TESSERA" \
   --scene "$ROOT/scenes/cbox/cbox.xml" --work "$WORK"

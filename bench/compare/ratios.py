@@ -1,0 +1,97 @@
+"""Part B: the ratios of docs/performance.md. Samples per CPU-second of path_mis against
+llvm_ad_rgb (depth 8 and unlimited, both scenes, medians of several runs), the raw Embree
+microbenchmark against the integrator's counted rays (bench/embree), farm overhead and
+scaling (bench/farm/farm_bench.py), merge throughput with 64 simulated workers
+(tessera-bench-merge), bytes per tile, worker memory for the heavy scene, scene load + BVH
+build against a raw Embree build. Every C++ bench hands its figures over as JSON."""
+import json
+import os
+import sys
+
+import convergence
+import curves
+import renderers
+import scenes
+from shell import ROOT, log, med, run
+
+
+def samples_per_cpu_second(a, cases, res):
+    top = convergence.ladder(a.quick)[0][-1]
+    out = {}
+    for c in cases[:2]:
+        for depth in (8, None):
+            tscene = os.path.join(c["dir"], "%s-d%s.xml" % (c["name"], depth or "inf"))
+            scenes.variant(c["src"], tscene, depth, resolution=res if a.quick else None)
+            mscene = tscene.replace(".xml", ".mitsuba.xml")
+            scenes.mitsuba_scene(a.py, tscene, mscene, depth)
+            m = renderers.mitsuba(a.py, mscene, curves.LLVM, env=a.env, repeat_spp=top,
+                                  repeat=a.repeat, warm=True)
+            m_runs = [r["samples"] / r["cpu_seconds"] for r in m["repeat"]]
+            t_runs = []
+            for i in range(a.repeat):
+                img = os.path.join(a.out, "spc-%s-%s.exr" % (c["name"], depth or "inf"))
+                last = renderers.tessera_render(a.tessera, tscene, img, top, top, 11 + i,
+                                                log=img.replace(".exr", ".csv"))[-1]
+                t_runs.append(last["samples"] / last["cpu_seconds"])
+            key = "%s depth %s" % (c["name"], depth or "unlimited")
+            out[key] = {"path_mis": med(t_runs), curves.LLVM: med(m_runs),
+                        "ratio": med([t / mm for t, mm in zip(sorted(t_runs), sorted(m_runs))]),
+                        "scene": c["name"], "mitsuba_peak_rss_bytes": m.get("peak_rss_bytes")}
+            log("samples per CPU-second, %s: path_mis %.3g, %s %.3g, ratio %.2f" %
+                (key, out[key]["path_mis"]["median"], curves.LLVM, out[key][curves.LLVM]["median"],
+                 out[key]["ratio"]["median"]))
+    return out
+
+
+def embree(a, cases):
+    out = {}
+    for c in cases[:2]:
+        j = os.path.join(a.out, "embree-%s.json" % c["name"])
+        cmd = [os.path.join(a.bin, "tessera-bench-embree"),
+               "--scene", os.path.join(c["dir"], "%s-d8.xml" % c["name"]),
+               "--threads", 2, "--spp", 2 if a.quick else 8, "--json", j]
+        cmd += ["--quick"] if a.quick else ["--reps", 5, "--rays", 1 << 20]
+        log(run(cmd).rstrip())
+        out[c["name"]] = json.load(open(j))
+    return out
+
+
+def merge(a, res):
+    rates = []
+    j = os.path.join(a.out, "merge.json")
+    for _ in range(a.repeat):
+        log(run([os.path.join(a.bin, "tessera-bench-merge"), "--workers", 64, "--grpc",
+                 "--width", res, "--height", res, "--tile", 32, "--spp", 64, "--pass-spp", 4,
+                 "--border", 0, "--state", os.path.join(a.out, "merge-state"),
+                 "--json", j]).rstrip())
+        rates.append(json.load(open(j))["tiles_per_second"])
+    return med(rates)
+
+
+def farm(a, scene, spp, repeat, name, heavy=None):
+    j = os.path.join(a.out, name)
+    cmd = [sys.executable, os.path.join(ROOT, "bench/farm/farm_bench.py"), "--bin", a.bin,
+           "--scene", scene, "--spp", spp, "--repeat", repeat, "--json", j]
+    if heavy:
+        cmd += ["--heavy", heavy, "--heavy-spp", 1]
+    log(run(cmd).rstrip())
+    return json.load(open(j))
+
+
+def run_all(a, cases, summaries, res, cbox_dir, heavy_dir):
+    perf = {"repeat": a.repeat}
+    perf["samples_per_cpu_second"] = samples_per_cpu_second(a, cases, res)
+    perf["time_to_equal_relmse"] = {s["name"]: {"ratio": s["time_to_llvm_error_ratio"],
+                                                "extrapolated": s["time_to_llvm_error_extrapolated"]}
+                                    for s in summaries}
+    perf["embree"] = embree(a, cases)
+    perf["merge_tiles_per_second"] = merge(a, res)
+    if not a.skip_farm:
+        cbox = os.path.join(cbox_dir, "cbox-d8.xml")
+        perf["farm"] = farm(a, cbox, 4 if a.quick else 16, 1 if a.quick else a.repeat,
+                            "farm.json", heavy=os.path.join(heavy_dir, "heavy-d8.xml"))
+        # The same at a job size a farm is for: longer units, so the fixed cost per unit
+        # (two calls, merge, encode) shows less.
+        if not a.quick:
+            perf["farm_large"] = farm(a, cbox, 128, a.repeat, "farm-128.json")
+    return perf

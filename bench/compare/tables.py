@@ -1,0 +1,167 @@
+"""The generated tables: compare.md (part A) and performance.md (part B), and their copies
+in docs/ (--docs)."""
+import os
+import shutil
+
+from shell import HERE, ROOT, log
+
+
+def fmt(x, f="%.3g"):
+    return "–" if x is None else f % x
+
+
+def write_compare_md(out, results):
+    """OUT/compare.md: per case, the curve table and the equal-time ratios."""
+    L = []
+    for c in results["cases"]:
+        L.append("**%s** — reference: Tessera path_mis, %d spp, own noise (self-relMSE from its "
+                 "halves) %.3g = %.2f%% of the smallest error reported (%.3g)%s."
+                 % (c["title"], c["reference_spp"], c["reference_self_relmse"],
+                    100 * c["reference_self_relmse"] / c["smallest_error"], c["smallest_error"],
+                    "" if c["reference_ok"] else " — **above 1%**"))
+        L.append("")
+        L.append("| curve | spp | seconds | CPU-s | final relMSE | relMSE at T | relMSE at equal "
+                 "CPU-s | time to 1e-3 (s) | efficiency 1/(relMSE·s) | per CPU-s | slope | "
+                 "samples per CPU-s |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for t in c["table"]:
+            tt = ("≈%.3g*" if t["extrap"] else "%.3g") % t["time_1e3"]
+            L.append("| %s | %g | %.3g | %.3g | %.4g | %s | %s | %s | %.4g | %.4g | %.2f | %.3g M |" %
+                     (t["curve"], t["spp"], t["seconds"], t["cpu_seconds"], t["final"],
+                      fmt(t["at_t"], "%.4g"), fmt(t["at_cpu"], "%.4g"), tt, t["eff"],
+                      t["eff_cpu"], t["slope"], t["samples_per_cpu"] / 1e6))
+        r, rc = c["equal_time_ratio"], c["equal_cpu_ratio"]
+        L.append("")
+        L.append("Equal-time relMSE ratio path_mis / Mitsuba (T = %.3g s wall): **%s** against "
+                 "llvm_ad_rgb, **%s** against scalar_rgb; at equal CPU time (%.3g CPU-s): %s and "
+                 "%s (below 1: Tessera better)." %
+                 (c["t_equal"], fmt(r.get("llvm_ad_rgb"), "%.2f"), fmt(r.get("scalar_rgb"), "%.2f"),
+                  c["cpu_equal"], fmt(rc.get("llvm_ad_rgb"), "%.2f"), fmt(rc.get("scalar_rgb"), "%.2f")))
+        L.append("")
+    L.append("\\* not reached within the ladder: extrapolated from the last point with slope −1 "
+             "(= 1/(efficiency × 1e-3)).")
+    open(os.path.join(out, "compare.md"), "w").write("\n".join(L) + "\n")
+
+
+def write_performance_md(out, results):
+    """OUT/performance.md: one row per figure with its goal."""
+    p = results["performance"]
+    L = ["| figure | measured (median, min–max) | goal | met |", "|---|---|---|---|"]
+
+    def row(name, val, goal, ok):
+        L.append("| %s | %s | %s | %s |" % (name, val, goal, "–" if ok is None else ("yes" if ok else "**no**")))
+
+    def mm(s, f="%.2f"):
+        return (f + " (" + f + "–" + f + ")") % (s["median"], s["min"], s["max"])
+
+    def spc_goal(key):
+        # The heavy scene is bound by traversal more than by shading: a lower bar.
+        return 1.1 if key.startswith("heavy") else 1.3
+
+    for k, v in p["samples_per_cpu_second"].items():
+        row("path_mis / llvm_ad_rgb samples per CPU-s, %s (%.3g M vs %.3g M)" %
+            (k, v["path_mis"]["median"] / 1e6, v["llvm_ad_rgb"]["median"] / 1e6),
+            mm(v["ratio"]), "≥ %.1f" % spc_goal(k), v["ratio"]["median"] >= spc_goal(k))
+    for c in results["cases"]:
+        if c["name"] == "direct":
+            continue
+        for what, key in (("wall", "time"), ("CPU", "cpu")):
+            v, ex = c[key + "_to_llvm_error_ratio"], c[key + "_to_llvm_error_extrapolated"]
+            row("path_mis %s time to llvm_ad_rgb's final relMSE / llvm's, %s depth 8" % (what, c["name"]),
+                "%.2f%s" % (v, " (extrapolated)" if ex else ""), "≤ 0.67", v <= 0.67)
+    for k, e in p["embree"].items():
+        r = e["raw_rays_per_second"]
+        i = e["integrator"]
+        row("integrator rays/s / raw Embree same mix, each kind of ray against the raw call used for it, %s (%.3g M rays/s; "
+            "%.2f + %.2f rays per sample)" % (k, i["rays_per_second"]["median"] / 1e6,
+                                             i["intersect_rays"] / i["samples"], i["occluded_rays"] / i["samples"]),
+            mm(i["ratio_to_raw"]), "≥ 0.85", i["ratio_to_raw"]["median"] >= 0.85)
+        if i.get("path_state_bytes_per_thread"):
+            row("wavefront path state per render thread, %s (KiB)" % k,
+                "%.0f" % (i["path_state_bytes_per_thread"] / 1024), "bounded", None)
+        for kind in ("intersect1_incoherent", "intersect16_incoherent", "intersect16_camera_coherent",
+                     "occluded1_incoherent", "occluded16_incoherent", "occluded16_camera_shadow_coherent"):
+            row("raw Embree %s, %s (M rays/s, 2 threads)" % (kind, k), mm({x: r[kind][x] / 1e6 for x in ("median", "min", "max")}, "%.1f"), "", None)
+        row("scene load (parse + OBJ + BVH) / raw Embree build (robust, high), %s (%.3f s vs %.3f s; "
+            "Embree defaults %.3f s)" % (k, e["load_seconds"]["median"], e["raw_build_seconds_tessera_flags"]["median"],
+                                         e["raw_build_seconds_default"]["median"]),
+            "%.2f" % (e["load_seconds"]["median"] / e["raw_build_seconds_tessera_flags"]["median"]), "", None)
+        row("Tessera Accel build / raw Embree build, same flags, %s" % k,
+            "%.2f" % (e["accel_build_seconds"]["median"] / e["raw_build_seconds_tessera_flags"]["median"]), "", None)
+        tb = e["tile_bytes"]
+        row("bytes per %dx%d tile and pass of %d spp (EXR result), %s" % (tb["tile_size"], tb["tile_size"], tb["pass_spp"], k),
+            "%.0f" % tb["mean_bytes"], "", None)
+    if "farm" in p:
+        f = p["farm"]
+        o = f["overhead"]["farm_over_local"][0]
+        row("farm, 1 worker (2 threads) / local render time, cbox %d spp" % f["spp"], mm(o, "%.3f"), "≤ 1.05", o["median"] <= 1.05)
+        s = f["scaling"]["speedup"][0]
+        row("2 single-thread workers / 1, speed-up, cbox %d spp" % f["spp"], mm(s), "≥ 1.8", s["median"] >= 1.8)
+        if "farm_large" in p:
+            g = p["farm_large"]
+            o2 = g["overhead"]["farm_over_local"][0]
+            row("farm, 1 worker (2 threads) / local render time, cbox %d spp (%.3f s per unit)"
+                % (g["spp"], g["overhead"]["unit_seconds_one_worker"]), mm(o2, "%.3f"), "≤ 1.05",
+                o2["median"] <= 1.05)
+            s2 = g["scaling"]["speedup"][0]
+            row("2 single-thread workers / 1, speed-up, cbox %d spp" % g["spp"], mm(s2), "≥ 1.8",
+                s2["median"] >= 1.8)
+        unit = f["overhead"]["unit_seconds_one_worker"]
+        mt = p["merge_tiles_per_second"]
+        frac = 64 / unit / mt["median"]
+        row("merge cost with 64 workers: (64 × units/s of one worker) / merge rate (%.0f tiles/s over "
+            "gRPC; one worker %.4f s per unit)" % (mt["median"], unit), "%.3f" % frac, "≤ 0.02", frac <= 0.02)
+        if "memory" in f:
+            small, big = f["memory"]["small"], f["memory"]["heavy"]
+            mesh = p["embree"]["heavy"]["mesh_bytes"]
+            fixed = small["worker_vmhwm_bytes"]
+            ratio = (big["worker_vmhwm_bytes"] - fixed) / mesh
+            bvh = p["embree"]["heavy"].get("raw_bvh_resident_bytes")
+            row("worker peak RSS for the heavy scene: (RSS − RSS with cbox) / mesh data (%.0f MiB − "
+                "%.0f MiB fixed) / %.0f MiB%s" % (big["worker_vmhwm_bytes"] / 2**20, fixed / 2**20, mesh / 2**20,
+                                                 "; a raw Embree BVH of it alone: %.0f MiB" % (bvh / 2**20) if bvh else ""),
+                "%.2f" % ratio, "≤ 2", ratio <= 2)
+            # Side by side with Mitsuba 3's peak RSS for the same scenes (its largest over the
+            # samples-per-CPU-second renders).
+            mrss = {}
+            for v in p["samples_per_cpu_second"].values():
+                if v.get("mitsuba_peak_rss_bytes"):
+                    mrss[v["scene"]] = max(mrss.get(v["scene"], 0), v["mitsuba_peak_rss_bytes"])
+            for name, w in (("cbox", small), ("heavy", big)):
+                if name in mrss:
+                    r = w["worker_vmhwm_bytes"] / mrss[name]
+                    row("worker peak RSS / Mitsuba 3 llvm_ad_rgb peak RSS, %s (%.0f MiB vs %.0f MiB)"
+                        % (name, w["worker_vmhwm_bytes"] / 2**20, mrss[name] / 2**20), "%.2f" % r,
+                        "≤ 1.0" if name == "heavy" else "", (r <= 1.0) if name == "heavy" else None)
+            comp = f["memory"].get("heavy_compact")
+            if comp:
+                rc = (comp["worker_vmhwm_bytes"] - fixed) / mesh
+                row("the same with tessera-worker --compact-bvh (%.0f MiB; tracing ~15-20%% slower)"
+                    % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "≤ 2", rc <= 2)
+    L.append("")
+    L.append("Load average before %.1f, after %.1f (2 cores, shared with other builds); run took %.0f s."
+             % (p["load_before"][0], p["load_after"][0], p["seconds"]))
+    open(os.path.join(out, "performance.md"), "w").write("\n".join(L) + "\n")
+
+
+def write_performance_doc(out, results):
+    """OUT/performance-doc.md, docs/performance.md with --docs: how each ratio is measured
+    (performance_intro.md) and the table of this run."""
+    when = (" of %s" % results["date"]) if results.get("date") else ""
+    intro = open(os.path.join(HERE, "performance_intro.md")).read()
+    table = open(os.path.join(out, "performance.md")).read()
+    text = "%s\n## The table\n\nThe last run%s%s:\n\n%s" % (
+        intro, when, " (--quick)" if results.get("quick") else "", table)
+    open(os.path.join(out, "performance-doc.md"), "w").write(text)
+
+
+def copy_docs(out):
+    d1 = os.path.join(ROOT, "docs/convergence/mitsuba")
+    d2 = os.path.join(ROOT, "docs/performance")
+    os.makedirs(d1, exist_ok=True)
+    os.makedirs(d2, exist_ok=True)
+    for f in ("compare.md", "compare.csv", "compare.png"):
+        shutil.copy(os.path.join(out, f), d1)
+    shutil.copy(os.path.join(out, "performance.json"), d2)
+    shutil.copy(os.path.join(out, "performance-doc.md"), os.path.join(ROOT, "docs/performance.md"))
+    log("copied into docs/performance.md, docs/performance/ and docs/convergence/mitsuba/")
