@@ -51,7 +51,7 @@ CONTAINER_PACKAGES=(podman runc catatonit iptables debootstrap uidmap podman-com
   netavark aardvark-dns)
 # The dashboard's browser test drives the system Chromium headless. Not for an image's
 # build stage.
-TEST_PACKAGES=(chromium)
+TEST_PACKAGES=(chromium clang-format-14 clang-tidy-14)
 # fuzz/run.sh's libFuzzer build (the tests replay the harnesses without it).
 FUZZ_PACKAGES=(clang-14 libclang-rt-14-dev)
 if [ "$DEPS_ONLY" = 0 ]; then

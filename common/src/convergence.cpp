@@ -115,7 +115,7 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
             std::stringstream ss(line);
             std::string x;
             while (std::getline(ss, x, ',')) f.push_back(x);
-            if (!line.empty() && line.back() == ',') f.push_back("");
+            if (!line.empty() && line.back() == ',') f.emplace_back();
         }
         if (col.empty()) {
             if (!sawMagic) fail("not a tessera convergence log (no '# tessera convergence log' line)");

@@ -36,7 +36,7 @@ private:
 
 class TokenInterceptorFactory : public grpc::experimental::ClientInterceptorFactoryInterface {
 public:
-    explicit TokenInterceptorFactory(std::string token) : header_("Bearer " + token) {}
+    explicit TokenInterceptorFactory(const std::string& token) : header_("Bearer " + token) {}
     grpc::experimental::Interceptor* CreateClientInterceptor(
         grpc::experimental::ClientRpcInfo*) override {
         return new TokenInterceptor(&header_);
