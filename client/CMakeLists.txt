@@ -6,7 +6,7 @@ target_link_libraries(tessera PRIVATE tessera_renderer tessera_farm tessera_comm
   spdlog::spdlog nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 
 # OpenImageIO lives in a module the client loads only for `tessera diff` of non-EXR images:
-# linked into the client it made every command start ~0.3 s slower (see imageio/).
+# linked into the client, every command would load its many libraries at start (see imageio/).
 add_library(tessera-imageio MODULE imageio/imageio_module.cpp)
 target_link_libraries(tessera-imageio PRIVATE OpenImageIO::OpenImageIO)
 set_target_properties(tessera-imageio PROPERTIES PREFIX "lib" CXX_VISIBILITY_PRESET hidden

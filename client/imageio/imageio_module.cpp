@@ -1,7 +1,7 @@
 // The `tessera-imageio` module: reads any image OpenImageIO knows (HDR, PFM, TIFF, PNG, ...)
-// for `tessera diff`. It is loaded by the client only when such a file is compared, because
-// linking OpenImageIO into the client pulls in ~240 more shared libraries and made every
-// `tessera` call (status, watch, jobs) spend ~0.3 s in the dynamic linker.
+// for `tessera diff`. It is loaded by the client only when such a file is compared: linked
+// into the client, OpenImageIO's large tree of shared libraries would be loaded at the start
+// of every `tessera` call (status, watch, jobs).
 //
 // C interface (see client/src/image_any.cpp): the image as linear RGB floats, row-major.
 #include <OpenImageIO/imagebuf.h>

@@ -20,6 +20,6 @@ cp "$t" "$w/bare/tessera"
 if "$w/bare/tessera" diff "$w/a.png" "$w/b.png" 2>"$w/err"; then echo "FAIL: PNG read without the module"; exit 1; fi
 grep -q "libtessera-imageio.so is not installed" "$w/err" || { cat "$w/err"; exit 1; }
 "$w/bare/tessera" diff "$w/a.exr" "$w/b.exr" >/dev/null
-# The client itself does not link OpenImageIO (it would cost every command ~0.3 s to start).
+# The client itself does not link OpenImageIO (every command would load its libraries).
 if ldd "$t" | grep -q libOpenImageIO; then echo "FAIL: the client links OpenImageIO"; exit 1; fi
 echo "diff formats: ok"
