@@ -1,5 +1,7 @@
 #include "tessera/farm/common.h"
 
+#include <fmt/format.h>
+
 #include <chrono>
 #include <cstdlib>
 
@@ -39,14 +41,30 @@ double nowUnix() {
     return duration<double>(system_clock::now().time_since_epoch()).count();
 }
 
-bool isSafeRelativePath(std::string_view path) {
-    if (path.empty() || path.front() == '/' || path.find('\\') != std::string_view::npos)
-        return false;
+std::string manifestPathProblem(std::string_view p) {
+    if (p.size() > kMaxManifestPathBytes)
+        return fmt::format("a scene file path has {} bytes; at most {} are accepted", p.size(),
+                           kMaxManifestPathBytes);
+    for (unsigned char c : p)
+        if (c < 0x20 || c == 0x7f) return "a scene file path holds a control character";
+    if (p.empty()) return "a scene file path is empty";
+    // Printed only now that it is known to be short and printable.
+    auto shown = [&] { return fmt::format("scene file path '{}'", p); };
+    if (p.front() == '/' || p.find('\\') != std::string_view::npos)
+        return shown() + " is not a plain relative path inside the scene's folder";
+    // Split on '/' by hand: std::filesystem folds "a//b" into "a/b", which would let two
+    // spellings of one file pass a duplicate check.
     for (size_t begin = 0;;) {
-        size_t end = path.find('/', begin);
-        std::string_view part = path.substr(begin, end - begin);
-        if (part.empty() || part == "." || part == "..") return false;
-        if (end == std::string_view::npos) return true;
+        size_t end = p.find('/', begin);
+        std::string_view part = p.substr(begin, end == std::string_view::npos ? end : end - begin);
+        if (part.empty() || part == "." || part == "..")
+            return shown() +
+                   " is not a plain relative path inside the scene's folder (no empty, '.' or "
+                   "'..' component)";
+        if (part.size() > kMaxManifestPathComponentBytes)
+            return shown() + fmt::format(" has a component of {} bytes (at most {})", part.size(),
+                                         kMaxManifestPathComponentBytes);
+        if (end == std::string_view::npos) return {};
         begin = end + 1;
     }
 }

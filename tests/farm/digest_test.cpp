@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 #include "tessera/digest.h"
 #include "tessera/error.h"
@@ -87,10 +88,11 @@ TEST(BlobDir, WriterIsMoveOnlyAndOwnsItsFile) {
     EXPECT_EQ(filesIn(dir), 1u);  // an uncommitted writer leaves nothing behind
 }
 
-TEST(FarmCommon, SafeRelativePaths) {
-    EXPECT_TRUE(farm::isSafeRelativePath("scene.xml"));
-    EXPECT_TRUE(farm::isSafeRelativePath("meshes/a b.obj"));
-    for (const char* bad : {"", "/etc/passwd", "../x", "a/../../x", "a/./b", "./a", "a//b", "a/",
-                            "a\\b", "..", "."})
-        EXPECT_FALSE(farm::isSafeRelativePath(bad)) << bad;
+TEST(FarmCommon, ManifestPaths) {
+    EXPECT_EQ(farm::manifestPathProblem("scene.xml"), "");
+    EXPECT_EQ(farm::manifestPathProblem("meshes/a b.obj"), "");
+    const std::vector<std::string> bad = {
+        "", "/etc/passwd", "../x", "a/../../x", "a/./b", "./a", "a//b", "a/", "a\\b", "..", ".",
+        "a\nb", std::string(256, 'x'), std::string(1025, 'x'), std::string("a\0b", 3)};
+    for (const std::string& p : bad) EXPECT_NE(farm::manifestPathProblem(p), "") << p;
 }

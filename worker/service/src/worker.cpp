@@ -298,9 +298,8 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     std::error_code ec;
     fs::remove_all(dir, ec);
     for (const v1::SceneFile* f : files) {
-        if (!farm::isSafeRelativePath(f->path()))
-            throwError("manifest path '{}' is not a plain relative path inside the scene folder",
-                       printable(f->path()));
+        if (std::string bad = farm::manifestPathProblem(f->path()); !bad.empty())
+            throwError("the job's manifest: {}", bad);
         fs::path dst = dir / f->path();
         fs::create_directories(dst.parent_path());
         fs::path src = blobs_.pathOf(farm::fromProto(f->digest()));

@@ -24,8 +24,14 @@ std::string stateName(v1::JobState s);
 bool isTerminal(v1::JobState s);
 double nowUnix();
 
-// True when a manifest path stays inside the job's folder wherever it is materialised:
-// relative, '/'-separated, and without empty, '.' or '..' parts or backslashes.
-bool isSafeRelativePath(std::string_view path);
+// A manifest path: at most this many bytes, each '/'-separated component at most the second.
+inline constexpr size_t kMaxManifestPathBytes = 1024;
+inline constexpr size_t kMaxManifestPathComponentBytes = 255;
+
+// Empty when `path` is a canonical relative path that stays inside the job's folder wherever
+// it is materialised ("a/b.obj": no empty, "." or ".." component, no leading '/', no
+// backslash, no control character or NUL, within the lengths above), else what is wrong, for
+// a message.
+std::string manifestPathProblem(std::string_view path);
 
 }  // namespace tessera::farm
