@@ -7,7 +7,7 @@ test: it asserts nothing about time.
 
   bench/farm/kill_bench.py --bin build/bin [--kills 20] [--coordinator-kills 3]
 
-Reuses the process management of tests/integration/farm_test.py.
+Reuses the process management of tests/integration/farm_harness.py.
 """
 import argparse
 import os
@@ -20,11 +20,11 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, os.path.join(REPO, "tests", "integration"))
-import farm_test  # noqa: E402
+import farm_harness  # noqa: E402
 
 
 def run(name, args, kills, coord_kills, seed):
-    f = farm_test.Farm(name, ttl_ms=1000)
+    f = farm_harness.Farm(name, ttl_ms=1000)
     f.coord_args = ["--checkpoint-seconds", "2"]
     f.coord.send_signal(signal.SIGTERM)
     f.coord.wait(timeout=15)
@@ -61,11 +61,11 @@ def run(name, args, kills, coord_kills, seed):
         info = f.job(job)
         f.stop()
         return wall, out, done_kills, done_coord, info
-    except farm_test.Failure:
+    except farm_harness.Failure:
         f.dump_logs()
         raise
     finally:
-        farm_test.kill_all()
+        farm_harness.kill_all()
 
 
 def main():
@@ -81,11 +81,11 @@ def main():
     ap.add_argument("--work", default=os.path.join(REPO, "build", "bench-kill"))
     a = ap.parse_args()
     shutil.rmtree(a.work, ignore_errors=True)
-    farm_test.ARGS = argparse.Namespace(bin=a.bin, work=a.work)
+    farm_harness.ARGS = argparse.Namespace(bin=a.bin, work=a.work)
     clean_wall, clean, _, _, clean_info = run("clean", a, 0, 0, 1)
     wall, out, k, ck, info = run("faulty", a, a.kills, a.coordinator_kills, 2)
-    f = farm_test.Farm("compare", start=False)
-    farm_test.same_image(f, out, clean)
+    f = farm_harness.Farm("compare", start=False)
+    farm_harness.same_image(f, out, clean)
     print("job: %s %s, %d spp in passes of %d, %d units, 2 single-thread workers" %
           (os.path.basename(a.scene), a.integrator, a.spp, a.pass_spp, info["units_total"]))
     print("fault-free: %.2f s wall" % clean_wall)

@@ -22,7 +22,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, os.path.join(REPO, "tests", "integration"))
-import farm_test  # noqa: E402
+import farm_harness  # noqa: E402
 from procs import wait_until  # noqa: E402
 
 
@@ -67,8 +67,8 @@ def main():
     ap.add_argument("--side", type=int, default=4096)
     ap.add_argument("--units", type=int, default=8)
     a = ap.parse_args()
-    farm_test.ARGS = argparse.Namespace(bin=os.path.abspath(a.bin), work=os.path.abspath(a.work))
-    f = farm_test.Farm("memory", ttl_ms=15000)
+    farm_harness.ARGS = argparse.Namespace(bin=os.path.abspath(a.bin), work=os.path.abspath(a.work))
+    f = farm_harness.Farm("memory", ttl_ms=15000)
     res = {}
     try:
         huge = scene_of_size(f, 16384)
@@ -107,7 +107,7 @@ def main():
                                                        "rss_mib": rows}
         f.stop()
     finally:
-        farm_test.kill_all()
+        farm_harness.kill_all()
     res["loadavg_end"] = open("/proc/loadavg").read().split()[:3]
     print(json.dumps(res, indent=1))
 

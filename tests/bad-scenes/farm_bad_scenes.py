@@ -5,7 +5,7 @@ only the worker parses them. Each must end as a failed job whose error carries t
 message and FILE:LINE from cases.tsv; the worker and the coordinator must stay up (a good scene
 renders afterwards on the same worker) and exit cleanly on SIGTERM.
 
-Reuses the Farm driver of tests/integration/farm_test.py. Python standard library only.
+Reuses the Farm driver of tests/integration/farm_harness.py. Python standard library only.
 """
 import argparse
 import os
@@ -14,8 +14,8 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "integration"))
-import farm_test  # noqa: E402
-from farm_test import Failure, check  # noqa: E402
+import farm_harness  # noqa: E402
+from farm_harness import Failure, check  # noqa: E402
 
 # Valid XML whose referenced files exist (the client reads both even unchecked), and whose
 # error only a full parse finds: plugin, parameter, transform, mesh and structure errors.
@@ -31,7 +31,7 @@ def main():
     ap.add_argument("--list", required=True)
     ap.add_argument("--work", required=True)
     args = ap.parse_args()
-    farm_test.ARGS = argparse.Namespace(bin=args.bin, work=args.work)
+    farm_harness.ARGS = argparse.Namespace(bin=args.bin, work=args.work)
     expected = {}
     for line in open(args.list):
         if line.startswith("#") or not line.strip():
@@ -40,7 +40,7 @@ def main():
         expected[scene] = (where, int(lineno), frag)
 
     # One attempt per unit: the error is deterministic, retries would only repeat it.
-    f = farm_test.Farm("bad_scenes", max_attempts=1)
+    f = farm_harness.Farm("bad_scenes", max_attempts=1)
     t0 = time.time()
     try:
         f.start_worker("w1", threads=1)
@@ -69,7 +69,7 @@ def main():
         f.dump_logs()
         return 1
     finally:
-        farm_test.kill_all()
+        farm_harness.kill_all()
     print("PASS bad scenes through the farm (%d cases, %.1f s)" % (len(CASES), time.time() - t0))
     return 0
 

@@ -17,32 +17,20 @@ function(tessera_driver_cases out driver)
   set(${out} ${_list} PARENT_SCOPE)
 endfunction()
 
-tessera_driver_cases(_cases ${CMAKE_CURRENT_SOURCE_DIR}/farm_test.py)
-foreach(_c IN LISTS _cases)
-  add_test(NAME integration.farm.${_c}
-    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/farm_test.py
-      --bin $<TARGET_FILE_DIR:tessera> --scenes ${CMAKE_CURRENT_SOURCE_DIR}/scenes
-      --work ${CMAKE_CURRENT_BINARY_DIR}/work --case ${_c})
-  set_tests_properties(integration.farm.${_c} PROPERTIES LABELS integration TIMEOUT 240
-    SKIP_RETURN_CODE 77)
+# One ctest per case of each driver, named integration.GROUP.CASE: farm_test.py (what a job
+# goes through), security_test.py (tokens, TLS), ops_test.py (day-to-day operation: one
+# coordinator per port and state, CLI codes and JSON, watch's ETA, Ctrl-C, job control, the
+# EXR header), farm_log_test.py (a job's convergence log: submit --reference, report JOB,
+# fetch --log). All share farm_harness.py.
+foreach(_group farm security ops farm_log)
+  set(_driver ${CMAKE_CURRENT_SOURCE_DIR}/${_group}_test.py)
+  tessera_driver_cases(_cases ${_driver})
+  foreach(_c IN LISTS _cases)
+    add_test(NAME integration.${_group}.${_c}
+      COMMAND ${Python3_EXECUTABLE} ${_driver}
+        --bin $<TARGET_FILE_DIR:tessera> --scenes ${CMAKE_CURRENT_SOURCE_DIR}/scenes
+        --work ${CMAKE_CURRENT_BINARY_DIR}/work --case ${_c})
+    set_tests_properties(integration.${_group}.${_c} PROPERTIES LABELS integration TIMEOUT 300
+      SKIP_RETURN_CODE 77)
+  endforeach()
 endforeach()
-
-# Day-to-day operation: coordinators per port and state, CLI codes and JSON, watch's ETA,
-# Ctrl-C, job control, the EXR header (ops_test.py, which drives farm_test's Farm).
-set(_ops_cases two_coordinators worker_deregisters exit_codes json_schema watch_eta adaptive_eta interrupt
-    job_control resolution coordinator_help exr_metadata)
-foreach(_c IN LISTS _ops_cases)
-  add_test(NAME integration.ops.${_c}
-    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/ops_test.py
-      --bin $<TARGET_FILE_DIR:tessera> --scenes ${CMAKE_CURRENT_SOURCE_DIR}/scenes
-      --work ${CMAKE_CURRENT_BINARY_DIR}/work --case ${_c})
-  set_tests_properties(integration.ops.${_c} PROPERTIES LABELS integration TIMEOUT 240)
-endforeach()
-
-# A farm job's convergence log: submit --reference, report JOB, fetch --log.
-add_test(NAME integration.farm.convergence_log
-  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/farm_log_test.py
-    --bin $<TARGET_FILE_DIR:tessera> --scenes ${CMAKE_CURRENT_SOURCE_DIR}/scenes
-    --work ${CMAKE_CURRENT_BINARY_DIR}/work --case farm_log)
-set_tests_properties(integration.farm.convergence_log PROPERTIES LABELS integration TIMEOUT 300
-  SKIP_RETURN_CODE 77)

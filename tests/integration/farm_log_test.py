@@ -1,31 +1,28 @@
 #!/usr/bin/env python3
 """A farm job's convergence log end to end (label `integration`): one coordinator (port 0) and
-one worker as processes, driven by the `tessera` client as in farm_test.py (same Farm class,
-same clean-up of every process started).
+one worker as processes, driven by the `tessera` client as the other
+drivers (farm_harness.Farm: the same clean-up of every process started).
 
 `submit --reference --wait` writes OUT.convergence.csv beside its image; `tessera report JOB`
 fetches the log and reports it with the true error and the estimate, alone and mixed with a
 local render's log; `fetch --log` writes the same log; the reference never reaches the worker.
 """
-import csv
+import json
 import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import farm_test  # noqa: E402
-from procs import check  # noqa: E402
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools",
+                                "python"))
+import convergence_log  # noqa: E402
+from farm_harness import check, run_cases  # noqa: E402
+
+ARGS = SMALL = None  # set by run_cases
 
 
 def read_log(path):
-    """The `# key=value` header and the rows (dicts) of a convergence log."""
-    meta, lines = {}, []
-    for line in open(path):
-        if line.startswith("# ") and "=" in line:
-            k, v = line[2:].strip().split("=", 1)
-            meta[k] = v
-        elif not line.startswith("#") and line.strip():
-            lines.append(line)
-    return meta, list(csv.DictReader(lines))
+    log = convergence_log.read(path)
+    return log.meta, log.rows
 
 
 def table_rows(summary):
@@ -38,8 +35,8 @@ def table_rows(summary):
     return out
 
 
-def case_farm_log(f):
-    small = farm_test.SMALL
+def case_convergence_log(f):
+    small = SMALL
     f.start_worker("w1", threads=2)
     # A reference of another seed, far less noisy than the job.
     f.tessera("render", small, "--spp", 256, "--seed", 1000003, "--threads", 2, "--no-log",
@@ -52,16 +49,16 @@ def case_farm_log(f):
     meta, rows = read_log(log)
     check(meta.get("source") == "farm" and meta.get("image") == "farm.exr"
           and meta.get("reference") == "ref.exr", "log header %s" % meta)
-    both = [x for x in rows if x["relmse"] and x["est_relmse"]]
+    both = [x for x in rows if x["relmse"] is not None and x["est_relmse"] is not None]
     check(len(rows) >= 8 and len(both) >= 4,
           "%d rows, %d with both errors: %s" % (len(rows), len(both), rows))
-    check(all(x["relmse"] for x in rows), "a row without the true error: %s" % rows)
+    check(all(x["relmse"] is not None for x in rows), "a row without the true error: %s" % rows)
     check(float(rows[-1]["spp"]) == 16 and float(rows[-1]["cpu_seconds"]) > 0,
           "last row %s" % rows[-1])
     secs = [float(x["seconds"]) for x in rows]
     check(secs == sorted(secs), "seconds go back: %s" % secs)
     # The last row's true error is the final image's (as `tessera diff` measures it).
-    d = farm_test.json.loads(f.tessera("diff", f.path("farm.exr"), f.path("ref.exr"), "--json",
+    d = json.loads(f.tessera("diff", f.path("farm.exr"), f.path("ref.exr"), "--json",
                                        check_rc=0).stdout)
     check(abs(float(rows[-1]["relmse"]) / d["relmse"] - 1) < 1e-3,
           "last row's relMSE %s, the image's %g" % (rows[-1]["relmse"], d["relmse"]))
@@ -75,7 +72,7 @@ def case_farm_log(f):
     check(t[0][2] == "true" and int(t[0][3]) == len(rows) and float(t[0][6]) > 0
           and float(t[0][11]) > 0, "report row %s\n%s" % (t[0], r.stdout))
     merged = read_log(os.path.join(out, "convergence.csv"))[1]
-    check(len([x for x in merged if x["relmse"] and x["est_relmse"]]) == len(both),
+    check(len([x for x in merged if x["relmse"] is not None and x["est_relmse"] is not None]) == len(both),
           "report CSV %s" % merged)
 
     # A job and a local log in one report, against the reference (the job's image fetched).
@@ -106,5 +103,4 @@ def case_farm_log(f):
 
 
 if __name__ == "__main__":
-    farm_test.EXTRA_CASES["farm_log"] = case_farm_log
-    sys.exit(farm_test.main())
+    sys.exit(run_cases(globals(), name_prefix="log-"))

@@ -1,13 +1,12 @@
 #!/usr/bin/env python3
 """Two-process integration tests of the farm (label `integration`).
 
-Each case starts its own coordinator (port 0, the bound port read from --port-file) and
-workers as separate processes on 127.0.0.1, drives them with the `tessera` client, and stops
-every process it started, also when the case fails (try/finally, plus SIGTERM/atexit).
-Images are compared with tessera-compare-exr: 1e-5 relative per pixel and channel.
-Python standard library only.
+Each case starts its own coordinator and workers as separate processes on 127.0.0.1
+(farm_harness.Farm) and checks what a job goes through: images equal to a local render for
+any split, cancel, priorities, killed and failing workers, restarts, blob reuse, target
+error, limits, a cut network, metrics. Security is in security_test.py, day-to-day operation
+in ops_test.py. Python standard library only.
 """
-import argparse
 import json
 import os
 import re
@@ -21,143 +20,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools",
                                 "python"))
 import convergence_log  # noqa: E402
-from procs import PROCS, Failure, check, kill_all, wait_until  # noqa: E402,F401
+from farm_harness import (Failure, Skip, check, local_render, run_cases,  # noqa: E402
+                          same_image, wait_until, with_tokens, write)
 
-ARGS = None
-
-
-class Farm:
-    def __init__(self, name, ttl_ms=3000, max_attempts=3, start=True):
-        self.dir = os.path.join(ARGS.work, name)
-        shutil.rmtree(self.dir, ignore_errors=True)
-        os.makedirs(self.dir)
-        self.bin = ARGS.bin
-        self.workers = {}
-        self.ttl_ms, self.max_attempts = ttl_ms, max_attempts
-        self.coord_log = os.path.join(self.dir, "coordinator.log")
-        # Extra flags for every coordinator start, and for the client and the workers
-        # (tokens, TLS): cases that test security set them before starting.
-        self.coord_args, self.client_args, self.worker_args = [], [], []
-        self.client_env, self.worker_env = {}, {}
-        self.scheme = ""
-        if start:
-            self.start_coordinator("127.0.0.1:0")
-
-    def start_coordinator(self, listen):
-        port_file = os.path.join(self.dir, "port")
-        if os.path.exists(port_file):
-            os.remove(port_file)
-        self.coord = self._spawn(
-            [self.exe("tessera-coordinator"), "--listen", listen, "--state",
-             os.path.join(self.dir, "state"), "--port-file", port_file, "--lease-ttl-ms",
-             str(self.ttl_ms), "--max-attempts", str(self.max_attempts), "--log-level", "debug"]
-            + self.coord_args,
-            self.coord_log, append=True)
-        wait_until(lambda: os.path.exists(port_file) or self.coord.poll() is not None, 20,
-                   "the coordinator's port")
-        check(self.coord.poll() is None, "the coordinator exited at start")
-        self.addr = "127.0.0.1:" + open(port_file).read().strip()
-
-    def exe(self, name):
-        return os.path.join(self.bin, name)
-
-    def _spawn(self, cmd, log, append=False, env=None):
-        e = None
-        if env:
-            e = dict(os.environ)
-            e.update(env)
-        p = subprocess.Popen(cmd, stdout=open(log, "a" if append else "w"), stderr=subprocess.STDOUT,
-                             cwd=self.dir, env=e)
-        PROCS.append(p)
-        return p
-
-    def start_worker(self, name, threads=1, delay_ms=0, cache=None, prefix=(), addr=None):
-        log = os.path.join(self.dir, name + ".log")
-        cmd = list(prefix) + [
-               self.exe("tessera-worker"), "--coordinator", addr or self.addr, "--threads", str(threads),
-               "--cache", cache or os.path.join(self.dir, "cache-" + name), "--name", name,
-               "--poll-ms", "1000", "--log-level", "debug"]
-        if delay_ms:
-            cmd += ["--debug-unit-delay-ms", str(delay_ms)]
-        p = self._spawn(cmd + self.worker_args, log, env=self.worker_env)
-        self.workers[name] = (p, log)
-        return p
-
-    def tessera(self, *args, check_rc=None, timeout=120):
-        cmd = [self.exe("tessera")] + [str(a) for a in args]
-        if args and args[0] not in ("render", "diff"):
-            cmd += ["--coordinator", self.addr] + self.client_args
-        env = dict(os.environ)
-        env.update(self.client_env)
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=self.dir,
-                           env=env)
-        if check_rc is not None and r.returncode != check_rc:
-            raise Failure("`%s` exited %d (expected %d)\nstdout: %s\nstderr: %s" %
-                          (" ".join(cmd), r.returncode, check_rc, r.stdout, r.stderr))
-        return r
-
-    def submit(self, scene, *args, wait=False):
-        extra = list(args) + (["--wait"] if wait else [])
-        r = self.tessera("submit", scene, *extra, check_rc=0)
-        return r.stdout.strip().splitlines()[0], r
-
-    def job(self, job_id):
-        return json.loads(self.tessera("status", job_id, "--json", check_rc=0).stdout)
-
-    def workers_info(self):
-        return {w["name"]: w for w in json.loads(self.tessera("workers", "--json",
-                                                              check_rc=0).stdout)["workers"]}
-
-    def wait_state(self, job_id, states, timeout=120):
-        return wait_until(lambda: (lambda j: j if j["state"] in states else None)(self.job(job_id)),
-                          timeout, "job %s to reach %s" % (job_id, states))
-
-    def stop_worker(self, name):
-        p, _ = self.workers[name]
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-            try:
-                rc = p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                raise Failure("worker %s did not exit within 15 s of SIGTERM" % name)
-            check(rc == 0, "worker %s exited %d after SIGTERM" % (name, rc))
-
-    def stop(self):
-        for name in list(self.workers):
-            self.stop_worker(name)
-        if self.coord.poll() is None:
-            self.coord.send_signal(signal.SIGTERM)
-            try:
-                rc = self.coord.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                raise Failure("the coordinator did not exit within 15 s of SIGTERM")
-            check(rc == 0, "the coordinator exited %d after SIGTERM" % rc)
-
-    def dump_logs(self):
-        for log in [self.coord_log] + [l for _, l in self.workers.values()]:
-            try:
-                lines = open(log).read().splitlines()
-            except OSError:
-                continue
-            print("---- %s (last 40 lines)" % log)
-            print("\n".join(lines[-40:]))
-
-    def path(self, *p):
-        return os.path.join(self.dir, *p)
-
-
-SMALL = None  # the small test scene
-
-
-def local_render(farm, out, spp, seed, *extra):
-    farm.tessera("render", SMALL, "-o", out, "--spp", spp, "--seed", seed, "--threads", 2,
-                 *extra, check_rc=0)
-
-
-def same_image(farm, a, b):
-    r = subprocess.run([farm.exe("tessera-compare-exr"), a, b], capture_output=True, text=True)
-    check(r.returncode == 0, "images %s and %s differ: %s%s" % (a, b, r.stdout, r.stderr))
-
+ARGS = SMALL = None  # set by run_cases
 
 # ---- cases -------------------------------------------------------------------------------
 
@@ -399,135 +265,6 @@ def case_coordinator_restart(f):
     check(f.workers["w1"][0].poll() is None, "the worker died with its coordinator")
 
 
-# ---- security: tokens per role, TLS, no open port without tokens ---------------
-
-CLIENT_TOKEN = "c" * 8 + "-client-token-0123456789abcdef"
-WORKER_TOKEN = "w" * 8 + "-worker-token-0123456789abcdef"
-
-
-def write(path, text):
-    with open(path, "w") as f:
-        f.write(text)
-    return path
-
-
-def with_tokens(f):
-    f.coord_args += ["--client-token-file", write(f.path("client.tokens"),
-                                                  "# clients\n" + CLIENT_TOKEN + "\n"),
-                     "--worker-token-file", write(f.path("worker.tokens"), WORKER_TOKEN + "\n")]
-    f.client_env = {"TESSERA_CLIENT_TOKEN": CLIENT_TOKEN}
-    f.worker_env = {"TESSERA_WORKER_TOKEN": WORKER_TOKEN}
-
-
-def case_tokens(f):
-    with_tokens(f)
-    f.start_coordinator("127.0.0.1:0")
-    f.start_worker("w1", threads=2)
-    local_render(f, f.path("local.exr"), 4, 3)
-    job, _ = f.submit(SMALL, "--spp", 4, "--seed", 3, "-o", f.path("farm.exr"), wait=True)
-    same_image(f, f.path("farm.exr"), f.path("local.exr"))
-    # No token, a wrong token, and the worker's token are all refused for client calls, each
-    # with a message that says which.
-    for env, want in [({"TESSERA_CLIENT_TOKEN": ""}, "token is required"),
-                      ({"TESSERA_CLIENT_TOKEN": "x" * 32}, "not valid"),
-                      ({"TESSERA_CLIENT_TOKEN": WORKER_TOKEN}, "worker token cannot make client")]:
-        f.client_env = env
-        for cmd in (["jobs"], ["status", job], ["cancel", job]):
-            r = f.tessera(*cmd)
-            check(r.returncode == 1 and want in r.stderr,
-                  "`tessera %s` with %s: rc %d, %s" % (" ".join(cmd), env, r.returncode, r.stderr))
-    f.client_env = {"TESSERA_CLIENT_TOKEN": CLIENT_TOKEN}
-    check(f.job(job)["state"] == "done", "a refused cancel changed the job")
-    # A token file works as well as the environment.
-    f.client_env = {"TESSERA_CLIENT_TOKEN": ""}
-    f.client_args = ["--token-file", f.path("client.tokens")]
-    f.tessera("jobs", check_rc=0)
-    # A worker holding the client's token cannot lease work: it stops with exit code 3.
-    f.worker_env = {"TESSERA_WORKER_TOKEN": CLIENT_TOKEN}
-    p = f.start_worker("intruder")
-    rc = p.wait(timeout=20)
-    log = open(f.workers["intruder"][1]).read()
-    check(rc == 3 and "client token cannot make worker calls" in log,
-          "a worker with a client token: rc %s, log %s" % (rc, log[-400:]))
-    del f.workers["intruder"]
-
-
-def case_open_port_needs_tokens(f):
-    # Listening beyond loopback without tokens is refused before any port opens.
-    r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "0.0.0.0:0", "--state",
-                        f.path("state")], capture_output=True, text=True, timeout=30,
-                       env={k: v for k, v in os.environ.items()
-                            if not k.startswith("TESSERA_")})
-    check(r.returncode != 0 and "configure tokens" in (r.stdout + r.stderr),
-          "0.0.0.0 without tokens: rc %d, %s%s" % (r.returncode, r.stdout, r.stderr))
-    # A name is loopback only if its addresses are: one that starts with "127." but resolves
-    # elsewhere (or nowhere) is refused too.
-    r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "127.farm.test.invalid:0",
-                        "--state", f.path("state")], capture_output=True, text=True, timeout=30,
-                       env={k: v for k, v in os.environ.items()
-                            if not k.startswith("TESSERA_")})
-    check(r.returncode != 0 and "configure tokens" in (r.stdout + r.stderr),
-          "127.farm.test.invalid without tokens: rc %d, %s%s" % (r.returncode, r.stdout, r.stderr))
-    # A weak token is refused with the file and line.
-    r = subprocess.run([f.exe("tessera-coordinator"), "--listen", "127.0.0.1:0", "--state",
-                        f.path("state"), "--client-token-file",
-                        write(f.path("weak.tokens"), "# c\nshort\n")],
-                       capture_output=True, text=True, timeout=30)
-    check(r.returncode != 0 and "weak.tokens:2" in (r.stdout + r.stderr),
-          "weak token: rc %d, %s%s" % (r.returncode, r.stdout, r.stderr))
-
-
-def openssl(*args, cwd):
-    r = subprocess.run(["openssl"] + list(args), capture_output=True, text=True, cwd=cwd)
-    check(r.returncode == 0, "openssl %s: %s" % (" ".join(args), r.stderr))
-
-
-def make_certificates(d):
-    """A test CA, a server certificate for 127.0.0.1/localhost and a client certificate."""
-    os.makedirs(d, exist_ok=True)
-    openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out",
-            "ca.pem", "-days", "2", "-subj", "/CN=tessera test CA", cwd=d)
-    write(os.path.join(d, "server.ext"),
-          "subjectAltName=IP:127.0.0.1,DNS:localhost\nextendedKeyUsage=serverAuth\n")
-    write(os.path.join(d, "client.ext"), "extendedKeyUsage=clientAuth\n")
-    for who in ("server", "client"):
-        openssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", who + ".key", "-out",
-                who + ".csr", "-subj", "/CN=tessera " + who, cwd=d)
-        openssl("x509", "-req", "-in", who + ".csr", "-CA", "ca.pem", "-CAkey", "ca.key",
-                "-CAcreateserial", "-out", who + ".pem", "-days", "2", "-extfile", who + ".ext",
-                cwd=d)
-    return lambda n: os.path.join(d, n)
-
-
-def case_tls(f):
-    if shutil.which("openssl") is None:
-        raise Failure("the openssl command is missing (scripts/setup.sh installs it)")
-    c = make_certificates(f.path("pki"))
-    with_tokens(f)
-    f.coord_args += ["--tls-cert", c("server.pem"), "--tls-key", c("server.key"),
-                     "--tls-client-ca", c("ca.pem")]
-    f.start_coordinator("127.0.0.1:0")
-    mtls = ["--tls-ca", c("ca.pem"), "--tls-cert", c("client.pem"), "--tls-key", c("client.key")]
-    f.worker_args = mtls
-    f.client_args = mtls
-    f.start_worker("w1", threads=2)
-    local_render(f, f.path("local.exr"), 4, 5)
-    f.submit(SMALL, "--spp", 4, "--seed", 5, "-o", f.path("farm.exr"), wait=True)
-    same_image(f, f.path("farm.exr"), f.path("local.exr"))
-    # Without a client certificate, or in plaintext, the coordinator cannot be reached at all.
-    for args in (["--tls-ca", c("ca.pem")], []):
-        f.client_args = args
-        r = f.tessera("jobs", timeout=60)
-        check(r.returncode == 3, "`tessera jobs %s` against mutual TLS: rc %d, %s" %
-              (" ".join(args), r.returncode, r.stderr))
-    # A CA that did not sign the server's certificate is refused too.
-    other = make_certificates(f.path("other-pki"))
-    f.client_args = ["--tls-ca", other("ca.pem"), "--tls-cert", c("client.pem"), "--tls-key",
-                     c("client.key")]
-    check(f.tessera("jobs", timeout=60).returncode == 3, "a foreign CA was trusted")
-    f.client_args = mtls
-
-
 # ---- target error --------------------------------------------------------------------
 
 def loglog_x_at(rows, y):
@@ -715,10 +452,6 @@ def case_limits(f):
     check(r.returncode == 2 and "max-spp" in r.stderr, "--max-spp 0: %d %s" % (r.returncode, r.stderr))
 
 
-class Skip(Exception):
-    pass
-
-
 def sh(*cmd):
     r = subprocess.run(list(cmd), capture_output=True, text=True)
     if r.returncode != 0:
@@ -806,50 +539,6 @@ def case_coordinator_metrics(f):
         check(e.code == 404, "the metrics port answered /api/jobs with %d" % e.code)
 
 
-NO_START = {"tokens", "open_port_needs_tokens", "tls", "network_cut"}
-# Cases of other driver scripts that reuse this one's farm and main (name -> function).
-EXTRA_CASES = {}
-
-
-def main():
-    global ARGS, SMALL
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--list", action="store_true",
-                    help="print the case names, one a line (ctest makes one test of each)")
-    ap.add_argument("--bin")
-    ap.add_argument("--scenes")
-    ap.add_argument("--work")
-    ap.add_argument("--case")
-    ARGS = ap.parse_args()
-    if ARGS.list:
-        print("\n".join(n[len("case_"):] for n in globals() if n.startswith("case_")))
-        return 0
-    if not (ARGS.bin and ARGS.scenes and ARGS.work and ARGS.case):
-        ap.error("--bin, --scenes, --work and --case are required")
-    SMALL = os.path.join(ARGS.scenes, "small", "small.xml")
-    fn = EXTRA_CASES.get(ARGS.case) or globals().get("case_" + ARGS.case)
-    if not fn:
-        print("unknown case", ARGS.case)
-        return 2
-    ttl = {"worker_killed": 1000, "late_duplicate": 800}.get(ARGS.case, 3000)
-    farm = Farm(ARGS.case, ttl_ms=ttl, start=ARGS.case not in NO_START)
-    t0 = time.time()
-    try:
-        fn(farm)
-        if hasattr(farm, "coord"):
-            farm.stop()
-    except Skip as e:
-        print("SKIP:", e)
-        return 77
-    except Failure as e:
-        print("FAIL:", e)
-        farm.dump_logs()
-        return 1
-    finally:
-        kill_all()
-    print("PASS %s (%.1f s)" % (ARGS.case, time.time() - t0))
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_cases(globals(), ttl_ms={"worker_killed": 1000, "late_duplicate": 800},
+                       no_start={"network_cut"}))

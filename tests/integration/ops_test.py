@@ -6,10 +6,9 @@ target-error job's), Ctrl-C of `submit --wait` and of a local render, job contro
 retry, delete, jobs --state --limit), --resolution, argument checks, the coordinator's --help,
 and the EXR header.
 
-Uses farm_test.Farm (coordinator and workers with ephemeral ports, all stopped at exit).
+Uses farm_harness.Farm (coordinator and workers with ephemeral ports, all stopped at exit).
 Python standard library only. Never asserts on wall-clock durations.
 """
-import argparse
 import json
 import os
 import re
@@ -22,11 +21,10 @@ import time
 import urllib.request
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import farm_test  # noqa: E402
-from farm_test import Farm  # noqa: E402
-from procs import PROCS, Failure, check, kill_all, wait_until  # noqa: E402
+from farm_harness import (PROCS, check, local_render, run_cases, same_image,  # noqa: E402
+                          wait_until)
 
-SMALL = None
+ARGS = SMALL = None  # set by run_cases
 
 
 # ---- helpers -----------------------------------------------------------------------------
@@ -366,9 +364,9 @@ def case_job_control(f):
     f.wait_state(c, ["done"])
     f.tessera("retry", c, check_rc=1)  # a done job: refused
     local_exr, farm_exr = f.path("local.exr"), f.path("farm.exr")
-    farm_test.local_render(f, local_exr, 64, 0, "--pass-spp", 1)
+    local_render(f, local_exr, 64, 0, "--pass-spp", 1)
     f.tessera("fetch", c, "-o", farm_exr, check_rc=0)
-    farm_test.same_image(f, farm_exr, local_exr)
+    same_image(f, farm_exr, local_exr)
     # Delete: gone from the list, its result files too.
     result = f.path("state", "results", a + ".exr")
     check(os.path.exists(result), "no result file for %s" % a)
@@ -425,7 +423,7 @@ def case_exr_metadata(f):
     check(t[0] == "float" and 0 < t[1] <= j["render_seconds"], "render time %s" % (t,))
     f.tessera("cancel", job, check_rc=0)
     job, _ = f.submit(SMALL, "--spp", 4, "-o", f.path("final.exr"), wait=True)
-    farm_test.local_render(f, f.path("local.exr"), 4, 0)
+    local_render(f, f.path("local.exr"), 4, 0)
     for path in (f.path("final.exr"), f.path("local.exr")):
         h = exr_header(path)
         check(h["Software"][0] == "string" and h["Software"][1].startswith("tessera "),
@@ -450,38 +448,5 @@ def case_exr_metadata(f):
           "the farm's and the local render's camera matrices differ")
 
 
-NO_START = set()
-
-
-def main():
-    global SMALL
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--bin", required=True)
-    ap.add_argument("--scenes", required=True)
-    ap.add_argument("--work", required=True)
-    ap.add_argument("--case", required=True)
-    args = ap.parse_args()
-    farm_test.ARGS = args
-    SMALL = farm_test.SMALL = os.path.join(args.scenes, "small", "small.xml")
-    fn = globals().get("case_" + args.case)
-    if not fn:
-        print("unknown case", args.case)
-        return 2
-    farm = Farm("ops-" + args.case, start=args.case not in NO_START)
-    t0 = time.time()
-    try:
-        fn(farm)
-        if hasattr(farm, "coord"):
-            farm.stop()
-    except Failure as e:
-        print("FAIL:", e)
-        farm.dump_logs()
-        return 1
-    finally:
-        kill_all()
-    print("PASS %s (%.1f s)" % (args.case, time.time() - t0))
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_cases(globals(), name_prefix="ops-"))
