@@ -279,8 +279,7 @@ private:
             if (!opts_.samplerOverride.empty()) {
                 PropertyList sp;
                 std::string skey = "sampler/" + opts_.samplerOverride;
-                ObjectType st;
-                if (!ObjectFactory::lookup(skey, st)) {
+                if (!ObjectFactory::lookup(skey)) {
                     std::string list;
                     for (auto& k : ObjectFactory::names(ObjectType::Sampler))
                         list += (list.empty() ? "" : ", ") + k;
