@@ -5,9 +5,10 @@
 # What each check covers: files and folders, "." for the whole tree; an empty list
 # registers no test. Switching a check on: `tools/format.sh PATHS` (and fixing what
 # `tools/tidy.sh PATHS` reports), then naming the PATHS here. The format check covers the
-# folders that are clean today; the rest of the tree follows once no branch edits it.
+# folders that are clean today, the tidy check common/ and farm/ (clean today); the rest of
+# the tree follows once no branch edits it.
 set(TESSERA_FORMAT_CHECKED bench/render tests/nori_tests worker/src/bsdfs worker/src/filters)
-set(TESSERA_TIDY_CHECKED "")
+set(TESSERA_TIDY_CHECKED common farm)
 
 if(TESSERA_FORMAT_CHECKED)
   add_test(NAME format.clang_format.sources
