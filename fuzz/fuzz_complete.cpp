@@ -45,9 +45,7 @@ public:
         return v;
     }
     // In [lo, hi].
-    int range(int lo, int hi) {
-        return lo + int(take<uint16_t>() % uint32_t(hi - lo + 1));
-    }
+    int range(int lo, int hi) { return lo + int(take<uint16_t>() % uint32_t(hi - lo + 1)); }
 
 private:
     const uint8_t* p_;
@@ -129,8 +127,7 @@ std::string builtTile(Bytes& p, const v1::WorkUnit& u) {
     Rect tile{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
     // Mostly the unit's own rectangle and border; sometimes another.
     if (p.range(0, 7) == 7)
-        tile = Rect{p.range(-2, 40), p.range(-2, 40),
-                    p.range(0, 60), p.range(0, 60)};
+        tile = Rect{p.range(-2, 40), p.range(-2, 40), p.range(0, 60), p.range(0, 60)};
     if (tile.empty()) tile = Rect{0, 0, 1, 1};
     int border = p.range(0, 7) == 7 ? p.range(0, 4) : 2;
     t.allocate(tile, border, u.width(), u.height());
@@ -147,8 +144,7 @@ std::string builtTile(Bytes& p, const v1::WorkUnit& u) {
             const float v = 0.5f * n;
             for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = pick(p, own ? v : 0.1f * v);
             t.rgbw[i * 4 + 3] = pick(p, own ? n : 0.1f * n);
-            t.count[i] = p.range(0, 31) == 31 ? p.take<uint32_t>()
-                                                                   : (own ? uint32_t(n) : 0u);
+            t.count[i] = p.range(0, 31) == 31 ? p.take<uint32_t>() : (own ? uint32_t(n) : 0u);
         }
     return encodeTileExr(t);
 }

@@ -12,10 +12,10 @@
 #include <string>
 
 #include "coordinator.h"
+#include "fuzz_blobs.h"
 #include "store.h"
 #include "tessera/digest.h"
 #include "tessera/farm/common.h"
-#include "fuzz_blobs.h"
 
 using namespace tessera;
 

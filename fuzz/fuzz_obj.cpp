@@ -15,8 +15,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     static const std::string dir = [] {
         const char* t = std::getenv("TMPDIR");
-        std::string d = std::string(t ? t : "/tmp") + "/tessera-fuzz-obj-" +
-                        std::to_string(::getpid());
+        std::string d =
+            std::string(t ? t : "/tmp") + "/tessera-fuzz-obj-" + std::to_string(::getpid());
         ::mkdir(d.c_str(), 0700);
         return d;
     }();

@@ -17,8 +17,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         return std::string(d ? d : ".");
     }();
     try {
-        tessera::loadSceneString(std::string(reinterpret_cast<const char*>(data), size),
-                                 "fuzz.xml", base);
+        tessera::loadSceneString(std::string(reinterpret_cast<const char*>(data), size), "fuzz.xml",
+                                 base);
     } catch (const tessera::Error&) {
     }
     return 0;

@@ -28,7 +28,11 @@ int main(int argc, char** argv) {
     fs::create_directories(out / "jobspec");
     fs::create_directories(out / "complete");
 
-    struct T { Rect tile; int border, w, h; uint64_t b, e; };
+    struct T {
+        Rect tile;
+        int border, w, h;
+        uint64_t b, e;
+    };
     const T tiles[] = {{{0, 0, 4, 4}, 0, 4, 4, 0, 1},
                        {{4, 0, 8, 4}, 1, 8, 8, 2, 6},
                        {{0, 0, 1, 1}, 2, 3, 2, 0, 16},

@@ -2,19 +2,18 @@
 // tiles as fast as they can; reports tiles merged per second. In process (the scheduler and
 // merge alone) or over gRPC on loopback (--grpc: the whole worker path, serialisation
 // included). The tiles are encoded before the clock starts: workers cost nothing here.
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
 
+#include <CLI/CLI.hpp>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <thread>
-
-#include <sys/resource.h>
 
 #include "coordinator.h"
 #include "journal.h"
@@ -174,14 +173,15 @@ int main(int argc, char** argv) {
     const double cpu = cpuSeconds() - cpu0;
     v1::JobInfo info;
     c.getJob(job, &info);
-    fmt::print("{} simulated workers ({}), {}x{} image, {} tiles x {} passes = {} units, "
-               "{:.1f} KiB per tile EXR\n",
-               workers, useGrpc ? "gRPC loopback" : "in process", width, height, tiles.size(),
-               passes.size(), encoded.size(), double(bytes) / encoded.size() / 1024);
-    fmt::print("merged {} ({} dropped) in {:.3f} s: {:.0f} tiles/s; job {} (includes writing the "
-               "final EXR + PNG)\n",
-               merged.load(), dropped.load(), secs, merged.load() / secs,
-               farm::stateName(info.state()));
+    fmt::print(
+        "{} simulated workers ({}), {}x{} image, {} tiles x {} passes = {} units, "
+        "{:.1f} KiB per tile EXR\n",
+        workers, useGrpc ? "gRPC loopback" : "in process", width, height, tiles.size(),
+        passes.size(), encoded.size(), double(bytes) / encoded.size() / 1024);
+    fmt::print(
+        "merged {} ({} dropped) in {:.3f} s: {:.0f} tiles/s; job {} (includes writing the "
+        "final EXR + PNG)\n",
+        merged.load(), dropped.load(), secs, merged.load() / secs, farm::stateName(info.state()));
     // CPU time moves less than wall time on a shared machine; it includes the simulated
     // workers' side of each call (gRPC client), so it overstates the coordinator's own.
     fmt::print("CPU {:.3f} s ({:.0f} us per tile, all threads of this process)\n", cpu,
@@ -190,22 +190,15 @@ int main(int argc, char** argv) {
     fmt::print("journal: {} fdatasync calls for {} merges{}\n", syncs, merged.load(),
                noFsync ? " (--no-fsync)" : "");
     if (!jsonPath.empty()) {
-        nlohmann::json j = {{"workers", workers},
-                            {"grpc", useGrpc},
-                            {"width", width},
-                            {"height", height},
-                            {"tiles", tiles.size()},
-                            {"passes", passes.size()},
-                            {"units", encoded.size()},
-                            {"mean_tile_bytes", double(bytes) / double(encoded.size())},
-                            {"merged", merged.load()},
-                            {"dropped", dropped.load()},
-                            {"seconds", secs},
-                            {"tiles_per_second", merged.load() / secs},
-                            {"cpu_seconds", cpu},
-                            {"fdatasyncs", syncs},
-                            {"fsync", !noFsync},
-                            {"job_state", farm::stateName(info.state())}};
+        nlohmann::json j = {
+            {"workers", workers},      {"grpc", useGrpc},
+            {"width", width},          {"height", height},
+            {"tiles", tiles.size()},   {"passes", passes.size()},
+            {"units", encoded.size()}, {"mean_tile_bytes", double(bytes) / double(encoded.size())},
+            {"merged", merged.load()}, {"dropped", dropped.load()},
+            {"seconds", secs},         {"tiles_per_second", merged.load() / secs},
+            {"cpu_seconds", cpu},      {"fdatasyncs", syncs},
+            {"fsync", !noFsync},       {"job_state", farm::stateName(info.state())}};
         std::ofstream(jsonPath) << j.dump(2) << "\n";
     }
     if (server) server->server->Shutdown();

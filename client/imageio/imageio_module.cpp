@@ -24,8 +24,8 @@ void setError(char* err, size_t cap, const std::string& msg) {
 extern "C" {
 
 __attribute__((visibility("default"))) int tessera_imageio_read(const char* path, int* width,
-                                                                int* height, float** rgb,
-                                                                char* err, size_t errCap) {
+                                                                int* height, float** rgb, char* err,
+                                                                size_t errCap) {
     try {
         OIIO::ImageBuf buf(path);
         if (!buf.read(0, 0, true, OIIO::TypeDesc::FLOAT)) {

@@ -7,7 +7,8 @@
 # `tools/tidy.sh PATHS` reports), then naming the PATHS here. The format check covers the
 # folders that are clean today, the tidy check common/ and farm/ (clean today); the rest of
 # the tree follows once no branch edits it.
-set(TESSERA_FORMAT_CHECKED bench/render tests/nori_tests worker/src/bsdfs worker/src/filters)
+set(TESSERA_FORMAT_CHECKED bench/farm bench/render client/imageio fuzz tests/integration tests/memory
+  tests/nori_tests worker/src/bsdfs worker/src/core worker/src/emitters worker/src/filters)
 set(TESSERA_TIDY_CHECKED common farm)
 
 if(TESSERA_FORMAT_CHECKED)

@@ -43,9 +43,10 @@ int main(int argc, char** argv) {
             if (std::max(std::fabs(x), std::fabs(y)) > 0)
                 worst = std::max(worst, d / std::max(std::fabs(x), std::fabs(y)));
         }
-        std::printf("%zu of %zu values outside tolerance (rel %g, abs %g); worst relative "
-                    "difference %.3g; %zu nonzero values\n",
-                    bad, a.rgb.size(), rel, abs, worst, nonzero);
+        std::printf(
+            "%zu of %zu values outside tolerance (rel %g, abs %g); worst relative "
+            "difference %.3g; %zu nonzero values\n",
+            bad, a.rgb.size(), rel, abs, worst, nonzero);
         // An all-black pair would agree trivially and prove nothing.
         if (nonzero < a.rgb.size() / 4) {
             std::printf("image %s is mostly black: not a meaningful comparison\n", argv[1]);

@@ -136,8 +136,8 @@ TEST(MeshMemory, ObjLoaderKeepsOnlyTheMeshArrays) {
     // The loader's temporaries: the file's positions, the distinct corners, their hash table
     // and the growing index array. Before the vertex table replaced a per-corner key array
     // and std::unordered_map, this peak was 8.8x the mesh's arrays; it is 2.6x now.
-    EXPECT_LE(f.peak, 4 * arrayBytes(m)) << "peak " << f.peak << " B for " << arrayBytes(m)
-                                         << " B of mesh arrays";
+    EXPECT_LE(f.peak, 4 * arrayBytes(m))
+        << "peak " << f.peak << " B for " << arrayBytes(m) << " B of mesh arrays";
 }
 
 TEST(MeshMemory, ObjLoaderWithAttributesKeepsOnlyTheMeshArrays) {
@@ -153,8 +153,8 @@ TEST(MeshMemory, ObjLoaderWithAttributesKeepsOnlyTheMeshArrays) {
     // Peak: 5.5x before the vertex table, 2.2x now.
     EXPECT_EQ(m.memoryBytes(), arrayBytes(m));
     EXPECT_LE(f.retained, arrayBytes(m) + (64 << 10));
-    EXPECT_LE(f.peak, 4 * arrayBytes(m)) << "peak " << f.peak << " B for " << arrayBytes(m)
-                                         << " B of mesh arrays";
+    EXPECT_LE(f.peak, 4 * arrayBytes(m))
+        << "peak " << f.peak << " B for " << arrayBytes(m) << " B of mesh arrays";
 }
 
 TEST(MeshMemory, EmbreeReadsTheMeshArrays) {

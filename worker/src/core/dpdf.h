@@ -8,7 +8,10 @@ namespace tessera {
 
 class DiscretePDF {
 public:
-    void clear() { cdf_.assign(1, 0.0f); sum_ = 0; }
+    void clear() {
+        cdf_.assign(1, 0.0f);
+        sum_ = 0;
+    }
     void reserve(size_t n) { cdf_.reserve(n + 1); }
     void append(float w) {
         if (cdf_.empty()) cdf_.push_back(0.0f);

@@ -106,8 +106,7 @@ Transform Transform::rotate(const Vec3f& axisIn, float angleDeg) {
     return {m, m.transpose()};
 }
 
-bool Transform::lookAt(const Vec3f& origin, const Vec3f& target, const Vec3f& up,
-                       Transform& out) {
+bool Transform::lookAt(const Vec3f& origin, const Vec3f& target, const Vec3f& up, Transform& out) {
     double d[3] = {double(target.x) - origin.x, double(target.y) - origin.y,
                    double(target.z) - origin.z};
     double dl = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);

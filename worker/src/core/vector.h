@@ -45,9 +45,24 @@ struct Vec3f {
     Vec3f operator-() const { return {-x, -y, -z}; }
     Vec3f operator*(float s) const { return {x * s, y * s, z * s}; }
     Vec3f operator/(float s) const { return *this * (1.0f / s); }
-    Vec3f& operator+=(const Vec3f& o) { x += o.x; y += o.y; z += o.z; return *this; }
-    Vec3f& operator-=(const Vec3f& o) { x -= o.x; y -= o.y; z -= o.z; return *this; }
-    Vec3f& operator*=(float s) { x *= s; y *= s; z *= s; return *this; }
+    Vec3f& operator+=(const Vec3f& o) {
+        x += o.x;
+        y += o.y;
+        z += o.z;
+        return *this;
+    }
+    Vec3f& operator-=(const Vec3f& o) {
+        x -= o.x;
+        y -= o.y;
+        z -= o.z;
+        return *this;
+    }
+    Vec3f& operator*=(float s) {
+        x *= s;
+        y *= s;
+        z *= s;
+        return *this;
+    }
     bool operator==(const Vec3f& o) const { return x == o.x && y == o.y && z == o.z; }
     float maxAbs() const { return std::max({std::abs(x), std::abs(y), std::abs(z)}); }
     bool isFinite() const { return std::isfinite(x) && std::isfinite(y) && std::isfinite(z); }
@@ -91,9 +106,24 @@ struct Color3f {
     Color3f operator/(const Color3f& o) const { return {r / o.r, g / o.g, b / o.b}; }
     Color3f operator*(float s) const { return {r * s, g * s, b * s}; }
     Color3f operator/(float s) const { return *this * (1.0f / s); }
-    Color3f& operator+=(const Color3f& o) { r += o.r; g += o.g; b += o.b; return *this; }
-    Color3f& operator*=(const Color3f& o) { r *= o.r; g *= o.g; b *= o.b; return *this; }
-    Color3f& operator*=(float s) { r *= s; g *= s; b *= s; return *this; }
+    Color3f& operator+=(const Color3f& o) {
+        r += o.r;
+        g += o.g;
+        b += o.b;
+        return *this;
+    }
+    Color3f& operator*=(const Color3f& o) {
+        r *= o.r;
+        g *= o.g;
+        b *= o.b;
+        return *this;
+    }
+    Color3f& operator*=(float s) {
+        r *= s;
+        g *= s;
+        b *= s;
+        return *this;
+    }
     bool isZero() const { return r == 0 && g == 0 && b == 0; }
     float maxCoeff() const { return std::max({r, g, b}); }
     float minCoeff() const { return std::min({r, g, b}); }

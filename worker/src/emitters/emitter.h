@@ -10,12 +10,12 @@ namespace tessera {
 class Mesh;
 
 struct EmitterQueryRecord {
-    Point3f ref;      // the point being lit
-    Point3f p;        // point on the emitter (for emitters at infinity: far along -wi... unused)
-    Normal3f n;       // emitter surface normal at p
-    Vector3f wi;      // unit direction from ref towards the emitter
-    float dist = 0;   // distance from ref to p (infinity for emitters at infinity)
-    float pdf = 0;    // solid-angle density at ref (0 for delta emitters: see isDelta)
+    Point3f ref;     // the point being lit
+    Point3f p;       // point on the emitter (for emitters at infinity: far along -wi... unused)
+    Normal3f n;      // emitter surface normal at p
+    Vector3f wi;     // unit direction from ref towards the emitter
+    float dist = 0;  // distance from ref to p (infinity for emitters at infinity)
+    float pdf = 0;   // solid-angle density at ref (0 for delta emitters: see isDelta)
 
     EmitterQueryRecord() = default;
     explicit EmitterQueryRecord(const Point3f& r) : ref(r) {}
