@@ -8,9 +8,9 @@
 #include <fstream>
 #include <string>
 
-#include "scene/object.h"
-#include "scene/proplist.h"
 #include "tessera/error.h"
+#include "tessera/render/scene/object.h"
+#include "tessera/render/scene/proplist.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     static const std::string dir = [] {

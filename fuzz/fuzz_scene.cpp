@@ -7,8 +7,8 @@
 #include <cstdlib>
 #include <string>
 
-#include "scene/parser.h"
 #include "tessera/error.h"
+#include "tessera/render/scene/parser.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     static const std::string base = [] {

@@ -1,10 +1,5 @@
-# The renderer: one file per plugin, registered by static initialisers, and a new plugin is
-# one new file. An object library, so that every consumer links every object file: from a
-# static archive the linker would drop the registrations nothing refers to.
-file(GLOB TESSERA_RENDER_SOURCES CONFIGURE_DEPENDS
-  ${CMAKE_CURRENT_SOURCE_DIR}/src/*/*.cpp)
-add_library(tessera_renderer OBJECT ${TESSERA_RENDER_SOURCES})
-target_include_directories(tessera_renderer PUBLIC src)
-# Boost.Math (header-only) supplies the Student-t and chi-square distributions of nori_tests/.
-target_link_libraries(tessera_renderer PUBLIC tessera_common embree TBB::tbb pugixml::pugixml
-  fmt::fmt Boost::headers)
+# tessera-worker: pulls units from a coordinator and renders them with the renderer library.
+add_executable(tessera-worker src/main.cpp src/worker.cpp src/metrics.cpp)
+target_include_directories(tessera-worker PRIVATE src)
+target_link_libraries(tessera-worker PRIVATE tessera_renderer tessera_farm CLI11::CLI11
+  spdlog::spdlog TBB::tbb Threads::Threads tessera_farm_metrics)

@@ -41,7 +41,7 @@ def mitsuba_scene(py, nori, dst, depth, extra=()):
     ET.ElementTree(root).write(dst)
 
 
-RENDERER = "worker/src"  # the renderer's sources
+RENDERER = "render"  # the renderer's sources
 
 
 def renderer_key(tessera):

@@ -37,14 +37,14 @@
 #include <thread>
 #include <vector>
 
-#include "camera/camera.h"
-#include "geometry/accel.h"
-#include "geometry/mesh.h"
-#include "integrators/integrator.h"
-#include "render/render.h"
-#include "render/wavefront.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/camera/camera.h"
+#include "tessera/render/geometry/accel.h"
+#include "tessera/render/geometry/mesh.h"
+#include "tessera/render/integrators/integrator.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/render/wavefront.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "tessera/tiling.h"
 #include "tessera/weighted_tile.h"
 

@@ -13,10 +13,10 @@
 #include <ctime>
 #include <string>
 
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
 #include "tessera/error.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 namespace {
 

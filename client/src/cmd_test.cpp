@@ -6,8 +6,8 @@
 #include <memory>
 
 #include "commands.h"
-#include "nori_tests/test.h"
-#include "scene/parser.h"
+#include "tessera/render/nori_tests/test.h"
+#include "tessera/render/scene/parser.h"
 
 namespace tessera::cli {
 

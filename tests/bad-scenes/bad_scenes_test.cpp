@@ -21,8 +21,8 @@
 #include <thread>
 #include <vector>
 
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "tessera/error.h"
 #include "tessera/file.h"
 

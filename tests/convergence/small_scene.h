@@ -6,9 +6,9 @@
 #include <stdexcept>
 #include <string>
 
-#include "render/adaptive.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/render/adaptive.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "tessera/file.h"
 #include "tessera/image.h"
 

@@ -8,7 +8,9 @@
 # folders that are clean today, the tidy check common/ and farm/ (clean today); the rest of
 # the tree follows once no branch edits it.
 set(TESSERA_FORMAT_CHECKED bench/farm bench/render client/imageio fuzz tests/integration tests/memory
-  tests/nori_tests worker/src/bsdfs worker/src/core worker/src/emitters worker/src/filters)
+  tests/nori_tests render/include/tessera/render/bsdfs render/src/bsdfs
+  render/include/tessera/render/core render/src/core render/include/tessera/render/emitters
+  render/src/emitters render/include/tessera/render/filters render/src/filters)
 set(TESSERA_TIDY_CHECKED common farm)
 
 if(TESSERA_FORMAT_CHECKED)

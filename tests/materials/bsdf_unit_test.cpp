@@ -4,12 +4,12 @@
 
 #include <cmath>
 
-#include "bsdfs/bsdf.h"
-#include "bsdfs/fresnel.h"
-#include "core/frame.h"
-#include "core/sampler_rng.h"
-#include "nori_tests/hypothesis.h"
-#include "scene/object.h"
+#include "tessera/render/bsdfs/bsdf.h"
+#include "tessera/render/bsdfs/fresnel.h"
+#include "tessera/render/core/frame.h"
+#include "tessera/render/core/sampler_rng.h"
+#include "tessera/render/nori_tests/hypothesis.h"
+#include "tessera/render/scene/object.h"
 
 namespace tessera {
 namespace {

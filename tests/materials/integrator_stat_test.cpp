@@ -15,11 +15,11 @@
 #include <boost/math/distributions/normal.hpp>
 #include <filesystem>
 
-#include "camera/camera.h"
-#include "nori_tests/hypothesis.h"
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/camera/camera.h"
+#include "tessera/render/nori_tests/hypothesis.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "tessera/image.h"
 
 namespace tessera {

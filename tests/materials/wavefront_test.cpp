@@ -8,12 +8,12 @@
 
 #include <cstdio>
 
-#include "camera/camera.h"
-#include "integrators/path_tracer.h"
-#include "render/render.h"
-#include "render/wavefront.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/camera/camera.h"
+#include "tessera/render/integrators/path_tracer.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/render/wavefront.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "tessera/image.h"
 
 namespace tessera {

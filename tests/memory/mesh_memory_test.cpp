@@ -10,9 +10,9 @@
 #include <new>
 #include <sstream>
 
-#include "geometry/accel.h"
-#include "geometry/mesh.h"
-#include "scene/object.h"
+#include "tessera/render/geometry/accel.h"
+#include "tessera/render/geometry/mesh.h"
+#include "tessera/render/scene/object.h"
 #include "test_util.h"
 
 // Heap bytes through operator new (std::vector, std::string, node containers), current and

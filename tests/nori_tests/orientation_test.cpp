@@ -7,9 +7,9 @@
 
 #include <filesystem>
 
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 namespace tessera {
 namespace {

@@ -11,11 +11,11 @@
 
 #include <sys/wait.h>
 
-#include "geometry/accel.h"
-#include "render/render.h"
-#include "samplers/sampler.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/geometry/accel.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/samplers/sampler.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 namespace stab {
 

@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "core/vector.h"
+#include "tessera/render/core/vector.h"
 #include "tessera/image.h"
 
 namespace tessera {

@@ -5,10 +5,10 @@
 #include <map>
 #include <random>
 
-#include "bsdfs/bsdf.h"
-#include "core/frame.h"
+#include "tessera/render/bsdfs/bsdf.h"
+#include "tessera/render/core/frame.h"
 #include "harness.h"
-#include "scene/proplist.h"
+#include "tessera/render/scene/proplist.h"
 
 namespace stab {
 namespace {

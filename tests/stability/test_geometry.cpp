@@ -5,9 +5,9 @@
 #include <array>
 #include <random>
 
-#include "geometry/accel.h"
-#include "geometry/intersection.h"
-#include "geometry/mesh.h"
+#include "tessera/render/geometry/accel.h"
+#include "tessera/render/geometry/intersection.h"
+#include "tessera/render/geometry/mesh.h"
 #include "harness.h"
 
 namespace stab {

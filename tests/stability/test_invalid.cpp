@@ -6,12 +6,12 @@
 #include <fstream>
 #include <sstream>
 
-#include "camera/camera.h"
+#include "tessera/render/camera/camera.h"
 #include "harness.h"
-#include "integrators/integrator.h"
-#include "render/render.h"
-#include "samplers/sampler.h"
-#include "scene/scene.h"
+#include "tessera/render/integrators/integrator.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/samplers/sampler.h"
+#include "tessera/render/scene/scene.h"
 #include "scenes.h"
 #include "tessera/image.h"
 #include "tessera/weighted_tile.h"

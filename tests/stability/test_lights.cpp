@@ -5,10 +5,10 @@
 
 #include <cmath>
 
-#include "core/ray.h"
-#include "geometry/intersection.h"
+#include "tessera/render/core/ray.h"
+#include "tessera/render/geometry/intersection.h"
 #include "harness.h"
-#include "scene/scene.h"
+#include "tessera/render/scene/scene.h"
 #include "scenes.h"
 
 namespace stab {

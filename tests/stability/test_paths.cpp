@@ -6,13 +6,13 @@
 #include <cmath>
 #include <random>
 
-#include "bsdfs/bsdf.h"
-#include "core/frame.h"
-#include "core/ray.h"
-#include "core/warp.h"
+#include "tessera/render/bsdfs/bsdf.h"
+#include "tessera/render/core/frame.h"
+#include "tessera/render/core/ray.h"
+#include "tessera/render/core/warp.h"
 #include "harness.h"
-#include "scene/proplist.h"
-#include "scene/scene.h"
+#include "tessera/render/scene/proplist.h"
+#include "tessera/render/scene/scene.h"
 #include "scenes.h"
 
 namespace stab {

@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "harness.h"
-#include "scene/scene.h"
+#include "tessera/render/scene/scene.h"
 #include "scenes.h"
 
 namespace stab {

@@ -5,13 +5,13 @@
 #include <fstream>
 #include <random>
 
-#include "core/error.h"
-#include "core/ray.h"
-#include "geometry/intersection.h"
-#include "geometry/mesh.h"
+#include "tessera/render/core/error.h"
+#include "tessera/render/core/ray.h"
+#include "tessera/render/geometry/intersection.h"
+#include "tessera/render/geometry/mesh.h"
 #include "harness.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "scenes.h"
 
 namespace stab {

@@ -15,9 +15,9 @@
 #include <cmath>
 
 #include "../unit/test_util.h"
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "stats.h"
 
 namespace tessera {

@@ -8,9 +8,9 @@
 // α = 0.01 (Bonferroni: each at 0.01/48). Fixed seeds, a different one per integrator.
 #include <gtest/gtest.h>
 
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "stats.h"
 
 namespace tessera {

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "samplers/sampler.h"
+#include "tessera/render/samplers/sampler.h"
 
 namespace tessera {
 namespace {

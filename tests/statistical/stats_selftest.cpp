@@ -2,7 +2,7 @@
 // make every statistical test pass.
 #include <gtest/gtest.h>
 
-#include "nori_tests/hypothesis.h"
+#include "tessera/render/nori_tests/hypothesis.h"
 #include "stats.h"
 
 namespace tessera::stats {

@@ -15,11 +15,11 @@
 #include <functional>
 #include <string>
 
-#include "core/frame.h"
-#include "core/warp.h"
-#include "geometry/mesh.h"
-#include "nori_tests/hypothesis.h"
-#include "scene/object.h"
+#include "tessera/render/core/frame.h"
+#include "tessera/render/core/warp.h"
+#include "tessera/render/geometry/mesh.h"
+#include "tessera/render/nori_tests/hypothesis.h"
+#include "tessera/render/scene/object.h"
 #include "stats.h"
 #include "../unit/test_util.h"
 

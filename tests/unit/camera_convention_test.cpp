@@ -9,9 +9,9 @@
 //   both:     v = (1 - 0.1 * aspect / tan(fov/2)) / 2 = 0.4 -> pixel row 20 (above centre)
 #include <gtest/gtest.h>
 
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "test_util.h"
 
 namespace tessera {

@@ -15,8 +15,8 @@
 #include <vector>
 
 #include "hit_agreement.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "tessera/image.h"
 #include "test_util.h"
 

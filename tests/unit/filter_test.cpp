@@ -4,10 +4,10 @@
 
 #include <cmath>
 
-#include "filters/rfilter.h"
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/filters/rfilter.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "test_util.h"
 
 namespace tessera {

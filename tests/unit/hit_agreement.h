@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "camera/camera.h"
+#include "tessera/render/camera/camera.h"
 
 namespace tessera::test {
 

@@ -1,9 +1,9 @@
 // OBJ loader: face forms, triangulation, indices, attributes and errors with line numbers.
 #include <gtest/gtest.h>
 
-#include "core/transform.h"
-#include "geometry/mesh.h"
-#include "scene/object.h"
+#include "tessera/render/core/transform.h"
+#include "tessera/render/geometry/mesh.h"
+#include "tessera/render/scene/object.h"
 #include "test_util.h"
 
 namespace tessera {

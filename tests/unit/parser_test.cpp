@@ -1,8 +1,8 @@
 // Scene parser: every kind of error names the right line (and file), valid input loads.
 #include <gtest/gtest.h>
 
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "test_util.h"
 
 namespace tessera {

@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "core/sampler_rng.h"
-#include "samplers/sampler.h"
+#include "tessera/render/core/sampler_rng.h"
+#include "tessera/render/samplers/sampler.h"
 
 namespace tessera {
 namespace {

@@ -5,11 +5,11 @@
 #include <algorithm>
 #include <iostream>
 
-#include "geometry/accel.h"
+#include "tessera/render/geometry/accel.h"
 #include "hit_agreement.h"
-#include "render/render.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 namespace tessera {
 namespace {

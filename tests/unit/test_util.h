@@ -11,7 +11,7 @@
 #include <string>
 #include <unistd.h>
 
-#include "core/error.h"
+#include "tessera/render/core/error.h"
 
 namespace tessera::testing {
 

@@ -1,10 +1,10 @@
 // Transforms: the primitives, their order of composition in <transform>, inverses, normals.
 #include <gtest/gtest.h>
 
-#include "core/transform.h"
-#include "geometry/mesh.h"
-#include "scene/parser.h"
-#include "scene/scene.h"
+#include "tessera/render/core/transform.h"
+#include "tessera/render/geometry/mesh.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "test_util.h"
 
 namespace tessera {

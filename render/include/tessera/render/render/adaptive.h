@@ -1,0 +1,50 @@
+// Rendering to a target error: after a few uniform passes, only the tiles whose estimated
+// relMSE is still above the target get another pass, worst first, until every tile is below
+// it or at the sample cap. The farm's coordinator does the same with the same ErrorEstimator
+// (docs/convergence.md); this is the local version.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+
+#include "tessera/render/render/render.h"
+#include "tessera/error_estimator.h"
+#include "tessera/tiling.h"
+
+namespace tessera {
+
+class Scene;
+
+struct AdaptiveRenderOptions {
+    double targetError = 0;  // relMSE per tile to reach; 0: uniform (all tiles to maxSpp)
+    uint64_t maxSpp = 0;     // cap per pixel; 0: the scene's sampleCount
+    uint64_t passSpp = 0;    // samples per (tile, pass); 0: maxSpp / 32 (at least 1)
+    uint32_t minPasses = 4;  // uniform passes before the estimate is trusted
+    int tileSize = 32;
+    uint64_t seed = 0;
+    int threads = 0;  // 0: all cores
+    RenderCore core = RenderCore::Wavefront;
+    // After every round (all tiles scheduled in it merged): round index, the estimator,
+    // seconds since the start. Runs on the calling thread.
+    std::function<void(size_t round, const ErrorEstimator&, double seconds)> onPass;
+    std::function<void(size_t done, size_t scheduledSoFar)> onProgress;
+    // Set: no new tile pass is started; the round in flight ends with the tiles already
+    // rendering (its onPass still runs: every merged tile pass is whole), then the render.
+    const std::atomic<bool>* stop = nullptr;
+};
+
+struct AdaptiveRenderResult {
+    ErrorEstimator estimator;
+    double seconds = 0;
+    size_t rounds = 0;
+    uint64_t totalSamples = 0;
+    uint64_t maxSpp = 0;
+    uint64_t passSpp = 0;
+    bool reachedTarget = false;  // every tile below the target (false when capped)
+    bool interrupted = false;
+};
+
+AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOptions& opts);
+
+}  // namespace tessera

@@ -1,0 +1,84 @@
+/* Plugin `perspective` (camera): pinhole camera.
+ *
+ * Parameters:
+ *   integer   width, height  image size in pixels (default 1280 x 720)
+ *   float     fov            horizontal field of view in degrees (default 30)
+ *   float     nearClip       near clip distance (default 1e-4)
+ *   float     farClip        far clip distance (default 1e4)
+ *   transform toWorld        camera-to-world; the camera looks along +z with +y up
+ *
+ * Film x from 0 to 1 runs over camera-space x from +1 to -1 (today's Nori and Mitsuba:
+ * camera +x is the lookat's "left", up x dir); CameraConvention::Nori2015 runs it from -1 to
+ * +1 instead, as the 2015 ETH course code does. Film y runs from +y at the top to -y.
+ */
+#include <cmath>
+
+#include "tessera/render/camera/camera.h"
+#include "tessera/render/core/transform.h"
+
+namespace tessera {
+
+class Perspective final : public Camera {
+public:
+    explicit Perspective(const PropertyList& p) {
+        width_ = p.getInteger("width", 1280);
+        height_ = p.getInteger("height", 720);
+        if (width_ <= 0) p.fail("width", "must be positive");
+        if (height_ <= 0) p.fail("height", "must be positive");
+        if (width_ > 65536) p.fail("width", "is larger than 65536");
+        if (height_ > 65536) p.fail("height", "is larger than 65536");
+        fov_ = p.getFloat("fov", 30.0f);
+        if (!(fov_ > 0 && fov_ < 180)) p.fail("fov", "must lie in (0, 180) degrees");
+        near_ = p.getFloat("nearClip", 1e-4f);
+        far_ = p.getFloat("farClip", 1e4f);
+        if (!(near_ >= 0 && far_ > near_)) p.fail("farClip", "needs 0 <= nearClip < farClip");
+        toWorld_ = p.getTransform("toWorld", Transform());
+        tanHalf_ = std::tan(degToRad(fov_) * 0.5f);
+        aspect_ = float(width_) / float(height_);
+        origin_ = toWorld_.point(Point3f(0, 0, 0));
+    }
+
+    Color3f sampleRay(Ray3f& ray, const Point2f& pos, const Point2f&) const override {
+        float u = pos.x / float(width_), v = pos.y / float(height_);
+        float x = convention_ == CameraConvention::Nori2015 ? 2 * u - 1 : 1 - 2 * u;
+        Vector3f dCam(x * tanHalf_, (1 - 2 * v) * tanHalf_ / aspect_, 1.0f);
+        Vector3f dn = normalize(dCam);
+        float invZ = 1.0f / dn.z;
+        ray.o = origin_;
+        ray.d = normalize(toWorld_.vector(dn));
+        ray.mint = near_ * invZ;
+        ray.maxt = far_ * invZ;
+        return Color3f(1.0f);
+    }
+
+    bool headerMatrices(std::array<float, 16>& worldToCamera,
+                        std::array<float, 16>& worldToNdc) const override {
+        const auto& w2c = toWorld_.inverseMatrix().m;
+        // sampleRay's film mapping inverted: u = (1 - x/z / tanHalf) / 2 (Nori2015:
+        // (1 + x/z / tanHalf) / 2) and v = (1 - y/z · aspect / tanHalf) / 2, with the depth
+        // between the clip planes in [0, 1].
+        const float f = far_, n = near_;
+        const float sx = convention_ == CameraConvention::Nori2015 ? 0.5f : -0.5f;
+        const float proj[4][4] = {{sx / tanHalf_, 0, 0.5f, 0},
+                                  {0, -0.5f * aspect_ / tanHalf_, 0.5f, 0},
+                                  {0, 0, f / (f - n), -f * n / (f - n)},
+                                  {0, 0, 1, 0}};
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) {
+                double sum = 0;
+                for (int k = 0; k < 4; ++k) sum += double(proj[r][k]) * w2c[k][c];
+                worldToCamera[size_t(r * 4 + c)] = float(w2c[r][c]);
+                worldToNdc[size_t(r * 4 + c)] = float(sum);
+            }
+        return true;
+    }
+
+private:
+    float fov_, near_, far_, tanHalf_, aspect_;
+    Transform toWorld_;
+    Point3f origin_;
+};
+
+TESSERA_REGISTER_CLASS(Perspective, "perspective");
+
+}  // namespace tessera

@@ -1,0 +1,18 @@
+/* Plugin `tent` (rfilter): linear falloff to zero at the radius.
+ *
+ * Parameters:
+ *   float radius  support radius in pixels (default 1)
+ */
+#include "tessera/render/filters/rfilter.h"
+
+namespace tessera {
+
+class TentFilter final : public ReconstructionFilter {
+public:
+    explicit TentFilter(const PropertyList& p) : ReconstructionFilter(p, 1.0f) {}
+    float eval(float x) const override { return std::max(0.0f, 1.0f - std::abs(x) / radius_); }
+};
+
+TESSERA_REGISTER_CLASS(TentFilter, "tent");
+
+}  // namespace tessera

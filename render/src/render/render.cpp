@@ -1,0 +1,156 @@
+#include "tessera/render/render/render.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <chrono>
+#include <mutex>
+
+#include "tessera/render/camera/camera.h"
+#include "tessera/render/integrators/path_tracer.h"
+#include "tessera/render/render/wavefront.h"
+#include "tessera/render/render/splat.h"
+#include "tessera/render/scene/scene.h"
+
+namespace tessera {
+
+namespace {
+
+void renderRowsScalar(const Scene& scene, const Rect& tile, int y0, int y1, SampleRange range,
+                      uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid) {
+    const Camera& cam = *scene.camera();
+    const ReconstructionFilter& f = *cam.filter();
+    const Integrator& integ = *scene.integrator();
+    const float radius = f.radius();
+    for (int y = y0; y < y1; ++y)
+        for (int x = tile.x0; x < tile.x1; ++x) {
+            for (uint64_t s = range.begin; s < range.end; ++s) {
+                sampler.startSample(seed, uint32_t(x), uint32_t(y), s);
+                Point2f pos = Point2f(float(x), float(y)) + sampler.next2D();
+                Ray3f ray;
+                Color3f w = cam.sampleRay(ray, pos, sampler.next2D());
+                Color3f L = w * integ.Li(scene, sampler, ray);
+                // A NaN, infinite or negative sample would poison every pixel it touches and
+                // every pass merged after it: count it, drop it.
+                if (!L.isValid()) {
+                    ++invalid;
+                    continue;
+                }
+                splat(out, f, radius, pos, L);
+            }
+            out.count[out.index(x, y)] += uint32_t(range.count());
+        }
+}
+
+void renderRows(const Scene& scene, const Rect& tile, int y0, int y1, SampleRange range,
+                uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid,
+                RenderCore core) {
+    const PathTracer* paths = scene.integrator()->pathTracer();
+    if (!paths || core == RenderCore::Scalar)
+        return renderRowsScalar(scene, tile, y0, y1, range, seed, sampler, out, invalid);
+    // One batch per thread for the life of the thread: its memory is fixed by its capacity.
+    static thread_local PathBatch batch;
+    renderRowsWavefront(scene, *paths, tile, y0, y1, range, seed, sampler, out, invalid, batch);
+}
+
+}  // namespace
+
+void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
+                Sampler& sampler, WeightedTile& out, RenderCore core) {
+    const Camera& cam = *scene.camera();
+    out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+    out.sampleBegin = range.begin;
+    out.sampleEnd = range.end;
+    out.replicate = sampler.replicate();
+    uint64_t invalid = 0;
+    renderRows(scene, tile, tile.y0, tile.y1, range, seed, sampler, out, invalid, core);
+    out.invalidSamples = invalid;
+}
+
+void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
+                        WeightedTile& out, RenderCore core) {
+    const Camera& cam = *scene.camera();
+    out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+    out.sampleBegin = range.begin;
+    out.sampleEnd = range.end;
+    out.replicate = scene.sampler()->replicate();
+    // Rows split across threads would race on the shared border rows: render row bands
+    // into private buffers and add them, which is exact because buffers only add.
+    struct Local {
+        std::unique_ptr<Sampler> sampler;
+        WeightedTile buf;
+        uint64_t invalid = 0;
+    };
+    tbb::enumerable_thread_specific<Local> locals([&] {
+        Local l;
+        l.sampler = scene.sampler()->clone();
+        l.buf.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
+        return l;
+    });
+    // Bands of at least four rows: the wavefront renderer traces 4x4 pixel blocks together.
+    tbb::parallel_for(tbb::blocked_range<int>(tile.y0, tile.y1, 4), [&](auto r) {
+        Local& l = locals.local();
+        renderRows(scene, tile, r.begin(), r.end(), range, seed, *l.sampler, l.buf, l.invalid,
+                   core);
+    });
+    uint64_t invalid = 0;
+    for (Local& l : locals) {
+        for (size_t i = 0; i < out.rgbw.size(); ++i) out.rgbw[i] += l.buf.rgbw[i];
+        for (size_t i = 0; i < out.count.size(); ++i) out.count[i] += l.buf.count[i];
+        invalid += l.invalid;
+    }
+    out.invalidSamples = invalid;
+}
+
+LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts) {
+    using Clock = std::chrono::steady_clock;
+    auto t0 = Clock::now();
+    std::unique_ptr<tbb::global_control> limit;
+    if (opts.threads > 0)
+        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                      size_t(opts.threads));
+    const Camera& cam = *scene.camera();
+    uint64_t spp = opts.spp ? opts.spp : scene.sampler()->sampleCount();
+    auto tiles = makeTiles(cam.width(), cam.height(), opts.tileSize);
+    auto passes = makePasses(spp, opts.passSpp);
+
+    LocalRenderResult res;
+    res.spp = spp;
+    res.accumulator.reset(cam.width(), cam.height());
+    std::mutex mergeMutex;
+    std::atomic<size_t> done{0};
+    const size_t total = tiles.size() * passes.size();
+    tbb::enumerable_thread_specific<std::unique_ptr<Sampler>> samplers(
+        [&] { return scene.sampler()->clone(); });
+
+    for (size_t p = 0; p < passes.size(); ++p) {
+        tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
+            if (opts.stop && opts.stop->load()) return;
+            WeightedTile t;
+            renderTile(scene, tiles[i], passes[p], opts.seed, *samplers.local(), t, opts.core);
+            {
+                std::lock_guard<std::mutex> g(mergeMutex);
+                res.accumulator.add(t);
+            }
+            size_t d = ++done;
+            if (opts.onProgress) {
+                std::lock_guard<std::mutex> g(mergeMutex);
+                opts.onProgress(d, total);
+            }
+        });
+        if (opts.stop && opts.stop->load()) {
+            res.interrupted = true;
+            break;
+        }
+        if (opts.onPass)
+            opts.onPass(p, res.accumulator,
+                        std::chrono::duration<double>(Clock::now() - t0).count());
+    }
+    res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    return res;
+}
+
+}  // namespace tessera

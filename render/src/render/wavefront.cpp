@@ -1,0 +1,419 @@
+#include "tessera/render/render/wavefront.h"
+
+#include <algorithm>
+#include <functional>
+#include <unordered_map>
+#include <vector>
+
+#include "tessera/render/camera/camera.h"
+#include "tessera/render/geometry/accel.h"
+#include "tessera/render/integrators/path_dimensions.h"
+#include "tessera/render/integrators/path_tracer.h"
+#include "tessera/render/render/splat.h"
+#include "tessera/render/scene/scene.h"
+
+namespace tessera {
+
+namespace {
+
+// A list of lane (slot) indices with a fixed capacity: no allocation while rendering.
+struct Lanes {
+    std::vector<uint32_t> v;
+    uint32_t n = 0;
+    void reserve(uint32_t cap) { v.assign(cap, 0); }
+    void clear() { n = 0; }
+    void push(uint32_t i) { v[n++] = i; }
+    const uint32_t* data() const { return v.data(); }
+    uint32_t* begin() { return v.data(); }
+    uint32_t* end() { return v.data() + n; }
+};
+
+}  // namespace
+
+// Per-slot path state, one array per quantity (indexed by slot), and the lane lists of
+// the stages.
+struct PathBatch::Impl {
+    uint32_t cap;
+    // Identity and film position of each slot's camera sample.
+    std::vector<SampleId> id;
+    std::vector<uint64_t> item;  // the caller's number of the sample (tracePaths)
+    std::vector<Point2f> film;
+    // The path.
+    std::vector<PathState> st;
+    std::vector<Ray3f> ray;
+    std::vector<RayHit> hit;
+    std::vector<Intersection> its;
+    std::vector<Vector3f> wi;  // local direction back along the ray
+    std::vector<uint32_t> bsdf;  // index into the call's BSDF table
+    // Sample numbers: the camera's four dimensions, then each bounce's pathdim::kPerBounce,
+    // starting at dimension firstDim.
+    std::vector<uint32_t> firstDim;
+    std::vector<float> u;
+    // Light sampling.
+    std::vector<LightQuery> light;
+    std::vector<BSDFQueryRecord> lightRec;
+    std::vector<Color3f> lightF, contribution;
+    std::vector<float> lightPdf;
+    std::vector<Ray3f> shadow;
+    std::vector<uint8_t> blocked;
+    // BSDF sampling.
+    std::vector<BSDFQueryRecord> bsdfRec;
+    std::vector<Color3f> bsdfWeight;
+    std::vector<float> bsdfPdf;
+    std::vector<Point2f> uBsdf;
+    // Stage lists.
+    Lanes freeSlots, camera, active, hits, next, lights, evals, samples, shadowsFirst,
+        shadowsLater, ended, grouped;
+    std::vector<uint32_t> groupCount;
+
+    explicit Impl(uint32_t c) : cap(c) {
+        id.resize(c);
+        item.resize(c);
+        film.resize(c);
+        st.resize(c);
+        ray.resize(c);
+        hit.resize(c);
+        its.resize(c);
+        wi.resize(c);
+        bsdf.resize(c);
+        firstDim.resize(c);
+        u.resize(size_t(c) * pathdim::kPerBounce);
+        light.resize(c);
+        lightRec.resize(c);
+        lightF.resize(c);
+        contribution.resize(c);
+        lightPdf.resize(c);
+        shadow.resize(c);
+        blocked.resize(c);
+        bsdfRec.resize(c);
+        bsdfWeight.resize(c);
+        bsdfPdf.resize(c);
+        uBsdf.resize(c);
+        for (Lanes* l : {&freeSlots, &camera, &active, &hits, &next, &lights, &evals, &samples,
+                         &shadowsFirst, &shadowsLater, &ended, &grouped})
+            l->reserve(c);
+    }
+
+    // Bytes held, from the arrays themselves, so that a new array is counted too.
+    size_t bytes() const {
+        size_t b = 0;
+        auto add = [&b](const auto& v) { b += v.capacity() * sizeof(v[0]); };
+        add(id), add(item), add(film), add(st), add(ray), add(hit), add(its), add(wi), add(bsdf);
+        add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
+        add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
+        add(uBsdf);
+        for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &next, &lights, &evals,
+                               &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
+            add(l->v);
+        return b;
+    }
+};
+
+PathBatch::PathBatch(uint32_t capacity) : impl_(std::make_unique<Impl>(std::max(capacity, 16u))) {}
+PathBatch::~PathBatch() = default;
+uint32_t PathBatch::capacity() const { return impl_->cap; }
+size_t PathBatch::memoryBytes() const { return impl_->bytes(); }
+
+namespace {
+
+// The BSDFs of a scene, numbered, and each mesh's (by Embree geometry id = mesh index).
+struct BsdfTable {
+    std::vector<const BSDF*> bsdfs;
+    std::vector<uint8_t> smooth;
+    std::vector<uint32_t> ofMesh;
+
+    explicit BsdfTable(const Scene& scene) {
+        std::unordered_map<const BSDF*, uint32_t> index;
+        for (const auto& m : scene.meshes()) {
+            auto [it, fresh] = index.emplace(m->bsdf(), uint32_t(bsdfs.size()));
+            if (fresh) {
+                bsdfs.push_back(m->bsdf());
+                smooth.push_back(m->bsdf()->hasSmoothComponent() ? 1 : 0);
+            }
+            ofMesh.push_back(it->second);
+        }
+    }
+};
+
+// Sorts `in` by key(lane) into `out` (counting sort over keys < keys), calling
+// fn(first, count, key) for every non-empty group.
+template <class Key, class Fn>
+void forEachGroup(const Lanes& in, Lanes& out, std::vector<uint32_t>& count, uint32_t keys,
+                  Key key, Fn fn) {
+    count.assign(keys + 1, 0);
+    for (uint32_t k = 0; k < in.n; ++k) ++count[key(in.v[k]) + 1];
+    for (uint32_t g = 0; g < keys; ++g) count[g + 1] += count[g];
+    // count[g] is now the start of group g; advance it while placing.
+    std::vector<uint32_t>& start = count;
+    for (uint32_t k = 0; k < in.n; ++k) {
+        uint32_t l = in.v[k];
+        out.v[start[key(l)]++] = l;
+    }
+    out.n = in.n;
+    // start[g] now holds the end of group g.
+    uint32_t begin = 0;
+    for (uint32_t g = 0; g < keys; ++g) {
+        uint32_t end = start[g];
+        if (end > begin) fn(out.data() + begin, end - begin, g);
+        begin = end;
+    }
+}
+
+}  // namespace
+
+namespace {
+
+// The stages, over the camera samples `source` hands out: source(slot) fills id[slot],
+// item[slot] and the film origin film[slot] of the slot's next sample and returns false when
+// there are none left; the film position is origin + extent * u. Every finished path goes to
+// sink(slot).
+template <class Source, class Sink>
+void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
+              PathBatch::Impl& B, Point2f extent, Source&& source, Sink&& sink) {
+    const Camera& cam = *scene.camera();
+    const Accel& accel = scene.accel();
+    const PathStrategy& S = integrator.strategy();
+    const int maxDepth = integrator.maxDepth();
+    const int rrDepth = integrator.rrDepth();
+    // Stages the scene cannot use are not run.
+    const bool lights = S.sampleLights && !scene.emitters().empty();
+    const bool environment = !scene.infiniteEmitters().empty();
+    const BsdfTable table(scene);
+    const uint32_t nBsdfs = uint32_t(table.bsdfs.size());
+
+    B.freeSlots.clear();
+    for (uint32_t i = B.cap; i-- > 0;) B.freeSlots.push(i);
+    B.active.clear();
+    bool more = true;
+    auto finish = [&](uint32_t i) {
+        sink(i);
+        B.freeSlots.push(i);
+    };
+
+    for (;;) {
+        // Refill: free slots take the next camera samples.
+        B.camera.clear();
+        while (more && B.freeSlots.n > 0) {
+            uint32_t i = B.freeSlots.v[B.freeSlots.n - 1];
+            if (!(more = source(i))) break;
+            --B.freeSlots.n;
+            B.camera.push(i);
+        }
+        if (B.camera.n == 0 && B.active.n == 0) break;
+        if (B.camera.n > 0) {
+            // Film position and aperture: dimensions 0-3 (pathdim::kFilm, kLens).
+            constexpr uint32_t kCam = pathdim::kFirstBounce;
+            for (uint32_t k = 0; k < B.camera.n; ++k) B.firstDim[B.camera.v[k]] = 0;
+            sampler.values(B.id.data(), B.firstDim.data(), B.camera.data(), B.camera.n, kCam,
+                           B.u.data());
+            for (uint32_t k = 0; k < B.camera.n; ++k) {
+                uint32_t i = B.camera.v[k];
+                const float* u = &B.u[size_t(i) * kCam];
+                B.film[i] = Point2f(B.film[i].x + extent.x * u[pathdim::kFilm],
+                                    B.film[i].y + extent.y * u[pathdim::kFilm + 1]);
+                B.st[i] = PathState();
+                B.st[i].beta = cam.sampleRay(B.ray[i], B.film[i],
+                                             Point2f(u[pathdim::kLens], u[pathdim::kLens + 1]));
+            }
+            accel.intersect(B.ray.data(), B.camera.data(), B.camera.n, true, B.hit.data());
+        }
+        if (B.active.n > 0)
+            accel.intersect(B.ray.data(), B.active.data(), B.active.n, false, B.hit.data());
+
+        // All rays traced this round, camera rays first (their shadow rays stay together).
+        B.hits.clear();
+        for (uint32_t k = 0; k < B.camera.n; ++k) B.hits.push(B.camera.v[k]);
+        for (uint32_t k = 0; k < B.active.n; ++k) B.hits.push(B.active.v[k]);
+
+        // Hit records, emission, the depth limit.
+        B.lights.clear();
+        B.samples.clear();
+        B.ended.clear();
+        B.next.clear();
+        B.evals.clear();  // first: every lane that goes on past this vertex
+        for (uint32_t k = 0; k < B.hits.n; ++k) {
+            uint32_t i = B.hits.v[k];
+            PathState& st = B.st[i];
+            if (!B.hit[i].found()) {
+                if (environment) st.L += st.beta * escapedRadiance(scene, S, st, B.ray[i]);
+                finish(i);
+                continue;
+            }
+            Intersection& its = B.its[i];
+            accel.fill(B.ray[i], B.hit[i], its);
+            if (its.mesh->emitter()) st.L += st.beta * hitRadiance(scene, S, st, its, B.ray[i]);
+            if (maxDepth > 0 && st.depth >= maxDepth) {
+                finish(i);
+                continue;
+            }
+            B.bsdf[i] = table.ofMesh[B.hit[i].geomID];
+            B.wi[i] = its.toLocal(-B.ray[i].d);
+            B.firstDim[i] = pathdim::bounce(uint32_t(st.depth - 1));
+            B.evals.push(i);
+            if (lights && table.smooth[B.bsdf[i]]) B.lights.push(i);
+            if (S.sampleBSDF)
+                B.samples.push(i);
+            else
+                B.ended.push(i);
+        }
+
+        // This bounce's sample numbers: one sampler call for every lane and dimension.
+        constexpr uint32_t kDims = pathdim::kPerBounce;
+        if (B.evals.n > 0)
+            sampler.values(B.id.data(), B.firstDim.data(), B.evals.data(), B.evals.n, kDims,
+                           B.u.data());
+        auto u1 = [&](uint32_t i, uint32_t d) { return B.u[size_t(i) * kDims + d]; };
+        auto u2 = [&](uint32_t i, uint32_t d) { return Point2f(u1(i, d), u1(i, d + 1)); };
+
+        // Light sampling: an emitter sample per lane, then the BSDF evaluation per BSDF.
+        B.evals.clear();
+        if (B.lights.n > 0) {
+            for (uint32_t k = 0; k < B.lights.n; ++k) {
+                uint32_t i = B.lights.v[k];
+                if (sampleLight(scene, B.its[i], B.wi[i], u1(i, pathdim::kLightSelect),
+                                u2(i, pathdim::kLightPoint), B.light[i], B.lightRec[i]))
+                    B.evals.push(i);
+            }
+            forEachGroup(B.evals, B.grouped, B.groupCount, nBsdfs,
+                         [&](uint32_t i) { return B.bsdf[i]; },
+                         [&](const uint32_t* g, uint32_t n, uint32_t b) {
+                             BSDFBatch q;
+                             q.lanes = g;
+                             q.n = n;
+                             q.rec = B.lightRec.data();
+                             q.value = B.lightF.data();
+                             q.pdf = B.lightPdf.data();
+                             table.bsdfs[b]->evalBatch(q);
+                         });
+        }
+        B.shadowsFirst.clear();
+        B.shadowsLater.clear();
+        for (uint32_t k = 0; k < B.evals.n; ++k) {
+            uint32_t i = B.evals.v[k];
+            if (finishLight(B.light[i], B.its[i], B.lightRec[i], B.lightF[i],
+                            S.mis ? B.lightPdf[i] : 0.0f, S.mis, B.st[i].beta, B.contribution[i],
+                            B.shadow[i]))
+                (B.st[i].depth == 1 ? B.shadowsFirst : B.shadowsLater).push(i);
+        }
+
+        // Roulette, then BSDF sampling per BSDF, then the next rays.
+        if (B.samples.n > 0) {
+            uint32_t kept = 0;
+            for (uint32_t k = 0; k < B.samples.n; ++k) {
+                uint32_t i = B.samples.v[k];
+                PathState& st = B.st[i];
+                if (!russianRoulette(u1(i, pathdim::kRoulette), st.depth - 1, rrDepth, st.beta,
+                                     st.eta)) {
+                    B.ended.push(i);
+                    continue;
+                }
+                B.bsdfRec[i] = BSDFQueryRecord(B.wi[i]);
+                B.bsdfRec[i].uv = B.its[i].uv;
+                B.uBsdf[i] = u2(i, pathdim::kBsdf);
+                B.samples.v[kept++] = i;
+            }
+            B.samples.n = kept;
+            forEachGroup(B.samples, B.grouped, B.groupCount, nBsdfs,
+                         [&](uint32_t i) { return B.bsdf[i]; },
+                         [&](const uint32_t* g, uint32_t n, uint32_t b) {
+                             BSDFBatch q;
+                             q.lanes = g;
+                             q.n = n;
+                             q.rec = B.bsdfRec.data();
+                             q.u = B.uBsdf.data();
+                             q.value = B.bsdfWeight.data();
+                             q.pdf = B.bsdfPdf.data();
+                             table.bsdfs[b]->sampleBatch(q);
+                         });
+            for (uint32_t k = 0; k < B.samples.n; ++k) {
+                uint32_t i = B.samples.v[k];
+                if (continuePath(B.st[i], B.its[i], B.bsdfRec[i], B.bsdfWeight[i],
+                                 S.mis ? B.bsdfPdf[i] : 0.0f, B.ray[i]))
+                    B.next.push(i);
+                else
+                    B.ended.push(i);
+            }
+        }
+
+        // Shadow rays; their contributions count where nothing blocks them.
+        for (Lanes* sh : {&B.shadowsFirst, &B.shadowsLater}) {
+            if (sh->n == 0) continue;
+            accel.occluded(B.shadow.data(), sh->data(), sh->n, sh == &B.shadowsFirst,
+                           B.blocked.data());
+            for (uint32_t k = 0; k < sh->n; ++k) {
+                uint32_t i = sh->v[k];
+                if (!B.blocked[i]) B.st[i].L += B.contribution[i];
+            }
+        }
+
+        for (uint32_t k = 0; k < B.ended.n; ++k) finish(B.ended.v[k]);
+        std::swap(B.active, B.next);
+    }
+}
+
+}  // namespace
+
+void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const Rect& tile,
+                         int y0, int y1, SampleRange range, uint64_t seed, const Sampler& sampler,
+                         WeightedTile& out, uint64_t& invalid, PathBatch& batch) {
+    PathBatch::Impl& B = *batch.impl_;
+    const ReconstructionFilter& filter = *scene.camera()->filter();
+    const float radius = filter.radius();
+    const int width = tile.x1 - tile.x0, height = y1 - y0;
+    if (width <= 0 || height <= 0 || range.count() == 0) return;
+    for (int y = y0; y < y1; ++y)
+        for (int x = tile.x0; x < tile.x1; ++x) out.count[out.index(x, y)] += uint32_t(range.count());
+
+    // Work items: for each sample index, the pixels in 4x4 blocks, so that 16 consecutive
+    // camera rays are neighbours (one coherent packet).
+    std::vector<uint32_t> order;
+    order.reserve(size_t(width) * height);
+    for (int by = 0; by < height; by += 4)
+        for (int bx = 0; bx < width; bx += 4)
+            for (int y = by; y < std::min(by + 4, height); ++y)
+                for (int x = bx; x < std::min(bx + 4, width); ++x)
+                    order.push_back(uint32_t(y) * uint32_t(width) + uint32_t(x));
+    const uint64_t pixels = order.size();
+    const uint64_t total = pixels * range.count();
+    uint64_t nextItem = 0;
+
+    auto source = [&](uint32_t i) {
+        if (nextItem >= total) return false;
+        uint64_t item = nextItem++;
+        uint32_t p = order[item % pixels];
+        uint32_t px = uint32_t(tile.x0) + p % uint32_t(width);
+        uint32_t py = uint32_t(y0) + p / uint32_t(width);
+        B.id[i] = makeSampleId(seed, px, py, range.begin + item / pixels);
+        B.film[i] = Point2f(float(px), float(py));
+        return true;
+    };
+    auto sink = [&](uint32_t i) {
+        const Color3f& L = B.st[i].L;
+        // A NaN, infinite or negative sample would poison every pixel it touches and every
+        // pass merged after it: count it, drop it.
+        if (!L.isValid())
+            ++invalid;
+        else
+            splat(out, filter, radius, B.film[i], L);
+    };
+    runPaths(scene, integrator, sampler, B, Point2f(1.0f, 1.0f), source, sink);
+}
+
+void tracePaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
+                PathBatch& batch, uint64_t count, Point2f extent,
+                const std::function<void(uint64_t, SampleId&, Point2f&)>& make,
+                const std::function<void(uint64_t, const Color3f&)>& done) {
+    PathBatch::Impl& B = *batch.impl_;
+    uint64_t next = 0;
+    auto source = [&](uint32_t i) {
+        if (next >= count) return false;
+        B.item[i] = next;
+        make(next, B.id[i], B.film[i]);
+        ++next;
+        return true;
+    };
+    auto sink = [&](uint32_t i) { done(B.item[i], B.st[i].L); };
+    runPaths(scene, integrator, sampler, B, extent, source, sink);
+}
+
+}  // namespace tessera
