@@ -2,7 +2,9 @@
 `llvm_ad_rgb` and `scalar_rgb` at an spp ladder (one standalone render per step and
 renderer, scene loading outside the clock), all against ONE reference per case: a high-spp
 Tessera path_mis render whose own noise (from its halves) must be below 1% of the smallest
-error reported."""
+error reported. The samplers: the case's `sobol` integrators once more with Tessera's sobol
+sampler (curve "INTEGRATOR sobol"), and llvm_ad_rgb once more with each of Mitsuba's stock
+samplers (curve "mitsuba llvm_ad_rgb SAMPLER"; the scenes' own is independent)."""
 import os
 import sys
 import time
@@ -11,6 +13,9 @@ import curves
 import renderers
 import scenes
 from shell import digest, log
+
+# Mitsuba 3's stock samplers beside its independent one (the translated scenes' sampler).
+MITSUBA_SAMPLERS = ("ldsampler", "multijitter", "orthogonal")
 
 
 def ladder(quick):
@@ -52,14 +57,21 @@ def run_case(a, case, res):
         scenes.variant(tscene, iscene, None if integ.startswith("direct") else case["depth"], integ)
         # One pass per ladder step, like the Mitsuba side: a render in passes of 1 spp would
         # pay a pass barrier per point.
-        cv[integ] = [row for i, spp in enumerate(steps)
-                     for row in renderers.tessera_render(a.tessera, iscene, out, spp, spp,
-                                                         7 + 1000 * i, reference=ref)]
-    for v in (curves.LLVM, "scalar_rgb"):
-        save = os.path.join(a.out, "%s-%s.exr" % (case["name"], v))
+        for sampler in [None] + (["sobol"] if integ in case.get("sobol", ()) else []):
+            name = integ + (" " + sampler if sampler else "")
+            out = os.path.join(a.out, "%s-%s.exr" % (case["name"], name.replace(" ", "-")))
+            cv[name] = [row for i, spp in enumerate(steps)
+                        for row in renderers.tessera_render(a.tessera, iscene, out, spp, spp,
+                                                            7 + 1000 * i, reference=ref,
+                                                            sampler=sampler)]
+    runs = [(v, None) for v in (curves.LLVM, "scalar_rgb")]
+    runs += [(curves.LLVM, s) for s in MITSUBA_SAMPLERS]
+    for v, sampler in runs:
+        name = v + (" " + sampler if sampler else "")
+        save = os.path.join(a.out, "%s-%s.exr" % (case["name"], name.replace(" ", "-")))
         m = renderers.mitsuba(a.py, mscene, v, env=a.env, ladder=",".join(map(str, steps)),
-                              reference=ref, warm=(v == curves.LLVM), save=save)
-        cv["mitsuba " + v] = m["ladder"]
+                              reference=ref, warm=(v == curves.LLVM), save=save, sampler=sampler)
+        cv["mitsuba " + name] = m["ladder"]
         # Mitsuba's numpy metric against `tessera diff` on the last image: the same number.
         d = renderers.relmse(a.tessera, save, ref)
         if abs(d - m["ladder"][-1]["relmse"]) > 1e-3 * d + 1e-9:

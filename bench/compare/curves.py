@@ -85,7 +85,42 @@ def summarize(curves, ref_self):
                 time_to_llvm_error_ratio=t_eq / mv["seconds"],
                 time_to_llvm_error_extrapolated=t_eq_ex,
                 cpu_to_llvm_error_ratio=c_eq / mv["cpu_seconds"],
-                cpu_to_llvm_error_extrapolated=c_eq_ex)
+                cpu_to_llvm_error_extrapolated=c_eq_ex, samplers=samplers(curves, by))
+
+
+# The Tessera curves set against every llvm_ad_rgb sampler.
+SAMPLER_CURVES = ("path_mis", "path_mis sobol")
+
+
+def llvm_sampler(curve):
+    """The Mitsuba sampler of an llvm_ad_rgb curve ("independent" for the scenes' own), else
+    None."""
+    base = "mitsuba " + LLVM
+    if curve == base:
+        return "independent"
+    return curve[len(base) + 1:] if curve.startswith(base + " ") else None
+
+
+def samplers(curves, by):
+    """Tessera's path_mis with either sampler against llvm_ad_rgb with each of its samplers:
+    the Mitsuba samplers' relMSE at the equal time T, the best of them (lowest), and per
+    pair the relMSE ratio at T and the ratio of wall times to the Mitsuba curve's final
+    relMSE (below 1: Tessera better)."""
+    mits = {llvm_sampler(n): t for n, t in by.items() if llvm_sampler(n)}
+    at_t = {m: t["at_t"] for m, t in mits.items()}
+    reached = [m for m in at_t if at_t[m] is not None]
+    best = min(reached, key=lambda m: at_t[m]) if reached else None
+    pairs = []
+    for tc in SAMPLER_CURVES:
+        if tc not in curves:
+            continue
+        for m, mt in mits.items():
+            tt, ex = time_to(along(curves[tc], "seconds"), mt["final"])
+            pairs.append(dict(tessera=tc, mitsuba=m, time_ratio=tt / mt["seconds"],
+                              extrapolated=ex,
+                              at_t_ratio=(by[tc]["at_t"] / mt["at_t"]
+                                          if by[tc]["at_t"] and mt["at_t"] else None)))
+    return dict(relmse_at_t=at_t, best=best, pairs=pairs)
 
 
 def write_csv(path, curves_by_case):

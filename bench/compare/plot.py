@@ -6,7 +6,9 @@ import curves
 
 # One colour per curve across the panels.
 COLOURS = {"path_mats": "C0", "path_ems": "C1", "path_mis": "C2", "direct_mis": "C4",
-           "mitsuba llvm_ad_rgb": "C3", "mitsuba scalar_rgb": "C5"}
+           "mitsuba llvm_ad_rgb": "C3", "mitsuba scalar_rgb": "C5", "path_mis sobol": "C6",
+           "direct_mis sobol": "k", "mitsuba llvm_ad_rgb ldsampler": "C7",
+           "mitsuba llvm_ad_rgb multijitter": "C8", "mitsuba llvm_ad_rgb orthogonal": "C9"}
 
 
 def plot(out, results):

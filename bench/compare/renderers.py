@@ -9,12 +9,15 @@ import convergence_log  # noqa: E402
 
 
 def tessera_render(tessera, scene, out, spp, pass_spp, seed, reference=None, halves=False,
-                   threads=2, log=None):
+                   threads=2, log=None, sampler=None):
     """`tessera render`; with a reference (or `log`) it writes a convergence log and returns
     its rows (convergence_log.read), else []. No --integrator: an overridden integrator loses
-    its parameters (maxDepth), so each integrator gets its own scene variant instead."""
+    its parameters (maxDepth), so each integrator gets its own scene variant instead.
+    `sampler` replaces the scene's sampler (--sampler; it has no parameters to lose)."""
     cmd = [tessera, "render", scene, "--spp", spp, "--pass-spp", pass_spp, "--seed", seed,
            "--threads", threads, "-o", out]
+    if sampler:
+        cmd += ["--sampler", sampler]
     if reference:
         log = log or out.replace(".exr", ".convergence.csv")
         cmd += ["--reference", reference]

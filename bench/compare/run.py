@@ -3,7 +3,7 @@
 
 Run through bench/compare.sh (it builds release, installs libllvm19 and the venv); usage:
   run.py --build BUILD [--out OUT] [--quick] [--docs] [--skip-farm] [--new-reference]
-         [--repeat N] [--from-json]
+         [--repeat N] [--from-json] [--part-a [--cases NAME,...]]
 
 A. relMSE against seconds (convergence.py): Tessera's integrators and Mitsuba 3 on three
    cases, against one Tessera reference per case. Writes OUT/compare.{csv,md,png}.
@@ -13,6 +13,8 @@ B. Ratios (ratios.py): samples per CPU-second against llvm_ad_rgb, time to equal
 --docs writes docs/performance.md and copies the raw figures and the plot into docs/
 (performance/, convergence/mitsuba/);
 --from-json only rewrites tables and plot from OUT/performance.json and OUT/compare.csv.
+--part-a runs part A only (OUT/compare.{csv,md,png} and OUT/cases.json), optionally for some
+cases (cbox, heavy, direct): a shorter run for work on one renderer or sampler.
 """
 import argparse
 import json
@@ -41,7 +43,11 @@ def args():
     ap.add_argument("--repeat", type=int, default=3, help="runs per ratio (median, min-max)")
     ap.add_argument("--from-json", action="store_true",
                     help="only rewrite the tables and the plot from OUT/performance.json")
+    ap.add_argument("--part-a", action="store_true", help="only part A (error against time)")
+    ap.add_argument("--cases", help="with --part-a: the cases to run, comma-separated")
     a = ap.parse_args()
+    if a.cases and not a.part_a:
+        ap.error("--cases needs --part-a (part B needs every case)")
     a.out = a.out or os.path.join(a.build, "bench-compare" + ("-quick" if a.quick else ""))
     a.bin = os.path.join(a.build, "bin")
     a.tessera = os.path.join(a.bin, "tessera")
@@ -75,7 +81,21 @@ def main():
     cases = scenes.cases(cbox_dir, heavy_dir)
     res = 64 if a.quick else 256
     results = {"quick": a.quick, "resolution": res, "date": time.strftime("%Y-%m-%d")}
+    if a.cases:
+        names = a.cases.split(",")
+        unknown = set(names) - {c["name"] for c in cases}
+        if unknown:
+            sys.exit("compare: no such case: %s" % ", ".join(sorted(unknown)))
+        cases = [c for c in cases if c["name"] in names]
     results["cases"] = convergence.run_all(a, cases, res)
+    if a.part_a:
+        text = json.dumps(results, indent=2).replace(ROOT + os.sep, "")
+        open(os.path.join(a.out, "cases.json"), "w").write(text + "\n")
+        tables.write_compare_md(a.out, results)
+        plot.plot(a.out, results)
+        log("wrote %s/{compare.md,compare.csv,compare.png,cases.json} in %.0f s"
+            % (a.out, time.time() - t_start))
+        return 0
     perf = ratios.run_all(a, cases, results["cases"], res, cbox_dir, heavy_dir)
     perf["load_before"], perf["load_after"] = load_before, os.getloadavg()
     perf["seconds"] = time.time() - t_start

@@ -38,9 +38,50 @@ def write_compare_md(out, results):
                  (c["t_equal"], fmt(r.get("llvm_ad_rgb"), "%.2f"), fmt(r.get("scalar_rgb"), "%.2f"),
                   c["cpu_equal"], fmt(rc.get("llvm_ad_rgb"), "%.2f"), fmt(rc.get("scalar_rgb"), "%.2f")))
         L.append("")
+        L += sampler_lines(c)
     L.append("\\* not reached within the ladder: extrapolated from the last point with slope −1 "
              "(= 1/(efficiency × 1e-3)).")
     open(os.path.join(out, "compare.md"), "w").write("\n".join(L) + "\n")
+
+
+def sampler_lines(c):
+    """compare.md's sampler paragraph of one case: llvm_ad_rgb's samplers at T, and path_mis
+    with either Tessera sampler against each."""
+    sm = c.get("samplers")
+    if not sm or not sm["pairs"]:
+        return []
+    L = ["Samplers: llvm_ad_rgb's relMSE at T with " +
+         ", ".join("%s %s" % (m, fmt(e, "%.4g")) for m, e in sm["relmse_at_t"].items()) +
+         "; best at equal time: **%s**." % sm["best"], "",
+         "| Tessera | against llvm_ad_rgb with | relMSE ratio at T | wall time to its final "
+         "relMSE / its time |", "|---|---|---|---|"]
+    for p in sm["pairs"]:
+        L.append("| %s | %s | %s | %s |" % (p["tessera"], p["mitsuba"], fmt(p["at_t_ratio"], "%.2f"),
+                                            ("≈%.2f*" if p["extrapolated"] else "%.2f") % p["time_ratio"]))
+    L.append("")
+    return L
+
+
+def sampler_rows(row, c):
+    """performance.md's rows of one case for the samplers: which of Mitsuba's is best at equal
+    time, and path_mis with independent | sobol against llvm_ad_rgb with independent and
+    with that best one (wall time to its final relMSE / its time)."""
+    sm = c.get("samplers")
+    if not sm or not sm["pairs"]:
+        return
+    if len(sm["relmse_at_t"]) > 1:
+        row("best llvm_ad_rgb sampler at equal time, %s (relMSE at %.3g s: %s)" %
+            (c["name"], c["t_equal"], ", ".join("%s %s" % (m, fmt(e)) for m, e in sm["relmse_at_t"].items())),
+            sm["best"] or "–", "", None)
+    pairs = {(p["tessera"], p["mitsuba"]): p for p in sm["pairs"]}
+    for m in dict.fromkeys(("independent", sm["best"])):
+        ps = [pairs.get((t, m)) for t in ("path_mis", "path_mis sobol")]
+        if None in ps:
+            continue
+        row("path_mis with independent | sobol: wall time to the final relMSE of llvm_ad_rgb with "
+            "%s / its time, %s" % (m, c["name"]),
+            " | ".join("%.2f%s" % (p["time_ratio"], " (extrapolated)" if p["extrapolated"] else "")
+                       for p in ps), "", None)
 
 
 def write_performance_md(out, results):
@@ -69,6 +110,8 @@ def write_performance_md(out, results):
             v, ex = c[key + "_to_llvm_error_ratio"], c[key + "_to_llvm_error_extrapolated"]
             row("path_mis %s time to llvm_ad_rgb's final relMSE / llvm's, %s depth 8" % (what, c["name"]),
                 "%.2f%s" % (v, " (extrapolated)" if ex else ""), "≤ 0.67", v <= 0.67)
+    for c in results["cases"]:
+        sampler_rows(row, c)
     for k, e in p["embree"].items():
         r = e["raw_rays_per_second"]
         i = e["integrator"]
