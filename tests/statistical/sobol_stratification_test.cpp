@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "nets.h"
+#include "stats.h"
 #include "tessera/render/samplers/sampler.h"
 
 namespace tessera {
@@ -22,26 +24,6 @@ std::shared_ptr<Sampler> makeSobol(int replicate) {
     p.setInteger("sampleCount", 256);
     p.setInteger("replicate", replicate);
     return std::static_pointer_cast<Sampler>(ObjectFactory::create("sampler/sobol", p));
-}
-
-// How many of the 2^k points (x, y) fall in each cell of the 2^a × 2^(k−a) grid, for every a;
-// returns the first cell count that is not 1, or "" when all are.
-std::string checkNet(const float* x, const float* y, int k) {
-    const size_t n = size_t(1) << k;
-    for (int a = 0; a <= k; ++a) {
-        const uint32_t cx = 1u << a, cy = 1u << (k - a);
-        std::vector<int> cells(size_t(cx) * cy, 0);
-        for (size_t i = 0; i < n; ++i) {
-            uint32_t ix = uint32_t(x[i] * float(cx)), iy = uint32_t(y[i] * float(cy));
-            if (ix >= cx || iy >= cy) return "a point outside [0, 1)";
-            ++cells[size_t(iy) * cx + ix];
-        }
-        for (size_t c = 0; c < cells.size(); ++c)
-            if (cells[c] != 1)
-                return "grid " + std::to_string(cx) + "x" + std::to_string(cy) + ", cell " +
-                       std::to_string(c) + " holds " + std::to_string(cells[c]);
-    }
-    return "";
 }
 
 TEST(SobolSampler, PairsAreZeroTwoSequences) {
@@ -76,16 +58,6 @@ TEST(SobolSampler, PairsAreZeroTwoSequences) {
     }
 }
 
-// Kolmogorov-Smirnov statistic of u against U(0, 1).
-double ksStatistic(std::vector<double> u) {
-    std::sort(u.begin(), u.end());
-    double d = 0;
-    const double n = double(u.size());
-    for (size_t i = 0; i < u.size(); ++i)
-        d = std::max({d, double(i + 1) / n - u[i], u[i] - double(i) / n});
-    return d;
-}
-
 TEST(SobolSampler, CoordinatesAreUniformAcrossPixels) {
     // Sample 3 of 4000 pixels in a few dimensions: every pixel has its own scramble, so these
     // are independent uniform numbers. Critical value of the KS test at alpha = 1e-4:
@@ -96,7 +68,7 @@ TEST(SobolSampler, CoordinatesAreUniformAcrossPixels) {
     for (uint32_t dim : {0u, 1u, 4u, 9u, 33u}) {
         std::vector<double> u;
         for (int p = 0; p < n; ++p) u.push_back(s->value(makeSampleId(11, uint32_t(p), 2, 3), dim));
-        EXPECT_LT(ksStatistic(u), crit) << "dimension " << dim;
+        EXPECT_LT(stats::ksStatistic(u), crit) << "dimension " << dim;
     }
 }
 

@@ -1,7 +1,9 @@
-// Helpers shared by the statistical tests: seeded uniforms, t and z thresholds, means with
-// standard errors, Gauss-Legendre cells. The χ² test is Nori's, in nori_tests/hypothesis.h.
+// Helpers shared by the statistical tests: seeded uniforms, t and z thresholds, the
+// Kolmogorov-Smirnov statistic, means with standard errors, Gauss-Legendre cells. The χ²
+// test is Nori's, in nori_tests/hypothesis.h.
 #pragma once
 
+#include <algorithm>
 #include <boost/math/distributions/normal.hpp>
 #include <boost/math/distributions/students_t.hpp>
 #include <cmath>
@@ -30,6 +32,16 @@ inline double zThreshold(double alpha) {
 // Two-sided threshold |t| for significance `alpha` with `dof` degrees of freedom.
 inline double tThreshold(double alpha, double dof) {
     return boost::math::quantile(boost::math::complement(boost::math::students_t(dof), alpha / 2));
+}
+
+// Kolmogorov-Smirnov statistic of u against U(0, 1).
+inline double ksStatistic(std::vector<double> u) {
+    std::sort(u.begin(), u.end());
+    double d = 0;
+    const double n = double(u.size());
+    for (size_t i = 0; i < u.size(); ++i)
+        d = std::max({d, double(i + 1) / n - u[i], u[i] - double(i) / n});
+    return d;
 }
 
 struct MeanEstimate {

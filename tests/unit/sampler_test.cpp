@@ -99,7 +99,7 @@ std::shared_ptr<Sampler> makeNamed(const std::string& name, int replicate = -1) 
 
 TEST(Sampler, BatchEqualsScalarForEverySampler) {
     for (auto s : {makeNamed("independent"), makeNamed("sobol"), makeNamed("sobol", 0),
-                   makeNamed("sobol", 1)}) {
+                   makeNamed("sobol", 1), makeNamed("zsobol"), makeNamed("zsobol", 1)}) {
         // Lanes in a scrambled order, each starting at its own dimension, odd ones included.
         const uint32_t n = 37, count = 7;
         std::vector<SampleId> ids(n);
