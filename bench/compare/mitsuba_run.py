@@ -12,7 +12,8 @@ metric of `tessera diff`). Scene loading is outside the clock, as for Tessera's 
 compiled and in Dr.Jit's cache. --sampler replaces the scene's sampler by one of Mitsuba's
 (ldsampler, multijitter, orthogonal, ...); those round a sample count to what their
 construction allows (a square, a power of two, a prime squared), so every step records the
-spp actually rendered, and steps that round to the same count are rendered once. --repeat-spp/--repeat: R more renders at N spp for the
+spp actually rendered, steps that round to the same count are rendered once, and counts
+rounded above the ladder's top are left out. --repeat-spp/--repeat: R more renders at N spp for the
 samples-per-CPU-second figure. Prints one JSON object, with the process's peak RSS.
 """
 import argparse
@@ -83,11 +84,12 @@ def main():
     if a.reference:
         ref = np.array(mi.Bitmap(a.reference).convert(
             mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False))[:, :, :3]
-    ladder = []
-    for s in (int(s) for s in a.ladder.split(",") if s):
-        n = rendered_spp(scene, s)
-        if n not in ladder:
-            ladder.append(n)
+    asked = [int(s) for s in a.ladder.split(",") if s]
+    # Rounded counts above the ladder's top are left out (but never all of them): one
+    # sampler's curve running further than the others' would lower the smallest error that
+    # the reference's noise is held against.
+    ladder = sorted({rendered_spp(scene, s) for s in asked})
+    ladder = [n for n in ladder if n <= max(asked)] or ladder[:1]
     px = None
 
     def render(spp, seed):
