@@ -1,7 +1,7 @@
 """Part A: relMSE against seconds. For each case, Tessera's integrators and Mitsuba 3
 `llvm_ad_rgb` and `scalar_rgb` at an spp ladder (one standalone render per step and
 renderer, scene loading outside the clock), all against ONE reference per case: a high-spp
-Tessera path_mis render whose own noise (from its halves) must be below 1% of the smallest
+Tessera path_mis render (sobol sampler) whose own noise (from its halves) must be below 1% of the smallest
 error reported. The samplers: the case's `sobol` integrators once more with Tessera's sobol
 sampler (curve "INTEGRATOR sobol"), and llvm_ad_rgb once more with each of Mitsuba's stock
 samplers (curve "mitsuba llvm_ad_rgb SAMPLER"; the scenes' own is independent)."""
@@ -25,18 +25,24 @@ def ladder(quick):
     return [s for s in (1, 2, 4, 8, 16, 32, 64) if s <= top], (256 if quick else 2560)
 
 
+# The references' sampler: the QMC curves of the diffuse box go below what an independent
+# reference of the same spp resolves. Its passes (ref_spp / 8) are whole replicates, so the
+# halves are independent and their difference measures its noise.
+REF_SAMPLER = "sobol"
+
+
 def reference(a, case, tscene, ref_spp):
-    """The case's reference, cached by scene content, spp and the renderer's source tree: a
-    rebuild of the same renderer keeps it, a change of the renderer renders it again."""
+    """The case's reference, cached by scene content, spp, sampler and the renderer's source
+    tree: a rebuild of the same renderer keeps it, a change of the renderer renders it again."""
     mdir = os.path.join(case["dir"], "meshes")
     meshes = sorted(os.path.join(mdir, f) for f in os.listdir(mdir))
-    key = digest([tscene] + meshes + [a.renderer_key]) + "-%d" % ref_spp
+    key = digest([tscene] + meshes + [a.renderer_key, REF_SAMPLER]) + "-%d" % ref_spp
     ref = os.path.join(a.out, "ref-%s-%s.exr" % (case["name"], key))
     if a.new_reference or not os.path.exists(ref.replace(".exr", ".half1.exr")):
-        log("%s: reference, path_mis %d spp ..." % (case["name"], ref_spp))
+        log("%s: reference, path_mis %s %d spp ..." % (case["name"], REF_SAMPLER, ref_spp))
         t0 = time.time()
         renderers.tessera_render(a.tessera, tscene, ref, ref_spp, ref_spp // 8, 1000003,
-                                 halves=True)
+                                 halves=True, sampler=REF_SAMPLER)
         log("  %.0f s" % (time.time() - t0))
     return ref
 
@@ -44,6 +50,7 @@ def reference(a, case, tscene, ref_spp):
 def run_case(a, case, res):
     """The curves of one case and its summary (curves.summarize plus the reference)."""
     steps, ref_spp = ladder(a.quick)
+    ref_spp *= case.get("ref_factor", 1)
     base = os.path.join(case["dir"], "%s-d%s" % (case["name"], case["depth"]))
     tscene, mscene = base + ".xml", base + ".mitsuba.xml"
     scenes.variant(case["src"], tscene, case["depth"], resolution=res if a.quick else None)
@@ -78,7 +85,8 @@ def run_case(a, case, res):
             sys.exit("compare: relMSE of %s disagrees with tessera diff: %g vs %g" %
                      (save, m["ladder"][-1]["relmse"], d))
     summary = dict(name=case["name"], title=case["title"], depth=case["depth"],
-                   reference_spp=ref_spp, reference_self_relmse=ref_self)
+                   reference_spp=ref_spp, reference_sampler=REF_SAMPLER,
+                   reference_self_relmse=ref_self)
     summary.update(curves.summarize(cv, ref_self))
     return cv, summary
 

@@ -17,7 +17,7 @@ def plot(out, results):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     cs = results["cases"]
-    fig, axs = plt.subplots(2, len(cs), figsize=(5.2 * len(cs), 8.4), dpi=100)
+    fig, axs = plt.subplots(2, len(cs), figsize=(5.2 * len(cs), 8.4), dpi=100, squeeze=False)
     cv = curves.read_csv(os.path.join(out, "compare.csv"))
     for col, c in enumerate(cs):
         for row, (key, label, tref) in enumerate((("seconds", "wall-clock seconds (2 cores)", c["t_equal"]),

@@ -77,7 +77,10 @@ def cases(cbox_dir, heavy_dir):
     """Part A's cases: (name, source scene, depth, Tessera integrators). The reference of a
     case is path_mis at the same depth. direct_mis converges to the depth-2 image (emission
     plus direct light), so it gets its own case on the diffuse box, where no specular chain
-    makes the two differ. `sobol`: the integrators also rendered with the sobol sampler."""
+    makes the two differ. `sobol`: the integrators also rendered with the sobol sampler.
+    `ref_factor` multiplies the reference's spp: on the diffuse box the QMC samplers' errors
+    at 16 spp are 5-8x below the independent ones, and the reference's noise must stay below
+    1% of them."""
     heavy = os.path.join(heavy_dir, "heavy.xml")
     tris = open(heavy).read().split(" triangles")[0].split()[-1]
     paths = ["path_mats", "path_ems", "path_mis"]
@@ -89,5 +92,5 @@ def cases(cbox_dir, heavy_dir):
              src=heavy, dir=heavy_dir, depth=8, tessera=paths, sobol=["path_mis"]),
         dict(name="direct", title="diffuse Cornell box, direct light (depth 2)",
              src=os.path.join(ROOT, "scenes/cbox/cbox-diffuse.xml"), dir=cbox_dir, depth=2,
-             tessera=["direct_mis", "path_mis"], sobol=["direct_mis", "path_mis"]),
+             tessera=["direct_mis", "path_mis"], sobol=["direct_mis", "path_mis"], ref_factor=4),
     ]

@@ -14,9 +14,10 @@ def write_compare_md(out, results):
     """OUT/compare.md: per case, the curve table and the equal-time ratios."""
     L = []
     for c in results["cases"]:
-        L.append("**%s** — reference: Tessera path_mis, %d spp, own noise (self-relMSE from its "
+        L.append("**%s** — reference: Tessera path_mis, %s, %d spp, own noise (self-relMSE from its "
                  "halves) %.3g = %.2f%% of the smallest error reported (%.3g)%s."
-                 % (c["title"], c["reference_spp"], c["reference_self_relmse"],
+                 % (c["title"], c.get("reference_sampler", "independent"), c["reference_spp"],
+                    c["reference_self_relmse"],
                     100 * c["reference_self_relmse"] / c["smallest_error"], c["smallest_error"],
                     "" if c["reference_ok"] else " — **above 1%**"))
         L.append("")
@@ -64,8 +65,8 @@ def sampler_lines(c):
 
 def sampler_rows(row, c):
     """performance.md's rows of one case for the samplers: which of Mitsuba's is best at equal
-    time, and path_mis with independent | sobol against llvm_ad_rgb with independent and
-    with that best one (wall time to its final relMSE / its time)."""
+    time, and path_mis with Tessera's independent and sobol against llvm_ad_rgb with
+    independent and with that best one (wall time to its final relMSE / its time)."""
     sm = c.get("samplers")
     if not sm or not sm["pairs"]:
         return
@@ -75,13 +76,14 @@ def sampler_rows(row, c):
             sm["best"] or "–", "", None)
     pairs = {(p["tessera"], p["mitsuba"]): p for p in sm["pairs"]}
     for m in dict.fromkeys(("independent", sm["best"])):
-        ps = [pairs.get((t, m)) for t in ("path_mis", "path_mis sobol")]
-        if None in ps:
+        ps = [(t, pairs.get(("path_mis" + t, m))) for t in ("", " sobol")]
+        if any(p is None for _, p in ps):
             continue
-        row("path_mis with independent | sobol: wall time to the final relMSE of llvm_ad_rgb with "
-            "%s / its time, %s" % (m, c["name"]),
-            " | ".join("%.2f%s" % (p["time_ratio"], " (extrapolated)" if p["extrapolated"] else "")
-                       for p in ps), "", None)
+        row("path_mis (Tessera's independent, sobol): wall time to the final relMSE of llvm_ad_rgb "
+            "with %s / its time, %s" % (m, c["name"]),
+            ", ".join("%s %.2f%s" % (t.strip() or "independent", p["time_ratio"],
+                                     " (extrapolated)" if p["extrapolated"] else "") for t, p in ps),
+            "", None)
 
 
 def write_performance_md(out, results):
