@@ -25,8 +25,7 @@
  * same numbers.
  */
 #include "tessera/render/core/sampler_rng.h"
-#include "tessera/render/samplers/sampler.h"
-#include "tessera/render/samplers/sobol_sequence.h"
+#include "tessera/render/samplers/paired_sobol.h"
 
 namespace tessera {
 
@@ -34,7 +33,7 @@ namespace {
 
 constexpr uint64_t kDefaultReplicate = 32;
 
-class Sobol final : public Sampler {
+class Sobol final : public PairedSobolSampler<Sobol> {
 public:
     explicit Sobol(const PropertyList& p) {
         int n = p.getInteger("sampleCount", 1);
@@ -51,35 +50,9 @@ public:
     std::unique_ptr<Sampler> clone() const override { return std::make_unique<Sobol>(*this); }
     uint64_t replicate() const override { return replicate_; }
 
-    float value(const SampleId& id, uint32_t dim) const override {
-        const Point point = locate(id);
-        const Pair pair = pairOf(point, dim >> 1);
-        return sobol::toFloat((dim & 1) ? sobol::scrambledDim1(pair.index, sobol::nextSeed(pair.seed))
-                                        : sobol::scrambledDim0(pair.index, pair.seed));
-    }
-
-    // The two dimensions of a pair share the shuffled index, and the dimensions of a sample
-    // its key and reversed index: per pair one hash and one shuffle.
-    void values(const SampleId* ids, const uint32_t* first, const uint32_t* lanes, uint32_t n,
-                uint32_t count, float* out) const override {
-        for (uint32_t k = 0; k < n; ++k) {
-            const uint32_t l = lanes[k];
-            const Point point = locate(ids[l]);
-            float* o = out + size_t(l) * count;
-            const uint32_t end = first[l] + count;
-            for (uint32_t d = first[l]; d < end;) {
-                const Pair pair = pairOf(point, d >> 1);
-                if ((d & 1) == 0) {
-                    *o++ = sobol::toFloat(sobol::scrambledDim0(pair.index, pair.seed));
-                    if (++d == end) break;
-                }
-                *o++ = sobol::toFloat(sobol::scrambledDim1(pair.index, sobol::nextSeed(pair.seed)));
-                ++d;
-            }
-        }
-    }
-
 private:
+    friend class PairedSobolSampler<Sobol>;
+
     // A sample's replicate (folded into a key with the seed and pixel) and its index inside
     // the replicate's sequence, reversed for the shuffle.
     struct Point {
@@ -96,10 +69,7 @@ private:
     }
     // The sample's point in the sequence of dimension pair `pair`, and the seed of its
     // first coordinate's scramble (the second's is nextSeed of it).
-    struct Pair {
-        uint32_t index, seed;
-    };
-    Pair pairOf(const Point& p, uint32_t pair) const {
+    SobolPairPoint pairOf(const Point& p, uint32_t pair) const {
         const uint64_t h = mix64(p.key + 0x9e3779b97f4a7c15ULL * (uint64_t(pair) + 1));
         return {sobol::shuffleIndex(p.reversed, bits_, uint32_t(h)), uint32_t(h >> 32)};
     }

@@ -24,8 +24,7 @@
  * together. Every number is a pure function of (seed, pixel, sample index, dimension, R).
  */
 #include "tessera/render/core/sampler_rng.h"
-#include "tessera/render/samplers/sampler.h"
-#include "tessera/render/samplers/sobol_sequence.h"
+#include "tessera/render/samplers/paired_sobol.h"
 
 namespace tessera {
 
@@ -51,7 +50,7 @@ inline uint32_t spreadBits(uint32_t x) {
     return x;
 }
 
-class ZSobol final : public Sampler {
+class ZSobol final : public PairedSobolSampler<ZSobol> {
 public:
     explicit ZSobol(const PropertyList& p) {
         int n = p.getInteger("sampleCount", 1);
@@ -68,34 +67,9 @@ public:
     std::unique_ptr<Sampler> clone() const override { return std::make_unique<ZSobol>(*this); }
     uint64_t replicate() const override { return replicate_; }
 
-    float value(const SampleId& id, uint32_t dim) const override {
-        const Point point = locate(id);
-        const Pair pair = pairOf(point, dim >> 1);
-        return sobol::toFloat((dim & 1) ? sobol::scrambledDim1(pair.index, sobol::nextSeed(pair.seed))
-                                        : sobol::scrambledDim0(pair.index, pair.seed));
-    }
-
-    // The two dimensions of a pair share the permuted index: one permutation per pair.
-    void values(const SampleId* ids, const uint32_t* first, const uint32_t* lanes, uint32_t n,
-                uint32_t count, float* out) const override {
-        for (uint32_t k = 0; k < n; ++k) {
-            const uint32_t l = lanes[k];
-            const Point point = locate(ids[l]);
-            float* o = out + size_t(l) * count;
-            const uint32_t end = first[l] + count;
-            for (uint32_t d = first[l]; d < end;) {
-                const Pair pair = pairOf(point, d >> 1);
-                if ((d & 1) == 0) {
-                    *o++ = sobol::toFloat(sobol::scrambledDim0(pair.index, pair.seed));
-                    if (++d == end) break;
-                }
-                *o++ = sobol::toFloat(sobol::scrambledDim1(pair.index, sobol::nextSeed(pair.seed)));
-                ++d;
-            }
-        }
-    }
-
 private:
+    friend class PairedSobolSampler<ZSobol>;
+
     // A sample's randomisation (seed, tile and replicate block folded into a key) and its
     // position in that randomisation's sequence before the digit permutation.
     struct Point {
@@ -113,12 +87,9 @@ private:
         return {key, (m << bits_) | inside};
     }
 
-    struct Pair {
-        uint32_t index, seed;
-    };
     // The permuted index of the sample in pair `pair`'s sequence and the seed of its first
     // coordinate's scramble (the second's is nextSeed of it).
-    Pair pairOf(const Point& p, uint32_t pair) const {
+    SobolPairPoint pairOf(const Point& p, uint32_t pair) const {
         const uint64_t h = mix64(p.key + 0x9e3779b97f4a7c15ULL * (uint64_t(pair) + 1));
         const uint32_t m = p.morton;
         uint32_t index = 0;
