@@ -24,7 +24,8 @@ std::shared_ptr<Sampler> make(const char* name, int replicate) {
     PropertyList p;
     p.setInteger("sampleCount", 256);
     p.setInteger("replicate", replicate);
-    return std::static_pointer_cast<Sampler>(ObjectFactory::create(std::string("sampler/") + name, p));
+    return std::static_pointer_cast<Sampler>(
+        ObjectFactory::create(std::string("sampler/") + name, p));
 }
 
 // The `count` samples from `index` on of every pixel of the side × side square at (x0, y0),
@@ -54,11 +55,11 @@ TEST(ZSobolSampler, PixelBlocksAreNets) {
                 for (uint32_t pair : {0u, 1u, 4u, 23u})
                     for (uint64_t block : {0ull, 1ull, 5ull})
                         for (int k = bits % 2; k <= bits; k += 2) {
-                            std::string bad = checkSquare(*s, seed, px, py, 1, block * replicate,
-                                                          1u << k, pair);
-                            ASSERT_EQ(bad, "") << "replicate " << replicate << " pixel (" << px
-                                               << ", " << py << ") pair " << pair << " block "
-                                               << block << ": first 2^" << k;
+                            std::string bad =
+                                checkSquare(*s, seed, px, py, 1, block * replicate, 1u << k, pair);
+                            ASSERT_EQ(bad, "")
+                                << "replicate " << replicate << " pixel (" << px << ", " << py
+                                << ") pair " << pair << " block " << block << ": first 2^" << k;
                         }
     }
 }
@@ -140,7 +141,8 @@ TEST(ZSobolSampler, PixelIntegralIsUnbiased) {
             est.push_back(sum / 32);
         }
         const stats::MeanEstimate m = stats::meanOf(est);
-        EXPECT_LT(std::abs(m.mean - exact), stats::tThreshold(1e-4, double(est.size() - 1)) * m.stdError)
+        EXPECT_LT(std::abs(m.mean - exact),
+                  stats::tThreshold(1e-4, double(est.size() - 1)) * m.stdError)
             << "pair " << pair;
     }
 }

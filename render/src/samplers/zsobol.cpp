@@ -98,7 +98,8 @@ private:
         for (int shift = int(totalBits_) - 2; shift >= low; shift -= 2) {
             const uint32_t digit = (m >> shift) & 3;
             const uint64_t higher = uint64_t(m) >> (shift + 2);
-            const uint32_t perm = uint32_t((mix64(higher ^ h ^ (uint64_t(shift) << 56)) >> 32) % 24);
+            const uint32_t perm =
+                uint32_t((mix64(higher ^ h ^ (uint64_t(shift) << 56)) >> 32) % 24);
             index |= uint32_t(kPermutations[perm][digit]) << shift;
         }
         if (low) index |= (m & 1) ^ uint32_t(mix64((m >> 1) ^ h ^ 0x8000000000000000ULL) & 1);
