@@ -3,7 +3,8 @@
 # boxes: relMSE at SPP samples per pixel against an independent reference of another seed
 # (its own noise, from its halves, subtracted), averaged over seeds, for
 #   independent | sobol (replicates of 32 samples, what the farm uses) | sobol replicate=0
-#   (one randomisation for all samples: the most a scrambled sequence gives, no estimate).
+#   (one randomisation for all samples: the most a scrambled sequence gives, no estimate)
+#   | zsobol (replicates of 32, pixels decorrelated in Morton order).
 #
 # usage: bench/sampler/ratios.sh TESSERA OUT_DIR [RES] [SPP] [REF_SPP] [SEEDS]
 #   defaults: RES 128, SPP 256, REF_SPP 8192, SEEDS "1 2 3"; CASES="FILE:INTEGRATOR ..."
@@ -43,13 +44,14 @@ declare -A samplerXml=(
     [independent]='<sampler type="independent"><integer name="sampleCount" value="1"/></sampler>'
     [sobol]='<sampler type="sobol"><integer name="sampleCount" value="1"/></sampler>'
     [sobol0]='<sampler type="sobol"><integer name="sampleCount" value="1"/><integer name="replicate" value="0"/></sampler>'
+    [zsobol]='<sampler type="zsobol"><integer name="sampleCount" value="1"/></sampler>'
 )
-variants=(independent sobol sobol0)
+variants=(independent sobol sobol0 zsobol)
 
 table="$out/ratios.md"
 {
-    echo "| scene | integrator | relMSE independent | sobol | sobol replicate=0 | ratio sobol/indep | ratio sobol0/indep | reference self-relMSE |"
-    echo "|---|---|---|---|---|---|---|---|"
+    echo "| scene | integrator | relMSE independent | sobol | sobol replicate=0 | zsobol | ratio sobol/indep | ratio sobol0/indep | ratio zsobol/indep | reference self-relMSE |"
+    echo "|---|---|---|---|---|---|---|---|---|---|"
 } >"$table"
 cases=${CASES:-cbox-diffuse.xml:direct_mis cbox-diffuse.xml:path_mis cbox.xml:direct_mis cbox.xml:path_mis}
 for case in $cases; do
@@ -80,8 +82,8 @@ for case in $cases; do
         mean[$v]=$(python3 -c "print($sum / $n)")
     done
     row=$(python3 -c "
-i, s, z, r = ${mean[independent]}, ${mean[sobol]}, ${mean[sobol0]}, $self
-print(f'| $file | $integ | {i:.4g} | {s:.4g} | {z:.4g} | {s / i:.3f} | {z / i:.3f} | {r:.3g} |')")
+i, s, z, zs, r = ${mean[independent]}, ${mean[sobol]}, ${mean[sobol0]}, ${mean[zsobol]}, $self
+print(f'| $file | $integ | {i:.4g} | {s:.4g} | {z:.4g} | {zs:.4g} | {s / i:.3f} | {z / i:.3f} | {zs / i:.3f} | {r:.3g} |')")
     echo "$row"
     echo "$row" >>"$table"
 done
