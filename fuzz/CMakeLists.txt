@@ -17,6 +17,7 @@ function(tessera_fuzz_target name)
   else()
     set(name ${name}_replay)
     add_executable(${name} ${CMAKE_CURRENT_SOURCE_DIR}/${ARGV0}.cpp replay_main.cpp)
+    target_link_libraries(${name} PRIVATE tessera_common)  # replay_main reads with readWholeFile
   endif()
   target_link_libraries(${name} PRIVATE ${ARGN})
 endfunction()

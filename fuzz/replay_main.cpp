@@ -17,11 +17,12 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <new>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "tessera/file.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 
@@ -76,11 +77,14 @@ int main(int argc, char** argv) {
     }
     signal(SIGALRM, onAlarm);
     for (const std::string& path : inputs) {
-        std::ifstream f(path, std::ios::binary);
-        std::string bytes{std::istreambuf_iterator<char>(f), {}};
+        std::optional<std::string> bytes = tessera::readWholeFile(path);
+        if (!bytes) {
+            std::fprintf(stderr, "replay: cannot open %s\n", path.c_str());
+            return 1;
+        }
         current = path.c_str();
         alarm(kTimeoutSeconds);
-        LLVMFuzzerTestOneInput(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
+        LLVMFuzzerTestOneInput(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size());
         alarm(0);
     }
     std::printf("replay: %zu inputs, no finding\n", inputs.size());

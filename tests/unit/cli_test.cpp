@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <sys/wait.h>
 
+#include "tessera/file.h"
 #include "tessera/image.h"
 #include "test_util.h"
 
@@ -28,8 +29,7 @@ CliRun runTessera(const std::string& args, const testing::ScratchDir& dir) {
     while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
     int st = pclose(p);
     r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    std::ifstream e(errFile);
-    r.err.assign(std::istreambuf_iterator<char>(e), {});
+    r.err = readWholeFile(errFile).value_or("");
     return r;
 }
 

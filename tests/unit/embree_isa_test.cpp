@@ -17,6 +17,7 @@
 #include "hit_agreement.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
+#include "tessera/file.h"
 #include "tessera/image.h"
 #include "test_util.h"
 
@@ -113,10 +114,7 @@ int runTessera(const std::string& env, const std::string& args, const testing::S
     std::string errFile = dir.file("stderr.txt");
     std::string cmd = env + " \"" + TESSERA_BIN + "\" " + args + " >/dev/null 2>\"" + errFile + "\"";
     int st = std::system(cmd.c_str());
-    if (err) {
-        std::ifstream e(errFile);
-        err->assign(std::istreambuf_iterator<char>(e), {});
-    }
+    if (err) *err = readWholeFile(errFile).value_or("");
     return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
