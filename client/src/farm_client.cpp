@@ -17,14 +17,10 @@
 
 namespace tessera::cli {
 
-namespace {
-constexpr int kMaxMessageBytes = 64 << 20;
-}
-
 FarmClient::FarmClient(const std::string& address) : address_(address) {
     grpc::ChannelArguments args;
-    args.SetMaxReceiveMessageSize(kMaxMessageBytes);
-    args.SetMaxSendMessageSize(kMaxMessageBytes);
+    args.SetMaxReceiveMessageSize(farm::kMaxMessageBytes);
+    args.SetMaxSendMessageSize(farm::kMaxMessageBytes);
     try {
         channel_ = farm::makeChannel(address, securityFlags().resolve(), args);
     } catch (const Error& e) {

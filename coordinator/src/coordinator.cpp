@@ -37,7 +37,8 @@ std::string readWhole(const fs::path& p) {
 Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store)
     : opts_(std::move(opts)), store_(std::move(store)), blobs_(opts_.stateDir / "blobs"),
       resultsDir_(opts_.stateDir / "results"), tmpDir_(opts_.stateDir / "tmp"),
-      jobsDir_(opts_.stateDir / "jobs") {
+      jobsDir_(opts_.stateDir / "jobs"),
+      leases_(std::max(opts_.endedLeaseKeep, opts_.leaseTtl * 4), opts_.maxEndedLeases) {
     opts_.limits = resolveLimits(opts_.limits);
     fs::create_directories(resultsDir_);
     fs::create_directories(tmpDir_);
@@ -295,8 +296,9 @@ void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& messa
     e.set_kind(kind);
     e.set_state(j.rec.state);
     if (unit >= 0) {
-        e.set_pass(uint32_t(unit) / uint32_t(j.tiles.size()));
-        e.set_tile(uint32_t(unit) % uint32_t(j.tiles.size()));
+        const UnitId id = unitId(j, uint32_t(unit));
+        e.set_pass(id.pass);
+        e.set_tile(id.tile);
     }
     e.set_units_done(j.done);
     e.set_units_total(uint32_t(j.units.size()));
@@ -446,16 +448,12 @@ std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::str
 }
 
 void Coordinator::revokeLeasesOf(Job& j) {
-    for (auto it = leases_.begin(); it != leases_.end();) {
-        if (it->second.jobId == j.rec.id) {
-            j.units[it->second.unit].state = UnitState::Pending;
-            spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id,
-                         it->second.unit, it->second.workerId, it->first);
-            it = leases_.erase(it);
-        } else {
-            ++it;
-        }
-    }
+    leases_.endIf([&](const Lease& l) { return l.jobId == j.rec.id; },
+                  [&](const Lease& l) {
+                      j.units[l.unit].state = UnitState::Pending;
+                      spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id,
+                                   l.unit, l.workerId, l.id);
+                  });
     j.leased = 0;
     j.pending.clear();
 }
@@ -617,9 +615,8 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
     l.workerId = workerId;
     l.unit = u;
     l.deadline = Clock::now() + opts_.leaseTtl;
-    leaseJob_[l.id] = {j.rec.id, workerId};
 
-    const uint32_t tileIdx = u % uint32_t(j.tiles.size()), pass = u / uint32_t(j.tiles.size());
+    const auto [tileIdx, pass] = unitId(j, u);
     const Rect& t = j.tiles[tileIdx];
     out->set_has_work(true);
     out->set_lease_id(l.id);
@@ -644,7 +641,7 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
     wu->set_height(j.rec.spec.height());
     spdlog::debug("job={} unit={} worker={} lease={} event=leased tile={} pass={}", j.rec.id, u,
                   workerId, l.id, tileIdx, pass);
-    leases_[l.id] = std::move(l);
+    leases_.add(std::move(l));
     return true;
 }
 
@@ -683,11 +680,11 @@ Status Coordinator::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatRepl
     w->second.lastSeen = Clock::now();
     w->second.lastSeenUnix = farm::nowUnix();
     for (const std::string& id : req.lease_ids()) {
-        auto it = leases_.find(id);
-        if (it == leases_.end() || it->second.workerId != req.worker_id())
+        Lease* l = leases_.find(id);
+        if (!l || l->workerId != req.worker_id())
             out->add_revoked_lease_ids(id);
         else
-            it->second.deadline = Clock::now() + opts_.leaseTtl;
+            l->deadline = Clock::now() + opts_.leaseTtl;
     }
     return Status::OK;
 }
@@ -696,24 +693,21 @@ void Coordinator::expireLeases() {
     std::lock_guard<std::mutex> g(mu_);
     auto now = Clock::now();
     bool any = false;
-    for (auto it = leases_.begin(); it != leases_.end();) {
-        if (it->second.deadline > now) {
-            ++it;
-            continue;
-        }
-        Lease& l = it->second;
-        Job* j = findJob(l.jobId);
-        if (j && j->units[l.unit].state == UnitState::Leased) {
-            j->units[l.unit].state = UnitState::Pending;
-            j->pending.insert({j->units[l.unit].key, l.unit});
-            --j->leased;
-        }
-        spdlog::warn("job={} unit={} worker={} lease={} event=lease-expired requeued", l.jobId,
-                     l.unit, l.workerId, l.id);
-        it = leases_.erase(it);
-        any = true;
-        ++leaseExpiries_;
-    }
+    leases_.endIf([&](const Lease& l) { return l.deadline <= now; },
+                  [&](const Lease& l) {
+                      Job* j = findJob(l.jobId);
+                      if (j && j->units[l.unit].state == UnitState::Leased) {
+                          j->units[l.unit].state = UnitState::Pending;
+                          j->pending.insert({j->units[l.unit].key, l.unit});
+                          --j->leased;
+                      }
+                      spdlog::warn("job={} unit={} worker={} lease={} event=lease-expired "
+                                   "requeued",
+                                   l.jobId, l.unit, l.workerId, l.id);
+                      any = true;
+                      ++leaseExpiries_;
+                  },
+                  now);
     if (any) workCv_.notify_all();
 }
 
@@ -730,7 +724,7 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
         storage_.failed("saving unit attempts of " + j.rec.id, e.what());
     }
     if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.failed;
-    const uint32_t tileIdx = u % uint32_t(j.tiles.size()), pass = u / uint32_t(j.tiles.size());
+    const auto [tileIdx, pass] = unitId(j, u);
     spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
                  workerId, unit.attempts, msg);
     if (wf == opts_.blocklistAfter)
@@ -752,13 +746,13 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
 
 TileContract Coordinator::contract(const Job& j, uint32_t unit) const {
     const auto& spec = j.rec.spec;
-    const uint32_t nTiles = uint32_t(j.tiles.size());
+    const UnitId id = unitId(j, unit);
     TileContract c;
-    c.tile = j.tiles[unit % nTiles];
+    c.tile = j.tiles[id.tile];
     c.imageWidth = spec.width();
     c.imageHeight = spec.height();
-    c.sampleBegin = j.passes[unit / nTiles].begin;
-    c.sampleEnd = j.passes[unit / nTiles].end;
+    c.sampleBegin = j.passes[id.pass].begin;
+    c.sampleEnd = j.passes[id.pass].end;
     if (spec.has_filter()) {
         c.region = regionOf(c.tile, spec.filter().border(), c.imageWidth, c.imageHeight);
         c.weightsKnown = true;
@@ -783,37 +777,36 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
             w->second.lastSeen = Clock::now();
             w->second.lastSeenUnix = farm::nowUnix();
         }
-        auto lj = leaseJob_.find(lid);
-        if (lj == leaseJob_.end())
+        const Lease* active = leases_.find(lid);
+        const LeaseTable::Ended* ended = active ? nullptr : leases_.ended(lid);
+        if (!active && !ended)
             return Status(StatusCode::NOT_FOUND, fmt::format("unknown lease '{}'", lid.substr(0, 64)));
         // Only the worker the lease was handed to may complete or fail it: anything else would
         // let one worker void another's work.
-        if (lj->second.workerId != req.worker_id())
+        if ((active ? active->workerId : ended->workerId) != req.worker_id())
             return Status(StatusCode::PERMISSION_DENIED,
                           fmt::format("lease {} was not handed to worker '{}'", lid,
                                       req.worker_id().substr(0, 64)));
-        if (completedLeases_.count(lid)) {
+        if (ended && ended->completed) {
             out->set_merged(false);
             out->set_note("lease already completed");
             return Status::OK;
         }
-        auto it = leases_.find(lid);
-        if (it == leases_.end()) {
-            Job* j = findJob(lj->second.jobId);
+        if (ended) {
+            Job* j = findJob(ended->jobId);
             if (j && req.has_tile_exr()) ++j->rec.duplicates;
-            completedLeases_.insert(lid);
-            spdlog::info("job={} worker={} lease={} event=late-result dropped", lj->second.jobId,
+            spdlog::info("job={} worker={} lease={} event=late-result dropped", ended->jobId,
                          req.worker_id(), lid);
+            leases_.markCompleted(lid);
             out->set_merged(false);
             out->set_note("lease expired or revoked: result dropped");
             return Status::OK;
         }
-        jobId = it->second.jobId;
-        unit = it->second.unit;
+        jobId = active->jobId;
+        unit = active->unit;
         Job& j = *findJob(jobId);
         if (req.result_case() != v1::CompleteWorkRequest::kTileExr) {
-            leases_.erase(it);
-            completedLeases_.insert(lid);
+            leases_.end(lid, /*completed=*/true);
             --j.leased;
             std::string msg = req.has_error() ? req.error() : "the worker sent no result";
             if (msg.size() > kMaxMessageTextBytes) msg = msg.substr(0, kMaxMessageTextBytes) + "…";
@@ -854,11 +847,12 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
 
     std::unique_lock<std::mutex> lk(mu_);
     tileBytes_ += req.tile_exr().size();
-    auto it = leases_.find(lid);
+    const bool stillActive = leases_.find(lid) != nullptr;
     Job* jp = findJob(jobId);
-    if (it == leases_.end() || !jp) {
+    if (!stillActive || !jp) {
         if (jp) ++jp->rec.duplicates;
-        completedLeases_.insert(lid);
+        leases_.end(lid, /*completed=*/true);
+        leases_.markCompleted(lid);
         out->set_merged(false);
         out->set_note("lease expired or revoked while decoding: result dropped");
         return Status::OK;
@@ -874,8 +868,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
             bad = checkDataWindow(contract(j, unit), tile.region);
     }
     if (!bad.empty()) {
-        leases_.erase(it);
-        completedLeases_.insert(lid);
+        leases_.end(lid, /*completed=*/true);
         --j.leased;
         failUnit(j, unit, req.worker_id(), "bad tile result: " + bad);
         out->set_merged(false);
@@ -886,8 +879,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         return Status(StatusCode::UNAVAILABLE,
                       fmt::format("the coordinator cannot record results now: {}",
                                   storage_.message()));
-    leases_.erase(it);
-    completedLeases_.insert(lid);
+    leases_.end(lid, /*completed=*/true);
     --j.leased;
     if (j.units[unit].state == UnitState::Done || j.units[unit].state == UnitState::Merging ||
         farm::isTerminal(j.rec.state)) {
@@ -983,9 +975,8 @@ std::string Coordinator::rateKey(const v1::JobSpec& s) {
 
 void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
     if (!(seconds > 0) || !std::isfinite(seconds)) return;
-    const Rect& r = j.tiles[unit % uint32_t(j.tiles.size())];
-    const double samples =
-        double(r.area()) * double(j.passes[unit / uint32_t(j.tiles.size())].count());
+    const UnitId id = unitId(j, unit);
+    const double samples = double(j.tiles[id.tile].area()) * double(j.passes[id.pass].count());
     // Decay: the latest ~20 units count, so a worker's first unit (which also loaded the
     // scene) and a changed farm fade out.
     constexpr double kKeep = 0.95;
@@ -999,7 +990,7 @@ void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
 
 bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
                             const std::string& workerId) {
-    const uint32_t tileIdx = unit % uint32_t(j.tiles.size()), pass = unit / uint32_t(j.tiles.size());
+    const auto [tileIdx, pass] = unitId(j, unit);
     // First, as the only step that can throw: a refused tile changes nothing.
     buffer(j).add(tile);
     j.units[unit].state = UnitState::Done;
@@ -1321,8 +1312,9 @@ void Coordinator::resume(Job& j) {
     for (uint32_t u = 0; u < n; ++u) {
         if (j.units[u].state != UnitState::Done) continue;
         ++j.done;
-        ++j.passDone[u / nTiles];
-        if (j.adaptive) ++j.tileMerged[u % nTiles];
+        const UnitId id = UnitId::of(u, nTiles);
+        ++j.passDone[id.pass];
+        if (j.adaptive) ++j.tileMerged[id.tile];
     }
     while (j.passesDone < j.passes.size() && j.passDone[j.passesDone] == nTiles) ++j.passesDone;
     for (auto& [u, a] : store_->loadUnitAttempts(j.rec.id))
@@ -1485,7 +1477,7 @@ Coordinator::Metrics Coordinator::metrics() {
         // A done job's buffer is freed; its record keeps the count.
         m.invalidSamples += hasBuffer(j) ? acc(j).invalidSamples() : j.rec.invalidSamples;
     }
-    m.leasesActive = leases_.size();
+    m.leasesActive = leases_.activeCount();
     m.leaseExpiries = leaseExpiries_;
     m.workersRegistered = workers_.size();
     for (auto& [id, w] : workers_) m.workersOnline += isOnline(w) ? 1 : 0;

@@ -21,10 +21,12 @@
 
 #include "job_log.h"
 #include "journal.h"
+#include "lease_table.h"
 #include "spec_check.h"
 #include "storage_health.h"
 #include "tile_check.h"
 #include "store.h"
+#include "unit_id.h"
 #include "tessera/accumulator.h"
 #include "tessera/error_estimator.h"
 #include "tessera/image.h"
@@ -39,9 +41,13 @@ namespace tessera::coord {
 
 struct CoordinatorOptions {
     Limits limits;
-    uint64_t maxMessageBytes = 64 << 20;  // largest request accepted (tiles, blob chunks)
+    uint64_t maxMessageBytes = farm::kMaxMessageBytes;  // largest request accepted
     std::filesystem::path stateDir;
     std::chrono::milliseconds leaseTtl{15000};
+    // Ended leases are remembered (for precise answers to late results) at least this long
+    // after they ended, at most this many in all: the lease table stays bounded.
+    std::chrono::milliseconds endedLeaseKeep{600000};
+    size_t maxEndedLeases = 200000;
     int maxAttempts = 3;     // failures of one unit before the job fails
     int blocklistAfter = 3;  // failed units of a job before a worker gets no more of it
     uint64_t maxUnitsPerJob = 4'000'000;
@@ -242,14 +248,7 @@ private:
         double cpuSeconds = 0;
         Image reference;
     };
-    struct LeaseOwner {
-        std::string jobId, workerId;
-    };
-    struct Lease {
-        std::string id, jobId, workerId;
-        uint32_t unit = 0;
-        Clock::time_point deadline;
-    };
+    using Lease = LeaseTable::Lease;
     struct Worker {
         WorkerRecord rec;
         Clock::time_point lastSeen;
@@ -259,6 +258,9 @@ private:
     };
 
     Job* findJob(const std::string& id);
+    static UnitId unitId(const Job& j, uint32_t unit) {
+        return UnitId::of(unit, uint32_t(j.tiles.size()));
+    }
     void fillInfo(const Job& j, v1::JobInfo* out) const;
     void pushEvent(Job& j, v1::EventKind kind, const std::string& message,
                    const std::string& worker = "", int unit = -1);
@@ -318,9 +320,7 @@ private:
     std::condition_variable workCv_, eventCv_, stopCv_;
     bool stopping_ = false;
     std::map<std::string, std::unique_ptr<Job>> jobs_;
-    std::map<std::string, Lease> leases_;          // active leases
-    std::map<std::string, LeaseOwner> leaseJob_;  // every lease ever handed out
-    std::set<std::string> completedLeases_;
+    LeaseTable leases_;
     std::map<std::string, Worker> workers_;
     uint64_t nextJob_ = 1, nextLease_ = 1, nextWorker_ = 1;
     std::string instance_;  // random prefix so ids from two coordinator runs never collide

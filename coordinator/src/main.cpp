@@ -59,20 +59,24 @@ int main(int argc, char** argv) {
     std::string listen = "127.0.0.1:" + std::to_string(tessera::farm::kDefaultPort);
     std::string state = "tessera-state", portFile, logLevel = "info";
     std::string httpListen, httpPortFile;
-    int ttlMs = 15000, attempts = 3, blocklist = 3;
+    // The defaults are CoordinatorOptions' own, so that the library and the program agree.
+    const tessera::coord::CoordinatorOptions defaults;
+    int ttlMs = int(defaults.leaseTtl.count()), attempts = defaults.maxAttempts,
+        blocklist = defaults.blocklistAfter;
     app.add_option("--listen", listen, "Address to listen on (port 0: any free port)")
         ->envname("TESSERA_LISTEN");
     app.add_option("--state", state,
                    "State folder: tessera.db (jobs, workers, blob index), blobs/, jobs/ "
                    "(checkpoints and journals of running jobs), results/")
         ->envname("TESSERA_STATE");
-    int checkpointSeconds = 30;
+    int checkpointSeconds =
+        int(std::chrono::duration_cast<std::chrono::seconds>(defaults.checkpointEvery).count());
     app.add_option("--checkpoint-seconds", checkpointSeconds,
                    "How often a running job's buffer is checkpointed (every merge is journaled "
                    "in between)")
         ->check(CLI::Range(1, 86400))
         ->envname("TESSERA_CHECKPOINT_SECONDS");
-    double unitSeconds = tessera::coord::CoordinatorOptions{}.unitSeconds;
+    double unitSeconds = defaults.unitSeconds;
     app.add_option("--unit-seconds", unitSeconds,
                    "Jobs submitted without --pass-spp get passes sized so that one unit lasts "
                    "about this long on a worker (measured on earlier units of the scene; 0: "
@@ -115,7 +119,7 @@ int main(int argc, char** argv) {
         },
         "POSITIVE");
     tessera::coord::Limits lim;
-    uint64_t maxMessageBytes = 64 << 20;
+    uint64_t maxMessageBytes = defaults.maxMessageBytes;
     app.add_option("--max-resolution", lim.maxResolution, "Largest image side a job may ask for")
         ->check(CLI::Range(1, 65536))
         ->envname("TESSERA_MAX_RESOLUTION");

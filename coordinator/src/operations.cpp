@@ -55,22 +55,19 @@ void Coordinator::noteFailure(Job& j, uint32_t unit, const std::string& workerId
 
 uint32_t Coordinator::requeueLeasesOf(const std::string& workerId, const char* reason) {
     uint32_t requeued = 0;
-    for (auto it = leases_.begin(); it != leases_.end();) {
-        const Lease& l = it->second;
-        if (l.workerId != workerId) {
-            ++it;
-            continue;
-        }
-        if (Job* j = findJob(l.jobId); j && j->units[l.unit].state == UnitState::Leased) {
-            j->units[l.unit].state = UnitState::Pending;
-            j->pending.insert({j->units[l.unit].key, l.unit});
-            --j->leased;
-            ++requeued;
-        }
-        spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}", l.jobId, l.unit,
-                     l.workerId, it->first, reason);
-        it = leases_.erase(it);
-    }
+    if (leases_.countOf(workerId) == 0) return 0;
+    leases_.endIf([&](const Lease& l) { return l.workerId == workerId; },
+                  [&](const Lease& l) {
+                      if (Job* j = findJob(l.jobId);
+                          j && j->units[l.unit].state == UnitState::Leased) {
+                          j->units[l.unit].state = UnitState::Pending;
+                          j->pending.insert({j->units[l.unit].key, l.unit});
+                          --j->leased;
+                          ++requeued;
+                      }
+                      spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}",
+                                   l.jobId, l.unit, l.workerId, l.id, reason);
+                  });
     if (requeued) workCv_.notify_all();
     return requeued;
 }
@@ -100,11 +97,12 @@ void Coordinator::fillWorker(const std::string& id, const Worker& w, v1::WorkerI
     i->set_stopped(w.stopped);
     uint32_t leases = 0;
     std::set<std::string> jobs;
-    for (const auto& [lid, l] : leases_)
-        if (l.workerId == id) {
-            ++leases;
-            jobs.insert(l.jobId);
-        }
+    if (leases_.countOf(id) > 0)
+        for (const auto& [lid, l] : leases_.active())
+            if (l.workerId == id) {
+                ++leases;
+                jobs.insert(l.jobId);
+            }
     i->set_leases(leases);
     for (const auto& j : jobs) i->add_job_ids(j);
     for (const auto& [jid, j] : jobs_)
@@ -250,7 +248,7 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
     const Job& j = *jp;
     const uint32_t nTiles = uint32_t(j.tiles.size());
     std::map<uint32_t, const Lease*> leased;
-    for (const auto& [lid, l] : leases_)
+    for (const auto& [lid, l] : leases_.active())
         if (l.jobId == j.rec.id) leased[l.unit] = &l;
     uint32_t matched = 0;
     for (uint32_t u = 0; u < j.units.size(); ++u) {
@@ -259,7 +257,7 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
         if (matched++ < req.offset()) continue;
         if (req.limit() && uint32_t(out->units_size()) >= req.limit()) continue;
         v1::UnitInfo* i = out->add_units();
-        const uint32_t tile = u % nTiles, pass = u / nTiles;
+        const auto [tile, pass] = UnitId::of(u, nTiles);
         i->set_unit(u);
         i->set_tile(tile);
         i->set_pass(pass);

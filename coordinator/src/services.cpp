@@ -292,7 +292,7 @@ std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string
     b.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
     b.AddListeningPort(listen, serverCredentials(tls), &s->port);
     b.SetMaxReceiveMessageSize(int(c.options().maxMessageBytes));
-    b.SetMaxSendMessageSize(kMaxMessageBytes);
+    b.SetMaxSendMessageSize(farm::kMaxMessageBytes);
     b.RegisterService(s->client.get());
     b.RegisterService(s->worker.get());
     gBinding = true;

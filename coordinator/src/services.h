@@ -88,8 +88,6 @@ std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string
                                                const Authenticator& auth = Authenticator::off(),
                                                const ServerTls& tls = {});
 
-// The largest message either side sends (tiles, blob chunks).
-inline constexpr int kMaxMessageBytes = 64 << 20;
 inline constexpr size_t kChunkBytes = 1 << 20;
 
 }  // namespace tessera::coord

@@ -57,30 +57,7 @@ std::string checkText(const std::string& s, size_t max, const char* what) {
     return {};
 }
 
-std::string checkManifestPath(const std::string& p) {
-    // Printed into messages below only once it is known to be short and printable.
-    if (std::string bad = checkText(p, kMaxPathBytes, "scene file path"); !bad.empty()) return bad;
-    if (p.empty()) return "a scene file path is empty";
-    auto shown = [&] { return fmt::format("scene file path '{}'", p); };
-    if (p.front() == '/' || p.find('\\') != std::string::npos)
-        return shown() + " is not a plain relative path inside the scene's folder";
-    // Split on '/' by hand: std::filesystem folds "a//b" into "a/b", which would let two
-    // spellings of one file pass the duplicate check.
-    size_t start = 0;
-    for (;;) {
-        size_t end = p.find('/', start);
-        std::string part = p.substr(start, end == std::string::npos ? std::string::npos : end - start);
-        if (part.empty() || part == "." || part == "..")
-            return shown() + " is not a plain relative path inside the scene's folder (no empty, "
-                             "'.' or '..' component)";
-        if (part.size() > kMaxPathComponentBytes)
-            return shown() + fmt::format(" has a component of {} bytes (at most {})", part.size(),
-                                         kMaxPathComponentBytes);
-        if (end == std::string::npos) break;
-        start = end + 1;
-    }
-    return {};
-}
+std::string checkManifestPath(const std::string& p) { return farm::manifestPathProblem(p); }
 
 Status checkSpec(v1::JobSpec& spec, const Limits& lim,
                  const std::function<bool(const Digest&)>& hasBlob) {

@@ -31,8 +31,6 @@ struct Limits {
 // Fixed bounds on what clients and workers name: every string a peer sets is bounded, so no
 // listing or log line can be blown up by one submission.
 inline constexpr size_t kMaxNameBytes = 256;        // job name
-inline constexpr size_t kMaxPathBytes = 1024;       // one manifest path
-inline constexpr size_t kMaxPathComponentBytes = 255;
 inline constexpr size_t kMaxIdentifierBytes = 128;  // integrator names, worker name/version
 inline constexpr size_t kMaxMessageTextBytes = 2048;  // a worker's failure message (cut)
 
@@ -47,9 +45,8 @@ uint64_t jobMemoryBytes(const v1::JobSpec& spec);
 
 // Empty when `s` is printable text of at most `max` bytes, else what is wrong with it.
 std::string checkText(const std::string& s, size_t max, const char* what);
-// Empty when `p` is a canonical relative path inside the scene's folder ("a/b.obj": no empty,
-// "." or ".." component, no leading '/', no backslash, no control character or NUL), else
-// what is wrong.
+// Empty when `p` is a canonical relative path inside the scene's folder, else what is wrong:
+// farm::manifestPathProblem, the rule workers apply when they materialise the files.
 std::string checkManifestPath(const std::string& p);
 
 // Checks everything of a submission that does not depend on the coordinator's state except

@@ -31,6 +31,7 @@ protected:
         o.leaseTtl = ttl;
         o.checkpointEvery = std::chrono::hours(1);  // tests checkpoint with flush()
         o.unitSeconds = unitSeconds_;
+        o.maxEndedLeases = maxEndedLeases_;
         std::unique_ptr<StateStore> store;
         std::filesystem::create_directories(dir_);
         if (sqlite)
@@ -116,6 +117,7 @@ protected:
 
     std::filesystem::path dir_;
     double unitSeconds_ = CoordinatorOptions{}.unitSeconds;  // set before start()
+    size_t maxEndedLeases_ = CoordinatorOptions{}.maxEndedLeases;
     std::unique_ptr<Coordinator> c_;
     Digest scene_;
 };

@@ -72,6 +72,28 @@ TEST_F(CoordinatorTest, MergesEachUnitOnceAndDropsDuplicates) {
     EXPECT_EQ(meta["tessera.integrator"], "test");
 }
 
+TEST_F(CoordinatorTest, EndedLeasesAreRememberedOnlyUpToTheBound) {
+    maxEndedLeases_ = 3;
+    start();
+    submit(0, 4, 1);  // 8 units
+    std::string w = worker("w");
+    std::vector<v1::LeaseWorkReply> ls(8);
+    for (auto& l : ls) ASSERT_TRUE(lease(w, &l));
+    for (auto& l : ls) EXPECT_TRUE(complete(w, l, 0.5f).merged());
+    // The latest ended leases are answered precisely; the oldest are forgotten (unknown), so
+    // the table does not grow with every lease the coordinator ever handed out.
+    v1::CompleteWorkReply again = complete(w, ls[7], 1.0f);
+    EXPECT_FALSE(again.merged());
+    EXPECT_EQ(again.note(), "lease already completed");
+    v1::CompleteWorkRequest r;
+    r.set_worker_id(w);
+    r.set_lease_id(ls[0].lease_id());
+    r.set_tile_exr(tileFor(ls[0].unit(), 1.0f));
+    v1::CompleteWorkReply rep;
+    EXPECT_EQ(c_->complete(r, &rep).error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_EQ(c_->metrics().leasesActive, 0u);
+}
+
 TEST_F(CoordinatorTest, ExpiredLeaseIsRequeuedAndItsLateResultDropped) {
     start(100ms);
     std::string job = submit(0, 1, 1);

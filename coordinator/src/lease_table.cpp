@@ -1,0 +1,71 @@
+#include "lease_table.h"
+
+#include <vector>
+
+namespace tessera::coord {
+
+void LeaseTable::add(Lease l) {
+    ++perWorker_[l.workerId];
+    std::string id = l.id;
+    active_[std::move(id)] = std::move(l);
+}
+
+LeaseTable::Lease* LeaseTable::find(const std::string& id) {
+    auto it = active_.find(id);
+    return it == active_.end() ? nullptr : &it->second;
+}
+
+const LeaseTable::Ended* LeaseTable::ended(const std::string& id) const {
+    auto it = ended_.find(id);
+    return it == ended_.end() ? nullptr : &it->second;
+}
+
+size_t LeaseTable::countOf(const std::string& workerId) const {
+    auto it = perWorker_.find(workerId);
+    return it == perWorker_.end() ? 0 : it->second;
+}
+
+void LeaseTable::remember(const Lease& l, bool completed, Clock::time_point now) {
+    if (auto w = perWorker_.find(l.workerId); w != perWorker_.end() && --w->second == 0)
+        perWorker_.erase(w);
+    if (maxEnded_ == 0) return;
+    ended_[l.id] = Ended{l.jobId, l.workerId, completed, now};
+    endOrder_.emplace_back(now, l.id);
+    prune(now);
+}
+
+void LeaseTable::prune(Clock::time_point now) {
+    // Old enough, or beyond the count: the record is bounded however long the process runs.
+    while (!endOrder_.empty() &&
+           (endOrder_.size() > maxEnded_ || now - endOrder_.front().first > keepFor_)) {
+        ended_.erase(endOrder_.front().second);
+        endOrder_.pop_front();
+    }
+}
+
+void LeaseTable::end(const std::string& id, bool completed, Clock::time_point now) {
+    auto it = active_.find(id);
+    if (it == active_.end()) return;
+    remember(it->second, completed, now);
+    active_.erase(it);
+}
+
+void LeaseTable::markCompleted(const std::string& id) {
+    if (auto it = ended_.find(id); it != ended_.end()) it->second.completed = true;
+}
+
+void LeaseTable::endIf(const std::function<bool(const Lease&)>& pred,
+                       const std::function<void(const Lease&)>& ended, Clock::time_point now) {
+    for (auto it = active_.begin(); it != active_.end();) {
+        if (!pred(it->second)) {
+            ++it;
+            continue;
+        }
+        ended(it->second);
+        remember(it->second, false, now);
+        it = active_.erase(it);
+    }
+    prune(now);
+}
+
+}  // namespace tessera::coord

@@ -1,0 +1,70 @@
+// The leases handed to workers: the active ones with their deadlines, and a bounded record
+// of the leases that ended (completed, failed, expired or revoked), so that a late or
+// repeated CompleteWork gets a precise answer instead of "unknown lease". The record keeps
+// a lease for at least `keepFor` after it ended and at most `maxEnded` leases in all: an
+// older one is forgotten, and a result for it is refused as unknown (the worker drops it),
+// which is what a lease of a job that no longer exists gets as well.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <string>
+#include <unordered_map>
+
+namespace tessera::coord {
+
+class LeaseTable {
+public:
+    using Clock = std::chrono::steady_clock;
+
+    struct Lease {
+        std::string id, jobId, workerId;
+        uint32_t unit = 0;
+        Clock::time_point deadline;
+    };
+    // What is known of a lease that is not active.
+    struct Ended {
+        std::string jobId, workerId;
+        bool completed = false;  // a result or failure for it was already answered
+        Clock::time_point at;
+    };
+
+    explicit LeaseTable(std::chrono::milliseconds keepFor = std::chrono::minutes(10),
+                        size_t maxEnded = 200000)
+        : keepFor_(keepFor), maxEnded_(maxEnded) {}
+
+    void add(Lease l);
+    Lease* find(const std::string& id);
+    const Ended* ended(const std::string& id) const;
+    // Ends the active lease `id`; `completed`: its result or failure was answered.
+    void end(const std::string& id, bool completed, Clock::time_point now = Clock::now());
+    // A result arrived for an ended lease: later ones are answered "already completed".
+    void markCompleted(const std::string& id);
+    // Ends every active lease for which `pred` holds, calling `ended` on each first (the
+    // leases end uncompleted: their results may still arrive late).
+    void endIf(const std::function<bool(const Lease&)>& pred,
+               const std::function<void(const Lease&)>& ended,
+               Clock::time_point now = Clock::now());
+
+    size_t activeCount() const { return active_.size(); }
+    size_t endedCount() const { return ended_.size(); }
+    const std::map<std::string, Lease>& active() const { return active_; }
+    // Active leases of one worker, without a scan of all of them.
+    size_t countOf(const std::string& workerId) const;
+
+private:
+    void remember(const Lease& l, bool completed, Clock::time_point now);
+    void prune(Clock::time_point now);
+
+    std::chrono::milliseconds keepFor_;
+    size_t maxEnded_;
+    std::map<std::string, Lease> active_;
+    std::unordered_map<std::string, uint32_t> perWorker_;
+    std::unordered_map<std::string, Ended> ended_;
+    std::deque<std::pair<Clock::time_point, std::string>> endOrder_;  // oldest first
+};
+
+}  // namespace tessera::coord
