@@ -96,6 +96,7 @@ void Coordinator::shutdown() {
     std::lock_guard<std::mutex> g(mu_);
     stopping_ = true;
     workCv_.notify_all();
+    bufferCv_.notify_all();
     eventCv_.notify_all();
     stopCv_.notify_all();
 }
@@ -821,7 +822,10 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
                           fmt::format("the coordinator cannot record results now: {}",
                                       storage_.message()));
         want = contract(j, unit);
-        needBuffer = !hasBuffer(j);
+        // One call allocates; the results that arrive meanwhile wait for its buffer instead of
+        // each allocating one (a fleet's first wave would otherwise hold one per worker).
+        needBuffer = !hasBuffer(j) && !j.allocatingBuffer;
+        if (needBuffer) j.allocatingBuffer = true;
     }
 
     // Decoding and checking every value is the expensive part: without the lock.
@@ -846,6 +850,19 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     if (bad.empty() && needBuffer) fresh.reset(want.imageWidth, want.imageHeight);
 
     std::unique_lock<std::mutex> lk(mu_);
+    if (needBuffer) {
+        if (Job* jp = findJob(jobId)) {
+            if (!hasBuffer(*jp) && fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
+                jp->estimator = std::move(fresh);
+            jp->allocatingBuffer = false;
+        }
+        bufferCv_.notify_all();
+    } else {
+        bufferCv_.wait(lk, [&] {
+            Job* jp = findJob(jobId);
+            return !jp || !jp->allocatingBuffer || stopping_;
+        });
+    }
     tileBytes_ += req.tile_exr().size();
     const bool stillActive = leases_.find(lid) != nullptr;
     Job* jp = findJob(jobId);

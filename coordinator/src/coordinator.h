@@ -238,6 +238,7 @@ private:
         // retried once it can be written again.
         bool finishPending = false;
         bool partialPending = false;  // its partial image is being written (keepPartial)
+        bool allocatingBuffer = false;  // a result's call allocates the merge buffers now
         // For the unit list: the failed attempts of this run per unit, and the workers
         // that rendered units (names, indexed by Unit::by).
         std::map<uint32_t, std::vector<v1::UnitAttempt>> failures;
@@ -317,7 +318,7 @@ private:
     std::filesystem::path resultsDir_, tmpDir_, jobsDir_;
 
     std::mutex mu_;
-    std::condition_variable workCv_, eventCv_, stopCv_;
+    std::condition_variable workCv_, eventCv_, stopCv_, bufferCv_;
     bool stopping_ = false;
     std::map<std::string, std::unique_ptr<Job>> jobs_;
     LeaseTable leases_;
