@@ -1,0 +1,403 @@
+// The coordinator under a fleet: one real tessera-coordinator process and N simulated
+// workers (threads of this process, over gRPC on loopback) that lease, "render" for about
+// S seconds, heartbeat, and return a tile result of a real tile's size. Prints what it
+// cost the coordinator (CPU over wall time, RSS) and the workers (lease and complete
+// latencies), and whether every leased unit was merged or requeued.
+#include <fmt/format.h>
+#include <grpcpp/grpcpp.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include "tessera/digest.h"
+#include "tessera/farm/common.h"
+#include "tessera/tiling.h"
+#include "tessera/v1/client.grpc.pb.h"
+#include "tessera/v1/worker.grpc.pb.h"
+#include "tessera/weighted_tile.h"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace tessera;
+using Clock = std::chrono::steady_clock;
+
+// utime + stime of a process, in seconds (/proc/PID/stat fields 14 and 15).
+double processCpuSeconds(pid_t pid) {
+    std::ifstream in(fmt::format("/proc/{}/stat", pid));
+    std::string s((std::istreambuf_iterator<char>(in)), {});
+    const size_t close = s.rfind(')');  // the command name may hold spaces
+    if (close == std::string::npos) return 0;
+    std::istringstream rest(s.substr(close + 2));
+    std::string field;
+    unsigned long long utime = 0, stime = 0;
+    for (int i = 3; i <= 15 && rest >> field; ++i) {
+        if (i == 14) utime = std::stoull(field);
+        if (i == 15) stime = std::stoull(field);
+    }
+    return double(utime + stime) / double(sysconf(_SC_CLK_TCK));
+}
+
+// A line of /proc/PID/status in MiB ("VmRSS", "VmHWM").
+double statusMiB(pid_t pid, const std::string& key) {
+    std::ifstream in(fmt::format("/proc/{}/status", pid));
+    for (std::string line; std::getline(in, line);)
+        if (line.rfind(key + ":", 0) == 0) return std::stod(line.substr(key.size() + 1)) / 1024.0;
+    return 0;
+}
+
+double percentile(std::vector<double> v, double p) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, size_t(p * double(v.size() - 1) + 0.5))];
+}
+
+// A tile result as a worker returns it: constant radiance, one sample per pixel per sample
+// of the pass (what the coordinator's checks accept), encoded as the worker encodes tiles.
+std::string tileFor(const v1::WorkUnit& u) {
+    WeightedTile t;
+    Rect r{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
+    t.allocate(r, 0, u.width(), u.height());
+    t.sampleBegin = u.sample_begin();
+    t.sampleEnd = u.sample_end();
+    const float n = float(u.sample_end() - u.sample_begin());
+    std::minstd_rand rng(u.unit() + 1);
+    for (size_t i = 0; i < t.pixelCount(); ++i) {
+        // Noise-like values, so that the EXR compresses like a rendered tile.
+        for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = n * float(rng() % 65536) / 65536.0f;
+        t.rgbw[i * 4 + 3] = n;
+        t.count[i] = uint32_t(n);
+    }
+    return encodeTileExr(t);
+}
+
+struct Totals {
+    std::mutex mu;
+    std::vector<double> leaseMs, completeMs;
+    uint64_t leased = 0, merged = 0, requeued = 0, rpcErrors = 0, heartbeats = 0, revoked = 0;
+    uint64_t tileBytes = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"The coordinator with a fleet of simulated workers over loopback gRPC"};
+    int workers = 100, connections = 0, tile = 32, width = 512, height = 512;
+    double unitSeconds = 3, seconds = 30;
+    bool json = false;
+    std::string coordinatorPath, state;
+    app.add_option("--workers", workers, "Simulated workers")->check(CLI::Range(1, 100000));
+    app.add_option("--unit-seconds", unitSeconds, "How long each simulated unit renders")
+        ->check(CLI::Range(0.0, 3600.0));
+    app.add_option("--seconds", seconds, "How long workers keep leasing")
+        ->check(CLI::Range(0.1, 86400.0));
+    app.add_option("--connections", connections,
+                   "gRPC connections the workers share (0: one per worker up to 256)");
+    app.add_option("--tile", tile, "Tile size of the job")->check(CLI::Range(8, 256));
+    app.add_option("--coordinator", coordinatorPath,
+                   "tessera-coordinator to run (default: the one beside this program)");
+    app.add_option("--state", state,
+                   "State folder of the coordinator (default: a new temporary one)");
+    app.add_flag("--json", json, "Print the figures as one JSON object");
+    CLI11_PARSE(app, argc, argv);
+    if (connections <= 0) connections = std::min(workers, 256);
+    connections = std::min(connections, workers);
+
+    const fs::path self = fs::read_symlink("/proc/self/exe");
+    if (coordinatorPath.empty())
+        coordinatorPath = (self.parent_path() / "tessera-coordinator").string();
+    const bool ownState = state.empty();
+    if (ownState)
+        state = (fs::temp_directory_path() / fmt::format("tessera-fleet-{}", getpid())).string();
+    fs::remove_all(state);
+    fs::create_directories(state);
+    const fs::path portFile = fs::path(state) / "port";
+
+    // The coordinator as it runs in production, so that its CPU and memory are its own.
+    std::vector<std::string> args = {coordinatorPath,
+                                     "--listen",
+                                     "127.0.0.1:0",
+                                     "--state",
+                                     (fs::path(state) / "s").string(),
+                                     "--port-file",
+                                     portFile.string(),
+                                     "--log-level",
+                                     "warn",
+                                     "--max-jobs-per-client",
+                                     "1000"};
+    std::vector<char*> argvC;
+    for (auto& a : args) argvC.push_back(a.data());
+    argvC.push_back(nullptr);
+    pid_t pid = 0;
+    if (posix_spawn(&pid, coordinatorPath.c_str(), nullptr, nullptr, argvC.data(), environ) != 0) {
+        fmt::print(stderr, "cannot start {}\n", coordinatorPath);
+        return 1;
+    }
+    auto stopCoordinator = [&] {
+        if (pid > 0) {
+            kill(pid, SIGTERM);
+            int st = 0;
+            waitpid(pid, &st, 0);
+            pid = 0;
+        }
+        if (ownState) fs::remove_all(state);
+    };
+    int port = 0;
+    for (auto until = Clock::now() + std::chrono::seconds(60); Clock::now() < until && !port;) {
+        std::ifstream in(portFile);
+        if (!(in >> port)) port = 0;
+        if (!port) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        int st = 0;
+        if (waitpid(pid, &st, WNOHANG) == pid) {
+            pid = 0;
+            fmt::print(stderr, "the coordinator exited at its start\n");
+            stopCoordinator();
+            return 1;
+        }
+    }
+    if (!port) {
+        fmt::print(stderr, "the coordinator did not listen within a minute\n");
+        stopCoordinator();
+        return 1;
+    }
+    const std::string address = fmt::format("127.0.0.1:{}", port);
+    std::vector<std::shared_ptr<grpc::Channel>> channels;
+    for (int i = 0; i < connections; ++i) {
+        grpc::ChannelArguments ca;
+        ca.SetMaxSendMessageSize(farm::kMaxMessageBytes);
+        ca.SetMaxReceiveMessageSize(farm::kMaxMessageBytes);
+        ca.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+        ca.SetInt("tessera.bench.connection", i);  // distinct arguments: no shared connection
+        channels.push_back(
+            grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), ca));
+    }
+
+    // One job with more units than the fleet can render in the time (pass_spp 1).
+    auto client = v1::ClientService::NewStub(channels[0]);
+    const std::string sceneText = "<scene/>";
+    const Digest scene = digestOf(sceneText);
+    {
+        grpc::ClientContext ctx;
+        v1::UploadBlobsReply rep;
+        auto w = client->UploadBlobs(&ctx, &rep);
+        v1::UploadBlobsRequest r;
+        *r.mutable_digest() = farm::toProto(scene);
+        r.set_data(sceneText);
+        w->Write(r);
+        w->WritesDone();
+        if (grpc::Status st = w->Finish(); !st.ok()) {
+            fmt::print(stderr, "upload: {}\n", st.error_message());
+            stopCoordinator();
+            return 1;
+        }
+    }
+    const uint64_t tiles =
+        uint64_t((width + tile - 1) / tile) * uint64_t((height + tile - 1) / tile);
+    const double expected = double(workers) * (seconds / std::max(unitSeconds, 0.01) + 2);
+    const uint64_t spp = std::max<uint64_t>(8, uint64_t(2 * expected / double(tiles)) + 1);
+    std::string jobId;
+    {
+        v1::SubmitJobRequest r;
+        v1::JobSpec* s = r.mutable_spec();
+        s->mutable_manifest()->mutable_scene()->set_path("scene.xml");
+        *s->mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(scene);
+        s->set_width(width);
+        s->set_height(height);
+        s->set_spp(spp);
+        s->set_pass_spp(1);
+        s->set_tile_size(tile);
+        s->set_name("fleet");
+        grpc::ClientContext ctx;
+        v1::SubmitJobReply rep;
+        if (grpc::Status st = client->SubmitJob(&ctx, r, &rep); !st.ok()) {
+            fmt::print(stderr, "submit: {}\n", st.error_message());
+            stopCoordinator();
+            return 1;
+        }
+        jobId = rep.job_id();
+    }
+
+    Totals tot;
+    std::atomic<bool> stop{false};
+    std::atomic<int> registered{0};
+    std::vector<std::thread> threads;
+    threads.reserve(size_t(workers));
+    for (int i = 0; i < workers; ++i)
+        threads.emplace_back([&, i] {
+            auto stub = v1::WorkerService::NewStub(channels[size_t(i % connections)]);
+            std::string id;
+            std::chrono::milliseconds hbEvery{5000};
+            {
+                v1::RegisterWorkerRequest r;
+                r.set_name(fmt::format("sim-{}", i));
+                r.set_threads(1);
+                v1::RegisterWorkerReply rep;
+                grpc::ClientContext ctx;
+                if (!stub->RegisterWorker(&ctx, r, &rep).ok()) {
+                    std::lock_guard<std::mutex> g(tot.mu);
+                    ++tot.rpcErrors;
+                    ++registered;
+                    return;
+                }
+                id = rep.worker_id();
+                hbEvery =
+                    std::chrono::milliseconds(std::max<uint32_t>(10, rep.heartbeat_interval_ms()));
+            }
+            ++registered;
+            // Unit times spread ±10% so that the fleet does not call in lockstep.
+            std::mt19937 rng(uint32_t(i) * 7919u + 1);
+            std::uniform_real_distribution<double> spread(0.9, 1.1);
+            std::vector<double> leaseMs, completeMs;
+            uint64_t leased = 0, merged = 0, requeued = 0, errors = 0, hbs = 0, revoked = 0,
+                     bytes = 0;
+            while (!stop) {
+                v1::LeaseWorkRequest lr;
+                lr.set_worker_id(id);
+                lr.set_wait_ms(500);
+                v1::LeaseWorkReply l;
+                auto t0 = Clock::now();
+                {
+                    grpc::ClientContext ctx;
+                    if (!stub->LeaseWork(&ctx, lr, &l).ok()) {
+                        ++errors;
+                        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+                        continue;
+                    }
+                }
+                if (!l.has_work()) continue;  // a long poll that ended empty: not a latency
+                leaseMs.push_back(
+                    std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+                ++leased;
+                const auto renderUntil =
+                    Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                       std::chrono::duration<double>(unitSeconds * spread(rng)));
+                bool lost = false;
+                for (auto next = Clock::now() + hbEvery; Clock::now() < renderUntil;) {
+                    std::this_thread::sleep_until(std::min(next, renderUntil));
+                    if (Clock::now() < next) continue;
+                    next += hbEvery;
+                    v1::HeartbeatRequest hr;
+                    hr.set_worker_id(id);
+                    hr.add_lease_ids(l.lease_id());
+                    v1::HeartbeatReply hrep;
+                    grpc::ClientContext ctx;
+                    ++hbs;
+                    if (stub->Heartbeat(&ctx, hr, &hrep).ok() &&
+                        hrep.revoked_lease_ids_size() > 0) {
+                        ++revoked;
+                        lost = true;
+                        break;
+                    }
+                }
+                if (lost) {
+                    ++requeued;  // the coordinator revoked it: the unit is pending again
+                    continue;
+                }
+                v1::CompleteWorkRequest cr;
+                cr.set_worker_id(id);
+                cr.set_lease_id(l.lease_id());
+                cr.set_tile_exr(tileFor(l.unit()));
+                cr.set_render_seconds(unitSeconds);
+                bytes += cr.tile_exr().size();
+                v1::CompleteWorkReply rep;
+                t0 = Clock::now();
+                grpc::ClientContext ctx;
+                grpc::Status st = stub->CompleteWork(&ctx, cr, &rep);
+                completeMs.push_back(
+                    std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+                if (!st.ok())
+                    ++errors;
+                else if (rep.merged())
+                    ++merged;
+                else
+                    ++requeued;  // expired or revoked meanwhile: requeued by the coordinator
+            }
+            std::lock_guard<std::mutex> g(tot.mu);
+            tot.leaseMs.insert(tot.leaseMs.end(), leaseMs.begin(), leaseMs.end());
+            tot.completeMs.insert(tot.completeMs.end(), completeMs.begin(), completeMs.end());
+            tot.leased += leased;
+            tot.merged += merged;
+            tot.requeued += requeued;
+            tot.rpcErrors += errors;
+            tot.heartbeats += hbs;
+            tot.revoked += revoked;
+            tot.tileBytes += bytes;
+        });
+    while (registered < workers) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    // The measurement starts once the fleet is registered and ends when the last unit is in.
+    const double cpu0 = processCpuSeconds(pid);
+    const auto wall0 = Clock::now();
+    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+    stop = true;  // each worker completes the unit it holds, then stops
+    for (auto& t : threads) t.join();
+    const double wall = std::chrono::duration<double>(Clock::now() - wall0).count();
+    const double cpu = processCpuSeconds(pid) - cpu0;
+    const double rss = statusMiB(pid, "VmRSS"), hwm = statusMiB(pid, "VmHWM");
+
+    v1::JobInfo info;
+    {
+        v1::GetJobRequest r;
+        r.set_job_id(jobId);
+        v1::GetJobReply rep;
+        grpc::ClientContext ctx;
+        if (client->GetJob(&ctx, r, &rep).ok()) info = rep.job();
+    }
+    stopCoordinator();
+
+    // Lost: leased, and neither merged nor known to be back in the queue. The coordinator's
+    // own count of merged units must agree, and it must hold no lease any more.
+    const int64_t lost = int64_t(tot.leased) - int64_t(tot.merged) - int64_t(tot.requeued);
+    const bool agrees = info.units_done() == tot.merged && info.units_leased() == 0;
+    nlohmann::json out = {
+        {"workers", workers},
+        {"connections", connections},
+        {"unit_seconds", unitSeconds},
+        {"seconds", wall},
+        {"coordinator_cpu_seconds", cpu},
+        {"coordinator_cpu_cores", wall > 0 ? cpu / wall : 0.0},
+        {"coordinator_rss_mib", rss},
+        {"coordinator_peak_rss_mib", hwm},
+        {"lease_p50_ms", percentile(tot.leaseMs, 0.50)},
+        {"lease_p99_ms", percentile(tot.leaseMs, 0.99)},
+        {"complete_p50_ms", percentile(tot.completeMs, 0.50)},
+        {"complete_p99_ms", percentile(tot.completeMs, 0.99)},
+        {"units_leased", tot.leased},
+        {"units_done", tot.merged},
+        {"units_requeued", tot.requeued},
+        {"units_lost", lost},
+        {"coordinator_units_done", info.units_done()},
+        {"coordinator_units_leased", info.units_leased()},
+        {"coordinator_agrees", agrees},
+        {"rpc_errors", tot.rpcErrors},
+        {"heartbeats", tot.heartbeats},
+        {"mean_tile_bytes",
+         tot.completeMs.empty() ? 0.0 : double(tot.tileBytes) / double(tot.completeMs.size())},
+    };
+    if (json) {
+        fmt::print("{}\n", out.dump());
+    } else {
+        fmt::print(
+            "{} workers, {:.2f} s units, {:.1f} s: coordinator {:.3f} cores, RSS {:.1f} MiB; "
+            "lease p99 {:.1f} ms, complete p99 {:.1f} ms; {} units done, {} requeued, {} lost{}\n",
+            workers, unitSeconds, wall, cpu / wall, rss, percentile(tot.leaseMs, 0.99),
+            percentile(tot.completeMs, 0.99), tot.merged, tot.requeued, lost,
+            agrees ? "" : " (the coordinator's counts disagree)");
+    }
+    return lost == 0 && agrees ? 0 : 3;
+}
