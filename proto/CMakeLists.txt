@@ -23,6 +23,9 @@ foreach(_n IN LISTS _proto_names)
 endforeach()
 
 add_library(tessera_proto STATIC ${_srcs})
+# Generated files define the same file-static tables (schemas, file_default_instances):
+# they cannot share a unity translation unit.
+set_target_properties(tessera_proto PROPERTIES UNITY_BUILD OFF)
 target_include_directories(tessera_proto SYSTEM PUBLIC ${_gen_dir})
 target_link_libraries(tessera_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 # Generated code is not ours to warn about.

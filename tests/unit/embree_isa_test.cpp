@@ -25,7 +25,7 @@ namespace tessera {
 namespace {
 
 const char* const kIsas[] = {"sse2", "sse4.2", "avx", "avx2", "avx512"};
-const std::string kBox = std::string(TESSERA_SCENES_DIR) + "/cbox/cbox-diffuse.xml";
+const std::string kIsaScene = std::string(TESSERA_SCENES_DIR) + "/cbox/cbox-diffuse.xml";
 
 // A device forced to `isa`, or null where this CPU lacks it.
 RTCDevice forcedDevice(const std::string& isa) {
@@ -87,7 +87,7 @@ test::PrimaryHit traceRaw(RTCScene s, const Ray3f& ray) {
 TEST(EmbreeIsa, PrimaryHitsAgreeAcrossCodePaths) {
     std::vector<std::string> isas = supportedIsas();
     if (isas.size() < 2) GTEST_SKIP() << "this CPU has one Embree code path only";
-    auto scene = loadScene(kBox);
+    auto scene = loadScene(kIsaScene);
     std::vector<std::vector<test::PrimaryHit>> hits;
     for (const std::string& isa : isas) {
         RTCDevice d = forcedDevice(isa);
@@ -126,7 +126,7 @@ TEST(EmbreeIsa, ImagesAgreeStatisticallyAcrossCodePaths) {
         std::string out = dir.file(isa + "-" + std::to_string(seed) + ".exr");
         std::string err;
         int rc = runTessera("TESSERA_EMBREE_ISA=" + isa,
-                            "render \"" + kBox + "\" --integrator path_mis --spp 8 --threads 2 "
+                            "render \"" + kIsaScene + "\" --integrator path_mis --spp 8 --threads 2 "
                             "--resolution 64x64 --seed " + std::to_string(seed) + " -o \"" + out + "\"",
                             dir, &err);
         EXPECT_EQ(rc, 0) << isa << ": " << err;
@@ -146,7 +146,7 @@ TEST(EmbreeIsa, ImagesAgreeStatisticallyAcrossCodePaths) {
 
 TEST(EmbreeIsa, UnknownOrUnsupportedIsaIsAClearError) {
     testing::ScratchDir dir;
-    std::string args = "render \"" + kBox + "\" --spp 1 --resolution 8x8 -o \"" + dir.file("a.exr") + "\"";
+    std::string args = "render \"" + kIsaScene + "\" --spp 1 --resolution 8x8 -o \"" + dir.file("a.exr") + "\"";
     std::string err;
     EXPECT_NE(runTessera("TESSERA_EMBREE_ISA=avx3", args, dir, &err), 0);
     EXPECT_NE(err.find("unknown Embree ISA \"avx3\""), std::string::npos) << err;
