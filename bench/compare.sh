@@ -2,8 +2,9 @@
 # The one benchmark command: Tessera against Mitsuba 3 (relMSE against seconds, samples per
 # CPU-second) and against raw Embree, plus the farm figures, in one run.
 # Builds the release preset, installs Debian's libllvm19 when missing (Mitsuba's llvm_ad_rgb
-# crashes with the LLVM 15 that may be present), makes the project venv with the pinned
-# Mitsuba and matplotlib, then runs bench/compare/run.py (see its header for what it writes).
+# crashes with the LLVM 15 that may be present) and valgrind (the profile), makes the project
+# venv with the pinned Mitsuba and matplotlib, then runs bench/compare/run.py (see its header
+# for what it writes).
 # usage: bench/compare.sh [--quick] [--docs] [--skip-farm] [--new-reference] [--out DIR]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -18,6 +19,14 @@ if ! dpkg-query -W -f='${Status}' libllvm19 2>/dev/null | grep -q "install ok in
   # apt uses whatever mirror the system is configured with; nothing is named here.
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends libllvm19
+fi
+# The profile runs under callgrind.
+if ! command -v valgrind >/dev/null; then
+  echo "compare: installing valgrind"
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends valgrind \
+    || echo "compare: valgrind could not be installed; the profile is left out"
 fi
 llvm="$(dpkg -L libllvm19 | grep -E '/libLLVM(-19)?\.so(\.[0-9.]+)?$' | head -1)"
 [ -n "$llvm" ] || { echo "compare: libllvm19 is installed but its libLLVM.so was not found" >&2; exit 1; }

@@ -10,6 +10,8 @@ A. relMSE against seconds (convergence.py): Tessera's integrators and Mitsuba 3 
 B. Ratios (ratios.py): samples per CPU-second against llvm_ad_rgb, time to equal relMSE,
    raw Embree, farm overhead and scaling, merge throughput, bytes per tile, worker memory.
    Writes OUT/performance.{md,json}.
+C. The profile (instr_profile.py): path_mis's instructions per camera sample by stage under
+   callgrind, on both scenes, wavefront and scalar core; a table under part B's.
 --docs writes docs/performance.md and copies the raw figures and the plot into docs/
 (performance/, convergence/mitsuba/);
 --from-json only rewrites tables and plot from OUT/performance.json and OUT/compare.csv.
@@ -25,6 +27,7 @@ import time
 import convergence
 import curves
 import plot
+import instr_profile
 import ratios
 import scenes
 import tables
@@ -97,6 +100,7 @@ def main():
             % (a.out, time.time() - t_start))
         return 0
     perf = ratios.run_all(a, cases, results["cases"], res, cbox_dir, heavy_dir)
+    perf["profile"] = instr_profile.run_all(a, cbox_dir, heavy_dir)
     perf["load_before"], perf["load_after"] = load_before, os.getloadavg()
     perf["seconds"] = time.time() - t_start
     results["performance"] = perf

@@ -186,7 +186,31 @@ def write_performance_md(out, results):
     L.append("")
     L.append("Load average before %.1f, after %.1f (2 cores, shared with other builds); run took %.0f s."
              % (p["load_before"][0], p["load_after"][0], p["seconds"]))
+    if p.get("profile"):
+        L += profile_table(p["profile"])
     open(os.path.join(out, "performance.md"), "w").write("\n".join(L) + "\n")
+
+
+def profile_table(prof):
+    """Instructions per camera sample by stage (profile.py), both scenes, both cores."""
+    cols = [(s, c) for s in ("cbox", "heavy") for c in ("wavefront", "scalar") if c in prof["scenes"].get(s, {})]
+    L = ["", "### Where a sample's instructions go", "",
+         "path_mis, depth 8, %dx%d at %d spp, one thread, under callgrind: instructions per camera "
+         "sample by stage (bench/profile/instructions.py)." % (prof["size"], prof["size"], prof["spp"]), "",
+         "| stage | " + " | ".join("%s, %s core" % sc for sc in cols) + " |",
+         "|---|" + "---|" * len(cols)]
+    stages = {}
+    for s, c in cols:
+        for k, v in prof["scenes"][s][c]["stages"].items():
+            stages[k] = max(stages.get(k, 0), v)
+    for k in sorted(stages, key=lambda k: -stages[k]):
+        L.append("| %s | " % k + " | ".join("%.0f" % prof["scenes"][s][c]["stages"].get(k, 0) for s, c in cols) + " |")
+    L.append("| **total** | " + " | ".join("**%.0f**" % prof["scenes"][s][c]["instructions_per_sample"] for s, c in cols) + " |")
+    emb = "Embree traversal"
+    L.append("| outside Embree, per Embree instruction | " + " | ".join(
+        "%.2f" % ((prof["scenes"][s][c]["instructions_per_sample"] - prof["scenes"][s][c]["stages"].get(emb, 0))
+                  / max(prof["scenes"][s][c]["stages"].get(emb, 0), 1)) for s, c in cols) + " |")
+    return L
 
 
 def write_performance_doc(out, results):
