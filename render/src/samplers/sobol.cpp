@@ -31,15 +31,13 @@ namespace tessera {
 
 namespace {
 
-constexpr uint64_t kDefaultReplicate = 32;
-
 class Sobol final : public PairedSobolSampler<Sobol> {
 public:
     explicit Sobol(const PropertyList& p) {
         int n = p.getInteger("sampleCount", 1);
         if (n <= 0) p.fail("sampleCount", "must be positive");
         sampleCount_ = uint32_t(n);
-        int r = p.getInteger("replicate", int(kDefaultReplicate));
+        int r = p.getInteger("replicate", kDefaultSobolReplicate);
         if (r < 0 || (r & (r - 1)) != 0)
             p.fail("replicate", "must be a power of two (or 0: one randomisation)");
         replicate_ = uint64_t(r);
@@ -74,7 +72,7 @@ private:
         return {sobol::shuffleIndex(p.reversed, bits_, uint32_t(h)), uint32_t(h >> 32)};
     }
 
-    uint64_t replicate_ = kDefaultReplicate;
+    uint64_t replicate_ = kDefaultSobolReplicate;
     uint32_t bits_ = 5;  // log2 of the replicate, 32 for one randomisation
 };
 

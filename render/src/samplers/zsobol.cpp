@@ -30,7 +30,6 @@ namespace tessera {
 
 namespace {
 
-constexpr int kDefaultReplicate = 32;
 constexpr int kMaxReplicate = 1 << 16;
 
 // The 24 permutations of {0, 1, 2, 3}.
@@ -56,7 +55,7 @@ public:
         int n = p.getInteger("sampleCount", 1);
         if (n <= 0) p.fail("sampleCount", "must be positive");
         sampleCount_ = uint32_t(n);
-        int r = p.getInteger("replicate", kDefaultReplicate);
+        int r = p.getInteger("replicate", kDefaultSobolReplicate);
         if (r < 1 || r > kMaxReplicate || (r & (r - 1)) != 0)
             p.fail("replicate", "must be a power of two from 1 to 65536");
         replicate_ = uint64_t(r);
@@ -106,7 +105,7 @@ private:
         return {index, uint32_t(h >> 32)};
     }
 
-    uint64_t replicate_ = kDefaultReplicate;
+    uint64_t replicate_ = kDefaultSobolReplicate;
     uint32_t bits_ = 5;       // log2 of the replicate
     uint32_t tileBits_ = 13;  // log2 of the tile's side in pixels
     uint32_t totalBits_ = 31;

@@ -9,6 +9,10 @@
 
 namespace tessera {
 
+// Samples per independent randomisation (replicate) unless a scene says otherwise: passes made
+// of whole replicates are independent, so the live error estimate stays honest.
+inline constexpr int kDefaultSobolReplicate = 32;
+
 // A sample's point in the sequence of one dimension pair, and the seed of its first
 // coordinate's scramble (the second's is sobol::nextSeed of it).
 struct SobolPairPoint {
