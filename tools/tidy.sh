@@ -18,9 +18,30 @@ if [ -z "$ct" ]; then
 fi
 db="$build/compile_commands.json"
 [ -f "$db" ] || { echo "tidy: $db is missing (configure with cmake --preset release)"; exit 1; }
+# A unity build's database names the batch files, not the sources: give each source the
+# command of its batch, in a database of our own.
+if grep -q '/Unity/unity_' "$db"; then
+  tmp="$(mktemp -d)"
+  trap 'rm -rf "$tmp"' EXIT
+  python3 - "$db" "$tmp/compile_commands.json" <<'PY'
+import json, re, sys
+out = []
+for e in json.load(open(sys.argv[1])):
+    m = re.search(r"/Unity/unity_\d+_cxx\.cxx$", e["file"])
+    if not m:
+        out.append(e)
+        continue
+    for src in re.findall(r'^#include "(.+)"$', open(e["file"]).read(), re.M):
+        out.append(dict(e, file=src, command=e["command"].replace(e["file"], src)))
+json.dump(out, open(sys.argv[2], "w"), indent=1)
+PY
+  db="$tmp/compile_commands.json"
+  build="$tmp"
+fi
 mapfile -t files < <(sources "$@" | grep -E '\.cpp$' | while read -r f; do
   grep -q "\"file\": \"\(.*/\)\?$f\"" "$db" && echo "$f"; done)
-[ ${#files[@]} -gt 0 ] || { echo "tidy: no compiled C++ files under $*"; exit 0; }
+# Nothing to check is an error: a gate over folders that compiles none of them checks nothing.
+[ ${#files[@]} -gt 0 ] || { echo "tidy: no compiled C++ files under $*"; exit 1; }
 failed=0
 for f in "${files[@]}"; do
   if ! out="$("$ct" -p "$build" --quiet "$f" 2>&1)"; then
