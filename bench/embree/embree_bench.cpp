@@ -23,10 +23,10 @@
 // Each timed figure is the median of --reps runs, with min and max. --quick (the ctest)
 // shrinks everything to a smoke run; the consistency checks still apply, and the exit
 // status is 1 when one fails.
-#include <CLI/CLI.hpp>
 #include <embree3/rtcore.h>
 #include <fmt/format.h>
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -94,8 +94,8 @@ RTCScene rawScene(const Scene& scene, bool tesseraFlags) {
         RTCGeometry g = rtcNewGeometry(embreeDevice(), RTC_GEOMETRY_TYPE_TRIANGLE);
         rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                    m->positionData(), 0, 3 * sizeof(float), m->vertexCount());
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, m->indexData(),
-                                   0, 3 * sizeof(uint32_t), m->triangleCount());
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, m->indexData(), 0,
+                                   3 * sizeof(uint32_t), m->triangleCount());
         rtcCommitGeometry(g);
         rtcAttachGeometry(s, g);
         rtcReleaseGeometry(g);
@@ -246,8 +246,10 @@ int main(int argc, char** argv) {
     app.add_option("--spp", spp, "Samples per pixel of the counted render");
     app.add_option("--threads", threads, "Threads for rays and render")->check(CLI::PositiveNumber);
     app.add_option("--rays", nRays, "Rays per kind and run");
-    app.add_option("--reps", reps, "Runs per figure (median, min, max)")->check(CLI::PositiveNumber);
-    app.add_option("--tile", tileSize, "Tile size for the tile-bytes figure")->check(CLI::PositiveNumber);
+    app.add_option("--reps", reps, "Runs per figure (median, min, max)")
+        ->check(CLI::PositiveNumber);
+    app.add_option("--tile", tileSize, "Tile size for the tile-bytes figure")
+        ->check(CLI::PositiveNumber);
     app.add_option("--pass-spp", passSpp, "Samples per pass for the tile-bytes figure");
     app.add_flag("--quick", quick, "Smoke run: few rays, one run, a 32x32 render at 1 spp");
     app.add_option("--json", jsonPath, "Also write the figures as JSON");
@@ -304,10 +306,10 @@ int main(int argc, char** argv) {
     out["raw_build_seconds_tessera_flags"] = toJson(stat(rawHighT));
     out["raw_build_seconds_default"] = toJson(stat(rawDefT));
     fmt::print("{}: {} triangles, {:.1f} MiB mesh data\n", scenePath, tris, meshBytes / 1048576.0);
-    fmt::print("  loadScene {:.3f} s; Tessera Accel build {:.3f} s; raw Embree build {:.3f} s "
-               "(robust, high), {:.3f} s (defaults)\n",
-               stat(loadT).median, stat(accelT).median, stat(rawHighT).median,
-               stat(rawDefT).median);
+    fmt::print(
+        "  loadScene {:.3f} s; Tessera Accel build {:.3f} s; raw Embree build {:.3f} s "
+        "(robust, high), {:.3f} s (defaults)\n",
+        stat(loadT).median, stat(accelT).median, stat(rawHighT).median, stat(rawDefT).median);
 
     // --- 2. raw rays
     size_t rss0 = residentBytes();
@@ -331,7 +333,8 @@ int main(int argc, char** argv) {
                        bb.lower_z + ext.z * (0.01f + 0.98f * U(rng)));
     };
     auto onSphere = [&] {
-        float z = 1 - 2 * U(rng), phi = 2 * float(M_PI) * U(rng), r = std::sqrt(std::max(0.0f, 1 - z * z));
+        float z = 1 - 2 * U(rng), phi = 2 * float(M_PI) * U(rng),
+              r = std::sqrt(std::max(0.0f, 1 - z * z));
         return Vector3f(r * std::cos(phi), r * std::sin(phi), z);
     };
     std::vector<const Mesh*> lights;
@@ -370,12 +373,15 @@ int main(int argc, char** argv) {
             size_t bx = blk % blocksX, by = (blk / blocksX) % blocksY;
             for (int k = 0; k < 16; ++k) {
                 Ray3f ray;
-                cam->sampleRay(ray, Point2f(float(bx * 4 + k % 4) + U(rng), float(by * 4 + k / 4) + U(rng)),
-                               Point2f(0.5f, 0.5f));
+                cam->sampleRay(
+                    ray, Point2f(float(bx * 4 + k % 4) + U(rng), float(by * 4 + k / 4) + U(rng)),
+                    Point2f(0.5f, 0.5f));
                 RTCRay r = makeRay(ray.o, ray.d, ray.mint, ray.maxt);
                 camera.push_back(r);
                 RTCRayHit h = hit1(raw, r, &ctx);
-                Point3f p = ray.o + ray.d * (h.hit.geomID == RTC_INVALID_GEOMETRY_ID ? 1.0f : h.ray.tfar * 0.999f);
+                Point3f p =
+                    ray.o +
+                    ray.d * (h.hit.geomID == RTC_INVALID_GEOMETRY_ID ? 1.0f : h.ray.tfar * 0.999f);
                 camShadow.push_back(shadowRay(p, lightPoint(p)));
             }
         }
@@ -432,7 +438,8 @@ int main(int argc, char** argv) {
         }
         rayJ[k.name] = j;
         fmt::print("    {:<36} {:8.2f} M rays/s ({:.2f}-{:.2f}), hits {:.0f}%\n", k.name,
-                   st.median / 1e6, st.min / 1e6, st.max / 1e6, 100 * j["hit_fraction"].get<double>());
+                   st.median / 1e6, st.min / 1e6, st.max / 1e6,
+                   100 * j["hit_fraction"].get<double>());
     }
     if (rayJ["intersect1_incoherent"]["hit_fraction"].get<double>() <= 0) {
         fmt::print(stderr, "FAIL: no random ray hit the scene\n");
@@ -505,14 +512,16 @@ int main(int argc, char** argv) {
         scene->integrator()->pathTracer() ? PathBatch().memoryBytes() : size_t(0);
     ij["path_state_bytes_per_thread"] = pathState;
     out["integrator"] = ij;
-    fmt::print("  {} at {} spp: {:.2f} closest-hit + {:.2f} shadow rays per sample, "
-               "{:.2f} M rays/s ({:.3f} s render)\n",
-               integrator.empty() ? "the scene's integrator" : integrator, spp,
-               double(d.intersect) / samples, double(d.occluded) / samples,
-               rays / st.median / 1e6, st.median);
-    fmt::print("  integrator rays/s against the raw calls it uses for each kind of ray: "
-               "{:.2f} ({:.2f}-{:.2f})\n",
-               rs.median, rs.min, rs.max);
+    fmt::print(
+        "  {} at {} spp: {:.2f} closest-hit + {:.2f} shadow rays per sample, "
+        "{:.2f} M rays/s ({:.3f} s render)\n",
+        integrator.empty() ? "the scene's integrator" : integrator, spp,
+        double(d.intersect) / samples, double(d.occluded) / samples, rays / st.median / 1e6,
+        st.median);
+    fmt::print(
+        "  integrator rays/s against the raw calls it uses for each kind of ray: "
+        "{:.2f} ({:.2f}-{:.2f})\n",
+        rs.median, rs.min, rs.max);
     if (pathState > 0)
         fmt::print("  path state: {:.0f} KiB per render thread ({} paths)\n",
                    double(pathState) / 1024, PathBatch::kDefaultCapacity);
@@ -528,11 +537,14 @@ int main(int argc, char** argv) {
             renderTileParallel(*scene, t, SampleRange{0, passSpp}, 1, w);
             bytes += encodeTileExr(w).size();
         }
-        out["tile_bytes"] = {{"tile_size", tileSize}, {"pass_spp", passSpp},
-                             {"tiles", tiles.size()}, {"mean_bytes", double(bytes) / tiles.size()}};
-        fmt::print("  tile result: {:.0f} bytes per {}x{} tile and pass of {} spp (EXR, mean of {} "
-                   "tiles)\n",
-                   double(bytes) / tiles.size(), tileSize, tileSize, passSpp, tiles.size());
+        out["tile_bytes"] = {{"tile_size", tileSize},
+                             {"pass_spp", passSpp},
+                             {"tiles", tiles.size()},
+                             {"mean_bytes", double(bytes) / tiles.size()}};
+        fmt::print(
+            "  tile result: {:.0f} bytes per {}x{} tile and pass of {} spp (EXR, mean of {} "
+            "tiles)\n",
+            double(bytes) / tiles.size(), tileSize, tileSize, passSpp, tiles.size());
     }
     out["ok"] = ok;
     if (!jsonPath.empty()) std::ofstream(jsonPath) << out.dump(2) << "\n";

@@ -21,10 +21,10 @@
 #include <thread>
 #include <vector>
 
-#include "tessera/render/scene/parser.h"
-#include "tessera/render/scene/scene.h"
 #include "tessera/error.h"
 #include "tessera/file.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 extern char** environ;
 
@@ -126,9 +126,8 @@ int main(int argc, char** argv) {
         std::cerr << "FAIL " << c.scene << " [" << how << "]: " << what << "\n";
     };
     auto renderArgs = [&](const fs::path& scene, const fs::path& out) {
-        return std::vector<std::string>{bin,   "render",  scene.string(), "-o",
-                                        out.string(), "--spp", "1", "--threads", "1",
-                                        "--no-log"};
+        return std::vector<std::string>{bin,     "render", scene.string(), "-o", out.string(),
+                                        "--spp", "1",      "--threads",    "1",  "--no-log"};
     };
 
     // Positive control, both ways.
@@ -155,11 +154,13 @@ int main(int argc, char** argv) {
         fs::path out = work / (c.scene + ".exr");
         RunResult r = run(renderArgs(scene, out), work / (c.scene + ".err"), 60);
         if (r.signaled)
-            fail(c, "render", "killed by signal " + std::to_string(r.signal) + "; stderr: " + r.err);
+            fail(c, "render",
+                 "killed by signal " + std::to_string(r.signal) + "; stderr: " + r.err);
         else if (r.timedOut)
             fail(c, "render", "did not finish within 60 s");
         else if (r.code != 2)
-            fail(c, "render", "exit code " + std::to_string(r.code) + " (expected 2); stderr: " + r.err);
+            fail(c, "render",
+                 "exit code " + std::to_string(r.code) + " (expected 2); stderr: " + r.err);
         else if (r.err.rfind("tessera: error: ", 0) != 0 || r.err.find('\n') != r.err.size() - 1)
             fail(c, "render", "not one \"tessera: error:\" line: " + r.err);
         else if (r.err.find(where) == std::string::npos)
@@ -174,8 +175,8 @@ int main(int argc, char** argv) {
             tessera::loadScene(scene.string(), po);
             fail(c, "in-process", "loadScene accepted it");
         } catch (const tessera::SceneError& e) {
-            std::string got = fs::path(e.where().file).filename().string() + ":" +
-                              std::to_string(e.where().line);
+            std::string got =
+                fs::path(e.where().file).filename().string() + ":" + std::to_string(e.where().line);
             if (got != c.file + ":" + std::to_string(c.line))
                 fail(c, "in-process", "reported at " + got + ": " + e.what());
             else if (std::string(e.what()).find(c.fragment) == std::string::npos)

@@ -7,8 +7,9 @@
 # `tools/tidy.sh PATHS` reports), then naming the PATHS here. The format check covers the
 # folders that are clean today, the tidy check common/ and farm/ (clean today); the rest of
 # the tree follows once no branch edits it.
-set(TESSERA_FORMAT_CHECKED bench/farm bench/render client/imageio fuzz tests/integration tests/memory
-  tests/nori_tests render/include/tessera/render/bsdfs render/src/bsdfs
+set(TESSERA_FORMAT_CHECKED bench/embree bench/farm bench/render client/imageio fuzz
+  tests/bad-scenes tests/integration tests/materials tests/memory tests/nori_tests
+  tests/statistical worker render/include/tessera/render/bsdfs render/src/bsdfs
   render/include/tessera/render/core render/src/core render/include/tessera/render/emitters
   render/src/emitters render/include/tessera/render/filters render/src/filters)
 set(TESSERA_TIDY_CHECKED common farm)

@@ -111,9 +111,9 @@ TEST(Dielectric, InsideBelowCriticalAngle) {
     EXPECT_NEAR(reflectionShare(*b, wi), F, 1e-4);
     BSDFQueryRecord t(wi);
     Color3f w = b->sample(t, Point2f(0.999f, 0.5f));
-    EXPECT_GT(t.wo.z, 0.0f);                           // leaves the medium
-    EXPECT_NEAR(t.wo.x, -1.5f * wi.x, 1e-5f);          // sin(theta_t) = 1.5 sin(30 deg)
-    EXPECT_NEAR(w.r, 2.25f, 1e-5f);                    // radiance grows leaving glass
+    EXPECT_GT(t.wo.z, 0.0f);                   // leaves the medium
+    EXPECT_NEAR(t.wo.x, -1.5f * wi.x, 1e-5f);  // sin(theta_t) = 1.5 sin(30 deg)
+    EXPECT_NEAR(w.r, 2.25f, 1e-5f);            // radiance grows leaving glass
     EXPECT_NEAR(t.eta, 1.0f / 1.5f, 1e-6f);
 }
 

@@ -15,12 +15,12 @@
 #include <boost/math/distributions/normal.hpp>
 #include <filesystem>
 
+#include "tessera/image.h"
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/nori_tests/hypothesis.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
-#include "tessera/image.h"
 
 namespace tessera {
 namespace {
@@ -74,8 +74,8 @@ int rejectedRegions(const RegionStats& a, const RegionStats& b, double alpha, do
     for (size_t c = 0; c < a.n.size(); ++c) {
         double va = a.m2[c] / (a.n[c] - 1), vb = b.m2[c] / (b.n[c] - 1);
         double se = std::sqrt(va / a.n[c] + vb / b.n[c]);
-        double z = se > 0 ? std::abs(a.mean[c] - b.mean[c]) / se
-                          : (a.mean[c] == b.mean[c] ? 0.0 : 1e9);
+        double z =
+            se > 0 ? std::abs(a.mean[c] - b.mean[c]) / se : (a.mean[c] == b.mean[c] ? 0.0 : 1e9);
         double p = 2 * boost::math::cdf(boost::math::complement(nd, std::min(z, 1e6)));
         *worstP = std::min(*worstP, p);
         if (p < alpha) ++rejected;
@@ -117,8 +117,8 @@ double furnaceMean(const std::string& integrator, float albedo, int n) {
           <bsdf type="diffuse"><color name="albedo" value="{}"/></bsdf>
           <emitter type="area"><color name="radiance" value="1"/></emitter></mesh></scene>)",
                                   integrator, albedo);
-    auto obj = loadSceneString(xml, "furnace-maxdepth.xml",
-                               std::string(TESSERA_SCENES_DIR) + "/furnace");
+    auto obj =
+        loadSceneString(xml, "furnace-maxdepth.xml", std::string(TESSERA_SCENES_DIR) + "/furnace");
     auto scene = std::static_pointer_cast<Scene>(obj);
     auto sampler = scene->sampler()->clone();
     double sum = 0;
@@ -142,7 +142,8 @@ TEST(PathTracers, MaxDepthTwoIsDirectLighting) {
 }
 
 TEST(PathTracers, MisHasLowestErrorOnVeachScene) {
-    std::string path = std::string(TESSERA_SHARED_DIR) + "/nori-scenes/epfl/pa5/veach_mi/veach_mis.xml";
+    std::string path =
+        std::string(TESSERA_SHARED_DIR) + "/nori-scenes/epfl/pa5/veach_mi/veach_mis.xml";
     if (!std::filesystem::exists(path))
         GTEST_SKIP() << "shared Nori corpus absent (" << path << " not found)";
     auto render = [&](const std::string& integ, uint64_t spp, uint64_t seed) {
@@ -163,8 +164,9 @@ TEST(PathTracers, MisHasLowestErrorOnVeachScene) {
     for (int i = 0; i < 3; ++i) err[i] = compareImages(render(names[i], 8, 7), ref).relmse;
     EXPECT_LT(err[2], err[0]) << "path_mis " << err[2] << " vs path_mats " << err[0];
     EXPECT_LT(err[2], err[1]) << "path_mis " << err[2] << " vs path_ems " << err[1];
-    std::printf("relMSE at 8 spp vs 256-spp path_mis: path_mats %.4g, path_ems %.4g, path_mis %.4g\n",
-                err[0], err[1], err[2]);
+    std::printf(
+        "relMSE at 8 spp vs 256-spp path_mis: path_mats %.4g, path_ems %.4g, path_mis %.4g\n",
+        err[0], err[1], err[2]);
 }
 
 }  // namespace

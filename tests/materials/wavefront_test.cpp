@@ -4,17 +4,18 @@
 // one seed they compute the same paths: images agree per pixel up to the float rounding of
 // packet against single-ray traversal, which can flip a rare hit on an edge. Batch capacity
 // must not change anything but the order of the sums.
+#include "tessera/render/render/wavefront.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdio>
 
+#include "tessera/image.h"
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/integrators/path_tracer.h"
 #include "tessera/render/render/render.h"
-#include "tessera/render/render/wavefront.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
-#include "tessera/image.h"
 
 namespace tessera {
 namespace {
@@ -118,8 +119,8 @@ TEST(Wavefront, MemoryIsFixedByCapacity) {
     t.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
     uint64_t invalid = 0;
     const size_t before = small.memoryBytes();
-    renderRowsWavefront(*scene, *scene->integrator()->pathTracer(), tile, 0, 24,
-                        SampleRange{0, 4}, 1, *sampler, t, invalid, small);
+    renderRowsWavefront(*scene, *scene->integrator()->pathTracer(), tile, 0, 24, SampleRange{0, 4},
+                        1, *sampler, t, invalid, small);
     EXPECT_EQ(small.memoryBytes(), before);
 }
 

@@ -15,10 +15,10 @@
 #include <cmath>
 
 #include "../unit/test_util.h"
+#include "stats.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
-#include "stats.h"
 
 namespace tessera {
 namespace {
@@ -41,9 +41,9 @@ std::string diskObj(double r, double d) {
 }
 
 struct SceneSetup {
-    std::string integrator;    // <integrator> element
-    std::string extra;         // more scene children
-    double d = 1;              // height of the disk / light; the camera is at d/2
+    std::string integrator;  // <integrator> element
+    std::string extra;       // more scene children
+    double d = 1;            // height of the disk / light; the camera is at d/2
     int spp = 64;
     uint64_t seed = 1;
     std::string sampler = "independent";  // the sampler's plugin name
@@ -55,11 +55,13 @@ Image renderSetup(const testing::ScratchDir& dir, const SceneSetup& s) {
         "<scene>\n{}\n"
         "<camera type=\"perspective\"><float name=\"fov\" value=\"0.5\"/>"
         "<integer name=\"width\" value=\"16\"/><integer name=\"height\" value=\"16\"/>"
-        "<transform name=\"toWorld\"><lookat origin=\"0,0,{}\" target=\"0,0,0\" up=\"0,1,0\"/></transform>"
+        "<transform name=\"toWorld\"><lookat origin=\"0,0,{}\" target=\"0,0,0\" "
+        "up=\"0,1,0\"/></transform>"
         "<rfilter type=\"box\"/></camera>\n"
         "<sampler type=\"{}\"><integer name=\"sampleCount\" value=\"{}\"/></sampler>\n"
         "<mesh type=\"obj\"><string name=\"filename\" value=\"plane.obj\"/>"
-        "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.6\"/></bsdf></mesh>\n{}\n</scene>\n",
+        "<bsdf type=\"diffuse\"><color name=\"albedo\" "
+        "value=\"0.6\"/></bsdf></mesh>\n{}\n</scene>\n",
         s.integrator, s.d / 2, s.sampler, s.spp, s.extra);
     auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "analytic.xml", dir.path()));
     LocalRenderOptions o;
@@ -85,9 +87,9 @@ std::vector<double> channel(const Image& img, int c) {
     }
     double t = (e.mean - expected) / e.stdError;
     if (std::abs(t) < lim) return ::testing::AssertionSuccess() << what << ": t = " << t;
-    return ::testing::AssertionFailure() << what << ": mean " << e.mean << " ± " << e.stdError
-                                         << ", expected " << expected << ", t = " << t
-                                         << " (limit " << lim << ")";
+    return ::testing::AssertionFailure()
+           << what << ": mean " << e.mean << " ± " << e.stdError << ", expected " << expected
+           << ", t = " << t << " (limit " << lim << ")";
 }
 
 // Double-precision 3-vectors for the reference values (float loses the small angles).
@@ -95,7 +97,9 @@ struct D3 {
     double x, y, z;
 };
 double dot3(D3 a, D3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-D3 cross3(D3 a, D3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+D3 cross3(D3 a, D3 b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 double len(D3 a) { return std::sqrt(dot3(a, a)); }
 D3 unit(D3 a) {
     double l = len(a);
@@ -202,8 +206,9 @@ TEST_P(DiskCase, AreaLightDirect) {
     for (const char* integ : {"direct_ems", "direct_mats", "direct_mis"}) {
         SceneSetup s;
         s.integrator = fmt::format("<integrator type=\"{}\"/>", integ);
-        s.extra = "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/>"
-                  "<emitter type=\"area\"><color name=\"radiance\" value=\"3\"/></emitter></mesh>";
+        s.extra =
+            "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/>"
+            "<emitter type=\"area\"><color name=\"radiance\" value=\"3\"/></emitter></mesh>";
         s.d = d;
         s.spp = 128;
         s.seed = 7;
@@ -231,8 +236,9 @@ TEST(Analytic, AreaLightOrientedByVertexNormals) {
     for (const char* integ : {"direct_ems", "direct_mats", "direct_mis"}) {
         SceneSetup s;
         s.integrator = fmt::format("<integrator type=\"{}\"/>", integ);
-        s.extra = "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/>"
-                  "<emitter type=\"area\"><color name=\"radiance\" value=\"3\"/></emitter></mesh>";
+        s.extra =
+            "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/>"
+            "<emitter type=\"area\"><color name=\"radiance\" value=\"3\"/></emitter></mesh>";
         s.d = d;
         s.spp = 64;
         s.seed = 11;
@@ -271,8 +277,10 @@ TEST(Analytic, PointLightOverDiffusePlane) {
     for (const char* integ : {"direct", "direct_ems", "direct_mis"}) {
         SceneSetup s;
         s.integrator = fmt::format("<integrator type=\"{}\"/>", integ);
-        s.extra = fmt::format("<emitter type=\"point\"><point name=\"position\" value=\"0,0,{}\"/>"
-                              "<color name=\"power\" value=\"{}\"/></emitter>", d, phi);
+        s.extra = fmt::format(
+            "<emitter type=\"point\"><point name=\"position\" value=\"0,0,{}\"/>"
+            "<color name=\"power\" value=\"{}\"/></emitter>",
+            d, phi);
         s.d = d;
         s.spp = 4;
         Image img = renderSetup(dir, s);
@@ -282,8 +290,10 @@ TEST(Analytic, PointLightOverDiffusePlane) {
     // BSDF sampling can never hit a point light.
     SceneSetup s;
     s.integrator = "<integrator type=\"direct_mats\"/>";
-    s.extra = fmt::format("<emitter type=\"point\"><point name=\"position\" value=\"0,0,{}\"/>"
-                          "<color name=\"power\" value=\"{}\"/></emitter>", d, phi);
+    s.extra = fmt::format(
+        "<emitter type=\"point\"><point name=\"position\" value=\"0,0,{}\"/>"
+        "<color name=\"power\" value=\"{}\"/></emitter>",
+        d, phi);
     s.d = d;
     s.spp = 4;
     for (float v : renderSetup(dir, s).rgb) ASSERT_EQ(v, 0.0f);
@@ -294,8 +304,10 @@ TEST(Analytic, SimpleIntegrator) {
     testing::ScratchDir dir;
     const double phi = 30.0, d = 1.5;
     SceneSetup s;
-    s.integrator = fmt::format("<integrator type=\"simple\"><point name=\"position\" value=\"0,0,{}\"/>"
-                               "<color name=\"energy\" value=\"{}\"/></integrator>", d, phi);
+    s.integrator = fmt::format(
+        "<integrator type=\"simple\"><point name=\"position\" value=\"0,0,{}\"/>"
+        "<color name=\"energy\" value=\"{}\"/></integrator>",
+        d, phi);
     s.d = d;
     s.spp = 4;
     Image img = renderSetup(dir, s);
@@ -309,9 +321,10 @@ TEST(Analytic, PointLightShadow) {
     dir.write("disk.obj", diskObj(0.5, 1.0));
     SceneSetup s;
     s.integrator = "<integrator type=\"direct\"/>";
-    s.extra = "<emitter type=\"point\"><point name=\"position\" value=\"0,0,2\"/>"
-              "<color name=\"power\" value=\"10\"/></emitter>"
-              "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/></mesh>";
+    s.extra =
+        "<emitter type=\"point\"><point name=\"position\" value=\"0,0,2\"/>"
+        "<color name=\"power\" value=\"10\"/></emitter>"
+        "<mesh type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/></mesh>";
     s.d = 1.0;
     for (float v : renderSetup(dir, s).rgb) ASSERT_EQ(v, 0.0f);
 }

@@ -8,10 +8,10 @@
 // α = 0.01 (Bonferroni: each at 0.01/48). Fixed seeds, a different one per integrator.
 #include <gtest/gtest.h>
 
+#include "stats.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
-#include "stats.h"
 
 namespace tessera {
 namespace {
@@ -20,13 +20,19 @@ constexpr int kRes = 32, kRegion = 8;
 
 Image renderBox(const std::string& integrator, int spp, uint64_t seed) {
     std::string meshes;
-    const char* albedo[] = {"0.73 0.71 0.68", "0.73 0.71 0.68", "0.73 0.71 0.68",
-                            "0.63 0.065 0.05", "0.12 0.45 0.15", "0.8", "0.8"};
+    const char* albedo[] = {"0.73 0.71 0.68",
+                            "0.73 0.71 0.68",
+                            "0.73 0.71 0.68",
+                            "0.63 0.065 0.05",
+                            "0.12 0.45 0.15",
+                            "0.8",
+                            "0.8"};
     const char* names[] = {"floor", "ceiling", "back", "left", "right", "sphere1", "sphere2"};
     for (int i = 0; i < 7; ++i)
-        meshes += fmt::format("<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/{}.obj\"/>"
-                              "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"{}\"/></bsdf></mesh>\n",
-                              names[i], albedo[i]);
+        meshes += fmt::format(
+            "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/{}.obj\"/>"
+            "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"{}\"/></bsdf></mesh>\n",
+            names[i], albedo[i]);
     std::string xml = fmt::format(
         "<scene>\n<integrator type=\"{}\"/>\n"
         "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
@@ -85,11 +91,12 @@ TEST(DirectAgreement, EmsMatsMisAgreeOnTheCornellBox) {
         const char* name;
         const Image* a;
         const Image* b;
-    } pairs[] = {{"ems - mats", &ems, &mats}, {"ems - mis", &ems, &mis}, {"mats - mis", &mats, &mis}};
+    } pairs[] = {
+        {"ems - mats", &ems, &mats}, {"ems - mis", &ems, &mis}, {"mats - mis", &mats, &mis}};
     for (auto& p : pairs) {
         Worst w = worstRegion(*p.a, *p.b);
-        EXPECT_LT(std::abs(w.t), lim) << p.name << ": region (" << w.rx << ", " << w.ry
-                                      << ") differs, t = " << w.t;
+        EXPECT_LT(std::abs(w.t), lim)
+            << p.name << ": region (" << w.rx << ", " << w.ry << ") differs, t = " << w.t;
     }
     // Not trivially black: the lit box has a clearly positive mean.
     double sum = 0;

@@ -2,8 +2,8 @@
 // make every statistical test pass.
 #include <gtest/gtest.h>
 
-#include "tessera/render/nori_tests/hypothesis.h"
 #include "stats.h"
+#include "tessera/render/nori_tests/hypothesis.h"
 
 namespace tessera::stats {
 namespace {

@@ -7,21 +7,20 @@
 // Significance: the five warp tests form one family at α = 0.01, each tested at the Šidák
 // level 1 - (1 - 0.01)^(1/5) ≈ 0.00201. Seeds are fixed, so the outcome is deterministic;
 // a correct warp with a random seed would fail with probability ≤ α.
-#include <gtest/gtest.h>
-
 #include <fmt/format.h>
+#include <gtest/gtest.h>
 
 #include <cmath>
 #include <functional>
 #include <string>
 
+#include "../unit/test_util.h"
+#include "stats.h"
 #include "tessera/render/core/frame.h"
 #include "tessera/render/core/warp.h"
 #include "tessera/render/geometry/mesh.h"
 #include "tessera/render/nori_tests/hypothesis.h"
 #include "tessera/render/scene/object.h"
-#include "stats.h"
-#include "../unit/test_util.h"
 
 namespace tessera {
 namespace {
@@ -59,8 +58,8 @@ struct SphereHistogram {
         int ip = std::min(kPhi - 1, int(phi / (2 * M_PI) * kPhi));
         counts[iz * kPhi + ip] += 1;
     }
-    static std::vector<double> expected(const std::function<float(const Vector3f&)>& pdf,
-                                        double n, double* total) {
+    static std::vector<double> expected(const std::function<float(const Vector3f&)>& pdf, double n,
+                                        double* total) {
         std::vector<double> e(kZ * kPhi);
         *total = 0;
         for (int iz = 0; iz < kZ; ++iz)
@@ -99,7 +98,8 @@ void checkSphereWarp(const char* name, const std::function<Vector3f(const Point2
 }
 
 TEST(WarpChi2, UniformSphere) {
-    checkSphereWarp("uniform sphere", warp::squareToUniformSphere, warp::squareToUniformSpherePdf, 1);
+    checkSphereWarp("uniform sphere", warp::squareToUniformSphere, warp::squareToUniformSpherePdf,
+                    1);
 }
 
 TEST(WarpChi2, UniformHemisphere) {

@@ -1,18 +1,18 @@
 // tessera-worker: renders units for a coordinator. Opens no port of its own, except the
 // optional Prometheus endpoint (--metrics-listen).
-#include <CLI/CLI.hpp>
 #include <signal.h>
 #include <spdlog/spdlog.h>
 #include <tbb/global_control.h>
 #include <unistd.h>
 
+#include <CLI/CLI.hpp>
 #include <memory>
 #include <thread>
 
-#include "tessera/render/geometry/accel.h"
 #include "tessera/farm/common.h"
 #include "tessera/farm/metrics_server.h"
 #include "tessera/farm/security_cli.h"
+#include "tessera/render/geometry/accel.h"
 #include "worker.h"
 
 int main(int argc, char** argv) {
@@ -22,7 +22,8 @@ int main(int argc, char** argv) {
     std::string cache = "tessera-cache", logLevel = "info", metricsListen;
     uint64_t cacheMb = 4096;
     int pollMs = 5000, delayMs = 0;
-    app.add_option("--coordinator", o.coordinator, "Coordinator address (default: "
+    app.add_option("--coordinator", o.coordinator,
+                   "Coordinator address (default: "
                    "$TESSERA_COORDINATOR, else the local default port)")
         ->envname("TESSERA_COORDINATOR");
     app.add_option("--threads", o.threads, "Render threads (default: all cores)")

@@ -9,7 +9,6 @@
 
 namespace tessera::workersvc {
 
-
 std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
     farm::PrometheusText w;
     w.family("tessera_worker_info", "gauge", "The worker's name and version.");
@@ -23,8 +22,8 @@ std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
             "Render threads while a unit renders (all of them: a unit is one parallel tile), "
             "else 0.",
             busyThreads);
-    w.counter("tessera_worker_units_done_total", "Units rendered (their tile is sent to the coordinator).",
-              unitsDone);
+    w.counter("tessera_worker_units_done_total",
+              "Units rendered (their tile is sent to the coordinator).", unitsDone);
     w.counter("tessera_worker_units_failed_total",
               "Units that failed (scene or render error) and were reported as failed.",
               unitsFailed);
@@ -40,12 +39,12 @@ std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
     w.seconds("tessera_worker_scene_load_seconds_total", "Wall seconds spent loading scenes.",
               double(sceneLoadMicros.load()) * 1e-6);
     w.counter("tessera_worker_scene_loads_total", "Scenes parsed and built.", sceneLoads);
-    w.counter("tessera_worker_scene_reuses_total",
-              "Units served by a scene that was still loaded.", sceneReuses);
+    w.counter("tessera_worker_scene_reuses_total", "Units served by a scene that was still loaded.",
+              sceneReuses);
     w.counter("tessera_worker_blob_cache_hits_total", "Scene files found in the blob cache.",
               blobHits);
-    w.counter("tessera_worker_blob_cache_misses_total",
-              "Scene files fetched from the coordinator.", blobMisses);
+    w.counter("tessera_worker_blob_cache_misses_total", "Scene files fetched from the coordinator.",
+              blobMisses);
     w.counter("tessera_worker_blob_fetched_bytes_total",
               "Bytes of scene files fetched from the coordinator.", blobFetchedBytes);
     w.gauge("tessera_worker_blob_cache_bytes", "Bytes held in the blob cache.",

@@ -6,11 +6,11 @@
 #include <algorithm>
 #include <thread>
 
+#include "tessera/convergence.h"
+#include "tessera/error.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
-#include "tessera/convergence.h"
-#include "tessera/error.h"
 #include "tessera/weighted_tile.h"
 
 namespace tessera::workersvc {
@@ -41,8 +41,7 @@ std::string eraseAll(std::string s, const std::string& part) {
 
 }  // namespace
 
-Worker::Worker(WorkerOptions opts)
-    : opts_(std::move(opts)), blobs_(opts_.cacheDir / "blobs") {
+Worker::Worker(WorkerOptions opts) : opts_(std::move(opts)), blobs_(opts_.cacheDir / "blobs") {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(farm::kMaxMessageBytes);
     args.SetMaxSendMessageSize(farm::kMaxMessageBytes);
@@ -86,7 +85,8 @@ bool Worker::registerWithBackoff() {
             std::lock_guard<std::mutex> g(mu_);
             workerId_ = rep.worker_id();
             metrics_.registered = 1;
-            heartbeatInterval_ = std::chrono::milliseconds(std::max(10u, rep.heartbeat_interval_ms()));
+            heartbeatInterval_ =
+                std::chrono::milliseconds(std::max(10u, rep.heartbeat_interval_ms()));
             spdlog::info("worker={} event=registered coordinator={} lease_ttl_ms={}", workerId_,
                          opts_.coordinator, rep.lease_ttl_ms());
             return true;
@@ -94,8 +94,7 @@ bool Worker::registerWithBackoff() {
         // A refused token will not become valid by retrying: stop so that the operator (or
         // the container runtime's restart counter) sees it.
         if (s.error_code() == grpc::StatusCode::UNAUTHENTICATED ||
-            s.error_code() == grpc::StatusCode::PERMISSION_DENIED)
-        {
+            s.error_code() == grpc::StatusCode::PERMISSION_DENIED) {
             spdlog::error("event=refused coordinator={} error=\"{}\"", opts_.coordinator,
                           s.error_message());
             refused_ = true;
@@ -243,7 +242,8 @@ void Worker::evictCache(const std::set<std::string>& keep) {
     std::error_code ec;
     for (auto& e : fs::directory_iterator(blobs_.dir(), ec)) {
         std::string n = e.path().filename().string();
-        if (isValidSha256Hex(n) && !keep.count(n)) files.emplace_back(e.last_write_time(ec), e.path());
+        if (isValidSha256Hex(n) && !keep.count(n))
+            files.emplace_back(e.last_write_time(ec), e.path());
     }
     std::sort(files.begin(), files.end());
     uint64_t total = blobs_.totalBytes();
@@ -339,15 +339,14 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
     ++metrics_.sceneLoads;
     metrics_.sceneLoadMicros +=
         uint64_t(std::chrono::duration_cast<std::chrono::microseconds>(loadTime).count());
-    spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={} bvh={}", workerId_,
-                 unit.job_id(), std::chrono::duration<double>(loadTime).count(),
+    spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={} bvh={}",
+                 workerId_, unit.job_id(), std::chrono::duration<double>(loadTime).count(),
                  scene->integrator()->pluginName(), opts_.compactBvh ? "compact" : "fast");
     evictCache(keep);
     metrics_.blobCacheBytes = blobs_.totalBytes();
 }
 
-void Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId,
-                            uint32_t unit) {
+void Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit) {
     auto backoff = std::chrono::milliseconds(100);
     for (int attempt = 0; attempt < 8; ++attempt) {
         v1::CompleteWorkReply rep;
@@ -357,8 +356,7 @@ void Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& job
         if (s.ok()) {
             spdlog::log(rep.merged() ? spdlog::level::debug : spdlog::level::info,
                         "worker={} job={} unit={} lease={} event=completed merged={} note=\"{}\"",
-                        workerId_, jobId, unit, req.lease_id(), rep.merged(),
-                        rep.note());
+                        workerId_, jobId, unit, req.lease_id(), rep.merged(), rep.note());
             return;
         }
         if (s.error_code() == grpc::StatusCode::NOT_FOUND) break;
@@ -442,7 +440,8 @@ void Worker::post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit,
     const bool failed = !req.error().empty();
     // The current lease moves into the outbox in one step, so the heartbeat never misses it.
     std::string leaseId = req.lease_id();
-    outbox_.push_back({std::move(req), std::move(tile), unit.job_id(), unit.unit(), std::move(leaseId)});
+    outbox_.push_back(
+        {std::move(req), std::move(tile), unit.job_id(), unit.unit(), std::move(leaseId)});
     currentLease_.clear();
     outCv_.notify_all();
     // Bounded: a coordinator that is slow to merge slows the worker down instead of letting

@@ -36,8 +36,8 @@ struct WorkerOptions {
     std::chrono::milliseconds pollWait{5000};
     // Sleeps this long before rendering each unit: lets tests catch a worker mid-lease.
     std::chrono::milliseconds unitDelay{0};
-    size_t maxScenes = 2;  // scenes kept loaded (one per job)
-    bool compactBvh = false;  // less memory per scene, slower tracing (BvhLayout)
+    size_t maxScenes = 2;            // scenes kept loaded (one per job)
+    bool compactBvh = false;         // less memory per scene, slower tracing (BvhLayout)
     farm::ChannelSecurity security;  // worker token, TLS
 };
 
@@ -64,8 +64,8 @@ private:
     bool sleepUnlessStopped(std::chrono::milliseconds d);
     void sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit);
     // Hands a finished unit's result to the sender thread (waits while more than
-    // kOutboxDepth results are unacknowledged), so that the next unit is leased and rendered while the coordinator
-    // merges this one and makes it durable.
+    // kOutboxDepth results are unacknowledged), so that the next unit is leased and rendered while
+    // the coordinator merges this one and makes it durable.
     void post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit,
               std::unique_ptr<WeightedTile> tile);
     void senderLoop();
