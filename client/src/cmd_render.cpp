@@ -153,7 +153,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--tile", a->tile, "Tile size in pixels")->check(positive());
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
-    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol), keeping its sampleCount");
+    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
     addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--render-core", a->core,
                   "Path tracers run on the wavefront renderer (default) or, for comparison, "

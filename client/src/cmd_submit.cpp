@@ -320,7 +320,7 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
         ->check(positive());
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
-    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol), keeping its sampleCount");
+    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
     addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--priority", a->priority, "Higher runs first");
     c->add_option("--target-error", a->targetError,
