@@ -29,10 +29,13 @@ public:
                 L += t * sampleDirect(scene, sampler, its, bsdf, wi, false);
                 break;
             }
-            if (sampler.next1D() >= 0.95f) break;
+            // The BSDF's pair first and roulette from a pair of its own: every vertex then
+            // starts on an even dimension, where a low-discrepancy sampler's 2-D points are.
+            Point2f uBsdf = sampler.next2D();
+            if (sampler.next2D().x >= 0.95f) break;
             BSDFQueryRecord b(wi);
             b.uv = its.uv;
-            Color3f w = bsdf.sample(b, sampler.next2D());
+            Color3f w = bsdf.sample(b, uBsdf);
             if (w.isZero()) break;
             t *= w / 0.95f;
             ray = spawnRay(its, its.toWorld(b.wo));

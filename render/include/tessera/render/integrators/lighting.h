@@ -94,11 +94,13 @@ inline bool finishLight(const LightQuery& q, const Intersection& its, const BSDF
 // One emitter sample (uniform selection, as Nori) for the smooth part of the BSDF at `its`,
 // drawing its numbers from the sampler in order: unoccluded f * Le * cos / (pdf * selection
 // pdf), optionally times the balance-heuristic weight against BSDF sampling. Delta lights
-// get weight 1 (BSDF sampling cannot hit them).
+// get weight 1 (BSDF sampling cannot hit them). The point comes first, as in the path loop
+// (path_dimensions.h): from an even dimension it is one 2-D point of a low-discrepancy
+// sampler's pairs instead of halves of two.
 inline Color3f sampleDirect(const Scene& scene, Sampler& sampler, const Intersection& its,
                             const BSDF& bsdf, const Vector3f& wiLocal, bool mis) {
-    float uSelect = sampler.next1D();
     Point2f uPoint = sampler.next2D();
+    float uSelect = sampler.next1D();
     LightQuery q;
     BSDFQueryRecord b;
     if (!sampleLight(scene, its, wiLocal, uSelect, uPoint, q, b)) return Color3f(0.0f);
