@@ -1,7 +1,10 @@
 // The coordinator's state machine: jobs cut into units (tile x pass), the pass-major
 // scheduler with priorities, leases with a TTL, retries and the per-job worker blocklist,
 // and the exactly-once merge of returned tiles into each job's accumulation buffer.
-// Thread-safe; the gRPC services are thin wrappers around it.
+// Thread-safe: one lock over the jobs, workers and leases; the gRPC services are thin
+// wrappers around it. Its parts live by concern: spec_check (validation), scheduler,
+// lease_table, merger, recovery with checkpoint (durability), views (what clients and the
+// dashboard read), operations (operator controls); coordinator.cpp holds the job lifecycle.
 #pragma once
 
 #include <grpcpp/support/status.h>
@@ -22,6 +25,7 @@
 #include "job_log.h"
 #include "journal.h"
 #include "lease_table.h"
+#include "scheduler.h"
 #include "spec_check.h"
 #include "storage_health.h"
 #include "tile_check.h"
@@ -67,15 +71,6 @@ struct CoordinatorOptions {
     // of it, on 3 s units ~21 merges per second, ~1.5% of what one merges (docs/performance.md).
     double unitSeconds = 3.0;
 };
-
-// The samples per pass of a uniform job of `spp` samples in `tiles` tiles of `tilePixels`
-// pixels, so that one unit takes about `unitSeconds` at `samplesPerSecond` (one worker's rate
-// on one unit): at least ceil(spp / 8) (the default split, also what an unknown rate gives),
-// and coarse only as long as the job keeps at least four passes (the live error estimate is
-// trustworthy from four, and the convergence log needs points to plot) and two units per
-// online worker. The image does not depend on the split.
-uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
-                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline);
 
 class Coordinator {
 public:

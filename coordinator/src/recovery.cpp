@@ -1,0 +1,248 @@
+// Checkpoints of running jobs (the format is checkpoint.h) and recovery at start: every job
+// the store knows that had not ended is resumed from its checkpoint and journals.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "checkpoint.h"
+#include "coordinator.h"
+#include "tessera/error.h"
+
+namespace tessera::coord {
+
+namespace fs = std::filesystem;
+using grpc::Status;
+using grpc::StatusCode;
+
+Coordinator::Snapshot Coordinator::snapshot(Job& j) {
+    Snapshot s;
+    s.job = &j;
+    std::vector<bool> merged(j.units.size());
+    for (size_t u = 0; u < j.units.size(); ++u) merged[u] = j.units[u].state == UnitState::Done;
+    s.bytes = encodeCheckpoint(merged, buffer(j).save());
+    // Results synced to the old journal but not merged yet are not in this snapshot: the new
+    // journal carries them, so the old files can go once the checkpoint is in place.
+    std::vector<std::pair<uint32_t, const std::string*>> carry(j.inflight.begin(),
+                                                               j.inflight.end());
+    s.obsolete = j.journal->rotate(carry);
+    j.lastCheckpoint = Clock::now();
+    j.mergedSinceCheckpoint = 0;
+    j.checkpointing = true;
+    persist(j);
+    return s;
+}
+
+void Coordinator::writeCheckpoint(Snapshot& s) {
+    Job& j = *s.job;
+    std::string error;
+    try {
+        Journal::writeCheckpoint(jobDir(j.rec.id), s.bytes, opts_.fsync);
+    } catch (const std::exception& e) {
+        error = e.what();
+    }
+    std::lock_guard<std::mutex> g(mu_);
+    j.checkpointing = false;
+    if (!error.empty()) {
+        // The old journals stay, so nothing is lost; the next checkpoint tries again.
+        spdlog::error("job={} event=checkpoint-failed error=\"{}\"", j.rec.id, error);
+        return;
+    }
+    if (j.journal) {
+        j.journal->retire(s.obsolete);
+    } else if (farm::isTerminal(j.rec.state)) {
+        std::error_code ec;
+        fs::remove_all(jobDir(j.rec.id), ec);
+    }
+    spdlog::debug("job={} event=checkpoint bytes={}", j.rec.id, s.bytes.size());
+}
+
+void Coordinator::checkpointDue(bool all) {
+    std::vector<Snapshot> todo;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        auto now = Clock::now();
+        for (auto& [id, jp] : jobs_) {
+            Job& j = *jp;
+            if (farm::isTerminal(j.rec.state) || !j.journal || j.checkpointing ||
+                j.mergedSinceCheckpoint == 0)
+                continue;
+            if (all || now - j.lastCheckpoint >= opts_.checkpointEvery ||
+                j.journal->bytesSinceRotate() >= opts_.checkpointJournalBytes)
+                todo.push_back(snapshot(j));
+        }
+    }
+    for (Snapshot& s : todo) writeCheckpoint(s);
+}
+
+void Coordinator::flush() {
+    writePartials();
+    checkpointDue(true);
+}
+
+void Coordinator::recover() {
+    std::vector<JobRecord> recs = store_->loadJobs();
+    for (JobRecord& r : recs) {
+        auto job = std::make_unique<Job>();
+        Job& j = *job;
+        j.rec = std::move(r);
+        j.order = j.rec.seq;
+        nextJob_ = std::max(nextJob_, j.order + 1);
+        try {
+            setupUnits(j, std::numeric_limits<uint64_t>::max());
+        } catch (const Error& e) {
+            spdlog::error("job={} event=unrecoverable error=\"{}\"", j.rec.id, e.what());
+            continue;
+        }
+        j.renderSeconds = j.rec.renderSeconds;
+        j.errorEstimate = j.rec.errorEstimate;
+        if (farm::isTerminal(j.rec.state)) {
+            // Listed with its record; its units count as they ended.
+            j.estimator = ErrorEstimator();
+            if (j.rec.state == v1::JOB_STATE_DONE) j.done = uint32_t(j.units.size());
+            jobs_[j.rec.id] = std::move(job);
+            continue;
+        }
+        try {
+            resume(j);
+        } catch (const std::exception& e) {
+            j.rec.error = fmt::format("cannot resume after a restart: {}", e.what());
+            spdlog::error("job={} event=resume-failed error=\"{}\"", j.rec.id, e.what());
+            jobs_[j.rec.id] = std::move(job);
+            setState(*jobs_[j.rec.id], v1::JOB_STATE_FAILED, jobs_[j.rec.id]->rec.error);
+            continue;
+        }
+        Job* jp = job.get();
+        jobs_[j.rec.id] = std::move(job);
+        if (jp->pending.empty() && jp->leased == 0) finish(*jp);
+    }
+}
+
+void Coordinator::resume(Job& j) {
+    const fs::path dir = jobDir(j.rec.id);
+    const uint32_t n = uint32_t(j.units.size()), nTiles = uint32_t(j.tiles.size());
+    uint32_t fromCheckpoint = 0;
+    std::string cp = Journal::readCheckpoint(dir);
+    if (!cp.empty()) {
+        // A checkpoint that is not intact is not used: its units are rendered again (the
+        // journals it covered are gone), never merged from damaged bytes.
+        Checkpoint c;
+        std::string bad = decodeCheckpoint(cp, n, &c);
+        if (bad.empty() && !c.verified)
+            spdlog::warn(
+                "job={} event=checkpoint-unverified: written by an older version "
+                "without a checksum",
+                j.rec.id);
+        if (bad.empty()) {
+            try {
+                j.estimator.load(std::string(c.estimator));
+                if (j.estimator.width() != j.rec.spec.width() ||
+                    j.estimator.height() != j.rec.spec.height())
+                    bad = "it is of another image size";
+            } catch (const Error& e) {
+                bad = e.what();
+            }
+        }
+        if (bad.empty()) {
+            for (uint32_t u = 0; u < n; ++u)
+                if (c.merged[u]) {
+                    j.units[u].state = UnitState::Done;
+                    ++fromCheckpoint;
+                }
+        } else {
+            j.estimator = ErrorEstimator();
+            spdlog::warn(
+                "job={} event=checkpoint-discarded file={} error=\"{}\": the units it "
+                "held are rendered again",
+                j.rec.id, (dir / "checkpoint.bin").string(), bad);
+        }
+    }
+    uint32_t replayed = 0, skipped = 0;
+    const Journal::ReplayStats replay = Journal::replay(dir, [&](uint32_t u, std::string bytes) {
+        if (u >= n || j.units[u].state == UnitState::Done) {
+            ++skipped;  // also the carried copies of records the checkpoint already holds
+            return;
+        }
+        WeightedTile t;
+        try {
+            t = decodeTileExr(bytes);
+        } catch (const Error& e) {
+            spdlog::warn("job={} unit={} event=journal-record-dropped error=\"{}\"", j.rec.id, u,
+                         e.what());
+            return;
+        }
+        if (std::string bad = checkTileResult(contract(j, u), t); !bad.empty()) {
+            spdlog::warn("job={} unit={} event=journal-record-dropped error=\"{}\"", j.rec.id, u,
+                         bad);
+            return;
+        }
+        buffer(j).add(t);
+        j.units[u].state = UnitState::Done;
+        ++replayed;
+        spdlog::debug("job={} unit={} event=replayed", j.rec.id, u);
+    });
+    // Counters, passes and (target-error jobs) per-tile progress from the merged set.
+    for (uint32_t u = 0; u < n; ++u) {
+        if (j.units[u].state != UnitState::Done) continue;
+        ++j.done;
+        const UnitId id = UnitId::of(u, nTiles);
+        ++j.passDone[id.pass];
+        if (j.adaptive) ++j.tileMerged[id.tile];
+    }
+    while (j.passesDone < j.passes.size() && j.passDone[j.passesDone] == nTiles) ++j.passesDone;
+    for (auto& [u, a] : store_->loadUnitAttempts(j.rec.id))
+        if (u < n) j.units[u].attempts = a;
+    if (!j.adaptive) {
+        for (uint32_t u = 0; u < n; ++u)
+            if (j.units[u].state != UnitState::Done) j.pending.insert({0.0, u});
+        if (j.passesDone >= 2) {
+            double e = j.estimator.estimatedRelMSE();
+            j.errorEstimate = std::isnan(e) ? -1.0 : e;
+        }
+    } else {
+        // Every tile gets back the passes it was given below its highest merged one (units in
+        // flight at the crash), and at least the minimum; the targets then decide the rest.
+        for (uint32_t t = 0; t < nTiles; ++t) {
+            uint32_t upTo = j.minPasses;
+            for (uint32_t p = 0; p < j.passes.size(); ++p)
+                if (j.units[p * nTiles + t].state == UnitState::Done) upTo = std::max(upTo, p + 1);
+            for (uint32_t p = 0; p < upTo; ++p)
+                if (j.units[p * nTiles + t].state != UnitState::Done)
+                    queueUnit(j, p * nTiles + t, 0.0);
+            j.tileScheduled[t] = upTo;
+            double e = j.estimator.tileRelMSE(j.tiles[t]);
+            j.tileError[t] = std::isnan(e) ? INFINITY : e;
+            j.tileReliable[t] = j.estimator.reliable(j.tiles[t]);
+        }
+        scheduleRefinement(j);
+    }
+    j.journal = std::make_shared<Journal>(dir, opts_.fsync);
+    if (opts_.syncFunction) j.journal->setSyncFunctionForTesting(opts_.syncFunction);
+    openLog(j);
+    reloadReference(j);
+    j.mergedSinceCheckpoint = replayed;  // folds the replayed journals at the next checkpoint
+    j.lastCheckpoint = Clock::now() - opts_.checkpointEvery;
+    // The job's time goes on from the later of its record and its log (the record is
+    // saved less often), so that the log's seconds never go back.
+    const double ranFor =
+        std::max(j.rec.renderSeconds, j.log.rows().empty() ? 0.0 : j.log.rows().back().seconds);
+    j.startedSteady = Clock::now() - std::chrono::duration_cast<Clock::duration>(
+                                         std::chrono::duration<double>(ranFor));
+    spdlog::info(
+        "job={} event=resumed state={} merged={} from_checkpoint={} replayed={} "
+        "skipped={} torn={} damaged={} pending={}",
+        j.rec.id, farm::stateName(j.rec.state), j.done, fromCheckpoint, replayed, skipped,
+        replay.tornTails, replay.damaged, j.pending.size());
+    // A torn tail is what a crash leaves (that record was never acknowledged); damage before
+    // intact records means acknowledged merges were lost and are rendered again.
+    if (replay.damaged > 0)
+        spdlog::warn(
+            "job={} event=journal-damaged stretches={} bytes_skipped={}: the merges "
+            "recorded there are lost; {} units of the job are rendered again",
+            j.rec.id, replay.damaged, replay.bytesSkipped, j.pending.size());
+    pushEvent(j, v1::EVENT_KIND_STATE, "resumed after a coordinator restart");
+}
+
+}  // namespace tessera::coord

@@ -1,0 +1,249 @@
+// The scheduler: how a job is cut into units, which job and unit a worker gets next, unit
+// sizing from measured render times, failed attempts and blocklists, and the extra passes
+// of target-error jobs. The decisions that need no coordinator state are free functions
+// (scheduler.h), tested on their own.
+#include "scheduler.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "coordinator.h"
+#include "random_id.h"
+#include "tessera/error.h"
+
+namespace tessera::coord {
+
+namespace fs = std::filesystem;
+using grpc::Status;
+using grpc::StatusCode;
+
+bool ranksBefore(const JobRank& a, const JobRank& b) {
+    if (a.priority != b.priority) return a.priority > b.priority;
+    if (a.served != b.served) return a.served < b.served;
+    return a.order < b.order;
+}
+
+Refinement planRefinement(const TileProgress& p) {
+    Refinement r;
+    const uint32_t nTiles = uint32_t(p.tiles.size()), nPasses = uint32_t(p.passes.size());
+    for (uint32_t m : p.merged)
+        if (m < p.minPasses || m == 0) return r;  // targets need every tile's error
+    r.ready = true;
+    // As in the local target-error render (worker/src/render/adaptive.cpp).
+    const double E = p.target;
+    double sumA = 0, sumARoot = 0, sumAErr = 0;
+    for (uint32_t t = 0; t < nTiles; ++t) {
+        double a = double(p.tiles[t].area());
+        double n = double(p.passes[p.merged[t] - 1].end);
+        sumA += a;
+        sumAErr += a * p.error[t];
+        sumARoot += a * std::sqrt(std::max(p.error[t], 0.0) * n);
+    }
+    r.imageError = std::isfinite(sumAErr) ? sumAErr / sumA : -1.0;
+    for (uint32_t t = 0; t < nTiles; ++t) {
+        if (p.scheduled[t] != p.merged[t] || p.scheduled[t] >= nPasses) continue;
+        double n = double(p.passes[p.merged[t] - 1].end);
+        double target = sumARoot > 0 ? E * std::sqrt(p.error[t] * n) * sumA / sumARoot : E;
+        // Below its target on an estimate that cannot be trusted yet (heavy tails, too few
+        // independent groups): one more pass, as the local render does.
+        if (!(p.error[t] > target) && p.reliable[t]) continue;
+        // Passes the tile still needs if its error keeps falling as 1/n, at most as many as
+        // it has (the estimate is noisy) and at least one.
+        double more = std::ceil(double(p.merged[t]) * (p.error[t] / target - 1.0));
+        uint32_t k = uint32_t(std::clamp(more, 1.0, double(p.merged[t])));
+        k = std::min(k, nPasses - p.scheduled[t]);
+        r.more.push_back({t, k, -std::max(p.error[t] / target, 1.0)});
+    }
+    return r;
+}
+
+uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
+                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline) {
+    const uint64_t finest = std::max<uint64_t>(1, (spp + 7) / 8);  // makePasses' default
+    if (!(samplesPerSecond > 0) || !(unitSeconds > 0) || tilePixels == 0 || tiles == 0)
+        return finest;
+    const uint64_t minPasses =
+        std::max<uint64_t>(4, (2 * uint64_t(workersOnline) + tiles - 1) / tiles);
+    const uint64_t coarsest = std::max<uint64_t>(finest, spp / minPasses);
+    const double want = unitSeconds * samplesPerSecond / double(tilePixels);
+    if (!(want < double(coarsest))) return coarsest;
+    return std::clamp<uint64_t>(uint64_t(std::llround(want)), finest, coarsest);
+}
+
+void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
+    const v1::JobSpec& spec = j.rec.spec;
+    // Counted before anything is allocated: a huge image in 1-pixel tiles is refused here.
+    if (spec.tile_size() <= 0) throwError("bad tile size {}", spec.tile_size());
+    auto per = [&](int64_t n) { return uint64_t((n + spec.tile_size() - 1) / spec.tile_size()); };
+    uint64_t tileCount = per(spec.width()) * per(spec.height());
+    if (tileCount > maxUnits)
+        throwError("the job would have {} tiles (limit {} units): use larger tiles", tileCount,
+                   maxUnits);
+    j.passes = makePasses(spec.spp(), spec.pass_spp());
+    uint64_t nUnits = tileCount * j.passes.size();
+    if (nUnits > maxUnits)
+        throwError("the job would have {} units (limit {}): use larger tiles or passes", nUnits,
+                   maxUnits);
+    j.tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
+    j.units.assign(nUnits, Unit{});
+    j.passDone.assign(j.passes.size(), 0);
+    const auto nTiles = uint32_t(j.tiles.size()), nPasses = uint32_t(j.passes.size());
+    j.adaptive = spec.target_error() > 0;
+    // Below two passes a tile has no error estimate; four make it trustworthy (the estimate
+    // is validated from four passes on, see tests/convergence).
+    j.minPasses = std::min(nPasses, spec.min_passes() ? std::max(2u, spec.min_passes()) : 4u);
+    if (j.adaptive) {
+        j.tileScheduled.assign(nTiles, 0);
+        j.tileMerged.assign(nTiles, 0);
+        j.tileError.assign(nTiles, INFINITY);
+        j.tileReliable.assign(nTiles, 0);
+    }
+}
+
+bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
+    if (!takesWork(workerId)) return false;
+    Job* best = nullptr;
+    for (auto& [id, jp] : jobs_) {
+        Job& j = *jp;
+        if (farm::isTerminal(j.rec.state) || j.pending.empty()) continue;
+        auto f = j.rec.workerFailures.find(workerId);
+        if (f != j.rec.workerFailures.end() && f->second >= opts_.blocklistAfter) continue;
+        if (!best || ranksBefore({j.rec.spec.priority(), j.served, j.order},
+                                 {best->rec.spec.priority(), best->served, best->order}))
+            best = &j;
+    }
+    if (!best) return false;
+    Job& j = *best;
+    uint32_t u = j.pending.begin()->second;
+    j.pending.erase(j.pending.begin());
+    j.units[u].state = UnitState::Leased;
+    ++j.leased;
+    ++j.served;
+    if (j.rec.state == v1::JOB_STATE_QUEUED)
+        setState(j, v1::JOB_STATE_RUNNING, "first unit leased");
+
+    Lease l;
+    // Unguessable: whoever names a lease can complete or fail it.
+    l.id = "l-" + randomHex(16);
+    l.jobId = j.rec.id;
+    l.workerId = workerId;
+    l.unit = u;
+    l.deadline = Clock::now() + opts_.leaseTtl;
+
+    const auto [tileIdx, pass] = unitId(j, u);
+    const Rect& t = j.tiles[tileIdx];
+    out->set_has_work(true);
+    out->set_lease_id(l.id);
+    out->set_deadline_unix(farm::nowUnix() + double(opts_.leaseTtl.count()) / 1000.0);
+    v1::WorkUnit* wu = out->mutable_unit();
+    wu->set_job_id(j.rec.id);
+    wu->set_unit(u);
+    wu->set_tile_index(tileIdx);
+    wu->set_pass(pass);
+    wu->mutable_tile()->set_x0(t.x0);
+    wu->mutable_tile()->set_y0(t.y0);
+    wu->mutable_tile()->set_x1(t.x1);
+    wu->mutable_tile()->set_y1(t.y1);
+    wu->set_sample_begin(j.passes[pass].begin);
+    wu->set_sample_end(j.passes[pass].end);
+    wu->set_seed(j.rec.spec.seed());
+    *wu->mutable_manifest() = j.rec.spec.manifest();
+    wu->set_integrator(j.rec.spec.integrator());
+    wu->set_sampler(j.rec.spec.sampler());
+    wu->set_camera_convention(j.rec.spec.camera_convention());
+    wu->set_width(j.rec.spec.width());
+    wu->set_height(j.rec.spec.height());
+    spdlog::debug("job={} unit={} worker={} lease={} event=leased tile={} pass={}", j.rec.id, u,
+                  workerId, l.id, tileIdx, pass);
+    leases_.add(std::move(l));
+    return true;
+}
+
+void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
+                           const std::string& msg) {
+    Unit& unit = j.units[u];
+    ++unit.attempts;
+    ++j.rec.failedAttempts;
+    int wf = ++j.rec.workerFailures[workerId];
+    noteFailure(j, u, workerId, msg);
+    try {
+        store_->saveUnitAttempts(j.rec.id, u, unit.attempts);
+    } catch (const std::exception& e) {
+        storage_.failed("saving unit attempts of " + j.rec.id, e.what());
+    }
+    if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.failed;
+    const auto [tileIdx, pass] = unitId(j, u);
+    spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
+                 workerId, unit.attempts, msg);
+    if (wf == opts_.blocklistAfter)
+        spdlog::warn("job={} worker={} event=blocklisted failures={}", j.rec.id, workerId, wf);
+    if (unit.attempts >= opts_.maxAttempts) {
+        unit.state = UnitState::Pending;
+        j.rec.error = fmt::format(
+            "unit {} (tile {}, pass {}) failed {} times; last error from "
+            "worker {}: {}",
+            u, tileIdx, pass, unit.attempts, workerId, msg);
+        revokeLeasesOf(j);
+        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+    } else {
+        unit.state = UnitState::Pending;
+        j.pending.insert({unit.key, u});
+        persist(j);
+        workCv_.notify_all();
+    }
+}
+
+std::string Coordinator::rateKey(const v1::JobSpec& s) {
+    return s.manifest().scene().digest().sha256() + "/" + s.integrator();
+}
+
+void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
+    if (!(seconds > 0) || !std::isfinite(seconds)) return;
+    const UnitId id = unitId(j, unit);
+    const double samples = double(j.tiles[id.tile].area()) * double(j.passes[id.pass].count());
+    // Decay: the latest ~20 units count, so a worker's first unit (which also loaded the
+    // scene) and a changed farm fade out.
+    constexpr double kKeep = 0.95;
+    if (unitRates_.size() > 10000) unitRates_.clear();  // scenes come and go; relearnt
+    for (const std::string& key : {rateKey(j.rec.spec), std::string()}) {
+        UnitRate& u = unitRates_[key];
+        u.samples = u.samples * kKeep + samples;
+        u.seconds = u.seconds * kKeep + seconds;
+    }
+}
+
+void Coordinator::queueUnit(Job& j, uint32_t u, double key) {
+    j.units[u].key = key;
+    j.units[u].state = UnitState::Pending;
+    j.pending.insert({key, u});
+}
+
+void Coordinator::refine(Job& j, uint32_t tile) {
+    ++j.tileMerged[tile];
+    // Only this tile's own pixels changed much; its neighbours' estimates move a little with
+    // its border splats and are refreshed at their own next merge.
+    double e = j.estimator.tileRelMSE(j.tiles[tile]);
+    j.tileError[tile] = std::isnan(e) ? INFINITY : e;
+    j.tileReliable[tile] = j.estimator.reliable(j.tiles[tile]);
+    scheduleRefinement(j);
+}
+
+void Coordinator::scheduleRefinement(Job& j) {
+    const Refinement plan =
+        planRefinement({j.tiles, j.passes, j.tileMerged, j.tileScheduled, j.tileError,
+                        j.tileReliable, j.minPasses, j.rec.spec.target_error()});
+    if (!plan.ready) return;
+    j.errorEstimate = plan.imageError;
+    const uint32_t nTiles = uint32_t(j.tiles.size());
+    for (const Refinement::More& m : plan.more) {
+        for (uint32_t q = 0; q < m.passes; ++q)
+            queueUnit(j, UnitId{m.tile, j.tileScheduled[m.tile] + q}.index(nTiles), m.key);
+        j.tileScheduled[m.tile] += m.passes;
+    }
+    workCv_.notify_all();
+}
+
+}  // namespace tessera::coord

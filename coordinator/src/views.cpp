@@ -1,0 +1,287 @@
+// What clients and the dashboard see: job and worker listings, events, results and
+// previews, tile statistics, blocklists and the metrics, all read under the lock.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include "coordinator.h"
+#include "tessera/error.h"
+
+namespace tessera::coord {
+
+namespace fs = std::filesystem;
+using grpc::Status;
+using grpc::StatusCode;
+
+namespace {
+
+std::string readWhole(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    if (!in) throwError("cannot read {}", p.string());
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return std::move(ss).str();
+}
+
+}  // namespace
+
+void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
+    const auto& s = j.rec.spec;
+    o->set_job_id(j.rec.id);
+    o->set_name(s.name());
+    o->set_state(j.rec.state);
+    o->set_priority(s.priority());
+    o->set_width(s.width());
+    o->set_height(s.height());
+    o->set_spp(s.spp());
+    o->set_seed(s.seed());
+    o->set_tile_size(s.tile_size());
+    o->set_tiles(uint32_t(j.tiles.size()));
+    o->set_passes(uint32_t(j.passes.size()));
+    o->set_units_total(uint32_t(j.units.size()));
+    o->set_units_done(j.done);
+    o->set_units_leased(j.leased);
+    o->set_passes_done(j.passesDone);
+    o->set_spp_reached(j.passesDone ? j.passes[j.passesDone - 1].end : 0);
+    o->set_error(j.rec.error);
+    o->set_duplicates_dropped(j.rec.duplicates);
+    o->set_failed_attempts(j.rec.failedAttempts);
+    // A finished job's buffer is gone (and a queued one has none yet): the record keeps the
+    // totals.
+    const bool buffer = hasBuffer(j);
+    o->set_invalid_samples(buffer ? acc(j).invalidSamples() : j.rec.invalidSamples);
+    o->set_error_estimate(j.errorEstimate);
+    o->set_target_error(s.target_error());
+    o->set_samples_total(buffer ? acc(j).totalSamples() : j.rec.samplesTotal);
+    uint64_t sppMax = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
+    for (uint32_t m : j.tileMerged) sppMax = std::max(sppMax, m ? j.passes[m - 1].end : 0);
+    o->set_spp_max_reached(sppMax);
+    o->set_submitted_unix(j.rec.submittedUnix);
+    o->set_started_unix(j.rec.startedUnix);
+    o->set_finished_unix(j.rec.finishedUnix);
+    double secs = j.renderSeconds;
+    if (j.rec.state == v1::JOB_STATE_RUNNING)
+        secs = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+    o->set_render_seconds(secs);
+    o->set_integrator_name(s.integrator_name());
+    if (!farm::isTerminal(j.rec.state)) o->set_storage_error(storage_.message());
+}
+
+void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
+                            const std::string& worker, int unit) {
+    v1::WatchJobReply e;
+    e.set_sequence(j.events.size() + 1);
+    e.set_kind(kind);
+    e.set_state(j.rec.state);
+    if (unit >= 0) {
+        const UnitId id = unitId(j, uint32_t(unit));
+        e.set_pass(id.pass);
+        e.set_tile(id.tile);
+    }
+    e.set_units_done(j.done);
+    e.set_units_total(uint32_t(j.units.size()));
+    e.set_spp_reached(j.passesDone ? j.passes[j.passesDone - 1].end : 0);
+    e.set_error_estimate(j.errorEstimate);
+    e.set_message(message);
+    e.set_time_unix(farm::nowUnix());
+    e.set_worker(worker);
+    j.events.push_back(std::move(e));
+    eventCv_.notify_all();
+}
+
+Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    fillInfo(*j, out);
+    return Status::OK;
+}
+
+std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::string& pageToken,
+                                               std::string* next) {
+    if (pageSize == 0 || pageSize > kMaxPageSize) pageSize = kMaxPageSize;
+    // The token is the submission order of the last job of the previous page: stable while
+    // jobs come and go.
+    uint64_t after = 0;
+    if (!pageToken.empty()) {
+        char* end = nullptr;
+        after = std::strtoull(pageToken.c_str(), &end, 10);
+        if (*end) after = std::numeric_limits<uint64_t>::max();  // no job follows a bad token
+    }
+    std::lock_guard<std::mutex> g(mu_);
+    std::vector<const Job*> v;
+    for (auto& [id, j] : jobs_)
+        if (j->order > after) v.push_back(j.get());
+    std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->order < b->order; });
+    std::vector<v1::JobInfo> out;
+    for (size_t i = 0; i < v.size() && i < pageSize; ++i) fillInfo(*v[i], &out.emplace_back());
+    if (next) *next = v.size() > pageSize ? std::to_string(v[pageSize - 1]->order) : "";
+    return out;
+}
+
+std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
+    std::lock_guard<std::mutex> g(mu_);
+    std::vector<v1::WorkerInfo> out;
+    for (auto& [id, w] : workers_) fillWorker(id, w, &out.emplace_back());
+    return out;
+}
+
+bool Coordinator::isOnline(const Worker& w) const {
+    // The same rule as listWorkers.
+    auto offline = std::max(opts_.leaseTtl * 3, std::chrono::milliseconds(10000));
+    return !w.stopped && Clock::now() - w.lastSeen < offline;
+}
+
+Status Coordinator::preview(const std::string& id, float exposure, std::string* png,
+                            uint64_t* sppReached) {
+    std::lock_guard<std::mutex> one(resolveMu_);
+    Image img;
+    std::string exr;
+    {
+        std::unique_lock<std::mutex> g(mu_);
+        awaitPartial(g, id);
+        Job* j = findJob(id);
+        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
+        if (farm::isTerminal(j->rec.state)) {
+            if (j->rec.resultExr.empty())
+                return Status(StatusCode::FAILED_PRECONDITION,
+                              fmt::format("job {} is {} and nothing of it was merged", id,
+                                          farm::stateName(j->rec.state)));
+            exr = j->rec.resultExr;
+        } else {
+            img = hasBuffer(*j) ? image(*j) : Image(j->rec.spec.width(), j->rec.spec.height());
+        }
+    }
+    try {
+        if (!exr.empty()) img = readExr(exr);
+        *png = encodePng(img, exposure);
+    } catch (const std::exception& e) {
+        return Status(StatusCode::INTERNAL, e.what());
+    }
+    return Status::OK;
+}
+
+Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out) {
+    std::lock_guard<std::mutex> g(mu_);
+    Job* j = findJob(id);
+    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    out->clear();
+    out->reserve(j->tiles.size());
+    const size_t nTiles = j->tiles.size();
+    for (size_t ti = 0; ti < nTiles; ++ti) {
+        const Rect& r = j->tiles[ti];
+        TileStat t;
+        t.rect = r;
+        for (size_t p = 0; p < j->passes.size(); ++p) {
+            if (j->units[p * nTiles + ti].state != UnitState::Done) continue;
+            t.spp += j->passes[p].end - j->passes[p].begin;
+            ++t.passes;
+        }
+        if (t.passes >= 2) {
+            // A done job's estimator is freed: target-error jobs still have each tile's last
+            // estimate, uniform ones only the image's.
+            double e = hasBuffer(*j)              ? j->estimator.tileRelMSE(r)
+                       : ti < j->tileError.size() ? j->tileError[ti]
+                                                  : NAN;
+            t.relMse = std::isfinite(e) ? e : -1.0;
+        }
+        out->push_back(t);
+    }
+    return Status::OK;
+}
+
+std::map<std::string, std::vector<std::string>> Coordinator::blocklists() {
+    std::lock_guard<std::mutex> g(mu_);
+    std::map<std::string, std::vector<std::string>> out;
+    for (auto& [id, j] : jobs_)
+        for (auto& [worker, failures] : j->rec.workerFailures)
+            if (failures >= opts_.blocklistAfter) out[worker].push_back(id);
+    return out;
+}
+
+Coordinator::Metrics Coordinator::metrics() {
+    std::lock_guard<std::mutex> g(mu_);
+    Metrics m;
+    for (auto& [id, jp] : jobs_) {
+        const Job& j = *jp;
+        ++m.jobsByState[j.rec.state];
+        m.unitsDone += j.done;
+        m.unitsLeased += j.leased;
+        m.unitsPending += j.pending.size();
+        m.duplicatesDropped += j.rec.duplicates;
+        m.failedAttempts += j.rec.failedAttempts;
+        // A done job's buffer is freed; its record keeps the count.
+        m.invalidSamples += hasBuffer(j) ? acc(j).invalidSamples() : j.rec.invalidSamples;
+    }
+    m.leasesActive = leases_.activeCount();
+    m.leaseExpiries = leaseExpiries_;
+    m.workersRegistered = workers_.size();
+    for (auto& [id, w] : workers_) m.workersOnline += isOnline(w) ? 1 : 0;
+    m.merges = merges_;
+    m.mergeSeconds = mergeSeconds_;
+    m.tileBytesReceived = tileBytes_;
+    m.storageFailing = storage_.failing();
+    m.storageErrors = storage_.errors();
+    m.bufferBytesReserved = memoryReserved();
+    m.bufferBytesLimit = opts_.limits.maxMemory;
+    return m;
+}
+
+Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat format,
+                           std::string* bytes, uint64_t* sppReached, bool* final) {
+    // One image resolved at a time (its bytes are counted once in the memory bound).
+    std::lock_guard<std::mutex> one(resolveMu_);
+    Image img;
+    ExrAttributes meta;
+    std::string file;
+    {
+        std::unique_lock<std::mutex> g(mu_);
+        awaitPartial(g, id);
+        Job* j = findJob(id);
+        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
+        *final = j->rec.state == v1::JOB_STATE_DONE;
+        if (!*final && !partial)
+            return Status(StatusCode::FAILED_PRECONDITION,
+                          fmt::format("job {} is {}; ask for the partial image instead", id,
+                                      farm::stateName(j->rec.state)));
+        if (farm::isTerminal(j->rec.state)) {
+            if (j->rec.resultExr.empty())
+                return Status(StatusCode::FAILED_PRECONDITION,
+                              fmt::format("job {} is {} and nothing of it was merged", id,
+                                          farm::stateName(j->rec.state)));
+            file = *final && format == v1::RESULT_FORMAT_PNG ? j->rec.resultPng : j->rec.resultExr;
+        } else {
+            img = hasBuffer(*j) ? image(*j) : Image(j->rec.spec.width(), j->rec.spec.height());
+            meta = metadata(*j, /*partial=*/true);
+        }
+    }
+    try {
+        if (!file.empty()) {
+            // A done job's files as written; a partial one's PNG is made from its EXR.
+            const bool convert = format == v1::RESULT_FORMAT_PNG && !*final;
+            *bytes = convert ? encodePng(readExr(file)) : readWhole(file);
+        } else if (format == v1::RESULT_FORMAT_PNG) {
+            *bytes = encodePng(img);
+        } else {
+            static std::atomic<uint64_t> n{0};
+            fs::path tmp = tmpDir_ / fmt::format("partial-{}-{}.exr", id, ++n);
+            writeExr(tmp.string(), img, meta);
+            *bytes = readWhole(tmp);
+            fs::remove(tmp);
+        }
+    } catch (const std::exception& e) {
+        return Status(StatusCode::INTERNAL, e.what());
+    }
+    return Status::OK;
+}
+
+}  // namespace tessera::coord
