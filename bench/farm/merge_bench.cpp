@@ -71,12 +71,14 @@ int main(int argc, char** argv) {
             w.allocate(tiles[t], border, width, height);
             w.sampleBegin = passes[p].begin;
             w.sampleEnd = passes[p].end;
-            // Noise-like values, so that the EXR compresses like a rendered tile.
+            // Noise-like values, so that the EXR compresses like a rendered tile. The weight
+            // stays positive, as in any pixel samples landed on: the coordinator refuses
+            // colour without weight.
             uint32_t h = uint32_t(p * 7919 + t * 104729 + 1);
             for (size_t i = 0; i < w.pixelCount(); ++i) {
                 for (int ch = 0; ch < 4; ++ch) {
                     h ^= h << 13, h ^= h >> 17, h ^= h << 5;
-                    w.rgbw[i * 4 + ch] = float(h & 0xffff) / 65536.0f;
+                    w.rgbw[i * 4 + ch] = (ch == 3 ? 0.5f : 0.0f) + float(h & 0xffff) / 65536.0f;
                 }
                 w.count[i] = uint32_t(passes[p].count());
             }
