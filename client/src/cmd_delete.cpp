@@ -34,9 +34,10 @@ int deleteCmd(const DeleteArgs& a) {
 
 static void addDeleteCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<DeleteArgs>();
-    CLI::App* c = app.add_subcommand(
-        "delete", "Delete jobs with their results and records (a queued or running job is "
-                  "cancelled first)");
+    CLI::App* c =
+        app.add_subcommand("delete",
+                           "Delete jobs with their results and records (a queued or running job is "
+                           "cancelled first)");
     c->add_option("job", a->jobs, "Job ids")->required();
     addCoordinatorOption(c, a->address);
     c->add_flag("--json", a->json, "Machine-readable output");

@@ -19,7 +19,8 @@ struct DiffArgs {
 
 static void addDiffCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<DiffArgs>();
-    CLI::App* c = app.add_subcommand("diff", "Compare an image against a reference (EXR, or any format OpenImageIO reads)");
+    CLI::App* c = app.add_subcommand(
+        "diff", "Compare an image against a reference (EXR, or any format OpenImageIO reads)");
     c->add_option("image", a->a, "Image to judge")->required()->check(CLI::ExistingFile);
     c->add_option("reference", a->b, "Reference image")->required()->check(CLI::ExistingFile);
     c->add_flag("--json", a->json, "Print JSON");
@@ -29,14 +30,19 @@ static void addDiffCommand(CLI::App& app, std::function<int()>& run) {
             ImageDiff d = compareImages(readAnyImage(a->a), readAnyImage(a->b));
             bool fail = a->maxRelmse >= 0 && !(d.relmse <= a->maxRelmse);
             if (a->json) {
-                nlohmann::json j{{"mse", d.mse},         {"rmse", d.rmse},
-                                 {"relmse", d.relmse},   {"max_abs", d.maxAbs},
+                nlohmann::json j{{"mse", d.mse},
+                                 {"rmse", d.rmse},
+                                 {"relmse", d.relmse},
+                                 {"max_abs", d.maxAbs},
                                  {"differing_pixels", d.differingPixels},
-                                 {"pixels", d.pixels},   {"pass", !fail}};
+                                 {"pixels", d.pixels},
+                                 {"pass", !fail}};
                 fmt::print("{}\n", j.dump());
             } else {
-                fmt::print("MSE {:.6g}  RMSE {:.6g}  relMSE {:.6g}  max |diff| {:.6g}  differing pixels {}/{}\n",
-                           d.mse, d.rmse, d.relmse, d.maxAbs, d.differingPixels, d.pixels);
+                fmt::print(
+                    "MSE {:.6g}  RMSE {:.6g}  relMSE {:.6g}  max |diff| {:.6g}  differing pixels "
+                    "{}/{}\n",
+                    d.mse, d.rmse, d.relmse, d.maxAbs, d.differingPixels, d.pixels);
             }
             return fail ? int(kFailed) : int(kOk);
         };

@@ -19,13 +19,14 @@ int fetchCmd(const FetchArgs& a) {
     std::string png = std::filesystem::path(out).replace_extension(".png").string();
     if (!a.noPng) fc.fetch(a.job, a.partial, v1::RESULT_FORMAT_PNG, png);
     if (a.json)
-        std::printf("%s\n", nlohmann::json{{"id", a.job},
-                                           {"output", out},
-                                           {"png", a.noPng ? nlohmann::json() : nlohmann::json(png)},
-                                           {"final", final},
-                                           {"spp_reached", spp}}
-                                 .dump(2)
-                                 .c_str());
+        std::printf("%s\n",
+                    nlohmann::json{{"id", a.job},
+                                   {"output", out},
+                                   {"png", a.noPng ? nlohmann::json() : nlohmann::json(png)},
+                                   {"final", final},
+                                   {"spp_reached", spp}}
+                        .dump(2)
+                        .c_str());
     std::fprintf(stderr, "%s: %s image, %llu spp complete -> %s\n", a.job.c_str(),
                  final ? "final" : "partial", (unsigned long long)spp, out.c_str());
     if (a.log) {

@@ -1,7 +1,7 @@
 // `tessera jobs [--state S] [--limit N]`: the jobs the coordinator knows, oldest first.
-#include <algorithm>
-
 #include <fmt/format.h>
+
+#include <algorithm>
 
 #include "farm_client.h"
 

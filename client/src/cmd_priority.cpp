@@ -34,7 +34,8 @@ static void addPriorityCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("priority", a->priority, "New priority (higher runs first)")->required();
     addCoordinatorOption(c, a->address);
     c->add_flag("--json", a->json, "Print the job as JSON");
-    c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return priorityCmd(*a); }); }; });
+    c->callback(
+        [a, &run] { run = [a] { return runFarmCommand([a] { return priorityCmd(*a); }); }; });
 }
 
 TESSERA_COMMAND(27, addPriorityCommand);

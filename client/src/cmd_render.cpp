@@ -10,14 +10,14 @@
 #include "interrupt.h"
 #include "progress.h"
 #include "resolution.h"
-#include "tessera/render/render/adaptive.h"
-#include "tessera/render/render/render.h"
-#include "tessera/render/scene/parser.h"
-#include "tessera/render/scene/scene.h"
 #include "tessera/convergence.h"
 #include "tessera/error.h"
 #include "tessera/error_estimator.h"
 #include "tessera/image.h"
+#include "tessera/render/render/adaptive.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 namespace tessera::cli {
 
@@ -59,21 +59,21 @@ public:
         if (!a.reference.empty()) {
             ref_ = readExr(a.reference);
             if (ref_->width != scene.camera()->width() || ref_->height != scene.camera()->height())
-                throw UsageError(fmt::format("reference {} is {}x{}, the render is {}x{}", a.reference,
-                           ref_->width, ref_->height, scene.camera()->width(),
-                           scene.camera()->height()));
+                throw UsageError(fmt::format("reference {} is {}x{}, the render is {}x{}",
+                                             a.reference, ref_->width, ref_->height,
+                                             scene.camera()->width(), scene.camera()->height()));
             meta_.reference = std::filesystem::path(a.reference).filename().string();
             meta_.referenceSelfRelMSE = referenceSelfRelMSE(a.reference);
         }
         if (!a.noLog) {
-            std::string path = a.log.empty()
-                                   ? std::filesystem::path(out).replace_extension("").string() +
-                                         ".convergence.csv"
-                                   : a.log;
+            std::string path =
+                a.log.empty()
+                    ? std::filesystem::path(out).replace_extension("").string() + ".convergence.csv"
+                    : a.log;
             namespace fs = std::filesystem;
-            meta_.image = fs::relative(fs::absolute(out),
-                                       fs::absolute(fs::path(path)).parent_path())
-                              .string();
+            meta_.image =
+                fs::relative(fs::absolute(out), fs::absolute(fs::path(path)).parent_path())
+                    .string();
             writer_.open(path, meta_);
         }
         cpu0_ = processCpuSeconds();
@@ -110,11 +110,12 @@ public:
 
     void printSummary() const {
         std::string s = fmt::format("  convergence: estimated relMSE {}{}", fmtErr(last_.estRelMSE),
-                                    reliable_ ? "" : " (not yet reliable: too few independent "
-                                                     "passes, or its two halves disagree)");
+                                    reliable_ ? ""
+                                              : " (not yet reliable: too few independent "
+                                                "passes, or its two halves disagree)");
         if (hasValue(last_.relMSE))
-            s += fmt::format(", true relMSE {} (MSE {:.4g}) vs {}", fmtErr(last_.relMSE),
-                             last_.mse, meta_.reference);
+            s += fmt::format(", true relMSE {} (MSE {:.4g}) vs {}", fmtErr(last_.relMSE), last_.mse,
+                             meta_.reference);
         if (hasValue(meta_.referenceSelfRelMSE))
             s += fmt::format(", reference self-relMSE {:.3g}", meta_.referenceSelfRelMSE);
         if (writer_.isOpen()) s += fmt::format("; log {}", writer_.path());
@@ -143,17 +144,22 @@ private:
 static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<RenderArgs>();
     CLI::App* c = app.add_subcommand("render", "Render a scene locally to EXR (+ PNG preview)");
-    c->add_option("scene", a->scene, "Scene XML file (Nori format)")->required()->check(CLI::ExistingFile);
+    c->add_option("scene", a->scene, "Scene XML file (Nori format)")
+        ->required()
+        ->check(CLI::ExistingFile);
     c->add_option("-o,--output", a->output, "Output EXR (default: the scene's name, .exr)");
     c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)")
         ->check(positive());
     c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)")
         ->check(positive());
-    c->add_option("--threads", a->threads, "Render threads (default: all cores)")->check(CLI::Range(0, 4096));
+    c->add_option("--threads", a->threads, "Render threads (default: all cores)")
+        ->check(CLI::Range(0, 4096));
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--tile", a->tile, "Tile size in pixels")->check(positive());
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
-    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
+    c->add_option(
+        "--sampler", a->sampler,
+        "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
     addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--render-core", a->core,
                   "Path tracers run on the wavefront renderer (default) or, for comparison, "
@@ -175,7 +181,8 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--max-spp", a->maxSpp,
                   "With --target-error: samples per pixel cap (default: --spp or the scene's)")
         ->check(positive());
-    c->add_option("--resolution", a->resolution, "Replace the camera's image size, WxH (e.g. 160x120)")
+    c->add_option("--resolution", a->resolution,
+                  "Replace the camera's image size, WxH (e.g. 160x120)")
         ->check(checkResolution);
     c->callback([a, &run] {
         run = [a] {
@@ -336,7 +343,8 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 meta["worldToCamera"] = worldToCamera;
                 meta["worldToNDC"] = worldToNdc;
             }
-            if (hasValue(track.last().estRelMSE)) meta["tessera.estRelMSE"] = track.last().estRelMSE;
+            if (hasValue(track.last().estRelMSE))
+                meta["tessera.estRelMSE"] = track.last().estRelMSE;
             if (a->targetError > 0) {
                 // Tiles differ in samples: tessera.spp is the cap, meanSpp what they got.
                 meta["tessera.targetError"] = a->targetError;
@@ -356,9 +364,11 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                 writeExr(referenceHalfPath(out, 1), *half1, m1);
             }
             double sps = seconds > 0 ? double(acc.totalSamples()) / seconds : 0;
-            fmt::print("{}: {}x{} {} spp {} in {:.2f}s (load {:.2f}s), {:.3g} samples/s, {} invalid samples -> {}\n",
-                       a->scene, img.width, img.height, spp, scene->integrator()->pluginName(),
-                       seconds, loadSec, sps, acc.invalidSamples(), out);
+            fmt::print(
+                "{}: {}x{} {} spp {} in {:.2f}s (load {:.2f}s), {:.3g} samples/s, {} invalid "
+                "samples -> {}\n",
+                a->scene, img.width, img.height, spp, scene->integrator()->pluginName(), seconds,
+                loadSec, sps, acc.invalidSamples(), out);
             fmt::print("{}", adaptiveNote);
             track.printSummary();
             if (half0)

@@ -28,8 +28,9 @@ int retryCmd(const RetryArgs& a) {
 static void addRetryCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<RetryArgs>();
     CLI::App* c = app.add_subcommand(
-        "retry", "Queue a failed or cancelled job again; it starts over (an ended job keeps no "
-                 "merge buffers), every unit with fresh attempts");
+        "retry",
+        "Queue a failed or cancelled job again; it starts over (an ended job keeps no "
+        "merge buffers), every unit with fresh attempts");
     c->add_option("job", a->job, "Job id")->required();
     addCoordinatorOption(c, a->address);
     c->add_flag("--json", a->json, "Print the job as JSON");

@@ -23,15 +23,16 @@ int status(const StatusArgs& a) {
         }
         const farm::JobProgress p = farm::jobProgress(j);
         fmt::print("job        {} ({})\n", j.job_id(), j.name());
-        fmt::print("state      {}{}\n", farm::stateName(j.state()),
-                   j.storage_error().empty() ? "" : " (stalled: the coordinator cannot write its state)");
+        fmt::print(
+            "state      {}{}\n", farm::stateName(j.state()),
+            j.storage_error().empty() ? "" : " (stalled: the coordinator cannot write its state)");
         fmt::print("image      {}x{}, {} spp, seed {}, {}, priority {}\n", j.width(), j.height(),
                    j.spp(), j.seed(), j.integrator_name(), j.priority());
         fmt::print("units      {} tiles of {} px x {} passes = {}\n", j.tiles(), j.tile_size(),
                    j.passes(), j.units_total());
         fmt::print("progress   {} ({} leased)\n", progressText(j), j.units_leased());
-        std::string time = fmt::format("submitted {} ago", formatSeconds(std::max(
-                                                               0.0, farm::nowUnix() - j.submitted_unix())));
+        std::string time = fmt::format(
+            "submitted {} ago", formatSeconds(std::max(0.0, farm::nowUnix() - j.submitted_unix())));
         if (j.started_unix() > 0) time += fmt::format(", {:.2f}s rendering", j.render_seconds());
         if (p.unitsPerSecond) time += fmt::format(", {:.2f} units/s", *p.unitsPerSecond);
         if (p.etaSeconds && j.state() == v1::JOB_STATE_RUNNING)
@@ -50,9 +51,10 @@ int status(const StatusArgs& a) {
                    j.duplicates_dropped(), j.failed_attempts(), j.invalid_samples());
         if (!j.error().empty()) fmt::print("failure    {}\n", j.error());
         if (!j.storage_error().empty())
-            fmt::print("storage    FAILING: {}; no units are handed out until the coordinator "
-                       "can write its state folder again\n",
-                       j.storage_error());
+            fmt::print(
+                "storage    FAILING: {}; no units are handed out until the coordinator "
+                "can write its state folder again\n",
+                j.storage_error());
         return kOk;
     }
     v1::ListJobsReply jobs = fc.listJobs();

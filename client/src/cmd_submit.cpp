@@ -2,22 +2,21 @@
 // hashed and offered, and only what the coordinator lacks is uploaded.
 #include <fmt/format.h>
 
-#include <pugixml.hpp>
-
 #include <filesystem>
 #include <fstream>
+#include <pugixml.hpp>
 
 #include "farm_client.h"
 #include "interrupt.h"
 #include "resolution.h"
-#include "tessera/render/camera/camera.h"
-#include "tessera/render/filters/rfilter.h"
-#include "tessera/render/scene/parser.h"
-#include "tessera/render/scene/scene.h"
 #include "tessera/digest.h"
 #include "tessera/error.h"
 #include "tessera/farm/reference.h"
 #include "tessera/image.h"
+#include "tessera/render/camera/camera.h"
+#include "tessera/render/filters/rfilter.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 namespace tessera::cli {
 
@@ -74,13 +73,17 @@ v1::FilterFacts filterFacts(const ReconstructionFilter& f) {
 
 SceneFacts readFactsFromXml(const std::string& path) {
     pugi::xml_document doc;
-    if (!doc.load_file(path.c_str())) throw SceneError(SourceLoc{path, 0, 0}, "not a valid XML file");
+    if (!doc.load_file(path.c_str()))
+        throw SceneError(SourceLoc{path, 0, 0}, "not a valid XML file");
     SceneFacts f;
-    if (auto n = doc.select_node("//camera/integer[@name='width']")) f.width = n.node().attribute("value").as_int();
-    if (auto n = doc.select_node("//camera/integer[@name='height']")) f.height = n.node().attribute("value").as_int();
+    if (auto n = doc.select_node("//camera/integer[@name='width']"))
+        f.width = n.node().attribute("value").as_int();
+    if (auto n = doc.select_node("//camera/integer[@name='height']"))
+        f.height = n.node().attribute("value").as_int();
     if (auto n = doc.select_node("//sampler/integer[@name='sampleCount']"))
         f.spp = n.node().attribute("value").as_ullong();
-    if (auto n = doc.select_node("/scene/integrator")) f.integrator = n.node().attribute("type").value();
+    if (auto n = doc.select_node("/scene/integrator"))
+        f.integrator = n.node().attribute("type").value();
     return f;
 }
 
@@ -121,7 +124,8 @@ void upload(FarmClient& fc, const std::vector<const LocalFile*>& files) {
             if (!writer->Write(msg)) break;
         } while (in && sent < f->digest.size);
         if (sent != f->digest.size)
-            throw FarmError(kFailed, fmt::format("{} changed while it was being uploaded", f->path));
+            throw FarmError(kFailed,
+                            fmt::format("{} changed while it was being uploaded", f->path));
     }
     writer->WritesDone();
     fc.check(writer->Finish(), "UploadBlobs");
@@ -129,7 +133,8 @@ void upload(FarmClient& fc, const std::vector<const LocalFile*>& files) {
 
 int submit(const SubmitArgs& a) {
     const fs::path scenePath(a.scene);
-    const fs::path sceneDir = scenePath.parent_path().empty() ? fs::path(".") : scenePath.parent_path();
+    const fs::path sceneDir =
+        scenePath.parent_path().empty() ? fs::path(".") : scenePath.parent_path();
     SceneFacts facts;
     int resW = 0, resH = 0;
     if (!a.resolution.empty()) parseResolution(a.resolution, resW, resH);
@@ -154,7 +159,8 @@ int submit(const SubmitArgs& a) {
             facts.integrator = scene->integrator()->pluginName();
             facts.filterKnown = true;
             facts.filter = filterFacts(*scene->camera()->filter());
-            facts.hasCamera = scene->camera()->headerMatrices(facts.worldToCamera, facts.worldToNdc);
+            facts.hasCamera =
+                scene->camera()->headerMatrices(facts.worldToCamera, facts.worldToNdc);
         }
     } catch (const Error& e) {
         throw FarmError(kUsage, fmt::format("the scene cannot be submitted: {}", e.what()));
@@ -173,7 +179,8 @@ int submit(const SubmitArgs& a) {
     files.push_back({scenePath.filename().generic_string(), a.scene, {}});
     for (const std::string& f : listReferencedFiles(a.scene)) {
         if (!fs::is_regular_file(f))
-            throw FarmError(kUsage, fmt::format("the scene references {}, which does not exist", f));
+            throw FarmError(kUsage,
+                            fmt::format("the scene references {}, which does not exist", f));
         files.push_back({manifestPath(f, sceneDir), f, {}});
     }
     uint64_t totalBytes = 0;
@@ -193,9 +200,9 @@ int submit(const SubmitArgs& a) {
             throw FarmError(kUsage, fmt::format("--reference: {}", e.what()));
         }
         if (ref.width != facts.width || ref.height != facts.height)
-            throw FarmError(kUsage, fmt::format("--reference {} is {}x{}; the scene renders {}x{}",
-                                                a.reference, ref.width, ref.height, facts.width,
-                                                facts.height));
+            throw FarmError(
+                kUsage, fmt::format("--reference {} is {}x{}; the scene renders {}x{}", a.reference,
+                                    ref.width, ref.height, facts.width, facts.height));
         referenceBytes = farm::encodeReference(ref);
         blobs.push_back({"", a.reference, digestOf(referenceBytes), &referenceBytes});
     }
@@ -271,10 +278,11 @@ int submit(const SubmitArgs& a) {
     if (!a.wait) return kOk;
 
     // The job belongs to the farm now: leaving the wait leaves it running.
-    onInterrupt(fmt::format("job {} goes on without this command: `tessera watch {}` follows "
-                            "it, `tessera fetch {} -o OUT.exr` gets the image once it is done, "
-                            "`tessera cancel {}` stops it",
-                            id, id, id, id));
+    onInterrupt(
+        fmt::format("job {} goes on without this command: `tessera watch {}` follows "
+                    "it, `tessera fetch {} -o OUT.exr` gets the image once it is done, "
+                    "`tessera cancel {}` stops it",
+                    id, id, id, id));
     v1::JobInfo fin = watchWithProgress(fc, id);
     if (a.json) std::printf("%s\n", farm::jobJson(fin).dump(2).c_str());
     int code = exitForJob(fin);
@@ -304,9 +312,12 @@ int submit(const SubmitArgs& a) {
 static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<SubmitArgs>();
     CLI::App* c = app.add_subcommand(
-        "submit", "Send a scene to a farm (only the files the coordinator lacks are uploaded); "
-                  "prints the job id");
-    c->add_option("scene", a->scene, "Scene XML file (Nori format)")->required()->check(CLI::ExistingFile);
+        "submit",
+        "Send a scene to a farm (only the files the coordinator lacks are uploaded); "
+        "prints the job id");
+    c->add_option("scene", a->scene, "Scene XML file (Nori format)")
+        ->required()
+        ->check(CLI::ExistingFile);
     addCoordinatorOption(c, a->address);
     c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)")
         ->check(positive());
@@ -320,7 +331,9 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
         ->check(positive());
     c->add_option("--seed", a->seed, "Random seed");
     c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
-    c->add_option("--sampler", a->sampler, "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
+    c->add_option(
+        "--sampler", a->sampler,
+        "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
     addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--priority", a->priority, "Higher runs first");
     c->add_option("--target-error", a->targetError,
@@ -340,7 +353,8 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
     c->add_flag("--json", a->json,
                 "Print the job as JSON (as GET /api/jobs/ID) instead of its id; with --wait, "
                 "the finished job");
-    c->add_option("-o,--output", a->output, "With --wait: output EXR (default: <scene>.exr; a PNG is written beside it)");
+    c->add_option("-o,--output", a->output,
+                  "With --wait: output EXR (default: <scene>.exr; a PNG is written beside it)");
     c->add_flag("--no-validate", a->noValidate,
                 "Do not parse the scene here (e.g. when the workers have plugins this client "
                 "lacks); its size, spp and integrator are read from the XML");

@@ -28,8 +28,9 @@ static void addTestCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--seed", a->seed, "Random seed (default 0)");
     c->add_option("--threads", a->threads, "Threads (default: all cores)")
         ->check(CLI::Range(0, 4096));
-    c->add_option("--sampler", a->sampler,
-                  "Replace every test scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
+    c->add_option(
+        "--sampler", a->sampler,
+        "Replace every test scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
     c->callback([a, &run] {
         run = [a] {
             std::unique_ptr<tbb::global_control> limit;

@@ -25,8 +25,7 @@ int unitsCmd(const UnitsArgs& a) {
     if (a.json) {
         nlohmann::json arr = nlohmann::json::array();
         for (const auto& u : rep.units()) arr.push_back(farm::unitJson(u));
-        std::printf("%s\n",
-                    nlohmann::json{{"units", arr}, {"total", rep.total()}}.dump(2).c_str());
+        std::printf("%s\n", nlohmann::json{{"units", arr}, {"total", rep.total()}}.dump(2).c_str());
         return kOk;
     }
     fmt::print("{:>6} {:>5} {:>5} {:>13} {:<11} {:>8} {:<20} {:>8} {}\n", "UNIT", "TILE", "PASS",
@@ -50,8 +49,9 @@ int unitsCmd(const UnitsArgs& a) {
 static void addUnitsCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<UnitsArgs>();
     CLI::App* c = app.add_subcommand(
-        "units", "List a job's units (tile x pass): state, failed attempts and their errors, "
-                 "the worker that holds or rendered each");
+        "units",
+        "List a job's units (tile x pass): state, failed attempts and their errors, "
+        "the worker that holds or rendered each");
     c->add_option("job", a->job, "Job id")->required();
     addCoordinatorOption(c, a->address);
     c->add_flag("--failed", a->failed, "Only units with failed attempts");

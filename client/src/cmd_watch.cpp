@@ -15,9 +15,10 @@ struct WatchArgs {
 int watchCmd(const WatchArgs& a) {
     FarmClient fc(a.address);
     fc.getJob(a.job);  // an unknown id is an error before anything is printed
-    onInterrupt(fmt::format("stopped watching; job {} goes on (tessera watch {} / tessera "
-                            "fetch {})",
-                            a.job, a.job, a.job));
+    onInterrupt(
+        fmt::format("stopped watching; job {} goes on (tessera watch {} / tessera "
+                    "fetch {})",
+                    a.job, a.job, a.job));
     if (a.json) {
         // One JSON object per event, for scripts.
         v1::JobInfo fin = fc.watch(a.job, [](const v1::WatchJobReply& e, const v1::JobInfo& j) {

@@ -68,10 +68,12 @@ static void addWorkerCommand(CLI::App& app, std::function<int()>& run) {
          {Action{"drain", "Let it finish the units it holds, then take no more"},
           Action{"disable", "Take no more units, and give back the ones it holds"},
           Action{"enable", "Take units again (after drain or disable)"},
-          Action{"unblock", "Clear its blocklist, so that jobs it failed on give it units again"}}) {
+          Action{"unblock",
+                 "Clear its blocklist, so that jobs it failed on give it units again"}}) {
         CLI::App* s = c->add_subcommand(act.name, act.help);
-        s->add_option("worker", a->worker, "Worker id or name (a name covers every worker "
-                                           "registered under it)")
+        s->add_option("worker", a->worker,
+                      "Worker id or name (a name covers every worker "
+                      "registered under it)")
             ->required();
         addCoordinatorOption(s, a->address);
         if (std::string(act.name) == "unblock")

@@ -1,7 +1,7 @@
 // `tessera workers`: the workers that registered with the coordinator, what they do now.
-#include <algorithm>
-
 #include <fmt/format.h>
+
+#include <algorithm>
 
 #include "farm_client.h"
 
@@ -34,15 +34,15 @@ int workersCmd(const WorkersArgs& a) {
     fmt::print("{:<{}} {:<{}} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", "WORKER", idW, "NAME",
                nameW, "STATE", "THREADS", "DONE", "FAILED", "SEEN", "JOB", "BLOCKLISTED");
     for (auto& w : rep.workers()) {
-        std::string jobs = w.job_ids_size() ? fmt::format("{}", fmt::join(w.job_ids(), ","))
-                                            : std::string("-");
+        std::string jobs =
+            w.job_ids_size() ? fmt::format("{}", fmt::join(w.job_ids(), ",")) : std::string("-");
         std::string blocked = w.blocklisted_job_ids_size()
                                   ? fmt::format("{}", fmt::join(w.blocklisted_job_ids(), ","))
                                   : std::string("-");
         fmt::print("{:<{}} {:<{}} {:<9} {:>7} {:>6} {:>6} {:>7} {:<20} {}\n", w.worker_id(), idW,
                    w.name(), nameW, farm::workerStateName(w), w.threads(), w.units_done(),
-                   w.units_failed(), formatSeconds(std::max(0.0, now - w.last_seen_unix())),
-                   jobs, blocked);
+                   w.units_failed(), formatSeconds(std::max(0.0, now - w.last_seen_unix())), jobs,
+                   blocked);
     }
     return kOk;
 }
@@ -51,11 +51,13 @@ int workersCmd(const WorkersArgs& a) {
 static void addWorkersCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<WorkersArgs>();
     CLI::App* c = app.add_subcommand(
-        "workers", "List the farm's workers: state (idle, busy, draining, drained, disabled, "
-                   "offline, stopped), the job each works on, blocklists");
+        "workers",
+        "List the farm's workers: state (idle, busy, draining, drained, disabled, "
+        "offline, stopped), the job each works on, blocklists");
     addCoordinatorOption(c, a->address);
     c->add_flag("--json", a->json, "Machine-readable: {\"workers\": [...]}, as GET /api/workers");
-    c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return workersCmd(*a); }); }; });
+    c->callback(
+        [a, &run] { run = [a] { return runFarmCommand([a] { return workersCmd(*a); }); }; });
 }
 
 TESSERA_COMMAND(26, addWorkersCommand);

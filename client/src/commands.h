@@ -5,7 +5,6 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -16,10 +15,10 @@ namespace tessera::cli {
 // Exit codes shared by every subcommand (README, "The farm").
 enum Exit {
     kOk = 0,
-    kFailed = 1,       // the job failed or was cancelled; any other failure
-    kUsage = 2,        // bad arguments, a bad scene, a request the coordinator refused
-    kUnreachable = 3,  // no coordinator at the address
-    kNotFound = 4,     // no such job or worker
+    kFailed = 1,         // the job failed or was cancelled; any other failure
+    kUsage = 2,          // bad arguments, a bad scene, a request the coordinator refused
+    kUnreachable = 3,    // no coordinator at the address
+    kNotFound = 4,       // no such job or worker
     kInterrupted = 130,  // Ctrl-C (128 + SIGINT, as shells report it)
 };
 

@@ -12,8 +12,8 @@ public:
     explicit ProgressBar(std::string label);
     // Without `elapsed`, the time since construction and an ETA extrapolated from it;
     // with it (a farm job's own time), `eta` as given ("-" when unknown).
-    void update(double fraction, const std::string& extra = "",
-                std::optional<double> elapsed = {}, std::optional<double> eta = {});
+    void update(double fraction, const std::string& extra = "", std::optional<double> elapsed = {},
+                std::optional<double> eta = {});
     void finish();
 
 private:

@@ -2,9 +2,8 @@
 
 #include <fmt/format.h>
 
-#include <pugixml.hpp>
-
 #include <cmath>
+#include <pugixml.hpp>
 
 namespace tessera::cli {
 
@@ -41,10 +40,11 @@ std::string aspectWarning(int sceneW, int sceneH, int w, int h) {
     if (sceneW <= 0 || sceneH <= 0 || w <= 0 || h <= 0) return {};
     const double from = double(sceneW) / sceneH, to = double(w) / h;
     if (std::fabs(to / from - 1.0) <= 0.01) return {};
-    return fmt::format("--resolution {}x{} changes the aspect ratio from {:.3g} (the scene's "
-                       "{}x{}) to {:.3g}: the horizontal field of view stays, so the image shows "
-                       "{} vertically",
-                       w, h, from, sceneW, sceneH, to, to > from ? "less" : "more");
+    return fmt::format(
+        "--resolution {}x{} changes the aspect ratio from {:.3g} (the scene's "
+        "{}x{}) to {:.3g}: the horizontal field of view stays, so the image shows "
+        "{} vertically",
+        w, h, from, sceneW, sceneH, to, to > from ? "less" : "more");
 }
 
 }  // namespace tessera::cli

@@ -34,16 +34,14 @@ Image Accumulator::resolve() const {
     Image img(w_, h_);
     for (size_t i = 0; i < size_t(w_) * h_; ++i) {
         double w = sum_[i * 4 + 3];
-        for (int c = 0; c < 3; ++c)
-            img.rgb[i * 3 + c] = w != 0 ? float(sum_[i * 4 + c] / w) : 0.0f;
+        for (int c = 0; c < 3; ++c) img.rgb[i * 3 + c] = w != 0 ? float(sum_[i * 4 + c] / w) : 0.0f;
     }
     return img;
 }
 
 Accumulator Accumulator::since(const Accumulator& earlier) const {
     if (earlier.w_ != w_ || earlier.h_ != h_)
-        throwError("a {}x{} accumulator compared with a {}x{} one", earlier.w_, earlier.h_, w_,
-                   h_);
+        throwError("a {}x{} accumulator compared with a {}x{} one", earlier.w_, earlier.h_, w_, h_);
     Accumulator d = *this;
     for (size_t i = 0; i < d.sum_.size(); ++i) d.sum_[i] -= earlier.sum_[i];
     for (size_t i = 0; i < d.count_.size(); ++i) d.count_[i] -= earlier.count_[i];

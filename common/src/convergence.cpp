@@ -27,8 +27,8 @@ std::string num(double v) { return hasValue(v) ? fmt::format("{:.10g}", v) : std
 
 const std::vector<std::string>& columns() {
     static const std::vector<std::string> c{
-        "curve", "integrator", "pass",   "seconds", "cpu_seconds",  "spp",           "spp_min",
-        "samples", "est_relmse", "relmse", "mse", "invalid_samples"};
+        "curve",   "integrator", "pass",       "seconds", "cpu_seconds", "spp",
+        "spp_min", "samples",    "est_relmse", "relmse",  "mse",         "invalid_samples"};
     return c;
 }
 
@@ -101,13 +101,20 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
             auto eq = line.find('=');
             if (eq == std::string::npos || line.size() < 3) continue;
             std::string k = line.substr(2, eq - 2), v = line.substr(eq + 1);
-            if (k == "scene") log.meta.scene = v;
-            else if (k == "integrator") log.meta.integrator = v;
-            else if (k == "label") log.meta.label = v;
-            else if (k == "source") log.meta.source = v;
-            else if (k == "reference") log.meta.reference = v;
-            else if (k == "image") log.meta.image = v;
-            else if (k == "reference_self_relmse") log.meta.referenceSelfRelMSE = std::atof(v.c_str());
+            if (k == "scene")
+                log.meta.scene = v;
+            else if (k == "integrator")
+                log.meta.integrator = v;
+            else if (k == "label")
+                log.meta.label = v;
+            else if (k == "source")
+                log.meta.source = v;
+            else if (k == "reference")
+                log.meta.reference = v;
+            else if (k == "image")
+                log.meta.image = v;
+            else if (k == "reference_self_relmse")
+                log.meta.referenceSelfRelMSE = std::atof(v.c_str());
             continue;
         }
         std::vector<std::string> f;
@@ -118,7 +125,8 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
             if (!line.empty() && line.back() == ',') f.emplace_back();
         }
         if (col.empty()) {
-            if (!sawMagic) fail("not a tessera convergence log (no '# tessera convergence log' line)");
+            if (!sawMagic)
+                fail("not a tessera convergence log (no '# tessera convergence log' line)");
             for (size_t i = 0; i < f.size(); ++i) col[f[i]] = int(i);
             for (const char* need : {"pass", "seconds", "spp", "est_relmse", "relmse"})
                 if (!col.count(need)) fail(fmt::format("header lacks the column '{}'", need));
@@ -157,7 +165,8 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
         r.invalidSamples = u64("invalid_samples");
         r.curve = get("curve");
         if (log.meta.integrator.empty()) log.meta.integrator = get("integrator");
-        if (log.meta.label.empty() && get("curve") != log.meta.integrator) log.meta.label = get("curve");
+        if (log.meta.label.empty() && get("curve") != log.meta.integrator)
+            log.meta.label = get("curve");
         log.records.push_back(r);
     }
     if (col.empty()) throwError("{}: not a tessera convergence log (no CSV header)", path);
@@ -179,8 +188,7 @@ std::vector<CurvePoint> curvePoints(const ConvergenceLog& log, bool* usedTrue) {
         double e = allTrue ? r.relMSE : r.estRelMSE;
         if (hasValue(e) && e > 0 && r.seconds > 0) pts.push_back({r.seconds, e});
     }
-    std::sort(pts.begin(), pts.end(),
-              [](auto& a, auto& b) { return a.seconds < b.seconds; });
+    std::sort(pts.begin(), pts.end(), [](auto& a, auto& b) { return a.seconds < b.seconds; });
     return pts;
 }
 

@@ -10,8 +10,8 @@
 namespace tessera {
 
 namespace {
-constexpr int kHalf = 8;          // doubles per pixel and half in own_ (the 8th: samples)
-constexpr int kOwn = 2 * kHalf;   // doubles per pixel in own_
+constexpr int kHalf = 8;         // doubles per pixel and half in own_ (the 8th: samples)
+constexpr int kOwn = 2 * kHalf;  // doubles per pixel in own_
 // Two halves' estimates of a region that differ by more than this fraction of their sum
 // say that the estimate rests on a few samples (docs/convergence.md).
 constexpr double kAgreement = 0.2;
@@ -124,7 +124,8 @@ void ErrorEstimator::add(const WeightedTile& t) {
             // A pass that put no weight here says nothing about the pixel's mean.
             if (!(s[3] > 0)) continue;
             double* g = group ? &group->sums[(size_t(y - t.tile.y0) * size_t(t.tile.width()) +
-                                              size_t(x - t.tile.x0)) * 4]
+                                              size_t(x - t.tile.x0)) *
+                                             4]
                               : nullptr;
             addToGroup(idx(x, y), half, s, t.count[t.index(x, y)], g);
             ++passes_[idx(x, y)];
@@ -281,7 +282,8 @@ public:
     template <class T>
     void vec(std::vector<T>& v, size_t expected) {
         auto n = pod<uint64_t>();
-        if (n != expected) throwError("estimator state: an array of {} where {} are due", n, expected);
+        if (n != expected)
+            throwError("estimator state: an array of {} where {} are due", n, expected);
         need(n * sizeof(T));
         v.resize(n);
         std::memcpy(v.data(), s_.data() + off_, n * sizeof(T));

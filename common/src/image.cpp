@@ -1,14 +1,14 @@
 #include "tessera/image.h"
 
 #include <ImfChannelList.h>
+#include <ImfDoubleAttribute.h>
+#include <ImfFloatAttribute.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
-#include <ImfOutputFile.h>
-#include <ImfDoubleAttribute.h>
-#include <ImfFloatAttribute.h>
 #include <ImfIntAttribute.h>
 #include <ImfMatrixAttribute.h>
+#include <ImfOutputFile.h>
 #include <ImfStringAttribute.h>
 #include <fmt/format.h>
 #include <png.h>
@@ -76,7 +76,8 @@ void writeExr(const std::string& path, const Image& img, const ExrAttributes& at
         const size_t xs = 3 * sizeof(float), ys = xs * size_t(img.width);
         char* base = reinterpret_cast<char*>(const_cast<float*>(img.rgb.data()));
         for (int c = 0; c < 3; ++c)
-            fb.insert(std::string(1, "RGB"[c]), Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys));
+            fb.insert(std::string(1, "RGB"[c]),
+                      Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys));
         // Write to a temporary name and rename: a crash never leaves a half-written image.
         std::string tmp = path + ".tmp";
         {
@@ -102,7 +103,8 @@ Image readExr(const std::string& path, Metadata* meta) {
         char* base = reinterpret_cast<char*>(img.rgb.data()) -
                      (ptrdiff_t(dw.min.y) * w + dw.min.x) * ptrdiff_t(xs);
         for (int c = 0; c < 3; ++c)
-            fb.insert(std::string(1, "RGB"[c]), Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys, 1, 1, 0.0));
+            fb.insert(std::string(1, "RGB"[c]),
+                      Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys, 1, 1, 0.0));
         in.setFrameBuffer(fb);
         in.readPixels(dw.min.y, dw.max.y);
         if (meta)

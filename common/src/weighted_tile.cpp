@@ -164,8 +164,8 @@ std::string encodeTileExr(const WeightedTile& t) {
     for (const char* c : {"R", "G", "B", "W"}) h.channels().insert(c, Imf::Channel(Imf::FLOAT));
     h.channels().insert("N", Imf::Channel(Imf::UINT));
     h.insert("tessera.tile", Imf::Box2iAttribute(box(t.tile)));
-    h.insert("tessera.samples",
-             Imf::StringAttribute(std::to_string(t.sampleBegin) + " " + std::to_string(t.sampleEnd)));
+    h.insert("tessera.samples", Imf::StringAttribute(std::to_string(t.sampleBegin) + " " +
+                                                     std::to_string(t.sampleEnd)));
     h.insert("tessera.invalid", Imf::StringAttribute(std::to_string(t.invalidSamples)));
     // Absent means 1 (every sample independent): tiles of older workers decode as before.
     if (t.replicate != 1)
@@ -180,8 +180,8 @@ std::string encodeTileExr(const WeightedTile& t) {
     for (int c = 0; c < 4; ++c)
         fb.insert(std::string(1, "RGBW"[c]),
                   Imf::Slice(Imf::FLOAT, const_cast<char*>(base + c * sizeof(float)), xs, ys));
-    const char* nbase = reinterpret_cast<const char*>(t.count.data()) -
-                        origin * ptrdiff_t(sizeof(uint32_t));
+    const char* nbase =
+        reinterpret_cast<const char*>(t.count.data()) - origin * ptrdiff_t(sizeof(uint32_t));
     fb.insert("N", Imf::Slice(Imf::UINT, const_cast<char*>(nbase), sizeof(uint32_t),
                               sizeof(uint32_t) * size_t(w)));
     MemOStream os;
@@ -246,9 +246,12 @@ WeightedTile decodeTileExr(const std::string& bytes) {
         Imf::FrameBuffer fb;
         char* base = reinterpret_cast<char*>(t.rgbw.data()) - origin * ptrdiff_t(xs);
         for (int c = 0; c < 4; ++c)
-            fb.insert(std::string(1, "RGBW"[c]), Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys));
-        char* nbase = reinterpret_cast<char*>(t.count.data()) - origin * ptrdiff_t(sizeof(uint32_t));
-        fb.insert("N", Imf::Slice(Imf::UINT, nbase, sizeof(uint32_t), sizeof(uint32_t) * size_t(w)));
+            fb.insert(std::string(1, "RGBW"[c]),
+                      Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xs, ys));
+        char* nbase =
+            reinterpret_cast<char*>(t.count.data()) - origin * ptrdiff_t(sizeof(uint32_t));
+        fb.insert("N",
+                  Imf::Slice(Imf::UINT, nbase, sizeof(uint32_t), sizeof(uint32_t) * size_t(w)));
         in.setFrameBuffer(fb);
         in.readPixels(t.region.y0, t.region.y1 - 1);
         return t;

@@ -1,8 +1,7 @@
 #include "tessera/farm/metrics_server.h"
 
-#include <httplib.h>
-
 #include <fmt/format.h>
+#include <httplib.h>
 
 #include <chrono>
 
@@ -76,10 +75,10 @@ MetricsServer::MetricsServer(const std::string& listen, std::function<std::strin
     auto [host, port] = parseHostPort(listen, "--metrics-listen");
     // Scrapes are rare and tiny: two HTTP threads, not one per core.
     server_->new_task_queue = [] { return new httplib::ThreadPool(2); };
-    server_->Get("/metrics", [render = std::move(render)](const httplib::Request&,
-                                                          httplib::Response& res) {
-        res.set_content(render(), "text/plain; version=0.0.4; charset=utf-8");
-    });
+    server_->Get("/metrics",
+                 [render = std::move(render)](const httplib::Request&, httplib::Response& res) {
+                     res.set_content(render(), "text/plain; version=0.0.4; charset=utf-8");
+                 });
     server_->Get("/", [banner = program + ": metrics at /metrics\n"](const httplib::Request&,
                                                                      httplib::Response& res) {
         res.set_content(banner, "text/plain");

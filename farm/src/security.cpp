@@ -92,8 +92,7 @@ std::shared_ptr<grpc::Channel> makeChannel(const std::string& address, const Cha
             o.pem_private_key = readPemFile(sec.tlsKeyFile, "TLS key");
         }
         creds = grpc::SslCredentials(o);
-        if (!sec.tlsServerName.empty())
-            args.SetSslTargetNameOverride(sec.tlsServerName);
+        if (!sec.tlsServerName.empty()) args.SetSslTargetNameOverride(sec.tlsServerName);
     } else {
         creds = grpc::InsecureChannelCredentials();
     }

@@ -6,11 +6,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "tessera/file.h"
+#include "tessera/image.h"
 #include "tessera/render/render/adaptive.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
-#include "tessera/file.h"
-#include "tessera/image.h"
 
 namespace testscenes {
 

@@ -2,8 +2,8 @@
 //
 // On the project's Cornell boxes at 64x64, rendered tile by tile (16-pixel tiles, so that the
 // tile-wise feeding the farm uses is what is tested) in passes of 1 spp, the estimated relMSE
-// after 4, 6 and 8 passes must lie within ±25% of the true relMSE against a 1024- or 1536-spp reference
-// of an independent seed. The true relMSE measured against a reference contains the
+// after 4, 6 and 8 passes must lie within ±25% of the true relMSE against a 1024- or 1536-spp
+// reference of an independent seed. The true relMSE measured against a reference contains the
 // reference's own noise; it is subtracted (it must be below 1% of the error compared,
 // checked from the reference's two halves). The seed is fixed (7), which makes the test
 // deterministic, but note what one render can promise: across seeds 1-8 (direct_mis, same
@@ -41,15 +41,13 @@ void checkEstimate(const std::string& file, const std::string& integrator, uint6
     ASSERT_EQ(pairs.size(), 3u);
     for (size_t i = 0; i < pairs.size(); ++i) {
         auto [est, truth] = pairs[i];
-        SCOPED_TRACE(::testing::Message() << integrator << " on " << file << ", "
-                                          << 4 + 2 * i << " passes: estimated " << est
-                                          << ", true " << truth << ", reference self-relMSE "
-                                          << ref.selfRelMSE);
+        SCOPED_TRACE(::testing::Message()
+                     << integrator << " on " << file << ", " << 4 + 2 * i << " passes: estimated "
+                     << est << ", true " << truth << ", reference self-relMSE " << ref.selfRelMSE);
         EXPECT_LT(ref.selfRelMSE, 0.01 * truth) << "reference too noisy";
         EXPECT_NEAR(est / truth, 1.0, 0.25);
-        std::printf("%s %s passes=%zu est=%.5g true=%.5g ratio=%.3f refself=%.3g\n",
-                    file.c_str(), integrator.c_str(), 4 + 2 * i, est, truth, est / truth,
-                    ref.selfRelMSE);
+        std::printf("%s %s passes=%zu est=%.5g true=%.5g ratio=%.3f refself=%.3g\n", file.c_str(),
+                    integrator.c_str(), 4 + 2 * i, est, truth, est / truth, ref.selfRelMSE);
     }
 }
 
@@ -57,5 +55,7 @@ void checkEstimate(const std::string& file, const std::string& integrator, uint6
 
 TEST(ErrorEstimate, DirectMisCornellBox) { checkEstimate("cbox-diffuse.xml", "direct_mis", 1536); }
 TEST(ErrorEstimate, DirectEmsCornellBox) { checkEstimate("cbox-diffuse.xml", "direct_ems", 1536); }
-TEST(ErrorEstimate, PathMisDiffuseCornellBox) { checkEstimate("cbox-diffuse.xml", "path_mis", 1024); }
+TEST(ErrorEstimate, PathMisDiffuseCornellBox) {
+    checkEstimate("cbox-diffuse.xml", "path_mis", 1024);
+}
 // cbox.xml (glass sphere, caustic fireflies) is tested with passes of 8 spp in stat_heavy.cpp.

@@ -40,23 +40,27 @@ TEST_P(HeavyTails, EstimateIsWithinBoundsOrSaysItIsNot) {
             o.onPass = [&](size_t round, const ErrorEstimator& est, double) {
                 const size_t passes = round + 1;
                 if (passes < 8) return;
-                const double truth = compareImages(est.resolve(), ref.image).relmse - ref.selfRelMSE;
+                const double truth =
+                    compareImages(est.resolve(), ref.image).relmse - ref.selfRelMSE;
                 const double e = est.estimatedRelMSE();
                 const bool ok = est.reliable();
                 auto [a, b] = est.halfRelMSE(Rect{0, 0, est.width(), est.height()});
-                std::printf("%s %s %s seed=%llu passes=%zu est=%.4g true=%.4g ratio=%.3f halves=%.4g/%.4g "
-                            "reliable=%d refself=%.3g\n",
-                            c.file, c.integrator, sampler, (unsigned long long)seed, passes, e,
-                            truth, e / truth, a, b, int(ok), ref.selfRelMSE);
+                std::printf(
+                    "%s %s %s seed=%llu passes=%zu est=%.4g true=%.4g ratio=%.3f halves=%.4g/%.4g "
+                    "reliable=%d refself=%.3g\n",
+                    c.file, c.integrator, sampler, (unsigned long long)seed, passes, e, truth,
+                    e / truth, a, b, int(ok), ref.selfRelMSE);
                 EXPECT_LT(ref.selfRelMSE, 0.25 * truth) << "reference too noisy";
                 if (!ok) return;
                 if (!reliableFrom) reliableFrom = passes;
-                EXPECT_GE(e / truth, 0.75) << sampler << " seed " << seed << ", " << passes << " passes";
-                EXPECT_LE(e / truth, 1.33) << sampler << " seed " << seed << ", " << passes << " passes";
+                EXPECT_GE(e / truth, 0.75)
+                    << sampler << " seed " << seed << ", " << passes << " passes";
+                EXPECT_LE(e / truth, 1.33)
+                    << sampler << " seed " << seed << ", " << passes << " passes";
             };
             renderAdaptive(*scene, o);
-            std::printf("%s %s %s seed=%llu reliable from pass %zu\n", c.file, c.integrator, sampler,
-                        (unsigned long long)seed, reliableFrom);
+            std::printf("%s %s %s seed=%llu reliable from pass %zu\n", c.file, c.integrator,
+                        sampler, (unsigned long long)seed, reliableFrom);
         }
     }
 }

@@ -35,19 +35,20 @@ TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
     u.maxSpp = 48;
     std::vector<CurvePoint> curve;  // (spp, true relMSE)
     u.onPass = [&](size_t round, const ErrorEstimator& est, double) {
-        curve.push_back({double(round + 1),
-                         compareImages(est.resolve(), ref.image).relmse - ref.selfRelMSE});
+        curve.push_back(
+            {double(round + 1), compareImages(est.resolve(), ref.image).relmse - ref.selfRelMSE});
     };
     renderAdaptive(*scene, u);
     auto uniformSpp = timeToError(curve, adaptiveTrue);
     ASSERT_TRUE(uniformSpp) << "uniform render did not reach " << adaptiveTrue << " by 48 spp";
     double uniformSamples = *uniformSpp * pixels;
-    std::printf("target %.3g: adaptive true relMSE %.4g (estimated %.4g) with %.0f samples "
-                "(%.2f spp mean); uniform needs %.2f spp = %.0f samples for that error: "
-                "%.1f%% fewer\n",
-                E, adaptiveTrue, r.estimator.estimatedRelMSE(), double(r.totalSamples),
-                double(r.totalSamples) / pixels, *uniformSpp, uniformSamples,
-                100.0 * (1.0 - double(r.totalSamples) / uniformSamples));
+    std::printf(
+        "target %.3g: adaptive true relMSE %.4g (estimated %.4g) with %.0f samples "
+        "(%.2f spp mean); uniform needs %.2f spp = %.0f samples for that error: "
+        "%.1f%% fewer\n",
+        E, adaptiveTrue, r.estimator.estimatedRelMSE(), double(r.totalSamples),
+        double(r.totalSamples) / pixels, *uniformSpp, uniformSamples,
+        100.0 * (1.0 - double(r.totalSamples) / uniformSamples));
     EXPECT_NEAR(adaptiveTrue / E, 1.0, 0.2);
     EXPECT_LT(double(r.totalSamples), uniformSamples);
 }

@@ -16,8 +16,8 @@ using namespace tessera;
 
 namespace {
 std::string tmpPath(const std::string& name) {
-    auto d = std::filesystem::temp_directory_path() /
-             ("tessera-conv-" + std::to_string(::getpid()));
+    auto d =
+        std::filesystem::temp_directory_path() / ("tessera-conv-" + std::to_string(::getpid()));
     std::filesystem::create_directories(d);
     return (d / name).string();
 }

@@ -1,9 +1,10 @@
 // Bearer tokens per role and the loopback rule, without a network.
+#include "auth.h"
+
 #include <gtest/gtest.h>
 
 #include <fstream>
 
-#include "auth.h"
 #include "tessera/error.h"
 
 using namespace tessera;
@@ -56,8 +57,8 @@ TEST(Auth, ARoleWithoutTokensIsClosedOnceAuthIsOn) {
 
 TEST(Auth, TokenFilesSkipCommentsAndRejectWeakTokensWithTheLine) {
     {
-        std::ofstream("tokens.txt") << "# rotated 2026-12\n\n" << kClient << "\n  " << kWorker
-                                    << "  \n";
+        std::ofstream("tokens.txt") << "# rotated 2026-12\n\n"
+                                    << kClient << "\n  " << kWorker << "  \n";
     }
     auto t = coord::readTokens("tokens.txt");
     ASSERT_EQ(t.size(), 2u);
@@ -79,7 +80,7 @@ TEST(Auth, LoopbackAddresses) {
     for (const char* a : {"127.0.0.1:7411", "127.0.0.1:0", "localhost:1", "[::1]:7411",
                           "127.1.2.3:9", "unix:/tmp/x.sock"})
         EXPECT_TRUE(coord::isLoopbackAddress(a)) << a;
-    for (const char* a : {"0.0.0.0:7411", "[::]:7411", "10.0.0.1:7411", "example.org:7411",
-                          "128.0.0.1:1", ":7411"})
+    for (const char* a :
+         {"0.0.0.0:7411", "[::]:7411", "10.0.0.1:7411", "example.org:7411", "128.0.0.1:1", ":7411"})
         EXPECT_FALSE(coord::isLoopbackAddress(a)) << a;
 }

@@ -1,3 +1,5 @@
+#include "tessera/digest.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -5,7 +7,6 @@
 #include <utility>
 #include <vector>
 
-#include "tessera/digest.h"
 #include "tessera/error.h"
 #include "tessera/farm/blob_dir.h"
 #include "tessera/farm/common.h"
@@ -91,8 +92,20 @@ TEST(BlobDir, WriterIsMoveOnlyAndOwnsItsFile) {
 TEST(FarmCommon, ManifestPaths) {
     EXPECT_EQ(farm::manifestPathProblem("scene.xml"), "");
     EXPECT_EQ(farm::manifestPathProblem("meshes/a b.obj"), "");
-    const std::vector<std::string> bad = {
-        "", "/etc/passwd", "../x", "a/../../x", "a/./b", "./a", "a//b", "a/", "a\\b", "..", ".",
-        "a\nb", std::string(256, 'x'), std::string(1025, 'x'), std::string("a\0b", 3)};
+    const std::vector<std::string> bad = {"",
+                                          "/etc/passwd",
+                                          "../x",
+                                          "a/../../x",
+                                          "a/./b",
+                                          "./a",
+                                          "a//b",
+                                          "a/",
+                                          "a\\b",
+                                          "..",
+                                          ".",
+                                          "a\nb",
+                                          std::string(256, 'x'),
+                                          std::string(1025, 'x'),
+                                          std::string("a\0b", 3)};
     for (const std::string& p : bad) EXPECT_NE(farm::manifestPathProblem(p), "") << p;
 }

@@ -1,7 +1,7 @@
 // The coordinator's server answers the standard gRPC health check, for the whole server and
 // for each of its two services, and really serves both services on the bound port.
-#include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
 
 #include <filesystem>
 

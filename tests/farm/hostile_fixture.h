@@ -2,8 +2,8 @@
 // broken or hostile peer would: the fixture of the tests that probe the farm's defences.
 #pragma once
 
-#include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
 
 #include <filesystem>
 #include <functional>

@@ -82,8 +82,10 @@ TEST_F(HostileTest, BadPixelValuesAreRefused) {
     std::string w = registerWorker("w");
     const std::vector<std::pair<const char*, std::function<void(WeightedTile&)>>> spoilers = {
         {"R=NaN", [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4] = NAN; }},
-        {"W=+inf", [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4 + 3] = INFINITY; }},
-        {"R=-1e30", [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0 + 3, t.tile.y0 + 2) * 4] = -1e30f; }},
+        {"W=+inf",
+         [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4 + 3] = INFINITY; }},
+        {"R=-1e30",
+         [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0 + 3, t.tile.y0 + 2) * 4] = -1e30f; }},
         {"W=-1", [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4 + 3] = -1; }},
         {"W=1e9", [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4 + 3] = 1e9f; }},
         {"N=4e9", [](WeightedTile& t) { t.count[t.index(t.tile.x0, t.tile.y0)] = 4000000000u; }},

@@ -1,13 +1,14 @@
 // A farm job's convergence log, in-process: the rows a job gets (one per merged unit on a
-// small image, once every tile has a pass), the true error against a reference uploaded with the job, the workers' CPU
-// seconds, and the log kept across a coordinator destroyed mid-job (as by kill -9) and a
-// restart after the job ended.
+// small image, once every tile has a pass), the true error against a reference uploaded with the
+// job, the workers' CPU seconds, and the log kept across a coordinator destroyed mid-job (as by
+// kill -9) and a restart after the job ended.
+#include "job_log.h"
+
 #include <gtest/gtest.h>
 
 #include <fstream>
 
 #include "coordinator_fixture.h"
-#include "job_log.h"
 #include "tessera/convergence.h"
 #include "tessera/farm/reference.h"
 #include "tessera/image.h"
@@ -23,7 +24,7 @@ namespace fs = std::filesystem;
 
 TEST(JobLog, StepIsAQuarterOfTheTilesAndBoundsTheRows) {
     EXPECT_EQ(JobLog::stepFor(2, 16), 1u);
-    EXPECT_EQ(JobLog::stepFor(100, 400), 25u);   // 4 passes of 100 tiles: 16 rows
+    EXPECT_EQ(JobLog::stepFor(100, 400), 25u);    // 4 passes of 100 tiles: 16 rows
     EXPECT_EQ(JobLog::stepFor(4, 100000), 391u);  // many passes: about 256 rows
 }
 
@@ -194,7 +195,7 @@ TEST_F(FarmLog, ARetriedJobsLogStartsOverAndADeletedJobsGoes) {
     completeUnits(w, 100);
     ASSERT_EQ(info(job).state(), v1::JOB_STATE_DONE);
     ConvergenceLog log = fetchLog(job);
-    ASSERT_EQ(log.records.size(), 7u);  // 8 units, from the first pass complete on
+    ASSERT_EQ(log.records.size(), 7u);                 // 8 units, from the first pass complete on
     EXPECT_TRUE(hasValue(log.records.back().relMSE));  // the reference came back with it
     EXPECT_DOUBLE_EQ(log.records.back().cpuSeconds, 0.5 * 8);
     ASSERT_TRUE(c_->remove(job, &st).ok());

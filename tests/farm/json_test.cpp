@@ -1,8 +1,8 @@
 // The JSON shape the CLI and /api/ share (farm/src/json.cpp): progress, rate and ETA from a
 // job's own render time, null for what is not known, worker states.
-#include <gtest/gtest.h>
-
 #include "tessera/farm/json.h"
+
+#include <gtest/gtest.h>
 
 using namespace tessera;
 
@@ -71,9 +71,9 @@ TEST(FarmJson, UnknownValuesAreNull) {
     j.set_submitted_unix(1000);
     j.set_error_estimate(-1);
     nlohmann::json o = farm::jobJson(j);
-    for (const char* k : {"started_unix", "finished_unix", "render_seconds", "eta_seconds",
-                          "units_per_second", "spp_per_second", "error_estimate", "target_error",
-                          "error", "integrator"})
+    for (const char* k :
+         {"started_unix", "finished_unix", "render_seconds", "eta_seconds", "units_per_second",
+          "spp_per_second", "error_estimate", "target_error", "error", "integrator"})
         EXPECT_TRUE(o.at(k).is_null()) << k << " = " << o.at(k);
     EXPECT_EQ(o.at("id"), "job-2");
     EXPECT_EQ(o.at("state"), "queued");

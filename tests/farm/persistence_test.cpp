@@ -26,7 +26,8 @@ namespace fs = std::filesystem;
 
 std::vector<std::pair<uint32_t, std::string>> replayAll(const fs::path& dir, size_t* torn) {
     std::vector<std::pair<uint32_t, std::string>> v;
-    *torn = Journal::replay(dir, [&](uint32_t u, std::string b) { v.emplace_back(u, b); }).problems();
+    *torn =
+        Journal::replay(dir, [&](uint32_t u, std::string b) { v.emplace_back(u, b); }).problems();
     return v;
 }
 

@@ -7,11 +7,13 @@
 # `tools/tidy.sh PATHS` reports), then naming the PATHS here. The format check covers the
 # folders that are clean today, the tidy check common/ and farm/ (clean today); the rest of
 # the tree follows once no branch edits it.
-set(TESSERA_FORMAT_CHECKED bench/embree bench/farm bench/render client/imageio fuzz
-  tests/bad-scenes tests/integration tests/materials tests/memory tests/nori_tests
-  tests/statistical worker render/include/tessera/render/bsdfs render/src/bsdfs
-  render/include/tessera/render/core render/src/core render/include/tessera/render/emitters
-  render/src/emitters render/include/tessera/render/filters render/src/filters)
+set(_renderer_checked bsdfs camera core emitters filters geometry nori_tests scene)
+list(TRANSFORM _renderer_checked PREPEND render/include/tessera/render/ OUTPUT_VARIABLE _headers)
+list(TRANSFORM _renderer_checked PREPEND render/src/ OUTPUT_VARIABLE _sources)
+set(TESSERA_FORMAT_CHECKED bench/embree bench/farm bench/render client/imageio common farm fuzz
+  ${_headers} ${_sources} tests/bad-scenes tests/convergence tests/dashboard tests/farm
+  tests/integration tests/materials tests/memory tests/nori_tests tests/stability
+  tests/statistical tests/unit worker)
 set(TESSERA_TIDY_CHECKED common farm)
 
 if(TESSERA_FORMAT_CHECKED)

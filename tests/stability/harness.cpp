@@ -2,14 +2,13 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
-
-#include <sys/wait.h>
 
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/render/render.h"
@@ -55,12 +54,12 @@ std::string textTable() {
         w[2] = std::max(w[2], r.measured.size());
         w[3] = std::max(w[3], r.tolerance.size());
     }
-    std::string s = fmt::format("{:<{}}  {:<{}}  {:<{}}  {:<{}}  {:>{}}  pass\n", "case", w[0],
-                                "expected", w[1], "measured", w[2], "tolerance", w[3], "invalid",
-                                w[4]);
+    std::string s =
+        fmt::format("{:<{}}  {:<{}}  {:<{}}  {:<{}}  {:>{}}  pass\n", "case", w[0], "expected",
+                    w[1], "measured", w[2], "tolerance", w[3], "invalid", w[4]);
     for (const Row& r : rows())
-        s += fmt::format("{:<{}}  {:<{}}  {:<{}}  {:<{}}  {:>{}}  {}\n", r.caseId, w[0],
-                         r.expected, w[1], r.measured, w[2], r.tolerance, w[3], r.invalid, w[4],
+        s += fmt::format("{:<{}}  {:<{}}  {:<{}}  {:<{}}  {:>{}}  {}\n", r.caseId, w[0], r.expected,
+                         w[1], r.measured, w[2], r.tolerance, w[3], r.invalid, w[4],
                          r.pass ? "yes" : "NO");
     return s;
 }
@@ -121,7 +120,8 @@ std::string vec(const Vector3f& v) { return fmtf(v.x) + "," + fmtf(v.y) + "," + 
 
 void writeObj(const std::string& path, const MeshData& m) {
     std::ofstream o(path);
-    for (const Point3f& q : m.p) o << "v " << fmtf(q.x) << ' ' << fmtf(q.y) << ' ' << fmtf(q.z) << '\n';
+    for (const Point3f& q : m.p)
+        o << "v " << fmtf(q.x) << ' ' << fmtf(q.y) << ' ' << fmtf(q.z) << '\n';
     for (const Normal3f& q : m.n)
         o << "vn " << fmtf(q.x) << ' ' << fmtf(q.y) << ' ' << fmtf(q.z) << '\n';
     bool hasN = !m.n.empty();

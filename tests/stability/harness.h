@@ -14,8 +14,8 @@
 #include <string>
 #include <vector>
 
-#include "tessera/render/core/vector.h"
 #include "tessera/image.h"
+#include "tessera/render/core/vector.h"
 
 namespace tessera {
 class Scene;

@@ -14,10 +14,14 @@ int main(int argc, char** argv) {
     std::string markdown;
     for (int i = 1; i < argc; ++i) {
         std::string a = argv[i];
-        if (a == "--work-dir" && i + 1 < argc) stab::setWorkDir(argv[++i]);
-        else if (a == "--markdown" && i + 1 < argc) markdown = argv[++i];
-        else if (a == "--tessera" && i + 1 < argc) stab::tesseraBinary() = argv[++i];
-        else if (a == "--scenes" && i + 1 < argc) stab::scenesDir() = argv[++i];
+        if (a == "--work-dir" && i + 1 < argc)
+            stab::setWorkDir(argv[++i]);
+        else if (a == "--markdown" && i + 1 < argc)
+            markdown = argv[++i];
+        else if (a == "--tessera" && i + 1 < argc)
+            stab::tesseraBinary() = argv[++i];
+        else if (a == "--scenes" && i + 1 < argc)
+            stab::scenesDir() = argv[++i];
         else {
             fmt::print(stderr, "unknown argument \"{}\"\n", a);
             return 2;

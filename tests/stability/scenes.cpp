@@ -7,8 +7,9 @@
 namespace stab {
 
 std::string meshXml(const std::string& file, const std::string& bsdf, const std::string& emitter) {
-    return fmt::format("  <mesh type=\"obj\">\n    <string name=\"filename\" value=\"{}\"/>\n{}{}  </mesh>\n",
-                       file, bsdf, emitter);
+    return fmt::format(
+        "  <mesh type=\"obj\">\n    <string name=\"filename\" value=\"{}\"/>\n{}{}  </mesh>\n",
+        file, bsdf, emitter);
 }
 
 std::string sceneXml(const std::string& integrator, int spp, const std::string& camera,
@@ -48,7 +49,8 @@ std::string areaLight(float L) {
 MeshData cube(Point3f c, Vector3f h, float rotYDeg, bool inward) {
     float a = float(rotYDeg * M_PI / 180);
     auto rot = [&](Vector3f v) {
-        return Vector3f(std::cos(a) * v.x + std::sin(a) * v.z, v.y, -std::sin(a) * v.x + std::cos(a) * v.z);
+        return Vector3f(std::cos(a) * v.x + std::sin(a) * v.z, v.y,
+                        -std::sin(a) * v.x + std::cos(a) * v.z);
     };
     MeshData m;
     const Vector3f axes[3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
@@ -71,7 +73,8 @@ MeshData uvSphere(Point3f c, float r) {
         for (int i = 0; i < nu; ++i) {
             double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
             m.p.push_back(c + Point3f(float(std::sin(th) * std::cos(ph)),
-                                      float(std::sin(th) * std::sin(ph)), float(std::cos(th))) * r);
+                                      float(std::sin(th) * std::sin(ph)), float(std::cos(th))) *
+                                  r);
         }
     auto id = [&](int i, int j) { return uint32_t(j * nu + (i % nu)); };
     for (int j = 0; j < nv; ++j)
@@ -118,9 +121,11 @@ std::string cornellBox(const std::string& name, const BoxOptions& o) {
     if (o.sphereIOR > 0) {
         MeshData sph = uvSphere({0.7f, 0.2f, 0.7f}, 0.2f);
         snap(sph);
-        emit(sph, "sphere", fmt::format("    <bsdf type=\"dielectric\"><float name=\"intIOR\" value=\"{}\"/>"
-                                        "<float name=\"extIOR\" value=\"1\"/></bsdf>\n",
-                                        fmtf(o.sphereIOR)), "");
+        emit(sph, "sphere",
+             fmt::format("    <bsdf type=\"dielectric\"><float name=\"intIOR\" value=\"{}\"/>"
+                         "<float name=\"extIOR\" value=\"1\"/></bsdf>\n",
+                         fmtf(o.sphereIOR)),
+             "");
     }
     auto P = [&](Point3f p) { return p * o.scale + o.translate; };
     std::string cam = cameraXml(P({0.5f, 0.5f, 2.375f}), P({0.5f, 0.5f, 0}), {0, 1, 0}, 40, o.size,

@@ -1,13 +1,14 @@
-// Case 5 (dielectric, direct part) of the suite (docs/stability.md), and the mechanism "BSDF eval/pdf/sample at
-// cos(theta) -> 0 return finite values (0 where they must)" for every registered BSDF.
+// Case 5 (dielectric, direct part) of the suite (docs/stability.md), and the mechanism "BSDF
+// eval/pdf/sample at cos(theta) -> 0 return finite values (0 where they must)" for every registered
+// BSDF.
 #include <gtest/gtest.h>
 
 #include <map>
 #include <random>
 
+#include "harness.h"
 #include "tessera/render/bsdfs/bsdf.h"
 #include "tessera/render/core/frame.h"
-#include "harness.h"
 #include "tessera/render/scene/proplist.h"
 
 namespace stab {
@@ -33,10 +34,17 @@ std::vector<std::pair<std::string, PropertyList>> variants(const std::string& na
         setter(p);
         v.push_back({label, p});
     };
-    if (name == "diffuse") add("albedo 1", [](PropertyList& p) { p.setColor("albedo", Color3f(1)); });
+    if (name == "diffuse")
+        add("albedo 1", [](PropertyList& p) { p.setColor("albedo", Color3f(1)); });
     if (name == "dielectric") {
-        add("eta 1", [](PropertyList& p) { p.setFloat("intIOR", 1.0f); p.setFloat("extIOR", 1.0f); });
-        add("eta 1000", [](PropertyList& p) { p.setFloat("intIOR", 1000.0f); p.setFloat("extIOR", 1.0f); });
+        add("eta 1", [](PropertyList& p) {
+            p.setFloat("intIOR", 1.0f);
+            p.setFloat("extIOR", 1.0f);
+        });
+        add("eta 1000", [](PropertyList& p) {
+            p.setFloat("intIOR", 1000.0f);
+            p.setFloat("extIOR", 1.0f);
+        });
     }
     if (name == "microfacet") {
         for (float a : {1e-4f, 1e-2f, 1.0f})
@@ -50,8 +58,8 @@ bool finiteNonNeg(const Color3f& c) { return c.isValid(); }
 bool finiteNonNeg(float f) { return std::isfinite(f) && f >= 0; }
 
 TEST(Bsdf, GrazingBSDFsFinite) {
-    const float cosines[] = {1, 0.5f, 1e-2f, 1e-4f, 1e-6f, 1e-8f, 1e-30f, 0.0f, -0.0f,
-                             -1e-8f, -1e-4f, -0.5f, -1};
+    const float cosines[] = {1,    0.5f,  1e-2f,  1e-4f,  1e-6f, 1e-8f, 1e-30f,
+                             0.0f, -0.0f, -1e-8f, -1e-4f, -0.5f, -1};
     std::mt19937 rng(0x5eed0005);
     std::uniform_real_distribution<float> U(0, 1);
     auto bsdfs = ObjectFactory::names(ObjectType::BSDF);
@@ -159,8 +167,8 @@ TEST(Bsdf, DielectricTIR) {
         double zc = zCritical(kAlpha);
         Row r;
         r.caseId = fmt::format("5 dielectric from inside {}°", fmtf(deg));
-        r.expected = R == 1 ? "reflection only, weight 1"
-                            : fmt::format("reflect {:.4f}, weight 1", R);
+        r.expected =
+            R == 1 ? "reflection only, weight 1" : fmt::format("reflect {:.4f}, weight 1", R);
         r.measured = fmt::format("reflect {:.4f}, {} wrong weight/dir", frac, wrongWeight);
         r.tolerance = R == 1 ? "exact" : fmt::format("z <= {:.2f} (binomial)", zc);
         r.invalid = invalid;

@@ -1,14 +1,14 @@
-// Cases 2-4 of the suite (docs/stability.md): ray-origin offsets and watertightness, checked on the acceleration
-// structure directly (Accel + spawnRay/spawnRayTo), with geometry generated here.
+// Cases 2-4 of the suite (docs/stability.md): ray-origin offsets and watertightness, checked on the
+// acceleration structure directly (Accel + spawnRay/spawnRayTo), with geometry generated here.
 #include <gtest/gtest.h>
 
 #include <array>
 #include <random>
 
+#include "harness.h"
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/geometry/intersection.h"
 #include "tessera/render/geometry/mesh.h"
-#include "harness.h"
 
 namespace stab {
 namespace {
@@ -26,7 +26,9 @@ public:
 struct Rng {
     std::mt19937_64 g;
     explicit Rng(uint64_t s) : g(s) {}
-    double uni(double a = 0, double b = 1) { return std::uniform_real_distribution<double>(a, b)(g); }
+    double uni(double a = 0, double b = 1) {
+        return std::uniform_real_distribution<double>(a, b)(g);
+    }
     Vector3f sphere() {
         double z = uni(-1, 1), phi = uni(0, 2 * M_PI), r = std::sqrt(std::max(0.0, 1 - z * z));
         return Vector3f(float(r * std::cos(phi)), float(r * std::sin(phi)), float(z));
@@ -62,8 +64,9 @@ TEST(Geometry, ReintersectionRandomTriangles) {
         float s = rng.uni() < 0.5 ? cmax * float(std::pow(10.0, rng.uni(-5, 0)))
                                   : float(std::pow(10.0, rng.uni(-8, 8)));
         Point3f v[3];
-        for (auto& q : v) q = c + Vector3f(float(rng.uni(-1, 1)), float(rng.uni(-1, 1)),
-                                           float(rng.uni(-1, 1))) * s;
+        for (auto& q : v)
+            q = c +
+                Vector3f(float(rng.uni(-1, 1)), float(rng.uni(-1, 1)), float(rng.uni(-1, 1))) * s;
         Vector3f cr = cross(v[1] - v[0], v[2] - v[0]);
         // Keep only triangles the OBJ loader would keep, with a sane aspect ratio.
         if (!(squaredNorm(cr) > 0) || !cr.isFinite()) continue;
@@ -100,16 +103,15 @@ TEST(Geometry, ReintersectionRandomTriangles) {
                 ++tested;
                 if (accel.intersect(spawnRay(its, d), h) && h.primIndex == i) ++selfHits;
                 Ray3f sr = spawnRayTo(its, its.p + d * (2 * size[i]));
-                if (accel.occluded(sr) && accel.intersect(sr, h) && h.primIndex == i)
-                    ++shadowSelf;
+                if (accel.occluded(sr) && accel.intersect(sr, h) && h.primIndex == i) ++shadowSelf;
             }
         }
     }
     Row r;
     r.caseId = "2 re-intersection, 10^±8";
     r.expected = "0 self-hits";
-    r.measured = fmt::format("{} of {} spawned, {} of {} shadow rays", selfHits, tested,
-                             shadowSelf, tested);
+    r.measured =
+        fmt::format("{} of {} spawned, {} of {} shadow rays", selfHits, tested, shadowSelf, tested);
     r.tolerance = "0";
     r.pass = selfHits == 0 && shadowSelf == 0 && tested >= 40000;
     record(r);
@@ -126,8 +128,9 @@ std::pair<std::vector<Point3f>, std::vector<std::array<uint32_t, 3>>> uvSphere(f
     for (int j = 0; j <= nv; ++j)
         for (int i = 0; i < nu; ++i) {
             double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
-            p.push_back(Point3f(float(std::sin(th) * std::cos(ph)), float(std::sin(th) * std::sin(ph)),
-                                float(std::cos(th))) * r);
+            p.push_back(Point3f(float(std::sin(th) * std::cos(ph)),
+                                float(std::sin(th) * std::sin(ph)), float(std::cos(th))) *
+                        r);
         }
     auto id = [&](int i, int j) { return uint32_t(j * nu + (i % nu)); };
     for (int j = 0; j < nv; ++j)

@@ -6,14 +6,14 @@
 #include <fstream>
 #include <sstream>
 
-#include "tessera/render/camera/camera.h"
 #include "harness.h"
+#include "scenes.h"
+#include "tessera/image.h"
+#include "tessera/render/camera/camera.h"
 #include "tessera/render/integrators/integrator.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/scene.h"
-#include "scenes.h"
-#include "tessera/image.h"
 #include "tessera/weighted_tile.h"
 
 namespace tessera {
@@ -42,8 +42,8 @@ TEST(InvalidSamples, InvalidSampleAccounting) {
     writeObj(workDir() + "/poison.obj", q);
     const int W = 20, H = 12, spp = 16;
     std::string cam = cameraXml({0, 0, 3}, {0, 0, 0}, {0, 1, 0}, 40, W, H, 1e-3f, 100);
-    auto scene = loadGenerated("poison", sceneXml("stability_poison", spp, cam,
-                                                  meshXml("poison.obj", diffuse(0.5f))));
+    auto scene = loadGenerated(
+        "poison", sceneXml("stability_poison", spp, cam, meshXml("poison.obj", diffuse(0.5f))));
     // Replay the renderer's draws: pixel jitter, lens, then the integrator's number.
     auto s = scene->sampler()->clone();
     uint64_t expected = 0;
@@ -106,9 +106,9 @@ TEST(InvalidSamples, InvalidSamplesReported) {
     std::string sceneFile = workDir() + "/hot.xml", exr = workDir() + "/hot.exr";
     std::ofstream(sceneFile) << xml;
     int status = 0;
-    std::string out = runCommand("\"" + tesseraBinary() + "\" render \"" + sceneFile + "\" -o \"" +
-                                     exr + "\" --threads 2",
-                                 status);
+    std::string out = runCommand(
+        "\"" + tesseraBinary() + "\" render \"" + sceneFile + "\" -o \"" + exr + "\" --threads 2",
+        status);
     uint64_t printed = 0;
     bool found = false;
     if (size_t k = out.find(" invalid samples"); k != std::string::npos) {
@@ -127,8 +127,9 @@ TEST(InvalidSamples, InvalidSamplesReported) {
         out += e.what();
         finite = false;
     }
-    r.measured = fmt::format("printed {}, stored {}, image {}", found ? std::to_string(printed) : "none",
-                             stored, finite ? "finite" : "NOT finite");
+    r.measured =
+        fmt::format("printed {}, stored {}, image {}", found ? std::to_string(printed) : "none",
+                    stored, finite ? "finite" : "NOT finite");
     r.pass = status == 0 && found && printed > 0 && stored == printed && finite;
     record(r);
     EXPECT_TRUE(r.pass) << r.measured << "\n" << out;

@@ -1,15 +1,15 @@
-// Cases 7, 8 and 10 of the suite (docs/stability.md): lights at extreme sizes, distances and angles, checked by
-// estimating Li along one ray that hits a white (albedo 1) diffuse receiver at the origin,
-// whose outgoing radiance is E / pi with E the irradiance computed here in closed form.
+// Cases 7, 8 and 10 of the suite (docs/stability.md): lights at extreme sizes, distances and
+// angles, checked by estimating Li along one ray that hits a white (albedo 1) diffuse receiver at
+// the origin, whose outgoing radiance is E / pi with E the irradiance computed here in closed form.
 #include <gtest/gtest.h>
 
 #include <cmath>
 
+#include "harness.h"
+#include "scenes.h"
 #include "tessera/render/core/ray.h"
 #include "tessera/render/geometry/intersection.h"
-#include "harness.h"
 #include "tessera/render/scene/scene.h"
-#include "scenes.h"
 
 namespace stab {
 namespace {
@@ -18,7 +18,9 @@ struct V3 {
     double x, y, z;
 };
 double dotd(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-V3 crossd(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+V3 crossd(V3 a, V3 b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 V3 unit(V3 a) {
     double l = std::sqrt(dotd(a, a));
     return {a.x / l, a.y / l, a.z / l};
@@ -86,10 +88,9 @@ TEST(Lights, TinyBrightVsLargeDim) {
         // Counter-clockwise seen from below: the light faces -z, towards the receiver.
         std::vector<V3> q = {{-h, -h, D}, {-h, h, D}, {h, h, D}, {h, -h, D}};
         std::string tag = fmt::format("tiny{}", i);
-        auto scene = loadGenerated(
-            "lights_" + tag,
-            sceneXml("direct_ems", 1, dummyCamera(),
-                     receiverXml(tag, 2) + quadLightXml(tag, q, float(L))));
+        auto scene = loadGenerated("lights_" + tag,
+                                   sceneXml("direct_ems", 1, dummyCamera(),
+                                            receiverXml(tag, 2) + quadLightXml(tag, q, float(L))));
         double E = polygonIrradiance(q, L);
         Estimate e = estimateLi(*scene, queryRay(), 20000, 71 + i);
         Check c = checkEstimate(e, E / M_PI, 1e-4);
@@ -158,8 +159,8 @@ TEST(Lights, PointLightOnSurface) {
                 fmtf(h));
             std::string tag = fmt::format("ptsurf_{}_{}", h > 0, integ);
             std::string cam = cameraXml({0, 0, 0.01f}, {0, 0, 0}, {0, 1, 0}, 30, 24, 24, 1e-6f, 10);
-            auto scene = loadGenerated(
-                "lights_" + tag, sceneXml(integ, 4, cam, receiverXml(tag, 1.0f) + light));
+            auto scene = loadGenerated("lights_" + tag,
+                                       sceneXml(integ, 4, cam, receiverXml(tag, 1.0f) + light));
             RenderResult res = render(*scene, 90);
             double maxv = 0;
             bool finite = true;
@@ -193,15 +194,16 @@ TEST(Lights, GrazingLight) {
                 -w.z * c + y.z * std::sqrt(1 - c * c)};
         V3 e1 = unit(crossd(w, y)), e2 = crossd(n, e1);
         auto P = [&](double a, double b) {
-            return V3{C.x + a * e1.x + b * e2.x, C.y + a * e1.y + b * e2.y, C.z + a * e1.z + b * e2.z};
+            return V3{C.x + a * e1.x + b * e2.x, C.y + a * e1.y + b * e2.y,
+                      C.z + a * e1.z + b * e2.z};
         };
         std::vector<V3> q = {P(-1, -1), P(1, -1), P(1, 1), P(-1, 1)};  // e1 x e2 = n
         double E = polygonIrradiance(q, 1.0);
         for (const char* integ : {"direct_ems", "direct_mis", "direct_mats"}) {
             std::string tag = fmt::format("graze{}_{}", k, integ);
-            auto scene = loadGenerated(
-                "lights_" + tag,
-                sceneXml(integ, 1, dummyCamera(), receiverXml(tag, 0.5f) + quadLightXml(tag, q, 1)));
+            auto scene = loadGenerated("lights_" + tag,
+                                       sceneXml(integ, 1, dummyCamera(),
+                                                receiverXml(tag, 0.5f) + quadLightXml(tag, q, 1)));
             uint64_t n = std::string(integ) == "direct_mats" ? 4000000 : 200000;
             Estimate e = estimateLi(*scene, queryRay(), n, 100 + k);
             Check ch = checkEstimate(e, E / M_PI, 1e-3);

@@ -1,19 +1,19 @@
-// Cases of the suite (docs/stability.md) that need the path tracers: glass furnaces and the index-matched
-// sphere (5), microfacet limits (6), Russian roulette with depth caps (9), and the path
-// tracers in the scale and closed-box cases.
+// Cases of the suite (docs/stability.md) that need the path tracers: glass furnaces and the
+// index-matched sphere (5), microfacet limits (6), Russian roulette with depth caps (9), and the
+// path tracers in the scale and closed-box cases.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
+#include "harness.h"
+#include "scenes.h"
 #include "tessera/render/bsdfs/bsdf.h"
 #include "tessera/render/core/frame.h"
 #include "tessera/render/core/ray.h"
 #include "tessera/render/core/warp.h"
-#include "harness.h"
 #include "tessera/render/scene/proplist.h"
 #include "tessera/render/scene/scene.h"
-#include "scenes.h"
 
 namespace stab {
 namespace {
@@ -69,11 +69,12 @@ TEST(Paths, GlassFurnace) {
             MeshData sph = uvSphere({0, 0, 0}, 0.8f);
             for (const Point3f& q : sph.p) sph.n.push_back(normalize(q));
             writeObj(workDir() + "/glass_sphere.obj", sph);
-            std::string body = furnaceWalls("glass", 0.5f) +
-                               meshXml("glass_sphere.obj",
-                                       fmt::format("    <bsdf type=\"dielectric\"><float name=\"intIOR\" "
-                                                   "value=\"{}\"/><float name=\"extIOR\" value=\"1\"/></bsdf>\n",
-                                                   fmtf(ior)));
+            std::string body =
+                furnaceWalls("glass", 0.5f) +
+                meshXml("glass_sphere.obj",
+                        fmt::format("    <bsdf type=\"dielectric\"><float name=\"intIOR\" "
+                                    "value=\"{}\"/><float name=\"extIOR\" value=\"1\"/></bsdf>\n",
+                                    fmtf(ior)));
             std::string tag = fmt::format("glassfurnace_{}_{}", fmtf(ior), integ);
             auto scene = loadGenerated(tag, sceneXml(integ, 1, cameraInside(), body));
             std::vector<Estimate> es;
@@ -83,8 +84,8 @@ TEST(Paths, GlassFurnace) {
                 es.push_back(estimateLi(*scene, Ray3f(o, Vector3f(0, 0, -1)), 48000, seed + k++));
             }
             seed += 10;
-            Row r = zRow(fmt::format("5 glass furnace IOR {} {}", fmtf(ior), integ), 2.0,
-                         combine(es));
+            Row r =
+                zRow(fmt::format("5 glass furnace IOR {} {}", fmtf(ior), integ), 2.0, combine(es));
             record(r);
             EXPECT_TRUE(r.pass) << r.caseId << " " << r.measured;
         }
@@ -128,14 +129,16 @@ TEST(Paths, MicrofacetNearMirror) {
         std::string body = meshXml("mf_floor.obj", bsdf) +
                            meshXml("mf_wall.obj", diffuseRGB({0.8f, 0.3f, 0.1f})) +
                            meshXml("mf_light.obj", diffuse(0), areaLight(8));
-        std::string cam = cameraXml({0, 0.6f, 2.5f}, {0, 0.1f, -0.5f}, {0, 1, 0}, 40, 32, 32, 1e-4f, 100);
+        std::string cam =
+            cameraXml({0, 0.6f, 2.5f}, {0, 0.1f, -0.5f}, {0, 1, 0}, 40, 32, 32, 1e-4f, 100);
         return loadGenerated(tag, sceneXml("path_mis", 128, cam, body));
     };
     auto mirror = scene("mf_mirror", "    <bsdf type=\"mirror\"/>\n");
-    auto rough = scene("mf_rough",
-                       "    <bsdf type=\"microfacet\"><float name=\"alpha\" value=\"1e-4\"/>"
-                       "<color name=\"kd\" value=\"0,0,0\"/><float name=\"intIOR\" value=\"10000\"/>"
-                       "<float name=\"extIOR\" value=\"1\"/></bsdf>\n");
+    auto rough =
+        scene("mf_rough",
+              "    <bsdf type=\"microfacet\"><float name=\"alpha\" value=\"1e-4\"/>"
+              "<color name=\"kd\" value=\"0,0,0\"/><float name=\"intIOR\" value=\"10000\"/>"
+              "<float name=\"extIOR\" value=\"1\"/></bsdf>\n");
     RenderResult a = render(*mirror, 51), b = render(*rough, 52);
     Comparison c = compareRenders(a.img, b.img);
     Row r;
@@ -160,7 +163,8 @@ TEST(Paths, BeckmannNormalisation) {
         for (int i = 0; i < nt; ++i) {
             double th = (i + 0.5) / nt * (M_PI / 2);
             Vector3f m(float(std::sin(th)), 0, float(std::cos(th)));
-            sum += warp::squareToBeckmannPdf(m, alpha) * std::sin(th) * (2 * M_PI) * (M_PI / 2) / nt;
+            sum +=
+                warp::squareToBeckmannPdf(m, alpha) * std::sin(th) * (2 * M_PI) * (M_PI / 2) / nt;
         }
         Row r;
         r.caseId = fmt::format("6 ∫D cosθm dωm, alpha {}", fmtf(alpha));
@@ -196,8 +200,9 @@ TEST(Paths, MicrofacetFurnaceAndConsistency) {
             for (int j = 0; j < np; ++j) {
                 double u = (i + 0.5) / nu, ph = 2 * M_PI * (j + 0.5) / np;
                 double s = std::sqrt(1 - u * u);
-                BSDFQueryRecord rec(wi, Vector3f(float(s * std::cos(ph)), float(s * std::sin(ph)), float(u)),
-                                    Measure::SolidAngle);
+                BSDFQueryRecord rec(
+                    wi, Vector3f(float(s * std::cos(ph)), float(s * std::sin(ph)), float(u)),
+                    Measure::SolidAngle);
                 quad += bsdf->eval(rec).r * u * (2 * M_PI) / (double(nu) * np);
             }
         double m = 0, m2 = 0;
@@ -294,13 +299,14 @@ TEST(Paths, RouletteFurnaces) {
             for (const char* integ : kPathTracers) {
                 std::string tag = fmt::format("rr_{}_{}_{}", fmtf(a), D, integ);
                 std::string integXml = fmt::format(
-                    "<integrator type=\"{}\"><integer name=\"maxDepth\" value=\"{}\"/></integrator>",
+                    "<integrator type=\"{}\"><integer name=\"maxDepth\" "
+                    "value=\"{}\"/></integrator>",
                     integ, D + 1);
                 std::string xml = sceneXml(integXml, 1, cameraInside(), furnaceWalls(tag, a));
                 auto scene = loadGenerated(tag, xml);
                 uint64_t n = D > 50 ? 16000 : 20000;
-                Estimate e = estimateLi(*scene, Ray3f({0, 0, 0}, normalize(Vector3f(0.3f, 0.5f, -1))),
-                                        n, seed++);
+                Estimate e = estimateLi(
+                    *scene, Ray3f({0, 0, 0}, normalize(Vector3f(0.3f, 0.5f, -1))), n, seed++);
                 double expected = a < 1 ? 100.0 * (1 - std::pow(0.99, D + 1)) : D + 1.0;
                 // float(0.99) != 0.99: the expectation uses the albedo actually rendered.
                 if (a < 1) expected = (1 - std::pow(double(a), D + 1)) / (1 - double(a));

@@ -1,12 +1,12 @@
-// Case 1 of the suite (docs/stability.md): the same Cornell-like box at scales 1e-4 ... 1e4 and translated by 1e4
-// must render like the box at scale 1 (block z-test of two independent renders, see
-// compareRenders), with no invalid sample. Acne or light leaks at a scale would show up as a
+// Case 1 of the suite (docs/stability.md): the same Cornell-like box at scales 1e-4 ... 1e4 and
+// translated by 1e4 must render like the box at scale 1 (block z-test of two independent renders,
+// see compareRenders), with no invalid sample. Acne or light leaks at a scale would show up as a
 // systematic darkening or brightening of some block.
 #include <gtest/gtest.h>
 
 #include "harness.h"
-#include "tessera/render/scene/scene.h"
 #include "scenes.h"
+#include "tessera/render/scene/scene.h"
 
 namespace stab {
 namespace {
@@ -26,11 +26,10 @@ void runScaleCases(const std::string& integrator, int spp, const char* tag) {
     RenderResult a = render(*refScene, 1);
     EXPECT_EQ(a.invalid, 0u);
     uint64_t seed = 2;
-    for (ScaleCase c : {ScaleCase{"scale 1e-4", 1e-4f, {0, 0, 0}},
-                        ScaleCase{"scale 1e-2", 1e-2f, {0, 0, 0}},
-                        ScaleCase{"scale 1e2", 1e2f, {0, 0, 0}},
-                        ScaleCase{"scale 1e4", 1e4f, {0, 0, 0}},
-                        ScaleCase{"translated 1e4", 1, {1e4f, 1e4f, 1e4f}}}) {
+    for (ScaleCase c :
+         {ScaleCase{"scale 1e-4", 1e-4f, {0, 0, 0}}, ScaleCase{"scale 1e-2", 1e-2f, {0, 0, 0}},
+          ScaleCase{"scale 1e2", 1e2f, {0, 0, 0}}, ScaleCase{"scale 1e4", 1e4f, {0, 0, 0}},
+          ScaleCase{"translated 1e4", 1, {1e4f, 1e4f, 1e4f}}}) {
         BoxOptions o = ref;
         o.scale = c.scale;
         o.translate = c.t;

@@ -5,14 +5,14 @@
 #include <fstream>
 #include <random>
 
+#include "harness.h"
+#include "scenes.h"
 #include "tessera/render/core/error.h"
 #include "tessera/render/core/ray.h"
 #include "tessera/render/geometry/intersection.h"
 #include "tessera/render/geometry/mesh.h"
-#include "harness.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
-#include "scenes.h"
 
 namespace stab {
 namespace {
@@ -41,8 +41,8 @@ TEST(Scenes, FlippedWindingSameImage) {
 }
 
 // A closed box lit only from outside (a large light above it) must be exactly black inside,
-// for every direct integrator and path tracer, with flat normals and with shading normals tilted far
-// towards the light (which tempts a naive integrator to light the inside through the wall).
+// for every direct integrator and path tracer, with flat normals and with shading normals tilted
+// far towards the light (which tempts a naive integrator to light the inside through the wall).
 TEST(Scenes, ClosedBoxBlackInside) {
     for (bool tilted : {false, true}) {
         MeshData box = cube({0, 0, 0}, {1, 1, 1}, 0, /*inward=*/true);
@@ -148,7 +148,8 @@ TEST(Scenes, ShadingNormalsNoBlackFringes) {
             uint64_t invalid = 0, fringes = 0, zeroRays = 0, missed = 0;
             for (int u = 0; u < k; ++u)
                 for (int v = 0; v < k; ++v) {
-                    Point3f target(-0.95f + 1.9f * (u + 0.5f) / k, 0, -0.95f + 1.9f * (v + 0.5f) / k);
+                    Point3f target(-0.95f + 1.9f * (u + 0.5f) / k, 0,
+                                   -0.95f + 1.9f * (v + 0.5f) / k);
                     Ray3f ray(eye, normalize(target - eye));
                     Intersection its;
                     if (!scene->rayIntersect(ray, its) || its.mesh->emitter()) {
@@ -164,10 +165,10 @@ TEST(Scenes, ShadingNormalsNoBlackFringes) {
                     float area = norm(cross(p1 - p0, p2 - p0));
                     float b1 = norm(cross(its.p - p0, p2 - p0)) / area,
                           b2 = norm(cross(p1 - p0, its.p - p0)) / area, b0 = 1 - b1 - b2;
-                    Normal3f ni = tilted ? normalize(mesh.normal(t[0]) * b0 +
-                                                     mesh.normal(t[1]) * b1 +
-                                                     mesh.normal(t[2]) * b2)
-                                         : its.ng;
+                    Normal3f ni = tilted
+                                      ? normalize(mesh.normal(t[0]) * b0 + mesh.normal(t[1]) * b1 +
+                                                  mesh.normal(t[2]) * b2)
+                                      : its.ng;
                     fringes += dot(ni, -ray.d) <= 0 && dot(its.ng, -ray.d) > 0;
                     double cosTilt = std::abs(dot(its.shFrame.n, its.ng));
                     double lo = albedo * (1 + cosTilt) / 2, hi = albedo;
@@ -230,16 +231,17 @@ TEST(Scenes, BadMeshes) {
         const char* mustContain;
     };
     const std::string quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n";
-    for (Bad b : {Bad{"nan vertex", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n", ":3:"},
-                  Bad{"inf vertex", "v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n", ":2:"},
-                  Bad{"huge vertex", "v 0 0 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n", ":2:"},
-                  Bad{"overflowing triangle", "v -3e38 -3e38 0\nv 3e38 -3e38 0\nv 0 3e38 0\nf 1 2 3\n",
-                      "overflow"},
-                  Bad{"only degenerate", "v 0 0 0\nv 1 1 1\nv 2 2 2\nf 1 2 3\nf 1 1 2\n",
-                      "degenerate"}}) {
+    for (Bad b :
+         {Bad{"nan vertex", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n", ":3:"},
+          Bad{"inf vertex", "v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n", ":2:"},
+          Bad{"huge vertex", "v 0 0 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n", ":2:"},
+          Bad{"overflowing triangle", "v -3e38 -3e38 0\nv 3e38 -3e38 0\nv 0 3e38 0\nf 1 2 3\n",
+              "overflow"},
+          Bad{"only degenerate", "v 0 0 0\nv 1 1 1\nv 2 2 2\nf 1 2 3\nf 1 1 2\n", "degenerate"}}) {
         std::string file = workDir() + "/bad_mesh.obj";
         writeText(file, b.obj);
-        std::string cam = cameraXml({0.5f, 0.5f, 3}, {0.5f, 0.5f, 0}, {0, 1, 0}, 40, 8, 8, 1e-3f, 100);
+        std::string cam =
+            cameraXml({0.5f, 0.5f, 3}, {0.5f, 0.5f, 0}, {0, 1, 0}, 40, 8, 8, 1e-3f, 100);
         std::string xml = sceneXml("direct_mis", 1, cam, meshXml("bad_mesh.obj", diffuse(0.5f)));
         std::string msg;
         bool threw = false;
@@ -264,12 +266,13 @@ TEST(Scenes, BadMeshes) {
 
     // Degenerate triangles mixed into a valid light and a valid receiver: same image, bit
     // for bit, as without them (same seed).
-    std::string cam = cameraXml({0.5f, 0.5f, 3}, {0.5f, 0.5f, 0}, {0, 1, 0}, 40, 24, 24, 1e-3f, 100);
+    std::string cam =
+        cameraXml({0.5f, 0.5f, 3}, {0.5f, 0.5f, 0}, {0, 1, 0}, 40, 24, 24, 1e-3f, 100);
     auto sceneWith = [&](bool degenerate) {
         std::string recv = quad + "f 1 2 3\nf 1 3 4\n";
         std::string lite = "v 0.2 0.2 1\nv 0.8 0.2 1\nv 0.8 0.8 1\nv 0.2 0.8 1\nf 1 3 2\nf 1 4 3\n";
         if (degenerate) {
-            recv += "v 0.5 0.5 0\nf 1 1 2\nf 1 3 5\nf 2 2 2\n";     // repeated, collinear
+            recv += "v 0.5 0.5 0\nf 1 1 2\nf 1 3 5\nf 2 2 2\n";  // repeated, collinear
             lite += "v 0.5 0.5 1\nf 1 5 3\nf 4 4 1\n";
         }
         std::string tag = degenerate ? "deg" : "clean";

@@ -62,7 +62,8 @@ Centroid renderSquare(CameraConvention convention) {
 </scene>)";
     ParseOptions po;
     po.cameraConvention = convention;
-    auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "square.xml", dir.path(), po));
+    auto scene =
+        std::static_pointer_cast<Scene>(loadSceneString(xml, "square.xml", dir.path(), po));
     LocalRenderOptions o;
     o.threads = 1;
     return brightCentroid(renderLocal(*scene, o).accumulator.resolve());
@@ -107,8 +108,8 @@ TEST(CameraConvention, HeaderMatricesProjectWhereTheCameraLooks) {
     auto project = [](const std::array<float, 16>& m, const Point3f& p) {
         float v[4];
         for (int r = 0; r < 4; ++r)
-            v[r] = m[size_t(4 * r)] * p.x + m[size_t(4 * r + 1)] * p.y + m[size_t(4 * r + 2)] * p.z +
-                   m[size_t(4 * r + 3)];
+            v[r] = m[size_t(4 * r)] * p.x + m[size_t(4 * r + 1)] * p.y +
+                   m[size_t(4 * r + 2)] * p.z + m[size_t(4 * r + 3)];
         return Point2f(v[0] / v[3], v[1] / v[3]);
     };
     testing::ScratchDir dir;
@@ -125,7 +126,8 @@ TEST(CameraConvention, HeaderMatricesProjectWhereTheCameraLooks) {
         // The lookat is the identity here: world-to-camera leaves the point where it is.
         EXPECT_NEAR(w2c[0] * 1 + w2c[1] * 0.5f + w2c[2] * 5 + w2c[3], 1.0, 1e-5);
 
-        auto cam = std::static_pointer_cast<Scene>(loadSceneString(tilted, "t.xml", dir.path(), po));
+        auto cam =
+            std::static_pointer_cast<Scene>(loadSceneString(tilted, "t.xml", dir.path(), po));
         ASSERT_TRUE(cam->camera()->headerMatrices(w2c, ndc));
         for (Point2f film : {Point2f(3.5f, 7.25f), Point2f(60.f, 2.f), Point2f(32.f, 24.f)}) {
             Ray3f ray;

@@ -1,10 +1,10 @@
 // `tessera render` as a user sees it: one summary line, EXR with metadata, PNG beside it,
 // --help, and a one-line reason with a nonzero exit status on bad input.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <array>
 #include <cstdio>
-#include <sys/wait.h>
 
 #include "tessera/file.h"
 #include "tessera/image.h"
@@ -44,15 +44,17 @@ const std::string kBox = std::string(TESSERA_SCENES_DIR) + "/cbox/cbox-diffuse.x
 TEST(Cli, RenderWritesExrWithMetadataAndPng) {
     testing::ScratchDir dir;
     std::string exr = dir.file("sub/box.exr");
-    CliRun r = runTessera("render \"" + kBox + "\" -o \"" + exr +
-                    "\" --spp 2 --seed 9 --threads 2 --resolution 40x30 --integrator direct_ems",
-                dir);
+    CliRun r =
+        runTessera("render \"" + kBox + "\" -o \"" + exr +
+                       "\" --spp 2 --seed 9 --threads 2 --resolution 40x30 --integrator direct_ems",
+                   dir);
     ASSERT_EQ(r.status, 0) << r.err;
     // The summary is the first line (further indented lines are details, e.g. the
     // convergence log's).
     ASSERT_GE(lines(r.out), 1u);
     std::string summary = r.out.substr(0, r.out.find('\n'));
-    EXPECT_NE(summary.find("cbox-diffuse.xml: 40x30 2 spp direct_ems in "), std::string::npos) << r.out;
+    EXPECT_NE(summary.find("cbox-diffuse.xml: 40x30 2 spp direct_ems in "), std::string::npos)
+        << r.out;
     for (size_t p = r.out.find('\n'); p != std::string::npos && p + 1 < r.out.size();
          p = r.out.find('\n', p + 1))
         EXPECT_EQ(r.out[p + 1], ' ') << "an unindented second line: " << r.out;
@@ -97,16 +99,18 @@ TEST(Cli, Help) {
 
 TEST(Cli, BadInputGivesOneLineAndNonzeroStatus) {
     testing::ScratchDir dir;
-    std::string bad = dir.write("bad.xml", "<scene>\n  <integrator type=\"normals\"/>\n  <camera type=\"perspective\">\n"
-                                           "    <float name=\"fvo\" value=\"3\"/>\n  </camera>\n</scene>\n");
+    std::string bad =
+        dir.write("bad.xml",
+                  "<scene>\n  <integrator type=\"normals\"/>\n  <camera type=\"perspective\">\n"
+                  "    <float name=\"fvo\" value=\"3\"/>\n  </camera>\n</scene>\n");
     std::string args[] = {
         "render \"" + bad + "\" -o \"" + dir.file("o.exr") + "\"",  // scene error
-        "render \"" + dir.file("absent.xml") + "\"",                 // missing file
-        "render \"" + kBox + "\" --spp many",                        // bad option value
-        "render \"" + kBox + "\" --resolution 10",                   // bad resolution
+        "render \"" + dir.file("absent.xml") + "\"",                // missing file
+        "render \"" + kBox + "\" --spp many",                       // bad option value
+        "render \"" + kBox + "\" --resolution 10",                  // bad resolution
         "render \"" + kBox + "\" --integrator nonesuch -o \"" + dir.file("o.exr") + "\"",
-        "render",                                                    // missing argument
-        "frobnicate",                                                // unknown command
+        "render",      // missing argument
+        "frobnicate",  // unknown command
     };
     for (const std::string& a : args) {
         CliRun r = runTessera(a, dir);
@@ -116,9 +120,9 @@ TEST(Cli, BadInputGivesOneLineAndNonzeroStatus) {
     }
     // A value that must be positive says so in a few words (CLI11's own check printed a
     // range ending in a 309-digit number).
-    for (const std::string& a : {"render \"" + kBox + "\" --tile 0",
-                                 "submit \"" + kBox + "\" --tile 0",
-                                 "submit \"" + kBox + "\" --target-error 0"}) {
+    for (const std::string& a :
+         {"render \"" + kBox + "\" --tile 0", "submit \"" + kBox + "\" --tile 0",
+          "submit \"" + kBox + "\" --target-error 0"}) {
         CliRun r = runTessera(a, dir);
         EXPECT_EQ(r.status, 2) << a;
         EXPECT_LT(r.err.size(), 120u) << a << ": " << r.err;

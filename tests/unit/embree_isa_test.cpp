@@ -15,10 +15,10 @@
 #include <vector>
 
 #include "hit_agreement.h"
-#include "tessera/render/scene/parser.h"
-#include "tessera/render/scene/scene.h"
 #include "tessera/file.h"
 #include "tessera/image.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 #include "test_util.h"
 
 namespace tessera {
@@ -28,9 +28,7 @@ const char* const kIsas[] = {"sse2", "sse4.2", "avx", "avx2", "avx512"};
 const std::string kIsaScene = std::string(TESSERA_SCENES_DIR) + "/cbox/cbox-diffuse.xml";
 
 // A device forced to `isa`, or null where this CPU lacks it.
-RTCDevice forcedDevice(const std::string& isa) {
-    return rtcNewDevice(("isa=" + isa).c_str());
-}
+RTCDevice forcedDevice(const std::string& isa) { return rtcNewDevice(("isa=" + isa).c_str()); }
 
 std::vector<std::string> supportedIsas() {
     std::vector<std::string> out;
@@ -52,8 +50,8 @@ RTCScene rawScene(RTCDevice device, const Scene& scene) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
         rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                    m->positionData(), 0, 3 * sizeof(float), m->vertexCount());
-        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, m->indexData(),
-                                   0, 3 * sizeof(uint32_t), m->triangleCount());
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, m->indexData(), 0,
+                                   3 * sizeof(uint32_t), m->triangleCount());
         rtcCommitGeometry(g);
         rtcAttachGeometry(s, g);
         rtcReleaseGeometry(g);
@@ -93,8 +91,8 @@ TEST(EmbreeIsa, PrimaryHitsAgreeAcrossCodePaths) {
         RTCDevice d = forcedDevice(isa);
         ASSERT_NE(d, nullptr) << isa;
         RTCScene s = rawScene(d, *scene);
-        hits.push_back(test::primaryHits(*scene->camera(), 2,
-                                         [&](const Ray3f& r) { return traceRaw(s, r); }));
+        hits.push_back(
+            test::primaryHits(*scene->camera(), 2, [&](const Ray3f& r) { return traceRaw(s, r); }));
         rtcReleaseScene(s);
         rtcReleaseDevice(d);
     }
@@ -112,7 +110,8 @@ TEST(EmbreeIsa, PrimaryHitsAgreeAcrossCodePaths) {
 int runTessera(const std::string& env, const std::string& args, const testing::ScratchDir& dir,
                std::string* err = nullptr) {
     std::string errFile = dir.file("stderr.txt");
-    std::string cmd = env + " \"" + TESSERA_BIN + "\" " + args + " >/dev/null 2>\"" + errFile + "\"";
+    std::string cmd =
+        env + " \"" + TESSERA_BIN + "\" " + args + " >/dev/null 2>\"" + errFile + "\"";
     int st = std::system(cmd.c_str());
     if (err) *err = readWholeFile(errFile).value_or("");
     return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
@@ -126,8 +125,10 @@ TEST(EmbreeIsa, ImagesAgreeStatisticallyAcrossCodePaths) {
         std::string out = dir.file(isa + "-" + std::to_string(seed) + ".exr");
         std::string err;
         int rc = runTessera("TESSERA_EMBREE_ISA=" + isa,
-                            "render \"" + kIsaScene + "\" --integrator path_mis --spp 8 --threads 2 "
-                            "--resolution 64x64 --seed " + std::to_string(seed) + " -o \"" + out + "\"",
+                            "render \"" + kIsaScene +
+                                "\" --integrator path_mis --spp 8 --threads 2 "
+                                "--resolution 64x64 --seed " +
+                                std::to_string(seed) + " -o \"" + out + "\"",
                             dir, &err);
         EXPECT_EQ(rc, 0) << isa << ": " << err;
         return readExr(out);
@@ -138,15 +139,16 @@ TEST(EmbreeIsa, ImagesAgreeStatisticallyAcrossCodePaths) {
     for (size_t i = 0; i + 1 < isas.size(); ++i) {
         ImageDiff d = compareImages(render(isas[i], 1), widest);
         std::cout << isas[i] << " vs " << isas.back() << " image: relMSE " << d.relmse << ", "
-                  << d.differingPixels << " of " << d.pixels << " pixels differ; another seed: relMSE "
-                  << noise.relmse << "\n";
+                  << d.differingPixels << " of " << d.pixels
+                  << " pixels differ; another seed: relMSE " << noise.relmse << "\n";
         EXPECT_LT(d.relmse, 0.05 * noise.relmse) << isas[i];
     }
 }
 
 TEST(EmbreeIsa, UnknownOrUnsupportedIsaIsAClearError) {
     testing::ScratchDir dir;
-    std::string args = "render \"" + kIsaScene + "\" --spp 1 --resolution 8x8 -o \"" + dir.file("a.exr") + "\"";
+    std::string args =
+        "render \"" + kIsaScene + "\" --spp 1 --resolution 8x8 -o \"" + dir.file("a.exr") + "\"";
     std::string err;
     EXPECT_NE(runTessera("TESSERA_EMBREE_ISA=avx3", args, dir, &err), 0);
     EXPECT_NE(err.find("unknown Embree ISA \"avx3\""), std::string::npos) << err;

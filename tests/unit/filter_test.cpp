@@ -77,9 +77,9 @@ TEST(Filter, BorderSizeIsCeilOfRadiusMinusHalf) {
         const char* name;
         float radius;
         int border;
-    } cases[] = {{"box", 0.5f, 0}, {"box", 0.4f, 0}, {"box", 0.75f, 1}, {"tent", 1.0f, 1},
-                 {"tent", 1.5f, 1}, {"tent", 1.51f, 2}, {"gaussian", 2.0f, 2},
-                 {"mitchell", 2.0f, 2}, {"gaussian", 3.2f, 3}};
+    } cases[] = {{"box", 0.5f, 0},      {"box", 0.4f, 0},      {"box", 0.75f, 1},
+                 {"tent", 1.0f, 1},     {"tent", 1.5f, 1},     {"tent", 1.51f, 2},
+                 {"gaussian", 2.0f, 2}, {"mitchell", 2.0f, 2}, {"gaussian", 3.2f, 3}};
     for (auto& c : cases)
         EXPECT_EQ(makeFilter(c.name, c.radius)->borderSize(), c.border)
             << c.name << " radius " << c.radius;
@@ -102,8 +102,10 @@ TEST(Filter, ImageIsNormalisedByTheWeights) {
     for (const char* f : {"box", "tent", "gaussian", "mitchell"}) {
         std::string xml = std::string("<scene>\n<integrator type=\"av\"/>\n") +
                           "<camera type=\"perspective\"><integer name=\"width\" value=\"19\"/>"
-                          "<integer name=\"height\" value=\"13\"/><rfilter type=\"" + f +
-                          "\"/></camera>\n<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"3\"/></sampler>\n</scene>\n";
+                          "<integer name=\"height\" value=\"13\"/><rfilter type=\"" +
+                          f +
+                          "\"/></camera>\n<sampler type=\"independent\"><integer "
+                          "name=\"sampleCount\" value=\"3\"/></sampler>\n</scene>\n";
         auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "c.xml", "."));
         LocalRenderOptions o;
         o.tileSize = 5;

@@ -36,7 +36,8 @@ std::vector<PrimaryHit> primaryHits(const Camera& camera, int perSide, Trace tra
             for (int j = 0; j < perSide; ++j)
                 for (int i = 0; i < perSide; ++i) {
                     Ray3f ray;
-                    camera.sampleRay(ray, Point2f(x + (i + 0.5f) / perSide, y + (j + 0.5f) / perSide),
+                    camera.sampleRay(ray,
+                                     Point2f(x + (i + 0.5f) / perSide, y + (j + 0.5f) / perSide),
                                      Point2f(0.5f, 0.5f));
                     out.push_back(trace(ray));
                 }
@@ -52,15 +53,17 @@ struct HitAgreement {
     double maxRelT = 0;        // max |t_a - t_b| / t over the rays both hit
 
     std::string summary() const {
-        return fmt::format("{} rays, {} hit both: {} bit-identical, {} hit/miss differ, {} other "
-                           "triangle, max relative t difference {:.3g}",
-                           rays, bothHit, bitIdentical, hitMissDiffer, primDiffer, maxRelT);
+        return fmt::format(
+            "{} rays, {} hit both: {} bit-identical, {} hit/miss differ, {} other "
+            "triangle, max relative t difference {:.3g}",
+            rays, bothHit, bitIdentical, hitMissDiffer, primDiffer, maxRelT);
     }
 };
 
 inline bool sameBits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
-inline HitAgreement compareHits(const std::vector<PrimaryHit>& a, const std::vector<PrimaryHit>& b) {
+inline HitAgreement compareHits(const std::vector<PrimaryHit>& a,
+                                const std::vector<PrimaryHit>& b) {
     HitAgreement r;
     r.rays = std::min(a.size(), b.size());
     for (size_t k = 0; k < r.rays; ++k) {
@@ -76,8 +79,10 @@ inline HitAgreement compareHits(const std::vector<PrimaryHit>& a, const std::vec
         ++r.bothHit;
         bool samePrim = x.geom == y.geom && x.prim == y.prim;
         if (!samePrim) ++r.primDiffer;
-        if (samePrim && sameBits(x.t, y.t) && sameBits(x.u, y.u) && sameBits(x.v, y.v)) ++r.bitIdentical;
-        r.maxRelT = std::max(r.maxRelT, std::abs(double(x.t) - y.t) / std::max(std::abs(double(x.t)), 1e-30));
+        if (samePrim && sameBits(x.t, y.t) && sameBits(x.u, y.u) && sameBits(x.v, y.v))
+            ++r.bitIdentical;
+        r.maxRelT = std::max(r.maxRelT,
+                             std::abs(double(x.t) - y.t) / std::max(std::abs(double(x.t)), 1e-30));
     }
     return r;
 }

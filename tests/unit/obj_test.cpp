@@ -85,8 +85,9 @@ TEST_F(ObjTest, VertexNormalForm) {
 }
 
 TEST_F(ObjTest, TextureCoordinateForms) {
-    auto m = load("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 1 0\nvt 0 1\nvn 0 0 1\n"
-                  "f 1/1 2/2 3/3\nf 1/1/1 2/2/1 3/3/1\n");
+    auto m = load(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 1 0\nvt 0 1\nvn 0 0 1\n"
+        "f 1/1 2/2 3/3\nf 1/1/1 2/2/1 3/3/1\n");
     // The two faces differ (normals on one only): normals are dropped for the whole mesh,
     // UVs kept.
     EXPECT_TRUE(m->hasUVs());
@@ -114,7 +115,8 @@ TEST_F(ObjTest, SharedVerticesAreMerged) {
 }
 
 TEST_F(ObjTest, IgnoredStatements) {
-    EXPECT_NO_THROW(load("mtllib x.mtl\no obj\ng grp\ns 1\nusemtl m\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"));
+    EXPECT_NO_THROW(
+        load("mtllib x.mtl\no obj\ng grp\ns 1\nusemtl m\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"));
 }
 
 TEST_F(ObjTest, DegenerateTrianglesAreDropped) {
@@ -128,9 +130,7 @@ TEST_F(ObjTest, OnlyDegenerateTrianglesIsAnError) {
     EXPECT_THROW(load("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n"), SceneError);
 }
 
-TEST_F(ObjTest, NoFacesIsAnError) {
-    EXPECT_THROW(load("v 0 0 0\n"), SceneError);
-}
+TEST_F(ObjTest, NoFacesIsAnError) { EXPECT_THROW(load("v 0 0 0\n"), SceneError); }
 
 TEST_F(ObjTest, MalformedVertexNamesItsLine) {
     EXPECT_TRUE(throwsSceneErrorAt([&] { load("v 0 0 0\nv 1 0 0\nv 0 1 zero\nf 1 2 3\n"); }, 3,
@@ -144,22 +144,28 @@ TEST_F(ObjTest, MalformedFaceNamesItsLine) {
     const std::string v = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
     EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "f 1 2\n"); }, 4, "at least 3 vertices"));
     EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "f 1 2 x\n"); }, 4, "bad vertex index \"x\""));
-    EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "vn 0 0 1\nf 1// 2//1 3//1\n"); }, 5, "bad face vertex"));
+    EXPECT_TRUE(
+        throwsSceneErrorAt([&] { load(v + "vn 0 0 1\nf 1// 2//1 3//1\n"); }, 5, "bad face vertex"));
 }
 
 TEST_F(ObjTest, OutOfRangeIndices) {
     const std::string v = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
-    EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "f 1 2 4\n"); }, 4, "vertex index 4 is out of range"));
+    EXPECT_TRUE(
+        throwsSceneErrorAt([&] { load(v + "f 1 2 4\n"); }, 4, "vertex index 4 is out of range"));
     EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "f 0 1 2\n"); }, 4, "out of range"));
     EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "f -4 1 2\n"); }, 4, "out of range"));
-    EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "\nf 1/1 2/1 3/1\n"); }, 5, "texture index 1 is out of range"));
-    EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "vn 0 0 1\nf 1//1 2//2 3//1\n"); }, 5, "normal index 2"));
+    EXPECT_TRUE(throwsSceneErrorAt([&] { load(v + "\nf 1/1 2/1 3/1\n"); }, 5,
+                                   "texture index 1 is out of range"));
+    EXPECT_TRUE(
+        throwsSceneErrorAt([&] { load(v + "vn 0 0 1\nf 1//1 2//2 3//1\n"); }, 5, "normal index 2"));
     // A face may refer only to vertices defined before it.
-    EXPECT_TRUE(throwsSceneErrorAt([&] { load("v 0 0 0\nv 1 0 0\nf 1 2 3\nv 0 1 0\n"); }, 3, "out of range"));
+    EXPECT_TRUE(throwsSceneErrorAt([&] { load("v 0 0 0\nv 1 0 0\nf 1 2 3\nv 0 1 0\n"); }, 3,
+                                   "out of range"));
 }
 
 TEST_F(ObjTest, UnknownStatement) {
-    EXPECT_TRUE(throwsSceneErrorAt([&] { load("v 0 0 0\nvx 1 2 3\n"); }, 2, "unknown OBJ statement \"vx\""));
+    EXPECT_TRUE(throwsSceneErrorAt([&] { load("v 0 0 0\nvx 1 2 3\n"); }, 2,
+                                   "unknown OBJ statement \"vx\""));
 }
 
 TEST_F(ObjTest, CrlfLineEndings) {

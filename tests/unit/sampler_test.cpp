@@ -1,5 +1,7 @@
 // The samplers: pure functions of (seed, pixel, sample index, dimension); the batched draw
 // equals the scalar one.
+#include "tessera/render/samplers/sampler.h"
+
 #include <gtest/gtest.h>
 
 #include <set>
@@ -7,7 +9,6 @@
 #include <vector>
 
 #include "tessera/render/core/sampler_rng.h"
-#include "tessera/render/samplers/sampler.h"
 
 namespace tessera {
 namespace {
@@ -105,12 +106,14 @@ TEST(Sampler, BatchEqualsScalarForEverySampler) {
         std::vector<SampleId> ids(n);
         std::vector<uint32_t> first(n), lanes;
         for (uint32_t i = 0; i < n; ++i) {
-            ids[i] = makeSampleId(9, i % 5, i / 5, uint64_t(i) * 13 + (uint64_t(1) << 33) * (i % 2));
+            ids[i] =
+                makeSampleId(9, i % 5, i / 5, uint64_t(i) * 13 + (uint64_t(1) << 33) * (i % 2));
             first[i] = (i * 7) % 11;
         }
         for (uint32_t i = 0; i < n; i += 2) lanes.push_back((i * 17) % n);
         std::vector<float> out(size_t(n) * count, -1.0f);
-        s->values(ids.data(), first.data(), lanes.data(), uint32_t(lanes.size()), count, out.data());
+        s->values(ids.data(), first.data(), lanes.data(), uint32_t(lanes.size()), count,
+                  out.data());
         for (uint32_t l : lanes)
             for (uint32_t j = 0; j < count; ++j)
                 ASSERT_EQ(out[size_t(l) * count + j], s->value(ids[l], first[l] + j))

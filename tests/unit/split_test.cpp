@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <iostream>
 
-#include "tessera/render/geometry/accel.h"
 #include "hit_agreement.h"
+#include "tessera/render/geometry/accel.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
@@ -20,14 +20,18 @@ std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string
     std::string meshes;
     for (const char* m : {"floor", "ceiling", "back", "left", "right", "sphere1", "sphere2"})
         meshes += std::string("<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/") + m +
-                  ".obj\"/><bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.6 0.5 0.4\"/></bsdf></mesh>\n";
+                  ".obj\"/><bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.6 0.5 "
+                  "0.4\"/></bsdf></mesh>\n";
     std::string xml =
-        "<scene>\n<integrator type=\"" + integrator + "\"/>\n"
+        "<scene>\n<integrator type=\"" + integrator +
+        "\"/>\n"
         "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
         "<integer name=\"width\" value=\"64\"/><integer name=\"height\" value=\"64\"/>"
         "<transform name=\"toWorld\">"
         "<lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/></transform>"
-        "<rfilter type=\"" + filter + "\"/></camera>\n"
+        "<rfilter type=\"" +
+        filter +
+        "\"/></camera>\n"
         "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"8\"/></sampler>\n" +
         meshes +
         "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/light.obj\"/>"
@@ -61,8 +65,8 @@ class SplitInvariance : public ::testing::TestWithParam<std::tuple<const char*, 
 TEST_P(SplitInvariance, OneTileOnePassEqualsSixteenTilesFourPasses) {
     auto [integrator, filter] = GetParam();
     auto scene = smallBox(integrator, filter);
-    Image whole = render(*scene, 64, 8, 1);    // 1 tile x 1 pass
-    Image split = render(*scene, 16, 2, 2);    // 16 tiles x 4 passes, 2 threads
+    Image whole = render(*scene, 64, 8, 1);  // 1 tile x 1 pass
+    Image split = render(*scene, 16, 2, 2);  // 16 tiles x 4 passes, 2 threads
     ASSERT_EQ(whole.rgb.size(), split.rgb.size());
     EXPECT_EQ(countDisagreeing(whole, split, 1e-5), 0u);
     // The image is not trivially black (the test could not fail otherwise).

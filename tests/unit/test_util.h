@@ -2,6 +2,7 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <filesystem>
@@ -9,7 +10,6 @@
 #include <functional>
 #include <random>
 #include <string>
-#include <unistd.h>
 
 #include "tessera/render/core/error.h"
 
@@ -50,8 +50,8 @@ struct ExpectedError {
 
 // Runs `f`, which must throw a SceneError at `line` whose message contains `substring`.
 inline ::testing::AssertionResult throwsSceneErrorAt(const std::function<void()>& f, int line,
-                                                    const std::string& substring,
-                                                    const std::string& file = "") {
+                                                     const std::string& substring,
+                                                     const std::string& file = "") {
     try {
         f();
     } catch (const SceneError& e) {
@@ -63,9 +63,8 @@ inline ::testing::AssertionResult throwsSceneErrorAt(const std::function<void()>
             return ::testing::AssertionFailure()
                    << "message lacks \"" << substring << "\": " << what;
         if (!file.empty() && e.where().file != file)
-            return ::testing::AssertionFailure()
-                   << "error names file \"" << e.where().file << "\" instead of \"" << file
-                   << "\": " << what;
+            return ::testing::AssertionFailure() << "error names file \"" << e.where().file
+                                                 << "\" instead of \"" << file << "\": " << what;
         return ::testing::AssertionSuccess();
     } catch (const std::exception& e) {
         return ::testing::AssertionFailure() << "threw a non-scene error: " << e.what();

@@ -1,7 +1,8 @@
 // Transforms: the primitives, their order of composition in <transform>, inverses, normals.
+#include "tessera/render/core/transform.h"
+
 #include <gtest/gtest.h>
 
-#include "tessera/render/core/transform.h"
 #include "tessera/render/geometry/mesh.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
@@ -120,9 +121,11 @@ TEST(Transform, XmlStepsApplyInDocumentOrder) {
     testing::ScratchDir dir;
     dir.write("tri.obj", "v 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n");
     auto loadMesh = [&](const std::string& steps) {
-        std::string xml = "<scene>\n<integrator type=\"normals\"/>\n<camera type=\"perspective\"/>\n"
-                          "<mesh type=\"obj\"><string name=\"filename\" value=\"tri.obj\"/>"
-                          "<transform name=\"toWorld\">" + steps + "</transform></mesh>\n</scene>\n";
+        std::string xml =
+            "<scene>\n<integrator type=\"normals\"/>\n<camera type=\"perspective\"/>\n"
+            "<mesh type=\"obj\"><string name=\"filename\" value=\"tri.obj\"/>"
+            "<transform name=\"toWorld\">" +
+            steps + "</transform></mesh>\n</scene>\n";
         auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "t.xml", dir.path()));
         return scene->meshes().at(0);
     };
@@ -144,8 +147,9 @@ TEST(Transform, XmlStepsApplyInDocumentOrder) {
     EXPECT_TRUE(has(ps2, Point3f(3, 0, 0)));
     EXPECT_TRUE(has(ps2, Point3f(1, 2, 0)));
     // rotate about z by 90 then a row-major matrix translating by (0,0,5).
-    auto m3 = loadMesh("<rotate axis=\"0,0,1\" angle=\"90\"/>"
-                       "<matrix value=\"1 0 0 0  0 1 0 0  0 0 1 5  0 0 0 1\"/>");
+    auto m3 = loadMesh(
+        "<rotate axis=\"0,0,1\" angle=\"90\"/>"
+        "<matrix value=\"1 0 0 0  0 1 0 0  0 0 1 5  0 0 0 1\"/>");
     for (uint32_t v = 0; v < m3->vertexCount(); ++v) ps3.push_back(m3->position(v));
     EXPECT_TRUE(has(ps3, Point3f(0, 1, 5)));
     EXPECT_TRUE(has(ps3, Point3f(-1, 0, 5)));
@@ -155,15 +159,21 @@ TEST(Transform, XmlStepsApplyInDocumentOrder) {
 TEST(Transform, XmlErrors) {
     testing::ScratchDir dir;
     auto load = [&](const std::string& steps) {
-        std::string xml = "<scene>\n<integrator type=\"normals\"/>\n<camera type=\"perspective\">\n"
-                          "<transform name=\"toWorld\">\n" + steps + "\n</transform></camera>\n</scene>\n";
+        std::string xml =
+            "<scene>\n<integrator type=\"normals\"/>\n<camera type=\"perspective\">\n"
+            "<transform name=\"toWorld\">\n" +
+            steps + "\n</transform></camera>\n</scene>\n";
         loadSceneString(xml, "t.xml", dir.path());
     };
-    EXPECT_TRUE(testing::throwsSceneErrorAt([&] { load("<matrix value=\"1 2 3\"/>"); }, 5, "16 numbers"));
-    EXPECT_TRUE(testing::throwsSceneErrorAt([&] { load("<scale value=\"1,0,1\"/>"); }, 5, "singular"));
-    EXPECT_TRUE(testing::throwsSceneErrorAt([&] { load("<rotate axis=\"0,0,0\" angle=\"3\"/>"); }, 5, "axis"));
+    EXPECT_TRUE(
+        testing::throwsSceneErrorAt([&] { load("<matrix value=\"1 2 3\"/>"); }, 5, "16 numbers"));
+    EXPECT_TRUE(
+        testing::throwsSceneErrorAt([&] { load("<scale value=\"1,0,1\"/>"); }, 5, "singular"));
+    EXPECT_TRUE(testing::throwsSceneErrorAt([&] { load("<rotate axis=\"0,0,0\" angle=\"3\"/>"); },
+                                            5, "axis"));
     EXPECT_TRUE(testing::throwsSceneErrorAt(
-        [&] { load("<lookat origin=\"0,0,0\" target=\"0,0,0\" up=\"0,1,0\"/>"); }, 5, "degenerate"));
+        [&] { load("<lookat origin=\"0,0,0\" target=\"0,0,0\" up=\"0,1,0\"/>"); }, 5,
+        "degenerate"));
     EXPECT_TRUE(testing::throwsSceneErrorAt([&] { load("<shear value=\"1\"/>"); }, 5, "shear"));
 }
 

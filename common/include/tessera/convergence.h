@@ -17,12 +17,12 @@ inline constexpr double kNoValue = std::numeric_limits<double>::quiet_NaN();
 inline bool hasValue(double v) { return !std::isnan(v); }
 
 struct ConvergenceRecord {
-    uint64_t pass = 0;          // index of the merged pass (0-based)
-    double seconds = 0;         // wall clock since the start of the render or job
-    double cpuSeconds = 0;      // CPU time spent rendering (all threads, all workers)
-    double spp = 0;             // mean samples per pixel reached
-    double sppMin = 0;          // lowest samples per pixel (differs from spp when adaptive)
-    uint64_t samples = 0;       // camera samples in total
+    uint64_t pass = 0;            // index of the merged pass (0-based)
+    double seconds = 0;           // wall clock since the start of the render or job
+    double cpuSeconds = 0;        // CPU time spent rendering (all threads, all workers)
+    double spp = 0;               // mean samples per pixel reached
+    double sppMin = 0;            // lowest samples per pixel (differs from spp when adaptive)
+    uint64_t samples = 0;         // camera samples in total
     double estRelMSE = kNoValue;  // estimate without a reference (ErrorEstimator)
     double relMSE = kNoValue;     // against the reference, when there is one
     double mse = kNoValue;
@@ -34,9 +34,9 @@ struct ConvergenceRecord {
 struct ConvergenceMeta {
     std::string scene, integrator, reference;
     double referenceSelfRelMSE = kNoValue;  // the reference's own noise (split halves)
-    std::string label;                       // curve name in reports; default: integrator
-    std::string source = "render";           // "render" or "farm"
-    std::string image;                       // the output EXR, relative to the log's folder
+    std::string label;                      // curve name in reports; default: integrator
+    std::string source = "render";          // "render" or "farm"
+    std::string image;                      // the output EXR, relative to the log's folder
     std::string curveName() const { return label.empty() ? integrator : label; }
 };
 
@@ -51,9 +51,7 @@ struct ConvergenceLog {
 class ConvergenceLogWriter {
 public:
     ConvergenceLogWriter() = default;
-    ConvergenceLogWriter(const std::string& path, const ConvergenceMeta& meta) {
-        open(path, meta);
-    }
+    ConvergenceLogWriter(const std::string& path, const ConvergenceMeta& meta) { open(path, meta); }
     void open(const std::string& path, const ConvergenceMeta& meta);
     void append(const ConvergenceRecord& r);
     bool isOpen() const { return out_.is_open(); }

@@ -118,9 +118,9 @@ private:
     };
     struct TileSums {
         Rect tile, region;
-        uint64_t spp = 0;          // samples per pixel of this tile so far
-        std::vector<double> rgbw;  // Σ over its passes, per pixel of `region`
-        uint64_t standalone = 0;   // passes without a sample range seen (for their half)
+        uint64_t spp = 0;                    // samples per pixel of this tile so far
+        std::vector<double> rgbw;            // Σ over its passes, per pixel of `region`
+        uint64_t standalone = 0;             // passes without a sample range seen (for their half)
         std::map<uint64_t, OpenGroup> open;  // by block index
     };
     // Adds one pass's own-tile sums (s, w at pixel i) to a group in `half` whose sums so

@@ -32,7 +32,8 @@ void writeExr(const std::string& path, const Image& img, const ExrAttributes& at
 // Reads R, G, B of any EXR (OpenEXR); if `meta` is given, every attribute of a type ExrValue
 // has as text (numbers in their shortest exact form, a matrix as 16 numbers).
 Image readExr(const std::string& path, Metadata* meta = nullptr);
-// 8-bit sRGB PNG preview (libpng: small enough for the worker and coordinator images), exposure in stops applied before encoding.
+// 8-bit sRGB PNG preview (libpng: small enough for the worker and coordinator images), exposure in
+// stops applied before encoding.
 void writePng(const std::string& path, const Image& img, float exposure = 0.0f);
 // Encodes the same preview into memory.
 std::string encodePng(const Image& img, float exposure = 0.0f);

@@ -51,7 +51,8 @@ RaySlot* newSlot() {
 // A constant-initialised thread_local: no TLS init guard on every ray.
 thread_local RaySlot* tlsSlot = nullptr;
 inline RaySlot& mySlot() {
-    if (!tlsSlot) [[unlikely]] tlsSlot = newSlot();
+    if (!tlsSlot) [[unlikely]]
+        tlsSlot = newSlot();
     return *tlsSlot;
 }
 
@@ -111,8 +112,9 @@ RTCDevice embreeDevice() {
         if (!device) {
             RTCError e = rtcGetDeviceError(nullptr);
             if (e == RTC_ERROR_UNSUPPORTED_CPU)
-                throwError("this CPU cannot run Embree's {} code (--embree-isa, TESSERA_EMBREE_ISA)",
-                           isaChoice);
+                throwError(
+                    "this CPU cannot run Embree's {} code (--embree-isa, TESSERA_EMBREE_ISA)",
+                    isaChoice);
             throwError("cannot create the Embree device (error {})", int(e));
         }
         rtcSetDeviceErrorFunction(device, embreeError, nullptr);
@@ -139,8 +141,8 @@ void Accel::addMesh(const Mesh* mesh) {
     // Shared buffers: Embree reads the mesh's own arrays, no copy.
     rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                mesh->positionData(), 0, 3 * sizeof(float), mesh->vertexCount());
-    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh->indexData(),
-                               0, 3 * sizeof(uint32_t), mesh->triangleCount());
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh->indexData(), 0,
+                               3 * sizeof(uint32_t), mesh->triangleCount());
     rtcCommitGeometry(g);
     unsigned id = rtcAttachGeometry(scene_, g);
     rtcReleaseGeometry(g);
@@ -201,7 +203,8 @@ void Accel::fill(const Ray3f& ray, const RayHit& hit, Intersection& its) const {
     // Where the vertex coordinates cancel exactly (a triangle in the plane z = 0) the bound
     // is exactly zero, but Embree's own test of the spawned ray rounds at the scale of the
     // triangle: keep a floor of a few ULPs of its longest edge along the normal.
-    float edge = std::sqrt(std::max({squaredNorm(p1 - p0), squaredNorm(p2 - p0), squaredNorm(p2 - p1)}));
+    float edge =
+        std::sqrt(std::max({squaredNorm(p1 - p0), squaredNorm(p2 - p0), squaredNorm(p2 - p1)}));
     its.pError = barycentricError(p0, p1, p2, b0, b1, b2) + vabs(ng) * (floatGamma(3) * edge);
     its.wi = -ray.d;
     its.ng = ng;
@@ -212,8 +215,8 @@ void Accel::fill(const Ray3f& ray, const RayHit& hit, Intersection& its) const {
         its.uv = Point2f(b1, b2);
     }
     if (mesh->hasNormals()) {
-        Normal3f n = normalize(mesh->normal(t[0]) * b0 + mesh->normal(t[1]) * b1 +
-                               mesh->normal(t[2]) * b2);
+        Normal3f n =
+            normalize(mesh->normal(t[0]) * b0 + mesh->normal(t[1]) * b1 + mesh->normal(t[2]) * b2);
         bool valid = n.isFinite() && squaredNorm(n) > 0.5f;
         // A ray starting within the error bound of this triangle's plane that hits it is
         // one spawnRay sent into the surface to be blocked by it: that light stays blocked,
@@ -297,7 +300,8 @@ void Accel::intersect(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool
                       RayHit* hits) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    ctx.flags =
+        coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
     alignas(64) RTCRayHit16 rh;
     alignas(64) int valid[kPacket];
     for (uint32_t k = 0; k < n; k += kPacket) {
@@ -326,7 +330,8 @@ void Accel::occluded(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool 
                      uint8_t* blocked) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    ctx.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    ctx.flags =
+        coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
     alignas(64) RTCRay16 r;
     alignas(64) int valid[kPacket];
     for (uint32_t k = 0; k < n; k += kPacket) {

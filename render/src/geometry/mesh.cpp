@@ -16,8 +16,7 @@ void Mesh::addChild(std::shared_ptr<Object> child) {
             bsdf_ = std::static_pointer_cast<BSDF>(child);
             break;
         case ObjectType::Emitter:
-            if (emitter_)
-                throwSceneError(child->sourceLoc(), "a mesh can have only one emitter");
+            if (emitter_) throwSceneError(child->sourceLoc(), "a mesh can have only one emitter");
             emitter_ = std::static_pointer_cast<Emitter>(child);
             // A point or infinite light has no use for a surface; nested, it would be taken
             // for the mesh's own emission.

@@ -159,8 +159,7 @@ private:
                 p.y = parseFloat(nextToken(s), "vertex");
                 p.z = parseFloat(nextToken(s), "vertex");
                 vp.push_back(toWorld.point(p));
-                if (!vp.back().isFinite())
-                    fail("vertex is not finite after applying toWorld");
+                if (!vp.back().isFinite()) fail("vertex is not finite after applying toWorld");
             } else if (cmd == "vt") {
                 Point2f t;
                 t.x = parseFloat(nextToken(s), "texture");
@@ -186,7 +185,8 @@ private:
                         if (!ts.empty()) k.t = parseIndex(ts, vt.size(), "texture");
                         if (s2 != std::string_view::npos) {
                             std::string_view ns = rest.substr(s2 + 1);
-                            if (ns.empty()) fail(fmt::format("bad face vertex \"{}\"", printable(tok)));
+                            if (ns.empty())
+                                fail(fmt::format("bad face vertex \"{}\"", printable(tok)));
                             k.n = parseIndex(ns, vn.size(), "normal");
                         }
                     }
@@ -299,8 +299,8 @@ private:
 
 public:
     std::string toString() const override {
-        return fmt::format("obj({} vertices, {} triangles, {} degenerate dropped)",
-                           vertexCount(), triangleCount(), degenerate_);
+        return fmt::format("obj({} vertices, {} triangles, {} degenerate dropped)", vertexCount(),
+                           triangleCount(), degenerate_);
     }
 };
 

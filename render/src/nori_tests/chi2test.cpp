@@ -86,8 +86,8 @@ public:
                 Vector3f wi;
                 std::string how;
                 if (l < testCount_) {
-                    uint64_t key = hashKey(opts.seed ^ 0xc2b2ae3d27d4eb4fULL, uint32_t(bi),
-                                           uint32_t(l), 0);
+                    uint64_t key =
+                        hashKey(opts.seed ^ 0xc2b2ae3d27d4eb4fULL, uint32_t(bi), uint32_t(l), 0);
                     float cosTheta = sampleDimension(key, 0);
                     float sinTheta = std::sqrt(std::max(0.0f, 1 - cosTheta * cosTheta));
                     float phi = 2 * kPi * sampleDimension(key, 1);
@@ -100,18 +100,18 @@ public:
                                       angles_[size_t(l - testCount_)], wi.z);
                 }
                 auto res = runCase(bsdf, wi, opts.seed, uint32_t(bi), uint32_t(l), numTests);
-                fmt::print(out, "  [{}] {} ({}): chi^2 = {:.4g}, dof {}, p = {:.4g} (level {:.3g}){}\n",
-                           res.passed ? "pass" : "FAIL", bsdf.toString(), how, res.statistic,
-                           res.dof, res.pValue, res.alpha,
-                           res.message.empty() ? "" : "; " + res.message);
+                fmt::print(
+                    out, "  [{}] {} ({}): chi^2 = {:.4g}, dof {}, p = {:.4g} (level {:.3g}){}\n",
+                    res.passed ? "pass" : "FAIL", bsdf.toString(), how, res.statistic, res.dof,
+                    res.pValue, res.alpha, res.message.empty() ? "" : "; " + res.message);
                 std::fflush(out);
                 ++total;
                 passed += res.passed;
             }
         }
-        fmt::print(out, "chi2test: {}/{} passed (significance {} over {} cases, Sidak level {:.3g})\n",
-                   passed, total, significance_, numTests,
-                   hypothesis::sidak(significance_, numTests));
+        fmt::print(
+            out, "chi2test: {}/{} passed (significance {} over {} cases, Sidak level {:.3g})\n",
+            passed, total, significance_, numTests, hypothesis::sidak(significance_, numTests));
         return passed == total;
     }
 
@@ -156,11 +156,12 @@ private:
                 return double(bsdf.pdf(r));
             };
             exp[size_t(cell)] =
-                hypothesis::adaptiveSimpson2D(integrand, c0, p0, c1, p1, kCountTolerance / double(sampleCount_)) *
+                hypothesis::adaptiveSimpson2D(integrand, c0, p0, c1, p1,
+                                              kCountTolerance / double(sampleCount_)) *
                 double(sampleCount_);
         });
-        return hypothesis::chi2Test(obs, exp, sampleCount_, double(minExpFrequency_),
-                                    significance_, numTests);
+        return hypothesis::chi2Test(obs, exp, sampleCount_, double(minExpFrequency_), significance_,
+                                    numTests);
     }
 
     float significance_;

@@ -56,8 +56,8 @@ Result chi2Test(const std::vector<double>& obs, const std::vector<double>& exp, 
             // Rounding can put a stray sample where the density is zero; more than that
             // means sample() produces directions pdf() denies.
             if (obs[i] > double(n) * 1e-5) {
-                r.message = fmt::format(
-                    "{} samples in a cell of expected frequency 0 (cell {})", obs[i], i);
+                r.message = fmt::format("{} samples in a cell of expected frequency 0 (cell {})",
+                                        obs[i], i);
                 return r;
             }
         } else if (exp[i] < minExp || (pooledExp > 0 && pooledExp < minExp)) {

@@ -114,8 +114,8 @@ public:
         if (!bsdfs_.empty()) {
             if (angles_.empty()) throwSceneError(loc_, "a ttest of BSDFs needs \"angles\"");
             if (references_.size() != angles_.size() * bsdfs_.size())
-                throwSceneError(loc_, "{} references for {} angles x {} BSDFs",
-                                references_.size(), angles_.size(), bsdfs_.size());
+                throwSceneError(loc_, "{} references for {} angles x {} BSDFs", references_.size(),
+                                angles_.size(), bsdfs_.size());
         } else if (references_.size() != scenes_.size()) {
             throwSceneError(loc_, "{} references for {} scenes", references_.size(),
                             scenes_.size());
@@ -131,15 +131,16 @@ public:
             for (size_t ai = 0; ai < angles_.size(); ++ai, ++ref) {
                 float theta = degToRad(angles_[ai]);
                 Vector3f wi(std::sin(theta), 0.0f, std::cos(theta));
-                Moments m = parallelMoments(sampleCount_, [&](long long a, long long b,
-                                                              Moments& acc) {
-                    for (long long k = a; k < b; ++k) {
-                        uint64_t key = hashKey(opts.seed, uint32_t(bi), uint32_t(ai), uint64_t(k));
-                        Point2f s(sampleDimension(key, 0), sampleDimension(key, 1));
-                        BSDFQueryRecord r(wi);
-                        acc.add(double(bsdf.sample(r, s).luminance()));
-                    }
-                });
+                Moments m =
+                    parallelMoments(sampleCount_, [&](long long a, long long b, Moments& acc) {
+                        for (long long k = a; k < b; ++k) {
+                            uint64_t key =
+                                hashKey(opts.seed, uint32_t(bi), uint32_t(ai), uint64_t(k));
+                            Point2f s(sampleDimension(key, 0), sampleDimension(key, 1));
+                            BSDFQueryRecord r(wi);
+                            acc.add(double(bsdf.sample(r, s).luminance()));
+                        }
+                    });
                 auto res = hypothesis::studentsTTest(m.mean, m.variance(), references_[ref],
                                                      sampleCount_, significance_, numTests);
                 report(out, fmt::format("{} at {} deg", bsdf.toString(), angles_[ai]), m,
@@ -152,8 +153,7 @@ public:
             const Scene& scene = *scenes_[si];
             const Camera& cam = *scene.camera();
             const Integrator& integ = *scene.integrator();
-            Moments m = parallelMoments(sampleCount_, [&](long long a, long long b,
-                                                          Moments& acc) {
+            Moments m = parallelMoments(sampleCount_, [&](long long a, long long b, Moments& acc) {
                 auto sampler = scene.sampler()->clone();
                 if (const PathTracer* pt = integ.pathTracer()) {
                     // The path tracers run on the wavefront renderer, as in a render.
@@ -180,8 +180,8 @@ public:
             });
             auto res = hypothesis::studentsTTest(m.mean, m.variance(), references_[ref],
                                                  sampleCount_, significance_, numTests);
-            report(out, fmt::format("scene {}: {}", si + 1, scene.toString()), m,
-                   references_[ref], res);
+            report(out, fmt::format("scene {}: {}", si + 1, scene.toString()), m, references_[ref],
+                   res);
             ++total;
             passed += res.passed;
         }
@@ -194,10 +194,11 @@ public:
 private:
     static void report(std::FILE* out, const std::string& what, const Moments& m, double ref,
                        const hypothesis::Result& r) {
-        fmt::print(out, "  [{}] {}: mean {:.6g} (variance {:.3g}, n {}), reference {:.6g}, "
-                        "t = {:.4g}, p = {:.4g} (level {:.3g}){}\n",
-                   r.passed ? "pass" : "FAIL", what, m.mean, m.variance(), m.n, ref,
-                   r.statistic, r.pValue, r.alpha, r.message.empty() ? "" : "; " + r.message);
+        fmt::print(out,
+                   "  [{}] {}: mean {:.6g} (variance {:.3g}, n {}), reference {:.6g}, "
+                   "t = {:.4g}, p = {:.4g} (level {:.3g}){}\n",
+                   r.passed ? "pass" : "FAIL", what, m.mean, m.variance(), m.n, ref, r.statistic,
+                   r.pValue, r.alpha, r.message.empty() ? "" : "; " + r.message);
         std::fflush(out);
     }
 

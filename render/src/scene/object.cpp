@@ -21,8 +21,7 @@ const char* objectTypeName(ObjectType t) {
 
 void Object::addChild(std::shared_ptr<Object> child) {
     throwSceneError(child->sourceLoc(), "a {} cannot be nested inside a {} (\"{}\")",
-                    objectTypeName(child->objectType()), objectTypeName(objectType()),
-                    pluginName_);
+                    objectTypeName(child->objectType()), objectTypeName(objectType()), pluginName_);
 }
 
 std::map<std::string, ObjectFactory::Entry>& ObjectFactory::registry() {

@@ -1,21 +1,20 @@
 #include "tessera/render/scene/parser.h"
 
-#include <pugixml.hpp>
-
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <pugixml.hpp>
 #include <set>
 
+#include "tessera/file.h"
 #include "tessera/render/core/error.h"
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/integrators/integrator.h"
 #include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/resolver.h"
 #include "tessera/render/scene/scene.h"
-#include "tessera/file.h"
 
 namespace tessera {
 
@@ -23,8 +22,19 @@ namespace {
 
 enum class Tag {
     Object,
-    Boolean, Integer, Float, String, Point, Vector, Color, Transform,
-    Translate, Scale, Rotate, LookAt, Matrix,
+    Boolean,
+    Integer,
+    Float,
+    String,
+    Point,
+    Vector,
+    Color,
+    Transform,
+    Translate,
+    Scale,
+    Rotate,
+    LookAt,
+    Matrix,
     Invalid
 };
 
@@ -34,11 +44,11 @@ const std::set<std::string> kObjectTags = {"scene",      "mesh",    "bsdf",    "
 Tag tagOf(const std::string& n) {
     if (kObjectTags.count(n)) return Tag::Object;
     static const std::pair<const char*, Tag> table[] = {
-        {"boolean", Tag::Boolean}, {"integer", Tag::Integer}, {"float", Tag::Float},
-        {"string", Tag::String},   {"point", Tag::Point},     {"vector", Tag::Vector},
-        {"color", Tag::Color},     {"transform", Tag::Transform},
-        {"translate", Tag::Translate}, {"scale", Tag::Scale}, {"rotate", Tag::Rotate},
-        {"lookat", Tag::LookAt},   {"matrix", Tag::Matrix}};
+        {"boolean", Tag::Boolean}, {"integer", Tag::Integer},     {"float", Tag::Float},
+        {"string", Tag::String},   {"point", Tag::Point},         {"vector", Tag::Vector},
+        {"color", Tag::Color},     {"transform", Tag::Transform}, {"translate", Tag::Translate},
+        {"scale", Tag::Scale},     {"rotate", Tag::Rotate},       {"lookat", Tag::LookAt},
+        {"matrix", Tag::Matrix}};
     for (auto& [k, t] : table)
         if (n == k) return t;
     return Tag::Invalid;
@@ -59,7 +69,9 @@ ObjectType objectTypeOfTag(const std::string& n) {
 class Parser {
 public:
     Parser(std::string text, std::string file, std::string baseDir, const ParseOptions& opts)
-        : text_(std::move(text)), file_(std::move(file)), baseDir_(std::move(baseDir)),
+        : text_(std::move(text)),
+          file_(std::move(file)),
+          baseDir_(std::move(baseDir)),
           opts_(opts) {
         lineStarts_.push_back(0);
         for (size_t i = 0; i < text_.size(); ++i)
@@ -71,10 +83,11 @@ public:
         // XML parser rejects; the declaration carries nothing we need, so skip leading space.
         size_t start = text_.find_first_not_of(" \t\r\n");
         if (start == std::string::npos) throwSceneError(loc(0), "the file is empty");
-        pugi::xml_parse_result res = doc_.load_buffer(
-            text_.data() + start, text_.size() - start,
-            pugi::parse_default | pugi::parse_doctype | pugi::parse_declaration);
-        if (!res) throwSceneError(loc(start + size_t(res.offset)), "XML error: {}", res.description());
+        pugi::xml_parse_result res =
+            doc_.load_buffer(text_.data() + start, text_.size() - start,
+                             pugi::parse_default | pugi::parse_doctype | pugi::parse_declaration);
+        if (!res)
+            throwSceneError(loc(start + size_t(res.offset)), "XML error: {}", res.description());
         offset_ = start;
 
         pugi::xml_node root;
@@ -263,8 +276,8 @@ private:
         }
         obj->setIdentity(type, at(node));
         for (const std::string& n : props.unqueried())
-            throwSceneError(props.where(n), "property \"{}\" is not used by {} \"{}\" (a typo?)",
-                            n, tag, type);
+            throwSceneError(props.where(n), "property \"{}\" is not used by {} \"{}\" (a typo?)", n,
+                            tag, type);
 
         if (otype == ObjectType::Scene) {
             if (!opts_.integratorOverride.empty()) {
@@ -283,8 +296,8 @@ private:
                     std::string list;
                     for (auto& k : ObjectFactory::names(ObjectType::Sampler))
                         list += (list.empty() ? "" : ", ") + k;
-                    throw Error("unknown sampler \"" + opts_.samplerOverride + "\" (known: " +
-                                list + ")");
+                    throw Error("unknown sampler \"" + opts_.samplerOverride +
+                                "\" (known: " + list + ")");
                 }
                 if (replacedSampler.has("sampleCount"))
                     sp.setInteger("sampleCount", replacedSampler.getInteger("sampleCount"),
@@ -347,9 +360,13 @@ private:
             throwSceneError(at(n.first_child()), "<{}> cannot have children", n.name());
         switch (t) {
             case Tag::Boolean:
-                if (value == "true") props.setBoolean(name, true, l);
-                else if (value == "false") props.setBoolean(name, false, l);
-                else throwSceneError(l, "<boolean>: \"{}\" is neither true nor false", printable(value));
+                if (value == "true")
+                    props.setBoolean(name, true, l);
+                else if (value == "false")
+                    props.setBoolean(name, false, l);
+                else
+                    throwSceneError(l, "<boolean>: \"{}\" is neither true nor false",
+                                    printable(value));
                 break;
             case Tag::Integer: {
                 char* end = nullptr;
@@ -432,7 +449,8 @@ private:
                     break;
                 }
                 default:
-                    throwSceneError(at(ch), "<{}> is not allowed inside <transform>", printable(cn));
+                    throwSceneError(at(ch), "<{}> is not allowed inside <transform>",
+                                    printable(cn));
             }
             // Each step applies after the ones before it (left-multiplies), as in Nori.
             acc = step * acc;
@@ -482,8 +500,7 @@ std::vector<std::string> listReferencedFiles(const std::string& path) {
     std::string text = readSceneFile(path);
     size_t start = text.find_first_not_of(" \t\r\n");
     pugi::xml_document doc;
-    if (start == std::string::npos ||
-        !doc.load_buffer(text.data() + start, text.size() - start))
+    if (start == std::string::npos || !doc.load_buffer(text.data() + start, text.size() - start))
         throw SceneError(SourceLoc{path, 0, 0}, "not a valid XML file");
     PropertyList base;
     base.setBaseDir(parentDir(path));

@@ -24,14 +24,30 @@ void PropertyList::set(const std::string& n, Kind k, Value v, const SourceLoc& l
     props_.emplace(n, Entry{k, std::move(v), l});
 }
 
-void PropertyList::setBoolean(const std::string& n, bool v, const SourceLoc& l) { set(n, Kind::Boolean, v, l); }
-void PropertyList::setInteger(const std::string& n, int v, const SourceLoc& l) { set(n, Kind::Integer, v, l); }
-void PropertyList::setFloat(const std::string& n, float v, const SourceLoc& l) { set(n, Kind::Float, v, l); }
-void PropertyList::setString(const std::string& n, const std::string& v, const SourceLoc& l) { set(n, Kind::String, v, l); }
-void PropertyList::setPoint(const std::string& n, const Point3f& v, const SourceLoc& l) { set(n, Kind::Point, v, l); }
-void PropertyList::setVector(const std::string& n, const Vector3f& v, const SourceLoc& l) { set(n, Kind::Vector, v, l); }
-void PropertyList::setColor(const std::string& n, const Color3f& v, const SourceLoc& l) { set(n, Kind::Color, v, l); }
-void PropertyList::setTransform(const std::string& n, const Transform& v, const SourceLoc& l) { set(n, Kind::Transform, v, l); }
+void PropertyList::setBoolean(const std::string& n, bool v, const SourceLoc& l) {
+    set(n, Kind::Boolean, v, l);
+}
+void PropertyList::setInteger(const std::string& n, int v, const SourceLoc& l) {
+    set(n, Kind::Integer, v, l);
+}
+void PropertyList::setFloat(const std::string& n, float v, const SourceLoc& l) {
+    set(n, Kind::Float, v, l);
+}
+void PropertyList::setString(const std::string& n, const std::string& v, const SourceLoc& l) {
+    set(n, Kind::String, v, l);
+}
+void PropertyList::setPoint(const std::string& n, const Point3f& v, const SourceLoc& l) {
+    set(n, Kind::Point, v, l);
+}
+void PropertyList::setVector(const std::string& n, const Vector3f& v, const SourceLoc& l) {
+    set(n, Kind::Vector, v, l);
+}
+void PropertyList::setColor(const std::string& n, const Color3f& v, const SourceLoc& l) {
+    set(n, Kind::Color, v, l);
+}
+void PropertyList::setTransform(const std::string& n, const Transform& v, const SourceLoc& l) {
+    set(n, Kind::Transform, v, l);
+}
 
 const PropertyList::Entry* PropertyList::find(const std::string& n, Kind k) const {
     auto it = props_.find(n);
@@ -62,17 +78,17 @@ std::vector<std::string> PropertyList::unqueried() const {
     return r;
 }
 
-#define TESSERA_PROP_GETTERS(Name, KindV, Type, Param)                                             \
-    Type PropertyList::get##Name(const std::string& n) const {                              \
-        const Entry* e = find(n, Kind::KindV);                                              \
-        if (!e)                                                                             \
-            throwSceneError(objectLoc_, "missing required {} property \"{}\"",              \
-                            kindName(Kind::KindV), n);                                      \
-        return std::get<Type>(e->value);                                                    \
-    }                                                                                       \
-    Type PropertyList::get##Name(const std::string& n, Param def) const {             \
-        const Entry* e = find(n, Kind::KindV);                                              \
-        return e ? std::get<Type>(e->value) : def;                                          \
+#define TESSERA_PROP_GETTERS(Name, KindV, Type, Param)                         \
+    Type PropertyList::get##Name(const std::string& n) const {                 \
+        const Entry* e = find(n, Kind::KindV);                                 \
+        if (!e)                                                                \
+            throwSceneError(objectLoc_, "missing required {} property \"{}\"", \
+                            kindName(Kind::KindV), n);                         \
+        return std::get<Type>(e->value);                                       \
+    }                                                                          \
+    Type PropertyList::get##Name(const std::string& n, Param def) const {      \
+        const Entry* e = find(n, Kind::KindV);                                 \
+        return e ? std::get<Type>(e->value) : def;                             \
     }
 
 TESSERA_PROP_GETTERS(Boolean, Boolean, bool, bool)

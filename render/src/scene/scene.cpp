@@ -15,14 +15,11 @@ bool Scene::rayOccluded(const Ray3f& ray) const { return accel_->occluded(ray); 
 
 void Scene::addChild(std::shared_ptr<Object> child) {
     switch (child->objectType()) {
-        case ObjectType::Mesh:
-            meshes_.push_back(std::static_pointer_cast<Mesh>(child));
-            break;
+        case ObjectType::Mesh: meshes_.push_back(std::static_pointer_cast<Mesh>(child)); break;
         case ObjectType::Emitter: {
             auto e = std::static_pointer_cast<Emitter>(child);
             if (!e->isDelta() && !e->isInfinite())
-                throwSceneError(child->sourceLoc(),
-                                "emitter \"{}\" must be nested inside a mesh",
+                throwSceneError(child->sourceLoc(), "emitter \"{}\" must be nested inside a mesh",
                                 child->pluginName());
             emitters_.push_back(e);
             break;
@@ -37,7 +34,8 @@ void Scene::addChild(std::shared_ptr<Object> child) {
             integrator_ = std::static_pointer_cast<Integrator>(child);
             break;
         case ObjectType::Sampler:
-            if (sampler_) throwSceneError(child->sourceLoc(), "the scene has more than one sampler");
+            if (sampler_)
+                throwSceneError(child->sourceLoc(), "the scene has more than one sampler");
             sampler_ = std::static_pointer_cast<Sampler>(child);
             break;
         default: Object::addChild(child);
@@ -53,7 +51,8 @@ void Scene::activate() {
     if (!camera_) throwSceneError(loc_, "the scene has no camera");
     if (!sampler_) {
         PropertyList p;
-        sampler_ = std::static_pointer_cast<Sampler>(ObjectFactory::create("sampler/independent", p));
+        sampler_ =
+            std::static_pointer_cast<Sampler>(ObjectFactory::create("sampler/independent", p));
         sampler_->setIdentity("independent", loc_);
     }
 
@@ -116,8 +115,8 @@ Color3f Scene::evalEnvironment(const Ray3f& ray) const {
 std::string Scene::toString() const {
     size_t tris = 0;
     for (auto& m : meshes_) tris += m->triangleCount();
-    return fmt::format("scene({} meshes, {} triangles, {} emitters, integrator {})",
-                       meshes_.size(), tris, emitters_.size(), integrator_->pluginName());
+    return fmt::format("scene({} meshes, {} triangles, {} emitters, integrator {})", meshes_.size(),
+                       tris, emitters_.size(), integrator_->pluginName());
 }
 
 TESSERA_REGISTER_CLASS(Scene, "scene");

@@ -21,9 +21,9 @@ struct SecurityFlags {
 
 inline void addSecurityOptions(CLI::App* app, SecurityFlags& f, const std::string& tokenEnv) {
     f.tokenEnv = tokenEnv;
-    app->add_option("--token-file", f.tokenFile,
-                    "File holding the token to present (else $" + tokenEnv + " or $" + tokenEnv +
-                        "_FILE)");
+    app->add_option(
+        "--token-file", f.tokenFile,
+        "File holding the token to present (else $" + tokenEnv + " or $" + tokenEnv + "_FILE)");
     app->add_option("--tls-ca", f.sec.tlsCaFile,
                     "PEM CA that signed the coordinator's certificate: connect with TLS")
         ->envname("TESSERA_TLS_CA");

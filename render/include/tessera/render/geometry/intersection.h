@@ -20,8 +20,8 @@ struct Intersection {
     // Unit direction back along the ray that found this hit; zero when unknown.
     Vector3f wi;
     Point2f uv;
-    Frame shFrame;   // shading frame (interpolated normals when the mesh has them)
-    Normal3f ng;     // geometric normal, following the triangle's winding
+    Frame shFrame;  // shading frame (interpolated normals when the mesh has them)
+    Normal3f ng;    // geometric normal, following the triangle's winding
     const Mesh* mesh = nullptr;
     uint32_t primIndex = 0;
 
@@ -29,9 +29,7 @@ struct Intersection {
     Vector3f toWorld(const Vector3f& d) const { return shFrame.toWorld(d); }
     // The normal an area light on this surface emits along: the geometric normal oriented
     // like the shading normal (same convention as Mesh::samplePosition).
-    Normal3f emitterNormal() const {
-        return dot(ng, shFrame.n) < 0 ? -ng : ng;
-    }
+    Normal3f emitterNormal() const { return dot(ng, shFrame.n) < 0 ? -ng : ng; }
 };
 
 // gamma(n) of Higham / pbrt: bound on the relative error of n chained float operations.
@@ -41,8 +39,8 @@ constexpr float floatGamma(int n) {
 }
 
 // Error bound of a point computed as b0 p0 + b1 p1 + b2 p2 (barycentrics summing to 1).
-inline Vector3f barycentricError(const Point3f& p0, const Point3f& p1, const Point3f& p2,
-                                 float b0, float b1, float b2) {
+inline Vector3f barycentricError(const Point3f& p0, const Point3f& p1, const Point3f& p2, float b0,
+                                 float b1, float b2) {
     return (vabs(p0 * b0) + vabs(p1 * b1) + vabs(p2 * b2)) * floatGamma(7);
 }
 
@@ -105,7 +103,8 @@ inline Normal3f leavingSide(const Intersection& its, const Vector3f& d) {
 
 inline Ray3f segment(const Point3f& o, const Point3f& target, const Normal3f* targetNormal) {
     Point3f t = target;
-    if (targetNormal) t = offsetRayOrigin(target, magnitudeError(target), *targetNormal, o - target);
+    if (targetNormal)
+        t = offsetRayOrigin(target, magnitudeError(target), *targetNormal, o - target);
     Vector3f dd = t - o;
     float len = norm(dd);
     if (!(len > 0) || !std::isfinite(len)) return Ray3f(o, Vector3f(0, 0, 1), 0.0f, 0.0f);

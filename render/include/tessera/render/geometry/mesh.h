@@ -63,7 +63,10 @@ public:
         // Without vertex normals an emitter shines along its winding.
         orientation_.assign(orientation_.size(), kAsWound);
     }
-    void dropUVs() { uvs_.clear(); uvs_.shrink_to_fit(); }
+    void dropUVs() {
+        uvs_.clear();
+        uvs_.shrink_to_fit();
+    }
     size_t memoryBytes() const;
 
 protected:

@@ -13,9 +13,9 @@ struct Result {
     bool passed = false;
     double statistic = 0;  // t or chi^2
     double pValue = 0;
-    double alpha = 0;      // the Šidák-corrected level the p-value was compared against
+    double alpha = 0;  // the Šidák-corrected level the p-value was compared against
     int dof = 0;
-    std::string message;   // why it failed, or notes (pooled cells)
+    std::string message;  // why it failed, or notes (pooled cells)
 };
 
 // Per-test level such that `numTests` independent tests together reject a true null
@@ -68,8 +68,8 @@ template <typename F>
 double adaptiveSimpson2D(const F& f, double x0, double y0, double x1, double y1, double eps,
                          int minDepth = 5, int maxDepth = 12) {
     auto inner = [&](double x) {
-        return detail::adaptiveSimpson([&](double y) { return f(x, y); }, y0, y1, eps,
-                                       minDepth, maxDepth);
+        return detail::adaptiveSimpson([&](double y) { return f(x, y); }, y0, y1, eps, minDepth,
+                                       maxDepth);
     };
     return detail::adaptiveSimpson(inner, x0, x1, eps, minDepth, maxDepth);
 }

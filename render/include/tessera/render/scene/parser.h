@@ -34,8 +34,7 @@ struct ParseOptions {
 std::shared_ptr<Object> loadSceneFile(const std::string& path, const ParseOptions& opts = {});
 // As above, from a string (for tests); `name` is used in messages, `baseDir` for file names.
 std::shared_ptr<Object> loadSceneString(const std::string& xml, const std::string& name,
-                                        const std::string& baseDir,
-                                        const ParseOptions& opts = {});
+                                        const std::string& baseDir, const ParseOptions& opts = {});
 // Parses and requires a <scene> root.
 std::shared_ptr<Scene> loadScene(const std::string& path, const ParseOptions& opts = {});
 
