@@ -390,7 +390,7 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
 }
 
 Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds wait,
-                          v1::LeaseWorkReply* out) {
+                          v1::LeaseWorkReply* out, uint32_t maxUnits) {
     std::unique_lock<std::mutex> lk(mu_);
     auto until = Clock::now() + std::min(wait, std::chrono::milliseconds(30000));
     for (;;) {
@@ -402,7 +402,7 @@ Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds
         w->second.lastSeenUnix = farm::nowUnix();
         // While results cannot be recorded, rendering more would only waste the workers:
         // they wait here until the state folder takes writes again.
-        if (!storage_.failing() && assign(workerId, out)) return Status::OK;
+        if (!storage_.failing() && grant(workerId, maxUnits, out) > 0) return Status::OK;
         if (stopping_ || workCv_.wait_until(lk, until) == std::cv_status::timeout) {
             out->set_has_work(false);
             return Status::OK;
@@ -411,7 +411,7 @@ Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds
 }
 
 Status Coordinator::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out) {
-    constexpr int kMaxLeasesPerHeartbeat = 1024;
+    constexpr int kMaxLeasesPerHeartbeat = int(kMaxLeasesPerWorker);
     if (req.lease_ids_size() > kMaxLeasesPerHeartbeat)
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("a heartbeat names at most {} leases, not {}",

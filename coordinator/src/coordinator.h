@@ -114,10 +114,16 @@ public:
     // Worker side.
     grpc::Status registerWorker(const v1::RegisterWorkerRequest& req,
                                 v1::RegisterWorkerReply* out);
+    // Waits up to `wait` for work, then hands out up to `maxUnits` units (0 or 1: one).
     grpc::Status lease(const std::string& workerId, std::chrono::milliseconds wait,
-                       v1::LeaseWorkReply* out);
+                       v1::LeaseWorkReply* out, uint32_t maxUnits = 1);
     grpc::Status heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out);
+    // Merges or records the result; with want_units, the reply also carries the next units.
     grpc::Status complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out);
+    // Units one LeaseWork or CompleteWork hands out at most, and leases one worker may hold
+    // at once (what one heartbeat renews): a worker that asks for more hoards nothing.
+    static constexpr uint32_t kMaxUnitsPerCall = 256;
+    static constexpr uint32_t kMaxLeasesPerWorker = 1024;
 
     // Expires leases whose deadline passed (also run by a background thread).
     void expireLeases();
@@ -277,7 +283,16 @@ private:
     TileContract contract(const Job& j, uint32_t unit) const;
     uint64_t memoryReserved() const;  // of every queued or running job
     const Accumulator& acc(const Job& j) const { return j.estimator.accumulator(); }
-    bool assign(const std::string& workerId, v1::LeaseWorkReply* out);
+    // One unit for the worker, by priority and fairness; false: none it may take.
+    bool assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
+                v1::WorkUnit* unit);
+    // Up to `n` units (at least one) in one reply, each a lease of its own, within the
+    // per-worker bound; returns how many.
+    uint32_t grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out);
+    // Ends the listed leases that `workerId` holds and requeues their units (no attempt).
+    void release(const std::string& workerId,
+                 const google::protobuf::RepeatedPtrField<std::string>& leaseIds);
+    grpc::Status completeResult(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out);
     // The result's EXR header (exr_header.cpp); `partial`: what is merged so far.
     ExrAttributes metadata(const Job& j, bool partial) const;
     void persist(Job& j);

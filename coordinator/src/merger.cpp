@@ -39,6 +39,24 @@ TileContract Coordinator::contract(const Job& j, uint32_t unit) const {
 }
 
 Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
+    if (req.release_lease_ids_size() > int(kMaxLeasesPerWorker))
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("a result gives back at most {} leases, not {}",
+                                  kMaxLeasesPerWorker, req.release_lease_ids_size()));
+    Status s = completeResult(req, out);
+    if (!s.ok() || (req.want_units() == 0 && req.release_lease_ids().empty())) return s;
+    // After the result is recorded, so that the next units are chosen knowing it (a failure
+    // counts against the worker before it gets more of the job).
+    std::lock_guard<std::mutex> g(mu_);
+    release(req.worker_id(), req.release_lease_ids());
+    if (req.want_units() > 0 && workers_.count(req.worker_id()) && !storage_.failing() &&
+        !stopping_)
+        grant(req.worker_id(), req.want_units(), out->mutable_next());
+    return s;
+}
+
+Status Coordinator::completeResult(const v1::CompleteWorkRequest& req,
+                                   v1::CompleteWorkReply* out) {
     const std::string& lid = req.lease_id();
     std::string jobId;
     uint32_t unit = 0;

@@ -103,7 +103,8 @@ void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
     }
 }
 
-bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
+bool Coordinator::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
+                         v1::WorkUnit* wu) {
     if (!takesWork(workerId)) return false;
     Job* best = nullptr;
     for (auto& [id, jp] : jobs_) {
@@ -135,10 +136,8 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
 
     const auto [tileIdx, pass] = unitId(j, u);
     const Rect& t = j.tiles[tileIdx];
-    out->set_has_work(true);
-    out->set_lease_id(l.id);
-    out->set_deadline_unix(farm::nowUnix() + double(opts_.leaseTtl.count()) / 1000.0);
-    v1::WorkUnit* wu = out->mutable_unit();
+    *leaseId = l.id;
+    *deadlineUnix = farm::nowUnix() + double(opts_.leaseTtl.count()) / 1000.0;
     wu->set_job_id(j.rec.id);
     wu->set_unit(u);
     wu->set_tile_index(tileIdx);
@@ -160,6 +159,48 @@ bool Coordinator::assign(const std::string& workerId, v1::LeaseWorkReply* out) {
                   workerId, l.id, tileIdx, pass);
     leases_.add(std::move(l));
     return true;
+}
+
+uint32_t Coordinator::grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out) {
+    const size_t held = leases_.countOf(workerId);
+    if (held >= kMaxLeasesPerWorker) return 0;
+    n = uint32_t(std::min<size_t>({std::max(n, 1u), kMaxUnitsPerCall, kMaxLeasesPerWorker - held}));
+    double deadline = 0;
+    if (!assign(workerId, out->mutable_lease_id(), &deadline, out->mutable_unit())) {
+        out->Clear();
+        return 0;
+    }
+    out->set_has_work(true);
+    out->set_deadline_unix(deadline);
+    uint32_t given = 1;
+    for (; given < n; ++given) {
+        v1::LeasedUnit* more = out->add_more();
+        if (!assign(workerId, more->mutable_lease_id(), &deadline, more->mutable_unit())) {
+            out->mutable_more()->RemoveLast();
+            break;
+        }
+        more->set_deadline_unix(deadline);
+    }
+    return given;
+}
+
+void Coordinator::release(const std::string& workerId,
+                          const google::protobuf::RepeatedPtrField<std::string>& leaseIds) {
+    bool any = false;
+    for (const std::string& id : leaseIds) {
+        const Lease* l = leases_.find(id);
+        // Only its own: a worker must not void another's work.
+        if (!l || l->workerId != workerId) continue;
+        if (Job* j = findJob(l->jobId); j && j->units[l->unit].state == UnitState::Leased) {
+            queueUnit(*j, l->unit, j->units[l->unit].key);
+            --j->leased;
+            any = true;
+        }
+        spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l->jobId,
+                     l->unit, workerId, id);
+        leases_.end(id, /*completed=*/false);
+    }
+    if (any) workCv_.notify_all();
 }
 
 void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,

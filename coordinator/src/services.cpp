@@ -217,7 +217,7 @@ Status WorkerServiceImpl::LeaseWork(ServerContext* ctx, const v1::LeaseWorkReque
             ctx->deadline() - std::chrono::system_clock::now());
         if (left < wait + std::chrono::milliseconds(500))
             wait = std::max(std::chrono::milliseconds(0), left - std::chrono::milliseconds(500));
-        return c_.lease(req->worker_id(), wait, out);
+        return c_.lease(req->worker_id(), wait, out, req->max_units());
     });
 }
 
