@@ -13,7 +13,9 @@ Each figure is the median of --repeat runs, with min and max; `--json FILE` writ
 Usage:
   bench/farm/farm_bench.py --bin build/bin --scene scenes/cbox/cbox.xml --spp 16 \
       [--heavy HEAVY.xml --heavy-spp 4] [--memory-only] [--json out.json]
---memory-only skips 1 and 2 (it needs --heavy).
+--memory-only skips 1 and 2 (it needs --heavy). `--bin-b OTHER/bin` measures a second build in
+the same run (A/B): in every round its farm job follows the first one's, and both are
+compared with the same local renders (with --json, "overhead" and "scaling" become lists).
 """
 import argparse
 import json
@@ -129,20 +131,29 @@ def one_local(args, work, threads, i):
 
 def compare(args, work, workers, threads, local_threads):
     """Medians (with min and max) of --repeat runs of the farm and of the local render, run
-    alternately so that load from elsewhere on the machine hits both alike. Returns
-    (farm [render, wall, cpu], local [render, wall, cpu] or None, farm runs, local runs)."""
-    d = tempfile.mkdtemp(dir=work)
-    f = Farm(args.bin, d, workers, threads)
+    alternately so that load from elsewhere on the machine hits both alike; with --bin-b, a
+    second farm of those programs takes its turn after the first in every round. Returns
+    per farm (first --bin, then --bin-b) lists of: farm [render, wall, cpu] medians, runs and
+    the last job's record; and the local [render, wall, cpu] medians (or None) and runs."""
+    bins = [args.bin] + ([args.bin_b] if args.bin_b else [])
+    farms = []
     try:
-        f.job(args.scene, 1, os.path.join(d, "warm.exr"))  # uploads, worker cache, first load
-        fr, lr = [], []
+        for b in bins:
+            d = tempfile.mkdtemp(dir=work)
+            farms.append((Farm(b, d, workers, threads), d))
+            # Uploads, the worker's cache, its first scene load and the unit-time estimate.
+            farms[-1][0].job(args.scene, 1, os.path.join(d, "warm.exr"))
+        fr, lr = [[] for _ in farms], []
         for i in range(args.repeat):
             if local_threads:
-                lr.append(one_local(args, d, local_threads, i))
-            fr.append(f.job(args.scene, args.spp, os.path.join(d, "farm%d.exr" % i)))
-        return med(fr), (med(lr) if lr else None), fr, lr, f.last
+                lr.append(one_local(args, farms[0][1], local_threads, i))
+            for k, (f, d) in enumerate(farms):
+                fr[k].append(f.job(args.scene, args.spp, os.path.join(d, "farm%d.exr" % i)))
+        return ([med(r) for r in fr], fr, [f.last for f, _ in farms], (med(lr) if lr else None),
+                lr)
     finally:
-        f.stop()
+        for f, _ in farms:
+            f.stop()
 
 
 def worker_memory(args, work, scene, spp, worker_args=()):
@@ -175,7 +186,11 @@ def main():
     ap.add_argument("--memory-only", action="store_true",
                     help="only the worker-memory figure (needs --heavy)")
     ap.add_argument("--json", help="write every figure here")
+    ap.add_argument("--bin-b", help="a second build's programs (A/B): its farm runs after the "
+                    "first in every round, against the same local renders")
     args = ap.parse_args()
+    bins = [args.bin] + ([args.bin_b] if args.bin_b else [])
+    labels = [" A", " B"] if args.bin_b else [""]
     if args.memory_only and not args.heavy:
         ap.error("--memory-only needs --heavy")
     work = tempfile.mkdtemp(prefix="tessera-farm-bench-")
@@ -184,34 +199,48 @@ def main():
     try:
         print("load average before: %.1f %.1f %.1f" % os.getloadavg())
         if not args.memory_only:
-            one, loc, fr, lr, last = compare(args, work, 1, args.threads, args.threads)
-            ratio = med([(a[0] / b[0], a[1] / b[1], a[2] / b[2]) for a, b in zip(fr, lr)])
+            ones, fr, lasts, loc, lr = compare(args, work, 1, args.threads, args.threads)
             print("overhead: %s, %d spp, %d threads (median of %d, min-max)" %
                   (args.scene, args.spp, args.threads, args.repeat))
             print("  tessera render          %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, loc)))
-            print("  farm, 1 worker          %7.2f s render (%.2f s wall of submit --wait, "
-                  "%.2f s CPU of coordinator + worker + client)" % tuple(map(m, one)))
-            print("  farm / local            %7.3f (%.3f-%.3f) render, %.3f wall, %.3f CPU" %
-                  (m(ratio[0]), ratio[0]["min"], ratio[0]["max"], m(ratio[1]), m(ratio[2])))
-            units = last["info"]["units_total"]
-            res["overhead"] = {"local": loc, "farm": one, "farm_over_local": ratio,
-                               "units": units, "tile_size": last["info"]["tile_size"],
-                               "passes": last["info"]["passes"],
-                               "unit_seconds_one_worker": m(one[0]) / max(1, units)}
-            print("  %d units (%d tiles x %d passes): %.4f s per unit for one worker" %
-                  (units, last["info"]["tiles"], last["info"]["passes"],
-                   res["overhead"]["unit_seconds_one_worker"]))
-            s1, l1, f1, _, _ = compare(args, work, 1, 1, 1)
-            s2, _, f2, _, _ = compare(args, work, 2, 1, 0)
-            speed = med([(a[0] / b[0], a[1] / b[1]) for a, b in zip(f1, f2)])
+            res["overhead"] = []
+            for k, (one, runs, last) in enumerate(zip(ones, fr, lasts)):
+                tag = labels[k]
+                ratio = med([(a[0] / b[0], a[1] / b[1], a[2] / b[2]) for a, b in zip(runs, lr)])
+                print("  %s%7.2f s render (%.2f s wall of submit --wait, %.2f s CPU of "
+                      "coordinator + worker + client)" %
+                      ((("farm%s, 1 worker" % tag).ljust(24),) + tuple(map(m, one))))
+                print("  %s%7.3f (%.3f-%.3f) render, %.3f wall, %.3f CPU" %
+                      (("farm%s / local" % tag).ljust(24), m(ratio[0]), ratio[0]["min"],
+                       ratio[0]["max"], m(ratio[1]), m(ratio[2])))
+                units = last["info"]["units_total"]
+                o = {"bin": bins[k], "local": loc, "farm": one, "farm_over_local": ratio,
+                     "units": units, "tile_size": last["info"]["tile_size"],
+                     "passes": last["info"]["passes"],
+                     "unit_seconds_one_worker": m(one[0]) / max(1, units)}
+                res["overhead"].append(o)
+                print("  %s%d units (%d tiles x %d passes): %.4f s per unit for one worker" %
+                      (tag.strip() + ": " if tag else "", units, last["info"]["tiles"], last["info"]["passes"],
+                       o["unit_seconds_one_worker"]))
+            s1, f1, _, l1, _ = compare(args, work, 1, 1, 1)
+            s2, f2, _, _, _ = compare(args, work, 2, 1, 0)
             print("scaling: single-thread workers")
             print("  tessera render, 1 thread %6.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, l1)))
-            print("  1 worker                %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s1)))
-            print("  2 workers               %7.2f s render (%.2f s wall, %.2f s CPU)" % tuple(map(m, s2)))
-            print("  speed-up                %7.2fx (%.2f-%.2f) render, %.2fx wall" %
-                  (m(speed[0]), speed[0]["min"], speed[0]["max"], m(speed[1])))
-            res["scaling"] = {"local_1thread": l1, "one_worker": s1, "two_workers": s2,
-                              "speedup": speed}
+            res["scaling"] = []
+            for k in range(len(bins)):
+                speed = med([(a[0] / b[0], a[1] / b[1]) for a, b in zip(f1[k], f2[k])])
+                tag = labels[k]
+                print("  %s%7.2f s render (%.2f s wall, %.2f s CPU)" %
+                      ((("1 worker%s" % tag).ljust(24),) + tuple(map(m, s1[k]))))
+                print("  %s%7.2f s render (%.2f s wall, %.2f s CPU)" %
+                      ((("2 workers%s" % tag).ljust(24),) + tuple(map(m, s2[k]))))
+                print("  %s%7.2fx (%.2f-%.2f) render, %.2fx wall" %
+                      (("speed-up%s" % tag).ljust(24), m(speed[0]), speed[0]["min"],
+                       speed[0]["max"], m(speed[1])))
+                res["scaling"].append({"bin": bins[k], "local_1thread": l1, "one_worker": s1[k],
+                                       "two_workers": s2[k], "speedup": speed})
+            if len(bins) == 1:  # the shape bench/compare reads
+                res["overhead"], res["scaling"] = res["overhead"][0], res["scaling"][0]
         if args.heavy:
             small = worker_memory(args, work, args.scene, 1)
             big = worker_memory(args, work, args.heavy, args.heavy_spp)

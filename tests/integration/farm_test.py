@@ -60,6 +60,25 @@ def case_two_workers(f):
     check(w["w1"]["units_done"] + w["w2"]["units_done"] == 12 * 8, "unit count %s" % w)
 
 
+def case_threads_hold_units(f):
+    # A worker with two render threads holds several units at once (one per thread, and as
+    # many again queued while units are fast), each rendered by one thread; the image is
+    # still the local render's.
+    f.start_worker("w1", threads=2, delay_ms=150)
+    local_render(f, f.path("local.exr"), 4, 19, "--tile", 16, "--pass-spp", 1)
+    job, _ = f.submit(SMALL, "--spp", 4, "--seed", 19, "--tile", 16, "--pass-spp", 1)
+    most = 0
+    while f.job(job)["state"] != "done":
+        most = max(most, f.workers_info()["w1"]["leases"])
+        time.sleep(0.05)
+    # One unit at a time would show at most 2 (one rendering, one result on its way).
+    check(most >= 3, "the worker held at most %d units at once" % most)
+    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    log = open(f.workers["w1"][1]).read()
+    check("event=unit-failed" not in log and "event=result-lost" not in log, "worker log")
+
+
 def case_tiles_and_passes(f):
     f.start_worker("w1", threads=2)
     local_render(f, f.path("local.exr"), 16, 5)
@@ -201,7 +220,17 @@ def case_missing_mesh(f):
 
 
 def case_worker_failure(f):
-    f.start_worker("w1")
+    worker_failure(f, 1)
+
+
+def case_worker_failure_threads(f):
+    # Both render threads fail the scene at once: one failure is counted per round, the
+    # other unit is given back, so one unit's three attempts fail the job as with one thread.
+    worker_failure(f, 2)
+
+
+def worker_failure(f, threads):
+    f.start_worker("w1", threads=threads)
     d = f.path("bad")
     os.makedirs(d)
     xml = open(SMALL).read().replace('<bsdf type="diffuse">\n      <color name="albedo" '
@@ -403,9 +432,10 @@ def case_coordinator_kill9(f):
           "checkpoint %d + replayed %d + merged after %d != %d units" %
           (from_checkpoint, len(replayed), len(merged2), total))
     check(from_checkpoint > 0, "no checkpoint was taken before the crash")
-    # Renders: every unit once, plus at most the one each worker held at the crash.
+    # Renders: every unit once, plus at most what each worker held at the crash: the unit
+    # it rendered, one queued behind it (these units are fast) and a result on its way.
     renders = sum(len(log_units(l, job, "leased")) for _, l in f.workers.values())
-    check(renders <= total + len(f.workers),
+    check(renders <= total + 3 * len(f.workers),
           "%d renders for %d units with %d workers" % (renders, total, len(f.workers)))
     print("kill -9 at %d/%d merged: %d from the checkpoint, %d replayed from the journal, "
           "%d merged after the restart, %d renders in all" %

@@ -2,13 +2,14 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <time.h>
 
 #include <algorithm>
 #include <thread>
 
-#include "tessera/convergence.h"
 #include "tessera/error.h"
 #include "tessera/render/render/render.h"
+#include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
 #include "tessera/weighted_tile.h"
@@ -31,6 +32,20 @@ public:
     using Error::Error;
 };
 
+// CPU seconds of the calling thread: a unit's own cost, while other threads render theirs.
+double workerThreadCpuSeconds() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + double(ts.tv_nsec) * 1e-9;
+}
+
+// Units faster than this are queued ahead (one more per render thread): a lease's round
+// trip is then a noticeable share of a unit. Slower ones are not, so that a job's last units
+// are not held by one worker while another idles.
+constexpr double kFastUnitSeconds = 0.5;
+// Leases held at most, well within what one heartbeat may renew.
+constexpr size_t kMaxHeldUnits = 512;
+
 // `s` with every occurrence of `part` removed.
 std::string eraseAll(std::string s, const std::string& part) {
     if (part.empty()) return s;
@@ -49,7 +64,9 @@ Worker::Worker(WorkerOptions opts) : opts_(std::move(opts)), blobs_(opts_.cacheD
     args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
     channel_ = farm::makeChannel(opts_.coordinator, opts_.security, args);
     stub_ = v1::WorkerService::NewStub(channel_);
-    metrics_.threads = opts_.threads > 0 ? opts_.threads : int(std::thread::hardware_concurrency());
+    threads_ =
+        std::max(1, opts_.threads > 0 ? opts_.threads : int(std::thread::hardware_concurrency()));
+    metrics_.threads = threads_;
     metrics_.blobCacheBytes = blobs_.totalBytes();
 }
 
@@ -60,6 +77,8 @@ void Worker::stop() {
     std::lock_guard<std::mutex> g(mu_);
     if (pollCtx_) pollCtx_->TryCancel();
     cv_.notify_all();
+    workCv_.notify_all();
+    fetchCv_.notify_all();
     hbCv_.notify_all();
 }
 
@@ -73,8 +92,7 @@ bool Worker::registerWithBackoff() {
     while (!stop_) {
         v1::RegisterWorkerRequest req;
         req.set_name(opts_.name);
-        req.set_threads(opts_.threads > 0 ? opts_.threads
-                                          : int(std::thread::hardware_concurrency()));
+        req.set_threads(threads_);
         req.set_memory_bytes(uint64_t(sysconf(_SC_PHYS_PAGES)) * uint64_t(sysconf(_SC_PAGE_SIZE)));
         req.set_version(TESSERA_VERSION);
         v1::RegisterWorkerReply rep;
@@ -108,19 +126,52 @@ bool Worker::registerWithBackoff() {
     return false;
 }
 
+size_t Worker::target() const {
+    const bool fast = recentUnitSeconds_ >= 0 && recentUnitSeconds_ < kFastUnitSeconds;
+    return std::min(kMaxHeldUnits, size_t(threads_) * (fast ? 2 : 1));
+}
+
+uint32_t Worker::wanted() const {
+    const size_t have = held() + asking_;
+    return have >= target() ? 0 : uint32_t(target() - have);
+}
+
+bool Worker::leaseLoopAsks() const {
+    return wanted() > 0 && (outbox_.empty() || (ready_.empty() && idle_ > 0));
+}
+
+void Worker::take(const v1::LeaseWorkReply& rep) {
+    if (!rep.has_work()) return;
+    auto queue = [&](const std::string& lease, const v1::WorkUnit& u) {
+        spdlog::debug("worker={} job={} unit={} lease={} event=leased", workerId_, u.job_id(),
+                      u.unit(), lease);
+        ready_.push_back({lease, u, replies_});
+    };
+    ++replies_;
+    queue(rep.lease_id(), rep.unit());
+    for (const v1::LeasedUnit& m : rep.more()) queue(m.lease_id(), m.unit());
+    workCv_.notify_all();
+}
+
+void Worker::dropQueued(const char* why) {
+    if (ready_.empty()) return;
+    spdlog::warn("worker={} event=queued-units-dropped count={} reason={}", workerId_,
+                 ready_.size(), why);
+    ready_.clear();
+    fetchCv_.notify_all();
+}
+
 void Worker::heartbeatLoop() {
     std::unique_lock<std::mutex> lk(mu_);
-    while (!stop_ || !currentLease_.empty() || !outbox_.empty()) {
+    while (!senderStop_) {
         hbCv_.wait_for(lk, heartbeatInterval_);
-        if ((currentLease_.empty() && outbox_.empty()) || workerId_.empty()) {
-            if (stop_) break;
-            continue;
-        }
+        if (senderStop_) break;
+        if ((held() == 0 && outbox_.empty()) || workerId_.empty()) continue;
         v1::HeartbeatRequest req;
         req.set_worker_id(workerId_);
-        if (!currentLease_.empty()) req.add_lease_ids(currentLease_);
+        for (const Held& h : ready_) req.add_lease_ids(h.leaseId);
+        for (const auto& [l, job] : rendering_) req.add_lease_ids(l);
         for (const Outgoing& o : outbox_) req.add_lease_ids(o.leaseId);
-        std::string lease = currentLease_;
         lk.unlock();
         v1::HeartbeatReply rep;
         grpc::ClientContext ctx;
@@ -128,13 +179,23 @@ void Worker::heartbeatLoop() {
         grpc::Status s = stub_->Heartbeat(&ctx, req, &rep);
         lk.lock();
         if (!s.ok()) {
-            spdlog::warn("worker={} lease={} event=heartbeat-failed error=\"{}\"", workerId_, lease,
+            spdlog::warn("worker={} event=heartbeat-failed error=\"{}\"", workerId_,
                          s.error_message());
-        } else if (!lease.empty() && lease == currentLease_ && !currentRevoked_ && !sending_ &&
-                   std::find(rep.revoked_lease_ids().begin(), rep.revoked_lease_ids().end(),
-                             lease) != rep.revoked_lease_ids().end()) {
-            currentRevoked_ = true;
-            spdlog::warn("worker={} lease={} event=lease-revoked", workerId_, lease);
+            if (s.error_code() == grpc::StatusCode::NOT_FOUND) dropQueued("worker-forgotten");
+            continue;
+        }
+        for (const std::string& id : rep.revoked_lease_ids()) {
+            // Not started yet: not worth rendering. Being rendered: its result is still sent
+            // (the coordinator decides what is merged, and counts what it drops).
+            auto q = std::find_if(ready_.begin(), ready_.end(),
+                                  [&](const Held& h) { return h.leaseId == id; });
+            if (q != ready_.end()) {
+                spdlog::warn("worker={} lease={} event=lease-revoked dropped", workerId_, id);
+                ready_.erase(q);
+                fetchCv_.notify_all();
+            } else if (rendering_.count(id) && revokedSeen_.insert(id).second) {
+                spdlog::warn("worker={} lease={} event=lease-revoked", workerId_, id);
+            }
         }
     }
 }
@@ -142,29 +203,40 @@ void Worker::heartbeatLoop() {
 int Worker::run() {
     std::thread hb([this] { heartbeatLoop(); });
     std::thread sender([this] { senderLoop(); });
+    std::vector<std::thread> renderers;
+    for (int i = 0; i < threads_; ++i) renderers.emplace_back([this] { renderLoop(); });
     auto backoff = std::chrono::milliseconds(100);
     while (!stop_) {
         if (workerId_.empty() && !registerWithBackoff()) break;
         v1::LeaseWorkRequest req;
-        req.set_worker_id(workerId_);
-        req.set_wait_ms(uint32_t(opts_.pollWait.count()));
         v1::LeaseWorkReply rep;
         grpc::ClientContext ctx;
-        ctx.set_deadline(after(opts_.pollWait + std::chrono::seconds(5)));
+        uint32_t want = 0;
         {
-            std::lock_guard<std::mutex> g(mu_);
+            std::unique_lock<std::mutex> lk(mu_);
+            fetchCv_.wait(lk, [&] { return stop_ || leaseLoopAsks(); });
             if (stop_) break;
+            want = wanted();
+            asking_ += want;
+            req.set_worker_id(workerId_);
             pollCtx_ = &ctx;
         }
+        req.set_wait_ms(uint32_t(opts_.pollWait.count()));
+        req.set_max_units(want);
+        ctx.set_deadline(after(opts_.pollWait + std::chrono::seconds(5)));
         grpc::Status s = stub_->LeaseWork(&ctx, req, &rep);
         {
             std::lock_guard<std::mutex> g(mu_);
             pollCtx_ = nullptr;
+            asking_ -= want;
+            // Units that arrive with a stop are not started: deregistering gives them back.
+            if (s.ok()) take(rep);
         }
-        if (stop_ && !rep.has_work()) break;
+        if (stop_) break;
         if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
             spdlog::warn("worker={} event=forgotten error=\"{}\"", workerId_, s.error_message());
             std::lock_guard<std::mutex> g(mu_);
+            dropQueued("worker-forgotten");
             workerId_.clear();
             metrics_.registered = 0;
             continue;
@@ -177,12 +249,17 @@ int Worker::run() {
             continue;
         }
         backoff = std::chrono::milliseconds(100);
-        if (rep.has_work()) process(rep);
     }
     {
-        // What is rendered is not lost to a stop: the sender delivers the outbox first.
-        std::unique_lock<std::mutex> lk(mu_);
+        std::lock_guard<std::mutex> g(mu_);
         stop_ = true;
+        workCv_.notify_all();
+    }
+    // What is being rendered is not lost to a stop: the threads finish their units, and the
+    // sender delivers the outbox.
+    for (std::thread& t : renderers) t.join();
+    {
+        std::unique_lock<std::mutex> lk(mu_);
         cv_.notify_all();
         outCv_.wait(lk, [&] { return outbox_.empty(); });
         senderStop_ = true;
@@ -257,17 +334,17 @@ void Worker::evictCache(const std::set<std::string>& keep) {
     }
 }
 
-void Worker::prepareScene(const v1::WorkUnit& unit) {
+std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
+    std::lock_guard<std::mutex> sceneLock(sceneMu_);
     for (size_t i = 0; i < scenes_.size(); ++i)
         if (scenes_[i].job == unit.job_id()) {
             LoadedScene l = scenes_[i];
             scenes_.erase(scenes_.begin() + ptrdiff_t(i));
             scenes_.push_back(l);
-            scene_ = l.scene;
             ++metrics_.sceneReuses;
-            return;
+            return l.scene;
         }
-    scene_.reset();
+    // An unloaded scene stays alive while a render thread still renders with it.
     while (!scenes_.empty() && scenes_.size() >= std::max<size_t>(1, opts_.maxScenes)) {
         std::error_code ec;
         fs::remove_all(opts_.cacheDir / "jobs" / scenes_.front().job, ec);
@@ -334,7 +411,6 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
         throw Error(eraseAll(e.what(), dir.string() + "/"));
     }
     scenes_.push_back({unit.job_id(), scene});
-    scene_ = scene;
     auto loadTime = Clock::now() - t0;
     ++metrics_.sceneLoads;
     metrics_.sceneLoadMicros +=
@@ -344,20 +420,22 @@ void Worker::prepareScene(const v1::WorkUnit& unit) {
                  scene->integrator()->pluginName(), opts_.compactBvh ? "compact" : "fast");
     evictCache(keep);
     metrics_.blobCacheBytes = blobs_.totalBytes();
+    return scene;
 }
 
-void Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit) {
+bool Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit,
+                            v1::CompleteWorkReply* rep) {
     auto backoff = std::chrono::milliseconds(100);
     for (int attempt = 0; attempt < 8; ++attempt) {
-        v1::CompleteWorkReply rep;
+        *rep = v1::CompleteWorkReply();
         grpc::ClientContext ctx;
         ctx.set_deadline(after(std::chrono::seconds(30)));
-        grpc::Status s = stub_->CompleteWork(&ctx, req, &rep);
+        grpc::Status s = stub_->CompleteWork(&ctx, req, rep);
         if (s.ok()) {
-            spdlog::log(rep.merged() ? spdlog::level::debug : spdlog::level::info,
+            spdlog::log(rep->merged() ? spdlog::level::debug : spdlog::level::info,
                         "worker={} job={} unit={} lease={} event=completed merged={} note=\"{}\"",
-                        workerId_, jobId, unit, req.lease_id(), rep.merged(), rep.note());
-            return;
+                        workerId_, jobId, unit, req.lease_id(), rep->merged(), rep->note());
+            return true;
         }
         if (s.error_code() == grpc::StatusCode::NOT_FOUND) break;
         spdlog::warn("worker={} lease={} event=complete-failed error=\"{}\"", workerId_,
@@ -367,53 +445,87 @@ void Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& job
         backoff = std::min(backoff * 2, std::chrono::milliseconds(3000));
     }
     spdlog::warn("worker={} lease={} event=result-lost", workerId_, req.lease_id());
+    return false;
 }
 
-void Worker::process(const v1::LeaseWorkReply& lease) {
-    const v1::WorkUnit& u = lease.unit();
+bool Worker::startable(const Held& h) const {
+    if (!probation_.count(h.unit.job_id())) return true;
+    for (const auto& [lease, job] : rendering_)
+        if (job == h.unit.job_id()) return false;
+    return true;
+}
+
+void Worker::renderLoop() {
+    for (;;) {
+        Held h;
+        {
+            std::unique_lock<std::mutex> lk(mu_);
+            ++idle_;
+            fetchCv_.notify_all();
+            auto next = ready_.end();
+            workCv_.wait(lk, [&] {
+                next = std::find_if(ready_.begin(), ready_.end(),
+                                    [&](const Held& q) { return startable(q); });
+                return stop_ || next != ready_.end();
+            });
+            --idle_;
+            if (stop_) return;
+            h = std::move(*next);
+            ready_.erase(next);
+            rendering_[h.leaseId] = h.unit.job_id();
+            metrics_.busyThreads = int(rendering_.size());
+        }
+        renderUnit(h);
+    }
+}
+
+void Worker::renderUnit(const Held& h) {
+    const v1::WorkUnit& u = h.unit;
+    v1::CompleteWorkRequest req;
     {
         std::lock_guard<std::mutex> g(mu_);
-        currentLease_ = lease.lease_id();
-        currentRevoked_ = false;
-        sending_ = false;
+        req.set_worker_id(workerId_);
     }
-    spdlog::debug("worker={} job={} unit={} lease={} event=leased", workerId_, u.job_id(), u.unit(),
-                  lease.lease_id());
-    v1::CompleteWorkRequest req;
-    req.set_worker_id(workerId_);
-    req.set_lease_id(lease.lease_id());
-    std::unique_ptr<WeightedTile> result;
+    req.set_lease_id(h.leaseId);
+    bool rendered = false;
     auto t0 = Clock::now();
-    // The process's CPU time: the render threads, and the sender encoding the previous
-    // result meanwhile (a cost of the farm too). The job's convergence log sums these.
-    const double cpu0 = processCpuSeconds();
+    // This thread's CPU time (rendering and encoding the unit): the job's convergence log
+    // sums these.
+    const double cpu0 = workerThreadCpuSeconds();
     try {
         if (opts_.unitDelay.count() > 0) std::this_thread::sleep_for(opts_.unitDelay);
-        prepareScene(u);
+        std::shared_ptr<Scene> scene = prepareScene(u);
         Rect tile{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
         auto out = std::make_unique<WeightedTile>();
         auto r0 = Clock::now();
-        metrics_.busyThreads = metrics_.threads.load();
-        try {
-            renderTileParallel(*scene_, tile, SampleRange{u.sample_begin(), u.sample_end()},
-                               u.seed(), *out);
-        } catch (...) {
-            metrics_.busyThreads = 0;
-            throw;
-        }
-        metrics_.busyThreads = 0;
+        // What renderLocal renders for the tile, on one thread: the same numbers for any
+        // split of the image into units (samples are keyed by seed, pixel and sample index).
+        std::unique_ptr<Sampler> sampler = scene->sampler()->clone();
+        renderTile(*scene, tile, SampleRange{u.sample_begin(), u.sample_end()}, u.seed(), *sampler,
+                   *out);
         metrics_.renderMicros += uint64_t(
             std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - r0).count());
         ++metrics_.unitsDone;
         metrics_.samples += uint64_t(tile.area()) * (u.sample_end() - u.sample_begin());
         metrics_.invalidSamples += out->invalidSamples;
-        result = std::move(out);
+        // Here rather than in the sender: each render thread compresses its own tiles, so the
+        // one sender never becomes the bottleneck of many threads.
+        try {
+            req.set_tile_exr(encodeTileExr(*out));
+        } catch (const std::exception& e) {
+            throw Error(fmt::format("cannot encode the tile: {}", e.what()));
+        }
+        rendered = true;
     } catch (const TransientError& e) {
         spdlog::warn("worker={} job={} unit={} lease={} event=unit-abandoned error=\"{}\"",
-                     workerId_, u.job_id(), u.unit(), lease.lease_id(), e.what());
+                     workerId_, u.job_id(), u.unit(), h.leaseId, e.what());
         ++metrics_.unitsAbandoned;
         std::lock_guard<std::mutex> g(mu_);
-        currentLease_.clear();
+        rendering_.erase(h.leaseId);
+        revokedSeen_.erase(h.leaseId);
+        metrics_.busyThreads = int(rendering_.size());
+        fetchCv_.notify_all();
+        workCv_.notify_all();
         return;
     } catch (const std::exception& e) {
         spdlog::warn("worker={} job={} unit={} event=unit-failed error=\"{}\"", workerId_,
@@ -421,32 +533,72 @@ void Worker::process(const v1::LeaseWorkReply& lease) {
         req.set_error(e.what());
         ++metrics_.unitsFailed;
     }
-    req.set_render_seconds(std::chrono::duration<double>(Clock::now() - t0).count());
-    req.set_cpu_seconds(std::max(0.0, processCpuSeconds() - cpu0));
-    {
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    req.set_render_seconds(seconds);
+    req.set_cpu_seconds(std::max(0.0, workerThreadCpuSeconds() - cpu0));
+    if (rendered) {
         std::lock_guard<std::mutex> g(mu_);
-        sending_ = true;
+        recentUnitSeconds_ =
+            recentUnitSeconds_ < 0 ? seconds : 0.7 * recentUnitSeconds_ + 0.3 * seconds;
     }
     // Sent even when the lease was revoked meanwhile: the coordinator is the one that
     // decides what is merged, and counts what it drops.
-    post(std::move(req), u, std::move(result));
+    post(std::move(req), h);
 }
 
-void Worker::post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit,
-                  std::unique_ptr<WeightedTile> tile) {
+void Worker::post(v1::CompleteWorkRequest req, const Held& h) {
+    const v1::WorkUnit& unit = h.unit;
     std::unique_lock<std::mutex> lk(mu_);
-    // A failure is acknowledged before the next lease: the coordinator's retry and blocklist
-    // decisions then see each failure before this worker asks for more of the same job.
+    // A failure is acknowledged before this thread takes another unit: the coordinator's
+    // retry and blocklist decisions then see each failure before the worker renders more.
     const bool failed = !req.error().empty();
-    // The current lease moves into the outbox in one step, so the heartbeat never misses it.
+    if (failed) {
+        auto f = failureAcked_.find(unit.job_id());
+        if (f != failureAcked_.end() && h.reply <= f->second) {
+            spdlog::info(
+                "worker={} job={} unit={} lease={} event=unit-given-back reason=\"a "
+                "failure of its job was reported first\"",
+                workerId_, unit.job_id(), unit.unit(), h.leaseId);
+            rendering_.erase(h.leaseId);
+            revokedSeen_.erase(h.leaseId);
+            metrics_.busyThreads = int(rendering_.size());
+            toRelease_.push_back(h.leaseId);
+            fetchCv_.notify_all();
+            workCv_.notify_all();
+            return;
+        }
+        if (failureAcked_.size() > 1000) failureAcked_.clear();  // jobs come and go
+        failureAcked_[unit.job_id()] = UINT64_MAX;
+        if (probation_.size() > 1000) probation_.clear();
+        probation_.insert(unit.job_id());
+        // The job's queued units would most likely fail the same way (its scene does not
+        // load): given back with the failure, so that they count as no attempt, and nothing
+        // is queued ahead until units render again.
+        for (auto it = ready_.begin(); it != ready_.end();) {
+            if (it->unit.job_id() != unit.job_id()) {
+                ++it;
+                continue;
+            }
+            req.add_release_lease_ids(it->leaseId);
+            it = ready_.erase(it);
+        }
+        recentUnitSeconds_ = -1;
+    } else {
+        probation_.erase(unit.job_id());
+    }
+    // The lease moves from rendering into the outbox in one step, so the heartbeat never
+    // misses it.
     std::string leaseId = req.lease_id();
-    outbox_.push_back(
-        {std::move(req), std::move(tile), unit.job_id(), unit.unit(), std::move(leaseId)});
-    currentLease_.clear();
+    rendering_.erase(leaseId);
+    revokedSeen_.erase(leaseId);
+    metrics_.busyThreads = int(rendering_.size());
+    workCv_.notify_all();
+    outbox_.push_back({std::move(req), unit.job_id(), unit.unit(), std::move(leaseId)});
     outCv_.notify_all();
+    fetchCv_.notify_all();
     // Bounded: a coordinator that is slow to merge slows the worker down instead of letting
     // rendered results pile up in memory.
-    outCv_.wait(lk, [&] { return outbox_.size() <= (failed ? 0 : kOutboxDepth); });
+    outCv_.wait(lk, [&] { return outbox_.size() <= (failed ? 0 : size_t(threads_)); });
 }
 
 void Worker::senderLoop() {
@@ -455,20 +607,25 @@ void Worker::senderLoop() {
         outCv_.wait(lk, [&] { return !outbox_.empty() || senderStop_; });
         if (outbox_.empty()) return;
         Outgoing& o = outbox_.front();
+        // The next units come back with the reply: no LeaseWork call of their own.
+        const uint32_t want = stop_ ? 0 : wanted();
+        asking_ += want;
+        for (std::string& id : toRelease_) o.req.add_release_lease_ids(std::move(id));
+        toRelease_.clear();
         lk.unlock();
-        if (o.tile) {
-            try {
-                o.req.set_tile_exr(encodeTileExr(*o.tile));
-            } catch (const std::exception& e) {
-                o.req.set_error(fmt::format("cannot encode the tile: {}", e.what()));
-                ++metrics_.unitsFailed;
-            }
-            o.tile.reset();
-        }
-        sendCompletion(o.req, o.jobId, o.unit);
+        o.req.set_want_units(want);
+        v1::CompleteWorkReply rep;
+        const bool known = sendCompletion(o.req, o.jobId, o.unit, &rep);
         lk.lock();
+        asking_ -= want;
+        if (!o.req.error().empty()) failureAcked_[o.jobId] = replies_;
+        if (known)
+            take(rep.next());
+        else
+            dropQueued("result-not-taken");
         outbox_.pop_front();
         outCv_.notify_all();
+        fetchCv_.notify_all();
     }
 }
 

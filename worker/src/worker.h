@@ -1,5 +1,6 @@
-// The worker's loop: register, long-poll for units, render, return tiles; heartbeats on the
-// side; reconnects with backoff when the coordinator is away.
+// The worker's loops: register, lease units (long poll, or in the reply to the previous
+// result), render one unit per render thread, return tiles from a sender thread; heartbeats on
+// the side; reconnects with backoff when the coordinator is away.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
@@ -9,10 +10,12 @@
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "metrics.h"
 #include "tessera/farm/blob_dir.h"
@@ -47,56 +50,102 @@ public:
     ~Worker();
     // Runs until stop(); returns the process exit code.
     int run();
-    // Asks the loop to finish the current unit (if any) and return. Safe from any thread.
+    // Asks the loop to finish the units being rendered (if any) and return; units leased but
+    // not started go back to the queue when it deregisters. Safe from any thread.
     void stop();
     const WorkerMetrics& metrics() const { return metrics_; }
 
 private:
+    // A leased unit that no render thread has started yet.
+    struct Held {
+        std::string leaseId;
+        v1::WorkUnit unit;
+        uint64_t reply = 0;  // which reply brought it (replies_ then)
+    };
+
     bool registerWithBackoff();
     // Tells the coordinator this worker is gone (at the end of run()).
     void deregister();
     void heartbeatLoop();
-    void process(const v1::LeaseWorkReply& lease);
-    // Loads the unit's scene unless it is the one already loaded; throws with a message.
-    void prepareScene(const v1::WorkUnit& unit);
+    // One per render thread: takes the next leased unit, renders it on this thread alone
+    // (no fork-join over the tile: a worker with T threads renders T units at once), hands
+    // the result to the sender.
+    void renderLoop();
+    void renderUnit(const Held& h);
+    // The unit's scene, loaded unless it is one already loaded; throws with a message.
+    // One render thread loads while the others wait for it.
+    std::shared_ptr<Scene> prepareScene(const v1::WorkUnit& unit);
     void fetchBlob(const Digest& d);
     void evictCache(const std::set<std::string>& keep);
     bool sleepUnlessStopped(std::chrono::milliseconds d);
-    void sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit);
-    // Hands a finished unit's result to the sender thread (waits while more than
-    // kOutboxDepth results are unacknowledged), so that the next unit is leased and rendered while
-    // the coordinator merges this one and makes it durable.
-    void post(v1::CompleteWorkRequest req, const v1::WorkUnit& unit,
-              std::unique_ptr<WeightedTile> tile);
+    // Sends a result (retrying transient errors); false when the coordinator refused it
+    // as unknown (NOT_FOUND) or it could not be delivered.
+    bool sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit,
+                        v1::CompleteWorkReply* rep);
+    // Hands a finished unit's result to the sender thread (waits while more than one result
+    // per render thread is unacknowledged), so that the render threads go on with the next
+    // units while the coordinator merges this one and makes it durable.
+    void post(v1::CompleteWorkRequest req, const Held& h);
     void senderLoop();
 
+    // Under mu_. Units leased and not yet sent: queued and being rendered.
+    size_t held() const { return ready_.size() + rendering_.size(); }
+    // How many units to hold: one per render thread, and as many again queued when units
+    // render fast (a call's round trip would otherwise idle a thread after every unit).
+    size_t target() const;
+    // Units to ask for now: up to the target, less those already asked for.
+    uint32_t wanted() const;
+    // Whether the lease loop asks, rather than leaving it to the next result's reply:
+    // when no result is on its way, or a render thread has nothing to do.
+    bool leaseLoopAsks() const;
+    // Queues the units of a LeaseWork reply or of a CompleteWork reply's `next`.
+    void take(const v1::LeaseWorkReply& rep);
+    // The queued units' leases are of a coordinator that no longer knows them (it restarted
+    // or forgot this worker): rendering them would be wasted.
+    void dropQueued(const char* why);
+
     WorkerOptions opts_;
+    int threads_ = 1;
     bool refused_ = false;  // the coordinator rejected our token: exit non-zero
     std::shared_ptr<grpc::Channel> channel_;
     std::unique_ptr<v1::WorkerService::Stub> stub_;
     farm::BlobDir blobs_;
 
     std::mutex mu_;
-    std::condition_variable cv_, hbCv_;
+    // cv_: stop; workCv_: units queued (render threads); fetchCv_: the lease loop's
+    // condition changed; hbCv_: the heartbeat; outCv_: the outbox.
+    std::condition_variable cv_, workCv_, fetchCv_, hbCv_;
     std::atomic<bool> stop_{false};
     std::string workerId_;
-    std::string currentLease_;
-    bool currentRevoked_ = false;
-    bool sending_ = false;  // the result is on its way: the lease ends any moment
+    std::deque<Held> ready_;
+    std::map<std::string, std::string> rendering_;  // lease -> job of the units being rendered
+    // Jobs whose last unit here failed: one unit of each at a time until one renders, so
+    // that a scene that does not load fails one unit's attempts, not one of every thread's.
+    std::set<std::string> probation_;
+    // Whether a render thread may start `h` now (not while its job is on probation and a
+    // unit of it renders).
+    bool startable(const Held& h) const;
+    std::set<std::string> revokedSeen_;  // revoked while rendering: logged once
+    uint32_t asking_ = 0;                // units asked for by calls in flight
+    int idle_ = 0;                       // render threads waiting for a unit
+    double recentUnitSeconds_ = -1;      // a decayed mean of units' render times; -1: none yet
+    uint64_t replies_ = 0;               // replies that brought units
+    // Per job, the reply count when this worker's last failure of it was acknowledged
+    // (UINT64_MAX while one is on its way). A unit of the job leased before that which
+    // fails too is given back instead of counted: the coordinator hears of one failure
+    // before it decides what this worker gets next, as with one unit at a time.
+    std::map<std::string, uint64_t> failureAcked_;
+    std::vector<std::string> toRelease_;  // given back with the next result
 
     // Results rendered but not yet acknowledged, oldest first. Their leases stay in the
     // heartbeat until the coordinator has them, so none expires while waiting its turn.
     struct Outgoing {
         v1::CompleteWorkRequest req;
-        // Encoded into req by the sender: EXR compression is serial work that would
-        // otherwise leave the render threads idle between units.
-        std::unique_ptr<WeightedTile> tile;
         std::string jobId;
         uint32_t unit = 0;
         // The heartbeat reads this under the lock while the sender fills req without it.
         std::string leaseId;
     };
-    static constexpr size_t kOutboxDepth = 1;
     std::deque<Outgoing> outbox_;
     bool senderStop_ = false;  // run() has drained the outbox: the sender may return
     std::condition_variable outCv_;
@@ -104,13 +153,13 @@ private:
     grpc::ClientContext* pollCtx_ = nullptr;
 
     // Loaded scenes by job, most recently used last: two jobs of equal priority share a
-    // worker unit by unit, and each must not be reloaded at every switch.
+    // worker unit by unit, and each must not be reloaded at every switch. Under sceneMu_.
     struct LoadedScene {
         std::string job;
         std::shared_ptr<Scene> scene;
     };
+    std::mutex sceneMu_;
     std::vector<LoadedScene> scenes_;
-    std::shared_ptr<Scene> scene_;  // the current unit's
     uint64_t fetchedBlobs_ = 0, fetchedBytes_ = 0, cachedBlobs_ = 0;
     WorkerMetrics metrics_;
 };
