@@ -75,6 +75,12 @@ def case_threads_hold_units(f):
     check(most >= 3, "the worker held at most %d units at once" % most)
     f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
     same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    # With the local render's tiles, each unit is exactly what the local render computes for
+    # its tile (one thread, the same order of samples), and the merge adds in double: the
+    # same bits, whichever order the tiles come back in.
+    d = json.loads(f.tessera("diff", f.path("farm.exr"), f.path("local.exr"), "--json",
+                             check_rc=0).stdout)
+    check(d["differing_pixels"] == 0, "the farm's image is not the local render's bits: %s" % d)
     log = open(f.workers["w1"][1]).read()
     check("event=unit-failed" not in log and "event=result-lost" not in log, "worker log")
 
