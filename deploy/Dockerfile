@@ -4,37 +4,35 @@
 #   podman build -f deploy/Dockerfile --target coordinator -t tessera-coordinator .
 #
 # BASE_IMAGE is any Debian 12 (bookworm) image: the official one where a registry is
-# reachable, or a local one made with debootstrap (tests/container/base-image.sh).
+# reachable, or a local one made with mmdebstrap (tests/container/base-image.sh).
+# BINARIES picks where the programs come from: `build` (the default) compiles them here;
+# `prebuilt` takes them from the context's prebuilt/ folder (bin/ and the package lists
+# deploy/runtime-packages.sh writes), which is how the test suite puts the binaries it has
+# just tested into the images it tests (tests/container/build-images.sh).
 ARG BASE_IMAGE=debian:bookworm-slim
+ARG BINARIES
 
 FROM ${BASE_IMAGE} AS build
-# Optional compiler cache mounted by the builder (tests/container/run.sh does); unset, the
-# build simply compiles everything.
-ARG CCACHE_DIR=
-ENV CCACHE_DIR=${CCACHE_DIR}
 WORKDIR /src
 COPY scripts/setup.sh scripts/setup.sh
 # The same package list as a developer machine, so the image never drifts from it. Keep the
 # downloaded .deb files out of the layer (they may come from a mounted cache).
 RUN echo 'Binary::apt::APT::Keep-Downloaded-Packages "true";' > /etc/apt/apt.conf.d/10keep \
  && scripts/setup.sh --deps-only && rm -rf /var/lib/apt/lists/* /etc/apt/apt.conf.d/10keep
-# Where the tree is built. A builder that mounts the host's compiler cache passes the tree's
-# path on the host, so that the host build's cache entries (keyed by absolute paths) hit; it
-# only matters for this stage, not for the images.
-# podman's layer cache keys a COPY by its content, not by the value of SRC_DIR in its
-# destination: the same tree built before under another path was reused, and left the tree
-# there. A RUN that uses SRC_DIR carries its value into the cache key of every later step.
-ARG SRC_DIR=/src
-RUN mkdir -p "$SRC_DIR"
-COPY . ${SRC_DIR}/
-RUN cd "$SRC_DIR" && if [ -z "$CCACHE_DIR" ]; then export CCACHE_DISABLE=1; fi \
- && cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
- && cmake --build build --parallel "$(nproc)" --target tessera tessera-worker tessera-coordinator
-# Runtime packages are derived from what each binary links, not kept by hand.
-RUN cd "$SRC_DIR" && for b in tessera tessera-worker tessera-coordinator; do \
-      ldd build/bin/$b | awk '/=> \//{print $3}' | xargs -r realpath | xargs -r dpkg -S 2>/dev/null \
-        | cut -d: -f1 | sort -u > build/$b.packages; \
+COPY . /src/
+RUN cmake --preset release -DTESSERA_BUILD_TESTS=OFF >/dev/null \
+ && cmake --build build --parallel "$(nproc)" --target tessera-worker tessera-coordinator \
+ && mkdir -p /out/bin \
+ && for b in tessera-worker tessera-coordinator; do \
+      cp build/bin/$b /out/bin/ && deploy/runtime-packages.sh build/bin/$b > /out/$b.packages; \
     done
+
+FROM scratch AS prebuilt
+COPY prebuilt/ /out/
+
+# `${BINARIES:-build}` rather than an ARG default: podman 4.3 decides which stages a target
+# needs from --build-arg values only, and would skip the build stage of a default.
+FROM ${BINARIES:-build} AS binaries
 
 FROM ${BASE_IMAGE} AS runtime-base
 RUN apt-get update -qq \
@@ -43,12 +41,11 @@ RUN apt-get update -qq \
  && useradd --system --create-home --home-dir /var/lib/tessera --uid 10001 tessera
 
 FROM runtime-base AS worker
-ARG SRC_DIR=/src
-COPY --from=build ${SRC_DIR}/build/tessera-worker.packages /tmp/packages
+COPY --from=binaries /out/tessera-worker.packages /tmp/packages
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(cat /tmp/packages) \
  && rm -rf /var/lib/apt/lists/* /tmp/packages
-COPY --from=build ${SRC_DIR}/build/bin/tessera-worker /usr/local/bin/tessera-worker
+COPY --from=binaries /out/bin/tessera-worker /usr/local/bin/tessera-worker
 USER tessera
 WORKDIR /var/lib/tessera
 # Prometheus metrics, served only when TESSERA_METRICS_LISTEN (or --metrics-listen) is set.
@@ -59,13 +56,12 @@ ENTRYPOINT ["/usr/bin/catatonit", "--", "/usr/local/bin/tessera-worker"]
 CMD ["--cache", "/var/lib/tessera/cache"]
 
 FROM runtime-base AS coordinator
-ARG SRC_DIR=/src
-COPY --from=build ${SRC_DIR}/build/tessera-coordinator.packages /tmp/packages
+COPY --from=binaries /out/tessera-coordinator.packages /tmp/packages
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(cat /tmp/packages) \
  && rm -rf /var/lib/apt/lists/* /tmp/packages \
  && mkdir -p /var/lib/tessera/state && chown tessera /var/lib/tessera/state
-COPY --from=build ${SRC_DIR}/build/bin/tessera-coordinator /usr/local/bin/tessera-coordinator
+COPY --from=binaries /out/bin/tessera-coordinator /usr/local/bin/tessera-coordinator
 USER tessera
 WORKDIR /var/lib/tessera
 VOLUME /var/lib/tessera/state

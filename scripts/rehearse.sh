@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A rehearsal of a new user's first day: a fresh Debian 12 container (the project's
-# debootstrap base, tests/container/base-image.sh), a clean clone of HEAD in it (with
+# minimal Debian base, tests/container/base-image.sh), a clean clone of HEAD in it (with
 # ../shared mounted read-only where it exists), and one of the README's commands run there
 # from nothing. A package or an assumption that setup misses fails here, not on a user's
 # machine. Prints the wall time of each phase and keeps the full log.
@@ -13,7 +13,7 @@
 #
 # Only how this machine reaches its package sources is carried into the container: apt's
 # sources and options, the CA certificates, pip's settings from the environment. Nothing
-# installed here is. Needs podman and debootstrap (scripts/setup.sh installs both), as root.
+# installed here is. Needs podman and mmdebstrap (scripts/setup.sh installs both), as root.
 # Environment: TESSERA_REHEARSAL_LOG (default: a file under /tmp, printed at the end).
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)

@@ -47,7 +47,7 @@ PACKAGES=(
 # For the container tests and images (not needed inside an image's own build stage).
 # netavark + aardvark-dns: name resolution between containers on a podman network, which
 # the CNI backend of Debian's podman lacks without recommends (see scripts/podman-network.sh).
-CONTAINER_PACKAGES=(podman runc catatonit iptables debootstrap uidmap podman-compose
+CONTAINER_PACKAGES=(podman runc catatonit iptables mmdebstrap uidmap podman-compose
   netavark aardvark-dns)
 # The dashboard's browser test drives the system Chromium headless. Not for an image's
 # build stage.

@@ -11,8 +11,9 @@ string(SUBSTRING "${_build_hash}" 0 10 _tag)
 set(_tag "test-${_tag}")
 set(_dir ${CMAKE_CURRENT_SOURCE_DIR})
 
-# A full compile inside the build stage (ccache-backed when the host has a cache).
-add_test(NAME container.images COMMAND ${_dir}/build-images.sh ${PROJECT_SOURCE_DIR} ${_tag})
+# The images hold this tree's binaries (deploy/Dockerfile with BINARIES=prebuilt).
+add_test(NAME container.images
+  COMMAND ${_dir}/build-images.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/bin ${_tag})
 add_test(NAME container.images_remove COMMAND ${_dir}/remove-images.sh ${PROJECT_SOURCE_DIR} ${_tag})
 set_tests_properties(container.images PROPERTIES FIXTURES_SETUP tessera_images TIMEOUT 2400)
 set_tests_properties(container.images_remove PROPERTIES FIXTURES_CLEANUP tessera_images TIMEOUT 120)
@@ -25,6 +26,9 @@ add_test(NAME container.kube_play
   COMMAND ${_dir}/kube-play.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/bin ${_tag})
 set_tests_properties(container.farm container.compose container.kube_play PROPERTIES
   FIXTURES_REQUIRED tessera_images TIMEOUT 600)
-# Each runs a farm on this machine's cores; side by side they would only slow each other down.
 set_tests_properties(container.images container.images_remove container.farm container.compose
-  container.kube_play PROPERTIES LABELS container SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  container.kube_play PROPERTIES LABELS container SKIP_RETURN_CODE 77)
+# Each runs a farm on this machine's cores; side by side they would only slow each other down.
+# The image build waits mostly on apt and the disk, so it runs beside other tests.
+set_tests_properties(container.farm container.compose container.kube_play PROPERTIES
+  RUN_SERIAL TRUE)

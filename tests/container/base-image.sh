@@ -1,40 +1,35 @@
 #!/usr/bin/env bash
-# Makes a local Debian 12 base image for the container build when no registry is reachable:
-# debootstrap (minbase) from the mirror apt is already configured with, then `podman import`.
-# The image's apt is then given this machine's apt sources and Acquire options (suites such as
-# updates and security, a snapshot mirror's validity settings), so that the image build gets
-# the same package versions as the host: the .deb files setup.sh kept and the compiler cache
-# of the host build are then reused, instead of every header differing by a point release.
+# Makes a local Debian 12 base image where no registry is reachable: a minimal bookworm
+# (mmdebstrap --variant=minbase: essential packages and apt, nothing else) from the package
+# sources this machine's apt is configured with, then `podman import`. The image keeps those
+# sources and the one-line Acquire options (a snapshot mirror's validity settings, for
+# example), so that builds in it get the same package versions as the host: the .deb files
+# setup.sh kept are then reused, and the host's binaries find the libraries they were built
+# against. The container tests and scripts/rehearse.sh start from it.
 # Prints the image name; its tag carries a hash of that configuration, and an existing image
 # of that name is reused.
 set -euo pipefail
-apt_conf=$( { cat /etc/apt/sources.list /etc/apt/sources.list.d/*.sources /etc/apt/sources.list.d/*.list
-              grep -h '^Acquire' /etc/apt/apt.conf.d/*; } 2>/dev/null | sha256sum | cut -c1-10 || true)
+sources=()
+for f in /etc/apt/sources.list /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources; do
+  [ -s "$f" ] && grep -qE '^(deb |URIs:)' "$f" && sources+=("$f")
+done
+[ ${#sources[@]} -gt 0 ] || { echo "base-image: no package source in the apt configuration" >&2; exit 1; }
+# Only single-line Acquire options: multi-line blocks (appstream's index targets) would make
+# every apt-get update in the image fetch metadata nothing here uses.
+opts=$(grep -hE '^Acquire::[A-Za-z:-]+ +"[^"]*";' /etc/apt/apt.conf.d/* 2>/dev/null || true)
+apt_conf=$( { cat "${sources[@]}"; echo "$opts"; } | sha256sum | cut -c1-10)
 IMAGE="${1:-localhost/tessera-base:bookworm-$apt_conf}"
 if podman image exists "$IMAGE"; then echo "$IMAGE"; exit 0; fi
+command -v mmdebstrap >/dev/null || { echo "base-image: mmdebstrap is not installed (scripts/setup.sh installs it)" >&2; exit 1; }
 
-# The mirror is read from this machine's apt configuration, never written down anywhere.
-mirror=""
-for f in /etc/apt/sources.list.d/*.sources; do
-  [ -f "$f" ] || continue
-  mirror=$(awk '/^URIs:/{print $2; exit}' "$f")
-  [ -n "$mirror" ] && break
-done
-if [ -z "$mirror" ] && [ -f /etc/apt/sources.list ]; then
-  mirror=$(awk '$1=="deb"{for(i=2;i<=NF;i++) if($i ~ /^https?:/){print $i; exit}}' /etc/apt/sources.list)
-fi
-[ -n "$mirror" ] || { echo "base-image: no Debian mirror found in the apt configuration" >&2; exit 1; }
-
-root=$(mktemp -d)
-trap 'rm -rf "$root"' EXIT
-echo "base-image: debootstrap bookworm into $root" >&2
-debootstrap --variant=minbase bookworm "$root" "$mirror" >"$root.log" 2>&1 \
-  || { tail -20 "$root.log" >&2; exit 1; }
-rm -f "$root.log"
-# This machine's apt configuration (sources and Acquire options only) replaces debootstrap's.
-rm -f "$root/etc/apt/sources.list"
-[ -f /etc/apt/sources.list ] && cp /etc/apt/sources.list "$root/etc/apt/"
-cp /etc/apt/sources.list.d/*.sources /etc/apt/sources.list.d/*.list "$root/etc/apt/sources.list.d/" 2>/dev/null || true
-grep -l '^Acquire' /etc/apt/apt.conf.d/* 2>/dev/null | xargs -r cp -t "$root/etc/apt/apt.conf.d/"
-tar -C "$root" -c . | podman import - "$IMAGE" >/dev/null
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+printf '%s\n' "$opts" > "$work/acquire.conf"
+echo "base-image: mmdebstrap bookworm (minbase)" >&2
+# force-unsafe-io: dpkg skips its fsyncs while unpacking, as in Debian's official container
+# images (an image build that dies is simply built again).
+mmdebstrap --variant=minbase --dpkgopt=force-unsafe-io --aptopt="$work/acquire.conf" \
+  bookworm "$work/root.tar" "${sources[@]}" >"$work/log" 2>&1 \
+  || { tail -20 "$work/log" >&2; exit 1; }
+podman import -q "$work/root.tar" "$IMAGE" >/dev/null
 echo "$IMAGE"
