@@ -67,6 +67,7 @@ Worker::Worker(WorkerOptions opts) : opts_(std::move(opts)), blobs_(opts_.cacheD
     threads_ =
         std::max(1, opts_.threads > 0 ? opts_.threads : int(std::thread::hardware_concurrency()));
     metrics_.threads = threads_;
+    senders_ = std::min(threads_, 4);
     metrics_.blobCacheBytes = blobs_.totalBytes();
 }
 
@@ -202,7 +203,8 @@ void Worker::heartbeatLoop() {
 
 int Worker::run() {
     std::thread hb([this] { heartbeatLoop(); });
-    std::thread sender([this] { senderLoop(); });
+    std::vector<std::thread> senders;
+    for (int i = 0; i < senders_; ++i) senders.emplace_back([this] { senderLoop(); });
     std::vector<std::thread> renderers;
     for (int i = 0; i < threads_; ++i) renderers.emplace_back([this] { renderLoop(); });
     auto backoff = std::chrono::milliseconds(100);
@@ -266,7 +268,7 @@ int Worker::run() {
         outCv_.notify_all();
         hbCv_.notify_all();
     }
-    sender.join();
+    for (std::thread& t : senders) t.join();
     hb.join();
     deregister();
     metrics_.registered = 0;
@@ -604,9 +606,15 @@ void Worker::post(v1::CompleteWorkRequest req, const Held& h) {
 void Worker::senderLoop() {
     std::unique_lock<std::mutex> lk(mu_);
     for (;;) {
-        outCv_.wait(lk, [&] { return !outbox_.empty() || senderStop_; });
-        if (outbox_.empty()) return;
-        Outgoing& o = outbox_.front();
+        auto it = outbox_.end();
+        outCv_.wait(lk, [&] {
+            it = std::find_if(outbox_.begin(), outbox_.end(),
+                              [](const Outgoing& q) { return !q.sending; });
+            return it != outbox_.end() || senderStop_;
+        });
+        if (it == outbox_.end()) return;
+        Outgoing& o = *it;
+        o.sending = true;
         // The next units come back with the reply: no LeaseWork call of their own.
         const uint32_t want = stop_ ? 0 : wanted();
         asking_ += want;
@@ -623,7 +631,7 @@ void Worker::senderLoop() {
             take(rep.next());
         else
             dropQueued("result-not-taken");
-        outbox_.pop_front();
+        outbox_.erase(it);
         outCv_.notify_all();
         fetchCv_.notify_all();
     }

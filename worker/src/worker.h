@@ -10,6 +10,7 @@
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
+#include <list>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -145,8 +146,15 @@ private:
         uint32_t unit = 0;
         // The heartbeat reads this under the lock while the sender fills req without it.
         std::string leaseId;
+        bool sending = false;  // a sender has it
     };
-    std::deque<Outgoing> outbox_;
+    // A list: senders take any unsent result and remove it when answered.
+    std::list<Outgoing> outbox_;
+    // Results sent at once: one per render thread (at most 4), so that a result waiting for
+    // the coordinator's journal sync does not hold up the next (the coordinator's group
+    // commit covers the results that arrive during one sync with the next). One thread:
+    // one at a time, so results arrive in the order units were leased.
+    int senders_ = 1;
     bool senderStop_ = false;  // run() has drained the outbox: the sender may return
     std::condition_variable outCv_;
     std::chrono::milliseconds heartbeatInterval_{3000};
