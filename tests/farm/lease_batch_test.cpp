@@ -65,9 +65,14 @@ TEST_F(LeaseBatchTest, OneCallLeasesSeveralUnitsInPassMajorOrder) {
     }
     EXPECT_EQ(ids.size(), 4u) << "each unit has a lease of its own";
     EXPECT_EQ(info(job).units_leased(), 4u);
+    // A worker that predates max_units (0): one unit, as before.
+    auto one = units(leaseMany(w, 0));
+    ASSERT_EQ(one.size(), 1u);
+    EXPECT_EQ(one[0].unit().unit(), 4u);
     // Fewer pending than asked: what there is.
     auto rest = units(leaseMany(w, 10));
-    ASSERT_EQ(rest.size(), 2u);
+    ASSERT_EQ(rest.size(), 1u);
+    rest.insert(rest.begin(), one[0]);
     EXPECT_FALSE(leaseMany(w, 10).has_work());
     for (auto* v : {&got, &rest})
         for (auto& l : *v) EXPECT_TRUE(complete(w, l, 0.25f).merged());
