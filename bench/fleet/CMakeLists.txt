@@ -9,3 +9,18 @@ add_test(NAME bench.fleet_smoke
   COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:tessera-bench-fleet>
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_fleet.cmake)
 set_tests_properties(bench.fleet_smoke PROPERTIES LABELS bench TIMEOUT 120)
+
+# The soak: many small jobs through one coordinator; its RSS and state folder must stay flat
+# once finished jobs reach the retention limit.
+add_executable(tessera-bench-soak soak_bench.cpp)
+target_link_libraries(tessera-bench-soak PRIVATE tessera_farm tessera_common CLI11::CLI11
+  nlohmann_json::nlohmann_json)
+add_dependencies(tessera-bench-soak tessera-coordinator)
+add_test(NAME bench.soak_flat
+  COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:tessera-bench-soak> -DRETAIN=30 -DEXPECT=flat
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/check_soak.cmake)
+add_test(NAME bench.soak_unretained_grows
+  COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:tessera-bench-soak> -DRETAIN=0 -DEXPECT=growing
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/check_soak.cmake)
+set_tests_properties(bench.soak_flat bench.soak_unretained_grows PROPERTIES LABELS bench
+  TIMEOUT 300)

@@ -5,10 +5,6 @@
 // latencies), and whether every leased unit was merged or requeued.
 #include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -23,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench_process.h"
 #include "tessera/digest.h"
 #include "tessera/farm/common.h"
 #include "tessera/tiling.h"
@@ -30,62 +27,15 @@
 #include "tessera/v1/worker.grpc.pb.h"
 #include "tessera/weighted_tile.h"
 
-extern char** environ;
-
 namespace {
 
 namespace fs = std::filesystem;
 using namespace tessera;
 using Clock = std::chrono::steady_clock;
-
-// utime + stime of a process, in seconds (/proc/PID/stat fields 14 and 15).
-double processCpuSeconds(pid_t pid) {
-    std::ifstream in(fmt::format("/proc/{}/stat", pid));
-    std::string s((std::istreambuf_iterator<char>(in)), {});
-    const size_t close = s.rfind(')');  // the command name may hold spaces
-    if (close == std::string::npos) return 0;
-    std::istringstream rest(s.substr(close + 2));
-    std::string field;
-    unsigned long long utime = 0, stime = 0;
-    for (int i = 3; i <= 15 && rest >> field; ++i) {
-        if (i == 14) utime = std::stoull(field);
-        if (i == 15) stime = std::stoull(field);
-    }
-    return double(utime + stime) / double(sysconf(_SC_CLK_TCK));
-}
-
-// A line of /proc/PID/status in MiB ("VmRSS", "VmHWM").
-double statusMiB(pid_t pid, const std::string& key) {
-    std::ifstream in(fmt::format("/proc/{}/status", pid));
-    for (std::string line; std::getline(in, line);)
-        if (line.rfind(key + ":", 0) == 0) return std::stod(line.substr(key.size() + 1)) / 1024.0;
-    return 0;
-}
-
-double percentile(std::vector<double> v, double p) {
-    if (v.empty()) return 0;
-    std::sort(v.begin(), v.end());
-    return v[std::min(v.size() - 1, size_t(p * double(v.size() - 1) + 0.5))];
-}
-
-// A tile result as a worker returns it: constant radiance, one sample per pixel per sample
-// of the pass (what the coordinator's checks accept), encoded as the worker encodes tiles.
-std::string tileFor(const v1::WorkUnit& u) {
-    WeightedTile t;
-    Rect r{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
-    t.allocate(r, 0, u.width(), u.height());
-    t.sampleBegin = u.sample_begin();
-    t.sampleEnd = u.sample_end();
-    const float n = float(u.sample_end() - u.sample_begin());
-    std::minstd_rand rng(u.unit() + 1);
-    for (size_t i = 0; i < t.pixelCount(); ++i) {
-        // Noise-like values, so that the EXR compresses like a rendered tile.
-        for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = n * float(rng() % 65536) / 65536.0f;
-        t.rgbw[i * 4 + 3] = n;
-        t.count[i] = uint32_t(n);
-    }
-    return encodeTileExr(t);
-}
+using bench::percentile;
+using bench::processCpuSeconds;
+using bench::statusMiB;
+using bench::tileFor;
 
 struct Totals {
     std::mutex mu;
@@ -127,52 +77,20 @@ int main(int argc, char** argv) {
         state = (fs::temp_directory_path() / fmt::format("tessera-fleet-{}", getpid())).string();
     fs::remove_all(state);
     fs::create_directories(state);
-    const fs::path portFile = fs::path(state) / "port";
-
     // The coordinator as it runs in production, so that its CPU and memory are its own.
-    std::vector<std::string> args = {coordinatorPath,
-                                     "--listen",
-                                     "127.0.0.1:0",
-                                     "--state",
-                                     (fs::path(state) / "s").string(),
-                                     "--port-file",
-                                     portFile.string(),
-                                     "--log-level",
-                                     "warn",
-                                     "--max-jobs-per-client",
-                                     "1000"};
-    std::vector<char*> argvC;
-    for (auto& a : args) argvC.push_back(a.data());
-    argvC.push_back(nullptr);
-    pid_t pid = 0;
-    if (posix_spawn(&pid, coordinatorPath.c_str(), nullptr, nullptr, argvC.data(), environ) != 0) {
-        fmt::print(stderr, "cannot start {}\n", coordinatorPath);
-        return 1;
-    }
+    std::string error;
+    bench::CoordinatorProcess coordinator(coordinatorPath,
+                                          {"--state", (fs::path(state) / "s").string(),
+                                           "--log-level", "warn", "--max-jobs-per-client", "1000"},
+                                          state, &error);
+    const pid_t pid = coordinator.pid();
+    const int port = coordinator.port();
     auto stopCoordinator = [&] {
-        if (pid > 0) {
-            kill(pid, SIGTERM);
-            int st = 0;
-            waitpid(pid, &st, 0);
-            pid = 0;
-        }
+        coordinator.stop();
         if (ownState) fs::remove_all(state);
     };
-    int port = 0;
-    for (auto until = Clock::now() + std::chrono::seconds(60); Clock::now() < until && !port;) {
-        std::ifstream in(portFile);
-        if (!(in >> port)) port = 0;
-        if (!port) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-        int st = 0;
-        if (waitpid(pid, &st, WNOHANG) == pid) {
-            pid = 0;
-            fmt::print(stderr, "the coordinator exited at its start\n");
-            stopCoordinator();
-            return 1;
-        }
-    }
     if (!port) {
-        fmt::print(stderr, "the coordinator did not listen within a minute\n");
+        fmt::print(stderr, "{}\n", error);
         stopCoordinator();
         return 1;
     }

@@ -39,6 +39,9 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
     for (auto& e : fs::directory_iterator(tmpDir_, ec)) fs::remove_all(e.path(), ec);
     instance_ = randomHex(2);
     recover();
+    // A restart applies the retention to what it recovered, and removes what no job owns.
+    applyRetention();
+    sweepStateFolder();
     checkpointer_ = std::thread([this] {
         std::unique_lock<std::mutex> lk(mu_);
         while (!stopping_) {
@@ -55,6 +58,7 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
                 }
                 writePartials();
                 checkpointDue(false);
+                applyRetention();
             } catch (const std::exception& e) {
                 spdlog::error("event=checkpoint-failed error=\"{}\"", e.what());
             }
@@ -98,6 +102,8 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
                            const std::string& client) {
     v1::JobSpec spec = specIn;
     const Limits& lim = opts_.limits;
+    // Before its blobs are looked at, until it is recorded: garbage collection spares them.
+    const std::shared_ptr<void> pinned = pinBlobsOf(spec);
     if (Status st = checkSpec(spec, lim, [this](const Digest& d) { return blobs_.has(d); });
         !st.ok())
         return st;
@@ -326,7 +332,7 @@ void Coordinator::revokeLeasesOf(Job& j) {
 Status Coordinator::cancel(const std::string& id, v1::JobState* state) {
     std::lock_guard<std::mutex> g(mu_);
     Job* j = findJob(id);
-    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    if (!j) return unknownJob(id);
     if (!farm::isTerminal(j->rec.state)) {
         revokeLeasesOf(*j);
         setState(*j, v1::JOB_STATE_CANCELLED, "cancelled by the client");
@@ -340,7 +346,7 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
     std::unique_lock<std::mutex> lk(mu_);
     *ended = false;
     Job* j = findJob(id);
-    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    if (!j) return unknownJob(id);
     for (;;) {
         if (after < j->events.size()) {
             for (size_t i = after; i < j->events.size(); ++i) out->push_back(j->events[i]);
@@ -466,7 +472,7 @@ void Coordinator::blobStored(const Digest& d) {
 Status Coordinator::setPriority(const std::string& id, int priority, v1::JobInfo* out) {
     std::lock_guard<std::mutex> g(mu_);
     Job* j = findJob(id);
-    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    if (!j) return unknownJob(id);
     if (farm::isTerminal(j->rec.state))
         return Status(StatusCode::FAILED_PRECONDITION,
                       fmt::format("job {} is {}: its priority no longer matters", id,

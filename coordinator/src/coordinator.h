@@ -25,6 +25,7 @@
 #include "job_log.h"
 #include "journal.h"
 #include "lease_table.h"
+#include "retention.h"
 #include "scheduler.h"
 #include "spec_check.h"
 #include "storage_health.h"
@@ -70,6 +71,9 @@ struct CoordinatorOptions {
     // (two RPCs, EXR decode, merge, journal): 64 workers on 5 ms units would need ~6 cores
     // of it, on 3 s units ~21 merges per second, ~1.5% of what one merges (docs/performance.md).
     double unitSeconds = 3.0;
+    // Which ended jobs are kept (retention.h); the others go with their files and the blobs
+    // no other job uses.
+    RetentionPolicy retention;
 };
 
 class Coordinator {
@@ -90,6 +94,10 @@ public:
     // coordinator reads) and no job's scene file.
     bool workersMayFetch(const Digest& d);
     const CoordinatorOptions& options() const { return opts_; }
+    // A client was told the blob is here: garbage collection spares it for a while.
+    void holdBlob(const Digest& d);
+    // Removes the ended jobs beyond retention (also run every half second and at start).
+    void applyRetention();
 
     // Client side.
     // `client` identifies the submitter for the per-client job limit.
@@ -310,6 +318,16 @@ private:
     }
     std::filesystem::path jobDir(const std::string& id) const { return jobsDir_ / id; }
     void recover();
+    // retention.cpp: what a job has in the state folder; deletes the blobs among
+    // `candidates` that no job references and none holds (returns how many); at start, the
+    // files and blobs of jobs the coordinator does not know.
+    void jobFiles(const Job& j, std::vector<std::filesystem::path>* out) const;
+    size_t collectBlobs(const std::set<std::string>& candidates);
+    // Pins the spec's blobs until the handle goes (a submission being checked).
+    std::shared_ptr<void> pinBlobsOf(const v1::JobSpec& spec);
+    void sweepStateFolder();
+    BlobHolds blobHolds_;
+    uint64_t jobsRetired_ = 0;
     void resume(Job& j);
     void finish(Job& j);
     // Snapshot under the lock; the caller writes it with writeCheckpoint() after unlocking.

@@ -110,7 +110,7 @@ Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePo
     {
         std::lock_guard<std::mutex> g(mu_);
         Job* j = findJob(id);
-        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        if (!j) return unknownJob(id);
         if (j->log.isOpen())
             rows = j->log.rows();
         else
@@ -142,7 +142,7 @@ Status Coordinator::convergenceLog(const std::string& id, std::string* csv) {
     fs::path file;
     {
         std::lock_guard<std::mutex> g(mu_);
-        if (!findJob(id)) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        if (!findJob(id)) return unknownJob(id);
         file = logPath(id);
     }
     try {

@@ -83,6 +83,17 @@ int main(int argc, char** argv) {
                    "about 8 passes)")
         ->check(CLI::Range(0.0, 3600.0))
         ->envname("TESSERA_UNIT_SECONDS");
+    uint32_t retainJobs = defaults.retention.maxJobs;
+    double retainSeconds = defaults.retention.maxSeconds;
+    app.add_option("--retain-jobs", retainJobs,
+                   "Ended (done, failed, cancelled) jobs kept, those that ended last; older ones "
+                   "are removed with their results, logs and the blobs no other job uses "
+                   "(0: no limit)")
+        ->envname("TESSERA_RETAIN_JOBS");
+    app.add_option("--retain-seconds", retainSeconds,
+                   "How long an ended job is kept after it ended (default: 7 days; 0: no limit)")
+        ->check(CLI::Range(0.0, 1e10))
+        ->envname("TESSERA_RETAIN_SECONDS");
     app.add_option("--lease-ttl-ms", ttlMs, "Lease time-to-live without a heartbeat")
         ->check(CLI::Range(50, 3600000))
         ->envname("TESSERA_LEASE_TTL_MS");
@@ -192,6 +203,8 @@ int main(int argc, char** argv) {
         o.blocklistAfter = blocklist;
         o.checkpointEvery = std::chrono::seconds(checkpointSeconds);
         o.unitSeconds = unitSeconds;
+        o.retention.maxJobs = retainJobs;
+        o.retention.maxSeconds = retainSeconds;
         o.limits = lim;
         o.maxMessageBytes = maxMessageBytes;
         const tessera::coord::Authenticator auth = makeAuthenticator(clientTokenFile,

@@ -21,7 +21,7 @@ using grpc::StatusCode;
 namespace {
 
 Status noJob(const std::string& id) {
-    return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    return unknownJob(id);
 }
 
 }  // namespace

@@ -41,6 +41,8 @@ Status ClientServiceImpl::FindMissingBlobs(ServerContext* ctx, const v1::FindMis
             if (!isValidSha256Hex(d.sha256()))
                 return Status(StatusCode::INVALID_ARGUMENT,
                               fmt::format("'{}' is not a SHA-256 hex digest", d.sha256().substr(0, 80)));
+            // Held first: garbage collection either spares it or has removed it already.
+            c_.holdBlob(farm::fromProto(d));
             if (!c_.blobs().has(farm::fromProto(d))) *out->add_missing() = d;
         }
         return Status::OK;

@@ -165,6 +165,11 @@ void SqliteStateStore::deleteJob(const std::string& jobId) {
     }
 }
 
+void SqliteStateStore::deleteBlob(const std::string& sha256) {
+    std::lock_guard<std::mutex> g(mu_);
+    Stmt(db_, "DELETE FROM blobs WHERE sha256 = ?1", file_).text(1, sha256).step();
+}
+
 std::vector<JobRecord> SqliteStateStore::loadJobs() {
     std::lock_guard<std::mutex> g(mu_);
     Stmt q(db_, "SELECT * FROM jobs ORDER BY seq", file_);

@@ -24,6 +24,7 @@ public:
     void saveWorker(const WorkerRecord& worker) override;
     void saveBlob(const Digest& d, double storedUnix) override;
     void deleteJob(const std::string& jobId) override;
+    void deleteBlob(const std::string& sha256) override;
     std::vector<JobRecord> loadJobs() override;
     std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) override;
     std::vector<WorkerRecord> loadWorkers() override;

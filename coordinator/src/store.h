@@ -50,6 +50,8 @@ public:
     virtual void saveBlob(const Digest& d, double storedUnix) = 0;
     // Forgets a job and its unit attempts.
     virtual void deleteJob(const std::string& jobId) = 0;
+    // Forgets a blob of the index (its file was deleted).
+    virtual void deleteBlob(const std::string& sha256) = 0;
     // Everything saved so far (for a restart), jobs in submission order.
     virtual std::vector<JobRecord> loadJobs() = 0;
     virtual std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) = 0;
@@ -80,6 +82,10 @@ public:
         std::lock_guard<std::mutex> g(mu_);
         jobs_.erase(jobId);
         attempts_.erase(jobId);
+    }
+    void deleteBlob(const std::string& sha256) override {
+        std::lock_guard<std::mutex> g(mu_);
+        blobs_.erase(sha256);
     }
     std::vector<JobRecord> loadJobs() override {
         std::lock_guard<std::mutex> g(mu_);

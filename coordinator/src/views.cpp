@@ -99,7 +99,7 @@ void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& messa
 Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
     std::lock_guard<std::mutex> g(mu_);
     Job* j = findJob(id);
-    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    if (!j) return unknownJob(id);
     fillInfo(*j, out);
     return Status::OK;
 }
@@ -148,7 +148,7 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
         std::unique_lock<std::mutex> g(mu_);
         awaitPartial(g, id);
         Job* j = findJob(id);
-        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        if (!j) return unknownJob(id);
         *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
         if (farm::isTerminal(j->rec.state)) {
             if (j->rec.resultExr.empty())
@@ -172,7 +172,7 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
 Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out) {
     std::lock_guard<std::mutex> g(mu_);
     Job* j = findJob(id);
-    if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+    if (!j) return unknownJob(id);
     out->clear();
     out->reserve(j->tiles.size());
     const size_t nTiles = j->tiles.size();
@@ -246,7 +246,7 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
         std::unique_lock<std::mutex> g(mu_);
         awaitPartial(g, id);
         Job* j = findJob(id);
-        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("no job '{}'", id));
+        if (!j) return unknownJob(id);
         *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
         *final = j->rec.state == v1::JOB_STATE_DONE;
         if (!*final && !partial)

@@ -32,6 +32,7 @@ protected:
         o.checkpointEvery = std::chrono::hours(1);  // tests checkpoint with flush()
         o.unitSeconds = unitSeconds_;
         o.maxEndedLeases = maxEndedLeases_;
+        o.retention = retention_;
         std::unique_ptr<StateStore> store;
         std::filesystem::create_directories(dir_);
         if (sqlite)
@@ -118,6 +119,7 @@ protected:
     std::filesystem::path dir_;
     double unitSeconds_ = CoordinatorOptions{}.unitSeconds;  // set before start()
     size_t maxEndedLeases_ = CoordinatorOptions{}.maxEndedLeases;
+    RetentionPolicy retention_ = CoordinatorOptions{}.retention;
     std::unique_ptr<Coordinator> c_;
     Digest scene_;
 };
