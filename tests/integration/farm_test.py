@@ -123,9 +123,9 @@ def case_priorities(f):
     f.start_worker("w1", threads=1, delay_ms=20)
     jh = f.wait_state(high, ["done"])
     jl = f.wait_state(low, ["done"])
-    # One worker leases one unit at a time (it sends a result while it renders the next
-    # unit, so the high job's last merge may come after the low job's first lease): the order
-    # of its leases is the order the coordinator chose, and every high unit goes first.
+    # The worker logs its units in the order the coordinator leased them (it holds a few at
+    # once and sends a result while it renders the next, so the high job's last merge may
+    # come after the low job's first lease): every high unit goes first.
     leased = re.findall(r"job=(\S+) unit=\d+ lease=\S+ event=leased", open(f.workers["w1"][1]).read())
     # (At least: a lease that expires on a loaded machine is leased again.)
     check(leased.count(high) >= 4 * 8 and leased.count(low) >= 4 * 16, "leases: %s" % leased)
