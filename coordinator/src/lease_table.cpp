@@ -54,6 +54,15 @@ void LeaseTable::markCompleted(const std::string& id) {
     if (auto it = ended_.find(id); it != ended_.end()) it->second.completed = true;
 }
 
+size_t LeaseTable::forgetJobs(const std::unordered_set<std::string>& jobIds) {
+    if (jobIds.empty()) return 0;
+    const size_t before = ended_.size();
+    std::erase_if(ended_, [&](const auto& e) { return jobIds.count(e.second.jobId) > 0; });
+    if (ended_.size() == before) return 0;
+    std::erase_if(endOrder_, [&](const auto& e) { return ended_.count(e.second) == 0; });
+    return before - ended_.size();
+}
+
 void LeaseTable::endIf(const std::function<bool(const Lease&)>& pred,
                        const std::function<void(const Lease&)>& ended, Clock::time_point now) {
     for (auto it = active_.begin(); it != active_.end();) {

@@ -13,6 +13,7 @@
 #include <map>
 #include <string>
 #include <unordered_map>
+#include <unordered_set>
 
 namespace tessera::coord {
 
@@ -43,6 +44,11 @@ public:
     void end(const std::string& id, bool completed, Clock::time_point now = Clock::now());
     // A result arrived for an ended lease: later ones are answered "already completed".
     void markCompleted(const std::string& id);
+    // Forgets the ended leases of jobs that no longer exist (retention removed them): their
+    // records would otherwise outlive the jobs by `keepFor`, a memory that grows with the
+    // units a busy farm merges. A late result for one is then refused as unknown. Returns
+    // how many were forgotten.
+    size_t forgetJobs(const std::unordered_set<std::string>& jobIds);
     // Ends every active lease for which `pred` holds, calling `ended` on each first (the
     // leases end uncompleted: their results may still arrive late).
     void endIf(const std::function<bool(const Lease&)>& pred,

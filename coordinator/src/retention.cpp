@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <unordered_set>
 
 #include "coordinator.h"
 #include "tessera/digest.h"
@@ -126,6 +127,7 @@ void Coordinator::applyRetention() {
                 ended.push_back({id, j->rec.finishedUnix, j->order});
         if (ended.size() <= opts_.retention.maxJobs && opts_.retention.maxSeconds <= 0) return;
         std::set<std::string> candidates;
+        std::unordered_set<std::string> removedIds;
         for (const std::string& id :
              beyondRetention(std::move(ended), opts_.retention, farm::nowUnix())) {
             Job* j = findJob(id);
@@ -142,9 +144,11 @@ void Coordinator::applyRetention() {
             blobsOf(j->rec.spec, &candidates);
             spdlog::debug("job={} event=retired state={}", id, farm::stateName(j->rec.state));
             jobs_.erase(id);
+            removedIds.insert(id);
             ++removed;
         }
         if (removed == 0) return;
+        leases_.forgetJobs(removedIds);
         jobsRetired_ += removed;
         // Watchers of a removed job wake up and find it gone.
         eventCv_.notify_all();

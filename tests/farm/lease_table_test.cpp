@@ -95,5 +95,26 @@ TEST(LeaseTable, RecordOfEndedLeasesIsBoundedByAge) {
     EXPECT_EQ(t.endedCount(), 0u);
 }
 
+TEST(LeaseTable, ForgetJobsDropsOnlyTheEndedLeasesOfThoseJobs) {
+    LeaseTable t;
+    for (int i = 0; i < 6; ++i) {
+        LeaseTable::Lease l = lease("l" + std::to_string(i));
+        l.jobId = i % 2 ? "gone" : "kept";
+        t.add(l);
+        if (i < 4) t.end(l.id, true);
+    }
+    EXPECT_EQ(t.forgetJobs({"gone"}), 2u);
+    EXPECT_EQ(t.endedCount(), 2u);
+    EXPECT_EQ(t.ended("l1"), nullptr);
+    EXPECT_NE(t.ended("l0"), nullptr);
+    EXPECT_NE(t.ended("l2"), nullptr);
+    EXPECT_EQ(t.activeCount(), 2u);  // active leases are not a removed job's
+    EXPECT_EQ(t.forgetJobs({"gone"}), 0u);
+    // The age order still prunes what is left, and nothing forgotten comes back.
+    t.end("l4", true, Clock::now() + std::chrono::hours(1));
+    EXPECT_EQ(t.endedCount(), 1u);
+    EXPECT_NE(t.ended("l4"), nullptr);
+}
+
 }  // namespace
 }  // namespace tessera::coord
