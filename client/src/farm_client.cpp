@@ -51,10 +51,8 @@ void FarmClient::check(const grpc::Status& s, const std::string& what) const {
                                                  address_, what, s.error_message()));
         case grpc::StatusCode::INVALID_ARGUMENT:
             throw FarmError(kUsage, fmt::format("{}: {}", what, s.error_message()));
-        case grpc::StatusCode::NOT_FOUND:
-            throw FarmError(kNotFound, s.error_message());
-        default:
-            throw FarmError(kFailed, fmt::format("{}: {}", what, s.error_message()));
+        case grpc::StatusCode::NOT_FOUND: throw FarmError(kNotFound, s.error_message());
+        default: throw FarmError(kFailed, fmt::format("{}: {}", what, s.error_message()));
     }
 }
 
@@ -101,8 +99,8 @@ void FarmClient::fetchLog(const std::string& id, const std::string& csvPath,
         log = readConvergenceLog(part);
     } catch (const Error& e) {
         std::filesystem::remove(part);
-        throw FarmError(kFailed, fmt::format("the convergence log of {} is not valid: {}", id,
-                                             e.what()));
+        throw FarmError(kFailed,
+                        fmt::format("the convergence log of {} is not valid: {}", id, e.what()));
     }
     std::filesystem::remove(part);
     log.meta.image = imageName;
@@ -149,7 +147,8 @@ v1::JobInfo FarmClient::watch(
         }
         grpc::Status s = reader->Finish();
         if (s.ok()) return getJob(id);
-        if (s.error_code() != grpc::StatusCode::UNAVAILABLE || ++failures > 20) check(s, "WatchJob");
+        if (s.error_code() != grpc::StatusCode::UNAVAILABLE || ++failures > 20)
+            check(s, "WatchJob");
         std::this_thread::sleep_for(std::chrono::milliseconds(250 * failures));
     }
 }
@@ -216,14 +215,14 @@ std::string progressText(const v1::JobInfo& j) {
     const farm::JobProgress p = farm::jobProgress(j);
     // A target-error job's units are its spp cap: it ends when the error is reached, mostly
     // long before, so its percentage follows the error.
-    std::string units = p.byError ? fmt::format("{} units (at most {})", j.units_done(),
-                                                j.units_total())
-                                  : fmt::format("{}/{} units", j.units_done(), j.units_total());
+    std::string units = p.byError
+                            ? fmt::format("{} units (at most {})", j.units_done(), j.units_total())
+                            : fmt::format("{}/{} units", j.units_done(), j.units_total());
     std::string spp = p.byError && j.spp_max_reached() > j.spp_reached()
                           ? fmt::format("{}-{} spp", j.spp_reached(), j.spp_max_reached())
                           : fmt::format("{} spp", j.spp_reached());
-    return fmt::format("{:.0f}% {}/{} passes {} {}", p.fraction * 100, j.passes_done(),
-                       j.passes(), units, spp);
+    return fmt::format("{:.0f}% {}/{} passes {} {}", p.fraction * 100, j.passes_done(), j.passes(),
+                       units, spp);
 }
 
 std::string formatSeconds(double s) {

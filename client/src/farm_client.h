@@ -4,10 +4,9 @@
 
 #include <grpcpp/grpcpp.h>
 
-#include <nlohmann/json.hpp>
-
 #include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "commands.h"
@@ -44,8 +43,9 @@ public:
     v1::ListJobsReply listJobs();
     // Follows a job's events until it ends (reconnecting and resuming from the last sequence
     // if the stream breaks); calls `onEvent` for each, returns the final job info.
-    v1::JobInfo watch(const std::string& id, const std::function<void(const v1::WatchJobReply&,
-                                                                      const v1::JobInfo&)>& onEvent);
+    v1::JobInfo watch(
+        const std::string& id,
+        const std::function<void(const v1::WatchJobReply&, const v1::JobInfo&)>& onEvent);
     // The job's convergence log (docs/convergence.md) into `csvPath`, its `# image=` naming
     // `imageName` (the job's image as it lies beside the log here).
     void fetchLog(const std::string& id, const std::string& csvPath, const std::string& imageName);

@@ -1,12 +1,11 @@
 #include "auth.h"
 
-#include <fmt/format.h>
-#include <openssl/crypto.h>
-#include <openssl/sha.h>
-
 #include <arpa/inet.h>
+#include <fmt/format.h>
 #include <netdb.h>
 #include <netinet/in.h>
+#include <openssl/crypto.h>
+#include <openssl/sha.h>
 #include <sys/socket.h>
 
 #include <cstring>
@@ -47,9 +46,10 @@ const char* roleName(Role r) { return r == Role::Client ? "client" : "worker"; }
 
 void checkTokenStrength(const std::string& token, const std::string& where) {
     if (token.size() < kMinTokenLength)
-        throwError("{}: a token must have at least {} characters (this one has {}); make one with "
-                   "`openssl rand -hex 32`",
-                   where, kMinTokenLength, token.size());
+        throwError(
+            "{}: a token must have at least {} characters (this one has {}); make one with "
+            "`openssl rand -hex 32`",
+            where, kMinTokenLength, token.size());
     for (char c : token)
         if (c <= ' ' || c == 0x7f)
             throwError("{}: a token cannot contain spaces or control characters", where);
@@ -86,11 +86,12 @@ Status Authenticator::check(Role role, std::string_view authorization) const {
                                   roleName(role), roleName(role)));
     constexpr std::string_view kScheme = "Bearer ";
     if (authorization.empty())
-        return Status(StatusCode::UNAUTHENTICATED,
-                      fmt::format("a {} token is required (authorization: Bearer <token>)",
-                                  roleName(role)));
+        return Status(
+            StatusCode::UNAUTHENTICATED,
+            fmt::format("a {} token is required (authorization: Bearer <token>)", roleName(role)));
     if (authorization.substr(0, kScheme.size()) != kScheme)
-        return Status(StatusCode::UNAUTHENTICATED, "the authorization header is not 'Bearer <token>'");
+        return Status(StatusCode::UNAUTHENTICATED,
+                      "the authorization header is not 'Bearer <token>'");
     const auto h = hashOf(authorization.substr(kScheme.size()));
     // Look at every token, so the time taken says nothing about which one (if any) matched.
     int match = 0;
@@ -103,7 +104,8 @@ Status Authenticator::check(Role role, std::string_view authorization) const {
                           fmt::format("a {} token cannot make {} calls",
                                       roleName(role == Role::Client ? Role::Worker : Role::Client),
                                       roleName(role)));
-    return Status(StatusCode::UNAUTHENTICATED, fmt::format("the {} token is not valid", roleName(role)));
+    return Status(StatusCode::UNAUTHENTICATED,
+                  fmt::format("the {} token is not valid", roleName(role)));
 }
 
 Status Authenticator::check(const grpc::ServerContext* ctx, Role role) const {
@@ -148,9 +150,10 @@ std::vector<std::string> resolveHost(const std::string& host) {
     if (getaddrinfo(host.empty() ? nullptr : host.c_str(), nullptr, &hints, &res) != 0) return out;
     for (addrinfo* a = res; a; a = a->ai_next) {
         char buf[INET6_ADDRSTRLEN] = {};
-        const void* src = a->ai_family == AF_INET
-                              ? static_cast<const void*>(&reinterpret_cast<sockaddr_in*>(a->ai_addr)->sin_addr)
-                              : static_cast<const void*>(&reinterpret_cast<sockaddr_in6*>(a->ai_addr)->sin6_addr);
+        const void* src =
+            a->ai_family == AF_INET
+                ? static_cast<const void*>(&reinterpret_cast<sockaddr_in*>(a->ai_addr)->sin_addr)
+                : static_cast<const void*>(&reinterpret_cast<sockaddr_in6*>(a->ai_addr)->sin6_addr);
         if ((a->ai_family == AF_INET || a->ai_family == AF_INET6) &&
             inet_ntop(a->ai_family, src, buf, sizeof buf))
             out.push_back(buf);

@@ -61,7 +61,8 @@ bool isLoopbackAddress(const std::string& listen, const Resolver& resolve = reso
 // The local addresses of the listening TCP sockets on `port` (from /proc/net/tcp and tcp6,
 // whose text can be passed for tests): what the server actually bound.
 std::vector<std::string> listeningAddresses(int port);
-std::vector<std::string> listeningAddresses(int port, const std::string& tcp, const std::string& tcp6);
+std::vector<std::string> listeningAddresses(int port, const std::string& tcp,
+                                            const std::string& tcp6);
 
 // TLS for the coordinator's port: certificate chain and key (PEM), and when `clientCaFile` is
 // set, mutual TLS that requires and verifies a client certificate signed by that CA.

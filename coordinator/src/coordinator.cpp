@@ -7,8 +7,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
-#include <limits>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -23,8 +23,11 @@ using grpc::Status;
 using grpc::StatusCode;
 
 Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store)
-    : opts_(std::move(opts)), store_(std::move(store)), blobs_(opts_.stateDir / "blobs"),
-      resultsDir_(opts_.stateDir / "results"), tmpDir_(opts_.stateDir / "tmp"),
+    : opts_(std::move(opts)),
+      store_(std::move(store)),
+      blobs_(opts_.stateDir / "blobs"),
+      resultsDir_(opts_.stateDir / "results"),
+      tmpDir_(opts_.stateDir / "tmp"),
       jobsDir_(opts_.stateDir / "jobs"),
       leases_(std::max(opts_.endedLeaseKeep, opts_.leaseTtl * 4), opts_.maxEndedLeases) {
     opts_.limits = resolveLimits(opts_.limits);
@@ -167,9 +170,9 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
                                   double(reserved) / double(1 << 30),
                                   double(lim.maxMemory) / double(1 << 30)));
     if (storage_.failing())
-        return Status(StatusCode::UNAVAILABLE,
-                      fmt::format("the coordinator cannot write its state folder: {}",
-                                  storage_.message()));
+        return Status(
+            StatusCode::UNAVAILABLE,
+            fmt::format("the coordinator cannot write its state folder: {}", storage_.message()));
     job->rec.client = client;
     job->order = nextJob_++;
     job->rec.seq = job->order;
@@ -189,12 +192,13 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     Job& j = *job;
     openLog(j);
     jobs_[j.rec.id] = std::move(job);
-    spdlog::info("job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
-                 "pass_spp={}{} priority={} buffer_mib={:.1f}",
-                 j.rec.id, j.rec.spec.name(), j.rec.spec.width(), j.rec.spec.height(),
-                 j.rec.spec.spp(), j.tiles.size(), j.passes.size(),
-                 j.passes.empty() ? 0 : j.passes[0].count(), sized ? " (sized to --unit-seconds)" : "",
-                 j.rec.spec.priority(), double(j.memoryBytes) / double(1 << 20));
+    spdlog::info(
+        "job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
+        "pass_spp={}{} priority={} buffer_mib={:.1f}",
+        j.rec.id, j.rec.spec.name(), j.rec.spec.width(), j.rec.spec.height(), j.rec.spec.spp(),
+        j.tiles.size(), j.passes.size(), j.passes.empty() ? 0 : j.passes[0].count(),
+        sized ? " (sized to --unit-seconds)" : "", j.rec.spec.priority(),
+        double(j.memoryBytes) / double(1 << 20));
     setState(j, v1::JOB_STATE_QUEUED, "submitted");
     workCv_.notify_all();
     return Status::OK;
@@ -275,7 +279,8 @@ void Coordinator::writePartials() {
         const fs::path exr = resultsDir_ / (p.jobId + ".partial.exr");
         std::string error;
         try {
-            writeExr(exr.string(), p.adaptive ? p.estimator.resolve() : p.estimator.accumulator().resolve(),
+            writeExr(exr.string(),
+                     p.adaptive ? p.estimator.resolve() : p.estimator.accumulator().resolve(),
                      p.meta);
         } catch (const std::exception& e) {
             error = e.what();
@@ -366,8 +371,8 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
 
 Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
                                    v1::RegisterWorkerReply* r) {
-    for (auto [text, what] : {std::pair{&req.name(), "worker name"},
-                              std::pair{&req.version(), "worker version"}})
+    for (auto [text, what] :
+         {std::pair{&req.name(), "worker name"}, std::pair{&req.version(), "worker version"}})
         if (std::string bad = checkText(*text, kMaxIdentifierBytes, what); !bad.empty())
             return Status(StatusCode::INVALID_ARGUMENT, bad);
     std::lock_guard<std::mutex> g(mu_);
@@ -386,8 +391,8 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
     } catch (const std::exception& e) {
         storage_.failed("saving a worker", e.what());
     }
-    spdlog::info("worker={} event=registered name={} threads={} version={}", w.rec.id,
-                 w.rec.name, w.rec.threads, w.rec.version);
+    spdlog::info("worker={} event=registered name={} threads={} version={}", w.rec.id, w.rec.name,
+                 w.rec.threads, w.rec.version);
     r->set_worker_id(w.rec.id);
     r->set_lease_ttl_ms(uint32_t(opts_.leaseTtl.count()));
     r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, opts_.leaseTtl.count() / 3)));
@@ -451,9 +456,10 @@ void Coordinator::expireLeases() {
                           j->pending.insert({j->units[l.unit].key, l.unit});
                           --j->leased;
                       }
-                      spdlog::warn("job={} unit={} worker={} lease={} event=lease-expired "
-                                   "requeued",
-                                   l.jobId, l.unit, l.workerId, l.id);
+                      spdlog::warn(
+                          "job={} unit={} worker={} lease={} event=lease-expired "
+                          "requeued",
+                          l.jobId, l.unit, l.workerId, l.id);
                       any = true;
                       ++leaseExpiries_;
                   },

@@ -29,18 +29,18 @@
 #include "scheduler.h"
 #include "spec_check.h"
 #include "storage_health.h"
-#include "tile_check.h"
 #include "store.h"
-#include "unit_id.h"
 #include "tessera/accumulator.h"
 #include "tessera/error_estimator.h"
-#include "tessera/image.h"
 #include "tessera/farm/blob_dir.h"
 #include "tessera/farm/common.h"
+#include "tessera/image.h"
 #include "tessera/tiling.h"
-#include "tessera/weighted_tile.h"
 #include "tessera/v1/client.pb.h"
 #include "tessera/v1/worker.pb.h"
+#include "tessera/weighted_tile.h"
+#include "tile_check.h"
+#include "unit_id.h"
 
 namespace tessera::coord {
 
@@ -120,8 +120,7 @@ public:
     std::vector<v1::WorkerInfo> listWorkers();
 
     // Worker side.
-    grpc::Status registerWorker(const v1::RegisterWorkerRequest& req,
-                                v1::RegisterWorkerReply* out);
+    grpc::Status registerWorker(const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* out);
     // Waits up to `wait` for work, then hands out up to `maxUnits` units (0 or 1: one).
     grpc::Status lease(const std::string& workerId, std::chrono::milliseconds wait,
                        v1::LeaseWorkReply* out, uint32_t maxUnits = 1);
@@ -152,8 +151,8 @@ public:
     };
     grpc::Status tileStats(const std::string& id, std::vector<TileStat>* out);
     struct ConvergencePoint {
-        double seconds = 0;  // since the job started running
-        double spp = 0;      // mean samples per pixel
+        double seconds = 0;         // since the job started running
+        double spp = 0;             // mean samples per pixel
         double errorEstimate = -1;  // -1: not known (before two passes)
         double relMse = -1;         // against the job's reference; -1: none
     };
@@ -200,16 +199,16 @@ private:
     enum class UnitState { Pending, Leased, Merging, Done };
     struct Unit {
         UnitState state = UnitState::Pending;
-        int attempts = 0;  // failed attempts
-        double key = 0;    // order in `pending`: lower first, then by unit index
-        uint16_t by = 0;   // who rendered it: Job::unitWorkers[by - 1]; 0: nobody yet
-        float seconds = 0; // render time the worker reported
+        int attempts = 0;   // failed attempts
+        double key = 0;     // order in `pending`: lower first, then by unit index
+        uint16_t by = 0;    // who rendered it: Job::unitWorkers[by - 1]; 0: nobody yet
+        float seconds = 0;  // render time the worker reported
     };
     struct Job {
         JobRecord rec;
         uint64_t memoryBytes = 0;  // jobMemoryBytes(spec): counted against --max-memory
-        uint64_t order = 0;   // submission order, for ties
-        uint64_t served = 0;  // units handed out, for fairness between equal priorities
+        uint64_t order = 0;        // submission order, for ties
+        uint64_t served = 0;       // units handed out, for fairness between equal priorities
         std::vector<Rect> tiles;
         std::vector<SampleRange> passes;
         std::vector<Unit> units;  // index = pass * tiles + tile
@@ -246,7 +245,7 @@ private:
         // Every unit is merged but the result could not be written (the state folder failed):
         // retried once it can be written again.
         bool finishPending = false;
-        bool partialPending = false;  // its partial image is being written (keepPartial)
+        bool partialPending = false;    // its partial image is being written (keepPartial)
         bool allocatingBuffer = false;  // a result's call allocates the merge buffers now
         // For the unit list: the failed attempts of this run per unit, and the workers
         // that rendered units (names, indexed by Unit::by).

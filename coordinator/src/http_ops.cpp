@@ -65,9 +65,8 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
             return sendError(res, s);
         res.set_header("Cache-Control", "no-store");
         res.set_header("X-Tessera-Spp", std::to_string(spp));
-        res.set_header("Content-Disposition",
-                       fmt::format("attachment; filename=\"{}{}.exr\"", id,
-                                   final ? "" : "-partial"));
+        res.set_header("Content-Disposition", fmt::format("attachment; filename=\"{}{}.exr\"", id,
+                                                          final ? "" : "-partial"));
         res.set_content(exr, "image/x-exr");
     });
 
@@ -116,8 +115,8 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
         std::string jobId;
         if (body.is_object() && body.contains("job")) {
             if (!body["job"].is_string())
-                return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
-                                             "\"job\" must be a job id"));
+                return sendError(res,
+                                 Status(StatusCode::INVALID_ARGUMENT, "\"job\" must be a job id"));
             jobId = body["job"].get<std::string>();
         }
         std::vector<std::string> cleared;

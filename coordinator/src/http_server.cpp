@@ -12,11 +12,11 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "http_util.h"
 #include "tessera/error.h"
 #include "tessera/farm/common.h"
 #include "tessera/farm/json.h"
 #include "tessera/farm/metrics_server.h"
-#include "http_util.h"
 #include "web_assets.h"
 
 namespace tessera::coord {
@@ -28,9 +28,7 @@ using grpc::StatusCode;
 namespace {
 
 // JSON has no NaN or infinity: those become null, and so does "not known yet" (-1).
-json number(double v) {
-    return std::isfinite(v) && v >= 0 ? json(v) : json(nullptr);
-}
+json number(double v) { return std::isfinite(v) && v >= 0 ? json(v) : json(nullptr); }
 
 using farm::jobJson;
 
@@ -142,10 +140,11 @@ struct HttpServer::Impl {
             o.certFile.c_str(), o.keyFile.c_str(),
             o.clientCaFile.empty() ? nullptr : o.clientCaFile.c_str());
         if (!s->is_valid())
-            throwError("cannot serve HTTPS with certificate {} and key {}{} (unreadable, or "
-                       "not a matching PEM pair?)",
-                       o.certFile, o.keyFile,
-                       o.clientCaFile.empty() ? "" : " and client CA " + o.clientCaFile);
+            throwError(
+                "cannot serve HTTPS with certificate {} and key {}{} (unreadable, or "
+                "not a matching PEM pair?)",
+                o.certFile, o.keyFile,
+                o.clientCaFile.empty() ? "" : " and client CA " + o.clientCaFile);
         return s;
     }
 
@@ -179,9 +178,9 @@ struct HttpServer::Impl {
         svr.set_pre_routing_handler([this](Req req, Res res) {
             if (opts.allowedHosts.empty()) return httplib::Server::HandlerResponse::Unhandled;
             // Browsers send Origin with every POST (and cross-origin GETs); other clients none.
-            std::string why = checkHostHeader(req.get_header_value("Host"),
-                                              req.get_header_value("Origin"), opts.allowedHosts,
-                                              port);
+            std::string why =
+                checkHostHeader(req.get_header_value("Host"), req.get_header_value("Origin"),
+                                opts.allowedHosts, port);
             if (why.empty()) return httplib::Server::HandlerResponse::Unhandled;
             spdlog::warn("event=http-refused path={} reason=\"{}\"", req.path, why);
             sendJson(res, json{{"error", why}}, 403);
@@ -211,7 +210,8 @@ struct HttpServer::Impl {
             uint32_t limit = 0;
             if (req.has_param("limit")) {
                 const std::string v = req.get_param_value("limit");
-                if (v.empty() || v.size() > 6 || v.find_first_not_of("0123456789") != std::string::npos)
+                if (v.empty() || v.size() > 6 ||
+                    v.find_first_not_of("0123456789") != std::string::npos)
                     return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
                                                  "limit must be a number of jobs"));
                 limit = uint32_t(std::stoul(v));
@@ -289,8 +289,8 @@ struct HttpServer::Impl {
             v1::JobState state;
             Status s = coord.cancel(req.matches[1], &state);
             if (!s.ok()) return sendError(res, s);
-            sendJson(res, json{{"id", std::string(req.matches[1])},
-                               {"state", farm::stateName(state)}});
+            sendJson(res,
+                     json{{"id", std::string(req.matches[1])}, {"state", farm::stateName(state)}});
         });
 
         svr.Post(job + "/priority", [this](Req req, Res res) {
@@ -302,8 +302,8 @@ struct HttpServer::Impl {
                                              "the body must be {\"priority\": INTEGER}"));
             const int64_t p = body["priority"].get<int64_t>();
             if (p < std::numeric_limits<int32_t>::min() || p > std::numeric_limits<int32_t>::max())
-                return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
-                                             "priority out of the 32-bit range"));
+                return sendError(
+                    res, Status(StatusCode::INVALID_ARGUMENT, "priority out of the 32-bit range"));
             v1::JobInfo info;
             Status s = coord.setPriority(req.matches[1], int(p), &info);
             if (!s.ok()) return sendError(res, s);
@@ -327,9 +327,10 @@ struct HttpServer::Impl {
             if (req.path.rfind("/api/", 0) != 0 || !res.body.empty()) return;
             std::string msg = res.status == 404
                                   ? fmt::format("no such route {} {}", req.method, req.path)
-                                  : fmt::format("HTTP {} for {} {} (a POST needs a body, "
-                                                "e.g. {{}})",
-                                                res.status, req.method, req.path);
+                                  : fmt::format(
+                                        "HTTP {} for {} {} (a POST needs a body, "
+                                        "e.g. {{}})",
+                                        res.status, req.method, req.path);
             sendJson(res, json{{"error", msg}}, res.status);
         });
         svr.set_exception_handler([](Req req, Res res, std::exception_ptr ep) {
@@ -382,10 +383,11 @@ HttpServer::~HttpServer() { stop(); }
 std::unique_ptr<HttpServer> startHttpServer(Coordinator& coord, const std::string& listen,
                                             const Authenticator& auth, const ServerTls& tls) {
     if (!auth.enabled() && !isLoopbackAddress(listen))
-        throwError("--http-listen {} is reachable from other machines: configure tokens "
-                   "(--client-token-file and --worker-token-file, or $TESSERA_CLIENT_TOKEN and "
-                   "$TESSERA_WORKER_TOKEN), or listen on 127.0.0.1",
-                   listen);
+        throwError(
+            "--http-listen {} is reachable from other machines: configure tokens "
+            "(--client-token-file and --worker-token-file, or $TESSERA_CLIENT_TOKEN and "
+            "$TESSERA_WORKER_TOKEN), or listen on 127.0.0.1",
+            listen);
     HttpOptions o;
     o.listen = listen;
     o.certFile = tls.certFile;
@@ -399,8 +401,8 @@ std::unique_ptr<HttpServer> startHttpServer(Coordinator& coord, const std::strin
     if (!auth.enabled()) {
         o.allowedHosts = {"localhost", "127.0.0.1", "::1"};
         const std::string host = hostOf(listen);
-        if (!host.empty() && std::find(o.allowedHosts.begin(), o.allowedHosts.end(), host) ==
-                                 o.allowedHosts.end())
+        if (!host.empty() &&
+            std::find(o.allowedHosts.begin(), o.allowedHosts.end(), host) == o.allowedHosts.end())
             o.allowedHosts.push_back(host);
     }
     auto http = std::make_unique<HttpServer>(coord, std::move(o));

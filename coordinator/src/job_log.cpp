@@ -47,8 +47,7 @@ std::vector<ConvergenceRecord> readRows(const fs::path& path, const fs::path& sc
 }
 }  // namespace
 
-void JobLog::open(const fs::path& path, const ConvergenceMeta& meta, uint32_t step,
-                  uint32_t done) {
+void JobLog::open(const fs::path& path, const ConvergenceMeta& meta, uint32_t step, uint32_t done) {
     close();
     path_ = path;
     step_ = std::max(1u, step);

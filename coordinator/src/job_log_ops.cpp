@@ -47,8 +47,8 @@ void Coordinator::openLog(Job& j) {
     m.image = j.rec.id + ".exr";
     m.reference = spec.reference_name();
     try {
-        j.log.open(logPath(j.rec.id), m,
-                   JobLog::stepFor(uint32_t(j.tiles.size()), j.units.size()), j.done);
+        j.log.open(logPath(j.rec.id), m, JobLog::stepFor(uint32_t(j.tiles.size()), j.units.size()),
+                   j.done);
         j.cpuSeconds = std::max(j.cpuSeconds, j.log.lastCpuSeconds());
     } catch (const std::exception& e) {
         storage_.failed("opening the convergence log of " + j.rec.id, e.what());
@@ -65,9 +65,10 @@ void Coordinator::reloadReference(Job& j) {
     try {
         j.reference = loadReference(j.rec.spec);
     } catch (const std::exception& e) {
-        spdlog::warn("job={} event=reference-lost error=\"{}\": its log goes on without the "
-                     "true error",
-                     j.rec.id, e.what());
+        spdlog::warn(
+            "job={} event=reference-lost error=\"{}\": its log goes on without the "
+            "true error",
+            j.rec.id, e.what());
     }
 }
 
@@ -85,7 +86,8 @@ void Coordinator::logRow(Job& j) {
     uint64_t sppMin = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
     if (j.adaptive) {
         sppMin = std::numeric_limits<uint64_t>::max();
-        for (uint32_t m : j.tileMerged) sppMin = std::min<uint64_t>(sppMin, m ? j.passes[m - 1].end : 0);
+        for (uint32_t m : j.tileMerged)
+            sppMin = std::min<uint64_t>(sppMin, m ? j.passes[m - 1].end : 0);
     }
     // Until every pixel has a sample the image is partly black: no point of its curve.
     if (sppMin == 0) return;

@@ -1,8 +1,8 @@
 #include "journal.h"
 
 #include <fcntl.h>
-#include <sys/uio.h>
 #include <fmt/format.h>
+#include <sys/uio.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -26,7 +26,7 @@ constexpr uint32_t kRecordMagic = 0x4a535354;  // "TSSJ"
 struct RecordHeader {
     uint32_t magic, unit;
     uint64_t length;
-    uint32_t crc;  // of the payload
+    uint32_t crc;        // of the payload
     uint32_t headerCrc;  // of the fields above
 };
 
@@ -135,8 +135,7 @@ void Journal::write(const File& f, uint32_t unit, const std::string& tileExr, ui
         done = sizeof h;
     }
     done -= sizeof h;
-    if (done < tileExr.size())
-        writeAll(f.fd, tileExr.data() + done, tileExr.size() - done, f.path);
+    if (done < tileExr.size()) writeAll(f.fd, tileExr.data() + done, tileExr.size() - done, f.path);
 }
 
 uint64_t Journal::append(uint32_t unit, const std::string& tileExr, uint32_t crc) {

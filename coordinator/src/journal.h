@@ -52,7 +52,7 @@ public:
     void sync(uint64_t ticket);
     // Every record appended so far.
     void sync();
-    uint64_t syncs() const;  // fdatasync calls of this journal so far (for tests)
+    uint64_t syncs() const;        // fdatasync calls of this journal so far (for tests)
     static uint64_t totalSyncs();  // of every journal of this process (for benchmarks)
     // Tests: what sync() calls instead of fdatasync (returns 0 or sets errno and returns -1).
     void setSyncFunctionForTesting(int (*fn)(int fd)) { syncFn_ = fn; }
@@ -70,9 +70,9 @@ public:
     uint64_t bytesSinceRotate() const;
 
     struct ReplayStats {
-        size_t records = 0;     // intact records passed to the callback
-        size_t tornTails = 0;   // files ending in a partial record (a crash mid-append)
-        size_t damaged = 0;     // damaged stretches followed by intact records
+        size_t records = 0;         // intact records passed to the callback
+        size_t tornTails = 0;       // files ending in a partial record (a crash mid-append)
+        size_t damaged = 0;         // damaged stretches followed by intact records
         uint64_t bytesSkipped = 0;  // in damaged stretches and torn tails
         size_t problems() const { return tornTails + damaged; }
     };

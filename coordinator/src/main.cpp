@@ -1,8 +1,8 @@
 // tessera-coordinator: hands out units, merges tiles, serves clients. See docs/farm.md.
-#include <CLI/CLI.hpp>
 #include <signal.h>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -12,11 +12,11 @@
 #include "auth.h"
 #include "coordinator.h"
 #include "http_server.h"
+#include "services.h"
 #include "sqlite_store.h"
 #include "state_lock.h"
-#include "tessera/farm/metrics_server.h"
 #include "tessera/error.h"
-#include "services.h"
+#include "tessera/farm/metrics_server.h"
 
 namespace {
 
@@ -39,11 +39,12 @@ tessera::coord::Authenticator makeAuthenticator(const std::string& clientFile,
     auto worker = tokens(workerFile, "TESSERA_WORKER_TOKEN");
     tessera::coord::Authenticator auth(client, worker);
     if (!auth.enabled() && !tessera::coord::isLoopbackAddress(listen))
-        tessera::throwError("--listen {} is reachable from other machines: configure tokens "
-                            "(--client-token-file and --worker-token-file, or "
-                            "$TESSERA_CLIENT_TOKEN and $TESSERA_WORKER_TOKEN), or listen on "
-                            "127.0.0.1",
-                            listen);
+        tessera::throwError(
+            "--listen {} is reachable from other machines: configure tokens "
+            "(--client-token-file and --worker-token-file, or "
+            "$TESSERA_CLIENT_TOKEN and $TESSERA_WORKER_TOKEN), or listen on "
+            "127.0.0.1",
+            listen);
     if (auth.enabled() && (client.empty() || worker.empty()))
         spdlog::warn("event=auth-partial only {} tokens are configured: {} calls will be refused",
                      client.empty() ? "worker" : "client", client.empty() ? "client" : "worker");
@@ -207,21 +208,21 @@ int main(int argc, char** argv) {
         o.retention.maxSeconds = retainSeconds;
         o.limits = lim;
         o.maxMessageBytes = maxMessageBytes;
-        const tessera::coord::Authenticator auth = makeAuthenticator(clientTokenFile,
-                                                                     workerTokenFile, listen);
+        const tessera::coord::Authenticator auth =
+            makeAuthenticator(clientTokenFile, workerTokenFile, listen);
         std::filesystem::create_directories(state);
         tessera::coord::StateLock lock(state);
-        tessera::coord::Coordinator coord(
-            o, std::make_unique<tessera::coord::SqliteStateStore>(std::filesystem::path(state) /
-                                                                  "tessera.db"));
+        tessera::coord::Coordinator coord(o, std::make_unique<tessera::coord::SqliteStateStore>(
+                                                 std::filesystem::path(state) / "tessera.db"));
         auto server = tessera::coord::startServer(coord, listen, auth, tls);
         if (!auth.enabled() && server->port > 0) {
             // The name was resolved before binding; what was bound is what counts.
             for (const std::string& a : tessera::coord::listeningAddresses(server->port))
                 if (!tessera::coord::isLoopbackIp(a))
-                    tessera::throwError("--listen {} bound {} port {}, which other machines can "
-                                        "reach: configure tokens or listen on 127.0.0.1",
-                                        listen, a, server->port);
+                    tessera::throwError(
+                        "--listen {} bound {} port {}, which other machines can "
+                        "reach: configure tokens or listen on 127.0.0.1",
+                        listen, a, server->port);
         }
         lock.describe(fmt::format("listening on {}, port {}", listen, server->port));
         spdlog::info("event=listening address={} port={} state={} lease_ttl_ms={} auth={} tls={}",

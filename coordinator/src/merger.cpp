@@ -55,8 +55,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     return s;
 }
 
-Status Coordinator::completeResult(const v1::CompleteWorkRequest& req,
-                                   v1::CompleteWorkReply* out) {
+Status Coordinator::completeResult(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
     const std::string& lid = req.lease_id();
     std::string jobId;
     uint32_t unit = 0;

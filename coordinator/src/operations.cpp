@@ -20,9 +20,7 @@ using grpc::StatusCode;
 
 namespace {
 
-Status noJob(const std::string& id) {
-    return unknownJob(id);
-}
+Status noJob(const std::string& id) { return unknownJob(id); }
 
 }  // namespace
 
@@ -126,22 +124,23 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
                       fmt::format("job {} is {}: only a failed or cancelled job can be retried", id,
                                   farm::stateName(j.rec.state)));
     if (j.checkpointing)
-        return Status(StatusCode::UNAVAILABLE, "the job's last checkpoint is being written: "
-                                               "try again in a moment");
+        return Status(StatusCode::UNAVAILABLE,
+                      "the job's last checkpoint is being written: "
+                      "try again in a moment");
     // Back in the queue, it holds merge memory again: the submission limit applies.
     if (const uint64_t reserved = memoryReserved();
         reserved + j.memoryBytes > opts_.limits.maxMemory)
-        return Status(StatusCode::RESOURCE_EXHAUSTED,
-                      fmt::format("the job needs {:.2f} GiB of merge buffers and the queued and "
-                                  "running jobs hold {:.2f} GiB of the {:.2f} GiB all jobs may use "
-                                  "(--max-memory): wait for a job to finish",
-                                  double(j.memoryBytes) / double(1 << 30),
-                                  double(reserved) / double(1 << 30),
-                                  double(opts_.limits.maxMemory) / double(1 << 30)));
+        return Status(
+            StatusCode::RESOURCE_EXHAUSTED,
+            fmt::format("the job needs {:.2f} GiB of merge buffers and the queued and "
+                        "running jobs hold {:.2f} GiB of the {:.2f} GiB all jobs may use "
+                        "(--max-memory): wait for a job to finish",
+                        double(j.memoryBytes) / double(1 << 30), double(reserved) / double(1 << 30),
+                        double(opts_.limits.maxMemory) / double(1 << 30)));
     if (storage_.failing())
-        return Status(StatusCode::UNAVAILABLE,
-                      fmt::format("the coordinator cannot write its state folder: {}",
-                                  storage_.message()));
+        return Status(
+            StatusCode::UNAVAILABLE,
+            fmt::format("the coordinator cannot write its state folder: {}", storage_.message()));
     try {
         j.journal = std::make_shared<Journal>(jobDir(j.rec.id), opts_.fsync);
         if (opts_.syncFunction) j.journal->setSyncFunctionForTesting(opts_.syncFunction);
@@ -271,8 +270,7 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
         v1::UnitState st = v1::UNIT_STATE_PENDING;
         switch (unit.state) {
             case UnitState::Pending:
-                st = j.adaptive && j.tileScheduled.size() == nTiles &&
-                             pass >= j.tileScheduled[tile]
+                st = j.adaptive && j.tileScheduled.size() == nTiles && pass >= j.tileScheduled[tile]
                          ? v1::UNIT_STATE_UNSCHEDULED
                          : v1::UNIT_STATE_PENDING;
                 break;
@@ -281,8 +279,7 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
             case UnitState::Done: st = v1::UNIT_STATE_DONE; break;
         }
         // A finished job's units are all done, also after a restart that kept only its record.
-        if (j.rec.state == v1::JOB_STATE_DONE && st != v1::UNIT_STATE_UNSCHEDULED &&
-            !j.adaptive)
+        if (j.rec.state == v1::JOB_STATE_DONE && st != v1::UNIT_STATE_UNSCHEDULED && !j.adaptive)
             st = v1::UNIT_STATE_DONE;
         i->set_state(st);
         i->set_attempts(uint32_t(unit.attempts));

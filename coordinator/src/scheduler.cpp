@@ -196,8 +196,8 @@ void Coordinator::release(const std::string& workerId,
             --j->leased;
             any = true;
         }
-        spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l->jobId,
-                     l->unit, workerId, id);
+        spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l->jobId, l->unit,
+                     workerId, id);
         leases_.end(id, /*completed=*/false);
     }
     if (any) workCv_.notify_all();

@@ -33,14 +33,16 @@ Status guarded(const char* rpc, F&& f) {
 
 }  // namespace
 
-Status ClientServiceImpl::FindMissingBlobs(ServerContext* ctx, const v1::FindMissingBlobsRequest* req,
+Status ClientServiceImpl::FindMissingBlobs(ServerContext* ctx,
+                                           const v1::FindMissingBlobsRequest* req,
                                            v1::FindMissingBlobsReply* out) {
     return guarded("FindMissingBlobs", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
         for (const auto& d : req->digests()) {
             if (!isValidSha256Hex(d.sha256()))
-                return Status(StatusCode::INVALID_ARGUMENT,
-                              fmt::format("'{}' is not a SHA-256 hex digest", d.sha256().substr(0, 80)));
+                return Status(
+                    StatusCode::INVALID_ARGUMENT,
+                    fmt::format("'{}' is not a SHA-256 hex digest", d.sha256().substr(0, 80)));
             // Held first: garbage collection either spares it or has removed it already.
             c_.holdBlob(farm::fromProto(d));
             if (!c_.blobs().has(farm::fromProto(d))) *out->add_missing() = d;
@@ -49,7 +51,8 @@ Status ClientServiceImpl::FindMissingBlobs(ServerContext* ctx, const v1::FindMis
     });
 }
 
-Status ClientServiceImpl::UploadBlobs(ServerContext* ctx, grpc::ServerReader<v1::UploadBlobsRequest>* r,
+Status ClientServiceImpl::UploadBlobs(ServerContext* ctx,
+                                      grpc::ServerReader<v1::UploadBlobsRequest>* r,
                                       v1::UploadBlobsReply* out) {
     return guarded("UploadBlobs", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
@@ -62,14 +65,16 @@ Status ClientServiceImpl::UploadBlobs(ServerContext* ctx, grpc::ServerReader<v1:
                 Digest d = farm::fromProto(msg.digest());
                 if (!cur || !(d == curDigest)) {
                     if (d.size > c_.options().limits.maxBlobBytes)
-                        return Status(StatusCode::RESOURCE_EXHAUSTED,
-                                      fmt::format("blob {} has {} bytes; the limit is {} "
-                                                  "(--max-blob-bytes)",
-                                                  d.str(), d.size, c_.options().limits.maxBlobBytes));
+                        return Status(
+                            StatusCode::RESOURCE_EXHAUSTED,
+                            fmt::format("blob {} has {} bytes; the limit is {} "
+                                        "(--max-blob-bytes)",
+                                        d.str(), d.size, c_.options().limits.maxBlobBytes));
                     if (cur)
-                        return Status(StatusCode::INVALID_ARGUMENT,
-                                      fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
-                                                  cur->received(), curDigest.size));
+                        return Status(
+                            StatusCode::INVALID_ARGUMENT,
+                            fmt::format("blob {} ended after {} of {} bytes", curDigest.str(),
+                                        cur->received(), curDigest.size));
                     cur = std::make_unique<farm::BlobDir::Writer>(c_.blobs(), d);
                     curDigest = d;
                 }
@@ -106,7 +111,8 @@ Status ClientServiceImpl::SubmitJob(ServerContext* ctx, const v1::SubmitJobReque
     });
 }
 
-Status ClientServiceImpl::GetJob(ServerContext* ctx, const v1::GetJobRequest* req, v1::GetJobReply* out) {
+Status ClientServiceImpl::GetJob(ServerContext* ctx, const v1::GetJobRequest* req,
+                                 v1::GetJobReply* out) {
     return guarded("GetJob", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
         return c_.getJob(req->job_id(), out->mutable_job());
@@ -135,8 +141,8 @@ Status ClientServiceImpl::WatchJob(ServerContext* ctx, const v1::WatchJobRequest
             std::vector<v1::WatchJobReply> evs;
             bool ended = false;
             Status s = c_.waitEvents(req->job_id(), after,
-                                     Coordinator::Clock::now() + std::chrono::milliseconds(500), &evs,
-                                     &ended);
+                                     Coordinator::Clock::now() + std::chrono::milliseconds(500),
+                                     &evs, &ended);
             if (!s.ok()) return s;
             for (auto& e : evs) {
                 after = e.sequence();
@@ -301,9 +307,10 @@ std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string
     s->server = b.BuildAndStart();
     gBinding = false;
     if (!s->server || s->port == 0)
-        throwError("cannot listen on {}: the port is in use (another coordinator?) or the "
-                   "address is not one of this host's",
-                   listen);
+        throwError(
+            "cannot listen on {}: the port is in use (another coordinator?) or the "
+            "address is not one of this host's",
+            listen);
     auto* health = s->server->GetHealthCheckService();
     health->SetServingStatus(true);
     health->SetServingStatus(v1::ClientService::service_full_name(), true);

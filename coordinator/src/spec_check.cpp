@@ -65,16 +65,17 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
     if (spec.width() <= 0 || spec.height() <= 0)
         return invalid(fmt::format("bad image size {}x{}", spec.width(), spec.height()));
     if (spec.width() > lim.maxResolution || spec.height() > lim.maxResolution)
-        return invalid(fmt::format("the image is {}x{}; this coordinator renders at most {} pixels "
-                                   "per side (--max-resolution)",
-                                   spec.width(), spec.height(), lim.maxResolution));
+        return invalid(
+            fmt::format("the image is {}x{}; this coordinator renders at most {} pixels "
+                        "per side (--max-resolution)",
+                        spec.width(), spec.height(), lim.maxResolution));
     if (spec.spp() == 0) return invalid("spp must be positive");
     if (spec.spp() > lim.maxSpp)
         return invalid(fmt::format("{} samples per pixel asked; the limit is {} (--max-spp)",
                                    spec.spp(), lim.maxSpp));
     if (!(spec.target_error() >= 0) || !std::isfinite(spec.target_error()))
-        return invalid(fmt::format("the target error must be a positive number, not {}",
-                                   spec.target_error()));
+        return invalid(
+            fmt::format("the target error must be a positive number, not {}", spec.target_error()));
     if (spec.tile_size() < 0) return invalid("bad tile size");
     if (!spec.camera_convention().empty() && spec.camera_convention() != "nori" &&
         spec.camera_convention() != "nori2015")
@@ -101,11 +102,13 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
         if (f.border() < 0 || f.border() > 16 || !std::isfinite(f.weight_min()) ||
             !std::isfinite(f.weight_max()) || f.weight_min() > f.weight_max() ||
             f.weight_max() <= 0 || f.weight_max() > 1e6f || f.weight_min() < -1e6f)
-            return invalid(fmt::format("bad filter facts: border {}, weights [{}, {}] (a border "
-                                       "of 0 to 16 pixels and finite weights are expected)",
-                                       f.border(), f.weight_min(), f.weight_max()));
+            return invalid(
+                fmt::format("bad filter facts: border {}, weights [{}, {}] (a border "
+                            "of 0 to 16 pixels and finite weights are expected)",
+                            f.border(), f.weight_min(), f.weight_max()));
     }
-    if (!spec.has_manifest() || !spec.manifest().has_scene()) return invalid("the job has no scene");
+    if (!spec.has_manifest() || !spec.manifest().has_scene())
+        return invalid("the job has no scene");
     std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
     for (const auto& f : spec.manifest().files()) files.push_back(&f);
     if (files.size() > lim.maxFilesPerJob)
@@ -114,9 +117,10 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
     uint64_t jobBytes = 0;
     for (const v1::SceneFile* f : files) jobBytes += f->digest().size_bytes();
     if (jobBytes > lim.maxJobBytes)
-        return Status(StatusCode::RESOURCE_EXHAUSTED,
-                      fmt::format("the job's files hold {} bytes; the limit is {} (--max-job-bytes)",
-                                  jobBytes, lim.maxJobBytes));
+        return Status(
+            StatusCode::RESOURCE_EXHAUSTED,
+            fmt::format("the job's files hold {} bytes; the limit is {} (--max-job-bytes)",
+                        jobBytes, lim.maxJobBytes));
     std::set<std::string> paths;
     for (const v1::SceneFile* f : files) {
         if (std::string bad = checkManifestPath(f->path()); !bad.empty()) return invalid(bad);

@@ -16,12 +16,12 @@ namespace tessera::coord {
 // What one submission may ask for. Each is a flag of tessera-coordinator (see main.cpp);
 // a request beyond one is refused with RESOURCE_EXHAUSTED or INVALID_ARGUMENT naming it.
 struct Limits {
-    int maxResolution = 16384;              // pixels per side
+    int maxResolution = 16384;  // pixels per side
     uint64_t maxSpp = uint64_t(1) << 20;
-    uint32_t maxFilesPerJob = 10000;        // scene + meshes + textures
+    uint32_t maxFilesPerJob = 10000;  // scene + meshes + textures
     uint64_t maxBlobBytes = uint64_t(4) << 30;
     uint64_t maxJobBytes = uint64_t(16) << 30;  // all files of one job
-    uint32_t maxActiveJobsPerClient = 100;  // queued or running
+    uint32_t maxActiveJobsPerClient = 100;      // queued or running
     // Merge buffers (jobMemoryBytes) of one job, and of all queued and running jobs together;
     // 0: half of this machine's memory (physicalMemoryBytes() / 2).
     uint64_t maxJobMemory = 0;
@@ -30,8 +30,8 @@ struct Limits {
 
 // Fixed bounds on what clients and workers name: every string a peer sets is bounded, so no
 // listing or log line can be blown up by one submission.
-inline constexpr size_t kMaxNameBytes = 256;        // job name
-inline constexpr size_t kMaxIdentifierBytes = 128;  // integrator names, worker name/version
+inline constexpr size_t kMaxNameBytes = 256;          // job name
+inline constexpr size_t kMaxIdentifierBytes = 128;    // integrator names, worker name/version
 inline constexpr size_t kMaxMessageTextBytes = 2048;  // a worker's failure message (cut)
 
 uint64_t physicalMemoryBytes();

@@ -1,7 +1,8 @@
 #include "sqlite_store.h"
 
-#include <nlohmann/json.hpp>
 #include <sqlite3.h>
+
+#include <nlohmann/json.hpp>
 
 #include "tessera/error.h"
 
@@ -190,7 +191,8 @@ std::vector<JobRecord> SqliteStateStore::loadJobs() {
         j.resultExr = q.colText(9), j.resultPng = q.colText(10);
         j.duplicates = uint32_t(q.colI64(11)), j.failedAttempts = uint32_t(q.colI64(12));
         try {
-            j.workerFailures = nlohmann::json::parse(q.colText(13)).get<std::map<std::string, int>>();
+            j.workerFailures =
+                nlohmann::json::parse(q.colText(13)).get<std::map<std::string, int>>();
         } catch (const std::exception&) {
             throwError("{}: job {} has a malformed worker-failure record", file_.string(), j.id);
         }

@@ -36,10 +36,11 @@ StateLock::StateLock(const std::filesystem::path& stateDir) : path_(stateDir / "
         fd_ = -1;
         if (err != EWOULDBLOCK)
             throwError("cannot lock {}: {}", path_.string(), std::strerror(err));
-        throwError("the state folder {} is in use by {}: stop that coordinator first, or give "
-                   "this one another --state",
-                   stateDir.string(),
-                   holder.empty() ? std::string("another process") : printable(holder, 200));
+        throwError(
+            "the state folder {} is in use by {}: stop that coordinator first, or give "
+            "this one another --state",
+            stateDir.string(),
+            holder.empty() ? std::string("another process") : printable(holder, 200));
     }
     describe("starting");
 }

@@ -19,14 +19,15 @@ void StorageHealth::failed(const std::string& what, const std::string& error) {
         since_ = now;
         lastLog_ = now;
         suppressed_ = 0;
-        spdlog::error("event=storage-failing what={} error=\"{}\": no units are handed out "
-                      "until the state folder can be written again",
-                      what, error);
+        spdlog::error(
+            "event=storage-failing what={} error=\"{}\": no units are handed out "
+            "until the state folder can be written again",
+            what, error);
     } else if (now - lastLog_ >= std::chrono::seconds(10)) {
-        spdlog::error("event=storage-failing what={} error=\"{}\" seconds={:.1f} "
-                      "failures_since_last_line={}",
-                      what, error, std::chrono::duration<double>(now - since_).count(),
-                      suppressed_);
+        spdlog::error(
+            "event=storage-failing what={} error=\"{}\" seconds={:.1f} "
+            "failures_since_last_line={}",
+            what, error, std::chrono::duration<double>(now - since_).count(), suppressed_);
         lastLog_ = now;
         suppressed_ = 0;
     } else {

@@ -5,8 +5,8 @@
 // files beside the database (journal.h), written far more often than these records.
 #pragma once
 
-#include <cstdint>
 #include <algorithm>
+#include <cstdint>
 #include <map>
 #include <mutex>
 #include <string>
@@ -19,7 +19,7 @@ namespace tessera::coord {
 
 struct JobRecord {
     std::string id;
-    uint64_t seq = 0;  // submission order
+    uint64_t seq = 0;    // submission order
     std::string client;  // who submitted it (a token's fingerprint), for per-client limits
     v1::JobSpec spec;
     v1::JobState state = v1::JOB_STATE_QUEUED;

@@ -21,13 +21,14 @@ std::string checkDataWindow(const TileContract& c, const Rect& win) {
     if (fits) return {};
     std::string want = c.region ? fmt::format("({}, {})–({}, {})", c.region->x0, c.region->y0,
                                               c.region->x1, c.region->y1)
-                                : fmt::format("the tile ({}, {})–({}, {}) and at most {} pixels "
-                                              "around it",
-                                              c.tile.x0, c.tile.y0, c.tile.x1, c.tile.y1,
-                                              kMaxFilterBorder);
-    return fmt::format("the tile's data window ({}, {})–({}, {}) does not fit the unit: {} "
-                       "expected",
-                       win.x0, win.y0, win.x1, win.y1, want);
+                                : fmt::format(
+                                      "the tile ({}, {})–({}, {}) and at most {} pixels "
+                                      "around it",
+                                      c.tile.x0, c.tile.y0, c.tile.x1, c.tile.y1, kMaxFilterBorder);
+    return fmt::format(
+        "the tile's data window ({}, {})–({}, {}) does not fit the unit: {} "
+        "expected",
+        win.x0, win.y0, win.x1, win.y1, want);
 }
 
 std::string checkTileResult(const TileContract& c, const WeightedTile& t) {
@@ -49,7 +50,8 @@ std::string checkTileResult(const TileContract& c, const WeightedTile& t) {
     const int border = std::max({t.tile.x0 - t.region.x0, t.tile.y0 - t.region.y0,
                                  t.region.x1 - t.tile.x1, t.region.y1 - t.tile.y1, 0});
     const double reach = double(2 * border + 3) * double(2 * border + 3) * double(n);
-    const double wLo = c.weightsKnown ? std::min(0.0, double(c.weightMin)) * reach * 1.01 - 1e-3 : 0;
+    const double wLo =
+        c.weightsKnown ? std::min(0.0, double(c.weightMin)) * reach * 1.01 - 1e-3 : 0;
     const double wHi = c.weightsKnown ? double(c.weightMax) * reach * 1.01 + 1e-3 : 0;
     const bool nonNegative = c.weightsKnown && c.weightMin >= 0;
     for (int y = t.region.y0; y < t.region.y1; ++y)
@@ -61,22 +63,25 @@ std::string checkTileResult(const TileContract& c, const WeightedTile& t) {
                 if (!std::isfinite(p[k]))
                     return fmt::format("{} holds a non-finite {}", at(), "RGBW"[k]);
                 if (nonNegative && p[k] < 0)
-                    return fmt::format("{} holds a negative {} ({}) although the filter has no "
-                                       "negative weights",
-                                       at(), "RGBW"[k], p[k]);
+                    return fmt::format(
+                        "{} holds a negative {} ({}) although the filter has no "
+                        "negative weights",
+                        at(), "RGBW"[k], p[k]);
             }
             // Each channel's value per unit weight, which is what a merge of such tiles
             // averages (a mediant cannot exceed the largest of its parts): bounded, so that
             // the merged float image stays finite. A pixel without weight holds nothing.
             for (int k = 0; k < 3; ++k)
                 if (std::abs(double(p[k])) > kMaxValuePerWeight * std::abs(double(p[3])))
-                    return fmt::format("{} holds {} = {} with a weight of {}: beyond {:g} per "
-                                       "unit weight",
-                                       at(), "RGB"[k], p[k], p[3], kMaxValuePerWeight);
+                    return fmt::format(
+                        "{} holds {} = {} with a weight of {}: beyond {:g} per "
+                        "unit weight",
+                        at(), "RGB"[k], p[k], p[3], kMaxValuePerWeight);
             if (c.weightsKnown && (p[3] < wLo || p[3] > wHi))
-                return fmt::format("{} has a weight of {}, beyond what {} samples of the filter "
-                                   "can splat",
-                                   at(), p[3], n);
+                return fmt::format(
+                    "{} has a weight of {}, beyond what {} samples of the filter "
+                    "can splat",
+                    at(), p[3], n);
             const uint64_t want = c.tile.contains(x, y) ? n : 0;
             if (t.count[i] != want)
                 return fmt::format("{} counts {} samples; the unit has {} there", at(), t.count[i],

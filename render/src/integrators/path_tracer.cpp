@@ -35,7 +35,8 @@ Color3f PathTracer::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         const uint32_t d = base + pathdim::bounce(uint32_t(st.depth - 1));
         Intersection its;
         if (!scene.rayIntersect(ray, its)) {
-            if (!scene.infiniteEmitters().empty()) st.L += st.beta * escapedRadiance(scene, s_, st, ray);
+            if (!scene.infiniteEmitters().empty())
+                st.L += st.beta * escapedRadiance(scene, s_, st, ray);
             break;
         }
         st.L += st.beta * hitRadiance(scene, s_, st, its, ray);

@@ -9,11 +9,11 @@
 #include <cmath>
 #include <mutex>
 
+#include "tessera/error.h"
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/scene.h"
-#include "tessera/error.h"
 
 namespace tessera {
 
@@ -63,8 +63,8 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
             }
             if (all && sumARoot > 0)
                 for (size_t i = 0; i < tiles.size(); ++i)
-                    target[i] = opts.targetError * std::sqrt(err[i] * double(next[i])) * sumA /
-                                sumARoot;
+                    target[i] =
+                        opts.targetError * std::sqrt(err[i] * double(next[i])) * sumA / sumARoot;
         }
         // (tile, priority) of the tiles that get a pass this round, worst first.
         std::vector<std::pair<size_t, double>> todo;

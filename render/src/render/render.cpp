@@ -11,8 +11,8 @@
 
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/integrators/path_tracer.h"
-#include "tessera/render/render/wavefront.h"
 #include "tessera/render/render/splat.h"
+#include "tessera/render/render/wavefront.h"
 #include "tessera/render/scene/scene.h"
 
 namespace tessera {

@@ -43,7 +43,7 @@ struct PathBatch::Impl {
     std::vector<Ray3f> ray;
     std::vector<RayHit> hit;
     std::vector<Intersection> its;
-    std::vector<Vector3f> wi;  // local direction back along the ray
+    std::vector<Vector3f> wi;    // local direction back along the ray
     std::vector<uint32_t> bsdf;  // index into the call's BSDF table
     // Sample numbers: the camera's four dimensions, then each bounce's pathdim::kPerBounce,
     // starting at dimension firstDim.
@@ -62,8 +62,8 @@ struct PathBatch::Impl {
     std::vector<float> bsdfPdf;
     std::vector<Point2f> uBsdf;
     // Stage lists.
-    Lanes freeSlots, camera, active, hits, next, lights, evals, samples, shadowsFirst,
-        shadowsLater, ended, grouped;
+    Lanes freeSlots, camera, active, hits, next, lights, evals, samples, shadowsFirst, shadowsLater,
+        ended, grouped;
     std::vector<uint32_t> groupCount;
 
     explicit Impl(uint32_t c) : cap(c) {
@@ -138,8 +138,8 @@ struct BsdfTable {
 // Sorts `in` by key(lane) into `out` (counting sort over keys < keys), calling
 // fn(first, count, key) for every non-empty group.
 template <class Key, class Fn>
-void forEachGroup(const Lanes& in, Lanes& out, std::vector<uint32_t>& count, uint32_t keys,
-                  Key key, Fn fn) {
+void forEachGroup(const Lanes& in, Lanes& out, std::vector<uint32_t>& count, uint32_t keys, Key key,
+                  Fn fn) {
     count.assign(keys + 1, 0);
     for (uint32_t k = 0; k < in.n; ++k) ++count[key(in.v[k]) + 1];
     for (uint32_t g = 0; g < keys; ++g) count[g + 1] += count[g];
@@ -274,17 +274,17 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
                                 u2(i, pathdim::kLightPoint), B.light[i], B.lightRec[i]))
                     B.evals.push(i);
             }
-            forEachGroup(B.evals, B.grouped, B.groupCount, nBsdfs,
-                         [&](uint32_t i) { return B.bsdf[i]; },
-                         [&](const uint32_t* g, uint32_t n, uint32_t b) {
-                             BSDFBatch q;
-                             q.lanes = g;
-                             q.n = n;
-                             q.rec = B.lightRec.data();
-                             q.value = B.lightF.data();
-                             q.pdf = B.lightPdf.data();
-                             table.bsdfs[b]->evalBatch(q);
-                         });
+            forEachGroup(
+                B.evals, B.grouped, B.groupCount, nBsdfs, [&](uint32_t i) { return B.bsdf[i]; },
+                [&](const uint32_t* g, uint32_t n, uint32_t b) {
+                    BSDFBatch q;
+                    q.lanes = g;
+                    q.n = n;
+                    q.rec = B.lightRec.data();
+                    q.value = B.lightF.data();
+                    q.pdf = B.lightPdf.data();
+                    table.bsdfs[b]->evalBatch(q);
+                });
         }
         B.shadowsFirst.clear();
         B.shadowsLater.clear();
@@ -313,18 +313,18 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
                 B.samples.v[kept++] = i;
             }
             B.samples.n = kept;
-            forEachGroup(B.samples, B.grouped, B.groupCount, nBsdfs,
-                         [&](uint32_t i) { return B.bsdf[i]; },
-                         [&](const uint32_t* g, uint32_t n, uint32_t b) {
-                             BSDFBatch q;
-                             q.lanes = g;
-                             q.n = n;
-                             q.rec = B.bsdfRec.data();
-                             q.u = B.uBsdf.data();
-                             q.value = B.bsdfWeight.data();
-                             q.pdf = B.bsdfPdf.data();
-                             table.bsdfs[b]->sampleBatch(q);
-                         });
+            forEachGroup(
+                B.samples, B.grouped, B.groupCount, nBsdfs, [&](uint32_t i) { return B.bsdf[i]; },
+                [&](const uint32_t* g, uint32_t n, uint32_t b) {
+                    BSDFBatch q;
+                    q.lanes = g;
+                    q.n = n;
+                    q.rec = B.bsdfRec.data();
+                    q.u = B.uBsdf.data();
+                    q.value = B.bsdfWeight.data();
+                    q.pdf = B.bsdfPdf.data();
+                    table.bsdfs[b]->sampleBatch(q);
+                });
             for (uint32_t k = 0; k < B.samples.n; ++k) {
                 uint32_t i = B.samples.v[k];
                 if (continuePath(B.st[i], B.its[i], B.bsdfRec[i], B.bsdfWeight[i],
@@ -353,8 +353,8 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
 
 }  // namespace
 
-void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const Rect& tile,
-                         int y0, int y1, SampleRange range, uint64_t seed, const Sampler& sampler,
+void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const Rect& tile, int y0,
+                         int y1, SampleRange range, uint64_t seed, const Sampler& sampler,
                          WeightedTile& out, uint64_t& invalid, PathBatch& batch) {
     PathBatch::Impl& B = *batch.impl_;
     const ReconstructionFilter& filter = *scene.camera()->filter();
@@ -362,7 +362,8 @@ void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const
     const int width = tile.x1 - tile.x0, height = y1 - y0;
     if (width <= 0 || height <= 0 || range.count() == 0) return;
     for (int y = y0; y < y1; ++y)
-        for (int x = tile.x0; x < tile.x1; ++x) out.count[out.index(x, y)] += uint32_t(range.count());
+        for (int x = tile.x0; x < tile.x1; ++x)
+            out.count[out.index(x, y)] += uint32_t(range.count());
 
     // Work items: for each sample index, the pixels in 4x4 blocks, so that 16 consecutive
     // camera rays are neighbours (one coherent packet).

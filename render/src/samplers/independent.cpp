@@ -18,9 +18,7 @@ public:
         if (n <= 0) p.fail("sampleCount", "must be positive");
         sampleCount_ = uint32_t(n);
     }
-    std::unique_ptr<Sampler> clone() const override {
-        return std::make_unique<Independent>(*this);
-    }
+    std::unique_ptr<Sampler> clone() const override { return std::make_unique<Independent>(*this); }
     float value(const SampleId& id, uint32_t dim) const override {
         return sampleDimension(id.key, dim);
     }

@@ -11,10 +11,10 @@ class PathTracer;
 
 // What an integrator reads from the scene, so the scene builds nothing else.
 struct IntegratorNeeds {
-    bool bsdfs = true;            // BSDF evaluation/sampling
-    bool emitters = true;         // emitter sampling (area distributions over light meshes)
-    bool shadingNormals = true;   // interpolated vertex normals (else face normals suffice)
-    bool uvs = false;             // texture coordinates (nothing in Tessera uses them yet)
+    bool bsdfs = true;           // BSDF evaluation/sampling
+    bool emitters = true;        // emitter sampling (area distributions over light meshes)
+    bool shadingNormals = true;  // interpolated vertex normals (else face normals suffice)
+    bool uvs = false;            // texture coordinates (nothing in Tessera uses them yet)
 };
 
 class Integrator : public Object {

@@ -57,8 +57,8 @@ inline float environmentPdf(const Scene& scene, const Point3f& ref, const Vector
 // A light sample taken at a vertex, before its BSDF is evaluated.
 struct LightQuery {
     EmitterQueryRecord rec;
-    Color3f Le;       // radiance / solid-angle density (selection not included)
-    float pSel = 0;   // selection probability of the emitter
+    Color3f Le;      // radiance / solid-angle density (selection not included)
+    float pSel = 0;  // selection probability of the emitter
     bool delta = false;
 };
 

@@ -23,8 +23,8 @@ constexpr uint32_t kBsdf = 2;         // 2D: lobe and direction
 constexpr uint32_t kLightSelect = 4;  // 1D: which emitter
 constexpr uint32_t kRoulette = 5;     // 1D
 constexpr uint32_t kPerBounce = 6;
-static_assert(kFilm % 2 == 0 && kLens % 2 == 0 && kFirstBounce % 2 == 0 &&
-                  kLightPoint % 2 == 0 && kBsdf % 2 == 0 && kPerBounce % 2 == 0,
+static_assert(kFilm % 2 == 0 && kLens % 2 == 0 && kFirstBounce % 2 == 0 && kLightPoint % 2 == 0 &&
+                  kBsdf % 2 == 0 && kPerBounce % 2 == 0,
               "2D decisions start at even dimensions");
 
 // First dimension of bounce `b` (0 at the first hit).

@@ -18,12 +18,12 @@ struct PathStrategy {
 };
 
 struct PathState {
-    Color3f beta{1.0f};  // throughput
-    Color3f L{0.0f};     // radiance gathered so far
-    float eta = 1.0f;    // product of the relative IORs crossed (for Russian roulette)
-    float bsdfPdf = 0;   // solid-angle density of the BSDF sample that made the current ray
-    Point3f prevP;       // the vertex the current ray left
-    int depth = 1;       // segment the current ray traces (1 = from the camera)
+    Color3f beta{1.0f};    // throughput
+    Color3f L{0.0f};       // radiance gathered so far
+    float eta = 1.0f;      // product of the relative IORs crossed (for Russian roulette)
+    float bsdfPdf = 0;     // solid-angle density of the BSDF sample that made the current ray
+    Point3f prevP;         // the vertex the current ray left
+    int depth = 1;         // segment the current ray traces (1 = from the camera)
     bool discrete = true;  // the current ray came from the camera or a delta lobe
 };
 

@@ -8,8 +8,8 @@
 #include <cstdint>
 #include <functional>
 
-#include "tessera/render/render/render.h"
 #include "tessera/error_estimator.h"
+#include "tessera/render/render/render.h"
 #include "tessera/tiling.h"
 
 namespace tessera {

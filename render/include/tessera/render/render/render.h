@@ -30,11 +30,11 @@ void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range,
                         WeightedTile& out, RenderCore core = RenderCore::Wavefront);
 
 struct LocalRenderOptions {
-    uint64_t spp = 0;        // 0: the scene's sampleCount
-    uint64_t passSpp = 0;    // samples per pass; 0: about 8 passes
+    uint64_t spp = 0;      // 0: the scene's sampleCount
+    uint64_t passSpp = 0;  // samples per pass; 0: about 8 passes
     int tileSize = 32;
     uint64_t seed = 0;
-    int threads = 0;         // 0: all cores
+    int threads = 0;  // 0: all cores
     RenderCore core = RenderCore::Wavefront;
     // Called after every completed pass (in order) with the pass index, the accumulator and
     // the seconds since the start; runs on the calling thread.

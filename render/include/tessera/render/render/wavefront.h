@@ -38,19 +38,18 @@ public:
 private:
     std::unique_ptr<Impl> impl_;
     friend void renderRowsWavefront(const Scene&, const PathTracer&, const Rect&, int, int,
-                                    SampleRange, uint64_t, const Sampler&, WeightedTile&,
-                                    uint64_t&, PathBatch&);
-    friend void tracePaths(const Scene&, const PathTracer&, const Sampler&, PathBatch&,
-                           uint64_t, Point2f,
-                           const std::function<void(uint64_t, SampleId&, Point2f&)>&,
+                                    SampleRange, uint64_t, const Sampler&, WeightedTile&, uint64_t&,
+                                    PathBatch&);
+    friend void tracePaths(const Scene&, const PathTracer&, const Sampler&, PathBatch&, uint64_t,
+                           Point2f, const std::function<void(uint64_t, SampleId&, Point2f&)>&,
                            const std::function<void(uint64_t, const Color3f&)>&);
 };
 
 // Renders samples `range` of the pixels of rows [y0, y1) of `tile` into `out` (allocated by
 // the caller for the tile and its filter border; pixel counts are added here) and adds the
 // number of dropped invalid samples to `invalid`.
-void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const Rect& tile,
-                         int y0, int y1, SampleRange range, uint64_t seed, const Sampler& sampler,
+void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const Rect& tile, int y0,
+                         int y1, SampleRange range, uint64_t seed, const Sampler& sampler,
                          WeightedTile& out, uint64_t& invalid, PathBatch& batch);
 
 // Traces `count` camera samples of the caller's choosing (Nori's <test> files use it):

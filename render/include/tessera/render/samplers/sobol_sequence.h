@@ -67,7 +67,9 @@ inline constexpr ReversedDim1 kReversedDim1{};
 
 // Point i of dimension 0 (the van der Corput sequence, i.e. i bit-reversed) and of dimension
 // 1, each Owen-scrambled with its own seed, as 32-bit fractions.
-inline uint32_t scrambledDim0(uint32_t i, uint32_t seed) { return reverseBits(reversedOwen(i, seed)); }
+inline uint32_t scrambledDim0(uint32_t i, uint32_t seed) {
+    return reverseBits(reversedOwen(i, seed));
+}
 inline uint32_t scrambledDim1(uint32_t i, uint32_t seed) {
     return reverseBits(reversedOwen(kReversedDim1(i), seed));
 }
