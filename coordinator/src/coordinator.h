@@ -135,7 +135,7 @@ public:
     // Expires leases whose deadline passed (also run by a background thread).
     void expireLeases();
 
-    // ---- Dashboard and metrics (issue 10) ----
+    // ---- Dashboard and metrics ----
     // Re-prioritises a queued or running job; its pending units are scheduled by the new
     // priority from the next lease on. Terminal jobs refuse (FAILED_PRECONDITION).
     grpc::Status setPriority(const std::string& id, int priority, v1::JobInfo* out);
@@ -370,7 +370,7 @@ private:
     // Waits (up to a minute) while the job's partial image is being written.
     void awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id);
     std::thread reaper_, checkpointer_;
-    // Counters for /metrics (issue 10).
+    // Counters for /metrics.
     uint64_t leaseExpiries_ = 0, merges_ = 0, tileBytes_ = 0;
     double mergeSeconds_ = 0;  // decoding and merging returned tiles
     bool isOnline(const Worker& w) const;

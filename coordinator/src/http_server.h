@@ -1,4 +1,4 @@
-// The coordinator's HTTP side (issue 10): the web dashboard (static files built into the
+// The coordinator's HTTP side: the web dashboard (static files built into the
 // binary), its JSON API under /api/, and Prometheus metrics on /metrics. See
 // docs/dashboard.md for the routes.
 #pragma once

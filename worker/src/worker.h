@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "metrics.h"
+#include "tessera/error.h"
 #include "tessera/farm/blob_dir.h"
 #include "tessera/farm/common.h"
 #include "tessera/farm/security.h"
@@ -30,6 +31,18 @@ class Scene;
 }
 
 namespace tessera::workersvc {
+
+// A failure of the connection rather than of the unit: not worth an attempt of the unit's
+// retry budget. The lease is left to expire and the unit goes back to the queue.
+class TransientError : public Error {
+public:
+    using Error::Error;
+};
+
+// A gRPC deadline `d` from now.
+inline std::chrono::system_clock::time_point after(std::chrono::milliseconds d) {
+    return std::chrono::system_clock::now() + d;
+}
 
 struct WorkerOptions {
     std::string coordinator;
