@@ -2,7 +2,11 @@
 // workers (threads of this process, over gRPC on loopback) that lease, "render" for about
 // S seconds, heartbeat, and return a tile result of a real tile's size. Prints what it
 // cost the coordinator (CPU over wall time, RSS) and the workers (lease and complete
-// latencies), and whether every leased unit was merged or requeued.
+// latencies), and whether every leased unit was merged or requeued. By default the workers
+// start at random times within one unit's length, as in a farm that has run for a while;
+// --start together has them all lease at once, as after a coordinator restart. The workers'
+// own wake-up delays are reported too: on a small machine the simulated fleet's threads
+// compete with the coordinator, and a late wake-up shows in the latencies measured here.
 #include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
 
@@ -39,7 +43,7 @@ using bench::tileFor;
 
 struct Totals {
     std::mutex mu;
-    std::vector<double> leaseMs, completeMs;
+    std::vector<double> leaseMs, completeMs, wakeMs;
     uint64_t leased = 0, merged = 0, requeued = 0, rpcErrors = 0, heartbeats = 0, revoked = 0;
     uint64_t tileBytes = 0;
 };
@@ -51,7 +55,7 @@ int main(int argc, char** argv) {
     int workers = 100, connections = 0, tile = 32, width = 512, height = 512;
     double unitSeconds = 3, seconds = 30;
     bool json = false;
-    std::string coordinatorPath, state;
+    std::string coordinatorPath, state, start = "spread";
     app.add_option("--workers", workers, "Simulated workers")->check(CLI::Range(1, 100000));
     app.add_option("--unit-seconds", unitSeconds, "How long each simulated unit renders")
         ->check(CLI::Range(0.0, 3600.0));
@@ -64,6 +68,10 @@ int main(int argc, char** argv) {
                    "tessera-coordinator to run (default: the one beside this program)");
     app.add_option("--state", state,
                    "State folder of the coordinator (default: a new temporary one)");
+    app.add_option("--start", start,
+                   "spread: each worker's first lease at a random time within one unit's "
+                   "length; together: all at once")
+        ->check(CLI::IsMember({"spread", "together"}));
     app.add_flag("--json", json, "Print the figures as one JSON object");
     CLI11_PARSE(app, argc, argv);
     if (connections <= 0) connections = std::min(workers, 256);
@@ -152,8 +160,9 @@ int main(int argc, char** argv) {
     }
 
     Totals tot;
-    std::atomic<bool> stop{false};
+    std::atomic<bool> stop{false}, go{false};
     std::atomic<int> registered{0};
+    Clock::time_point goAt;  // written before `go`
     std::vector<std::thread> threads;
     threads.reserve(size_t(workers));
     for (int i = 0; i < workers; ++i)
@@ -181,7 +190,18 @@ int main(int argc, char** argv) {
             // Unit times spread ±10% so that the fleet does not call in lockstep.
             std::mt19937 rng(uint32_t(i) * 7919u + 1);
             std::uniform_real_distribution<double> spread(0.9, 1.1);
-            std::vector<double> leaseMs, completeMs;
+            std::vector<double> leaseMs, completeMs, wakeMs;
+            auto sleepUntil = [&](Clock::time_point t) {
+                std::this_thread::sleep_until(t);
+                wakeMs.push_back(
+                    std::chrono::duration<double, std::milli>(Clock::now() - t).count());
+            };
+            while (!go) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+            if (start == "spread")
+                sleepUntil(
+                    goAt +
+                    std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                        unitSeconds * std::uniform_real_distribution<double>(0.0, 1.0)(rng))));
             uint64_t leased = 0, merged = 0, requeued = 0, errors = 0, hbs = 0, revoked = 0,
                      bytes = 0;
             while (!stop) {
@@ -207,7 +227,7 @@ int main(int argc, char** argv) {
                                        std::chrono::duration<double>(unitSeconds * spread(rng)));
                 bool lost = false;
                 for (auto next = Clock::now() + hbEvery; Clock::now() < renderUntil;) {
-                    std::this_thread::sleep_until(std::min(next, renderUntil));
+                    sleepUntil(std::min(next, renderUntil));
                     if (Clock::now() < next) continue;
                     next += hbEvery;
                     v1::HeartbeatRequest hr;
@@ -249,6 +269,7 @@ int main(int argc, char** argv) {
             std::lock_guard<std::mutex> g(tot.mu);
             tot.leaseMs.insert(tot.leaseMs.end(), leaseMs.begin(), leaseMs.end());
             tot.completeMs.insert(tot.completeMs.end(), completeMs.begin(), completeMs.end());
+            tot.wakeMs.insert(tot.wakeMs.end(), wakeMs.begin(), wakeMs.end());
             tot.leased += leased;
             tot.merged += merged;
             tot.requeued += requeued;
@@ -261,6 +282,8 @@ int main(int argc, char** argv) {
     // The measurement starts once the fleet is registered and ends when the last unit is in.
     const double cpu0 = processCpuSeconds(pid);
     const auto wall0 = Clock::now();
+    goAt = wall0;
+    go = true;
     std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
     stop = true;  // each worker completes the unit it holds, then stops
     for (auto& t : threads) t.join();
@@ -295,6 +318,9 @@ int main(int argc, char** argv) {
         {"lease_p99_ms", percentile(tot.leaseMs, 0.99)},
         {"complete_p50_ms", percentile(tot.completeMs, 0.50)},
         {"complete_p99_ms", percentile(tot.completeMs, 0.99)},
+        {"start", start},
+        {"client_wake_p50_ms", percentile(tot.wakeMs, 0.50)},
+        {"client_wake_p99_ms", percentile(tot.wakeMs, 0.99)},
         {"units_leased", tot.leased},
         {"units_done", tot.merged},
         {"units_requeued", tot.requeued},

@@ -330,9 +330,13 @@ private:
     void resume(Job& j);
     void finish(Job& j);
     // Snapshot under the lock; the caller writes it with writeCheckpoint() after unlocking.
+    // Under the lock only a copy of the buffer is taken: encoding it takes a few times as
+    // long, and every call waits for the lock meanwhile.
     struct Snapshot {
         Job* job = nullptr;
-        std::string bytes;
+        std::vector<bool> merged;
+        ErrorEstimator estimator;
+        std::shared_ptr<Journal> journal;
         std::vector<std::filesystem::path> obsolete;
     };
     Snapshot snapshot(Job& j);

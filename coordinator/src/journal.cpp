@@ -2,7 +2,6 @@
 
 #include <fcntl.h>
 #include <fmt/format.h>
-#include <sys/uio.h>
 #include <unistd.h>
 #include <zlib.h>
 
@@ -84,7 +83,9 @@ std::vector<std::pair<uint64_t, fs::path>> journals(const fs::path& dir) {
 
 struct Journal::File {
     fs::path path;
-    int fd = -1;
+    int fd = -1;          // -1 until its first batch is written
+    uint64_t size = 0;    // bytes of whole records in it
+    bool broken = false;  // a write or sync of it failed: what was queued for it is not written
     ~File() {
         if (fd >= 0) ::close(fd);
     }
@@ -94,18 +95,33 @@ Journal::Journal(fs::path dir, bool fsync) : dir_(std::move(dir)), fsync_(fsync)
     fs::create_directories(dir_);
     auto existing = journals(dir_);
     generation_ = existing.empty() ? 1 : existing.back().first + 1;
-    cur_ = open(generation_);
+    cur_ = fileOf(generation_);
+    open(*cur_);  // a folder that cannot take files fails here, at the job's start
 }
 
-Journal::~Journal() = default;
+Journal::~Journal() {
+    // Whatever is queued is written (not synced): nobody was told it is durable, and a
+    // coordinator that stops without a flush leaves what a crash would.
+    std::vector<Batch> batches;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        batches.swap(queued_);
+    }
+    std::vector<std::shared_ptr<File>> files;
+    uint64_t syncs = 0;
+    flush(batches, &files, /*sync=*/false, &syncs);
+}
 
-std::shared_ptr<Journal::File> Journal::open(uint64_t g) {
+std::shared_ptr<Journal::File> Journal::fileOf(uint64_t g) const {
     auto f = std::make_shared<File>();
     f->path = dir_ / journalName(g);
-    f->fd = ::open(f->path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-    if (f->fd < 0) throwError("cannot open {}: {}", f->path.string(), std::strerror(errno));
-    if (fsync_) syncDir(dir_);
     return f;
+}
+
+void Journal::open(File& f) const {
+    f.fd = ::open(f.path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (f.fd < 0) throwError("cannot open {}: {}", f.path.string(), std::strerror(errno));
+    if (fsync_) syncDir(dir_);
 }
 
 uint32_t Journal::checksum(const std::string& tileExr) {
@@ -118,45 +134,28 @@ uint64_t Journal::append(uint32_t unit, const std::string& tileExr) {
     return append(unit, tileExr, checksum(tileExr));
 }
 
-void Journal::write(const File& f, uint32_t unit, const std::string& tileExr, uint32_t crc) {
+void Journal::queue(uint32_t unit, const std::string& tileExr, uint32_t crc) {
+    if (queued_.empty() || queued_.back().file != cur_) queued_.push_back({cur_, {}});
     RecordHeader h{kRecordMagic, unit, tileExr.size(), crc, 0};
     h.headerCrc = crcOf(&h, offsetof(RecordHeader, headerCrc));
-    // One writev per record (no copy of the payload), so that a crash tears at most the last
-    // one; a short write (disk full) is finished by plain writes.
-    iovec iov[2] = {{&h, sizeof h}, {const_cast<char*>(tileExr.data()), tileExr.size()}};
-    ssize_t w;
-    do {
-        w = ::writev(f.fd, iov, 2);
-    } while (w < 0 && errno == EINTR);
-    if (w < 0) throwError("cannot write {}: {}", f.path.string(), std::strerror(errno));
-    size_t done = size_t(w);
-    if (done < sizeof h) {
-        writeAll(f.fd, reinterpret_cast<const char*>(&h) + done, sizeof h - done, f.path);
-        done = sizeof h;
-    }
-    done -= sizeof h;
-    if (done < tileExr.size()) writeAll(f.fd, tileExr.data() + done, tileExr.size() - done, f.path);
+    std::string& b = queued_.back().bytes;
+    b.append(reinterpret_cast<const char*>(&h), sizeof h);
+    b.append(tileExr);
+    bytes_ += sizeof h + tileExr.size();
+    ++appended_;
 }
 
 uint64_t Journal::append(uint32_t unit, const std::string& tileExr, uint32_t crc) {
     std::lock_guard<std::mutex> g(mu_);
     if (broken_) {
-        // Throws while the folder stays unwritable; the records before stay where they are.
-        auto next = open(generation_ + 1);
+        // The records before stay where they are; the new file is created by the next sync.
         ++generation_;
-        cur_ = next;
+        cur_ = fileOf(generation_);
         bytes_ = 0;
         broken_ = false;
     }
-    try {
-        write(*cur_, unit, tileExr, crc);
-    } catch (const Error&) {
-        // A torn record in the middle would hide every later one from replay: cut it off.
-        if (::ftruncate(cur_->fd, off_t(bytes_)) != 0) broken_ = true;
-        throw;
-    }
-    bytes_ += sizeof(RecordHeader) + tileExr.size();
-    return ++appended_;
+    queue(unit, tileExr, crc);
+    return appended_;
 }
 
 uint64_t Journal::bytesSinceRotate() const {
@@ -175,6 +174,33 @@ uint64_t Journal::syncs() const {
     return syncs_;
 }
 
+std::string Journal::flush(std::vector<Batch>& batches, std::vector<std::shared_ptr<File>>* files,
+                           bool sync, uint64_t* syncs) {
+    for (Batch& b : batches) {
+        File& f = *b.file;
+        if (f.broken) continue;  // its records are in a failed range already
+        if (files->empty() || files->back() != b.file) files->push_back(b.file);
+        try {
+            if (f.fd < 0) open(f);
+            writeAll(f.fd, b.bytes.data(), b.bytes.size(), f.path);
+            f.size += b.bytes.size();
+        } catch (const std::exception& e) {
+            // A torn batch in the middle would hide every later record from replay: cut it off
+            // (if that fails too, the file takes no more records anyway).
+            if (f.fd >= 0 && ::ftruncate(f.fd, off_t(f.size)) != 0) f.broken = true;
+            return e.what();
+        }
+    }
+    if (!sync) return {};
+    for (const auto& f : *files) {
+        ++*syncs;
+        ++gTotalSyncs;
+        if (syncFn_(f->fd) != 0)
+            return fmt::format("cannot sync {}: {}", f->path.string(), std::strerror(errno));
+    }
+    return {};
+}
+
 void Journal::sync() {
     uint64_t t;
     {
@@ -185,7 +211,6 @@ void Journal::sync() {
 }
 
 void Journal::sync(uint64_t ticket) {
-    if (!fsync_) return;
     std::unique_lock<std::mutex> l(syncMu_);
     for (;;) {
         for (const auto& [range, error] : failed_)
@@ -194,35 +219,35 @@ void Journal::sync(uint64_t ticket) {
         if (!syncing_) break;
         syncCv_.wait(l);
     }
-    // This caller syncs for everyone appended so far.
+    // This caller writes and syncs for everyone queued so far.
     syncing_ = true;
     const uint64_t from = synced_;
     uint64_t upTo;
-    std::shared_ptr<File> f;
+    std::vector<Batch> batches;
     {
         std::lock_guard<std::mutex> g(mu_);
         upTo = appended_;
-        f = cur_;
+        batches.swap(queued_);
     }
     l.unlock();
-    std::string error;
-    if (syncFn_(f->fd) != 0)
-        error = fmt::format("cannot sync {}: {}", f->path.string(), std::strerror(errno));
+    std::vector<std::shared_ptr<File>> files;
+    uint64_t syncs = 0;
+    const std::string error = flush(batches, &files, fsync_, &syncs);
     l.lock();
     syncing_ = false;
-    ++syncs_;
-    ++gTotalSyncs;
+    syncs_ += syncs;
     if (error.empty()) {
         synced_ = std::max(synced_, upTo);
     } else {
-        // Linux may have dropped the pages of this file that the sync was to write: every
-        // record in it so far fails (their units are rendered again), and new records go to
-        // a fresh file, so that nothing acknowledged later depends on this one.
+        // Linux may have dropped the pages of these files that the sync was to write: every
+        // record in them so far fails (their units are rendered again), and new records go to
+        // a fresh file, so that nothing acknowledged later depends on them.
         uint64_t all;
         {
             std::lock_guard<std::mutex> g(mu_);
             all = appended_;
-            if (cur_ == f) broken_ = true;
+            for (const auto& f : files) f->broken = true;
+            broken_ = true;
         }
         failed_.push_back({{from, std::max(upTo, all)}, error});
     }
@@ -234,22 +259,16 @@ std::vector<fs::path> Journal::rotate(
     const std::vector<std::pair<uint32_t, const std::string*>>& carry) {
     std::vector<fs::path> obsolete;
     for (auto& [g, p] : journals(dir_)) obsolete.push_back(p);
-    auto next = open(generation_ + 1);
     std::lock_guard<std::mutex> g(mu_);
+    // The current file may not exist yet (nothing written since the last rotation), or be
+    // written by a sync later: it is obsolete all the same.
+    if (std::find(obsolete.begin(), obsolete.end(), cur_->path) == obsolete.end())
+        obsolete.push_back(cur_->path);
     ++generation_;
-    cur_ = next;
+    cur_ = fileOf(generation_);
     bytes_ = 0;
     broken_ = false;
-    for (auto& [unit, bytes] : carry) {
-        try {
-            write(*cur_, unit, *bytes, checksum(*bytes));
-        } catch (const Error&) {
-            if (::ftruncate(cur_->fd, off_t(bytes_)) != 0) broken_ = true;
-            throw;
-        }
-        bytes_ += sizeof(RecordHeader) + bytes->size();
-        ++appended_;
-    }
+    for (auto& [unit, bytes] : carry) queue(unit, *bytes, checksum(*bytes));
     return obsolete;
 }
 

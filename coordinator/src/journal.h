@@ -13,6 +13,10 @@
 // middle (a bad disk block) by searching for the next intact one, so that the records after
 // it, which were acknowledged, still count.
 //
+// append() only queues a record in memory: the caller holds the coordinator's lock then, and
+// a write() can block for as long as the disk is busy (writeback of the file's last page,
+// dirty-page throttling). sync() writes what is queued and fdatasyncs it, outside that lock.
+//
 // A failed write or sync does not end the journal: the next append opens a new generation
 // (the failed record may be half on disk, and Linux forgets the pages of a failed sync), so
 // merges go on as soon as the disk takes writes again.
@@ -40,15 +44,16 @@ public:
     // The payload checksum append() stores; callers may compute it before taking their locks.
     static uint32_t checksum(const std::string& tileExr);
     static uint32_t checksum(const char* data, size_t size);
-    // Appends one record (written, not yet synced) and returns its ticket for sync(). Records
-    // are written whole, one at a time, in ticket order; thread-safe.
+    // Queues one record (a copy of it: nothing is written yet) and returns its ticket for
+    // sync(). Records reach the file whole and in ticket order; thread-safe.
     uint64_t append(uint32_t unit, const std::string& tileExr);
     uint64_t append(uint32_t unit, const std::string& tileExr, uint32_t crc);
     // Returns once the record of `ticket` (and every earlier one) is durable. Group commit:
-    // one caller at a time runs fdatasync, for every record appended when it starts; callers
-    // arriving meanwhile wait for it and, if it did not cover them, one of them runs the next.
-    // So N concurrent callers share about two syncs instead of queueing N. Throws
-    // tessera::Error if the sync that covered `ticket` failed (the record may not be on disk).
+    // one caller at a time writes every record queued when it starts and runs fdatasync;
+    // callers arriving meanwhile wait for it and, if it did not cover them, one of them runs
+    // the next. So N concurrent callers share about two writes and syncs instead of queueing
+    // N. Throws tessera::Error if the write or sync that covered `ticket` failed (the record
+    // may not be on disk). Without fsync, records are written and not synced.
     void sync(uint64_t ticket);
     // Every record appended so far.
     void sync();
@@ -58,9 +63,10 @@ public:
     void setSyncFunctionForTesting(int (*fn)(int fd)) { syncFn_ = fn; }
 
     // Starts a new generation holding copies of `carry` (records still needed after the
-    // checkpoint being taken) and returns the files the checkpoint makes obsolete. Records
-    // appended to the old generation but not yet synced are covered by a later sync() only
-    // through their copies in `carry`: the caller must carry every record not yet merged.
+    // checkpoint being taken) and returns the files the checkpoint makes obsolete. Does no
+    // I/O but listing the folder: the new file is created by the next sync. Records appended
+    // to the old generation but not yet synced are covered by a later sync() only through
+    // their copies in `carry`: the caller must carry every record not yet merged.
     std::vector<std::filesystem::path> rotate(
         const std::vector<std::pair<uint32_t, const std::string*>>& carry);
     // The new generation's copies on disk, then the obsolete files deleted: call after the
@@ -88,20 +94,32 @@ public:
 
 private:
     struct File;
-    std::shared_ptr<File> open(uint64_t generation);
-    void write(const File& f, uint32_t unit, const std::string& tileExr, uint32_t crc);
+    // Records queued for one file, in ticket order.
+    struct Batch {
+        std::shared_ptr<File> file;
+        std::string bytes;
+    };
+    std::shared_ptr<File> fileOf(uint64_t generation) const;  // not opened yet
+    void open(File& f) const;
+    void queue(uint32_t unit, const std::string& tileExr, uint32_t crc);  // mu_ held
+    // Writes the batches to their files, then syncs each file (with `sync`, counted in
+    // *syncs); returns the first error, if any, and the files it touched. One caller at a
+    // time: the one syncing, or the destructor.
+    std::string flush(std::vector<Batch>& batches, std::vector<std::shared_ptr<File>>* files,
+                      bool sync, uint64_t* syncs);
 
     std::filesystem::path dir_;
     bool fsync_;
-    // mu_ orders records: it guards cur_, the ticket counter and the byte count, and is held
-    // across each write, so that a sync sees either the old generation or the new one with
-    // its carried records, never the new one before they are written.
+    // mu_ guards cur_, the queue, the ticket counter and the byte count; it is never held
+    // during I/O. A batch's file is the generation current when its records were queued, so
+    // that a rotation's carried records go to the new file and nothing else does.
     mutable std::mutex mu_;
-    uint64_t generation_ = 0, bytes_ = 0, appended_ = 0;  // bytes_: the file's size
-    // The current file cannot take more records: a torn record could not be cut off, or a
-    // sync failed. The next append starts a new generation.
+    uint64_t generation_ = 0, bytes_ = 0, appended_ = 0;  // bytes_: queued since the rotation
+    // The current file cannot take more records: a write or sync of it failed. The next
+    // append starts a new generation.
     bool broken_ = false;
     std::shared_ptr<File> cur_;
+    std::vector<Batch> queued_;
     // Group commit (syncMu_ never held during I/O).
     mutable std::mutex syncMu_;
     std::condition_variable syncCv_;

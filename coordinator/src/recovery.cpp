@@ -20,14 +20,15 @@ using grpc::StatusCode;
 Coordinator::Snapshot Coordinator::snapshot(Job& j) {
     Snapshot s;
     s.job = &j;
-    std::vector<bool> merged(j.units.size());
-    for (size_t u = 0; u < j.units.size(); ++u) merged[u] = j.units[u].state == UnitState::Done;
-    s.bytes = encodeCheckpoint(merged, buffer(j).save());
+    s.merged.resize(j.units.size());
+    for (size_t u = 0; u < j.units.size(); ++u) s.merged[u] = j.units[u].state == UnitState::Done;
+    s.estimator = buffer(j);
     // Results synced to the old journal but not merged yet are not in this snapshot: the new
     // journal carries them, so the old files can go once the checkpoint is in place.
     std::vector<std::pair<uint32_t, const std::string*>> carry(j.inflight.begin(),
                                                                j.inflight.end());
     s.obsolete = j.journal->rotate(carry);
+    s.journal = j.journal;
     j.lastCheckpoint = Clock::now();
     j.mergedSinceCheckpoint = 0;
     j.checkpointing = true;
@@ -38,8 +39,19 @@ Coordinator::Snapshot Coordinator::snapshot(Job& j) {
 void Coordinator::writeCheckpoint(Snapshot& s) {
     Job& j = *s.job;
     std::string error;
+    size_t bytes = 0;
     try {
-        Journal::writeCheckpoint(jobDir(j.rec.id), s.bytes, opts_.fsync);
+        std::string cp;
+        {
+            const std::string state = s.estimator.save();
+            s.estimator = ErrorEstimator();  // before the encoding's copy: one copy at a time
+            cp = encodeCheckpoint(s.merged, state);
+        }
+        bytes = cp.size();
+        Journal::writeCheckpoint(jobDir(j.rec.id), cp, opts_.fsync);
+        // The carried records made durable, then the obsolete journals deleted: without the
+        // lock too (a job that ended meanwhile still has its files until below).
+        s.journal->retire(s.obsolete);
     } catch (const std::exception& e) {
         error = e.what();
     }
@@ -50,13 +62,11 @@ void Coordinator::writeCheckpoint(Snapshot& s) {
         spdlog::error("job={} event=checkpoint-failed error=\"{}\"", j.rec.id, error);
         return;
     }
-    if (j.journal) {
-        j.journal->retire(s.obsolete);
-    } else if (farm::isTerminal(j.rec.state)) {
+    if (!j.journal && farm::isTerminal(j.rec.state)) {
         std::error_code ec;
         fs::remove_all(jobDir(j.rec.id), ec);
     }
-    spdlog::debug("job={} event=checkpoint bytes={}", j.rec.id, s.bytes.size());
+    spdlog::debug("job={} event=checkpoint bytes={}", j.rec.id, bytes);
 }
 
 void Coordinator::checkpointDue(bool all) {

@@ -151,6 +151,52 @@ TEST(Journal, ConcurrentAppendsAndSyncsKeepEveryRecordWhole) {
     EXPECT_EQ(seen.size(), size_t(kThreads * kEach));
 }
 
+TEST(Journal, AppendOnlyQueuesAndSyncWritesTheRecords) {
+    // The coordinator appends under its lock: no I/O there, the sync that follows writes.
+    fs::path dir = "journal-queue";
+    fs::remove_all(dir);
+    Journal j(dir);
+    const fs::path file = dir / "journal-00000001.bin";
+    ASSERT_TRUE(fs::exists(file));  // created with the journal: a bad folder fails at once
+    const uint64_t t = j.append(4, std::string(3000, 'q'));
+    EXPECT_EQ(fs::file_size(file), 0u);
+    EXPECT_EQ(j.syncs(), 0u);
+    j.sync(t);
+    EXPECT_GT(fs::file_size(file), 3000u);
+    EXPECT_EQ(j.syncs(), 1u);
+    // A rotation creates its file at the next sync, with the carried records.
+    std::string carried = "carried";
+    auto obsolete = j.rotate({{6u, &carried}});
+    EXPECT_EQ(obsolete, std::vector<fs::path>{file});
+    EXPECT_FALSE(fs::exists(dir / "journal-00000002.bin"));
+    j.retire(obsolete);
+    EXPECT_FALSE(fs::exists(file));
+    size_t torn = 0;
+    auto v = replayAll(dir, &torn);
+    ASSERT_EQ(v.size(), 1u);
+    EXPECT_EQ(v[0], std::make_pair(6u, carried));
+    EXPECT_EQ(torn, 0u);
+}
+
+TEST(Journal, AFileThatCannotBeCreatedFailsItsRecordsAndTheNextGenerationWorks) {
+    fs::path dir = "journal-nofolder";
+    fs::remove_all(dir);
+    Journal j(dir);
+    std::string carried = "c";
+    auto obsolete = j.rotate({{1u, &carried}});
+    fs::remove_all(dir);  // the new generation's file cannot be created
+    const uint64_t a = j.append(2, "two");
+    EXPECT_THROW(j.sync(a), Error);
+    fs::create_directories(dir);
+    const uint64_t b = j.append(3, "three");
+    EXPECT_NO_THROW(j.sync(b));
+    EXPECT_THROW(j.sync(a), Error);  // still failed: it was never written
+    size_t torn = 0;
+    auto v = replayAll(dir, &torn);
+    ASSERT_EQ(v.size(), 1u);
+    EXPECT_EQ(v[0], std::make_pair(3u, std::string("three")));
+}
+
 namespace failing {
 std::atomic<bool> fail{false};
 int sync(int fd) {
