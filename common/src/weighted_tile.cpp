@@ -157,10 +157,18 @@ Rect peekTileExrDataWindow(const std::string& bytes) {
     return Rect{dw[0], dw[1], dw[2] + 1, dw[3] + 1};
 }
 
-std::string encodeTileExr(const WeightedTile& t) {
+TileCompression tileCompressionFor(double renderSeconds, size_t pixels) {
+    // OpenEXR's ZIP writes a tile's 20 bytes a pixel at roughly 40 MB/s on one core (a 36² tile
+    // of rendered values: about 0.7 ms); storing them plain costs a twentieth of that.
+    constexpr double kZipSecondsPerPixel = 20.0 / 40e6;
+    return renderSeconds >= 100.0 * kZipSecondsPerPixel * double(pixels) ? TileCompression::Zip
+                                                                         : TileCompression::None;
+}
+
+std::string encodeTileExr(const WeightedTile& t, TileCompression c) {
     if (t.region.empty()) throwError("cannot encode an empty tile");
     Imf::Header h(box(Rect{0, 0, t.imageWidth, t.imageHeight}), box(t.region));
-    h.compression() = Imf::ZIP_COMPRESSION;
+    h.compression() = c == TileCompression::Zip ? Imf::ZIP_COMPRESSION : Imf::NO_COMPRESSION;
     for (const char* c : {"R", "G", "B", "W"}) h.channels().insert(c, Imf::Channel(Imf::FLOAT));
     h.channels().insert("N", Imf::Channel(Imf::UINT));
     h.insert("tessera.tile", Imf::Box2iAttribute(box(t.tile)));

@@ -1,6 +1,7 @@
 // Weighted tiles (EXR encoding), the accumulator, tiling and pass cutting (common/).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "tessera/accumulator.h"
@@ -35,9 +36,9 @@ TEST(WeightedTile, AllocateClipsTheBorderToTheImage) {
     for (float v : t.rgbw) EXPECT_EQ(v, 0.0f);
 }
 
-TEST(WeightedTile, ExrRoundTripIsExact) {
+void expectExactRoundTrip(TileCompression c) {
     WeightedTile t = randomTile(Rect{16, 8, 32, 20}, 2, 40, 22, 1);
-    std::string bytes = encodeTileExr(t);
+    std::string bytes = encodeTileExr(t, c);
     WeightedTile d = decodeTileExr(bytes);
     EXPECT_EQ(d.tile, t.tile);
     EXPECT_EQ(d.region, t.region);
@@ -48,6 +49,23 @@ TEST(WeightedTile, ExrRoundTripIsExact) {
     EXPECT_EQ(d.invalidSamples, t.invalidSamples);
     EXPECT_EQ(d.rgbw, t.rgbw);
     EXPECT_EQ(d.count, t.count);
+}
+
+TEST(WeightedTile, ExrRoundTripIsExact) { expectExactRoundTrip(TileCompression::Zip); }
+TEST(WeightedTile, ExrRoundTripIsExactUncompressed) { expectExactRoundTrip(TileCompression::None); }
+
+TEST(WeightedTile, CompressesUnlessTheUnitWasFast) {
+    // A 36² tile (32² and its border): ZIP costs it about 0.7 ms.
+    EXPECT_EQ(tileCompressionFor(0.005, 36 * 36), TileCompression::None);
+    EXPECT_EQ(tileCompressionFor(3.0, 36 * 36), TileCompression::Zip);
+    EXPECT_EQ(tileCompressionFor(0.005, 4), TileCompression::Zip);
+    // What the choice changes: a smooth tile shrinks under ZIP, and stays whole without.
+    WeightedTile t;
+    t.allocate(Rect{0, 0, 32, 32}, 2, 64, 64);
+    std::fill(t.rgbw.begin(), t.rgbw.end(), 0.5f);
+    const size_t raw = t.rgbw.size() * sizeof(float) + t.count.size() * sizeof(uint32_t);
+    EXPECT_LT(encodeTileExr(t, TileCompression::Zip).size(), raw / 4);
+    EXPECT_GT(encodeTileExr(t, TileCompression::None).size(), raw);
 }
 
 TEST(WeightedTile, ExrRoundTripOfAOnePixelTile) {

@@ -363,7 +363,9 @@ void Worker::renderUnit(const Held& h) {
         // Here rather than in the sender: each render thread compresses its own tiles, so the
         // one sender never becomes the bottleneck of many threads.
         try {
-            req.set_tile_exr(encodeTileExr(*out));
+            const double renderSeconds = std::chrono::duration<double>(Clock::now() - r0).count();
+            req.set_tile_exr(
+                encodeTileExr(*out, tileCompressionFor(renderSeconds, out->pixelCount())));
         } catch (const std::exception& e) {
             throw Error(fmt::format("cannot encode the tile: {}", e.what()));
         }

@@ -32,9 +32,16 @@ struct WeightedTile {
     size_t pixelCount() const { return size_t(region.area()); }
 };
 
+// How a tile's pixels are stored. ZIP halves the bytes of a typical tile but costs more CPU
+// to write than a fast unit takes to render (tileCompressionFor); the decoder reads both.
+enum class TileCompression { Zip, None };
+// ZIP unless writing it would cost more than about 1% of `renderSeconds` (the unit's
+// render time) for a tile of `pixels` pixels.
+TileCompression tileCompressionFor(double renderSeconds, size_t pixels);
+
 // Encodes a tile as an OpenEXR file in memory: float channels R, G, B, W, and uint N, with
 // the rectangles and the sample range in header attributes (see docs/tile-format.md).
-std::string encodeTileExr(const WeightedTile& t);
+std::string encodeTileExr(const WeightedTile& t, TileCompression c = TileCompression::Zip);
 // Reads only the header of a tile EXR and returns its data window: the pixels decodeTileExr
 // will allocate, to compare with what the caller expects before paying for them. Throws
 // tessera::Error on a header OpenEXR must not see (attribute sizes beyond the file, multi-part
