@@ -396,6 +396,7 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
     r->set_worker_id(w.rec.id);
     r->set_lease_ttl_ms(uint32_t(opts_.leaseTtl.count()));
     r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, opts_.leaseTtl.count() / 3)));
+    r->set_max_results_per_call(kMaxResultsPerCall);
     workers_[w.rec.id] = std::move(w);
     return Status::OK;
 }

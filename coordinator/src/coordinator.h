@@ -131,6 +131,8 @@ public:
     // at once (what one heartbeat renews): a worker that asks for more hoards nothing.
     static constexpr uint32_t kMaxUnitsPerCall = 256;
     static constexpr uint32_t kMaxLeasesPerWorker = 1024;
+    // Results one CompleteWork may carry (announced at registration).
+    static constexpr uint32_t kMaxResultsPerCall = 64;
 
     // Expires leases whose deadline passed (also run by a background thread).
     void expireLeases();
@@ -299,7 +301,25 @@ private:
     // Ends the listed leases that `workerId` holds and requeues their units (no attempt).
     void release(const std::string& workerId,
                  const google::protobuf::RepeatedPtrField<std::string>& leaseIds);
-    grpc::Status completeResult(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out);
+    // One result of a CompleteWork call (the request's own or one of more_results), pointing
+    // into the request; tileExr null: a failure, with `error` (null: none given).
+    struct ResultIn {
+        const std::string* leaseId = nullptr;
+        const std::string* tileExr = nullptr;
+        const std::string* error = nullptr;
+        double renderSeconds = 0, cpuSeconds = 0;
+    };
+    // What became of it: status not OK when it was refused (unknown lease, not this worker's,
+    // cannot be recorded now); else merged, or the note says why not.
+    struct ResultOut {
+        grpc::Status status;
+        bool merged = false;
+        std::string note;
+    };
+    // Records the results of one call: each checked and decoded outside the lock, the sound
+    // ones made durable with one journal sync per job, then merged.
+    std::vector<ResultOut> completeResults(const std::string& workerId,
+                                           const std::vector<ResultIn>& in);
     // The result's EXR header (exr_header.cpp); `partial`: what is merged so far.
     ExrAttributes metadata(const Job& j, bool partial) const;
     void persist(Job& j);

@@ -43,225 +43,318 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("a result gives back at most {} leases, not {}",
                                   kMaxLeasesPerWorker, req.release_lease_ids_size()));
-    Status s = completeResult(req, out);
-    if (!s.ok() || (req.want_units() == 0 && req.release_lease_ids().empty())) return s;
-    // After the result is recorded, so that the next units are chosen knowing it (a failure
-    // counts against the worker before it gets more of the job).
+    if (req.more_results_size() >= int(kMaxResultsPerCall))
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("a call carries at most {} results, not {}", kMaxResultsPerCall,
+                                  req.more_results_size() + 1));
+    std::vector<ResultIn> in;
+    in.reserve(size_t(req.more_results_size()) + 1);
+    in.push_back({&req.lease_id(), req.has_tile_exr() ? &req.tile_exr() : nullptr,
+                  req.has_error() ? &req.error() : nullptr, req.render_seconds(),
+                  req.cpu_seconds()});
+    for (const v1::UnitResult& r : req.more_results())
+        in.push_back({&r.lease_id(), r.has_tile_exr() ? &r.tile_exr() : nullptr,
+                      r.has_error() ? &r.error() : nullptr, r.render_seconds(), r.cpu_seconds()});
+    std::vector<ResultOut> res = completeResults(req.worker_id(), in);
+    // One result: its refusal is the call's, as for workers that send one at a time.
+    const bool batch = !req.more_results().empty();
+    if (!batch && !res[0].status.ok()) return res[0].status;
+    out->set_merged(res[0].merged);
+    out->set_note(res[0].status.ok() ? res[0].note : res[0].status.error_message());
+    if (batch)
+        for (const ResultOut& r : res) {
+            v1::UnitOutcome* o = out->add_outcomes();
+            o->set_merged(r.merged);
+            o->set_code(int32_t(r.status.error_code()));
+            o->set_note(r.status.ok() ? r.note : r.status.error_message());
+        }
+    if (req.want_units() == 0 && req.release_lease_ids().empty()) return Status::OK;
+    // After the results are recorded, so that the next units are chosen knowing them (a
+    // failure counts against the worker before it gets more of the job).
     std::lock_guard<std::mutex> g(mu_);
     release(req.worker_id(), req.release_lease_ids());
     if (req.want_units() > 0 && workers_.count(req.worker_id()) && !storage_.failing() &&
         !stopping_)
         grant(req.worker_id(), req.want_units(), out->mutable_next());
-    return s;
+    return Status::OK;
 }
 
-Status Coordinator::completeResult(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
-    const std::string& lid = req.lease_id();
+namespace {
+
+// A result of the call that is decoded and, if sound, made durable and merged.
+struct Incoming {
+    size_t index = 0;  // into the call's results
     std::string jobId;
     uint32_t unit = 0;
     TileContract want;
-    bool needBuffer = false;
+    bool needBuffer = false;  // this result's call allocates the job's merge buffers
+    Coordinator::Clock::time_point start{};
+    WeightedTile tile;
+    std::string bad;  // why the tile is refused; empty: sound
+    uint32_t crc = 0;
+    ErrorEstimator fresh;  // the job's merge buffers, when needBuffer
+    std::shared_ptr<Journal> journal;
+    uint64_t ticket = 0;  // its journal record; 0: not appended
+    std::string ioError;
+};
+
+}  // namespace
+
+std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::string& workerId,
+                                                                 const std::vector<ResultIn>& in) {
+    std::vector<ResultOut> out(in.size());
+    auto drop = [&](size_t i, const char* note, bool merged = false) {
+        out[i].merged = merged;
+        out[i].note = note;
+    };
+    std::vector<Incoming> work;
     {
         std::lock_guard<std::mutex> g(mu_);
-        if (auto w = workers_.find(req.worker_id()); w != workers_.end()) {
+        if (auto w = workers_.find(workerId); w != workers_.end()) {
             w->second.lastSeen = Clock::now();
             w->second.lastSeenUnix = farm::nowUnix();
         }
-        const Lease* active = leases_.find(lid);
-        const LeaseTable::Ended* ended = active ? nullptr : leases_.ended(lid);
-        if (!active && !ended)
-            return Status(StatusCode::NOT_FOUND,
-                          fmt::format("unknown lease '{}'", lid.substr(0, 64)));
-        // Only the worker the lease was handed to may complete or fail it: anything else would
-        // let one worker void another's work.
-        if ((active ? active->workerId : ended->workerId) != req.worker_id())
-            return Status(StatusCode::PERMISSION_DENIED,
-                          fmt::format("lease {} was not handed to worker '{}'", lid,
-                                      req.worker_id().substr(0, 64)));
-        if (ended && ended->completed) {
-            out->set_merged(false);
-            out->set_note("lease already completed");
-            return Status::OK;
+        for (size_t i = 0; i < in.size(); ++i) {
+            const std::string& lid = *in[i].leaseId;
+            const Lease* active = leases_.find(lid);
+            const LeaseTable::Ended* ended = active ? nullptr : leases_.ended(lid);
+            if (!active && !ended) {
+                out[i].status = Status(StatusCode::NOT_FOUND,
+                                       fmt::format("unknown lease '{}'", lid.substr(0, 64)));
+                continue;
+            }
+            // Only the worker the lease was handed to may complete or fail it: anything else
+            // would let one worker void another's work.
+            if ((active ? active->workerId : ended->workerId) != workerId) {
+                out[i].status = Status(StatusCode::PERMISSION_DENIED,
+                                       fmt::format("lease {} was not handed to worker '{}'", lid,
+                                                   workerId.substr(0, 64)));
+                continue;
+            }
+            if (ended && ended->completed) {
+                drop(i, "lease already completed");
+                continue;
+            }
+            if (ended) {
+                Job* j = findJob(ended->jobId);
+                if (j && in[i].tileExr) ++j->rec.duplicates;
+                spdlog::info("job={} worker={} lease={} event=late-result dropped", ended->jobId,
+                             workerId, lid);
+                leases_.markCompleted(lid);
+                drop(i, "lease expired or revoked: result dropped");
+                continue;
+            }
+            Job& j = *findJob(active->jobId);
+            const uint32_t unit = active->unit;
+            if (!in[i].tileExr) {
+                leases_.end(lid, /*completed=*/true);
+                --j.leased;
+                std::string msg = in[i].error ? *in[i].error : "the worker sent no result";
+                if (msg.size() > kMaxMessageTextBytes)
+                    msg = msg.substr(0, kMaxMessageTextBytes) + "…";
+                failUnit(j, unit, workerId, msg);
+                drop(i, "failure recorded");
+                continue;
+            }
+            // Nothing can be made durable now: the lease stays, the worker retries later.
+            if (storage_.failing()) {
+                out[i].status = Status(StatusCode::UNAVAILABLE,
+                                       fmt::format("the coordinator cannot record results now: {}",
+                                                   storage_.message()));
+                continue;
+            }
+            Incoming& r = work.emplace_back();
+            r.index = i;
+            r.jobId = j.rec.id;
+            r.unit = unit;
+            r.want = contract(j, unit);
+            // One call allocates; the results that arrive meanwhile wait for its buffer
+            // instead of each allocating one (a fleet's first wave would otherwise hold one
+            // per worker).
+            r.needBuffer = !hasBuffer(j) && !j.allocatingBuffer;
+            if (r.needBuffer) j.allocatingBuffer = true;
         }
-        if (ended) {
-            Job* j = findJob(ended->jobId);
-            if (j && req.has_tile_exr()) ++j->rec.duplicates;
-            spdlog::info("job={} worker={} lease={} event=late-result dropped", ended->jobId,
-                         req.worker_id(), lid);
-            leases_.markCompleted(lid);
-            out->set_merged(false);
-            out->set_note("lease expired or revoked: result dropped");
-            return Status::OK;
-        }
-        jobId = active->jobId;
-        unit = active->unit;
-        Job& j = *findJob(jobId);
-        if (req.result_case() != v1::CompleteWorkRequest::kTileExr) {
-            leases_.end(lid, /*completed=*/true);
-            --j.leased;
-            std::string msg = req.has_error() ? req.error() : "the worker sent no result";
-            if (msg.size() > kMaxMessageTextBytes) msg = msg.substr(0, kMaxMessageTextBytes) + "…";
-            failUnit(j, unit, req.worker_id(), msg);
-            out->set_merged(false);
-            out->set_note("failure recorded");
-            return Status::OK;
-        }
-        // Nothing can be made durable now: the lease stays, the worker retries later.
-        if (storage_.failing())
-            return Status(
-                StatusCode::UNAVAILABLE,
-                fmt::format("the coordinator cannot record results now: {}", storage_.message()));
-        want = contract(j, unit);
-        // One call allocates; the results that arrive meanwhile wait for its buffer instead of
-        // each allocating one (a fleet's first wave would otherwise hold one per worker).
-        needBuffer = !hasBuffer(j) && !j.allocatingBuffer;
-        if (needBuffer) j.allocatingBuffer = true;
     }
+    if (work.empty()) return out;
 
     // Decoding and checking every value is the expensive part: without the lock.
-    const auto mergeStart = Clock::now();
-    WeightedTile tile;
-    std::string bad;
-    try {
-        // The header first: a window the unit cannot have is refused before OpenEXR
-        // allocates for it.
-        bad = checkDataWindow(want, peekTileExrDataWindow(req.tile_exr()));
-        if (bad.empty()) {
-            tile = decodeTileExr(req.tile_exr());
-            bad = checkTileResult(want, tile);
+    for (Incoming& r : work) {
+        r.start = Clock::now();
+        const std::string& bytes = *in[r.index].tileExr;
+        try {
+            // The header first: a window the unit cannot have is refused before OpenEXR
+            // allocates for it.
+            r.bad = checkDataWindow(r.want, peekTileExrDataWindow(bytes));
+            if (r.bad.empty()) {
+                r.tile = decodeTileExr(bytes);
+                r.bad = checkTileResult(r.want, r.tile);
+            }
+        } catch (const std::exception& e) {
+            r.bad = e.what();
         }
-    } catch (const std::exception& e) {
-        bad = e.what();
+        if (r.bad.empty()) r.crc = Journal::checksum(bytes);
+        // A job's first merge allocates its buffers (136 bytes a pixel: seconds for a large
+        // image), here rather than under the lock that every call needs.
+        if (r.bad.empty() && r.needBuffer) r.fresh.reset(r.want.imageWidth, r.want.imageHeight);
     }
-    const uint32_t crc = bad.empty() ? Journal::checksum(req.tile_exr()) : 0;
-    // A job's first merge allocates its buffers (136 bytes a pixel: seconds for a large
-    // image), here rather than under the lock that every call needs.
-    ErrorEstimator fresh;
-    if (bad.empty() && needBuffer) fresh.reset(want.imageWidth, want.imageHeight);
 
     std::unique_lock<std::mutex> lk(mu_);
-    if (needBuffer) {
-        if (Job* jp = findJob(jobId)) {
-            if (!hasBuffer(*jp) && fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
-                jp->estimator = std::move(fresh);
+    // This call's own allocations first: a later result of the same job waits for them.
+    bool allocated = false;
+    for (Incoming& r : work) {
+        if (!r.needBuffer) continue;
+        if (Job* jp = findJob(r.jobId)) {
+            if (!hasBuffer(*jp) && r.fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
+                jp->estimator = std::move(r.fresh);
             jp->allocatingBuffer = false;
         }
-        bufferCv_.notify_all();
-    } else {
+        allocated = true;
+    }
+    if (allocated) bufferCv_.notify_all();
+    for (Incoming& r : work) {
+        if (r.needBuffer) continue;
         bufferCv_.wait(lk, [&] {
-            Job* jp = findJob(jobId);
+            Job* jp = findJob(r.jobId);
             return !jp || !jp->allocatingBuffer || stopping_;
         });
     }
-    tileBytes_ += req.tile_exr().size();
-    const bool stillActive = leases_.find(lid) != nullptr;
-    Job* jp = findJob(jobId);
-    if (!stillActive || !jp) {
-        if (jp) ++jp->rec.duplicates;
-        leases_.end(lid, /*completed=*/true);
-        leases_.markCompleted(lid);
-        out->set_merged(false);
-        out->set_note("lease expired or revoked while decoding: result dropped");
-        return Status::OK;
-    }
-    Job& j = *jp;
-    if (!hasBuffer(j) && fresh.width() > 0 && !farm::isTerminal(j.rec.state))
-        j.estimator = std::move(fresh);
-    // The region of a job without filter facts may have been fixed by a result merged
-    // meanwhile.
-    if (bad.empty() && !want.region) {
-        if (auto r = hasBuffer(j) ? j.estimator.regionOf(want.tile) : std::nullopt;
-            r && !(*r == tile.region))
-            bad = checkDataWindow(contract(j, unit), tile.region);
-    }
-    if (!bad.empty()) {
+
+    // Durable before acknowledged: each sound result's journal record is appended now and
+    // synced below, outside the lock, once per journal for the whole call (and, by group
+    // commit, for every merge that arrives meanwhile), before it is merged and the worker
+    // told.
+    for (Incoming& r : work) {
+        const size_t i = r.index;
+        const std::string& lid = *in[i].leaseId;
+        const std::string& bytes = *in[i].tileExr;
+        tileBytes_ += bytes.size();
+        Job* jp = findJob(r.jobId);
+        if (!leases_.find(lid) || !jp) {
+            if (jp) ++jp->rec.duplicates;
+            leases_.end(lid, /*completed=*/true);
+            leases_.markCompleted(lid);
+            drop(i, "lease expired or revoked while decoding: result dropped");
+            continue;
+        }
+        Job& j = *jp;
+        // The region of a job without filter facts may have been fixed by a result merged
+        // meanwhile.
+        if (r.bad.empty() && !r.want.region) {
+            if (auto reg = hasBuffer(j) ? j.estimator.regionOf(r.want.tile) : std::nullopt;
+                reg && !(*reg == r.tile.region))
+                r.bad = checkDataWindow(contract(j, r.unit), r.tile.region);
+        }
+        if (!r.bad.empty()) {
+            leases_.end(lid, /*completed=*/true);
+            --j.leased;
+            failUnit(j, r.unit, workerId, "bad tile result: " + r.bad);
+            drop(i, r.bad.c_str());
+            continue;
+        }
+        if (storage_.failing()) {
+            out[i].status = Status(
+                StatusCode::UNAVAILABLE,
+                fmt::format("the coordinator cannot record results now: {}", storage_.message()));
+            continue;
+        }
         leases_.end(lid, /*completed=*/true);
         --j.leased;
-        failUnit(j, unit, req.worker_id(), "bad tile result: " + bad);
-        out->set_merged(false);
-        out->set_note(bad);
-        return Status::OK;
+        if (j.units[r.unit].state == UnitState::Done ||
+            j.units[r.unit].state == UnitState::Merging || farm::isTerminal(j.rec.state)) {
+            ++j.rec.duplicates;
+            drop(i, "unit already merged: dropped");
+            continue;
+        }
+        j.units[r.unit].state = UnitState::Merging;
+        j.inflight[r.unit] = &bytes;
+        r.journal = j.journal;
+        try {
+            r.ticket = r.journal->append(r.unit, bytes, r.crc);
+        } catch (const std::exception& e) {
+            r.ioError = e.what();
+        }
+        if (r.ioError.empty() && r.ticket == 0) r.ioError = "the journal gave no ticket";
     }
-    if (storage_.failing())
-        return Status(
-            StatusCode::UNAVAILABLE,
-            fmt::format("the coordinator cannot record results now: {}", storage_.message()));
-    leases_.end(lid, /*completed=*/true);
-    --j.leased;
-    if (j.units[unit].state == UnitState::Done || j.units[unit].state == UnitState::Merging ||
-        farm::isTerminal(j.rec.state)) {
-        ++j.rec.duplicates;
-        out->set_merged(false);
-        out->set_note("unit already merged: dropped");
-        return Status::OK;
+    {
+        // The last ticket of each journal covers the call's earlier records in it.
+        std::map<Journal*, uint64_t> last;
+        for (const Incoming& r : work)
+            if (r.ticket) last[r.journal.get()] = std::max(last[r.journal.get()], r.ticket);
+        if (!last.empty()) {
+            std::map<Journal*, std::string> failed;
+            lk.unlock();
+            for (auto& [journal, ticket] : last) {
+                try {
+                    journal->sync(ticket);
+                } catch (const std::exception& e) {
+                    failed[journal] = e.what();
+                }
+            }
+            lk.lock();
+            for (Incoming& r : work)
+                if (r.ticket)
+                    if (auto f = failed.find(r.journal.get()); f != failed.end())
+                        r.ioError = f->second;
+        }
     }
 
-    // Durable before acknowledged: the journal record is synced (outside the lock, so that
-    // one fsync covers the records of every merge that arrives meanwhile: group commit)
-    // before the tile is merged and the worker told.
-    j.units[unit].state = UnitState::Merging;
-    j.inflight[unit] = &req.tile_exr();
-    std::shared_ptr<Journal> journal = j.journal;
-    std::string ioError;
-    try {
-        const uint64_t ticket = journal->append(unit, req.tile_exr(), crc);
-        lk.unlock();
-        journal->sync(ticket);
-        lk.lock();
-    } catch (const std::exception& e) {
-        if (!lk.owns_lock()) lk.lock();
-        ioError = e.what();
+    for (Incoming& r : work) {
+        if (!r.ticket && r.ioError.empty()) continue;  // answered above
+        const size_t i = r.index;
+        // A job with results in flight is not removed (operations.cpp, retention.cpp).
+        Job& j = *findJob(r.jobId);
+        j.inflight.erase(r.unit);
+        if (!r.ioError.empty()) {
+            storage_.failed("recording a result of " + j.rec.id, r.ioError);
+            if (!farm::isTerminal(j.rec.state)) queueUnit(j, r.unit, j.units[r.unit].key);
+            workCv_.notify_all();
+            out[i].status =
+                Status(StatusCode::UNAVAILABLE,
+                       fmt::format("the coordinator cannot record the result: {}", r.ioError));
+            continue;
+        }
+        storage_.succeeded();
+        if (farm::isTerminal(j.rec.state)) {
+            ++j.rec.duplicates;
+            drop(i, "the job ended while the result was being recorded: dropped");
+            continue;
+        }
+        bool passCompleted = false;
+        try {
+            passCompleted = mergeTile(j, r.unit, r.tile, workerId);
+        } catch (const std::exception& e) {
+            // The checks above make this unreachable; should it happen, the job ends with
+            // the reason instead of waiting forever for a unit that can never be merged.
+            j.rec.error = fmt::format("unit {} could not be merged: {}", r.unit, e.what());
+            spdlog::error("job={} unit={} event=merge-failed error=\"{}\"", j.rec.id, r.unit,
+                          e.what());
+            revokeLeasesOf(j);
+            setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+            out[i].note = j.rec.error;
+            continue;
+        }
+        const double renderSeconds = in[i].renderSeconds;
+        noteUnitTime(j, r.unit, renderSeconds);
+        noteMerged(j, r.unit, workerId, renderSeconds);
+        // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
+        double cpu = in[i].cpuSeconds;
+        if (!(cpu > 0 && std::isfinite(cpu))) {
+            auto w = workers_.find(workerId);
+            const double s = std::isfinite(renderSeconds) ? std::max(0.0, renderSeconds) : 0;
+            cpu = s * double(w != workers_.end() ? std::max(1, w->second.rec.threads) : 1);
+        }
+        j.cpuSeconds += std::min(cpu, 1e7);
+        const bool last = j.pending.empty() && j.leased == 0 && j.inflight.empty();
+        if (j.log.due(j.done, passCompleted, last)) logRow(j);
+        ++merges_;
+        mergeSeconds_ += std::chrono::duration<double>(Clock::now() - r.start).count();
+        spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, r.unit,
+                      workerId, *in[i].leaseId, j.done, j.units.size());
+        pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", workerId, int(r.unit));
+        out[i].merged = true;
+        if (last) finish(j);
     }
-    j.inflight.erase(unit);
-    if (!ioError.empty()) {
-        storage_.failed("recording a result of " + j.rec.id, ioError);
-        if (!farm::isTerminal(j.rec.state)) queueUnit(j, unit, j.units[unit].key);
-        workCv_.notify_all();
-        return Status(StatusCode::UNAVAILABLE,
-                      fmt::format("the coordinator cannot record the result: {}", ioError));
-    }
-    storage_.succeeded();
-    if (farm::isTerminal(j.rec.state)) {
-        ++j.rec.duplicates;
-        out->set_merged(false);
-        out->set_note("the job ended while the result was being recorded: dropped");
-        return Status::OK;
-    }
-    bool passCompleted = false;
-    try {
-        passCompleted = mergeTile(j, unit, tile, req.worker_id());
-    } catch (const std::exception& e) {
-        // The checks above make this unreachable; should it happen, the job ends with the
-        // reason instead of waiting forever for a unit that can never be merged.
-        j.rec.error = fmt::format("unit {} could not be merged: {}", unit, e.what());
-        spdlog::error("job={} unit={} event=merge-failed error=\"{}\"", j.rec.id, unit, e.what());
-        revokeLeasesOf(j);
-        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
-        out->set_merged(false);
-        out->set_note(j.rec.error);
-        return Status::OK;
-    }
-    noteUnitTime(j, unit, req.render_seconds());
-    noteMerged(j, unit, req.worker_id(), req.render_seconds());
-    // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
-    double cpu = req.cpu_seconds();
-    if (!(cpu > 0 && std::isfinite(cpu))) {
-        auto w = workers_.find(req.worker_id());
-        const double r =
-            std::isfinite(req.render_seconds()) ? std::max(0.0, req.render_seconds()) : 0;
-        cpu = r * double(w != workers_.end() ? std::max(1, w->second.rec.threads) : 1);
-    }
-    j.cpuSeconds += std::min(cpu, 1e7);
-    const bool last = j.pending.empty() && j.leased == 0 && j.inflight.empty();
-    if (j.log.due(j.done, passCompleted, last)) logRow(j);
-    ++merges_;
-    mergeSeconds_ += std::chrono::duration<double>(Clock::now() - mergeStart).count();
-    spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, unit,
-                  req.worker_id(), lid, j.done, j.units.size());
-    pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", req.worker_id(), int(unit));
-    out->set_merged(true);
-    if (j.pending.empty() && j.leased == 0 && j.inflight.empty()) finish(j);
-    return Status::OK;
+    return out;
 }
 
 bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,

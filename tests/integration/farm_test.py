@@ -85,6 +85,27 @@ def case_threads_hold_units(f):
     check("event=unit-failed" not in log and "event=result-lost" not in log, "worker log")
 
 
+def case_fast_units_share_calls(f):
+    # Results of fast units travel several to a CompleteWork call (one round trip and one
+    # journal sync for them); each is still merged once and the image is the local render's.
+    f.start_worker("w1", threads=2)
+    local_render(f, f.path("local.exr"), 8, 23, "--tile", 8, "--pass-spp", 1)
+    job, _ = f.submit(SMALL, "--spp", 8, "--seed", 23, "--tile", 8, "--pass-spp", 1, "-o",
+                      f.path("farm.exr"), wait=True)
+    d = json.loads(f.tessera("diff", f.path("farm.exr"), f.path("local.exr"), "--json",
+                             check_rc=0).stdout)
+    check(d["differing_pixels"] == 0, "the farm's image is not the local render's bits: %s" % d)
+    j = f.job(job)
+    log = open(f.workers["w1"][1]).read()
+    counts = [int(n) for n in re.findall(r"event=results-sent results=(\d+)", log)]
+    check(sum(counts) == j["units_total"] == j["units_done"],
+          "%d results sent in %d calls for a job of %d units (%d merged)" %
+          (sum(counts), len(counts), j["units_total"], j["units_done"]))
+    check(max(counts) > 1, "every result went in a call of its own (%d calls)" % len(counts))
+    check(j["duplicates_dropped"] == 0 and j["failed_attempts"] == 0, "job record %s" % j)
+    check("event=result-lost" not in log and "event=result-refused" not in log, "worker log")
+
+
 def case_tiles_and_passes(f):
     f.start_worker("w1", threads=2)
     local_render(f, f.path("local.exr"), 16, 5)

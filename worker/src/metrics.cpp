@@ -19,11 +19,12 @@ std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
     w.gauge("tessera_worker_registered", "1 while registered with a coordinator.", registered);
     w.gauge("tessera_worker_threads", "Render threads.", threads);
     w.gauge("tessera_worker_busy_threads",
-            "Render threads while a unit renders (all of them: a unit is one parallel tile), "
-            "else 0.",
-            busyThreads);
+            "Render threads rendering a unit now (each renders a unit of its own).", busyThreads);
     w.counter("tessera_worker_units_done_total",
               "Units rendered (their tile is sent to the coordinator).", unitsDone);
+    w.counter("tessera_worker_result_calls_total",
+              "CompleteWork calls that returned results (one or several units' each).",
+              resultCalls);
     w.counter("tessera_worker_units_failed_total",
               "Units that failed (scene or render error) and were reported as failed.",
               unitsFailed);

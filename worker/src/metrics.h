@@ -15,6 +15,8 @@ struct WorkerMetrics {
     // Units whose tile was rendered and sent, units that failed (scene or render error, sent
     // back as an error), units abandoned because the coordinator was unreachable.
     std::atomic<uint64_t> unitsDone{0}, unitsFailed{0}, unitsAbandoned{0};
+    // CompleteWork calls: results of fast units share calls, so fewer than the units.
+    std::atomic<uint64_t> resultCalls{0};
     // Per-pixel samples: tile area times the unit's sample count.
     std::atomic<uint64_t> samples{0};
     // Samples the integrator returned as NaN/Inf/negative and the film dropped.

@@ -5,6 +5,7 @@
 #include <time.h>
 
 #include <algorithm>
+#include <cmath>
 #include <thread>
 
 #include "tessera/error.h"
@@ -34,6 +35,11 @@ double workerThreadCpuSeconds() {
 constexpr double kFastUnitSeconds = 0.5;
 // Leases held at most, well within what one heartbeat may renew.
 constexpr size_t kMaxHeldUnits = 512;
+// Results of fast units wait up to this long for others to share their call: each call costs
+// the coordinator a round trip and a journal sync, more than merging a small tile does.
+constexpr std::chrono::milliseconds kBatchLinger{20};
+// Tile bytes one call carries at most, well within the message limit.
+constexpr size_t kMaxBatchBytes = size_t(16) << 20;
 
 }  // namespace
 
@@ -87,6 +93,7 @@ bool Worker::registerWithBackoff() {
             metrics_.registered = 1;
             heartbeatInterval_ =
                 std::chrono::milliseconds(std::max(10u, rep.heartbeat_interval_ms()));
+            maxResults_ = std::max(1u, rep.max_results_per_call());
             spdlog::info("worker={} event=registered coordinator={} lease_ttl_ms={}", workerId_,
                          opts_.coordinator, rep.lease_ttl_ms());
             return true;
@@ -108,9 +115,35 @@ bool Worker::registerWithBackoff() {
     return false;
 }
 
+bool Worker::fast() const {
+    return recentUnitSeconds_ >= 0 && recentUnitSeconds_ < kFastUnitSeconds;
+}
+
 size_t Worker::target() const {
-    const bool fast = recentUnitSeconds_ >= 0 && recentUnitSeconds_ < kFastUnitSeconds;
-    return std::min(kMaxHeldUnits, size_t(threads_) * (fast ? 2 : 1));
+    if (!fast()) return size_t(threads_);
+    // Enough for the round trip, and for the units rendered while results wait to be sent
+    // together.
+    size_t perThread = 2;
+    if (batchSize() > 1)
+        perThread += size_t(std::ceil(std::chrono::duration<double>(kBatchLinger).count() /
+                                      std::max(recentUnitSeconds_, 1e-3)));
+    return std::min(kMaxHeldUnits, size_t(threads_) * perThread);
+}
+
+size_t Worker::batchSize() const {
+    if (!fast() || maxResults_ <= 1) return 1;
+    // The results the render threads finish within one linger: below two, waiting for
+    // company only delays each result.
+    const double perLinger = double(threads_) *
+                             std::chrono::duration<double>(kBatchLinger).count() /
+                             std::max(recentUnitSeconds_, 1e-4);
+    if (perLinger < 2) return 1;
+    return std::min<size_t>(maxResults_, size_t(std::ceil(perLinger)));
+}
+
+bool Worker::batchDue(const Outgoing& oldest, size_t unsent) const {
+    return unsent >= batchSize() || stop_ || oldest.failed || held() == 0 ||
+           Clock::now() >= oldest.queued + kBatchLinger;
 }
 
 uint32_t Worker::wanted() const {
@@ -275,29 +308,75 @@ void Worker::deregister() {
                      s.error_message());
 }
 
-bool Worker::sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit,
-                            v1::CompleteWorkReply* rep) {
+std::vector<Worker::Fate> Worker::sendCompletion(const v1::CompleteWorkRequest& req,
+                                                 v1::CompleteWorkReply* rep) {
+    const size_t n = 1 + size_t(req.more_results_size());
+    auto leaseOf = [&](size_t i) -> const std::string& {
+        return i == 0 ? req.lease_id() : req.more_results(int(i) - 1).lease_id();
+    };
+    std::vector<Fate> fate(n, Fate::Lost);
+    std::vector<bool> open(n, true);
     auto backoff = std::chrono::milliseconds(100);
     for (int attempt = 0; attempt < 8; ++attempt) {
         *rep = v1::CompleteWorkReply();
         grpc::ClientContext ctx;
         ctx.set_deadline(after(std::chrono::seconds(30)));
         grpc::Status s = stub_->CompleteWork(&ctx, req, rep);
-        if (s.ok()) {
-            spdlog::log(rep->merged() ? spdlog::level::debug : spdlog::level::info,
-                        "worker={} job={} unit={} lease={} event=completed merged={} note=\"{}\"",
-                        workerId_, jobId, unit, req.lease_id(), rep->merged(), rep->note());
-            return true;
+        bool retry = !s.ok();
+        if (!s.ok()) {
+            if (s.error_code() == grpc::StatusCode::NOT_FOUND && n == 1) {
+                fate[0] = Fate::NotTaken;
+                return fate;
+            }
+            spdlog::warn("worker={} lease={} results={} event=complete-failed error=\"{}\"",
+                         workerId_, req.lease_id(), n, s.error_message());
         }
-        if (s.error_code() == grpc::StatusCode::NOT_FOUND) break;
-        spdlog::warn("worker={} lease={} event=complete-failed error=\"{}\"", workerId_,
-                     req.lease_id(), s.error_message());
-        // Waiting out a stop would lose the unit anyway: retry even while stopping.
+        for (size_t i = 0; s.ok() && i < n; ++i) {
+            if (!open[i]) continue;
+            // One result: the call's status was its own. Several: each has its outcome.
+            int code = 0;
+            bool merged = rep->merged();
+            std::string note = rep->note();
+            if (n > 1) {
+                if (i >= size_t(rep->outcomes_size())) {
+                    code = int(grpc::StatusCode::NOT_FOUND);
+                    note = "the coordinator's reply has no outcome for it";
+                } else {
+                    const v1::UnitOutcome& o = rep->outcomes(int(i));
+                    code = o.code();
+                    merged = o.merged();
+                    note = o.note();
+                }
+            }
+            if (code == int(grpc::StatusCode::UNAVAILABLE)) {
+                retry = true;
+                spdlog::warn("worker={} lease={} event=complete-failed error=\"{}\"", workerId_,
+                             leaseOf(i), note);
+                continue;
+            }
+            open[i] = false;
+            if (code == 0) {
+                fate[i] = Fate::Taken;
+                spdlog::log(merged ? spdlog::level::debug : spdlog::level::info,
+                            "worker={} lease={} event=completed merged={} note=\"{}\"", workerId_,
+                            leaseOf(i), merged, note);
+            } else if (code == int(grpc::StatusCode::NOT_FOUND)) {
+                fate[i] = Fate::NotTaken;
+            } else {
+                spdlog::warn("worker={} lease={} event=result-refused code={} error=\"{}\"",
+                             workerId_, leaseOf(i), code, note);
+            }
+        }
+        if (!retry) return fate;
+        // Waiting out a stop would lose the units anyway: retry even while stopping. Results
+        // already taken are sent again harmlessly (the coordinator answers "already
+        // completed").
         std::this_thread::sleep_for(backoff);
         backoff = std::min(backoff * 2, std::chrono::milliseconds(3000));
     }
-    spdlog::warn("worker={} lease={} event=result-lost", workerId_, req.lease_id());
-    return false;
+    for (size_t i = 0; i < n; ++i)
+        if (open[i]) spdlog::warn("worker={} lease={} event=result-lost", workerId_, leaseOf(i));
+    return fate;
 }
 
 bool Worker::startable(const Held& h) const {
@@ -447,43 +526,76 @@ void Worker::post(v1::CompleteWorkRequest req, const Held& h) {
     revokedSeen_.erase(leaseId);
     metrics_.busyThreads = int(rendering_.size());
     workCv_.notify_all();
-    outbox_.push_back({std::move(req), unit.job_id(), unit.unit(), std::move(leaseId)});
+    outbox_.push_back(
+        {std::move(req), unit.job_id(), unit.unit(), std::move(leaseId), failed, Clock::now()});
     outCv_.notify_all();
     fetchCv_.notify_all();
     // Bounded: a coordinator that is slow to merge slows the worker down instead of letting
     // rendered results pile up in memory.
-    outCv_.wait(lk, [&] { return outbox_.size() <= (failed ? 0 : size_t(threads_)); });
+    outCv_.wait(
+        lk, [&] { return outbox_.size() <= (failed ? 0 : size_t(threads_) + 2 * batchSize()); });
 }
 
 void Worker::senderLoop() {
     std::unique_lock<std::mutex> lk(mu_);
+    auto unsent = [&] {
+        return size_t(std::count_if(outbox_.begin(), outbox_.end(),
+                                    [](const Outgoing& q) { return !q.sending; }));
+    };
+    auto oldest = [&] {
+        return std::find_if(outbox_.begin(), outbox_.end(),
+                            [](const Outgoing& q) { return !q.sending; });
+    };
     for (;;) {
-        auto it = outbox_.end();
-        outCv_.wait(lk, [&] {
-            it = std::find_if(outbox_.begin(), outbox_.end(),
-                              [](const Outgoing& q) { return !q.sending; });
-            return it != outbox_.end() || senderStop_;
-        });
-        if (it == outbox_.end()) return;
-        Outgoing& o = *it;
-        o.sending = true;
+        outCv_.wait(lk, [&] { return oldest() != outbox_.end() || senderStop_; });
+        if (oldest() == outbox_.end()) return;
+        // Fast units: the results of a few of them share one call.
+        while (oldest() != outbox_.end() && !batchDue(*oldest(), unsent()))
+            outCv_.wait_until(lk, oldest()->queued + kBatchLinger);
+        std::vector<std::list<Outgoing>::iterator> batch;
+        size_t bytes = 0;
+        for (auto it = outbox_.begin(); it != outbox_.end() && batch.size() < batchSize(); ++it) {
+            if (it->sending) continue;
+            if (!batch.empty() && bytes + it->req.tile_exr().size() > kMaxBatchBytes) break;
+            it->sending = true;
+            bytes += it->req.tile_exr().size();
+            batch.push_back(it);
+        }
+        if (batch.empty()) continue;  // another sender took them
         // The next units come back with the reply: no LeaseWork call of their own.
         const uint32_t want = stop_ ? 0 : wanted();
         asking_ += want;
-        for (std::string& id : toRelease_) o.req.add_release_lease_ids(std::move(id));
+        v1::CompleteWorkRequest req = std::move(batch[0]->req);
+        for (std::string& id : toRelease_) req.add_release_lease_ids(std::move(id));
         toRelease_.clear();
         lk.unlock();
-        o.req.set_want_units(want);
+        for (size_t k = 1; k < batch.size(); ++k) {
+            v1::CompleteWorkRequest& o = batch[k]->req;
+            v1::UnitResult* r = req.add_more_results();
+            r->set_lease_id(o.lease_id());
+            if (o.has_tile_exr())
+                r->set_tile_exr(std::move(*o.mutable_tile_exr()));
+            else if (o.has_error())
+                r->set_error(o.error());
+            r->set_render_seconds(o.render_seconds());
+            r->set_cpu_seconds(o.cpu_seconds());
+            for (const std::string& id : o.release_lease_ids()) req.add_release_lease_ids(id);
+        }
+        req.set_want_units(want);
         v1::CompleteWorkReply rep;
-        const bool known = sendCompletion(o.req, o.jobId, o.unit, &rep);
+        spdlog::debug("worker={} event=results-sent results={} bytes={} want={}", workerId_,
+                      batch.size(), bytes, want);
+        const std::vector<Fate> fate = sendCompletion(req, &rep);
+        ++metrics_.resultCalls;
         lk.lock();
         asking_ -= want;
-        if (!o.req.error().empty()) failureAcked_[o.jobId] = replies_;
-        if (known)
-            take(rep.next());
-        else
+        for (auto it : batch)
+            if (it->failed) failureAcked_[it->jobId] = replies_;
+        if (std::find(fate.begin(), fate.end(), Fate::NotTaken) != fate.end())
             dropQueued("result-not-taken");
-        outbox_.erase(it);
+        else
+            take(rep.next());
+        for (auto it : batch) outbox_.erase(it);
         outCv_.notify_all();
         fetchCv_.notify_all();
     }

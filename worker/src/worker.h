@@ -92,10 +92,14 @@ private:
     void fetchBlob(const Digest& d);
     void evictCache(const std::set<std::string>& keep);
     bool sleepUnlessStopped(std::chrono::milliseconds d);
-    // Sends a result (retrying transient errors); false when the coordinator refused it
-    // as unknown (NOT_FOUND) or it could not be delivered.
-    bool sendCompletion(v1::CompleteWorkRequest& req, const std::string& jobId, uint32_t unit,
-                        v1::CompleteWorkReply* rep);
+    // What became of a result sent: taken (merged, dropped or a failure recorded), unknown to
+    // the coordinator (NOT_FOUND: it restarted or forgot the lease), or lost (refused, or
+    // not delivered after the retries).
+    enum class Fate { Taken, NotTaken, Lost };
+    // Sends the request's results (its own and more_results), retrying transient errors;
+    // the fate of each, in order.
+    std::vector<Fate> sendCompletion(const v1::CompleteWorkRequest& req,
+                                     v1::CompleteWorkReply* rep);
     // Hands a finished unit's result to the sender thread (waits while more than one result
     // per render thread is unacknowledged), so that the render threads go on with the next
     // units while the coordinator merges this one and makes it durable.
@@ -104,9 +108,14 @@ private:
 
     // Under mu_. Units leased and not yet sent: queued and being rendered.
     size_t held() const { return ready_.size() + rendering_.size(); }
-    // How many units to hold: one per render thread, and as many again queued when units
-    // render fast (a call's round trip would otherwise idle a thread after every unit).
+    // Whether recent units rendered in under kFastUnitSeconds.
+    bool fast() const;
+    // How many units to hold: one per render thread, and when units render fast as many
+    // again (a call's round trip would otherwise idle a thread after every unit) plus those
+    // rendered while results wait to be sent together.
     size_t target() const;
+    // Results one CompleteWork carries: several for fast units, if the coordinator takes them.
+    size_t batchSize() const;
     // Units to ask for now: up to the target, less those already asked for.
     uint32_t wanted() const;
     // Whether the lease loop asks, rather than leaving it to the next result's reply:
@@ -159,8 +168,13 @@ private:
         uint32_t unit = 0;
         // The heartbeat reads this under the lock while the sender fills req without it.
         std::string leaseId;
+        bool failed = false;  // an error, not a tile: sent at once
+        std::chrono::steady_clock::time_point queued{};
         bool sending = false;  // a sender has it
     };
+    // Whether the unsent results, `oldest` first, go now: a batch is full, the oldest waited
+    // long enough or is a failure, the worker holds no unit that could join them, or it stops.
+    bool batchDue(const Outgoing& oldest, size_t unsent) const;
     // A list: senders take any unsent result and remove it when answered.
     std::list<Outgoing> outbox_;
     // Results sent at once: one per render thread (at most 4), so that a result waiting for
@@ -171,6 +185,7 @@ private:
     bool senderStop_ = false;  // run() has drained the outbox: the sender may return
     std::condition_variable outCv_;
     std::chrono::milliseconds heartbeatInterval_{3000};
+    uint32_t maxResults_ = 1;  // per CompleteWork, as the coordinator announced
     grpc::ClientContext* pollCtx_ = nullptr;
 
     // Loaded scenes by job, most recently used last: two jobs of equal priority share a
