@@ -223,6 +223,9 @@ private:
         double renderSeconds = 0;
         uint32_t passesDone = 0;
         double errorEstimate = -1;
+        // `done` when errorEstimate was last computed over the whole image (a uniform job's,
+        // at a pass's end): a log row due at that merge uses it instead of a second scan.
+        uint32_t estimatedAtDone = ~0u;
         // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
         // without a reference, from the spread of passes.
         ErrorEstimator estimator;

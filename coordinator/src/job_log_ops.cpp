@@ -95,7 +95,8 @@ void Coordinator::logRow(Job& j) {
     r.invalidSamples = est.accumulator().invalidSamples();
     // The image's estimate: between passes too (tiles then differ by a pass), once every
     // pixel has two; a target-error job's is the area-weighted mean of its tiles'.
-    const double e = j.adaptive ? j.errorEstimate : est.estimatedRelMSE();
+    const double e =
+        j.adaptive || j.estimatedAtDone == j.done ? j.errorEstimate : est.estimatedRelMSE();
     r.estRelMSE = std::isfinite(e) && e >= 0 ? e : kNoValue;
     if (j.reference.width > 0) {
         // The density-normalised image: unbiased while tiles have different sample counts.

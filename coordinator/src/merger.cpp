@@ -375,8 +375,10 @@ bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
     if (j.adaptive) {
         refine(j, tileIdx);
     } else if (passAdvanced) {
+        // A scan of every pixel, under the lock: done once per pass (logRow reuses it).
         double e = j.estimator.estimatedRelMSE();
         j.errorEstimate = std::isnan(e) ? -1.0 : e;
+        j.estimatedAtDone = j.done;
     }
     return passAdvanced;
 }

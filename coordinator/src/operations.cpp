@@ -157,6 +157,7 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
     setupUnits(j, std::numeric_limits<uint64_t>::max());
     j.done = j.leased = j.passesDone = 0;
     j.errorEstimate = -1;
+    j.estimatedAtDone = ~0u;
     j.renderSeconds = 0;
     j.pending.clear();
     j.failures.clear();
