@@ -3,7 +3,8 @@ llvm_ad_rgb (depth 8 and unlimited, both scenes, medians of several runs), the r
 microbenchmark against the integrator's counted rays (bench/embree), farm overhead and
 scaling (bench/farm/farm_bench.py), merge throughput with 64 simulated workers
 (tessera-bench-merge), bytes per tile, worker memory for the heavy scene, scene load + BVH
-build against a raw Embree build. Every C++ bench hands its figures over as JSON."""
+build against a raw Embree build, a fleet of simulated workers (tessera-bench-fleet) and a soak
+of 10,000 small jobs (tessera-bench-soak). Every C++ bench hands its figures over as JSON."""
 import json
 import os
 import sys
@@ -78,6 +79,49 @@ def farm(a, scene, spp, repeat, name, heavy=None):
     return json.load(open(j))
 
 
+# The fleet: simulated workers at 3-s units against one coordinator (the goal is stated for
+# 1,000); the largest count is about what this 2-core machine holds.
+FLEET_WORKERS = (100, 1000, 3000)
+
+
+def fleet(a):
+    out = {}
+    for n in FLEET_WORKERS:
+        j = os.path.join(a.out, "fleet-%d.json" % n)
+        text = run([os.path.join(a.bin, "tessera-bench-fleet"), "--workers", n, "--unit-seconds", 3,
+                    "--seconds", 30, "--json"])
+        open(j, "w").write(text)
+        out[str(n)] = json.loads(text)
+        log("fleet, %d workers: %.3f cores, lease p99 %.1f ms, %d units, %d lost" %
+            (n, out[str(n)]["coordinator_cpu_cores"], out[str(n)]["lease_p99_ms"],
+             out[str(n)]["units_done"], out[str(n)]["units_lost"]))
+    return out
+
+
+def soak(a):
+    text = run([os.path.join(a.bin, "tessera-bench-soak"), "--jobs", 10000, "--retain-jobs", 100,
+                "--sample-every", 1000, "--json"])
+    open(os.path.join(a.out, "soak.json"), "w").write(text)
+    r = json.loads(text)
+    log("soak, %d jobs: %s (RSS trend %.1f MiB, state trend %.1f MiB)" %
+        (r["jobs_done"], r["verdict"], r["rss_growth_mib"], r["state_growth_mib"]))
+    return r
+
+
+def farm_parts(a, cbox_dir, heavy_dir, perf):
+    """The farm's figures: overhead and scaling at 16 and 128 spp, worker memory, the fleet
+    and the soak (what --farm-only reruns)."""
+    cbox = os.path.join(cbox_dir, "cbox-d8.xml")
+    perf["farm"] = farm(a, cbox, 4 if a.quick else 16, 1 if a.quick else a.repeat, "farm.json",
+                        heavy=os.path.join(heavy_dir, "heavy-d8.xml"))
+    # The same at a job size a farm is for: longer units, so the fixed cost per unit (two
+    # calls, merge, encode) shows less.
+    if not a.quick:
+        perf["farm_large"] = farm(a, cbox, 128, a.repeat, "farm-128.json")
+        perf["fleet"] = fleet(a)
+        perf["soak"] = soak(a)
+
+
 def run_all(a, cases, summaries, res, cbox_dir, heavy_dir):
     perf = {"repeat": a.repeat}
     perf["samples_per_cpu_second"] = samples_per_cpu_second(a, cases, res)
@@ -87,11 +131,5 @@ def run_all(a, cases, summaries, res, cbox_dir, heavy_dir):
     perf["embree"] = embree(a, cases)
     perf["merge_tiles_per_second"] = merge(a, res)
     if not a.skip_farm:
-        cbox = os.path.join(cbox_dir, "cbox-d8.xml")
-        perf["farm"] = farm(a, cbox, 4 if a.quick else 16, 1 if a.quick else a.repeat,
-                            "farm.json", heavy=os.path.join(heavy_dir, "heavy-d8.xml"))
-        # The same at a job size a farm is for: longer units, so the fixed cost per unit
-        # (two calls, merge, encode) shows less.
-        if not a.quick:
-            perf["farm_large"] = farm(a, cbox, 128, a.repeat, "farm-128.json")
+        farm_parts(a, cbox_dir, heavy_dir, perf)
     return perf

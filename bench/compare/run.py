@@ -21,6 +21,7 @@ cases (cbox, heavy, direct): a shorter run for work on one renderer or sampler.
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 
@@ -46,6 +47,10 @@ def args():
     ap.add_argument("--repeat", type=int, default=3, help="runs per ratio (median, min-max)")
     ap.add_argument("--from-json", action="store_true",
                     help="only rewrite the tables and the plot from OUT/performance.json")
+    ap.add_argument("--farm-only", action="store_true",
+                    help="rerun only the farm's figures (overhead, scaling, memory, fleet, soak) "
+                    "into OUT/performance.json (else docs/performance/performance.json) and "
+                    "rewrite the tables")
     ap.add_argument("--part-a", action="store_true", help="only part A (error against time)")
     ap.add_argument("--cases", help="with --part-a: the cases to run, comma-separated")
     a = ap.parse_args()
@@ -69,6 +74,32 @@ def write(a, results):
         tables.copy_docs(a.out)
 
 
+def farm_only(a, cbox_dir, heavy_dir, t_start, load_before):
+    """The farm's rows measured again, the other rows kept from the last whole run."""
+    src = os.path.join(a.out, "performance.json")
+    if not os.path.exists(src):
+        src = os.path.join(ROOT, "docs/performance/performance.json")
+    results = json.load(open(src))
+    if results.get("quick") != a.quick:
+        sys.exit("compare: %s is of a %s run" % (src, "--quick" if results.get("quick") else "whole"))
+    # The error curves of that run, for the tables that are rewritten with the farm's rows.
+    for f in ("compare.csv", "compare.md", "compare.png"):
+        if not os.path.exists(os.path.join(a.out, f)):
+            shutil.copy(os.path.join(ROOT, "docs/convergence/mitsuba", f), a.out)
+    cv = curves.read_csv(os.path.join(a.out, "compare.csv"))
+    for c in results["cases"]:
+        c.update(curves.summarize(cv[c["name"]], c["reference_self_relmse"]))
+    perf = results["performance"]
+    ratios.farm_parts(a, cbox_dir, heavy_dir, perf)
+    perf["farm_run"] = {"date": time.strftime("%Y-%m-%d"), "load_before": load_before,
+                        "load_after": os.getloadavg(), "seconds": time.time() - t_start}
+    text = json.dumps(results, indent=2).replace(ROOT + os.sep, "")
+    open(os.path.join(a.out, "performance.json"), "w").write(text + "\n")
+    write(a, results)
+    log("rewrote %s/performance.md with new farm figures in %.0f s" % (a.out, time.time() - t_start))
+    return 0
+
+
 def main():
     a = args()
     os.makedirs(a.out, exist_ok=True)
@@ -81,6 +112,8 @@ def main():
         return 0
     t_start, load_before = time.time(), os.getloadavg()
     cbox_dir, heavy_dir = scenes.prepare(a.out, a.quick)
+    if a.farm_only:
+        return farm_only(a, cbox_dir, heavy_dir, t_start, load_before)
     cases = scenes.cases(cbox_dir, heavy_dir)
     res = 64 if a.quick else 256
     results = {"quick": a.quick, "resolution": res, "date": time.strftime("%Y-%m-%d")}

@@ -183,9 +183,34 @@ def write_performance_md(out, results):
                 rc = (comp["worker_vmhwm_bytes"] - fixed) / mesh
                 row("the same with tessera-worker --compact-bvh (%.0f MiB; tracing ~15-20%% slower)"
                     % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "≤ 2", rc <= 2)
+    for n, fl in sorted(p.get("fleet", {}).items(), key=lambda kv: int(kv[0])):
+        goal = n == "1000"
+        row("fleet of %s simulated workers, 3-s units: coordinator CPU cores (RSS %.0f MiB, %d units)"
+            % (n, fl["coordinator_rss_mib"], fl["units_done"]), "%.3f" % fl["coordinator_cpu_cores"],
+            "≤ 0.5" if goal else "", (fl["coordinator_cpu_cores"] <= 0.5) if goal else None)
+        row("fleet of %s: lease p99 (p50 %.1f ms; complete p50 / p99 %.1f / %.0f ms) (ms)"
+            % (n, fl["lease_p50_ms"], fl["complete_p50_ms"], fl["complete_p99_ms"]),
+            "%.1f" % fl["lease_p99_ms"], "≤ 50" if goal else "", (fl["lease_p99_ms"] <= 50) if goal else None)
+        row("fleet of %s: units lost (leased, neither merged nor requeued)" % n, "%d" % fl["units_lost"],
+            "0", fl["units_lost"] == 0)
+    if "soak" in p:
+        sk = p["soak"]
+        rss = [x["coordinator_rss_mib"] for x in sk["samples"]]
+        st = [x["state_mib"] for x in sk["samples"]]
+        row("soak, %d small jobs (%d kept): coordinator RSS trend once jobs end (MiB; %.0f–%.0f MiB)"
+            % (sk["jobs_done"], sk["retain_jobs"], min(rss[1:] or rss), max(rss)), "%+.1f" % sk["rss_growth_mib"],
+            "flat", sk["rss_flat"])
+        row("soak: state folder trend (MiB; %.1f–%.1f MiB)" % (min(st[1:] or st), max(st)),
+            "%+.1f" % sk["state_growth_mib"], "flat", sk["state_flat"])
     L.append("")
     L.append("Load average before %.1f, after %.1f (2 cores, shared with other builds); run took %.0f s."
              % (p["load_before"][0], p["load_after"][0], p["seconds"]))
+    if p.get("farm_run"):
+        fr = p["farm_run"]
+        L.append("")
+        L.append("The farm's rows (farm, fleet, soak) are of a later run (`bench/compare.sh --farm-only`, "
+                 "%s): load average before %.1f, after %.1f; it took %.0f s."
+                 % (fr["date"], fr["load_before"][0], fr["load_after"][0], fr["seconds"]))
     if p.get("profile"):
         L += profile_table(p["profile"])
     open(os.path.join(out, "performance.md"), "w").write("\n".join(L) + "\n")

@@ -144,9 +144,13 @@ Status ClientServiceImpl::WatchJob(ServerContext* ctx, const v1::WatchJobRequest
                                      Coordinator::Clock::now() + std::chrono::milliseconds(500),
                                      &evs, &ended);
             if (!s.ok()) return s;
-            for (auto& e : evs) {
-                after = e.sequence();
-                if (!w->Write(e)) return Status::CANCELLED;
+            // The events of one wait go out together: all but the last may wait in gRPC's
+            // buffer, so that a burst of merges costs one write to the socket, not one each.
+            for (size_t i = 0; i < evs.size(); ++i) {
+                after = evs[i].sequence();
+                grpc::WriteOptions o;
+                if (i + 1 < evs.size()) o.set_buffer_hint();
+                if (!w->Write(evs[i], o)) return Status::CANCELLED;
             }
             if (ended) return Status::OK;
         }
