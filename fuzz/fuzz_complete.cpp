@@ -1,6 +1,7 @@
 // A worker's CompleteWork as the coordinator receives it, values and structure: every input
-// is the result of a freshly leased unit of a running job, handed to Coordinator::complete
-// in-process. The first byte chooses how the rest is read:
+// is the result of a freshly leased unit of a running job (or, with bit 1 of the first byte,
+// of two, in one call), handed to Coordinator::complete in-process. The first byte's lowest
+// bit chooses how the rest is read:
 //   even: the tile EXR's bytes as they are (structure: headers, channels, compression);
 //   odd:  a tile built from the bytes (region near the unit's, sample range, invalid count,
 //         and every R, G, B, W, N from the input, with NaN, infinities, huge and negative
@@ -152,7 +153,7 @@ std::string builtTile(Bytes& p, const v1::WorkUnit& u) {
 void checkInvariants(Farm& f) {
     v1::JobInfo info;
     if (!f.c->getJob(f.job, &info).ok()) std::abort();
-    // One unit at a time is leased here: after its completion nothing may stay leased.
+    // Every unit leased here is completed in the same call: after it nothing may stay leased.
     if (info.units_leased() != 0 || info.state() != v1::JOB_STATE_RUNNING) {
         std::fprintf(stderr, "job %s: state %d, %u units leased after the completion\n",
                      f.job.c_str(), int(info.state()), info.units_leased());
@@ -193,20 +194,37 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (size < 1) return 0;
     // The lease table remembers every lease of the run: start afresh now and then.
     if (++f.inputs % 100000 == 0) start(f);
+    // Bit 1 of the first byte: two units leased, their results in one call (the second in
+    // more_results), each built from its half of the rest.
+    const bool two = (data[0] & 2) != 0;
     v1::LeaseWorkReply lease;
-    if (!f.c->lease(f.worker, std::chrono::milliseconds(0), &lease).ok() || !lease.has_work()) {
+    if (!f.c->lease(f.worker, std::chrono::milliseconds(0), &lease, two ? 2 : 1).ok() ||
+        !lease.has_work()) {
         newJob(f);  // the last one ran out of units
         return 0;
     }
-    Bytes p(data + 1, size - 1);
+    const size_t half = two && lease.more_size() > 0 ? (size_t(size) - 1) / 2 : size_t(size) - 1;
+    Bytes p(data + 1, half);
     v1::CompleteWorkRequest req;
     req.set_worker_id(f.worker);
     req.set_lease_id(lease.lease_id());
     req.set_render_seconds(0.01);
     if (data[0] % 2 == 0)
-        req.set_tile_exr(std::string(reinterpret_cast<const char*>(data + 1), size - 1));
+        req.set_tile_exr(std::string(reinterpret_cast<const char*>(data + 1), half));
     else
         req.set_tile_exr(builtTile(p, lease.unit()));
+    if (lease.more_size() > 0) {
+        const uint8_t* rest = data + 1 + half;
+        const size_t n = size - 1 - half;
+        Bytes q(rest, n);
+        v1::UnitResult* r = req.add_more_results();
+        r->set_lease_id(lease.more(0).lease_id());
+        r->set_render_seconds(0.01);
+        if (data[0] % 2 == 0)
+            r->set_tile_exr(std::string(reinterpret_cast<const char*>(rest), n));
+        else
+            r->set_tile_exr(builtTile(q, lease.more(0).unit()));
+    }
     v1::CompleteWorkReply rep;
     grpc::Status st = f.c->complete(req, &rep);
     if (!st.ok()) {

@@ -151,6 +151,29 @@ TEST_F(ResultBatchTest, ABadTileFailsItsOwnUnitOnly) {
     EXPECT_EQ(again.unit().unit(), got[1].unit().unit()) << "the bad tile's unit is queued again";
 }
 
+TEST_F(ResultBatchTest, TheSameLeaseTwiceInOneCallMergesOnce) {
+    start();
+    std::string job = submit(0, 1, 1);  // 2 tiles x 1 pass
+    std::string w = worker("w");
+    auto got = leaseUnits(w, 2);
+    ASSERT_EQ(got.size(), 2u);
+    v1::CompleteWorkRequest r = first(w, got[0], 5.0f);
+    addTile(&r, got[0], 7.0f);
+    addTile(&r, got[1], 5.0f);
+    v1::CompleteWorkReply rep;
+    ASSERT_TRUE(c_->complete(r, &rep).ok());
+    ASSERT_EQ(rep.outcomes_size(), 3);
+    EXPECT_TRUE(rep.outcomes(0).merged());
+    EXPECT_FALSE(rep.outcomes(1).merged()) << rep.outcomes(1).note();
+    EXPECT_TRUE(rep.outcomes(2).merged());
+    v1::JobInfo i = info(job);
+    EXPECT_EQ(i.state(), v1::JOB_STATE_DONE);
+    EXPECT_EQ(i.units_leased(), 0u);
+    EXPECT_EQ(i.duplicates_dropped(), 1u);
+    Image img = readExr((dir_ / "results" / (job + ".exr")).string());
+    for (float v : img.rgb) ASSERT_FLOAT_EQ(v, 5.0f) << "the repeated result was merged";
+}
+
 TEST_F(ResultBatchTest, ACallWithTooManyResultsIsRefusedWhole) {
     start();
     submit(0, 2, 1);
