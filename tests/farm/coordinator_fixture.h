@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "coordinator.h"
 #include "sqlite_store.h"
@@ -72,6 +73,23 @@ protected:
         *out = v1::LeaseWorkReply();
         EXPECT_TRUE(c_->lease(w, 0ms, out).ok());
         return out->has_work();
+    }
+    // The units of a (multi-unit) LeaseWork reply as single-lease replies, first one first.
+    static std::vector<v1::LeaseWorkReply> splitUnits(const v1::LeaseWorkReply& r) {
+        std::vector<v1::LeaseWorkReply> out;
+        if (!r.has_work()) return out;
+        v1::LeaseWorkReply first = r;
+        first.clear_more();
+        out.push_back(first);
+        for (const v1::LeasedUnit& m : r.more()) {
+            v1::LeaseWorkReply one;
+            one.set_has_work(true);
+            one.set_lease_id(m.lease_id());
+            one.set_deadline_unix(m.deadline_unix());
+            *one.mutable_unit() = m.unit();
+            out.push_back(one);
+        }
+        return out;
     }
     // A tile whose every pixel holds value `v` per sample, for the unit's rectangle and range.
     static std::string tileFor(const v1::WorkUnit& u, float v) {

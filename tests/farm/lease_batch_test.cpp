@@ -22,22 +22,8 @@ protected:
         EXPECT_TRUE(c_->lease(w, 0ms, &out, n).ok());
         return out;
     }
-    // The reply's units as single-lease replies, first one first.
     static std::vector<v1::LeaseWorkReply> units(const v1::LeaseWorkReply& r) {
-        std::vector<v1::LeaseWorkReply> out;
-        if (!r.has_work()) return out;
-        v1::LeaseWorkReply first = r;
-        first.clear_more();
-        out.push_back(first);
-        for (const v1::LeasedUnit& m : r.more()) {
-            v1::LeaseWorkReply one;
-            one.set_has_work(true);
-            one.set_lease_id(m.lease_id());
-            one.set_deadline_unix(m.deadline_unix());
-            *one.mutable_unit() = m.unit();
-            out.push_back(one);
-        }
-        return out;
+        return splitUnits(r);
     }
     // The leases of `ids` the coordinator no longer knows as the worker's.
     std::vector<std::string> revoked(const std::string& w, const std::vector<std::string>& ids) {

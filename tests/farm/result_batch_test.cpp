@@ -15,23 +15,11 @@ namespace {
 
 class ResultBatchTest : public CoordinatorTest {
 protected:
-    // The units of one LeaseWork call for `n`, as (lease id, unit) pairs.
+    // The units of one LeaseWork call for up to `n`, as single-lease replies.
     std::vector<v1::LeaseWorkReply> leaseUnits(const std::string& w, uint32_t n) {
         v1::LeaseWorkReply r;
         EXPECT_TRUE(c_->lease(w, 0ms, &r, n).ok());
-        std::vector<v1::LeaseWorkReply> out;
-        if (!r.has_work()) return out;
-        v1::LeaseWorkReply first = r;
-        first.clear_more();
-        out.push_back(first);
-        for (const v1::LeasedUnit& m : r.more()) {
-            v1::LeaseWorkReply one;
-            one.set_has_work(true);
-            one.set_lease_id(m.lease_id());
-            *one.mutable_unit() = m.unit();
-            out.push_back(one);
-        }
-        return out;
+        return splitUnits(r);
     }
     static void addTile(v1::CompleteWorkRequest* r, const v1::LeaseWorkReply& l, float v) {
         v1::UnitResult* u = r->add_more_results();
