@@ -1,12 +1,11 @@
 // The coordinator under a fleet: one real tessera-coordinator process and N simulated
-// workers (threads of this process, over gRPC on loopback) that lease, "render" for about
-// S seconds, heartbeat, and return a tile result of a real tile's size. Prints what it
-// cost the coordinator (CPU over wall time, RSS) and the workers (lease and complete
-// latencies), and whether every leased unit was merged or requeued. By default the workers
-// start at random times within one unit's length, as in a farm that has run for a while;
-// --start together has them all lease at once, as after a coordinator restart. The workers'
-// own wake-up delays are reported too: on a small machine the simulated fleet's threads
-// compete with the coordinator, and a late wake-up shows in the latencies measured here.
+// workers (sim_fleet.h: driven by a few threads of this process, over gRPC on loopback) that
+// lease, "render" for about S seconds, heartbeat, and return a tile result of a real tile's
+// size. Prints what it cost the coordinator (CPU over wall time, RSS) and the workers (lease
+// and complete latencies), and whether every leased unit was merged or requeued. By default
+// the workers start at random times within one unit's length, as in a farm that has run for
+// a while; --start together has them all lease at once, as after a coordinator restart. How
+// late the fleet's timers fire is reported too: it adds to the latencies measured here.
 #include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
 
@@ -24,6 +23,7 @@
 #include <vector>
 
 #include "bench_process.h"
+#include "sim_fleet.h"
 #include "tessera/digest.h"
 #include "tessera/farm/common.h"
 #include "tessera/tiling.h"
@@ -40,13 +40,6 @@ using bench::percentile;
 using bench::processCpuSeconds;
 using bench::statusMiB;
 using bench::tileFor;
-
-struct Totals {
-    std::mutex mu;
-    std::vector<double> leaseMs, completeMs, wakeMs;
-    uint64_t leased = 0, merged = 0, requeued = 0, rpcErrors = 0, heartbeats = 0, revoked = 0;
-    uint64_t tileBytes = 0;
-};
 
 }  // namespace
 
@@ -159,134 +152,16 @@ int main(int argc, char** argv) {
         jobId = rep.job_id();
     }
 
-    Totals tot;
-    std::atomic<bool> stop{false}, go{false};
-    std::atomic<int> registered{0};
-    Clock::time_point goAt;  // written before `go`
-    std::vector<std::thread> threads;
-    threads.reserve(size_t(workers));
-    for (int i = 0; i < workers; ++i)
-        threads.emplace_back([&, i] {
-            auto stub = v1::WorkerService::NewStub(channels[size_t(i % connections)]);
-            std::string id;
-            std::chrono::milliseconds hbEvery{5000};
-            {
-                v1::RegisterWorkerRequest r;
-                r.set_name(fmt::format("sim-{}", i));
-                r.set_threads(1);
-                v1::RegisterWorkerReply rep;
-                grpc::ClientContext ctx;
-                if (!stub->RegisterWorker(&ctx, r, &rep).ok()) {
-                    std::lock_guard<std::mutex> g(tot.mu);
-                    ++tot.rpcErrors;
-                    ++registered;
-                    return;
-                }
-                id = rep.worker_id();
-                hbEvery =
-                    std::chrono::milliseconds(std::max<uint32_t>(10, rep.heartbeat_interval_ms()));
-            }
-            ++registered;
-            // Unit times spread ±10% so that the fleet does not call in lockstep.
-            std::mt19937 rng(uint32_t(i) * 7919u + 1);
-            std::uniform_real_distribution<double> spread(0.9, 1.1);
-            std::vector<double> leaseMs, completeMs, wakeMs;
-            auto sleepUntil = [&](Clock::time_point t) {
-                std::this_thread::sleep_until(t);
-                wakeMs.push_back(
-                    std::chrono::duration<double, std::milli>(Clock::now() - t).count());
-            };
-            while (!go) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-            if (start == "spread")
-                sleepUntil(
-                    goAt +
-                    std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                        unitSeconds * std::uniform_real_distribution<double>(0.0, 1.0)(rng))));
-            uint64_t leased = 0, merged = 0, requeued = 0, errors = 0, hbs = 0, revoked = 0,
-                     bytes = 0;
-            while (!stop) {
-                v1::LeaseWorkRequest lr;
-                lr.set_worker_id(id);
-                lr.set_wait_ms(500);
-                v1::LeaseWorkReply l;
-                auto t0 = Clock::now();
-                {
-                    grpc::ClientContext ctx;
-                    if (!stub->LeaseWork(&ctx, lr, &l).ok()) {
-                        ++errors;
-                        std::this_thread::sleep_for(std::chrono::milliseconds(100));
-                        continue;
-                    }
-                }
-                if (!l.has_work()) continue;  // a long poll that ended empty: not a latency
-                leaseMs.push_back(
-                    std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-                ++leased;
-                const auto renderUntil =
-                    Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                       std::chrono::duration<double>(unitSeconds * spread(rng)));
-                bool lost = false;
-                for (auto next = Clock::now() + hbEvery; Clock::now() < renderUntil;) {
-                    sleepUntil(std::min(next, renderUntil));
-                    if (Clock::now() < next) continue;
-                    next += hbEvery;
-                    v1::HeartbeatRequest hr;
-                    hr.set_worker_id(id);
-                    hr.add_lease_ids(l.lease_id());
-                    v1::HeartbeatReply hrep;
-                    grpc::ClientContext ctx;
-                    ++hbs;
-                    if (stub->Heartbeat(&ctx, hr, &hrep).ok() &&
-                        hrep.revoked_lease_ids_size() > 0) {
-                        ++revoked;
-                        lost = true;
-                        break;
-                    }
-                }
-                if (lost) {
-                    ++requeued;  // the coordinator revoked it: the unit is pending again
-                    continue;
-                }
-                v1::CompleteWorkRequest cr;
-                cr.set_worker_id(id);
-                cr.set_lease_id(l.lease_id());
-                cr.set_tile_exr(tileFor(l.unit()));
-                cr.set_render_seconds(unitSeconds);
-                bytes += cr.tile_exr().size();
-                v1::CompleteWorkReply rep;
-                t0 = Clock::now();
-                grpc::ClientContext ctx;
-                grpc::Status st = stub->CompleteWork(&ctx, cr, &rep);
-                completeMs.push_back(
-                    std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-                if (!st.ok())
-                    ++errors;
-                else if (rep.merged())
-                    ++merged;
-                else
-                    ++requeued;  // expired or revoked meanwhile: requeued by the coordinator
-            }
-            std::lock_guard<std::mutex> g(tot.mu);
-            tot.leaseMs.insert(tot.leaseMs.end(), leaseMs.begin(), leaseMs.end());
-            tot.completeMs.insert(tot.completeMs.end(), completeMs.begin(), completeMs.end());
-            tot.wakeMs.insert(tot.wakeMs.end(), wakeMs.begin(), wakeMs.end());
-            tot.leased += leased;
-            tot.merged += merged;
-            tot.requeued += requeued;
-            tot.rpcErrors += errors;
-            tot.heartbeats += hbs;
-            tot.revoked += revoked;
-            tot.tileBytes += bytes;
-        });
-    while (registered < workers) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::vector<std::unique_ptr<v1::WorkerService::Stub>> stubs;
+    for (auto& ch : channels) stubs.push_back(v1::WorkerService::NewStub(ch));
+    bench::SimFleet fleet(std::move(stubs), workers, unitSeconds);
+    const int registered = fleet.registerAll();
     // The measurement starts once the fleet is registered and ends when the last unit is in.
     const double cpu0 = processCpuSeconds(pid);
     const auto wall0 = Clock::now();
-    goAt = wall0;
-    go = true;
+    fleet.run(wall0, start == "spread");
     std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
-    stop = true;  // each worker completes the unit it holds, then stops
-    for (auto& t : threads) t.join();
+    const bench::SimFleet::Totals tot = fleet.stop();  // each completes the unit it holds
     const double wall = std::chrono::duration<double>(Clock::now() - wall0).count();
     const double cpu = processCpuSeconds(pid) - cpu0;
     const double rss = statusMiB(pid, "VmRSS"), hwm = statusMiB(pid, "VmHWM");
@@ -307,6 +182,7 @@ int main(int argc, char** argv) {
     const bool agrees = info.units_done() == tot.merged && info.units_leased() == 0;
     nlohmann::json out = {
         {"workers", workers},
+        {"workers_registered", registered},
         {"connections", connections},
         {"unit_seconds", unitSeconds},
         {"seconds", wall},
@@ -329,6 +205,7 @@ int main(int argc, char** argv) {
         {"coordinator_units_leased", info.units_leased()},
         {"coordinator_agrees", agrees},
         {"rpc_errors", tot.rpcErrors},
+        {"first_rpc_error", tot.firstError},
         {"heartbeats", tot.heartbeats},
         {"mean_tile_bytes",
          tot.completeMs.empty() ? 0.0 : double(tot.tileBytes) / double(tot.completeMs.size())},
