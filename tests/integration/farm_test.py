@@ -422,17 +422,31 @@ def case_coordinator_kill9(f):
     # SIGKILL to the coordinator mid-job, then a new one on the same state and address: the
     # job completes with the fault-free image, and no unit the first one had merged (from its
     # checkpoint or its journal) is merged or rendered again.
+    coordinator_kill9(f, delay_ms=80, tile=16)
+
+
+def case_coordinator_kill9_fast_units(f):
+    # The same with units fast enough that results share calls: the batches on their way at
+    # the crash are refused as unknown by the new coordinator, and their units rendered again.
+    coordinator_kill9(f, delay_ms=0, tile=16)
+
+
+def coordinator_kill9(f, delay_ms, tile):
     f.coord_args += ["--checkpoint-seconds", "1"]
     f.coord.send_signal(signal.SIGTERM)
     f.coord.wait(timeout=15)
     f.start_coordinator(f.addr)
-    f.start_worker("w1", threads=1, delay_ms=80)
-    f.start_worker("w2", threads=1, delay_ms=80)
-    local_render(f, f.path("local.exr"), 16, 23, "--tile", 16, "--pass-spp", 2)
-    job, _ = f.submit(SMALL, "--spp", 16, "--seed", 23, "--tile", 16, "--pass-spp", 2)
+    f.start_worker("w1", threads=1 if delay_ms else 2, delay_ms=delay_ms)
+    f.start_worker("w2", threads=1 if delay_ms else 2, delay_ms=delay_ms)
+    # Fast units: enough of them for the job to outlast the first checkpoint.
+    spp, pass_spp = (16, 2) if delay_ms else (2048, 8)
+    local_render(f, f.path("local.exr"), spp, 23, "--tile", tile, "--pass-spp", pass_spp)
+    t0 = time.time()
+    job, _ = f.submit(SMALL, "--spp", spp, "--seed", 23, "--tile", tile, "--pass-spp", pass_spp)
     total = f.job(job)["units_total"]
     # Past the first checkpoint (1 s) and well into the job.
-    wait_until(lambda: f.job(job)["units_done"] >= total // 2, 60, "half of the units")
+    wait_until(lambda: f.job(job)["units_done"] >= total // 2 and time.time() - t0 > 1.5, 60,
+               "half of the units")
     time.sleep(0.3)
     f.coord.kill()
     f.coord.wait(timeout=10)
@@ -459,11 +473,16 @@ def case_coordinator_kill9(f):
           "checkpoint %d + replayed %d + merged after %d != %d units" %
           (from_checkpoint, len(replayed), len(merged2), total))
     check(from_checkpoint > 0, "no checkpoint was taken before the crash")
-    # Renders: every unit once, plus at most what each worker held at the crash: the unit
-    # it rendered, one queued behind it (these units are fast) and a result on its way.
+    # Renders: every unit once, plus at most what each worker held at the crash: with slow
+    # units the unit it rendered, one queued behind it and a result on its way.
     renders = sum(len(log_units(l, job, "leased")) for _, l in f.workers.values())
-    check(renders <= total + 3 * len(f.workers),
-          "%d renders for %d units with %d workers" % (renders, total, len(f.workers)))
+    if delay_ms:
+        check(renders <= total + 3 * len(f.workers),
+              "%d renders for %d units with %d workers" % (renders, total, len(f.workers)))
+    else:
+        batched = [int(n) for _, l in f.workers.values()
+                   for n in re.findall(r"event=results-sent results=(\d+)", open(l).read())]
+        check(batched and max(batched) > 1, "no results shared a call: %s" % batched[:20])
     print("kill -9 at %d/%d merged: %d from the checkpoint, %d replayed from the journal, "
           "%d merged after the restart, %d renders in all" %
           (len(merged1), total, from_checkpoint, len(replayed), len(merged2), renders))
