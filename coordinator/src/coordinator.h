@@ -417,6 +417,15 @@ private:
     uint32_t requeueLeasesOf(const std::string& workerId, const char* reason);
     std::vector<std::string> matchWorkers(const std::string& idOrName) const;
     void fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* out) const;
+    // What fillWorker shows of the leases and blocklists, for every worker in one pass over
+    // each: a listing would otherwise scan every lease and job once per worker, under the lock.
+    struct WorkerUse {
+        uint32_t leases = 0;
+        std::set<std::string> jobs, blocklisted;
+    };
+    std::map<std::string, WorkerUse> workerUse() const;
+    void fillWorker(const std::string& id, const Worker& w, const WorkerUse& use,
+                    v1::WorkerInfo* out) const;
     std::map<std::string, v1::WorkerMode> modes_;  // by worker name
 };
 

@@ -85,7 +85,36 @@ std::vector<std::string> Coordinator::matchWorkers(const std::string& idOrName) 
     return ids;
 }
 
+std::map<std::string, Coordinator::WorkerUse> Coordinator::workerUse() const {
+    std::map<std::string, WorkerUse> use;
+    for (const auto& [lid, l] : leases_.active()) {
+        WorkerUse& u = use[l.workerId];
+        ++u.leases;
+        u.jobs.insert(l.jobId);
+    }
+    for (const auto& [jid, j] : jobs_)
+        for (const auto& [worker, failures] : j->rec.workerFailures)
+            if (failures >= opts_.blocklistAfter) use[worker].blocklisted.insert(jid);
+    return use;
+}
+
 void Coordinator::fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* i) const {
+    WorkerUse use;
+    if (leases_.countOf(id) > 0)
+        for (const auto& [lid, l] : leases_.active())
+            if (l.workerId == id) {
+                ++use.leases;
+                use.jobs.insert(l.jobId);
+            }
+    for (const auto& [jid, j] : jobs_)
+        if (auto f = j->rec.workerFailures.find(id);
+            f != j->rec.workerFailures.end() && f->second >= opts_.blocklistAfter)
+            use.blocklisted.insert(jid);
+    fillWorker(id, w, use, i);
+}
+
+void Coordinator::fillWorker(const std::string& id, const Worker& w, const WorkerUse& use,
+                             v1::WorkerInfo* i) const {
     i->set_worker_id(id);
     i->set_name(w.rec.name);
     i->set_threads(w.rec.threads);
@@ -93,20 +122,9 @@ void Coordinator::fillWorker(const std::string& id, const Worker& w, v1::WorkerI
     i->set_version(w.rec.version);
     i->set_online(isOnline(w));
     i->set_stopped(w.stopped);
-    uint32_t leases = 0;
-    std::set<std::string> jobs;
-    if (leases_.countOf(id) > 0)
-        for (const auto& [lid, l] : leases_.active())
-            if (l.workerId == id) {
-                ++leases;
-                jobs.insert(l.jobId);
-            }
-    i->set_leases(leases);
-    for (const auto& j : jobs) i->add_job_ids(j);
-    for (const auto& [jid, j] : jobs_)
-        if (auto f = j->rec.workerFailures.find(id);
-            f != j->rec.workerFailures.end() && f->second >= opts_.blocklistAfter)
-            i->add_blocklisted_job_ids(jid);
+    i->set_leases(use.leases);
+    for (const auto& j : use.jobs) i->add_job_ids(j);
+    for (const auto& j : use.blocklisted) i->add_blocklisted_job_ids(j);
     i->set_units_done(w.done);
     i->set_units_failed(w.failed);
     i->set_last_seen_unix(w.lastSeenUnix);

@@ -129,7 +129,12 @@ std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::str
 std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
     std::lock_guard<std::mutex> g(mu_);
     std::vector<v1::WorkerInfo> out;
-    for (auto& [id, w] : workers_) fillWorker(id, w, &out.emplace_back());
+    const std::map<std::string, WorkerUse> use = workerUse();
+    const WorkerUse none;
+    for (auto& [id, w] : workers_) {
+        auto u = use.find(id);
+        fillWorker(id, w, u == use.end() ? none : u->second, &out.emplace_back());
+    }
     return out;
 }
 
