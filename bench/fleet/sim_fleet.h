@@ -140,8 +140,7 @@ private:
         Clock::time_point t0, renderUntil, nextHb;
         std::atomic<bool> encoded{false};  // completeReq holds this unit's result
         std::vector<double> leaseMs, completeMs;
-        uint64_t leased = 0, merged = 0, requeued = 0, errors = 0, heartbeats = 0,
-                 tileBytes = 0;
+        uint64_t leased = 0, merged = 0, requeued = 0, errors = 0, heartbeats = 0, tileBytes = 0;
     };
     struct Event {
         Clock::time_point when;
@@ -238,7 +237,8 @@ private:
         // The result is encoded while the unit "renders" (on the timer thread, not gRPC's):
         // a thousand results due at once are then sent at once.
         s.encoded = false;
-        at(now, [this, &s] { encode(s); }, /*timed=*/false);
+        at(
+            now, [this, &s] { encode(s); }, /*timed=*/false);
         at(std::min(s.nextHb, s.renderUntil), [this, &s] { tick(s); });
     }
     void encode(Sim& s) {
@@ -268,7 +268,8 @@ private:
     }
     void complete(Sim& s) {
         if (!s.encoded) {  // the fleet is behind with its encoding: the unit "renders" on
-            at(Clock::now() + std::chrono::milliseconds(1), [this, &s] { complete(s); }, false);
+            at(
+                Clock::now() + std::chrono::milliseconds(1), [this, &s] { complete(s); }, false);
             return;
         }
         s.encoded = false;
