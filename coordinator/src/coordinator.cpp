@@ -375,17 +375,24 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
          {std::pair{&req.name(), "worker name"}, std::pair{&req.version(), "worker version"}})
         if (std::string bad = checkText(*text, kMaxIdentifierBytes, what); !bad.empty())
             return Status(StatusCode::INVALID_ARGUMENT, bad);
-    std::lock_guard<std::mutex> g(mu_);
     Worker w;
-    // The id names the worker in every later call: a random part keeps other workers from
-    // acting in its name.
-    w.rec.id = fmt::format("w-{}-{}-{}", instance_, nextWorker_++, randomHex(8));
-    w.rec.name = req.name().empty() ? w.rec.id : req.name();
+    w.rec.name = req.name();
     w.rec.threads = req.threads();
     w.rec.memoryBytes = req.memory_bytes();
     w.rec.version = req.version();
-    w.lastSeen = Clock::now();
-    w.lastSeenUnix = farm::nowUnix();
+    // The id names the worker in every later call: a random part keeps other workers from
+    // acting in its name.
+    const std::string secret = randomHex(8);
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        w.rec.id = fmt::format("w-{}-{}-{}", instance_, nextWorker_++, secret);
+        if (w.rec.name.empty()) w.rec.name = w.rec.id;
+        w.lastSeen = Clock::now();
+        w.lastSeenUnix = farm::nowUnix();
+        workers_[w.rec.id] = w;
+    }
+    // This run reads its own map, not the database: the record is written without the lock,
+    // which a fleet registering at once would otherwise hold for a database write each.
     try {
         store_->saveWorker(w.rec);
     } catch (const std::exception& e) {
@@ -397,7 +404,6 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
     r->set_lease_ttl_ms(uint32_t(opts_.leaseTtl.count()));
     r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, opts_.leaseTtl.count() / 3)));
     r->set_max_results_per_call(kMaxResultsPerCall);
-    workers_[w.rec.id] = std::move(w);
     return Status::OK;
 }
 
