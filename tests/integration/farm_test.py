@@ -422,24 +422,25 @@ def case_coordinator_kill9(f):
     # SIGKILL to the coordinator mid-job, then a new one on the same state and address: the
     # job completes with the fault-free image, and no unit the first one had merged (from its
     # checkpoint or its journal) is merged or rendered again.
-    coordinator_kill9(f, delay_ms=80, tile=16)
+    coordinator_kill9(f, fast=False)
 
 
 def case_coordinator_kill9_fast_units(f):
-    # The same with units fast enough that results share calls: the batches on their way at
+    # The same with units fast enough that results share calls (a few milliseconds each, so
+    # that the job outlasts the first checkpoint on any machine): the batches on their way at
     # the crash are refused as unknown by the new coordinator, and their units rendered again.
-    coordinator_kill9(f, delay_ms=0, tile=16)
+    coordinator_kill9(f, fast=True)
 
 
-def coordinator_kill9(f, delay_ms, tile):
+def coordinator_kill9(f, fast):
     f.coord_args += ["--checkpoint-seconds", "1"]
     f.coord.send_signal(signal.SIGTERM)
     f.coord.wait(timeout=15)
     f.start_coordinator(f.addr)
-    f.start_worker("w1", threads=1 if delay_ms else 2, delay_ms=delay_ms)
-    f.start_worker("w2", threads=1 if delay_ms else 2, delay_ms=delay_ms)
-    # Fast units: enough of them for the job to outlast the first checkpoint.
-    spp, pass_spp = (16, 2) if delay_ms else (2048, 8)
+    threads, delay_ms = (2, 3) if fast else (1, 80)
+    f.start_worker("w1", threads=threads, delay_ms=delay_ms)
+    f.start_worker("w2", threads=threads, delay_ms=delay_ms)
+    tile, spp, pass_spp = (16, 2048, 8) if fast else (16, 16, 2)
     local_render(f, f.path("local.exr"), spp, 23, "--tile", tile, "--pass-spp", pass_spp)
     t0 = time.time()
     job, _ = f.submit(SMALL, "--spp", spp, "--seed", 23, "--tile", tile, "--pass-spp", pass_spp)
@@ -476,7 +477,7 @@ def coordinator_kill9(f, delay_ms, tile):
     # Renders: every unit once, plus at most what each worker held at the crash: with slow
     # units the unit it rendered, one queued behind it and a result on its way.
     renders = sum(len(log_units(l, job, "leased")) for _, l in f.workers.values())
-    if delay_ms:
+    if not fast:
         check(renders <= total + 3 * len(f.workers),
               "%d renders for %d units with %d workers" % (renders, total, len(f.workers)))
     else:
