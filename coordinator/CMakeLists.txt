@@ -24,4 +24,5 @@ target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm tessera_commo
   PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 
 add_executable(tessera-coordinator src/main.cpp)
-target_link_libraries(tessera-coordinator PRIVATE tessera_coordinator_core CLI11::CLI11)
+target_link_libraries(tessera-coordinator PRIVATE tessera_coordinator_core CLI11::CLI11
+  absl::synchronization)

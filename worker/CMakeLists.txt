@@ -2,4 +2,5 @@
 add_executable(tessera-worker src/main.cpp src/worker.cpp src/worker_scene.cpp src/metrics.cpp)
 target_include_directories(tessera-worker PRIVATE src)
 target_link_libraries(tessera-worker PRIVATE tessera_renderer tessera_farm CLI11::CLI11
+  absl::synchronization
   spdlog::spdlog TBB::tbb Threads::Threads tessera_farm_metrics)

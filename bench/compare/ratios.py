@@ -108,9 +108,10 @@ def soak(a):
     return r
 
 
-def farm_parts(a, cbox_dir, heavy_dir, perf):
-    """The farm's figures: overhead and scaling at 16 and 128 spp, worker memory, the fleet
-    and the soak (what --farm-only reruns)."""
+def farm_parts(a, cbox_dir, heavy_dir, perf, res):
+    """The farm's figures: the merge rate, overhead and scaling at 16 and 128 spp, worker
+    memory, the fleet and the soak (what --farm-only reruns)."""
+    perf["merge_tiles_per_second"] = merge(a, res)
     cbox = os.path.join(cbox_dir, "cbox-d8.xml")
     perf["farm"] = farm(a, cbox, 4 if a.quick else 16, 1 if a.quick else a.repeat, "farm.json",
                         heavy=os.path.join(heavy_dir, "heavy-d8.xml"))
@@ -129,7 +130,8 @@ def run_all(a, cases, summaries, res, cbox_dir, heavy_dir):
                                                 "extrapolated": s["time_to_llvm_error_extrapolated"]}
                                     for s in summaries}
     perf["embree"] = embree(a, cases)
-    perf["merge_tiles_per_second"] = merge(a, res)
-    if not a.skip_farm:
-        farm_parts(a, cbox_dir, heavy_dir, perf)
+    if a.skip_farm:
+        perf["merge_tiles_per_second"] = merge(a, res)
+    else:
+        farm_parts(a, cbox_dir, heavy_dir, perf, res)
     return perf

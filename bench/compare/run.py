@@ -90,7 +90,7 @@ def farm_only(a, cbox_dir, heavy_dir, t_start, load_before):
     for c in results["cases"]:
         c.update(curves.summarize(cv[c["name"]], c["reference_self_relmse"]))
     perf = results["performance"]
-    ratios.farm_parts(a, cbox_dir, heavy_dir, perf)
+    ratios.farm_parts(a, cbox_dir, heavy_dir, perf, results["resolution"])
     perf["farm_run"] = {"date": time.strftime("%Y-%m-%d"), "load_before": load_before,
                         "load_after": os.getloadavg(), "seconds": time.time() - t_start}
     text = json.dumps(results, indent=2).replace(ROOT + os.sep, "")

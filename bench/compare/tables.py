@@ -208,7 +208,7 @@ def write_performance_md(out, results):
     if p.get("farm_run"):
         fr = p["farm_run"]
         L.append("")
-        L.append("The farm's rows (farm, fleet, soak) are of a later run (`bench/compare.sh --farm-only`, "
+        L.append("The farm's rows (merge, farm, memory, fleet, soak) are of a later run (`bench/compare.sh --farm-only`, "
                  "%s): load average before %.1f, after %.1f; it took %.0f s."
                  % (fr["date"], fr["load_before"][0], fr["load_after"][0], fr["seconds"]))
     if p.get("profile"):

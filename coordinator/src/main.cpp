@@ -1,4 +1,5 @@
 // tessera-coordinator: hands out units, merges tiles, serves clients. See docs/farm.md.
+#include <absl/synchronization/mutex.h>
 #include <signal.h>
 #include <spdlog/spdlog.h>
 
@@ -54,6 +55,10 @@ tessera::coord::Authenticator makeAuthenticator(const std::string& clientFile,
 }  // namespace
 
 int main(int argc, char** argv) {
+    // Debian's Abseil is built without NDEBUG, so every absl::Mutex inside gRPC records lock
+    // order for deadlock reports: a few percent of a busy process's CPU. Tessera's own locks
+    // are std::mutex, which it never covered.
+    absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
     CLI::App app{"Tessera coordinator: schedules units, merges tiles, serves clients and workers"};
     // --help shows every default (lease TTL, unit seconds, limits) beside its flag.
     app.option_defaults()->always_capture_default();

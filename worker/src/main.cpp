@@ -1,5 +1,6 @@
 // tessera-worker: renders units for a coordinator. Opens no port of its own, except the
 // optional Prometheus endpoint (--metrics-listen).
+#include <absl/synchronization/mutex.h>
 #include <signal.h>
 #include <spdlog/spdlog.h>
 #include <tbb/global_control.h>
@@ -16,6 +17,10 @@
 #include "worker.h"
 
 int main(int argc, char** argv) {
+    // Debian's Abseil is built without NDEBUG, so every absl::Mutex inside gRPC records lock
+    // order for deadlock reports: a few percent of a busy process's CPU. Tessera's own locks
+    // are std::mutex, which it never covered.
+    absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
     CLI::App app{"Tessera worker: pulls units from a coordinator and renders them"};
     tessera::workersvc::WorkerOptions o;
     o.coordinator = tessera::farm::defaultCoordinatorAddress();
