@@ -526,8 +526,7 @@ void Worker::post(v1::CompleteWorkRequest req, const Held& h) {
     revokedSeen_.erase(leaseId);
     metrics_.busyThreads = int(rendering_.size());
     workCv_.notify_all();
-    outbox_.push_back(
-        {std::move(req), unit.job_id(), unit.unit(), std::move(leaseId), failed, Clock::now()});
+    outbox_.push_back({std::move(req), unit.job_id(), std::move(leaseId), failed, Clock::now()});
     outCv_.notify_all();
     fetchCv_.notify_all();
     // Bounded: a coordinator that is slow to merge slows the worker down instead of letting

@@ -165,7 +165,6 @@ private:
     struct Outgoing {
         v1::CompleteWorkRequest req;
         std::string jobId;
-        uint32_t unit = 0;
         // The heartbeat reads this under the lock while the sender fills req without it.
         std::string leaseId;
         bool failed = false;  // an error, not a tile: sent at once
