@@ -29,7 +29,9 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
       resultsDir_(opts_.stateDir / "results"),
       tmpDir_(opts_.stateDir / "tmp"),
       jobsDir_(opts_.stateDir / "jobs"),
-      leases_(std::max(opts_.endedLeaseKeep, opts_.leaseTtl * 4), opts_.maxEndedLeases) {
+      leases_(std::max(opts_.endedLeaseKeep, opts_.leaseTtl * 4), opts_.maxEndedLeases),
+      // Seen within three lease periods (and at least ten seconds): the listing's rule.
+      workers_(std::max(opts_.leaseTtl * 3, std::chrono::milliseconds(10000))) {
     opts_.limits = resolveLimits(opts_.limits);
     fs::create_directories(resultsDir_);
     fs::create_directories(tmpDir_);
@@ -116,17 +118,9 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
         const uint64_t tiles = ((uint64_t(spec.width()) + side - 1) / side) *
                                ((uint64_t(spec.height()) + side - 1) / side);
         std::lock_guard<std::mutex> g(mu_);
-        double rate = 0;
-        for (const std::string& key : {rateKey(spec), std::string()})
-            if (auto r = unitRates_.find(key); r != unitRates_.end() && r->second.seconds > 0) {
-                rate = r->second.samples / r->second.seconds;
-                break;
-            }
-        uint32_t online = 0;
-        for (auto& [id, w] : workers_) online += isOnline(w) ? 1 : 0;
-        if (rate > 0) {
+        if (const double rate = unitRates_.rate(rateKey(spec)); rate > 0) {
             spec.set_pass_spp(passSppForUnitTime(spec.spp(), side * side, tiles, rate,
-                                                 opts_.unitSeconds, online));
+                                                 opts_.unitSeconds, workers_.onlineCount()));
             sized = true;
         }
     }
@@ -135,7 +129,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     job->rec.spec = std::move(spec);
     job->memoryBytes = jobMemoryBytes(job->rec.spec);
     try {
-        setupUnits(*job, opts_.maxUnitsPerJob);
+        job->units = UnitBook(layoutOf(job->rec.spec), opts_.maxUnitsPerJob);
     } catch (const Error& e) {
         return Status(StatusCode::INVALID_ARGUMENT, e.what());
     }
@@ -147,10 +141,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
             return Status(StatusCode::INVALID_ARGUMENT, fmt::format("the reference: {}", e.what()));
         }
     }
-    const uint32_t nTiles = uint32_t(job->tiles.size());
-    uint32_t initialPasses = job->adaptive ? job->minPasses : uint32_t(job->passes.size());
-    for (uint32_t u = 0; u < initialPasses * nTiles; ++u) job->pending.insert({0.0, u});
-    if (job->adaptive) job->tileScheduled.assign(nTiles, initialPasses);
+    job->units.scheduleInitial();
 
     std::lock_guard<std::mutex> g(mu_);
     uint32_t active = 0;
@@ -196,7 +187,8 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
         "job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
         "pass_spp={}{} priority={} buffer_mib={:.1f}",
         j.rec.id, j.rec.spec.name(), j.rec.spec.width(), j.rec.spec.height(), j.rec.spec.spp(),
-        j.tiles.size(), j.passes.size(), j.passes.empty() ? 0 : j.passes[0].count(),
+        j.units.tileCount(), j.units.passCount(),
+        j.units.passCount() ? j.units.passes()[0].count() : 0,
         sized ? " (sized to --unit-seconds)" : "", j.rec.spec.priority(),
         double(j.memoryBytes) / double(1 << 20));
     setState(j, v1::JOB_STATE_QUEUED, "submitted");
@@ -256,12 +248,12 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
 }
 
 void Coordinator::keepPartial(Job& j) {
-    if (!hasBuffer(j) || j.done == 0) return;
+    if (!hasBuffer(j) || j.units.done() == 0) return;
     // Resolving and writing a large image takes seconds: the checkpointer thread does it
     // without the lock (writePartials); the buffers go with it.
     Partial p;
     p.jobId = j.rec.id;
-    p.adaptive = j.adaptive;
+    p.adaptive = j.units.adaptive();
     p.meta = metadata(j, /*partial=*/true);
     p.estimator = std::move(j.estimator);
     partials_.push_back(std::move(p));
@@ -326,12 +318,10 @@ void Coordinator::persist(Job& j) {
 void Coordinator::revokeLeasesOf(Job& j) {
     leases_.endIf([&](const Lease& l) { return l.jobId == j.rec.id; },
                   [&](const Lease& l) {
-                      j.units[l.unit].state = UnitState::Pending;
                       spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id,
                                    l.unit, l.workerId, l.id);
                   });
-    j.leased = 0;
-    j.pending.clear();
+    j.units.stopAll();
 }
 
 Status Coordinator::cancel(const std::string& id, v1::JobState* state) {
@@ -375,7 +365,7 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
          {std::pair{&req.name(), "worker name"}, std::pair{&req.version(), "worker version"}})
         if (std::string bad = checkText(*text, kMaxIdentifierBytes, what); !bad.empty())
             return Status(StatusCode::INVALID_ARGUMENT, bad);
-    Worker w;
+    Worker w;  // a copy: its record is saved after the lock
     w.rec.name = req.name();
     w.rec.threads = req.threads();
     w.rec.memoryBytes = req.memory_bytes();
@@ -387,9 +377,7 @@ Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
         std::lock_guard<std::mutex> g(mu_);
         w.rec.id = fmt::format("w-{}-{}-{}", instance_, nextWorker_++, secret);
         if (w.rec.name.empty()) w.rec.name = w.rec.id;
-        w.lastSeen = Clock::now();
-        w.lastSeenUnix = farm::nowUnix();
-        workers_[w.rec.id] = w;
+        workers_.add(w.rec);
     }
     // This run reads its own map, not the database: the record is written without the lock,
     // which a fleet registering at once would otherwise hold for a database write each.
@@ -412,12 +400,9 @@ Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds
     std::unique_lock<std::mutex> lk(mu_);
     auto until = Clock::now() + std::min(wait, std::chrono::milliseconds(30000));
     for (;;) {
-        auto w = workers_.find(workerId);
-        if (w == workers_.end())
+        if (!workers_.touch(workerId))
             return Status(StatusCode::NOT_FOUND,
                           fmt::format("unknown worker '{}': register again", workerId));
-        w->second.lastSeen = Clock::now();
-        w->second.lastSeenUnix = farm::nowUnix();
         // While results cannot be recorded, rendering more would only waste the workers:
         // they wait here until the state folder takes writes again.
         if (!storage_.failing() && grant(workerId, maxUnits, out) > 0) return Status::OK;
@@ -435,12 +420,9 @@ Status Coordinator::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatRepl
                       fmt::format("a heartbeat names at most {} leases, not {}",
                                   kMaxLeasesPerHeartbeat, req.lease_ids_size()));
     std::lock_guard<std::mutex> g(mu_);
-    auto w = workers_.find(req.worker_id());
-    if (w == workers_.end())
+    if (!workers_.touch(req.worker_id()))
         return Status(StatusCode::NOT_FOUND,
                       fmt::format("unknown worker '{}': register again", req.worker_id()));
-    w->second.lastSeen = Clock::now();
-    w->second.lastSeenUnix = farm::nowUnix();
     for (const std::string& id : req.lease_ids()) {
         Lease* l = leases_.find(id);
         if (!l || l->workerId != req.worker_id())
@@ -457,12 +439,7 @@ void Coordinator::expireLeases() {
     bool any = false;
     leases_.endIf([&](const Lease& l) { return l.deadline <= now; },
                   [&](const Lease& l) {
-                      Job* j = findJob(l.jobId);
-                      if (j && j->units[l.unit].state == UnitState::Leased) {
-                          j->units[l.unit].state = UnitState::Pending;
-                          j->pending.insert({j->units[l.unit].key, l.unit});
-                          --j->leased;
-                      }
+                      if (Job* j = findJob(l.jobId)) j->units.giveBack(l.unit);
                       spdlog::warn(
                           "job={} unit={} worker={} lease={} event=lease-expired "
                           "requeued",

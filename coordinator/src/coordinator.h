@@ -2,9 +2,13 @@
 // scheduler with priorities, leases with a TTL, retries and the per-job worker blocklist,
 // and the exactly-once merge of returned tiles into each job's accumulation buffer.
 // Thread-safe: one lock over the jobs, workers and leases; the gRPC services are thin
-// wrappers around it. Its parts live by concern: spec_check (validation), scheduler,
-// lease_table, merger, recovery with checkpoint (durability), views (what clients and the
-// dashboard read), operations (operator controls); coordinator.cpp holds the job lifecycle.
+// wrappers around it. The state of each concern is its own class, tested alone: a job's
+// units (unit_book), the workers (worker_registry), the leases (lease_table), the unit
+// rates for sizing (unit_rates); the decisions that need no state are free functions
+// (spec_check: validation; scheduler: ranking, sizing, refinement plans; checkpoint: the
+// format). The member functions apply them by concern: scheduler.cpp, merger.cpp,
+// recovery.cpp (durability), views.cpp (what clients and the dashboard read),
+// operations.cpp (operator controls); coordinator.cpp holds the job lifecycle.
 #pragma once
 
 #include <grpcpp/support/status.h>
@@ -40,7 +44,10 @@
 #include "tessera/v1/worker.pb.h"
 #include "tessera/weighted_tile.h"
 #include "tile_check.h"
+#include "unit_book.h"
 #include "unit_id.h"
+#include "unit_rates.h"
+#include "worker_registry.h"
 
 namespace tessera::coord {
 
@@ -197,31 +204,14 @@ public:
     grpc::Status deregisterWorker(const std::string& workerId);
 
 private:
-    // Merging: its journal record is being synced; the result is not acknowledged yet.
-    enum class UnitState { Pending, Leased, Merging, Done };
-    struct Unit {
-        UnitState state = UnitState::Pending;
-        int attempts = 0;   // failed attempts
-        double key = 0;     // order in `pending`: lower first, then by unit index
-        uint16_t by = 0;    // who rendered it: Job::unitWorkers[by - 1]; 0: nobody yet
-        float seconds = 0;  // render time the worker reported
-    };
     struct Job {
         JobRecord rec;
         uint64_t memoryBytes = 0;  // jobMemoryBytes(spec): counted against --max-memory
         uint64_t order = 0;        // submission order, for ties
         uint64_t served = 0;       // units handed out, for fairness between equal priorities
-        std::vector<Rect> tiles;
-        std::vector<SampleRange> passes;
-        std::vector<Unit> units;  // index = pass * tiles + tile
-        // (key, unit): uniform jobs use key 0, so pass-major order falls out of the index
-        // order; target-error jobs give refinement passes key −(error / target), worst first.
-        std::set<std::pair<double, uint32_t>> pending;
-        std::vector<uint32_t> passDone;
-        uint32_t done = 0, leased = 0;
+        UnitBook units;
         Clock::time_point startedSteady{};
         double renderSeconds = 0;
-        uint32_t passesDone = 0;
         double errorEstimate = -1;
         // `done` when errorEstimate was last computed over the whole image (a uniform job's,
         // at a pass's end): a log row due at that merge uses it instead of a second scan.
@@ -229,15 +219,6 @@ private:
         // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
         // without a reference, from the spread of passes.
         ErrorEstimator estimator;
-        // Target-error jobs: passes scheduled and merged per tile, and each tile's estimated
-        // relMSE as of its last merge and whether that estimate can be trusted yet
-        // (ErrorEstimator::reliable; a tile below its target on an unreliable estimate
-        // renders on).
-        bool adaptive = false;
-        uint32_t minPasses = 0;
-        std::vector<uint32_t> tileScheduled, tileMerged;
-        std::vector<double> tileError;
-        std::vector<uint8_t> tileReliable;
         std::vector<v1::WatchJobReply> events;
         // Durability of the merges (journal.h): the unit results appended to the journal but
         // not merged yet (pointers into the requests being served), and checkpoint state.
@@ -263,25 +244,14 @@ private:
         Image reference;
     };
     using Lease = LeaseTable::Lease;
-    struct Worker {
-        WorkerRecord rec;
-        Clock::time_point lastSeen;
-        double lastSeenUnix = 0;
-        uint32_t done = 0, failed = 0;
-        bool stopped = false;  // deregistered
-    };
 
     Job* findJob(const std::string& id);
-    static UnitId unitId(const Job& j, uint32_t unit) {
-        return UnitId::of(unit, uint32_t(j.tiles.size()));
-    }
     void fillInfo(const Job& j, v1::JobInfo* out) const;
     void pushEvent(Job& j, v1::EventKind kind, const std::string& message,
                    const std::string& worker = "", int unit = -1);
     void setState(Job& j, v1::JobState s, const std::string& message);
     void revokeLeasesOf(Job& j);
     void failUnit(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
-    void queueUnit(Job& j, uint32_t unit, double key);
     // Target-error jobs: after a merge of `tile`, gives passes to the tiles above their target.
     void refine(Job& j, uint32_t tile);
     void scheduleRefinement(Job& j);
@@ -326,7 +296,8 @@ private:
     // The result's EXR header (exr_header.cpp); `partial`: what is merged so far.
     ExrAttributes metadata(const Job& j, bool partial) const;
     void persist(Job& j);
-    static void setupUnits(Job& j, uint64_t maxUnits);
+    // How the job's spec cuts it into units.
+    static UnitLayout layoutOf(const v1::JobSpec& spec);
     // Returns whether a leading pass completed with it.
     bool mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
     void openLog(Job& j);
@@ -376,8 +347,8 @@ private:
     bool stopping_ = false;
     std::map<std::string, std::unique_ptr<Job>> jobs_;
     LeaseTable leases_;
-    std::map<std::string, Worker> workers_;
-    uint64_t nextJob_ = 1, nextLease_ = 1, nextWorker_ = 1;
+    WorkerRegistry workers_;
+    uint64_t nextJob_ = 1, nextWorker_ = 1;
     std::string instance_;  // random prefix so ids from two coordinator runs never collide
     StorageHealth storage_;
     // Final images and partial results are resolved one at a time: each takes 12 bytes a
@@ -400,22 +371,14 @@ private:
     // Counters for /metrics.
     uint64_t leaseExpiries_ = 0, merges_ = 0, tileBytes_ = 0;
     double mergeSeconds_ = 0;  // decoding and merging returned tiles
-    bool isOnline(const Worker& w) const;
-    // One worker's rendering rate on a unit, as decayed sums of the samples and seconds of
-    // recent units: per scene digest + integrator, and over all scenes under "".
-    struct UnitRate {
-        double samples = 0, seconds = 0;
-    };
-    std::map<std::string, UnitRate> unitRates_;
+    UnitRates unitRates_;
     static std::string rateKey(const v1::JobSpec& s);
     void noteUnitTime(const Job& j, uint32_t unit, double seconds);
     // operations.cpp: what the unit list shows, the modes by worker name.
     void noteMerged(Job& j, uint32_t unit, const std::string& workerId, double seconds);
     void noteFailure(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
-    bool takesWork(const std::string& workerId) const;
     // Ends the worker's leases, their units back in the queue; returns how many.
     uint32_t requeueLeasesOf(const std::string& workerId, const char* reason);
-    std::vector<std::string> matchWorkers(const std::string& idOrName) const;
     void fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* out) const;
     // What fillWorker shows of the leases and blocklists, for every worker in one pass over
     // each: a listing would otherwise scan every lease and job once per worker, under the lock.
@@ -426,7 +389,6 @@ private:
     std::map<std::string, WorkerUse> workerUse() const;
     void fillWorker(const std::string& id, const Worker& w, const WorkerUse& use,
                     v1::WorkerInfo* out) const;
-    std::map<std::string, v1::WorkerMode> modes_;  // by worker name
 };
 
 }  // namespace tessera::coord

@@ -9,7 +9,7 @@ namespace fs = std::filesystem;
 
 ExrAttributes Coordinator::metadata(const Job& j, bool partial) const {
     const auto& s = j.rec.spec;
-    const uint64_t spp = partial ? (j.passesDone ? j.passes[j.passesDone - 1].end : 0) : s.spp();
+    const uint64_t spp = partial ? j.units.sppReached() : s.spp();
     double seconds = j.renderSeconds;
     if (j.rec.state == v1::JOB_STATE_RUNNING)
         seconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
@@ -28,14 +28,14 @@ ExrAttributes Coordinator::metadata(const Job& j, bool partial) const {
                     {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
                     {"tessera.job", j.rec.id}};
     // A target-error job's tiles differ in samples: no one count per pixel.
-    if (!j.adaptive) m["samplesPerPixel"] = int(spp);
-    if (partial || j.adaptive) m["tessera.meanSpp"] = double(samples) / pixels;
+    if (!j.units.adaptive()) m["samplesPerPixel"] = int(spp);
+    if (partial || j.units.adaptive()) m["tessera.meanSpp"] = double(samples) / pixels;
     if (partial) {
         m["tessera.partial"] = 1;
-        m["tessera.unitsDone"] = int(j.done);
+        m["tessera.unitsDone"] = int(j.units.done());
     }
     if (j.errorEstimate >= 0) m["tessera.estRelMSE"] = j.errorEstimate;
-    if (j.adaptive) m["tessera.targetError"] = s.target_error();
+    if (j.units.adaptive()) m["tessera.targetError"] = s.target_error();
     if (s.world_to_camera_size() == 16 && s.world_to_ndc_size() == 16) {
         Matrix44f w2c, ndc;
         for (int i = 0; i < 16; ++i) {

@@ -47,8 +47,8 @@ void Coordinator::openLog(Job& j) {
     m.image = j.rec.id + ".exr";
     m.reference = spec.reference_name();
     try {
-        j.log.open(logPath(j.rec.id), m, JobLog::stepFor(uint32_t(j.tiles.size()), j.units.size()),
-                   j.done);
+        j.log.open(logPath(j.rec.id), m, JobLog::stepFor(j.units.tileCount(), j.units.size()),
+                   j.units.done());
         j.cpuSeconds = std::max(j.cpuSeconds, j.log.lastCpuSeconds());
     } catch (const std::exception& e) {
         storage_.failed("opening the convergence log of " + j.rec.id, e.what());
@@ -83,20 +83,16 @@ void Coordinator::logRow(Job& j) {
     r.spp = double(r.samples) / pixels;
     // Passes go out in order: the lowest count is that of the leading complete passes (of
     // the least refined tile, in a target-error job).
-    uint64_t sppMin = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
-    if (j.adaptive) {
-        sppMin = std::numeric_limits<uint64_t>::max();
-        for (uint32_t m : j.tileMerged)
-            sppMin = std::min<uint64_t>(sppMin, m ? j.passes[m - 1].end : 0);
-    }
+    const uint64_t sppMin = j.units.sppMin();
     // Until every pixel has a sample the image is partly black: no point of its curve.
     if (sppMin == 0) return;
     r.sppMin = double(sppMin);
     r.invalidSamples = est.accumulator().invalidSamples();
     // The image's estimate: between passes too (tiles then differ by a pass), once every
     // pixel has two; a target-error job's is the area-weighted mean of its tiles'.
-    const double e =
-        j.adaptive || j.estimatedAtDone == j.done ? j.errorEstimate : est.estimatedRelMSE();
+    const double e = j.units.adaptive() || j.estimatedAtDone == j.units.done()
+                         ? j.errorEstimate
+                         : est.estimatedRelMSE();
     r.estRelMSE = std::isfinite(e) && e >= 0 ? e : kNoValue;
     if (j.reference.width > 0) {
         // The density-normalised image: unbiased while tiles have different sample counts.
@@ -104,7 +100,7 @@ void Coordinator::logRow(Job& j) {
         r.relMSE = d.relmse;
         r.mse = d.mse;
     }
-    j.log.append(r, j.done);
+    j.log.append(r, j.units.done());
 }
 
 Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePoint>* out) {

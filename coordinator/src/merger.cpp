@@ -19,13 +19,12 @@ using grpc::StatusCode;
 
 TileContract Coordinator::contract(const Job& j, uint32_t unit) const {
     const auto& spec = j.rec.spec;
-    const UnitId id = unitId(j, unit);
     TileContract c;
-    c.tile = j.tiles[id.tile];
+    c.tile = j.units.tileOf(unit);
     c.imageWidth = spec.width();
     c.imageHeight = spec.height();
-    c.sampleBegin = j.passes[id.pass].begin;
-    c.sampleEnd = j.passes[id.pass].end;
+    c.sampleBegin = j.units.passOf(unit).begin;
+    c.sampleEnd = j.units.passOf(unit).end;
     if (spec.has_filter()) {
         c.region = regionOf(c.tile, spec.filter().border(), c.imageWidth, c.imageHeight);
         c.weightsKnown = true;
@@ -73,8 +72,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     // failure counts against the worker before it gets more of the job).
     std::lock_guard<std::mutex> g(mu_);
     release(req.worker_id(), req.release_lease_ids());
-    if (req.want_units() > 0 && workers_.count(req.worker_id()) && !storage_.failing() &&
-        !stopping_)
+    if (req.want_units() > 0 && workers_.has(req.worker_id()) && !storage_.failing() && !stopping_)
         grant(req.worker_id(), req.want_units(), out->mutable_next());
     return Status::OK;
 }
@@ -110,10 +108,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
     std::vector<Incoming> work;
     {
         std::lock_guard<std::mutex> g(mu_);
-        if (auto w = workers_.find(workerId); w != workers_.end()) {
-            w->second.lastSeen = Clock::now();
-            w->second.lastSeenUnix = farm::nowUnix();
-        }
+        workers_.touch(workerId);
         for (size_t i = 0; i < in.size(); ++i) {
             const std::string& lid = *in[i].leaseId;
             const Lease* active = leases_.find(lid);
@@ -148,7 +143,6 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
             const uint32_t unit = active->unit;
             if (!in[i].tileExr) {
                 leases_.end(lid, /*completed=*/true);
-                --j.leased;
                 std::string msg = in[i].error ? *in[i].error : "the worker sent no result";
                 if (msg.size() > kMaxMessageTextBytes)
                     msg = msg.substr(0, kMaxMessageTextBytes) + "…";
@@ -246,7 +240,6 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         }
         if (!r.bad.empty()) {
             leases_.end(lid, /*completed=*/true);
-            --j.leased;
             failUnit(j, r.unit, workerId, "bad tile result: " + r.bad);
             drop(i, r.bad.c_str());
             continue;
@@ -258,14 +251,11 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
             continue;
         }
         leases_.end(lid, /*completed=*/true);
-        --j.leased;
-        if (j.units[r.unit].state == UnitState::Done ||
-            j.units[r.unit].state == UnitState::Merging || farm::isTerminal(j.rec.state)) {
+        if (farm::isTerminal(j.rec.state) || !j.units.beginMerge(r.unit)) {
             ++j.rec.duplicates;
             drop(i, "unit already merged: dropped");
             continue;
         }
-        j.units[r.unit].state = UnitState::Merging;
         j.inflight[r.unit] = &bytes;
         r.journal = j.journal;
         try {
@@ -306,7 +296,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         j.inflight.erase(r.unit);
         if (!r.ioError.empty()) {
             storage_.failed("recording a result of " + j.rec.id, r.ioError);
-            if (!farm::isTerminal(j.rec.state)) queueUnit(j, r.unit, j.units[r.unit].key);
+            j.units.abortMerge(r.unit, /*requeue=*/!farm::isTerminal(j.rec.state));
             workCv_.notify_all();
             out[i].status =
                 Status(StatusCode::UNAVAILABLE,
@@ -339,17 +329,16 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
         double cpu = in[i].cpuSeconds;
         if (!(cpu > 0 && std::isfinite(cpu))) {
-            auto w = workers_.find(workerId);
             const double s = std::isfinite(renderSeconds) ? std::max(0.0, renderSeconds) : 0;
-            cpu = s * double(w != workers_.end() ? std::max(1, w->second.rec.threads) : 1);
+            cpu = s * double(std::max(1, workers_.threadsOf(workerId)));
         }
         j.cpuSeconds += std::min(cpu, 1e7);
-        const bool last = j.pending.empty() && j.leased == 0 && j.inflight.empty();
-        if (j.log.due(j.done, passCompleted, last)) logRow(j);
+        const bool last = j.units.drained() && j.inflight.empty();
+        if (j.log.due(j.units.done(), passCompleted, last)) logRow(j);
         ++merges_;
         mergeSeconds_ += std::chrono::duration<double>(Clock::now() - r.start).count();
         spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, r.unit,
-                      workerId, *in[i].leaseId, j.done, j.units.size());
+                      workerId, *in[i].leaseId, j.units.done(), j.units.size());
         pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", workerId, int(r.unit));
         out[i].merged = true;
         if (last) finish(j);
@@ -359,26 +348,18 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
 
 bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
                             const std::string& workerId) {
-    const auto [tileIdx, pass] = unitId(j, unit);
     // First, as the only step that can throw: a refused tile changes nothing.
     buffer(j).add(tile);
-    j.units[unit].state = UnitState::Done;
-    ++j.done;
-    ++j.passDone[pass];
+    const bool passAdvanced = j.units.finishMerge(unit);
     ++j.mergedSinceCheckpoint;
-    if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.done;
-    bool passAdvanced = false;
-    while (j.passesDone < j.passes.size() && j.passDone[j.passesDone] == j.tiles.size()) {
-        ++j.passesDone;
-        passAdvanced = true;
-    }
-    if (j.adaptive) {
-        refine(j, tileIdx);
+    if (Worker* w = workers_.find(workerId)) ++w->done;
+    if (j.units.adaptive()) {
+        refine(j, j.units.id(unit).tile);
     } else if (passAdvanced) {
         // A scan of every pixel, under the lock: done once per pass (logRow reuses it).
         double e = j.estimator.estimatedRelMSE();
         j.errorEstimate = std::isnan(e) ? -1.0 : e;
-        j.estimatedAtDone = j.done;
+        j.estimatedAtDone = j.units.done();
     }
     return passAdvanced;
 }
@@ -393,7 +374,8 @@ void Coordinator::finish(Job& j) {
         j.rec.resultExr = exr.string();
         j.rec.resultPng = png.string();
         setState(j, v1::JOB_STATE_DONE,
-                 fmt::format("{} units merged, {} duplicates dropped", j.done, j.rec.duplicates));
+                 fmt::format("{} units merged, {} duplicates dropped", j.units.done(),
+                             j.rec.duplicates));
         j.finishPending = false;
     } catch (const std::exception& e) {
         // Every unit is merged and journaled: the job waits (running) until the result can
@@ -413,7 +395,7 @@ Image Coordinator::image(const Job& j) const {
     // With tiles at different sample counts only the estimator's per-tile normalisation
     // keeps tile edges unbiased; a uniform job keeps the plain merge, bit-identical to a
     // local render.
-    return j.adaptive ? j.estimator.resolve() : acc(j).resolve();
+    return j.units.adaptive() ? j.estimator.resolve() : acc(j).resolve();
 }
 
 }  // namespace tessera::coord

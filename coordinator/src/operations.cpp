@@ -25,23 +25,22 @@ Status noJob(const std::string& id) { return unknownJob(id); }
 }  // namespace
 
 void Coordinator::noteMerged(Job& j, uint32_t unit, const std::string& workerId, double seconds) {
-    auto w = workers_.find(workerId);
-    const std::string& name = w == workers_.end() ? workerId : w->second.rec.name;
+    const std::string& name = workers_.nameOf(workerId);
     auto it = std::find(j.unitWorkers.begin(), j.unitWorkers.end(), name);
     if (it == j.unitWorkers.end()) {
         // A job rendered by more workers than this names none beyond them: Unit::by is small.
         if (j.unitWorkers.size() >= 65535) return;
         it = j.unitWorkers.insert(j.unitWorkers.end(), name);
     }
-    j.units[unit].by = uint16_t(it - j.unitWorkers.begin() + 1);
-    j.units[unit].seconds = std::isfinite(seconds) && seconds > 0 ? float(seconds) : 0.0f;
+    j.units.renderedBy(unit, uint16_t(it - j.unitWorkers.begin() + 1),
+                       std::isfinite(seconds) && seconds > 0 ? float(seconds) : 0.0f);
 }
 
 void Coordinator::noteFailure(Job& j, uint32_t unit, const std::string& workerId,
                               const std::string& msg) {
     v1::UnitAttempt a;
     a.set_worker_id(workerId);
-    if (auto w = workers_.find(workerId); w != workers_.end()) a.set_worker(w->second.rec.name);
+    if (const Worker* w = workers_.find(workerId)) a.set_worker(w->rec.name);
     a.set_error(msg);
     a.set_time_unix(farm::nowUnix());
     auto& v = j.failures[unit];
@@ -56,33 +55,12 @@ uint32_t Coordinator::requeueLeasesOf(const std::string& workerId, const char* r
     if (leases_.countOf(workerId) == 0) return 0;
     leases_.endIf([&](const Lease& l) { return l.workerId == workerId; },
                   [&](const Lease& l) {
-                      if (Job* j = findJob(l.jobId);
-                          j && j->units[l.unit].state == UnitState::Leased) {
-                          j->units[l.unit].state = UnitState::Pending;
-                          j->pending.insert({j->units[l.unit].key, l.unit});
-                          --j->leased;
-                          ++requeued;
-                      }
+                      if (Job* j = findJob(l.jobId); j && j->units.giveBack(l.unit)) ++requeued;
                       spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}",
                                    l.jobId, l.unit, l.workerId, l.id, reason);
                   });
     if (requeued) workCv_.notify_all();
     return requeued;
-}
-
-bool Coordinator::takesWork(const std::string& workerId) const {
-    auto w = workers_.find(workerId);
-    if (w == workers_.end()) return true;
-    auto m = modes_.find(w->second.rec.name);
-    return m == modes_.end() || m->second == v1::WORKER_MODE_ACTIVE;
-}
-
-std::vector<std::string> Coordinator::matchWorkers(const std::string& idOrName) const {
-    std::vector<std::string> ids;
-    if (workers_.count(idOrName)) return {idOrName};
-    for (const auto& [id, w] : workers_)
-        if (w.rec.name == idOrName) ids.push_back(id);
-    return ids;
 }
 
 std::map<std::string, Coordinator::WorkerUse> Coordinator::workerUse() const {
@@ -120,7 +98,7 @@ void Coordinator::fillWorker(const std::string& id, const Worker& w, const Worke
     i->set_threads(w.rec.threads);
     i->set_memory_bytes(w.rec.memoryBytes);
     i->set_version(w.rec.version);
-    i->set_online(isOnline(w));
+    i->set_online(workers_.online(w));
     i->set_stopped(w.stopped);
     i->set_leases(use.leases);
     for (const auto& j : use.jobs) i->add_job_ids(j);
@@ -128,8 +106,7 @@ void Coordinator::fillWorker(const std::string& id, const Worker& w, const Worke
     i->set_units_done(w.done);
     i->set_units_failed(w.failed);
     i->set_last_seen_unix(w.lastSeenUnix);
-    auto m = modes_.find(w.rec.name);
-    i->set_mode(m == modes_.end() ? v1::WORKER_MODE_ACTIVE : m->second);
+    i->set_mode(workers_.modeOf(w.rec.name));
 }
 
 Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
@@ -169,21 +146,13 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
     }
     // An ended job keeps no merge buffers (only its partial image): it starts over, and its
     // units get their attempts back.
-    std::vector<uint32_t> attempted;
-    for (uint32_t u = 0; u < j.units.size(); ++u)
-        if (j.units[u].attempts > 0) attempted.push_back(u);
-    setupUnits(j, std::numeric_limits<uint64_t>::max());
-    j.done = j.leased = j.passesDone = 0;
+    const std::vector<uint32_t> attempted = j.units.attempted();
+    j.units.restart();
     j.errorEstimate = -1;
     j.estimatedAtDone = ~0u;
     j.renderSeconds = 0;
-    j.pending.clear();
     j.failures.clear();
     j.unitWorkers.clear();
-    const uint32_t nTiles = uint32_t(j.tiles.size());
-    const uint32_t initial = j.adaptive ? j.minPasses : uint32_t(j.passes.size());
-    if (j.adaptive) j.tileScheduled.assign(nTiles, initial);
-    for (uint32_t u = 0; u < initial * nTiles; ++u) queueUnit(j, u, 0.0);
     for (uint32_t u : attempted) {
         try {
             store_->saveUnitAttempts(j.rec.id, u, 0);
@@ -212,7 +181,7 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
     j.mergedSinceCheckpoint = 0;
     j.lastCheckpoint = Clock::now();
     j.finishPending = false;
-    spdlog::info("job={} event=retried units={}", id, j.pending.size());
+    spdlog::info("job={} event=retried units={}", id, j.units.pendingCount());
     setState(j, v1::JOB_STATE_QUEUED, "retried by the client: it starts over");
     workCv_.notify_all();
     fillInfo(j, out);
@@ -264,7 +233,6 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
     Job* jp = findJob(req.job_id());
     if (!jp) return noJob(req.job_id());
     const Job& j = *jp;
-    const uint32_t nTiles = uint32_t(j.tiles.size());
     std::map<uint32_t, const Lease*> leased;
     for (const auto& [lid, l] : leases_.active())
         if (l.jobId == j.rec.id) leased[l.unit] = &l;
@@ -275,38 +243,36 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
         if (matched++ < req.offset()) continue;
         if (req.limit() && uint32_t(out->units_size()) >= req.limit()) continue;
         v1::UnitInfo* i = out->add_units();
-        const auto [tile, pass] = UnitId::of(u, nTiles);
+        const auto [tile, pass] = j.units.id(u);
         i->set_unit(u);
         i->set_tile(tile);
         i->set_pass(pass);
-        const Rect& r = j.tiles[tile];
+        const Rect& r = j.units.tiles()[tile];
         i->mutable_rect()->set_x0(r.x0);
         i->mutable_rect()->set_y0(r.y0);
         i->mutable_rect()->set_x1(r.x1);
         i->mutable_rect()->set_y1(r.y1);
-        i->set_sample_begin(j.passes[pass].begin);
-        i->set_sample_end(j.passes[pass].end);
+        i->set_sample_begin(j.units.passes()[pass].begin);
+        i->set_sample_end(j.units.passes()[pass].end);
         v1::UnitState st = v1::UNIT_STATE_PENDING;
         switch (unit.state) {
             case UnitState::Pending:
-                st = j.adaptive && j.tileScheduled.size() == nTiles && pass >= j.tileScheduled[tile]
-                         ? v1::UNIT_STATE_UNSCHEDULED
-                         : v1::UNIT_STATE_PENDING;
+                st = j.units.scheduled(u) ? v1::UNIT_STATE_PENDING : v1::UNIT_STATE_UNSCHEDULED;
                 break;
             case UnitState::Leased: st = v1::UNIT_STATE_LEASED; break;
             case UnitState::Merging: st = v1::UNIT_STATE_MERGING; break;
             case UnitState::Done: st = v1::UNIT_STATE_DONE; break;
         }
         // A finished job's units are all done, also after a restart that kept only its record.
-        if (j.rec.state == v1::JOB_STATE_DONE && st != v1::UNIT_STATE_UNSCHEDULED && !j.adaptive)
+        if (j.rec.state == v1::JOB_STATE_DONE && st != v1::UNIT_STATE_UNSCHEDULED &&
+            !j.units.adaptive())
             st = v1::UNIT_STATE_DONE;
         i->set_state(st);
         i->set_attempts(uint32_t(unit.attempts));
         if (auto f = j.failures.find(u); f != j.failures.end())
             for (const auto& a : f->second) *i->add_failures() = a;
         if (auto l = leased.find(u); l != leased.end()) {
-            auto w = workers_.find(l->second->workerId);
-            i->set_worker(w == workers_.end() ? l->second->workerId : w->second.rec.name);
+            i->set_worker(workers_.nameOf(l->second->workerId));
         } else if (unit.by > 0 && unit.by <= j.unitWorkers.size()) {
             i->set_worker(j.unitWorkers[unit.by - 1]);
         }
@@ -319,20 +285,17 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
 Status Coordinator::setWorkerMode(const std::string& worker, v1::WorkerMode mode,
                                   std::vector<v1::WorkerInfo>* out) {
     std::lock_guard<std::mutex> g(mu_);
-    std::vector<std::string> ids = matchWorkers(worker);
+    std::vector<std::string> ids = workers_.match(worker);
     if (ids.empty())
         return Status(StatusCode::NOT_FOUND, fmt::format("no worker with id or name '{}'", worker));
-    const std::string name = workers_.at(ids.front()).rec.name;
-    if (mode == v1::WORKER_MODE_ACTIVE)
-        modes_.erase(name);
-    else
-        modes_[name] = mode;
+    const std::string name = workers_.nameOf(ids.front());
+    workers_.setMode(name, mode);
     // Every worker of that name follows, whichever was named.
-    ids = matchWorkers(name);
+    ids = workers_.match(name);
     if (mode == v1::WORKER_MODE_DISABLED)
         for (const auto& id : ids) requeueLeasesOf(id, "disabled");
     spdlog::info("worker={} event=mode mode={}", name, v1::WorkerMode_Name(mode));
-    for (const auto& id : ids) fillWorker(id, workers_.at(id), &out->emplace_back());
+    for (const auto& id : ids) fillWorker(id, *workers_.find(id), &out->emplace_back());
     workCv_.notify_all();
     return Status::OK;
 }
@@ -340,7 +303,7 @@ Status Coordinator::setWorkerMode(const std::string& worker, v1::WorkerMode mode
 Status Coordinator::clearBlocklist(const std::string& worker, const std::string& jobId,
                                    std::vector<std::string>* cleared) {
     std::lock_guard<std::mutex> g(mu_);
-    std::vector<std::string> ids = matchWorkers(worker);
+    std::vector<std::string> ids = workers_.match(worker);
     if (ids.empty())
         return Status(StatusCode::NOT_FOUND, fmt::format("no worker with id or name '{}'", worker));
     if (!jobId.empty() && !findJob(jobId)) return noJob(jobId);
@@ -364,13 +327,12 @@ Status Coordinator::clearBlocklist(const std::string& worker, const std::string&
 
 Status Coordinator::deregisterWorker(const std::string& workerId) {
     std::lock_guard<std::mutex> g(mu_);
-    auto w = workers_.find(workerId);
-    if (w == workers_.end())
-        return Status(StatusCode::NOT_FOUND, fmt::format("unknown worker '{}'", workerId));
-    w->second.stopped = true;
-    w->second.lastSeenUnix = farm::nowUnix();
+    Worker* w = workers_.find(workerId);
+    if (!w) return Status(StatusCode::NOT_FOUND, fmt::format("unknown worker '{}'", workerId));
+    w->stopped = true;
+    w->lastSeenUnix = farm::nowUnix();
     const uint32_t requeued = requeueLeasesOf(workerId, "deregistered");
-    spdlog::info("worker={} event=deregistered name={} requeued={}", workerId, w->second.rec.name,
+    spdlog::info("worker={} event=deregistered name={} requeued={}", workerId, w->rec.name,
                  requeued);
     return Status::OK;
 }

@@ -21,7 +21,7 @@ Coordinator::Snapshot Coordinator::snapshot(Job& j) {
     Snapshot s;
     s.job = &j;
     s.merged.resize(j.units.size());
-    for (size_t u = 0; u < j.units.size(); ++u) s.merged[u] = j.units[u].state == UnitState::Done;
+    for (uint32_t u = 0; u < j.units.size(); ++u) s.merged[u] = j.units[u].state == UnitState::Done;
     s.estimator = buffer(j);
     // Results synced to the old journal but not merged yet are not in this snapshot: the new
     // journal carries them, so the old files can go once the checkpoint is in place.
@@ -101,7 +101,7 @@ void Coordinator::recover() {
         j.order = j.rec.seq;
         nextJob_ = std::max(nextJob_, j.order + 1);
         try {
-            setupUnits(j, std::numeric_limits<uint64_t>::max());
+            j.units = UnitBook(layoutOf(j.rec.spec), std::numeric_limits<uint64_t>::max());
         } catch (const Error& e) {
             spdlog::error("job={} event=unrecoverable error=\"{}\"", j.rec.id, e.what());
             continue;
@@ -111,7 +111,7 @@ void Coordinator::recover() {
         if (farm::isTerminal(j.rec.state)) {
             // Listed with its record; its units count as they ended.
             j.estimator = ErrorEstimator();
-            if (j.rec.state == v1::JOB_STATE_DONE) j.done = uint32_t(j.units.size());
+            if (j.rec.state == v1::JOB_STATE_DONE) j.units.markAllDone();
             jobs_[j.rec.id] = std::move(job);
             continue;
         }
@@ -126,13 +126,13 @@ void Coordinator::recover() {
         }
         Job* jp = job.get();
         jobs_[j.rec.id] = std::move(job);
-        if (jp->pending.empty() && jp->leased == 0) finish(*jp);
+        if (jp->units.drained()) finish(*jp);
     }
 }
 
 void Coordinator::resume(Job& j) {
     const fs::path dir = jobDir(j.rec.id);
-    const uint32_t n = uint32_t(j.units.size()), nTiles = uint32_t(j.tiles.size());
+    const uint32_t n = uint32_t(j.units.size());
     uint32_t fromCheckpoint = 0;
     std::string cp = Journal::readCheckpoint(dir);
     if (!cp.empty()) {
@@ -158,7 +158,7 @@ void Coordinator::resume(Job& j) {
         if (bad.empty()) {
             for (uint32_t u = 0; u < n; ++u)
                 if (c.merged[u]) {
-                    j.units[u].state = UnitState::Done;
+                    j.units.markMerged(u);
                     ++fromCheckpoint;
                 }
         } else {
@@ -189,42 +189,22 @@ void Coordinator::resume(Job& j) {
             return;
         }
         buffer(j).add(t);
-        j.units[u].state = UnitState::Done;
+        j.units.markMerged(u);
         ++replayed;
         spdlog::debug("job={} unit={} event=replayed", j.rec.id, u);
     });
-    // Counters, passes and (target-error jobs) per-tile progress from the merged set.
-    for (uint32_t u = 0; u < n; ++u) {
-        if (j.units[u].state != UnitState::Done) continue;
-        ++j.done;
-        const UnitId id = UnitId::of(u, nTiles);
-        ++j.passDone[id.pass];
-        if (j.adaptive) ++j.tileMerged[id.tile];
-    }
-    while (j.passesDone < j.passes.size() && j.passDone[j.passesDone] == nTiles) ++j.passesDone;
     for (auto& [u, a] : store_->loadUnitAttempts(j.rec.id))
-        if (u < n) j.units[u].attempts = a;
-    if (!j.adaptive) {
-        for (uint32_t u = 0; u < n; ++u)
-            if (j.units[u].state != UnitState::Done) j.pending.insert({0.0, u});
-        if (j.passesDone >= 2) {
+        if (u < n) j.units.setAttempts(u, a);
+    j.units.rebuildAfterRecovery();
+    if (!j.units.adaptive()) {
+        if (j.units.passesDone() >= 2) {
             double e = j.estimator.estimatedRelMSE();
             j.errorEstimate = std::isnan(e) ? -1.0 : e;
         }
     } else {
-        // Every tile gets back the passes it was given below its highest merged one (units in
-        // flight at the crash), and at least the minimum; the targets then decide the rest.
-        for (uint32_t t = 0; t < nTiles; ++t) {
-            uint32_t upTo = j.minPasses;
-            for (uint32_t p = 0; p < j.passes.size(); ++p)
-                if (j.units[p * nTiles + t].state == UnitState::Done) upTo = std::max(upTo, p + 1);
-            for (uint32_t p = 0; p < upTo; ++p)
-                if (j.units[p * nTiles + t].state != UnitState::Done)
-                    queueUnit(j, p * nTiles + t, 0.0);
-            j.tileScheduled[t] = upTo;
-            double e = j.estimator.tileRelMSE(j.tiles[t]);
-            j.tileError[t] = std::isnan(e) ? INFINITY : e;
-            j.tileReliable[t] = j.estimator.reliable(j.tiles[t]);
+        for (uint32_t t = 0; t < j.units.tileCount(); ++t) {
+            const Rect& r = j.units.tiles()[t];
+            j.units.setTileError(t, j.estimator.tileRelMSE(r), j.estimator.reliable(r));
         }
         scheduleRefinement(j);
     }
@@ -243,15 +223,15 @@ void Coordinator::resume(Job& j) {
     spdlog::info(
         "job={} event=resumed state={} merged={} from_checkpoint={} replayed={} "
         "skipped={} torn={} damaged={} pending={}",
-        j.rec.id, farm::stateName(j.rec.state), j.done, fromCheckpoint, replayed, skipped,
-        replay.tornTails, replay.damaged, j.pending.size());
+        j.rec.id, farm::stateName(j.rec.state), j.units.done(), fromCheckpoint, replayed, skipped,
+        replay.tornTails, replay.damaged, j.units.pendingCount());
     // A torn tail is what a crash leaves (that record was never acknowledged); damage before
     // intact records means acknowledged merges were lost and are rendered again.
     if (replay.damaged > 0)
         spdlog::warn(
             "job={} event=journal-damaged stretches={} bytes_skipped={}: the merges "
             "recorded there are lost; {} units of the job are rendered again",
-            j.rec.id, replay.damaged, replay.bytesSkipped, j.pending.size());
+            j.rec.id, replay.damaged, replay.bytesSkipped, j.units.pendingCount());
     pushEvent(j, v1::EVENT_KIND_STATE, "resumed after a coordinator restart");
 }
 

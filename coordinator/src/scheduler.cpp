@@ -73,43 +73,25 @@ uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
     return std::clamp<uint64_t>(uint64_t(std::llround(want)), finest, coarsest);
 }
 
-void Coordinator::setupUnits(Job& j, uint64_t maxUnits) {
-    const v1::JobSpec& spec = j.rec.spec;
-    // Counted before anything is allocated: a huge image in 1-pixel tiles is refused here.
-    if (spec.tile_size() <= 0) throwError("bad tile size {}", spec.tile_size());
-    auto per = [&](int64_t n) { return uint64_t((n + spec.tile_size() - 1) / spec.tile_size()); };
-    uint64_t tileCount = per(spec.width()) * per(spec.height());
-    if (tileCount > maxUnits)
-        throwError("the job would have {} tiles (limit {} units): use larger tiles", tileCount,
-                   maxUnits);
-    j.passes = makePasses(spec.spp(), spec.pass_spp());
-    uint64_t nUnits = tileCount * j.passes.size();
-    if (nUnits > maxUnits)
-        throwError("the job would have {} units (limit {}): use larger tiles or passes", nUnits,
-                   maxUnits);
-    j.tiles = makeTiles(spec.width(), spec.height(), spec.tile_size());
-    j.units.assign(nUnits, Unit{});
-    j.passDone.assign(j.passes.size(), 0);
-    const auto nTiles = uint32_t(j.tiles.size()), nPasses = uint32_t(j.passes.size());
-    j.adaptive = spec.target_error() > 0;
-    // Below two passes a tile has no error estimate; four make it trustworthy (the estimate
-    // is validated from four passes on, see tests/convergence).
-    j.minPasses = std::min(nPasses, spec.min_passes() ? std::max(2u, spec.min_passes()) : 4u);
-    if (j.adaptive) {
-        j.tileScheduled.assign(nTiles, 0);
-        j.tileMerged.assign(nTiles, 0);
-        j.tileError.assign(nTiles, INFINITY);
-        j.tileReliable.assign(nTiles, 0);
-    }
+UnitLayout Coordinator::layoutOf(const v1::JobSpec& spec) {
+    UnitLayout l;
+    l.width = spec.width();
+    l.height = spec.height();
+    l.tileSize = spec.tile_size();
+    l.spp = spec.spp();
+    l.passSpp = spec.pass_spp();
+    l.adaptive = spec.target_error() > 0;
+    l.minPasses = spec.min_passes();
+    return l;
 }
 
 bool Coordinator::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                          v1::WorkUnit* wu) {
-    if (!takesWork(workerId)) return false;
+    if (!workers_.takesWork(workerId)) return false;
     Job* best = nullptr;
     for (auto& [id, jp] : jobs_) {
         Job& j = *jp;
-        if (farm::isTerminal(j.rec.state) || j.pending.empty()) continue;
+        if (farm::isTerminal(j.rec.state) || !j.units.hasPending()) continue;
         auto f = j.rec.workerFailures.find(workerId);
         if (f != j.rec.workerFailures.end() && f->second >= opts_.blocklistAfter) continue;
         if (!best || ranksBefore({j.rec.spec.priority(), j.served, j.order},
@@ -118,10 +100,7 @@ bool Coordinator::assign(const std::string& workerId, std::string* leaseId, doub
     }
     if (!best) return false;
     Job& j = *best;
-    uint32_t u = j.pending.begin()->second;
-    j.pending.erase(j.pending.begin());
-    j.units[u].state = UnitState::Leased;
-    ++j.leased;
+    const uint32_t u = j.units.take();
     ++j.served;
     if (j.rec.state == v1::JOB_STATE_QUEUED)
         setState(j, v1::JOB_STATE_RUNNING, "first unit leased");
@@ -134,8 +113,8 @@ bool Coordinator::assign(const std::string& workerId, std::string* leaseId, doub
     l.unit = u;
     l.deadline = Clock::now() + opts_.leaseTtl;
 
-    const auto [tileIdx, pass] = unitId(j, u);
-    const Rect& t = j.tiles[tileIdx];
+    const auto [tileIdx, pass] = j.units.id(u);
+    const Rect& t = j.units.tiles()[tileIdx];
     *leaseId = l.id;
     *deadlineUnix = farm::nowUnix() + double(opts_.leaseTtl.count()) / 1000.0;
     wu->set_job_id(j.rec.id);
@@ -146,8 +125,8 @@ bool Coordinator::assign(const std::string& workerId, std::string* leaseId, doub
     wu->mutable_tile()->set_y0(t.y0);
     wu->mutable_tile()->set_x1(t.x1);
     wu->mutable_tile()->set_y1(t.y1);
-    wu->set_sample_begin(j.passes[pass].begin);
-    wu->set_sample_end(j.passes[pass].end);
+    wu->set_sample_begin(j.units.passes()[pass].begin);
+    wu->set_sample_end(j.units.passes()[pass].end);
     wu->set_seed(j.rec.spec.seed());
     *wu->mutable_manifest() = j.rec.spec.manifest();
     wu->set_integrator(j.rec.spec.integrator());
@@ -191,11 +170,7 @@ void Coordinator::release(const std::string& workerId,
         const Lease* l = leases_.find(id);
         // Only its own: a worker must not void another's work.
         if (!l || l->workerId != workerId) continue;
-        if (Job* j = findJob(l->jobId); j && j->units[l->unit].state == UnitState::Leased) {
-            queueUnit(*j, l->unit, j->units[l->unit].key);
-            --j->leased;
-            any = true;
-        }
+        if (Job* j = findJob(l->jobId); j && j->units.giveBack(l->unit)) any = true;
         spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l->jobId, l->unit,
                      workerId, id);
         leases_.end(id, /*completed=*/false);
@@ -205,33 +180,30 @@ void Coordinator::release(const std::string& workerId,
 
 void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
                            const std::string& msg) {
-    Unit& unit = j.units[u];
-    ++unit.attempts;
+    const int attempts = j.units.fail(u);
     ++j.rec.failedAttempts;
     int wf = ++j.rec.workerFailures[workerId];
     noteFailure(j, u, workerId, msg);
     try {
-        store_->saveUnitAttempts(j.rec.id, u, unit.attempts);
+        store_->saveUnitAttempts(j.rec.id, u, attempts);
     } catch (const std::exception& e) {
         storage_.failed("saving unit attempts of " + j.rec.id, e.what());
     }
-    if (auto w = workers_.find(workerId); w != workers_.end()) ++w->second.failed;
-    const auto [tileIdx, pass] = unitId(j, u);
+    if (Worker* w = workers_.find(workerId)) ++w->failed;
+    const auto [tileIdx, pass] = j.units.id(u);
     spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
-                 workerId, unit.attempts, msg);
+                 workerId, attempts, msg);
     if (wf == opts_.blocklistAfter)
         spdlog::warn("job={} worker={} event=blocklisted failures={}", j.rec.id, workerId, wf);
-    if (unit.attempts >= opts_.maxAttempts) {
-        unit.state = UnitState::Pending;
+    if (attempts >= opts_.maxAttempts) {
         j.rec.error = fmt::format(
             "unit {} (tile {}, pass {}) failed {} times; last error from "
             "worker {}: {}",
-            u, tileIdx, pass, unit.attempts, workerId, msg);
+            u, tileIdx, pass, attempts, workerId, msg);
         revokeLeasesOf(j);
         setState(j, v1::JOB_STATE_FAILED, j.rec.error);
     } else {
-        unit.state = UnitState::Pending;
-        j.pending.insert({unit.key, u});
+        j.units.queue(u, j.units[u].key);
         persist(j);
         workCv_.notify_all();
     }
@@ -242,48 +214,23 @@ std::string Coordinator::rateKey(const v1::JobSpec& s) {
 }
 
 void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
-    if (!(seconds > 0) || !std::isfinite(seconds)) return;
-    const UnitId id = unitId(j, unit);
-    const double samples = double(j.tiles[id.tile].area()) * double(j.passes[id.pass].count());
-    // Decay: the latest ~20 units count, so a worker's first unit (which also loaded the
-    // scene) and a changed farm fade out.
-    constexpr double kKeep = 0.95;
-    if (unitRates_.size() > 10000) unitRates_.clear();  // scenes come and go; relearnt
-    for (const std::string& key : {rateKey(j.rec.spec), std::string()}) {
-        UnitRate& u = unitRates_[key];
-        u.samples = u.samples * kKeep + samples;
-        u.seconds = u.seconds * kKeep + seconds;
-    }
-}
-
-void Coordinator::queueUnit(Job& j, uint32_t u, double key) {
-    j.units[u].key = key;
-    j.units[u].state = UnitState::Pending;
-    j.pending.insert({key, u});
+    const double samples =
+        double(j.units.tileOf(unit).area()) * double(j.units.passOf(unit).count());
+    unitRates_.note(rateKey(j.rec.spec), samples, seconds);
 }
 
 void Coordinator::refine(Job& j, uint32_t tile) {
-    ++j.tileMerged[tile];
     // Only this tile's own pixels changed much; its neighbours' estimates move a little with
     // its border splats and are refreshed at their own next merge.
-    double e = j.estimator.tileRelMSE(j.tiles[tile]);
-    j.tileError[tile] = std::isnan(e) ? INFINITY : e;
-    j.tileReliable[tile] = j.estimator.reliable(j.tiles[tile]);
+    const Rect& r = j.units.tiles()[tile];
+    j.units.setTileError(tile, j.estimator.tileRelMSE(r), j.estimator.reliable(r));
     scheduleRefinement(j);
 }
 
 void Coordinator::scheduleRefinement(Job& j) {
-    const Refinement plan =
-        planRefinement({j.tiles, j.passes, j.tileMerged, j.tileScheduled, j.tileError,
-                        j.tileReliable, j.minPasses, j.rec.spec.target_error()});
+    const Refinement plan = j.units.refine(j.rec.spec.target_error());
     if (!plan.ready) return;
     j.errorEstimate = plan.imageError;
-    const uint32_t nTiles = uint32_t(j.tiles.size());
-    for (const Refinement::More& m : plan.more) {
-        for (uint32_t q = 0; q < m.passes; ++q)
-            queueUnit(j, UnitId{m.tile, j.tileScheduled[m.tile] + q}.index(nTiles), m.key);
-        j.tileScheduled[m.tile] += m.passes;
-    }
     workCv_.notify_all();
 }
 

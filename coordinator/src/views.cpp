@@ -43,13 +43,13 @@ void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
     o->set_spp(s.spp());
     o->set_seed(s.seed());
     o->set_tile_size(s.tile_size());
-    o->set_tiles(uint32_t(j.tiles.size()));
-    o->set_passes(uint32_t(j.passes.size()));
+    o->set_tiles(j.units.tileCount());
+    o->set_passes(j.units.passCount());
     o->set_units_total(uint32_t(j.units.size()));
-    o->set_units_done(j.done);
-    o->set_units_leased(j.leased);
-    o->set_passes_done(j.passesDone);
-    o->set_spp_reached(j.passesDone ? j.passes[j.passesDone - 1].end : 0);
+    o->set_units_done(j.units.done());
+    o->set_units_leased(j.units.leased());
+    o->set_passes_done(j.units.passesDone());
+    o->set_spp_reached(j.units.sppReached());
     o->set_error(j.rec.error);
     o->set_duplicates_dropped(j.rec.duplicates);
     o->set_failed_attempts(j.rec.failedAttempts);
@@ -60,9 +60,7 @@ void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
     o->set_error_estimate(j.errorEstimate);
     o->set_target_error(s.target_error());
     o->set_samples_total(buffer ? acc(j).totalSamples() : j.rec.samplesTotal);
-    uint64_t sppMax = j.passesDone ? j.passes[j.passesDone - 1].end : 0;
-    for (uint32_t m : j.tileMerged) sppMax = std::max(sppMax, m ? j.passes[m - 1].end : 0);
-    o->set_spp_max_reached(sppMax);
+    o->set_spp_max_reached(j.units.sppMax());
     o->set_submitted_unix(j.rec.submittedUnix);
     o->set_started_unix(j.rec.startedUnix);
     o->set_finished_unix(j.rec.finishedUnix);
@@ -81,13 +79,13 @@ void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& messa
     e.set_kind(kind);
     e.set_state(j.rec.state);
     if (unit >= 0) {
-        const UnitId id = unitId(j, uint32_t(unit));
+        const UnitId id = j.units.id(uint32_t(unit));
         e.set_pass(id.pass);
         e.set_tile(id.tile);
     }
-    e.set_units_done(j.done);
+    e.set_units_done(j.units.done());
     e.set_units_total(uint32_t(j.units.size()));
-    e.set_spp_reached(j.passesDone ? j.passes[j.passesDone - 1].end : 0);
+    e.set_spp_reached(j.units.sppReached());
     e.set_error_estimate(j.errorEstimate);
     e.set_message(message);
     e.set_time_unix(farm::nowUnix());
@@ -131,17 +129,11 @@ std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
     std::vector<v1::WorkerInfo> out;
     const std::map<std::string, WorkerUse> use = workerUse();
     const WorkerUse none;
-    for (auto& [id, w] : workers_) {
+    for (auto& [id, w] : workers_.all()) {
         auto u = use.find(id);
         fillWorker(id, w, u == use.end() ? none : u->second, &out.emplace_back());
     }
     return out;
-}
-
-bool Coordinator::isOnline(const Worker& w) const {
-    // The same rule as listWorkers.
-    auto offline = std::max(opts_.leaseTtl * 3, std::chrono::milliseconds(10000));
-    return !w.stopped && Clock::now() - w.lastSeen < offline;
 }
 
 Status Coordinator::preview(const std::string& id, float exposure, std::string* png,
@@ -154,7 +146,7 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
         awaitPartial(g, id);
         Job* j = findJob(id);
         if (!j) return unknownJob(id);
-        *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
+        *sppReached = j->units.sppReached();
         if (farm::isTerminal(j->rec.state)) {
             if (j->rec.resultExr.empty())
                 return Status(StatusCode::FAILED_PRECONDITION,
@@ -179,22 +171,18 @@ Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out)
     Job* j = findJob(id);
     if (!j) return unknownJob(id);
     out->clear();
-    out->reserve(j->tiles.size());
-    const size_t nTiles = j->tiles.size();
-    for (size_t ti = 0; ti < nTiles; ++ti) {
-        const Rect& r = j->tiles[ti];
+    const uint32_t nTiles = j->units.tileCount();
+    out->reserve(nTiles);
+    for (uint32_t ti = 0; ti < nTiles; ++ti) {
+        const Rect& r = j->units.tiles()[ti];
         TileStat t;
         t.rect = r;
-        for (size_t p = 0; p < j->passes.size(); ++p) {
-            if (j->units[p * nTiles + ti].state != UnitState::Done) continue;
-            t.spp += j->passes[p].end - j->passes[p].begin;
-            ++t.passes;
-        }
+        t.spp = j->units.tileSpp(ti, &t.passes);
         if (t.passes >= 2) {
             // A done job's estimator is freed: target-error jobs still have each tile's last
             // estimate, uniform ones only the image's.
             double e = hasBuffer(*j)              ? j->estimator.tileRelMSE(r)
-                       : ti < j->tileError.size() ? j->tileError[ti]
+                       : j->units.hasTileErrors() ? j->units.tileError(ti)
                                                   : NAN;
             t.relMse = std::isfinite(e) ? e : -1.0;
         }
@@ -218,9 +206,9 @@ Coordinator::Metrics Coordinator::metrics() {
     for (auto& [id, jp] : jobs_) {
         const Job& j = *jp;
         ++m.jobsByState[j.rec.state];
-        m.unitsDone += j.done;
-        m.unitsLeased += j.leased;
-        m.unitsPending += j.pending.size();
+        m.unitsDone += j.units.done();
+        m.unitsLeased += j.units.leased();
+        m.unitsPending += j.units.pendingCount();
         m.duplicatesDropped += j.rec.duplicates;
         m.failedAttempts += j.rec.failedAttempts;
         // A done job's buffer is freed; its record keeps the count.
@@ -229,7 +217,7 @@ Coordinator::Metrics Coordinator::metrics() {
     m.leasesActive = leases_.activeCount();
     m.leaseExpiries = leaseExpiries_;
     m.workersRegistered = workers_.size();
-    for (auto& [id, w] : workers_) m.workersOnline += isOnline(w) ? 1 : 0;
+    m.workersOnline = workers_.onlineCount();
     m.merges = merges_;
     m.mergeSeconds = mergeSeconds_;
     m.tileBytesReceived = tileBytes_;
@@ -252,7 +240,7 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
         awaitPartial(g, id);
         Job* j = findJob(id);
         if (!j) return unknownJob(id);
-        *sppReached = j->passesDone ? j->passes[j->passesDone - 1].end : 0;
+        *sppReached = j->units.sppReached();
         *final = j->rec.state == v1::JOB_STATE_DONE;
         if (!*final && !partial)
             return Status(StatusCode::FAILED_PRECONDITION,

@@ -1,0 +1,155 @@
+// One job's units and where each stands: the scheduler's per-job state. A job is cut into
+// tiles and passes (unit_id.h); its units wait in a pending set ordered by a key, go out on
+// leases, are merged once, and are counted per pass and (target-error jobs) per tile. The
+// book knows nothing of leases, workers, RPCs or files: the coordinator applies its
+// transitions under its lock, and the invariants are tested here on their own.
+#pragma once
+
+#include <cstdint>
+#include <set>
+#include <utility>
+#include <vector>
+
+#include "scheduler.h"
+#include "tessera/tiling.h"
+#include "unit_id.h"
+
+namespace tessera::coord {
+
+// Merging: its journal record is being synced; the result is not acknowledged yet.
+enum class UnitState { Pending, Leased, Merging, Done };
+
+struct Unit {
+    UnitState state = UnitState::Pending;
+    int attempts = 0;   // failed attempts
+    double key = 0;     // order in the pending set: lower first, then by unit index
+    uint16_t by = 0;    // who rendered it: an index + 1 into the job's list of workers
+    float seconds = 0;  // render time the worker reported
+};
+
+// How a job is cut, from its spec.
+struct UnitLayout {
+    int64_t width = 0, height = 0, tileSize = 0;
+    uint64_t spp = 0, passSpp = 0;  // passSpp 0: the default split (makePasses)
+    bool adaptive = false;          // a target-error job: tiles get passes as they need them
+    uint32_t minPasses = 0;         // what the client asked for (0: the default, 4)
+};
+
+class UnitBook {
+public:
+    UnitBook() = default;
+    // Throws tessera::Error when the layout is invalid or has more than `maxUnits` units;
+    // counted before anything is allocated, so a huge image in tiny tiles is refused cheaply.
+    UnitBook(const UnitLayout& layout, uint64_t maxUnits);
+
+    // ---- Shape ----
+    size_t size() const { return units_.size(); }
+    uint32_t tileCount() const { return uint32_t(tiles_.size()); }
+    uint32_t passCount() const { return uint32_t(passes_.size()); }
+    const std::vector<Rect>& tiles() const { return tiles_; }
+    const std::vector<SampleRange>& passes() const { return passes_; }
+    UnitId id(uint32_t u) const { return UnitId::of(u, tileCount()); }
+    uint32_t index(UnitId id) const { return id.index(tileCount()); }
+    const Rect& tileOf(uint32_t u) const { return tiles_[id(u).tile]; }
+    const SampleRange& passOf(uint32_t u) const { return passes_[id(u).pass]; }
+    const Unit& operator[](uint32_t u) const { return units_[u]; }
+    bool adaptive() const { return adaptive_; }
+    uint32_t minPasses() const { return minPasses_; }
+
+    // ---- Progress ----
+    uint32_t done() const { return done_; }
+    uint32_t leased() const { return leased_; }
+    size_t pendingCount() const { return pending_.size(); }
+    bool hasPending() const { return !pending_.empty(); }
+    // Nothing waits and nothing is out: every scheduled unit is merged or being merged.
+    bool drained() const { return pending_.empty() && leased_ == 0; }
+    // Passes complete over every tile, in order: the samples every pixel has at least
+    // (of a uniform job; see sppMin for a target-error job).
+    uint32_t passesDone() const { return passesDone_; }
+    uint64_t sppReached() const { return passesDone_ ? passes_[passesDone_ - 1].end : 0; }
+    // The samples per pixel of the least and the most refined tile (uniform jobs: both are
+    // sppReached()).
+    uint64_t sppMin() const;
+    uint64_t sppMax() const;
+    // Samples per pixel and passes merged into tile `t`.
+    uint64_t tileSpp(uint32_t t, uint32_t* passes = nullptr) const;
+    // Whether the unit is part of the job's plan yet: a target-error job's passes beyond
+    // what its tile was given are not.
+    bool scheduled(uint32_t u) const;
+
+    // ---- Scheduling ----
+    // Queues what a fresh job renders first: every unit of a uniform job, the minimum passes
+    // of every tile of a target-error job.
+    void scheduleInitial();
+    // Starts over: the same layout, every unit pending again without attempts.
+    void restart();
+    // The first pending unit by (key, index), now leased.
+    uint32_t take();
+    // A pending unit in order `key` (which it keeps for later requeues).
+    void queue(uint32_t u, double key);
+    // A leased unit back in the queue at its key (its lease expired, was released or its
+    // worker left); false if it was not leased.
+    bool giveBack(uint32_t u);
+    // Every leased unit back to pending and the queue emptied: the job stops handing out.
+    void stopAll();
+    // A leased unit's attempt failed: no longer out, one more attempt; the caller queues it
+    // again or fails the job. Returns its attempts.
+    int fail(uint32_t u);
+    void setAttempts(uint32_t u, int attempts) { units_[u].attempts = attempts; }
+    // Units with failed attempts.
+    std::vector<uint32_t> attempted() const;
+
+    // ---- Merging ----
+    // A leased unit's result arrived: it is no longer out. True when it is to be merged (now
+    // Merging); false when it is merged or being merged already (a duplicate).
+    bool beginMerge(uint32_t u);
+    // The result could not be recorded: back to the queue, or (`requeue` false: the job
+    // ended meanwhile) only no longer merging.
+    void abortMerge(uint32_t u, bool requeue);
+    // Merged. Returns whether a leading pass completed with it.
+    bool finishMerge(uint32_t u);
+    void renderedBy(uint32_t u, uint16_t by, float seconds) {
+        units_[u].by = by;
+        units_[u].seconds = seconds;
+    }
+
+    // ---- Recovery ----
+    // Marks a unit merged (from a checkpoint or journal); counters follow with recount().
+    void markMerged(uint32_t u) { units_[u].state = UnitState::Done; }
+    // Counters, passes and per-tile progress from the merged set, and the queue: every unit
+    // not merged of a uniform job; of a target-error job every tile gets back the passes it
+    // was given below its highest merged one (units in flight at a crash) and at least its
+    // minimum. Tile errors are then the caller's (setTileError) before it plans refinement.
+    void rebuildAfterRecovery();
+    // Every unit as merged (a done job that is only listed after a restart).
+    void markAllDone() { done_ = uint32_t(units_.size()); }
+
+    // ---- Target-error jobs ----
+    // Tile `t`'s estimate as of its last merge, and whether it can be trusted yet.
+    void setTileError(uint32_t t, double relMse, bool reliable);
+    double tileError(uint32_t t) const { return t < tileError_.size() ? tileError_[t] : -1.0; }
+    bool hasTileErrors() const { return !tileError_.empty(); }
+    // Which tiles get more passes toward `target` (planRefinement), queued at once; the
+    // plan says the image's error. Nothing is queued before every tile has its minimum.
+    Refinement refine(double target);
+
+private:
+    UnitLayout layout_;
+    std::vector<Rect> tiles_;
+    std::vector<SampleRange> passes_;
+    std::vector<Unit> units_;  // index = pass * tiles + tile
+    // (key, unit): uniform jobs use key 0, so pass-major order falls out of the index order;
+    // target-error jobs give refinement passes key −(error / target), worst first.
+    std::set<std::pair<double, uint32_t>> pending_;
+    std::vector<uint32_t> passDone_;
+    uint32_t done_ = 0, leased_ = 0, passesDone_ = 0;
+    bool adaptive_ = false;
+    uint32_t minPasses_ = 0;
+    // Target-error jobs: passes scheduled and merged per tile, each tile's estimated relMSE
+    // as of its last merge and whether that estimate can be trusted yet.
+    std::vector<uint32_t> tileScheduled_, tileMerged_;
+    std::vector<double> tileError_;
+    std::vector<uint8_t> tileReliable_;
+};
+
+}  // namespace tessera::coord

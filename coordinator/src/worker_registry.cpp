@@ -1,0 +1,79 @@
+#include "worker_registry.h"
+
+#include "tessera/farm/common.h"
+
+namespace tessera::coord {
+
+Worker& WorkerRegistry::add(const WorkerRecord& rec, Clock::time_point now) {
+    Worker& w = workers_[rec.id];
+    w = Worker{};
+    w.rec = rec;
+    w.lastSeen = now;
+    w.lastSeenUnix = farm::nowUnix();
+    return w;
+}
+
+Worker* WorkerRegistry::find(const std::string& id) {
+    auto it = workers_.find(id);
+    return it == workers_.end() ? nullptr : &it->second;
+}
+
+const Worker* WorkerRegistry::find(const std::string& id) const {
+    auto it = workers_.find(id);
+    return it == workers_.end() ? nullptr : &it->second;
+}
+
+bool WorkerRegistry::touch(const std::string& id, Clock::time_point now) {
+    Worker* w = find(id);
+    if (!w) return false;
+    w->lastSeen = now;
+    w->lastSeenUnix = farm::nowUnix();
+    return true;
+}
+
+const std::string& WorkerRegistry::nameOf(const std::string& id) const {
+    const Worker* w = find(id);
+    return w ? w->rec.name : id;
+}
+
+int WorkerRegistry::threadsOf(const std::string& id) const {
+    const Worker* w = find(id);
+    return w ? w->rec.threads : 0;
+}
+
+bool WorkerRegistry::online(const Worker& w, Clock::time_point now) const {
+    return !w.stopped && now - w.lastSeen < offlineAfter_;
+}
+
+uint32_t WorkerRegistry::onlineCount(Clock::time_point now) const {
+    uint32_t n = 0;
+    for (const auto& [id, w] : workers_) n += online(w, now) ? 1 : 0;
+    return n;
+}
+
+std::vector<std::string> WorkerRegistry::match(const std::string& idOrName) const {
+    if (workers_.count(idOrName)) return {idOrName};
+    std::vector<std::string> ids;
+    for (const auto& [id, w] : workers_)
+        if (w.rec.name == idOrName) ids.push_back(id);
+    return ids;
+}
+
+v1::WorkerMode WorkerRegistry::modeOf(const std::string& name) const {
+    auto m = modes_.find(name);
+    return m == modes_.end() ? v1::WORKER_MODE_ACTIVE : m->second;
+}
+
+void WorkerRegistry::setMode(const std::string& name, v1::WorkerMode mode) {
+    if (mode == v1::WORKER_MODE_ACTIVE)
+        modes_.erase(name);
+    else
+        modes_[name] = mode;
+}
+
+bool WorkerRegistry::takesWork(const std::string& id) const {
+    const Worker* w = find(id);
+    return !w || modeOf(w->rec.name) == v1::WORKER_MODE_ACTIVE;
+}
+
+}  // namespace tessera::coord

@@ -1,0 +1,62 @@
+// The workers this coordinator run knows: who registered, when each was last seen, what it
+// did, whether it is online, and the operator's mode per worker name (kept across a
+// worker's re-registration under the same name). Not thread-safe: the coordinator's lock
+// covers it.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "store.h"
+#include "tessera/v1/client.pb.h"
+
+namespace tessera::coord {
+
+struct Worker {
+    WorkerRecord rec;
+    std::chrono::steady_clock::time_point lastSeen;
+    double lastSeenUnix = 0;
+    uint32_t done = 0, failed = 0;
+    bool stopped = false;  // deregistered
+};
+
+class WorkerRegistry {
+public:
+    using Clock = std::chrono::steady_clock;
+
+    // A worker not seen for `offlineAfter` is offline (its leases expire well before).
+    explicit WorkerRegistry(std::chrono::milliseconds offlineAfter) : offlineAfter_(offlineAfter) {}
+
+    // Registers `rec` (its id set by the caller), seen now.
+    Worker& add(const WorkerRecord& rec, Clock::time_point now = Clock::now());
+    Worker* find(const std::string& id);
+    const Worker* find(const std::string& id) const;
+    bool has(const std::string& id) const { return workers_.count(id) > 0; }
+    // The worker called: seen now. False if it is not known (it must register again).
+    bool touch(const std::string& id, Clock::time_point now = Clock::now());
+    // Its name, or the id itself for a worker that is not known.
+    const std::string& nameOf(const std::string& id) const;
+    int threadsOf(const std::string& id) const;
+
+    bool online(const Worker& w, Clock::time_point now = Clock::now()) const;
+    uint32_t onlineCount(Clock::time_point now = Clock::now()) const;
+    size_t size() const { return workers_.size(); }
+    const std::map<std::string, Worker>& all() const { return workers_; }
+
+    // The id itself if a worker has it, else every worker of that name.
+    std::vector<std::string> match(const std::string& idOrName) const;
+    // Modes by worker name; a worker not known takes work (it is refused elsewhere).
+    v1::WorkerMode modeOf(const std::string& name) const;
+    void setMode(const std::string& name, v1::WorkerMode mode);
+    bool takesWork(const std::string& id) const;
+
+private:
+    std::chrono::milliseconds offlineAfter_;
+    std::map<std::string, Worker> workers_;
+    std::map<std::string, v1::WorkerMode> modes_;  // by worker name; absent: active
+};
+
+}  // namespace tessera::coord
