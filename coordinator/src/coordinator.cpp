@@ -129,7 +129,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     job->rec.spec = std::move(spec);
     job->memoryBytes = jobMemoryBytes(job->rec.spec);
     try {
-        job->units = UnitBook(layoutOf(job->rec.spec), opts_.maxUnitsPerJob);
+        job->units = UnitBook(unitLayoutOf(job->rec.spec), opts_.maxUnitsPerJob);
     } catch (const Error& e) {
         return Status(StatusCode::INVALID_ARGUMENT, e.what());
     }
@@ -204,7 +204,7 @@ uint64_t Coordinator::memoryReserved() const {
 }
 
 ErrorEstimator& Coordinator::buffer(Job& j) {
-    if (!hasBuffer(j)) j.estimator.reset(j.rec.spec.width(), j.rec.spec.height());
+    if (!j.hasBuffer()) j.estimator.reset(j.rec.spec.width(), j.rec.spec.height());
     return j.estimator;
 }
 
@@ -224,9 +224,9 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
     if (farm::isTerminal(s)) {
         // A done job is served from its result files, a failed or cancelled one from the
         // partial image written here: no ended job holds merge buffers.
-        if (hasBuffer(j)) {
-            j.rec.invalidSamples = acc(j).invalidSamples();
-            j.rec.samplesTotal = acc(j).totalSamples();
+        if (j.hasBuffer()) {
+            j.rec.invalidSamples = j.acc().invalidSamples();
+            j.rec.samplesTotal = j.acc().totalSamples();
         }
         if (s != v1::JOB_STATE_DONE) keepPartial(j);
         j.estimator = ErrorEstimator();  // moved to the partial writer, or freed
@@ -248,13 +248,13 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
 }
 
 void Coordinator::keepPartial(Job& j) {
-    if (!hasBuffer(j) || j.units.done() == 0) return;
+    if (!j.hasBuffer() || j.units.done() == 0) return;
     // Resolving and writing a large image takes seconds: the checkpointer thread does it
     // without the lock (writePartials); the buffers go with it.
     Partial p;
     p.jobId = j.rec.id;
     p.adaptive = j.units.adaptive();
-    p.meta = metadata(j, /*partial=*/true);
+    p.meta = j.metadata(/*partial=*/true);
     p.estimator = std::move(j.estimator);
     partials_.push_back(std::move(p));
     j.partialPending = true;
@@ -298,9 +298,9 @@ void Coordinator::awaitPartial(std::unique_lock<std::mutex>& lk, const std::stri
 }
 
 void Coordinator::persist(Job& j) {
-    if (hasBuffer(j)) {
-        j.rec.invalidSamples = acc(j).invalidSamples();
-        j.rec.samplesTotal = acc(j).totalSamples();
+    if (j.hasBuffer()) {
+        j.rec.invalidSamples = j.acc().invalidSamples();
+        j.rec.samplesTotal = j.acc().totalSamples();
     }
     j.rec.errorEstimate = j.errorEstimate;
     if (j.rec.state == v1::JOB_STATE_RUNNING)
@@ -474,7 +474,7 @@ Status Coordinator::setPriority(const std::string& id, int priority, v1::JobInfo
         // Idle long polls re-run assign with the new order.
         workCv_.notify_all();
     }
-    fillInfo(*j, out);
+    j->describe(storage_.message(), out);
     return Status::OK;
 }
 

@@ -26,6 +26,7 @@
 #include <thread>
 #include <vector>
 
+#include "job.h"
 #include "job_log.h"
 #include "journal.h"
 #include "lease_table.h"
@@ -152,12 +153,7 @@ public:
     // once done, else the accumulation buffer as it stands.
     grpc::Status preview(const std::string& id, float exposure, std::string* png,
                          uint64_t* sppReached);
-    struct TileStat {
-        Rect rect;
-        uint64_t spp = 0;     // samples per pixel merged into the tile
-        uint32_t passes = 0;  // passes merged into the tile
-        double relMse = -1;   // estimated relMSE of the tile, -1 before two passes
-    };
+    using TileStat = coord::TileStat;
     grpc::Status tileStats(const std::string& id, std::vector<TileStat>* out);
     struct ConvergencePoint {
         double seconds = 0;         // since the job started running
@@ -204,49 +200,10 @@ public:
     grpc::Status deregisterWorker(const std::string& workerId);
 
 private:
-    struct Job {
-        JobRecord rec;
-        uint64_t memoryBytes = 0;  // jobMemoryBytes(spec): counted against --max-memory
-        uint64_t order = 0;        // submission order, for ties
-        uint64_t served = 0;       // units handed out, for fairness between equal priorities
-        UnitBook units;
-        Clock::time_point startedSteady{};
-        double renderSeconds = 0;
-        double errorEstimate = -1;
-        // `done` when errorEstimate was last computed over the whole image (a uniform job's,
-        // at a pass's end): a log row due at that merge uses it instead of a second scan.
-        uint32_t estimatedAtDone = ~0u;
-        // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
-        // without a reference, from the spread of passes.
-        ErrorEstimator estimator;
-        std::vector<v1::WatchJobReply> events;
-        // Durability of the merges (journal.h): the unit results appended to the journal but
-        // not merged yet (pointers into the requests being served), and checkpoint state.
-        // Shared: a merge syncs it outside the lock while a cancel may drop it.
-        std::shared_ptr<Journal> journal;
-        std::map<uint32_t, const std::string*> inflight;
-        Clock::time_point lastCheckpoint{};
-        uint32_t mergedSinceCheckpoint = 0;
-        bool checkpointing = false;
-        // Every unit is merged but the result could not be written (the state folder failed):
-        // retried once it can be written again.
-        bool finishPending = false;
-        bool partialPending = false;    // its partial image is being written (keepPartial)
-        bool allocatingBuffer = false;  // a result's call allocates the merge buffers now
-        // For the unit list: the failed attempts of this run per unit, and the workers
-        // that rendered units (names, indexed by Unit::by).
-        std::map<uint32_t, std::vector<v1::UnitAttempt>> failures;
-        std::vector<std::string> unitWorkers;
-        // The convergence log, the workers' CPU seconds so far and the reference image
-        // (width 0: none), for the true error of its rows.
-        JobLog log;
-        double cpuSeconds = 0;
-        Image reference;
-    };
+    using Job = coord::Job;
     using Lease = LeaseTable::Lease;
 
     Job* findJob(const std::string& id);
-    void fillInfo(const Job& j, v1::JobInfo* out) const;
     void pushEvent(Job& j, v1::EventKind kind, const std::string& message,
                    const std::string& worker = "", int unit = -1);
     void setState(Job& j, v1::JobState s, const std::string& message);
@@ -255,16 +212,11 @@ private:
     // Target-error jobs: after a merge of `tile`, gives passes to the tiles above their target.
     void refine(Job& j, uint32_t tile);
     void scheduleRefinement(Job& j);
-    Image image(const Job& j) const;
     // The job's merge buffers, allocated at its first merge (a queued job holds none).
     ErrorEstimator& buffer(Job& j);
-    bool hasBuffer(const Job& j) const { return j.estimator.width() > 0; }
     // A cancelled or failed job's merge so far goes to results/ and its buffers are freed.
     void keepPartial(Job& j);
-    // What the unit's result must look like (tile_check.h).
-    TileContract contract(const Job& j, uint32_t unit) const;
     uint64_t memoryReserved() const;  // of every queued or running job
-    const Accumulator& acc(const Job& j) const { return j.estimator.accumulator(); }
     // One unit for the worker, by priority and fairness; false: none it may take.
     bool assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                 v1::WorkUnit* unit);
@@ -293,11 +245,7 @@ private:
     // ones made durable with one journal sync per job, then merged.
     std::vector<ResultOut> completeResults(const std::string& workerId,
                                            const std::vector<ResultIn>& in);
-    // The result's EXR header (exr_header.cpp); `partial`: what is merged so far.
-    ExrAttributes metadata(const Job& j, bool partial) const;
     void persist(Job& j);
-    // How the job's spec cuts it into units.
-    static UnitLayout layoutOf(const v1::JobSpec& spec);
     // Returns whether a leading pass completed with it.
     bool mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
     void openLog(Job& j);
@@ -375,8 +323,6 @@ private:
     static std::string rateKey(const v1::JobSpec& s);
     void noteUnitTime(const Job& j, uint32_t unit, double seconds);
     // operations.cpp: what the unit list shows, the modes by worker name.
-    void noteMerged(Job& j, uint32_t unit, const std::string& workerId, double seconds);
-    void noteFailure(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
     // Ends the worker's leases, their units back in the queue; returns how many.
     uint32_t requeueLeasesOf(const std::string& workerId, const char* reason);
     void fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* out) const;

@@ -1,23 +1,24 @@
 // The header of a job's EXR, final or partial: pbrt-v4's typed attributes (samplesPerPixel,
 // renderTimeSeconds, worldToCamera, worldToNDC) beside Tessera's own, each saying what this
 // image holds — a partial image its completed passes and the time so far, not the job's goal.
-#include "coordinator.h"
+#include <algorithm>
+#include <filesystem>
+
+#include "job.h"
 
 namespace tessera::coord {
 
 namespace fs = std::filesystem;
 
-ExrAttributes Coordinator::metadata(const Job& j, bool partial) const {
-    const auto& s = j.rec.spec;
-    const uint64_t spp = partial ? j.units.sppReached() : s.spp();
-    double seconds = j.renderSeconds;
-    if (j.rec.state == v1::JOB_STATE_RUNNING)
-        seconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+ExrAttributes Job::metadata(bool partial) const {
+    const auto& s = rec.spec;
+    const uint64_t spp = partial ? units.sppReached() : s.spp();
+    const double seconds = this->seconds();
     const double pixels = std::max(1.0, double(s.width()) * double(s.height()));
     // An ended job's buffer is freed: its record keeps the totals.
-    const bool buffer = hasBuffer(j);
-    const uint64_t invalid = buffer ? acc(j).invalidSamples() : j.rec.invalidSamples;
-    const uint64_t samples = buffer ? acc(j).totalSamples() : j.rec.samplesTotal;
+    const bool buffer = hasBuffer();
+    const uint64_t invalid = buffer ? acc().invalidSamples() : rec.invalidSamples;
+    const uint64_t samples = buffer ? acc().totalSamples() : rec.samplesTotal;
     ExrAttributes m{{"tessera.integrator", s.integrator_name()},
                     {"tessera.spp", int(spp)},
                     {"tessera.seed", std::to_string(s.seed())},
@@ -26,16 +27,16 @@ ExrAttributes Coordinator::metadata(const Job& j, bool partial) const {
                     {"tessera.invalidSamples", double(invalid)},
                     {"tessera.version", std::string(TESSERA_VERSION)},
                     {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
-                    {"tessera.job", j.rec.id}};
+                    {"tessera.job", rec.id}};
     // A target-error job's tiles differ in samples: no one count per pixel.
-    if (!j.units.adaptive()) m["samplesPerPixel"] = int(spp);
-    if (partial || j.units.adaptive()) m["tessera.meanSpp"] = double(samples) / pixels;
+    if (!units.adaptive()) m["samplesPerPixel"] = int(spp);
+    if (partial || units.adaptive()) m["tessera.meanSpp"] = double(samples) / pixels;
     if (partial) {
         m["tessera.partial"] = 1;
-        m["tessera.unitsDone"] = int(j.units.done());
+        m["tessera.unitsDone"] = int(units.done());
     }
-    if (j.errorEstimate >= 0) m["tessera.estRelMSE"] = j.errorEstimate;
-    if (j.units.adaptive()) m["tessera.targetError"] = s.target_error();
+    if (errorEstimate >= 0) m["tessera.estRelMSE"] = errorEstimate;
+    if (units.adaptive()) m["tessera.targetError"] = s.target_error();
     if (s.world_to_camera_size() == 16 && s.world_to_ndc_size() == 16) {
         Matrix44f w2c, ndc;
         for (int i = 0; i < 16; ++i) {

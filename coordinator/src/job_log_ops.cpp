@@ -73,7 +73,7 @@ void Coordinator::reloadReference(Job& j) {
 }
 
 void Coordinator::logRow(Job& j) {
-    if (!hasBuffer(j)) return;
+    if (!j.hasBuffer()) return;
     const ErrorEstimator& est = j.estimator;
     const double pixels = double(j.rec.spec.width()) * double(j.rec.spec.height());
     ConvergenceRecord r;

@@ -17,26 +17,6 @@ namespace fs = std::filesystem;
 using grpc::Status;
 using grpc::StatusCode;
 
-TileContract Coordinator::contract(const Job& j, uint32_t unit) const {
-    const auto& spec = j.rec.spec;
-    TileContract c;
-    c.tile = j.units.tileOf(unit);
-    c.imageWidth = spec.width();
-    c.imageHeight = spec.height();
-    c.sampleBegin = j.units.passOf(unit).begin;
-    c.sampleEnd = j.units.passOf(unit).end;
-    if (spec.has_filter()) {
-        c.region = regionOf(c.tile, spec.filter().border(), c.imageWidth, c.imageHeight);
-        c.weightsKnown = true;
-        c.weightMin = spec.filter().weight_min();
-        c.weightMax = spec.filter().weight_max();
-    } else if (hasBuffer(j)) {
-        // Without the filter's facts, a tile's results must at least agree with each other.
-        c.region = j.estimator.regionOf(c.tile);
-    }
-    return c;
-}
-
 Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
     if (req.release_lease_ids_size() > int(kMaxLeasesPerWorker))
         return Status(StatusCode::INVALID_ARGUMENT,
@@ -161,11 +141,11 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
             r.index = i;
             r.jobId = j.rec.id;
             r.unit = unit;
-            r.want = contract(j, unit);
+            r.want = j.contract(unit);
             // One call allocates; the results that arrive meanwhile wait for its buffer
             // instead of each allocating one (a fleet's first wave would otherwise hold one
             // per worker).
-            r.needBuffer = !hasBuffer(j) && !j.allocatingBuffer;
+            r.needBuffer = !j.hasBuffer() && !j.allocatingBuffer;
             if (r.needBuffer) j.allocatingBuffer = true;
         }
     }
@@ -175,17 +155,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
     for (Incoming& r : work) {
         r.start = Clock::now();
         const std::string& bytes = *in[r.index].tileExr;
-        try {
-            // The header first: a window the unit cannot have is refused before OpenEXR
-            // allocates for it.
-            r.bad = checkDataWindow(r.want, peekTileExrDataWindow(bytes));
-            if (r.bad.empty()) {
-                r.tile = decodeTileExr(bytes);
-                r.bad = checkTileResult(r.want, r.tile);
-            }
-        } catch (const std::exception& e) {
-            r.bad = e.what();
-        }
+        r.bad = decodeResult(r.want, bytes, &r.tile);
         if (r.bad.empty()) r.crc = Journal::checksum(bytes);
         // A job's first merge allocates its buffers (136 bytes a pixel: seconds for a large
         // image), here rather than under the lock that every call needs.
@@ -198,7 +168,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
     for (Incoming& r : work) {
         if (!r.needBuffer) continue;
         if (Job* jp = findJob(r.jobId)) {
-            if (!hasBuffer(*jp) && r.fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
+            if (!jp->hasBuffer() && r.fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
                 jp->estimator = std::move(r.fresh);
             jp->allocatingBuffer = false;
         }
@@ -234,9 +204,9 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         // The region of a job without filter facts may have been fixed by a result merged
         // meanwhile.
         if (r.bad.empty() && !r.want.region) {
-            if (auto reg = hasBuffer(j) ? j.estimator.regionOf(r.want.tile) : std::nullopt;
+            if (auto reg = j.hasBuffer() ? j.estimator.regionOf(r.want.tile) : std::nullopt;
                 reg && !(*reg == r.tile.region))
-                r.bad = checkDataWindow(contract(j, r.unit), r.tile.region);
+                r.bad = checkDataWindow(j.contract(r.unit), r.tile.region);
         }
         if (!r.bad.empty()) {
             leases_.end(lid, /*completed=*/true);
@@ -325,7 +295,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         }
         const double renderSeconds = in[i].renderSeconds;
         noteUnitTime(j, r.unit, renderSeconds);
-        noteMerged(j, r.unit, workerId, renderSeconds);
+        j.noteRendered(r.unit, workers_.nameOf(workerId), renderSeconds);
         // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
         double cpu = in[i].cpuSeconds;
         if (!(cpu > 0 && std::isfinite(cpu))) {
@@ -366,10 +336,10 @@ bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
 
 void Coordinator::finish(Job& j) {
     j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-    Image img = image(j);
+    Image img = j.image();
     fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
     try {
-        writeExr(exr.string(), img, metadata(j, /*partial=*/false));
+        writeExr(exr.string(), img, j.metadata(/*partial=*/false));
         writePng(png.string(), img);
         j.rec.resultExr = exr.string();
         j.rec.resultPng = png.string();
@@ -389,13 +359,6 @@ void Coordinator::retryPendingFinishes() {
     std::lock_guard<std::mutex> g(mu_);
     for (auto& [id, j] : jobs_)
         if (j->finishPending && !farm::isTerminal(j->rec.state)) finish(*j);
-}
-
-Image Coordinator::image(const Job& j) const {
-    // With tiles at different sample counts only the estimator's per-tile normalisation
-    // keeps tile edges unbiased; a uniform job keeps the plain merge, bit-identical to a
-    // local render.
-    return j.units.adaptive() ? j.estimator.resolve() : acc(j).resolve();
 }
 
 }  // namespace tessera::coord

@@ -24,32 +24,6 @@ Status noJob(const std::string& id) { return unknownJob(id); }
 
 }  // namespace
 
-void Coordinator::noteMerged(Job& j, uint32_t unit, const std::string& workerId, double seconds) {
-    const std::string& name = workers_.nameOf(workerId);
-    auto it = std::find(j.unitWorkers.begin(), j.unitWorkers.end(), name);
-    if (it == j.unitWorkers.end()) {
-        // A job rendered by more workers than this names none beyond them: Unit::by is small.
-        if (j.unitWorkers.size() >= 65535) return;
-        it = j.unitWorkers.insert(j.unitWorkers.end(), name);
-    }
-    j.units.renderedBy(unit, uint16_t(it - j.unitWorkers.begin() + 1),
-                       std::isfinite(seconds) && seconds > 0 ? float(seconds) : 0.0f);
-}
-
-void Coordinator::noteFailure(Job& j, uint32_t unit, const std::string& workerId,
-                              const std::string& msg) {
-    v1::UnitAttempt a;
-    a.set_worker_id(workerId);
-    if (const Worker* w = workers_.find(workerId)) a.set_worker(w->rec.name);
-    a.set_error(msg);
-    a.set_time_unix(farm::nowUnix());
-    auto& v = j.failures[unit];
-    v.push_back(std::move(a));
-    // The attempt count is what limits a unit; of its errors the latest few tell the story.
-    constexpr size_t kKeep = 10;
-    if (v.size() > kKeep) v.erase(v.begin(), v.end() - kKeep);
-}
-
 uint32_t Coordinator::requeueLeasesOf(const std::string& workerId, const char* reason) {
     uint32_t requeued = 0;
     if (leases_.countOf(workerId) == 0) return 0;
@@ -184,7 +158,7 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
     spdlog::info("job={} event=retried units={}", id, j.units.pendingCount());
     setState(j, v1::JOB_STATE_QUEUED, "retried by the client: it starts over");
     workCv_.notify_all();
-    fillInfo(j, out);
+    j.describe(storage_.message(), out);
     return Status::OK;
 }
 

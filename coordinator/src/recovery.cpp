@@ -101,7 +101,7 @@ void Coordinator::recover() {
         j.order = j.rec.seq;
         nextJob_ = std::max(nextJob_, j.order + 1);
         try {
-            j.units = UnitBook(layoutOf(j.rec.spec), std::numeric_limits<uint64_t>::max());
+            j.units = UnitBook(unitLayoutOf(j.rec.spec), std::numeric_limits<uint64_t>::max());
         } catch (const Error& e) {
             spdlog::error("job={} event=unrecoverable error=\"{}\"", j.rec.id, e.what());
             continue;
@@ -176,14 +176,7 @@ void Coordinator::resume(Job& j) {
             return;
         }
         WeightedTile t;
-        try {
-            t = decodeTileExr(bytes);
-        } catch (const Error& e) {
-            spdlog::warn("job={} unit={} event=journal-record-dropped error=\"{}\"", j.rec.id, u,
-                         e.what());
-            return;
-        }
-        if (std::string bad = checkTileResult(contract(j, u), t); !bad.empty()) {
+        if (std::string bad = decodeResult(j.contract(u), bytes, &t); !bad.empty()) {
             spdlog::warn("job={} unit={} event=journal-record-dropped error=\"{}\"", j.rec.id, u,
                          bad);
             return;

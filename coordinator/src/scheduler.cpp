@@ -73,18 +73,6 @@ uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
     return std::clamp<uint64_t>(uint64_t(std::llround(want)), finest, coarsest);
 }
 
-UnitLayout Coordinator::layoutOf(const v1::JobSpec& spec) {
-    UnitLayout l;
-    l.width = spec.width();
-    l.height = spec.height();
-    l.tileSize = spec.tile_size();
-    l.spp = spec.spp();
-    l.passSpp = spec.pass_spp();
-    l.adaptive = spec.target_error() > 0;
-    l.minPasses = spec.min_passes();
-    return l;
-}
-
 bool Coordinator::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                          v1::WorkUnit* wu) {
     if (!workers_.takesWork(workerId)) return false;
@@ -183,7 +171,7 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
     const int attempts = j.units.fail(u);
     ++j.rec.failedAttempts;
     int wf = ++j.rec.workerFailures[workerId];
-    noteFailure(j, u, workerId, msg);
+    j.noteFailure(u, workerId, workers_.nameOf(workerId), msg);
     try {
         store_->saveUnitAttempts(j.rec.id, u, attempts);
     } catch (const std::exception& e) {

@@ -90,4 +90,15 @@ std::string checkTileResult(const TileContract& c, const WeightedTile& t) {
     return {};
 }
 
+std::string decodeResult(const TileContract& c, const std::string& exr, WeightedTile* out) {
+    try {
+        if (std::string bad = checkDataWindow(c, peekTileExrDataWindow(exr)); !bad.empty())
+            return bad;
+        *out = decodeTileExr(exr);
+        return checkTileResult(c, *out);
+    } catch (const std::exception& e) {
+        return e.what();
+    }
+}
+
 }  // namespace tessera::coord

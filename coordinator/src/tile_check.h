@@ -36,5 +36,9 @@ Rect regionOf(const Rect& tile, int border, int imageWidth, int imageHeight);
 std::string checkDataWindow(const TileContract& c, const Rect& window);
 // Empty when the decoded tile is the unit's result with values a render can produce.
 std::string checkTileResult(const TileContract& c, const WeightedTile& t);
+// Decodes a worker's tile EXR into *out and checks it: empty when it is the unit's sound
+// result, else why not. The header is read first, so that a window the unit cannot have is
+// refused before the decoder allocates for it; a decoder error is a reason too.
+std::string decodeResult(const TileContract& c, const std::string& exr, WeightedTile* out);
 
 }  // namespace tessera::coord

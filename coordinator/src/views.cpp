@@ -32,65 +32,9 @@ std::string readWhole(const fs::path& p) {
 
 }  // namespace
 
-void Coordinator::fillInfo(const Job& j, v1::JobInfo* o) const {
-    const auto& s = j.rec.spec;
-    o->set_job_id(j.rec.id);
-    o->set_name(s.name());
-    o->set_state(j.rec.state);
-    o->set_priority(s.priority());
-    o->set_width(s.width());
-    o->set_height(s.height());
-    o->set_spp(s.spp());
-    o->set_seed(s.seed());
-    o->set_tile_size(s.tile_size());
-    o->set_tiles(j.units.tileCount());
-    o->set_passes(j.units.passCount());
-    o->set_units_total(uint32_t(j.units.size()));
-    o->set_units_done(j.units.done());
-    o->set_units_leased(j.units.leased());
-    o->set_passes_done(j.units.passesDone());
-    o->set_spp_reached(j.units.sppReached());
-    o->set_error(j.rec.error);
-    o->set_duplicates_dropped(j.rec.duplicates);
-    o->set_failed_attempts(j.rec.failedAttempts);
-    // A finished job's buffer is gone (and a queued one has none yet): the record keeps the
-    // totals.
-    const bool buffer = hasBuffer(j);
-    o->set_invalid_samples(buffer ? acc(j).invalidSamples() : j.rec.invalidSamples);
-    o->set_error_estimate(j.errorEstimate);
-    o->set_target_error(s.target_error());
-    o->set_samples_total(buffer ? acc(j).totalSamples() : j.rec.samplesTotal);
-    o->set_spp_max_reached(j.units.sppMax());
-    o->set_submitted_unix(j.rec.submittedUnix);
-    o->set_started_unix(j.rec.startedUnix);
-    o->set_finished_unix(j.rec.finishedUnix);
-    double secs = j.renderSeconds;
-    if (j.rec.state == v1::JOB_STATE_RUNNING)
-        secs = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-    o->set_render_seconds(secs);
-    o->set_integrator_name(s.integrator_name());
-    if (!farm::isTerminal(j.rec.state)) o->set_storage_error(storage_.message());
-}
-
 void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
                             const std::string& worker, int unit) {
-    v1::WatchJobReply e;
-    e.set_sequence(j.events.size() + 1);
-    e.set_kind(kind);
-    e.set_state(j.rec.state);
-    if (unit >= 0) {
-        const UnitId id = j.units.id(uint32_t(unit));
-        e.set_pass(id.pass);
-        e.set_tile(id.tile);
-    }
-    e.set_units_done(j.units.done());
-    e.set_units_total(uint32_t(j.units.size()));
-    e.set_spp_reached(j.units.sppReached());
-    e.set_error_estimate(j.errorEstimate);
-    e.set_message(message);
-    e.set_time_unix(farm::nowUnix());
-    e.set_worker(worker);
-    j.events.push_back(std::move(e));
+    j.events.push_back(j.event(kind, message, worker, unit));
     eventCv_.notify_all();
 }
 
@@ -98,7 +42,7 @@ Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
     std::lock_guard<std::mutex> g(mu_);
     Job* j = findJob(id);
     if (!j) return unknownJob(id);
-    fillInfo(*j, out);
+    j->describe(storage_.message(), out);
     return Status::OK;
 }
 
@@ -119,7 +63,8 @@ std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::str
         if (j->order > after) v.push_back(j.get());
     std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->order < b->order; });
     std::vector<v1::JobInfo> out;
-    for (size_t i = 0; i < v.size() && i < pageSize; ++i) fillInfo(*v[i], &out.emplace_back());
+    for (size_t i = 0; i < v.size() && i < pageSize; ++i)
+        v[i]->describe(storage_.message(), &out.emplace_back());
     if (next) *next = v.size() > pageSize ? std::to_string(v[pageSize - 1]->order) : "";
     return out;
 }
@@ -154,7 +99,7 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
                                           farm::stateName(j->rec.state)));
             exr = j->rec.resultExr;
         } else {
-            img = hasBuffer(*j) ? image(*j) : Image(j->rec.spec.width(), j->rec.spec.height());
+            img = j->hasBuffer() ? j->image() : Image(j->rec.spec.width(), j->rec.spec.height());
         }
     }
     try {
@@ -170,24 +115,7 @@ Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out)
     std::lock_guard<std::mutex> g(mu_);
     Job* j = findJob(id);
     if (!j) return unknownJob(id);
-    out->clear();
-    const uint32_t nTiles = j->units.tileCount();
-    out->reserve(nTiles);
-    for (uint32_t ti = 0; ti < nTiles; ++ti) {
-        const Rect& r = j->units.tiles()[ti];
-        TileStat t;
-        t.rect = r;
-        t.spp = j->units.tileSpp(ti, &t.passes);
-        if (t.passes >= 2) {
-            // A done job's estimator is freed: target-error jobs still have each tile's last
-            // estimate, uniform ones only the image's.
-            double e = hasBuffer(*j)              ? j->estimator.tileRelMSE(r)
-                       : j->units.hasTileErrors() ? j->units.tileError(ti)
-                                                  : NAN;
-            t.relMse = std::isfinite(e) ? e : -1.0;
-        }
-        out->push_back(t);
-    }
+    *out = j->tileStats();
     return Status::OK;
 }
 
@@ -212,7 +140,7 @@ Coordinator::Metrics Coordinator::metrics() {
         m.duplicatesDropped += j.rec.duplicates;
         m.failedAttempts += j.rec.failedAttempts;
         // A done job's buffer is freed; its record keeps the count.
-        m.invalidSamples += hasBuffer(j) ? acc(j).invalidSamples() : j.rec.invalidSamples;
+        m.invalidSamples += j.hasBuffer() ? j.acc().invalidSamples() : j.rec.invalidSamples;
     }
     m.leasesActive = leases_.activeCount();
     m.leaseExpiries = leaseExpiries_;
@@ -253,8 +181,8 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
                                           farm::stateName(j->rec.state)));
             file = *final && format == v1::RESULT_FORMAT_PNG ? j->rec.resultPng : j->rec.resultExr;
         } else {
-            img = hasBuffer(*j) ? image(*j) : Image(j->rec.spec.width(), j->rec.spec.height());
-            meta = metadata(*j, /*partial=*/true);
+            img = j->hasBuffer() ? j->image() : Image(j->rec.spec.width(), j->rec.spec.height());
+            meta = j->metadata(/*partial=*/true);
         }
     }
     try {

@@ -1,0 +1,155 @@
+#include "job.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "tessera/farm/common.h"
+
+namespace tessera::coord {
+
+UnitLayout unitLayoutOf(const v1::JobSpec& spec) {
+    UnitLayout l;
+    l.width = spec.width();
+    l.height = spec.height();
+    l.tileSize = spec.tile_size();
+    l.spp = spec.spp();
+    l.passSpp = spec.pass_spp();
+    l.adaptive = spec.target_error() > 0;
+    l.minPasses = spec.min_passes();
+    return l;
+}
+
+Image Job::image() const { return units.adaptive() ? estimator.resolve() : acc().resolve(); }
+
+TileContract Job::contract(uint32_t unit) const {
+    const auto& spec = rec.spec;
+    TileContract c;
+    c.tile = units.tileOf(unit);
+    c.imageWidth = spec.width();
+    c.imageHeight = spec.height();
+    c.sampleBegin = units.passOf(unit).begin;
+    c.sampleEnd = units.passOf(unit).end;
+    if (spec.has_filter()) {
+        c.region = regionOf(c.tile, spec.filter().border(), c.imageWidth, c.imageHeight);
+        c.weightsKnown = true;
+        c.weightMin = spec.filter().weight_min();
+        c.weightMax = spec.filter().weight_max();
+    } else if (hasBuffer()) {
+        // Without the filter's facts, a tile's results must at least agree with each other.
+        c.region = estimator.regionOf(c.tile);
+    }
+    return c;
+}
+
+double Job::seconds(Clock::time_point now) const {
+    if (rec.state == v1::JOB_STATE_RUNNING)
+        return std::chrono::duration<double>(now - startedSteady).count();
+    return renderSeconds;
+}
+
+void Job::describe(const std::string& storageError, v1::JobInfo* o) const {
+    const auto& s = rec.spec;
+    o->set_job_id(rec.id);
+    o->set_name(s.name());
+    o->set_state(rec.state);
+    o->set_priority(s.priority());
+    o->set_width(s.width());
+    o->set_height(s.height());
+    o->set_spp(s.spp());
+    o->set_seed(s.seed());
+    o->set_tile_size(s.tile_size());
+    o->set_tiles(units.tileCount());
+    o->set_passes(units.passCount());
+    o->set_units_total(uint32_t(units.size()));
+    o->set_units_done(units.done());
+    o->set_units_leased(units.leased());
+    o->set_passes_done(units.passesDone());
+    o->set_spp_reached(units.sppReached());
+    o->set_error(rec.error);
+    o->set_duplicates_dropped(rec.duplicates);
+    o->set_failed_attempts(rec.failedAttempts);
+    // A finished job's buffer is gone (and a queued one has none yet): the record keeps the
+    // totals.
+    const bool buffer = hasBuffer();
+    o->set_invalid_samples(buffer ? acc().invalidSamples() : rec.invalidSamples);
+    o->set_error_estimate(errorEstimate);
+    o->set_target_error(s.target_error());
+    o->set_samples_total(buffer ? acc().totalSamples() : rec.samplesTotal);
+    o->set_spp_max_reached(units.sppMax());
+    o->set_submitted_unix(rec.submittedUnix);
+    o->set_started_unix(rec.startedUnix);
+    o->set_finished_unix(rec.finishedUnix);
+    o->set_render_seconds(seconds());
+    o->set_integrator_name(s.integrator_name());
+    if (!farm::isTerminal(rec.state)) o->set_storage_error(storageError);
+}
+
+v1::WatchJobReply Job::event(v1::EventKind kind, const std::string& message,
+                             const std::string& worker, int unit) const {
+    v1::WatchJobReply e;
+    e.set_sequence(events.size() + 1);
+    e.set_kind(kind);
+    e.set_state(rec.state);
+    if (unit >= 0) {
+        const UnitId id = units.id(uint32_t(unit));
+        e.set_pass(id.pass);
+        e.set_tile(id.tile);
+    }
+    e.set_units_done(units.done());
+    e.set_units_total(uint32_t(units.size()));
+    e.set_spp_reached(units.sppReached());
+    e.set_error_estimate(errorEstimate);
+    e.set_message(message);
+    e.set_time_unix(farm::nowUnix());
+    e.set_worker(worker);
+    return e;
+}
+
+std::vector<TileStat> Job::tileStats() const {
+    std::vector<TileStat> out;
+    const uint32_t nTiles = units.tileCount();
+    out.reserve(nTiles);
+    for (uint32_t ti = 0; ti < nTiles; ++ti) {
+        const Rect& r = units.tiles()[ti];
+        TileStat t;
+        t.rect = r;
+        t.spp = units.tileSpp(ti, &t.passes);
+        if (t.passes >= 2) {
+            // A done job's estimator is freed: target-error jobs still have each tile's last
+            // estimate, uniform ones only the image's.
+            double e = hasBuffer()             ? estimator.tileRelMSE(r)
+                       : units.hasTileErrors() ? units.tileError(ti)
+                                               : NAN;
+            t.relMse = std::isfinite(e) ? e : -1.0;
+        }
+        out.push_back(t);
+    }
+    return out;
+}
+
+void Job::noteRendered(uint32_t unit, const std::string& name, double secs) {
+    auto it = std::find(unitWorkers.begin(), unitWorkers.end(), name);
+    if (it == unitWorkers.end()) {
+        // A job rendered by more workers than this names none beyond them: Unit::by is small.
+        if (unitWorkers.size() >= 65535) return;
+        it = unitWorkers.insert(unitWorkers.end(), name);
+    }
+    units.renderedBy(unit, uint16_t(it - unitWorkers.begin() + 1),
+                     std::isfinite(secs) && secs > 0 ? float(secs) : 0.0f);
+}
+
+void Job::noteFailure(uint32_t unit, const std::string& workerId, const std::string& name,
+                      const std::string& message) {
+    v1::UnitAttempt a;
+    a.set_worker_id(workerId);
+    a.set_worker(name);
+    a.set_error(message);
+    a.set_time_unix(farm::nowUnix());
+    auto& v = failures[unit];
+    v.push_back(std::move(a));
+    // The attempt count is what limits a unit; of its errors the latest few tell the story.
+    constexpr size_t kKeep = 10;
+    if (v.size() > kKeep) v.erase(v.begin(), v.end() - kKeep);
+}
+
+}  // namespace tessera::coord

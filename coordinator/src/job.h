@@ -1,0 +1,104 @@
+// A job as the coordinator holds it: its record, its units (unit_book.h), the merge buffers
+// and the error estimate, the events clients watch, the journal and checkpoint state, the
+// convergence log. The coordinator's lock covers every field; what the job can say of itself
+// without the rest of the coordinator (its image, contract, header, views) are its methods.
+#pragma once
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "job_log.h"
+#include "journal.h"
+#include "store.h"
+#include "tessera/accumulator.h"
+#include "tessera/error_estimator.h"
+#include "tessera/image.h"
+#include "tessera/v1/client.pb.h"
+#include "tile_check.h"
+#include "unit_book.h"
+
+namespace tessera::coord {
+
+// How a job's spec cuts it into units.
+UnitLayout unitLayoutOf(const v1::JobSpec& spec);
+
+// One tile's progress, for the dashboard's heat map.
+struct TileStat {
+    Rect rect;
+    uint64_t spp = 0;     // samples per pixel merged into the tile
+    uint32_t passes = 0;  // passes merged into the tile
+    double relMse = -1;   // estimated relMSE of the tile, -1 before two passes
+};
+
+struct Job {
+    using Clock = std::chrono::steady_clock;
+
+    JobRecord rec;
+    uint64_t memoryBytes = 0;  // jobMemoryBytes(spec): counted against --max-memory
+    uint64_t order = 0;        // submission order, for ties
+    uint64_t served = 0;       // units handed out, for fairness between equal priorities
+    UnitBook units;
+    Clock::time_point startedSteady{};
+    double renderSeconds = 0;
+    double errorEstimate = -1;
+    // `done` when errorEstimate was last computed over the whole image (a uniform job's,
+    // at a pass's end): a log row due at that merge uses it instead of a second scan.
+    uint32_t estimatedAtDone = ~0u;
+    // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
+    // without a reference, from the spread of passes.
+    ErrorEstimator estimator;
+    std::vector<v1::WatchJobReply> events;
+    // Durability of the merges (journal.h): the unit results appended to the journal but
+    // not merged yet (pointers into the requests being served), and checkpoint state.
+    // Shared: a merge syncs it outside the lock while a cancel may drop it.
+    std::shared_ptr<Journal> journal;
+    std::map<uint32_t, const std::string*> inflight;
+    Clock::time_point lastCheckpoint{};
+    uint32_t mergedSinceCheckpoint = 0;
+    bool checkpointing = false;
+    // Every unit is merged but the result could not be written (the state folder failed):
+    // retried once it can be written again.
+    bool finishPending = false;
+    bool partialPending = false;    // its partial image is being written (keepPartial)
+    bool allocatingBuffer = false;  // a result's call allocates the merge buffers now
+    // For the unit list: the failed attempts of this run per unit, and the workers
+    // that rendered units (names, indexed by Unit::by).
+    std::map<uint32_t, std::vector<v1::UnitAttempt>> failures;
+    std::vector<std::string> unitWorkers;
+    // The convergence log, the workers' CPU seconds so far and the reference image
+    // (width 0: none), for the true error of its rows.
+    JobLog log;
+    double cpuSeconds = 0;
+    Image reference;
+
+    // ---- What the job knows of itself (job.cpp, job_view.cpp, exr_header.cpp) ----
+    // Whether it holds merge buffers: allocated at its first merge, freed when it ends.
+    bool hasBuffer() const { return estimator.width() > 0; }
+    const Accumulator& acc() const { return estimator.accumulator(); }
+    // The merged image. With tiles at different sample counts only the estimator's per-tile
+    // normalisation keeps tile edges unbiased; a uniform job keeps the plain merge,
+    // bit-identical to a local render.
+    Image image() const;
+    // What the unit's result must look like (tile_check.h).
+    TileContract contract(uint32_t unit) const;
+    // Render time so far: while running, since it started; else as it ended.
+    double seconds(Clock::time_point now = Clock::now()) const;
+    // Its header of an EXR; `partial`: what is merged so far.
+    ExrAttributes metadata(bool partial) const;
+    // What clients see of it; `storageError`: why the state folder fails, if it does.
+    void describe(const std::string& storageError, v1::JobInfo* out) const;
+    // Its next event (sequence = events so far + 1), for `unit` (-1: none).
+    v1::WatchJobReply event(v1::EventKind kind, const std::string& message,
+                            const std::string& worker, int unit) const;
+    std::vector<TileStat> tileStats() const;
+    // For the unit list: who rendered the unit and how long it took; a failed attempt (the
+    // latest few per unit are kept).
+    void noteRendered(uint32_t unit, const std::string& workerName, double seconds);
+    void noteFailure(uint32_t unit, const std::string& workerId, const std::string& workerName,
+                     const std::string& message);
+};
+
+}  // namespace tessera::coord
