@@ -98,11 +98,6 @@ void Coordinator::shutdown() {
     stopCv_.notify_all();
 }
 
-Coordinator::Job* Coordinator::findJob(const std::string& id) {
-    auto it = jobs_.find(id);
-    return it == jobs_.end() ? nullptr : it->second.get();
-}
-
 Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
                            const std::string& client) {
     v1::JobSpec spec = specIn;
@@ -144,15 +139,13 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     job->units.scheduleInitial();
 
     std::lock_guard<std::mutex> g(mu_);
-    uint32_t active = 0;
-    for (auto& [id, other] : jobs_)
-        active += other->rec.client == client && !farm::isTerminal(other->rec.state);
-    if (active >= lim.maxActiveJobsPerClient)
+    if (const uint32_t active = jobs_.activeOf(client); active >= lim.maxActiveJobsPerClient)
         return Status(StatusCode::RESOURCE_EXHAUSTED,
                       fmt::format("{} jobs of this client are queued or running; the limit is {} "
                                   "(--max-jobs-per-client): wait for one to finish",
                                   active, lim.maxActiveJobsPerClient));
-    if (const uint64_t reserved = memoryReserved(); reserved + job->memoryBytes > lim.maxMemory)
+    if (const uint64_t reserved = jobs_.memoryReserved();
+        reserved + job->memoryBytes > lim.maxMemory)
         return Status(StatusCode::RESOURCE_EXHAUSTED,
                       fmt::format("the job needs {:.2f} GiB of merge buffers and the queued and "
                                   "running jobs hold {:.2f} GiB of the {:.2f} GiB all jobs may use "
@@ -165,7 +158,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
             StatusCode::UNAVAILABLE,
             fmt::format("the coordinator cannot write its state folder: {}", storage_.message()));
     job->rec.client = client;
-    job->order = nextJob_++;
+    job->order = jobs_.nextOrder();
     job->rec.seq = job->order;
     job->rec.id = fmt::format("job-{}-{}", instance_, job->order);
     job->rec.submittedUnix = farm::nowUnix();
@@ -182,7 +175,7 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     *jobId = job->rec.id;
     Job& j = *job;
     openLog(j);
-    jobs_[j.rec.id] = std::move(job);
+    jobs_.add(std::move(job));
     spdlog::info(
         "job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
         "pass_spp={}{} priority={} buffer_mib={:.1f}",
@@ -194,13 +187,6 @@ Status Coordinator::submit(const v1::JobSpec& specIn, std::string* jobId,
     setState(j, v1::JOB_STATE_QUEUED, "submitted");
     workCv_.notify_all();
     return Status::OK;
-}
-
-uint64_t Coordinator::memoryReserved() const {
-    uint64_t n = 0;
-    for (auto& [id, j] : jobs_)
-        if (!farm::isTerminal(j->rec.state)) n += j->memoryBytes;
-    return n;
 }
 
 ErrorEstimator& Coordinator::buffer(Job& j) {
@@ -279,7 +265,7 @@ void Coordinator::writePartials() {
         }
         p.estimator = ErrorEstimator();
         std::lock_guard<std::mutex> g(mu_);
-        Job* j = findJob(p.jobId);
+        Job* j = jobs_.find(p.jobId);
         if (j) j->partialPending = false;
         partialCv_.notify_all();
         if (!error.empty()) {
@@ -292,7 +278,7 @@ void Coordinator::writePartials() {
 }
 
 void Coordinator::awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id) {
-    for (Job* j = findJob(id); j && j->partialPending; j = findJob(id)) {
+    for (Job* j = jobs_.find(id); j && j->partialPending; j = jobs_.find(id)) {
         if (partialCv_.wait_for(lk, std::chrono::seconds(60)) == std::cv_status::timeout) break;
     }
 }
@@ -326,7 +312,7 @@ void Coordinator::revokeLeasesOf(Job& j) {
 
 Status Coordinator::cancel(const std::string& id, v1::JobState* state) {
     std::lock_guard<std::mutex> g(mu_);
-    Job* j = findJob(id);
+    Job* j = jobs_.find(id);
     if (!j) return unknownJob(id);
     if (!farm::isTerminal(j->rec.state)) {
         revokeLeasesOf(*j);
@@ -340,7 +326,7 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
                                std::vector<v1::WatchJobReply>* out, bool* ended) {
     std::unique_lock<std::mutex> lk(mu_);
     *ended = false;
-    Job* j = findJob(id);
+    Job* j = jobs_.find(id);
     if (!j) return unknownJob(id);
     for (;;) {
         if (after < j->events.size()) {
@@ -354,7 +340,7 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
         }
         if (stopping_) return Status(StatusCode::UNAVAILABLE, "the coordinator is stopping");
         if (eventCv_.wait_until(lk, until) == std::cv_status::timeout) return Status::OK;
-        j = findJob(id);  // it may have been deleted meanwhile
+        j = jobs_.find(id);  // it may have been deleted meanwhile
         if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("job '{}' was deleted", id));
     }
 }
@@ -439,7 +425,7 @@ void Coordinator::expireLeases() {
     bool any = false;
     leases_.endIf([&](const Lease& l) { return l.deadline <= now; },
                   [&](const Lease& l) {
-                      if (Job* j = findJob(l.jobId)) j->units.giveBack(l.unit);
+                      if (Job* j = jobs_.find(l.jobId)) j->units.giveBack(l.unit);
                       spdlog::warn(
                           "job={} unit={} worker={} lease={} event=lease-expired "
                           "requeued",
@@ -461,7 +447,7 @@ void Coordinator::blobStored(const Digest& d) {
 
 Status Coordinator::setPriority(const std::string& id, int priority, v1::JobInfo* out) {
     std::lock_guard<std::mutex> g(mu_);
-    Job* j = findJob(id);
+    Job* j = jobs_.find(id);
     if (!j) return unknownJob(id);
     if (farm::isTerminal(j->rec.state))
         return Status(StatusCode::FAILED_PRECONDITION,

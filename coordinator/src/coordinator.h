@@ -28,6 +28,7 @@
 
 #include "job.h"
 #include "job_log.h"
+#include "job_table.h"
 #include "journal.h"
 #include "lease_table.h"
 #include "retention.h"
@@ -203,7 +204,6 @@ private:
     using Job = coord::Job;
     using Lease = LeaseTable::Lease;
 
-    Job* findJob(const std::string& id);
     void pushEvent(Job& j, v1::EventKind kind, const std::string& message,
                    const std::string& worker = "", int unit = -1);
     void setState(Job& j, v1::JobState s, const std::string& message);
@@ -216,7 +216,6 @@ private:
     ErrorEstimator& buffer(Job& j);
     // A cancelled or failed job's merge so far goes to results/ and its buffers are freed.
     void keepPartial(Job& j);
-    uint64_t memoryReserved() const;  // of every queued or running job
     // One unit for the worker, by priority and fairness; false: none it may take.
     bool assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                 v1::WorkUnit* unit);
@@ -293,10 +292,10 @@ private:
     std::mutex mu_;
     std::condition_variable workCv_, eventCv_, stopCv_, bufferCv_;
     bool stopping_ = false;
-    std::map<std::string, std::unique_ptr<Job>> jobs_;
+    JobTable jobs_;
     LeaseTable leases_;
     WorkerRegistry workers_;
-    uint64_t nextJob_ = 1, nextWorker_ = 1;
+    uint64_t nextWorker_ = 1;
     std::string instance_;  // random prefix so ids from two coordinator runs never collide
     StorageHealth storage_;
     // Final images and partial results are resolved one at a time: each takes 12 bytes a

@@ -23,11 +23,11 @@ using grpc::StatusCode;
 bool Coordinator::workersMayFetch(const Digest& d) {
     std::lock_guard<std::mutex> g(mu_);
     bool reference = false;
-    for (const auto& [id, j] : jobs_)
+    for (const auto& [id, j] : jobs_.all())
         if (j->rec.spec.has_reference() && farm::fromProto(j->rec.spec.reference()) == d)
             reference = true;
     if (!reference) return true;
-    for (const auto& [id, j] : jobs_) {
+    for (const auto& [id, j] : jobs_.all()) {
         const v1::SceneManifest& m = j->rec.spec.manifest();
         if (farm::fromProto(m.scene().digest()) == d) return true;
         for (const v1::SceneFile& f : m.files())
@@ -108,7 +108,7 @@ Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePo
     fs::path file;
     {
         std::lock_guard<std::mutex> g(mu_);
-        Job* j = findJob(id);
+        Job* j = jobs_.find(id);
         if (!j) return unknownJob(id);
         if (j->log.isOpen())
             rows = j->log.rows();
@@ -141,7 +141,7 @@ Status Coordinator::convergenceLog(const std::string& id, std::string* csv) {
     fs::path file;
     {
         std::lock_guard<std::mutex> g(mu_);
-        if (!findJob(id)) return unknownJob(id);
+        if (!jobs_.find(id)) return unknownJob(id);
         file = logPath(id);
     }
     try {

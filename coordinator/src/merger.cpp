@@ -111,7 +111,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
                 continue;
             }
             if (ended) {
-                Job* j = findJob(ended->jobId);
+                Job* j = jobs_.find(ended->jobId);
                 if (j && in[i].tileExr) ++j->rec.duplicates;
                 spdlog::info("job={} worker={} lease={} event=late-result dropped", ended->jobId,
                              workerId, lid);
@@ -119,7 +119,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
                 drop(i, "lease expired or revoked: result dropped");
                 continue;
             }
-            Job& j = *findJob(active->jobId);
+            Job& j = *jobs_.find(active->jobId);
             const uint32_t unit = active->unit;
             if (!in[i].tileExr) {
                 leases_.end(lid, /*completed=*/true);
@@ -167,7 +167,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
     bool allocated = false;
     for (Incoming& r : work) {
         if (!r.needBuffer) continue;
-        if (Job* jp = findJob(r.jobId)) {
+        if (Job* jp = jobs_.find(r.jobId)) {
             if (!jp->hasBuffer() && r.fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
                 jp->estimator = std::move(r.fresh);
             jp->allocatingBuffer = false;
@@ -178,7 +178,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
     for (Incoming& r : work) {
         if (r.needBuffer) continue;
         bufferCv_.wait(lk, [&] {
-            Job* jp = findJob(r.jobId);
+            Job* jp = jobs_.find(r.jobId);
             return !jp || !jp->allocatingBuffer || stopping_;
         });
     }
@@ -192,7 +192,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         const std::string& lid = *in[i].leaseId;
         const std::string& bytes = *in[i].tileExr;
         tileBytes_ += bytes.size();
-        Job* jp = findJob(r.jobId);
+        Job* jp = jobs_.find(r.jobId);
         if (!leases_.find(lid) || !jp) {
             if (jp) ++jp->rec.duplicates;
             leases_.end(lid, /*completed=*/true);
@@ -262,7 +262,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         if (!r.ticket && r.ioError.empty()) continue;  // answered above
         const size_t i = r.index;
         // A job with results in flight is not removed (operations.cpp, retention.cpp).
-        Job& j = *findJob(r.jobId);
+        Job& j = *jobs_.find(r.jobId);
         j.inflight.erase(r.unit);
         if (!r.ioError.empty()) {
             storage_.failed("recording a result of " + j.rec.id, r.ioError);
@@ -357,7 +357,7 @@ void Coordinator::finish(Job& j) {
 
 void Coordinator::retryPendingFinishes() {
     std::lock_guard<std::mutex> g(mu_);
-    for (auto& [id, j] : jobs_)
+    for (auto& [id, j] : jobs_.all())
         if (j->finishPending && !farm::isTerminal(j->rec.state)) finish(*j);
 }
 

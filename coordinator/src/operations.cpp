@@ -29,7 +29,7 @@ uint32_t Coordinator::requeueLeasesOf(const std::string& workerId, const char* r
     if (leases_.countOf(workerId) == 0) return 0;
     leases_.endIf([&](const Lease& l) { return l.workerId == workerId; },
                   [&](const Lease& l) {
-                      if (Job* j = findJob(l.jobId); j && j->units.giveBack(l.unit)) ++requeued;
+                      if (Job* j = jobs_.find(l.jobId); j && j->units.giveBack(l.unit)) ++requeued;
                       spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}",
                                    l.jobId, l.unit, l.workerId, l.id, reason);
                   });
@@ -44,9 +44,8 @@ std::map<std::string, Coordinator::WorkerUse> Coordinator::workerUse() const {
         ++u.leases;
         u.jobs.insert(l.jobId);
     }
-    for (const auto& [jid, j] : jobs_)
-        for (const auto& [worker, failures] : j->rec.workerFailures)
-            if (failures >= opts_.blocklistAfter) use[worker].blocklisted.insert(jid);
+    for (auto& [worker, jobs] : jobs_.blocklists(opts_.blocklistAfter))
+        use[worker].blocklisted.insert(jobs.begin(), jobs.end());
     return use;
 }
 
@@ -58,7 +57,7 @@ void Coordinator::fillWorker(const std::string& id, const Worker& w, v1::WorkerI
                 ++use.leases;
                 use.jobs.insert(l.jobId);
             }
-    for (const auto& [jid, j] : jobs_)
+    for (const auto& [jid, j] : jobs_.all())
         if (auto f = j->rec.workerFailures.find(id);
             f != j->rec.workerFailures.end() && f->second >= opts_.blocklistAfter)
             use.blocklisted.insert(jid);
@@ -85,7 +84,7 @@ void Coordinator::fillWorker(const std::string& id, const Worker& w, const Worke
 
 Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
     std::lock_guard<std::mutex> g(mu_);
-    Job* jp = findJob(id);
+    Job* jp = jobs_.find(id);
     if (!jp) return noJob(id);
     Job& j = *jp;
     if (j.rec.state != v1::JOB_STATE_FAILED && j.rec.state != v1::JOB_STATE_CANCELLED)
@@ -97,7 +96,7 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
                       "the job's last checkpoint is being written: "
                       "try again in a moment");
     // Back in the queue, it holds merge memory again: the submission limit applies.
-    if (const uint64_t reserved = memoryReserved();
+    if (const uint64_t reserved = jobs_.memoryReserved();
         reserved + j.memoryBytes > opts_.limits.maxMemory)
         return Status(
             StatusCode::RESOURCE_EXHAUSTED,
@@ -164,7 +163,7 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
 
 Status Coordinator::remove(const std::string& id, v1::JobState* before) {
     std::unique_lock<std::mutex> lk(mu_);
-    Job* j = findJob(id);
+    Job* j = jobs_.find(id);
     if (!j) return noJob(id);
     *before = j->rec.state;
     if (!farm::isTerminal(j->rec.state)) {
@@ -174,7 +173,7 @@ Status Coordinator::remove(const std::string& id, v1::JobState* before) {
     // A merge being synced or a checkpoint being written holds the job without the lock:
     // both end within an fsync.
     for (;;) {
-        j = findJob(id);
+        j = jobs_.find(id);
         if (!j) return noJob(id);  // deleted by a concurrent call
         if (j->inflight.empty() && !j->checkpointing) break;
         lk.unlock();
@@ -204,7 +203,7 @@ Status Coordinator::remove(const std::string& id, v1::JobState* before) {
 
 Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {
     std::lock_guard<std::mutex> g(mu_);
-    Job* jp = findJob(req.job_id());
+    Job* jp = jobs_.find(req.job_id());
     if (!jp) return noJob(req.job_id());
     const Job& j = *jp;
     std::map<uint32_t, const Lease*> leased;
@@ -280,8 +279,8 @@ Status Coordinator::clearBlocklist(const std::string& worker, const std::string&
     std::vector<std::string> ids = workers_.match(worker);
     if (ids.empty())
         return Status(StatusCode::NOT_FOUND, fmt::format("no worker with id or name '{}'", worker));
-    if (!jobId.empty() && !findJob(jobId)) return noJob(jobId);
-    for (auto& [jid, jp] : jobs_) {
+    if (!jobId.empty() && !jobs_.find(jobId)) return noJob(jobId);
+    for (auto& [jid, jp] : jobs_.all()) {
         if (!jobId.empty() && jid != jobId) continue;
         bool any = false, was = false;
         for (const auto& id : ids) {

@@ -74,7 +74,7 @@ void Coordinator::checkpointDue(bool all) {
     {
         std::lock_guard<std::mutex> g(mu_);
         auto now = Clock::now();
-        for (auto& [id, jp] : jobs_) {
+        for (auto& [id, jp] : jobs_.all()) {
             Job& j = *jp;
             if (farm::isTerminal(j.rec.state) || !j.journal || j.checkpointing ||
                 j.mergedSinceCheckpoint == 0)
@@ -99,7 +99,7 @@ void Coordinator::recover() {
         Job& j = *job;
         j.rec = std::move(r);
         j.order = j.rec.seq;
-        nextJob_ = std::max(nextJob_, j.order + 1);
+        jobs_.sawOrder(j.order);
         try {
             j.units = UnitBook(unitLayoutOf(j.rec.spec), std::numeric_limits<uint64_t>::max());
         } catch (const Error& e) {
@@ -112,7 +112,7 @@ void Coordinator::recover() {
             // Listed with its record; its units count as they ended.
             j.estimator = ErrorEstimator();
             if (j.rec.state == v1::JOB_STATE_DONE) j.units.markAllDone();
-            jobs_[j.rec.id] = std::move(job);
+            jobs_.add(std::move(job));
             continue;
         }
         try {
@@ -120,13 +120,12 @@ void Coordinator::recover() {
         } catch (const std::exception& e) {
             j.rec.error = fmt::format("cannot resume after a restart: {}", e.what());
             spdlog::error("job={} event=resume-failed error=\"{}\"", j.rec.id, e.what());
-            jobs_[j.rec.id] = std::move(job);
-            setState(*jobs_[j.rec.id], v1::JOB_STATE_FAILED, jobs_[j.rec.id]->rec.error);
+            Job& failed = jobs_.add(std::move(job));
+            setState(failed, v1::JOB_STATE_FAILED, failed.rec.error);
             continue;
         }
-        Job* jp = job.get();
-        jobs_[j.rec.id] = std::move(job);
-        if (jp->units.drained()) finish(*jp);
+        Job& resumed = jobs_.add(std::move(job));
+        if (resumed.units.drained()) finish(resumed);
     }
 }
 

@@ -95,7 +95,7 @@ void Coordinator::jobFiles(const Job& j, std::vector<fs::path>* out) const {
 
 size_t Coordinator::collectBlobs(const std::set<std::string>& candidates) {
     std::set<std::string> used;
-    for (const auto& [id, j] : jobs_) blobsOf(j->rec.spec, &used);
+    for (const auto& [id, j] : jobs_.all()) blobsOf(j->rec.spec, &used);
     const auto now = Clock::now();
     size_t removed = 0;
     for (const std::string& sha : candidates) {
@@ -122,7 +122,7 @@ void Coordinator::applyRetention() {
         blobHolds_.prune();
         if (!opts_.retention.limited()) return;
         std::vector<EndedJob> ended;
-        for (const auto& [id, j] : jobs_)
+        for (const auto& [id, j] : jobs_.all())
             if (farm::isTerminal(j->rec.state))
                 ended.push_back({id, j->rec.finishedUnix, j->order});
         if (ended.size() <= opts_.retention.maxJobs && opts_.retention.maxSeconds <= 0) return;
@@ -130,7 +130,7 @@ void Coordinator::applyRetention() {
         std::unordered_set<std::string> removedIds;
         for (const std::string& id :
              beyondRetention(std::move(ended), opts_.retention, farm::nowUnix())) {
-            Job* j = findJob(id);
+            Job* j = jobs_.find(id);
             // A merge being synced, a checkpoint or a partial image being written hold the job
             // without the lock: it goes at a later pass.
             if (!j || !j->inflight.empty() || j->checkpointing || j->partialPending) continue;
@@ -171,12 +171,12 @@ void Coordinator::sweepStateFolder() {
     // What a crash between a job's removal and its files' left, or files of jobs whose
     // records are gone: results and journal folders of jobs the coordinator does not know.
     for (auto& e : fs::directory_iterator(resultsDir_, ec)) {
-        if (findJob(std::string(jobOfResultFile(e.path().filename().string())))) continue;
+        if (jobs_.find(std::string(jobOfResultFile(e.path().filename().string())))) continue;
         std::error_code rec;
         files += fs::remove_all(e.path(), rec) > 0;
     }
     for (auto& e : fs::directory_iterator(jobsDir_, ec)) {
-        const Job* j = findJob(e.path().filename().string());
+        const Job* j = jobs_.find(e.path().filename().string());
         if (j && !farm::isTerminal(j->rec.state)) continue;
         std::error_code rec;
         files += fs::remove_all(e.path(), rec) > 0;

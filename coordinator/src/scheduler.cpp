@@ -76,16 +76,7 @@ uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
 bool Coordinator::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                          v1::WorkUnit* wu) {
     if (!workers_.takesWork(workerId)) return false;
-    Job* best = nullptr;
-    for (auto& [id, jp] : jobs_) {
-        Job& j = *jp;
-        if (farm::isTerminal(j.rec.state) || !j.units.hasPending()) continue;
-        auto f = j.rec.workerFailures.find(workerId);
-        if (f != j.rec.workerFailures.end() && f->second >= opts_.blocklistAfter) continue;
-        if (!best || ranksBefore({j.rec.spec.priority(), j.served, j.order},
-                                 {best->rec.spec.priority(), best->served, best->order}))
-            best = &j;
-    }
+    Job* best = jobs_.pickFor(workerId, opts_.blocklistAfter);
     if (!best) return false;
     Job& j = *best;
     const uint32_t u = j.units.take();
@@ -158,7 +149,7 @@ void Coordinator::release(const std::string& workerId,
         const Lease* l = leases_.find(id);
         // Only its own: a worker must not void another's work.
         if (!l || l->workerId != workerId) continue;
-        if (Job* j = findJob(l->jobId); j && j->units.giveBack(l->unit)) any = true;
+        if (Job* j = jobs_.find(l->jobId); j && j->units.giveBack(l->unit)) any = true;
         spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l->jobId, l->unit,
                      workerId, id);
         leases_.end(id, /*completed=*/false);

@@ -40,7 +40,7 @@ void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& messa
 
 Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
     std::lock_guard<std::mutex> g(mu_);
-    Job* j = findJob(id);
+    Job* j = jobs_.find(id);
     if (!j) return unknownJob(id);
     j->describe(storage_.message(), out);
     return Status::OK;
@@ -58,14 +58,11 @@ std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::str
         if (*end) after = std::numeric_limits<uint64_t>::max();  // no job follows a bad token
     }
     std::lock_guard<std::mutex> g(mu_);
-    std::vector<const Job*> v;
-    for (auto& [id, j] : jobs_)
-        if (j->order > after) v.push_back(j.get());
-    std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->order < b->order; });
+    bool more = false;
+    const std::vector<const Job*> v = jobs_.page(after, pageSize, &more);
     std::vector<v1::JobInfo> out;
-    for (size_t i = 0; i < v.size() && i < pageSize; ++i)
-        v[i]->describe(storage_.message(), &out.emplace_back());
-    if (next) *next = v.size() > pageSize ? std::to_string(v[pageSize - 1]->order) : "";
+    for (const Job* j : v) j->describe(storage_.message(), &out.emplace_back());
+    if (next) *next = more ? std::to_string(v.back()->order) : "";
     return out;
 }
 
@@ -89,7 +86,7 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
     {
         std::unique_lock<std::mutex> g(mu_);
         awaitPartial(g, id);
-        Job* j = findJob(id);
+        Job* j = jobs_.find(id);
         if (!j) return unknownJob(id);
         *sppReached = j->units.sppReached();
         if (farm::isTerminal(j->rec.state)) {
@@ -113,7 +110,7 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
 
 Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out) {
     std::lock_guard<std::mutex> g(mu_);
-    Job* j = findJob(id);
+    Job* j = jobs_.find(id);
     if (!j) return unknownJob(id);
     *out = j->tileStats();
     return Status::OK;
@@ -121,17 +118,13 @@ Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out)
 
 std::map<std::string, std::vector<std::string>> Coordinator::blocklists() {
     std::lock_guard<std::mutex> g(mu_);
-    std::map<std::string, std::vector<std::string>> out;
-    for (auto& [id, j] : jobs_)
-        for (auto& [worker, failures] : j->rec.workerFailures)
-            if (failures >= opts_.blocklistAfter) out[worker].push_back(id);
-    return out;
+    return jobs_.blocklists(opts_.blocklistAfter);
 }
 
 Coordinator::Metrics Coordinator::metrics() {
     std::lock_guard<std::mutex> g(mu_);
     Metrics m;
-    for (auto& [id, jp] : jobs_) {
+    for (auto& [id, jp] : jobs_.all()) {
         const Job& j = *jp;
         ++m.jobsByState[j.rec.state];
         m.unitsDone += j.units.done();
@@ -151,7 +144,7 @@ Coordinator::Metrics Coordinator::metrics() {
     m.tileBytesReceived = tileBytes_;
     m.storageFailing = storage_.failing();
     m.storageErrors = storage_.errors();
-    m.bufferBytesReserved = memoryReserved();
+    m.bufferBytesReserved = jobs_.memoryReserved();
     m.bufferBytesLimit = opts_.limits.maxMemory;
     return m;
 }
@@ -166,7 +159,7 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
     {
         std::unique_lock<std::mutex> g(mu_);
         awaitPartial(g, id);
-        Job* j = findJob(id);
+        Job* j = jobs_.find(id);
         if (!j) return unknownJob(id);
         *sppReached = j->units.sppReached();
         *final = j->rec.state == v1::JOB_STATE_DONE;
