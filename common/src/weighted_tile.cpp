@@ -9,7 +9,10 @@
 #include <ImfOutputFile.h>
 #include <ImfStringAttribute.h>
 
+#include <bit>
 #include <cstring>
+#include <iterator>
+#include <vector>
 
 #include "tessera/error.h"
 
@@ -73,9 +76,27 @@ uint32_t le32(const unsigned char* p) {
     return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
 }
 
-}  // namespace
+// What a walk over a tile EXR's header found: the windows, and the values the plain reader
+// (readPlainTile) needs, where present with the type that reader expects.
+struct TileExrHeaderWalk {
+    int win[2][4] = {};  // data window, display window: xmin, ymin, xmax, ymax
+    uint32_t version = 0;
+    int compression = -1, lineOrder = -1;
+    struct Channel {
+        std::string name;
+        int32_t type = -1, xSampling = 0, ySampling = 0;
+    };
+    std::vector<Channel> channels;
+    bool haveTile = false;
+    int tile[4] = {};
+    std::string samples, invalid, replicate;
+    bool haveSamples = false, haveInvalid = false, haveReplicate = false;
+    // Which of the eight attributes every EXR header carries were seen, one bit each.
+    unsigned standard = 0;
+    size_t end = 0;  // where the header ends: the line offset table
+};
 
-Rect peekTileExrDataWindow(const std::string& bytes) {
+TileExrHeaderWalk walkTileExrHeader(const std::string& bytes) {
     // OpenEXR allocates what a header declares before it checks it against the stream (a
     // 500-byte file declaring a 2 GB string attribute made it allocate 2 GB, found by
     // fuzz_tile_exr): walk the header here first, trusting nothing.
@@ -87,6 +108,8 @@ Rect peekTileExrDataWindow(const std::string& bytes) {
     // Workers write single-part scanline images; multi-part and deep files take other paths.
     if ((version & 0xff) != 2 || (version & 0x1800) != 0)
         throwError("tile EXR is not a single-part flat image (version field {:#x})", version);
+    TileExrHeaderWalk w;
+    w.version = version;
     size_t pos = 8;
     auto cstr = [&](const char* what) {
         size_t end = pos;
@@ -97,7 +120,6 @@ Rect peekTileExrDataWindow(const std::string& bytes) {
         return out;
     };
     bool haveData = false, haveDisplay = false;
-    int win[2][4] = {};
     while (true) {
         std::string name = cstr("attribute name");
         if (name.empty()) break;
@@ -124,14 +146,18 @@ Rect peekTileExrDataWindow(const std::string& bytes) {
         if (type == "chlist") {
             // Entries: name, NUL, 16 bytes; a NUL ends the list, on the last byte.
             size_t q = pos, end = pos + size;
+            std::vector<TileExrHeaderWalk::Channel> list;
             while (q < end && d[q] != 0) {
                 size_t z = q;
                 while (z < end && d[z] != 0) ++z;
                 if (z >= end || z - q > 255 || end - (z + 1) < 16)
                     throwError("tile EXR has a malformed channel list");
+                list.push_back({std::string(bytes, q, z - q), int32_t(le32(d + z + 1)),
+                                int32_t(le32(d + z + 9)), int32_t(le32(d + z + 13))});
                 q = z + 1 + 16;
             }
             if (q + 1 != end) throwError("tile EXR has a malformed channel list");
+            if (name == "channels") w.channels = std::move(list), w.standard |= 1u;
             known = true;
         }
         if (!known)
@@ -140,21 +166,48 @@ Rect peekTileExrDataWindow(const std::string& bytes) {
         const int which = name == "dataWindow" ? 0 : name == "displayWindow" ? 1 : -1;
         if (which >= 0) {
             if (type != "box2i" || size != 16) throwError("tile EXR has a malformed {}", name);
-            for (int k = 0; k < 4; ++k) win[which][k] = int32_t(le32(d + pos + 4 * k));
+            for (int k = 0; k < 4; ++k) w.win[which][k] = int32_t(le32(d + pos + 4 * k));
             (which == 0 ? haveData : haveDisplay) = true;
+            w.standard |= 2u << which;
+        } else if (name == "compression" && type == "compression") {
+            w.compression = d[pos], w.standard |= 8u;
+        } else if (name == "lineOrder" && type == "lineOrder") {
+            w.lineOrder = d[pos], w.standard |= 16u;
+        } else if (name == "pixelAspectRatio" && type == "float") {
+            w.standard |= 32u;
+        } else if (name == "screenWindowWidth" && type == "float") {
+            w.standard |= 64u;
+        } else if (name == "screenWindowCenter" && type == "v2f") {
+            w.standard |= 128u;
+        } else if (name == "tessera.tile" && type == "box2i") {
+            for (int k = 0; k < 4; ++k) w.tile[k] = int32_t(le32(d + pos + 4 * k));
+            w.haveTile = true;
+        } else if (type == "string") {
+            std::string value(bytes, pos, size);
+            if (name == "tessera.samples") w.samples = std::move(value), w.haveSamples = true;
+            if (name == "tessera.invalid") w.invalid = std::move(value), w.haveInvalid = true;
+            if (name == "tessera.replicate") w.replicate = std::move(value), w.haveReplicate = true;
         }
         pos += size;
     }
     if (!haveData || !haveDisplay) throwError("tile EXR lacks its data or display window");
     // No image of the renderer is wider or taller than 65536 (the camera's limit), and
     // bounds here keep every later width/height computation far from int overflow.
-    const int* dw = win[0];
-    const int* sw = win[1];
+    const int* dw = w.win[0];
+    const int* sw = w.win[1];
     if (sw[0] != 0 || sw[1] != 0 || sw[2] < 0 || sw[3] < 0 || sw[2] >= 65536 || sw[3] >= 65536)
         throwError("tile EXR has a bad display window");
     if (dw[0] < 0 || dw[1] < 0 || dw[2] < dw[0] || dw[3] < dw[1] || dw[2] > sw[2] || dw[3] > sw[3])
         throwError("tile EXR data window lies outside the image");
-    return Rect{dw[0], dw[1], dw[2] + 1, dw[3] + 1};
+    w.end = pos;
+    return w;
+}
+
+}  // namespace
+
+Rect peekTileExrDataWindow(const std::string& bytes) {
+    const TileExrHeaderWalk w = walkTileExrHeader(bytes);
+    return Rect{w.win[0][0], w.win[0][1], w.win[0][2] + 1, w.win[0][3] + 1};
 }
 
 TileCompression tileCompressionFor(double renderSeconds, size_t pixels) {
@@ -165,15 +218,217 @@ TileCompression tileCompressionFor(double renderSeconds, size_t pixels) {
                                                                          : TileCompression::None;
 }
 
+namespace {
+
+std::string samplesAttribute(const WeightedTile& t) {
+    return std::to_string(t.sampleBegin) + " " + std::to_string(t.sampleEnd);
+}
+
+// The tessera.* attributes (null: absent), as both readers check and store them.
+void readTesseraAttributes(WeightedTile& t, const Rect* tile, const std::string* samples,
+                           const std::string* invalid, const std::string* replicate) {
+    if (!tile || !samples || !invalid) throwError("tile EXR lacks the tessera.* attributes");
+    t.tile = *tile;
+    if (t.tile.empty() || !t.region.contains(t.tile))
+        throwError("tile rectangle does not lie inside the tile's data window");
+    unsigned long long b = 0, e = 0, inv = 0;
+    if (std::sscanf(samples->c_str(), "%llu %llu", &b, &e) != 2 || e < b)
+        throwError("bad tessera.samples attribute");
+    if (std::sscanf(invalid->c_str(), "%llu", &inv) != 1)
+        throwError("bad tessera.invalid attribute");
+    t.sampleBegin = b;
+    t.sampleEnd = e;
+    t.invalidSamples = inv;
+    if (replicate) {
+        unsigned long long r = 0;
+        char extra = 0;
+        if (std::sscanf(replicate->c_str(), "%llu%c", &r, &extra) != 1 || (r & (r - 1)) != 0)
+            throwError("bad tessera.replicate attribute (a power of two or 0)");
+        t.replicate = r;
+    }
+}
+
+// An uncompressed tile is written and read here rather than by OpenEXR: for a small unit's
+// tile, OpenEXR's header objects and its value-by-value copy cost more than the bytes, on the
+// worker and on the coordinator. The bytes are the ones OpenEXR writes for the same tile (the
+// tests compare them), so that any EXR reader still reads them.
+constexpr int32_t kExrUint = 0, kExrFloat = 2;
+// Channels in the file's order (OpenEXR sorts them by name), and where each pixel's value of
+// it goes: 0-3 the R, G, B, W of rgbw, 4 the count.
+constexpr std::pair<char, int> kPlainChannels[] = {
+    {'B', 2}, {'G', 1}, {'N', 4}, {'R', 0}, {'W', 3}};
+
+void putLe32(std::string& s, uint32_t v) {
+    const char b[4] = {char(v), char(v >> 8), char(v >> 16), char(v >> 24)};
+    s.append(b, 4);
+}
+void putLe64(std::string& s, uint64_t v) {
+    putLe32(s, uint32_t(v));
+    putLe32(s, uint32_t(v >> 32));
+}
+void putAttributeStart(std::string& s, const char* name, const char* type, uint32_t size) {
+    s.append(name).push_back('\0');
+    s.append(type).push_back('\0');
+    putLe32(s, size);
+}
+void putBox(std::string& s, const char* name, const Rect& r) {
+    putAttributeStart(s, name, "box2i", 16);
+    for (int v : {r.x0, r.y0, r.x1 - 1, r.y1 - 1}) putLe32(s, uint32_t(v));
+}
+void putString(std::string& s, const char* name, const std::string& v) {
+    putAttributeStart(s, name, "string", uint32_t(v.size()));
+    s += v;
+}
+void putFloat(std::string& s, float v) {
+    uint32_t u;
+    std::memcpy(&u, &v, 4);
+    putLe32(s, u);
+}
+
+std::string encodePlainTile(const WeightedTile& t) {
+    const int w = t.region.width(), h = t.region.height();
+    const size_t lineBytes = size_t(w) * 5 * 4;
+    std::string s;
+    s.reserve(512 + size_t(h) * (16 + lineBytes));
+    s.append("\x76\x2f\x31\x01\x02\x00\x00\x00", 8);  // magic, version 2, scanline
+    // The attributes in OpenEXR's order: by name.
+    putAttributeStart(s, "channels", "chlist", 5 * 18 + 1);
+    for (const auto& [name, slot] : kPlainChannels) {
+        s.push_back(name);
+        s.push_back('\0');
+        putLe32(s, uint32_t(slot == 4 ? kExrUint : kExrFloat));
+        putLe32(s, 0);  // pLinear and reserved
+        putLe32(s, 1);  // x sampling
+        putLe32(s, 1);  // y sampling
+    }
+    s.push_back('\0');
+    putAttributeStart(s, "compression", "compression", 1);
+    s.push_back('\0');  // NO_COMPRESSION
+    putBox(s, "dataWindow", t.region);
+    putBox(s, "displayWindow", Rect{0, 0, t.imageWidth, t.imageHeight});
+    putAttributeStart(s, "lineOrder", "lineOrder", 1);
+    s.push_back('\0');  // INCREASING_Y
+    putAttributeStart(s, "pixelAspectRatio", "float", 4);
+    putFloat(s, 1.0f);
+    putAttributeStart(s, "screenWindowCenter", "v2f", 8);
+    putFloat(s, 0.0f);
+    putFloat(s, 0.0f);
+    putAttributeStart(s, "screenWindowWidth", "float", 4);
+    putFloat(s, 1.0f);
+    putString(s, "tessera.invalid", std::to_string(t.invalidSamples));
+    if (t.replicate != 1) putString(s, "tessera.replicate", std::to_string(t.replicate));
+    putString(s, "tessera.samples", samplesAttribute(t));
+    putBox(s, "tessera.tile", t.tile);
+    s.push_back('\0');
+    // The line offset table, then one chunk per line: y, byte count, each channel's values.
+    const uint64_t first = s.size() + 8 * size_t(h);
+    for (int y = 0; y < h; ++y) putLe64(s, first + uint64_t(y) * (8 + lineBytes));
+    const size_t pixelsAt = s.size();
+    s.resize(pixelsAt + size_t(h) * (8 + lineBytes));
+    char* p = s.data() + pixelsAt;
+    for (int y = 0; y < h; ++y) {
+        const uint32_t head[2] = {uint32_t(t.region.y0 + y), uint32_t(lineBytes)};
+        std::memcpy(p, head, 8);  // little-endian, as readPlainTile requires of the machine
+        p += 8;
+        const size_t row = size_t(y) * size_t(w);
+        for (const auto& [name, slot] : kPlainChannels) {
+            if (slot == 4) {
+                std::memcpy(p, &t.count[row], size_t(w) * 4);
+                p += size_t(w) * 4;
+                continue;
+            }
+            for (int x = 0; x < w; ++x, p += 4)
+                std::memcpy(p, &t.rgbw[(row + size_t(x)) * 4 + size_t(slot)], 4);
+        }
+    }
+    return s;
+}
+
+// Reads a tile of exactly the shape encodePlainTile writes; false (nothing read) for anything
+// else, which OpenEXR then reads or rejects as before.
+bool readPlainTile(const std::string& bytes, const TileExrHeaderWalk& hw, WeightedTile& t) {
+    if constexpr (std::endian::native != std::endian::little) return false;
+    if (hw.version != 2 || hw.standard != 0xffu || hw.compression != 0 || hw.lineOrder != 0 ||
+        hw.channels.size() != std::size(kPlainChannels))
+        return false;
+    for (size_t c = 0; c < hw.channels.size(); ++c) {
+        const TileExrHeaderWalk::Channel& ch = hw.channels[c];
+        const auto& [name, slot] = kPlainChannels[c];
+        if (ch.name != std::string(1, name) || ch.type != (slot == 4 ? kExrUint : kExrFloat) ||
+            ch.xSampling != 1 || ch.ySampling != 1)
+            return false;
+    }
+    const int* dw = hw.win[0];
+    const int w = dw[2] - dw[0] + 1, h = dw[3] - dw[1] + 1;
+    const size_t lineBytes = size_t(w) * 5 * 4, n = bytes.size();
+    const auto* d = reinterpret_cast<const unsigned char*>(bytes.data());
+    if ((n - hw.end) / 8 < size_t(h)) return false;
+    std::vector<const unsigned char*> lines(static_cast<size_t>(h));
+    for (int y = 0; y < h; ++y) {
+        const uint64_t o = uint64_t(le32(d + hw.end + 8 * size_t(y))) |
+                           uint64_t(le32(d + hw.end + 8 * size_t(y) + 4)) << 32;
+        if (o > n || n - o < 8 || int32_t(le32(d + o)) != dw[1] + y ||
+            le32(d + o + 4) != lineBytes || n - o - 8 < lineBytes)
+            return false;
+        lines[size_t(y)] = d + o + 8;
+    }
+    const int* sw = hw.win[1];
+    t.imageWidth = sw[2] + 1;
+    t.imageHeight = sw[3] + 1;
+    t.region = Rect{dw[0], dw[1], dw[2] + 1, dw[3] + 1};
+    // Bounded like the windows (a box beyond them lies outside the region anyway), so that
+    // the inclusive maxima convert without overflow.
+    const Rect tile = Rect{hw.tile[0], hw.tile[1], std::min(hw.tile[2], 65536) + 1,
+                           std::min(hw.tile[3], 65536) + 1};
+    readTesseraAttributes(t, hw.haveTile ? &tile : nullptr, hw.haveSamples ? &hw.samples : nullptr,
+                          hw.haveInvalid ? &hw.invalid : nullptr,
+                          hw.haveReplicate ? &hw.replicate : nullptr);
+    t.rgbw.resize(t.pixelCount() * 4);
+    t.count.resize(t.pixelCount());
+    for (int y = 0; y < h; ++y) {
+        const size_t row = size_t(y) * size_t(w);
+        for (size_t c = 0; c < std::size(kPlainChannels); ++c) {
+            const unsigned char* p = lines[size_t(y)] + c * size_t(w) * 4;
+            const int slot = kPlainChannels[c].second;
+            if (slot == 4)
+                std::memcpy(&t.count[row], p, size_t(w) * 4);
+            else
+                for (int x = 0; x < w; ++x)
+                    std::memcpy(&t.rgbw[(row + size_t(x)) * 4 + size_t(slot)], p + 4 * size_t(x),
+                                4);
+        }
+    }
+    return true;
+}
+
+}  // namespace
+
 std::string encodeTileExr(const WeightedTile& t, TileCompression c) {
+    if (t.region.empty()) throwError("cannot encode an empty tile");
+    if (c == TileCompression::None && std::endian::native == std::endian::little)
+        return encodePlainTile(t);
+    return tile_exr_detail::encodeWithOpenExr(t, c);
+}
+
+std::optional<WeightedTile> tile_exr_detail::decodePlain(const std::string& bytes) {
+    WeightedTile t;
+    if (!readPlainTile(bytes, walkTileExrHeader(bytes), t)) return std::nullopt;
+    return t;
+}
+
+WeightedTile decodeTileExr(const std::string& bytes) {
+    if (std::optional<WeightedTile> t = tile_exr_detail::decodePlain(bytes)) return *std::move(t);
+    return tile_exr_detail::decodeWithOpenExr(bytes);
+}
+
+std::string tile_exr_detail::encodeWithOpenExr(const WeightedTile& t, TileCompression c) {
     if (t.region.empty()) throwError("cannot encode an empty tile");
     Imf::Header h(box(Rect{0, 0, t.imageWidth, t.imageHeight}), box(t.region));
     h.compression() = c == TileCompression::Zip ? Imf::ZIP_COMPRESSION : Imf::NO_COMPRESSION;
     for (const char* c : {"R", "G", "B", "W"}) h.channels().insert(c, Imf::Channel(Imf::FLOAT));
     h.channels().insert("N", Imf::Channel(Imf::UINT));
     h.insert("tessera.tile", Imf::Box2iAttribute(box(t.tile)));
-    h.insert("tessera.samples", Imf::StringAttribute(std::to_string(t.sampleBegin) + " " +
-                                                     std::to_string(t.sampleEnd)));
+    h.insert("tessera.samples", Imf::StringAttribute(samplesAttribute(t)));
     h.insert("tessera.invalid", Imf::StringAttribute(std::to_string(t.invalidSamples)));
     // Absent means 1 (every sample independent): tiles of older workers decode as before.
     if (t.replicate != 1)
@@ -201,7 +456,7 @@ std::string encodeTileExr(const WeightedTile& t, TileCompression c) {
     return std::move(os.data_);
 }
 
-WeightedTile decodeTileExr(const std::string& bytes) {
+WeightedTile tile_exr_detail::decodeWithOpenExr(const std::string& bytes) {
     peekTileExrDataWindow(bytes);
     try {
         MemIStream is(bytes);
@@ -226,25 +481,10 @@ WeightedTile decodeTileExr(const std::string& bytes) {
         auto* ta = h.findTypedAttribute<Imf::Box2iAttribute>("tessera.tile");
         auto* sa = h.findTypedAttribute<Imf::StringAttribute>("tessera.samples");
         auto* ia = h.findTypedAttribute<Imf::StringAttribute>("tessera.invalid");
-        if (!ta || !sa || !ia) throwError("tile EXR lacks the tessera.* attributes");
-        t.tile = rect(ta->value());
-        if (t.tile.empty() || !t.region.contains(t.tile))
-            throwError("tile rectangle does not lie inside the tile's data window");
-        unsigned long long b = 0, e = 0, inv = 0;
-        if (std::sscanf(sa->value().c_str(), "%llu %llu", &b, &e) != 2 || e < b)
-            throwError("bad tessera.samples attribute");
-        if (std::sscanf(ia->value().c_str(), "%llu", &inv) != 1)
-            throwError("bad tessera.invalid attribute");
-        t.sampleBegin = b;
-        t.sampleEnd = e;
-        t.invalidSamples = inv;
-        if (auto* ra = h.findTypedAttribute<Imf::StringAttribute>("tessera.replicate")) {
-            unsigned long long r = 0;
-            char extra = 0;
-            if (std::sscanf(ra->value().c_str(), "%llu%c", &r, &extra) != 1 || (r & (r - 1)) != 0)
-                throwError("bad tessera.replicate attribute (a power of two or 0)");
-            t.replicate = r;
-        }
+        auto* ra = h.findTypedAttribute<Imf::StringAttribute>("tessera.replicate");
+        const Rect tile = ta ? rect(ta->value()) : Rect{};
+        readTesseraAttributes(t, ta ? &tile : nullptr, sa ? &sa->value() : nullptr,
+                              ia ? &ia->value() : nullptr, ra ? &ra->value() : nullptr);
         t.rgbw.assign(t.pixelCount() * 4, 0.0f);
         t.count.assign(t.pixelCount(), 0u);
 

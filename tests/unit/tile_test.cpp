@@ -2,7 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstring>
+#include <iterator>
+#include <optional>
 #include <random>
+#include <string_view>
 
 #include "tessera/accumulator.h"
 #include "tessera/error.h"
@@ -36,19 +40,24 @@ TEST(WeightedTile, AllocateClipsTheBorderToTheImage) {
     for (float v : t.rgbw) EXPECT_EQ(v, 0.0f);
 }
 
+void expectSameTile(const WeightedTile& a, const WeightedTile& b) {
+    EXPECT_EQ(a.tile, b.tile);
+    EXPECT_EQ(a.region, b.region);
+    EXPECT_EQ(a.imageWidth, b.imageWidth);
+    EXPECT_EQ(a.imageHeight, b.imageHeight);
+    EXPECT_EQ(a.sampleBegin, b.sampleBegin);
+    EXPECT_EQ(a.sampleEnd, b.sampleEnd);
+    EXPECT_EQ(a.invalidSamples, b.invalidSamples);
+    EXPECT_EQ(a.replicate, b.replicate);
+    ASSERT_EQ(a.rgbw.size(), b.rgbw.size());
+    // Bits, not values: NaN payloads and negative zero too.
+    EXPECT_EQ(std::memcmp(a.rgbw.data(), b.rgbw.data(), a.rgbw.size() * sizeof(float)), 0);
+    EXPECT_EQ(a.count, b.count);
+}
+
 void expectExactRoundTrip(TileCompression c) {
     WeightedTile t = randomTile(Rect{16, 8, 32, 20}, 2, 40, 22, 1);
-    std::string bytes = encodeTileExr(t, c);
-    WeightedTile d = decodeTileExr(bytes);
-    EXPECT_EQ(d.tile, t.tile);
-    EXPECT_EQ(d.region, t.region);
-    EXPECT_EQ(d.imageWidth, t.imageWidth);
-    EXPECT_EQ(d.imageHeight, t.imageHeight);
-    EXPECT_EQ(d.sampleBegin, t.sampleBegin);
-    EXPECT_EQ(d.sampleEnd, t.sampleEnd);
-    EXPECT_EQ(d.invalidSamples, t.invalidSamples);
-    EXPECT_EQ(d.rgbw, t.rgbw);
-    EXPECT_EQ(d.count, t.count);
+    expectSameTile(decodeTileExr(encodeTileExr(t, c)), t);
 }
 
 TEST(WeightedTile, ExrRoundTripIsExact) { expectExactRoundTrip(TileCompression::Zip); }
@@ -80,6 +89,96 @@ TEST(WeightedTile, DecodeRejectsGarbage) {
     EXPECT_THROW(decodeTileExr("this is not an EXR file at all"), Error);
     std::string bytes = encodeTileExr(randomTile(Rect{0, 0, 8, 8}, 1, 16, 16, 3));
     EXPECT_THROW(decodeTileExr(bytes.substr(0, bytes.size() / 2)), Error);
+}
+
+// Tiles of several shapes: borders clipped on each side, one pixel, odd sizes, and values
+// whose bits must survive (NaN payloads, negative zero, denormals, huge counts).
+std::vector<WeightedTile> plainCodecTiles() {
+    std::vector<WeightedTile> tiles;
+    tiles.push_back(randomTile(Rect{16, 8, 32, 20}, 2, 40, 22, 11));
+    tiles.push_back(randomTile(Rect{0, 0, 7, 5}, 3, 9, 6, 12));
+    tiles.push_back(randomTile(Rect{4, 4, 5, 5}, 0, 5, 5, 13));
+    tiles.push_back(randomTile(Rect{224, 224, 256, 256}, 2, 256, 256, 14));
+    WeightedTile odd = randomTile(Rect{3, 1, 40, 2}, 1, 41, 3, 15);
+    const uint32_t bits[] = {0x7fc01234u, 0x80000000u, 0x00000001u, 0xff800000u, 0x7f7fffffu};
+    for (size_t i = 0; i < std::size(bits); ++i) std::memcpy(&odd.rgbw[i * 3], &bits[i], 4);
+    odd.count[0] = 0xffffffffu;
+    odd.sampleBegin = 0;
+    odd.sampleEnd = uint64_t(1) << 40;
+    odd.invalidSamples = 0;
+    tiles.push_back(odd);
+    for (uint64_t r : {uint64_t(0), uint64_t(1), uint64_t(64)}) {
+        WeightedTile t = randomTile(Rect{8, 0, 16, 8}, 2, 16, 16, 16 + uint32_t(r));
+        t.replicate = r;
+        tiles.push_back(t);
+    }
+    return tiles;
+}
+
+TEST(WeightedTile, UncompressedTilesAreTheBytesOpenExrWrites) {
+    for (const WeightedTile& t : plainCodecTiles()) {
+        const std::string own = encodeTileExr(t, TileCompression::None);
+        EXPECT_EQ(own, tile_exr_detail::encodeWithOpenExr(t, TileCompression::None))
+            << "tile " << t.region.x0 << "," << t.region.y0 << " " << t.region.width() << "x"
+            << t.region.height() << " replicate " << t.replicate;
+        WeightedTile viaOpenExr = tile_exr_detail::decodeWithOpenExr(own);
+        ASSERT_TRUE(tile_exr_detail::decodePlain(own));
+        WeightedTile own2 = decodeTileExr(own);
+        expectSameTile(own2, viaOpenExr);
+        expectSameTile(own2, t);
+    }
+}
+
+TEST(WeightedTile, UncompressedDecodingAgreesWithOpenExrOnDamagedTiles) {
+    // Every byte of the header and offset table, and some of the pixels, changed in turn:
+    // what the decoder's own reader takes, OpenEXR reads the same (or rejects for a display
+    // attribute that tiles do not use); what it does not take goes to OpenEXR as before.
+    const WeightedTile t = randomTile(Rect{8, 4, 13, 9}, 1, 16, 12, 21);
+    const std::string good = encodeTileExr(t, TileCompression::None);
+    ASSERT_TRUE(tile_exr_detail::decodePlain(good));
+    const size_t pixelsAt = good.find("tessera.tile") + 40 + 8 * size_t(t.region.height());
+    ASSERT_LT(pixelsAt, good.size());
+    size_t agreed = 0, declined = 0;
+    for (size_t i = 0; i < good.size(); i += i < pixelsAt + 16 ? 1 : 7)
+        for (unsigned char x : {0x01, 0x80, 0xff}) {
+            SCOPED_TRACE("byte " + std::to_string(i) + " xor " + std::to_string(x));
+            std::string bad = good;
+            bad[i] = char(bad[i] ^ x);
+            std::optional<WeightedTile> own;
+            try {
+                own = tile_exr_detail::decodePlain(bad);
+            } catch (const Error&) {
+                // A bad tessera.* attribute: OpenEXR's reader must reject it too.
+                EXPECT_THROW(tile_exr_detail::decodeWithOpenExr(bad), Error);
+                continue;
+            }
+            if (!own) {
+                ++declined;
+                continue;
+            }
+            const std::string_view at(good.data() + std::max<size_t>(i, 32) - 32, 32);
+            const bool displayOnly = at.find("pixelAspectRatio") != std::string_view::npos ||
+                                     at.find("screenWindow") != std::string_view::npos;
+            try {
+                expectSameTile(*own, tile_exr_detail::decodeWithOpenExr(bad));
+                ++agreed;
+            } catch (const Error& e) {
+                EXPECT_TRUE(displayOnly) << e.what();
+            }
+        }
+    EXPECT_GT(agreed, 100u);
+    EXPECT_GT(declined, 100u);
+}
+
+TEST(WeightedTile, UncompressedTilesOpenExrCanStillReadAreRead) {
+    // A zeroed line offset table: OpenEXR rebuilds it from the chunks; the decoder's own
+    // reader leaves such a file to it.
+    const WeightedTile t = randomTile(Rect{0, 0, 6, 6}, 1, 8, 8, 22);
+    std::string bytes = encodeTileExr(t, TileCompression::None);
+    const size_t table = bytes.find("tessera.tile") + 40;
+    std::fill(bytes.begin() + ptrdiff_t(table), bytes.begin() + ptrdiff_t(table + 8 * 7), '\0');
+    EXPECT_FALSE(tile_exr_detail::decodePlain(bytes));
+    expectSameTile(decodeTileExr(bytes), t);
 }
 
 TEST(Accumulator, AddsTilesAndDividesOnce) {

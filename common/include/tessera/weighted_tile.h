@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,5 +50,17 @@ std::string encodeTileExr(const WeightedTile& t, TileCompression c = TileCompres
 Rect peekTileExrDataWindow(const std::string& bytes);
 // Decodes and validates (throws tessera::Error on anything malformed).
 WeightedTile decodeTileExr(const std::string& bytes);
+
+// OpenEXR's writer and reader behind encodeTileExr and decodeTileExr. Those two write and read
+// uncompressed tiles themselves (OpenEXR's per-file setup and value-by-value copy cost more
+// than the rest of a small unit's handling) and leave everything else to these; the tests
+// check that both give the same bytes and the same tiles.
+namespace tile_exr_detail {
+std::string encodeWithOpenExr(const WeightedTile& t, TileCompression c);
+WeightedTile decodeWithOpenExr(const std::string& bytes);
+// The tile, if `bytes` are exactly what encodeTileExr writes uncompressed (the tessera.*
+// attributes aside, which it checks as decodeTileExr does); nothing if not.
+std::optional<WeightedTile> decodePlain(const std::string& bytes);
+}  // namespace tile_exr_detail
 
 }  // namespace tessera
