@@ -105,6 +105,29 @@ v1::WatchJobReply Job::event(v1::EventKind kind, const std::string& message,
     return e;
 }
 
+void Job::describeUnit(uint32_t u, v1::WorkUnit* wu) const {
+    const auto [tile, pass] = units.id(u);
+    const Rect& t = units.tiles()[tile];
+    const v1::JobSpec& s = rec.spec;
+    wu->set_job_id(rec.id);
+    wu->set_unit(u);
+    wu->set_tile_index(tile);
+    wu->set_pass(pass);
+    wu->mutable_tile()->set_x0(t.x0);
+    wu->mutable_tile()->set_y0(t.y0);
+    wu->mutable_tile()->set_x1(t.x1);
+    wu->mutable_tile()->set_y1(t.y1);
+    wu->set_sample_begin(units.passes()[pass].begin);
+    wu->set_sample_end(units.passes()[pass].end);
+    wu->set_seed(s.seed());
+    *wu->mutable_manifest() = s.manifest();
+    wu->set_integrator(s.integrator());
+    wu->set_sampler(s.sampler());
+    wu->set_camera_convention(s.camera_convention());
+    wu->set_width(s.width());
+    wu->set_height(s.height());
+}
+
 std::vector<TileStat> Job::tileStats() const {
     std::vector<TileStat> out;
     const uint32_t nTiles = units.tileCount();

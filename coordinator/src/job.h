@@ -17,6 +17,7 @@
 #include "tessera/error_estimator.h"
 #include "tessera/image.h"
 #include "tessera/v1/client.pb.h"
+#include "tessera/v1/worker.pb.h"
 #include "tile_check.h"
 #include "unit_book.h"
 
@@ -94,6 +95,8 @@ struct Job {
     v1::WatchJobReply event(v1::EventKind kind, const std::string& message,
                             const std::string& worker, int unit) const;
     std::vector<TileStat> tileStats() const;
+    // What a worker needs to render unit `u`.
+    void describeUnit(uint32_t u, v1::WorkUnit* out) const;
     // For the unit list: who rendered the unit and how long it took; a failed attempt (the
     // latest few per unit are kept).
     void noteRendered(uint32_t unit, const std::string& workerName, double seconds);

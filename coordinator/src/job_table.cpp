@@ -32,7 +32,8 @@ uint64_t JobTable::memoryReserved() const {
 
 uint32_t JobTable::activeOf(const std::string& client) const {
     uint32_t n = 0;
-    for (const auto& [id, j] : jobs_) n += j->rec.client == client && !farm::isTerminal(j->rec.state);
+    for (const auto& [id, j] : jobs_)
+        n += j->rec.client == client && !farm::isTerminal(j->rec.state);
     return n;
 }
 

@@ -92,29 +92,11 @@ bool Coordinator::assign(const std::string& workerId, std::string* leaseId, doub
     l.unit = u;
     l.deadline = Clock::now() + opts_.leaseTtl;
 
-    const auto [tileIdx, pass] = j.units.id(u);
-    const Rect& t = j.units.tiles()[tileIdx];
     *leaseId = l.id;
     *deadlineUnix = farm::nowUnix() + double(opts_.leaseTtl.count()) / 1000.0;
-    wu->set_job_id(j.rec.id);
-    wu->set_unit(u);
-    wu->set_tile_index(tileIdx);
-    wu->set_pass(pass);
-    wu->mutable_tile()->set_x0(t.x0);
-    wu->mutable_tile()->set_y0(t.y0);
-    wu->mutable_tile()->set_x1(t.x1);
-    wu->mutable_tile()->set_y1(t.y1);
-    wu->set_sample_begin(j.units.passes()[pass].begin);
-    wu->set_sample_end(j.units.passes()[pass].end);
-    wu->set_seed(j.rec.spec.seed());
-    *wu->mutable_manifest() = j.rec.spec.manifest();
-    wu->set_integrator(j.rec.spec.integrator());
-    wu->set_sampler(j.rec.spec.sampler());
-    wu->set_camera_convention(j.rec.spec.camera_convention());
-    wu->set_width(j.rec.spec.width());
-    wu->set_height(j.rec.spec.height());
+    j.describeUnit(u, wu);
     spdlog::debug("job={} unit={} worker={} lease={} event=leased tile={} pass={}", j.rec.id, u,
-                  workerId, l.id, tileIdx, pass);
+                  workerId, l.id, wu->tile_index(), wu->pass());
     leases_.add(std::move(l));
     return true;
 }

@@ -35,7 +35,7 @@ TEST(JobTable, AWorkersNextUnitComesFromTheBestRankedJobItMayTake) {
     Job& urgent = t.add(job(t, "urgent", 5));
     t.add(job(t, "over", 9, v1::JOB_STATE_CANCELLED));
     EXPECT_EQ(t.pickFor("w", 3), &urgent);
-    urgent.units.stopAll();  // nothing waits in it
+    urgent.units.stopAll();            // nothing waits in it
     EXPECT_EQ(t.pickFor("w", 3), &a);  // the older of two equally served
     a.served = 1;
     EXPECT_EQ(t.pickFor("w", 3), &b);  // the one served fewer units

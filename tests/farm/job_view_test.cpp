@@ -97,6 +97,28 @@ TEST(JobView, TheContractIsTheUnitsTileAndSamples) {
     EXPECT_FALSE(c.region.has_value());  // no filter facts and no merge yet
 }
 
+TEST(JobView, AWorkUnitCarriesTheUnitsTileSamplesAndTheScene) {
+    Job j = makeJob();
+    j.rec.spec.mutable_manifest()->mutable_scene()->set_path("box.xml");
+    j.rec.spec.set_integrator("<integrator type=\"path_mis\"/>");
+    v1::WorkUnit wu;
+    j.describeUnit(j.units.index({4, 2}), &wu);
+    EXPECT_EQ(wu.job_id(), "job-t-1");
+    EXPECT_EQ(wu.unit(), 16u);
+    EXPECT_EQ(wu.tile_index(), 4u);
+    EXPECT_EQ(wu.pass(), 2u);
+    EXPECT_EQ(wu.tile().x0(), 16);
+    EXPECT_EQ(wu.tile().y0(), 16);
+    EXPECT_EQ(wu.tile().x1(), 32);
+    EXPECT_EQ(wu.tile().y1(), 24);
+    EXPECT_EQ(wu.sample_begin(), 4u);
+    EXPECT_EQ(wu.sample_end(), 6u);
+    EXPECT_EQ(wu.seed(), 7u);
+    EXPECT_EQ(wu.manifest().scene().path(), "box.xml");
+    EXPECT_EQ(wu.integrator(), j.rec.spec.integrator());
+    EXPECT_EQ(wu.width(), 40);
+}
+
 TEST(JobView, APartialHeaderSaysWhatIsMergedSoFar) {
     Job j = makeJob();
     mergeNext(j, 12);
