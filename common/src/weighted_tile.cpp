@@ -182,11 +182,15 @@ TileExrHeaderWalk walkTileExrHeader(const std::string& bytes) {
         } else if (name == "tessera.tile" && type == "box2i") {
             for (int k = 0; k < 4; ++k) w.tile[k] = int32_t(le32(d + pos + 4 * k));
             w.haveTile = true;
-        } else if (type == "string") {
-            std::string value(bytes, pos, size);
-            if (name == "tessera.samples") w.samples = std::move(value), w.haveSamples = true;
-            if (name == "tessera.invalid") w.invalid = std::move(value), w.haveInvalid = true;
-            if (name == "tessera.replicate") w.replicate = std::move(value), w.haveReplicate = true;
+        } else if (name == "tessera.samples" && type == "string") {
+            w.samples.assign(bytes, pos, size);
+            w.haveSamples = true;
+        } else if (name == "tessera.invalid" && type == "string") {
+            w.invalid.assign(bytes, pos, size);
+            w.haveInvalid = true;
+        } else if (name == "tessera.replicate" && type == "string") {
+            w.replicate.assign(bytes, pos, size);
+            w.haveReplicate = true;
         }
         pos += size;
     }
