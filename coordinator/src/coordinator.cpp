@@ -329,8 +329,8 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
     Job* j = jobs_.find(id);
     if (!j) return unknownJob(id);
     for (;;) {
-        if (after < j->events.size()) {
-            for (size_t i = after; i < j->events.size(); ++i) out->push_back(j->events[i]);
+        if (j->events.hasAfter(after)) {
+            j->events.since(after, out);
             *ended = farm::isTerminal(j->rec.state);
             return Status::OK;
         }

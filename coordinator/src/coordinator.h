@@ -208,7 +208,10 @@ private:
                    const std::string& worker = "", int unit = -1);
     void setState(Job& j, v1::JobState s, const std::string& message);
     void revokeLeasesOf(Job& j);
+    // A failed attempt: the unit goes back to the queue, or the job fails when the unit
+    // reached its attempts or no online worker that takes work may take the job any more.
     void failUnit(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
+    bool anyWorkerMayTake(const Job& j) const;
     // Target-error jobs: after a merge of `tile`, gives passes to the tiles above their target.
     void refine(Job& j, uint32_t tile);
     void scheduleRefinement(Job& j);

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "event_log.h"
 #include "job_log.h"
 #include "journal.h"
 #include "store.h"
@@ -51,7 +52,7 @@ struct Job {
     // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
     // without a reference, from the spread of passes.
     ErrorEstimator estimator;
-    std::vector<v1::WatchJobReply> events;
+    EventLog events;
     // Durability of the merges (journal.h): the unit results appended to the journal but
     // not merged yet (pointers into the requests being served), and checkpoint state.
     // Shared: a merge syncs it outside the lock while a cancel may drop it.
@@ -91,7 +92,7 @@ struct Job {
     ExrAttributes metadata(bool partial) const;
     // What clients see of it; `storageError`: why the state folder fails, if it does.
     void describe(const std::string& storageError, v1::JobInfo* out) const;
-    // Its next event (sequence = events so far + 1), for `unit` (-1: none).
+    // Its next event, for `unit` (-1: none); the sequence number is set when it is logged.
     v1::WatchJobReply event(v1::EventKind kind, const std::string& message,
                             const std::string& worker, int unit) const;
     std::vector<TileStat> tileStats() const;

@@ -163,11 +163,30 @@ void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
             u, tileIdx, pass, attempts, workerId, msg);
         revokeLeasesOf(j);
         setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+    } else if (wf >= opts_.blocklistAfter && !anyWorkerMayTake(j)) {
+        // Its failures may be spread over several units (threads of one worker failing at
+        // once), so that no unit reaches its own limit: without this the job would wait for
+        // a worker that is not there.
+        j.rec.error = fmt::format(
+            "every online worker is blocklisted from the job (each failed {} times); last "
+            "error from worker {} on unit {} (tile {}, pass {}): {}",
+            opts_.blocklistAfter, workerId, u, tileIdx, pass, msg);
+        revokeLeasesOf(j);
+        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
     } else {
         j.units.queue(u, j.units[u].key);
         persist(j);
         workCv_.notify_all();
     }
+}
+
+bool Coordinator::anyWorkerMayTake(const Job& j) const {
+    for (const auto& [id, w] : workers_.all()) {
+        if (!workers_.online(w) || !workers_.takesWork(id)) continue;
+        auto f = j.rec.workerFailures.find(id);
+        if (f == j.rec.workerFailures.end() || f->second < opts_.blocklistAfter) return true;
+    }
+    return false;
 }
 
 std::string Coordinator::rateKey(const v1::JobSpec& s) {

@@ -34,7 +34,7 @@ std::string readWhole(const fs::path& p) {
 
 void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
                             const std::string& worker, int unit) {
-    j.events.push_back(j.event(kind, message, worker, unit));
+    j.events.push(j.event(kind, message, worker, unit));
     eventCv_.notify_all();
 }
 

@@ -176,6 +176,29 @@ TEST_F(CoordinatorTest, WorkerFailingThreeUnitsOfAJobIsBlocklisted) {
     EXPECT_EQ(info(job).state(), v1::JOB_STATE_RUNNING);
 }
 
+TEST_F(CoordinatorTest, AJobNoWorkerMayTakeAnyMoreFailsInsteadOfWaiting) {
+    start();
+    std::string job = submit(0, 4, 1);  // 8 units
+    std::string only = worker("only"), drained = worker("drained");
+    std::vector<v1::WorkerInfo> modes;
+    ASSERT_TRUE(c_->setWorkerMode("drained", v1::WORKER_MODE_DRAIN, &modes).ok());
+    // Three failures spread over three units: no unit reaches its limit, but the only
+    // worker that takes work is blocklisted.
+    v1::LeaseWorkReply l1, l2, l3;
+    ASSERT_TRUE(lease(only, &l1));
+    ASSERT_TRUE(lease(only, &l2));
+    ASSERT_TRUE(lease(only, &l3));
+    fail(only, l1, "scene does not load");
+    fail(only, l2, "scene does not load");
+    EXPECT_EQ(info(job).state(), v1::JOB_STATE_RUNNING);
+    fail(only, l3, "scene does not load");
+    v1::JobInfo j = info(job);
+    EXPECT_EQ(j.state(), v1::JOB_STATE_FAILED);
+    EXPECT_NE(j.error().find("every online worker is blocklisted"), std::string::npos) << j.error();
+    EXPECT_NE(j.error().find("scene does not load"), std::string::npos) << j.error();
+    EXPECT_EQ(j.failed_attempts(), 3u);
+}
+
 TEST_F(CoordinatorTest, CancelRevokesLeases) {
     start();
     std::string job = submit(0, 4, 1);

@@ -69,7 +69,7 @@ TEST(JobView, EventsAreNumberedAndNameTheirTileAndPass) {
     EXPECT_EQ(e.units_done(), 7u);
     EXPECT_EQ(e.spp_reached(), 2u);
     EXPECT_EQ(e.worker(), "w-a");
-    j.events.push_back(e);
+    j.events.push(e);
     EXPECT_EQ(j.event(v1::EVENT_KIND_STATE, "x", "", -1).sequence(), 2u);
 }
 
