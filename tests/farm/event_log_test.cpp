@@ -37,8 +37,7 @@ TEST(EventLog, HoldsOnlyTheLatestEventsAndNumbersOnWithoutGaps) {
     log.since(0, &out);
     ASSERT_EQ(out.size(), 100u);
     EXPECT_EQ(out.front().sequence(), 901u);
-    for (size_t i = 1; i < out.size(); ++i)
-        EXPECT_EQ(out[i].sequence(), out[i - 1].sequence() + 1);
+    for (size_t i = 1; i < out.size(); ++i) EXPECT_EQ(out[i].sequence(), out[i - 1].sequence() + 1);
     EXPECT_EQ(out.back().units_done(), 1000u);
     // One that kept up loses nothing.
     out.clear();
