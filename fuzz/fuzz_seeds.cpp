@@ -46,7 +46,11 @@ int main(int argc, char** argv) {
         t.invalidSamples = uint64_t(i);
         for (size_t k = 0; k < t.rgbw.size(); ++k) t.rgbw[k] = float(k % 7) * 0.25f;
         for (size_t k = 0; k < t.count.size(); ++k) t.count[k] = uint32_t(s.e - s.b);
-        write(out / "tile_exr" / ("tile" + std::to_string(i++) + ".exr"), encodeTileExr(t));
+        // Both encodings: uncompressed tiles are read by the project's own reader, the
+        // others by OpenEXR.
+        write(out / "tile_exr" / ("tile" + std::to_string(i) + ".exr"), encodeTileExr(t));
+        write(out / "tile_exr" / ("plain" + std::to_string(i++) + ".exr"),
+              encodeTileExr(t, TileCompression::None));
     }
 
     const auto& blobs = fuzzing::seedBlobs();
@@ -89,7 +93,7 @@ int main(int argc, char** argv) {
                 t.rgbw[k * 4 + 3] = own ? 2.0f : 0.2f;
                 t.count[k] = own ? 2 : 0;
             }
-        std::string raw = encodeTileExr(t);
+        std::string raw = encodeTileExr(t, unit % 2 ? TileCompression::None : TileCompression::Zip);
         raw.insert(raw.begin(), '\0');
         write(out / "complete" / ("raw" + std::to_string(unit) + ".bin"), raw);
     }
