@@ -36,8 +36,9 @@ constexpr double kFastUnitSeconds = 0.5;
 // Leases held at most, well within what one heartbeat may renew.
 constexpr size_t kMaxHeldUnits = 512;
 // Results of fast units wait up to this long for others to share their call: each call costs
-// the coordinator a round trip and a journal sync, more than merging a small tile does.
-constexpr std::chrono::milliseconds kBatchLinger{20};
+// the coordinator a round trip and a journal sync, more than merging a small tile does. At
+// most about 20 calls a second per worker then; a job's last results go at once (batchDue).
+constexpr std::chrono::milliseconds kBatchLinger{50};
 // Tile bytes one call carries at most, well within the message limit.
 constexpr size_t kMaxBatchBytes = size_t(16) << 20;
 
