@@ -204,8 +204,9 @@ void Coordinator::setState(Job& j, v1::JobState s, const std::string& message) {
     }
     if (farm::isTerminal(s)) {
         j.rec.finishedUnix = farm::nowUnix();
-        if (j.rec.startedUnix > 0)
+        if (j.rec.startedUnix > 0 && !j.renderEnded)
             j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+        j.renderEnded = true;
     }
     if (farm::isTerminal(s)) {
         // A done job is served from its result files, a failed or cancelled one from the
@@ -289,10 +290,8 @@ void Coordinator::persist(Job& j) {
         j.rec.samplesTotal = j.acc().totalSamples();
     }
     j.rec.errorEstimate = j.errorEstimate;
-    if (j.rec.state == v1::JOB_STATE_RUNNING)
-        j.rec.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-    else if (farm::isTerminal(j.rec.state))
-        j.rec.renderSeconds = j.renderSeconds;
+    if (j.rec.state == v1::JOB_STATE_RUNNING || farm::isTerminal(j.rec.state))
+        j.rec.renderSeconds = j.seconds();
     try {
         store_->saveJob(j.rec);
     } catch (const std::exception& e) {

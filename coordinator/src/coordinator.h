@@ -272,7 +272,21 @@ private:
     BlobHolds blobHolds_;
     uint64_t jobsRetired_ = 0;
     void resume(Job& j);
+    // A job whose every unit is merged: its render time ends, its EXR and PNG are written
+    // (finish: under the lock, at a restart; finishUnlocked: without it, which it releases
+    // and takes back) and it is done, or it waits for the state folder (finishPending).
+    struct FinalImage {
+        std::string jobId;
+        std::filesystem::path exr, png;
+        Image image;
+        ExrAttributes meta;
+    };
+    void endRender(Job& j);
+    bool beginFinish(Job& j, FinalImage* f);
+    static std::string writeFinal(const FinalImage& f);
+    void endFinish(Job* j, const FinalImage& f, const std::string& error);
     void finish(Job& j);
+    void finishUnlocked(std::unique_lock<std::mutex>& lk, const std::string& id);
     // Snapshot under the lock; the caller writes it with writeCheckpoint() after unlocking.
     // Under the lock only a copy of the buffer is taken: encoding it takes a few times as
     // long, and every call waits for the lock meanwhile.

@@ -42,7 +42,7 @@ TileContract Job::contract(uint32_t unit) const {
 }
 
 double Job::seconds(Clock::time_point now) const {
-    if (rec.state == v1::JOB_STATE_RUNNING)
+    if (rec.state == v1::JOB_STATE_RUNNING && !renderEnded)
         return std::chrono::duration<double>(now - startedSteady).count();
     return renderSeconds;
 }

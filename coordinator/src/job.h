@@ -44,7 +44,10 @@ struct Job {
     uint64_t served = 0;       // units handed out, for fairness between equal priorities
     UnitBook units;
     Clock::time_point startedSteady{};
+    // Its render time: from its first lease (less what it had before a retry) to its last
+    // merge, set then (renderEnded) or when it ends otherwise.
     double renderSeconds = 0;
+    bool renderEnded = false;
     double errorEstimate = -1;
     // `done` when errorEstimate was last computed over the whole image (a uniform job's,
     // at a pass's end): a log row due at that merge uses it instead of a second scan.
@@ -64,6 +67,7 @@ struct Job {
     // Every unit is merged but the result could not be written (the state folder failed):
     // retried once it can be written again.
     bool finishPending = false;
+    bool writingResult = false;     // its final EXR and PNG are being written, unlocked
     bool partialPending = false;    // its partial image is being written (keepPartial)
     bool allocatingBuffer = false;  // a result's call allocates the merge buffers now
     // For the unit list: the failed attempts of this run per unit, and the workers
@@ -86,7 +90,8 @@ struct Job {
     Image image() const;
     // What the unit's result must look like (tile_check.h).
     TileContract contract(uint32_t unit) const;
-    // Render time so far: while running, since it started; else as it ended.
+    // Render time so far: while running and not every unit merged, since it started; else
+    // as it ended.
     double seconds(Clock::time_point now = Clock::now()) const;
     // Its header of an EXR; `partial`: what is merged so far.
     ExrAttributes metadata(bool partial) const;

@@ -258,6 +258,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         }
     }
 
+    std::vector<std::string> finishing;
     for (Incoming& r : work) {
         if (!r.ticket && r.ioError.empty()) continue;  // answered above
         const size_t i = r.index;
@@ -311,8 +312,14 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
                       workerId, *in[i].leaseId, j.units.done(), j.units.size());
         pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", workerId, int(r.unit));
         out[i].merged = true;
-        if (last) finish(j);
+        if (last) {
+            endRender(j);
+            finishing.push_back(j.rec.id);
+        }
     }
+    // The final images are written without the lock: at 4K their encoding takes seconds,
+    // which every call would otherwise wait for.
+    for (const std::string& id : finishing) finishUnlocked(lk, id);
     return out;
 }
 
@@ -334,31 +341,86 @@ bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
     return passAdvanced;
 }
 
-void Coordinator::finish(Job& j) {
+void Coordinator::endRender(Job& j) {
+    if (j.renderEnded) return;
     j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-    Image img = j.image();
-    fs::path exr = resultsDir_ / (j.rec.id + ".exr"), png = resultsDir_ / (j.rec.id + ".png");
+    j.renderEnded = true;
+}
+
+bool Coordinator::beginFinish(Job& j, FinalImage* f) {
+    if (farm::isTerminal(j.rec.state) || j.writingResult) return false;
+    endRender(j);
+    f->jobId = j.rec.id;
+    f->exr = resultsDir_ / (j.rec.id + ".exr");
+    f->png = resultsDir_ / (j.rec.id + ".png");
+    f->image = j.image();
+    f->meta = j.metadata(/*partial=*/false);
+    j.writingResult = true;
+    return true;
+}
+
+std::string Coordinator::writeFinal(const FinalImage& f) {
     try {
-        writeExr(exr.string(), img, j.metadata(/*partial=*/false));
-        writePng(png.string(), img);
-        j.rec.resultExr = exr.string();
-        j.rec.resultPng = png.string();
-        setState(j, v1::JOB_STATE_DONE,
-                 fmt::format("{} units merged, {} duplicates dropped", j.units.done(),
-                             j.rec.duplicates));
-        j.finishPending = false;
+        writeExr(f.exr.string(), f.image, f.meta);
+        writePng(f.png.string(), f.image);
     } catch (const std::exception& e) {
+        return e.what();
+    }
+    return {};
+}
+
+void Coordinator::endFinish(Job* j, const FinalImage& f, const std::string& error) {
+    if (j) j->writingResult = false;
+    if (!j || farm::isTerminal(j->rec.state)) {
+        // Cancelled (or removed) while its result was being written: the result goes.
+        std::error_code ec;
+        fs::remove(f.exr, ec);
+        fs::remove(f.png, ec);
+        return;
+    }
+    if (!error.empty()) {
         // Every unit is merged and journaled: the job waits (running) until the result can
         // be written, instead of failing for a disk that comes back.
-        storage_.failed("writing the result of " + j.rec.id, e.what());
-        j.finishPending = true;
+        storage_.failed("writing the result of " + j->rec.id, error);
+        j->finishPending = true;
+        return;
     }
+    j->rec.resultExr = f.exr.string();
+    j->rec.resultPng = f.png.string();
+    setState(
+        *j, v1::JOB_STATE_DONE,
+        fmt::format("{} units merged, {} duplicates dropped", j->units.done(), j->rec.duplicates));
+    j->finishPending = false;
+}
+
+void Coordinator::finish(Job& j) {
+    FinalImage f;
+    if (beginFinish(j, &f)) endFinish(&j, f, writeFinal(f));
+}
+
+void Coordinator::finishUnlocked(std::unique_lock<std::mutex>& lk, const std::string& id) {
+    // One final image at a time, as results and previews (its bytes are counted once in
+    // the memory bound); resolveMu_ is taken before mu_, as they take it.
+    lk.unlock();
+    std::lock_guard<std::mutex> one(resolveMu_);
+    lk.lock();
+    Job* j = jobs_.find(id);
+    FinalImage f;
+    if (!j || !beginFinish(*j, &f)) return;
+    lk.unlock();
+    const std::string error = writeFinal(f);
+    f.image = Image();
+    lk.lock();
+    // remove() and retention wait while the result is being written.
+    endFinish(jobs_.find(id), f, error);
 }
 
 void Coordinator::retryPendingFinishes() {
-    std::lock_guard<std::mutex> g(mu_);
+    std::unique_lock<std::mutex> lk(mu_);
+    std::vector<std::string> pending;
     for (auto& [id, j] : jobs_.all())
-        if (j->finishPending && !farm::isTerminal(j->rec.state)) finish(*j);
+        if (j->finishPending && !farm::isTerminal(j->rec.state)) pending.push_back(id);
+    for (const std::string& id : pending) finishUnlocked(lk, id);
 }
 
 }  // namespace tessera::coord

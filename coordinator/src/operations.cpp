@@ -124,6 +124,7 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
     j.errorEstimate = -1;
     j.estimatedAtDone = ~0u;
     j.renderSeconds = 0;
+    j.renderEnded = false;
     j.failures.clear();
     j.unitWorkers.clear();
     for (uint32_t u : attempted) {
@@ -175,7 +176,7 @@ Status Coordinator::remove(const std::string& id, v1::JobState* before) {
     for (;;) {
         j = jobs_.find(id);
         if (!j) return noJob(id);  // deleted by a concurrent call
-        if (j->inflight.empty() && !j->checkpointing) break;
+        if (j->inflight.empty() && !j->checkpointing && !j->writingResult) break;
         lk.unlock();
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
         lk.lock();

@@ -133,7 +133,9 @@ void Coordinator::applyRetention() {
             Job* j = jobs_.find(id);
             // A merge being synced, a checkpoint or a partial image being written hold the job
             // without the lock: it goes at a later pass.
-            if (!j || !j->inflight.empty() || j->checkpointing || j->partialPending) continue;
+            if (!j || !j->inflight.empty() || j->checkpointing || j->partialPending ||
+                j->writingResult)
+                continue;
             try {
                 store_->deleteJob(id);
             } catch (const std::exception& e) {

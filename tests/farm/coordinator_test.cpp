@@ -72,6 +72,21 @@ TEST_F(CoordinatorTest, MergesEachUnitOnceAndDropsDuplicates) {
     EXPECT_EQ(meta["tessera.integrator"], "test");
 }
 
+TEST_F(CoordinatorTest, ARenderTimeEndsAtTheLastMergeNotAfterTheResultIsWritten) {
+    start();
+    std::string job = submit(0, 2, 1);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    while (lease(w, &l)) ASSERT_TRUE(complete(w, l, 0.5f).merged());
+    const v1::JobInfo j = info(job);
+    ASSERT_EQ(j.state(), v1::JOB_STATE_DONE);
+    // The header was made before the files were written, the record after: one time.
+    Metadata meta;
+    readExr((dir_ / "results" / (job + ".exr")).string(), &meta);
+    ASSERT_TRUE(meta.count("tessera.renderSeconds"));
+    EXPECT_EQ(std::stod(meta.at("tessera.renderSeconds")), j.render_seconds());
+}
+
 TEST_F(CoordinatorTest, EndedLeasesAreRememberedOnlyUpToTheBound) {
     maxEndedLeases_ = 3;
     start();
