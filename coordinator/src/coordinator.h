@@ -276,7 +276,6 @@ private:
     // (finish: under the lock, at a restart; finishUnlocked: without it, which it releases
     // and takes back) and it is done, or it waits for the state folder (finishPending).
     struct FinalImage {
-        std::string jobId;
         std::filesystem::path exr, png;
         Image image;
         ExrAttributes meta;

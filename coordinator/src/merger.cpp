@@ -350,7 +350,6 @@ void Coordinator::endRender(Job& j) {
 bool Coordinator::beginFinish(Job& j, FinalImage* f) {
     if (farm::isTerminal(j.rec.state) || j.writingResult) return false;
     endRender(j);
-    f->jobId = j.rec.id;
     f->exr = resultsDir_ / (j.rec.id + ".exr");
     f->png = resultsDir_ / (j.rec.id + ".png");
     f->image = j.image();
