@@ -125,7 +125,7 @@ float pick(Bytes& p, float honest) {
 
 std::string builtTile(Bytes& p, const v1::WorkUnit& u) {
     WeightedTile t;
-    Rect tile{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
+    Rect tile = farm::fromProto(u.tile());
     // Mostly the unit's own rectangle and border; sometimes another.
     if (p.range(0, 7) == 7)
         tile = Rect{p.range(-2, 40), p.range(-2, 40), p.range(0, 60), p.range(0, 60)};

@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "tessera/farm/common.h"
 #include "tessera/tiling.h"
 #include "tessera/v1/worker.pb.h"
 #include "tessera/weighted_tile.h"
@@ -62,7 +63,7 @@ inline double percentile(std::vector<double> v, double p) {
 // checks accept), encoded as the worker encodes tiles.
 inline std::string tileFor(const v1::WorkUnit& u) {
     WeightedTile t;
-    Rect r{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
+    Rect r = farm::fromProto(u.tile());
     t.allocate(r, 0, u.width(), u.height());
     t.sampleBegin = u.sample_begin();
     t.sampleEnd = u.sample_end();

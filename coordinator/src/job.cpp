@@ -113,10 +113,7 @@ void Job::describeUnit(uint32_t u, v1::WorkUnit* wu) const {
     wu->set_unit(u);
     wu->set_tile_index(tile);
     wu->set_pass(pass);
-    wu->mutable_tile()->set_x0(t.x0);
-    wu->mutable_tile()->set_y0(t.y0);
-    wu->mutable_tile()->set_x1(t.x1);
-    wu->mutable_tile()->set_y1(t.y1);
+    farm::toProto(t, wu->mutable_tile());
     wu->set_sample_begin(units.passes()[pass].begin);
     wu->set_sample_end(units.passes()[pass].end);
     wu->set_seed(s.seed());

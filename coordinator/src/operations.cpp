@@ -222,10 +222,7 @@ Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* o
         i->set_tile(tile);
         i->set_pass(pass);
         const Rect& r = j.units.tiles()[tile];
-        i->mutable_rect()->set_x0(r.x0);
-        i->mutable_rect()->set_y0(r.y0);
-        i->mutable_rect()->set_x1(r.x1);
-        i->mutable_rect()->set_y1(r.y1);
+        farm::toProto(r, i->mutable_rect());
         i->set_sample_begin(j.units.passes()[pass].begin);
         i->set_sample_end(j.units.passes()[pass].end);
         v1::UnitState st = v1::UNIT_STATE_PENDING;

@@ -21,6 +21,15 @@ v1::Digest toProto(const Digest& d) {
 
 Digest fromProto(const v1::Digest& d) { return {d.sha256(), d.size_bytes()}; }
 
+void toProto(const Rect& r, v1::TileRect* out) {
+    out->set_x0(r.x0);
+    out->set_y0(r.y0);
+    out->set_x1(r.x1);
+    out->set_y1(r.y1);
+}
+
+Rect fromProto(const v1::TileRect& r) { return {r.x0(), r.y0(), r.x1(), r.y1()}; }
+
 std::string stateName(v1::JobState s) {
     switch (s) {
         case v1::JOB_STATE_QUEUED: return "queued";

@@ -94,7 +94,7 @@ protected:
     // A tile whose every pixel holds value `v` per sample, for the unit's rectangle and range.
     static std::string tileFor(const v1::WorkUnit& u, float v) {
         WeightedTile t;
-        Rect r{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
+        Rect r = farm::fromProto(u.tile());
         t.allocate(r, 0, u.width(), u.height());
         t.sampleBegin = u.sample_begin();
         t.sampleEnd = u.sample_end();

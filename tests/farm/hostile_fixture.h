@@ -132,8 +132,7 @@ protected:
     static WeightedTile tileFor(const v1::WorkUnit& u, float v, int border,
                                 const std::function<void(WeightedTile&)>& edit = {}) {
         WeightedTile t;
-        t.allocate(Rect{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()}, border,
-                   u.width(), u.height());
+        t.allocate(farm::fromProto(u.tile()), border, u.width(), u.height());
         t.sampleBegin = u.sample_begin();
         t.sampleEnd = u.sample_end();
         const float n = float(u.sample_end() - u.sample_begin());

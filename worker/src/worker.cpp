@@ -427,7 +427,7 @@ void Worker::renderUnit(const Held& h) {
     try {
         if (opts_.unitDelay.count() > 0) std::this_thread::sleep_for(opts_.unitDelay);
         std::shared_ptr<Scene> scene = prepareScene(u);
-        Rect tile{u.tile().x0(), u.tile().y0(), u.tile().x1(), u.tile().y1()};
+        Rect tile = farm::fromProto(u.tile());
         auto out = std::make_unique<WeightedTile>();
         auto r0 = Clock::now();
         // What renderLocal renders for the tile, on one thread: the same numbers for any

@@ -6,6 +6,7 @@
 #include <string_view>
 
 #include "tessera/digest.h"
+#include "tessera/rect.h"
 #include "tessera/v1/common.pb.h"
 
 namespace tessera::farm {
@@ -19,6 +20,8 @@ std::string defaultCoordinatorAddress();
 
 v1::Digest toProto(const Digest& d);
 Digest fromProto(const v1::Digest& d);
+void toProto(const Rect& r, v1::TileRect* out);
+Rect fromProto(const v1::TileRect& r);
 // Lower-case state name without the prefix ("queued", "running", ...).
 std::string stateName(v1::JobState s);
 bool isTerminal(v1::JobState s);
