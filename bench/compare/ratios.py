@@ -103,7 +103,7 @@ def soak(a):
                 "--sample-every", 1000, "--json"])
     open(os.path.join(a.out, "soak.json"), "w").write(text)
     r = json.loads(text)
-    log("soak, %d jobs: %s (RSS trend %.1f MiB, state trend %.1f MiB)" %
+    log("soak, %d jobs: %s (later peak minus earlier: RSS %.1f MiB, state %.1f MiB)" %
         (r["jobs_done"], r["verdict"], r["rss_growth_mib"], r["state_growth_mib"]))
     return r
 

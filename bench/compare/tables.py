@@ -197,10 +197,10 @@ def write_performance_md(out, results):
         sk = p["soak"]
         rss = [x["coordinator_rss_mib"] for x in sk["samples"]]
         st = [x["state_mib"] for x in sk["samples"]]
-        row("soak, %d small jobs (%d kept): coordinator RSS trend once jobs end (MiB; %.0f–%.0f MiB)"
+        row("soak, %d small jobs (%d kept): coordinator RSS, later peak minus earlier once jobs end (MiB; %.0f–%.0f MiB)"
             % (sk["jobs_done"], sk["retain_jobs"], min(rss[1:] or rss), max(rss)), "%+.1f" % sk["rss_growth_mib"],
             "flat", sk["rss_flat"])
-        row("soak: state folder trend (MiB; %.1f–%.1f MiB)" % (min(st[1:] or st), max(st)),
+        row("soak: state folder, later peak minus earlier (MiB; %.1f–%.1f MiB)" % (min(st[1:] or st), max(st)),
             "%+.1f" % sk["state_growth_mib"], "flat", sk["state_flat"])
     L.append("")
     L.append("Load average before %.1f, after %.1f (2 cores, shared with other builds); run took %.0f s."

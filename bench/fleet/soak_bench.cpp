@@ -55,34 +55,28 @@ struct Sample {
     uint64_t jobsKept = 0;  // jobs the coordinator still lists
 };
 
-// Growth from the sample `from` to the last one, as the least-squares line through those
-// samples projects it (MiB over the jobs between them): single noisy samples, such as RSS
-// while the allocator holds the buffers of the jobs in flight, count only as much as they
-// weigh on the trend.
-struct Growth {
-    double rssMiB = 0, stateMiB = 0;
+// Growth from the sample `from` to the last one, judged on the envelope: the highest sample
+// of the later half of those samples minus the highest of the earlier half. Retention and
+// checkpoints run on a timer, so the state folder and the RSS are a sawtooth between the
+// retained jobs and those plus what ended since the last pass; a trend line through a few
+// samples depends on where they fall in it, while the peaks of a bounded sawtooth stay level
+// and those of a leak climb.
+struct Peaks {
+    double early = 0, late = 0;
+    double growth() const { return late - early; }
 };
 
-double projected(const std::vector<Sample>& v, size_t from, double (*y)(const Sample&)) {
-    const size_t n = v.size() - from;
-    if (n < 2) return 0;
-    double mx = 0, my = 0;
-    for (size_t i = from; i < v.size(); ++i) {
-        mx += double(v[i].jobsDone) / double(n);
-        my += y(v[i]) / double(n);
-    }
-    double sxy = 0, sxx = 0;
-    for (size_t i = from; i < v.size(); ++i) {
-        sxy += (double(v[i].jobsDone) - mx) * (y(v[i]) - my);
-        sxx += (double(v[i].jobsDone) - mx) * (double(v[i].jobsDone) - mx);
-    }
-    return sxx > 0 ? sxy / sxx * (double(v.back().jobsDone) - double(v[from].jobsDone)) : 0;
+Peaks peaksAfter(const std::vector<Sample>& v, size_t from, double (*y)(const Sample&)) {
+    if (v.size() < from + 2) return {};
+    const size_t mid = from + (v.size() - from) / 2;
+    Peaks p{y(v[from]), y(v[mid])};
+    for (size_t i = from; i < mid; ++i) p.early = std::max(p.early, y(v[i]));
+    for (size_t i = mid; i < v.size(); ++i) p.late = std::max(p.late, y(v[i]));
+    return p;
 }
 
-Growth growthAfter(const std::vector<Sample>& v, size_t from) {
-    return {projected(v, from, [](const Sample& s) { return s.rssMiB; }),
-            projected(v, from, [](const Sample& s) { return double(s.state.bytes) / (1 << 20); })};
-}
+double rssOf(const Sample& s) { return s.rssMiB; }
+double stateOf(const Sample& s) { return double(s.state.bytes) / (1 << 20); }
 
 }  // namespace
 
@@ -109,7 +103,8 @@ int main(int argc, char** argv) {
                    "The coordinator's --retain-seconds (0: leave the flag out)");
     app.add_option("--tolerance", tolerance,
                    "Flat: from the first sample after the retention limit to the last, the "
-                   "trend grows by at most this fraction of the first plus the slack");
+                   "peak of the later half of the samples exceeds that of the earlier half by "
+                   "at most this fraction of the earlier peak plus the slack");
     app.add_option("--slack-rss-mib", slackRssMiB, "RSS growth always tolerated");
     app.add_option("--slack-state-mib", slackStateMiB, "State folder growth always tolerated");
     app.add_option("--coordinator", coordinatorPath,
@@ -347,11 +342,10 @@ int main(int argc, char** argv) {
             from = i;
             break;
         }
-    const Growth g = growthAfter(samples, from);
+    const Peaks rss = peaksAfter(samples, from, rssOf), st = peaksAfter(samples, from, stateOf);
     const Sample& base = samples[from];
-    const bool rssFlat = g.rssMiB <= base.rssMiB * tolerance + slackRssMiB;
-    const bool stateFlat =
-        g.stateMiB <= double(base.state.bytes) / (1 << 20) * tolerance + slackStateMiB;
+    const bool rssFlat = rss.growth() <= rss.early * tolerance + slackRssMiB;
+    const bool stateFlat = st.growth() <= st.early * tolerance + slackStateMiB;
     const bool judged = from + 1 < samples.size();
     const bool ok = failure.empty() && judged && rssFlat && stateFlat && newestKept && oldestGone &&
                     exitCode == 0;
@@ -379,8 +373,8 @@ int main(int argc, char** argv) {
         {"coordinator_peak_rss_mib", hwm},
         {"samples", js},
         {"judged_from_jobs", base.jobsDone},
-        {"rss_growth_mib", g.rssMiB},
-        {"state_growth_mib", g.stateMiB},
+        {"rss_growth_mib", rss.growth()},
+        {"state_growth_mib", st.growth()},
         {"rss_flat", rssFlat},
         {"state_flat", stateFlat},
         {"newest_job_kept", newestKept},
@@ -400,9 +394,11 @@ int main(int argc, char** argv) {
                 "{} jobs kept\n",
                 s.jobsDone, s.seconds, s.rssMiB, double(s.state.bytes) / (1 << 20), s.state.files,
                 s.jobsKept);
-        fmt::print("from {} jobs on: RSS +{:.1f} MiB, state +{:.2f} MiB: {}{}\n", base.jobsDone,
-                   g.rssMiB, g.stateMiB, ok ? "flat" : "NOT flat",
-                   failure.empty() ? "" : " (" + failure + ")");
+        fmt::print(
+            "from {} jobs on, later peak minus earlier: RSS {:+.1f} MiB, state {:+.2f} "
+            "MiB: {}{}\n",
+            base.jobsDone, rss.growth(), st.growth(), ok ? "flat" : "NOT flat",
+            failure.empty() ? "" : " (" + failure + ")");
     }
     return ok ? 0 : 3;
 }
