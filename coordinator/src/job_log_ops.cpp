@@ -1,16 +1,15 @@
-// The coordinator's side of a farm job's convergence log (docs/convergence.md, "Farm jobs"):
-// opening it for a job, its rows after merges, the job's reference image for the true error,
-// and the log as the dashboard and GetConvergenceLog serve it.
+// A farm job's convergence log on the coordinator (job_log_ops.h).
+#include "job_log_ops.h"
+
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <limits>
 #include <sstream>
 
-#include "coordinator.h"
+#include "retention.h"
 #include "tessera/error.h"
 #include "tessera/farm/reference.h"
 
@@ -20,23 +19,7 @@ namespace fs = std::filesystem;
 using grpc::Status;
 using grpc::StatusCode;
 
-bool Coordinator::workersMayFetch(const Digest& d) {
-    std::lock_guard<std::mutex> g(mu_);
-    bool reference = false;
-    for (const auto& [id, j] : jobs_.all())
-        if (j->rec.spec.has_reference() && farm::fromProto(j->rec.spec.reference()) == d)
-            reference = true;
-    if (!reference) return true;
-    for (const auto& [id, j] : jobs_.all()) {
-        const v1::SceneManifest& m = j->rec.spec.manifest();
-        if (farm::fromProto(m.scene().digest()) == d) return true;
-        for (const v1::SceneFile& f : m.files())
-            if (farm::fromProto(f.digest()) == d) return true;
-    }
-    return false;
-}
-
-void Coordinator::openLog(Job& j) {
+void JobLogs::openLog(Job& j) {
     const auto& spec = j.rec.spec;
     ConvergenceMeta m;
     m.source = "farm";
@@ -47,20 +30,20 @@ void Coordinator::openLog(Job& j) {
     m.image = j.rec.id + ".exr";
     m.reference = spec.reference_name();
     try {
-        j.log.open(logPath(j.rec.id), m, JobLog::stepFor(j.units.tileCount(), j.units.size()),
+        j.log.open(s_.logPath(j.rec.id), m, JobLog::stepFor(j.units.tileCount(), j.units.size()),
                    j.units.done());
         j.cpuSeconds = std::max(j.cpuSeconds, j.log.lastCpuSeconds());
     } catch (const std::exception& e) {
-        storage_.failed("opening the convergence log of " + j.rec.id, e.what());
+        s_.storage.failed("opening the convergence log of " + j.rec.id, e.what());
     }
 }
 
-Image Coordinator::loadReference(const v1::JobSpec& s) {
-    return farm::decodeReference(blobs_.read(farm::fromProto(s.reference())), s.width(),
+Image JobLogs::loadReference(const v1::JobSpec& s) const {
+    return farm::decodeReference(s_.blobs.read(farm::fromProto(s.reference())), s.width(),
                                  s.height());
 }
 
-void Coordinator::reloadReference(Job& j) {
+void JobLogs::reloadReference(Job& j) {
     if (!j.rec.spec.has_reference()) return;
     try {
         j.reference = loadReference(j.rec.spec);
@@ -72,7 +55,7 @@ void Coordinator::reloadReference(Job& j) {
     }
 }
 
-void Coordinator::logRow(Job& j) {
+void JobLogs::logRow(Job& j) {
     if (!j.hasBuffer()) return;
     const ErrorEstimator& est = j.estimator;
     const double pixels = double(j.rec.spec.width()) * double(j.rec.spec.height());
@@ -103,18 +86,20 @@ void Coordinator::logRow(Job& j) {
     j.log.append(r, j.units.done());
 }
 
-Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePoint>* out) {
+Status JobLogs::convergence(std::unique_lock<std::mutex>& lk, const std::string& id,
+                            std::vector<ConvergencePoint>* out) {
     std::vector<ConvergenceRecord> rows;
     fs::path file;
     {
-        std::lock_guard<std::mutex> g(mu_);
-        Job* j = jobs_.find(id);
+        Job* j = s_.jobs.find(id);
         if (!j) return unknownJob(id);
         if (j->log.isOpen())
             rows = j->log.rows();
         else
-            file = logPath(id);
+            file = s_.logPath(id);
     }
+    lk.unlock();
+    const Relock relock(lk);
     // An ended job's log is read back from its file (the rows are not kept in memory).
     std::error_code ec;
     if (!file.empty() && fs::exists(file, ec)) {
@@ -137,13 +122,12 @@ Status Coordinator::convergence(const std::string& id, std::vector<ConvergencePo
     return Status::OK;
 }
 
-Status Coordinator::convergenceLog(const std::string& id, std::string* csv) {
-    fs::path file;
-    {
-        std::lock_guard<std::mutex> g(mu_);
-        if (!jobs_.find(id)) return unknownJob(id);
-        file = logPath(id);
-    }
+Status JobLogs::convergenceLog(std::unique_lock<std::mutex>& lk, const std::string& id,
+                               std::string* csv) {
+    if (!s_.jobs.find(id)) return unknownJob(id);
+    const fs::path file = s_.logPath(id);
+    lk.unlock();
+    const Relock relock(lk);
     try {
         std::ifstream in(file, std::ios::binary);
         if (!in) throwError("cannot read {}", file.string());

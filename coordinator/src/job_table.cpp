@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-#include "scheduler.h"
+#include "scheduling.h"
 #include "tessera/farm/common.h"
 
 namespace tessera::coord {

@@ -1,23 +1,28 @@
-// The merger: a returned tile is checked against its unit's contract, decoded outside the
-// lock, made durable in the job's journal (group commit) and merged exactly once; a job
-// whose units are all in writes its result.
+// The merger (merger.h): a returned tile is checked against its unit's contract, decoded
+// outside the lock, made durable in the job's journal (group commit) and merged exactly
+// once; a job whose units are all in writes its result.
+#include "merger.h"
+
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
-#include "coordinator.h"
+#include "lifecycle.h"
+#include "scheduler.h"
 #include "tessera/error.h"
 #include "tessera/weighted_tile.h"
+#include "tile_check.h"
 
 namespace tessera::coord {
 
-namespace fs = std::filesystem;
 using grpc::Status;
 using grpc::StatusCode;
 
-Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
+Status Merger::complete(std::unique_lock<std::mutex>& lk, const v1::CompleteWorkRequest& req,
+                        v1::CompleteWorkReply* out) {
     if (req.release_lease_ids_size() > int(kMaxLeasesPerWorker))
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("a result gives back at most {} leases, not {}",
@@ -34,7 +39,7 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     for (const v1::UnitResult& r : req.more_results())
         in.push_back({&r.lease_id(), r.has_tile_exr() ? &r.tile_exr() : nullptr,
                       r.has_error() ? &r.error() : nullptr, r.render_seconds(), r.cpu_seconds()});
-    std::vector<ResultOut> res = completeResults(req.worker_id(), in);
+    std::vector<ResultOut> res = completeResults(lk, req.worker_id(), in);
     // One result: its refusal is the call's, as for workers that send one at a time.
     const bool batch = !req.more_results().empty();
     if (!batch && !res[0].status.ok()) return res[0].status;
@@ -50,10 +55,10 @@ Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWor
     if (req.want_units() == 0 && req.release_lease_ids().empty()) return Status::OK;
     // After the results are recorded, so that the next units are chosen knowing them (a
     // failure counts against the worker before it gets more of the job).
-    std::lock_guard<std::mutex> g(mu_);
-    release(req.worker_id(), req.release_lease_ids());
-    if (req.want_units() > 0 && workers_.has(req.worker_id()) && !storage_.failing() && !stopping_)
-        grant(req.worker_id(), req.want_units(), out->mutable_next());
+    sched_.release(req.worker_id(), req.release_lease_ids());
+    if (req.want_units() > 0 && s_.workers.has(req.worker_id()) && !s_.storage.failing() &&
+        !s_.stopping)
+        sched_.grant(req.worker_id(), req.want_units(), out->mutable_next());
     return Status::OK;
 }
 
@@ -66,7 +71,7 @@ struct Incoming {
     uint32_t unit = 0;
     TileContract want;
     bool needBuffer = false;  // this result's call allocates the job's merge buffers
-    Coordinator::Clock::time_point start{};
+    Clock::time_point start{};
     WeightedTile tile;
     std::string bad;  // why the tile is refused; empty: sound
     uint32_t crc = 0;
@@ -78,8 +83,9 @@ struct Incoming {
 
 }  // namespace
 
-std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::string& workerId,
-                                                                 const std::vector<ResultIn>& in) {
+std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mutex>& lk,
+                                                       const std::string& workerId,
+                                                       const std::vector<ResultIn>& in) {
     std::vector<ResultOut> out(in.size());
     auto drop = [&](size_t i, const char* note, bool merged = false) {
         out[i].merged = merged;
@@ -87,12 +93,11 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
     };
     std::vector<Incoming> work;
     {
-        std::lock_guard<std::mutex> g(mu_);
-        workers_.touch(workerId);
+        s_.workers.touch(workerId);
         for (size_t i = 0; i < in.size(); ++i) {
             const std::string& lid = *in[i].leaseId;
-            const Lease* active = leases_.find(lid);
-            const LeaseTable::Ended* ended = active ? nullptr : leases_.ended(lid);
+            const Lease* active = s_.leases.find(lid);
+            const LeaseTable::Ended* ended = active ? nullptr : s_.leases.ended(lid);
             if (!active && !ended) {
                 out[i].status = Status(StatusCode::NOT_FOUND,
                                        fmt::format("unknown lease '{}'", lid.substr(0, 64)));
@@ -111,30 +116,30 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
                 continue;
             }
             if (ended) {
-                Job* j = jobs_.find(ended->jobId);
+                Job* j = s_.jobs.find(ended->jobId);
                 if (j && in[i].tileExr) ++j->rec.duplicates;
                 spdlog::info("job={} worker={} lease={} event=late-result dropped", ended->jobId,
                              workerId, lid);
-                leases_.markCompleted(lid);
+                s_.leases.markCompleted(lid);
                 drop(i, "lease expired or revoked: result dropped");
                 continue;
             }
-            Job& j = *jobs_.find(active->jobId);
+            Job& j = *s_.jobs.find(active->jobId);
             const uint32_t unit = active->unit;
             if (!in[i].tileExr) {
-                leases_.end(lid, /*completed=*/true);
+                s_.leases.end(lid, /*completed=*/true);
                 std::string msg = in[i].error ? *in[i].error : "the worker sent no result";
                 if (msg.size() > kMaxMessageTextBytes)
                     msg = msg.substr(0, kMaxMessageTextBytes) + "…";
-                failUnit(j, unit, workerId, msg);
+                sched_.failUnit(j, unit, workerId, msg);
                 drop(i, "failure recorded");
                 continue;
             }
             // Nothing can be made durable now: the lease stays, the worker retries later.
-            if (storage_.failing()) {
+            if (s_.storage.failing()) {
                 out[i].status = Status(StatusCode::UNAVAILABLE,
                                        fmt::format("the coordinator cannot record results now: {}",
-                                                   storage_.message()));
+                                                   s_.storage.message()));
                 continue;
             }
             Incoming& r = work.emplace_back();
@@ -152,6 +157,7 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
     if (work.empty()) return out;
 
     // Decoding and checking every value is the expensive part: without the lock.
+    lk.unlock();
     for (Incoming& r : work) {
         r.start = Clock::now();
         const std::string& bytes = *in[r.index].tileExr;
@@ -162,24 +168,24 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         if (r.bad.empty() && r.needBuffer) r.fresh.reset(r.want.imageWidth, r.want.imageHeight);
     }
 
-    std::unique_lock<std::mutex> lk(mu_);
+    lk.lock();
     // This call's own allocations first: a later result of the same job waits for them.
     bool allocated = false;
     for (Incoming& r : work) {
         if (!r.needBuffer) continue;
-        if (Job* jp = jobs_.find(r.jobId)) {
+        if (Job* jp = s_.jobs.find(r.jobId)) {
             if (!jp->hasBuffer() && r.fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
                 jp->estimator = std::move(r.fresh);
             jp->allocatingBuffer = false;
         }
         allocated = true;
     }
-    if (allocated) bufferCv_.notify_all();
+    if (allocated) s_.bufferCv.notify_all();
     for (Incoming& r : work) {
         if (r.needBuffer) continue;
-        bufferCv_.wait(lk, [&] {
-            Job* jp = jobs_.find(r.jobId);
-            return !jp || !jp->allocatingBuffer || stopping_;
+        s_.bufferCv.wait(lk, [&] {
+            Job* jp = s_.jobs.find(r.jobId);
+            return !jp || !jp->allocatingBuffer || s_.stopping;
         });
     }
 
@@ -191,12 +197,12 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         const size_t i = r.index;
         const std::string& lid = *in[i].leaseId;
         const std::string& bytes = *in[i].tileExr;
-        tileBytes_ += bytes.size();
-        Job* jp = jobs_.find(r.jobId);
-        if (!leases_.find(lid) || !jp) {
+        s_.tileBytes += bytes.size();
+        Job* jp = s_.jobs.find(r.jobId);
+        if (!s_.leases.find(lid) || !jp) {
             if (jp) ++jp->rec.duplicates;
-            leases_.end(lid, /*completed=*/true);
-            leases_.markCompleted(lid);
+            s_.leases.end(lid, /*completed=*/true);
+            s_.leases.markCompleted(lid);
             drop(i, "lease expired or revoked while decoding: result dropped");
             continue;
         }
@@ -209,18 +215,18 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
                 r.bad = checkDataWindow(j.contract(r.unit), r.tile.region);
         }
         if (!r.bad.empty()) {
-            leases_.end(lid, /*completed=*/true);
-            failUnit(j, r.unit, workerId, "bad tile result: " + r.bad);
+            s_.leases.end(lid, /*completed=*/true);
+            sched_.failUnit(j, r.unit, workerId, "bad tile result: " + r.bad);
             drop(i, r.bad.c_str());
             continue;
         }
-        if (storage_.failing()) {
+        if (s_.storage.failing()) {
             out[i].status = Status(
                 StatusCode::UNAVAILABLE,
-                fmt::format("the coordinator cannot record results now: {}", storage_.message()));
+                fmt::format("the coordinator cannot record results now: {}", s_.storage.message()));
             continue;
         }
-        leases_.end(lid, /*completed=*/true);
+        s_.leases.end(lid, /*completed=*/true);
         if (farm::isTerminal(j.rec.state) || !j.units.beginMerge(r.unit)) {
             ++j.rec.duplicates;
             drop(i, "unit already merged: dropped");
@@ -263,18 +269,18 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         if (!r.ticket && r.ioError.empty()) continue;  // answered above
         const size_t i = r.index;
         // A job with results in flight is not removed (operations.cpp, retention.cpp).
-        Job& j = *jobs_.find(r.jobId);
+        Job& j = *s_.jobs.find(r.jobId);
         j.inflight.erase(r.unit);
         if (!r.ioError.empty()) {
-            storage_.failed("recording a result of " + j.rec.id, r.ioError);
+            s_.storage.failed("recording a result of " + j.rec.id, r.ioError);
             j.units.abortMerge(r.unit, /*requeue=*/!farm::isTerminal(j.rec.state));
-            workCv_.notify_all();
+            s_.workCv.notify_all();
             out[i].status =
                 Status(StatusCode::UNAVAILABLE,
                        fmt::format("the coordinator cannot record the result: {}", r.ioError));
             continue;
         }
-        storage_.succeeded();
+        s_.storage.succeeded();
         if (farm::isTerminal(j.rec.state)) {
             ++j.rec.duplicates;
             drop(i, "the job ended while the result was being recorded: dropped");
@@ -286,52 +292,50 @@ std::vector<Coordinator::ResultOut> Coordinator::completeResults(const std::stri
         } catch (const std::exception& e) {
             // The checks above make this unreachable; should it happen, the job ends with
             // the reason instead of waiting forever for a unit that can never be merged.
-            j.rec.error = fmt::format("unit {} could not be merged: {}", r.unit, e.what());
             spdlog::error("job={} unit={} event=merge-failed error=\"{}\"", j.rec.id, r.unit,
                           e.what());
-            revokeLeasesOf(j);
-            setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+            life_.fail(j, fmt::format("unit {} could not be merged: {}", r.unit, e.what()));
             out[i].note = j.rec.error;
             continue;
         }
         const double renderSeconds = in[i].renderSeconds;
-        noteUnitTime(j, r.unit, renderSeconds);
-        j.noteRendered(r.unit, workers_.nameOf(workerId), renderSeconds);
+        sched_.noteUnitTime(j, r.unit, renderSeconds);
+        j.noteRendered(r.unit, s_.workers.nameOf(workerId), renderSeconds);
         // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
         double cpu = in[i].cpuSeconds;
         if (!(cpu > 0 && std::isfinite(cpu))) {
             const double s = std::isfinite(renderSeconds) ? std::max(0.0, renderSeconds) : 0;
-            cpu = s * double(std::max(1, workers_.threadsOf(workerId)));
+            cpu = s * double(std::max(1, s_.workers.threadsOf(workerId)));
         }
         j.cpuSeconds += std::min(cpu, 1e7);
         const bool last = j.units.drained() && j.inflight.empty();
-        if (j.log.due(j.units.done(), passCompleted, last)) logRow(j);
-        ++merges_;
-        mergeSeconds_ += std::chrono::duration<double>(Clock::now() - r.start).count();
+        if (j.log.due(j.units.done(), passCompleted, last)) logs_.logRow(j);
+        ++s_.merges;
+        s_.mergeSeconds += std::chrono::duration<double>(Clock::now() - r.start).count();
         spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, r.unit,
                       workerId, *in[i].leaseId, j.units.done(), j.units.size());
-        pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", workerId, int(r.unit));
+        life_.pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", workerId, int(r.unit));
         out[i].merged = true;
         if (last) {
-            endRender(j);
+            life_.endRender(j);
             finishing.push_back(j.rec.id);
         }
     }
     // The final images are written without the lock: at 4K their encoding takes seconds,
     // which every call would otherwise wait for.
-    for (const std::string& id : finishing) finishUnlocked(lk, id);
+    for (const std::string& id : finishing) life_.finishUnlocked(lk, id);
     return out;
 }
 
-bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
-                            const std::string& workerId) {
+bool Merger::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
+                       const std::string& workerId) {
     // First, as the only step that can throw: a refused tile changes nothing.
-    buffer(j).add(tile);
+    life_.buffer(j).add(tile);
     const bool passAdvanced = j.units.finishMerge(unit);
     ++j.mergedSinceCheckpoint;
-    if (Worker* w = workers_.find(workerId)) ++w->done;
+    if (Worker* w = s_.workers.find(workerId)) ++w->done;
     if (j.units.adaptive()) {
-        refine(j, j.units.id(unit).tile);
+        sched_.refine(j, j.units.id(unit).tile);
     } else if (passAdvanced) {
         // A scan of every pixel, under the lock: done once per pass (logRow reuses it).
         double e = j.estimator.estimatedRelMSE();
@@ -339,87 +343,6 @@ bool Coordinator::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
         j.estimatedAtDone = j.units.done();
     }
     return passAdvanced;
-}
-
-void Coordinator::endRender(Job& j) {
-    if (j.renderEnded) return;
-    j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
-    j.renderEnded = true;
-}
-
-bool Coordinator::beginFinish(Job& j, FinalImage* f) {
-    if (farm::isTerminal(j.rec.state) || j.writingResult) return false;
-    endRender(j);
-    f->exr = resultsDir_ / (j.rec.id + ".exr");
-    f->png = resultsDir_ / (j.rec.id + ".png");
-    f->image = j.image();
-    f->meta = j.metadata(/*partial=*/false);
-    j.writingResult = true;
-    return true;
-}
-
-std::string Coordinator::writeFinal(const FinalImage& f) {
-    try {
-        writeExr(f.exr.string(), f.image, f.meta);
-        writePng(f.png.string(), f.image);
-    } catch (const std::exception& e) {
-        return e.what();
-    }
-    return {};
-}
-
-void Coordinator::endFinish(Job* j, const FinalImage& f, const std::string& error) {
-    if (j) j->writingResult = false;
-    if (!j || farm::isTerminal(j->rec.state)) {
-        // Cancelled (or removed) while its result was being written: the result goes.
-        std::error_code ec;
-        fs::remove(f.exr, ec);
-        fs::remove(f.png, ec);
-        return;
-    }
-    if (!error.empty()) {
-        // Every unit is merged and journaled: the job waits (running) until the result can
-        // be written, instead of failing for a disk that comes back.
-        storage_.failed("writing the result of " + j->rec.id, error);
-        j->finishPending = true;
-        return;
-    }
-    j->rec.resultExr = f.exr.string();
-    j->rec.resultPng = f.png.string();
-    setState(
-        *j, v1::JOB_STATE_DONE,
-        fmt::format("{} units merged, {} duplicates dropped", j->units.done(), j->rec.duplicates));
-    j->finishPending = false;
-}
-
-void Coordinator::finish(Job& j) {
-    FinalImage f;
-    if (beginFinish(j, &f)) endFinish(&j, f, writeFinal(f));
-}
-
-void Coordinator::finishUnlocked(std::unique_lock<std::mutex>& lk, const std::string& id) {
-    // One final image at a time, as results and previews (its bytes are counted once in
-    // the memory bound); resolveMu_ is taken before mu_, as they take it.
-    lk.unlock();
-    std::lock_guard<std::mutex> one(resolveMu_);
-    lk.lock();
-    Job* j = jobs_.find(id);
-    FinalImage f;
-    if (!j || !beginFinish(*j, &f)) return;
-    lk.unlock();
-    const std::string error = writeFinal(f);
-    f.image = Image();
-    lk.lock();
-    // remove() and retention wait while the result is being written.
-    endFinish(jobs_.find(id), f, error);
-}
-
-void Coordinator::retryPendingFinishes() {
-    std::unique_lock<std::mutex> lk(mu_);
-    std::vector<std::string> pending;
-    for (auto& [id, j] : jobs_.all())
-        if (j->finishPending && !farm::isTerminal(j->rec.state)) pending.push_back(id);
-    for (const std::string& id : pending) finishUnlocked(lk, id);
 }
 
 }  // namespace tessera::coord

@@ -1,19 +1,13 @@
-// Retention of ended jobs and the state folder's garbage collection (retention.h): the
-// policy's pure parts, and the Coordinator's passes that apply it while it runs and at start.
+// Retention of ended jobs and the blobs garbage collection spares (retention.h): the
+// policy's pure parts, which StateFolder applies.
 #include "retention.h"
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <unordered_set>
-
-#include "coordinator.h"
-#include "tessera/digest.h"
 
 namespace tessera::coord {
-
-namespace fs = std::filesystem;
 
 std::vector<std::string> beyondRetention(std::vector<EndedJob> ended, const RetentionPolicy& p,
                                          double nowUnix) {
@@ -60,137 +54,18 @@ bool BlobHolds::held(const std::string& sha256, Clock::time_point now) const {
     return it != until_.end() && it->second > now;
 }
 
+BlobPins::BlobPins(BlobHolds& holds, const v1::JobSpec& spec) : holds_(holds) {
+    blobsOf(spec, &named_);
+    for (const std::string& sha : named_) holds_.pin(sha);
+}
+
+BlobPins::~BlobPins() {
+    for (const std::string& sha : named_) holds_.unpin(sha);
+}
+
 void BlobHolds::prune(Clock::time_point now) {
     for (auto it = until_.begin(); it != until_.end();)
         it = it->second <= now ? until_.erase(it) : std::next(it);
-}
-
-void Coordinator::holdBlob(const Digest& d) {
-    std::lock_guard<std::mutex> g(mu_);
-    blobHolds_.hold(d.sha256);
-}
-
-std::shared_ptr<void> Coordinator::pinBlobsOf(const v1::JobSpec& spec) {
-    auto named = std::make_shared<std::set<std::string>>();
-    blobsOf(spec, named.get());
-    std::lock_guard<std::mutex> g(mu_);
-    for (const std::string& sha : *named) blobHolds_.pin(sha);
-    return std::shared_ptr<void>(named.get(), [this, named](void*) {
-        std::lock_guard<std::mutex> g(mu_);
-        for (const std::string& sha : *named) blobHolds_.unpin(sha);
-    });
-}
-
-void Coordinator::jobFiles(const Job& j, std::vector<fs::path>* out) const {
-    const std::string& id = j.rec.id;
-    out->push_back(jobDir(id));
-    for (const std::string& f : {j.rec.resultExr, j.rec.resultPng})
-        if (!f.empty()) out->emplace_back(f);
-    out->push_back(resultsDir_ / (id + ".exr"));
-    out->push_back(resultsDir_ / (id + ".png"));
-    out->push_back(resultsDir_ / (id + ".partial.exr"));
-    out->push_back(logPath(id));
-    out->push_back(logPath(id).string() + ".tmp");
-}
-
-size_t Coordinator::collectBlobs(const std::set<std::string>& candidates) {
-    std::set<std::string> used;
-    for (const auto& [id, j] : jobs_.all()) blobsOf(j->rec.spec, &used);
-    const auto now = Clock::now();
-    size_t removed = 0;
-    for (const std::string& sha : candidates) {
-        if (used.count(sha) || blobHolds_.held(sha, now) || !isValidSha256Hex(sha)) continue;
-        // Under the lock, so that a FindMissingBlobs or SubmitJob either holds the blob before
-        // this looks or finds it gone (and uploads it again).
-        std::error_code ec;
-        if (!fs::remove(blobs_.dir() / sha, ec)) continue;
-        ++removed;
-        try {
-            store_->deleteBlob(sha);
-        } catch (const std::exception& e) {
-            storage_.failed("removing blob " + sha + " from the index", e.what());
-        }
-    }
-    return removed;
-}
-
-void Coordinator::applyRetention() {
-    std::vector<fs::path> files;
-    size_t removed = 0, blobs = 0;
-    {
-        std::lock_guard<std::mutex> g(mu_);
-        blobHolds_.prune();
-        if (!opts_.retention.limited()) return;
-        std::vector<EndedJob> ended;
-        for (const auto& [id, j] : jobs_.all())
-            if (farm::isTerminal(j->rec.state))
-                ended.push_back({id, j->rec.finishedUnix, j->order});
-        if (ended.size() <= opts_.retention.maxJobs && opts_.retention.maxSeconds <= 0) return;
-        std::set<std::string> candidates;
-        std::unordered_set<std::string> removedIds;
-        for (const std::string& id :
-             beyondRetention(std::move(ended), opts_.retention, farm::nowUnix())) {
-            Job* j = jobs_.find(id);
-            // A merge being synced, a checkpoint or a partial image being written hold the job
-            // without the lock: it goes at a later pass.
-            if (!j || !j->inflight.empty() || j->checkpointing || j->partialPending ||
-                j->writingResult)
-                continue;
-            try {
-                store_->deleteJob(id);
-            } catch (const std::exception& e) {
-                storage_.failed("removing job " + id, e.what());
-                break;  // kept whole, in memory and on disk, until the database takes writes
-            }
-            jobFiles(*j, &files);
-            blobsOf(j->rec.spec, &candidates);
-            spdlog::debug("job={} event=retired state={}", id, farm::stateName(j->rec.state));
-            jobs_.erase(id);
-            removedIds.insert(id);
-            ++removed;
-        }
-        if (removed == 0) return;
-        leases_.forgetJobs(removedIds);
-        jobsRetired_ += removed;
-        // Watchers of a removed job wake up and find it gone.
-        eventCv_.notify_all();
-        blobs = collectBlobs(candidates);
-    }
-    for (const fs::path& f : files) {
-        std::error_code ec;
-        fs::remove_all(f, ec);
-    }
-    spdlog::info(
-        "event=retention removed_jobs={} removed_blobs={} retain_jobs={} "
-        "retain_seconds={}",
-        removed, blobs, opts_.retention.maxJobs, opts_.retention.maxSeconds);
-}
-
-void Coordinator::sweepStateFolder() {
-    std::lock_guard<std::mutex> g(mu_);
-    std::error_code ec;
-    size_t files = 0;
-    // What a crash between a job's removal and its files' left, or files of jobs whose
-    // records are gone: results and journal folders of jobs the coordinator does not know.
-    for (auto& e : fs::directory_iterator(resultsDir_, ec)) {
-        if (jobs_.find(std::string(jobOfResultFile(e.path().filename().string())))) continue;
-        std::error_code rec;
-        files += fs::remove_all(e.path(), rec) > 0;
-    }
-    for (auto& e : fs::directory_iterator(jobsDir_, ec)) {
-        const Job* j = jobs_.find(e.path().filename().string());
-        if (j && !farm::isTerminal(j->rec.state)) continue;
-        std::error_code rec;
-        files += fs::remove_all(e.path(), rec) > 0;
-    }
-    // Blobs no job references. No client can be between its questions and its submission
-    // while the coordinator starts: none is held.
-    std::set<std::string> candidates;
-    for (auto& e : fs::directory_iterator(blobs_.dir(), ec))
-        if (e.is_regular_file()) candidates.insert(e.path().filename().string());
-    const size_t blobs = collectBlobs(candidates);
-    if (files + blobs > 0)
-        spdlog::info("event=state-swept removed_files={} removed_blobs={}", files, blobs);
 }
 
 }  // namespace tessera::coord

@@ -1,8 +1,8 @@
 // Retention of ended jobs (done, failed, cancelled): which of them a coordinator forgets,
 // and which blobs it may then delete. A job beyond retention goes from memory, from the
 // database and from the state folder (results, convergence log, journal folder), and so do
-// the blobs that no job left references. The Coordinator applies this (retention.cpp)
-// every half second and at start, to what it recovered.
+// the blobs that no job left references. StateFolder (state_folder.h) applies this every
+// half second and at start, to what it recovered.
 #pragma once
 
 #include <grpcpp/support/status.h>
@@ -69,6 +69,20 @@ private:
     std::chrono::seconds grace_;
     std::unordered_map<std::string, Clock::time_point> until_;
     std::unordered_map<std::string, uint32_t> pins_;
+};
+
+// Pins the blobs a spec names for as long as it lives (a submission being checked). Made
+// and destroyed under the lock that guards `holds`.
+class BlobPins {
+public:
+    BlobPins(BlobHolds& holds, const v1::JobSpec& spec);
+    ~BlobPins();
+    BlobPins(const BlobPins&) = delete;
+    BlobPins& operator=(const BlobPins&) = delete;
+
+private:
+    BlobHolds& holds_;
+    std::set<std::string> named_;
 };
 
 }  // namespace tessera::coord

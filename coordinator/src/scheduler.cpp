@@ -1,7 +1,6 @@
-// The scheduler: how a job is cut into units, which job and unit a worker gets next, unit
-// sizing from measured render times, failed attempts and blocklists, and the extra passes
-// of target-error jobs. The decisions that need no coordinator state are free functions
-// (scheduler.h), tested on their own.
+// The scheduler (scheduler.h): workers and their leases, which job and unit a worker gets
+// next, unit sizing from measured render times, failed attempts and blocklists, and the
+// extra passes of target-error jobs.
 #include "scheduler.h"
 
 #include <fmt/format.h>
@@ -10,79 +9,132 @@
 #include <algorithm>
 #include <cmath>
 
-#include "coordinator.h"
+#include "lifecycle.h"
 #include "random_id.h"
 #include "tessera/error.h"
 
 namespace tessera::coord {
 
-namespace fs = std::filesystem;
 using grpc::Status;
 using grpc::StatusCode;
+using Lease = LeaseTable::Lease;
 
-bool ranksBefore(const JobRank& a, const JobRank& b) {
-    if (a.priority != b.priority) return a.priority > b.priority;
-    if (a.served != b.served) return a.served < b.served;
-    return a.order < b.order;
-}
-
-Refinement planRefinement(const TileProgress& p) {
-    Refinement r;
-    const uint32_t nTiles = uint32_t(p.tiles.size()), nPasses = uint32_t(p.passes.size());
-    for (uint32_t m : p.merged)
-        if (m < p.minPasses || m == 0) return r;  // targets need every tile's error
-    r.ready = true;
-    // As in the local target-error render (worker/src/render/adaptive.cpp).
-    const double E = p.target;
-    double sumA = 0, sumARoot = 0, sumAErr = 0;
-    for (uint32_t t = 0; t < nTiles; ++t) {
-        double a = double(p.tiles[t].area());
-        double n = double(p.passes[p.merged[t] - 1].end);
-        sumA += a;
-        sumAErr += a * p.error[t];
-        sumARoot += a * std::sqrt(std::max(p.error[t], 0.0) * n);
+Status Scheduler::registerWorker(std::unique_lock<std::mutex>& lk,
+                                 const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* r) {
+    for (auto [text, what] :
+         {std::pair{&req.name(), "worker name"}, std::pair{&req.version(), "worker version"}})
+        if (std::string bad = checkText(*text, kMaxIdentifierBytes, what); !bad.empty())
+            return Status(StatusCode::INVALID_ARGUMENT, bad);
+    Worker w;  // a copy: its record is saved without the lock
+    w.rec.name = req.name();
+    w.rec.threads = req.threads();
+    w.rec.memoryBytes = req.memory_bytes();
+    w.rec.version = req.version();
+    // The id names the worker in every later call: a random part keeps other workers from
+    // acting in its name.
+    w.rec.id = fmt::format("w-{}-{}-{}", s_.instance, s_.nextWorker++, randomHex(8));
+    if (w.rec.name.empty()) w.rec.name = w.rec.id;
+    s_.workers.add(w.rec);
+    // This run reads its own map, not the database: the record is written without the lock,
+    // which a fleet registering at once would otherwise hold for a database write each.
+    lk.unlock();
+    const Relock relock(lk);
+    try {
+        s_.store->saveWorker(w.rec);
+    } catch (const std::exception& e) {
+        s_.storage.failed("saving a worker", e.what());
     }
-    r.imageError = std::isfinite(sumAErr) ? sumAErr / sumA : -1.0;
-    for (uint32_t t = 0; t < nTiles; ++t) {
-        if (p.scheduled[t] != p.merged[t] || p.scheduled[t] >= nPasses) continue;
-        double n = double(p.passes[p.merged[t] - 1].end);
-        double target = sumARoot > 0 ? E * std::sqrt(p.error[t] * n) * sumA / sumARoot : E;
-        // Below its target on an estimate that cannot be trusted yet (heavy tails, too few
-        // independent groups): one more pass, as the local render does.
-        if (!(p.error[t] > target) && p.reliable[t]) continue;
-        // Passes the tile still needs if its error keeps falling as 1/n, at most as many as
-        // it has (the estimate is noisy) and at least one.
-        double more = std::ceil(double(p.merged[t]) * (p.error[t] / target - 1.0));
-        uint32_t k = uint32_t(std::clamp(more, 1.0, double(p.merged[t])));
-        k = std::min(k, nPasses - p.scheduled[t]);
-        r.more.push_back({t, k, -std::max(p.error[t] / target, 1.0)});
+    spdlog::info("worker={} event=registered name={} threads={} version={}", w.rec.id, w.rec.name,
+                 w.rec.threads, w.rec.version);
+    r->set_worker_id(w.rec.id);
+    r->set_lease_ttl_ms(uint32_t(s_.opts.leaseTtl.count()));
+    r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, s_.opts.leaseTtl.count() / 3)));
+    r->set_max_results_per_call(kMaxResultsPerCall);
+    return Status::OK;
+}
+
+Status Scheduler::lease(std::unique_lock<std::mutex>& lk, const std::string& workerId,
+                        std::chrono::milliseconds wait, v1::LeaseWorkReply* out,
+                        uint32_t maxUnits) {
+    auto until = Clock::now() + std::min(wait, std::chrono::milliseconds(30000));
+    for (;;) {
+        if (!s_.workers.touch(workerId))
+            return Status(StatusCode::NOT_FOUND,
+                          fmt::format("unknown worker '{}': register again", workerId));
+        // While results cannot be recorded, rendering more would only waste the workers:
+        // they wait here until the state folder takes writes again.
+        if (!s_.storage.failing() && grant(workerId, maxUnits, out) > 0) return Status::OK;
+        if (s_.stopping || s_.workCv.wait_until(lk, until) == std::cv_status::timeout) {
+            out->set_has_work(false);
+            return Status::OK;
+        }
     }
-    return r;
 }
 
-uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
-                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline) {
-    const uint64_t finest = std::max<uint64_t>(1, (spp + 7) / 8);  // makePasses' default
-    if (!(samplesPerSecond > 0) || !(unitSeconds > 0) || tilePixels == 0 || tiles == 0)
-        return finest;
-    const uint64_t minPasses =
-        std::max<uint64_t>(4, (2 * uint64_t(workersOnline) + tiles - 1) / tiles);
-    const uint64_t coarsest = std::max<uint64_t>(finest, spp / minPasses);
-    const double want = unitSeconds * samplesPerSecond / double(tilePixels);
-    if (!(want < double(coarsest))) return coarsest;
-    return std::clamp<uint64_t>(uint64_t(std::llround(want)), finest, coarsest);
+Status Scheduler::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out) {
+    constexpr int kMaxLeasesPerHeartbeat = int(kMaxLeasesPerWorker);
+    if (req.lease_ids_size() > kMaxLeasesPerHeartbeat)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("a heartbeat names at most {} leases, not {}",
+                                  kMaxLeasesPerHeartbeat, req.lease_ids_size()));
+    if (!s_.workers.touch(req.worker_id()))
+        return Status(StatusCode::NOT_FOUND,
+                      fmt::format("unknown worker '{}': register again", req.worker_id()));
+    for (const std::string& id : req.lease_ids()) {
+        Lease* l = s_.leases.find(id);
+        if (!l || l->workerId != req.worker_id())
+            out->add_revoked_lease_ids(id);
+        else
+            l->deadline = Clock::now() + s_.opts.leaseTtl;
+    }
+    return Status::OK;
 }
 
-bool Coordinator::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
-                         v1::WorkUnit* wu) {
-    if (!workers_.takesWork(workerId)) return false;
-    Job* best = jobs_.pickFor(workerId, opts_.blocklistAfter);
+void Scheduler::expireLeases() {
+    auto now = Clock::now();
+    bool any = false;
+    s_.leases.endIf([&](const Lease& l) { return l.deadline <= now; },
+                    [&](const Lease& l) {
+                        if (Job* j = s_.jobs.find(l.jobId)) j->units.giveBack(l.unit);
+                        spdlog::warn(
+                            "job={} unit={} worker={} lease={} event=lease-expired "
+                            "requeued",
+                            l.jobId, l.unit, l.workerId, l.id);
+                        any = true;
+                        ++s_.leaseExpiries;
+                    },
+                    now);
+    if (any) s_.workCv.notify_all();
+}
+
+Status Scheduler::setPriority(const std::string& id, int priority, v1::JobInfo* out) {
+    Job* j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    if (farm::isTerminal(j->rec.state))
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      fmt::format("job {} is {}: its priority no longer matters", id,
+                                  farm::stateName(j->rec.state)));
+    if (j->rec.spec.priority() != priority) {
+        spdlog::info("job={} event=priority from={} to={}", id, j->rec.spec.priority(), priority);
+        j->rec.spec.set_priority(priority);
+        life_.persist(*j);
+        // Idle long polls re-run assign with the new order.
+        s_.workCv.notify_all();
+    }
+    j->describe(s_.storage.message(), out);
+    return Status::OK;
+}
+
+bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
+                       v1::WorkUnit* wu) {
+    if (!s_.workers.takesWork(workerId)) return false;
+    Job* best = s_.jobs.pickFor(workerId, s_.opts.blocklistAfter);
     if (!best) return false;
     Job& j = *best;
     const uint32_t u = j.units.take();
     ++j.served;
     if (j.rec.state == v1::JOB_STATE_QUEUED)
-        setState(j, v1::JOB_STATE_RUNNING, "first unit leased");
+        life_.setState(j, v1::JOB_STATE_RUNNING, "first unit leased");
 
     Lease l;
     // Unguessable: whoever names a lease can complete or fail it.
@@ -90,19 +142,19 @@ bool Coordinator::assign(const std::string& workerId, std::string* leaseId, doub
     l.jobId = j.rec.id;
     l.workerId = workerId;
     l.unit = u;
-    l.deadline = Clock::now() + opts_.leaseTtl;
+    l.deadline = Clock::now() + s_.opts.leaseTtl;
 
     *leaseId = l.id;
-    *deadlineUnix = farm::nowUnix() + double(opts_.leaseTtl.count()) / 1000.0;
+    *deadlineUnix = farm::nowUnix() + double(s_.opts.leaseTtl.count()) / 1000.0;
     j.describeUnit(u, wu);
     spdlog::debug("job={} unit={} worker={} lease={} event=leased tile={} pass={}", j.rec.id, u,
                   workerId, l.id, wu->tile_index(), wu->pass());
-    leases_.add(std::move(l));
+    s_.leases.add(std::move(l));
     return true;
 }
 
-uint32_t Coordinator::grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out) {
-    const size_t held = leases_.countOf(workerId);
+uint32_t Scheduler::grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out) {
+    const size_t held = s_.leases.countOf(workerId);
     if (held >= kMaxLeasesPerWorker) return 0;
     n = uint32_t(std::min<size_t>({std::max(n, 1u), kMaxUnitsPerCall, kMaxLeasesPerWorker - held}));
     double deadline = 0;
@@ -124,82 +176,72 @@ uint32_t Coordinator::grant(const std::string& workerId, uint32_t n, v1::LeaseWo
     return given;
 }
 
-void Coordinator::release(const std::string& workerId,
-                          const google::protobuf::RepeatedPtrField<std::string>& leaseIds) {
+void Scheduler::release(const std::string& workerId,
+                        const google::protobuf::RepeatedPtrField<std::string>& leaseIds) {
     bool any = false;
     for (const std::string& id : leaseIds) {
-        const Lease* l = leases_.find(id);
+        const Lease* l = s_.leases.find(id);
         // Only its own: a worker must not void another's work.
         if (!l || l->workerId != workerId) continue;
-        if (Job* j = jobs_.find(l->jobId); j && j->units.giveBack(l->unit)) any = true;
+        if (Job* j = s_.jobs.find(l->jobId); j && j->units.giveBack(l->unit)) any = true;
         spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l->jobId, l->unit,
                      workerId, id);
-        leases_.end(id, /*completed=*/false);
+        s_.leases.end(id, /*completed=*/false);
     }
-    if (any) workCv_.notify_all();
+    if (any) s_.workCv.notify_all();
 }
 
-void Coordinator::failUnit(Job& j, uint32_t u, const std::string& workerId,
-                           const std::string& msg) {
+void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const std::string& msg) {
     const int attempts = j.units.fail(u);
     ++j.rec.failedAttempts;
     int wf = ++j.rec.workerFailures[workerId];
-    j.noteFailure(u, workerId, workers_.nameOf(workerId), msg);
+    j.noteFailure(u, workerId, s_.workers.nameOf(workerId), msg);
     try {
-        store_->saveUnitAttempts(j.rec.id, u, attempts);
+        s_.store->saveUnitAttempts(j.rec.id, u, attempts);
     } catch (const std::exception& e) {
-        storage_.failed("saving unit attempts of " + j.rec.id, e.what());
+        s_.storage.failed("saving unit attempts of " + j.rec.id, e.what());
     }
-    if (Worker* w = workers_.find(workerId)) ++w->failed;
+    if (Worker* w = s_.workers.find(workerId)) ++w->failed;
     const auto [tileIdx, pass] = j.units.id(u);
     spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
                  workerId, attempts, msg);
-    if (wf == opts_.blocklistAfter)
+    if (wf == s_.opts.blocklistAfter)
         spdlog::warn("job={} worker={} event=blocklisted failures={}", j.rec.id, workerId, wf);
-    if (attempts >= opts_.maxAttempts) {
-        j.rec.error = fmt::format(
-            "unit {} (tile {}, pass {}) failed {} times; last error from "
-            "worker {}: {}",
-            u, tileIdx, pass, attempts, workerId, msg);
-        revokeLeasesOf(j);
-        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
-    } else if (wf >= opts_.blocklistAfter && !anyWorkerMayTake(j)) {
+    if (attempts >= s_.opts.maxAttempts) {
+        life_.fail(j, fmt::format("unit {} (tile {}, pass {}) failed {} times; last error from "
+                                  "worker {}: {}",
+                                  u, tileIdx, pass, attempts, workerId, msg));
+    } else if (wf >= s_.opts.blocklistAfter && !anyWorkerMayTake(j)) {
         // Its failures may be spread over several units (threads of one worker failing at
         // once), so that no unit reaches its own limit: without this the job would wait for
         // a worker that is not there.
-        j.rec.error = fmt::format(
-            "every online worker is blocklisted from the job (each failed {} times); last "
-            "error from worker {} on unit {} (tile {}, pass {}): {}",
-            opts_.blocklistAfter, workerId, u, tileIdx, pass, msg);
-        revokeLeasesOf(j);
-        setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+        life_.fail(j, fmt::format("every online worker is blocklisted from the job (each failed {} "
+                                  "times); last error from worker {} on unit {} (tile {}, pass "
+                                  "{}): {}",
+                                  s_.opts.blocklistAfter, workerId, u, tileIdx, pass, msg));
     } else {
         j.units.queue(u, j.units[u].key);
-        persist(j);
-        workCv_.notify_all();
+        life_.persist(j);
+        s_.workCv.notify_all();
     }
 }
 
-bool Coordinator::anyWorkerMayTake(const Job& j) const {
-    for (const auto& [id, w] : workers_.all()) {
-        if (!workers_.online(w) || !workers_.takesWork(id)) continue;
+bool Scheduler::anyWorkerMayTake(const Job& j) const {
+    for (const auto& [id, w] : s_.workers.all()) {
+        if (!s_.workers.online(w) || !s_.workers.takesWork(id)) continue;
         auto f = j.rec.workerFailures.find(id);
-        if (f == j.rec.workerFailures.end() || f->second < opts_.blocklistAfter) return true;
+        if (f == j.rec.workerFailures.end() || f->second < s_.opts.blocklistAfter) return true;
     }
     return false;
 }
 
-std::string Coordinator::rateKey(const v1::JobSpec& s) {
-    return s.manifest().scene().digest().sha256() + "/" + s.integrator();
-}
-
-void Coordinator::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
+void Scheduler::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
     const double samples =
         double(j.units.tileOf(unit).area()) * double(j.units.passOf(unit).count());
-    unitRates_.note(rateKey(j.rec.spec), samples, seconds);
+    s_.unitRates.note(unitRateKey(j.rec.spec), samples, seconds);
 }
 
-void Coordinator::refine(Job& j, uint32_t tile) {
+void Scheduler::refine(Job& j, uint32_t tile) {
     // Only this tile's own pixels changed much; its neighbours' estimates move a little with
     // its border splats and are refreshed at their own next merge.
     const Rect& r = j.units.tiles()[tile];
@@ -207,11 +249,36 @@ void Coordinator::refine(Job& j, uint32_t tile) {
     scheduleRefinement(j);
 }
 
-void Coordinator::scheduleRefinement(Job& j) {
+void Scheduler::scheduleRefinement(Job& j) {
     const Refinement plan = j.units.refine(j.rec.spec.target_error());
     if (!plan.ready) return;
     j.errorEstimate = plan.imageError;
-    workCv_.notify_all();
+    s_.workCv.notify_all();
+}
+
+uint32_t Scheduler::requeueLeasesOf(const std::string& workerId, const char* reason) {
+    uint32_t requeued = 0;
+    if (s_.leases.countOf(workerId) == 0) return 0;
+    s_.leases.endIf([&](const Lease& l) { return l.workerId == workerId; },
+                    [&](const Lease& l) {
+                        if (Job* j = s_.jobs.find(l.jobId); j && j->units.giveBack(l.unit))
+                            ++requeued;
+                        spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}",
+                                     l.jobId, l.unit, l.workerId, l.id, reason);
+                    });
+    if (requeued) s_.workCv.notify_all();
+    return requeued;
+}
+
+Status Scheduler::deregisterWorker(const std::string& workerId) {
+    Worker* w = s_.workers.find(workerId);
+    if (!w) return Status(StatusCode::NOT_FOUND, fmt::format("unknown worker '{}'", workerId));
+    w->stopped = true;
+    w->lastSeenUnix = farm::nowUnix();
+    const uint32_t requeued = requeueLeasesOf(workerId, "deregistered");
+    spdlog::info("worker={} event=deregistered name={} requeued={}", workerId, w->rec.name,
+                 requeued);
+    return Status::OK;
 }
 
 }  // namespace tessera::coord

@@ -1,59 +1,72 @@
-// What the scheduler decides without the coordinator's state: which job a worker's next
-// unit comes from, how many samples a pass of a uniform job gets, and which tiles of a
-// target-error job get more passes. The Coordinator applies these under its lock
-// (scheduler.cpp holds its part that touches the jobs).
+// The scheduler: workers and their leases, which job and unit a worker gets next (by the
+// decisions of scheduling.h), failed attempts and blocklists, unit sizing from measured
+// render times, and the extra passes of target-error jobs.
 #pragma once
 
-#include <cstdint>
-#include <vector>
+#include <google/protobuf/repeated_ptr_field.h>
+#include <grpcpp/support/status.h>
 
-#include "tessera/tiling.h"
+#include <chrono>
+#include <cstdint>
+#include <mutex>
+#include <string>
+
+#include "farm_state.h"
+#include "job.h"
+#include "scheduling.h"
+#include "tessera/v1/client.pb.h"
+#include "tessera/v1/worker.pb.h"
 
 namespace tessera::coord {
 
-// A job competing for a worker's next unit.
-struct JobRank {
-    int priority = 0;
-    uint64_t served = 0;  // units handed out so far
-    uint64_t order = 0;   // submission order
-};
-// Whether `a` is served before `b`: the higher priority; among equal priorities the job
-// served fewer units (they share the farm), then the older one.
-bool ranksBefore(const JobRank& a, const JobRank& b);
+class JobLifecycle;
 
-// The samples per pass of a uniform job of `spp` samples in `tiles` tiles of `tilePixels`
-// pixels, so that one unit takes about `unitSeconds` at `samplesPerSecond` (one worker's rate
-// on one unit): at least ceil(spp / 8) (the default split, also what an unknown rate gives),
-// and coarse only as long as the job keeps at least four passes (the live error estimate is
-// trustworthy from four, and the convergence log needs points to plot) and two units per
-// online worker. The image does not depend on the split.
-uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
-                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline);
+class Scheduler {
+public:
+    Scheduler(FarmState& s, JobLifecycle& life) : s_(s), life_(life) {}
 
-// A target-error job's per-tile progress: passes merged and scheduled, the latest relMSE
-// estimate and whether it can be trusted yet (ErrorEstimator::reliable).
-struct TileProgress {
-    const std::vector<Rect>& tiles;
-    const std::vector<SampleRange>& passes;
-    const std::vector<uint32_t>& merged;
-    const std::vector<uint32_t>& scheduled;
-    const std::vector<double>& error;
-    const std::vector<uint8_t>& reliable;
-    uint32_t minPasses = 0;
-    double target = 0;  // the job's target relMSE
+    // Every function is called with s.mu held; those given the lock release it where they
+    // say and hold it again when they return.
+
+    // The worker's record is saved without the lock.
+    grpc::Status registerWorker(std::unique_lock<std::mutex>& lk,
+                                const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* out);
+    // Waits up to `wait` for work, then hands out up to `maxUnits` units (0 or 1: one).
+    grpc::Status lease(std::unique_lock<std::mutex>& lk, const std::string& workerId,
+                       std::chrono::milliseconds wait, v1::LeaseWorkReply* out, uint32_t maxUnits);
+    grpc::Status heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out);
+    // A stopping worker: shown as stopped at once, the units it still holds are requeued.
+    grpc::Status deregisterWorker(const std::string& workerId);
+    // Pending units of the job are scheduled by the new priority from the next lease on.
+    grpc::Status setPriority(const std::string& id, int priority, v1::JobInfo* out);
+    // Ends the leases whose deadline passed; their units go back to the queue.
+    void expireLeases();
+
+    // Up to `n` units (at least one) in one reply, each a lease of its own, within the
+    // per-worker bound; returns how many.
+    uint32_t grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out);
+    // Ends the listed leases that `workerId` holds and requeues their units (no attempt).
+    void release(const std::string& workerId,
+                 const google::protobuf::RepeatedPtrField<std::string>& leaseIds);
+    // Ends the worker's leases, their units back in the queue; returns how many.
+    uint32_t requeueLeasesOf(const std::string& workerId, const char* reason);
+    // A failed attempt: the unit goes back to the queue, or the job fails when the unit
+    // reached its attempts or no online worker that takes work may take the job any more.
+    void failUnit(Job& j, uint32_t unit, const std::string& workerId, const std::string& msg);
+    // A merged unit's render time, for sizing later jobs of the scene.
+    void noteUnitTime(const Job& j, uint32_t unit, double seconds);
+    // Target-error jobs: after a merge of `tile`, gives passes to the tiles above their target.
+    void refine(Job& j, uint32_t tile);
+    void scheduleRefinement(Job& j);
+
+private:
+    // One unit for the worker, by priority and fairness; false: none it may take.
+    bool assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
+                v1::WorkUnit* unit);
+    bool anyWorkerMayTake(const Job& j) const;
+
+    FarmState& s_;
+    JobLifecycle& life_;
 };
-struct Refinement {
-    bool ready = false;      // every tile has its minimum passes: targets can be set
-    double imageError = -1;  // area-weighted mean of the tile errors; -1: not finite yet
-    struct More {
-        uint32_t tile = 0, passes = 0;
-        double key = 0;  // its order in the pending set: the worst tile first
-    };
-    std::vector<More> more;
-};
-// Which tiles get how many more passes, once every tile has its minimum: tile t's error
-// falls as c_t / n_t, and the image error is cheapest for a number of samples when tile
-// errors are proportional to sqrt(c_t); so t's target is E·sqrt(c_t) / mean(sqrt(c)).
-Refinement planRefinement(const TileProgress& p);
 
 }  // namespace tessera::coord

@@ -10,7 +10,7 @@
 #include <utility>
 #include <vector>
 
-#include "scheduler.h"
+#include "scheduling.h"
 #include "tessera/tiling.h"
 #include "unit_id.h"
 

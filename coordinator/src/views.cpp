@@ -1,24 +1,26 @@
-// What clients and the dashboard see: job and worker listings, events, results and
-// previews, tile statistics, blocklists and the metrics, all read under the lock.
+// What clients and the dashboard read (views.h).
+#include "views.h"
+
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <atomic>
-#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <limits>
 #include <sstream>
 
-#include "coordinator.h"
+#include "retention.h"
 #include "tessera/error.h"
+#include "tessera/image.h"
 
 namespace tessera::coord {
 
 namespace fs = std::filesystem;
 using grpc::Status;
 using grpc::StatusCode;
+using Lease = LeaseTable::Lease;
 
 namespace {
 
@@ -32,22 +34,44 @@ std::string readWhole(const fs::path& p) {
 
 }  // namespace
 
-void Coordinator::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
-                            const std::string& worker, int unit) {
-    j.events.push(j.event(kind, message, worker, unit));
-    eventCv_.notify_all();
+void Views::awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id) {
+    for (Job* j = s_.jobs.find(id); j && j->partialPending; j = s_.jobs.find(id)) {
+        if (s_.partialCv.wait_for(lk, std::chrono::seconds(60)) == std::cv_status::timeout) break;
+    }
 }
 
-Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {
-    std::lock_guard<std::mutex> g(mu_);
-    Job* j = jobs_.find(id);
+Status Views::waitEvents(std::unique_lock<std::mutex>& lk, const std::string& id, uint64_t after,
+                         Clock::time_point until, std::vector<v1::WatchJobReply>* out,
+                         bool* ended) {
+    *ended = false;
+    Job* j = s_.jobs.find(id);
     if (!j) return unknownJob(id);
-    j->describe(storage_.message(), out);
+    for (;;) {
+        if (j->events.hasAfter(after)) {
+            j->events.since(after, out);
+            *ended = farm::isTerminal(j->rec.state);
+            return Status::OK;
+        }
+        if (farm::isTerminal(j->rec.state)) {
+            *ended = true;
+            return Status::OK;
+        }
+        if (s_.stopping) return Status(StatusCode::UNAVAILABLE, "the coordinator is stopping");
+        if (s_.eventCv.wait_until(lk, until) == std::cv_status::timeout) return Status::OK;
+        j = s_.jobs.find(id);  // it may have been deleted meanwhile
+        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("job '{}' was deleted", id));
+    }
+}
+
+Status Views::getJob(const std::string& id, v1::JobInfo* out) {
+    Job* j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    j->describe(s_.storage.message(), out);
     return Status::OK;
 }
 
-std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::string& pageToken,
-                                               std::string* next) {
+std::vector<v1::JobInfo> Views::listJobs(uint32_t pageSize, const std::string& pageToken,
+                                         std::string* next) {
     if (pageSize == 0 || pageSize > kMaxPageSize) pageSize = kMaxPageSize;
     // The token is the submission order of the last job of the previous page: stable while
     // jobs come and go.
@@ -57,36 +81,32 @@ std::vector<v1::JobInfo> Coordinator::listJobs(uint32_t pageSize, const std::str
         after = std::strtoull(pageToken.c_str(), &end, 10);
         if (*end) after = std::numeric_limits<uint64_t>::max();  // no job follows a bad token
     }
-    std::lock_guard<std::mutex> g(mu_);
     bool more = false;
-    const std::vector<const Job*> v = jobs_.page(after, pageSize, &more);
+    const std::vector<const Job*> v = s_.jobs.page(after, pageSize, &more);
     std::vector<v1::JobInfo> out;
-    for (const Job* j : v) j->describe(storage_.message(), &out.emplace_back());
+    for (const Job* j : v) j->describe(s_.storage.message(), &out.emplace_back());
     if (next) *next = more ? std::to_string(v.back()->order) : "";
     return out;
 }
 
-std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
-    std::lock_guard<std::mutex> g(mu_);
+std::vector<v1::WorkerInfo> Views::listWorkers() {
     std::vector<v1::WorkerInfo> out;
     const std::map<std::string, WorkerUse> use = workerUse();
     const WorkerUse none;
-    for (auto& [id, w] : workers_.all()) {
+    for (auto& [id, w] : s_.workers.all()) {
         auto u = use.find(id);
         fillWorker(id, w, u == use.end() ? none : u->second, &out.emplace_back());
     }
     return out;
 }
 
-Status Coordinator::preview(const std::string& id, float exposure, std::string* png,
-                            uint64_t* sppReached) {
-    std::lock_guard<std::mutex> one(resolveMu_);
+Status Views::preview(std::unique_lock<std::mutex>& lk, const std::string& id, float exposure,
+                      std::string* png, uint64_t* sppReached) {
     Image img;
     std::string exr;
     {
-        std::unique_lock<std::mutex> g(mu_);
-        awaitPartial(g, id);
-        Job* j = jobs_.find(id);
+        awaitPartial(lk, id);
+        Job* j = s_.jobs.find(id);
         if (!j) return unknownJob(id);
         *sppReached = j->units.sppReached();
         if (farm::isTerminal(j->rec.state)) {
@@ -99,6 +119,8 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
             img = j->hasBuffer() ? j->image() : Image(j->rec.spec.width(), j->rec.spec.height());
         }
     }
+    lk.unlock();
+    const Relock relock(lk);
     try {
         if (!exr.empty()) img = readExr(exr);
         *png = encodePng(img, exposure);
@@ -108,23 +130,20 @@ Status Coordinator::preview(const std::string& id, float exposure, std::string* 
     return Status::OK;
 }
 
-Status Coordinator::tileStats(const std::string& id, std::vector<TileStat>* out) {
-    std::lock_guard<std::mutex> g(mu_);
-    Job* j = jobs_.find(id);
+Status Views::tileStats(const std::string& id, std::vector<TileStat>* out) {
+    Job* j = s_.jobs.find(id);
     if (!j) return unknownJob(id);
     *out = j->tileStats();
     return Status::OK;
 }
 
-std::map<std::string, std::vector<std::string>> Coordinator::blocklists() {
-    std::lock_guard<std::mutex> g(mu_);
-    return jobs_.blocklists(opts_.blocklistAfter);
+std::map<std::string, std::vector<std::string>> Views::blocklists() {
+    return s_.jobs.blocklists(s_.opts.blocklistAfter);
 }
 
-Coordinator::Metrics Coordinator::metrics() {
-    std::lock_guard<std::mutex> g(mu_);
+Views::Metrics Views::metrics() {
     Metrics m;
-    for (auto& [id, jp] : jobs_.all()) {
+    for (auto& [id, jp] : s_.jobs.all()) {
         const Job& j = *jp;
         ++m.jobsByState[j.rec.state];
         m.unitsDone += j.units.done();
@@ -135,31 +154,29 @@ Coordinator::Metrics Coordinator::metrics() {
         // A done job's buffer is freed; its record keeps the count.
         m.invalidSamples += j.hasBuffer() ? j.acc().invalidSamples() : j.rec.invalidSamples;
     }
-    m.leasesActive = leases_.activeCount();
-    m.leaseExpiries = leaseExpiries_;
-    m.workersRegistered = workers_.size();
-    m.workersOnline = workers_.onlineCount();
-    m.merges = merges_;
-    m.mergeSeconds = mergeSeconds_;
-    m.tileBytesReceived = tileBytes_;
-    m.storageFailing = storage_.failing();
-    m.storageErrors = storage_.errors();
-    m.bufferBytesReserved = jobs_.memoryReserved();
-    m.bufferBytesLimit = opts_.limits.maxMemory;
+    m.leasesActive = s_.leases.activeCount();
+    m.leaseExpiries = s_.leaseExpiries;
+    m.workersRegistered = s_.workers.size();
+    m.workersOnline = s_.workers.onlineCount();
+    m.merges = s_.merges;
+    m.mergeSeconds = s_.mergeSeconds;
+    m.tileBytesReceived = s_.tileBytes;
+    m.storageFailing = s_.storage.failing();
+    m.storageErrors = s_.storage.errors();
+    m.bufferBytesReserved = s_.jobs.memoryReserved();
+    m.bufferBytesLimit = s_.opts.limits.maxMemory;
     return m;
 }
 
-Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat format,
-                           std::string* bytes, uint64_t* sppReached, bool* final) {
-    // One image resolved at a time (its bytes are counted once in the memory bound).
-    std::lock_guard<std::mutex> one(resolveMu_);
+Status Views::result(std::unique_lock<std::mutex>& lk, const std::string& id, bool partial,
+                     v1::ResultFormat format, std::string* bytes, uint64_t* sppReached,
+                     bool* final) {
     Image img;
     ExrAttributes meta;
     std::string file;
     {
-        std::unique_lock<std::mutex> g(mu_);
-        awaitPartial(g, id);
-        Job* j = jobs_.find(id);
+        awaitPartial(lk, id);
+        Job* j = s_.jobs.find(id);
         if (!j) return unknownJob(id);
         *sppReached = j->units.sppReached();
         *final = j->rec.state == v1::JOB_STATE_DONE;
@@ -178,6 +195,8 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
             meta = j->metadata(/*partial=*/true);
         }
     }
+    lk.unlock();
+    const Relock relock(lk);
     try {
         if (!file.empty()) {
             // A done job's files as written; a partial one's PNG is made from its EXR.
@@ -187,7 +206,7 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
             *bytes = encodePng(img);
         } else {
             static std::atomic<uint64_t> n{0};
-            fs::path tmp = tmpDir_ / fmt::format("partial-{}-{}.exr", id, ++n);
+            fs::path tmp = s_.tmpDir / fmt::format("partial-{}-{}.exr", id, ++n);
             writeExr(tmp.string(), img, meta);
             *bytes = readWhole(tmp);
             fs::remove(tmp);
@@ -195,6 +214,101 @@ Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat
     } catch (const std::exception& e) {
         return Status(StatusCode::INTERNAL, e.what());
     }
+    return Status::OK;
+}
+
+std::map<std::string, Views::WorkerUse> Views::workerUse() const {
+    std::map<std::string, WorkerUse> use;
+    for (const auto& [lid, l] : s_.leases.active()) {
+        WorkerUse& u = use[l.workerId];
+        ++u.leases;
+        u.jobs.insert(l.jobId);
+    }
+    for (auto& [worker, jobs] : s_.jobs.blocklists(s_.opts.blocklistAfter))
+        use[worker].blocklisted.insert(jobs.begin(), jobs.end());
+    return use;
+}
+
+void Views::fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* i) const {
+    WorkerUse use;
+    if (s_.leases.countOf(id) > 0)
+        for (const auto& [lid, l] : s_.leases.active())
+            if (l.workerId == id) {
+                ++use.leases;
+                use.jobs.insert(l.jobId);
+            }
+    for (const auto& [jid, j] : s_.jobs.all())
+        if (auto f = j->rec.workerFailures.find(id);
+            f != j->rec.workerFailures.end() && f->second >= s_.opts.blocklistAfter)
+            use.blocklisted.insert(jid);
+    fillWorker(id, w, use, i);
+}
+
+void Views::fillWorker(const std::string& id, const Worker& w, const WorkerUse& use,
+                       v1::WorkerInfo* i) const {
+    i->set_worker_id(id);
+    i->set_name(w.rec.name);
+    i->set_threads(w.rec.threads);
+    i->set_memory_bytes(w.rec.memoryBytes);
+    i->set_version(w.rec.version);
+    i->set_online(s_.workers.online(w));
+    i->set_stopped(w.stopped);
+    i->set_leases(use.leases);
+    for (const auto& j : use.jobs) i->add_job_ids(j);
+    for (const auto& j : use.blocklisted) i->add_blocklisted_job_ids(j);
+    i->set_units_done(w.done);
+    i->set_units_failed(w.failed);
+    i->set_last_seen_unix(w.lastSeenUnix);
+    i->set_mode(s_.workers.modeOf(w.rec.name));
+}
+
+Status Views::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {
+    Job* jp = s_.jobs.find(req.job_id());
+    if (!jp) return unknownJob(req.job_id());
+    const Job& j = *jp;
+    std::map<uint32_t, const Lease*> leased;
+    for (const auto& [lid, l] : s_.leases.active())
+        if (l.jobId == j.rec.id) leased[l.unit] = &l;
+    uint32_t matched = 0;
+    for (uint32_t u = 0; u < j.units.size(); ++u) {
+        const Unit& unit = j.units[u];
+        if (req.failed_only() && unit.attempts == 0 && !j.failures.count(u)) continue;
+        if (matched++ < req.offset()) continue;
+        if (req.limit() && uint32_t(out->units_size()) >= req.limit()) continue;
+        v1::UnitInfo* i = out->add_units();
+        const auto [tile, pass] = j.units.id(u);
+        i->set_unit(u);
+        i->set_tile(tile);
+        i->set_pass(pass);
+        const Rect& r = j.units.tiles()[tile];
+        farm::toProto(r, i->mutable_rect());
+        i->set_sample_begin(j.units.passes()[pass].begin);
+        i->set_sample_end(j.units.passes()[pass].end);
+        v1::UnitState st = v1::UNIT_STATE_PENDING;
+        switch (unit.state) {
+            case UnitState::Pending:
+                st = j.units.scheduled(u) ? v1::UNIT_STATE_PENDING : v1::UNIT_STATE_UNSCHEDULED;
+                break;
+            case UnitState::Leased: st = v1::UNIT_STATE_LEASED; break;
+            case UnitState::Merging: st = v1::UNIT_STATE_MERGING; break;
+            case UnitState::Done: st = v1::UNIT_STATE_DONE; break;
+        }
+        // A finished job's units are all done, also after a restart that kept only its record.
+        if (j.rec.state == v1::JOB_STATE_DONE && st != v1::UNIT_STATE_UNSCHEDULED &&
+            !j.units.adaptive())
+            st = v1::UNIT_STATE_DONE;
+        i->set_state(st);
+        i->set_attempts(uint32_t(unit.attempts));
+        if (auto f = j.failures.find(u); f != j.failures.end())
+            for (const auto& a : f->second) *i->add_failures() = a;
+        if (auto l = leased.find(u); l != leased.end()) {
+            i->set_worker(s_.workers.nameOf(l->second->workerId));
+        } else if (unit.by > 0 && unit.by <= j.unitWorkers.size()) {
+            i->set_worker(j.unitWorkers[unit.by - 1]);
+        }
+        i->set_render_seconds(unit.seconds);
+    }
+    out->set_total(matched);
     return Status::OK;
 }
 

@@ -1,5 +1,7 @@
-// Checkpoints of running jobs (the format is checkpoint.h) and recovery at start: every job
-// the store knows that had not ended is resumed from its checkpoint and journals.
+// Durability (durability.h): checkpoints of running jobs (the format is checkpoint.h) and
+// recovery at start, each job resumed from its checkpoint and journals.
+#include "durability.h"
+
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -8,21 +10,22 @@
 #include <limits>
 
 #include "checkpoint.h"
-#include "coordinator.h"
+#include "job_log_ops.h"
+#include "lifecycle.h"
+#include "scheduler.h"
 #include "tessera/error.h"
+#include "tile_check.h"
 
 namespace tessera::coord {
 
 namespace fs = std::filesystem;
-using grpc::Status;
-using grpc::StatusCode;
 
-Coordinator::Snapshot Coordinator::snapshot(Job& j) {
+Durability::Snapshot Durability::snapshot(Job& j) {
     Snapshot s;
     s.job = &j;
     s.merged.resize(j.units.size());
     for (uint32_t u = 0; u < j.units.size(); ++u) s.merged[u] = j.units[u].state == UnitState::Done;
-    s.estimator = buffer(j);
+    s.estimator = life_.buffer(j);
     // Results synced to the old journal but not merged yet are not in this snapshot: the new
     // journal carries them, so the old files can go once the checkpoint is in place.
     std::vector<std::pair<uint32_t, const std::string*>> carry(j.inflight.begin(),
@@ -32,14 +35,16 @@ Coordinator::Snapshot Coordinator::snapshot(Job& j) {
     j.lastCheckpoint = Clock::now();
     j.mergedSinceCheckpoint = 0;
     j.checkpointing = true;
-    persist(j);
+    life_.persist(j);
     return s;
 }
 
-void Coordinator::writeCheckpoint(Snapshot& s) {
+void Durability::writeCheckpoint(std::unique_lock<std::mutex>& lk, Snapshot& s) {
     Job& j = *s.job;
+    const std::filesystem::path dir = s_.jobDir(j.rec.id);
     std::string error;
     size_t bytes = 0;
+    lk.unlock();
     try {
         std::string cp;
         {
@@ -48,14 +53,14 @@ void Coordinator::writeCheckpoint(Snapshot& s) {
             cp = encodeCheckpoint(s.merged, state);
         }
         bytes = cp.size();
-        Journal::writeCheckpoint(jobDir(j.rec.id), cp, opts_.fsync);
+        Journal::writeCheckpoint(dir, cp, s_.opts.fsync);
         // The carried records made durable, then the obsolete journals deleted: without the
         // lock too (a job that ended meanwhile still has its files until below).
         s.journal->retire(s.obsolete);
     } catch (const std::exception& e) {
         error = e.what();
     }
-    std::lock_guard<std::mutex> g(mu_);
+    lk.lock();
     j.checkpointing = false;
     if (!error.empty()) {
         // The old journals stay, so nothing is lost; the next checkpoint tries again.
@@ -64,42 +69,36 @@ void Coordinator::writeCheckpoint(Snapshot& s) {
     }
     if (!j.journal && farm::isTerminal(j.rec.state)) {
         std::error_code ec;
-        fs::remove_all(jobDir(j.rec.id), ec);
+        fs::remove_all(s_.jobDir(j.rec.id), ec);
     }
     spdlog::debug("job={} event=checkpoint bytes={}", j.rec.id, bytes);
 }
 
-void Coordinator::checkpointDue(bool all) {
+void Durability::checkpointDue(std::unique_lock<std::mutex>& lk, bool all) {
     std::vector<Snapshot> todo;
     {
-        std::lock_guard<std::mutex> g(mu_);
         auto now = Clock::now();
-        for (auto& [id, jp] : jobs_.all()) {
+        for (auto& [id, jp] : s_.jobs.all()) {
             Job& j = *jp;
             if (farm::isTerminal(j.rec.state) || !j.journal || j.checkpointing ||
                 j.mergedSinceCheckpoint == 0)
                 continue;
-            if (all || now - j.lastCheckpoint >= opts_.checkpointEvery ||
-                j.journal->bytesSinceRotate() >= opts_.checkpointJournalBytes)
+            if (all || now - j.lastCheckpoint >= s_.opts.checkpointEvery ||
+                j.journal->bytesSinceRotate() >= s_.opts.checkpointJournalBytes)
                 todo.push_back(snapshot(j));
         }
     }
-    for (Snapshot& s : todo) writeCheckpoint(s);
+    for (Snapshot& s : todo) writeCheckpoint(lk, s);
 }
 
-void Coordinator::flush() {
-    writePartials();
-    checkpointDue(true);
-}
-
-void Coordinator::recover() {
-    std::vector<JobRecord> recs = store_->loadJobs();
+void Durability::recover() {
+    std::vector<JobRecord> recs = s_.store->loadJobs();
     for (JobRecord& r : recs) {
         auto job = std::make_unique<Job>();
         Job& j = *job;
         j.rec = std::move(r);
         j.order = j.rec.seq;
-        jobs_.sawOrder(j.order);
+        s_.jobs.sawOrder(j.order);
         try {
             j.units = UnitBook(unitLayoutOf(j.rec.spec), std::numeric_limits<uint64_t>::max());
         } catch (const Error& e) {
@@ -112,7 +111,7 @@ void Coordinator::recover() {
             // Listed with its record; its units count as they ended.
             j.estimator = ErrorEstimator();
             if (j.rec.state == v1::JOB_STATE_DONE) j.units.markAllDone();
-            jobs_.add(std::move(job));
+            s_.jobs.add(std::move(job));
             continue;
         }
         try {
@@ -120,17 +119,17 @@ void Coordinator::recover() {
         } catch (const std::exception& e) {
             j.rec.error = fmt::format("cannot resume after a restart: {}", e.what());
             spdlog::error("job={} event=resume-failed error=\"{}\"", j.rec.id, e.what());
-            Job& failed = jobs_.add(std::move(job));
-            setState(failed, v1::JOB_STATE_FAILED, failed.rec.error);
+            Job& failed = s_.jobs.add(std::move(job));
+            life_.setState(failed, v1::JOB_STATE_FAILED, failed.rec.error);
             continue;
         }
-        Job& resumed = jobs_.add(std::move(job));
-        if (resumed.units.drained()) finish(resumed);
+        Job& resumed = s_.jobs.add(std::move(job));
+        if (resumed.units.drained()) life_.finish(resumed);
     }
 }
 
-void Coordinator::resume(Job& j) {
-    const fs::path dir = jobDir(j.rec.id);
+void Durability::resume(Job& j) {
+    const fs::path dir = s_.jobDir(j.rec.id);
     const uint32_t n = uint32_t(j.units.size());
     uint32_t fromCheckpoint = 0;
     std::string cp = Journal::readCheckpoint(dir);
@@ -180,12 +179,12 @@ void Coordinator::resume(Job& j) {
                          bad);
             return;
         }
-        buffer(j).add(t);
+        life_.buffer(j).add(t);
         j.units.markMerged(u);
         ++replayed;
         spdlog::debug("job={} unit={} event=replayed", j.rec.id, u);
     });
-    for (auto& [u, a] : store_->loadUnitAttempts(j.rec.id))
+    for (auto& [u, a] : s_.store->loadUnitAttempts(j.rec.id))
         if (u < n) j.units.setAttempts(u, a);
     j.units.rebuildAfterRecovery();
     if (!j.units.adaptive()) {
@@ -198,14 +197,14 @@ void Coordinator::resume(Job& j) {
             const Rect& r = j.units.tiles()[t];
             j.units.setTileError(t, j.estimator.tileRelMSE(r), j.estimator.reliable(r));
         }
-        scheduleRefinement(j);
+        sched_.scheduleRefinement(j);
     }
-    j.journal = std::make_shared<Journal>(dir, opts_.fsync);
-    if (opts_.syncFunction) j.journal->setSyncFunctionForTesting(opts_.syncFunction);
-    openLog(j);
-    reloadReference(j);
+    j.journal = std::make_shared<Journal>(dir, s_.opts.fsync);
+    if (s_.opts.syncFunction) j.journal->setSyncFunctionForTesting(s_.opts.syncFunction);
+    logs_.openLog(j);
+    logs_.reloadReference(j);
     j.mergedSinceCheckpoint = replayed;  // folds the replayed journals at the next checkpoint
-    j.lastCheckpoint = Clock::now() - opts_.checkpointEvery;
+    j.lastCheckpoint = Clock::now() - s_.opts.checkpointEvery;
     // The job's time goes on from the later of its record and its log (the record is
     // saved less often), so that the log's seconds never go back.
     const double ranFor =
@@ -224,7 +223,7 @@ void Coordinator::resume(Job& j) {
             "job={} event=journal-damaged stretches={} bytes_skipped={}: the merges "
             "recorded there are lost; {} units of the job are rendered again",
             j.rec.id, replay.damaged, replay.bytesSkipped, j.units.pendingCount());
-    pushEvent(j, v1::EVENT_KIND_STATE, "resumed after a coordinator restart");
+    life_.pushEvent(j, v1::EVENT_KIND_STATE, "resumed after a coordinator restart");
 }
 
 }  // namespace tessera::coord

@@ -1,0 +1,338 @@
+// A job's life (lifecycle.h): admission, state changes, records and events, partial and
+// final images.
+#include "lifecycle.h"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "retention.h"
+#include "scheduler.h"
+#include "tessera/error.h"
+#include "tessera/image.h"
+
+namespace tessera::coord {
+
+namespace fs = std::filesystem;
+using grpc::Status;
+using grpc::StatusCode;
+using Lease = LeaseTable::Lease;
+
+Status JobLifecycle::build(v1::JobSpec spec, const UnitSizing& sizing, std::unique_ptr<Job>* out,
+                           bool* sized) const {
+    if (Status st =
+            checkSpec(spec, s_.opts.limits, [this](const Digest& d) { return s_.blobs.has(d); });
+        !st.ok())
+        return st;
+    *sized =
+        sizeToUnitTime(&spec, sizing.samplesPerSecond, s_.opts.unitSeconds, sizing.workersOnline);
+    auto job = std::make_unique<Job>();
+    job->rec.spec = std::move(spec);
+    job->memoryBytes = jobMemoryBytes(job->rec.spec);
+    try {
+        job->units = UnitBook(unitLayoutOf(job->rec.spec), s_.opts.maxUnitsPerJob);
+    } catch (const Error& e) {
+        return Status(StatusCode::INVALID_ARGUMENT, e.what());
+    }
+    if (job->rec.spec.has_reference()) {
+        // Kept (it is counted in jobMemoryBytes) for every log row.
+        try {
+            job->reference = logs_.loadReference(job->rec.spec);
+        } catch (const std::exception& e) {
+            return Status(StatusCode::INVALID_ARGUMENT, fmt::format("the reference: {}", e.what()));
+        }
+    }
+    job->units.scheduleInitial();
+    *out = std::move(job);
+    return Status::OK;
+}
+
+Status JobLifecycle::admitMemory(uint64_t bytes) const {
+    const uint64_t reserved = s_.jobs.memoryReserved(), limit = s_.opts.limits.maxMemory;
+    if (reserved + bytes <= limit) return Status::OK;
+    return Status(StatusCode::RESOURCE_EXHAUSTED,
+                  fmt::format("the job needs {:.2f} GiB of merge buffers and the queued and "
+                              "running jobs hold {:.2f} GiB of the {:.2f} GiB all jobs may use "
+                              "(--max-memory): wait for a job to finish",
+                              double(bytes) / double(1 << 30), double(reserved) / double(1 << 30),
+                              double(limit) / double(1 << 30)));
+}
+
+bool JobLifecycle::openJournal(Job& j, Status* error) {
+    try {
+        j.journal = std::make_shared<Journal>(s_.jobDir(j.rec.id), s_.opts.fsync);
+        if (s_.opts.syncFunction) j.journal->setSyncFunctionForTesting(s_.opts.syncFunction);
+    } catch (const std::exception& e) {
+        s_.storage.failed("creating a job's journal", e.what());
+        *error = Status(StatusCode::UNAVAILABLE,
+                        fmt::format("the coordinator cannot write its state folder: {}", e.what()));
+        return false;
+    }
+    return true;
+}
+
+Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, const v1::JobSpec& specIn,
+                            std::string* jobId, const std::string& client) {
+    v1::JobSpec spec = specIn;
+    const Limits& lim = s_.opts.limits;
+    // Before its blobs are looked at, until it is recorded: garbage collection spares them.
+    const BlobPins pinned(s_.blobHolds, spec);
+    const UnitSizing sizing{s_.unitRates.rate(unitRateKey(spec)), s_.workers.onlineCount()};
+    // Checking every file and decoding the reference take a while: without the lock.
+    std::unique_ptr<Job> job;
+    bool sized = false;
+    lk.unlock();
+    const Status built = build(std::move(spec), sizing, &job, &sized);
+    lk.lock();
+    if (!built.ok()) return built;
+
+    if (const uint32_t active = s_.jobs.activeOf(client); active >= lim.maxActiveJobsPerClient)
+        return Status(StatusCode::RESOURCE_EXHAUSTED,
+                      fmt::format("{} jobs of this client are queued or running; the limit is {} "
+                                  "(--max-jobs-per-client): wait for one to finish",
+                                  active, lim.maxActiveJobsPerClient));
+    if (Status st = admitMemory(job->memoryBytes); !st.ok()) return st;
+    if (s_.storage.failing())
+        return Status(
+            StatusCode::UNAVAILABLE,
+            fmt::format("the coordinator cannot write its state folder: {}", s_.storage.message()));
+    job->rec.client = client;
+    job->order = s_.jobs.nextOrder();
+    job->rec.seq = job->order;
+    job->rec.id = fmt::format("job-{}-{}", s_.instance, job->order);
+    job->rec.submittedUnix = farm::nowUnix();
+    // The first checkpoint comes a period after the first merges, not right at the first.
+    job->lastCheckpoint = Clock::now();
+    if (Status st; !openJournal(*job, &st)) return st;
+    *jobId = job->rec.id;
+    Job& j = *job;
+    logs_.openLog(j);
+    s_.jobs.add(std::move(job));
+    spdlog::info(
+        "job={} event=submitted name={} size={}x{} spp={} tiles={} passes={} "
+        "pass_spp={}{} priority={} buffer_mib={:.1f}",
+        j.rec.id, j.rec.spec.name(), j.rec.spec.width(), j.rec.spec.height(), j.rec.spec.spp(),
+        j.units.tileCount(), j.units.passCount(),
+        j.units.passCount() ? j.units.passes()[0].count() : 0,
+        sized ? " (sized to --unit-seconds)" : "", j.rec.spec.priority(),
+        double(j.memoryBytes) / double(1 << 20));
+    setState(j, v1::JOB_STATE_QUEUED, "submitted");
+    s_.workCv.notify_all();
+    return Status::OK;
+}
+
+ErrorEstimator& JobLifecycle::buffer(Job& j) {
+    if (!j.hasBuffer()) j.estimator.reset(j.rec.spec.width(), j.rec.spec.height());
+    return j.estimator;
+}
+
+void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) {
+    if (s == v1::JOB_STATE_RUNNING) {
+        // A retried job goes on from the render time it had, so that rates and ETAs count
+        // the units it kept.
+        j.rec.startedUnix = farm::nowUnix() - j.renderSeconds;
+        j.startedSteady = Clock::now() - std::chrono::duration_cast<Clock::duration>(
+                                             std::chrono::duration<double>(j.renderSeconds));
+    }
+    if (farm::isTerminal(s)) {
+        j.rec.finishedUnix = farm::nowUnix();
+        if (j.rec.startedUnix > 0 && !j.renderEnded)
+            j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+        j.renderEnded = true;
+    }
+    if (farm::isTerminal(s)) {
+        // A done job is served from its result files, a failed or cancelled one from the
+        // partial image written here: no ended job holds merge buffers.
+        if (j.hasBuffer()) {
+            j.rec.invalidSamples = j.acc().invalidSamples();
+            j.rec.samplesTotal = j.acc().totalSamples();
+        }
+        if (s != v1::JOB_STATE_DONE) keepPartial(j);
+        j.estimator = ErrorEstimator();  // moved to the partial writer, or freed
+    }
+    j.rec.state = s;
+    spdlog::info("job={} event=state state={} {}", j.rec.id, farm::stateName(s), message);
+    pushEvent(j, v1::EVENT_KIND_STATE, message);
+    persist(j);
+    if (farm::isTerminal(s)) {
+        j.log.close();  // its file stays beside the results
+        j.reference = Image();
+        // The record above is final: the journal and checkpoint have nothing left to protect.
+        j.journal.reset();
+        if (!j.checkpointing) {
+            std::error_code ec;
+            fs::remove_all(s_.jobDir(j.rec.id), ec);
+        }
+    }
+}
+
+void JobLifecycle::keepPartial(Job& j) {
+    if (!j.hasBuffer() || j.units.done() == 0) return;
+    // Resolving and writing a large image takes seconds: the checkpointer thread does it
+    // without the lock (writePartials); the buffers go with it.
+    PartialImage p;
+    p.jobId = j.rec.id;
+    p.adaptive = j.units.adaptive();
+    p.meta = j.metadata(/*partial=*/true);
+    p.estimator = std::move(j.estimator);
+    s_.partials.push_back(std::move(p));
+    j.partialPending = true;
+    s_.stopCv.notify_all();
+}
+
+void JobLifecycle::writePartials(std::unique_lock<std::mutex>& lk) {
+    std::vector<PartialImage> todo;
+    todo.swap(s_.partials);
+    for (PartialImage& p : todo) {
+        lk.unlock();
+        const fs::path exr = s_.resultsDir / (p.jobId + ".partial.exr");
+        std::string error;
+        try {
+            writeExr(exr.string(),
+                     p.adaptive ? p.estimator.resolve() : p.estimator.accumulator().resolve(),
+                     p.meta);
+        } catch (const std::exception& e) {
+            error = e.what();
+        }
+        p.estimator = ErrorEstimator();
+        lk.lock();
+        Job* j = s_.jobs.find(p.jobId);
+        if (j) j->partialPending = false;
+        s_.partialCv.notify_all();
+        if (!error.empty()) {
+            s_.storage.failed("writing the partial image of " + p.jobId, error);
+        } else if (j) {
+            j->rec.resultExr = exr.string();
+            persist(*j);
+        }
+    }
+}
+
+void JobLifecycle::persist(Job& j) {
+    if (j.hasBuffer()) {
+        j.rec.invalidSamples = j.acc().invalidSamples();
+        j.rec.samplesTotal = j.acc().totalSamples();
+    }
+    j.rec.errorEstimate = j.errorEstimate;
+    if (j.rec.state == v1::JOB_STATE_RUNNING || farm::isTerminal(j.rec.state))
+        j.rec.renderSeconds = j.seconds();
+    try {
+        s_.store->saveJob(j.rec);
+    } catch (const std::exception& e) {
+        // The job goes on in memory; its record is retried at the next save.
+        s_.storage.failed("saving job " + j.rec.id, e.what());
+    }
+}
+
+void JobLifecycle::fail(Job& j, std::string error) {
+    j.rec.error = std::move(error);
+    revokeLeasesOf(j);
+    setState(j, v1::JOB_STATE_FAILED, j.rec.error);
+}
+
+void JobLifecycle::revokeLeasesOf(Job& j) {
+    s_.leases.endIf([&](const Lease& l) { return l.jobId == j.rec.id; },
+                    [&](const Lease& l) {
+                        spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id,
+                                     l.unit, l.workerId, l.id);
+                    });
+    j.units.stopAll();
+}
+
+Status JobLifecycle::cancel(const std::string& id, v1::JobState* state) {
+    Job* j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    if (!farm::isTerminal(j->rec.state)) {
+        revokeLeasesOf(*j);
+        setState(*j, v1::JOB_STATE_CANCELLED, "cancelled by the client");
+    }
+    *state = j->rec.state;
+    return Status::OK;
+}
+
+void JobLifecycle::endRender(Job& j) {
+    if (j.renderEnded) return;
+    j.renderSeconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();
+    j.renderEnded = true;
+}
+
+bool JobLifecycle::beginFinish(Job& j, FinalImage* f) {
+    if (farm::isTerminal(j.rec.state) || j.writingResult) return false;
+    endRender(j);
+    f->exr = s_.resultsDir / (j.rec.id + ".exr");
+    f->png = s_.resultsDir / (j.rec.id + ".png");
+    f->image = j.image();
+    f->meta = j.metadata(/*partial=*/false);
+    j.writingResult = true;
+    return true;
+}
+
+std::string JobLifecycle::writeFinal(const FinalImage& f) {
+    try {
+        writeExr(f.exr.string(), f.image, f.meta);
+        writePng(f.png.string(), f.image);
+    } catch (const std::exception& e) {
+        return e.what();
+    }
+    return {};
+}
+
+void JobLifecycle::endFinish(Job* j, const FinalImage& f, const std::string& error) {
+    if (j) j->writingResult = false;
+    if (!j || farm::isTerminal(j->rec.state)) {
+        // Cancelled (or removed) while its result was being written: the result goes.
+        std::error_code ec;
+        fs::remove(f.exr, ec);
+        fs::remove(f.png, ec);
+        return;
+    }
+    if (!error.empty()) {
+        // Every unit is merged and journaled: the job waits (running) until the result can
+        // be written, instead of failing for a disk that comes back.
+        s_.storage.failed("writing the result of " + j->rec.id, error);
+        j->finishPending = true;
+        return;
+    }
+    j->rec.resultExr = f.exr.string();
+    j->rec.resultPng = f.png.string();
+    setState(
+        *j, v1::JOB_STATE_DONE,
+        fmt::format("{} units merged, {} duplicates dropped", j->units.done(), j->rec.duplicates));
+    j->finishPending = false;
+}
+
+void JobLifecycle::finish(Job& j) {
+    FinalImage f;
+    if (beginFinish(j, &f)) endFinish(&j, f, writeFinal(f));
+}
+
+void JobLifecycle::finishUnlocked(std::unique_lock<std::mutex>& lk, const std::string& id) {
+    // One final image at a time, as results and previews (its bytes are counted once in
+    // the memory bound); resolveMu is taken before mu, as they take it.
+    lk.unlock();
+    std::lock_guard<std::mutex> one(s_.resolveMu);
+    lk.lock();
+    Job* j = s_.jobs.find(id);
+    FinalImage f;
+    if (!j || !beginFinish(*j, &f)) return;
+    lk.unlock();
+    const std::string error = writeFinal(f);
+    f.image = Image();
+    lk.lock();
+    // Operations::remove and retention wait while the result is being written.
+    endFinish(s_.jobs.find(id), f, error);
+}
+
+void JobLifecycle::retryPendingFinishes(std::unique_lock<std::mutex>& lk) {
+    std::vector<std::string> pending;
+    for (auto& [id, j] : s_.jobs.all())
+        if (j->finishPending && !farm::isTerminal(j->rec.state)) pending.push_back(id);
+    for (const std::string& id : pending) finishUnlocked(lk, id);
+}
+
+void JobLifecycle::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
+                             const std::string& worker, int unit) {
+    j.events.push(j.event(kind, message, worker, unit));
+    s_.eventCv.notify_all();
+}
+
+}  // namespace tessera::coord

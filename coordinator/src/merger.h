@@ -1,0 +1,63 @@
+// The merger: a worker's results, each checked against its unit's contract, decoded outside
+// the lock, made durable in the job's journal (one sync per journal for a whole call, and by
+// group commit for the calls that arrive meanwhile) and merged exactly once. A job whose
+// units are all in writes its result; a CompleteWork that asks for more units gets them.
+#pragma once
+
+#include <grpcpp/support/status.h>
+
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "farm_state.h"
+#include "job.h"
+#include "tessera/v1/worker.pb.h"
+#include "tessera/weighted_tile.h"
+
+namespace tessera::coord {
+
+class JobLifecycle;
+class JobLogs;
+class Scheduler;
+
+class Merger {
+public:
+    Merger(FarmState& s, JobLifecycle& life, JobLogs& logs, Scheduler& sched)
+        : s_(s), life_(life), logs_(logs), sched_(sched) {}
+
+    // With s.mu held; released while the results are decoded, synced and the final images
+    // written. Merges or records the results; with want_units, the reply also carries the
+    // next units.
+    grpc::Status complete(std::unique_lock<std::mutex>& lk, const v1::CompleteWorkRequest& req,
+                          v1::CompleteWorkReply* out);
+
+private:
+    // One result of a CompleteWork call (the request's own or one of more_results), pointing
+    // into the request; tileExr null: a failure, with `error` (null: none given).
+    struct ResultIn {
+        const std::string* leaseId = nullptr;
+        const std::string* tileExr = nullptr;
+        const std::string* error = nullptr;
+        double renderSeconds = 0, cpuSeconds = 0;
+    };
+    // What became of it: status not OK when it was refused (unknown lease, not this worker's,
+    // cannot be recorded now); else merged, or the note says why not.
+    struct ResultOut {
+        grpc::Status status;
+        bool merged = false;
+        std::string note;
+    };
+    std::vector<ResultOut> completeResults(std::unique_lock<std::mutex>& lk,
+                                           const std::string& workerId,
+                                           const std::vector<ResultIn>& in);
+    // Returns whether a leading pass completed with it.
+    bool mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
+
+    FarmState& s_;
+    JobLifecycle& life_;
+    JobLogs& logs_;
+    Scheduler& sched_;
+};
+
+}  // namespace tessera::coord

@@ -1,0 +1,79 @@
+// The scheduler's decisions that need no state (scheduling.h).
+#include "scheduling.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tessera::coord {
+
+bool ranksBefore(const JobRank& a, const JobRank& b) {
+    if (a.priority != b.priority) return a.priority > b.priority;
+    if (a.served != b.served) return a.served < b.served;
+    return a.order < b.order;
+}
+
+Refinement planRefinement(const TileProgress& p) {
+    Refinement r;
+    const uint32_t nTiles = uint32_t(p.tiles.size()), nPasses = uint32_t(p.passes.size());
+    for (uint32_t m : p.merged)
+        if (m < p.minPasses || m == 0) return r;  // targets need every tile's error
+    r.ready = true;
+    // As in the local target-error render (worker/src/render/adaptive.cpp).
+    const double E = p.target;
+    double sumA = 0, sumARoot = 0, sumAErr = 0;
+    for (uint32_t t = 0; t < nTiles; ++t) {
+        double a = double(p.tiles[t].area());
+        double n = double(p.passes[p.merged[t] - 1].end);
+        sumA += a;
+        sumAErr += a * p.error[t];
+        sumARoot += a * std::sqrt(std::max(p.error[t], 0.0) * n);
+    }
+    r.imageError = std::isfinite(sumAErr) ? sumAErr / sumA : -1.0;
+    for (uint32_t t = 0; t < nTiles; ++t) {
+        if (p.scheduled[t] != p.merged[t] || p.scheduled[t] >= nPasses) continue;
+        double n = double(p.passes[p.merged[t] - 1].end);
+        double target = sumARoot > 0 ? E * std::sqrt(p.error[t] * n) * sumA / sumARoot : E;
+        // Below its target on an estimate that cannot be trusted yet (heavy tails, too few
+        // independent groups): one more pass, as the local render does.
+        if (!(p.error[t] > target) && p.reliable[t]) continue;
+        // Passes the tile still needs if its error keeps falling as 1/n, at most as many as
+        // it has (the estimate is noisy) and at least one.
+        double more = std::ceil(double(p.merged[t]) * (p.error[t] / target - 1.0));
+        uint32_t k = uint32_t(std::clamp(more, 1.0, double(p.merged[t])));
+        k = std::min(k, nPasses - p.scheduled[t]);
+        r.more.push_back({t, k, -std::max(p.error[t] / target, 1.0)});
+    }
+    return r;
+}
+
+uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
+                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline) {
+    const uint64_t finest = std::max<uint64_t>(1, (spp + 7) / 8);  // makePasses' default
+    if (!(samplesPerSecond > 0) || !(unitSeconds > 0) || tilePixels == 0 || tiles == 0)
+        return finest;
+    const uint64_t minPasses =
+        std::max<uint64_t>(4, (2 * uint64_t(workersOnline) + tiles - 1) / tiles);
+    const uint64_t coarsest = std::max<uint64_t>(finest, spp / minPasses);
+    const double want = unitSeconds * samplesPerSecond / double(tilePixels);
+    if (!(want < double(coarsest))) return coarsest;
+    return std::clamp<uint64_t>(uint64_t(std::llround(want)), finest, coarsest);
+}
+
+std::string unitRateKey(const v1::JobSpec& s) {
+    return s.manifest().scene().digest().sha256() + "/" + s.integrator();
+}
+
+bool sizeToUnitTime(v1::JobSpec* spec, double samplesPerSecond, double unitSeconds,
+                    uint32_t workersOnline) {
+    if (spec->pass_spp() != 0 || spec->target_error() != 0 || !(unitSeconds > 0) ||
+        !(samplesPerSecond > 0))
+        return false;
+    const uint64_t side = uint64_t(spec->tile_size());
+    const uint64_t tiles = ((uint64_t(spec->width()) + side - 1) / side) *
+                           ((uint64_t(spec->height()) + side - 1) / side);
+    spec->set_pass_spp(passSppForUnitTime(spec->spp(), side * side, tiles, samplesPerSecond,
+                                          unitSeconds, workersOnline));
+    return true;
+}
+
+}  // namespace tessera::coord

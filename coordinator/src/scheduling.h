@@ -1,0 +1,75 @@
+// What the scheduler decides without the farm's state, tested on its own: which job a
+// worker's next unit comes from, how many samples a pass of a uniform job gets, and which
+// tiles of a target-error job get more passes. The Scheduler (scheduler.h) applies these.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tessera/tiling.h"
+#include "tessera/v1/client.pb.h"
+
+namespace tessera::coord {
+
+// Units one LeaseWork or CompleteWork hands out at most, and leases one worker may hold at
+// once (what one heartbeat renews): a worker that asks for more hoards nothing.
+inline constexpr uint32_t kMaxUnitsPerCall = 256;
+inline constexpr uint32_t kMaxLeasesPerWorker = 1024;
+// Results one CompleteWork may carry (announced at registration).
+inline constexpr uint32_t kMaxResultsPerCall = 64;
+
+// A job competing for a worker's next unit.
+struct JobRank {
+    int priority = 0;
+    uint64_t served = 0;  // units handed out so far
+    uint64_t order = 0;   // submission order
+};
+// Whether `a` is served before `b`: the higher priority; among equal priorities the job
+// served fewer units (they share the farm), then the older one.
+bool ranksBefore(const JobRank& a, const JobRank& b);
+
+// The samples per pass of a uniform job of `spp` samples in `tiles` tiles of `tilePixels`
+// pixels, so that one unit takes about `unitSeconds` at `samplesPerSecond` (one worker's rate
+// on one unit): at least ceil(spp / 8) (the default split, also what an unknown rate gives),
+// and coarse only as long as the job keeps at least four passes (the live error estimate is
+// trustworthy from four, and the convergence log needs points to plot) and two units per
+// online worker. The image does not depend on the split.
+uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
+                            double samplesPerSecond, double unitSeconds, uint32_t workersOnline);
+
+// A target-error job's per-tile progress: passes merged and scheduled, the latest relMSE
+// estimate and whether it can be trusted yet (ErrorEstimator::reliable).
+struct TileProgress {
+    const std::vector<Rect>& tiles;
+    const std::vector<SampleRange>& passes;
+    const std::vector<uint32_t>& merged;
+    const std::vector<uint32_t>& scheduled;
+    const std::vector<double>& error;
+    const std::vector<uint8_t>& reliable;
+    uint32_t minPasses = 0;
+    double target = 0;  // the job's target relMSE
+};
+struct Refinement {
+    bool ready = false;      // every tile has its minimum passes: targets can be set
+    double imageError = -1;  // area-weighted mean of the tile errors; -1: not finite yet
+    struct More {
+        uint32_t tile = 0, passes = 0;
+        double key = 0;  // its order in the pending set: the worst tile first
+    };
+    std::vector<More> more;
+};
+// Which tiles get how many more passes, once every tile has its minimum: tile t's error
+// falls as c_t / n_t, and the image error is cheapest for a number of samples when tile
+// errors are proportional to sqrt(c_t); so t's target is E·sqrt(c_t) / mean(sqrt(c)).
+Refinement planRefinement(const TileProgress& p);
+
+// Render rates are learnt per scene and integrator.
+std::string unitRateKey(const v1::JobSpec& s);
+// A uniform job whose client left pass_spp at 0 gets passes that last about `unitSeconds`
+// at `samplesPerSecond` (passSppForUnitTime); false: left as it is (no rate yet, not
+// uniform, sizing off).
+bool sizeToUnitTime(v1::JobSpec* spec, double samplesPerSecond, double unitSeconds,
+                    uint32_t workersOnline);
+
+}  // namespace tessera::coord
