@@ -110,8 +110,9 @@ void Coordinator::applyRetention() {
 }
 
 Status Coordinator::submit(const v1::JobSpec& spec, std::string* jobId, const std::string& client) {
+    v1::JobSpec copy = spec;
     Lock lk(s_.mu);
-    return life_.submit(lk, spec, jobId, client);
+    return life_.submit(lk, std::move(copy), jobId, client);
 }
 
 Status Coordinator::getJob(const std::string& id, v1::JobInfo* out) {

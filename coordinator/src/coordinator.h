@@ -116,7 +116,7 @@ public:
     using Metrics = Views::Metrics;
     Metrics metrics();
 
-    // ---- Job and worker control (operations.cpp) ----
+    // ---- Job, unit and worker control ----
     // A failed or cancelled job back to queued; refused for others (FAILED_PRECONDITION).
     grpc::Status retry(const std::string& id, v1::JobInfo* out);
     // Cancels the job if it is queued or running, then forgets it and removes its files;

@@ -1,8 +1,8 @@
 // What every manager of the coordinator reads and changes, under one lock: the jobs, the
 // leases, the workers, the store and the state folder, the wake-ups of the threads that
 // wait on them, and the counters for /metrics. Plain data: the behaviour is the managers'
-// (lifecycle, scheduler, merger, durability, views, operations, retention), and the
-// Coordinator is the facade that takes the lock and calls them.
+// (JobLifecycle, Scheduler, Merger, Durability, Views, Operations, JobLogs, StateFolder),
+// and the Coordinator is the facade that takes the lock and calls them.
 #pragma once
 
 #include <chrono>

@@ -6,7 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include "retention.h"
-#include "scheduler.h"
+#include "scheduling.h"
 #include "tessera/error.h"
 #include "tessera/image.h"
 
@@ -70,9 +70,8 @@ bool JobLifecycle::openJournal(Job& j, Status* error) {
     return true;
 }
 
-Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, const v1::JobSpec& specIn,
-                            std::string* jobId, const std::string& client) {
-    v1::JobSpec spec = specIn;
+Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, v1::JobSpec spec, std::string* jobId,
+                            const std::string& client) {
     const Limits& lim = s_.opts.limits;
     // Before its blobs are looked at, until it is recorded: garbage collection spares them.
     const BlobPins pinned(s_.blobHolds, spec);
@@ -80,10 +79,12 @@ Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, const v1::JobSpec&
     // Checking every file and decoding the reference take a while: without the lock.
     std::unique_ptr<Job> job;
     bool sized = false;
-    lk.unlock();
-    const Status built = build(std::move(spec), sizing, &job, &sized);
-    lk.lock();
-    if (!built.ok()) return built;
+    {
+        lk.unlock();
+        // Declared after the pins: the lock is back before they go, also if build throws.
+        const Relock relock(lk);
+        if (Status st = build(std::move(spec), sizing, &job, &sized); !st.ok()) return st;
+    }
 
     if (const uint32_t active = s_.jobs.activeOf(client); active >= lim.maxActiveJobsPerClient)
         return Status(StatusCode::RESOURCE_EXHAUSTED,

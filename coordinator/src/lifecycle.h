@@ -25,9 +25,10 @@ public:
     // Every function is called with s.mu held. Those given the lock release it while they
     // do slow work (checks, decoding, files) and hold it again when they return.
 
-    // `client` identifies the submitter for the per-client job limit.
-    grpc::Status submit(std::unique_lock<std::mutex>& lk, const v1::JobSpec& spec,
-                        std::string* jobId, const std::string& client);
+    // `client` identifies the submitter for the per-client job limit. The spec is a copy
+    // the caller made before it took the lock.
+    grpc::Status submit(std::unique_lock<std::mutex>& lk, v1::JobSpec spec, std::string* jobId,
+                        const std::string& client);
     grpc::Status cancel(const std::string& id, v1::JobState* state);
 
     void setState(Job& j, v1::JobState s, const std::string& message);

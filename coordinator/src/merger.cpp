@@ -20,6 +20,7 @@ namespace tessera::coord {
 
 using grpc::Status;
 using grpc::StatusCode;
+using Lease = LeaseTable::Lease;
 
 Status Merger::complete(std::unique_lock<std::mutex>& lk, const v1::CompleteWorkRequest& req,
                         v1::CompleteWorkReply* out) {
@@ -268,7 +269,7 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
     for (Incoming& r : work) {
         if (!r.ticket && r.ioError.empty()) continue;  // answered above
         const size_t i = r.index;
-        // A job with results in flight is not removed (operations.cpp, retention.cpp).
+        // A job with results in flight is not removed (operations.cpp, state_folder.cpp).
         Job& j = *s_.jobs.find(r.jobId);
         j.inflight.erase(r.unit);
         if (!r.ioError.empty()) {

@@ -18,6 +18,22 @@ namespace tessera::coord::testing {
 
 using namespace std::chrono_literals;
 
+// A tile whose every pixel holds value `v` per sample, for the unit's rectangle and range.
+inline std::string constantTile(const v1::WorkUnit& u, float v) {
+    WeightedTile t;
+    Rect r = farm::fromProto(u.tile());
+    t.allocate(r, 0, u.width(), u.height());
+    t.sampleBegin = u.sample_begin();
+    t.sampleEnd = u.sample_end();
+    float n = float(u.sample_end() - u.sample_begin());
+    for (size_t i = 0; i < t.pixelCount(); ++i) {
+        for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = v * n;
+        t.rgbw[i * 4 + 3] = n;
+        t.count[i] = uint32_t(n);
+    }
+    return encodeTileExr(t);
+}
+
 class CoordinatorTest : public ::testing::Test {
 protected:
     void SetUp() override {
@@ -91,21 +107,7 @@ protected:
         }
         return out;
     }
-    // A tile whose every pixel holds value `v` per sample, for the unit's rectangle and range.
-    static std::string tileFor(const v1::WorkUnit& u, float v) {
-        WeightedTile t;
-        Rect r = farm::fromProto(u.tile());
-        t.allocate(r, 0, u.width(), u.height());
-        t.sampleBegin = u.sample_begin();
-        t.sampleEnd = u.sample_end();
-        float n = float(u.sample_end() - u.sample_begin());
-        for (size_t i = 0; i < t.pixelCount(); ++i) {
-            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = v * n;
-            t.rgbw[i * 4 + 3] = n;
-            t.count[i] = uint32_t(n);
-        }
-        return encodeTileExr(t);
-    }
+    static std::string tileFor(const v1::WorkUnit& u, float v) { return constantTile(u, v); }
     // `seconds`: the render time the worker reports (0: none).
     v1::CompleteWorkReply complete(const std::string& w, const v1::LeaseWorkReply& l, float v,
                                    double seconds = 0) {
