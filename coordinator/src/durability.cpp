@@ -189,7 +189,7 @@ void Durability::resume(Job& j) {
     j.units.rebuildAfterRecovery();
     if (!j.units.adaptive()) {
         if (j.units.passesDone() >= 2) {
-            double e = j.estimator.estimatedRelMSE();
+            const double e = j.imageEstimate();
             j.errorEstimate = std::isnan(e) ? -1.0 : e;
         }
     } else {

@@ -21,6 +21,12 @@ UnitLayout unitLayoutOf(const v1::JobSpec& spec) {
 
 Image Job::image() const { return units.adaptive() ? estimator.resolve() : acc().resolve(); }
 
+double Job::imageEstimate() {
+    if (estimates.empty())
+        estimates = TileEstimates(units.tiles(), int(rec.spec.width()), int(rec.spec.tile_size()));
+    return estimates.image(estimator);
+}
+
 TileContract Job::contract(uint32_t unit) const {
     const auto& spec = rec.spec;
     TileContract c;

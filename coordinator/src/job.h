@@ -20,6 +20,7 @@
 #include "tessera/v1/client.pb.h"
 #include "tessera/v1/worker.pb.h"
 #include "tile_check.h"
+#include "tile_estimates.h"
 #include "unit_book.h"
 
 namespace tessera::coord {
@@ -49,12 +50,11 @@ struct Job {
     double renderSeconds = 0;
     bool renderEnded = false;
     double errorEstimate = -1;
-    // `done` when errorEstimate was last computed over the whole image (a uniform job's,
-    // at a pass's end): a log row due at that merge uses it instead of a second scan.
-    uint32_t estimatedAtDone = ~0u;
     // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
-    // without a reference, from the spread of passes.
+    // without a reference, from the spread of passes; that relMSE per tile, for a uniform
+    // job (built at the first imageEstimate(), every tile stale).
     ErrorEstimator estimator;
+    TileEstimates estimates;
     EventLog events;
     // Durability of the merges (journal.h): the unit results appended to the journal but
     // not merged yet (pointers into the requests being served), and checkpoint state.
@@ -84,6 +84,9 @@ struct Job {
     // Whether it holds merge buffers: allocated at its first merge, freed when it ends.
     bool hasBuffer() const { return estimator.width() > 0; }
     const Accumulator& acc() const { return estimator.accumulator(); }
+    // The whole image's estimated relMSE (NaN before every pixel has two groups), rescanning
+    // only the tiles merged into since the last call.
+    double imageEstimate();
     // The merged image. With tiles at different sample counts only the estimator's per-tile
     // normalisation keeps tile edges unbiased; a uniform job keeps the plain merge,
     // bit-identical to a local render.

@@ -73,9 +73,7 @@ void JobLogs::logRow(Job& j) {
     r.invalidSamples = est.accumulator().invalidSamples();
     // The image's estimate: between passes too (tiles then differ by a pass), once every
     // pixel has two; a target-error job's is the area-weighted mean of its tiles'.
-    const double e = j.units.adaptive() || j.estimatedAtDone == j.units.done()
-                         ? j.errorEstimate
-                         : est.estimatedRelMSE();
+    const double e = j.units.adaptive() ? j.errorEstimate : j.imageEstimate();
     r.estRelMSE = std::isfinite(e) && e >= 0 ? e : kNoValue;
     if (j.reference.width > 0) {
         // The density-normalised image: unbiased while tiles have different sample counts.

@@ -332,16 +332,15 @@ bool Merger::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
                        const std::string& workerId) {
     // First, as the only step that can throw: a refused tile changes nothing.
     life_.buffer(j).add(tile);
+    j.estimates.touched(tile.region);
     const bool passAdvanced = j.units.finishMerge(unit);
     ++j.mergedSinceCheckpoint;
     if (Worker* w = s_.workers.find(workerId)) ++w->done;
     if (j.units.adaptive()) {
         sched_.refine(j, j.units.id(unit).tile);
     } else if (passAdvanced) {
-        // A scan of every pixel, under the lock: done once per pass (logRow reuses it).
-        double e = j.estimator.estimatedRelMSE();
+        const double e = j.imageEstimate();
         j.errorEstimate = std::isnan(e) ? -1.0 : e;
-        j.estimatedAtDone = j.units.done();
     }
     return passAdvanced;
 }

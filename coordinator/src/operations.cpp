@@ -43,7 +43,7 @@ Status Operations::retry(const std::string& id, v1::JobInfo* out) {
     const std::vector<uint32_t> attempted = j.units.attempted();
     j.units.restart();
     j.errorEstimate = -1;
-    j.estimatedAtDone = ~0u;
+    j.estimates = TileEstimates();
     j.renderSeconds = 0;
     j.renderEnded = false;
     j.failures.clear();

@@ -1,0 +1,45 @@
+#include "tile_estimates.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace tessera::coord {
+
+TileEstimates::TileEstimates(const std::vector<Rect>& tiles, int width, int tileSize)
+    : tiles_(tiles),
+      columns_(tileSize > 0 ? (width + tileSize - 1) / tileSize : 0),
+      tileSize_(tileSize),
+      value_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
+      stale_(tiles.size(), 1) {
+    for (const Rect& r : tiles_) pixels_ += r.area();
+}
+
+void TileEstimates::touched(const Rect& region) {
+    if (tiles_.empty() || region.empty() || columns_ <= 0) return;
+    const int rows = int((tiles_.size() + size_t(columns_) - 1) / size_t(columns_));
+    // The grid cells the region overlaps, clipped to the image's tiles.
+    const int x0 = std::max(0, region.x0 / tileSize_);
+    const int y0 = std::max(0, region.y0 / tileSize_);
+    const int x1 = std::min(columns_ - 1, (region.x1 - 1) / tileSize_);
+    const int y1 = std::min(rows - 1, (region.y1 - 1) / tileSize_);
+    for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) stale_[size_t(y) * size_t(columns_) + size_t(x)] = 1;
+}
+
+double TileEstimates::image(const ErrorEstimator& e) {
+    if (tiles_.empty() || pixels_ == 0) return std::numeric_limits<double>::quiet_NaN();
+    double sum = 0;
+    for (size_t t = 0; t < tiles_.size(); ++t) {
+        if (stale_[t]) {
+            value_[t] = e.tileRelMSE(tiles_[t]);
+            // Stays stale while some pixel lacks its groups: rescanned at the next call.
+            if (std::isnan(value_[t])) return value_[t];
+            stale_[t] = 0;
+        }
+        sum += value_[t] * double(tiles_[t].area());
+    }
+    return sum / double(pixels_);
+}
+
+}  // namespace tessera::coord

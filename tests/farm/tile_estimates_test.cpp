@@ -1,0 +1,81 @@
+// The per-tile estimate cache against the estimator's own whole-image scan: tiles that do
+// not divide the image, results with a filter border that reaches into the neighbours, and
+// passes merged in an arbitrary order.
+#include "tile_estimates.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "tessera/weighted_tile.h"
+
+namespace tessera::coord {
+namespace {
+
+constexpr int kW = 40, kH = 24, kTile = 16, kBorder = 2;
+
+// One pass of `tile`: noisy values with a border that splats into the neighbouring tiles.
+WeightedTile noisyPass(const Rect& tile, std::mt19937_64& rng) {
+    WeightedTile t;
+    t.allocate(tile, kBorder, kW, kH);
+    std::normal_distribution<float> noise(0.5f, 0.2f);
+    for (size_t i = 0; i < t.pixelCount(); ++i) {
+        const float w = tile.contains(t.region.x0 + int(i % size_t(t.region.width())),
+                                      t.region.y0 + int(i / size_t(t.region.width())))
+                            ? 1.0f
+                            : 0.25f;
+        for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = w * std::max(0.0f, noise(rng));
+        t.rgbw[i * 4 + 3] = w;
+        t.count[i] = 1;
+    }
+    return t;
+}
+
+TEST(TileEstimates, EqualTheWholeImageScanAfterEveryMerge) {
+    const std::vector<Rect> tiles = makeTiles(kW, kH, kTile);
+    ASSERT_EQ(tiles.size(), 6u);  // 3 x 2, the last column and row cut short
+    ErrorEstimator est(kW, kH);
+    TileEstimates cache(tiles, kW, kTile);
+    std::mt19937_64 rng(7);
+    int compared = 0;
+    for (int pass = 0; pass < 6; ++pass) {
+        std::vector<size_t> order(tiles.size());
+        for (size_t t = 0; t < order.size(); ++t) order[t] = t;
+        std::shuffle(order.begin(), order.end(), rng);
+        for (size_t t : order) {
+            const WeightedTile w = noisyPass(tiles[t], rng);
+            est.add(w);
+            cache.touched(w.region);
+            const double want = est.estimatedRelMSE(), got = cache.image(est);
+            if (std::isnan(want)) {
+                EXPECT_TRUE(std::isnan(got)) << "pass " << pass << " tile " << t;
+                continue;
+            }
+            ASSERT_FALSE(std::isnan(got)) << "pass " << pass << " tile " << t;
+            EXPECT_NEAR(got, want, 1e-12 * want) << "pass " << pass << " tile " << t;
+            ++compared;
+        }
+    }
+    EXPECT_GT(compared, 20);  // most merges had an estimate to compare
+}
+
+TEST(TileEstimates, RescanOnlyWhatAMergeTouched) {
+    const std::vector<Rect> tiles = makeTiles(kW, kH, kTile);
+    ErrorEstimator est(kW, kH);
+    TileEstimates cache(tiles, kW, kTile);
+    std::mt19937_64 rng(3);
+    for (int pass = 0; pass < 4; ++pass)
+        for (const Rect& t : tiles) est.add(noisyPass(t, rng));
+    const double before = cache.image(est);
+    ASSERT_NEAR(before, est.estimatedRelMSE(), 1e-12 * before);
+    // A merge the cache is not told of stays unseen: it keeps the tiles it scanned.
+    est.add(noisyPass(tiles[0], rng));
+    EXPECT_EQ(cache.image(est), before);
+    cache.touched(Rect{0, 0, kTile + kBorder, kTile + kBorder});
+    EXPECT_NEAR(cache.image(est), est.estimatedRelMSE(), 1e-12 * before);
+}
+
+}  // namespace
+}  // namespace tessera::coord
