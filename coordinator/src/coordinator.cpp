@@ -40,6 +40,8 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
             s_.stopCv.wait_for(lk, std::chrono::milliseconds(500));
             if (s_.stopping) break;
             try {
+                // First, as results and previews of ended jobs wait for them.
+                life_.writePartials(lk);
                 // While the state folder fails, a probe finds out when it works again: then
                 // long polls hand out units and finished jobs write their results.
                 if (s_.storage.failing()) {
@@ -51,7 +53,6 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
                         s_.workCv.notify_all();
                     }
                 }
-                life_.writePartials(lk);
                 durability_.checkpointDue(lk, false);
                 folder_.applyRetention(lk);
             } catch (const std::exception& e) {
@@ -137,8 +138,16 @@ Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::tim
     return views_.waitEvents(lk, id, after, until, out, ended);
 }
 
+void Coordinator::awaitPartial(const std::string& id) {
+    // Before resolveMu: the checkpointer, which writes partial images, may be waiting for
+    // it to write a final image first.
+    Lock lk(s_.mu);
+    views_.awaitPartial(lk, id);
+}
+
 Status Coordinator::result(const std::string& id, bool partial, v1::ResultFormat fmt,
                            std::string* bytes, uint64_t* sppReached, bool* final) {
+    awaitPartial(id);
     Guard one(s_.resolveMu);
     Lock lk(s_.mu);
     return views_.result(lk, id, partial, fmt, bytes, sppReached, final);
@@ -183,6 +192,7 @@ Status Coordinator::setPriority(const std::string& id, int priority, v1::JobInfo
 
 Status Coordinator::preview(const std::string& id, float exposure, std::string* png,
                             uint64_t* sppReached) {
+    awaitPartial(id);
     Guard one(s_.resolveMu);
     Lock lk(s_.mu);
     return views_.preview(lk, id, exposure, png, sppReached);

@@ -135,6 +135,9 @@ public:
     grpc::Status deregisterWorker(const std::string& workerId);
 
 private:
+    // Waits while the job's partial image is being written.
+    void awaitPartial(const std::string& id);
+
     FarmState s_;
     JobLogs logs_{s_};
     JobLifecycle life_{s_, logs_};

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <new>
 
 #include "lifecycle.h"
 #include "scheduler.h"
@@ -166,7 +167,15 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
         if (r.bad.empty()) r.crc = Journal::checksum(bytes);
         // A job's first merge allocates its buffers (136 bytes a pixel: seconds for a large
         // image), here rather than under the lock that every call needs.
-        if (r.bad.empty() && r.needBuffer) r.fresh.reset(r.want.imageWidth, r.want.imageHeight);
+        if (r.bad.empty() && r.needBuffer) {
+            try {
+                r.fresh.reset(r.want.imageWidth, r.want.imageHeight);
+            } catch (const std::bad_alloc&) {
+                // The waiting results are released below all the same; the merge allocates
+                // again under the lock and, should that fail too, fails the job with why.
+                r.fresh = ErrorEstimator();
+            }
+        }
     }
 
     lk.lock();

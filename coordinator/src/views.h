@@ -64,6 +64,8 @@ public:
     // Worker id -> ids of the jobs it is blocklisted from.
     std::map<std::string, std::vector<std::string>> blocklists();
     Metrics metrics();
+    // Waits (up to a minute) while the job's partial image is being written.
+    void awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id);
 
 private:
     // What fillWorker shows of the leases and blocklists, for every worker in one pass over
@@ -75,8 +77,6 @@ private:
     std::map<std::string, WorkerUse> workerUse() const;
     void fillWorker(const std::string& id, const Worker& w, const WorkerUse& use,
                     v1::WorkerInfo* out) const;
-    // Waits (up to a minute) while the job's partial image is being written.
-    void awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id);
 
     FarmState& s_;
 };
