@@ -29,7 +29,7 @@ struct SubmitArgs {
         cameraConvention = "nori";
     uint64_t spp = 0, passSpp = 0, seed = 0, maxSpp = 0;
     double targetError = 0;
-    int tile = 32, priority = 0;
+    int tile = 0, priority = 0;  // tile 0: the coordinator's choice
     bool wait = false, noValidate = false, json = false;
 };
 
@@ -324,7 +324,10 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--resolution", a->resolution,
                   "Replace the camera's image size, WxH (e.g. 160x120)")
         ->check(checkResolution);
-    c->add_option("--tile", a->tile, "Tile size in pixels")->check(CLI::Range(1, 65536));
+    c->add_option("--tile", a->tile,
+                  "Tile size in pixels (default: 32, or up to 128 when the coordinator "
+                  "finds units of the scene fast: see its --unit-seconds)")
+        ->check(CLI::Range(1, 65536));
     c->add_option("--pass-spp", a->passSpp,
                   "Samples per pass (default: the coordinator sizes passes to its "
                   "--unit-seconds)")

@@ -19,12 +19,13 @@ using Lease = LeaseTable::Lease;
 
 Status JobLifecycle::build(v1::JobSpec spec, const UnitSizing& sizing, std::unique_ptr<Job>* out,
                            bool* sized) const {
+    // checkSpec puts in the default tile size, which sizing may then enlarge.
+    const bool tileFree = spec.tile_size() == 0;
     if (Status st =
             checkSpec(spec, s_.opts.limits, [this](const Digest& d) { return s_.blobs.has(d); });
         !st.ok())
         return st;
-    *sized =
-        sizeToUnitTime(&spec, sizing.samplesPerSecond, s_.opts.unitSeconds, sizing.workersOnline);
+    *sized = sizeToUnitTime(&spec, tileFree, sizing);
     auto job = std::make_unique<Job>();
     job->rec.spec = std::move(spec);
     job->memoryBytes = jobMemoryBytes(job->rec.spec);
@@ -75,7 +76,8 @@ Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, v1::JobSpec spec, 
     const Limits& lim = s_.opts.limits;
     // Before its blobs are looked at, until it is recorded: garbage collection spares them.
     const BlobPins pinned(s_.blobHolds, spec);
-    const UnitSizing sizing{s_.unitRates.rate(unitRateKey(spec)), s_.workers.onlineCount()};
+    const UnitSizing sizing{s_.unitRates.rate(unitRateKey(spec)), s_.opts.unitSeconds,
+                            s_.workers.onlineCount(), s_.workers.onlineThreads()};
     // Checking every file and decoding the reference take a while: without the lock.
     std::unique_ptr<Job> job;
     bool sized = false;

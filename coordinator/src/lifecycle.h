@@ -14,6 +14,7 @@
 #include "farm_state.h"
 #include "job.h"
 #include "job_log_ops.h"
+#include "scheduling.h"
 #include "tessera/v1/client.pb.h"
 
 namespace tessera::coord {
@@ -65,14 +66,9 @@ private:
         Image image;
         ExrAttributes meta;
     };
-    // What sizes a uniform job's passes: the measured rate of its scene (0: none yet) and
-    // the workers online, read under the lock.
-    struct UnitSizing {
-        double samplesPerSecond = 0;
-        uint32_t workersOnline = 0;
-    };
-    // Checks the spec and builds the job without the lock: its passes (*sized: fitted to
-    // the unit time), its units, its reference.
+    // Checks the spec and builds the job without the lock: its passes and tiles (*sized:
+    // fitted to the unit time, from what `sizing` read under the lock), its units, its
+    // reference.
     grpc::Status build(v1::JobSpec spec, const UnitSizing& sizing, std::unique_ptr<Job>* out,
                        bool* sized) const;
     // A cancelled or failed job's merge so far goes to results/ and its buffers are freed.

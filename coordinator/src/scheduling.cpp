@@ -63,17 +63,38 @@ std::string unitRateKey(const v1::JobSpec& s) {
     return s.manifest().scene().digest().sha256() + "/" + s.integrator();
 }
 
-bool sizeToUnitTime(v1::JobSpec* spec, double samplesPerSecond, double unitSeconds,
-                    uint32_t workersOnline) {
-    if (spec->pass_spp() != 0 || spec->target_error() != 0 || !(unitSeconds > 0) ||
-        !(samplesPerSecond > 0))
+bool sizeToUnitTime(v1::JobSpec* spec, bool tileFree, const UnitSizing& sizing) {
+    if (spec->pass_spp() != 0 || spec->target_error() != 0 || !(sizing.unitSeconds > 0) ||
+        !(sizing.samplesPerSecond > 0))
         return false;
     const uint64_t side = uint64_t(spec->tile_size());
     const uint64_t tiles = ((uint64_t(spec->width()) + side - 1) / side) *
                            ((uint64_t(spec->height()) + side - 1) / side);
-    spec->set_pass_spp(passSppForUnitTime(spec->spp(), side * side, tiles, samplesPerSecond,
-                                          unitSeconds, workersOnline));
+    spec->set_pass_spp(passSppForUnitTime(spec->spp(), side * side, tiles, sizing.samplesPerSecond,
+                                          sizing.unitSeconds, sizing.workersOnline));
+    if (tileFree)
+        spec->set_tile_size(tileSizeForUnitTime(spec->width(), spec->height(), spec->pass_spp(),
+                                                sizing.samplesPerSecond, sizing.unitSeconds,
+                                                sizing.threadsOnline));
     return true;
+}
+
+int tileSizeForUnitTime(int width, int height, uint64_t passSpp, double samplesPerSecond,
+                        double unitSeconds, uint32_t threadsOnline) {
+    constexpr int kDefault = 32, kLargest = 128;
+    int side = kDefault;
+    if (!(samplesPerSecond > 0) || !(unitSeconds > 0) || passSpp == 0 || width <= 0 || height <= 0)
+        return side;
+    const uint64_t minTiles = 4 * uint64_t(std::max(1u, threadsOnline));
+    const double unitSamples = unitSeconds * samplesPerSecond;
+    while (side * 2 <= kLargest) {
+        const int next = side * 2;
+        const uint64_t tiles =
+            uint64_t((width + next - 1) / next) * uint64_t((height + next - 1) / next);
+        if (tiles < minTiles || double(next) * double(next) * double(passSpp) > unitSamples) break;
+        side = next;
+    }
+    return side;
 }
 
 }  // namespace tessera::coord

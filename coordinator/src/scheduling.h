@@ -64,12 +64,28 @@ struct Refinement {
 // errors are proportional to sqrt(c_t); so t's target is E·sqrt(c_t) / mean(sqrt(c)).
 Refinement planRefinement(const TileProgress& p);
 
+// The side of a uniform job's tiles when its client left it to the coordinator: 32 pixels,
+// doubled up to 128 while a unit of `passSpp` samples per pixel still lasts at most
+// `unitSeconds` at `samplesPerSecond` and a pass keeps at least four units per online render
+// thread (the pass spread over the farm, a short tail). Each unit costs the coordinator two
+// calls, a decode, a journal record and a merge whatever its size: fast units are cheaper
+// larger. The image does not depend on the tiles.
+int tileSizeForUnitTime(int width, int height, uint64_t passSpp, double samplesPerSecond,
+                        double unitSeconds, uint32_t threadsOnline);
+
 // Render rates are learnt per scene and integrator.
 std::string unitRateKey(const v1::JobSpec& s);
-// A uniform job whose client left pass_spp at 0 gets passes that last about `unitSeconds`
-// at `samplesPerSecond` (passSppForUnitTime); false: left as it is (no rate yet, not
-// uniform, sizing off).
-bool sizeToUnitTime(v1::JobSpec* spec, double samplesPerSecond, double unitSeconds,
-                    uint32_t workersOnline);
+// What sizes a uniform job's units: the measured rate of its scene (0: none yet) and the
+// farm online.
+struct UnitSizing {
+    double samplesPerSecond = 0;
+    double unitSeconds = 0;  // the target; 0: sizing off
+    uint32_t workersOnline = 0, threadsOnline = 0;
+};
+// A uniform job whose client left pass_spp at 0 gets passes that last about the unit time
+// (passSppForUnitTime); if `tileFree` (its client left the tile size to the coordinator) its
+// tiles too (tileSizeForUnitTime). False: left as it is (no rate yet, not uniform, sizing
+// off).
+bool sizeToUnitTime(v1::JobSpec* spec, bool tileFree, const UnitSizing& sizing);
 
 }  // namespace tessera::coord

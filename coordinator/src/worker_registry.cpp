@@ -51,6 +51,13 @@ uint32_t WorkerRegistry::onlineCount(Clock::time_point now) const {
     return n;
 }
 
+uint32_t WorkerRegistry::onlineThreads(Clock::time_point now) const {
+    uint32_t n = 0;
+    for (const auto& [id, w] : workers_)
+        if (online(w, now)) n += uint32_t(std::max(1, w.rec.threads));
+    return n;
+}
+
 std::vector<std::string> WorkerRegistry::match(const std::string& idOrName) const {
     if (workers_.count(idOrName)) return {idOrName};
     std::vector<std::string> ids;

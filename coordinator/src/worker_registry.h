@@ -43,6 +43,8 @@ public:
 
     bool online(const Worker& w, Clock::time_point now = Clock::now()) const;
     uint32_t onlineCount(Clock::time_point now = Clock::now()) const;
+    // The render threads of the online workers.
+    uint32_t onlineThreads(Clock::time_point now = Clock::now()) const;
     size_t size() const { return workers_.size(); }
     const std::map<std::string, Worker>& all() const { return workers_; }
 

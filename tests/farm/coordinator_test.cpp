@@ -359,6 +359,68 @@ TEST(UnitSizing, PassesLastAboutTheTargetWithinTheirBounds) {
     EXPECT_EQ(passSppForUnitTime(1, 1024, 100, 1024, 1000.0, 1), 1u);
 }
 
+TEST(UnitSizing, TilesLeftToTheCoordinatorGrowWhileUnitsStayShortAndPassesSpreadOverTheFarm) {
+    // 256x256 at 4 spp a pass, one 32x32 unit in 3.6 ms: 1.14 M samples per second.
+    const double rate = 32.0 * 32.0 * 4.0 / 0.0036;
+    // Two threads online: a pass keeps 8 units, so 64 (16 tiles), not 128 (4 tiles).
+    EXPECT_EQ(tileSizeForUnitTime(256, 256, 4, rate, 3.0, 2), 64);
+    // One thread: 128, the largest.
+    EXPECT_EQ(tileSizeForUnitTime(256, 256, 4, rate, 3.0, 1), 128);
+    EXPECT_EQ(tileSizeForUnitTime(4096, 4096, 4, rate, 3.0, 1), 128);
+    // Slow units stay: a 64x64 unit would last 4 x 3.6 ms > 10 ms.
+    EXPECT_EQ(tileSizeForUnitTime(256, 256, 4, rate, 0.010, 1), 32);
+    EXPECT_EQ(tileSizeForUnitTime(256, 256, 4, rate, 0.015, 1), 64);
+    // A large farm on a small image, no rate, sizing off: the default.
+    EXPECT_EQ(tileSizeForUnitTime(256, 256, 4, rate, 3.0, 1000), 32);
+    EXPECT_EQ(tileSizeForUnitTime(256, 256, 4, 0, 3.0, 1), 32);
+    EXPECT_EQ(tileSizeForUnitTime(256, 256, 4, rate, 0, 1), 32);
+}
+
+TEST_F(CoordinatorTest, TilesLeftToTheCoordinatorAreSizedByMeasuredRenderTimes) {
+    unitSeconds_ = 1.0;
+    start();
+    auto spec = [&](int tile) {
+        v1::JobSpec s;
+        s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
+        *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(scene_);
+        s.set_width(256);
+        s.set_height(128);
+        s.set_spp(64);
+        s.set_tile_size(tile);
+        s.set_integrator_name("test");
+        return s;
+    };
+    auto submitSpec = [&](const v1::JobSpec& s) {
+        std::string id;
+        grpc::Status st = c_->submit(s, &id);
+        EXPECT_TRUE(st.ok()) << st.error_message();
+        return id;
+    };
+    // Nothing measured yet: 32x32 tiles, 8 passes.
+    const std::string first = submitSpec(spec(0));
+    EXPECT_EQ(info(first).tile_size(), 32);
+    EXPECT_EQ(info(first).tiles(), 32u);
+    std::string w = worker("w");
+    v1::LeaseWorkReply l;
+    // 32x32 x 8 spp in 1 ms: 8.2 M samples per second.
+    while (lease(w, &l)) EXPECT_TRUE(complete(w, l, 0.25f, 0.001).merged());
+    ASSERT_EQ(info(first).state(), v1::JOB_STATE_DONE);
+    // Again: four passes of 16 spp, and tiles of 64 (8 of them: four per pass for the one
+    // thread online, which 128 would not leave).
+    const std::string second = submitSpec(spec(0));
+    EXPECT_EQ(info(second).tile_size(), 64);
+    EXPECT_EQ(info(second).tiles(), 8u);
+    EXPECT_EQ(info(second).passes(), 4u);
+    // A tile size the client chose is kept.
+    const std::string chosen = submitSpec(spec(32));
+    EXPECT_EQ(info(chosen).tile_size(), 32);
+    while (lease(w, &l)) EXPECT_TRUE(complete(w, l, 0.25f, 0.004).merged());
+    ASSERT_EQ(info(second).state(), v1::JOB_STATE_DONE);
+    Image img = readExr((dir_ / "results" / (second + ".exr")).string());
+    ASSERT_EQ(img.rgb.size(), size_t(256 * 128 * 3));
+    for (float v : img.rgb) ASSERT_FLOAT_EQ(v, 0.25f);
+}
+
 TEST_F(CoordinatorTest, JobsWithoutPassSppGetUnitsSizedByMeasuredRenderTimes) {
     unitSeconds_ = 0.01;
     start();
