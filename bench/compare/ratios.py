@@ -113,8 +113,10 @@ def farm_parts(a, cbox_dir, heavy_dir, perf, res):
     memory, the fleet and the soak (what --farm-only reruns)."""
     perf["merge_tiles_per_second"] = merge(a, res)
     cbox = os.path.join(cbox_dir, "cbox-d8.xml")
-    perf["farm"] = farm(a, cbox, 4 if a.quick else 16, 1 if a.quick else a.repeat, "farm.json",
-                        heavy=os.path.join(heavy_dir, "heavy-d8.xml"))
+    # A 16-spp job lasts one or two seconds, where one run of a shared machine's noise moves
+    # the ratio by a tenth: the median of more runs.
+    perf["farm"] = farm(a, cbox, 4 if a.quick else 16, 1 if a.quick else max(a.repeat, 9),
+                        "farm.json", heavy=os.path.join(heavy_dir, "heavy-d8.xml"))
     # The same at a job size a farm is for: longer units, so the fixed cost per unit (two
     # calls, merge, encode) shows less.
     if not a.quick:
