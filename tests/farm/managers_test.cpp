@@ -55,6 +55,15 @@ protected:
         s_.workers.add(r);
         return r.id;
     }
+    // The worker leases one unit and reports its render failed; false: it got none.
+    bool leaseAndFail(Job& j, const std::string& worker, const std::string& error) {
+        v1::LeaseWorkReply out;
+        if (sched_.grant(worker, 1, &out) != 1) return false;
+        const uint32_t unit = s_.leases.find(out.lease_id())->unit;
+        s_.leases.end(out.lease_id(), /*completed=*/true);
+        sched_.failUnit(j, unit, worker, error);
+        return true;
+    }
     // The job whose unit lease `id` names.
     const std::string& jobOfLease(const std::string& id) { return s_.leases.find(id)->jobId; }
 
@@ -107,13 +116,7 @@ TEST_F(Managers, AnExpiredLeaseRequeuesItsUnitWithoutCountingAnAttempt) {
 TEST_F(Managers, AFailedUnitGoesBackUntilItsWorkerIsBlocklistedThenAnotherWorkerTakesTheJob) {
     Job& j = addJob("j");
     const std::string a = addWorker("a"), b = addWorker("b");
-    for (int k = 0; k < 2; ++k) {
-        v1::LeaseWorkReply out;
-        ASSERT_EQ(sched_.grant(a, 1, &out), 1u);
-        const uint32_t unit = s_.leases.find(out.lease_id())->unit;
-        s_.leases.end(out.lease_id(), /*completed=*/true);
-        sched_.failUnit(j, unit, a, "boom");
-    }
+    for (int k = 0; k < 2; ++k) ASSERT_TRUE(leaseAndFail(j, a, "boom"));
     EXPECT_EQ(j.rec.state, v1::JOB_STATE_RUNNING);
     EXPECT_EQ(j.rec.workerFailures.at(a), 2);
     EXPECT_EQ(j.rec.failedAttempts, 2u);
@@ -127,13 +130,7 @@ TEST_F(Managers, AFailedUnitGoesBackUntilItsWorkerIsBlocklistedThenAnotherWorker
 TEST_F(Managers, AJobFailsWhenEveryOnlineWorkerIsBlocklistedFromIt) {
     Job& j = addJob("j");
     const std::string a = addWorker("a");
-    for (int k = 0; k < 2; ++k) {
-        v1::LeaseWorkReply out;
-        ASSERT_EQ(sched_.grant(a, 1, &out), 1u);
-        const uint32_t unit = s_.leases.find(out.lease_id())->unit;
-        s_.leases.end(out.lease_id(), /*completed=*/true);
-        sched_.failUnit(j, unit, a, "boom");
-    }
+    for (int k = 0; k < 2; ++k) ASSERT_TRUE(leaseAndFail(j, a, "boom"));
     EXPECT_EQ(j.rec.state, v1::JOB_STATE_FAILED);
     EXPECT_NE(j.rec.error.find("every online worker is blocklisted"), std::string::npos)
         << j.rec.error;
