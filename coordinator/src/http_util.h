@@ -27,7 +27,9 @@ inline int httpCode(grpc::StatusCode c) {
 inline void sendJson(httplib::Response& res, const nlohmann::json& body, int code = 200) {
     res.status = code;
     res.set_header("Cache-Control", "no-store");
-    res.set_content(body.dump(), "application/json");
+    // Stored text is kept valid UTF-8; should any slip through, it is replaced, not thrown on.
+    res.set_content(body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace),
+                    "application/json");
 }
 
 inline void sendError(httplib::Response& res, const grpc::Status& s) {

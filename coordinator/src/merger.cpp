@@ -14,6 +14,7 @@
 #include "lifecycle.h"
 #include "scheduler.h"
 #include "tessera/error.h"
+#include "tessera/farm/utf8.h"
 #include "tessera/weighted_tile.h"
 #include "tile_check.h"
 
@@ -130,9 +131,10 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
             const uint32_t unit = active->unit;
             if (!in[i].tileExr) {
                 s_.leases.end(lid, /*completed=*/true);
-                std::string msg = in[i].error ? *in[i].error : "the worker sent no result";
-                if (msg.size() > kMaxMessageTextBytes)
-                    msg = msg.substr(0, kMaxMessageTextBytes) + "…";
+                // Cut on a character boundary: listings and records carry it as UTF-8.
+                const std::string msg = in[i].error
+                                            ? farm::boundedText(*in[i].error, kMaxMessageTextBytes)
+                                            : "the worker sent no result";
                 sched_.failUnit(j, unit, workerId, msg);
                 drop(i, "failure recorded");
                 continue;
