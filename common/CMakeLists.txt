@@ -10,6 +10,7 @@ add_library(tessera_common STATIC
   src/error_estimator.cpp
   src/digest.cpp
   src/file.cpp
+  src/filter_shape.cpp
 )
 target_include_directories(tessera_common PUBLIC include)
 target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE PNG::PNG OpenSSL::Crypto)

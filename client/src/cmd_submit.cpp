@@ -12,6 +12,7 @@
 #include "tessera/digest.h"
 #include "tessera/error.h"
 #include "tessera/farm/reference.h"
+#include "tessera/filter_shape.h"
 #include "tessera/image.h"
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/filters/rfilter.h"
@@ -53,21 +54,14 @@ struct SceneFacts {
     std::array<float, 16> worldToCamera{}, worldToNdc{};
 };
 
-// The filter's border and the extremes of its separable 2-D weight eval(x)·eval(y).
+// The filter's border and the extremes of its separable 2-D weight eval(x)·eval(y), as the
+// coordinator also derives them from the scene file (filter_shape.h).
 v1::FilterFacts filterFacts(const ReconstructionFilter& f) {
-    float lo = 0, hi = 0;
-    const float r = f.radius();
-    constexpr int kSteps = 4096;
-    for (int i = 0; i <= kSteps; ++i) {
-        float v = f.eval(-r + 2 * r * float(i) / kSteps);
-        lo = std::min(lo, v);
-        hi = std::max(hi, v);
-    }
-    hi = std::max(hi, f.eval(0));
+    const FilterBounds b = filterBounds(f.shape());
     v1::FilterFacts out;
-    out.set_border(f.borderSize());
-    out.set_weight_min(std::min(0.0f, lo * hi));
-    out.set_weight_max(std::max(hi * hi, lo * lo));
+    out.set_border(b.border);
+    out.set_weight_min(b.weightMin);
+    out.set_weight_max(b.weightMax);
     return out;
 }
 

@@ -9,9 +9,8 @@ namespace tessera {
 
 class BoxFilter final : public ReconstructionFilter {
 public:
-    explicit BoxFilter(const PropertyList& p) : ReconstructionFilter(p, 0.5f) {}
-    // Half-open so that a sample exactly between two pixels lands in one of them only.
-    float eval(float x) const override { return (x >= -radius_ && x < radius_) ? 1.0f : 0.0f; }
+    explicit BoxFilter(const PropertyList& p) : ReconstructionFilter(p, FilterType::Box) {}
+    float eval(float x) const override { return filter_weight::box(x, radius_); }
 };
 
 TESSERA_REGISTER_CLASS(BoxFilter, "box");

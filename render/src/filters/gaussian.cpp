@@ -10,18 +10,12 @@ namespace tessera {
 
 class GaussianFilter final : public ReconstructionFilter {
 public:
-    explicit GaussianFilter(const PropertyList& p) : ReconstructionFilter(p, 2.0f) {
-        stddev_ = p.getFloat("stddev", 0.5f);
-        if (!(stddev_ > 0)) p.fail("stddev", "must be positive");
-        alpha_ = -1.0f / (2.0f * stddev_ * stddev_);
-        // The shift is the same for every sample: one exp per evaluation instead of two
-        // (splatting calls eval about 2 x (2 radius + 1) times per sample).
-        shift_ = std::exp(alpha_ * radius_ * radius_);
-    }
-    float eval(float x) const override { return std::max(0.0f, std::exp(alpha_ * x * x) - shift_); }
+    explicit GaussianFilter(const PropertyList& p)
+        : ReconstructionFilter(p, FilterType::Gaussian), weight_(radius_, shape_.stddev) {}
+    float eval(float x) const override { return weight_(x); }
 
 private:
-    float stddev_, alpha_, shift_;
+    filter_weight::Gaussian weight_;
 };
 
 TESSERA_REGISTER_CLASS(GaussianFilter, "gaussian");

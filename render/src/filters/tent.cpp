@@ -9,8 +9,8 @@ namespace tessera {
 
 class TentFilter final : public ReconstructionFilter {
 public:
-    explicit TentFilter(const PropertyList& p) : ReconstructionFilter(p, 1.0f) {}
-    float eval(float x) const override { return std::max(0.0f, 1.0f - std::abs(x) / radius_); }
+    explicit TentFilter(const PropertyList& p) : ReconstructionFilter(p, FilterType::Tent) {}
+    float eval(float x) const override { return filter_weight::tent(x, radius_); }
 };
 
 TESSERA_REGISTER_CLASS(TentFilter, "tent");
