@@ -10,6 +10,7 @@
 #include <limits>
 
 #include "checkpoint.h"
+#include "job_history.h"
 #include "job_log_ops.h"
 #include "lifecycle.h"
 #include "scheduler.h"
@@ -35,6 +36,7 @@ Durability::Snapshot Durability::snapshot(Job& j) {
     j.lastCheckpoint = Clock::now();
     j.mergedSinceCheckpoint = 0;
     j.checkpointing = true;
+    j.historyUnsaved = true;  // who rendered the units merged so far
     life_.persist(j);
     return s;
 }
@@ -107,10 +109,12 @@ void Durability::recover() {
         }
         j.renderSeconds = j.rec.renderSeconds;
         j.errorEstimate = j.rec.errorEstimate;
+        restoreFailures(j);
         if (farm::isTerminal(j.rec.state)) {
-            // Listed with its record; its units count as they ended.
+            // Listed with its record; its units show what they showed when it ended.
             j.estimator = ErrorEstimator();
-            if (j.rec.state == v1::JOB_STATE_DONE) j.units.markAllDone();
+            j.renderEnded = true;
+            restoreHistory(j, /*ended=*/true);
             s_.jobs.add(std::move(job));
             continue;
         }
@@ -125,6 +129,30 @@ void Durability::recover() {
         }
         Job& resumed = s_.jobs.add(std::move(job));
         if (resumed.units.drained()) life_.finish(resumed);
+    }
+}
+
+void Durability::restoreHistory(Job& j, bool ended) {
+    std::string history = std::move(j.rec.history);
+    j.rec.history.clear();
+    if (history.empty()) {
+        // Recorded by a version that kept no history: a done job's units were all merged.
+        if (ended && j.rec.state == v1::JOB_STATE_DONE && !j.units.adaptive()) {
+            const std::vector<uint8_t> all(j.units.size(), 1);
+            j.units.restoreEnded(all, {}, {}, {});
+        }
+        return;
+    }
+    if (std::string bad = applyJobHistory(history, ended, &j); !bad.empty())
+        spdlog::warn("job={} event=history-discarded error=\"{}\": its units are listed without it",
+                     j.rec.id, bad);
+}
+
+void Durability::restoreFailures(Job& j) {
+    for (auto& [u, bytes] : s_.store->loadUnitFailures(j.rec.id)) {
+        std::vector<v1::UnitAttempt> attempts;
+        if (u < j.units.size() && decodeUnitFailures(bytes, &attempts) && !attempts.empty())
+            j.failures[u] = std::move(attempts);
     }
 }
 
@@ -187,6 +215,7 @@ void Durability::resume(Job& j) {
     for (auto& [u, a] : s_.store->loadUnitAttempts(j.rec.id))
         if (u < n) j.units.setAttempts(u, a);
     j.units.rebuildAfterRecovery();
+    restoreHistory(j, /*ended=*/false);
     if (!j.units.adaptive()) {
         if (j.units.passesDone() >= 2) {
             const double e = j.imageEstimate();

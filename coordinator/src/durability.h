@@ -42,6 +42,10 @@ private:
     Snapshot snapshot(Job& j);
     void writeCheckpoint(std::unique_lock<std::mutex>& lk, Snapshot& s);
     void resume(Job& j);
+    // What the job's units showed (job_history.h): for an ended job all of it, for a running
+    // one who rendered the units it merged. And each unit's failed attempts.
+    void restoreHistory(Job& j, bool ended);
+    void restoreFailures(Job& j);
 
     FarmState& s_;
     JobLifecycle& life_;

@@ -173,6 +173,7 @@ void Job::noteFailure(uint32_t unit, const std::string& workerId, const std::str
     a.set_time_unix(farm::nowUnix());
     auto& v = failures[unit];
     v.push_back(std::move(a));
+    failuresUnsaved.insert(unit);
     // The attempt count is what limits a unit; of its errors the latest few tell the story.
     constexpr size_t kKeep = 10;
     if (v.size() > kKeep) v.erase(v.begin(), v.end() - kKeep);

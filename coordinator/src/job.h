@@ -7,6 +7,7 @@
 #include <chrono>
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -74,6 +75,10 @@ struct Job {
     // that rendered units (names, indexed by Unit::by).
     std::map<uint32_t, std::vector<v1::UnitAttempt>> failures;
     std::vector<std::string> unitWorkers;
+    // What the store has not been given yet (JobLifecycle::persist): units whose failures
+    // changed, and the unit history (job_history.h), due when the job ends and at checkpoints.
+    std::set<uint32_t> failuresUnsaved;
+    bool historyUnsaved = false;
     // The convergence log, the workers' CPU seconds so far and the reference image
     // (width 0: none), for the true error of its rows.
     JobLog log;

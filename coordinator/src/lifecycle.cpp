@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "job_history.h"
 #include "retention.h"
 #include "scheduling.h"
 #include "tessera/error.h"
@@ -16,6 +17,10 @@ namespace fs = std::filesystem;
 using grpc::Status;
 using grpc::StatusCode;
 using Lease = LeaseTable::Lease;
+
+namespace {
+const std::vector<v1::UnitAttempt> kNoAttempts;
+}  // namespace
 
 Status JobLifecycle::build(v1::JobSpec spec, const UnitSizing& sizing, std::unique_ptr<Job>* out,
                            bool* sized) const {
@@ -143,6 +148,8 @@ void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) 
         j.renderEnded = true;
     }
     if (farm::isTerminal(s)) {
+        // What its units showed is all that remains of them after a restart.
+        j.historyUnsaved = true;
         // A done job is served from its result files, a failed or cancelled one from the
         // partial image written here: no ended job holds merge buffers.
         if (j.hasBuffer()) {
@@ -219,9 +226,21 @@ void JobLifecycle::persist(Job& j) {
     if (j.rec.state == v1::JOB_STATE_RUNNING || farm::isTerminal(j.rec.state))
         j.rec.renderSeconds = j.seconds();
     try {
+        // The record first: the history and failures are saved against it.
         s_.store->saveJob(j.rec);
+        if (j.historyUnsaved) {
+            s_.store->saveJobHistory(j.rec.id, encodeJobHistory(j));
+            j.historyUnsaved = false;
+        }
+        while (!j.failuresUnsaved.empty()) {
+            const uint32_t u = *j.failuresUnsaved.begin();
+            const auto f = j.failures.find(u);
+            s_.store->saveUnitFailures(
+                j.rec.id, u, encodeUnitFailures(f == j.failures.end() ? kNoAttempts : f->second));
+            j.failuresUnsaved.erase(j.failuresUnsaved.begin());
+        }
     } catch (const std::exception& e) {
-        // The job goes on in memory; its record is retried at the next save.
+        // The job goes on in memory; what was not saved is retried at the next save.
         s_.storage.failed("saving job " + j.rec.id, e.what());
     }
 }

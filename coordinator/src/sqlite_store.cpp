@@ -5,12 +5,14 @@
 #include <nlohmann/json.hpp>
 
 #include "tessera/error.h"
+#include "tessera/farm/utf8.h"
 
 namespace tessera::coord {
 
 namespace {
 
-constexpr int kSchemaVersion = 1;
+// 2: jobs.priority and jobs.history, unit_attempts.failures; a version-1 file gains them.
+constexpr int kSchemaVersion = 2;
 
 // One prepared statement, finalized on every path out.
 class Stmt {
@@ -48,6 +50,7 @@ public:
         return p ? std::string(p, size_t(sqlite3_column_bytes(s_, i))) : std::string();
     }
     int64_t colI64(int i) { return sqlite3_column_int64(s_, i); }
+    bool isNull(int i) { return sqlite3_column_type(s_, i) == SQLITE_NULL; }
     double colReal(int i) { return sqlite3_column_double(s_, i); }
 
 private:
@@ -85,17 +88,22 @@ SqliteStateStore::SqliteStateStore(const std::filesystem::path& file) : file_(fi
                   finished REAL, render_seconds REAL, result_exr TEXT, result_png TEXT,
                   duplicates INTEGER, failed_attempts INTEGER, worker_failures TEXT,
                   invalid_samples INTEGER, samples_total INTEGER, error_estimate REAL,
-                  client TEXT))");
+                  client TEXT, priority INTEGER, history BLOB))");
         exec(R"(CREATE TABLE IF NOT EXISTS unit_attempts (
                   job TEXT NOT NULL REFERENCES jobs(id), unit INTEGER NOT NULL,
-                  attempts INTEGER NOT NULL, PRIMARY KEY (job, unit)))");
+                  attempts INTEGER NOT NULL, failures BLOB, PRIMARY KEY (job, unit)))");
         exec(R"(CREATE TABLE IF NOT EXISTS workers (
                   id TEXT PRIMARY KEY, name TEXT, version TEXT, threads INTEGER,
                   memory_bytes INTEGER, last_seen REAL))");
         exec(R"(CREATE TABLE IF NOT EXISTS blobs (
                   sha256 TEXT NOT NULL, size INTEGER NOT NULL, stored REAL,
                   PRIMARY KEY (sha256, size)))");
-        exec("INSERT OR REPLACE INTO meta VALUES ('schema_version', '1')");
+        if (version == 1) {
+            exec("ALTER TABLE jobs ADD COLUMN priority INTEGER");
+            exec("ALTER TABLE jobs ADD COLUMN history BLOB");
+            exec("ALTER TABLE unit_attempts ADD COLUMN failures BLOB");
+        }
+        exec("INSERT OR REPLACE INTO meta VALUES ('schema_version', '2')");
     } catch (...) {
         sqlite3_close(db_);
         db_ = nullptr;
@@ -116,25 +124,70 @@ void SqliteStateStore::exec(const char* sql) {
     }
 }
 
+namespace {
+
+// The columns saveJob writes, ?2.. in this order after the id (?1).
+constexpr const char* kJobUpdate = R"(UPDATE jobs SET state = ?2, error = ?3, submitted = ?4,
+    started = ?5, finished = ?6, render_seconds = ?7, result_exr = ?8, result_png = ?9,
+    duplicates = ?10, failed_attempts = ?11, worker_failures = ?12, invalid_samples = ?13,
+    samples_total = ?14, error_estimate = ?15, client = ?16, priority = ?17 WHERE id = ?1)";
+constexpr const char* kJobInsert = R"(INSERT INTO jobs (id, state, error, submitted, started,
+    finished, render_seconds, result_exr, result_png, duplicates, failed_attempts,
+    worker_failures, invalid_samples, samples_total, error_estimate, client, priority, seq,
+    spec) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,
+    ?18, ?19))";
+
+}  // namespace
+
 void SqliteStateStore::saveJob(const JobRecord& j) {
     std::lock_guard<std::mutex> g(mu_);
-    Stmt s(db_, R"(INSERT OR REPLACE INTO jobs VALUES
-                   (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18))",
-           file_);
-    s.text(1, j.id).i64(2, int64_t(j.seq)).blob(3, j.spec.SerializeAsString()).i64(4, j.state);
-    s.text(5, j.error).real(6, j.submittedUnix).real(7, j.startedUnix).real(8, j.finishedUnix);
-    s.real(9, j.renderSeconds).text(10, j.resultExr).text(11, j.resultPng);
-    s.i64(12, j.duplicates).i64(13, j.failedAttempts);
-    s.text(14, nlohmann::json(j.workerFailures).dump());
-    s.i64(15, int64_t(j.invalidSamples)).i64(16, int64_t(j.samplesTotal)).real(17, j.errorEstimate);
-    s.text(18, j.client);
+    // The spec is only written with a new job: re-encoding it at every save would cost its
+    // whole size each time, under the coordinator's lock.
+    auto bind = [&](Stmt& s) {
+        s.text(1, j.id).i64(2, j.state).text(3, j.error);
+        s.real(4, j.submittedUnix).real(5, j.startedUnix).real(6, j.finishedUnix);
+        s.real(7, j.renderSeconds).text(8, j.resultExr).text(9, j.resultPng);
+        s.i64(10, j.duplicates).i64(11, j.failedAttempts);
+        s.text(12, nlohmann::json(j.workerFailures).dump());
+        s.i64(13, int64_t(j.invalidSamples)).i64(14, int64_t(j.samplesTotal));
+        s.real(15, j.errorEstimate).text(16, j.client).i64(17, j.spec.priority());
+    };
+    {
+        Stmt u(db_, kJobUpdate, file_);
+        bind(u);
+        u.step();
+    }
+    if (sqlite3_changes(db_) > 0) return;
+    Stmt s(db_, kJobInsert, file_);
+    bind(s);
+    s.i64(18, int64_t(j.seq)).blob(19, j.spec.SerializeAsString());
+    s.step();
+}
+
+void SqliteStateStore::saveJobHistory(const std::string& jobId, const std::string& history) {
+    std::lock_guard<std::mutex> g(mu_);
+    Stmt s(db_, "UPDATE jobs SET history = ?2 WHERE id = ?1", file_);
+    s.text(1, jobId).blob(2, history);
     s.step();
 }
 
 void SqliteStateStore::saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) {
     std::lock_guard<std::mutex> g(mu_);
-    Stmt s(db_, "INSERT OR REPLACE INTO unit_attempts VALUES (?1, ?2, ?3)", file_);
+    Stmt s(db_, R"(INSERT INTO unit_attempts (job, unit, attempts) VALUES (?1, ?2, ?3)
+                   ON CONFLICT (job, unit) DO UPDATE SET attempts = excluded.attempts,
+                   failures = CASE WHEN excluded.attempts = 0 THEN NULL ELSE failures END)",
+           file_);
     s.text(1, jobId).i64(2, unit).i64(3, attempts);
+    s.step();
+}
+
+void SqliteStateStore::saveUnitFailures(const std::string& jobId, uint32_t unit,
+                                        const std::string& failures) {
+    std::lock_guard<std::mutex> g(mu_);
+    Stmt s(db_, R"(INSERT INTO unit_attempts (job, unit, attempts, failures) VALUES (?1, ?2, 0, ?3)
+                   ON CONFLICT (job, unit) DO UPDATE SET failures = excluded.failures)",
+           file_);
+    s.text(1, jobId).i64(2, unit).blob(3, failures);
     s.step();
 }
 
@@ -173,7 +226,11 @@ void SqliteStateStore::deleteBlob(const std::string& sha256) {
 
 std::vector<JobRecord> SqliteStateStore::loadJobs() {
     std::lock_guard<std::mutex> g(mu_);
-    Stmt q(db_, "SELECT * FROM jobs ORDER BY seq", file_);
+    Stmt q(db_, R"(SELECT id, seq, spec, state, error, submitted, started, finished,
+                   render_seconds, result_exr, result_png, duplicates, failed_attempts,
+                   worker_failures, invalid_samples, samples_total, error_estimate, client,
+                   priority, history FROM jobs ORDER BY seq)",
+           file_);
     std::vector<JobRecord> out;
     while (q.step()) {
         JobRecord j;
@@ -185,7 +242,9 @@ std::vector<JobRecord> SqliteStateStore::loadJobs() {
         if (!v1::JobState_IsValid(st))
             throwError("{}: job {} has an unknown state {}", file_.string(), j.id, st);
         j.state = v1::JobState(st);
-        j.error = q.colText(4);
+        // Text written by an older version may not be valid UTF-8 (a message cut inside a
+        // character): it is repaired here rather than breaking every listing.
+        j.error = farm::toValidUtf8(q.colText(4));
         j.submittedUnix = q.colReal(5), j.startedUnix = q.colReal(6), j.finishedUnix = q.colReal(7);
         j.renderSeconds = q.colReal(8);
         j.resultExr = q.colText(9), j.resultPng = q.colText(10);
@@ -199,6 +258,8 @@ std::vector<JobRecord> SqliteStateStore::loadJobs() {
         j.invalidSamples = uint64_t(q.colI64(14)), j.samplesTotal = uint64_t(q.colI64(15));
         j.errorEstimate = q.colReal(16);
         j.client = q.colText(17);
+        if (!q.isNull(18)) j.spec.set_priority(int32_t(q.colI64(18)));
+        j.history = q.colText(19);
         out.push_back(std::move(j));
     }
     return out;
@@ -210,6 +271,16 @@ std::map<uint32_t, int> SqliteStateStore::loadUnitAttempts(const std::string& jo
     q.text(1, jobId);
     std::map<uint32_t, int> out;
     while (q.step()) out[uint32_t(q.colI64(0))] = int(q.colI64(1));
+    return out;
+}
+
+std::map<uint32_t, std::string> SqliteStateStore::loadUnitFailures(const std::string& jobId) {
+    std::lock_guard<std::mutex> g(mu_);
+    Stmt q(db_, "SELECT unit, failures FROM unit_attempts WHERE job = ?1 AND failures IS NOT NULL",
+           file_);
+    q.text(1, jobId);
+    std::map<uint32_t, std::string> out;
+    while (q.step()) out[uint32_t(q.colI64(0))] = q.colText(1);
     return out;
 }
 

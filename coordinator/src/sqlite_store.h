@@ -20,13 +20,17 @@ public:
     ~SqliteStateStore() override;
 
     void saveJob(const JobRecord& job) override;
+    void saveJobHistory(const std::string& jobId, const std::string& history) override;
     void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) override;
+    void saveUnitFailures(const std::string& jobId, uint32_t unit,
+                          const std::string& failures) override;
     void saveWorker(const WorkerRecord& worker) override;
     void saveBlob(const Digest& d, double storedUnix) override;
     void deleteJob(const std::string& jobId) override;
     void deleteBlob(const std::string& sha256) override;
     std::vector<JobRecord> loadJobs() override;
     std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) override;
+    std::map<uint32_t, std::string> loadUnitFailures(const std::string& jobId) override;
     std::vector<WorkerRecord> loadWorkers() override;
     uint64_t blobCount() override;
 

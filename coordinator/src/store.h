@@ -32,6 +32,8 @@ struct JobRecord {
     // Kept for finished jobs, whose buffers are gone.
     uint64_t invalidSamples = 0, samplesTotal = 0;
     double errorEstimate = -1;
+    // As loaded only: the job's unit history (job_history.h), saved with saveJobHistory.
+    std::string history;
 };
 
 struct WorkerRecord {
@@ -44,8 +46,16 @@ struct WorkerRecord {
 class StateStore {
 public:
     virtual ~StateStore() = default;
+    // The record's fields that change while a job lives; its spec (which does not, but for
+    // the priority, kept apart) only when the job is new. `history` is not saved here.
     virtual void saveJob(const JobRecord& job) = 0;
+    // The job's unit history (job_history.h): what its units show once its buffers are gone.
+    virtual void saveJobHistory(const std::string& jobId, const std::string& history) = 0;
+    // A unit's failed attempts; setting 0 forgets its failures too (a retried job).
     virtual void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) = 0;
+    // A unit's latest failed attempts, as encoded by the caller.
+    virtual void saveUnitFailures(const std::string& jobId, uint32_t unit,
+                                  const std::string& failures) = 0;
     virtual void saveWorker(const WorkerRecord& worker) = 0;
     virtual void saveBlob(const Digest& d, double storedUnix) = 0;
     // Forgets a job and its unit attempts.
@@ -55,6 +65,7 @@ public:
     // Everything saved so far (for a restart), jobs in submission order.
     virtual std::vector<JobRecord> loadJobs() = 0;
     virtual std::map<uint32_t, int> loadUnitAttempts(const std::string& jobId) = 0;
+    virtual std::map<uint32_t, std::string> loadUnitFailures(const std::string& jobId) = 0;
     virtual std::vector<WorkerRecord> loadWorkers() = 0;
     virtual uint64_t blobCount() = 0;
 };
@@ -64,11 +75,23 @@ class MemoryStateStore : public StateStore {
 public:
     void saveJob(const JobRecord& job) override {
         std::lock_guard<std::mutex> g(mu_);
+        std::string history = std::move(jobs_[job.id].history);
         jobs_[job.id] = job;
+        jobs_[job.id].history = std::move(history);
+    }
+    void saveJobHistory(const std::string& jobId, const std::string& history) override {
+        std::lock_guard<std::mutex> g(mu_);
+        if (auto it = jobs_.find(jobId); it != jobs_.end()) it->second.history = history;
     }
     void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) override {
         std::lock_guard<std::mutex> g(mu_);
         attempts_[jobId][unit] = attempts;
+        if (attempts == 0) failures_[jobId].erase(unit);
+    }
+    void saveUnitFailures(const std::string& jobId, uint32_t unit,
+                          const std::string& failures) override {
+        std::lock_guard<std::mutex> g(mu_);
+        failures_[jobId][unit] = failures;
     }
     void saveWorker(const WorkerRecord& w) override {
         std::lock_guard<std::mutex> g(mu_);
@@ -82,6 +105,7 @@ public:
         std::lock_guard<std::mutex> g(mu_);
         jobs_.erase(jobId);
         attempts_.erase(jobId);
+        failures_.erase(jobId);
     }
     void deleteBlob(const std::string& sha256) override {
         std::lock_guard<std::mutex> g(mu_);
@@ -98,6 +122,10 @@ public:
         std::lock_guard<std::mutex> g(mu_);
         return attempts_[jobId];
     }
+    std::map<uint32_t, std::string> loadUnitFailures(const std::string& jobId) override {
+        std::lock_guard<std::mutex> g(mu_);
+        return failures_[jobId];
+    }
     std::vector<WorkerRecord> loadWorkers() override {
         std::lock_guard<std::mutex> g(mu_);
         std::vector<WorkerRecord> v;
@@ -113,6 +141,7 @@ private:
     std::mutex mu_;
     std::map<std::string, JobRecord> jobs_;
     std::map<std::string, std::map<uint32_t, int>> attempts_;
+    std::map<std::string, std::map<uint32_t, std::string>> failures_;
     std::map<std::string, WorkerRecord> workers_;
     std::map<std::string, uint64_t> blobs_;
 };

@@ -151,7 +151,7 @@ bool UnitBook::finishMerge(uint32_t u) {
     return advanced;
 }
 
-void UnitBook::rebuildAfterRecovery() {
+void UnitBook::recount() {
     const uint32_t n = uint32_t(units_.size()), nTiles = tileCount();
     done_ = leased_ = passesDone_ = 0;
     pending_.clear();
@@ -168,6 +168,26 @@ void UnitBook::rebuildAfterRecovery() {
         if (adaptive_) ++tileMerged_[i.tile];
     }
     while (passesDone_ < passes_.size() && passDone_[passesDone_] == nTiles) ++passesDone_;
+}
+
+void UnitBook::restoreEnded(const std::vector<uint8_t>& merged,
+                            const std::vector<uint32_t>& scheduled,
+                            const std::vector<double>& tileErrors,
+                            const std::vector<uint8_t>& reliable) {
+    for (uint32_t u = 0; u < units_.size() && u < merged.size(); ++u)
+        units_[u].state = merged[u] ? UnitState::Done : UnitState::Pending;
+    recount();
+    if (!adaptive_) return;
+    for (uint32_t t = 0; t < tileCount(); ++t) {
+        if (t < scheduled.size()) tileScheduled_[t] = std::min(scheduled[t], passCount());
+        if (t < tileErrors.size()) tileError_[t] = tileErrors[t];
+        if (t < reliable.size()) tileReliable_[t] = reliable[t];
+    }
+}
+
+void UnitBook::rebuildAfterRecovery() {
+    const uint32_t n = uint32_t(units_.size()), nTiles = tileCount();
+    recount();
     if (!adaptive_) {
         for (uint32_t u = 0; u < n; ++u)
             if (units_[u].state != UnitState::Done) queue(u, 0.0);

@@ -121,19 +121,31 @@ public:
     // was given below its highest merged one (units in flight at a crash) and at least its
     // minimum. Tile errors are then the caller's (setTileError) before it plans refinement.
     void rebuildAfterRecovery();
-    // Every unit as merged (a done job that is only listed after a restart).
-    void markAllDone() { done_ = uint32_t(units_.size()); }
+    // An ended job as it was (job_history.h): each unit merged or not, and of a target-error
+    // job each tile's plan (passes scheduled, error and whether it was trusted). Counters
+    // follow; nothing is queued.
+    void restoreEnded(const std::vector<uint8_t>& merged, const std::vector<uint32_t>& scheduled,
+                      const std::vector<double>& tileErrors, const std::vector<uint8_t>& reliable);
 
     // ---- Target-error jobs ----
     // Tile `t`'s estimate as of its last merge, and whether it can be trusted yet.
     void setTileError(uint32_t t, double relMse, bool reliable);
     double tileError(uint32_t t) const { return t < tileError_.size() ? tileError_[t] : -1.0; }
+    bool tileReliable(uint32_t t) const { return t < tileReliable_.size() && tileReliable_[t]; }
+    // Passes of tile `t` that are part of the plan (a target-error job; else every pass).
+    uint32_t tileScheduled(uint32_t t) const {
+        return t < tileScheduled_.size() ? tileScheduled_[t] : passCount();
+    }
     bool hasTileErrors() const { return !tileError_.empty(); }
     // Which tiles get more passes toward `target` (planRefinement), queued at once; the
     // plan says the image's error. Nothing is queued before every tile has its minimum.
     Refinement refine(double target);
 
 private:
+    // done_, passesDone_ and the per-pass and per-tile merged counts from the units' states;
+    // every unit not merged is made pending (not queued).
+    void recount();
+
     UnitLayout layout_;
     std::vector<Rect> tiles_;
     std::vector<SampleRange> passes_;
