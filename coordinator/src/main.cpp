@@ -152,6 +152,12 @@ int main(int argc, char** argv) {
     app.add_option("--max-job-bytes", lim.maxJobBytes, "Most bytes of files one job may use")
         ->check(positive)
         ->envname("TESSERA_MAX_JOB_BYTES");
+    app.add_option("--max-spec-bytes", lim.maxSpecBytes,
+                   "Largest job description (SubmitJob's spec: the manifest, names, camera) a "
+                   "client may submit, in bytes (suffixes: KiB, MiB)")
+        ->transform(CLI::AsSizeValue(false))
+        ->check(CLI::Range(uint64_t(4) << 10, uint64_t(1) << 30))
+        ->envname("TESSERA_MAX_SPEC_BYTES");
     app.add_option("--max-jobs-per-client", lim.maxActiveJobsPerClient,
                    "Most queued or running jobs per client token")
         ->check(positive)

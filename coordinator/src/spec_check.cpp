@@ -59,9 +59,44 @@ std::string checkText(const std::string& s, size_t max, const char* what) {
 
 std::string checkManifestPath(const std::string& p) { return farm::manifestPathProblem(p); }
 
+namespace {
+
+Status invalid(std::string msg) { return Status(StatusCode::INVALID_ARGUMENT, std::move(msg)); }
+
+// The spec's size and shape before anything is derived from it: its whole size, then what a
+// field may hold (strings, the camera's matrices); fields this coordinator does not know go.
+Status checkShape(v1::JobSpec& spec, const Limits& lim) {
+    if (const size_t bytes = spec.ByteSizeLong(); bytes > lim.maxSpecBytes)
+        return invalid(
+            fmt::format("the job spec has {} bytes; this coordinator accepts at most {} "
+                        "(--max-spec-bytes)",
+                        bytes, lim.maxSpecBytes));
+    // What is kept (in memory, in the database, for as long as the job is) is only what this
+    // coordinator reads.
+    spec.DiscardUnknownFields();
+    for (auto [text, max, what] :
+         {std::tuple{&spec.name(), kMaxNameBytes, "job name"},
+          std::tuple{&spec.integrator(), kMaxIdentifierBytes, "integrator name"},
+          std::tuple{&spec.integrator_name(), kMaxIdentifierBytes, "integrator name"},
+          std::tuple{&spec.sampler(), kMaxIdentifierBytes, "sampler name"},
+          std::tuple{&spec.reference_name(), kMaxNameBytes, "reference name"}})
+        if (std::string bad = checkText(*text, max, what); !bad.empty()) return invalid(bad);
+    for (auto [m, what] : {std::pair{&spec.world_to_camera(), "world_to_camera"},
+                           std::pair{&spec.world_to_ndc(), "world_to_ndc"}}) {
+        if (!m->empty() && m->size() != 16)
+            return invalid(
+                fmt::format("{} holds {} floats; a 4x4 matrix has 16 (or none)", what, m->size()));
+        for (float v : *m)
+            if (!std::isfinite(v)) return invalid(fmt::format("{} holds {}", what, v));
+    }
+    return Status::OK;
+}
+
+}  // namespace
+
 Status checkSpec(v1::JobSpec& spec, const Limits& lim,
                  const std::function<bool(const Digest&)>& hasBlob) {
-    auto invalid = [](std::string msg) { return Status(StatusCode::INVALID_ARGUMENT, msg); };
+    if (Status st = checkShape(spec, lim); !st.ok()) return st;
     if (spec.width() <= 0 || spec.height() <= 0)
         return invalid(fmt::format("bad image size {}x{}", spec.width(), spec.height()));
     if (spec.width() > lim.maxResolution || spec.height() > lim.maxResolution)
@@ -82,14 +117,6 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
         return invalid("the camera convention must be \"nori\" or \"nori2015\"");
     if (spec.tile_size() == 0) spec.set_tile_size(32);
     if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
-    for (auto [text, max, what] :
-         {std::tuple{&spec.name(), kMaxNameBytes, "job name"},
-          std::tuple{&spec.integrator(), kMaxIdentifierBytes, "integrator name"},
-          std::tuple{&spec.integrator_name(), kMaxIdentifierBytes, "integrator name"}})
-        if (std::string bad = checkText(*text, max, what); !bad.empty()) return invalid(bad);
-    if (std::string bad = checkText(spec.reference_name(), kMaxNameBytes, "reference name");
-        !bad.empty())
-        return invalid(bad);
     if (spec.has_reference()) {
         Digest d = farm::fromProto(spec.reference());
         if (!isValidSha256Hex(d.sha256)) return invalid("the reference has a malformed digest");

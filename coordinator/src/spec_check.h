@@ -22,6 +22,9 @@ struct Limits {
     uint64_t maxBlobBytes = uint64_t(4) << 30;
     uint64_t maxJobBytes = uint64_t(16) << 30;  // all files of one job
     uint32_t maxActiveJobsPerClient = 100;      // queued or running
+    // A spec's serialized size: a manifest of maxFilesPerJob files with paths of a few
+    // hundred bytes fits; what it keeps for an ended job is bounded by it.
+    uint64_t maxSpecBytes = uint64_t(8) << 20;
     // Merge buffers (jobMemoryBytes) of one job, and of all queued and running jobs together;
     // 0: half of this machine's memory (physicalMemoryBytes() / 2).
     uint64_t maxJobMemory = 0;
