@@ -28,6 +28,7 @@ size_t LeaseTable::countOf(const std::string& workerId) const {
 void LeaseTable::remember(const Lease& l, bool completed, Clock::time_point now) {
     if (auto w = perWorker_.find(l.workerId); w != perWorker_.end() && --w->second == 0)
         perWorker_.erase(w);
+    if (onEnded_) onEnded_(l.workerId);
     if (maxEnded_ == 0) return;
     ended_[l.id] = Ended{l.jobId, l.workerId, completed, now};
     endOrder_.emplace_back(now, l.id);

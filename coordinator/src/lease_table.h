@@ -55,6 +55,9 @@ public:
                const std::function<void(const Lease&)>& ended,
                Clock::time_point now = Clock::now());
 
+    // Called with the worker's id whenever one of its active leases ends (null: nothing).
+    void onEnded(std::function<void(const std::string& workerId)> f) { onEnded_ = std::move(f); }
+
     size_t activeCount() const { return active_.size(); }
     size_t endedCount() const { return ended_.size(); }
     const std::map<std::string, Lease>& active() const { return active_; }
@@ -71,6 +74,7 @@ private:
     std::unordered_map<std::string, uint32_t> perWorker_;
     std::unordered_map<std::string, Ended> ended_;
     std::deque<std::pair<Clock::time_point, std::string>> endOrder_;  // oldest first
+    std::function<void(const std::string&)> onEnded_;
 };
 
 }  // namespace tessera::coord

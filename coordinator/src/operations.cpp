@@ -136,6 +136,12 @@ Status Operations::setWorkerMode(const std::string& worker, v1::WorkerMode mode,
     if (mode == v1::WORKER_MODE_DISABLED)
         for (const auto& id : ids) sched_.requeueLeasesOf(id, "disabled");
     spdlog::info("worker={} event=mode mode={}", name, v1::WorkerMode_Name(mode));
+    // The jobs it was the last to be able to take fail now, with why.
+    if (mode != v1::WORKER_MODE_ACTIVE)
+        sched_.reevaluateTakers(fmt::format("worker {} {}", name,
+                                            mode == v1::WORKER_MODE_DISABLED ? "was disabled"
+                                            : mode == v1::WORKER_MODE_DRAIN  ? "is draining"
+                                                                             : "takes no work"));
     for (const auto& id : ids) views_.fillWorker(id, *s_.workers.find(id), &out->emplace_back());
     s_.workCv.notify_all();
     return Status::OK;

@@ -19,6 +19,16 @@ using grpc::Status;
 using grpc::StatusCode;
 using Lease = LeaseTable::Lease;
 
+Scheduler::Scheduler(FarmState& s, JobLifecycle& life) : s_(s), life_(life) {
+    // A long poll at its worker's bound has room again when one of its leases ends, however
+    // it ends (merged, failed, given back, expired, revoked).
+    s_.leases.onEnded([this](const std::string& workerId) {
+        if (waitingForRoom_.count(workerId)) s_.workCv.notify_all();
+    });
+}
+
+Scheduler::~Scheduler() { s_.leases.onEnded(nullptr); }
+
 Status Scheduler::registerWorker(std::unique_lock<std::mutex>& lk,
                                  const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* r) {
     for (auto [text, what] :
@@ -58,13 +68,26 @@ Status Scheduler::lease(std::unique_lock<std::mutex>& lk, const std::string& wor
                         uint32_t maxUnits) {
     auto until = Clock::now() + std::min(wait, std::chrono::milliseconds(30000));
     for (;;) {
-        if (!s_.workers.touch(workerId))
+        const Worker* w = s_.workers.find(workerId);
+        if (!w)
             return Status(StatusCode::NOT_FOUND,
                           fmt::format("unknown worker '{}': register again", workerId));
+        if (w->stopped)
+            return Status(
+                StatusCode::NOT_FOUND,
+                fmt::format("worker '{}' has deregistered: register again to get work", workerId));
+        s_.workers.touch(workerId);
         // While results cannot be recorded, rendering more would only waste the workers:
         // they wait here until the state folder takes writes again.
         if (!s_.storage.failing() && grant(workerId, maxUnits, out) > 0) return Status::OK;
-        if (s_.stopping || s_.workCv.wait_until(lk, until) == std::cv_status::timeout) {
+        const bool full = s_.leases.countOf(workerId) >= boundOf(workerId);
+        if (full) ++waitingForRoom_[workerId];
+        const bool over = s_.stopping || s_.workCv.wait_until(lk, until) == std::cv_status::timeout;
+        if (full)
+            if (auto it = waitingForRoom_.find(workerId);
+                it != waitingForRoom_.end() && --it->second == 0)
+                waitingForRoom_.erase(it);
+        if (over) {
             out->set_has_work(false);
             return Status::OK;
         }
@@ -105,6 +128,12 @@ void Scheduler::expireLeases() {
                     },
                     now);
     if (any) s_.workCv.notify_all();
+    // A worker that goes silent is offline only well after its leases expired.
+    const std::vector<std::string> gone = s_.workers.wentOffline(now);
+    if (!gone.empty())
+        reevaluateTakers(fmt::format("worker {} went offline", s_.workers.nameOf(gone.front())));
+    else if (any)
+        reevaluateTakers("units of expired leases came back");
 }
 
 Status Scheduler::setPriority(const std::string& id, int priority, v1::JobInfo* out) {
@@ -128,10 +157,27 @@ Status Scheduler::setPriority(const std::string& id, int priority, v1::JobInfo* 
 bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                        v1::WorkUnit* wu) {
     if (!s_.workers.takesWork(workerId)) return false;
-    Job* best = s_.jobs.pickFor(workerId, s_.opts.blocklistAfter);
+    // Units the worker should leave to others are taken out while the next is looked for,
+    // so that the best job is picked again without them, and then put back.
+    std::vector<std::pair<Job*, uint32_t>> skipped;
+    Job* best = nullptr;
+    uint32_t u = 0;
+    while (!best) {
+        Job* j = s_.jobs.pickFor(workerId, s_.opts.blocklistAfter);
+        if (!j) break;
+        while (j->units.hasPending()) {
+            const uint32_t next = j->units.take();
+            if (mayTake(*j, next, workerId)) {
+                best = j;
+                u = next;
+                break;
+            }
+            skipped.emplace_back(j, next);
+        }
+    }
+    for (auto [j, k] : skipped) j->units.giveBack(k);
     if (!best) return false;
     Job& j = *best;
-    const uint32_t u = j.units.take();
     ++j.served;
     if (j.rec.state == v1::JOB_STATE_QUEUED)
         life_.setState(j, v1::JOB_STATE_RUNNING, "first unit leased");
@@ -155,8 +201,9 @@ bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double
 
 uint32_t Scheduler::grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out) {
     const size_t held = s_.leases.countOf(workerId);
-    if (held >= kMaxLeasesPerWorker) return 0;
-    n = uint32_t(std::min<size_t>({std::max(n, 1u), kMaxUnitsPerCall, kMaxLeasesPerWorker - held}));
+    const uint32_t bound = boundOf(workerId);
+    if (held >= bound) return 0;
+    n = uint32_t(std::min<size_t>({std::max(n, 1u), kMaxUnitsPerCall, bound - held}));
     double deadline = 0;
     if (!assign(workerId, out->mutable_lease_id(), &deadline, out->mutable_unit())) {
         out->Clear();
@@ -226,13 +273,79 @@ void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const 
     }
 }
 
+uint32_t Scheduler::boundOf(const std::string& workerId) {
+    return leaseBound(s_.workers.threadsOf(workerId),
+                      s_.workers.mergedWithin(workerId, s_.opts.leaseTtl));
+}
+
+bool Scheduler::blocklisted(const Job& j, const std::string& workerId) const {
+    auto f = j.rec.workerFailures.find(workerId);
+    return f != j.rec.workerFailures.end() && f->second >= s_.opts.blocklistAfter;
+}
+
 bool Scheduler::anyWorkerMayTake(const Job& j) const {
-    for (const auto& [id, w] : s_.workers.all()) {
-        if (!s_.workers.online(w) || !s_.workers.takesWork(id)) continue;
-        auto f = j.rec.workerFailures.find(id);
-        if (f == j.rec.workerFailures.end() || f->second < s_.opts.blocklistAfter) return true;
-    }
+    for (const auto& [id, w] : s_.workers.all())
+        if (s_.workers.online(w) && s_.workers.takesWork(id) && !blocklisted(j, id)) return true;
     return false;
+}
+
+bool Scheduler::mayTake(const Job& j, uint32_t u, const std::string& workerId) const {
+    auto f = j.failures.find(u);
+    if (f == j.failures.end()) return true;
+    auto failedOn = [&](const std::string& id) {
+        return std::any_of(f->second.begin(), f->second.end(),
+                           [&](const v1::UnitAttempt& a) { return a.worker_id() == id; });
+    };
+    if (!failedOn(workerId)) return true;
+    for (const auto& [id, w] : s_.workers.all())
+        if (id != workerId && s_.workers.online(w) && s_.workers.takesWork(id) &&
+            !blocklisted(j, id) && !failedOn(id))
+            return false;
+    return true;
+}
+
+bool Scheduler::noTaker(const Job& j) const {
+    if (farm::isTerminal(j.rec.state) || !j.units.hasPending()) return false;
+    if (std::none_of(j.rec.workerFailures.begin(), j.rec.workerFailures.end(),
+                     [&](const auto& f) { return f.second >= s_.opts.blocklistAfter; }))
+        return false;
+    bool excluded = false;
+    for (const auto& [id, w] : s_.workers.all()) {
+        if (!s_.workers.online(w)) continue;
+        const bool blocked = blocklisted(j, id);
+        if (!blocked && s_.workers.takesWork(id)) return false;
+        excluded |= blocked;
+    }
+    return excluded;
+}
+
+bool Scheduler::failIfNoTaker(Job& j, const std::string& why) {
+    if (!noTaker(j)) return false;
+    // The latest failure says what the blocklisted workers ran into.
+    std::string last;
+    const v1::UnitAttempt* latest = nullptr;
+    uint32_t unit = 0;
+    for (const auto& [u, attempts] : j.failures)
+        for (const v1::UnitAttempt& a : attempts)
+            if (!latest || a.time_unix() >= latest->time_unix()) {
+                latest = &a;
+                unit = u;
+            }
+    if (latest) {
+        const auto [tileIdx, pass] = j.units.id(unit);
+        last = fmt::format("; last error from worker {} on unit {} (tile {}, pass {}): {}",
+                           latest->worker().empty() ? latest->worker_id() : latest->worker(), unit,
+                           tileIdx, pass, latest->error());
+    }
+    spdlog::warn("job={} event=no-worker-may-take reason=\"{}\"", j.rec.id, why);
+    life_.fail(j, fmt::format("every online worker that takes work is blocklisted from the job "
+                              "(each failed {} times){}{}",
+                              s_.opts.blocklistAfter, why.empty() ? "" : " since " + why, last));
+    return true;
+}
+
+void Scheduler::reevaluateTakers(const std::string& why) {
+    for (auto& [id, jp] : s_.jobs.all()) failIfNoTaker(*jp, why);
 }
 
 void Scheduler::noteUnitTime(const Job& j, uint32_t unit, double seconds) {
@@ -253,6 +366,8 @@ void Scheduler::scheduleRefinement(Job& j) {
     const Refinement plan = j.units.refine(j.rec.spec.target_error());
     if (!plan.ready) return;
     j.errorEstimate = plan.imageError;
+    // Passes for workers that may not take them would wait for ever.
+    if (!plan.more.empty() && failIfNoTaker(j, "its tiles got more passes")) return;
     s_.workCv.notify_all();
 }
 
@@ -278,6 +393,7 @@ Status Scheduler::deregisterWorker(const std::string& workerId) {
     const uint32_t requeued = requeueLeasesOf(workerId, "deregistered");
     spdlog::info("worker={} event=deregistered name={} requeued={}", workerId, w->rec.name,
                  requeued);
+    reevaluateTakers(fmt::format("worker {} deregistered", w->rec.name));
     return Status::OK;
 }
 

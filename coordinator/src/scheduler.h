@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <mutex>
 #include <string>
+#include <unordered_map>
 
 #include "farm_state.h"
 #include "job.h"
@@ -23,7 +24,10 @@ class JobLifecycle;
 
 class Scheduler {
 public:
-    Scheduler(FarmState& s, JobLifecycle& life) : s_(s), life_(life) {}
+    Scheduler(FarmState& s, JobLifecycle& life);
+    ~Scheduler();
+    Scheduler(const Scheduler&) = delete;
+    Scheduler& operator=(const Scheduler&) = delete;
 
     // Every function is called with s.mu held; those given the lock release it where they
     // say and hold it again when they return.
@@ -31,19 +35,26 @@ public:
     // The worker's record is saved without the lock.
     grpc::Status registerWorker(std::unique_lock<std::mutex>& lk,
                                 const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* out);
-    // Waits up to `wait` for work, then hands out up to `maxUnits` units (0 or 1: one).
+    // Waits up to `wait` for work, then hands out up to `maxUnits` units (0 or 1: one). A
+    // worker at its lease bound waits for room: one of its leases ending. A deregistered
+    // worker is refused (NOT_FOUND) until it registers again.
     grpc::Status lease(std::unique_lock<std::mutex>& lk, const std::string& workerId,
                        std::chrono::milliseconds wait, v1::LeaseWorkReply* out, uint32_t maxUnits);
     grpc::Status heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out);
-    // A stopping worker: shown as stopped at once, the units it still holds are requeued.
+    // A stopping worker: shown as stopped at once, the units it still holds are requeued, and
+    // it gets no more until it registers again.
     grpc::Status deregisterWorker(const std::string& workerId);
     // Pending units of the job are scheduled by the new priority from the next lease on.
     grpc::Status setPriority(const std::string& id, int priority, v1::JobInfo* out);
-    // Ends the leases whose deadline passed; their units go back to the queue.
+    // Ends the leases whose deadline passed; their units go back to the queue. Then, if units
+    // came back or workers went offline, fails the jobs no online worker may take any more.
     void expireLeases();
+    // Fails every job that no online worker may take any more (see noTaker), saying `why` it
+    // became so (a worker left, went offline or stopped taking work).
+    void reevaluateTakers(const std::string& why);
 
     // Up to `n` units (at least one) in one reply, each a lease of its own, within the
-    // per-worker bound; returns how many.
+    // worker's lease bound (leaseBound); returns how many.
     uint32_t grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out);
     // Ends the listed leases that `workerId` holds and requeues their units (no attempt).
     void release(const std::string& workerId,
@@ -63,10 +74,26 @@ private:
     // One unit for the worker, by priority and fairness; false: none it may take.
     bool assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                 v1::WorkUnit* unit);
+    // Leases the worker may hold now (leaseBound of its threads and recent merges).
+    uint32_t boundOf(const std::string& workerId);
+    bool blocklisted(const Job& j, const std::string& workerId) const;
+    // Whether some online worker that takes work is not blocklisted from the job.
     bool anyWorkerMayTake(const Job& j) const;
+    // A retry goes elsewhere first: false if unit `u` failed on the worker while another
+    // online worker that takes work, is not blocklisted from the job and has not failed the
+    // unit either may still take it.
+    bool mayTake(const Job& j, uint32_t u, const std::string& workerId) const;
+    // Whether the job waits for a worker that is not there: it has units waiting, an online
+    // worker is blocklisted from it and none online that takes work may take it. No worker
+    // online at all is no reason: one may come.
+    bool noTaker(const Job& j) const;
+    // Fails the job with the reason if noTaker; true if it did.
+    bool failIfNoTaker(Job& j, const std::string& why);
 
     FarmState& s_;
     JobLifecycle& life_;
+    // Workers in a long poll that waits for one of their leases to end, and how many polls.
+    std::unordered_map<std::string, uint32_t> waitingForRoom_;
 };
 
 }  // namespace tessera::coord

@@ -12,6 +12,12 @@ bool ranksBefore(const JobRank& a, const JobRank& b) {
     return a.order < b.order;
 }
 
+uint32_t leaseBound(int64_t threads, double mergedPerTtl) {
+    const double byThreads = double(std::max<int64_t>(1, threads)) * kLeasesPerThread;
+    const double bound = std::max(byThreads, std::isfinite(mergedPerTtl) ? mergedPerTtl : 0.0);
+    return uint32_t(std::min(bound, double(kMaxLeasesPerWorker)));
+}
+
 Refinement planRefinement(const TileProgress& p) {
     Refinement r;
     const uint32_t nTiles = uint32_t(p.tiles.size()), nPasses = uint32_t(p.passes.size());

@@ -16,8 +16,17 @@ namespace tessera::coord {
 // once (what one heartbeat renews): a worker that asks for more hoards nothing.
 inline constexpr uint32_t kMaxUnitsPerCall = 256;
 inline constexpr uint32_t kMaxLeasesPerWorker = 1024;
+// Leases a worker may hold per render thread it declared, whatever it merged: one unit being
+// rendered, one queued behind it and results on their way back.
+inline constexpr uint32_t kLeasesPerThread = 4;
 // Results one CompleteWork may carry (announced at registration).
 inline constexpr uint32_t kMaxResultsPerCall = 64;
+
+// Leases one worker may hold: kLeasesPerThread per declared thread, or the units it merged
+// over the last lease TTL if that is more (a worker of fast units keeps as many busy while
+// its results are in flight), at most kMaxLeasesPerWorker. Units beyond what it renders in a
+// TTL would only wait on it while other workers idle.
+uint32_t leaseBound(int64_t threads, double mergedPerTtl);
 
 // A job competing for a worker's next unit.
 struct JobRank {

@@ -1,8 +1,25 @@
 #include "worker_registry.h"
 
+#include <algorithm>
+
 #include "tessera/farm/common.h"
 
 namespace tessera::coord {
+
+double RecentCount::within(uint64_t total, Clock::duration window, Clock::time_point now) {
+    if (window <= Clock::duration::zero()) return 0;
+    if (total < atStart_) atStart_ = total;
+    Clock::duration elapsed = now - start_;
+    if (elapsed >= window) {
+        // The windows since the last roll share what came in over them.
+        previous_ = double(total - atStart_) * (double(window.count()) / double(elapsed.count()));
+        start_ = now;
+        atStart_ = total;
+        elapsed = Clock::duration::zero();
+    }
+    const double covered = 1.0 - double(elapsed.count()) / double(window.count());
+    return double(total - atStart_) + previous_ * std::max(0.0, covered);
+}
 
 Worker& WorkerRegistry::add(const WorkerRecord& rec, Clock::time_point now) {
     Worker& w = workers_[rec.id];
@@ -10,6 +27,7 @@ Worker& WorkerRegistry::add(const WorkerRecord& rec, Clock::time_point now) {
     w.rec = rec;
     w.lastSeen = now;
     w.lastSeenUnix = farm::nowUnix();
+    w.merged = RecentCount(now);
     return w;
 }
 
@@ -58,6 +76,22 @@ uint32_t WorkerRegistry::onlineThreads(Clock::time_point now) const {
     return n;
 }
 
+double WorkerRegistry::mergedWithin(const std::string& id, Clock::duration window,
+                                    Clock::time_point now) {
+    Worker* w = find(id);
+    return w ? w->merged.within(w->done, window, now) : 0.0;
+}
+
+std::vector<std::string> WorkerRegistry::wentOffline(Clock::time_point now) {
+    std::vector<std::string> gone;
+    for (auto& [id, w] : workers_) {
+        const bool on = online(w, now);
+        if (w.wasOnline && !on) gone.push_back(id);
+        w.wasOnline = on;
+    }
+    return gone;
+}
+
 std::vector<std::string> WorkerRegistry::match(const std::string& idOrName) const {
     if (workers_.count(idOrName)) return {idOrName};
     std::vector<std::string> ids;
@@ -80,7 +114,7 @@ void WorkerRegistry::setMode(const std::string& name, v1::WorkerMode mode) {
 
 bool WorkerRegistry::takesWork(const std::string& id) const {
     const Worker* w = find(id);
-    return !w || modeOf(w->rec.name) == v1::WORKER_MODE_ACTIVE;
+    return !w || (!w->stopped && modeOf(w->rec.name) == v1::WORKER_MODE_ACTIVE);
 }
 
 }  // namespace tessera::coord

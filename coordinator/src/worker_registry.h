@@ -15,12 +15,30 @@
 
 namespace tessera::coord {
 
+// How many of a running count fell within about the last `window`, from the count as it is
+// each time it is asked: two fixed windows, the previous one weighed by how much of it the
+// sliding window still covers (a count asked for seldom is spread over the time between).
+class RecentCount {
+public:
+    using Clock = std::chrono::steady_clock;
+
+    explicit RecentCount(Clock::time_point start = Clock::now()) : start_(start) {}
+    double within(uint64_t total, Clock::duration window, Clock::time_point now);
+
+private:
+    Clock::time_point start_;
+    uint64_t atStart_ = 0;
+    double previous_ = 0;
+};
+
 struct Worker {
     WorkerRecord rec;
     std::chrono::steady_clock::time_point lastSeen;
     double lastSeenUnix = 0;
     uint32_t done = 0, failed = 0;
-    bool stopped = false;  // deregistered
+    bool stopped = false;   // deregistered
+    RecentCount merged;     // of `done`, for its lease bound
+    bool wasOnline = true;  // as of the last wentOffline()
 };
 
 class WorkerRegistry {
@@ -48,11 +66,19 @@ public:
     size_t size() const { return workers_.size(); }
     const std::map<std::string, Worker>& all() const { return workers_; }
 
+    // Units the worker merged over about the last `window`; 0 for a worker not known.
+    double mergedWithin(const std::string& id, Clock::duration window,
+                        Clock::time_point now = Clock::now());
+    // The workers that were online at the previous call (or at registration) and are not now:
+    // stopped, or not seen for too long.
+    std::vector<std::string> wentOffline(Clock::time_point now = Clock::now());
+
     // The id itself if a worker has it, else every worker of that name.
     std::vector<std::string> match(const std::string& idOrName) const;
     // Modes by worker name; a worker not known takes work (it is refused elsewhere).
     v1::WorkerMode modeOf(const std::string& name) const;
     void setMode(const std::string& name, v1::WorkerMode mode);
+    // Active and not deregistered.
     bool takesWork(const std::string& id) const;
 
 private:

@@ -78,9 +78,12 @@ protected:
         EXPECT_TRUE(st.ok()) << st.error_message();
         return id;
     }
-    std::string worker(const std::string& name) {
+    // `threads`: the render threads it declares, which bound the leases it may hold before it
+    // merged any (leaseBound).
+    std::string worker(const std::string& name, int threads = 0) {
         v1::RegisterWorkerRequest r;
         r.set_name(name);
+        r.set_threads(threads);
         v1::RegisterWorkerReply rep;
         EXPECT_TRUE(c_->registerWorker(r, &rep).ok());
         return rep.worker_id();

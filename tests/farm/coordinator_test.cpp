@@ -20,7 +20,7 @@ namespace {
 TEST_F(CoordinatorTest, HandsOutPassMajor) {
     start();
     std::string job = submit(0, 3, 1);
-    std::string w = worker("w");
+    std::string w = worker("w", 4);  // holds every unit at once
     std::vector<std::pair<uint32_t, uint32_t>> order;
     v1::LeaseWorkReply l;
     while (lease(w, &l)) order.emplace_back(l.unit().pass(), l.unit().tile_index());
@@ -32,7 +32,7 @@ TEST_F(CoordinatorTest, HandsOutPassMajor) {
 TEST_F(CoordinatorTest, HigherPriorityFirstAndEqualPrioritiesShare) {
     start();
     std::string a = submit(0), b = submit(0), hi = submit(5);
-    std::string w = worker("w");
+    std::string w = worker("w", 4);  // holds every unit at once
     v1::LeaseWorkReply l;
     for (int i = 0; i < 8; ++i) {  // hi has 2 tiles x 4 passes
         ASSERT_TRUE(lease(w, &l));
@@ -90,8 +90,8 @@ TEST_F(CoordinatorTest, ARenderTimeEndsAtTheLastMergeNotAfterTheResultIsWritten)
 TEST_F(CoordinatorTest, EndedLeasesAreRememberedOnlyUpToTheBound) {
     maxEndedLeases_ = 3;
     start();
-    submit(0, 4, 1);  // 8 units
-    std::string w = worker("w");
+    submit(0, 4, 1);                 // 8 units
+    std::string w = worker("w", 4);  // holds every unit at once
     std::vector<v1::LeaseWorkReply> ls(8);
     for (auto& l : ls) ASSERT_TRUE(lease(w, &l));
     for (auto& l : ls) EXPECT_TRUE(complete(w, l, 0.5f).merged());

@@ -39,7 +39,7 @@ protected:
 TEST_F(LeaseBatchTest, OneCallLeasesSeveralUnitsInPassMajorOrder) {
     start();
     std::string job = submit(0, 3, 1);  // 2 tiles x 3 passes
-    std::string w = worker("w");
+    std::string w = worker("w", 2);     // holds every unit at once
     auto got = units(leaseMany(w, 4));
     ASSERT_EQ(got.size(), 4u);
     std::set<std::string> ids;
@@ -181,8 +181,8 @@ TEST_F(LeaseBatchTest, AFailureGivesBackTheOtherUnitsWithoutCountingThem) {
 
 TEST_F(LeaseBatchTest, AWorkerHoldsAtMostTheBoundHoweverManyItAsksFor) {
     start();
-    submit(0, 2048, 1);  // 2 tiles x 2048 passes
-    std::string w = worker("w");
+    submit(0, 2048, 1);                    // 2 tiles x 2048 passes
+    std::string w = worker("w", 1 << 20);  // as many threads as it likes: the cap holds
     std::vector<std::string> held;
     for (int call = 0; call < 10; ++call) {
         auto got = units(leaseMany(w, 1u << 30));

@@ -51,7 +51,7 @@ TEST_F(ResultBatchTest, RegistrationAnnouncesHowManyResultsACallMayCarry) {
 TEST_F(ResultBatchTest, OneCallMergesEveryResultWithOneJournalSync) {
     start();
     std::string job = submit(0, 3, 1);  // 2 tiles x 3 passes
-    std::string w = worker("w");
+    std::string w = worker("w", 2);     // holds every unit at once
     auto got = leaseUnits(w, 6);
     ASSERT_EQ(got.size(), 6u);
     v1::CompleteWorkRequest r = first(w, got[0], 3.0f);
