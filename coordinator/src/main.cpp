@@ -100,6 +100,13 @@ int main(int argc, char** argv) {
                    "How long an ended job is kept after it ended (default: 7 days; 0: no limit)")
         ->check(CLI::Range(0.0, 1e10))
         ->envname("TESSERA_RETAIN_SECONDS");
+    uint64_t maxEndedBytes = defaults.retention.maxBytes;
+    app.add_option("--max-ended-bytes", maxEndedBytes,
+                   "Bytes all ended jobs may keep together (records, specs, results, logs; "
+                   "suffixes: KiB, MiB, GiB): beyond it the jobs that ended earliest are removed "
+                   "as by --retain-jobs, the latest is always kept (0: no limit)")
+        ->transform(CLI::AsSizeValue(false))
+        ->envname("TESSERA_MAX_ENDED_BYTES");
     app.add_option("--lease-ttl-ms", ttlMs, "Lease time-to-live without a heartbeat")
         ->check(CLI::Range(50, 3600000))
         ->envname("TESSERA_LEASE_TTL_MS");
@@ -217,6 +224,7 @@ int main(int argc, char** argv) {
         o.unitSeconds = unitSeconds;
         o.retention.maxJobs = retainJobs;
         o.retention.maxSeconds = retainSeconds;
+        o.retention.maxBytes = maxEndedBytes;
         o.limits = lim;
         o.maxMessageBytes = maxMessageBytes;
         const tessera::coord::Authenticator auth =

@@ -9,12 +9,15 @@
 
 #include <chrono>
 #include <cstdint>
+#include <filesystem>
+#include <functional>
 #include <set>
 #include <string>
 #include <string_view>
 #include <unordered_map>
 #include <vector>
 
+#include "store.h"
 #include "tessera/v1/client.pb.h"
 
 namespace tessera::coord {
@@ -24,19 +27,52 @@ struct RetentionPolicy {
     uint32_t maxJobs = 1000;
     // An ended job is kept this long after it ended (0: no limit).
     double maxSeconds = 7 * 86400.0;
-    bool limited() const { return maxJobs > 0 || maxSeconds > 0; }
+    // The ended jobs that ended last are kept while the bytes they keep together (records,
+    // specs, unit histories, results and logs: endedJobBytes) stay within this; the latest is
+    // kept whatever its size, so that its result can be fetched (0: no limit).
+    uint64_t maxBytes = uint64_t(8) << 30;
+    bool limited() const { return maxJobs > 0 || maxSeconds > 0 || maxBytes > 0; }
 };
 
 struct EndedJob {
     std::string id;
     double endedUnix = 0;
-    uint64_t seq = 0;  // submission order: ties of endedUnix keep the later job
+    uint64_t seq = 0;    // submission order: ties of endedUnix keep the later job
+    uint64_t bytes = 0;  // endedJobBytes
 };
 
-// The ended jobs beyond `p` at `nowUnix`: every one that ended more than maxSeconds ago, and
-// all but the maxJobs that ended last. In no particular order.
+// The ended jobs beyond `p` at `nowUnix`: every one that ended more than maxSeconds ago, all
+// but the maxJobs that ended last, and all but the latest ones whose bytes fit in maxBytes.
+// In no particular order.
 std::vector<std::string> beyondRetention(std::vector<EndedJob> ended, const RetentionPolicy& p,
                                          double nowUnix);
+// True when no job of `ended` can be beyond `p`, whatever the time (a shortcut for the
+// periodic pass: no age limit, and within the count and byte limits).
+bool withinRetention(const std::vector<EndedJob>& ended, const RetentionPolicy& p);
+
+// What an ended job keeps: its record in the database (the spec, its texts, and a unit
+// history of `units` units) and those of `files` that exist (a folder with what it holds).
+uint64_t endedJobBytes(const JobRecord& rec, size_t units,
+                       const std::vector<std::filesystem::path>& files);
+
+// endedJobBytes of each ended job, measured once and then remembered: its files are not
+// written again once it ended and nothing writes them any more (`settled`). Measured again
+// when it ended anew (a retried job), forgotten once it is gone.
+class EndedJobBytes {
+public:
+    uint64_t of(const std::string& id, double endedUnix, bool settled,
+                const std::function<uint64_t()>& measure);
+    // Forgets the jobs not asked for since the last prune (removed, or running again).
+    void prune();
+
+private:
+    struct Entry {
+        double endedUnix = 0;
+        uint64_t bytes = 0;
+        bool seen = false;
+    };
+    std::unordered_map<std::string, Entry> known_;
+};
 
 // Adds the SHA-256 of every blob the spec names (scene, its files, the reference) to *out:
 // blob files are named by it.

@@ -79,9 +79,17 @@ void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
         if (!s_.opts.retention.limited()) return;
         std::vector<EndedJob> ended;
         for (const auto& [id, j] : s_.jobs.all())
-            if (farm::isTerminal(j->rec.state))
-                ended.push_back({id, j->rec.finishedUnix, j->order});
-        if (ended.size() <= s_.opts.retention.maxJobs && s_.opts.retention.maxSeconds <= 0) return;
+            if (farm::isTerminal(j->rec.state)) {
+                const uint64_t bytes = endedBytes_.of(
+                    id, j->rec.finishedUnix, !j->partialPending && !j->writingResult, [&] {
+                        std::vector<fs::path> own;
+                        jobFiles(*j, &own);
+                        return endedJobBytes(j->rec, j->units.size(), own);
+                    });
+                ended.push_back({id, j->rec.finishedUnix, j->order, bytes});
+            }
+        endedBytes_.prune();
+        if (withinRetention(ended, s_.opts.retention)) return;
         std::set<std::string> candidates;
         std::unordered_set<std::string> removedIds;
         for (const std::string& id :
@@ -120,8 +128,9 @@ void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
     lk.lock();
     spdlog::info(
         "event=retention removed_jobs={} removed_blobs={} retain_jobs={} "
-        "retain_seconds={}",
-        removed, blobs, s_.opts.retention.maxJobs, s_.opts.retention.maxSeconds);
+        "retain_seconds={} max_ended_bytes={}",
+        removed, blobs, s_.opts.retention.maxJobs, s_.opts.retention.maxSeconds,
+        s_.opts.retention.maxBytes);
 }
 
 void StateFolder::sweep() {

@@ -38,6 +38,7 @@ private:
     size_t collectBlobs(const std::set<std::string>& candidates);
 
     FarmState& s_;
+    EndedJobBytes endedBytes_;  // what each ended job keeps, for the byte limit
 };
 
 }  // namespace tessera::coord
