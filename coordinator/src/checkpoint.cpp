@@ -32,25 +32,25 @@ std::string encodeCheckpoint(const std::vector<bool>& merged, std::string_view e
 }
 
 std::string decodeCheckpoint(const std::string& cp, uint32_t n, Checkpoint* out) {
-    const size_t header =
-        cp.size() >= 8 && cp.compare(4, 4, "\1\0\0\0", 4) == 0 ? kHeaderV1 : kHeader;
     uint32_t magic = 0, version = 0, units = 0, crc = 0;
-    if (cp.size() >= header) {
+    if (cp.size() >= kHeaderV1) {
         std::memcpy(&magic, &cp[0], 4);
         std::memcpy(&version, &cp[4], 4);
         std::memcpy(&units, &cp[8], 4);
-        if (header == kHeader) std::memcpy(&crc, &cp[12], 4);
     }
-    if (magic != kMagic || (version != 1 && version != kVersion))
+    if (magic == kMagic && version == 1)
+        return "it was written without a checksum (version 1), so its contents cannot be "
+               "verified";
+    if (magic != kMagic || version != kVersion || cp.size() < kHeader)
         return "it is not a checkpoint of this version";
-    if (units != n || cp.size() < header + (n + 7) / 8)
+    std::memcpy(&crc, &cp[12], 4);
+    if (units != n || cp.size() < kHeader + (n + 7) / 8)
         return fmt::format("it holds {} units where the job has {}", units, n);
-    if (version == kVersion && Journal::checksum(cp.data() + header, cp.size() - header) != crc)
+    if (Journal::checksum(cp.data() + kHeader, cp.size() - kHeader) != crc)
         return "its checksum does not match (the file was damaged)";
-    out->verified = version == kVersion;
     out->merged.assign(n, false);
-    for (uint32_t u = 0; u < n; ++u) out->merged[u] = cp[header + u / 8] & char(1 << (u % 8));
-    out->estimator = std::string_view(cp).substr(header + (n + 7) / 8);
+    for (uint32_t u = 0; u < n; ++u) out->merged[u] = cp[kHeader + u / 8] & char(1 << (u % 8));
+    out->estimator = std::string_view(cp).substr(kHeader + (n + 7) / 8);
     return {};
 }
 

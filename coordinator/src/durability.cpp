@@ -166,11 +166,6 @@ void Durability::resume(Job& j) {
         // journals it covered are gone), never merged from damaged bytes.
         Checkpoint c;
         std::string bad = decodeCheckpoint(cp, n, &c);
-        if (bad.empty() && !c.verified)
-            spdlog::warn(
-                "job={} event=checkpoint-unverified: written by an older version "
-                "without a checksum",
-                j.rec.id);
         if (bad.empty()) {
             try {
                 j.estimator.load(std::string(c.estimator));

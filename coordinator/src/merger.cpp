@@ -238,12 +238,14 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
                 fmt::format("the coordinator cannot record results now: {}", s_.storage.message()));
             continue;
         }
-        s_.leases.end(lid, /*completed=*/true);
         if (farm::isTerminal(j.rec.state) || !j.units.beginMerge(r.unit)) {
+            s_.leases.end(lid, /*completed=*/true);
             ++j.rec.duplicates;
             drop(i, "unit already merged: dropped");
             continue;
         }
+        // The lease ends once the record is durable (below): should the append or the sync
+        // fail, the worker still holds it and sends the same result again.
         j.inflight[r.unit] = &bytes;
         r.journal = j.journal;
         try {
@@ -283,16 +285,23 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
         // A job with results in flight is not removed (operations.cpp, state_folder.cpp).
         Job& j = *s_.jobs.find(r.jobId);
         j.inflight.erase(r.unit);
+        const std::string& lid = *in[i].leaseId;
         if (!r.ioError.empty()) {
             s_.storage.failed("recording a result of " + j.rec.id, r.ioError);
-            j.units.abortMerge(r.unit, /*requeue=*/!farm::isTerminal(j.rec.state));
-            s_.workCv.notify_all();
+            if (s_.leases.find(lid) && !farm::isTerminal(j.rec.state)) {
+                j.units.resumeLease(r.unit);  // the worker resends it
+            } else {
+                j.units.abortMerge(r.unit, /*requeue=*/!farm::isTerminal(j.rec.state));
+                s_.workCv.notify_all();
+            }
             out[i].status =
                 Status(StatusCode::UNAVAILABLE,
                        fmt::format("the coordinator cannot record the result: {}", r.ioError));
             continue;
         }
         s_.storage.succeeded();
+        s_.leases.end(lid, /*completed=*/true);
+        s_.leases.markCompleted(lid);  // also if it expired during the sync
         if (farm::isTerminal(j.rec.state)) {
             ++j.rec.duplicates;
             drop(i, "the job ended while the result was being recorded: dropped");

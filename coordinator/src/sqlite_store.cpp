@@ -1,5 +1,6 @@
 #include "sqlite_store.h"
 
+#include <spdlog/spdlog.h>
 #include <sqlite3.h>
 
 #include <nlohmann/json.hpp>
@@ -62,14 +63,35 @@ private:
 }  // namespace
 
 SqliteStateStore::SqliteStateStore(const std::filesystem::path& file) : file_(file) {
-    if (sqlite3_open(file.c_str(), &db_) != SQLITE_OK) {
+    try {
+        open(/*exclusive=*/false);
+    } catch (const Error& e) {
+        // A full (or failing) disk cannot take the shared-memory index of WAL mode. One
+        // coordinator holds the folder (state_lock.h), so the index can live in its own memory
+        // instead: the database opens, reads work, and writes fail (the coordinator runs
+        // degraded) until space returns. No other process can read it meanwhile.
+        const int code = db_ ? sqlite3_extended_errcode(db_) & 0xff : SQLITE_OK;
+        if (db_) sqlite3_close(db_);
+        db_ = nullptr;
+        if (code != SQLITE_FULL && code != SQLITE_IOERR && code != SQLITE_CANTOPEN) throw;
+        spdlog::warn(
+            "event=state-database-exclusive file={} error=\"{}\": opened for this process "
+            "alone; writes wait until the disk can take them",
+            file.string(), e.what());
+        open(/*exclusive=*/true);
+    }
+}
+
+void SqliteStateStore::open(bool exclusive) {
+    if (sqlite3_open(file_.c_str(), &db_) != SQLITE_OK) {
         std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
         sqlite3_close(db_);
         db_ = nullptr;
-        throwError("cannot open the state database {}: {}", file.string(), msg);
+        throwError("cannot open the state database {}: {}", file_.string(), msg);
     }
     sqlite3_busy_timeout(db_, 5000);
     try {
+        if (exclusive) exec("PRAGMA locking_mode=EXCLUSIVE");
         exec("PRAGMA journal_mode=WAL");
         exec("PRAGMA synchronous=NORMAL");
         exec("PRAGMA foreign_keys=ON");
@@ -81,7 +103,7 @@ SqliteStateStore::SqliteStateStore(const std::filesystem::path& file) : file_(fi
         }
         if (version > kSchemaVersion)
             throwError("{} has schema version {}, this coordinator knows {}: use a newer one",
-                       file.string(), version, kSchemaVersion);
+                       file_.string(), version, kSchemaVersion);
         exec(R"(CREATE TABLE IF NOT EXISTS jobs (
                   id TEXT PRIMARY KEY, seq INTEGER NOT NULL, spec BLOB NOT NULL,
                   state INTEGER NOT NULL, error TEXT, submitted REAL, started REAL,
@@ -103,8 +125,11 @@ SqliteStateStore::SqliteStateStore(const std::filesystem::path& file) : file_(fi
             exec("ALTER TABLE jobs ADD COLUMN history BLOB");
             exec("ALTER TABLE unit_attempts ADD COLUMN failures BLOB");
         }
-        exec("INSERT OR REPLACE INTO meta VALUES ('schema_version', '2')");
+        // Written only when it changes: a restart on a full disk writes nothing here.
+        if (version != kSchemaVersion)
+            exec("INSERT OR REPLACE INTO meta VALUES ('schema_version', '2')");
     } catch (...) {
+        if (!exclusive) throw;  // the caller looks at db_'s error, then closes it
         sqlite3_close(db_);
         db_ = nullptr;
         throw;

@@ -35,6 +35,8 @@ public:
     uint64_t blobCount() override;
 
 private:
+    // `exclusive`: the WAL index in this process's memory instead of a shared file.
+    void open(bool exclusive);
     void exec(const char* sql);
     std::filesystem::path file_;
     std::mutex mu_;

@@ -1,6 +1,7 @@
 #include "state_lock.h"
 
 #include <fcntl.h>
+#include <spdlog/spdlog.h>
 #include <sys/file.h>
 #include <unistd.h>
 
@@ -53,8 +54,11 @@ void StateLock::describe(const std::string& what) {
     std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
     const std::string who = fmt::format("tessera-coordinator pid {} on {} ({}, since {})\n",
                                         getpid(), host, what, when);
+    // Only a note for whoever finds the folder in use: the lock is the flock, so a disk too
+    // full to take the note does not keep the coordinator from starting.
     if (ftruncate(fd_, 0) != 0 || pwrite(fd_, who.data(), who.size(), 0) != ssize_t(who.size()))
-        throwError("cannot write {}: {}", path_.string(), std::strerror(errno));
+        spdlog::warn("event=lock-note-unwritten file={} error=\"{}\"", path_.string(),
+                     std::strerror(errno));
 }
 
 StateLock::~StateLock() {

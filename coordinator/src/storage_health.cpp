@@ -5,20 +5,26 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
 namespace tessera::coord {
 
-void StorageHealth::failed(const std::string& what, const std::string& error) {
+void StorageHealth::failed(const std::string& what, const std::string& error,
+                           Clock::time_point now) {
     std::lock_guard<std::mutex> g(mu_);
-    const auto now = Clock::now();
     ++errors_;
+    lastFailure_ = now;
     if (!failing_) {
         failing_ = true;
+        ++episodes_;
         since_ = now;
         lastLog_ = now;
         suppressed_ = 0;
+        // Failing again soon after a recovery (a disk that is nearly full takes the small
+        // probe but not the next journal record): the next recovery waits twice as long.
+        if (episodes_ > 1 && now - recoveredAt_ < kRelapse) hold_ = std::min(hold_ * 2, kMaxHold);
         spdlog::error(
             "event=storage-failing what={} error=\"{}\": no units are handed out "
             "until the state folder can be written again",
@@ -36,13 +42,20 @@ void StorageHealth::failed(const std::string& what, const std::string& error) {
     error_ = fmt::format("{}: {}", what, error);
 }
 
-void StorageHealth::succeeded() {
+bool StorageHealth::succeeded(Clock::time_point now) {
     std::lock_guard<std::mutex> g(mu_);
-    if (!failing_) return;
+    if (!failing_) {
+        if (now - recoveredAt_ >= kRelapse) hold_ = kMinHold;
+        return true;
+    }
+    // Recovered only once writes have worked for the hold since the last failure.
+    if (now - lastFailure_ < hold_) return false;
     failing_ = false;
+    recoveredAt_ = now;
     spdlog::warn("event=storage-recovered seconds={:.1f} last_error=\"{}\"",
-                 std::chrono::duration<double>(Clock::now() - since_).count(), error_);
+                 std::chrono::duration<double>(now - since_).count(), error_);
     error_.clear();
+    return true;
 }
 
 bool StorageHealth::failing() const {
@@ -79,8 +92,7 @@ bool StorageHealth::probe(const std::filesystem::path& dir, int (*sync)(int)) {
         failed("write probe " + p.string(), error);
         return false;
     }
-    succeeded();
-    return true;
+    return succeeded();
 }
 
 }  // namespace tessera::coord

@@ -137,6 +137,12 @@ void UnitBook::abortMerge(uint32_t u, bool requeue) {
         units_[u].state = UnitState::Pending;
 }
 
+void UnitBook::resumeLease(uint32_t u) {
+    if (units_[u].state != UnitState::Merging) return;
+    units_[u].state = UnitState::Leased;
+    ++leased_;
+}
+
 bool UnitBook::finishMerge(uint32_t u) {
     const UnitId i = id(u);
     units_[u].state = UnitState::Done;

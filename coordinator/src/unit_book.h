@@ -106,6 +106,9 @@ public:
     // The result could not be recorded: back to the queue, or (`requeue` false: the job
     // ended meanwhile) only no longer merging.
     void abortMerge(uint32_t u, bool requeue);
+    // The result could not be recorded but its lease is still held: leased again, so that
+    // the worker's resent result is taken.
+    void resumeLease(uint32_t u);
     // Merged. Returns whether a leading pass completed with it.
     bool finishMerge(uint32_t u);
     void renderedBy(uint32_t u, uint16_t by, float seconds) {

@@ -15,7 +15,6 @@ TEST(Checkpoint, RoundTrips) {
     const std::string bytes = encodeCheckpoint(merged, state);
     Checkpoint c;
     ASSERT_EQ(decodeCheckpoint(bytes, 37, &c), "");
-    EXPECT_TRUE(c.verified);
     EXPECT_EQ(c.merged, merged);
     EXPECT_EQ(c.estimator, state);
 }
@@ -32,7 +31,8 @@ TEST(Checkpoint, RefusesDamageAnotherUnitCountAndOtherFiles) {
     EXPECT_NE(decodeCheckpoint(bytes.substr(0, 17), 10, &c), "");  // cut in its bits
 }
 
-TEST(Checkpoint, ReadsVersionOneUnverified) {
+// A version-1 checkpoint has no checksum: one flipped bit in it would be merged unseen.
+TEST(Checkpoint, RefusesVersionOneWhichCannotBeVerified) {
     // Version 1: magic, version, unit count (no checksum), then the bits and the state.
     std::string v1(12, '\0');
     const uint32_t magic = 0x4b435354, version = 1, units = 3;
@@ -42,10 +42,9 @@ TEST(Checkpoint, ReadsVersionOneUnverified) {
     v1 += char(0b101);
     v1 += "old";
     Checkpoint c;
-    ASSERT_EQ(decodeCheckpoint(v1, 3, &c), "");
-    EXPECT_FALSE(c.verified);
-    EXPECT_EQ(c.merged, (std::vector<bool>{true, false, true}));
-    EXPECT_EQ(c.estimator, "old");
+    const std::string why = decodeCheckpoint(v1, 3, &c);
+    EXPECT_NE(why.find("without a checksum"), std::string::npos) << why;
+    EXPECT_TRUE(c.merged.empty());
 }
 
 }  // namespace

@@ -410,7 +410,7 @@ TEST_F(HostileTest, AFailingDiskStallsTheFarmOnlyWhileItFails) {
     EXPECT_TRUE(coord_->metrics().storageFailing);
     v1::LeaseWorkReply none;
     EXPECT_FALSE(lease(w, &none, 200));  // the worker waits instead of rendering
-    // The second lease's result waits too; its lease is kept for the retry.
+    // The second lease's result waits too; both leases are kept for the retry.
     r.set_lease_id(l2.lease_id());
     r.set_tile_exr(encodeTileExr(tileFor(l2.unit(), 0.5f, 1)));
     EXPECT_EQ(completeRaw(r, &rep).error_code(), grpc::StatusCode::UNAVAILABLE);
@@ -419,6 +419,11 @@ TEST_F(HostileTest, AFailingDiskStallsTheFarmOnlyWhileItFails) {
     gDiskFails = false;
     ASSERT_TRUE(eventually([&] { return !coord_->metrics().storageFailing; }));
     EXPECT_TRUE(job(id).storage_error().empty());
+    ASSERT_TRUE(completeRaw(r, &rep).ok());
+    EXPECT_TRUE(rep.merged());
+    // The first refused result kept its lease too: sent again, it is merged.
+    r.set_lease_id(l.lease_id());
+    r.set_tile_exr(encodeTileExr(tileFor(l.unit(), 0.5f, 1)));
     ASSERT_TRUE(completeRaw(r, &rep).ok());
     EXPECT_TRUE(rep.merged());
     renderAll(w);

@@ -1,0 +1,73 @@
+// A state folder that cannot be written: results refused meanwhile keep their leases, so
+// that the worker's resent result is merged once writes work again instead of its unit being
+// rendered a second time.
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <thread>
+
+#include "hostile_fixture.h"
+
+namespace tessera::coord::testing {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::atomic<bool> gFull{false};
+int fullDiskSync(int fd) {
+    if (gFull) {
+        errno = ENOSPC;
+        return -1;
+    }
+    return ::fdatasync(fd);
+}
+
+template <class F>
+bool eventually(F f, std::chrono::milliseconds limit = 20s) {
+    const auto end = std::chrono::steady_clock::now() + limit;
+    while (std::chrono::steady_clock::now() < end) {
+        if (f()) return true;
+        std::this_thread::sleep_for(20ms);
+    }
+    return f();
+}
+
+TEST_F(HostileTest, AResultRefusedForAFullDiskIsMergedWhenResent) {
+    opts_.syncFunction = fullDiskSync;
+    start();
+    const std::string id = submitOk(spec(2));
+    const std::string w = registerWorker("w");
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    v1::CompleteWorkRequest r;
+    r.set_worker_id(w);
+    r.set_lease_id(l.lease_id());
+    r.set_tile_exr(encodeTileExr(tileFor(l.unit(), 0.5f, 1)));
+    v1::CompleteWorkReply rep;
+    gFull = true;
+    grpc::Status st = completeRaw(r, &rep);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
+    EXPECT_NE(st.error_message().find("cannot record"), std::string::npos) << st.error_message();
+    gFull = false;
+    ASSERT_TRUE(eventually([&] { return !coord_->metrics().storageFailing; }));
+    // The same result again, on the same lease: merged, not "already completed".
+    rep.Clear();
+    st = completeRaw(r, &rep);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_TRUE(rep.merged()) << rep.ShortDebugString();
+    EXPECT_EQ(job(id).units_done(), 1u);
+    // Its unit is not handed out again: the other three are what is left.
+    int leased = 0;
+    while (lease(w, &l)) {
+        ++leased;
+        ASSERT_TRUE(complete(w, l, tileFor(l.unit(), 0.5f, 1)).merged());
+    }
+    EXPECT_EQ(leased, 3);
+    EXPECT_EQ(job(id).units_done(), 4u);
+    EXPECT_EQ(job(id).duplicates_dropped(), 0u);
+}
+
+}  // namespace
+}  // namespace tessera::coord::testing
