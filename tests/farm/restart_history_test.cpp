@@ -347,6 +347,11 @@ TEST(SqliteStore, ADatabaseOfSchemaOneIsMigrated) {
     EXPECT_EQ(jobs[0].history, "h");
     EXPECT_EQ(jobs[0].spec.priority(), 7);
     EXPECT_EQ(s.loadUnitFailures("job-1").at(3), "x");
+    // The spec is written with the new job only; later saves leave it alone (but for its
+    // priority, which has a column of its own).
+    jobs[0].spec.set_width(999);
+    s.saveJob(jobs[0]);
+    EXPECT_EQ(s.loadJobs()[0].spec.width(), 8);
     // Attempts back to 0 (a retried job) forget the failures.
     s.saveUnitAttempts("job-1", 3, 0);
     EXPECT_TRUE(s.loadUnitFailures("job-1").empty());
