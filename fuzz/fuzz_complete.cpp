@@ -6,9 +6,12 @@
 //   odd:  a tile built from the bytes (region near the unit's, sample range, invalid count,
 //         and every R, G, B, W, N from the input, with NaN, infinities, huge and negative
 //         values likely) and encoded as a worker would, so that values reach the checks.
+// Bit 2 of the first byte: the first result is a failure whose message is the input's bytes
+// as they are (any bytes, as a peer that skips protobuf's UTF-8 check would send).
 // After each call the coordinator must still be consistent: the unit merged or back in the
-// queue (never stuck leased), and the merged image finite and non-negative (the job's filter
-// has no negative weights). Anything else aborts: a finding.
+// queue (never stuck leased), the merged image finite and non-negative (the job's filter
+// has no negative weights), and what it lists of the job and its units valid UTF-8 that the
+// protocol and the JSON writer take. Anything else aborts: a finding.
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -24,6 +27,7 @@
 #include "store.h"
 #include "tessera/digest.h"
 #include "tessera/farm/common.h"
+#include "tessera/farm/json.h"
 #include "tessera/image.h"
 #include "tessera/weighted_tile.h"
 
@@ -150,9 +154,35 @@ std::string builtTile(Bytes& p, const v1::WorkUnit& u) {
     return encodeTileExr(t);
 }
 
-void checkInvariants(Farm& f) {
+// What clients read of the job and its failed units: every string must survive the protocol
+// (proto3 refuses to parse a string that is not UTF-8) and the strict JSON writer.
+void checkListings(Farm& f, const v1::JobInfo& info) {
+    auto roundTrips = [](const google::protobuf::Message& m) {
+        std::unique_ptr<google::protobuf::Message> back(m.New());
+        return back->ParseFromString(m.SerializeAsString());
+    };
+    v1::ListUnitsRequest req;
+    req.set_job_id(f.job);
+    req.set_failed_only(true);
+    v1::ListUnitsReply units;
+    if (!f.c->units(req, &units).ok()) std::abort();
+    try {
+        (void)farm::jobJson(info).dump();
+        for (const v1::UnitInfo& u : units.units()) (void)farm::unitJson(u).dump();
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "a listing cannot be written as JSON: %s\n", e.what());
+        std::abort();
+    }
+    if (!roundTrips(info) || !roundTrips(units)) {
+        std::fprintf(stderr, "a listing is not valid for the protocol (UTF-8?)\n");
+        std::abort();
+    }
+}
+
+void checkInvariants(Farm& f, bool failed) {
     v1::JobInfo info;
     if (!f.c->getJob(f.job, &info).ok()) std::abort();
+    if (failed) checkListings(f, info);
     // Every unit leased here is completed in the same call: after it nothing may stay leased.
     if (info.units_leased() != 0 || info.state() != v1::JOB_STATE_RUNNING) {
         std::fprintf(stderr, "job %s: state %d, %u units leased after the completion\n",
@@ -209,7 +239,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     req.set_worker_id(f.worker);
     req.set_lease_id(lease.lease_id());
     req.set_render_seconds(0.01);
-    if (data[0] % 2 == 0)
+    const bool failure = (data[0] & 4) != 0;
+    if (failure)
+        req.set_error(std::string(reinterpret_cast<const char*>(data + 1), half));
+    else if (data[0] % 2 == 0)
         req.set_tile_exr(std::string(reinterpret_cast<const char*>(data + 1), half));
     else
         req.set_tile_exr(builtTile(p, lease.unit()));
@@ -231,6 +264,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         std::fprintf(stderr, "complete: %s\n", st.error_message().c_str());
         std::abort();
     }
-    checkInvariants(f);
+    checkInvariants(f, failure);
     return 0;
 }

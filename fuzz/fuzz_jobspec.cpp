@@ -16,6 +16,7 @@
 #include "store.h"
 #include "tessera/digest.h"
 #include "tessera/farm/common.h"
+#include "tessera/farm/json.h"
 
 using namespace tessera;
 
@@ -47,6 +48,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (!spec.ParseFromArray(data, int(size))) return 0;
     std::string id;
     grpc::Status st = c->submit(spec, &id);
+    if (st.ok()) {
+        // What clients then read of it survives the protocol and the strict JSON writer.
+        for (const v1::JobInfo& j : c->listJobs()) {
+            v1::JobInfo back;
+            if (!back.ParseFromString(j.SerializeAsString())) std::abort();
+            (void)farm::jobJson(j).dump();
+        }
+    }
     // An accepted job holds its buffers until the coordinator goes: start afresh so that
     // memory stays flat over millions of inputs.
     if (st.ok()) c = makeCoordinator(dir);
