@@ -21,9 +21,10 @@ endfunction()
 # goes through), security_test.py (tokens, TLS), ops_test.py (day-to-day operation: one
 # coordinator per port and state, CLI codes and JSON, watch's ETA, Ctrl-C, job control, the
 # EXR header), farm_log_test.py (a job's convergence log: submit --reference, report JOB,
-# fetch --log), retention_test.py (ended jobs beyond --retain-jobs and --retain-seconds).
+# fetch --log), retention_test.py (ended jobs beyond --retain-jobs and --retain-seconds),
+# client_test.py (what the client says and writes around a job: cancel, plots).
 # All share farm_harness.py.
-foreach(_group farm security ops farm_log retention)
+foreach(_group farm security ops farm_log retention client)
   set(_driver ${CMAKE_CURRENT_SOURCE_DIR}/${_group}_test.py)
   tessera_driver_cases(_cases ${_driver})
   foreach(_c IN LISTS _cases)
