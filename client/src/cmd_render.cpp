@@ -3,6 +3,7 @@
 // (estimated from the passes, and against a reference when given).
 #include <fmt/format.h>
 
+#include <cmath>
 #include <filesystem>
 #include <optional>
 
@@ -346,9 +347,14 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
             if (hasValue(track.last().estRelMSE))
                 meta["tessera.estRelMSE"] = track.last().estRelMSE;
             if (a->targetError > 0) {
-                // Tiles differ in samples: tessera.spp is the cap, meanSpp what they got.
+                // Tiles differ in samples: the count per pixel is the mean they got, the cap
+                // is said apart (as the farm's header does).
+                const int mean = int(std::lround(track.last().spp));
                 meta["tessera.targetError"] = a->targetError;
                 meta["tessera.meanSpp"] = track.last().spp;
+                meta["tessera.maxSpp"] = int(spp);
+                meta["tessera.spp"] = mean;
+                meta["samplesPerPixel"] = mean;
             } else {
                 meta["samplesPerPixel"] = int(spp);
             }

@@ -2,6 +2,7 @@
 // renderTimeSeconds, worldToCamera, worldToNDC) beside Tessera's own, each saying what this
 // image holds — a partial image its completed passes and the time so far, not the job's goal.
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "job.h"
@@ -19,8 +20,13 @@ ExrAttributes Job::metadata(bool partial) const {
     const bool buffer = hasBuffer();
     const uint64_t invalid = buffer ? acc().invalidSamples() : rec.invalidSamples;
     const uint64_t samples = buffer ? acc().totalSamples() : rec.samplesTotal;
+    // A target-error job's tiles differ in samples: its count per pixel is the mean it got,
+    // and the cap it could have reached is said apart.
+    const double meanSpp = double(samples) / pixels;
+    const int sppShown = units.adaptive() ? int(std::lround(meanSpp)) : int(spp);
     ExrAttributes m{{"tessera.integrator", s.integrator_name()},
-                    {"tessera.spp", int(spp)},
+                    {"tessera.spp", sppShown},
+                    {"samplesPerPixel", sppShown},
                     {"tessera.seed", std::to_string(s.seed())},
                     {"tessera.renderSeconds", seconds},
                     {"renderTimeSeconds", float(seconds)},
@@ -28,9 +34,12 @@ ExrAttributes Job::metadata(bool partial) const {
                     {"tessera.version", std::string(TESSERA_VERSION)},
                     {"tessera.scene", fs::path(s.manifest().scene().path()).filename().string()},
                     {"tessera.job", rec.id}};
-    // A target-error job's tiles differ in samples: no one count per pixel.
-    if (!units.adaptive()) m["samplesPerPixel"] = int(spp);
-    if (partial || units.adaptive()) m["tessera.meanSpp"] = double(samples) / pixels;
+    if (partial || units.adaptive()) m["tessera.meanSpp"] = meanSpp;
+    if (units.adaptive()) {
+        m["tessera.maxSpp"] = int(s.spp());
+        m["tessera.sppMin"] = int(units.sppMin());
+        m["tessera.sppMax"] = int(units.sppMax());
+    }
     if (partial) {
         m["tessera.partial"] = 1;
         m["tessera.unitsDone"] = int(units.done());
