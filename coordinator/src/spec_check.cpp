@@ -9,6 +9,9 @@
 #include <functional>
 #include <set>
 
+#include "scene_facts.h"
+#include "tile_check.h"
+
 namespace tessera::coord {
 
 using grpc::Status;
@@ -61,13 +64,13 @@ std::string checkManifestPath(const std::string& p) { return farm::manifestPathP
 
 namespace {
 
-Status invalid(std::string msg) { return Status(StatusCode::INVALID_ARGUMENT, std::move(msg)); }
+Status invalidSpec(std::string msg) { return Status(StatusCode::INVALID_ARGUMENT, std::move(msg)); }
 
 // The spec's size and shape before anything is derived from it: its whole size, then what a
 // field may hold (strings, the camera's matrices); fields this coordinator does not know go.
 Status checkShape(v1::JobSpec& spec, const Limits& lim) {
     if (const size_t bytes = spec.ByteSizeLong(); bytes > lim.maxSpecBytes)
-        return invalid(
+        return invalidSpec(
             fmt::format("the job spec has {} bytes; this coordinator accepts at most {} "
                         "(--max-spec-bytes)",
                         bytes, lim.maxSpecBytes));
@@ -80,67 +83,99 @@ Status checkShape(v1::JobSpec& spec, const Limits& lim) {
           std::tuple{&spec.integrator_name(), kMaxIdentifierBytes, "integrator name"},
           std::tuple{&spec.sampler(), kMaxIdentifierBytes, "sampler name"},
           std::tuple{&spec.reference_name(), kMaxNameBytes, "reference name"}})
-        if (std::string bad = checkText(*text, max, what); !bad.empty()) return invalid(bad);
+        if (std::string bad = checkText(*text, max, what); !bad.empty()) return invalidSpec(bad);
     for (auto [m, what] : {std::pair{&spec.world_to_camera(), "world_to_camera"},
                            std::pair{&spec.world_to_ndc(), "world_to_ndc"}}) {
         if (!m->empty() && m->size() != 16)
-            return invalid(
+            return invalidSpec(
                 fmt::format("{} holds {} floats; a 4x4 matrix has 16 (or none)", what, m->size()));
         for (float v : *m)
-            if (!std::isfinite(v)) return invalid(fmt::format("{} holds {}", what, v));
+            if (!std::isfinite(v)) return invalidSpec(fmt::format("{} holds {}", what, v));
     }
+    return Status::OK;
+}
+
+// Empty when the facts can be those of a filter, else what is wrong with them.
+std::string checkFilterFacts(const v1::FilterFacts& f) {
+    if (f.border() < 0 || f.border() > kMaxFilterBorder || !std::isfinite(f.weight_min()) ||
+        !std::isfinite(f.weight_max()) || f.weight_min() > f.weight_max() || f.weight_max() <= 0 ||
+        f.weight_max() > 1e6f || f.weight_min() < -1e6f)
+        return fmt::format(
+            "filter has a border of {} pixels and weights in [{}, {}] (a border of 0 to {} "
+            "pixels and finite weights up to 1e6 are expected)",
+            f.border(), f.weight_min(), f.weight_max(), kMaxFilterBorder);
+    return {};
+}
+
+// The job's filter facts from its scene file, in place of any the client sent: each unit's
+// region and the sign of its values rest on them (Job::contract), so they come from the bytes
+// the workers render.
+Status takeFilterFromScene(v1::JobSpec& spec, const BlobReader& readBlob) {
+    const v1::SceneFile& scene = spec.manifest().scene();
+    if (scene.digest().size_bytes() > kMaxSceneXmlBytes)
+        return invalidSpec(
+            fmt::format("the scene file '{}' has {} bytes; the coordinator reads scene files of "
+                        "at most {} (meshes and textures are files of their own)",
+                        scene.path(), scene.digest().size_bytes(), kMaxSceneXmlBytes));
+    std::string xml;
+    try {
+        xml = readBlob(farm::fromProto(scene.digest()));
+    } catch (const std::exception& e) {
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("cannot read the scene file '{}': {}", scene.path(), e.what()));
+    }
+    FilterShape shape;
+    if (std::string bad = readSceneFilter(xml, scene.path(), &shape); !bad.empty())
+        return invalidSpec("the scene's reconstruction filter cannot be read: " + bad);
+    *spec.mutable_filter() = filterFactsOf(shape);
+    if (std::string bad = checkFilterFacts(spec.filter()); !bad.empty())
+        return invalidSpec(fmt::format("the scene's {} {}", filterTypeName(shape.type), bad));
     return Status::OK;
 }
 
 }  // namespace
 
 Status checkSpec(v1::JobSpec& spec, const Limits& lim,
-                 const std::function<bool(const Digest&)>& hasBlob) {
+                 const std::function<bool(const Digest&)>& hasBlob, const BlobReader& readBlob) {
     if (Status st = checkShape(spec, lim); !st.ok()) return st;
     if (spec.width() <= 0 || spec.height() <= 0)
-        return invalid(fmt::format("bad image size {}x{}", spec.width(), spec.height()));
+        return invalidSpec(fmt::format("bad image size {}x{}", spec.width(), spec.height()));
     if (spec.width() > lim.maxResolution || spec.height() > lim.maxResolution)
-        return invalid(
+        return invalidSpec(
             fmt::format("the image is {}x{}; this coordinator renders at most {} pixels "
                         "per side (--max-resolution)",
                         spec.width(), spec.height(), lim.maxResolution));
-    if (spec.spp() == 0) return invalid("spp must be positive");
+    if (spec.spp() == 0) return invalidSpec("spp must be positive");
     if (spec.spp() > lim.maxSpp)
-        return invalid(fmt::format("{} samples per pixel asked; the limit is {} (--max-spp)",
-                                   spec.spp(), lim.maxSpp));
+        return invalidSpec(fmt::format("{} samples per pixel asked; the limit is {} (--max-spp)",
+                                       spec.spp(), lim.maxSpp));
     if (!(spec.target_error() >= 0) || !std::isfinite(spec.target_error()))
-        return invalid(
+        return invalidSpec(
             fmt::format("the target error must be a positive number, not {}", spec.target_error()));
-    if (spec.tile_size() < 0) return invalid("bad tile size");
+    if (spec.tile_size() < 0) return invalidSpec("bad tile size");
     if (!spec.camera_convention().empty() && spec.camera_convention() != "nori" &&
         spec.camera_convention() != "nori2015")
-        return invalid("the camera convention must be \"nori\" or \"nori2015\"");
+        return invalidSpec("the camera convention must be \"nori\" or \"nori2015\"");
     if (spec.tile_size() == 0) spec.set_tile_size(32);
     if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
     if (spec.has_reference()) {
         Digest d = farm::fromProto(spec.reference());
-        if (!isValidSha256Hex(d.sha256)) return invalid("the reference has a malformed digest");
+        if (!isValidSha256Hex(d.sha256)) return invalidSpec("the reference has a malformed digest");
         if (!hasBlob(d))
             return Status(StatusCode::FAILED_PRECONDITION,
                           fmt::format("the reference blob {} has not been uploaded", d.str()));
     }
-    if (spec.has_filter()) {
-        const v1::FilterFacts& f = spec.filter();
-        if (f.border() < 0 || f.border() > 16 || !std::isfinite(f.weight_min()) ||
-            !std::isfinite(f.weight_max()) || f.weight_min() > f.weight_max() ||
-            f.weight_max() <= 0 || f.weight_max() > 1e6f || f.weight_min() < -1e6f)
-            return invalid(
-                fmt::format("bad filter facts: border {}, weights [{}, {}] (a border "
-                            "of 0 to 16 pixels and finite weights are expected)",
-                            f.border(), f.weight_min(), f.weight_max()));
-    }
+    if (!readBlob && spec.has_filter())
+        if (std::string bad = checkFilterFacts(spec.filter()); !bad.empty())
+            return invalidSpec("the client's " + bad);
     if (!spec.has_manifest() || !spec.manifest().has_scene())
-        return invalid("the job has no scene");
+        return invalidSpec("the job has no scene");
     std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
     for (const auto& f : spec.manifest().files()) files.push_back(&f);
     if (files.size() > lim.maxFilesPerJob)
-        return invalid(fmt::format("the job has {} files; the limit is {} (--max-files-per-job)",
-                                   files.size(), lim.maxFilesPerJob));
+        return invalidSpec(
+            fmt::format("the job has {} files; the limit is {} (--max-files-per-job)", files.size(),
+                        lim.maxFilesPerJob));
     uint64_t jobBytes = 0;
     for (const v1::SceneFile* f : files) jobBytes += f->digest().size_bytes();
     if (jobBytes > lim.maxJobBytes)
@@ -150,16 +185,18 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
                         jobBytes, lim.maxJobBytes));
     std::set<std::string> paths;
     for (const v1::SceneFile* f : files) {
-        if (std::string bad = checkManifestPath(f->path()); !bad.empty()) return invalid(bad);
+        if (std::string bad = checkManifestPath(f->path()); !bad.empty()) return invalidSpec(bad);
         if (!paths.insert(f->path()).second)
-            return invalid(fmt::format("scene file '{}' is listed twice", f->path()));
+            return invalidSpec(fmt::format("scene file '{}' is listed twice", f->path()));
         Digest d = farm::fromProto(f->digest());
         if (!isValidSha256Hex(d.sha256))
-            return invalid(fmt::format("'{}' has a malformed digest", f->path()));
+            return invalidSpec(fmt::format("'{}' has a malformed digest", f->path()));
         if (!hasBlob(d))
             return Status(StatusCode::FAILED_PRECONDITION,
                           fmt::format("blob {} ('{}') has not been uploaded", d.str(), f->path()));
     }
+    if (readBlob)
+        if (Status st = takeFilterFromScene(spec, readBlob); !st.ok()) return st;
     if (spec.name().empty()) {
         std::string base = std::filesystem::path(spec.manifest().scene().path()).filename();
         spec.set_name(base.substr(0, kMaxNameBytes));

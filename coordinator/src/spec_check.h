@@ -52,11 +52,16 @@ std::string checkText(const std::string& s, size_t max, const char* what);
 // farm::manifestPathProblem, the rule workers apply when they materialise the files.
 std::string checkManifestPath(const std::string& p);
 
+// A blob's bytes; throws when it cannot be read.
+using BlobReader = std::function<std::string(const Digest&)>;
+
 // Checks everything of a submission that does not depend on the coordinator's state except
-// the blobs: sizes, counts, strings, paths, filter facts and the memory bound of one job.
-// Fills the defaults (tile size 32, name from the scene file, pass_spp capped at spp).
-// `hasBlob` says whether a digest has been uploaded.
+// the blobs: sizes, counts, strings, paths and the memory bound of one job; drops the fields
+// it does not know. Fills the defaults (tile size 32, name from the scene file, pass_spp
+// capped at spp) and the filter facts, from the scene file (scene_facts.h) whatever the
+// client sent. `hasBlob` says whether a digest has been uploaded, `readBlob` reads it.
 grpc::Status checkSpec(v1::JobSpec& spec, const Limits& limits,
-                       const std::function<bool(const Digest&)>& hasBlob);
+                       const std::function<bool(const Digest&)>& hasBlob,
+                       const BlobReader& readBlob = {});
 
 }  // namespace tessera::coord

@@ -36,6 +36,12 @@ inline std::string constantTile(const v1::WorkUnit& u, float v) {
 
 class CoordinatorTest : public ::testing::Test {
 protected:
+    // The jobs' scene file: the coordinator takes their filter from it, a box of radius 0.5,
+    // whose tiles have no border (constantTile).
+    static inline const std::string kScene =
+        "<scene>\n  <camera type=\"perspective\">\n    <rfilter type=\"box\"/>\n  "
+        "</camera>\n</scene>\n";
+
     void SetUp() override {
         dir_ = std::filesystem::path("coord-test") /
                ::testing::UnitTest::GetInstance()->current_test_info()->name();
@@ -57,8 +63,8 @@ protected:
         else
             store = std::make_unique<MemoryStateStore>();
         c_ = std::make_unique<Coordinator>(o, std::move(store));
-        scene_ = digestOf("<scene/>");
-        c_->blobs().put(scene_, "<scene/>");
+        scene_ = digestOf(kScene);
+        c_->blobs().put(scene_, kScene);
     }
     // A 64x32 job: tiles of 32 → 2 tiles; spp/passSpp passes.
     std::string submit(int priority = 0, uint64_t spp = 4, uint64_t passSpp = 1, int w = 64,

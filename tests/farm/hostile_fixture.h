@@ -2,6 +2,7 @@
 // broken or hostile peer would: the fixture of the tests that probe the farm's defences.
 #pragma once
 
+#include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
@@ -45,7 +46,7 @@ protected:
                                       grpc::InsecureChannelCredentials());
         client_ = v1::ClientService::NewStub(ch);
         worker_ = v1::WorkerService::NewStub(ch);
-        scene_ = upload("<scene/>");
+        scene_ = upload(sceneWith(1));
     }
     // A coordinator destroyed without flush, as by kill -9 (the checkpoints written so far stay).
     void stop() {
@@ -75,8 +76,19 @@ protected:
         return d;
     }
 
-    // A 64x32 job in 32-pixel tiles (2 tiles), `spp` passes of 1 sample; with `border` >= 0
-    // the client's filter facts: that border and box weights in [0, 1].
+    // A scene file whose camera's filter reaches `border` pixels beyond a tile: a box (weights
+    // in [0, 1]), or with `negativeLobes` a Mitchell filter (negative weights too). The
+    // coordinator takes a job's filter facts from its scene file.
+    static std::string sceneWith(int border, bool negativeLobes = false) {
+        return fmt::format(
+            "<scene>\n  <camera type=\"perspective\">\n    <rfilter type=\"{}\">\n      "
+            "<float name=\"radius\" value=\"{}\"/>\n    </rfilter>\n  </camera>\n</scene>\n",
+            negativeLobes ? "mitchell" : "box", border + 0.5);
+    }
+
+    // A 64x32 job in 32-pixel tiles (2 tiles), `spp` passes of 1 sample, of the fixture's scene
+    // (a box filter of border 1); with `border` >= 0 also the client's filter facts: that border
+    // and box weights in [0, 1] (the coordinator goes by the scene's, see submit()).
     v1::JobSpec spec(uint64_t spp = 4, int border = 1) const {
         v1::JobSpec s;
         s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
@@ -94,9 +106,17 @@ protected:
         }
         return s;
     }
+    // A spec of the fixture's scene whose client facts state another filter (another border,
+    // negative weights) is sent with a scene that has that filter: the coordinator reads the
+    // facts from the scene file, and tests state the filter they need through the spec.
     grpc::Status submit(const v1::JobSpec& s, std::string* id) {
         v1::SubmitJobRequest r;
         *r.mutable_spec() = s;
+        const v1::FilterFacts& f = s.filter();
+        if (s.has_filter() && farm::fromProto(s.manifest().scene().digest()) == scene_ &&
+            (f.border() != 1 || f.weight_min() < 0) && f.border() >= 0 && f.border() <= 16)
+            *r.mutable_spec()->mutable_manifest()->mutable_scene()->mutable_digest() =
+                farm::toProto(upload(sceneWith(f.border(), f.weight_min() < 0)));
         v1::SubmitJobReply rep;
         auto c = ctx();
         grpc::Status st = client_->SubmitJob(c.get(), r, &rep);

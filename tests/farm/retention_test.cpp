@@ -129,8 +129,8 @@ TEST_F(RetentionTest, EndedJobsBeyondTheLimitGoWithTheirFilesAndUnusedBlobs) {
     const std::string w = worker("w");
     Digest own0, shared;
     std::vector<std::string> ids;
-    ids.push_back(submitOwn("<scene/><!-- 0 -->", &own0));
-    ids.push_back(submitOwn("<scene/><!-- shared -->", &shared));
+    ids.push_back(submitOwn(kScene + "<!-- 0 -->", &own0));
+    ids.push_back(submitOwn(kScene + "<!-- shared -->", &shared));
     renderAll(w);
     // Two ended jobs are within the limit (the coordinator also applies it every half second).
     const fs::path exr0 = dir_ / "results" / (ids[0] + ".exr");
@@ -138,11 +138,11 @@ TEST_F(RetentionTest, EndedJobsBeyondTheLimitGoWithTheirFilesAndUnusedBlobs) {
     ASSERT_EQ(info(ids[0]).state(), v1::JOB_STATE_DONE);
     ASSERT_TRUE(fs::exists(exr0));
     ASSERT_TRUE(fs::exists(log0));
-    ids.push_back(submitOwn("<scene/><!-- shared -->"));  // still uses `shared`
-    ids.push_back(submitOwn("<scene/><!-- 3 -->"));
+    ids.push_back(submitOwn(kScene + "<!-- shared -->"));  // still uses `shared`
+    ids.push_back(submitOwn(kScene + "<!-- 3 -->"));
     renderAll(w);
     v1::JobState st;
-    const std::string queued = submitOwn("<scene/><!-- queued -->");
+    const std::string queued = submitOwn(kScene + "<!-- queued -->");
     ASSERT_EQ(info(ids[3]).state(), v1::JOB_STATE_DONE);
 
     c_->applyRetention();
@@ -184,9 +184,9 @@ TEST_F(RetentionTest, ARestartAppliesTheRetentionToWhatItRecovers) {
     start(10s, /*sqlite=*/true);
     const std::string w = worker("w");
     std::vector<std::string> ids;
-    for (int i = 0; i < 3; ++i) ids.push_back(submitOwn(fmt::format("<scene/><!-- {} -->", i)));
+    for (int i = 0; i < 3; ++i) ids.push_back(submitOwn(fmt::format("{}<!-- {} -->", kScene, i)));
     renderAll(w);
-    const std::string running = submitOwn("<scene/><!-- running -->");
+    const std::string running = submitOwn(kScene + "<!-- running -->");
     v1::LeaseWorkReply l;
     ASSERT_TRUE(lease(w, &l));  // leased, never completed: resumed after the restart
     c_->applyRetention();
@@ -220,7 +220,7 @@ TEST_F(RetentionTest, ARestartAppliesTheRetentionToWhatItRecovers) {
 TEST_F(RetentionTest, AnAgeLimitRemovesJobsOnceTheyAreOldEnough) {
     retention_ = RetentionPolicy{0, 3600};
     start(10s, /*sqlite=*/true);
-    const std::string id = submitOwn("<scene/><!-- aged -->");
+    const std::string id = submitOwn(kScene + "<!-- aged -->");
     renderAll(worker("w"));
     c_->applyRetention();
     EXPECT_TRUE(known(id));  // ended just now
@@ -235,12 +235,12 @@ TEST_F(RetentionTest, AHeldBlobOutlivesItsLastJob) {
     start(10s, /*sqlite=*/true);
     const std::string w = worker("w");
     Digest d;
-    const std::string first = submitOwn("<scene/><!-- reused -->", &d);
+    const std::string first = submitOwn(kScene + "<!-- reused -->", &d);
     renderAll(w);
     // A client asks whether the blob is here (it is), then submits a job that uses it; the
     // first job falls out of retention in between.
     c_->holdBlob(d);
-    submitOwn("<scene/><!-- other -->");
+    submitOwn(kScene + "<!-- other -->");
     renderAll(w);
     c_->applyRetention();
     EXPECT_FALSE(known(first));
