@@ -27,7 +27,8 @@ Status JobLifecycle::build(v1::JobSpec spec, const UnitSizing& sizing, std::uniq
     // checkSpec puts in the default tile size, which sizing may then enlarge.
     const bool tileFree = spec.tile_size() == 0;
     if (Status st =
-            checkSpec(spec, s_.opts.limits, [this](const Digest& d) { return s_.blobs.has(d); });
+            checkSpec(spec, s_.opts.limits, [this](const Digest& d) { return s_.blobs.has(d); },
+                      [this](const Digest& d) { return s_.blobs.read(d); });
         !st.ok())
         return st;
     *sized = sizeToUnitTime(&spec, tileFree, sizing);
