@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <future>
 #include <thread>
 #include <vector>
@@ -169,6 +170,54 @@ TEST_F(WorkerBounds, ManyThreadsGetManyLeasesUpToTheCap) {
     submitOk(spec(2048));
     EXPECT_EQ(grab(registerWith("eight", 8), 8).size(), 8u * kLeasesPerThread);
     EXPECT_EQ(grab(registerWith("huge", 1u << 20), 8).size(), size_t(kMaxLeasesPerWorker));
+}
+
+TEST(LeaseBound, ThreadsGiveTheFloorMergesRaiseItTheCapHolds) {
+    EXPECT_EQ(leaseBound(1, 0), kLeasesPerThread);
+    EXPECT_EQ(leaseBound(0, 0), kLeasesPerThread);  // an undeclared thread count counts one
+    EXPECT_EQ(leaseBound(-5, 0), kLeasesPerThread);
+    EXPECT_EQ(leaseBound(8, 3), 8 * kLeasesPerThread);
+    EXPECT_EQ(leaseBound(1, 100.5), 100u);
+    EXPECT_EQ(leaseBound(1, 1e9), kMaxLeasesPerWorker);
+    EXPECT_EQ(leaseBound(int64_t(1) << 40, 0), kMaxLeasesPerWorker);
+    EXPECT_EQ(leaseBound(2, std::nan("")), 2 * kLeasesPerThread);
+}
+
+TEST(RecentCount, CountsWhatCameInOverAboutTheLastWindow) {
+    using namespace std::chrono_literals;
+    const auto t0 = RecentCount::Clock::now();
+    RecentCount c(t0);
+    EXPECT_EQ(c.within(0, 10s, t0), 0);
+    EXPECT_EQ(c.within(30, 10s, t0 + 5s), 30);  // all of it within the window
+    // A window later the previous one still counts for the part the window covers.
+    EXPECT_DOUBLE_EQ(c.within(40, 10s, t0 + 10s), 40);
+    EXPECT_DOUBLE_EQ(c.within(40, 10s, t0 + 15s), 20);
+    EXPECT_DOUBLE_EQ(c.within(44, 10s, t0 + 19s), 8);
+    // Nothing for long: what came in since the last roll (4 over 49 s) is spread over the
+    // time between, and fades.
+    EXPECT_DOUBLE_EQ(c.within(44, 10s, t0 + 59s), 4.0 * 10 / 49);
+    EXPECT_DOUBLE_EQ(c.within(44, 10s, t0 + 70s), 0);
+}
+
+TEST(WorkerRegistryOffline, AWorkerGoesOfflineOnceWhenStoppedOrSilent) {
+    using namespace std::chrono_literals;
+    WorkerRegistry reg(10s);
+    const auto t0 = WorkerRegistry::Clock::now();
+    WorkerRecord a, b;
+    a.id = "a";
+    b.id = "b";
+    reg.add(a, t0);
+    reg.add(b, t0);
+    EXPECT_TRUE(reg.wentOffline(t0 + 1s).empty());
+    reg.find("a")->stopped = true;
+    EXPECT_EQ(reg.wentOffline(t0 + 2s), std::vector<std::string>{"a"});
+    EXPECT_TRUE(reg.wentOffline(t0 + 3s).empty());
+    EXPECT_EQ(reg.wentOffline(t0 + 11s), std::vector<std::string>{"b"});
+    reg.touch("b", t0 + 12s);
+    EXPECT_TRUE(reg.wentOffline(t0 + 13s).empty());
+    EXPECT_EQ(reg.wentOffline(t0 + 30s), std::vector<std::string>{"b"});
+    EXPECT_FALSE(reg.takesWork("a")) << "a deregistered worker takes no work";
+    EXPECT_TRUE(reg.takesWork("b"));
 }
 
 }  // namespace
