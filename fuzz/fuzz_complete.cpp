@@ -69,22 +69,24 @@ std::filesystem::path stateDir() {
            ("tessera-fuzz-complete-" + std::to_string(::getpid()));
 }
 
-// A 48x40 image in 16-pixel tiles (the last row and column smaller), a Gaussian-like filter
-// with a 2-pixel border, passes of 2 samples: enough passes never to run out.
+// The job's scene file, from which the coordinator takes its filter: a box of radius 2.5, a
+// 2-pixel border and weights in [0, 1].
+const std::string kScene =
+    "<scene><camera type=\"perspective\"><rfilter type=\"box\"><float name=\"radius\" "
+    "value=\"2.5\"/></rfilter></camera></scene>";
+
+// A 48x40 image in 16-pixel tiles (the last row and column smaller), the scene's filter with
+// a 2-pixel border, passes of 2 samples: enough passes never to run out.
 void newJob(Farm& f) {
-    static const std::string scene = "<scene/>";
     v1::JobSpec s;
     s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
-    *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(digestOf(scene));
+    *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(digestOf(kScene));
     s.set_width(48);
     s.set_height(40);
     s.set_spp(1 << 16);
     s.set_pass_spp(2);
     s.set_tile_size(16);
     s.set_integrator_name("fuzz");
-    s.mutable_filter()->set_border(2);
-    s.mutable_filter()->set_weight_min(0);
-    s.mutable_filter()->set_weight_max(1);
     grpc::Status st = f.c->submit(s, &f.job);
     if (!st.ok()) std::abort();
 }
@@ -104,7 +106,7 @@ void start(Farm& f) {
     o.checkpointEvery = std::chrono::seconds(1);
     o.checkpointJournalBytes = 1 << 20;
     f.c = std::make_unique<coord::Coordinator>(o, std::make_unique<coord::MemoryStateStore>());
-    f.c->blobs().put(digestOf("<scene/>"), "<scene/>");
+    f.c->blobs().put(digestOf(kScene), kScene);
     v1::RegisterWorkerRequest r;
     r.set_name("fuzz");
     v1::RegisterWorkerReply rep;

@@ -58,8 +58,13 @@ int main(int argc, char** argv) {
     o.fsync = !noFsync;
     o.checkpointEvery = std::chrono::milliseconds(int64_t(checkpointSeconds * 1000));
     Coordinator c(o, std::make_unique<MemoryStateStore>());
-    Digest scene = digestOf("<scene/>");
-    c.blobs().put(scene, "<scene/>");
+    // The coordinator takes the filter from the scene file: a box whose border is --border.
+    const std::string sceneText = fmt::format(
+        "<scene><camera type=\"perspective\"><rfilter type=\"box\"><float name=\"radius\" "
+        "value=\"{}\"/></rfilter></camera></scene>",
+        border + 0.5);
+    Digest scene = digestOf(sceneText);
+    c.blobs().put(scene, sceneText);
 
     // Pre-encode one tile per (tile, pass).
     auto tiles = makeTiles(width, height, tile);

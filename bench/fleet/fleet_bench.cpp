@@ -109,7 +109,9 @@ int main(int argc, char** argv) {
 
     // One job with more units than the fleet can render in the time (pass_spp 1).
     auto client = v1::ClientService::NewStub(channels[0]);
-    const std::string sceneText = "<scene/>";
+    // A box filter of radius 0.5: tiles without a border, as bench::tileFor makes them.
+    const std::string sceneText =
+        "<scene><camera type=\"perspective\"><rfilter type=\"box\"/></camera></scene>";
     const Digest scene = digestOf(sceneText);
     {
         grpc::ClientContext ctx;

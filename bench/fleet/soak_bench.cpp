@@ -269,7 +269,11 @@ int main(int argc, char** argv) {
         if (submitted >= uint64_t(jobs) || submitted - done >= uint64_t(window)) continue;
         lk.unlock();
         // Each job its own scene: blobs that no job references any more must go too.
-        const std::string text = fmt::format("<scene/>\n<!-- soak job {} -->\n", submitted);
+        // A box filter of radius 0.5: tiles without a border, as bench::tileFor makes them.
+        const std::string text = fmt::format(
+            "<scene><camera type=\"perspective\"><rfilter type=\"box\"/></camera></scene>\n"
+            "<!-- soak job {} -->\n",
+            submitted);
         const Digest d = digestOf(text);
         if (grpc::Status st = upload(text, d); !st.ok()) {
             failure = "upload: " + st.error_message();

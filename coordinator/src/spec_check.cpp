@@ -165,9 +165,6 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
             return Status(StatusCode::FAILED_PRECONDITION,
                           fmt::format("the reference blob {} has not been uploaded", d.str()));
     }
-    if (!readBlob && spec.has_filter())
-        if (std::string bad = checkFilterFacts(spec.filter()); !bad.empty())
-            return invalidSpec("the client's " + bad);
     if (!spec.has_manifest() || !spec.manifest().has_scene())
         return invalidSpec("the job has no scene");
     std::vector<const v1::SceneFile*> files{&spec.manifest().scene()};
@@ -195,8 +192,7 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
             return Status(StatusCode::FAILED_PRECONDITION,
                           fmt::format("blob {} ('{}') has not been uploaded", d.str(), f->path()));
     }
-    if (readBlob)
-        if (Status st = takeFilterFromScene(spec, readBlob); !st.ok()) return st;
+    if (Status st = takeFilterFromScene(spec, readBlob); !st.ok()) return st;
     if (spec.name().empty()) {
         std::string base = std::filesystem::path(spec.manifest().scene().path()).filename();
         spec.set_name(base.substr(0, kMaxNameBytes));

@@ -6,6 +6,7 @@
 #include <grpcpp/support/status.h>
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "tessera/farm/common.h"
@@ -62,6 +63,6 @@ using BlobReader = std::function<std::string(const Digest&)>;
 // client sent. `hasBlob` says whether a digest has been uploaded, `readBlob` reads it.
 grpc::Status checkSpec(v1::JobSpec& spec, const Limits& limits,
                        const std::function<bool(const Digest&)>& hasBlob,
-                       const BlobReader& readBlob = {});
+                       const BlobReader& readBlob);
 
 }  // namespace tessera::coord
