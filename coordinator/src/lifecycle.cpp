@@ -26,9 +26,9 @@ Status JobLifecycle::build(v1::JobSpec spec, const UnitSizing& sizing, std::uniq
                            bool* sized) const {
     // checkSpec puts in the default tile size, which sizing may then enlarge.
     const bool tileFree = spec.tile_size() == 0;
-    if (Status st =
-            checkSpec(spec, s_.opts.limits, [this](const Digest& d) { return s_.blobs.has(d); },
-                      [this](const Digest& d) { return s_.blobs.read(d); });
+    if (Status st = checkSpec(
+            spec, s_.opts.limits, [this](const Digest& d) { return s_.blobs.has(d); },
+            [this](const Digest& d) { return s_.blobs.read(d); });
         !st.ok())
         return st;
     *sized = sizeToUnitTime(&spec, tileFree, sizing);
