@@ -1,15 +1,11 @@
 // `tessera report LOG|JOB... [--reference REF.exr] -o DIR`: convergence logs (of local renders
 // or farm jobs, same format: docs/convergence.md) into DIR/convergence.csv, a summary table
-// (printed and DIR/summary.md) and the log-log plot DIR/convergence.png, drawn by
-// tools/report/plot.py in the project's venv. An argument that is not a file is a job id:
-// its log (and its image, once done) is fetched into DIR/jobs/ and read like any other.
+// (printed and DIR/summary.md) and the log-log plot of error against time, which the program
+// draws itself (plot.h) into DIR/convergence.png and DIR/convergence.svg. An argument that is
+// not a file is a job id: its log (and its image, once done) is fetched into DIR/jobs/ and
+// read like any other.
 #include <fmt/format.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <array>
-#include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -17,6 +13,7 @@
 
 #include "commands.h"
 #include "farm_client.h"
+#include "plot.h"
 #include "tessera/convergence.h"
 #include "tessera/error.h"
 #include "tessera/image.h"
@@ -32,44 +29,6 @@ struct ReportArgs {
     double time = 0, target = 1e-3;
     bool noPlot = false;
 };
-
-// The folder holding tools/report/plot.py: $TESSERA_TOOLS_DIR, else the first ancestor of the
-// executable (normally <repo>/build/bin) or of the working directory that has it.
-std::optional<fs::path> findReportTools() {
-    if (const char* env = std::getenv("TESSERA_TOOLS_DIR")) {
-        fs::path p(env);
-        if (fs::exists(p / "report" / "plot.py")) return p / "report";
-        if (fs::exists(p / "plot.py")) return p;
-    }
-    std::vector<fs::path> starts;
-    std::error_code ec;
-    fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-    if (!ec) starts.push_back(exe.parent_path());
-    starts.push_back(fs::current_path());
-    for (fs::path d : starts)
-        for (; !d.empty(); d = d.parent_path()) {
-            if (fs::exists(d / "tools" / "report" / "plot.py")) return d / "tools" / "report";
-            if (d == d.root_path()) break;
-        }
-    return std::nullopt;
-}
-
-std::string shellQuote(const std::string& s) {
-    std::string q = "'";
-    for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return q + "'";
-}
-
-// Runs a shell command, returns (exit status, combined output).
-std::pair<int, std::string> runCommand(const std::string& cmd) {
-    std::string out;
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    if (!p) return {-1, "cannot start a shell"};
-    std::array<char, 4096> buf{};
-    while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-    int st = pclose(p);
-    return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
 
 std::string fmtG(std::optional<double> v, const char* f = "{:.3g}") {
     return v ? fmt::format(fmt::runtime(f), *v) : std::string("–");
@@ -129,7 +88,7 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
                   "curve's last point)")
         ->check(positive());
     c->add_option("--target", a->target, "relMSE for the time-to-error column")->check(positive());
-    c->add_flag("--no-plot", a->noPlot, "Do not draw convergence.png");
+    c->add_flag("--no-plot", a->noPlot, "Do not draw convergence.png and convergence.svg");
     c->callback([a, &run] {
         run = [a] {
             return runFarmCommand([a] {
@@ -292,38 +251,22 @@ static void addReportCommand(CLI::App& app, std::function<int()>& run) {
                     if (smallestVsLogRef.count(name)) warn(name, self, smallestVsLogRef[name]);
                 if (ref) warn(fs::path(a->reference).filename().string(), refSelf, smallestVsArg);
 
-                // The plot.
+                // The plot, drawn here: SVG and PNG of the same layout.
                 std::string plotNote;
-                std::string pngPath = (fs::path(a->outDir) / "convergence.png").string();
+                const fs::path pngPath = fs::path(a->outDir) / "convergence.png";
+                const fs::path svgPath = fs::path(a->outDir) / "convergence.svg";
                 if (a->noPlot) {
                     plotNote = "plot skipped (--no-plot)";
                 } else if (!anyPts) {
                     plotNote =
                         "plot skipped: no curve has an error value (a log needs 2 passes or a "
                         "reference)";
-                } else if (auto tools = findReportTools(); !tools) {
-                    plotNote =
-                        "plot skipped: tools/report/plot.py not found (set TESSERA_TOOLS_DIR "
-                        "to the repository's tools/ folder)";
                 } else {
-                    auto [st, out] = runCommand(shellQuote((*tools / "setup_venv.sh").string()));
-                    fs::path py = tools->parent_path().parent_path() / ".venv" / "bin" / "python";
-                    if (const char* v = std::getenv("TESSERA_VENV"))
-                        py = fs::path(v) / "bin" / "python";
-                    if (st != 0) {
-                        // The script's last line says why (venv or pip failure).
-                        while (!out.empty() && out.back() == '\n') out.pop_back();
-                        std::string why = out.substr(out.find_last_of('\n') + 1);
-                        plotNote = "plot skipped: the Python venv could not be made: " +
-                                   (why.empty() ? std::string("no message") : why);
-                    } else {
-                        auto [st2, out2] =
-                            runCommand(shellQuote(py.string()) + " " +
-                                       shellQuote((*tools / "plot.py").string()) + " " +
-                                       shellQuote(csvPath) + " " + shellQuote(pngPath));
-                        plotNote =
-                            st2 == 0 ? "plot: " + pngPath : "plot skipped: plot.py failed: " + out2;
-                    }
+                    PlotSpec spec;
+                    for (size_t i = 0; i < curves.size(); ++i)
+                        spec.curves.push_back(plotCurve(curves[i].name, pts[i], trueErr[i]));
+                    writePlot(spec, svgPath.string(), pngPath.string());
+                    plotNote = fmt::format("plot: {}, {}", pngPath.string(), svgPath.string());
                 }
                 bool plotted = plotNote.rfind("plot: ", 0) == 0;
                 std::string summary = "# Convergence report\n\n";

@@ -8,6 +8,7 @@
 
 #include "farm_client.h"
 #include "interrupt.h"
+#include "plot.h"
 #include "resolution.h"
 #include "tessera/digest.h"
 #include "tessera/error.h"
@@ -289,15 +290,19 @@ int submit(const SubmitArgs& a) {
     // Beside the image, as `tessera render` writes it: the job's error against time.
     const std::string log = logPathBeside(out);
     fc.fetchLog(rep.job_id(), log, fs::path(out).filename().string());
+    // With a reference the log has the true error: its plot beside it, as `tessera report`'s.
+    std::string plot;
+    if (!a.reference.empty())
+        if (std::string png = writeLogPlot(log); !png.empty()) plot = ", plot " + png;
     std::string sppText = fmt::format("{} spp", fin.spp());
     if (fin.target_error() > 0)
         sppText = fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} for target {:.3g}",
                               double(fin.samples_total()) / (double(fin.width()) * fin.height()),
                               fin.spp_reached(), fin.spp_max_reached(), fin.error_estimate(),
                               fin.target_error());
-    std::fprintf(stderr, "%s: done, %ux%u %s %s in %.2fs -> %s (log %s)\n", rep.job_id().c_str(),
+    std::fprintf(stderr, "%s: done, %ux%u %s %s in %.2fs -> %s (log %s%s)\n", rep.job_id().c_str(),
                  fin.width(), fin.height(), sppText.c_str(), fin.integrator_name().c_str(),
-                 fin.render_seconds(), out.c_str(), log.c_str());
+                 fin.render_seconds(), out.c_str(), log.c_str(), plot.c_str());
     return kOk;
 }
 

@@ -40,5 +40,31 @@ def case_cancel_ended(f):
     check("had already ended" in r.stderr, "cancel --json says nothing: %r" % r.stderr)
 
 
+def png_size(path):
+    with open(path, "rb") as fh:
+        head = fh.read(24)
+    check(head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", "%s is no PNG" % path)
+    return struct.unpack(">II", head[16:24])
+
+
+def case_submit_reference_plot(f):
+    f.start_worker("w1", threads=2)
+    f.tessera("render", SMALL, "--spp", 64, "--seed", 1000003, "--threads", 2, "--no-log",
+              "-o", f.path("ref.exr"), check_rc=0, timeout=300)
+    _, r = f.submit(SMALL, "--spp", 16, "--pass-spp", 4, "--seed", 7, "--reference",
+                    f.path("ref.exr"), "-o", f.path("farm.exr"), wait=True)
+    svg, png = f.path("farm.convergence.svg"), f.path("farm.convergence.png")
+    check(os.path.exists(svg) and os.path.exists(png),
+          "submit --reference --wait drew no plot: %s" % r.stderr)
+    check(png in r.stderr, "the done line does not name the plot: %s" % r.stderr)
+    root = ET.parse(svg).getroot()
+    ns = {"s": "http://www.w3.org/2000/svg"}
+    curves = root.findall(".//s:polyline[@class='curve']", ns)
+    check(len(curves) == 1 and len(curves[0].get("points").split()) >= 2,
+          "one curve expected in %s" % svg)
+    check(png_size(png) == (int(root.get("width")), int(root.get("height"))),
+          "the PNG's size is not the SVG's")
+
+
 if __name__ == "__main__":
     sys.exit(run_cases(globals(), name_prefix="client-"))
