@@ -3,8 +3,12 @@
 #include <dlfcn.h>
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <vector>
 
@@ -59,9 +63,34 @@ const Module& module() {
     return m;
 }
 
+// The inverse of the sRGB transfer function (IEC 61966-2-1), as writePng encodes.
+float srgbToLinear(float v) {
+    if (!(v > 0)) return 0;
+    return v <= 0.04045f ? v / 12.92f : float(std::pow((double(v) + 0.055) / 1.055, 2.4));
+}
+
+// What a display-referred file holds ("8-bit sRGB"), or "" for a format taken as linear. A
+// PNG's bit depth is read from its header; the other such formats hold 8 bits.
+std::string displayEncoding(const std::string& path) {
+    std::string ext = fs::path(path).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(),
+                   [](unsigned char c) { return char(std::tolower(c)); });
+    if (ext == ".png") {
+        unsigned char h[25] = {};
+        std::ifstream f(path, std::ios::binary);
+        f.read(reinterpret_cast<char*>(h), sizeof h);
+        const bool ihdr = f && std::equal(h + 12, h + 16, "IHDR");
+        return ihdr && h[24] == 16 ? "16-bit sRGB" : "8-bit sRGB";
+    }
+    for (const char* e : {".jpg", ".jpeg", ".bmp", ".tga", ".gif"})
+        if (ext == e) return "8-bit sRGB";
+    return "";
+}
+
 }  // namespace
 
-Image readAnyImage(const std::string& path) {
+Image readAnyImage(const std::string& path, std::string* converted) {
+    if (converted) converted->clear();
     std::string ext = fs::path(path).extension().string();
     if (ext == ".exr" || ext == ".EXR") return readExr(path);
     const Module& m = module();
@@ -81,6 +110,12 @@ Image readAnyImage(const std::string& path) {
             o[1] = s[1];
             o[2] = s[2];
         }
+    // The module hands back the values as the file stores them, scaled to [0, 1].
+    const std::string enc = displayEncoding(path);
+    if (!enc.empty()) {
+        for (float& v : img.rgb) v = srgbToLinear(v);
+        if (converted) *converted = enc;
+    }
     return img;
 }
 
