@@ -71,20 +71,43 @@ std::vector<std::string> readTokens(const std::string& path) {
 }
 
 Authenticator::Authenticator(const std::vector<std::string>& clientTokens,
-                             const std::vector<std::string>& workerTokens) {
+                             const std::vector<std::string>& workerTokens,
+                             const std::vector<std::string>& adminTokens) {
     for (const auto& t : clientTokens) client_.push_back(hashOf(t));
     for (const auto& t : workerTokens) worker_.push_back(hashOf(t));
-    enabled_ = !client_.empty() || !worker_.empty();
+    for (const auto& t : adminTokens) admin_.push_back(hashOf(t));
+    enabled_ = !client_.empty() || !worker_.empty() || !admin_.empty();
 }
+
+namespace {
+
+// Looks at every token, so the time taken says nothing about which one (if any) matched.
+bool anyMatches(const std::vector<std::array<unsigned char, 32>>& tokens,
+                const std::array<unsigned char, 32>& h) {
+    int match = 0;
+    for (const auto& a : tokens) match |= CRYPTO_memcmp(a.data(), h.data(), h.size()) == 0;
+    return match != 0;
+}
+
+std::string fingerprint(std::string_view authorization) {
+    const auto h = hashOf(authorization);
+    std::string id = "token-";
+    for (int i = 0; i < 6; ++i) id += fmt::format("{:02x}", h[i]);
+    return id;
+}
+
+constexpr std::string_view kScheme = "Bearer ";
+
+}  // namespace
 
 Status Authenticator::check(Role role, std::string_view authorization) const {
     if (!enabled_) return Status::OK;
-    const auto& allowed = role == Role::Client ? client_ : worker_;
-    if (allowed.empty())
+    const bool accepted =
+        role == Role::Client ? !client_.empty() || !admin_.empty() : !worker_.empty();
+    if (!accepted)
         return Status(StatusCode::PERMISSION_DENIED,
                       fmt::format("this coordinator accepts no {} token: {} calls are disabled",
                                   roleName(role), roleName(role)));
-    constexpr std::string_view kScheme = "Bearer ";
     if (authorization.empty())
         return Status(
             StatusCode::UNAUTHENTICATED,
@@ -93,17 +116,15 @@ Status Authenticator::check(Role role, std::string_view authorization) const {
         return Status(StatusCode::UNAUTHENTICATED,
                       "the authorization header is not 'Bearer <token>'");
     const auto h = hashOf(authorization.substr(kScheme.size()));
-    // Look at every token, so the time taken says nothing about which one (if any) matched.
-    int match = 0;
-    for (const auto& a : allowed) match |= CRYPTO_memcmp(a.data(), h.data(), h.size()) == 0;
-    if (match) return Status::OK;
-    const auto& other = role == Role::Client ? worker_ : client_;
-    for (const auto& a : other)
-        if (CRYPTO_memcmp(a.data(), h.data(), h.size()) == 0)
-            return Status(StatusCode::PERMISSION_DENIED,
-                          fmt::format("a {} token cannot make {} calls",
-                                      roleName(role == Role::Client ? Role::Worker : Role::Client),
-                                      roleName(role)));
+    const bool client = anyMatches(client_, h), worker = anyMatches(worker_, h),
+               admin = anyMatches(admin_, h);
+    if (role == Role::Client ? client || admin : worker) return Status::OK;
+    if (role == Role::Client && worker)
+        return Status(StatusCode::PERMISSION_DENIED, "a worker token cannot make client calls");
+    if (role == Role::Worker && (client || admin))
+        return Status(
+            StatusCode::PERMISSION_DENIED,
+            fmt::format("a{} token cannot make worker calls", admin ? "n admin" : " client"));
     return Status(StatusCode::UNAUTHENTICATED,
                   fmt::format("the {} token is not valid", roleName(role)));
 }
@@ -117,15 +138,31 @@ Status Authenticator::check(const grpc::ServerContext* ctx, Role role) const {
     return check(role, v);
 }
 
-std::string Authenticator::clientId(const grpc::ServerContext* ctx) const {
-    if (!enabled_) return "local";
+std::string Authenticator::clientId(const grpc::ServerContext* ctx) const { return caller(ctx).id; }
+
+Authenticator::Caller Authenticator::caller(std::string_view authorization) const {
+    if (!enabled_) return {"local", true};
+    if (authorization.empty()) return {"anonymous", false};
+    const bool admin = authorization.substr(0, kScheme.size()) == kScheme &&
+                       anyMatches(admin_, hashOf(authorization.substr(kScheme.size())));
+    return {fingerprint(authorization), admin};
+}
+
+Authenticator::Caller Authenticator::caller(const grpc::ServerContext* ctx) const {
+    if (!enabled_) return {"local", true};
     const auto& md = ctx->client_metadata();
     auto it = md.find("authorization");
-    if (it == md.end()) return "anonymous";
-    auto h = hashOf(std::string_view(it->second.data(), it->second.size()));
-    std::string id = "token-";
-    for (int i = 0; i < 6; ++i) id += fmt::format("{:02x}", h[i]);
-    return id;
+    if (it == md.end()) return caller(std::string_view());
+    return caller(std::string_view(it->second.data(), it->second.size()));
+}
+
+Status Authenticator::mayChange(const Caller& who, const std::string& owner,
+                                const std::string& jobId) {
+    if (who.admin || who.id == owner) return Status::OK;
+    return Status(StatusCode::PERMISSION_DENIED,
+                  fmt::format("job {} belongs to {}, not to you ({}): only its owner or an admin "
+                              "token (--admin-token-file) may change it",
+                              jobId, owner.empty() ? "no one" : owner, who.id));
 }
 
 std::string hostOf(const std::string& listen) {

@@ -1,8 +1,10 @@
 // Who may call what. Clients (submit, watch, cancel, fetch) and workers (register, lease,
 // complete, fetch blobs) each present a bearer token of their own role; a worker token
-// cannot submit or cancel, a client token cannot lease work. Tokens are compared by their
+// cannot submit or cancel, a client token cannot lease work. A job belongs to the client
+// token that submitted it: any client may read it, only that token or an admin token (which
+// may make every client call, on any job) may change it. Tokens are compared by their
 // SHA-256 in constant time. With no token configured at all, authentication is off — which
-// the coordinator only allows when it listens on loopback (see requireAuthFor).
+// the coordinator only allows when it listens on loopback — and every caller is "local".
 #pragma once
 
 #include <grpcpp/grpcpp.h>
@@ -22,7 +24,8 @@ class Authenticator {
 public:
     Authenticator() = default;  // off
     Authenticator(const std::vector<std::string>& clientTokens,
-                  const std::vector<std::string>& workerTokens);
+                  const std::vector<std::string>& workerTokens,
+                  const std::vector<std::string>& adminTokens = {});
 
     static const Authenticator& off();  // accepts every call (loopback farms, tests)
 
@@ -30,14 +33,25 @@ public:
     // `authorization` is the raw header value ("Bearer <token>"), empty when absent.
     grpc::Status check(Role role, std::string_view authorization) const;
     grpc::Status check(const grpc::ServerContext* ctx, Role role) const;
-    // Who is calling, for per-client limits: the fingerprint of the token presented (never
-    // the token itself), or "local" without authentication.
+    // Who is calling, for job owners and per-client limits: the fingerprint of the token
+    // presented (never the token itself), or "local" without authentication.
     std::string clientId(const grpc::ServerContext* ctx) const;
+    struct Caller {
+        std::string id;      // as clientId
+        bool admin = false;  // an admin token, or authentication off
+    };
+    // Of a call that passed check(Role::Client, ...).
+    Caller caller(std::string_view authorization) const;
+    Caller caller(const grpc::ServerContext* ctx) const;
+    // OK when `who` may change job `jobId`, which `owner` submitted; else PERMISSION_DENIED
+    // saying whose job it is.
+    static grpc::Status mayChange(const Caller& who, const std::string& owner,
+                                  const std::string& jobId);
 
 private:
     using Hash = std::array<unsigned char, 32>;
     bool enabled_ = false;
-    std::vector<Hash> client_, worker_;
+    std::vector<Hash> client_, worker_, admin_;
 };
 
 // Every token in a file: one per line, blank lines and '#' comments ignored. Throws

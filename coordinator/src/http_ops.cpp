@@ -37,7 +37,7 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
     const std::string worker = R"(/api/workers/([A-Za-z0-9._-]+))";
 
     svr.Get(job + "/units", [&coord, allowed](Req req, Res res) {
-        if (!allowed(req, res, HttpAccess::Read)) return;
+        if (!allowed(req, res, HttpAccess::Read, "")) return;
         v1::ListUnitsRequest r;
         r.set_job_id(req.matches[1]);
         r.set_failed_only(req.has_param("failed") && req.get_param_value("failed") != "0");
@@ -56,7 +56,7 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
 
     // The final image once done, else what is merged so far (as `tessera fetch --partial`).
     svr.Get(job + "/image.exr", [&coord, allowed](Req req, Res res) {
-        if (!allowed(req, res, HttpAccess::Read)) return;
+        if (!allowed(req, res, HttpAccess::Read, "")) return;
         const std::string id = req.matches[1];
         std::string exr;
         uint64_t spp = 0;
@@ -71,14 +71,14 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
     });
 
     svr.Post(job + "/retry", [&coord, allowed](Req req, Res res) {
-        if (!allowed(req, res, HttpAccess::Write)) return;
+        if (!allowed(req, res, HttpAccess::ChangeJob, "")) return;
         v1::JobInfo info;
         if (Status s = coord.retry(req.matches[1], &info); !s.ok()) return sendError(res, s);
         sendJson(res, farm::jobJson(info));
     });
 
     svr.Post(job + "/delete", [&coord, allowed](Req req, Res res) {
-        if (!allowed(req, res, HttpAccess::Write)) return;
+        if (!allowed(req, res, HttpAccess::ChangeJob, "")) return;
         v1::JobState before;
         if (Status s = coord.remove(req.matches[1], &before); !s.ok()) return sendError(res, s);
         sendJson(res, json{{"id", std::string(req.matches[1])},
@@ -87,7 +87,7 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
     });
 
     svr.Post(worker + "/mode", [&coord, allowed](Req req, Res res) {
-        if (!allowed(req, res, HttpAccess::Write)) return;
+        if (!allowed(req, res, HttpAccess::Write, "")) return;
         json body = json::parse(req.body, nullptr, /*allow_exceptions=*/false);
         static const std::map<std::string, v1::WorkerMode> modes{
             {"active", v1::WORKER_MODE_ACTIVE},
@@ -110,7 +110,7 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
     });
 
     svr.Post(worker + "/clear-blocklist", [&coord, allowed](Req req, Res res) {
-        if (!allowed(req, res, HttpAccess::Write)) return;
+        if (!allowed(req, res, HttpAccess::Write, "")) return;
         json body = json::parse(req.body, nullptr, /*allow_exceptions=*/false);
         std::string jobId;
         if (body.is_object() && body.contains("job")) {
@@ -118,6 +118,8 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
                 return sendError(res,
                                  Status(StatusCode::INVALID_ARGUMENT, "\"job\" must be a job id"));
             jobId = body["job"].get<std::string>();
+            // Naming a job changes its scheduling: its owner's call (as over gRPC).
+            if (!allowed(req, res, HttpAccess::ChangeJob, jobId)) return;
         }
         std::vector<std::string> cleared;
         if (Status s = coord.clearBlocklist(req.matches[1], jobId, &cleared); !s.ok())

@@ -1,18 +1,36 @@
 #include "http_server.h"
 
+#include <arpa/inet.h>
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <openssl/err.h>
+#include <openssl/ssl.h>
+#include <poll.h>
 #include <spdlog/spdlog.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
 #include <limits>
+#include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
+#include <type_traits>
 
 #include "http_util.h"
+#include "services.h"
 #include "tessera/error.h"
 #include "tessera/farm/common.h"
 #include "tessera/farm/json.h"
@@ -29,8 +47,6 @@ namespace {
 
 // JSON has no NaN or infinity: those become null, and so does "not known yet" (-1).
 json number(double v) { return std::isfinite(v) && v >= 0 ? json(v) : json(nullptr); }
-
-using farm::jobJson;
 
 std::string lower(std::string s) {
     for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -58,6 +74,29 @@ std::pair<std::string, int> splitHostPort(const std::string& hp) {
     return {lower(host), std::stoi(port)};
 }
 
+// A POST body: the dashboard sends a few bytes of JSON.
+constexpr size_t kMaxBodyBytes = 64 << 10;
+
+// What an /api/ error that no handler explained means.
+std::string errorText(const httplib::Request& req, int status) {
+    switch (status) {
+        case 404: return fmt::format("no such route {} {}", req.method, req.path);
+        case 413:
+            return fmt::format("the body of {} {} is too large (at most {} bytes)", req.method,
+                               req.path, kMaxBodyBytes);
+        case 414: return fmt::format("the URI of {} {} is too long", req.method, req.path);
+        case 400:
+            if (req.method == "POST")
+                return fmt::format(
+                    "HTTP 400 for POST {}: its body could not be read (a POST "
+                    "needs a JSON body, e.g. {{}})",
+                    req.path);
+            return fmt::format("HTTP 400 for {} {}: the request is malformed", req.method,
+                               req.path);
+        default: return fmt::format("HTTP {} for {} {}", status, req.method, req.path);
+    }
+}
+
 }  // namespace
 
 std::string checkHostHeader(const std::string& hostHeader, const std::string& origin,
@@ -71,12 +110,12 @@ std::string checkHostHeader(const std::string& hostHeader, const std::string& or
     };
     if (!ok(hostHeader))
         return fmt::format("this server answers only for {} (Host: '{}')", fmt::join(allowed, ", "),
-                           hostHeader.substr(0, 100));
+                           tessera::printable(hostHeader, 100));
     if (!origin.empty()) {
         auto scheme = origin.find("://");
         if (scheme == std::string::npos || !ok(origin.substr(scheme + 3)))
             return fmt::format("requests from the page at '{}' are not accepted",
-                               origin.substr(0, 100));
+                               tessera::printable(origin, 100));
     }
     return {};
 }
@@ -123,21 +162,509 @@ std::string prometheusText(const Coordinator::Metrics& m) {
     return w.text();
 }
 
+// ---- Connections ----
+// httplib serves each connection on a fixed pool of threads and waits up to 5 s for every
+// read, so a few clients that send their headers a byte at a time hold every thread for as
+// long as they like while other requests queue without bound. Here each accepted
+// connection gets a thread of its own (up to HttpLimits::maxConnections, and a bound per
+// peer address), its request must arrive within HttpLimits::requestSeconds, and httplib
+// only parses and routes a request whose line and headers are all there.
+namespace http_conn {
+
+using SteadyClock = std::chrono::steady_clock;
+
+// A request's line and headers together, and one line of them: beyond, 431.
+constexpr size_t kMaxHeadBytes = 32 << 10;
+constexpr size_t kMaxHeaderLine = 8192;
+constexpr auto kKeepAlive = std::chrono::seconds(2);   // idle between two requests
+constexpr auto kWriteStall = std::chrono::seconds(5);  // a write that makes no progress
+constexpr int kMaxRequestsPerConnection = 100;
+constexpr int kListenBacklog = 512;
+// Threads beyond maxConnections, for the connections that are turned away.
+constexpr size_t kSpareThreads = 16;
+
+// Wakes every wait of every connection when the server stops.
+class StopSignal {
+public:
+    StopSignal() : fd_(eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC)) {
+        if (fd_ < 0) throwError("cannot create an eventfd: {}", std::strerror(errno));
+    }
+    ~StopSignal() { ::close(fd_); }
+    StopSignal(const StopSignal&) = delete;
+    StopSignal& operator=(const StopSignal&) = delete;
+    void raise() {
+        raised_ = true;
+        const uint64_t one = 1;
+        if (::write(fd_, &one, sizeof one) < 0) spdlog::debug("event=http-stop-signal-failed");
+    }
+    bool raised() const { return raised_; }
+    int fd() const { return fd_; }
+
+private:
+    int fd_;
+    std::atomic<bool> raised_{false};
+};
+
+// Until `fd` is ready for `events` (true), `until` passes or, when `stoppable`, the server
+// stops (false).
+bool waitFor(int fd, short events, SteadyClock::time_point until, const StopSignal& stop,
+             bool stoppable) {
+    for (;;) {
+        if (stoppable && stop.raised()) return false;
+        const auto left =
+            std::chrono::duration_cast<std::chrono::milliseconds>(until - SteadyClock::now())
+                .count();
+        if (left <= 0) return false;
+        pollfd p[2] = {{fd, events, 0}, {stop.fd(), POLLIN, 0}};
+        const int n = ::poll(p, stoppable ? 2 : 1, int(std::min<int64_t>(left, 60000)));
+        if (n < 0 && errno != EINTR) return false;
+        if (n > 0 && p[0].revents) return true;  // errors and hang-ups too: the call tells
+    }
+}
+
+void socketAddress(int sock, bool peer, std::string& ip, int& port) {
+    sockaddr_storage a{};
+    socklen_t len = sizeof a;
+    ip.clear();
+    port = 0;
+    if ((peer ? ::getpeername(sock, reinterpret_cast<sockaddr*>(&a), &len)
+              : ::getsockname(sock, reinterpret_cast<sockaddr*>(&a), &len)) != 0)
+        return;
+    char buf[INET6_ADDRSTRLEN] = {};
+    if (a.ss_family == AF_INET) {
+        const auto* v4 = reinterpret_cast<const sockaddr_in*>(&a);
+        inet_ntop(AF_INET, &v4->sin_addr, buf, sizeof buf);
+        port = ntohs(v4->sin_port);
+    } else if (a.ss_family == AF_INET6) {
+        const auto* v6 = reinterpret_cast<const sockaddr_in6*>(&a);
+        inet_ntop(AF_INET6, &v6->sin6_addr, buf, sizeof buf);
+        port = ntohs(v6->sin6_port);
+    }
+    ip = buf;
+}
+
+// One connection's reads and writes, plain or TLS, on its non-blocking socket. Reads end at
+// the current request's deadline (or when the server stops); a write may wait kWriteStall
+// for each bit of progress.
+class ConnStream final : public httplib::Stream {
+public:
+    ConnStream(int sock, SSL* ssl, const StopSignal& stop) : sock_(sock), ssl_(ssl), stop_(stop) {}
+
+    void setDeadline(SteadyClock::time_point t) { deadline_ = t; }
+    bool late() const { return SteadyClock::now() >= deadline_; }
+    bool handshake();
+    enum class Head { Complete, Closed, Late, TooLarge };
+    // Reads up to the end of the request's headers; read() serves those bytes first.
+    Head readHead();
+    const std::string& head() const { return buf_; }
+    size_t headBytes() const { return headEnd_; }
+    bool begun() const { return buf_.size() > pos_; }
+    // Whether a next request begins before `until`.
+    bool awaitRequest(SteadyClock::time_point until) {
+        return pos_ < buf_.size() || (ssl_ && SSL_pending(ssl_) > 0) ||
+               waitFor(sock_, POLLIN, until, stop_, true);
+    }
+
+    bool is_readable() const override {
+        return pos_ < buf_.size() || (ssl_ && SSL_pending(ssl_) > 0) ||
+               waitFor(sock_, POLLIN, deadline_, stop_, true);
+    }
+    bool is_writable() const override {
+        return waitFor(sock_, POLLOUT, SteadyClock::now() + kWriteStall, stop_, false);
+    }
+    ssize_t read(char* ptr, size_t size) override {
+        if (pos_ < buf_.size()) {
+            const size_t n = std::min(size, buf_.size() - pos_);
+            std::memcpy(ptr, buf_.data() + pos_, n);
+            pos_ += n;
+            return ssize_t(n);
+        }
+        return readSome(ptr, size);
+    }
+    ssize_t write(const char* ptr, size_t size) override;
+    void get_remote_ip_and_port(std::string& ip, int& port) const override {
+        socketAddress(sock_, true, ip, port);
+    }
+    void get_local_ip_and_port(std::string& ip, int& port) const override {
+        socketAddress(sock_, false, ip, port);
+    }
+    socket_t socket() const override { return sock_; }
+    // Set once an answer was written before httplib saw the request.
+    bool answeredEarly = false;
+
+private:
+    ssize_t readSome(char* ptr, size_t size);
+    // Until the TLS call that returned `r` may go on (false: it failed or time is up).
+    bool awaitTls(int r, SteadyClock::time_point until, bool stoppable) const {
+        const int e = SSL_get_error(ssl_, r);
+        if (e != SSL_ERROR_WANT_READ && e != SSL_ERROR_WANT_WRITE) return false;
+        return waitFor(sock_, e == SSL_ERROR_WANT_READ ? POLLIN : POLLOUT, until, stop_, stoppable);
+    }
+
+    int sock_;
+    SSL* ssl_;
+    const StopSignal& stop_;
+    SteadyClock::time_point deadline_ = SteadyClock::now();
+    std::string buf_;  // bytes read and not yet consumed from pos_ on
+    size_t pos_ = 0, headEnd_ = 0;
+};
+
+bool ConnStream::handshake() {
+    for (;;) {
+        ERR_clear_error();
+        const int r = SSL_accept(ssl_);
+        if (r == 1) return true;
+        if (!awaitTls(r, deadline_, true)) return false;
+    }
+}
+
+ssize_t ConnStream::readSome(char* ptr, size_t size) {
+    size = std::min<size_t>(size, 1 << 20);
+    for (;;) {
+        if (ssl_) {
+            ERR_clear_error();
+            const int r = SSL_read(ssl_, ptr, int(size));
+            if (r > 0) return r;
+            if (SSL_get_error(ssl_, r) == SSL_ERROR_ZERO_RETURN) return 0;
+            if (!awaitTls(r, deadline_, true)) return -1;
+        } else {
+            const ssize_t r = ::recv(sock_, ptr, size, 0);
+            if (r >= 0) return r;
+            if (errno == EINTR) continue;
+            if (errno != EAGAIN && errno != EWOULDBLOCK) return -1;
+            if (!waitFor(sock_, POLLIN, deadline_, stop_, true)) return -1;
+        }
+    }
+}
+
+ssize_t ConnStream::write(const char* ptr, size_t size) {
+    size = std::min<size_t>(size, 1 << 20);
+    for (;;) {
+        if (ssl_) {
+            ERR_clear_error();
+            const int r = SSL_write(ssl_, ptr, int(size));
+            if (r > 0) return r;
+            if (!awaitTls(r, SteadyClock::now() + kWriteStall, false)) return -1;
+        } else {
+            const ssize_t r = ::send(sock_, ptr, size, MSG_NOSIGNAL);
+            if (r >= 0) return r;
+            if (errno == EINTR) continue;
+            if (errno != EAGAIN && errno != EWOULDBLOCK) return -1;
+            if (!waitFor(sock_, POLLOUT, SteadyClock::now() + kWriteStall, stop_, false)) return -1;
+        }
+    }
+}
+
+ConnStream::Head ConnStream::readHead() {
+    buf_.erase(0, pos_);  // what the previous request left is the start of this one
+    pos_ = 0;
+    size_t lineStart = 0, i = 0;
+    char chunk[4096];
+    for (;;) {
+        for (; i < buf_.size(); ++i) {
+            if (buf_[i] != '\n') continue;
+            const size_t line = i + 1 - lineStart;
+            if (line > kMaxHeaderLine || i + 1 > kMaxHeadBytes) return Head::TooLarge;
+            lineStart = i + 1;
+            if (line <= 2 && (line == 1 || buf_[i - 1] == '\r')) {
+                headEnd_ = lineStart;
+                return Head::Complete;
+            }
+        }
+        if (i - lineStart > kMaxHeaderLine || i > kMaxHeadBytes) return Head::TooLarge;
+        const ssize_t n = readSome(chunk, sizeof chunk);
+        if (n == 0) return Head::Closed;
+        if (n < 0) return late() && !stop_.raised() ? Head::Late : Head::Closed;
+        buf_.append(chunk, size_t(n));
+    }
+}
+
+// Whether the request (its head) is a POST, PUT or PATCH that says neither how long its
+// body is nor that it is chunked: httplib would read it until the connection closes.
+bool bodyWithoutLength(const std::string& head, size_t headBytes) {
+    const std::string method = head.substr(0, head.find(' '));
+    if (method != "POST" && method != "PUT" && method != "PATCH") return false;
+    for (size_t at = head.find('\n'); at != std::string::npos && at < headBytes;
+         at = head.find('\n', at + 1)) {
+        const size_t colon = head.find(':', at + 1);
+        if (colon == std::string::npos || colon > head.find('\n', at + 1)) continue;
+        const std::string name = lower(head.substr(at + 1, colon - at - 1));
+        if (name == "content-length" || name == "transfer-encoding") return false;
+    }
+    return true;
+}
+
+// An answer written before httplib has seen the request; the connection closes after it.
+void answer(ConnStream& s, int status, const char* reason, const std::string& why) {
+    s.answeredEarly = true;
+    const std::string body =
+        json{{"error", why}}.dump(-1, ' ', false, json::error_handler_t::replace);
+    const std::string msg = fmt::format(
+        "HTTP/1.1 {} {}\r\nContent-Type: application/json\r\nCache-Control: no-store\r\n"
+        "Content-Length: {}\r\nConnection: close\r\n\r\n{}",
+        status, reason, body.size(), body);
+    for (size_t off = 0; off < msg.size();) {
+        const ssize_t n = s.write(msg.data() + off, msg.size() - off);
+        if (n <= 0) return;
+        off += size_t(n);
+    }
+}
+
+// Connections per peer address and in all.
+class ConnectionGate {
+public:
+    explicit ConnectionGate(const HttpLimits& l) : lim_(l) {}
+    // Empty: admitted (release() it later); else why not.
+    std::string admit(const std::string& peer) {
+        std::lock_guard<std::mutex> g(mu_);
+        if (total_ >= lim_.maxConnections)
+            return fmt::format(
+                "the dashboard holds {} connections, its limit (--http-max-connections): "
+                "try again in a moment",
+                total_);
+        uint32_t& n = perPeer_[peer];
+        if (n >= lim_.maxConnectionsPerClient)
+            return fmt::format(
+                "too many connections from {} (at most {} at once, "
+                "--http-max-connections-per-client)",
+                peer, lim_.maxConnectionsPerClient);
+        ++n;
+        ++total_;
+        return {};
+    }
+    void release(const std::string& peer) {
+        std::lock_guard<std::mutex> g(mu_);
+        auto it = perPeer_.find(peer);
+        if (it != perPeer_.end() && --it->second == 0) perPeer_.erase(it);
+        --total_;
+    }
+
+private:
+    const HttpLimits lim_;
+    std::mutex mu_;
+    std::map<std::string, uint32_t> perPeer_;
+    uint32_t total_ = 0;
+};
+
+// httplib's task queue: a thread for every connection, up to `max` at once (later ones wait
+// for one); threads idle for a while end.
+class ConnectionThreads final : public httplib::TaskQueue {
+public:
+    explicit ConnectionThreads(size_t max) : max_(max) {}
+    void enqueue(std::function<void()> fn) override {
+        std::lock_guard<std::mutex> g(mu_);
+        for (std::thread::id id : ended_) {
+            threads_[id].join();
+            threads_.erase(id);
+        }
+        ended_.clear();
+        jobs_.push_back(std::move(fn));
+        if (jobs_.size() > idle_ && threads_.size() < max_) {
+            std::thread t([this] { run(); });
+            const std::thread::id id = t.get_id();
+            threads_.emplace(id, std::move(t));
+        }
+        cv_.notify_one();
+    }
+    void shutdown() override {
+        std::map<std::thread::id, std::thread> all;
+        {
+            std::lock_guard<std::mutex> g(mu_);
+            stopping_ = true;
+            all.swap(threads_);
+        }
+        cv_.notify_all();
+        for (auto& [id, t] : all) t.join();
+    }
+
+private:
+    void run() {
+        std::unique_lock<std::mutex> lk(mu_);
+        for (;;) {
+            ++idle_;
+            const bool woken = cv_.wait_for(lk, std::chrono::seconds(30),
+                                            [&] { return !jobs_.empty() || stopping_; });
+            --idle_;
+            if (jobs_.empty()) {
+                if (!woken && !stopping_) ended_.push_back(std::this_thread::get_id());
+                if (!woken || stopping_) return;
+                continue;
+            }
+            std::function<void()> fn = std::move(jobs_.front());
+            jobs_.pop_front();
+            lk.unlock();
+            fn();
+            lk.lock();
+        }
+    }
+
+    const size_t max_;
+    std::mutex mu_;
+    std::condition_variable cv_;
+    std::deque<std::function<void()>> jobs_;
+    std::map<std::thread::id, std::thread> threads_;
+    std::vector<std::thread::id> ended_;
+    size_t idle_ = 0;
+    bool stopping_ = false;
+};
+
+// Before a close with unread bytes (which would reset the connection and could lose the
+// answer just written): reads what the client still sends, for a short while.
+void drain(int sock) {
+    ::shutdown(sock, SHUT_WR);
+    char sink[4096];
+    size_t total = 0;
+    const auto until = SteadyClock::now() + std::chrono::milliseconds(500);
+    for (pollfd p{sock, POLLIN, 0}; total < (1u << 20);) {
+        const auto left =
+            std::chrono::duration_cast<std::chrono::milliseconds>(until - SteadyClock::now())
+                .count();
+        if (left <= 0 || ::poll(&p, 1, int(left)) <= 0) return;
+        const ssize_t n = ::recv(sock, sink, sizeof sink, MSG_DONTWAIT);
+        if (n <= 0 && !(n < 0 && (errno == EAGAIN || errno == EINTR))) return;
+        if (n > 0) total += size_t(n);
+    }
+}
+
+// A connection over the bounds: told so at once (over TLS, which needs a handshake first,
+// just closed). What it sent already is read so that the close does not reset the answer.
+void turnAway(int sock, bool tls, const std::string& why) {
+    if (!tls) {
+        const std::string body = json{{"error", why}}.dump();
+        const std::string msg = fmt::format(
+            "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+            "Content-Length: {}\r\nConnection: close\r\nRetry-After: 1\r\n\r\n{}",
+            body.size(), body);
+        if (::send(sock, msg.data(), msg.size(), MSG_NOSIGNAL | MSG_DONTWAIT) > 0) {
+            ::shutdown(sock, SHUT_WR);
+            pollfd p{sock, POLLIN, 0};
+            char sink[4096];
+            if (::poll(&p, 1, 50) > 0)
+                while (::recv(sock, sink, sizeof sink, MSG_DONTWAIT) > 0) {
+                }
+        }
+    }
+    ::close(sock);
+}
+
+using RequestHandler = std::function<bool(httplib::Stream&, bool last, bool& closed)>;
+
+// What every connection of one server shares.
+struct HttpConnections {
+    explicit HttpConnections(const HttpLimits& l) : limits(l), gate(l) {}
+    const HttpLimits limits;
+    ConnectionGate gate;
+    StopSignal stop;
+
+    // Serves one accepted connection until it closes, then closes it.
+    void serve(int sock, SSL_CTX* tls, const RequestHandler& handle);
+
+private:
+    void requests(ConnStream& strm, const RequestHandler& handle);
+};
+
+void HttpConnections::serve(int sock, SSL_CTX* tls, const RequestHandler& handle) {
+    std::string peer;
+    int peerPort = 0;
+    socketAddress(sock, true, peer, peerPort);
+    if (std::string why = gate.admit(peer); !why.empty()) {
+        spdlog::debug("event=http-turned-away peer={} reason=\"{}\"", peer, why);
+        return turnAway(sock, tls != nullptr, why);
+    }
+    ::fcntl(sock, F_SETFL, ::fcntl(sock, F_GETFL) | O_NONBLOCK);
+    SSL* ssl = tls ? SSL_new(tls) : nullptr;
+    if (ssl) SSL_set_fd(ssl, sock);
+    {
+        ConnStream strm(sock, ssl, stop);
+        strm.setDeadline(SteadyClock::now() +
+                         std::chrono::duration_cast<SteadyClock::duration>(
+                             std::chrono::duration<double>(limits.requestSeconds)));
+        if (!ssl || strm.handshake()) {
+            requests(strm, handle);
+            if (ssl) SSL_shutdown(ssl);
+            if (strm.answeredEarly) drain(sock);
+        }
+    }
+    if (ssl) SSL_free(ssl);
+    ::shutdown(sock, SHUT_RDWR);
+    ::close(sock);
+    gate.release(peer);
+}
+
+void HttpConnections::requests(ConnStream& strm, const RequestHandler& handle) {
+    const auto budget = std::chrono::duration_cast<SteadyClock::duration>(
+        std::chrono::duration<double>(limits.requestSeconds));
+    for (int n = 0; n < kMaxRequestsPerConnection; ++n) {
+        if (n > 0) {
+            if (!strm.awaitRequest(SteadyClock::now() + kKeepAlive)) return;
+            strm.setDeadline(SteadyClock::now() + budget);
+        }
+        switch (strm.readHead()) {
+            case ConnStream::Head::Complete: break;
+            case ConnStream::Head::Closed: return;
+            case ConnStream::Head::Late:
+                if (strm.begun())
+                    answer(strm, 408, "Request Timeout",
+                           fmt::format("the request did not arrive within {} s "
+                                       "(--http-request-seconds)",
+                                       limits.requestSeconds));
+                return;
+            case ConnStream::Head::TooLarge:
+                return answer(strm, 431, "Request Header Fields Too Large",
+                              fmt::format("the request's header is too large: at most {} bytes "
+                                          "a line and {} in all",
+                                          kMaxHeaderLine, kMaxHeadBytes));
+        }
+        if (bodyWithoutLength(strm.head(), strm.headBytes()))
+            return answer(strm, 411, "Length Required",
+                          "a POST needs a body with its Content-Length, e.g. {}");
+        bool closed = false;
+        const bool last = n + 1 == kMaxRequestsPerConnection || stop.raised();
+        if (!handle(strm, last, closed) || closed) return;
+    }
+}
+
+// httplib's server (plain or TLS) with the connections served above.
+template <class Base>
+class GuardedServer final : public Base {
+public:
+    template <class... Args>
+    explicit GuardedServer(HttpConnections& conns, Args&&... args)
+        : Base(std::forward<Args>(args)...), conns_(conns) {}
+
+private:
+    bool process_and_close_socket(socket_t sock) override {
+        SSL_CTX* tls = nullptr;
+        if constexpr (std::is_same_v<Base, httplib::SSLServer>) tls = this->ssl_context();
+        conns_.serve(sock, tls, [this](httplib::Stream& s, bool last, bool& closed) {
+            return this->process_request(s, last, closed, nullptr);
+        });
+        return true;
+    }
+
+    HttpConnections& conns_;
+};
+
+}  // namespace http_conn
+
 struct HttpServer::Impl {
     Coordinator& coord;
     HttpOptions opts;
+    http_conn::HttpConnections conns;
     std::unique_ptr<httplib::Server> server;
     httplib::Server& svr;
     std::thread thread;
     int port = 0;
     bool stopped = false;
 
-    static std::unique_ptr<httplib::Server> make(const HttpOptions& o) {
-        if (o.certFile.empty() && o.keyFile.empty()) return std::make_unique<httplib::Server>();
+    static std::unique_ptr<httplib::Server> make(const HttpOptions& o,
+                                                 http_conn::HttpConnections& conns) {
+        if (o.certFile.empty() && o.keyFile.empty())
+            return std::make_unique<http_conn::GuardedServer<httplib::Server>>(conns);
         if (o.certFile.empty() || o.keyFile.empty())
             throwError("HTTPS needs both a certificate and a key");
-        auto s = std::make_unique<httplib::SSLServer>(
-            o.certFile.c_str(), o.keyFile.c_str(),
+        auto s = std::make_unique<http_conn::GuardedServer<httplib::SSLServer>>(
+            conns, o.certFile.c_str(), o.keyFile.c_str(),
             o.clientCaFile.empty() ? nullptr : o.clientCaFile.c_str());
         if (!s->is_valid())
             throwError(
@@ -149,11 +676,17 @@ struct HttpServer::Impl {
     }
 
     Impl(Coordinator& c, HttpOptions o)
-        : coord(c), opts(std::move(o)), server(make(opts)), svr(*server) {}
+        : coord(c),
+          opts(std::move(o)),
+          conns(opts.limits),
+          server(make(opts, conns)),
+          svr(*server) {}
 
     // Every /api/ request passes here before its handler.
-    bool allowed(const httplib::Request& req, httplib::Response& res, HttpAccess access) {
-        if (access == HttpAccess::Write) {
+    // For ChangeJob, `jobId` names the job (empty: the route's, req.matches[1]).
+    bool allowed(const httplib::Request& req, httplib::Response& res, HttpAccess access,
+                 const std::string& jobId = "") {
+        if (access != HttpAccess::Read) {
             // A page on another origin can POST a form but not a JSON body without a CORS
             // preflight, which this server never grants: this keeps cross-site requests out
             // even when no tokens are configured.
@@ -163,8 +696,13 @@ struct HttpServer::Impl {
                 return false;
             }
         }
-        if (!opts.check) return true;
-        Status s = opts.check(req.get_header_value("Authorization"), access);
+        const std::string authorization = req.get_header_value("Authorization");
+        Status s = opts.check
+                       ? opts.check(authorization, access == HttpAccess::Read ? HttpAccess::Read
+                                                                              : HttpAccess::Write)
+                       : Status::OK;
+        if (s.ok() && access == HttpAccess::ChangeJob && opts.jobCheck)
+            s = opts.jobCheck(authorization, jobId.empty() ? std::string(req.matches[1]) : jobId);
         if (s.ok()) return true;
         if (s.error_code() == StatusCode::UNAUTHENTICATED)
             res.set_header("WWW-Authenticate", "Bearer");
@@ -216,10 +754,11 @@ struct HttpServer::Impl {
                                                  "limit must be a number of jobs"));
                 limit = uint32_t(std::stoul(v));
             }
+            const std::string token = req.get_param_value("page_token");
+            if (Status t = checkPageToken(token); !t.ok()) return sendError(res, t);
             std::string next;
             json arr = json::array();
-            for (const auto& j : coord.listJobs(limit, req.get_param_value("page_token"), &next))
-                arr.push_back(jobJson(j));
+            for (const auto& j : coord.listJobs(limit, token, &next)) arr.push_back(jobView(j));
             sendJson(res, json{{"jobs", arr}, {"next_page_token", next}});
         });
 
@@ -229,7 +768,7 @@ struct HttpServer::Impl {
             v1::JobInfo info;
             Status s = coord.getJob(req.matches[1], &info);
             if (!s.ok()) return sendError(res, s);
-            sendJson(res, jobJson(info));
+            sendJson(res, farm::jobJson(info));
         });
 
         svr.Get(job + "/image.png", [this](Req req, Res res) {
@@ -285,7 +824,7 @@ struct HttpServer::Impl {
         });
 
         svr.Post(job + "/cancel", [this](Req req, Res res) {
-            if (!allowed(req, res, HttpAccess::Write)) return;
+            if (!allowed(req, res, HttpAccess::ChangeJob)) return;
             v1::JobState state;
             Status s = coord.cancel(req.matches[1], &state);
             if (!s.ok()) return sendError(res, s);
@@ -294,7 +833,7 @@ struct HttpServer::Impl {
         });
 
         svr.Post(job + "/priority", [this](Req req, Res res) {
-            if (!allowed(req, res, HttpAccess::Write)) return;
+            if (!allowed(req, res, HttpAccess::ChangeJob)) return;
             json body = json::parse(req.body, nullptr, /*allow_exceptions=*/false);
             if (!body.is_object() || !body.contains("priority") ||
                 !body["priority"].is_number_integer())
@@ -307,7 +846,7 @@ struct HttpServer::Impl {
             v1::JobInfo info;
             Status s = coord.setPriority(req.matches[1], int(p), &info);
             if (!s.ok()) return sendError(res, s);
-            sendJson(res, jobJson(info));
+            sendJson(res, farm::jobJson(info));
         });
 
         svr.Get("/api/workers", [this](Req req, Res res) {
@@ -318,20 +857,15 @@ struct HttpServer::Impl {
             sendJson(res, json{{"workers", arr}});
         });
 
-        addOperationRoutes(svr, coord, [this](Req req, Res res, HttpAccess access) {
-            return allowed(req, res, access);
-        });
+        addOperationRoutes(svr, coord,
+                           [this](Req req, Res res, HttpAccess access, const std::string& job) {
+                               return allowed(req, res, access, job);
+                           });
 
         // Unknown routes under /api/ answer JSON too, so the page can show the message.
         svr.set_error_handler([](Req req, Res res) {
             if (req.path.rfind("/api/", 0) != 0 || !res.body.empty()) return;
-            std::string msg = res.status == 404
-                                  ? fmt::format("no such route {} {}", req.method, req.path)
-                                  : fmt::format(
-                                        "HTTP {} for {} {} (a POST needs a body, "
-                                        "e.g. {{}})",
-                                        res.status, req.method, req.path);
-            sendJson(res, json{{"error", msg}}, res.status);
+            sendJson(res, json{{"error", errorText(req, res.status)}}, res.status);
         });
         svr.set_exception_handler([](Req req, Res res, std::exception_ptr ep) {
             std::string what = "unknown error";
@@ -357,11 +891,14 @@ HttpServer::HttpServer(Coordinator& coord, HttpOptions opts)
     impl_->routes();
     // httplib's default adds SO_REUSEPORT, which lets a second coordinator bind the same
     // port and silently take half the requests: only SO_REUSEADDR (fast restarts).
-    // An idle keep-alive connection holds a server thread, and stop() waits for it.
-    impl_->svr.set_keep_alive_timeout(2);
-    impl_->svr.set_socket_options([](socket_t sock) {
+    impl_->svr.set_payload_max_length(kMaxBodyBytes);
+    const size_t threads = size_t(impl_->opts.limits.maxConnections) + http_conn::kSpareThreads;
+    impl_->svr.new_task_queue = [threads] { return new http_conn::ConnectionThreads(threads); };
+    socket_t listening = INVALID_SOCKET;
+    impl_->svr.set_socket_options([&listening](socket_t sock) {
         int yes = 1;
         setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
+        listening = sock;
     });
     if (port == 0) {
         impl_->port = impl_->svr.bind_to_any_port(host);
@@ -372,6 +909,9 @@ HttpServer::HttpServer(Coordinator& coord, HttpOptions opts)
                        impl_->opts.listen);
         impl_->port = port;
     }
+    // httplib listens with a backlog of 5: a burst of connections beyond it has its SYNs
+    // dropped and retried a second later. Listening again only widens the queue.
+    if (listening != INVALID_SOCKET) ::listen(listening, http_conn::kListenBacklog);
     impl_->thread = std::thread([this] { impl_->svr.listen_after_bind(); });
     // httplib's stop() only takes effect once the accept loop runs: wait for it, so that a
     // stop right after start cannot leave the thread serving forever.
@@ -381,7 +921,8 @@ HttpServer::HttpServer(Coordinator& coord, HttpOptions opts)
 HttpServer::~HttpServer() { stop(); }
 
 std::unique_ptr<HttpServer> startHttpServer(Coordinator& coord, const std::string& listen,
-                                            const Authenticator& auth, const ServerTls& tls) {
+                                            const Authenticator& auth, const ServerTls& tls,
+                                            const HttpLimits& limits) {
     if (!auth.enabled() && !isLoopbackAddress(listen))
         throwError(
             "--http-listen {} is reachable from other machines: configure tokens "
@@ -393,9 +934,15 @@ std::unique_ptr<HttpServer> startHttpServer(Coordinator& coord, const std::strin
     o.certFile = tls.certFile;
     o.keyFile = tls.keyFile;
     o.clientCaFile = tls.clientCaFile;
+    o.limits = limits;
     o.check = [&auth](const std::string& authorization, HttpAccess) {
         // The dashboard reads and cancels like the `tessera` client: the client role both ways.
         return auth.check(Role::Client, authorization);
+    };
+    o.jobCheck = [&auth, &coord](const std::string& authorization, const std::string& id) {
+        v1::JobInfo info;
+        if (!auth.enabled() || !coord.getJob(id, &info).ok()) return Status::OK;
+        return Authenticator::mayChange(auth.caller(authorization), info.owner(), id);
     };
     // With tokens a rebound page cannot authenticate; without, only loopback names pass.
     if (!auth.enabled()) {
@@ -416,6 +963,7 @@ int HttpServer::port() const { return impl_->port; }
 void HttpServer::stop() {
     if (impl_->stopped) return;
     impl_->stopped = true;
+    impl_->conns.stop.raise();  // idle and unfinished connections end; answers are written
     impl_->svr.stop();
     if (impl_->thread.joinable()) impl_->thread.join();
 }

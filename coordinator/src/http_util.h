@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "http_server.h"
+#include "tessera/farm/json.h"
 
 namespace tessera::coord {
 
@@ -32,13 +33,22 @@ inline void sendJson(httplib::Response& res, const nlohmann::json& body, int cod
                     "application/json");
 }
 
+// A job as GET /api/jobs lists it: farm::jobJson's fields and its owner, for the dashboard's
+// table. (farm::jobJson, the schema the CLI's --json shares, has no owner yet.)
+inline nlohmann::json jobView(const v1::JobInfo& j) {
+    nlohmann::json o = farm::jobJson(j);
+    o["owner"] = j.owner();
+    return o;
+}
+
 inline void sendError(httplib::Response& res, const grpc::Status& s) {
     sendJson(res, nlohmann::json{{"error", s.error_message()}}, httpCode(s.error_code()));
 }
 
-// The access check every /api/ handler calls first; false: the answer is already sent.
-using HttpGate =
-    std::function<bool(const httplib::Request&, httplib::Response&, HttpAccess access)>;
+// The access check every /api/ handler calls first; false: the answer is already sent. For
+// HttpAccess::ChangeJob, `job` names the job (empty: the route's own, req.matches[1]).
+using HttpGate = std::function<bool(const httplib::Request&, httplib::Response&, HttpAccess access,
+                                    const std::string& job)>;
 
 // Job and worker control and the unit list (http_ops.cpp): retry, delete, units, the EXR
 // download, worker modes and blocklists.

@@ -21,11 +21,12 @@
 
 namespace {
 
-// Tokens from the files, else from $TESSERA_{CLIENT,WORKER}_TOKEN. Without any, only a
+// Tokens from the files, else from $TESSERA_{CLIENT,WORKER,ADMIN}_TOKEN. Without any, only a
 // loopback coordinator may run: anyone who can reach its port could otherwise submit work or
 // pose as a worker and feed it wrong tiles.
 tessera::coord::Authenticator makeAuthenticator(const std::string& clientFile,
                                                 const std::string& workerFile,
+                                                const std::string& adminFile,
                                                 const std::string& listen) {
     auto tokens = [](const std::string& file, const char* env) {
         if (!file.empty()) return tessera::coord::readTokens(file);
@@ -38,7 +39,8 @@ tessera::coord::Authenticator makeAuthenticator(const std::string& clientFile,
     };
     auto client = tokens(clientFile, "TESSERA_CLIENT_TOKEN");
     auto worker = tokens(workerFile, "TESSERA_WORKER_TOKEN");
-    tessera::coord::Authenticator auth(client, worker);
+    auto admin = tokens(adminFile, "TESSERA_ADMIN_TOKEN");
+    tessera::coord::Authenticator auth(client, worker, admin);
     if (!auth.enabled() && !tessera::coord::isLoopbackAddress(listen))
         tessera::throwError(
             "--listen {} is reachable from other machines: configure tokens "
@@ -46,7 +48,7 @@ tessera::coord::Authenticator makeAuthenticator(const std::string& clientFile,
             "$TESSERA_CLIENT_TOKEN and $TESSERA_WORKER_TOKEN), or listen on "
             "127.0.0.1",
             listen);
-    if (auth.enabled() && (client.empty() || worker.empty()))
+    if (auth.enabled() && ((client.empty() && admin.empty()) || worker.empty()))
         spdlog::warn("event=auth-partial only {} tokens are configured: {} calls will be refused",
                      client.empty() ? "worker" : "client", client.empty() ? "client" : "worker");
     return auth;
@@ -183,7 +185,7 @@ int main(int argc, char** argv) {
     app.add_option("--max-message-bytes", maxMessageBytes, "Largest gRPC request accepted")
         ->check(CLI::Range(uint64_t(4) << 20, uint64_t(1) << 30))
         ->envname("TESSERA_MAX_MESSAGE_BYTES");
-    std::string clientTokenFile, workerTokenFile;
+    std::string clientTokenFile, workerTokenFile, adminTokenFile;
     tessera::coord::ServerTls tls;
     app.add_option("--client-token-file", clientTokenFile,
                    "Tokens clients must present, one per line (or $TESSERA_CLIENT_TOKEN)")
@@ -191,6 +193,25 @@ int main(int argc, char** argv) {
     app.add_option("--worker-token-file", workerTokenFile,
                    "Tokens workers must present, one per line (or $TESSERA_WORKER_TOKEN)")
         ->envname("TESSERA_WORKER_TOKEN_FILE");
+    app.add_option("--admin-token-file", adminTokenFile,
+                   "Admin tokens, one per line (or $TESSERA_ADMIN_TOKEN): every client call, on "
+                   "any job; a client token changes only the jobs it submitted")
+        ->envname("TESSERA_ADMIN_TOKEN_FILE");
+    tessera::coord::HttpLimits httpLimits;
+    app.add_option("--http-max-connections-per-client", httpLimits.maxConnectionsPerClient,
+                   "Dashboard connections one address may hold at once (one more is answered "
+                   "503)")
+        ->check(CLI::Range(1, 10000))
+        ->envname("TESSERA_HTTP_MAX_CONNECTIONS_PER_CLIENT");
+    app.add_option("--http-max-connections", httpLimits.maxConnections,
+                   "Dashboard connections all addresses may hold at once, a thread each")
+        ->check(CLI::Range(1, 10000))
+        ->envname("TESSERA_HTTP_MAX_CONNECTIONS");
+    app.add_option("--http-request-seconds", httpLimits.requestSeconds,
+                   "A dashboard request (line, headers and body) must arrive within this long "
+                   "of its connection or, on a kept-alive one, of its first byte (else 408)")
+        ->check(CLI::Range(0.1, 3600.0))
+        ->envname("TESSERA_HTTP_REQUEST_SECONDS");
     app.add_option("--tls-cert", tls.certFile, "PEM certificate chain: serve TLS")
         ->envname("TESSERA_TLS_CERT");
     app.add_option("--tls-key", tls.keyFile, "PEM private key of --tls-cert")
@@ -228,7 +249,7 @@ int main(int argc, char** argv) {
         o.limits = lim;
         o.maxMessageBytes = maxMessageBytes;
         const tessera::coord::Authenticator auth =
-            makeAuthenticator(clientTokenFile, workerTokenFile, listen);
+            makeAuthenticator(clientTokenFile, workerTokenFile, adminTokenFile, listen);
         std::filesystem::create_directories(state);
         tessera::coord::StateLock lock(state);
         tessera::coord::Coordinator coord(o, std::make_unique<tessera::coord::SqliteStateStore>(
@@ -249,7 +270,7 @@ int main(int argc, char** argv) {
                      tls.enabled() ? (tls.clientCaFile.empty() ? "on" : "mutual") : "off");
         std::unique_ptr<tessera::coord::HttpServer> http;
         if (!httpListen.empty()) {
-            http = tessera::coord::startHttpServer(coord, httpListen, auth, tls);
+            http = tessera::coord::startHttpServer(coord, httpListen, auth, tls, httpLimits);
             if (!httpPortFile.empty()) {
                 std::string tmp = httpPortFile + ".tmp";
                 std::ofstream(tmp) << http->port() << "\n";

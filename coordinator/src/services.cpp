@@ -6,10 +6,13 @@
 #include <spdlog/spdlog.h>
 
 #include <atomic>
+#include <cerrno>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 
 #include "tessera/error.h"
+#include "tessera/farm/utf8.h"
 
 namespace tessera::coord {
 
@@ -19,19 +22,65 @@ using grpc::StatusCode;
 
 namespace {
 
-// Whatever throws in a call becomes its error, logged with the call's name, never gRPC's
-// bare "Unexpected error in RPC handling".
+void appendVarint(std::string* out, uint64_t v) {
+    do {
+        char b = char(v & 0x7f);
+        v >>= 7;
+        if (v) b = char(b | 0x80);
+        out->push_back(b);
+    } while (v);
+}
+
 template <class F>
 Status guarded(const char* rpc, F&& f) {
-    try {
-        return f();
-    } catch (const std::exception& e) {
-        spdlog::error("event=rpc-failed rpc={} error=\"{}\"", rpc, e.what());
-        return Status(StatusCode::INTERNAL, fmt::format("{} failed: {}", rpc, e.what()));
-    }
+    return guardedCall(rpc, std::forward<F>(f));
 }
 
 }  // namespace
+
+Status answered(const Status& s) {
+    if (s.ok() || !s.error_details().empty()) return s;
+    // google.rpc.Status: code (field 1, varint) and message (field 2, UTF-8 text).
+    const std::string msg = farm::toValidUtf8(s.error_message());
+    std::string details;
+    details.push_back(0x08);
+    appendVarint(&details, uint64_t(s.error_code()));
+    details.push_back(0x12);
+    appendVarint(&details, msg.size());
+    details += msg;
+    return Status(s.error_code(), s.error_message(), details);
+}
+
+Status guardedCall(const char* rpc, const std::function<Status()>& f) {
+    try {
+        return answered(f());
+    } catch (const std::exception& e) {
+        spdlog::error("event=rpc-failed rpc={} error=\"{}\"", rpc, e.what());
+        return answered(Status(StatusCode::INTERNAL, fmt::format("{} failed: {}", rpc, e.what())));
+    }
+}
+
+Status checkPageToken(const std::string& token) {
+    // A token is the submission order of a page's last job (Views::listJobs).
+    if (token.empty()) return Status::OK;
+    if (token.size() <= 20 && token.find_first_not_of("0123456789") == std::string::npos) {
+        errno = 0;
+        std::strtoull(token.c_str(), nullptr, 10);
+        if (errno == 0) return Status::OK;  // else beyond 64 bits
+    }
+    return Status(StatusCode::INVALID_ARGUMENT,
+                  fmt::format("page_token '{}' is not valid: pass the next_page_token of the "
+                              "previous page, or none for the first",
+                              tessera::printable(token, 40)));
+}
+
+Status ClientServiceImpl::mayChange(const grpc::ServerContext* ctx, const std::string& id,
+                                    std::string* owner) {
+    v1::JobInfo info;
+    if (!c_.getJob(id, &info).ok()) return Status::OK;
+    if (owner) *owner = info.owner();
+    return Authenticator::mayChange(auth_.caller(ctx), info.owner(), id);
+}
 
 Status ClientServiceImpl::FindMissingBlobs(ServerContext* ctx,
                                            const v1::FindMissingBlobsRequest* req,
@@ -123,6 +172,7 @@ Status ClientServiceImpl::ListJobs(ServerContext* ctx, const v1::ListJobsRequest
                                    v1::ListJobsReply* out) {
     return guarded("ListJobs", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        if (Status t = checkPageToken(req->page_token()); !t.ok()) return t;
         std::string next;
         for (auto& j : c_.listJobs(req->page_size(), req->page_token(), &next))
             *out->add_jobs() = std::move(j);
@@ -161,6 +211,7 @@ Status ClientServiceImpl::CancelJob(ServerContext* ctx, const v1::CancelJobReque
                                     v1::CancelJobReply* out) {
     return guarded("CancelJob", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        if (Status o = mayChange(ctx, req->job_id()); !o.ok()) return o;
         v1::JobState st;
         Status s = c_.cancel(req->job_id(), &st);
         if (s.ok()) out->set_state(st);
@@ -172,6 +223,10 @@ Status ClientServiceImpl::FetchResult(ServerContext* ctx, const v1::FetchResultR
                                       grpc::ServerWriter<v1::FetchResultReply>* w) {
     return guarded("FetchResult", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        if (!v1::ResultFormat_IsValid(req->format()))
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("format {} is not a result format (0: EXR, 1: PNG)",
+                                      int(req->format())));
         std::string bytes;
         uint64_t spp = 0;
         bool final = false;
@@ -286,7 +341,7 @@ void grpcLog(gpr_log_func_args* a) {
                                                         : spdlog::level::debug;
     if (gBinding.load()) level = spdlog::level::debug;
     spdlog::log(level, "event=grpc file={}:{} message=\"{}\"", a->file, a->line,
-                printable(a->message, 2000));
+                tessera::printable(a->message, 2000));
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -51,6 +52,11 @@ public:
                                    v1::GetConvergenceLogReply*) override;
 
 private:
+    // OK when the caller may change job `id`: its owner, or an admin token. *owner receives
+    // who that is. An unknown job passes, for the call itself to say so.
+    grpc::Status mayChange(const grpc::ServerContext* ctx, const std::string& id,
+                           std::string* owner = nullptr);
+
     Coordinator& c_;
     const Authenticator& auth_;
 };
@@ -89,5 +95,18 @@ std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string
                                                const ServerTls& tls = {});
 
 inline constexpr size_t kChunkBytes = 1 << 20;
+
+// A status the coordinator answers with carries its code and message again in its details
+// (a serialized google.rpc.Status): a client can tell such an answer, e.g. UNAVAILABLE while
+// the state folder cannot be written, from gRPC's own status for a channel that failed,
+// which has the same code but no details.
+grpc::Status answered(const grpc::Status& s);
+
+// Whatever throws in a call becomes its error, logged with the call's name, never gRPC's
+// bare "Unexpected error in RPC handling"; the status is answered().
+grpc::Status guardedCall(const char* rpc, const std::function<grpc::Status()>& f);
+
+// OK for a ListJobs page token: empty (the first page) or what next_page_token gave.
+grpc::Status checkPageToken(const std::string& token);
 
 }  // namespace tessera::coord

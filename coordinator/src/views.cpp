@@ -67,6 +67,7 @@ Status Views::getJob(const std::string& id, v1::JobInfo* out) {
     Job* j = s_.jobs.find(id);
     if (!j) return unknownJob(id);
     j->describe(s_.storage.message(), out);
+    out->set_owner(j->rec.client);
     return Status::OK;
 }
 
@@ -84,7 +85,10 @@ std::vector<v1::JobInfo> Views::listJobs(uint32_t pageSize, const std::string& p
     bool more = false;
     const std::vector<const Job*> v = s_.jobs.page(after, pageSize, &more);
     std::vector<v1::JobInfo> out;
-    for (const Job* j : v) j->describe(s_.storage.message(), &out.emplace_back());
+    for (const Job* j : v) {
+        j->describe(s_.storage.message(), &out.emplace_back());
+        out.back().set_owner(j->rec.client);
+    }
     if (next) *next = more ? std::to_string(v.back()->order) : "";
     return out;
 }
