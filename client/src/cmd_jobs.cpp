@@ -33,18 +33,20 @@ int jobsCmd(const JobsArgs& a) {
     }
     const double now = farm::nowUnix();
     // Columns as wide as their longest entry (job names are the user's).
-    size_t idW = 3, nameW = 4;
+    size_t idW = 3, nameW = 4, ownerW = 5;
     for (const auto* j : jobs) {
         idW = std::max(idW, j->job_id().size());
         nameW = std::max(nameW, j->name().size());
+        ownerW = std::max(ownerW, j->owner().size());
     }
-    fmt::print("{:<{}} {:<10} {:>4} {:>6} {:<{}} {:>7} {}\n", "JOB", idW, "STATE", "PRIO", "AGE",
-               "NAME", nameW, "ETA", "PROGRESS");
+    fmt::print("{:<{}} {:<10} {:>4} {:>6} {:<{}} {:<{}} {:>7} {}\n", "JOB", idW, "STATE", "PRIO",
+               "AGE", "NAME", nameW, "OWNER", ownerW, "ETA", "PROGRESS");
     for (const auto* j : jobs) {
         const farm::JobProgress p = farm::jobProgress(*j);
-        fmt::print("{:<{}} {:<10} {:>4} {:>6} {:<{}} {:>7} {}\n", j->job_id(), idW,
+        fmt::print("{:<{}} {:<10} {:>4} {:>6} {:<{}} {:<{}} {:>7} {}\n", j->job_id(), idW,
                    farm::stateName(j->state()), j->priority(),
                    formatSeconds(std::max(0.0, now - j->submitted_unix())), j->name(), nameW,
+                   j->owner().empty() ? "-" : j->owner(), ownerW,
                    p.etaSeconds ? formatSeconds(*p.etaSeconds) : "-", progressText(*j));
     }
     return kOk;

@@ -42,8 +42,14 @@ void FarmClient::check(const grpc::Status& s, const std::string& what) const {
     switch (s.error_code()) {
         case grpc::StatusCode::UNAVAILABLE:
         case grpc::StatusCode::DEADLINE_EXCEEDED:
-            throw FarmError(kUnreachable, fmt::format("cannot reach the coordinator at {} ({}): {}",
-                                                      address_, what, s.error_message()));
+            // The coordinator's own answers carry details (services.h, answered()); gRPC's
+            // statuses for a channel that failed or a deadline that passed have none.
+            if (s.error_details().empty())
+                throw FarmError(kUnreachable,
+                                fmt::format("cannot reach the coordinator at {} ({}): {}", address_,
+                                            what, s.error_message()));
+            throw FarmError(kFailed, fmt::format("the coordinator at {} cannot do {} now: {}",
+                                                 address_, what, s.error_message()));
         case grpc::StatusCode::UNAUTHENTICATED:
         case grpc::StatusCode::PERMISSION_DENIED:
             throw FarmError(kFailed, fmt::format("the coordinator at {} refused {}: {} (see "

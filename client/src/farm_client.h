@@ -32,8 +32,9 @@ public:
     explicit FarmClient(const std::string& address);
     v1::ClientService::Stub& stub() { return *stub_; }
     const std::string& address() const { return address_; }
-    // Throws FarmError: kUnreachable when the coordinator cannot be reached, kFailed (or
-    // kUsage for a bad request) otherwise.
+    // Throws FarmError: kUnreachable when the coordinator cannot be reached (no connection,
+    // or no answer in time), kFailed (or kUsage for a bad request) when it answered, with
+    // what it said.
     void check(const grpc::Status& s, const std::string& what) const;
     // A context with a deadline (seconds; 0: none).
     static std::unique_ptr<grpc::ClientContext> context(double seconds = 30);

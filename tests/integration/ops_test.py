@@ -448,5 +448,16 @@ def case_exr_metadata(f):
           "the farm's and the local render's camera matrices differ")
 
 
+def case_storage_unavailable(f):
+    # A coordinator that cannot write its state folder answers UNAVAILABLE: the CLI says what
+    # it said, with exit code 1, not that it cannot reach the coordinator (exit code 3).
+    jobs = f.path("state", "jobs")
+    shutil.rmtree(jobs, ignore_errors=True)
+    open(jobs, "w").write("a file where the jobs' folder belongs\n")
+    r = f.tessera("submit", SMALL, "--spp", 1)
+    check(r.returncode == 1 and "cannot write its state folder" in r.stderr and
+          "cannot reach" not in r.stderr, "storage failing: rc %d %r" % (r.returncode, r.stderr))
+
+
 if __name__ == "__main__":
     sys.exit(run_cases(globals(), name_prefix="ops-"))
