@@ -117,6 +117,7 @@ function renderJobs() {
     cell(tr, fmtEta(j));
     cell(tr, fmtErr(j.error_estimate) + (j.target_error ? " → " + fmtErr(j.target_error) : ""));
     cell(tr, String(j.invalid_samples));
+    cell(tr, j.owner || "–");
     tr.addEventListener("click", () => select(j.id));
     tr.addEventListener("keydown", (e) => { if (e.key === "Enter") select(j.id); });
     tbody.appendChild(tr);
