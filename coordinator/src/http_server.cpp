@@ -432,6 +432,19 @@ public:
         ++total_;
         return {};
     }
+    // Whether a refusal is logged: the first, then one every 10 s at most; *count receives
+    // the refusals since the last one logged.
+    bool logRefusal(uint64_t* count) {
+        std::lock_guard<std::mutex> g(mu_);
+        ++refused_;
+        const auto now = SteadyClock::now();
+        if (loggedOnce_ && now - lastLog_ < std::chrono::seconds(10)) return false;
+        *count = refused_;
+        refused_ = 0;
+        lastLog_ = now;
+        loggedOnce_ = true;
+        return true;
+    }
     void release(const std::string& peer) {
         std::lock_guard<std::mutex> g(mu_);
         auto it = perPeer_.find(peer);
@@ -444,6 +457,9 @@ private:
     std::mutex mu_;
     std::map<std::string, uint32_t> perPeer_;
     uint32_t total_ = 0;
+    uint64_t refused_ = 0;
+    SteadyClock::time_point lastLog_;
+    bool loggedOnce_ = false;
 };
 
 // httplib's task queue: a thread for every connection, up to `max` at once (later ones wait
@@ -568,13 +584,15 @@ void HttpConnections::serve(int sock, SSL_CTX* tls, const RequestHandler& handle
     int peerPort = 0;
     socketAddress(sock, true, peer, peerPort);
     if (std::string why = gate.admit(peer); !why.empty()) {
-        spdlog::debug("event=http-turned-away peer={} reason=\"{}\"", peer, why);
+        if (uint64_t n = 0; gate.logRefusal(&n))
+            spdlog::warn("event=http-turned-away peer={} refused={} reason=\"{}\"", peer, n, why);
         return turnAway(sock, tls != nullptr, why);
     }
     ::fcntl(sock, F_SETFL, ::fcntl(sock, F_GETFL) | O_NONBLOCK);
     SSL* ssl = tls ? SSL_new(tls) : nullptr;
     if (ssl) SSL_set_fd(ssl, sock);
-    {
+    if (tls && !ssl) spdlog::error("event=http-tls-failed peer={} reason=\"SSL_new failed\"", peer);
+    if (!tls || ssl) {
         ConnStream strm(sock, ssl, stop);
         strm.setDeadline(SteadyClock::now() +
                          std::chrono::duration_cast<SteadyClock::duration>(
