@@ -532,9 +532,10 @@ int main(int argc, char** argv) {
         int W = scene->camera()->width(), H = scene->camera()->height();
         auto tiles = makeTiles(W, H, tileSize);
         size_t bytes = 0;
+        auto sampler = scene->sampler()->clone();
         for (const Rect& t : tiles) {
             WeightedTile w;
-            renderTileParallel(*scene, t, SampleRange{0, passSpp}, 1, w);
+            renderTile(*scene, t, SampleRange{0, passSpp}, 1, *sampler, w);
             bytes += encodeTileExr(w).size();
         }
         out["tile_bytes"] = {{"tile_size", tileSize},

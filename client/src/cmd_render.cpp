@@ -169,7 +169,7 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     c->add_option("--log", a->log, "Convergence log CSV (default: OUT.convergence.csv)");
     c->add_flag("--no-log", a->noLog, "Do not write a convergence log");
     c->add_flag("--compact-bvh", a->compactBvh,
-                "Compact BVH: about half its memory, roughly 15-20% slower tracing");
+                "Compact BVH: about half its memory, slower tracing");
     c->add_option("--label", a->label, "Curve name in the log (default: the integrator)");
     c->add_option("--reference", a->reference, "Reference EXR: log the true error after every pass")
         ->check(CLI::ExistingFile);
@@ -319,13 +319,9 @@ static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
                     }
                 }
                 if (a->writeHalves && !interrupted) {
-                    // The second half is what the later passes added: full sums minus the
-                    // first half's, resolved.
-                    Accumulator second = acc;
-                    auto& s = second.sums();
-                    for (size_t i = 0; i < s.size(); ++i) s[i] -= firstHalf->sums()[i];
+                    // The second half is what the later passes added.
                     half0 = firstHalf->resolve();
-                    half1 = second.resolve();
+                    half1 = acc.since(*firstHalf).resolve();
                 }
             }
 

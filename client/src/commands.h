@@ -1,5 +1,5 @@
 // Subcommands of the `tessera` program, one file each. A file adds its subcommand with
-//     TESSERA_COMMAND(addFooCommand);
+//     TESSERA_COMMAND(50, addFooCommand);   // 50: its place in --help
 // where addFooCommand(CLI::App&, std::function<int()>& run) registers the subcommand and
 // sets `run` when it is chosen.
 #pragma once

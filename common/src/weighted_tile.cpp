@@ -51,7 +51,7 @@ public:
     explicit MemIStream(const std::string& d) : Imf::IStream("memory"), d_(d) {}
     bool read(char c[], int n) override {
         // Written so that no sum can wrap: a corrupt offset table seeks anywhere (a seek to
-        // 2^64-1 made pos_ + n wrap and read before the buffer; found by fuzz_tile_exr).
+        // near 2^64 would make pos_ + n wrap and read before the buffer).
         if (n < 0 || pos_ > d_.size() || size_t(n) > d_.size() - pos_)
             throw Iex::InputExc("unexpected end of tile data");
         std::memcpy(c, d_.data() + pos_, size_t(n));
@@ -215,8 +215,9 @@ Rect peekTileExrDataWindow(const std::string& bytes) {
 }
 
 TileCompression tileCompressionFor(double renderSeconds, size_t pixels) {
-    // OpenEXR's ZIP writes a tile's 20 bytes a pixel at roughly 40 MB/s on one core (a 36² tile
-    // of rendered values: about 0.7 ms); storing them plain costs a twentieth of that.
+    // ZIP costs a tile's encoding far more than storing it plain: only a unit that rendered
+    // long enough for that cost to vanish beside it is compressed (docs/performance.md).
+    // A model of ZIP's cost: 20 bytes a pixel at a rate of one core of an ordinary machine.
     constexpr double kZipSecondsPerPixel = 20.0 / 40e6;
     return renderSeconds >= 100.0 * kZipSecondsPerPixel * double(pixels) ? TileCompression::Zip
                                                                          : TileCompression::None;

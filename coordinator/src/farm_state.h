@@ -53,9 +53,9 @@ struct CoordinatorOptions {
     // A uniform job whose client left pass_spp at 0 gets passes sized so that one unit lasts
     // about this long on a worker, from the render times workers reported for earlier units
     // of the same scene (else of any scene); never finer than about 8 passes, the default
-    // without measurements or with 0 here. Each unit costs the coordinator ~0.5 ms of CPU
-    // (two RPCs, EXR decode, merge, journal): 64 workers on 5 ms units would need ~6 cores
-    // of it, on 3 s units ~21 merges per second, ~1.5% of what one merges (docs/performance.md).
+    // without measurements or with 0 here. Each unit costs the coordinator CPU of its own
+    // (two RPCs, EXR decode, merge, journal): units of a few seconds keep that cost a small
+    // share of what one coordinator can merge (docs/performance.md has the figures).
     double unitSeconds = 3.0;
     // Which ended jobs are kept (retention.h); the others go with their files and the blobs
     // no other job uses.

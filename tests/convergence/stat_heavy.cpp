@@ -4,7 +4,7 @@
 // is not reliable (ErrorEstimator::reliable) or lie within [0.75, 1.33] of the true relMSE
 // against an independent 4096-spp reference of another seed (whose own noise, from its
 // halves, is subtracted). On the glass sphere (cbox.xml, path_mis) caustic paths are rare
-// bright samples: the estimate from a pixel's own mean was 2x too low there. Deterministic:
+// bright samples, on which an estimate from a pixel's own mean falls short. Deterministic:
 // fixed seeds, no timing. See docs/convergence.md.
 #include <gtest/gtest.h>
 

@@ -88,28 +88,6 @@ INSTANTIATE_TEST_SUITE_P(, SplitInvariance,
                                     std::get<1>(info.param);
                          });
 
-// The worker renders one tile with renderTileParallel: same numbers as the serial path.
-TEST(SplitInvarianceTile, ParallelTileEqualsSerialTile) {
-    auto scene = smallBox("direct_mis", "gaussian");
-    Rect tile{16, 8, 48, 40};
-    SampleRange range{2, 7};
-    WeightedTile serial, parallel;
-    auto sampler = scene->sampler()->clone();
-    renderTile(*scene, tile, range, 11, *sampler, serial);
-    renderTileParallel(*scene, tile, range, 11, parallel);
-    ASSERT_EQ(serial.region, parallel.region);
-    ASSERT_EQ(serial.rgbw.size(), parallel.rgbw.size());
-    EXPECT_EQ(serial.count, parallel.count);
-    size_t bad = 0;
-    for (size_t i = 0; i < serial.rgbw.size(); ++i) {
-        double x = serial.rgbw[i], y = parallel.rgbw[i];
-        if (std::abs(x - y) > 1e-5 * std::max(std::abs(x), std::abs(y))) ++bad;
-    }
-    EXPECT_EQ(bad, 0u);
-    EXPECT_EQ(serial.sampleBegin, 2u);
-    EXPECT_EQ(serial.sampleEnd, 7u);
-}
-
 // The compact BVH (--compact-bvh) is another layout of the same robust BVH. Embree does not
 // promise the same bits from another layout (a ray on a shared edge may find the other
 // triangle, t may round differently), and a path tracer amplifies such a difference into a

@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
                    "Sleep before each unit (for tests that need a worker caught mid-lease)")
         ->check(CLI::Range(0, 3600000));
     app.add_flag("--compact-bvh", o.compactBvh,
-                 "Build compact BVHs: about half their memory, roughly 15-20% slower tracing")
+                 "Build compact BVHs: about half their memory, slower tracing")
         ->envname("TESSERA_COMPACT_BVH");
     std::string embreeIsa;
     app.add_option("--embree-isa", embreeIsa,

@@ -22,8 +22,8 @@
 // between two halves; each half's variance is divided by a denominator from the other half
 // only, and the two are averaged. A denominator from the same samples as its numerator
 // fails on heavy tails: a pixel that caught a rare bright sample (a caustic path) has a high
-// mean and a high spread together, and its own mean shrinks its own relative error (the
-// estimate was 2x too low on a glass sphere). Across halves the two are independent. The
+// mean and a high spread together, and its own mean shrinks its own relative error (on a
+// glass sphere the estimate falls well below the truth). Across halves the two are independent. The
 // two halves' estimates also tell how far the estimate can be trusted (reliable()). See
 // docs/convergence.md.
 //

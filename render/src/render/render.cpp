@@ -70,41 +70,6 @@ void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_
     out.invalidSamples = invalid;
 }
 
-void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
-                        WeightedTile& out, RenderCore core) {
-    const Camera& cam = *scene.camera();
-    out.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
-    out.sampleBegin = range.begin;
-    out.sampleEnd = range.end;
-    out.replicate = scene.sampler()->replicate();
-    // Rows split across threads would race on the shared border rows: render row bands
-    // into private buffers and add them, which is exact because buffers only add.
-    struct Local {
-        std::unique_ptr<Sampler> sampler;
-        WeightedTile buf;
-        uint64_t invalid = 0;
-    };
-    tbb::enumerable_thread_specific<Local> locals([&] {
-        Local l;
-        l.sampler = scene.sampler()->clone();
-        l.buf.allocate(tile, cam.filter()->borderSize(), cam.width(), cam.height());
-        return l;
-    });
-    // Bands of at least four rows: the wavefront renderer traces 4x4 pixel blocks together.
-    tbb::parallel_for(tbb::blocked_range<int>(tile.y0, tile.y1, 4), [&](auto r) {
-        Local& l = locals.local();
-        renderRows(scene, tile, r.begin(), r.end(), range, seed, *l.sampler, l.buf, l.invalid,
-                   core);
-    });
-    uint64_t invalid = 0;
-    for (Local& l : locals) {
-        for (size_t i = 0; i < out.rgbw.size(); ++i) out.rgbw[i] += l.buf.rgbw[i];
-        for (size_t i = 0; i < out.count.size(); ++i) out.count[i] += l.buf.count[i];
-        invalid += l.invalid;
-    }
-    out.invalidSamples = invalid;
-}
-
 LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts) {
     using Clock = std::chrono::steady_clock;
     auto t0 = Clock::now();

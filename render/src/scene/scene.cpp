@@ -76,15 +76,7 @@ void Scene::activate() {
         if (e->isInfinite()) infinite_.push_back(e.get());
 
     accel_ = std::make_unique<Accel>(bvhLayout_);
-    bmin_ = Point3f(kInfinity);
-    bmax_ = Point3f(-kInfinity);
-    for (auto& m : meshes_) {
-        accel_->addMesh(m.get());
-        for (uint32_t v = 0; v < m->vertexCount(); ++v) {
-            bmin_ = vmin(bmin_, m->position(v));
-            bmax_ = vmax(bmax_, m->position(v));
-        }
-    }
+    for (auto& m : meshes_) accel_->addMesh(m.get());
     accel_->build();
     integrator_->preprocess(*this);
 }

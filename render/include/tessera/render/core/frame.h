@@ -23,7 +23,6 @@ struct Frame {
     Vec3f toWorld(const Vec3f& v) const { return s * v.x + t * v.y + n * v.z; }
 
     static float cosTheta(const Vec3f& v) { return v.z; }
-    static float cosTheta2(const Vec3f& v) { return v.z * v.z; }
     static float sinTheta2(const Vec3f& v) { return std::max(0.0f, 1.0f - v.z * v.z); }
     static float sinTheta(const Vec3f& v) { return std::sqrt(sinTheta2(v)); }
     static float tanTheta2(const Vec3f& v) {

@@ -18,8 +18,6 @@ constexpr float kInvFourPi = 0.07957747154594766788f;
 constexpr float kInfinity = std::numeric_limits<float>::infinity();
 
 inline float degToRad(float d) { return d * (kPi / 180.0f); }
-inline float radToDeg(float r) { return r * (180.0f / kPi); }
-inline float clampf(float v, float lo, float hi) { return std::min(std::max(v, lo), hi); }
 inline float safeSqrt(float v) { return std::sqrt(std::max(v, 0.0f)); }
 
 struct Vec2f {
@@ -69,7 +67,6 @@ struct Vec3f {
 };
 inline Vec3f operator*(float s, const Vec3f& v) { return v * s; }
 inline float dot(const Vec3f& a, const Vec3f& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline float absDot(const Vec3f& a, const Vec3f& b) { return std::abs(dot(a, b)); }
 inline Vec3f cross(const Vec3f& a, const Vec3f& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
@@ -126,7 +123,6 @@ struct Color3f {
     }
     bool isZero() const { return r == 0 && g == 0 && b == 0; }
     float maxCoeff() const { return std::max({r, g, b}); }
-    float minCoeff() const { return std::min({r, g, b}); }
     float mean() const { return (r + g + b) * (1.0f / 3.0f); }
     // Rec. 709 luminance, as Nori's Color3f::getLuminance.
     float luminance() const { return 0.212671f * r + 0.715160f * g + 0.072169f * b; }

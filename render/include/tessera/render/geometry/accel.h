@@ -14,8 +14,8 @@ namespace tessera {
 
 // How Embree lays out the BVH. Compact (RTC_SCENE_FLAG_COMPACT) stores triangles by index
 // into the mesh's own arrays instead of copying their vertices: about half the BVH memory
-// and no build-time copy, for roughly 15-20% slower tracing (docs/performance.md, "Worker
-// memory"). Both stay robust (watertight).
+// and no build-time copy, for slower tracing (docs/performance.md, "Worker memory"). Both
+// stay robust (watertight).
 enum class BvhLayout { Fast, Compact };
 
 // What a closest-hit query returns before the surface record is computed.

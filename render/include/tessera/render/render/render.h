@@ -25,10 +25,6 @@ enum class RenderCore { Wavefront, Scalar };
 void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
                 Sampler& sampler, WeightedTile& out, RenderCore core = RenderCore::Wavefront);
 
-// Renders a whole tile with TBB over its rows; for the worker, which gets one tile at a time.
-void renderTileParallel(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,
-                        WeightedTile& out, RenderCore core = RenderCore::Wavefront);
-
 struct LocalRenderOptions {
     uint64_t spp = 0;      // 0: the scene's sampleCount
     uint64_t passSpp = 0;  // samples per pass; 0: about 8 passes

@@ -53,10 +53,6 @@ public:
     // Radiance reaching a ray that leaves the scene (from emitters at infinity).
     Color3f evalEnvironment(const Ray3f& ray) const;
 
-    // Scene bounds (valid after activate()).
-    Point3f boundsMin() const { return bmin_; }
-    Point3f boundsMax() const { return bmax_; }
-
     std::string toString() const override;
 
 private:
@@ -68,7 +64,6 @@ private:
     std::shared_ptr<Sampler> sampler_;
     std::unique_ptr<Accel> accel_;
     BvhLayout bvhLayout_;
-    Point3f bmin_, bmax_;
 };
 
 }  // namespace tessera

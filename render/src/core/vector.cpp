@@ -1,6 +1,6 @@
-#include "tessera/render/core/error.h"
-
 #include "tessera/render/core/vector.h"
+
+#include <fmt/format.h>
 
 namespace tessera {
 
