@@ -250,6 +250,9 @@ void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const 
     }
     if (Worker* w = s_.workers.find(workerId)) ++w->failed;
     const auto [tileIdx, pass] = j.units.id(u);
+    // Users know workers by name (`tessera units`, the dashboard): the job's error names it so.
+    const std::string name = s_.workers.nameOf(workerId);
+    const std::string who = name.empty() ? workerId : name;
     spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
                  workerId, attempts, msg);
     if (wf == s_.opts.blocklistAfter)
@@ -257,7 +260,7 @@ void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const 
     if (attempts >= s_.opts.maxAttempts) {
         life_.fail(j, fmt::format("unit {} (tile {}, pass {}) failed {} times; last error from "
                                   "worker {}: {}",
-                                  u, tileIdx, pass, attempts, workerId, msg));
+                                  u, tileIdx, pass, attempts, who, msg));
     } else if (wf >= s_.opts.blocklistAfter && !anyWorkerMayTake(j)) {
         // Its failures may be spread over several units (threads of one worker failing at
         // once), so that no unit reaches its own limit: without this the job would wait for
@@ -265,7 +268,7 @@ void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const 
         life_.fail(j, fmt::format("every online worker is blocklisted from the job (each failed {} "
                                   "times); last error from worker {} on unit {} (tile {}, pass "
                                   "{}): {}",
-                                  s_.opts.blocklistAfter, workerId, u, tileIdx, pass, msg));
+                                  s_.opts.blocklistAfter, who, u, tileIdx, pass, msg));
     } else {
         j.units.queue(u, j.units[u].key);
         life_.persist(j);

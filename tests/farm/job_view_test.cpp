@@ -129,9 +129,11 @@ TEST(JobView, APartialHeaderSaysWhatIsMergedSoFar) {
     const ExrAttributes final = j.metadata(/*partial=*/false);
     EXPECT_EQ(std::get<int>(final.at("samplesPerPixel")), 8);
     EXPECT_EQ(final.count("tessera.partial"), 0u);
-    // A target-error job's tiles differ in samples: no one count per pixel.
+    // A target-error job's tiles differ in samples: its count per pixel is the mean they got
+    // (none yet), the cap is said apart.
     Job a = makeJob(1e-3);
-    EXPECT_EQ(a.metadata(false).count("samplesPerPixel"), 0u);
+    EXPECT_EQ(std::get<int>(a.metadata(false).at("samplesPerPixel")), 0);
+    EXPECT_EQ(std::get<int>(a.metadata(false).at("tessera.maxSpp")), int(a.rec.spec.spp()));
     EXPECT_EQ(a.metadata(false).count("tessera.targetError"), 1u);
 }
 

@@ -187,6 +187,8 @@ TEST_P(RestartHistoryBoth, AFailedJobKeepsItsAttemptsAndTheirErrors) {
     }
     const v1::JobInfo f = waitEnded(id);
     ASSERT_EQ(f.state(), v1::JOB_STATE_FAILED);
+    // The reason names the worker as users know it (`units`, the dashboard), not by its id.
+    EXPECT_NE(f.error().find("from worker w-fail:"), std::string::npos) << f.error();
     ASSERT_GT(units(id, true).units_size(), 0);
     expectSameAfterRestart(id, GetParam());
     const v1::ListUnitsReply failed = units(id, true);
