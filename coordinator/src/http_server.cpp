@@ -776,7 +776,8 @@ struct HttpServer::Impl {
             if (Status t = checkPageToken(token); !t.ok()) return sendError(res, t);
             std::string next;
             json arr = json::array();
-            for (const auto& j : coord.listJobs(limit, token, &next)) arr.push_back(jobView(j));
+            for (const auto& j : coord.listJobs(limit, token, &next))
+                arr.push_back(farm::jobJson(j));
             sendJson(res, json{{"jobs", arr}, {"next_page_token", next}});
         });
 

@@ -33,14 +33,6 @@ inline void sendJson(httplib::Response& res, const nlohmann::json& body, int cod
                     "application/json");
 }
 
-// A job as GET /api/jobs lists it: farm::jobJson's fields and its owner, for the dashboard's
-// table. (farm::jobJson, the schema the CLI's --json shares, has no owner yet.)
-inline nlohmann::json jobView(const v1::JobInfo& j) {
-    nlohmann::json o = farm::jobJson(j);
-    o["owner"] = j.owner();
-    return o;
-}
-
 inline void sendError(httplib::Response& res, const grpc::Status& s) {
     sendJson(res, nlohmann::json{{"error", s.error_message()}}, httpCode(s.error_code()));
 }

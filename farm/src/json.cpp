@@ -88,6 +88,7 @@ json jobJson(const v1::JobInfo& j) {
     return json{
         {"id", j.job_id()},
         {"name", j.name()},
+        {"owner", j.owner()},
         {"state", stateName(j.state())},
         {"priority", j.priority()},
         {"width", j.width()},

@@ -121,7 +121,7 @@ TEST_F(DashboardTest, MetricsCountersMove) {
 TEST_F(DashboardTest, RaisedPriorityIsServedFirst) {
     start();
     std::string a = submit(0), b = submit(0);
-    std::string w = worker("w");
+    std::string w = worker("w", /*threads=*/4);  // holds 9 leases at once: within its bound
     v1::JobInfo info;
     ASSERT_TRUE(c_->setPriority(b, 5, &info).ok());
     EXPECT_EQ(info.priority(), 5);
