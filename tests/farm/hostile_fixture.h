@@ -88,7 +88,7 @@ protected:
 
     // A 64x32 job in 32-pixel tiles (2 tiles), `spp` passes of 1 sample, of the fixture's scene
     // (a box filter of border 1); with `border` >= 0 also the client's filter facts: that border
-    // and box weights in [0, 1] (the coordinator goes by the scene's, see submit()).
+    // and box weights in [0, 1] (the coordinator goes by the scene's all the same).
     v1::JobSpec spec(uint64_t spp = 4, int border = 1) const {
         v1::JobSpec s;
         s.mutable_manifest()->mutable_scene()->set_path("scene.xml");
@@ -106,17 +106,9 @@ protected:
         }
         return s;
     }
-    // A spec of the fixture's scene whose client facts state another filter (another border,
-    // negative weights) is sent with a scene that has that filter: the coordinator reads the
-    // facts from the scene file, and tests state the filter they need through the spec.
     grpc::Status submit(const v1::JobSpec& s, std::string* id) {
         v1::SubmitJobRequest r;
         *r.mutable_spec() = s;
-        const v1::FilterFacts& f = s.filter();
-        if (s.has_filter() && farm::fromProto(s.manifest().scene().digest()) == scene_ &&
-            (f.border() != 1 || f.weight_min() < 0) && f.border() >= 0 && f.border() <= 16)
-            *r.mutable_spec()->mutable_manifest()->mutable_scene()->mutable_digest() =
-                farm::toProto(upload(sceneWith(f.border(), f.weight_min() < 0)));
         v1::SubmitJobReply rep;
         auto c = ctx();
         grpc::Status st = client_->SubmitJob(c.get(), r, &rep);

@@ -55,7 +55,7 @@ TEST_F(HostileTest, ATileWithoutItsBorderIsRefusedAndTheJobFinishes) {
     expectImage(dir_ / "results" / (id + ".exr"), 0.5f);
 }
 
-// Without the client's filter facts, a tile's results must still agree with each other.
+// Without the client's filter facts, the scene's filter still decides a tile's region.
 TEST_F(HostileTest, WithoutFilterFactsATilesRegionsMustAgree) {
     start();
     std::string id = submitOk(spec(2, -1));
@@ -126,7 +126,9 @@ TEST_F(HostileTest, BadPixelValuesAreRefused) {
 TEST_F(HostileTest, NegativeSumsPassOnlyWithANegativeLobedFilter) {
     start();
     v1::JobSpec s = spec(1, 1);
-    s.mutable_filter()->set_weight_min(-0.1f);
+    // The coordinator takes the filter from the scene file: one with a Mitchell filter.
+    *s.mutable_manifest()->mutable_scene()->mutable_digest() =
+        farm::toProto(upload(sceneWith(1, /*negativeLobes=*/true)));
     std::string id = submitOk(s);
     std::string w = registerWorker("w");
     v1::LeaseWorkReply l;
