@@ -3,9 +3,9 @@
 // into the client, OpenImageIO's large tree of shared libraries would be loaded at the start
 // of every `tessera` call (status, watch, jobs).
 //
-// C interface (see client/src/image_any.cpp): the image as linear RGB floats, row-major.
+// C interface (see client/src/image_any.cpp): the image's stored values as RGB floats,
+// row-major. The caller converts display-referred formats (8- and 16-bit sRGB) to linear.
 #include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -36,12 +36,6 @@ __attribute__((visibility("default"))) int tessera_imageio_read(const char* path
         if (spec.nchannels < 1 || spec.width <= 0 || spec.height <= 0) {
             setError(err, errCap, "the image has no pixels or no channels");
             return 1;
-        }
-        // 8- and 16-bit formats store sRGB-encoded values: compare in linear light.
-        if (spec.format.basetype == OIIO::TypeDesc::UINT8 ||
-            spec.format.basetype == OIIO::TypeDesc::UINT16) {
-            OIIO::ImageBuf lin;
-            if (OIIO::ImageBufAlgo::colorconvert(lin, buf, "sRGB", "linear")) buf = std::move(lin);
         }
         size_t n = size_t(spec.width) * size_t(spec.height) * 3;
         float* out = static_cast<float*>(std::malloc(n * sizeof(float)));
