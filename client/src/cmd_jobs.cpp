@@ -47,7 +47,10 @@ int jobsCmd(const JobsArgs& a) {
                    farm::stateName(j->state()), j->priority(),
                    formatSeconds(std::max(0.0, now - j->submitted_unix())), j->name(), nameW,
                    j->owner().empty() ? "-" : j->owner(), ownerW,
-                   p.etaSeconds ? formatSeconds(*p.etaSeconds) : "-", progressText(*j));
+                   // An ended job has nothing left to wait for: no ETA, as the dashboard.
+                   p.etaSeconds && !farm::isTerminal(j->state()) ? formatSeconds(*p.etaSeconds)
+                                                                 : "-",
+                   progressText(*j));
     }
     return kOk;
 }

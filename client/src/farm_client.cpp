@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <thread>
 
 #include "progress.h"
@@ -37,8 +38,40 @@ std::unique_ptr<grpc::ClientContext> FarmClient::context(double seconds) {
     return ctx;
 }
 
-void FarmClient::check(const grpc::Status& s, const std::string& what) const {
+namespace {
+
+// What a call does, as a user reads it: errors name the action, never the RPC.
+std::string actionOf(const std::string& rpc) {
+    static const std::map<std::string, std::string> kActions = {
+        {"GetJob", "reading the job"},
+        {"ListJobs", "listing the jobs"},
+        {"GetConvergenceLog", "reading the convergence log"},
+        {"WatchJob", "watching the job"},
+        {"FetchResult", "sending the image"},
+        {"CancelJob", "cancelling the job"},
+        {"DeleteJob", "deleting the job"},
+        {"SetJobPriority", "setting the priority"},
+        {"RetryJob", "retrying the job"},
+        {"PauseJob", "pausing the job"},
+        {"ResumeJob", "resuming the job"},
+        {"ExtendJob", "extending the job"},
+        {"ListUnits", "listing the units"},
+        {"ListWorkers", "listing the workers"},
+        {"ClearBlocklist", "clearing the blocklist"},
+        {"SetWorkerMode", "changing the worker's mode"},
+        {"UploadBlobs", "taking the scene's files"},
+        {"FindMissingBlobs", "checking the scene's files"},
+        {"SubmitJob", "taking the job"},
+    };
+    auto it = kActions.find(rpc);
+    return it != kActions.end() ? it->second : rpc;
+}
+
+}  // namespace
+
+void FarmClient::check(const grpc::Status& s, const std::string& rpc) const {
     if (s.ok()) return;
+    const std::string what = actionOf(rpc);
     switch (s.error_code()) {
         case grpc::StatusCode::UNAVAILABLE:
         case grpc::StatusCode::DEADLINE_EXCEEDED:
@@ -55,10 +88,9 @@ void FarmClient::check(const grpc::Status& s, const std::string& what) const {
             throw FarmError(kFailed, fmt::format("the coordinator at {} refused {}: {} (see "
                                                  "--token-file / $TESSERA_CLIENT_TOKEN)",
                                                  address_, what, s.error_message()));
-        case grpc::StatusCode::INVALID_ARGUMENT:
-            throw FarmError(kUsage, fmt::format("{}: {}", what, s.error_message()));
+        case grpc::StatusCode::INVALID_ARGUMENT: throw FarmError(kUsage, s.error_message());
         case grpc::StatusCode::NOT_FOUND: throw FarmError(kNotFound, s.error_message());
-        default: throw FarmError(kFailed, fmt::format("{}: {}", what, s.error_message()));
+        default: throw FarmError(kFailed, s.error_message());
     }
 }
 
@@ -179,7 +211,14 @@ uint64_t FarmClient::fetch(const std::string& id, bool partial, v1::ResultFormat
         }
         data += chunk.data();
     }
-    check(reader->Finish(), "FetchResult");
+    const grpc::Status st = reader->Finish();
+    // A job that is still going has no final image yet: name the flag that fetches its image
+    // so far.
+    if (!partial && st.error_code() == grpc::StatusCode::FAILED_PRECONDITION &&
+        !farm::isTerminal(getJob(id).state()))
+        throw FarmError(
+            kFailed, fmt::format("{}: fetch its image so far with --partial", st.error_message()));
+    check(st, "FetchResult");
     if (auto dir = std::filesystem::path(path).parent_path(); !dir.empty())
         std::filesystem::create_directories(dir);
     std::string tmp = path + ".part";

@@ -34,8 +34,8 @@ public:
     const std::string& address() const { return address_; }
     // Throws FarmError: kUnreachable when the coordinator cannot be reached (no connection,
     // or no answer in time), kFailed (or kUsage for a bad request) when it answered, with
-    // what it said.
-    void check(const grpc::Status& s, const std::string& what) const;
+    // what it said: worded as a user reads it (the action, never the name of the call `rpc`).
+    void check(const grpc::Status& s, const std::string& rpc) const;
     // A context with a deadline (seconds; 0: none).
     static std::unique_ptr<grpc::ClientContext> context(double seconds = 30);
 

@@ -186,7 +186,7 @@ Status Views::result(std::unique_lock<std::mutex>& lk, const std::string& id, bo
         *final = j->rec.state == v1::JOB_STATE_DONE;
         if (!*final && !partial)
             return Status(StatusCode::FAILED_PRECONDITION,
-                          fmt::format("job {} is {}; ask for the partial image instead", id,
+                          fmt::format("job {} is {}: it has no final image yet", id,
                                       farm::stateName(j->rec.state)));
         if (farm::isTerminal(j->rec.state)) {
             if (j->rec.resultExr.empty())

@@ -217,6 +217,21 @@ def run(f, b, scene, artifacts):
     time.sleep(1.2)  # one more poll, so the plot has the points just seen
     b.screenshot(os.path.join(artifacts, "dashboard.png"))
 
+    # A 1024-px window: the jobs table fits, every column in view without a scrollbar.
+    b.call("Emulation.setDeviceMetricsOverride", width=1024, height=900, deviceScaleFactor=1,
+           mobile=False)
+    time.sleep(0.3)
+    fits = ("(() => { const t = document.getElementById('jobs');"
+            " const m = t.parentElement.getBoundingClientRect();"
+            " return Array.from(t.querySelectorAll('th')).map(h => h.getBoundingClientRect())"
+            ".every(r => r.right <= m.right + 1) && t.scrollWidth <= t.parentElement.clientWidth + 1;"
+            " })()")
+    b.screenshot(os.path.join(artifacts, "dashboard-1024.png"))
+    check(b.eval(fits), "the jobs table overflows a 1024-px window: %s px wide" %
+          b.eval("document.getElementById('jobs').scrollWidth"))
+    b.call("Emulation.clearDeviceMetricsOverride")
+    time.sleep(0.3)
+
     # The EXR download: a partial EXR of the running job.
     magic = b.eval("fetch('/api/jobs/%s/image.exr').then(r => r.arrayBuffer())"
                    ".then(a => Array.from(new Uint8Array(a.slice(0, 4))))" % job)

@@ -4,7 +4,8 @@ coordinator (port 0) and at most one worker as processes (farm_harness.Farm: the
 of every process started).
 
 `cancel` of a job that had already ended leaves it as it was and says so (exit 0: nothing
-failed); `submit --reference --wait` draws the job's error against time beside its log, as
+failed); errors are worded as a user reads them, never with the name of an RPC, and name the
+flag to use; an ended job shows no ETA; `submit --reference --wait` draws the job's error against time beside its log, as
 `tessera report` does, SVG and PNG.
 """
 import json
@@ -38,6 +39,27 @@ def case_cancel_ended(f):
     r = f.tessera("cancel", done, "--json", check_rc=0)
     check(json.loads(r.stdout)["state"] == "done", "cancel --json: %r" % r.stdout)
     check("had already ended" in r.stderr, "cancel --json says nothing: %r" % r.stderr)
+
+
+RPC_NAMES = ("FetchResult", "RetryJob", "SetJobPriority", "CancelJob", "GetJob", "DeleteJob")
+
+
+def case_errors_and_eta(f):
+    # No worker: the job stays queued.
+    job, _ = f.submit(SMALL, "--spp", 4)
+    r = f.tessera("fetch", job, "-o", f.path("early.exr"), check_rc=1)
+    check(not any(n in r.stderr for n in RPC_NAMES), "an RPC's name: %r" % r.stderr)
+    check("--partial" in r.stderr, "fetch of a queued job names no --partial: %r" % r.stderr)
+    f.start_worker("w1", threads=2)
+    done, _ = f.submit(SMALL, "--spp", 4, "-o", f.path("done.exr"), wait=True)
+    # An ended job has no ETA: `-`, as the dashboard shows it.
+    line = [l for l in f.tessera("jobs", check_rc=0).stdout.splitlines() if l.startswith(done)]
+    check(line and " - " in line[0] and "0.0s" not in line[0], "a done job's ETA: %r" % line)
+    for args in (("retry", done), ("priority", done, "3")):
+        r = f.tessera(*args)
+        check(r.returncode != 0, "%s of a done job succeeded" % args[0])
+        check(not any(n in r.stderr for n in RPC_NAMES), "an RPC's name: %r" % r.stderr)
+        check(done in r.stderr, "%s: the job is not named: %r" % (args[0], r.stderr))
 
 
 def png_size(path):
