@@ -6,6 +6,8 @@
 #include <exception>
 
 #include "commands.h"
+#include "tessera/build_info.h"
+#include "tessera/embree_isas.h"
 #include "tessera/error.h"
 
 namespace {
@@ -50,7 +52,8 @@ int main(int argc, char** argv) {
         "Tessera: render Nori scenes on this machine (render, test, diff, report) or on a farm "
         "of workers behind a coordinator (submit, jobs, status, watch, fetch, cancel, priority, "
         "retry, delete, units, workers, worker)"};
-    app.set_version_flag("--version", std::string("tessera ") + TESSERA_VERSION);
+    app.set_version_flag(
+        "--version", [] { return tessera::versionReport("tessera", tessera::embreeIsaSummary()); });
     app.require_subcommand(1);
     app.footer(
         "Exit codes: 0 ok, 1 the job failed or was cancelled (or another failure), 2 bad "

@@ -16,6 +16,7 @@
 #include "services.h"
 #include "sqlite_store.h"
 #include "state_lock.h"
+#include "tessera/build_info.h"
 #include "tessera/error.h"
 #include "tessera/farm/metrics_server.h"
 
@@ -64,6 +65,9 @@ int main(int argc, char** argv) {
     CLI::App app{"Tessera coordinator: schedules units, merges tiles, serves clients and workers"};
     // --help shows every default (lease TTL, unit seconds, limits) beside its flag.
     app.option_defaults()->always_capture_default();
+    app.set_version_flag("--version",
+                         tessera::versionReport("tessera-coordinator",
+                                                "not linked (the coordinator traces no rays)"));
     std::string listen = "127.0.0.1:" + std::to_string(tessera::farm::kDefaultPort);
     std::string state = "tessera-state", portFile, logLevel = "info";
     std::string httpListen, httpPortFile;
