@@ -2,10 +2,13 @@
 #include <fmt/format.h>
 
 #include <map>
+#include <set>
 
 #include "farm_client.h"
 
 namespace tessera::cli {
+
+void warnOfMixedVersions(const v1::ListWorkersReply& rep);  // cmd_workers.cpp
 
 namespace {
 struct StatusArgs {
@@ -49,6 +52,9 @@ int status(const StatusArgs& a) {
             fmt::print("error      not estimated yet (target {:.4g})\n", j.target_error());
         fmt::print("dropped    {} late/duplicate results, {} failed attempts, {} invalid samples\n",
                    j.duplicates_dropped(), j.failed_attempts(), j.invalid_samples());
+        if (!j.require_tags().empty())
+            fmt::print("requires   workers with tags {}\n", fmt::join(j.require_tags(), ","));
+        if (!j.waiting_reason().empty()) fmt::print("waiting    {}\n", j.waiting_reason());
         if (!j.error().empty()) fmt::print("failure    {}\n", j.error());
         if (!j.storage_error().empty())
             fmt::print(
@@ -66,12 +72,18 @@ int status(const StatusArgs& a) {
     std::map<std::string, int> byState;
     for (auto& j : jobs.jobs()) ++byState[farm::stateName(j.state())];
     int online = 0;
-    for (auto& w : workers.workers()) online += w.online();
+    std::set<std::string> versions;
+    for (auto& w : workers.workers()) {
+        online += w.online();
+        if (w.online()) versions.insert(w.version());
+    }
+    warnOfMixedVersions(workers);
     if (a.json) {
         nlohmann::json o{{"coordinator", fc.address()},
                          {"jobs", byState},
                          {"workers_online", online},
-                         {"workers_known", workers.workers_size()}};
+                         {"workers_known", workers.workers_size()},
+                         {"worker_versions", versions}};
         std::printf("%s\n", o.dump(2).c_str());
         return kOk;
     }

@@ -33,6 +33,7 @@ struct SubmitArgs {
     double targetError = 0;
     int tile = 0, priority = 0;  // tile 0: the coordinator's choice
     bool wait = false, noValidate = false, json = false;
+    std::vector<std::string> requireTags;  // --require: only workers with all of them
 };
 
 struct LocalFile {
@@ -248,6 +249,7 @@ int submit(const SubmitArgs& a) {
     s->set_integrator_name(facts.integrator);
     s->set_camera_convention(a.cameraConvention);
     s->set_priority(a.priority);
+    for (const std::string& t : a.requireTags) s->add_require_tags(t);
     s->set_target_error(a.targetError);
     if (facts.filterKnown) *s->mutable_filter() = facts.filter;
     if (facts.hasCamera)
@@ -338,6 +340,10 @@ static void addSubmitCommand(CLI::App& app, std::function<int()>& run) {
         "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
     addCameraConventionOption(c, a->cameraConvention);
     c->add_option("--priority", a->priority, "Higher runs first");
+    c->add_option("--require", a->requireTags,
+                  "Only workers started with this tag (--tags) render the job; repeatable or "
+                  "comma-separated: a worker needs every one")
+        ->delimiter(',');
     c->add_option("--target-error", a->targetError,
                   "Stop at this estimated relMSE: tiles get passes worst first (e.g. 1e-3)")
         ->check(positive());

@@ -11,6 +11,7 @@
 
 #include "lifecycle.h"
 #include "random_id.h"
+#include "tessera/build_info.h"
 #include "tessera/error.h"
 
 namespace tessera::coord {
@@ -18,6 +19,21 @@ namespace tessera::coord {
 using grpc::Status;
 using grpc::StatusCode;
 using Lease = LeaseTable::Lease;
+
+namespace {
+
+HostFacts hostFactsOf(const v1::RegisterWorkerRequest& req) {
+    HostFacts h;
+    h.hostName = req.host_name();
+    h.cpuModel = req.cpu_model();
+    h.isa = req.isa();
+    h.cores = std::max(0, req.cores());
+    h.load = std::isfinite(req.load()) ? req.load() : -1;
+    h.tags.assign(req.tags().begin(), req.tags().end());
+    return h;
+}
+
+}  // namespace
 
 Scheduler::Scheduler(FarmState& s, JobLifecycle& life) : s_(s), life_(life) {
     // A long poll at its worker's bound has room again when one of its leases ends, however
@@ -32,9 +48,13 @@ Scheduler::~Scheduler() { s_.leases.onEnded(nullptr); }
 Status Scheduler::registerWorker(std::unique_lock<std::mutex>& lk,
                                  const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* r) {
     for (auto [text, what] :
-         {std::pair{&req.name(), "worker name"}, std::pair{&req.version(), "worker version"}})
+         {std::pair{&req.name(), "worker name"}, std::pair{&req.version(), "worker version"},
+          std::pair{&req.host_name(), "host name"}, std::pair{&req.cpu_model(), "CPU model"},
+          std::pair{&req.isa(), "worker ISA"}})
         if (std::string bad = checkText(*text, kMaxIdentifierBytes, what); !bad.empty())
             return Status(StatusCode::INVALID_ARGUMENT, bad);
+    if (std::string bad = checkTags(req.tags(), "worker tag"); !bad.empty())
+        return Status(StatusCode::INVALID_ARGUMENT, bad);
     Worker w;  // a copy: its record is saved without the lock
     w.rec.name = req.name();
     w.rec.threads = req.threads();
@@ -44,7 +64,8 @@ Status Scheduler::registerWorker(std::unique_lock<std::mutex>& lk,
     // acting in its name.
     w.rec.id = fmt::format("w-{}-{}-{}", s_.instance, s_.nextWorker++, randomHex(8));
     if (w.rec.name.empty()) w.rec.name = w.rec.id;
-    s_.workers.add(w.rec);
+    warnOfVersions(w.rec);
+    s_.workers.add(w.rec).host = hostFactsOf(req);
     // This run reads its own map, not the database: the record is written without the lock,
     // which a fleet registering at once would otherwise hold for a database write each.
     lk.unlock();
@@ -54,8 +75,9 @@ Status Scheduler::registerWorker(std::unique_lock<std::mutex>& lk,
     } catch (const std::exception& e) {
         s_.storage.failed("saving a worker", e.what());
     }
-    spdlog::info("worker={} event=registered name={} threads={} version={}", w.rec.id, w.rec.name,
-                 w.rec.threads, w.rec.version);
+    spdlog::info("worker={} event=registered name={} threads={} version=\"{}\" host={} tags={}",
+                 w.rec.id, w.rec.name, w.rec.threads, w.rec.version, req.host_name(),
+                 fmt::join(req.tags(), ","));
     r->set_worker_id(w.rec.id);
     r->set_lease_ttl_ms(uint32_t(s_.opts.leaseTtl.count()));
     r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, s_.opts.leaseTtl.count() / 3)));
@@ -82,7 +104,13 @@ Status Scheduler::lease(std::unique_lock<std::mutex>& lk, const std::string& wor
         if (!s_.storage.failing() && grant(workerId, maxUnits, out) > 0) return Status::OK;
         const bool full = s_.leases.countOf(workerId) >= boundOf(workerId);
         if (full) ++waitingForRoom_[workerId];
+        // A worker waiting here is heard from: it is not late, however long the poll.
+        ++s_.workers.find(workerId)->polling;
         const bool over = s_.stopping || s_.workCv.wait_until(lk, until) == std::cv_status::timeout;
+        if (Worker* still = s_.workers.find(workerId)) {
+            --still->polling;
+            s_.workers.touch(workerId);
+        }
         if (full)
             if (auto it = waitingForRoom_.find(workerId);
                 it != waitingForRoom_.end() && --it->second == 0)
@@ -103,6 +131,8 @@ Status Scheduler::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply*
     if (!s_.workers.touch(req.worker_id()))
         return Status(StatusCode::NOT_FOUND,
                       fmt::format("unknown worker '{}': register again", req.worker_id()));
+    if (req.load() != 0 && std::isfinite(req.load()))
+        s_.workers.find(req.worker_id())->host.load = req.load() < 0 ? -1 : req.load();
     for (const std::string& id : req.lease_ids()) {
         Lease* l = s_.leases.find(id);
         if (!l || l->workerId != req.worker_id())
@@ -165,9 +195,11 @@ bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double
     while (!best) {
         Job* j = s_.jobs.pickFor(workerId, s_.opts.blocklistAfter);
         if (!j) break;
+        // A job whose tags the worker lacks is out of its sight the same way, all of it.
+        const bool fits = fitsTags(*j, workerId);
         while (j->units.hasPending()) {
             const uint32_t next = j->units.take();
-            if (mayTake(*j, next, workerId)) {
+            if (fits && mayTake(*j, next, workerId)) {
                 best = j;
                 u = next;
                 break;
@@ -276,6 +308,23 @@ void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const 
     }
 }
 
+bool Scheduler::fitsTags(const Job& j, const std::string& workerId) const {
+    if (j.rec.spec.require_tags().empty()) return true;
+    const Worker* w = s_.workers.find(workerId);
+    return w && hasTags(w->host.tags, j.rec.spec.require_tags());
+}
+
+void Scheduler::warnOfVersions(const WorkerRecord& joining) const {
+    std::string other;
+    if (joining.version != fullVersion()) other = fullVersion() + " (the coordinator's)";
+    for (const auto& [id, w] : s_.workers.all())
+        if (other.empty() && s_.workers.online(w) && w.rec.version != joining.version)
+            other = fmt::format("{} (worker {})", w.rec.version, w.rec.name);
+    if (!other.empty())
+        spdlog::warn("worker={} event=version-mismatch name={} version=\"{}\" other=\"{}\"",
+                     joining.id, joining.name, joining.version, other);
+}
+
 uint32_t Scheduler::boundOf(const std::string& workerId) {
     return leaseBound(s_.workers.threadsOf(workerId),
                       s_.workers.mergedWithin(workerId, s_.opts.leaseTtl));
@@ -288,7 +337,9 @@ bool Scheduler::blocklisted(const Job& j, const std::string& workerId) const {
 
 bool Scheduler::anyWorkerMayTake(const Job& j) const {
     for (const auto& [id, w] : s_.workers.all())
-        if (s_.workers.online(w) && s_.workers.takesWork(id) && !blocklisted(j, id)) return true;
+        if (s_.workers.online(w) && s_.workers.takesWork(id) && !blocklisted(j, id) &&
+            hasTags(w.host.tags, j.rec.spec.require_tags()))
+            return true;
     return false;
 }
 
@@ -302,7 +353,7 @@ bool Scheduler::mayTake(const Job& j, uint32_t u, const std::string& workerId) c
     if (!failedOn(workerId)) return true;
     for (const auto& [id, w] : s_.workers.all())
         if (id != workerId && s_.workers.online(w) && s_.workers.takesWork(id) &&
-            !blocklisted(j, id) && !failedOn(id))
+            !blocklisted(j, id) && !failedOn(id) && hasTags(w.host.tags, j.rec.spec.require_tags()))
             return false;
     return true;
 }
@@ -314,7 +365,8 @@ bool Scheduler::noTaker(const Job& j) const {
         return false;
     bool excluded = false;
     for (const auto& [id, w] : s_.workers.all()) {
-        if (!s_.workers.online(w)) continue;
+        // A worker without the job's tags could never take it: it counts for nothing.
+        if (!s_.workers.online(w) || !hasTags(w.host.tags, j.rec.spec.require_tags())) continue;
         const bool blocked = blocklisted(j, id);
         if (!blocked && s_.workers.takesWork(id)) return false;
         excluded |= blocked;

@@ -74,6 +74,11 @@ private:
     // One unit for the worker, by priority and fairness; false: none it may take.
     bool assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                 v1::WorkUnit* unit);
+    // Whether the worker has every tag the job requires.
+    bool fitsTags(const Job& j, const std::string& workerId) const;
+    // Logs a warning when a registering worker runs another version than the coordinator
+    // or an online worker.
+    void warnOfVersions(const WorkerRecord& joining) const;
     // Leases the worker may hold now (leaseBound of its threads and recent merges).
     uint32_t boundOf(const std::string& workerId);
     bool blocklisted(const Job& j, const std::string& workerId) const;

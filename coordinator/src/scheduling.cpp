@@ -1,8 +1,12 @@
 // The scheduler's decisions that need no state (scheduling.h).
 #include "scheduling.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstring>
 
 namespace tessera::coord {
 
@@ -63,6 +67,32 @@ uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
     const double want = unitSeconds * samplesPerSecond / double(tilePixels);
     if (!(want < double(coarsest))) return coarsest;
     return std::clamp<uint64_t>(uint64_t(std::llround(want)), finest, coarsest);
+}
+
+std::string checkTags(const google::protobuf::RepeatedPtrField<std::string>& tags,
+                      const char* what) {
+    if (tags.size() > kMaxTags)
+        return fmt::format("{} {}s given; at most {} are accepted", tags.size(), what, kMaxTags);
+    for (const std::string& t : tags) {
+        if (t.empty() || t.size() > kMaxTagBytes)
+            return fmt::format("a {} has {} bytes; 1 to {} are accepted", what, t.size(),
+                               kMaxTagBytes);
+        const bool printable =
+            std::all_of(t.begin(), t.end(), [](unsigned char c) { return c >= 0x20 && c < 0x7f; });
+        if (!std::all_of(t.begin(), t.end(), [](unsigned char c) {
+                return std::isalnum(c) || (c != 0 && std::strchr("-_.:", c));
+            }))
+            return fmt::format("the {} {}holds other characters than letters, digits and -_.:",
+                               what, printable ? "'" + t + "' " : std::string());
+    }
+    return {};
+}
+
+bool hasTags(const std::vector<std::string>& has,
+             const google::protobuf::RepeatedPtrField<std::string>& wants) {
+    return std::all_of(wants.begin(), wants.end(), [&](const std::string& t) {
+        return std::find(has.begin(), has.end(), t) != has.end();
+    });
 }
 
 std::string unitRateKey(const v1::JobSpec& s) {

@@ -3,6 +3,8 @@
 // tiles of a target-error job get more passes. The Scheduler (scheduler.h) applies these.
 #pragma once
 
+#include <google/protobuf/repeated_ptr_field.h>
+
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -81,6 +83,17 @@ Refinement planRefinement(const TileProgress& p);
 // larger. The image does not depend on the tiles.
 int tileSizeForUnitTime(int width, int height, uint64_t passSpp, double samplesPerSecond,
                         double unitSeconds, uint32_t threadsOnline);
+
+// Tags (pools) a worker has or a job requires: at most kMaxTags, each 1 to kMaxTagBytes of
+// letters, digits and "-_.:" (what a flag and a listing show without quoting).
+inline constexpr int kMaxTags = 32;
+inline constexpr size_t kMaxTagBytes = 64;
+// Empty when every tag is one, else what is wrong (`what`: "worker tag", "required tag").
+std::string checkTags(const google::protobuf::RepeatedPtrField<std::string>& tags,
+                      const char* what);
+// Whether a worker with `has` may take a job that requires `wants`: it has every one.
+bool hasTags(const std::vector<std::string>& has,
+             const google::protobuf::RepeatedPtrField<std::string>& wants);
 
 // Render rates are learnt per scene and integrator.
 std::string unitRateKey(const v1::JobSpec& s);

@@ -10,6 +10,7 @@
 #include <set>
 
 #include "scene_facts.h"
+#include "scheduling.h"
 #include "tile_check.h"
 
 namespace tessera::coord {
@@ -84,6 +85,8 @@ Status checkShape(v1::JobSpec& spec, const Limits& lim) {
           std::tuple{&spec.sampler(), kMaxIdentifierBytes, "sampler name"},
           std::tuple{&spec.reference_name(), kMaxNameBytes, "reference name"}})
         if (std::string bad = checkText(*text, max, what); !bad.empty()) return invalidSpec(bad);
+    if (std::string bad = checkTags(spec.require_tags(), "required tag"); !bad.empty())
+        return invalidSpec(bad);
     for (auto [m, what] : {std::pair{&spec.world_to_camera(), "world_to_camera"},
                            std::pair{&spec.world_to_ndc(), "world_to_ndc"}}) {
         if (!m->empty() && m->size() != 16)

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "retention.h"
+#include "scheduling.h"
 #include "tessera/error.h"
 #include "tessera/image.h"
 
@@ -30,6 +31,27 @@ std::string readWhole(const fs::path& p) {
     std::ostringstream ss;
     ss << in.rdbuf();
     return std::move(ss).str();
+}
+
+// Why the job gets no units now (JobInfo.waiting_reason): no online worker that takes work
+// has the tags it requires. It is not failed for it: such a worker may come.
+std::string waitingReason(const FarmState& s, const Job& j) {
+    if (farm::isTerminal(j.rec.state) || j.rec.spec.require_tags().empty()) return {};
+    for (const auto& [id, w] : s.workers.all())
+        if (s.workers.online(w) && s.workers.takesWork(id) &&
+            hasTags(w.host.tags, j.rec.spec.require_tags()))
+            return {};
+    return fmt::format(
+        "waiting for a worker with tag{} {}: no online worker that takes work has {}",
+        j.rec.spec.require_tags_size() > 1 ? "s" : "", fmt::join(j.rec.spec.require_tags(), ","),
+        j.rec.spec.require_tags_size() > 1 ? "them all" : "it");
+}
+
+// What JobInfo shows beyond Job::describe: its owner, its tags and why it waits.
+void describeMore(const FarmState& s, const Job& j, v1::JobInfo* out) {
+    out->set_owner(j.rec.client);
+    *out->mutable_require_tags() = j.rec.spec.require_tags();
+    out->set_waiting_reason(waitingReason(s, j));
 }
 
 }  // namespace
@@ -67,7 +89,7 @@ Status Views::getJob(const std::string& id, v1::JobInfo* out) {
     Job* j = s_.jobs.find(id);
     if (!j) return unknownJob(id);
     j->describe(s_.storage.message(), out);
-    out->set_owner(j->rec.client);
+    describeMore(s_, *j, out);
     return Status::OK;
 }
 
@@ -87,7 +109,7 @@ std::vector<v1::JobInfo> Views::listJobs(uint32_t pageSize, const std::string& p
     std::vector<v1::JobInfo> out;
     for (const Job* j : v) {
         j->describe(s_.storage.message(), &out.emplace_back());
-        out.back().set_owner(j->rec.client);
+        describeMore(s_, *j, &out.back());
     }
     if (next) *next = more ? std::to_string(v.back()->order) : "";
     return out;
@@ -98,6 +120,9 @@ std::vector<v1::WorkerInfo> Views::listWorkers() {
     const std::map<std::string, WorkerUse> use = workerUse();
     const WorkerUse none;
     for (auto& [id, w] : s_.workers.all()) {
+        // A worker restarted under its name while its old record was still online: the old
+        // one leaves the list once it is offline.
+        if (!s_.workers.online(w) && s_.workers.superseded(id, w)) continue;
         auto u = use.find(id);
         fillWorker(id, w, u == use.end() ? none : u->second, &out.emplace_back());
     }
@@ -264,6 +289,13 @@ void Views::fillWorker(const std::string& id, const Worker& w, const WorkerUse& 
     i->set_units_failed(w.failed);
     i->set_last_seen_unix(w.lastSeenUnix);
     i->set_mode(s_.workers.modeOf(w.rec.name));
+    i->set_late(s_.workers.late(w, s_.opts.leaseTtl));
+    i->set_host_name(w.host.hostName);
+    i->set_cpu_model(w.host.cpuModel);
+    i->set_cores(w.host.cores);
+    i->set_isa(w.host.isa);
+    i->set_load(w.host.load);
+    for (const std::string& t : w.host.tags) i->add_tags(t);
 }
 
 Status Views::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {

@@ -22,6 +22,12 @@ double RecentCount::within(uint64_t total, Clock::duration window, Clock::time_p
 }
 
 Worker& WorkerRegistry::add(const WorkerRecord& rec, Clock::time_point now) {
+    // Its leases ended when it stopped or expired before it went offline; jobs keep its name
+    // in their failures, and a restarted worker's blocklists (by id) start afresh anyway.
+    for (auto it = workers_.begin(); it != workers_.end();)
+        it = it->second.rec.name == rec.name && it->first != rec.id && !online(it->second, now)
+                 ? workers_.erase(it)
+                 : std::next(it);
     Worker& w = workers_[rec.id];
     w = Worker{};
     w.rec = rec;
@@ -61,6 +67,16 @@ int WorkerRegistry::threadsOf(const std::string& id) const {
 
 bool WorkerRegistry::online(const Worker& w, Clock::time_point now) const {
     return !w.stopped && now - w.lastSeen < offlineAfter_;
+}
+
+bool WorkerRegistry::late(const Worker& w, Clock::duration ttl, Clock::time_point now) const {
+    return online(w, now) && w.polling == 0 && now - w.lastSeen >= ttl;
+}
+
+bool WorkerRegistry::superseded(const std::string& id, const Worker& w) const {
+    for (const auto& [other, o] : workers_)
+        if (other != id && o.rec.name == w.rec.name && o.lastSeen > w.lastSeen) return true;
+    return false;
 }
 
 uint32_t WorkerRegistry::onlineCount(Clock::time_point now) const {

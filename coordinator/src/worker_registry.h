@@ -31,8 +31,18 @@ private:
     double previous_ = 0;
 };
 
+// Its machine as the worker said at registration (not saved: a worker registers again).
+struct HostFacts {
+    std::string hostName, cpuModel, isa;
+    int cores = 0;
+    double load = -1;  // the latest one-minute load average; < 0: not known
+    std::vector<std::string> tags;
+};
+
 struct Worker {
     WorkerRecord rec;
+    HostFacts host;
+    uint32_t polling = 0;  // its long polls waiting in the coordinator now
     std::chrono::steady_clock::time_point lastSeen;
     double lastSeenUnix = 0;
     uint32_t done = 0, failed = 0;
@@ -48,7 +58,8 @@ public:
     // A worker not seen for `offlineAfter` is offline (its leases expire well before).
     explicit WorkerRegistry(std::chrono::milliseconds offlineAfter) : offlineAfter_(offlineAfter) {}
 
-    // Registers `rec` (its id set by the caller), seen now.
+    // Registers `rec` (its id set by the caller), seen now. A record of the same name that is
+    // no longer online (a worker restarted under its name) is forgotten: one row per worker.
     Worker& add(const WorkerRecord& rec, Clock::time_point now = Clock::now());
     Worker* find(const std::string& id);
     const Worker* find(const std::string& id) const;
@@ -60,6 +71,11 @@ public:
     int threadsOf(const std::string& id) const;
 
     bool online(const Worker& w, Clock::time_point now = Clock::now()) const;
+    // Online but silent for longer than `ttl` (a lease's life) outside a long poll: its
+    // leases have expired, and it is probably dead.
+    bool late(const Worker& w, Clock::duration ttl, Clock::time_point now = Clock::now()) const;
+    // Whether a newer record of its name exists (an older one is then not listed).
+    bool superseded(const std::string& id, const Worker& w) const;
     uint32_t onlineCount(Clock::time_point now = Clock::now()) const;
     // The render threads of the online workers.
     uint32_t onlineThreads(Clock::time_point now = Clock::now()) const;

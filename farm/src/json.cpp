@@ -65,6 +65,7 @@ std::string workerModeName(v1::WorkerMode m) {
 std::string workerStateName(const v1::WorkerInfo& w) {
     if (w.stopped()) return "stopped";
     if (!w.online()) return "offline";
+    if (w.late()) return "late";
     if (w.mode() == v1::WORKER_MODE_DISABLED) return "disabled";
     if (w.mode() == v1::WORKER_MODE_DRAIN) return w.leases() > 0 ? "draining" : "drained";
     return w.leases() > 0 ? "busy" : "idle";
@@ -122,11 +123,15 @@ json jobJson(const v1::JobInfo& j) {
         {"started_unix", positive(j.started_unix())},
         {"finished_unix", positive(j.finished_unix())},
         {"render_seconds", started ? json(j.render_seconds()) : json(nullptr)},
+        {"require_tags",
+         json(std::vector<std::string>(j.require_tags().begin(), j.require_tags().end()))},
+        {"waiting_reason", text(j.waiting_reason())},
     };
 }
 
 json workerJson(const v1::WorkerInfo& w, double nowUnix) {
-    json jobs = json::array(), blocked = json::array();
+    json jobs = json::array(), blocked = json::array(), tags = json::array();
+    for (const auto& t : w.tags()) tags.push_back(t);
     for (const auto& id : w.job_ids()) jobs.push_back(id);
     for (const auto& id : w.blocklisted_job_ids()) blocked.push_back(id);
     const bool seen = w.last_seen_unix() > 0;
@@ -146,6 +151,12 @@ json workerJson(const v1::WorkerInfo& w, double nowUnix) {
         {"seconds_since_heartbeat",
          seen ? json(std::max(0.0, nowUnix - w.last_seen_unix())) : json(nullptr)},
         {"blocklisted_jobs", blocked},
+        {"host", text(w.host_name())},
+        {"cpu_model", text(w.cpu_model())},
+        {"cores", w.cores() > 0 ? json(w.cores()) : json(nullptr)},
+        {"isa", text(w.isa())},
+        {"load", known(w.load())},
+        {"tags", tags},
     };
 }
 

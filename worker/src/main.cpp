@@ -10,6 +10,8 @@
 #include <memory>
 #include <thread>
 
+#include "tessera/build_info.h"
+#include "tessera/embree_isas.h"
 #include "tessera/farm/common.h"
 #include "tessera/farm/metrics_server.h"
 #include "tessera/farm/security_cli.h"
@@ -53,6 +55,14 @@ int main(int argc, char** argv) {
                    "widest this CPU has). For reproducing another machine's hits, not for speed")
         ->check(CLI::IsMember({"sse2", "sse4.2", "avx", "avx2", "avx512"}))
         ->envname("TESSERA_EMBREE_ISA");
+    app.add_option("--tags", o.tags,
+                   "Pools this worker serves, comma-separated (letters, digits, -_.:): it gets "
+                   "units only of jobs whose --require tags it has every one of")
+        ->delimiter(',')
+        ->envname("TESSERA_WORKER_TAGS");
+    app.set_version_flag("--version", [] {
+        return tessera::versionReport("tessera-worker", tessera::embreeIsaSummary());
+    });
     app.add_option("--max-scenes", o.maxScenes, "Scenes kept loaded, one per job")
         ->check(CLI::Range(1, 64));
     app.add_option("--metrics-listen", metricsListen,
@@ -74,6 +84,7 @@ int main(int argc, char** argv) {
         gethostname(host, sizeof(host) - 1);
         o.name = std::string(host) + "-" + std::to_string(getpid());
     }
+    o.embreeIsa = embreeIsa;
     o.cacheDir = cache;
     o.cacheLimitBytes = cacheMb << 20;
     o.pollWait = std::chrono::milliseconds(pollMs);

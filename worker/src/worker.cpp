@@ -8,6 +8,8 @@
 #include <cmath>
 #include <thread>
 
+#include "host_facts.h"
+#include "tessera/build_info.h"
 #include "tessera/error.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/samplers/sampler.h"
@@ -82,8 +84,15 @@ bool Worker::registerWithBackoff() {
         v1::RegisterWorkerRequest req;
         req.set_name(opts_.name);
         req.set_threads(threads_);
-        req.set_memory_bytes(uint64_t(sysconf(_SC_PHYS_PAGES)) * uint64_t(sysconf(_SC_PAGE_SIZE)));
-        req.set_version(TESSERA_VERSION);
+        const HostFacts host = gatherHostFacts(opts_.embreeIsa);
+        req.set_memory_bytes(host.memoryBytes);
+        req.set_version(fullVersion());
+        req.set_host_name(host.hostName);
+        req.set_cpu_model(host.cpuModel);
+        req.set_cores(host.cores);
+        req.set_isa(host.embreeIsa);
+        req.set_load(loadAverage());
+        for (const std::string& t : opts_.tags) req.add_tags(t);
         v1::RegisterWorkerReply rep;
         grpc::ClientContext ctx;
         ctx.set_deadline(after(std::chrono::seconds(5)));
@@ -182,9 +191,11 @@ void Worker::heartbeatLoop() {
     while (!senderStop_) {
         hbCv_.wait_for(lk, heartbeatInterval_);
         if (senderStop_) break;
-        if ((held() == 0 && outbox_.empty()) || workerId_.empty()) continue;
+        // An idle worker beats too: its load stays current in `tessera workers`.
+        if (workerId_.empty()) continue;
         v1::HeartbeatRequest req;
         req.set_worker_id(workerId_);
+        req.set_load(loadAverage());
         for (const Held& h : ready_) req.add_lease_ids(h.leaseId);
         for (const auto& [l, job] : rendering_) req.add_lease_ids(l);
         for (const Outgoing& o : outbox_) req.add_lease_ids(o.leaseId);

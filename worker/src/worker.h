@@ -56,6 +56,8 @@ struct WorkerOptions {
     size_t maxScenes = 2;            // scenes kept loaded (one per job)
     bool compactBvh = false;         // less memory per scene, slower tracing (BvhLayout)
     farm::ChannelSecurity security;  // worker token, TLS
+    std::vector<std::string> tags;   // pools it serves (--tags), sent at registration
+    std::string embreeIsa;           // forced Embree code path (--embree-isa); empty: Embree's
 };
 
 class Worker {
