@@ -293,9 +293,18 @@ int submit(const SubmitArgs& a) {
     const std::string log = logPathBeside(out);
     fc.fetchLog(rep.job_id(), log, fs::path(out).filename().string());
     // With a reference the log has the true error: its plot beside it, as `tessera report`'s.
-    std::string plot;
+    std::string plot, plotPng;
     if (!a.reference.empty())
-        if (std::string png = writeLogPlot(log); !png.empty()) plot = ", plot " + png;
+        if (plotPng = writeLogPlot(log); !plotPng.empty()) plot = ", plot " + plotPng;
+    if (a.json) {
+        // The job as /api/ has it, and the files this command wrote.
+        nlohmann::json o = farm::jobJson(fin);
+        o["output"] = out;
+        o["png"] = png;
+        o["log"] = log;
+        o["plot"] = plotPng.empty() ? nlohmann::json() : nlohmann::json(plotPng);
+        std::printf("%s\n", o.dump(2).c_str());
+    }
     std::string sppText = fmt::format("{} spp", fin.spp());
     if (fin.target_error() > 0)
         sppText = fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} for target {:.3g}",

@@ -210,6 +210,11 @@ def case_json_schema(f):
     fin = json.loads(r.stdout)
     check(fin["state"] == "done" and fin["progress"] == 1 and fin["eta_seconds"] == 0 and
           fin["finished_unix"] is not None, "submit --json --wait: %s" % fin)
+    # ... and the files it wrote, as fetch --json names them.
+    check(fin.get("output") == f.path("w.exr"), "submit --json --wait names no output: %r" % r.stdout)
+    for k in ("output", "png", "log"):
+        check(fin.get(k) and os.path.exists(os.path.join(f.dir, fin[k])),
+              "submit --json --wait: %s %r was not written" % (k, fin.get(k)))
 
 
 def case_watch_eta(f):
