@@ -281,9 +281,11 @@ int submit(const SubmitArgs& a) {
                     "`tessera cancel {}` stops it",
                     id, id, id, id));
     v1::JobInfo fin = watchWithProgress(fc, id);
-    if (a.json) std::printf("%s\n", farm::jobJson(fin).dump(2).c_str());
     int code = exitForJob(fin);
-    if (code != kOk) return code;
+    if (code != kOk) {
+        if (a.json) std::printf("%s\n", farm::jobJson(fin).dump(2).c_str());
+        return code;
+    }
     std::string out = a.output;
     if (out.empty()) out = scenePath.filename().replace_extension(".exr").string();
     fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_EXR, out);
