@@ -4,7 +4,7 @@ file(GLOB _coord_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
 list(REMOVE_ITEM _coord_sources ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
 
 # The dashboard's files are compiled in, so the binary serves them wherever it runs.
-set(_web_files index.html app.js plots.js style.css)
+set(_web_files index.html app.js plots.js style.css unitlog.js)
 set(_web_deps "")
 foreach(_f IN LISTS _web_files)
   list(APPEND _web_deps ${CMAKE_CURRENT_SOURCE_DIR}/web/${_f})

@@ -5,3 +5,5 @@ target_include_directories(tessera-worker PRIVATE src)
 target_link_libraries(tessera-worker PRIVATE tessera_renderer tessera_farm CLI11::CLI11
   absl::synchronization
   spdlog::spdlog TBB::tbb Threads::Threads tessera_farm_metrics)
+# The unit logs (unit_log.h), apart: tests/worker builds them on their own.
+target_sources(tessera-worker PRIVATE src/unit_log.cpp)

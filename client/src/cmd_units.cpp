@@ -1,7 +1,9 @@
 // `tessera units JOB`: a job's units (tile x pass) with their state, attempts and errors.
 #include <fmt/format.h>
+#include <time.h>
 
 #include "farm_client.h"
+#include "tessera/farm/unit_log_json.h"
 
 namespace tessera::cli {
 
@@ -10,9 +12,44 @@ struct UnitsArgs {
     std::string job, address;
     bool failed = false, json = false;
     uint32_t limit = 0, offset = 0;
+    int64_t logUnit = -1;  // --log: this unit's log instead of the list
 };
 
+// `units JOB --log UNIT`: what the workers logged while rendering the unit, attempt by attempt.
+int unitLogCmd(const UnitsArgs& a) {
+    FarmClient fc(a.address);
+    v1::GetUnitLogRequest req;
+    req.set_job_id(a.job);
+    req.set_unit(uint32_t(a.logUnit));
+    v1::GetUnitLogReply rep;
+    auto ctx = FarmClient::context(30);
+    fc.check(fc.stub().GetUnitLog(ctx.get(), req, &rep), "GetUnitLog");
+    if (a.json) {
+        std::printf("%s\n", farm::unitLogJson(a.job, req.unit(), rep).dump(2).c_str());
+        return kOk;
+    }
+    if (rep.attempts().empty()) {
+        fmt::print("unit {} of {} has no log yet: no attempt of it has come back from a worker\n",
+                   req.unit(), a.job);
+        return kOk;
+    }
+    for (const v1::UnitLogAttempt& at : rep.attempts()) {
+        const time_t t = time_t(at.time_unix());
+        tm utc{};
+        gmtime_r(&t, &utc);
+        char when[32];
+        strftime(when, sizeof(when), "%Y-%m-%dT%H:%M:%SZ", &utc);
+        fmt::print("== unit {}, attempt {} on {}: {} at {}{}\n", req.unit(), at.attempt(),
+                   at.worker().empty() ? "-" : at.worker(), at.failed() ? "failed" : "rendered",
+                   when, at.cut() ? " (log cut to what the coordinator keeps)" : "");
+        fmt::print("{}", at.text());
+        if (!at.text().empty() && at.text().back() != '\n') fmt::print("\n");
+    }
+    return kOk;
+}
+
 int unitsCmd(const UnitsArgs& a) {
+    if (a.logUnit >= 0) return unitLogCmd(a);
     FarmClient fc(a.address);
     v1::ListUnitsRequest req;
     req.set_job_id(a.job);
@@ -57,8 +94,14 @@ static void addUnitsCommand(CLI::App& app, std::function<int()>& run) {
     c->add_flag("--failed", a->failed, "Only units with failed attempts");
     c->add_option("--limit", a->limit, "At most N units")->check(positive());
     c->add_option("--offset", a->offset, "Skip the first N");
+    c->add_option("--log", a->logUnit,
+                  "Print what the workers logged while rendering unit UNIT (warnings, errors, "
+                  "invalid samples, timings), one section per attempt")
+        ->check(CLI::Range(int64_t(0), int64_t(UINT32_MAX)))
+        ->type_name("UNIT");
     c->add_flag("--json", a->json,
-                "Machine-readable: {\"units\": [...], \"total\": N}, as GET /api/jobs/ID/units");
+                "Machine-readable: {\"units\": [...], \"total\": N}, as GET /api/jobs/ID/units "
+                "(with --log: {\"attempts\": [...]}, as GET /api/jobs/ID/units/U/log)");
     c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return unitsCmd(*a); }); }; });
 }
 

@@ -230,7 +230,9 @@ Status Coordinator::retry(const std::string& id, v1::JobInfo* out) {
 
 Status Coordinator::remove(const std::string& id, v1::JobState* before) {
     Lock lk(s_.mu);
-    return ops_.remove(lk, id, before);
+    Status st = ops_.remove(lk, id, before);
+    if (st.ok()) merger_.unitLogs().remove(id);
+    return st;
 }
 
 Status Coordinator::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {

@@ -123,6 +123,9 @@ public:
     // *before receives the state it had.
     grpc::Status remove(const std::string& id, v1::JobState* before);
     grpc::Status units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out);
+    // What the workers logged while rendering the unit, an entry per attempt (unit_logs.h;
+    // defined in services_unit_log.cpp).
+    grpc::Status unitLog(const std::string& id, uint32_t unit, v1::GetUnitLogReply* out);
     // `worker` is an id or a name; a mode is kept per name, so that a worker that registers
     // again under the same name keeps it (for this coordinator run).
     grpc::Status setWorkerMode(const std::string& worker, v1::WorkerMode mode,

@@ -880,6 +880,10 @@ struct HttpServer::Impl {
                            [this](Req req, Res res, HttpAccess access, const std::string& job) {
                                return allowed(req, res, access, job);
                            });
+        addUnitLogRoutes(svr, coord,
+                         [this](Req req, Res res, HttpAccess access, const std::string& job) {
+                             return allowed(req, res, access, job);
+                         });
 
         // Unknown routes under /api/ answer JSON too, so the page can show the message.
         svr.set_error_handler([](Req req, Res res) {

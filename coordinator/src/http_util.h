@@ -45,5 +45,7 @@ using HttpGate = std::function<bool(const httplib::Request&, httplib::Response&,
 // Job and worker control and the unit list (http_ops.cpp): retry, delete, units, the EXR
 // download, worker modes and blocklists.
 void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate& allowed);
+// The units' logs (http_unit_log.cpp): GET /api/jobs/ID/units/U/log.
+void addUnitLogRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate& allowed);
 
 }  // namespace tessera::coord

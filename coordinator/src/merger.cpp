@@ -37,12 +37,18 @@ Status Merger::complete(std::unique_lock<std::mutex>& lk, const v1::CompleteWork
     std::vector<ResultIn> in;
     in.reserve(size_t(req.more_results_size()) + 1);
     in.push_back({&req.lease_id(), req.has_tile_exr() ? &req.tile_exr() : nullptr,
-                  req.has_error() ? &req.error() : nullptr, req.render_seconds(),
-                  req.cpu_seconds()});
+                  req.has_error() ? &req.error() : nullptr, req.render_seconds(), req.cpu_seconds(),
+                  &req.unit_log()});
     for (const v1::UnitResult& r : req.more_results())
         in.push_back({&r.lease_id(), r.has_tile_exr() ? &r.tile_exr() : nullptr,
-                      r.has_error() ? &r.error() : nullptr, r.render_seconds(), r.cpu_seconds()});
-    std::vector<ResultOut> res = completeResults(lk, req.worker_id(), in);
+                      r.has_error() ? &r.error() : nullptr, r.render_seconds(), r.cpu_seconds(),
+                      &r.unit_log()});
+    LogsByJob unitLogs;
+    std::vector<ResultOut> res = completeResults(lk, req.worker_id(), in, &unitLogs);
+    // Under the lock, so that a job deleted meanwhile gets no file again; small appends, not
+    // synced.
+    for (auto& [jobId, entries] : unitLogs)
+        if (s_.jobs.find(jobId)) unitLogs_.record(jobId, std::move(entries));
     // One result: its refusal is the call's, as for workers that send one at a time.
     const bool batch = !req.more_results().empty();
     if (!batch && !res[0].status.ok()) return res[0].status;
@@ -86,9 +92,24 @@ struct Incoming {
 
 }  // namespace
 
+void Merger::noteLog(LogsByJob* logs, const Job& j, uint32_t unit, const std::string& workerId,
+                     const ResultIn& r, bool failed) const {
+    if (!r.unitLog || r.unitLog->empty()) return;  // a worker that sends none
+    UnitLogEntry& e = (*logs)[j.rec.id].emplace_back();
+    e.unit = unit;
+    e.attempt = uint32_t(std::max(0, j.units[unit].attempts)) + 1;
+    e.failed = failed;
+    e.timeUnix = farm::nowUnix();
+    e.worker = s_.workers.nameOf(workerId);
+    // Cut before it is kept (UnitLogs::record): the whole of a hostile worker's text is
+    // never copied.
+    e.text = UnitLogs::bounded(*r.unitLog, &e.cut);
+}
+
 std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mutex>& lk,
                                                        const std::string& workerId,
-                                                       const std::vector<ResultIn>& in) {
+                                                       const std::vector<ResultIn>& in,
+                                                       LogsByJob* unitLogs) {
     std::vector<ResultOut> out(in.size());
     auto drop = [&](size_t i, const char* note, bool merged = false) {
         out[i].merged = merged;
@@ -135,6 +156,7 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
                 const std::string msg = in[i].error
                                             ? farm::boundedText(*in[i].error, kMaxMessageTextBytes)
                                             : "the worker sent no result";
+                noteLog(unitLogs, j, unit, workerId, in[i], /*failed=*/true);
                 sched_.failUnit(j, unit, workerId, msg);
                 drop(i, "failure recorded");
                 continue;
@@ -228,6 +250,7 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
         }
         if (!r.bad.empty()) {
             s_.leases.end(lid, /*completed=*/true);
+            noteLog(unitLogs, j, r.unit, workerId, in[i], /*failed=*/true);
             sched_.failUnit(j, r.unit, workerId, "bad tile result: " + r.bad);
             drop(i, r.bad.c_str());
             continue;
@@ -319,6 +342,7 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
             out[i].note = j.rec.error;
             continue;
         }
+        noteLog(unitLogs, j, r.unit, workerId, in[i], /*failed=*/false);
         const double renderSeconds = in[i].renderSeconds;
         sched_.noteUnitTime(j, r.unit, renderSeconds);
         j.noteRendered(r.unit, s_.workers.nameOf(workerId), renderSeconds);

@@ -6,6 +6,7 @@
 
 #include <grpcpp/support/status.h>
 
+#include <map>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -14,6 +15,7 @@
 #include "job.h"
 #include "tessera/v1/worker.pb.h"
 #include "tessera/weighted_tile.h"
+#include "unit_logs.h"
 
 namespace tessera::coord {
 
@@ -24,13 +26,15 @@ class Scheduler;
 class Merger {
 public:
     Merger(FarmState& s, JobLifecycle& life, JobLogs& logs, Scheduler& sched)
-        : s_(s), life_(life), logs_(logs), sched_(sched) {}
+        : s_(s), life_(life), logs_(logs), sched_(sched), unitLogs_(s.resultsDir) {}
 
     // With s.mu held; released while the results are decoded, synced and the final images
     // written. Merges or records the results; with want_units, the reply also carries the
     // next units.
     grpc::Status complete(std::unique_lock<std::mutex>& lk, const v1::CompleteWorkRequest& req,
                           v1::CompleteWorkReply* out);
+    // The logs the workers sent with their results and failures.
+    UnitLogs& unitLogs() { return unitLogs_; }
 
 private:
     // One result of a CompleteWork call (the request's own or one of more_results), pointing
@@ -40,6 +44,7 @@ private:
         const std::string* tileExr = nullptr;
         const std::string* error = nullptr;
         double renderSeconds = 0, cpuSeconds = 0;
+        const std::string* unitLog = nullptr;
     };
     // What became of it: status not OK when it was refused (unknown lease, not this worker's,
     // cannot be recorded now); else merged, or the note says why not.
@@ -48,9 +53,14 @@ private:
         bool merged = false;
         std::string note;
     };
+    // The logs of the results it recorded go into *unitLogs, by job.
+    using LogsByJob = std::map<std::string, std::vector<UnitLogEntry>>;
     std::vector<ResultOut> completeResults(std::unique_lock<std::mutex>& lk,
                                            const std::string& workerId,
-                                           const std::vector<ResultIn>& in);
+                                           const std::vector<ResultIn>& in, LogsByJob* unitLogs);
+    // Keeps the log of an attempt of `unit` that was merged or failed.
+    void noteLog(LogsByJob* logs, const Job& j, uint32_t unit, const std::string& workerId,
+                 const ResultIn& r, bool failed) const;
     // Returns whether a leading pass completed with it.
     bool mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
 
@@ -58,6 +68,7 @@ private:
     JobLifecycle& life_;
     JobLogs& logs_;
     Scheduler& sched_;
+    UnitLogs unitLogs_;
 };
 
 }  // namespace tessera::coord

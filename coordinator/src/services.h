@@ -50,6 +50,9 @@ public:
                                 v1::ClearBlocklistReply*) override;
     grpc::Status GetConvergenceLog(grpc::ServerContext*, const v1::GetConvergenceLogRequest*,
                                    v1::GetConvergenceLogReply*) override;
+    // services_unit_log.cpp
+    grpc::Status GetUnitLog(grpc::ServerContext*, const v1::GetUnitLogRequest*,
+                            v1::GetUnitLogReply*) override;
 
 private:
     // OK when the caller may change job `id`: its owner, or an admin token. *owner receives

@@ -8,6 +8,7 @@
 #include <unordered_set>
 
 #include "tessera/digest.h"
+#include "unit_logs.h"
 
 namespace tessera::coord {
 
@@ -48,6 +49,8 @@ void StateFolder::jobFiles(const Job& j, std::vector<fs::path>* out) const {
     out->push_back(s_.resultsDir / (id + ".partial.exr"));
     out->push_back(s_.logPath(id));
     out->push_back(s_.logPath(id).string() + ".tmp");
+    out->push_back(UnitLogs::pathOf(s_.resultsDir, id));
+    out->push_back(UnitLogs::pathOf(s_.resultsDir, id).string() + ".tmp");
 }
 
 size_t StateFolder::collectBlobs(const std::set<std::string>& candidates) {

@@ -281,6 +281,7 @@ function renderUnits() {
       (last.worker ? last.worker + ": " : "") + last.error : "–", last ? "clip" : "");
     if (last) td.title = u.failures.map((a) => when(a.time_unix) + " " + (a.worker || "") +
       ": " + a.error).join("\n");
+    if (typeof linkUnitLog === "function") linkUnitLog(tr, state.selected, u);  // unitlog.js
     tbody.appendChild(tr);
   }
   $("units-count").textContent = state.units.length < state.unitsTotal

@@ -22,9 +22,10 @@ endfunction()
 # coordinator per port and state, CLI codes and JSON, watch's ETA, Ctrl-C, job control, the
 # EXR header), farm_log_test.py (a job's convergence log: submit --reference, report JOB,
 # fetch --log), retention_test.py (ended jobs beyond --retain-jobs and --retain-seconds),
-# client_test.py (what the client says and writes around a job: cancel, plots).
+# client_test.py (what the client says and writes around a job: cancel, plots),
+# unit_log_test.py (a unit's log: units JOB --log UNIT).
 # All share farm_harness.py.
-foreach(_group farm security ops farm_log retention client)
+foreach(_group farm security ops farm_log retention client unit_log)
   set(_driver ${CMAKE_CURRENT_SOURCE_DIR}/${_group}_test.py)
   tessera_driver_cases(_cases ${_driver})
   foreach(_c IN LISTS _cases)

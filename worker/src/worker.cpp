@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
 #include "tessera/weighted_tile.h"
+#include "unit_log.h"
 
 namespace tessera::workersvc {
 
@@ -59,6 +61,10 @@ Worker::Worker(WorkerOptions opts) : opts_(std::move(opts)), blobs_(opts_.cacheD
     metrics_.threads = threads_;
     senders_ = std::min(threads_, 4);
     metrics_.blobCacheBytes = blobs_.totalBytes();
+    char host[256] = {0};
+    gethostname(host, sizeof(host) - 1);
+    host_ = host;
+    installUnitLogSink();
 }
 
 Worker::~Worker() = default;
@@ -435,7 +441,16 @@ void Worker::renderUnit(const Held& h) {
     // This thread's CPU time (rendering and encoding the unit): the job's convergence log
     // sums these.
     const double cpu0 = workerThreadCpuSeconds();
+    UnitLog log;
+    log.info(
+        "worker {} on host {}, {} render threads; unit {} (tile {}, pass {}, samples "
+        "{}-{})",
+        opts_.name, host_, threads_, u.unit(), u.tile_index(), u.pass(), u.sample_begin(),
+        u.sample_end());
     try {
+        // What this thread logs at warn or above while preparing and rendering goes into the
+        // unit's log too.
+        UnitLogScope scope(log);
         if (opts_.unitDelay.count() > 0) std::this_thread::sleep_for(opts_.unitDelay);
         std::shared_ptr<Scene> scene = prepareScene(u);
         Rect tile = farm::fromProto(u.tile());
@@ -451,12 +466,22 @@ void Worker::renderUnit(const Held& h) {
         ++metrics_.unitsDone;
         metrics_.samples += uint64_t(tile.area()) * (u.sample_end() - u.sample_begin());
         metrics_.invalidSamples += out->invalidSamples;
+        const double renderSeconds = std::chrono::duration<double>(Clock::now() - r0).count();
+        log.info("rendered {}x{} pixels at {} samples in {:.3f} s (CPU {:.3f} s)", tile.width(),
+                 tile.height(), u.sample_end() - u.sample_begin(), renderSeconds,
+                 workerThreadCpuSeconds() - cpu0);
+        if (out->invalidSamples > 0)
+            log.warn("{} invalid samples (NaN, infinite or negative radiance) dropped",
+                     out->invalidSamples);
         // Here rather than in the sender: each render thread compresses its own tiles, so the
         // one sender never becomes the bottleneck of many threads.
         try {
-            const double renderSeconds = std::chrono::duration<double>(Clock::now() - r0).count();
+            auto e0 = Clock::now();
             req.set_tile_exr(
                 encodeTileExr(*out, tileCompressionFor(renderSeconds, out->pixelCount())));
+            log.info("encoded the tile in {:.3f} s ({} bytes)",
+                     std::chrono::duration<double>(Clock::now() - e0).count(),
+                     req.tile_exr().size());
         } catch (const std::exception& e) {
             throw Error(fmt::format("cannot encode the tile: {}", e.what()));
         }
@@ -476,11 +501,15 @@ void Worker::renderUnit(const Held& h) {
         spdlog::warn("worker={} job={} unit={} event=unit-failed error=\"{}\"", workerId_,
                      u.job_id(), u.unit(), e.what());
         req.set_error(e.what());
+        log.error("the unit failed: {}", e.what());
         ++metrics_.unitsFailed;
     }
     const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     req.set_render_seconds(seconds);
     req.set_cpu_seconds(std::max(0.0, workerThreadCpuSeconds() - cpu0));
+    log.info("{} in {:.3f} s (CPU {:.3f} s)", rendered ? "done" : "failed", seconds,
+             req.cpu_seconds());
+    req.set_unit_log(log.text());
     if (rendered) {
         std::lock_guard<std::mutex> g(mu_);
         recentUnitSeconds_ =
@@ -590,6 +619,7 @@ void Worker::senderLoop() {
                 r->set_error(o.error());
             r->set_render_seconds(o.render_seconds());
             r->set_cpu_seconds(o.cpu_seconds());
+            r->set_unit_log(std::move(*o.mutable_unit_log()));
             for (const std::string& id : o.release_lease_ids()) req.add_release_lease_ids(id);
         }
         req.set_want_units(want);

@@ -130,6 +130,7 @@ private:
     void dropQueued(const char* why);
 
     WorkerOptions opts_;
+    std::string host_;  // for the units' logs
     int threads_ = 1;
     bool refused_ = false;  // the coordinator rejected our token: exit non-zero
     std::shared_ptr<grpc::Channel> channel_;

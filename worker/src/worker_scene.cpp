@@ -9,6 +9,7 @@
 #include "tessera/error.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
+#include "unit_log.h"
 #include "worker.h"
 
 namespace tessera::workersvc {
@@ -77,6 +78,7 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
             scenes_.erase(scenes_.begin() + ptrdiff_t(i));
             scenes_.push_back(l);
             ++metrics_.sceneReuses;
+            if (UnitLog* log = UnitLog::current()) log->info("scene already loaded");
             return l.scene;
         }
     // An unloaded scene stays alive while a render thread still renders with it.
@@ -89,8 +91,9 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
     const auto& m = unit.manifest();
     std::vector<const v1::SceneFile*> files{&m.scene()};
     for (const auto& f : m.files()) files.push_back(&f);
-    uint64_t fetched = 0, cached = 0;
+    uint64_t fetched = 0, cached = 0, fetchedBytes = 0;
     std::set<std::string> keep;
+    const auto f0 = Clock::now();
     for (const v1::SceneFile* f : files) {
         Digest d = farm::fromProto(f->digest());
         keep.insert(d.sha256);
@@ -101,6 +104,7 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
         } else {
             fetchBlob(d);
             ++fetched;
+            fetchedBytes += d.size;
         }
     }
     cachedBlobs_ += cached;
@@ -120,6 +124,10 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
     }
     spdlog::info("worker={} job={} event=scene-files fetched={} cached={}", workerId_,
                  unit.job_id(), fetched, cached);
+    UnitLog* log = UnitLog::current();
+    if (log)
+        log->info("scene files: {} fetched ({} bytes), {} cached, in {:.3f} s", fetched,
+                  fetchedBytes, cached, std::chrono::duration<double>(Clock::now() - f0).count());
     ParseOptions po;
     po.integratorOverride = unit.integrator();
     po.samplerOverride = unit.sampler();
@@ -153,6 +161,10 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
     spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={} bvh={}",
                  workerId_, unit.job_id(), std::chrono::duration<double>(loadTime).count(),
                  scene->integrator()->pluginName(), opts_.compactBvh ? "compact" : "fast");
+    if (log)
+        log->info("scene loaded in {:.3f} s (integrator {}, {} BVH)",
+                  std::chrono::duration<double>(loadTime).count(),
+                  scene->integrator()->pluginName(), opts_.compactBvh ? "compact" : "fast");
     evictCache(keep);
     metrics_.blobCacheBytes = blobs_.totalBytes();
     return scene;
