@@ -333,6 +333,10 @@ Status Views::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {
         if (j.rec.state == v1::JOB_STATE_DONE && st != v1::UNIT_STATE_UNSCHEDULED &&
             !j.units.adaptive())
             st = v1::UNIT_STATE_DONE;
+        // The unit whose attempts ran out is what failed the job.
+        if (j.rec.state == v1::JOB_STATE_FAILED && st != v1::UNIT_STATE_DONE &&
+            unit.attempts >= s_.opts.maxAttempts)
+            st = v1::UNIT_STATE_FAILED;
         i->set_state(st);
         i->set_attempts(uint32_t(unit.attempts));
         if (auto f = j.failures.find(u); f != j.failures.end())

@@ -78,6 +78,7 @@ std::string unitStateName(v1::UnitState s) {
         case v1::UNIT_STATE_MERGING: return "merging";
         case v1::UNIT_STATE_DONE: return "done";
         case v1::UNIT_STATE_UNSCHEDULED: return "unscheduled";
+        case v1::UNIT_STATE_FAILED: return "failed";
         default: return "unknown";
     }
 }

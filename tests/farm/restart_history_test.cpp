@@ -190,6 +190,15 @@ TEST_P(RestartHistoryBoth, AFailedJobKeepsItsAttemptsAndTheirErrors) {
     // The reason names the worker as users know it (`units`, the dashboard), not by its id.
     EXPECT_NE(f.error().find("from worker w-fail:"), std::string::npos) << f.error();
     ASSERT_GT(units(id, true).units_size(), 0);
+    // The unit whose attempts ran out is listed as failed, not pending.
+    const v1::ListUnitsReply tried = units(id, true);
+    int failedUnits = 0;
+    for (const auto& u : tried.units())
+        if (u.attempts() >= uint32_t(opts_.maxAttempts)) {
+            EXPECT_EQ(v1::UnitState_Name(u.state()), "UNIT_STATE_FAILED") << "unit " << u.unit();
+            ++failedUnits;
+        }
+    EXPECT_EQ(failedUnits, 1);
     expectSameAfterRestart(id, GetParam());
     const v1::ListUnitsReply failed = units(id, true);
     ASSERT_GT(failed.units_size(), 0);
