@@ -84,10 +84,12 @@ void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
         for (const auto& [id, j] : s_.jobs.all())
             if (farm::isTerminal(j->rec.state)) {
                 const uint64_t bytes = endedBytes_.of(
-                    id, j->rec.finishedUnix, !j->partialPending && !j->writingResult, [&] {
+                    // The job by name: clang before 16 cannot capture a structured binding.
+                    id, j->rec.finishedUnix, !j->partialPending && !j->writingResult,
+                    [&, &job = *j] {
                         std::vector<fs::path> own;
-                        jobFiles(*j, &own);
-                        return endedJobBytes(j->rec, j->units.size(), own);
+                        jobFiles(job, &own);
+                        return endedJobBytes(job.rec, job.units.size(), own);
                     });
                 ended.push_back({id, j->rec.finishedUnix, j->order, bytes});
             }
