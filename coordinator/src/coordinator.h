@@ -119,6 +119,12 @@ public:
     // ---- Job, unit and worker control ----
     // A failed or cancelled job back to queued; refused for others (FAILED_PRECONDITION).
     grpc::Status retry(const std::string& id, v1::JobInfo* out);
+    // A queued or running job leases no more units (those out are merged) until resumed.
+    grpc::Status pause(const std::string& id, v1::JobInfo* out);
+    grpc::Status resume(const std::string& id, v1::JobInfo* out);
+    // A queued, running, paused or done job raised to `spp` in total and, a target-error
+    // job, to a lower `targetError` (0: either unchanged); see Operations::extend.
+    grpc::Status extend(const std::string& id, uint64_t spp, double targetError, v1::JobInfo* out);
     // Cancels the job if it is queued or running, then forgets it and removes its files;
     // *before receives the state it had.
     grpc::Status remove(const std::string& id, v1::JobState* before);

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "checkpoint.h"
@@ -20,6 +21,16 @@
 namespace tessera::coord {
 
 namespace fs = std::filesystem;
+
+namespace {
+// The units a checkpoint says it holds (its header), 0 when it has no header. One written
+// before the job was extended holds fewer than the job has: the extension appended the rest.
+uint32_t unitsOfCheckpoint(const std::string& cp) {
+    uint32_t n = 0;
+    if (cp.size() >= 12) std::memcpy(&n, &cp[8], 4);
+    return n;
+}
+}  // namespace
 
 Durability::Snapshot Durability::snapshot(Job& j) {
     Snapshot s;
@@ -69,10 +80,7 @@ void Durability::writeCheckpoint(std::unique_lock<std::mutex>& lk, Snapshot& s) 
         spdlog::error("job={} event=checkpoint-failed error=\"{}\"", j.rec.id, error);
         return;
     }
-    if (!j.journal && farm::isTerminal(j.rec.state)) {
-        std::error_code ec;
-        fs::remove_all(s_.jobDir(j.rec.id), ec);
-    }
+    if (!j.journal && farm::isTerminal(j.rec.state)) life_.removeJobFiles(j);
     spdlog::debug("job={} event=checkpoint bytes={}", j.rec.id, bytes);
 }
 
@@ -128,6 +136,7 @@ void Durability::recover() {
             continue;
         }
         Job& resumed = s_.jobs.add(std::move(job));
+        resumed.units.hold(resumed.rec.state == v1::JOB_STATE_PAUSED);
         if (resumed.units.drained()) life_.finish(resumed);
     }
 }
@@ -165,7 +174,8 @@ void Durability::resume(Job& j) {
         // A checkpoint that is not intact is not used: its units are rendered again (the
         // journals it covered are gone), never merged from damaged bytes.
         Checkpoint c;
-        std::string bad = decodeCheckpoint(cp, n, &c);
+        const uint32_t held = unitsOfCheckpoint(cp);
+        std::string bad = decodeCheckpoint(cp, held > 0 && held < n ? held : n, &c);
         if (bad.empty()) {
             try {
                 j.estimator.load(std::string(c.estimator));
@@ -177,7 +187,7 @@ void Durability::resume(Job& j) {
             }
         }
         if (bad.empty()) {
-            for (uint32_t u = 0; u < n; ++u)
+            for (uint32_t u = 0; u < c.merged.size(); ++u)
                 if (c.merged[u]) {
                     j.units.markMerged(u);
                     ++fromCheckpoint;

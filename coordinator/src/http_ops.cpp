@@ -1,5 +1,6 @@
-// The dashboard's operator routes: a job's units, its EXR, retry and delete, worker modes
-// and blocklists (the CLI's `tessera units/retry/delete/worker` over gRPC do the same).
+// The dashboard's operator routes: a job's units, its EXR, pause, resume, extend, retry and
+// delete, worker modes and blocklists (the CLI's `tessera units/pause/resume/extend/retry/
+// delete/worker` over gRPC do the same).
 #include <fmt/format.h>
 
 #include <cstdlib>
@@ -74,6 +75,39 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
         if (!allowed(req, res, HttpAccess::ChangeJob, "")) return;
         v1::JobInfo info;
         if (Status s = coord.retry(req.matches[1], &info); !s.ok()) return sendError(res, s);
+        sendJson(res, farm::jobJson(info));
+    });
+
+    svr.Post(job + "/pause", [&coord, allowed](Req req, Res res) {
+        if (!allowed(req, res, HttpAccess::ChangeJob, "")) return;
+        v1::JobInfo info;
+        if (Status s = coord.pause(req.matches[1], &info); !s.ok()) return sendError(res, s);
+        sendJson(res, farm::jobJson(info));
+    });
+
+    svr.Post(job + "/resume", [&coord, allowed](Req req, Res res) {
+        if (!allowed(req, res, HttpAccess::ChangeJob, "")) return;
+        v1::JobInfo info;
+        if (Status s = coord.resume(req.matches[1], &info); !s.ok()) return sendError(res, s);
+        sendJson(res, farm::jobJson(info));
+    });
+
+    // {"spp": N} and/or {"target_error": E}, as `tessera extend`.
+    svr.Post(job + "/extend", [&coord, allowed](Req req, Res res) {
+        if (!allowed(req, res, HttpAccess::ChangeJob, "")) return;
+        json body = json::parse(req.body, nullptr, /*allow_exceptions=*/false);
+        const bool sppOk =
+            body.is_object() && (!body.contains("spp") || body["spp"].is_number_unsigned());
+        const bool targetOk = body.is_object() &&
+                              (!body.contains("target_error") || body["target_error"].is_number());
+        if (!sppOk || !targetOk || (!body.contains("spp") && !body.contains("target_error")))
+            return sendError(res, Status(StatusCode::INVALID_ARGUMENT,
+                                         "the body must be {\"spp\": N} or {\"target_error\": E}"));
+        const uint64_t spp = body.value("spp", uint64_t(0));
+        const double target = body.value("target_error", 0.0);
+        v1::JobInfo info;
+        if (Status s = coord.extend(req.matches[1], spp, target, &info); !s.ok())
+            return sendError(res, s);
         sendJson(res, farm::jobJson(info));
     });
 

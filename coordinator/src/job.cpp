@@ -16,6 +16,7 @@ UnitLayout unitLayoutOf(const v1::JobSpec& spec) {
     l.passSpp = spec.pass_spp();
     l.adaptive = spec.target_error() > 0;
     l.minPasses = spec.min_passes();
+    l.earlierSpp.assign(spec.earlier_spp().begin(), spec.earlier_spp().end());
     return l;
 }
 

@@ -68,7 +68,10 @@ struct Job {
     // Every unit is merged but the result could not be written (the state folder failed):
     // retried once it can be written again.
     bool finishPending = false;
-    bool writingResult = false;     // its final EXR and PNG are being written, unlocked
+    bool writingResult = false;  // its final EXR and PNG (or final.bin) are being written
+    // A done job's merge state, from its end until it is written to final.bin (what an
+    // extension continues from).
+    ErrorEstimator finalState;
     bool partialPending = false;    // its partial image is being written (keepPartial)
     bool allocatingBuffer = false;  // a result's call allocates the merge buffers now
     // For the unit list: the failed attempts of this run per unit, and the workers

@@ -2,9 +2,17 @@
 // final images.
 #include "lifecycle.h"
 
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "checkpoint.h"
 #include "job_history.h"
 #include "retention.h"
 #include "scheduling.h"
@@ -20,6 +28,25 @@ using Lease = LeaseTable::Lease;
 
 namespace {
 const std::vector<v1::UnitAttempt> kNoAttempts;
+constexpr const char* kFinalState = "final.bin";
+
+void writeFile(const fs::path& p, const std::string& bytes, bool fsync) {
+    const fs::path tmp = p.string() + ".tmp";
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) throwError("cannot write {}: {}", tmp.string(), std::strerror(errno));
+    for (size_t off = 0; off < bytes.size();) {
+        const ssize_t n = ::write(fd, bytes.data() + off, bytes.size() - off);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0 || (fsync && off + size_t(n) == bytes.size() && ::fsync(fd) != 0)) {
+            const std::string why = std::strerror(errno);
+            ::close(fd);
+            throwError("cannot write {}: {}", tmp.string(), why);
+        }
+        off += size_t(n);
+    }
+    ::close(fd);
+    fs::rename(tmp, p);
+}
 }  // namespace
 
 Status JobLifecycle::build(v1::JobSpec spec, const UnitSizing& sizing, std::unique_ptr<Job>* out,
@@ -80,6 +107,7 @@ bool JobLifecycle::openJournal(Job& j, Status* error) {
 Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, v1::JobSpec spec, std::string* jobId,
                             const std::string& client) {
     const Limits& lim = s_.opts.limits;
+    spec.clear_earlier_spp();  // the coordinator's, set by an extension
     // Before its blobs are looked at, until it is recorded: garbage collection spares them.
     const BlobPins pinned(s_.blobHolds, spec);
     const UnitSizing sizing{s_.unitRates.rate(unitRateKey(spec)), s_.opts.unitSeconds,
@@ -158,9 +186,12 @@ void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) 
             j.rec.samplesTotal = j.acc().totalSamples();
         }
         if (s != v1::JOB_STATE_DONE) keepPartial(j);
+        // A done job's state is kept (final.bin) for an extension.
+        if (s == v1::JOB_STATE_DONE) j.finalState = std::move(j.estimator);
         j.estimator = ErrorEstimator();  // moved to the partial writer, or freed
     }
     j.rec.state = s;
+    j.units.hold(s == v1::JOB_STATE_PAUSED);
     spdlog::info("job={} event=state state={} {}", j.rec.id, farm::stateName(s), message);
     pushEvent(j, v1::EVENT_KIND_STATE, message);
     persist(j);
@@ -169,11 +200,107 @@ void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) 
         j.reference = Image();
         // The record above is final: the journal and checkpoint have nothing left to protect.
         j.journal.reset();
-        if (!j.checkpointing) {
-            std::error_code ec;
-            fs::remove_all(s_.jobDir(j.rec.id), ec);
-        }
+        if (!j.checkpointing) removeJobFiles(j);
     }
+}
+
+void JobLifecycle::removeJobFiles(const Job& j) {
+    const fs::path dir = s_.jobDir(j.rec.id);
+    std::error_code ec;
+    if (j.rec.state != v1::JOB_STATE_DONE) {
+        fs::remove_all(dir, ec);
+        return;
+    }
+    for (auto it = fs::directory_iterator(dir, ec); !ec && it != fs::directory_iterator();
+         it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (name.rfind(kFinalState, 0) == 0) continue;  // and its .tmp, being written
+        std::error_code rec;
+        fs::remove_all(it->path(), rec);
+    }
+}
+
+void JobLifecycle::keepFinalState(std::unique_lock<std::mutex>* lk, Job& job) {
+    if (job.finalState.width() == 0 || job.writingResult) return;
+    ErrorEstimator state = std::move(job.finalState);
+    job.finalState = ErrorEstimator();
+    std::vector<bool> merged(job.units.size());
+    for (uint32_t u = 0; u < merged.size(); ++u) merged[u] = job.units[u].state == UnitState::Done;
+    const std::string id = job.rec.id;
+    const fs::path dir = s_.jobDir(id);
+    // Retention and delete wait while it is written, as for the result.
+    job.writingResult = true;
+    if (lk) lk->unlock();
+    std::string error;
+    try {
+        std::string cp;
+        {
+            const std::string bytes = state.save();
+            state = ErrorEstimator();
+            cp = encodeCheckpoint(merged, bytes);
+        }
+        fs::create_directories(dir);
+        writeFile(dir / kFinalState, cp, s_.opts.fsync);
+    } catch (const std::exception& e) {
+        error = e.what();
+    }
+    if (lk) lk->lock();
+    Job* j = s_.jobs.find(id);
+    if (j) j->writingResult = false;
+    // An extension waits for it.
+    s_.partialCv.notify_all();
+    if (!error.empty())
+        spdlog::warn("job={} event=final-state-not-kept error=\"{}\": it cannot be extended", id,
+                     error);
+}
+
+Status JobLifecycle::reopen(std::unique_lock<std::mutex>& lk, const std::string& id,
+                            ErrorEstimator* out) {
+    Job* j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    const fs::path dir = s_.jobDir(id);
+    const uint32_t n = uint32_t(j->units.size());
+    const int width = j->rec.spec.width(), height = j->rec.spec.height();
+    j->writingResult = true;
+    lk.unlock();
+    std::string bad;
+    ErrorEstimator e;
+    std::vector<bool> merged;
+    try {
+        std::ifstream in(dir / kFinalState, std::ios::binary);
+        if (!in)
+            throwError(
+                "it kept no merge state (it ended before a restart that came too soon, "
+                "or on a version that kept none)");
+        std::ostringstream ss;
+        ss << in.rdbuf();
+        const std::string bytes = std::move(ss).str();
+        Checkpoint c;
+        if (bad = decodeCheckpoint(bytes, n, &c); bad.empty()) {
+            e.load(std::string(c.estimator));
+            if (e.width() != width || e.height() != height) bad = "it is of another image size";
+            merged = std::move(c.merged);
+        } else {
+            bad = "its merge state cannot be used: " + bad;
+        }
+    } catch (const std::exception& ex) {
+        bad = ex.what();
+    }
+    lk.lock();
+    j = s_.jobs.find(id);
+    if (j) j->writingResult = false;
+    if (!j) return unknownJob(id);
+    if (bad.empty())
+        for (uint32_t u = 0; u < n && bad.empty(); ++u)
+            if (merged[u] != (j->units[u].state == UnitState::Done))
+                bad = "its merge state does not match its units";
+    if (!bad.empty())
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      fmt::format("job {} cannot be extended: {}; submit it again with the spp "
+                                  "you want",
+                                  id, bad));
+    *out = std::move(e);
+    return Status::OK;
 }
 
 void JobLifecycle::keepPartial(Job& j) {
@@ -224,7 +351,8 @@ void JobLifecycle::persist(Job& j) {
         j.rec.samplesTotal = j.acc().totalSamples();
     }
     j.rec.errorEstimate = j.errorEstimate;
-    if (j.rec.state == v1::JOB_STATE_RUNNING || farm::isTerminal(j.rec.state))
+    if (j.rec.state == v1::JOB_STATE_RUNNING || j.rec.state == v1::JOB_STATE_PAUSED ||
+        farm::isTerminal(j.rec.state))
         j.rec.renderSeconds = j.seconds();
     try {
         // The record first: the history and failures are saved against it.
@@ -279,7 +407,8 @@ void JobLifecycle::endRender(Job& j) {
 }
 
 bool JobLifecycle::beginFinish(Job& j, FinalImage* f) {
-    if (farm::isTerminal(j.rec.state) || j.writingResult) return false;
+    // An extension may have given it more units since its last merge.
+    if (farm::isTerminal(j.rec.state) || j.writingResult || !j.units.drained()) return false;
     endRender(j);
     f->exr = s_.resultsDir / (j.rec.id + ".exr");
     f->png = s_.resultsDir / (j.rec.id + ".png");
@@ -325,7 +454,9 @@ void JobLifecycle::endFinish(Job* j, const FinalImage& f, const std::string& err
 
 void JobLifecycle::finish(Job& j) {
     FinalImage f;
-    if (beginFinish(j, &f)) endFinish(&j, f, writeFinal(f));
+    if (!beginFinish(j, &f)) return;
+    endFinish(&j, f, writeFinal(f));
+    keepFinalState(nullptr, j);
 }
 
 void JobLifecycle::finishUnlocked(std::unique_lock<std::mutex>& lk, const std::string& id) {
@@ -343,6 +474,7 @@ void JobLifecycle::finishUnlocked(std::unique_lock<std::mutex>& lk, const std::s
     lk.lock();
     // Operations::remove and retention wait while the result is being written.
     endFinish(s_.jobs.find(id), f, error);
+    if (Job* done = s_.jobs.find(id)) keepFinalState(&lk, *done);
 }
 
 void JobLifecycle::retryPendingFinishes(std::unique_lock<std::mutex>& lk) {

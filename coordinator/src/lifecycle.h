@@ -32,6 +32,15 @@ public:
                         const std::string& client);
     grpc::Status cancel(const std::string& id, v1::JobState* state);
 
+    // The merge state a done job kept (final.bin, written when it ended), for an extension:
+    // loaded into *out without the lock, and moved to checkpoint.bin so that a restart resumes
+    // from it. FAILED_PRECONDITION when the job kept none (it ended before a restart that came
+    // before the file was written, or on a version that kept none).
+    grpc::Status reopen(std::unique_lock<std::mutex>& lk, const std::string& id,
+                        ErrorEstimator* out);
+    // The job's folder once it has ended: a done job keeps final.bin, the rest goes.
+    void removeJobFiles(const Job& j);
+
     void setState(Job& j, v1::JobState s, const std::string& message);
     // Ends every lease of the job and fails it with `error`.
     void fail(Job& j, std::string error);
@@ -75,6 +84,8 @@ private:
     void keepPartial(Job& j);
     bool beginFinish(Job& j, FinalImage* f);
     static std::string writeFinal(const FinalImage& f);
+    // A done job's merge state to final.bin (the lock released while it is written if `lk`).
+    void keepFinalState(std::unique_lock<std::mutex>* lk, Job& j);
     void endFinish(Job* j, const FinalImage& f, const std::string& error);
 
     FarmState& s_;

@@ -10,6 +10,7 @@
 #include "lifecycle.h"
 #include "retention.h"
 #include "scheduler.h"
+#include "spec_check.h"
 #include "tessera/error.h"
 #include "views.h"
 
@@ -80,6 +81,179 @@ Status Operations::retry(const std::string& id, v1::JobInfo* out) {
     life_.setState(j, v1::JOB_STATE_QUEUED, "retried by the client: it starts over");
     s_.workCv.notify_all();
     j.describe(s_.storage.message(), out);
+    return Status::OK;
+}
+
+Status Operations::pause(const std::string& id, v1::JobInfo* out) {
+    Job* j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    const v1::JobState st = j->rec.state;
+    if (farm::isTerminal(st))
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      fmt::format("job {} is {}: it has ended, there is nothing to pause", id,
+                                  farm::stateName(st)));
+    if (st != v1::JOB_STATE_PAUSED) {
+        // Its render time stops while it is paused.
+        j->renderSeconds = j->seconds();
+        life_.setState(*j, v1::JOB_STATE_PAUSED,
+                       fmt::format("paused by the client: no more units are leased, the {} out "
+                                   "are merged when they come back",
+                                   j->units.leased()));
+    }
+    j->describe(s_.storage.message(), out);
+    return Status::OK;
+}
+
+Status Operations::resume(const std::string& id, v1::JobInfo* out) {
+    Job* j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    const v1::JobState st = j->rec.state;
+    if (farm::isTerminal(st))
+        return Status(
+            StatusCode::FAILED_PRECONDITION,
+            fmt::format(
+                "job {} is {}: it has ended, there is nothing to resume{}", id, farm::stateName(st),
+                st == v1::JOB_STATE_DONE ? " (extend adds samples)" : " (retry starts it over)"));
+    if (st == v1::JOB_STATE_PAUSED) {
+        // Back to where it was: running once a unit of it was leased.
+        life_.setState(*j, j->rec.startedUnix > 0 ? v1::JOB_STATE_RUNNING : v1::JOB_STATE_QUEUED,
+                       "resumed by the client");
+        s_.workCv.notify_all();
+        // A paused job is never failed for want of a worker: it is, if need be, now.
+        sched_.reevaluateTakers("it was resumed");
+    }
+    j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    j->describe(s_.storage.message(), out);
+    return Status::OK;
+}
+
+Status Operations::extendedSpec(const Job& j, uint64_t spp, double target, v1::JobSpec* out) const {
+    const v1::JobSpec& cur = j.rec.spec;
+    const std::string& id = j.rec.id;
+    if (j.rec.state == v1::JOB_STATE_FAILED || j.rec.state == v1::JOB_STATE_CANCELLED)
+        return Status(StatusCode::FAILED_PRECONDITION,
+                      fmt::format("job {} is {}: it kept no merge buffers to add to; `tessera "
+                                  "retry {}` starts it over, with the spp it has, then extend it",
+                                  id, farm::stateName(j.rec.state), id));
+    if (spp != 0 && spp < cur.spp())
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("job {} has {} spp already: extend raises it, --spp is the new "
+                                  "total",
+                                  id, cur.spp()));
+    if (spp > s_.opts.limits.maxSpp)
+        return Status(StatusCode::INVALID_ARGUMENT,
+                      fmt::format("{} samples per pixel asked; the limit is {} (--max-spp)", spp,
+                                  s_.opts.limits.maxSpp));
+    if (target != 0) {
+        if (cur.target_error() <= 0)
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("job {} renders {} spp everywhere: only a job submitted with "
+                                      "--target-error takes a new target (use --spp)",
+                                      id, cur.spp()));
+        if (!(target > 0) || !(target < cur.target_error()))
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          fmt::format("the new target error must be positive and below the "
+                                      "job's, {}",
+                                      cur.target_error()));
+    }
+    *out = cur;
+    if (spp > cur.spp()) {
+        // Passes of the size it has, from where it is: its units keep their ids.
+        if (out->pass_spp() == 0) out->set_pass_spp(j.units.passes()[0].count());
+        out->add_earlier_spp(cur.spp());
+        out->set_spp(spp);
+    }
+    if (target != 0) out->set_target_error(target);
+    return Status::OK;
+}
+
+Status Operations::extend(std::unique_lock<std::mutex>& lk, const std::string& id, uint64_t spp,
+                          double target, v1::JobInfo* out) {
+    // Its result (or a done job's merge state) being written holds it: within a moment.
+    for (Job* w = s_.jobs.find(id); w && w->writingResult; w = s_.jobs.find(id))
+        s_.partialCv.wait_for(lk, std::chrono::milliseconds(20));
+    Job* j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    v1::JobSpec spec;
+    if (Status st = extendedSpec(*j, spp, target, &spec); !st.ok()) return st;
+    if (spec.SerializeAsString() == j->rec.spec.SerializeAsString()) {
+        j->describe(s_.storage.message(), out);
+        return Status::OK;
+    }
+    UnitBook grown = j->units;
+    try {
+        grown.extend(unitLayoutOf(spec), s_.opts.maxUnitsPerJob);
+    } catch (const Error& e) {
+        return Status(StatusCode::INVALID_ARGUMENT, e.what());
+    }
+    const bool wasDone = j->rec.state == v1::JOB_STATE_DONE;
+    if (s_.storage.failing())
+        return Status(
+            StatusCode::UNAVAILABLE,
+            fmt::format("the coordinator cannot write its state folder: {}", s_.storage.message()));
+    ErrorEstimator state;
+    if (wasDone) {
+        // Rendering again, it holds merge memory and counts as one of its client's jobs.
+        const Limits& lim = s_.opts.limits;
+        if (const uint32_t active = s_.jobs.activeOf(j->rec.client);
+            active >= lim.maxActiveJobsPerClient)
+            return Status(StatusCode::RESOURCE_EXHAUSTED,
+                          fmt::format("{} jobs of this client are queued, running or paused; the "
+                                      "limit is {} (--max-jobs-per-client): wait for one to finish",
+                                      active, lim.maxActiveJobsPerClient));
+        if (Status st = life_.admitMemory(jobMemoryBytes(spec)); !st.ok()) return st;
+        if (Status st = life_.reopen(lk, id, &state); !st.ok()) return st;
+        j = s_.jobs.find(id);
+        if (!j || j->rec.state != v1::JOB_STATE_DONE)
+            return Status(StatusCode::ABORTED,
+                          fmt::format("job {} changed while it was being extended: try again", id));
+    }
+    try {
+        // Before anything changes: after a restart the job has the passes its record says.
+        s_.store->saveJobSpec(id, spec);
+    } catch (const std::exception& e) {
+        s_.storage.failed("saving job " + id, e.what());
+        return Status(StatusCode::UNAVAILABLE,
+                      fmt::format("the coordinator cannot write its state folder: {}", e.what()));
+    }
+    const uint64_t before = j->rec.spec.spp();
+    const double targetBefore = j->rec.spec.target_error();
+    j->rec.spec = std::move(spec);
+    j->memoryBytes = jobMemoryBytes(j->rec.spec);
+    j->units = std::move(grown);
+    j->finishPending = false;
+    j->historyUnsaved = true;  // of its new unit count
+    if (wasDone) {
+        Status st;
+        if (!life_.openJournal(*j, &st)) return st;
+        j->estimator = std::move(state);
+        j->estimates = TileEstimates();
+        j->renderEnded = false;
+        j->rec.finishedUnix = 0;
+        j->mergedSinceCheckpoint = 0;
+        j->lastCheckpoint = Clock::now();
+        logs_.reloadReference(*j);
+        logs_.openLog(*j);
+    }
+    const std::string what =
+        j->rec.spec.spp() != before
+            ? fmt::format("extended by the client from {} to {} spp", before, j->rec.spec.spp())
+            : fmt::format("extended by the client: target error {} (was {})",
+                          j->rec.spec.target_error(), targetBefore);
+    spdlog::info("job={} event=extended spp={} target_error={} passes={} pending={}", id,
+                 j->rec.spec.spp(), j->rec.spec.target_error(), j->units.passCount(),
+                 j->units.pendingCount());
+    if (wasDone)
+        life_.setState(*j, v1::JOB_STATE_QUEUED, what);
+    else
+        life_.pushEvent(*j, v1::EVENT_KIND_STATE, what);
+    life_.persist(*j);
+    if (j->units.adaptive()) sched_.scheduleRefinement(*j);
+    s_.workCv.notify_all();
+    j = s_.jobs.find(id);
+    if (!j) return unknownJob(id);
+    j->describe(s_.storage.message(), out);
     return Status::OK;
 }
 

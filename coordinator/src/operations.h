@@ -29,6 +29,18 @@ public:
 
     // A failed or cancelled job back to queued; refused for others (FAILED_PRECONDITION).
     grpc::Status retry(const std::string& id, v1::JobInfo* out);
+    // A queued or running job paused: it leases no more units (those out are merged);
+    // resume takes a paused one back to where it was (queued or running). Either on a job
+    // already so answers with it as it is; an ended job refuses (FAILED_PRECONDITION).
+    grpc::Status pause(const std::string& id, v1::JobInfo* out);
+    grpc::Status resume(const std::string& id, v1::JobInfo* out);
+    // Raises a queued, running, paused or done job to `spp` in total (0: unchanged) and a
+    // target-error job's target to `targetError` (0: unchanged): its passes stay, new ones of
+    // the same size follow, and a done job continues from the merge state it kept. A failed
+    // or cancelled job refuses (retry it first). Releases the lock while a done job's state
+    // is read.
+    grpc::Status extend(std::unique_lock<std::mutex>& lk, const std::string& id, uint64_t spp,
+                        double targetError, v1::JobInfo* out);
     // Cancels the job if it is queued or running, then forgets it and removes its files;
     // *before receives the state it had.
     grpc::Status remove(std::unique_lock<std::mutex>& lk, const std::string& id,
@@ -43,6 +55,9 @@ public:
                                 std::vector<std::string>* cleared);
 
 private:
+    // The spec an extension gives the job, or why it cannot have it.
+    grpc::Status extendedSpec(const Job& j, uint64_t spp, double targetError,
+                              v1::JobSpec* out) const;
     FarmState& s_;
     JobLifecycle& life_;
     JobLogs& logs_;

@@ -44,6 +44,12 @@ public:
                            v1::DeleteJobReply*) override;
     grpc::Status ListUnits(grpc::ServerContext*, const v1::ListUnitsRequest*,
                            v1::ListUnitsReply*) override;
+    grpc::Status PauseJob(grpc::ServerContext*, const v1::PauseJobRequest*,
+                          v1::PauseJobReply*) override;
+    grpc::Status ResumeJob(grpc::ServerContext*, const v1::ResumeJobRequest*,
+                           v1::ResumeJobReply*) override;
+    grpc::Status ExtendJob(grpc::ServerContext*, const v1::ExtendJobRequest*,
+                           v1::ExtendJobReply*) override;
     grpc::Status SetWorkerMode(grpc::ServerContext*, const v1::SetWorkerModeRequest*,
                                v1::SetWorkerModeReply*) override;
     grpc::Status ClearBlocklist(grpc::ServerContext*, const v1::ClearBlocklistRequest*,

@@ -33,6 +33,46 @@ Status ClientServiceImpl::RetryJob(ServerContext* ctx, const v1::RetryJobRequest
     });
 }
 
+Status ClientServiceImpl::PauseJob(ServerContext* ctx, const v1::PauseJobRequest* req,
+                                   v1::PauseJobReply* out) {
+    return guardedCall("PauseJob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        std::string owner;
+        if (Status o = mayChange(ctx, req->job_id(), &owner); !o.ok()) return o;
+        Status s = c_.pause(req->job_id(), out->mutable_job());
+        out->mutable_job()->set_owner(owner);
+        return s;
+    });
+}
+
+Status ClientServiceImpl::ResumeJob(ServerContext* ctx, const v1::ResumeJobRequest* req,
+                                    v1::ResumeJobReply* out) {
+    return guardedCall("ResumeJob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        std::string owner;
+        if (Status o = mayChange(ctx, req->job_id(), &owner); !o.ok()) return o;
+        Status s = c_.resume(req->job_id(), out->mutable_job());
+        out->mutable_job()->set_owner(owner);
+        return s;
+    });
+}
+
+Status ClientServiceImpl::ExtendJob(ServerContext* ctx, const v1::ExtendJobRequest* req,
+                                    v1::ExtendJobReply* out) {
+    return guardedCall("ExtendJob", [&]() -> Status {
+        if (Status a = auth_.check(ctx, Role::Client); !a.ok()) return a;
+        if (req->spp() == 0 && req->target_error() == 0)
+            return Status(StatusCode::INVALID_ARGUMENT,
+                          "say what to extend the job to: its new spp, or a target-error job's "
+                          "lower target error");
+        std::string owner;
+        if (Status o = mayChange(ctx, req->job_id(), &owner); !o.ok()) return o;
+        Status s = c_.extend(req->job_id(), req->spp(), req->target_error(), out->mutable_job());
+        out->mutable_job()->set_owner(owner);
+        return s;
+    });
+}
+
 Status ClientServiceImpl::DeleteJob(ServerContext* ctx, const v1::DeleteJobRequest* req,
                                     v1::DeleteJobReply* out) {
     return guardedCall("DeleteJob", [&]() -> Status {

@@ -189,6 +189,13 @@ void SqliteStateStore::saveJob(const JobRecord& j) {
     s.step();
 }
 
+void SqliteStateStore::saveJobSpec(const std::string& jobId, const v1::JobSpec& spec) {
+    std::lock_guard<std::mutex> g(mu_);
+    Stmt s(db_, "UPDATE jobs SET spec = ?2, priority = ?3 WHERE id = ?1", file_);
+    s.text(1, jobId).blob(2, spec.SerializeAsString()).i64(3, spec.priority());
+    s.step();
+}
+
 void SqliteStateStore::saveJobHistory(const std::string& jobId, const std::string& history) {
     std::lock_guard<std::mutex> g(mu_);
     Stmt s(db_, "UPDATE jobs SET history = ?2 WHERE id = ?1", file_);

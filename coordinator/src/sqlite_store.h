@@ -20,6 +20,7 @@ public:
     ~SqliteStateStore() override;
 
     void saveJob(const JobRecord& job) override;
+    void saveJobSpec(const std::string& jobId, const v1::JobSpec& spec) override;
     void saveJobHistory(const std::string& jobId, const std::string& history) override;
     void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) override;
     void saveUnitFailures(const std::string& jobId, uint32_t unit,

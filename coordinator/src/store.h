@@ -50,6 +50,9 @@ public:
     // the priority, kept apart) only when the job is new. `history` is not saved here.
     virtual void saveJob(const JobRecord& job) = 0;
     // The job's unit history (job_history.h): what its units show once its buffers are gone.
+    // The spec of a job saved already, again (saveJob writes it only with a new job): an
+    // extension changes it.
+    virtual void saveJobSpec(const std::string& jobId, const v1::JobSpec& spec) = 0;
     virtual void saveJobHistory(const std::string& jobId, const std::string& history) = 0;
     // A unit's failed attempts; setting 0 forgets its failures too (a retried job).
     virtual void saveUnitAttempts(const std::string& jobId, uint32_t unit, int attempts) = 0;
@@ -78,6 +81,10 @@ public:
         std::string history = std::move(jobs_[job.id].history);
         jobs_[job.id] = job;
         jobs_[job.id].history = std::move(history);
+    }
+    void saveJobSpec(const std::string& jobId, const v1::JobSpec& spec) override {
+        std::lock_guard<std::mutex> g(mu_);
+        if (auto it = jobs_.find(jobId); it != jobs_.end()) it->second.spec = spec;
     }
     void saveJobHistory(const std::string& jobId, const std::string& history) override {
         std::lock_guard<std::mutex> g(mu_);

@@ -8,6 +8,19 @@
 
 namespace tessera::coord {
 
+std::vector<SampleRange> passesOf(const UnitLayout& l) {
+    if (l.earlierSpp.empty() || l.passSpp == 0) return makePasses(l.spp, l.passSpp);
+    std::vector<SampleRange> passes;
+    uint64_t from = 0;
+    auto cut = [&](uint64_t to) {
+        for (; from < to; from = std::min(to, from + l.passSpp))
+            passes.push_back({from, std::min(to, from + l.passSpp)});
+    };
+    for (uint64_t to : l.earlierSpp) cut(std::min(to, l.spp));
+    cut(l.spp);
+    return passes;
+}
+
 UnitBook::UnitBook(const UnitLayout& l, uint64_t maxUnits) : layout_(l) {
     if (l.tileSize <= 0) throwError("bad tile size {}", l.tileSize);
     if (l.width <= 0 || l.height <= 0) throwError("bad image size {}x{}", l.width, l.height);
@@ -16,7 +29,8 @@ UnitBook::UnitBook(const UnitLayout& l, uint64_t maxUnits) : layout_(l) {
     if (tileCount > maxUnits)
         throwError("the job would have {} tiles (limit {} units): use larger tiles", tileCount,
                    maxUnits);
-    passes_ = makePasses(l.spp, l.passSpp);
+    if (l.spp == 0) throwError("the sample count must be positive");
+    passes_ = passesOf(l);
     const uint64_t nUnits = tileCount * passes_.size();
     if (nUnits > maxUnits)
         throwError("the job would have {} units (limit {}): use larger tiles or passes", nUnits,
@@ -77,6 +91,36 @@ void UnitBook::scheduleInitial() {
 void UnitBook::restart() {
     *this = UnitBook(layout_, std::numeric_limits<uint64_t>::max());
     scheduleInitial();
+}
+
+void UnitBook::extend(const UnitLayout& l, uint64_t maxUnits) {
+    std::vector<SampleRange> passes = passesOf(l);
+    const bool continues =
+        l.width == layout_.width && l.height == layout_.height && l.tileSize == layout_.tileSize &&
+        l.adaptive == layout_.adaptive && passes.size() >= passes_.size() &&
+        std::equal(passes_.begin(), passes_.end(), passes.begin(),
+                   [](auto& a, auto& b) { return a.begin == b.begin && a.end == b.end; });
+    if (!continues) throwError("the new passes do not continue the job's");
+    const uint64_t nUnits = uint64_t(tiles_.size()) * passes.size();
+    if (nUnits > maxUnits)
+        throwError("the job would have {} units (limit {}): extend it by less", nUnits, maxUnits);
+    const uint32_t before = uint32_t(units_.size());
+    layout_ = l;
+    passes_ = std::move(passes);
+    units_.resize(nUnits);
+    passDone_.resize(passes_.size(), 0);
+    const uint32_t nPasses = passCount();
+    const uint32_t minBefore = minPasses_;
+    minPasses_ = std::min(nPasses, l.minPasses ? std::max(2u, l.minPasses) : 4u);
+    if (!adaptive_) {
+        for (uint32_t u = before; u < nUnits; ++u) queue(u, 0.0);
+        return;
+    }
+    if (minPasses_ <= minBefore) return;
+    for (uint32_t t = 0; t < tileCount(); ++t) {
+        for (uint32_t p = tileScheduled_[t]; p < minPasses_; ++p) queue(index({t, p}), 0.0);
+        tileScheduled_[t] = std::max(tileScheduled_[t], minPasses_);
+    }
 }
 
 uint32_t UnitBook::take() {

@@ -33,7 +33,13 @@ struct UnitLayout {
     uint64_t spp = 0, passSpp = 0;  // passSpp 0: the default split (makePasses)
     bool adaptive = false;          // a target-error job: tiles get passes as they need them
     uint32_t minPasses = 0;         // what the client asked for (0: the default, 4)
+    // The spp before each extension (JobSpec.earlier_spp): the passes cut each range apart.
+    std::vector<uint64_t> earlierSpp;
 };
+
+// The passes of a layout: makePasses(spp, passSpp) for a job never extended; else each range
+// [0, earlierSpp[0]), ..., [earlierSpp.back(), spp) cut into passes of passSpp.
+std::vector<SampleRange> passesOf(const UnitLayout& layout);
 
 class UnitBook {
 public:
@@ -60,7 +66,8 @@ public:
     uint32_t done() const { return done_; }
     uint32_t leased() const { return leased_; }
     size_t pendingCount() const { return pending_.size(); }
-    bool hasPending() const { return !pending_.empty(); }
+    // Whether a unit may be taken: one waits and the job is not held (paused).
+    bool hasPending() const { return !pending_.empty() && !held_; }
     // Nothing waits and nothing is out: every scheduled unit is merged or being merged.
     bool drained() const { return pending_.empty() && leased_ == 0; }
     // Passes complete over every tile, in order: the samples every pixel has at least
@@ -83,6 +90,16 @@ public:
     void scheduleInitial();
     // Starts over: the same layout, every unit pending again without attempts.
     void restart();
+    // A paused job is held: its queue stays as it is but hands nothing out (hasPending is
+    // false, so the scheduler skips it and never finds it without a taker).
+    void hold(bool held) { held_ = held; }
+    bool held() const { return held_; }
+    // The same tiles with more passes (`layout` a later one of the same job: its passes begin
+    // with this book's). Units keep their indices and states; the new ones are pending, and
+    // queued at once for a uniform job; a target-error job's tiles get the minimum passes the
+    // new count asks for, the rest comes from refine(). Throws tessera::Error when the layout
+    // does not continue this one or has more than `maxUnits` units.
+    void extend(const UnitLayout& layout, uint64_t maxUnits);
     // The first pending unit by (key, index), now leased.
     uint32_t take();
     // A pending unit in order `key` (which it keeps for later requeues).
@@ -158,7 +175,7 @@ private:
     std::set<std::pair<double, uint32_t>> pending_;
     std::vector<uint32_t> passDone_;
     uint32_t done_ = 0, leased_ = 0, passesDone_ = 0;
-    bool adaptive_ = false;
+    bool adaptive_ = false, held_ = false;
     uint32_t minPasses_ = 0;
     // Target-error jobs: passes scheduled and merged per tile, each tile's estimated relMSE
     // as of its last merge and whether that estimate can be trusted yet.

@@ -37,6 +37,7 @@ std::string stateName(v1::JobState s) {
         case v1::JOB_STATE_DONE: return "done";
         case v1::JOB_STATE_FAILED: return "failed";
         case v1::JOB_STATE_CANCELLED: return "cancelled";
+        case v1::JOB_STATE_PAUSED: return "paused";
         default: return "unknown";
     }
 }

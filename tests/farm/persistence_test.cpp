@@ -378,8 +378,10 @@ TEST_F(Restart, AcknowledgedMergesSurviveAndLeasedUnitsAreHandedOutAgain) {
     EXPECT_EQ(j.duplicates_dropped(), 0u);
     Image img = result(job);
     for (float v : img.rgb) EXPECT_FLOAT_EQ(v, 2.0f);
-    // Once done, the job's checkpoint and journals are gone; a further restart lists it done.
-    EXPECT_FALSE(fs::exists(dir_ / "jobs" / job));
+    // Once done, the job's checkpoint and journals are gone, but for the merge state an
+    // extension continues from; a further restart lists it done.
+    for (const auto& e : fs::directory_iterator(dir_ / "jobs" / job))
+        EXPECT_EQ(e.path().filename(), "final.bin");
     crashAndRestart();
     EXPECT_EQ(info(job).state(), v1::JOB_STATE_DONE);
     EXPECT_EQ(result(job).rgb, img.rgb);
