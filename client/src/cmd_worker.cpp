@@ -1,6 +1,8 @@
 // `tessera worker drain|disable|enable|unblock WORKER`: control one worker (by id or name).
 #include <fmt/format.h>
 
+#include <utility>
+
 #include "farm_client.h"
 
 namespace tessera::cli {
@@ -10,6 +12,28 @@ struct WorkerArgs {
     std::string action, worker, address, job;
     bool json = false;
 };
+
+// The worker `idOrName` names, as the coordinator matched it (the id itself, else the
+// workers of that name: the one online, else the one seen last), so that --json's `id` is a
+// worker id as everywhere else. A name that matches none keeps the name (nothing was cleared).
+v1::WorkerInfo resolveWorker(FarmClient& fc, const std::string& idOrName) {
+    v1::ListWorkersReply rep;
+    auto ctx = FarmClient::context(10);
+    fc.check(fc.stub().ListWorkers(ctx.get(), {}, &rep), "ListWorkers");
+    const v1::WorkerInfo* best = nullptr;
+    for (const v1::WorkerInfo& w : rep.workers()) {
+        if (w.worker_id() == idOrName) return w;
+        if (w.name() != idOrName) continue;
+        if (!best || std::pair(w.online(), w.last_seen_unix()) >
+                         std::pair(best->online(), best->last_seen_unix()))
+            best = &w;
+    }
+    if (best) return *best;
+    v1::WorkerInfo none;
+    none.set_worker_id(idOrName);
+    none.set_name(idOrName);
+    return none;
+}
 
 int workerCmd(const WorkerArgs& a) {
     FarmClient fc(a.address);
@@ -24,7 +48,11 @@ int workerCmd(const WorkerArgs& a) {
         if (a.json) {
             nlohmann::json jobs = nlohmann::json::array();
             for (const auto& j : rep.job_ids()) jobs.push_back(j);
-            std::printf("%s\n", nlohmann::json{{"id", a.worker}, {"jobs", jobs}}.dump(2).c_str());
+            const v1::WorkerInfo w = resolveWorker(fc, a.worker);
+            std::printf("%s\n",
+                        nlohmann::json{{"id", w.worker_id()}, {"name", w.name()}, {"jobs", jobs}}
+                            .dump(2)
+                            .c_str());
         } else if (rep.job_ids_size() == 0) {
             std::printf("%s was blocklisted from no job%s\n", a.worker.c_str(),
                         a.job.empty() ? "" : (" " + a.job).c_str());
