@@ -193,6 +193,8 @@ function renderJob() {
     ["integrator", j.integrator || "–"],
   ];
   if (j.storage_error) facts.push(["storage", "FAILING, no units handed out: " + j.storage_error]);
+  if (j.require_tags.length)
+    facts.push(["requires tags", j.require_tags.join(", ") + (j.waiting_reason ? ": " + j.waiting_reason : "")]);
   const dl = $("job-facts");
   dl.textContent = "";
   for (const [k, v] of facts) {
@@ -425,6 +427,9 @@ function renderWorkers() {
     cell(tr, String(w.units_failed));
     cell(tr, w.seconds_since_heartbeat === null ? "–" : fmtSeconds(w.seconds_since_heartbeat) + " ago");
     cell(tr, w.blocklisted_jobs.length ? w.blocklisted_jobs.join(", ") : "–");
+    cell(tr, [w.host || "–", w.cores && w.cores + " cores", w.load !== null && "load " + w.load.toFixed(2),
+      w.tags.length && "tags " + w.tags.join(",")].filter(Boolean).join(", "))
+      .title = [w.cpu_model, w.isa, w.version].filter(Boolean).join(" · ");
     const ctl = cell(tr, "");
     if (w.state !== "stopped" && w.state !== "offline") {
       if (w.mode === "active") {

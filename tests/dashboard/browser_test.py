@@ -232,6 +232,17 @@ def run(f, b, scene, artifacts):
     b.call("Emulation.clearDeviceMetricsOverride")
     time.sleep(0.3)
 
+    # A unit's log: its number in the unit list opens what the worker logged rendering it.
+    b.wait_for("document.querySelector('#units a.unit-log-link') !== null", 10,
+               "the unit list's log links")
+    b.eval("document.querySelector('#units a.unit-log-link').click()")
+    b.wait_for("!document.getElementById('unit-log').hidden && "
+               "document.getElementById('unit-log-body').textContent.includes('rendered')", 10,
+               "the unit's log")
+    b.eval("document.getElementById('unit-log').scrollIntoView()")
+    b.screenshot(os.path.join(artifacts, "dashboard-unit-log.png"))
+    b.eval("document.getElementById('unit-log-close').click()")
+
     # The EXR download: a partial EXR of the running job.
     magic = b.eval("fetch('/api/jobs/%s/image.exr').then(r => r.arrayBuffer())"
                    ".then(a => Array.from(new Uint8Array(a.slice(0, 4))))" % job)
