@@ -176,6 +176,10 @@ function renderJob() {
   const terminal = TERMINAL.includes(j.state);
   $("cancel").disabled = terminal;
   $("retry").disabled = !(j.state === "failed" || j.state === "cancelled");
+  // One button: Pause while it renders, Resume once paused.
+  $("pause").disabled = terminal;
+  $("pause").textContent = j.state === "paused" ? "Resume job" : "Pause job";
+  $("extend").disabled = !(j.state === "queued" || j.state === "running" || j.state === "paused" || j.state === "done");
   $("download-exr").disabled = j.units_done === 0 && j.state !== "done";
   for (const b of ["prio-down", "prio-up", "prio-set", "prio"]) $(b).disabled = terminal;
   if (document.activeElement !== $("prio")) $("prio").value = j.priority;
@@ -343,6 +347,30 @@ async function retryPressed() {
   await act(async () => {
     const r = await post(jobPath(j.id, "/retry"));
     return "job " + r.id + " is " + r.state + " again: it starts over";
+  });
+}
+
+async function pausePressed() {
+  const j = selectedJob();
+  if (!j || TERMINAL.includes(j.state)) return;
+  const resume = j.state === "paused";
+  await act(async () => {
+    const r = await post(jobPath(j.id, resume ? "/resume" : "/pause"));
+    return "job " + r.id + " is " + r.state + (resume ? "" : ": no more units are handed out, those out are merged");
+  });
+}
+
+async function extendPressed() {
+  const j = selectedJob();
+  if (!j) return;
+  const spp = Number($("extend-spp").value);
+  if (!Number.isInteger(spp) || spp <= j.spp) {
+    $("action-msg").textContent = "the new spp must be a whole number above the job's " + j.spp;
+    return;
+  }
+  await act(async () => {
+    const r = await post(jobPath(j.id, "/extend"), {spp});
+    return "job " + r.id + " is " + r.state + ": extended to " + r.spp + " spp";
   });
 }
 
@@ -531,6 +559,8 @@ function init() {
   });
   $("cancel").addEventListener("click", cancelPressed);
   $("retry").addEventListener("click", retryPressed);
+  $("pause").addEventListener("click", pausePressed);
+  $("extend").addEventListener("click", extendPressed);
   $("delete").addEventListener("click", deletePressed);
   $("download-exr").addEventListener("click", downloadExr);
   $("prio-up").addEventListener("click", () => { const j = selectedJob(); if (j) setPriority(j.priority + 1); });

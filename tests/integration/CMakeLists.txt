@@ -24,9 +24,9 @@ endfunction()
 # fetch --log), retention_test.py (ended jobs beyond --retain-jobs and --retain-seconds),
 # client_test.py (what the client says and writes around a job: cancel, plots),
 # unit_log_test.py (a unit's log: units JOB --log UNIT), workers_test.py (host facts,
-# versions, pools and tags, worker unblock).
+# versions, pools and tags, worker unblock), pause_extend_test.py (pause, resume, extend).
 # All share farm_harness.py.
-foreach(_group farm security ops farm_log retention client unit_log workers)
+foreach(_group farm security ops farm_log retention client unit_log workers pause_extend)
   set(_driver ${CMAKE_CURRENT_SOURCE_DIR}/${_group}_test.py)
   tessera_driver_cases(_cases ${_driver})
   foreach(_c IN LISTS _cases)
