@@ -28,7 +28,7 @@ Refinement planRefinement(const TileProgress& p) {
     for (uint32_t m : p.merged)
         if (m < p.minPasses || m == 0) return r;  // targets need every tile's error
     r.ready = true;
-    // As in the local target-error render (worker/src/render/adaptive.cpp).
+    // As in the local target-error render (render/src/render/adaptive.cpp).
     const double E = p.target;
     double sumA = 0, sumARoot = 0, sumAErr = 0;
     for (uint32_t t = 0; t < nTiles; ++t) {
