@@ -274,6 +274,18 @@ def run(f, b, scene, artifacts):
     wait_until(lambda: f.get_json("/api/workers")["workers"][0]["mode"] == "active", 10,
                "the worker to take work again")
 
+    # Pause: the job shows paused and the button turns into Resume; Resume takes it back.
+    b.eval("document.getElementById('pause').click()")
+    wait_until(lambda: f.job(job)["state"] == "paused", 10, "the job to be paused")
+    b.wait_for(row + ".textContent.includes('paused')", 10, "the row to show 'paused'")
+    b.wait_for("document.getElementById('pause').textContent === 'Resume job'", 10,
+               "the Resume button")
+    b.screenshot(os.path.join(artifacts, "dashboard-paused.png"))
+    b.eval("document.getElementById('pause').click()")
+    wait_until(lambda: f.job(job)["state"] == "running", 10, "the job to be resumed")
+    b.wait_for("document.getElementById('pause').textContent === 'Pause job'", 10,
+               "the Pause button")
+
     # Cancel: the first press arms the button, the second cancels.
     check(f.job(job)["state"] == "running", "the job ended before the cancel test")
     b.eval("document.getElementById('cancel').click()")
