@@ -32,19 +32,7 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
         durability_.recover();
         // A restart applies the retention to what it recovered, and removes what no job owns.
         folder_.applyRetention(lk);
-        // sweep() removes the folders of ended jobs: the merge states done jobs kept for an
-        // extension (final.bin) wait in tmp/ meanwhile.
-        std::vector<std::pair<fs::path, fs::path>> kept;
-        for (const auto& [id, j] : s_.jobs.all())
-            if (j->rec.state == v1::JOB_STATE_DONE &&
-                fs::exists(s_.jobDir(id) / "final.bin", ec))
-                kept.emplace_back(s_.jobDir(id) / "final.bin", s_.tmpDir / (id + ".final.bin"));
-        for (const auto& [from, to] : kept) fs::rename(from, to, ec);
         folder_.sweep();
-        for (const auto& [from, to] : kept) {
-            fs::create_directories(from.parent_path(), ec);
-            fs::rename(to, from, ec);
-        }
     }
     checkpointer_ = std::thread([this] {
         Lock lk(s_.mu);

@@ -152,6 +152,13 @@ void StateFolder::sweep() {
         const Job* j = s_.jobs.find(e.path().filename().string());
         if (j && !farm::isTerminal(j->rec.state)) continue;
         std::error_code rec;
+        // A done job keeps its final merge state (final.bin), from which an extension goes
+        // on; the rest of its folder goes.
+        if (j && j->rec.state == v1::JOB_STATE_DONE && fs::exists(e.path() / "final.bin", rec)) {
+            for (auto& f : fs::directory_iterator(e.path(), rec))
+                if (f.path().filename() != "final.bin") files += fs::remove_all(f.path(), rec) > 0;
+            continue;
+        }
         files += fs::remove_all(e.path(), rec) > 0;
     }
     // Blobs no job references. No client can be between its questions and its submission

@@ -29,7 +29,7 @@ Worker& WorkerRegistry::add(const WorkerRecord& rec, Clock::time_point now) {
                  ? workers_.erase(it)
                  : std::next(it);
     Worker& w = workers_[rec.id];
-    w = Worker{};
+    w = Worker();
     w.rec = rec;
     w.lastSeen = now;
     w.lastSeenUnix = farm::nowUnix();
