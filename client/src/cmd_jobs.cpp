@@ -62,7 +62,7 @@ static void addJobsCommand(CLI::App& app, std::function<int()>& run) {
     addCoordinatorOption(c, a->address);
     c->add_option("--state", a->states, "Only jobs in these states (repeat or comma-separate)")
         ->delimiter(',')
-        ->check(CLI::IsMember({"queued", "running", "done", "failed", "cancelled"}));
+        ->check(CLI::IsMember({"queued", "running", "paused", "done", "failed", "cancelled"}));
     c->add_option("--limit", a->limit, "Only the N newest of them")->check(positive());
     c->add_flag("--json", a->json, "Machine-readable: {\"jobs\": [...]}, as GET /api/jobs");
     c->callback([a, &run] { run = [a] { return runFarmCommand([a] { return jobsCmd(*a); }); }; });

@@ -50,8 +50,8 @@ bool unknownSubcommand(CLI::App& app, int argc, char** argv) {
 int main(int argc, char** argv) {
     CLI::App app{
         "Tessera: render Nori scenes on this machine (render, test, diff, report) or on a farm "
-        "of workers behind a coordinator (submit, jobs, status, watch, fetch, cancel, priority, "
-        "retry, delete, units, workers, worker)"};
+        "of workers behind a coordinator (submit, jobs, status, watch, fetch, cancel, pause, "
+        "resume, extend, priority, retry, delete, units, workers, worker)"};
     app.set_version_flag(
         "--version", [] { return tessera::versionReport("tessera", tessera::embreeIsaSummary()); });
     app.require_subcommand(1);

@@ -123,8 +123,8 @@ std::string checkHostHeader(const std::string& hostHeader, const std::string& or
 std::string prometheusText(const Coordinator::Metrics& m) {
     farm::PrometheusText w;
     w.family("tessera_jobs", "gauge", "Jobs by state.");
-    for (auto s : {v1::JOB_STATE_QUEUED, v1::JOB_STATE_RUNNING, v1::JOB_STATE_DONE,
-                   v1::JOB_STATE_FAILED, v1::JOB_STATE_CANCELLED}) {
+    for (auto s : {v1::JOB_STATE_QUEUED, v1::JOB_STATE_RUNNING, v1::JOB_STATE_PAUSED,
+                   v1::JOB_STATE_DONE, v1::JOB_STATE_FAILED, v1::JOB_STATE_CANCELLED}) {
         auto it = m.jobsByState.find(s);
         w.sample("tessera_jobs", "state=" + farm::PrometheusText::label(farm::stateName(s)),
                  std::to_string(it == m.jobsByState.end() ? 0 : it->second));

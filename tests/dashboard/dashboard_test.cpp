@@ -79,6 +79,7 @@ TEST(PrometheusText, ParsesAndHoldsEveryMetric) {
     auto p = parsePrometheus(prometheusText(m));
     EXPECT_EQ(p.at("tessera_jobs{state=\"running\"}"), 2);
     EXPECT_EQ(p.at("tessera_jobs{state=\"queued\"}"), 0);  // every state, also when zero
+    EXPECT_EQ(p.at("tessera_jobs{state=\"paused\"}"), 0);
     EXPECT_EQ(p.at("tessera_units{state=\"done\"}"), 7);
     EXPECT_DOUBLE_EQ(p.at("tessera_merge_seconds_total"), 0.25);
     for (const char* name :

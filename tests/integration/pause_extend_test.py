@@ -6,6 +6,7 @@ A paused job leases nothing (what was out is merged) and is still paused after t
 restarts; an extended done job ends with the image of a job submitted with the new
 spp and the same seed, as `tessera diff` shows (relMSE 0 but for the order of float sums).
 """
+import json
 import os
 import re
 import signal
@@ -53,6 +54,8 @@ def case_pause_resume_restart(f):
     check(any(l.startswith(job) and " paused " in l
               for l in f.tessera("jobs", check_rc=0).stdout.splitlines()),
           "jobs does not list it paused")
+    listed = json.loads(f.tessera("jobs", "--state", "paused", "--json", check_rc=0).stdout)
+    check([x["id"] for x in listed["jobs"]] == [job], "jobs --state paused: %r" % listed)
     f.tessera("resume", job, check_rc=0)
     f.wait_state(job, ["done"])
 
