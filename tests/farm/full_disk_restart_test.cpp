@@ -36,16 +36,6 @@ protected:
         while (f.write(block.data(), std::streamsize(block.size()))) {
         }
     }
-    template <class F>
-    static bool eventually(F f, std::chrono::milliseconds limit = 20s) {
-        const auto end = std::chrono::steady_clock::now() + limit;
-        while (std::chrono::steady_clock::now() < end) {
-            if (f()) return true;
-            std::this_thread::sleep_for(20ms);
-        }
-        return f();
-    }
-
     std::filesystem::path mount_;
     std::string mountError_;
 };

@@ -24,16 +24,6 @@ int fullDiskSync(int fd) {
     return ::fdatasync(fd);
 }
 
-template <class F>
-bool eventually(F f, std::chrono::milliseconds limit = 20s) {
-    const auto end = std::chrono::steady_clock::now() + limit;
-    while (std::chrono::steady_clock::now() < end) {
-        if (f()) return true;
-        std::this_thread::sleep_for(20ms);
-    }
-    return f();
-}
-
 TEST_F(HostileTest, AResultRefusedForAFullDiskIsMergedWhenResent) {
     opts_.syncFunction = fullDiskSync;
     start();
@@ -41,10 +31,7 @@ TEST_F(HostileTest, AResultRefusedForAFullDiskIsMergedWhenResent) {
     const std::string w = registerWorker("w");
     v1::LeaseWorkReply l;
     ASSERT_TRUE(lease(w, &l));
-    v1::CompleteWorkRequest r;
-    r.set_worker_id(w);
-    r.set_lease_id(l.lease_id());
-    r.set_tile_exr(encodeTileExr(tileFor(l.unit(), 0.5f, 1)));
+    const v1::CompleteWorkRequest r = resultOf(w, l, tileFor(l.unit(), 0.5f, 1));
     v1::CompleteWorkReply rep;
     gFull = true;
     grpc::Status st = completeRaw(r, &rep);

@@ -6,10 +6,12 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <functional>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "coordinator.h"
 #include "services.h"
@@ -54,6 +56,17 @@ protected:
         if (coord_) coord_->shutdown();
         server_.reset();
         coord_.reset();
+    }
+
+    // Whether `f` holds within `limit` (polled): a bound on waiting, never a timing assertion.
+    template <class F>
+    static bool eventually(F f, std::chrono::milliseconds limit = std::chrono::seconds(20)) {
+        const auto end = std::chrono::steady_clock::now() + limit;
+        while (std::chrono::steady_clock::now() < end) {
+            if (f()) return true;
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        return f();
     }
 
     static std::unique_ptr<grpc::ClientContext> ctx() {
@@ -157,6 +170,25 @@ protected:
             }
         if (edit) edit(t);
         return t;
+    }
+    // A worker's result of the leased unit: tile `t`.
+    static v1::CompleteWorkRequest resultOf(const std::string& w, const v1::LeaseWorkReply& l,
+                                            const WeightedTile& t) {
+        v1::CompleteWorkRequest r;
+        r.set_worker_id(w);
+        r.set_lease_id(l.lease_id());
+        r.set_tile_exr(encodeTileExr(t));
+        return r;
+    }
+    // The leased unit failed on the worker, saying `message`.
+    grpc::Status failLease(const std::string& w, const v1::LeaseWorkReply& l,
+                           const std::string& message) {
+        v1::CompleteWorkRequest r;
+        r.set_worker_id(w);
+        r.set_lease_id(l.lease_id());
+        r.set_error(message);
+        v1::CompleteWorkReply rep;
+        return completeRaw(r, &rep);
     }
     grpc::Status completeRaw(const v1::CompleteWorkRequest& r, v1::CompleteWorkReply* rep) {
         auto c = ctx();

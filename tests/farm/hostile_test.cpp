@@ -22,16 +22,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-template <class F>
-bool eventually(F f, std::chrono::milliseconds limit = 20s) {
-    auto end = std::chrono::steady_clock::now() + limit;
-    while (std::chrono::steady_clock::now() < end) {
-        if (f()) return true;
-        std::this_thread::sleep_for(20ms);
-    }
-    return f();
-}
-
 void expectImage(const fs::path& exr, float v) {
     Image img = readExr(exr.string());
     for (float x : img.rgb) ASSERT_NEAR(x, v, 1e-5f) << exr;

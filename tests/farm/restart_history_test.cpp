@@ -58,14 +58,6 @@ protected:
         auto c = ctx();
         ASSERT_TRUE(client_->CancelJob(c.get(), r, &rep).ok());
     }
-    void failLease(const std::string& w, const v1::LeaseWorkReply& l, const std::string& msg) {
-        v1::CompleteWorkRequest r;
-        r.set_worker_id(w);
-        r.set_lease_id(l.lease_id());
-        r.set_error(msg);
-        v1::CompleteWorkReply rep;
-        ASSERT_TRUE(completeRaw(r, &rep).ok());
-    }
 
     // What a client sees of the job, less what a restart legitimately changes (worker ids,
     // which are new after a restart, and the storage line of a running job).
@@ -183,7 +175,7 @@ TEST_P(RestartHistoryBoth, AFailedJobKeepsItsAttemptsAndTheirErrors) {
     v1::LeaseWorkReply l;
     for (int i = 0; i < opts_.maxAttempts; ++i) {
         ASSERT_TRUE(lease(w, &l));
-        failLease(w, l, "out of luck, attempt " + std::to_string(i + 1));
+        ASSERT_TRUE(failLease(w, l, "out of luck, attempt " + std::to_string(i + 1)).ok());
     }
     const v1::JobInfo f = waitEnded(id);
     ASSERT_EQ(f.state(), v1::JOB_STATE_FAILED);
@@ -251,7 +243,7 @@ TEST_F(RestartHistory, ARunningJobKeepsItsFailuresErrors) {
     const std::string w = registerWorker("w-run");
     v1::LeaseWorkReply l;
     ASSERT_TRUE(lease(w, &l));
-    failLease(w, l, "first failure");
+    ASSERT_TRUE(failLease(w, l, "first failure").ok());
     const v1::ListUnitsReply before = units(id, true);
     ASSERT_EQ(before.units_size(), 1);
     restart(Stop::Kill);

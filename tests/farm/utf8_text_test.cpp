@@ -69,12 +69,7 @@ TEST_F(HostileTest, AWorkersMessageCutMidCharacterBreaksNoListing) {
     for (int i = 0; i < opts_.maxAttempts; ++i) {
         v1::LeaseWorkReply l;
         ASSERT_TRUE(lease(w, &l));
-        v1::CompleteWorkRequest r;
-        r.set_worker_id(w);
-        r.set_lease_id(l.lease_id());
-        r.set_error(msg);
-        v1::CompleteWorkReply rep;
-        ASSERT_TRUE(completeRaw(r, &rep).ok());
+        ASSERT_TRUE(failLease(w, l, msg).ok());
     }
     for (int round = 0; round < 2; ++round) {
         SCOPED_TRACE(round == 0 ? "before a restart" : "after a restart");
