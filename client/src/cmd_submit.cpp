@@ -148,6 +148,7 @@ int submit(const SubmitArgs& a) {
             po.sampleCountOverride = uint32_t(a.spp);
             po.widthOverride = resW;
             po.heightOverride = resH;
+            po.factsOnly = true;  // the workers build its BVH, not the client
             auto scene = loadScene(a.scene, po);
             facts.width = scene->camera()->width();
             facts.height = scene->camera()->height();

@@ -51,6 +51,24 @@ TEST_F(ParserTest, ValidSceneLoads) {
     EXPECT_EQ(scene->integrator()->pluginName(), "normals");
 }
 
+// A scene read for its facts (tessera submit) is checked as any other but gets no BVH.
+TEST_F(ParserTest, FactsOnlyBuildsNoBvh) {
+    const std::string xml =
+        sceneWith("    <float name=\"fov\" value=\"45\"/>\n",
+                  "  <mesh type=\"obj\"><string name=\"filename\" value=\"tri.obj\"/></mesh>\n");
+    EXPECT_TRUE(std::static_pointer_cast<Scene>(load(xml))->traceable());
+    ParseOptions facts;
+    facts.factsOnly = true;
+    auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "t.xml", dir_.path(), facts));
+    EXPECT_FALSE(scene->traceable());
+    EXPECT_EQ(scene->camera()->width(), 1280);
+    EXPECT_EQ(scene->integrator()->pluginName(), "normals");
+    // Its checks still run: a mesh that is not there is still the scene's error.
+    const std::string missing = sceneWith(
+        "", "  <mesh type=\"obj\"><string name=\"filename\" value=\"gone.obj\"/></mesh>\n");
+    EXPECT_THROW(loadSceneString(missing, "t.xml", dir_.path(), facts), SceneError);
+}
+
 TEST_F(ParserTest, UnknownTag) {
     EXPECT_TRUE(
         throwsSceneErrorAt([&] { load(sceneWith("    <flaot name=\"fov\" value=\"1\"/>\n")); }, 5,

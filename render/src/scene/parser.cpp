@@ -336,6 +336,8 @@ private:
             static_cast<Camera*>(obj.get())->setConvention(opts_.cameraConvention);
         if (opts_.compactBvh && obj->objectType() == ObjectType::Scene)
             static_cast<Scene*>(obj.get())->setBvhLayout(BvhLayout::Compact);
+        if (opts_.factsOnly && obj->objectType() == ObjectType::Scene)
+            static_cast<Scene*>(obj.get())->setTraceable(false);
         try {
             obj->activate();
         } catch (const SceneError&) {

@@ -75,6 +75,7 @@ void Scene::activate() {
     for (auto& e : emitters_)
         if (e->isInfinite()) infinite_.push_back(e.get());
 
+    if (!traceable_) return;
     accel_ = std::make_unique<Accel>(bvhLayout_);
     for (auto& m : meshes_) accel_->addMesh(m.get());
     accel_->build();

@@ -28,6 +28,9 @@ struct ParseOptions {
     CameraConvention cameraConvention = CameraConvention::Nori;
     // Builds the compact BVH (less memory, slower tracing; see BvhLayout).
     bool compactBvh = false;
+    // Reads the scene for its facts only (camera, sampler, integrator, filter, the files it
+    // names), every check included, but builds no BVH: for a scene that is not rendered here.
+    bool factsOnly = false;
 };
 
 // Parses a file whose root is <scene> or <test>.

@@ -31,6 +31,10 @@ public:
     void setIntegrator(std::shared_ptr<Integrator> integrator);
     // The BVH layout activate() builds (the --compact-bvh option); Fast unless set.
     void setBvhLayout(BvhLayout layout) { bvhLayout_ = layout; }
+    // false: activate() checks the scene and sets up its lights but builds no BVH and
+    // prepares no integrator (a scene read for its facts, never rendered: `tessera submit`).
+    void setTraceable(bool traceable) { traceable_ = traceable; }
+    bool traceable() const { return accel_ != nullptr; }
 
     // Closest hit within [ray.mint, ray.maxt] / any hit (shadow rays), valid after activate().
     bool rayIntersect(const Ray3f& ray, Intersection& its) const;
@@ -64,6 +68,7 @@ private:
     std::shared_ptr<Sampler> sampler_;
     std::unique_ptr<Accel> accel_;
     BvhLayout bvhLayout_;
+    bool traceable_ = true;
 };
 
 }  // namespace tessera
