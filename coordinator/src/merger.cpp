@@ -71,10 +71,8 @@ Status Merger::complete(std::unique_lock<std::mutex>& lk, const v1::CompleteWork
     return Status::OK;
 }
 
-namespace {
-
 // A result of the call that is decoded and, if sound, made durable and merged.
-struct Incoming {
+struct Merger::Incoming {
     size_t index = 0;  // into the call's results
     std::string jobId;
     uint32_t unit = 0;
@@ -90,7 +88,10 @@ struct Incoming {
     std::string ioError;
 };
 
-}  // namespace
+void Merger::drop(ResultOut& o, std::string note) {
+    o.merged = false;
+    o.note = std::move(note);
+}
 
 void Merger::noteLog(LogsByJob* logs, const Job& j, uint32_t unit, const std::string& workerId,
                      const ResultIn& r, bool failed) const {
@@ -111,79 +112,95 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
                                                        const std::vector<ResultIn>& in,
                                                        LogsByJob* unitLogs) {
     std::vector<ResultOut> out(in.size());
-    auto drop = [&](size_t i, const char* note, bool merged = false) {
-        out[i].merged = merged;
-        out[i].note = note;
-    };
-    std::vector<Incoming> work;
-    {
-        s_.workers.touch(workerId);
-        for (size_t i = 0; i < in.size(); ++i) {
-            const std::string& lid = *in[i].leaseId;
-            const Lease* active = s_.leases.find(lid);
-            const LeaseTable::Ended* ended = active ? nullptr : s_.leases.ended(lid);
-            if (!active && !ended) {
-                out[i].status = Status(StatusCode::NOT_FOUND,
-                                       fmt::format("unknown lease '{}'", lid.substr(0, 64)));
-                continue;
-            }
-            // Only the worker the lease was handed to may complete or fail it: anything else
-            // would let one worker void another's work.
-            if ((active ? active->workerId : ended->workerId) != workerId) {
-                out[i].status = Status(StatusCode::PERMISSION_DENIED,
-                                       fmt::format("lease {} was not handed to worker '{}'", lid,
-                                                   workerId.substr(0, 64)));
-                continue;
-            }
-            if (ended && ended->completed) {
-                drop(i, "lease already completed");
-                continue;
-            }
-            if (ended) {
-                Job* j = s_.jobs.find(ended->jobId);
-                if (j && in[i].tileExr) ++j->rec.duplicates;
-                spdlog::info("job={} worker={} lease={} event=late-result dropped", ended->jobId,
-                             workerId, lid);
-                s_.leases.markCompleted(lid);
-                drop(i, "lease expired or revoked: result dropped");
-                continue;
-            }
-            Job& j = *s_.jobs.find(active->jobId);
-            const uint32_t unit = active->unit;
-            if (!in[i].tileExr) {
-                s_.leases.end(lid, /*completed=*/true);
-                // Cut on a character boundary: listings and records carry it as UTF-8.
-                const std::string msg = in[i].error
-                                            ? farm::boundedText(*in[i].error, kMaxMessageTextBytes)
-                                            : "the worker sent no result";
-                noteLog(unitLogs, j, unit, workerId, in[i], /*failed=*/true);
-                sched_.failUnit(j, unit, workerId, msg);
-                drop(i, "failure recorded");
-                continue;
-            }
-            // Nothing can be made durable now: the lease stays, the worker retries later.
-            if (s_.storage.failing()) {
-                out[i].status = Status(StatusCode::UNAVAILABLE,
-                                       fmt::format("the coordinator cannot record results now: {}",
-                                                   s_.storage.message()));
-                continue;
-            }
-            Incoming& r = work.emplace_back();
-            r.index = i;
-            r.jobId = j.rec.id;
-            r.unit = unit;
-            r.want = j.contract(unit);
-            // One call allocates; the results that arrive meanwhile wait for its buffer
-            // instead of each allocating one (a fleet's first wave would otherwise hold one
-            // per worker).
-            r.needBuffer = !j.hasBuffer() && !j.allocatingBuffer;
-            if (r.needBuffer) j.allocatingBuffer = true;
-        }
-    }
+    std::vector<Incoming> work = admitResults(workerId, in, out, unitLogs);
     if (work.empty()) return out;
 
     // Decoding and checking every value is the expensive part: without the lock.
     lk.unlock();
+    decodeResults(in, work);
+    lk.lock();
+
+    installBuffers(lk, work);
+    appendResults(workerId, in, work, out, unitLogs);
+    syncJournals(lk, work);
+    const std::vector<std::string> finishing = mergeResults(workerId, in, work, out, unitLogs);
+    // The final images are written without the lock: at 4K their encoding takes seconds,
+    // which every call would otherwise wait for.
+    for (const std::string& id : finishing) life_.finishUnlocked(lk, id);
+    return out;
+}
+
+std::vector<Merger::Incoming> Merger::admitResults(const std::string& workerId,
+                                                   const std::vector<ResultIn>& in,
+                                                   std::vector<ResultOut>& out,
+                                                   LogsByJob* unitLogs) {
+    std::vector<Incoming> work;
+    s_.workers.touch(workerId);
+    for (size_t i = 0; i < in.size(); ++i) {
+        const std::string& lid = *in[i].leaseId;
+        const Lease* active = s_.leases.find(lid);
+        const LeaseTable::Ended* ended = active ? nullptr : s_.leases.ended(lid);
+        if (!active && !ended) {
+            out[i].status =
+                Status(StatusCode::NOT_FOUND, fmt::format("unknown lease '{}'", lid.substr(0, 64)));
+            continue;
+        }
+        // Only the worker the lease was handed to may complete or fail it: anything else
+        // would let one worker void another's work.
+        if ((active ? active->workerId : ended->workerId) != workerId) {
+            out[i].status = Status(
+                StatusCode::PERMISSION_DENIED,
+                fmt::format("lease {} was not handed to worker '{}'", lid, workerId.substr(0, 64)));
+            continue;
+        }
+        if (ended && ended->completed) {
+            drop(out[i], "lease already completed");
+            continue;
+        }
+        if (ended) {
+            Job* j = s_.jobs.find(ended->jobId);
+            if (j && in[i].tileExr) ++j->rec.duplicates;
+            spdlog::info("job={} worker={} lease={} event=late-result dropped", ended->jobId,
+                         workerId, lid);
+            s_.leases.markCompleted(lid);
+            drop(out[i], "lease expired or revoked: result dropped");
+            continue;
+        }
+        Job& j = *s_.jobs.find(active->jobId);
+        const uint32_t unit = active->unit;
+        if (!in[i].tileExr) {
+            s_.leases.end(lid, /*completed=*/true);
+            // Cut on a character boundary: listings and records carry it as UTF-8.
+            const std::string msg = in[i].error
+                                        ? farm::boundedText(*in[i].error, kMaxMessageTextBytes)
+                                        : "the worker sent no result";
+            noteLog(unitLogs, j, unit, workerId, in[i], /*failed=*/true);
+            sched_.failUnit(j, unit, workerId, msg);
+            drop(out[i], "failure recorded");
+            continue;
+        }
+        // Nothing can be made durable now: the lease stays, the worker retries later.
+        if (s_.storage.failing()) {
+            out[i].status = Status(
+                StatusCode::UNAVAILABLE,
+                fmt::format("the coordinator cannot record results now: {}", s_.storage.message()));
+            continue;
+        }
+        Incoming& r = work.emplace_back();
+        r.index = i;
+        r.jobId = j.rec.id;
+        r.unit = unit;
+        r.want = j.contract(unit);
+        // One call allocates; the results that arrive meanwhile wait for its buffer
+        // instead of each allocating one (a fleet's first wave would otherwise hold one
+        // per worker).
+        r.needBuffer = !j.hasBuffer() && !j.allocatingBuffer;
+        if (r.needBuffer) j.allocatingBuffer = true;
+    }
+    return work;
+}
+
+void Merger::decodeResults(const std::vector<ResultIn>& in, std::vector<Incoming>& work) {
     for (Incoming& r : work) {
         r.start = Clock::now();
         const std::string& bytes = *in[r.index].tileExr;
@@ -201,8 +218,9 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
             }
         }
     }
+}
 
-    lk.lock();
+void Merger::installBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work) {
     // This call's own allocations first: a later result of the same job waits for them.
     bool allocated = false;
     for (Incoming& r : work) {
@@ -222,11 +240,15 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
             return !jp || !jp->allocatingBuffer || s_.stopping;
         });
     }
+}
 
+void Merger::appendResults(const std::string& workerId, const std::vector<ResultIn>& in,
+                           std::vector<Incoming>& work, std::vector<ResultOut>& out,
+                           LogsByJob* unitLogs) {
     // Durable before acknowledged: each sound result's journal record is appended now and
-    // synced below, outside the lock, once per journal for the whole call (and, by group
-    // commit, for every merge that arrives meanwhile), before it is merged and the worker
-    // told.
+    // synced afterwards (syncJournals), outside the lock, once per journal for the whole call
+    // (and, by group commit, for every merge that arrives meanwhile), before it is merged and
+    // the worker told.
     for (Incoming& r : work) {
         const size_t i = r.index;
         const std::string& lid = *in[i].leaseId;
@@ -237,7 +259,7 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
             if (jp) ++jp->rec.duplicates;
             s_.leases.end(lid, /*completed=*/true);
             s_.leases.markCompleted(lid);
-            drop(i, "lease expired or revoked while decoding: result dropped");
+            drop(out[i], "lease expired or revoked while decoding: result dropped");
             continue;
         }
         Job& j = *jp;
@@ -252,7 +274,7 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
             s_.leases.end(lid, /*completed=*/true);
             noteLog(unitLogs, j, r.unit, workerId, in[i], /*failed=*/true);
             sched_.failUnit(j, r.unit, workerId, "bad tile result: " + r.bad);
-            drop(i, r.bad.c_str());
+            drop(out[i], r.bad);
             continue;
         }
         if (s_.storage.failing()) {
@@ -264,11 +286,11 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
         if (farm::isTerminal(j.rec.state) || !j.units.beginMerge(r.unit)) {
             s_.leases.end(lid, /*completed=*/true);
             ++j.rec.duplicates;
-            drop(i, "unit already merged: dropped");
+            drop(out[i], "unit already merged: dropped");
             continue;
         }
-        // The lease ends once the record is durable (below): should the append or the sync
-        // fail, the worker still holds it and sends the same result again.
+        // The lease ends once the record is durable (mergeResults): should the append or the
+        // sync fail, the worker still holds it and sends the same result again.
         j.inflight[r.unit] = &bytes;
         r.journal = j.journal;
         try {
@@ -278,32 +300,36 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
         }
         if (r.ioError.empty() && r.ticket == 0) r.ioError = "the journal gave no ticket";
     }
-    {
-        // The last ticket of each journal covers the call's earlier records in it.
-        std::map<Journal*, uint64_t> last;
-        for (const Incoming& r : work)
-            if (r.ticket) last[r.journal.get()] = std::max(last[r.journal.get()], r.ticket);
-        if (!last.empty()) {
-            std::map<Journal*, std::string> failed;
-            lk.unlock();
-            for (auto& [journal, ticket] : last) {
-                try {
-                    journal->sync(ticket);
-                } catch (const std::exception& e) {
-                    failed[journal] = e.what();
-                }
-            }
-            lk.lock();
-            for (Incoming& r : work)
-                if (r.ticket)
-                    if (auto f = failed.find(r.journal.get()); f != failed.end())
-                        r.ioError = f->second;
+}
+
+void Merger::syncJournals(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work) {
+    // The last ticket of each journal covers the call's earlier records in it.
+    std::map<Journal*, uint64_t> last;
+    for (const Incoming& r : work)
+        if (r.ticket) last[r.journal.get()] = std::max(last[r.journal.get()], r.ticket);
+    if (last.empty()) return;
+    std::map<Journal*, std::string> failed;
+    lk.unlock();
+    for (auto& [journal, ticket] : last) {
+        try {
+            journal->sync(ticket);
+        } catch (const std::exception& e) {
+            failed[journal] = e.what();
         }
     }
+    lk.lock();
+    for (Incoming& r : work)
+        if (r.ticket)
+            if (auto f = failed.find(r.journal.get()); f != failed.end()) r.ioError = f->second;
+}
 
+std::vector<std::string> Merger::mergeResults(const std::string& workerId,
+                                              const std::vector<ResultIn>& in,
+                                              std::vector<Incoming>& work,
+                                              std::vector<ResultOut>& out, LogsByJob* unitLogs) {
     std::vector<std::string> finishing;
     for (Incoming& r : work) {
-        if (!r.ticket && r.ioError.empty()) continue;  // answered above
+        if (!r.ticket && r.ioError.empty()) continue;  // answered by appendResults
         const size_t i = r.index;
         // A job with results in flight is not removed (operations.cpp, state_folder.cpp).
         Job& j = *s_.jobs.find(r.jobId);
@@ -327,49 +353,48 @@ std::vector<Merger::ResultOut> Merger::completeResults(std::unique_lock<std::mut
         s_.leases.markCompleted(lid);  // also if it expired during the sync
         if (farm::isTerminal(j.rec.state)) {
             ++j.rec.duplicates;
-            drop(i, "the job ended while the result was being recorded: dropped");
+            drop(out[i], "the job ended while the result was being recorded: dropped");
             continue;
         }
-        bool passCompleted = false;
-        try {
-            passCompleted = mergeTile(j, r.unit, r.tile, workerId);
-        } catch (const std::exception& e) {
-            // The checks above make this unreachable; should it happen, the job ends with
-            // the reason instead of waiting forever for a unit that can never be merged.
-            spdlog::error("job={} unit={} event=merge-failed error=\"{}\"", j.rec.id, r.unit,
-                          e.what());
-            life_.fail(j, fmt::format("unit {} could not be merged: {}", r.unit, e.what()));
-            out[i].note = j.rec.error;
-            continue;
-        }
-        noteLog(unitLogs, j, r.unit, workerId, in[i], /*failed=*/false);
-        const double renderSeconds = in[i].renderSeconds;
-        sched_.noteUnitTime(j, r.unit, renderSeconds);
-        j.noteRendered(r.unit, s_.workers.nameOf(workerId), renderSeconds);
-        // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
-        double cpu = in[i].cpuSeconds;
-        if (!(cpu > 0 && std::isfinite(cpu))) {
-            const double s = std::isfinite(renderSeconds) ? std::max(0.0, renderSeconds) : 0;
-            cpu = s * double(std::max(1, s_.workers.threadsOf(workerId)));
-        }
-        j.cpuSeconds += std::min(cpu, 1e7);
-        const bool last = j.units.drained() && j.inflight.empty();
-        if (j.log.due(j.units.done(), passCompleted, last)) logs_.logRow(j);
-        ++s_.merges;
-        s_.mergeSeconds += std::chrono::duration<double>(Clock::now() - r.start).count();
-        spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, r.unit,
-                      workerId, *in[i].leaseId, j.units.done(), j.units.size());
-        life_.pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", workerId, int(r.unit));
-        out[i].merged = true;
-        if (last) {
-            life_.endRender(j);
-            finishing.push_back(j.rec.id);
-        }
+        if (mergeRecorded(j, r, workerId, in[i], out[i], unitLogs)) finishing.push_back(j.rec.id);
     }
-    // The final images are written without the lock: at 4K their encoding takes seconds,
-    // which every call would otherwise wait for.
-    for (const std::string& id : finishing) life_.finishUnlocked(lk, id);
-    return out;
+    return finishing;
+}
+
+bool Merger::mergeRecorded(Job& j, const Incoming& r, const std::string& workerId,
+                           const ResultIn& in, ResultOut& out, LogsByJob* unitLogs) {
+    bool passCompleted = false;
+    try {
+        passCompleted = mergeTile(j, r.unit, r.tile, workerId);
+    } catch (const std::exception& e) {
+        // The checks before make this unreachable; should it happen, the job ends with
+        // the reason instead of waiting forever for a unit that can never be merged.
+        spdlog::error("job={} unit={} event=merge-failed error=\"{}\"", j.rec.id, r.unit, e.what());
+        life_.fail(j, fmt::format("unit {} could not be merged: {}", r.unit, e.what()));
+        out.note = j.rec.error;
+        return false;
+    }
+    noteLog(unitLogs, j, r.unit, workerId, in, /*failed=*/false);
+    const double renderSeconds = in.renderSeconds;
+    sched_.noteUnitTime(j, r.unit, renderSeconds);
+    j.noteRendered(r.unit, s_.workers.nameOf(workerId), renderSeconds);
+    // What the unit cost the worker: its CPU seconds, else its wall time on every thread.
+    double cpu = in.cpuSeconds;
+    if (!(cpu > 0 && std::isfinite(cpu))) {
+        const double s = std::isfinite(renderSeconds) ? std::max(0.0, renderSeconds) : 0;
+        cpu = s * double(std::max(1, s_.workers.threadsOf(workerId)));
+    }
+    j.cpuSeconds += std::min(cpu, 1e7);
+    const bool last = j.units.drained() && j.inflight.empty();
+    if (j.log.due(j.units.done(), passCompleted, last)) logs_.logRow(j);
+    ++s_.merges;
+    s_.mergeSeconds += std::chrono::duration<double>(Clock::now() - r.start).count();
+    spdlog::debug("job={} unit={} worker={} lease={} event=merged done={}/{}", j.rec.id, r.unit,
+                  workerId, *in.leaseId, j.units.done(), j.units.size());
+    life_.pushEvent(j, v1::EVENT_KIND_UNIT_DONE, "", workerId, int(r.unit));
+    out.merged = true;
+    if (last) life_.endRender(j);
+    return last;
 }
 
 bool Merger::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,

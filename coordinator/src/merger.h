@@ -58,6 +58,32 @@ private:
     std::vector<ResultOut> completeResults(std::unique_lock<std::mutex>& lk,
                                            const std::string& workerId,
                                            const std::vector<ResultIn>& in, LogsByJob* unitLogs);
+    // A result that is decoded and, if sound, made durable and merged (merger.cpp).
+    struct Incoming;
+    // The steps of completeResults, in order. Under the lock: the results that can be
+    // answered at once are, the others are returned to be decoded.
+    std::vector<Incoming> admitResults(const std::string& workerId, const std::vector<ResultIn>& in,
+                                       std::vector<ResultOut>& out, LogsByJob* unitLogs);
+    // Without the lock: decodes and checks each tile, allocates the merge buffers it needs.
+    static void decodeResults(const std::vector<ResultIn>& in, std::vector<Incoming>& work);
+    // Under the lock: installs this call's buffers, then waits for those of other calls.
+    void installBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work);
+    // Under the lock: appends each sound result to its job's journal (not yet synced).
+    void appendResults(const std::string& workerId, const std::vector<ResultIn>& in,
+                       std::vector<Incoming>& work, std::vector<ResultOut>& out,
+                       LogsByJob* unitLogs);
+    // Syncs each journal once, with the lock released meanwhile.
+    void syncJournals(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work);
+    // Under the lock: merges the durable results; returns the jobs whose last unit came in.
+    std::vector<std::string> mergeResults(const std::string& workerId,
+                                          const std::vector<ResultIn>& in,
+                                          std::vector<Incoming>& work, std::vector<ResultOut>& out,
+                                          LogsByJob* unitLogs);
+    // Merges one durable result; returns whether it was the job's last unit.
+    bool mergeRecorded(Job& j, const Incoming& r, const std::string& workerId, const ResultIn& in,
+                       ResultOut& out, LogsByJob* unitLogs);
+    // A result answered without being merged: the note says why.
+    static void drop(ResultOut& o, std::string note);
     // Keeps the log of an attempt of `unit` that was merged or failed.
     void noteLog(LogsByJob* logs, const Job& j, uint32_t unit, const std::string& workerId,
                  const ResultIn& r, bool failed) const;
