@@ -140,253 +140,295 @@ private:
     bool reliable_ = false;  // ErrorEstimator::reliable() after the last record
     double cpu0_ = 0;
 };
+
+void addRenderOptions(CLI::App* c, RenderArgs& a) {
+    c->add_option("scene", a.scene, "Scene XML file (Nori format)")
+        ->required()
+        ->check(CLI::ExistingFile);
+    c->add_option("-o,--output", a.output, "Output EXR (default: the scene's name, .exr)");
+    c->add_option("--spp", a.spp, "Samples per pixel (default: the scene's sampleCount)")
+        ->check(positive());
+    c->add_option("--pass-spp", a.passSpp, "Samples per pass (default: about 8 passes)")
+        ->check(positive());
+    c->add_option("--threads", a.threads, "Render threads (default: all cores)")
+        ->check(CLI::Range(0, 4096));
+    c->add_option("--seed", a.seed, "Random seed");
+    c->add_option("--tile", a.tile, "Tile size in pixels")->check(positive());
+    c->add_option("--integrator", a.integrator, "Replace the scene's integrator (Nori name)");
+    c->add_option(
+        "--sampler", a.sampler,
+        "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
+    addCameraConventionOption(c, a.cameraConvention);
+    c->add_option("--render-core", a.core,
+                  "Path tracers run on the wavefront renderer (default) or, for comparison, "
+                  "on the scalar loop of one path at a time")
+        ->check(CLI::IsMember({"wavefront", "scalar"}));
+    c->add_option("--log", a.log, "Convergence log CSV (default: OUT.convergence.csv)");
+    c->add_flag("--no-log", a.noLog, "Do not write a convergence log");
+    c->add_flag("--compact-bvh", a.compactBvh,
+                "Compact BVH: about half its memory, slower tracing");
+    c->add_option("--label", a.label, "Curve name in the log (default: the integrator)");
+    c->add_option("--reference", a.reference, "Reference EXR: log the true error after every pass")
+        ->check(CLI::ExistingFile);
+    c->add_flag("--write-halves", a.writeHalves,
+                "Also write OUT.half0.exr / OUT.half1.exr (first / second half of the passes), "
+                "so that OUT.exr can serve as a reference whose own noise is known");
+    c->add_option("--target-error", a.targetError,
+                  "Render each tile until its estimated relMSE is below this (adaptive)")
+        ->check(positive());
+    c->add_option("--max-spp", a.maxSpp,
+                  "With --target-error: samples per pixel cap (default: --spp or the scene's)")
+        ->check(positive());
+    c->add_option("--resolution", a.resolution,
+                  "Replace the camera's image size, WxH (e.g. 160x120)")
+        ->check(checkResolution);
+}
+
+void checkRenderArgs(const RenderArgs& a) {
+    if (a.targetError > 0 && a.writeHalves)
+        throw UsageError("--write-halves needs a uniform render, not --target-error");
+    if (a.maxSpp > 0 && a.targetError <= 0) throw UsageError("--max-spp goes with --target-error");
+}
+
+std::string outputPath(const RenderArgs& a) {
+    if (!a.output.empty()) return a.output;
+    return std::filesystem::path(a.scene).filename().replace_extension(".exr").string();
+}
+
+// The scene's overrides; warns when a --resolution changes the scene's aspect ratio.
+ParseOptions sceneOptions(const RenderArgs& a) {
+    ParseOptions po;
+    po.integratorOverride = a.integrator;
+    po.samplerOverride = a.sampler;
+    po.compactBvh = a.compactBvh;
+    po.cameraConvention = *parseCameraConvention(a.cameraConvention);
+    po.sampleCountOverride = uint32_t(a.spp);
+    if (!a.resolution.empty()) {
+        parseResolution(a.resolution, po.widthOverride, po.heightOverride);
+        auto [sw, sh] = sceneImageSize(a.scene);
+        if (std::string w = aspectWarning(sw, sh, po.widthOverride, po.heightOverride); !w.empty())
+            fmt::print(stderr, "tessera: warning: {}\n", w);
+    }
+    return po;
+}
+
+RenderCore renderCore(const RenderArgs& a) {
+    return a.core == "scalar" ? RenderCore::Scalar : RenderCore::Wavefront;
+}
+
+// What a render (uniform or adaptive) leaves to be written and reported.
+struct RenderOutcome {
+    Accumulator acc;
+    double seconds = 0;
+    uint64_t spp = 0;
+    bool interrupted = false;
+    bool nothingFinished = false;  // interrupted before the first pass was whole
+    std::optional<Image> half0, half1;
+    uint64_t half0Spp = 0;
+    std::string adaptiveNote;
+    std::optional<Image> adaptiveImage;  // density-normalised (error_estimator.h)
+};
+
+RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, ConvergenceTracker& track,
+                             const std::atomic<bool>& stop) {
+    AdaptiveRenderOptions ao;
+    ao.targetError = a.targetError;
+    ao.maxSpp = a.maxSpp ? a.maxSpp : a.spp;
+    ao.passSpp = a.passSpp;
+    ao.seed = a.seed;
+    ao.threads = a.threads;
+    ao.core = renderCore(a);
+    ao.tileSize = a.tile;
+    ao.stop = &stop;
+    ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
+        track.record(round, sec, est);
+        fmt::print(stderr, "\rround {}: {:.1f} spp, estimated relMSE {:.4g}   ", round,
+                   track.last().spp, track.last().estRelMSE);
+    };
+    AdaptiveRenderResult r = renderAdaptive(scene, ao);
+    fmt::print(stderr, "\n");
+    // Every tile pass it merged is whole: all of them are kept.
+    RenderOutcome o;
+    o.interrupted = r.interrupted;
+    o.acc = r.estimator.accumulator();
+    o.adaptiveImage = r.estimator.resolve();
+    o.seconds = r.seconds;
+    o.spp = r.maxSpp;
+    o.adaptiveNote = fmt::format(
+        "  target relMSE {:.4g}: {} after {} rounds of {} spp, {:.1f} spp on average "
+        "({} samples, {:.1f}% of a uniform {} spp)\n",
+        a.targetError,
+        r.reachedTarget ? "reached"
+        : o.interrupted ? "NOT reached (interrupted)"
+                        : "NOT reached (sample cap)",
+        r.rounds, r.passSpp, track.last().spp, r.totalSamples,
+        100.0 * double(r.totalSamples) / (double(r.maxSpp) * o.acc.width() * o.acc.height()),
+        r.maxSpp);
+    return o;
+}
+
+RenderOutcome renderUniform(const RenderArgs& a, const Scene& scene, ConvergenceTracker& track,
+                            const std::atomic<bool>& stop) {
+    LocalRenderOptions ro;
+    ro.spp = a.spp;
+    ro.passSpp = a.passSpp;
+    ro.seed = a.seed;
+    ro.threads = a.threads;
+    ro.core = renderCore(a);
+    ro.tileSize = a.tile;
+    ro.stop = &stop;
+    const size_t nPasses =
+        makePasses(a.spp ? a.spp : scene.sampler()->sampleCount(), a.passSpp).size();
+    if (a.writeHalves && nPasses < 2) throw UsageError("--write-halves needs at least 2 passes");
+    ErrorEstimator est(scene.camera()->width(), scene.camera()->height());
+    std::vector<double> prevSums(est.accumulator().sums().size(), 0.0);
+    std::vector<uint32_t> prevCounts(est.accumulator().counts().size(), 0u);
+    uint64_t prevInvalid = 0;
+    double passSeconds = 0;  // at the end of the last finished pass
+    std::optional<Accumulator> firstHalf;
+    RenderOutcome o;
+    ProgressBar bar("rendering");
+    ro.onProgress = [&](size_t done, size_t total) { bar.update(double(done) / double(total)); };
+    ro.onPass = [&](size_t pass, const Accumulator& now, double sec) {
+        est.add(passDelta(now, prevSums, prevCounts, prevInvalid, scene.sampler()->replicate()));
+        prevSums = now.sums();
+        prevCounts = now.counts();
+        prevInvalid = now.invalidSamples();
+        passSeconds = sec;
+        track.record(pass, sec, est);
+        if (a.writeHalves && pass + 1 == nPasses / 2) {
+            firstHalf = now;
+            o.half0Spp = now.counts().empty() ? 0 : now.counts()[0];
+        }
+    };
+    LocalRenderResult r = renderLocal(scene, ro);
+    bar.finish();
+    o.acc = std::move(r.accumulator);
+    o.seconds = r.seconds;
+    o.spp = r.spp;
+    o.interrupted = r.interrupted;
+    if (o.interrupted) {
+        // The pass cut short is dropped: the image is the finished passes'.
+        o.acc.sums() = prevSums;
+        o.acc.counts() = prevCounts;
+        o.acc.setInvalidSamples(prevInvalid);
+        o.seconds = passSeconds;
+        o.spp = prevCounts.empty() ? 0 : prevCounts[0];
+        o.nothingFinished = o.spp == 0;
+    }
+    if (a.writeHalves && !o.interrupted) {
+        // The second half is what the later passes added.
+        o.half0 = firstHalf->resolve();
+        o.half1 = o.acc.since(*firstHalf).resolve();
+    }
+    return o;
+}
+
+ExrAttributes imageHeader(const RenderArgs& a, const Scene& scene, const RenderOutcome& o,
+                          const ConvergenceTracker& track) {
+    ExrAttributes meta{{"tessera.integrator", scene.integrator()->pluginName()},
+                       {"tessera.spp", int(o.spp)},
+                       {"tessera.seed", std::to_string(a.seed)},
+                       {"tessera.renderSeconds", o.seconds},
+                       {"renderTimeSeconds", float(o.seconds)},
+                       {"tessera.invalidSamples", double(o.acc.invalidSamples())},
+                       {"tessera.version", std::string(TESSERA_VERSION)},
+                       {"tessera.scene", std::filesystem::path(a.scene).filename().string()}};
+    Matrix44f worldToCamera, worldToNdc;
+    if (scene.camera()->headerMatrices(worldToCamera, worldToNdc)) {
+        meta["worldToCamera"] = worldToCamera;
+        meta["worldToNDC"] = worldToNdc;
+    }
+    if (hasValue(track.last().estRelMSE)) meta["tessera.estRelMSE"] = track.last().estRelMSE;
+    if (a.targetError > 0) {
+        // Tiles differ in samples: the count per pixel is the mean they got, the cap
+        // is said apart (as the farm's header does).
+        const int mean = int(std::lround(track.last().spp));
+        meta["tessera.targetError"] = a.targetError;
+        meta["tessera.meanSpp"] = track.last().spp;
+        meta["tessera.maxSpp"] = int(o.spp);
+        meta["tessera.spp"] = mean;
+        meta["samplesPerPixel"] = mean;
+    } else {
+        meta["samplesPerPixel"] = int(o.spp);
+    }
+    if (o.interrupted) meta["tessera.interrupted"] = 1;
+    return meta;
+}
+
+// OUT.exr, its PNG preview and, with --write-halves, the two halves.
+void writeImages(const std::string& out, const Image& img, const ExrAttributes& meta,
+                 const RenderOutcome& o) {
+    writeExr(out, img, meta);
+    std::string png = std::filesystem::path(out).replace_extension(".png").string();
+    writePng(png, img);
+    if (o.half0) {
+        ExrAttributes m0 = meta, m1 = meta;
+        m0["tessera.spp"] = m0["samplesPerPixel"] = int(o.half0Spp);
+        m1["tessera.spp"] = m1["samplesPerPixel"] = int(o.spp - o.half0Spp);
+        writeExr(referenceHalfPath(out, 0), *o.half0, m0);
+        writeExr(referenceHalfPath(out, 1), *o.half1, m1);
+    }
+}
+
+int printRenderSummary(const RenderArgs& a, const std::string& out, const Image& img,
+                       const Scene& scene, const RenderOutcome& o, double loadSec,
+                       const ConvergenceTracker& track) {
+    double sps = o.seconds > 0 ? double(o.acc.totalSamples()) / o.seconds : 0;
+    fmt::print(
+        "{}: {}x{} {} spp {} in {:.2f}s (load {:.2f}s), {:.3g} samples/s, {} invalid "
+        "samples -> {}\n",
+        a.scene, img.width, img.height, o.spp, scene.integrator()->pluginName(), o.seconds, loadSec,
+        sps, o.acc.invalidSamples(), out);
+    fmt::print("{}", o.adaptiveNote);
+    track.printSummary();
+    if (o.half0)
+        fmt::print("  halves ({} + {} spp): {}, {}; self-relMSE of {} {:.3g}\n", o.half0Spp,
+                   o.spp - o.half0Spp, referenceHalfPath(out, 0), referenceHalfPath(out, 1), out,
+                   referenceSelfRelMSE(out));
+    if (o.interrupted) {
+        fmt::print(stderr,
+                   "tessera: interrupted: {} holds what the finished passes rendered "
+                   "({:.1f} spp)\n",
+                   out, track.last().spp);
+        return int(kInterrupted);
+    }
+    return int(kOk);
+}
+
+int runRender(const RenderArgs& a) {
+    checkRenderArgs(a);
+    const std::string out = outputPath(a);
+    ParseOptions po = sceneOptions(a);
+    auto t0 = std::chrono::steady_clock::now();
+    auto scene = loadScene(a.scene, po);
+    double loadSec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (auto dir = std::filesystem::path(out).parent_path(); !dir.empty())
+        std::filesystem::create_directories(dir);
+    ConvergenceTracker track(a, out, *scene);
+    // Ctrl-C: no new tile starts, and what the finished passes hold is written.
+    const std::atomic<bool>& stop = interruptFlag(
+        "finishing the tiles in flight, then writing what the finished passes hold "
+        "(Ctrl-C again quits at once)");
+    RenderOutcome o = a.targetError > 0 ? renderToTarget(a, *scene, track, stop)
+                                        : renderUniform(a, *scene, track, stop);
+    if (o.nothingFinished) {
+        std::string log = track.logPath();
+        fmt::print(stderr, "tessera: no pass had finished: nothing written\n");
+        if (!log.empty()) std::filesystem::remove(log);
+        return int(kInterrupted);
+    }
+    Image img = o.adaptiveImage ? *o.adaptiveImage : o.acc.resolve();
+    writeImages(out, img, imageHeader(a, *scene, o, track), o);
+    return printRenderSummary(a, out, img, *scene, o, loadSec, track);
+}
 }  // namespace
 
 static void addRenderCommand(CLI::App& app, std::function<int()>& run) {
     auto a = std::make_shared<RenderArgs>();
     CLI::App* c = app.add_subcommand("render", "Render a scene locally to EXR (+ PNG preview)");
-    c->add_option("scene", a->scene, "Scene XML file (Nori format)")
-        ->required()
-        ->check(CLI::ExistingFile);
-    c->add_option("-o,--output", a->output, "Output EXR (default: the scene's name, .exr)");
-    c->add_option("--spp", a->spp, "Samples per pixel (default: the scene's sampleCount)")
-        ->check(positive());
-    c->add_option("--pass-spp", a->passSpp, "Samples per pass (default: about 8 passes)")
-        ->check(positive());
-    c->add_option("--threads", a->threads, "Render threads (default: all cores)")
-        ->check(CLI::Range(0, 4096));
-    c->add_option("--seed", a->seed, "Random seed");
-    c->add_option("--tile", a->tile, "Tile size in pixels")->check(positive());
-    c->add_option("--integrator", a->integrator, "Replace the scene's integrator (Nori name)");
-    c->add_option(
-        "--sampler", a->sampler,
-        "Replace the scene's sampler (independent, sobol, zsobol), keeping its sampleCount");
-    addCameraConventionOption(c, a->cameraConvention);
-    c->add_option("--render-core", a->core,
-                  "Path tracers run on the wavefront renderer (default) or, for comparison, "
-                  "on the scalar loop of one path at a time")
-        ->check(CLI::IsMember({"wavefront", "scalar"}));
-    c->add_option("--log", a->log, "Convergence log CSV (default: OUT.convergence.csv)");
-    c->add_flag("--no-log", a->noLog, "Do not write a convergence log");
-    c->add_flag("--compact-bvh", a->compactBvh,
-                "Compact BVH: about half its memory, slower tracing");
-    c->add_option("--label", a->label, "Curve name in the log (default: the integrator)");
-    c->add_option("--reference", a->reference, "Reference EXR: log the true error after every pass")
-        ->check(CLI::ExistingFile);
-    c->add_flag("--write-halves", a->writeHalves,
-                "Also write OUT.half0.exr / OUT.half1.exr (first / second half of the passes), "
-                "so that OUT.exr can serve as a reference whose own noise is known");
-    c->add_option("--target-error", a->targetError,
-                  "Render each tile until its estimated relMSE is below this (adaptive)")
-        ->check(positive());
-    c->add_option("--max-spp", a->maxSpp,
-                  "With --target-error: samples per pixel cap (default: --spp or the scene's)")
-        ->check(positive());
-    c->add_option("--resolution", a->resolution,
-                  "Replace the camera's image size, WxH (e.g. 160x120)")
-        ->check(checkResolution);
-    c->callback([a, &run] {
-        run = [a] {
-            if (a->targetError > 0 && a->writeHalves)
-                throw UsageError("--write-halves needs a uniform render, not --target-error");
-            if (a->maxSpp > 0 && a->targetError <= 0)
-                throw UsageError("--max-spp goes with --target-error");
-            std::string out = a->output;
-            if (out.empty())
-                out = std::filesystem::path(a->scene).filename().replace_extension(".exr").string();
-            ParseOptions po;
-            po.integratorOverride = a->integrator;
-            po.samplerOverride = a->sampler;
-            po.compactBvh = a->compactBvh;
-            po.cameraConvention = *parseCameraConvention(a->cameraConvention);
-            po.sampleCountOverride = uint32_t(a->spp);
-            if (!a->resolution.empty()) {
-                parseResolution(a->resolution, po.widthOverride, po.heightOverride);
-                auto [sw, sh] = sceneImageSize(a->scene);
-                if (std::string w = aspectWarning(sw, sh, po.widthOverride, po.heightOverride);
-                    !w.empty())
-                    fmt::print(stderr, "tessera: warning: {}\n", w);
-            }
-            auto t0 = std::chrono::steady_clock::now();
-            auto scene = loadScene(a->scene, po);
-            double loadSec =
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            if (auto dir = std::filesystem::path(out).parent_path(); !dir.empty())
-                std::filesystem::create_directories(dir);
-            ConvergenceTracker track(*a, out, *scene);
-            // Ctrl-C: no new tile starts, and what the finished passes hold is written.
-            const std::atomic<bool>& stop = interruptFlag(
-                "finishing the tiles in flight, then writing what the finished passes hold "
-                "(Ctrl-C again quits at once)");
-            bool interrupted = false;
-
-            Accumulator acc;
-            double seconds = 0;
-            uint64_t spp = 0;
-            std::optional<Image> half0, half1;
-            std::optional<Accumulator> firstHalf;
-            uint64_t half0Spp = 0;
-            std::string adaptiveNote;
-            std::optional<Image> adaptiveImage;  // density-normalised (error_estimator.h)
-            if (a->targetError > 0) {
-                AdaptiveRenderOptions ao;
-                ao.targetError = a->targetError;
-                ao.maxSpp = a->maxSpp ? a->maxSpp : a->spp;
-                ao.passSpp = a->passSpp;
-                ao.seed = a->seed;
-                ao.threads = a->threads;
-                ao.core = a->core == "scalar" ? RenderCore::Scalar : RenderCore::Wavefront;
-                ao.tileSize = a->tile;
-                ao.stop = &stop;
-                ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
-                    track.record(round, sec, est);
-                    fmt::print(stderr, "\rround {}: {:.1f} spp, estimated relMSE {:.4g}   ", round,
-                               track.last().spp, track.last().estRelMSE);
-                };
-                AdaptiveRenderResult r = renderAdaptive(*scene, ao);
-                fmt::print(stderr, "\n");
-                // Every tile pass it merged is whole: all of them are kept.
-                interrupted = r.interrupted;
-                acc = r.estimator.accumulator();
-                adaptiveImage = r.estimator.resolve();
-                seconds = r.seconds;
-                spp = r.maxSpp;
-                adaptiveNote = fmt::format(
-                    "  target relMSE {:.4g}: {} after {} rounds of {} spp, {:.1f} spp on average "
-                    "({} samples, {:.1f}% of a uniform {} spp)\n",
-                    a->targetError,
-                    r.reachedTarget ? "reached"
-                    : interrupted   ? "NOT reached (interrupted)"
-                                    : "NOT reached (sample cap)",
-                    r.rounds, r.passSpp, track.last().spp, r.totalSamples,
-                    100.0 * double(r.totalSamples) /
-                        (double(r.maxSpp) * acc.width() * acc.height()),
-                    r.maxSpp);
-            } else {
-                LocalRenderOptions ro;
-                ro.spp = a->spp;
-                ro.passSpp = a->passSpp;
-                ro.seed = a->seed;
-                ro.threads = a->threads;
-                ro.core = a->core == "scalar" ? RenderCore::Scalar : RenderCore::Wavefront;
-                ro.tileSize = a->tile;
-                ro.stop = &stop;
-                const size_t nPasses =
-                    makePasses(a->spp ? a->spp : scene->sampler()->sampleCount(), a->passSpp)
-                        .size();
-                if (a->writeHalves && nPasses < 2)
-                    throw UsageError("--write-halves needs at least 2 passes");
-                ErrorEstimator est(scene->camera()->width(), scene->camera()->height());
-                std::vector<double> prevSums(est.accumulator().sums().size(), 0.0);
-                std::vector<uint32_t> prevCounts(est.accumulator().counts().size(), 0u);
-                uint64_t prevInvalid = 0;
-                double passSeconds = 0;  // at the end of the last finished pass
-                ProgressBar bar("rendering");
-                ro.onProgress = [&](size_t done, size_t total) {
-                    bar.update(double(done) / double(total));
-                };
-                ro.onPass = [&](size_t pass, const Accumulator& now, double sec) {
-                    est.add(passDelta(now, prevSums, prevCounts, prevInvalid,
-                                      scene->sampler()->replicate()));
-                    prevSums = now.sums();
-                    prevCounts = now.counts();
-                    prevInvalid = now.invalidSamples();
-                    passSeconds = sec;
-                    track.record(pass, sec, est);
-                    if (a->writeHalves && pass + 1 == nPasses / 2) {
-                        firstHalf = now;
-                        half0Spp = now.counts().empty() ? 0 : now.counts()[0];
-                    }
-                };
-                LocalRenderResult r = renderLocal(*scene, ro);
-                bar.finish();
-                acc = std::move(r.accumulator);
-                seconds = r.seconds;
-                spp = r.spp;
-                interrupted = r.interrupted;
-                if (interrupted) {
-                    // The pass cut short is dropped: the image is the finished passes'.
-                    acc.sums() = prevSums;
-                    acc.counts() = prevCounts;
-                    acc.setInvalidSamples(prevInvalid);
-                    seconds = passSeconds;
-                    spp = prevCounts.empty() ? 0 : prevCounts[0];
-                    if (spp == 0) {
-                        std::string log = track.logPath();
-                        fmt::print(stderr, "tessera: no pass had finished: nothing written\n");
-                        if (!log.empty()) std::filesystem::remove(log);
-                        return int(kInterrupted);
-                    }
-                }
-                if (a->writeHalves && !interrupted) {
-                    // The second half is what the later passes added.
-                    half0 = firstHalf->resolve();
-                    half1 = acc.since(*firstHalf).resolve();
-                }
-            }
-
-            Image img = adaptiveImage ? *adaptiveImage : acc.resolve();
-            ExrAttributes meta{
-                {"tessera.integrator", scene->integrator()->pluginName()},
-                {"tessera.spp", int(spp)},
-                {"tessera.seed", std::to_string(a->seed)},
-                {"tessera.renderSeconds", seconds},
-                {"renderTimeSeconds", float(seconds)},
-                {"tessera.invalidSamples", double(acc.invalidSamples())},
-                {"tessera.version", std::string(TESSERA_VERSION)},
-                {"tessera.scene", std::filesystem::path(a->scene).filename().string()}};
-            Matrix44f worldToCamera, worldToNdc;
-            if (scene->camera()->headerMatrices(worldToCamera, worldToNdc)) {
-                meta["worldToCamera"] = worldToCamera;
-                meta["worldToNDC"] = worldToNdc;
-            }
-            if (hasValue(track.last().estRelMSE))
-                meta["tessera.estRelMSE"] = track.last().estRelMSE;
-            if (a->targetError > 0) {
-                // Tiles differ in samples: the count per pixel is the mean they got, the cap
-                // is said apart (as the farm's header does).
-                const int mean = int(std::lround(track.last().spp));
-                meta["tessera.targetError"] = a->targetError;
-                meta["tessera.meanSpp"] = track.last().spp;
-                meta["tessera.maxSpp"] = int(spp);
-                meta["tessera.spp"] = mean;
-                meta["samplesPerPixel"] = mean;
-            } else {
-                meta["samplesPerPixel"] = int(spp);
-            }
-            if (interrupted) meta["tessera.interrupted"] = 1;
-            writeExr(out, img, meta);
-            std::string png = std::filesystem::path(out).replace_extension(".png").string();
-            writePng(png, img);
-            if (half0) {
-                ExrAttributes m0 = meta, m1 = meta;
-                m0["tessera.spp"] = m0["samplesPerPixel"] = int(half0Spp);
-                m1["tessera.spp"] = m1["samplesPerPixel"] = int(spp - half0Spp);
-                writeExr(referenceHalfPath(out, 0), *half0, m0);
-                writeExr(referenceHalfPath(out, 1), *half1, m1);
-            }
-            double sps = seconds > 0 ? double(acc.totalSamples()) / seconds : 0;
-            fmt::print(
-                "{}: {}x{} {} spp {} in {:.2f}s (load {:.2f}s), {:.3g} samples/s, {} invalid "
-                "samples -> {}\n",
-                a->scene, img.width, img.height, spp, scene->integrator()->pluginName(), seconds,
-                loadSec, sps, acc.invalidSamples(), out);
-            fmt::print("{}", adaptiveNote);
-            track.printSummary();
-            if (half0)
-                fmt::print("  halves ({} + {} spp): {}, {}; self-relMSE of {} {:.3g}\n", half0Spp,
-                           spp - half0Spp, referenceHalfPath(out, 0), referenceHalfPath(out, 1),
-                           out, referenceSelfRelMSE(out));
-            if (interrupted) {
-                fmt::print(stderr,
-                           "tessera: interrupted: {} holds what the finished passes rendered "
-                           "({:.1f} spp)\n",
-                           out, track.last().spp);
-                return int(kInterrupted);
-            }
-            return int(kOk);
-        };
-    });
+    addRenderOptions(c, *a);
+    c->callback([a, &run] { run = [a] { return runRender(*a); }; });
 }
 
 TESSERA_COMMAND(10, addRenderCommand);
