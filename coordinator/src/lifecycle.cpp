@@ -270,8 +270,10 @@ Status JobLifecycle::reopen(std::unique_lock<std::mutex>& lk, const std::string&
         std::ifstream in(dir / kFinalState, std::ios::binary);
         if (!in)
             throwError(
-                "it kept no merge state (it ended before a restart that came too soon, "
-                "or on a version that kept none)");
+                "it no longer keeps its merge state (a done job keeps it for "
+                "--extend-seconds after it ended and while the ended jobs' bytes are within "
+                "--max-ended-bytes; none is kept by a job that ended just before a restart "
+                "or on an older version)");
         std::ostringstream ss;
         ss << in.rdbuf();
         const std::string bytes = std::move(ss).str();

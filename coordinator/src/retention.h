@@ -31,7 +31,14 @@ struct RetentionPolicy {
     // specs, unit histories, results and logs: endedJobBytes) stay within this; the latest is
     // kept whatever its size, so that its result can be fetched (0: no limit).
     uint64_t maxBytes = uint64_t(8) << 30;
-    bool limited() const { return maxJobs > 0 || maxSeconds > 0 || maxBytes > 0; }
+    // A done job keeps its final merge state (final.bin, from which `tessera extend` goes on,
+    // about as large as its merge buffers) this long after it ended (0: as long as the job),
+    // and only while the ended jobs' bytes are within maxBytes: those states go first, oldest
+    // first, before any whole job does.
+    double extendSeconds = 86400.0;
+    bool limited() const {
+        return maxJobs > 0 || maxSeconds > 0 || maxBytes > 0 || extendSeconds > 0;
+    }
 };
 
 struct EndedJob {
@@ -64,6 +71,8 @@ public:
                 const std::function<uint64_t()>& measure);
     // Forgets the jobs not asked for since the last prune (removed, or running again).
     void prune();
+    // Forgets one job's figure (its files changed), measured again when next asked for.
+    void forget(const std::string& id) { known_.erase(id); }
 
 private:
     struct Entry {

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <unordered_set>
 
 #include "tessera/digest.h"
@@ -74,6 +75,44 @@ size_t StateFolder::collectBlobs(const std::set<std::string>& candidates) {
     return removed;
 }
 
+void StateFolder::dropFinalStates(std::vector<EndedJob>* ended) {
+    const RetentionPolicy& p = s_.opts.retention;
+    struct Final {
+        size_t index;
+        fs::path path;
+        uint64_t bytes;
+    };
+    std::vector<Final> finals;
+    uint64_t total = 0;
+    for (size_t i = 0; i < ended->size(); ++i) {
+        total += (*ended)[i].bytes;
+        const Job* j = s_.jobs.find((*ended)[i].id);
+        if (!j || j->rec.state != v1::JOB_STATE_DONE || j->writingResult) continue;
+        std::error_code ec;
+        const fs::path f = s_.jobDir(j->rec.id) / "final.bin";
+        const uintmax_t bytes = fs::file_size(f, ec);
+        if (!ec) finals.push_back({i, f, uint64_t(bytes)});
+    }
+    std::sort(finals.begin(), finals.end(), [&](const Final& a, const Final& b) {
+        return (*ended)[a.index].endedUnix < (*ended)[b.index].endedUnix;
+    });
+    const double now = farm::nowUnix();
+    for (const Final& f : finals) {
+        EndedJob& e = (*ended)[f.index];
+        const bool expired = p.extendSeconds > 0 && now - e.endedUnix > p.extendSeconds;
+        const bool over = p.maxBytes > 0 && total > p.maxBytes;
+        if (!expired && !over) continue;
+        // One unlink, under the lock: an extension that starts now finds it gone and says so.
+        std::error_code ec;
+        if (!fs::remove(f.path, ec)) continue;
+        spdlog::info("job={} event=final-state-dropped bytes={} reason={}", e.id, f.bytes,
+                     expired ? "extend-seconds" : "max-ended-bytes");
+        total -= std::min(total, f.bytes);
+        e.bytes -= std::min(e.bytes, f.bytes);
+        endedBytes_.forget(e.id);
+    }
+}
+
 void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
     std::vector<fs::path> files;
     size_t removed = 0, blobs = 0;
@@ -94,6 +133,7 @@ void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
                 ended.push_back({id, j->rec.finishedUnix, j->order, bytes});
             }
         endedBytes_.prune();
+        dropFinalStates(&ended);
         if (withinRetention(ended, s_.opts.retention)) return;
         std::set<std::string> candidates;
         std::unordered_set<std::string> removedIds;

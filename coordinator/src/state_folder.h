@@ -33,6 +33,10 @@ public:
 private:
     // What a job has in the state folder.
     void jobFiles(const Job& j, std::vector<std::filesystem::path>* out) const;
+    // Removes the final merge states (final.bin) of done jobs past RetentionPolicy's
+    // extendSeconds, and oldest first while the ended jobs' bytes are beyond maxBytes, before
+    // retention weighs whole jobs; their figures in *ended drop accordingly.
+    void dropFinalStates(std::vector<EndedJob>* ended);
     // Deletes the blobs among `candidates` that no job references and none holds; returns
     // how many.
     size_t collectBlobs(const std::set<std::string>& candidates);
