@@ -728,7 +728,20 @@ struct HttpServer::Impl {
         return false;
     }
 
+    // The job routes' pattern: the id is the first match.
+    static constexpr const char* kJobPath = R"(/api/jobs/([A-Za-z0-9._-]+))";
+
     void routes() {
+        checkHosts();
+        staticRoutes();
+        jobListRoutes();
+        jobImageRoutes();
+        changeRoutes();
+        errorHandlers();
+    }
+
+    // Refuses a request whose Host (or Origin) names no allowed host.
+    void checkHosts() {
         using Req = const httplib::Request&;
         using Res = httplib::Response&;
         svr.set_pre_routing_handler([this](Req req, Res res) {
@@ -742,6 +755,12 @@ struct HttpServer::Impl {
             sendJson(res, json{{"error", why}}, 403);
             return httplib::Server::HandlerResponse::Handled;
         });
+    }
+
+    // The dashboard's page and scripts.
+    void staticRoutes() {
+        using Req = const httplib::Request&;
+        using Res = httplib::Response&;
         for (size_t i = 0; i < kWebAssetCount; ++i) {
             const WebAsset& a = kWebAssets[i];
             auto serve = [&a](Req, Res res) {
@@ -754,7 +773,13 @@ struct HttpServer::Impl {
             svr.Get(a.path, serve);
             if (std::string(a.path) == "/index.html") svr.Get("/", serve);
         }
+    }
 
+    // /metrics, the job list and one job.
+    void jobListRoutes() {
+        using Req = const httplib::Request&;
+        using Res = httplib::Response&;
+        const std::string job = kJobPath;
         svr.Get("/metrics", [this](Req, Res res) {
             res.set_header("Cache-Control", "no-store");
             res.set_content(prometheusText(coord.metrics()), "text/plain; version=0.0.4");
@@ -781,7 +806,6 @@ struct HttpServer::Impl {
             sendJson(res, json{{"jobs", arr}, {"next_page_token", next}});
         });
 
-        const std::string job = R"(/api/jobs/([A-Za-z0-9._-]+))";
         svr.Get(job, [this](Req req, Res res) {
             if (!allowed(req, res, HttpAccess::Read)) return;
             v1::JobInfo info;
@@ -789,7 +813,13 @@ struct HttpServer::Impl {
             if (!s.ok()) return sendError(res, s);
             sendJson(res, farm::jobJson(info));
         });
+    }
 
+    // A job's preview, tiles and convergence.
+    void jobImageRoutes() {
+        using Req = const httplib::Request&;
+        using Res = httplib::Response&;
+        const std::string job = kJobPath;
         svr.Get(job + "/image.png", [this](Req req, Res res) {
             if (!allowed(req, res, HttpAccess::Read)) return;
             float exposure = 0;
@@ -841,7 +871,13 @@ struct HttpServer::Impl {
                                    {"rel_mse", number(p.relMse)}});
             sendJson(res, json{{"points", arr}});
         });
+    }
 
+    // Cancel and priority, the workers, the operations and unit logs.
+    void changeRoutes() {
+        using Req = const httplib::Request&;
+        using Res = httplib::Response&;
+        const std::string job = kJobPath;
         svr.Post(job + "/cancel", [this](Req req, Res res) {
             if (!allowed(req, res, HttpAccess::ChangeJob)) return;
             v1::JobState state;
@@ -884,7 +920,12 @@ struct HttpServer::Impl {
                          [this](Req req, Res res, HttpAccess access, const std::string& job) {
                              return allowed(req, res, access, job);
                          });
+    }
 
+    // Errors, exceptions and the request log.
+    void errorHandlers() {
+        using Req = const httplib::Request&;
+        using Res = httplib::Response&;
         // Unknown routes under /api/ answer JSON too, so the page can show the message.
         svr.set_error_handler([](Req req, Res res) {
             if (req.path.rfind("/api/", 0) != 0 || !res.body.empty()) return;
