@@ -31,11 +31,13 @@ bool uintParam(const httplib::Request& req, const char* name, uint32_t dflt, uin
 
 }  // namespace
 
-void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate& allowed) {
+namespace {
+
+// A job's units and its EXR.
+void addJobReadRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate& allowed) {
     using Req = const httplib::Request&;
     using Res = httplib::Response&;
     const std::string job = R"(/api/jobs/([A-Za-z0-9._-]+))";
-    const std::string worker = R"(/api/workers/([A-Za-z0-9._-]+))";
 
     svr.Get(job + "/units", [&coord, allowed](Req req, Res res) {
         if (!allowed(req, res, HttpAccess::Read, "")) return;
@@ -70,6 +72,13 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
                                                           final ? "" : "-partial"));
         res.set_content(exr, "image/x-exr");
     });
+}
+
+// Retry, pause, resume, extend and delete a job.
+void addJobChangeRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate& allowed) {
+    using Req = const httplib::Request&;
+    using Res = httplib::Response&;
+    const std::string job = R"(/api/jobs/([A-Za-z0-9._-]+))";
 
     svr.Post(job + "/retry", [&coord, allowed](Req req, Res res) {
         if (!allowed(req, res, HttpAccess::ChangeJob, "")) return;
@@ -119,6 +128,13 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
                            {"deleted", true},
                            {"state", farm::stateName(before)}});
     });
+}
+
+// A worker's mode and blocklists.
+void addWorkerRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate& allowed) {
+    using Req = const httplib::Request&;
+    using Res = httplib::Response&;
+    const std::string worker = R"(/api/workers/([A-Za-z0-9._-]+))";
 
     svr.Post(worker + "/mode", [&coord, allowed](Req req, Res res) {
         if (!allowed(req, res, HttpAccess::Write, "")) return;
@@ -160,6 +176,14 @@ void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate
             return sendError(res, s);
         sendJson(res, json{{"id", std::string(req.matches[1])}, {"jobs", cleared}});
     });
+}
+
+}  // namespace
+
+void addOperationRoutes(httplib::Server& svr, Coordinator& coord, const HttpGate& allowed) {
+    addJobReadRoutes(svr, coord, allowed);
+    addJobChangeRoutes(svr, coord, allowed);
+    addWorkerRoutes(svr, coord, allowed);
 }
 
 }  // namespace tessera::coord
