@@ -136,11 +136,9 @@ Status takeFilterFromScene(v1::JobSpec& spec, const BlobReader& readBlob) {
     return Status::OK;
 }
 
-}  // namespace
-
-Status checkSpec(v1::JobSpec& spec, const Limits& lim,
-                 const std::function<bool(const Digest&)>& hasBlob, const BlobReader& readBlob) {
-    if (Status st = checkShape(spec, lim); !st.ok()) return st;
+// The image's size, samples, target error, tile size and camera convention; fills in the
+// tile size and bounds the pass by the samples.
+Status checkImage(v1::JobSpec& spec, const Limits& lim) {
     if (spec.width() <= 0 || spec.height() <= 0)
         return invalidSpec(fmt::format("bad image size {}x{}", spec.width(), spec.height()));
     if (spec.width() > lim.maxResolution || spec.height() > lim.maxResolution)
@@ -161,6 +159,13 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
         return invalidSpec("the camera convention must be \"nori\" or \"nori2015\"");
     if (spec.tile_size() == 0) spec.set_tile_size(32);
     if (spec.pass_spp() > spec.spp()) spec.set_pass_spp(spec.spp());
+    return Status::OK;
+}
+
+// The reference and the manifest's files: their number, bytes, paths and digests, each
+// uploaded.
+Status checkFiles(const v1::JobSpec& spec, const Limits& lim,
+                  const std::function<bool(const Digest&)>& hasBlob) {
     if (spec.has_reference()) {
         Digest d = farm::fromProto(spec.reference());
         if (!isValidSha256Hex(d.sha256)) return invalidSpec("the reference has a malformed digest");
@@ -195,6 +200,16 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
             return Status(StatusCode::FAILED_PRECONDITION,
                           fmt::format("blob {} ('{}') has not been uploaded", d.str(), f->path()));
     }
+    return Status::OK;
+}
+
+}  // namespace
+
+Status checkSpec(v1::JobSpec& spec, const Limits& lim,
+                 const std::function<bool(const Digest&)>& hasBlob, const BlobReader& readBlob) {
+    if (Status st = checkShape(spec, lim); !st.ok()) return st;
+    if (Status st = checkImage(spec, lim); !st.ok()) return st;
+    if (Status st = checkFiles(spec, lim, hasBlob); !st.ok()) return st;
     if (Status st = takeFilterFromScene(spec, readBlob); !st.ok()) return st;
     if (spec.name().empty()) {
         std::string base = std::filesystem::path(spec.manifest().scene().path()).filename();
