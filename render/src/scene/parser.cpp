@@ -185,18 +185,8 @@ private:
 
     std::shared_ptr<Object> parseObject(const pugi::xml_node& node, int depth) {
         if (depth > 32) throwSceneError(at(node), "objects are nested too deeply");
-        std::string tag = node.name();
-        std::string type;
-        if (tag == "scene") {
-            for (pugi::xml_attribute a = node.first_attribute(); a; a = a.next_attribute())
-                if (std::string(a.name()) != "type" && std::string(a.name()) != "version")
-                    throwSceneError(at(node), "<scene> has an unexpected attribute \"{}\"",
-                                    a.name());
-            type = "scene";
-        } else {
-            checkAttributes(node, {"type"});
-            type = node.attribute("type").value();
-        }
+        const std::string tag = node.name();
+        const std::string type = typeOf(node, tag);
         ObjectType otype = objectTypeOfTag(tag);
         std::string key = std::string(objectTypeName(otype)) + "/" + type;
         if (!ObjectFactory::lookup(key)) {
@@ -213,54 +203,8 @@ private:
         std::vector<std::shared_ptr<Object>> children;
         // The sampleCount of an overridden sampler, which its replacement keeps.
         PropertyList replacedSampler;
-
-        for (pugi::xml_node ch = node.first_child(); ch; ch = ch.next_sibling()) {
-            if (ch.type() == pugi::node_comment || ch.type() == pugi::node_declaration) continue;
-            if (ch.type() == pugi::node_pcdata || ch.type() == pugi::node_cdata) {
-                std::string s = ch.value();
-                size_t b = s.find_first_not_of(" \t\r\n");
-                if (b != std::string::npos) {
-                    // Point at the text itself, not at the whitespace that precedes it.
-                    SourceLoc l = ch.type() == pugi::node_pcdata
-                                      ? loc(offset_ + size_t(ch.offset_debug()) + b)
-                                      : at(ch);
-                    size_t e = s.find_last_not_of(" \t\r\n");
-                    throwSceneError(l, "unexpected text \"{}\" inside <{}>",
-                                    printable(std::string_view(s).substr(b, e - b + 1)), tag);
-                }
-                continue;
-            }
-            if (ch.type() != pugi::node_element) continue;
-            std::string cn = ch.name();
-            Tag t = tagOf(cn);
-            if (t == Tag::Object) {
-                // An overridden integrator is not built at all: its type may be one this
-                // build does not know, and its parameters belong to it.
-                if (otype == ObjectType::Scene && cn == "integrator" &&
-                    !opts_.integratorOverride.empty())
-                    continue;
-                // Likewise an overridden sampler; only its sampleCount is read.
-                if (otype == ObjectType::Scene && cn == "sampler" &&
-                    !opts_.samplerOverride.empty()) {
-                    for (pugi::xml_node q = ch.child("integer"); q; q = q.next_sibling("integer"))
-                        if (std::string(q.attribute("name").value()) == "sampleCount")
-                            parseProperty(q, Tag::Integer, replacedSampler);
-                    continue;
-                }
-                children.push_back(parseObject(ch, depth + 1));
-            } else if (t == Tag::Invalid) {
-                throwSceneError(at(ch), "unknown tag <{}>", printable(cn));
-            } else if (t >= Tag::Translate && t <= Tag::Matrix) {
-                throwSceneError(at(ch), "<{}> may appear only inside <transform>", cn);
-            } else {
-                // An overridden resolution replaces the camera's own width and height.
-                if (otype == ObjectType::Camera && resolutionOverridden() && t == Tag::Integer) {
-                    std::string pn = ch.attribute("name").value();
-                    if (pn == "width" || pn == "height") continue;
-                }
-                parseProperty(ch, t, props);
-            }
-        }
+        for (pugi::xml_node ch = node.first_child(); ch; ch = ch.next_sibling())
+            parseChild(ch, otype, tag, depth, props, children, replacedSampler);
         if (otype == ObjectType::Camera && resolutionOverridden()) {
             props.setInteger("width", opts_.widthOverride, at(node));
             props.setInteger("height", opts_.heightOverride, at(node));
@@ -279,51 +223,125 @@ private:
             throwSceneError(props.where(n), "property \"{}\" is not used by {} \"{}\" (a typo?)", n,
                             tag, type);
 
-        if (otype == ObjectType::Scene) {
-            if (!opts_.integratorOverride.empty()) {
-                PropertyList ip;
-                std::string ikey = "integrator/" + opts_.integratorOverride;
-                if (!ObjectFactory::lookup(ikey))
-                    throw Error("unknown integrator \"" + opts_.integratorOverride + "\"");
-                auto integ = ObjectFactory::create(ikey, ip);
-                integ->setIdentity(opts_.integratorOverride, at(node));
-                children.push_back(integ);
+        if (otype == ObjectType::Scene) addOverrides(node, replacedSampler, children);
+        activate(node, obj, children);
+        return obj;
+    }
+
+    // The object's type: "scene" for <scene>, else its type attribute.
+    std::string typeOf(const pugi::xml_node& node, const std::string& tag) {
+        if (tag == "scene") {
+            for (pugi::xml_attribute a = node.first_attribute(); a; a = a.next_attribute())
+                if (std::string(a.name()) != "type" && std::string(a.name()) != "version")
+                    throwSceneError(at(node), "<scene> has an unexpected attribute \"{}\"",
+                                    a.name());
+            return "scene";
+        }
+        checkAttributes(node, {"type"});
+        return node.attribute("type").value();
+    }
+
+    // Text other than whitespace inside an object is an error.
+    void checkNoText(const pugi::xml_node& ch, const std::string& tag) {
+        std::string s = ch.value();
+        size_t b = s.find_first_not_of(" \t\r\n");
+        if (b == std::string::npos) return;
+        // Point at the text itself, not at the whitespace that precedes it.
+        SourceLoc l =
+            ch.type() == pugi::node_pcdata ? loc(offset_ + size_t(ch.offset_debug()) + b) : at(ch);
+        size_t e = s.find_last_not_of(" \t\r\n");
+        throwSceneError(l, "unexpected text \"{}\" inside <{}>",
+                        printable(std::string_view(s).substr(b, e - b + 1)), tag);
+    }
+
+    // One child node of an object of type `otype`: a nested object, a property or nothing.
+    void parseChild(const pugi::xml_node& ch, ObjectType otype, const std::string& tag, int depth,
+                    PropertyList& props, std::vector<std::shared_ptr<Object>>& children,
+                    PropertyList& replacedSampler) {
+        if (ch.type() == pugi::node_comment || ch.type() == pugi::node_declaration) return;
+        if (ch.type() == pugi::node_pcdata || ch.type() == pugi::node_cdata)
+            return checkNoText(ch, tag);
+        if (ch.type() != pugi::node_element) return;
+        std::string cn = ch.name();
+        Tag t = tagOf(cn);
+        if (t == Tag::Object) {
+            // An overridden integrator is not built at all: its type may be one this
+            // build does not know, and its parameters belong to it.
+            if (otype == ObjectType::Scene && cn == "integrator" &&
+                !opts_.integratorOverride.empty())
+                return;
+            // Likewise an overridden sampler; only its sampleCount is read.
+            if (otype == ObjectType::Scene && cn == "sampler" && !opts_.samplerOverride.empty()) {
+                for (pugi::xml_node q = ch.child("integer"); q; q = q.next_sibling("integer"))
+                    if (std::string(q.attribute("name").value()) == "sampleCount")
+                        parseProperty(q, Tag::Integer, replacedSampler);
+                return;
             }
-            if (!opts_.samplerOverride.empty()) {
+            children.push_back(parseObject(ch, depth + 1));
+        } else if (t == Tag::Invalid) {
+            throwSceneError(at(ch), "unknown tag <{}>", printable(cn));
+        } else if (t >= Tag::Translate && t <= Tag::Matrix) {
+            throwSceneError(at(ch), "<{}> may appear only inside <transform>", cn);
+        } else {
+            // An overridden resolution replaces the camera's own width and height.
+            if (otype == ObjectType::Camera && resolutionOverridden() && t == Tag::Integer) {
+                std::string pn = ch.attribute("name").value();
+                if (pn == "width" || pn == "height") return;
+            }
+            parseProperty(ch, t, props);
+        }
+    }
+
+    // The scene's integrator and sampler as the options replace them, among its children.
+    void addOverrides(const pugi::xml_node& node, const PropertyList& replacedSampler,
+                      std::vector<std::shared_ptr<Object>>& children) {
+        if (!opts_.integratorOverride.empty()) {
+            PropertyList ip;
+            std::string ikey = "integrator/" + opts_.integratorOverride;
+            if (!ObjectFactory::lookup(ikey))
+                throw Error("unknown integrator \"" + opts_.integratorOverride + "\"");
+            auto integ = ObjectFactory::create(ikey, ip);
+            integ->setIdentity(opts_.integratorOverride, at(node));
+            children.push_back(integ);
+        }
+        if (!opts_.samplerOverride.empty()) {
+            PropertyList sp;
+            std::string skey = "sampler/" + opts_.samplerOverride;
+            if (!ObjectFactory::lookup(skey)) {
+                std::string list;
+                for (auto& k : ObjectFactory::names(ObjectType::Sampler))
+                    list += (list.empty() ? "" : ", ") + k;
+                throw Error("unknown sampler \"" + opts_.samplerOverride + "\" (known: " + list +
+                            ")");
+            }
+            if (replacedSampler.has("sampleCount"))
+                sp.setInteger("sampleCount", replacedSampler.getInteger("sampleCount"),
+                              replacedSampler.where("sampleCount"));
+            auto smp = ObjectFactory::create(skey, sp);
+            smp->setIdentity(opts_.samplerOverride, at(node));
+            children.push_back(smp);
+        }
+        if (opts_.sampleCountOverride > 0) {
+            bool found = false;
+            for (auto& c : children)
+                if (c->objectType() == ObjectType::Sampler) {
+                    static_cast<Sampler*>(c.get())->setSampleCount(opts_.sampleCountOverride);
+                    found = true;
+                }
+            if (!found) {
                 PropertyList sp;
-                std::string skey = "sampler/" + opts_.samplerOverride;
-                if (!ObjectFactory::lookup(skey)) {
-                    std::string list;
-                    for (auto& k : ObjectFactory::names(ObjectType::Sampler))
-                        list += (list.empty() ? "" : ", ") + k;
-                    throw Error("unknown sampler \"" + opts_.samplerOverride +
-                                "\" (known: " + list + ")");
-                }
-                if (replacedSampler.has("sampleCount"))
-                    sp.setInteger("sampleCount", replacedSampler.getInteger("sampleCount"),
-                                  replacedSampler.where("sampleCount"));
-                auto smp = ObjectFactory::create(skey, sp);
-                smp->setIdentity(opts_.samplerOverride, at(node));
-                children.push_back(smp);
-            }
-            if (opts_.sampleCountOverride > 0) {
-                bool found = false;
-                for (auto& c : children)
-                    if (c->objectType() == ObjectType::Sampler) {
-                        static_cast<Sampler*>(c.get())->setSampleCount(opts_.sampleCountOverride);
-                        found = true;
-                    }
-                if (!found) {
-                    PropertyList sp;
-                    auto s = ObjectFactory::create("sampler/independent", sp);
-                    s->setIdentity("independent", at(node));
-                    static_cast<Sampler*>(s.get())->setSampleCount(opts_.sampleCountOverride);
-                    children.push_back(s);
-                }
+                auto s = ObjectFactory::create("sampler/independent", sp);
+                s->setIdentity("independent", at(node));
+                static_cast<Sampler*>(s.get())->setSampleCount(opts_.sampleCountOverride);
+                children.push_back(s);
             }
         }
+    }
 
-        for (auto& c : children) {
+    // Adds the children to the object, applies the options and activates it.
+    void activate(const pugi::xml_node& node, const std::shared_ptr<Object>& obj,
+                  const std::vector<std::shared_ptr<Object>>& children) {
+        for (const auto& c : children) {
             try {
                 obj->addChild(c);
             } catch (const SceneError&) {
@@ -345,7 +363,6 @@ private:
         } catch (const std::exception& e) {
             throwSceneError(at(node), "{}", e.what());
         }
-        return obj;
     }
 
     void parseProperty(const pugi::xml_node& n, Tag t, PropertyList& props) {
