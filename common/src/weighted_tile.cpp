@@ -96,6 +96,92 @@ struct TileExrHeaderWalk {
     size_t end = 0;  // where the header ends: the line offset table
 };
 
+// Whether a tile carries attributes of `type` (a channel list aside). OpenEXR reads a typed
+// value by its type, not by the declared size: only where the two agree does the walk see
+// what OpenEXR will. Hence only the types a worker's tile carries, each checked to fill its
+// size exactly.
+bool tileAttributeType(const std::string& name, const std::string& type, uint32_t size) {
+    static const std::pair<const char*, uint32_t> kFixed[] = {
+        {"box2i", 16}, {"compression", 1}, {"lineOrder", 1}, {"float", 4}, {"v2f", 8}};
+    bool known = type == "string";
+    for (const auto& [t, sz] : kFixed)
+        if (type == t) {
+            if (size != sz)
+                throwError("tile EXR attribute \"{}\" of type {} has {} bytes, not {}",
+                           printable(name), t, size, sz);
+            known = true;
+        }
+    return known;
+}
+
+// A chlist value of `size` bytes at `pos`. Entries: name, NUL, 16 bytes; a NUL ends the
+// list, on the last byte.
+std::vector<TileExrHeaderWalk::Channel> readChannelList(const std::string& bytes, size_t pos,
+                                                        uint32_t size) {
+    const auto* d = reinterpret_cast<const unsigned char*>(bytes.data());
+    size_t q = pos, end = pos + size;
+    std::vector<TileExrHeaderWalk::Channel> list;
+    while (q < end && d[q] != 0) {
+        size_t z = q;
+        while (z < end && d[z] != 0) ++z;
+        if (z >= end || z - q > 255 || end - (z + 1) < 16)
+            throwError("tile EXR has a malformed channel list");
+        list.push_back({std::string(bytes, q, z - q), int32_t(le32(d + z + 1)),
+                        int32_t(le32(d + z + 9)), int32_t(le32(d + z + 13))});
+        q = z + 1 + 16;
+    }
+    if (q + 1 != end) throwError("tile EXR has a malformed channel list");
+    return list;
+}
+
+// Keeps in `w` what the attribute `name` of `type`, `size` bytes at `pos`, says.
+void keepTileAttribute(TileExrHeaderWalk& w, const std::string& name, const std::string& type,
+                       const std::string& bytes, size_t pos, uint32_t size) {
+    const auto* d = reinterpret_cast<const unsigned char*>(bytes.data());
+    const int which = name == "dataWindow" ? 0 : name == "displayWindow" ? 1 : -1;
+    if (which >= 0) {
+        if (type != "box2i" || size != 16) throwError("tile EXR has a malformed {}", name);
+        for (int k = 0; k < 4; ++k) w.win[which][k] = int32_t(le32(d + pos + 4 * k));
+        w.standard |= 2u << which;
+    } else if (name == "compression" && type == "compression") {
+        w.compression = d[pos], w.standard |= 8u;
+    } else if (name == "lineOrder" && type == "lineOrder") {
+        w.lineOrder = d[pos], w.standard |= 16u;
+    } else if (name == "pixelAspectRatio" && type == "float") {
+        w.standard |= 32u;
+    } else if (name == "screenWindowWidth" && type == "float") {
+        w.standard |= 64u;
+    } else if (name == "screenWindowCenter" && type == "v2f") {
+        w.standard |= 128u;
+    } else if (name == "tessera.tile" && type == "box2i") {
+        for (int k = 0; k < 4; ++k) w.tile[k] = int32_t(le32(d + pos + 4 * k));
+        w.haveTile = true;
+    } else if (name == "tessera.samples" && type == "string") {
+        w.samples.assign(bytes, pos, size);
+        w.haveSamples = true;
+    } else if (name == "tessera.invalid" && type == "string") {
+        w.invalid.assign(bytes, pos, size);
+        w.haveInvalid = true;
+    } else if (name == "tessera.replicate" && type == "string") {
+        w.replicate.assign(bytes, pos, size);
+        w.haveReplicate = true;
+    }
+}
+
+// The windows, once the header is read: both present, the data window inside the image.
+void checkTileWindows(const TileExrHeaderWalk& w) {
+    const bool haveData = w.standard & 2u, haveDisplay = w.standard & 4u;
+    if (!haveData || !haveDisplay) throwError("tile EXR lacks its data or display window");
+    // No image of the renderer is wider or taller than 65536 (the camera's limit), and
+    // bounds here keep every later width/height computation far from int overflow.
+    const int* dw = w.win[0];
+    const int* sw = w.win[1];
+    if (sw[0] != 0 || sw[1] != 0 || sw[2] < 0 || sw[3] < 0 || sw[2] >= 65536 || sw[3] >= 65536)
+        throwError("tile EXR has a bad display window");
+    if (dw[0] < 0 || dw[1] < 0 || dw[2] < dw[0] || dw[3] < dw[1] || dw[2] > sw[2] || dw[3] > sw[3])
+        throwError("tile EXR data window lies outside the image");
+}
+
 TileExrHeaderWalk walkTileExrHeader(const std::string& bytes) {
     // OpenEXR allocates what a header declares before it checks it against the stream (a
     // 500-byte file declaring a 2 GB string attribute made it allocate 2 GB, found by
@@ -119,7 +205,6 @@ TileExrHeaderWalk walkTileExrHeader(const std::string& bytes) {
         pos = end + 1;
         return out;
     };
-    bool haveData = false, haveDisplay = false;
     while (true) {
         std::string name = cstr("attribute name");
         if (name.empty()) break;
@@ -130,79 +215,19 @@ TileExrHeaderWalk walkTileExrHeader(const std::string& bytes) {
         if (size > n - pos)
             throwError("tile EXR attribute \"{}\" declares {} bytes, more than the file holds",
                        printable(name), size);
-        // OpenEXR reads a typed value by its type, not by the declared size: only where the
-        // two agree does this walk see what OpenEXR will. Hence only the types a worker's
-        // tile carries, each checked to fill its size exactly.
-        static const std::pair<const char*, uint32_t> kFixed[] = {
-            {"box2i", 16}, {"compression", 1}, {"lineOrder", 1}, {"float", 4}, {"v2f", 8}};
-        bool known = type == "string";
-        for (const auto& [t, sz] : kFixed)
-            if (type == t) {
-                if (size != sz)
-                    throwError("tile EXR attribute \"{}\" of type {} has {} bytes, not {}",
-                               printable(name), t, size, sz);
-                known = true;
-            }
+        bool known = tileAttributeType(name, type, size);
         if (type == "chlist") {
-            // Entries: name, NUL, 16 bytes; a NUL ends the list, on the last byte.
-            size_t q = pos, end = pos + size;
-            std::vector<TileExrHeaderWalk::Channel> list;
-            while (q < end && d[q] != 0) {
-                size_t z = q;
-                while (z < end && d[z] != 0) ++z;
-                if (z >= end || z - q > 255 || end - (z + 1) < 16)
-                    throwError("tile EXR has a malformed channel list");
-                list.push_back({std::string(bytes, q, z - q), int32_t(le32(d + z + 1)),
-                                int32_t(le32(d + z + 9)), int32_t(le32(d + z + 13))});
-                q = z + 1 + 16;
-            }
-            if (q + 1 != end) throwError("tile EXR has a malformed channel list");
+            std::vector<TileExrHeaderWalk::Channel> list = readChannelList(bytes, pos, size);
             if (name == "channels") w.channels = std::move(list), w.standard |= 1u;
             known = true;
         }
         if (!known)
             throwError("tile EXR attribute \"{}\" has type \"{}\", which tiles never carry",
                        printable(name), printable(type));
-        const int which = name == "dataWindow" ? 0 : name == "displayWindow" ? 1 : -1;
-        if (which >= 0) {
-            if (type != "box2i" || size != 16) throwError("tile EXR has a malformed {}", name);
-            for (int k = 0; k < 4; ++k) w.win[which][k] = int32_t(le32(d + pos + 4 * k));
-            (which == 0 ? haveData : haveDisplay) = true;
-            w.standard |= 2u << which;
-        } else if (name == "compression" && type == "compression") {
-            w.compression = d[pos], w.standard |= 8u;
-        } else if (name == "lineOrder" && type == "lineOrder") {
-            w.lineOrder = d[pos], w.standard |= 16u;
-        } else if (name == "pixelAspectRatio" && type == "float") {
-            w.standard |= 32u;
-        } else if (name == "screenWindowWidth" && type == "float") {
-            w.standard |= 64u;
-        } else if (name == "screenWindowCenter" && type == "v2f") {
-            w.standard |= 128u;
-        } else if (name == "tessera.tile" && type == "box2i") {
-            for (int k = 0; k < 4; ++k) w.tile[k] = int32_t(le32(d + pos + 4 * k));
-            w.haveTile = true;
-        } else if (name == "tessera.samples" && type == "string") {
-            w.samples.assign(bytes, pos, size);
-            w.haveSamples = true;
-        } else if (name == "tessera.invalid" && type == "string") {
-            w.invalid.assign(bytes, pos, size);
-            w.haveInvalid = true;
-        } else if (name == "tessera.replicate" && type == "string") {
-            w.replicate.assign(bytes, pos, size);
-            w.haveReplicate = true;
-        }
+        keepTileAttribute(w, name, type, bytes, pos, size);
         pos += size;
     }
-    if (!haveData || !haveDisplay) throwError("tile EXR lacks its data or display window");
-    // No image of the renderer is wider or taller than 65536 (the camera's limit), and
-    // bounds here keep every later width/height computation far from int overflow.
-    const int* dw = w.win[0];
-    const int* sw = w.win[1];
-    if (sw[0] != 0 || sw[1] != 0 || sw[2] < 0 || sw[3] < 0 || sw[2] >= 65536 || sw[3] >= 65536)
-        throwError("tile EXR has a bad display window");
-    if (dw[0] < 0 || dw[1] < 0 || dw[2] < dw[0] || dw[3] < dw[1] || dw[2] > sw[2] || dw[3] > sw[3])
-        throwError("tile EXR data window lies outside the image");
+    checkTileWindows(w);
     w.end = pos;
     return w;
 }
