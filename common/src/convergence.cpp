@@ -77,6 +77,89 @@ void ConvergenceLogWriter::append(const ConvergenceRecord& r) {
     if (!out_) throwError("cannot write the convergence log {}", path_);
 }
 
+namespace {
+
+// A `# key=value` line into `meta` (unknown keys are ignored); returns whether the line is
+// the log's first, `# tessera convergence log`.
+bool readMetaLine(const std::string& line, ConvergenceMeta& meta) {
+    if (line.rfind("# tessera convergence log", 0) == 0) return true;
+    auto eq = line.find('=');
+    if (eq == std::string::npos || line.size() < 3) return false;
+    std::string k = line.substr(2, eq - 2), v = line.substr(eq + 1);
+    if (k == "scene")
+        meta.scene = v;
+    else if (k == "integrator")
+        meta.integrator = v;
+    else if (k == "label")
+        meta.label = v;
+    else if (k == "source")
+        meta.source = v;
+    else if (k == "reference")
+        meta.reference = v;
+    else if (k == "image")
+        meta.image = v;
+    else if (k == "reference_self_relmse")
+        meta.referenceSelfRelMSE = std::atof(v.c_str());
+    return false;
+}
+
+// A CSV line's fields; a trailing comma ends in an empty one.
+std::vector<std::string> splitFields(const std::string& line) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string x;
+    while (std::getline(ss, x, ',')) f.push_back(x);
+    if (!line.empty() && line.back() == ',') f.emplace_back();
+    return f;
+}
+
+// One data line of a log, its fields named by the header's columns.
+struct CsvRow {
+    const std::vector<std::string>& f;
+    const std::map<std::string, int>& col;  // column name -> field index
+    const std::string& path;
+    int lineNo;
+
+    [[noreturn]] void fail(const std::string& what) const {
+        throwError("{}:{}: {}", path, lineNo, what);
+    }
+    std::string get(const char* name) const {
+        auto it = col.find(name);
+        return it == col.end() ? std::string() : f[size_t(it->second)];
+    }
+    double dbl(const char* name) const {
+        std::string s = get(name);
+        if (s.empty()) return kNoValue;
+        char* end = nullptr;
+        double v = std::strtod(s.c_str(), &end);
+        if (end == s.c_str() || *end != '\0')
+            fail(fmt::format("column '{}': '{}' is not a number", name, s));
+        return v;
+    }
+    uint64_t u64(const char* name) const {
+        double v = dbl(name);
+        return hasValue(v) ? uint64_t(v) : 0;
+    }
+    ConvergenceRecord record() const {
+        ConvergenceRecord r;
+        r.pass = u64("pass");
+        r.seconds = dbl("seconds");
+        if (!hasValue(r.seconds)) fail("the 'seconds' column is empty");
+        r.cpuSeconds = dbl("cpu_seconds");
+        r.spp = dbl("spp");
+        r.sppMin = dbl("spp_min");
+        r.samples = u64("samples");
+        r.estRelMSE = dbl("est_relmse");
+        r.relMSE = dbl("relmse");
+        r.mse = dbl("mse");
+        r.invalidSamples = u64("invalid_samples");
+        r.curve = get("curve");
+        return r;
+    }
+};
+
+}  // namespace
+
 ConvergenceLog readConvergenceLog(const std::string& path) {
     std::ifstream in(path);
     if (!in) throwError("cannot open the convergence log {}", path);
@@ -94,36 +177,10 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
         if (!line.empty() && line.back() == '\r') line.pop_back();
         if (line.empty()) continue;
         if (line[0] == '#') {
-            if (line.rfind("# tessera convergence log", 0) == 0) {
-                sawMagic = true;
-                continue;
-            }
-            auto eq = line.find('=');
-            if (eq == std::string::npos || line.size() < 3) continue;
-            std::string k = line.substr(2, eq - 2), v = line.substr(eq + 1);
-            if (k == "scene")
-                log.meta.scene = v;
-            else if (k == "integrator")
-                log.meta.integrator = v;
-            else if (k == "label")
-                log.meta.label = v;
-            else if (k == "source")
-                log.meta.source = v;
-            else if (k == "reference")
-                log.meta.reference = v;
-            else if (k == "image")
-                log.meta.image = v;
-            else if (k == "reference_self_relmse")
-                log.meta.referenceSelfRelMSE = std::atof(v.c_str());
+            if (readMetaLine(line, log.meta)) sawMagic = true;
             continue;
         }
-        std::vector<std::string> f;
-        {
-            std::stringstream ss(line);
-            std::string x;
-            while (std::getline(ss, x, ',')) f.push_back(x);
-            if (!line.empty() && line.back() == ',') f.emplace_back();
-        }
+        const std::vector<std::string> f = splitFields(line);
         if (col.empty()) {
             if (!sawMagic)
                 fail("not a tessera convergence log (no '# tessera convergence log' line)");
@@ -134,40 +191,11 @@ ConvergenceLog readConvergenceLog(const std::string& path) {
         }
         if (f.size() != col.size())
             fail(fmt::format("{} fields where the header has {}", f.size(), col.size()));
-        auto get = [&](const char* name) -> std::string {
-            auto it = col.find(name);
-            return it == col.end() ? std::string() : f[size_t(it->second)];
-        };
-        auto dbl = [&](const char* name) -> double {
-            std::string s = get(name);
-            if (s.empty()) return kNoValue;
-            char* end = nullptr;
-            double v = std::strtod(s.c_str(), &end);
-            if (end == s.c_str() || *end != '\0')
-                fail(fmt::format("column '{}': '{}' is not a number", name, s));
-            return v;
-        };
-        auto u64 = [&](const char* name) -> uint64_t {
-            double v = dbl(name);
-            return hasValue(v) ? uint64_t(v) : 0;
-        };
-        ConvergenceRecord r;
-        r.pass = u64("pass");
-        r.seconds = dbl("seconds");
-        if (!hasValue(r.seconds)) fail("the 'seconds' column is empty");
-        r.cpuSeconds = dbl("cpu_seconds");
-        r.spp = dbl("spp");
-        r.sppMin = dbl("spp_min");
-        r.samples = u64("samples");
-        r.estRelMSE = dbl("est_relmse");
-        r.relMSE = dbl("relmse");
-        r.mse = dbl("mse");
-        r.invalidSamples = u64("invalid_samples");
-        r.curve = get("curve");
-        if (log.meta.integrator.empty()) log.meta.integrator = get("integrator");
-        if (log.meta.label.empty() && get("curve") != log.meta.integrator)
-            log.meta.label = get("curve");
-        log.records.push_back(r);
+        const CsvRow row{f, col, path, lineNo};
+        log.records.push_back(row.record());
+        if (log.meta.integrator.empty()) log.meta.integrator = row.get("integrator");
+        if (log.meta.label.empty() && row.get("curve") != log.meta.integrator)
+            log.meta.label = row.get("curve");
     }
     if (col.empty()) throwError("{}: not a tessera convergence log (no CSV header)", path);
     return log;
