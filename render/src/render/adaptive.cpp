@@ -17,6 +17,68 @@
 
 namespace tessera {
 
+namespace {
+
+using Todo = std::vector<std::pair<size_t, double>>;  // (tile, priority)
+
+// Per-tile targets. Tile t's error falls as c_t / n_t; the image error (the area-
+// weighted mean over tiles) is lowest for a given sample budget when n_t ∝ √c_t, i.e.
+// when tile errors are ∝ √c_t. So tile t's target is E·√c_t / mean(√c): the targets
+// average E, and "every tile below its target" is the cheapest way to an image at E.
+// (Equal targets, E for every tile, would cost as much as a uniform render.)
+//
+// err[i]: tile i's estimated error, infinite while it has fewer than minPasses passes;
+// target[i]: the error it renders to.
+void tileTargets(const AdaptiveRenderOptions& opts, const ErrorEstimator& estimator,
+                 const std::vector<Rect>& tiles, const std::vector<uint64_t>& next,
+                 const std::vector<uint32_t>& passes, uint32_t minPasses, std::vector<double>& err,
+                 std::vector<double>& target) {
+    err.assign(tiles.size(), INFINITY);
+    target.assign(tiles.size(), opts.targetError);
+    if (!(opts.targetError > 0)) return;
+    double sumA = 0, sumARoot = 0;
+    bool all = true;
+    for (size_t i = 0; i < tiles.size(); ++i) {
+        if (passes[i] < minPasses) {
+            all = false;
+            continue;
+        }
+        err[i] = estimator.tileRelMSE(tiles[i]);
+        double a = double(tiles[i].area());
+        sumA += a;
+        sumARoot += a * std::sqrt(std::max(err[i], 0.0) * double(next[i]));
+    }
+    if (all && sumARoot > 0)
+        for (size_t i = 0; i < tiles.size(); ++i)
+            target[i] = opts.targetError * std::sqrt(err[i] * double(next[i])) * sumA / sumARoot;
+}
+
+// The tiles that get a pass this round, with their priority (unsorted).
+Todo tilesToRender(const AdaptiveRenderOptions& opts, const AdaptiveRenderResult& res,
+                   const std::vector<Rect>& tiles, const std::vector<uint64_t>& next,
+                   const std::vector<uint32_t>& passes, uint32_t minPasses,
+                   const std::vector<double>& err, const std::vector<double>& target) {
+    Todo todo;
+    for (size_t i = 0; i < tiles.size(); ++i) {
+        if (next[i] >= res.maxSpp) continue;
+        if (passes[i] < minPasses || opts.targetError == 0) {
+            todo.push_back({i, INFINITY});
+            continue;
+        }
+        if (err[i] > target[i]) {
+            todo.push_back({i, err[i] / target[i]});
+        } else if (!res.estimator.reliable(tiles[i])) {
+            // Below its target by an estimate that rests on a few samples (the halves
+            // disagree, or too few independent groups): the tile renders on until the
+            // estimate can be trusted (docs/convergence.md, heavy tails).
+            todo.push_back({i, 1.0});
+        }
+    }
+    return todo;
+}
+
+}  // namespace
+
 AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOptions& opts) {
     using Clock = std::chrono::steady_clock;
     auto t0 = Clock::now();
@@ -42,47 +104,10 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
     std::mutex mergeMutex;
     size_t done = 0, scheduled = 0;
     for (size_t round = 0;; ++round) {
-        // Per-tile targets. Tile t's error falls as c_t / n_t; the image error (the area-
-        // weighted mean over tiles) is lowest for a given sample budget when n_t ∝ √c_t, i.e.
-        // when tile errors are ∝ √c_t. So tile t's target is E·√c_t / mean(√c): the targets
-        // average E, and "every tile below its target" is the cheapest way to an image at E.
-        // (Equal targets, E for every tile, would cost as much as a uniform render.)
-        std::vector<double> err(tiles.size(), INFINITY), target(tiles.size(), opts.targetError);
-        if (opts.targetError > 0) {
-            double sumA = 0, sumARoot = 0;
-            bool all = true;
-            for (size_t i = 0; i < tiles.size(); ++i) {
-                if (passes[i] < minPasses) {
-                    all = false;
-                    continue;
-                }
-                err[i] = res.estimator.tileRelMSE(tiles[i]);
-                double a = double(tiles[i].area());
-                sumA += a;
-                sumARoot += a * std::sqrt(std::max(err[i], 0.0) * double(next[i]));
-            }
-            if (all && sumARoot > 0)
-                for (size_t i = 0; i < tiles.size(); ++i)
-                    target[i] =
-                        opts.targetError * std::sqrt(err[i] * double(next[i])) * sumA / sumARoot;
-        }
-        // (tile, priority) of the tiles that get a pass this round, worst first.
-        std::vector<std::pair<size_t, double>> todo;
-        for (size_t i = 0; i < tiles.size(); ++i) {
-            if (next[i] >= res.maxSpp) continue;
-            if (passes[i] < minPasses || opts.targetError == 0) {
-                todo.push_back({i, INFINITY});
-                continue;
-            }
-            if (err[i] > target[i]) {
-                todo.push_back({i, err[i] / target[i]});
-            } else if (!res.estimator.reliable(tiles[i])) {
-                // Below its target by an estimate that rests on a few samples (the halves
-                // disagree, or too few independent groups): the tile renders on until the
-                // estimate can be trusted (docs/convergence.md, heavy tails).
-                todo.push_back({i, 1.0});
-            }
-        }
+        std::vector<double> err, target;
+        tileTargets(opts, res.estimator, tiles, next, passes, minPasses, err, target);
+        // The tiles that get a pass this round, worst first.
+        Todo todo = tilesToRender(opts, res, tiles, next, passes, minPasses, err, target);
         if (todo.empty()) break;
         std::stable_sort(todo.begin(), todo.end(),
                          [](auto& a, auto& b) { return a.second > b.second; });
