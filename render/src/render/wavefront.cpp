@@ -163,43 +163,42 @@ void forEachGroup(const Lanes& in, Lanes& out, std::vector<uint32_t>& count, uin
 
 namespace {
 
-// The stages, over the camera samples `source` hands out: source(slot) fills id[slot],
-// item[slot] and the film origin film[slot] of the slot's next sample and returns false when
-// there are none left; the film position is origin + extent * u. Every finished path goes to
-// sink(slot).
-template <class Source, class Sink>
-void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
-              PathBatch::Impl& B, Point2f extent, Source&& source, Sink&& sink) {
-    const Camera& cam = *scene.camera();
-    const Accel& accel = scene.accel();
-    const PathStrategy& S = integrator.strategy();
-    const int maxDepth = integrator.maxDepth();
-    const int rrDepth = integrator.rrDepth();
+// One round's stages over the batch's lanes, each over every lane it concerns.
+struct PathStages {
+    const Scene& scene;
+    const Sampler& sampler;
+    PathBatch::Impl& B;
+    const Camera& cam;
+    const Accel& accel;
+    const PathStrategy& S;
+    const int maxDepth, rrDepth;
     // Stages the scene cannot use are not run.
-    const bool lights = S.sampleLights && !scene.emitters().empty();
-    const bool environment = !scene.infiniteEmitters().empty();
-    const BsdfTable table(scene);
-    const uint32_t nBsdfs = uint32_t(table.bsdfs.size());
+    const bool lights, environment;
+    const BsdfTable table;
+    const uint32_t nBsdfs;
 
-    B.freeSlots.clear();
-    for (uint32_t i = B.cap; i-- > 0;) B.freeSlots.push(i);
-    B.active.clear();
-    bool more = true;
-    auto finish = [&](uint32_t i) {
-        sink(i);
-        B.freeSlots.push(i);
-    };
+    PathStages(const Scene& sc, const PathTracer& integrator, const Sampler& smp,
+               PathBatch::Impl& b)
+        : scene(sc),
+          sampler(smp),
+          B(b),
+          cam(*sc.camera()),
+          accel(sc.accel()),
+          S(integrator.strategy()),
+          maxDepth(integrator.maxDepth()),
+          rrDepth(integrator.rrDepth()),
+          lights(S.sampleLights && !sc.emitters().empty()),
+          environment(!sc.infiniteEmitters().empty()),
+          table(sc),
+          nBsdfs(uint32_t(table.bsdfs.size())) {}
 
-    for (;;) {
-        // Refill: free slots take the next camera samples.
-        B.camera.clear();
-        while (more && B.freeSlots.n > 0) {
-            uint32_t i = B.freeSlots.v[B.freeSlots.n - 1];
-            if (!(more = source(i))) break;
-            --B.freeSlots.n;
-            B.camera.push(i);
-        }
-        if (B.camera.n == 0 && B.active.n == 0) break;
+    // This bounce's sample numbers, kDims per lane.
+    static constexpr uint32_t kDims = pathdim::kPerBounce;
+    float u1(uint32_t i, uint32_t d) const { return B.u[size_t(i) * kDims + d]; }
+    Point2f u2(uint32_t i, uint32_t d) const { return Point2f(u1(i, d), u1(i, d + 1)); }
+
+    // The new camera samples' rays, then every ray of the round traced.
+    void trace(Point2f extent) {
         if (B.camera.n > 0) {
             // Film position and aperture: dimensions 0-3 (pathdim::kFilm, kLens).
             constexpr uint32_t kCam = pathdim::kFirstBounce;
@@ -224,8 +223,12 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
         B.hits.clear();
         for (uint32_t k = 0; k < B.camera.n; ++k) B.hits.push(B.camera.v[k]);
         for (uint32_t k = 0; k < B.active.n; ++k) B.hits.push(B.active.v[k]);
+    }
 
-        // Hit records, emission, the depth limit.
+    // Hit records, emission, the depth limit; the lanes that go on are sorted into the
+    // stages' lists and get this bounce's sample numbers. finish(lane) ends a path.
+    template <class Finish>
+    void shade(Finish&& finish) {
         B.lights.clear();
         B.samples.clear();
         B.ended.clear();
@@ -258,14 +261,14 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
         }
 
         // This bounce's sample numbers: one sampler call for every lane and dimension.
-        constexpr uint32_t kDims = pathdim::kPerBounce;
         if (B.evals.n > 0)
             sampler.values(B.id.data(), B.firstDim.data(), B.evals.data(), B.evals.n, kDims,
                            B.u.data());
-        auto u1 = [&](uint32_t i, uint32_t d) { return B.u[size_t(i) * kDims + d]; };
-        auto u2 = [&](uint32_t i, uint32_t d) { return Point2f(u1(i, d), u1(i, d + 1)); };
+    }
 
-        // Light sampling: an emitter sample per lane, then the BSDF evaluation per BSDF.
+    // Light sampling: an emitter sample per lane, then the BSDF evaluation per BSDF; the
+    // lanes with a contribution get a shadow ray.
+    void sampleLights() {
         B.evals.clear();
         if (B.lights.n > 0) {
             for (uint32_t k = 0; k < B.lights.n; ++k) {
@@ -295,47 +298,50 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
                             B.shadow[i]))
                 (B.st[i].depth == 1 ? B.shadowsFirst : B.shadowsLater).push(i);
         }
+    }
 
-        // Roulette, then BSDF sampling per BSDF, then the next rays.
-        if (B.samples.n > 0) {
-            uint32_t kept = 0;
-            for (uint32_t k = 0; k < B.samples.n; ++k) {
-                uint32_t i = B.samples.v[k];
-                PathState& st = B.st[i];
-                if (!russianRoulette(u1(i, pathdim::kRoulette), st.depth - 1, rrDepth, st.beta,
-                                     st.eta)) {
-                    B.ended.push(i);
-                    continue;
-                }
-                B.bsdfRec[i] = BSDFQueryRecord(B.wi[i]);
-                B.bsdfRec[i].uv = B.its[i].uv;
-                B.uBsdf[i] = u2(i, pathdim::kBsdf);
-                B.samples.v[kept++] = i;
+    // Roulette, then BSDF sampling per BSDF, then the next rays.
+    void sampleBsdfs() {
+        if (B.samples.n == 0) return;
+        uint32_t kept = 0;
+        for (uint32_t k = 0; k < B.samples.n; ++k) {
+            uint32_t i = B.samples.v[k];
+            PathState& st = B.st[i];
+            if (!russianRoulette(u1(i, pathdim::kRoulette), st.depth - 1, rrDepth, st.beta,
+                                 st.eta)) {
+                B.ended.push(i);
+                continue;
             }
-            B.samples.n = kept;
-            forEachGroup(
-                B.samples, B.grouped, B.groupCount, nBsdfs, [&](uint32_t i) { return B.bsdf[i]; },
-                [&](const uint32_t* g, uint32_t n, uint32_t b) {
-                    BSDFBatch q;
-                    q.lanes = g;
-                    q.n = n;
-                    q.rec = B.bsdfRec.data();
-                    q.u = B.uBsdf.data();
-                    q.value = B.bsdfWeight.data();
-                    q.pdf = B.bsdfPdf.data();
-                    table.bsdfs[b]->sampleBatch(q);
-                });
-            for (uint32_t k = 0; k < B.samples.n; ++k) {
-                uint32_t i = B.samples.v[k];
-                if (continuePath(B.st[i], B.its[i], B.bsdfRec[i], B.bsdfWeight[i],
-                                 S.mis ? B.bsdfPdf[i] : 0.0f, B.ray[i]))
-                    B.next.push(i);
-                else
-                    B.ended.push(i);
-            }
+            B.bsdfRec[i] = BSDFQueryRecord(B.wi[i]);
+            B.bsdfRec[i].uv = B.its[i].uv;
+            B.uBsdf[i] = u2(i, pathdim::kBsdf);
+            B.samples.v[kept++] = i;
         }
+        B.samples.n = kept;
+        forEachGroup(
+            B.samples, B.grouped, B.groupCount, nBsdfs, [&](uint32_t i) { return B.bsdf[i]; },
+            [&](const uint32_t* g, uint32_t n, uint32_t b) {
+                BSDFBatch q;
+                q.lanes = g;
+                q.n = n;
+                q.rec = B.bsdfRec.data();
+                q.u = B.uBsdf.data();
+                q.value = B.bsdfWeight.data();
+                q.pdf = B.bsdfPdf.data();
+                table.bsdfs[b]->sampleBatch(q);
+            });
+        for (uint32_t k = 0; k < B.samples.n; ++k) {
+            uint32_t i = B.samples.v[k];
+            if (continuePath(B.st[i], B.its[i], B.bsdfRec[i], B.bsdfWeight[i],
+                             S.mis ? B.bsdfPdf[i] : 0.0f, B.ray[i]))
+                B.next.push(i);
+            else
+                B.ended.push(i);
+        }
+    }
 
-        // Shadow rays; their contributions count where nothing blocks them.
+    // Shadow rays; their contributions count where nothing blocks them.
+    void traceShadows() {
         for (Lanes* sh : {&B.shadowsFirst, &B.shadowsLater}) {
             if (sh->n == 0) continue;
             accel.occluded(B.shadow.data(), sh->data(), sh->n, sh == &B.shadowsFirst,
@@ -345,7 +351,41 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
                 if (!B.blocked[i]) B.st[i].L += B.contribution[i];
             }
         }
+    }
+};
 
+// The stages, over the camera samples `source` hands out: source(slot) fills id[slot],
+// item[slot] and the film origin film[slot] of the slot's next sample and returns false when
+// there are none left; the film position is origin + extent * u. Every finished path goes to
+// sink(slot).
+template <class Source, class Sink>
+void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
+              PathBatch::Impl& B, Point2f extent, Source&& source, Sink&& sink) {
+    PathStages stages(scene, integrator, sampler, B);
+    B.freeSlots.clear();
+    for (uint32_t i = B.cap; i-- > 0;) B.freeSlots.push(i);
+    B.active.clear();
+    bool more = true;
+    auto finish = [&](uint32_t i) {
+        sink(i);
+        B.freeSlots.push(i);
+    };
+
+    for (;;) {
+        // Refill: free slots take the next camera samples.
+        B.camera.clear();
+        while (more && B.freeSlots.n > 0) {
+            uint32_t i = B.freeSlots.v[B.freeSlots.n - 1];
+            if (!(more = source(i))) break;
+            --B.freeSlots.n;
+            B.camera.push(i);
+        }
+        if (B.camera.n == 0 && B.active.n == 0) break;
+        stages.trace(extent);
+        stages.shade(finish);
+        stages.sampleLights();
+        stages.sampleBsdfs();
+        stages.traceShadows();
         for (uint32_t k = 0; k < B.ended.n; ++k) finish(B.ended.v[k]);
         std::swap(B.active, B.next);
     }
