@@ -43,14 +43,14 @@ int jobsCmd(const JobsArgs& a) {
                "AGE", "NAME", nameW, "OWNER", ownerW, "ETA", "PROGRESS");
     for (const auto* j : jobs) {
         const farm::JobProgress p = farm::jobProgress(*j);
-        fmt::print("{:<{}} {:<10} {:>4} {:>6} {:<{}} {:<{}} {:>7} {}\n", j->job_id(), idW,
-                   farm::stateName(j->state()), j->priority(),
-                   formatSeconds(std::max(0.0, now - j->submitted_unix())), j->name(), nameW,
-                   j->owner().empty() ? "-" : j->owner(), ownerW,
-                   // An ended job has nothing left to wait for: no ETA, as the dashboard.
-                   p.etaSeconds && !farm::isTerminal(j->state()) ? formatSeconds(*p.etaSeconds)
-                                                                 : "-",
-                   progressText(*j));
+        fmt::print(
+            "{:<{}} {:<10} {:>4} {:>6} {:<{}} {:<{}} {:>7} {}\n", j->job_id(), idW,
+            farm::stateName(j->state()), j->priority(),
+            formatSeconds(std::max(0.0, now - j->submitted_unix())), j->name(), nameW,
+            j->owner().empty() ? "-" : j->owner(), ownerW,
+            // An ended job has nothing left to wait for: no ETA, as the dashboard.
+            p.etaSeconds && !farm::isTerminal(j->state()) ? formatSeconds(*p.etaSeconds) : "-",
+            progressText(*j));
     }
     return kOk;
 }

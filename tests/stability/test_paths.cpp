@@ -44,14 +44,15 @@ Estimate combine(const std::vector<Estimate>& es) {
     return c;
 }
 
-Row zRow(const std::string& id, double expected, const Estimate& e, int m = 1,
-         double extraTol = 0) {
+Row zRow(const std::string& id, double expected, const Estimate& e, int m = 1, double extraTol = 0,
+         const char* extraWhat = "float") {
     double zc = zCritical(kAlpha, m), tol = zc * e.se + extraTol;
     Row r;
     r.caseId = id;
     r.expected = fmt::format("{:.4f}", expected);
     r.measured = fmt::format("{:.4f} (se {:.1e})", e.mean, e.se);
-    r.tolerance = fmt::format("±{:.1e} ({:.2f} se{})", tol, zc, extraTol > 0 ? " + float" : "");
+    r.tolerance = fmt::format("±{:.1e} ({:.2f} se{}{})", tol, zc, extraTol > 0 ? " + " : "",
+                              extraTol > 0 ? extraWhat : "");
     r.invalid = e.invalid;
     r.pass = std::abs(e.mean - expected) <= tol && e.invalid == 0 && e.se > 0;
     return r;
@@ -84,8 +85,12 @@ TEST(Paths, GlassFurnace) {
                 es.push_back(estimateLi(*scene, Ray3f(o, Vector3f(0, 0, -1)), 48000, seed + k++));
             }
             seed += 10;
-            Row r =
-                zRow(fmt::format("5 glass furnace IOR {} {}", fmtf(ior), integ), 2.0, combine(es));
+            // At IOR 1000 the internal reflectance passes the Russian roulette cap: the
+            // estimator's variance is infinite (docs/stability.md), so its standard error
+            // understates the spread of the mean; the case allows 1% relative beyond it.
+            const double heavyTail = ior > 100 ? 0.01 * 2.0 : 0.0;
+            Row r = zRow(fmt::format("5 glass furnace IOR {} {}", fmtf(ior), integ), 2.0,
+                         combine(es), 1, heavyTail, "1% heavy tail");
             record(r);
             EXPECT_TRUE(r.pass) << r.caseId << " " << r.measured;
         }

@@ -97,34 +97,58 @@ void setEmbreeIsa(const std::string& isa) {
     isaChoice = isa;
 }
 
-RTCDevice embreeDevice() {
-    static std::once_flag once;
-    static RTCDevice device = nullptr;
-    std::call_once(once, [] {
-        std::lock_guard<std::mutex> lock(isaMutex);
-        if (isaChoice.empty()) {
-            const char* env = std::getenv("TESSERA_EMBREE_ISA");
-            if (env) checkIsaName(isaChoice = env);
-        }
-        // "isa=NAME" forces that code path; Embree refuses one this CPU does not have.
-        std::string config = isaChoice.empty() ? "" : "isa=" + isaChoice;
-        device = rtcNewDevice(config.empty() ? nullptr : config.c_str());
-        if (!device) {
-            RTCError e = rtcGetDeviceError(nullptr);
-            if (e == RTC_ERROR_UNSUPPORTED_CPU)
-                throwError(
-                    "this CPU cannot run Embree's {} code (--embree-isa, TESSERA_EMBREE_ISA)",
-                    isaChoice);
-            throwError("cannot create the Embree device (error {})", int(e));
-        }
-        rtcSetDeviceErrorFunction(device, embreeError, nullptr);
-        deviceMade = true;
-    });
+namespace {
+
+RTCDevice makeDevice(const std::string& isa) {
+    // "isa=NAME" forces that code path; Embree refuses one this CPU does not have.
+    const std::string config = isa.empty() ? "" : "isa=" + isa;
+    RTCDevice device = rtcNewDevice(config.empty() ? nullptr : config.c_str());
+    if (!device) {
+        RTCError e = rtcGetDeviceError(nullptr);
+        if (e == RTC_ERROR_UNSUPPORTED_CPU)
+            throwError("this CPU cannot run Embree's {} code (--embree-isa, TESSERA_EMBREE_ISA)",
+                       isa);
+        throwError("cannot create the Embree device (error {})", int(e));
+    }
+    rtcSetDeviceErrorFunction(device, embreeError, nullptr);
     return device;
 }
 
-Accel::Accel(BvhLayout layout) {
-    scene_ = rtcNewScene(embreeDevice());
+// The ISA the devices use: the one chosen (setEmbreeIsa, TESSERA_EMBREE_ISA), else Embree's.
+std::string chosenIsa() {
+    std::lock_guard<std::mutex> lock(isaMutex);
+    if (isaChoice.empty()) {
+        const char* env = std::getenv("TESSERA_EMBREE_ISA");
+        if (env) checkIsaName(isaChoice = env);
+    }
+    deviceMade = true;
+    return isaChoice;
+}
+
+}  // namespace
+
+RTCDevice embreeDevice() {
+    static RTCDevice device = makeDevice(chosenIsa());
+    return device;
+}
+
+RTCDevice embreeDevice(BvhLayout layout) {
+    if (layout == BvhLayout::Fast) return embreeDevice();
+    // Embree 3's AVX-512 traversal of compact BVHs can be slower than its AVX2 one by orders
+    // of magnitude (docs/performance.md, "Worker memory"): without a chosen ISA, compact
+    // scenes go through a device of their own capped at AVX2.
+    static RTCDevice device = [] {
+        const std::string isa = chosenIsa();
+        if (!isa.empty()) return embreeDevice();
+        return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx2")
+                   ? makeDevice("avx2")
+                   : embreeDevice();
+    }();
+    return device;
+}
+
+Accel::Accel(BvhLayout layout) : device_(embreeDevice(layout)) {
+    scene_ = rtcNewScene(device_);
     // Robust traversal: no missed hits on shared edges and vertices (watertightness).
     int flags = RTC_SCENE_FLAG_ROBUST;
     if (layout == BvhLayout::Compact) flags |= RTC_SCENE_FLAG_COMPACT;
@@ -137,7 +161,7 @@ Accel::~Accel() {
 }
 
 void Accel::addMesh(const Mesh* mesh) {
-    RTCGeometry g = rtcNewGeometry(embreeDevice(), RTC_GEOMETRY_TYPE_TRIANGLE);
+    RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
     // Shared buffers: Embree reads the mesh's own arrays, no copy.
     rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                mesh->positionData(), 0, 3 * sizeof(float), mesh->vertexCount());
@@ -152,7 +176,7 @@ void Accel::addMesh(const Mesh* mesh) {
 
 void Accel::build() {
     rtcCommitScene(scene_);
-    RTCError e = rtcGetDeviceError(embreeDevice());
+    RTCError e = rtcGetDeviceError(device_);
     if (e != RTC_ERROR_NONE) throwError("Embree scene build failed (error {})", int(e));
 }
 

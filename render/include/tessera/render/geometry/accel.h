@@ -56,6 +56,7 @@ public:
     RTCScene handle() const { return scene_; }
 
 private:
+    RTCDevice device_ = nullptr;
     RTCScene scene_ = nullptr;
     std::vector<const Mesh*> meshes_;  // indexed by Embree geometry id
 };
@@ -84,5 +85,7 @@ void setEmbreeIsa(const std::string& isa);
 
 // The process-wide Embree device (created on first use).
 RTCDevice embreeDevice();
+// The device for BVHs of `layout`: compact ones may use a narrower code path (accel.cpp).
+RTCDevice embreeDevice(BvhLayout layout);
 
 }  // namespace tessera
