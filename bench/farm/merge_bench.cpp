@@ -18,6 +18,7 @@
 #include "coordinator.h"
 #include "journal.h"
 #include "services.h"
+#include "tessera/build_info.h"
 #include "tessera/digest.h"
 #include "tessera/farm/common.h"
 #include "tessera/tiling.h"
@@ -134,6 +135,7 @@ int main(int argc, char** argv) {
         ths.emplace_back([&, i] {
             v1::RegisterWorkerRequest rr;
             rr.set_name(fmt::format("sim-{}", i));
+            rr.set_version(fullVersion());
             std::unique_ptr<v1::WorkerService::Stub> stub;
             std::string id;
             if (useGrpc) {

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "bench_process.h"
+#include "tessera/build_info.h"
 #include "tessera/v1/worker.grpc.pb.h"
 
 namespace tessera::bench {
@@ -64,6 +65,7 @@ public:
                     v1::RegisterWorkerRequest r;
                     r.set_name("sim-" + std::to_string(i));
                     r.set_threads(1);
+                    r.set_version(fullVersion());  // a fleet of this build: no mismatch
                     v1::RegisterWorkerReply rep;
                     grpc::ClientContext ctx;
                     grpc::Status st = stub(s).RegisterWorker(&ctx, r, &rep);

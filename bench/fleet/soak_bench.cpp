@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "bench_process.h"
+#include "tessera/build_info.h"
 #include "tessera/digest.h"
 #include "tessera/farm/common.h"
 #include "tessera/v1/client.grpc.pb.h"
@@ -125,6 +126,9 @@ int main(int argc, char** argv) {
     std::vector<std::string> args = {"--state", stateDir.string(),       "--log-level",
                                      "warn",    "--max-jobs-per-client", "1000"};
     if (retainJobs >= 0) args.insert(args.end(), {"--retain-jobs", std::to_string(retainJobs)});
+    // Done jobs keep no final merge state (kept a while for `tessera extend`): what is
+    // measured is what an ended job keeps for good.
+    args.insert(args.end(), {"--extend-seconds", "0"});
     if (retainSeconds > 0)
         args.insert(args.end(), {"--retain-seconds", fmt::format("{}", retainSeconds)});
     std::string error;
@@ -167,6 +171,7 @@ int main(int argc, char** argv) {
                 v1::RegisterWorkerRequest r;
                 r.set_name(fmt::format("soak-{}", i));
                 r.set_threads(1);
+                r.set_version(fullVersion());  // workers of this build: no mismatch
                 v1::RegisterWorkerReply rep;
                 grpc::ClientContext ctx;
                 if (!stub->RegisterWorker(&ctx, r, &rep).ok()) {

@@ -211,9 +211,10 @@ bool waitFor(int fd, short events, SteadyClock::time_point until, const StopSign
              bool stoppable) {
     for (;;) {
         if (stoppable && stop.raised()) return false;
+        // Rounded up: a wait cut short of the deadline by the rounding would be taken for a
+        // peer that closed (a request cut at its deadline is answered 408, see readHead).
         const auto left =
-            std::chrono::duration_cast<std::chrono::milliseconds>(until - SteadyClock::now())
-                .count();
+            std::chrono::ceil<std::chrono::milliseconds>(until - SteadyClock::now()).count();
         if (left <= 0) return false;
         pollfd p[2] = {{fd, events, 0}, {stop.fd(), POLLIN, 0}};
         const int n = ::poll(p, stoppable ? 2 : 1, int(std::min<int64_t>(left, 60000)));

@@ -186,8 +186,9 @@ void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) 
             j.rec.samplesTotal = j.acc().totalSamples();
         }
         if (s != v1::JOB_STATE_DONE) keepPartial(j);
-        // A done job's state is kept (final.bin) for an extension.
-        if (s == v1::JOB_STATE_DONE) j.finalState = std::move(j.estimator);
+        // A done job's state is kept (final.bin) for an extension, unless none is wanted.
+        if (s == v1::JOB_STATE_DONE && s_.opts.retention.extendSeconds > 0)
+            j.finalState = std::move(j.estimator);
         j.estimator = ErrorEstimator();  // moved to the partial writer, or freed
     }
     j.rec.state = s;

@@ -70,6 +70,7 @@ struct Flags {
     uint32_t retainJobs = defaults.retention.maxJobs;
     double retainSeconds = defaults.retention.maxSeconds;
     uint64_t maxEndedBytes = defaults.retention.maxBytes;
+    double extendSeconds = defaults.retention.extendSeconds;
     tessera::coord::Limits lim;
     uint64_t maxMessageBytes = defaults.maxMessageBytes;
     std::string clientTokenFile, workerTokenFile, adminTokenFile;
@@ -105,6 +106,12 @@ void addStateOptions(CLI::App& app, Flags& f) {
                    "How long an ended job is kept after it ended (default: 7 days; 0: no limit)")
         ->check(CLI::Range(0.0, 1e10))
         ->envname("TESSERA_RETAIN_SECONDS");
+    app.add_option("--extend-seconds", f.extendSeconds,
+                   "How long a done job keeps its final merge state (about its merge buffers' "
+                   "size) for `tessera extend`, and only while --max-ended-bytes allows "
+                   "(default: 1 day; 0: none is kept, done jobs cannot be extended)")
+        ->check(CLI::Range(0.0, 1e10))
+        ->envname("TESSERA_EXTEND_SECONDS");
     app.add_option("--max-ended-bytes", f.maxEndedBytes,
                    "Bytes all ended jobs may keep together (records, specs, results, logs; "
                    "suffixes: KiB, MiB, GiB): beyond it the jobs that ended earliest are removed "
@@ -241,6 +248,7 @@ tessera::coord::CoordinatorOptions coordinatorOptions(const Flags& f) {
     o.retention.maxJobs = f.retainJobs;
     o.retention.maxSeconds = f.retainSeconds;
     o.retention.maxBytes = f.maxEndedBytes;
+    o.retention.extendSeconds = f.extendSeconds;
     o.limits = f.lim;
     o.maxMessageBytes = f.maxMessageBytes;
     return o;

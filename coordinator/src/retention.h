@@ -32,9 +32,9 @@ struct RetentionPolicy {
     // kept whatever its size, so that its result can be fetched (0: no limit).
     uint64_t maxBytes = uint64_t(8) << 30;
     // A done job keeps its final merge state (final.bin, from which `tessera extend` goes on,
-    // about as large as its merge buffers) this long after it ended (0: as long as the job),
-    // and only while the ended jobs' bytes are within maxBytes: those states go first, oldest
-    // first, before any whole job does.
+    // about as large as its merge buffers) this long after it ended (0: none is kept, done
+    // jobs cannot be extended), and only while the ended jobs' bytes are within maxBytes:
+    // those states go first, oldest first, before any whole job does.
     double extendSeconds = 86400.0;
     bool limited() const {
         return maxJobs > 0 || maxSeconds > 0 || maxBytes > 0 || extendSeconds > 0;

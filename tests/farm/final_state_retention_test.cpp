@@ -46,7 +46,7 @@ TEST_F(FinalStateRetention, AFinalStateGoesAfterTheExtensionWindowAndTheJobStays
 }
 
 TEST_F(FinalStateRetention, FinalStatesGoBeforeWholeJobsWhenTheBytesRunOut) {
-    opts_.retention.extendSeconds = 0;
+    opts_.retention.extendSeconds = 1e9;  // only the byte limit drops it
     start();
     const std::string w = registerWorker("w");
     const std::string a = doneJob(w);

@@ -41,7 +41,7 @@ TEST(Retention, AnAgeLimitRemovesWhatEndedLongerAgo) {
     p.maxJobs = 1;
     p.maxSeconds = 800;
     EXPECT_EQ(idSet(beyondRetention(ended, p, 1000)), (std::set<std::string>{"a", "b"}));
-    p = RetentionPolicy{0, 0, 0};
+    p = RetentionPolicy{0, 0, 0, 0};
     EXPECT_FALSE(p.limited());
     EXPECT_TRUE(beyondRetention(ended, p, 1e12).empty());
 }
