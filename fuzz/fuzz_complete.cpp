@@ -166,7 +166,14 @@ void checkListings(Farm& f, const v1::JobInfo& info) {
     v1::ListUnitsRequest req;
     req.set_job_id(f.job);
     req.set_failed_only(true);
+    // The last failed units (the latest failures): the job never fails here, so the whole
+    // list only grows.
+    req.set_limit(1);
     v1::ListUnitsReply units;
+    if (!f.c->units(req, &units).ok()) std::abort();
+    req.set_limit(16);
+    req.set_offset(units.total() > 16 ? units.total() - 16 : 0);
+    units.Clear();
     if (!f.c->units(req, &units).ok()) std::abort();
     try {
         (void)farm::jobJson(info).dump();
