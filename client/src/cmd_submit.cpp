@@ -127,37 +127,37 @@ void upload(FarmClient& fc, const std::vector<const LocalFile*>& files) {
     fc.check(writer->Finish(), "UploadBlobs");
 }
 
-int submit(const SubmitArgs& a) {
-    const fs::path scenePath(a.scene);
-    const fs::path sceneDir =
-        scenePath.parent_path().empty() ? fs::path(".") : scenePath.parent_path();
+// The scene's facts from a parse here: it catches a broken scene (a missing mesh, a typo)
+// before anything is uploaded, with the file:line:col of the problem.
+SceneFacts parseFacts(const SubmitArgs& a, int resW, int resH) {
+    ParseOptions po;
+    po.integratorOverride = a.integrator;
+    po.samplerOverride = a.sampler;
+    po.cameraConvention = *parseCameraConvention(a.cameraConvention);
+    po.sampleCountOverride = uint32_t(a.spp);
+    po.widthOverride = resW;
+    po.heightOverride = resH;
+    po.factsOnly = true;  // the workers build its BVH, not the client
+    auto scene = loadScene(a.scene, po);
     SceneFacts facts;
-    int resW = 0, resH = 0;
-    if (!a.resolution.empty()) parseResolution(a.resolution, resW, resH);
+    facts.width = scene->camera()->width();
+    facts.height = scene->camera()->height();
+    facts.spp = scene->sampler()->sampleCount();
+    facts.integrator = scene->integrator()->pluginName();
+    facts.filterKnown = true;
+    facts.filter = filterFacts(*scene->camera()->filter());
+    facts.hasCamera = scene->camera()->headerMatrices(facts.worldToCamera, facts.worldToNdc);
+    return facts;
+}
+
+SceneFacts readSceneFacts(const SubmitArgs& a, int resW, int resH) {
+    SceneFacts facts;
     try {
         if (a.noValidate) {
             facts = readFactsFromXml(a.scene);
             if (resW > 0) facts.width = resW, facts.height = resH;
         } else {
-            // Parsing here catches a broken scene (a missing mesh, a typo) before anything is
-            // uploaded, with the file:line:col of the problem.
-            ParseOptions po;
-            po.integratorOverride = a.integrator;
-            po.samplerOverride = a.sampler;
-            po.cameraConvention = *parseCameraConvention(a.cameraConvention);
-            po.sampleCountOverride = uint32_t(a.spp);
-            po.widthOverride = resW;
-            po.heightOverride = resH;
-            po.factsOnly = true;  // the workers build its BVH, not the client
-            auto scene = loadScene(a.scene, po);
-            facts.width = scene->camera()->width();
-            facts.height = scene->camera()->height();
-            facts.spp = scene->sampler()->sampleCount();
-            facts.integrator = scene->integrator()->pluginName();
-            facts.filterKnown = true;
-            facts.filter = filterFacts(*scene->camera()->filter());
-            facts.hasCamera =
-                scene->camera()->headerMatrices(facts.worldToCamera, facts.worldToNdc);
+            facts = parseFacts(a, resW, resH);
         }
     } catch (const Error& e) {
         throw FarmError(kUsage, fmt::format("the scene cannot be submitted: {}", e.what()));
@@ -168,45 +168,58 @@ int submit(const SubmitArgs& a) {
             std::fprintf(stderr, "tessera: warning: %s\n", w.c_str());
     }
     if (!a.integrator.empty()) facts.integrator = a.integrator;
-    uint64_t spp = a.spp ? a.spp : facts.spp;
-    // With a target error the sample count is a cap: --max-spp, else the scene's.
-    if (a.targetError > 0 && a.maxSpp) spp = a.maxSpp;
+    return facts;
+}
 
+// The files of the job: the manifest's (the scene first), and the blobs to offer, which are
+// those plus the reference. Filled in place: the reference's entry points at referenceBytes.
+struct SceneFiles {
     std::vector<LocalFile> files;
-    files.push_back({scenePath.filename().generic_string(), a.scene, {}});
+    uint64_t totalBytes = 0;
+    std::string referenceBytes;
+    std::vector<LocalFile> blobs;
+};
+
+void listSceneFiles(const SubmitArgs& a, SceneFiles& out) {
+    const fs::path scenePath(a.scene);
+    const fs::path sceneDir =
+        scenePath.parent_path().empty() ? fs::path(".") : scenePath.parent_path();
+    out.files.push_back({scenePath.filename().generic_string(), a.scene, {}});
     for (const std::string& f : listReferencedFiles(a.scene)) {
         if (!fs::is_regular_file(f))
             throw FarmError(kUsage,
                             fmt::format("the scene references {}, which does not exist", f));
-        files.push_back({manifestPath(f, sceneDir), f, {}});
+        out.files.push_back({manifestPath(f, sceneDir), f, {}});
     }
-    uint64_t totalBytes = 0;
-    for (auto& f : files) {
+    for (auto& f : out.files) {
         f.digest = digestOfFile(f.path);
-        totalBytes += f.digest.size;
+        out.totalBytes += f.digest.size;
     }
-    // The reference goes up as a blob of its own, in the tile format the coordinator reads
-    // safely; it is not in the manifest, so no worker ever fetches it.
-    std::string referenceBytes;
-    std::vector<LocalFile> blobs = files;
-    if (!a.reference.empty()) {
-        Image ref;
-        try {
-            ref = readExr(a.reference);
-        } catch (const Error& e) {
-            throw FarmError(kUsage, fmt::format("--reference: {}", e.what()));
-        }
-        if (ref.width != facts.width || ref.height != facts.height)
-            throw FarmError(
-                kUsage, fmt::format("--reference {} is {}x{}; the scene renders {}x{}", a.reference,
-                                    ref.width, ref.height, facts.width, facts.height));
-        referenceBytes = farm::encodeReference(ref);
-        blobs.push_back({"", a.reference, digestOf(referenceBytes), &referenceBytes});
-    }
+}
 
-    FarmClient fc(a.address);
+// The reference goes up as a blob of its own, in the tile format the coordinator reads
+// safely; it is not in the manifest, so no worker ever fetches it.
+void addReferenceBlob(const SubmitArgs& a, const SceneFacts& facts, SceneFiles& out) {
+    out.blobs = out.files;
+    if (a.reference.empty()) return;
+    Image ref;
+    try {
+        ref = readExr(a.reference);
+    } catch (const Error& e) {
+        throw FarmError(kUsage, fmt::format("--reference: {}", e.what()));
+    }
+    if (ref.width != facts.width || ref.height != facts.height)
+        throw FarmError(kUsage,
+                        fmt::format("--reference {} is {}x{}; the scene renders {}x{}", a.reference,
+                                    ref.width, ref.height, facts.width, facts.height));
+    out.referenceBytes = farm::encodeReference(ref);
+    out.blobs.push_back({"", a.reference, digestOf(out.referenceBytes), &out.referenceBytes});
+}
+
+// Offers every blob and uploads those the coordinator lacks.
+void uploadMissing(FarmClient& fc, const SceneFiles& sf) {
     v1::FindMissingBlobsRequest fr;
-    for (auto& f : blobs) *fr.add_digests() = farm::toProto(f.digest);
+    for (auto& f : sf.blobs) *fr.add_digests() = farm::toProto(f.digest);
     v1::FindMissingBlobsReply missing;
     {
         auto ctx = FarmClient::context(10);
@@ -215,7 +228,7 @@ int submit(const SubmitArgs& a) {
     std::vector<const LocalFile*> toSend;
     uint64_t sendBytes = 0;
     for (const auto& m : missing.missing())
-        for (auto& f : blobs)
+        for (auto& f : sf.blobs)
             if (f.digest == farm::fromProto(m)) {
                 // One scene may name the same bytes under two paths: send them once.
                 bool dup = false;
@@ -228,16 +241,22 @@ int submit(const SubmitArgs& a) {
             }
     if (!toSend.empty()) upload(fc, toSend);
     std::fprintf(stderr, "uploaded %zu of %zu files (%llu of %llu bytes)\n", toSend.size(),
-                 files.size(), (unsigned long long)sendBytes, (unsigned long long)totalBytes);
+                 sf.files.size(), (unsigned long long)sendBytes, (unsigned long long)sf.totalBytes);
+}
 
+v1::SubmitJobRequest jobRequest(const SubmitArgs& a, const SceneFacts& facts,
+                                const SceneFiles& sf) {
+    uint64_t spp = a.spp ? a.spp : facts.spp;
+    // With a target error the sample count is a cap: --max-spp, else the scene's.
+    if (a.targetError > 0 && a.maxSpp) spp = a.maxSpp;
     v1::SubmitJobRequest sr;
     v1::JobSpec* s = sr.mutable_spec();
     s->set_name(a.name);
     v1::SceneManifest* m = s->mutable_manifest();
-    for (size_t i = 0; i < files.size(); ++i) {
-        v1::SceneFile* sf = i == 0 ? m->mutable_scene() : m->add_files();
-        sf->set_path(files[i].rel);
-        *sf->mutable_digest() = farm::toProto(files[i].digest);
+    for (size_t i = 0; i < sf.files.size(); ++i) {
+        v1::SceneFile* f = i == 0 ? m->mutable_scene() : m->add_files();
+        f->set_path(sf.files[i].rel);
+        *f->mutable_digest() = farm::toProto(sf.files[i].digest);
     }
     s->set_width(facts.width);
     s->set_height(facts.height);
@@ -259,22 +278,30 @@ int submit(const SubmitArgs& a) {
             s->add_world_to_ndc(facts.worldToNdc[i]);
         }
     if (!a.reference.empty()) {
-        *s->mutable_reference() = farm::toProto(blobs.back().digest);
+        *s->mutable_reference() = farm::toProto(sf.blobs.back().digest);
         s->set_reference_name(fs::path(a.reference).filename().string());
     }
-    v1::SubmitJobReply rep;
-    {
-        auto ctx = FarmClient::context(30);
-        fc.check(fc.stub().SubmitJob(ctx.get(), sr, &rep), "SubmitJob");
-    }
-    const std::string& id = rep.job_id();
-    if (a.json && !a.wait)
-        std::printf("%s\n", farm::jobJson(fc.getJob(id)).dump(2).c_str());
-    else if (!a.json)
-        std::printf("%s\n", id.c_str());
-    std::fflush(stdout);
-    if (!a.wait) return kOk;
+    return sr;
+}
 
+std::string submitJob(FarmClient& fc, const v1::SubmitJobRequest& sr) {
+    v1::SubmitJobReply rep;
+    auto ctx = FarmClient::context(30);
+    fc.check(fc.stub().SubmitJob(ctx.get(), sr, &rep), "SubmitJob");
+    return rep.job_id();
+}
+
+std::string doneSppText(const v1::JobInfo& fin) {
+    if (!(fin.target_error() > 0)) return fmt::format("{} spp", fin.spp());
+    return fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} for target {:.3g}",
+                       double(fin.samples_total()) / (double(fin.width()) * fin.height()),
+                       fin.spp_reached(), fin.spp_max_reached(), fin.error_estimate(),
+                       fin.target_error());
+}
+
+// Waits for the job and writes its results beside each other: the image, its PNG, the log
+// and, with a reference, the log's plot.
+int waitAndFetch(const SubmitArgs& a, FarmClient& fc, const std::string& id) {
     // The job belongs to the farm now: leaving the wait leaves it running.
     onInterrupt(
         fmt::format("job {} goes on without this command: `tessera watch {}` follows "
@@ -288,13 +315,13 @@ int submit(const SubmitArgs& a) {
         return code;
     }
     std::string out = a.output;
-    if (out.empty()) out = scenePath.filename().replace_extension(".exr").string();
-    fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_EXR, out);
+    if (out.empty()) out = fs::path(a.scene).filename().replace_extension(".exr").string();
+    fc.fetch(id, false, v1::RESULT_FORMAT_EXR, out);
     std::string png = fs::path(out).replace_extension(".png").string();
-    fc.fetch(rep.job_id(), false, v1::RESULT_FORMAT_PNG, png);
+    fc.fetch(id, false, v1::RESULT_FORMAT_PNG, png);
     // Beside the image, as `tessera render` writes it: the job's error against time.
     const std::string log = logPathBeside(out);
-    fc.fetchLog(rep.job_id(), log, fs::path(out).filename().string());
+    fc.fetchLog(id, log, fs::path(out).filename().string());
     // With a reference the log has the true error: its plot beside it, as `tessera report`'s.
     std::string plot, plotPng;
     if (!a.reference.empty())
@@ -308,16 +335,31 @@ int submit(const SubmitArgs& a) {
         o["plot"] = plotPng.empty() ? nlohmann::json() : nlohmann::json(plotPng);
         std::printf("%s\n", o.dump(2).c_str());
     }
-    std::string sppText = fmt::format("{} spp", fin.spp());
-    if (fin.target_error() > 0)
-        sppText = fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} for target {:.3g}",
-                              double(fin.samples_total()) / (double(fin.width()) * fin.height()),
-                              fin.spp_reached(), fin.spp_max_reached(), fin.error_estimate(),
-                              fin.target_error());
-    std::fprintf(stderr, "%s: done, %ux%u %s %s in %.2fs -> %s (log %s%s)\n", rep.job_id().c_str(),
+    const std::string sppText = doneSppText(fin);
+    std::fprintf(stderr, "%s: done, %ux%u %s %s in %.2fs -> %s (log %s%s)\n", id.c_str(),
                  fin.width(), fin.height(), sppText.c_str(), fin.integrator_name().c_str(),
                  fin.render_seconds(), out.c_str(), log.c_str(), plot.c_str());
     return kOk;
+}
+
+int submit(const SubmitArgs& a) {
+    int resW = 0, resH = 0;
+    if (!a.resolution.empty()) parseResolution(a.resolution, resW, resH);
+    const SceneFacts facts = readSceneFacts(a, resW, resH);
+    SceneFiles sf;
+    listSceneFiles(a, sf);
+    addReferenceBlob(a, facts, sf);
+
+    FarmClient fc(a.address);
+    uploadMissing(fc, sf);
+    const std::string id = submitJob(fc, jobRequest(a, facts, sf));
+    if (a.json && !a.wait)
+        std::printf("%s\n", farm::jobJson(fc.getJob(id)).dump(2).c_str());
+    else if (!a.json)
+        std::printf("%s\n", id.c_str());
+    std::fflush(stdout);
+    if (!a.wait) return kOk;
+    return waitAndFetch(a, fc, id);
 }
 
 }  // namespace
