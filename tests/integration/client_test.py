@@ -54,7 +54,8 @@ def case_errors_and_eta(f):
     done, _ = f.submit(SMALL, "--spp", 4, "-o", f.path("done.exr"), wait=True)
     # An ended job has no ETA: `-`, as the dashboard shows it.
     line = [l for l in f.tessera("jobs", check_rc=0).stdout.splitlines() if l.startswith(done)]
-    check(line and " - " in line[0] and "0.0s" not in line[0], "a done job's ETA: %r" % line)
+    # Columns: JOB STATE PRIO AGE NAME OWNER ETA PROGRESS...
+    check(line and line[0].split()[6] == "-", "a done job's ETA: %r" % line)
     for args in (("retry", done), ("priority", done, "3")):
         r = f.tessera(*args)
         check(r.returncode != 0, "%s of a done job succeeded" % args[0])
