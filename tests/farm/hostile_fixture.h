@@ -134,9 +134,10 @@ protected:
         EXPECT_TRUE(st.ok()) << st.error_message();
         return id;
     }
-    std::string registerWorker(const std::string& name) {
+    std::string registerWorker(const std::string& name, uint32_t threads = 0) {
         v1::RegisterWorkerRequest r;
         r.set_name(name);
+        r.set_threads(threads);
         v1::RegisterWorkerReply rep;
         auto c = ctx();
         EXPECT_TRUE(worker_->RegisterWorker(c.get(), r, &rep).ok());

@@ -17,15 +17,6 @@ namespace {
 
 class WorkerBounds : public HostileTest {
 protected:
-    std::string registerWith(const std::string& name, uint32_t threads) {
-        v1::RegisterWorkerRequest r;
-        r.set_name(name);
-        r.set_threads(threads);
-        v1::RegisterWorkerReply rep;
-        auto c = ctx();
-        EXPECT_TRUE(worker_->RegisterWorker(c.get(), r, &rep).ok());
-        return rep.worker_id();
-    }
     grpc::Status leaseRaw(const std::string& w, uint32_t maxUnits, v1::LeaseWorkReply* out,
                           uint32_t waitMs = 0) {
         v1::LeaseWorkRequest r;
@@ -120,7 +111,7 @@ TEST_F(WorkerBounds, ADeregisteredWorkerGetsNoLeasesUntilItRegistersAgain) {
 TEST_F(WorkerBounds, AOneThreadWorkerHoldsAFewLeasesUntilItMergesMore) {
     start();
     const std::string id = submitOk(spec(2048));  // 2 tiles x 2048 passes
-    const std::string w = registerWith("one", 1);
+    const std::string w = registerWorker("one", 1);
     std::vector<v1::LeaseWorkReply> held = grab(w);
     const size_t floor = kLeasesPerThread;
     EXPECT_EQ(held.size(), floor) << "however many it asks for";
@@ -150,7 +141,7 @@ TEST_F(WorkerBounds, AOneThreadWorkerHoldsAFewLeasesUntilItMergesMore) {
 TEST_F(WorkerBounds, AWorkerAtItsBoundIsAnsweredOnceItReturnsALease) {
     start();
     submitOk(spec(64));
-    const std::string w = registerWith("one", 1);
+    const std::string w = registerWorker("one", 1);
     std::vector<v1::LeaseWorkReply> held = grab(w);
     ASSERT_EQ(held.size(), size_t(kLeasesPerThread));
     // A long poll at the bound waits for room, not for its whole wait.
@@ -168,8 +159,8 @@ TEST_F(WorkerBounds, AWorkerAtItsBoundIsAnsweredOnceItReturnsALease) {
 TEST_F(WorkerBounds, ManyThreadsGetManyLeasesUpToTheCap) {
     start();
     submitOk(spec(2048));
-    EXPECT_EQ(grab(registerWith("eight", 8), 8).size(), 8u * kLeasesPerThread);
-    EXPECT_EQ(grab(registerWith("huge", 1u << 20), 8).size(), size_t(kMaxLeasesPerWorker));
+    EXPECT_EQ(grab(registerWorker("eight", 8), 8).size(), 8u * kLeasesPerThread);
+    EXPECT_EQ(grab(registerWorker("huge", 1u << 20), 8).size(), size_t(kMaxLeasesPerWorker));
 }
 
 TEST(LeaseBound, ThreadsGiveTheFloorMergesRaiseItTheCapHolds) {

@@ -1,11 +1,8 @@
 // `tessera render` as a user sees it: one summary line, EXR with metadata, PNG beside it,
 // --help, and a one-line reason with a nonzero exit status on bad input.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <array>
-#include <cstdio>
-
+#include "run_tessera.h"
 #include "tessera/file.h"
 #include "tessera/image.h"
 #include "test_util.h"
@@ -13,24 +10,10 @@
 namespace tessera {
 namespace {
 
-struct CliRun {
-    int status = -1;
-    std::string out, err;
-};
+using CliRun = testing::TesseraRun;
 
 CliRun runTessera(const std::string& args, const testing::ScratchDir& dir) {
-    std::string errFile = dir.file("stderr.txt");
-    std::string cmd = std::string("\"") + TESSERA_BIN + "\" " + args + " 2>\"" + errFile + "\"";
-    CliRun r;
-    FILE* p = popen(cmd.c_str(), "r");
-    if (!p) return r;
-    std::array<char, 4096> buf;
-    size_t n;
-    while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-    int st = pclose(p);
-    r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    r.err = readWholeFile(errFile).value_or("");
-    return r;
+    return testing::runTesseraIn(args, dir);
 }
 
 size_t lines(const std::string& s) {
