@@ -251,6 +251,27 @@ bool ErrorEstimator::reliable(const Rect& r) const {
     return std::abs(a - b) <= kAgreement * (a + b);
 }
 
+ErrorEstimator::Reliability ErrorEstimator::reliabilityOf(double a, double b) {
+    if (std::isnan(a) || std::isnan(b)) return Reliability::TooFewGroups;
+    return std::abs(a - b) <= kAgreement * (a + b) ? Reliability::Reliable
+                                                   : Reliability::HalvesDisagree;
+}
+
+ErrorEstimator::Reliability ErrorEstimator::reliability(const Rect& r) const {
+    auto [a, b] = halfRelMSE(r);
+    return reliabilityOf(a, b);
+}
+
+const char* reliabilityNote(ErrorEstimator::Reliability r) {
+    switch (r) {
+        case ErrorEstimator::Reliability::Reliable: return "";
+        case ErrorEstimator::Reliability::TooFewGroups: return "too few independent passes yet";
+        case ErrorEstimator::Reliability::HalvesDisagree:
+            return "its two halves disagree: it rests on a few samples";
+    }
+    return "";
+}
+
 namespace {
 
 // Native-endian, fixed-width: checkpoints are read back by the same build on the same host.

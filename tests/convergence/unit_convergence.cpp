@@ -360,6 +360,64 @@ TEST(ErrorEstimator, TooFewGroupsOrDisagreeingHalvesAreNotReliable) {
     EXPECT_FALSE(s.reliable());
 }
 
+TEST(ErrorEstimator, ReliabilitySaysWhy) {
+    using R = ErrorEstimator::Reliability;
+    const int w = 16, h = 16;
+    const Rect all{0, 0, w, h};
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> n01;
+    // Passes of one sample each (replicate 1); `spike` is added to pixel 7 of one pass.
+    auto pass = [&](ErrorEstimator& e, uint64_t k, double spike) {
+        WeightedTile t;
+        t.allocate(all, 0, w, h);
+        t.sampleBegin = k;
+        t.sampleEnd = k + 1;
+        for (size_t i = 0; i < t.pixelCount(); ++i) {
+            double v = 0.5 + 0.05 * n01(rng) + (i == 7 ? spike : 0.0);
+            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
+            t.rgbw[i * 4 + 3] = 1.0f;
+            t.count[i] = 1;
+        }
+        e.add(t);
+    };
+    ErrorEstimator g(w, h);
+    EXPECT_EQ(g.reliability(), R::TooFewGroups) << "nothing added";
+    // 1 to 3 passes: 1 group per half at most (2 passes already give an estimate).
+    for (uint64_t k = 0; k < 3; ++k) {
+        pass(g, k, 0.0);
+        EXPECT_EQ(g.reliability(), R::TooFewGroups) << k + 1 << " passes";
+        EXPECT_FALSE(g.reliable());
+    }
+    EXPECT_FALSE(std::isnan(g.estimatedRelMSE()));
+    for (uint64_t k = 3; k < 16; ++k) pass(g, k, 0.0);
+    EXPECT_EQ(g.reliability(), R::Reliable);
+    EXPECT_TRUE(g.reliable());
+    // Asking changes no estimate.
+    const double before = g.estimatedRelMSE();
+    (void)g.reliability(Rect{0, 0, 8, 8});
+    EXPECT_EQ(g.estimatedRelMSE(), before);
+
+    ErrorEstimator s(w, h);
+    for (uint64_t k = 0; k < 16; ++k) pass(s, k, k == 6 ? 200.0 : 0.0);
+    EXPECT_EQ(s.reliability(), R::HalvesDisagree);
+    EXPECT_FALSE(s.reliable());
+    // Per rectangle: the spike's tile disagrees, the others hold; reliable() agrees always.
+    for (Rect r : {Rect{0, 0, 8, 8}, Rect{8, 0, 16, 8}, Rect{0, 8, 8, 16}, all}) {
+        EXPECT_EQ(s.reliability(r) == R::Reliable, s.reliable(r)) << r.x0 << "," << r.y0;
+        auto [a, b] = s.halfRelMSE(r);
+        EXPECT_EQ(ErrorEstimator::reliabilityOf(a, b), s.reliability(r));
+    }
+    EXPECT_EQ(s.reliability(Rect{0, 0, 8, 8}), R::HalvesDisagree);
+    EXPECT_EQ(s.reliability(Rect{8, 8, 16, 16}), R::Reliable);
+
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(std::nan(""), 1.0), R::TooFewGroups);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1), R::Reliable);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 2.0), R::HalvesDisagree);
+    EXPECT_STREQ(reliabilityNote(R::Reliable), "");
+    EXPECT_NE(std::string(reliabilityNote(R::TooFewGroups)).find("too few"), std::string::npos);
+    EXPECT_NE(std::string(reliabilityNote(R::HalvesDisagree)).find("disagree"), std::string::npos);
+}
+
 TEST(ErrorEstimator, SaveLoadKeepsOpenReplicates) {
     // Half a replicate, saved and loaded, then the rest: the same state as without the save.
     const int w = 8, h = 8;

@@ -91,6 +91,15 @@ public:
     // was measured on). A target-error render must not stop on an unreliable estimate.
     bool reliable(const Rect& r) const;
     bool reliable() const { return reliable(Rect{0, 0, width(), height()}); }
+    // Why reliable() holds or not: Reliable exactly when it holds; TooFewGroups while some
+    // pixel has fewer than 2 groups per half (so also while there is no estimate at all);
+    // HalvesDisagree when the halves' estimates differ by more than reliable() allows.
+    enum class Reliability { Reliable, TooFewGroups, HalvesDisagree };
+    Reliability reliability(const Rect& r) const;
+    Reliability reliability() const { return reliability(Rect{0, 0, width(), height()}); }
+    // The same from the two halves' estimates of a region (halfRelMSE, or the area-weighted
+    // mean of its tiles' halfRelMSE).
+    static Reliability reliabilityOf(double halfA, double halfB);
     // The estimates of the rectangle from each half's spread (each scaled to the whole
     // image's samples); both NaN where some pixel has < 4 groups. Their mean is tileRelMSE.
     std::pair<double, double> halfRelMSE(const Rect& r) const;
@@ -140,5 +149,8 @@ private:
     std::vector<uint32_t> passes_;
     std::vector<uint32_t> groups_;  // per pixel and half
 };
+
+// What a user reads beside an estimate that is not reliable: why ("" when it is).
+const char* reliabilityNote(ErrorEstimator::Reliability r);
 
 }  // namespace tessera
