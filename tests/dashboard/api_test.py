@@ -20,8 +20,9 @@ import sys
 import urllib.error
 import urllib.request
 
-import dashfarm
-from dashfarm import Failure, HttpError, check, wait_until
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
+import farm_harness  # noqa: E402
+from farm_harness import Failure, HttpError, check, wait_until  # noqa: E402
 
 
 def expect_http_error(code, fn, what):
@@ -38,28 +39,28 @@ def run(f, scene):
     f.start_worker("w1", threads=1, delay_ms=40)
     # 4 tiles x 32 passes, each unit slowed to >= 40 ms: at least 5 s of running, more than
     # the checks below need before they cancel it (it never runs to the end).
-    job = f.submit(scene, "--spp", 64, "--pass-spp", 2, "--seed", 3)
-    other = f.submit(scene, "--spp", 8, "--priority", -5, "--name", "second")
+    job = f.submit(scene, "--spp", 64, "--pass-spp", 2, "--seed", 3)[0]
+    other = f.submit(scene, "--spp", 8, "--priority", -5, "--name", "second")[0]
 
     jobs = f.get_json("/api/jobs")["jobs"]
     check([j["id"] for j in jobs] == [job, other], "job list %s" % [j["id"] for j in jobs])
     check(jobs[1]["name"] == "second" and jobs[1]["priority"] == -5, "second job %s" % jobs[1])
 
     # Two images at different points of the run: both PNGs, different, later has more spp.
-    wait_until(lambda: f.job(job)["passes_done"] >= 2, 60, "two passes of %s" % job)
+    wait_until(lambda: f.api_job(job)["passes_done"] >= 2, 60, "two passes of %s" % job)
     _, h1, img1 = f.request("GET", "/api/jobs/%s/image.png" % job)
     check(h1["Content-Type"] == "image/png" and img1[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG")
     spp1 = int(h1["X-Tessera-Spp"])
     m1 = f.metrics()
-    wait_until(lambda: f.job(job)["spp_reached"] >= spp1 + 4, 60, "more passes of %s" % job)
+    wait_until(lambda: f.api_job(job)["spp_reached"] >= spp1 + 4, 60, "more passes of %s" % job)
     _, h2, img2 = f.request("GET", "/api/jobs/%s/image.png" % job)
     check(int(h2["X-Tessera-Spp"]) > spp1, "spp header did not grow: %s -> %s" %
           (spp1, h2["X-Tessera-Spp"]))
     check(img1 != img2, "the image did not change while the job ran")
 
-    j = f.job(job)
+    j = f.api_job(job)
     check(j["state"] == "running", "job is %s, expected running (too fast?)" % j["state"])
-    grpc = json.loads(f.tessera("status", job, "--json").stdout)
+    grpc = f.job(job)
     for k in ("units_total", "tiles", "passes", "width", "height", "spp"):
         check(j[k] == grpc[k], "%s: HTTP %s, gRPC %s" % (k, j[k], grpc[k]))
     check(j["units_done"] <= grpc["units_done"], "HTTP saw more units than the later gRPC call")
@@ -97,11 +98,11 @@ def run(f, scene):
     # Re-prioritise the queued job; the gRPC side sees it.
     r = f.post_json("/api/jobs/%s/priority" % other, {"priority": 7})
     check(r["priority"] == 7, "priority reply %s" % r)
-    check(json.loads(f.tessera("status", other, "--json").stdout)["priority"] == 7,
+    check(f.job(other)["priority"] == 7,
           "the gRPC side does not see the new priority")
     # Its units now go first: it finishes while the first job is still running.
-    wait_until(lambda: f.job(other)["state"] == "done", 60, "the re-prioritised job")
-    check(f.job(job)["state"] == "running", "the first job finished before the raised one")
+    wait_until(lambda: f.api_job(other)["state"] == "done", 60, "the re-prioritised job")
+    check(f.api_job(job)["state"] == "running", "the first job finished before the raised one")
 
     # Errors are JSON with the right code.
     expect_http_error(404, lambda: f.get_json("/api/jobs/no-such-job"), "unknown job")
@@ -124,14 +125,14 @@ def run(f, scene):
     # Cancel over HTTP; the gRPC side agrees and the worker stops getting its units.
     r = f.post_json("/api/jobs/%s/cancel" % job, {})
     check(r["state"] == "cancelled", "cancel reply %s" % r)
-    check(json.loads(f.tessera("status", job, "--json").stdout)["state"] == "cancelled",
+    check(f.job(job)["state"] == "cancelled",
           "the gRPC side does not see the cancel")
     wait_until(lambda: f.metrics()["tessera_leases_active"] == 0, 20, "leases to drain")
     m3 = f.metrics()
     check(m3["tessera_jobs{state=\"cancelled\"}"] == 1 and m3["tessera_jobs{state=\"done\"}"] == 1,
           "jobs by state after cancel")
     check(m3["tessera_units{state=\"pending\"}"] == 0, "a cancelled job still has pending units")
-    j = f.job(job)
+    j = f.api_job(job)
 
     # Operator routes: the unit list, the EXR, retry and delete, worker modes.
     units = f.get_json("/api/jobs/%s/units?limit=2" % job)
@@ -147,7 +148,7 @@ def run(f, scene):
     expect_http_error(409, lambda: f.post_json("/api/jobs/%s/retry" % job, {}), "retry twice")
     r = f.post_json("/api/jobs/%s/delete" % job, {})
     check(r["deleted"] and r["state"] in ("queued", "running"), "delete %s" % r)
-    expect_http_error(404, lambda: f.job(job), "a deleted job")
+    expect_http_error(404, lambda: f.api_job(job), "a deleted job")
     wid = workers[0]["id"]
     r = f.post_json("/api/workers/%s/mode" % wid, {"mode": "drain"})
     check(r["workers"][0]["mode"] == "drain" and r["workers"][0]["state"] in ("draining", "drained"),
@@ -162,9 +163,9 @@ def run(f, scene):
     # A target-error job: its target is reported, and once done its progress is whole and
     # its tiles' sample counts match the job's range.
     adaptive = f.submit(scene, "--target-error", "0.004", "--max-spp", 64, "--pass-spp", 2,
-                        "--seed", 5)
-    wait_until(lambda: f.job(adaptive)["state"] == "done", 120, "the target-error job")
-    a = f.job(adaptive)
+                        "--seed", 5)[0]
+    wait_until(lambda: f.api_job(adaptive)["state"] == "done", 120, "the target-error job")
+    a = f.api_job(adaptive)
     check(a["target_error"] == 0.004 and a["progress"] == 1 and a["eta_seconds"] == 0,
           "target-error job record %s" % a)
     check(a["error_estimate"] is not None and a["spp_max_reached"] >= a["spp_reached"], str(a))
@@ -206,16 +207,18 @@ def run_auth(args, scene):
     os.makedirs(tokens, exist_ok=True)
     for who, tok in (("client", CLIENT_TOKEN), ("worker", WORKER_TOKEN)):
         open(os.path.join(tokens, who), "w").write(tok + "\n")
-    f = dashfarm.Farm(args.bin, args.work, "auth", https_ca=os.path.join(d, "ca.pem"),
-                      coord_args=["--client-token-file", os.path.join(tokens, "client"),
-                                  "--worker-token-file", os.path.join(tokens, "worker"),
-                                  "--tls-cert", os.path.join(d, "server.pem"),
-                                  "--tls-key", os.path.join(d, "server.key")],
-                      env={"TESSERA_CLIENT_TOKEN": CLIENT_TOKEN, "TESSERA_TLS_CA":
-                           os.path.join(d, "ca.pem")})
+    farm_harness.ARGS = args
+    f = farm_harness.Farm("auth", https_ca=os.path.join(d, "ca.pem"), start=False)
+    f.coord_args = ["--client-token-file", os.path.join(tokens, "client"),
+                    "--worker-token-file", os.path.join(tokens, "worker"),
+                    "--tls-cert", os.path.join(d, "server.pem"),
+                    "--tls-key", os.path.join(d, "server.key")]
+    f.client_env = {"TESSERA_CLIENT_TOKEN": CLIENT_TOKEN,
+                    "TESSERA_TLS_CA": os.path.join(d, "ca.pem")}
+    f.start_coordinator("127.0.0.1:0")
     try:
         check(f.http.startswith("https://"), f.http)
-        job = f.submit(scene, "--spp", 2, "--tls-ca", os.path.join(d, "ca.pem"))
+        job = f.submit(scene, "--spp", 2, "--tls-ca", os.path.join(d, "ca.pem"))[0]
         check(f.request("GET", "/")[0] == 200, "the page itself should be public")
         check("tessera_jobs" in f.request("GET", "/metrics")[2].decode(), "/metrics")
         expect_http_error(401, lambda: f.get_json("/api/jobs"), "no token")
@@ -259,7 +262,8 @@ def main():
             return 1
         print("PASS")
         return 0
-    f = dashfarm.Farm(args.bin, args.work, "api")
+    farm_harness.ARGS = args
+    f = farm_harness.Farm("api", http=True)
     ok = False
     try:
         run(f, os.path.abspath(args.scene))

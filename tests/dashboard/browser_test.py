@@ -24,8 +24,9 @@ import urllib.request
 
 import websocket  # websocket-client, pinned in requirements.txt
 
-import dashfarm
-from dashfarm import Failure, HttpError, check, wait_until
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
+import farm_harness  # noqa: E402
+from farm_harness import Failure, HttpError, check, wait_until  # noqa: E402
 
 
 class Browser:
@@ -39,7 +40,7 @@ class Browser:
              "--no-first-run", "--disable-extensions", "--remote-debugging-port=0",
              "--user-data-dir=" + profile, "--window-size=1280,1200", "about:blank"],
             stdout=open(log, "w"), stderr=subprocess.STDOUT)
-        dashfarm.PROCS.append(self.proc)
+        farm_harness.PROCS.append(self.proc)
         # With port 0 Chromium writes the port it took into the profile.
         port_file = os.path.join(profile, "DevToolsActivePort")
         wait_until(lambda: (os.path.exists(port_file) and open(port_file).read().strip())
@@ -133,11 +134,11 @@ def run(f, b, scene, artifacts):
     f.start_worker("w1", threads=1, delay_ms=60)
     # A target-error job first: once done, its bar is full and it names no unit total.
     adaptive = f.submit(scene, "--target-error", "0.01", "--max-spp", 64, "--pass-spp", 2,
-                        "--name", "adaptive")
-    wait_until(lambda: f.job(adaptive)["state"] == "done", 120, "the target-error job")
+                        "--name", "adaptive")[0]
+    wait_until(lambda: f.api_job(adaptive)["state"] == "done", 120, "the target-error job")
     # 4 tiles x 64 passes, each unit >= 60 ms: at least 15 s of running, well beyond what
     # the page checks need before they cancel it (it never runs to the end).
-    job = f.submit(scene, "--spp", 128, "--pass-spp", 2, "--seed", 11, "--name", "browser-test")
+    job = f.submit(scene, "--spp", 128, "--pass-spp", 2, "--seed", 11, "--name", "browser-test")[0]
 
     b.call("Page.navigate", url=f.http + "/")
     b.wait_for("document.readyState === 'complete'", 30, "the page to load")
@@ -171,7 +172,7 @@ def run(f, b, scene, artifacts):
     b.wait_for("Number(%s.dataset.units) > %d && Number(%s.dataset.loads) > %d" %
                (img, units1, img, loads1), 30, "the preview to update")
     units2 = int(b.eval(img + ".dataset.units"))
-    j = f.job(job)
+    j = f.api_job(job)
     check(j["state"] == "running" and units2 < j["units_total"],
           "the image update was not seen while the job ran (%s, %d/%d units)" %
           (j["state"], units2, j["units_total"]))
@@ -276,24 +277,24 @@ def run(f, b, scene, artifacts):
 
     # Pause: the job shows paused and the button turns into Resume; Resume takes it back.
     b.eval("document.getElementById('pause').click()")
-    wait_until(lambda: f.job(job)["state"] == "paused", 10, "the job to be paused")
+    wait_until(lambda: f.api_job(job)["state"] == "paused", 10, "the job to be paused")
     b.wait_for(row + ".textContent.includes('paused')", 10, "the row to show 'paused'")
     b.wait_for("document.getElementById('pause').textContent === 'Resume job'", 10,
                "the Resume button")
     b.screenshot(os.path.join(artifacts, "dashboard-paused.png"))
     b.eval("document.getElementById('pause').click()")
-    wait_until(lambda: f.job(job)["state"] == "running", 10, "the job to be resumed")
+    wait_until(lambda: f.api_job(job)["state"] == "running", 10, "the job to be resumed")
     b.wait_for("document.getElementById('pause').textContent === 'Pause job'", 10,
                "the Pause button")
 
     # Cancel: the first press arms the button, the second cancels.
-    check(f.job(job)["state"] == "running", "the job ended before the cancel test")
+    check(f.api_job(job)["state"] == "running", "the job ended before the cancel test")
     b.eval("document.getElementById('cancel').click()")
     check(b.eval("document.getElementById('cancel').textContent") == "Press again to cancel",
           "the cancel button did not ask for a second press")
-    check(f.job(job)["state"] == "running", "one press already cancelled the job")
+    check(f.api_job(job)["state"] == "running", "one press already cancelled the job")
     b.eval("document.getElementById('cancel').click()")
-    wait_until(lambda: f.job(job)["state"] == "cancelled", 10, "the job to be cancelled")
+    wait_until(lambda: f.api_job(job)["state"] == "cancelled", 10, "the job to be cancelled")
     b.wait_for(row + ".textContent.includes('cancelled')", 10, "the row to show 'cancelled'")
     b.wait_for("document.getElementById('action-msg').textContent.includes('cancelled')", 10,
                "the page to report the cancel")
@@ -303,17 +304,18 @@ def run(f, b, scene, artifacts):
     # Retry brings it back; delete (two presses) removes it.
     b.wait_for("!document.getElementById('retry').disabled", 10, "the retry button")
     b.eval("document.getElementById('retry').click()")
-    wait_until(lambda: f.job(job)["state"] in ("queued", "running"), 10, "the job to be retried")
+    wait_until(lambda: f.api_job(job)["state"] in ("queued", "running"), 10,
+               "the job to be retried")
     b.eval("document.getElementById('delete').click()")
-    check(f.job(job)["state"] in ("queued", "running"), "one press already deleted the job")
+    check(f.api_job(job)["state"] in ("queued", "running"), "one press already deleted the job")
     b.eval("document.getElementById('delete').click()")
     wait_until(lambda: job not in [x["id"] for x in f.get_json("/api/jobs")["jobs"]], 10,
                "the job to be deleted")
     b.wait_for("!" + row, 10, "the deleted job's row to go")
 
     # A failed job opened from its link: one line of error, its failed units listed.
-    failed = f.submit(failing_scene(f, scene), "--no-validate", "--spp", 2, "--name", "failing")
-    wait_until(lambda: f.job(failed)["state"] == "failed", 60, "the failing job to fail")
+    failed = f.submit(failing_scene(f, scene), "--no-validate", "--spp", 2, "--name", "failing")[0]
+    wait_until(lambda: f.api_job(failed)["state"] == "failed", 60, "the failing job to fail")
     # A fresh load of the link (a hash change alone would not reload the page).
     b.call("Page.navigate", url="about:blank")
     b.wait_for("location.href === 'about:blank'", 10, "a blank page")
@@ -367,7 +369,8 @@ def main():
     ap.add_argument("--chromium", required=True)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
-    f = dashfarm.Farm(args.bin, args.work, "browser")
+    farm_harness.ARGS = args
+    f = farm_harness.Farm("browser", http=True)
     b = None
     ok = False
     try:

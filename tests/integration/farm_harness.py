@@ -1,7 +1,9 @@
 """The farm driver that the process-level tests and benches share (Python standard library
 only): `Farm` starts a coordinator (port 0, the bound port read from --port-file) and workers
 as separate processes on 127.0.0.1 and drives them with the `tessera` client; every process
-it starts is stopped at exit, also when a case fails (procs.py). `run_cases` is the command
+it starts is stopped at exit, also when a case fails (procs.py). With http=True the
+coordinator also serves its dashboard (port 0 too), which request/get_json/post_json/api_job/
+metrics speak to (HTTPS when https_ca names the CA to trust). `run_cases` is the command
 line of a script of `case_NAME(farm)` functions: `--list` prints the names (CMake makes one
 ctest of each), `--case NAME` runs one. Images are compared with tessera-compare-exr: 1e-5
 relative per pixel and channel.
@@ -13,9 +15,12 @@ import json
 import os
 import shutil
 import signal
+import ssl
 import subprocess
 import sys
 import time
+import urllib.error
+import urllib.request
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from procs import PROCS, Failure, check, kill_all, wait_until  # noqa: E402,F401
@@ -28,8 +33,14 @@ class Skip(Exception):
     """A case that cannot run on this machine (ctest reports it skipped, exit code 77)."""
 
 
+class HttpError(Exception):
+    def __init__(self, code, body):
+        super().__init__("HTTP %d: %s" % (code, body))
+        self.code, self.body = code, body
+
+
 class Farm:
-    def __init__(self, name, ttl_ms=3000, max_attempts=3, start=True):
+    def __init__(self, name, ttl_ms=3000, max_attempts=3, start=True, http=False, https_ca=None):
         self.dir = os.path.join(ARGS.work, name)
         shutil.rmtree(self.dir, ignore_errors=True)
         os.makedirs(self.dir)
@@ -42,23 +53,35 @@ class Farm:
         self.coord_args, self.client_args, self.worker_args = [], [], []
         self.client_env, self.worker_env = {}, {}
         self.scheme = ""
+        # The dashboard: HTTP headers sent with every request (a token), and the one CA
+        # trusted for HTTPS.
+        self.serve_http, self.headers = http or bool(https_ca), {}
+        self.https = https_ca is not None
+        self.ssl = ssl.create_default_context(cafile=https_ca) if https_ca else None
         if start:
             self.start_coordinator("127.0.0.1:0")
 
     def start_coordinator(self, listen):
-        port_file = os.path.join(self.dir, "port")
-        if os.path.exists(port_file):
-            os.remove(port_file)
+        port_file, http_file = os.path.join(self.dir, "port"), os.path.join(self.dir, "http-port")
+        files = [port_file] + ([http_file] if self.serve_http else [])
+        for f in files:
+            if os.path.exists(f):
+                os.remove(f)
+        http_args = ["--http-listen", "127.0.0.1:0", "--http-port-file", http_file] \
+            if self.serve_http else []
         self.coord = self._spawn(
             [self.exe("tessera-coordinator"), "--listen", listen, "--state",
              os.path.join(self.dir, "state"), "--port-file", port_file, "--lease-ttl-ms",
              str(self.ttl_ms), "--max-attempts", str(self.max_attempts), "--log-level", "debug"]
-            + self.coord_args,
+            + http_args + self.coord_args,
             self.coord_log, append=True)
-        wait_until(lambda: os.path.exists(port_file) or self.coord.poll() is not None, 20,
-                   "the coordinator's port")
+        wait_until(lambda: all(os.path.exists(f) for f in files) or self.coord.poll() is not None,
+                   20, "the coordinator's ports")
         check(self.coord.poll() is None, "the coordinator exited at start")
         self.addr = "127.0.0.1:" + open(port_file).read().strip()
+        if self.serve_http:
+            self.http = ("https" if self.https else "http") + "://127.0.0.1:" + \
+                open(http_file).read().strip()
 
     def exe(self, name):
         return os.path.join(self.bin, name)
@@ -113,6 +136,42 @@ class Farm:
     def wait_state(self, job_id, states, timeout=120):
         return wait_until(lambda: (lambda j: j if j["state"] in states else None)(self.job(job_id)),
                           timeout, "job %s to reach %s" % (job_id, states))
+
+    # ---- the dashboard's HTTP API (http=True) ----
+    def request(self, method, path, body=None, content_type="application/json", headers=None):
+        data = None if body is None else (body if isinstance(body, bytes) else
+                                          json.dumps(body).encode())
+        req = urllib.request.Request(self.http + path, data=data, method=method)
+        if data is not None and content_type:
+            req.add_header("Content-Type", content_type)
+        for k, v in dict(self.headers, **(headers or {})).items():
+            req.add_header(k, v)
+        try:
+            with urllib.request.urlopen(req, timeout=30, context=self.ssl) as r:
+                return r.status, dict(r.headers), r.read()
+        except urllib.error.HTTPError as e:
+            raise HttpError(e.code, e.read().decode(errors="replace"))
+
+    def get_json(self, path):
+        status, headers, body = self.request("GET", path)
+        check(headers.get("Content-Type") == "application/json",
+              "%s answered %s, not JSON" % (path, headers.get("Content-Type")))
+        return json.loads(body)
+
+    def post_json(self, path, body):
+        return json.loads(self.request("POST", path, body)[2])
+
+    def api_job(self, job_id):
+        """The job as the dashboard reads it (job() is what `tessera status` says)."""
+        return self.get_json("/api/jobs/" + job_id)
+
+    def metrics(self):
+        out = {}
+        for line in self.request("GET", "/metrics")[2].decode().splitlines():
+            if line and not line.startswith("#"):
+                name, value = line.rsplit(" ", 1)
+                out[name] = float(value)
+        return out
 
     def stop_worker(self, name):
         p, _ = self.workers[name]
