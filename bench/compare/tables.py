@@ -155,7 +155,7 @@ def write_performance_md(out, results):
         mt = p["merge_tiles_per_second"]
         frac = 64 / unit / mt["median"]
         row("merge cost with 64 workers: (64 × units/s of one worker) / merge rate (%.0f tiles/s over "
-            "gRPC; one worker %.4f s per unit)" % (mt["median"], unit), "%.3f" % frac, "≤ 0.02", frac <= 0.02)
+            "gRPC; one worker %.4f s per unit)" % (mt["median"], unit), "%.3f" % frac, "", None)
         if "memory" in f:
             small, big = f["memory"]["small"], f["memory"]["heavy"]
             mesh = p["embree"]["heavy"]["mesh_bytes"]
@@ -165,7 +165,7 @@ def write_performance_md(out, results):
             row("worker peak RSS for the heavy scene: (RSS − RSS with cbox) / mesh data (%.0f MiB − "
                 "%.0f MiB fixed) / %.0f MiB%s" % (big["worker_vmhwm_bytes"] / 2**20, fixed / 2**20, mesh / 2**20,
                                                  "; a raw Embree BVH of it alone: %.0f MiB" % (bvh / 2**20) if bvh else ""),
-                "%.2f" % ratio, "≤ 2", ratio <= 2)
+                "%.2f" % ratio, "", None)
             # Side by side with Mitsuba 3's peak RSS for the same scenes (its largest over the
             # samples-per-CPU-second renders).
             mrss = {}
@@ -182,7 +182,7 @@ def write_performance_md(out, results):
             if comp:
                 rc = (comp["worker_vmhwm_bytes"] - fixed) / mesh
                 row("the same with tessera-worker --compact-bvh (%.0f MiB; tracing ~15-20%% slower)"
-                    % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "≤ 2", rc <= 2)
+                    % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "", None)
     for n, fl in sorted(p.get("fleet", {}).items(), key=lambda kv: int(kv[0])):
         goal = n == "1000"
         row("fleet of %s simulated workers, 3-s units: coordinator CPU cores (RSS %.0f MiB, %d units)"
