@@ -8,6 +8,7 @@
 #include <optional>
 
 #include "commands.h"
+#include "farm_client.h"
 #include "interrupt.h"
 #include "progress.h"
 #include "resolution.h"
@@ -93,7 +94,8 @@ public:
         for (uint32_t c : acc.counts()) mn = std::min(mn, c);
         r.sppMin = mn;
         r.estRelMSE = est.estimatedRelMSE();
-        reliable_ = est.reliable();
+        reliability_ = est.reliability();
+        r.estReliable = hasValue(r.estRelMSE) && reliability_ == Reliability::Reliable;
         r.invalidSamples = acc.invalidSamples();
         if (ref_) {
             ImageDiff d = compareImages(est.resolve(), *ref_);
@@ -105,15 +107,17 @@ public:
     }
 
     const ConvergenceRecord& last() const { return last_; }
-    bool reliable() const { return reliable_; }
+    // "estimated relMSE 0.0123 (reliable)", or "(not reliable: " and why; `precision` digits.
+    std::string estimateText(int precision = 4) const {
+        if (!hasValue(last_.estRelMSE)) return "estimated relMSE n/a (needs 2 passes)";
+        return fmt::format("estimated relMSE {:.{}g} ({})", last_.estRelMSE, precision,
+                           reliabilityText(farm::toProto(reliability_)));
+    }
     const ConvergenceMeta& meta() const { return meta_; }
     std::string logPath() const { return writer_.isOpen() ? writer_.path() : std::string(); }
 
     void printSummary() const {
-        std::string s = fmt::format("  convergence: estimated relMSE {}{}", fmtErr(last_.estRelMSE),
-                                    reliable_ ? ""
-                                              : " (not yet reliable: too few independent "
-                                                "passes, or its two halves disagree)");
+        std::string s = fmt::format("  convergence: {}", estimateText());
         if (hasValue(last_.relMSE))
             s += fmt::format(", true relMSE {} (MSE {:.4g}) vs {}", fmtErr(last_.relMSE), last_.mse,
                              meta_.reference);
@@ -130,6 +134,7 @@ public:
     }
 
 private:
+    using Reliability = ErrorEstimator::Reliability;
     static std::string fmtErr(double e) {
         return hasValue(e) ? fmt::format("{:.4g}", e) : std::string("n/a (needs 2 passes)");
     }
@@ -137,7 +142,7 @@ private:
     ConvergenceLogWriter writer_;
     std::optional<Image> ref_;
     ConvergenceRecord last_;
-    bool reliable_ = false;  // ErrorEstimator::reliable() after the last record
+    Reliability reliability_ = Reliability::TooFewGroups;  // after the last record
     double cpu0_ = 0;
 };
 
@@ -242,8 +247,8 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
     ao.stop = &stop;
     ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
         track.record(round, sec, est);
-        fmt::print(stderr, "\rround {}: {:.1f} spp, estimated relMSE {:.4g}   ", round,
-                   track.last().spp, track.last().estRelMSE);
+        fmt::print(stderr, "\rround {}: {:.1f} spp, {}   ", round, track.last().spp,
+                   track.estimateText());
     };
     AdaptiveRenderResult r = renderAdaptive(scene, ao);
     fmt::print(stderr, "\n");
@@ -288,7 +293,10 @@ RenderOutcome renderUniform(const RenderArgs& a, const Scene& scene, Convergence
     std::optional<Accumulator> firstHalf;
     RenderOutcome o;
     ProgressBar bar("rendering");
-    ro.onProgress = [&](size_t done, size_t total) { bar.update(double(done) / double(total)); };
+    std::string estimate;  // after the last finished pass
+    ro.onProgress = [&](size_t done, size_t total) {
+        bar.update(double(done) / double(total), estimate);
+    };
     ro.onPass = [&](size_t pass, const Accumulator& now, double sec) {
         est.add(passDelta(now, prevSums, prevCounts, prevInvalid, scene.sampler()->replicate()));
         prevSums = now.sums();
@@ -296,6 +304,7 @@ RenderOutcome renderUniform(const RenderArgs& a, const Scene& scene, Convergence
         prevInvalid = now.invalidSamples();
         passSeconds = sec;
         track.record(pass, sec, est);
+        estimate = track.estimateText(3);
         if (a.writeHalves && pass + 1 == nPasses / 2) {
             firstHalf = now;
             o.half0Spp = now.counts().empty() ? 0 : now.counts()[0];

@@ -215,8 +215,11 @@ void addTableRow(const ReportArgs& a, const Curve& cv, const std::vector<CurvePo
     }
     // The live estimate beside the true error: how far it can be trusted.
     std::optional<double> lastEst;
+    int lastReliable = -1;
     for (const ConvergenceRecord& r : cv.records)
-        if (hasValue(r.estRelMSE)) lastEst = r.estRelMSE;
+        if (hasValue(r.estRelMSE)) lastEst = r.estRelMSE, lastReliable = r.estReliable;
+    std::string estCol = fmtG(lastEst, "{:.4g}");
+    if (lastEst && lastReliable == 0) estCol += " (not reliable)";
     std::string refCol;
     if (ref.image) {
         if (!cv.image.empty() && fs::exists(cv.image)) {
@@ -227,15 +230,14 @@ void addTableRow(const ReportArgs& a, const Curve& cv, const std::vector<CurvePo
             refCol = " (image not found) |";
         }
     }
-    t.md +=
-        fmt::format("| {} | {} | {} | {} | {:.1f} | {:.3g} | {} | {} | {} | {} | {} | {} |{}\n",
-                    cv.name, cv.scene,
-                    p.empty() ? "none"
-                    : trueErr ? "true"
-                              : "estimated",
-                    cv.records.size(), last.spp, last.seconds, fmtG(finalErr, "{:.4g}"),
-                    fmtG(errorAtTime(p, tEq), "{:.4g}"), fmtG(timeToError(p, a.target)),
-                    fmtG(eff, "{:.4g}"), fmtG(slope, "{:.2f}"), fmtG(lastEst, "{:.4g}"), refCol);
+    t.md += fmt::format("| {} | {} | {} | {} | {:.1f} | {:.3g} | {} | {} | {} | {} | {} | {} |{}\n",
+                        cv.name, cv.scene,
+                        p.empty() ? "none"
+                        : trueErr ? "true"
+                                  : "estimated",
+                        cv.records.size(), last.spp, last.seconds, fmtG(finalErr, "{:.4g}"),
+                        fmtG(errorAtTime(p, tEq), "{:.4g}"), fmtG(timeToError(p, a.target)),
+                        fmtG(eff, "{:.4g}"), fmtG(slope, "{:.2f}"), estCol, refCol);
 }
 
 SummaryTable summaryTable(const ReportArgs& a, const std::vector<Curve>& curves,
@@ -256,6 +258,10 @@ std::string tableNotes(const ReportArgs& a, const std::vector<Curve>& curves, co
         "\n'error' says whether a curve's relMSE is against a reference (true) or the "
         "live estimate from the passes (estimated); '–' means not reached or outside "
         "the curve.\n";
+    if (t.md.find("(not reliable)") != std::string::npos)
+        notes +=
+            "\nAn estimate marked '(not reliable)' is one the estimator could not trust yet "
+            "(est_reliable 0 in its log; docs/convergence.md).\n";
     std::map<std::string, double> refs;
     for (auto& cv : curves)
         if (!cv.reference.empty()) refs[cv.reference] = cv.refSelf;

@@ -45,8 +45,9 @@ int status(const StatusArgs& a) {
                    double(j.samples_total()) / std::max(1.0, double(j.width()) * j.height()),
                    j.spp_reached(), std::max(j.spp_reached(), j.spp_max_reached()));
         if (j.error_estimate() >= 0)
-            fmt::print("error      estimated relMSE {:.4g}{}\n", j.error_estimate(),
-                       j.target_error() > 0 ? fmt::format(" (target {:.4g})", j.target_error())
+            fmt::print("error      estimated relMSE {:.4g} ({}){}\n", j.error_estimate(),
+                       reliabilityText(j.error_estimate_reliability()),
+                       j.target_error() > 0 ? fmt::format(", target {:.4g}", j.target_error())
                                             : std::string());
         else if (j.target_error() > 0)
             fmt::print("error      not estimated yet (target {:.4g})\n", j.target_error());

@@ -293,10 +293,10 @@ std::string submitJob(FarmClient& fc, const v1::SubmitJobRequest& sr) {
 
 std::string doneSppText(const v1::JobInfo& fin) {
     if (!(fin.target_error() > 0)) return fmt::format("{} spp", fin.spp());
-    return fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} for target {:.3g}",
+    return fmt::format("{:.1f} spp mean ({}–{}), estimated relMSE {:.3g} ({}) for target {:.3g}",
                        double(fin.samples_total()) / (double(fin.width()) * fin.height()),
                        fin.spp_reached(), fin.spp_max_reached(), fin.error_estimate(),
-                       fin.target_error());
+                       reliabilityText(fin.error_estimate_reliability()), fin.target_error());
 }
 
 // Waits for the job and writes its results beside each other: the image, its PNG, the log

@@ -177,6 +177,7 @@ v1::JobInfo FarmClient::watch(
             info.set_units_total(ev.units_total());
             info.set_spp_reached(ev.spp_reached());
             info.set_error_estimate(ev.error_estimate());
+            info.set_error_estimate_reliability(ev.error_estimate_reliability());
             // Time since the job started, on the coordinator's clock (the event's time): a
             // watcher that joins mid-job sees the job's own rate, not its own.
             if (info.started_unix() > 0 && !farm::isTerminal(ev.state()))
@@ -270,6 +271,11 @@ std::string progressText(const v1::JobInfo& j) {
                        units, spp);
 }
 
+std::string reliabilityText(v1::EstimateReliability r) {
+    return r == v1::ESTIMATE_RELIABILITY_RELIABLE ? "reliable"
+                                                  : "not reliable: " + farm::estimateNote(r);
+}
+
 std::string formatSeconds(double s) {
     if (!(s >= 0)) return "-";
     if (s < 60) return fmt::format("{:.1f}s", s);
@@ -287,7 +293,9 @@ v1::JobInfo watchWithProgress(FarmClient& fc, const std::string& id) {
         std::string extra =
             fmt::format("{}/{} units {} spp", j.units_done(), j.units_total(), j.spp_reached());
         if (p.unitsPerSecond) extra += fmt::format(" {:.1f} units/s", *p.unitsPerSecond);
-        if (e.error_estimate() >= 0) extra += fmt::format(" err~{:.3g}", e.error_estimate());
+        if (e.error_estimate() >= 0)
+            extra += fmt::format(" err~{:.3g} ({})", e.error_estimate(),
+                                 reliabilityText(e.error_estimate_reliability()));
         if (tty) {
             bar.update(p.fraction, extra, j.render_seconds(), p.etaSeconds);
         } else if (e.kind() == v1::EVENT_KIND_STATE ||

@@ -72,6 +72,8 @@ int runFarmCommand(const std::function<int()>& f);
 
 // "42% 3/8 passes 120/320 units 24 spp" (the percentage from farm::jobProgress).
 std::string progressText(const v1::JobInfo& j);
+// What follows an error estimate, in parentheses: "reliable", or "not reliable: " and why.
+std::string reliabilityText(v1::EstimateReliability r);
 // "4.2s", "3m07s", "2h05m", "1d03h"; "-" for a negative value.
 std::string formatSeconds(double s);
 // Watches with a progress bar (a line per pass when stderr is not a terminal), rate and

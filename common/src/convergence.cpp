@@ -27,8 +27,8 @@ std::string num(double v) { return hasValue(v) ? fmt::format("{:.10g}", v) : std
 
 const std::vector<std::string>& columns() {
     static const std::vector<std::string> c{
-        "curve",   "integrator", "pass",       "seconds", "cpu_seconds", "spp",
-        "spp_min", "samples",    "est_relmse", "relmse",  "mse",         "invalid_samples"};
+        "curve",   "integrator", "pass",   "seconds", "cpu_seconds",     "spp",         "spp_min",
+        "samples", "est_relmse", "relmse", "mse",     "invalid_samples", "est_reliable"};
     return c;
 }
 
@@ -44,10 +44,13 @@ const char* convergenceCsvHeader() {
 }
 
 std::string convergenceCsvLine(const ConvergenceMeta& m, const ConvergenceRecord& r) {
-    return fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}", clean(m.curveName()),
+    return fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}", clean(m.curveName()),
                        clean(m.integrator), r.pass, num(r.seconds), num(r.cpuSeconds), num(r.spp),
                        num(r.sppMin), r.samples, num(r.estRelMSE), num(r.relMSE), num(r.mse),
-                       r.invalidSamples);
+                       r.invalidSamples,
+                       r.estReliable < 0 ? ""
+                       : r.estReliable   ? "1"
+                                         : "0");
 }
 
 void ConvergenceLogWriter::open(const std::string& path, const ConvergenceMeta& meta) {
@@ -153,6 +156,12 @@ struct CsvRow {
         r.relMSE = dbl("relmse");
         r.mse = dbl("mse");
         r.invalidSamples = u64("invalid_samples");
+        if (col.count("est_reliable")) {
+            const std::string s = get("est_reliable");
+            if (!s.empty() && s != "0" && s != "1")
+                fail(fmt::format("column 'est_reliable': '{}' is not 0 or 1", s));
+            r.estReliable = s.empty() ? -1 : int(s == "1");
+        }
         r.curve = get("curve");
         return r;
     }

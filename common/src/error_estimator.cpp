@@ -267,7 +267,7 @@ const char* reliabilityNote(ErrorEstimator::Reliability r) {
         case ErrorEstimator::Reliability::Reliable: return "";
         case ErrorEstimator::Reliability::TooFewGroups: return "too few independent passes yet";
         case ErrorEstimator::Reliability::HalvesDisagree:
-            return "its two halves disagree: it rests on a few samples";
+            return "its two halves disagree, a sign that a few rare samples carry it";
     }
     return "";
 }

@@ -117,6 +117,7 @@ void Durability::recover() {
         }
         j.renderSeconds = j.rec.renderSeconds;
         j.errorEstimate = j.rec.errorEstimate;
+        j.estimateReliability = j.rec.estimateReliability;
         restoreFailures(j);
         if (farm::isTerminal(j.rec.state)) {
             // Listed with its record; its units show what they showed when it ended.
@@ -225,6 +226,7 @@ void Durability::resume(Job& j) {
         if (j.units.passesDone() >= 2) {
             const double e = j.imageEstimate();
             j.errorEstimate = std::isnan(e) ? -1.0 : e;
+            j.estimateReliability = j.imageReliability();
         }
     } else {
         for (uint32_t t = 0; t < j.units.tileCount(); ++t) {

@@ -866,10 +866,13 @@ struct HttpServer::Impl {
             if (!s.ok()) return sendError(res, s);
             json arr = json::array();
             for (const auto& p : pts)
-                arr.push_back(json{{"seconds", p.seconds},
-                                   {"spp", p.spp},
-                                   {"error_estimate", number(p.errorEstimate)},
-                                   {"rel_mse", number(p.relMse)}});
+                arr.push_back(
+                    json{{"seconds", p.seconds},
+                         {"spp", p.spp},
+                         {"error_estimate", number(p.errorEstimate)},
+                         {"estimate_reliable",
+                          p.estimateReliable < 0 ? json(nullptr) : json(p.estimateReliable == 1)},
+                         {"rel_mse", number(p.relMse)}});
             sendJson(res, json{{"points", arr}});
         });
     }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "tessera/farm/common.h"
+#include "tessera/farm/json.h"
 
 namespace tessera::coord {
 
@@ -26,6 +27,10 @@ double Job::imageEstimate() {
     if (estimates.empty())
         estimates = TileEstimates(units.tiles(), int(rec.spec.width()), int(rec.spec.tile_size()));
     return estimates.image(estimator);
+}
+
+v1::EstimateReliability Job::imageReliability() const {
+    return farm::toProto(estimates.reliability());
 }
 
 TileContract Job::contract(uint32_t unit) const {
@@ -80,6 +85,7 @@ void Job::describe(const std::string& storageError, v1::JobInfo* o) const {
     const bool buffer = hasBuffer();
     o->set_invalid_samples(buffer ? acc().invalidSamples() : rec.invalidSamples);
     o->set_error_estimate(errorEstimate);
+    o->set_error_estimate_reliability(estimateReliability);
     o->set_target_error(s.target_error());
     o->set_samples_total(buffer ? acc().totalSamples() : rec.samplesTotal);
     o->set_spp_max_reached(units.sppMax());
@@ -106,6 +112,7 @@ v1::WatchJobReply Job::event(v1::EventKind kind, const std::string& message,
     e.set_units_total(uint32_t(units.size()));
     e.set_spp_reached(units.sppReached());
     e.set_error_estimate(errorEstimate);
+    e.set_error_estimate_reliability(estimateReliability);
     e.set_message(message);
     e.set_time_unix(farm::nowUnix());
     e.set_worker(worker);

@@ -51,6 +51,8 @@ struct Job {
     double renderSeconds = 0;
     bool renderEnded = false;
     double errorEstimate = -1;
+    // Whether errorEstimate can be trusted, from the estimator, set with it.
+    v1::EstimateReliability estimateReliability = v1::ESTIMATE_RELIABILITY_TOO_FEW_PASSES;
     // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
     // without a reference, from the spread of passes; that relMSE per tile, for a uniform
     // job (built at the first imageEstimate(), every tile stale).
@@ -95,6 +97,8 @@ struct Job {
     // The whole image's estimated relMSE (NaN before every pixel has two groups), rescanning
     // only the tiles merged into since the last call.
     double imageEstimate();
+    // Whether the imageEstimate() just taken can be trusted.
+    v1::EstimateReliability imageReliability() const;
     // The merged image. With tiles at different sample counts only the estimator's per-tile
     // normalisation keeps tile edges unbiased; a uniform job keeps the plain merge,
     // bit-identical to a local render.

@@ -75,6 +75,9 @@ void JobLogs::logRow(Job& j) {
     // pixel has two; a target-error job's is the area-weighted mean of its tiles'.
     const double e = j.units.adaptive() ? j.errorEstimate : j.imageEstimate();
     r.estRelMSE = std::isfinite(e) && e >= 0 ? e : kNoValue;
+    const v1::EstimateReliability rel =
+        j.units.adaptive() ? j.estimateReliability : j.imageReliability();
+    r.estReliable = hasValue(r.estRelMSE) && rel == v1::ESTIMATE_RELIABILITY_RELIABLE;
     if (j.reference.width > 0) {
         // The density-normalised image: unbiased while tiles have different sample counts.
         const ImageDiff d = compareImages(est.resolve(), j.reference);
@@ -114,6 +117,7 @@ Status JobLogs::convergence(std::unique_lock<std::mutex>& lk, const std::string&
         p.seconds = r.seconds;
         p.spp = r.spp;
         p.errorEstimate = hasValue(r.estRelMSE) ? r.estRelMSE : -1.0;
+        p.estimateReliable = r.estReliable;
         p.relMse = hasValue(r.relMSE) ? r.relMSE : -1.0;
         out->push_back(p);
     }

@@ -22,6 +22,7 @@ public:
         double seconds = 0;         // since the job started running
         double spp = 0;             // mean samples per pixel
         double errorEstimate = -1;  // -1: not known (before two passes)
+        int estimateReliable = -1;  // 1: it can be trusted, 0: not, -1: not known
         double relMse = -1;         // against the job's reference; -1: none
     };
 

@@ -354,6 +354,7 @@ void JobLifecycle::persist(Job& j) {
         j.rec.samplesTotal = j.acc().totalSamples();
     }
     j.rec.errorEstimate = j.errorEstimate;
+    j.rec.estimateReliability = j.estimateReliability;
     if (j.rec.state == v1::JOB_STATE_RUNNING || j.rec.state == v1::JOB_STATE_PAUSED ||
         farm::isTerminal(j.rec.state))
         j.rec.renderSeconds = j.seconds();

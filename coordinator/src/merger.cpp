@@ -410,6 +410,7 @@ bool Merger::mergeTile(Job& j, uint32_t unit, const WeightedTile& tile,
     } else if (passAdvanced) {
         const double e = j.imageEstimate();
         j.errorEstimate = std::isnan(e) ? -1.0 : e;
+        j.estimateReliability = j.imageReliability();
     }
     return passAdvanced;
 }

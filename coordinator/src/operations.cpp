@@ -44,6 +44,7 @@ Status Operations::retry(const std::string& id, v1::JobInfo* out) {
     const std::vector<uint32_t> attempted = j.units.attempted();
     j.units.restart();
     j.errorEstimate = -1;
+    j.estimateReliability = v1::ESTIMATE_RELIABILITY_TOO_FEW_PASSES;
     j.estimates = TileEstimates();
     j.renderSeconds = 0;
     j.renderEnded = false;

@@ -421,6 +421,9 @@ void Scheduler::scheduleRefinement(Job& j) {
     const Refinement plan = j.units.refine(j.rec.spec.target_error());
     if (!plan.ready) return;
     j.errorEstimate = plan.imageError;
+    // The whole image's, as a local render's (the tiles' own flags decide their passes).
+    j.imageEstimate();
+    j.estimateReliability = j.imageReliability();
     // Passes for workers that may not take them would wait for ever.
     if (!plan.more.empty() && failIfNoTaker(j, "its tiles got more passes")) return;
     s_.workCv.notify_all();

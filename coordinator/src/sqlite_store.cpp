@@ -13,7 +13,7 @@ namespace tessera::coord {
 namespace {
 
 // 2: jobs.priority and jobs.history, unit_attempts.failures; a version-1 file gains them.
-constexpr int kSchemaVersion = 2;
+constexpr int kSchemaVersion = 3;
 
 // One prepared statement, finalized on every path out.
 class Stmt {
@@ -110,7 +110,7 @@ void SqliteStateStore::open(bool exclusive) {
                   finished REAL, render_seconds REAL, result_exr TEXT, result_png TEXT,
                   duplicates INTEGER, failed_attempts INTEGER, worker_failures TEXT,
                   invalid_samples INTEGER, samples_total INTEGER, error_estimate REAL,
-                  client TEXT, priority INTEGER, history BLOB))");
+                  client TEXT, priority INTEGER, history BLOB, estimate_reliability INTEGER))");
         exec(R"(CREATE TABLE IF NOT EXISTS unit_attempts (
                   job TEXT NOT NULL REFERENCES jobs(id), unit INTEGER NOT NULL,
                   attempts INTEGER NOT NULL, failures BLOB, PRIMARY KEY (job, unit)))");
@@ -125,9 +125,11 @@ void SqliteStateStore::open(bool exclusive) {
             exec("ALTER TABLE jobs ADD COLUMN history BLOB");
             exec("ALTER TABLE unit_attempts ADD COLUMN failures BLOB");
         }
+        if (version == 1 || version == 2)
+            exec("ALTER TABLE jobs ADD COLUMN estimate_reliability INTEGER");
         // Written only when it changes: a restart on a full disk writes nothing here.
         if (version != kSchemaVersion)
-            exec("INSERT OR REPLACE INTO meta VALUES ('schema_version', '2')");
+            exec("INSERT OR REPLACE INTO meta VALUES ('schema_version', '3')");
     } catch (...) {
         if (!exclusive) throw;  // the caller looks at db_'s error, then closes it
         sqlite3_close(db_);
@@ -155,12 +157,13 @@ namespace {
 constexpr const char* kJobUpdate = R"(UPDATE jobs SET state = ?2, error = ?3, submitted = ?4,
     started = ?5, finished = ?6, render_seconds = ?7, result_exr = ?8, result_png = ?9,
     duplicates = ?10, failed_attempts = ?11, worker_failures = ?12, invalid_samples = ?13,
-    samples_total = ?14, error_estimate = ?15, client = ?16, priority = ?17 WHERE id = ?1)";
+    samples_total = ?14, error_estimate = ?15, client = ?16, priority = ?17,
+    estimate_reliability = ?18 WHERE id = ?1)";
 constexpr const char* kJobInsert = R"(INSERT INTO jobs (id, state, error, submitted, started,
     finished, render_seconds, result_exr, result_png, duplicates, failed_attempts,
-    worker_failures, invalid_samples, samples_total, error_estimate, client, priority, seq,
-    spec) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,
-    ?18, ?19))";
+    worker_failures, invalid_samples, samples_total, error_estimate, client, priority,
+    estimate_reliability, seq, spec) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11,
+    ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20))";
 
 }  // namespace
 
@@ -176,6 +179,7 @@ void SqliteStateStore::saveJob(const JobRecord& j) {
         s.text(12, nlohmann::json(j.workerFailures).dump());
         s.i64(13, int64_t(j.invalidSamples)).i64(14, int64_t(j.samplesTotal));
         s.real(15, j.errorEstimate).text(16, j.client).i64(17, j.spec.priority());
+        s.i64(18, j.estimateReliability);
     };
     {
         Stmt u(db_, kJobUpdate, file_);
@@ -185,7 +189,7 @@ void SqliteStateStore::saveJob(const JobRecord& j) {
     if (sqlite3_changes(db_) > 0) return;
     Stmt s(db_, kJobInsert, file_);
     bind(s);
-    s.i64(18, int64_t(j.seq)).blob(19, j.spec.SerializeAsString());
+    s.i64(19, int64_t(j.seq)).blob(20, j.spec.SerializeAsString());
     s.step();
 }
 
@@ -261,7 +265,7 @@ std::vector<JobRecord> SqliteStateStore::loadJobs() {
     Stmt q(db_, R"(SELECT id, seq, spec, state, error, submitted, started, finished,
                    render_seconds, result_exr, result_png, duplicates, failed_attempts,
                    worker_failures, invalid_samples, samples_total, error_estimate, client,
-                   priority, history FROM jobs ORDER BY seq)",
+                   priority, history, estimate_reliability FROM jobs ORDER BY seq)",
            file_);
     std::vector<JobRecord> out;
     while (q.step()) {
@@ -292,6 +296,11 @@ std::vector<JobRecord> SqliteStateStore::loadJobs() {
         j.client = q.colText(17);
         if (!q.isNull(18)) j.spec.set_priority(int32_t(q.colI64(18)));
         j.history = q.colText(19);
+        // Not known for a job saved before it was kept.
+        const int64_t rel = q.isNull(20) ? 0 : q.colI64(20);
+        j.estimateReliability = v1::EstimateReliability_IsValid(int(rel))
+                                    ? v1::EstimateReliability(rel)
+                                    : v1::ESTIMATE_RELIABILITY_UNSPECIFIED;
         out.push_back(std::move(j));
     }
     return out;

@@ -32,6 +32,7 @@ struct JobRecord {
     // Kept for finished jobs, whose buffers are gone.
     uint64_t invalidSamples = 0, samplesTotal = 0;
     double errorEstimate = -1;
+    v1::EstimateReliability estimateReliability = v1::ESTIMATE_RELIABILITY_TOO_FEW_PASSES;
     // As loaded only: the job's unit history (job_history.h), saved with saveJobHistory.
     std::string history;
 };

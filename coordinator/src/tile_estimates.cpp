@@ -11,6 +11,7 @@ TileEstimates::TileEstimates(const std::vector<Rect>& tiles, int width, int tile
       columns_(tileSize > 0 ? (width + tileSize - 1) / tileSize : 0),
       tileSize_(tileSize),
       value_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
+      halves_(tiles.size()),
       stale_(tiles.size(), 1) {
     for (const Rect& r : tiles_) pixels_ += r.area();
 }
@@ -28,6 +29,7 @@ void TileEstimates::touched(const Rect& region) {
 }
 
 double TileEstimates::image(const ErrorEstimator& e) {
+    complete_ = false;
     if (tiles_.empty() || pixels_ == 0) return std::numeric_limits<double>::quiet_NaN();
     double sum = 0;
     for (size_t t = 0; t < tiles_.size(); ++t) {
@@ -35,11 +37,25 @@ double TileEstimates::image(const ErrorEstimator& e) {
             value_[t] = e.tileRelMSE(tiles_[t]);
             // Stays stale while some pixel lacks its groups: rescanned at the next call.
             if (std::isnan(value_[t])) return value_[t];
+            halves_[t] = e.halfRelMSE(tiles_[t]);
             stale_[t] = 0;
         }
         sum += value_[t] * double(tiles_[t].area());
     }
+    complete_ = true;
     return sum / double(pixels_);
+}
+
+ErrorEstimator::Reliability TileEstimates::reliability() const {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (!complete_) return ErrorEstimator::reliabilityOf(nan, nan);
+    // The image's halves are the area-weighted means of its tiles' (each a mean over pixels).
+    double a = 0, b = 0;
+    for (size_t t = 0; t < tiles_.size(); ++t) {
+        a += halves_[t].first * double(tiles_[t].area());
+        b += halves_[t].second * double(tiles_[t].area());
+    }
+    return ErrorEstimator::reliabilityOf(a / double(pixels_), b / double(pixels_));
 }
 
 }  // namespace tessera::coord

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "tessera/error_estimator.h"
@@ -23,12 +24,17 @@ public:
     void touched(const Rect& region);
     // The image's estimate from `e`: NaN while some pixel has fewer than two groups.
     double image(const ErrorEstimator& e);
+    // Whether that estimate can be trusted (ErrorEstimator::reliability of the whole image,
+    // from its tiles' halves as image() last scanned them).
+    ErrorEstimator::Reliability reliability() const;
 
 private:
     std::vector<Rect> tiles_;
     int columns_ = 0, tileSize_ = 0;
     int64_t pixels_ = 0;
     std::vector<double> value_;
+    std::vector<std::pair<double, double>> halves_;  // ErrorEstimator::halfRelMSE per tile
+    bool complete_ = false;                          // image() scanned every tile it needed
     std::vector<uint8_t> stale_;
 };
 

@@ -83,6 +83,27 @@ std::string unitStateName(v1::UnitState s) {
     }
 }
 
+v1::EstimateReliability toProto(ErrorEstimator::Reliability r) {
+    switch (r) {
+        case ErrorEstimator::Reliability::Reliable: return v1::ESTIMATE_RELIABILITY_RELIABLE;
+        case ErrorEstimator::Reliability::TooFewGroups:
+            return v1::ESTIMATE_RELIABILITY_TOO_FEW_PASSES;
+        case ErrorEstimator::Reliability::HalvesDisagree:
+            return v1::ESTIMATE_RELIABILITY_HALVES_DISAGREE;
+    }
+    return v1::ESTIMATE_RELIABILITY_UNSPECIFIED;
+}
+
+std::string estimateNote(v1::EstimateReliability r) {
+    using R = ErrorEstimator::Reliability;
+    switch (r) {
+        case v1::ESTIMATE_RELIABILITY_RELIABLE: return reliabilityNote(R::Reliable);
+        case v1::ESTIMATE_RELIABILITY_TOO_FEW_PASSES: return reliabilityNote(R::TooFewGroups);
+        case v1::ESTIMATE_RELIABILITY_HALVES_DISAGREE: return reliabilityNote(R::HalvesDisagree);
+        default: return "its reliability is not known";
+    }
+}
+
 json jobJson(const v1::JobInfo& j) {
     const JobProgress p = jobProgress(j);
     const bool started = j.started_unix() > 0;
@@ -112,6 +133,8 @@ json jobJson(const v1::JobInfo& j) {
         {"spp_per_second", number(p.sppPerSecond)},
         {"eta_seconds", number(p.etaSeconds)},
         {"error_estimate", known(j.error_estimate())},
+        {"estimate_reliable", j.error_estimate_reliability() == v1::ESTIMATE_RELIABILITY_RELIABLE},
+        {"estimate_note", text(estimateNote(j.error_estimate_reliability()))},
         {"target_error", positive(j.target_error())},
         {"samples_total", j.samples_total()},
         {"invalid_samples", j.invalid_samples()},
@@ -198,6 +221,8 @@ json eventJson(const v1::WatchJobReply& e, const v1::JobInfo& job) {
         {"units_total", e.units_total()},
         {"spp_reached", e.spp_reached()},
         {"error_estimate", known(e.error_estimate())},
+        {"estimate_reliable", e.error_estimate_reliability() == v1::ESTIMATE_RELIABILITY_RELIABLE},
+        {"estimate_note", text(estimateNote(e.error_estimate_reliability()))},
         {"progress", p.fraction},
         {"units_per_second", number(p.unitsPerSecond)},
         {"eta_seconds", number(p.etaSeconds)},

@@ -46,6 +46,9 @@ TEST(ConvergenceLog, RoundTrip) {
     recs[0].estRelMSE = kNoValue;  // one pass: no estimate yet
     recs[1].estRelMSE = 0.051;
     recs[2].estRelMSE = 0.0333;
+    recs[0].estReliable = 0;
+    recs[1].estReliable = 0;
+    recs[2].estReliable = 1;
     {
         ConvergenceLogWriter w(p, m);
         for (auto& r : recs) w.append(r);
@@ -69,7 +72,45 @@ TEST(ConvergenceLog, RoundTrip) {
         EXPECT_NEAR(a.mse, b.mse, 1e-9 * a.mse);
         EXPECT_EQ(hasValue(a.estRelMSE), hasValue(b.estRelMSE));
         if (hasValue(a.estRelMSE)) EXPECT_NEAR(a.estRelMSE, b.estRelMSE, 1e-9);
+        EXPECT_EQ(a.estReliable, b.estReliable);
     }
+}
+
+// The reliability is the last column, after the ones readers knew before; a log without it
+// reads as not known, a bad value is an error.
+TEST(ConvergenceLog, EstimateReliableColumn) {
+    const std::string header = convergenceCsvHeader();
+    EXPECT_EQ(header.rfind(",est_reliable"), header.size() - 13) << header;
+    EXPECT_EQ(header.rfind("curve,integrator,pass,seconds,cpu_seconds,spp,spp_min,samples,"
+                           "est_relmse,relmse,mse,invalid_samples,",
+                           0),
+              0u)
+        << header;
+    ConvergenceMeta m;
+    m.integrator = "path";
+    ConvergenceRecord r;
+    r.estRelMSE = 0.5;
+    r.estReliable = 0;
+    EXPECT_EQ(convergenceCsvLine(m, r).substr(convergenceCsvLine(m, r).size() - 2), ",0");
+    r.estReliable = 1;
+    EXPECT_EQ(convergenceCsvLine(m, r).back(), '1');
+
+    std::string p = tmpPath("old.csv");
+    {
+        std::ofstream o(p);
+        o << "# tessera convergence log v1\n"
+          << "curve,integrator,pass,seconds,cpu_seconds,spp,spp_min,samples,est_relmse,relmse,"
+             "mse,invalid_samples\n"
+          << "a,a,0,1,1,1,1,10,0.5,,,0\n";
+    }
+    ConvergenceLog old = readConvergenceLog(p);
+    ASSERT_EQ(old.records.size(), 1u);
+    EXPECT_EQ(old.records[0].estReliable, -1);
+    {
+        std::ofstream o(p);
+        o << "# tessera convergence log v1\n" << header << "\na,a,0,1,1,1,1,10,0.5,,,0,yes\n";
+    }
+    EXPECT_THROW(readConvergenceLog(p), Error);
 }
 
 TEST(ConvergenceLog, MalformedNamesFileAndLine) {
@@ -77,8 +118,8 @@ TEST(ConvergenceLog, MalformedNamesFileAndLine) {
     {
         std::ofstream o(p);
         o << "# tessera convergence log v1\n" << convergenceCsvHeader() << "\n";
-        o << "a,a,0,1,1,1,1,10,,,,0\n";
-        o << "a,a,1,oops,1,1,1,10,,,,0\n";
+        o << "a,a,0,1,1,1,1,10,,,,0,0\n";
+        o << "a,a,1,oops,1,1,1,10,,,,0,0\n";
     }
     try {
         readConvergenceLog(p);

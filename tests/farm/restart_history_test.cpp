@@ -341,12 +341,16 @@ TEST(SqliteStore, ADatabaseOfSchemaOneIsMigrated) {
     EXPECT_EQ(jobs[0].spec.priority(), 5);  // no priority column yet: the spec's
     EXPECT_TRUE(farm::isValidUtf8(jobs[0].error));
     EXPECT_TRUE(jobs[0].history.empty());
+    // Not kept then: not known.
+    EXPECT_EQ(jobs[0].estimateReliability, v1::ESTIMATE_RELIABILITY_UNSPECIFIED);
     EXPECT_EQ(s.loadUnitAttempts("job-1").at(3), 2);
     s.saveUnitFailures("job-1", 3, "x");
     s.saveJobHistory("job-1", "h");
     jobs[0].spec.set_priority(7);
+    jobs[0].estimateReliability = v1::ESTIMATE_RELIABILITY_HALVES_DISAGREE;
     s.saveJob(jobs[0]);
     jobs = s.loadJobs();
+    EXPECT_EQ(jobs[0].estimateReliability, v1::ESTIMATE_RELIABILITY_HALVES_DISAGREE);
     EXPECT_EQ(jobs[0].history, "h");
     EXPECT_EQ(jobs[0].spec.priority(), 7);
     EXPECT_EQ(s.loadUnitFailures("job-1").at(3), "x");

@@ -1,6 +1,6 @@
-// The per-tile estimate cache against the estimator's own whole-image scan: tiles that do
-// not divide the image, results with a filter border that reaches into the neighbours, and
-// passes merged in an arbitrary order.
+// The per-tile estimate cache and its reliability against the estimator's own whole-image
+// scan: tiles that do not divide the image, results with a filter border that reaches into
+// the neighbours, and passes merged in an arbitrary order.
 #include "tile_estimates.h"
 
 #include <gtest/gtest.h>
@@ -39,8 +39,8 @@ TEST(TileEstimates, EqualTheWholeImageScanAfterEveryMerge) {
     ErrorEstimator est(kW, kH);
     TileEstimates cache(tiles, kW, kTile);
     std::mt19937_64 rng(7);
-    int compared = 0;
-    for (int pass = 0; pass < 6; ++pass) {
+    int compared = 0, reliable = 0;
+    for (int pass = 0; pass < 8; ++pass) {
         std::vector<size_t> order(tiles.size());
         for (size_t t = 0; t < order.size(); ++t) order[t] = t;
         std::shuffle(order.begin(), order.end(), rng);
@@ -49,6 +49,8 @@ TEST(TileEstimates, EqualTheWholeImageScanAfterEveryMerge) {
             est.add(w);
             cache.touched(w.region);
             const double want = est.estimatedRelMSE(), got = cache.image(est);
+            EXPECT_EQ(cache.reliability(), est.reliability()) << "pass " << pass << " tile " << t;
+            reliable += cache.reliability() == ErrorEstimator::Reliability::Reliable;
             if (std::isnan(want)) {
                 EXPECT_TRUE(std::isnan(got)) << "pass " << pass << " tile " << t;
                 continue;
@@ -59,6 +61,7 @@ TEST(TileEstimates, EqualTheWholeImageScanAfterEveryMerge) {
         }
     }
     EXPECT_GT(compared, 20);  // most merges had an estimate to compare
+    EXPECT_GT(reliable, 6);   // and from 4 passes on, a reliable one
 }
 
 TEST(TileEstimates, RescanOnlyWhatAMergeTouched) {

@@ -6,7 +6,8 @@ of every process started).
 `cancel` of a job that had already ended leaves it as it was and says so (exit 0: nothing
 failed); errors are worded as a user reads them, never with the name of an RPC, and name the
 flag to use; an ended job shows no ETA; `submit --reference --wait` draws the job's error against time beside its log, as
-`tessera report` does, SVG and PNG.
+`tessera report` does, SVG and PNG; an error estimate always comes with whether it can be
+trusted.
 """
 import json
 import os
@@ -87,6 +88,64 @@ def case_submit_reference_plot(f):
           "one curve expected in %s" % svg)
     check(png_size(png) == (int(root.get("width")), int(root.get("height"))),
           "the PNG's size is not the SVG's")
+
+
+def log_rows(path):
+    """The data rows of a convergence log as dicts of strings."""
+    lines = [l for l in open(path).read().splitlines() if l and not l.startswith("#")]
+    header = lines[0].split(",")
+    return [dict(zip(header, l.split(","))) for l in lines[1:]]
+
+
+def check_reliable_column(path):
+    rows = log_rows(path)
+    check(rows and all(r.get("est_reliable") in ("0", "1") for r in rows),
+          "est_reliable not 0 or 1 in every row of %s: %s" % (path, rows))
+    check(all(r["est_reliable"] == "0" for r in rows if r["est_relmse"] == ""),
+          "a row without an estimate said reliable: %s" % rows)
+    return rows
+
+
+def case_estimate_reliability(f):
+    """An estimate is never shown without whether it can be trusted: status, --json, the
+    submit --wait and render lines, and the logs' est_reliable column."""
+    f.start_worker("w1", threads=2)
+    # One pass: no estimate, and why.
+    one, _ = f.submit(SMALL, "--spp", 2, "--pass-spp", 2, "-o", f.path("one.exr"), wait=True)
+    j = json.loads(f.tessera("status", one, "--json", check_rc=0).stdout)
+    check(j["error_estimate"] is None and j["estimate_reliable"] is False
+          and "too few" in (j["estimate_note"] or ""), "one pass: %s" % j)
+    check_reliable_column(f.path("one.convergence.csv"))
+    # Two passes: an estimate, not to be trusted yet, saying so in the text too.
+    two, _ = f.submit(SMALL, "--spp", 4, "--pass-spp", 2, "-o", f.path("two.exr"), wait=True)
+    j = json.loads(f.tessera("status", two, "--json", check_rc=0).stdout)
+    check(j["error_estimate"] is not None and j["estimate_reliable"] is False
+          and "too few" in (j["estimate_note"] or ""), "two passes: %s" % j)
+    text = f.tessera("status", two, check_rc=0).stdout
+    check("(not reliable: too few independent passes yet)" in text, "status text: %s" % text)
+    rows = check_reliable_column(f.path("two.convergence.csv"))
+    check(rows[-1]["est_relmse"] != "" and rows[-1]["est_reliable"] == "0", "rows %s" % rows)
+    # Many passes: the text and the JSON agree, whatever the estimator says of this scene.
+    many, r = f.submit(SMALL, "--spp", 32, "--pass-spp", 2, "--seed", 5, "-o",
+                       f.path("many.exr"), wait=True)
+    j = json.loads(f.tessera("status", many, "--json", check_rc=0).stdout)
+    text = f.tessera("status", many, check_rc=0).stdout
+    check(j["error_estimate"] is not None, "no estimate after 16 passes: %s" % j)
+    check(("(reliable)" in text) == j["estimate_reliable"]
+          and (j["estimate_note"] is None) == j["estimate_reliable"], "%s\n%s" % (j, text))
+    listed = json.loads(f.tessera("jobs", "--json", check_rc=0).stdout)["jobs"]
+    check([x["estimate_reliable"] for x in listed if x["id"] == many] == [j["estimate_reliable"]],
+          "jobs --json differs from status --json: %s" % listed)
+    rows = check_reliable_column(f.path("many.convergence.csv"))
+    check(rows[-1]["est_reliable"] == ("1" if j["estimate_reliable"] else "0"),
+          "the log's last row %s, the job %s" % (rows[-1], j))
+    # A local render says it on its final line and in its log.
+    r = f.tessera("render", SMALL, "--spp", 4, "--pass-spp", 2, "--threads", 2, "-o",
+                  f.path("local.exr"), check_rc=0)
+    check("estimated relMSE" in r.stdout and "(not reliable: too few independent passes yet)"
+          in r.stdout, "render's final line: %s" % r.stdout)
+    rows = check_reliable_column(f.path("local.convergence.csv"))
+    check(rows[-1]["est_reliable"] == "0", "local rows %s" % rows)
 
 
 if __name__ == "__main__":

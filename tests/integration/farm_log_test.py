@@ -70,7 +70,7 @@ def case_convergence_log(f):
     check(len(t) == 1, "report table %s" % t)
     # curve, scene, error, passes, spp, seconds, final relMSE, ..., final estimated relMSE
     check(t[0][2] == "true" and int(t[0][3]) == len(rows) and float(t[0][6]) > 0
-          and float(t[0][11]) > 0, "report row %s\n%s" % (t[0], r.stdout))
+          and float(t[0][11].split()[0]) > 0, "report row %s\n%s" % (t[0], r.stdout))
     merged = read_log(os.path.join(out, "convergence.csv"))[1]
     check(len([x for x in merged if x["relmse"] is not None and x["est_relmse"] is not None]) == len(both),
           "report CSV %s" % merged)

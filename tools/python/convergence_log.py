@@ -10,7 +10,7 @@ the C++ side reads it with `readConvergenceLog` (common/include/tessera/converge
 import csv
 
 MAGIC = "# tessera convergence log v1"
-INTS = ("pass", "samples", "invalid_samples")
+INTS = ("pass", "samples", "invalid_samples", "est_reliable")
 FLOATS = ("seconds", "cpu_seconds", "spp", "spp_min", "est_relmse", "relmse", "mse")
 
 

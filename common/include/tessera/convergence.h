@@ -24,7 +24,10 @@ struct ConvergenceRecord {
     double sppMin = 0;            // lowest samples per pixel (differs from spp when adaptive)
     uint64_t samples = 0;         // camera samples in total
     double estRelMSE = kNoValue;  // estimate without a reference (ErrorEstimator)
-    double relMSE = kNoValue;     // against the reference, when there is one
+    // Whether estRelMSE can be trusted (ErrorEstimator::reliable): 1 or 0; -1 (an empty
+    // field) when not known, as in a log written before the column was.
+    int estReliable = -1;
+    double relMSE = kNoValue;  // against the reference, when there is one
     double mse = kNoValue;
     uint64_t invalidSamples = 0;
     std::string curve;  // set by readConvergenceLog (a merged CSV holds several curves)

@@ -8,6 +8,7 @@
 #include <optional>
 #include <string>
 
+#include "tessera/error_estimator.h"
 #include "tessera/v1/client.pb.h"
 
 namespace tessera::farm {
@@ -32,6 +33,11 @@ std::string workerStateName(const v1::WorkerInfo& w);
 std::string workerModeName(v1::WorkerMode m);
 // "pending", "leased", "merging", "done", "unscheduled".
 std::string unitStateName(v1::UnitState s);
+
+// A job's error estimate reliability as the protocol carries it, from the estimator's.
+v1::EstimateReliability toProto(ErrorEstimator::Reliability r);
+// What a user reads beside the estimate: "" when it is reliable, else why not.
+std::string estimateNote(v1::EstimateReliability r);
 
 nlohmann::json jobJson(const v1::JobInfo& j);
 // `nowUnix`: for seconds_since_heartbeat.
