@@ -20,6 +20,8 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(Boost 1.74 REQUIRED CONFIG)
+# Google Highway: SIMD kernels compiled for several instruction sets, one picked at run time.
+find_package(hwy CONFIG REQUIRED)
 # Debian's cpp-httplib is a compiled library (libcpp-httplib.so) whose pkg-config flags carry
 # the feature macros it was built with, which the header's declarations depend on.
 find_package(PkgConfig REQUIRED)

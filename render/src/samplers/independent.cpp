@@ -7,6 +7,7 @@
  * a tile rendered anywhere, in any pass split, draws the same numbers.
  */
 #include "tessera/render/core/sampler_rng.h"
+#include "tessera/render/samplers/sample_kernels.h"
 #include "tessera/render/samplers/sampler.h"
 
 namespace tessera {
@@ -24,6 +25,7 @@ public:
     }
     void values(const SampleId* ids, const uint32_t* first, const uint32_t* lanes, uint32_t n,
                 uint32_t count, float* out) const override {
+        if (sample_kernels::independentValues(ids, first, lanes, n, count, out)) return;
         for (uint32_t k = 0; k < n; ++k) {
             uint32_t i = lanes[k];
             for (uint32_t j = 0; j < count; ++j)

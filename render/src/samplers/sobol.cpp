@@ -26,6 +26,7 @@
  */
 #include "tessera/render/core/sampler_rng.h"
 #include "tessera/render/samplers/paired_sobol.h"
+#include "tessera/render/samplers/sample_kernels.h"
 
 namespace tessera {
 
@@ -70,6 +71,10 @@ private:
     SobolPairPoint pairOf(const Point& p, uint32_t pair) const {
         const uint64_t h = mix64(p.key + 0x9e3779b97f4a7c15ULL * (uint64_t(pair) + 1));
         return {sobol::shuffleIndex(p.reversed, bits_, uint32_t(h)), uint32_t(h >> 32)};
+    }
+    bool batch(const SampleId* ids, const uint32_t* first, const uint32_t* lanes, uint32_t n,
+               uint32_t count, float* out) const {
+        return sample_kernels::sobolValues({bits_}, ids, first, lanes, n, count, out);
     }
 
     uint64_t replicate_ = kDefaultSobolReplicate;

@@ -25,6 +25,7 @@
  */
 #include "tessera/render/core/sampler_rng.h"
 #include "tessera/render/samplers/paired_sobol.h"
+#include "tessera/render/samplers/sample_kernels.h"
 
 namespace tessera {
 
@@ -103,6 +104,11 @@ private:
         }
         if (low) index |= (m & 1) ^ uint32_t(mix64((m >> 1) ^ h ^ 0x8000000000000000ULL) & 1);
         return {index, uint32_t(h >> 32)};
+    }
+    bool batch(const SampleId* ids, const uint32_t* first, const uint32_t* lanes, uint32_t n,
+               uint32_t count, float* out) const {
+        return sample_kernels::zsobolValues({bits_, tileBits_, totalBits_}, ids, first, lanes, n,
+                                            count, out);
     }
 
     uint64_t replicate_ = kDefaultSobolReplicate;

@@ -1,7 +1,9 @@
 // What the sobol and zsobol samplers share: every pair of dimensions (2k, 2k+1) of a sample
 // is one point of an Owen-scrambled (0,2)-sequence (sobol_sequence.h). A sampler says where
 // a sample lies (Derived::locate, once per sample) and which point of pair k's sequence it
-// is, with the scramble's seed (Derived::pairOf); the pair's two coordinates share both.
+// is, with the scramble's seed (Derived::pairOf); the pair's two coordinates share both. That
+// is the reference, value(); the batched draw (Derived::batch) is a SIMD kernel of
+// sample_kernels.h that gives the same numbers.
 #pragma once
 
 #include "tessera/render/samplers/sampler.h"
@@ -27,10 +29,12 @@ public:
         return coordinate(self.pairOf(self.locate(id), dim >> 1), dim & 1);
     }
 
-    // The two dimensions of a pair come from one pairOf.
+    // Over SIMD lanes (sample_kernels.h, Derived::batch), with the numbers of value(); one
+    // locate per lane and one pairOf per pair where the CPU has no SIMD target.
     void values(const SampleId* ids, const uint32_t* first, const uint32_t* lanes, uint32_t n,
                 uint32_t count, float* out) const override {
         const Derived& self = static_cast<const Derived&>(*this);
+        if (self.batch(ids, first, lanes, n, count, out)) return;
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t l = lanes[k];
             const auto point = self.locate(ids[l]);

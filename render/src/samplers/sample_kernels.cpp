@@ -1,0 +1,462 @@
+// The samplers' batched draws over SIMD lanes (sample_kernels.h). Highway compiles this file
+// once per target (foreach_target.h includes it again for each); HWY_DYNAMIC_DISPATCH picks
+// the best one the CPU supports on the first call.
+//
+// Layout: the lanes of one call are taken in blocks of kBlock. A block's sample identities
+// are copied into arrays (one per field), everything a sample's dimensions share is computed
+// once per block (the samplers' keys, a zsobol sample's Morton index, the first pair's
+// offset), then each dimension pair is computed for all lanes of the block at once and
+// written to the lanes' rows of `out`. 64-bit hashing runs on 64-bit lanes; the scrambles,
+// which are 32-bit, run on 32-bit lanes, twice as many per vector (the 64-bit results are
+// narrowed with ConcatEven/ConcatOdd, the low and high halves of each lane).
+//
+// A 32-bit value held in the low half of a 64-bit lane assumes a little-endian lane order,
+// which every target Debian builds Tessera for has.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "samplers/sample_kernels.cpp"
+#include "tessera/render/samplers/sample_kernels.h"
+
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include <algorithm>
+
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
+              "the sample kernels read 32-bit halves of 64-bit lanes in little-endian order");
+
+HWY_BEFORE_NAMESPACE();
+namespace tessera::sample_kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+#if HWY_TARGET == HWY_SCALAR
+// One lane per vector cannot hold two 32-bit halves: the samplers draw with their scalar loop
+// (only CPUs without SSSE3, or compilers that cannot build the 128-bit emulation, get here).
+bool IndependentValues(const SampleId*, const uint32_t*, const uint32_t*, uint32_t, uint32_t,
+                       float*) {
+    return false;
+}
+bool SobolValues(const SobolShape&, const SampleId*, const uint32_t*, const uint32_t*, uint32_t,
+                 uint32_t, float*) {
+    return false;
+}
+bool ZSobolValues(const ZSobolShape&, const SampleId*, const uint32_t*, const uint32_t*, uint32_t,
+                  uint32_t, float*) {
+    return false;
+}
+#else
+
+using D64 = hn::ScalableTag<uint64_t>;
+using D32 = hn::Repartition<uint32_t, D64>;
+using DF = hn::Repartition<float, D64>;
+using D8 = hn::Repartition<uint8_t, D64>;
+using V64 = decltype(hn::Zero(D64()));
+using V32 = decltype(hn::Zero(D32()));
+using VF = decltype(hn::Zero(DF()));
+
+// Lanes per block: a multiple of every target's 32-bit lane count.
+constexpr size_t kBlock = 64;
+// The golden-ratio step by which the samplers offset a key per dimension (or pair).
+constexpr uint64_t kStep = 0x9e3779b97f4a7c15ULL;
+
+// ---- 64-bit lanes ----
+
+// SplitMix64's finaliser (sampler_rng.h's mix64).
+HWY_INLINE V64 Mix64(V64 z) {
+    const D64 d;
+    z = hn::Xor(z, hn::ShiftRight<30>(z)) * hn::Set(d, 0xbf58476d1ce4e5b9ULL);
+    z = hn::Xor(z, hn::ShiftRight<27>(z)) * hn::Set(d, 0x94d049bb133111ebULL);
+    return hn::Xor(z, hn::ShiftRight<31>(z));
+}
+
+// The low halves of two vectors' 64-bit lanes, and their high halves, as one vector each.
+HWY_INLINE V32 LowHalves(V64 lo, V64 hi) {
+    const D32 d;
+    return hn::ConcatEven(d, hn::BitCast(d, hi), hn::BitCast(d, lo));
+}
+HWY_INLINE V32 HighHalves(V64 lo, V64 hi) {
+    const D32 d;
+    return hn::ConcatOdd(d, hn::BitCast(d, hi), hn::BitCast(d, lo));
+}
+
+// ---- 32-bit lanes (sobol_sequence.h) ----
+
+HWY_INLINE V32 ReverseBits(V32 v) {
+    const D32 d;
+    const D8 d8;
+    // Byte order within each 32-bit lane, then the bits of each byte by nibbles.
+    alignas(16) static constexpr uint8_t kByteOrder[16] = {3,  2,  1, 0, 7,  6,  5,  4,
+                                                           11, 10, 9, 8, 15, 14, 13, 12};
+    alignas(16) static constexpr uint8_t kNibble[16] = {0x0, 0x8, 0x4, 0xc, 0x2, 0xa, 0x6, 0xe,
+                                                        0x1, 0x9, 0x5, 0xd, 0x3, 0xb, 0x7, 0xf};
+    const V32 b =
+        hn::BitCast(d, hn::TableLookupBytes(hn::BitCast(d8, v), hn::LoadDup128(d8, kByteOrder)));
+    const auto table = hn::LoadDup128(d8, kNibble);
+    const V32 nibbles = hn::Set(d, 0x0f0f0f0fu);
+    const V32 lo =
+        hn::BitCast(d, hn::TableLookupBytes(table, hn::BitCast(d8, hn::And(b, nibbles))));
+    const V32 hi = hn::BitCast(
+        d, hn::TableLookupBytes(table, hn::BitCast(d8, hn::And(hn::ShiftRight<4>(b), nibbles))));
+    return hn::Or(hn::ShiftLeft<4>(lo), hi);
+}
+
+HWY_INLINE V32 ReversedOwen(V32 v, V32 seed) {
+    const D32 d;
+    v = hn::Xor(v, v * hn::Set(d, 0x3d20adeau));
+    v = v + seed;
+    v = v * hn::Or(hn::ShiftRight<16>(seed), hn::Set(d, 1u));
+    v = hn::Xor(v, v * hn::Set(d, 0x05526c56u));
+    return hn::Xor(v, v * hn::Set(d, 0x53a22864u));
+}
+
+HWY_INLINE V32 NextSeed(V32 x) {
+    const D32 d;
+    x = hn::Xor(x, hn::ShiftRight<16>(x)) * hn::Set(d, 0x7feb352du);
+    x = hn::Xor(x, hn::ShiftRight<15>(x)) * hn::Set(d, 0x846ca68bu);
+    return hn::Xor(x, hn::ShiftRight<16>(x));
+}
+
+// Sobol dimension 1, bit-reversed (sobol::kReversedDim1), without its tables. Reversed, the
+// point of index i is the polynomial Σ_b i_b (1+x)^b over GF(2), truncated to degree 31.
+// With b = 4k + s, (1+x)^b = (1+x^4)^k (1+x)^s: each nibble k of i maps to a 4-bit polynomial
+// Σ_s i_{4k+s} (1+x)^s (one byte-table lookup), and (1+x^4)^k = Σ_{j ⊆ k} x^{4j} (Lucas)
+// adds that nibble's image into every nibble position j whose bits are a subset of k's: a
+// sum over supersets, three shift-and-XOR steps.
+HWY_INLINE V32 ReversedDim1(V32 i) {
+    const D32 d;
+    const D8 d8;
+    // (1+x)^0..3 are 0b0001, 0b0011, 0b0101, 0b1111; entry n is the XOR of those of n's bits.
+    alignas(16) static constexpr uint8_t kNibbleImage[16] = {
+        0x0, 0x1, 0x3, 0x2, 0x5, 0x4, 0x6, 0x7, 0xf, 0xe, 0xc, 0xd, 0xa, 0xb, 0x9, 0x8};
+    const auto table = hn::LoadDup128(d8, kNibbleImage);
+    const V32 nibbles = hn::Set(d, 0x0f0f0f0fu);
+    const V32 lo =
+        hn::BitCast(d, hn::TableLookupBytes(table, hn::BitCast(d8, hn::And(i, nibbles))));
+    const V32 hi = hn::BitCast(
+        d, hn::TableLookupBytes(table, hn::BitCast(d8, hn::And(hn::ShiftRight<4>(i), nibbles))));
+    V32 z = hn::Or(lo, hn::ShiftLeft<4>(hi));
+    z = hn::Xor(z, hn::And(hn::ShiftRight<4>(z), nibbles));
+    z = hn::Xor(z, hn::And(hn::ShiftRight<8>(z), hn::Set(d, 0x00ff00ffu)));
+    return hn::Xor(z, hn::ShiftRight<16>(z));
+}
+
+// sobol::toFloat: the top 24 bits as a float in [0, 1), exactly.
+HWY_INLINE VF ToFloat24(V32 v24) {
+    const DF df;
+    const hn::RebindToSigned<D32> di;
+    return hn::ConvertTo(df, hn::BitCast(di, v24)) * hn::Set(df, 0x1p-24f);
+}
+
+// Both coordinates of the points `index` of a dimension pair's sequence, scrambled with
+// `seed` (the second coordinate with sobol::nextSeed of it).
+HWY_INLINE void PairCoordinates(V32 index, V32 seed, float* c0, float* c1) {
+    const DF df;
+    const V32 x = ReverseBits(ReversedOwen(index, seed));
+    const V32 y = ReverseBits(ReversedOwen(ReversedDim1(index), NextSeed(seed)));
+    hn::Store(ToFloat24(hn::ShiftRight<8>(x)), df, c0);
+    hn::Store(ToFloat24(hn::ShiftRight<8>(y)), df, c1);
+}
+
+// ---- the blocks ----
+
+// A block's sample identities by field, and what its samples' dimensions share.
+struct Block {
+    HWY_ALIGN uint64_t seed[kBlock];
+    HWY_ALIGN uint64_t index[kBlock];
+    HWY_ALIGN uint64_t px[kBlock];
+    HWY_ALIGN uint64_t py[kBlock];
+    HWY_ALIGN uint64_t firstPair[kBlock];  // the pair of the first dimension
+    // The sampler's key with the first pair's step added.
+    HWY_ALIGN uint64_t key[kBlock];
+    // A sample's position in its randomisation: sobol's reversed index, zsobol's Morton one.
+    HWY_ALIGN uint64_t point[kBlock];
+    HWY_ALIGN uint32_t reversed[kBlock];  // sobol: the index reversed, on 32-bit lanes
+    HWY_ALIGN float c0[kBlock];
+    HWY_ALIGN float c1[kBlock];
+    size_t used = 0, padded = 0;  // lanes taken; rounded up to whole vectors (zeros)
+    bool anyOdd = false;          // some lane starts at an odd dimension
+};
+
+// Copies lanes [base, base + kBlock) of the call into `b`.
+void gather(Block& b, const SampleId* ids, const uint32_t* first, const uint32_t* lanes,
+            uint32_t base, uint32_t n) {
+    const size_t vec = hn::Lanes(D32());
+    b.used = std::min<size_t>(kBlock, n - base);
+    b.padded = (b.used + vec - 1) / vec * vec;
+    b.anyOdd = false;
+    for (size_t k = 0; k < b.used; ++k) {
+        const uint32_t l = lanes[base + k];
+        const SampleId& id = ids[l];
+        b.seed[k] = id.seed;
+        b.index[k] = id.index;
+        b.px[k] = id.px;
+        b.py[k] = id.py;
+        b.firstPair[k] = first[l] >> 1;
+        b.anyOdd |= (first[l] & 1) != 0;
+    }
+    for (size_t k = b.used; k < b.padded; ++k)
+        b.seed[k] = b.index[k] = b.px[k] = b.py[k] = b.firstPair[k] = 0;
+}
+
+// Writes pair `p` of the block's lanes (b.c0, b.c1) to their rows of `out`.
+void scatterPair(const Block& b, const uint32_t* first, const uint32_t* lanes, uint32_t base,
+                 uint32_t count, uint32_t p, float* out) {
+    for (size_t k = 0; k < b.used; ++k) {
+        const uint32_t l = lanes[base + k];
+        float* o = out + size_t(l) * count;
+        // Relative dimension of the pair's first coordinate: -1 when an odd first dimension
+        // starts with the second coordinate of pair 0.
+        const int64_t j = int64_t(2 * p) - int64_t(first[l] & 1);
+        if (j >= 0 && j < int64_t(count)) o[j] = b.c0[k];
+        if (j + 1 < int64_t(count)) o[j + 1] = b.c1[k];
+    }
+}
+
+// The sampler's key of each lane (three mixes, as the plugins' locate) plus the step of the
+// first pair.
+HWY_INLINE V64 KeyOf(V64 seed, uint64_t salt, V64 where, V64 block, V64 firstPair) {
+    const D64 d;
+    V64 key = Mix64(hn::Xor(seed, hn::Set(d, salt)));
+    key = Mix64(hn::Xor(key, where));
+    key = Mix64(hn::Xor(key, block));
+    return key + (firstPair + hn::Set(d, 1)) * hn::Set(d, kStep);
+}
+
+// Each pair of every lane of `b`: Policy::pairs(b, k, step, index, seed) gives the points and
+// seeds of the vector of lanes at k, for the pair `step` = kStep·p past the first.
+template <class Policy>
+void pairValues(const Policy& policy, Block& b, const uint32_t* first, const uint32_t* lanes,
+                uint32_t base, uint32_t count, float* out) {
+    const size_t vec = hn::Lanes(D32());
+    const uint32_t pairs = (count + (b.anyOdd ? 1 : 0) + 1) / 2;
+    for (uint32_t p = 0; p < pairs; ++p) {
+        const uint64_t step = kStep * p;
+        for (size_t k = 0; k < b.padded; k += vec) {
+            V32 index, seed;
+            policy.pairs(b, k, step, index, seed);
+            PairCoordinates(index, seed, b.c0 + k, b.c1 + k);
+        }
+        scatterPair(b, first, lanes, base, count, p, out);
+    }
+}
+
+// ---- sobol ----
+
+struct SobolPolicy {
+    uint32_t bits;
+
+    void locate(Block& b) const {
+        const D64 d;
+        const D32 d32;
+        const size_t half = hn::Lanes(d);
+        const V64 insideMask = hn::Set(d, bits >= 32 ? 0xffffffffULL : (1ULL << bits) - 1);
+        for (size_t k = 0; k < b.padded; k += half) {
+            const V64 index = hn::Load(d, b.index + k);
+            const V64 where =
+                hn::Or(hn::ShiftLeft<32>(hn::Load(d, b.px + k)), hn::Load(d, b.py + k));
+            hn::Store(KeyOf(hn::Load(d, b.seed + k), 0x5851f42d4c957f2dULL, where,
+                            hn::ShiftRightSame(index, int(bits)), hn::Load(d, b.firstPair + k)),
+                      d, b.key + k);
+            hn::Store(hn::And(index, insideMask), d, b.point + k);
+        }
+        for (size_t k = 0; k < b.padded; k += 2 * half) {
+            const V32 inside = LowHalves(hn::Load(d, b.point + k), hn::Load(d, b.point + k + half));
+            const V32 r =
+                bits == 0 ? hn::Zero(d32) : ReverseBits(hn::ShiftLeftSame(inside, int(32 - bits)));
+            hn::Store(r, d32, b.reversed + k);
+        }
+    }
+
+    HWY_INLINE void pairs(const Block& b, size_t k, uint64_t step, V32& index, V32& seed) const {
+        const D64 d;
+        const D32 d32;
+        const size_t half = hn::Lanes(d);
+        const V64 h0 = Mix64(hn::Load(d, b.key + k) + hn::Set(d, step));
+        const V64 h1 = Mix64(hn::Load(d, b.key + k + half) + hn::Set(d, step));
+        seed = HighHalves(h0, h1);
+        // sobol::shuffleIndex with the low half of the hash.
+        if (bits == 0) {
+            index = hn::Zero(d32);
+        } else {
+            const V32 shuffled =
+                ReverseBits(ReversedOwen(hn::Load(d32, b.reversed + k), LowHalves(h0, h1)));
+            index = hn::ShiftRightSame(shuffled, int(32 - bits));
+        }
+    }
+};
+
+// ---- zsobol ----
+
+// Bits of x spread to the even positions (x < 2^16).
+HWY_INLINE V64 SpreadBits(V64 x) {
+    const D64 d;
+    x = hn::And(hn::Or(x, hn::ShiftLeft<8>(x)), hn::Set(d, 0x00ff00ffULL));
+    x = hn::And(hn::Or(x, hn::ShiftLeft<4>(x)), hn::Set(d, 0x0f0f0f0fULL));
+    x = hn::And(hn::Or(x, hn::ShiftLeft<2>(x)), hn::Set(d, 0x33333333ULL));
+    return hn::And(hn::Or(x, hn::ShiftLeft<1>(x)), hn::Set(d, 0x55555555ULL));
+}
+
+// The 24 permutations of {0, 1, 2, 3} (zsobol.cpp's kPermutations), entry p's images packed
+// as 2-bit fields in byte p % 8 of word p / 8.
+constexpr uint8_t kPermutations[24][4] = {
+    {0, 1, 2, 3}, {0, 1, 3, 2}, {0, 2, 1, 3}, {0, 2, 3, 1}, {0, 3, 2, 1}, {0, 3, 1, 2},
+    {1, 0, 2, 3}, {1, 0, 3, 2}, {1, 2, 0, 3}, {1, 2, 3, 0}, {1, 3, 2, 0}, {1, 3, 0, 2},
+    {2, 1, 0, 3}, {2, 1, 3, 0}, {2, 0, 1, 3}, {2, 0, 3, 1}, {2, 3, 0, 1}, {2, 3, 1, 0},
+    {3, 1, 2, 0}, {3, 1, 0, 2}, {3, 2, 1, 0}, {3, 2, 0, 1}, {3, 0, 2, 1}, {3, 0, 1, 2}};
+constexpr uint64_t permutationWord(int w) {
+    uint64_t word = 0;
+    for (int p = 0; p < 8; ++p)
+        for (int digit = 0; digit < 4; ++digit)
+            word |= uint64_t(kPermutations[8 * w + p][digit]) << (8 * p + 2 * digit);
+    return word;
+}
+
+struct ZSobolPolicy {
+    ZSobolShape shape;
+
+    void locate(Block& b) const {
+        const D64 d;
+        const size_t half = hn::Lanes(d);
+        const int tile = int(shape.tileBits), bits = int(shape.bits);
+        const V64 tileMask = hn::Set(d, (1ULL << tile) - 1);
+        const V64 insideMask = hn::Set(d, (1ULL << bits) - 1);
+        for (size_t k = 0; k < b.padded; k += half) {
+            const V64 px = hn::Load(d, b.px + k), py = hn::Load(d, b.py + k);
+            const V64 index = hn::Load(d, b.index + k);
+            const V64 where = hn::Or(hn::ShiftLeft<32>(hn::ShiftRightSame(px, tile)),
+                                     hn::ShiftRightSame(py, tile));
+            hn::Store(KeyOf(hn::Load(d, b.seed + k), 0x2545f4914f6cdd1dULL, where,
+                            hn::ShiftRightSame(index, bits), hn::Load(d, b.firstPair + k)),
+                      d, b.key + k);
+            const V64 morton = hn::Or(SpreadBits(hn::And(px, tileMask)),
+                                      hn::ShiftLeft<1>(SpreadBits(hn::And(py, tileMask))));
+            hn::Store(hn::Or(hn::ShiftLeftSame(morton, bits), hn::And(index, insideMask)), d,
+                      b.point + k);
+        }
+    }
+
+    // The permuted index of the Morton positions m under the pair's hash h (zsobol.cpp's
+    // pairOf): each base-4 digit from the top through the permutation a hash of the digits
+    // above it picks.
+    HWY_INLINE V64 permuted(V64 m, V64 h) const {
+        const D64 d;
+        const V64 w0 = hn::Set(d, permutationWord(0)), w1 = hn::Set(d, permutationWord(1)),
+                  w2 = hn::Set(d, permutationWord(2));
+        const V64 three = hn::Set(d, 3), seven = hn::Set(d, 7);
+        const V64 third = hn::Set(d, 0xaaaaaaabULL);  // x / 24 = (x · third) >> 36, x < 2^32
+        const hn::Repartition<uint32_t, D64> d32;
+        V64 index = hn::Zero(d);
+        const int low = int(shape.totalBits & 1);
+        for (int shift = int(shape.totalBits) - 2; shift >= low; shift -= 2) {
+            const V64 digit = hn::And(hn::ShiftRightSame(m, shift), three);
+            const V64 higher = hn::ShiftRightSame(m, shift + 2);
+            const V64 x = hn::ShiftRight<32>(
+                Mix64(hn::Xor(hn::Xor(higher, h), hn::Set(d, uint64_t(shift) << 56))));
+            const V64 q =
+                hn::ShiftRight<36>(hn::MulEven(hn::BitCast(d32, x), hn::BitCast(d32, third)));
+            const V64 perm = x - (hn::ShiftLeft<4>(q) + hn::ShiftLeft<3>(q));
+            const V64 word = hn::IfThenElse(perm < hn::Set(d, 8), w0,
+                                            hn::IfThenElse(perm < hn::Set(d, 16), w1, w2));
+            const V64 at = hn::ShiftLeft<3>(hn::And(perm, seven)) + hn::ShiftLeft<1>(digit);
+            index = hn::Or(index, hn::ShiftLeftSame(hn::And((word >> at), three), shift));
+        }
+        if (low) {
+            const V64 x =
+                Mix64(hn::Xor(hn::Xor(hn::ShiftRight<1>(m), h), hn::Set(d, 0x8000000000000000ULL)));
+            index = hn::Or(index, hn::And(hn::Xor(m, x), hn::Set(d, 1)));
+        }
+        return index;
+    }
+
+    HWY_INLINE void pairs(const Block& b, size_t k, uint64_t step, V32& index, V32& seed) const {
+        const D64 d;
+        const size_t half = hn::Lanes(d);
+        const V64 h0 = Mix64(hn::Load(d, b.key + k) + hn::Set(d, step));
+        const V64 h1 = Mix64(hn::Load(d, b.key + k + half) + hn::Set(d, step));
+        seed = HighHalves(h0, h1);
+        index = LowHalves(permuted(hn::Load(d, b.point + k), h0),
+                          permuted(hn::Load(d, b.point + k + half), h1));
+    }
+};
+
+template <class Policy>
+void pairedValues(const Policy& policy, const SampleId* ids, const uint32_t* first,
+                  const uint32_t* lanes, uint32_t n, uint32_t count, float* out) {
+    Block b;
+    for (uint32_t base = 0; base < n; base += uint32_t(kBlock)) {
+        gather(b, ids, first, lanes, base, n);
+        policy.locate(b);
+        pairValues(policy, b, first, lanes, base, count, out);
+    }
+}
+
+bool SobolValues(const SobolShape& shape, const SampleId* ids, const uint32_t* first,
+                 const uint32_t* lanes, uint32_t n, uint32_t count, float* out) {
+    pairedValues(SobolPolicy{shape.bits}, ids, first, lanes, n, count, out);
+    return true;
+}
+
+bool ZSobolValues(const ZSobolShape& shape, const SampleId* ids, const uint32_t* first,
+                  const uint32_t* lanes, uint32_t n, uint32_t count, float* out) {
+    pairedValues(ZSobolPolicy{shape}, ids, first, lanes, n, count, out);
+    return true;
+}
+
+// ---- independent ----
+
+// sampleDimension: mix64(key + kStep·(dimension + 1)), its top 24 bits as a float.
+bool IndependentValues(const SampleId* ids, const uint32_t* first, const uint32_t* lanes,
+                       uint32_t n, uint32_t count, float* out) {
+    const D64 d;
+    const size_t half = hn::Lanes(d);
+    Block b;
+    for (uint32_t base = 0; base < n; base += uint32_t(kBlock)) {
+        b.used = std::min<size_t>(kBlock, n - base);
+        b.padded = (b.used + 2 * half - 1) / (2 * half) * (2 * half);
+        for (size_t k = 0; k < b.padded; ++k) {
+            const uint32_t l = k < b.used ? lanes[base + k] : 0;
+            b.key[k] = k < b.used ? ids[l].key + kStep * (uint64_t(first[l]) + 1) : 0;
+        }
+        for (uint32_t j = 0; j < count; ++j) {
+            const V64 step = hn::Set(d, kStep * j);
+            for (size_t k = 0; k < b.padded; k += 2 * half) {
+                const V64 h0 = hn::ShiftRight<40>(Mix64(hn::Load(d, b.key + k) + step));
+                const V64 h1 = hn::ShiftRight<40>(Mix64(hn::Load(d, b.key + k + half) + step));
+                hn::Store(ToFloat24(LowHalves(h0, h1)), DF(), b.c0 + k);
+            }
+            for (size_t k = 0; k < b.used; ++k) out[size_t(lanes[base + k]) * count + j] = b.c0[k];
+        }
+    }
+    return true;
+}
+
+#endif  // HWY_TARGET == HWY_SCALAR
+
+}  // namespace HWY_NAMESPACE
+}  // namespace tessera::sample_kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace tessera::sample_kernels {
+
+HWY_EXPORT(IndependentValues);
+HWY_EXPORT(SobolValues);
+HWY_EXPORT(ZSobolValues);
+
+bool independentValues(const SampleId* ids, const uint32_t* first, const uint32_t* lanes,
+                       uint32_t n, uint32_t count, float* out) {
+    return HWY_DYNAMIC_DISPATCH(IndependentValues)(ids, first, lanes, n, count, out);
+}
+
+bool sobolValues(const SobolShape& shape, const SampleId* ids, const uint32_t* first,
+                 const uint32_t* lanes, uint32_t n, uint32_t count, float* out) {
+    return HWY_DYNAMIC_DISPATCH(SobolValues)(shape, ids, first, lanes, n, count, out);
+}
+
+bool zsobolValues(const ZSobolShape& shape, const SampleId* ids, const uint32_t* first,
+                  const uint32_t* lanes, uint32_t n, uint32_t count, float* out) {
+    return HWY_DYNAMIC_DISPATCH(ZSobolValues)(shape, ids, first, lanes, n, count, out);
+}
+
+}  // namespace tessera::sample_kernels
+#endif  // HWY_ONCE
