@@ -52,6 +52,12 @@ function fmtSeconds(s) {
 const age = (unix) => unix ? fmtSeconds(Math.max(0, Date.now() / 1000 - unix)) + " ago" : "–";
 const when = (unix) => unix ? new Date(unix * 1000).toLocaleString() : "–";
 const fmtErr = (e) => (e === null || e === undefined) ? "–" : e.toExponential(2);
+// A job's estimate is never shown without whether it can be trusted (estimate_note says why
+// not: docs/convergence.md).
+const fmtEstimate = (j) => j.error_estimate === null ? "–"
+  : fmtErr(j.error_estimate) + (j.estimate_reliable ? " (reliable)" : " (not reliable)");
+const estimateWhy = (j) => j.estimate_reliable ? "the estimate can be trusted"
+  : "not reliable: " + (j.estimate_note || "not known");
 // Target-error jobs: every tile has spp_reached, the worst ones up to spp_max_reached.
 const fmtSpp = (j) => j.target_error && j.spp_max_reached > j.spp_reached
   ? j.spp_reached + "–" + j.spp_max_reached + "/" + j.spp : j.spp_reached + "/" + j.spp;
@@ -115,7 +121,9 @@ function renderJobs() {
     cell(tr, fmtSpp(j));
     cell(tr, fmtRate(j));
     cell(tr, fmtEta(j));
-    cell(tr, fmtErr(j.error_estimate) + (j.target_error ? " → " + fmtErr(j.target_error) : ""));
+    const est = cell(tr, fmtEstimate(j) + (j.target_error ? " → " + fmtErr(j.target_error) : ""));
+    est.title = estimateWhy(j);
+    if (j.error_estimate !== null && !j.estimate_reliable) est.classList.add("unreliable");
     cell(tr, String(j.invalid_samples));
     cell(tr, j.owner || "–");
     tr.addEventListener("click", () => select(j.id));
@@ -190,7 +198,8 @@ function renderJob() {
     ["rate", fmtRate(j)], ["render time", fmtSeconds(j.render_seconds)], ["ETA", fmtEta(j)],
     ["submitted", age(j.submitted_unix)], ["started", when(j.started_unix)],
     ["finished", when(j.finished_unix)],
-    ["est. relMSE", fmtErr(j.error_estimate)],
+    ["est. relMSE", j.error_estimate === null ? "– (" + estimateWhy(j) + ")"
+      : fmtErr(j.error_estimate) + " (" + (j.estimate_reliable ? "reliable" : estimateWhy(j)) + ")"],
     ["target relMSE", j.target_error ? fmtErr(j.target_error) : "– (fixed spp)"],
     ["invalid samples", j.invalid_samples],
     ["duplicates dropped", j.duplicates_dropped], ["failed attempts", j.failed_attempts],

@@ -81,9 +81,10 @@ function tickLabel(v) {
   return String(Number(x.toPrecision(1)));
 }
 
-// relMSE (`points`: {seconds error_estimate rel_mse}) against render seconds on log-log axes:
-// the estimate and, for a job with a reference, the true error; a dashed ∝ 1/t line from the
-// first point, and the target when there is one.
+// relMSE (`points`: {seconds error_estimate estimate_reliable rel_mse}) against render seconds
+// on log-log axes: the estimate (hollow markers where it is not reliable) and, for a job with
+// a reference, the true error; a dashed ∝ 1/t line from the first point, and the target when
+// there is one.
 function drawConvergence(cv, points, target) {
   const ctx = cv.getContext("2d");
   const W = cv.width, H = cv.height, L = 62, R = 12, T = 10, B = 34;
@@ -162,7 +163,20 @@ function drawConvergence(cv, points, target) {
     ctx.beginPath();
     s.pts.forEach((p, i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, X(s.lx[i]), Y(s.ly[i])));
     ctx.stroke();
-    for (let i = 0; i < s.pts.length; ++i) ctx.fillRect(X(s.lx[i]) - 2, Y(s.ly[i]) - 2, 4, 4);
+    // An estimate the estimator does not trust yet is a hollow marker.
+    for (let i = 0; i < s.pts.length; ++i) {
+      const hollow = s.key === "error_estimate" && s.pts[i].estimate_reliable === false;
+      if (hollow) {
+        ctx.fillStyle = "#fff";
+        ctx.fillRect(X(s.lx[i]) - 3, Y(s.ly[i]) - 3, 6, 6);
+        ctx.lineWidth = 1;
+        ctx.strokeRect(X(s.lx[i]) - 3, Y(s.ly[i]) - 3, 6, 6);
+        ctx.lineWidth = 2;
+        ctx.fillStyle = s.color;
+      } else {
+        ctx.fillRect(X(s.lx[i]) - 2, Y(s.ly[i]) - 2, 4, 4);
+      }
+    }
     if (series.length > 1) {
       ctx.textAlign = "left";
       ctx.fillText(s.name, L + 8, T + 12 + 13 * k);

@@ -45,6 +45,9 @@ def run(f, scene):
     jobs = f.get_json("/api/jobs")["jobs"]
     check([j["id"] for j in jobs] == [job, other], "job list %s" % [j["id"] for j in jobs])
     check(jobs[1]["name"] == "second" and jobs[1]["priority"] == -5, "second job %s" % jobs[1])
+    # No estimate yet, and why it cannot be trusted.
+    check(jobs[1]["error_estimate"] is None and jobs[1]["estimate_reliable"] is False
+          and "too few" in jobs[1]["estimate_note"], "queued job's estimate %s" % jobs[1])
 
     # Two images at different points of the run: both PNGs, different, later has more spp.
     wait_until(lambda: f.api_job(job)["passes_done"] >= 2, 60, "two passes of %s" % job)
@@ -67,6 +70,12 @@ def run(f, scene):
     check(0 < j["progress"] < 1, "progress %s" % j["progress"])
     check(j["error_estimate"] is not None and j["error_estimate"] > 0,
           "no error estimate after 2 passes: %s" % j["error_estimate"])
+    # Never without whether it can be trusted: a note exactly when it cannot.
+    check(isinstance(j["estimate_reliable"], bool)
+          and (j["estimate_note"] is None) == j["estimate_reliable"], "reliability of %s" % j)
+    pts = f.get_json("/api/jobs/%s/convergence" % job)["points"]
+    check(pts and all(p["estimate_reliable"] in (True, False) for p in pts),
+          "convergence points without their reliability: %s" % pts)
     check(j["units_per_second"] > 0 and j["eta_seconds"] is not None and j["eta_seconds"] > 0,
           "rate/ETA %s %s" % (j["units_per_second"], j["eta_seconds"]))
 
@@ -169,6 +178,7 @@ def run(f, scene):
     check(a["target_error"] == 0.004 and a["progress"] == 1 and a["eta_seconds"] == 0,
           "target-error job record %s" % a)
     check(a["error_estimate"] is not None and a["spp_max_reached"] >= a["spp_reached"], str(a))
+    check((a["estimate_note"] is None) == a["estimate_reliable"], "reliability of %s" % a)
     spps = [t["spp"] for t in f.get_json("/api/jobs/%s/tiles" % adaptive)["tiles"]]
     check(min(spps) == a["spp_reached"] and max(spps) == a["spp_max_reached"],
           "tile spp %s against the job's %s..%s" % (spps, a["spp_reached"], a["spp_max_reached"]))
@@ -178,6 +188,8 @@ def run(f, scene):
     check(headers["Content-Type"].startswith("text/html") and b"app.js" in body, "index page")
     for path, mime in (("/app.js", "text/javascript"), ("/style.css", "text/css")):
         check(f.request("GET", path)[1]["Content-Type"].startswith(mime), path)
+    # The page shows the estimate with its reliability.
+    check(b"estimate_reliable" in f.request("GET", "/app.js")[2], "app.js ignores the reliability")
 
 
 CLIENT_TOKEN = "c" * 8 + "-client-token-0123456789abcdef"

@@ -180,6 +180,8 @@ TEST_F(DashboardTest, TileStatsAndConvergenceFollowThePasses) {
     EXPECT_DOUBLE_EQ(pts[2].spp, 3.0);
     EXPECT_LE(pts[0].seconds, pts[2].seconds);
     EXPECT_GT(pts[2].errorEstimate, 0);
+    // Each point says whether its estimate can be trusted: 3 passes are too few.
+    for (const auto& p : pts) EXPECT_EQ(p.estimateReliable, 0);
     EXPECT_LT(pts[2].relMse, 0);  // no reference
     v1::JobInfo info;
     ASSERT_TRUE(c_->getJob(job, &info).ok());
@@ -275,6 +277,8 @@ TEST_F(DashboardTest, HttpRoutesGoThroughTheAccessCheck) {
     EXPECT_EQ(jobs[0]["id"], job);
     EXPECT_EQ(jobs[0]["state"], "queued");
     EXPECT_TRUE(jobs[0]["error_estimate"].is_null());
+    EXPECT_EQ(jobs[0]["estimate_reliable"], false);  // and why not
+    EXPECT_NE(jobs[0]["estimate_note"].get<std::string>().find("too few"), std::string::npos);
     EXPECT_TRUE(jobs[0]["eta_seconds"].is_null());
 
     r = cli.Get("/api/jobs/" + job + "/image.png?exposure=1.5", good);
