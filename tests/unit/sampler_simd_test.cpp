@@ -47,14 +47,36 @@ uint32_t bitsOf(float f) {
     return u;
 }
 
-// One call of values() over `n` of `total` lanes in a random order, `count` dimensions each
-// from a random first dimension (odd ones included, unless `even`), compared with value();
-// the lanes not asked for must be left alone.
+// How a call's lanes are laid out: random identities, or neighbouring pixels at one sample
+// index as the wavefront asks for them (4x4 blocks in order, one first dimension), all of
+// them, a sparse subset in order (paths that ended), or in a random order.
+enum class Layout { Random, Blocks, SparseBlocks, ShuffledBlocks };
+
+SampleId blockSample(uint32_t item, uint32_t x0, uint32_t y0, uint64_t seed, uint64_t index) {
+    const uint32_t block = item / 16, x = (block % 8) * 4 + item % 4,
+                   y = (block / 8) * 4 + item / 4 % 4;
+    return makeSampleId(seed, x0 + x, y0 + y, index);
+}
+
+// One call of values() over `n` of `total` lanes, `count` dimensions each from a first
+// dimension (odd ones included, unless `even`), compared with value(); the lanes not asked
+// for must be left alone.
 void checkCall(const Sampler& s, std::mt19937_64& rng, uint32_t total, uint32_t n, uint32_t count,
-               bool even, const std::string& where) {
+               bool even, Layout layout, const std::string& where) {
     std::vector<SampleId> ids(total);
     std::vector<uint32_t> first(total), lanes(total);
+    // A block's origin anywhere, beyond zsobol's tiles too; its sample index beyond 32 bits
+    // now and then.
+    const uint32_t x0 = uint32_t(rng() % 100000), y0 = uint32_t(rng() % 100000);
+    const uint64_t blockIndex = (rng() & 1) ? rng() : rng() % 4096, blockSeed = rng();
+    const uint32_t blockFirst = uint32_t(rng() % 40);
     for (uint32_t i = 0; i < total; ++i) {
+        lanes[i] = i;
+        if (layout != Layout::Random) {
+            ids[i] = blockSample(i, x0, y0, blockSeed, blockIndex);
+            first[i] = even ? blockFirst & ~1u : blockFirst;
+            continue;
+        }
         // Pixels beyond zsobol's tiles, sample indices beyond 32 bits, now and then a pixel's
         // neighbours and one seed for all.
         const uint64_t r = rng();
@@ -65,9 +87,16 @@ void checkCall(const Sampler& s, std::mt19937_64& rng, uint32_t total, uint32_t 
         ids[i] = makeSampleId(seed, px, py, index);
         first[i] = uint32_t(rng() % 40);
         if (even) first[i] &= ~1u;
-        lanes[i] = i;
     }
-    std::shuffle(lanes.begin(), lanes.end(), rng);
+    if (layout == Layout::Random || layout == Layout::ShuffledBlocks)
+        std::shuffle(lanes.begin(), lanes.end(), rng);
+    if (layout == Layout::SparseBlocks) {
+        std::vector<uint32_t> kept;
+        for (uint32_t l : lanes)
+            if (rng() % 10 < 7) kept.push_back(l);
+        lanes = kept;
+        n = std::min<uint32_t>(n, uint32_t(lanes.size()));
+    }
     lanes.resize(n);
     const float untouched = -1.0f;
     std::vector<float> out(size_t(total) * count, untouched);
@@ -97,8 +126,11 @@ void checkSampler(const Named& named, const std::string& target) {
     // calls (even first dimension, 4 and 6 dimensions) and odd ones.
     for (uint32_t n : {1u, 2u, 3u, 7u, 8u, 15u, 16u, 17u, 63u, 64u, 65u, 130u, 300u})
         for (uint32_t count : {1u, 2u, 3u, 4u, 6u, 7u, 10u}) {
-            checkCall(*s, rng, n + n / 3, n, count, true, where);
-            checkCall(*s, rng, n + 5, n, count, false, where);
+            for (Layout layout :
+                 {Layout::Random, Layout::Blocks, Layout::SparseBlocks, Layout::ShuffledBlocks}) {
+                checkCall(*s, rng, n + n / 3, n, count, true, layout, where);
+                checkCall(*s, rng, n + 5, n, count, false, layout, where);
+            }
             if (::testing::Test::HasFatalFailure()) return;
         }
 }

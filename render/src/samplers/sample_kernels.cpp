@@ -20,6 +20,7 @@
 #include <hwy/highway.h>
 
 #include <algorithm>
+#include <utility>
 
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
               "the sample kernels read 32-bit halves of 64-bit lanes in little-endian order");
@@ -60,6 +61,13 @@ constexpr size_t kBlock = 64;
 constexpr uint64_t kStep = 0x9e3779b97f4a7c15ULL;
 
 // ---- 64-bit lanes ----
+
+// sampler_rng.h's mix64, for one value.
+HWY_INLINE uint64_t scalarMix64(uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+}
 
 // SplitMix64's finaliser (sampler_rng.h's mix64).
 HWY_INLINE V64 Mix64(V64 z) {
@@ -303,6 +311,19 @@ constexpr uint8_t kPermutations[24][4] = {
     {1, 0, 2, 3}, {1, 0, 3, 2}, {1, 2, 0, 3}, {1, 2, 3, 0}, {1, 3, 2, 0}, {1, 3, 0, 2},
     {2, 1, 0, 3}, {2, 1, 3, 0}, {2, 0, 1, 3}, {2, 0, 3, 1}, {2, 3, 0, 1}, {2, 3, 1, 0},
     {3, 1, 2, 0}, {3, 1, 0, 2}, {3, 2, 1, 0}, {3, 2, 0, 1}, {3, 0, 2, 1}, {3, 0, 1, 2}};
+// Permutation p's images as 2-bit fields, digit d's at bit 2d.
+constexpr uint8_t permutationCode(int p) {
+    uint8_t code = 0;
+    for (int digit = 0; digit < 4; ++digit) code |= uint8_t(kPermutations[p][digit] << (2 * digit));
+    return code;
+}
+constexpr uint8_t kPermutationCode[24] = {
+    permutationCode(0),  permutationCode(1),  permutationCode(2),  permutationCode(3),
+    permutationCode(4),  permutationCode(5),  permutationCode(6),  permutationCode(7),
+    permutationCode(8),  permutationCode(9),  permutationCode(10), permutationCode(11),
+    permutationCode(12), permutationCode(13), permutationCode(14), permutationCode(15),
+    permutationCode(16), permutationCode(17), permutationCode(18), permutationCode(19),
+    permutationCode(20), permutationCode(21), permutationCode(22), permutationCode(23)};
 constexpr uint64_t permutationWord(int w) {
     uint64_t word = 0;
     for (int p = 0; p < 8; ++p)
@@ -311,6 +332,9 @@ constexpr uint64_t permutationWord(int w) {
     return word;
 }
 
+// kTotalBits: the shape's totalBits, 31 (odd replicate bits: 15 digits and a lowest bit) or 32
+// (16 digits).
+template <int kTotalBits>
 struct ZSobolPolicy {
     ZSobolShape shape;
 
@@ -337,35 +361,106 @@ struct ZSobolPolicy {
 
     // The permuted index of the Morton positions m under the pair's hash h (zsobol.cpp's
     // pairOf): each base-4 digit from the top through the permutation a hash of the digits
-    // above it picks.
+    // above it picks. The digits are unrolled, so that every shift is an immediate.
+    //
+    // A digit's permutation depends only on h and the digits above it, which the lanes of a
+    // vector share when they are neighbouring pixels at one sample index of one pair, as the
+    // wavefront's calls mostly are (all lanes share the digits above the highest bit in which
+    // their positions differ). A shared permutation is computed once, in scalar code, and
+    // kept for the next vectors; so is a digit's whole image where the digit is shared too.
+    // Only the digits below are hashed on every lane.
     HWY_INLINE V64 permuted(V64 m, V64 h) const {
         const D64 d;
-        const V64 w0 = hn::Set(d, permutationWord(0)), w1 = hn::Set(d, permutationWord(1)),
-                  w2 = hn::Set(d, permutationWord(2));
-        const V64 three = hn::Set(d, 3), seven = hn::Set(d, 7);
-        const V64 third = hn::Set(d, 0xaaaaaaabULL);  // x / 24 = (x · third) >> 36, x < 2^32
-        const hn::Repartition<uint32_t, D64> d32;
         V64 index = hn::Zero(d);
-        const int low = int(shape.totalBits & 1);
-        for (int shift = int(shape.totalBits) - 2; shift >= low; shift -= 2) {
-            const V64 digit = hn::And(hn::ShiftRightSame(m, shift), three);
-            const V64 higher = hn::ShiftRightSame(m, shift + 2);
-            const V64 x = hn::ShiftRight<32>(
-                Mix64(hn::Xor(hn::Xor(higher, h), hn::Set(d, uint64_t(shift) << 56))));
-            const V64 q =
-                hn::ShiftRight<36>(hn::MulEven(hn::BitCast(d32, x), hn::BitCast(d32, third)));
-            const V64 perm = x - (hn::ShiftLeft<4>(q) + hn::ShiftLeft<3>(q));
-            const V64 word = hn::IfThenElse(perm < hn::Set(d, 8), w0,
-                                            hn::IfThenElse(perm < hn::Set(d, 16), w1, w2));
-            const V64 at = hn::ShiftLeft<3>(hn::And(perm, seven)) + hn::ShiftLeft<1>(digit);
-            index = hn::Or(index, hn::ShiftLeftSame(hn::And((word >> at), three), shift));
-        }
-        if (low) {
+        if constexpr (kTotalBits & 1) {
             const V64 x =
                 Mix64(hn::Xor(hn::Xor(hn::ShiftRight<1>(m), h), hn::Set(d, 0x8000000000000000ULL)));
-            index = hn::Or(index, hn::And(hn::Xor(m, x), hn::Set(d, 1)));
+            index = hn::And(hn::Xor(m, x), hn::Set(d, 1));
         }
-        return index;
+        Agreement a;
+        a.h = hn::GetLane(h);
+        if (hn::AllTrue(d, h == hn::Set(d, a.h))) {
+            HWY_ALIGN uint64_t lanes[hn::MaxLanes(D64())];
+            hn::Store(m, d, lanes);
+            uint64_t differ = 0;
+            for (size_t i = 1; i < hn::Lanes(d); ++i) differ |= lanes[i] ^ lanes[0];
+            a.m = lanes[0];
+            a.highest = differ ? 63 - __builtin_clzll(differ) : -1;
+            if (!cache.known || cache.h != a.h) cache = {a.h, 0, {}, {}};
+        }
+        digits(m, h, a, index, std::make_integer_sequence<int, kTotalBits / 2>());
+        return hn::Or(index, hn::Set(d, a.image));
+    }
+
+    // What the lanes of a vector share: the pair's hash, if they all have the same; the first
+    // lane's position and the highest bit in which the others differ from it (64: nothing is
+    // shared, -1: everything); the image of the digits that are all shared.
+    struct Agreement {
+        uint64_t h = 0, m = 0, image = 0;
+        int highest = 64;
+    };
+
+    template <int... kDigit>
+    HWY_INLINE void digits(V64 m, V64 h, Agreement& a, V64& index,
+                           std::integer_sequence<int, kDigit...>) const {
+        (digitOf<kDigit>(m, h, a, index), ...);
+    }
+
+    // Digit kDigit from the top, at shift kTotalBits − 2 − 2·kDigit.
+    template <int kDigit>
+    HWY_INLINE void digitOf(V64 m, V64 h, Agreement& a, V64& index) const {
+        constexpr int kShift = kTotalBits - 2 - 2 * kDigit;
+        if (kShift + 2 <= a.highest) {  // the lanes differ above the digit: each its own hash
+            index = hn::Or(index, digit<kShift>(m, h));
+            return;
+        }
+        const uint64_t higher = a.m >> (kShift + 2);
+        if (!(cache.known >> kDigit & 1) || cache.higher[kDigit] != higher) {
+            const uint64_t x = scalarMix64(higher ^ a.h ^ (uint64_t(kShift) << 56)) >> 32;
+            cache.higher[kDigit] = higher;
+            cache.code[kDigit] = kPermutationCode[x % 24];
+            cache.known |= 1u << kDigit;
+        }
+        const uint64_t code = cache.code[kDigit];
+        if (kShift > a.highest) {  // the digit is shared too
+            a.image |= ((code >> (2 * ((a.m >> kShift) & 3))) & 3) << kShift;
+            return;
+        }
+        const D64 d;
+        const V64 at = hn::ShiftLeft<1>(hn::And(hn::ShiftRight<kShift>(m), hn::Set(d, 3)));
+        index =
+            hn::Or(index, hn::ShiftLeft<kShift>(hn::And(hn::Set(d, code) >> at, hn::Set(d, 3))));
+    }
+
+    // The shared permutations last computed (kept between vectors and pairs): for the hash h,
+    // digit k's permutation given the digits above it, where bit k of `known` is set.
+    struct Cache {
+        uint64_t h = 0;
+        uint32_t known = 0;
+        uint64_t higher[16] = {};
+        uint8_t code[16] = {};
+    };
+    mutable Cache cache;
+
+    // The digit of m at `kShift`, permuted, in place.
+    template <int kShift>
+    HWY_INLINE V64 digit(V64 m, V64 h) const {
+        const D64 d;
+        const hn::Repartition<uint32_t, D64> d32;
+        const V64 three = hn::Set(d, 3);
+        const V64 x = hn::ShiftRight<32>(Mix64(hn::Xor(hn::Xor(hn::ShiftRight<kShift + 2>(m), h),
+                                                       hn::Set(d, uint64_t(kShift) << 56))));
+        // x mod 24: x / 24 = (x · 0xaaaaaaab) >> 36 for x < 2^32.
+        const V64 q = hn::ShiftRight<36>(
+            hn::MulEven(hn::BitCast(d32, x), hn::BitCast(d32, hn::Set(d, 0xaaaaaaabULL))));
+        const V64 perm = x - (hn::ShiftLeft<4>(q) + hn::ShiftLeft<3>(q));
+        const V64 word =
+            hn::IfThenElse(perm < hn::Set(d, 8), hn::Set(d, permutationWord(0)),
+                           hn::IfThenElse(perm < hn::Set(d, 16), hn::Set(d, permutationWord(1)),
+                                          hn::Set(d, permutationWord(2))));
+        const V64 at = hn::ShiftLeft<3>(hn::And(perm, hn::Set(d, 7))) +
+                       hn::ShiftLeft<1>(hn::And(hn::ShiftRight<kShift>(m), three));
+        return hn::ShiftLeft<kShift>(hn::And(word >> at, three));
     }
 
     HWY_INLINE void pairs(const Block& b, size_t k, uint64_t step, V32& index, V32& seed) const {
@@ -398,7 +493,12 @@ bool SobolValues(const SobolShape& shape, const SampleId* ids, const uint32_t* f
 
 bool ZSobolValues(const ZSobolShape& shape, const SampleId* ids, const uint32_t* first,
                   const uint32_t* lanes, uint32_t n, uint32_t count, float* out) {
-    pairedValues(ZSobolPolicy{shape}, ids, first, lanes, n, count, out);
+    if (shape.totalBits == 32)
+        pairedValues(ZSobolPolicy<32>{shape}, ids, first, lanes, n, count, out);
+    else if (shape.totalBits == 31)
+        pairedValues(ZSobolPolicy<31>{shape}, ids, first, lanes, n, count, out);
+    else
+        return false;
     return true;
 }
 
@@ -409,6 +509,9 @@ bool IndependentValues(const SampleId* ids, const uint32_t* first, const uint32_
                        uint32_t n, uint32_t count, float* out) {
     const D64 d;
     const size_t half = hn::Lanes(d);
+    // One hash a number: on two 64-bit lanes, without a 64-bit multiply, the scalar loop is
+    // faster.
+    if (half < 4) return false;
     Block b;
     for (uint32_t base = 0; base < n; base += uint32_t(kBlock)) {
         b.used = std::min<size_t>(kBlock, n - base);
