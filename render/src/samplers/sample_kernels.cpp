@@ -202,8 +202,15 @@ void gather(Block& b, const SampleId* ids, const uint32_t* first, const uint32_t
         b.firstPair[k] = first[l] >> 1;
         b.anyOdd |= (first[l] & 1) != 0;
     }
-    for (size_t k = b.used; k < b.padded; ++k)
-        b.seed[k] = b.index[k] = b.px[k] = b.py[k] = b.firstPair[k] = 0;
+    // The padding repeats the last lane, so that a vector's lanes stay alike (zsobol shares
+    // what they have in common).
+    for (size_t k = b.used; k < b.padded; ++k) {
+        b.seed[k] = b.seed[k - 1];
+        b.index[k] = b.index[k - 1];
+        b.px[k] = b.px[k - 1];
+        b.py[k] = b.py[k - 1];
+        b.firstPair[k] = b.firstPair[k - 1];
+    }
 }
 
 // Writes pair `p` of the block's lanes (b.c0, b.c1) to their rows of `out`.
