@@ -22,6 +22,7 @@ add_library(tessera_common STATIC
   src/digest.cpp
   src/file.cpp
   src/filter_shape.cpp
+  src/filter_sampler.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/build_info.cpp
 )
 target_include_directories(tessera_common PUBLIC include)

@@ -56,14 +56,15 @@ struct SceneFacts {
     std::array<float, 16> worldToCamera{}, worldToNdc{};
 };
 
-// The filter's border and the extremes of its separable 2-D weight eval(x)·eval(y), as the
-// coordinator also derives them from the scene file (filter_shape.h).
+// The filter's border, the extremes of its sample weights and whether it is importance
+// sampled, as the coordinator also derives them from the scene file (filter_shape.h).
 v1::FilterFacts filterFacts(const ReconstructionFilter& f) {
     const FilterBounds b = filterBounds(f.shape());
     v1::FilterFacts out;
     out.set_border(b.border);
     out.set_weight_min(b.weightMin);
     out.set_weight_max(b.weightMax);
+    out.set_importance(b.importance);
     return out;
 }
 

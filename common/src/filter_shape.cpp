@@ -1,6 +1,7 @@
 // The reconstruction filters' math (filter_shape.h).
 #include "tessera/filter_shape.h"
 
+#include "tessera/filter_sampler.h"
 #include "tessera/tiling.h"
 
 namespace tessera {
@@ -83,6 +84,16 @@ float filterWeight(const FilterShape& s, float x) {
 }
 
 FilterBounds filterBounds(const FilterShape& s) {
+    if (s.importance) {
+        // A sample's weight is the product of two 1-D weights (one per axis).
+        const FilterSampler f(s);
+        const float lo = f.minWeight(), hi = f.maxWeight();
+        FilterBounds out;
+        out.importance = true;
+        out.weightMin = lo < 0 ? lo * hi : lo * lo;
+        out.weightMax = std::max(hi * hi, lo * lo);
+        return out;
+    }
     // The 1-D extremes over the support, sampled finely, and the centre (the peak of every
     // type here); the 2-D weight's extremes are products of two of them.
     float lo = 0, hi = 0;

@@ -46,6 +46,7 @@ TileContract Job::contract(uint32_t unit) const {
         c.weightsKnown = true;
         c.weightMin = spec.filter().weight_min();
         c.weightMax = spec.filter().weight_max();
+        c.importance = spec.filter().importance();
     } else if (hasBuffer()) {
         // Without the filter's facts, a tile's results must at least agree with each other.
         c.region = estimator.regionOf(c.tile);

@@ -100,6 +100,11 @@ private:
         for (pugi::xml_node p = rf.first_child(); p; p = p.next_sibling()) {
             if (p.type() != pugi::node_element) continue;
             const std::string name = p.attribute("name").value();
+            if (name == kFilterImportance) {
+                if (std::string bad = readImportance(p, set, &s.importance); !bad.empty())
+                    return bad;
+                continue;
+            }
             float* field = filterParameter(s, name);
             // What the filter does not use is the workers' parse to report.
             if (!field) continue;
@@ -120,6 +125,25 @@ private:
                    fmt::format("property \"{}\": {}", bad->parameter, bad->message);
         }
         *out = s;
+        return {};
+    }
+
+    // <boolean name="importance" value="true|false"/>, as the renderer's parser reads it.
+    std::string readImportance(const pugi::xml_node& p, std::map<std::string, pugi::xml_node>& set,
+                               bool* out) {
+        const std::string name = kFilterImportance;
+        if (std::string_view(p.name()) != "boolean")
+            return at(p) + fmt::format("property \"{}\" has type {}, but boolean was expected",
+                                       name, tessera::printable(p.name()));
+        if (auto it = set.find(name); it != set.end())
+            return at(p) + fmt::format("property \"{}\" is set twice (first at line {})", name,
+                                       lineOf(it->second));
+        const std::string_view v = p.attribute("value").value();
+        if (v != "true" && v != "false")
+            return at(p) + fmt::format("<boolean>: \"{}\" is neither true nor false",
+                                       tessera::printable(std::string(v)));
+        *out = v == "true";
+        set.emplace(name, p);
         return {};
     }
 
@@ -154,6 +178,7 @@ v1::FilterFacts filterFactsOf(const FilterShape& s) {
     f.set_border(b.border);
     f.set_weight_min(b.weightMin);
     f.set_weight_max(b.weightMax);
+    f.set_importance(b.importance);
     return f;
 }
 

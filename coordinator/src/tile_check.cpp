@@ -50,10 +50,16 @@ std::string checkTileResult(const TileContract& c, const WeightedTile& t) {
     const int border = std::max({t.tile.x0 - t.region.x0, t.tile.y0 - t.region.y0,
                                  t.region.x1 - t.tile.x1, t.region.y1 - t.tile.y1, 0});
     const double reach = double(2 * border + 3) * double(2 * border + 3) * double(n);
-    const double wLo =
-        c.weightsKnown ? std::min(0.0, double(c.weightMin)) * reach * 1.01 - 1e-3 : 0;
-    const double wHi = c.weightsKnown ? double(c.weightMax) * reach * 1.01 + 1e-3 : 0;
+    double wLo = c.weightsKnown ? std::min(0.0, double(c.weightMin)) * reach * 1.01 - 1e-3 : 0;
+    double wHi = c.weightsKnown ? double(c.weightMax) * reach * 1.01 + 1e-3 : 0;
     const bool nonNegative = c.weightsKnown && c.weightMin >= 0;
+    if (c.weightsKnown && c.importance) {
+        // Only the pixel's own samples: per valid sample its weight (a non-negative filter)
+        // or 1 (negative lobes).
+        const double valid = double(n - std::min<uint64_t>(n, t.invalidSamples));
+        wLo = (nonNegative ? double(c.weightMin) : 1.0) * valid * (1 - 1e-5) - 1e-3;
+        wHi = (nonNegative ? double(c.weightMax) : 1.0) * double(n) * (1 + 1e-5) + 1e-3;
+    }
     for (int y = t.region.y0; y < t.region.y1; ++y)
         for (int x = t.region.x0; x < t.region.x1; ++x) {
             const size_t i = t.index(x, y);

@@ -1,6 +1,6 @@
 // What a worker's tile result must be before it is merged: the unit's rectangle, image and
 // sample range, a region the job's filter explains, and values a render can produce (finite,
-// counts equal to the unit's samples, weights within what the filter can splat, no negative
+// counts equal to the unit's samples, weights within what the filter can give, no negative
 // sums from a non-negative filter). A result that fails is a failed attempt of the worker that
 // sent it, like a render error.
 #pragma once
@@ -24,9 +24,12 @@ struct TileContract {
     // The region a result must cover exactly: from the job's filter facts, else from an
     // earlier merged result of the same tile; unset: any border up to kMaxFilterBorder.
     std::optional<Rect> region;
-    // The filter's splat weights, when the client's parse reported them.
+    // The filter's sample weights, when the job has its facts (filterBounds).
     bool weightsKnown = false;
     float weightMin = 0, weightMax = 1;
+    // Film positions drawn from the filter: each pixel's Σ w is the sum of its valid samples'
+    // weights (a non-negative filter) or their count (one with negative lobes).
+    bool importance = false;
 };
 
 // The region of `tile` grown by `border` and clipped to the image.

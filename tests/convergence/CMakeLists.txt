@@ -13,7 +13,8 @@ set_tests_properties(unit.convergence.report_table PROPERTIES LABELS unit
 
 # The estimate against the true error, and target-error rendering, on the project's scenes
 # (label `statistical`).
-add_executable(tessera_convergence_stat stat_estimate.cpp stat_target.cpp stat_heavy.cpp)
+add_executable(tessera_convergence_stat stat_estimate.cpp stat_target.cpp stat_heavy.cpp
+  stat_film.cpp)
 target_link_libraries(tessera_convergence_stat PRIVATE tessera_renderer tessera_common GTest::gtest_main)
 target_compile_definitions(tessera_convergence_stat PRIVATE TESSERA_SCENES_DIR="${TESSERA_SCENES_DIR}")
 tessera_gtests(tessera_convergence_stat statistical)

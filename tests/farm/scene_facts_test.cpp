@@ -50,6 +50,24 @@ TEST(SceneFilter, TheCamerasFilterWithItsParameters) {
     EXPECT_EQ(s.radius, 2.0f);
     EXPECT_EQ(s.mitchellB, 0.0f);
     EXPECT_EQ(s.mitchellC, 0.5f);
+    // Filter importance sampling, for any type: no border, the sampler's weights.
+    ASSERT_EQ(read(camera("<rfilter type=\"gaussian\"><boolean name=\"importance\" "
+                          "value=\"true\"/></rfilter>\n"),
+                   &s),
+              "");
+    EXPECT_TRUE(s.importance);
+    EXPECT_EQ(s.type, FilterType::Gaussian);
+    const v1::FilterFacts fis = filterFactsOf(s);
+    EXPECT_TRUE(fis.importance());
+    EXPECT_EQ(fis.border(), 0);
+    EXPECT_GT(fis.weight_min(), 0.5f);
+    EXPECT_LT(fis.weight_max(), 1.1f);
+    ASSERT_EQ(read(camera("<rfilter type=\"mitchell\"><boolean name=\"importance\" "
+                          "value=\"false\"/></rfilter>\n"),
+                   &s),
+              "");
+    EXPECT_FALSE(s.importance);
+    EXPECT_EQ(filterFactsOf(s).border(), 2);
     // What a filter does not use is the workers' parse to report, with its line.
     ASSERT_EQ(read(camera("<rfilter type=\"box\"><float name=\"stddev\" value=\"x\"/>"
                           "<flaot/></rfilter>\n"),
@@ -105,6 +123,13 @@ TEST(SceneFilter, WhatItCannotReadIsRefusedWithFileAndLine) {
          "scenes/a.xml:6: property \"radius\": must lie in (0, 16] pixels"},
         {camera("<rfilter type=\"gaussian\">\n<float name=\"stddev\" value=\"0\"/></rfilter>\n"),
          "scenes/a.xml:6: property \"stddev\": must be positive"},
+        {camera("<rfilter type=\"box\">\n<boolean name=\"importance\" value=\"yes\"/></rfilter>\n"),
+         "scenes/a.xml:6: <boolean>: \"yes\" is neither true nor false"},
+        {camera("<rfilter type=\"box\">\n<float name=\"importance\" value=\"1\"/></rfilter>\n"),
+         "scenes/a.xml:6: property \"importance\" has type float, but boolean was expected"},
+        {camera("<rfilter type=\"box\">\n<boolean name=\"importance\" value=\"true\"/>\n"
+                "<boolean name=\"importance\" value=\"false\"/></rfilter>\n"),
+         "scenes/a.xml:7: property \"importance\" is set twice (first at line 6)"},
     };
     for (const Case& c : cases) {
         FilterShape s;
@@ -194,6 +219,44 @@ TEST_F(SceneFactsTest, TheClientsFactsGiveWayToTheScenes) {
     renderAll(w, 0.5f, 2);
     EXPECT_EQ(job(id).state(), v1::JOB_STATE_DONE) << job(id).error();
     EXPECT_EQ(job(id).failed_attempts(), 2u);
+}
+
+// With filter importance sampling a tile covers itself only, and each pixel's weight is what
+// its own samples give: a box's samples weigh 1 each, a Mitchell filter's pixels count their
+// samples whatever the signs of their sums.
+TEST_F(SceneFactsTest, AnImportanceSampledFilterWantsTheTileAndItsSamplesWeights) {
+    opts_.maxAttempts = 100;
+    opts_.blocklistAfter = 100;
+    start();
+    const std::string w = registerWorker("w");
+    for (const char* type : {"box", "mitchell"}) {
+        const std::string scene =
+            camera(fmt::format("<rfilter type=\"{}\"><float name=\"radius\" value=\"2\"/><boolean "
+                               "name=\"importance\" value=\"true\"/></rfilter>\n",
+                               type));
+        const std::string id = submitOk(rawSpec(scene, 1));
+        v1::LeaseWorkReply l;
+        ASSERT_TRUE(lease(w, &l));
+        ASSERT_EQ(l.unit().job_id(), id);
+        // A border, as a splatting worker would send.
+        v1::CompleteWorkReply r = complete(w, l, tileFor(l.unit(), 0.5f, 2));
+        EXPECT_FALSE(r.merged()) << type;
+        EXPECT_NE(r.note().find("data window"), std::string::npos) << r.note();
+        // Twice the weight its one sample can give.
+        ASSERT_TRUE(lease(w, &l));
+        auto heavy = [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4 + 3] = 2; };
+        r = complete(w, l, tileFor(l.unit(), 0.5f, 0, heavy));
+        EXPECT_FALSE(r.merged()) << type;
+        EXPECT_NE(r.note().find("weight"), std::string::npos) << r.note();
+        if (std::string(type) == "mitchell") {
+            // A negative sum is a sample of a negative lobe.
+            ASSERT_TRUE(lease(w, &l));
+            auto negative = [](WeightedTile& t) { t.rgbw[t.index(t.tile.x0, t.tile.y0) * 4] = -1; };
+            EXPECT_TRUE(complete(w, l, tileFor(l.unit(), 0.5f, 0, negative)).merged());
+        }
+        renderAll(w, 0.5f, 0);
+        EXPECT_EQ(job(id).state(), v1::JOB_STATE_DONE) << job(id).error();
+    }
 }
 
 // A scene whose filter the coordinator cannot read is refused at submission, saying where.

@@ -97,24 +97,45 @@ TEST(Filter, BadParameters) {
 
 // A scene with no geometry under `av` is radiance 1 everywhere: after dividing by the
 // summed weights every pixel must be exactly 1, including the image edges, where part of
-// the filter falls outside. Rendered with more tiles than one so that borders merge.
+// the filter falls outside. Rendered with more tiles than one so that borders merge. With
+// importance, a non-negative filter's pixels are exactly 1 too (each divides by its samples'
+// weights); Mitchell's divide by their sample counts (its weights are signed), so only the
+// mean over many samples is 1.
+std::string constantScene(const char* filter, bool importance, int spp) {
+    return std::string("<scene>\n<integrator type=\"av\"/>\n") +
+           "<camera type=\"perspective\"><integer name=\"width\" value=\"19\"/>"
+           "<integer name=\"height\" value=\"13\"/><rfilter type=\"" +
+           filter + "\"><boolean name=\"importance\" value=\"" + (importance ? "true" : "false") +
+           "\"/></rfilter></camera>\n<sampler type=\"independent\"><integer "
+           "name=\"sampleCount\" value=\"" +
+           std::to_string(spp) + "\"/></sampler>\n</scene>\n";
+}
+
 TEST(Filter, ImageIsNormalisedByTheWeights) {
-    for (const char* f : {"box", "tent", "gaussian", "mitchell"}) {
-        std::string xml = std::string("<scene>\n<integrator type=\"av\"/>\n") +
-                          "<camera type=\"perspective\"><integer name=\"width\" value=\"19\"/>"
-                          "<integer name=\"height\" value=\"13\"/><rfilter type=\"" +
-                          f +
-                          "\"/></camera>\n<sampler type=\"independent\"><integer "
-                          "name=\"sampleCount\" value=\"3\"/></sampler>\n</scene>\n";
-        auto scene = std::static_pointer_cast<Scene>(loadSceneString(xml, "c.xml", "."));
-        LocalRenderOptions o;
-        o.tileSize = 5;
-        o.threads = 1;
-        auto res = renderLocal(*scene, o);
-        Image img = res.accumulator.resolve();
-        for (float v : img.rgb) ASSERT_NEAR(v, 1.0f, 2e-6f) << f;
-        EXPECT_EQ(res.accumulator.totalSamples(), 19u * 13u * 3u);
-    }
+    for (bool importance : {false, true})
+        for (const char* f : {"box", "tent", "gaussian", "mitchell"}) {
+            const bool exact = !importance || std::string(f) != "mitchell";
+            const int spp = exact ? 3 : 64;
+            auto scene = std::static_pointer_cast<Scene>(
+                loadSceneString(constantScene(f, importance, spp), "c.xml", "."));
+            EXPECT_EQ(scene->camera()->filter()->borderSize() == 0,
+                      importance || std::string(f) == "box")
+                << f;
+            LocalRenderOptions o;
+            o.tileSize = 5;
+            o.threads = 1;
+            auto res = renderLocal(*scene, o);
+            Image img = res.accumulator.resolve();
+            double sum = 0;
+            for (float v : img.rgb) {
+                if (exact) ASSERT_NEAR(v, 1.0f, 2e-6f) << f << " importance " << importance;
+                sum += v;
+            }
+            // Mitchell's sampled weights are within about 10% of +-1: the mean of 19*13*64 of
+            // them has a standard deviation near 5e-3.
+            EXPECT_NEAR(sum / double(img.rgb.size()), 1.0, exact ? 1e-6 : 0.025) << f;
+            EXPECT_EQ(res.accumulator.totalSamples(), 19u * 13u * uint64_t(spp));
+        }
 }
 
 }  // namespace

@@ -17,6 +17,11 @@ namespace {
 // Tessera's Cornell box meshes at 64 x 64, with a filter whose border spans two pixels.
 std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string& filter,
                                 const ParseOptions& po = {}) {
+    // "gaussian_importance": the Gaussian, importance sampled.
+    const size_t cut = filter.find('_');
+    const std::string type = filter.substr(0, cut);
+    const std::string importance =
+        cut == std::string::npos ? "" : "<boolean name=\"importance\" value=\"true\"/>";
     std::string meshes;
     for (const char* m : {"floor", "ceiling", "back", "left", "right", "sphere1", "sphere2"})
         meshes += std::string("<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/") + m +
@@ -30,8 +35,8 @@ std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string
         "<transform name=\"toWorld\">"
         "<lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/></transform>"
         "<rfilter type=\"" +
-        filter +
-        "\"/></camera>\n"
+        type + "\">" + importance +
+        "</rfilter></camera>\n"
         "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"8\"/></sampler>\n" +
         meshes +
         "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/light.obj\"/>"
@@ -82,7 +87,9 @@ INSTANTIATE_TEST_SUITE_P(, SplitInvariance,
                          ::testing::Values(std::make_tuple("direct_mis", "gaussian"),
                                            std::make_tuple("direct_ems", "mitchell"),
                                            std::make_tuple("ao", "tent"),
-                                           std::make_tuple("direct_mats", "box")),
+                                           std::make_tuple("direct_mats", "box"),
+                                           std::make_tuple("direct_mis", "gaussian_importance"),
+                                           std::make_tuple("path_mis", "mitchell_importance")),
                          [](const auto& info) {
                              return std::string(std::get<0>(info.param)) + "_" +
                                     std::get<1>(info.param);

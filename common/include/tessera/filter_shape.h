@@ -23,7 +23,15 @@ struct FilterShape {
     float radius = 2.0f;
     float stddev = 0.5f;                                     // gaussian
     float mitchellB = 1.0f / 3.0f, mitchellC = 1.0f / 3.0f;  // mitchell: "B", "C"
+    // Film positions drawn from the filter around each pixel's centre, each sample counting
+    // in its own pixel only (filter importance sampling, filter_sampler.h), instead of
+    // uniform positions splatted over every pixel the filter reaches. Any type; a scene's
+    // <boolean name="importance" value="true"/> (kFilterImportance).
+    bool importance = false;
 };
+
+// The boolean parameter every type takes (FilterShape::importance).
+inline constexpr const char* kFilterImportance = "importance";
 
 // "box", "tent", "gaussian", "mitchell": the rfilter type names of scene files.
 const char* filterTypeName(FilterType t);
@@ -47,8 +55,8 @@ struct FilterProblem {
 };
 std::optional<FilterProblem> filterProblem(const FilterShape& s);
 
-// Pixels a tile must carry beyond its edges so that neighbouring tiles merge seamlessly: a
-// sample in the edge pixel reaches ceil(radius - 0.5) pixels outwards.
+// Pixels a splatting tile must carry beyond its edges so that neighbouring tiles merge
+// seamlessly: a sample in the edge pixel reaches ceil(radius - 0.5) pixels outwards.
 inline int filterBorder(float radius) { return std::max(0, int(std::ceil(radius - 0.5f))); }
 
 // Each type's 1-D weight at offset x (pixels), for the renderer's splats: inline, as they
@@ -90,12 +98,15 @@ inline float mitchell(float x, float radius, float B, float C) {
 float filterWeight(const FilterShape& s, float x);
 
 // What a tile of a job rendered with the filter must look like: its region is the tile grown
-// by `border` (clipped to the image), and every splat weight lies in [weightMin, weightMax],
-// the extremes of the separable weight w(x)·w(y) over the support (weightMin < 0 for filters
-// with negative lobes).
+// by `border` (clipped to the image), and every sample's weight lies in [weightMin,
+// weightMax] (weightMin < 0 for filters with negative lobes). Splatting: the extremes of the
+// separable weight w(x)·w(y) over the support. With importance: border 0, the extremes of
+// FilterSampler's weights, and a pixel's Σ w gathers that weight per valid sample of a
+// non-negative filter and 1 per valid sample of a filter with negative lobes.
 struct FilterBounds {
     int border = 0;
     float weightMin = 0, weightMax = 0;
+    bool importance = false;
 };
 FilterBounds filterBounds(const FilterShape& s);
 

@@ -3,6 +3,8 @@
  * Parameters:
  *   float radius  support radius in pixels (default 2)
  *   float B, C    the cubic's parameters (default 1/3 each)
+ *   boolean importance  draw each sample's film position from the filter and count it in its
+ *                       own pixel only, instead of splatting it (default false)
  */
 #include "tessera/render/filters/rfilter.h"
 

@@ -2,6 +2,8 @@
  *
  * Parameters:
  *   float radius  support radius in pixels (default 1)
+ *   boolean importance  draw each sample's film position from the filter and count it in its
+ *                       own pixel only, instead of splatting it (default false)
  */
 #include "tessera/render/filters/rfilter.h"
 

@@ -11,6 +11,7 @@
 
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/integrators/path_tracer.h"
+#include "tessera/render/render/film_sample.h"
 #include "tessera/render/render/splat.h"
 #include "tessera/render/render/wavefront.h"
 #include "tessera/render/scene/scene.h"
@@ -19,17 +20,41 @@ namespace tessera {
 
 namespace {
 
+// Where each camera sample lands: splatted over the pixels the filter reaches, or with
+// importance into its own pixel with its FilterSampler weight.
+struct Film {
+    const ReconstructionFilter& filter;
+    const FilterSampler* sampler;
+    WeightedTile& out;
+
+    Point2f position(uint32_t x, uint32_t y, Point2f u, float& weight, float& norm) const {
+        if (!sampler) return Point2f(float(x), float(y)) + u;
+        FilmSample s = sampleFilm(*sampler, x, y, u.x, u.y);
+        weight = s.weight;
+        norm = s.norm;
+        return s.pos;
+    }
+    void add(uint32_t x, uint32_t y, Point2f pos, float weight, float norm,
+             const Color3f& L) const {
+        if (sampler)
+            addSample(out, x, y, weight, norm, L);
+        else
+            splat(out, filter, filter.radius(), pos, L);
+    }
+};
+
 void renderRowsScalar(const Scene& scene, const Rect& tile, int y0, int y1, SampleRange range,
                       uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid) {
     const Camera& cam = *scene.camera();
-    const ReconstructionFilter& f = *cam.filter();
+    const Film film{*cam.filter(), cam.filter()->sampler(), out};
     const Integrator& integ = *scene.integrator();
-    const float radius = f.radius();
     for (int y = y0; y < y1; ++y)
         for (int x = tile.x0; x < tile.x1; ++x) {
             for (uint64_t s = range.begin; s < range.end; ++s) {
                 sampler.startSample(seed, uint32_t(x), uint32_t(y), s);
-                Point2f pos = Point2f(float(x), float(y)) + sampler.next2D();
+                float weight = 1, norm = 1;
+                Point2f pos =
+                    film.position(uint32_t(x), uint32_t(y), sampler.next2D(), weight, norm);
                 Ray3f ray;
                 Color3f w = cam.sampleRay(ray, pos, sampler.next2D());
                 Color3f L = w * integ.Li(scene, sampler, ray);
@@ -39,7 +64,7 @@ void renderRowsScalar(const Scene& scene, const Rect& tile, int y0, int y1, Samp
                     ++invalid;
                     continue;
                 }
-                splat(out, f, radius, pos, L);
+                film.add(uint32_t(x), uint32_t(y), pos, weight, norm, L);
             }
             out.count[out.index(x, y)] += uint32_t(range.count());
         }

@@ -9,6 +9,7 @@
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/integrators/path_dimensions.h"
 #include "tessera/render/integrators/path_tracer.h"
+#include "tessera/render/render/film_sample.h"
 #include "tessera/render/render/splat.h"
 #include "tessera/render/scene/scene.h"
 
@@ -38,6 +39,7 @@ struct PathBatch::Impl {
     std::vector<SampleId> id;
     std::vector<uint64_t> item;  // the caller's number of the sample (tracePaths)
     std::vector<Point2f> film;
+    std::vector<float> filmWeight, filmNorm;  // with filter importance (film_sample.h)
     // The path.
     std::vector<PathState> st;
     std::vector<Ray3f> ray;
@@ -70,6 +72,8 @@ struct PathBatch::Impl {
         id.resize(c);
         item.resize(c);
         film.resize(c);
+        filmWeight.resize(c);
+        filmNorm.resize(c);
         st.resize(c);
         ray.resize(c);
         hit.resize(c);
@@ -98,7 +102,8 @@ struct PathBatch::Impl {
     size_t bytes() const {
         size_t b = 0;
         auto add = [&b](const auto& v) { b += v.capacity() * sizeof(v[0]); };
-        add(id), add(item), add(film), add(st), add(ray), add(hit), add(its), add(wi), add(bsdf);
+        add(id), add(item), add(film), add(filmWeight), add(filmNorm), add(st), add(ray), add(hit),
+            add(its), add(wi), add(bsdf);
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf);
@@ -197,8 +202,10 @@ struct PathStages {
     float u1(uint32_t i, uint32_t d) const { return B.u[size_t(i) * kDims + d]; }
     Point2f u2(uint32_t i, uint32_t d) const { return Point2f(u1(i, d), u1(i, d + 1)); }
 
-    // The new camera samples' rays, then every ray of the round traced.
-    void trace(Point2f extent) {
+    // The new camera samples' rays, then every ray of the round traced. place(slot, u)
+    // sets the slot's film position and weight from its film dimensions u[0], u[1].
+    template <class Place>
+    void trace(Place&& place) {
         if (B.camera.n > 0) {
             // Film position and aperture: dimensions 0-3 (pathdim::kFilm, kLens).
             constexpr uint32_t kCam = pathdim::kFirstBounce;
@@ -208,8 +215,7 @@ struct PathStages {
             for (uint32_t k = 0; k < B.camera.n; ++k) {
                 uint32_t i = B.camera.v[k];
                 const float* u = &B.u[size_t(i) * kCam];
-                B.film[i] = Point2f(B.film[i].x + extent.x * u[pathdim::kFilm],
-                                    B.film[i].y + extent.y * u[pathdim::kFilm + 1]);
+                place(i, u + pathdim::kFilm);
                 B.st[i] = PathState();
                 B.st[i].beta = cam.sampleRay(B.ray[i], B.film[i],
                                              Point2f(u[pathdim::kLens], u[pathdim::kLens + 1]));
@@ -354,13 +360,13 @@ struct PathStages {
     }
 };
 
-// The stages, over the camera samples `source` hands out: source(slot) fills id[slot],
-// item[slot] and the film origin film[slot] of the slot's next sample and returns false when
-// there are none left; the film position is origin + extent * u. Every finished path goes to
-// sink(slot).
-template <class Source, class Sink>
+// The stages, over the camera samples `source` hands out: source(slot) fills id[slot] and
+// item[slot] (and what `place` reads) of the slot's next sample and returns false when there
+// are none left; place(slot, u) sets its film position and weight (PathStages::trace). Every
+// finished path goes to sink(slot).
+template <class Source, class Place, class Sink>
 void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
-              PathBatch::Impl& B, Point2f extent, Source&& source, Sink&& sink) {
+              PathBatch::Impl& B, Source&& source, Place&& place, Sink&& sink) {
     PathStages stages(scene, integrator, sampler, B);
     B.freeSlots.clear();
     for (uint32_t i = B.cap; i-- > 0;) B.freeSlots.push(i);
@@ -381,7 +387,7 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
             B.camera.push(i);
         }
         if (B.camera.n == 0 && B.active.n == 0) break;
-        stages.trace(extent);
+        stages.trace(place);
         stages.shade(finish);
         stages.sampleLights();
         stages.sampleBsdfs();
@@ -397,8 +403,6 @@ void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const
                          int y1, SampleRange range, uint64_t seed, const Sampler& sampler,
                          WeightedTile& out, uint64_t& invalid, PathBatch& batch) {
     PathBatch::Impl& B = *batch.impl_;
-    const ReconstructionFilter& filter = *scene.camera()->filter();
-    const float radius = filter.radius();
     const int width = tile.x1 - tile.x0, height = y1 - y0;
     if (width <= 0 || height <= 0 || range.count() == 0) return;
     for (int y = y0; y < y1; ++y)
@@ -425,19 +429,43 @@ void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const
         uint32_t px = uint32_t(tile.x0) + p % uint32_t(width);
         uint32_t py = uint32_t(y0) + p / uint32_t(width);
         B.id[i] = makeSampleId(seed, px, py, range.begin + item / pixels);
-        B.film[i] = Point2f(float(px), float(py));
         return true;
     };
-    auto sink = [&](uint32_t i) {
+    auto sinkIfValid = [&](uint32_t i, auto&& add) {
         const Color3f& L = B.st[i].L;
         // A NaN, infinite or negative sample would poison every pixel it touches and every
         // pass merged after it: count it, drop it.
         if (!L.isValid())
             ++invalid;
         else
-            splat(out, filter, radius, B.film[i], L);
+            add(L);
     };
-    runPaths(scene, integrator, sampler, B, Point2f(1.0f, 1.0f), source, sink);
+    const ReconstructionFilter& filter = *scene.camera()->filter();
+    if (const FilterSampler* fs = filter.sampler()) {
+        // Importance: each sample's film position drawn from the filter, into its own pixel.
+        auto place = [&](uint32_t i, const float* u) {
+            FilmSample f = sampleFilm(*fs, B.id[i].px, B.id[i].py, u[0], u[1]);
+            B.film[i] = f.pos;
+            B.filmWeight[i] = f.weight;
+            B.filmNorm[i] = f.norm;
+        };
+        auto sink = [&](uint32_t i) {
+            sinkIfValid(i, [&](const Color3f& L) {
+                addSample(out, B.id[i].px, B.id[i].py, B.filmWeight[i], B.filmNorm[i], L);
+            });
+        };
+        runPaths(scene, integrator, sampler, B, source, place, sink);
+        return;
+    }
+    // Splatting: uniform positions in the pixel, each sample over every pixel it reaches.
+    const float radius = filter.radius();
+    auto place = [&](uint32_t i, const float* u) {
+        B.film[i] = Point2f(float(B.id[i].px) + u[0], float(B.id[i].py) + u[1]);
+    };
+    auto sink = [&](uint32_t i) {
+        sinkIfValid(i, [&](const Color3f& L) { splat(out, filter, radius, B.film[i], L); });
+    };
+    runPaths(scene, integrator, sampler, B, source, place, sink);
 }
 
 void tracePaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
@@ -453,8 +481,11 @@ void tracePaths(const Scene& scene, const PathTracer& integrator, const Sampler&
         ++next;
         return true;
     };
+    auto place = [&](uint32_t i, const float* u) {
+        B.film[i] = Point2f(B.film[i].x + extent.x * u[0], B.film[i].y + extent.y * u[1]);
+    };
     auto sink = [&](uint32_t i) { done(B.item[i], B.st[i].L); };
-    runPaths(scene, integrator, sampler, B, extent, source, sink);
+    runPaths(scene, integrator, sampler, B, source, place, sink);
 }
 
 }  // namespace tessera

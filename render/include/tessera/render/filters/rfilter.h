@@ -1,9 +1,14 @@
 // Pixel reconstruction filter, separable: w(x, y) = eval(x) * eval(y). The math of each type
-// is tessera/filter_shape.h's, which the coordinator also uses to read a scene's filter.
+// is tessera/filter_shape.h's, which the coordinator also uses to read a scene's filter. By
+// default each sample is splatted over the pixels the filter reaches (render/splat.h); with
+// `importance` its film position is drawn from the filter instead (sampler(),
+// tessera/filter_sampler.h).
 #pragma once
 
+#include <optional>
 #include <string>
 
+#include "tessera/filter_sampler.h"
 #include "tessera/filter_shape.h"
 #include "tessera/render/scene/object.h"
 
@@ -17,8 +22,10 @@ public:
     // The type and parameters, for the filter's facts (filterBounds).
     const FilterShape& shape() const { return shape_; }
     virtual float eval(float x) const = 0;
-    // Pixels a tile must carry beyond its edges (filterBorder).
-    int borderSize() const { return filterBorder(radius_); }
+    // Pixels a tile must carry beyond its edges: filterBorder when splatting, else 0.
+    int borderSize() const { return sampler_ ? 0 : filterBorder(radius_); }
+    // With importance: draws film offsets from the filter; null when splatting.
+    const FilterSampler* sampler() const { return sampler_ ? &*sampler_ : nullptr; }
 
 protected:
     // Reads the parameters of type `t` (filterParameters, defaults from defaultFilterShape);
@@ -28,12 +35,15 @@ protected:
             float* v = filterParameter(shape_, name);
             *v = p.getFloat(name, *v);
         }
+        shape_.importance = p.getBoolean(kFilterImportance, false);
         if (auto bad = filterProblem(shape_)) p.fail(bad->parameter, bad->message);
         radius_ = shape_.radius;
+        if (shape_.importance) sampler_.emplace(shape_);
     }
 
     FilterShape shape_;
     float radius_;
+    std::optional<FilterSampler> sampler_;  // only when importance sampled
 };
 
 }  // namespace tessera
