@@ -19,6 +19,9 @@ constexpr double kAgreement = 0.2;
 // fewer, that mean is so noisy that 1/(m² + 0.01) is biased high (Jensen): 1.6x too high at
 // 2 samples per half on the diffuse Cornell box. Validated from 32 on (docs/convergence.md).
 constexpr double kCrossFitSamples = 32;
+// Below that, the pixels' own-mean estimate and the cross-fitted one must agree within this
+// factor for the estimate to be trusted (reliabilityOf).
+constexpr double kBracket = 2.0;
 
 // The relMSE denominator μ² + 0.01 from a mean m of variance v: E[m²] = μ² + v, so m² − v,
 // the correction limited to halving the denominator (v itself is noisy; unlimited, it made
@@ -201,9 +204,7 @@ Image ErrorEstimator::resolve() const {
 
 double ErrorEstimator::pixelRelMSE(int x, int y) const {
     double a, b;
-    const double* own = &own_[idx(x, y) * kOwn];
-    if (std::min(own[7], own[kHalf + 7]) >= kCrossFitSamples && pixelHalves(x, y, a, b))
-        return 0.5 * (a + b);
+    if (crossFitted(x, y) && pixelHalves(x, y, a, b)) return 0.5 * (a + b);
     // Fewer than two groups or too few samples per half: the pixel's own mean (biased low
     // on heavy tails).
     if (groups(x, y) < 2) return std::numeric_limits<double>::quiet_NaN();
@@ -245,27 +246,48 @@ std::pair<double, double> ErrorEstimator::halfRelMSE(const Rect& r) const {
     return {sa / double(c.area()), sb / double(c.area())};
 }
 
-bool ErrorEstimator::reliable(const Rect& r) const {
-    auto [a, b] = halfRelMSE(r);
-    if (std::isnan(a) || std::isnan(b)) return false;
-    return std::abs(a - b) <= kAgreement * (a + b);
+bool ErrorEstimator::crossFitted(int x, int y) const {
+    const double* own = &own_[idx(x, y) * kOwn];
+    return std::min(own[7], own[kHalf + 7]) >= kCrossFitSamples;
 }
 
-ErrorEstimator::Reliability ErrorEstimator::reliabilityOf(double a, double b) {
+bool ErrorEstimator::crossFitted(const Rect& r) const {
+    Rect c = r.intersect(Rect{0, 0, width(), height()});
+    for (int y = c.y0; y < c.y1; ++y)
+        for (int x = c.x0; x < c.x1; ++x)
+            if (!crossFitted(x, y)) return false;
+    return true;
+}
+
+bool ErrorEstimator::reliable(const Rect& r) const {
+    return reliability(r) == Reliability::Reliable;
+}
+
+ErrorEstimator::Reliability ErrorEstimator::reliabilityOf(double a, double b, double shown,
+                                                          bool crossFitted) {
     if (std::isnan(a) || std::isnan(b)) return Reliability::TooFewGroups;
-    return std::abs(a - b) <= kAgreement * (a + b) ? Reliability::Reliable
-                                                   : Reliability::HalvesDisagree;
+    if (std::abs(a - b) > kAgreement * (a + b)) return Reliability::HalvesDisagree;
+    if (crossFitted) return Reliability::Reliable;
+    // Some pixels' estimate comes from their own means, which heavy tails bias low, while
+    // the cross-fitted halves from so few samples lean high: the truth is usually between the
+    // two, so when they are within a factor of kBracket the shown one is within it too.
+    const double c = 0.5 * (a + b);
+    if (std::isnan(shown)) return Reliability::TooFewGroups;
+    if (std::max(shown, c) > kBracket * std::min(shown, c)) return Reliability::TooFewGroups;
+    return Reliability::Reliable;
 }
 
 ErrorEstimator::Reliability ErrorEstimator::reliability(const Rect& r) const {
     auto [a, b] = halfRelMSE(r);
-    return reliabilityOf(a, b);
+    const bool fitted = crossFitted(r);
+    return reliabilityOf(a, b, fitted ? 0.5 * (a + b) : tileRelMSE(r), fitted);
 }
 
 const char* reliabilityNote(ErrorEstimator::Reliability r) {
     switch (r) {
         case ErrorEstimator::Reliability::Reliable: return "";
-        case ErrorEstimator::Reliability::TooFewGroups: return "too few independent passes yet";
+        case ErrorEstimator::Reliability::TooFewGroups:
+            return "too few independent passes or samples yet";
         case ErrorEstimator::Reliability::HalvesDisagree:
             return "its two halves disagree, a sign that a few rare samples carry it";
     }

@@ -12,6 +12,7 @@ TileEstimates::TileEstimates(const std::vector<Rect>& tiles, int width, int tile
       tileSize_(tileSize),
       value_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
       halves_(tiles.size()),
+      crossFitted_(tiles.size(), 0),
       stale_(tiles.size(), 1) {
     for (const Rect& r : tiles_) pixels_ += r.area();
 }
@@ -38,6 +39,7 @@ double TileEstimates::image(const ErrorEstimator& e) {
             // Stays stale while some pixel lacks its groups: rescanned at the next call.
             if (std::isnan(value_[t])) return value_[t];
             halves_[t] = e.halfRelMSE(tiles_[t]);
+            crossFitted_[t] = e.crossFitted(tiles_[t]) ? 1 : 0;
             stale_[t] = 0;
         }
         sum += value_[t] * double(tiles_[t].area());
@@ -48,14 +50,20 @@ double TileEstimates::image(const ErrorEstimator& e) {
 
 ErrorEstimator::Reliability TileEstimates::reliability() const {
     const double nan = std::numeric_limits<double>::quiet_NaN();
-    if (!complete_) return ErrorEstimator::reliabilityOf(nan, nan);
-    // The image's halves are the area-weighted means of its tiles' (each a mean over pixels).
-    double a = 0, b = 0;
+    if (!complete_) return ErrorEstimator::reliabilityOf(nan, nan, nan, false);
+    // The image's halves and estimate are the area-weighted means of its tiles' (each a mean
+    // over pixels).
+    double a = 0, b = 0, shown = 0;
+    bool fitted = true;
     for (size_t t = 0; t < tiles_.size(); ++t) {
-        a += halves_[t].first * double(tiles_[t].area());
-        b += halves_[t].second * double(tiles_[t].area());
+        const double area = double(tiles_[t].area());
+        a += halves_[t].first * area;
+        b += halves_[t].second * area;
+        shown += value_[t] * area;
+        fitted = fitted && crossFitted_[t];
     }
-    return ErrorEstimator::reliabilityOf(a / double(pixels_), b / double(pixels_));
+    const double n = double(pixels_);
+    return ErrorEstimator::reliabilityOf(a / n, b / n, shown / n, fitted);
 }
 
 }  // namespace tessera::coord

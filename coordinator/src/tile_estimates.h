@@ -34,6 +34,7 @@ private:
     int64_t pixels_ = 0;
     std::vector<double> value_;
     std::vector<std::pair<double, double>> halves_;  // ErrorEstimator::halfRelMSE per tile
+    std::vector<uint8_t> crossFitted_;               // ErrorEstimator::crossFitted per tile
     bool complete_ = false;                          // image() scanned every tile it needed
     std::vector<uint8_t> stale_;
 };

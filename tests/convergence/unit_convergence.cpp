@@ -446,17 +446,57 @@ TEST(ErrorEstimator, ReliabilitySaysWhy) {
     for (Rect r : {Rect{0, 0, 8, 8}, Rect{8, 0, 16, 8}, Rect{0, 8, 8, 16}, all}) {
         EXPECT_EQ(s.reliability(r) == R::Reliable, s.reliable(r)) << r.x0 << "," << r.y0;
         auto [a, b] = s.halfRelMSE(r);
-        EXPECT_EQ(ErrorEstimator::reliabilityOf(a, b), s.reliability(r));
+        EXPECT_EQ(ErrorEstimator::reliabilityOf(a, b, s.tileRelMSE(r), s.crossFitted(r)),
+                  s.reliability(r));
     }
     EXPECT_EQ(s.reliability(Rect{0, 0, 8, 8}), R::HalvesDisagree);
     EXPECT_EQ(s.reliability(Rect{8, 8, 16, 16}), R::Reliable);
 
-    EXPECT_EQ(ErrorEstimator::reliabilityOf(std::nan(""), 1.0), R::TooFewGroups);
-    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1), R::Reliable);
-    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 2.0), R::HalvesDisagree);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(std::nan(""), 1.0, 1.0, true), R::TooFewGroups);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 1.05, true), R::Reliable);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 2.0, 1.5, true), R::HalvesDisagree);
+    // Not cross-fitted yet: the shown estimate must be within a factor of 2 of the halves'.
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 0.6, false), R::Reliable);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 0.5, false), R::TooFewGroups);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 2.2, false), R::TooFewGroups);
     EXPECT_STREQ(reliabilityNote(R::Reliable), "");
     EXPECT_NE(std::string(reliabilityNote(R::TooFewGroups)).find("too few"), std::string::npos);
     EXPECT_NE(std::string(reliabilityNote(R::HalvesDisagree)).find("disagree"), std::string::npos);
+}
+
+// Heavy tails at few samples: a dim image with rare bright samples (a caustic). A pixel's own
+// mean misses what it has not caught yet, and each half's mean as the other's denominator
+// overstates the error by far: the two disagree, so the estimate is not trusted (their
+// halves alone agree here).
+TEST(ErrorEstimator, FewSamplesOfHeavyTailsAreNotReliable) {
+    using R = ErrorEstimator::Reliability;
+    const int w = 16, h = 16;
+    const double p = 0.05, base = 0.05, bright = 20;
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> u01;
+    ErrorEstimator e(w, h);
+    double mean = base + p * bright, var = p * (1 - p) * bright * bright;
+    for (uint64_t k = 0; k < 16; ++k) {
+        WeightedTile t;
+        t.allocate(Rect{0, 0, w, h}, 0, w, h);
+        t.sampleBegin = k;
+        t.sampleEnd = k + 1;
+        for (size_t i = 0; i < t.pixelCount(); ++i) {
+            const double v = base + (u01(rng) < p ? bright : 0.0);
+            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
+            t.rgbw[i * 4 + 3] = 1.0f;
+            t.count[i] = 1;
+        }
+        e.add(t);
+    }
+    const double truth = var / 16 / (mean * mean + 0.01);
+    auto [a, b] = e.halfRelMSE(Rect{0, 0, w, h});
+    std::printf("heavy tails, 16 samples: shown %.3g, cross-fitted halves %.3g %.3g, true %.3g\n",
+                e.estimatedRelMSE(), a, b, truth);
+    EXPECT_LE(std::abs(a - b), 0.2 * (a + b));
+    EXPECT_FALSE(e.crossFitted(Rect{0, 0, w, h}));
+    EXPECT_EQ(e.reliability(), R::TooFewGroups);
+    EXPECT_FALSE(e.reliable());
 }
 
 TEST(ErrorEstimator, SaveLoadKeepsOpenReplicates) {

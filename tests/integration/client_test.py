@@ -122,7 +122,7 @@ def case_estimate_reliability(f):
     check(j["error_estimate"] is not None and j["estimate_reliable"] is False
           and "too few" in (j["estimate_note"] or ""), "two passes: %s" % j)
     text = f.tessera("status", two, check_rc=0).stdout
-    check("(not reliable: too few independent passes yet)" in text, "status text: %s" % text)
+    check("(not reliable: too few independent passes or samples yet)" in text, "status text: %s" % text)
     rows = check_reliable_column(f.path("two.convergence.csv"))
     check(rows[-1]["est_relmse"] != "" and rows[-1]["est_reliable"] == "0", "rows %s" % rows)
     # Many passes: the text and the JSON agree, whatever the estimator says of this scene.
@@ -142,7 +142,7 @@ def case_estimate_reliability(f):
     # A local render says it on its final line and in its log.
     r = f.tessera("render", SMALL, "--spp", 4, "--pass-spp", 2, "--threads", 2, "-o",
                   f.path("local.exr"), check_rc=0)
-    check("estimated relMSE" in r.stdout and "(not reliable: too few independent passes yet)"
+    check("estimated relMSE" in r.stdout and "(not reliable: too few independent passes or samples yet)"
           in r.stdout, "render's final line: %s" % r.stdout)
     rows = check_reliable_column(f.path("local.convergence.csv"))
     check(rows[-1]["est_reliable"] == "0", "local rows %s" % rows)

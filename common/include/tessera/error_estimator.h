@@ -86,22 +86,32 @@ public:
     // The same for the whole image.
     double estimatedRelMSE() const { return tileRelMSE(Rect{0, 0, width(), height()}); }
 
-    // Whether the estimate of the rectangle can be trusted: at least 4 groups everywhere
-    // and the two halves' estimates agree (see docs/convergence.md for the bound and what it
-    // was measured on). A target-error render must not stop on an unreliable estimate.
+    // Whether the estimate of the rectangle can be trusted: at least 2 groups per half
+    // everywhere, the two halves' estimates agree, and, while some pixel has fewer than 32
+    // samples per half (its estimate then comes from its own mean, which heavy tails bias
+    // low), the shown estimate agrees within a factor of 2 with the cross-fitted one (which
+    // leans high from so few samples). See docs/convergence.md for the bounds and what they
+    // were measured on. A target-error render must not stop on an unreliable estimate.
     bool reliable(const Rect& r) const;
     bool reliable() const { return reliable(Rect{0, 0, width(), height()}); }
     // Why reliable() holds or not: Reliable exactly when it holds; TooFewGroups while some
-    // pixel has fewer than 2 groups per half (so also while there is no estimate at all);
-    // HalvesDisagree when the halves' estimates differ by more than reliable() allows.
+    // pixel has fewer than 2 groups per half (so also while there is no estimate at all) or
+    // the few-sample bracket fails; HalvesDisagree when the halves' estimates differ by more
+    // than reliable() allows.
     enum class Reliability { Reliable, TooFewGroups, HalvesDisagree };
     Reliability reliability(const Rect& r) const;
     Reliability reliability() const { return reliability(Rect{0, 0, width(), height()}); }
     // The same from the two halves' estimates of a region (halfRelMSE, or the area-weighted
-    // mean of its tiles' halfRelMSE).
-    static Reliability reliabilityOf(double halfA, double halfB);
-    // The estimates of the rectangle from each half's spread (each scaled to the whole
-    // image's samples); both NaN where some pixel has < 4 groups. Their mean is tileRelMSE.
+    // mean of its tiles' halfRelMSE), its shown estimate (tileRelMSE) and whether every pixel
+    // of it is cross-fitted.
+    static Reliability reliabilityOf(double halfA, double halfB, double shown, bool crossFitted);
+    // Whether every pixel of the rectangle has 32 samples per half (its estimate is then
+    // cross-fitted).
+    bool crossFitted(const Rect& r) const;
+    // The estimates of the rectangle from each half's spread divided by the other half's
+    // denominator (each scaled to the whole image's samples); both NaN where some pixel has
+    // fewer than 2 groups per half. Their mean is tileRelMSE where every pixel is
+    // cross-fitted.
     std::pair<double, double> halfRelMSE(const Rect& r) const;
 
     // The image: each tile's sums divided by its samples per pixel before they are added
@@ -138,6 +148,7 @@ private:
     // The pixel's estimate from each half's spread divided by the other half's denominator;
     // false when a half has < 2 groups.
     bool pixelHalves(int x, int y, double& fromA, double& fromB) const;
+    bool crossFitted(int x, int y) const;
     std::vector<TileSums> tiles_;
     std::map<std::pair<int, int>, size_t> tileIndex_;  // tile origin -> tiles_ index
     // Derived per pixel, kept up to date by add: Σ S_t/n_t (RGB), Σ W_t/n_t, Σ W_t/n_t².
