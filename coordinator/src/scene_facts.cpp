@@ -108,12 +108,7 @@ private:
             float* field = filterParameter(s, name);
             // What the filter does not use is the workers' parse to report.
             if (!field) continue;
-            if (std::string_view(p.name()) != "float")
-                return at(p) + fmt::format("property \"{}\" has type {}, but float was expected",
-                                           name, tessera::printable(p.name()));
-            if (auto it = set.find(name); it != set.end())
-                return at(p) + fmt::format("property \"{}\" is set twice (first at line {})", name,
-                                           lineOf(it->second));
+            if (std::string bad = checkProperty(p, name, "float", set); !bad.empty()) return bad;
             std::string why;
             if (!parseOneFloat(p.attribute("value").value(), field, &why))
                 return at(p) + "<float>: " + why;
@@ -128,16 +123,24 @@ private:
         return {};
     }
 
+    // What is wrong with property `p` named `name` before its value is read: another tag
+    // than `type`, or a second setting.
+    std::string checkProperty(const pugi::xml_node& p, const std::string& name, const char* type,
+                              const std::map<std::string, pugi::xml_node>& set) const {
+        if (std::string_view(p.name()) != type)
+            return at(p) + fmt::format("property \"{}\" has type {}, but {} was expected", name,
+                                       tessera::printable(p.name()), type);
+        if (auto it = set.find(name); it != set.end())
+            return at(p) + fmt::format("property \"{}\" is set twice (first at line {})", name,
+                                       lineOf(it->second));
+        return {};
+    }
+
     // <boolean name="importance" value="true|false"/>, as the renderer's parser reads it.
     std::string readImportance(const pugi::xml_node& p, std::map<std::string, pugi::xml_node>& set,
                                bool* out) {
         const std::string name = kFilterImportance;
-        if (std::string_view(p.name()) != "boolean")
-            return at(p) + fmt::format("property \"{}\" has type {}, but boolean was expected",
-                                       name, tessera::printable(p.name()));
-        if (auto it = set.find(name); it != set.end())
-            return at(p) + fmt::format("property \"{}\" is set twice (first at line {})", name,
-                                       lineOf(it->second));
+        if (std::string bad = checkProperty(p, name, "boolean", set); !bad.empty()) return bad;
         const std::string_view v = p.attribute("value").value();
         if (v != "true" && v != "false")
             return at(p) + fmt::format("<boolean>: \"{}\" is neither true nor false",

@@ -366,6 +366,34 @@ TEST(ErrorEstimator, PassesInsideOneReplicateAreOneGroup) {
     EXPECT_GT(naive.estimatedRelMSE(), 5 * want);
 }
 
+namespace {
+
+// Pass k of one sample per pixel (replicate 1), pixel i of value(i) in every channel.
+template <class Value>
+void addOneSamplePass(ErrorEstimator& e, int w, int h, uint64_t k, Value&& value) {
+    WeightedTile t;
+    t.allocate(Rect{0, 0, w, h}, 0, w, h);
+    t.sampleBegin = k;
+    t.sampleEnd = k + 1;
+    for (size_t i = 0; i < t.pixelCount(); ++i) {
+        const double v = value(i);
+        for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
+        t.rgbw[i * 4 + 3] = 1.0f;
+        t.count[i] = 1;
+    }
+    e.add(t);
+}
+
+// The same of a smooth image, 0.5 + N(0, 0.05), plus `spike` at pixel 7.
+void addGaussianPass(ErrorEstimator& e, int w, int h, uint64_t k, std::mt19937_64& rng,
+                     double spike) {
+    std::normal_distribution<double> n01;
+    addOneSamplePass(e, w, h, k,
+                     [&](size_t i) { return 0.5 + 0.05 * n01(rng) + (i == 7 ? spike : 0.0); });
+}
+
+}  // namespace
+
 TEST(ErrorEstimator, TooFewGroupsOrDisagreeingHalvesAreNotReliable) {
     const int w = 16, h = 16;
     ErrorEstimator est(w, h);
@@ -377,19 +405,8 @@ TEST(ErrorEstimator, TooFewGroupsOrDisagreeingHalvesAreNotReliable) {
 
     // Gaussian passes of one sample each (replicate 1): 16 groups, halves agree.
     ErrorEstimator g(w, h);
-    std::normal_distribution<double> n01;
     auto pass = [&](ErrorEstimator& e, uint64_t k, double spike) {
-        WeightedTile t;
-        t.allocate(Rect{0, 0, w, h}, 0, w, h);
-        t.sampleBegin = k;
-        t.sampleEnd = k + 1;
-        for (size_t i = 0; i < t.pixelCount(); ++i) {
-            double v = 0.5 + 0.05 * n01(rng) + (i == 7 ? spike : 0.0);
-            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
-            t.rgbw[i * 4 + 3] = 1.0f;
-            t.count[i] = 1;
-        }
-        e.add(t);
+        addGaussianPass(e, w, h, k, rng, spike);
     };
     for (uint64_t k = 0; k < 16; ++k) pass(g, k, 0.0);
     EXPECT_TRUE(g.reliable());
@@ -406,20 +423,9 @@ TEST(ErrorEstimator, ReliabilitySaysWhy) {
     const int w = 16, h = 16;
     const Rect all{0, 0, w, h};
     std::mt19937_64 rng(5);
-    std::normal_distribution<double> n01;
     // Passes of one sample each (replicate 1); `spike` is added to pixel 7 of one pass.
     auto pass = [&](ErrorEstimator& e, uint64_t k, double spike) {
-        WeightedTile t;
-        t.allocate(all, 0, w, h);
-        t.sampleBegin = k;
-        t.sampleEnd = k + 1;
-        for (size_t i = 0; i < t.pixelCount(); ++i) {
-            double v = 0.5 + 0.05 * n01(rng) + (i == 7 ? spike : 0.0);
-            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
-            t.rgbw[i * 4 + 3] = 1.0f;
-            t.count[i] = 1;
-        }
-        e.add(t);
+        addGaussianPass(e, w, h, k, rng, spike);
     };
     ErrorEstimator g(w, h);
     EXPECT_EQ(g.reliability(), R::TooFewGroups) << "nothing added";
@@ -476,19 +482,8 @@ TEST(ErrorEstimator, FewSamplesOfHeavyTailsAreNotReliable) {
     std::uniform_real_distribution<double> u01;
     ErrorEstimator e(w, h);
     double mean = base + p * bright, var = p * (1 - p) * bright * bright;
-    for (uint64_t k = 0; k < 16; ++k) {
-        WeightedTile t;
-        t.allocate(Rect{0, 0, w, h}, 0, w, h);
-        t.sampleBegin = k;
-        t.sampleEnd = k + 1;
-        for (size_t i = 0; i < t.pixelCount(); ++i) {
-            const double v = base + (u01(rng) < p ? bright : 0.0);
-            for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(v);
-            t.rgbw[i * 4 + 3] = 1.0f;
-            t.count[i] = 1;
-        }
-        e.add(t);
-    }
+    for (uint64_t k = 0; k < 16; ++k)
+        addOneSamplePass(e, w, h, k, [&](size_t) { return base + (u01(rng) < p ? bright : 0.0); });
     const double truth = var / 16 / (mean * mean + 0.01);
     auto [a, b] = e.halfRelMSE(Rect{0, 0, w, h});
     std::printf("heavy tails, 16 samples: shown %.3g, cross-fitted halves %.3g %.3g, true %.3g\n",
