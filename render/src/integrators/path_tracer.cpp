@@ -6,7 +6,7 @@
  *   path_ems     next event estimation at every vertex with a smooth BSDF, continued by BSDF
  *                sampling; emission found by BSDF sampling counts only after a delta lobe or
  *                from the camera, so every emitter contributes exactly once
- *   path_mis     both at every vertex, weighted by the balance heuristic (solid-angle
+ *   path_mis     both at every vertex, weighted by the power heuristic (solid-angle
  *                densities, the uniform emitter selection included); delta lobes and delta
  *                lights have a single strategy and weight 1
  *   direct_*     the same with two segments (camera, one bounce) and no roulette; direct_ems

@@ -36,7 +36,13 @@ inline float emitterPdf(const Scene& scene, const Point3f& ref, const Intersecti
     return e->pdf(rec) * scene.emitterSelectionPdf();
 }
 
-inline float balanceHeuristic(float a, float b) {
+// The MIS weight of a strategy of density a against one of density b: the power heuristic
+// (exponent 2), as Mitsuba's direct and path integrators use. Where one strategy is clearly
+// the better one it gives it more of the weight than the balance heuristic does, which
+// lowers the variance (docs/convergence.md); the two strategies' weights still sum to 1.
+inline float misWeight(float a, float b) {
+    a *= a;
+    b *= b;
     float s = a + b;
     return s > 0 ? a / s : 0.0f;
 }
@@ -85,7 +91,7 @@ inline bool finishLight(const LightQuery& q, const Intersection& its, const BSDF
     if (f.isZero()) return false;
     float cosO = std::max(0.0f, Frame::cosTheta(b.wo));
     if (cosO == 0) return false;
-    float w = (mis && !q.delta) ? balanceHeuristic(q.rec.pdf * q.pSel, bsdfPdf) : 1.0f;
+    float w = (mis && !q.delta) ? misWeight(q.rec.pdf * q.pSel, bsdfPdf) : 1.0f;
     contribution = beta * f * q.Le * (w * cosO / q.pSel);
     shadow = shadowRay(its, q.rec, q.delta);
     return true;
@@ -93,7 +99,7 @@ inline bool finishLight(const LightQuery& q, const Intersection& its, const BSDF
 
 // One emitter sample (uniform selection, as Nori) for the smooth part of the BSDF at `its`,
 // drawing its numbers from the sampler in order: unoccluded f * Le * cos / (pdf * selection
-// pdf), optionally times the balance-heuristic weight against BSDF sampling. Delta lights
+// pdf), optionally times the MIS weight (misWeight) against BSDF sampling. Delta lights
 // get weight 1 (BSDF sampling cannot hit them). The point comes first, as in the path loop
 // (path_dimensions.h): from an even dimension it is one 2-D point of a low-discrepancy
 // sampler's pairs instead of halves of two.

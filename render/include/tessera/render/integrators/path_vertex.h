@@ -12,7 +12,7 @@ namespace tessera {
 struct PathStrategy {
     bool sampleLights = true;  // next event estimation at every vertex with a smooth BSDF
     bool sampleBSDF = true;    // continue the path by BSDF sampling (else end after the vertex)
-    bool mis = true;           // weight light and BSDF sampling with the balance heuristic;
+    bool mis = true;           // weight light and BSDF sampling with the power heuristic;
                                // without it, emission found by BSDF sampling counts only where
                                // light sampling could not have found it (after delta lobes)
 };
@@ -34,7 +34,7 @@ template <class LightPdf>
 float emissionWeight(const PathStrategy& s, const PathState& st, LightPdf&& lightPdf) {
     if (st.discrete || !s.sampleLights) return 1.0f;
     if (!s.mis) return 0.0f;
-    return balanceHeuristic(st.bsdfPdf, lightPdf());
+    return misWeight(st.bsdfPdf, lightPdf());
 }
 
 // Radiance reaching the current ray that leaves the scene, weighted.
