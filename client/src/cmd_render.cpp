@@ -348,7 +348,11 @@ ExrAttributes imageHeader(const RenderArgs& a, const Scene& scene, const RenderO
         meta["worldToCamera"] = worldToCamera;
         meta["worldToNDC"] = worldToNdc;
     }
-    if (hasValue(track.last().estRelMSE)) meta["tessera.estRelMSE"] = track.last().estRelMSE;
+    if (hasValue(track.last().estRelMSE)) {
+        meta["tessera.estRelMSE"] = track.last().estRelMSE;
+        // Never an estimate without whether it can be trusted.
+        meta["tessera.estReliable"] = track.last().estReliable == 1 ? 1 : 0;
+    }
     if (a.targetError > 0) {
         // Tiles differ in samples: the count per pixel is the mean they got, the cap
         // is said apart (as the farm's header does).

@@ -44,7 +44,11 @@ ExrAttributes Job::metadata(bool partial) const {
         m["tessera.partial"] = 1;
         m["tessera.unitsDone"] = int(units.done());
     }
-    if (errorEstimate >= 0) m["tessera.estRelMSE"] = errorEstimate;
+    if (errorEstimate >= 0) {
+        m["tessera.estRelMSE"] = errorEstimate;
+        // Never an estimate without whether it can be trusted.
+        m["tessera.estReliable"] = estimateReliability == v1::ESTIMATE_RELIABILITY_RELIABLE ? 1 : 0;
+    }
     if (units.adaptive()) m["tessera.targetError"] = s.target_error();
     if (s.world_to_camera_size() == 16 && s.world_to_ndc_size() == 16) {
         Matrix44f w2c, ndc;

@@ -12,6 +12,10 @@ out="$("$t" render "$scene" "${small[@]}" --spp 8 --pass-spp 2 --reference "$w/r
 echo "$out"
 grep -q "estimated relMSE [0-9]" <<<"$out"
 grep -q "true relMSE [0-9]" <<<"$out"
+# The image says its estimate and whether it can be trusted (iinfo: openimageio-tools, which
+# scripts/setup.sh installs).
+iinfo -v "$w/a.exr" | grep -q "tessera.estRelMSE: [0-9]"
+iinfo -v "$w/a.exr" | grep -Eq "tessera.estReliable: [01]$"
 log="$w/a.convergence.csv"
 head -1 "$log" | grep -q "^# tessera convergence log v1"
 grep -q "^# reference=ref.exr" "$log"

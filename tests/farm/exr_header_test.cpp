@@ -38,6 +38,22 @@ TEST_F(HostileTest, AUniformImageSaysItsSpp) {
     EXPECT_EQ(meta["samplesPerPixel"], "4");
     EXPECT_EQ(meta["tessera.spp"], "4");
     EXPECT_EQ(meta.count("tessera.maxSpp"), 0u);
+    // The estimate comes with whether it can be trusted, as the job says it.
+    ASSERT_EQ(meta.count("tessera.estRelMSE"), 1u);
+    ASSERT_EQ(meta.count("tessera.estReliable"), 1u);
+    const bool reliable = job(id).error_estimate_reliability() == v1::ESTIMATE_RELIABILITY_RELIABLE;
+    EXPECT_EQ(meta["tessera.estReliable"], reliable ? "1" : "0");
+}
+
+TEST_F(HostileTest, AnEstimateNotReliableYetSaysSoInTheImage) {
+    start();
+    const std::string id = submitOk(spec(2));  // one pass per half: never reliable
+    renderAll(registerWorker("w"));
+    ASSERT_EQ(job(id).state(), v1::JOB_STATE_DONE);
+    Metadata meta;
+    readExr((dir_ / "results" / (id + ".exr")).string(), &meta);
+    ASSERT_EQ(meta.count("tessera.estRelMSE"), 1u);
+    EXPECT_EQ(meta["tessera.estReliable"], "0");
 }
 
 }  // namespace
