@@ -163,7 +163,8 @@ def main():
     ap.add_argument("--bin", default=os.path.join(ROOT, "build", "bin", "tessera"), help="the tessera binary")
     ap.add_argument("--out", default="/tmp/estimate_table", help="working folder (references are cached here)")
     ap.add_argument("--seeds", default="1,2,3", help="comma-separated seeds")
-    ap.add_argument("--ref-spp", type=int, default=8192, help="reference samples per pixel")
+    ap.add_argument("--ref-spp", type=int, default=16384,
+                    help="reference samples per pixel (its own noise should stay below 2%% of the errors at 256 spp)")
     ap.add_argument("--ref-sampler", default="sobol", help="the reference's sampler (its passes are whole replicates)")
     ap.add_argument("--res", type=int, default=128, help="image size (square)")
     ap.add_argument("--scenes", default=",".join(DEFAULT_SCENES), help="comma-separated scene files")
