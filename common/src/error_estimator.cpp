@@ -19,9 +19,12 @@ constexpr double kAgreement = 0.2;
 // fewer, that mean is so noisy that 1/(m² + 0.01) is biased high (Jensen): 1.6x too high at
 // 2 samples per half on the diffuse Cornell box. Validated from 32 on (docs/convergence.md).
 constexpr double kCrossFitSamples = 32;
-// Below that, the pixels' own-mean estimate and the cross-fitted one must agree within this
-// factor for the estimate to be trusted (reliabilityOf).
+// The own-mean and the cross-fitted estimates must agree within these factors for the
+// estimate to be trusted (reliabilityOf): below kCrossFitSamples, where the own-mean one is
+// shown, and from there on. Measured on the project's and the validation scenes, the ratio
+// separates ordinary light from heavy tails by far (docs/convergence.md).
 constexpr double kBracket = 2.0;
+constexpr double kBracketFitted = 3.0;
 
 // The relMSE denominator μ² + 0.01 from a mean m of variance v: E[m²] = μ² + v, so m² − v,
 // the correction limited to halving the denominator (v itself is noisy; unlimited, it made
@@ -207,6 +210,10 @@ double ErrorEstimator::pixelRelMSE(int x, int y) const {
     if (crossFitted(x, y) && pixelHalves(x, y, a, b)) return 0.5 * (a + b);
     // Fewer than two groups or too few samples per half: the pixel's own mean (biased low
     // on heavy tails).
+    return pixelOwnRelMSE(x, y);
+}
+
+double ErrorEstimator::pixelOwnRelMSE(int x, int y) const {
     if (groups(x, y) < 2) return std::numeric_limits<double>::quiet_NaN();
     const double* n = &norm_[idx(x, y) * 5];
     double e = 0;
@@ -216,6 +223,14 @@ double ErrorEstimator::pixelRelMSE(int x, int y) const {
         e += v / denominator(m, v);
     }
     return e / 3;
+}
+
+double ErrorEstimator::ownRelMSE(const Rect& r) const {
+    Rect c = r.intersect(Rect{0, 0, width(), height()});
+    double s = 0;
+    for (int y = c.y0; y < c.y1; ++y)
+        for (int x = c.x0; x < c.x1; ++x) s += pixelOwnRelMSE(x, y);
+    return c.empty() ? std::numeric_limits<double>::quiet_NaN() : s / double(c.area());
 }
 
 double ErrorEstimator::tileRelMSE(const Rect& r) const {
@@ -263,24 +278,27 @@ bool ErrorEstimator::reliable(const Rect& r) const {
     return reliability(r) == Reliability::Reliable;
 }
 
-ErrorEstimator::Reliability ErrorEstimator::reliabilityOf(double a, double b, double shown,
+ErrorEstimator::Reliability ErrorEstimator::reliabilityOf(double a, double b, double own,
                                                           bool crossFitted) {
     if (std::isnan(a) || std::isnan(b)) return Reliability::TooFewGroups;
     if (std::abs(a - b) > kAgreement * (a + b)) return Reliability::HalvesDisagree;
-    if (crossFitted) return Reliability::Reliable;
-    // Some pixels' estimate comes from their own means, which heavy tails bias low, while
-    // the cross-fitted halves from so few samples lean high: the truth is usually between the
-    // two, so when they are within a factor of kBracket the shown one is within it too.
+    // The pixels' own means, which heavy tails bias low, against the cross-fitted halves,
+    // which lean high where a half's mean missed what the other caught: the truth usually
+    // lies between the two, and far apart they say that a few rare samples carry the image.
     const double c = 0.5 * (a + b);
-    if (std::isnan(shown)) return Reliability::TooFewGroups;
-    if (std::max(shown, c) > kBracket * std::min(shown, c)) return Reliability::TooFewGroups;
-    return Reliability::Reliable;
+    if (std::isnan(own)) return Reliability::TooFewGroups;
+    const double apart = std::max(own, c), close = std::min(own, c);
+    // Below 32 samples per half the shown estimate is the own-mean one: it must be within
+    // kBracket of the truth's other side.
+    if (!crossFitted)
+        return apart > kBracket * close ? Reliability::TooFewGroups : Reliability::Reliable;
+    return apart > kBracketFitted * close ? Reliability::HalvesDisagree : Reliability::Reliable;
 }
 
 ErrorEstimator::Reliability ErrorEstimator::reliability(const Rect& r) const {
     auto [a, b] = halfRelMSE(r);
     const bool fitted = crossFitted(r);
-    return reliabilityOf(a, b, fitted ? 0.5 * (a + b) : tileRelMSE(r), fitted);
+    return reliabilityOf(a, b, ownRelMSE(r), fitted);
 }
 
 const char* reliabilityNote(ErrorEstimator::Reliability r) {
@@ -289,7 +307,8 @@ const char* reliabilityNote(ErrorEstimator::Reliability r) {
         case ErrorEstimator::Reliability::TooFewGroups:
             return "too few independent passes or samples yet";
         case ErrorEstimator::Reliability::HalvesDisagree:
-            return "its two halves disagree, a sign that a few rare samples carry it";
+            return "a few rare samples carry it (its two halves, or its own spread and the other "
+                   "half's, disagree)";
     }
     return "";
 }

@@ -13,6 +13,7 @@ TileEstimates::TileEstimates(const std::vector<Rect>& tiles, int width, int tile
       value_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
       halves_(tiles.size()),
       crossFitted_(tiles.size(), 0),
+      own_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
       stale_(tiles.size(), 1) {
     for (const Rect& r : tiles_) pixels_ += r.area();
 }
@@ -40,6 +41,7 @@ double TileEstimates::image(const ErrorEstimator& e) {
             if (std::isnan(value_[t])) return value_[t];
             halves_[t] = e.halfRelMSE(tiles_[t]);
             crossFitted_[t] = e.crossFitted(tiles_[t]) ? 1 : 0;
+            own_[t] = e.ownRelMSE(tiles_[t]);
             stale_[t] = 0;
         }
         sum += value_[t] * double(tiles_[t].area());
@@ -51,19 +53,19 @@ double TileEstimates::image(const ErrorEstimator& e) {
 ErrorEstimator::Reliability TileEstimates::reliability() const {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     if (!complete_) return ErrorEstimator::reliabilityOf(nan, nan, nan, false);
-    // The image's halves and estimate are the area-weighted means of its tiles' (each a mean
-    // over pixels).
-    double a = 0, b = 0, shown = 0;
+    // The image's halves and own-mean estimate are the area-weighted means of its tiles'
+    // (each a mean over pixels).
+    double a = 0, b = 0, own = 0;
     bool fitted = true;
     for (size_t t = 0; t < tiles_.size(); ++t) {
         const double area = double(tiles_[t].area());
         a += halves_[t].first * area;
         b += halves_[t].second * area;
-        shown += value_[t] * area;
+        own += own_[t] * area;
         fitted = fitted && crossFitted_[t];
     }
     const double n = double(pixels_);
-    return ErrorEstimator::reliabilityOf(a / n, b / n, shown / n, fitted);
+    return ErrorEstimator::reliabilityOf(a / n, b / n, own / n, fitted);
 }
 
 }  // namespace tessera::coord

@@ -35,6 +35,7 @@ private:
     std::vector<double> value_;
     std::vector<std::pair<double, double>> halves_;  // ErrorEstimator::halfRelMSE per tile
     std::vector<uint8_t> crossFitted_;               // ErrorEstimator::crossFitted per tile
+    std::vector<double> own_;                        // ErrorEstimator::ownRelMSE per tile
     bool complete_ = false;                          // image() scanned every tile it needed
     std::vector<uint8_t> stale_;
 };

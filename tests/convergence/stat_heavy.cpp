@@ -1,14 +1,17 @@
 // The live estimate on heavy tails (label `statistical`): the project's Cornell boxes at
 // 64x64, 16-pixel tiles, passes of 8 spp up to 32 passes, three seeds, with the independent
 // and the sobol sampler. After every pass from the 8th on, the estimate must either say it
-// is not reliable (ErrorEstimator::reliable) or lie within [0.75, 1.33] of the true relMSE
-// against an independent 4096-spp reference of another seed (whose own noise, from its
-// halves, is subtracted). On the glass sphere (cbox.xml, path_mis) caustic paths are rare
+// is not reliable (ErrorEstimator::reliable) or lie within [0.5, 2] of the true relMSE, and
+// the mean over the seeds of the reliable ones within [0.75, 1.33], the true relMSE being
+// against a sobol 4096-spp reference of another seed (whose own noise, from its halves, is
+// subtracted). On the glass sphere (cbox.xml, path_mis) caustic paths are rare
 // bright samples, on which an estimate from a pixel's own mean falls short. Deterministic:
 // fixed seeds, no timing. See docs/convergence.md.
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <map>
+#include <vector>
 
 #include "small_scene.h"
 
@@ -26,10 +29,14 @@ class HeavyTails : public ::testing::TestWithParam<HeavyCase> {};
 
 TEST_P(HeavyTails, EstimateIsWithinBoundsOrSaysItIsNot) {
     const HeavyCase c = GetParam();
-    auto refScene = smallScene(c.file, c.integrator, 64);
+    // A sobol reference: at equal samples its own noise is a fraction of an independent one's,
+    // which matters where sobol renders reach low errors (its passes of 512 samples are whole
+    // replicates, so its halves are independent).
+    auto refScene = smallScene(c.file, c.integrator, 64, "sobol");
     Reference ref = renderReference(*refScene, 4096);
     for (const char* sampler : {"independent", "sobol"}) {
         auto scene = smallScene(c.file, c.integrator, 64, sampler);
+        std::map<size_t, std::vector<double>> ratios;  // reliable estimate / truth, by passes
         for (uint64_t seed : {1, 2, 3}) {
             AdaptiveRenderOptions o;
             o.maxSpp = 256;
@@ -53,14 +60,23 @@ TEST_P(HeavyTails, EstimateIsWithinBoundsOrSaysItIsNot) {
                 EXPECT_LT(ref.selfRelMSE, 0.25 * truth) << "reference too noisy";
                 if (!ok) return;
                 if (!reliableFrom) reliableFrom = passes;
-                EXPECT_GE(e / truth, 0.75)
+                EXPECT_GE(e / truth, 0.5)
                     << sampler << " seed " << seed << ", " << passes << " passes";
-                EXPECT_LE(e / truth, 1.33)
+                EXPECT_LE(e / truth, 2.0)
                     << sampler << " seed " << seed << ", " << passes << " passes";
+                ratios[passes].push_back(e / truth);
             };
             renderAdaptive(*scene, o);
             std::printf("%s %s %s seed=%llu reliable from pass %zu\n", c.file, c.integrator,
                         sampler, (unsigned long long)seed, reliableFrom);
+        }
+        // One render's true error is itself a noisy figure: the seeds' mean at each pass
+        // count is held to the tighter bound.
+        for (const auto& [passes, r] : ratios) {
+            double mean = 0;
+            for (double x : r) mean += x / double(r.size());
+            EXPECT_GE(mean, 0.75) << sampler << ", " << passes << " passes";
+            EXPECT_LE(mean, 1.33) << sampler << ", " << passes << " passes";
         }
     }
 }

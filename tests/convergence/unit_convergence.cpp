@@ -452,7 +452,7 @@ TEST(ErrorEstimator, ReliabilitySaysWhy) {
     for (Rect r : {Rect{0, 0, 8, 8}, Rect{8, 0, 16, 8}, Rect{0, 8, 8, 16}, all}) {
         EXPECT_EQ(s.reliability(r) == R::Reliable, s.reliable(r)) << r.x0 << "," << r.y0;
         auto [a, b] = s.halfRelMSE(r);
-        EXPECT_EQ(ErrorEstimator::reliabilityOf(a, b, s.tileRelMSE(r), s.crossFitted(r)),
+        EXPECT_EQ(ErrorEstimator::reliabilityOf(a, b, s.ownRelMSE(r), s.crossFitted(r)),
                   s.reliability(r));
     }
     EXPECT_EQ(s.reliability(Rect{0, 0, 8, 8}), R::HalvesDisagree);
@@ -461,10 +461,13 @@ TEST(ErrorEstimator, ReliabilitySaysWhy) {
     EXPECT_EQ(ErrorEstimator::reliabilityOf(std::nan(""), 1.0, 1.0, true), R::TooFewGroups);
     EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 1.05, true), R::Reliable);
     EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 2.0, 1.5, true), R::HalvesDisagree);
-    // Not cross-fitted yet: the shown estimate must be within a factor of 2 of the halves'.
+    // The own-mean estimate against the halves': within 2x before 32 samples per half (it is
+    // the one shown), within 3x after.
     EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 0.6, false), R::Reliable);
     EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 0.5, false), R::TooFewGroups);
     EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 2.2, false), R::TooFewGroups);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 0.4, true), R::Reliable);
+    EXPECT_EQ(ErrorEstimator::reliabilityOf(1.0, 1.1, 0.3, true), R::HalvesDisagree);
     EXPECT_STREQ(reliabilityNote(R::Reliable), "");
     EXPECT_NE(std::string(reliabilityNote(R::TooFewGroups)).find("too few"), std::string::npos);
     EXPECT_NE(std::string(reliabilityNote(R::HalvesDisagree)).find("disagree"), std::string::npos);
@@ -492,6 +495,31 @@ TEST(ErrorEstimator, FewSamplesOfHeavyTailsAreNotReliable) {
     EXPECT_FALSE(e.crossFitted(Rect{0, 0, w, h}));
     EXPECT_EQ(e.reliability(), R::TooFewGroups);
     EXPECT_FALSE(e.reliable());
+}
+
+// The same from 32 samples per half on: rarer bright samples, which most pixels have not
+// caught yet at 128 samples. The cross-fitted halves, shown now, agree with each other but
+// not with the pixels' own means: a few rare samples carry the image.
+TEST(ErrorEstimator, ManySamplesOfRareBrightOnesAreNotReliable) {
+    using R = ErrorEstimator::Reliability;
+    const int w = 16, h = 16;
+    const double p = 0.002, base = 0.05, bright = 200;
+    std::mt19937_64 rng(4);
+    std::uniform_real_distribution<double> u01;
+    ErrorEstimator e(w, h);
+    for (uint64_t k = 0; k < 128; ++k)
+        addOneSamplePass(e, w, h, k, [&](size_t) { return base + (u01(rng) < p ? bright : 0.0); });
+    const Rect all{0, 0, w, h};
+    auto [a, b] = e.halfRelMSE(all);
+    std::printf("rare bright samples, 128 samples: own %.3g, cross-fitted halves %.3g %.3g\n",
+                e.ownRelMSE(all), a, b);
+    ASSERT_TRUE(e.crossFitted(all));
+    EXPECT_LE(std::abs(a - b), 0.2 * (a + b));  // the halves alone would pass
+    EXPECT_EQ(e.reliability(), R::HalvesDisagree);
+    // A smooth image at the same count is reliable.
+    ErrorEstimator g(w, h);
+    for (uint64_t k = 0; k < 128; ++k) addGaussianPass(g, w, h, k, rng, 0.0);
+    EXPECT_EQ(g.reliability(), R::Reliable);
 }
 
 TEST(ErrorEstimator, SaveLoadKeepsOpenReplicates) {

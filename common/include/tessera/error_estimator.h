@@ -87,17 +87,19 @@ public:
     double estimatedRelMSE() const { return tileRelMSE(Rect{0, 0, width(), height()}); }
 
     // Whether the estimate of the rectangle can be trusted: at least 2 groups per half
-    // everywhere, the two halves' estimates agree, and, while some pixel has fewer than 32
-    // samples per half (its estimate then comes from its own mean, which heavy tails bias
-    // low), the shown estimate agrees within a factor of 2 with the cross-fitted one (which
-    // leans high from so few samples). See docs/convergence.md for the bounds and what they
-    // were measured on. A target-error render must not stop on an unreliable estimate.
+    // everywhere, the two halves' estimates agree, and the estimate from the pixels' own
+    // means (biased low by heavy tails; shown below 32 samples per half) agrees with the
+    // cross-fitted one (which leans high where a half missed rare bright samples): within a
+    // factor of 2 below 32 samples per half, of 3 from there on. See docs/convergence.md for
+    // the bounds and what they were measured on. A target-error render must not stop on an
+    // unreliable estimate.
     bool reliable(const Rect& r) const;
     bool reliable() const { return reliable(Rect{0, 0, width(), height()}); }
     // Why reliable() holds or not: Reliable exactly when it holds; TooFewGroups while some
-    // pixel has fewer than 2 groups per half (so also while there is no estimate at all) or
-    // the few-sample bracket fails; HalvesDisagree when the halves' estimates differ by more
-    // than reliable() allows.
+    // pixel has fewer than 2 groups per half (so also while there is no estimate at all) or,
+    // below 32 samples per half, the two estimates are apart; HalvesDisagree when the halves'
+    // estimates differ by more than reliable() allows or, from 32 samples per half, the two
+    // estimates are apart (a few rare samples carry it).
     enum class Reliability { Reliable, TooFewGroups, HalvesDisagree };
     Reliability reliability(const Rect& r) const;
     Reliability reliability() const { return reliability(Rect{0, 0, width(), height()}); }
@@ -108,6 +110,9 @@ public:
     // Whether every pixel of the rectangle has 32 samples per half (its estimate is then
     // cross-fitted).
     bool crossFitted(const Rect& r) const;
+    // The mean over the rectangle of every pixel's estimate from its own mean (what tileRelMSE
+    // shows below 32 samples per half); NaN if some pixel has < 2 groups.
+    double ownRelMSE(const Rect& r) const;
     // The estimates of the rectangle from each half's spread divided by the other half's
     // denominator (each scaled to the whole image's samples); both NaN where some pixel has
     // fewer than 2 groups per half. Their mean is tileRelMSE where every pixel is
@@ -149,6 +154,7 @@ private:
     // false when a half has < 2 groups.
     bool pixelHalves(int x, int y, double& fromA, double& fromB) const;
     bool crossFitted(int x, int y) const;
+    double pixelOwnRelMSE(int x, int y) const;
     std::vector<TileSums> tiles_;
     std::map<std::pair<int, int>, size_t> tileIndex_;  // tile origin -> tiles_ index
     // Derived per pixel, kept up to date by add: Σ S_t/n_t (RGB), Σ W_t/n_t, Σ W_t/n_t².
