@@ -55,12 +55,14 @@ Image render(const Scene& scene, int tileSize, uint64_t passSpp, int threads, ui
     return renderLocal(scene, o).accumulator.resolve();
 }
 
-// Relative per-pixel agreement; returns the number of values that differ by more.
+// Relative per-pixel agreement; returns the number of values that differ by more. Relative to
+// at least 1e-2 of the image's scale: a pixel whose signed samples (Mitchell, importance
+// sampled) nearly cancel keeps only the rounding of the summation order, which threads vary.
 size_t countDisagreeing(const Image& a, const Image& b, double rel) {
     size_t bad = 0;
     for (size_t i = 0; i < a.rgb.size(); ++i) {
         double x = a.rgb[i], y = b.rgb[i];
-        if (std::abs(x - y) > rel * std::max(std::abs(x), std::abs(y))) ++bad;
+        if (std::abs(x - y) > rel * std::max({std::abs(x), std::abs(y), 1e-2})) ++bad;
     }
     return bad;
 }
