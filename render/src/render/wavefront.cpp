@@ -15,7 +15,7 @@
 
 namespace tessera {
 
-namespace {
+namespace wavefront_detail {
 
 // A list of lane (slot) indices with a fixed capacity: no allocation while rendering.
 struct Lanes {
@@ -29,7 +29,9 @@ struct Lanes {
     uint32_t* end() { return v.data() + n; }
 };
 
-}  // namespace
+}  // namespace wavefront_detail
+
+using wavefront_detail::Lanes;
 
 // Per-slot path state, one array per quantity (indexed by slot), and the lane lists of
 // the stages.

@@ -1,5 +1,8 @@
 #pragma once
 
+#include <cstdint>
+#include <vector>
+
 #include "tessera/render/core/ray.h"
 #include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/object.h"
@@ -17,6 +20,21 @@ struct IntegratorNeeds {
     bool uvs = false;            // texture coordinates (nothing in Tessera uses them yet)
 };
 
+// An integrator that learns from samples of its own before the image's (path_guided). The
+// renderers run its training iterations first (render/training.h), each over the whole image
+// with samples the image does not reuse; the image is then rendered by what was learnt.
+class Trainable {
+public:
+    virtual ~Trainable() = default;
+    // Samples per pixel of each training iteration, for an image of `imageSpp`.
+    virtual std::vector<uint64_t> trainingSchedule(uint64_t imageSpp) const = 0;
+    // Before iteration `k` of the schedule renders: record what its paths find.
+    virtual void beginIteration(size_t k) = 0;
+    // After it: learn from the records (no render runs meanwhile). spp 0: the iteration was
+    // cut short; forget its records and keep what was learnt before it.
+    virtual void endIteration(size_t k, uint64_t spp) = 0;
+};
+
 class Integrator : public Object {
 public:
     static constexpr ObjectType kObjectType = ObjectType::Integrator;
@@ -28,6 +46,9 @@ public:
     virtual IntegratorNeeds needs() const { return {}; }
     // Non-null for the integrators the wavefront renderer runs (render/wavefront.h).
     virtual const PathTracer* pathTracer() const { return nullptr; }
+    // Non-null for integrators with training iterations. Their state lives outside the
+    // integrator object, which renders see as const.
+    virtual Trainable* trainable() const { return nullptr; }
 };
 
 }  // namespace tessera

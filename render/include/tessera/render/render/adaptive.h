@@ -29,6 +29,8 @@ struct AdaptiveRenderOptions {
     // seconds since the start. Runs on the calling thread.
     std::function<void(size_t round, const ErrorEstimator&, double seconds)> onPass;
     std::function<void(size_t done, size_t scheduledSoFar)> onProgress;
+    // After each training iteration of an integrator that trains, for an image of maxSpp.
+    std::function<void(size_t, uint64_t, double)> onTraining;
     // Set: no new tile pass is started; the round in flight ends with the tiles already
     // rendering (its onPass still runs: every merged tile pass is whole), then the render.
     const std::atomic<bool>* stop = nullptr;
@@ -43,6 +45,7 @@ struct AdaptiveRenderResult {
     uint64_t passSpp = 0;
     bool reachedTarget = false;  // every tile below the target (false when capped)
     bool interrupted = false;
+    TrainingResult training;  // its seconds are part of `seconds`
 };
 
 AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOptions& opts);

@@ -7,6 +7,8 @@
 #include <functional>
 
 #include "tessera/accumulator.h"
+#include "tessera/render/render/render_core.h"
+#include "tessera/render/render/training.h"
 #include "tessera/tiling.h"
 #include "tessera/weighted_tile.h"
 
@@ -15,10 +17,6 @@ namespace tessera {
 class Scene;
 class Sampler;
 
-// Which renderer runs the path tracers: the wavefront renderer (render/wavefront.h), or the
-// scalar loop of one path at a time that it is tested against. Other integrators always run
-// scalar.
-enum class RenderCore { Wavefront, Scalar };
 
 // Renders samples [range.begin, range.end) of every pixel of `tile` into `out` (tile plus
 // filter border, clipped to the image). `sampler` is a thread's own clone.
@@ -37,6 +35,8 @@ struct LocalRenderOptions {
     std::function<void(size_t pass, const Accumulator&, double seconds)> onPass;
     // Called as units complete, for a progress bar: (done, total).
     std::function<void(size_t, size_t)> onProgress;
+    // After each training iteration of an integrator that trains (TrainingOptions).
+    std::function<void(size_t, uint64_t, double)> onTraining;
     // Set (e.g. by a SIGINT handler): no new tile is started, and the render returns once
     // the tiles in flight are done, with `interrupted` set.
     const std::atomic<bool>* stop = nullptr;
@@ -49,6 +49,7 @@ struct LocalRenderResult {
     double seconds = 0;
     uint64_t spp = 0;
     bool interrupted = false;
+    TrainingResult training;  // its seconds are part of `seconds`
 };
 
 // Renders the whole image pass by pass (pass-major, like the farm).

@@ -1,0 +1,137 @@
+// The guide of the guided path tracer (path_guided): an SD-tree after Müller, Gross and
+// Novák, "Practical Path Guiding for Efficient Light-Transport Simulation" (EGSR 2017).
+//
+// A binary tree over a cube around the scene (the spatial tree, splitting x, y, z in turn)
+// holds in each leaf a quadtree over the sphere of directions (the directional tree). The
+// sphere is mapped to the unit square by (cos theta, phi), which preserves area, so a cell's
+// share of the square is its share of the sphere. A cell holds how much radiance arrives at
+// the leaf's points from its directions.
+//
+// Training runs in iterations. While one renders, its Guide is frozen: paths sample
+// directions from it and record what they find into GuideStats, whose directional cells are
+// already refined for the next iteration. learn() then turns the statistics into the next
+// Guide, splitting the spatial leaves that saw many records, and GuideStats::next() lays out
+// the cells that Guide's iteration records into.
+//
+// Statistics are sums of fixed-point integers (128 bits per cell), so they do not depend on
+// the order in which paths record: the same samples give the same guide for any split of the
+// work, any number of threads and any merge order. Values are rounded to 2^-32 and clamped
+// at 2^52; that only shapes the guide, never the image's expectation, since the
+// image divides by the density the guide actually sampled with.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "tessera/render/core/vector.h"
+
+namespace tessera {
+
+// How the guide refines, and its bound in memory.
+struct GuideParams {
+    // A spatial leaf splits when its records in one iteration pass this times the square
+    // root of the iteration's samples per pixel (the paper's c).
+    double spatialThreshold = 12000;
+    // A directional cell splits when it holds more than this share of its tree's energy.
+    double directionalThreshold = 0.01;
+    int maxDirectionalDepth = 20;
+    // The guide's size (spatial and directional nodes); spatial leaves stop splitting
+    // before it is passed.
+    size_t maxBytes = size_t(16) << 20;
+};
+
+// Where the sphere of directions meets the unit square, both ways.
+Point2f directionToSquare(const Vector3f& d);
+Vector3f squareToDirection(Point2f p);
+
+// The shape of an SD-tree, without its values.
+struct SDLayout {
+    struct SpaceNode {
+        uint32_t child[2] = {0, 0};  // both 0: a leaf
+        uint32_t leaf = 0;           // the leaf's number, for a leaf
+        uint8_t axis = 0;
+    };
+    Point3f origin;
+    float size = 1;  // edge of the cube
+    std::vector<SpaceNode> space;                  // the root first
+    std::vector<uint32_t> leafRoot;                // per spatial leaf: its directional root
+    std::vector<std::array<uint32_t, 4>> quad;     // per directional node: its children (0: a
+                                                   // leaf cell; a root is never a child)
+    // The spatial leaf holding p (points outside the cube go to the nearest leaf).
+    uint32_t leafOf(const Point3f& p) const;
+    // The directional node and quadrant whose cell holds square point p, from root `root`.
+    void cellOf(uint32_t root, Point2f p, uint32_t& node, uint32_t& quadrant) const;
+    size_t bytes() const;
+};
+
+class GuideStats;
+
+// A frozen guide: every directional node's four quadrants hold the energy under them.
+class Guide {
+public:
+    // The first iteration's guide: one spatial leaf over the scene's cube, no energy. A
+    // leaf without energy has no distribution (hasEnergy false): paths there sample the BSDF.
+    Guide(const Point3f& lo, const Point3f& hi);
+
+    const SDLayout& layout() const { return layout_; }
+    uint32_t leafOf(const Point3f& p) const { return layout_.leafOf(p); }
+    bool hasEnergy(uint32_t leaf) const { return total_[leaf] > 0; }
+    // A direction from leaf `leaf`'s distribution (hasEnergy) and its solid-angle density.
+    Vector3f sample(uint32_t leaf, Point2f u, float& pdf) const;
+    // Solid-angle density of sample() choosing d (0 without energy).
+    float pdf(uint32_t leaf, const Vector3f& d) const;
+    size_t spatialLeaves() const { return layout_.leafRoot.size(); }
+    size_t directionalNodes() const { return layout_.quad.size(); }
+    size_t bytes() const;
+
+private:
+    friend Guide learn(const GuideStats&, double, const GuideParams&);
+    friend class GuideStats;
+    Guide() = default;
+    SDLayout layout_;
+    std::vector<std::array<float, 4>> energy_;  // per directional node
+    std::vector<float> total_;                  // per spatial leaf
+};
+
+// What one iteration's paths record: per directional cell the sum of radiance / density of
+// the directions recorded in it, per spatial leaf the number of records. Each node takes 16
+// bytes of layout, 64 of sums and 32 of carried-over energy.
+class GuideStats {
+public:
+    // Cells refined from g's energies (cells with more than the threshold's share split);
+    // spatial leaves as g's.
+    static std::unique_ptr<GuideStats> next(const Guide& g, const GuideParams& p);
+
+    // One record: radiance `value` (luminance over the density of d) arriving at p from d.
+    // Thread-safe; the totals do not depend on the order of the calls.
+    void record(const Point3f& p, const Vector3f& d, float value);
+    // Adds another iteration's statistics of the same layout (a unit's, on a farm).
+    void add(const GuideStats& o);
+
+    const SDLayout& layout() const { return layout_; }
+    uint64_t records(uint32_t leaf) const { return count_[leaf].load(std::memory_order_relaxed); }
+    // The sum of the records of quadrant q of node n.
+    double sum(uint32_t n, uint32_t q) const;
+    // The energy quadrant q of node n carries over from the guide these statistics were laid
+    // out from: every earlier iteration's records keep counting (each estimates its cell's
+    // radiance whatever density drew it), so that light few paths find is not forgotten by
+    // an iteration that missed it. Not part of the records: add() leaves it alone.
+    double prior(uint32_t n, uint32_t q) const { return prior_[size_t(n) * 4 + q]; }
+
+private:
+    explicit GuideStats(SDLayout layout);
+    SDLayout layout_;
+    std::unique_ptr<std::atomic<uint64_t>[]> lo_, hi_;  // per node * 4 + quadrant
+    std::unique_ptr<std::atomic<uint64_t>[]> count_;    // per spatial leaf
+    std::vector<double> prior_;                         // per node * 4 + quadrant
+};
+
+// The next iteration's guide from this iteration's statistics: the recorded energies, with
+// spatial leaves of more than spatialThreshold * sqrt(spp) records split (their children
+// start from copies of their directional tree) while the size bound allows.
+Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p);
+
+}  // namespace tessera

@@ -1,0 +1,364 @@
+#include "tessera/render/guiding/sd_tree.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tessera {
+
+namespace {
+
+constexpr double kFixedScale = 4294967296.0;     // 2^32: values are sums of multiples of 2^-32
+constexpr double kTwo64 = 18446744073709551616.0;  // 2^64
+constexpr double kMaxValue = 4503599627370496.0;   // 2^52: larger records are clamped
+
+float coord(const Point3f& p, int axis) { return axis == 0 ? p.x : axis == 1 ? p.y : p.z; }
+
+// Copies the directional tree under `node` of `quad`/`energy` to their ends; returns the copy's
+// root.
+uint32_t copyTree(std::vector<std::array<uint32_t, 4>>& quad,
+                  std::vector<std::array<float, 4>>& energy, uint32_t node) {
+    const uint32_t copy = uint32_t(quad.size());
+    quad.push_back({0, 0, 0, 0});
+    energy.push_back(energy[node]);
+    for (uint32_t q = 0; q < 4; ++q)
+        if (uint32_t c = quad[node][q]) {
+            uint32_t cc = copyTree(quad, energy, c);
+            quad[copy][q] = cc;
+        }
+    return copy;
+}
+
+void halveTree(const std::vector<std::array<uint32_t, 4>>& quad,
+               std::vector<std::array<float, 4>>& energy, uint32_t node) {
+    for (float& e : energy[node]) e *= 0.5f;
+    for (uint32_t c : quad[node])
+        if (c) halveTree(quad, energy, c);
+}
+
+size_t treeNodes(const std::vector<std::array<uint32_t, 4>>& quad, uint32_t node) {
+    size_t n = 1;
+    for (uint32_t c : quad[node])
+        if (c) n += treeNodes(quad, c);
+    return n;
+}
+
+}  // namespace
+
+Point2f directionToSquare(const Vector3f& d) {
+    float cosTheta = std::clamp(d.z, -1.0f, 1.0f);
+    float phi = std::atan2(d.y, d.x);
+    if (phi < 0) phi += 2 * kPi;
+    float x = (cosTheta + 1) * 0.5f, y = phi * (0.5f * kInvPi);
+    // Keep both in [0, 1): the cells are half-open.
+    return {std::min(x, 0x1.fffffep-1f), std::min(std::max(y, 0.0f), 0x1.fffffep-1f)};
+}
+
+Vector3f squareToDirection(Point2f p) {
+    float cosTheta = 2 * p.x - 1;
+    float sinTheta = safeSqrt(1 - cosTheta * cosTheta);
+    float phi = 2 * kPi * p.y;
+    return {sinTheta * std::cos(phi), sinTheta * std::sin(phi), cosTheta};
+}
+
+uint32_t SDLayout::leafOf(const Point3f& p) const {
+    float q[3];
+    for (int a = 0; a < 3; ++a) {
+        float v = (coord(p, a) - coord(origin, a)) / size;
+        q[a] = std::isfinite(v) ? std::clamp(v, 0.0f, 0x1.fffffep-1f) : 0.0f;
+    }
+    uint32_t n = 0;
+    while (space[n].child[0] != 0) {
+        const SpaceNode& s = space[n];
+        float& v = q[s.axis];
+        if (v < 0.5f) {
+            v *= 2;
+            n = s.child[0];
+        } else {
+            v = std::min(2 * v - 1, 0x1.fffffep-1f);
+            n = s.child[1];
+        }
+    }
+    return space[n].leaf;
+}
+
+void SDLayout::cellOf(uint32_t root, Point2f p, uint32_t& node, uint32_t& quadrant) const {
+    node = root;
+    for (;;) {
+        uint32_t xb = p.x >= 0.5f, yb = p.y >= 0.5f;
+        uint32_t q = xb + 2 * yb;
+        uint32_t c = quad[node][q];
+        if (c == 0) {
+            quadrant = q;
+            return;
+        }
+        p.x = std::min(2 * p.x - float(xb), 0x1.fffffep-1f);
+        p.y = std::min(2 * p.y - float(yb), 0x1.fffffep-1f);
+        node = c;
+    }
+}
+
+size_t SDLayout::bytes() const {
+    return space.size() * sizeof(SpaceNode) + leafRoot.size() * sizeof(uint32_t) +
+           quad.size() * sizeof(quad[0]);
+}
+
+Guide::Guide(const Point3f& lo, const Point3f& hi) {
+    Vector3f extent = hi - lo;
+    float edge = std::max({extent.x, extent.y, extent.z});
+    if (!(edge > 0) || !std::isfinite(edge)) edge = 1;
+    // A margin, so that points on the bounds are inside.
+    layout_.size = edge * 1.002f;
+    layout_.origin = lo - Vector3f(edge * 0.001f);
+    layout_.space.push_back({});
+    layout_.leafRoot.push_back(0);
+    layout_.quad.push_back({0, 0, 0, 0});
+    energy_.push_back({0, 0, 0, 0});
+    total_.push_back(0);
+}
+
+size_t Guide::bytes() const {
+    return layout_.bytes() + energy_.size() * sizeof(energy_[0]) + total_.size() * sizeof(float);
+}
+
+Vector3f Guide::sample(uint32_t leaf, Point2f u, float& pdf) const {
+    // Each level picks a column by its energy with u.x, then a cell in it with u.y, and
+    // reuses what is left of both numbers for the next level.
+    double ux = std::min(double(u.x), 0x1.fffffffffffffp-1);
+    double uy = std::min(double(u.y), 0x1.fffffffffffffp-1);
+    double ox = 0, oy = 0, size = 1, density = 1;
+    uint32_t node = layout_.leafRoot[leaf];
+    for (;;) {
+        const std::array<float, 4>& e = energy_[node];
+        double total = double(e[0]) + e[1] + e[2] + e[3];
+        if (!(total > 0)) break;  // uniform inside this cell
+        double left = (double(e[0]) + e[2]) / total;
+        uint32_t xb;
+        if (ux < left) {
+            xb = 0;
+            ux /= left;
+        } else {
+            xb = 1;
+            ux = (ux - left) / (1 - left);
+        }
+        double col = xb ? double(e[1]) + e[3] : double(e[0]) + e[2];
+        double low = double(e[xb]) / col;
+        uint32_t yb;
+        if (uy < low) {
+            yb = 0;
+            uy /= low;
+        } else {
+            yb = 1;
+            uy = (uy - low) / (1 - low);
+        }
+        ux = std::clamp(ux, 0.0, 0x1.fffffffffffffp-1);
+        uy = std::clamp(uy, 0.0, 0x1.fffffffffffffp-1);
+        uint32_t q = xb + 2 * yb;
+        density *= 4 * double(e[q]) / total;
+        size *= 0.5;
+        ox += xb * size;
+        oy += yb * size;
+        uint32_t c = layout_.quad[node][q];
+        if (c == 0) break;
+        node = c;
+    }
+    Point2f p(float(ox + ux * size), float(oy + uy * size));
+    p.x = std::min(p.x, 0x1.fffffep-1f);
+    p.y = std::min(p.y, 0x1.fffffep-1f);
+    Vector3f d = squareToDirection(p);
+    // The density of the direction as pdf() gives it, so that the two always agree.
+    pdf = this->pdf(leaf, d);
+    return d;
+}
+
+float Guide::pdf(uint32_t leaf, const Vector3f& d) const {
+    if (!(total_[leaf] > 0)) return 0;
+    Point2f p = directionToSquare(d);
+    double density = 1;
+    uint32_t node = layout_.leafRoot[leaf];
+    for (;;) {
+        const std::array<float, 4>& e = energy_[node];
+        double total = double(e[0]) + e[1] + e[2] + e[3];
+        if (!(total > 0)) break;
+        uint32_t xb = p.x >= 0.5f, yb = p.y >= 0.5f;
+        uint32_t q = xb + 2 * yb;
+        density *= 4 * double(e[q]) / total;
+        if (density == 0) return 0;
+        uint32_t c = layout_.quad[node][q];
+        if (c == 0) break;
+        p.x = std::min(2 * p.x - float(xb), 0x1.fffffep-1f);
+        p.y = std::min(2 * p.y - float(yb), 0x1.fffffep-1f);
+        node = c;
+    }
+    return float(density * kInvFourPi);
+}
+
+GuideStats::GuideStats(SDLayout layout) : layout_(std::move(layout)) {
+    const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
+    lo_.reset(new std::atomic<uint64_t>[cells]);
+    hi_.reset(new std::atomic<uint64_t>[cells]);
+    count_.reset(new std::atomic<uint64_t>[leaves]);
+    prior_.assign(cells, 0.0);
+    for (size_t i = 0; i < cells; ++i) lo_[i] = 0, hi_[i] = 0;
+    for (size_t i = 0; i < leaves; ++i) count_[i] = 0;
+}
+
+std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& p) {
+    const SDLayout& from = g.layout_;
+    SDLayout to;
+    to.origin = from.origin;
+    to.size = from.size;
+    to.space = from.space;
+    to.leafRoot.resize(from.leafRoot.size());
+    // The guide learnt from these statistics has their layout: its nodes (layout and
+    // energies) within the bound, shared evenly by the spatial leaves.
+    const size_t leaves = from.leafRoot.size();
+    const size_t spatialBytes = to.space.size() * sizeof(SDLayout::SpaceNode) +
+                                leaves * (sizeof(uint32_t) + sizeof(float));
+    const size_t nodeBytes = sizeof(to.quad[0]) + sizeof(g.energy_[0]);
+    const size_t perLeaf = std::max<size_t>(
+        1, (p.maxBytes > spatialBytes ? p.maxBytes - spatialBytes : 0) / nodeBytes / leaves);
+    const uint32_t kNone = ~0u;
+    struct Pending {
+        uint32_t node, old;  // old: the guide's node at the same cell, kNone where the guide
+                             // is coarser (its share then divides evenly)
+        double share;
+        int depth;
+    };
+    std::vector<Pending> queue;
+    std::vector<std::pair<size_t, double>> prior;  // (cell, energy) carried over
+    for (size_t l = 0; l < leaves; ++l) {
+        const uint32_t root = uint32_t(to.quad.size());
+        to.quad.push_back({0, 0, 0, 0});
+        to.leafRoot[l] = root;
+        // Breadth first, so that a leaf that reaches its share of the bound is refined evenly.
+        // A leaf without energy starts evenly divided.
+        const double total = g.total_[l];
+        size_t nodes = 1;
+        queue.assign(1, {root, total > 0 ? from.leafRoot[l] : kNone, 1.0, 1});
+        for (size_t h = 0; h < queue.size(); ++h) {
+            const Pending cur = queue[h];
+            for (uint32_t q = 0; q < 4; ++q) {
+                double share = cur.old != kNone ? double(g.energy_[cur.old][q]) / total
+                                                : cur.share / 4;
+                if (!(share > p.directionalThreshold) || nodes >= perLeaf ||
+                    cur.depth >= p.maxDirectionalDepth) {
+                    if (total > 0) prior.push_back({size_t(cur.node) * 4 + q, share * total});
+                    continue;
+                }
+                const uint32_t c = uint32_t(to.quad.size());
+                to.quad.push_back({0, 0, 0, 0});
+                to.quad[cur.node][q] = c;
+                ++nodes;
+                const uint32_t oc = cur.old != kNone ? from.quad[cur.old][q] : 0;
+                queue.push_back({c, oc ? oc : kNone, share, cur.depth + 1});
+            }
+        }
+    }
+    auto stats = std::unique_ptr<GuideStats>(new GuideStats(std::move(to)));
+    for (auto [cell, e] : prior) stats->prior_[cell] = e;
+    return stats;
+}
+
+void GuideStats::record(const Point3f& p, const Vector3f& d, float value) {
+    uint32_t leaf = layout_.leafOf(p);
+    count_[leaf].fetch_add(1, std::memory_order_relaxed);
+    if (!(value > 0)) return;
+    uint32_t node, q;
+    layout_.cellOf(layout_.leafRoot[leaf], directionToSquare(d), node, q);
+    const size_t i = size_t(node) * 4 + q;
+    double fixed = std::min(double(value), kMaxValue) * kFixedScale;
+    uint64_t high = 0, low;
+    if (fixed < kTwo64) {
+        low = uint64_t(fixed);
+    } else {
+        high = uint64_t(fixed / kTwo64);
+        low = uint64_t(fixed - double(high) * kTwo64);
+    }
+    // 128-bit addition: the thread whose addition wraps the low word carries.
+    uint64_t before = lo_[i].fetch_add(low, std::memory_order_relaxed);
+    if (before + low < before) ++high;
+    if (high) hi_[i].fetch_add(high, std::memory_order_relaxed);
+}
+
+void GuideStats::add(const GuideStats& o) {
+    const size_t cells = layout_.quad.size() * 4;
+    for (size_t i = 0; i < cells; ++i) {
+        uint64_t low = o.lo_[i].load(std::memory_order_relaxed);
+        uint64_t high = o.hi_[i].load(std::memory_order_relaxed);
+        uint64_t before = lo_[i].fetch_add(low, std::memory_order_relaxed);
+        if (before + low < before) ++high;
+        hi_[i].fetch_add(high, std::memory_order_relaxed);
+    }
+    for (size_t l = 0; l < layout_.leafRoot.size(); ++l)
+        count_[l].fetch_add(o.count_[l].load(std::memory_order_relaxed), std::memory_order_relaxed);
+}
+
+double GuideStats::sum(uint32_t n, uint32_t q) const {
+    size_t i = size_t(n) * 4 + q;
+    return (double(hi_[i].load(std::memory_order_relaxed)) * kTwo64 +
+            double(lo_[i].load(std::memory_order_relaxed))) /
+           kFixedScale;
+}
+
+Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p) {
+    Guide g;
+    g.layout_ = stats.layout();
+    SDLayout& L = g.layout_;
+    // Energies bottom-up: a node's children come after it.
+    std::vector<std::array<double, 4>> e(L.quad.size());
+    for (size_t n = L.quad.size(); n-- > 0;)
+        for (uint32_t q = 0; q < 4; ++q) {
+            uint32_t c = L.quad[n][q];
+            e[n][q] = c ? e[c][0] + e[c][1] + e[c][2] + e[c][3]
+                        : stats.sum(uint32_t(n), q) + stats.prior(uint32_t(n), q);
+        }
+    g.energy_.resize(L.quad.size());
+    for (size_t n = 0; n < L.quad.size(); ++n)
+        for (uint32_t q = 0; q < 4; ++q) g.energy_[n][q] = float(e[n][q]);
+    g.total_.resize(L.leafRoot.size());
+    for (size_t l = 0; l < L.leafRoot.size(); ++l) {
+        const auto& r = g.energy_[L.leafRoot[l]];
+        g.total_[l] = r[0] + r[1] + r[2] + r[3];
+    }
+
+    // Spatial refinement: a leaf of n records splits in two of n/2 each, and so on.
+    const double threshold = p.spatialThreshold * std::sqrt(std::max(iterationSpp, 1.0) / 4);
+    std::vector<double> records(L.leafRoot.size());
+    for (size_t l = 0; l < records.size(); ++l) records[l] = double(stats.records(uint32_t(l)));
+    std::vector<uint32_t> nodeOfLeaf(L.leafRoot.size());
+    for (uint32_t s = 0; s < L.space.size(); ++s)
+        if (L.space[s].child[0] == 0) nodeOfLeaf[L.space[s].leaf] = s;
+    for (uint32_t l = 0; l < records.size(); ++l) {
+        while (records[l] > threshold) {
+            size_t copy = treeNodes(L.quad, L.leafRoot[l]);
+            size_t more = 2 * sizeof(SDLayout::SpaceNode) + sizeof(uint32_t) + sizeof(float) +
+                          copy * (sizeof(L.quad[0]) + sizeof(g.energy_[0]));
+            if (g.bytes() + more > p.maxBytes) break;
+            uint32_t s = nodeOfLeaf[l];
+            uint32_t right = uint32_t(L.leafRoot.size());
+            // Each half of the region gets half of what it saw.
+            halveTree(L.quad, g.energy_, L.leafRoot[l]);
+            g.total_[l] *= 0.5f;
+            uint32_t rootCopy = copyTree(L.quad, g.energy_, L.leafRoot[l]);
+            L.leafRoot.push_back(rootCopy);
+            g.total_.push_back(g.total_[l]);
+            uint8_t axis = uint8_t((L.space[s].axis + 1) % 3);
+            uint32_t c0 = uint32_t(L.space.size());
+            SDLayout::SpaceNode a, b;
+            a.leaf = l, a.axis = axis;
+            b.leaf = right, b.axis = axis;
+            L.space.push_back(a);
+            L.space.push_back(b);
+            L.space[s].child[0] = c0;
+            L.space[s].child[1] = c0 + 1;
+            // The split node's axis is the one it splits along; the children split next.
+            nodeOfLeaf[l] = c0;
+            nodeOfLeaf.push_back(c0 + 1);
+            records[l] /= 2;
+            records.push_back(records[l]);
+        }
+    }
+    return g;
+}
+
+}  // namespace tessera

@@ -1,0 +1,250 @@
+/* Plugin `path_guided` (integrator): path_mis with path guiding (Müller, Gross and Novák,
+ * "Practical Path Guiding", EGSR 2017). Before the image, training iterations of 1, 2, 4, ...
+ * samples per pixel learn an SD-tree (guiding/sd_tree.h) of where light arrives from; the
+ * image's samples then choose directions at smooth surfaces from a mixture of the BSDF and
+ * that guide, weighted by the mixture's density. Next event estimation stays, weighted by the
+ * power heuristic against the mixture. Training samples shape the guide only: the image is
+ * made of its own samples, all with the final guide, so its error estimate holds as for the
+ * other integrators; training time counts in the render's time.
+ *
+ * Parameters:
+ *   integer maxDepth              longest path in segments, camera segment included
+ *                                 (default -1: unlimited)
+ *   integer rrDepth               bounces before Russian roulette may end a path (default 3)
+ *   float bsdfFraction            share of directions sampled from the BSDF where the guide
+ *                                 has learnt something; the rest follow the guide (default 0.5)
+ *   integer trainingSpp           samples per pixel of the first training iteration; each
+ *                                 next one doubles (default 1)
+ *   float trainingBudget          training samples at most, as a share of the image's
+ *                                 (default 0.25; 0: no training, no guide)
+ *   float spatialThreshold        records in a spatial leaf per square root of the
+ *                                 iteration's samples per pixel before it splits (default
+ *                                 12000)
+ *   float directionalThreshold    share of a leaf's energy above which a directional cell
+ *                                 splits (default 0.01)
+ *   integer guideKiB              bound on the guide's size (default 16384)
+ */
+#include <algorithm>
+
+#include "tessera/render/guiding/sd_tree.h"
+#include "tessera/render/integrators/montecarlo.h"
+#include "tessera/render/integrators/path_dimensions.h"
+#include "tessera/render/integrators/path_vertex.h"
+
+namespace tessera {
+
+namespace {
+
+// The guide the image samples from, and the statistics of the iteration being trained.
+class GuideTrainer final : public Trainable {
+public:
+    GuideParams params;
+    int firstSpp = 1;
+    float budget = 0.25f;
+    std::unique_ptr<Guide> guide;
+    std::unique_ptr<GuideStats> stats;  // set while an iteration trains
+
+    void reset(const Scene& scene) {
+        Point3f lo(kInfinity), hi(-kInfinity);
+        for (const auto& m : scene.meshes())
+            for (uint32_t v = 0; v < m->vertexCount(); ++v) {
+                lo = vmin(lo, m->position(v));
+                hi = vmax(hi, m->position(v));
+            }
+        if (!(lo.x <= hi.x)) lo = hi = Point3f(0.0f);
+        guide = std::make_unique<Guide>(lo, hi);
+        stats.reset();
+    }
+
+    std::vector<uint64_t> trainingSchedule(uint64_t imageSpp) const override {
+        std::vector<uint64_t> s;
+        const double cap = double(budget) * double(imageSpp);
+        double used = 0;
+        for (uint64_t n = uint64_t(firstSpp); used + double(n) <= cap; n *= 2) {
+            s.push_back(n);
+            used += double(n);
+        }
+        return s;
+    }
+    void beginIteration(size_t) override { stats = GuideStats::next(*guide, params); }
+    void endIteration(size_t, uint64_t spp) override {
+        if (spp > 0) guide = std::make_unique<Guide>(learn(*stats, double(spp), params));
+        stats.reset();
+    }
+};
+
+// c / beta per channel (0 where the throughput is 0): what arrives at a vertex whose
+// outgoing throughput is beta, from radiance that reached the camera as c.
+Color3f divide(const Color3f& c, const Color3f& beta) {
+    return {beta.r > 0 ? c.r / beta.r : 0.0f, beta.g > 0 ? c.g / beta.g : 0.0f,
+            beta.b > 0 ? c.b / beta.b : 0.0f};
+}
+
+class PathGuided final : public MonteCarloIntegrator {
+public:
+    explicit PathGuided(const PropertyList& p)
+        : MonteCarloIntegrator(p), trainer_(std::make_unique<GuideTrainer>()) {
+        bsdfFraction_ = p.getFloat("bsdfFraction", 0.5f);
+        if (!(bsdfFraction_ >= 0 && bsdfFraction_ <= 1))
+            p.fail("bsdfFraction", "must be between 0 and 1");
+        GuideTrainer& t = *trainer_;
+        t.firstSpp = p.getInteger("trainingSpp", 1);
+        if (t.firstSpp < 1) p.fail("trainingSpp", "must be at least 1");
+        t.budget = p.getFloat("trainingBudget", 0.25f);
+        if (!(t.budget >= 0 && t.budget <= 64)) p.fail("trainingBudget", "must be between 0 and 64");
+        t.params.spatialThreshold = p.getFloat("spatialThreshold", 12000.0f);
+        if (!(t.params.spatialThreshold >= 1))
+            p.fail("spatialThreshold", "must be at least 1");
+        t.params.directionalThreshold = p.getFloat("directionalThreshold", 0.01f);
+        if (!(t.params.directionalThreshold > 0 && t.params.directionalThreshold < 1))
+            p.fail("directionalThreshold", "must be between 0 and 1 (exclusive)");
+        int kib = p.getInteger("guideKiB", 16384);
+        if (kib < 64) p.fail("guideKiB", "must be at least 64");
+        t.params.maxBytes = size_t(kib) << 10;
+    }
+
+    void preprocess(const Scene& scene) override { trainer_->reset(scene); }
+    Trainable* trainable() const override { return trainer_.get(); }
+    IntegratorNeeds needs() const override {
+        return {.bsdfs = true, .emitters = true, .shadingNormals = true, .uvs = false};
+    }
+
+    Color3f Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const override;
+
+private:
+    static constexpr int kMaxRecorded = 32;
+    // A guided vertex whose sampled direction the statistics learn from.
+    struct Recorded {
+        Point3f p;
+        Vector3f d;
+        float pdf;
+        Color3f beta;  // the throughput after the vertex's sample
+        Color3f L;     // radiance found along d so far
+    };
+
+    float bsdfFraction_ = 0.5f;
+    std::unique_ptr<GuideTrainer> trainer_;
+};
+
+Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const {
+    static constexpr PathStrategy kStrategy{true, true, true};
+    const uint32_t base = sampler.dimension() - pathdim::kFirstBounce;
+    const bool lights = !scene.emitters().empty();
+    const Guide& guide = *trainer_->guide;
+    GuideStats* stats = trainer_->stats.get();
+    Recorded rec[kMaxRecorded];
+    int nRec = 0;
+    bool lastSpawned = false;  // the last recorded vertex sampled the current ray
+
+    // Radiance c reaching the camera counts towards every recorded vertex before it, except
+    // emission that the last recorded vertex's own sample hit: light sampling from that vertex
+    // covers direct light, so its guide learns only the light that arrives otherwise (after
+    // more bounces, or through delta lobes, where light sampling cannot go).
+    auto found = [&](const Color3f& c, bool emissionHit) {
+        const int n = emissionHit && lastSpawned ? nRec - 1 : nRec;
+        for (int j = 0; j < n; ++j) rec[j].L += divide(c, rec[j].beta);
+    };
+
+    PathState st;
+    Ray3f ray = cameraRay;
+    for (;;) {
+        const uint32_t dim = base + pathdim::bounce(uint32_t(st.depth - 1));
+        Intersection its;
+        if (!scene.rayIntersect(ray, its)) {
+            if (!scene.infiniteEmitters().empty()) {
+                Color3f c = st.beta * escapedRadiance(scene, kStrategy, st, ray);
+                st.L += c;
+                if (stats) found(c, true);
+            }
+            break;
+        }
+        if (its.mesh->emitter()) {
+            Color3f c = st.beta * hitRadiance(scene, kStrategy, st, its, ray);
+            st.L += c;
+            if (stats) found(c, true);
+        }
+        if (maxDepth_ > 0 && st.depth >= maxDepth_) break;
+        const BSDF& bsdf = *its.mesh->bsdf();
+        const Vector3f wi = its.toLocal(-ray.d);
+        const bool smooth = bsdf.hasSmoothComponent();
+        const uint32_t leaf = smooth ? guide.leafOf(its.p) : 0;
+        const bool guided = smooth && bsdfFraction_ < 1 && guide.hasEnergy(leaf);
+        const float alpha = guided ? bsdfFraction_ : 1.0f;
+        // The density with which this vertex samples local direction wo: the mixture's.
+        auto mixturePdf = [&](const BSDFQueryRecord& b) {
+            float pb = bsdf.pdf(b);
+            return guided ? alpha * pb + (1 - alpha) * guide.pdf(leaf, its.toWorld(b.wo)) : pb;
+        };
+
+        if (lights && smooth) {
+            sampler.setDimension(dim + pathdim::kLightSelect);
+            float uSelect = sampler.next1D();
+            sampler.setDimension(dim + pathdim::kLightPoint);
+            Point2f uPoint = sampler.next2D();
+            LightQuery q;
+            BSDFQueryRecord lb;
+            if (sampleLight(scene, its, wi, uSelect, uPoint, q, lb)) {
+                Color3f f = bsdf.eval(lb), c;
+                Ray3f shadow;
+                if (finishLight(q, its, lb, f, f.isZero() ? 0.0f : mixturePdf(lb), true, st.beta,
+                                c, shadow) &&
+                    !scene.rayOccluded(shadow)) {
+                    st.L += c;
+                    if (stats) found(c, false);
+                }
+            }
+        }
+        sampler.setDimension(dim + pathdim::kRoulette);
+        if (!russianRoulette(sampler.next1D(), st.depth - 1, rrDepth_, st.beta, st.eta)) break;
+        sampler.setDimension(dim + pathdim::kBsdf);
+        Point2f u = sampler.next2D();
+        BSDFQueryRecord b(wi);
+        b.uv = its.uv;
+        Color3f w;
+        float pdf = 0;
+        if (!guided) {
+            w = bsdf.sample(b, u);
+            if (!w.isZero() && b.measure != Measure::Discrete) pdf = bsdf.pdf(b);
+        } else {
+            // One number picks the strategy; what is left of it is the strategy's own.
+            bool fromBsdf = u.x < alpha;
+            u.x = fromBsdf ? u.x / alpha : (u.x - alpha) / (1 - alpha);
+            u.x = std::clamp(u.x, 0.0f, 0x1.fffffep-1f);
+            if (fromBsdf) {
+                w = bsdf.sample(b, u);
+            } else {
+                float pg;
+                b.wo = its.toLocal(guide.sample(leaf, u, pg));
+                b.measure = Measure::SolidAngle;
+                b.eta = 1;
+                w = Color3f(1.0f);
+            }
+            if (!w.isZero() && b.measure != Measure::Discrete) {
+                pdf = mixturePdf(b);
+                Color3f f = bsdf.eval(b);
+                w = pdf > 0 ? f * (std::abs(Frame::cosTheta(b.wo)) / pdf) : Color3f(0.0f);
+            }
+        }
+        const bool record = stats && pdf > 0 && smooth;
+        if (!continuePath(st, its, b, w, pdf, ray)) {
+            if (record && nRec < kMaxRecorded) stats->record(its.p, its.toWorld(b.wo), 0.0f);
+            break;
+        }
+        if (record && nRec < kMaxRecorded) {
+            rec[nRec++] = {its.p, ray.d, pdf, st.beta, Color3f(0.0f)};
+            lastSpawned = true;
+        } else {
+            lastSpawned = false;
+        }
+    }
+    if (stats)
+        for (int j = 0; j < nRec; ++j)
+            stats->record(rec[j].p, rec[j].d, rec[j].L.luminance() / rec[j].pdf);
+    return st.L;
+}
+
+}  // namespace
+
+TESSERA_REGISTER_CLASS(PathGuided, "path_guided");
+
+}  // namespace tessera

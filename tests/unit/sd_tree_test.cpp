@@ -1,0 +1,169 @@
+// The guide of path_guided: its mapping of the sphere, the agreement of its sampling and its
+// density, the order independence of its statistics and its bound in bytes.
+#include "tessera/render/guiding/sd_tree.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace tessera {
+namespace {
+
+Vector3f uniformDirection(std::mt19937& rng) {
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    return squareToDirection(Point2f(u(rng), u(rng)));
+}
+
+// Radiance arriving at points of the unit cube: a bright lobe around `peak` over a dim floor.
+float radiance(const Vector3f& d, const Vector3f& peak) {
+    float c = dot(d, peak);
+    return 0.05f + (c > 0.9f ? 50.0f : 0.0f);
+}
+
+// Statistics of one iteration whose records see radiance() with uniform sampling (density
+// 1 / 4 pi), `n` records at points spread over the cube.
+void recordUniform(GuideStats& s, int n, uint32_t seed, const Vector3f& peak) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int i = 0; i < n; ++i) {
+        Point3f p(u(rng), u(rng), u(rng));
+        Vector3f d = uniformDirection(rng);
+        s.record(p, d, radiance(d, peak) / kInvFourPi);
+    }
+}
+
+Guide trained(int iterations, int recordsPerIteration, const GuideParams& params) {
+    const Vector3f peak = normalize(Vector3f(0.3f, -0.5f, 0.8f));
+    Guide g(Point3f(0.0f), Point3f(1.0f));
+    for (int k = 0; k < iterations; ++k) {
+        auto s = GuideStats::next(g, params);
+        recordUniform(*s, recordsPerIteration, uint32_t(k + 1), peak);
+        g = learn(*s, double(1 << k), params);
+    }
+    return g;
+}
+
+TEST(SDTree, SquareMappingRoundTrips) {
+    std::mt19937 rng(1);
+    for (int i = 0; i < 10000; ++i) {
+        Vector3f d = uniformDirection(rng);
+        Vector3f back = squareToDirection(directionToSquare(d));
+        ASSERT_NEAR(dot(d, back), 1.0f, 1e-5f) << i;
+    }
+}
+
+TEST(SDTree, AnEmptyGuideHasNoDistribution) {
+    Guide g(Point3f(-1.0f), Point3f(1.0f));
+    EXPECT_FALSE(g.hasEnergy(g.leafOf(Point3f(0.0f))));
+    EXPECT_EQ(g.pdf(0, Vector3f(0, 0, 1)), 0.0f);
+}
+
+// pdf() integrates to one over the sphere, and sample() draws from it: the mean of 1 / pdf
+// over its samples is the sphere's area, and the share of its samples in the bright lobe is
+// the share of pdf's mass there.
+TEST(SDTree, SamplingAgreesWithItsDensity) {
+    GuideParams params;
+    Guide g = trained(4, 200000, params);
+    const uint32_t leaf = g.leafOf(Point3f(0.5f));
+    ASSERT_TRUE(g.hasEnergy(leaf));
+    const Vector3f peak = normalize(Vector3f(0.3f, -0.5f, 0.8f));
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const int n = 400000;
+    double integral = 0, lobeMass = 0;
+    for (int i = 0; i < n; ++i) {
+        Vector3f d = uniformDirection(rng);
+        double p = g.pdf(leaf, d) / kInvFourPi;
+        integral += p;
+        if (dot(d, peak) > 0.9f) lobeMass += p;
+    }
+    integral /= n;
+    lobeMass /= n;
+    EXPECT_NEAR(integral, 1.0, 0.02);
+    double invPdf = 0, inLobe = 0;
+    for (int i = 0; i < n; ++i) {
+        float pdf = 0;
+        Vector3f d = g.sample(leaf, Point2f(u(rng), u(rng)), pdf);
+        ASSERT_GT(pdf, 0.0f) << i;
+        ASSERT_NEAR(norm(d), 1.0f, 1e-4f);
+        invPdf += 1.0 / pdf;
+        if (dot(d, peak) > 0.9f) inLobe += 1;
+    }
+    EXPECT_NEAR(invPdf / n / (4 * kPi), 1.0, 0.02);
+    EXPECT_NEAR(inLobe / n, lobeMass, 0.01);
+    // It has learnt the lobe: most of the samples go there (it is 5% of the sphere).
+    EXPECT_GT(inLobe / n, 0.6);
+}
+
+// The same records in any order, or split into two statistics added together, give the same
+// guide to the bit.
+TEST(SDTree, StatisticsDoNotDependOnOrder) {
+    GuideParams params;
+    Guide g = trained(2, 50000, params);
+    const Vector3f peak = normalize(Vector3f(-0.7f, 0.1f, 0.2f));
+    struct Rec {
+        Point3f p;
+        Vector3f d;
+        float v;
+    };
+    std::vector<Rec> recs;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int i = 0; i < 100000; ++i) {
+        Vector3f d = uniformDirection(rng);
+        // Values over many magnitudes, so that rounding order would show in floats.
+        float v = radiance(d, peak) * std::exp(20 * u(rng) - 10);
+        recs.push_back({Point3f(u(rng), u(rng), u(rng)), d, v});
+    }
+    auto a = GuideStats::next(g, params);
+    for (const Rec& r : recs) a->record(r.p, r.d, r.v);
+    auto b = GuideStats::next(g, params), c = GuideStats::next(g, params);
+    std::shuffle(recs.begin(), recs.end(), rng);
+    for (size_t i = 0; i < recs.size(); ++i) (i % 3 ? b : c)->record(recs[i].p, recs[i].d, recs[i].v);
+    c->add(*b);
+    Guide ga = learn(*a, 4, params), gc = learn(*c, 4, params);
+    ASSERT_EQ(ga.spatialLeaves(), gc.spatialLeaves());
+    ASSERT_EQ(ga.directionalNodes(), gc.directionalNodes());
+    for (int i = 0; i < 20000; ++i) {
+        Point3f p(u(rng), u(rng), u(rng));
+        Vector3f d = uniformDirection(rng);
+        uint32_t la = ga.leafOf(p);
+        ASSERT_EQ(la, gc.leafOf(p));
+        ASSERT_EQ(ga.pdf(la, d), gc.pdf(la, d)) << i;
+    }
+}
+
+// Leaves with many records split; a tight bound in bytes stops them.
+TEST(SDTree, SpatialLeavesSplitWithinTheBound) {
+    GuideParams params;
+    params.spatialThreshold = 1000;
+    Guide g = trained(3, 100000, params);
+    EXPECT_GT(g.spatialLeaves(), 16u);
+    EXPECT_LE(g.bytes(), params.maxBytes);
+    params.maxBytes = 64 << 10;
+    Guide small = trained(3, 100000, params);
+    EXPECT_GT(small.spatialLeaves(), 1u);
+    EXPECT_LT(small.spatialLeaves(), g.spatialLeaves());
+    EXPECT_LE(small.bytes(), params.maxBytes);
+}
+
+// Values that are not finite or not positive are counted as records but add no energy.
+TEST(SDTree, NonFiniteRecordsAddNothing) {
+    GuideParams params;
+    Guide g(Point3f(0.0f), Point3f(1.0f));
+    auto s = GuideStats::next(g, params);
+    s->record(Point3f(0.5f), Vector3f(0, 0, 1), std::nanf(""));
+    s->record(Point3f(0.5f), Vector3f(0, 0, 1), -1.0f);
+    s->record(Point3f(0.5f), Vector3f(0, 0, 1), std::numeric_limits<float>::infinity());
+    Guide l = learn(*s, 1, params);
+    EXPECT_EQ(s->records(0), 3u);
+    // The infinite value is clamped: the guide learns its direction, finitely.
+    uint32_t leaf = l.leafOf(Point3f(0.5f));
+    ASSERT_TRUE(l.hasEnergy(leaf));
+    EXPECT_TRUE(std::isfinite(l.pdf(leaf, Vector3f(0, 0, 1))));
+    EXPECT_GT(l.pdf(leaf, Vector3f(0, 0, 1)), l.pdf(leaf, Vector3f(0, 0, -1)));
+}
+
+}  // namespace
+}  // namespace tessera
