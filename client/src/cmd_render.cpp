@@ -68,20 +68,33 @@ public:
             meta_.referenceSelfRelMSE = referenceSelfRelMSE(a.reference);
         }
         if (!a.noLog) {
-            std::string path =
+            logPath_ =
                 a.log.empty()
                     ? std::filesystem::path(out).replace_extension("").string() + ".convergence.csv"
                     : a.log;
             namespace fs = std::filesystem;
             meta_.image =
-                fs::relative(fs::absolute(out), fs::absolute(fs::path(path)).parent_path())
+                fs::relative(fs::absolute(out), fs::absolute(fs::path(logPath_)).parent_path())
                     .string();
-            writer_.open(path, meta_);
+            // An integrator that trains opens the log once training is over, so that its
+            // header can say how long training took.
+            if (!scene.integrator()->trainable()) openLog();
         }
         cpu0_ = processCpuSeconds();
     }
 
+    // After each training iteration: `seconds` that iteration took.
+    void addTraining(double seconds) {
+        meta_.trainingSeconds = (hasValue(meta_.trainingSeconds) ? meta_.trainingSeconds : 0) +
+                                seconds;
+    }
+    // Opens the log if it is to be written and is not yet (idempotent).
+    void openLog() {
+        if (!logPath_.empty() && !writer_.isOpen()) writer_.open(logPath_, meta_);
+    }
+
     void record(size_t pass, double seconds, const ErrorEstimator& est) {
+        openLog();
         const Accumulator& acc = est.accumulator();
         ConvergenceRecord r;
         r.pass = pass;
@@ -118,6 +131,9 @@ public:
 
     void printSummary() const {
         std::string s = fmt::format("  convergence: {}", estimateText());
+        if (hasValue(meta_.trainingSeconds))
+            s = fmt::format("  training: {:.2f}s before the first pass (in the render time)\n{}",
+                            meta_.trainingSeconds, s);
         if (hasValue(last_.relMSE))
             s += fmt::format(", true relMSE {} (MSE {:.4g}) vs {}", fmtErr(last_.relMSE), last_.mse,
                              meta_.reference);
@@ -135,6 +151,7 @@ public:
 
 private:
     using Reliability = ErrorEstimator::Reliability;
+    std::string logPath_;  // empty: no log
     static std::string fmtErr(double e) {
         return hasValue(e) ? fmt::format("{:.4g}", e) : std::string("n/a (needs 2 passes)");
     }
@@ -245,6 +262,10 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
     ao.core = renderCore(a);
     ao.tileSize = a.tile;
     ao.stop = &stop;
+    ao.onTraining = [&](size_t k, uint64_t spp, double sec) {
+        track.addTraining(sec);
+        fmt::print(stderr, "training: iteration {} ({} spp) in {:.2f}s\n", k + 1, spp, sec);
+    };
     ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
         track.record(round, sec, est);
         fmt::print(stderr, "\rround {}: {:.1f} spp, {}   ", round, track.last().spp,
@@ -282,6 +303,10 @@ RenderOutcome renderUniform(const RenderArgs& a, const Scene& scene, Convergence
     ro.core = renderCore(a);
     ro.tileSize = a.tile;
     ro.stop = &stop;
+    ro.onTraining = [&](size_t k, uint64_t spp, double sec) {
+        track.addTraining(sec);
+        fmt::print(stderr, "training: iteration {} ({} spp) in {:.2f}s\n", k + 1, spp, sec);
+    };
     const size_t nPasses =
         makePasses(a.spp ? a.spp : scene.sampler()->sampleCount(), a.passSpp).size();
     if (a.writeHalves && nPasses < 2) throw UsageError("--write-halves needs at least 2 passes");
@@ -366,6 +391,8 @@ ExrAttributes imageHeader(const RenderArgs& a, const Scene& scene, const RenderO
         meta["samplesPerPixel"] = int(o.spp);
     }
     if (o.interrupted) meta["tessera.interrupted"] = 1;
+    if (hasValue(track.meta().trainingSeconds))
+        meta["tessera.trainingSeconds"] = track.meta().trainingSeconds;
     return meta;
 }
 
@@ -431,6 +458,7 @@ int runRender(const RenderArgs& a) {
         if (!log.empty()) std::filesystem::remove(log);
         return int(kInterrupted);
     }
+    track.openLog();  // a log with no record yet still gets its header
     Image img = o.adaptiveImage ? *o.adaptiveImage : o.acc.resolve();
     writeImages(out, img, imageHeader(a, *scene, o, track), o);
     return printRenderSummary(a, out, img, *scene, o, loadSec, track);

@@ -61,6 +61,7 @@ std::vector<std::string> resolveLogs(const ReportArgs& a) {
 struct Curve {
     std::string name, integrator, scene, image, reference, logPath;
     double refSelf = kNoValue;
+    double trainingSeconds = kNoValue;  // before its first record, within its times
     std::vector<ConvergenceRecord> records;
     ConvergenceLog asLog() const {
         ConvergenceLog l;
@@ -105,6 +106,7 @@ std::vector<Curve> readCurves(const ReportArgs& a) {
                 cv.scene = log.meta.scene;
                 cv.reference = log.meta.reference;
                 cv.refSelf = log.meta.referenceSelfRelMSE;
+                cv.trainingSeconds = log.meta.trainingSeconds;
                 cv.logPath = p;
                 if (!log.meta.image.empty())
                     cv.image = (fs::path(p).parent_path() / log.meta.image).string();
@@ -262,6 +264,13 @@ std::string tableNotes(const ReportArgs& a, const std::vector<Curve>& curves, co
         notes +=
             "\nAn estimate marked '(not reliable)' is one the estimator could not trust yet "
             "(est_reliable 0 in its log; docs/convergence.md).\n";
+    for (auto& cv : curves)
+        if (hasValue(cv.trainingSeconds))
+            notes += fmt::format(
+                "\n{}{} trained for {:.3g} s before its first pass: its times include the "
+                "training, its samples do not.\n",
+                cv.name, cv.name == cv.integrator ? "" : " (" + cv.integrator + ")",
+                cv.trainingSeconds);
     std::map<std::string, double> refs;
     for (auto& cv : curves)
         if (!cv.reference.empty()) refs[cv.reference] = cv.refSelf;

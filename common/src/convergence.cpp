@@ -69,6 +69,8 @@ void ConvergenceLogWriter::open(const std::string& path, const ConvergenceMeta& 
     if (!meta.reference.empty()) out_ << "# reference=" << clean(meta.reference) << "\n";
     if (hasValue(meta.referenceSelfRelMSE))
         out_ << "# reference_self_relmse=" << num(meta.referenceSelfRelMSE) << "\n";
+    if (hasValue(meta.trainingSeconds))
+        out_ << "# training_seconds=" << num(meta.trainingSeconds) << "\n";
     out_ << convergenceCsvHeader() << "\n";
     out_.flush();
 }
@@ -103,6 +105,8 @@ bool readMetaLine(const std::string& line, ConvergenceMeta& meta) {
         meta.image = v;
     else if (k == "reference_self_relmse")
         meta.referenceSelfRelMSE = std::atof(v.c_str());
+    else if (k == "training_seconds")
+        meta.trainingSeconds = std::atof(v.c_str());
     return false;
 }
 

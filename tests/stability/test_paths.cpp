@@ -13,6 +13,7 @@
 #include "tessera/render/core/ray.h"
 #include "tessera/render/core/warp.h"
 #include "tessera/render/scene/proplist.h"
+#include "tessera/render/render/training.h"
 #include "tessera/render/scene/scene.h"
 
 namespace stab {
@@ -64,7 +65,7 @@ Row zRow(const std::string& id, double expected, const Estimate& e, int m = 1, d
 TEST(Paths, GlassFurnace) {
     uint64_t seed = 500;
     for (float ior : {1.5f, 10.0f, 1000.0f})
-        for (const char* integ : {"path_mis", "path_mats"}) {
+        for (const char* integ : {"path_mis", "path_mats", "path_guided"}) {
             // Radial vertex normals: light refracted into a faceted sphere would be trapped
             // by total internal reflection between facets far longer than in a sphere.
             MeshData sph = uvSphere({0, 0, 0}, 0.8f);
@@ -78,6 +79,8 @@ TEST(Paths, GlassFurnace) {
                                     fmtf(ior)));
             std::string tag = fmt::format("glassfurnace_{}_{}", fmtf(ior), integ);
             auto scene = loadGenerated(tag, sceneXml(integ, 1, cameraInside(), body));
+            // The guided path tracer samples from what it learnt over the whole image.
+            tessera::trainIntegrator(*scene, 64, {.tileSize = 8, .seed = seed});
             std::vector<Estimate> es;
             int k = 0;
             for (float off : {0.0f, 0.4f, 0.79f}) {

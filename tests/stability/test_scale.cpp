@@ -53,6 +53,8 @@ void runScaleCases(const std::string& integrator, int spp, const char* tag) {
 TEST(Scale, CornellBoxScales) { runScaleCases("direct_mis", 256, "dmis"); }
 // Indirect light too: every bounce spawns rays from hit points at the scale in question.
 TEST(Scale, CornellBoxScalesPathMIS) { runScaleCases("path_mis", 256, "pmis"); }
+// The guide's tree spans the scene's bounds and trains on paths at the scale in question.
+TEST(Scale, CornellBoxScalesPathGuided) { runScaleCases("path_guided", 256, "pguided"); }
 
 }  // namespace
 }  // namespace stab

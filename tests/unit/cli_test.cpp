@@ -116,5 +116,32 @@ TEST(Cli, BadInputGivesOneLineAndNonzeroStatus) {
     EXPECT_FALSE(std::filesystem::exists(dir.file("o.exr")));
 }
 
+// An integrator that trains says how long it trained, in its summary, its EXR header and its
+// log's header; a farm job of it is refused before anything is sent.
+TEST(Cli, GuidedRenderReportsItsTrainingAndIsRefusedByTheFarm) {
+    testing::ScratchDir dir;
+    std::string exr = dir.file("guided.exr");
+    CliRun r = runTessera("render \"" + kBox + "\" -o \"" + exr +
+                              "\" --spp 16 --threads 2 --resolution 32x32 --integrator path_guided",
+                          dir);
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find("  training: "), std::string::npos) << r.out;
+    EXPECT_NE(r.err.find("training: iteration 2 (2 spp)"), std::string::npos) << r.err;
+    Metadata meta;
+    readExr(exr, &meta);
+    EXPECT_EQ(meta["tessera.integrator"], "path_guided");
+    EXPECT_FALSE(meta["tessera.trainingSeconds"].empty());
+    std::string log = readWholeFile(dir.file("guided.convergence.csv")).value_or("");
+    EXPECT_NE(log.find("# training_seconds="), std::string::npos) << log;
+
+    // No coordinator listens there: the refusal comes first.
+    CliRun s = runTessera("submit \"" + kBox +
+                              "\" --integrator path_guided --coordinator 127.0.0.1:1",
+                          dir);
+    EXPECT_EQ(s.status, 2) << s.err;
+    EXPECT_NE(s.err.find("path_guided trains before it renders the image"), std::string::npos)
+        << s.err;
+}
+
 }  // namespace
 }  // namespace tessera

@@ -91,7 +91,9 @@ INSTANTIATE_TEST_SUITE_P(, SplitInvariance,
                                            std::make_tuple("ao", "tent"),
                                            std::make_tuple("direct_mats", "box"),
                                            std::make_tuple("direct_mis", "gaussian_importance"),
-                                           std::make_tuple("path_mis", "mitchell_importance")),
+                                           std::make_tuple("path_mis", "mitchell_importance"),
+                                           // Its training too runs split and threaded.
+                                           std::make_tuple("path_guided", "gaussian")),
                          [](const auto& info) {
                              return std::string(std::get<0>(info.param)) + "_" +
                                     std::get<1>(info.param);

@@ -40,6 +40,9 @@ struct ConvergenceMeta {
     std::string label;                      // curve name in reports; default: integrator
     std::string source = "render";          // "render" or "farm"
     std::string image;                      // the output EXR, relative to the log's folder
+    // Seconds of training before the first pass (integrators that train, e.g. path_guided):
+    // part of every record's `seconds`, none of its samples part of the image.
+    double trainingSeconds = kNoValue;
     std::string curveName() const { return label.empty() ? integrator : label; }
 };
 

@@ -17,9 +17,9 @@
  *                                 next one doubles (default 1)
  *   float trainingBudget          training samples at most, as a share of the image's
  *                                 (default 0.25; 0: no training, no guide)
- *   float spatialThreshold        records in a spatial leaf per square root of the
- *                                 iteration's samples per pixel before it splits (default
- *                                 12000)
+ *   float spatialThreshold        a spatial leaf splits when its records in an iteration pass
+ *                                 this times the square root of a quarter of the iteration's
+ *                                 samples per pixel (default 12000)
  *   float directionalThreshold    share of a leaf's energy above which a directional cell
  *                                 splits (default 0.01)
  *   integer guideKiB              bound on the guide's size (default 16384)
@@ -43,6 +43,7 @@ public:
     float budget = 0.25f;
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
+    Point3f lo_, hi_;                    // the scene's bounds
 
     void reset(const Scene& scene) {
         Point3f lo(kInfinity), hi(-kInfinity);
@@ -52,7 +53,13 @@ public:
                 hi = vmax(hi, m->position(v));
             }
         if (!(lo.x <= hi.x)) lo = hi = Point3f(0.0f);
-        guide = std::make_unique<Guide>(lo, hi);
+        lo_ = lo;
+        hi_ = hi;
+        startTraining();
+    }
+
+    void startTraining() override {
+        guide = std::make_unique<Guide>(lo_, hi_);
         stats.reset();
     }
 

@@ -32,6 +32,7 @@ TrainingResult trainIntegrator(const Scene& scene, uint64_t imageSpp, const Trai
     const uint64_t seed = trainingSeed(opts.seed);
     tbb::enumerable_thread_specific<std::unique_ptr<Sampler>> samplers(
         [&] { return scene.sampler()->clone(); });
+    t->startTraining();
     const std::vector<uint64_t> schedule = t->trainingSchedule(imageSpp);
     uint64_t first = 0;
     for (size_t k = 0; k < schedule.size(); ++k) {

@@ -33,13 +33,15 @@ namespace tessera {
 // How the guide refines, and its bound in memory.
 struct GuideParams {
     // A spatial leaf splits when its records in one iteration pass this times the square
-    // root of the iteration's samples per pixel (the paper's c).
+    // root of a quarter of the iteration's samples per pixel (the authors' c, with their
+    // passes of 4 spp).
     double spatialThreshold = 12000;
     // A directional cell splits when it holds more than this share of its tree's energy.
     double directionalThreshold = 0.01;
     int maxDirectionalDepth = 20;
-    // The guide's size (spatial and directional nodes); spatial leaves stop splitting
-    // before it is passed.
+    // The guide's size in bytes (spatial and directional nodes with their energies):
+    // spatial leaves stop splitting, and directional trees refining, before it is passed.
+    // The statistics an iteration records into take 3.5 times as much.
     size_t maxBytes = size_t(16) << 20;
 };
 

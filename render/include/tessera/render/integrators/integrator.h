@@ -26,6 +26,9 @@ struct IntegratorNeeds {
 class Trainable {
 public:
     virtual ~Trainable() = default;
+    // Forgets what an earlier render taught it: every render trains from the start, so that
+    // its image does not depend on what the same scene rendered before.
+    virtual void startTraining() = 0;
     // Samples per pixel of each training iteration, for an image of `imageSpp`.
     virtual std::vector<uint64_t> trainingSchedule(uint64_t imageSpp) const = 0;
     // Before iteration `k` of the schedule renders: record what its paths find.
