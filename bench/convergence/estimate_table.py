@@ -47,7 +47,8 @@ def run(cmd):
     if p.returncode != 0:
         sys.exit(f"failed ({p.returncode}): {' '.join(cmd)}\n{p.stdout}{p.stderr}")
     # The table states the reference's noise against the errors; tessera's warning about it is left out.
-    err = [l for l in p.stderr.splitlines() if l.strip() and "reference's own noise" not in l]
+    err = [l for l in p.stderr.splitlines()
+           if l.strip() and "reference's own noise" not in l and not l.startswith("training: ")]
     if err:
         log("  " + "\n  ".join(err))
     return time.time() - t0
@@ -63,9 +64,11 @@ def scene_digest(path):
     return h.hexdigest()[:10]
 
 
-def reference(args, scene):
+def reference(args, scene, integrator=None):
+    """The cached reference of a scene (with the scene's integrator, or `integrator`)."""
     stem = os.path.splitext(os.path.basename(scene))[0]
-    ref = os.path.join(args.out, "refs", f"{stem}-{scene_digest(scene)}-{args.res}-{args.ref_spp}-{args.ref_sampler}.exr")
+    which = f"-{integrator}" if integrator else ""
+    ref = os.path.join(args.out, "refs", f"{stem}-{scene_digest(scene)}-{args.res}-{args.ref_spp}-{args.ref_sampler}{which}.exr")
     if os.path.exists(ref):
         return ref
     os.makedirs(os.path.dirname(ref), exist_ok=True)
@@ -73,7 +76,8 @@ def reference(args, scene):
     tmp = ref[: -len(".exr")] + ".tmp.exr"
     secs = run([args.bin, "render", scene, "--resolution", f"{args.res}x{args.res}", "--spp", str(args.ref_spp),
                 "--pass-spp", str(max(1, args.ref_spp // 8)), "--seed", "1000003", "--sampler", args.ref_sampler,
-                "--threads", str(args.threads), "--write-halves", "--no-log", "-o", tmp])
+                "--threads", str(args.threads), "--write-halves", "--no-log", "-o", tmp]
+               + (["--integrator", integrator] if integrator else []))
     for suffix in (".half0.exr", ".half1.exr", ".exr"):  # the image last: it marks the cache entry complete
         os.replace(tmp[: -len(".exr")] + suffix, ref[: -len(".exr")] + suffix)
     log(f"{stem}: reference done in {secs:.0f} s")

@@ -279,6 +279,18 @@ def worker_failure(f, threads):
     check(j["state"] == "failed" and j["failed_attempts"] == 3, "job record %s" % j)
 
 
+def case_guided_refused(f):
+    # An integrator that trains is refused at submit, before anything is uploaded; unchecked,
+    # it reaches a worker, which refuses it too (each worker would train a guide of its own).
+    f.start_worker("w1", threads=2)
+    r = f.tessera("submit", SMALL, "--integrator", "path_guided", check_rc=2)
+    check("trains before it renders" in r.stderr, "submit's refusal: %r" % r.stderr)
+    r = f.tessera("submit", SMALL, "--integrator", "path_guided", "--no-validate", "--spp", 2,
+                  "--wait", check_rc=1)
+    check("failed 3 times" in r.stderr and "trains before it renders" in r.stderr,
+          "the job's error does not carry the worker's refusal: %r" % r.stderr)
+
+
 def case_blob_reuse(f):
     cache = f.path("shared-cache")
     f.start_worker("w1", threads=2, cache=cache)
