@@ -164,10 +164,10 @@ Vector3f Guide::sample(uint32_t leaf, Point2f u, float& pdf) const {
     Point2f p(float(ox + ux * size), float(oy + uy * size));
     p.x = std::min(p.x, 0x1.fffffep-1f);
     p.y = std::min(p.y, 0x1.fffffep-1f);
-    Vector3f d = squareToDirection(p);
-    // The density of the direction as pdf() gives it, so that the two always agree.
-    pdf = this->pdf(leaf, d);
-    return d;
+    // The density of the cell walked to; pdf() of the direction agrees but where rounding
+    // moves a direction across a cell's edge, a set of measure zero.
+    pdf = float(density * kInvFourPi);
+    return squareToDirection(p);
 }
 
 float Guide::pdf(uint32_t leaf, const Vector3f& d) const {

@@ -178,9 +178,12 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         const bool guided = smooth && bsdfFraction_ < 1 && guide.hasEnergy(leaf);
         const float alpha = guided ? bsdfFraction_ : 1.0f;
         // The density with which this vertex samples local direction wo: the mixture's.
-        auto mixturePdf = [&](const BSDFQueryRecord& b) {
+        // `pg`: the guide's density of wo when known, else negative.
+        auto mixturePdf = [&](const BSDFQueryRecord& b, float pg = -1) {
             float pb = bsdf.pdf(b);
-            return guided ? alpha * pb + (1 - alpha) * guide.pdf(leaf, its.toWorld(b.wo)) : pb;
+            if (!guided) return pb;
+            if (pg < 0) pg = guide.pdf(leaf, its.toWorld(b.wo));
+            return alpha * pb + (1 - alpha) * pg;
         };
 
         if (lights && smooth) {
@@ -217,17 +220,17 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
             bool fromBsdf = u.x < alpha;
             u.x = fromBsdf ? u.x / alpha : (u.x - alpha) / (1 - alpha);
             u.x = std::clamp(u.x, 0.0f, 0x1.fffffep-1f);
+            float pg = -1;
             if (fromBsdf) {
                 w = bsdf.sample(b, u);
             } else {
-                float pg;
                 b.wo = its.toLocal(guide.sample(leaf, u, pg));
                 b.measure = Measure::SolidAngle;
                 b.eta = 1;
                 w = Color3f(1.0f);
             }
             if (!w.isZero() && b.measure != Measure::Discrete) {
-                pdf = mixturePdf(b);
+                pdf = mixturePdf(b, pg);
                 Color3f f = bsdf.eval(b);
                 w = pdf > 0 ? f * (std::abs(Frame::cosTheta(b.wo)) / pdf) : Color3f(0.0f);
             }
