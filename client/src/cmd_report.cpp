@@ -308,8 +308,10 @@ std::string drawPlot(const ReportArgs& a, const std::vector<Curve>& curves, cons
         return "plot skipped: no curve has an error value (a log needs 2 passes or a "
                "reference)";
     PlotSpec spec;
-    for (size_t i = 0; i < curves.size(); ++i)
+    for (size_t i = 0; i < curves.size(); ++i) {
         spec.curves.push_back(plotCurve(curves[i].name, cp.pts[i], cp.trueErr[i]));
+        spec.curves.back().trainingSeconds = curves[i].trainingSeconds;
+    }
     writePlot(spec, svgPath.string(), pngPath.string());
     return fmt::format("plot: {}, {}", pngPath.string(), svgPath.string());
 }

@@ -101,7 +101,14 @@ struct Entry {
     Dash dash;
     bool marker;
     std::vector<Pt> pts;
+    bool hollow = false;  // a legend entry for the hollow markers alone (no line)
 };
+
+// A marker of the estimate: filled where it is reliable, a ring where it is not.
+void drawMarker(Painter& p, Pt at, Color c, bool reliable) {
+    p.marker(at, reliable ? kMarkerRadius : kMarkerRadius + 0.8, c);
+    if (!reliable) p.marker(at, kMarkerRadius - 0.2, Color{0xffffff});
+}
 
 // The guide of slope −1 through the geometric mean of the curves' first points, over the
 // time the curves span (as the Python plot drew it); empty when they span no time.
@@ -125,8 +132,11 @@ Frame frameOf(const std::vector<const PlotCurve*>& curves, const std::vector<Cur
         t0 = std::min(t0, p.seconds), t1 = std::max(t1, p.seconds);
         e0 = std::min(e0, p.error), e1 = std::max(e1, p.error);
     };
-    for (const PlotCurve* c : curves)
+    for (const PlotCurve* c : curves) {
         for (const CurvePoint& p : c->points) take(p);
+        if (hasValue(c->trainingSeconds) && c->trainingSeconds > 0)
+            take({c->trainingSeconds, c->points.front().error});
+    }
     for (const CurvePoint& p : guide) take(p);
     Frame f;
     f.x = axisOf(t0, t1);
@@ -217,8 +227,10 @@ void drawLegend(const Frame& f, const std::vector<Entry>& entries, Painter& p) {
         const Entry& e = entries[i];
         const double y = best.y + kBoxPad + kRow * double(i) + 0.5 * kGlyphAscent * kLegendCell;
         const double x0 = best.x + kBoxPad;
-        p.line({{x0, y}, {x0 + kHandle, y}}, e.color, e.marker ? kCurveWidth : kGuideWidth, e.dash);
-        if (e.marker) p.marker({x0 + kHandle / 2, y}, kMarkerRadius, e.color);
+        if (!e.hollow)
+            p.line({{x0, y}, {x0 + kHandle, y}}, e.color, e.marker ? kCurveWidth : kGuideWidth,
+                   e.dash);
+        if (e.marker) drawMarker(p, {x0 + kHandle / 2, y}, e.color, !e.hollow);
         p.text({x0 + kHandle + 6, y + 0.5 * kGlyphAscent * kLegendCell}, e.label, kLegendCell,
                Anchor::Start, kBlack);
     }
@@ -236,6 +248,10 @@ void draw(const PlotSpec& spec, Painter& p) {
     const std::vector<CurvePoint> guide = guideOf(curves);
     const Frame f = frameOf(curves, guide);
     drawGridAndTicks(f, p);
+    // The guide first, so that the curves' markers are drawn over it.
+    Entry guideEntry{"slope \u22121", kGuide, Dash::Dotted, false, {}};
+    for (const CurvePoint& q : guide) guideEntry.pts.push_back(f.at(q.seconds, q.error));
+    if (!guide.empty()) p.line(guideEntry.pts, guideEntry.color, kGuideWidth, guideEntry.dash, "guide");
     std::vector<Entry> entries;
     for (size_t i = 0; i < curves.size(); ++i) {
         Entry e{curves[i]->label,
@@ -245,15 +261,25 @@ void draw(const PlotSpec& spec, Painter& p) {
                 {}};
         for (const CurvePoint& q : curves[i]->points) e.pts.push_back(f.at(q.seconds, q.error));
         p.line(e.pts, e.color, kCurveWidth, e.dash, "curve");
-        for (const Pt& q : e.pts) p.marker(q, kMarkerRadius, e.color);
+        for (size_t k = 0; k < e.pts.size(); ++k)
+            drawMarker(p, e.pts[k], e.color, curves[i]->points[k].reliable);
+        if (double t = curves[i]->trainingSeconds; hasValue(t) && t > 0) {
+            const double x = f.px(std::log10(t));
+            p.line({{x, f.top}, {x, f.bottom}}, e.color, kGuideWidth, Dash::Dotted, "training");
+        }
         entries.push_back(std::move(e));
     }
-    if (!guide.empty()) {
-        Entry g{"slope \u22121", kGuide, Dash::Dotted, false, {}};
-        for (const CurvePoint& q : guide) g.pts.push_back(f.at(q.seconds, q.error));
-        p.line(g.pts, g.color, kGuideWidth, g.dash, "guide");
-        entries.push_back(std::move(g));
-    }
+    if (!guide.empty()) entries.push_back(std::move(guideEntry));
+    auto anyOf = [&](auto pred) {
+        return std::any_of(curves.begin(), curves.end(), [&](const PlotCurve* c) {
+            return std::any_of(c->points.begin(), c->points.end(), pred);
+        });
+    };
+    if (anyOf([](const CurvePoint& q) { return !q.reliable; }))
+        entries.push_back({"estimate not reliable", kGuide, Dash::Solid, true, {}, true});
+    if (std::any_of(curves.begin(), curves.end(),
+                    [](const PlotCurve* c) { return hasValue(c->trainingSeconds); }))
+        entries.push_back({"end of training", kGuide, Dash::Dotted, false, {}});
     drawLabels(spec, f, p);
     drawLegend(f, entries, p);
 }
@@ -311,6 +337,7 @@ std::string writeLogPlot(const std::string& logPath) {
         std::vector<CurvePoint> pts = curvePoints(byCurve[key], &trueError);
         std::string name = key.empty() ? std::filesystem::path(logPath).stem().string() : key;
         spec.curves.push_back(plotCurve(name, std::move(pts), trueError));
+        spec.curves.back().trainingSeconds = log.meta.trainingSeconds;
     }
     if (!plotHasPoints(spec)) return "";
     std::filesystem::path base(logPath);

@@ -2,7 +2,9 @@
 // --wait`), drawn here without any plotting library: SVG written as text and PNG rasterized
 // into an RGB buffer (with a built-in bitmap font) and encoded by writePng. Both have the
 // same layout, pixel for pixel: log-log axes with tick labels and a grid, one curve per log
-// (solid with the true relMSE, dashed with the live estimate), a slope −1 guide through the
+// (solid with the true relMSE, dashed with the live estimate; hollow markers where the estimate
+// is not reliable; a dotted vertical line where a curve's training ended), a slope −1 guide
+// through the
 // geometric mean of the curves' first points, and a legend placed where it hides the fewest
 // points.
 #pragma once
@@ -18,6 +20,8 @@ struct PlotCurve {
     std::string label;
     std::vector<CurvePoint> points;  // positive seconds and error, in increasing time
     bool estimated = false;          // the live estimate rather than the true error: dashed
+    // Seconds of training before the first point (path_guided): a dotted vertical line.
+    double trainingSeconds = kNoValue;
 };
 
 struct PlotSpec {

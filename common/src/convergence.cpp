@@ -227,7 +227,8 @@ std::vector<CurvePoint> curvePoints(const ConvergenceLog& log, bool* usedTrue) {
     std::vector<CurvePoint> pts;
     for (auto& r : log.records) {
         double e = allTrue ? r.relMSE : r.estRelMSE;
-        if (hasValue(e) && e > 0 && r.seconds > 0) pts.push_back({r.seconds, e});
+        if (hasValue(e) && e > 0 && r.seconds > 0)
+            pts.push_back({r.seconds, e, allTrue || r.estReliable != 0});
     }
     std::sort(pts.begin(), pts.end(), [](auto& a, auto& b) { return a.seconds < b.seconds; });
     return pts;

@@ -133,6 +133,53 @@ TEST(ReportPlot, DrawsSvgAndPngWithoutPython) {
     }
 }
 
+// An estimate its log marks unreliable is a ring, not a dot; a curve that trained before its
+// first pass (path_guided) gets a dotted line where training ended; the legend says both.
+TEST(ReportPlot, MarksUnreliableEstimatesAndTheEndOfTraining) {
+    testing::ScratchDir dir;
+    ConvergenceMeta m;
+    m.label = "guided";
+    m.integrator = "path_guided";
+    m.trainingSeconds = 0.04;
+    const std::string path = dir.file("guided.convergence.csv");
+    {
+        ConvergenceLogWriter w(path, m);
+        for (int i = 0; i < 6; ++i) {
+            ConvergenceRecord r;
+            r.pass = uint64_t(i);
+            r.seconds = 0.05 * std::pow(2.0, i);
+            r.spp = 4.0 * (i + 1);
+            r.estRelMSE = 0.01 / r.seconds;
+            r.estReliable = i < 3 ? 0 : 1;
+            w.append(r);
+        }
+    }
+    const std::string out = dir.file("report");
+    testing::TesseraRun r = testing::runTesseraIn("report " + quoted(path) + " -o " + quoted(out), dir);
+    ASSERT_EQ(r.status, 0) << r.out << r.err;
+    pugi::xml_document doc;
+    ASSERT_TRUE(doc.load_file((out + "/convergence.svg").c_str()));
+    std::vector<std::string> legend;
+    for (auto t : doc.select_nodes("//g[@class='legend']/text"))
+        legend.push_back(t.node().text().as_string());
+    EXPECT_EQ(legend, (std::vector<std::string>{"guided (estimated)", "slope \u22121",
+                                                "estimate not reliable", "end of training"}));
+    const auto curve = pointsOf(doc.select_node("//polyline[@class='curve']").node());
+    ASSERT_EQ(curve.size(), 6u);
+    const auto training = pointsOf(doc.select_node("//polyline[@class='training']").node());
+    ASSERT_EQ(training.size(), 2u);
+    EXPECT_LT(training[0].first, curve[0].first);  // training ends before the first pass
+    // The PNG: the first three markers are white at their centre, the last three are not.
+    const Rgb8 png = readPng(out + "/convergence.png");
+    ASSERT_GT(png.w, 0);
+    for (size_t i = 0; i < curve.size(); ++i) {
+        const unsigned char* p = png.at(int(curve[i].first), int(curve[i].second));
+        const bool white = p[0] > 230 && p[1] > 230 && p[2] > 230;
+        EXPECT_EQ(white, i < 3) << "marker " << i << ": " << int(p[0]) << " " << int(p[1]) << " "
+                                << int(p[2]);
+    }
+}
+
 TEST(ReportPlot, NoPlotWritesNeither) {
     testing::ScratchDir dir;
     const std::string log = writeLog(dir, "fast", 0.01, true);

@@ -84,6 +84,8 @@ double processCpuSeconds();
 // A curve: error against seconds, both positive, in increasing time.
 struct CurvePoint {
     double seconds = 0, error = 0;
+    // False for a live estimate its log marks as not reliable (est_reliable 0).
+    bool reliable = true;
 };
 // Points of a log with a usable error: the true relMSE when present, else the estimate.
 // `usedTrue` says which (true only if every point has a true relMSE).
