@@ -1,5 +1,6 @@
 """Part B: the ratios of docs/performance.md. Samples per CPU-second of path_mis against
-llvm_ad_rgb (depth 8 and unlimited, both scenes, medians of several runs), the raw Embree
+llvm_ad_rgb (depth 8 and unlimited, both scenes, medians of several runs) and of direct_mis
+against its `direct` integrator (the diffuse box), the raw Embree
 microbenchmark against the integrator's counted rays (bench/embree), farm overhead and
 scaling (bench/farm/farm_bench.py), merge throughput with 64 simulated workers
 (tessera-bench-merge), bytes per tile, worker memory for the heavy scene, scene load + BVH
@@ -8,6 +9,7 @@ of 10,000 small jobs (tessera-bench-soak). Every C++ bench hands its figures ove
 import json
 import os
 import sys
+import xml.etree.ElementTree as ET
 
 import convergence
 import curves
@@ -16,31 +18,52 @@ import scenes
 from shell import ROOT, log, med, run
 
 
+def direct_integrator(mscene):
+    """Mitsuba's `direct` integrator in place of the translated `path`: one emitter and one
+    BSDF sample per hit, weighted by MIS (its defaults), as direct_mis."""
+    root = ET.parse(mscene).getroot()
+    integ = root.find("integrator")
+    integ.set("type", "direct")
+    for child in list(integ):
+        integ.remove(child)
+    ET.ElementTree(root).write(mscene)
+
+
 def samples_per_cpu_second(a, cases, res):
+    """Samples per CPU-second of Tessera against llvm_ad_rgb: path_mis and `path` on the
+    first two cases at depth 8 and unlimited; direct_mis and `direct` on the direct case."""
     top = convergence.ladder(a.quick)[0][-1]
+    runs = [(c, depth, "path_mis") for c in cases[:2] if c["name"] != "direct"
+            for depth in (8, None)]
+    runs += [(c, 2, "direct_mis") for c in cases if c["name"] == "direct"]
     out = {}
-    for c in cases[:2]:
-        for depth in (8, None):
-            tscene = os.path.join(c["dir"], "%s-d%s.xml" % (c["name"], depth or "inf"))
-            scenes.variant(c["src"], tscene, depth, resolution=res if a.quick else None)
-            mscene = tscene.replace(".xml", ".mitsuba.xml")
-            scenes.mitsuba_scene(a.py, tscene, mscene, depth)
-            m = renderers.mitsuba(a.py, mscene, curves.LLVM, env=a.env, repeat_spp=top,
-                                  repeat=a.repeat, warm=True)
-            m_runs = [r["samples"] / r["cpu_seconds"] for r in m["repeat"]]
-            t_runs = []
-            for i in range(a.repeat):
-                img = os.path.join(a.out, "spc-%s-%s.exr" % (c["name"], depth or "inf"))
-                last = renderers.tessera_render(a.tessera, tscene, img, top, top, 11 + i,
-                                                log=img.replace(".exr", ".csv"))[-1]
-                t_runs.append(last["samples"] / last["cpu_seconds"])
-            key = "%s depth %s" % (c["name"], depth or "unlimited")
-            out[key] = {"path_mis": med(t_runs), curves.LLVM: med(m_runs),
-                        "ratio": med([t / mm for t, mm in zip(sorted(t_runs), sorted(m_runs))]),
-                        "scene": c["name"], "mitsuba_peak_rss_bytes": m.get("peak_rss_bytes")}
-            log("samples per CPU-second, %s: path_mis %.3g, %s %.3g, ratio %.2f" %
-                (key, out[key]["path_mis"]["median"], curves.LLVM, out[key][curves.LLVM]["median"],
-                 out[key]["ratio"]["median"]))
+    for c, depth, integrator in runs:
+        direct = integrator == "direct_mis"
+        tscene = os.path.join(c["dir"], "%s-d%s.xml" % (c["name"], depth or "inf"))
+        scenes.variant(c["src"], tscene, None if direct else depth, integrator,
+                       resolution=res if a.quick else None)
+        mscene = tscene.replace(".xml", ".mitsuba.xml")
+        scenes.mitsuba_scene(a.py, tscene, mscene, depth)
+        if direct:
+            direct_integrator(mscene)
+        m = renderers.mitsuba(a.py, mscene, curves.LLVM, env=a.env, repeat_spp=top,
+                              repeat=a.repeat, warm=True)
+        m_runs = [r["samples"] / r["cpu_seconds"] for r in m["repeat"]]
+        t_runs = []
+        for i in range(a.repeat):
+            img = os.path.join(a.out, "spc-%s-%s.exr" % (c["name"], depth or "inf"))
+            last = renderers.tessera_render(a.tessera, tscene, img, top, top, 11 + i,
+                                            log=img.replace(".exr", ".csv"))[-1]
+            t_runs.append(last["samples"] / last["cpu_seconds"])
+        key = "direct" if direct else "%s depth %s" % (c["name"], depth or "unlimited")
+        out[key] = {"path_mis": med(t_runs), curves.LLVM: med(m_runs),
+                    "ratio": med([t / mm for t, mm in zip(sorted(t_runs), sorted(m_runs))]),
+                    "scene": c["name"], "mitsuba_peak_rss_bytes": m.get("peak_rss_bytes"),
+                    "tessera_integrator": integrator,
+                    "mitsuba_integrator": "direct" if direct else "path"}
+        log("samples per CPU-second, %s: %s %.3g, %s %.3g, ratio %.2f" %
+            (key, integrator, out[key]["path_mis"]["median"], curves.LLVM,
+             out[key][curves.LLVM]["median"], out[key]["ratio"]["median"]))
     return out
 
 

@@ -102,8 +102,11 @@ def write_performance_md(out, results):
         return 1.1 if key.startswith("heavy") else 1.3
 
     for k, v in p["samples_per_cpu_second"].items():
-        row("path_mis / llvm_ad_rgb samples per CPU-s, %s (%.3g M vs %.3g M)" %
-            (k, v["path_mis"]["median"] / 1e6, v["llvm_ad_rgb"]["median"] / 1e6),
+        # The Tessera figure is kept under "path_mis" whichever integrator made it.
+        ti, mi = v.get("tessera_integrator", "path_mis"), v.get("mitsuba_integrator", "path")
+        what = "%s / llvm_ad_rgb%s" % (ti, "" if mi == "path" else " " + mi)
+        row("%s samples per CPU-s, %s (%.3g M vs %.3g M)" %
+            (what, k, v["path_mis"]["median"] / 1e6, v["llvm_ad_rgb"]["median"] / 1e6),
             mm(v["ratio"]), "≥ %.1f" % spc_goal(k), v["ratio"]["median"] >= spc_goal(k))
     for c in results["cases"]:
         if c["name"] == "direct":

@@ -6,6 +6,7 @@
 
 #include "tessera/render/filters/rfilter.h"
 #include "tessera/render/render/render.h"
+#include "tessera/render/render/splat.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
 #include "test_util.h"
@@ -109,6 +110,30 @@ std::string constantScene(const char* filter, bool importance, int spp) {
            "\"/></rfilter></camera>\n<sampler type=\"independent\"><integer "
            "name=\"sampleCount\" value=\"" +
            std::to_string(spp) + "\"/></sampler>\n</scene>\n";
+}
+
+// splat's single-pixel path for the default box adds to each pixel exactly what the filter's
+// weights give it: eval(x) * eval(y) at the pixel's offset, for positions on and off pixel
+// edges and outside the tile.
+TEST(Filter, BoxSplatMatchesTheFiltersWeights) {
+    auto f = makeFilter("box");
+    ASSERT_EQ(f->radius(), 0.5f);
+    WeightedTile t;
+    t.allocate(Rect{2, 3, 6, 7}, 0, 16, 16);
+    std::vector<Point2f> pos;
+    for (float x : {2.0f, 2.25f, 3.0f, 4.999999f, 5.0f, 5.5f, 6.0f, 1.999f, 0x1.8p1f})
+        for (float y : {3.0f, 3.75f, 6.0f, 6.99f, 7.0f, 2.5f}) pos.push_back({x, y});
+    for (Point2f p : pos) {
+        std::fill(t.rgbw.begin(), t.rgbw.end(), 0.0f);
+        splat(t, *f, f->radius(), p, Color3f(1, 2, 3));
+        for (int y = t.region.y0; y < t.region.y1; ++y)
+            for (int x = t.region.x0; x < t.region.x1; ++x) {
+                float w = f->eval(float(x) - (p.x - 0.5f)) * f->eval(float(y) - (p.y - 0.5f));
+                const float* px = &t.rgbw[t.index(x, y) * 4];
+                EXPECT_EQ(px[3], w) << p.x << "," << p.y << " pixel " << x << "," << y;
+                EXPECT_EQ(px[1], 2 * w) << p.x << "," << p.y << " pixel " << x << "," << y;
+            }
+    }
 }
 
 TEST(Filter, ImageIsNormalisedByTheWeights) {

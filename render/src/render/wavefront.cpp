@@ -250,10 +250,16 @@ struct PathStages {
                 finish(i);
                 continue;
             }
+            const bool last = maxDepth > 0 && st.depth >= maxDepth;
+            // A path that ends here needs the hit record only for emission.
+            if (last && !accel.meshOf(B.hit[i].geomID)->emitter()) {
+                finish(i);
+                continue;
+            }
             Intersection& its = B.its[i];
             accel.fill(B.ray[i], B.hit[i], its);
             if (its.mesh->emitter()) st.L += st.beta * hitRadiance(scene, S, st, its, B.ray[i]);
-            if (maxDepth > 0 && st.depth >= maxDepth) {
+            if (last) {
                 finish(i);
                 continue;
             }
