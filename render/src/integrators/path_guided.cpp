@@ -187,22 +187,10 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         };
 
         if (lights && smooth) {
-            sampler.setDimension(dim + pathdim::kLightSelect);
-            float uSelect = sampler.next1D();
-            sampler.setDimension(dim + pathdim::kLightPoint);
-            Point2f uPoint = sampler.next2D();
-            LightQuery q;
-            BSDFQueryRecord lb;
-            if (sampleLight(scene, its, wi, uSelect, uPoint, q, lb)) {
-                Color3f f = bsdf.eval(lb), c;
-                Ray3f shadow;
-                if (finishLight(q, its, lb, f, f.isZero() ? 0.0f : mixturePdf(lb), true, st.beta,
-                                c, shadow) &&
-                    !scene.rayOccluded(shadow)) {
-                    st.L += c;
-                    if (stats) found(c, false);
-                }
-            }
+            Color3f c = sampleLightAt(scene, sampler, dim, its, bsdf, wi, true, st.beta,
+                                      [&](const BSDFQueryRecord& b) { return mixturePdf(b); });
+            st.L += c;
+            if (stats && !c.isZero()) found(c, false);
         }
         sampler.setDimension(dim + pathdim::kRoulette);
         if (!russianRoulette(sampler.next1D(), st.depth - 1, rrDepth_, st.beta, st.eta)) break;

@@ -43,22 +43,9 @@ Color3f PathTracer::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         if (maxDepth_ > 0 && st.depth >= maxDepth_) break;
         const BSDF& bsdf = *its.mesh->bsdf();
         Vector3f wi = its.toLocal(-ray.d);
-        if (lights && bsdf.hasSmoothComponent()) {
-            sampler.setDimension(d + pathdim::kLightSelect);
-            float uSelect = sampler.next1D();
-            sampler.setDimension(d + pathdim::kLightPoint);
-            Point2f uPoint = sampler.next2D();
-            LightQuery q;
-            BSDFQueryRecord lb;
-            if (sampleLight(scene, its, wi, uSelect, uPoint, q, lb)) {
-                Color3f f = bsdf.eval(lb), c;
-                Ray3f shadow;
-                if (finishLight(q, its, lb, f, s_.mis ? bsdf.pdf(lb) : 0.0f, s_.mis, st.beta, c,
-                                shadow) &&
-                    !scene.rayOccluded(shadow))
-                    st.L += c;
-            }
-        }
+        if (lights && bsdf.hasSmoothComponent())
+            st.L += sampleLightAt(scene, sampler, d, its, bsdf, wi, s_.mis, st.beta,
+                                  [&](const BSDFQueryRecord& b) { return bsdf.pdf(b); });
         if (!s_.sampleBSDF) break;
         sampler.setDimension(d + pathdim::kRoulette);
         if (!russianRoulette(sampler.next1D(), st.depth - 1, rrDepth_, st.beta, st.eta)) break;

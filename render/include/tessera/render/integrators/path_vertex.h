@@ -5,6 +5,7 @@
 #pragma once
 
 #include "tessera/render/integrators/lighting.h"
+#include "tessera/render/integrators/path_dimensions.h"
 
 namespace tessera {
 
@@ -66,6 +67,29 @@ inline bool continuePath(PathState& st, const Intersection& its, const BSDFQuery
     ray = spawnRay(its, its.toWorld(b.wo));
     ++st.depth;
     return true;
+}
+
+// Next event estimation at a vertex of the scalar loop, with the numbers of bounce dimension
+// `dim` (path_dimensions.h): the unoccluded contribution of one light sample, or zero.
+// `bsdfPdf(b)` is the density with which the vertex's own direction sampling picks b.wo,
+// for the MIS weight.
+template <class BsdfPdf>
+Color3f sampleLightAt(const Scene& scene, Sampler& sampler, uint32_t dim, const Intersection& its,
+                      const BSDF& bsdf, const Vector3f& wi, bool mis, const Color3f& beta,
+                      BsdfPdf&& bsdfPdf) {
+    sampler.setDimension(dim + pathdim::kLightSelect);
+    float uSelect = sampler.next1D();
+    sampler.setDimension(dim + pathdim::kLightPoint);
+    Point2f uPoint = sampler.next2D();
+    LightQuery q;
+    BSDFQueryRecord lb;
+    if (!sampleLight(scene, its, wi, uSelect, uPoint, q, lb)) return Color3f(0.0f);
+    Color3f f = bsdf.eval(lb), c;
+    Ray3f shadow;
+    if (!finishLight(q, its, lb, f, mis && !f.isZero() ? bsdfPdf(lb) : 0.0f, mis, beta, c,
+                     shadow))
+        return Color3f(0.0f);
+    return scene.rayOccluded(shadow) ? Color3f(0.0f) : c;
 }
 
 }  // namespace tessera
