@@ -97,24 +97,34 @@ inline bool finishLight(const LightQuery& q, const Intersection& its, const BSDF
     return true;
 }
 
-// One emitter sample (uniform selection, as Nori) for the smooth part of the BSDF at `its`,
-// drawing its numbers from the sampler in order: unoccluded f * Le * cos / (pdf * selection
-// pdf), optionally times the MIS weight (misWeight) against BSDF sampling. Delta lights
-// get weight 1 (BSDF sampling cannot hit them). The point comes first, as in the path loop
-// (path_dimensions.h): from an even dimension it is one 2-D point of a low-discrepancy
-// sampler's pairs instead of halves of two.
-inline Color3f sampleDirect(const Scene& scene, Sampler& sampler, const Intersection& its,
-                            const BSDF& bsdf, const Vector3f& wiLocal, bool mis) {
-    Point2f uPoint = sampler.next2D();
-    float uSelect = sampler.next1D();
+// The unoccluded contribution of one emitter sample drawn with numbers (uSelect, uPoint) for
+// the smooth part of the BSDF at `its`, or zero: beta * f * Le * cos / (pdf * selection pdf),
+// with mis times the MIS weight against the density bsdfPdf(b) with which the vertex's own
+// direction sampling picks b.wo. Delta lights get weight 1 (BSDF sampling cannot hit them).
+template <class BsdfPdf>
+Color3f lightContribution(const Scene& scene, const Intersection& its, const BSDF& bsdf,
+                          const Vector3f& wiLocal, float uSelect, Point2f uPoint, bool mis,
+                          const Color3f& beta, BsdfPdf&& bsdfPdf) {
     LightQuery q;
     BSDFQueryRecord b;
     if (!sampleLight(scene, its, wiLocal, uSelect, uPoint, q, b)) return Color3f(0.0f);
     Color3f f = bsdf.eval(b), c;
     Ray3f shadow;
-    if (!finishLight(q, its, b, f, mis ? bsdf.pdf(b) : 0.0f, mis, Color3f(1.0f), c, shadow))
+    if (!finishLight(q, its, b, f, mis && !f.isZero() ? bsdfPdf(b) : 0.0f, mis, beta, c, shadow))
         return Color3f(0.0f);
     return scene.rayOccluded(shadow) ? Color3f(0.0f) : c;
+}
+
+// One emitter sample (uniform selection, as Nori) drawing its numbers from the sampler in
+// order (lightContribution, with the BSDF's own density). The point comes first, as in the
+// path loop (path_dimensions.h): from an even dimension it is one 2-D point of a
+// low-discrepancy sampler's pairs instead of halves of two.
+inline Color3f sampleDirect(const Scene& scene, Sampler& sampler, const Intersection& its,
+                            const BSDF& bsdf, const Vector3f& wiLocal, bool mis) {
+    Point2f uPoint = sampler.next2D();
+    float uSelect = sampler.next1D();
+    return lightContribution(scene, its, bsdf, wiLocal, uSelect, uPoint, mis, Color3f(1.0f),
+                             [&](const BSDFQueryRecord& b) { return bsdf.pdf(b); });
 }
 
 }  // namespace tessera

@@ -4,6 +4,8 @@
 // that the wavefront renderer can make those calls once per group of paths with one BSDF.
 #pragma once
 
+#include <utility>
+
 #include "tessera/render/integrators/lighting.h"
 #include "tessera/render/integrators/path_dimensions.h"
 
@@ -70,9 +72,7 @@ inline bool continuePath(PathState& st, const Intersection& its, const BSDFQuery
 }
 
 // Next event estimation at a vertex of the scalar loop, with the numbers of bounce dimension
-// `dim` (path_dimensions.h): the unoccluded contribution of one light sample, or zero.
-// `bsdfPdf(b)` is the density with which the vertex's own direction sampling picks b.wo,
-// for the MIS weight.
+// `dim` (path_dimensions.h): lightContribution (lighting.h).
 template <class BsdfPdf>
 Color3f sampleLightAt(const Scene& scene, Sampler& sampler, uint32_t dim, const Intersection& its,
                       const BSDF& bsdf, const Vector3f& wi, bool mis, const Color3f& beta,
@@ -81,15 +81,8 @@ Color3f sampleLightAt(const Scene& scene, Sampler& sampler, uint32_t dim, const 
     float uSelect = sampler.next1D();
     sampler.setDimension(dim + pathdim::kLightPoint);
     Point2f uPoint = sampler.next2D();
-    LightQuery q;
-    BSDFQueryRecord lb;
-    if (!sampleLight(scene, its, wi, uSelect, uPoint, q, lb)) return Color3f(0.0f);
-    Color3f f = bsdf.eval(lb), c;
-    Ray3f shadow;
-    if (!finishLight(q, its, lb, f, mis && !f.isZero() ? bsdfPdf(lb) : 0.0f, mis, beta, c,
-                     shadow))
-        return Color3f(0.0f);
-    return scene.rayOccluded(shadow) ? Color3f(0.0f) : c;
+    return lightContribution(scene, its, bsdf, wi, uSelect, uPoint, mis, beta,
+                             std::forward<BsdfPdf>(bsdfPdf));
 }
 
 }  // namespace tessera
