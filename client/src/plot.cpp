@@ -278,7 +278,7 @@ void draw(const PlotSpec& spec, Painter& p) {
     if (anyOf([](const CurvePoint& q) { return !q.reliable; }))
         entries.push_back({"estimate not reliable", kGuide, Dash::Solid, true, {}, true});
     if (std::any_of(curves.begin(), curves.end(),
-                    [](const PlotCurve* c) { return hasValue(c->trainingSeconds); }))
+                    [](const PlotCurve* c) { return hasValue(c->trainingSeconds) && c->trainingSeconds > 0; }))
         entries.push_back({"end of training", kGuide, Dash::Dotted, false, {}});
     drawLabels(spec, f, p);
     drawLegend(f, entries, p);

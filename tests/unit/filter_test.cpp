@@ -112,16 +112,17 @@ std::string constantScene(const char* filter, bool importance, int spp) {
            std::to_string(spp) + "\"/></sampler>\n</scene>\n";
 }
 
-// splat's single-pixel path for the default box adds to each pixel exactly what the filter's
-// weights give it: eval(x) * eval(y) at the pixel's offset, for positions on and off pixel
-// edges and outside the tile.
+// splat's inline weights for the box add to each pixel exactly what the filter's own eval
+// gives it: eval(x) * eval(y) at the pixel's offset, for positions on and off pixel edges,
+// just off them (0x1p-25 beside the tile's edge) and outside the tile.
 TEST(Filter, BoxSplatMatchesTheFiltersWeights) {
     auto f = makeFilter("box");
     ASSERT_EQ(f->radius(), 0.5f);
     WeightedTile t;
     t.allocate(Rect{2, 3, 6, 7}, 0, 16, 16);
     std::vector<Point2f> pos;
-    for (float x : {2.0f, 2.25f, 3.0f, 4.999999f, 5.0f, 5.5f, 6.0f, 1.999f, 0x1.8p1f})
+    for (float x : {2.0f, 2.25f, 3.0f, 4.999999f, 5.0f, 5.5f, 6.0f, 1.999f, 0x1.8p1f,
+                    2.0f + 0x1p-25f, 0x1p-25f})
         for (float y : {3.0f, 3.75f, 6.0f, 6.99f, 7.0f, 2.5f}) pos.push_back({x, y});
     for (Point2f p : pos) {
         std::fill(t.rgbw.begin(), t.rgbw.end(), 0.0f);

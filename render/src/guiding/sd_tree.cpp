@@ -125,7 +125,7 @@ Vector3f Guide::sample(uint32_t leaf, Point2f u, float& pdf) const {
     // reuses what is left of both numbers for the next level.
     double ux = std::min(double(u.x), 0x1.fffffffffffffp-1);
     double uy = std::min(double(u.y), 0x1.fffffffffffffp-1);
-    double ox = 0, oy = 0, size = 1, density = 1;
+    double ox = 0, oy = 0, size = 1;
     uint32_t node = layout_.leafRoot[leaf];
     for (;;) {
         const std::array<float, 4>& e = energy_[node];
@@ -153,7 +153,6 @@ Vector3f Guide::sample(uint32_t leaf, Point2f u, float& pdf) const {
         ux = std::clamp(ux, 0.0, 0x1.fffffffffffffp-1);
         uy = std::clamp(uy, 0.0, 0x1.fffffffffffffp-1);
         uint32_t q = xb + 2 * yb;
-        density *= 4 * double(e[q]) / total;
         size *= 0.5;
         ox += xb * size;
         oy += yb * size;
@@ -164,10 +163,12 @@ Vector3f Guide::sample(uint32_t leaf, Point2f u, float& pdf) const {
     Point2f p(float(ox + ux * size), float(oy + uy * size));
     p.x = std::min(p.x, 0x1.fffffep-1f);
     p.y = std::min(p.y, 0x1.fffffep-1f);
-    // The density of the cell walked to; pdf() of the direction agrees but where rounding
-    // moves a direction across a cell's edge, a set of measure zero.
-    pdf = float(density * kInvFourPi);
-    return squareToDirection(p);
+    // The density as pdf() gives it for the direction, not the walk's: rounding in the
+    // mapping can move a direction across the edge of a deep cell, and the mixture's density
+    // must be one function of the direction for every strategy that weighs against it.
+    Vector3f d = squareToDirection(p);
+    pdf = this->pdf(leaf, d);
+    return d;
 }
 
 float Guide::pdf(uint32_t leaf, const Vector3f& d) const {

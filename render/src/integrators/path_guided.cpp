@@ -12,7 +12,8 @@
  *                                 (default -1: unlimited)
  *   integer rrDepth               bounces before Russian roulette may end a path (default 3)
  *   float bsdfFraction            share of directions sampled from the BSDF where the guide
- *                                 has learnt something; the rest follow the guide (default 0.5)
+ *                                 has learnt something, above 0; the rest follow the guide
+ *                                 (default 0.5)
  *   integer trainingSpp           samples per pixel of the first training iteration; each
  *                                 next one doubles (default 1)
  *   float trainingBudget          training samples at most, as a share of the image's
@@ -92,8 +93,9 @@ public:
     explicit PathGuided(const PropertyList& p)
         : MonteCarloIntegrator(p), trainer_(std::make_unique<GuideTrainer>()) {
         bsdfFraction_ = p.getFloat("bsdfFraction", 0.5f);
-        if (!(bsdfFraction_ >= 0 && bsdfFraction_ <= 1))
-            p.fail("bsdfFraction", "must be between 0 and 1");
+        // Above 0: cells the guide saw no light through still get BSDF samples.
+        if (!(bsdfFraction_ > 0 && bsdfFraction_ <= 1))
+            p.fail("bsdfFraction", "must be above 0 and at most 1");
         GuideTrainer& t = *trainer_;
         t.firstSpp = p.getInteger("trainingSpp", 1);
         if (t.firstSpp < 1) p.fail("trainingSpp", "must be at least 1");
@@ -217,7 +219,10 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
                 b.eta = 1;
                 w = Color3f(1.0f);
             }
-            if (!w.isZero() && b.measure != Measure::Discrete) {
+            if (b.measure == Measure::Discrete) {
+                // A delta lobe only the BSDF branch can pick, with probability alpha.
+                w = w / alpha;
+            } else if (!w.isZero()) {
                 pdf = mixturePdf(b, pg);
                 Color3f f = bsdf.eval(b);
                 w = pdf > 0 ? f * (std::abs(Frame::cosTheta(b.wo)) / pdf) : Color3f(0.0f);

@@ -81,7 +81,8 @@ public:
     const SDLayout& layout() const { return layout_; }
     uint32_t leafOf(const Point3f& p) const { return layout_.leafOf(p); }
     bool hasEnergy(uint32_t leaf) const { return total_[leaf] > 0; }
-    // A direction from leaf `leaf`'s distribution (hasEnergy) and its solid-angle density.
+    // A direction from leaf `leaf`'s distribution (hasEnergy) and its solid-angle density
+    // (pdf() of that direction).
     Vector3f sample(uint32_t leaf, Point2f u, float& pdf) const;
     // Solid-angle density of sample() choosing d (0 without energy).
     float pdf(uint32_t leaf, const Vector3f& d) const;
