@@ -68,10 +68,9 @@ public:
             meta_.referenceSelfRelMSE = referenceSelfRelMSE(a.reference);
         }
         if (!a.noLog) {
-            logPath_ =
-                a.log.empty()
-                    ? std::filesystem::path(out).replace_extension("").string() + ".convergence.csv"
-                    : a.log;
+            logPath_ = a.log.empty() ? std::filesystem::path(out).replace_extension("").string() +
+                                           ".convergence.csv"
+                                     : a.log;
             namespace fs = std::filesystem;
             meta_.image =
                 fs::relative(fs::absolute(out), fs::absolute(fs::path(logPath_)).parent_path())
@@ -85,8 +84,8 @@ public:
 
     // After each training iteration: `seconds` that iteration took.
     void addTraining(double seconds) {
-        meta_.trainingSeconds = (hasValue(meta_.trainingSeconds) ? meta_.trainingSeconds : 0) +
-                                seconds;
+        meta_.trainingSeconds =
+            (hasValue(meta_.trainingSeconds) ? meta_.trainingSeconds : 0) + seconds;
     }
     // Opens the log if it is to be written and is not yet (idempotent).
     void openLog() {

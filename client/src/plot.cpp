@@ -251,7 +251,8 @@ void draw(const PlotSpec& spec, Painter& p) {
     // The guide first, so that the curves' markers are drawn over it.
     Entry guideEntry{"slope \u22121", kGuide, Dash::Dotted, false, {}};
     for (const CurvePoint& q : guide) guideEntry.pts.push_back(f.at(q.seconds, q.error));
-    if (!guide.empty()) p.line(guideEntry.pts, guideEntry.color, kGuideWidth, guideEntry.dash, "guide");
+    if (!guide.empty())
+        p.line(guideEntry.pts, guideEntry.color, kGuideWidth, guideEntry.dash, "guide");
     std::vector<Entry> entries;
     for (size_t i = 0; i < curves.size(); ++i) {
         Entry e{curves[i]->label,
@@ -277,8 +278,9 @@ void draw(const PlotSpec& spec, Painter& p) {
     };
     if (anyOf([](const CurvePoint& q) { return !q.reliable; }))
         entries.push_back({"estimate not reliable", kGuide, Dash::Solid, true, {}, true});
-    if (std::any_of(curves.begin(), curves.end(),
-                    [](const PlotCurve* c) { return hasValue(c->trainingSeconds) && c->trainingSeconds > 0; }))
+    if (std::any_of(curves.begin(), curves.end(), [](const PlotCurve* c) {
+            return hasValue(c->trainingSeconds) && c->trainingSeconds > 0;
+        }))
         entries.push_back({"end of training", kGuide, Dash::Dotted, false, {}});
     drawLabels(spec, f, p);
     drawLegend(f, entries, p);

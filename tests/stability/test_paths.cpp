@@ -12,8 +12,8 @@
 #include "tessera/render/core/frame.h"
 #include "tessera/render/core/ray.h"
 #include "tessera/render/core/warp.h"
-#include "tessera/render/scene/proplist.h"
 #include "tessera/render/render/training.h"
+#include "tessera/render/scene/proplist.h"
 #include "tessera/render/scene/scene.h"
 
 namespace stab {

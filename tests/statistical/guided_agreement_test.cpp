@@ -33,14 +33,19 @@ std::string camera(const char* origin, const char* target) {
 std::string causticBox(const std::string& integrator) {
     std::string meshes;
     const std::pair<const char*, const char*> m[] = {
-        {"floor", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"ceiling", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
+        {"floor",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
+        {"ceiling",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
         {"back", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"left", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.63 0.065 0.05\"/></bsdf>"},
-        {"right", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.12 0.45 0.15\"/></bsdf>"},
+        {"left",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.63 0.065 0.05\"/></bsdf>"},
+        {"right",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.12 0.45 0.15\"/></bsdf>"},
         {"sphere1", "<bsdf type=\"mirror\"/>"},
         {"sphere2", "<bsdf type=\"dielectric\"/>"},
-        {"light", "<emitter type=\"area\"><color name=\"radiance\" value=\"18 18 18\"/></emitter>"}};
+        {"light",
+         "<emitter type=\"area\"><color name=\"radiance\" value=\"18 18 18\"/></emitter>"}};
     for (auto [name, body] : m)
         meshes += fmt::format(
             "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/{}.obj\"/>{}</mesh>\n",
@@ -92,7 +97,7 @@ double worstT(const Image& a, const Image* b, double c = 0) {
     return worst;
 }
 
-const double kLimit = stats::tThreshold(0.01 / kRegions, kRegion * kRegion - 1);
+const double kLimit = stats::tThreshold(0.01 / kRegions, kRegion* kRegion - 1);
 
 // The guide trains on a quarter of the image's samples (1, 2, 4, ... 32 spp) and learns the
 // caustics through the spheres.

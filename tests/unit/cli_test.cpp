@@ -135,9 +135,8 @@ TEST(Cli, GuidedRenderReportsItsTrainingAndIsRefusedByTheFarm) {
     EXPECT_NE(log.find("# training_seconds="), std::string::npos) << log;
 
     // No coordinator listens there: the refusal comes first.
-    CliRun s = runTessera("submit \"" + kBox +
-                              "\" --integrator path_guided --coordinator 127.0.0.1:1",
-                          dir);
+    CliRun s = runTessera(
+        "submit \"" + kBox + "\" --integrator path_guided --coordinator 127.0.0.1:1", dir);
     EXPECT_EQ(s.status, 2) << s.err;
     EXPECT_NE(s.err.find("path_guided trains before it renders the image"), std::string::npos)
         << s.err;

@@ -155,7 +155,8 @@ TEST(ReportPlot, MarksUnreliableEstimatesAndTheEndOfTraining) {
         }
     }
     const std::string out = dir.file("report");
-    testing::TesseraRun r = testing::runTesseraIn("report " + quoted(path) + " -o " + quoted(out), dir);
+    testing::TesseraRun r =
+        testing::runTesseraIn("report " + quoted(path) + " -o " + quoted(out), dir);
     ASSERT_EQ(r.status, 0) << r.out << r.err;
     pugi::xml_document doc;
     ASSERT_TRUE(doc.load_file((out + "/convergence.svg").c_str()));

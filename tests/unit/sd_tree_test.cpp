@@ -120,7 +120,8 @@ TEST(SDTree, StatisticsDoNotDependOnOrder) {
     for (const Rec& r : recs) a->record(r.p, r.d, r.v);
     auto b = GuideStats::next(g, params), c = GuideStats::next(g, params);
     std::shuffle(recs.begin(), recs.end(), rng);
-    for (size_t i = 0; i < recs.size(); ++i) (i % 3 ? b : c)->record(recs[i].p, recs[i].d, recs[i].v);
+    for (size_t i = 0; i < recs.size(); ++i)
+        (i % 3 ? b : c)->record(recs[i].p, recs[i].d, recs[i].v);
     c->add(*b);
     Guide ga = learn(*a, 4, params), gc = learn(*c, 4, params);
     ASSERT_EQ(ga.spatialLeaves(), gc.spatialLeaves());

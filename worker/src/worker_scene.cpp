@@ -156,9 +156,10 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
     // Units of an integrator that trains would each render with a guide of their own: the
     // image would depend on the split. Farm jobs do not run training iterations.
     if (scene->integrator()->trainable())
-        throw Error(fmt::format("integrator {} trains before it renders, which farm jobs do not "
-                                "do; render the scene with `tessera render`",
-                                scene->integrator()->pluginName()));
+        throw Error(
+            fmt::format("integrator {} trains before it renders, which farm jobs do not "
+                        "do; render the scene with `tessera render`",
+                        scene->integrator()->pluginName()));
     scenes_.push_back({unit.job_id(), scene});
     auto loadTime = Clock::now() - t0;
     ++metrics_.sceneLoads;

@@ -7,7 +7,7 @@ namespace tessera {
 
 namespace {
 
-constexpr double kFixedScale = 4294967296.0;     // 2^32: values are sums of multiples of 2^-32
+constexpr double kFixedScale = 4294967296.0;       // 2^32: values are sums of multiples of 2^-32
 constexpr double kTwo64 = 18446744073709551616.0;  // 2^64
 constexpr double kMaxValue = 4503599627370496.0;   // 2^52: larger records are clamped
 
@@ -213,8 +213,8 @@ std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& 
     // The guide learnt from these statistics has their layout: its nodes (layout and
     // energies) within the bound, shared evenly by the spatial leaves.
     const size_t leaves = from.leafRoot.size();
-    const size_t spatialBytes = to.space.size() * sizeof(SDLayout::SpaceNode) +
-                                leaves * (sizeof(uint32_t) + sizeof(float));
+    const size_t spatialBytes =
+        to.space.size() * sizeof(SDLayout::SpaceNode) + leaves * (sizeof(uint32_t) + sizeof(float));
     const size_t nodeBytes = sizeof(to.quad[0]) + sizeof(g.energy_[0]);
     const size_t perLeaf = std::max<size_t>(
         1, (p.maxBytes > spatialBytes ? p.maxBytes - spatialBytes : 0) / nodeBytes / leaves);
@@ -239,8 +239,8 @@ std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& 
         for (size_t h = 0; h < queue.size(); ++h) {
             const Pending cur = queue[h];
             for (uint32_t q = 0; q < 4; ++q) {
-                double share = cur.old != kNone ? double(g.energy_[cur.old][q]) / total
-                                                : cur.share / 4;
+                double share =
+                    cur.old != kNone ? double(g.energy_[cur.old][q]) / total : cur.share / 4;
                 if (!(share > p.directionalThreshold) || nodes >= perLeaf ||
                     cur.depth >= p.maxDirectionalDepth) {
                     if (total > 0) prior.push_back({size_t(cur.node) * 4 + q, share * total});

@@ -44,7 +44,7 @@ public:
     float budget = 0.25f;
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
-    Point3f lo_, hi_;                    // the scene's bounds
+    Point3f lo_, hi_;                   // the scene's bounds
 
     void reset(const Scene& scene) {
         Point3f lo(kInfinity), hi(-kInfinity);
@@ -100,10 +100,10 @@ public:
         t.firstSpp = p.getInteger("trainingSpp", 1);
         if (t.firstSpp < 1) p.fail("trainingSpp", "must be at least 1");
         t.budget = p.getFloat("trainingBudget", 0.25f);
-        if (!(t.budget >= 0 && t.budget <= 64)) p.fail("trainingBudget", "must be between 0 and 64");
+        if (!(t.budget >= 0 && t.budget <= 64))
+            p.fail("trainingBudget", "must be between 0 and 64");
         t.params.spatialThreshold = p.getFloat("spatialThreshold", 12000.0f);
-        if (!(t.params.spatialThreshold >= 1))
-            p.fail("spatialThreshold", "must be at least 1");
+        if (!(t.params.spatialThreshold >= 1)) p.fail("spatialThreshold", "must be at least 1");
         t.params.directionalThreshold = p.getFloat("directionalThreshold", 0.01f);
         if (!(t.params.directionalThreshold > 0 && t.params.directionalThreshold < 1))
             p.fail("directionalThreshold", "must be between 0 and 1 (exclusive)");

@@ -98,8 +98,8 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
     std::vector<uint64_t> next(tiles.size(), 0);  // next sample index of every tile
     std::vector<uint32_t> passes(tiles.size(), 0);
     res.estimator.reset(cam.width(), cam.height());
-    res.training = trainIntegrator(scene, res.maxSpp,
-                                   {opts.tileSize, opts.seed, opts.core, opts.stop, opts.onTraining});
+    res.training = trainIntegrator(
+        scene, res.maxSpp, {opts.tileSize, opts.seed, opts.core, opts.stop, opts.onTraining});
     if (res.training.interrupted) {
         res.interrupted = true;
         res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

@@ -110,8 +110,8 @@ LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts
     LocalRenderResult res;
     res.spp = spp;
     res.accumulator.reset(cam.width(), cam.height());
-    res.training = trainIntegrator(scene, spp,
-                                   {opts.tileSize, opts.seed, opts.core, opts.stop, opts.onTraining});
+    res.training = trainIntegrator(
+        scene, spp, {opts.tileSize, opts.seed, opts.core, opts.stop, opts.onTraining});
     if (res.training.interrupted) {
         res.interrupted = true;
         res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

@@ -55,7 +55,8 @@ TrainingResult trainIntegrator(const Scene& scene, uint64_t imageSpp, const Trai
         res.iterations = k + 1;
         res.spp = first;
         if (opts.onIteration)
-            opts.onIteration(k, schedule[k], std::chrono::duration<double>(Clock::now() - t0).count());
+            opts.onIteration(k, schedule[k],
+                             std::chrono::duration<double>(Clock::now() - t0).count());
     }
     res.seconds = std::chrono::duration<double>(Clock::now() - start).count();
     return res;

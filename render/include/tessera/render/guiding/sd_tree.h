@@ -57,11 +57,11 @@ struct SDLayout {
         uint8_t axis = 0;
     };
     Point3f origin;
-    float size = 1;  // edge of the cube
-    std::vector<SpaceNode> space;                  // the root first
-    std::vector<uint32_t> leafRoot;                // per spatial leaf: its directional root
-    std::vector<std::array<uint32_t, 4>> quad;     // per directional node: its children (0: a
-                                                   // leaf cell; a root is never a child)
+    float size = 1;                             // edge of the cube
+    std::vector<SpaceNode> space;               // the root first
+    std::vector<uint32_t> leafRoot;             // per spatial leaf: its directional root
+    std::vector<std::array<uint32_t, 4>> quad;  // per directional node: its children (0: a
+                                                // leaf cell; a root is never a child)
     // The spatial leaf holding p (points outside the cube go to the nearest leaf).
     uint32_t leafOf(const Point3f& p) const;
     // The directional node and quadrant whose cell holds square point p, from root `root`.

@@ -17,7 +17,6 @@ namespace tessera {
 class Scene;
 class Sampler;
 
-
 // Renders samples [range.begin, range.end) of every pixel of `tile` into `out` (tile plus
 // filter border, clipped to the image). `sampler` is a thread's own clone.
 void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_t seed,

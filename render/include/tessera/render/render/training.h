@@ -23,8 +23,8 @@ struct TrainingOptions {
 };
 
 struct TrainingResult {
-    size_t iterations = 0;   // run to the end
-    uint64_t spp = 0;        // their samples per pixel together
+    size_t iterations = 0;  // run to the end
+    uint64_t spp = 0;       // their samples per pixel together
     double seconds = 0;
     bool interrupted = false;
 };
