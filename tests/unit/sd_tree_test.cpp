@@ -149,6 +149,28 @@ TEST(SDTree, SpatialLeavesSplitWithinTheBound) {
     EXPECT_LE(small.bytes(), params.maxBytes);
 }
 
+// A leaf learns the BSDF fraction whose estimated second moment is lowest: the guide's
+// where the guide's density is the larger for the directions its vertices found light in, the
+// BSDF's where the BSDF's is; too few records teach nothing.
+TEST(SDTree, LeavesLearnTheirBsdfFraction) {
+    GuideParams params;
+    params.spatialThreshold = 1000;
+    Guide g = trained(2, 100000, params);  // several spatial leaves
+    auto s = GuideStats::next(g, params);
+    for (int i = 0; i < 300; ++i) {
+        s->recordFraction(Point3f(0.1f), 1.0f, 0.1f, 10.0f);  // the guide fits
+        s->recordFraction(Point3f(0.9f), 1.0f, 10.0f, 0.1f);  // the BSDF fits
+    }
+    for (int i = 0; i < 10; ++i) s->recordFraction(Point3f(0.5f, 0.1f, 0.9f), 1.0f, 0.1f, 10.0f);
+    ASSERT_NE(g.leafOf(Point3f(0.1f)), g.leafOf(Point3f(0.9f)));
+    Guide l = learn(*s, 1, params);
+    EXPECT_EQ(l.bsdfFraction(l.leafOf(Point3f(0.1f)), 0.5f), kBsdfFractions[0]);
+    EXPECT_EQ(l.bsdfFraction(l.leafOf(Point3f(0.9f)), 0.5f), 1.0f);
+    const uint32_t few = l.leafOf(Point3f(0.5f, 0.1f, 0.9f));
+    if (few != l.leafOf(Point3f(0.1f)) && few != l.leafOf(Point3f(0.9f)))
+        EXPECT_EQ(l.bsdfFraction(few, 0.5f), 0.5f);
+}
+
 // Values that are not finite or not positive are counted as records but add no energy.
 TEST(SDTree, NonFiniteRecordsAddNothing) {
     GuideParams params;

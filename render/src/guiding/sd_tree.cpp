@@ -114,10 +114,12 @@ Guide::Guide(const Point3f& lo, const Point3f& hi) {
     layout_.quad.push_back({0, 0, 0, 0});
     energy_.push_back({0, 0, 0, 0});
     total_.push_back(0);
+    fraction_.push_back(0);
 }
 
 size_t Guide::bytes() const {
-    return layout_.bytes() + energy_.size() * sizeof(energy_[0]) + total_.size() * sizeof(float);
+    return layout_.bytes() + energy_.size() * sizeof(energy_[0]) +
+           (total_.size() + fraction_.size()) * sizeof(float);
 }
 
 Vector3f Guide::sample(uint32_t leaf, Point2f u, float& pdf) const {
@@ -193,14 +195,44 @@ float Guide::pdf(uint32_t leaf, const Vector3f& d) const {
     return float(density * kInvFourPi);
 }
 
+void FixedSum::add(double value) {
+    if (!(value > 0)) return;
+    double fixed = std::min(value, kMaxValue) * kFixedScale;
+    uint64_t high = 0, low;
+    if (fixed < kTwo64) {
+        low = uint64_t(fixed);
+    } else {
+        high = uint64_t(fixed / kTwo64);
+        low = uint64_t(fixed - double(high) * kTwo64);
+    }
+    // 128-bit addition: the thread whose addition wraps the low word carries.
+    uint64_t before = lo.fetch_add(low, std::memory_order_relaxed);
+    if (before + low < before) ++high;
+    if (high) hi.fetch_add(high, std::memory_order_relaxed);
+}
+
+void FixedSum::add(const FixedSum& o) {
+    uint64_t low = o.lo.load(std::memory_order_relaxed);
+    uint64_t high = o.hi.load(std::memory_order_relaxed);
+    uint64_t before = lo.fetch_add(low, std::memory_order_relaxed);
+    if (before + low < before) ++high;
+    hi.fetch_add(high, std::memory_order_relaxed);
+}
+
+double FixedSum::value() const {
+    return (double(hi.load(std::memory_order_relaxed)) * kTwo64 +
+            double(lo.load(std::memory_order_relaxed))) /
+           kFixedScale;
+}
+
 GuideStats::GuideStats(SDLayout layout) : layout_(std::move(layout)) {
     const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
-    lo_.reset(new std::atomic<uint64_t>[cells]);
-    hi_.reset(new std::atomic<uint64_t>[cells]);
+    cells_.reset(new FixedSum[cells]);
     count_.reset(new std::atomic<uint64_t>[leaves]);
     prior_.assign(cells, 0.0);
-    for (size_t i = 0; i < cells; ++i) lo_[i] = 0, hi_[i] = 0;
-    for (size_t i = 0; i < leaves; ++i) count_[i] = 0;
+    moments_.reset(new FixedSum[leaves * kFractions]);
+    fractionRecords_.reset(new std::atomic<uint64_t>[leaves]);
+    for (size_t i = 0; i < leaves; ++i) count_[i] = 0, fractionRecords_[i] = 0;
 }
 
 std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& p) {
@@ -213,8 +245,8 @@ std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& 
     // The guide learnt from these statistics has their layout: its nodes (layout and
     // energies) within the bound, shared evenly by the spatial leaves.
     const size_t leaves = from.leafRoot.size();
-    const size_t spatialBytes =
-        to.space.size() * sizeof(SDLayout::SpaceNode) + leaves * (sizeof(uint32_t) + sizeof(float));
+    const size_t spatialBytes = to.space.size() * sizeof(SDLayout::SpaceNode) +
+                                leaves * (sizeof(uint32_t) + 2 * sizeof(float));
     const size_t nodeBytes = sizeof(to.quad[0]) + sizeof(g.energy_[0]);
     const size_t perLeaf = std::max<size_t>(
         1, (p.maxBytes > spatialBytes ? p.maxBytes - spatialBytes : 0) / nodeBytes / leaves);
@@ -266,40 +298,46 @@ void GuideStats::record(const Point3f& p, const Vector3f& d, float value) {
     if (!(value > 0)) return;
     uint32_t node, q;
     layout_.cellOf(layout_.leafRoot[leaf], directionToSquare(d), node, q);
-    const size_t i = size_t(node) * 4 + q;
-    double fixed = std::min(double(value), kMaxValue) * kFixedScale;
-    uint64_t high = 0, low;
-    if (fixed < kTwo64) {
-        low = uint64_t(fixed);
-    } else {
-        high = uint64_t(fixed / kTwo64);
-        low = uint64_t(fixed - double(high) * kTwo64);
+    cells_[size_t(node) * 4 + q].add(double(value));
+}
+
+void GuideStats::recordFraction(const Point3f& p, float f2OverPdf, float bsdfPdf, float guidePdf) {
+    if (!(f2OverPdf >= 0) || !(bsdfPdf >= 0) || !(guidePdf >= 0)) return;
+    uint32_t leaf = layout_.leafOf(p);
+    fractionRecords_[leaf].fetch_add(1, std::memory_order_relaxed);
+    for (int k = 0; k < kFractions; ++k) {
+        double a = kBsdfFractions[k], mix = a * bsdfPdf + (1 - a) * guidePdf;
+        // A direction the candidate could not draw: its estimator would miss it entirely.
+        moments_[size_t(leaf) * kFractions + k].add(mix > 0 ? double(f2OverPdf) / mix
+                                                            : (f2OverPdf > 0 ? kMaxValue : 0));
     }
-    // 128-bit addition: the thread whose addition wraps the low word carries.
-    uint64_t before = lo_[i].fetch_add(low, std::memory_order_relaxed);
-    if (before + low < before) ++high;
-    if (high) hi_[i].fetch_add(high, std::memory_order_relaxed);
+}
+
+float GuideStats::bestFraction(uint32_t leaf) const {
+    // Fewer records say little about a second moment (heavy tails).
+    constexpr uint64_t kMinRecords = 256;
+    if (fractionRecords_[leaf].load(std::memory_order_relaxed) < kMinRecords) return 0;
+    int best = -1;
+    double lowest = 0;
+    for (int k = 0; k < kFractions; ++k) {
+        double m = moments_[size_t(leaf) * kFractions + k].value();
+        if (best < 0 || m < lowest) best = k, lowest = m;
+    }
+    return lowest > 0 ? kBsdfFractions[best] : 0;
 }
 
 void GuideStats::add(const GuideStats& o) {
-    const size_t cells = layout_.quad.size() * 4;
-    for (size_t i = 0; i < cells; ++i) {
-        uint64_t low = o.lo_[i].load(std::memory_order_relaxed);
-        uint64_t high = o.hi_[i].load(std::memory_order_relaxed);
-        uint64_t before = lo_[i].fetch_add(low, std::memory_order_relaxed);
-        if (before + low < before) ++high;
-        hi_[i].fetch_add(high, std::memory_order_relaxed);
-    }
-    for (size_t l = 0; l < layout_.leafRoot.size(); ++l)
+    const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
+    for (size_t i = 0; i < cells; ++i) cells_[i].add(o.cells_[i]);
+    for (size_t l = 0; l < leaves; ++l) {
         count_[l].fetch_add(o.count_[l].load(std::memory_order_relaxed), std::memory_order_relaxed);
+        fractionRecords_[l].fetch_add(o.fractionRecords_[l].load(std::memory_order_relaxed),
+                                      std::memory_order_relaxed);
+    }
+    for (size_t i = 0; i < leaves * kFractions; ++i) moments_[i].add(o.moments_[i]);
 }
 
-double GuideStats::sum(uint32_t n, uint32_t q) const {
-    size_t i = size_t(n) * 4 + q;
-    return (double(hi_[i].load(std::memory_order_relaxed)) * kTwo64 +
-            double(lo_[i].load(std::memory_order_relaxed))) /
-           kFixedScale;
-}
+double GuideStats::sum(uint32_t n, uint32_t q) const { return cells_[size_t(n) * 4 + q].value(); }
 
 Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p) {
     Guide g;
@@ -317,9 +355,11 @@ Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p) 
     for (size_t n = 0; n < L.quad.size(); ++n)
         for (uint32_t q = 0; q < 4; ++q) g.energy_[n][q] = float(e[n][q]);
     g.total_.resize(L.leafRoot.size());
+    g.fraction_.resize(L.leafRoot.size());
     for (size_t l = 0; l < L.leafRoot.size(); ++l) {
         const auto& r = g.energy_[L.leafRoot[l]];
         g.total_[l] = r[0] + r[1] + r[2] + r[3];
+        g.fraction_[l] = stats.bestFraction(uint32_t(l));
     }
 
     // Spatial refinement: a leaf of n records splits in two of n/2 each, and so on.
@@ -332,7 +372,7 @@ Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p) 
     for (uint32_t l = 0; l < records.size(); ++l) {
         while (records[l] > threshold) {
             size_t copy = treeNodes(L.quad, L.leafRoot[l]);
-            size_t more = 2 * sizeof(SDLayout::SpaceNode) + sizeof(uint32_t) + sizeof(float) +
+            size_t more = 2 * sizeof(SDLayout::SpaceNode) + sizeof(uint32_t) + 2 * sizeof(float) +
                           copy * (sizeof(L.quad[0]) + sizeof(g.energy_[0]));
             if (g.bytes() + more > p.maxBytes) break;
             uint32_t s = nodeOfLeaf[l];
@@ -343,6 +383,7 @@ Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p) 
             uint32_t rootCopy = copyTree(L.quad, g.energy_, L.leafRoot[l]);
             L.leafRoot.push_back(rootCopy);
             g.total_.push_back(g.total_[l]);
+            g.fraction_.push_back(g.fraction_[l]);
             uint8_t axis = uint8_t((L.space[s].axis + 1) % 3);
             uint32_t c0 = uint32_t(L.space.size());
             SDLayout::SpaceNode a, b;

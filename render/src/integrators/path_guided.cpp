@@ -13,7 +13,10 @@
  *   integer rrDepth               bounces before Russian roulette may end a path (default 3)
  *   float bsdfFraction            share of directions sampled from the BSDF where the guide
  *                                 has learnt something, above 0; the rest follow the guide
- *                                 (default 0.5)
+ *                                 (default 0.5; with learnFraction, until a leaf learns its own)
+ *   boolean learnFraction         each spatial leaf learns its fraction: of 0.1, 0.3, ... 0.9
+ *                                 and 1, the one whose estimated second moment of the vertex's
+ *                                 estimate was lowest in the last iteration (default true)
  *   integer trainingSpp           samples per pixel of the first training iteration; each
  *                                 next one doubles (default 1)
  *   float trainingBudget          training samples at most, as a share of the image's
@@ -96,6 +99,7 @@ public:
         // Above 0: cells the guide saw no light through still get BSDF samples.
         if (!(bsdfFraction_ > 0 && bsdfFraction_ <= 1))
             p.fail("bsdfFraction", "must be above 0 and at most 1");
+        learnFraction_ = p.getBoolean("learnFraction", true);
         GuideTrainer& t = *trainer_;
         t.firstSpp = p.getInteger("trainingSpp", 1);
         if (t.firstSpp < 1) p.fail("trainingSpp", "must be at least 1");
@@ -129,9 +133,13 @@ private:
         float pdf;
         Color3f beta;  // the throughput after the vertex's sample
         Color3f L;     // radiance found along d so far
+        Color3f fcos;  // f |cos| of d
+        float bsdfPdf, guidePdf;
+        bool learnsFraction;  // its leaf had a guide: the candidate fractions can be weighed
     };
 
     float bsdfFraction_ = 0.5f;
+    bool learnFraction_ = true;
     std::unique_ptr<GuideTrainer> trainer_;
 };
 
@@ -177,12 +185,17 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         const Vector3f wi = its.toLocal(-ray.d);
         const bool smooth = bsdf.hasSmoothComponent();
         const uint32_t leaf = smooth ? guide.leafOf(its.p) : 0;
-        const bool guided = smooth && bsdfFraction_ < 1 && guide.hasEnergy(leaf);
-        const float alpha = guided ? bsdfFraction_ : 1.0f;
-        // The density with which this vertex samples local direction wo: the mixture's.
-        // `pg`: the guide's density of wo when known, else negative.
-        auto mixturePdf = [&](const BSDFQueryRecord& b, float pg = -1) {
-            float pb = bsdf.pdf(b);
+        const bool hasGuide = smooth && guide.hasEnergy(leaf);
+        const float fraction = !hasGuide        ? 1.0f
+                               : learnFraction_ ? guide.bsdfFraction(leaf, bsdfFraction_)
+                                                : bsdfFraction_;
+        const bool guided = fraction < 1;
+        const float alpha = guided ? fraction : 1.0f;
+        // The densities of local direction wo under the BSDF and the guide (`pg` when known,
+        // else negative), and the mixture's, with which this vertex samples it.
+        float pb = 0;
+        auto mixturePdf = [&](const BSDFQueryRecord& b, float& pg) {
+            pb = bsdf.pdf(b);
             if (!guided) return pb;
             if (pg < 0) pg = guide.pdf(leaf, its.toWorld(b.wo));
             return alpha * pb + (1 - alpha) * pg;
@@ -190,7 +203,10 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
 
         if (lights && smooth) {
             Color3f c = sampleLightAt(scene, sampler, dim, its, bsdf, wi, true, st.beta,
-                                      [&](const BSDFQueryRecord& b) { return mixturePdf(b); });
+                                      [&](const BSDFQueryRecord& b) {
+                                          float pg = -1;
+                                          return mixturePdf(b, pg);
+                                      });
             st.L += c;
             if (stats && !c.isZero()) found(c, false);
         }
@@ -201,16 +217,15 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         BSDFQueryRecord b(wi);
         b.uv = its.uv;
         Color3f w;
-        float pdf = 0;
+        float pdf = 0, pg = -1;
         if (!guided) {
             w = bsdf.sample(b, u);
-            if (!w.isZero() && b.measure != Measure::Discrete) pdf = bsdf.pdf(b);
+            if (!w.isZero() && b.measure != Measure::Discrete) pdf = pb = bsdf.pdf(b);
         } else {
             // One number picks the strategy; what is left of it is the strategy's own.
             bool fromBsdf = u.x < alpha;
             u.x = fromBsdf ? u.x / alpha : (u.x - alpha) / (1 - alpha);
             u.x = std::clamp(u.x, 0.0f, 0x1.fffffep-1f);
-            float pg = -1;
             if (fromBsdf) {
                 w = bsdf.sample(b, u);
             } else {
@@ -229,20 +244,33 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
             }
         }
         const bool record = stats && pdf > 0 && smooth;
+        // The guide's density of the direction, for the fraction's statistics also where
+        // this vertex drew from the BSDF alone.
+        if (record && hasGuide && pg < 0) pg = guide.pdf(leaf, its.toWorld(b.wo));
+        const Color3f fcos = w * pdf;
         if (!continuePath(st, its, b, w, pdf, ray)) {
-            if (record && nRec < kMaxRecorded) stats->record(its.p, its.toWorld(b.wo), 0.0f);
+            if (record && nRec < kMaxRecorded) {
+                stats->record(its.p, its.toWorld(b.wo), 0.0f);
+                if (hasGuide) stats->recordFraction(its.p, 0.0f, pb, pg);
+            }
             break;
         }
         if (record && nRec < kMaxRecorded) {
-            rec[nRec++] = {its.p, ray.d, pdf, st.beta, Color3f(0.0f)};
+            rec[nRec++] = {its.p, ray.d, pdf, st.beta, Color3f(0.0f), fcos, pb, pg, hasGuide};
             lastSpawned = true;
         } else {
             lastSpawned = false;
         }
     }
     if (stats)
-        for (int j = 0; j < nRec; ++j)
-            stats->record(rec[j].p, rec[j].d, rec[j].L.luminance() / rec[j].pdf);
+        for (int j = 0; j < nRec; ++j) {
+            const Recorded& r = rec[j];
+            stats->record(r.p, r.d, r.L.luminance() / r.pdf);
+            if (r.learnsFraction) {
+                const float F = (r.L * r.fcos).luminance();  // the vertex's integrand along d
+                stats->recordFraction(r.p, F * F / r.pdf, r.bsdfPdf, r.guidePdf);
+            }
+        }
     return st.L;
 }
 

@@ -23,12 +23,18 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <iterator>
 #include <memory>
 #include <vector>
 
 #include "tessera/render/core/vector.h"
 
 namespace tessera {
+
+// The BSDF fractions a leaf may learn: the share of directions its vertices draw from the
+// BSDF rather than the guide.
+inline constexpr float kBsdfFractions[] = {0.1f, 0.3f, 0.5f, 0.7f, 0.9f, 1.0f};
+inline constexpr int kFractions = int(std::size(kBsdfFractions));
 
 // How the guide refines, and its bound in memory.
 struct GuideParams {
@@ -81,6 +87,10 @@ public:
     const SDLayout& layout() const { return layout_; }
     uint32_t leafOf(const Point3f& p) const { return layout_.leafOf(p); }
     bool hasEnergy(uint32_t leaf) const { return total_[leaf] > 0; }
+    // The BSDF fraction leaf `leaf` learnt (GuideStats::recordFraction), else `fallback`.
+    float bsdfFraction(uint32_t leaf, float fallback) const {
+        return fraction_[leaf] > 0 ? fraction_[leaf] : fallback;
+    }
     // A direction from leaf `leaf`'s distribution (hasEnergy) and its solid-angle density
     // (pdf() of that direction).
     Vector3f sample(uint32_t leaf, Point2f u, float& pdf) const;
@@ -97,11 +107,22 @@ private:
     SDLayout layout_;
     std::vector<std::array<float, 4>> energy_;  // per directional node
     std::vector<float> total_;                  // per spatial leaf
+    std::vector<float> fraction_;               // per spatial leaf; 0: none learnt
+};
+
+// A sum of non-negative values in 128-bit fixed point (resolution 2^-32), exact and the same
+// in any order of additions, from any number of threads.
+struct FixedSum {
+    std::atomic<uint64_t> lo{0}, hi{0};
+    void add(double value);       // clamped to [0, 2^52]; NaN adds nothing
+    void add(const FixedSum& o);  // another sum, whole
+    double value() const;
 };
 
 // What one iteration's paths record: per directional cell the sum of radiance / density of
 // the directions recorded in it, per spatial leaf the number of records. Each node takes 16
-// bytes of layout, 64 of sums and 32 of carried-over energy.
+// bytes of layout, 64 of sums and 32 of carried-over energy; each spatial leaf 104 more for its
+// BSDF fraction.
 class GuideStats {
 public:
     // Cells refined from g's energies (cells with more than the threshold's share split);
@@ -111,6 +132,12 @@ public:
     // One record: radiance `value` (luminance over the density of d) arriving at p from d.
     // Thread-safe; the totals do not depend on the order of the calls.
     void record(const Point3f& p, const Vector3f& d, float value);
+    // What a guided vertex at p learns about its BSDF fraction: the square of its integrand
+    // (f cos L, luminance) over the density it was drawn with, `f2OverPdf`, and the densities
+    // of its direction under the BSDF and under the guide it sampled from. For each candidate
+    // fraction a, f2OverPdf / (a bsdfPdf + (1 - a) guidePdf) estimates the second moment of
+    // the vertex's estimator had it sampled with a; learn() keeps the smallest.
+    void recordFraction(const Point3f& p, float f2OverPdf, float bsdfPdf, float guidePdf);
     // Adds another iteration's statistics of the same layout (a unit's, on a farm).
     void add(const GuideStats& o);
 
@@ -124,12 +151,17 @@ public:
     // an iteration that missed it. Not part of the records: add() leaves it alone.
     double prior(uint32_t n, uint32_t q) const { return prior_[size_t(n) * 4 + q]; }
 
+    // The learnt fraction of leaf `leaf`: 0 with too few records.
+    float bestFraction(uint32_t leaf) const;
+
 private:
     explicit GuideStats(SDLayout layout);
     SDLayout layout_;
-    std::unique_ptr<std::atomic<uint64_t>[]> lo_, hi_;  // per node * 4 + quadrant
-    std::unique_ptr<std::atomic<uint64_t>[]> count_;    // per spatial leaf
-    std::vector<double> prior_;                         // per node * 4 + quadrant
+    std::unique_ptr<FixedSum[]> cells_;                         // per node * 4 + quadrant
+    std::unique_ptr<std::atomic<uint64_t>[]> count_;            // per spatial leaf
+    std::vector<double> prior_;                                 // per node * 4 + quadrant
+    std::unique_ptr<FixedSum[]> moments_;                       // per leaf * kFractions + candidate
+    std::unique_ptr<std::atomic<uint64_t>[]> fractionRecords_;  // per spatial leaf
 };
 
 // The next iteration's guide from this iteration's statistics: the recorded energies, with
