@@ -122,7 +122,7 @@ TEST(Cli, GuidedRenderReportsItsTrainingAndIsRefusedByTheFarm) {
     testing::ScratchDir dir;
     std::string exr = dir.file("guided.exr");
     CliRun r = runTessera("render \"" + kBox + "\" -o \"" + exr +
-                              "\" --spp 16 --threads 2 --resolution 32x32 --integrator path_guided",
+                              "\" --spp 32 --threads 2 --resolution 32x32 --integrator path_guided",
                           dir);
     ASSERT_EQ(r.status, 0) << r.err;
     EXPECT_NE(r.out.find("  training: "), std::string::npos) << r.out;

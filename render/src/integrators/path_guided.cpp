@@ -20,7 +20,7 @@
  *   integer trainingSpp           samples per pixel of the first training iteration; each
  *                                 next one doubles (default 1)
  *   float trainingBudget          training samples at most, as a share of the image's
- *                                 (default 0.25; 0: no training, no guide)
+ *                                 (default 0.125; 0: no training, no guide)
  *   float spatialThreshold        a spatial leaf splits when its records in an iteration pass
  *                                 this times the square root of a quarter of the iteration's
  *                                 samples per pixel (default 12000)
@@ -44,7 +44,7 @@ class GuideTrainer final : public Trainable {
 public:
     GuideParams params;
     int firstSpp = 1;
-    float budget = 0.25f;
+    float budget = 0.125f;
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
     Point3f lo_, hi_;                   // the scene's bounds
@@ -103,7 +103,7 @@ public:
         GuideTrainer& t = *trainer_;
         t.firstSpp = p.getInteger("trainingSpp", 1);
         if (t.firstSpp < 1) p.fail("trainingSpp", "must be at least 1");
-        t.budget = p.getFloat("trainingBudget", 0.25f);
+        t.budget = p.getFloat("trainingBudget", 0.125f);
         if (!(t.budget >= 0 && t.budget <= 64))
             p.fail("trainingBudget", "must be between 0 and 64");
         t.params.spatialThreshold = p.getFloat("spatialThreshold", 12000.0f);
