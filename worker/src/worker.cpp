@@ -176,7 +176,13 @@ void Worker::take(const v1::LeaseWorkReply& rep) {
     auto queue = [&](const std::string& lease, const v1::WorkUnit& u) {
         spdlog::debug("worker={} job={} unit={} lease={} event=leased", workerId_, u.job_id(),
                       u.unit(), lease);
-        ready_.push_back({lease, u, replies_});
+        // A job's units render in unit order (pass-major), whichever reply brought them: a
+        // LeaseWork and a CompleteWork reply may arrive in the other order than the
+        // coordinator leased them in, and a retried unit belongs to an earlier pass.
+        auto at = std::find_if(ready_.begin(), ready_.end(), [&](const Held& q) {
+            return q.unit.job_id() == u.job_id() && q.unit.unit() > u.unit();
+        });
+        ready_.insert(at, {lease, u, replies_});
     };
     ++replies_;
     queue(rep.lease_id(), rep.unit());
