@@ -23,6 +23,8 @@ add_library(tessera_common STATIC
   src/file.cpp
   src/filter_shape.cpp
   src/filter_sampler.cpp
+  src/job/unit_book.cpp
+  src/job/refinement.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/build_info.cpp
 )
 target_include_directories(tessera_common PUBLIC include)

@@ -18,13 +18,23 @@
 #include "tessera/accumulator.h"
 #include "tessera/error_estimator.h"
 #include "tessera/image.h"
+#include "tessera/job/unit_book.h"
 #include "tessera/v1/client.pb.h"
 #include "tessera/v1/worker.pb.h"
 #include "tile_check.h"
 #include "tile_estimates.h"
-#include "unit_book.h"
 
 namespace tessera::coord {
+
+// The job model (tessera/job/): how a job is cut into units and refined, shared with the
+// local render.
+using job::passesOf;
+using job::Refinement;
+using job::Unit;
+using job::UnitBook;
+using job::UnitId;
+using job::UnitLayout;
+using job::UnitState;
 
 // How a job's spec cuts it into units.
 UnitLayout unitLayoutOf(const v1::JobSpec& spec);

@@ -1,6 +1,7 @@
 // What the scheduler decides without the farm's state, tested on its own: which job a
-// worker's next unit comes from, how many samples a pass of a uniform job gets, and which
-// tiles of a target-error job get more passes. The Scheduler (scheduler.h) applies these.
+// worker's next unit comes from, how many samples a pass of a uniform job gets and how large
+// its tiles are. Which tiles of a target-error job get more passes is the job model's
+// (tessera/job/refinement.h). The Scheduler (scheduler.h) applies these.
 #pragma once
 
 #include <google/protobuf/repeated_ptr_field.h>
@@ -48,32 +49,6 @@ bool ranksBefore(const JobRank& a, const JobRank& b);
 // online worker. The image does not depend on the split.
 uint64_t passSppForUnitTime(uint64_t spp, uint64_t tilePixels, uint64_t tiles,
                             double samplesPerSecond, double unitSeconds, uint32_t workersOnline);
-
-// A target-error job's per-tile progress: passes merged and scheduled, the latest relMSE
-// estimate and whether it can be trusted yet (ErrorEstimator::reliable).
-struct TileProgress {
-    const std::vector<Rect>& tiles;
-    const std::vector<SampleRange>& passes;
-    const std::vector<uint32_t>& merged;
-    const std::vector<uint32_t>& scheduled;
-    const std::vector<double>& error;
-    const std::vector<uint8_t>& reliable;
-    uint32_t minPasses = 0;
-    double target = 0;  // the job's target relMSE
-};
-struct Refinement {
-    bool ready = false;      // every tile has its minimum passes: targets can be set
-    double imageError = -1;  // area-weighted mean of the tile errors; -1: not finite yet
-    struct More {
-        uint32_t tile = 0, passes = 0;
-        double key = 0;  // its order in the pending set: the worst tile first
-    };
-    std::vector<More> more;
-};
-// Which tiles get how many more passes, once every tile has its minimum: tile t's error
-// falls as c_t / n_t, and the image error is cheapest for a number of samples when tile
-// errors are proportional to sqrt(c_t); so t's target is E·sqrt(c_t) / mean(sqrt(c)).
-Refinement planRefinement(const TileProgress& p);
 
 // The side of a uniform job's tiles when its client left it to the coordinator: 32 pixels,
 // doubled up to 128 while a unit of `passSpp` samples per pixel still lasts at most

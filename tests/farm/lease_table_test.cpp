@@ -3,8 +3,6 @@
 
 #include <gtest/gtest.h>
 
-#include "unit_id.h"
-
 namespace tessera::coord {
 namespace {
 
@@ -14,13 +12,6 @@ using Clock = LeaseTable::Clock;
 LeaseTable::Lease lease(const std::string& id, const std::string& worker = "w1",
                         const std::string& job = "j1", uint32_t unit = 0) {
     return {id, job, worker, unit, Clock::now() + 10s};
-}
-
-TEST(UnitId, IsPassMajor) {
-    EXPECT_EQ(UnitId::of(0, 4), (UnitId{0, 0}));
-    EXPECT_EQ(UnitId::of(5, 4), (UnitId{1, 1}));
-    EXPECT_EQ(UnitId::of(11, 4), (UnitId{3, 2}));
-    for (uint32_t u = 0; u < 40; ++u) EXPECT_EQ(UnitId::of(u, 7).index(7), u);
 }
 
 TEST(LeaseTable, EndedLeasesAnswerWhoHeldThemAndWhetherAnswered) {

@@ -1,6 +1,6 @@
 // A job's units on their own: layout, the pending order, the lease and merge transitions
 // and their counters, recovery and the refinement of target-error jobs.
-#include "unit_book.h"
+#include "tessera/job/unit_book.h"
 
 #include <gtest/gtest.h>
 
@@ -8,8 +8,15 @@
 
 #include "tessera/error.h"
 
-namespace tessera::coord {
+namespace tessera::job {
 namespace {
+
+TEST(UnitId, IsPassMajor) {
+    EXPECT_EQ(UnitId::of(0, 4), (UnitId{0, 0}));
+    EXPECT_EQ(UnitId::of(5, 4), (UnitId{1, 1}));
+    EXPECT_EQ(UnitId::of(11, 4), (UnitId{3, 2}));
+    for (uint32_t u = 0; u < 40; ++u) EXPECT_EQ(UnitId::of(u, 7).index(7), u);
+}
 
 constexpr uint64_t kNoLimit = std::numeric_limits<uint64_t>::max();
 
@@ -238,4 +245,4 @@ TEST(UnitBook, RecoveryOfATargetErrorJobGivesBackThePassesBelowTheHighestMerged)
 }
 
 }  // namespace
-}  // namespace tessera::coord
+}  // namespace tessera::job

@@ -1,4 +1,4 @@
-#include "unit_book.h"
+#include "tessera/job/unit_book.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include "tessera/error.h"
 
-namespace tessera::coord {
+namespace tessera::job {
 
 std::vector<SampleRange> passesOf(const UnitLayout& l) {
     if (l.earlierSpp.empty() || l.passSpp == 0) return makePasses(l.spp, l.passSpp);
@@ -271,4 +271,4 @@ Refinement UnitBook::refine(double target) {
     return plan;
 }
 
-}  // namespace tessera::coord
+}  // namespace tessera::job

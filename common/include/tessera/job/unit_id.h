@@ -5,7 +5,7 @@
 
 #include <cstdint>
 
-namespace tessera::coord {
+namespace tessera::job {
 
 struct UnitId {
     uint32_t tile = 0, pass = 0;
@@ -15,4 +15,4 @@ struct UnitId {
     friend bool operator==(const UnitId&, const UnitId&) = default;
 };
 
-}  // namespace tessera::coord
+}  // namespace tessera::job

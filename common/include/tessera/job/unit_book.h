@@ -1,8 +1,10 @@
-// One job's units and where each stands: the scheduler's per-job state. A job is cut into
+// One job's units and where each stands: the job model, which the farm's coordinator and a
+// local render (tessera/render/render/job_render.h) both drive. A job is cut into
 // tiles and passes (unit_id.h); its units wait in a pending set ordered by a key, go out on
 // leases, are merged once, and are counted per pass and (target-error jobs) per tile. The
-// book knows nothing of leases, workers, RPCs or files: the coordinator applies its
-// transitions under its lock, and the invariants are tested here on their own.
+// book knows nothing of leases, workers, RPCs, threads or files: the coordinator applies its
+// transitions under its lock, a local render under its own, and the invariants are tested
+// on their own.
 #pragma once
 
 #include <cstdint>
@@ -10,11 +12,11 @@
 #include <utility>
 #include <vector>
 
-#include "scheduling.h"
+#include "tessera/job/refinement.h"
+#include "tessera/job/unit_id.h"
 #include "tessera/tiling.h"
-#include "unit_id.h"
 
-namespace tessera::coord {
+namespace tessera::job {
 
 // Merging: its journal record is being synced; the result is not acknowledged yet.
 enum class UnitState { Pending, Leased, Merging, Done };
@@ -184,4 +186,4 @@ private:
     std::vector<uint8_t> tileReliable_;
 };
 
-}  // namespace tessera::coord
+}  // namespace tessera::job
