@@ -17,6 +17,7 @@
 #include "tessera/error_estimator.h"
 #include "tessera/image.h"
 #include "tessera/render/render/adaptive.h"
+#include "tessera/render/render/job_render.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
@@ -35,21 +36,6 @@ struct RenderArgs {
     double targetError = 0;
     uint64_t maxSpp = 0;
 };
-
-// Difference of two accumulator states as one full-image weighted tile: the pass just merged.
-WeightedTile passDelta(const Accumulator& now, const std::vector<double>& prevSums,
-                       const std::vector<uint32_t>& prevCounts, uint64_t prevInvalid,
-                       uint64_t replicate) {
-    WeightedTile t;
-    t.replicate = replicate;  // which passes the estimate may take as independent
-    t.allocate(Rect{0, 0, now.width(), now.height()}, 0, now.width(), now.height());
-    for (size_t i = 0; i < t.rgbw.size(); ++i) t.rgbw[i] = float(now.sums()[i] - prevSums[i]);
-    for (size_t i = 0; i < t.count.size(); ++i) t.count[i] = now.counts()[i] - prevCounts[i];
-    t.invalidSamples = now.invalidSamples() - prevInvalid;
-    t.sampleEnd = now.counts().empty() ? 0 : now.counts()[0];
-    t.sampleBegin = prevCounts.empty() ? 0 : prevCounts[0];
-    return t;
-}
 
 // Log records and the running summary, shared by the uniform and the adaptive render.
 class ConvergenceTracker {
@@ -265,9 +251,9 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
         track.addTraining(sec);
         fmt::print(stderr, "training: iteration {} ({} spp) in {:.2f}s\n", k + 1, spp, sec);
     };
-    ao.onPass = [&](size_t round, const ErrorEstimator& est, double sec) {
-        track.record(round, sec, est);
-        fmt::print(stderr, "\rround {}: {:.1f} spp, {}   ", round, track.last().spp,
+    ao.onPass = [&](size_t record, const ErrorEstimator& est, double sec) {
+        track.record(record, sec, est);
+        fmt::print(stderr, "\r{:.1f} spp on average, {}   ", track.last().spp,
                    track.estimateText());
     };
     AdaptiveRenderResult r = renderAdaptive(scene, ao);
@@ -280,13 +266,13 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
     o.seconds = r.seconds;
     o.spp = r.maxSpp;
     o.adaptiveNote = fmt::format(
-        "  target relMSE {:.4g}: {} after {} rounds of {} spp, {:.1f} spp on average "
-        "({} samples, {:.1f}% of a uniform {} spp)\n",
+        "  target relMSE {:.4g}: {} with passes of {} spp, {:.1f} spp on average and {} in the "
+        "most refined tile ({} samples, {:.1f}% of a uniform {} spp)\n",
         a.targetError,
         r.reachedTarget ? "reached"
         : o.interrupted ? "NOT reached (interrupted)"
                         : "NOT reached (sample cap)",
-        r.rounds, r.passSpp, track.last().spp, r.totalSamples,
+        r.passSpp, track.last().spp, r.sppMax, r.totalSamples,
         100.0 * double(r.totalSamples) / (double(r.maxSpp) * o.acc.width() * o.acc.height()),
         r.maxSpp);
     return o;
@@ -294,59 +280,47 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
 
 RenderOutcome renderUniform(const RenderArgs& a, const Scene& scene, ConvergenceTracker& track,
                             const std::atomic<bool>& stop) {
-    LocalRenderOptions ro;
-    ro.spp = a.spp;
-    ro.passSpp = a.passSpp;
-    ro.seed = a.seed;
-    ro.threads = a.threads;
-    ro.core = renderCore(a);
-    ro.tileSize = a.tile;
-    ro.stop = &stop;
-    ro.onTraining = [&](size_t k, uint64_t spp, double sec) {
+    JobRenderOptions jo;
+    jo.layout.spp = a.spp ? a.spp : scene.sampler()->sampleCount();
+    jo.layout.passSpp = a.passSpp;
+    jo.layout.tileSize = a.tile;
+    jo.seed = a.seed;
+    jo.threads = a.threads;
+    jo.core = renderCore(a);
+    jo.stop = &stop;
+    jo.onTraining = [&](size_t k, uint64_t spp, double sec) {
         track.addTraining(sec);
         fmt::print(stderr, "training: iteration {} ({} spp) in {:.2f}s\n", k + 1, spp, sec);
     };
-    const size_t nPasses =
-        makePasses(a.spp ? a.spp : scene.sampler()->sampleCount(), a.passSpp).size();
+    const size_t nPasses = makePasses(jo.layout.spp, a.passSpp).size();
     if (a.writeHalves && nPasses < 2) throw UsageError("--write-halves needs at least 2 passes");
-    ErrorEstimator est(scene.camera()->width(), scene.camera()->height());
-    std::vector<double> prevSums(est.accumulator().sums().size(), 0.0);
-    std::vector<uint32_t> prevCounts(est.accumulator().counts().size(), 0u);
-    uint64_t prevInvalid = 0;
     double passSeconds = 0;  // at the end of the last finished pass
     std::optional<Accumulator> firstHalf;
     RenderOutcome o;
     ProgressBar bar("rendering");
     std::string estimate;  // after the last finished pass
-    ro.onProgress = [&](size_t done, size_t total) {
+    jo.onProgress = [&](size_t done, size_t total) {
         bar.update(double(done) / double(total), estimate);
     };
-    ro.onPass = [&](size_t pass, const Accumulator& now, double sec) {
-        est.add(passDelta(now, prevSums, prevCounts, prevInvalid, scene.sampler()->replicate()));
-        prevSums = now.sums();
-        prevCounts = now.counts();
-        prevInvalid = now.invalidSamples();
+    // Every pass comes whole and in order (renderJob).
+    jo.onPass = [&](size_t pass, const ErrorEstimator& est, double sec) {
         passSeconds = sec;
         track.record(pass, sec, est);
         estimate = track.estimateText(3);
         if (a.writeHalves && pass + 1 == nPasses / 2) {
-            firstHalf = now;
-            o.half0Spp = now.counts().empty() ? 0 : now.counts()[0];
+            firstHalf = est.accumulator();
+            o.half0Spp = firstHalf->counts().empty() ? 0 : firstHalf->counts()[0];
         }
     };
-    LocalRenderResult r = renderLocal(scene, ro);
+    JobRenderResult r = renderJob(scene, jo);
     bar.finish();
-    o.acc = std::move(r.accumulator);
+    o.acc = r.image.accumulator();
     o.seconds = r.seconds;
-    o.spp = r.spp;
+    o.spp = r.book.sppReached();
     o.interrupted = r.interrupted;
     if (o.interrupted) {
-        // The pass cut short is dropped: the image is the finished passes'.
-        o.acc.sums() = prevSums;
-        o.acc.counts() = prevCounts;
-        o.acc.setInvalidSamples(prevInvalid);
+        // The image is the finished passes'.
         o.seconds = passSeconds;
-        o.spp = prevCounts.empty() ? 0 : prevCounts[0];
         o.nothingFinished = o.spp == 0;
     }
     if (a.writeHalves && !o.interrupted) {

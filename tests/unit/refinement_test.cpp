@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 namespace tessera::job {
 namespace {
 
@@ -55,6 +57,27 @@ TEST(Refinement, TilesWithPassesInFlightOrAtTheCapGetNone) {
     a.scheduled[1] = 16;  // tile 1 has every pass
     a.error = {1e-2, 1e-2};
     EXPECT_TRUE(a.plan(1e-3).more.empty());
+}
+
+// A tile without an estimate yet (fewer than 2 independent groups, e.g. a sobol replicate
+// spread over its first passes) gets as many passes again; the others aim at the image's
+// target, and the image has no error yet.
+TEST(Refinement, ATileWithoutAnEstimateGetsAsManyPassesAgain) {
+    Adaptive a;
+    a.error = {INFINITY, 1e-2};
+    a.reliable = {0, 1};
+    Refinement r = a.plan(1e-3);
+    ASSERT_TRUE(r.ready);
+    EXPECT_EQ(r.imageError, -1.0);
+    ASSERT_EQ(r.more.size(), 2u);
+    EXPECT_EQ(r.more[0].tile, 0u);
+    EXPECT_EQ(r.more[0].passes, 4u);
+    EXPECT_EQ(r.more[1].tile, 1u);
+    EXPECT_EQ(r.more[1].passes, 4u);  // 10x its target E: as many as it has, at most
+    a.error = {NAN, 1e-6};
+    r = a.plan(1e-3);
+    ASSERT_EQ(r.more.size(), 1u);  // the estimated tile is below E
+    EXPECT_EQ(r.more[0].passes, 4u);
 }
 
 }  // namespace

@@ -1,19 +1,12 @@
 #include "tessera/render/render/render.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
-
-#include <atomic>
-#include <chrono>
-#include <mutex>
-
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/integrators/path_tracer.h"
 #include "tessera/render/render/film_sample.h"
+#include "tessera/render/render/job_render.h"
 #include "tessera/render/render/splat.h"
 #include "tessera/render/render/wavefront.h"
+#include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/scene.h"
 
 namespace tessera {
@@ -96,57 +89,27 @@ void renderTile(const Scene& scene, const Rect& tile, SampleRange range, uint64_
 }
 
 LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts) {
-    using Clock = std::chrono::steady_clock;
-    auto t0 = Clock::now();
-    std::unique_ptr<tbb::global_control> limit;
-    if (opts.threads > 0)
-        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
-                                                      size_t(opts.threads));
-    const Camera& cam = *scene.camera();
-    uint64_t spp = opts.spp ? opts.spp : scene.sampler()->sampleCount();
-    auto tiles = makeTiles(cam.width(), cam.height(), opts.tileSize);
-    auto passes = makePasses(spp, opts.passSpp);
-
+    JobRenderOptions jo;
+    jo.layout.tileSize = opts.tileSize;
+    jo.layout.spp = opts.spp ? opts.spp : scene.sampler()->sampleCount();
+    jo.layout.passSpp = opts.passSpp;
+    jo.seed = opts.seed;
+    jo.threads = opts.threads;
+    jo.core = opts.core;
+    jo.onTraining = opts.onTraining;
+    jo.stop = opts.stop;
+    if (opts.onPass)
+        jo.onPass = [&](size_t pass, const ErrorEstimator& image, double seconds) {
+            opts.onPass(pass, image.accumulator(), seconds);
+        };
+    jo.onProgress = opts.onProgress;
+    JobRenderResult r = renderJob(scene, jo);
     LocalRenderResult res;
-    res.spp = spp;
-    res.accumulator.reset(cam.width(), cam.height());
-    res.training = trainIntegrator(
-        scene, spp, {opts.tileSize, opts.seed, opts.core, opts.stop, opts.onTraining});
-    if (res.training.interrupted) {
-        res.interrupted = true;
-        res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-        return res;
-    }
-    std::mutex mergeMutex;
-    std::atomic<size_t> done{0};
-    const size_t total = tiles.size() * passes.size();
-    tbb::enumerable_thread_specific<std::unique_ptr<Sampler>> samplers(
-        [&] { return scene.sampler()->clone(); });
-
-    for (size_t p = 0; p < passes.size(); ++p) {
-        tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
-            if (opts.stop && opts.stop->load()) return;
-            WeightedTile t;
-            renderTile(scene, tiles[i], passes[p], opts.seed, *samplers.local(), t, opts.core);
-            {
-                std::lock_guard<std::mutex> g(mergeMutex);
-                res.accumulator.add(t);
-            }
-            size_t d = ++done;
-            if (opts.onProgress) {
-                std::lock_guard<std::mutex> g(mergeMutex);
-                opts.onProgress(d, total);
-            }
-        });
-        if (opts.stop && opts.stop->load()) {
-            res.interrupted = true;
-            break;
-        }
-        if (opts.onPass)
-            opts.onPass(p, res.accumulator,
-                        std::chrono::duration<double>(Clock::now() - t0).count());
-    }
-    res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    res.accumulator = r.image.accumulator();
+    res.seconds = r.seconds;
+    res.spp = jo.layout.spp;
+    res.interrupted = r.interrupted;
+    res.training = r.training;
     return res;
 }
 

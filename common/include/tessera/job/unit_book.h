@@ -104,6 +104,8 @@ public:
     void extend(const UnitLayout& layout, uint64_t maxUnits);
     // The first pending unit by (key, index), now leased.
     uint32_t take();
+    // The unit take() would return next (with one pending).
+    uint32_t front() const { return pending_.begin()->second; }
     // A pending unit in order `key` (which it keeps for later requeues).
     void queue(uint32_t u, double key);
     // A leased unit back in the queue at its key (its lease expired, was released or its

@@ -1,7 +1,8 @@
 // Rendering to a target error: after a few uniform passes, only the tiles whose estimated
-// relMSE is still above the target get another pass, worst first, until every tile is below
-// it or at the sample cap. The farm's coordinator does the same with the same ErrorEstimator
-// (docs/convergence.md); this is the local version.
+// relMSE is still above their target get more passes, worst first, until every tile is below
+// it or at the sample cap. It is a target-error job of the job model (renderJob,
+// job_render.h): the farm's rule (tessera/job/refinement.h), with the same ErrorEstimator
+// (docs/convergence.md).
 #pragma once
 
 #include <atomic>
@@ -25,21 +26,22 @@ struct AdaptiveRenderOptions {
     uint64_t seed = 0;
     int threads = 0;  // 0: all cores
     RenderCore core = RenderCore::Wavefront;
-    // After every round (all tiles scheduled in it merged): round index, the estimator,
-    // seconds since the start. Runs on the calling thread.
+    // Uniform (targetError 0): after each pass, with its index. Target-error: after every
+    // tile count of merges and at the end. The estimator, seconds since the start. On a
+    // render thread, with the merge lock held (renderJob).
     std::function<void(size_t round, const ErrorEstimator&, double seconds)> onPass;
     std::function<void(size_t done, size_t scheduledSoFar)> onProgress;
     // After each training iteration of an integrator that trains, for an image of maxSpp.
     std::function<void(size_t, uint64_t, double)> onTraining;
-    // Set: no new tile pass is started; the round in flight ends with the tiles already
-    // rendering (its onPass still runs: every merged tile pass is whole), then the render.
+    // Set: no new tile pass is started; the tile passes in flight are merged (a uniform
+    // render's unfinished pass is not) and onPass runs for what came since the last.
     const std::atomic<bool>* stop = nullptr;
 };
 
 struct AdaptiveRenderResult {
     ErrorEstimator estimator;
     double seconds = 0;
-    size_t rounds = 0;
+    uint64_t sppMax = 0;  // of the most refined tile
     uint64_t totalSamples = 0;
     uint64_t maxSpp = 0;
     uint64_t passSpp = 0;

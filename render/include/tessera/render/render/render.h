@@ -30,20 +30,19 @@ struct LocalRenderOptions {
     int threads = 0;  // 0: all cores
     RenderCore core = RenderCore::Wavefront;
     // Called after every completed pass (in order) with the pass index, the accumulator and
-    // the seconds since the start; runs on the calling thread.
+    // the seconds since the start; on a render thread, with the merge lock held.
     std::function<void(size_t pass, const Accumulator&, double seconds)> onPass;
     // Called as units complete, for a progress bar: (done, total).
     std::function<void(size_t, size_t)> onProgress;
     // After each training iteration of an integrator that trains (TrainingOptions).
     std::function<void(size_t, uint64_t, double)> onTraining;
     // Set (e.g. by a SIGINT handler): no new tile is started, and the render returns once
-    // the tiles in flight are done, with `interrupted` set.
+    // the tiles in flight are done, with `interrupted` set (and the unfinished pass left out).
     const std::atomic<bool>* stop = nullptr;
 };
 
 struct LocalRenderResult {
-    // Interrupted: also the tiles of the pass that was cut short; the passes before it
-    // were all handed to onPass.
+    // The passes merged; interrupted: those finished, each whole.
     Accumulator accumulator;
     double seconds = 0;
     uint64_t spp = 0;
@@ -51,7 +50,8 @@ struct LocalRenderResult {
     TrainingResult training;  // its seconds are part of `seconds`
 };
 
-// Renders the whole image pass by pass (pass-major, like the farm).
+// Renders the whole image pass by pass, as a uniform job of the job model (renderJob,
+// job_render.h): the same units, in the same order, as the farm.
 LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts);
 
 }  // namespace tessera
