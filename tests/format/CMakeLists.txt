@@ -1,5 +1,6 @@
 # Source hygiene (labels `format` and `tidy`): clang-format and clang-tidy with the
-# repository's .clang-format and .clang-tidy (tools/format.sh, tools/tidy.sh). Skipped with
+# repository's .clang-format and .clang-tidy (tools/format.sh, tools/tidy.sh), and the size
+# and complexity of the product's functions (tools/function_size.sh, lizard). Skipped with
 # the reason where the tools are not installed (scripts/setup.sh installs them).
 #
 # What each check covers: files and folders, "." for the whole tree; an empty list
@@ -21,3 +22,6 @@ if(TESSERA_TIDY_CHECKED)
   set_tests_properties(tidy.clang_tidy.sources PROPERTIES LABELS tidy SKIP_RETURN_CODE 77
     TIMEOUT 3600)
 endif()
+add_test(NAME format.function_size.product
+  COMMAND ${PROJECT_SOURCE_DIR}/tools/function_size.sh)
+set_tests_properties(format.function_size.product PROPERTIES LABELS format SKIP_RETURN_CODE 77)

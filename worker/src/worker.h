@@ -91,6 +91,14 @@ private:
     // The unit's scene, loaded unless it is one already loaded; throws with a message.
     // One render thread loads while the others wait for it.
     std::shared_ptr<Scene> prepareScene(const v1::WorkUnit& unit);
+    // prepareScene's steps, with sceneMu_ held: the job's scene if it is loaded (now the
+    // most recent); unloading the oldest scenes beyond maxScenes; the job's files fetched
+    // or taken from the cache and laid out under its folder (their digests into `keep`);
+    // the scene loaded from there, errors naming files as the client knows them.
+    std::shared_ptr<Scene> reuseScene(const std::string& job);
+    void makeRoomForScene();
+    std::filesystem::path sceneFiles(const v1::WorkUnit& unit, std::set<std::string>& keep);
+    std::shared_ptr<Scene> loadJobScene(const v1::WorkUnit& unit, const std::filesystem::path& dir);
     void fetchBlob(const Digest& d);
     void evictCache(const std::set<std::string>& keep);
     bool sleepUnlessStopped(std::chrono::milliseconds d);

@@ -70,10 +70,9 @@ void Worker::evictCache(const std::set<std::string>& keep) {
     }
 }
 
-std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
-    std::lock_guard<std::mutex> sceneLock(sceneMu_);
+std::shared_ptr<Scene> Worker::reuseScene(const std::string& job) {
     for (size_t i = 0; i < scenes_.size(); ++i)
-        if (scenes_[i].job == unit.job_id()) {
+        if (scenes_[i].job == job) {
             LoadedScene l = scenes_[i];
             scenes_.erase(scenes_.begin() + ptrdiff_t(i));
             scenes_.push_back(l);
@@ -81,6 +80,10 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
             if (UnitLog* log = UnitLog::current()) log->info("scene already loaded");
             return l.scene;
         }
+    return nullptr;
+}
+
+void Worker::makeRoomForScene() {
     // An unloaded scene stays alive while a render thread still renders with it.
     while (!scenes_.empty() && scenes_.size() >= std::max<size_t>(1, opts_.maxScenes)) {
         std::error_code ec;
@@ -88,11 +91,13 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
         spdlog::info("worker={} job={} event=scene-unloaded", workerId_, scenes_.front().job);
         scenes_.erase(scenes_.begin());
     }
+}
+
+fs::path Worker::sceneFiles(const v1::WorkUnit& unit, std::set<std::string>& keep) {
     const auto& m = unit.manifest();
     std::vector<const v1::SceneFile*> files{&m.scene()};
     for (const auto& f : m.files()) files.push_back(&f);
     uint64_t fetched = 0, cached = 0, fetchedBytes = 0;
-    std::set<std::string> keep;
     const auto f0 = Clock::now();
     for (const v1::SceneFile* f : files) {
         Digest d = farm::fromProto(f->digest());
@@ -124,10 +129,13 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
     }
     spdlog::info("worker={} job={} event=scene-files fetched={} cached={}", workerId_,
                  unit.job_id(), fetched, cached);
-    UnitLog* log = UnitLog::current();
-    if (log)
+    if (UnitLog* log = UnitLog::current())
         log->info("scene files: {} fetched ({} bytes), {} cached, in {:.3f} s", fetched,
                   fetchedBytes, cached, std::chrono::duration<double>(Clock::now() - f0).count());
+    return dir;
+}
+
+std::shared_ptr<Scene> Worker::loadJobScene(const v1::WorkUnit& unit, const fs::path& dir) {
     ParseOptions po;
     po.integratorOverride = unit.integrator();
     po.samplerOverride = unit.sampler();
@@ -141,10 +149,9 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
     // scene's as the client parsed it): the tiles must be of that image.
     po.widthOverride = unit.width();
     po.heightOverride = unit.height();
-    auto t0 = Clock::now();
     std::shared_ptr<Scene> scene;
     try {
-        scene = loadScene((dir / m.scene().path()).string(), po);
+        scene = loadScene((dir / unit.manifest().scene().path()).string(), po);
     } catch (const SceneError& e) {
         // Name files as the client knows them, not by the worker's cache folder.
         SourceLoc loc = e.where();
@@ -160,6 +167,17 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
             fmt::format("integrator {} trains before it renders, which farm jobs do not "
                         "do; render the scene with `tessera render`",
                         scene->integrator()->pluginName()));
+    return scene;
+}
+
+std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
+    std::lock_guard<std::mutex> sceneLock(sceneMu_);
+    if (std::shared_ptr<Scene> loaded = reuseScene(unit.job_id())) return loaded;
+    makeRoomForScene();
+    std::set<std::string> keep;
+    const fs::path dir = sceneFiles(unit, keep);
+    auto t0 = Clock::now();
+    std::shared_ptr<Scene> scene = loadJobScene(unit, dir);
     scenes_.push_back({unit.job_id(), scene});
     auto loadTime = Clock::now() - t0;
     ++metrics_.sceneLoads;
@@ -168,7 +186,7 @@ std::shared_ptr<Scene> Worker::prepareScene(const v1::WorkUnit& unit) {
     spdlog::info("worker={} job={} event=scene-loaded seconds={:.3f} integrator={} bvh={}",
                  workerId_, unit.job_id(), std::chrono::duration<double>(loadTime).count(),
                  scene->integrator()->pluginName(), opts_.compactBvh ? "compact" : "fast");
-    if (log)
+    if (UnitLog* log = UnitLog::current())
         log->info("scene loaded in {:.3f} s (integrator {}, {} BVH)",
                   std::chrono::duration<double>(loadTime).count(),
                   scene->integrator()->pluginName(), opts_.compactBvh ? "compact" : "fast");

@@ -91,6 +91,115 @@ Color3f divide(const Color3f& c, const Color3f& beta) {
             beta.b > 0 ? c.b / beta.b : 0.0f};
 }
 
+// The sampling mixture at one vertex: its BSDF with probability alpha, else its spatial
+// leaf's guide (alpha 1: the BSDF alone, where the guide has learnt nothing or the BSDF has
+// no smooth lobe).
+struct Mixture {
+    const BSDF& bsdf;
+    const Guide& guide;
+    const Intersection& its;
+    uint32_t leaf = 0;
+    bool hasGuide = false;
+    float alpha = 1;
+
+    bool guided() const { return alpha < 1; }
+    // The mixture's density of local direction b.wo; also the BSDF's (pb) and, where the
+    // vertex is guided, the guide's (pg, looked up unless it is known, i.e. not negative).
+    float pdf(const BSDFQueryRecord& b, float& pb, float& pg) const {
+        pb = bsdf.pdf(b);
+        if (!guided()) return pb;
+        if (pg < 0) pg = guide.pdf(leaf, its.toWorld(b.wo));
+        return alpha * pb + (1 - alpha) * pg;
+    }
+    // Samples b.wo; returns f |cos| / pdf, with pdf the mixture's density (0 for a delta
+    // lobe, whose weight is the BSDF's over the chance alpha of picking it).
+    Color3f sample(BSDFQueryRecord& b, Point2f u, float& pdf, float& pb, float& pg) const {
+        pdf = 0;
+        if (!guided()) {
+            Color3f w = bsdf.sample(b, u);
+            if (!w.isZero() && b.measure != Measure::Discrete) pdf = pb = bsdf.pdf(b);
+            return w;
+        }
+        // One number picks the strategy; what is left of it is the strategy's own.
+        const bool fromBsdf = u.x < alpha;
+        u.x = fromBsdf ? u.x / alpha : (u.x - alpha) / (1 - alpha);
+        u.x = std::clamp(u.x, 0.0f, 0x1.fffffep-1f);
+        Color3f w(1.0f);
+        if (fromBsdf) {
+            w = bsdf.sample(b, u);
+        } else {
+            b.wo = its.toLocal(guide.sample(leaf, u, pg));
+            b.measure = Measure::SolidAngle;
+            b.eta = 1;
+        }
+        // A delta lobe only the BSDF branch can pick, with probability alpha.
+        if (b.measure == Measure::Discrete) return w / alpha;
+        if (w.isZero()) return w;
+        pdf = this->pdf(b, pb, pg);
+        return pdf > 0 ? bsdf.eval(b) * (std::abs(Frame::cosTheta(b.wo)) / pdf) : Color3f(0.0f);
+    }
+};
+
+// The guided vertices of one training path and the radiance each has seen along the
+// direction it sampled, handed to the iteration's statistics when the path ends.
+class PathRecord {
+public:
+    // A guided vertex whose sampled direction the statistics learn from.
+    struct Vertex {
+        Point3f p;
+        Vector3f d;
+        float pdf;
+        Color3f beta;  // the throughput after the vertex's sample
+        Color3f L;     // radiance found along d so far
+        Color3f fcos;  // f |cos| of d
+        float bsdfPdf, guidePdf;
+        bool learnsFraction;  // its leaf had a guide: the candidate fractions can be weighed
+    };
+
+    explicit PathRecord(GuideStats* stats) : stats_(stats) {}
+    bool active() const { return stats_ != nullptr; }
+
+    // Radiance c reaching the camera counts towards every recorded vertex before it, except
+    // emission that the last recorded vertex's own sample hit: light sampling from that
+    // vertex covers direct light, so its guide learns only the light that arrives otherwise
+    // (after more bounces, or through delta lobes, where light sampling cannot go).
+    void found(const Color3f& c, bool emissionHit) {
+        if (!stats_) return;
+        const int n = emissionHit && lastSpawned_ ? n_ - 1 : n_;
+        for (int j = 0; j < n; ++j) v_[j].L += divide(c, v_[j].beta);
+    }
+    // The vertex that sampled the path's next ray (nullptr: it is not recorded).
+    void spawned(const Vertex* v) {
+        lastSpawned_ = v && n_ < kMax;
+        if (lastSpawned_) v_[n_++] = *v;
+    }
+    // A recorded vertex whose sampled direction ended the path: it learns that nothing came.
+    void absorbed(const Point3f& p, const Vector3f& d, bool hasGuide, float pb, float pg) {
+        if (!stats_ || n_ >= kMax) return;
+        stats_->record(p, d, 0.0f);
+        if (hasGuide) stats_->recordFraction(p, 0.0f, pb, pg);
+    }
+    // At the path's end: every vertex's record.
+    void flush() {
+        if (!stats_) return;
+        for (int j = 0; j < n_; ++j) {
+            const Vertex& r = v_[j];
+            stats_->record(r.p, r.d, r.L.luminance() / r.pdf);
+            if (r.learnsFraction) {
+                const float F = (r.L * r.fcos).luminance();  // the vertex's integrand along d
+                stats_->recordFraction(r.p, F * F / r.pdf, r.bsdfPdf, r.guidePdf);
+            }
+        }
+    }
+
+private:
+    static constexpr int kMax = 32;
+    GuideStats* stats_;
+    Vertex v_[kMax];
+    int n_ = 0;
+    bool lastSpawned_ = false;  // the last recorded vertex sampled the current ray
+};
+
 class PathGuided final : public MonteCarloIntegrator {
 public:
     explicit PathGuided(const PropertyList& p)
@@ -125,152 +234,93 @@ public:
     Color3f Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const override;
 
 private:
-    static constexpr int kMaxRecorded = 32;
-    // A guided vertex whose sampled direction the statistics learn from.
-    struct Recorded {
-        Point3f p;
-        Vector3f d;
-        float pdf;
-        Color3f beta;  // the throughput after the vertex's sample
-        Color3f L;     // radiance found along d so far
-        Color3f fcos;  // f |cos| of d
-        float bsdfPdf, guidePdf;
-        bool learnsFraction;  // its leaf had a guide: the candidate fractions can be weighed
-    };
+    // The mixture a smooth vertex samples from.
+    Mixture mixtureAt(const Guide& guide, const Intersection& its, const BSDF& bsdf) const;
+    // Emission the path's ray found, escaping or on the surface it hit; false when it escaped.
+    bool emissionOf(const Scene& scene, PathState& st, const Ray3f& ray, Intersection& its,
+                    PathRecord& rec) const;
 
     float bsdfFraction_ = 0.5f;
     bool learnFraction_ = true;
     std::unique_ptr<GuideTrainer> trainer_;
 };
 
-Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const {
+Mixture PathGuided::mixtureAt(const Guide& guide, const Intersection& its, const BSDF& bsdf) const {
+    Mixture m{bsdf, guide, its};
+    if (!bsdf.hasSmoothComponent()) return m;
+    m.leaf = guide.leafOf(its.p);
+    m.hasGuide = guide.hasEnergy(m.leaf);
+    if (m.hasGuide)
+        m.alpha = learnFraction_ ? guide.bsdfFraction(m.leaf, bsdfFraction_) : bsdfFraction_;
+    return m;
+}
+
+bool PathGuided::emissionOf(const Scene& scene, PathState& st, const Ray3f& ray, Intersection& its,
+                            PathRecord& rec) const {
     static constexpr PathStrategy kStrategy{true, true, true};
+    if (!scene.rayIntersect(ray, its)) {
+        if (!scene.infiniteEmitters().empty()) {
+            Color3f c = st.beta * escapedRadiance(scene, kStrategy, st, ray);
+            st.L += c;
+            rec.found(c, true);
+        }
+        return false;
+    }
+    if (its.mesh->emitter()) {
+        Color3f c = st.beta * hitRadiance(scene, kStrategy, st, its, ray);
+        st.L += c;
+        rec.found(c, true);
+    }
+    return true;
+}
+
+Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const {
     const uint32_t base = sampler.dimension() - pathdim::kFirstBounce;
     const bool lights = !scene.emitters().empty();
     const Guide& guide = *trainer_->guide;
-    GuideStats* stats = trainer_->stats.get();
-    Recorded rec[kMaxRecorded];
-    int nRec = 0;
-    bool lastSpawned = false;  // the last recorded vertex sampled the current ray
-
-    // Radiance c reaching the camera counts towards every recorded vertex before it, except
-    // emission that the last recorded vertex's own sample hit: light sampling from that vertex
-    // covers direct light, so its guide learns only the light that arrives otherwise (after
-    // more bounces, or through delta lobes, where light sampling cannot go).
-    auto found = [&](const Color3f& c, bool emissionHit) {
-        const int n = emissionHit && lastSpawned ? nRec - 1 : nRec;
-        for (int j = 0; j < n; ++j) rec[j].L += divide(c, rec[j].beta);
-    };
-
+    PathRecord rec(trainer_->stats.get());
     PathState st;
     Ray3f ray = cameraRay;
     for (;;) {
         const uint32_t dim = base + pathdim::bounce(uint32_t(st.depth - 1));
         Intersection its;
-        if (!scene.rayIntersect(ray, its)) {
-            if (!scene.infiniteEmitters().empty()) {
-                Color3f c = st.beta * escapedRadiance(scene, kStrategy, st, ray);
-                st.L += c;
-                if (stats) found(c, true);
-            }
-            break;
-        }
-        if (its.mesh->emitter()) {
-            Color3f c = st.beta * hitRadiance(scene, kStrategy, st, its, ray);
-            st.L += c;
-            if (stats) found(c, true);
-        }
+        if (!emissionOf(scene, st, ray, its, rec)) break;
         if (maxDepth_ > 0 && st.depth >= maxDepth_) break;
         const BSDF& bsdf = *its.mesh->bsdf();
         const Vector3f wi = its.toLocal(-ray.d);
         const bool smooth = bsdf.hasSmoothComponent();
-        const uint32_t leaf = smooth ? guide.leafOf(its.p) : 0;
-        const bool hasGuide = smooth && guide.hasEnergy(leaf);
-        const float fraction = !hasGuide        ? 1.0f
-                               : learnFraction_ ? guide.bsdfFraction(leaf, bsdfFraction_)
-                                                : bsdfFraction_;
-        const bool guided = fraction < 1;
-        const float alpha = guided ? fraction : 1.0f;
-        // The densities of local direction wo under the BSDF and the guide (`pg` when known,
-        // else negative), and the mixture's, with which this vertex samples it.
-        float pb = 0;
-        auto mixturePdf = [&](const BSDFQueryRecord& b, float& pg) {
-            pb = bsdf.pdf(b);
-            if (!guided) return pb;
-            if (pg < 0) pg = guide.pdf(leaf, its.toWorld(b.wo));
-            return alpha * pb + (1 - alpha) * pg;
-        };
-
+        const Mixture mix = mixtureAt(guide, its, bsdf);
         if (lights && smooth) {
             Color3f c = sampleLightAt(scene, sampler, dim, its, bsdf, wi, true, st.beta,
                                       [&](const BSDFQueryRecord& b) {
-                                          float pg = -1;
-                                          return mixturePdf(b, pg);
+                                          float pb = 0, pg = -1;
+                                          return mix.pdf(b, pb, pg);
                                       });
             st.L += c;
-            if (stats && !c.isZero()) found(c, false);
+            if (!c.isZero()) rec.found(c, false);
         }
         sampler.setDimension(dim + pathdim::kRoulette);
         if (!russianRoulette(sampler.next1D(), st.depth - 1, rrDepth_, st.beta, st.eta)) break;
         sampler.setDimension(dim + pathdim::kBsdf);
-        Point2f u = sampler.next2D();
         BSDFQueryRecord b(wi);
         b.uv = its.uv;
-        Color3f w;
-        float pdf = 0, pg = -1;
-        if (!guided) {
-            w = bsdf.sample(b, u);
-            if (!w.isZero() && b.measure != Measure::Discrete) pdf = pb = bsdf.pdf(b);
-        } else {
-            // One number picks the strategy; what is left of it is the strategy's own.
-            bool fromBsdf = u.x < alpha;
-            u.x = fromBsdf ? u.x / alpha : (u.x - alpha) / (1 - alpha);
-            u.x = std::clamp(u.x, 0.0f, 0x1.fffffep-1f);
-            if (fromBsdf) {
-                w = bsdf.sample(b, u);
-            } else {
-                b.wo = its.toLocal(guide.sample(leaf, u, pg));
-                b.measure = Measure::SolidAngle;
-                b.eta = 1;
-                w = Color3f(1.0f);
-            }
-            if (b.measure == Measure::Discrete) {
-                // A delta lobe only the BSDF branch can pick, with probability alpha.
-                w = w / alpha;
-            } else if (!w.isZero()) {
-                pdf = mixturePdf(b, pg);
-                Color3f f = bsdf.eval(b);
-                w = pdf > 0 ? f * (std::abs(Frame::cosTheta(b.wo)) / pdf) : Color3f(0.0f);
-            }
-        }
-        const bool record = stats && pdf > 0 && smooth;
+        float pdf = 0, pb = 0, pg = -1;
+        Color3f w = mix.sample(b, sampler.next2D(), pdf, pb, pg);
+        const bool record = rec.active() && pdf > 0 && smooth;
         // The guide's density of the direction, for the fraction's statistics also where
         // this vertex drew from the BSDF alone.
-        if (record && hasGuide && pg < 0) pg = guide.pdf(leaf, its.toWorld(b.wo));
+        if (record && mix.hasGuide && pg < 0) pg = guide.pdf(mix.leaf, its.toWorld(b.wo));
         const Color3f fcos = w * pdf;
+        const Point3f p = its.p;
         if (!continuePath(st, its, b, w, pdf, ray)) {
-            if (record && nRec < kMaxRecorded) {
-                stats->record(its.p, its.toWorld(b.wo), 0.0f);
-                if (hasGuide) stats->recordFraction(its.p, 0.0f, pb, pg);
-            }
+            if (record) rec.absorbed(p, its.toWorld(b.wo), mix.hasGuide, pb, pg);
             break;
         }
-        if (record && nRec < kMaxRecorded) {
-            rec[nRec++] = {its.p, ray.d, pdf, st.beta, Color3f(0.0f), fcos, pb, pg, hasGuide};
-            lastSpawned = true;
-        } else {
-            lastSpawned = false;
-        }
+        const PathRecord::Vertex v{p,    ray.d, pdf, st.beta,     Color3f(0.0f),
+                                   fcos, pb,    pg,  mix.hasGuide};
+        rec.spawned(record ? &v : nullptr);
     }
-    if (stats)
-        for (int j = 0; j < nRec; ++j) {
-            const Recorded& r = rec[j];
-            stats->record(r.p, r.d, r.L.luminance() / r.pdf);
-            if (r.learnsFraction) {
-                const float F = (r.L * r.fcos).luminance();  // the vertex's integrand along d
-                stats->recordFraction(r.p, F * F / r.pdf, r.bsdfPdf, r.guidePdf);
-            }
-        }
+    rec.flush();
     return st.L;
 }
 

@@ -159,9 +159,9 @@ JobRenderResult renderJob(const Scene& scene, const JobRenderOptions& opts) {
     JobRenderResult res;
     res.book = job::UnitBook(layout, std::numeric_limits<uint64_t>::max());
     res.image.reset(cam.width(), cam.height());
-    res.training = trainIntegrator(
-        scene, layout.spp,
-        {int(layout.tileSize), opts.seed, opts.core, opts.stop, opts.onTraining});
+    res.training =
+        trainIntegrator(scene, layout.spp,
+                        {int(layout.tileSize), opts.seed, opts.core, opts.stop, opts.onTraining});
     if (res.training.interrupted) {
         res.interrupted = true;
         res.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
