@@ -440,6 +440,19 @@ std::string encodeTileExr(const WeightedTile& t, TileCompression c) {
     return tile_exr_detail::encodeWithOpenExr(t, c);
 }
 
+namespace {
+
+// OpenEXR's reading of a tile whose header was walked (walkTileExrHeader).
+WeightedTile decodeWalkedWithOpenExr(const std::string& bytes);
+
+WeightedTile decodeWalked(const std::string& bytes, const TileExrHeaderWalk& w) {
+    WeightedTile t;
+    if (readPlainTile(bytes, w, t)) return t;
+    return decodeWalkedWithOpenExr(bytes);
+}
+
+}  // namespace
+
 std::optional<WeightedTile> tile_exr_detail::decodePlain(const std::string& bytes) {
     WeightedTile t;
     if (!readPlainTile(bytes, walkTileExrHeader(bytes), t)) return std::nullopt;
@@ -447,8 +460,15 @@ std::optional<WeightedTile> tile_exr_detail::decodePlain(const std::string& byte
 }
 
 WeightedTile decodeTileExr(const std::string& bytes) {
-    if (std::optional<WeightedTile> t = tile_exr_detail::decodePlain(bytes)) return *std::move(t);
-    return tile_exr_detail::decodeWithOpenExr(bytes);
+    return decodeWalked(bytes, walkTileExrHeader(bytes));
+}
+
+WeightedTile decodeTileExr(const std::string& bytes,
+                           const std::function<std::string(const Rect&)>& checkWindow) {
+    const TileExrHeaderWalk w = walkTileExrHeader(bytes);
+    const Rect window{w.win[0][0], w.win[0][1], w.win[0][2] + 1, w.win[0][3] + 1};
+    if (std::string bad = checkWindow(window); !bad.empty()) throw Error(bad);
+    return decodeWalked(bytes, w);
 }
 
 std::string tile_exr_detail::encodeWithOpenExr(const WeightedTile& t, TileCompression c) {
@@ -487,7 +507,13 @@ std::string tile_exr_detail::encodeWithOpenExr(const WeightedTile& t, TileCompre
 }
 
 WeightedTile tile_exr_detail::decodeWithOpenExr(const std::string& bytes) {
-    peekTileExrDataWindow(bytes);
+    walkTileExrHeader(bytes);
+    return decodeWalkedWithOpenExr(bytes);
+}
+
+namespace {
+
+WeightedTile decodeWalkedWithOpenExr(const std::string& bytes) {
     try {
         MemIStream is(bytes);
         Imf::InputFile in(is, 1);
@@ -539,5 +565,7 @@ WeightedTile tile_exr_detail::decodeWithOpenExr(const std::string& bytes) {
         throwError("malformed tile EXR: {}", e.what());
     }
 }
+
+}  // namespace
 
 }  // namespace tessera

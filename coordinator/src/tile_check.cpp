@@ -98,9 +98,8 @@ std::string checkTileResult(const TileContract& c, const WeightedTile& t) {
 
 std::string decodeResult(const TileContract& c, const std::string& exr, WeightedTile* out) {
     try {
-        if (std::string bad = checkDataWindow(c, peekTileExrDataWindow(exr)); !bad.empty())
-            return bad;
-        *out = decodeTileExr(exr);
+        // One walk of the header: the window is checked before the pixels are allocated.
+        *out = decodeTileExr(exr, [&](const Rect& window) { return checkDataWindow(c, window); });
         return checkTileResult(c, *out);
     } catch (const std::exception& e) {
         return e.what();

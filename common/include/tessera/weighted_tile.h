@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -50,6 +51,10 @@ std::string encodeTileExr(const WeightedTile& t, TileCompression c = TileCompres
 Rect peekTileExrDataWindow(const std::string& bytes);
 // Decodes and validates (throws tessera::Error on anything malformed).
 WeightedTile decodeTileExr(const std::string& bytes);
+// The same with one walk of the header for both: `checkWindow` sees the data window before
+// any pixel is allocated, and what it returns, unless empty, is thrown as the error.
+WeightedTile decodeTileExr(const std::string& bytes,
+                           const std::function<std::string(const Rect&)>& checkWindow);
 
 // OpenEXR's writer and reader behind encodeTileExr and decodeTileExr. Those two write and read
 // uncompressed tiles themselves (OpenEXR's per-file setup and value-by-value copy cost more
