@@ -25,6 +25,8 @@ add_library(tessera_common STATIC
   src/filter_sampler.cpp
   src/job/unit_book.cpp
   src/job/refinement.cpp
+  src/job/merge_buffer.cpp
+  src/job/job_image.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/build_info.cpp
 )
 target_include_directories(tessera_common PUBLIC include)

@@ -14,8 +14,8 @@
 #include "resolution.h"
 #include "tessera/convergence.h"
 #include "tessera/error.h"
-#include "tessera/error_estimator.h"
 #include "tessera/image.h"
+#include "tessera/job/job_image.h"
 #include "tessera/render/render/adaptive.h"
 #include "tessera/render/render/job_render.h"
 #include "tessera/render/render/render.h"
@@ -78,7 +78,7 @@ public:
         if (!logPath_.empty() && !writer_.isOpen()) writer_.open(logPath_, meta_);
     }
 
-    void record(size_t pass, double seconds, const ErrorEstimator& est) {
+    void record(size_t pass, double seconds, const job::JobImage& est) {
         openLog();
         const Accumulator& acc = est.accumulator();
         ConvergenceRecord r;
@@ -251,7 +251,7 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
         track.addTraining(sec);
         fmt::print(stderr, "training: iteration {} ({} spp) in {:.2f}s\n", k + 1, spp, sec);
     };
-    ao.onPass = [&](size_t record, const ErrorEstimator& est, double sec) {
+    ao.onPass = [&](size_t record, const job::JobImage& est, double sec) {
         track.record(record, sec, est);
         fmt::print(stderr, "\r{:.1f} spp on average, {}   ", track.last().spp,
                    track.estimateText());
@@ -261,8 +261,8 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
     // Every tile pass it merged is whole: all of them are kept.
     RenderOutcome o;
     o.interrupted = r.interrupted;
-    o.acc = r.estimator.accumulator();
-    o.adaptiveImage = r.estimator.resolve();
+    o.acc = r.image.accumulator();
+    o.adaptiveImage = r.image.resolve();
     o.seconds = r.seconds;
     o.spp = r.maxSpp;
     o.adaptiveNote = fmt::format(
@@ -303,7 +303,7 @@ RenderOutcome renderUniform(const RenderArgs& a, const Scene& scene, Convergence
         bar.update(double(done) / double(total), estimate);
     };
     // Every pass comes whole and in order (renderJob).
-    jo.onPass = [&](size_t pass, const ErrorEstimator& est, double sec) {
+    jo.onPass = [&](size_t pass, const job::JobImage& est, double sec) {
         passSeconds = sec;
         track.record(pass, sec, est);
         estimate = track.estimateText(3);

@@ -3,7 +3,7 @@
 // it and replays the journals written since.
 //
 // Layout: magic "TSCK", version, unit count, CRC-32 of everything after these 16 bytes, then
-// one bit per unit (merged) and ErrorEstimator::save(). Version 1 had no checksum (12-byte
+// one bit per unit (merged) and job::JobImage::save(). Version 1 had no checksum (12-byte
 // header): it is refused, as a damaged one is, since a flipped bit in it would be merged
 // unseen into a job that then finishes with a wrong pixel.
 #pragma once
@@ -19,7 +19,7 @@ std::string encodeCheckpoint(const std::vector<bool>& merged, std::string_view e
 
 struct Checkpoint {
     std::vector<bool> merged;    // one per unit
-    std::string_view estimator;  // into the decoded bytes: ErrorEstimator::load() takes it
+    std::string_view estimator;  // into the decoded bytes: job::JobImage::load() takes it
 };
 // Empty when `bytes` is an intact checkpoint of a job of `units` units (and fills *out),
 // else why it cannot be used.

@@ -37,7 +37,7 @@ Durability::Snapshot Durability::snapshot(Job& j) {
     s.job = &j;
     s.merged.resize(j.units.size());
     for (uint32_t u = 0; u < j.units.size(); ++u) s.merged[u] = j.units[u].state == UnitState::Done;
-    s.estimator = life_.buffer(j);
+    s.image = life_.buffer(j);
     // Results synced to the old journal but not merged yet are not in this snapshot: the new
     // journal carries them, so the old files can go once the checkpoint is in place.
     std::vector<std::pair<uint32_t, const std::string*>> carry(j.inflight.begin(),
@@ -61,8 +61,8 @@ void Durability::writeCheckpoint(std::unique_lock<std::mutex>& lk, Snapshot& s) 
     try {
         std::string cp;
         {
-            const std::string state = s.estimator.save();
-            s.estimator = ErrorEstimator();  // before the encoding's copy: one copy at a time
+            const std::string state = s.image.save();
+            s.image = job::JobImage();  // before the encoding's copy: one copy at a time
             cp = encodeCheckpoint(s.merged, state);
         }
         bytes = cp.size();
@@ -121,7 +121,7 @@ void Durability::recover() {
         restoreFailures(j);
         if (farm::isTerminal(j.rec.state)) {
             // Listed with its record; its units show what they showed when it ended.
-            j.estimator = ErrorEstimator();
+            j.merged = job::JobImage();
             j.renderEnded = true;
             restoreHistory(j, /*ended=*/true);
             s_.jobs.add(std::move(job));
@@ -179,9 +179,9 @@ void Durability::resume(Job& j) {
         std::string bad = decodeCheckpoint(cp, held > 0 && held < n ? held : n, &c);
         if (bad.empty()) {
             try {
-                j.estimator.load(std::string(c.estimator));
-                if (j.estimator.width() != j.rec.spec.width() ||
-                    j.estimator.height() != j.rec.spec.height())
+                j.merged.load(std::string(c.estimator));
+                if (j.merged.width() != j.rec.spec.width() ||
+                    j.merged.height() != j.rec.spec.height())
                     bad = "it is of another image size";
             } catch (const Error& e) {
                 bad = e.what();
@@ -194,7 +194,7 @@ void Durability::resume(Job& j) {
                     ++fromCheckpoint;
                 }
         } else {
-            j.estimator = ErrorEstimator();
+            j.merged = job::JobImage();
             spdlog::warn(
                 "job={} event=checkpoint-discarded file={} error=\"{}\": the units it "
                 "held are rendered again",
@@ -231,7 +231,7 @@ void Durability::resume(Job& j) {
     } else {
         for (uint32_t t = 0; t < j.units.tileCount(); ++t) {
             const Rect& r = j.units.tiles()[t];
-            j.units.setTileError(t, j.estimator.tileRelMSE(r), j.estimator.reliable(r));
+            j.units.setTileError(t, j.merged.tileRelMSE(r), j.merged.reliable(r));
         }
         sched_.scheduleRefinement(j);
     }

@@ -35,7 +35,7 @@ private:
     struct Snapshot {
         Job* job = nullptr;
         std::vector<bool> merged;
-        ErrorEstimator estimator;
+        job::JobImage image;
         std::shared_ptr<Journal> journal;
         std::vector<std::filesystem::path> obsolete;
     };

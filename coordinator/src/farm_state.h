@@ -20,9 +20,9 @@
 #include "spec_check.h"
 #include "storage_health.h"
 #include "store.h"
-#include "tessera/error_estimator.h"
 #include "tessera/farm/blob_dir.h"
 #include "tessera/farm/common.h"
+#include "tessera/job/job_image.h"
 #include "unit_rates.h"
 #include "worker_registry.h"
 
@@ -68,7 +68,7 @@ struct PartialImage {
     std::string jobId;
     bool adaptive = false;
     ExrAttributes meta;
-    ErrorEstimator estimator;
+    job::JobImage merged;
 };
 
 // Takes the lock back when it goes out of scope: for functions that release it for slow

@@ -21,12 +21,12 @@ UnitLayout unitLayoutOf(const v1::JobSpec& spec) {
     return l;
 }
 
-Image Job::image() const { return units.adaptive() ? estimator.resolve() : acc().resolve(); }
+Image Job::image() const { return units.adaptive() ? merged.resolve() : acc().resolve(); }
 
 double Job::imageEstimate() {
     if (estimates.empty())
         estimates = TileEstimates(units.tiles(), int(rec.spec.width()), int(rec.spec.tile_size()));
-    return estimates.image(estimator);
+    return estimates.image(merged);
 }
 
 v1::EstimateReliability Job::imageReliability() const {
@@ -49,7 +49,7 @@ TileContract Job::contract(uint32_t unit) const {
         c.importance = spec.filter().importance();
     } else if (hasBuffer()) {
         // Without the filter's facts, a tile's results must at least agree with each other.
-        c.region = estimator.regionOf(c.tile);
+        c.region = merged.regionOf(c.tile);
     }
     return c;
 }
@@ -152,7 +152,7 @@ std::vector<TileStat> Job::tileStats() const {
         if (t.passes >= 2) {
             // A done job's estimator is freed: target-error jobs still have each tile's last
             // estimate, uniform ones only the image's.
-            double e = hasBuffer()             ? estimator.tileRelMSE(r)
+            double e = hasBuffer()             ? merged.tileRelMSE(r)
                        : units.hasTileErrors() ? units.tileError(ti)
                                                : NAN;
             t.relMse = std::isfinite(e) ? e : -1.0;

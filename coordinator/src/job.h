@@ -16,8 +16,8 @@
 #include "journal.h"
 #include "store.h"
 #include "tessera/accumulator.h"
-#include "tessera/error_estimator.h"
 #include "tessera/image.h"
+#include "tessera/job/job_image.h"
 #include "tessera/job/unit_book.h"
 #include "tessera/v1/client.pb.h"
 #include "tessera/v1/worker.pb.h"
@@ -63,10 +63,11 @@ struct Job {
     double errorEstimate = -1;
     // Whether errorEstimate can be trusted, from the estimator, set with it.
     v1::EstimateReliability estimateReliability = v1::ESTIMATE_RELIABILITY_TOO_FEW_PASSES;
-    // The merged image (its accumulator() is the plain Σ w·L, Σ w buffer) and the relMSE
-    // without a reference, from the spread of passes; that relMSE per tile, for a uniform
-    // job (built at the first imageEstimate(), every tile stale).
-    ErrorEstimator estimator;
+    // The job's image (tessera/job/job_image.h): the merge buffer (its accumulator() is the
+    // plain Σ w·L, Σ w) and beside it the relMSE without a reference, from the spread of
+    // passes; that relMSE per tile, for a uniform job (built at the first imageEstimate(),
+    // every tile stale).
+    job::JobImage merged;
     TileEstimates estimates;
     EventLog events;
     // Durability of the merges (journal.h): the unit results appended to the journal but
@@ -83,7 +84,7 @@ struct Job {
     bool writingResult = false;  // its final EXR and PNG (or final.bin) are being written
     // A done job's merge state, from its end until it is written to final.bin (what an
     // extension continues from).
-    ErrorEstimator finalState;
+    job::JobImage finalState;
     bool partialPending = false;    // its partial image is being written (keepPartial)
     bool allocatingBuffer = false;  // a result's call allocates the merge buffers now
     // For the unit list: the failed attempts of this run per unit, and the workers
@@ -102,14 +103,14 @@ struct Job {
 
     // ---- What the job knows of itself (job.cpp, job_view.cpp, exr_header.cpp) ----
     // Whether it holds merge buffers: allocated at its first merge, freed when it ends.
-    bool hasBuffer() const { return estimator.width() > 0; }
-    const Accumulator& acc() const { return estimator.accumulator(); }
+    bool hasBuffer() const { return merged.width() > 0; }
+    const Accumulator& acc() const { return merged.accumulator(); }
     // The whole image's estimated relMSE (NaN before every pixel has two groups), rescanning
     // only the tiles merged into since the last call.
     double imageEstimate();
     // Whether the imageEstimate() just taken can be trusted.
     v1::EstimateReliability imageReliability() const;
-    // The merged image. With tiles at different sample counts only the estimator's per-tile
+    // The merged image. With tiles at different sample counts only the merge buffer's per-tile
     // normalisation keeps tile edges unbiased; a uniform job keeps the plain merge,
     // bit-identical to a local render.
     Image image() const;

@@ -57,7 +57,7 @@ void JobLogs::reloadReference(Job& j) {
 
 void JobLogs::logRow(Job& j) {
     if (!j.hasBuffer()) return;
-    const ErrorEstimator& est = j.estimator;
+    const job::JobImage& est = j.merged;
     const double pixels = double(j.rec.spec.width()) * double(j.rec.spec.height());
     ConvergenceRecord r;
     r.seconds = std::chrono::duration<double>(Clock::now() - j.startedSteady).count();

@@ -157,9 +157,9 @@ Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, v1::JobSpec spec, 
     return Status::OK;
 }
 
-ErrorEstimator& JobLifecycle::buffer(Job& j) {
-    if (!j.hasBuffer()) j.estimator.reset(j.rec.spec.width(), j.rec.spec.height());
-    return j.estimator;
+job::JobImage& JobLifecycle::buffer(Job& j) {
+    if (!j.hasBuffer()) j.merged.reset(j.rec.spec.width(), j.rec.spec.height());
+    return j.merged;
 }
 
 void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) {
@@ -188,8 +188,8 @@ void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) 
         if (s != v1::JOB_STATE_DONE) keepPartial(j);
         // A done job's state is kept (final.bin) for an extension, unless none is wanted.
         if (s == v1::JOB_STATE_DONE && s_.opts.retention.extendSeconds > 0)
-            j.finalState = std::move(j.estimator);
-        j.estimator = ErrorEstimator();  // moved to the partial writer, or freed
+            j.finalState = std::move(j.merged);
+        j.merged = job::JobImage();  // moved to the partial writer, or freed
     }
     j.rec.state = s;
     j.units.hold(s == v1::JOB_STATE_PAUSED);
@@ -223,8 +223,8 @@ void JobLifecycle::removeJobFiles(const Job& j) {
 
 void JobLifecycle::keepFinalState(std::unique_lock<std::mutex>* lk, Job& job) {
     if (job.finalState.width() == 0 || job.writingResult) return;
-    ErrorEstimator state = std::move(job.finalState);
-    job.finalState = ErrorEstimator();
+    job::JobImage state = std::move(job.finalState);
+    job.finalState = job::JobImage();
     std::vector<bool> merged(job.units.size());
     for (uint32_t u = 0; u < merged.size(); ++u) merged[u] = job.units[u].state == UnitState::Done;
     const std::string id = job.rec.id;
@@ -237,7 +237,7 @@ void JobLifecycle::keepFinalState(std::unique_lock<std::mutex>* lk, Job& job) {
         std::string cp;
         {
             const std::string bytes = state.save();
-            state = ErrorEstimator();
+            state = job::JobImage();
             cp = encodeCheckpoint(merged, bytes);
         }
         fs::create_directories(dir);
@@ -256,7 +256,7 @@ void JobLifecycle::keepFinalState(std::unique_lock<std::mutex>* lk, Job& job) {
 }
 
 Status JobLifecycle::reopen(std::unique_lock<std::mutex>& lk, const std::string& id,
-                            ErrorEstimator* out) {
+                            job::JobImage* out) {
     Job* j = s_.jobs.find(id);
     if (!j) return unknownJob(id);
     const fs::path dir = s_.jobDir(id);
@@ -265,7 +265,7 @@ Status JobLifecycle::reopen(std::unique_lock<std::mutex>& lk, const std::string&
     j->writingResult = true;
     lk.unlock();
     std::string bad;
-    ErrorEstimator e;
+    job::JobImage e;
     std::vector<bool> merged;
     try {
         std::ifstream in(dir / kFinalState, std::ios::binary);
@@ -314,7 +314,7 @@ void JobLifecycle::keepPartial(Job& j) {
     p.jobId = j.rec.id;
     p.adaptive = j.units.adaptive();
     p.meta = j.metadata(/*partial=*/true);
-    p.estimator = std::move(j.estimator);
+    p.merged = std::move(j.merged);
     s_.partials.push_back(std::move(p));
     j.partialPending = true;
     s_.stopCv.notify_all();
@@ -329,12 +329,11 @@ void JobLifecycle::writePartials(std::unique_lock<std::mutex>& lk) {
         std::string error;
         try {
             writeExr(exr.string(),
-                     p.adaptive ? p.estimator.resolve() : p.estimator.accumulator().resolve(),
-                     p.meta);
+                     p.adaptive ? p.merged.resolve() : p.merged.accumulator().resolve(), p.meta);
         } catch (const std::exception& e) {
             error = e.what();
         }
-        p.estimator = ErrorEstimator();
+        p.merged = job::JobImage();
         lk.lock();
         Job* j = s_.jobs.find(p.jobId);
         if (j) j->partialPending = false;

@@ -37,7 +37,7 @@ public:
     // from it. FAILED_PRECONDITION when the job kept none (it ended before a restart that came
     // before the file was written, or on a version that kept none).
     grpc::Status reopen(std::unique_lock<std::mutex>& lk, const std::string& id,
-                        ErrorEstimator* out);
+                        job::JobImage* out);
     // The job's folder once it has ended: a done job keeps final.bin, the rest goes.
     void removeJobFiles(const Job& j);
 
@@ -55,7 +55,7 @@ public:
     // cannot be written, and *error says why.
     bool openJournal(Job& j, grpc::Status* error);
     // The job's merge buffers, allocated at its first merge (a queued job holds none).
-    ErrorEstimator& buffer(Job& j);
+    job::JobImage& buffer(Job& j);
 
     // Writes the partial images of jobs that ended since the last call.
     void writePartials(std::unique_lock<std::mutex>& lk);

@@ -82,7 +82,7 @@ struct Merger::Incoming {
     WeightedTile tile;
     std::string bad;  // why the tile is refused; empty: sound
     uint32_t crc = 0;
-    ErrorEstimator fresh;  // the job's merge buffers, when needBuffer
+    job::JobImage fresh;  // the job's merge buffers, when needBuffer
     std::shared_ptr<Journal> journal;
     uint64_t ticket = 0;  // its journal record; 0: not appended
     std::string ioError;
@@ -214,7 +214,7 @@ void Merger::decodeResults(const std::vector<ResultIn>& in, std::vector<Incoming
             } catch (const std::bad_alloc&) {
                 // The waiting results are released below all the same; the merge allocates
                 // again under the lock and, should that fail too, fails the job with why.
-                r.fresh = ErrorEstimator();
+                r.fresh = job::JobImage();
             }
         }
     }
@@ -227,7 +227,7 @@ void Merger::installBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incomi
         if (!r.needBuffer) continue;
         if (Job* jp = s_.jobs.find(r.jobId)) {
             if (!jp->hasBuffer() && r.fresh.width() > 0 && !farm::isTerminal(jp->rec.state))
-                jp->estimator = std::move(r.fresh);
+                jp->merged = std::move(r.fresh);
             jp->allocatingBuffer = false;
         }
         allocated = true;
@@ -266,7 +266,7 @@ void Merger::appendResults(const std::string& workerId, const std::vector<Result
         // The region of a job without filter facts may have been fixed by a result merged
         // meanwhile.
         if (r.bad.empty() && !r.want.region) {
-            if (auto reg = j.hasBuffer() ? j.estimator.regionOf(r.want.tile) : std::nullopt;
+            if (auto reg = j.hasBuffer() ? j.merged.regionOf(r.want.tile) : std::nullopt;
                 reg && !(*reg == r.tile.region))
                 r.bad = checkDataWindow(j.contract(r.unit), r.tile.region);
         }

@@ -193,7 +193,7 @@ Status Operations::extend(std::unique_lock<std::mutex>& lk, const std::string& i
         return Status(
             StatusCode::UNAVAILABLE,
             fmt::format("the coordinator cannot write its state folder: {}", s_.storage.message()));
-    ErrorEstimator state;
+    job::JobImage state;
     if (wasDone) {
         // Rendering again, it holds merge memory and counts as one of its client's jobs.
         const Limits& lim = s_.opts.limits;
@@ -228,7 +228,7 @@ Status Operations::extend(std::unique_lock<std::mutex>& lk, const std::string& i
     if (wasDone) {
         Status st;
         if (!life_.openJournal(*j, &st)) return st;
-        j->estimator = std::move(state);
+        j->merged = std::move(state);
         j->estimates = TileEstimates();
         j->renderEnded = false;
         j->rec.finishedUnix = 0;

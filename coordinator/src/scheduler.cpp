@@ -413,7 +413,7 @@ void Scheduler::refine(Job& j, uint32_t tile) {
     // Only this tile's own pixels changed much; its neighbours' estimates move a little with
     // its border splats and are refreshed at their own next merge.
     const Rect& r = j.units.tiles()[tile];
-    j.units.setTileError(tile, j.estimator.tileRelMSE(r), j.estimator.reliable(r));
+    j.units.setTileError(tile, j.merged.tileRelMSE(r), j.merged.reliable(r));
     scheduleRefinement(j);
 }
 

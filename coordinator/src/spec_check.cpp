@@ -34,7 +34,7 @@ uint64_t jobMemoryBytes(const v1::JobSpec& s) {
     const uint64_t side = uint64_t(s.tile_size() > 0 ? s.tile_size() : 32);
     // Without filter facts, the widest border a worker's tile is allowed to have.
     const uint64_t border = s.has_filter() ? uint64_t(std::clamp(s.filter().border(), 0, 16)) : 16;
-    // ErrorEstimator: Σ w·L, Σ w (doubles) and a count per pixel (36 bytes), the own-tile
+    // job::JobImage: Σ w·L, Σ w (doubles) and a count per pixel (36 bytes), the own-tile
     // sums (7 doubles), pass counts (4) and the normalised sums (5 doubles): 136 bytes; plus
     // a float RGB image when a result or preview is resolved (12).
     uint64_t bytes = w * h * (136 + 12);

@@ -42,7 +42,7 @@ uint64_t physicalMemoryBytes();
 // The limits with their defaults filled in.
 Limits resolveLimits(Limits l);
 
-// Bytes the coordinator holds for a job at most: its merge buffers (the estimator's per-pixel
+// Bytes the coordinator holds for a job at most: its merge buffers (the job image's per-pixel
 // sums, about 136 bytes a pixel, and each tile's own sums over its region), one resolved
 // image for results and previews, and the tiles being decoded.
 uint64_t jobMemoryBytes(const v1::JobSpec& spec);

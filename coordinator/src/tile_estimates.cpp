@@ -30,7 +30,7 @@ void TileEstimates::touched(const Rect& region) {
         for (int x = x0; x <= x1; ++x) stale_[size_t(y) * size_t(columns_) + size_t(x)] = 1;
 }
 
-double TileEstimates::image(const ErrorEstimator& e) {
+double TileEstimates::image(const job::JobImage& e) {
     complete_ = false;
     if (tiles_.empty() || pixels_ == 0) return std::numeric_limits<double>::quiet_NaN();
     double sum = 0;

@@ -1,5 +1,5 @@
 // A uniform job's estimated relMSE over the whole image, kept per tile: the image's value
-// (ErrorEstimator::estimatedRelMSE, the mean of every pixel's) is the area-weighted mean of
+// (job::JobImage::estimatedRelMSE, the mean of every pixel's) is the area-weighted mean of
 // its tiles', and a merge changes only the tiles its splat region covers. So a log row or a
 // pass's estimate rescans only the tiles merged into since the last one: O(those pixels)
 // under the coordinator's lock instead of O(image) at every row.
@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-#include "tessera/error_estimator.h"
+#include "tessera/job/job_image.h"
 #include "tessera/tiling.h"
 
 namespace tessera::coord {
@@ -23,8 +23,8 @@ public:
     // The pixels of `region` (a merged result's, border included) changed.
     void touched(const Rect& region);
     // The image's estimate from `e`: NaN while some pixel has fewer than two groups.
-    double image(const ErrorEstimator& e);
-    // Whether that estimate can be trusted (ErrorEstimator::reliability of the whole image,
+    double image(const job::JobImage& e);
+    // Whether that estimate can be trusted (job::JobImage::reliability of the whole image,
     // from its tiles' halves as image() last scanned them).
     ErrorEstimator::Reliability reliability() const;
 
@@ -33,9 +33,9 @@ private:
     int columns_ = 0, tileSize_ = 0;
     int64_t pixels_ = 0;
     std::vector<double> value_;
-    std::vector<std::pair<double, double>> halves_;  // ErrorEstimator::halfRelMSE per tile
-    std::vector<uint8_t> crossFitted_;               // ErrorEstimator::crossFitted per tile
-    std::vector<double> own_;                        // ErrorEstimator::ownRelMSE per tile
+    std::vector<std::pair<double, double>> halves_;  // job::JobImage::halfRelMSE per tile
+    std::vector<uint8_t> crossFitted_;               // job::JobImage::crossFitted per tile
+    std::vector<double> own_;                        // job::JobImage::ownRelMSE per tile
     bool complete_ = false;                          // image() scanned every tile it needed
     std::vector<uint8_t> stale_;
 };

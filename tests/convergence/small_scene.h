@@ -55,13 +55,13 @@ inline Reference renderReference(const Scene& scene, uint64_t spp) {
     o.tileSize = 32;
     o.seed = 1000003;
     Accumulator half;
-    o.onPass = [&](size_t round, const ErrorEstimator& est, double) {
+    o.onPass = [&](size_t round, const job::JobImage& est, double) {
         if (round == 3) half = est.accumulator();
     };
     AdaptiveRenderResult r = renderAdaptive(scene, o);
     Reference ref;
-    ref.image = r.estimator.resolve();
-    Accumulator second = r.estimator.accumulator().since(half);
+    ref.image = r.image.resolve();
+    Accumulator second = r.image.accumulator().since(half);
     // Two equal halves: relMSE(h0, h1) estimates 4x the full reference's own relMSE.
     ref.selfRelMSE = compareImages(half.resolve(), second.resolve()).relmse / 4;
     return ref;

@@ -31,7 +31,7 @@ void checkEstimate(const std::string& file, const std::string& integrator, uint6
     o.tileSize = 16;
     o.seed = 7;
     std::vector<std::pair<double, double>> pairs;  // (estimated, true) after 4, 6, 8 passes
-    o.onPass = [&](size_t round, const ErrorEstimator& est, double) {
+    o.onPass = [&](size_t round, const job::JobImage& est, double) {
         size_t passes = round + 1;
         if (passes < 4 || passes % 2) return;
         double truth = compareImages(est.resolve(), ref.image).relmse - ref.selfRelMSE;

@@ -1,7 +1,7 @@
 // The live estimate on heavy tails (label `statistical`): the project's Cornell boxes at
 // 64x64, 16-pixel tiles, passes of 8 spp up to 32 passes, three seeds, with the independent
 // and the sobol sampler. After every pass from the 8th on, the estimate must either say it
-// is not reliable (ErrorEstimator::reliable) or lie within [0.5, 2] of the true relMSE, and
+// is not reliable (job::JobImage::reliable) or lie within [0.5, 2] of the true relMSE, and
 // the mean over the seeds of the reliable ones within [0.75, 1.33], the true relMSE being
 // against a sobol 4096-spp reference of another seed (whose own noise, from its halves, is
 // subtracted). On the glass sphere (cbox.xml, path_mis) caustic paths are rare
@@ -44,7 +44,7 @@ TEST_P(HeavyTails, EstimateIsWithinBoundsOrSaysItIsNot) {
             o.tileSize = 16;
             o.seed = seed;
             size_t reliableFrom = 0;
-            o.onPass = [&](size_t round, const ErrorEstimator& est, double) {
+            o.onPass = [&](size_t round, const job::JobImage& est, double) {
                 const size_t passes = round + 1;
                 if (passes < 8) return;
                 const double truth =

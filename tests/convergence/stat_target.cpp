@@ -26,7 +26,7 @@ TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
     o.seed = 7;
     AdaptiveRenderResult r = renderAdaptive(*scene, o);
     EXPECT_TRUE(r.reachedTarget);
-    double adaptiveTrue = compareImages(r.estimator.resolve(), ref.image).relmse - ref.selfRelMSE;
+    double adaptiveTrue = compareImages(r.image.resolve(), ref.image).relmse - ref.selfRelMSE;
     double pixels = 64.0 * 64.0;
 
     // The uniform render's true error against its samples per pixel.
@@ -34,7 +34,7 @@ TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
     u.targetError = 0;
     u.maxSpp = 48;
     std::vector<CurvePoint> curve;  // (spp, true relMSE)
-    u.onPass = [&](size_t round, const ErrorEstimator& est, double) {
+    u.onPass = [&](size_t round, const job::JobImage& est, double) {
         curve.push_back(
             {double(round + 1), compareImages(est.resolve(), ref.image).relmse - ref.selfRelMSE});
     };
@@ -46,7 +46,7 @@ TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
         "target %.3g: adaptive true relMSE %.4g (estimated %.4g) with %.0f samples "
         "(%.2f spp mean); uniform needs %.2f spp = %.0f samples for that error: "
         "%.1f%% fewer\n",
-        E, adaptiveTrue, r.estimator.estimatedRelMSE(), double(r.totalSamples),
+        E, adaptiveTrue, r.image.estimatedRelMSE(), double(r.totalSamples),
         double(r.totalSamples) / pixels, *uniformSpp, uniformSamples,
         100.0 * (1.0 - double(r.totalSamples) / uniformSamples));
     EXPECT_NEAR(adaptiveTrue / E, 1.0, 0.2);
@@ -72,10 +72,10 @@ TEST(TargetError, GlassSphereStopsAtMostAThirdAboveTarget) {
         o.tileSize = 16;
         o.seed = 7;
         AdaptiveRenderResult r = renderAdaptive(*scene, o);
-        double truth = compareImages(r.estimator.resolve(), ref.image).relmse - ref.selfRelMSE;
+        double truth = compareImages(r.image.resolve(), ref.image).relmse - ref.selfRelMSE;
         std::printf("%s: target %.3g, true relMSE %.4g (estimated %.4g, %s) with %.1f spp mean\n",
-                    sampler, E, truth, r.estimator.estimatedRelMSE(),
-                    r.estimator.reliable() ? "reliable" : "not reliable",
+                    sampler, E, truth, r.image.estimatedRelMSE(),
+                    r.image.reliable() ? "reliable" : "not reliable",
                     double(r.totalSamples) / (64.0 * 64.0));
         EXPECT_TRUE(r.reachedTarget) << sampler;
         EXPECT_LE(truth, 1.33 * E) << sampler;

@@ -9,7 +9,7 @@
 
 #include "tessera/convergence.h"
 #include "tessera/error.h"
-#include "tessera/error_estimator.h"
+#include "tessera/job/job_image.h"
 #include "tessera/weighted_tile.h"
 
 using namespace tessera;
@@ -187,7 +187,7 @@ struct Synth {
     std::vector<double> mu, sigma;  // per pixel (same in all channels)
 };
 
-void addPasses(const Synth& s, ErrorEstimator& est, int passes, std::mt19937_64& rng,
+void addPasses(const Synth& s, job::JobImage& est, int passes, std::mt19937_64& rng,
                std::vector<double>& totalW, bool unequal) {
     std::normal_distribution<double> n01;
     std::uniform_real_distribution<double> u(0.5, 1.5);
@@ -236,7 +236,7 @@ TEST(ErrorEstimator, SyntheticKnownVariance) {
                 // Tiles differ in noise by 3x so that tileRelMSE must tell them apart.
                 s.sigma[i] = (x < 32 ? 0.04 : 0.12) * (1 + 0.005 * y);
             }
-        ErrorEstimator est(s.w, s.h);
+        job::JobImage est(s.w, s.h);
         std::mt19937_64 rng(12345);
         std::vector<double> W(s.mu.size(), 0.0);
         addPasses(s, est, 1, rng, W, unequal);
@@ -259,7 +259,7 @@ TEST(ErrorEstimator, SyntheticKnownVariance) {
 }
 
 TEST(ErrorEstimator, ConstantImageHasNoError) {
-    ErrorEstimator est(8, 8);
+    job::JobImage est(8, 8);
     for (int k = 0; k < 4; ++k) {
         WeightedTile t;
         t.allocate(Rect{0, 0, 8, 8}, 0, 8, 8);
@@ -273,7 +273,7 @@ TEST(ErrorEstimator, ConstantImageHasNoError) {
 }
 
 TEST(ErrorEstimator, RejectsForeignTiles) {
-    ErrorEstimator est(8, 8);
+    job::JobImage est(8, 8);
     WeightedTile t;
     t.allocate(Rect{0, 0, 4, 4}, 0, 16, 16);
     EXPECT_THROW(est.add(t), Error);
@@ -300,7 +300,7 @@ TEST(ErrorEstimator, TilesAtDifferentSampleCountsResolveAsUniform) {
             }
         return t;
     };
-    ErrorEstimator est(4, 2);
+    job::JobImage est(4, 2);
     est.add(pass(0, 1.0f, 0, 1));
     for (uint64_t k = 0; k < 4; ++k) est.add(pass(2, 3.0f, k, k + 1));
     Image img = est.resolve();
@@ -319,7 +319,7 @@ namespace {
 // merged pixel after K blocks is mu + mean(g), of variance sigma² / K; taken as independent
 // passes the ±a would make the estimate ~(a/sigma)² too high.
 // `label` is the replicate the tiles say they have (the true one unless a test lies).
-void addReplicatedPasses(ErrorEstimator& est, int w, int h, uint64_t replicate, int blocks,
+void addReplicatedPasses(job::JobImage& est, int w, int h, uint64_t replicate, int blocks,
                          double mu, double sigma, double a, std::mt19937_64& rng,
                          uint64_t label = 0) {
     std::normal_distribution<double> n01;
@@ -347,7 +347,7 @@ void addReplicatedPasses(ErrorEstimator& est, int w, int h, uint64_t replicate, 
 TEST(ErrorEstimator, PassesInsideOneReplicateAreOneGroup) {
     const int w = 32, h = 32, blocks = 16;
     const double mu = 0.5, sigma = 0.05, a = 0.3;
-    ErrorEstimator est(w, h);
+    job::JobImage est(w, h);
     std::mt19937_64 rng(99);
     addReplicatedPasses(est, w, h, 4, blocks, mu, sigma, a, rng);
     EXPECT_EQ(est.passes(3, 3), uint32_t(4 * blocks));
@@ -360,7 +360,7 @@ TEST(ErrorEstimator, PassesInsideOneReplicateAreOneGroup) {
     EXPECT_TRUE(est.reliable());
 
     // The same passes labelled replicate 1 (every pass independent) overstate the error.
-    ErrorEstimator naive(w, h);
+    job::JobImage naive(w, h);
     std::mt19937_64 rng2(99);
     addReplicatedPasses(naive, w, h, 4, blocks, mu, sigma, a, rng2, 1);
     EXPECT_GT(naive.estimatedRelMSE(), 5 * want);
@@ -370,7 +370,7 @@ namespace {
 
 // Pass k of one sample per pixel (replicate 1), pixel i of value(i) in every channel.
 template <class Value>
-void addOneSamplePass(ErrorEstimator& e, int w, int h, uint64_t k, Value&& value) {
+void addOneSamplePass(job::JobImage& e, int w, int h, uint64_t k, Value&& value) {
     WeightedTile t;
     t.allocate(Rect{0, 0, w, h}, 0, w, h);
     t.sampleBegin = k;
@@ -385,7 +385,7 @@ void addOneSamplePass(ErrorEstimator& e, int w, int h, uint64_t k, Value&& value
 }
 
 // The same of a smooth image, 0.5 + N(0, 0.05), plus `spike` at pixel 7.
-void addGaussianPass(ErrorEstimator& e, int w, int h, uint64_t k, std::mt19937_64& rng,
+void addGaussianPass(job::JobImage& e, int w, int h, uint64_t k, std::mt19937_64& rng,
                      double spike) {
     std::normal_distribution<double> n01;
     addOneSamplePass(e, w, h, k,
@@ -396,7 +396,7 @@ void addGaussianPass(ErrorEstimator& e, int w, int h, uint64_t k, std::mt19937_6
 
 TEST(ErrorEstimator, TooFewGroupsOrDisagreeingHalvesAreNotReliable) {
     const int w = 16, h = 16;
-    ErrorEstimator est(w, h);
+    job::JobImage est(w, h);
     std::mt19937_64 rng(5);
     // Three blocks of 4: an estimate (from the pixels' own means) but not 2 groups per half.
     addReplicatedPasses(est, w, h, 4, 3, 0.5, 0.05, 0.3, rng);
@@ -404,14 +404,14 @@ TEST(ErrorEstimator, TooFewGroupsOrDisagreeingHalvesAreNotReliable) {
     EXPECT_FALSE(est.reliable());
 
     // Gaussian passes of one sample each (replicate 1): 16 groups, halves agree.
-    ErrorEstimator g(w, h);
-    auto pass = [&](ErrorEstimator& e, uint64_t k, double spike) {
+    job::JobImage g(w, h);
+    auto pass = [&](job::JobImage& e, uint64_t k, double spike) {
         addGaussianPass(e, w, h, k, rng, spike);
     };
     for (uint64_t k = 0; k < 16; ++k) pass(g, k, 0.0);
     EXPECT_TRUE(g.reliable());
     // One rare bright sample (a caustic path) in one half only: the halves disagree.
-    ErrorEstimator s(w, h);
+    job::JobImage s(w, h);
     for (uint64_t k = 0; k < 16; ++k) pass(s, k, k == 6 ? 200.0 : 0.0);
     auto [ha, hb] = s.halfRelMSE(Rect{0, 0, w, h});
     EXPECT_GT(std::max(ha, hb), 3 * std::min(ha, hb));
@@ -424,10 +424,10 @@ TEST(ErrorEstimator, ReliabilitySaysWhy) {
     const Rect all{0, 0, w, h};
     std::mt19937_64 rng(5);
     // Passes of one sample each (replicate 1); `spike` is added to pixel 7 of one pass.
-    auto pass = [&](ErrorEstimator& e, uint64_t k, double spike) {
+    auto pass = [&](job::JobImage& e, uint64_t k, double spike) {
         addGaussianPass(e, w, h, k, rng, spike);
     };
-    ErrorEstimator g(w, h);
+    job::JobImage g(w, h);
     EXPECT_EQ(g.reliability(), R::TooFewGroups) << "nothing added";
     // 1 to 3 passes: 1 group per half at most (2 passes already give an estimate).
     for (uint64_t k = 0; k < 3; ++k) {
@@ -444,7 +444,7 @@ TEST(ErrorEstimator, ReliabilitySaysWhy) {
     (void)g.reliability(Rect{0, 0, 8, 8});
     EXPECT_EQ(g.estimatedRelMSE(), before);
 
-    ErrorEstimator s(w, h);
+    job::JobImage s(w, h);
     for (uint64_t k = 0; k < 16; ++k) pass(s, k, k == 6 ? 200.0 : 0.0);
     EXPECT_EQ(s.reliability(), R::HalvesDisagree);
     EXPECT_FALSE(s.reliable());
@@ -483,7 +483,7 @@ TEST(ErrorEstimator, FewSamplesOfHeavyTailsAreNotReliable) {
     const double p = 0.05, base = 0.05, bright = 20;
     std::mt19937_64 rng(3);
     std::uniform_real_distribution<double> u01;
-    ErrorEstimator e(w, h);
+    job::JobImage e(w, h);
     double mean = base + p * bright, var = p * (1 - p) * bright * bright;
     for (uint64_t k = 0; k < 16; ++k)
         addOneSamplePass(e, w, h, k, [&](size_t) { return base + (u01(rng) < p ? bright : 0.0); });
@@ -506,7 +506,7 @@ TEST(ErrorEstimator, ManySamplesOfRareBrightOnesAreNotReliable) {
     const double p = 0.002, base = 0.05, bright = 200;
     std::mt19937_64 rng(4);
     std::uniform_real_distribution<double> u01;
-    ErrorEstimator e(w, h);
+    job::JobImage e(w, h);
     for (uint64_t k = 0; k < 128; ++k)
         addOneSamplePass(e, w, h, k, [&](size_t) { return base + (u01(rng) < p ? bright : 0.0); });
     const Rect all{0, 0, w, h};
@@ -517,7 +517,7 @@ TEST(ErrorEstimator, ManySamplesOfRareBrightOnesAreNotReliable) {
     EXPECT_LE(std::abs(a - b), 0.2 * (a + b));  // the halves alone would pass
     EXPECT_EQ(e.reliability(), R::HalvesDisagree);
     // A smooth image at the same count is reliable.
-    ErrorEstimator g(w, h);
+    job::JobImage g(w, h);
     for (uint64_t k = 0; k < 128; ++k) addGaussianPass(g, w, h, k, rng, 0.0);
     EXPECT_EQ(g.reliability(), R::Reliable);
 }
@@ -525,7 +525,7 @@ TEST(ErrorEstimator, ManySamplesOfRareBrightOnesAreNotReliable) {
 TEST(ErrorEstimator, SaveLoadKeepsOpenReplicates) {
     // Half a replicate, saved and loaded, then the rest: the same state as without the save.
     const int w = 8, h = 8;
-    auto fill = [&](ErrorEstimator& e, uint64_t from, uint64_t to) {
+    auto fill = [&](job::JobImage& e, uint64_t from, uint64_t to) {
         std::mt19937_64 rng(1);
         std::normal_distribution<double> n01;
         for (uint64_t k = 0; k < to; ++k) {
@@ -543,7 +543,7 @@ TEST(ErrorEstimator, SaveLoadKeepsOpenReplicates) {
             if (k >= from) e.add(t);
         }
     };
-    ErrorEstimator whole(w, h), first(w, h), second;
+    job::JobImage whole(w, h), first(w, h), second;
     fill(whole, 0, 36);
     fill(first, 0, 20);  // blocks 0 and 1 complete, block 2 half
     second.load(first.save());
@@ -561,7 +561,7 @@ TEST(WeightedTileExr, ReplicateRoundTripsAndIsChecked) {
         t.replicate = r;
         EXPECT_EQ(decodeTileExr(encodeTileExr(t)).replicate, r);
     }
-    ErrorEstimator est(2, 2);
+    job::JobImage est(2, 2);
     t.replicate = 3;
     EXPECT_THROW(est.add(t), Error);
 }

@@ -13,7 +13,7 @@
 #include "coordinator_fixture.h"
 #include "journal.h"
 #include "tessera/error.h"
-#include "tessera/error_estimator.h"
+#include "tessera/job/job_image.h"
 
 using namespace tessera;
 using namespace tessera::coord;
@@ -244,12 +244,12 @@ WeightedTile constantTile(Rect r, int w, int h, uint64_t b, uint64_t e, float v)
 }
 
 TEST(EstimatorState, RoundTripsExactlyAndRejectsDamage) {
-    ErrorEstimator a(40, 24);
+    job::JobImage a(40, 24);
     for (int p = 0; p < 3; ++p)
         for (Rect r : {Rect{0, 0, 20, 24}, Rect{20, 0, 40, 24}})
             a.add(constantTile(r, 40, 24, p * 4, p * 4 + 4 + (r.x0 ? 4 : 0), 0.5f + p));
     std::string bytes = a.save();
-    ErrorEstimator b;
+    job::JobImage b;
     b.load(bytes);
     EXPECT_EQ(b.save(), bytes);
     EXPECT_EQ(b.resolve().rgb, a.resolve().rgb);

@@ -36,7 +36,7 @@ WeightedTile noisyPass(const Rect& tile, std::mt19937_64& rng) {
 TEST(TileEstimates, EqualTheWholeImageScanAfterEveryMerge) {
     const std::vector<Rect> tiles = makeTiles(kW, kH, kTile);
     ASSERT_EQ(tiles.size(), 6u);  // 3 x 2, the last column and row cut short
-    ErrorEstimator est(kW, kH);
+    job::JobImage est(kW, kH);
     TileEstimates cache(tiles, kW, kTile);
     std::mt19937_64 rng(7);
     int compared = 0, reliable = 0;
@@ -66,7 +66,7 @@ TEST(TileEstimates, EqualTheWholeImageScanAfterEveryMerge) {
 
 TEST(TileEstimates, RescanOnlyWhatAMergeTouched) {
     const std::vector<Rect> tiles = makeTiles(kW, kH, kTile);
-    ErrorEstimator est(kW, kH);
+    job::JobImage est(kW, kH);
     TileEstimates cache(tiles, kW, kTile);
     std::mt19937_64 rng(3);
     for (int pass = 0; pass < 4; ++pass)

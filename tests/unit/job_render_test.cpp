@@ -36,7 +36,7 @@ TEST(JobRender, UniformPassesComeWholeAndInOrder) {
     JobRenderOptions o = uniform(12, 2, 2);
     std::vector<size_t> passes;
     std::vector<uint64_t> samples;
-    o.onPass = [&](size_t pass, const ErrorEstimator& est, double) {
+    o.onPass = [&](size_t pass, const job::JobImage& est, double) {
         passes.push_back(pass);
         samples.push_back(est.accumulator().totalSamples());
     };
@@ -62,7 +62,7 @@ TEST(JobRender, AStoppedUniformRenderKeepsItsFinishedPassesOnly) {
     std::atomic<bool> stop{false};
     JobRenderOptions o = uniform(64, 4, 2);
     o.stop = &stop;
-    o.onPass = [&](size_t pass, const ErrorEstimator&, double) {
+    o.onPass = [&](size_t pass, const job::JobImage&, double) {
         if (pass == 2) stop = true;
     };
     JobRenderResult r = renderJob(*scene, o);
@@ -125,7 +125,7 @@ TEST(JobRender, RenderAdaptiveIsATargetErrorJob) {
     o.seed = 7;
     o.threads = 1;
     JobRenderResult r = renderJob(*scene, o);
-    EXPECT_EQ(ar.estimator.accumulator().counts(), r.image.accumulator().counts());
+    EXPECT_EQ(ar.image.accumulator().counts(), r.image.accumulator().counts());
     EXPECT_EQ(ar.sppMax, r.book.sppMax());
 }
 

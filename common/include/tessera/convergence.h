@@ -23,8 +23,8 @@ struct ConvergenceRecord {
     double spp = 0;               // mean samples per pixel reached
     double sppMin = 0;            // lowest samples per pixel (differs from spp when adaptive)
     uint64_t samples = 0;         // camera samples in total
-    double estRelMSE = kNoValue;  // estimate without a reference (ErrorEstimator)
-    // Whether estRelMSE can be trusted (ErrorEstimator::reliable): 1 or 0; -1 (an empty
+    double estRelMSE = kNoValue;  // estimate without a reference (job::JobImage)
+    // Whether estRelMSE can be trusted (job::JobImage::reliable): 1 or 0; -1 (an empty
     // field) when not known, as in a log written before the column was.
     int estReliable = -1;
     double relMSE = kNoValue;  // against the reference, when there is one

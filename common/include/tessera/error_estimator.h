@@ -27,26 +27,20 @@
 // two halves' estimates also tell how far the estimate can be trusted (reliable()). See
 // docs/convergence.md.
 //
-// Tiles at different sample counts (target-error rendering): with a filter wider than a
-// pixel, a pixel at a tile edge also holds splats of the neighbouring tile. Summing them as
-// they come weights each side by its sample density, which shifts the pixel's filter footprint
-// towards the side with more samples: a bias against the uniform image that no number of
-// samples removes. So the estimator keeps every tile's sums apart and resolves each pixel as
-// Σ_t (S_t / n_t) / Σ_t (W_t / n_t), n_t being tile t's samples per pixel: each tile's part
-// of the footprint then counts as in a uniform render, whatever its sample count. With equal
-// counts this is the plain merge. The variance becomes c · Σ_t W_t/n_t² / (Σ_t W_t/n_t)²
-// (= c / W for equal counts).
+// Tiles at different sample counts (target-error rendering): the merged pixel is the
+// buffer's per-tile normalised merge (job/merge_buffer.h), whose variance is
+// c · Σ_t W_t/n_t² / (Σ_t W_t/n_t)² (= c / W for equal counts).
+//
+// The estimator holds the statistics only; the merged image is the MergeBuffer beside it
+// (job/job_image.h holds the two), which every query reads.
 #pragma once
 
 #include <cstdint>
 #include <map>
-#include <optional>
-#include <string>
 #include <utility>
 #include <vector>
 
-#include "tessera/accumulator.h"
-#include "tessera/image.h"
+#include "tessera/job/merge_buffer.h"
 #include "tessera/rect.h"
 #include "tessera/weighted_tile.h"
 
@@ -54,37 +48,31 @@ namespace tessera {
 
 class ErrorEstimator {
 public:
-    ErrorEstimator() = default;
-    ErrorEstimator(int width, int height) { reset(width, height); }
+    using MergeBuffer = job::MergeBuffer;
     void reset(int width, int height);
-
-    // One (tile, pass) result as rendered (tile plus border). Its whole region is merged;
-    // only its `tile` pixels feed the variance (the border pixels belong to other tiles,
-    // whose pass estimates they would bias).
+    // Throws tessera::Error, changing nothing, when `t` cannot be added (a replicate size
+    // that is not a power of two or 0).
+    static void check(const WeightedTile& t);
+    // One (tile, pass) result, checked and added to the buffer: only its `tile` pixels feed
+    // the variance (the border pixels belong to other tiles, whose pass estimates they would
+    // bias).
     void add(const WeightedTile& t);
 
-    int width() const { return acc_.width(); }
-    int height() const { return acc_.height(); }
     // Passes that reached pixel (x, y) of its own tile.
     uint32_t passes(int x, int y) const { return passes_[idx(x, y)]; }
     uint32_t minPasses(const Rect& r) const;
-    // The region of the results added for the tile at `tile`'s origin; nullopt before the
-    // first (every later result of the tile must have the same one).
-    std::optional<Rect> regionOf(const Rect& tile) const;
     // Independent groups (see above) that reached pixel (x, y) of its own tile.
     uint32_t groups(int x, int y) const;
 
     // Estimated variance of the merged value of channel c at (x, y); NaN with < 2 groups.
-    double variance(int x, int y, int c) const;
+    double variance(const MergeBuffer& m, int x, int y, int c) const;
     // Expected (x − μ)² / (μ² + 0.01) of the pixel, mean over channels; NaN with < 2 groups
     // (cross-fitted from 2 groups and 32 samples per half on, from the pixel's own mean
     // below that).
-    double pixelRelMSE(int x, int y) const;
+    double pixelRelMSE(const MergeBuffer& m, int x, int y) const;
     // Mean of pixelRelMSE over the rectangle (clipped to the image), i.e. the expected
     // compareImages relMSE of that part; NaN if any pixel of it has < 2 groups.
-    double tileRelMSE(const Rect& r) const;
-    // The same for the whole image.
-    double estimatedRelMSE() const { return tileRelMSE(Rect{0, 0, width(), height()}); }
+    double tileRelMSE(const MergeBuffer& m, const Rect& r) const;
 
     // Whether the estimate of the rectangle can be trusted: at least 2 groups per half
     // everywhere, the two halves' estimates agree, and the estimate from the pixels' own
@@ -93,16 +81,14 @@ public:
     // factor of 2 below 32 samples per half, of 3 from there on. See docs/convergence.md for
     // the bounds and what they were measured on. A target-error render must not stop on an
     // unreliable estimate.
-    bool reliable(const Rect& r) const;
-    bool reliable() const { return reliable(Rect{0, 0, width(), height()}); }
-    // Why reliable() holds or not: Reliable exactly when it holds; TooFewGroups while some
-    // pixel has fewer than 2 groups per half (so also while there is no estimate at all) or,
-    // below 32 samples per half, the two estimates are apart; HalvesDisagree when the halves'
-    // estimates differ by more than reliable() allows or, from 32 samples per half, the two
-    // estimates are apart (a few rare samples carry it).
+    //
+    // Why it holds or not: Reliable exactly when it holds; TooFewGroups while some pixel has
+    // fewer than 2 groups per half (so also while there is no estimate at all) or, below 32
+    // samples per half, the two estimates are apart; HalvesDisagree when the halves'
+    // estimates differ by more than allowed or, from 32 samples per half, the two estimates
+    // are apart (a few rare samples carry it).
     enum class Reliability { Reliable, TooFewGroups, HalvesDisagree };
-    Reliability reliability(const Rect& r) const;
-    Reliability reliability() const { return reliability(Rect{0, 0, width(), height()}); }
+    Reliability reliability(const MergeBuffer& m, const Rect& r) const;
     // The same from the two halves' estimates of a region (halfRelMSE, or the area-weighted
     // mean of its tiles' halfRelMSE), its shown estimate (tileRelMSE) and whether every pixel
     // of it is cross-fitted.
@@ -112,27 +98,13 @@ public:
     bool crossFitted(const Rect& r) const;
     // The mean over the rectangle of every pixel's estimate from its own mean (what tileRelMSE
     // shows below 32 samples per half); NaN if some pixel has < 2 groups.
-    double ownRelMSE(const Rect& r) const;
+    double ownRelMSE(const MergeBuffer& m, const Rect& r) const;
     // The estimates of the rectangle from each half's spread divided by the other half's
     // denominator (each scaled to the whole image's samples); both NaN where some pixel has
     // fewer than 2 groups per half. Their mean is tileRelMSE where every pixel is
     // cross-fitted.
-    std::pair<double, double> halfRelMSE(const Rect& r) const;
+    std::pair<double, double> halfRelMSE(const MergeBuffer& m, const Rect& r) const;
 
-    // The image: each tile's sums divided by its samples per pixel before they are added
-    // (see above; the plain Σ w·L / Σ w when all tiles have the same sample count).
-    Image resolve() const;
-    // The plain merge of everything added (Σ w·L, Σ w, sample counts): for sample counts and
-    // checkpoints; its resolve() is biased at the edges between tiles of different counts.
-    const Accumulator& accumulator() const { return acc_; }
-
-    // Everything add() has gathered, as bytes (for the coordinator's checkpoints), and back.
-    // load() throws tessera::Error on bytes that are not a whole state of this version.
-    std::string save() const;
-    void load(const std::string& bytes);
-
-private:
-    size_t idx(int x, int y) const { return size_t(y) * size_t(acc_.width()) + size_t(x); }
     // A group still collecting passes: those inside one sampler block, until the block is
     // complete. Per pixel of the tile: its Σ S (RGB), Σ W.
     struct OpenGroup {
@@ -140,26 +112,37 @@ private:
         uint32_t half = 0;
         std::vector<double> sums;
     };
-    struct TileSums {
-        Rect tile, region;
-        uint64_t spp = 0;                    // samples per pixel of this tile so far
-        std::vector<double> rgbw;            // Σ over its passes, per pixel of `region`
-        uint64_t standalone = 0;             // passes without a sample range seen (for their half)
-        std::map<uint64_t, OpenGroup> open;  // by block index
+    // A tile's groups: passes without a sample range seen (for their half) and the open
+    // ones by block index.
+    struct TileGroups {
+        Rect tile;
+        uint64_t standalone = 0;
+        std::map<uint64_t, OpenGroup> open;
     };
+    // The state, for checkpoints (job_image.h).
+    std::vector<double>& own() { return own_; }
+    std::vector<uint32_t>& passCounts() { return passes_; }
+    std::vector<uint32_t>& groupCounts() { return groups_; }
+    const std::vector<double>& own() const { return own_; }
+    const std::vector<uint32_t>& passCounts() const { return passes_; }
+    const std::vector<uint32_t>& groupCounts() const { return groups_; }
+    // Of the tile at `tile`'s origin (a default one before its first pass).
+    const TileGroups& groupsOf(const Rect& tile) const;
+    TileGroups& groupsOf(const Rect& tile) { return tiles_[{tile.x0, tile.y0}]; }
+
+private:
+    size_t idx(int x, int y) const { return size_t(y) * size_t(width_) + size_t(x); }
+    Rect image() const { return Rect{0, 0, width_, height_}; }
     // Adds one pass's own-tile sums (s, w at pixel i) to a group in `half` whose sums so
     // far are g (nullptr: a new group).
     void addToGroup(size_t i, uint32_t half, const float* s, uint32_t count, double* g);
     // The pixel's estimate from each half's spread divided by the other half's denominator;
     // false when a half has < 2 groups.
-    bool pixelHalves(int x, int y, double& fromA, double& fromB) const;
+    bool pixelHalves(const MergeBuffer& m, int x, int y, double& fromA, double& fromB) const;
     bool crossFitted(int x, int y) const;
-    double pixelOwnRelMSE(int x, int y) const;
-    std::vector<TileSums> tiles_;
-    std::map<std::pair<int, int>, size_t> tileIndex_;  // tile origin -> tiles_ index
-    // Derived per pixel, kept up to date by add: Σ S_t/n_t (RGB), Σ W_t/n_t, Σ W_t/n_t².
-    std::vector<double> norm_;
-    Accumulator acc_;
+    double pixelOwnRelMSE(const MergeBuffer& m, int x, int y) const;
+    int width_ = 0, height_ = 0;
+    std::map<std::pair<int, int>, TileGroups> tiles_;  // by tile origin
     // Per pixel and half: own-tile Σ S_k (RGB), Σ W_k, Σ S_k²/W_k (RGB) over its groups, and
     // its camera samples.
     std::vector<double> own_;

@@ -32,15 +32,15 @@ AdaptiveRenderResult renderAdaptive(const Scene& scene, const AdaptiveRenderOpti
     jo.onTraining = opts.onTraining;
     jo.stop = opts.stop;
     JobRenderResult r = renderJob(scene, jo);
-    res.estimator = std::move(r.image);
+    res.image = std::move(r.image);
     res.seconds = r.seconds;
     res.interrupted = r.interrupted;
     res.training = r.training;
     res.sppMax = r.book.sppMax();
     // The image-level criterion the tile targets were chosen for.
-    res.reachedTarget = opts.targetError > 0 && res.estimator.reliable() &&
-                        res.estimator.estimatedRelMSE() <= opts.targetError;
-    res.totalSamples = res.estimator.accumulator().totalSamples();
+    res.reachedTarget = opts.targetError > 0 && res.image.reliable() &&
+                        res.image.estimatedRelMSE() <= opts.targetError;
+    res.totalSamples = res.image.accumulator().totalSamples();
     return res;
 }
 

@@ -99,7 +99,7 @@ LocalRenderResult renderLocal(const Scene& scene, const LocalRenderOptions& opts
     jo.onTraining = opts.onTraining;
     jo.stop = opts.stop;
     if (opts.onPass)
-        jo.onPass = [&](size_t pass, const ErrorEstimator& image, double seconds) {
+        jo.onPass = [&](size_t pass, const job::JobImage& image, double seconds) {
             opts.onPass(pass, image.accumulator(), seconds);
         };
     jo.onProgress = opts.onProgress;

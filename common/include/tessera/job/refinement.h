@@ -11,7 +11,7 @@
 namespace tessera::job {
 
 // A target-error job's per-tile progress: passes merged and scheduled, the latest relMSE
-// estimate and whether it can be trusted yet (ErrorEstimator::reliable).
+// estimate and whether it can be trusted yet (job::JobImage::reliable).
 struct TileProgress {
     const std::vector<Rect>& tiles;
     const std::vector<SampleRange>& passes;

@@ -1,7 +1,7 @@
 // Rendering to a target error: after a few uniform passes, only the tiles whose estimated
 // relMSE is still above their target get more passes, worst first, until every tile is below
 // it or at the sample cap. It is a target-error job of the job model (renderJob,
-// job_render.h): the farm's rule (tessera/job/refinement.h), with the same ErrorEstimator
+// job_render.h): the farm's rule (tessera/job/refinement.h), with the same job::JobImage
 // (docs/convergence.md).
 #pragma once
 
@@ -9,7 +9,7 @@
 #include <cstdint>
 #include <functional>
 
-#include "tessera/error_estimator.h"
+#include "tessera/job/job_image.h"
 #include "tessera/render/render/render.h"
 #include "tessera/tiling.h"
 
@@ -29,7 +29,7 @@ struct AdaptiveRenderOptions {
     // Uniform (targetError 0): after each pass, with its index. Target-error: after every
     // tile count of merges and at the end. The estimator, seconds since the start. On a
     // render thread, with the merge lock held (renderJob).
-    std::function<void(size_t round, const ErrorEstimator&, double seconds)> onPass;
+    std::function<void(size_t round, const job::JobImage&, double seconds)> onPass;
     std::function<void(size_t done, size_t scheduledSoFar)> onProgress;
     // After each training iteration of an integrator that trains, for an image of maxSpp.
     std::function<void(size_t, uint64_t, double)> onTraining;
@@ -39,7 +39,7 @@ struct AdaptiveRenderOptions {
 };
 
 struct AdaptiveRenderResult {
-    ErrorEstimator estimator;
+    job::JobImage image;  // the merged units and their estimated error
     double seconds = 0;
     uint64_t sppMax = 0;  // of the most refined tile
     uint64_t totalSamples = 0;

@@ -1,7 +1,7 @@
 // A job rendered in this process. The job model (tessera/job/unit_book.h) cuts it into units
 // and plans a target-error job's passes by the same rule as the farm's coordinator; render
 // threads take the book's units in its order, render them and merge them into the job's
-// ErrorEstimator, as workers and the coordinator do over gRPC.
+// job::JobImage, as workers and the coordinator do over gRPC.
 //
 // A uniform job's passes are merged whole and in order: a unit rendered ahead of its pass
 // waits until the pass before is complete (threads render at most one pass ahead). Every
@@ -14,7 +14,7 @@
 #include <cstdint>
 #include <functional>
 
-#include "tessera/error_estimator.h"
+#include "tessera/job/job_image.h"
 #include "tessera/job/unit_book.h"
 #include "tessera/render/render/render_core.h"
 #include "tessera/render/render/training.h"
@@ -33,7 +33,7 @@ struct JobRenderOptions {
     // A uniform job: after each pass is merged, with its index. A target-error job: after
     // every tile count of merges and once at the end, with the record's index. With the
     // merge lock held, on one of the render threads: the estimator does not change meanwhile.
-    std::function<void(size_t, const ErrorEstimator&, double seconds)> onPass;
+    std::function<void(size_t, const job::JobImage&, double seconds)> onPass;
     // As units are rendered: (rendered, scheduled so far). With the merge lock held.
     std::function<void(size_t, size_t)> onProgress;
     // After each training iteration of an integrator that trains (TrainingOptions).
@@ -45,7 +45,7 @@ struct JobRenderOptions {
 
 struct JobRenderResult {
     job::UnitBook book;    // where each unit stands at the end
-    ErrorEstimator image;  // the merged units
+    job::JobImage image;   // the merged units
     job::Refinement plan;  // a target-error job's last plan
     double seconds = 0;    // training included
     bool interrupted = false;
