@@ -217,6 +217,41 @@ std::pair<double, double> ErrorEstimator::halfRelMSE(const MergeBuffer& m, const
     return {sa / double(c.area()), sb / double(c.area())};
 }
 
+ErrorEstimator::RegionEstimate ErrorEstimator::regionEstimate(const MergeBuffer& m,
+                                                              const Rect& r) const {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    RegionEstimate e;
+    Rect c = r.intersect(image());
+    if (c.empty()) {
+        e.relMSE = e.own = nan;
+        e.halves = {nan, nan};
+        e.crossFitted = true;
+        return e;
+    }
+    // Sums in the order the single queries take them: the same values to the last bit.
+    double shown = 0, sa = 0, sb = 0, own = 0;
+    bool halves = true, fitted = true;
+    for (int y = c.y0; y < c.y1; ++y)
+        for (int x = c.x0; x < c.x1; ++x) {
+            double a = 0, b = 0;
+            const bool h = pixelHalves(m, x, y, a, b);
+            const bool f = crossFitted(x, y);
+            const double o = pixelOwnRelMSE(m, x, y);
+            shown += f && h ? 0.5 * (a + b) : o;
+            halves = halves && h;
+            sa += a;
+            sb += b;
+            own += o;
+            fitted = fitted && f;
+        }
+    const double area = double(c.area());
+    e.relMSE = shown / area;
+    e.halves = halves ? std::make_pair(sa / area, sb / area) : std::make_pair(nan, nan);
+    e.own = own / area;
+    e.crossFitted = fitted;
+    return e;
+}
+
 bool ErrorEstimator::crossFitted(int x, int y) const {
     const double* own = &own_[idx(x, y) * kOwn];
     return std::min(own[7], own[kHalf + 7]) >= kCrossFitSamples;
@@ -248,9 +283,7 @@ ErrorEstimator::Reliability ErrorEstimator::reliabilityOf(double a, double b, do
 }
 
 ErrorEstimator::Reliability ErrorEstimator::reliability(const MergeBuffer& m, const Rect& r) const {
-    auto [a, b] = halfRelMSE(m, r);
-    const bool fitted = crossFitted(r);
-    return reliabilityOf(a, b, ownRelMSE(m, r), fitted);
+    return regionEstimate(m, r).reliability();
 }
 
 const char* reliabilityNote(ErrorEstimator::Reliability r) {

@@ -231,7 +231,9 @@ void Durability::resume(Job& j) {
     } else {
         for (uint32_t t = 0; t < j.units.tileCount(); ++t) {
             const Rect& r = j.units.tiles()[t];
-            j.units.setTileError(t, j.merged.tileRelMSE(r), j.merged.reliable(r));
+            const ErrorEstimator::RegionEstimate e = j.merged.regionEstimate(r);
+            j.units.setTileError(t, e.relMSE,
+                                 e.reliability() == ErrorEstimator::Reliability::Reliable);
         }
         sched_.scheduleRefinement(j);
     }

@@ -413,7 +413,8 @@ void Scheduler::refine(Job& j, uint32_t tile) {
     // Only this tile's own pixels changed much; its neighbours' estimates move a little with
     // its border splats and are refreshed at their own next merge.
     const Rect& r = j.units.tiles()[tile];
-    j.units.setTileError(tile, j.merged.tileRelMSE(r), j.merged.reliable(r));
+    const ErrorEstimator::RegionEstimate e = j.merged.regionEstimate(r);
+    j.units.setTileError(tile, e.relMSE, e.reliability() == ErrorEstimator::Reliability::Reliable);
     scheduleRefinement(j);
 }
 

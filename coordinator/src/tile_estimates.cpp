@@ -36,12 +36,13 @@ double TileEstimates::image(const job::JobImage& e) {
     double sum = 0;
     for (size_t t = 0; t < tiles_.size(); ++t) {
         if (stale_[t]) {
-            value_[t] = e.tileRelMSE(tiles_[t]);
+            const ErrorEstimator::RegionEstimate r = e.regionEstimate(tiles_[t]);
+            value_[t] = r.relMSE;
             // Stays stale while some pixel lacks its groups: rescanned at the next call.
             if (std::isnan(value_[t])) return value_[t];
-            halves_[t] = e.halfRelMSE(tiles_[t]);
-            crossFitted_[t] = e.crossFitted(tiles_[t]) ? 1 : 0;
-            own_[t] = e.ownRelMSE(tiles_[t]);
+            halves_[t] = r.halves;
+            crossFitted_[t] = r.crossFitted ? 1 : 0;
+            own_[t] = r.own;
             stale_[t] = 0;
         }
         sum += value_[t] * double(tiles_[t].area());

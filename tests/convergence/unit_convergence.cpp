@@ -258,6 +258,33 @@ TEST(ErrorEstimator, SyntheticKnownVariance) {
     }
 }
 
+// regionEstimate is the four region queries at once: the same values to the last bit, before
+// there is an estimate, before and after the halves are cross-fitted.
+TEST(ErrorEstimator, RegionEstimateIsTheSingleQueries) {
+    Synth s;
+    s.mu.assign(size_t(s.w) * s.h, 0.3);
+    s.sigma.assign(s.mu.size(), 0.1);
+    for (size_t i = 0; i < s.mu.size(); ++i) s.mu[i] += 0.002 * double(i % 97);
+    job::JobImage est(s.w, s.h);
+    std::mt19937_64 rng(7);
+    std::vector<double> W(s.mu.size(), 0.0);
+    auto same = [](double a, double b) { return (std::isnan(a) && std::isnan(b)) || a == b; };
+    for (int passes : {1, 3, 12, 64}) {
+        addPasses(s, est, passes, rng, W, true);
+        for (Rect r :
+             {Rect{0, 0, 64, 64}, Rect{0, 0, 32, 32}, Rect{40, 8, 64, 20}, Rect{60, 60, 90, 90}}) {
+            const ErrorEstimator::RegionEstimate e = est.regionEstimate(r);
+            const auto [a, b] = est.halfRelMSE(r);
+            EXPECT_TRUE(same(e.relMSE, est.tileRelMSE(r))) << e.relMSE;
+            EXPECT_TRUE(same(e.halves.first, a) && same(e.halves.second, b));
+            EXPECT_TRUE(same(e.own, est.ownRelMSE(r)));
+            EXPECT_EQ(e.crossFitted, est.crossFitted(r));
+            EXPECT_EQ(e.reliability(),
+                      ErrorEstimator::reliabilityOf(a, b, est.ownRelMSE(r), est.crossFitted(r)));
+        }
+    }
+}
+
 TEST(ErrorEstimator, ConstantImageHasNoError) {
     job::JobImage est(8, 8);
     for (int k = 0; k < 4; ++k) {

@@ -105,6 +105,20 @@ public:
     // cross-fitted.
     std::pair<double, double> halfRelMSE(const MergeBuffer& m, const Rect& r) const;
 
+    // What the estimate says of a rectangle (clipped to the image), from one pass over its
+    // pixels: tileRelMSE, halfRelMSE, ownRelMSE and crossFitted, the same values as each
+    // query on its own.
+    struct RegionEstimate {
+        double relMSE = 0;
+        std::pair<double, double> halves;
+        double own = 0;
+        bool crossFitted = false;
+        Reliability reliability() const {
+            return reliabilityOf(halves.first, halves.second, own, crossFitted);
+        }
+    };
+    RegionEstimate regionEstimate(const MergeBuffer& m, const Rect& r) const;
+
     // A group still collecting passes: those inside one sampler block, until the block is
     // complete. Per pixel of the tile: its Σ S (RGB), Σ W.
     struct OpenGroup {

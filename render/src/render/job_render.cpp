@@ -112,7 +112,9 @@ private:
         book_.finishMerge(u);
         const uint32_t tile = book_.id(u).tile;
         const Rect& r = book_.tiles()[tile];
-        book_.setTileError(tile, res_.image.tileRelMSE(r), res_.image.reliable(r));
+        const ErrorEstimator::RegionEstimate e = res_.image.regionEstimate(r);
+        book_.setTileError(tile, e.relMSE,
+                           e.reliability() == ErrorEstimator::Reliability::Reliable);
         if (job::Refinement plan = book_.refine(opts_.targetError); plan.ready)
             res_.plan = std::move(plan);
         progress(book_.done());

@@ -52,6 +52,10 @@ public:
         return estimate_.halfRelMSE(merged_, r);
     }
     bool crossFitted(const Rect& r) const { return estimate_.crossFitted(r); }
+    // All of the rectangle's estimate at once (one pass over its pixels).
+    ErrorEstimator::RegionEstimate regionEstimate(const Rect& r) const {
+        return estimate_.regionEstimate(merged_, r);
+    }
     Reliability reliability(const Rect& r) const { return estimate_.reliability(merged_, r); }
     Reliability reliability() const { return reliability(image()); }
     bool reliable(const Rect& r) const { return reliability(r) == Reliability::Reliable; }
