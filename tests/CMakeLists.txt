@@ -30,6 +30,8 @@ function(tessera_gtests target label)
   gtest_discover_tests(${target} ${_opts} PROPERTIES ${_props})
 endfunction()
 
+# Helpers every test folder may include (tests/common: no targets of its own).
+include_directories(${CMAKE_CURRENT_SOURCE_DIR}/common)
 file(GLOB _test_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(_d IN LISTS _test_dirs)
   if(IS_DIRECTORY ${_d} AND EXISTS ${_d}/CMakeLists.txt)

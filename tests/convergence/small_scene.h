@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "project_scene.h"
 #include "tessera/file.h"
 #include "tessera/image.h"
 #include "tessera/render/render/adaptive.h"
@@ -22,24 +23,10 @@ inline std::string readText(const std::string& p) {
     return *text;
 }
 
-// scenes/cbox/FILE at size x size pixels (the files say 256x256), optionally with another
-// sampler (by name).
+// scenes/cbox/FILE at size x size pixels, optionally with another sampler (by name).
 inline std::shared_ptr<Scene> smallScene(const std::string& file, const std::string& integrator,
                                          int size, const std::string& sampler = "") {
-    std::string dir = std::string(TESSERA_SCENES_DIR) + "/cbox";
-    std::string xml = readText(dir + "/" + file);
-    if (xml.empty()) throw std::runtime_error("cannot read " + dir + "/" + file);
-    for (const char* k : {"width", "height"}) {
-        std::string from = std::string("name=\"") + k + "\" value=\"256\"";
-        auto pos = xml.find(from);
-        if (pos == std::string::npos) throw std::runtime_error(std::string("no 256 ") + k);
-        xml.replace(pos, from.size(),
-                    std::string("name=\"") + k + "\" value=\"" + std::to_string(size) + "\"");
-    }
-    ParseOptions po;
-    po.integratorOverride = integrator;
-    po.samplerOverride = sampler;
-    return std::static_pointer_cast<Scene>(loadSceneString(xml, file, dir, po));
+    return projectScene(file, integrator, size, sampler);
 }
 
 struct Reference {

@@ -15,6 +15,7 @@
 #include <boost/math/distributions/normal.hpp>
 #include <filesystem>
 
+#include "project_scene.h"
 #include "tessera/image.h"
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/nori_tests/hypothesis.h"
@@ -33,11 +34,7 @@ struct RegionStats {
 // ray through a uniformly random point of its region, so samples within a region are i.i.d.
 RegionStats regionStats(const std::string& integrator, int grid, int samplesPerRegion,
                         uint64_t seed) {
-    ParseOptions po;
-    po.integratorOverride = integrator;
-    po.widthOverride = 48;
-    po.heightOverride = 48;
-    auto scene = loadScene(std::string(TESSERA_SCENES_DIR) + "/cbox/cbox.xml", po);
+    auto scene = testscenes::projectScene("cbox.xml", integrator, 48);
     const Camera& cam = *scene->camera();
     auto sampler = scene->sampler()->clone();
     RegionStats st;

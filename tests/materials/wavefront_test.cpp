@@ -10,6 +10,7 @@
 
 #include <cstdio>
 
+#include "project_scene.h"
 #include "tessera/image.h"
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/integrators/path_tracer.h"
@@ -21,11 +22,7 @@ namespace tessera {
 namespace {
 
 std::shared_ptr<Scene> cbox(const std::string& integrator, int size = 48) {
-    ParseOptions po;
-    po.integratorOverride = integrator;
-    po.widthOverride = size;
-    po.heightOverride = size;
-    return loadScene(std::string(TESSERA_SCENES_DIR) + "/cbox/cbox.xml", po);
+    return testscenes::projectScene("cbox.xml", integrator, size);
 }
 
 Image renderWith(const Scene& scene, RenderCore core, uint64_t spp, uint64_t seed) {

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <vector>
 
+#include "project_scene.h"
 #include "tessera/render/render/adaptive.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
@@ -15,10 +16,7 @@ namespace tessera {
 namespace {
 
 std::shared_ptr<Scene> diffuseBox(const std::string& integrator, int side) {
-    ParseOptions po;
-    po.integratorOverride = integrator;
-    po.widthOverride = po.heightOverride = side;
-    return loadScene(std::string(TESSERA_SCENES_DIR) + "/cbox/cbox-diffuse.xml", po);
+    return testscenes::projectScene("cbox-diffuse.xml", integrator, side);
 }
 
 JobRenderOptions uniform(uint64_t spp, uint64_t passSpp, int threads) {

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "project_scene.h"
 #include "tessera/image.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/samplers/sampler.h"
@@ -178,11 +179,7 @@ TEST(SamplerSimd, LanesAreIndependentOfEachOther) {
 TEST(SamplerSimd, SameImageOnEveryTarget) {
     for (const char* sampler : {"independent", "sobol", "zsobol"})
         for (const char* integrator : {"path_mis", "direct_mis"}) {
-            ParseOptions po;
-            po.integratorOverride = integrator;
-            po.samplerOverride = sampler;
-            po.widthOverride = po.heightOverride = 20;
-            auto scene = loadScene(std::string(TESSERA_SCENES_DIR) + "/cbox/cbox.xml", po);
+            auto scene = testscenes::projectScene("cbox.xml", integrator, 20, sampler);
             LocalRenderOptions o;
             o.spp = 8;
             o.seed = 11;
