@@ -187,13 +187,16 @@ def write_performance_md(out, results):
                 row("the same with tessera-worker --compact-bvh (%.0f MiB; tracing ~15-20%% slower)"
                     % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "", None)
     for n, fl in sorted(p.get("fleet", {}).items(), key=lambda kv: int(kv[0])):
-        goal = n == "1000"
+        # What one coordinator must hold: 1,000 and 3,000 workers at 3-s units.
+        goal = n in ("1000", "3000")
         row("fleet of %s simulated workers, 3-s units: coordinator CPU cores (RSS %.0f MiB, %d units)"
             % (n, fl["coordinator_rss_mib"], fl["units_done"]), "%.3f" % fl["coordinator_cpu_cores"],
             "≤ 0.5" if goal else "", (fl["coordinator_cpu_cores"] <= 0.5) if goal else None)
-        row("fleet of %s: lease p99 (p50 %.1f ms; complete p50 / p99 %.1f / %.0f ms) (ms)"
-            % (n, fl["lease_p50_ms"], fl["complete_p50_ms"], fl["complete_p99_ms"]),
+        row("fleet of %s: lease p99 (p50 %.1f ms) (ms)" % (n, fl["lease_p50_ms"]),
             "%.1f" % fl["lease_p99_ms"], "≤ 50" if goal else "", (fl["lease_p99_ms"] <= 50) if goal else None)
+        row("fleet of %s: complete p99 (p50 %.1f ms) (ms)" % (n, fl["complete_p50_ms"]),
+            "%.1f" % fl["complete_p99_ms"], "≤ 100" if goal else "",
+            (fl["complete_p99_ms"] <= 100) if goal else None)
         row("fleet of %s: units lost (leased, neither merged nor requeued)" % n, "%d" % fl["units_lost"],
             "0", fl["units_lost"] == 0)
     if "soak" in p:
