@@ -184,7 +184,7 @@ def write_performance_md(out, results):
             comp = f["memory"].get("heavy_compact")
             if comp:
                 rc = (comp["worker_vmhwm_bytes"] - fixed) / mesh
-                row("the same with tessera-worker --compact-bvh (%.0f MiB; tracing ~15-20%% slower)"
+                row("the same with tessera-worker --compact-bvh (%.0f MiB)"
                     % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "", None)
     for n, fl in sorted(p.get("fleet", {}).items(), key=lambda kv: int(kv[0])):
         # What one coordinator must hold: 1,000 and 3,000 workers at 3-s units.

@@ -184,8 +184,8 @@ void checkTileWindows(const TileExrHeaderWalk& w) {
 
 TileExrHeaderWalk walkTileExrHeader(const std::string& bytes) {
     // OpenEXR allocates what a header declares before it checks it against the stream (a
-    // 500-byte file declaring a 2 GB string attribute made it allocate 2 GB, found by
-    // fuzz_tile_exr): walk the header here first, trusting nothing.
+    // file of a few hundred bytes can declare a string attribute of gigabytes): walk the
+    // header here first, trusting nothing.
     const auto* d = reinterpret_cast<const unsigned char*>(bytes.data());
     const size_t n = bytes.size();
     if (n < 8 || d[0] != 0x76 || d[1] != 0x2f || d[2] != 0x31 || d[3] != 0x01)
