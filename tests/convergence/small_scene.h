@@ -23,12 +23,6 @@ inline std::string readText(const std::string& p) {
     return *text;
 }
 
-// scenes/cbox/FILE at size x size pixels, optionally with another sampler (by name).
-inline std::shared_ptr<Scene> smallScene(const std::string& file, const std::string& integrator,
-                                         int size, const std::string& sampler = "") {
-    return projectScene(file, integrator, size, sampler);
-}
-
 struct Reference {
     Image image;
     double selfRelMSE = 0;  // its own expected relMSE, from its two halves

@@ -23,7 +23,7 @@ using namespace testscenes;
 namespace {
 
 void checkEstimate(const std::string& file, const std::string& integrator, uint64_t refSpp) {
-    auto scene = smallScene(file, integrator, 64);
+    auto scene = projectScene(file, integrator, 64);
     Reference ref = renderReference(*scene, refSpp);
     AdaptiveRenderOptions o;
     o.maxSpp = 8;

@@ -32,10 +32,10 @@ TEST_P(HeavyTails, EstimateIsWithinBoundsOrSaysItIsNot) {
     // A sobol reference: at equal samples its own noise is a fraction of an independent one's,
     // which matters where sobol renders reach low errors (its passes of 512 samples are whole
     // replicates, so its halves are independent).
-    auto refScene = smallScene(c.file, c.integrator, 64, "sobol");
+    auto refScene = projectScene(c.file, c.integrator, 64, "sobol");
     Reference ref = renderReference(*refScene, 4096);
     for (const char* sampler : {"independent", "sobol"}) {
-        auto scene = smallScene(c.file, c.integrator, 64, sampler);
+        auto scene = projectScene(c.file, c.integrator, 64, sampler);
         std::map<size_t, std::vector<double>> ratios;  // reliable estimate / truth, by passes
         for (uint64_t seed : {1, 2, 3}) {
             AdaptiveRenderOptions o;

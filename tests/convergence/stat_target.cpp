@@ -13,7 +13,7 @@
 using namespace tessera;
 
 TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
-    auto scene = testscenes::smallScene("cbox-diffuse.xml", "direct_mis", 64);
+    auto scene = testscenes::projectScene("cbox-diffuse.xml", "direct_mis", 64);
     testscenes::Reference ref = testscenes::renderReference(*scene, 1536);
     const double E = 3e-3;
     ASSERT_LT(ref.selfRelMSE, 0.01 * E) << "reference too noisy";
@@ -59,12 +59,12 @@ TEST(TargetError, CornellBoxReachesTargetWithFewerSamples) {
 // sampler (passes of 8 spp; the sobol sampler's replicates of 32 samples are its independent
 // groups). The reference (4096 spp, another seed) has its own noise subtracted.
 TEST(TargetError, GlassSphereStopsAtMostAThirdAboveTarget) {
-    auto refScene = testscenes::smallScene("cbox.xml", "path_mis", 64);
+    auto refScene = testscenes::projectScene("cbox.xml", "path_mis", 64);
     testscenes::Reference ref = testscenes::renderReference(*refScene, 4096);
     const double E = 0.01;
     ASSERT_LT(ref.selfRelMSE, 0.1 * E) << "reference too noisy";
     for (const char* sampler : {"independent", "sobol"}) {
-        auto scene = testscenes::smallScene("cbox.xml", "path_mis", 64, sampler);
+        auto scene = testscenes::projectScene("cbox.xml", "path_mis", 64, sampler);
         AdaptiveRenderOptions o;
         o.targetError = E;
         o.maxSpp = 2048;
