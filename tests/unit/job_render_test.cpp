@@ -5,14 +5,30 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <stdexcept>
 #include <vector>
 
 #include "project_scene.h"
+#include "tessera/render/integrators/integrator.h"
 #include "tessera/render/render/adaptive.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
 
 namespace tessera {
+
+// Test-only integrator: fails every sample of the pixels right of x = 20, so that some
+// units render and one thread's failure meets the others at work.
+class FailingIntegrator final : public Integrator {
+public:
+    explicit FailingIntegrator(const PropertyList&) {}
+    Color3f Li(const Scene&, Sampler&, const Ray3f& ray) const override {
+        if (ray.d.x > 0.1f) throw std::runtime_error("this integrator fails");
+        return Color3f(1.0f);
+    }
+    IntegratorNeeds needs() const override { return {.bsdfs = false, .emitters = false}; }
+};
+TESSERA_REGISTER_CLASS(FailingIntegrator, "job_render_test_fails");
+
 namespace {
 
 std::shared_ptr<Scene> diffuseBox(const std::string& integrator, int side) {
@@ -125,6 +141,26 @@ TEST(JobRender, RenderAdaptiveIsATargetErrorJob) {
     JobRenderResult r = renderJob(*scene, o);
     EXPECT_EQ(ar.image.accumulator().counts(), r.image.accumulator().counts());
     EXPECT_EQ(ar.sppMax, r.book.sppMax());
+}
+
+// A render thread's failure ends the render with that error, on every thread count: the
+// units it left taken would otherwise keep the other threads waiting for a pass to complete.
+TEST(JobRender, AFailingUnitEndsTheRenderWithItsError) {
+    for (int threads : {1, 3}) {
+        auto scene = diffuseBox("job_render_test_fails", 48);
+        JobRenderOptions o = uniform(8, 1, threads);
+        EXPECT_THROW(
+            {
+                try {
+                    renderJob(*scene, o);
+                } catch (const std::runtime_error& e) {
+                    EXPECT_STREQ(e.what(), "this integrator fails");
+                    throw;
+                }
+            },
+            std::runtime_error)
+            << threads << " threads";
+    }
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <condition_variable>
+#include <exception>
 #include <limits>
 #include <map>
 #include <memory>
@@ -43,6 +44,7 @@ public:
                 [&](const tbb::blocked_range<int>&) { renderLoop(); }, tbb::simple_partitioner());
         });
         std::lock_guard<std::mutex> lk(mu_);
+        if (error_) std::rethrow_exception(error_);
         // The units merged since the last record (an interrupted target-error render).
         if (book_.adaptive() && book_.done() > recordedAt_) record();
         res_.interrupted = stopping() && !book_.drained();
@@ -59,29 +61,39 @@ private:
         return book_.adaptive() || book_.id(book_.front()).pass <= book_.passesDone() + 1;
     }
 
+    // One render thread: units until the book has none left for it, the render is stopped
+    // or a thread failed. The first failure ends every thread and is rethrown by run():
+    // the units it left taken would otherwise keep the others waiting.
     void renderLoop() {
-        std::unique_ptr<Sampler> sampler = scene_.sampler()->clone();
         std::unique_lock<std::mutex> lk(mu_);
-        for (;;) {
-            // A stop request comes from a signal handler, which cannot notify: look again
-            // every so often.
-            while (!stopping() && !takeable() && !book_.drained())
-                cv_.wait_for(lk, std::chrono::milliseconds(50));
-            if (stopping() || !takeable()) return;
-            const uint32_t u = book_.take();
-            const Rect tile = book_.tileOf(u);
-            const SampleRange range = book_.passOf(u);
-            lk.unlock();
-            WeightedTile t;
-            renderTile(scene_, tile, range, opts_.seed, *sampler, t, opts_.core);
-            lk.lock();
-            if (book_.adaptive())
-                mergeRefining(u, t);
-            else
-                mergeInOrder(u, std::move(t));
+        try {
+            std::unique_ptr<Sampler> sampler = scene_.sampler()->clone();
+            for (;;) {
+                // A stop request comes from a signal handler, which cannot notify: look again
+                // every so often.
+                while (!ended() && !takeable() && !book_.drained())
+                    cv_.wait_for(lk, std::chrono::milliseconds(50));
+                if (ended() || !takeable()) return;
+                const uint32_t u = book_.take();
+                const Rect tile = book_.tileOf(u);
+                const SampleRange range = book_.passOf(u);
+                lk.unlock();
+                WeightedTile t;
+                renderTile(scene_, tile, range, opts_.seed, *sampler, t, opts_.core);
+                lk.lock();
+                if (book_.adaptive())
+                    mergeRefining(u, t);
+                else
+                    mergeInOrder(u, std::move(t));
+                cv_.notify_all();
+            }
+        } catch (...) {
+            if (!lk.owns_lock()) lk.lock();
+            if (!error_) error_ = std::current_exception();
             cv_.notify_all();
         }
     }
+    bool ended() const { return stopping() || error_ != nullptr; }
 
     // A uniform job: staged until its pass is the next one whole, then merged with it in tile
     // order.
@@ -138,6 +150,7 @@ private:
     const Clock::time_point t0_;
     std::mutex mu_;
     std::condition_variable cv_;
+    std::exception_ptr error_;  // the first render thread's failure
     // A uniform job's units rendered ahead of their pass: still taken in the book.
     std::map<uint32_t, WeightedTile> staged_;
     std::vector<uint32_t> stagedPerPass_;
