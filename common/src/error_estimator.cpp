@@ -164,9 +164,42 @@ bool ErrorEstimator::pixelHalves(const MergeBuffer& m, int x, int y, double& fro
 double ErrorEstimator::pixelRelMSE(const MergeBuffer& m, int x, int y) const {
     double a, b;
     if (crossFitted(x, y) && pixelHalves(m, x, y, a, b)) return 0.5 * (a + b);
+    if (neighbourFitted(x, y)) return pixelNeighbourRelMSE(m, x, y);
     // Fewer than two groups or too few samples per half: the pixel's own mean (biased low
     // on heavy tails).
     return pixelOwnRelMSE(m, x, y);
+}
+
+bool ErrorEstimator::neighbourFitted(int x, int y) const {
+    const size_t i = idx(x, y);
+    const uint32_t pa = groups_[i * 2], pb = groups_[i * 2 + 1];
+    return pa >= 1 && pb >= 1 && std::min(pa, pb) < 2 && crossFitted(x, y);
+}
+
+double ErrorEstimator::pixelNeighbourRelMSE(const MergeBuffer& m, int x, int y) const {
+    double mean[3] = {0, 0, 0}, var[3] = {0, 0, 0};
+    int n = 0, nv = 0;
+    for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+            const int u = x + dx, v = y + dy;
+            if ((dx == 0 && dy == 0) || u < 0 || v < 0 || u >= width_ || v >= height_) continue;
+            const double* q = m.normalised(u, v);
+            if (!(q[3] > 0)) continue;
+            ++n;
+            for (int c = 0; c < 3; ++c) mean[c] += q[c] / q[3];
+            if (groups(u, v) < 2) continue;
+            ++nv;
+            for (int c = 0; c < 3; ++c) var[c] += variance(m, u, v, c);
+        }
+    if (n == 0) return pixelOwnRelMSE(m, x, y);
+    double e = 0;
+    for (int c = 0; c < 3; ++c) {
+        // The variance of a mean of n neighbours: their mean variance over n.
+        const double nbVar = nv > 0 ? var[c] / nv / n : 0.0;
+        const double vpx = variance(m, x, y, c);
+        e += vpx / denominator(mean[c] / n, nbVar);
+    }
+    return e / 3;
 }
 
 double ErrorEstimator::pixelOwnRelMSE(const MergeBuffer& m, int x, int y) const {
@@ -229,16 +262,22 @@ ErrorEstimator::RegionEstimate ErrorEstimator::regionEstimate(const MergeBuffer&
         return e;
     }
     // Sums in the order the single queries take them: the same values to the last bit.
-    double shown = 0, sa = 0, sb = 0, own = 0;
-    bool halves = true, fitted = true;
+    double shown = 0, sa = 0, sb = 0, own = 0, ca = 0, cb = 0;
+    int na = 0, nb = 0;
+    bool halves = true, fitted = true, everywhere = true;
     for (int y = c.y0; y < c.y1; ++y)
         for (int x = c.x0; x < c.x1; ++x) {
             double a = 0, b = 0;
             const bool h = pixelHalves(m, x, y, a, b);
             const bool f = crossFitted(x, y);
             const double o = pixelOwnRelMSE(m, x, y);
-            shown += f && h ? 0.5 * (a + b) : o;
+            const bool nf = !(f && h) && neighbourFitted(x, y);
+            const double p = f && h ? 0.5 * (a + b) : nf ? pixelNeighbourRelMSE(m, x, y) : o;
+            shown += p;
+            ((x + y) % 2 ? cb : ca) += p;
+            ++((x + y) % 2 ? nb : na);
             halves = halves && h;
+            everywhere = everywhere && ((f && h) || nf);
             sa += a;
             sb += b;
             own += o;
@@ -249,6 +288,8 @@ ErrorEstimator::RegionEstimate ErrorEstimator::regionEstimate(const MergeBuffer&
     e.halves = halves ? std::make_pair(sa / area, sb / area) : std::make_pair(nan, nan);
     e.own = own / area;
     e.crossFitted = fitted;
+    e.checker = {na ? ca / na : nan, nb ? cb / nb : nan};
+    e.everywhere = everywhere;
     return e;
 }
 
@@ -263,6 +304,41 @@ bool ErrorEstimator::crossFitted(const Rect& r) const {
         for (int x = c.x0; x < c.x1; ++x)
             if (!crossFitted(x, y)) return false;
     return true;
+}
+
+ErrorEstimator::Reliability ErrorEstimator::neighbourReliabilityOf(double a, double b, double own,
+                                                                   double shown) {
+    if (std::isnan(a) || std::isnan(b) || std::isnan(own) || std::isnan(shown))
+        return Reliability::TooFewGroups;
+    if (std::abs(a - b) > kAgreement * (a + b)) return Reliability::HalvesDisagree;
+    const double apart = std::max(own, shown), close = std::min(own, shown);
+    return apart > kBracket * close ? Reliability::HalvesDisagree : Reliability::Reliable;
+}
+
+ErrorEstimator::RegionEstimate ErrorEstimator::RegionEstimate::mean(
+    const std::vector<RegionEstimate>& parts, const std::vector<double>& areas) {
+    RegionEstimate e;
+    e.halves = {0, 0};
+    e.checker = {0, 0};
+    e.crossFitted = e.everywhere = true;
+    double total = 0;
+    for (size_t t = 0; t < parts.size(); ++t) {
+        const RegionEstimate& p = parts[t];
+        const double a = areas[t];
+        total += a;
+        e.relMSE += p.relMSE * a;
+        e.halves.first += p.halves.first * a;
+        e.halves.second += p.halves.second * a;
+        e.own += p.own * a;
+        e.checker.first += p.checker.first * a;
+        e.checker.second += p.checker.second * a;
+        e.crossFitted = e.crossFitted && p.crossFitted;
+        e.everywhere = e.everywhere && p.everywhere;
+    }
+    for (double* v : {&e.relMSE, &e.halves.first, &e.halves.second, &e.own, &e.checker.first,
+                      &e.checker.second})
+        *v /= total;
+    return e;
 }
 
 ErrorEstimator::Reliability ErrorEstimator::reliabilityOf(double a, double b, double own,

@@ -11,11 +11,12 @@ TileEstimates::TileEstimates(const std::vector<Rect>& tiles, int width, int tile
       columns_(tileSize > 0 ? (width + tileSize - 1) / tileSize : 0),
       tileSize_(tileSize),
       value_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
-      halves_(tiles.size()),
-      crossFitted_(tiles.size(), 0),
-      own_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
+      est_(tiles.size()),
       stale_(tiles.size(), 1) {
-    for (const Rect& r : tiles_) pixels_ += r.area();
+    for (const Rect& r : tiles_) {
+        pixels_ += r.area();
+        areas_.push_back(double(r.area()));
+    }
 }
 
 void TileEstimates::touched(const Rect& region) {
@@ -40,9 +41,7 @@ double TileEstimates::image(const job::JobImage& e) {
             value_[t] = r.relMSE;
             // Stays stale while some pixel lacks its groups: rescanned at the next call.
             if (std::isnan(value_[t])) return value_[t];
-            halves_[t] = r.halves;
-            crossFitted_[t] = r.crossFitted ? 1 : 0;
-            own_[t] = r.own;
+            est_[t] = r;
             stale_[t] = 0;
         }
         sum += value_[t] * double(tiles_[t].area());
@@ -52,21 +51,10 @@ double TileEstimates::image(const job::JobImage& e) {
 }
 
 ErrorEstimator::Reliability TileEstimates::reliability() const {
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    if (!complete_) return ErrorEstimator::reliabilityOf(nan, nan, nan, false);
-    // The image's halves and own-mean estimate are the area-weighted means of its tiles'
-    // (each a mean over pixels).
-    double a = 0, b = 0, own = 0;
-    bool fitted = true;
-    for (size_t t = 0; t < tiles_.size(); ++t) {
-        const double area = double(tiles_[t].area());
-        a += halves_[t].first * area;
-        b += halves_[t].second * area;
-        own += own_[t] * area;
-        fitted = fitted && crossFitted_[t];
-    }
-    const double n = double(pixels_);
-    return ErrorEstimator::reliabilityOf(a / n, b / n, own / n, fitted);
+    if (!complete_) return ErrorEstimator::Reliability::TooFewGroups;
+    // The image's estimates are the area-weighted means of its tiles' (each a mean over
+    // pixels).
+    return ErrorEstimator::RegionEstimate::mean(est_, areas_).reliability();
 }
 
 }  // namespace tessera::coord

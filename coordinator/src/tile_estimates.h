@@ -32,11 +32,9 @@ private:
     std::vector<Rect> tiles_;
     int columns_ = 0, tileSize_ = 0;
     int64_t pixels_ = 0;
-    std::vector<double> value_;
-    std::vector<std::pair<double, double>> halves_;  // job::JobImage::halfRelMSE per tile
-    std::vector<uint8_t> crossFitted_;               // job::JobImage::crossFitted per tile
-    std::vector<double> own_;                        // job::JobImage::ownRelMSE per tile
-    bool complete_ = false;                          // image() scanned every tile it needed
+    std::vector<double> value_, areas_;
+    std::vector<ErrorEstimator::RegionEstimate> est_;  // job::JobImage::regionEstimate per tile
+    bool complete_ = false;                            // image() scanned every tile it needed
     std::vector<uint8_t> stale_;
 };
 

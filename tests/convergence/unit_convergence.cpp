@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 
 #include "tessera/convergence.h"
@@ -498,6 +499,55 @@ TEST(ErrorEstimator, ReliabilitySaysWhy) {
     EXPECT_STREQ(reliabilityNote(R::Reliable), "");
     EXPECT_NE(std::string(reliabilityNote(R::TooFewGroups)).find("too few"), std::string::npos);
     EXPECT_NE(std::string(reliabilityNote(R::HalvesDisagree)).find("disagree"), std::string::npos);
+}
+
+// Two replicates of 32 samples, one per half (sobol's first 64 samples): no half has two
+// groups, so each pixel's spread is divided by its neighbours' means. On a smooth image of
+// known noise that estimate is near the truth and trusted; with rare bright samples the
+// pixels' own means disagree with it and it is not.
+void addReplicatePass(job::JobImage& e, int w, int h, uint64_t block,
+                      const std::function<double(size_t)>& sample) {
+    WeightedTile t;
+    t.allocate(Rect{0, 0, w, h}, 0, w, h);
+    t.sampleBegin = block * 32;
+    t.sampleEnd = t.sampleBegin + 32;
+    t.replicate = 32;
+    for (size_t i = 0; i < t.pixelCount(); ++i) {
+        double sum = 0;
+        for (int k = 0; k < 32; ++k) sum += sample(i);
+        for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] = float(sum);
+        t.rgbw[i * 4 + 3] = 32.0f;
+        t.count[i] = 32;
+    }
+    e.add(t);
+}
+
+TEST(ErrorEstimator, TwoReplicatesTakeTheirNeighboursMeans) {
+    using R = ErrorEstimator::Reliability;
+    const int w = 32, h = 32;
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> n01;
+    job::JobImage smooth(w, h);
+    const double mu = 0.4, sigma = 0.3;
+    for (uint64_t b = 0; b < 2; ++b)
+        addReplicatePass(smooth, w, h, b, [&](size_t) { return mu + sigma * n01(rng); });
+    const Rect all{0, 0, w, h};
+    EXPECT_TRUE(std::isnan(smooth.halfRelMSE(all).first));  // one group per half
+    const double truth = sigma * sigma / 64 / (mu * mu + 0.01);
+    std::printf("two replicates, smooth: estimate %.4g, true %.4g\n", smooth.estimatedRelMSE(),
+                truth);
+    EXPECT_NEAR(smooth.estimatedRelMSE() / truth, 1.0, 0.1);
+    EXPECT_EQ(smooth.reliability(), R::Reliable);
+
+    job::JobImage heavy(w, h);
+    std::uniform_real_distribution<double> u01;
+    for (uint64_t b = 0; b < 2; ++b)
+        addReplicatePass(heavy, w, h, b,
+                         [&](size_t) { return 0.05 + (u01(rng) < 0.002 ? 200.0 : 0.0); });
+    std::printf("two replicates, rare bright samples: estimate %.4g, own %.4g\n",
+                heavy.estimatedRelMSE(), heavy.ownRelMSE(all));
+    EXPECT_EQ(heavy.reliability(), R::HalvesDisagree);
+    EXPECT_FALSE(heavy.reliable());
 }
 
 // Heavy tails at few samples: a dim image with rare bright samples (a caustic). A pixel's own

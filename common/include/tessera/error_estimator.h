@@ -35,6 +35,7 @@
 // (job/job_image.h holds the two), which every query reads.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <utility>
@@ -75,7 +76,8 @@ public:
     double tileRelMSE(const MergeBuffer& m, const Rect& r) const;
 
     // Whether the estimate of the rectangle can be trusted: at least 2 groups per half
-    // everywhere, the two halves' estimates agree, and the estimate from the pixels' own
+    // everywhere (or, with 32 samples per half, neighbour denominators: RegionEstimate), the
+    // two halves' estimates agree, and the estimate from the pixels' own
     // means (biased low by heavy tails; shown below 32 samples per half) agrees with the
     // cross-fitted one (which leans high where a half missed rare bright samples): within a
     // factor of 2 below 32 samples per half, of 3 from there on. See docs/convergence.md for
@@ -93,6 +95,11 @@ public:
     // mean of its tiles' halfRelMSE), its shown estimate (tileRelMSE) and whether every pixel
     // of it is cross-fitted.
     static Reliability reliabilityOf(double halfA, double halfB, double shown, bool crossFitted);
+    // The same where the shown estimate rests on neighbour denominators: the checkerboard's
+    // halves agree within 20% of their sum, and the estimate from the pixels' own means is
+    // within a factor of 2 of it; else a few rare samples carry it.
+    static Reliability neighbourReliabilityOf(double checkerA, double checkerB, double own,
+                                              double shown);
     // Whether every pixel of the rectangle has 32 samples per half (its estimate is then
     // cross-fitted).
     bool crossFitted(const Rect& r) const;
@@ -108,14 +115,28 @@ public:
     // What the estimate says of a rectangle (clipped to the image), from one pass over its
     // pixels: tileRelMSE, halfRelMSE, ownRelMSE and crossFitted, the same values as each
     // query on its own.
+    //
+    // Where a half of some pixel has one group only (a randomised-QMC sampler's first two
+    // replicates) but 32 samples per half, the pixel's estimate divides its spread by a
+    // denominator from its neighbours' means (pixelNeighbourRelMSE), and the region's halves
+    // are its checkerboard's two colours of pixels (`checker`); `everywhere` says every
+    // pixel had a cross-fitted or a neighbour estimate.
     struct RegionEstimate {
         double relMSE = 0;
         std::pair<double, double> halves;
         double own = 0;
         bool crossFitted = false;
+        std::pair<double, double> checker;
+        bool everywhere = false;
         Reliability reliability() const {
-            return reliabilityOf(halves.first, halves.second, own, crossFitted);
+            if (!std::isnan(halves.first) && !std::isnan(halves.second))
+                return reliabilityOf(halves.first, halves.second, own, crossFitted);
+            if (!everywhere) return Reliability::TooFewGroups;
+            return neighbourReliabilityOf(checker.first, checker.second, own, relMSE);
         }
+        // The area-weighted mean of regions' estimates (the image's from its tiles').
+        static RegionEstimate mean(const std::vector<RegionEstimate>& parts,
+                                   const std::vector<double>& areas);
     };
     RegionEstimate regionEstimate(const MergeBuffer& m, const Rect& r) const;
 
@@ -155,6 +176,12 @@ private:
     bool pixelHalves(const MergeBuffer& m, int x, int y, double& fromA, double& fromB) const;
     bool crossFitted(int x, int y) const;
     double pixelOwnRelMSE(const MergeBuffer& m, int x, int y) const;
+    // Whether the pixel's estimate takes neighbour denominators: 32 samples per half, at
+    // least one group in each, fewer than two in one.
+    bool neighbourFitted(int x, int y) const;
+    // The pixel's spread over (μ² + 0.01), μ the mean of its 8 neighbours' means (those in
+    // the image), which its own samples do not bias.
+    double pixelNeighbourRelMSE(const MergeBuffer& m, int x, int y) const;
     int width_ = 0, height_ = 0;
     std::map<std::pair<int, int>, TileGroups> tiles_;  // by tile origin
     // Per pixel and half: own-tile Σ S_k (RGB), Σ W_k, Σ S_k²/W_k (RGB) over its groups, and
