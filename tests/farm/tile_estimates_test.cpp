@@ -64,6 +64,38 @@ TEST(TileEstimates, EqualTheWholeImageScanAfterEveryMerge) {
     EXPECT_GT(reliable, 6);   // and from 4 passes on, a reliable one
 }
 
+// Two replicates of 32 samples (sobol's first 64): the tiles' estimates take neighbour
+// denominators and the image's reliability comes from their checkerboard halves; the cache
+// says what the whole-image scan says, and both trust it.
+TEST(TileEstimates, TwoReplicatesAgreeWithTheWholeImageScan) {
+    const std::vector<Rect> tiles = makeTiles(kW, kH, kTile);
+    job::JobImage est(kW, kH);
+    TileEstimates cache(tiles, kW, kTile);
+    std::mt19937_64 rng(11);
+    std::normal_distribution<float> noise(0.5f, 0.2f);
+    for (uint64_t block = 0; block < 2; ++block)
+        for (const Rect& tile : tiles) {
+            WeightedTile t;
+            t.allocate(tile, 0, kW, kH);
+            t.sampleBegin = block * 32;
+            t.sampleEnd = t.sampleBegin + 32;
+            t.replicate = 32;
+            for (size_t i = 0; i < t.pixelCount(); ++i) {
+                for (int k = 0; k < 32; ++k)
+                    for (int c = 0; c < 3; ++c) t.rgbw[i * 4 + c] += std::max(0.0f, noise(rng));
+                t.rgbw[i * 4 + 3] = 32.0f;
+                t.count[i] = 32;
+            }
+            est.add(t);
+            cache.touched(t.region);
+        }
+    const double want = est.estimatedRelMSE();
+    ASSERT_FALSE(std::isnan(want));
+    EXPECT_NEAR(cache.image(est), want, 1e-12 * want);
+    EXPECT_EQ(est.reliability(), ErrorEstimator::Reliability::Reliable);
+    EXPECT_EQ(cache.reliability(), est.reliability());
+}
+
 TEST(TileEstimates, RescanOnlyWhatAMergeTouched) {
     const std::vector<Rect> tiles = makeTiles(kW, kH, kTile);
     job::JobImage est(kW, kH);
