@@ -10,7 +10,6 @@ TileEstimates::TileEstimates(const std::vector<Rect>& tiles, int width, int tile
     : tiles_(tiles),
       columns_(tileSize > 0 ? (width + tileSize - 1) / tileSize : 0),
       tileSize_(tileSize),
-      value_(tiles.size(), std::numeric_limits<double>::quiet_NaN()),
       est_(tiles.size()),
       stale_(tiles.size(), 1) {
     for (const Rect& r : tiles_) {
@@ -37,14 +36,12 @@ double TileEstimates::image(const job::JobImage& e) {
     double sum = 0;
     for (size_t t = 0; t < tiles_.size(); ++t) {
         if (stale_[t]) {
-            const ErrorEstimator::RegionEstimate r = e.regionEstimate(tiles_[t]);
-            value_[t] = r.relMSE;
+            est_[t] = e.regionEstimate(tiles_[t]);
             // Stays stale while some pixel lacks its groups: rescanned at the next call.
-            if (std::isnan(value_[t])) return value_[t];
-            est_[t] = r;
+            if (std::isnan(est_[t].relMSE)) return est_[t].relMSE;
             stale_[t] = 0;
         }
-        sum += value_[t] * double(tiles_[t].area());
+        sum += est_[t].relMSE * areas_[t];
     }
     complete_ = true;
     return sum / double(pixels_);

@@ -19,7 +19,7 @@ public:
     TileEstimates() = default;
     // The job's tiles (row-major, as makeTiles cuts them, `tileSize` apart), all stale.
     TileEstimates(const std::vector<Rect>& tiles, int width, int tileSize);
-    bool empty() const { return value_.empty(); }
+    bool empty() const { return est_.empty(); }
     // The pixels of `region` (a merged result's, border included) changed.
     void touched(const Rect& region);
     // The image's estimate from `e`: NaN while some pixel has fewer than two groups.
@@ -32,7 +32,7 @@ private:
     std::vector<Rect> tiles_;
     int columns_ = 0, tileSize_ = 0;
     int64_t pixels_ = 0;
-    std::vector<double> value_, areas_;
+    std::vector<double> areas_;
     std::vector<ErrorEstimator::RegionEstimate> est_;  // job::JobImage::regionEstimate per tile
     bool complete_ = false;                            // image() scanned every tile it needed
     std::vector<uint8_t> stale_;
