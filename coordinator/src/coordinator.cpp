@@ -1,5 +1,6 @@
-// The facade (coordinator.h): each call takes the lock and hands over to its manager; two
-// background threads expire leases and write checkpoints, partial images and retention.
+// The facade (coordinator.h): each call hands over to its manager, most with the farm's
+// lock taken; two background threads expire leases and write checkpoints, partial images
+// and retention.
 #include "coordinator.h"
 
 #include <spdlog/spdlog.h>
@@ -16,7 +17,11 @@ using Lock = std::unique_lock<std::mutex>;
 using Guard = std::lock_guard<std::mutex>;
 
 Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> store)
-    : s_(std::move(opts), std::move(store)) {
+    : s_(std::move(opts), std::move(store)),
+      // Seen within three lease periods (and at least ten seconds): the listing's rule.
+      fleet_(std::max(s_.opts.leaseTtl * 3, std::chrono::milliseconds(10000)),
+             std::max(s_.opts.endedLeaseKeep, s_.opts.leaseTtl * 4), s_.opts.maxEndedLeases,
+             s_.workCv) {
     fs::create_directories(s_.resultsDir);
     fs::create_directories(s_.tmpDir);
     fs::create_directories(s_.jobsDir);
@@ -42,6 +47,7 @@ Coordinator::Coordinator(CoordinatorOptions opts, std::unique_ptr<StateStore> st
             try {
                 // First, as results and previews of ended jobs wait for them.
                 life_.writePartials(lk);
+                life_.removeLeftFiles();
                 // While the state folder fails, a probe finds out when it works again: then
                 // long polls hand out units and finished jobs write their results.
                 if (s_.storage.failing()) {
@@ -158,26 +164,24 @@ std::vector<v1::WorkerInfo> Coordinator::listWorkers() {
     return views_.listWorkers();
 }
 
+// The worker side takes the locks it needs itself: registrations and heartbeats only the
+// fleet's, a lease and a CompleteWork the farm's once.
 Status Coordinator::registerWorker(const v1::RegisterWorkerRequest& req,
                                    v1::RegisterWorkerReply* out) {
-    Lock lk(s_.mu);
-    return sched_.registerWorker(lk, req, out);
+    return sched_.registerWorker(req, out);
 }
 
 Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds wait,
                           v1::LeaseWorkReply* out, uint32_t maxUnits) {
-    Lock lk(s_.mu);
-    return sched_.lease(lk, workerId, wait, out, maxUnits);
+    return sched_.lease(workerId, wait, out, maxUnits);
 }
 
 Status Coordinator::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out) {
-    Guard g(s_.mu);
     return sched_.heartbeat(req, out);
 }
 
 Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {
-    Lock lk(s_.mu);
-    return merger_.complete(lk, req, out);
+    return merger_.complete(req, out);
 }
 
 void Coordinator::expireLeases() {

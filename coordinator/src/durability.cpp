@@ -38,11 +38,10 @@ Durability::Snapshot Durability::snapshot(Job& j) {
     s.merged.resize(j.units.size());
     for (uint32_t u = 0; u < j.units.size(); ++u) s.merged[u] = j.units[u].state == UnitState::Done;
     s.image = life_.buffer(j);
-    // Results synced to the old journal but not merged yet are not in this snapshot: the new
-    // journal carries them, so the old files can go once the checkpoint is in place.
-    std::vector<std::pair<uint32_t, const std::string*>> carry(j.inflight.begin(),
-                                                               j.inflight.end());
-    s.obsolete = j.journal->rotate(carry);
+    // Every record appended so far is merged (the Merger does both in one hold of the lock),
+    // so this snapshot holds them all: the new journal carries nothing, and the old files
+    // can go once the checkpoint is in place.
+    s.obsolete = j.journal->rotate({});
     s.journal = j.journal;
     j.lastCheckpoint = Clock::now();
     j.mergedSinceCheckpoint = 0;
@@ -80,7 +79,7 @@ void Durability::writeCheckpoint(std::unique_lock<std::mutex>& lk, Snapshot& s) 
         spdlog::error("job={} event=checkpoint-failed error=\"{}\"", j.rec.id, error);
         return;
     }
-    if (!j.journal && farm::isTerminal(j.rec.state)) life_.removeJobFiles(j);
+    if (!j.journal && farm::isTerminal(j.rec.state)) life_.removeFilesOfEnded(j);
     spdlog::debug("job={} event=checkpoint bytes={}", j.rec.id, bytes);
 }
 

@@ -1,8 +1,8 @@
-// What every manager of the coordinator reads and changes, under one lock: the jobs, the
-// leases, the workers, the store and the state folder, the wake-ups of the threads that
-// wait on them, and the counters for /metrics. Plain data: the behaviour is the managers'
-// (JobLifecycle, Scheduler, Merger, Durability, Views, Operations, JobLogs, StateFolder),
-// and the Coordinator is the facade that takes the lock and calls them.
+// What the coordinator's managers share under the farm's lock: the jobs, the store and the
+// state folder, the wake-ups of the threads that wait on them, and the counters for
+// /metrics. Plain data: the behaviour is the managers' (JobLifecycle, Scheduler, Merger,
+// Durability, Views, Operations, JobLogs, StateFolder). The workers and their leases are
+// not here: the Fleet (fleet.h) keeps them under a lock of its own.
 #pragma once
 
 #include <chrono>
@@ -15,7 +15,6 @@
 #include <vector>
 
 #include "job_table.h"
-#include "lease_table.h"
 #include "retention.h"
 #include "spec_check.h"
 #include "storage_health.h"
@@ -24,7 +23,6 @@
 #include "tessera/farm/common.h"
 #include "tessera/job/job_image.h"
 #include "unit_rates.h"
-#include "worker_registry.h"
 
 namespace tessera::coord {
 
@@ -100,8 +98,8 @@ struct FarmState {
     std::filesystem::path resultsDir, tmpDir, jobsDir;
     std::string instance;  // random prefix so ids from two coordinator runs never collide
 
-    // Guards everything below. resolveMu is taken before it, never after: final images,
-    // partial results and previews are resolved one at a time, as each takes 12 bytes a
+    // The farm's lock: guards everything below. resolveMu is taken before it, never after: final
+    // images, partial results and previews are resolved one at a time, as each takes 12 bytes a
     // pixel beyond the job's buffers (counted once in jobMemoryBytes).
     std::mutex mu, resolveMu;
     // workCv: units to hand out (long polls); eventCv: job events (watchers); stopCv: the
@@ -111,16 +109,13 @@ struct FarmState {
     bool stopping = false;
 
     JobTable jobs;
-    LeaseTable leases;
-    WorkerRegistry workers;
     StorageHealth storage;
     UnitRates unitRates;
     BlobHolds blobHolds;
     std::vector<PartialImage> partials;
-    uint64_t nextWorker = 1;
 
     // Counters for /metrics.
-    uint64_t leaseExpiries = 0, merges = 0, tileBytes = 0, jobsRetired = 0;
+    uint64_t merges = 0, tileBytes = 0, jobsRetired = 0;
     double mergeSeconds = 0;  // decoding and merging returned tiles
 };
 

@@ -4,6 +4,7 @@
 // without the rest of the coordinator (its image, contract, header, views) are its methods.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <map>
 #include <memory>
@@ -70,14 +71,16 @@ struct Job {
     job::JobImage merged;
     TileEstimates estimates;
     EventLog events;
-    // Durability of the merges (journal.h): the unit results appended to the journal but
-    // not merged yet (pointers into the requests being served), and checkpoint state.
-    // Shared: a merge syncs it outside the lock while a cancel may drop it.
+    // Durability of the merges (journal.h) and checkpoint state. A result is appended and
+    // merged under the farm's lock and synced after it: `syncing` counts the calls whose
+    // sync is under way (they hold the journal; a cancel may drop the job's pointer
+    // meanwhile), and the job's files stay while any is.
     std::shared_ptr<Journal> journal;
-    std::map<uint32_t, const std::string*> inflight;
+    std::shared_ptr<std::atomic<uint32_t>> syncing = std::make_shared<std::atomic<uint32_t>>(0);
     Clock::time_point lastCheckpoint{};
     uint32_t mergedSinceCheckpoint = 0;
     bool checkpointing = false;
+    bool filesLeft = false;  // ended, its files wait for a checkpoint or sync to finish
     // Every unit is merged but the result could not be written (the state folder failed):
     // retried once it can be written again.
     bool finishPending = false;

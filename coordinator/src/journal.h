@@ -6,9 +6,10 @@
 // is exactly the set of acknowledged merges: none lost, none merged twice.
 //
 // Files in the job's folder: checkpoint.bin (written to a temporary file, fsynced, renamed),
-// journal-<generation>.bin. A checkpoint starts a new journal generation that carries over
-// the records of units still in flight (appended but not yet merged), so the older journals
-// can be deleted once the checkpoint is durable. Replaying tolerates a torn last record
+// journal-<generation>.bin. A checkpoint starts a new journal generation, which can carry
+// over records its buffer lacks (the coordinator has none: it appends and merges a result
+// in one hold of its lock), so the older journals can be deleted once the checkpoint is
+// durable. Replaying tolerates a torn last record
 // (a crash mid-append: that unit was never acknowledged) and skips a damaged record in the
 // middle (a bad disk block) by searching for the next intact one, so that the records after
 // it, which were acknowledged, still count.

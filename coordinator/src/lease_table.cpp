@@ -30,7 +30,7 @@ void LeaseTable::remember(const Lease& l, bool completed, Clock::time_point now)
         perWorker_.erase(w);
     if (onEnded_) onEnded_(l.workerId);
     if (maxEnded_ == 0) return;
-    ended_[l.id] = Ended{l.jobId, l.workerId, completed, now};
+    ended_[l.id] = Ended{l.jobId, l.workerId, l.unit, completed, true, 0, now};
     endOrder_.emplace_back(now, l.id);
     prune(now);
 }
@@ -53,6 +53,19 @@ void LeaseTable::end(const std::string& id, bool completed, Clock::time_point no
 
 void LeaseTable::markCompleted(const std::string& id) {
     if (auto it = ended_.find(id); it != ended_.end()) it->second.completed = true;
+}
+
+void LeaseTable::endMerged(const std::string& id, uint32_t crc, Clock::time_point now) {
+    end(id, /*completed=*/true, now);
+    if (auto it = ended_.find(id); it != ended_.end()) {
+        it->second.completed = true;
+        it->second.durable = false;
+        it->second.crc = crc;
+    }
+}
+
+void LeaseTable::markDurable(const std::string& id) {
+    if (auto it = ended_.find(id); it != ended_.end()) it->second.durable = true;
 }
 
 size_t LeaseTable::forgetJobs(const std::unordered_set<std::string>& jobIds) {

@@ -15,6 +15,8 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "tile_check.h"
+
 namespace tessera::coord {
 
 class LeaseTable {
@@ -25,11 +27,19 @@ public:
         std::string id, jobId, workerId;
         uint32_t unit = 0;
         Clock::time_point deadline;
+        // What its result must be, fixed when it was granted: a result is decoded against it
+        // before the farm's lock is taken.
+        TileContract contract;
     };
     // What is known of a lease that is not active.
     struct Ended {
         std::string jobId, workerId;
+        uint32_t unit = 0;
         bool completed = false;  // a result or failure for it was already answered
+        // Its result was merged, and its journal record is not known to be on disk: the
+        // worker is told to send it again, which is then journaled once more, not merged.
+        bool durable = true;
+        uint32_t crc = 0;  // of that result, so that only the same bytes count as it
         Clock::time_point at;
     };
 
@@ -44,6 +54,10 @@ public:
     void end(const std::string& id, bool completed, Clock::time_point now = Clock::now());
     // A result arrived for an ended lease: later ones are answered "already completed".
     void markCompleted(const std::string& id);
+    // Ends the active lease `id` as completed by a merged result (checksum `crc`) whose
+    // journal record is not yet durable; markDurable says when it is.
+    void endMerged(const std::string& id, uint32_t crc, Clock::time_point now = Clock::now());
+    void markDurable(const std::string& id);
     // Forgets the ended leases of jobs that no longer exist (retention removed them): their
     // records would otherwise outlive the jobs by `keepFor`, a memory that grows with the
     // units a busy farm merges. A late result for one is then refused as unknown. Returns

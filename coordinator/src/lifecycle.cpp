@@ -111,7 +111,7 @@ Status JobLifecycle::submit(std::unique_lock<std::mutex>& lk, v1::JobSpec spec, 
     // Before its blobs are looked at, until it is recorded: garbage collection spares them.
     const BlobPins pinned(s_.blobHolds, spec);
     const UnitSizing sizing{s_.unitRates.rate(unitRateKey(spec)), s_.opts.unitSeconds,
-                            s_.workers.onlineCount(), s_.workers.onlineThreads()};
+                            fleet_.onlineCount(), fleet_.onlineThreads()};
     // Checking every file and decoding the reference take a while: without the lock.
     std::unique_ptr<Job> job;
     bool sized = false;
@@ -201,8 +201,20 @@ void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) 
         j.reference = Image();
         // The record above is final: the journal and checkpoint have nothing left to protect.
         j.journal.reset();
-        if (!j.checkpointing) removeJobFiles(j);
+        removeFilesOfEnded(j);
     }
+}
+
+void JobLifecycle::removeFilesOfEnded(Job& j) {
+    // A checkpoint being written or a result being synced still use them: the checkpointer
+    // removes them once neither does.
+    j.filesLeft = j.checkpointing || *j.syncing > 0;
+    if (!j.filesLeft) removeJobFiles(j);
+}
+
+void JobLifecycle::removeLeftFiles() {
+    for (auto& [id, j] : s_.jobs.all())
+        if (j->filesLeft && farm::isTerminal(j->rec.state)) removeFilesOfEnded(*j);
 }
 
 void JobLifecycle::removeJobFiles(const Job& j) {
@@ -384,11 +396,9 @@ void JobLifecycle::fail(Job& j, std::string error) {
 }
 
 void JobLifecycle::revokeLeasesOf(Job& j) {
-    s_.leases.endIf([&](const Lease& l) { return l.jobId == j.rec.id; },
-                    [&](const Lease& l) {
-                        spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id,
-                                     l.unit, l.workerId, l.id);
-                    });
+    for (const Lease& l : fleet_.endIf([&](const Lease& l) { return l.jobId == j.rec.id; }))
+        spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id, l.unit,
+                     l.workerId, l.id);
     j.units.stopAll();
 }
 
@@ -462,12 +472,11 @@ void JobLifecycle::finish(Job& j) {
     keepFinalState(nullptr, j);
 }
 
-void JobLifecycle::finishUnlocked(std::unique_lock<std::mutex>& lk, const std::string& id) {
+void JobLifecycle::finishUnlocked(const std::string& id) {
     // One final image at a time, as results and previews (its bytes are counted once in
     // the memory bound); resolveMu is taken before mu, as they take it.
-    lk.unlock();
     std::lock_guard<std::mutex> one(s_.resolveMu);
-    lk.lock();
+    std::unique_lock<std::mutex> lk(s_.mu);
     Job* j = s_.jobs.find(id);
     FinalImage f;
     if (!j || !beginFinish(*j, &f)) return;
@@ -484,7 +493,9 @@ void JobLifecycle::retryPendingFinishes(std::unique_lock<std::mutex>& lk) {
     std::vector<std::string> pending;
     for (auto& [id, j] : s_.jobs.all())
         if (j->finishPending && !farm::isTerminal(j->rec.state)) pending.push_back(id);
-    for (const std::string& id : pending) finishUnlocked(lk, id);
+    lk.unlock();
+    for (const std::string& id : pending) finishUnlocked(id);
+    lk.lock();
 }
 
 void JobLifecycle::pushEvent(Job& j, v1::EventKind kind, const std::string& message,

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "farm_state.h"
+#include "fleet.h"
 #include "job.h"
 #include "job_log_ops.h"
 #include "scheduling.h"
@@ -21,7 +22,7 @@ namespace tessera::coord {
 
 class JobLifecycle {
 public:
-    JobLifecycle(FarmState& s, JobLogs& logs) : s_(s), logs_(logs) {}
+    JobLifecycle(FarmState& s, Fleet& fleet, JobLogs& logs) : s_(s), fleet_(fleet), logs_(logs) {}
 
     // Every function is called with s.mu held. Those given the lock release it while they
     // do slow work (checks, decoding, files) and hold it again when they return.
@@ -40,6 +41,10 @@ public:
                         job::JobImage* out);
     // The job's folder once it has ended: a done job keeps final.bin, the rest goes.
     void removeJobFiles(const Job& j);
+    // An ended job's files, now or, while a checkpoint or a sync still uses them, by
+    // removeLeftFiles (the checkpointer's, every half second) once none does.
+    void removeFilesOfEnded(Job& j);
+    void removeLeftFiles();
 
     void setState(Job& j, v1::JobState s, const std::string& message);
     // Ends every lease of the job and fails it with `error`.
@@ -65,7 +70,7 @@ public:
     // and it is done, or it waits for the state folder (finishPending).
     void endRender(Job& j);
     void finish(Job& j);
-    void finishUnlocked(std::unique_lock<std::mutex>& lk, const std::string& id);
+    void finishUnlocked(const std::string& id);
     // The jobs whose result could not be written, once the state folder works again.
     void retryPendingFinishes(std::unique_lock<std::mutex>& lk);
 
@@ -89,6 +94,7 @@ private:
     void endFinish(Job* j, const FinalImage& f, const std::string& error);
 
     FarmState& s_;
+    Fleet& fleet_;
     JobLogs& logs_;
 };
 

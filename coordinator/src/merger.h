@@ -1,17 +1,20 @@
-// The merger: a worker's results, each checked against its unit's contract, decoded outside
-// the lock, made durable in the job's journal (one sync per journal for a whole call, and by
-// group commit for the calls that arrive meanwhile) and merged exactly once. A job whose
-// units are all in writes its result; a CompleteWork that asks for more units gets them.
+// The merger: a worker's results, each checked against its unit's contract, decoded before
+// the farm's lock is taken, then under that lock once appended to the job's journal and
+// merged, and synced after it (one sync per journal for a whole call, and by group commit
+// for the calls that arrive meanwhile). A worker is told a result is merged only once its
+// record is on disk. A job whose units are all in writes its result; a CompleteWork that
+// asks for more units gets them.
 #pragma once
 
 #include <grpcpp/support/status.h>
 
 #include <map>
-#include <mutex>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "farm_state.h"
+#include "fleet.h"
 #include "job.h"
 #include "tessera/v1/worker.pb.h"
 #include "tessera/weighted_tile.h"
@@ -25,14 +28,12 @@ class Scheduler;
 
 class Merger {
 public:
-    Merger(FarmState& s, JobLifecycle& life, JobLogs& logs, Scheduler& sched)
-        : s_(s), life_(life), logs_(logs), sched_(sched), unitLogs_(s.resultsDir) {}
+    Merger(FarmState& s, Fleet& fleet, JobLifecycle& life, JobLogs& logs, Scheduler& sched)
+        : s_(s), fleet_(fleet), life_(life), logs_(logs), sched_(sched), unitLogs_(s.resultsDir) {}
 
-    // With s.mu held; released while the results are decoded, synced and the final images
-    // written. Merges or records the results; with want_units, the reply also carries the
-    // next units.
-    grpc::Status complete(std::unique_lock<std::mutex>& lk, const v1::CompleteWorkRequest& req,
-                          v1::CompleteWorkReply* out);
+    // Takes the farm's lock itself, once: a job's first result also allocates the job's
+    // buffers without it, and a job's last one writes the final image without it.
+    grpc::Status complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out);
     // The logs the workers sent with their results and failures.
     UnitLogs& unitLogs() { return unitLogs_; }
 
@@ -55,42 +56,48 @@ private:
     };
     // The logs of the results it recorded go into *unitLogs, by job.
     using LogsByJob = std::map<std::string, std::vector<UnitLogEntry>>;
-    std::vector<ResultOut> completeResults(std::unique_lock<std::mutex>& lk,
-                                           const std::string& workerId,
-                                           const std::vector<ResultIn>& in, LogsByJob* unitLogs);
-    // A result that is decoded and, if sound, made durable and merged (merger.cpp).
+    // A result that needs the farm's lock (merger.cpp).
     struct Incoming;
-    // The steps of completeResults, in order. Under the lock: the results that can be
-    // answered at once are, the others are returned to be decoded.
-    std::vector<Incoming> admitResults(const std::string& workerId, const std::vector<ResultIn>& in,
-                                       std::vector<ResultOut>& out, LogsByJob* unitLogs);
-    // Without the lock: decodes and checks each tile, allocates the merge buffers it needs.
-    static void decodeResults(const std::vector<ResultIn>& in, std::vector<Incoming>& work);
-    // Under the lock: installs this call's buffers, then waits for those of other calls.
-    void installBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work);
-    // Under the lock: appends each sound result to its job's journal (not yet synced).
-    void appendResults(const std::string& workerId, const std::vector<ResultIn>& in,
-                       std::vector<Incoming>& work, std::vector<ResultOut>& out,
-                       LogsByJob* unitLogs);
-    // Syncs each journal once, with the lock released meanwhile.
-    void syncJournals(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work);
-    // Under the lock: merges the durable results; returns the jobs whose last unit came in.
-    std::vector<std::string> mergeResults(const std::string& workerId,
-                                          const std::vector<ResultIn>& in,
-                                          std::vector<Incoming>& work, std::vector<ResultOut>& out,
-                                          LogsByJob* unitLogs);
-    // Merges one durable result; returns whether it was the job's last unit.
-    bool mergeRecorded(Job& j, const Incoming& r, const std::string& workerId, const ResultIn& in,
-                       ResultOut& out, LogsByJob* unitLogs);
+
+    // The steps of complete(), in order. With the fleet's lock only: the leases, the
+    // results that can be answered at once are; the others are returned.
+    std::vector<Incoming> lookUp(const std::string& workerId, const std::vector<ResultIn>& in,
+                                 std::vector<ResultOut>& out);
+    // Without a lock: decodes and checks each tile against its lease's contract.
+    static void decode(const std::vector<ResultIn>& in, std::vector<Incoming>& work);
+    // With the farm's lock: every result settled (merged and appended, failed, dropped),
+    // then the leases given back and the next units granted. Returns the jobs whose last
+    // unit came in.
+    std::vector<std::string> settle(std::unique_lock<std::mutex>& lk,
+                                    const v1::CompleteWorkRequest& req,
+                                    const std::vector<ResultIn>& in, std::vector<Incoming>& work,
+                                    std::vector<ResultOut>& out, v1::CompleteWorkReply* reply);
+    // Without a lock: syncs each journal once; the results whose records are on disk are
+    // merged as far as their workers are told.
+    void sync(const std::vector<ResultIn>& in, std::vector<Incoming>& work,
+              std::vector<ResultOut>& out);
+
+    // Parts of settle().
+    // Allocates the merge buffers of the jobs this call's results are the first of, with the
+    // lock released meanwhile, and waits for those other calls allocate.
+    void ensureBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work);
+    void settleOne(const std::string& workerId, const ResultIn& in, Incoming& r, ResultOut& out,
+                   LogsByJob* unitLogs, std::vector<std::string>* finishing);
+    // A result sent again after its sync failed: journaled once more, not merged again.
+    void settleResend(const ResultIn& in, Incoming& r, ResultOut& out);
+    // Appends a sound result, merges it; returns whether it was the job's last unit.
+    bool mergeResult(Job& j, const std::string& workerId, const ResultIn& in, Incoming& r,
+                     ResultOut& out, LogsByJob* unitLogs);
+    // Returns whether a leading pass completed with it.
+    bool mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
     // A result answered without being merged: the note says why.
     static void drop(ResultOut& o, std::string note);
     // Keeps the log of an attempt of `unit` that was merged or failed.
     void noteLog(LogsByJob* logs, const Job& j, uint32_t unit, const std::string& workerId,
                  const ResultIn& r, bool failed) const;
-    // Returns whether a leading pass completed with it.
-    bool mergeTile(Job& j, uint32_t unit, const WeightedTile& tile, const std::string& workerId);
 
     FarmState& s_;
+    Fleet& fleet_;
     JobLifecycle& life_;
     JobLogs& logs_;
     Scheduler& sched_;

@@ -267,12 +267,12 @@ Status Operations::remove(std::unique_lock<std::mutex>& lk, const std::string& i
         life_.revokeLeasesOf(*j);
         life_.setState(*j, v1::JOB_STATE_CANCELLED, "cancelled to be deleted");
     }
-    // A merge being synced or a checkpoint being written holds the job without the lock:
-    // both end within an fsync.
+    // A result being synced or a checkpoint being written holds the job's files without the
+    // lock: both end within an fsync.
     for (;;) {
         j = s_.jobs.find(id);
         if (!j) return unknownJob(id);  // deleted by a concurrent call
-        if (j->inflight.empty() && !j->checkpointing && !j->writingResult) break;
+        if (*j->syncing == 0 && !j->checkpointing && !j->writingResult) break;
         lk.unlock();
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
         lk.lock();
@@ -301,13 +301,18 @@ Status Operations::remove(std::unique_lock<std::mutex>& lk, const std::string& i
 
 Status Operations::setWorkerMode(const std::string& worker, v1::WorkerMode mode,
                                  std::vector<v1::WorkerInfo>* out) {
-    std::vector<std::string> ids = s_.workers.match(worker);
+    std::string name;
+    // Every worker of that name follows, whichever was named.
+    const std::vector<std::string> ids =
+        fleet_.change([&](WorkerRegistry& workers, const LeaseTable&) {
+            std::vector<std::string> named = workers.match(worker);
+            if (named.empty()) return named;
+            name = workers.nameOf(named.front());
+            workers.setMode(name, mode);
+            return workers.match(name);
+        });
     if (ids.empty())
         return Status(StatusCode::NOT_FOUND, fmt::format("no worker with id or name '{}'", worker));
-    const std::string name = s_.workers.nameOf(ids.front());
-    s_.workers.setMode(name, mode);
-    // Every worker of that name follows, whichever was named.
-    ids = s_.workers.match(name);
     if (mode == v1::WORKER_MODE_DISABLED)
         for (const auto& id : ids) sched_.requeueLeasesOf(id, "disabled");
     spdlog::info("worker={} event=mode mode={}", name, v1::WorkerMode_Name(mode));
@@ -317,14 +322,15 @@ Status Operations::setWorkerMode(const std::string& worker, v1::WorkerMode mode,
                                             mode == v1::WORKER_MODE_DISABLED ? "was disabled"
                                             : mode == v1::WORKER_MODE_DRAIN  ? "is draining"
                                                                              : "takes no work"));
-    for (const auto& id : ids) views_.fillWorker(id, *s_.workers.find(id), &out->emplace_back());
+    views_.describeWorkers(ids, out);
     s_.workCv.notify_all();
     return Status::OK;
 }
 
 Status Operations::clearBlocklist(const std::string& worker, const std::string& jobId,
                                   std::vector<std::string>* cleared) {
-    std::vector<std::string> ids = s_.workers.match(worker);
+    const std::vector<std::string> ids = fleet_.read(
+        [&](const WorkerRegistry& workers, const LeaseTable&) { return workers.match(worker); });
     if (ids.empty())
         return Status(StatusCode::NOT_FOUND, fmt::format("no worker with id or name '{}'", worker));
     if (!jobId.empty() && !s_.jobs.find(jobId)) return unknownJob(jobId);

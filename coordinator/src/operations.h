@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "farm_state.h"
+#include "fleet.h"
 #include "tessera/v1/client.pb.h"
 
 namespace tessera::coord {
@@ -21,8 +22,9 @@ class Views;
 
 class Operations {
 public:
-    Operations(FarmState& s, JobLifecycle& life, JobLogs& logs, Scheduler& sched, Views& views)
-        : s_(s), life_(life), logs_(logs), sched_(sched), views_(views) {}
+    Operations(FarmState& s, Fleet& fleet, JobLifecycle& life, JobLogs& logs, Scheduler& sched,
+               Views& views)
+        : s_(s), fleet_(fleet), life_(life), logs_(logs), sched_(sched), views_(views) {}
 
     // Every function is called with s.mu held; remove releases it while it waits for the
     // job's merges and checkpoint and while it deletes the files.
@@ -59,6 +61,7 @@ private:
     grpc::Status extendedSpec(const Job& j, uint64_t spp, double targetError,
                               v1::JobSpec* out) const;
     FarmState& s_;
+    Fleet& fleet_;
     JobLifecycle& life_;
     JobLogs& logs_;
     Scheduler& sched_;

@@ -35,18 +35,10 @@ HostFacts hostFactsOf(const v1::RegisterWorkerRequest& req) {
 
 }  // namespace
 
-Scheduler::Scheduler(FarmState& s, JobLifecycle& life) : s_(s), life_(life) {
-    // A long poll at its worker's bound has room again when one of its leases ends, however
-    // it ends (merged, failed, given back, expired, revoked).
-    s_.leases.onEnded([this](const std::string& workerId) {
-        if (waitingForRoom_.count(workerId)) s_.workCv.notify_all();
-    });
-}
+Scheduler::Scheduler(FarmState& s, Fleet& fleet, JobLifecycle& life)
+    : s_(s), fleet_(fleet), life_(life) {}
 
-Scheduler::~Scheduler() { s_.leases.onEnded(nullptr); }
-
-Status Scheduler::registerWorker(std::unique_lock<std::mutex>& lk,
-                                 const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* r) {
+Status Scheduler::registerWorker(const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* r) {
     for (auto [text, what] :
          {std::pair{&req.name(), "worker name"}, std::pair{&req.version(), "worker version"},
           std::pair{&req.host_name(), "host name"}, std::pair{&req.cpu_model(), "CPU model"},
@@ -55,66 +47,62 @@ Status Scheduler::registerWorker(std::unique_lock<std::mutex>& lk,
             return Status(StatusCode::INVALID_ARGUMENT, bad);
     if (std::string bad = checkTags(req.tags(), "worker tag"); !bad.empty())
         return Status(StatusCode::INVALID_ARGUMENT, bad);
-    Worker w;  // a copy: its record is saved without the lock
-    w.rec.name = req.name();
-    w.rec.threads = req.threads();
-    w.rec.memoryBytes = req.memory_bytes();
-    w.rec.version = req.version();
+    WorkerRecord rec;
+    rec.name = req.name();
+    rec.threads = req.threads();
+    rec.memoryBytes = req.memory_bytes();
+    rec.version = req.version();
     // The id names the worker in every later call: a random part keeps other workers from
     // acting in its name.
-    w.rec.id = fmt::format("w-{}-{}-{}", s_.instance, s_.nextWorker++, randomHex(8));
-    if (w.rec.name.empty()) w.rec.name = w.rec.id;
-    warnOfVersions(w.rec);
-    s_.workers.add(w.rec).host = hostFactsOf(req);
-    // This run reads its own map, not the database: the record is written without the lock,
-    // which a fleet registering at once would otherwise hold for a database write each.
-    lk.unlock();
-    const Relock relock(lk);
+    rec.id = fmt::format("w-{}-{}-{}", s_.instance, nextWorker_++, randomHex(8));
+    if (rec.name.empty()) rec.name = rec.id;
+    warnOfVersions(rec);
+    fleet_.add(rec, hostFactsOf(req));
+    // This run reads its own map, not the database: a fleet registering at once writes its
+    // records side by side, none of them under a lock another call waits for.
     try {
-        s_.store->saveWorker(w.rec);
+        s_.store->saveWorker(rec);
     } catch (const std::exception& e) {
         s_.storage.failed("saving a worker", e.what());
     }
     spdlog::info("worker={} event=registered name={} threads={} version=\"{}\" host={} tags={}",
-                 w.rec.id, w.rec.name, w.rec.threads, w.rec.version, req.host_name(),
+                 rec.id, rec.name, rec.threads, rec.version, req.host_name(),
                  fmt::join(req.tags(), ","));
-    r->set_worker_id(w.rec.id);
+    r->set_worker_id(rec.id);
     r->set_lease_ttl_ms(uint32_t(s_.opts.leaseTtl.count()));
     r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, s_.opts.leaseTtl.count() / 3)));
     r->set_max_results_per_call(kMaxResultsPerCall);
     return Status::OK;
 }
 
-Status Scheduler::lease(std::unique_lock<std::mutex>& lk, const std::string& workerId,
-                        std::chrono::milliseconds wait, v1::LeaseWorkReply* out,
-                        uint32_t maxUnits) {
+Status Scheduler::lease(const std::string& workerId, std::chrono::milliseconds wait,
+                        v1::LeaseWorkReply* out, uint32_t maxUnits) {
     auto until = Clock::now() + std::min(wait, std::chrono::milliseconds(30000));
+    std::unique_lock<std::mutex> lk(s_.mu);
     for (;;) {
-        const Worker* w = s_.workers.find(workerId);
-        if (!w)
+        const int known = fleet_.change([&](WorkerRegistry& workers, const LeaseTable&) {
+            const Worker* w = workers.find(workerId);
+            if (!w || w->stopped) return w ? 1 : 0;
+            workers.touch(workerId);
+            return 2;
+        });
+        if (known == 0)
             return Status(StatusCode::NOT_FOUND,
                           fmt::format("unknown worker '{}': register again", workerId));
-        if (w->stopped)
+        if (known == 1)
             return Status(
                 StatusCode::NOT_FOUND,
                 fmt::format("worker '{}' has deregistered: register again to get work", workerId));
-        s_.workers.touch(workerId);
         // While results cannot be recorded, rendering more would only waste the workers:
         // they wait here until the state folder takes writes again.
         if (!s_.storage.failing() && grant(workerId, maxUnits, out) > 0) return Status::OK;
-        const bool full = s_.leases.countOf(workerId) >= boundOf(workerId);
-        if (full) ++waitingForRoom_[workerId];
+        const bool full = fleet_.leasesOf(workerId) >= boundOf(workerId);
+        if (full) fleet_.waitForRoom(workerId, +1);
         // A worker waiting here is heard from: it is not late, however long the poll.
-        ++s_.workers.find(workerId)->polling;
+        fleet_.polling(workerId, +1);
         const bool over = s_.stopping || s_.workCv.wait_until(lk, until) == std::cv_status::timeout;
-        if (Worker* still = s_.workers.find(workerId)) {
-            --still->polling;
-            s_.workers.touch(workerId);
-        }
-        if (full)
-            if (auto it = waitingForRoom_.find(workerId);
-                it != waitingForRoom_.end() && --it->second == 0)
-                waitingForRoom_.erase(it);
+        fleet_.polling(workerId, -1);
+        if (full) fleet_.waitForRoom(workerId, -1);
         if (over) {
             out->set_has_work(false);
             return Status::OK;
@@ -128,40 +116,30 @@ Status Scheduler::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply*
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("a heartbeat names at most {} leases, not {}",
                                   kMaxLeasesPerHeartbeat, req.lease_ids_size()));
-    if (!s_.workers.touch(req.worker_id()))
+    if (!fleet_.heartbeat(req, s_.opts.leaseTtl, out->mutable_revoked_lease_ids()))
         return Status(StatusCode::NOT_FOUND,
                       fmt::format("unknown worker '{}': register again", req.worker_id()));
-    if (req.load() != 0 && std::isfinite(req.load()))
-        s_.workers.find(req.worker_id())->host.load = req.load() < 0 ? -1 : req.load();
-    for (const std::string& id : req.lease_ids()) {
-        Lease* l = s_.leases.find(id);
-        if (!l || l->workerId != req.worker_id())
-            out->add_revoked_lease_ids(id);
-        else
-            l->deadline = Clock::now() + s_.opts.leaseTtl;
-    }
     return Status::OK;
 }
 
 void Scheduler::expireLeases() {
-    auto now = Clock::now();
-    bool any = false;
-    s_.leases.endIf([&](const Lease& l) { return l.deadline <= now; },
-                    [&](const Lease& l) {
-                        if (Job* j = s_.jobs.find(l.jobId)) j->units.giveBack(l.unit);
-                        spdlog::warn(
-                            "job={} unit={} worker={} lease={} event=lease-expired "
-                            "requeued",
-                            l.jobId, l.unit, l.workerId, l.id);
-                        any = true;
-                        ++s_.leaseExpiries;
-                    },
-                    now);
-    if (any) s_.workCv.notify_all();
+    const auto now = Clock::now();
+    const std::vector<Lease> expired =
+        fleet_.endIf([&](const Lease& l) { return l.deadline <= now; });
+    for (const Lease& l : expired) {
+        if (Job* j = s_.jobs.find(l.jobId)) j->units.giveBack(l.unit);
+        spdlog::warn("job={} unit={} worker={} lease={} event=lease-expired requeued", l.jobId,
+                     l.unit, l.workerId, l.id);
+    }
+    const bool any = !expired.empty();
+    if (any) {
+        fleet_.countExpired(expired.size());
+        s_.workCv.notify_all();
+    }
     // A worker that goes silent is offline only well after its leases expired.
-    const std::vector<std::string> gone = s_.workers.wentOffline(now);
+    const std::vector<std::string> gone = fleet_.wentOffline();
     if (!gone.empty())
-        reevaluateTakers(fmt::format("worker {} went offline", s_.workers.nameOf(gone.front())));
+        reevaluateTakers(fmt::format("worker {} went offline", fleet_.nameOf(gone.front())));
     else if (any)
         reevaluateTakers("units of expired leases came back");
 }
@@ -186,7 +164,7 @@ Status Scheduler::setPriority(const std::string& id, int priority, v1::JobInfo* 
 
 bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double* deadlineUnix,
                        v1::WorkUnit* wu) {
-    if (!s_.workers.takesWork(workerId)) return false;
+    if (!fleet_.takesWork(workerId)) return false;
     // Units the worker should leave to others are taken out while the next is looked for,
     // so that the best job is picked again without them, and then put back.
     std::vector<std::pair<Job*, uint32_t>> skipped;
@@ -221,18 +199,19 @@ bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double
     l.workerId = workerId;
     l.unit = u;
     l.deadline = Clock::now() + s_.opts.leaseTtl;
+    l.contract = j.contract(u);
 
     *leaseId = l.id;
     *deadlineUnix = farm::nowUnix() + double(s_.opts.leaseTtl.count()) / 1000.0;
     j.describeUnit(u, wu);
     spdlog::debug("job={} unit={} worker={} lease={} event=leased tile={} pass={}", j.rec.id, u,
                   workerId, l.id, wu->tile_index(), wu->pass());
-    s_.leases.add(std::move(l));
+    fleet_.addLease(std::move(l));
     return true;
 }
 
 uint32_t Scheduler::grant(const std::string& workerId, uint32_t n, v1::LeaseWorkReply* out) {
-    const size_t held = s_.leases.countOf(workerId);
+    const size_t held = fleet_.leasesOf(workerId);
     const uint32_t bound = boundOf(workerId);
     if (held >= bound) return 0;
     n = uint32_t(std::min<size_t>({std::max(n, 1u), kMaxUnitsPerCall, bound - held}));
@@ -259,13 +238,14 @@ void Scheduler::release(const std::string& workerId,
                         const google::protobuf::RepeatedPtrField<std::string>& leaseIds) {
     bool any = false;
     for (const std::string& id : leaseIds) {
-        const Lease* l = s_.leases.find(id);
+        Lease l;
+        LeaseTable::Ended ended;
         // Only its own: a worker must not void another's work.
-        if (!l || l->workerId != workerId) continue;
-        if (Job* j = s_.jobs.find(l->jobId); j && j->units.giveBack(l->unit)) any = true;
-        spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l->jobId, l->unit,
+        if (!fleet_.find(id, &l, &ended) || l.id != id || l.workerId != workerId) continue;
+        if (Job* j = s_.jobs.find(l.jobId); j && j->units.giveBack(l.unit)) any = true;
+        spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l.jobId, l.unit,
                      workerId, id);
-        s_.leases.end(id, /*completed=*/false);
+        fleet_.end(id, /*completed=*/false);
     }
     if (any) s_.workCv.notify_all();
 }
@@ -274,16 +254,16 @@ void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const 
     const int attempts = j.units.fail(u);
     ++j.rec.failedAttempts;
     int wf = ++j.rec.workerFailures[workerId];
-    j.noteFailure(u, workerId, s_.workers.nameOf(workerId), msg);
+    // Users know workers by name (`tessera units`, the dashboard): the job's error names it so.
+    const std::string name = fleet_.nameOf(workerId);
+    j.noteFailure(u, workerId, name, msg);
     try {
         s_.store->saveUnitAttempts(j.rec.id, u, attempts);
     } catch (const std::exception& e) {
         s_.storage.failed("saving unit attempts of " + j.rec.id, e.what());
     }
-    if (Worker* w = s_.workers.find(workerId)) ++w->failed;
+    fleet_.noteFailed(workerId);
     const auto [tileIdx, pass] = j.units.id(u);
-    // Users know workers by name (`tessera units`, the dashboard): the job's error names it so.
-    const std::string name = s_.workers.nameOf(workerId);
     const std::string who = name.empty() ? workerId : name;
     spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
                  workerId, attempts, msg);
@@ -310,24 +290,31 @@ void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const 
 
 bool Scheduler::fitsTags(const Job& j, const std::string& workerId) const {
     if (j.rec.spec.require_tags().empty()) return true;
-    const Worker* w = s_.workers.find(workerId);
-    return w && hasTags(w->host.tags, j.rec.spec.require_tags());
+    return fleet_.read([&](const WorkerRegistry& workers, const LeaseTable&) {
+        const Worker* w = workers.find(workerId);
+        return w && hasTags(w->host.tags, j.rec.spec.require_tags());
+    });
 }
 
 void Scheduler::warnOfVersions(const WorkerRecord& joining) const {
     std::string other;
     if (joining.version != fullVersion()) other = fullVersion() + " (the coordinator's)";
-    for (const auto& [id, w] : s_.workers.all())
-        if (other.empty() && s_.workers.online(w) && w.rec.version != joining.version)
-            other = fmt::format("{} (worker {})", w.rec.version, w.rec.name);
+    if (other.empty())
+        fleet_.read([&](const WorkerRegistry& workers, const LeaseTable&) {
+            for (const auto& [id, w] : workers.all())
+                if (other.empty() && workers.online(w) && w.rec.version != joining.version)
+                    other = fmt::format("{} (worker {})", w.rec.version, w.rec.name);
+        });
     if (!other.empty())
         spdlog::warn("worker={} event=version-mismatch name={} version=\"{}\" other=\"{}\"",
                      joining.id, joining.name, joining.version, other);
 }
 
 uint32_t Scheduler::boundOf(const std::string& workerId) {
-    return leaseBound(s_.workers.threadsOf(workerId),
-                      s_.workers.mergedWithin(workerId, s_.opts.leaseTtl));
+    return fleet_.change([&](WorkerRegistry& workers, const LeaseTable&) {
+        return leaseBound(workers.threadsOf(workerId),
+                          workers.mergedWithin(workerId, s_.opts.leaseTtl));
+    });
 }
 
 bool Scheduler::blocklisted(const Job& j, const std::string& workerId) const {
@@ -336,11 +323,13 @@ bool Scheduler::blocklisted(const Job& j, const std::string& workerId) const {
 }
 
 bool Scheduler::anyWorkerMayTake(const Job& j) const {
-    for (const auto& [id, w] : s_.workers.all())
-        if (s_.workers.online(w) && s_.workers.takesWork(id) && !blocklisted(j, id) &&
-            hasTags(w.host.tags, j.rec.spec.require_tags()))
-            return true;
-    return false;
+    return fleet_.read([&](const WorkerRegistry& workers, const LeaseTable&) {
+        for (const auto& [id, w] : workers.all())
+            if (workers.online(w) && workers.takesWork(id) && !blocklisted(j, id) &&
+                hasTags(w.host.tags, j.rec.spec.require_tags()))
+                return true;
+        return false;
+    });
 }
 
 bool Scheduler::mayTake(const Job& j, uint32_t u, const std::string& workerId) const {
@@ -351,11 +340,14 @@ bool Scheduler::mayTake(const Job& j, uint32_t u, const std::string& workerId) c
                            [&](const v1::UnitAttempt& a) { return a.worker_id() == id; });
     };
     if (!failedOn(workerId)) return true;
-    for (const auto& [id, w] : s_.workers.all())
-        if (id != workerId && s_.workers.online(w) && s_.workers.takesWork(id) &&
-            !blocklisted(j, id) && !failedOn(id) && hasTags(w.host.tags, j.rec.spec.require_tags()))
-            return false;
-    return true;
+    return fleet_.read([&](const WorkerRegistry& workers, const LeaseTable&) {
+        for (const auto& [id, w] : workers.all())
+            if (id != workerId && workers.online(w) && workers.takesWork(id) &&
+                !blocklisted(j, id) && !failedOn(id) &&
+                hasTags(w.host.tags, j.rec.spec.require_tags()))
+                return false;
+        return true;
+    });
 }
 
 bool Scheduler::noTaker(const Job& j) const {
@@ -363,15 +355,17 @@ bool Scheduler::noTaker(const Job& j) const {
     if (std::none_of(j.rec.workerFailures.begin(), j.rec.workerFailures.end(),
                      [&](const auto& f) { return f.second >= s_.opts.blocklistAfter; }))
         return false;
-    bool excluded = false;
-    for (const auto& [id, w] : s_.workers.all()) {
-        // A worker without the job's tags could never take it: it counts for nothing.
-        if (!s_.workers.online(w) || !hasTags(w.host.tags, j.rec.spec.require_tags())) continue;
-        const bool blocked = blocklisted(j, id);
-        if (!blocked && s_.workers.takesWork(id)) return false;
-        excluded |= blocked;
-    }
-    return excluded;
+    return fleet_.read([&](const WorkerRegistry& workers, const LeaseTable&) {
+        bool excluded = false;
+        for (const auto& [id, w] : workers.all()) {
+            // A worker without the job's tags could never take it: it counts for nothing.
+            if (!workers.online(w) || !hasTags(w.host.tags, j.rec.spec.require_tags())) continue;
+            const bool blocked = blocklisted(j, id);
+            if (!blocked && workers.takesWork(id)) return false;
+            excluded |= blocked;
+        }
+        return excluded;
+    });
 }
 
 bool Scheduler::failIfNoTaker(Job& j, const std::string& why) {
@@ -432,27 +426,30 @@ void Scheduler::scheduleRefinement(Job& j) {
 
 uint32_t Scheduler::requeueLeasesOf(const std::string& workerId, const char* reason) {
     uint32_t requeued = 0;
-    if (s_.leases.countOf(workerId) == 0) return 0;
-    s_.leases.endIf([&](const Lease& l) { return l.workerId == workerId; },
-                    [&](const Lease& l) {
-                        if (Job* j = s_.jobs.find(l.jobId); j && j->units.giveBack(l.unit))
-                            ++requeued;
-                        spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}",
-                                     l.jobId, l.unit, l.workerId, l.id, reason);
-                    });
+    if (fleet_.leasesOf(workerId) == 0) return 0;
+    for (const Lease& l : fleet_.endIf([&](const Lease& l) { return l.workerId == workerId; })) {
+        if (Job* j = s_.jobs.find(l.jobId); j && j->units.giveBack(l.unit)) ++requeued;
+        spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}", l.jobId, l.unit,
+                     l.workerId, l.id, reason);
+    }
     if (requeued) s_.workCv.notify_all();
     return requeued;
 }
 
 Status Scheduler::deregisterWorker(const std::string& workerId) {
-    Worker* w = s_.workers.find(workerId);
-    if (!w) return Status(StatusCode::NOT_FOUND, fmt::format("unknown worker '{}'", workerId));
-    w->stopped = true;
-    w->lastSeenUnix = farm::nowUnix();
+    std::string name;
+    const bool known = fleet_.change([&](WorkerRegistry& workers, const LeaseTable&) {
+        Worker* w = workers.find(workerId);
+        if (!w) return false;
+        w->stopped = true;
+        w->lastSeenUnix = farm::nowUnix();
+        name = w->rec.name;
+        return true;
+    });
+    if (!known) return Status(StatusCode::NOT_FOUND, fmt::format("unknown worker '{}'", workerId));
     const uint32_t requeued = requeueLeasesOf(workerId, "deregistered");
-    spdlog::info("worker={} event=deregistered name={} requeued={}", workerId, w->rec.name,
-                 requeued);
-    reevaluateTakers(fmt::format("worker {} deregistered", w->rec.name));
+    spdlog::info("worker={} event=deregistered name={} requeued={}", workerId, name, requeued);
+    reevaluateTakers(fmt::format("worker {} deregistered", name));
     return Status::OK;
 }
 

@@ -1,18 +1,18 @@
-// The scheduler: workers and their leases, which job and unit a worker gets next (by the
-// decisions of scheduling.h), failed attempts and blocklists, unit sizing from measured
-// render times, and the extra passes of target-error jobs.
+// The scheduler: workers and their leases (kept in the Fleet, fleet.h), which job and unit
+// a worker gets next (by the decisions of scheduling.h), failed attempts and blocklists,
+// unit sizing from measured render times, and the extra passes of target-error jobs.
 #pragma once
 
 #include <google/protobuf/repeated_ptr_field.h>
 #include <grpcpp/support/status.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
-#include <mutex>
 #include <string>
-#include <unordered_map>
 
 #include "farm_state.h"
+#include "fleet.h"
 #include "job.h"
 #include "scheduling.h"
 #include "tessera/v1/client.pb.h"
@@ -24,23 +24,20 @@ class JobLifecycle;
 
 class Scheduler {
 public:
-    Scheduler(FarmState& s, JobLifecycle& life);
-    ~Scheduler();
+    Scheduler(FarmState& s, Fleet& fleet, JobLifecycle& life);
     Scheduler(const Scheduler&) = delete;
     Scheduler& operator=(const Scheduler&) = delete;
 
-    // Every function is called with s.mu held; those given the lock release it where they
-    // say and hold it again when they return.
-
-    // The worker's record is saved without the lock.
-    grpc::Status registerWorker(std::unique_lock<std::mutex>& lk,
-                                const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* out);
-    // Waits up to `wait` for work, then hands out up to `maxUnits` units (0 or 1: one). A
-    // worker at its lease bound waits for room: one of its leases ending. A deregistered
-    // worker is refused (NOT_FOUND) until it registers again.
-    grpc::Status lease(std::unique_lock<std::mutex>& lk, const std::string& workerId,
-                       std::chrono::milliseconds wait, v1::LeaseWorkReply* out, uint32_t maxUnits);
+    // Without the farm's lock: these need only the fleet's.
+    grpc::Status registerWorker(const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* out);
     grpc::Status heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out);
+    // Takes the farm's lock itself. Waits up to `wait` for work, then hands out up to
+    // `maxUnits` units (0 or 1: one). A worker at its lease bound waits for room: one of its
+    // leases ending. A deregistered worker is refused (NOT_FOUND) until it registers again.
+    grpc::Status lease(const std::string& workerId, std::chrono::milliseconds wait,
+                       v1::LeaseWorkReply* out, uint32_t maxUnits);
+
+    // The others are called with the farm's lock (s.mu) held.
     // A stopping worker: shown as stopped at once, the units it still holds are requeued, and
     // it gets no more until it registers again.
     grpc::Status deregisterWorker(const std::string& workerId);
@@ -96,9 +93,9 @@ private:
     bool failIfNoTaker(Job& j, const std::string& why);
 
     FarmState& s_;
+    Fleet& fleet_;
     JobLifecycle& life_;
-    // Workers in a long poll that waits for one of their leases to end, and how many polls.
-    std::unordered_map<std::string, uint32_t> waitingForRoom_;
+    std::atomic<uint64_t> nextWorker_{1};
 };
 
 }  // namespace tessera::coord

@@ -140,10 +140,9 @@ void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
         for (const std::string& id :
              beyondRetention(std::move(ended), s_.opts.retention, farm::nowUnix())) {
             Job* j = s_.jobs.find(id);
-            // A merge being synced, a checkpoint or a partial image being written hold the job
-            // without the lock: it goes at a later pass.
-            if (!j || !j->inflight.empty() || j->checkpointing || j->partialPending ||
-                j->writingResult)
+            // A result being synced, a checkpoint or a partial image being written hold the
+            // job without the lock: it goes at a later pass.
+            if (!j || *j->syncing > 0 || j->checkpointing || j->partialPending || j->writingResult)
                 continue;
             try {
                 s_.store->deleteJob(id);
@@ -159,7 +158,7 @@ void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
             ++removed;
         }
         if (removed == 0) return;
-        s_.leases.forgetJobs(removedIds);
+        fleet_.forgetJobs(removedIds);
         s_.jobsRetired += removed;
         // Watchers of a removed job wake up and find it gone.
         s_.eventCv.notify_all();

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "farm_state.h"
+#include "fleet.h"
 #include "job.h"
 #include "tessera/digest.h"
 
@@ -16,7 +17,7 @@ namespace tessera::coord {
 
 class StateFolder {
 public:
-    explicit StateFolder(FarmState& s) : s_(s) {}
+    StateFolder(FarmState& s, Fleet& fleet) : s_(s), fleet_(fleet) {}
 
     // With s.mu held. Removes the ended jobs beyond retention (its files without the lock).
     void applyRetention(std::unique_lock<std::mutex>& lk);
@@ -42,6 +43,7 @@ private:
     size_t collectBlobs(const std::set<std::string>& candidates);
 
     FarmState& s_;
+    Fleet& fleet_;
     EndedJobBytes endedBytes_;  // what each ended job keeps, for the byte limit
 };
 

@@ -35,12 +35,16 @@ std::string readWhole(const fs::path& p) {
 
 // Why the job gets no units now (JobInfo.waiting_reason): no online worker that takes work
 // has the tags it requires. It is not failed for it: such a worker may come.
-std::string waitingReason(const FarmState& s, const Job& j) {
+std::string waitingReason(const Fleet& fleet, const Job& j) {
     if (farm::isTerminal(j.rec.state) || j.rec.spec.require_tags().empty()) return {};
-    for (const auto& [id, w] : s.workers.all())
-        if (s.workers.online(w) && s.workers.takesWork(id) &&
-            hasTags(w.host.tags, j.rec.spec.require_tags()))
-            return {};
+    const bool taker = fleet.read([&](const WorkerRegistry& workers, const LeaseTable&) {
+        for (const auto& [id, w] : workers.all())
+            if (workers.online(w) && workers.takesWork(id) &&
+                hasTags(w.host.tags, j.rec.spec.require_tags()))
+                return true;
+        return false;
+    });
+    if (taker) return {};
     return fmt::format(
         "waiting for a worker with tag{} {}: no online worker that takes work has {}",
         j.rec.spec.require_tags_size() > 1 ? "s" : "", fmt::join(j.rec.spec.require_tags(), ","),
@@ -48,10 +52,10 @@ std::string waitingReason(const FarmState& s, const Job& j) {
 }
 
 // What JobInfo shows beyond Job::describe: its owner, its tags and why it waits.
-void describeMore(const FarmState& s, const Job& j, v1::JobInfo* out) {
+void describeMore(const Fleet& fleet, const Job& j, v1::JobInfo* out) {
     out->set_owner(j.rec.client);
     *out->mutable_require_tags() = j.rec.spec.require_tags();
-    out->set_waiting_reason(waitingReason(s, j));
+    out->set_waiting_reason(waitingReason(fleet, j));
 }
 
 }  // namespace
@@ -89,7 +93,7 @@ Status Views::getJob(const std::string& id, v1::JobInfo* out) {
     Job* j = s_.jobs.find(id);
     if (!j) return unknownJob(id);
     j->describe(s_.storage.message(), out);
-    describeMore(s_, *j, out);
+    describeMore(fleet_, *j, out);
     return Status::OK;
 }
 
@@ -109,7 +113,7 @@ std::vector<v1::JobInfo> Views::listJobs(uint32_t pageSize, const std::string& p
     std::vector<v1::JobInfo> out;
     for (const Job* j : v) {
         j->describe(s_.storage.message(), &out.emplace_back());
-        describeMore(s_, *j, &out.back());
+        describeMore(fleet_, *j, &out.back());
     }
     if (next) *next = more ? std::to_string(v.back()->order) : "";
     return out;
@@ -117,15 +121,18 @@ std::vector<v1::JobInfo> Views::listJobs(uint32_t pageSize, const std::string& p
 
 std::vector<v1::WorkerInfo> Views::listWorkers() {
     std::vector<v1::WorkerInfo> out;
-    const std::map<std::string, WorkerUse> use = workerUse();
-    const WorkerUse none;
-    for (auto& [id, w] : s_.workers.all()) {
-        // A worker restarted under its name while its old record was still online: the old
-        // one leaves the list once it is offline.
-        if (!s_.workers.online(w) && s_.workers.superseded(id, w)) continue;
-        auto u = use.find(id);
-        fillWorker(id, w, u == use.end() ? none : u->second, &out.emplace_back());
-    }
+    const auto blocked = s_.jobs.blocklists(s_.opts.blocklistAfter);
+    fleet_.read([&](const WorkerRegistry& workers, const LeaseTable& leases) {
+        const std::map<std::string, WorkerUse> use = workerUse(leases, blocked);
+        const WorkerUse none;
+        for (auto& [id, w] : workers.all()) {
+            // A worker restarted under its name while its old record was still online: the
+            // old one leaves the list once it is offline.
+            if (!workers.online(w) && workers.superseded(id, w)) continue;
+            auto u = use.find(id);
+            fillWorker(workers, id, w, u == use.end() ? none : u->second, &out.emplace_back());
+        }
+    });
     return out;
 }
 
@@ -183,10 +190,12 @@ Views::Metrics Views::metrics() {
         // A done job's buffer is freed; its record keeps the count.
         m.invalidSamples += j.hasBuffer() ? j.acc().invalidSamples() : j.rec.invalidSamples;
     }
-    m.leasesActive = s_.leases.activeCount();
-    m.leaseExpiries = s_.leaseExpiries;
-    m.workersRegistered = s_.workers.size();
-    m.workersOnline = s_.workers.onlineCount();
+    fleet_.read([&](const WorkerRegistry& workers, const LeaseTable& leases) {
+        m.leasesActive = leases.activeCount();
+        m.workersRegistered = workers.size();
+        m.workersOnline = workers.onlineCount();
+    });
+    m.leaseExpiries = fleet_.expired();
     m.merges = s_.merges;
     m.mergeSeconds = s_.mergeSeconds;
     m.tileBytesReceived = s_.tileBytes;
@@ -246,41 +255,47 @@ Status Views::result(std::unique_lock<std::mutex>& lk, const std::string& id, bo
     return Status::OK;
 }
 
-std::map<std::string, Views::WorkerUse> Views::workerUse() const {
+std::map<std::string, Views::WorkerUse> Views::workerUse(
+    const LeaseTable& leases,
+    const std::map<std::string, std::vector<std::string>>& blocked) const {
     std::map<std::string, WorkerUse> use;
-    for (const auto& [lid, l] : s_.leases.active()) {
+    for (const auto& [lid, l] : leases.active()) {
         WorkerUse& u = use[l.workerId];
         ++u.leases;
         u.jobs.insert(l.jobId);
     }
-    for (auto& [worker, jobs] : s_.jobs.blocklists(s_.opts.blocklistAfter))
-        use[worker].blocklisted.insert(jobs.begin(), jobs.end());
+    for (auto& [worker, jobs] : blocked) use[worker].blocklisted.insert(jobs.begin(), jobs.end());
     return use;
 }
 
-void Views::fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* i) const {
-    WorkerUse use;
-    if (s_.leases.countOf(id) > 0)
-        for (const auto& [lid, l] : s_.leases.active())
-            if (l.workerId == id) {
-                ++use.leases;
-                use.jobs.insert(l.jobId);
-            }
+void Views::describeWorkers(const std::vector<std::string>& ids,
+                            std::vector<v1::WorkerInfo>* out) const {
+    std::map<std::string, std::vector<std::string>> blocked;
     for (const auto& [jid, j] : s_.jobs.all())
-        if (auto f = j->rec.workerFailures.find(id);
-            f != j->rec.workerFailures.end() && f->second >= s_.opts.blocklistAfter)
-            use.blocklisted.insert(jid);
-    fillWorker(id, w, use, i);
+        for (const std::string& id : ids)
+            if (auto f = j->rec.workerFailures.find(id);
+                f != j->rec.workerFailures.end() && f->second >= s_.opts.blocklistAfter)
+                blocked[id].push_back(jid);
+    fleet_.read([&](const WorkerRegistry& workers, const LeaseTable& leases) {
+        const std::map<std::string, WorkerUse> use = workerUse(leases, blocked);
+        const WorkerUse none;
+        for (const std::string& id : ids)
+            if (const Worker* w = workers.find(id)) {
+                auto u = use.find(id);
+                fillWorker(workers, id, *w, u == use.end() ? none : u->second,
+                           &out->emplace_back());
+            }
+    });
 }
 
-void Views::fillWorker(const std::string& id, const Worker& w, const WorkerUse& use,
-                       v1::WorkerInfo* i) const {
+void Views::fillWorker(const WorkerRegistry& workers, const std::string& id, const Worker& w,
+                       const WorkerUse& use, v1::WorkerInfo* i) const {
     i->set_worker_id(id);
     i->set_name(w.rec.name);
     i->set_threads(w.rec.threads);
     i->set_memory_bytes(w.rec.memoryBytes);
     i->set_version(w.rec.version);
-    i->set_online(s_.workers.online(w));
+    i->set_online(workers.online(w));
     i->set_stopped(w.stopped);
     i->set_leases(use.leases);
     for (const auto& j : use.jobs) i->add_job_ids(j);
@@ -288,8 +303,8 @@ void Views::fillWorker(const std::string& id, const Worker& w, const WorkerUse& 
     i->set_units_done(w.done);
     i->set_units_failed(w.failed);
     i->set_last_seen_unix(w.lastSeenUnix);
-    i->set_mode(s_.workers.modeOf(w.rec.name));
-    i->set_late(s_.workers.late(w, s_.opts.leaseTtl));
+    i->set_mode(workers.modeOf(w.rec.name));
+    i->set_late(workers.late(w, s_.opts.leaseTtl));
     i->set_host_name(w.host.hostName);
     i->set_cpu_model(w.host.cpuModel);
     i->set_cores(w.host.cores);
@@ -302,9 +317,12 @@ Status Views::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {
     Job* jp = s_.jobs.find(req.job_id());
     if (!jp) return unknownJob(req.job_id());
     const Job& j = *jp;
-    std::map<uint32_t, const Lease*> leased;
-    for (const auto& [lid, l] : s_.leases.active())
-        if (l.jobId == j.rec.id) leased[l.unit] = &l;
+    // Who holds each leased unit, by name.
+    std::map<uint32_t, std::string> leased;
+    fleet_.read([&](const WorkerRegistry& workers, const LeaseTable& leases) {
+        for (const auto& [lid, l] : leases.active())
+            if (l.jobId == j.rec.id) leased[l.unit] = workers.nameOf(l.workerId);
+    });
     uint32_t matched = 0;
     for (uint32_t u = 0; u < j.units.size(); ++u) {
         const Unit& unit = j.units[u];
@@ -342,7 +360,7 @@ Status Views::units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out) {
         if (auto f = j.failures.find(u); f != j.failures.end())
             for (const auto& a : f->second) *i->add_failures() = a;
         if (auto l = leased.find(u); l != leased.end()) {
-            i->set_worker(s_.workers.nameOf(l->second->workerId));
+            i->set_worker(l->second);
         } else if (unit.by > 0 && unit.by <= j.unitWorkers.size()) {
             i->set_worker(j.unitWorkers[unit.by - 1]);
         }

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "farm_state.h"
+#include "fleet.h"
 #include "job.h"
 #include "tessera/v1/client.pb.h"
 
@@ -19,7 +20,7 @@ namespace tessera::coord {
 
 class Views {
 public:
-    explicit Views(FarmState& s) : s_(s) {}
+    Views(FarmState& s, const Fleet& fleet) : s_(s), fleet_(fleet) {}
 
     static constexpr uint32_t kMaxPageSize = 1000;
     struct Metrics {
@@ -60,7 +61,9 @@ public:
     grpc::Status tileStats(const std::string& id, std::vector<TileStat>* out);
     grpc::Status units(const v1::ListUnitsRequest& req, v1::ListUnitsReply* out);
     std::vector<v1::WorkerInfo> listWorkers();
-    void fillWorker(const std::string& id, const Worker& w, v1::WorkerInfo* out) const;
+    // The workers of these ids, as listWorkers shows them.
+    void describeWorkers(const std::vector<std::string>& ids,
+                         std::vector<v1::WorkerInfo>* out) const;
     // Worker id -> ids of the jobs it is blocklisted from.
     std::map<std::string, std::vector<std::string>> blocklists();
     Metrics metrics();
@@ -74,11 +77,15 @@ private:
         uint32_t leases = 0;
         std::set<std::string> jobs, blocklisted;
     };
-    std::map<std::string, WorkerUse> workerUse() const;
-    void fillWorker(const std::string& id, const Worker& w, const WorkerUse& use,
-                    v1::WorkerInfo* out) const;
+    // Under the fleet's lock, from its leases and the jobs' blocklists (`blocked`).
+    std::map<std::string, WorkerUse> workerUse(
+        const LeaseTable& leases,
+        const std::map<std::string, std::vector<std::string>>& blocked) const;
+    void fillWorker(const WorkerRegistry& workers, const std::string& id, const Worker& w,
+                    const WorkerUse& use, v1::WorkerInfo* out) const;
 
     FarmState& s_;
+    const Fleet& fleet_;
 };
 
 }  // namespace tessera::coord

@@ -1,6 +1,6 @@
 // The workers this coordinator run knows: who registered, when each was last seen, what it
 // did, whether it is online, and the operator's mode per worker name (kept across a
-// worker's re-registration under the same name). Not thread-safe: the coordinator's lock
+// worker's re-registration under the same name). Not thread-safe: the fleet's lock
 // covers it.
 #pragma once
 

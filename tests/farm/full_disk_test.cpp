@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "hostile_fixture.h"
+#include "tessera/image.h"
 
 namespace tessera::coord::testing {
 namespace {
@@ -54,6 +55,38 @@ TEST_F(HostileTest, AResultRefusedForAFullDiskIsMergedWhenResent) {
     EXPECT_EQ(leased, 3);
     EXPECT_EQ(job(id).units_done(), 4u);
     EXPECT_EQ(job(id).duplicates_dropped(), 0u);
+}
+
+// A result is merged before its record is synced: when the sync fails, only the bytes that
+// were merged count as the resent result, and a checkpoint taken meanwhile keeps the merge.
+TEST_F(HostileTest, AResultMergedWhileItsSyncFailedIsKeptAndOnlyItsOwnBytesCountWhenResent) {
+    opts_.syncFunction = fullDiskSync;
+    start();
+    const std::string id = submitOk(spec(2));
+    const std::string w = registerWorker("w");
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    const v1::CompleteWorkRequest r = resultOf(w, l, tileFor(l.unit(), 0.5f, 1));
+    v1::CompleteWorkReply rep;
+    gFull = true;
+    EXPECT_EQ(completeRaw(r, &rep).error_code(), grpc::StatusCode::UNAVAILABLE);
+    gFull = false;
+    ASSERT_TRUE(eventually([&] { return !coord_->metrics().storageFailing; }));
+    // Other bytes on the same lease: the merged result stands.
+    rep.Clear();
+    ASSERT_TRUE(completeRaw(resultOf(w, l, tileFor(l.unit(), 0.9f, 1)), &rep).ok());
+    EXPECT_FALSE(rep.merged());
+    EXPECT_EQ(rep.note(), "lease already completed");
+    // A checkpoint and a kill -9: the merge survives without the worker sending it again.
+    coord_->flush();
+    start();
+    EXPECT_EQ(job(id).units_done(), 1u);
+    const std::string again = registerWorker("again");
+    renderAll(again);
+    ASSERT_TRUE(eventually([&] { return job(id).state() == v1::JOB_STATE_DONE; }));
+    EXPECT_EQ(job(id).units_done(), 4u);
+    const Image img = readExr((dir_ / "results" / (id + ".exr")).string());
+    for (float x : img.rgb) ASSERT_NEAR(x, 0.5f, 1e-5f);
 }
 
 }  // namespace

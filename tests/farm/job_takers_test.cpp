@@ -54,7 +54,7 @@ protected:
         r.id = "w-" + name;
         r.name = name;
         r.threads = 1;
-        s_.workers.add(r);
+        fleet_.add(r, {});
         return r.id;
     }
     // The unit the worker is granted next; -1: none.
@@ -62,20 +62,22 @@ protected:
         v1::LeaseWorkReply out;
         if (sched_.grant(worker, 1, &out) != 1) return -1;
         if (leaseId) *leaseId = out.lease_id();
-        return s_.leases.find(out.lease_id())->unit;
+        return leaseOf(out.lease_id()).unit;
     }
     // The worker leases one unit and reports its render failed; the unit, -1: it got none.
     int64_t leaseAndFail(Job& j, const std::string& worker) {
         std::string lease;
         const int64_t unit = leaseOne(worker, &lease);
         if (unit < 0) return unit;
-        s_.leases.end(lease, /*completed=*/true);
+        fleet_.end(lease, /*completed=*/true);
         sched_.failUnit(j, uint32_t(unit), worker, "boom from " + worker);
         return unit;
     }
     // Not seen for longer than the registry waits before it calls a worker offline.
     void silence(const std::string& worker) {
-        s_.workers.find(worker)->lastSeen -= std::chrono::hours(1);
+        fleet_.change([&](WorkerRegistry& w, LeaseTable&) {
+            w.find(worker)->lastSeen -= std::chrono::hours(1);
+        });
     }
     // `a` is blocklisted from `j` (two failed units), `b` still may take it.
     void blocklistA(Job& j, const std::string& a) {
@@ -89,12 +91,24 @@ protected:
                j.rec.error.find("is blocklisted from the job") != std::string::npos;
     }
 
+    // Test access to the fleet's tables.
+    LeaseTable::Lease leaseOf(const std::string& id) {
+        LeaseTable::Lease l;
+        LeaseTable::Ended e;
+        fleet_.find(id, &l, &e);
+        return l;
+    }
+    void setDeadline(const std::string& id, Clock::time_point t) {
+        fleet_.change([&](WorkerRegistry&, LeaseTable& leases) { leases.find(id)->deadline = t; });
+    }
+
     FarmState s_{options(), std::make_unique<MemoryStateStore>()};
+    Fleet fleet_{std::chrono::seconds(10), std::chrono::minutes(10), 1000, s_.workCv};
     JobLogs logs_{s_};
-    JobLifecycle life_{s_, logs_};
-    Scheduler sched_{s_, life_};
-    Views views_{s_};
-    Operations ops_{s_, life_, logs_, sched_, views_};
+    JobLifecycle life_{s_, fleet_, logs_};
+    Scheduler sched_{s_, fleet_, life_};
+    Views views_{s_, fleet_};
+    Operations ops_{s_, fleet_, life_, logs_, sched_, views_};
 };
 
 TEST_F(JobTakers, AFailedUnitGoesToAnotherWorkerFirstAndBackWhenNoneIsLeft) {
@@ -110,11 +124,11 @@ TEST_F(JobTakers, AFailedUnitGoesToAnotherWorkerFirstAndBackWhenNoneIsLeft) {
     std::string lease;
     ASSERT_EQ(leaseOne(b, &lease), u);
     // b fails it too: either may have it now, rather than neither.
-    s_.leases.end(lease, /*completed=*/true);
+    fleet_.end(lease, /*completed=*/true);
     sched_.failUnit(j, uint32_t(u), b, "boom from b");
     EXPECT_EQ(leaseOne(a, &lease), u);
     EXPECT_EQ(j.rec.state, v1::JOB_STATE_RUNNING);
-    s_.leases.end(lease, /*completed=*/false);
+    fleet_.end(lease, /*completed=*/false);
     ASSERT_TRUE(j.units.giveBack(uint32_t(u)));
 
     // A unit only a failed: back to a once b is gone.
@@ -189,7 +203,7 @@ TEST_F(JobTakers, AJobWhoseLastUnitsAreOutWaitsForThemAndFailsOnlyWhenTheyComeBa
     ASSERT_TRUE(ops_.setWorkerMode("b", v1::WORKER_MODE_DRAIN, &shown).ok());
     EXPECT_EQ(j.rec.state, v1::JOB_STATE_RUNNING);
     // Its leases expire: nobody may take those units any more.
-    for (const std::string& l : {lb, lb2}) s_.leases.find(l)->deadline = Clock::now();
+    for (const std::string& l : {lb, lb2}) setDeadline(l, Clock::now());
     sched_.expireLeases();
     EXPECT_TRUE(failedForNoTaker(j)) << farm::stateName(j.rec.state) << ": " << j.rec.error;
 }

@@ -11,7 +11,7 @@ using Clock = LeaseTable::Clock;
 
 LeaseTable::Lease lease(const std::string& id, const std::string& worker = "w1",
                         const std::string& job = "j1", uint32_t unit = 0) {
-    return {id, job, worker, unit, Clock::now() + 10s};
+    return {id, job, worker, unit, Clock::now() + 10s, {}};
 }
 
 TEST(LeaseTable, EndedLeasesAnswerWhoHeldThemAndWhetherAnswered) {

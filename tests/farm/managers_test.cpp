@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <future>
 #include <limits>
 #include <memory>
 #include <string>
@@ -52,27 +53,39 @@ protected:
         r.id = "w-" + name;
         r.name = name;
         r.threads = 1;
-        s_.workers.add(r);
+        fleet_.add(r, {});
         return r.id;
     }
     // The worker leases one unit and reports its render failed; false: it got none.
     bool leaseAndFail(Job& j, const std::string& worker, const std::string& error) {
         v1::LeaseWorkReply out;
         if (sched_.grant(worker, 1, &out) != 1) return false;
-        const uint32_t unit = s_.leases.find(out.lease_id())->unit;
-        s_.leases.end(out.lease_id(), /*completed=*/true);
+        const uint32_t unit = leaseOf(out.lease_id()).unit;
+        fleet_.end(out.lease_id(), /*completed=*/true);
         sched_.failUnit(j, unit, worker, error);
         return true;
     }
     // The job whose unit lease `id` names.
-    const std::string& jobOfLease(const std::string& id) { return s_.leases.find(id)->jobId; }
+    std::string jobOfLease(const std::string& id) { return leaseOf(id).jobId; }
+
+    // Test access to the fleet's tables.
+    LeaseTable::Lease leaseOf(const std::string& id) {
+        LeaseTable::Lease l;
+        LeaseTable::Ended e;
+        fleet_.find(id, &l, &e);
+        return l;
+    }
+    void setDeadline(const std::string& id, Clock::time_point t) {
+        fleet_.change([&](WorkerRegistry&, LeaseTable& leases) { leases.find(id)->deadline = t; });
+    }
 
     FarmState s_{options(), std::make_unique<MemoryStateStore>()};
+    Fleet fleet_{std::chrono::seconds(10), std::chrono::minutes(10), 1000, s_.workCv};
     JobLogs logs_{s_};
-    JobLifecycle life_{s_, logs_};
-    Scheduler sched_{s_, life_};
-    Merger merger_{s_, life_, logs_, sched_};
-    Views views_{s_};
+    JobLifecycle life_{s_, fleet_, logs_};
+    Scheduler sched_{s_, fleet_, life_};
+    Merger merger_{s_, fleet_, life_, logs_, sched_};
+    Views views_{s_, fleet_};
 };
 
 TEST_F(Managers, TheSchedulerGrantsTheBestRankedJobsUnitsEachALeaseAndTheJobRuns) {
@@ -88,9 +101,9 @@ TEST_F(Managers, TheSchedulerGrantsTheBestRankedJobsUnitsEachALeaseAndTheJobRuns
     EXPECT_EQ(urgent.rec.state, v1::JOB_STATE_RUNNING);
     EXPECT_EQ(plain.rec.state, v1::JOB_STATE_QUEUED);
     EXPECT_EQ(urgent.units.leased(), 3u);
-    EXPECT_EQ(s_.leases.countOf(w), 3u);
+    EXPECT_EQ(fleet_.leasesOf(w), 3u);
     // A disabled worker gets nothing.
-    s_.workers.setMode("a", v1::WORKER_MODE_DISABLED);
+    fleet_.change([](WorkerRegistry& w, LeaseTable&) { w.setMode("a", v1::WORKER_MODE_DISABLED); });
     v1::LeaseWorkReply none;
     EXPECT_EQ(sched_.grant(w, 1, &none), 0u);
     EXPECT_FALSE(none.has_work());
@@ -103,13 +116,13 @@ TEST_F(Managers, AnExpiredLeaseRequeuesItsUnitWithoutCountingAnAttempt) {
     ASSERT_EQ(sched_.grant(w, 1, &out), 1u);
     const uint32_t pendingBefore = uint32_t(j.units.pendingCount());
     sched_.expireLeases();  // its deadline is a lease period away: nothing happens
-    EXPECT_NE(s_.leases.find(out.lease_id()), nullptr);
-    s_.leases.find(out.lease_id())->deadline = Clock::now() - std::chrono::seconds(1);
+    EXPECT_TRUE(fleet_.active(out.lease_id()));
+    setDeadline(out.lease_id(), Clock::now() - std::chrono::seconds(1));
     sched_.expireLeases();
-    EXPECT_EQ(s_.leases.find(out.lease_id()), nullptr);
+    EXPECT_FALSE(fleet_.active(out.lease_id()));
     EXPECT_EQ(j.units.pendingCount(), pendingBefore + 1);
     EXPECT_EQ(j.units.leased(), 0u);
-    EXPECT_EQ(s_.leaseExpiries, 1u);
+    EXPECT_EQ(fleet_.expired(), 1u);
     EXPECT_EQ(j.rec.failedAttempts, 0u);
 }
 
@@ -145,23 +158,23 @@ TEST_F(Managers, AUnitThatFailsItsAttemptsFailsTheJobAndEndsItsOtherLeases) {
     v1::LeaseWorkReply held;
     ASSERT_EQ(sched_.grant(a, 2, &held), 2u);
     std::string lease = held.lease_id();
-    const uint32_t unit = s_.leases.find(lease)->unit;
+    const uint32_t unit = leaseOf(lease).unit;
     for (int k = 0; k < s_.opts.maxAttempts; ++k) {
         if (k > 0) {
             // A failed unit goes back with its place in the order: it is the next one out.
             v1::LeaseWorkReply again;
             ASSERT_EQ(sched_.grant(a, 1, &again), 1u);
             lease = again.lease_id();
-            ASSERT_EQ(s_.leases.find(lease)->unit, unit);
+            ASSERT_EQ(leaseOf(lease).unit, unit);
         }
-        s_.leases.end(lease, /*completed=*/true);
+        fleet_.end(lease, /*completed=*/true);
         sched_.failUnit(j, unit, a, "again");
         EXPECT_EQ(j.units[unit].attempts, k + 1);
     }
     EXPECT_EQ(j.rec.state, v1::JOB_STATE_FAILED);
     EXPECT_NE(j.rec.error.find("failed 3 times"), std::string::npos) << j.rec.error;
-    EXPECT_EQ(s_.leases.find(held.more(0).lease_id()), nullptr);  // revoked with the job
-    EXPECT_EQ(s_.leases.countOf(a), 0u);
+    EXPECT_FALSE(fleet_.active(held.more(0).lease_id()));  // revoked with the job
+    EXPECT_EQ(fleet_.leasesOf(a), 0u);
 }
 
 TEST_F(Managers, TheMergerMergesEachResultOnceAndAJobWithEveryUnitInIsDone) {
@@ -174,15 +187,13 @@ TEST_F(Managers, TheMergerMergesEachResultOnceAndAJobWithEveryUnitInIsDone) {
     ASSERT_EQ(sched_.grant(a, 4, &out), 4u);
     std::vector<std::pair<std::string, v1::WorkUnit>> units{{out.lease_id(), out.unit()}};
     for (const v1::LeasedUnit& m : out.more()) units.emplace_back(m.lease_id(), m.unit());
-    std::unique_lock<std::mutex> lk(s_.mu);
     auto send = [&](const std::string& lease, const v1::WorkUnit& u) {
         v1::CompleteWorkRequest req;
         req.set_worker_id(a);
         req.set_lease_id(lease);
         req.set_tile_exr(testing::constantTile(u, 0.5f));
         v1::CompleteWorkReply rep;
-        EXPECT_TRUE(merger_.complete(lk, req, &rep).ok());
-        EXPECT_TRUE(lk.owns_lock());
+        EXPECT_TRUE(merger_.complete(req, &rep).ok());
         return rep;
     };
     for (size_t k = 0; k < units.size(); ++k) {
@@ -200,6 +211,37 @@ TEST_F(Managers, TheMergerMergesEachResultOnceAndAJobWithEveryUnitInIsDone) {
     EXPECT_FLOAT_EQ(img.at(3, 5)[1], 0.5f);
 }
 
+// Registrations, heartbeats and the worker list need only the fleet's lock: a call that holds
+// the farm's lock for long (a merge, a slow listing) does not hold them up.
+TEST_F(Managers, WorkersRegisterAndHeartbeatWhileTheFarmsLockIsHeld) {
+    addJob("j");
+    const std::string a = addWorker("a");
+    v1::LeaseWorkReply out;
+    ASSERT_EQ(sched_.grant(a, 1, &out), 1u);
+    std::unique_lock<std::mutex> farm(s_.mu);
+    auto calls = std::async(std::launch::async, [&] {
+        v1::RegisterWorkerRequest reg;
+        reg.set_name("b");
+        v1::RegisterWorkerReply joined;
+        const bool registered = sched_.registerWorker(reg, &joined).ok();
+        v1::HeartbeatRequest hb;
+        hb.set_worker_id(a);
+        hb.add_lease_ids(out.lease_id());
+        hb.add_lease_ids("l-not-a-lease");
+        v1::HeartbeatReply beat;
+        const bool heard = sched_.heartbeat(hb, &beat).ok();
+        return registered && heard && beat.revoked_lease_ids_size() == 1 &&
+               beat.revoked_lease_ids(0) == "l-not-a-lease" && fleet_.has(joined.worker_id());
+    });
+    // A bound on waiting, not a timing assertion: calls that needed the farm's lock would
+    // finish only once it is released below.
+    const std::future_status done = calls.wait_for(std::chrono::seconds(60));
+    farm.unlock();
+    ASSERT_EQ(done, std::future_status::ready);
+    EXPECT_TRUE(calls.get());
+    EXPECT_EQ(views_.listWorkers().size(), 2u);
+}
+
 TEST_F(Managers, ACancelledJobEndsItsLeasesAndItsLastEventSaysSo) {
     Job& j = addJob("j");
     const std::string a = addWorker("a");
@@ -208,7 +250,7 @@ TEST_F(Managers, ACancelledJobEndsItsLeasesAndItsLastEventSaysSo) {
     v1::JobState state{};
     ASSERT_TRUE(life_.cancel("j", &state).ok());
     EXPECT_EQ(state, v1::JOB_STATE_CANCELLED);
-    EXPECT_EQ(s_.leases.countOf(a), 0u);
+    EXPECT_EQ(fleet_.leasesOf(a), 0u);
     EXPECT_EQ(j.units.leased(), 0u);
     EXPECT_EQ(j.units.pendingCount(), 0u);
     std::vector<v1::WatchJobReply> events;
