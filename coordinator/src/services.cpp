@@ -357,6 +357,11 @@ std::unique_ptr<CoordinatorServer> startServer(Coordinator& c, const std::string
     // gRPC sets SO_REUSEPORT by default, which lets a second coordinator bind the same port
     // and take a share of the calls: a port in use must be an error.
     b.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+    // A handler thread that finds more idle pollers than this exits, and a new one is
+    // started at the next burst: with gRPC's default of 2, a fleet's steady stream of
+    // results makes the server create and end threads all the time. Idle pollers cost a
+    // stack each and wait on a futex.
+    b.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 32);
     b.AddListeningPort(listen, serverCredentials(tls), &s->port);
     b.SetMaxReceiveMessageSize(int(c.options().maxMessageBytes));
     b.SetMaxSendMessageSize(farm::kMaxMessageBytes);
