@@ -89,7 +89,7 @@ void Coordinator::shutdown() {
     s_.stopping = true;
     s_.workCv.notify_all();
     s_.bufferCv.notify_all();
-    s_.eventCv.notify_all();
+    events_.stop();
     s_.stopCv.notify_all();
 }
 
@@ -140,8 +140,7 @@ Status Coordinator::cancel(const std::string& id, v1::JobState* state) {
 
 Status Coordinator::waitEvents(const std::string& id, uint64_t after, Clock::time_point until,
                                std::vector<v1::WatchJobReply>* out, bool* ended) {
-    Lock lk(s_.mu);
-    return views_.waitEvents(lk, id, after, until, out, ended);
+    return views_.waitEvents(id, after, until, out, ended);
 }
 
 void Coordinator::awaitPartial(const std::string& id) {

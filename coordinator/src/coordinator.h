@@ -1,7 +1,8 @@
 // The coordinator: jobs cut into units (tile x pass), handed to workers on leases, their
 // results merged exactly once into each job's buffer, all of it durable across restarts.
 // A thin facade over the manager of each concern, each a class of its own. The workers and
-// their leases are the Fleet's (fleet.h), under a lock of their own; the rest of the farm's
+// their leases are the Fleet's (fleet.h) and the jobs' events JobEvents' (job_events.h),
+// each under a lock of its own; the rest of the farm's
 // state (farm_state.h) is under the farm's lock, which the facade takes for most calls and
 // the worker side's managers take themselves:
 //   JobLifecycle (lifecycle.h)   admission, state changes, records, partial and final images
@@ -14,7 +15,7 @@
 //   StateFolder (state_folder.h) retention, blob collection, the blob index
 // Their state lives in classes tested on their own: a job's units (unit_book), the job
 // (job), the job table, the fleet (fleet: the workers, worker_registry, and the leases,
-// lease_table), the unit rates (unit_rates), a job's events (event_log).
+// lease_table), the unit rates (unit_rates), the jobs' events (job_events, event_log).
 #pragma once
 
 #include <grpcpp/support/status.h>
@@ -151,14 +152,15 @@ private:
 
     FarmState s_;
     Fleet fleet_;
+    JobEvents events_;
     JobLogs logs_{s_};
-    JobLifecycle life_{s_, fleet_, logs_};
+    JobLifecycle life_{s_, fleet_, events_, logs_};
     Scheduler sched_{s_, fleet_, life_};
     Merger merger_{s_, fleet_, life_, logs_, sched_};
     Durability durability_{s_, life_, logs_, sched_};
-    Views views_{s_, fleet_};
-    Operations ops_{s_, fleet_, life_, logs_, sched_, views_};
-    StateFolder folder_{s_, fleet_};
+    Views views_{s_, fleet_, events_};
+    Operations ops_{s_, fleet_, events_, life_, logs_, sched_, views_};
+    StateFolder folder_{s_, fleet_, events_};
     std::thread reaper_, checkpointer_;
 };
 

@@ -102,10 +102,10 @@ struct FarmState {
     // images, partial results and previews are resolved one at a time, as each takes 12 bytes a
     // pixel beyond the job's buffers (counted once in jobMemoryBytes).
     std::mutex mu, resolveMu;
-    // workCv: units to hand out (long polls); eventCv: job events (watchers); stopCv: the
-    // checkpointer's work (partial images) or stopping; bufferCv: a job's merge buffers
-    // allocated; partialCv: a partial image written.
-    std::condition_variable workCv, eventCv, stopCv, bufferCv, partialCv;
+    // workCv: units to hand out (long polls); stopCv: the checkpointer's work (partial
+    // images) or stopping; bufferCv: a job's merge buffers allocated; partialCv: a partial
+    // image written.
+    std::condition_variable workCv, stopCv, bufferCv, partialCv;
     bool stopping = false;
 
     JobTable jobs;

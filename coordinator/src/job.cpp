@@ -101,7 +101,6 @@ void Job::describe(const std::string& storageError, v1::JobInfo* o) const {
 v1::WatchJobReply Job::event(v1::EventKind kind, const std::string& message,
                              const std::string& worker, int unit) const {
     v1::WatchJobReply e;
-    e.set_sequence(events.nextSequence());
     e.set_kind(kind);
     e.set_state(rec.state);
     if (unit >= 0) {

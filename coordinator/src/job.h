@@ -1,6 +1,6 @@
 // A job as the coordinator holds it: its record, its units (unit_book.h), the merge buffers
-// and the error estimate, the events clients watch, the journal and checkpoint state, the
-// convergence log. The coordinator's lock covers every field; what the job can say of itself
+// and the error estimate, the journal and checkpoint state, the convergence log (its events
+// are JobEvents', job_events.h). The farm's lock covers every field; what the job can say of itself
 // without the rest of the coordinator (its image, contract, header, views) are its methods.
 #pragma once
 
@@ -12,7 +12,6 @@
 #include <string>
 #include <vector>
 
-#include "event_log.h"
 #include "job_log.h"
 #include "journal.h"
 #include "store.h"
@@ -70,7 +69,6 @@ struct Job {
     // every tile stale).
     job::JobImage merged;
     TileEstimates estimates;
-    EventLog events;
     // Durability of the merges (journal.h) and checkpoint state. A result is appended and
     // merged under the farm's lock and synced after it: `syncing` counts the calls whose
     // sync is under way (they hold the journal; a cancel may drop the job's pointer
@@ -126,7 +124,8 @@ struct Job {
     ExrAttributes metadata(bool partial) const;
     // What clients see of it; `storageError`: why the state folder fails, if it does.
     void describe(const std::string& storageError, v1::JobInfo* out) const;
-    // Its next event, for `unit` (-1: none); the sequence number is set when it is logged.
+    // Its next event, for `unit` (-1: none); the sequence number is set when it is logged
+    // (JobEvents).
     v1::WatchJobReply event(v1::EventKind kind, const std::string& message,
                             const std::string& worker, int unit) const;
     std::vector<TileStat> tileStats() const;

@@ -500,8 +500,7 @@ void JobLifecycle::retryPendingFinishes(std::unique_lock<std::mutex>& lk) {
 
 void JobLifecycle::pushEvent(Job& j, v1::EventKind kind, const std::string& message,
                              const std::string& worker, int unit) {
-    j.events.push(j.event(kind, message, worker, unit));
-    s_.eventCv.notify_all();
+    events_.push(j.rec.id, j.event(kind, message, worker, unit));
 }
 
 }  // namespace tessera::coord

@@ -14,6 +14,7 @@
 #include "farm_state.h"
 #include "fleet.h"
 #include "job.h"
+#include "job_events.h"
 #include "job_log_ops.h"
 #include "scheduling.h"
 #include "tessera/v1/client.pb.h"
@@ -22,7 +23,8 @@ namespace tessera::coord {
 
 class JobLifecycle {
 public:
-    JobLifecycle(FarmState& s, Fleet& fleet, JobLogs& logs) : s_(s), fleet_(fleet), logs_(logs) {}
+    JobLifecycle(FarmState& s, Fleet& fleet, JobEvents& events, JobLogs& logs)
+        : s_(s), fleet_(fleet), events_(events), logs_(logs) {}
 
     // Every function is called with s.mu held. Those given the lock release it while they
     // do slow work (checks, decoding, files) and hold it again when they return.
@@ -95,6 +97,7 @@ private:
 
     FarmState& s_;
     Fleet& fleet_;
+    JobEvents& events_;
     JobLogs& logs_;
 };
 

@@ -289,7 +289,7 @@ Status Operations::remove(std::unique_lock<std::mutex>& lk, const std::string& i
     s_.jobs.erase(id);
     spdlog::info("job={} event=deleted was={}", id, farm::stateName(*before));
     // Watchers wake up and find the job gone.
-    s_.eventCv.notify_all();
+    events_.erase(id);
     lk.unlock();
     for (const auto& f : files) {
         std::error_code ec;

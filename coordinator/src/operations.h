@@ -11,6 +11,7 @@
 
 #include "farm_state.h"
 #include "fleet.h"
+#include "job_events.h"
 #include "tessera/v1/client.pb.h"
 
 namespace tessera::coord {
@@ -22,9 +23,15 @@ class Views;
 
 class Operations {
 public:
-    Operations(FarmState& s, Fleet& fleet, JobLifecycle& life, JobLogs& logs, Scheduler& sched,
-               Views& views)
-        : s_(s), fleet_(fleet), life_(life), logs_(logs), sched_(sched), views_(views) {}
+    Operations(FarmState& s, Fleet& fleet, JobEvents& events, JobLifecycle& life, JobLogs& logs,
+               Scheduler& sched, Views& views)
+        : s_(s),
+          fleet_(fleet),
+          events_(events),
+          life_(life),
+          logs_(logs),
+          sched_(sched),
+          views_(views) {}
 
     // Every function is called with s.mu held; remove releases it while it waits for the
     // job's merges and checkpoint and while it deletes the files.
@@ -62,6 +69,7 @@ private:
                               v1::JobSpec* out) const;
     FarmState& s_;
     Fleet& fleet_;
+    JobEvents& events_;
     JobLifecycle& life_;
     JobLogs& logs_;
     Scheduler& sched_;

@@ -161,7 +161,7 @@ void StateFolder::applyRetention(std::unique_lock<std::mutex>& lk) {
         fleet_.forgetJobs(removedIds);
         s_.jobsRetired += removed;
         // Watchers of a removed job wake up and find it gone.
-        s_.eventCv.notify_all();
+        for (const std::string& id : removedIds) events_.erase(id);
         blobs = collectBlobs(candidates);
     }
     lk.unlock();

@@ -11,13 +11,15 @@
 #include "farm_state.h"
 #include "fleet.h"
 #include "job.h"
+#include "job_events.h"
 #include "tessera/digest.h"
 
 namespace tessera::coord {
 
 class StateFolder {
 public:
-    StateFolder(FarmState& s, Fleet& fleet) : s_(s), fleet_(fleet) {}
+    StateFolder(FarmState& s, Fleet& fleet, JobEvents& events)
+        : s_(s), fleet_(fleet), events_(events) {}
 
     // With s.mu held. Removes the ended jobs beyond retention (its files without the lock).
     void applyRetention(std::unique_lock<std::mutex>& lk);
@@ -44,6 +46,7 @@ private:
 
     FarmState& s_;
     Fleet& fleet_;
+    JobEvents& events_;
     EndedJobBytes endedBytes_;  // what each ended job keeps, for the byte limit
 };
 

@@ -66,27 +66,26 @@ void Views::awaitPartial(std::unique_lock<std::mutex>& lk, const std::string& id
     }
 }
 
-Status Views::waitEvents(std::unique_lock<std::mutex>& lk, const std::string& id, uint64_t after,
-                         Clock::time_point until, std::vector<v1::WatchJobReply>* out,
-                         bool* ended) {
+Status Views::waitEvents(const std::string& id, uint64_t after, Clock::time_point until,
+                         std::vector<v1::WatchJobReply>* out, bool* ended) {
     *ended = false;
-    Job* j = s_.jobs.find(id);
-    if (!j) return unknownJob(id);
-    for (;;) {
-        if (j->events.hasAfter(after)) {
-            j->events.since(after, out);
-            *ended = farm::isTerminal(j->rec.state);
-            return Status::OK;
-        }
-        if (farm::isTerminal(j->rec.state)) {
-            *ended = true;
-            return Status::OK;
-        }
-        if (s_.stopping) return Status(StatusCode::UNAVAILABLE, "the coordinator is stopping");
-        if (s_.eventCv.wait_until(lk, until) == std::cv_status::timeout) return Status::OK;
-        j = s_.jobs.find(id);  // it may have been deleted meanwhile
-        if (!j) return Status(StatusCode::NOT_FOUND, fmt::format("job '{}' was deleted", id));
+    {
+        const std::lock_guard<std::mutex> g(s_.mu);
+        const Job* j = s_.jobs.find(id);
+        if (!j) return unknownJob(id);
+        // A job recovered at a restart has no events of this run yet.
+        events_.open(id, farm::isTerminal(j->rec.state));
     }
+    switch (events_.wait(id, after, until, out)) {
+        case JobEvents::Wait::Ended: *ended = true; break;
+        case JobEvents::Wait::Deleted:
+            return Status(StatusCode::NOT_FOUND, fmt::format("job '{}' was deleted", id));
+        case JobEvents::Wait::Stopping:
+            return Status(StatusCode::UNAVAILABLE, "the coordinator is stopping");
+        case JobEvents::Wait::Events:
+        case JobEvents::Wait::TimedOut: break;
+    }
+    return Status::OK;
 }
 
 Status Views::getJob(const std::string& id, v1::JobInfo* out) {

@@ -14,13 +14,15 @@
 #include "farm_state.h"
 #include "fleet.h"
 #include "job.h"
+#include "job_events.h"
 #include "tessera/v1/client.pb.h"
 
 namespace tessera::coord {
 
 class Views {
 public:
-    Views(FarmState& s, const Fleet& fleet) : s_(s), fleet_(fleet) {}
+    Views(FarmState& s, const Fleet& fleet, JobEvents& events)
+        : s_(s), fleet_(fleet), events_(events) {}
 
     static constexpr uint32_t kMaxPageSize = 1000;
     struct Metrics {
@@ -36,19 +38,18 @@ public:
         uint64_t bufferBytesReserved = 0, bufferBytesLimit = 0;
     };
 
-    // Every function is called with s.mu held; those given the lock release it where they
-    // say and hold it again when they return.
+    // Every function but waitEvents is called with s.mu held; those given the lock release
+    // it where they say and hold it again when they return.
     grpc::Status getJob(const std::string& id, v1::JobInfo* out);
     // A page of jobs in submission order after the one `pageToken` names (empty: from the
     // first); *next is the token of the following page, empty after the last.
     std::vector<v1::JobInfo> listJobs(uint32_t pageSize, const std::string& pageToken,
                                       std::string* next);
-    // Events with sequence > `after`; waits (without the lock) until there is one, the job
-    // ends, `until` passes or the coordinator stops. Sets *ended when the job's last event
-    // has been returned.
-    grpc::Status waitEvents(std::unique_lock<std::mutex>& lk, const std::string& id, uint64_t after,
-                            Clock::time_point until, std::vector<v1::WatchJobReply>* out,
-                            bool* ended);
+    // Events with sequence > `after`; waits until there is one, the job ends, `until`
+    // passes or the coordinator stops. Sets *ended when the job's last event has been
+    // returned. Takes the farm's lock once, to find the job; waits under JobEvents' lock.
+    grpc::Status waitEvents(const std::string& id, uint64_t after, Clock::time_point until,
+                            std::vector<v1::WatchJobReply>* out, bool* ended);
     // With s.resolveMu held too (one image resolved at a time): the final image's file or a
     // partial one, encoded without s.mu.
     grpc::Status result(std::unique_lock<std::mutex>& lk, const std::string& id, bool partial,
@@ -86,6 +87,7 @@ private:
 
     FarmState& s_;
     const Fleet& fleet_;
+    JobEvents& events_;
 };
 
 }  // namespace tessera::coord

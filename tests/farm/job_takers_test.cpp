@@ -104,11 +104,12 @@ protected:
 
     FarmState s_{options(), std::make_unique<MemoryStateStore>()};
     Fleet fleet_{std::chrono::seconds(10), std::chrono::minutes(10), 1000, s_.workCv};
+    JobEvents events_;
     JobLogs logs_{s_};
-    JobLifecycle life_{s_, fleet_, logs_};
+    JobLifecycle life_{s_, fleet_, events_, logs_};
     Scheduler sched_{s_, fleet_, life_};
-    Views views_{s_, fleet_};
-    Operations ops_{s_, fleet_, life_, logs_, sched_, views_};
+    Views views_{s_, fleet_, events_};
+    Operations ops_{s_, fleet_, events_, life_, logs_, sched_, views_};
 };
 
 TEST_F(JobTakers, AFailedUnitGoesToAnotherWorkerFirstAndBackWhenNoneIsLeft) {

@@ -59,18 +59,15 @@ TEST(JobView, JobInfoCountsItsUnitsAndPasses) {
     EXPECT_EQ(done.storage_error(), "");
 }
 
-TEST(JobView, EventsAreNumberedAndNameTheirTileAndPass) {
+TEST(JobView, EventsNameTheirTileAndPass) {
     Job j = makeJob();
     mergeNext(j, 7);
     v1::WatchJobReply e = j.event(v1::EVENT_KIND_UNIT_DONE, "", "w-a", 7);
-    EXPECT_EQ(e.sequence(), 1u);
     EXPECT_EQ(e.tile(), 1u);
     EXPECT_EQ(e.pass(), 1u);
     EXPECT_EQ(e.units_done(), 7u);
     EXPECT_EQ(e.spp_reached(), 2u);
     EXPECT_EQ(e.worker(), "w-a");
-    j.events.push(e);
-    EXPECT_EQ(j.event(v1::EVENT_KIND_STATE, "x", "", -1).sequence(), 2u);
 }
 
 TEST(JobView, TileStatsCountTheMergedPassesOfEachTile) {

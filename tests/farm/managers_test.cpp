@@ -81,11 +81,12 @@ protected:
 
     FarmState s_{options(), std::make_unique<MemoryStateStore>()};
     Fleet fleet_{std::chrono::seconds(10), std::chrono::minutes(10), 1000, s_.workCv};
+    JobEvents events_;
     JobLogs logs_{s_};
-    JobLifecycle life_{s_, fleet_, logs_};
+    JobLifecycle life_{s_, fleet_, events_, logs_};
     Scheduler sched_{s_, fleet_, life_};
     Merger merger_{s_, fleet_, life_, logs_, sched_};
-    Views views_{s_, fleet_};
+    Views views_{s_, fleet_, events_};
 };
 
 TEST_F(Managers, TheSchedulerGrantsTheBestRankedJobsUnitsEachALeaseAndTheJobRuns) {
@@ -254,7 +255,7 @@ TEST_F(Managers, ACancelledJobEndsItsLeasesAndItsLastEventSaysSo) {
     EXPECT_EQ(j.units.leased(), 0u);
     EXPECT_EQ(j.units.pendingCount(), 0u);
     std::vector<v1::WatchJobReply> events;
-    j.events.since(0, &events);
+    EXPECT_EQ(events_.wait("j", 0, Clock::now(), &events), JobEvents::Wait::Ended);
     ASSERT_FALSE(events.empty());
     EXPECT_EQ(events.back().message(), "cancelled by the client");
     EXPECT_EQ(life_.cancel("nope", &state).error_code(), grpc::StatusCode::NOT_FOUND);
