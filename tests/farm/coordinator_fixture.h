@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "coordinator.h"
+#include "fleet.h"
 #include "sqlite_store.h"
 #include "tessera/digest.h"
 #include "tessera/weighted_tile.h"
@@ -17,6 +18,18 @@
 namespace tessera::coord::testing {
 
 using namespace std::chrono_literals;
+
+// Test access to the fleet's tables: a lease as it stands (empty when it is not active), and
+// a new deadline for an active one.
+inline LeaseTable::Lease leaseOf(const Fleet& fleet, const std::string& id) {
+    LeaseTable::Lease l;
+    LeaseTable::Ended e;
+    fleet.find(id, &l, &e);
+    return l;
+}
+inline void setDeadline(Fleet& fleet, const std::string& id, LeaseTable::Clock::time_point t) {
+    fleet.change([&](WorkerRegistry&, LeaseTable& leases) { leases.find(id)->deadline = t; });
+}
 
 // A tile whose every pixel holds value `v` per sample, for the unit's rectangle and range.
 inline std::string constantTile(const v1::WorkUnit& u, float v) {

@@ -25,24 +25,44 @@ int fullDiskSync(int fd) {
     return ::fdatasync(fd);
 }
 
-TEST_F(HostileTest, AResultRefusedForAFullDiskIsMergedWhenResent) {
-    opts_.syncFunction = fullDiskSync;
-    start();
-    const std::string id = submitOk(spec(2));
-    const std::string w = registerWorker("w");
+// A job of four units whose first result is refused while the disk is full; then the disk
+// works again.
+class FullDisk : public HostileTest {
+protected:
+    struct Refused {
+        std::string job, worker;
+        v1::LeaseWorkReply lease;
+        v1::CompleteWorkRequest result;
+    };
+    Refused refuseOneResult() {
+        opts_.syncFunction = fullDiskSync;
+        start();
+        Refused r;
+        r.job = submitOk(spec(2));
+        r.worker = registerWorker("w");
+        EXPECT_TRUE(lease(r.worker, &r.lease));
+        r.result = resultOf(r.worker, r.lease, tileFor(r.lease.unit(), 0.5f, 1));
+        v1::CompleteWorkReply rep;
+        gFull = true;
+        const grpc::Status st = completeRaw(r.result, &rep);
+        gFull = false;
+        EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
+        EXPECT_NE(st.error_message().find("cannot record"), std::string::npos)
+            << st.error_message();
+        EXPECT_TRUE(eventually([&] { return !coord_->metrics().storageFailing; }));
+        return r;
+    }
+};
+
+TEST_F(FullDisk, AResultRefusedForAFullDiskIsMergedWhenResent) {
+    const Refused refused = refuseOneResult();
+    const std::string& id = refused.job;
+    const std::string& w = refused.worker;
+    const v1::CompleteWorkRequest& r = refused.result;
     v1::LeaseWorkReply l;
-    ASSERT_TRUE(lease(w, &l));
-    const v1::CompleteWorkRequest r = resultOf(w, l, tileFor(l.unit(), 0.5f, 1));
-    v1::CompleteWorkReply rep;
-    gFull = true;
-    grpc::Status st = completeRaw(r, &rep);
-    EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
-    EXPECT_NE(st.error_message().find("cannot record"), std::string::npos) << st.error_message();
-    gFull = false;
-    ASSERT_TRUE(eventually([&] { return !coord_->metrics().storageFailing; }));
     // The same result again, on the same lease: merged, not "already completed".
-    rep.Clear();
-    st = completeRaw(r, &rep);
+    v1::CompleteWorkReply rep;
+    grpc::Status st = completeRaw(r, &rep);
     ASSERT_TRUE(st.ok()) << st.error_message();
     EXPECT_TRUE(rep.merged()) << rep.ShortDebugString();
     EXPECT_EQ(job(id).units_done(), 1u);
@@ -59,22 +79,13 @@ TEST_F(HostileTest, AResultRefusedForAFullDiskIsMergedWhenResent) {
 
 // A result is merged before its record is synced: when the sync fails, only the bytes that
 // were merged count as the resent result, and a checkpoint taken meanwhile keeps the merge.
-TEST_F(HostileTest, AResultMergedWhileItsSyncFailedIsKeptAndOnlyItsOwnBytesCountWhenResent) {
-    opts_.syncFunction = fullDiskSync;
-    start();
-    const std::string id = submitOk(spec(2));
-    const std::string w = registerWorker("w");
-    v1::LeaseWorkReply l;
-    ASSERT_TRUE(lease(w, &l));
-    const v1::CompleteWorkRequest r = resultOf(w, l, tileFor(l.unit(), 0.5f, 1));
-    v1::CompleteWorkReply rep;
-    gFull = true;
-    EXPECT_EQ(completeRaw(r, &rep).error_code(), grpc::StatusCode::UNAVAILABLE);
-    gFull = false;
-    ASSERT_TRUE(eventually([&] { return !coord_->metrics().storageFailing; }));
+TEST_F(FullDisk, AResultMergedWhileItsSyncFailedIsKeptAndOnlyItsOwnBytesCountWhenResent) {
+    const Refused refused = refuseOneResult();
+    const std::string& id = refused.job;
+    const v1::LeaseWorkReply& l = refused.lease;
     // Other bytes on the same lease: the merged result stands.
-    rep.Clear();
-    ASSERT_TRUE(completeRaw(resultOf(w, l, tileFor(l.unit(), 0.9f, 1)), &rep).ok());
+    v1::CompleteWorkReply rep;
+    ASSERT_TRUE(completeRaw(resultOf(refused.worker, l, tileFor(l.unit(), 0.9f, 1)), &rep).ok());
     EXPECT_FALSE(rep.merged());
     EXPECT_EQ(rep.note(), "lease already completed");
     // A checkpoint and a kill -9: the merge survives without the worker sending it again.

@@ -1,13 +1,13 @@
 // The jobs' events (coordinator/src/job_events.h): numbering, the end of a job, deletion, and
 // watchers that wait on their own lock.
+#include "job_events.h"
+
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <future>
 #include <mutex>
 #include <vector>
-
-#include "job_events.h"
 
 namespace tessera::coord {
 namespace {

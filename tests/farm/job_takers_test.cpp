@@ -91,15 +91,9 @@ protected:
                j.rec.error.find("is blocklisted from the job") != std::string::npos;
     }
 
-    // Test access to the fleet's tables.
-    LeaseTable::Lease leaseOf(const std::string& id) {
-        LeaseTable::Lease l;
-        LeaseTable::Ended e;
-        fleet_.find(id, &l, &e);
-        return l;
-    }
+    LeaseTable::Lease leaseOf(const std::string& id) { return testing::leaseOf(fleet_, id); }
     void setDeadline(const std::string& id, Clock::time_point t) {
-        fleet_.change([&](WorkerRegistry&, LeaseTable& leases) { leases.find(id)->deadline = t; });
+        testing::setDeadline(fleet_, id, t);
     }
 
     FarmState s_{options(), std::make_unique<MemoryStateStore>()};

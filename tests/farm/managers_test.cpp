@@ -68,15 +68,9 @@ protected:
     // The job whose unit lease `id` names.
     std::string jobOfLease(const std::string& id) { return leaseOf(id).jobId; }
 
-    // Test access to the fleet's tables.
-    LeaseTable::Lease leaseOf(const std::string& id) {
-        LeaseTable::Lease l;
-        LeaseTable::Ended e;
-        fleet_.find(id, &l, &e);
-        return l;
-    }
+    LeaseTable::Lease leaseOf(const std::string& id) { return testing::leaseOf(fleet_, id); }
     void setDeadline(const std::string& id, Clock::time_point t) {
-        fleet_.change([&](WorkerRegistry&, LeaseTable& leases) { leases.find(id)->deadline = t; });
+        testing::setDeadline(fleet_, id, t);
     }
 
     FarmState s_{options(), std::make_unique<MemoryStateStore>()};
