@@ -131,11 +131,6 @@ size_t Fleet::leasesOf(const std::string& workerId) const {
     return leases_.countOf(workerId);
 }
 
-size_t Fleet::activeLeases() const {
-    Guard g(mu_);
-    return leases_.activeCount();
-}
-
 void Fleet::countExpired(uint64_t n) {
     Guard g(mu_);
     expired_ += n;

@@ -20,6 +20,7 @@
 #include <string>
 #include <unordered_map>
 #include <unordered_set>
+#include <utility>
 #include <vector>
 
 #include "lease_table.h"
@@ -76,7 +77,6 @@ public:
     // Ends the active leases `pred` picks (evaluated under the fleet's lock) and returns them.
     std::vector<Lease> endIf(const std::function<bool(const Lease&)>& pred);
     size_t leasesOf(const std::string& workerId) const;
-    size_t activeLeases() const;
     size_t forgetJobs(const std::unordered_set<std::string>& jobIds);
     // Leases that expired so far (for /metrics).
     void countExpired(uint64_t n);
