@@ -15,8 +15,15 @@ namespace tessera::coord::testing {
 namespace {
 
 using namespace std::chrono_literals;
+namespace fs = std::filesystem;
 
 std::atomic<bool> gFull{false};
+std::atomic<bool> gSlow{false};
+// A disk whose syncs take until the test lets them end.
+int slowSync(int fd) {
+    while (gSlow) std::this_thread::sleep_for(1ms);
+    return ::fdatasync(fd);
+}
 int fullDiskSync(int fd) {
     if (gFull) {
         errno = ENOSPC;
@@ -98,6 +105,38 @@ TEST_F(FullDisk, AResultMergedWhileItsSyncFailedIsKeptAndOnlyItsOwnBytesCountWhe
     EXPECT_EQ(job(id).units_done(), 4u);
     const Image img = readExr((dir_ / "results" / (id + ".exr")).string());
     for (float x : img.rgb) ASSERT_NEAR(x, 0.5f, 1e-5f);
+}
+
+// A result is merged before its sync ends; a job cancelled meanwhile keeps its files until
+// the sync is over (the checkpointer removes them then), and the worker still hears that
+// its result is on disk.
+TEST_F(HostileTest, AJobCancelledWhileAResultIsSyncedKeepsItsFilesUntilTheSyncEnds) {
+    opts_.syncFunction = slowSync;
+    start();
+    const std::string id = submitOk(spec(2));
+    const std::string w = registerWorker("w");
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    const v1::CompleteWorkRequest r = resultOf(w, l, tileFor(l.unit(), 0.5f, 1));
+    gSlow = true;
+    v1::CompleteWorkReply rep;
+    grpc::Status st;
+    std::thread call([&] { st = completeRaw(r, &rep); });
+    const fs::path files = dir_ / "jobs" / id;
+    const bool merged = eventually([&] { return job(id).units_done() == 1; });
+    v1::JobState state{};
+    const bool cancelled = coord_->cancel(id, &state).ok();
+    // Past two of the checkpointer's half-second rounds: the sync still holds the files.
+    std::this_thread::sleep_for(1200ms);
+    const bool kept = fs::exists(files);
+    gSlow = false;
+    call.join();
+    ASSERT_TRUE(merged);
+    ASSERT_TRUE(cancelled);
+    EXPECT_TRUE(kept);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_TRUE(rep.merged()) << rep.ShortDebugString();
+    EXPECT_TRUE(eventually([&] { return !fs::exists(files); }));
 }
 
 }  // namespace
