@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
     CLI::App app{"The coordinator with a fleet of simulated workers over loopback gRPC"};
     int workers = 100, connections = 0, tile = 32, width = 512, height = 512;
     double unitSeconds = 3, seconds = 30;
-    bool json = false;
+    bool json = false, leaseCalls = false;
     std::string coordinatorPath, state, start = "spread";
     app.add_option("--workers", workers, "Simulated workers")->check(CLI::Range(1, 100000));
     app.add_option("--unit-seconds", unitSeconds, "How long each simulated unit renders")
@@ -65,6 +65,9 @@ int main(int argc, char** argv) {
                    "spread: each worker's first lease at a random time within one unit's "
                    "length; together: all at once")
         ->check(CLI::IsMember({"spread", "together"}));
+    app.add_flag("--lease-calls", leaseCalls,
+                 "Workers call LeaseWork for every unit and send no heartbeat with results "
+                 "(by default they call as tessera-worker does)");
     app.add_flag("--json", json, "Print the figures as one JSON object");
     CLI11_PARSE(app, argc, argv);
     if (connections <= 0) connections = std::min(workers, 256);
@@ -156,7 +159,7 @@ int main(int argc, char** argv) {
 
     std::vector<std::unique_ptr<v1::WorkerService::Stub>> stubs;
     for (auto& ch : channels) stubs.push_back(v1::WorkerService::NewStub(ch));
-    bench::SimFleet fleet(std::move(stubs), workers, unitSeconds);
+    bench::SimFleet fleet(std::move(stubs), workers, unitSeconds, leaseCalls);
     const int registered = fleet.registerAll();
     // The measurement starts once the fleet is registered and ends when the last unit is in.
     const double cpu0 = processCpuSeconds(pid);
@@ -209,6 +212,9 @@ int main(int argc, char** argv) {
         {"rpc_errors", tot.rpcErrors},
         {"first_rpc_error", tot.firstError},
         {"heartbeats", tot.heartbeats},
+        {"calls", tot.calls},
+        {"calls_per_second", wall > 0 ? double(tot.calls) / wall : 0.0},
+        {"lease_calls", leaseCalls},
         {"mean_tile_bytes",
          tot.completeMs.empty() ? 0.0 : double(tot.tileBytes) / double(tot.completeMs.size())},
     };

@@ -1,8 +1,12 @@
-// The simulated workers of tessera-bench-fleet: each leases, "renders" for about S seconds
-// (heartbeating as a worker does), returns a tile result and leases again, over gRPC's
-// callback API. A few timer threads and gRPC's own few threads drive the whole fleet: with a
-// thread per simulated worker, a thousand threads waking together would take the cores from
-// the coordinator on a small machine, and their own late wake-ups would count as latency.
+// The simulated workers of tessera-bench-fleet: each leases, "renders" for about S seconds,
+// returns a tile result and takes its next unit, over gRPC's callback API. They call as
+// tessera-worker does: a result asks for the next unit and carries the heartbeat (when the
+// coordinator takes heartbeats with results), and a heartbeat call goes out only when no
+// result carried one for an interval. `leaseCalls` makes the older shape instead: a LeaseWork
+// call per unit, and heartbeats only during units longer than the interval. A few timer threads and
+// gRPC's own few threads drive the whole fleet: with a thread per simulated worker, a thousand
+// threads waking together would take the cores from the coordinator on a small machine, and their
+// own late wake-ups would count as latency.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
@@ -31,14 +35,18 @@ public:
     struct Totals {
         std::vector<double> leaseMs, completeMs, wakeMs;
         uint64_t leased = 0, merged = 0, requeued = 0, rpcErrors = 0, heartbeats = 0;
+        uint64_t calls = 0;  // LeaseWork, Heartbeat and CompleteWork calls
         uint64_t tileBytes = 0;
         std::string firstError;  // of the first call that failed, to tell what failed
     };
 
     // `stubs`: the connections the workers share (worker i uses stubs[i % size]).
     SimFleet(std::vector<std::unique_ptr<v1::WorkerService::Stub>> stubs, int workers,
-             double unitSeconds)
-        : stubs_(std::move(stubs)), unitSeconds_(unitSeconds), sims_(size_t(workers)) {
+             double unitSeconds, bool leaseCalls = false)
+        : stubs_(std::move(stubs)),
+          unitSeconds_(unitSeconds),
+          leaseCalls_(leaseCalls),
+          sims_(size_t(workers)) {
         for (size_t i = 0; i < sims_.size(); ++i) {
             sims_[i].index = i;
             sims_[i].rng.seed(uint32_t(i) * 7919u + 1);
@@ -76,6 +84,7 @@ public:
                     s.id = rep.worker_id();
                     s.hbEvery = std::chrono::milliseconds(
                         std::max<uint32_t>(10, rep.heartbeat_interval_ms()));
+                    s.beatInResults = rep.heartbeat_in_results() && !leaseCalls_;
                     ++ok;
                 }
             });
@@ -96,6 +105,7 @@ public:
             if (s.id.empty()) continue;
             const double offset =
                 spread ? unitSeconds_ * std::uniform_real_distribution<double>(0, 1)(s.rng) : 0;
+            s.nextHb = start + seconds(offset) + s.hbEvery;
             at(start + seconds(offset), [this, &s] { lease(s); });
         }
     }
@@ -115,6 +125,7 @@ public:
             t.requeued += s.requeued;
             t.rpcErrors += s.errors;
             t.heartbeats += s.heartbeats;
+            t.calls += s.calls;
             t.tileBytes += s.tileBytes;
         }
         std::lock_guard<std::mutex> g(mu_);
@@ -129,6 +140,7 @@ private:
         size_t index = 0;
         std::string id;
         std::chrono::milliseconds hbEvery{5000};
+        bool beatInResults = false;
         std::mt19937 rng;
         // The call in flight (one at a time); the previous context is kept until the next
         // call, so that none is destroyed inside its own callback.
@@ -143,6 +155,7 @@ private:
         std::atomic<bool> encoded{false};  // completeReq holds this unit's result
         std::vector<double> leaseMs, completeMs;
         uint64_t leased = 0, merged = 0, requeued = 0, errors = 0, heartbeats = 0, tileBytes = 0;
+        uint64_t calls = 0;
     };
     struct Event {
         Clock::time_point when;
@@ -220,6 +233,7 @@ private:
         s.leaseReq.set_wait_ms(500);
         s.leaseRep.Clear();
         s.t0 = Clock::now();
+        ++s.calls;
         stub(s).async()->LeaseWork(newContext(s), &s.leaseReq, &s.leaseRep,
                                    [this, &s](grpc::Status st) { leased(s, st); });
     }
@@ -230,12 +244,16 @@ private:
         }
         if (!s.leaseRep.has_work()) return lease(s);  // a long poll that ended empty
         s.leaseMs.push_back(msSince(s.t0));
+        begin(s);
+    }
+    // The unit in s.leaseRep starts rendering.
+    void begin(Sim& s) {
         ++s.leased;
         // Unit times spread ±10% so that the fleet does not call in lockstep.
         const auto now = Clock::now();
         s.renderUntil =
             now + seconds(unitSeconds_ * std::uniform_real_distribution<double>(0.9, 1.1)(s.rng));
-        s.nextHb = now + s.hbEvery;
+        if (leaseCalls_) s.nextHb = now + s.hbEvery;
         // The result is encoded while the unit "renders" (on the timer thread, not gRPC's):
         // a thousand results due at once are then sent at once.
         s.encoded = false;
@@ -254,12 +272,13 @@ private:
     }
     void tick(Sim& s) {
         if (Clock::now() >= s.renderUntil) return complete(s);
-        s.nextHb += s.hbEvery;
+        s.nextHb = Clock::now() + s.hbEvery;
         s.hbReq.set_worker_id(s.id);
         s.hbReq.clear_lease_ids();
         s.hbReq.add_lease_ids(s.leaseRep.lease_id());
         s.hbRep.Clear();
         ++s.heartbeats;
+        ++s.calls;
         stub(s).async()->Heartbeat(newContext(s), &s.hbReq, &s.hbRep, [this, &s](grpc::Status st) {
             if (st.ok() && s.hbRep.revoked_lease_ids_size() > 0) {
                 ++s.requeued;  // the coordinator revoked it: the unit is pending again
@@ -276,23 +295,34 @@ private:
         }
         s.encoded = false;
         s.tileBytes += s.completeReq.tile_exr().size();
+        if (!leaseCalls_) s.completeReq.set_want_units(stopping_ ? 0 : 1);
+        if (s.beatInResults) s.completeReq.mutable_heartbeat()->set_load(1.0);
         s.completeRep.Clear();
         s.t0 = Clock::now();
+        ++s.calls;
         stub(s).async()->CompleteWork(newContext(s), &s.completeReq, &s.completeRep,
-                                      [this, &s](grpc::Status st) {
-                                          s.completeMs.push_back(msSince(s.t0));
-                                          if (!st.ok())
-                                              callError(s, "CompleteWork", st);
-                                          else if (s.completeRep.merged())
-                                              ++s.merged;
-                                          else
-                                              ++s.requeued;  // expired or revoked meanwhile
-                                          lease(s);
-                                      });
+                                      [this, &s](grpc::Status st) { completed(s, st); });
+    }
+    void completed(Sim& s, const grpc::Status& st) {
+        s.completeMs.push_back(msSince(s.t0));
+        if (!st.ok())
+            callError(s, "CompleteWork", st);
+        else if (s.completeRep.merged())
+            ++s.merged;
+        else
+            ++s.requeued;  // expired or revoked meanwhile
+        if (st.ok() && s.completeRep.has_heartbeat()) s.nextHb = s.t0 + s.hbEvery;
+        // A unit that came with the reply is rendered, even by a fleet that is stopping.
+        if (st.ok() && s.completeRep.next().has_work()) {
+            s.leaseRep = std::move(*s.completeRep.mutable_next());
+            return begin(s);
+        }
+        lease(s);
     }
 
     std::vector<std::unique_ptr<v1::WorkerService::Stub>> stubs_;
     double unitSeconds_;
+    bool leaseCalls_;
     std::vector<Sim> sims_;
     std::atomic<bool> stopping_{false};
     std::mutex mu_;  // the timer's queue, the counters below

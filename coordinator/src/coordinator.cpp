@@ -176,7 +176,7 @@ Status Coordinator::lease(const std::string& workerId, std::chrono::milliseconds
 }
 
 Status Coordinator::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out) {
-    return sched_.heartbeat(req, out);
+    return sched_.heartbeat(req.worker_id(), req, out);
 }
 
 Status Coordinator::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkReply* out) {

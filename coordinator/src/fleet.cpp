@@ -146,16 +146,17 @@ size_t Fleet::forgetJobs(const std::unordered_set<std::string>& jobIds) {
     return leases_.forgetJobs(jobIds);
 }
 
-bool Fleet::heartbeat(const v1::HeartbeatRequest& req, Clock::duration ttl,
+bool Fleet::heartbeat(const std::string& workerId, const v1::HeartbeatRequest& req,
+                      Clock::duration ttl,
                       google::protobuf::RepeatedPtrField<std::string>* revoked) {
     Guard g(mu_);
-    if (!workers_.touch(req.worker_id())) return false;
+    if (!workers_.touch(workerId)) return false;
     if (req.load() != 0 && std::isfinite(req.load()))
-        workers_.find(req.worker_id())->host.load = req.load() < 0 ? -1 : req.load();
+        workers_.find(workerId)->host.load = req.load() < 0 ? -1 : req.load();
     const auto deadline = Clock::now() + ttl;
     for (const std::string& id : req.lease_ids()) {
         Lease* l = leases_.find(id);
-        if (!l || l->workerId != req.worker_id())
+        if (!l || l->workerId != workerId)
             revoked->Add()->assign(id);
         else
             l->deadline = deadline;

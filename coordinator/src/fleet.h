@@ -81,10 +81,11 @@ public:
     // Leases that expired so far (for /metrics).
     void countExpired(uint64_t n);
     uint64_t expired() const;
-    // The listed leases of `workerId` get a new deadline; the others are revoked (added to
-    // `revoked`). False if the worker is not known.
-    bool heartbeat(const v1::HeartbeatRequest& req, Clock::duration ttl,
-                   google::protobuf::RepeatedPtrField<std::string>* revoked);
+    // The leases `req` lists get a new deadline if `workerId` holds them; the others are
+    // revoked (added to `revoked`). False if the worker is not known. `req.worker_id()` is
+    // not read: a heartbeat carried by a CompleteWork is the caller's.
+    bool heartbeat(const std::string& workerId, const v1::HeartbeatRequest& req,
+                   Clock::duration ttl, google::protobuf::RepeatedPtrField<std::string>* revoked);
 
     // ---- Long polls ----
     // A long poll of the worker waits for one of its leases to end (+1) or stopped (-1).

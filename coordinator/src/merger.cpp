@@ -68,6 +68,12 @@ Status Merger::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkRepl
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("a call carries at most {} results, not {}", kMaxResultsPerCall,
                                   req.more_results_size() + 1));
+    // First, so that the leases it renews are the worker's others, not those ended below.
+    if (req.has_heartbeat())
+        if (Status st =
+                sched_.heartbeat(req.worker_id(), req.heartbeat(), out->mutable_heartbeat());
+            !st.ok())
+            return st;
     std::vector<ResultIn> in;
     in.reserve(size_t(req.more_results_size()) + 1);
     in.push_back({&req.lease_id(), req.has_tile_exr() ? &req.tile_exr() : nullptr,

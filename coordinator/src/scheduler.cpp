@@ -72,6 +72,7 @@ Status Scheduler::registerWorker(const v1::RegisterWorkerRequest& req, v1::Regis
     r->set_lease_ttl_ms(uint32_t(s_.opts.leaseTtl.count()));
     r->set_heartbeat_interval_ms(uint32_t(std::max<int64_t>(10, s_.opts.leaseTtl.count() / 3)));
     r->set_max_results_per_call(kMaxResultsPerCall);
+    r->set_heartbeat_in_results(true);
     return Status::OK;
 }
 
@@ -110,15 +111,16 @@ Status Scheduler::lease(const std::string& workerId, std::chrono::milliseconds w
     }
 }
 
-Status Scheduler::heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out) {
+Status Scheduler::heartbeat(const std::string& workerId, const v1::HeartbeatRequest& req,
+                            v1::HeartbeatReply* out) {
     constexpr int kMaxLeasesPerHeartbeat = int(kMaxLeasesPerWorker);
     if (req.lease_ids_size() > kMaxLeasesPerHeartbeat)
         return Status(StatusCode::INVALID_ARGUMENT,
                       fmt::format("a heartbeat names at most {} leases, not {}",
                                   kMaxLeasesPerHeartbeat, req.lease_ids_size()));
-    if (!fleet_.heartbeat(req, s_.opts.leaseTtl, out->mutable_revoked_lease_ids()))
+    if (!fleet_.heartbeat(workerId, req, s_.opts.leaseTtl, out->mutable_revoked_lease_ids()))
         return Status(StatusCode::NOT_FOUND,
-                      fmt::format("unknown worker '{}': register again", req.worker_id()));
+                      fmt::format("unknown worker '{}': register again", workerId));
     return Status::OK;
 }
 

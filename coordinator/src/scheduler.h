@@ -30,7 +30,10 @@ public:
 
     // Without the farm's lock: these need only the fleet's.
     grpc::Status registerWorker(const v1::RegisterWorkerRequest& req, v1::RegisterWorkerReply* out);
-    grpc::Status heartbeat(const v1::HeartbeatRequest& req, v1::HeartbeatReply* out);
+    // `workerId`'s heartbeat: a Heartbeat call's (its own worker_id), or the one a
+    // CompleteWork carries (the call's worker_id).
+    grpc::Status heartbeat(const std::string& workerId, const v1::HeartbeatRequest& req,
+                           v1::HeartbeatReply* out);
     // Takes the farm's lock itself. Waits up to `wait` for work, then hands out up to
     // `maxUnits` units (0 or 1: one). A worker at its lease bound waits for room: one of its
     // leases ending. A deregistered worker is refused (NOT_FOUND) until it registers again.

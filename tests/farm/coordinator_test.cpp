@@ -155,6 +155,47 @@ TEST_F(CoordinatorTest, HeartbeatsKeepALeaseAlive) {
     EXPECT_TRUE(complete(w, l, 1.0f).merged());
 }
 
+TEST_F(CoordinatorTest, AResultCarriesTheHeartbeatOfTheWorkersOtherLeases) {
+    start(1000ms);  // generous: a loaded machine may oversleep by hundreds of ms
+    submit(0, 16, 1);
+    v1::RegisterWorkerRequest reg;
+    reg.set_name("w");
+    reg.set_threads(4);
+    v1::RegisterWorkerReply registered;
+    ASSERT_TRUE(c_->registerWorker(reg, &registered).ok());
+    EXPECT_TRUE(registered.heartbeat_in_results());
+    const std::string w = registered.worker_id(), other = worker("other");
+    v1::LeaseWorkReply kept, unnamed, theirs;
+    ASSERT_TRUE(lease(w, &kept));
+    ASSERT_TRUE(lease(w, &unnamed));
+    ASSERT_TRUE(lease(other, &theirs));
+    for (int i = 0; i < 6; ++i) {
+        std::this_thread::sleep_for(300ms);  // 6 x 300 ms outlives the TTL
+        v1::LeaseWorkReply l;
+        ASSERT_TRUE(lease(w, &l));
+        v1::CompleteWorkRequest r;
+        r.set_worker_id(w);
+        r.set_lease_id(l.lease_id());
+        r.set_tile_exr(tileFor(l.unit(), 1.0f));
+        r.mutable_heartbeat()->set_worker_id("ignored");
+        r.mutable_heartbeat()->add_lease_ids(kept.lease_id());
+        r.mutable_heartbeat()->add_lease_ids(theirs.lease_id());  // not w's: revoked for w
+        v1::CompleteWorkReply rep;
+        ASSERT_TRUE(c_->complete(r, &rep).ok());
+        EXPECT_TRUE(rep.merged()) << rep.note();
+        ASSERT_TRUE(rep.has_heartbeat());
+        ASSERT_EQ(rep.heartbeat().revoked_lease_ids_size(), 1) << "after " << i;
+        EXPECT_EQ(rep.heartbeat().revoked_lease_ids(0), theirs.lease_id());
+        c_->expireLeases();
+    }
+    EXPECT_TRUE(complete(w, kept, 1.0f).merged()) << "the results' heartbeats did not renew it";
+    EXPECT_FALSE(complete(w, unnamed, 1.0f).merged()) << "a lease no heartbeat named lived on";
+    // A result without a heartbeat has no answer to one.
+    v1::LeaseWorkReply l;
+    ASSERT_TRUE(lease(w, &l));
+    EXPECT_FALSE(complete(w, l, 1.0f).has_heartbeat());
+}
+
 TEST_F(CoordinatorTest, UnitFailingThreeTimesFailsTheJobWithTheWorkersMessage) {
     start();
     std::string job = submit(0, 1, 1);

@@ -67,7 +67,9 @@ TEST_F(FullDiskRestart, StartsDegradedAndRecoversWhenSpaceReturns) {
     const std::string w2 = registerWorker("w2");
     // Whatever could not be written makes it degraded: work waits rather than being lost.
     v1::LeaseWorkReply none;
-    if (coord_->metrics().storageFailing) EXPECT_FALSE(lease(w2, &none, 200));
+    if (coord_->metrics().storageFailing) {
+        EXPECT_FALSE(lease(w2, &none, 200));
+    }
     std::filesystem::remove(dir_ / "filler");
     ASSERT_TRUE(eventually([&] { return !coord_->metrics().storageFailing; }));
     renderAll(w2);

@@ -224,7 +224,7 @@ TEST_F(Managers, WorkersRegisterAndHeartbeatWhileTheFarmsLockIsHeld) {
         hb.add_lease_ids(out.lease_id());
         hb.add_lease_ids("l-not-a-lease");
         v1::HeartbeatReply beat;
-        const bool heard = sched_.heartbeat(hb, &beat).ok();
+        const bool heard = sched_.heartbeat(hb.worker_id(), hb, &beat).ok();
         return registered && heard && beat.revoked_lease_ids_size() == 1 &&
                beat.revoked_lease_ids(0) == "l-not-a-lease" && fleet_.has(joined.worker_id());
     });

@@ -106,6 +106,29 @@ def case_fast_units_share_calls(f):
     check("event=result-lost" not in log and "event=result-refused" not in log, "worker log")
 
 
+def case_results_carry_the_heartbeat(f):
+    # A busy worker's results carry its heartbeat: while they flow it sends (almost) no
+    # Heartbeat call of its own, its leases live on, and once idle it beats again. The
+    # heartbeat interval is a third of the TTL (500 ms here); the job keeps the worker busy
+    # for several seconds, which would be ten or more beats of their own.
+    f.start_worker("w1", threads=1, delay_ms=40)
+    job, _ = f.submit(SMALL, "--spp", 32, "--pass-spp", 1, "--tile", 32, "-o",
+                      f.path("farm.exr"), wait=True)
+    j = f.job(job)
+    check(j["state"] == "done" and j["units_done"] == j["units_total"], "job record %s" % j)
+    log_path = f.workers["w1"][1]
+    lines = open(log_path).read().splitlines()
+    sent = [i for i, line in enumerate(lines) if "event=results-sent" in line]
+    check(len(sent) >= 20, "only %d result calls for %d units" % (len(sent), j["units_total"]))
+    beats = [i for i, line in enumerate(lines[sent[0]:sent[-1]]) if "event=heartbeat-sent" in line]
+    check(len(beats) <= 2, "%d heartbeat calls between the first and the last of %d result "
+          "calls" % (len(beats), len(sent)))
+    check("event=lease-expired" not in open(f.coord_log).read(), "a lease expired")
+    wait_until(lambda: "event=heartbeat-sent" in "\n".join(open(log_path).read().splitlines()
+                                                           [sent[-1]:]),
+               30, "the idle worker's heartbeat")
+
+
 def case_tiles_and_passes(f):
     f.start_worker("w1", threads=2)
     local_render(f, f.path("local.exr"), 16, 5)
@@ -629,5 +652,6 @@ def case_coordinator_metrics(f):
 
 
 if __name__ == "__main__":
-    sys.exit(run_cases(globals(), ttl_ms={"worker_killed": 1000, "late_duplicate": 800},
+    sys.exit(run_cases(globals(), ttl_ms={"worker_killed": 1000, "late_duplicate": 800,
+                                          "results_carry_the_heartbeat": 1500},
                        no_start={"network_cut"}))

@@ -25,6 +25,9 @@ std::string WorkerMetrics::prometheusText(const std::string& workerName) const {
     w.counter("tessera_worker_result_calls_total",
               "CompleteWork calls that returned results (one or several units' each).",
               resultCalls);
+    w.counter("tessera_worker_heartbeat_calls_total",
+              "Heartbeat calls (a worker whose results carry its heartbeat makes few).",
+              heartbeatCalls);
     w.counter("tessera_worker_units_failed_total",
               "Units that failed (scene or render error) and were reported as failed.",
               unitsFailed);

@@ -17,6 +17,8 @@ struct WorkerMetrics {
     std::atomic<uint64_t> unitsDone{0}, unitsFailed{0}, unitsAbandoned{0};
     // CompleteWork calls: results of fast units share calls, so fewer than the units.
     std::atomic<uint64_t> resultCalls{0};
+    // Heartbeat calls: a worker whose results carry its heartbeat makes few.
+    std::atomic<uint64_t> heartbeatCalls{0};
     // Per-pixel samples: tile area times the unit's sample count.
     std::atomic<uint64_t> samples{0};
     // Samples the integrator returned as NaN/Inf/negative and the film dropped.

@@ -110,6 +110,8 @@ bool Worker::registerWithBackoff() {
             heartbeatInterval_ =
                 std::chrono::milliseconds(std::max(10u, rep.heartbeat_interval_ms()));
             maxResults_ = std::max(1u, rep.max_results_per_call());
+            beatInResults_ = rep.heartbeat_in_results();
+            lastBeat_ = Clock::now();
             spdlog::info("worker={} event=registered coordinator={} lease_ttl_ms={}", workerId_,
                          opts_.coordinator, rep.lease_ttl_ms());
             return true;
@@ -198,19 +200,35 @@ void Worker::dropQueued(const char* why) {
     fetchCv_.notify_all();
 }
 
+v1::HeartbeatRequest Worker::beat(const std::set<std::string>& except) const {
+    v1::HeartbeatRequest req;
+    req.set_worker_id(workerId_);
+    req.set_load(loadAverage());
+    auto add = [&](const std::string& id) {
+        if (!except.count(id)) req.add_lease_ids(id);
+    };
+    for (const Held& h : ready_) add(h.leaseId);
+    for (const auto& [l, job] : rendering_) add(l);
+    for (const Outgoing& o : outbox_) add(o.leaseId);
+    return req;
+}
+
 void Worker::heartbeatLoop() {
     std::unique_lock<std::mutex> lk(mu_);
+    auto due = Clock::now() + heartbeatInterval_;
     while (!senderStop_) {
-        hbCv_.wait_for(lk, heartbeatInterval_);
+        // A result that carried the heartbeat moves the next one on by as much.
+        const auto next = std::max(due, lastBeat_ + heartbeatInterval_);
+        hbCv_.wait_until(lk, next);
         if (senderStop_) break;
+        if (Clock::now() < std::max(due, lastBeat_ + heartbeatInterval_)) continue;
+        due = Clock::now() + heartbeatInterval_;
         // An idle worker beats too: its load stays current in `tessera workers`.
         if (workerId_.empty()) continue;
-        v1::HeartbeatRequest req;
-        req.set_worker_id(workerId_);
-        req.set_load(loadAverage());
-        for (const Held& h : ready_) req.add_lease_ids(h.leaseId);
-        for (const auto& [l, job] : rendering_) req.add_lease_ids(l);
-        for (const Outgoing& o : outbox_) req.add_lease_ids(o.leaseId);
+        const v1::HeartbeatRequest req = beat({});
+        const auto sent = Clock::now();
+        ++metrics_.heartbeatCalls;
+        spdlog::debug("worker={} event=heartbeat-sent leases={}", workerId_, req.lease_ids_size());
         lk.unlock();
         v1::HeartbeatReply rep;
         grpc::ClientContext ctx;
@@ -223,18 +241,23 @@ void Worker::heartbeatLoop() {
             if (s.error_code() == grpc::StatusCode::NOT_FOUND) dropQueued("worker-forgotten");
             continue;
         }
-        for (const std::string& id : rep.revoked_lease_ids()) {
-            // Not started yet: not worth rendering. Being rendered: its result is still sent
-            // (the coordinator decides what is merged, and counts what it drops).
-            auto q = std::find_if(ready_.begin(), ready_.end(),
-                                  [&](const Held& h) { return h.leaseId == id; });
-            if (q != ready_.end()) {
-                spdlog::warn("worker={} lease={} event=lease-revoked dropped", workerId_, id);
-                ready_.erase(q);
-                fetchCv_.notify_all();
-            } else if (rendering_.count(id) && revokedSeen_.insert(id).second) {
-                spdlog::warn("worker={} lease={} event=lease-revoked", workerId_, id);
-            }
+        lastBeat_ = std::max(lastBeat_, sent);
+        revoked(rep);
+    }
+}
+
+void Worker::revoked(const v1::HeartbeatReply& rep) {
+    for (const std::string& id : rep.revoked_lease_ids()) {
+        // Not started yet: not worth rendering. Being rendered: its result is still sent
+        // (the coordinator decides what is merged, and counts what it drops).
+        auto q = std::find_if(ready_.begin(), ready_.end(),
+                              [&](const Held& h) { return h.leaseId == id; });
+        if (q != ready_.end()) {
+            spdlog::warn("worker={} lease={} event=lease-revoked dropped", workerId_, id);
+            ready_.erase(q);
+            fetchCv_.notify_all();
+        } else if (rendering_.count(id) && revokedSeen_.insert(id).second) {
+            spdlog::warn("worker={} lease={} event=lease-revoked", workerId_, id);
         }
     }
 }
@@ -614,6 +637,13 @@ void Worker::senderLoop() {
         v1::CompleteWorkRequest req = std::move(batch[0]->req);
         for (std::string& id : toRelease_) req.add_release_lease_ids(std::move(id));
         toRelease_.clear();
+        // The results carry the heartbeat of the worker's other leases: a busy worker then
+        // makes one call per result, not a heartbeat call besides.
+        if (beatInResults_) {
+            std::set<std::string> sending;
+            for (auto it : batch) sending.insert(it->leaseId);
+            *req.mutable_heartbeat() = beat(sending);
+        }
         lk.unlock();
         for (size_t k = 1; k < batch.size(); ++k) {
             v1::CompleteWorkRequest& o = batch[k]->req;
@@ -629,6 +659,7 @@ void Worker::senderLoop() {
             for (const std::string& id : o.release_lease_ids()) req.add_release_lease_ids(id);
         }
         req.set_want_units(want);
+        const auto sentAt = Clock::now();
         v1::CompleteWorkReply rep;
         spdlog::debug("worker={} event=results-sent results={} bytes={} want={}", workerId_,
                       batch.size(), bytes, want);
@@ -636,6 +667,10 @@ void Worker::senderLoop() {
         ++metrics_.resultCalls;
         lk.lock();
         asking_ -= want;
+        if (rep.has_heartbeat()) {  // the last attempt was answered: its heartbeat counted
+            lastBeat_ = std::max(lastBeat_, sentAt);
+            revoked(rep.heartbeat());
+        }
         for (auto it : batch)
             if (it->failed) failureAcked_[it->jobId] = replies_;
         if (std::find(fate.begin(), fate.end(), Fate::NotTaken) != fate.end())

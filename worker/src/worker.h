@@ -195,7 +195,15 @@ private:
     bool senderStop_ = false;  // run() has drained the outbox: the sender may return
     std::condition_variable outCv_;
     std::chrono::milliseconds heartbeatInterval_{3000};
-    uint32_t maxResults_ = 1;  // per CompleteWork, as the coordinator announced
+    uint32_t maxResults_ = 1;     // per CompleteWork, as the coordinator announced
+    bool beatInResults_ = false;  // results may carry the heartbeat (the coordinator said so)
+    // When the last heartbeat that the coordinator answered was sent (on its own or with
+    // results); the next is due one interval later.
+    std::chrono::steady_clock::time_point lastBeat_{};
+    // The heartbeat of every lease the worker holds but those in `except`. Under mu_.
+    v1::HeartbeatRequest beat(const std::set<std::string>& except) const;
+    // Drops the queued units whose leases `rep` revokes. Under mu_.
+    void revoked(const v1::HeartbeatReply& rep);
     grpc::ClientContext* pollCtx_ = nullptr;
 
     // Loaded scenes by job, most recently used last: two jobs of equal priority share a
