@@ -11,6 +11,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "tessera/error.h"
 
@@ -221,6 +222,16 @@ void Journal::sync(uint64_t ticket) {
     }
     // This caller writes and syncs for everyone queued so far.
     syncing_ = true;
+    // Back-to-back syncs: results arrive faster than one sync takes. Gathering a few
+    // milliseconds' worth of them into this sync costs each of them that much latency and
+    // saves the coordinator a sync per few results.
+    constexpr auto kBackToBack = std::chrono::milliseconds(1);
+    constexpr auto kGather = std::chrono::milliseconds(3);
+    if (fsync_ && std::chrono::steady_clock::now() - lastSyncEnd_ < kBackToBack) {
+        l.unlock();
+        std::this_thread::sleep_for(kGather);
+        l.lock();
+    }
     const uint64_t from = synced_;
     uint64_t upTo;
     std::vector<Batch> batches;
@@ -235,6 +246,7 @@ void Journal::sync(uint64_t ticket) {
     const std::string error = flush(batches, &files, fsync_, &syncs);
     l.lock();
     syncing_ = false;
+    lastSyncEnd_ = std::chrono::steady_clock::now();
     syncs_ += syncs;
     if (error.empty()) {
         synced_ = std::max(synced_, upTo);

@@ -25,6 +25,7 @@
 
 #include <unistd.h>
 
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <filesystem>
@@ -53,8 +54,11 @@ public:
     // one caller at a time writes every record queued when it starts and runs fdatasync;
     // callers arriving meanwhile wait for it and, if it did not cover them, one of them runs
     // the next. So N concurrent callers share about two writes and syncs instead of queueing
-    // N. Throws tessera::Error if the write or sync that covered `ticket` failed (the record
-    // may not be on disk). Without fsync, records are written and not synced.
+    // N. While syncs follow each other with no pause (the previous one ended a moment ago),
+    // the caller that starts one waits a few milliseconds for more records first: each sync
+    // costs the coordinator about as much CPU however few records it covers. Throws
+    // tessera::Error if the write or sync that covered `ticket` failed (the record may not be
+    // on disk). Without fsync, records are written and not synced.
     void sync(uint64_t ticket);
     // Every record appended so far.
     void sync();
@@ -127,6 +131,7 @@ private:
     bool syncing_ = false;
     int (*syncFn_)(int) = ::fdatasync;
     uint64_t synced_ = 0, syncs_ = 0;
+    std::chrono::steady_clock::time_point lastSyncEnd_{};  // of the previous write and sync
     // (first, last] ticket ranges of syncs that failed, with their error: a record in one may
     // not be on disk even if a later sync succeeded (Linux forgets the failed dirty pages).
     std::vector<std::pair<std::pair<uint64_t, uint64_t>, std::string>> failed_;
