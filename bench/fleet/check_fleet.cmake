@@ -1,5 +1,6 @@
 # Runs tessera-bench-fleet briefly and checks its JSON: the fields are there, nothing was
-# lost, and the coordinator's own counts agree with the workers'.
+# lost, the coordinator's own counts agree with the workers', and the workers made about one
+# call per unit (each result asks for the next unit and carries the heartbeat).
 execute_process(COMMAND ${BENCH} --workers 8 --unit-seconds 0.05 --seconds 2 --json
   OUTPUT_VARIABLE out ERROR_VARIABLE err RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0)
@@ -17,5 +18,12 @@ string(JSON done GET "${out}" units_done)
 string(JSON agrees GET "${out}" coordinator_agrees)
 if(NOT lost EQUAL 0 OR done LESS 1 OR NOT agrees)
   message(FATAL_ERROR "units lost or miscounted: ${out}")
+endif()
+string(JSON calls GET "${out}" calls)
+string(JSON leased GET "${out}" units_leased)
+string(JSON workers GET "${out}" workers)
+math(EXPR most "${leased} + 2 * ${workers}")
+if(calls GREATER most)
+  message(FATAL_ERROR "${calls} calls for ${leased} units of ${workers} workers: ${out}")
 endif()
 message(STATUS "${out}")

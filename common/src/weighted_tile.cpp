@@ -8,6 +8,7 @@
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <ImfStringAttribute.h>
+#include <zlib.h>
 
 #include <bit>
 #include <cstring>
@@ -374,11 +375,12 @@ std::string encodePlainTile(const WeightedTile& t) {
     return s;
 }
 
-// Reads a tile of exactly the shape encodePlainTile writes; false (nothing read) for anything
-// else, which OpenEXR then reads or rejects as before.
-bool readPlainTile(const std::string& bytes, const TileExrHeaderWalk& hw, WeightedTile& t) {
+// Whether the header is one OpenEXR writes for a tile: its channels, their types and
+// sampling, increasing lines, the standard attributes (the tessera.* ones are checked when
+// they are read).
+bool tileLayout(const TileExrHeaderWalk& hw) {
     if constexpr (std::endian::native != std::endian::little) return false;
-    if (hw.version != 2 || hw.standard != 0xffu || hw.compression != 0 || hw.lineOrder != 0 ||
+    if (hw.version != 2 || hw.standard != 0xffu || hw.lineOrder != 0 ||
         hw.channels.size() != std::size(kPlainChannels))
         return false;
     for (size_t c = 0; c < hw.channels.size(); ++c) {
@@ -388,20 +390,35 @@ bool readPlainTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weight
             ch.xSampling != 1 || ch.ySampling != 1)
             return false;
     }
-    const int* dw = hw.win[0];
-    const int w = dw[2] - dw[0] + 1, h = dw[3] - dw[1] + 1;
-    const size_t lineBytes = size_t(w) * 5 * 4, n = bytes.size();
+    return true;
+}
+
+// The chunks of a scanline EXR of `h` lines starting at `y0`, `linesPerChunk` lines each:
+// where each chunk's data starts and how many bytes it has; false if the offset table or a
+// chunk's own y and size do not fit the file.
+bool tileChunks(const std::string& bytes, const TileExrHeaderWalk& hw, int y0, int h,
+                int linesPerChunk, std::vector<std::pair<const unsigned char*, uint32_t>>* out) {
+    const size_t n = bytes.size(),
+                 chunks = (size_t(h) + size_t(linesPerChunk) - 1) / size_t(linesPerChunk);
     const auto* d = reinterpret_cast<const unsigned char*>(bytes.data());
-    if ((n - hw.end) / 8 < size_t(h)) return false;
-    std::vector<const unsigned char*> lines(static_cast<size_t>(h));
-    for (int y = 0; y < h; ++y) {
-        const uint64_t o = uint64_t(le32(d + hw.end + 8 * size_t(y))) |
-                           uint64_t(le32(d + hw.end + 8 * size_t(y) + 4)) << 32;
-        if (o > n || n - o < 8 || int32_t(le32(d + o)) != dw[1] + y ||
-            le32(d + o + 4) != lineBytes || n - o - 8 < lineBytes)
+    if ((n - hw.end) / 8 < chunks) return false;
+    out->resize(chunks);
+    for (size_t k = 0; k < chunks; ++k) {
+        const uint64_t o =
+            uint64_t(le32(d + hw.end + 8 * k)) | uint64_t(le32(d + hw.end + 8 * k + 4)) << 32;
+        if (o > n || n - o < 8 ||
+            int64_t(int32_t(le32(d + o))) != int64_t(y0) + int64_t(k) * linesPerChunk)
             return false;
-        lines[size_t(y)] = d + o + 8;
+        const uint32_t size = le32(d + o + 4);
+        if (n - o - 8 < size) return false;
+        (*out)[k] = {d + o + 8, size};
     }
+    return true;
+}
+
+// The windows and tessera.* attributes into `t`, and room for its pixels.
+void startTile(const TileExrHeaderWalk& hw, WeightedTile& t) {
+    const int* dw = hw.win[0];
     const int* sw = hw.win[1];
     t.imageWidth = sw[2] + 1;
     t.imageHeight = sw[3] + 1;
@@ -415,19 +432,78 @@ bool readPlainTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weight
                           hw.haveReplicate ? &hw.replicate : nullptr);
     t.rgbw.resize(t.pixelCount() * 4);
     t.count.resize(t.pixelCount());
-    for (int y = 0; y < h; ++y) {
-        const size_t row = size_t(y) * size_t(w);
-        for (size_t c = 0; c < std::size(kPlainChannels); ++c) {
-            const unsigned char* p = lines[size_t(y)] + c * size_t(w) * 4;
-            const int slot = kPlainChannels[c].second;
-            if (slot == 4)
-                std::memcpy(&t.count[row], p, size_t(w) * 4);
-            else
-                for (int x = 0; x < w; ++x)
-                    std::memcpy(&t.rgbw[(row + size_t(x)) * 4 + size_t(slot)], p + 4 * size_t(x),
-                                4);
-        }
+}
+
+// Line y of the tile from `p`: each channel's w values in the file's order.
+void readLine(const unsigned char* p, int y, WeightedTile& t) {
+    const int w = t.region.width();
+    const size_t row = size_t(y) * size_t(w);
+    for (size_t c = 0; c < std::size(kPlainChannels); ++c, p += size_t(w) * 4) {
+        const int slot = kPlainChannels[c].second;
+        if (slot == 4)
+            std::memcpy(&t.count[row], p, size_t(w) * 4);
+        else
+            for (int x = 0; x < w; ++x)
+                std::memcpy(&t.rgbw[(row + size_t(x)) * 4 + size_t(slot)], p + 4 * size_t(x), 4);
     }
+}
+
+// Reads a tile of exactly the shape encodePlainTile writes; false (nothing read) for anything
+// else, which OpenEXR then reads or rejects as before.
+bool readPlainTile(const std::string& bytes, const TileExrHeaderWalk& hw, WeightedTile& t) {
+    if (hw.compression != 0 || !tileLayout(hw)) return false;
+    const int* dw = hw.win[0];
+    const int w = dw[2] - dw[0] + 1, h = dw[3] - dw[1] + 1;
+    const size_t lineBytes = size_t(w) * 5 * 4;
+    std::vector<std::pair<const unsigned char*, uint32_t>> lines;
+    if (!tileChunks(bytes, hw, dw[1], h, 1, &lines)) return false;
+    for (const auto& [p, size] : lines)
+        if (size != lineBytes) return false;
+    startTile(hw, t);
+    for (int y = 0; y < h; ++y) readLine(lines[size_t(y)].first, y, t);
+    return true;
+}
+
+// Reads a ZIP-compressed tile (ZIPS: a line per chunk, ZIP: 16) of the layout OpenEXR writes
+// for a tile, as OpenEXR 3.1 does: each chunk is zlib data (or its raw bytes, where zlib would
+// not have made it smaller), whose bytes were split into even and odd halves and delta coded.
+// False (nothing read) for anything else, damaged data included, which OpenEXR then reads or
+// rejects as before: the coordinator decodes every result, and OpenEXR's per-file setup costs
+// as much as the inflating.
+bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, WeightedTile& t) {
+    if ((hw.compression != 2 && hw.compression != 3) || !tileLayout(hw)) return false;
+    const int linesPerChunk = hw.compression == 2 ? 1 : 16;
+    const int* dw = hw.win[0];
+    const int w = dw[2] - dw[0] + 1, h = dw[3] - dw[1] + 1;
+    const size_t lineBytes = size_t(w) * 5 * 4;
+    std::vector<std::pair<const unsigned char*, uint32_t>> chunks;
+    if (!tileChunks(bytes, hw, dw[1], h, linesPerChunk, &chunks)) return false;
+    std::vector<unsigned char> packed(lineBytes * size_t(linesPerChunk)),
+        raw(lineBytes * size_t(linesPerChunk));
+    std::vector<std::vector<unsigned char>> lines(chunks.size());
+    for (size_t k = 0; k < chunks.size(); ++k) {
+        const int first = int(k) * linesPerChunk, count = std::min(linesPerChunk, h - first);
+        const size_t rawSize = lineBytes * size_t(count);
+        const auto [p, size] = chunks[k];
+        if (size > rawSize) return false;
+        lines[k].resize(rawSize);
+        if (size == rawSize) {
+            std::memcpy(lines[k].data(), p, rawSize);
+            continue;
+        }
+        uLongf got = uLongf(rawSize);
+        if (::uncompress(packed.data(), &got, p, uLong(size)) != Z_OK || got != rawSize)
+            return false;
+        for (size_t i = 1; i < rawSize; ++i) packed[i] = uint8_t(packed[i - 1] + packed[i] - 128);
+        const unsigned char* even = packed.data();
+        const unsigned char* odd = packed.data() + (rawSize + 1) / 2;
+        unsigned char* out = lines[k].data();
+        for (size_t i = 0; i < rawSize; ++i) out[i] = i % 2 ? *odd++ : *even++;
+    }
+    startTile(hw, t);
+    for (int y = 0; y < h; ++y)
+        readLine(lines[size_t(y / linesPerChunk)].data() + size_t(y % linesPerChunk) * lineBytes, y,
+                 t);
     return true;
 }
 
@@ -447,7 +523,7 @@ WeightedTile decodeWalkedWithOpenExr(const std::string& bytes);
 
 WeightedTile decodeWalked(const std::string& bytes, const TileExrHeaderWalk& w) {
     WeightedTile t;
-    if (readPlainTile(bytes, w, t)) return t;
+    if (readPlainTile(bytes, w, t) || readZipTile(bytes, w, t)) return t;
     return decodeWalkedWithOpenExr(bytes);
 }
 
@@ -456,6 +532,12 @@ WeightedTile decodeWalked(const std::string& bytes, const TileExrHeaderWalk& w) 
 std::optional<WeightedTile> tile_exr_detail::decodePlain(const std::string& bytes) {
     WeightedTile t;
     if (!readPlainTile(bytes, walkTileExrHeader(bytes), t)) return std::nullopt;
+    return t;
+}
+
+std::optional<WeightedTile> tile_exr_detail::decodeZip(const std::string& bytes) {
+    WeightedTile t;
+    if (!readZipTile(bytes, walkTileExrHeader(bytes), t)) return std::nullopt;
     return t;
 }
 

@@ -72,7 +72,9 @@ TEST(ConvergenceLog, RoundTrip) {
         EXPECT_NEAR(a.relMSE, b.relMSE, 1e-9 * a.relMSE);
         EXPECT_NEAR(a.mse, b.mse, 1e-9 * a.mse);
         EXPECT_EQ(hasValue(a.estRelMSE), hasValue(b.estRelMSE));
-        if (hasValue(a.estRelMSE)) EXPECT_NEAR(a.estRelMSE, b.estRelMSE, 1e-9);
+        if (hasValue(a.estRelMSE)) {
+            EXPECT_NEAR(a.estRelMSE, b.estRelMSE, 1e-9);
+        }
         EXPECT_EQ(a.estReliable, b.estReliable);
     }
 }

@@ -80,7 +80,7 @@ TEST(Paths, GlassFurnace) {
             std::string tag = fmt::format("glassfurnace_{}_{}", fmtf(ior), integ);
             auto scene = loadGenerated(tag, sceneXml(integ, 1, cameraInside(), body));
             // The guided path tracer samples from what it learnt over the whole image.
-            tessera::trainIntegrator(*scene, 64, {.tileSize = 8, .seed = seed});
+            tessera::trainIntegrator(*scene, 64, {.tileSize = 8, .seed = seed, .onIteration = {}});
             std::vector<Estimate> es;
             int k = 0;
             for (float off : {0.0f, 0.4f, 0.79f}) {

@@ -97,7 +97,9 @@ void TestFilterSampler(const FilterShape& s, const std::string& name) {
         EXPECT_GT(lo, 0.995f);
         EXPECT_LT(hi, 1.005f);
     }
-    if (s.type == FilterType::Box) EXPECT_TRUE(lo == 1.0f && hi == 1.0f);
+    if (s.type == FilterType::Box) {
+        EXPECT_TRUE(lo == 1.0f && hi == 1.0f);
+    }
 }
 
 TEST(FilterSampler, Box) { TestFilterSampler(shapeOf(FilterType::Box), "box"); }

@@ -154,7 +154,9 @@ TEST(Filter, ImageIsNormalisedByTheWeights) {
             Image img = res.accumulator.resolve();
             double sum = 0;
             for (float v : img.rgb) {
-                if (exact) ASSERT_NEAR(v, 1.0f, 2e-6f) << f << " importance " << importance;
+                if (exact) {
+                    ASSERT_NEAR(v, 1.0f, 2e-6f) << f << " importance " << importance;
+                }
                 sum += v;
             }
             // Mitchell's sampled weights are within about 10% of +-1: the mean of 19*13*64 of

@@ -167,8 +167,9 @@ TEST(SDTree, LeavesLearnTheirBsdfFraction) {
     EXPECT_EQ(l.bsdfFraction(l.leafOf(Point3f(0.1f)), 0.5f), kBsdfFractions[0]);
     EXPECT_EQ(l.bsdfFraction(l.leafOf(Point3f(0.9f)), 0.5f), 1.0f);
     const uint32_t few = l.leafOf(Point3f(0.5f, 0.1f, 0.9f));
-    if (few != l.leafOf(Point3f(0.1f)) && few != l.leafOf(Point3f(0.9f)))
+    if (few != l.leafOf(Point3f(0.1f)) && few != l.leafOf(Point3f(0.9f))) {
         EXPECT_EQ(l.bsdfFraction(few, 0.5f), 0.5f);
+    }
 }
 
 // Values that are not finite or not positive are counted as records but add no energy.

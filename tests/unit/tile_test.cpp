@@ -170,6 +170,67 @@ TEST(WeightedTile, UncompressedDecodingAgreesWithOpenExrOnDamagedTiles) {
     EXPECT_GT(declined, 100u);
 }
 
+TEST(WeightedTile, ZipTilesAreReadAsOpenExrReadsThem) {
+    std::vector<WeightedTile> tiles = plainCodecTiles();
+    // Smooth values, which zlib shrinks (a chunk it cannot shrink is stored raw).
+    WeightedTile smooth = randomTile(Rect{0, 0, 32, 40}, 0, 32, 40, 30);
+    for (size_t i = 0; i < smooth.pixelCount(); ++i)
+        for (int c = 0; c < 4; ++c) smooth.rgbw[i * 4 + size_t(c)] = float(i % 7);
+    tiles.push_back(smooth);
+    for (const WeightedTile& t : tiles) {
+        SCOPED_TRACE("tile " + std::to_string(t.region.width()) + "x" +
+                     std::to_string(t.region.height()));
+        const std::string zip = encodeTileExr(t, TileCompression::Zip);
+        const std::optional<WeightedTile> own = tile_exr_detail::decodeZip(zip);
+        ASSERT_TRUE(own);
+        expectSameTile(*own, tile_exr_detail::decodeWithOpenExr(zip));
+        expectSameTile(*own, t);
+        expectSameTile(decodeTileExr(zip), t);
+        EXPECT_FALSE(tile_exr_detail::decodePlain(zip));
+        EXPECT_FALSE(tile_exr_detail::decodeZip(encodeTileExr(t, TileCompression::None)));
+    }
+    EXPECT_LT(encodeTileExr(smooth, TileCompression::Zip).size(),
+              encodeTileExr(smooth, TileCompression::None).size() / 4);
+}
+
+TEST(WeightedTile, ZipDecodingAgreesWithOpenExrOnDamagedTiles) {
+    // Bytes of the header, the offset table and the compressed data changed in turn: what the
+    // decoder's own reader takes, OpenEXR reads the same (or rejects for a display attribute
+    // that tiles do not use); what it does not take goes to OpenEXR as before.
+    const WeightedTile t = randomTile(Rect{8, 4, 13, 24}, 1, 16, 30, 31);
+    const std::string good = encodeTileExr(t, TileCompression::Zip);
+    ASSERT_TRUE(tile_exr_detail::decodeZip(good));
+    size_t agreed = 0, declined = 0;
+    for (size_t i = 0; i < good.size(); i += i < 400 ? 1 : 3)
+        for (unsigned char x : {0x01, 0x80, 0xff}) {
+            SCOPED_TRACE("byte " + std::to_string(i) + " xor " + std::to_string(x));
+            std::string bad = good;
+            bad[i] = char(bad[i] ^ x);
+            std::optional<WeightedTile> own;
+            try {
+                own = tile_exr_detail::decodeZip(bad);
+            } catch (const Error&) {
+                EXPECT_THROW(tile_exr_detail::decodeWithOpenExr(bad), Error);
+                continue;
+            }
+            if (!own) {
+                ++declined;
+                continue;
+            }
+            const std::string_view at(good.data() + std::max<size_t>(i, 32) - 32, 32);
+            const bool displayOnly = at.find("pixelAspectRatio") != std::string_view::npos ||
+                                     at.find("screenWindow") != std::string_view::npos;
+            try {
+                expectSameTile(*own, tile_exr_detail::decodeWithOpenExr(bad));
+                ++agreed;
+            } catch (const Error& e) {
+                EXPECT_TRUE(displayOnly) << e.what();
+            }
+        }
+    EXPECT_GT(agreed, 100u);
+    EXPECT_GT(declined, 100u);
+}
+
 TEST(WeightedTile, UncompressedTilesOpenExrCanStillReadAreRead) {
     // A zeroed line offset table: OpenEXR rebuilds it from the chunks; the decoder's own
     // reader leaves such a file to it.

@@ -56,16 +56,20 @@ WeightedTile decodeTileExr(const std::string& bytes);
 WeightedTile decodeTileExr(const std::string& bytes,
                            const std::function<std::string(const Rect&)>& checkWindow);
 
-// OpenEXR's writer and reader behind encodeTileExr and decodeTileExr. Those two write and read
-// uncompressed tiles themselves (OpenEXR's per-file setup and value-by-value copy cost more
-// than the rest of a small unit's handling) and leave everything else to these; the tests
-// check that both give the same bytes and the same tiles.
+// OpenEXR's writer and reader behind encodeTileExr and decodeTileExr. Those two write
+// uncompressed tiles, and read uncompressed and ZIP tiles of a tile's layout, themselves
+// (OpenEXR's per-file setup and value-by-value copy cost more than the rest of a small unit's
+// handling) and leave everything else to these; the tests check that both give the same
+// bytes and the same tiles.
 namespace tile_exr_detail {
 std::string encodeWithOpenExr(const WeightedTile& t, TileCompression c);
 WeightedTile decodeWithOpenExr(const std::string& bytes);
 // The tile, if `bytes` are exactly what encodeTileExr writes uncompressed (the tessera.*
 // attributes aside, which it checks as decodeTileExr does); nothing if not.
 std::optional<WeightedTile> decodePlain(const std::string& bytes);
+// The same for a ZIP or ZIPS tile of the layout OpenEXR writes for a tile (its compressed
+// bytes as any writer made them).
+std::optional<WeightedTile> decodeZip(const std::string& bytes);
 }  // namespace tile_exr_detail
 
 }  // namespace tessera
