@@ -498,7 +498,11 @@ bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weighted
         const unsigned char* even = packed.data();
         const unsigned char* odd = packed.data() + (rawSize + 1) / 2;
         unsigned char* out = lines[k].data();
-        for (size_t i = 0; i < rawSize; ++i) out[i] = i % 2 ? *odd++ : *even++;
+        for (size_t i = 0; i < rawSize / 2; ++i) {
+            out[2 * i] = even[i];
+            out[2 * i + 1] = odd[i];
+        }
+        if (rawSize % 2) out[rawSize - 1] = even[rawSize / 2];
     }
     startTile(hw, t);
     for (int y = 0; y < h; ++y)
