@@ -4,16 +4,19 @@
 #pragma once
 
 #include <fmt/format.h>
+#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -75,6 +78,31 @@ inline std::string tileFor(const v1::WorkUnit& u) {
         t.count[i] = uint32_t(n);
     }
     return encodeTileExr(t);
+}
+
+// Every thread of process `pid` onto `cpu` alone (the threads it starts later inherit that
+// from their starter). Walks its threads until a walk moves none, so that one started during a
+// walk is not missed.
+inline bool pinProcess(pid_t pid, int cpu) {
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(cpu, &one);
+    std::set<pid_t> done;
+    for (int walk = 0; walk < 10; ++walk) {
+        bool moved = false;
+        std::error_code ec;
+        for (const auto& e :
+             std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+            const pid_t tid = pid_t(std::stol(e.path().filename().string()));
+            if (done.count(tid)) continue;
+            if (sched_setaffinity(tid, sizeof one, &one) != 0 && errno != ESRCH) return false;
+            done.insert(tid);
+            moved = true;
+        }
+        if (ec) return false;
+        if (!moved) return true;
+    }
+    return true;
 }
 
 // A coordinator child process listening on 127.0.0.1:0 with `--port-file` in `scratch`.

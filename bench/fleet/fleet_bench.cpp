@@ -8,11 +8,14 @@
 // late the fleet's timers fire is reported too: it adds to the latencies measured here.
 #include <fmt/format.h>
 #include <grpcpp/grpcpp.h>
+#include <sched.h>
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -47,7 +50,7 @@ int main(int argc, char** argv) {
     CLI::App app{"The coordinator with a fleet of simulated workers over loopback gRPC"};
     int workers = 100, connections = 0, tile = 32, width = 512, height = 512;
     double unitSeconds = 3, seconds = 30;
-    bool json = false, leaseCalls = false;
+    bool json = false, leaseCalls = false, pin = false;
     std::string coordinatorPath, state, start = "spread";
     app.add_option("--workers", workers, "Simulated workers")->check(CLI::Range(1, 100000));
     app.add_option("--unit-seconds", unitSeconds, "How long each simulated unit renders")
@@ -68,8 +71,26 @@ int main(int argc, char** argv) {
     app.add_flag("--lease-calls", leaseCalls,
                  "Workers call LeaseWork for every unit and send no heartbeat with results "
                  "(by default they call as tessera-worker does)");
+    app.add_flag("--pin", pin,
+                 "The coordinator on CPU 0 alone and the fleet on the others, so that what the "
+                 "fleet costs does not count in the coordinator's CPU (needs 2 CPUs or more)");
     app.add_flag("--json", json, "Print the figures as one JSON object");
     CLI11_PARSE(app, argc, argv);
+    cpu_set_t fleetCpus;
+    if (pin) {
+        // The fleet's threads, all started after this, keep off CPU 0.
+        CPU_ZERO(&fleetCpus);
+        if (sched_getaffinity(0, sizeof fleetCpus, &fleetCpus) != 0 || !CPU_ISSET(0, &fleetCpus) ||
+            CPU_COUNT(&fleetCpus) < 2) {
+            fmt::print(stderr, "--pin needs CPU 0 and at least one other CPU\n");
+            return 2;
+        }
+        CPU_CLR(0, &fleetCpus);
+        if (sched_setaffinity(0, sizeof fleetCpus, &fleetCpus) != 0) {
+            fmt::print(stderr, "--pin: sched_setaffinity: {}\n", std::strerror(errno));
+            return 2;
+        }
+    }
     if (connections <= 0) connections = std::min(workers, 256);
     connections = std::min(connections, workers);
 
@@ -95,6 +116,11 @@ int main(int argc, char** argv) {
     };
     if (!port) {
         fmt::print(stderr, "{}\n", error);
+        stopCoordinator();
+        return 1;
+    }
+    if (pin && !bench::pinProcess(pid, 0)) {
+        fmt::print(stderr, "--pin: cannot move the coordinator to CPU 0\n");
         stopCoordinator();
         return 1;
     }
@@ -215,6 +241,7 @@ int main(int argc, char** argv) {
         {"calls", tot.calls},
         {"calls_per_second", wall > 0 ? double(tot.calls) / wall : 0.0},
         {"lease_calls", leaseCalls},
+        {"pinned", pin},
         {"mean_tile_bytes",
          tot.completeMs.empty() ? 0.0 : double(tot.tileBytes) / double(tot.completeMs.size())},
     };
