@@ -102,20 +102,24 @@ def farm(a, scene, spp, repeat, name, heavy=None):
     return json.load(open(j))
 
 
-# The fleet: simulated workers at 3-s units against one coordinator (the goal is stated for
-# 1,000); the largest count is about what this 2-core machine holds.
+# The fleet: simulated workers at 3-s units against one coordinator (the goals are stated for
+# 1,000 and 3,000); the largest count is about what this 2-core machine holds. The coordinator
+# runs on a CPU of its own (--pin), as on a farm, so that the simulated fleet's own CPU does
+# not count in it; the largest fleet is run once more sharing the CPUs, for comparison.
 FLEET_WORKERS = (100, 1000, 3000)
 
 
 def fleet(a):
     out = {}
-    for n in FLEET_WORKERS:
-        j = os.path.join(a.out, "fleet-%d.json" % n)
-        text = run([os.path.join(a.bin, "tessera-bench-fleet"), "--workers", n, "--unit-seconds", 3,
-                    "--seconds", 30, "--json"])
+    for n in FLEET_WORKERS + ("3000-shared",):
+        j = os.path.join(a.out, "fleet-%s.json" % n)
+        workers = int(str(n).split("-")[0])
+        text = run([os.path.join(a.bin, "tessera-bench-fleet"), "--workers", workers,
+                    "--unit-seconds", 3, "--seconds", 30, "--json"]
+                   + ([] if str(n).endswith("shared") else ["--pin"]))
         open(j, "w").write(text)
         out[str(n)] = json.loads(text)
-        log("fleet, %d workers: %.3f cores, lease p99 %.1f ms, %d units, %d lost" %
+        log("fleet, %s workers: %.3f cores, lease p99 %.1f ms, %d units, %d lost" %
             (n, out[str(n)]["coordinator_cpu_cores"], out[str(n)]["lease_p99_ms"],
              out[str(n)]["units_done"], out[str(n)]["units_lost"]))
     return out

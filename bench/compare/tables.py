@@ -186,13 +186,24 @@ def write_performance_md(out, results):
                 rc = (comp["worker_vmhwm_bytes"] - fixed) / mesh
                 row("the same with tessera-worker --compact-bvh (%.0f MiB)"
                     % (comp["worker_vmhwm_bytes"] / 2**20), "%.2f" % rc, "", None)
-    for n, fl in sorted(p.get("fleet", {}).items(), key=lambda kv: int(kv[0])):
-        # What one coordinator must hold: 1,000 and 3,000 workers at 3-s units.
-        goal = n in ("1000", "3000")
-        row("fleet of %s simulated workers, 3-s units: coordinator CPU cores (RSS %.0f MiB, %d units)"
-            % (n, fl["coordinator_rss_mib"], fl["units_done"]), "%.3f" % fl["coordinator_cpu_cores"],
+    for n, fl in sorted(p.get("fleet", {}).items(),
+                        key=lambda kv: (int(kv[0].split("-")[0]), kv[0])):
+        # What one coordinator must hold: 1,000 and 3,000 workers at 3-s units, the coordinator
+        # on a CPU of its own.
+        shared = n.endswith("-shared")
+        n = n.split("-")[0]
+        goal = n in ("1000", "3000") and not shared
+        where = ("sharing the CPUs with the fleet" if shared or not fl.get("pinned")
+                 else "on a CPU of its own")
+        row("fleet of %s simulated workers, 3-s units: coordinator CPU cores, %s (RSS %.0f MiB, "
+            "%d units, %.0f calls/s)" % (n, where, fl["coordinator_rss_mib"], fl["units_done"],
+                                         fl.get("calls_per_second", 0)),
+            "%.3f" % fl["coordinator_cpu_cores"],
             "≤ 0.5" if goal else "", (fl["coordinator_cpu_cores"] <= 0.5) if goal else None)
-        row("fleet of %s: lease p99 (p50 %.1f ms) (ms)" % (n, fl["lease_p50_ms"]),
+        if shared:
+            continue
+        row("fleet of %s: LeaseWork p99 (p50 %.1f ms; the other units come with a result's "
+            "reply) (ms)" % (n, fl["lease_p50_ms"]),
             "%.1f" % fl["lease_p99_ms"], "≤ 50" if goal else "", (fl["lease_p99_ms"] <= 50) if goal else None)
         row("fleet of %s: complete p99 (p50 %.1f ms) (ms)" % (n, fl["complete_p50_ms"]),
             "%.1f" % fl["complete_p99_ms"], "≤ 100" if goal else "",

@@ -156,6 +156,11 @@ uint64_t Journal::append(uint32_t unit, const std::string& tileExr, uint32_t crc
         broken_ = false;
     }
     queue(unit, tileExr, crc);
+    // The mean time between appends, decayed over the last dozen or so.
+    const auto now = std::chrono::steady_clock::now();
+    if (lastAppend_.time_since_epoch().count() != 0)
+        meanGap_ = 0.9 * meanGap_ + 0.1 * std::chrono::duration<double>(now - lastAppend_).count();
+    lastAppend_ = now;
     return appended_;
 }
 
@@ -222,14 +227,18 @@ void Journal::sync(uint64_t ticket) {
     }
     // This caller writes and syncs for everyone queued so far.
     syncing_ = true;
-    // Back-to-back syncs: results arrive faster than one sync takes. Gathering a few
-    // milliseconds' worth of them into this sync costs each of them that much latency and
-    // saves the coordinator a sync per few results.
-    constexpr auto kBackToBack = std::chrono::milliseconds(1);
-    constexpr auto kGather = std::chrono::milliseconds(3);
-    if (fsync_ && std::chrono::steady_clock::now() - lastSyncEnd_ < kBackToBack) {
+    // Records arrive so fast that a few milliseconds bring two or more: gathering them into
+    // this sync costs each that much latency and saves the coordinator a sync per few
+    // results. Where they come slower, none waits (a wait would only delay them).
+    constexpr double kGather = 0.003;
+    bool gather = false;
+    {
+        std::lock_guard<std::mutex> g(mu_);
+        gather = fsync_ && meanGap_ < kGather / 2;
+    }
+    if (gather) {
         l.unlock();
-        std::this_thread::sleep_for(kGather);
+        std::this_thread::sleep_for(std::chrono::duration<double>(kGather));
         l.lock();
     }
     const uint64_t from = synced_;
@@ -246,7 +255,7 @@ void Journal::sync(uint64_t ticket) {
     const std::string error = flush(batches, &files, fsync_, &syncs);
     l.lock();
     syncing_ = false;
-    lastSyncEnd_ = std::chrono::steady_clock::now();
+
     syncs_ += syncs;
     if (error.empty()) {
         synced_ = std::max(synced_, upTo);

@@ -54,9 +54,9 @@ public:
     // one caller at a time writes every record queued when it starts and runs fdatasync;
     // callers arriving meanwhile wait for it and, if it did not cover them, one of them runs
     // the next. So N concurrent callers share about two writes and syncs instead of queueing
-    // N. While syncs follow each other with no pause (the previous one ended a moment ago),
-    // the caller that starts one waits a few milliseconds for more records first: each sync
-    // costs the coordinator about as much CPU however few records it covers. Throws
+    // N. While records arrive so fast that a few milliseconds bring two or more, the caller
+    // that starts a sync waits that long for them first: each sync costs the coordinator about
+    // as much CPU however few records it covers. Throws
     // tessera::Error if the write or sync that covered `ticket` failed (the record may not be
     // on disk). Without fsync, records are written and not synced.
     void sync(uint64_t ticket);
@@ -120,6 +120,9 @@ private:
     // that a rotation's carried records go to the new file and nothing else does.
     mutable std::mutex mu_;
     uint64_t generation_ = 0, bytes_ = 0, appended_ = 0;  // bytes_: queued since the rotation
+    // When the last record was appended, and the decayed mean time between appends (s).
+    std::chrono::steady_clock::time_point lastAppend_{};
+    double meanGap_ = 1.0;
     // The current file cannot take more records: a write or sync of it failed. The next
     // append starts a new generation.
     bool broken_ = false;
@@ -131,7 +134,7 @@ private:
     bool syncing_ = false;
     int (*syncFn_)(int) = ::fdatasync;
     uint64_t synced_ = 0, syncs_ = 0;
-    std::chrono::steady_clock::time_point lastSyncEnd_{};  // of the previous write and sync
+
     // (first, last] ticket ranges of syncs that failed, with their error: a record in one may
     // not be on disk even if a later sync succeeded (Linux forgets the failed dirty pages).
     std::vector<std::pair<std::pair<uint64_t, uint64_t>, std::string>> failed_;
