@@ -227,14 +227,14 @@ void Journal::sync(uint64_t ticket) {
     }
     // This caller writes and syncs for everyone queued so far.
     syncing_ = true;
-    // Records arrive so fast that a few milliseconds bring two or more: gathering them into
-    // this sync costs each that much latency and saves the coordinator a sync per few
-    // results. Where they come slower, none waits (a wait would only delay them).
+    // Records arrive so fast that the wait brings more of them: gathering them into this sync
+    // costs each that much latency and saves the coordinator a sync per few results. Where
+    // they come slower, none waits (a wait would only delay them).
     constexpr double kGather = 0.003;
     bool gather = false;
     {
         std::lock_guard<std::mutex> g(mu_);
-        gather = fsync_ && meanGap_ < kGather / 2;
+        gather = fsync_ && meanGap_ < kGather;
     }
     if (gather) {
         l.unlock();

@@ -54,8 +54,8 @@ public:
     // one caller at a time writes every record queued when it starts and runs fdatasync;
     // callers arriving meanwhile wait for it and, if it did not cover them, one of them runs
     // the next. So N concurrent callers share about two writes and syncs instead of queueing
-    // N. While records arrive so fast that a few milliseconds bring two or more, the caller
-    // that starts a sync waits that long for them first: each sync costs the coordinator about
+    // N. While records arrive more often than every 3 ms (a decayed mean), the caller that
+    // starts a sync waits 3 ms for more of them first: each sync costs the coordinator about
     // as much CPU however few records it covers. Throws
     // tessera::Error if the write or sync that covered `ticket` failed (the record may not be
     // on disk). Without fsync, records are written and not synced.
