@@ -156,11 +156,6 @@ uint64_t Journal::append(uint32_t unit, const std::string& tileExr, uint32_t crc
         broken_ = false;
     }
     queue(unit, tileExr, crc);
-    // The mean time between appends, decayed over the last dozen or so.
-    const auto now = std::chrono::steady_clock::now();
-    if (lastAppend_.time_since_epoch().count() != 0)
-        meanGap_ = 0.9 * meanGap_ + 0.1 * std::chrono::duration<double>(now - lastAppend_).count();
-    lastAppend_ = now;
     return appended_;
 }
 
@@ -218,6 +213,12 @@ void Journal::sync() {
 
 void Journal::sync(uint64_t ticket) {
     std::unique_lock<std::mutex> l(syncMu_);
+    // The mean time between callers (a call's records, however many, ask once), decayed over
+    // the last dozen or so.
+    const auto now = std::chrono::steady_clock::now();
+    if (lastCall_.time_since_epoch().count() != 0)
+        meanGap_ = 0.9 * meanGap_ + 0.1 * std::chrono::duration<double>(now - lastCall_).count();
+    lastCall_ = now;
     for (;;) {
         for (const auto& [range, error] : failed_)
             if (ticket > range.first && ticket <= range.second) throwError("{}", error);
@@ -227,16 +228,11 @@ void Journal::sync(uint64_t ticket) {
     }
     // This caller writes and syncs for everyone queued so far.
     syncing_ = true;
-    // Records arrive so fast that the wait brings more of them: gathering them into this sync
-    // costs each that much latency and saves the coordinator a sync per few results. Where
-    // they come slower, none waits (a wait would only delay them).
+    // Callers come so fast that the wait brings more of them: gathering their records into
+    // this sync costs each that much latency and saves the coordinator a sync per few
+    // results. Where they come slower, none waits (a wait would only delay them).
     constexpr double kGather = 0.003;
-    bool gather = false;
-    {
-        std::lock_guard<std::mutex> g(mu_);
-        gather = fsync_ && meanGap_ < kGather;
-    }
-    if (gather) {
+    if (fsync_ && meanGap_ < kGather) {
         l.unlock();
         std::this_thread::sleep_for(std::chrono::duration<double>(kGather));
         l.lock();

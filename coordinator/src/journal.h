@@ -54,9 +54,9 @@ public:
     // one caller at a time writes every record queued when it starts and runs fdatasync;
     // callers arriving meanwhile wait for it and, if it did not cover them, one of them runs
     // the next. So N concurrent callers share about two writes and syncs instead of queueing
-    // N. While records arrive more often than every 3 ms (a decayed mean), the caller that
-    // starts a sync waits 3 ms for more of them first: each sync costs the coordinator about
-    // as much CPU however few records it covers. Throws
+    // N. While callers come more often than every 3 ms (a decayed mean), the one that starts
+    // a sync waits 3 ms for more of them first: each sync costs the coordinator about as much
+    // CPU however few records it covers. Throws
     // tessera::Error if the write or sync that covered `ticket` failed (the record may not be
     // on disk). Without fsync, records are written and not synced.
     void sync(uint64_t ticket);
@@ -120,9 +120,7 @@ private:
     // that a rotation's carried records go to the new file and nothing else does.
     mutable std::mutex mu_;
     uint64_t generation_ = 0, bytes_ = 0, appended_ = 0;  // bytes_: queued since the rotation
-    // When the last record was appended, and the decayed mean time between appends (s).
-    std::chrono::steady_clock::time_point lastAppend_{};
-    double meanGap_ = 1.0;
+
     // The current file cannot take more records: a write or sync of it failed. The next
     // append starts a new generation.
     bool broken_ = false;
@@ -132,6 +130,9 @@ private:
     mutable std::mutex syncMu_;
     std::condition_variable syncCv_;
     bool syncing_ = false;
+    // When sync() was last called, and the decayed mean time between its calls (s).
+    std::chrono::steady_clock::time_point lastCall_{};
+    double meanGap_ = 1.0;
     int (*syncFn_)(int) = ::fdatasync;
     uint64_t synced_ = 0, syncs_ = 0;
 
