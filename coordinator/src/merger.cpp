@@ -472,6 +472,10 @@ void Merger::sync(const std::vector<ResultIn>& in, std::vector<Incoming>& work,
         } else if (r.merged) {
             out[r.index].merged = true;
             durable.push_back(*in[r.index].leaseId);
+            // What its worker is told: merged and on disk (a crash before this line loses the
+            // merge, and the unit is rendered again).
+            spdlog::debug("job={} unit={} lease={} event=durable", r.jobId, r.unit,
+                          *in[r.index].leaseId);
         }
         --*r.syncing;
     }

@@ -497,14 +497,18 @@ def coordinator_kill9(f, fast):
     write(first, "".join(lines[:before]))
     write(second, "".join(lines[before:]))
     merged1, merged2 = log_units(first, job, "merged"), log_units(second, job, "merged")
+    # Merged and on disk before the crash: a unit merged but not yet synced then was never
+    # acknowledged, and is rendered and merged again after the restart.
+    durable1 = log_units(first, job, "durable")
+    check(set(durable1) <= set(merged1), "a unit was durable without being merged")
     replayed = log_units(second, job, "replayed")
     resumed = [l for l in lines[before:] if "event=resumed" in l and job in l]
     check(resumed, "the second coordinator did not resume the job")
     from_checkpoint = int(re.search(r"from_checkpoint=(\d+)", resumed[0]).group(1))
     check(len(set(merged2)) == len(merged2), "a unit was merged twice after the restart")
-    check(not set(merged2) & (set(merged1) | set(replayed)),
-          "units merged before the crash were merged again: %s" %
-          sorted(set(merged2) & (set(merged1) | set(replayed))))
+    check(not set(merged2) & (set(durable1) | set(replayed)),
+          "units on disk before the crash were merged again: %s" %
+          sorted(set(merged2) & (set(durable1) | set(replayed))))
     check(from_checkpoint + len(replayed) + len(merged2) == total,
           "checkpoint %d + replayed %d + merged after %d != %d units" %
           (from_checkpoint, len(replayed), len(merged2), total))
