@@ -129,30 +129,29 @@ TEST(WeightedTile, UncompressedTilesAreTheBytesOpenExrWrites) {
     }
 }
 
-TEST(WeightedTile, UncompressedDecodingAgreesWithOpenExrOnDamagedTiles) {
-    // Every byte of the header and offset table, and some of the pixels, changed in turn:
-    // what the decoder's own reader takes, OpenEXR reads the same (or rejects for a display
-    // attribute that tiles do not use); what it does not take goes to OpenEXR as before.
-    const WeightedTile t = randomTile(Rect{8, 4, 13, 9}, 1, 16, 12, 21);
-    const std::string good = encodeTileExr(t, TileCompression::None);
-    ASSERT_TRUE(tile_exr_detail::decodePlain(good));
-    const size_t pixelsAt = good.find("tessera.tile") + 40 + 8 * size_t(t.region.height());
-    ASSERT_LT(pixelsAt, good.size());
+// Bytes of `good` changed in turn, every byte up to `denseUntil` and every `stride`-th after,
+// each three ways: what the decoder's own reader `own` takes, OpenEXR reads the same (or
+// rejects for a display attribute that tiles do not use); what it does not take goes to
+// OpenEXR as before. Both outcomes must occur more than 100 times.
+void expectDamagedTilesReadAsOpenExrReadsThem(
+    const std::string& good, size_t denseUntil, size_t stride,
+    std::optional<WeightedTile> (*own)(const std::string&)) {
+    ASSERT_TRUE(own(good));
     size_t agreed = 0, declined = 0;
-    for (size_t i = 0; i < good.size(); i += i < pixelsAt + 16 ? 1 : 7)
+    for (size_t i = 0; i < good.size(); i += i < denseUntil ? 1 : stride)
         for (unsigned char x : {0x01, 0x80, 0xff}) {
             SCOPED_TRACE("byte " + std::to_string(i) + " xor " + std::to_string(x));
             std::string bad = good;
             bad[i] = char(bad[i] ^ x);
-            std::optional<WeightedTile> own;
+            std::optional<WeightedTile> mine;
             try {
-                own = tile_exr_detail::decodePlain(bad);
+                mine = own(bad);
             } catch (const Error&) {
                 // A bad tessera.* attribute: OpenEXR's reader must reject it too.
                 EXPECT_THROW(tile_exr_detail::decodeWithOpenExr(bad), Error);
                 continue;
             }
-            if (!own) {
+            if (!mine) {
                 ++declined;
                 continue;
             }
@@ -160,7 +159,7 @@ TEST(WeightedTile, UncompressedDecodingAgreesWithOpenExrOnDamagedTiles) {
             const bool displayOnly = at.find("pixelAspectRatio") != std::string_view::npos ||
                                      at.find("screenWindow") != std::string_view::npos;
             try {
-                expectSameTile(*own, tile_exr_detail::decodeWithOpenExr(bad));
+                expectSameTile(*mine, tile_exr_detail::decodeWithOpenExr(bad));
                 ++agreed;
             } catch (const Error& e) {
                 EXPECT_TRUE(displayOnly) << e.what();
@@ -168,6 +167,15 @@ TEST(WeightedTile, UncompressedDecodingAgreesWithOpenExrOnDamagedTiles) {
         }
     EXPECT_GT(agreed, 100u);
     EXPECT_GT(declined, 100u);
+}
+
+TEST(WeightedTile, UncompressedDecodingAgreesWithOpenExrOnDamagedTiles) {
+    // The header and offset table byte by byte, then some of the pixels.
+    const WeightedTile t = randomTile(Rect{8, 4, 13, 9}, 1, 16, 12, 21);
+    const std::string good = encodeTileExr(t, TileCompression::None);
+    const size_t pixelsAt = good.find("tessera.tile") + 40 + 8 * size_t(t.region.height());
+    ASSERT_LT(pixelsAt, good.size());
+    expectDamagedTilesReadAsOpenExrReadsThem(good, pixelsAt + 16, 7, tile_exr_detail::decodePlain);
 }
 
 TEST(WeightedTile, ZipTilesAreReadAsOpenExrReadsThem) {
@@ -194,41 +202,11 @@ TEST(WeightedTile, ZipTilesAreReadAsOpenExrReadsThem) {
 }
 
 TEST(WeightedTile, ZipDecodingAgreesWithOpenExrOnDamagedTiles) {
-    // Bytes of the header, the offset table and the compressed data changed in turn: what the
-    // decoder's own reader takes, OpenEXR reads the same (or rejects for a display attribute
-    // that tiles do not use); what it does not take goes to OpenEXR as before.
+    // The header, the offset table and the start of the compressed data byte by byte, then
+    // every third byte.
     const WeightedTile t = randomTile(Rect{8, 4, 13, 24}, 1, 16, 30, 31);
-    const std::string good = encodeTileExr(t, TileCompression::Zip);
-    ASSERT_TRUE(tile_exr_detail::decodeZip(good));
-    size_t agreed = 0, declined = 0;
-    for (size_t i = 0; i < good.size(); i += i < 400 ? 1 : 3)
-        for (unsigned char x : {0x01, 0x80, 0xff}) {
-            SCOPED_TRACE("byte " + std::to_string(i) + " xor " + std::to_string(x));
-            std::string bad = good;
-            bad[i] = char(bad[i] ^ x);
-            std::optional<WeightedTile> own;
-            try {
-                own = tile_exr_detail::decodeZip(bad);
-            } catch (const Error&) {
-                EXPECT_THROW(tile_exr_detail::decodeWithOpenExr(bad), Error);
-                continue;
-            }
-            if (!own) {
-                ++declined;
-                continue;
-            }
-            const std::string_view at(good.data() + std::max<size_t>(i, 32) - 32, 32);
-            const bool displayOnly = at.find("pixelAspectRatio") != std::string_view::npos ||
-                                     at.find("screenWindow") != std::string_view::npos;
-            try {
-                expectSameTile(*own, tile_exr_detail::decodeWithOpenExr(bad));
-                ++agreed;
-            } catch (const Error& e) {
-                EXPECT_TRUE(displayOnly) << e.what();
-            }
-        }
-    EXPECT_GT(agreed, 100u);
-    EXPECT_GT(declined, 100u);
+    expectDamagedTilesReadAsOpenExrReadsThem(encodeTileExr(t, TileCompression::Zip), 400, 3,
+                                             tile_exr_detail::decodeZip);
 }
 
 TEST(WeightedTile, UncompressedTilesOpenExrCanStillReadAreRead) {
