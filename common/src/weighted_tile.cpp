@@ -478,17 +478,17 @@ bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weighted
     const size_t lineBytes = size_t(w) * 5 * 4;
     std::vector<std::pair<const unsigned char*, uint32_t>> chunks;
     if (!tileChunks(bytes, hw, dw[1], h, linesPerChunk, &chunks)) return false;
+    // The chunks' lines, back to back: line y of the tile at y * lineBytes.
     std::vector<unsigned char> packed(lineBytes * size_t(linesPerChunk)),
-        raw(lineBytes * size_t(linesPerChunk));
-    std::vector<std::vector<unsigned char>> lines(chunks.size());
+        pixels(lineBytes * size_t(h));
     for (size_t k = 0; k < chunks.size(); ++k) {
         const int first = int(k) * linesPerChunk, count = std::min(linesPerChunk, h - first);
         const size_t rawSize = lineBytes * size_t(count);
         const auto [p, size] = chunks[k];
+        unsigned char* out = pixels.data() + size_t(first) * lineBytes;
         if (size > rawSize) return false;
-        lines[k].resize(rawSize);
         if (size == rawSize) {
-            std::memcpy(lines[k].data(), p, rawSize);
+            std::memcpy(out, p, rawSize);
             continue;
         }
         uLongf got = uLongf(rawSize);
@@ -497,7 +497,6 @@ bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weighted
         for (size_t i = 1; i < rawSize; ++i) packed[i] = uint8_t(packed[i - 1] + packed[i] - 128);
         const unsigned char* even = packed.data();
         const unsigned char* odd = packed.data() + (rawSize + 1) / 2;
-        unsigned char* out = lines[k].data();
         for (size_t i = 0; i < rawSize / 2; ++i) {
             out[2 * i] = even[i];
             out[2 * i + 1] = odd[i];
@@ -505,9 +504,7 @@ bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weighted
         if (rawSize % 2) out[rawSize - 1] = even[rawSize / 2];
     }
     startTile(hw, t);
-    for (int y = 0; y < h; ++y)
-        readLine(lines[size_t(y / linesPerChunk)].data() + size_t(y % linesPerChunk) * lineBytes, y,
-                 t);
+    for (int y = 0; y < h; ++y) readLine(pixels.data() + size_t(y) * lineBytes, y, t);
     return true;
 }
 

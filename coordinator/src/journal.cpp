@@ -251,7 +251,6 @@ void Journal::sync(uint64_t ticket) {
     const std::string error = flush(batches, &files, fsync_, &syncs);
     l.lock();
     syncing_ = false;
-
     syncs_ += syncs;
     if (error.empty()) {
         synced_ = std::max(synced_, upTo);
