@@ -55,10 +55,12 @@ void ErrorEstimator::addToGroup(size_t i, uint32_t half, const float* s, uint32_
                                 double* g) {
     double* o = &own_[i * kOwn + half * kHalf];
     const double w = s[3], gW = g ? g[3] : 0.0;
+    // Reciprocals once per pixel rather than a division per channel.
+    const double invBefore = gW > 0 ? 1.0 / gW : 0.0, invAfter = 1.0 / (gW + w);
     for (int c = 0; c < 3; ++c) {
         const double gS = g ? g[c] : 0.0;
-        const double before = gW > 0 ? gS * gS / gW : 0.0;
-        const double after = (gS + s[c]) * (gS + s[c]) / (gW + w);
+        const double before = gS * gS * invBefore;
+        const double after = (gS + s[c]) * (gS + s[c]) * invAfter;
         o[4 + c] += after - before;
         o[c] += s[c];
         if (g) g[c] += s[c];
@@ -134,30 +136,59 @@ double ErrorEstimator::variance(const MergeBuffer& m, int x, int y, int c) const
     return std::max(q, 0.0) / double(p - 1) * n[4] / (n[3] * n[3]);
 }
 
-bool ErrorEstimator::pixelHalves(const MergeBuffer& m, int x, int y, double& fromA,
-                                 double& fromB) const {
+ErrorEstimator::PixelEstimate ErrorEstimator::pixelEstimate(const MergeBuffer& m, int x,
+                                                            int y) const {
+    PixelEstimate r;
     const size_t i = idx(x, y);
     const uint32_t pa = groups_[i * 2], pb = groups_[i * 2 + 1];
-    if (pa < 2 || pb < 2) return false;
+    if (pa + pb < 2) return r;
     const double* h[2] = {&own_[i * kOwn], &own_[i * kOwn + kHalf]};
-    const double pn[2] = {double(pa), double(pb)};
     const double* n = m.normalised(x, y);
+    // Every query of the estimate walks all pixels of a region: reciprocals once per pixel
+    // keep its divisions to one per denominator.
     const double merged = n[4] / (n[3] * n[3]);  // variance of the merged pixel per unit c
+    const double invN = 1.0 / n[3];
+    {
+        const double invW = 1.0 / (h[0][3] + h[1][3]);
+        const double perGroup = merged / double(pa + pb - 1);
+        double e = 0;
+        for (int c = 0; c < 3; ++c) {
+            const double s = h[0][c] + h[1][c];
+            // Cancellation can leave a tiny negative Q for a constant pixel.
+            const double q = h[0][4 + c] + h[1][4 + c] - s * s * invW;
+            const double v = std::max(q, 0.0) * perGroup;
+            e += v / denominator(n[c] * invN, v);
+        }
+        r.own = e / 3;
+    }
+    if (pa < 2 || pb < 2) return r;
+    const double invW[2] = {1.0 / h[0][3], 1.0 / h[1][3]};
+    const double invP[2] = {1.0 / double(pa - 1), 1.0 / double(pb - 1)};
     double e[2] = {0, 0};
     for (int c = 0; c < 3; ++c) {
         double cUnit[2], mean[2];
         for (int k = 0; k < 2; ++k) {
-            const double s = h[k][c], w = h[k][3];
-            cUnit[k] = std::max(h[k][4 + c] - s * s / w, 0.0) / (pn[k] - 1);
-            mean[k] = s / w;
+            const double s = h[k][c];
+            cUnit[k] = std::max(h[k][4 + c] - s * s * invW[k], 0.0) * invP[k];
+            mean[k] = s * invW[k];
         }
         for (int k = 0; k < 2; ++k) {
             const int o = 1 - k;
-            e[k] += cUnit[k] * merged / denominator(mean[o], cUnit[o] / h[o][3]);
+            e[k] += cUnit[k] * merged / denominator(mean[o], cUnit[o] * invW[o]);
         }
     }
-    fromA = e[0] / 3;
-    fromB = e[1] / 3;
+    r.halves = true;
+    r.fromA = e[0] / 3;
+    r.fromB = e[1] / 3;
+    return r;
+}
+
+bool ErrorEstimator::pixelHalves(const MergeBuffer& m, int x, int y, double& fromA,
+                                 double& fromB) const {
+    const PixelEstimate p = pixelEstimate(m, x, y);
+    if (!p.halves) return false;
+    fromA = p.fromA;
+    fromB = p.fromB;
     return true;
 }
 
@@ -203,15 +234,7 @@ double ErrorEstimator::pixelNeighbourRelMSE(const MergeBuffer& m, int x, int y) 
 }
 
 double ErrorEstimator::pixelOwnRelMSE(const MergeBuffer& m, int x, int y) const {
-    if (groups(x, y) < 2) return std::numeric_limits<double>::quiet_NaN();
-    const double* n = m.normalised(x, y);
-    double e = 0;
-    for (int c = 0; c < 3; ++c) {
-        double v = variance(m, x, y, c);
-        double mean = n[c] / n[3];
-        e += v / denominator(mean, v);
-    }
-    return e / 3;
+    return pixelEstimate(m, x, y).own;
 }
 
 double ErrorEstimator::ownRelMSE(const MergeBuffer& m, const Rect& r) const {
@@ -267,10 +290,10 @@ ErrorEstimator::RegionEstimate ErrorEstimator::regionEstimate(const MergeBuffer&
     bool halves = true, fitted = true, everywhere = true;
     for (int y = c.y0; y < c.y1; ++y)
         for (int x = c.x0; x < c.x1; ++x) {
-            double a = 0, b = 0;
-            const bool h = pixelHalves(m, x, y, a, b);
+            const PixelEstimate px = pixelEstimate(m, x, y);
+            const double a = px.fromA, b = px.fromB, o = px.own;
+            const bool h = px.halves;
             const bool f = crossFitted(x, y);
-            const double o = pixelOwnRelMSE(m, x, y);
             const bool nf = !(f && h) && neighbourFitted(x, y);
             const double p = f && h ? 0.5 * (a + b) : nf ? pixelNeighbourRelMSE(m, x, y) : o;
             shown += p;

@@ -37,6 +37,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <utility>
 #include <vector>
@@ -171,6 +172,15 @@ private:
     // Adds one pass's own-tile sums (s, w at pixel i) to a group in `half` whose sums so
     // far are g (nullptr: a new group).
     void addToGroup(size_t i, uint32_t half, const float* s, uint32_t count, double* g);
+    // A pixel's estimates, in one pass over its statistics: from each half's spread divided
+    // by the other half's denominator (`halves` false when a half has < 2 groups), and from
+    // its own mean (NaN with < 2 groups).
+    struct PixelEstimate {
+        bool halves = false;
+        double fromA = 0, fromB = 0;
+        double own = std::numeric_limits<double>::quiet_NaN();
+    };
+    PixelEstimate pixelEstimate(const MergeBuffer& m, int x, int y) const;
     // The pixel's estimate from each half's spread divided by the other half's denominator;
     // false when a half has < 2 groups.
     bool pixelHalves(const MergeBuffer& m, int x, int y, double& fromA, double& fromB) const;
