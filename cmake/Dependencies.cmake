@@ -26,6 +26,9 @@ find_package(hwy CONFIG REQUIRED)
 # the feature macros it was built with, which the header's declarations depend on.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+# libdeflate inflates a tile's zlib chunks in about two thirds of zlib's time (the coordinator
+# decodes every result).
+pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET GLOBAL libdeflate)
 
 # Debian's OpenImageIO export names /usr/include/opencv4 even when OpenCV's headers are not
 # installed, which makes every consumer fail to configure: keep only directories that exist.

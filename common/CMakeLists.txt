@@ -30,5 +30,5 @@ add_library(tessera_common STATIC
   ${CMAKE_CURRENT_BINARY_DIR}/build_info.cpp
 )
 target_include_directories(tessera_common PUBLIC include)
-target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE PNG::PNG OpenSSL::Crypto ZLIB::ZLIB)
+target_link_libraries(tessera_common PUBLIC fmt::fmt OpenEXR::OpenEXR PRIVATE PNG::PNG OpenSSL::Crypto PkgConfig::LIBDEFLATE)
 target_compile_definitions(tessera_common PUBLIC TESSERA_VERSION="${PROJECT_VERSION}")

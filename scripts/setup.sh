@@ -41,7 +41,7 @@ PACKAGES=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libtbb-dev libpugixml-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libboost-math-dev libsqlite3-dev libssl-dev openssl
-  libcpp-httplib-dev zlib1g-dev libhwy-dev
+  libcpp-httplib-dev zlib1g-dev libdeflate-dev libhwy-dev
 )
 
 # For the container tests and images (not needed inside an image's own build stage).

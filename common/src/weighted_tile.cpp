@@ -8,11 +8,13 @@
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <ImfStringAttribute.h>
-#include <zlib.h>
+#include <libdeflate.h>
 
 #include <bit>
 #include <cstring>
 #include <iterator>
+#include <memory>
+#include <new>
 #include <vector>
 
 #include "tessera/error.h"
@@ -470,6 +472,18 @@ bool readPlainTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weight
 // False (nothing read) for anything else, damaged data included, which OpenEXR then reads or
 // rejects as before: the coordinator decodes every result, and OpenEXR's per-file setup costs
 // as much as the inflating.
+// This thread's decompressor (libdeflate's keep no state between calls but cost an
+// allocation to make).
+libdeflate_decompressor* inflater() {
+    struct Free {
+        void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+    };
+    thread_local const std::unique_ptr<libdeflate_decompressor, Free> d(
+        libdeflate_alloc_decompressor());
+    if (!d) throw std::bad_alloc();
+    return d.get();
+}
+
 bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, WeightedTile& t) {
     if ((hw.compression != 2 && hw.compression != 3) || !tileLayout(hw)) return false;
     const int linesPerChunk = hw.compression == 2 ? 1 : 16;
@@ -491,8 +505,8 @@ bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weighted
             std::memcpy(out, p, rawSize);
             continue;
         }
-        uLongf got = uLongf(rawSize);
-        if (::uncompress(packed.data(), &got, p, uLong(size)) != Z_OK || got != rawSize)
+        if (libdeflate_zlib_decompress(inflater(), p, size, packed.data(), rawSize, nullptr) !=
+            LIBDEFLATE_SUCCESS)
             return false;
         for (size_t i = 1; i < rawSize; ++i) packed[i] = uint8_t(packed[i - 1] + packed[i] - 128);
         const unsigned char* even = packed.data();
