@@ -162,13 +162,19 @@ std::vector<TileStat> Job::tileStats() const {
 }
 
 void Job::noteRendered(uint32_t unit, const std::string& name, double secs) {
-    auto it = std::find(unitWorkers.begin(), unitWorkers.end(), name);
-    if (it == unitWorkers.end()) {
+    if (unitWorkerIndex.size() != unitWorkers.size()) {
+        unitWorkerIndex.clear();
+        for (size_t i = 0; i < unitWorkers.size(); ++i)
+            unitWorkerIndex.try_emplace(unitWorkers[i], uint16_t(i));
+    }
+    auto it = unitWorkerIndex.find(name);
+    if (it == unitWorkerIndex.end()) {
         // A job rendered by more workers than this names none beyond them: Unit::by is small.
         if (unitWorkers.size() >= 65535) return;
-        it = unitWorkers.insert(unitWorkers.end(), name);
+        it = unitWorkerIndex.emplace(name, uint16_t(unitWorkers.size())).first;
+        unitWorkers.push_back(name);
     }
-    units.renderedBy(unit, uint16_t(it - unitWorkers.begin() + 1),
+    units.renderedBy(unit, uint16_t(it->second + 1),
                      std::isfinite(secs) && secs > 0 ? float(secs) : 0.0f);
 }
 

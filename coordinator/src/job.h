@@ -10,6 +10,7 @@
 #include <memory>
 #include <set>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "job_log.h"
@@ -92,6 +93,9 @@ struct Job {
     // that rendered units (names, indexed by Unit::by).
     std::map<uint32_t, std::vector<v1::UnitAttempt>> failures;
     std::vector<std::string> unitWorkers;
+    // unitWorkers' positions by name, rebuilt by noteRendered whenever the two differ in size
+    // (a restore or a rerun sets unitWorkers alone).
+    std::unordered_map<std::string, uint16_t> unitWorkerIndex;
     // What the store has not been given yet (JobLifecycle::persist): units whose failures
     // changed, and the unit history (job_history.h), due when the job ends and at checkpoints.
     std::set<uint32_t> failuresUnsaved;

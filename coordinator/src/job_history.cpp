@@ -139,6 +139,7 @@ std::string applyJobHistory(const std::string& bytes, bool ended, Job* j) {
     if (std::string bad = decode(bytes, j->units, &d); !bad.empty()) return bad;
     if (ended) j->units.restoreEnded(d.merged, d.scheduled, d.tileErrors, d.reliable);
     j->unitWorkers = d.workers;
+    j->unitWorkerIndex.clear();
     for (uint32_t u = 0; u < j->units.size(); ++u) {
         if (ended) j->units.setAttempts(u, d.attempts[u]);
         // A running job's merged set is its checkpoint's and journals': who rendered a unit

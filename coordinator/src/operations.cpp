@@ -50,6 +50,7 @@ Status Operations::retry(const std::string& id, v1::JobInfo* out) {
     j.renderEnded = false;
     j.failures.clear();
     j.unitWorkers.clear();
+    j.unitWorkerIndex.clear();
     for (uint32_t u : attempted) {
         try {
             s_.store->saveUnitAttempts(j.rec.id, u, 0);
