@@ -3,6 +3,7 @@
 #include <utility>
 
 #include "tessera/error.h"
+#include "tessera/prefetch.h"
 
 namespace tessera {
 
@@ -22,6 +23,11 @@ void Accumulator::add(const WeightedTile& t) {
     for (int y = t.region.y0; y < t.region.y1; ++y) {
         size_t src = t.index(t.region.x0, y);
         size_t dst = size_t(y) * w_ + t.region.x0;
+        if (y + 1 < t.region.y1) {
+            prefetchSpan(&sum_[(dst + size_t(w_)) * 4],
+                         size_t(t.region.width()) * 4 * sizeof(double));
+            prefetchSpan(&count_[dst + size_t(w_)], size_t(t.region.width()) * sizeof(uint32_t));
+        }
         for (int x = t.region.x0; x < t.region.x1; ++x, ++src, ++dst) {
             for (int c = 0; c < 4; ++c) sum_[dst * 4 + c] += double(t.rgbw[src * 4 + c]);
             count_[dst] += t.count[src];

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "tessera/error.h"
+#include "tessera/prefetch.h"
 
 namespace tessera {
 
@@ -96,7 +97,13 @@ void ErrorEstimator::add(const WeightedTile& t) {
     } else {
         half = uint32_t(ts.standalone++ & 1);  // no sample range (synthetic tiles)
     }
-    for (int y = t.tile.y0; y < t.tile.y1; ++y)
+    const size_t rowPixels = size_t(t.tile.width());
+    for (int y = t.tile.y0; y < t.tile.y1; ++y) {
+        if (y + 1 < t.tile.y1) {
+            prefetchSpan(&own_[idx(t.tile.x0, y + 1) * kOwn], rowPixels * kOwn * sizeof(double));
+            prefetchSpan(&groups_[idx(t.tile.x0, y + 1) * 2], rowPixels * 2 * sizeof(uint32_t));
+            prefetchSpan(&passes_[idx(t.tile.x0, y + 1)], rowPixels * sizeof(uint32_t));
+        }
         for (int x = t.tile.x0; x < t.tile.x1; ++x) {
             const float* s = &t.rgbw[t.index(x, y) * 4];
             // A pass that put no weight here says nothing about the pixel's mean.
@@ -108,6 +115,7 @@ void ErrorEstimator::add(const WeightedTile& t) {
             addToGroup(idx(x, y), half, s, t.count[t.index(x, y)], g);
             ++passes_[idx(x, y)];
         }
+    }
     // A complete block takes no more passes: its sums are no longer needed.
     if (group && r > 0 && group->samples >= r) ts.open.erase(block);
 }

@@ -1,6 +1,7 @@
 #include "tessera/job/merge_buffer.h"
 
 #include "tessera/error.h"
+#include "tessera/prefetch.h"
 
 namespace tessera::job {
 
@@ -38,7 +39,10 @@ void MergeBuffer::add(const WeightedTile& t) {
     double oldInv = ts.spp > 0 ? 1.0 / double(ts.spp) : 1.0;
     ts.spp += t.sampleEnd - t.sampleBegin;
     double newInv = ts.spp > 0 ? 1.0 / double(ts.spp) : 1.0;
-    for (int y = ts.region.y0; y < ts.region.y1; ++y)
+    for (int y = ts.region.y0; y < ts.region.y1; ++y) {
+        if (y + 1 < ts.region.y1)
+            prefetchSpan(&norm_[(size_t(y + 1) * size_t(width()) + size_t(ts.region.x0)) * 5],
+                         size_t(ts.region.width()) * 5 * sizeof(double));
         for (int x = ts.region.x0; x < ts.region.x1; ++x) {
             size_t k = t.index(x, y) * 4;
             double* n = &norm_[(size_t(y) * size_t(width()) + size_t(x)) * 5];
@@ -54,6 +58,7 @@ void MergeBuffer::add(const WeightedTile& t) {
             n[3] += s[3] * newInv;
             n[4] += s[3] * newInv * newInv;
         }
+    }
 }
 
 std::optional<Rect> MergeBuffer::regionOf(const Rect& tile) const {
