@@ -105,8 +105,12 @@ def farm(a, scene, spp, repeat, name, heavy=None):
 # The fleet: simulated workers at 3-s units against one coordinator (the goals are stated for
 # 1,000 and 3,000); the largest count is about what this 2-core machine holds. The coordinator
 # runs on a CPU of its own (--pin), as on a farm, so that the simulated fleet's own CPU does
-# not count in it; the largest fleet is run once more sharing the CPUs, for comparison.
+# not count in it; the largest fleet is run once more sharing the CPUs, for comparison. The
+# counts with a goal run FLEET_RUNS times and keep the run of median coordinator CPU (the
+# machine's speed moves from minute to minute), with every run's figure beside it.
 FLEET_WORKERS = (100, 1000, 3000)
+FLEET_GOALS = ("1000", "3000")
+FLEET_RUNS = 3
 
 
 def fleet(a):
@@ -114,14 +118,21 @@ def fleet(a):
     for n in FLEET_WORKERS + ("3000-shared",):
         j = os.path.join(a.out, "fleet-%s.json" % n)
         workers = int(str(n).split("-")[0])
-        text = run([os.path.join(a.bin, "tessera-bench-fleet"), "--workers", workers,
-                    "--unit-seconds", 3, "--seconds", 30, "--json"]
-                   + ([] if str(n).endswith("shared") else ["--pin"]))
-        open(j, "w").write(text)
-        out[str(n)] = json.loads(text)
-        log("fleet, %s workers: %.3f cores, lease p99 %.1f ms, %d units, %d lost" %
-            (n, out[str(n)]["coordinator_cpu_cores"], out[str(n)]["lease_p99_ms"],
-             out[str(n)]["units_done"], out[str(n)]["units_lost"]))
+        runs = []
+        for _ in range(FLEET_RUNS if str(n) in FLEET_GOALS else 1):
+            text = run([os.path.join(a.bin, "tessera-bench-fleet"), "--workers", workers,
+                        "--unit-seconds", 3, "--seconds", 30, "--json"]
+                       + ([] if str(n).endswith("shared") else ["--pin"]))
+            runs.append(json.loads(text))
+        runs.sort(key=lambda r: r["coordinator_cpu_cores"])
+        r = dict(runs[len(runs) // 2])
+        r["coordinator_cpu_cores_runs"] = [x["coordinator_cpu_cores"] for x in runs]
+        open(j, "w").write(json.dumps(r, indent=1))
+        out[str(n)] = r
+        log("fleet, %s workers: %.3f cores (runs: %s), lease p99 %.1f ms, %d units, %d lost" %
+            (n, r["coordinator_cpu_cores"],
+             ", ".join("%.3f" % c for c in r["coordinator_cpu_cores_runs"]), r["lease_p99_ms"],
+             r["units_done"], r["units_lost"]))
     return out
 
 

@@ -195,9 +195,12 @@ def write_performance_md(out, results):
         goal = n in ("1000", "3000") and not shared
         where = ("sharing the CPUs with the fleet" if shared or not fl.get("pinned")
                  else "on a CPU of its own")
+        runs = fl.get("coordinator_cpu_cores_runs", [])
+        spread = ("; median of %d runs, %.3f-%.3f" % (len(runs), min(runs), max(runs))
+                  if len(runs) > 1 else "")
         row("fleet of %s simulated workers, 3-s units: coordinator CPU cores, %s (RSS %.0f MiB, "
-            "%d units, %.0f calls/s)" % (n, where, fl["coordinator_rss_mib"], fl["units_done"],
-                                         fl.get("calls_per_second", 0)),
+            "%d units, %.0f calls/s%s)" % (n, where, fl["coordinator_rss_mib"], fl["units_done"],
+                                           fl.get("calls_per_second", 0), spread),
             "%.3f" % fl["coordinator_cpu_cores"],
             "≤ 0.5" if goal else "", (fl["coordinator_cpu_cores"] <= 0.5) if goal else None)
         if shared:
