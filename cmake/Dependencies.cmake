@@ -18,7 +18,6 @@ find_package(SQLite3 REQUIRED)
 # Debian ships no protobuf CMake config; CMake's own FindProtobuf module does the job.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
-find_package(ZLIB REQUIRED)
 find_package(Boost 1.74 REQUIRED CONFIG)
 # Google Highway: SIMD kernels compiled for several instruction sets, one picked at run time.
 find_package(hwy CONFIG REQUIRED)

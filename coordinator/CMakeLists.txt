@@ -20,7 +20,7 @@ add_custom_command(OUTPUT ${_web_cpp}
 add_library(tessera_coordinator_core STATIC ${_coord_sources} ${_web_cpp})
 target_include_directories(tessera_coordinator_core PUBLIC src)
 target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm tessera_common spdlog::spdlog
-  Threads::Threads ZLIB::ZLIB SQLite::SQLite3 tessera_farm_metrics
+  Threads::Threads PkgConfig::LIBDEFLATE SQLite::SQLite3 tessera_farm_metrics
   PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json pugixml::pugixml)
 
 add_executable(tessera-coordinator src/main.cpp)

@@ -2,7 +2,7 @@
 
 #include <google/protobuf/io/coded_stream.h>
 #include <google/protobuf/io/zero_copy_stream_impl_lite.h>
-#include <zlib.h>
+#include <libdeflate.h>
 
 #include <cstring>
 
@@ -18,9 +18,7 @@ constexpr char kMagic[4] = {'T', 'S', 'J', 'H'};
 constexpr uint32_t kVersion = 1;
 constexpr size_t kHeader = 12;
 
-uint32_t crcOf(const char* p, size_t n) {
-    return uint32_t(crc32(0L, reinterpret_cast<const Bytef*>(p), uInt(n)));
-}
+uint32_t crcOf(const char* p, size_t n) { return libdeflate_crc32(0, p, n); }
 
 template <typename T, typename U>
 T bitsAs(U v) {

@@ -2,8 +2,8 @@
 
 #include <fcntl.h>
 #include <fmt/format.h>
+#include <libdeflate.h>
 #include <unistd.h>
-#include <zlib.h>
 
 #include <algorithm>
 #include <atomic>
@@ -30,18 +30,9 @@ struct RecordHeader {
     uint32_t headerCrc;  // of the fields above
 };
 
-uint32_t crcOf(const void* p, size_t n) {
-    uLong c = crc32(0L, Z_NULL, 0);
-    // zlib takes uInt lengths: feed large payloads in pieces.
-    const auto* b = static_cast<const Bytef*>(p);
-    while (n > 0) {
-        uInt k = uInt(std::min<size_t>(n, 1u << 30));
-        c = crc32(c, b, k);
-        b += k;
-        n -= k;
-    }
-    return uint32_t(c);
-}
+// libdeflate's CRC-32 is zlib's (the same values, so journals of either read alike), in a
+// fraction of its time: every result's record is checked on its way to disk.
+uint32_t crcOf(const void* p, size_t n) { return libdeflate_crc32(0, p, n); }
 
 void writeAll(int fd, const char* p, size_t n, const fs::path& path) {
     while (n > 0) {
