@@ -466,14 +466,8 @@ bool readPlainTile(const std::string& bytes, const TileExrHeaderWalk& hw, Weight
     return true;
 }
 
-// Reads a ZIP-compressed tile (ZIPS: a line per chunk, ZIP: 16) of the layout OpenEXR writes
-// for a tile, as OpenEXR 3.1 does: each chunk is zlib data (or its raw bytes, where zlib would
-// not have made it smaller), whose bytes were split into even and odd halves and delta coded.
-// False (nothing read) for anything else, damaged data included, which OpenEXR then reads or
-// rejects as before: the coordinator decodes every result, and OpenEXR's per-file setup costs
-// as much as the inflating.
-// This thread's decompressor (libdeflate's keep no state between calls but cost an
-// allocation to make).
+// This thread's decompressor (libdeflate's decompressors keep no state between calls, but
+// each costs an allocation to make).
 libdeflate_decompressor* inflater() {
     struct Free {
         void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
@@ -484,6 +478,12 @@ libdeflate_decompressor* inflater() {
     return d.get();
 }
 
+// Reads a ZIP-compressed tile (ZIPS: a line per chunk, ZIP: 16) of the layout OpenEXR writes
+// for a tile, as OpenEXR 3.1 does: each chunk is zlib data (or its raw bytes, where zlib would
+// not have made it smaller), whose bytes were split into even and odd halves and delta coded.
+// False (nothing read) for anything else, damaged data included, which OpenEXR then reads or
+// rejects as before: the coordinator decodes every result, and OpenEXR's per-file setup costs
+// as much as the inflating.
 bool readZipTile(const std::string& bytes, const TileExrHeaderWalk& hw, WeightedTile& t) {
     if ((hw.compression != 2 && hw.compression != 3) || !tileLayout(hw)) return false;
     const int linesPerChunk = hw.compression == 2 ? 1 : 16;
