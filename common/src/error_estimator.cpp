@@ -132,16 +132,27 @@ uint32_t ErrorEstimator::groups(int x, int y) const {
     return groups_[idx(x, y) * 2] + groups_[idx(x, y) * 2 + 1];
 }
 
-double ErrorEstimator::variance(const MergeBuffer& m, int x, int y, int c) const {
-    uint32_t p = groups(x, y);
-    if (p < 2) return std::numeric_limits<double>::quiet_NaN();
-    const double* a = &own_[idx(x, y) * kOwn];
+void ErrorEstimator::variances(size_t i, const double* n, double v[3]) const {
+    const double* a = &own_[i * kOwn];
     const double* b = a + kHalf;
-    double s = a[c] + b[c], w = a[3] + b[3];
-    double q = a[4 + c] + b[4 + c] - s * s / w;
-    const double* n = m.normalised(x, y);
-    // Cancellation can leave a tiny negative Q for a constant pixel.
-    return std::max(q, 0.0) / double(p - 1) * n[4] / (n[3] * n[3]);
+    const uint32_t p = groups_[i * 2] + groups_[i * 2 + 1];
+    // Reciprocals once per pixel rather than a division per channel: every query of the
+    // estimate walks all pixels of a region.
+    const double invW = 1.0 / (a[3] + b[3]);
+    const double perGroup = n[4] / (n[3] * n[3]) / double(p - 1);
+    for (int c = 0; c < 3; ++c) {
+        const double s = a[c] + b[c];
+        // Cancellation can leave a tiny negative Q for a constant pixel.
+        const double q = a[4 + c] + b[4 + c] - s * s * invW;
+        v[c] = std::max(q, 0.0) * perGroup;
+    }
+}
+
+double ErrorEstimator::variance(const MergeBuffer& m, int x, int y, int c) const {
+    if (groups(x, y) < 2) return std::numeric_limits<double>::quiet_NaN();
+    double v[3];
+    variances(idx(x, y), m.normalised(x, y), v);
+    return v[c];
 }
 
 ErrorEstimator::PixelEstimate ErrorEstimator::pixelEstimate(const MergeBuffer& m, int x,
@@ -156,19 +167,11 @@ ErrorEstimator::PixelEstimate ErrorEstimator::pixelEstimate(const MergeBuffer& m
     // keep its divisions to one per denominator.
     const double merged = n[4] / (n[3] * n[3]);  // variance of the merged pixel per unit c
     const double invN = 1.0 / n[3];
-    {
-        const double invW = 1.0 / (h[0][3] + h[1][3]);
-        const double perGroup = merged / double(pa + pb - 1);
-        double e = 0;
-        for (int c = 0; c < 3; ++c) {
-            const double s = h[0][c] + h[1][c];
-            // Cancellation can leave a tiny negative Q for a constant pixel.
-            const double q = h[0][4 + c] + h[1][4 + c] - s * s * invW;
-            const double v = std::max(q, 0.0) * perGroup;
-            e += v / denominator(n[c] * invN, v);
-        }
-        r.own = e / 3;
-    }
+    double v[3];
+    variances(i, n, v);
+    r.own = 0;
+    for (int c = 0; c < 3; ++c) r.own += v[c] / denominator(n[c] * invN, v[c]);
+    r.own /= 3;
     if (pa < 2 || pb < 2) return r;
     const double invW[2] = {1.0 / h[0][3], 1.0 / h[1][3]};
     const double invP[2] = {1.0 / double(pa - 1), 1.0 / double(pb - 1)};
@@ -228,15 +231,18 @@ double ErrorEstimator::pixelNeighbourRelMSE(const MergeBuffer& m, int x, int y) 
             for (int c = 0; c < 3; ++c) mean[c] += q[c] / q[3];
             if (groups(u, v) < 2) continue;
             ++nv;
-            for (int c = 0; c < 3; ++c) var[c] += variance(m, u, v, c);
+            double vn[3];
+            variances(idx(u, v), q, vn);
+            for (int c = 0; c < 3; ++c) var[c] += vn[c];
         }
     if (n == 0) return pixelOwnRelMSE(m, x, y);
+    double vpx[3];
+    variances(idx(x, y), m.normalised(x, y), vpx);
     double e = 0;
     for (int c = 0; c < 3; ++c) {
         // The variance of a mean of n neighbours: their mean variance over n.
         const double nbVar = nv > 0 ? var[c] / nv / n : 0.0;
-        const double vpx = variance(m, x, y, c);
-        e += vpx / denominator(mean[c] / n, nbVar);
+        e += vpx[c] / denominator(mean[c] / n, nbVar);
     }
     return e / 3;
 }

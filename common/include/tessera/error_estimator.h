@@ -181,6 +181,9 @@ private:
         double own = std::numeric_limits<double>::quiet_NaN();
     };
     PixelEstimate pixelEstimate(const MergeBuffer& m, int x, int y) const;
+    // The estimated variance of each channel's merged value at pixel i, of normalised sums n
+    // (MergeBuffer::normalised); the pixel has at least 2 groups.
+    void variances(size_t i, const double* n, double v[3]) const;
     // The pixel's estimate from each half's spread divided by the other half's denominator;
     // false when a half has < 2 groups.
     bool pixelHalves(const MergeBuffer& m, int x, int y, double& fromA, double& fromB) const;
