@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 
 namespace tessera {
@@ -35,7 +36,7 @@ void recordUniform(GuideStats& s, int n, uint32_t seed, const Vector3f& peak) {
 
 Guide trained(int iterations, int recordsPerIteration, const GuideParams& params) {
     const Vector3f peak = normalize(Vector3f(0.3f, -0.5f, 0.8f));
-    Guide g(Point3f(0.0f), Point3f(1.0f));
+    Guide g = Guide::first();
     for (int k = 0; k < iterations; ++k) {
         auto s = GuideStats::next(g, params);
         recordUniform(*s, recordsPerIteration, uint32_t(k + 1), peak);
@@ -54,7 +55,7 @@ TEST(SDTree, SquareMappingRoundTrips) {
 }
 
 TEST(SDTree, AnEmptyGuideHasNoDistribution) {
-    Guide g(Point3f(-1.0f), Point3f(1.0f));
+    Guide g = Guide::first();
     EXPECT_FALSE(g.hasEnergy(g.leafOf(Point3f(0.0f))));
     EXPECT_EQ(g.pdf(0, Vector3f(0, 0, 1)), 0.0f);
 }
@@ -123,6 +124,13 @@ TEST(SDTree, StatisticsDoNotDependOnOrder) {
     for (size_t i = 0; i < recs.size(); ++i)
         (i % 3 ? b : c)->record(recs[i].p, recs[i].d, recs[i].v);
     c->add(*b);
+    // The bounds of the points too, to the bit.
+    const Point3f alo = a->boundsLo(), ahi = a->boundsHi(), clo = c->boundsLo(),
+                  chi = c->boundsHi();
+    EXPECT_EQ(std::memcmp(&alo, &clo, sizeof alo), 0);
+    EXPECT_EQ(std::memcmp(&ahi, &chi, sizeof ahi), 0);
+    EXPECT_LT(alo.x, 0.01f);
+    EXPECT_GT(ahi.x, 0.99f);
     Guide ga = learn(*a, 4, params), gc = learn(*c, 4, params);
     ASSERT_EQ(ga.spatialLeaves(), gc.spatialLeaves());
     ASSERT_EQ(ga.directionalNodes(), gc.directionalNodes());
@@ -175,7 +183,7 @@ TEST(SDTree, LeavesLearnTheirBsdfFraction) {
 // Values that are not finite or not positive are counted as records but add no energy.
 TEST(SDTree, NonFiniteRecordsAddNothing) {
     GuideParams params;
-    Guide g(Point3f(0.0f), Point3f(1.0f));
+    Guide g = Guide::first();
     auto s = GuideStats::next(g, params);
     s->record(Point3f(0.5f), Vector3f(0, 0, 1), std::nanf(""));
     s->record(Point3f(0.5f), Vector3f(0, 0, 1), -1.0f);
@@ -187,6 +195,30 @@ TEST(SDTree, NonFiniteRecordsAddNothing) {
     ASSERT_TRUE(l.hasEnergy(leaf));
     EXPECT_TRUE(std::isfinite(l.pdf(leaf, Vector3f(0, 0, 1))));
     EXPECT_GT(l.pdf(leaf, Vector3f(0, 0, 1)), l.pdf(leaf, Vector3f(0, 0, -1)));
+}
+
+// The first guide's cube is the records' bounds with the margin; records at a single point
+// give a cube of edge 1 around it; no records, no cube.
+TEST(SDTree, TheFirstCubeComesFromTheRecords) {
+    const GuideParams params;
+    auto s = GuideStats::next(Guide::first(), params);
+    EXPECT_FALSE(s->hasBounds());
+    EXPECT_FALSE(learn(*s, 1, params).layout().hasCube());
+    s->record(Point3f(1, -1, -0.0f), Vector3f(0, 0, 1), 1.0f);
+    s->record(Point3f(3, -0.5f, 0), Vector3f(0, 0, 1), 1.0f);
+    s->record(Point3f(2, 0, 0.5f), Vector3f(0, 0, 1), 1.0f);
+    s->record(Point3f(NAN, 10, 10), Vector3f(0, 0, 1), 1.0f);  // counted, but no bounds
+    EXPECT_EQ(s->records(0), 4u);
+    EXPECT_EQ(s->boundsLo().x, 1.0f);
+    EXPECT_EQ(s->boundsHi().y, 0.0f);
+    EXPECT_FALSE(std::signbit(s->boundsLo().z));  // -0 is kept as +0
+    const SDLayout L = learn(*s, 1, params).layout();
+    EXPECT_FLOAT_EQ(L.size, 2 * 1.002f);
+    EXPECT_FLOAT_EQ(L.origin.x, 1 - 0.002f);
+    EXPECT_FLOAT_EQ(L.origin.y, -1 - 0.002f);
+    auto point = GuideStats::next(Guide::first(), params);
+    point->record(Point3f(5, 5, 5), Vector3f(0, 0, 1), 1.0f);
+    EXPECT_FLOAT_EQ(learn(*point, 1, params).layout().size, 1.002f);
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace tessera {
 
@@ -42,6 +43,62 @@ size_t treeNodes(const std::vector<std::array<uint32_t, 4>>& quad, uint32_t node
     return n;
 }
 
+// The cube around [lo, hi]: its longest edge (1 for a box of no extent), with a margin so that
+// points on the bounds are inside.
+void setCube(SDLayout& L, const Point3f& lo, const Point3f& hi) {
+    Vector3f extent = hi - lo;
+    float edge = std::max({extent.x, extent.y, extent.z});
+    if (!(edge > 0) || !std::isfinite(edge)) edge = 1;
+    L.size = edge * 1.002f;
+    L.origin = lo - Vector3f(edge * 0.001f);
+}
+
+// Atomic minimum and maximum of floats: exact, so the result is the same in any order (-0 is
+// stored as +0, which it equals, so that not even its bits depend on the order).
+void atomicMin(std::atomic<float>& a, float v) {
+    if (v == 0) v = 0;
+    float cur = a.load(std::memory_order_relaxed);
+    while (v < cur && !a.compare_exchange_weak(cur, v, std::memory_order_relaxed)) {
+    }
+}
+void atomicMax(std::atomic<float>& a, float v) {
+    if (v == 0) v = 0;
+    float cur = a.load(std::memory_order_relaxed);
+    while (v > cur && !a.compare_exchange_weak(cur, v, std::memory_order_relaxed)) {
+    }
+}
+
+// A 64-bit digest of a layout's values, a word at a time (SplitMix64's finaliser mixes each).
+struct Digest {
+    uint64_t h = 0x6c61796f75742121ull;
+    void add(uint64_t v) {
+        v += 0x9e3779b97f4a7c15ull;
+        v = (v ^ (v >> 30)) * 0xbf58476d1ce4e5b9ull;
+        v = (v ^ (v >> 27)) * 0x94d049bb133111ebull;
+        h = (h ^ v ^ (v >> 31)) * 0x100000001b3ull;
+    }
+    void add(float f) {
+        uint32_t u;
+        std::memcpy(&u, &f, sizeof u);
+        add(uint64_t(u));
+    }
+};
+
+uint64_t layoutDigestOf(const SDLayout& L) {
+    Digest d;
+    d.add(L.origin.x), d.add(L.origin.y), d.add(L.origin.z), d.add(L.size);
+    d.add(uint64_t(L.space.size()));
+    for (const SDLayout::SpaceNode& n : L.space)
+        d.add(uint64_t(n.child[0]) | uint64_t(n.child[1]) << 32),
+            d.add(uint64_t(n.leaf) << 8 | n.axis);
+    d.add(uint64_t(L.leafRoot.size()));
+    for (uint32_t r : L.leafRoot) d.add(uint64_t(r));
+    d.add(uint64_t(L.quad.size()));
+    for (const auto& q : L.quad)
+        d.add(uint64_t(q[0]) | uint64_t(q[1]) << 32), d.add(uint64_t(q[2]) | uint64_t(q[3]) << 32);
+    return d.h;
+}
+
 }  // namespace
 
 Point2f directionToSquare(const Vector3f& d) {
@@ -61,11 +118,12 @@ Vector3f squareToDirection(Point2f p) {
 }
 
 uint32_t SDLayout::leafOf(const Point3f& p) const {
-    float q[3];
-    for (int a = 0; a < 3; ++a) {
-        float v = (coord(p, a) - coord(origin, a)) / size;
-        q[a] = std::isfinite(v) ? std::clamp(v, 0.0f, 0x1.fffffep-1f) : 0.0f;
-    }
+    float q[3] = {0, 0, 0};
+    if (hasCube())
+        for (int a = 0; a < 3; ++a) {
+            float v = (coord(p, a) - coord(origin, a)) / size;
+            q[a] = std::isfinite(v) ? std::clamp(v, 0.0f, 0x1.fffffep-1f) : 0.0f;
+        }
     uint32_t n = 0;
     while (space[n].child[0] != 0) {
         const SpaceNode& s = space[n];
@@ -102,19 +160,15 @@ size_t SDLayout::bytes() const {
            quad.size() * sizeof(quad[0]);
 }
 
-Guide::Guide(const Point3f& lo, const Point3f& hi) {
-    Vector3f extent = hi - lo;
-    float edge = std::max({extent.x, extent.y, extent.z});
-    if (!(edge > 0) || !std::isfinite(edge)) edge = 1;
-    // A margin, so that points on the bounds are inside.
-    layout_.size = edge * 1.002f;
-    layout_.origin = lo - Vector3f(edge * 0.001f);
-    layout_.space.push_back({});
-    layout_.leafRoot.push_back(0);
-    layout_.quad.push_back({0, 0, 0, 0});
-    energy_.push_back({0, 0, 0, 0});
-    total_.push_back(0);
-    fraction_.push_back(0);
+Guide Guide::first() {
+    Guide g;
+    g.layout_.space.push_back({});
+    g.layout_.leafRoot.push_back(0);
+    g.layout_.quad.push_back({0, 0, 0, 0});
+    g.energy_.push_back({0, 0, 0, 0});
+    g.total_.push_back(0);
+    g.fraction_.push_back(0);
+    return g;
 }
 
 size_t Guide::bytes() const {
@@ -225,7 +279,9 @@ double FixedSum::value() const {
            kFixedScale;
 }
 
-GuideStats::GuideStats(SDLayout layout) : layout_(std::move(layout)) {
+GuideStats::GuideStats(SDLayout layout)
+    : layout_(std::move(layout)), digest_(layoutDigestOf(layout_)) {
+    for (int a = 0; a < 3; ++a) lo_[a] = kInfinity, hi_[a] = -kInfinity;
     const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
     cells_.reset(new FixedSum[cells]);
     count_.reset(new std::atomic<uint64_t>[leaves]);
@@ -292,7 +348,30 @@ std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& 
     return stats;
 }
 
+void GuideStats::extend(const Point3f& p) {
+    if (!(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z))) return;
+    extend(p, p);
+}
+
+void GuideStats::extend(const Point3f& lo, const Point3f& hi) {
+    for (int a = 0; a < 3; ++a) {
+        atomicMin(lo_[a], coord(lo, a));
+        atomicMax(hi_[a], coord(hi, a));
+    }
+}
+
+Point3f GuideStats::boundsLo() const {
+    return {lo_[0].load(std::memory_order_relaxed), lo_[1].load(std::memory_order_relaxed),
+            lo_[2].load(std::memory_order_relaxed)};
+}
+
+Point3f GuideStats::boundsHi() const {
+    return {hi_[0].load(std::memory_order_relaxed), hi_[1].load(std::memory_order_relaxed),
+            hi_[2].load(std::memory_order_relaxed)};
+}
+
 void GuideStats::record(const Point3f& p, const Vector3f& d, float value) {
+    extend(p);
     uint32_t leaf = layout_.leafOf(p);
     count_[leaf].fetch_add(1, std::memory_order_relaxed);
     if (!(value > 0)) return;
@@ -303,6 +382,7 @@ void GuideStats::record(const Point3f& p, const Vector3f& d, float value) {
 
 void GuideStats::recordFraction(const Point3f& p, float f2OverPdf, float bsdfPdf, float guidePdf) {
     if (!(f2OverPdf >= 0) || !(bsdfPdf >= 0) || !(guidePdf >= 0)) return;
+    extend(p);
     uint32_t leaf = layout_.leafOf(p);
     fractionRecords_[leaf].fetch_add(1, std::memory_order_relaxed);
     for (int k = 0; k < kFractions; ++k) {
@@ -335,6 +415,7 @@ void GuideStats::add(const GuideStats& o) {
                                       std::memory_order_relaxed);
     }
     for (size_t i = 0; i < leaves * kFractions; ++i) moments_[i].add(o.moments_[i]);
+    if (o.hasBounds()) extend(o.boundsLo(), o.boundsHi());
 }
 
 double GuideStats::sum(uint32_t n, uint32_t q) const { return cells_[size_t(n) * 4 + q].value(); }
@@ -343,6 +424,7 @@ Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p) 
     Guide g;
     g.layout_ = stats.layout();
     SDLayout& L = g.layout_;
+    if (!L.hasCube() && stats.hasBounds()) setCube(L, stats.boundsLo(), stats.boundsHi());
     // Energies bottom-up: a node's children come after it.
     std::vector<std::array<double, 4>> e(L.quad.size());
     for (size_t n = L.quad.size(); n-- > 0;)

@@ -47,23 +47,9 @@ public:
     float budget = 0.125f;
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
-    Point3f lo_, hi_;                   // the scene's bounds
-
-    void reset(const Scene& scene) {
-        Point3f lo(kInfinity), hi(-kInfinity);
-        for (const auto& m : scene.meshes())
-            for (uint32_t v = 0; v < m->vertexCount(); ++v) {
-                lo = vmin(lo, m->position(v));
-                hi = vmax(hi, m->position(v));
-            }
-        if (!(lo.x <= hi.x)) lo = hi = Point3f(0.0f);
-        lo_ = lo;
-        hi_ = hi;
-        startTraining();
-    }
 
     void startTraining() override {
-        guide = std::make_unique<Guide>(lo_, hi_);
+        guide = std::make_unique<Guide>(Guide::first());
         stats.reset();
     }
 
@@ -225,7 +211,7 @@ public:
         t.params.maxBytes = size_t(kib) << 10;
     }
 
-    void preprocess(const Scene& scene) override { trainer_->reset(scene); }
+    void preprocess(const Scene&) override { trainer_->startTraining(); }
     Trainable* trainable() const override { return trainer_.get(); }
     IntegratorNeeds needs() const override {
         return {.bsdfs = true, .emitters = true, .shadingNormals = true, .uvs = false};
