@@ -7,7 +7,8 @@
  * made of its own samples, all with the final guide, so its error estimate holds as for the
  * other integrators; training time counts in the render's time.
  *
- * Parameters:
+ * Parameters (the last five through guiding/guide_config.h, which a farm's coordinator reads
+ * too):
  *   integer maxDepth              longest path in segments, camera segment included
  *                                 (default -1: unlimited)
  *   integer rrDepth               bounces before Russian roulette may end a path (default 3)
@@ -30,6 +31,7 @@
  */
 #include <algorithm>
 
+#include "tessera/render/guiding/guide_config.h"
 #include "tessera/render/guiding/sd_tree.h"
 #include "tessera/render/integrators/montecarlo.h"
 #include "tessera/render/integrators/path_dimensions.h"
@@ -42,9 +44,7 @@ namespace {
 // The guide the image samples from, and the statistics of the iteration being trained.
 class GuideTrainer final : public Trainable {
 public:
-    GuideParams params;
-    int firstSpp = 1;
-    float budget = 0.125f;
+    GuideConfig config;
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
 
@@ -54,18 +54,11 @@ public:
     }
 
     std::vector<uint64_t> trainingSchedule(uint64_t imageSpp) const override {
-        std::vector<uint64_t> s;
-        const double cap = double(budget) * double(imageSpp);
-        double used = 0;
-        for (uint64_t n = uint64_t(firstSpp); used + double(n) <= cap; n *= 2) {
-            s.push_back(n);
-            used += double(n);
-        }
-        return s;
+        return tessera::trainingSchedule(config, imageSpp);
     }
-    void beginIteration(size_t) override { stats = GuideStats::next(*guide, params); }
+    void beginIteration(size_t) override { stats = GuideStats::next(*guide, config.params); }
     void endIteration(size_t, uint64_t spp) override {
-        if (spp > 0) guide = std::make_unique<Guide>(learn(*stats, double(spp), params));
+        if (spp > 0) guide = std::make_unique<Guide>(learn(*stats, double(spp), config.params));
         stats.reset();
     }
 };
@@ -195,20 +188,18 @@ public:
         if (!(bsdfFraction_ > 0 && bsdfFraction_ <= 1))
             p.fail("bsdfFraction", "must be above 0 and at most 1");
         learnFraction_ = p.getBoolean("learnFraction", true);
-        GuideTrainer& t = *trainer_;
-        t.firstSpp = p.getInteger("trainingSpp", 1);
-        if (t.firstSpp < 1) p.fail("trainingSpp", "must be at least 1");
-        t.budget = p.getFloat("trainingBudget", 0.125f);
-        if (!(t.budget >= 0 && t.budget <= 64))
-            p.fail("trainingBudget", "must be between 0 and 64");
-        t.params.spatialThreshold = p.getFloat("spatialThreshold", 12000.0f);
-        if (!(t.params.spatialThreshold >= 1)) p.fail("spatialThreshold", "must be at least 1");
-        t.params.directionalThreshold = p.getFloat("directionalThreshold", 0.01f);
-        if (!(t.params.directionalThreshold > 0 && t.params.directionalThreshold < 1))
-            p.fail("directionalThreshold", "must be between 0 and 1 (exclusive)");
-        int kib = p.getInteger("guideKiB", 16384);
-        if (kib < 64) p.fail("guideKiB", "must be at least 64");
-        t.params.maxBytes = size_t(kib) << 10;
+        // The guide's own parameters: those a farm's coordinator reads too (guide_config.h).
+        for (const char* name : {"trainingSpp", "trainingBudget", "spatialThreshold",
+                                 "directionalThreshold", "guideKiB"}) {
+            if (!p.has(name)) continue;
+            const std::string_view n = name;
+            const bool integer = n == "trainingSpp" || n == "guideKiB";
+            std::string why;
+            setGuideParameter(trainer_->config, n,
+                              integer ? double(p.getInteger(name)) : double(p.getFloat(name)),
+                              &why);
+            if (!why.empty()) p.fail(name, why);
+        }
     }
 
     void preprocess(const Scene&) override { trainer_->startTraining(); }

@@ -1,0 +1,33 @@
+// path_guided's training parameters, read and checked in one place for the integrator (from
+// the scene's XML) and for a farm's coordinator (which lays out the statistics, learns and
+// schedules the iterations without the renderer): both must hold the same values to the bit.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "tessera/render/guiding/sd_tree.h"
+
+namespace tessera {
+
+struct GuideConfig {
+    GuideParams params;
+    int trainingSpp = 1;            // samples per pixel of the first iteration; each next doubles
+    float trainingBudget = 0.125f;  // training samples at most, as a share of the image's
+};
+
+// The spp of each training iteration for an image of imageSpp: trainingSpp, twice that, ...
+// while their sum stays within trainingBudget * imageSpp.
+std::vector<uint64_t> trainingSchedule(const GuideConfig& c, uint64_t imageSpp);
+
+// Sets path_guided's parameter `name` (its XML name: trainingSpp, trainingBudget,
+// spatialThreshold, directionalThreshold, guideKiB) to `value`. Returns true for those names
+// (false for any other name, nothing set); *why is set non-empty when the value is refused
+// (the integrator's message, e.g. "must be at least 1"), and then nothing is set. The float
+// parameters are rounded to float first, as the scene's <float> gives them, and the integers
+// must be integers.
+bool setGuideParameter(GuideConfig& c, std::string_view name, double value, std::string* why);
+
+}  // namespace tessera
