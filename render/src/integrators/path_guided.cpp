@@ -32,6 +32,7 @@
 #include <algorithm>
 
 #include "tessera/render/guiding/guide_config.h"
+#include "tessera/render/guiding/guide_wire.h"
 #include "tessera/render/guiding/sd_tree.h"
 #include "tessera/render/integrators/montecarlo.h"
 #include "tessera/render/integrators/path_dimensions.h"
@@ -172,7 +173,8 @@ public:
     }
 
 private:
-    static constexpr int kMax = 32;
+    static constexpr int kMax = kMaxRecordedVertices;
+    static_assert(kMaxRecordsPerPath == kMax + 1, "the vertices and one absorbed record");
     GuideStats* stats_;
     Vertex v_[kMax];
     int n_ = 0;
