@@ -1,17 +1,27 @@
 // path_guided on a farm: guides and unit statistics as bytes (guiding/guide_wire.h), their
-// checks, and the parameters a farm's coordinator shares with the integrator
-// (guiding/guide_config.h).
+// checks, the parameters the coordinator shares with the integrator (guiding/guide_config.h),
+// and the proof of the design: training unit by unit, each unit bound to a frozen guide with
+// statistics of its own that a coordinator adds and learns from, gives the local image bit
+// for bit.
 #include "tessera/render/guiding/guide_wire.h"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstring>
 #include <iostream>
 #include <random>
+#include <thread>
 
 #include "tessera/error.h"
 #include "tessera/render/guiding/guide_config.h"
+#include "tessera/render/integrators/integrator.h"
+#include "tessera/render/render/render.h"
+#include "tessera/render/render/training.h"
+#include "tessera/render/samplers/sampler.h"
+#include "tessera/render/scene/parser.h"
+#include "tessera/render/scene/scene.h"
 
 namespace tessera {
 // Named, not anonymous: the unity build puts this file beside the other unit tests.
@@ -572,6 +582,175 @@ TEST(GuideConfig, SchedulesDoublingIterationsWithinTheBudget) {
     c.trainingBudget = 64;
     // 3, 6, ... 3 * 2^62: doubling stops before it would overflow.
     EXPECT_EQ(trainingSchedule(c, ~uint64_t(0)).size(), 63u);
+}
+
+// ---- The farm, emulated in one process
+
+constexpr int kRes = 48, kTile = 16;
+constexpr uint64_t kSpp = 16, kSeed = 9;
+
+// Tessera's Cornell box with its mirror and glass spheres, at 48 x 48, with path_guided
+// training on half the image's samples (1, 2 and 4 spp) and splitting its space early.
+const char* kGuidedParams =
+    "<float name=\"trainingBudget\" value=\"0.5\"/>"
+    "<float name=\"spatialThreshold\" value=\"150\"/>"
+    "<float name=\"directionalThreshold\" value=\"0.03\"/>";
+
+std::shared_ptr<Scene> guidedBox() {
+    std::string meshes;
+    const std::pair<const char*, const char*> m[] = {
+        {"floor",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
+        {"ceiling",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
+        {"back", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
+        {"left",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.63 0.065 0.05\"/></bsdf>"},
+        {"right",
+         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.12 0.45 0.15\"/></bsdf>"},
+        {"sphere1", "<bsdf type=\"mirror\"/>"},
+        {"sphere2", "<bsdf type=\"dielectric\"/>"},
+        {"light",
+         "<emitter type=\"area\"><color name=\"radiance\" value=\"18 18 18\"/></emitter>"}};
+    for (auto [name, body] : m)
+        meshes += fmt::format(
+            "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/{}.obj\"/>{}</mesh>\n",
+            name, body);
+    const std::string xml = fmt::format(
+        "<scene>\n<integrator type=\"path_guided\">{}</integrator>\n"
+        "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
+        "<integer name=\"width\" value=\"{}\"/><integer name=\"height\" value=\"{}\"/>"
+        "<transform name=\"toWorld\"><lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/>"
+        "</transform><rfilter type=\"gaussian\"/></camera>\n"
+        "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"{}\"/></sampler>\n"
+        "{}</scene>\n",
+        kGuidedParams, kRes, kRes, kSpp, meshes);
+    return std::static_pointer_cast<Scene>(
+        loadSceneString(xml, "guided-farm.xml", std::string(TESSERA_SCENES_DIR) + "/cbox"));
+}
+
+// The coordinator's parameters, from the same XML values the integrator read.
+GuideConfig farmConfig() {
+    GuideConfig c;
+    std::string why;
+    EXPECT_TRUE(setGuideParameter(c, "trainingBudget", 0.5, &why));
+    EXPECT_TRUE(setGuideParameter(c, "spatialThreshold", 150, &why));
+    EXPECT_TRUE(setGuideParameter(c, "directionalThreshold", 0.03, &why));
+    EXPECT_TRUE(why.empty());
+    return c;
+}
+
+// Renders `tiles` (samples [range)) one per unit, on two threads, each unit bound to `state`
+// and, with `withStats`, to statistics of its own; returns the units' tiles and their
+// statistics' bytes, in the order of `tiles`.
+struct Units {
+    std::vector<WeightedTile> tiles;
+    std::vector<std::string> stats;
+};
+Units renderUnits(const Scene& scene, const Trainable& t, const TrainedState& state,
+                  const std::vector<Rect>& tiles, SampleRange range, uint64_t seed,
+                  uint32_t iteration, bool withStats) {
+    Units u;
+    u.tiles.resize(tiles.size());
+    u.stats.resize(tiles.size());
+    auto worker = [&](size_t first) {
+        auto sampler = scene.sampler()->clone();
+        for (size_t i = first; i < tiles.size(); i += 2) {
+            std::unique_ptr<UnitStatistics> stats = withStats ? t.statisticsFor(state) : nullptr;
+            {
+                ThreadTraining bound(t, state, stats.get());
+                renderTile(scene, tiles[i], range, seed, *sampler, u.tiles[i]);
+            }
+            if (stats)
+                u.stats[i] = stats->bytes(iteration, uint64_t(tiles[i].area()) * range.count());
+        }
+    };
+    std::thread a(worker, 0), b(worker, 1);
+    a.join();
+    b.join();
+    return u;
+}
+
+bool sameTile(const WeightedTile& a, const WeightedTile& b) {
+    return a.region.x0 == b.region.x0 && a.region.y0 == b.region.y0 && a.region.x1 == b.region.x1 &&
+           a.region.y1 == b.region.y1 && sameBits(a.rgbw, b.rgbw) && a.count == b.count &&
+           a.invalidSamples == b.invalidSamples;
+}
+
+// The local render: trainIntegrator, then the image's tiles with what it learnt. The farm's:
+// per iteration, every tile a unit that renders bound to the iteration's state (the first,
+// then the guide a coordinator learnt, shipped as bytes) and returns its statistics' bytes;
+// the coordinator adds them in another order into statistics laid out from the same guide
+// and learns; the image's units render bound to the last state. The tiles are the same bits.
+TEST(GuidedFarm, TrainingUnitByUnitGivesTheLocalImageBitForBit) {
+    // Two instances of the scene: the farm's integrator never trains itself, so nothing of
+    // the local training can reach its image.
+    auto scene = guidedBox(), farmScene = guidedBox();
+    const Trainable& t = *farmScene->integrator()->trainable();
+    const auto tiles = makeTiles(kRes, kRes, kTile);
+    ASSERT_EQ(tiles.size(), 9u);
+    const SampleRange image{0, kSpp};
+
+    TrainingOptions to;
+    to.tileSize = kTile;
+    to.seed = kSeed;
+    const TrainingResult trained = trainIntegrator(*scene, kSpp, to);
+    ASSERT_EQ(trained.iterations, 3u);
+    std::vector<WeightedTile> local(tiles.size());
+    auto sampler = scene->sampler()->clone();
+    for (size_t i = 0; i < tiles.size(); ++i)
+        renderTile(*scene, tiles[i], image, kSeed, *sampler, local[i]);
+
+    const GuideConfig config = farmConfig();
+    const std::vector<uint64_t> schedule = trainingSchedule(config, kSpp);
+    ASSERT_EQ(schedule, t.trainingSchedule(kSpp));
+    std::shared_ptr<const TrainedState> state = t.initialState();
+    Guide guide = Guide::first();
+    uint64_t first = 0;
+    size_t statsBytes = 0;
+    for (uint32_t k = 0; k < schedule.size(); ++k) {
+        const SampleRange range{first, first + schedule[k]};
+        Units u = renderUnits(*farmScene, t, *state, tiles, range, trainingSeed(kSeed), k, true);
+        auto stats = GuideStats::next(guide, config.params);
+        for (size_t i = tiles.size(); i-- > 0;) {
+            addStats(*stats, u.stats[i], {k, uint64_t(tiles[i].area()) * schedule[k]});
+            statsBytes = std::max(statsBytes, u.stats[i].size());
+        }
+        guide = learn(*stats, double(schedule[k]), config.params);
+        state = t.loadState(saveGuide(guide));
+        first = range.end;
+    }
+    EXPECT_GT(guide.spatialLeaves(), 8u);  // it learnt, and split its space
+    std::cout << "guide: " << guide.spatialLeaves() << " leaves, " << saveGuide(guide).size()
+              << " bytes; a unit's statistics at most " << statsBytes << " bytes\n";
+
+    const Units farm = renderUnits(*farmScene, t, *state, tiles, image, kSeed, 0, false);
+    for (size_t i = 0; i < tiles.size(); ++i) EXPECT_TRUE(sameTile(local[i], farm.tiles[i])) << i;
+    // The comparison can fail: untrained, the same samples give other bits.
+    const Units untrained =
+        renderUnits(*farmScene, t, *t.initialState(), tiles, image, kSeed, 0, false);
+    size_t differ = 0;
+    for (size_t i = 0; i < tiles.size(); ++i) differ += !sameTile(local[i], untrained.tiles[i]);
+    EXPECT_EQ(differ, tiles.size());
+    // Unbound, a thread renders with what its integrator learnt itself: the local scene's the
+    // local image, the farm scene's (which never trained) the untrained one.
+    WeightedTile again, never;
+    renderTile(*scene, tiles[4], image, kSeed, *sampler, again);
+    EXPECT_TRUE(sameTile(local[4], again));
+    farmScene->integrator()->trainable()->startTraining();
+    renderTile(*farmScene, tiles[4], image, kSeed, *sampler, never);
+    EXPECT_TRUE(sameTile(untrained.tiles[4], never));
+}
+
+// A binding refuses states and statistics that do not belong together.
+TEST(GuidedFarm, BindingRefusesStatisticsOfAnotherState) {
+    auto scene = guidedBox();
+    const Trainable& t = *scene->integrator()->trainable();
+    auto a = t.initialState(), b = t.initialState();
+    auto stats = t.statisticsFor(*a);
+    EXPECT_THROW({ ThreadTraining bound(t, *b, stats.get()); }, Error);
+    EXPECT_NO_THROW({ ThreadTraining bound(t, *a, stats.get()); });
+    EXPECT_THROW(t.loadState("not a guide"), Error);
 }
 
 }  // namespace guide_wire_test

@@ -7,6 +7,10 @@
  * made of its own samples, all with the final guide, so its error estimate holds as for the
  * other integrators; training time counts in the render's time.
  *
+ * On a farm the coordinator learns (guiding/guide_wire.h): a unit binds the iteration's guide
+ * and statistics of its own to its thread (Trainable::bindThread), and Li uses those instead
+ * of the trainer's.
+ *
  * Parameters (the last five through guiding/guide_config.h, which a farm's coordinator reads
  * too):
  *   integer maxDepth              longest path in segments, camera segment included
@@ -42,6 +46,37 @@ namespace tessera {
 
 namespace {
 
+// A farm iteration's frozen guide.
+class GuideState final : public TrainedState {
+public:
+    explicit GuideState(Guide g) : guide(std::move(g)) {}
+    const Guide guide;
+};
+
+// A unit's statistics, laid out from the guide of `state`.
+class GuideUnitStats final : public UnitStatistics {
+public:
+    GuideUnitStats(const GuideState& s, const GuideParams& p)
+        : state(&s), stats(GuideStats::next(s.guide, p)) {}
+    std::string bytes(uint32_t iteration, uint64_t samples) const override {
+        return saveStats(*stats, iteration, samples);
+    }
+    const GuideState* state;
+    std::unique_ptr<GuideStats> stats;
+};
+
+class GuideTrainer;
+
+// What a thread renders with while a farm unit is bound to it (Trainable::bindThread); the
+// trainer it was bound through, so that another path_guided on the same thread is not
+// affected.
+struct GuideBinding {
+    const GuideTrainer* owner = nullptr;
+    const Guide* guide = nullptr;
+    GuideStats* stats = nullptr;
+};
+thread_local GuideBinding tGuideBinding;
+
 // The guide the image samples from, and the statistics of the iteration being trained.
 class GuideTrainer final : public Trainable {
 public:
@@ -61,6 +96,47 @@ public:
     void endIteration(size_t, uint64_t spp) override {
         if (spp > 0) guide = std::make_unique<Guide>(learn(*stats, double(spp), config.params));
         stats.reset();
+    }
+
+    std::shared_ptr<const TrainedState> initialState() const override {
+        return std::make_shared<GuideState>(Guide::first());
+    }
+    std::shared_ptr<const TrainedState> loadState(std::string_view bytes) const override {
+        return std::make_shared<GuideState>(loadGuide(bytes));
+    }
+    std::unique_ptr<UnitStatistics> statisticsFor(const TrainedState& s) const override {
+        return std::make_unique<GuideUnitStats>(stateOf(s), config.params);
+    }
+    void bindThread(const TrainedState* s, UnitStatistics* us) const override {
+        if (!s) {
+            if (tGuideBinding.owner == this) tGuideBinding = {};
+            return;
+        }
+        const GuideState& state = stateOf(*s);
+        GuideStats* stats = nullptr;
+        if (us) {
+            auto* g = dynamic_cast<GuideUnitStats*>(us);
+            if (!g) throw Error("path_guided: statistics of another integrator");
+            if (g->state != &state)
+                throw Error("path_guided: statistics laid out for another state");
+            stats = g->stats.get();
+        }
+        tGuideBinding = {this, &state.guide, stats};
+    }
+
+    // The guide and the statistics renders on this thread use.
+    const Guide& guideHere() const {
+        return tGuideBinding.owner == this ? *tGuideBinding.guide : *guide;
+    }
+    GuideStats* statsHere() const {
+        return tGuideBinding.owner == this ? tGuideBinding.stats : stats.get();
+    }
+
+private:
+    static const GuideState& stateOf(const TrainedState& s) {
+        auto* g = dynamic_cast<const GuideState*>(&s);
+        if (!g) throw Error("path_guided: a trained state of another integrator");
+        return *g;
     }
 };
 
@@ -256,8 +332,9 @@ bool PathGuided::emissionOf(const Scene& scene, PathState& st, const Ray3f& ray,
 Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const {
     const uint32_t base = sampler.dimension() - pathdim::kFirstBounce;
     const bool lights = !scene.emitters().empty();
-    const Guide& guide = *trainer_->guide;
-    PathRecord rec(trainer_->stats.get());
+    // A farm unit's guide and statistics when one is bound to this thread, else the trainer's.
+    const Guide& guide = trainer_->guideHere();
+    PathRecord rec(trainer_->statsHere());
     PathState st;
     Ray3f ray = cameraRay;
     for (;;) {

@@ -1,6 +1,9 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "tessera/render/core/ray.h"
@@ -20,9 +23,30 @@ struct IntegratorNeeds {
     bool uvs = false;            // texture coordinates (nothing in Tessera uses them yet)
 };
 
+// What one training iteration's units render with on a farm (immutable, shared by threads):
+// for path_guided, a frozen guide.
+class TrainedState {
+public:
+    virtual ~TrainedState() = default;
+};
+
+// One unit's own statistics: what its paths recorded while it rendered with a TrainedState.
+class UnitStatistics {
+public:
+    virtual ~UnitStatistics() = default;
+    // As bytes for the coordinator (path_guided: saveStats, guiding/guide_wire.h), with the
+    // iteration the unit belongs to and the paths it traced (pixels times samples per pixel).
+    virtual std::string bytes(uint32_t iteration, uint64_t samples) const = 0;
+};
+
 // An integrator that learns from samples of its own before the image's (path_guided). The
 // renderers run its training iterations first (render/training.h), each over the whole image
 // with samples the image does not reuse; the image is then rendered by what was learnt.
+//
+// On a farm, the coordinator learns instead: a worker renders each unit of an iteration with
+// the state the coordinator shipped (loadState), bound to the unit's thread (ThreadTraining)
+// with statistics of the unit's own (statisticsFor), and returns those; the image's units
+// render bound to the last state, without statistics.
 class Trainable {
 public:
     virtual ~Trainable() = default;
@@ -36,6 +60,32 @@ public:
     // After it: learn from the records (no render runs meanwhile). spp 0: the iteration was
     // cut short; forget its records and keep what was learnt before it.
     virtual void endIteration(size_t k, uint64_t spp) = 0;
+
+    // The first iteration's state (nothing learnt).
+    virtual std::shared_ptr<const TrainedState> initialState() const = 0;
+    // The state a farm job's blob holds (path_guided: saveGuide bytes); throws tessera::Error.
+    virtual std::shared_ptr<const TrainedState> loadState(std::string_view bytes) const = 0;
+    // Statistics laid out for a unit that renders with `s` (a state of this integrator's).
+    virtual std::unique_ptr<UnitStatistics> statisticsFor(const TrainedState& s) const = 0;
+    // Until unbound (nullptr), renders on the calling thread use `s` instead of what the
+    // integrator learnt itself, and record into `stats` when it is not null (statistics made
+    // by statisticsFor(*s)). Both must outlive the binding. Throws tessera::Error for a state
+    // or statistics of another integrator, or statistics laid out for another state.
+    virtual void bindThread(const TrainedState* s, UnitStatistics* stats) const = 0;
+};
+
+// Binds a state (and statistics) to the calling thread for its lifetime (Trainable::bindThread).
+class ThreadTraining {
+public:
+    ThreadTraining(const Trainable& t, const TrainedState& s, UnitStatistics* stats) : t_(t) {
+        t.bindThread(&s, stats);
+    }
+    ~ThreadTraining() { t_.bindThread(nullptr, nullptr); }
+    ThreadTraining(const ThreadTraining&) = delete;
+    ThreadTraining& operator=(const ThreadTraining&) = delete;
+
+private:
+    const Trainable& t_;
 };
 
 class Integrator : public Object {
