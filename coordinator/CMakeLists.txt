@@ -1,5 +1,5 @@
 # The coordinator: scheduler, merger, gRPC services and the HTTP dashboard. It never links
-# Embree: only the common library and the protocol.
+# Embree: only the common library, the guide of path_guided (tessera_guiding) and the protocol.
 file(GLOB _coord_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(REMOVE_ITEM _coord_sources ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
 
@@ -19,7 +19,7 @@ add_custom_command(OUTPUT ${_web_cpp}
 
 add_library(tessera_coordinator_core STATIC ${_coord_sources} ${_web_cpp})
 target_include_directories(tessera_coordinator_core PUBLIC src)
-target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm tessera_common spdlog::spdlog
+target_link_libraries(tessera_coordinator_core PUBLIC tessera_farm tessera_common tessera_guiding spdlog::spdlog
   Threads::Threads PkgConfig::LIBDEFLATE SQLite::SQLite3 tessera_farm_metrics
   PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json pugixml::pugixml)
 

@@ -33,6 +33,11 @@ int status(const StatusArgs& a) {
                    j.spp(), j.seed(), j.integrator_name(), j.priority());
         fmt::print("units      {} tiles of {} px x {} passes = {}\n", j.tiles(), j.tile_size(),
                    j.passes(), j.units_total());
+        if (j.training_iterations() > 0)
+            fmt::print(
+                "training   {} of {} iterations learnt, {:.2f} CPU-s (before the image's "
+                "units)\n",
+                j.training_iterations_done(), j.training_iterations(), j.training_cpu_seconds());
         fmt::print("progress   {} ({} leased)\n", progressText(j), j.units_leased());
         std::string time = fmt::format(
             "submitted {} ago", formatSeconds(std::max(0.0, farm::nowUnix() - j.submitted_unix())));

@@ -140,11 +140,6 @@ SceneFacts parseFacts(const SubmitArgs& a, int resW, int resH) {
     po.heightOverride = resH;
     po.factsOnly = true;  // the workers build its BVH, not the client
     auto scene = loadScene(a.scene, po);
-    if (scene->integrator()->trainable())
-        throw Error(
-            fmt::format("{} trains before it renders the image, and a farm job does not "
-                        "run training iterations: render it with `tessera render`",
-                        scene->integrator()->pluginName()));
     SceneFacts facts;
     facts.width = scene->camera()->width();
     facts.height = scene->camera()->height();

@@ -106,6 +106,14 @@ bool Coordinator::workersMayFetch(const Digest& d) {
     return folder_.workersMayFetch(d);
 }
 
+std::shared_ptr<const std::string> Coordinator::guideBlob(const Digest& d) {
+    Guard g(s_.mu);
+    for (const auto& [id, j] : s_.jobs.all())
+        if (j->training)
+            if (auto b = j->training->blob(d)) return b;
+    return nullptr;
+}
+
 void Coordinator::holdBlob(const Digest& d) {
     Guard g(s_.mu);
     folder_.holdBlob(d);

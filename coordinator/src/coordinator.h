@@ -58,6 +58,9 @@ public:
     // Whether workers may fetch blob `d`: not if it is a job's reference (which only the
     // coordinator reads) and no job's scene file.
     bool workersMayFetch(const Digest& d);
+    // A guide a running path_guided job trains or renders with (guide_training.h), which
+    // workers fetch like any blob; null: none of that digest.
+    std::shared_ptr<const std::string> guideBlob(const Digest& d);
     const CoordinatorOptions& options() const { return s_.opts; }
     // A client was told the blob is here: garbage collection spares it for a while.
     void holdBlob(const Digest& d);

@@ -136,7 +136,7 @@ void Durability::recover() {
             continue;
         }
         Job& resumed = s_.jobs.add(std::move(job));
-        resumed.units.hold(resumed.rec.state == v1::JOB_STATE_PAUSED);
+        resumed.holdUnits(resumed.rec.state == v1::JOB_STATE_PAUSED);
         if (resumed.units.drained()) life_.finish(resumed);
     }
 }
@@ -220,6 +220,8 @@ void Durability::resume(Job& j) {
     for (auto& [u, a] : s_.store->loadUnitAttempts(j.rec.id))
         if (u < n) j.units.setAttempts(u, a);
     j.units.rebuildAfterRecovery();
+    // Its guide is not kept: training runs again and learns the same one.
+    if (!j.units.drained()) j.startTraining();
     restoreHistory(j, /*ended=*/false);
     if (!j.units.adaptive()) {
         if (j.units.passesDone() >= 2) {

@@ -96,6 +96,11 @@ void Job::describe(const std::string& storageError, v1::JobInfo* o) const {
     o->set_render_seconds(seconds());
     o->set_integrator_name(s.integrator_name());
     if (!farm::isTerminal(rec.state)) o->set_storage_error(storageError);
+    if (training) {
+        o->set_training_iterations(training->iterations());
+        o->set_training_iterations_done(training->iterationsDone());
+        o->set_training_cpu_seconds(training->cpuSeconds);
+    }
 }
 
 v1::WatchJobReply Job::event(v1::EventKind kind, const std::string& message,
@@ -103,7 +108,7 @@ v1::WatchJobReply Job::event(v1::EventKind kind, const std::string& message,
     v1::WatchJobReply e;
     e.set_kind(kind);
     e.set_state(rec.state);
-    if (unit >= 0) {
+    if (unit >= 0 && !GuideTraining::isTrainingUnit(uint32_t(unit))) {
         const UnitId id = units.id(uint32_t(unit));
         e.set_pass(id.pass);
         e.set_tile(id.tile);
@@ -119,17 +124,26 @@ v1::WatchJobReply Job::event(v1::EventKind kind, const std::string& message,
     return e;
 }
 
+void Job::startTraining() {
+    if (rec.spec.has_guide() && (!training || training->released()))
+        training = std::make_unique<GuideTraining>(rec.spec.guide(), unitLayoutOf(rec.spec));
+}
+
 void Job::describeUnit(uint32_t u, v1::WorkUnit* wu) const {
-    const auto [tile, pass] = units.id(u);
-    const Rect& t = units.tiles()[tile];
     const v1::JobSpec& s = rec.spec;
     wu->set_job_id(rec.id);
-    wu->set_unit(u);
-    wu->set_tile_index(tile);
-    wu->set_pass(pass);
-    farm::toProto(t, wu->mutable_tile());
-    wu->set_sample_begin(units.passes()[pass].begin);
-    wu->set_sample_end(units.passes()[pass].end);
+    if (GuideTraining::isTrainingUnit(u)) {
+        training->describeUnit(u, wu);
+    } else {
+        const auto [tile, pass] = units.id(u);
+        wu->set_unit(u);
+        wu->set_tile_index(tile);
+        wu->set_pass(pass);
+        farm::toProto(units.tiles()[tile], wu->mutable_tile());
+        wu->set_sample_begin(units.passes()[pass].begin);
+        wu->set_sample_end(units.passes()[pass].end);
+        if (training) training->describeImageUnit(wu);
+    }
     wu->set_seed(s.seed());
     *wu->mutable_manifest() = s.manifest();
     wu->set_integrator(s.integrator());

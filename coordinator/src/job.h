@@ -13,6 +13,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "guide_training.h"
 #include "job_log.h"
 #include "journal.h"
 #include "store.h"
@@ -56,6 +57,9 @@ struct Job {
     uint64_t order = 0;        // submission order, for ties
     uint64_t served = 0;       // units handed out, for fairness between equal priorities
     UnitBook units;
+    // A path_guided job's guide training (spec.has_guide()); null for other integrators. Its
+    // units come before the image's (trains()).
+    std::unique_ptr<GuideTraining> training;
     Clock::time_point startedSteady{};
     // Its render time: from its first lease (less what it had before a retry) to its last
     // merge, set then (renderEnded) or when it ends otherwise.
@@ -105,6 +109,28 @@ struct Job {
     JobLog log;
     double cpuSeconds = 0;
     Image reference;
+
+    // ---- Units of either kind: while it trains, only training units go out ----
+    bool trains() const { return training && !training->done(); }
+    bool hasPendingUnit() const { return trains() ? training->hasPending() : units.hasPending(); }
+    uint32_t takeUnit() { return trains() ? training->take() : units.take(); }
+    bool giveBackUnit(uint32_t u) {
+        return GuideTraining::isTrainingUnit(u) ? training && training->giveBack(u)
+                                                : units.giveBack(u);
+    }
+    // Paused: neither kind is handed out.
+    void holdUnits(bool held) {
+        units.hold(held);
+        if (training) training->hold(held);
+    }
+    void stopAllUnits() {
+        units.stopAll();
+        if (training) training->stopAll();
+    }
+    // Starts its training when its integrator trains and it has none, or only what an end
+    // left of one (a new, resumed, rerun or reopened job). Throws tessera::Error for a job that
+    // cannot be trained.
+    void startTraining();
 
     // ---- What the job knows of itself (job.cpp, job_view.cpp, exr_header.cpp) ----
     // Whether it holds merge buffers: allocated at its first merge, freed when it ends.

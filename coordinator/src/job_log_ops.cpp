@@ -20,6 +20,9 @@ using grpc::Status;
 using grpc::StatusCode;
 
 void JobLogs::openLog(Job& j) {
+    // A job that trains opens its log once training is over, so that its header can say how
+    // long training took (and the rows' times include it).
+    if (j.trains()) return;
     const auto& spec = j.rec.spec;
     ConvergenceMeta m;
     m.source = "farm";
@@ -29,6 +32,7 @@ void JobLogs::openLog(Job& j) {
     if (spec.name() != m.scene) m.label = spec.name();
     m.image = j.rec.id + ".exr";
     m.reference = spec.reference_name();
+    if (j.training && j.training->seconds >= 0) m.trainingSeconds = j.training->seconds;
     try {
         j.log.open(s_.logPath(j.rec.id), m, JobLog::stepFor(j.units.tileCount(), j.units.size()),
                    j.units.done());

@@ -41,7 +41,7 @@ Job* JobTable::pickFor(const std::string& workerId, int blocklistAfter) {
     Job* best = nullptr;
     for (auto& [id, jp] : jobs_) {
         Job& j = *jp;
-        if (farm::isTerminal(j.rec.state) || !j.units.hasPending()) continue;
+        if (farm::isTerminal(j.rec.state) || !j.hasPendingUnit()) continue;
         auto f = j.rec.workerFailures.find(workerId);
         if (f != j.rec.workerFailures.end() && f->second >= blocklistAfter) continue;
         if (!best || ranksBefore({j.rec.spec.priority(), j.served, j.order},

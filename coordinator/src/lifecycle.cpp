@@ -64,6 +64,7 @@ Status JobLifecycle::build(v1::JobSpec spec, const UnitSizing& sizing, std::uniq
     job->memoryBytes = jobMemoryBytes(job->rec.spec);
     try {
         job->units = UnitBook(unitLayoutOf(job->rec.spec), s_.opts.maxUnitsPerJob);
+        job->startTraining();
     } catch (const Error& e) {
         return Status(StatusCode::INVALID_ARGUMENT, e.what());
     }
@@ -190,9 +191,10 @@ void JobLifecycle::setState(Job& j, v1::JobState s, const std::string& message) 
         if (s == v1::JOB_STATE_DONE && s_.opts.retention.extendSeconds > 0)
             j.finalState = std::move(j.merged);
         j.merged = job::JobImage();  // moved to the partial writer, or freed
+        if (j.training) j.training->release();
     }
     j.rec.state = s;
-    j.units.hold(s == v1::JOB_STATE_PAUSED);
+    j.holdUnits(s == v1::JOB_STATE_PAUSED);
     spdlog::info("job={} event=state state={} {}", j.rec.id, farm::stateName(s), message);
     pushEvent(j, v1::EVENT_KIND_STATE, message);
     persist(j);
@@ -399,7 +401,7 @@ void JobLifecycle::revokeLeasesOf(Job& j) {
     for (const Lease& l : fleet_.endIf([&](const Lease& l) { return l.jobId == j.rec.id; }))
         spdlog::info("job={} unit={} worker={} lease={} event=revoked", j.rec.id, l.unit,
                      l.workerId, l.id);
-    j.units.stopAll();
+    j.stopAllUnits();
 }
 
 Status JobLifecycle::cancel(const std::string& id, v1::JobState* state) {

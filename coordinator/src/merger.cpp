@@ -78,11 +78,11 @@ Status Merger::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkRepl
     in.reserve(size_t(req.more_results_size()) + 1);
     in.push_back({&req.lease_id(), req.has_tile_exr() ? &req.tile_exr() : nullptr,
                   req.has_error() ? &req.error() : nullptr, req.render_seconds(), req.cpu_seconds(),
-                  &req.unit_log()});
+                  &req.unit_log(), req.has_guide_stats() ? &req.guide_stats() : nullptr});
     for (const v1::UnitResult& r : req.more_results())
         in.push_back({&r.lease_id(), r.has_tile_exr() ? &r.tile_exr() : nullptr,
                       r.has_error() ? &r.error() : nullptr, r.render_seconds(), r.cpu_seconds(),
-                      &r.unit_log()});
+                      &r.unit_log(), r.has_guide_stats() ? &r.guide_stats() : nullptr});
     std::vector<ResultOut> res(in.size());
     std::vector<Incoming> work = lookUp(req.worker_id(), in, res);
     // Decoding and checking every value is the expensive part: before the lock.
@@ -132,7 +132,10 @@ void Merger::noteLog(LogsByJob* logs, const Job& j, uint32_t unit, const std::st
     if (!r.unitLog || r.unitLog->empty()) return;  // a worker that sends none
     UnitLogEntry& e = (*logs)[j.rec.id].emplace_back();
     e.unit = unit;
-    e.attempt = uint32_t(std::max(0, j.units[unit].attempts)) + 1;
+    const int attempts = !GuideTraining::isTrainingUnit(unit) ? j.units[unit].attempts
+                         : j.training                         ? j.training->attempts(unit)
+                                                              : 0;
+    e.attempt = uint32_t(std::max(0, attempts)) + 1;
     e.failed = failed;
     e.timeUnix = farm::nowUnix();
     e.worker = fleet_.nameOf(workerId);
@@ -168,7 +171,7 @@ std::vector<Merger::Incoming> Merger::lookUp(const std::string& workerId,
             Incoming r;
             r.index = i;
             if (active) {
-                r.kind = in[i].tileExr ? Incoming::Kind::Result : Incoming::Kind::Failure;
+                r.kind = in[i].hasResult() ? Incoming::Kind::Result : Incoming::Kind::Failure;
                 r.jobId = active->jobId;
                 r.unit = active->unit;
                 r.want = active->contract;
@@ -193,7 +196,12 @@ std::vector<Merger::Incoming> Merger::lookUp(const std::string& workerId,
 void Merger::decode(const std::vector<ResultIn>& in, std::vector<Incoming>& work) {
     for (Incoming& r : work) {
         r.start = Clock::now();
-        if (r.kind == Incoming::Kind::Result) {
+        if (r.kind == Incoming::Kind::Result && GuideTraining::isTrainingUnit(r.unit)) {
+            // Statistics are checked against the iteration's, under the lock.
+            continue;
+        } else if (r.kind == Incoming::Kind::Result && !in[r.index].tileExr) {
+            r.bad = "guide statistics came for an image unit, whose result is a tile";
+        } else if (r.kind == Incoming::Kind::Result) {
             const std::string& bytes = *in[r.index].tileExr;
             r.bad = decodeResult(r.want, bytes, &r.tile);
             if (r.bad.empty()) r.crc = Journal::checksum(bytes);
@@ -238,7 +246,9 @@ void Merger::ensureBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incomin
     std::vector<std::pair<std::string, job::JobImage>> mine;
     std::vector<std::pair<int, int>> sizes;
     for (const Incoming& r : work) {
-        if (r.kind != Incoming::Kind::Result || !r.bad.empty()) continue;
+        if (r.kind != Incoming::Kind::Result || !r.bad.empty() ||
+            GuideTraining::isTrainingUnit(r.unit))
+            continue;
         Job* j = s_.jobs.find(r.jobId);
         if (!j || j->hasBuffer() || j->allocatingBuffer || farm::isTerminal(j->rec.state)) continue;
         j->allocatingBuffer = true;
@@ -300,7 +310,11 @@ void Merger::settleOne(const std::string& workerId, const ResultIn& in, Incoming
         drop(out, "failure recorded");
         return;
     }
-    s_.tileBytes += in.tileExr->size();
+    if (GuideTraining::isTrainingUnit(r.unit)) {
+        settleTraining(j, workerId, in, r, out, unitLogs);
+        return;
+    }
+    if (in.tileExr) s_.tileBytes += in.tileExr->size();
     // The region of a job without filter facts may have been fixed by a result merged after
     // the lease was granted.
     if (r.bad.empty() && !r.want.region) {
@@ -327,6 +341,74 @@ void Merger::settleOne(const std::string& workerId, const ResultIn& in, Incoming
         return;
     }
     if (mergeResult(j, workerId, in, r, out, unitLogs)) finishing->push_back(j.rec.id);
+}
+
+void Merger::settleTraining(Job& j, const std::string& workerId, const ResultIn& in, Incoming& r,
+                            ResultOut& out, LogsByJob* unitLogs) {
+    const std::string& lid = *in.leaseId;
+    fleet_.end(lid, /*completed=*/true);
+    if (farm::isTerminal(j.rec.state) || !j.training) {
+        drop(out, "the job ended: result dropped");
+        return;
+    }
+    if (!in.guideStats) {
+        noteLog(unitLogs, j, r.unit, workerId, in, /*failed=*/true);
+        sched_.failUnit(j, r.unit, workerId,
+                        "bad training result: a tile came for a training unit, whose result is "
+                        "its guide statistics");
+        drop(out, "a training unit's result is its guide statistics, not a tile");
+        return;
+    }
+    std::string why;
+    bool learnt = false;
+    const auto t0 = Clock::now();
+    switch (j.training->accept(r.unit, *in.guideStats, &why, &learnt)) {
+        case GuideTraining::Outcome::Duplicate:
+            ++j.rec.duplicates;
+            drop(out, "unit already merged, or its iteration is over: dropped");
+            return;
+        case GuideTraining::Outcome::Refused:
+            noteLog(unitLogs, j, r.unit, workerId, in, /*failed=*/true);
+            sched_.failUnit(j, r.unit, workerId, "bad guide statistics: " + why);
+            drop(out, why);
+            return;
+        case GuideTraining::Outcome::Taken: break;
+    }
+    // Statistics are not journaled (a restart trains again): merged for the worker at once.
+    out.merged = true;
+    noteLog(unitLogs, j, r.unit, workerId, in, /*failed=*/false);
+    fleet_.noteDone(workerId);
+    double cpu = in.cpuSeconds;
+    if (!(cpu > 0 && std::isfinite(cpu)))
+        cpu = (std::isfinite(in.renderSeconds) ? std::max(0.0, in.renderSeconds) : 0) *
+              double(std::max(1, fleet_.threadsOf(workerId)));
+    cpu = std::min(cpu, 1e7);
+    j.cpuSeconds += cpu;
+    j.training->cpuSeconds += cpu;
+    if (!learnt) return;
+    const GuideTraining& t = *j.training;
+    spdlog::info(
+        "job={} event=guide-learnt iteration={}/{} guide_bytes={} statistics_bytes={} "
+        "job_seconds={:.3f} seconds={:.3f}",
+        j.rec.id, t.iterationsDone(), t.iterations(), t.guideBytes(), t.statsBytes(), j.seconds(),
+        std::chrono::duration<double>(Clock::now() - t0).count());
+    endStaleTrainingLeases(j);
+    if (t.done()) {
+        j.training->seconds = j.seconds();
+        logs_.openLog(j);
+    }
+    // The next iteration's units, or the image's.
+    s_.workCv.notify_all();
+}
+
+void Merger::endStaleTrainingLeases(const Job& j) {
+    const std::vector<Lease> ended = fleet_.endIf([&](const Lease& l) {
+        return l.jobId == j.rec.id && GuideTraining::isTrainingUnit(l.unit) &&
+               !j.training->current(l.unit);
+    });
+    for (const Lease& l : ended)
+        spdlog::info("job={} unit={} worker={} lease={} event=revoked reason=iteration-learnt",
+                     l.jobId, l.unit, l.workerId, l.id);
 }
 
 void Merger::settleResend(const ResultIn& in, Incoming& r, ResultOut& out) {

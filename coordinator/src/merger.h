@@ -39,13 +39,16 @@ public:
 
 private:
     // One result of a CompleteWork call (the request's own or one of more_results), pointing
-    // into the request; tileExr null: a failure, with `error` (null: none given).
+    // into the request; tileExr and guideStats null: a failure, with `error` (null: none
+    // given).
     struct ResultIn {
         const std::string* leaseId = nullptr;
         const std::string* tileExr = nullptr;
         const std::string* error = nullptr;
         double renderSeconds = 0, cpuSeconds = 0;
         const std::string* unitLog = nullptr;
+        const std::string* guideStats = nullptr;  // a training unit's result
+        bool hasResult() const { return tileExr || guideStats; }
     };
     // What became of it: status not OK when it was refused (unknown lease, not this worker's,
     // cannot be recorded now); else merged, or the note says why not.
@@ -83,6 +86,13 @@ private:
     void ensureBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work);
     void settleOne(const std::string& workerId, const ResultIn& in, Incoming& r, ResultOut& out,
                    LogsByJob* unitLogs, std::vector<std::string>* finishing);
+    // A training unit's result (guide_training.h): its statistics added, or refused as a
+    // failed attempt of the worker; nothing is journaled.
+    void settleTraining(Job& j, const std::string& workerId, const ResultIn& in, Incoming& r,
+                        ResultOut& out, LogsByJob* unitLogs);
+    // Ends the leases of training units the iteration just learnt left behind: their results
+    // are dropped as late.
+    void endStaleTrainingLeases(const Job& j);
     // A result sent again after its sync failed: journaled once more, not merged again.
     void settleResend(const ResultIn& in, Incoming& r, ResultOut& out);
     // Appends a sound result, merges it; returns whether it was the job's last unit.

@@ -43,6 +43,8 @@ Status Operations::retry(const std::string& id, v1::JobInfo* out) {
     // units get their attempts back.
     const std::vector<uint32_t> attempted = j.units.attempted();
     j.units.restart();
+    j.training.reset();
+    j.startTraining();
     j.errorEstimate = -1;
     j.estimateReliability = v1::ESTIMATE_RELIABILITY_TOO_FEW_PASSES;
     j.estimates = TileEstimates();
@@ -224,6 +226,8 @@ Status Operations::extend(std::unique_lock<std::mutex>& lk, const std::string& i
     j->rec.spec = std::move(spec);
     j->memoryBytes = jobMemoryBytes(j->rec.spec);
     j->units = std::move(grown);
+    // A job reopened after it ended trains again, for the guide its first samples had.
+    j->startTraining();
     j->finishPending = false;
     j->historyUnsaved = true;  // of its new unit count
     if (wasDone) {

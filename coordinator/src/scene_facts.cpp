@@ -63,6 +63,48 @@ public:
     FilterReader(std::string_view xml, const std::string& file) : xml_(xml), file_(file) {}
 
     std::string read(FilterShape* out) {
+        pugi::xml_node root;
+        if (std::string bad = open(&root); !bad.empty()) return bad;
+        // A second camera or rfilter fails every worker's parse, with its line: the first
+        // one's facts do no harm meanwhile.
+        *out = cameraDefaultFilter();
+        const pugi::xml_node rfilter = root.child("camera").child("rfilter");
+        return rfilter ? readFilter(rfilter, out) : std::string();
+    }
+
+    // The root <scene>'s <integrator>: its type and its <integer> and <float> parameters (the
+    // renderer's number syntax: one finite number; integers as whole numbers).
+    std::string readIntegrator(SceneIntegrator* out) {
+        pugi::xml_node root;
+        if (std::string bad = open(&root); !bad.empty()) return bad;
+        const pugi::xml_node in = root.child("integrator");
+        if (!in) return {};
+        out->type = in.attribute("type").value();
+        out->line = lineOf(in);
+        std::map<std::string, pugi::xml_node> set;
+        for (pugi::xml_node p = in.first_child(); p; p = p.next_sibling()) {
+            const std::string_view tag = p.name();
+            if (p.type() != pugi::node_element || (tag != "integer" && tag != "float")) continue;
+            const std::string name = p.attribute("name").value();
+            if (auto it = set.find(name); it != set.end())
+                return at(p) + fmt::format("property \"{}\" is set twice (first at line {})",
+                                           tessera::printable(name), lineOf(it->second));
+            set.emplace(name, p);
+            float v = 0;
+            std::string why;
+            if (!parseOneFloat(p.attribute("value").value(), &v, &why))
+                return at(p) + fmt::format("<{}>: ", tag) + why;
+            if (tag == "integer" && v != std::floor(v))
+                return at(p) + fmt::format("<integer>: \"{}\" is not a whole number",
+                                           tessera::printable(p.attribute("value").value()));
+            out->numbers.push_back({name, double(v), lineOf(p)});
+        }
+        return {};
+    }
+
+private:
+    // Parses the file; *root is its <scene>.
+    std::string open(pugi::xml_node* rootOut) {
         // As the renderer: blank lines before <?xml ...?> are skipped, not an error.
         start_ = xml_.find_first_not_of(" \t\r\n");
         if (start_ == std::string_view::npos) return where(0) + "the file is empty";
@@ -80,14 +122,10 @@ public:
         if (std::string_view(root.name()) != "scene")
             return at(root) + fmt::format("the root element must be <scene>, not <{}>",
                                           tessera::printable(root.name()));
-        // A second camera or rfilter fails every worker's parse, with its line: the first
-        // one's facts do no harm meanwhile.
-        *out = cameraDefaultFilter();
-        const pugi::xml_node rfilter = root.child("camera").child("rfilter");
-        return rfilter ? readFilter(rfilter, out) : std::string();
+        *rootOut = root;
+        return {};
     }
 
-private:
     std::string readFilter(const pugi::xml_node& rf, FilterShape* out) {
         const pugi::xml_attribute type = rf.attribute("type");
         if (!type) return at(rf) + "<rfilter> is missing the attribute \"type\"";
@@ -173,6 +211,12 @@ private:
 
 std::string readSceneFilter(std::string_view xml, const std::string& file, FilterShape* out) {
     return FilterReader(xml, file).read(out);
+}
+
+std::string readSceneIntegrator(std::string_view xml, const std::string& file,
+                                SceneIntegrator* out) {
+    *out = SceneIntegrator();
+    return FilterReader(xml, file).readIntegrator(out);
 }
 
 v1::FilterFacts filterFactsOf(const FilterShape& s) {

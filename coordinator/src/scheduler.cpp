@@ -129,7 +129,7 @@ void Scheduler::expireLeases() {
     const std::vector<Lease> expired =
         fleet_.endIf([&](const Lease& l) { return l.deadline <= now; });
     for (const Lease& l : expired) {
-        if (Job* j = s_.jobs.find(l.jobId)) j->units.giveBack(l.unit);
+        if (Job* j = s_.jobs.find(l.jobId)) j->giveBackUnit(l.unit);
         spdlog::warn("job={} unit={} worker={} lease={} event=lease-expired requeued", l.jobId,
                      l.unit, l.workerId, l.id);
     }
@@ -177,8 +177,8 @@ bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double
         if (!j) break;
         // A job whose tags the worker lacks is out of its sight the same way, all of it.
         const bool fits = fitsTags(*j, workerId);
-        while (j->units.hasPending()) {
-            const uint32_t next = j->units.take();
+        while (j->hasPendingUnit()) {
+            const uint32_t next = j->takeUnit();
             if (fits && mayTake(*j, next, workerId)) {
                 best = j;
                 u = next;
@@ -187,7 +187,7 @@ bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double
             skipped.emplace_back(j, next);
         }
     }
-    for (auto [j, k] : skipped) j->units.giveBack(k);
+    for (auto [j, k] : skipped) j->giveBackUnit(k);
     if (!best) return false;
     Job& j = *best;
     ++j.served;
@@ -201,7 +201,8 @@ bool Scheduler::assign(const std::string& workerId, std::string* leaseId, double
     l.workerId = workerId;
     l.unit = u;
     l.deadline = Clock::now() + s_.opts.leaseTtl;
-    l.contract = j.contract(u);
+    // A training unit returns statistics, not a tile: it has no tile contract.
+    if (!GuideTraining::isTrainingUnit(u)) l.contract = j.contract(u);
 
     *leaseId = l.id;
     *deadlineUnix = farm::nowUnix() + double(s_.opts.leaseTtl.count()) / 1000.0;
@@ -244,7 +245,7 @@ void Scheduler::release(const std::string& workerId,
         LeaseTable::Ended ended;
         // Only its own: a worker must not void another's work.
         if (!fleet_.find(id, &l, &ended) || l.id != id || l.workerId != workerId) continue;
-        if (Job* j = s_.jobs.find(l.jobId); j && j->units.giveBack(l.unit)) any = true;
+        if (Job* j = s_.jobs.find(l.jobId); j && j->giveBackUnit(l.unit)) any = true;
         spdlog::info("job={} unit={} worker={} lease={} event=released requeued", l.jobId, l.unit,
                      workerId, id);
         fleet_.end(id, /*completed=*/false);
@@ -253,38 +254,52 @@ void Scheduler::release(const std::string& workerId,
 }
 
 void Scheduler::failUnit(Job& j, uint32_t u, const std::string& workerId, const std::string& msg) {
-    const int attempts = j.units.fail(u);
+    const bool training = GuideTraining::isTrainingUnit(u);
+    int attempts = 0;
+    std::string what;
+    const std::string name = fleet_.nameOf(workerId);
+    if (training) {
+        // A unit of an iteration that is over has nothing left to retry.
+        attempts = j.training ? j.training->fail(u) : 0;
+        if (attempts == 0) return;
+        what = fmt::format("training unit {} (iteration {}, tile {})", u,
+                           j.training->iterationOf(u), j.training->tileOf(u));
+    } else {
+        attempts = j.units.fail(u);
+        // Users know workers by name (`tessera units`, the dashboard): the job's error names it
+        // so.
+        j.noteFailure(u, workerId, name, msg);
+        try {
+            s_.store->saveUnitAttempts(j.rec.id, u, attempts);
+        } catch (const std::exception& e) {
+            s_.storage.failed("saving unit attempts of " + j.rec.id, e.what());
+        }
+        const auto [tileIdx, pass] = j.units.id(u);
+        what = fmt::format("unit {} (tile {}, pass {})", u, tileIdx, pass);
+    }
     ++j.rec.failedAttempts;
     int wf = ++j.rec.workerFailures[workerId];
-    // Users know workers by name (`tessera units`, the dashboard): the job's error names it so.
-    const std::string name = fleet_.nameOf(workerId);
-    j.noteFailure(u, workerId, name, msg);
-    try {
-        s_.store->saveUnitAttempts(j.rec.id, u, attempts);
-    } catch (const std::exception& e) {
-        s_.storage.failed("saving unit attempts of " + j.rec.id, e.what());
-    }
     fleet_.noteFailed(workerId);
-    const auto [tileIdx, pass] = j.units.id(u);
     const std::string who = name.empty() ? workerId : name;
     spdlog::warn("job={} unit={} worker={} event=unit-failed attempt={} error={}", j.rec.id, u,
                  workerId, attempts, msg);
     if (wf == s_.opts.blocklistAfter)
         spdlog::warn("job={} worker={} event=blocklisted failures={}", j.rec.id, workerId, wf);
     if (attempts >= s_.opts.maxAttempts) {
-        life_.fail(j, fmt::format("unit {} (tile {}, pass {}) failed {} times; last error from "
-                                  "worker {}: {}",
-                                  u, tileIdx, pass, attempts, who, msg));
+        life_.fail(j, fmt::format("{} failed {} times; last error from worker {}: {}", what,
+                                  attempts, who, msg));
     } else if (wf >= s_.opts.blocklistAfter && !anyWorkerMayTake(j)) {
         // Its failures may be spread over several units (threads of one worker failing at
         // once), so that no unit reaches its own limit: without this the job would wait for
         // a worker that is not there.
         life_.fail(j, fmt::format("every online worker is blocklisted from the job (each failed {} "
-                                  "times); last error from worker {} on unit {} (tile {}, pass "
-                                  "{}): {}",
-                                  s_.opts.blocklistAfter, who, u, tileIdx, pass, msg));
+                                  "times); last error from worker {} on {}: {}",
+                                  s_.opts.blocklistAfter, who, what, msg));
     } else {
-        j.units.queue(u, j.units[u].key);
+        if (training)
+            j.training->queue(u);
+        else
+            j.units.queue(u, j.units[u].key);
         life_.persist(j);
         s_.workCv.notify_all();
     }
@@ -353,7 +368,7 @@ bool Scheduler::mayTake(const Job& j, uint32_t u, const std::string& workerId) c
 }
 
 bool Scheduler::noTaker(const Job& j) const {
-    if (farm::isTerminal(j.rec.state) || !j.units.hasPending()) return false;
+    if (farm::isTerminal(j.rec.state) || !j.hasPendingUnit()) return false;
     if (std::none_of(j.rec.workerFailures.begin(), j.rec.workerFailures.end(),
                      [&](const auto& f) { return f.second >= s_.opts.blocklistAfter; }))
         return false;
@@ -430,7 +445,7 @@ uint32_t Scheduler::requeueLeasesOf(const std::string& workerId, const char* rea
     uint32_t requeued = 0;
     if (fleet_.leasesOf(workerId) == 0) return 0;
     for (const Lease& l : fleet_.endIf([&](const Lease& l) { return l.workerId == workerId; })) {
-        if (Job* j = s_.jobs.find(l.jobId); j && j->units.giveBack(l.unit)) ++requeued;
+        if (Job* j = s_.jobs.find(l.jobId); j && j->giveBackUnit(l.unit)) ++requeued;
         spdlog::info("job={} unit={} worker={} lease={} event=revoked reason={}", l.jobId, l.unit,
                      l.workerId, l.id, reason);
     }

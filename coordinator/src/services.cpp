@@ -309,6 +309,16 @@ Status WorkerServiceImpl::FetchBlob(ServerContext* ctx, const v1::FetchBlobReque
     return guarded("FetchBlob", [&]() -> Status {
         if (Status a = auth_.check(ctx, Role::Worker); !a.ok()) return a;
         Digest d = farm::fromProto(req->digest());
+        // Guides are held in memory by the jobs that train them.
+        if (std::shared_ptr<const std::string> guide = c_.guideBlob(d)) {
+            for (size_t at = 0; at < guide->size() || at == 0; at += kChunkBytes) {
+                v1::FetchBlobReply r;
+                r.set_data(guide->substr(at, kChunkBytes));
+                if (!w->Write(r)) return Status::CANCELLED;
+                if (guide->empty()) break;
+            }
+            return Status::OK;
+        }
         // A reference is refused as if absent: a worker has no use for it.
         if (!c_.blobs().has(d) || !c_.workersMayFetch(d))
             return Status(StatusCode::NOT_FOUND, fmt::format("no blob {}", d.str()));

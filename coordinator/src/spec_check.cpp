@@ -9,6 +9,7 @@
 #include <functional>
 #include <set>
 
+#include "guide_training.h"
 #include "scene_facts.h"
 #include "scheduling.h"
 #include "tile_check.h"
@@ -112,8 +113,8 @@ std::string checkFilterFacts(const v1::FilterFacts& f) {
 
 // The job's filter facts from its scene file, in place of any the client sent: each unit's
 // region and the sign of its values rest on them (Job::contract), so they come from the bytes
-// the workers render.
-Status takeFilterFromScene(v1::JobSpec& spec, const BlobReader& readBlob) {
+// the workers render. Likewise its integrator's training (guide_training.h).
+Status takeFactsFromScene(v1::JobSpec& spec, const BlobReader& readBlob) {
     const v1::SceneFile& scene = spec.manifest().scene();
     if (scene.digest().size_bytes() > kMaxSceneXmlBytes)
         return invalidSpec(
@@ -133,6 +134,24 @@ Status takeFilterFromScene(v1::JobSpec& spec, const BlobReader& readBlob) {
     *spec.mutable_filter() = filterFactsOf(shape);
     if (std::string bad = checkFilterFacts(spec.filter()); !bad.empty())
         return invalidSpec(fmt::format("the scene's {} {}", filterTypeName(shape.type), bad));
+    spec.clear_guide();
+    SceneIntegrator integrator;
+    if (std::string bad = readSceneIntegrator(xml, scene.path(), &integrator); !bad.empty())
+        return invalidSpec("the scene's integrator cannot be read: " + bad);
+    std::optional<v1::GuideFacts> guide;
+    if (std::string bad = guideFactsOf(integrator, spec.integrator(), scene.path(), &guide);
+        !bad.empty())
+        return invalidSpec(bad);
+    if (guide) *spec.mutable_guide() = *guide;
+    if (spec.has_guide()) {
+        // Training units are numbered by tile (GuideTraining).
+        const uint64_t ts = uint64_t(spec.tile_size() > 0 ? spec.tile_size() : 32);
+        const uint64_t tiles =
+            ((uint64_t(spec.width()) + ts - 1) / ts) * ((uint64_t(spec.height()) + ts - 1) / ts);
+        if (tiles > GuideTraining::kMaxTiles)
+            return invalidSpec(fmt::format("a path_guided job trains over at most {} tiles, not {}",
+                                           GuideTraining::kMaxTiles, tiles));
+    }
     return Status::OK;
 }
 
@@ -210,7 +229,7 @@ Status checkSpec(v1::JobSpec& spec, const Limits& lim,
     if (Status st = checkShape(spec, lim); !st.ok()) return st;
     if (Status st = checkImage(spec, lim); !st.ok()) return st;
     if (Status st = checkFiles(spec, lim, hasBlob); !st.ok()) return st;
-    if (Status st = takeFilterFromScene(spec, readBlob); !st.ok()) return st;
+    if (Status st = takeFactsFromScene(spec, readBlob); !st.ok()) return st;
     if (spec.name().empty()) {
         std::string base = std::filesystem::path(spec.manifest().scene().path()).filename();
         spec.set_name(base.substr(0, kMaxNameBytes));

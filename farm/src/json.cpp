@@ -150,6 +150,9 @@ json jobJson(const v1::JobInfo& j) {
         {"require_tags",
          json(std::vector<std::string>(j.require_tags().begin(), j.require_tags().end()))},
         {"waiting_reason", text(j.waiting_reason())},
+        {"training_iterations", j.training_iterations()},
+        {"training_iterations_done", j.training_iterations_done()},
+        {"training_cpu_seconds", j.training_cpu_seconds()},
     };
 }
 

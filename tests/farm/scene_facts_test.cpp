@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "guide_training.h"
 #include "hostile_fixture.h"
 
 using namespace tessera;
@@ -22,6 +23,65 @@ std::string camera(const std::string& inside) {
     return "<?xml version=\"1.0\"?>\n<scene>\n  <integrator type=\"normals\"/>\n"
            "  <camera type=\"perspective\">\n" +
            inside + "  </camera>\n</scene>\n";
+}
+
+// The integrator and its numbers, for a path_guided job's training (guide_training.h).
+TEST(SceneIntegrator, TheTypeAndItsNumbersWithTheirLines) {
+    SceneIntegrator in;
+    ASSERT_EQ(readSceneIntegrator("<scene>\n  <integrator type=\"path_guided\">\n"
+                                  "    <integer name=\"trainingSpp\" value=\"2\"/>\n"
+                                  "    <float name=\"trainingBudget\" value=\"0.25\"/>\n"
+                                  "    <boolean name=\"learnFraction\" value=\"false\"/>\n"
+                                  "  </integrator>\n</scene>\n",
+                                  "a.xml", &in),
+              "");
+    EXPECT_EQ(in.type, "path_guided");
+    ASSERT_EQ(in.numbers.size(), 2u);
+    EXPECT_EQ(in.numbers[0].name, "trainingSpp");
+    EXPECT_EQ(in.numbers[0].value, 2.0);
+    EXPECT_EQ(in.numbers[0].line, 3);
+    EXPECT_EQ(in.numbers[1].value, 0.25);
+    ASSERT_EQ(readSceneIntegrator("<scene/>", "a.xml", &in), "");
+    EXPECT_EQ(in.type, "");
+}
+
+TEST(SceneIntegrator, BadNumbersAreRefusedWithTheirLine) {
+    SceneIntegrator in;
+    EXPECT_EQ(readSceneIntegrator("<scene>\n<integrator type=\"path_guided\">\n<integer "
+                                  "name=\"trainingSpp\" value=\"1.5\"/>\n</integrator></scene>",
+                                  "a.xml", &in),
+              "a.xml:3: <integer>: \"1.5\" is not a whole number");
+    EXPECT_EQ(readSceneIntegrator("<scene>\n<integrator type=\"path_guided\">\n<float "
+                                  "name=\"a\" value=\"1\"/>\n<float name=\"a\" value=\"2\"/>"
+                                  "</integrator></scene>",
+                                  "a.xml", &in),
+              "a.xml:4: property \"a\" is set twice (first at line 3)");
+}
+
+TEST(SceneIntegrator, GuideFactsOnlyForPathGuided) {
+    SceneIntegrator in;
+    in.type = "path_mis";
+    std::optional<v1::GuideFacts> f;
+    EXPECT_EQ(guideFactsOf(in, "", "a.xml", &f), "");
+    EXPECT_FALSE(f);
+    // An override to path_guided takes its defaults, whatever the scene's integrator sets.
+    in.numbers.push_back({"trainingSpp", 8, 3});
+    EXPECT_EQ(guideFactsOf(in, "path_guided", "a.xml", &f), "");
+    ASSERT_TRUE(f);
+    EXPECT_EQ(f->training_spp(), 1u);
+    EXPECT_EQ(f->training_budget(), 0.125f);
+    in.type = "path_guided";
+    EXPECT_EQ(guideFactsOf(in, "", "a.xml", &f), "");
+    ASSERT_TRUE(f);
+    EXPECT_EQ(f->training_spp(), 8u);
+    in.numbers.push_back({"guideKiB", 1, 4});
+    EXPECT_NE(guideFactsOf(in, "", "a.xml", &f)
+                  .find("a.xml:4: integrator path_guided: property "
+                        "\"guideKiB\""),
+              std::string::npos);
+    // And a scene overridden away from path_guided trains nothing.
+    EXPECT_EQ(guideFactsOf(in, "path_mis", "a.xml", &f), "");
+    EXPECT_FALSE(f);
 }
 
 TEST(SceneFilter, TheCamerasFilterWithItsParameters) {

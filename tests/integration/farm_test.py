@@ -302,16 +302,79 @@ def worker_failure(f, threads):
     check(j["state"] == "failed" and j["failed_attempts"] == 3, "job record %s" % j)
 
 
-def case_guided_refused(f):
-    # An integrator that trains is refused at submit, before anything is uploaded; unchecked,
-    # it reaches a worker, which refuses it too (each worker would train a guide of its own).
-    f.start_worker("w1", threads=2)
-    r = f.tessera("submit", SMALL, "--integrator", "path_guided", check_rc=2)
-    check("trains before it renders" in r.stderr, "submit's refusal: %r" % r.stderr)
-    r = f.tessera("submit", SMALL, "--integrator", "path_guided", "--no-validate", "--spp", 2,
-                  "--wait", check_rc=1)
-    check("failed 3 times" in r.stderr and "trains before it renders" in r.stderr,
-          "the job's error does not carry the worker's refusal: %r" % r.stderr)
+GUIDED = ("--integrator", "path_guided")
+
+
+def guided_job_record(f, job):
+    j = f.job(job)
+    check(j["state"] == "done" and j["training_iterations"] == 3 and
+          j["training_iterations_done"] == 3 and j["training_cpu_seconds"] > 0,
+          "the job's training: %s" % j)
+    log = open(f.coord_log).read()
+    check(log.count("job=%s event=guide-learnt" % job) == 3, "guides learnt: %s" %
+          re.findall(r"event=guide-learnt.*", log))
+
+
+def case_guided_two_workers(f):
+    # A path_guided job trains its guide across the farm, iteration by iteration, and its
+    # image is the local render's exactly: the statistics are integer sums, the same for any
+    # split. 64 spp train 1 + 2 + 4 spp.
+    f.start_worker("w1", threads=1, delay_ms=20)
+    f.start_worker("w2", threads=1, delay_ms=20)
+    local_render(f, f.path("local.exr"), 64, 5, *GUIDED)
+    job, _ = f.submit(SMALL, "--spp", 64, "--seed", 5, "--tile", 16, "-o", f.path("farm.exr"),
+                      *GUIDED, wait=True)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    guided_job_record(f, job)
+    w = f.workers_info()
+    check(w["w1"]["units_done"] > 0 and w["w2"]["units_done"] > 0,
+          "both workers should have rendered units: %s" % w)
+    # Training units are 12 tiles per iteration, beside the image's 12 x 8.
+    check(w["w1"]["units_done"] + w["w2"]["units_done"] == 12 * 3 + 12 * 8, "unit count %s" % w)
+    fetched = sum(len(re.findall(r"event=guide-fetched", open(w_[1]).read()))
+                  for w_ in f.workers.values())
+    check(fetched >= 3, "each learnt guide is fetched: %d fetches" % fetched)
+    # Its convergence log says how long training took, and its rows' times include it.
+    f.tessera("fetch", job, "--log", "-o", f.path("fetched.exr"), check_rc=0)
+    log = convergence_log.read(f.path("fetched.convergence.csv"))
+    trained = float(log.meta["training_seconds"])
+    check(trained > 0 and all(r["seconds"] >= trained for r in log.rows),
+          "training in the log: %s" % log.meta)
+
+
+def case_guided_worker_killed(f):
+    # A worker killed mid-iteration: its training unit's lease expires and another worker
+    # renders it; nothing it recorded counts twice or is lost.
+    f.start_worker("doomed", threads=1, delay_ms=3000)
+    local_render(f, f.path("local.exr"), 64, 9, *GUIDED)
+    job, _ = f.submit(SMALL, "--spp", 64, "--seed", 9, *GUIDED)
+    wait_until(lambda: f.workers_info().get("doomed", {}).get("leases", 0) > 0, 30,
+               "the doomed worker to hold a lease")
+    f.workers["doomed"][0].kill()  # SIGKILL
+    f.workers["doomed"][0].wait()
+    f.start_worker("healthy", threads=2)
+    f.wait_state(job, ["done"], timeout=120)
+    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    guided_job_record(f, job)
+    check("event=lease-expired" in open(f.coord_log).read(), "the killed worker's lease expired")
+    del f.workers["doomed"]
+
+
+def case_guided_coordinator_restart(f):
+    # The guide is not journaled: a coordinator killed mid-job trains again after its restart,
+    # learns the same guide, and the image units merged before it stay valid.
+    f.start_worker("w1", threads=1, delay_ms=150)
+    local_render(f, f.path("local.exr"), 64, 3, *GUIDED)
+    job, _ = f.submit(SMALL, "--spp", 64, "--seed", 3, *GUIDED)
+    wait_until(lambda: f.job(job)["units_done"] >= 6, 60, "image units to be merged")
+    addr = f.addr
+    f.coord.kill()
+    f.coord.wait()
+    f.start_coordinator(addr)
+    f.wait_state(job, ["done"], timeout=120)
+    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
 
 
 def case_blob_reuse(f):

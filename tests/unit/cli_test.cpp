@@ -117,8 +117,8 @@ TEST(Cli, BadInputGivesOneLineAndNonzeroStatus) {
 }
 
 // An integrator that trains says how long it trained, in its summary, its EXR header and its
-// log's header; a farm job of it is refused before anything is sent.
-TEST(Cli, GuidedRenderReportsItsTrainingAndIsRefusedByTheFarm) {
+// log's header.
+TEST(Cli, GuidedRenderReportsItsTraining) {
     testing::ScratchDir dir;
     std::string exr = dir.file("guided.exr");
     CliRun r = runTessera("render \"" + kBox + "\" -o \"" + exr +
@@ -133,13 +133,6 @@ TEST(Cli, GuidedRenderReportsItsTrainingAndIsRefusedByTheFarm) {
     EXPECT_FALSE(meta["tessera.trainingSeconds"].empty());
     std::string log = readWholeFile(dir.file("guided.convergence.csv")).value_or("");
     EXPECT_NE(log.find("# training_seconds="), std::string::npos) << log;
-
-    // No coordinator listens there: the refusal comes first.
-    CliRun s = runTessera(
-        "submit \"" + kBox + "\" --integrator path_guided --coordinator 127.0.0.1:1", dir);
-    EXPECT_EQ(s.status, 2) << s.err;
-    EXPECT_NE(s.err.find("path_guided trains before it renders the image"), std::string::npos)
-        << s.err;
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "host_facts.h"
 #include "tessera/build_info.h"
 #include "tessera/error.h"
+#include "tessera/render/integrators/integrator.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/parser.h"
@@ -482,14 +483,18 @@ void Worker::renderUnit(const Held& h) {
         UnitLogScope scope(log);
         if (opts_.unitDelay.count() > 0) std::this_thread::sleep_for(opts_.unitDelay);
         std::shared_ptr<Scene> scene = prepareScene(u);
+        const GuidedUnit guided = prepareGuide(u, *scene);
         Rect tile = farm::fromProto(u.tile());
         auto out = std::make_unique<WeightedTile>();
         auto r0 = Clock::now();
         // What renderLocal renders for the tile, on one thread: the same numbers for any
         // split of the image into units (samples are keyed by seed, pixel and sample index).
         std::unique_ptr<Sampler> sampler = scene->sampler()->clone();
-        renderTile(*scene, tile, SampleRange{u.sample_begin(), u.sample_end()}, u.seed(), *sampler,
-                   *out);
+        {
+            const std::unique_ptr<ThreadTraining> bound = guided.bind();
+            renderTile(*scene, tile, SampleRange{u.sample_begin(), u.sample_end()},
+                       guided.seed(u.seed()), *sampler, *out);
+        }
         metrics_.renderMicros += uint64_t(
             std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - r0).count());
         ++metrics_.unitsDone;
@@ -502,18 +507,7 @@ void Worker::renderUnit(const Held& h) {
         if (out->invalidSamples > 0)
             log.warn("{} invalid samples (NaN, infinite or negative radiance) dropped",
                      out->invalidSamples);
-        // Here rather than in the sender: each render thread compresses its own tiles, so the
-        // one sender never becomes the bottleneck of many threads.
-        try {
-            auto e0 = Clock::now();
-            req.set_tile_exr(
-                encodeTileExr(*out, tileCompressionFor(renderSeconds, out->pixelCount())));
-            log.info("encoded the tile in {:.3f} s ({} bytes)",
-                     std::chrono::duration<double>(Clock::now() - e0).count(),
-                     req.tile_exr().size());
-        } catch (const std::exception& e) {
-            throw Error(fmt::format("cannot encode the tile: {}", e.what()));
-        }
+        packResult(guided, u, *out, renderSeconds, log, req);
         rendered = true;
     } catch (const TransientError& e) {
         spdlog::warn("worker={} job={} unit={} lease={} event=unit-abandoned error=\"{}\"",
@@ -547,6 +541,29 @@ void Worker::renderUnit(const Held& h) {
     // Sent even when the lease was revoked meanwhile: the coordinator is the one that
     // decides what is merged, and counts what it drops.
     post(std::move(req), h);
+}
+
+void Worker::packResult(const GuidedUnit& guided, const v1::WorkUnit& u, const WeightedTile& out,
+                        double renderSeconds, UnitLog& log, v1::CompleteWorkRequest& req) {
+    if (guided.training) {
+        // A training unit's pixels shape the guide only: what it sends is what its paths
+        // recorded.
+        const Rect tile = farm::fromProto(u.tile());
+        req.set_guide_stats(guided.stats->bytes(
+            u.guide().iteration(), uint64_t(tile.area()) * (u.sample_end() - u.sample_begin())));
+        log.info("guide statistics: {} bytes", req.guide_stats().size());
+        return;
+    }
+    // Here rather than in the sender: each render thread compresses its own tiles, so the one
+    // sender never becomes the bottleneck of many threads.
+    try {
+        auto e0 = Clock::now();
+        req.set_tile_exr(encodeTileExr(out, tileCompressionFor(renderSeconds, out.pixelCount())));
+        log.info("encoded the tile in {:.3f} s ({} bytes)",
+                 std::chrono::duration<double>(Clock::now() - e0).count(), req.tile_exr().size());
+    } catch (const std::exception& e) {
+        throw Error(fmt::format("cannot encode the tile: {}", e.what()));
+    }
 }
 
 void Worker::post(v1::CompleteWorkRequest req, const Held& h) {
@@ -625,9 +642,10 @@ void Worker::senderLoop() {
         size_t bytes = 0;
         for (auto it = outbox_.begin(); it != outbox_.end() && batch.size() < batchSize(); ++it) {
             if (it->sending) continue;
-            if (!batch.empty() && bytes + it->req.tile_exr().size() > kMaxBatchBytes) break;
+            const size_t size = it->req.tile_exr().size() + it->req.guide_stats().size();
+            if (!batch.empty() && bytes + size > kMaxBatchBytes) break;
             it->sending = true;
-            bytes += it->req.tile_exr().size();
+            bytes += size;
             batch.push_back(it);
         }
         if (batch.empty()) continue;  // another sender took them
@@ -651,6 +669,8 @@ void Worker::senderLoop() {
             r->set_lease_id(o.lease_id());
             if (o.has_tile_exr())
                 r->set_tile_exr(std::move(*o.mutable_tile_exr()));
+            else if (o.has_guide_stats())
+                r->set_guide_stats(std::move(*o.mutable_guide_stats()));
             else if (o.has_error())
                 r->set_error(o.error());
             r->set_render_seconds(o.render_seconds());

@@ -28,7 +28,11 @@
 
 namespace tessera {
 class Scene;
-}
+class Trainable;
+class TrainedState;
+class ThreadTraining;
+class UnitStatistics;
+}  // namespace tessera
 
 namespace tessera::workersvc {
 
@@ -43,6 +47,21 @@ public:
 inline std::chrono::system_clock::time_point after(std::chrono::milliseconds d) {
     return std::chrono::system_clock::now() + d;
 }
+
+// A unit of a path_guided job as the worker renders it (worker_guide.cpp); empty for other
+// integrators.
+struct GuidedUnit {
+    const Trainable* trainable = nullptr;
+    std::shared_ptr<const TrainedState> state;  // the guide it renders with
+    std::unique_ptr<UnitStatistics> stats;      // a training unit's
+    bool training = false;
+    // The seed its samples come from: a training unit's are the training seed's.
+    uint64_t seed(uint64_t imageSeed) const;
+    // Its guide and statistics bound to the calling thread while the result lives.
+    std::unique_ptr<ThreadTraining> bind() const;
+};
+
+class UnitLog;
 
 struct WorkerOptions {
     std::string coordinator;
@@ -88,6 +107,9 @@ private:
     // the result to the sender.
     void renderLoop();
     void renderUnit(const Held& h);
+    // The unit's result into `req`: a training unit's statistics, else its tile encoded.
+    void packResult(const GuidedUnit& guided, const v1::WorkUnit& u, const WeightedTile& out,
+                    double renderSeconds, UnitLog& log, v1::CompleteWorkRequest& req);
     // The unit's scene, loaded unless it is one already loaded; throws with a message.
     // One render thread loads while the others wait for it.
     std::shared_ptr<Scene> prepareScene(const v1::WorkUnit& unit);
@@ -100,6 +122,10 @@ private:
     std::filesystem::path sceneFiles(const v1::WorkUnit& unit, std::set<std::string>& keep);
     std::shared_ptr<Scene> loadJobScene(const v1::WorkUnit& unit, const std::filesystem::path& dir);
     void fetchBlob(const Digest& d);
+    // The guide of a path_guided job's unit (worker_guide.cpp); throws with a message when
+    // the unit and the scene's integrator disagree on training.
+    GuidedUnit prepareGuide(const v1::WorkUnit& unit, const Scene& scene);
+    std::shared_ptr<const TrainedState> guideState(const v1::WorkUnit& unit, const Trainable& t);
     void evictCache(const std::set<std::string>& keep);
     bool sleepUnlessStopped(std::chrono::milliseconds d);
     // What became of a result sent: taken (merged, dropped or a failure recorded), unknown to
@@ -214,6 +240,9 @@ private:
     };
     std::mutex sceneMu_;
     std::vector<LoadedScene> scenes_;
+    // Guides loaded, by job and digest, most recently used last. Under guideMu_.
+    std::mutex guideMu_;
+    std::list<std::pair<std::string, std::shared_ptr<const TrainedState>>> guides_;
     uint64_t fetchedBlobs_ = 0, fetchedBytes_ = 0, cachedBlobs_ = 0;
     WorkerMetrics metrics_;
 };

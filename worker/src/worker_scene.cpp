@@ -160,13 +160,6 @@ std::shared_ptr<Scene> Worker::loadJobScene(const v1::WorkUnit& unit, const fs::
     } catch (const std::exception& e) {
         throw Error(withoutAll(e.what(), dir.string() + "/"));
     }
-    // Units of an integrator that trains would each render with a guide of their own: the
-    // image would depend on the split. Farm jobs do not run training iterations.
-    if (scene->integrator()->trainable())
-        throw Error(
-            fmt::format("integrator {} trains before it renders, which farm jobs do not "
-                        "do; render the scene with `tessera render`",
-                        scene->integrator()->pluginName()));
     return scene;
 }
 
