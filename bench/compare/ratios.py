@@ -146,6 +146,20 @@ def soak(a):
     return r
 
 
+def farm_guide(a):
+    """A path_guided job on two workers: the guide's and the statistics' bytes per training
+    iteration, the training's time and the workers' memory, beside path_mis."""
+    text = run([sys.executable, os.path.join(ROOT, "bench/guiding/farm_guide.py"), "--bin", a.bin,
+                "--work", os.path.join(a.out, "farm-guide")])
+    open(os.path.join(a.out, "farm-guide.json"), "w").write(text)
+    r = json.loads(text)
+    g = r["path_guided"]
+    log("farm guide: %d iterations, last guide %d bytes, training %.2f CPU-s, job %.1f s (path_mis %.1f s)"
+        % (len(g["iterations"]), g["iterations"][-1]["guide_bytes"] if g["iterations"] else 0,
+           g["training_cpu_seconds"], g["render_seconds"], r["path_mis"]["render_seconds"]))
+    return r
+
+
 def farm_parts(a, cbox_dir, heavy_dir, perf, res):
     """The farm's figures: the merge rate, overhead and scaling at 16 and 128 spp, worker
     memory, the fleet and the soak (what --farm-only reruns)."""
@@ -161,6 +175,7 @@ def farm_parts(a, cbox_dir, heavy_dir, perf, res):
         perf["farm_large"] = farm(a, cbox, 128, a.repeat, "farm-128.json")
         perf["fleet"] = fleet(a)
         perf["soak"] = soak(a)
+    perf["farm_guide"] = farm_guide(a)
 
 
 def run_all(a, cases, summaries, res, cbox_dir, heavy_dir):

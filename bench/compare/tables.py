@@ -213,6 +213,18 @@ def write_performance_md(out, results):
             (fl["complete_p99_ms"] <= 100) if goal else None)
         row("fleet of %s: units lost (leased, neither merged nor requeued)" % n, "%d" % fl["units_lost"],
             "0", fl["units_lost"] == 0)
+    if "farm_guide" in p:
+        fg = p["farm_guide"]
+        g, m = fg["path_guided"], fg["path_mis"]
+        for it in g["iterations"]:
+            row("path_guided on the farm (%s, %s, %d spp, 2 workers): training iteration %d, "
+                "guide blob / its units' statistics (bytes; learnt %.2f s into the job)"
+                % (fg["scene"], fg["resolution"], fg["spp"], it["iteration"], it["learnt_at_seconds"]),
+                "%d / %d" % (it["guide_bytes"], it["statistics_bytes"]), "", None)
+        row("path_guided on the farm: training CPU seconds, of the job's %.1f s (path_mis %.1f s)"
+            % (g["render_seconds"], m["render_seconds"]), "%.2f" % g["training_cpu_seconds"], "", None)
+        row("path_guided on the farm: worker peak RSS, path_guided / path_mis (MiB)",
+            "%.0f / %.0f" % (max(g["worker_peak_mib"]), max(m["worker_peak_mib"])), "", None)
     if "soak" in p:
         sk = p["soak"]
         rss = [x["coordinator_rss_mib"] for x in sk["samples"]]
@@ -228,7 +240,7 @@ def write_performance_md(out, results):
     if p.get("farm_run"):
         fr = p["farm_run"]
         L.append("")
-        L.append("The farm's rows (merge, farm, memory, fleet, soak) are of a later run (`bench/compare.sh --farm-only`, "
+        L.append("The farm's rows (merge, farm, memory, fleet, soak, path_guided on the farm) are of a later run (`bench/compare.sh --farm-only`, "
                  "%s): load average before %.1f, after %.1f; it took %.0f s."
                  % (fr["date"], fr["load_before"][0], fr["load_after"][0], fr["seconds"]))
     if p.get("profile"):
