@@ -76,8 +76,7 @@ void GuideTraining::beginIteration() {
 }
 
 bool GuideTraining::current(uint32_t u) const {
-    return isTrainingUnit(u) && !done() && iterationOf(u) == iteration_ &&
-           tileOf(u) < book_.size();
+    return isTrainingUnit(u) && !done() && iterationOf(u) == iteration_ && tileOf(u) < book_.size();
 }
 
 bool GuideTraining::giveBack(uint32_t u) { return current(u) && book_.giveBack(tileOf(u)); }
@@ -91,9 +90,7 @@ void GuideTraining::queue(uint32_t u) {
     if (current(u)) book_.queue(tileOf(u), 0);
 }
 
-int GuideTraining::attempts(uint32_t u) const {
-    return current(u) ? book_[tileOf(u)].attempts : 0;
-}
+int GuideTraining::attempts(uint32_t u) const { return current(u) ? book_[tileOf(u)].attempts : 0; }
 
 void GuideTraining::describeUnit(uint32_t u, v1::WorkUnit* out) const {
     const uint32_t tile = tileOf(u);

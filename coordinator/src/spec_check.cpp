@@ -51,6 +51,10 @@ uint64_t jobMemoryBytes(const v1::JobSpec& s) {
     // Per unit: its state and its place in the pending set.
     const uint64_t perPass = s.pass_spp() ? s.pass_spp() : std::max<uint64_t>(1, (s.spp() + 7) / 8);
     bytes += tx * ty * ((s.spp() + perPass - 1) / perPass) * 64;
+    // A path_guided job's training (guide_training.h): the guide, the iteration's statistics
+    // (3.5 times the guide), the current and the previous guide's blobs and the guide being
+    // learnt, each bounded by the guide's bound.
+    if (s.has_guide()) bytes += 7 * std::min<uint64_t>(s.guide().max_guide_bytes(), 1ull << 40);
     return bytes;
 }
 

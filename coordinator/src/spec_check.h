@@ -44,7 +44,7 @@ Limits resolveLimits(Limits l);
 
 // Bytes the coordinator holds for a job at most: its merge buffers (the job image's per-pixel
 // sums, about 136 bytes a pixel, and each tile's own sums over its region), one resolved
-// image for results and previews, and the tiles being decoded.
+// image for results and previews, the tiles being decoded, and a path_guided job's training.
 uint64_t jobMemoryBytes(const v1::JobSpec& spec);
 
 // Empty when `s` is printable text of at most `max` bytes, else what is wrong with it.

@@ -1,12 +1,14 @@
 // A path_guided job's training across the farm (coordinator/src/guide_training.h), in-process:
 // training units before the image's, one guide per iteration shipped as a blob, statistics
 // counted once, and hostile statistics refused as a failed attempt of their worker.
+#include "guide_training.h"
+
 #include <gtest/gtest.h>
 
 #include <thread>
 
 #include "coordinator_fixture.h"
-#include "guide_training.h"
+#include "spec_check.h"
 #include "tessera/render/guiding/guide_config.h"
 #include "tessera/render/guiding/guide_wire.h"
 
@@ -119,6 +121,16 @@ TEST_F(GuideTrainingTest, TrainsIterationByIterationBeforeTheImage) {
     EXPECT_LT(l.unit().unit(), GuideTraining::kTrainingBit);
     EXPECT_TRUE(complete(w, l, 1.0f).merged());
     EXPECT_EQ(info(job).units_done(), 1u);
+}
+
+TEST(GuideTrainingMemory, AJobsTrainingCountsAgainstTheMemoryLimits) {
+    v1::JobSpec s;
+    s.set_width(64);
+    s.set_height(32);
+    s.set_spp(64);
+    const uint64_t plain = jobMemoryBytes(s);
+    s.mutable_guide()->set_max_guide_bytes(uint64_t(16) << 20);
+    EXPECT_EQ(jobMemoryBytes(s), plain + 7 * (uint64_t(16) << 20));
 }
 
 TEST_F(GuideTrainingTest, OtherIntegratorsCarryNoGuide) {

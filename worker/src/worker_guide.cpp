@@ -69,9 +69,10 @@ GuidedUnit Worker::prepareGuide(const v1::WorkUnit& u, const Scene& scene) {
         // Each unit would otherwise learn a guide of its own: the image would depend on the
         // split.
         if (t)
-            throwError("integrator {} trains before it renders, and the coordinator sent no "
-                       "guide with the unit (a coordinator that does not train guides)",
-                       scene.integrator()->pluginName());
+            throwError(
+                "integrator {} trains before it renders, and the coordinator sent no "
+                "guide with the unit (a coordinator that does not train guides)",
+                scene.integrator()->pluginName());
         return g;
     }
     if (!t)

@@ -11,8 +11,10 @@
  * and statistics of its own to its thread (Trainable::bindThread), and Li uses those instead
  * of the trainer's.
  *
- * Parameters (the last five through guiding/guide_config.h, which a farm's coordinator reads
- * too):
+ * The last five parameters are read through guiding/guide_config.h, which a farm's
+ * coordinator reads too.
+ *
+ * Parameters:
  *   integer maxDepth              longest path in segments, camera segment included
  *                                 (default -1: unlimited)
  *   integer rrDepth               bounces before Russian roulette may end a path (default 3)
