@@ -12,6 +12,7 @@
 #include "tessera/render/core/frame.h"
 #include "tessera/render/core/ray.h"
 #include "tessera/render/core/warp.h"
+#include "tessera/render/integrators/montecarlo.h"
 #include "tessera/render/render/training.h"
 #include "tessera/render/scene/proplist.h"
 #include "tessera/render/scene/scene.h"
@@ -269,20 +270,20 @@ TEST(Paths, MicrofacetChi2Grazing) {
 
 // Distribution of the path length N (segments, camera segment included) in a closed furnace
 // whose every BSDF sample has weight `a` exactly (diffuse, cosine sampled) under the path
-// tracers' roulette (integrators/montecarlo.h): from the 4th vertex on, continue with
+// tracers' roulette (integrators/montecarlo.h): from vertex rrDepth + 1 on, continue with
 // q = min(t * eta^2, 0.99), t /= q, in the integrators' float arithmetic. With
 // S_k = P(N >= k): E[N] = sum S_k and E[N^2] = sum (2k - 1) S_k.
 struct LengthModel {
     double mean = 0, var = 0;
 };
-LengthModel pathLengthModel(float a, int maxDepth) {
+LengthModel pathLengthModel(float a, int maxDepth, int rrDepth) {
     double alive = 1, m1 = 0, m2 = 0;
     float t = 1;
     for (int depth = 1; depth <= maxDepth; ++depth) {
         m1 += alive;  // P(N >= depth): the path traces segment `depth`
         m2 += (2.0 * depth - 1) * alive;
         if (depth == maxDepth) break;
-        if (depth - 1 >= 3) {
+        if (depth - 1 >= rrDepth) {
             float q = std::min(t, 0.99f);
             alive *= double(q);
             t = t / q;
@@ -322,7 +323,11 @@ TEST(Paths, RouletteFurnaces) {
                 record(r);
                 EXPECT_TRUE(r.pass) << r.caseId << " " << r.measured;
 
-                LengthModel lm = pathLengthModel(a, D + 1);
+                // The integrator's own start of the roulette (its default): the model is of
+                // the rule, not of one setting of it.
+                const auto* mc = dynamic_cast<const MonteCarloIntegrator*>(scene->integrator());
+                ASSERT_NE(mc, nullptr) << integ;
+                LengthModel lm = pathLengthModel(a, D + 1, mc->rrDepth());
                 double se = std::sqrt(lm.var / double(n)), zc = zCritical(kAlpha);
                 Row l;
                 l.caseId = fmt::format("9 mean path length a={} D={} {}", fmtf(a), D, integ);

@@ -17,7 +17,7 @@
  * Parameters:
  *   integer maxDepth              longest path in segments, camera segment included
  *                                 (default -1: unlimited)
- *   integer rrDepth               bounces before Russian roulette may end a path (default 3)
+ *   integer rrDepth               bounces before Russian roulette may end a path (default 4)
  *   float bsdfFraction            share of directions sampled from the BSDF where the guide
  *                                 has learnt something, above 0; the rest follow the guide
  *                                 (default 0.5; with learnFraction, until a leaf learns its own)

@@ -15,7 +15,7 @@
  * Parameters (path_* only):
  *   integer maxDepth  longest path in segments, camera segment included (default -1:
  *                     unlimited)
- *   integer rrDepth   bounces before Russian roulette may end a path (default 3)
+ *   integer rrDepth   bounces before Russian roulette may end a path (default 4)
  * The direct_* integrators take no parameters.
  */
 #include "tessera/render/integrators/path_tracer.h"

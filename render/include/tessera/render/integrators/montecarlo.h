@@ -23,14 +23,14 @@ protected:
         maxDepth_ = p.getInteger("maxDepth", -1);
         if (maxDepth_ < -1 || maxDepth_ == 0)
             p.fail("maxDepth", "must be -1 (unlimited) or a positive number of segments");
-        rrDepth_ = p.getInteger("rrDepth", 3);
+        rrDepth_ = p.getInteger("rrDepth", 4);
         if (rrDepth_ < 0) p.fail("rrDepth", "must be zero or positive");
     }
     // Fixed depths, no properties (the direct-lighting integrators).
     MonteCarloIntegrator(int maxDepth, int rrDepth) : maxDepth_(maxDepth), rrDepth_(rrDepth) {}
 
     int maxDepth_ = -1;
-    int rrDepth_ = 3;
+    int rrDepth_ = 4;
 };
 
 // Russian roulette (Nori): from `rrDepth` bounces on, continue with probability
