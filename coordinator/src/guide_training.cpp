@@ -73,6 +73,7 @@ void GuideTraining::beginIteration() {
     book_ = job::UnitBook(l, kMaxTiles);
     book_.scheduleInitial();
     stats_ = GuideStats::next(*guide_, config_.params);
+    complete_ = learning_ = false;
 }
 
 bool GuideTraining::current(uint32_t u) const {
@@ -112,8 +113,8 @@ void GuideTraining::describeImageUnit(v1::WorkUnit* out) const {
 }
 
 GuideTraining::Outcome GuideTraining::accept(uint32_t u, std::string_view bytes, std::string* why,
-                                             bool* learnt) {
-    *learnt = false;
+                                             bool* complete) {
+    *complete = false;
     if (!current(u) || book_[tileOf(u)].state != job::UnitState::Leased) return Outcome::Duplicate;
     const uint32_t tile = tileOf(u);
     StatsExpectation e;
@@ -129,26 +130,42 @@ GuideTraining::Outcome GuideTraining::accept(uint32_t u, std::string_view bytes,
     book_.finishMerge(tile);
     statsBytes_ += bytes.size();
     if (book_.done() == book_.size()) {
-        learnNext();
-        *learnt = true;
+        complete_ = true;
+        *complete = true;
     }
     return Outcome::Taken;
 }
 
-void GuideTraining::learnNext() {
-    guide_ = std::make_unique<Guide>(learn(*stats_, double(schedule_[iteration_]), config_.params));
+std::optional<GuideTraining::Learning> GuideTraining::beginLearning() {
+    if (!complete_ || learning_ || released_ || done()) return std::nullopt;
+    learning_ = true;
+    return Learning{stats_, double(schedule_[iteration_]), config_.params, iteration_};
+}
+
+GuideTraining::Learnt GuideTraining::learnGuide(const Learning& l) {
+    Learnt out;
+    out.guide = std::make_unique<Guide>(learn(*l.stats, l.spp, l.params));
+    out.bytes = std::make_shared<const std::string>(saveGuide(*out.guide));
+    out.digest = digestOf(*out.bytes);
+    return out;
+}
+
+bool GuideTraining::install(const Learning& l, Learnt learnt) {
+    if (released_ || done() || !learning_ || l.iteration != iteration_) return false;
+    guide_ = std::move(learnt.guide);
     stats_.reset();
-    auto bytes = std::make_shared<const std::string>(saveGuide(*guide_));
     previous_ = std::move(current_);
     previousDigest_ = digest_;
-    current_ = bytes;
-    digest_ = digestOf(*bytes);
-    guideBytes_ = bytes->size();
+    current_ = std::move(learnt.bytes);
+    digest_ = learnt.digest;
+    guideBytes_ = current_->size();
     lastStatsBytes_ = statsBytes_;
     statsBytes_ = 0;
     firstSample_ += schedule_[iteration_];
     ++iteration_;
+    complete_ = learning_ = false;
     if (!done()) beginIteration();
+    return true;
 }
 
 void GuideTraining::release() {

@@ -3,7 +3,8 @@
 // iteration's samples per pixel, rendered from the training seed with the same frozen guide;
 // it returns what its paths recorded instead of a tile. The coordinator adds the statistics of
 // every unit once (integer sums: the same for any order, split or retry), learns the next
-// guide from them when the last unit is in, and ships it as a content-addressed blob with the
+// guide from them when the last unit is in (with the farm's lock released: nothing changes
+// a complete iteration's statistics), and ships it as a content-addressed blob with the
 // next iteration's leases. The image's units then render with the last guide.
 //
 // Nothing of it is journaled: the guide is a function of the scene, the seed and the
@@ -84,10 +85,31 @@ public:
     // A unit's statistics. Duplicate: the unit is not leased in the current iteration (merged
     // already, or an iteration that is over): dropped. Refused: *why says what is wrong with
     // them; nothing is added and the unit stays leased (the caller fails the attempt).
-    // Taken: added; when they were the iteration's last, the next guide is learnt and
-    // *learnt is set.
+    // Taken: added; *complete when they were the iteration's last (the next guide is then to
+    // be learnt: beginLearning).
     enum class Outcome { Taken, Duplicate, Refused };
-    Outcome accept(uint32_t u, std::string_view bytes, std::string* why, bool* learnt);
+    Outcome accept(uint32_t u, std::string_view bytes, std::string* why, bool* complete);
+
+    // ---- Learning, without the farm's lock ----
+    // What learning the next guide needs. Once the iteration is complete nothing changes its
+    // statistics, so learnGuide may run while the lock is released.
+    struct Learning {
+        std::shared_ptr<const GuideStats> stats;
+        double spp = 0;
+        GuideParams params;
+        uint32_t iteration = 0;
+    };
+    struct Learnt {
+        std::unique_ptr<Guide> guide;
+        std::shared_ptr<const std::string> bytes;
+        Digest digest;
+    };
+    // The learning due, once: none when the iteration is not complete or is being learnt.
+    std::optional<Learning> beginLearning();
+    static Learnt learnGuide(const Learning& l);
+    // Installs what was learnt and begins the next iteration; false (nothing done) when the
+    // training has moved on or was released meanwhile.
+    bool install(const Learning& l, Learnt learnt);
 
     // ---- The guide ----
     // The blob of the current guide, or of the one before it (a worker may still be fetching
@@ -107,8 +129,6 @@ private:
     }
     // The current iteration's units (one per tile) and statistics.
     void beginIteration();
-    // Learns the next guide from the iteration's statistics and begins the next iteration.
-    void learnNext();
 
     GuideConfig config_;
     job::UnitLayout image_;
@@ -117,8 +137,9 @@ private:
     uint64_t firstSample_ = 0;  // the current iteration's first sample index
     job::UnitBook book_;
     std::unique_ptr<Guide> guide_;
-    std::unique_ptr<GuideStats> stats_;
-    Digest digest_, previousDigest_;  // digest_.size 0: the first iteration's guide
+    std::shared_ptr<GuideStats> stats_;
+    bool complete_ = false, learning_ = false;  // the iteration's units are all in; being learnt
+    Digest digest_, previousDigest_;            // digest_.size 0: the first iteration's guide
     std::shared_ptr<const std::string> current_, previous_;
     uint64_t guideBytes_ = 0;
     uint64_t statsBytes_ = 0, lastStatsBytes_ = 0;  // the iteration's so far; the last one's

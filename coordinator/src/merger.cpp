@@ -10,6 +10,7 @@
 #include <cmath>
 #include <map>
 #include <new>
+#include <optional>
 
 #include "lifecycle.h"
 #include "scheduler.h"
@@ -87,15 +88,16 @@ Status Merger::complete(const v1::CompleteWorkRequest& req, v1::CompleteWorkRepl
     std::vector<Incoming> work = lookUp(req.worker_id(), in, res);
     // Decoding and checking every value is the expensive part: before the lock.
     decode(in, work);
-    std::vector<std::string> finishing;
+    After after;
     if (!work.empty() || req.want_units() > 0 || !req.release_lease_ids().empty()) {
         std::unique_lock<std::mutex> lk(s_.mu);
-        finishing = settle(lk, req, in, work, res, out);
+        after = settle(lk, req, in, work, res, out);
     }
     sync(in, work, res);
     // The final images are written without the lock: at 4K their encoding takes seconds,
-    // which every call would otherwise wait for.
-    for (const std::string& id : finishing) life_.finishUnlocked(id);
+    // which every call would otherwise wait for. Likewise a large guide's learning.
+    for (const std::string& id : after.finishing) life_.finishUnlocked(id);
+    for (const std::string& id : after.learning) learnUnlocked(id);
 
     // One result: its refusal is the call's, as for workers that send one at a time.
     const bool batch = !req.more_results().empty();
@@ -211,33 +213,31 @@ void Merger::decode(const std::vector<ResultIn>& in, std::vector<Incoming>& work
     }
 }
 
-std::vector<std::string> Merger::settle(std::unique_lock<std::mutex>& lk,
-                                        const v1::CompleteWorkRequest& req,
-                                        const std::vector<ResultIn>& in,
-                                        std::vector<Incoming>& work, std::vector<ResultOut>& out,
-                                        v1::CompleteWorkReply* reply) {
+Merger::After Merger::settle(std::unique_lock<std::mutex>& lk, const v1::CompleteWorkRequest& req,
+                             const std::vector<ResultIn>& in, std::vector<Incoming>& work,
+                             std::vector<ResultOut>& out, v1::CompleteWorkReply* reply) {
     const std::string& workerId = req.worker_id();
     ensureBuffers(lk, work);
-    std::vector<std::string> finishing;
+    After after;
     LogsByJob unitLogs;
     for (Incoming& r : work) {
         if (r.kind == Incoming::Kind::Resend)
             settleResend(in[r.index], r, out[r.index]);
         else
-            settleOne(workerId, in[r.index], r, out[r.index], &unitLogs, &finishing);
+            settleOne(workerId, in[r.index], r, out[r.index], &unitLogs, &after);
     }
     // Under the lock, so that a job deleted meanwhile gets no file again; small appends, not
     // synced.
     for (auto& [jobId, entries] : unitLogs)
         if (s_.jobs.find(jobId)) unitLogs_.record(jobId, std::move(entries));
     const bool batch = !req.more_results().empty();
-    if (!batch && !out[0].status.ok()) return finishing;
+    if (!batch && !out[0].status.ok()) return after;
     // After the results are settled, so that the next units are chosen knowing them (a
     // failure counts against the worker before it gets more of the job).
     sched_.release(workerId, req.release_lease_ids());
     if (req.want_units() > 0 && fleet_.has(workerId) && !s_.storage.failing() && !s_.stopping)
         sched_.grant(workerId, req.want_units(), reply->mutable_next());
-    return finishing;
+    return after;
 }
 
 void Merger::ensureBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work) {
@@ -286,7 +286,7 @@ void Merger::ensureBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incomin
 }
 
 void Merger::settleOne(const std::string& workerId, const ResultIn& in, Incoming& r, ResultOut& out,
-                       LogsByJob* unitLogs, std::vector<std::string>* finishing) {
+                       LogsByJob* unitLogs, After* after) {
     const std::string& lid = *in.leaseId;
     Job* jp = s_.jobs.find(r.jobId);
     // Expired or revoked before the call, or since it was looked up (a cancel, the reaper).
@@ -311,7 +311,7 @@ void Merger::settleOne(const std::string& workerId, const ResultIn& in, Incoming
         return;
     }
     if (GuideTraining::isTrainingUnit(r.unit)) {
-        settleTraining(j, workerId, in, r, out, unitLogs);
+        settleTraining(j, workerId, in, r, out, unitLogs, after);
         return;
     }
     if (in.tileExr) s_.tileBytes += in.tileExr->size();
@@ -340,11 +340,11 @@ void Merger::settleOne(const std::string& workerId, const ResultIn& in, Incoming
         drop(out, "unit already merged: dropped");
         return;
     }
-    if (mergeResult(j, workerId, in, r, out, unitLogs)) finishing->push_back(j.rec.id);
+    if (mergeResult(j, workerId, in, r, out, unitLogs)) after->finishing.push_back(j.rec.id);
 }
 
 void Merger::settleTraining(Job& j, const std::string& workerId, const ResultIn& in, Incoming& r,
-                            ResultOut& out, LogsByJob* unitLogs) {
+                            ResultOut& out, LogsByJob* unitLogs, After* after) {
     const std::string& lid = *in.leaseId;
     fleet_.end(lid, /*completed=*/true);
     if (farm::isTerminal(j.rec.state) || !j.training) {
@@ -360,9 +360,8 @@ void Merger::settleTraining(Job& j, const std::string& workerId, const ResultIn&
         return;
     }
     std::string why;
-    bool learnt = false;
-    const auto t0 = Clock::now();
-    switch (j.training->accept(r.unit, *in.guideStats, &why, &learnt)) {
+    bool complete = false;
+    switch (j.training->accept(r.unit, *in.guideStats, &why, &complete)) {
         case GuideTraining::Outcome::Duplicate:
             ++j.rec.duplicates;
             drop(out, "unit already merged, or its iteration is over: dropped");
@@ -385,17 +384,46 @@ void Merger::settleTraining(Job& j, const std::string& workerId, const ResultIn&
     cpu = std::min(cpu, 1e7);
     j.cpuSeconds += cpu;
     j.training->cpuSeconds += cpu;
-    if (!learnt) return;
-    const GuideTraining& t = *j.training;
+    if (complete) after->learning.push_back(j.rec.id);
+}
+
+void Merger::learnUnlocked(const std::string& id) {
+    std::optional<GuideTraining::Learning> task;
+    {
+        const std::lock_guard<std::mutex> g(s_.mu);
+        Job* j = s_.jobs.find(id);
+        if (j && j->training && !farm::isTerminal(j->rec.state))
+            task = j->training->beginLearning();
+    }
+    if (!task) return;
+    const auto t0 = Clock::now();
+    GuideTraining::Learnt learnt;
+    std::string error;
+    try {
+        learnt = GuideTraining::learnGuide(*task);
+    } catch (const std::exception& e) {
+        error = e.what();
+    }
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    const std::lock_guard<std::mutex> g(s_.mu);
+    Job* j = s_.jobs.find(id);
+    if (!j || !j->training || farm::isTerminal(j->rec.state)) return;
+    if (!error.empty()) {
+        life_.fail(*j, fmt::format("the guide of training iteration {} could not be learnt: {}",
+                                   task->iteration, error));
+        return;
+    }
+    if (!j->training->install(*task, std::move(learnt))) return;
+    const GuideTraining& t = *j->training;
     spdlog::info(
         "job={} event=guide-learnt iteration={}/{} guide_bytes={} statistics_bytes={} "
         "job_seconds={:.3f} seconds={:.3f}",
-        j.rec.id, t.iterationsDone(), t.iterations(), t.guideBytes(), t.statsBytes(), j.seconds(),
-        std::chrono::duration<double>(Clock::now() - t0).count());
-    endStaleTrainingLeases(j);
+        id, t.iterationsDone(), t.iterations(), t.guideBytes(), t.statsBytes(), j->seconds(),
+        seconds);
+    endStaleTrainingLeases(*j);
     if (t.done()) {
-        j.training->seconds = j.seconds();
-        logs_.openLog(j);
+        j->training->seconds = j->seconds();
+        logs_.openLog(*j);
     }
     // The next iteration's units, or the image's.
     s_.workCv.notify_all();

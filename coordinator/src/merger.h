@@ -61,6 +61,12 @@ private:
     using LogsByJob = std::map<std::string, std::vector<UnitLogEntry>>;
     // A result that needs the farm's lock (merger.cpp).
     struct Incoming;
+    // What a call leaves to do once the lock is released: the jobs whose last unit came in
+    // (their result is written), and those whose training iteration's last unit came in
+    // (their next guide is learnt).
+    struct After {
+        std::vector<std::string> finishing, learning;
+    };
 
     // The steps of complete(), in order. With the fleet's lock only: the leases, the
     // results that can be answered at once are; the others are returned.
@@ -69,12 +75,10 @@ private:
     // Without a lock: decodes and checks each tile against its lease's contract.
     static void decode(const std::vector<ResultIn>& in, std::vector<Incoming>& work);
     // With the farm's lock: every result settled (merged and appended, failed, dropped),
-    // then the leases given back and the next units granted. Returns the jobs whose last
-    // unit came in.
-    std::vector<std::string> settle(std::unique_lock<std::mutex>& lk,
-                                    const v1::CompleteWorkRequest& req,
-                                    const std::vector<ResultIn>& in, std::vector<Incoming>& work,
-                                    std::vector<ResultOut>& out, v1::CompleteWorkReply* reply);
+    // then the leases given back and the next units granted.
+    After settle(std::unique_lock<std::mutex>& lk, const v1::CompleteWorkRequest& req,
+                 const std::vector<ResultIn>& in, std::vector<Incoming>& work,
+                 std::vector<ResultOut>& out, v1::CompleteWorkReply* reply);
     // Without a lock: syncs each journal once; the results whose records are on disk are
     // merged as far as their workers are told.
     void sync(const std::vector<ResultIn>& in, std::vector<Incoming>& work,
@@ -85,11 +89,14 @@ private:
     // lock released meanwhile, and waits for those other calls allocate.
     void ensureBuffers(std::unique_lock<std::mutex>& lk, std::vector<Incoming>& work);
     void settleOne(const std::string& workerId, const ResultIn& in, Incoming& r, ResultOut& out,
-                   LogsByJob* unitLogs, std::vector<std::string>* finishing);
+                   LogsByJob* unitLogs, After* after);
     // A training unit's result (guide_training.h): its statistics added, or refused as a
     // failed attempt of the worker; nothing is journaled.
     void settleTraining(Job& j, const std::string& workerId, const ResultIn& in, Incoming& r,
-                        ResultOut& out, LogsByJob* unitLogs);
+                        ResultOut& out, LogsByJob* unitLogs, After* after);
+    // Learns job `id`'s next guide without the farm's lock (its iteration's statistics are
+    // complete, and no call changes them), then installs it with the lock.
+    void learnUnlocked(const std::string& id);
     // Ends the leases of training units the iteration just learnt left behind: their results
     // are dropped as late.
     void endStaleTrainingLeases(const Job& j);

@@ -133,6 +133,56 @@ TEST(GuideTrainingMemory, AJobsTrainingCountsAgainstTheMemoryLimits) {
     EXPECT_EQ(jobMemoryBytes(s), plain + 7 * (uint64_t(16) << 20));
 }
 
+// Learning runs without the farm's lock: it is handed out once, and what it learnt is
+// installed only while the training still waits for it.
+TEST(GuideTrainingLearning, OnceAndOnlyIntoTheIterationItWasFor) {
+    v1::GuideFacts f;
+    f.set_training_spp(1);
+    f.set_training_budget(0.125f);
+    f.set_spatial_threshold(12000);
+    f.set_directional_threshold(double(0.01f));
+    f.set_max_guide_bytes(uint64_t(16) << 20);
+    job::UnitLayout image;
+    image.width = 64;
+    image.height = 32;
+    image.tileSize = 32;
+    image.spp = 64;
+    auto completeIteration = [&](GuideTraining& t) {
+        while (t.hasPending()) {
+            const uint32_t u = t.take();
+            auto stats = GuideStats::next(Guide::first(), GuideParams());
+            stats->record(Point3f(0, 0, 0), Vector3f(0, 0, 1), 1.0f);
+            std::string why;
+            bool complete = false;
+            EXPECT_EQ(t.accept(u, saveStats(*stats, 0, 32 * 32), &why, &complete),
+                      GuideTraining::Outcome::Taken)
+                << why;
+        }
+    };
+    GuideTraining t(f, image);
+    EXPECT_FALSE(t.beginLearning());  // nothing complete yet
+    completeIteration(t);
+    std::optional<GuideTraining::Learning> l = t.beginLearning();
+    ASSERT_TRUE(l);
+    EXPECT_FALSE(t.beginLearning());  // handed out once
+    EXPECT_FALSE(t.hasPending());     // and nothing leased meanwhile
+    ASSERT_TRUE(t.install(*l, GuideTraining::learnGuide(*l)));
+    EXPECT_EQ(t.iterationsDone(), 1u);
+    EXPECT_TRUE(t.hasPending());
+    EXPECT_FALSE(t.install(*l, GuideTraining::learnGuide(*l)));  // that iteration is over
+    EXPECT_EQ(t.iterationsDone(), 1u);
+
+    // A job that ends while its guide is learnt keeps nothing of it.
+    GuideTraining ended(f, image);
+    completeIteration(ended);
+    l = ended.beginLearning();
+    ASSERT_TRUE(l);
+    ended.release();
+    GuideTraining::Learnt late = GuideTraining::learnGuide(*l);  // its statistics still held
+    EXPECT_FALSE(ended.install(*l, std::move(late)));
+    EXPECT_EQ(ended.iterationsDone(), 0u);
+}
+
 TEST_F(GuideTrainingTest, OtherIntegratorsCarryNoGuide) {
     start();
     submit(0, 4, 1);
