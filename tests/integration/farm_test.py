@@ -193,22 +193,29 @@ def case_priorities(f):
     check(loads == 2, "the worker loaded scenes %d times for 2 jobs" % loads)
 
 
-def case_worker_killed(f):
+def worker_killed_mid_lease(f, spp, seed, extra=(), submit_only=()):
+    """A worker killed (SIGKILL) while it holds a lease: its lease expires, another worker
+    renders the unit, and the image is the local render's. Returns the job."""
     # The doomed worker sleeps 3 s per unit, so it surely holds a lease when it is killed.
     f.start_worker("doomed", threads=1, delay_ms=3000)
-    local_render(f, f.path("local.exr"), 4, 9)
-    job, _ = f.submit(SMALL, "--spp", 4, "--seed", 9, "--pass-spp", 2)
+    local_render(f, f.path("local.exr"), spp, seed, *extra)
+    job, _ = f.submit(SMALL, "--spp", spp, "--seed", seed, *extra, *submit_only)
     wait_until(lambda: f.workers_info().get("doomed", {}).get("leases", 0) > 0, 30,
                "the doomed worker to hold a lease")
     f.workers["doomed"][0].kill()  # SIGKILL
     f.workers["doomed"][0].wait()
     f.start_worker("healthy", threads=2)
-    f.wait_state(job, ["done"], timeout=60)
+    f.wait_state(job, ["done"], timeout=120)
     f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
     same_image(f, f.path("farm.exr"), f.path("local.exr"))
     log = open(f.coord_log).read()
     check("event=lease-expired" in log, "the killed worker's lease was not expired")
     del f.workers["doomed"]
+    return job
+
+
+def case_worker_killed(f):
+    worker_killed_mid_lease(f, 4, 9, submit_only=("--pass-spp", 2))
 
 
 def case_worker_sigterm(f):
@@ -345,20 +352,7 @@ def case_guided_two_workers(f):
 def case_guided_worker_killed(f):
     # A worker killed mid-iteration: its training unit's lease expires and another worker
     # renders it; nothing it recorded counts twice or is lost.
-    f.start_worker("doomed", threads=1, delay_ms=3000)
-    local_render(f, f.path("local.exr"), 64, 9, *GUIDED)
-    job, _ = f.submit(SMALL, "--spp", 64, "--seed", 9, *GUIDED)
-    wait_until(lambda: f.workers_info().get("doomed", {}).get("leases", 0) > 0, 30,
-               "the doomed worker to hold a lease")
-    f.workers["doomed"][0].kill()  # SIGKILL
-    f.workers["doomed"][0].wait()
-    f.start_worker("healthy", threads=2)
-    f.wait_state(job, ["done"], timeout=120)
-    f.tessera("fetch", job, "-o", f.path("farm.exr"), check_rc=0)
-    same_image(f, f.path("farm.exr"), f.path("local.exr"))
-    guided_job_record(f, job)
-    check("event=lease-expired" in open(f.coord_log).read(), "the killed worker's lease expired")
-    del f.workers["doomed"]
+    guided_job_record(f, worker_killed_mid_lease(f, 64, 9, extra=GUIDED))
 
 
 def case_guided_coordinator_restart(f):

@@ -9,6 +9,7 @@
 // seeds, a different one per integrator.
 #include <gtest/gtest.h>
 
+#include "caustic_box.h"
 #include "stats.h"
 #include "tessera/render/render/render.h"
 #include "tessera/render/scene/parser.h"
@@ -31,25 +32,7 @@ std::string camera(const char* origin, const char* target) {
 
 // The Cornell box of scenes/cbox: a mirror sphere and a glass sphere.
 std::string causticBox(const std::string& integrator) {
-    std::string meshes;
-    const std::pair<const char*, const char*> m[] = {
-        {"floor",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"ceiling",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"back", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"left",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.63 0.065 0.05\"/></bsdf>"},
-        {"right",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.12 0.45 0.15\"/></bsdf>"},
-        {"sphere1", "<bsdf type=\"mirror\"/>"},
-        {"sphere2", "<bsdf type=\"dielectric\"/>"},
-        {"light",
-         "<emitter type=\"area\"><color name=\"radiance\" value=\"18 18 18\"/></emitter>"}};
-    for (auto [name, body] : m)
-        meshes += fmt::format(
-            "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/{}.obj\"/>{}</mesh>\n",
-            name, body);
+    const std::string meshes = testscenes::causticBoxMeshes();
     return fmt::format("<scene>\n{}{}{}</scene>\n", integrator, camera("0,1,3.7", "0,1,0"), meshes);
 }
 

@@ -14,6 +14,7 @@
 #include <random>
 #include <thread>
 
+#include "caustic_box.h"
 #include "tessera/error.h"
 #include "tessera/render/guiding/guide_config.h"
 #include "tessera/render/integrators/integrator.h"
@@ -597,25 +598,7 @@ const char* kGuidedParams =
     "<float name=\"directionalThreshold\" value=\"0.03\"/>";
 
 std::shared_ptr<Scene> guidedBox() {
-    std::string meshes;
-    const std::pair<const char*, const char*> m[] = {
-        {"floor",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"ceiling",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"back", "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.73 0.71 0.68\"/></bsdf>"},
-        {"left",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.63 0.065 0.05\"/></bsdf>"},
-        {"right",
-         "<bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.12 0.45 0.15\"/></bsdf>"},
-        {"sphere1", "<bsdf type=\"mirror\"/>"},
-        {"sphere2", "<bsdf type=\"dielectric\"/>"},
-        {"light",
-         "<emitter type=\"area\"><color name=\"radiance\" value=\"18 18 18\"/></emitter>"}};
-    for (auto [name, body] : m)
-        meshes += fmt::format(
-            "<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/{}.obj\"/>{}</mesh>\n",
-            name, body);
+    const std::string meshes = testscenes::causticBoxMeshes();
     const std::string xml = fmt::format(
         "<scene>\n<integrator type=\"path_guided\">{}</integrator>\n"
         "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
