@@ -22,8 +22,9 @@ protected:
         "value=\"1\"/>\n  </integrator>\n  <camera type=\"perspective\">\n    <rfilter "
         "type=\"box\"/>\n  </camera>\n</scene>\n";
 
-    // A 64x32 job (2 tiles of 32) of `spp`; 64 spp train in iterations of 1, 2 and 4 spp.
-    std::string submitGuided(uint64_t spp = 64, const std::string& xml = kGuidedScene) {
+    // A 64x32 job (2 tiles of 32) of `spp` of the scene `xml`; 64 spp train in iterations
+    // of 1, 2 and 4 spp. *st: the submission's status.
+    std::string submitScene(const std::string& xml, uint64_t spp, grpc::Status* st) {
         const Digest d = digestOf(xml);
         c_->blobs().put(d, xml);
         v1::JobSpec s;
@@ -36,7 +37,12 @@ protected:
         s.set_tile_size(32);
         s.set_integrator_name("path_guided");
         std::string id;
-        grpc::Status st = c_->submit(s, &id);
+        *st = c_->submit(s, &id);
+        return id;
+    }
+    std::string submitGuided(uint64_t spp = 64, const std::string& xml = kGuidedScene) {
+        grpc::Status st;
+        std::string id = submitScene(xml, spp, &st);
         EXPECT_TRUE(st.ok()) << st.error_message();
         return id;
     }
@@ -207,16 +213,8 @@ TEST_F(GuideTrainingTest, TheSceneSetsTheTrainingAndItsErrorsCarryTheLine) {
     const std::string bad =
         "<scene>\n  <integrator type=\"path_guided\">\n    <integer name=\"trainingSpp\" "
         "value=\"0\"/>\n  </integrator>\n</scene>\n";
-    const Digest d = digestOf(bad);
-    c_->blobs().put(d, bad);
-    v1::JobSpec s;
-    s.mutable_manifest()->mutable_scene()->set_path("guided.xml");
-    *s.mutable_manifest()->mutable_scene()->mutable_digest() = farm::toProto(d);
-    s.set_width(64);
-    s.set_height(32);
-    s.set_spp(64);
-    std::string id;
-    grpc::Status st = c_->submit(s, &id);
+    grpc::Status st;
+    submitScene(bad, 64, &st);
     EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_NE(st.error_message().find("guided.xml:3: integrator path_guided: property "
                                       "\"trainingSpp\""),
