@@ -15,7 +15,9 @@ Status Coordinator::unitLog(const std::string& id, uint32_t unit, v1::GetUnitLog
         std::lock_guard<std::mutex> g(s_.mu);
         const Job* j = s_.jobs.find(id);
         if (!j) return unknownJob(id);
-        if (unit >= j->units.size())
+        // A path_guided job's training units are numbered apart (guide_training.h).
+        const bool training = j->rec.spec.has_guide() && GuideTraining::isTrainingUnit(unit);
+        if (!training && unit >= j->units.size())
             return Status(StatusCode::OUT_OF_RANGE, fmt::format("job {} has units 0 to {}, not {}",
                                                                 id, j->units.size() - 1, unit));
     }

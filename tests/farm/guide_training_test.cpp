@@ -70,11 +70,12 @@ protected:
     }
 
     v1::CompleteWorkReply send(const std::string& w, const v1::LeaseWorkReply& l,
-                               const std::string& stats) {
+                               const std::string& stats, const std::string& log = "") {
         v1::CompleteWorkRequest r;
         r.set_worker_id(w);
         r.set_lease_id(l.lease_id());
         r.set_guide_stats(stats);
+        r.set_unit_log(log);
         v1::CompleteWorkReply rep;
         EXPECT_TRUE(c_->complete(r, &rep).ok());
         return rep;
@@ -230,8 +231,13 @@ TEST_F(GuideTrainingTest, HostileStatisticsAreAFailedAttemptOfTheirWorker) {
     ASSERT_TRUE(lease(a, &l0));
     ASSERT_TRUE(lease(a, &l1));
     ASSERT_NE(l0.unit().unit(), l1.unit().unit());
-    // Bytes that are no statistics at all.
-    EXPECT_FALSE(send(a, l0, "not statistics").merged());
+    // Bytes that are no statistics at all; the worker's log of the attempt is kept.
+    EXPECT_FALSE(send(a, l0, "not statistics", "rendered tile 0").merged());
+    v1::GetUnitLogReply logs;
+    ASSERT_TRUE(c_->unitLog(job, l0.unit().unit(), &logs).ok());
+    ASSERT_EQ(logs.attempts_size(), 1);
+    EXPECT_TRUE(logs.attempts(0).failed());
+    EXPECT_EQ(logs.attempts(0).text(), "rendered tile 0");
     // A tile where statistics are due.
     EXPECT_FALSE(complete(a, l1, 1.0f).merged());
     // Statistics of the right shape whose sample count is not the unit's.
