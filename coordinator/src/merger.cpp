@@ -291,7 +291,7 @@ void Merger::settleOne(const std::string& workerId, const ResultIn& in, Incoming
     Job* jp = s_.jobs.find(r.jobId);
     // Expired or revoked before the call, or since it was looked up (a cancel, the reaper).
     if (r.kind == Incoming::Kind::Late || !jp || !fleet_.active(lid)) {
-        if (jp && in.tileExr) ++jp->rec.duplicates;
+        if (jp && in.hasResult()) ++jp->rec.duplicates;
         spdlog::info("job={} worker={} lease={} event=late-result dropped", r.jobId, workerId, lid);
         fleet_.endCompleted(lid);
         drop(out, r.kind == Incoming::Kind::Late

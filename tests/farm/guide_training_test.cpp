@@ -273,8 +273,9 @@ TEST_F(GuideTrainingTest, AUnitsStatisticsCountOnce) {
     ASSERT_TRUE(lease(b, &lb));
     ASSERT_EQ(lb.unit().unit(), la.unit().unit());
     EXPECT_TRUE(send(b, lb, stats).merged());
-    // a's late result is dropped, not added again, and no failure of a's.
+    // a's late result is dropped and counted as such, not added again, and no failure of a's.
     EXPECT_FALSE(send(a, la, stats).merged());
+    EXPECT_EQ(info(job).duplicates_dropped(), 1u);
     EXPECT_EQ(info(job).training_iterations_done(), 0u);
     ASSERT_TRUE(lease(b, &lb));
     EXPECT_TRUE(send(b, lb, statsFor(lb.unit())).merged());
