@@ -4,9 +4,6 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include <fstream>
-#include <iterator>
-
 #include "tessera/error.h"
 #include "tessera/render/integrators/integrator.h"
 #include "tessera/render/render/training.h"
@@ -20,12 +17,6 @@ namespace {
 
 // Guides kept loaded: the current one of each of a few jobs.
 constexpr size_t kLoadedGuides = 4;
-
-std::string readWhole(const std::filesystem::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    if (!in) throwError("cannot read {}", p.string());
-    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
 
 }  // namespace
 
@@ -51,7 +42,7 @@ std::shared_ptr<const TrainedState> Worker::guideState(const v1::WorkUnit& u, co
             spdlog::info("worker={} job={} event=guide-fetched guide={}", workerId_, u.job_id(),
                          d.str());
         }
-        s = t.loadState(readWhole(blobs_.pathOf(d)));
+        s = t.loadState(blobs_.read(d));
         if (UnitLog* log = UnitLog::current())
             log->info("guide {}: {} ({} bytes), loaded in {:.3f} s", d.sha256.substr(0, 12),
                       cached ? "cached" : "fetched", d.size,

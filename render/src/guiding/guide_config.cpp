@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 
 namespace tessera {
@@ -23,8 +24,7 @@ bool isInt(double v) {
 }
 
 // What is wrong with `value` for `name` (empty: nothing), and its value if it is not.
-std::string refuse(std::string_view name, double value, GuideConfig& c) {
-    const bool integer = name == "trainingSpp" || name == "guideKiB";
+std::string refuse(std::string_view name, bool integer, double value, GuideConfig& c) {
     if (integer && !isInt(value)) return "must be an integer";
     const float f = asFloat(value);
     const int i = integer ? int(value) : 0;
@@ -62,11 +62,11 @@ std::vector<uint64_t> trainingSchedule(const GuideConfig& c, uint64_t imageSpp) 
 }
 
 bool setGuideParameter(GuideConfig& c, std::string_view name, double value, std::string* why) {
-    if (name != "trainingSpp" && name != "trainingBudget" && name != "spatialThreshold" &&
-        name != "directionalThreshold" && name != "guideKiB")
-        return false;
+    const GuideParameter* p = std::find_if(std::begin(kGuideParameters), std::end(kGuideParameters),
+                                           [&](const GuideParameter& q) { return name == q.name; });
+    if (p == std::end(kGuideParameters)) return false;
     GuideConfig changed = c;
-    std::string wrong = guide_config::refuse(name, value, changed);
+    std::string wrong = guide_config::refuse(name, p->integer, value, changed);
     if (wrong.empty()) c = changed;
     if (why) *why = std::move(wrong);
     return true;

@@ -269,16 +269,13 @@ public:
             p.fail("bsdfFraction", "must be above 0 and at most 1");
         learnFraction_ = p.getBoolean("learnFraction", true);
         // The guide's own parameters: those a farm's coordinator reads too (guide_config.h).
-        for (const char* name : {"trainingSpp", "trainingBudget", "spatialThreshold",
-                                 "directionalThreshold", "guideKiB"}) {
-            if (!p.has(name)) continue;
-            const std::string_view n = name;
-            const bool integer = n == "trainingSpp" || n == "guideKiB";
+        for (const GuideParameter& g : kGuideParameters) {
+            if (!p.has(g.name)) continue;
             std::string why;
-            setGuideParameter(trainer_->config, n,
-                              integer ? double(p.getInteger(name)) : double(p.getFloat(name)),
+            setGuideParameter(trainer_->config, g.name,
+                              g.integer ? double(p.getInteger(g.name)) : double(p.getFloat(g.name)),
                               &why);
-            if (!why.empty()) p.fail(name, why);
+            if (!why.empty()) p.fail(g.name, why);
         }
     }
 

@@ -18,6 +18,18 @@ struct GuideConfig {
     float trainingBudget = 0.125f;  // training samples at most, as a share of the image's
 };
 
+// path_guided's parameters that shape the training, by their XML names: the coordinator and
+// the integrator read exactly these (setGuideParameter).
+struct GuideParameter {
+    const char* name;
+    bool integer;  // an <integer>, else a <float>
+};
+inline constexpr GuideParameter kGuideParameters[] = {{"trainingSpp", true},
+                                                      {"trainingBudget", false},
+                                                      {"spatialThreshold", false},
+                                                      {"directionalThreshold", false},
+                                                      {"guideKiB", true}};
+
 // The spp of each training iteration for an image of imageSpp: trainingSpp, twice that, ...
 // while their sum stays within trainingBudget * imageSpp.
 std::vector<uint64_t> trainingSchedule(const GuideConfig& c, uint64_t imageSpp);
