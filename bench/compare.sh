@@ -5,7 +5,8 @@
 # crashes with the LLVM 15 that may be present) and valgrind (the profile), makes the project
 # venv with the pinned Mitsuba and matplotlib, then runs bench/compare/run.py (see its header
 # for what it writes).
-# usage: bench/compare.sh [--quick] [--docs] [--skip-farm | --farm-only] [--new-reference] [--out DIR]
+# usage: bench/compare.sh [--quick] [--docs] [--skip-farm | --farm-only | --profile-only]
+#                         [--new-reference] [--out DIR]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"

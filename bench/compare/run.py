@@ -51,6 +51,9 @@ def args():
                     help="rerun only the farm's figures (overhead, scaling, memory, fleet, soak) "
                     "into OUT/performance.json (else docs/performance/performance.json) and "
                     "rewrite the tables")
+    ap.add_argument("--profile-only", action="store_true",
+                    help="rerun only the instruction profile into OUT/performance.json (else "
+                    "docs/performance/performance.json) and rewrite the tables")
     ap.add_argument("--part-a", action="store_true", help="only part A (error against time)")
     ap.add_argument("--cases", help="with --part-a: the cases to run, comma-separated")
     a = ap.parse_args()
@@ -74,29 +77,52 @@ def write(a, results):
         tables.copy_docs(a.out)
 
 
-def farm_only(a, cbox_dir, heavy_dir, t_start, load_before):
-    """The farm's rows measured again, the other rows kept from the last whole run."""
+def last_results(a):
+    """The results of the last whole run, with its error curves, for a part rerun alone."""
     src = os.path.join(a.out, "performance.json")
     if not os.path.exists(src):
         src = os.path.join(ROOT, "docs/performance/performance.json")
     results = json.load(open(src))
     if results.get("quick") != a.quick:
         sys.exit("compare: %s is of a %s run" % (src, "--quick" if results.get("quick") else "whole"))
-    # The error curves of that run, for the tables that are rewritten with the farm's rows.
     for f in ("compare.csv", "compare.md", "compare.png"):
         if not os.path.exists(os.path.join(a.out, f)):
             shutil.copy(os.path.join(ROOT, "docs/convergence/mitsuba", f), a.out)
     cv = curves.read_csv(os.path.join(a.out, "compare.csv"))
     for c in results["cases"]:
         c.update(curves.summarize(cv[c["name"]], c["reference_self_relmse"]))
+    return results
+
+
+def save(a, results):
+    text = json.dumps(results, indent=2).replace(ROOT + os.sep, "")
+    open(os.path.join(a.out, "performance.json"), "w").write(text + "\n")
+    write(a, results)
+
+
+def farm_only(a, cbox_dir, heavy_dir, t_start, load_before):
+    """The farm's rows measured again, the other rows kept from the last whole run."""
+    results = last_results(a)
     perf = results["performance"]
     ratios.farm_parts(a, cbox_dir, heavy_dir, perf, results["resolution"])
     perf["farm_run"] = {"date": time.strftime("%Y-%m-%d"), "load_before": load_before,
                         "load_after": os.getloadavg(), "seconds": time.time() - t_start}
-    text = json.dumps(results, indent=2).replace(ROOT + os.sep, "")
-    open(os.path.join(a.out, "performance.json"), "w").write(text + "\n")
-    write(a, results)
+    save(a, results)
     log("rewrote %s/performance.md with new farm figures in %.0f s" % (a.out, time.time() - t_start))
+    return 0
+
+
+def profile_only(a, cbox_dir, heavy_dir, t_start):
+    """The instruction profile measured again (instruction counts do not move with the load),
+    the other rows kept from the last whole run."""
+    results = last_results(a)
+    prof = instr_profile.run_all(a, cbox_dir, heavy_dir)
+    if prof is None:
+        sys.exit("compare: --profile-only needs valgrind")
+    prof["date"] = time.strftime("%Y-%m-%d")
+    results["performance"]["profile"] = prof
+    save(a, results)
+    log("rewrote %s/performance.md with a new profile in %.0f s" % (a.out, time.time() - t_start))
     return 0
 
 
@@ -114,6 +140,8 @@ def main():
     cbox_dir, heavy_dir = scenes.prepare(a.out, a.quick)
     if a.farm_only:
         return farm_only(a, cbox_dir, heavy_dir, t_start, load_before)
+    if a.profile_only:
+        return profile_only(a, cbox_dir, heavy_dir, t_start)
     cases = scenes.cases(cbox_dir, heavy_dir)
     res = 64 if a.quick else 256
     results = {"quick": a.quick, "resolution": res, "date": time.strftime("%Y-%m-%d")}

@@ -253,7 +253,10 @@ def profile_table(prof):
     cols = [(s, c) for s in ("cbox", "heavy") for c in ("wavefront", "scalar") if c in prof["scenes"].get(s, {})]
     L = ["", "### Where a sample's instructions go", "",
          "path_mis, depth 8, %dx%d at %d spp, one thread, under callgrind: instructions per camera "
-         "sample by stage (bench/profile/instructions.py)." % (prof["size"], prof["size"], prof["spp"]), "",
+         "sample by stage (bench/profile/instructions.py)%s." % (
+             prof["size"], prof["size"], prof["spp"],
+             ", of a later run (`bench/compare.sh --profile-only`, %s)" % prof["date"]
+             if prof.get("date") else ""), "",
          "| stage | " + " | ".join("%s, %s core" % sc for sc in cols) + " |",
          "|---|" + "---|" * len(cols)]
     stages = {}

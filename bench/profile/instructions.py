@@ -22,19 +22,43 @@ import subprocess
 import sys
 import tempfile
 
-# Stage and the pattern of the function names that belong to it, first match wins.
-STAGES = [
+# Stage and the pattern of the function names that belong to it, first match wins. Library
+# patterns are matched against the whole line (the object file is in brackets); the others
+# against the function's qualified name alone, without its parameter list, so that a function
+# taking a BSDF is not counted as the BSDF's.
+LIBRARY_STAGES = [
     ("Embree traversal", r"libembree"),
-    ("hit records (Accel::fill)", r"Accel::fill"),
-    ("ray packets in and out", r"loadPacket|storeHits|Accel::intersect|Accel::occluded"),
-    ("sample numbers", r"::values\(|::value\(|makeSampleId"),
-    ("film splat", r"splat|Filter::eval|expf"),
-    ("light sampling", r"samplePosition|Emitter|AreaLight|PointLight|sampleEmitter|DiscretePDF|squareToUniformTriangle"),
-    ("BSDF", r"BatchedBSDF|BSDF|Diffuse|Dielectric|Microfacet|Mirror|warp::"),
-    ("camera rays", r"Perspective|Transform::"),
-    ("path loop (inlined vector math, MIS, ray spawning)", r"runPaths|PathTracer|renderRows|Li\("),
-    ("image and error estimate", r"ErrorEstimator|Accumulator|WeightedTile"),
 ]
+STAGES = [
+    ("hit records (Accel::fill)", r"Accel::fill"),
+    ("ray packets in and out", r"loadPacket|storeHits|Accel::intersect$|Accel::occluded$"),
+    ("sample numbers", r"::values$|::value$|Values$|makeSampleId|sample_kernels"),
+    ("film splat", r"splat|Filter::eval|sampleFilm|addSample|expf"),
+    ("light sampling", r"sampleLights?$|finishLight|samplePosition|Emitter|AreaLight|PointLight"
+     r"|sampleEmitter|DiscretePDF|squareToUniformTriangle|traceShadows"),
+    ("BSDF", r"BatchedBSDF|BSDF|Bsdfs$|Diffuse|Dielectric|Microfacet|Mirror|warp::|sincosf"),
+    ("camera rays", r"Perspective|Transform::"),
+    ("path loop (inlined vector math, MIS, ray spawning)",
+     r"runPaths|PathTracer|PathStages|renderRows|renderTile|Li$|continuePath|russianRoulette"
+     r"|hitRadiance|offsetRayOrigin|leavingSide|spawnRay"),
+    ("image and error estimate", r"ErrorEstimator|Accumulator|WeightedTile|MergeBuffer"),
+]
+
+
+def function_name(entry):
+    """The qualified name of a callgrind_annotate entry "file:name(params) [object]"."""
+    name = entry.split(":", 1)[1] if not entry.startswith("???:") else entry[4:]
+    name = re.sub(r"\s*\[[^\]]*\]$", "", name).replace("(anonymous namespace)", "{anon}")
+    # Cut the parameter list: the first "(" outside template arguments (operator() aside).
+    depth = 0
+    for i, c in enumerate(name):
+        if c == "<":
+            depth += 1
+        elif c == ">":
+            depth -= 1
+        elif c == "(" and depth == 0 and not name[:i].endswith("operator"):
+            return name[:i]
+    return name
 
 
 def callgrind(tessera, scene, size, spp, extra, work):
@@ -63,12 +87,17 @@ def callgrind(tessera, scene, size, spp, extra, work):
 
 def stages(funcs):
     s = {}
-    for name, n in funcs.items():
-        for stage, pat in STAGES:
-            if re.search(pat, name):
+    for entry, n in funcs.items():
+        name = function_name(entry)
+        for stage, pat in LIBRARY_STAGES:
+            if re.search(pat, entry):
                 break
         else:
-            stage = "other (start-up, parsing, output, libc)"
+            for stage, pat in STAGES:
+                if re.search(pat, name):
+                    break
+            else:
+                stage = "other (start-up, parsing, output, libc)"
         s[stage] = s.get(stage, 0) + n
     return s
 

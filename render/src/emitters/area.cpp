@@ -34,6 +34,7 @@ public:
     float pdf(const EmitterQueryRecord& rec) const override {
         return toSolidAngle(mesh_->pdfArea(), rec);
     }
+    const Color3f* uniformAreaRadiance() const override { return &radiance_; }
     Color3f power() const override {
         return mesh_ ? radiance_ * (kPi * mesh_->surfaceArea()) : Color3f(0.0f);
     }

@@ -1,11 +1,13 @@
 #include "tessera/render/render/wavefront.h"
 
 #include <algorithm>
+#include <array>
 #include <functional>
 #include <unordered_map>
 #include <vector>
 
 #include "tessera/render/camera/camera.h"
+#include "tessera/render/emitters/area_light_table.h"
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/integrators/path_dimensions.h"
 #include "tessera/render/integrators/path_tracer.h"
@@ -29,9 +31,50 @@ struct Lanes {
     uint32_t* end() { return v.data() + n; }
 };
 
+// The light samples of one round as arrays per quantity, for sampleAreaLights
+// (area_light_table.h): what it reads, filled from the lanes, and what it writes.
+struct LightArrays {
+    // What sampleAreaLights reads (the first six), then what it writes.
+    enum Field : uint8_t {
+        // clang-format off
+        kRefX, kRefY, kRefZ, kUSelect, kU0, kU1,
+        kPX, kPY, kPZ, kNX, kNY, kNZ, kWiX, kWiY, kWiZ, kDist, kPdf, kLeR, kLeG, kLeB,
+        // clang-format on
+        kFields
+    };
+    std::array<std::vector<float>, kFields> f;
+    std::vector<int32_t> ok;
+
+    void reserve(uint32_t cap) {
+        const uint32_t padded = (cap + kAreaLightPad - 1) / kAreaLightPad * kAreaLightPad;
+        for (auto& v : f) v.assign(padded, 0.0f);
+        ok.assign(padded, 0);
+    }
+    size_t bytes() const {
+        size_t b = ok.capacity() * sizeof(int32_t);
+        for (const auto& v : f) b += v.capacity() * sizeof(float);
+        return b;
+    }
+    float* operator[](Field k) { return f[k].data(); }
+    AreaLightLanes lanes(uint32_t n) {
+        AreaLightLanes l;
+        l.n = n;
+        l.refX = f[kRefX].data(), l.refY = f[kRefY].data(), l.refZ = f[kRefZ].data();
+        l.uSelect = f[kUSelect].data(), l.u0 = f[kU0].data(), l.u1 = f[kU1].data();
+        l.pX = f[kPX].data(), l.pY = f[kPY].data(), l.pZ = f[kPZ].data();
+        l.nX = f[kNX].data(), l.nY = f[kNY].data(), l.nZ = f[kNZ].data();
+        l.wiX = f[kWiX].data(), l.wiY = f[kWiY].data(), l.wiZ = f[kWiZ].data();
+        l.dist = f[kDist].data(), l.pdf = f[kPdf].data();
+        l.leR = f[kLeR].data(), l.leG = f[kLeG].data(), l.leB = f[kLeB].data();
+        l.ok = ok.data();
+        return l;
+    }
+};
+
 }  // namespace wavefront_detail
 
 using wavefront_detail::Lanes;
+using wavefront_detail::LightArrays;
 
 // Per-slot path state, one array per quantity (indexed by slot), and the lane lists of
 // the stages.
@@ -60,6 +103,7 @@ struct PathBatch::Impl {
     std::vector<float> lightPdf;
     std::vector<Ray3f> shadow;
     std::vector<uint8_t> blocked;
+    LightArrays lightArrays;  // where the scene's lights sample over SIMD lanes
     // BSDF sampling.
     std::vector<BSDFQueryRecord> bsdfRec;
     std::vector<Color3f> bsdfWeight;
@@ -95,6 +139,7 @@ struct PathBatch::Impl {
         bsdfWeight.resize(c);
         bsdfPdf.resize(c);
         uBsdf.resize(c);
+        lightArrays.reserve(c);
         for (Lanes* l : {&freeSlots, &camera, &active, &hits, &next, &lights, &evals, &samples,
                          &shadowsFirst, &shadowsLater, &ended, &grouped})
             l->reserve(c);
@@ -109,6 +154,7 @@ struct PathBatch::Impl {
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf);
+        b += lightArrays.bytes();
         for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &next, &lights, &evals,
                                &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             add(l->v);
@@ -183,6 +229,7 @@ struct PathStages {
     const bool lights, environment;
     const BsdfTable table;
     const uint32_t nBsdfs;
+    const AreaLightTable* areaLights;  // the lights as flat arrays, where they qualify
 
     PathStages(const Scene& sc, const PathTracer& integrator, const Sampler& smp,
                PathBatch::Impl& b)
@@ -197,7 +244,8 @@ struct PathStages {
           lights(S.sampleLights && !sc.emitters().empty()),
           environment(!sc.infiniteEmitters().empty()),
           table(sc),
-          nBsdfs(uint32_t(table.bsdfs.size())) {}
+          nBsdfs(uint32_t(table.bsdfs.size())),
+          areaLights(sc.areaLights()) {}
 
     // This bounce's sample numbers, kDims per lane.
     static constexpr uint32_t kDims = pathdim::kPerBounce;
@@ -285,11 +333,13 @@ struct PathStages {
     void sampleLights() {
         B.evals.clear();
         if (B.lights.n > 0) {
-            for (uint32_t k = 0; k < B.lights.n; ++k) {
-                uint32_t i = B.lights.v[k];
-                if (sampleLight(scene, B.its[i], B.wi[i], u1(i, pathdim::kLightSelect),
-                                u2(i, pathdim::kLightPoint), B.light[i], B.lightRec[i]))
-                    B.evals.push(i);
+            if (!(areaLights && sampleAreaLightsOfLanes())) {
+                for (uint32_t k = 0; k < B.lights.n; ++k) {
+                    uint32_t i = B.lights.v[k];
+                    if (sampleLight(scene, B.its[i], B.wi[i], u1(i, pathdim::kLightSelect),
+                                    u2(i, pathdim::kLightPoint), B.light[i], B.lightRec[i]))
+                        B.evals.push(i);
+                }
             }
             forEachGroup(
                 B.evals, B.grouped, B.groupCount, nBsdfs, [&](uint32_t i) { return B.bsdf[i]; },
@@ -312,6 +362,44 @@ struct PathStages {
                             B.shadow[i]))
                 (B.st[i].depth == 1 ? B.shadowsFirst : B.shadowsLater).push(i);
         }
+    }
+
+    // sampleLight for every lane of B.lights at once over SIMD lanes (area_light_table.h),
+    // the same numbers bit for bit: the lanes with a sample go to B.evals. False, having
+    // sampled nothing, where the CPU has no SIMD target.
+    bool sampleAreaLightsOfLanes() {
+        using F = LightArrays;
+        LightArrays& a = B.lightArrays;
+        const uint32_t n = B.lights.n;
+        for (uint32_t k = 0; k < n; ++k) {
+            const uint32_t i = B.lights.v[k];
+            const Point3f& p = B.its[i].p;
+            a[F::kRefX][k] = p.x, a[F::kRefY][k] = p.y, a[F::kRefZ][k] = p.z;
+            a[F::kUSelect][k] = u1(i, pathdim::kLightSelect);
+            a[F::kU0][k] = u1(i, pathdim::kLightPoint);
+            a[F::kU1][k] = u1(i, pathdim::kLightPoint + 1);
+        }
+        if (!sampleAreaLights(*areaLights, a.lanes(n))) return false;
+        const float pSel = scene.emitterSelectionPdf();
+        for (uint32_t k = 0; k < n; ++k) {
+            if (!a.ok[k]) continue;
+            const uint32_t i = B.lights.v[k];
+            const Intersection& its = B.its[i];
+            LightQuery& q = B.light[i];
+            q.rec.ref = its.p;
+            q.rec.p = Point3f(a[F::kPX][k], a[F::kPY][k], a[F::kPZ][k]);
+            q.rec.n = Normal3f(a[F::kNX][k], a[F::kNY][k], a[F::kNZ][k]);
+            q.rec.wi = Vector3f(a[F::kWiX][k], a[F::kWiY][k], a[F::kWiZ][k]);
+            q.rec.dist = a[F::kDist][k];
+            q.rec.pdf = a[F::kPdf][k];
+            q.Le = Color3f(a[F::kLeR][k], a[F::kLeG][k], a[F::kLeB][k]);
+            q.pSel = pSel;
+            q.delta = false;
+            B.lightRec[i] = BSDFQueryRecord(B.wi[i], its.toLocal(q.rec.wi), Measure::SolidAngle);
+            B.lightRec[i].uv = its.uv;
+            B.evals.push(i);
+        }
+        return true;
     }
 
     // Roulette, then BSDF sampling per BSDF, then the next rays.

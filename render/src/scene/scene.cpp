@@ -1,6 +1,7 @@
 #include "tessera/render/scene/scene.h"
 
 #include "tessera/render/core/error.h"
+#include "tessera/render/emitters/area_light_table.h"
 #include "tessera/render/geometry/accel.h"
 
 namespace tessera {
@@ -76,6 +77,7 @@ void Scene::activate() {
         if (e->isInfinite()) infinite_.push_back(e.get());
 
     if (!traceable_) return;
+    if (needs.emitters) areaLights_ = AreaLightTable::build(emitters_);
     accel_ = std::make_unique<Accel>(bvhLayout_);
     for (auto& m : meshes_) accel_->addMesh(m.get());
     accel_->build();

@@ -34,12 +34,17 @@ public:
     size_t sample(float u) const {
         auto it = std::upper_bound(cdf_.begin() + 1, cdf_.end(), u);
         size_t i = size_t(std::distance(cdf_.begin(), it)) - 1;
-        i = std::min(i, size() - 1);
-        // Guard against landing on an empty bin through float ties at the boundaries.
+        return settle(std::min(i, size() - 1));
+    }
+    // The item sample() returns where its search lands on item i: i, or the nearest item of
+    // non-zero weight when float ties at the boundaries land it on an empty bin.
+    size_t settle(size_t i) const {
         while (i + 1 < size() && pdf(i) <= 0) ++i;
         while (i > 0 && pdf(i) <= 0) --i;
         return i;
     }
+    // The normalised CDF: size() + 1 entries from 0 to 1.
+    const std::vector<float>& cdf() const { return cdf_; }
     // As sample(), and rescales u to a fresh uniform number in [0, 1).
     size_t sampleReuse(float& u) const {
         size_t i = sample(u);

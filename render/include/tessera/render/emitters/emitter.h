@@ -43,6 +43,9 @@ public:
     virtual bool isDelta() const { return false; }
     // Lights at infinity: seen by rays that escape the scene.
     virtual bool isInfinite() const { return false; }
+    // An area light of uniform radiance on its mesh: that radiance, for the batched light
+    // sampling of area_light_table.h, which samples such lights as sample() does. Else null.
+    virtual const Color3f* uniformAreaRadiance() const { return nullptr; }
     // Total emitted power (for statistics and tests); zero if unknown.
     virtual Color3f power() const { return Color3f(0.0f); }
 

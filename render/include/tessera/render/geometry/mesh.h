@@ -55,6 +55,15 @@ public:
     // Uniform by area over the non-degenerate triangles.
     MeshSample samplePosition(Point2f s) const;
     float pdfArea() const { return area_ > 0 ? 1.0f / area_ : 0.0f; }
+    // The distribution samplePosition() picks triangles from.
+    const DiscretePDF& areaDistribution() const { return areaDistr_; }
+    // The normal samplePosition() gives every point of triangle f, or false where it depends
+    // on the point (vertex normals on both sides of the triangle).
+    bool fixedEmitterNormal(uint32_t f, Normal3f& n) const {
+        if (orientation_[f] == kMixed) return false;
+        n = orientation_[f] == kFlipped ? -triangleNormals_[f] : triangleNormals_[f];
+        return true;
+    }
 
     // Drops the shading-normal array (when the integrator never reads it).
     void dropNormals() {

@@ -15,6 +15,7 @@
 namespace tessera {
 
 class Accel;
+class AreaLightTable;
 enum class BvhLayout;  // geometry/accel.h
 
 class Scene : public Object {
@@ -53,6 +54,9 @@ public:
     // Picks one emitter uniformly (Nori's strategy); returns its selection probability.
     const Emitter* sampleEmitter(float& u, float& pdf) const;
     float emitterSelectionPdf() const { return emitters_.empty() ? 0.0f : 1.0f / emitters_.size(); }
+    // The emitters as flat arrays for light sampling over SIMD lanes, where they qualify
+    // (emitters/area_light_table.h) and the integrator samples lights; else null.
+    const AreaLightTable* areaLights() const { return areaLights_.get(); }
 
     // Radiance reaching a ray that leaves the scene (from emitters at infinity).
     Color3f evalEnvironment(const Ray3f& ray) const;
@@ -67,6 +71,7 @@ private:
     std::shared_ptr<Integrator> integrator_;
     std::shared_ptr<Sampler> sampler_;
     std::unique_ptr<Accel> accel_;
+    std::unique_ptr<AreaLightTable> areaLights_;
     BvhLayout bvhLayout_;
     bool traceable_ = true;
 };
