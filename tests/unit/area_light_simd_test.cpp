@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tessera/render/emitters/area_light_table.h"
+#include "tessera/render/integrators/lighting.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
 #include "test_util.h"
@@ -56,77 +57,97 @@ std::string light(const std::string& obj, const std::string& radiance) {
            "\"/></emitter></mesh>";
 }
 
-// Lanes of points and numbers: random ones, and numbers on every CDF entry of the table
-// (ties of std::upper_bound), at 0 and just below 1.
+// Lanes of hit records and numbers: hits of random rays in the scene with random numbers, and
+// numbers on every CDF entry of the table (ties of std::upper_bound), at 0 and just below 1.
 struct Inputs {
-    std::vector<float> refX, refY, refZ, uSelect, u0, u1;
-    uint32_t n = 0;
-    void add(Point3f p, float s, float a, float b) {
-        refX.push_back(p.x), refY.push_back(p.y), refZ.push_back(p.z);
-        uSelect.push_back(s), u0.push_back(a), u1.push_back(b);
-        ++n;
+    using L = AreaLightLanes;
+    std::vector<Intersection> its;
+    std::vector<std::vector<float>> in = std::vector<std::vector<float>>(L::kIns);
+
+    void add(const Intersection& h, float s, float a, float b) {
+        its.push_back(h);
+        const Vector3f v[] = {h.p, h.pError, h.ng, h.wi, h.shFrame.s, h.shFrame.t, h.shFrame.n};
+        for (int k = 0; k < 7; ++k)
+            for (int c = 0; c < 3; ++c) in[3 * k + c].push_back(v[k][c]);
+        in[L::kUSelect].push_back(s), in[L::kU0].push_back(a), in[L::kU1].push_back(b);
     }
-    void pad() {
-        while (refX.size() % kAreaLightPad) add({0, 0, 0}, 0, 0, 0), --n;
+    uint32_t size() const { return uint32_t(its.size()); }
+    size_t padded() const {
+        return (its.size() + kAreaLightPad - 1) / kAreaLightPad * kAreaLightPad;
     }
 };
 
-Inputs inputsFor(const AreaLightTable& t) {
+Inputs inputsFor(const Scene& scene) {
     Inputs in;
     std::mt19937 rng(7);
-    std::uniform_real_distribution<float> unit(0.0f, 0x1.fffffep-1f), pos(-2.5f, 2.5f);
+    std::uniform_real_distribution<float> unit(0.0f, 0x1.fffffep-1f), pos(-1.9f, 1.9f),
+        dir(-1.0f, 1.0f);
+    std::vector<Intersection> hits;
+    while (hits.size() < 600) {
+        Vector3f d(dir(rng), dir(rng), dir(rng));
+        if (!(squaredNorm(d) > 0.01f)) continue;
+        Intersection its;
+        if (scene.rayIntersect(Ray3f(Point3f(pos(rng), pos(rng) / 2 + 1, pos(rng)), normalize(d)),
+                               its))
+            hits.push_back(its);
+    }
     for (int k = 0; k < 3000; ++k)
-        in.add({pos(rng), pos(rng) + 1, pos(rng)}, unit(rng), unit(rng), unit(rng));
+        in.add(hits[size_t(k) % hits.size()], unit(rng), unit(rng), unit(rng));
     const float edges[] = {0.0f, 0x1.fffffep-1f, 0.5f};
-    for (float c : t.cdf)
-        for (float s : edges) in.add({0.1f, 0.2f, 0.3f}, s, c, 0.25f);
+    for (float c : scene.areaLights()->cdf)
+        for (float s : edges) in.add(hits[0], s, c, 0.25f);
     for (float s : edges)
-        for (float a : edges) in.add({0.1f, 1.9f, 0.3f}, s, a, a);  // on the quad's plane
-    in.pad();
+        for (float a : edges) in.add(hits[1], s, a, a);
     return in;
 }
 
-// Every lane of the kernel against the scalar emitter sample of the same numbers.
+// Every lane of the kernel against lighting.h's sampleLight and shadowRay with the same
+// numbers.
 void compareLanes(const Scene& scene, const Inputs& in, const std::string& target) {
-    const AreaLightTable& t = *scene.areaLights();
-    const size_t m = in.refX.size();
-    std::vector<std::vector<float>> out(14, std::vector<float>(m));
+    using L = AreaLightLanes;
+    const size_t m = in.padded();
+    std::vector<std::vector<float>> ins = in.in, outs(L::kOuts, std::vector<float>(m));
+    for (auto& v : ins) v.resize(m, 0.0f);
     std::vector<int32_t> ok(m);
-    AreaLightLanes l;
-    l.n = in.n;
-    l.refX = in.refX.data(), l.refY = in.refY.data(), l.refZ = in.refZ.data();
-    l.uSelect = in.uSelect.data(), l.u0 = in.u0.data(), l.u1 = in.u1.data();
-    float** outs[] = {&l.pX,  &l.pY,  &l.pZ,   &l.nX,  &l.nY,  &l.nZ,  &l.wiX,
-                      &l.wiY, &l.wiZ, &l.dist, &l.pdf, &l.leR, &l.leG, &l.leB};
-    for (int k = 0; k < 14; ++k) *outs[k] = out[k].data();
+    L l;
+    l.n = in.size();
+    for (int k = 0; k < L::kIns; ++k) l.in[k] = ins[size_t(k)].data();
+    for (int k = 0; k < L::kOuts; ++k) l.out[k] = outs[size_t(k)].data();
     l.ok = ok.data();
-    ASSERT_TRUE(sampleAreaLights(t, l)) << target;
+    ASSERT_TRUE(sampleAreaLights(*scene.areaLights(), l)) << target;
     uint32_t carried = 0;
-    for (uint32_t k = 0; k < in.n; ++k) {
-        float u = in.uSelect[k], pSel = 0;
-        const Emitter* e = scene.sampleEmitter(u, pSel);
-        EmitterQueryRecord rec(Point3f(in.refX[k], in.refY[k], in.refZ[k]));
-        const Color3f Le = e->sample(rec, Point2f(in.u0[k], in.u1[k]));
-        ASSERT_EQ(ok[k] != 0, !Le.isZero()) << target << ", lane " << k;
-        if (!ok[k]) continue;
+    for (uint32_t k = 0; k < in.size(); ++k) {
+        const Intersection& its = in.its[k];
+        LightQuery q;
+        BSDFQueryRecord b;
+        const bool sampled = sampleLight(scene, its, Vector3f(0, 0, 1), in.in[L::kUSelect][k],
+                                         Point2f(in.in[L::kU0][k], in.in[L::kU1][k]), q, b);
+        ASSERT_EQ(ok[k] != 0, sampled) << target << ", lane " << k;
+        if (!sampled) continue;
         ++carried;
-        const float scalar[14] = {rec.p.x,  rec.p.y,  rec.p.z,  rec.n.x, rec.n.y, rec.n.z, rec.wi.x,
-                                  rec.wi.y, rec.wi.z, rec.dist, rec.pdf, Le.r,    Le.g,    Le.b};
-        for (int q = 0; q < 14; ++q)
-            ASSERT_EQ(bitsOf(out[q][k]), bitsOf(scalar[q]))
-                << target << ", lane " << k << ", quantity " << q << ": " << out[q][k]
-                << " against " << scalar[q];
+        const Ray3f shadow = shadowRay(its, q.rec, q.delta);
+        const EmitterQueryRecord& r = q.rec;
+        const float scalar[L::kOuts] = {r.p.x,      r.p.y,      r.p.z,      r.n.x,      r.n.y,
+                                        r.n.z,      r.wi.x,     r.wi.y,     r.wi.z,     r.dist,
+                                        r.pdf,      q.Le.r,     q.Le.g,     q.Le.b,     b.wo.x,
+                                        b.wo.y,     b.wo.z,     shadow.o.x, shadow.o.y, shadow.o.z,
+                                        shadow.d.x, shadow.d.y, shadow.d.z, shadow.maxt};
+        EXPECT_EQ(shadow.mint, 0.0f);
+        for (int o = 0; o < L::kOuts; ++o)
+            ASSERT_EQ(bitsOf(outs[size_t(o)][k]), bitsOf(scalar[o]))
+                << target << ", lane " << k << ", output " << o << ": " << outs[size_t(o)][k]
+                << " against " << scalar[o];
     }
     // Both outcomes occur: the comparison covers samples that carry light and ones that do not.
-    EXPECT_GT(carried, in.n / 4) << target;
-    EXPECT_LT(carried, in.n) << target;
+    EXPECT_GT(carried, in.size() / 4) << target;
+    EXPECT_LT(carried, in.size()) << target;
 }
 
 TEST(AreaLightSimd, LanesEqualScalarSamplingOnEveryTarget) {
     testing::ScratchDir dir;
     auto scene = sceneWith(dir, light("quad.obj", "10 10 10") + light("strip.obj", "1 0 2"));
     ASSERT_NE(scene->areaLights(), nullptr);
-    const Inputs in = inputsFor(*scene->areaLights());
+    const Inputs in = inputsFor(*scene);
     std::string names;
     for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
         hwy::SetSupportedTargetsForTest(target);

@@ -4,7 +4,8 @@
 //
 // Each step is the scalar code's, operation for operation, named after it: Scene::sampleEmitter,
 // DiscretePDF::sample and sampleReuse, warp::squareToUniformTriangle, Mesh::samplePosition, the
-// EmitterQueryRecord constructor, AreaLight's toSolidAngle and eval. The build compiles the
+// EmitterQueryRecord constructor, AreaLight's toSolidAngle and eval, Frame::toLocal and
+// lighting.h's shadowRay (geometry/spawn-inl.h). The build compiles the
 // renderer with -ffp-contract=off, so that no multiply and add here (or there) is fused, and
 // the lanes' results are the scalar ones bit for bit.
 #undef HWY_TARGET_INCLUDE
@@ -12,6 +13,7 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include "geometry/spawn-inl.h"
 #include "tessera/render/emitters/area_light_table.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -23,24 +25,27 @@ namespace hn = hwy::HWY_NAMESPACE;
 bool SampleAreaLights(const AreaLightTable&, const AreaLightLanes&) { return false; }
 #else
 
-using DF = hn::ScalableTag<float>;
-using DI = hn::RebindToSigned<DF>;
-using VF = hn::Vec<DF>;
+using spawn::HWY_NAMESPACE::DF;
+using spawn::HWY_NAMESPACE::DI;
+using spawn::HWY_NAMESPACE::Dot;
+using spawn::HWY_NAMESPACE::MF;
+using spawn::HWY_NAMESPACE::V3;
+using spawn::HWY_NAMESPACE::VF;
 using VI = hn::Vec<DI>;
-using MF = hn::Mask<DF>;
+using L = AreaLightLanes;
 
-// The three coordinates of one point or direction per lane.
-struct V3 {
-    VF x, y, z;
-};
-
-HWY_INLINE V3 Gather3(const float* x, const float* y, const float* z, VI i) {
+HWY_INLINE V3 Gather3(const std::vector<float>& x, const std::vector<float>& y,
+                      const std::vector<float>& z, VI i) {
     const DF d;
-    return {hn::GatherIndex(d, x, i), hn::GatherIndex(d, y, i), hn::GatherIndex(d, z, i)};
+    return {hn::GatherIndex(d, x.data(), i), hn::GatherIndex(d, y.data(), i),
+            hn::GatherIndex(d, z.data(), i)};
 }
-
-// dot(a, b) as vector.h sums it: (x + y) + z.
-HWY_INLINE VF Dot(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+HWY_INLINE V3 In3(const L& l, L::In x, size_t k) {
+    return spawn::HWY_NAMESPACE::Load3(l.in[x], l.in[x + 1], l.in[x + 2], k);
+}
+HWY_INLINE void Out3(const L& l, L::Out x, const V3& v, size_t k) {
+    spawn::HWY_NAMESPACE::Store3(v, l.out[x], l.out[x + 1], l.out[x + 2], k);
+}
 
 // DiscretePDF::sample's std::upper_bound over entries 1..count of each lane's CDF (from
 // `cdfBase`) for u: the first entry above u, relative to the base (count + 1 if none).
@@ -62,49 +67,56 @@ HWY_INLINE VI UpperBound(const AreaLightTable& t, VI cdfBase, VI count, VF u) {
     return first;
 }
 
-HWY_INLINE void SampleVector(const AreaLightTable& t, const AreaLightLanes& l, size_t k) {
+// Scene::sampleEmitter, then DiscretePDF::sampleReuse over the emitter's triangles: the
+// emitter, the triangle (an index into the triangle arrays) and the reused number.
+HWY_INLINE void PickTriangle(const AreaLightTable& t, VF uSelect, VF u, VI& e, VI& tri,
+                             VF& uTriangle) {
     const DF d;
     const DI di;
-    const VF zero = hn::Zero(d), one = hn::Set(d, 1.0f);
     const int32_t emitters = int32_t(t.emitterCount());
-
-    // Scene::sampleEmitter: uniform over the emitters.
-    const VF uSelect = hn::LoadU(d, l.uSelect + k);
-    VI e = hn::ConvertTo(di, uSelect * hn::Set(d, float(emitters)));
+    e = hn::ConvertTo(di, uSelect * hn::Set(d, float(emitters)));
     // (The floor of 0 changes no number in [0, 1); it keeps the padding lanes' garbage from
     // indexing outside the table.)
     e = hn::Max(hn::Min(e, hn::Set(di, emitters - 1)), hn::Zero(di));
-
-    // DiscretePDF::sampleReuse over the emitter's triangles.
     const VI firstTriangle = hn::GatherIndex(di, t.firstTriangle.data(), e);
     const VI count = hn::GatherIndex(di, t.triangleCount.data(), e);
     const VI cdfBase = hn::GatherIndex(di, t.firstCdf.data(), e);
-    const VF u = hn::LoadU(d, l.u0 + k);
     VI i = UpperBound(t, cdfBase, count, u) - hn::Set(di, 1);
     i = hn::Min(i, count - hn::Set(di, 1));
     const VI f = hn::GatherIndex(di, t.settled.data(), firstTriangle + i);
     const VF c0 = hn::GatherIndex(d, t.cdf.data(), cdfBase + f);
     const VF c1 = hn::GatherIndex(d, t.cdf.data(), cdfBase + f + hn::Set(di, 1));
     const VF p = c1 - c0;
+    const VF zero = hn::Zero(d);
     const VF reused = hn::Min(hn::Max((u - c0) / p, zero), hn::Set(d, 0x1.fffffep-1f));
-    const VF uTriangle = hn::IfThenElseZero(p > zero, reused);
+    uTriangle = hn::IfThenElseZero(p > zero, reused);
+    tri = firstTriangle + f;
+}
+
+HWY_INLINE void SampleVector(const AreaLightTable& t, const L& l, size_t k) {
+    const DF d;
+    const DI di;
+    const VF zero = hn::Zero(d), one = hn::Set(d, 1.0f);
+    VI e, tri;
+    VF uTriangle;
+    PickTriangle(t, hn::LoadU(d, l.in[L::kUSelect] + k), hn::LoadU(d, l.in[L::kU0] + k), e, tri,
+                 uTriangle);
 
     // warp::squareToUniformTriangle, then the point Mesh::samplePosition makes of it.
     const VF su = hn::Sqrt(uTriangle);
     const VF bx = one - su;
-    const VF by = hn::LoadU(d, l.u1 + k) * su;
+    const VF by = hn::LoadU(d, l.in[L::kU1] + k) * su;
     const VF b0 = one - bx - by;
-    const VI tri = firstTriangle + f;
-    const V3 p0 = Gather3(t.p0x.data(), t.p0y.data(), t.p0z.data(), tri);
-    const V3 p1 = Gather3(t.p1x.data(), t.p1y.data(), t.p1z.data(), tri);
-    const V3 p2 = Gather3(t.p2x.data(), t.p2y.data(), t.p2z.data(), tri);
+    const V3 p0 = Gather3(t.p0x, t.p0y, t.p0z, tri);
+    const V3 p1 = Gather3(t.p1x, t.p1y, t.p1z, tri);
+    const V3 p2 = Gather3(t.p2x, t.p2y, t.p2z, tri);
     const V3 pos{p0.x * b0 + p1.x * bx + p2.x * by, p0.y * b0 + p1.y * bx + p2.y * by,
                  p0.z * b0 + p1.z * bx + p2.z * by};
-    const V3 n = Gather3(t.nx.data(), t.ny.data(), t.nz.data(), tri);
+    const V3 n = Gather3(t.nx, t.ny, t.nz, tri);
 
     // EmitterQueryRecord(ref, p, n): distance and unit direction.
-    const V3 dir{pos.x - hn::LoadU(d, l.refX + k), pos.y - hn::LoadU(d, l.refY + k),
-                 pos.z - hn::LoadU(d, l.refZ + k)};
+    const V3 ref = In3(l, L::kPX, k);
+    const V3 dir{pos.x - ref.x, pos.y - ref.y, pos.z - ref.z};
     const VF dist = hn::Sqrt(Dot(dir, dir));
     const VF inv = one / dist;
     const MF away = dist > zero;
@@ -112,9 +124,8 @@ HWY_INLINE void SampleVector(const AreaLightTable& t, const AreaLightLanes& l, s
                 hn::IfThenElse(away, dir.z * inv, one)};
 
     // AreaLight's toSolidAngle, then eval() / pdf.
-    const VF pdfArea = hn::GatherIndex(d, t.pdfArea.data(), e);
     const VF cosL = hn::Neg(Dot(n, wi));
-    VF pdf = pdfArea * dist * dist / cosL;
+    VF pdf = hn::GatherIndex(d, t.pdfArea.data(), e) * dist * dist / cosL;
     pdf = hn::IfThenElseZero(hn::And(hn::And(cosL > zero, away), hn::IsFinite(pdf)), pdf);
     const VF invPdf = one / pdf;
     const VF leR = hn::GatherIndex(d, t.radianceR.data(), e) * invPdf;
@@ -125,11 +136,20 @@ HWY_INLINE void SampleVector(const AreaLightTable& t, const AreaLightLanes& l, s
         hn::And(pdf > zero, hn::Not(hn::And(hn::And(leR == zero, leG == zero), leB == zero)));
     const auto ok = hn::And(hasArea, hn::RebindMask(di, carries));
 
-    hn::StoreU(pos.x, d, l.pX + k), hn::StoreU(pos.y, d, l.pY + k), hn::StoreU(pos.z, d, l.pZ + k);
-    hn::StoreU(n.x, d, l.nX + k), hn::StoreU(n.y, d, l.nY + k), hn::StoreU(n.z, d, l.nZ + k);
-    hn::StoreU(wi.x, d, l.wiX + k), hn::StoreU(wi.y, d, l.wiY + k), hn::StoreU(wi.z, d, l.wiZ + k);
-    hn::StoreU(dist, d, l.dist + k), hn::StoreU(pdf, d, l.pdf + k);
-    hn::StoreU(leR, d, l.leR + k), hn::StoreU(leG, d, l.leG + k), hn::StoreU(leB, d, l.leB + k);
+    // The BSDF query's wo (Frame::toLocal) and the shadow segment (lighting.h's shadowRay).
+    const V3 s = In3(l, L::kSX, k), tv = In3(l, L::kTX, k), sn = In3(l, L::kNX, k);
+    const V3 wo{Dot(wi, s), Dot(wi, tv), Dot(wi, sn)};
+    V3 origin, shadowDir;
+    VF maxt;
+    spawn::HWY_NAMESPACE::SpawnRayTo(ref, In3(l, L::kErrX, k), In3(l, L::kNgX, k),
+                                     In3(l, L::kBackX, k), sn, pos, n, origin, shadowDir, maxt);
+
+    Out3(l, L::kLightPX, pos, k), Out3(l, L::kLightNX, n, k), Out3(l, L::kWiX, wi, k);
+    hn::StoreU(dist, d, l.out[L::kDist] + k), hn::StoreU(pdf, d, l.out[L::kPdf] + k);
+    hn::StoreU(leR, d, l.out[L::kLeR] + k), hn::StoreU(leG, d, l.out[L::kLeG] + k);
+    hn::StoreU(leB, d, l.out[L::kLeB] + k);
+    Out3(l, L::kWoX, wo, k), Out3(l, L::kOriginX, origin, k), Out3(l, L::kDirX, shadowDir, k);
+    hn::StoreU(maxt, d, l.out[L::kMaxt] + k);
     hn::StoreU(hn::IfThenElseZero(ok, hn::Set(di, 1)), di, l.ok + k);
 }
 

@@ -34,38 +34,32 @@ struct Lanes {
 // The light samples of one round as arrays per quantity, for sampleAreaLights
 // (area_light_table.h): what it reads, filled from the lanes, and what it writes.
 struct LightArrays {
-    // What sampleAreaLights reads (the first six), then what it writes.
-    enum Field : uint8_t {
-        // clang-format off
-        kRefX, kRefY, kRefZ, kUSelect, kU0, kU1,
-        kPX, kPY, kPZ, kNX, kNY, kNZ, kWiX, kWiY, kWiZ, kDist, kPdf, kLeR, kLeG, kLeB,
-        // clang-format on
-        kFields
-    };
-    std::array<std::vector<float>, kFields> f;
+    using L = AreaLightLanes;
+    std::array<std::vector<float>, L::kIns> in;
+    std::array<std::vector<float>, L::kOuts> out;
     std::vector<int32_t> ok;
 
     void reserve(uint32_t cap) {
         const uint32_t padded = (cap + kAreaLightPad - 1) / kAreaLightPad * kAreaLightPad;
-        for (auto& v : f) v.assign(padded, 0.0f);
+        for (auto& v : in) v.assign(padded, 0.0f);
+        for (auto& v : out) v.assign(padded, 0.0f);
         ok.assign(padded, 0);
     }
     size_t bytes() const {
         size_t b = ok.capacity() * sizeof(int32_t);
-        for (const auto& v : f) b += v.capacity() * sizeof(float);
+        for (const auto& v : in) b += v.capacity() * sizeof(float);
+        for (const auto& v : out) b += v.capacity() * sizeof(float);
         return b;
     }
-    float* operator[](Field k) { return f[k].data(); }
+    void set(L::In f, uint32_t k, const Vector3f& v) {
+        in[f][k] = v.x, in[f + 1][k] = v.y, in[f + 2][k] = v.z;
+    }
+    Vector3f get(L::Out f, uint32_t k) const { return {out[f][k], out[f + 1][k], out[f + 2][k]}; }
     AreaLightLanes lanes(uint32_t n) {
         AreaLightLanes l;
         l.n = n;
-        l.refX = f[kRefX].data(), l.refY = f[kRefY].data(), l.refZ = f[kRefZ].data();
-        l.uSelect = f[kUSelect].data(), l.u0 = f[kU0].data(), l.u1 = f[kU1].data();
-        l.pX = f[kPX].data(), l.pY = f[kPY].data(), l.pZ = f[kPZ].data();
-        l.nX = f[kNX].data(), l.nY = f[kNY].data(), l.nZ = f[kNZ].data();
-        l.wiX = f[kWiX].data(), l.wiY = f[kWiY].data(), l.wiZ = f[kWiZ].data();
-        l.dist = f[kDist].data(), l.pdf = f[kPdf].data();
-        l.leR = f[kLeR].data(), l.leG = f[kLeG].data(), l.leB = f[kLeB].data();
+        for (int k = 0; k < L::kIns; ++k) l.in[k] = in[k].data();
+        for (int k = 0; k < L::kOuts; ++k) l.out[k] = out[k].data();
         l.ok = ok.data();
         return l;
     }
@@ -332,8 +326,11 @@ struct PathStages {
     // lanes with a contribution get a shadow ray.
     void sampleLights() {
         B.evals.clear();
+        // Whether this round's shadow rays came with its light samples.
+        bool batched = false;
         if (B.lights.n > 0) {
-            if (!(areaLights && sampleAreaLightsOfLanes())) {
+            batched = areaLights && sampleAreaLightsOfLanes();
+            if (!batched) {
                 for (uint32_t k = 0; k < B.lights.n; ++k) {
                     uint32_t i = B.lights.v[k];
                     if (sampleLight(scene, B.its[i], B.wi[i], u1(i, pathdim::kLightSelect),
@@ -357,27 +354,32 @@ struct PathStages {
         B.shadowsLater.clear();
         for (uint32_t k = 0; k < B.evals.n; ++k) {
             uint32_t i = B.evals.v[k];
-            if (finishLight(B.light[i], B.its[i], B.lightRec[i], B.lightF[i],
-                            S.mis ? B.lightPdf[i] : 0.0f, S.mis, B.st[i].beta, B.contribution[i],
-                            B.shadow[i]))
+            const float pdf = S.mis ? B.lightPdf[i] : 0.0f;
+            if (batched ? lightWeight(B.light[i], B.lightRec[i], B.lightF[i], pdf, S.mis,
+                                      B.st[i].beta, B.contribution[i])
+                        : finishLight(B.light[i], B.its[i], B.lightRec[i], B.lightF[i], pdf, S.mis,
+                                      B.st[i].beta, B.contribution[i], B.shadow[i]))
                 (B.st[i].depth == 1 ? B.shadowsFirst : B.shadowsLater).push(i);
         }
     }
 
     // sampleLight for every lane of B.lights at once over SIMD lanes (area_light_table.h),
-    // the same numbers bit for bit: the lanes with a sample go to B.evals. False, having
-    // sampled nothing, where the CPU has no SIMD target.
+    // and each sample's shadow ray (into B.shadow): the same numbers bit for bit. The lanes
+    // with a sample go to B.evals. False, having sampled nothing, where the CPU has no SIMD
+    // target.
     bool sampleAreaLightsOfLanes() {
-        using F = LightArrays;
+        using L = AreaLightLanes;
         LightArrays& a = B.lightArrays;
         const uint32_t n = B.lights.n;
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.lights.v[k];
-            const Point3f& p = B.its[i].p;
-            a[F::kRefX][k] = p.x, a[F::kRefY][k] = p.y, a[F::kRefZ][k] = p.z;
-            a[F::kUSelect][k] = u1(i, pathdim::kLightSelect);
-            a[F::kU0][k] = u1(i, pathdim::kLightPoint);
-            a[F::kU1][k] = u1(i, pathdim::kLightPoint + 1);
+            const Intersection& its = B.its[i];
+            a.set(L::kPX, k, its.p), a.set(L::kErrX, k, its.pError), a.set(L::kNgX, k, its.ng);
+            a.set(L::kBackX, k, its.wi), a.set(L::kSX, k, its.shFrame.s);
+            a.set(L::kTX, k, its.shFrame.t), a.set(L::kNX, k, its.shFrame.n);
+            a.in[L::kUSelect][k] = u1(i, pathdim::kLightSelect);
+            a.in[L::kU0][k] = u1(i, pathdim::kLightPoint);
+            a.in[L::kU1][k] = u1(i, pathdim::kLightPoint + 1);
         }
         if (!sampleAreaLights(*areaLights, a.lanes(n))) return false;
         const float pSel = scene.emitterSelectionPdf();
@@ -387,16 +389,18 @@ struct PathStages {
             const Intersection& its = B.its[i];
             LightQuery& q = B.light[i];
             q.rec.ref = its.p;
-            q.rec.p = Point3f(a[F::kPX][k], a[F::kPY][k], a[F::kPZ][k]);
-            q.rec.n = Normal3f(a[F::kNX][k], a[F::kNY][k], a[F::kNZ][k]);
-            q.rec.wi = Vector3f(a[F::kWiX][k], a[F::kWiY][k], a[F::kWiZ][k]);
-            q.rec.dist = a[F::kDist][k];
-            q.rec.pdf = a[F::kPdf][k];
-            q.Le = Color3f(a[F::kLeR][k], a[F::kLeG][k], a[F::kLeB][k]);
+            q.rec.p = a.get(L::kLightPX, k);
+            q.rec.n = a.get(L::kLightNX, k);
+            q.rec.wi = a.get(L::kWiX, k);
+            q.rec.dist = a.out[L::kDist][k];
+            q.rec.pdf = a.out[L::kPdf][k];
+            q.Le = Color3f(a.out[L::kLeR][k], a.out[L::kLeG][k], a.out[L::kLeB][k]);
             q.pSel = pSel;
             q.delta = false;
-            B.lightRec[i] = BSDFQueryRecord(B.wi[i], its.toLocal(q.rec.wi), Measure::SolidAngle);
+            B.lightRec[i] = BSDFQueryRecord(B.wi[i], a.get(L::kWoX, k), Measure::SolidAngle);
             B.lightRec[i].uv = its.uv;
+            B.shadow[i] =
+                Ray3f(a.get(L::kOriginX, k), a.get(L::kDirX, k), 0.0f, a.out[L::kMaxt][k]);
             B.evals.push(i);
         }
         return true;

@@ -54,15 +54,31 @@ public:
 // vectors; what lies past n is ignored and may be overwritten).
 inline constexpr uint32_t kAreaLightPad = 64;
 struct AreaLightLanes {
+    // In: the lit point's hit record (Intersection: p, pError, ng, wi, the shading frame's s, t
+    // and n), then the emitter selection number and the point's two numbers.
+    enum In : uint8_t {
+        // clang-format off
+        kPX, kPY, kPZ, kErrX, kErrY, kErrZ, kNgX, kNgY, kNgZ, kBackX, kBackY, kBackZ,
+        kSX, kSY, kSZ, kTX, kTY, kTZ, kNX, kNY, kNZ, kUSelect, kU0, kU1,
+        // clang-format on
+        kIns
+    };
+    // Out: EmitterQueryRecord's p, n, wi, dist and pdf; radiance / pdf; wi in the shading
+    // frame (the BSDF query's wo); the shadow segment spawnRayTo(its, p, &n) makes (origin,
+    // direction, maxt; mint 0).
+    enum Out : uint8_t {
+        // clang-format off
+        kLightPX, kLightPY, kLightPZ, kLightNX, kLightNY, kLightNZ, kWiX, kWiY, kWiZ, kDist,
+        kPdf, kLeR, kLeG, kLeB, kWoX, kWoY, kWoZ, kOriginX, kOriginY, kOriginZ, kDirX, kDirY,
+        kDirZ, kMaxt,
+        // clang-format on
+        kOuts
+    };
     uint32_t n = 0;
-    // In: the lit point, the emitter selection number and the point's two numbers.
-    const float *refX = nullptr, *refY = nullptr, *refZ = nullptr;
-    const float *uSelect = nullptr, *u0 = nullptr, *u1 = nullptr;
-    // Out: EmitterQueryRecord's p, n, wi, dist and pdf; radiance / pdf; whether the sample
-    // can carry light (1) or not (0, the rest unspecified), as Emitter::sample's non-zero.
-    float *pX = nullptr, *pY = nullptr, *pZ = nullptr, *nX = nullptr, *nY = nullptr, *nZ = nullptr;
-    float *wiX = nullptr, *wiY = nullptr, *wiZ = nullptr, *dist = nullptr, *pdf = nullptr;
-    float *leR = nullptr, *leG = nullptr, *leB = nullptr;
+    const float* in[kIns] = {};
+    float* out[kOuts] = {};
+    // Whether the sample can carry light (1) or not (0, the outputs unspecified), as
+    // Emitter::sample's non-zero.
     int32_t* ok = nullptr;
 };
 

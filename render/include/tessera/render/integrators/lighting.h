@@ -84,15 +84,22 @@ inline bool sampleLight(const Scene& scene, const Intersection& its, const Vecto
 }
 
 // The unoccluded contribution of a light sample given the BSDF's value `f` and density
-// `bsdfPdf` for it, and the shadow ray that decides whether it counts.
-inline bool finishLight(const LightQuery& q, const Intersection& its, const BSDFQueryRecord& b,
-                        const Color3f& f, float bsdfPdf, bool mis, const Color3f& beta,
-                        Color3f& contribution, Ray3f& shadow) {
+// `bsdfPdf` for it; false when it carries nothing.
+inline bool lightWeight(const LightQuery& q, const BSDFQueryRecord& b, const Color3f& f,
+                        float bsdfPdf, bool mis, const Color3f& beta, Color3f& contribution) {
     if (f.isZero()) return false;
     float cosO = std::max(0.0f, Frame::cosTheta(b.wo));
     if (cosO == 0) return false;
     float w = (mis && !q.delta) ? misWeight(q.rec.pdf * q.pSel, bsdfPdf) : 1.0f;
     contribution = beta * f * q.Le * (w * cosO / q.pSel);
+    return true;
+}
+
+// lightWeight, and the shadow ray that decides whether the contribution counts.
+inline bool finishLight(const LightQuery& q, const Intersection& its, const BSDFQueryRecord& b,
+                        const Color3f& f, float bsdfPdf, bool mis, const Color3f& beta,
+                        Color3f& contribution, Ray3f& shadow) {
+    if (!lightWeight(q, b, f, bsdfPdf, mis, beta, contribution)) return false;
     shadow = shadowRay(its, q.rec, q.delta);
     return true;
 }
