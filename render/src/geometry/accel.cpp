@@ -211,6 +211,14 @@ bool Accel::intersect(const Ray3f& ray, Intersection& its) const {
     return true;
 }
 
+Point2f Accel::hitUV(const Mesh& mesh, const RayHit& hit) {
+    const float b1 = hit.u, b2 = hit.v, b0 = 1 - b1 - b2;
+    if (!mesh.hasUVs()) return Point2f(b1, b2);
+    const uint32_t* t = mesh.triangle(hit.primID);
+    Point2f u0 = mesh.uv(t[0]), u1 = mesh.uv(t[1]), u2 = mesh.uv(t[2]);
+    return Point2f(u0.x * b0 + u1.x * b1 + u2.x * b2, u0.y * b0 + u1.y * b1 + u2.y * b2);
+}
+
 void Accel::fill(const Ray3f& ray, const RayHit& hit, Intersection& its) const {
     const Mesh* mesh = meshes_[hit.geomID];
     uint32_t f = hit.primID;
@@ -232,12 +240,7 @@ void Accel::fill(const Ray3f& ray, const RayHit& hit, Intersection& its) const {
     its.pError = barycentricError(p0, p1, p2, b0, b1, b2) + vabs(ng) * (floatGamma(3) * edge);
     its.wi = -ray.d;
     its.ng = ng;
-    if (mesh->hasUVs()) {
-        Point2f u0 = mesh->uv(t[0]), u1 = mesh->uv(t[1]), u2 = mesh->uv(t[2]);
-        its.uv = Point2f(u0.x * b0 + u1.x * b1 + u2.x * b2, u0.y * b0 + u1.y * b1 + u2.y * b2);
-    } else {
-        its.uv = Point2f(b1, b2);
-    }
+    its.uv = hitUV(*mesh, hit);
     if (mesh->hasNormals()) {
         Normal3f n =
             normalize(mesh->normal(t[0]) * b0 + mesh->normal(t[1]) * b1 + mesh->normal(t[2]) * b2);

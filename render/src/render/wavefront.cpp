@@ -9,6 +9,7 @@
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/emitters/area_light_table.h"
 #include "tessera/render/geometry/accel.h"
+#include "tessera/render/geometry/hit_lanes.h"
 #include "tessera/render/integrators/path_dimensions.h"
 #include "tessera/render/integrators/path_tracer.h"
 #include "tessera/render/render/film_sample.h"
@@ -31,19 +32,19 @@ struct Lanes {
     uint32_t* end() { return v.data() + n; }
 };
 
-// The light samples of one round as arrays per quantity, for sampleAreaLights
-// (area_light_table.h): what it reads, filled from the lanes, and what it writes.
-struct LightArrays {
-    using L = AreaLightLanes;
+// One round's lanes of a SIMD kernel as arrays per quantity (Lanes: AreaLightLanes or
+// HitLanes): what the kernel reads, filled from the lanes, and what it writes.
+template <class L>
+struct LaneArrays {
     std::array<std::vector<float>, L::kIns> in;
     std::array<std::vector<float>, L::kOuts> out;
-    std::vector<int32_t> ok;
+    std::vector<int32_t> ok;  // AreaLightLanes' flags
 
-    void reserve(uint32_t cap) {
-        const uint32_t padded = (cap + kAreaLightPad - 1) / kAreaLightPad * kAreaLightPad;
+    void reserve(uint32_t cap, uint32_t pad) {
+        const uint32_t padded = (cap + pad - 1) / pad * pad;
         for (auto& v : in) v.assign(padded, 0.0f);
         for (auto& v : out) v.assign(padded, 0.0f);
-        ok.assign(padded, 0);
+        if constexpr (requires(L l) { l.ok; }) ok.assign(padded, 0);
     }
     size_t bytes() const {
         size_t b = ok.capacity() * sizeof(int32_t);
@@ -51,24 +52,26 @@ struct LightArrays {
         for (const auto& v : out) b += v.capacity() * sizeof(float);
         return b;
     }
-    void set(L::In f, uint32_t k, const Vector3f& v) {
+    void set(typename L::In f, uint32_t k, const Vector3f& v) {
         in[f][k] = v.x, in[f + 1][k] = v.y, in[f + 2][k] = v.z;
     }
-    Vector3f get(L::Out f, uint32_t k) const { return {out[f][k], out[f + 1][k], out[f + 2][k]}; }
-    AreaLightLanes lanes(uint32_t n) {
-        AreaLightLanes l;
+    Vector3f get(typename L::Out f, uint32_t k) const {
+        return {out[f][k], out[f + 1][k], out[f + 2][k]};
+    }
+    L lanes(uint32_t n) {
+        L l;
         l.n = n;
         for (int k = 0; k < L::kIns; ++k) l.in[k] = in[k].data();
         for (int k = 0; k < L::kOuts; ++k) l.out[k] = out[k].data();
-        l.ok = ok.data();
+        if constexpr (requires { l.ok; }) l.ok = ok.data();
         return l;
     }
 };
 
 }  // namespace wavefront_detail
 
+using wavefront_detail::LaneArrays;
 using wavefront_detail::Lanes;
-using wavefront_detail::LightArrays;
 
 // Per-slot path state, one array per quantity (indexed by slot), and the lane lists of
 // the stages.
@@ -97,15 +100,16 @@ struct PathBatch::Impl {
     std::vector<float> lightPdf;
     std::vector<Ray3f> shadow;
     std::vector<uint8_t> blocked;
-    LightArrays lightArrays;  // where the scene's lights sample over SIMD lanes
+    LaneArrays<AreaLightLanes> lightArrays;  // where the lights sample over SIMD lanes
+    LaneArrays<HitLanes> hitArrays;
     // BSDF sampling.
     std::vector<BSDFQueryRecord> bsdfRec;
     std::vector<Color3f> bsdfWeight;
     std::vector<float> bsdfPdf;
     std::vector<Point2f> uBsdf;
     // Stage lists.
-    Lanes freeSlots, camera, active, hits, next, lights, evals, samples, shadowsFirst, shadowsLater,
-        ended, grouped;
+    Lanes freeSlots, camera, active, hits, fills, next, lights, evals, samples, shadowsFirst,
+        shadowsLater, ended, grouped;
     std::vector<uint32_t> groupCount;
 
     explicit Impl(uint32_t c) : cap(c) {
@@ -133,9 +137,10 @@ struct PathBatch::Impl {
         bsdfWeight.resize(c);
         bsdfPdf.resize(c);
         uBsdf.resize(c);
-        lightArrays.reserve(c);
-        for (Lanes* l : {&freeSlots, &camera, &active, &hits, &next, &lights, &evals, &samples,
-                         &shadowsFirst, &shadowsLater, &ended, &grouped})
+        lightArrays.reserve(c, kAreaLightPad);
+        hitArrays.reserve(c, kHitPad);
+        for (Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
+                         &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             l->reserve(c);
     }
 
@@ -148,8 +153,8 @@ struct PathBatch::Impl {
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf);
-        b += lightArrays.bytes();
-        for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &next, &lights, &evals,
+        b += lightArrays.bytes() + hitArrays.bytes();
+        for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
                                &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             add(l->v);
         return b;
@@ -284,6 +289,7 @@ struct PathStages {
         B.ended.clear();
         B.next.clear();
         B.evals.clear();  // first: every lane that goes on past this vertex
+        fillRecords();
         for (uint32_t k = 0; k < B.hits.n; ++k) {
             uint32_t i = B.hits.v[k];
             PathState& st = B.st[i];
@@ -298,8 +304,7 @@ struct PathStages {
                 finish(i);
                 continue;
             }
-            Intersection& its = B.its[i];
-            accel.fill(B.ray[i], B.hit[i], its);
+            const Intersection& its = B.its[i];
             if (its.mesh->emitter()) st.L += st.beta * hitRadiance(scene, S, st, its, B.ray[i]);
             if (last) {
                 finish(i);
@@ -320,6 +325,67 @@ struct PathStages {
         if (B.evals.n > 0)
             sampler.values(B.id.data(), B.firstDim.data(), B.evals.data(), B.evals.n, kDims,
                            B.u.data());
+    }
+
+    // The hit records of every lane that needs one (a hit that is not the end of its path,
+    // or an emitter's), over SIMD lanes where the CPU has a target, else by Accel::fill.
+    void fillRecords() {
+        B.fills.clear();
+        for (uint32_t k = 0; k < B.hits.n; ++k) {
+            const uint32_t i = B.hits.v[k];
+            if (!B.hit[i].found()) continue;
+            if (maxDepth > 0 && B.st[i].depth >= maxDepth &&
+                !accel.meshOf(B.hit[i].geomID)->emitter())
+                continue;
+            B.fills.push(i);
+        }
+        if (fillRecordsOfLanes()) return;
+        for (uint32_t k = 0; k < B.fills.n; ++k) {
+            const uint32_t i = B.fills.v[k];
+            accel.fill(B.ray[i], B.hit[i], B.its[i]);
+        }
+    }
+
+    // Accel::fill for every lane of B.fills at once (geometry/hit_lanes.h), the same numbers
+    // bit for bit; false, having filled nothing, where the CPU has no SIMD target.
+    bool fillRecordsOfLanes() {
+        using H = HitLanes;
+        LaneArrays<HitLanes>& a = B.hitArrays;
+        const uint32_t n = B.fills.n;
+        for (uint32_t k = 0; k < n; ++k) {
+            const uint32_t i = B.fills.v[k];
+            const RayHit& h = B.hit[i];
+            const Mesh& mesh = *accel.meshOf(h.geomID);
+            const uint32_t* t = mesh.triangle(h.primID);
+            a.set(H::kP0X, k, mesh.position(t[0])), a.set(H::kP1X, k, mesh.position(t[1]));
+            a.set(H::kP2X, k, mesh.position(t[2]));
+            const bool normals = mesh.hasNormals();
+            if (normals) {
+                a.set(H::kN0X, k, mesh.normal(t[0])), a.set(H::kN1X, k, mesh.normal(t[1]));
+                a.set(H::kN2X, k, mesh.normal(t[2]));
+            }
+            a.in[H::kHasNormals][k] = normals ? 1.0f : 0.0f;
+            a.set(H::kOX, k, B.ray[i].o), a.set(H::kDX, k, B.ray[i].d);
+            a.in[H::kU][k] = h.u, a.in[H::kV][k] = h.v;
+        }
+        if (!fillHits(a.lanes(n))) return false;
+        for (uint32_t k = 0; k < n; ++k) {
+            const uint32_t i = B.fills.v[k];
+            const RayHit& h = B.hit[i];
+            Intersection& its = B.its[i];
+            its.t = h.t;
+            its.mesh = accel.meshOf(h.geomID);
+            its.primIndex = h.primID;
+            its.p = a.get(H::kPX, k);
+            its.pError = a.get(H::kErrX, k);
+            its.wi = -B.ray[i].d;
+            its.ng = a.get(H::kNgX, k);
+            its.uv = Accel::hitUV(*its.mesh, h);
+            its.shFrame.s = a.get(H::kSX, k);
+            its.shFrame.t = a.get(H::kTX, k);
+            its.shFrame.n = a.get(H::kNX, k);
+        }
+        return true;
     }
 
     // Light sampling: an emitter sample per lane, then the BSDF evaluation per BSDF; the
@@ -369,7 +435,7 @@ struct PathStages {
     // target.
     bool sampleAreaLightsOfLanes() {
         using L = AreaLightLanes;
-        LightArrays& a = B.lightArrays;
+        LaneArrays<AreaLightLanes>& a = B.lightArrays;
         const uint32_t n = B.lights.n;
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.lights.v[k];

@@ -52,6 +52,9 @@ public:
                   uint8_t* blocked) const;
     // The surface record of a hit found by the stream call (hit.geomID valid).
     void fill(const Ray3f& ray, const RayHit& hit, Intersection& its) const;
+    // A hit's texture coordinates as fill() sets them (its barycentrics where the mesh has no
+    // texture coordinates).
+    static Point2f hitUV(const Mesh& mesh, const RayHit& hit);
     // The mesh of Embree geometry id `geomID` (a hit's), without filling its record.
     const Mesh* meshOf(uint32_t geomID) const { return meshes_[geomID]; }
 
