@@ -19,11 +19,7 @@
 namespace tessera {
 namespace {
 
-uint32_t bitsOf(float f) {
-    uint32_t u;
-    std::memcpy(&u, &f, sizeof u);
-    return u;
-}
+using testing::bitsOf;
 
 // A floor and the lights `lights` (mesh elements), from the OBJ files the test writes.
 std::shared_ptr<Scene> sceneWith(const testing::ScratchDir& dir, const std::string& lights,

@@ -20,11 +20,7 @@
 namespace tessera {
 namespace {
 
-uint32_t bitsOf(float f) {
-    uint32_t u;
-    std::memcpy(&u, &f, sizeof u);
-    return u;
-}
+using testing::bitsOf;
 
 std::shared_ptr<Scene> scene(const testing::ScratchDir& dir) {
     // No vertex normals.

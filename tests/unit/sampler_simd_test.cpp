@@ -18,6 +18,7 @@
 #include "tessera/render/samplers/sampler.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
+#include "test_util.h"
 
 namespace tessera {
 namespace {
@@ -42,11 +43,7 @@ const std::vector<Named> kSamplers = {
     {"zsobol", 1},       {"zsobol", 2}, {"zsobol", 16},     {"zsobol", 1 << 16},
 };
 
-uint32_t bitsOf(float f) {
-    uint32_t u;
-    std::memcpy(&u, &f, sizeof u);
-    return u;
-}
+using testing::bitsOf;
 
 // How a call's lanes are laid out: random identities, or neighbouring pixels at one sample
 // index as the wavefront asks for them (4x4 blocks in order, one first dimension), all of
@@ -189,7 +186,7 @@ TEST(SamplerSimd, SameImageOnEveryTarget) {
             for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
                 hwy::SetSupportedTargetsForTest(target);
                 images.push_back(renderLocal(*scene, o).accumulator.resolve());
-                names.push_back(hwy::TargetName(target));
+                names.emplace_back(hwy::TargetName(target));
             }
             hwy::SetSupportedTargetsForTest(0);
             ASSERT_GE(images.size(), 1u);

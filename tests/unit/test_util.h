@@ -1,10 +1,13 @@
-// Shared helpers of the unit tests: scratch folders and "this must fail here" checks.
+// Shared helpers of the unit tests: scratch folders, "this must fail here" checks and the bits
+// of a float (for results that must agree bit for bit).
 #pragma once
 
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <bit>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -14,6 +17,8 @@
 #include "tessera/render/core/error.h"
 
 namespace tessera::testing {
+
+inline uint32_t bitsOf(float f) { return std::bit_cast<uint32_t>(f); }
 
 // A fresh folder under the system temp dir, removed at the end of the test.
 class ScratchDir {

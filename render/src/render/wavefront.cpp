@@ -10,6 +10,7 @@
 #include "tessera/render/emitters/area_light_table.h"
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/geometry/hit_lanes.h"
+#include "tessera/render/geometry/spawn_lanes.h"
 #include "tessera/render/integrators/path_dimensions.h"
 #include "tessera/render/integrators/path_tracer.h"
 #include "tessera/render/render/film_sample.h"
@@ -102,6 +103,7 @@ struct PathBatch::Impl {
     std::vector<uint8_t> blocked;
     LaneArrays<AreaLightLanes> lightArrays;  // where the lights sample over SIMD lanes
     LaneArrays<HitLanes> hitArrays;
+    LaneArrays<SpawnLanes> spawnArrays;
     // BSDF sampling.
     std::vector<BSDFQueryRecord> bsdfRec;
     std::vector<Color3f> bsdfWeight;
@@ -139,6 +141,7 @@ struct PathBatch::Impl {
         uBsdf.resize(c);
         lightArrays.reserve(c, kAreaLightPad);
         hitArrays.reserve(c, kHitPad);
+        spawnArrays.reserve(c, kSpawnPad);
         for (Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
                          &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             l->reserve(c);
@@ -153,7 +156,7 @@ struct PathBatch::Impl {
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf);
-        b += lightArrays.bytes() + hitArrays.bytes();
+        b += lightArrays.bytes() + hitArrays.bytes() + spawnArrays.bytes();
         for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
                                &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             add(l->v);
@@ -502,14 +505,40 @@ struct PathStages {
                 q.pdf = B.bsdfPdf.data();
                 table.bsdfs[b]->sampleBatch(q);
             });
+        const uint32_t before = B.next.n;
         for (uint32_t k = 0; k < B.samples.n; ++k) {
             uint32_t i = B.samples.v[k];
-            if (continuePath(B.st[i], B.its[i], B.bsdfRec[i], B.bsdfWeight[i],
-                             S.mis ? B.bsdfPdf[i] : 0.0f, B.ray[i]))
+            if (advancePath(B.st[i], B.its[i], B.bsdfRec[i], B.bsdfWeight[i],
+                            S.mis ? B.bsdfPdf[i] : 0.0f))
                 B.next.push(i);
             else
                 B.ended.push(i);
         }
+        // The next rays of the paths that go on.
+        if (spawnRaysOfLanes(B.next.data() + before, B.next.n - before)) return;
+        for (uint32_t k = before; k < B.next.n; ++k) {
+            const uint32_t i = B.next.v[k];
+            B.ray[i] = spawnRay(B.its[i], B.its[i].toWorld(B.bsdfRec[i].wo));
+        }
+    }
+
+    // The next ray of each of n lanes (spawnRay from its vertex along its BSDF sample) over
+    // SIMD lanes (geometry/spawn_lanes.h), the same rays bit for bit; false, having spawned
+    // nothing, where the CPU has no SIMD target.
+    bool spawnRaysOfLanes(const uint32_t* lanes, uint32_t n) {
+        using Sp = SpawnLanes;
+        LaneArrays<SpawnLanes>& a = B.spawnArrays;
+        for (uint32_t k = 0; k < n; ++k) {
+            const Intersection& its = B.its[lanes[k]];
+            a.set(Sp::kPX, k, its.p), a.set(Sp::kErrX, k, its.pError), a.set(Sp::kNgX, k, its.ng);
+            a.set(Sp::kBackX, k, its.wi), a.set(Sp::kSX, k, its.shFrame.s);
+            a.set(Sp::kTX, k, its.shFrame.t), a.set(Sp::kNX, k, its.shFrame.n);
+            a.set(Sp::kWoX, k, B.bsdfRec[lanes[k]].wo);
+        }
+        if (!spawnRays(a.lanes(n))) return false;
+        for (uint32_t k = 0; k < n; ++k)
+            B.ray[lanes[k]] = Ray3f(a.get(Sp::kOX, k), a.get(Sp::kDX, k), 0.0f, kInfinity);
+        return true;
     }
 
     // Shadow rays; their contributions count where nothing blocks them.

@@ -56,18 +56,25 @@ inline Color3f hitRadiance(const Scene& scene, const PathStrategy& s, const Path
     return Le * emissionWeight(s, st, [&] { return emitterPdf(scene, st.prevP, its, ray.d); });
 }
 
-// Applies a BSDF sample (weight `w`, density `pdf` for smooth lobes) to the path and spawns
-// its next ray. False when the path ends.
-inline bool continuePath(PathState& st, const Intersection& its, const BSDFQueryRecord& b,
-                         const Color3f& w, float pdf, Ray3f& ray) {
+// Applies a BSDF sample (weight `w`, density `pdf` for smooth lobes) to the path's state,
+// without spawning its next ray. False when the path ends.
+inline bool advancePath(PathState& st, const Intersection& its, const BSDFQueryRecord& b,
+                        const Color3f& w, float pdf) {
     if (w.isZero()) return false;
     st.beta *= w;
     st.eta *= b.eta;
     st.discrete = b.measure == Measure::Discrete;
     st.bsdfPdf = st.discrete ? 0.0f : pdf;
     st.prevP = its.p;
-    ray = spawnRay(its, its.toWorld(b.wo));
     ++st.depth;
+    return true;
+}
+
+// advancePath, and the path's next ray. False when the path ends.
+inline bool continuePath(PathState& st, const Intersection& its, const BSDFQueryRecord& b,
+                         const Color3f& w, float pdf, Ray3f& ray) {
+    if (!advancePath(st, its, b, w, pdf)) return false;
+    ray = spawnRay(its, its.toWorld(b.wo));
     return true;
 }
 
