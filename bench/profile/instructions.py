@@ -30,7 +30,7 @@ LIBRARY_STAGES = [
     ("Embree traversal", r"libembree"),
 ]
 STAGES = [
-    ("hit records (Accel::fill)", r"Accel::fill"),
+    ("hit records (Accel::fill)", r"Accel::fill|fillRecords|FillHits|hit_kernels"),
     ("ray packets in and out", r"loadPacket|storeHits|Accel::intersect$|Accel::occluded$"),
     ("sample numbers", r"::values$|::value$|Values$|makeSampleId|sample_kernels"),
     ("film splat", r"splat|Filter::eval|sampleFilm|addSample|expf"),
@@ -40,7 +40,7 @@ STAGES = [
     ("camera rays", r"Perspective|Transform::"),
     ("path loop (inlined vector math, MIS, ray spawning)",
      r"runPaths|PathTracer|PathStages|renderRows|renderTile|Li$|continuePath|russianRoulette"
-     r"|hitRadiance|offsetRayOrigin|leavingSide|spawnRay"),
+     r"|hitRadiance|offsetRayOrigin|leavingSide|spawnRay|SpawnRays|spawn_kernels"),
     ("image and error estimate", r"ErrorEstimator|Accumulator|WeightedTile|MergeBuffer"),
 ]
 
