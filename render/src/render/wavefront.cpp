@@ -33,25 +33,40 @@ struct Lanes {
     uint32_t* end() { return v.data() + n; }
 };
 
-// One round's lanes of a SIMD kernel as arrays per quantity (Lanes: AreaLightLanes or
-// HitLanes): what the kernel reads, filled from the lanes, and what it writes.
-template <class L>
-struct LaneArrays {
-    std::array<std::vector<float>, L::kIns> in;
-    std::array<std::vector<float>, L::kOuts> out;
+// The arrays per quantity of the stages that run over SIMD lanes (AreaLightLanes, HitLanes,
+// SpawnLanes). One stage runs at a time, so they share them: a stage's inputs come first, then
+// its outputs.
+struct LaneScratch {
+    static constexpr size_t kArrays = std::max(
+        {size_t(AreaLightLanes::kIns + AreaLightLanes::kOuts),
+         size_t(HitLanes::kIns + HitLanes::kOuts), size_t(SpawnLanes::kIns + SpawnLanes::kOuts)});
+    static constexpr uint32_t kPad = std::max({kAreaLightPad, kHitPad, kSpawnPad});
+    std::array<std::vector<float>, kArrays> f;
     std::vector<int32_t> ok;  // AreaLightLanes' flags
 
-    void reserve(uint32_t cap, uint32_t pad) {
-        const uint32_t padded = (cap + pad - 1) / pad * pad;
-        for (auto& v : in) v.assign(padded, 0.0f);
-        for (auto& v : out) v.assign(padded, 0.0f);
-        if constexpr (requires(L l) { l.ok; }) ok.assign(padded, 0);
+    void reserve(uint32_t cap) {
+        const uint32_t padded = (cap + kPad - 1) / kPad * kPad;
+        for (auto& v : f) v.assign(padded, 0.0f);
+        ok.assign(padded, 0);
     }
     size_t bytes() const {
         size_t b = ok.capacity() * sizeof(int32_t);
-        for (const auto& v : in) b += v.capacity() * sizeof(float);
-        for (const auto& v : out) b += v.capacity() * sizeof(float);
+        for (const auto& v : f) b += v.capacity() * sizeof(float);
         return b;
+    }
+};
+
+// One stage's view of the scratch arrays (L: its lanes type): what its kernel reads, filled
+// from the path slots, and what it writes.
+template <class L>
+struct LaneArrays {
+    float* in[L::kIns];
+    float* out[L::kOuts];
+    int32_t* ok;
+
+    explicit LaneArrays(LaneScratch& s) : ok(s.ok.data()) {
+        for (int k = 0; k < L::kIns; ++k) in[k] = s.f[size_t(k)].data();
+        for (int k = 0; k < L::kOuts; ++k) out[k] = s.f[size_t(L::kIns + k)].data();
     }
     void set(typename L::In f, uint32_t k, const Vector3f& v) {
         in[f][k] = v.x, in[f + 1][k] = v.y, in[f + 2][k] = v.z;
@@ -59,12 +74,12 @@ struct LaneArrays {
     Vector3f get(typename L::Out f, uint32_t k) const {
         return {out[f][k], out[f + 1][k], out[f + 2][k]};
     }
-    L lanes(uint32_t n) {
+    L lanes(uint32_t n) const {
         L l;
         l.n = n;
-        for (int k = 0; k < L::kIns; ++k) l.in[k] = in[k].data();
-        for (int k = 0; k < L::kOuts; ++k) l.out[k] = out[k].data();
-        if constexpr (requires { l.ok; }) l.ok = ok.data();
+        for (int k = 0; k < L::kIns; ++k) l.in[k] = in[k];
+        for (int k = 0; k < L::kOuts; ++k) l.out[k] = out[k];
+        if constexpr (requires { l.ok; }) l.ok = ok;
         return l;
     }
 };
@@ -73,6 +88,7 @@ struct LaneArrays {
 
 using wavefront_detail::LaneArrays;
 using wavefront_detail::Lanes;
+using wavefront_detail::LaneScratch;
 
 // Per-slot path state, one array per quantity (indexed by slot), and the lane lists of
 // the stages.
@@ -101,9 +117,7 @@ struct PathBatch::Impl {
     std::vector<float> lightPdf;
     std::vector<Ray3f> shadow;
     std::vector<uint8_t> blocked;
-    LaneArrays<AreaLightLanes> lightArrays;  // where the lights sample over SIMD lanes
-    LaneArrays<HitLanes> hitArrays;
-    LaneArrays<SpawnLanes> spawnArrays;
+    LaneScratch lanes;  // the stages that run over SIMD lanes
     // BSDF sampling.
     std::vector<BSDFQueryRecord> bsdfRec;
     std::vector<Color3f> bsdfWeight;
@@ -139,9 +153,7 @@ struct PathBatch::Impl {
         bsdfWeight.resize(c);
         bsdfPdf.resize(c);
         uBsdf.resize(c);
-        lightArrays.reserve(c, kAreaLightPad);
-        hitArrays.reserve(c, kHitPad);
-        spawnArrays.reserve(c, kSpawnPad);
+        lanes.reserve(c);
         for (Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
                          &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             l->reserve(c);
@@ -156,7 +168,7 @@ struct PathBatch::Impl {
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf);
-        b += lightArrays.bytes() + hitArrays.bytes() + spawnArrays.bytes();
+        b += lanes.bytes();
         for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
                                &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             add(l->v);
@@ -353,7 +365,7 @@ struct PathStages {
     // bit for bit; false, having filled nothing, where the CPU has no SIMD target.
     bool fillRecordsOfLanes() {
         using H = HitLanes;
-        LaneArrays<HitLanes>& a = B.hitArrays;
+        LaneArrays<HitLanes> a(B.lanes);
         const uint32_t n = B.fills.n;
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.fills.v[k];
@@ -438,7 +450,7 @@ struct PathStages {
     // target.
     bool sampleAreaLightsOfLanes() {
         using L = AreaLightLanes;
-        LaneArrays<AreaLightLanes>& a = B.lightArrays;
+        LaneArrays<AreaLightLanes> a(B.lanes);
         const uint32_t n = B.lights.n;
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.lights.v[k];
@@ -527,7 +539,7 @@ struct PathStages {
     // nothing, where the CPU has no SIMD target.
     bool spawnRaysOfLanes(const uint32_t* lanes, uint32_t n) {
         using Sp = SpawnLanes;
-        LaneArrays<SpawnLanes>& a = B.spawnArrays;
+        LaneArrays<SpawnLanes> a(B.lanes);
         for (uint32_t k = 0; k < n; ++k) {
             const Intersection& its = B.its[lanes[k]];
             a.set(Sp::kPX, k, its.p), a.set(Sp::kErrX, k, its.pError), a.set(Sp::kNgX, k, its.ng);
