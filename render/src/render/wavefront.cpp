@@ -66,7 +66,7 @@ struct LaneArrays {
 
     explicit LaneArrays(LaneScratch& s) : ok(s.ok.data()) {
         for (int k = 0; k < L::kIns; ++k) in[k] = s.f[size_t(k)].data();
-        for (int k = 0; k < L::kOuts; ++k) out[k] = s.f[size_t(L::kIns + k)].data();
+        for (int k = 0; k < L::kOuts; ++k) out[k] = s.f[size_t(L::kIns) + size_t(k)].data();
     }
     void set(typename L::In f, uint32_t k, const Vector3f& v) {
         in[f][k] = v.x, in[f + 1][k] = v.y, in[f + 2][k] = v.z;
