@@ -71,6 +71,13 @@ struct LaneArrays {
     void set(typename L::In f, uint32_t k, const Vector3f& v) {
         in[f][k] = v.x, in[f + 1][k] = v.y, in[f + 2][k] = v.z;
     }
+    // Lane k's hit record, for the stages that read one (AreaLightLanes, SpawnLanes: p,
+    // pError, ng, wi and the shading frame, named alike).
+    void setRecord(uint32_t k, const Intersection& its) {
+        set(L::kPX, k, its.p), set(L::kErrX, k, its.pError), set(L::kNgX, k, its.ng);
+        set(L::kBackX, k, its.wi), set(L::kSX, k, its.shFrame.s);
+        set(L::kTX, k, its.shFrame.t), set(L::kNX, k, its.shFrame.n);
+    }
     Vector3f get(typename L::Out f, uint32_t k) const {
         return {out[f][k], out[f + 1][k], out[f + 2][k]};
     }
@@ -454,10 +461,7 @@ struct PathStages {
         const uint32_t n = B.lights.n;
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.lights.v[k];
-            const Intersection& its = B.its[i];
-            a.set(L::kPX, k, its.p), a.set(L::kErrX, k, its.pError), a.set(L::kNgX, k, its.ng);
-            a.set(L::kBackX, k, its.wi), a.set(L::kSX, k, its.shFrame.s);
-            a.set(L::kTX, k, its.shFrame.t), a.set(L::kNX, k, its.shFrame.n);
+            a.setRecord(k, B.its[i]);
             a.in[L::kUSelect][k] = u1(i, pathdim::kLightSelect);
             a.in[L::kU0][k] = u1(i, pathdim::kLightPoint);
             a.in[L::kU1][k] = u1(i, pathdim::kLightPoint + 1);
@@ -541,10 +545,7 @@ struct PathStages {
         using Sp = SpawnLanes;
         LaneArrays<SpawnLanes> a(B.lanes);
         for (uint32_t k = 0; k < n; ++k) {
-            const Intersection& its = B.its[lanes[k]];
-            a.set(Sp::kPX, k, its.p), a.set(Sp::kErrX, k, its.pError), a.set(Sp::kNgX, k, its.ng);
-            a.set(Sp::kBackX, k, its.wi), a.set(Sp::kSX, k, its.shFrame.s);
-            a.set(Sp::kTX, k, its.shFrame.t), a.set(Sp::kNX, k, its.shFrame.n);
+            a.setRecord(k, B.its[lanes[k]]);
             a.set(Sp::kWoX, k, B.bsdfRec[lanes[k]].wo);
         }
         if (!spawnRays(a.lanes(n))) return false;
