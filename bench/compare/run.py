@@ -116,6 +116,10 @@ def profile_only(a, cbox_dir, heavy_dir, t_start):
     """The instruction profile measured again (instruction counts do not move with the load),
     the other rows kept from the last whole run."""
     results = last_results(a)
+    # The depth-8 variants the profile renders, as part B writes them.
+    for c in scenes.cases(cbox_dir, heavy_dir)[:2]:
+        scenes.variant(c["src"], os.path.join(c["dir"], "%s-d8.xml" % c["name"]), 8, "path_mis",
+                       resolution=results["resolution"] if a.quick else None)
     prof = instr_profile.run_all(a, cbox_dir, heavy_dir)
     if prof is None:
         sys.exit("compare: --profile-only needs valgrind")
