@@ -28,7 +28,9 @@ bool SampleAreaLights(const AreaLightTable&, const AreaLightLanes&) { return fal
 using spawn::HWY_NAMESPACE::DF;
 using spawn::HWY_NAMESPACE::DI;
 using spawn::HWY_NAMESPACE::Dot;
+using spawn::HWY_NAMESPACE::In3;
 using spawn::HWY_NAMESPACE::MF;
+using spawn::HWY_NAMESPACE::Out3;
 using spawn::HWY_NAMESPACE::V3;
 using spawn::HWY_NAMESPACE::VF;
 using VI = hn::Vec<DI>;
@@ -39,12 +41,6 @@ HWY_INLINE V3 Gather3(const std::vector<float>& x, const std::vector<float>& y,
     const DF d;
     return {hn::GatherIndex(d, x.data(), i), hn::GatherIndex(d, y.data(), i),
             hn::GatherIndex(d, z.data(), i)};
-}
-HWY_INLINE V3 In3(const L& l, L::In x, size_t k) {
-    return spawn::HWY_NAMESPACE::Load3(l.in[x], l.in[x + 1], l.in[x + 2], k);
-}
-HWY_INLINE void Out3(const L& l, L::Out x, const V3& v, size_t k) {
-    spawn::HWY_NAMESPACE::Store3(v, l.out[x], l.out[x + 1], l.out[x + 2], k);
 }
 
 // DiscretePDF::sample's std::upper_bound over entries 1..count of each lane's CDF (from

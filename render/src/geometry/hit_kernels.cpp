@@ -28,8 +28,10 @@ bool FillHits(const HitLanes&) { return false; }
 using spawn::HWY_NAMESPACE::Abs3;
 using spawn::HWY_NAMESPACE::DF;
 using spawn::HWY_NAMESPACE::Dot;
+using spawn::HWY_NAMESPACE::In3;
 using spawn::HWY_NAMESPACE::MF;
 using spawn::HWY_NAMESPACE::Neg3;
+using spawn::HWY_NAMESPACE::Out3;
 using spawn::HWY_NAMESPACE::Scale;
 using spawn::HWY_NAMESPACE::Select3;
 using spawn::HWY_NAMESPACE::V3;
@@ -38,12 +40,6 @@ using spawn::HWY_NAMESPACE::operator-;
 using H = HitLanes;
 
 HWY_INLINE V3 Add3(const V3& a, const V3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-HWY_INLINE V3 In3(const H& l, H::In x, size_t k) {
-    return spawn::HWY_NAMESPACE::Load3(l.in[x], l.in[x + 1], l.in[x + 2], k);
-}
-HWY_INLINE void Out3(const H& l, H::Out x, const V3& v, size_t k) {
-    spawn::HWY_NAMESPACE::Store3(v, l.out[x], l.out[x + 1], l.out[x + 2], k);
-}
 HWY_INLINE V3 Cross(const V3& a, const V3& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }

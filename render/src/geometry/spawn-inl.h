@@ -1,4 +1,5 @@
-// Ray spawning over SIMD lanes, for the Highway kernels: geometry/intersection.h's leavingSide,
+// Per-lane 3-vectors and ray spawning over SIMD lanes, for the Highway kernels: V3 and its
+// loads from the lanes structs' arrays, and geometry/intersection.h's leavingSide,
 // offsetRayOrigin, stepAway and segment, operation for operation (the same float operations in
 // the same order, so each lane's result is the scalar one bit for bit; the renderer is compiled
 // without contraction into fused multiply-adds). Included once per target by a kernel file
@@ -36,6 +37,16 @@ HWY_INLINE V3 Load3(const float* x, const float* y, const float* z, size_t k) {
 HWY_INLINE void Store3(const V3& v, float* x, float* y, float* z, size_t k) {
     const DF d;
     hn::StoreU(v.x, d, x + k), hn::StoreU(v.y, d, y + k), hn::StoreU(v.z, d, z + k);
+}
+// Quantity x (its three coordinates are x, x + 1, x + 2) of a lanes struct's inputs or
+// outputs (AreaLightLanes, HitLanes, SpawnLanes), at lanes k onwards.
+template <class Lanes>
+HWY_INLINE V3 In3(const Lanes& l, typename Lanes::In x, size_t k) {
+    return Load3(l.in[x], l.in[x + 1], l.in[x + 2], k);
+}
+template <class Lanes>
+HWY_INLINE void Out3(const Lanes& l, typename Lanes::Out x, const V3& v, size_t k) {
+    Store3(v, l.out[x], l.out[x + 1], l.out[x + 2], k);
 }
 HWY_INLINE V3 operator-(const V3& a, const V3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 HWY_INLINE V3 Scale(const V3& a, VF s) { return {a.x * s, a.y * s, a.z * s}; }

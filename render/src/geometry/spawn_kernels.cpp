@@ -20,13 +20,11 @@ bool SpawnRays(const SpawnLanes&) { return false; }
 #else
 
 using spawn::HWY_NAMESPACE::DF;
+using spawn::HWY_NAMESPACE::In3;
+using spawn::HWY_NAMESPACE::Out3;
 using spawn::HWY_NAMESPACE::V3;
 using spawn::HWY_NAMESPACE::VF;
 using S = SpawnLanes;
-
-HWY_INLINE V3 In3(const S& l, S::In x, size_t k) {
-    return spawn::HWY_NAMESPACE::Load3(l.in[x], l.in[x + 1], l.in[x + 2], k);
-}
 
 HWY_INLINE void SpawnVector(const S& l, size_t k) {
     const V3 s = In3(l, S::kSX, k), t = In3(l, S::kTX, k), n = In3(l, S::kNX, k);
@@ -38,8 +36,7 @@ HWY_INLINE void SpawnVector(const S& l, size_t k) {
         spawn::HWY_NAMESPACE::LeavingSide(In3(l, S::kNgX, k), In3(l, S::kBackX, k), n, d);
     const V3 o =
         spawn::HWY_NAMESPACE::OffsetRayOrigin(In3(l, S::kPX, k), In3(l, S::kErrX, k), side, side);
-    spawn::HWY_NAMESPACE::Store3(o, l.out[S::kOX], l.out[S::kOY], l.out[S::kOZ], k);
-    spawn::HWY_NAMESPACE::Store3(d, l.out[S::kDX], l.out[S::kDY], l.out[S::kDZ], k);
+    Out3(l, S::kOX, o, k), Out3(l, S::kDX, d, k);
 }
 
 bool SpawnRays(const SpawnLanes& l) {

@@ -77,7 +77,8 @@ void Scene::activate() {
         if (e->isInfinite()) infinite_.push_back(e.get());
 
     if (!traceable_) return;
-    if (needs.emitters) areaLights_ = AreaLightTable::build(emitters_);
+    // Only the wavefront core samples lights over SIMD lanes.
+    if (needs.emitters && integrator_->pathTracer()) areaLights_ = AreaLightTable::build(emitters_);
     accel_ = std::make_unique<Accel>(bvhLayout_);
     for (auto& m : meshes_) accel_->addMesh(m.get());
     accel_->build();

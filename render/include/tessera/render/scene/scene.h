@@ -55,7 +55,8 @@ public:
     const Emitter* sampleEmitter(float& u, float& pdf) const;
     float emitterSelectionPdf() const { return emitters_.empty() ? 0.0f : 1.0f / emitters_.size(); }
     // The emitters as flat arrays for light sampling over SIMD lanes, where they qualify
-    // (emitters/area_light_table.h) and the integrator samples lights; else null.
+    // (emitters/area_light_table.h) and the integrator is one the wavefront core runs
+    // (Integrator::pathTracer) that samples lights; else null.
     const AreaLightTable* areaLights() const { return areaLights_.get(); }
 
     // Radiance reaching a ray that leaves the scene (from emitters at infinity).
