@@ -112,18 +112,20 @@ std::string constantScene(const char* filter, bool importance, int spp) {
            std::to_string(spp) + "\"/></sampler>\n</scene>\n";
 }
 
-// splat's inline weights for the box add to each pixel exactly what the filter's own eval
-// gives it: eval(x) * eval(y) at the pixel's offset, for positions on and off pixel edges,
-// just off them (0x1p-25 beside the tile's edge) and outside the tile.
-TEST(Filter, BoxSplatMatchesTheFiltersWeights) {
-    auto f = makeFilter("box");
-    ASSERT_EQ(f->radius(), 0.5f);
+// splat adds to each pixel exactly what the filter's own eval gives it: eval(x) * eval(y) at
+// the pixel's offset, for positions on and off pixel edges, just off them (0x1p-25 beside the
+// tile's edge), at negative coordinates and outside the tile, whether the weights come inline
+// (the box) or from the filter's evalRow.
+void checkSplatWeights(const std::string& name, float radius) {
+    auto f = makeFilter(name, radius);
+    ASSERT_EQ(f->radius(), radius);
     WeightedTile t;
-    t.allocate(Rect{2, 3, 6, 7}, 0, 16, 16);
+    t.allocate(Rect{2, 3, 9, 10}, 0, 16, 16);
     std::vector<Point2f> pos;
     for (float x : {2.0f, 2.25f, 3.0f, 4.999999f, 5.0f, 5.5f, 6.0f, 1.999f, 0x1.8p1f,
-                    2.0f + 0x1p-25f, 0x1p-25f})
-        for (float y : {3.0f, 3.75f, 6.0f, 6.99f, 7.0f, 2.5f}) pos.push_back({x, y});
+                    2.0f + 0x1p-25f, 0x1p-25f, -0.75f, -3.0f, 12.5f, 8.9999f})
+        for (float y : {3.0f, 3.75f, 6.0f, 6.99f, 7.0f, 2.5f, -1.25f, 9.5f, 13.0f})
+            pos.emplace_back(x, y);
     for (Point2f p : pos) {
         std::fill(t.rgbw.begin(), t.rgbw.end(), 0.0f);
         splat(t, *f, f->radius(), p, Color3f(1, 2, 3));
@@ -131,9 +133,29 @@ TEST(Filter, BoxSplatMatchesTheFiltersWeights) {
             for (int x = t.region.x0; x < t.region.x1; ++x) {
                 float w = f->eval(float(x) - (p.x - 0.5f)) * f->eval(float(y) - (p.y - 0.5f));
                 const float* px = &t.rgbw[t.index(x, y) * 4];
-                EXPECT_EQ(px[3], w) << p.x << "," << p.y << " pixel " << x << "," << y;
-                EXPECT_EQ(px[1], 2 * w) << p.x << "," << p.y << " pixel " << x << "," << y;
+                ASSERT_EQ(px[3], w)
+                    << name << " " << p.x << "," << p.y << " pixel " << x << "," << y;
+                ASSERT_EQ(px[1], 2 * w)
+                    << name << " " << p.x << "," << p.y << " pixel " << x << "," << y;
             }
+    }
+}
+
+TEST(FilterSplat, Box) { checkSplatWeights("box", 0.5f); }
+TEST(FilterSplat, WideBox) { checkSplatWeights("box", 1.5f); }
+TEST(FilterSplat, Tent) { checkSplatWeights("tent", 1.0f); }
+TEST(FilterSplat, Gaussian) { checkSplatWeights("gaussian", 2.0f); }
+TEST(FilterSplat, WideGaussian) { checkSplatWeights("gaussian", 3.3f); }
+TEST(FilterSplat, Mitchell) { checkSplatWeights("mitchell", 2.0f); }
+
+// The integer bounds splat takes are std::ceil's and std::floor's, on both sides of zero,
+// on integers and beside them.
+TEST(FilterSplat, CeilAndFloorToInt) {
+    for (float v : {0.0f, -0.0f, 0.5f, -0.5f, 1.0f, -1.0f, 2.999999f, -2.999999f, 3.0f, -3.0f,
+                    0x1p-30f, -0x1p-30f, 1e6f + 0.5f, -1e6f - 0.5f, 8388607.5f, -8388607.5f,
+                    16777216.0f, 1e9f, -1e9f}) {
+        EXPECT_EQ(ceilToInt(v), int(std::ceil(v))) << v;
+        EXPECT_EQ(floorToInt(v), int(std::floor(v))) << v;
     }
 }
 

@@ -9,10 +9,10 @@
 
 namespace tessera {
 
-class BoxFilter final : public ReconstructionFilter {
+class BoxFilter final : public SeparableFilter<BoxFilter> {
 public:
-    explicit BoxFilter(const PropertyList& p) : ReconstructionFilter(p, FilterType::Box) {}
-    float eval(float x) const override { return filter_weight::box(x, radius_); }
+    explicit BoxFilter(const PropertyList& p) : SeparableFilter(p, FilterType::Box) {}
+    float weight(float x) const { return filter_weight::box(x, radius_); }
 };
 
 TESSERA_REGISTER_CLASS(BoxFilter, "box");

@@ -10,11 +10,11 @@
 
 namespace tessera {
 
-class GaussianFilter final : public ReconstructionFilter {
+class GaussianFilter final : public SeparableFilter<GaussianFilter> {
 public:
     explicit GaussianFilter(const PropertyList& p)
-        : ReconstructionFilter(p, FilterType::Gaussian), weight_(radius_, shape_.stddev) {}
-    float eval(float x) const override { return weight_(x); }
+        : SeparableFilter(p, FilterType::Gaussian), weight_(radius_, shape_.stddev) {}
+    float weight(float x) const { return weight_(x); }
 
 private:
     filter_weight::Gaussian weight_;

@@ -10,11 +10,10 @@
 
 namespace tessera {
 
-class MitchellFilter final : public ReconstructionFilter {
+class MitchellFilter final : public SeparableFilter<MitchellFilter> {
 public:
-    explicit MitchellFilter(const PropertyList& p)
-        : ReconstructionFilter(p, FilterType::Mitchell) {}
-    float eval(float x) const override {
+    explicit MitchellFilter(const PropertyList& p) : SeparableFilter(p, FilterType::Mitchell) {}
+    float weight(float x) const {
         return filter_weight::mitchell(x, radius_, shape_.mitchellB, shape_.mitchellC);
     }
 };

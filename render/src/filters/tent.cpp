@@ -9,10 +9,10 @@
 
 namespace tessera {
 
-class TentFilter final : public ReconstructionFilter {
+class TentFilter final : public SeparableFilter<TentFilter> {
 public:
-    explicit TentFilter(const PropertyList& p) : ReconstructionFilter(p, FilterType::Tent) {}
-    float eval(float x) const override { return filter_weight::tent(x, radius_); }
+    explicit TentFilter(const PropertyList& p) : SeparableFilter(p, FilterType::Tent) {}
+    float weight(float x) const { return filter_weight::tent(x, radius_); }
 };
 
 TESSERA_REGISTER_CLASS(TentFilter, "tent");

@@ -37,9 +37,10 @@ struct Lanes {
 // SpawnLanes). One stage runs at a time, so they share them: a stage's inputs come first, then
 // its outputs.
 struct LaneScratch {
-    static constexpr size_t kArrays = std::max(
-        {size_t(AreaLightLanes::kIns + AreaLightLanes::kOuts),
-         size_t(HitLanes::kIns + HitLanes::kOuts), size_t(SpawnLanes::kIns + SpawnLanes::kOuts)});
+    static constexpr size_t kArrays =
+        std::max({size_t(AreaLightLanes::kIns) + size_t(AreaLightLanes::kOuts),
+                  size_t(HitLanes::kIns) + size_t(HitLanes::kOuts),
+                  size_t(SpawnLanes::kIns) + size_t(SpawnLanes::kOuts)});
     static constexpr uint32_t kPad = std::max({kAreaLightPad, kHitPad, kSpawnPad});
     std::array<std::vector<float>, kArrays> f;
     std::vector<int32_t> ok;  // AreaLightLanes' flags

@@ -22,6 +22,10 @@ public:
     // The type and parameters, for the filter's facts (filterBounds).
     const FilterShape& shape() const { return shape_; }
     virtual float eval(float x) const = 0;
+    // The weights of n neighbouring pixels along one axis, w[i] = eval(float(first + i) - c):
+    // the offsets of the pixel centres first, first + 1, ... from a sample at c. A splat makes
+    // one such call per axis, so that the filter's formula is inlined into its loop.
+    virtual void evalRow(int first, float c, int n, float* w) const = 0;
     // Pixels a tile must carry beyond its edges: filterBorder when splatting, else 0.
     int borderSize() const { return sampler_ ? 0 : filterBorder(radius_); }
     // With importance: draws film offsets from the filter; null when splatting.
@@ -44,6 +48,22 @@ protected:
     FilterShape shape_;
     float radius_;
     std::optional<FilterSampler> sampler_;  // only when importance sampled
+};
+
+// A filter whose 1-D weight is Derived::weight(x) (not virtual): eval and evalRow from it.
+template <class Derived>
+class SeparableFilter : public ReconstructionFilter {
+public:
+    float eval(float x) const final { return self().weight(x); }
+    void evalRow(int first, float c, int n, float* w) const final {
+        for (int i = 0; i < n; ++i) w[i] = self().weight(float(first + i) - c);
+    }
+
+protected:
+    using ReconstructionFilter::ReconstructionFilter;
+
+private:
+    const Derived& self() const { return static_cast<const Derived&>(*this); }
 };
 
 }  // namespace tessera

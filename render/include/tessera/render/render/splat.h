@@ -6,33 +6,50 @@
 
 #include "tessera/render/core/vector.h"
 #include "tessera/render/filters/rfilter.h"
+#include "tessera/tiling.h"
 #include "tessera/weighted_tile.h"
 
 namespace tessera {
 
-// The sample's weight over every pixel of the tile that the filter reaches: weight(d) is the
-// filter's value at offset d along one axis.
-template <class Weight>
-void splatWith(WeightedTile& out, float radius, Point2f pos, const Color3f& L, Weight&& weight) {
-    float cx = pos.x - 0.5f, cy = pos.y - 0.5f;
-    int xa = std::max(out.region.x0, int(std::ceil(cx - radius)));
-    int xb = std::min(out.region.x1 - 1, int(std::floor(cx + radius)));
-    int ya = std::max(out.region.y0, int(std::ceil(cy - radius)));
-    int yb = std::min(out.region.y1 - 1, int(std::floor(cy + radius)));
-    float wx[64];
-    int nx = std::min(xb - xa + 1, 64);
-    for (int i = 0; i < nx; ++i) wx[i] = weight(float(xa + i) - cx);
-    for (int y = ya; y <= yb; ++y) {
-        float wy = weight(float(y) - cy);
-        if (wy == 0) continue;
-        float* row = &out.rgbw[out.index(xa, y) * 4];
+// The smallest integer at least v and the largest at most v, for film coordinates (well
+// inside int's range): std::ceil and std::floor's results, without their expansion on
+// baseline x86-64, which has no rounding instruction.
+inline int ceilToInt(float v) {
+    const int i = int(v);
+    return i + (float(i) < v ? 1 : 0);
+}
+inline int floorToInt(float v) {
+    const int i = int(v);
+    return i - (float(i) > v ? 1 : 0);
+}
+
+// The sample's weight over every pixel of the tile that the filter reaches:
+// row(first, c, n, w) fills w[i] with the filter's value at offset float(first + i) - c
+// along one axis (ReconstructionFilter::evalRow).
+template <class Row>
+void splatWith(WeightedTile& out, float radius, Point2f pos, const Color3f& L, Row&& row) {
+    static_assert(2 * kMaxFilterRadius + 2 <= 64, "a filter's row fits the weight arrays");
+    const float cx = pos.x - 0.5f, cy = pos.y - 0.5f;
+    const int xa = std::max(out.region.x0, ceilToInt(cx - radius));
+    const int xb = std::min(out.region.x1 - 1, floorToInt(cx + radius));
+    const int ya = std::max(out.region.y0, ceilToInt(cy - radius));
+    const int yb = std::min(out.region.y1 - 1, floorToInt(cy + radius));
+    const int nx = std::min(xb - xa + 1, 64), ny = std::min(yb - ya + 1, 64);
+    if (nx <= 0 || ny <= 0) return;
+    float wx[64], wy[64];
+    row(xa, cx, nx, wx);
+    row(ya, cy, ny, wy);
+    for (int j = 0; j < ny; ++j) {
+        const float v = wy[j];
+        if (v == 0) continue;
+        float* px = &out.rgbw[out.index(xa, ya + j) * 4];
         for (int i = 0; i < nx; ++i) {
-            float w = wx[i] * wy;
+            float w = wx[i] * v;
             if (w == 0) continue;
-            row[4 * i + 0] += w * L.r;
-            row[4 * i + 1] += w * L.g;
-            row[4 * i + 2] += w * L.b;
-            row[4 * i + 3] += w;
+            px[4 * i + 0] += w * L.r;
+            px[4 * i + 1] += w * L.g;
+            px[4 * i + 2] += w * L.b;
+            px[4 * i + 3] += w;
         }
     }
 }
@@ -40,11 +57,13 @@ void splatWith(WeightedTile& out, float radius, Point2f pos, const Color3f& L, W
 // Pixel centres are at integer + 0.5; the filter's support is `radius` pixels.
 inline void splat(WeightedTile& out, const ReconstructionFilter& f, float radius, Point2f pos,
                   const Color3f& L) {
-    // The box's weights inline, without a virtual call per pixel and axis (the same values).
+    // The box's weights inline, without a virtual call (the same values).
     if (f.shape().type == FilterType::Box)
-        return splatWith(out, radius, pos, L,
-                         [radius](float d) { return filter_weight::box(d, radius); });
-    splatWith(out, radius, pos, L, [&f](float d) { return f.eval(d); });
+        return splatWith(out, radius, pos, L, [radius](int first, float c, int n, float* w) {
+            for (int i = 0; i < n; ++i) w[i] = filter_weight::box(float(first + i) - c, radius);
+        });
+    splatWith(out, radius, pos, L,
+              [&f](int first, float c, int n, float* w) { f.evalRow(first, c, n, w); });
 }
 
 }  // namespace tessera
