@@ -37,7 +37,11 @@ def table_rows(summary):
 
 def case_convergence_log(f):
     small = SMALL
-    f.start_worker("w1", threads=2)
+    # One render thread renders one unit at a time, in lease order, so the first pass is
+    # complete after the first four merges and every later merge adds a row. (A worker of T
+    # threads renders T units at once: one late unit of the first pass would hold back every
+    # row before it, and the count would depend on timing.)
+    f.start_worker("w1", threads=1)
     # A reference of another seed, far less noisy than the job.
     f.tessera("render", small, "--spp", 256, "--seed", 1000003, "--threads", 2, "--no-log",
               "-o", f.path("ref.exr"), check_rc=0, timeout=300)
