@@ -71,7 +71,7 @@ TEST_P(WavefrontAgainstScalar, SamePathsSameImage) {
 
 INSTANTIATE_TEST_SUITE_P(Strategies, WavefrontAgainstScalar,
                          ::testing::Values("path_mats", "path_ems", "path_mis", "direct_mats",
-                                           "direct_ems", "direct_mis"));
+                                           "direct_ems", "direct_mis", "path_guided"));
 
 // Capacities from a handful of paths (constant refill, packets mostly partial) to more paths
 // than the tile has samples.

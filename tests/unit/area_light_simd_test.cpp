@@ -174,9 +174,11 @@ TEST(AreaLightSimd, NoTableWhereLightsDoNotQualify) {
                                  "<point name=\"position\" value=\"0 1 0\"/></emitter>")
                   ->areaLights(),
               nullptr);
-    // An integrator that samples no light builds none, nor one the wavefront core does not run.
+    // An integrator that samples no light builds none, nor one the wavefront core does not run
+    // (direct runs on the scalar loop); path_guided's image runs on the wavefront core.
     EXPECT_EQ(sceneWith(dir, light("quad.obj", "1 1 1"), "normals")->areaLights(), nullptr);
-    EXPECT_EQ(sceneWith(dir, light("quad.obj", "1 1 1"), "path_guided")->areaLights(), nullptr);
+    EXPECT_EQ(sceneWith(dir, light("quad.obj", "1 1 1"), "direct")->areaLights(), nullptr);
+    EXPECT_NE(sceneWith(dir, light("quad.obj", "1 1 1"), "path_guided")->areaLights(), nullptr);
     EXPECT_NE(sceneWith(dir, light("quad.obj", "1 1 1"))->areaLights(), nullptr);
 }
 

@@ -39,9 +39,10 @@
 
 #include "tessera/render/guiding/guide_config.h"
 #include "tessera/render/guiding/guide_wire.h"
+#include "tessera/render/guiding/mixture.h"
 #include "tessera/render/guiding/sd_tree.h"
-#include "tessera/render/integrators/montecarlo.h"
 #include "tessera/render/integrators/path_dimensions.h"
+#include "tessera/render/integrators/path_tracer.h"
 #include "tessera/render/integrators/path_vertex.h"
 
 namespace tessera {
@@ -126,9 +127,10 @@ public:
         tGuideBinding = {this, &state.guide, stats};
     }
 
-    // The guide and the statistics renders on this thread use.
-    const Guide& guideHere() const {
-        return tGuideBinding.owner == this ? *tGuideBinding.guide : *guide;
+    // The guide and the statistics renders on this thread use (the guide is null before
+    // training starts).
+    const Guide* guideHere() const {
+        return tGuideBinding.owner == this ? tGuideBinding.guide : guide.get();
     }
     GuideStats* statsHere() const {
         return tGuideBinding.owner == this ? tGuideBinding.stats : stats.get();
@@ -148,55 +150,6 @@ Color3f divide(const Color3f& c, const Color3f& beta) {
     return {beta.r > 0 ? c.r / beta.r : 0.0f, beta.g > 0 ? c.g / beta.g : 0.0f,
             beta.b > 0 ? c.b / beta.b : 0.0f};
 }
-
-// The sampling mixture at one vertex: its BSDF with probability alpha, else its spatial
-// leaf's guide (alpha 1: the BSDF alone, where the guide has learnt nothing or the BSDF has
-// no smooth lobe).
-struct Mixture {
-    const BSDF& bsdf;
-    const Guide& guide;
-    const Intersection& its;
-    uint32_t leaf = 0;
-    bool hasGuide = false;
-    float alpha = 1;
-
-    bool guided() const { return alpha < 1; }
-    // The mixture's density of local direction b.wo; also the BSDF's (pb) and, where the
-    // vertex is guided, the guide's (pg, looked up unless it is known, i.e. not negative).
-    float pdf(const BSDFQueryRecord& b, float& pb, float& pg) const {
-        pb = bsdf.pdf(b);
-        if (!guided()) return pb;
-        if (pg < 0) pg = guide.pdf(leaf, its.toWorld(b.wo));
-        return alpha * pb + (1 - alpha) * pg;
-    }
-    // Samples b.wo; returns f |cos| / pdf, with pdf the mixture's density (0 for a delta
-    // lobe, whose weight is the BSDF's over the chance alpha of picking it).
-    Color3f sample(BSDFQueryRecord& b, Point2f u, float& pdf, float& pb, float& pg) const {
-        pdf = 0;
-        if (!guided()) {
-            Color3f w = bsdf.sample(b, u);
-            if (!w.isZero() && b.measure != Measure::Discrete) pdf = pb = bsdf.pdf(b);
-            return w;
-        }
-        // One number picks the strategy; what is left of it is the strategy's own.
-        const bool fromBsdf = u.x < alpha;
-        u.x = fromBsdf ? u.x / alpha : (u.x - alpha) / (1 - alpha);
-        u.x = std::clamp(u.x, 0.0f, 0x1.fffffep-1f);
-        Color3f w(1.0f);
-        if (fromBsdf) {
-            w = bsdf.sample(b, u);
-        } else {
-            b.wo = its.toLocal(guide.sample(leaf, u, pg));
-            b.measure = Measure::SolidAngle;
-            b.eta = 1;
-        }
-        // A delta lobe only the BSDF branch can pick, with probability alpha.
-        if (b.measure == Measure::Discrete) return w / alpha;
-        if (w.isZero()) return w;
-        pdf = this->pdf(b, pb, pg);
-        return pdf > 0 ? bsdf.eval(b) * (std::abs(Frame::cosTheta(b.wo)) / pdf) : Color3f(0.0f);
-    }
-};
 
 // The guided vertices of one training path and the radiance each has seen along the
 // direction it sampled, handed to the iteration's statistics when the path ends.
@@ -259,10 +212,13 @@ private:
     bool lastSpawned_ = false;  // the last recorded vertex sampled the current ray
 };
 
-class PathGuided final : public MonteCarloIntegrator {
+// path_mis's strategies with the guide's mixture: the image's samples run on the wavefront
+// renderer like path_mis's (PathTracer::guideSampling), training samples on the scalar loop
+// below, which records what they find.
+class PathGuided final : public PathTracer {
 public:
     explicit PathGuided(const PropertyList& p)
-        : MonteCarloIntegrator(p), trainer_(std::make_unique<GuideTrainer>()) {
+        : PathTracer(p, {true, true, true}), trainer_(std::make_unique<GuideTrainer>()) {
         bsdfFraction_ = p.getFloat("bsdfFraction", 0.5f);
         // Above 0: cells the guide saw no light through still get BSDF samples.
         if (!(bsdfFraction_ > 0 && bsdfFraction_ <= 1))
@@ -281,15 +237,14 @@ public:
 
     void preprocess(const Scene&) override { trainer_->startTraining(); }
     Trainable* trainable() const override { return trainer_.get(); }
-    IntegratorNeeds needs() const override {
-        return {.bsdfs = true, .emitters = true, .shadingNormals = true, .uvs = false};
+    GuideSampling guideSampling() const override {
+        return {trainer_->guideHere(), bsdfFraction_, learnFraction_};
     }
+    bool scalarOnly() const override { return trainer_->statsHere() != nullptr; }
 
     Color3f Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const override;
 
 private:
-    // The mixture a smooth vertex samples from.
-    Mixture mixtureAt(const Guide& guide, const Intersection& its, const BSDF& bsdf) const;
     // Emission the path's ray found, escaping or on the surface it hit; false when it escaped.
     bool emissionOf(const Scene& scene, PathState& st, const Ray3f& ray, Intersection& its,
                     PathRecord& rec) const;
@@ -298,16 +253,6 @@ private:
     bool learnFraction_ = true;
     std::unique_ptr<GuideTrainer> trainer_;
 };
-
-Mixture PathGuided::mixtureAt(const Guide& guide, const Intersection& its, const BSDF& bsdf) const {
-    Mixture m{bsdf, guide, its};
-    if (!bsdf.hasSmoothComponent()) return m;
-    m.leaf = guide.leafOf(its.p);
-    m.hasGuide = guide.hasEnergy(m.leaf);
-    if (m.hasGuide)
-        m.alpha = learnFraction_ ? guide.bsdfFraction(m.leaf, bsdfFraction_) : bsdfFraction_;
-    return m;
-}
 
 bool PathGuided::emissionOf(const Scene& scene, PathState& st, const Ray3f& ray, Intersection& its,
                             PathRecord& rec) const {
@@ -332,7 +277,9 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
     const uint32_t base = sampler.dimension() - pathdim::kFirstBounce;
     const bool lights = !scene.emitters().empty();
     // A farm unit's guide and statistics when one is bound to this thread, else the trainer's.
-    const Guide& guide = trainer_->guideHere();
+    const Guide* guide = trainer_->guideHere();
+    if (!guide) return PathTracer::Li(scene, sampler, cameraRay);  // not trained: path_mis
+    const GuideSampling guiding = guideSampling();
     PathRecord rec(trainer_->statsHere());
     PathState st;
     Ray3f ray = cameraRay;
@@ -344,7 +291,7 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         const BSDF& bsdf = *its.mesh->bsdf();
         const Vector3f wi = its.toLocal(-ray.d);
         const bool smooth = bsdf.hasSmoothComponent();
-        const Mixture mix = mixtureAt(guide, its, bsdf);
+        const Mixture mix = mixtureAt(guiding, its, bsdf);
         if (lights && smooth) {
             Color3f c = sampleLightAt(scene, sampler, dim, its, bsdf, wi, true, st.beta,
                                       [&](const BSDFQueryRecord& b) {
@@ -364,7 +311,7 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         const bool record = rec.active() && pdf > 0 && smooth;
         // The guide's density of the direction, for the fraction's statistics also where
         // this vertex drew from the BSDF alone.
-        if (record && mix.hasGuide && pg < 0) pg = guide.pdf(mix.leaf, its.toWorld(b.wo));
+        if (record && mix.hasGuide && pg < 0) pg = guide->pdf(mix.leaf, its.toWorld(b.wo));
         const Color3f fcos = w * pdf;
         const Point3f p = its.p;
         if (!continuePath(st, its, b, w, pdf, ray)) {

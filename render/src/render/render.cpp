@@ -67,7 +67,7 @@ void renderRows(const Scene& scene, const Rect& tile, int y0, int y1, SampleRang
                 uint64_t seed, Sampler& sampler, WeightedTile& out, uint64_t& invalid,
                 RenderCore core) {
     const PathTracer* paths = scene.integrator()->pathTracer();
-    if (!paths || core == RenderCore::Scalar)
+    if (!paths || core == RenderCore::Scalar || paths->scalarOnly())
         return renderRowsScalar(scene, tile, y0, y1, range, seed, sampler, out, invalid);
     // One batch per thread for the life of the thread: its memory is fixed by its capacity.
     static thread_local PathBatch batch;

@@ -11,6 +11,7 @@
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/geometry/hit_lanes.h"
 #include "tessera/render/geometry/spawn_lanes.h"
+#include "tessera/render/guiding/mixture.h"
 #include "tessera/render/integrators/path_dimensions.h"
 #include "tessera/render/integrators/path_tracer.h"
 #include "tessera/render/render/film_sample.h"
@@ -131,9 +132,13 @@ struct PathBatch::Impl {
     std::vector<Color3f> bsdfWeight;
     std::vector<float> bsdfPdf;
     std::vector<Point2f> uBsdf;
+    // The guide's mixture at each slot's vertex (path_guided only; guiding/mixture.h).
+    std::vector<uint32_t> mixLeaf;
+    std::vector<float> mixAlpha;
+    std::vector<uint8_t> mixHasGuide;
     // Stage lists.
-    Lanes freeSlots, camera, active, hits, fills, next, lights, evals, samples, shadowsFirst,
-        shadowsLater, ended, grouped;
+    Lanes freeSlots, camera, active, hits, fills, next, lights, evals, samples, guided,
+        shadowsFirst, shadowsLater, ended, grouped;
     std::vector<uint32_t> groupCount;
 
     explicit Impl(uint32_t c) : cap(c) {
@@ -161,9 +166,12 @@ struct PathBatch::Impl {
         bsdfWeight.resize(c);
         bsdfPdf.resize(c);
         uBsdf.resize(c);
+        mixLeaf.resize(c);
+        mixAlpha.resize(c);
+        mixHasGuide.resize(c);
         lanes.reserve(c);
         for (Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
-                         &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
+                         &samples, &guided, &shadowsFirst, &shadowsLater, &ended, &grouped})
             l->reserve(c);
     }
 
@@ -175,10 +183,10 @@ struct PathBatch::Impl {
             add(its), add(wi), add(bsdf);
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
-        add(uBsdf);
+        add(uBsdf), add(mixLeaf), add(mixAlpha), add(mixHasGuide);
         b += lanes.bytes();
         for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
-                               &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
+                               &samples, &guided, &shadowsFirst, &shadowsLater, &ended, &grouped})
             add(l->v);
         return b;
     }
@@ -252,6 +260,7 @@ struct PathStages {
     const BsdfTable table;
     const uint32_t nBsdfs;
     const AreaLightTable* areaLights;  // the lights as flat arrays, where they qualify
+    const GuideSampling guiding;       // path_guided's guide on this thread, else none
 
     PathStages(const Scene& sc, const PathTracer& integrator, const Sampler& smp,
                PathBatch::Impl& b)
@@ -267,7 +276,8 @@ struct PathStages {
           environment(!sc.infiniteEmitters().empty()),
           table(sc),
           nBsdfs(uint32_t(table.bsdfs.size())),
-          areaLights(sc.areaLights()) {}
+          areaLights(sc.areaLights()),
+          guiding(integrator.guideSampling()) {}
 
     // This bounce's sample numbers, kDims per lane.
     static constexpr uint32_t kDims = pathdim::kPerBounce;
@@ -337,6 +347,7 @@ struct PathStages {
             B.wi[i] = its.toLocal(-B.ray[i].d);
             B.firstDim[i] = pathdim::bounce(uint32_t(st.depth - 1));
             B.evals.push(i);
+            if (guiding.guide) setMixture(i);
             if (lights && table.smooth[B.bsdf[i]]) B.lights.push(i);
             if (S.sampleBSDF)
                 B.samples.push(i);
@@ -348,6 +359,26 @@ struct PathStages {
         if (B.evals.n > 0)
             sampler.values(B.id.data(), B.firstDim.data(), B.evals.data(), B.evals.n, kDims,
                            B.u.data());
+    }
+
+    // The guide's mixture at lane i's vertex (guiding.guide set).
+    void setMixture(uint32_t i) {
+        const Mixture m = mixtureAt(guiding, B.its[i], *table.bsdfs[B.bsdf[i]]);
+        B.mixLeaf[i] = m.leaf;
+        B.mixAlpha[i] = m.alpha;
+        B.mixHasGuide[i] = m.hasGuide ? 1 : 0;
+    }
+    Mixture mixture(uint32_t i) const {
+        return {*table.bsdfs[B.bsdf[i]], *guiding.guide, B.its[i], B.mixLeaf[i],
+                B.mixHasGuide[i] != 0,   B.mixAlpha[i]};
+    }
+    bool guidedAt(uint32_t i) const { return guiding.guide && B.mixAlpha[i] < 1; }
+    // The density light sample i weighs against: the BSDF's (from its evaluation), or at a
+    // guided vertex the mixture's.
+    float lightMisPdf(uint32_t i) const {
+        if (!guidedAt(i) || B.lightF[i].isZero()) return B.lightPdf[i];
+        float pb = 0, pg = -1;
+        return mixture(i).pdf(B.lightRec[i], pb, pg);
     }
 
     // The hit records of every lane that needs one (a hit that is not the end of its path,
@@ -443,7 +474,7 @@ struct PathStages {
         B.shadowsLater.clear();
         for (uint32_t k = 0; k < B.evals.n; ++k) {
             uint32_t i = B.evals.v[k];
-            const float pdf = S.mis ? B.lightPdf[i] : 0.0f;
+            const float pdf = S.mis ? lightMisPdf(i) : 0.0f;
             if (batched ? lightWeight(B.light[i], B.lightRec[i], B.lightF[i], pdf, S.mis,
                                       B.st[i].beta, B.contribution[i])
                         : finishLight(B.light[i], B.its[i], B.lightRec[i], B.lightF[i], pdf, S.mis,
@@ -510,6 +541,16 @@ struct PathStages {
             B.samples.v[kept++] = i;
         }
         B.samples.n = kept;
+        // Guided vertices sample their mixture one at a time; the rest by BSDF groups.
+        B.guided.clear();
+        if (guiding.guide) {
+            kept = 0;
+            for (uint32_t k = 0; k < B.samples.n; ++k) {
+                const uint32_t i = B.samples.v[k];
+                (guidedAt(i) ? B.guided.v[B.guided.n++] : B.samples.v[kept++]) = i;
+            }
+            B.samples.n = kept;
+        }
         forEachGroup(
             B.samples, B.grouped, B.groupCount, nBsdfs, [&](uint32_t i) { return B.bsdf[i]; },
             [&](const uint32_t* g, uint32_t n, uint32_t b) {
@@ -522,6 +563,13 @@ struct PathStages {
                 q.pdf = B.bsdfPdf.data();
                 table.bsdfs[b]->sampleBatch(q);
             });
+        for (uint32_t k = 0; k < B.guided.n; ++k) {
+            const uint32_t i = B.guided.v[k];
+            float pdf = 0, pb = 0, pg = -1;
+            B.bsdfWeight[i] = mixture(i).sample(B.bsdfRec[i], B.uBsdf[i], pdf, pb, pg);
+            B.bsdfPdf[i] = pdf;
+            B.samples.push(i);
+        }
         const uint32_t before = B.next.n;
         for (uint32_t k = 0; k < B.samples.n; ++k) {
             uint32_t i = B.samples.v[k];

@@ -6,6 +6,16 @@
 
 namespace tessera {
 
+class Guide;
+
+// Where paths draw their directions at smooth vertices from a mixture of the BSDF and a
+// learnt guide (path_guided, guiding/mixture.h); a null guide: from the BSDF alone.
+struct GuideSampling {
+    const Guide* guide = nullptr;
+    float bsdfFraction = 1;  // the share of BSDF samples where a leaf learnt none of its own
+    bool learnFraction = false;
+};
+
 class PathTracer : public MonteCarloIntegrator {
 public:
     // A path tracer reading maxDepth and rrDepth from the scene.
@@ -23,6 +33,11 @@ public:
         return {.bsdfs = true, .emitters = s_.sampleLights, .shadingNormals = true, .uvs = false};
     }
     const PathTracer* pathTracer() const override { return this; }
+    // The guide this thread's paths sample with (none by default).
+    virtual GuideSampling guideSampling() const { return {}; }
+    // True where only the scalar loop can render this thread's samples (path_guided while it
+    // records training statistics, which the wavefront renderer does not).
+    virtual bool scalarOnly() const { return false; }
 
 private:
     PathStrategy s_;
