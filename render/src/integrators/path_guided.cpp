@@ -256,17 +256,16 @@ private:
 
 bool PathGuided::emissionOf(const Scene& scene, PathState& st, const Ray3f& ray, Intersection& its,
                             PathRecord& rec) const {
-    static constexpr PathStrategy kStrategy{true, true, true};
     if (!scene.rayIntersect(ray, its)) {
         if (!scene.infiniteEmitters().empty()) {
-            Color3f c = st.beta * escapedRadiance(scene, kStrategy, st, ray);
+            Color3f c = st.beta * escapedRadiance(scene, strategy(), st, ray);
             st.L += c;
             rec.found(c, true);
         }
         return false;
     }
     if (its.mesh->emitter()) {
-        Color3f c = st.beta * hitRadiance(scene, kStrategy, st, its, ray);
+        Color3f c = st.beta * hitRadiance(scene, strategy(), st, its, ray);
         st.L += c;
         rec.found(c, true);
     }
