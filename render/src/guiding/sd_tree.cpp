@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
 
 namespace tessera {
 
@@ -283,11 +284,11 @@ GuideStats::GuideStats(SDLayout layout)
     : layout_(std::move(layout)), digest_(layoutDigestOf(layout_)) {
     for (int a = 0; a < 3; ++a) lo_[a] = kInfinity, hi_[a] = -kInfinity;
     const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
-    cells_.reset(new FixedSum[cells]);
-    count_.reset(new std::atomic<uint64_t>[leaves]);
+    cells_ = std::make_unique<FixedSum[]>(cells);
+    count_ = std::make_unique<std::atomic<uint64_t>[]>(leaves);
     prior_.assign(cells, 0.0);
-    moments_.reset(new FixedSum[leaves * kFractions]);
-    fractionRecords_.reset(new std::atomic<uint64_t>[leaves]);
+    moments_ = std::make_unique<FixedSum[]>(leaves * kFractions);
+    fractionRecords_ = std::make_unique<std::atomic<uint64_t>[]>(leaves);
     for (size_t i = 0; i < leaves; ++i) count_[i] = 0, fractionRecords_[i] = 0;
 }
 
@@ -331,7 +332,7 @@ std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& 
                     cur.old != kNone ? double(g.energy_[cur.old][q]) / total : cur.share / 4;
                 if (!(share > p.directionalThreshold) || nodes >= perLeaf ||
                     cur.depth >= p.maxDirectionalDepth) {
-                    if (total > 0) prior.push_back({size_t(cur.node) * 4 + q, share * total});
+                    if (total > 0) prior.emplace_back(size_t(cur.node) * 4 + q, share * total);
                     continue;
                 }
                 const uint32_t c = uint32_t(to.quad.size());
@@ -370,9 +371,8 @@ Point3f GuideStats::boundsHi() const {
             hi_[2].load(std::memory_order_relaxed)};
 }
 
-void GuideStats::record(const Point3f& p, const Vector3f& d, float value) {
+void GuideStats::record(uint32_t leaf, const Point3f& p, const Vector3f& d, float value) {
     extend(p);
-    uint32_t leaf = layout_.leafOf(p);
     count_[leaf].fetch_add(1, std::memory_order_relaxed);
     if (!(value > 0)) return;
     uint32_t node, q;
@@ -380,10 +380,10 @@ void GuideStats::record(const Point3f& p, const Vector3f& d, float value) {
     cells_[size_t(node) * 4 + q].add(double(value));
 }
 
-void GuideStats::recordFraction(const Point3f& p, float f2OverPdf, float bsdfPdf, float guidePdf) {
+void GuideStats::recordFraction(uint32_t leaf, const Point3f& p, float f2OverPdf, float bsdfPdf,
+                                float guidePdf) {
     if (!(f2OverPdf >= 0) || !(bsdfPdf >= 0) || !(guidePdf >= 0)) return;
     extend(p);
-    uint32_t leaf = layout_.leafOf(p);
     fractionRecords_[leaf].fetch_add(1, std::memory_order_relaxed);
     for (int k = 0; k < kFractions; ++k) {
         double a = kBsdfFractions[k], mix = a * bsdfPdf + (1 - a) * guidePdf;

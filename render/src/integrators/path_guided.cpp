@@ -158,6 +158,7 @@ public:
     // A guided vertex whose sampled direction the statistics learn from.
     struct Vertex {
         Point3f p;
+        uint32_t leaf;  // p's spatial leaf in the guide (and in the statistics laid out from it)
         Vector3f d;
         float pdf;
         Color3f beta;  // the throughput after the vertex's sample
@@ -185,20 +186,21 @@ public:
         if (lastSpawned_) v_[n_++] = *v;
     }
     // A recorded vertex whose sampled direction ended the path: it learns that nothing came.
-    void absorbed(const Point3f& p, const Vector3f& d, bool hasGuide, float pb, float pg) {
+    void absorbed(const Point3f& p, uint32_t leaf, const Vector3f& d, bool hasGuide, float pb,
+                  float pg) {
         if (!stats_ || n_ >= kMax) return;
-        stats_->record(p, d, 0.0f);
-        if (hasGuide) stats_->recordFraction(p, 0.0f, pb, pg);
+        stats_->record(leaf, p, d, 0.0f);
+        if (hasGuide) stats_->recordFraction(leaf, p, 0.0f, pb, pg);
     }
     // At the path's end: every vertex's record.
     void flush() {
         if (!stats_) return;
         for (int j = 0; j < n_; ++j) {
             const Vertex& r = v_[j];
-            stats_->record(r.p, r.d, r.L.luminance() / r.pdf);
+            stats_->record(r.leaf, r.p, r.d, r.L.luminance() / r.pdf);
             if (r.learnsFraction) {
                 const float F = (r.L * r.fcos).luminance();  // the vertex's integrand along d
-                stats_->recordFraction(r.p, F * F / r.pdf, r.bsdfPdf, r.guidePdf);
+                stats_->recordFraction(r.leaf, r.p, F * F / r.pdf, r.bsdfPdf, r.guidePdf);
             }
         }
     }
@@ -314,11 +316,11 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
         const Color3f fcos = w * pdf;
         const Point3f p = its.p;
         if (!continuePath(st, its, b, w, pdf, ray)) {
-            if (record) rec.absorbed(p, its.toWorld(b.wo), mix.hasGuide, pb, pg);
+            if (record) rec.absorbed(p, mix.leaf, its.toWorld(b.wo), mix.hasGuide, pb, pg);
             break;
         }
-        const PathRecord::Vertex v{p,    ray.d, pdf, st.beta,     Color3f(0.0f),
-                                   fcos, pb,    pg,  mix.hasGuide};
+        const PathRecord::Vertex v{p,    mix.leaf, ray.d, pdf,         st.beta, Color3f(0.0f),
+                                   fcos, pb,       pg,    mix.hasGuide};
         rec.spawned(record ? &v : nullptr);
     }
     rec.flush();

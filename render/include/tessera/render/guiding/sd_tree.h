@@ -154,13 +154,22 @@ public:
 
     // One record: radiance `value` (luminance over the density of d) arriving at p from d.
     // Thread-safe; the totals do not depend on the order of the calls.
-    void record(const Point3f& p, const Vector3f& d, float value);
+    void record(const Point3f& p, const Vector3f& d, float value) {
+        record(layout_.leafOf(p), p, d, value);
+    }
+    // The same for a caller that knows p's spatial leaf (layout().leafOf(p); the guide these
+    // statistics were laid out from numbers its leaves alike).
+    void record(uint32_t leaf, const Point3f& p, const Vector3f& d, float value);
     // What a guided vertex at p learns about its BSDF fraction: the square of its integrand
     // (f cos L, luminance) over the density it was drawn with, `f2OverPdf`, and the densities
     // of its direction under the BSDF and under the guide it sampled from. For each candidate
     // fraction a, f2OverPdf / (a bsdfPdf + (1 - a) guidePdf) estimates the second moment of
     // the vertex's estimator had it sampled with a; learn() keeps the smallest.
-    void recordFraction(const Point3f& p, float f2OverPdf, float bsdfPdf, float guidePdf);
+    void recordFraction(const Point3f& p, float f2OverPdf, float bsdfPdf, float guidePdf) {
+        recordFraction(layout_.leafOf(p), p, f2OverPdf, bsdfPdf, guidePdf);
+    }
+    void recordFraction(uint32_t leaf, const Point3f& p, float f2OverPdf, float bsdfPdf,
+                        float guidePdf);
     // Adds another iteration's statistics of the same layout (a unit's, on a farm).
     void add(const GuideStats& o);
 
