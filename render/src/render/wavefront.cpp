@@ -246,7 +246,9 @@ void forEachGroup(const Lanes& in, Lanes& out, std::vector<uint32_t>& count, uin
 
 namespace {
 
-// One round's stages over the batch's lanes, each over every lane it concerns.
+// One round's stages over the batch's lanes, each over every lane it concerns. kGuided: the
+// paths sample a guide's mixture (path_guided); without it, nothing of the guide is run.
+template <bool kGuided>
 struct PathStages {
     const Scene& scene;
     const Sampler& sampler;
@@ -347,7 +349,7 @@ struct PathStages {
             B.wi[i] = its.toLocal(-B.ray[i].d);
             B.firstDim[i] = pathdim::bounce(uint32_t(st.depth - 1));
             B.evals.push(i);
-            if (guiding.guide) setMixture(i);
+            if constexpr (kGuided) setMixture(i);
             if (lights && table.smooth[B.bsdf[i]]) B.lights.push(i);
             if (S.sampleBSDF)
                 B.samples.push(i);
@@ -372,10 +374,11 @@ struct PathStages {
         return {*table.bsdfs[B.bsdf[i]], *guiding.guide, B.its[i], B.mixLeaf[i],
                 B.mixHasGuide[i] != 0,   B.mixAlpha[i]};
     }
-    bool guidedAt(uint32_t i) const { return guiding.guide && B.mixAlpha[i] < 1; }
+    bool guidedAt(uint32_t i) const { return kGuided && B.mixAlpha[i] < 1; }
     // The density light sample i weighs against: the BSDF's (from its evaluation), or at a
     // guided vertex the mixture's.
     float lightMisPdf(uint32_t i) const {
+        if constexpr (!kGuided) return B.lightPdf[i];
         if (!guidedAt(i) || B.lightF[i].isZero()) return B.lightPdf[i];
         float pb = 0, pg = -1;
         return mixture(i).pdf(B.lightRec[i], pb, pg);
@@ -543,7 +546,7 @@ struct PathStages {
         B.samples.n = kept;
         // Guided vertices sample their mixture one at a time; the rest by BSDF groups.
         B.guided.clear();
-        if (guiding.guide) {
+        if constexpr (kGuided) {
             kept = 0;
             for (uint32_t k = 0; k < B.samples.n; ++k) {
                 const uint32_t i = B.samples.v[k];
@@ -621,10 +624,10 @@ struct PathStages {
 // item[slot] (and what `place` reads) of the slot's next sample and returns false when there
 // are none left; place(slot, u) sets its film position and weight (PathStages::trace). Every
 // finished path goes to sink(slot).
-template <class Source, class Place, class Sink>
-void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
-              PathBatch::Impl& B, Source&& source, Place&& place, Sink&& sink) {
-    PathStages stages(scene, integrator, sampler, B);
+template <bool kGuided, class Source, class Place, class Sink>
+void runPathsWith(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
+                  PathBatch::Impl& B, Source&& source, Place&& place, Sink&& sink) {
+    PathStages<kGuided> stages(scene, integrator, sampler, B);
     B.freeSlots.clear();
     for (uint32_t i = B.cap; i-- > 0;) B.freeSlots.push(i);
     B.active.clear();
@@ -652,6 +655,15 @@ void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& s
         for (uint32_t k = 0; k < B.ended.n; ++k) finish(B.ended.v[k]);
         std::swap(B.active, B.next);
     }
+}
+
+template <class Source, class Place, class Sink>
+void runPaths(const Scene& scene, const PathTracer& integrator, const Sampler& sampler,
+              PathBatch::Impl& B, Source&& source, Place&& place, Sink&& sink) {
+    if (integrator.guideSampling().guide)
+        runPathsWith<true>(scene, integrator, sampler, B, source, place, sink);
+    else
+        runPathsWith<false>(scene, integrator, sampler, B, source, place, sink);
 }
 
 }  // namespace
