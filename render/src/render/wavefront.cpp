@@ -132,7 +132,8 @@ struct PathBatch::Impl {
     std::vector<Color3f> bsdfWeight;
     std::vector<float> bsdfPdf;
     std::vector<Point2f> uBsdf;
-    // The guide's mixture at each slot's vertex (path_guided only; guiding/mixture.h).
+    // The guide's mixture at each slot's vertex (guiding/mixture.h): allocated by the first
+    // guided render (reserveGuided), so that the other integrators' path state is as before.
     std::vector<uint32_t> mixLeaf;
     std::vector<float> mixAlpha;
     std::vector<uint8_t> mixHasGuide;
@@ -166,13 +167,17 @@ struct PathBatch::Impl {
         bsdfWeight.resize(c);
         bsdfPdf.resize(c);
         uBsdf.resize(c);
-        mixLeaf.resize(c);
-        mixAlpha.resize(c);
-        mixHasGuide.resize(c);
         lanes.reserve(c);
         for (Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
-                         &samples, &guided, &shadowsFirst, &shadowsLater, &ended, &grouped})
+                         &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             l->reserve(c);
+    }
+    void reserveGuided() {
+        if (mixLeaf.size() == cap) return;
+        mixLeaf.resize(cap);
+        mixAlpha.resize(cap);
+        mixHasGuide.resize(cap);
+        guided.reserve(cap);
     }
 
     // Bytes held, from the arrays themselves, so that a new array is counted too.
@@ -279,7 +284,9 @@ struct PathStages {
           table(sc),
           nBsdfs(uint32_t(table.bsdfs.size())),
           areaLights(sc.areaLights()),
-          guiding(integrator.guideSampling()) {}
+          guiding(integrator.guideSampling()) {
+        if constexpr (kGuided) B.reserveGuided();
+    }
 
     // This bounce's sample numbers, kDims per lane.
     static constexpr uint32_t kDims = pathdim::kPerBounce;
