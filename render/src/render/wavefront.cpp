@@ -136,7 +136,6 @@ struct PathBatch::Impl {
     // guided render (reserveGuided), so that the other integrators' path state is as before.
     std::vector<uint32_t> mixLeaf;
     std::vector<float> mixAlpha;
-    std::vector<uint8_t> mixHasGuide;
     // Stage lists.
     Lanes freeSlots, camera, active, hits, fills, next, lights, evals, samples, guided,
         shadowsFirst, shadowsLater, ended, grouped;
@@ -176,7 +175,6 @@ struct PathBatch::Impl {
         if (mixLeaf.size() == cap) return;
         mixLeaf.resize(cap);
         mixAlpha.resize(cap);
-        mixHasGuide.resize(cap);
         guided.reserve(cap);
     }
 
@@ -188,7 +186,7 @@ struct PathBatch::Impl {
             add(its), add(wi), add(bsdf);
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
-        add(uBsdf), add(mixLeaf), add(mixAlpha), add(mixHasGuide);
+        add(uBsdf), add(mixLeaf), add(mixAlpha);
         b += lanes.bytes();
         for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
                                &samples, &guided, &shadowsFirst, &shadowsLater, &ended, &grouped})
@@ -375,11 +373,11 @@ struct PathStages {
         const Mixture m = mixtureAt(guiding, B.its[i], *table.bsdfs[B.bsdf[i]]);
         B.mixLeaf[i] = m.leaf;
         B.mixAlpha[i] = m.alpha;
-        B.mixHasGuide[i] = m.hasGuide ? 1 : 0;
     }
     Mixture mixture(uint32_t i) const {
-        return {*table.bsdfs[B.bsdf[i]], *guiding.guide, B.its[i], B.mixLeaf[i],
-                B.mixHasGuide[i] != 0,   B.mixAlpha[i]};
+        const uint32_t leaf = B.mixLeaf[i];
+        return {*table.bsdfs[B.bsdf[i]],        *guiding.guide, B.its[i], leaf,
+                guiding.guide->hasEnergy(leaf), B.mixAlpha[i]};
     }
     bool guidedAt(uint32_t i) const { return kGuided && B.mixAlpha[i] < 1; }
     // The density light sample i weighs against: the BSDF's (from its evaluation), or at a

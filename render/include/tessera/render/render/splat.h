@@ -57,7 +57,8 @@ void splatWith(WeightedTile& out, float radius, Point2f pos, const Color3f& L, R
 // Pixel centres are at integer + 0.5; the filter's support is `radius` pixels.
 inline void splat(WeightedTile& out, const ReconstructionFilter& f, float radius, Point2f pos,
                   const Color3f& L) {
-    // The box's weights inline, without a virtual call (the same values).
+    // The box's weights inline (the same values): its row is too short to pay for the
+    // virtual evalRow call.
     if (f.shape().type == FilterType::Box)
         return splatWith(out, radius, pos, L, [radius](int first, float c, int n, float* w) {
             for (int i = 0; i < n; ++i) w[i] = filter_weight::box(float(first + i) - c, radius);
