@@ -34,6 +34,7 @@ STAGES = [
     ("ray packets in and out", r"loadPacket|storeHits|Accel::intersect$|Accel::occluded$"),
     ("sample numbers", r"::values$|::value$|Values$|makeSampleId|sample_kernels"),
     ("film splat", r"splat|Filter::eval|sampleFilm|addSample|expf"),
+    ("emitter test of last segments", r"EmitterTriangles|emitter_kernels|mayHit"),
     ("light sampling", r"sampleLights?$|finishLight|samplePosition|Emitter|AreaLight|PointLight"
      r"|sampleEmitter|DiscretePDF|squareToUniformTriangle|traceShadows"),
     ("BSDF", r"BatchedBSDF|BSDF|Bsdfs$|Diffuse|Dielectric|Microfacet|Mirror|warp::|sincosf"),

@@ -73,6 +73,54 @@ INSTANTIATE_TEST_SUITE_P(Strategies, WavefrontAgainstScalar,
                          ::testing::Values("path_mats", "path_ems", "path_mis", "direct_mats",
                                            "direct_ems", "direct_mis", "path_guided"));
 
+// Depth-limited paths in an open box under a light at infinity and an area light: last
+// segments that meet no emitter skip their closest-hit query (geometry/emitter_triangles.h),
+// and under the sky an any-hit query decides whether they leave the scene. The images must
+// still be the scalar loop's, which traces every segment.
+std::shared_ptr<Scene> openBoxUnderSky(const std::string& integrator, int maxDepth) {
+    const std::string depth =
+        maxDepth > 0 ? "<integer name=\"maxDepth\" value=\"" + std::to_string(maxDepth) + "\"/>"
+                     : "";
+    const std::string head =
+        "<scene>\n  <integrator type=\"" + integrator + "\">" + depth + "</integrator>\n";
+    const std::string xml = head + R"(
+  <camera type="perspective"><float name="fov" value="38"/>
+    <integer name="width" value="48"/><integer name="height" value="48"/>
+    <transform name="toWorld"><lookat origin="0, 1, 3.7" target="0, 1, 0" up="0, 1, 0"/></transform>
+  </camera>
+  <sampler type="independent"><integer name="sampleCount" value="8"/></sampler>
+  <mesh type="obj"><string name="filename" value="meshes/floor.obj"/><bsdf type="diffuse"/></mesh>
+  <mesh type="obj"><string name="filename" value="meshes/back.obj"/><bsdf type="diffuse"/></mesh>
+  <mesh type="obj"><string name="filename" value="meshes/left.obj"/><bsdf type="diffuse"/></mesh>
+  <mesh type="obj"><string name="filename" value="meshes/sphere1.obj"/><bsdf type="mirror"/></mesh>
+  <mesh type="obj"><string name="filename" value="meshes/light.obj"/><bsdf type="diffuse"/>
+    <emitter type="area"><color name="radiance" value="10 10 10"/></emitter></mesh>
+  <emitter type="distantdisk"><float name="thetaA" value="40"/><color name="radiance" value="2 2 2"/>
+    <transform name="toWorld"><lookat origin="0, 0, 0" target="-0.4, 1, 0.3" up="0, 0, 1"/></transform>
+  </emitter>
+</scene>)";
+    return std::dynamic_pointer_cast<Scene>(
+        loadSceneString(xml, "open-box.xml", std::string(TESSERA_SCENES_DIR) + "/cbox"));
+}
+
+TEST(Wavefront, LastSegmentsUnderASkySameImage) {
+    for (auto [integrator, depth] : {std::pair{"direct_mis", 0},
+                                     {"direct_mats", 0},
+                                     {"path_mis", 2},
+                                     {"path_mis", 3},
+                                     {"path_mats", 3}}) {
+        auto scene = openBoxUnderSky(integrator, depth);
+        ASSERT_NE(scene, nullptr);
+        Image w = renderWith(*scene, RenderCore::Wavefront, 8, 3);
+        Image s = renderWith(*scene, RenderCore::Scalar, 8, 3);
+        Agreement a = agreement(w, s);
+        std::printf("%s, maxDepth %d: %zu of %zu values differ, relMSE %.3g\n", integrator, depth,
+                    a.differing, w.rgb.size(), a.relMse);
+        EXPECT_LE(a.differing, w.rgb.size() / 200) << integrator << " " << depth;
+        EXPECT_LT(a.relMse, 1e-4) << integrator << " " << depth;
+    }
+}
+
 // Capacities from a handful of paths (constant refill, packets mostly partial) to more paths
 // than the tile has samples.
 TEST(Wavefront, BatchCapacityChangesNothingButSummationOrder) {

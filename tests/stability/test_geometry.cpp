@@ -7,6 +7,7 @@
 
 #include "harness.h"
 #include "tessera/render/geometry/accel.h"
+#include "tessera/render/geometry/emitter_triangles.h"
 #include "tessera/render/geometry/intersection.h"
 #include "tessera/render/geometry/mesh.h"
 
@@ -240,6 +241,98 @@ TEST(Geometry, SharedEdgeNoHoles) {
         EXPECT_EQ(holes, 0u) << v.name;
         EXPECT_GT(counted, uint64_t(kRays) / 2) << v.name;
     }
+}
+
+// The wavefront core skips the closest-hit query of a last path segment that cannot meet an
+// emitter (geometry/emitter_triangles.h); that must change no image, so every ray Embree hits
+// a triangle with must pass the triangle's test. Random triangles as in case 2; rays aimed
+// at barycentric points near the edges and vertices (inside and out by 10^[-8, -2]) or
+// anywhere within 1.5 triangle sizes, from origins 10^[-6, 2] triangle sizes away (many
+// grazing), with an unbounded or a finite maxt ending within 10^-6 of the target.
+TEST(Geometry, EmitterTestKeepsEveryHit) {
+    Rng rng(0x5eed0005);
+    const int kTris = 2000, kRays = 80;
+    std::vector<Point3f> p;
+    std::vector<std::array<uint32_t, 3>> f;
+    std::vector<bool> compact;  // within 10 of its sizes from the origin
+    while (int(f.size()) < kTris) {
+        Point3f c(signedPow10(rng, -8, 8), signedPow10(rng, -8, 8), signedPow10(rng, -8, 8));
+        float cmax = std::max({std::abs(c.x), std::abs(c.y), std::abs(c.z)});
+        float s = rng.uni() < 0.5 ? cmax * float(std::pow(10.0, rng.uni(-5, 0)))
+                                  : float(std::pow(10.0, rng.uni(-8, 8)));
+        Point3f v[3];
+        for (auto& q : v)
+            q = c +
+                Vector3f(float(rng.uni(-1, 1)), float(rng.uni(-1, 1)), float(rng.uni(-1, 1))) * s;
+        Vector3f cr = cross(v[1] - v[0], v[2] - v[0]);
+        if (!(squaredNorm(cr) > 0) || !cr.isFinite()) continue;
+        uint32_t o = uint32_t(p.size());
+        p.insert(p.end(), {v[0], v[1], v[2]});
+        f.push_back({o, o + 1, o + 2});
+        compact.push_back(cmax < 10 * std::max({norm(v[1] - v[0]), norm(v[2] - v[0])}));
+    }
+    RawMesh mesh(p, f);
+    Accel accel;
+    accel.addMesh(&mesh);
+    accel.build();
+
+    // Clear misses: aimed at least 0.05 (barycentric) outside a compact triangle, at more than
+    // 6 degrees from its plane, from at most 10 of its sizes away. Far from the origin
+    // against its size, or grazing, a triangle's test has to let more rays through.
+    uint64_t hits = 0, dropped = 0, misses = 0, rejected = 0, clear = 0, clearRejected = 0;
+    for (uint32_t i = 0; i < uint32_t(f.size()); ++i) {
+        const Point3f v0 = p[f[i][0]], v1 = p[f[i][1]], v2 = p[f[i][2]];
+        EmitterTriangles table;
+        table.add(v0, v1, v2);
+        const Normal3f n = normalize(cross(v1 - v0, v2 - v0));
+        const float size = std::max({norm(v1 - v0), norm(v2 - v0), norm(v2 - v1)});
+        for (int k = 0; k < kRays; ++k) {
+            double b1 = rng.uni(-0.5, 1.5), b2 = rng.uni(-0.5, 1.5);
+            if (k % 2 == 0) {  // near an edge or a vertex, on either side
+                const double off = (rng.uni() < 0.5 ? -1 : 1) * std::pow(10.0, rng.uni(-8, -2));
+                const double along = rng.uni() < 0.2 ? 0.0 : rng.uni();
+                switch (k / 2 % 3) {
+                    case 0: b1 = along, b2 = off; break;
+                    case 1: b1 = off, b2 = along; break;
+                    default: b1 = (1 - along) - off / 2, b2 = along - off / 2; break;
+                }
+            }
+            const Point3f q = v0 * float(1 - b1 - b2) + v1 * float(b1) + v2 * float(b2);
+            const Vector3f w = -rng.hemisphere(n, rng.uni() < 0.5 ? 1.0f : -1.0f);
+            const double lg = rng.uni(-6, 2);
+            const float dist = size * float(std::pow(10.0, lg));
+            Ray3f ray(q - w * dist, w);
+            const bool isClear = compact[i] && std::min({b1, b2, 1 - b1 - b2}) < -0.05 &&
+                                 std::abs(dot(w, n)) > 0.1f && lg < 1;
+            if (rng.uni() < 0.5) ray.maxt = dist * float(1 + rng.uni(-1e-6, 1e-6));
+            Intersection its;
+            const bool hit = accel.intersect(ray, its);
+            if (hit && its.primIndex == i) {
+                ++hits;
+                if (!table.mayHit(ray)) ++dropped;
+            } else if (!hit) {
+                ++misses;
+                const bool skip = !table.mayHit(ray);
+                rejected += skip;
+                clear += isClear;
+                clearRejected += isClear && skip;
+            }
+        }
+    }
+    Row r;
+    r.caseId = "4 emitter test before a last segment's query";
+    r.expected = "0 hits dropped, 99% of clear misses skipped";
+    r.measured =
+        fmt::format("{} of {} hits dropped; {} of {} clear misses skip the query ({} of {} misses)",
+                    dropped, hits, clearRejected, clear, rejected, misses);
+    r.tolerance = "0";
+    r.pass = dropped == 0 && hits >= 20000 && clear >= 1000 && clearRejected * 100 >= clear * 99;
+    record(r);
+    EXPECT_EQ(dropped, 0u);
+    EXPECT_GE(hits, 20000u);
+    // The test can fail: a ray that clearly meets nothing skips its query.
+    EXPECT_GE(clear, 1000u);
+    EXPECT_GE(clearRejected * 100, clear * 99);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/emitters/area_light_table.h"
 #include "tessera/render/geometry/accel.h"
+#include "tessera/render/geometry/emitter_triangles.h"
 #include "tessera/render/geometry/hit_lanes.h"
 #include "tessera/render/geometry/spawn_lanes.h"
 #include "tessera/render/guiding/mixture.h"
@@ -35,14 +36,15 @@ struct Lanes {
 };
 
 // The arrays per quantity of the stages that run over SIMD lanes (AreaLightLanes, HitLanes,
-// SpawnLanes). One stage runs at a time, so they share them: a stage's inputs come first, then
-// its outputs.
+// SpawnLanes, EmitterRayLanes). One stage runs at a time, so they share them: a stage's inputs come
+// first, then its outputs.
 struct LaneScratch {
     static constexpr size_t kArrays =
         std::max({size_t(AreaLightLanes::kIns) + size_t(AreaLightLanes::kOuts),
                   size_t(HitLanes::kIns) + size_t(HitLanes::kOuts),
-                  size_t(SpawnLanes::kIns) + size_t(SpawnLanes::kOuts)});
-    static constexpr uint32_t kPad = std::max({kAreaLightPad, kHitPad, kSpawnPad});
+                  size_t(SpawnLanes::kIns) + size_t(SpawnLanes::kOuts),
+                  size_t(EmitterRayLanes::kIns) + size_t(EmitterRayLanes::kOuts)});
+    static constexpr uint32_t kPad = std::max({kAreaLightPad, kHitPad, kSpawnPad, kEmitterRayPad});
     std::array<std::vector<float>, kArrays> f;
     std::vector<int32_t> ok;  // AreaLightLanes' flags
 
@@ -112,6 +114,7 @@ struct PathBatch::Impl {
     std::vector<PathState> st;
     std::vector<Ray3f> ray;
     std::vector<RayHit> hit;
+    std::vector<uint8_t> mayHit;  // a last segment's EmitterTriangles::mayHit
     std::vector<Intersection> its;
     std::vector<Vector3f> wi;    // local direction back along the ray
     std::vector<uint32_t> bsdf;  // index into the call's BSDF table
@@ -137,8 +140,8 @@ struct PathBatch::Impl {
     std::vector<uint32_t> mixLeaf;
     std::vector<float> mixAlpha;
     // Stage lists.
-    Lanes freeSlots, camera, active, hits, fills, next, lights, evals, samples, guided,
-        shadowsFirst, shadowsLater, ended, grouped;
+    Lanes freeSlots, camera, active, lasts, traced, probes, dark, hits, fills, next, lights, evals,
+        samples, guided, shadowsFirst, shadowsLater, ended, grouped;
     std::vector<uint32_t> groupCount;
 
     explicit Impl(uint32_t c) : cap(c) {
@@ -150,6 +153,7 @@ struct PathBatch::Impl {
         st.resize(c);
         ray.resize(c);
         hit.resize(c);
+        mayHit.resize(c);
         its.resize(c);
         wi.resize(c);
         bsdf.resize(c);
@@ -167,8 +171,9 @@ struct PathBatch::Impl {
         bsdfPdf.resize(c);
         uBsdf.resize(c);
         lanes.reserve(c);
-        for (Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
-                         &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
+        for (Lanes* l :
+             {&freeSlots, &camera, &active, &lasts, &traced, &probes, &dark, &hits, &fills, &next,
+              &lights, &evals, &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
             l->reserve(c);
     }
     void reserveGuided() {
@@ -183,13 +188,14 @@ struct PathBatch::Impl {
         size_t b = 0;
         auto add = [&b](const auto& v) { b += v.capacity() * sizeof(v[0]); };
         add(id), add(item), add(film), add(filmWeight), add(filmNorm), add(st), add(ray), add(hit),
-            add(its), add(wi), add(bsdf);
+            add(mayHit), add(its), add(wi), add(bsdf);
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf), add(mixLeaf), add(mixAlpha);
         b += lanes.bytes();
-        for (const Lanes* l : {&freeSlots, &camera, &active, &hits, &fills, &next, &lights, &evals,
-                               &samples, &guided, &shadowsFirst, &shadowsLater, &ended, &grouped})
+        for (const Lanes* l :
+             {&freeSlots, &camera, &active, &lasts, &traced, &probes, &dark, &hits, &fills, &next,
+              &lights, &evals, &samples, &guided, &shadowsFirst, &shadowsLater, &ended, &grouped})
             add(l->v);
         return b;
     }
@@ -265,7 +271,9 @@ struct PathStages {
     const BsdfTable table;
     const uint32_t nBsdfs;
     const AreaLightTable* areaLights;  // the lights as flat arrays, where they qualify
-    const GuideSampling guiding;       // path_guided's guide on this thread, else none
+    // The emitters' triangles, where a path's last segment can skip its closest-hit query.
+    const EmitterTriangles* emitterTriangles;
+    const GuideSampling guiding;  // path_guided's guide on this thread, else none
 
     PathStages(const Scene& sc, const PathTracer& integrator, const Sampler& smp,
                PathBatch::Impl& b)
@@ -282,6 +290,7 @@ struct PathStages {
           table(sc),
           nBsdfs(uint32_t(table.bsdfs.size())),
           areaLights(sc.areaLights()),
+          emitterTriangles(maxDepth > 0 ? sc.emitterTriangles() : nullptr),
           guiding(integrator.guideSampling()) {
         if constexpr (kGuided) B.reserveGuided();
     }
@@ -311,13 +320,77 @@ struct PathStages {
             }
             accel.intersect(B.ray.data(), B.camera.data(), B.camera.n, true, B.hit.data());
         }
-        if (B.active.n > 0)
-            accel.intersect(B.ray.data(), B.active.data(), B.active.n, false, B.hit.data());
+        B.dark.clear();
+        if (B.active.n > 0) {
+            const Lanes& traced = emitterTriangles ? traceLastSegments() : B.active;
+            accel.intersect(B.ray.data(), traced.data(), traced.n, false, B.hit.data());
+        }
 
-        // All rays traced this round, camera rays first (their shadow rays stay together).
+        // All rays traced this round, camera rays first (their shadow rays stay together),
+        // but for the last segments that reach no emitter.
         B.hits.clear();
         for (uint32_t k = 0; k < B.camera.n; ++k) B.hits.push(B.camera.v[k]);
-        for (uint32_t k = 0; k < B.active.n; ++k) B.hits.push(B.active.v[k]);
+        for (uint32_t k = 0; k < B.active.n; ++k)
+            if (B.hit[B.active.v[k]].geomID != kDark) B.hits.push(B.active.v[k]);
+    }
+
+    // A RayHit's geomID for a last segment that ends in the dark: it meets no emitter, and
+    // with a light at infinity something blocks it. Embree gives no geometry that id.
+    static constexpr uint32_t kDark = RTC_INVALID_GEOMETRY_ID - 1;
+
+    // The paths' last segments count only where they reach an emitter: one that cannot meet
+    // an emitter's triangle (EmitterTriangles::mayHit) takes no closest-hit query. It ends in
+    // the dark (B.dark), or with a light at infinity, where an any-hit query finds it
+    // unblocked, leaves the scene (a hit not found). The active lanes that still need their
+    // closest hit are returned.
+    const Lanes& traceLastSegments() {
+        B.lasts.clear();
+        for (uint32_t k = 0; k < B.active.n; ++k)
+            if (B.st[B.active.v[k]].depth >= maxDepth) B.lasts.push(B.active.v[k]);
+        if (!mayHitOfLanes())
+            for (uint32_t k = 0; k < B.lasts.n; ++k)
+                B.mayHit[B.lasts.v[k]] = emitterTriangles->mayHit(B.ray[B.lasts.v[k]]);
+        B.traced.clear();
+        B.probes.clear();
+        for (uint32_t k = 0; k < B.active.n; ++k) {
+            const uint32_t i = B.active.v[k];
+            if (B.st[i].depth < maxDepth || B.mayHit[i]) {
+                B.traced.push(i);
+            } else if (environment) {
+                B.probes.push(i);
+            } else {
+                B.hit[i].geomID = kDark;
+                B.dark.push(i);
+            }
+        }
+        if (B.probes.n > 0) {
+            accel.occluded(B.ray.data(), B.probes.data(), B.probes.n, false, B.blocked.data());
+            for (uint32_t k = 0; k < B.probes.n; ++k) {
+                const uint32_t i = B.probes.v[k];
+                B.hit[i] = RayHit();
+                if (B.blocked[i]) {
+                    B.hit[i].geomID = kDark;
+                    B.dark.push(i);
+                }
+            }
+        }
+        return B.traced;
+    }
+
+    // EmitterTriangles::mayHit of every lane of B.lasts at once (into B.mayHit), the same
+    // answers; false, having answered nothing, where the CPU has no SIMD target.
+    bool mayHitOfLanes() {
+        using E = EmitterRayLanes;
+        LaneArrays<EmitterRayLanes> a(B.lanes);
+        const uint32_t n = B.lasts.n;
+        for (uint32_t k = 0; k < n; ++k) {
+            const Ray3f& r = B.ray[B.lasts.v[k]];
+            a.set(E::kOX, k, r.o), a.set(E::kDX, k, r.d);
+            a.in[E::kMint][k] = r.mint, a.in[E::kMaxt][k] = r.maxt;
+        }
+        if (!mayHitLanes(*emitterTriangles, a.lanes(n))) return false;
+        for (uint32_t k = 0; k < n; ++k) B.mayHit[B.lasts.v[k]] = a.out[E::kMayHit][k] != 0;
+        return true;
     }
 
     // Hit records, emission, the depth limit; the lanes that go on are sorted into the
@@ -329,6 +402,7 @@ struct PathStages {
         B.ended.clear();
         B.next.clear();
         B.evals.clear();  // first: every lane that goes on past this vertex
+        for (uint32_t k = 0; k < B.dark.n; ++k) finish(B.dark.v[k]);
         fillRecords();
         for (uint32_t k = 0; k < B.hits.n; ++k) {
             uint32_t i = B.hits.v[k];

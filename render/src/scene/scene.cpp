@@ -3,6 +3,8 @@
 #include "tessera/render/core/error.h"
 #include "tessera/render/emitters/area_light_table.h"
 #include "tessera/render/geometry/accel.h"
+#include "tessera/render/geometry/emitter_triangles.h"
+#include "tessera/render/integrators/path_tracer.h"
 
 namespace tessera {
 
@@ -78,7 +80,10 @@ void Scene::activate() {
 
     if (!traceable_) return;
     // Only the wavefront core samples lights over SIMD lanes.
-    if (needs.emitters && integrator_->pathTracer()) areaLights_ = AreaLightTable::build(emitters_);
+    if (const PathTracer* pt = integrator_->pathTracer()) {
+        if (needs.emitters) areaLights_ = AreaLightTable::build(emitters_);
+        if (pt->maxDepth() > 0) emitterTriangles_ = EmitterTriangles::build(meshes_);
+    }
     accel_ = std::make_unique<Accel>(bvhLayout_);
     for (auto& m : meshes_) accel_->addMesh(m.get());
     accel_->build();

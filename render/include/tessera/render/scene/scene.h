@@ -16,6 +16,7 @@ namespace tessera {
 
 class Accel;
 class AreaLightTable;
+class EmitterTriangles;
 enum class BvhLayout;  // geometry/accel.h
 
 class Scene : public Object {
@@ -58,6 +59,10 @@ public:
     // (emitters/area_light_table.h) and the integrator is one the wavefront core runs
     // (Integrator::pathTracer) that samples lights; else null.
     const AreaLightTable* areaLights() const { return areaLights_.get(); }
+    // The emitting meshes' triangles, for the wavefront core's last path segments
+    // (geometry/emitter_triangles.h), where the integrator is a path tracer with a depth
+    // limit and they are few enough; else null.
+    const EmitterTriangles* emitterTriangles() const { return emitterTriangles_.get(); }
 
     // Radiance reaching a ray that leaves the scene (from emitters at infinity).
     Color3f evalEnvironment(const Ray3f& ray) const;
@@ -73,6 +78,7 @@ private:
     std::shared_ptr<Sampler> sampler_;
     std::unique_ptr<Accel> accel_;
     std::unique_ptr<AreaLightTable> areaLights_;
+    std::unique_ptr<EmitterTriangles> emitterTriangles_;
     BvhLayout bvhLayout_;
     bool traceable_ = true;
 };
