@@ -91,8 +91,10 @@ public:
         uint32_t mn = UINT32_MAX;
         for (uint32_t c : acc.counts()) mn = std::min(mn, c);
         r.sppMin = mn;
-        r.estRelMSE = est.estimatedRelMSE();
-        reliability_ = est.reliability();
+        // The estimate and its reliability from one pass over the image's pixels.
+        const ErrorEstimator::RegionEstimate e = est.regionEstimate(est.image());
+        r.estRelMSE = e.relMSE;
+        reliability_ = e.reliability();
         r.estReliable = hasValue(r.estRelMSE) && reliability_ == Reliability::Reliable;
         r.invalidSamples = acc.invalidSamples();
         if (ref_) {
