@@ -35,19 +35,23 @@ public:
         toWorld_ = p.getTransform("toWorld", Transform());
         tanHalf_ = std::tan(degToRad(fov_) * 0.5f);
         aspect_ = float(width_) / float(height_);
+        tanHalfY_ = tanHalf_ / aspect_;
+        invWidth_ = 1.0f / float(width_);
+        invHeight_ = 1.0f / float(height_);
         origin_ = toWorld_.point(Point3f(0, 0, 0));
     }
 
+    // One square root and one division per ray: every camera sample makes one.
     Color3f sampleRay(Ray3f& ray, const Point2f& pos, const Point2f&) const override {
-        float u = pos.x / float(width_), v = pos.y / float(height_);
+        float u = pos.x * invWidth_, v = pos.y * invHeight_;
         float x = convention_ == CameraConvention::Nori2015 ? 2 * u - 1 : 1 - 2 * u;
-        Vector3f dCam(x * tanHalf_, (1 - 2 * v) * tanHalf_ / aspect_, 1.0f);
-        Vector3f dn = normalize(dCam);
-        float invZ = 1.0f / dn.z;
+        Vector3f dCam(x * tanHalf_, (1 - 2 * v) * tanHalfY_, 1.0f);
+        // Depth z along the ray lies at z |dCam| once its direction is normalised.
+        const float len = norm(dCam);
         ray.o = origin_;
-        ray.d = normalize(toWorld_.vector(dn));
-        ray.mint = near_ * invZ;
-        ray.maxt = far_ * invZ;
+        ray.d = normalize(toWorld_.vector(dCam));
+        ray.mint = near_ * len;
+        ray.maxt = far_ * len;
         return Color3f(1.0f);
     }
 
@@ -75,6 +79,7 @@ public:
 
 private:
     float fov_, near_, far_, tanHalf_, aspect_;
+    float tanHalfY_, invWidth_, invHeight_;  // what sampleRay multiplies by
     Transform toWorld_;
     Point3f origin_;
 };
