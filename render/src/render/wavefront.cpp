@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <functional>
+#include <initializer_list>
 #include <unordered_map>
 #include <vector>
 
@@ -95,6 +96,15 @@ struct LaneArrays {
     }
 };
 
+// The hit record's quantities come first, in one order, in the inputs of the stages that read
+// it in place (PathBatch::Impl::rec).
+static_assert(AreaLightLanes::kPX == 0 && SpawnLanes::kPX == 0 && AreaLightLanes::kErrX == 3 &&
+              SpawnLanes::kErrX == 3 && AreaLightLanes::kNgX == 6 && SpawnLanes::kNgX == 6 &&
+              AreaLightLanes::kBackX == 9 && SpawnLanes::kBackX == 9 && AreaLightLanes::kSX == 12 &&
+              SpawnLanes::kSX == 12 && AreaLightLanes::kTX == 15 && SpawnLanes::kTX == 15 &&
+              AreaLightLanes::kNX == 18 && SpawnLanes::kNX == 18 &&
+              AreaLightLanes::kUSelect == 21 && SpawnLanes::kWoX == 21);
+
 }  // namespace wavefront_detail
 
 using wavefront_detail::LaneArrays;
@@ -130,6 +140,14 @@ struct PathBatch::Impl {
     std::vector<Ray3f> shadow;
     std::vector<uint8_t> blocked;
     LaneScratch lanes;  // the stages that run over SIMD lanes
+    // The hit records of this round's B.fills as arrays per quantity (AreaLightLanes' and
+    // SpawnLanes' first inputs), in that order: lane fillPos[slot]. The hit kernel writes them
+    // and the light and spawn kernels read them in place, where recordLanes (the hit kernel
+    // ran this round).
+    static constexpr uint32_t kRecordArrays = 21;
+    std::array<std::vector<float>, kRecordArrays> rec;
+    std::vector<uint32_t> fillPos;
+    bool recordLanes = false;
     // BSDF sampling.
     std::vector<BSDFQueryRecord> bsdfRec;
     std::vector<Color3f> bsdfWeight;
@@ -171,6 +189,9 @@ struct PathBatch::Impl {
         bsdfPdf.resize(c);
         uBsdf.resize(c);
         lanes.reserve(c);
+        for (auto& r : rec)
+            r.assign((c + LaneScratch::kPad - 1) / LaneScratch::kPad * LaneScratch::kPad, 0.0f);
+        fillPos.resize(c);
         for (Lanes* l :
              {&freeSlots, &camera, &active, &lasts, &traced, &probes, &dark, &hits, &fills, &next,
               &lights, &evals, &samples, &shadowsFirst, &shadowsLater, &ended, &grouped})
@@ -193,6 +214,8 @@ struct PathBatch::Impl {
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf), add(mixLeaf), add(mixAlpha);
         b += lanes.bytes();
+        for (const auto& r : rec) add(r);
+        add(fillPos);
         for (const Lanes* l :
              {&freeSlots, &camera, &active, &lasts, &traced, &probes, &dark, &hits, &fills, &next,
               &lights, &evals, &samples, &guided, &shadowsFirst, &shadowsLater, &ended, &grouped})
@@ -504,24 +527,58 @@ struct PathStages {
             a.set(H::kOX, k, B.ray[i].o), a.set(H::kDX, k, B.ray[i].d);
             a.in[H::kU][k] = h.u, a.in[H::kV][k] = h.v;
         }
-        if (!fillHits(a.lanes(n))) return false;
+        // The kernel writes the records where the light and spawn kernels read them.
+        using L = AreaLightLanes;
+        HitLanes l = a.lanes(n);
+        const std::pair<int, int> outputs[] = {{H::kPX, L::kPX},   {H::kErrX, L::kErrX},
+                                               {H::kNgX, L::kNgX}, {H::kSX, L::kSX},
+                                               {H::kTX, L::kTX},   {H::kNX, L::kNX}};
+        for (auto [from, to] : outputs)
+            for (int c = 0; c < 3; ++c) l.out[from + c] = B.rec[size_t(to) + size_t(c)].data();
+        B.recordLanes = false;
+        if (!fillHits(l)) return false;
+        for (int c = 0; c < 3; ++c)
+            for (uint32_t k = 0; k < n; ++k)
+                B.rec[size_t(L::kBackX) + size_t(c)][k] = -a.in[H::kDX + c][k];
+        B.recordLanes = true;
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.fills.v[k];
             const RayHit& h = B.hit[i];
             Intersection& its = B.its[i];
+            B.fillPos[i] = k;
             its.t = h.t;
             its.mesh = accel.meshOf(h.geomID);
             its.primIndex = h.primID;
-            its.p = a.get(H::kPX, k);
-            its.pError = a.get(H::kErrX, k);
-            its.wi = -B.ray[i].d;
-            its.ng = a.get(H::kNgX, k);
+            its.p = record(L::kPX, k);
+            its.pError = record(L::kErrX, k);
+            its.wi = record(L::kBackX, k);
+            its.ng = record(L::kNgX, k);
             its.uv = Accel::hitUV(*its.mesh, h);
-            its.shFrame.s = a.get(H::kSX, k);
-            its.shFrame.t = a.get(H::kTX, k);
-            its.shFrame.n = a.get(H::kNX, k);
+            its.shFrame.s = record(L::kSX, k);
+            its.shFrame.t = record(L::kTX, k);
+            its.shFrame.n = record(L::kNX, k);
         }
         return true;
+    }
+    Vector3f record(int q, uint32_t k) const {
+        return {B.rec[size_t(q)][k], B.rec[size_t(q) + 1][k], B.rec[size_t(q) + 2][k]};
+    }
+    // Where a stage over SIMD lanes reads the record of lane i: in place at its fill position
+    // (all `fills` lanes run, the others' results unread), else at k from a copy into `a`.
+    template <class Arrays>
+    uint32_t recordLaneOf(Arrays& a, uint32_t i, uint32_t k) {
+        if (B.recordLanes) return B.fillPos[i];
+        a.setRecord(k, B.its[i]);
+        return k;
+    }
+    // The lanes a stage over n lanes runs, reading its records in place where it can; `rest`
+    // (its other inputs) are zeroed for the lanes it runs for nothing.
+    template <class Arrays>
+    uint32_t runOverRecords(Arrays& a, uint32_t n, std::initializer_list<int> rest) {
+        if (!B.recordLanes) return n;
+        for (uint32_t q = 0; q < PathBatch::Impl::kRecordArrays; ++q) a.in[q] = B.rec[q].data();
+        for (int q : rest) std::fill_n(a.in[q], B.fills.n, 0.0f);
+        return B.fills.n;
     }
 
     // Light sampling: an emitter sample per lane, then the BSDF evaluation per BSDF; the
@@ -573,33 +630,35 @@ struct PathStages {
         using L = AreaLightLanes;
         LaneArrays<AreaLightLanes> a(B.lanes);
         const uint32_t n = B.lights.n;
+        const uint32_t m = runOverRecords(a, n, {L::kUSelect, L::kU0, L::kU1});
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.lights.v[k];
-            a.setRecord(k, B.its[i]);
-            a.in[L::kUSelect][k] = u1(i, pathdim::kLightSelect);
-            a.in[L::kU0][k] = u1(i, pathdim::kLightPoint);
-            a.in[L::kU1][k] = u1(i, pathdim::kLightPoint + 1);
+            const uint32_t j = recordLaneOf(a, i, k);
+            a.in[L::kUSelect][j] = u1(i, pathdim::kLightSelect);
+            a.in[L::kU0][j] = u1(i, pathdim::kLightPoint);
+            a.in[L::kU1][j] = u1(i, pathdim::kLightPoint + 1);
         }
-        if (!sampleAreaLights(*areaLights, a.lanes(n))) return false;
+        if (!sampleAreaLights(*areaLights, a.lanes(m))) return false;
         const float pSel = scene.emitterSelectionPdf();
         for (uint32_t k = 0; k < n; ++k) {
-            if (!a.ok[k]) continue;
             const uint32_t i = B.lights.v[k];
+            const uint32_t j = B.recordLanes ? B.fillPos[i] : k;
+            if (!a.ok[j]) continue;
             const Intersection& its = B.its[i];
             LightQuery& q = B.light[i];
             q.rec.ref = its.p;
-            q.rec.p = a.get(L::kLightPX, k);
-            q.rec.n = a.get(L::kLightNX, k);
-            q.rec.wi = a.get(L::kWiX, k);
-            q.rec.dist = a.out[L::kDist][k];
-            q.rec.pdf = a.out[L::kPdf][k];
-            q.Le = Color3f(a.out[L::kLeR][k], a.out[L::kLeG][k], a.out[L::kLeB][k]);
+            q.rec.p = a.get(L::kLightPX, j);
+            q.rec.n = a.get(L::kLightNX, j);
+            q.rec.wi = a.get(L::kWiX, j);
+            q.rec.dist = a.out[L::kDist][j];
+            q.rec.pdf = a.out[L::kPdf][j];
+            q.Le = Color3f(a.out[L::kLeR][j], a.out[L::kLeG][j], a.out[L::kLeB][j]);
             q.pSel = pSel;
             q.delta = false;
-            B.lightRec[i] = BSDFQueryRecord(B.wi[i], a.get(L::kWoX, k), Measure::SolidAngle);
+            B.lightRec[i] = BSDFQueryRecord(B.wi[i], a.get(L::kWoX, j), Measure::SolidAngle);
             B.lightRec[i].uv = its.uv;
             B.shadow[i] =
-                Ray3f(a.get(L::kOriginX, k), a.get(L::kDirX, k), 0.0f, a.out[L::kMaxt][k]);
+                Ray3f(a.get(L::kOriginX, j), a.get(L::kDirX, j), 0.0f, a.out[L::kMaxt][j]);
             B.evals.push(i);
         }
         return true;
@@ -675,13 +734,14 @@ struct PathStages {
     bool spawnRaysOfLanes(const uint32_t* lanes, uint32_t n) {
         using Sp = SpawnLanes;
         LaneArrays<SpawnLanes> a(B.lanes);
-        for (uint32_t k = 0; k < n; ++k) {
-            a.setRecord(k, B.its[lanes[k]]);
-            a.set(Sp::kWoX, k, B.bsdfRec[lanes[k]].wo);
-        }
-        if (!spawnRays(a.lanes(n))) return false;
+        const uint32_t m = runOverRecords(a, n, {Sp::kWoX, Sp::kWoY, Sp::kWoZ});
         for (uint32_t k = 0; k < n; ++k)
-            B.ray[lanes[k]] = Ray3f(a.get(Sp::kOX, k), a.get(Sp::kDX, k), 0.0f, kInfinity);
+            a.set(Sp::kWoX, recordLaneOf(a, lanes[k], k), B.bsdfRec[lanes[k]].wo);
+        if (!spawnRays(a.lanes(m))) return false;
+        for (uint32_t k = 0; k < n; ++k) {
+            const uint32_t j = B.recordLanes ? B.fillPos[lanes[k]] : k;
+            B.ray[lanes[k]] = Ray3f(a.get(Sp::kOX, j), a.get(Sp::kDX, j), 0.0f, kInfinity);
+        }
         return true;
     }
 
