@@ -4,19 +4,34 @@
 
 namespace tessera::warp {
 
-// Shirley-Chiu concentric mapping: low distortion, so stratification survives the warp.
+namespace {
+
+// sin and cos of |x| <= pi/4 by their Taylor polynomials to x^9 and x^10: the next terms are
+// below 3e-9 there, under float rounding. No range reduction and no library call: the
+// concentric mapping's angles never leave that range, and every diffuse bounce maps one.
+float sinQuarter(float x) {
+    const float x2 = x * x;
+    return x +
+           x * x2 * (-1.0f / 6 + x2 * (1.0f / 120 + x2 * (-1.0f / 5040 + x2 * (1.0f / 362880))));
+}
+float cosQuarter(float x) {
+    const float x2 = x * x;
+    return 1 + x2 * (-0.5f + x2 * (1.0f / 24 + x2 * (-1.0f / 720 + x2 * (1.0f / 40320 +
+                                                                         x2 * (-1.0f / 3628800)))));
+}
+
+}  // namespace
+
+// Shirley-Chiu concentric mapping: low distortion, so stratification survives the warp. The
+// angle is pi/4 b/a, or pi/2 - pi/4 a/b where |b| >= |a|.
 Point2f squareToUniformDisk(const Point2f& s) {
     float a = 2 * s.x - 1, b = 2 * s.y - 1;
     if (a == 0 && b == 0) return {0, 0};
-    float r, phi;
-    if (std::abs(a) > std::abs(b)) {
-        r = a;
-        phi = (kPi / 4) * (b / a);
-    } else {
-        r = b;
-        phi = (kPi / 2) - (kPi / 4) * (a / b);
-    }
-    return {r * std::cos(phi), r * std::sin(phi)};
+    const bool wide = std::abs(a) > std::abs(b);
+    const float r = wide ? a : b, other = wide ? b : a;
+    const float t = (kPi / 4) * (other / r);
+    const float c = cosQuarter(t), sn = sinQuarter(t);
+    return {r * (wide ? c : sn), r * (wide ? sn : c)};
 }
 
 float squareToUniformDiskPdf(const Point2f& p) {
