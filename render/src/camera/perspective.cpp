@@ -39,6 +39,10 @@ public:
         invWidth_ = 1.0f / float(width_);
         invHeight_ = 1.0f / float(height_);
         origin_ = toWorld_.point(Point3f(0, 0, 0));
+        rays_ = {invWidth_, invHeight_, tanHalf_, tanHalfY_, near_, far_, false, {}, {}};
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) rays_.m[r][c] = toWorld_.matrix().m[size_t(r)][size_t(c)];
+        for (int a = 0; a < 3; ++a) rays_.origin[a] = origin_[a];
     }
 
     // One square root and one division per ray: every camera sample makes one.
@@ -53,6 +57,12 @@ public:
         ray.mint = near_ * len;
         ray.maxt = far_ * len;
         return Color3f(1.0f);
+    }
+
+    bool sampleRays(const CameraRayLanes& lanes) const override {
+        PerspectiveRayParams p = rays_;
+        p.mirrored = convention_ == CameraConvention::Nori2015;  // set after construction
+        return perspectiveRays(p, lanes);
     }
 
     bool headerMatrices(std::array<float, 16>& worldToCamera,
@@ -71,8 +81,8 @@ public:
             for (int c = 0; c < 4; ++c) {
                 double sum = 0;
                 for (int k = 0; k < 4; ++k) sum += double(proj[r][k]) * w2c[k][c];
-                worldToCamera[size_t(r * 4 + c)] = float(w2c[r][c]);
-                worldToNdc[size_t(r * 4 + c)] = float(sum);
+                worldToCamera[size_t(r) * 4 + size_t(c)] = float(w2c[r][c]);
+                worldToNdc[size_t(r) * 4 + size_t(c)] = float(sum);
             }
         return true;
     }
@@ -80,6 +90,7 @@ public:
 private:
     float fov_, near_, far_, tanHalf_, aspect_;
     float tanHalfY_, invWidth_, invHeight_;  // what sampleRay multiplies by
+    PerspectiveRayParams rays_;              // the same for sampleRays
     Transform toWorld_;
     Point3f origin_;
 };

@@ -44,7 +44,8 @@ struct LaneScratch {
         std::max({size_t(AreaLightLanes::kIns) + size_t(AreaLightLanes::kOuts),
                   size_t(HitLanes::kIns) + size_t(HitLanes::kOuts),
                   size_t(SpawnLanes::kIns) + size_t(SpawnLanes::kOuts),
-                  size_t(EmitterRayLanes::kIns) + size_t(EmitterRayLanes::kOuts)});
+                  size_t(EmitterRayLanes::kIns) + size_t(EmitterRayLanes::kOuts),
+                  size_t(CameraRayLanes::kIns) + size_t(CameraRayLanes::kOuts)});
     static constexpr uint32_t kPad = std::max({kAreaLightPad, kHitPad, kSpawnPad, kEmitterRayPad});
     std::array<std::vector<float>, kArrays> f;
     std::vector<int32_t> ok;  // AreaLightLanes' flags
@@ -335,11 +336,16 @@ struct PathStages {
                            B.u.data());
             for (uint32_t k = 0; k < B.camera.n; ++k) {
                 uint32_t i = B.camera.v[k];
-                const float* u = &B.u[size_t(i) * kCam];
-                place(i, u + pathdim::kFilm);
+                place(i, &B.u[size_t(i) * kCam] + pathdim::kFilm);
                 B.st[i] = PathState();
-                B.st[i].beta = cam.sampleRay(B.ray[i], B.film[i],
-                                             Point2f(u[pathdim::kLens], u[pathdim::kLens + 1]));
+            }
+            if (!cameraRaysOfLanes()) {
+                for (uint32_t k = 0; k < B.camera.n; ++k) {
+                    uint32_t i = B.camera.v[k];
+                    const float* u = &B.u[size_t(i) * kCam];
+                    B.st[i].beta = cam.sampleRay(B.ray[i], B.film[i],
+                                                 Point2f(u[pathdim::kLens], u[pathdim::kLens + 1]));
+                }
             }
             accel.intersect(B.ray.data(), B.camera.data(), B.camera.n, true, B.hit.data());
         }
@@ -355,6 +361,23 @@ struct PathStages {
         for (uint32_t k = 0; k < B.camera.n; ++k) B.hits.push(B.camera.v[k]);
         for (uint32_t k = 0; k < B.active.n; ++k)
             if (B.hit[B.active.v[k]].geomID != kDark) B.hits.push(B.active.v[k]);
+    }
+
+    // The new camera samples' rays over SIMD lanes (Camera::sampleRays; their weight, 1, is
+    // PathState's own); false, having made none, where the camera or the CPU has no kernel.
+    bool cameraRaysOfLanes() {
+        using C = CameraRayLanes;
+        LaneArrays<CameraRayLanes> a(B.lanes);
+        const uint32_t n = B.camera.n;
+        for (uint32_t k = 0; k < n; ++k) {
+            const Point2f& f = B.film[B.camera.v[k]];
+            a.in[C::kFilmX][k] = f.x, a.in[C::kFilmY][k] = f.y;
+        }
+        if (!cam.sampleRays(a.lanes(n))) return false;
+        for (uint32_t k = 0; k < n; ++k)
+            B.ray[B.camera.v[k]] =
+                Ray3f(a.get(C::kOX, k), a.get(C::kDX, k), a.out[C::kMint][k], a.out[C::kMaxt][k]);
+        return true;
     }
 
     // A RayHit's geomID for a last segment that ends in the dark: it meets no emitter, and

@@ -3,6 +3,7 @@
 #include <array>
 #include <memory>
 
+#include "tessera/render/camera/camera_lanes.h"
 #include "tessera/render/camera/convention.h"
 #include "tessera/render/core/ray.h"
 #include "tessera/render/filters/rfilter.h"
@@ -19,6 +20,14 @@ public:
     // weight of the ray (1 for a pinhole).
     virtual Color3f sampleRay(Ray3f& ray, const Point2f& samplePosition,
                               const Point2f& apertureSample) const = 0;
+    // The rays of many film positions at once over SIMD lanes (camera_lanes.h), the same as
+    // sampleRay's bit for bit, each of weight 1. False, having written nothing, where the
+    // camera has no such kernel (it uses its aperture, or weighs its rays) or the CPU has no
+    // SIMD target: the caller then asks sampleRay for each.
+    virtual bool sampleRays(const CameraRayLanes& lanes) const {
+        (void)lanes;
+        return false;
+    }
 
     // For the image's EXR header, as pbrt-v4 writes them (row-major, for column vectors):
     // world to camera space, and world to OpenEXR's NDC ((0, 0) at the image's top left,
