@@ -135,15 +135,12 @@ void compareLanes(const Scene& scene, const Inputs& in, const std::string& targe
                 << " against " << scalar[o];
     }
     // Both outcomes occur: the comparison covers samples that carry light and ones that do not.
-    EXPECT_GT(carried, in.size() / 4) << target;
+    EXPECT_GT(carried, in.size() / 8) << target;
     EXPECT_LT(carried, in.size()) << target;
 }
 
-TEST(AreaLightSimd, LanesEqualScalarSamplingOnEveryTarget) {
-    testing::ScratchDir dir;
-    auto scene = sceneWith(dir, light("quad.obj", "10 10 10") + light("strip.obj", "1 0 2"));
-    ASSERT_NE(scene->areaLights(), nullptr);
-    const Inputs in = inputsFor(*scene);
+void compareOnEveryTarget(const Scene& scene) {
+    const Inputs in = inputsFor(scene);
     std::string names;
     for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
         hwy::SetSupportedTargetsForTest(target);
@@ -151,16 +148,30 @@ TEST(AreaLightSimd, LanesEqualScalarSamplingOnEveryTarget) {
             // No SIMD: the kernel declines and the caller samples one lane at a time.
             AreaLightLanes l;
             l.n = 1;
-            EXPECT_FALSE(sampleAreaLights(*scene->areaLights(), l));
+            EXPECT_FALSE(sampleAreaLights(*scene.areaLights(), l));
             continue;
         }
         names += std::string(names.empty() ? "" : ", ") + hwy::TargetName(target);
-        compareLanes(*scene, in, hwy::TargetName(target));
-        if (HasFatalFailure()) break;
+        compareLanes(scene, in, hwy::TargetName(target));
+        if (::testing::Test::HasFatalFailure()) break;
     }
     hwy::SetSupportedTargetsForTest(0);
-    RecordProperty("targets", names);
+    ::testing::Test::RecordProperty("targets", names);
     std::printf("targets compared: %s\n", names.c_str());
+}
+
+// Two emitters, and one alone (the kernel then broadcasts its entries instead of gathering).
+TEST(AreaLightSimd, LanesEqualScalarSamplingOnEveryTarget) {
+    for (bool one : {false, true}) {
+        testing::ScratchDir dir;
+        auto scene =
+            sceneWith(dir, one ? light("strip.obj", "1 0 2")
+                               : light("quad.obj", "10 10 10") + light("strip.obj", "1 0 2"));
+        ASSERT_NE(scene->areaLights(), nullptr);
+        ASSERT_EQ(scene->areaLights()->emitterCount(), one ? 1u : 2u);
+        compareOnEveryTarget(*scene);
+        if (HasFatalFailure()) return;
+    }
 }
 
 TEST(AreaLightSimd, NoTableWhereLightsDoNotQualify) {

@@ -43,6 +43,18 @@ HWY_INLINE V3 Gather3(const std::vector<float>& x, const std::vector<float>& y,
             hn::GatherIndex(d, z.data(), i)};
 }
 
+// Entry e of a per-emitter array. With one emitter every lane's e is 0 (PickTriangle clamps
+// it), so the entry is a broadcast rather than a gather.
+template <bool kOne, class D, class T>
+HWY_INLINE hn::Vec<D> OfEmitter(D d, const std::vector<T>& a, VI e) {
+    if constexpr (kOne) {
+        (void)e;
+        return hn::Set(d, a[0]);
+    } else {
+        return hn::GatherIndex(d, a.data(), e);
+    }
+}
+
 // DiscretePDF::sample's std::upper_bound over entries 1..count of each lane's CDF (from
 // `cdfBase`) for u: the first entry above u, relative to the base (count + 1 if none).
 HWY_INLINE VI UpperBound(const AreaLightTable& t, VI cdfBase, VI count, VF u) {
@@ -65,6 +77,7 @@ HWY_INLINE VI UpperBound(const AreaLightTable& t, VI cdfBase, VI count, VF u) {
 
 // Scene::sampleEmitter, then DiscretePDF::sampleReuse over the emitter's triangles: the
 // emitter, the triangle (an index into the triangle arrays) and the reused number.
+template <bool kOne>
 HWY_INLINE void PickTriangle(const AreaLightTable& t, VF uSelect, VF u, VI& e, VI& tri,
                              VF& uTriangle) {
     const DF d;
@@ -74,9 +87,9 @@ HWY_INLINE void PickTriangle(const AreaLightTable& t, VF uSelect, VF u, VI& e, V
     // (The floor of 0 changes no number in [0, 1); it keeps the padding lanes' garbage from
     // indexing outside the table.)
     e = hn::Max(hn::Min(e, hn::Set(di, emitters - 1)), hn::Zero(di));
-    const VI firstTriangle = hn::GatherIndex(di, t.firstTriangle.data(), e);
-    const VI count = hn::GatherIndex(di, t.triangleCount.data(), e);
-    const VI cdfBase = hn::GatherIndex(di, t.firstCdf.data(), e);
+    const VI firstTriangle = OfEmitter<kOne>(di, t.firstTriangle, e);
+    const VI count = OfEmitter<kOne>(di, t.triangleCount, e);
+    const VI cdfBase = OfEmitter<kOne>(di, t.firstCdf, e);
     VI i = UpperBound(t, cdfBase, count, u) - hn::Set(di, 1);
     i = hn::Min(i, count - hn::Set(di, 1));
     const VI f = hn::GatherIndex(di, t.settled.data(), firstTriangle + i);
@@ -89,14 +102,15 @@ HWY_INLINE void PickTriangle(const AreaLightTable& t, VF uSelect, VF u, VI& e, V
     tri = firstTriangle + f;
 }
 
+template <bool kOne>
 HWY_INLINE void SampleVector(const AreaLightTable& t, const L& l, size_t k) {
     const DF d;
     const DI di;
     const VF zero = hn::Zero(d), one = hn::Set(d, 1.0f);
     VI e, tri;
     VF uTriangle;
-    PickTriangle(t, hn::LoadU(d, l.in[L::kUSelect] + k), hn::LoadU(d, l.in[L::kU0] + k), e, tri,
-                 uTriangle);
+    PickTriangle<kOne>(t, hn::LoadU(d, l.in[L::kUSelect] + k), hn::LoadU(d, l.in[L::kU0] + k), e,
+                       tri, uTriangle);
 
     // warp::squareToUniformTriangle, then the point Mesh::samplePosition makes of it.
     const VF su = hn::Sqrt(uTriangle);
@@ -121,13 +135,13 @@ HWY_INLINE void SampleVector(const AreaLightTable& t, const L& l, size_t k) {
 
     // AreaLight's toSolidAngle, then eval() / pdf.
     const VF cosL = hn::Neg(Dot(n, wi));
-    VF pdf = hn::GatherIndex(d, t.pdfArea.data(), e) * dist * dist / cosL;
+    VF pdf = OfEmitter<kOne>(d, t.pdfArea, e) * dist * dist / cosL;
     pdf = hn::IfThenElseZero(hn::And(hn::And(cosL > zero, away), hn::IsFinite(pdf)), pdf);
     const VF invPdf = one / pdf;
-    const VF leR = hn::GatherIndex(d, t.radianceR.data(), e) * invPdf;
-    const VF leG = hn::GatherIndex(d, t.radianceG.data(), e) * invPdf;
-    const VF leB = hn::GatherIndex(d, t.radianceB.data(), e) * invPdf;
-    const auto hasArea = hn::GatherIndex(di, t.hasArea.data(), e) != hn::Zero(di);
+    const VF leR = OfEmitter<kOne>(d, t.radianceR, e) * invPdf;
+    const VF leG = OfEmitter<kOne>(d, t.radianceG, e) * invPdf;
+    const VF leB = OfEmitter<kOne>(d, t.radianceB, e) * invPdf;
+    const auto hasArea = OfEmitter<kOne>(di, t.hasArea, e) != hn::Zero(di);
     const MF carries =
         hn::And(pdf > zero, hn::Not(hn::And(hn::And(leR == zero, leG == zero), leB == zero)));
     const auto ok = hn::And(hasArea, hn::RebindMask(di, carries));
@@ -151,7 +165,11 @@ HWY_INLINE void SampleVector(const AreaLightTable& t, const L& l, size_t k) {
 
 bool SampleAreaLights(const AreaLightTable& t, const AreaLightLanes& l) {
     const size_t lanes = hn::Lanes(DF());
-    for (size_t k = 0; k < l.n; k += lanes) SampleVector(t, l, k);
+    if (t.emitterCount() == 1) {
+        for (size_t k = 0; k < l.n; k += lanes) SampleVector<true>(t, l, k);
+    } else {
+        for (size_t k = 0; k < l.n; k += lanes) SampleVector<false>(t, l, k);
+    }
     return true;
 }
 #endif
