@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "tessera/render/camera/camera.h"
+#include "tessera/render/core/sampler_rng.h"
 #include "tessera/render/emitters/area_light_table.h"
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/geometry/emitter_triangles.h"
@@ -841,25 +842,30 @@ void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const
             out.count[out.index(x, y)] += uint32_t(range.count());
 
     // Work items: for each sample index, the pixels in 4x4 blocks, so that 16 consecutive
-    // camera rays are neighbours (one coherent packet).
-    std::vector<uint32_t> order;
-    order.reserve(size_t(width) * height);
+    // camera rays are neighbours (one coherent packet). Each pixel's share of the sample keys
+    // is hashed once (sampler_rng.h's pixelKey), not once per sample.
+    struct Cell {
+        uint32_t px, py;
+        uint64_t key;
+    };
+    std::vector<Cell> order;
+    order.reserve(size_t(width) * size_t(height));
     for (int by = 0; by < height; by += 4)
         for (int bx = 0; bx < width; bx += 4)
             for (int y = by; y < std::min(by + 4, height); ++y)
-                for (int x = bx; x < std::min(bx + 4, width); ++x)
-                    order.push_back(uint32_t(y) * uint32_t(width) + uint32_t(x));
-    const uint64_t pixels = order.size();
-    const uint64_t total = pixels * range.count();
-    uint64_t nextItem = 0;
+                for (int x = bx; x < std::min(bx + 4, width); ++x) {
+                    const uint32_t px = uint32_t(tile.x0 + x), py = uint32_t(y0 + y);
+                    order.push_back({px, py, pixelKey(seed, px, py)});
+                }
+    // The next item: pixel `cell` of `order` at sample index `index`.
+    size_t cell = 0;
+    uint64_t index = range.begin;
 
     auto source = [&](uint32_t i) {
-        if (nextItem >= total) return false;
-        uint64_t item = nextItem++;
-        uint32_t p = order[item % pixels];
-        uint32_t px = uint32_t(tile.x0) + p % uint32_t(width);
-        uint32_t py = uint32_t(y0) + p / uint32_t(width);
-        B.id[i] = makeSampleId(seed, px, py, range.begin + item / pixels);
+        if (index >= range.end) return false;
+        const Cell& c = order[cell];
+        B.id[i] = SampleId{seed, index, c.px, c.py, sampleKey(c.key, index)};
+        if (++cell == order.size()) cell = 0, ++index;
         return true;
     };
     auto sinkIfValid = [&](uint32_t i, auto&& add) {

@@ -14,11 +14,16 @@ inline uint64_t mix64(uint64_t z) {
     return z ^ (z >> 31);
 }
 
+// hashKey in two steps, for callers that draw many samples of one pixel: the part every
+// sample of the pixel shares, then the sample's own.
+inline uint64_t pixelKey(uint64_t seed, uint32_t px, uint32_t py) {
+    return mix64(mix64(seed ^ 0x9e3779b97f4a7c15ULL) ^ ((uint64_t(px) << 32) | py));
+}
+inline uint64_t sampleKey(uint64_t pixel, uint64_t sampleIndex) {
+    return mix64(pixel ^ sampleIndex);
+}
 inline uint64_t hashKey(uint64_t seed, uint32_t px, uint32_t py, uint64_t sampleIndex) {
-    uint64_t h = mix64(seed ^ 0x9e3779b97f4a7c15ULL);
-    h = mix64(h ^ ((uint64_t(px) << 32) | py));
-    h = mix64(h ^ sampleIndex);
-    return h;
+    return sampleKey(pixelKey(seed, px, py), sampleIndex);
 }
 
 // Uniform float in [0, 1) from the top 24 bits: exactly representable, never 1.0.
