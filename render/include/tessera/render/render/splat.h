@@ -36,6 +36,20 @@ void splatWith(WeightedTile& out, float radius, Point2f pos, const Color3f& L, R
     const int yb = std::min(out.region.y1 - 1, floorToInt(cy + radius));
     const int nx = std::min(xb - xa + 1, 64), ny = std::min(yb - ya + 1, 64);
     if (nx <= 0 || ny <= 0) return;
+    auto add = [&L](float* px, float w) {
+        px[0] += w * L.r;
+        px[1] += w * L.g;
+        px[2] += w * L.b;
+        px[3] += w;
+    };
+    // One pixel (a box filter's every sample but those on a pixel's edge): no row arrays.
+    if (nx == 1 && ny == 1) {
+        float wx = 0, wy = 0;
+        row(xa, cx, 1, &wx);
+        row(ya, cy, 1, &wy);
+        if (const float w = wx * wy; w != 0) add(&out.rgbw[out.index(xa, ya) * 4], w);
+        return;
+    }
     float wx[64], wy[64];
     row(xa, cx, nx, wx);
     row(ya, cy, ny, wy);
@@ -43,14 +57,8 @@ void splatWith(WeightedTile& out, float radius, Point2f pos, const Color3f& L, R
         const float v = wy[j];
         if (v == 0) continue;
         float* px = &out.rgbw[out.index(xa, ya + j) * 4];
-        for (int i = 0; i < nx; ++i) {
-            float w = wx[i] * v;
-            if (w == 0) continue;
-            px[4 * i + 0] += w * L.r;
-            px[4 * i + 1] += w * L.g;
-            px[4 * i + 2] += w * L.b;
-            px[4 * i + 3] += w;
-        }
+        for (int i = 0; i < nx; ++i)
+            if (const float w = wx[i] * v; w != 0) add(px + 4 * i, w);
     }
 }
 
