@@ -51,17 +51,20 @@ float signedPow10(Rng& r, double lo, double hi) {
     return float((r.uni() < 0.5 ? -1 : 1) * std::pow(10.0, r.uni(lo, hi)));
 }
 
-TEST(Geometry, ReintersectionRandomTriangles) {
-    Rng rng(0x5eed0002);
-    const int kTris = 4000, kRays = 12;
+// Random triangles, centres at ±10^[-8, 8] per coordinate: half of them small next to their
+// distance from the origin (the hard case for offsets: few significant bits), half with an
+// absolute size over 10^[-8, 8]. Only triangles the OBJ loader would keep; with saneAspect,
+// only those whose height is at least 1e-3 of their first edge.
+struct RandomTriangles {
     std::vector<Point3f> p;
     std::vector<std::array<uint32_t, 3>> f;
-    std::vector<float> size;
-    while (int(f.size()) < kTris) {
+    std::vector<float> centre;  // the largest coordinate of each triangle's centre, in size
+};
+RandomTriangles randomTriangles(Rng& rng, int count, bool saneAspect) {
+    RandomTriangles t;
+    while (int(t.f.size()) < count) {
         Point3f c(signedPow10(rng, -8, 8), signedPow10(rng, -8, 8), signedPow10(rng, -8, 8));
         float cmax = std::max({std::abs(c.x), std::abs(c.y), std::abs(c.z)});
-        // Half the triangles are small next to their distance from the origin (the hard case
-        // for offsets: few significant bits), half have an absolute size over 10^[-8, 8].
         float s = rng.uni() < 0.5 ? cmax * float(std::pow(10.0, rng.uni(-5, 0)))
                                   : float(std::pow(10.0, rng.uni(-8, 8)));
         Point3f v[3];
@@ -69,14 +72,25 @@ TEST(Geometry, ReintersectionRandomTriangles) {
             q = c +
                 Vector3f(float(rng.uni(-1, 1)), float(rng.uni(-1, 1)), float(rng.uni(-1, 1))) * s;
         Vector3f cr = cross(v[1] - v[0], v[2] - v[0]);
-        // Keep only triangles the OBJ loader would keep, with a sane aspect ratio.
         if (!(squaredNorm(cr) > 0) || !cr.isFinite()) continue;
-        if (norm(cr) < 1e-3f * squaredNorm(v[1] - v[0])) continue;
-        uint32_t o = uint32_t(p.size());
-        p.insert(p.end(), {v[0], v[1], v[2]});
-        f.push_back({o, o + 1, o + 2});
-        size.push_back(std::max({norm(v[1] - v[0]), norm(v[2] - v[0]), norm(v[2] - v[1])}));
+        if (saneAspect && norm(cr) < 1e-3f * squaredNorm(v[1] - v[0])) continue;
+        uint32_t o = uint32_t(t.p.size());
+        t.p.insert(t.p.end(), {v[0], v[1], v[2]});
+        t.f.push_back({o, o + 1, o + 2});
+        t.centre.push_back(cmax / std::max({norm(v[1] - v[0]), norm(v[2] - v[0])}));
     }
+    return t;
+}
+
+TEST(Geometry, ReintersectionRandomTriangles) {
+    Rng rng(0x5eed0002);
+    const int kTris = 4000, kRays = 12;
+    auto [p, f, centre] = randomTriangles(rng, kTris, true);
+    std::vector<float> size;
+    size.reserve(f.size());
+    for (const auto& t : f)
+        size.push_back(
+            std::max({norm(p[t[1]] - p[t[0]]), norm(p[t[2]] - p[t[0]]), norm(p[t[2]] - p[t[1]])}));
     RawMesh mesh(p, f);
     Accel accel;
     accel.addMesh(&mesh);
@@ -252,25 +266,7 @@ TEST(Geometry, SharedEdgeNoHoles) {
 TEST(Geometry, EmitterTestKeepsEveryHit) {
     Rng rng(0x5eed0005);
     const int kTris = 2000, kRays = 80;
-    std::vector<Point3f> p;
-    std::vector<std::array<uint32_t, 3>> f;
-    std::vector<bool> compact;  // within 10 of its sizes from the origin
-    while (int(f.size()) < kTris) {
-        Point3f c(signedPow10(rng, -8, 8), signedPow10(rng, -8, 8), signedPow10(rng, -8, 8));
-        float cmax = std::max({std::abs(c.x), std::abs(c.y), std::abs(c.z)});
-        float s = rng.uni() < 0.5 ? cmax * float(std::pow(10.0, rng.uni(-5, 0)))
-                                  : float(std::pow(10.0, rng.uni(-8, 8)));
-        Point3f v[3];
-        for (auto& q : v)
-            q = c +
-                Vector3f(float(rng.uni(-1, 1)), float(rng.uni(-1, 1)), float(rng.uni(-1, 1))) * s;
-        Vector3f cr = cross(v[1] - v[0], v[2] - v[0]);
-        if (!(squaredNorm(cr) > 0) || !cr.isFinite()) continue;
-        uint32_t o = uint32_t(p.size());
-        p.insert(p.end(), {v[0], v[1], v[2]});
-        f.push_back({o, o + 1, o + 2});
-        compact.push_back(cmax < 10 * std::max({norm(v[1] - v[0]), norm(v[2] - v[0])}));
-    }
+    const auto [p, f, centre] = randomTriangles(rng, kTris, false);
     RawMesh mesh(p, f);
     Accel accel;
     accel.addMesh(&mesh);
@@ -302,7 +298,7 @@ TEST(Geometry, EmitterTestKeepsEveryHit) {
             const double lg = rng.uni(-6, 2);
             const float dist = size * float(std::pow(10.0, lg));
             Ray3f ray(q - w * dist, w);
-            const bool isClear = compact[i] && std::min({b1, b2, 1 - b1 - b2}) < -0.05 &&
+            const bool isClear = centre[i] < 10 && std::min({b1, b2, 1 - b1 - b2}) < -0.05 &&
                                  std::abs(dot(w, n)) > 0.1f && lg < 1;
             if (rng.uni() < 0.5) ray.maxt = dist * float(1 + rng.uni(-1e-6, 1e-6));
             Intersection its;
