@@ -35,11 +35,16 @@ public:
         toWorld_ = p.getTransform("toWorld", Transform());
         tanHalf_ = std::tan(degToRad(fov_) * 0.5f);
         aspect_ = float(width_) / float(height_);
-        tanHalfY_ = tanHalf_ / aspect_;
-        invWidth_ = 1.0f / float(width_);
-        invHeight_ = 1.0f / float(height_);
         origin_ = toWorld_.point(Point3f(0, 0, 0));
-        rays_ = {invWidth_, invHeight_, tanHalf_, tanHalfY_, near_, far_, false, {}, {}};
+        rays_ = {1.0f / float(width_),
+                 1.0f / float(height_),
+                 tanHalf_,
+                 tanHalf_ / aspect_,
+                 near_,
+                 far_,
+                 false,
+                 {},
+                 {}};
         for (int r = 0; r < 3; ++r)
             for (int c = 0; c < 3; ++c) rays_.m[r][c] = toWorld_.matrix().m[size_t(r)][size_t(c)];
         for (int a = 0; a < 3; ++a) rays_.origin[a] = origin_[a];
@@ -47,9 +52,9 @@ public:
 
     // One square root and one division per ray: every camera sample makes one.
     Color3f sampleRay(Ray3f& ray, const Point2f& pos, const Point2f&) const override {
-        float u = pos.x * invWidth_, v = pos.y * invHeight_;
+        float u = pos.x * rays_.invWidth, v = pos.y * rays_.invHeight;
         float x = convention_ == CameraConvention::Nori2015 ? 2 * u - 1 : 1 - 2 * u;
-        Vector3f dCam(x * tanHalf_, (1 - 2 * v) * tanHalfY_, 1.0f);
+        Vector3f dCam(x * tanHalf_, (1 - 2 * v) * rays_.tanHalfY, 1.0f);
         // Depth z along the ray lies at z |dCam| once its direction is normalised.
         const float len = norm(dCam);
         ray.o = origin_;
@@ -89,8 +94,7 @@ public:
 
 private:
     float fov_, near_, far_, tanHalf_, aspect_;
-    float tanHalfY_, invWidth_, invHeight_;  // what sampleRay multiplies by
-    PerspectiveRayParams rays_;              // the same for sampleRays
+    PerspectiveRayParams rays_;  // the film scale factors sampleRay and sampleRays use
     Transform toWorld_;
     Point3f origin_;
 };
