@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "simd_targets.h"
 #include "tessera/render/camera/camera.h"
 #include "tessera/render/scene/parser.h"
 #include "tessera/render/scene/scene.h"
@@ -52,19 +53,8 @@ TEST(CameraSimd, LanesEqualSampleRayOnEveryTarget) {
         const size_t n = film.size(), m = (n + kCameraRayPad - 1) / kCameraRayPad * kCameraRayPad;
         std::vector<std::vector<float>> in(C::kIns, std::vector<float>(m)), out(C::kOuts);
         for (size_t k = 0; k < n; ++k) in[C::kFilmX][k] = film[k].x, in[C::kFilmY][k] = film[k].y;
-        for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
-            hwy::SetSupportedTargetsForTest(target);
-            if (target == HWY_SCALAR) continue;
-            if (convention == CameraConvention::Nori)
-                names += std::string(names.empty() ? "" : ", ") + hwy::TargetName(target);
-            C l;
-            l.n = uint32_t(n);
-            for (int q = 0; q < C::kIns; ++q) l.in[q] = in[size_t(q)].data();
-            for (int q = 0; q < C::kOuts; ++q) {
-                out[size_t(q)].assign(m, 0.0f);
-                l.out[q] = out[size_t(q)].data();
-            }
-            ASSERT_TRUE(cam.sampleRays(l)) << hwy::TargetName(target);
+        names = testing::forEachSimdTarget([&](const char* target) {
+            ASSERT_TRUE(cam.sampleRays(testing::bindLanes<C>(in, out, n, m))) << target;
             for (size_t k = 0; k < n; ++k) {
                 Ray3f r;
                 const Color3f w = cam.sampleRay(r, film[k], Point2f(0.5f, 0.5f));
@@ -73,10 +63,10 @@ TEST(CameraSimd, LanesEqualSampleRayOnEveryTarget) {
                                                 r.d.y, r.d.z, r.mint, r.maxt};
                 for (int q = 0; q < C::kOuts; ++q)
                     ASSERT_EQ(bitsOf(out[size_t(q)][k]), bitsOf(scalar[q]))
-                        << hwy::TargetName(target) << ", lane " << k << ", output " << q;
+                        << target << ", lane " << k << ", output " << q;
             }
-        }
-        hwy::SetSupportedTargetsForTest(0);
+        });
+        if (HasFatalFailure()) return;
     }
     std::printf("targets compared: %s\n", names.c_str());
 }

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "simd_targets.h"
 #include "tessera/render/geometry/emitter_triangles.h"
 
 namespace tessera {
@@ -58,22 +59,11 @@ TEST(EmitterSimd, LanesAnswerAsMayHitOnEveryTarget) {
     EXPECT_GT(may, n / 10);
     EXPECT_LT(may, n - n / 10);
 
-    std::string names;
-    for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
-        hwy::SetSupportedTargetsForTest(target);
-        if (target == HWY_SCALAR) continue;
-        names += std::string(names.empty() ? "" : ", ") + hwy::TargetName(target);
-        E l;
-        l.n = uint32_t(n);
-        for (int q = 0; q < E::kIns; ++q) l.in[q] = in[size_t(q)].data();
-        out[0].assign(m, -1.0f);
-        l.out[E::kMayHit] = out[0].data();
-        ASSERT_TRUE(mayHitLanes(table, l)) << hwy::TargetName(target);
+    const std::string names = testing::forEachSimdTarget([&](const char* target) {
+        ASSERT_TRUE(mayHitLanes(table, testing::bindLanes<E>(in, out, n, m))) << target;
         for (size_t k = 0; k < n; ++k)
-            ASSERT_EQ(out[0][k], table.mayHit(rays[k]) ? 1.0f : 0.0f)
-                << hwy::TargetName(target) << ", ray " << k;
-    }
-    hwy::SetSupportedTargetsForTest(0);
+            ASSERT_EQ(out[0][k], table.mayHit(rays[k]) ? 1.0f : 0.0f) << target << ", ray " << k;
+    });
     std::printf("targets compared: %s; %zu of %zu rays may hit\n", names.c_str(), may, n);
 }
 

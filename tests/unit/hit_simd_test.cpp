@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "simd_targets.h"
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/geometry/hit_lanes.h"
 #include "tessera/render/scene/parser.h"
@@ -92,20 +93,9 @@ TEST(HitSimd, LanesEqualAccelFillOnEveryTarget) {
         in[H::kU][k] = hits[k].u, in[H::kV][k] = hits[k].v;
         in[H::kHasNormals][k] = mesh.hasNormals() ? 1.0f : 0.0f;
     }
-    std::string names;
     uint32_t bent = 0;
-    for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
-        hwy::SetSupportedTargetsForTest(target);
-        if (target == HWY_SCALAR) continue;
-        names += std::string(names.empty() ? "" : ", ") + hwy::TargetName(target);
-        H l;
-        l.n = uint32_t(n);
-        for (int q = 0; q < H::kIns; ++q) l.in[q] = in[size_t(q)].data();
-        for (int q = 0; q < H::kOuts; ++q) {
-            out[size_t(q)].assign(m, 0.0f);
-            l.out[q] = out[size_t(q)].data();
-        }
-        ASSERT_TRUE(fillHits(l)) << hwy::TargetName(target);
+    const std::string names = testing::forEachSimdTarget([&](const char* target) {
+        ASSERT_TRUE(fillHits(testing::bindLanes<H>(in, out, n, m))) << target;
         for (size_t k = 0; k < n; ++k) {
             Intersection its;
             accel.fill(rays[k], hits[k], its);
@@ -116,12 +106,11 @@ TEST(HitSimd, LanesEqualAccelFillOnEveryTarget) {
                 f.t.x,    f.t.y,    f.t.z,    f.n.x,        f.n.y,        f.n.z};
             for (int q = 0; q < H::kOuts; ++q)
                 ASSERT_EQ(bitsOf(out[size_t(q)][k]), bitsOf(scalar[q]))
-                    << hwy::TargetName(target) << ", lane " << k << ", output " << q << ": "
-                    << out[size_t(q)][k] << " against " << scalar[q];
+                    << target << ", lane " << k << ", output " << q << ": " << out[size_t(q)][k]
+                    << " against " << scalar[q];
             bent += its.mesh->hasNormals() && !(f.n == its.ng) && !(f.n == -its.ng);
         }
-    }
-    hwy::SetSupportedTargetsForTest(0);
+    });
     EXPECT_GT(bent, 0u) << "no lane had a shading normal of its own";
     std::printf("targets compared: %s\n", names.c_str());
 }

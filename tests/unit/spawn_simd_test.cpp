@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "simd_targets.h"
 #include "tessera/render/core/warp.h"
 #include "tessera/render/geometry/accel.h"
 #include "tessera/render/geometry/spawn_lanes.h"
@@ -57,28 +58,16 @@ TEST(SpawnSimd, LanesEqualSpawnRayOnEveryTarget) {
         for (size_t q = 0; q < 8; ++q)
             for (int c = 0; c < 3; ++c) in[3 * q + size_t(c)][k] = v[q][c];
     }
-    std::string names;
-    for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
-        hwy::SetSupportedTargetsForTest(target);
-        if (target == HWY_SCALAR) continue;
-        names += std::string(names.empty() ? "" : ", ") + hwy::TargetName(target);
-        Sp l;
-        l.n = uint32_t(n);
-        for (int q = 0; q < Sp::kIns; ++q) l.in[q] = in[size_t(q)].data();
-        for (int q = 0; q < Sp::kOuts; ++q) {
-            out[size_t(q)].assign(m, 0.0f);
-            l.out[q] = out[size_t(q)].data();
-        }
-        ASSERT_TRUE(spawnRays(l)) << hwy::TargetName(target);
+    const std::string names = testing::forEachSimdTarget([&](const char* target) {
+        ASSERT_TRUE(spawnRays(testing::bindLanes<Sp>(in, out, n, m))) << target;
         for (size_t k = 0; k < n; ++k) {
             const Ray3f r = spawnRay(its[k], its[k].toWorld(wo[k]));
             const float scalar[Sp::kOuts] = {r.o.x, r.o.y, r.o.z, r.d.x, r.d.y, r.d.z};
             for (int q = 0; q < Sp::kOuts; ++q)
                 ASSERT_EQ(bitsOf(out[size_t(q)][k]), bitsOf(scalar[q]))
-                    << hwy::TargetName(target) << ", lane " << k << ", output " << q;
+                    << target << ", lane " << k << ", output " << q;
         }
-    }
-    hwy::SetSupportedTargetsForTest(0);
+    });
     std::printf("targets compared: %s\n", names.c_str());
 }
 
