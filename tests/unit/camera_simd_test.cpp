@@ -3,7 +3,6 @@
 // the test supports: both film conventions, a camera-to-world map with rotation, scale and
 // translation, film positions over the whole image and on its edges.
 #include <gtest/gtest.h>
-#include <hwy/targets.h>
 
 #include <random>
 #include <string>

@@ -4,7 +4,6 @@
 // past them and away from them, grazing, from far and from close, with bounded and unbounded
 // maxt, and rays with a NaN.
 #include <gtest/gtest.h>
-#include <hwy/targets.h>
 
 #include <cmath>
 #include <random>

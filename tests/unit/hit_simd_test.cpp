@@ -4,7 +4,6 @@
 // viewConsistentNormal), vertex normals that nearly cancel, and rays that start on the surface
 // they hit.
 #include <gtest/gtest.h>
-#include <hwy/targets.h>
 
 #include <cstring>
 #include <random>

@@ -3,7 +3,6 @@
 // reflected and transmitted directions, from hits whose shading normals disagree with their
 // triangles.
 #include <gtest/gtest.h>
-#include <hwy/targets.h>
 
 #include <cstring>
 #include <random>
