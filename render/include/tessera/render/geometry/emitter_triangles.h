@@ -31,7 +31,6 @@ public:
         const std::vector<std::shared_ptr<Mesh>>& meshes);
 
     void add(const Point3f& p0, const Point3f& p1, const Point3f& p2);
-    size_t size() const { return tris_.size(); }
 
     // False only where the ray, within [ray.mint, ray.maxt], certainly meets no triangle.
     bool mayHit(const Ray3f& ray) const;
