@@ -32,7 +32,7 @@ LIBRARY_STAGES = [
 STAGES = [
     ("hit records (Accel::fill)", r"Accel::fill|fillRecords|FillHits|hit_kernels"),
     ("ray packets in and out", r"loadPacket|storeHits|Accel::intersect$|Accel::occluded$"),
-    ("sample numbers", r"::values$|::value$|Values$|makeSampleId|sample_kernels"),
+    ("sample numbers", r"::values$|::value$|::prepare$|Values$|makeSampleId|sample_kernels"),
     ("film splat", r"splat|Filter::eval|sampleFilm|addSample|expf"),
     ("emitter test of last segments", r"EmitterTriangles|emitter_kernels|mayHit"),
     ("light sampling", r"sampleLights?$|finishLight|samplePosition|Emitter|AreaLight|PointLight"

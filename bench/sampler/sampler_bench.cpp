@@ -73,6 +73,7 @@ double kernelNanoseconds(const Sampler& s) {
             first[i] = 4 + 6 * uint32_t(round % 8);
             lanes[i] = i;
         }
+        s.prepare(ids.data(), lanes.data(), n);
         const double t0 = cpuSeconds();
         for (int rep = 0; rep < 200; ++rep)
             s.values(ids.data(), first.data(), lanes.data(), n, count, out.data());

@@ -45,8 +45,7 @@ std::string checkSquare(const Sampler& s, uint64_t seed, uint32_t x0, uint32_t y
 }
 
 TEST(ZSobolSampler, PixelBlocksAreNets) {
-    // A pixel's first 2^k samples of a block, k of the parity of log2 R (base-4 digits move
-    // as a whole), and the whole block.
+    // A pixel's first 2^k samples of a block, for every k up to the whole block.
     for (int replicate : {16, 32, 256}) {
         auto s = make("zsobol", replicate);
         const int bits = int(std::log2(replicate));
@@ -54,7 +53,7 @@ TEST(ZSobolSampler, PixelBlocksAreNets) {
             for (auto [px, py] : {std::pair{0u, 0u}, {5u, 3u}, {1023u, 77u}, {9000u, 20000u}})
                 for (uint32_t pair : {0u, 1u, 4u, 23u})
                     for (uint64_t block : {0ull, 1ull, 5ull})
-                        for (int k = bits % 2; k <= bits; k += 2) {
+                        for (int k = 0; k <= bits; ++k) {
                             std::string bad =
                                 checkSquare(*s, seed, px, py, 1, block * replicate, 1u << k, pair);
                             ASSERT_EQ(bad, "")
@@ -120,6 +119,33 @@ TEST(ZSobolSampler, PairsOfOneSampleAreUncorrelated) {
         EXPECT_LT(std::abs(sum / (pixels * n)), 5.0 / std::sqrt(double(pixels) * n))
             << "dimensions " << a << ", " << b;
     }
+}
+
+TEST(ZSobolSampler, PairsAreUncorrelatedAcrossTheTile) {
+    // One sample of each of 400 neighbouring pixels, all of one randomisation: a pair's
+    // permutation of the pixels' shared place in the sequence is all that keeps its strata
+    // from moving with another pair's over the whole tile. The mean of
+    // 12 (u_a − 1/2)(u_b − 1/2) over the pixels has a standard deviation of 1/20 where the
+    // pixels are independent (sobol's are); its root mean square over 64 seeds must stay
+    // within 1.5 times that (a correlation shared by the tile gives twice it and more).
+    const int pixels = 400, seeds = 64;
+    for (int replicate : {1, 2, 4, 8, 32})
+        for (uint64_t index : {0ull, 5ull})
+            for (auto [a, b] : {std::pair{0u, 2u}, {1u, 3u}, {0u, 6u}}) {
+                auto s = make("zsobol", replicate);
+                double squares = 0;
+                for (uint64_t seed = 0; seed < seeds; ++seed) {
+                    double sum = 0;
+                    for (int p = 0; p < pixels; ++p) {
+                        SampleId id = makeSampleId(seed, uint32_t(p % 20), uint32_t(p / 20), index);
+                        sum += (s->value(id, a) - 0.5) * (s->value(id, b) - 0.5) * 12.0;
+                    }
+                    squares += (sum / pixels) * (sum / pixels);
+                }
+                EXPECT_LT(std::sqrt(squares / seeds), 1.5 / std::sqrt(double(pixels)))
+                    << "replicate " << replicate << " sample " << index << " dimensions " << a
+                    << ", " << b;
+            }
 }
 
 TEST(ZSobolSampler, PixelIntegralIsUnbiased) {

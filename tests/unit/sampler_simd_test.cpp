@@ -96,6 +96,10 @@ void checkCall(const Sampler& s, std::mt19937_64& rng, uint32_t total, uint32_t 
         n = std::min<uint32_t>(n, uint32_t(lanes.size()));
     }
     lanes.resize(n);
+    // Every sample prepared, as the wavefront's are when they start (all lanes, in order).
+    std::vector<uint32_t> all(total);
+    for (uint32_t i = 0; i < total; ++i) all[i] = i;
+    s.prepare(ids.data(), all.data(), total);
     const float untouched = -1.0f;
     std::vector<float> out(size_t(total) * count, untouched);
     s.values(ids.data(), first.data(), lanes.data(), n, count, out.data());
@@ -151,15 +155,25 @@ TEST(SamplerSimd, BatchEqualsScalarOnEveryTarget) {
     std::printf("targets compared: %s\n", names.c_str());
 }
 
-// A batch whose lanes share nothing but the call: every sampler gives each lane the numbers
-// it gives that lane alone (no state carried between lanes or calls).
+// A batch whose lanes share nothing but the call: every sampler prepares each lane as it
+// prepares that lane alone, and gives it the numbers it gives that lane alone (no state
+// carried between lanes or calls).
 TEST(SamplerSimd, LanesAreIndependentOfEachOther) {
     for (const Named& named : kSamplers) {
         auto s = make(named);
         std::vector<SampleId> ids;
-        for (uint32_t i = 0; i < 70; ++i) ids.push_back(makeSampleId(7, i, 2 * i, i * 31));
+        // Neighbours (what prepare() takes from the lane before), then scattered pixels.
+        for (uint32_t i = 0; i < 40; ++i) ids.push_back(blockSample(i, 8190, 30, 7, 3));
+        for (uint32_t i = 0; i < 30; ++i) ids.push_back(makeSampleId(7, i, 2 * i, i * 31));
         std::vector<uint32_t> first(ids.size(), 4), all(ids.size());
         for (uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+        std::vector<SampleId> single = ids;
+        s->prepare(ids.data(), all.data(), uint32_t(all.size()));
+        for (uint32_t i = 0; i < all.size(); ++i) {
+            s->prepare(single.data(), &all[i], 1);
+            ASSERT_EQ(ids[i].key, single[i].key) << named.name << " lane " << i;
+            ASSERT_EQ(ids[i].point, single[i].point) << named.name << " lane " << i;
+        }
         const uint32_t count = 6;
         std::vector<float> together(ids.size() * count), alone(ids.size() * count);
         s->values(ids.data(), first.data(), all.data(), uint32_t(all.size()), count,

@@ -111,6 +111,7 @@ TEST(Sampler, BatchEqualsScalarForEverySampler) {
             first[i] = (i * 7) % 11;
         }
         for (uint32_t i = 0; i < n; i += 2) lanes.push_back((i * 17) % n);
+        s->prepare(ids.data(), lanes.data(), uint32_t(lanes.size()));
         std::vector<float> out(size_t(n) * count, -1.0f);
         s->values(ids.data(), first.data(), lanes.data(), uint32_t(lanes.size()), count,
                   out.data());

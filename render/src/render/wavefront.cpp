@@ -333,6 +333,7 @@ struct PathStages {
             // Film position and aperture: dimensions 0-3 (pathdim::kFilm, kLens).
             constexpr uint32_t kCam = pathdim::kFirstBounce;
             for (uint32_t k = 0; k < B.camera.n; ++k) B.firstDim[B.camera.v[k]] = 0;
+            sampler.prepare(B.id.data(), B.camera.data(), B.camera.n);
             sampler.values(B.id.data(), B.firstDim.data(), B.camera.data(), B.camera.n, kCam,
                            B.u.data());
             for (uint32_t k = 0; k < B.camera.n; ++k) {

@@ -4,7 +4,7 @@
 //
 // Layout: the lanes of one call are taken in blocks of kBlock. A block's sample identities
 // are copied into arrays (one per field), everything a sample's dimensions share is computed
-// once per block (the samplers' keys, a zsobol sample's Morton index, the first pair's
+// once per block (the samplers' keys, the reversed index inside a replicate, the first pair's
 // offset), then each dimension pair is computed for all lanes of the block at once and
 // written to the lanes' rows of `out`. 64-bit hashing runs on 64-bit lanes; the scrambles,
 // which are 32-bit, run on 32-bit lanes, twice as many per vector (the 64-bit results are
@@ -61,13 +61,6 @@ constexpr size_t kBlock = 64;
 constexpr uint64_t kStep = 0x9e3779b97f4a7c15ULL;
 
 // ---- 64-bit lanes ----
-
-// sampler_rng.h's mix64, for one value.
-HWY_INLINE uint64_t scalarMix64(uint64_t z) {
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-}
 
 // SplitMix64's finaliser (sampler_rng.h's mix64).
 HWY_INLINE V64 Mix64(V64 z) {
@@ -176,7 +169,7 @@ struct Block {
     HWY_ALIGN uint64_t firstPair[kBlock];  // the pair of the first dimension
     // The sampler's key with the first pair's step added.
     HWY_ALIGN uint64_t key[kBlock];
-    // A sample's position in its randomisation: sobol's reversed index, zsobol's Morton one.
+    // SampleId::point: zsobol's permuted pixel index.
     HWY_ALIGN uint64_t point[kBlock];
     HWY_ALIGN uint32_t reversed[kBlock];  // sobol: the index reversed, on 32-bit lanes
     HWY_ALIGN float c0[kBlock];
@@ -199,16 +192,19 @@ void gather(Block& b, const SampleId* ids, const uint32_t* first, const uint32_t
         b.index[k] = id.index;
         b.px[k] = id.px;
         b.py[k] = id.py;
+        b.key[k] = id.key;
+        b.point[k] = id.point;
         b.firstPair[k] = first[l] >> 1;
         b.anyOdd |= (first[l] & 1) != 0;
     }
-    // The padding repeats the last lane, so that a vector's lanes stay alike (zsobol shares
-    // what they have in common).
+    // The padding repeats the last lane.
     for (size_t k = b.used; k < b.padded; ++k) {
         b.seed[k] = b.seed[k - 1];
         b.index[k] = b.index[k - 1];
         b.px[k] = b.px[k - 1];
         b.py[k] = b.py[k - 1];
+        b.key[k] = b.key[k - 1];
+        b.point[k] = b.point[k - 1];
         b.firstPair[k] = b.firstPair[k - 1];
     }
 }
@@ -257,14 +253,36 @@ void pairValues(const Policy& policy, Block& b, const uint32_t* first, const uin
 
 // ---- sobol ----
 
+// The reversed index of each lane's sample inside its replicate (sobol::reversedIndex), from
+// b.index, on 32-bit lanes.
+HWY_INLINE void StoreReversedInside(Block& b, uint32_t bits) {
+    const D64 d;
+    const D32 d32;
+    const size_t half = hn::Lanes(d);
+    const V64 insideMask = hn::Set(d, bits >= 32 ? 0xffffffffULL : (1ULL << bits) - 1);
+    for (size_t k = 0; k < b.padded; k += 2 * half) {
+        const V32 inside = LowHalves(hn::And(hn::Load(d, b.index + k), insideMask),
+                                     hn::And(hn::Load(d, b.index + k + half), insideMask));
+        const V32 r =
+            bits == 0 ? hn::Zero(d32) : ReverseBits(hn::ShiftLeftSame(inside, int(32 - bits)));
+        hn::Store(r, d32, b.reversed + k);
+    }
+}
+
+// sobol::shuffleIndex of the lanes' reversed indices, seeded per lane.
+HWY_INLINE V32 ShuffledInside(const Block& b, size_t k, uint32_t bits, V32 seed) {
+    const D32 d32;
+    if (bits == 0) return hn::Zero(d32);
+    return hn::ShiftRightSame(ReverseBits(ReversedOwen(hn::Load(d32, b.reversed + k), seed)),
+                              int(32 - bits));
+}
+
 struct SobolPolicy {
     uint32_t bits;
 
     void locate(Block& b) const {
         const D64 d;
-        const D32 d32;
         const size_t half = hn::Lanes(d);
-        const V64 insideMask = hn::Set(d, bits >= 32 ? 0xffffffffULL : (1ULL << bits) - 1);
         for (size_t k = 0; k < b.padded; k += half) {
             const V64 index = hn::Load(d, b.index + k);
             const V64 where =
@@ -272,16 +290,40 @@ struct SobolPolicy {
             hn::Store(KeyOf(hn::Load(d, b.seed + k), 0x5851f42d4c957f2dULL, where,
                             hn::ShiftRightSame(index, int(bits)), hn::Load(d, b.firstPair + k)),
                       d, b.key + k);
-            hn::Store(hn::And(index, insideMask), d, b.point + k);
         }
-        for (size_t k = 0; k < b.padded; k += 2 * half) {
-            const V32 inside = LowHalves(hn::Load(d, b.point + k), hn::Load(d, b.point + k + half));
-            const V32 r =
-                bits == 0 ? hn::Zero(d32) : ReverseBits(hn::ShiftLeftSame(inside, int(32 - bits)));
-            hn::Store(r, d32, b.reversed + k);
-        }
+        StoreReversedInside(b, bits);
     }
 
+    HWY_INLINE void pairs(const Block& b, size_t k, uint64_t step, V32& index, V32& seed) const {
+        const D64 d;
+        const size_t half = hn::Lanes(d);
+        const V64 h0 = Mix64(hn::Load(d, b.key + k) + hn::Set(d, step));
+        const V64 h1 = Mix64(hn::Load(d, b.key + k + half) + hn::Set(d, step));
+        seed = HighHalves(h0, h1);
+        // sobol::shuffleIndex with the low half of the hash.
+        index = ShuffledInside(b, k, bits, LowHalves(h0, h1));
+    }
+};
+
+// ---- zsobol ----
+
+// zsobol.cpp's pairOf over lanes prepared by its prepare(): b.key holds the randomisation's
+// key, b.point the permuted pixel index.
+struct ZSobolPolicy {
+    uint32_t bits;
+
+    void locate(Block& b) const {
+        const D64 d;
+        const size_t half = hn::Lanes(d);
+        for (size_t k = 0; k < b.padded; k += half)
+            hn::Store(hn::Load(d, b.key + k) +
+                          (hn::Load(d, b.firstPair + k) + hn::Set(d, 1)) * hn::Set(d, kStep),
+                      d, b.key + k);
+        StoreReversedInside(b, bits);
+    }
+
+    // The pixel's block of the sequence, and the sample's place in it shuffled by the pair's
+    // hash and the pixel.
     HWY_INLINE void pairs(const Block& b, size_t k, uint64_t step, V32& index, V32& seed) const {
         const D64 d;
         const D32 d32;
@@ -289,195 +331,9 @@ struct SobolPolicy {
         const V64 h0 = Mix64(hn::Load(d, b.key + k) + hn::Set(d, step));
         const V64 h1 = Mix64(hn::Load(d, b.key + k + half) + hn::Set(d, step));
         seed = HighHalves(h0, h1);
-        // sobol::shuffleIndex with the low half of the hash.
-        if (bits == 0) {
-            index = hn::Zero(d32);
-        } else {
-            const V32 shuffled =
-                ReverseBits(ReversedOwen(hn::Load(d32, b.reversed + k), LowHalves(h0, h1)));
-            index = hn::ShiftRightSame(shuffled, int(32 - bits));
-        }
-    }
-};
-
-// ---- zsobol ----
-
-// Bits of x spread to the even positions (x < 2^16).
-HWY_INLINE V64 SpreadBits(V64 x) {
-    const D64 d;
-    x = hn::And(hn::Or(x, hn::ShiftLeft<8>(x)), hn::Set(d, 0x00ff00ffULL));
-    x = hn::And(hn::Or(x, hn::ShiftLeft<4>(x)), hn::Set(d, 0x0f0f0f0fULL));
-    x = hn::And(hn::Or(x, hn::ShiftLeft<2>(x)), hn::Set(d, 0x33333333ULL));
-    return hn::And(hn::Or(x, hn::ShiftLeft<1>(x)), hn::Set(d, 0x55555555ULL));
-}
-
-// The 24 permutations of {0, 1, 2, 3} (zsobol.cpp's kPermutations), entry p's images packed
-// as 2-bit fields in byte p % 8 of word p / 8.
-constexpr uint8_t kPermutations[24][4] = {
-    {0, 1, 2, 3}, {0, 1, 3, 2}, {0, 2, 1, 3}, {0, 2, 3, 1}, {0, 3, 2, 1}, {0, 3, 1, 2},
-    {1, 0, 2, 3}, {1, 0, 3, 2}, {1, 2, 0, 3}, {1, 2, 3, 0}, {1, 3, 2, 0}, {1, 3, 0, 2},
-    {2, 1, 0, 3}, {2, 1, 3, 0}, {2, 0, 1, 3}, {2, 0, 3, 1}, {2, 3, 0, 1}, {2, 3, 1, 0},
-    {3, 1, 2, 0}, {3, 1, 0, 2}, {3, 2, 1, 0}, {3, 2, 0, 1}, {3, 0, 2, 1}, {3, 0, 1, 2}};
-// Permutation p's images as 2-bit fields, digit d's at bit 2d.
-constexpr uint8_t permutationCode(int p) {
-    uint8_t code = 0;
-    for (int digit = 0; digit < 4; ++digit) code |= uint8_t(kPermutations[p][digit] << (2 * digit));
-    return code;
-}
-constexpr uint8_t kPermutationCode[24] = {
-    permutationCode(0),  permutationCode(1),  permutationCode(2),  permutationCode(3),
-    permutationCode(4),  permutationCode(5),  permutationCode(6),  permutationCode(7),
-    permutationCode(8),  permutationCode(9),  permutationCode(10), permutationCode(11),
-    permutationCode(12), permutationCode(13), permutationCode(14), permutationCode(15),
-    permutationCode(16), permutationCode(17), permutationCode(18), permutationCode(19),
-    permutationCode(20), permutationCode(21), permutationCode(22), permutationCode(23)};
-constexpr uint64_t permutationWord(int w) {
-    uint64_t word = 0;
-    for (int p = 0; p < 8; ++p)
-        for (int digit = 0; digit < 4; ++digit)
-            word |= uint64_t(kPermutations[8 * w + p][digit]) << (8 * p + 2 * digit);
-    return word;
-}
-
-// kTotalBits: the shape's totalBits, 31 (odd replicate bits: 15 digits and a lowest bit) or 32
-// (16 digits).
-template <int kTotalBits>
-struct ZSobolPolicy {
-    ZSobolShape shape;
-
-    void locate(Block& b) const {
-        const D64 d;
-        const size_t half = hn::Lanes(d);
-        const int tile = int(shape.tileBits), bits = int(shape.bits);
-        const V64 tileMask = hn::Set(d, (1ULL << tile) - 1);
-        const V64 insideMask = hn::Set(d, (1ULL << bits) - 1);
-        for (size_t k = 0; k < b.padded; k += half) {
-            const V64 px = hn::Load(d, b.px + k), py = hn::Load(d, b.py + k);
-            const V64 index = hn::Load(d, b.index + k);
-            const V64 where = hn::Or(hn::ShiftLeft<32>(hn::ShiftRightSame(px, tile)),
-                                     hn::ShiftRightSame(py, tile));
-            hn::Store(KeyOf(hn::Load(d, b.seed + k), 0x2545f4914f6cdd1dULL, where,
-                            hn::ShiftRightSame(index, bits), hn::Load(d, b.firstPair + k)),
-                      d, b.key + k);
-            const V64 morton = hn::Or(SpreadBits(hn::And(px, tileMask)),
-                                      hn::ShiftLeft<1>(SpreadBits(hn::And(py, tileMask))));
-            hn::Store(hn::Or(hn::ShiftLeftSame(morton, bits), hn::And(index, insideMask)), d,
-                      b.point + k);
-        }
-    }
-
-    // The permuted index of the Morton positions m under the pair's hash h (zsobol.cpp's
-    // pairOf): each base-4 digit from the top through the permutation a hash of the digits
-    // above it picks. The digits are unrolled, so that every shift is an immediate.
-    //
-    // A digit's permutation depends only on h and the digits above it, which the lanes of a
-    // vector share when they are neighbouring pixels at one sample index of one pair, as the
-    // wavefront's calls mostly are (all lanes share the digits above the highest bit in which
-    // their positions differ). A shared permutation is computed once, in scalar code, and
-    // kept for the next vectors; so is a digit's whole image where the digit is shared too.
-    // Only the digits below are hashed on every lane.
-    HWY_INLINE V64 permuted(V64 m, V64 h) const {
-        const D64 d;
-        V64 index = hn::Zero(d);
-        if constexpr (kTotalBits & 1) {
-            const V64 x =
-                Mix64(hn::Xor(hn::Xor(hn::ShiftRight<1>(m), h), hn::Set(d, 0x8000000000000000ULL)));
-            index = hn::And(hn::Xor(m, x), hn::Set(d, 1));
-        }
-        Agreement a;
-        a.h = hn::GetLane(h);
-        if (hn::AllTrue(d, h == hn::Set(d, a.h))) {
-            HWY_ALIGN uint64_t lanes[hn::MaxLanes(D64())];
-            hn::Store(m, d, lanes);
-            uint64_t differ = 0;
-            for (size_t i = 1; i < hn::Lanes(d); ++i) differ |= lanes[i] ^ lanes[0];
-            a.m = lanes[0];
-            a.highest = differ ? 63 - __builtin_clzll(differ) : -1;
-            if (!cache.known || cache.h != a.h) cache = {a.h, 0, {}, {}};
-        }
-        digits(m, h, a, index, std::make_integer_sequence<int, kTotalBits / 2>());
-        return hn::Or(index, hn::Set(d, a.image));
-    }
-
-    // What the lanes of a vector share: the pair's hash, if they all have the same; the first
-    // lane's position and the highest bit in which the others differ from it (64: nothing is
-    // shared, -1: everything); the image of the digits that are all shared.
-    struct Agreement {
-        uint64_t h = 0, m = 0, image = 0;
-        int highest = 64;
-    };
-
-    template <int... kDigit>
-    HWY_INLINE void digits(V64 m, V64 h, Agreement& a, V64& index,
-                           std::integer_sequence<int, kDigit...>) const {
-        (digitOf<kDigit>(m, h, a, index), ...);
-    }
-
-    // Digit kDigit from the top, at shift kTotalBits − 2 − 2·kDigit.
-    template <int kDigit>
-    HWY_INLINE void digitOf(V64 m, V64 h, Agreement& a, V64& index) const {
-        constexpr int kShift = kTotalBits - 2 - 2 * kDigit;
-        if (kShift + 2 <= a.highest) {  // the lanes differ above the digit: each its own hash
-            index = hn::Or(index, digit<kShift>(m, h));
-            return;
-        }
-        const uint64_t higher = a.m >> (kShift + 2);
-        if (!(cache.known >> kDigit & 1) || cache.higher[kDigit] != higher) {
-            const uint64_t x = scalarMix64(higher ^ a.h ^ (uint64_t(kShift) << 56)) >> 32;
-            cache.higher[kDigit] = higher;
-            cache.code[kDigit] = kPermutationCode[x % 24];
-            cache.known |= 1u << kDigit;
-        }
-        const uint64_t code = cache.code[kDigit];
-        if (kShift > a.highest) {  // the digit is shared too
-            a.image |= ((code >> (2 * ((a.m >> kShift) & 3))) & 3) << kShift;
-            return;
-        }
-        const D64 d;
-        const V64 at = hn::ShiftLeft<1>(hn::And(hn::ShiftRight<kShift>(m), hn::Set(d, 3)));
-        index =
-            hn::Or(index, hn::ShiftLeft<kShift>(hn::And(hn::Set(d, code) >> at, hn::Set(d, 3))));
-    }
-
-    // The shared permutations last computed (kept between vectors and pairs): for the hash h,
-    // digit k's permutation given the digits above it, where bit k of `known` is set.
-    struct Cache {
-        uint64_t h = 0;
-        uint32_t known = 0;
-        uint64_t higher[16] = {};
-        uint8_t code[16] = {};
-    };
-    mutable Cache cache;
-
-    // The digit of m at `kShift`, permuted, in place.
-    template <int kShift>
-    HWY_INLINE V64 digit(V64 m, V64 h) const {
-        const D64 d;
-        const hn::Repartition<uint32_t, D64> d32;
-        const V64 three = hn::Set(d, 3);
-        const V64 x = hn::ShiftRight<32>(Mix64(hn::Xor(hn::Xor(hn::ShiftRight<kShift + 2>(m), h),
-                                                       hn::Set(d, uint64_t(kShift) << 56))));
-        // x mod 24: x / 24 = (x · 0xaaaaaaab) >> 36 for x < 2^32.
-        const V64 q = hn::ShiftRight<36>(
-            hn::MulEven(hn::BitCast(d32, x), hn::BitCast(d32, hn::Set(d, 0xaaaaaaabULL))));
-        const V64 perm = x - (hn::ShiftLeft<4>(q) + hn::ShiftLeft<3>(q));
-        const V64 word =
-            hn::IfThenElse(perm < hn::Set(d, 8), hn::Set(d, permutationWord(0)),
-                           hn::IfThenElse(perm < hn::Set(d, 16), hn::Set(d, permutationWord(1)),
-                                          hn::Set(d, permutationWord(2))));
-        const V64 at = hn::ShiftLeft<3>(hn::And(perm, hn::Set(d, 7))) +
-                       hn::ShiftLeft<1>(hn::And(hn::ShiftRight<kShift>(m), three));
-        return hn::ShiftLeft<kShift>(hn::And(word >> at, three));
-    }
-
-    HWY_INLINE void pairs(const Block& b, size_t k, uint64_t step, V32& index, V32& seed) const {
-        const D64 d;
-        const size_t half = hn::Lanes(d);
-        const V64 h0 = Mix64(hn::Load(d, b.key + k) + hn::Set(d, step));
-        const V64 h1 = Mix64(hn::Load(d, b.key + k + half) + hn::Set(d, step));
-        seed = HighHalves(h0, h1);
-        index = LowHalves(permuted(hn::Load(d, b.point + k), h0),
-                          permuted(hn::Load(d, b.point + k + half), h1));
+        const V32 pixel = LowHalves(hn::Load(d, b.point + k), hn::Load(d, b.point + k + half));
+        const V32 shuffle = NextSeed(hn::Xor(LowHalves(h0, h1), pixel));
+        index = hn::Or(hn::ShiftLeftSame(pixel, int(bits)), ShuffledInside(b, k, bits, shuffle));
     }
 };
 
@@ -500,12 +356,10 @@ bool SobolValues(const SobolShape& shape, const SampleId* ids, const uint32_t* f
 
 bool ZSobolValues(const ZSobolShape& shape, const SampleId* ids, const uint32_t* first,
                   const uint32_t* lanes, uint32_t n, uint32_t count, float* out) {
-    if (shape.totalBits == 32)
-        pairedValues(ZSobolPolicy<32>{shape}, ids, first, lanes, n, count, out);
-    else if (shape.totalBits == 31)
-        pairedValues(ZSobolPolicy<31>{shape}, ids, first, lanes, n, count, out);
-    else
-        return false;
+    // Replicates below 16 permute digits of the pixel per pair (zsobol.cpp's pairOf): a
+    // setting of few renders, drawn by the scalar loop.
+    if (shape.bits < 4) return false;
+    pairedValues(ZSobolPolicy{shape.bits}, ids, first, lanes, n, count, out);
     return true;
 }
 

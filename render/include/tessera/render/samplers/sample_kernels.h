@@ -7,8 +7,8 @@
 //
 // Every function has Sampler::values' contract: for i = lanes[k], k < n and j < count,
 // out[i * count + j] = value(ids[i], first[i] + j). It returns false, having written nothing,
-// where the CPU has no SIMD target the build compiled (Highway's scalar fallback): the
-// sampler then draws with its own scalar loop.
+// where the CPU has no SIMD target the build compiled (Highway's scalar fallback), or for a
+// zsobol replicate below 16: the sampler then draws with its own scalar loop.
 #pragma once
 
 #include <cstdint>
@@ -23,10 +23,11 @@ struct SobolShape {
     uint32_t bits;
 };
 
-// The zsobol sampler's: log2 of its replicate, the tile's side (log2) and the bits of a
-// sample's position in its tile's sequence (2·tileBits + bits).
+// The zsobol sampler's: log2 of its replicate (0 to 16; the kernel draws from 4). Its lanes' ids
+// must have been through its prepare(), which writes each sample's randomisation key and permuted
+// pixel index.
 struct ZSobolShape {
-    uint32_t bits, tileBits, totalBits;
+    uint32_t bits;
 };
 
 bool independentValues(const SampleId* ids, const uint32_t* first, const uint32_t* lanes,

@@ -17,12 +17,14 @@
 namespace tessera {
 
 // The identity of one camera sample. `key` caches a hash of the other fields for samplers
-// that only need a random key (independent); structured samplers read the fields.
+// that only need a random key (independent). A sampler's prepare() may replace key and set
+// point with what it derives from the other fields once per sample.
 struct SampleId {
     uint64_t seed = 0;
     uint64_t index = 0;  // sample index within the pixel
     uint32_t px = 0, py = 0;
     uint64_t key = 0;
+    uint32_t point = 0;
 };
 
 SampleId makeSampleId(uint64_t seed, uint32_t px, uint32_t py, uint64_t index);
@@ -36,8 +38,12 @@ public:
 
     // Dimension `dim` of sample `id`, in [0, 1).
     virtual float value(const SampleId& id, uint32_t dim) const = 0;
-    // `count` consecutive dimensions of many samples, indexed by lane: for i = lanes[k],
-    // k < n and j < count, out[i * count + j] = value(ids[i], first[i] + j).
+    // Once per sample, before its first values(): what the sampler derives from the sample's
+    // identity for all of its dimensions, written into ids[lanes[k]] for k < n. value() does
+    // not need it.
+    virtual void prepare(SampleId* /*ids*/, const uint32_t* /*lanes*/, uint32_t /*n*/) const {}
+    // `count` consecutive dimensions of many prepared samples, indexed by lane: for
+    // i = lanes[k], k < n and j < count, out[i * count + j] = value(ids[i], first[i] + j).
     virtual void values(const SampleId* ids, const uint32_t* first, const uint32_t* lanes,
                         uint32_t n, uint32_t count, float* out) const {
         for (uint32_t k = 0; k < n; ++k) {
