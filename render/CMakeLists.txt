@@ -23,6 +23,7 @@ target_link_libraries(tessera_renderer PUBLIC tessera_guiding tessera_common emb
 # found through HWY_TARGET_INCLUDE relative to src/), which a unity build would break.
 set(TESSERA_RENDER_HWY_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/samplers/sample_kernels.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/camera/perspective_kernels.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/core/warp_kernels.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/emitters/area_light_kernels.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/geometry/emitter_kernels.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/geometry/hit_kernels.cpp
