@@ -127,7 +127,10 @@ struct PathBatch::Impl {
     std::vector<Ray3f> ray;
     std::vector<RayHit> hit;
     std::vector<uint8_t> mayHit;  // a last segment's EmitterTriangles::mayHit
+    // The hit record. Where the stages read the hit kernel's records in place (recordLanes and
+    // PathStages::recordsSuffice), it is written only for lanes that hit an emitter.
     std::vector<Intersection> its;
+    std::vector<Point2f> uv;     // the hit's texture coordinates (its.uv)
     std::vector<Vector3f> wi;    // local direction back along the ray
     std::vector<uint32_t> bsdf;  // index into the call's BSDF table
     // Sample numbers: the camera's four dimensions, then each bounce's pathdim::kPerBounce,
@@ -175,6 +178,7 @@ struct PathBatch::Impl {
         hit.resize(c);
         mayHit.resize(c);
         its.resize(c);
+        uv.resize(c);
         wi.resize(c);
         bsdf.resize(c);
         firstDim.resize(c);
@@ -211,7 +215,7 @@ struct PathBatch::Impl {
         size_t b = 0;
         auto add = [&b](const auto& v) { b += v.capacity() * sizeof(v[0]); };
         add(id), add(item), add(film), add(filmWeight), add(filmNorm), add(st), add(ray), add(hit),
-            add(mayHit), add(its), add(wi), add(bsdf);
+            add(mayHit), add(its), add(uv), add(wi), add(bsdf);
         add(firstDim), add(u), add(light), add(lightRec), add(lightF), add(contribution);
         add(lightPdf), add(shadow), add(blocked), add(bsdfRec), add(bsdfWeight), add(bsdfPdf);
         add(uBsdf), add(mixLeaf), add(mixAlpha);
@@ -299,6 +303,10 @@ struct PathStages {
     // The emitters' triangles, where a path's last segment can skip its closest-hit query.
     const EmitterTriangles* emitterTriangles;
     const GuideSampling guiding;  // path_guided's guide on this thread, else none
+    // Whether the stages after the hit kernel need nothing of a lane's Intersection but what
+    // its records in place hold (and B.uv), unless the lane hit an emitter: the light samples
+    // come from the area light kernel (or there are none) and no guide reads the vertex.
+    const bool recordsSuffice;
 
     PathStages(const Scene& sc, const PathTracer& integrator, const Sampler& smp,
                PathBatch::Impl& b)
@@ -316,7 +324,8 @@ struct PathStages {
           nBsdfs(uint32_t(table.bsdfs.size())),
           areaLights(sc.areaLights()),
           emitterTriangles(maxDepth > 0 ? sc.emitterTriangles() : nullptr),
-          guiding(integrator.guideSampling()) {
+          guiding(integrator.guideSampling()),
+          recordsSuffice(!kGuided && (areaLights != nullptr || !lights)) {
         if constexpr (kGuided) B.reserveGuided();
     }
 
@@ -461,19 +470,19 @@ struct PathStages {
                 continue;
             }
             const bool last = maxDepth > 0 && st.depth >= maxDepth;
+            const bool emitter = accel.meshOf(B.hit[i].geomID)->emitter() != nullptr;
             // A path that ends here needs the hit record only for emission.
-            if (last && !accel.meshOf(B.hit[i].geomID)->emitter()) {
+            if (last && !emitter) {
                 finish(i);
                 continue;
             }
-            const Intersection& its = B.its[i];
-            if (its.mesh->emitter()) st.L += st.beta * hitRadiance(scene, S, st, its, B.ray[i]);
+            if (emitter) st.L += st.beta * hitRadiance(scene, S, st, B.its[i], B.ray[i]);
             if (last) {
                 finish(i);
                 continue;
             }
             B.bsdf[i] = table.ofMesh[B.hit[i].geomID];
-            B.wi[i] = its.toLocal(-B.ray[i].d);
+            B.wi[i] = frameOf(i).toLocal(-B.ray[i].d);
             B.firstDim[i] = pathdim::bounce(uint32_t(st.depth - 1));
             B.evals.push(i);
             if constexpr (kGuided) setMixture(i);
@@ -527,6 +536,7 @@ struct PathStages {
         for (uint32_t k = 0; k < B.fills.n; ++k) {
             const uint32_t i = B.fills.v[k];
             accel.fill(B.ray[i], B.hit[i], B.its[i]);
+            B.uv[i] = B.its[i].uv;
         }
     }
 
@@ -569,31 +579,57 @@ struct PathStages {
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.fills.v[k];
             const RayHit& h = B.hit[i];
-            Intersection& its = B.its[i];
+            const Mesh& mesh = *accel.meshOf(h.geomID);
             B.fillPos[i] = k;
-            its.t = h.t;
-            its.mesh = accel.meshOf(h.geomID);
-            its.primIndex = h.primID;
-            its.p = record(L::kPX, k);
-            its.pError = record(L::kErrX, k);
-            its.wi = record(L::kBackX, k);
-            its.ng = record(L::kNgX, k);
-            its.uv = Accel::hitUV(*its.mesh, h);
-            its.shFrame.s = record(L::kSX, k);
-            its.shFrame.t = record(L::kTX, k);
-            its.shFrame.n = record(L::kNX, k);
+            B.uv[i] = Accel::hitUV(mesh, h);
+            if (!recordsSuffice || mesh.emitter()) recordToIts(i);
         }
         return true;
     }
     Vector3f record(int q, uint32_t k) const {
         return {B.rec[size_t(q)][k], B.rec[size_t(q) + 1][k], B.rec[size_t(q) + 2][k]};
     }
+    // Lane i's Intersection from its records in place (recordLanes).
+    void recordToIts(uint32_t i) {
+        using L = AreaLightLanes;
+        const RayHit& h = B.hit[i];
+        const uint32_t k = B.fillPos[i];
+        Intersection& its = B.its[i];
+        its.t = h.t;
+        its.mesh = accel.meshOf(h.geomID);
+        its.primIndex = h.primID;
+        its.p = record(L::kPX, k);
+        its.pError = record(L::kErrX, k);
+        its.wi = record(L::kBackX, k);
+        its.ng = record(L::kNgX, k);
+        its.uv = B.uv[i];
+        its.shFrame.s = record(L::kSX, k);
+        its.shFrame.t = record(L::kTX, k);
+        its.shFrame.n = record(L::kNX, k);
+    }
+    // Lane i's Intersection, whether or not the stages needed it so far.
+    const Intersection& itsOf(uint32_t i) {
+        if (B.recordLanes && recordsSuffice) recordToIts(i);
+        return B.its[i];
+    }
+    // Lane i's hit point and shading frame, from its records where they are in place.
+    Point3f pointOf(uint32_t i) const {
+        return B.recordLanes ? record(AreaLightLanes::kPX, B.fillPos[i]) : B.its[i].p;
+    }
+    Frame frameOf(uint32_t i) const {
+        if (!B.recordLanes) return B.its[i].shFrame;
+        using L = AreaLightLanes;
+        const uint32_t k = B.fillPos[i];
+        Frame f;
+        f.s = record(L::kSX, k), f.t = record(L::kTX, k), f.n = record(L::kNX, k);
+        return f;
+    }
     // Where a stage over SIMD lanes reads the record of lane i: in place at its fill position
     // (all `fills` lanes run, the others' results unread), else at k from a copy into `a`.
     template <class Arrays>
     uint32_t recordLaneOf(Arrays& a, uint32_t i, uint32_t k) {
         if (B.recordLanes) return B.fillPos[i];
-        a.setRecord(k, B.its[i]);
+        a.setRecord(k, itsOf(i));
         return k;
     }
     // The lanes a stage over n lanes runs, reading its records in place where it can; `rest`
@@ -617,7 +653,7 @@ struct PathStages {
             if (!batched) {
                 for (uint32_t k = 0; k < B.lights.n; ++k) {
                     uint32_t i = B.lights.v[k];
-                    if (sampleLight(scene, B.its[i], B.wi[i], u1(i, pathdim::kLightSelect),
+                    if (sampleLight(scene, itsOf(i), B.wi[i], u1(i, pathdim::kLightSelect),
                                     u2(i, pathdim::kLightPoint), B.light[i], B.lightRec[i]))
                         B.evals.push(i);
                 }
@@ -641,7 +677,7 @@ struct PathStages {
             const float pdf = S.mis ? lightMisPdf(i) : 0.0f;
             if (batched ? lightWeight(B.light[i], B.lightRec[i], B.lightF[i], pdf, S.mis,
                                       B.st[i].beta, B.contribution[i])
-                        : finishLight(B.light[i], B.its[i], B.lightRec[i], B.lightF[i], pdf, S.mis,
+                        : finishLight(B.light[i], itsOf(i), B.lightRec[i], B.lightF[i], pdf, S.mis,
                                       B.st[i].beta, B.contribution[i], B.shadow[i]))
                 (B.st[i].depth == 1 ? B.shadowsFirst : B.shadowsLater).push(i);
         }
@@ -669,9 +705,8 @@ struct PathStages {
             const uint32_t i = B.lights.v[k];
             const uint32_t j = B.recordLanes ? B.fillPos[i] : k;
             if (!a.ok[j]) continue;
-            const Intersection& its = B.its[i];
             LightQuery& q = B.light[i];
-            q.rec.ref = its.p;
+            q.rec.ref = pointOf(i);
             q.rec.p = a.get(L::kLightPX, j);
             q.rec.n = a.get(L::kLightNX, j);
             q.rec.wi = a.get(L::kWiX, j);
@@ -681,7 +716,7 @@ struct PathStages {
             q.pSel = pSel;
             q.delta = false;
             B.lightRec[i] = BSDFQueryRecord(B.wi[i], a.get(L::kWoX, j), Measure::SolidAngle);
-            B.lightRec[i].uv = its.uv;
+            B.lightRec[i].uv = B.uv[i];
             B.shadow[i] =
                 Ray3f(a.get(L::kOriginX, j), a.get(L::kDirX, j), 0.0f, a.out[L::kMaxt][j]);
             B.evals.push(i);
@@ -702,7 +737,7 @@ struct PathStages {
                 continue;
             }
             B.bsdfRec[i] = BSDFQueryRecord(B.wi[i]);
-            B.bsdfRec[i].uv = B.its[i].uv;
+            B.bsdfRec[i].uv = B.uv[i];
             B.uBsdf[i] = u2(i, pathdim::kBsdf);
             B.samples.v[kept++] = i;
         }
@@ -739,7 +774,7 @@ struct PathStages {
         const uint32_t before = B.next.n;
         for (uint32_t k = 0; k < B.samples.n; ++k) {
             uint32_t i = B.samples.v[k];
-            if (advancePath(B.st[i], B.its[i], B.bsdfRec[i], B.bsdfWeight[i],
+            if (advancePath(B.st[i], pointOf(i), B.bsdfRec[i], B.bsdfWeight[i],
                             S.mis ? B.bsdfPdf[i] : 0.0f))
                 B.next.push(i);
             else
@@ -749,7 +784,8 @@ struct PathStages {
         if (spawnRaysOfLanes(B.next.data() + before, B.next.n - before)) return;
         for (uint32_t k = before; k < B.next.n; ++k) {
             const uint32_t i = B.next.v[k];
-            B.ray[i] = spawnRay(B.its[i], B.its[i].toWorld(B.bsdfRec[i].wo));
+            const Intersection& its = itsOf(i);
+            B.ray[i] = spawnRay(its, its.toWorld(B.bsdfRec[i].wo));
         }
     }
 

@@ -58,16 +58,20 @@ inline Color3f hitRadiance(const Scene& scene, const PathStrategy& s, const Path
 
 // Applies a BSDF sample (weight `w`, density `pdf` for smooth lobes) to the path's state,
 // without spawning its next ray. False when the path ends.
-inline bool advancePath(PathState& st, const Intersection& its, const BSDFQueryRecord& b,
-                        const Color3f& w, float pdf) {
+inline bool advancePath(PathState& st, const Point3f& p, const BSDFQueryRecord& b, const Color3f& w,
+                        float pdf) {
     if (w.isZero()) return false;
     st.beta *= w;
     st.eta *= b.eta;
     st.discrete = b.measure == Measure::Discrete;
     st.bsdfPdf = st.discrete ? 0.0f : pdf;
-    st.prevP = its.p;
+    st.prevP = p;
     ++st.depth;
     return true;
+}
+inline bool advancePath(PathState& st, const Intersection& its, const BSDFQueryRecord& b,
+                        const Color3f& w, float pdf) {
+    return advancePath(st, its.p, b, w, pdf);
 }
 
 // advancePath, and the path's next ray. False when the path ends.
