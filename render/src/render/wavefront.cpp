@@ -684,7 +684,8 @@ struct PathStages {
     }
 
     // sampleLight for every lane of B.lights at once over SIMD lanes (area_light_table.h),
-    // and each sample's shadow ray (into B.shadow): the same numbers bit for bit. The lanes
+    // and each sample's shadow ray (into B.shadow): the same numbers bit for bit, of which the
+    // query keeps what lightWeight reads. The lanes
     // with a sample go to B.evals. False, having sampled nothing, where the CPU has no SIMD
     // target.
     bool sampleAreaLightsOfLanes() {
@@ -705,12 +706,8 @@ struct PathStages {
             const uint32_t i = B.lights.v[k];
             const uint32_t j = B.recordLanes ? B.fillPos[i] : k;
             if (!a.ok[j]) continue;
+            // What lightWeight reads of the query; the shadow ray below stands for the rest.
             LightQuery& q = B.light[i];
-            q.rec.ref = pointOf(i);
-            q.rec.p = a.get(L::kLightPX, j);
-            q.rec.n = a.get(L::kLightNX, j);
-            q.rec.wi = a.get(L::kWiX, j);
-            q.rec.dist = a.out[L::kDist][j];
             q.rec.pdf = a.out[L::kPdf][j];
             q.Le = Color3f(a.out[L::kLeR][j], a.out[L::kLeG][j], a.out[L::kLeB][j]);
             q.pSel = pSel;

@@ -3,12 +3,12 @@
 // the best one the CPU supports on the first call.
 //
 // Layout: the lanes of one call are taken in blocks of kBlock. A block's sample identities
-// are copied into arrays (one per field), everything a sample's dimensions share is computed
-// once per block (the samplers' keys, the reversed index inside a replicate, the first pair's
-// offset), then each dimension pair is computed for all lanes of the block at once and
-// written to the lanes' rows of `out`. 64-bit hashing runs on 64-bit lanes; the scrambles,
-// which are 32-bit, run on 32-bit lanes, twice as many per vector (the 64-bit results are
-// narrowed with ConcatEven/ConcatOdd, the low and high halves of each lane).
+// are copied into arrays (one per field: the index and what the sampler's prepare() wrote),
+// what a sample's dimensions share is computed once per block (the reversed index inside a
+// replicate, the first pair's offset), then each dimension pair is computed for all lanes of the
+// block at once and written to the lanes' rows of `out`. 64-bit hashing runs on 64-bit lanes; the
+// scrambles, which are 32-bit, run on 32-bit lanes, twice as many per vector (the 64-bit results
+// are narrowed with ConcatEven/ConcatOdd, the low and high halves of each lane).
 //
 // A 32-bit value held in the low half of a 64-bit lane assumes a little-endian lane order,
 // which every target Debian builds Tessera for has.
@@ -162,18 +162,17 @@ HWY_INLINE void PairCoordinates(V32 index, V32 seed, float* c0, float* c1) {
 
 // A block's sample identities by field, and what its samples' dimensions share.
 struct Block {
-    HWY_ALIGN uint64_t seed[kBlock];
     HWY_ALIGN uint64_t index[kBlock];
-    HWY_ALIGN uint64_t px[kBlock];
-    HWY_ALIGN uint64_t py[kBlock];
     HWY_ALIGN uint64_t firstPair[kBlock];  // the pair of the first dimension
-    // The sampler's key with the first pair's step added.
+    // The sampler's prepared key (SampleId::key), with the first pair's step added.
     HWY_ALIGN uint64_t key[kBlock];
     // SampleId::point: zsobol's permuted pixel index.
     HWY_ALIGN uint64_t point[kBlock];
     HWY_ALIGN uint32_t reversed[kBlock];  // sobol: the index reversed, on 32-bit lanes
-    HWY_ALIGN float c0[kBlock];
-    HWY_ALIGN float c1[kBlock];
+    // The coordinates of up to kPairs pairs, before they go to the lanes' rows.
+    static constexpr uint32_t kPairs = 4;
+    HWY_ALIGN float c0[kPairs][kBlock];
+    HWY_ALIGN float c1[kPairs][kBlock];
     size_t used = 0, padded = 0;  // lanes taken; rounded up to whole vectors (zeros)
     bool anyOdd = false;          // some lane starts at an odd dimension
 };
@@ -188,10 +187,7 @@ void gather(Block& b, const SampleId* ids, const uint32_t* first, const uint32_t
     for (size_t k = 0; k < b.used; ++k) {
         const uint32_t l = lanes[base + k];
         const SampleId& id = ids[l];
-        b.seed[k] = id.seed;
         b.index[k] = id.index;
-        b.px[k] = id.px;
-        b.py[k] = id.py;
         b.key[k] = id.key;
         b.point[k] = id.point;
         b.firstPair[k] = first[l] >> 1;
@@ -199,38 +195,28 @@ void gather(Block& b, const SampleId* ids, const uint32_t* first, const uint32_t
     }
     // The padding repeats the last lane.
     for (size_t k = b.used; k < b.padded; ++k) {
-        b.seed[k] = b.seed[k - 1];
         b.index[k] = b.index[k - 1];
-        b.px[k] = b.px[k - 1];
-        b.py[k] = b.py[k - 1];
         b.key[k] = b.key[k - 1];
         b.point[k] = b.point[k - 1];
         b.firstPair[k] = b.firstPair[k - 1];
     }
 }
 
-// Writes pair `p` of the block's lanes (b.c0, b.c1) to their rows of `out`.
-void scatterPair(const Block& b, const uint32_t* first, const uint32_t* lanes, uint32_t base,
-                 uint32_t count, uint32_t p, float* out) {
+// Writes pairs p0 to p0 + pairs − 1 of the block's lanes (b.c0, b.c1) to their rows of
+// `out`, a lane's row at a time.
+void scatterPairs(const Block& b, const uint32_t* first, const uint32_t* lanes, uint32_t base,
+                  uint32_t count, uint32_t p0, uint32_t pairs, float* out) {
     for (size_t k = 0; k < b.used; ++k) {
         const uint32_t l = lanes[base + k];
         float* o = out + size_t(l) * count;
-        // Relative dimension of the pair's first coordinate: -1 when an odd first dimension
-        // starts with the second coordinate of pair 0.
-        const int64_t j = int64_t(2 * p) - int64_t(first[l] & 1);
-        if (j >= 0 && j < int64_t(count)) o[j] = b.c0[k];
-        if (j + 1 < int64_t(count)) o[j + 1] = b.c1[k];
+        for (uint32_t q = 0; q < pairs; ++q) {
+            // Relative dimension of the pair's first coordinate: -1 when an odd first
+            // dimension starts with the second coordinate of pair 0.
+            const int64_t j = int64_t(2 * (p0 + q)) - int64_t(first[l] & 1);
+            if (j >= 0 && j < int64_t(count)) o[j] = b.c0[q][k];
+            if (j + 1 < int64_t(count)) o[j + 1] = b.c1[q][k];
+        }
     }
-}
-
-// The sampler's key of each lane (three mixes, as the plugins' locate) plus the step of the
-// first pair.
-HWY_INLINE V64 KeyOf(V64 seed, uint64_t salt, V64 where, V64 block, V64 firstPair) {
-    const D64 d;
-    V64 key = Mix64(hn::Xor(seed, hn::Set(d, salt)));
-    key = Mix64(hn::Xor(key, where));
-    key = Mix64(hn::Xor(key, block));
-    return key + (firstPair + hn::Set(d, 1)) * hn::Set(d, kStep);
 }
 
 // Each pair of every lane of `b`: Policy::pairs(b, k, step, index, seed) gives the points and
@@ -240,14 +226,17 @@ void pairValues(const Policy& policy, Block& b, const uint32_t* first, const uin
                 uint32_t base, uint32_t count, float* out) {
     const size_t vec = hn::Lanes(D32());
     const uint32_t pairs = (count + (b.anyOdd ? 1 : 0) + 1) / 2;
-    for (uint32_t p = 0; p < pairs; ++p) {
-        const uint64_t step = kStep * p;
-        for (size_t k = 0; k < b.padded; k += vec) {
-            V32 index, seed;
-            policy.pairs(b, k, step, index, seed);
-            PairCoordinates(index, seed, b.c0 + k, b.c1 + k);
+    for (uint32_t p0 = 0; p0 < pairs; p0 += Block::kPairs) {
+        const uint32_t some = std::min(Block::kPairs, pairs - p0);
+        for (uint32_t q = 0; q < some; ++q) {
+            const uint64_t step = kStep * (p0 + q);
+            for (size_t k = 0; k < b.padded; k += vec) {
+                V32 index, seed;
+                policy.pairs(b, k, step, index, seed);
+                PairCoordinates(index, seed, b.c0[q] + k, b.c1[q] + k);
+            }
         }
-        scatterPair(b, first, lanes, base, count, p, out);
+        scatterPairs(b, first, lanes, base, count, p0, some, out);
     }
 }
 
@@ -277,20 +266,22 @@ HWY_INLINE V32 ShuffledInside(const Block& b, size_t k, uint32_t bits, V32 seed)
                               int(32 - bits));
 }
 
+// Each lane's prepared key (SampleId::key) plus the step of its first pair.
+HWY_INLINE void AddFirstPairStep(Block& b) {
+    const D64 d;
+    const size_t half = hn::Lanes(d);
+    for (size_t k = 0; k < b.padded; k += half)
+        hn::Store(hn::Load(d, b.key + k) +
+                      (hn::Load(d, b.firstPair + k) + hn::Set(d, 1)) * hn::Set(d, kStep),
+                  d, b.key + k);
+}
+
+// sobol.cpp's pairOf over lanes prepared by its prepare(): b.key holds the replicate's key.
 struct SobolPolicy {
     uint32_t bits;
 
     void locate(Block& b) const {
-        const D64 d;
-        const size_t half = hn::Lanes(d);
-        for (size_t k = 0; k < b.padded; k += half) {
-            const V64 index = hn::Load(d, b.index + k);
-            const V64 where =
-                hn::Or(hn::ShiftLeft<32>(hn::Load(d, b.px + k)), hn::Load(d, b.py + k));
-            hn::Store(KeyOf(hn::Load(d, b.seed + k), 0x5851f42d4c957f2dULL, where,
-                            hn::ShiftRightSame(index, int(bits)), hn::Load(d, b.firstPair + k)),
-                      d, b.key + k);
-        }
+        AddFirstPairStep(b);
         StoreReversedInside(b, bits);
     }
 
@@ -313,12 +304,7 @@ struct ZSobolPolicy {
     uint32_t bits;
 
     void locate(Block& b) const {
-        const D64 d;
-        const size_t half = hn::Lanes(d);
-        for (size_t k = 0; k < b.padded; k += half)
-            hn::Store(hn::Load(d, b.key + k) +
-                          (hn::Load(d, b.firstPair + k) + hn::Set(d, 1)) * hn::Set(d, kStep),
-                      d, b.key + k);
+        AddFirstPairStep(b);
         StoreReversedInside(b, bits);
     }
 
@@ -381,14 +367,24 @@ bool IndependentValues(const SampleId* ids, const uint32_t* first, const uint32_
             const uint32_t l = k < b.used ? lanes[base + k] : 0;
             b.key[k] = k < b.used ? ids[l].key + kStep * (uint64_t(first[l]) + 1) : 0;
         }
-        for (uint32_t j = 0; j < count; ++j) {
-            const V64 step = hn::Set(d, kStep * j);
-            for (size_t k = 0; k < b.padded; k += 2 * half) {
-                const V64 h0 = hn::ShiftRight<40>(Mix64(hn::Load(d, b.key + k) + step));
-                const V64 h1 = hn::ShiftRight<40>(Mix64(hn::Load(d, b.key + k + half) + step));
-                hn::Store(ToFloat24(LowHalves(h0, h1)), DF(), b.c0 + k);
+        // A few dimensions at a time for all lanes, then each lane's row of them in order:
+        // one lane's numbers are written together rather than `count` rows apart.
+        constexpr uint32_t kDims = 8;
+        HWY_ALIGN float c[kDims][kBlock];
+        for (uint32_t j0 = 0; j0 < count; j0 += kDims) {
+            const uint32_t dims = std::min(kDims, count - j0);
+            for (uint32_t j = 0; j < dims; ++j) {
+                const V64 step = hn::Set(d, kStep * (j0 + j));
+                for (size_t k = 0; k < b.padded; k += 2 * half) {
+                    const V64 h0 = hn::ShiftRight<40>(Mix64(hn::Load(d, b.key + k) + step));
+                    const V64 h1 = hn::ShiftRight<40>(Mix64(hn::Load(d, b.key + k + half) + step));
+                    hn::Store(ToFloat24(LowHalves(h0, h1)), DF(), c[j] + k);
+                }
             }
-            for (size_t k = 0; k < b.used; ++k) out[size_t(lanes[base + k]) * count + j] = b.c0[k];
+            for (size_t k = 0; k < b.used; ++k) {
+                float* row = out + size_t(lanes[base + k]) * count + j0;
+                for (uint32_t j = 0; j < dims; ++j) row[j] = c[j][k];
+            }
         }
     }
     return true;

@@ -49,6 +49,14 @@ public:
     std::unique_ptr<Sampler> clone() const override { return std::make_unique<Sobol>(*this); }
     uint64_t replicate() const override { return replicate_; }
 
+    // Writes each sample's replicate key into its key, for the batched draw.
+    void prepare(SampleId* ids, const uint32_t* lanes, uint32_t n) const override {
+        for (uint32_t k = 0; k < n; ++k) {
+            SampleId& id = ids[lanes[k]];
+            id.key = keyOf(id);
+        }
+    }
+
 private:
     friend class PairedSobolSampler<Sobol>;
 
@@ -58,13 +66,14 @@ private:
         uint64_t key;
         uint32_t reversed;
     };
-    Point locate(const SampleId& id) const {
-        const uint64_t block = id.index >> bits_;
-        const uint64_t inside = id.index & ((uint64_t(1) << bits_) - 1);
+    uint64_t keyOf(const SampleId& id) const {
         uint64_t key = mix64(id.seed ^ 0x5851f42d4c957f2dULL);
         key = mix64(key ^ ((uint64_t(id.px) << 32) | id.py));
-        key = mix64(key ^ block);
-        return {key, sobol::reversedIndex(uint32_t(inside), bits_)};
+        return mix64(key ^ (id.index >> bits_));
+    }
+    Point locate(const SampleId& id) const {
+        const uint64_t inside = id.index & ((uint64_t(1) << bits_) - 1);
+        return {keyOf(id), sobol::reversedIndex(uint32_t(inside), bits_)};
     }
     // The sample's point in the sequence of dimension pair `pair`, and the seed of its
     // first coordinate's scramble (the second's is nextSeed of it).

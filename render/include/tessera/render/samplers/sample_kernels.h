@@ -18,7 +18,8 @@
 namespace tessera::sample_kernels {
 
 // What the sobol sampler's numbers depend on besides the sample: log2 of its replicate (0 to
-// 32; 32 for one randomisation).
+// 32; 32 for one randomisation). Its lanes' ids must have been through its prepare(), which
+// writes each sample's replicate key.
 struct SobolShape {
     uint32_t bits;
 };
