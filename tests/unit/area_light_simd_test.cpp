@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <hwy/targets.h>
 
+#include <cmath>
 #include <cstring>
 #include <random>
 #include <string>
@@ -160,15 +161,33 @@ void compareOnEveryTarget(const Scene& scene) {
     std::printf("targets compared: %s\n", names.c_str());
 }
 
-// Two emitters, and one alone (the kernel then broadcasts its entries instead of gathering).
+// A fan of 40 triangles of growing area over the floor, facing down.
+std::string fanObj() {
+    std::string obj = "v 0 1.5 0\n";
+    for (int k = 0; k <= 40; ++k) {
+        const double a = 0.15 * k;
+        obj += "v " + std::to_string((1 + 0.05 * k) * std::cos(a)) + " 1.5 " +
+               std::to_string((1 + 0.05 * k) * std::sin(a)) + "\n";
+    }
+    for (int k = 0; k < 40; ++k)
+        obj += "f 1 " + std::to_string(k + 2) + " " + std::to_string(k + 3) + "\n";
+    return obj;
+}
+
+// Two emitters, one alone (the kernel then broadcasts its entries instead of gathering), each
+// of few triangles (tables that fit in a vector of the widest targets, read by permutation),
+// and lights of more triangles than any vector holds (read by gathers).
 TEST(AreaLightSimd, LanesEqualScalarSamplingOnEveryTarget) {
-    for (bool one : {false, true}) {
+    for (int c = 0; c < 4; ++c) {
+        const bool one = c % 2 == 1, big = c >= 2;
         testing::ScratchDir dir;
-        auto scene =
-            sceneWith(dir, one ? light("strip.obj", "1 0 2")
-                               : light("quad.obj", "10 10 10") + light("strip.obj", "1 0 2"));
+        dir.write("fan.obj", fanObj());
+        const std::string first = big ? "fan.obj" : "quad.obj", second = "strip.obj";
+        auto scene = sceneWith(dir, one ? light(big ? first : second, "1 0 2")
+                                        : light(first, "10 10 10") + light(second, "1 0 2"));
         ASSERT_NE(scene->areaLights(), nullptr);
         ASSERT_EQ(scene->areaLights()->emitterCount(), one ? 1u : 2u);
+        ASSERT_EQ(scene->areaLights()->p0x.size() > 16, big);
         compareOnEveryTarget(*scene);
         if (HasFatalFailure()) return;
     }

@@ -13,6 +13,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include <algorithm>
+
 #include "geometry/spawn-inl.h"
 #include "tessera/render/emitters/area_light_table.h"
 
@@ -36,11 +38,65 @@ using spawn::HWY_NAMESPACE::VF;
 using VI = hn::Vec<DI>;
 using L = AreaLightLanes;
 
-HWY_INLINE V3 Gather3(const std::vector<float>& x, const std::vector<float>& y,
-                      const std::vector<float>& z, VI i) {
-    const DF d;
-    return {hn::GatherIndex(d, x.data(), i), hn::GatherIndex(d, y.data(), i),
-            hn::GatherIndex(d, z.data(), i)};
+// Entries of the lights' tables: gathers, or where every table fits in one vector (kSmall: a
+// light of a few triangles), permutations of the table's vector, copied once per call, which
+// are far cheaper. Both give the entries themselves.
+template <bool kSmall>
+struct Fetch {
+    enum Table : uint8_t {
+        kP0X,
+        kP0Y,
+        kP0Z,
+        kP1X,
+        kP1Y,
+        kP1Z,
+        kP2X,
+        kP2Y,
+        kP2Z,
+        kNX,
+        kNY,
+        kNZ,
+        kCdf,
+        kTables
+    };
+    static constexpr size_t kMax = hn::MaxLanes(DF());
+
+    const AreaLightTable& t;
+    const std::vector<float>* arrays[kTables];
+    HWY_ALIGN float small[kSmall ? kTables : 1][kMax] = {};
+    HWY_ALIGN int32_t settled[kMax] = {};
+
+    explicit Fetch(const AreaLightTable& table)
+        : t(table), arrays{&t.p0x, &t.p0y, &t.p0z, &t.p1x, &t.p1y, &t.p1z, &t.p2x,
+                           &t.p2y, &t.p2z, &t.nx,  &t.ny,  &t.nz,  &t.cdf} {
+        if constexpr (kSmall) {
+            for (int q = 0; q < kTables; ++q)
+                std::copy(arrays[q]->begin(), arrays[q]->end(), small[q]);
+            std::copy(t.settled.begin(), t.settled.end(), settled);
+        }
+    }
+    HWY_INLINE VF operator()(Table q, VI i) const {
+        const DF d;
+        if constexpr (kSmall)
+            return hn::TableLookupLanes(hn::Load(d, small[q]), hn::IndicesFromVec(d, i));
+        else
+            return hn::GatherIndex(d, arrays[q]->data(), i);
+    }
+    HWY_INLINE VI settledAt(VI i) const {
+        const DI di;
+        if constexpr (kSmall)
+            return hn::TableLookupLanes(hn::Load(di, settled), hn::IndicesFromVec(di, i));
+        else
+            return hn::GatherIndex(di, t.settled.data(), i);
+    }
+    HWY_INLINE V3 three(Table x, VI i) const {
+        return {(*this)(x, i), (*this)(Table(x + 1), i), (*this)(Table(x + 2), i)};
+    }
+};
+
+// Whether every table Fetch reads fits in one vector of `lanes` lanes.
+inline bool SmallTables(const AreaLightTable& t, size_t lanes) {
+    return t.p0x.size() <= lanes && t.cdf.size() <= lanes && t.settled.size() <= lanes;
 }
 
 // Entry e of a per-emitter array. With one emitter every lane's e is 0 (PickTriangle clamps
@@ -57,7 +113,9 @@ HWY_INLINE hn::Vec<D> OfEmitter(D d, const std::vector<T>& a, VI e) {
 
 // DiscretePDF::sample's std::upper_bound over entries 1..count of each lane's CDF (from
 // `cdfBase`) for u: the first entry above u, relative to the base (count + 1 if none).
-HWY_INLINE VI UpperBound(const AreaLightTable& t, VI cdfBase, VI count, VF u) {
+template <bool kSmall>
+HWY_INLINE VI UpperBound(const Fetch<kSmall>& fetch, VI cdfBase, VI count, VF u) {
+    const AreaLightTable& t = fetch.t;
     const DF d;
     const DI di;
     VI first = hn::Set(di, 1);
@@ -65,8 +123,7 @@ HWY_INLINE VI UpperBound(const AreaLightTable& t, VI cdfBase, VI count, VF u) {
         const auto active = count > hn::Zero(di);
         const VI step = hn::ShiftRight<1>(count);
         const VI it = first + step;
-        const VF value =
-            hn::GatherIndex(d, t.cdf.data(), hn::IfThenElse(active, cdfBase + it, cdfBase));
+        const VF value = fetch(fetch.kCdf, hn::IfThenElse(active, cdfBase + it, cdfBase));
         const auto advance = hn::And(active, hn::RebindMask(di, hn::Not(u < value)));
         first = hn::IfThenElse(advance, it + hn::Set(di, 1), first);
         count = hn::IfThenElse(advance, count - step - hn::Set(di, 1),
@@ -77,9 +134,10 @@ HWY_INLINE VI UpperBound(const AreaLightTable& t, VI cdfBase, VI count, VF u) {
 
 // Scene::sampleEmitter, then DiscretePDF::sampleReuse over the emitter's triangles: the
 // emitter, the triangle (an index into the triangle arrays) and the reused number.
-template <bool kOne>
-HWY_INLINE void PickTriangle(const AreaLightTable& t, VF uSelect, VF u, VI& e, VI& tri,
+template <bool kOne, bool kSmall>
+HWY_INLINE void PickTriangle(const Fetch<kSmall>& fetch, VF uSelect, VF u, VI& e, VI& tri,
                              VF& uTriangle) {
+    const AreaLightTable& t = fetch.t;
     const DF d;
     const DI di;
     const int32_t emitters = int32_t(t.emitterCount());
@@ -90,11 +148,11 @@ HWY_INLINE void PickTriangle(const AreaLightTable& t, VF uSelect, VF u, VI& e, V
     const VI firstTriangle = OfEmitter<kOne>(di, t.firstTriangle, e);
     const VI count = OfEmitter<kOne>(di, t.triangleCount, e);
     const VI cdfBase = OfEmitter<kOne>(di, t.firstCdf, e);
-    VI i = UpperBound(t, cdfBase, count, u) - hn::Set(di, 1);
+    VI i = UpperBound(fetch, cdfBase, count, u) - hn::Set(di, 1);
     i = hn::Min(i, count - hn::Set(di, 1));
-    const VI f = hn::GatherIndex(di, t.settled.data(), firstTriangle + i);
-    const VF c0 = hn::GatherIndex(d, t.cdf.data(), cdfBase + f);
-    const VF c1 = hn::GatherIndex(d, t.cdf.data(), cdfBase + f + hn::Set(di, 1));
+    const VI f = fetch.settledAt(firstTriangle + i);
+    const VF c0 = fetch(fetch.kCdf, cdfBase + f);
+    const VF c1 = fetch(fetch.kCdf, cdfBase + f + hn::Set(di, 1));
     const VF p = c1 - c0;
     const VF zero = hn::Zero(d);
     const VF reused = hn::Min(hn::Max((u - c0) / p, zero), hn::Set(d, 0x1.fffffep-1f));
@@ -102,27 +160,28 @@ HWY_INLINE void PickTriangle(const AreaLightTable& t, VF uSelect, VF u, VI& e, V
     tri = firstTriangle + f;
 }
 
-template <bool kOne>
-HWY_INLINE void SampleVector(const AreaLightTable& t, const L& l, size_t k) {
+template <bool kOne, bool kSmall>
+HWY_INLINE void SampleVector(const Fetch<kSmall>& fetch, const L& l, size_t k) {
+    const AreaLightTable& t = fetch.t;
     const DF d;
     const DI di;
     const VF zero = hn::Zero(d), one = hn::Set(d, 1.0f);
     VI e, tri;
     VF uTriangle;
-    PickTriangle<kOne>(t, hn::LoadU(d, l.in[L::kUSelect] + k), hn::LoadU(d, l.in[L::kU0] + k), e,
-                       tri, uTriangle);
+    PickTriangle<kOne>(fetch, hn::LoadU(d, l.in[L::kUSelect] + k), hn::LoadU(d, l.in[L::kU0] + k),
+                       e, tri, uTriangle);
 
     // warp::squareToUniformTriangle, then the point Mesh::samplePosition makes of it.
     const VF su = hn::Sqrt(uTriangle);
     const VF bx = one - su;
     const VF by = hn::LoadU(d, l.in[L::kU1] + k) * su;
     const VF b0 = one - bx - by;
-    const V3 p0 = Gather3(t.p0x, t.p0y, t.p0z, tri);
-    const V3 p1 = Gather3(t.p1x, t.p1y, t.p1z, tri);
-    const V3 p2 = Gather3(t.p2x, t.p2y, t.p2z, tri);
+    const V3 p0 = fetch.three(fetch.kP0X, tri);
+    const V3 p1 = fetch.three(fetch.kP1X, tri);
+    const V3 p2 = fetch.three(fetch.kP2X, tri);
     const V3 pos{p0.x * b0 + p1.x * bx + p2.x * by, p0.y * b0 + p1.y * bx + p2.y * by,
                  p0.z * b0 + p1.z * bx + p2.z * by};
-    const V3 n = Gather3(t.nx, t.ny, t.nz, tri);
+    const V3 n = fetch.three(fetch.kNX, tri);
 
     // EmitterQueryRecord(ref, p, n): distance and unit direction.
     const V3 ref = In3(l, L::kPX, k);
@@ -163,13 +222,19 @@ HWY_INLINE void SampleVector(const AreaLightTable& t, const L& l, size_t k) {
     hn::StoreU(hn::IfThenElseZero(ok, hn::Set(di, 1)), di, l.ok + k);
 }
 
-bool SampleAreaLights(const AreaLightTable& t, const AreaLightLanes& l) {
+template <bool kOne, bool kSmall>
+void SampleAll(const AreaLightTable& t, const L& l) {
     const size_t lanes = hn::Lanes(DF());
-    if (t.emitterCount() == 1) {
-        for (size_t k = 0; k < l.n; k += lanes) SampleVector<true>(t, l, k);
-    } else {
-        for (size_t k = 0; k < l.n; k += lanes) SampleVector<false>(t, l, k);
-    }
+    const Fetch<kSmall> fetch(t);
+    for (size_t k = 0; k < l.n; k += lanes) SampleVector<kOne>(fetch, l, k);
+}
+
+bool SampleAreaLights(const AreaLightTable& t, const AreaLightLanes& l) {
+    const bool one = t.emitterCount() == 1, small = SmallTables(t, hn::Lanes(DF()));
+    if (one && small) SampleAll<true, true>(t, l);
+    if (one && !small) SampleAll<true, false>(t, l);
+    if (!one && small) SampleAll<false, true>(t, l);
+    if (!one && !small) SampleAll<false, false>(t, l);
     return true;
 }
 #endif
