@@ -257,6 +257,66 @@ TEST(Geometry, SharedEdgeNoHoles) {
     }
 }
 
+// A closed axis-aligned box (the Cornell box's walls: every bounding box in its BVH is flat
+// along one axis) seen from inside. Rays from interior points aim at points on its edges and
+// corners (up to rounding), where two or three walls meet; none may leave the box. Traced one
+// at a time and as packets, the two ways the renderer traces rays.
+TEST(Geometry, ClosedBoxNoLeaks) {
+    struct V {
+        float s;
+        Vector3f t;
+        const char* name;
+    };
+    const int kRays = 50000;
+    for (V v : {V{1, {0, 0, 0}, "scale 1"}, V{0x1p-13f, {0, 0, 0}, "scale 2^-13"},
+                V{0x1p13f, {0, 0, 0}, "scale 2^13"}, V{1, {1e4f, -1e4f, 1e4f}, "at 1e4"}}) {
+        MeshData box;
+        auto P = [&](float x, float y, float z) { return Point3f(x, y, z) * v.s + v.t; };
+        box.addQuad(P(0, 0, 0), P(1, 0, 0), P(1, 1, 0), P(0, 1, 0));
+        box.addQuad(P(0, 0, 1), P(0, 1, 1), P(1, 1, 1), P(1, 0, 1));
+        box.addQuad(P(0, 0, 0), P(0, 1, 0), P(0, 1, 1), P(0, 0, 1));
+        box.addQuad(P(1, 0, 0), P(1, 0, 1), P(1, 1, 1), P(1, 1, 0));
+        box.addQuad(P(0, 0, 0), P(0, 0, 1), P(1, 0, 1), P(1, 0, 0));
+        box.addQuad(P(0, 1, 0), P(1, 1, 0), P(1, 1, 1), P(0, 1, 1));
+        RawMesh mesh(box.p, box.f);
+        Accel accel;
+        accel.addMesh(&mesh);
+        accel.build();
+        Rng rng(0x5eed0005);
+        std::vector<Ray3f> rays(kRays);
+        for (Ray3f& ray : rays) {
+            // A point on one of the 12 edges (two coordinates 0 or 1), or a corner.
+            float c[3];
+            const int along = int(rng.uni(0, 3)) % 3;
+            for (int a = 0; a < 3; ++a) c[a] = rng.uni() < 0.5 ? 0.0f : 1.0f;
+            if (rng.uni() < 0.9) c[along] = float(rng.uni());
+            Point3f target = P(c[0], c[1], c[2]);
+            Point3f o = P(float(rng.uni(0.01, 0.99)), float(rng.uni(0.01, 0.99)),
+                          float(rng.uni(0.01, 0.99)));
+            ray = Ray3f(o, normalize(target - o));
+        }
+        std::vector<uint32_t> lanes(rays.size());
+        for (uint32_t i = 0; i < lanes.size(); ++i) lanes[i] = i;
+        std::vector<RayHit> hits(rays.size());
+        accel.intersect(rays.data(), lanes.data(), uint32_t(lanes.size()), false, hits.data());
+        uint64_t single = 0, packet = 0;
+        for (size_t i = 0; i < rays.size(); ++i) {
+            Intersection its;
+            single += !accel.intersect(rays[i], its);
+            packet += !hits[i].found();
+        }
+        Row r;
+        r.caseId = fmt::format("4 closed box, edges and corners, {}", v.name);
+        r.expected = "0 leaks";
+        r.measured = fmt::format("{} single, {} in packets, of {} rays", single, packet, kRays);
+        r.tolerance = "0";
+        r.pass = single == 0 && packet == 0;
+        record(r);
+        EXPECT_EQ(single, 0u) << v.name;
+        EXPECT_EQ(packet, 0u) << v.name;
+    }
+}
+
 // The wavefront core skips the closest-hit query of a last path segment that cannot meet an
 // emitter (geometry/emitter_triangles.h); that must change no image, so every ray Embree hits
 // a triangle with must pass the triangle's test. Random triangles as in case 2; rays aimed
