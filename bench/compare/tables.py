@@ -124,6 +124,25 @@ def write_performance_md(out, results):
             "%.2f + %.2f rays per sample)" % (k, i["rays_per_second"]["median"] / 1e6,
                                              i["intersect_rays"] / i["samples"], i["occluded_rays"] / i["samples"]),
             mm(i["ratio_to_raw"]), "≥ 0.85", i["ratio_to_raw"]["median"] >= 0.85)
+        if "stream_cpu_seconds_per_sample" in i:
+            ns = i["stream_cpu_seconds_per_sample"]["median"] * 1e9
+            row("CPU per sample inside Accel's stream calls (Embree and the packets' copies), %s: ns "
+                "(share of the render's CPU)" % k,
+                "%.0f (%.0f%%)" % (ns, 100 * i["stream_share_of_render"]), "", None)
+            spc = p["samples_per_cpu_second"].get("%s depth 8" % k)
+            if spc:
+                bound = 1.0 / (i["stream_cpu_seconds_per_sample"]["median"] * spc["llvm_ad_rgb"]["median"])
+                row("path_mis / llvm_ad_rgb samples per CPU-s were the stream calls all a sample cost, "
+                    "%s depth 8 (a bound on the samples-per-CPU-s row)" % k, "%.2f" % bound, "", None)
+        nr = e.get("raw_rays_per_second_not_robust")
+        if nr:
+            row("raw Embree without / with robust traversal (Mitsuba 3's scene flags / Tessera's), "
+                "%s: intersect16_incoherent, occluded16_incoherent" % k,
+                "%.2f, %.2f" % tuple(nr[x]["median"] / r[x]["median"]
+                                     for x in ("intersect16_incoherent", "occluded16_incoherent")), "", None)
+            row("raw Embree CPU per sample for the integrator's rays, with / without robust traversal, %s (ns)" % k,
+                "%.0f / %.0f" % (i["raw_cpu_seconds_per_sample"] * 1e9,
+                                 i["raw_cpu_seconds_per_sample_not_robust"] * 1e9), "", None)
         if i.get("path_state_bytes_per_thread"):
             row("wavefront path state per render thread, %s (KiB)" % k,
                 "%.0f" % (i["path_state_bytes_per_thread"] / 1024), "bounded", None)

@@ -15,11 +15,13 @@
 //        the emitting meshes (shadow rays of next-event estimation);
 //      intersect16 / occluded16 (coherent): 4x4 pixel blocks of the scene's camera, and
 //        shadow rays from those hits to a light point each, with the coherent context flag.
-//    The packet results are checked against the single-ray results (same hits).
+//    The packet results are checked against the single-ray results (same hits). The packet
+//    kinds are timed again on a scene built without robust traversal (Mitsuba 3's flags).
 // 3. The integrator: renderLocal at --spp with the ray counter of the Accel wrapper
 //    (rayCounts()): closest-hit and shadow rays per second, and the ratio of the time raw
 //    Embree needs for the same rays, each kind at the rate of the call the renderer uses for
-//    it (coherent or incoherent packets, single rays), to the render time.
+//    it (coherent or incoherent packets, single rays), to the render time; and that raw
+//    time per camera sample in CPU seconds, with and without robust traversal.
 // Each timed figure is the median of --reps runs, with min and max. --quick (the ctest)
 // shrinks everything to a smoke run; the consistency checks still apply, and the exit
 // status is 1 when one fails.
@@ -84,12 +86,14 @@ nlohmann::json toJson(const Stat& s) {
     return {{"median", s.median}, {"min", s.min}, {"max", s.max}};
 }
 
-RTCScene rawScene(const Scene& scene, bool tesseraFlags) {
+// Tessera's flags: robust traversal and a high-quality build; Embree's defaults: neither;
+// HighQualityOnly: the high-quality build without robust traversal.
+enum class RawFlags { Tessera, Defaults, HighQualityOnly };
+
+RTCScene rawScene(const Scene& scene, RawFlags flags) {
     RTCScene s = rtcNewScene(embreeDevice());
-    if (tesseraFlags) {
-        rtcSetSceneFlags(s, RTC_SCENE_FLAG_ROBUST);
-        rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_HIGH);
-    }
+    if (flags == RawFlags::Tessera) rtcSetSceneFlags(s, RTC_SCENE_FLAG_ROBUST);
+    if (flags != RawFlags::Defaults) rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_HIGH);
     for (const auto& m : scene.meshes()) {
         RTCGeometry g = rtcNewGeometry(embreeDevice(), RTC_GEOMETRY_TYPE_TRIANGLE);
         rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
@@ -291,11 +295,11 @@ int main(int argc, char** argv) {
             accelT.push_back(since(t0));
         }
         t0 = Clock::now();
-        RTCScene r = rawScene(*scene, true);
+        RTCScene r = rawScene(*scene, RawFlags::Tessera);
         rawHighT.push_back(since(t0));
         rtcReleaseScene(r);
         t0 = Clock::now();
-        r = rawScene(*scene, false);
+        r = rawScene(*scene, RawFlags::Defaults);
         rawDefT.push_back(since(t0));
         rtcReleaseScene(r);
     }
@@ -313,7 +317,7 @@ int main(int argc, char** argv) {
 
     // --- 2. raw rays
     size_t rss0 = residentBytes();
-    RTCScene raw = rawScene(*scene, true);
+    RTCScene raw = rawScene(*scene, RawFlags::Tessera);
     // What the BVH (and Embree's build-time pools it keeps) adds to the process, for the
     // worker-memory figure: the mesh arrays are shared, not copied.
     out["raw_bvh_resident_bytes"] = residentBytes() > rss0 ? residentBytes() - rss0 : 0;
@@ -448,6 +452,26 @@ int main(int argc, char** argv) {
     out["raw_rays_per_second"] = rayJ;
     rtcReleaseScene(raw);
 
+    // The packet kinds again on the same triangles without robust traversal (Mitsuba 3's
+    // flags): what the robustness the renderer keeps costs in traversal alone.
+    RTCScene fast = rawScene(*scene, RawFlags::HighQualityOnly);
+    nlohmann::json fastJ;
+    for (const Kind& k : kinds) {
+        if (!k.packet) continue;
+        std::vector<double> rates;
+        for (int i = 0; i < reps; ++i) {
+            double s = 0;
+            trace16(fast, *k.rays, k.shadow, k.coherent, threads, &s);
+            rates.push_back(double(k.rays->size()) / s);
+        }
+        Stat st = stat(rates);
+        fastJ[k.name] = toJson(st);
+        fmt::print("    {:<36} {:8.2f} M rays/s ({:.2f}-{:.2f}) without robust traversal\n", k.name,
+                   st.median / 1e6, st.min / 1e6, st.max / 1e6);
+    }
+    out["raw_rays_per_second_not_robust"] = fastJ;
+    rtcReleaseScene(fast);
+
     // --- 3. the integrator's own rays
     LocalRenderOptions o;
     o.threads = threads;
@@ -460,8 +484,11 @@ int main(int argc, char** argv) {
     // coherent packets, other closest-hit rays in incoherent packets, shadow rays of the
     // first vertex in packets flagged coherent and later ones in incoherent packets; rays
     // traced one at a time (the scalar integrators) against the single-ray calls.
-    auto rate = [&](const char* k) { return rayJ[k]["median"].get<double>(); };
-    auto rawSeconds = [&](const RayCounts& c) {
+    auto rawSecondsAt = [&](const RayCounts& c, const nlohmann::json& rates) {
+        auto rate = [&](const char* k) {
+            // Single-ray kinds are timed on the robust scene only.
+            return (rates.contains(k) ? rates : rayJ)[k]["median"].get<double>();
+        };
         uint64_t i1 = c.intersect - c.intersectCoherent - c.intersectIncoherent;
         uint64_t o1 = c.occluded - c.occludedCoherent - c.occludedIncoherent;
         return double(c.intersectCoherent) / rate("intersect16_camera_coherent") +
@@ -471,6 +498,9 @@ int main(int argc, char** argv) {
                double(c.occludedIncoherent) / rate("occluded16_incoherent") +
                double(o1) / rate("occluded1_incoherent");
     };
+    auto rawSeconds = [&](const RayCounts& c) { return rawSecondsAt(c, rayJ); };
+    std::vector<double> inStreams;  // CPU seconds per sample inside Accel's stream calls
+    setStreamTiming(true);
     for (int i = 0; i < reps; ++i) {
         RayCounts c0 = rayCounts();
         auto t0 = Clock::now();
@@ -483,10 +513,13 @@ int main(int argc, char** argv) {
         d.intersectIncoherent = c1.intersectIncoherent - c0.intersectIncoherent;
         d.occludedCoherent = c1.occludedCoherent - c0.occludedCoherent;
         d.occludedIncoherent = c1.occludedIncoherent - c0.occludedIncoherent;
+        d.streamNanos = c1.streamNanos - c0.streamNanos;
         samples = r.accumulator.totalSamples();
         secs.push_back(s);
         ratio.push_back(rawSeconds(d) / s);
+        inStreams.push_back(double(d.streamNanos) * 1e-9 / double(samples));
     }
+    setStreamTiming(false);
     if (d.intersect < samples) {
         fmt::print(stderr, "FAIL: the ray counter saw {} closest-hit rays for {} camera samples\n",
                    d.intersect, samples);
@@ -507,6 +540,15 @@ int main(int argc, char** argv) {
     ij["render_seconds"] = toJson(st);
     ij["rays_per_second"] = toJson(Stat{rays / st.median, rays / st.max, rays / st.min});
     ij["ratio_to_raw"] = toJson(rs);
+    // Raw Embree's CPU time per camera sample for this mix of rays (its rates were measured
+    // with all `threads` busy): the time a sample would take if nothing but traversal cost.
+    ij["raw_cpu_seconds_per_sample"] = rawSeconds(d) * threads / double(samples);
+    ij["raw_cpu_seconds_per_sample_not_robust"] =
+        rawSecondsAt(d, fastJ) * threads / double(samples);
+    // The render's own rays as it traced them: CPU time per sample inside Accel's stream
+    // calls (Embree and the packets' copies in and out), and its share of the render's CPU.
+    ij["stream_cpu_seconds_per_sample"] = toJson(stat(inStreams));
+    ij["stream_share_of_render"] = stat(inStreams).median * double(samples) / (st.median * threads);
     // Each render thread of the wavefront core holds one path batch of fixed capacity.
     const size_t pathState =
         scene->integrator()->pathTracer() ? PathBatch().memoryBytes() : size_t(0);
@@ -520,8 +562,15 @@ int main(int argc, char** argv) {
         st.median);
     fmt::print(
         "  integrator rays/s against the raw calls it uses for each kind of ray: "
-        "{:.2f} ({:.2f}-{:.2f})\n",
-        rs.median, rs.min, rs.max);
+        "{:.2f} ({:.2f}-{:.2f}); raw Embree alone would take {:.0f} ns of CPU per sample "
+        "({:.0f} ns without robust traversal)\n",
+        rs.median, rs.min, rs.max, ij["raw_cpu_seconds_per_sample"].get<double>() * 1e9,
+        ij["raw_cpu_seconds_per_sample_not_robust"].get<double>() * 1e9);
+    fmt::print(
+        "  inside the stream calls (Embree and packet copies): {:.0f} ns of CPU per sample, "
+        "{:.0f}% of the render's CPU\n",
+        ij["stream_cpu_seconds_per_sample"]["median"].get<double>() * 1e9,
+        100 * ij["stream_share_of_render"].get<double>());
     if (pathState > 0)
         fmt::print("  path state: {:.0f} KiB per render thread ({} paths)\n",
                    double(pathState) / 1024, PathBatch::kDefaultCapacity);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdlib>
 #include <deque>
 #include <mutex>
@@ -39,6 +40,21 @@ struct alignas(64) RaySlot {
     std::atomic<uint64_t> intersect{0}, occluded{0};
     std::atomic<uint64_t> intersectCoherent{0}, intersectIncoherent{0};
     std::atomic<uint64_t> occludedCoherent{0}, occludedIncoherent{0};
+    std::atomic<uint64_t> streamNanos{0};
+};
+std::atomic<bool> streamTiming{false};
+
+// Times a stream call into its thread's slot while setStreamTiming(true).
+class StreamTimer {
+public:
+    StreamTimer() : on_(streamTiming.load(std::memory_order_relaxed)) {
+        if (on_) t0_ = std::chrono::steady_clock::now();
+    }
+    void stop(RaySlot& slot) const;
+
+private:
+    bool on_;
+    std::chrono::steady_clock::time_point t0_;
 };
 std::mutex slotsMutex;
 std::deque<RaySlot> slots;
@@ -60,7 +76,16 @@ inline RaySlot& mySlot() {
 inline void bump(std::atomic<uint64_t>& c, uint64_t by = 1) {
     c.store(c.load(std::memory_order_relaxed) + by, std::memory_order_relaxed);
 }
+
+void StreamTimer::stop(RaySlot& slot) const {
+    if (!on_) return;
+    const auto dt = std::chrono::steady_clock::now() - t0_;
+    bump(slot.streamNanos,
+         uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(dt).count()));
+}
 }  // namespace
+
+void setStreamTiming(bool on) { streamTiming.store(on, std::memory_order_relaxed); }
 
 RayCounts rayCounts() {
     std::lock_guard<std::mutex> lock(slotsMutex);
@@ -72,6 +97,7 @@ RayCounts rayCounts() {
         r.intersectIncoherent += s.intersectIncoherent.load(std::memory_order_relaxed);
         r.occludedCoherent += s.occludedCoherent.load(std::memory_order_relaxed);
         r.occludedIncoherent += s.occludedIncoherent.load(std::memory_order_relaxed);
+        r.streamNanos += s.streamNanos.load(std::memory_order_relaxed);
     }
     return r;
 }
@@ -149,7 +175,9 @@ RTCDevice embreeDevice(BvhLayout layout) {
 
 Accel::Accel(BvhLayout layout) : device_(embreeDevice(layout)) {
     scene_ = rtcNewScene(device_);
-    // Robust traversal: no missed hits on shared edges and vertices (watertightness).
+    // Robust traversal: no missed hits on shared edges and vertices (watertightness), nor
+    // rays lost where two flat bounding boxes meet, at the edges of an axis-aligned room
+    // (tests/stability, case 4).
     int flags = RTC_SCENE_FLAG_ROBUST;
     if (layout == BvhLayout::Compact) flags |= RTC_SCENE_FLAG_COMPACT;
     rtcSetSceneFlags(scene_, RTCSceneFlags(flags));
@@ -325,6 +353,7 @@ void loadPacket(Packet& r, int* valid, const Ray3f* rays, const uint32_t* lanes,
 
 void Accel::intersect(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool coherent,
                       RayHit* hits) const {
+    const StreamTimer timer;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     ctx.flags =
@@ -351,10 +380,12 @@ void Accel::intersect(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool
     RaySlot& slot = mySlot();
     bump(slot.intersect, n);
     bump(coherent ? slot.intersectCoherent : slot.intersectIncoherent, n);
+    timer.stop(slot);
 }
 
 void Accel::occluded(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool coherent,
                      uint8_t* blocked) const {
+    const StreamTimer timer;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     ctx.flags =
@@ -371,6 +402,7 @@ void Accel::occluded(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool 
     RaySlot& slot = mySlot();
     bump(slot.occluded, n);
     bump(coherent ? slot.occludedCoherent : slot.occludedIncoherent, n);
+    timer.stop(slot);
 }
 
 }  // namespace tessera

@@ -78,8 +78,14 @@ struct RayCounts {
     // coherent flag; the rest went one at a time.
     uint64_t intersectCoherent = 0, intersectIncoherent = 0;
     uint64_t occludedCoherent = 0, occludedIncoherent = 0;
+    // Nanoseconds the tracing threads spent inside the stream calls (packets in, Embree,
+    // results out), summed over threads: counted only while setStreamTiming(true).
+    uint64_t streamNanos = 0;
 };
 RayCounts rayCounts();
+// Whether the stream calls time themselves into RayCounts::streamNanos (off by default: two
+// clock reads per call).
+void setStreamTiming(bool on);
 
 // Forces Embree's code path (its device configuration "isa=NAME"): sse2, sse4.2, avx, avx2
 // or avx512; empty lets Embree pick the widest this CPU has. Hits are not bit-identical
