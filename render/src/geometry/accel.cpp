@@ -375,6 +375,9 @@ void Accel::intersect(const Ray3f* rays, const uint32_t* lanes, uint32_t n, bool
             h.t = rh.ray.tfar[j];
             h.u = rh.hit.u[j];
             h.v = rh.hit.v[j];
+            // The hit record reads the triangle's indices next: on meshes larger than the
+            // caches, ask for them now, while the other packets trace.
+            if (h.found()) __builtin_prefetch(meshes_[h.geomID]->triangle(h.primID));
         }
     }
     RaySlot& slot = mySlot();

@@ -542,10 +542,22 @@ struct PathStages {
 
     // Accel::fill for every lane of B.fills at once (geometry/hit_lanes.h), the same numbers
     // bit for bit; false, having filled nothing, where the CPU has no SIMD target.
+    // The vertices of every hit of B.fills asked for at once, before the gather reads them
+    // lane after lane: on a mesh larger than the caches their misses then overlap.
+    void prefetchVertices() const {
+        for (uint32_t k = 0; k < B.fills.n; ++k) {
+            const RayHit& h = B.hit[B.fills.v[k]];
+            const Mesh& mesh = *accel.meshOf(h.geomID);
+            const uint32_t* t = mesh.triangle(h.primID);
+            for (int c = 0; c < 3; ++c) __builtin_prefetch(mesh.positionData() + 3 * size_t(t[c]));
+        }
+    }
+
     bool fillRecordsOfLanes() {
         using H = HitLanes;
         LaneArrays<HitLanes> a(B.lanes);
         const uint32_t n = B.fills.n;
+        prefetchVertices();
         for (uint32_t k = 0; k < n; ++k) {
             const uint32_t i = B.fills.v[k];
             const RayHit& h = B.hit[i];
