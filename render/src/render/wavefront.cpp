@@ -887,9 +887,12 @@ void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const
         for (int x = tile.x0; x < tile.x1; ++x)
             out.count[out.index(x, y)] += uint32_t(range.count());
 
-    // Work items: for each sample index, the pixels in 4x4 blocks, so that 16 consecutive
-    // camera rays are neighbours (one coherent packet). Each pixel's share of the sample keys
-    // is hashed once (sampler_rng.h's pixelKey), not once per sample.
+    // Work items: pixel after pixel, in 4x4 blocks, each pixel's samples of the range one
+    // after another. The paths of a packet then mostly belong to one pixel or to neighbours:
+    // their camera rays are one coherent packet, and their later rays leave from nearby
+    // points and visit the same BVH nodes, which keeps those in cache on large meshes. Each
+    // pixel's share of the sample keys is hashed once (sampler_rng.h's pixelKey), not once
+    // per sample.
     struct Cell {
         uint32_t px, py;
         uint64_t key;
@@ -908,10 +911,10 @@ void renderRowsWavefront(const Scene& scene, const PathTracer& integrator, const
     uint64_t index = range.begin;
 
     auto source = [&](uint32_t i) {
-        if (index >= range.end) return false;
+        if (cell >= order.size()) return false;
         const Cell& c = order[cell];
         B.id[i] = SampleId{seed, index, c.px, c.py, sampleKey(c.key, index)};
-        if (++cell == order.size()) cell = 0, ++index;
+        if (++index == range.end) index = range.begin, ++cell;
         return true;
     };
     auto sinkIfValid = [&](uint32_t i, auto&& add) {
