@@ -131,9 +131,12 @@ def write_performance_md(out, results):
                 "%.0f (%.0f%%)" % (ns, 100 * i["stream_share_of_render"]), "", None)
             spc = p["samples_per_cpu_second"].get("%s depth 8" % k)
             if spc:
-                bound = 1.0 / (i["stream_cpu_seconds_per_sample"]["median"] * spc["llvm_ad_rgb"]["median"])
+                # Two ratios, each measured within its own part of the run: the absolute
+                # rates of the two parts move with the machine's speed between them.
+                bound = spc["ratio"]["median"] / i["stream_share_of_render"]
                 row("path_mis / llvm_ad_rgb samples per CPU-s were the stream calls all a sample cost, "
-                    "%s depth 8 (a bound on the samples-per-CPU-s row)" % k, "%.2f" % bound, "", None)
+                    "%s depth 8: the samples-per-CPU-s row over the stream calls' share "
+                    "(a bound on that row)" % k, "%.2f" % bound, "", None)
         nr = e.get("raw_rays_per_second_not_robust")
         if nr:
             row("raw Embree without / with robust traversal (Mitsuba 3's scene flags / Tessera's), "
