@@ -540,8 +540,6 @@ struct PathStages {
         }
     }
 
-    // Accel::fill for every lane of B.fills at once (geometry/hit_lanes.h), the same numbers
-    // bit for bit; false, having filled nothing, where the CPU has no SIMD target.
     // The vertices of every hit of B.fills asked for at once, before the gather reads them
     // lane after lane: on a mesh larger than the caches their misses then overlap.
     void prefetchVertices() const {
@@ -553,6 +551,8 @@ struct PathStages {
         }
     }
 
+    // Accel::fill for every lane of B.fills at once (geometry/hit_lanes.h), the same numbers
+    // bit for bit; false, having filled nothing, where the CPU has no SIMD target.
     bool fillRecordsOfLanes() {
         using H = HitLanes;
         LaneArrays<HitLanes> a(B.lanes);
