@@ -238,6 +238,13 @@ struct RenderOutcome {
     std::optional<Image> adaptiveImage;  // density-normalised (error_estimator.h)
 };
 
+// An integrator that ended its training itself says so, and why.
+void printTrainingEnd(const TrainingResult& t) {
+    if (t.ended)
+        fmt::print(stderr, "training: ended after {} of {} iterations: {}\n", t.iterations,
+                   t.planned, t.why);
+}
+
 RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, ConvergenceTracker& track,
                              const std::atomic<bool>& stop) {
     AdaptiveRenderOptions ao;
@@ -260,6 +267,7 @@ RenderOutcome renderToTarget(const RenderArgs& a, const Scene& scene, Convergenc
     };
     AdaptiveRenderResult r = renderAdaptive(scene, ao);
     fmt::print(stderr, "\n");
+    printTrainingEnd(r.training);
     // Every tile pass it merged is whole: all of them are kept.
     RenderOutcome o;
     o.interrupted = r.interrupted;
@@ -316,6 +324,7 @@ RenderOutcome renderUniform(const RenderArgs& a, const Scene& scene, Convergence
     };
     JobRenderResult r = renderJob(scene, jo);
     bar.finish();
+    printTrainingEnd(r.training);
     o.acc = r.image.accumulator();
     o.seconds = r.seconds;
     o.spp = r.book.sppReached();

@@ -36,8 +36,11 @@ int status(const StatusArgs& a) {
         if (j.training_iterations() > 0)
             fmt::print(
                 "training   {} of {} iterations learnt, {:.2f} CPU-s (before the image's "
-                "units)\n",
-                j.training_iterations_done(), j.training_iterations(), j.training_cpu_seconds());
+                "units){}\n",
+                j.training_iterations_done(), j.training_iterations(), j.training_cpu_seconds(),
+                j.training_guide_left_out()
+                    ? "; the guide did not pay: the image renders without it"
+                    : "");
         fmt::print("progress   {} ({} leased)\n", progressText(j), j.units_leased());
         std::string time = fmt::format(
             "submitted {} ago", formatSeconds(std::max(0.0, farm::nowUnix() - j.submitted_unix())));

@@ -23,6 +23,7 @@ GuideConfig configOf(const v1::GuideFacts& f) {
     c.params.spatialThreshold = f.spatial_threshold();
     c.params.directionalThreshold = f.directional_threshold();
     c.params.maxBytes = size_t(f.max_guide_bytes());
+    c.minGain = f.min_gain();
     return c;
 }
 
@@ -48,6 +49,7 @@ std::string guideFactsOf(const SceneIntegrator& in, const std::string& overrideT
     out->set_spatial_threshold(c.params.spatialThreshold);
     out->set_directional_threshold(c.params.directionalThreshold);
     out->set_max_guide_bytes(uint64_t(c.params.maxBytes));
+    out->set_min_gain(c.minGain);
     return {};
 }
 
@@ -139,12 +141,15 @@ GuideTraining::Outcome GuideTraining::accept(uint32_t u, std::string_view bytes,
 std::optional<GuideTraining::Learning> GuideTraining::beginLearning() {
     if (!complete_ || learning_ || released_ || done()) return std::nullopt;
     learning_ = true;
-    return Learning{stats_, double(schedule_[iteration_]), config_.params, iteration_};
+    return Learning{stats_, double(schedule_[iteration_]), config_, iteration_};
 }
 
 GuideTraining::Learnt GuideTraining::learnGuide(const Learning& l) {
     Learnt out;
-    out.guide = std::make_unique<Guide>(learn(*l.stats, l.spp, l.params));
+    out.kept = keepsGuide(l.config, l.iteration, *l.stats);
+    out.gain = 1 - l.stats->momentRatio();
+    if (!out.kept) return out;
+    out.guide = std::make_unique<Guide>(learn(*l.stats, l.spp, l.config.params));
     out.bytes = std::make_shared<const std::string>(saveGuide(*out.guide));
     out.digest = digestOf(*out.bytes);
     return out;
@@ -152,13 +157,24 @@ GuideTraining::Learnt GuideTraining::learnGuide(const Learning& l) {
 
 bool GuideTraining::install(const Learning& l, Learnt learnt) {
     if (released_ || done() || !learning_ || l.iteration != iteration_) return false;
-    guide_ = std::move(learnt.guide);
     stats_.reset();
     previous_ = std::move(current_);
     previousDigest_ = digest_;
-    current_ = std::move(learnt.bytes);
-    digest_ = learnt.digest;
-    guideBytes_ = current_->size();
+    if (learnt.kept) {
+        guide_ = std::move(learnt.guide);
+        current_ = std::move(learnt.bytes);
+        digest_ = learnt.digest;
+        guideBytes_ = current_->size();
+    } else {
+        // The guide did not pay: the training ends here, and the image's units carry no
+        // guide, as a local render's image has none.
+        guide_ = std::make_unique<Guide>(Guide::first());
+        current_.reset();
+        digest_ = Digest{};
+        guideBytes_ = 0;
+        schedule_.resize(iteration_ + 1);
+        leftOut_ = true;
+    }
     lastStatsBytes_ = statsBytes_;
     statsBytes_ = 0;
     firstSample_ += schedule_[iteration_];

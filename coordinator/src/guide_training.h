@@ -50,7 +50,10 @@ public:
     GuideTraining(const v1::GuideFacts& facts, const job::UnitLayout& image);
 
     // ---- Progress ----
+    // Iterations planned (fewer once the training ended because its guide did not pay).
     uint32_t iterations() const { return uint32_t(schedule_.size()); }
+    // The training ended because the guide did not pay: the image renders without one.
+    bool guideLeftOut() const { return leftOut_; }
     uint32_t iterationsDone() const { return iteration_; }
     bool done() const { return iteration_ >= schedule_.size(); }
     // CPU seconds its units took (the workers' word, bounded like the image's), and the job's
@@ -96,10 +99,14 @@ public:
     struct Learning {
         std::shared_ptr<const GuideStats> stats;
         double spp = 0;
-        GuideParams params;
+        GuideConfig config;
         uint32_t iteration = 0;
     };
+    // kept false: the guide did not pay (keepsGuide), no guide was learnt, and the training
+    // ends. gain: what the iteration's statistics said the guide cuts (1 - momentRatio).
     struct Learnt {
+        bool kept = true;
+        double gain = 0;
         std::unique_ptr<Guide> guide;
         std::shared_ptr<const std::string> bytes;
         Digest digest;
@@ -144,6 +151,7 @@ private:
     uint64_t guideBytes_ = 0;
     uint64_t statsBytes_ = 0, lastStatsBytes_ = 0;  // the iteration's so far; the last one's
     bool released_ = false;
+    bool leftOut_ = false;
 };
 
 }  // namespace tessera::coord

@@ -100,6 +100,7 @@ void Job::describe(const std::string& storageError, v1::JobInfo* o) const {
         o->set_training_iterations(training->iterations());
         o->set_training_iterations_done(training->iterationsDone());
         o->set_training_cpu_seconds(training->cpuSeconds);
+        o->set_training_guide_left_out(training->guideLeftOut());
     }
 }
 

@@ -413,13 +413,21 @@ void Merger::learnUnlocked(const std::string& id) {
                                    task->iteration, error));
         return;
     }
+    const bool kept = learnt.kept;
+    const double gain = learnt.gain;
     if (!j->training->install(*task, std::move(learnt))) return;
     const GuideTraining& t = *j->training;
-    spdlog::info(
-        "job={} event=guide-learnt iteration={}/{} guide_bytes={} statistics_bytes={} "
-        "job_seconds={:.3f} seconds={:.3f}",
-        id, t.iterationsDone(), t.iterations(), t.guideBytes(), t.statsBytes(), j->seconds(),
-        seconds);
+    if (!kept)
+        spdlog::info(
+            "job={} event=guide-left-out iteration={}/{} gain={:.4f} job_seconds={:.3f}: the "
+            "guide did not pay, the image renders without it",
+            id, t.iterationsDone(), t.iterations(), gain, j->seconds());
+    else
+        spdlog::info(
+            "job={} event=guide-learnt iteration={}/{} guide_bytes={} statistics_bytes={} "
+            "job_seconds={:.3f} seconds={:.3f}",
+            id, t.iterationsDone(), t.iterations(), t.guideBytes(), t.statsBytes(), j->seconds(),
+            seconds);
     endStaleTrainingLeases(*j);
     if (t.done()) {
         j->training->seconds = j->seconds();

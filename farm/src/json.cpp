@@ -153,6 +153,7 @@ json jobJson(const v1::JobInfo& j) {
         {"training_iterations", j.training_iterations()},
         {"training_iterations_done", j.training_iterations_done()},
         {"training_cpu_seconds", j.training_cpu_seconds()},
+        {"training_guide_left_out", j.training_guide_left_out()},
     };
 }
 

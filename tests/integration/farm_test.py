@@ -312,27 +312,48 @@ def worker_failure(f, threads):
 GUIDED = ("--integrator", "path_guided")
 
 
-def guided_job_record(f, job):
+def guided_scene(f, min_gain):
+    """The small scene with path_guided and its `minGain`, in a folder of the case's own."""
+    folder = f.path("guided-scene")
+    shutil.copytree(os.path.dirname(SMALL), folder)
+    xml = open(SMALL).read().replace(
+        '<integrator type="direct_mis"/>',
+        '<integrator type="path_guided"><float name="minGain" value="%g"/></integrator>' % min_gain)
+    check("path_guided" in xml, "the small scene's integrator line moved")
+    path = os.path.join(folder, "small.xml")
+    with open(path, "w") as out:
+        out.write(xml)
+    return path
+
+
+def guided_job_record(f, job, iterations=3):
+    # The job's record and the coordinator's log agree on what the training did: every
+    # iteration learnt a guide, except a last one whose guide did not pay.
     j = f.job(job)
-    check(j["state"] == "done" and j["training_iterations"] == 3 and
-          j["training_iterations_done"] == 3 and j["training_cpu_seconds"] > 0,
+    left_out = bool(j.get("training_guide_left_out", False))
+    check(j["state"] == "done" and j["training_iterations"] == iterations and
+          j["training_iterations_done"] == iterations and j["training_cpu_seconds"] > 0,
           "the job's training: %s" % j)
     log = open(f.coord_log).read()
-    check(log.count("job=%s event=guide-learnt" % job) == 3, "guides learnt: %s" %
-          re.findall(r"event=guide-learnt.*", log))
+    check(log.count("job=%s event=guide-learnt" % job) == iterations - left_out and
+          log.count("job=%s event=guide-left-out" % job) == left_out, "guides learnt: %s" %
+          re.findall(r"event=guide-(?:learnt|left-out).*", log))
+    return left_out
 
 
 def case_guided_two_workers(f):
     # A path_guided job trains its guide across the farm, iteration by iteration, and its
     # image is the local render's exactly: the statistics are integer sums, the same for any
-    # split. 64 spp train 1 + 2 + 4 spp.
+    # split. 64 spp train 1 + 2 + 4 spp; minGain 0 keeps the guide whatever it gains.
+    scene = guided_scene(f, 0)
     f.start_worker("w1", threads=1, delay_ms=20)
     f.start_worker("w2", threads=1, delay_ms=20)
-    local_render(f, f.path("local.exr"), 64, 5, *GUIDED)
-    job, _ = f.submit(SMALL, "--spp", 64, "--seed", 5, "--tile", 16, "-o", f.path("farm.exr"),
-                      *GUIDED, wait=True)
+    f.tessera("render", scene, "-o", f.path("local.exr"), "--spp", 64, "--seed", 5,
+              "--threads", 2, check_rc=0)
+    job, _ = f.submit(scene, "--spp", 64, "--seed", 5, "--tile", 16, "-o", f.path("farm.exr"),
+                      wait=True)
     same_image(f, f.path("farm.exr"), f.path("local.exr"))
-    guided_job_record(f, job)
+    check(not guided_job_record(f, job), "minGain 0 keeps the guide")
     w = f.workers_info()
     check(w["w1"]["units_done"] > 0 and w["w2"]["units_done"] > 0,
           "both workers should have rendered units: %s" % w)
@@ -349,6 +370,25 @@ def case_guided_two_workers(f):
           "training in the log: %s" % log.meta)
 
 
+def case_guided_left_out(f):
+    # A guide that does not pay (no guide cuts 99%) ends the training at the third of its
+    # four iterations (128 spp train 1 + 2 + 4 + 8), on the farm as locally, and the
+    # image's units render without a guide: the local image exactly, which is path_mis's.
+    scene = guided_scene(f, 0.99)
+    f.start_worker("w1", threads=2)
+    r = f.tessera("render", scene, "-o", f.path("local.exr"), "--spp", 128, "--seed", 4,
+                  "--threads", 2, check_rc=0)
+    check("training: ended after 3 of 4 iterations" in r.stderr, "local: %r" % r.stderr)
+    f.tessera("render", scene, "-o", f.path("path_mis.exr"), "--spp", 128, "--seed", 4,
+              "--threads", 2, "--integrator", "path_mis", check_rc=0)
+    job, _ = f.submit(scene, "--spp", 128, "--seed", 4, "-o", f.path("farm.exr"), wait=True)
+    same_image(f, f.path("farm.exr"), f.path("local.exr"))
+    same_image(f, f.path("farm.exr"), f.path("path_mis.exr"))
+    check(guided_job_record(f, job, iterations=3), "the guide should have been left out")
+    r = f.tessera("status", job, check_rc=0)
+    check("the guide did not pay" in r.stdout, "status: %r" % r.stdout)
+
+
 def case_guided_worker_killed(f):
     # A worker killed mid-iteration: its training unit's lease expires and another worker
     # renders it; nothing it recorded counts twice or is lost.
@@ -358,9 +398,11 @@ def case_guided_worker_killed(f):
 def case_guided_coordinator_restart(f):
     # The guide is not journaled: a coordinator killed mid-job trains again after its restart,
     # learns the same guide, and the image units merged before it stay valid.
+    scene = guided_scene(f, 0)
     f.start_worker("w1", threads=1, delay_ms=150)
-    local_render(f, f.path("local.exr"), 64, 3, *GUIDED)
-    job, _ = f.submit(SMALL, "--spp", 64, "--seed", 3, *GUIDED)
+    f.tessera("render", scene, "-o", f.path("local.exr"), "--spp", 64, "--seed", 3,
+              "--threads", 2, check_rc=0)
+    job, _ = f.submit(scene, "--spp", 64, "--seed", 3)
     wait_until(lambda: f.job(job)["units_done"] >= 6, 60, "image units to be merged")
     addr = f.addr
     f.coord.kill()

@@ -12,6 +12,11 @@ std::string meshXml(const std::string& file, const std::string& bsdf, const std:
         file, bsdf, emitter);
 }
 
+std::string integratorXml(const std::string& name) {
+    if (name != "path_guided") return name;
+    return "<integrator type=\"path_guided\"><float name=\"minGain\" value=\"0\"/></integrator>";
+}
+
 std::string sceneXml(const std::string& integrator, int spp, const std::string& camera,
                      const std::string& body) {
     // A full <integrator> element may be passed instead of a bare plugin name.

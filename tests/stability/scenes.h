@@ -29,6 +29,9 @@ MeshData cube(Point3f center, Vector3f half, float rotYDeg, bool inward = false)
 
 std::string meshXml(const std::string& file, const std::string& bsdf,
                     const std::string& emitter = "");
+// The <integrator> of plugin `name` for a case: path_guided keeps its guide whatever it gains
+// (minGain 0), so that its cases run the guided paths rather than path_mis's.
+std::string integratorXml(const std::string& name);
 std::string sceneXml(const std::string& integrator, int spp, const std::string& camera,
                      const std::string& body);
 std::string cameraXml(Point3f origin, Point3f target, Vector3f up, float fov, int w, int h,

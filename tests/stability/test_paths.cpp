@@ -79,7 +79,8 @@ TEST(Paths, GlassFurnace) {
                                     "value=\"{}\"/><float name=\"extIOR\" value=\"1\"/></bsdf>\n",
                                     fmtf(ior)));
             std::string tag = fmt::format("glassfurnace_{}_{}", fmtf(ior), integ);
-            auto scene = loadGenerated(tag, sceneXml(integ, 1, cameraInside(), body));
+            auto scene =
+                loadGenerated(tag, sceneXml(integratorXml(integ), 1, cameraInside(), body));
             // The guided path tracer samples from what it learnt over the whole image.
             tessera::trainIntegrator(*scene, 64, {.tileSize = 8, .seed = seed, .onIteration = {}});
             std::vector<Estimate> es;

@@ -19,7 +19,7 @@ struct ScaleCase {
 
 void runScaleCases(const std::string& integrator, int spp, const char* tag) {
     BoxOptions ref;
-    ref.integrator = integrator;
+    ref.integrator = integratorXml(integrator);
     ref.spp = spp;
     auto refScene = loadGenerated(std::string("scale_ref_") + tag,
                                   cornellBox(std::string("scale_ref_") + tag, ref));

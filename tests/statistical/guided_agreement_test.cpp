@@ -83,9 +83,11 @@ double worstT(const Image& a, const Image* b, double c = 0) {
 const double kLimit = stats::tThreshold(0.01 / kRegions, kRegion* kRegion - 1);
 
 // The guide trains on a quarter of the image's samples (1, 2, 4, ... 32 spp) and learns the
-// caustics through the spheres.
+// caustics through the spheres; it is kept whatever it gains (minGain 0), so that the image's
+// paths are guided.
 const char* kGuided =
-    "<integrator type=\"path_guided\"><float name=\"trainingBudget\" value=\"0.25\"/></integrator>";
+    "<integrator type=\"path_guided\"><float name=\"trainingBudget\" value=\"0.25\"/>"
+    "<float name=\"minGain\" value=\"0\"/></integrator>";
 
 TEST(GuidedAgreement, AgreesWithPathMisOnCaustics) {
     Image mis = render(causticBox("<integrator type=\"path_mis\"/>"), "cbox", 256, 11);

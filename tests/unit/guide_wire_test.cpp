@@ -591,13 +591,23 @@ constexpr int kRes = 48, kTile = 16;
 constexpr uint64_t kSpp = 16, kSeed = 9;
 
 // Tessera's Cornell box with its mirror and glass spheres, at 48 x 48, with path_guided
-// training on half the image's samples (1, 2 and 4 spp) and splitting its space early.
-const char* kGuidedParams =
-    "<float name=\"trainingBudget\" value=\"0.5\"/>"
-    "<float name=\"spatialThreshold\" value=\"150\"/>"
-    "<float name=\"directionalThreshold\" value=\"0.03\"/>";
+// training on half the image's samples (1, 2 and 4 spp) and splitting its space early. The
+// guide is kept whatever it gains (minGain 0), unless a test asks otherwise.
+struct GuidedSetup {
+    float trainingBudget = 0.5f;
+    float minGain = 0;
+};
 
-std::shared_ptr<Scene> guidedBox() {
+std::string guidedParams(const GuidedSetup& g) {
+    return fmt::format(
+        "<float name=\"trainingBudget\" value=\"{}\"/>"
+        "<float name=\"spatialThreshold\" value=\"150\"/>"
+        "<float name=\"directionalThreshold\" value=\"0.03\"/>"
+        "<float name=\"minGain\" value=\"{}\"/>",
+        g.trainingBudget, g.minGain);
+}
+
+std::shared_ptr<Scene> guidedBox(const GuidedSetup& g = {}) {
     const std::string meshes = testscenes::causticBoxMeshes();
     const std::string xml = fmt::format(
         "<scene>\n<integrator type=\"path_guided\">{}</integrator>\n"
@@ -607,18 +617,19 @@ std::shared_ptr<Scene> guidedBox() {
         "</transform><rfilter type=\"gaussian\"/></camera>\n"
         "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"{}\"/></sampler>\n"
         "{}</scene>\n",
-        kGuidedParams, kRes, kRes, kSpp, meshes);
+        guidedParams(g), kRes, kRes, kSpp, meshes);
     return std::static_pointer_cast<Scene>(
         loadSceneString(xml, "guided-farm.xml", std::string(TESSERA_SCENES_DIR) + "/cbox"));
 }
 
-// The coordinator's parameters, from the same XML values the integrator read.
-GuideConfig farmConfig() {
+// The coordinator's reading of the same parameters (guide_config.h).
+GuideConfig farmConfig(const GuidedSetup& g = {}) {
     GuideConfig c;
     std::string why;
-    EXPECT_TRUE(setGuideParameter(c, "trainingBudget", 0.5, &why));
+    EXPECT_TRUE(setGuideParameter(c, "trainingBudget", g.trainingBudget, &why));
     EXPECT_TRUE(setGuideParameter(c, "spatialThreshold", 150, &why));
     EXPECT_TRUE(setGuideParameter(c, "directionalThreshold", 0.03, &why));
+    EXPECT_TRUE(setGuideParameter(c, "minGain", g.minGain, &why));
     EXPECT_TRUE(why.empty());
     return c;
 }
@@ -660,6 +671,46 @@ bool sameTile(const WeightedTile& a, const WeightedTile& b) {
            a.invalidSamples == b.invalidSamples;
 }
 
+// The farm's training, as the coordinator runs it: per iteration, every tile a unit bound to
+// the iteration's state, whose statistics are added in reverse order and learnt from, until
+// the schedule ends or the guide does not pay (keepsGuide). Returns the image's state.
+struct FarmTraining {
+    std::shared_ptr<const TrainedState> state;
+    Guide guide = Guide::first();
+    size_t iterations = 0;
+    bool ended = false;
+    size_t statsBytes = 0;
+};
+FarmTraining trainOnFarm(const Scene& farmScene, const GuideConfig& config,
+                         const std::vector<Rect>& tiles) {
+    const Trainable& t = *farmScene.integrator()->trainable();
+    const std::vector<uint64_t> schedule = trainingSchedule(config, kSpp);
+    EXPECT_EQ(schedule, t.trainingSchedule(kSpp));
+    FarmTraining f;
+    f.state = t.initialState();
+    uint64_t first = 0;
+    for (uint32_t k = 0; k < schedule.size(); ++k) {
+        const SampleRange range{first, first + schedule[k]};
+        Units u = renderUnits(farmScene, t, *f.state, tiles, range, trainingSeed(kSeed), k, true);
+        auto stats = GuideStats::next(f.guide, config.params);
+        for (size_t i = tiles.size(); i-- > 0;) {
+            addStats(*stats, u.stats[i], {k, uint64_t(tiles[i].area()) * schedule[k]});
+            f.statsBytes = std::max(f.statsBytes, u.stats[i].size());
+        }
+        f.iterations = k + 1;
+        first = range.end;
+        if (!keepsGuide(config, k, *stats)) {
+            f.ended = true;
+            f.guide = Guide::first();
+            f.state = t.initialState();
+            break;
+        }
+        f.guide = learn(*stats, double(schedule[k]), config.params);
+        f.state = t.loadState(saveGuide(f.guide));
+    }
+    return f;
+}
+
 // The local render: trainIntegrator, then the image's tiles with what it learnt. The farm's:
 // per iteration, every tile a unit that renders bound to the iteration's state (the first,
 // then the guide a coordinator learnt, shipped as bytes) and returns its statistics' bytes;
@@ -679,35 +730,20 @@ TEST(GuidedFarm, TrainingUnitByUnitGivesTheLocalImageBitForBit) {
     to.seed = kSeed;
     const TrainingResult trained = trainIntegrator(*scene, kSpp, to);
     ASSERT_EQ(trained.iterations, 3u);
+    EXPECT_FALSE(trained.ended);
     std::vector<WeightedTile> local(tiles.size());
     auto sampler = scene->sampler()->clone();
     for (size_t i = 0; i < tiles.size(); ++i)
         renderTile(*scene, tiles[i], image, kSeed, *sampler, local[i]);
 
-    const GuideConfig config = farmConfig();
-    const std::vector<uint64_t> schedule = trainingSchedule(config, kSpp);
-    ASSERT_EQ(schedule, t.trainingSchedule(kSpp));
-    std::shared_ptr<const TrainedState> state = t.initialState();
-    Guide guide = Guide::first();
-    uint64_t first = 0;
-    size_t statsBytes = 0;
-    for (uint32_t k = 0; k < schedule.size(); ++k) {
-        const SampleRange range{first, first + schedule[k]};
-        Units u = renderUnits(*farmScene, t, *state, tiles, range, trainingSeed(kSeed), k, true);
-        auto stats = GuideStats::next(guide, config.params);
-        for (size_t i = tiles.size(); i-- > 0;) {
-            addStats(*stats, u.stats[i], {k, uint64_t(tiles[i].area()) * schedule[k]});
-            statsBytes = std::max(statsBytes, u.stats[i].size());
-        }
-        guide = learn(*stats, double(schedule[k]), config.params);
-        state = t.loadState(saveGuide(guide));
-        first = range.end;
-    }
-    EXPECT_GT(guide.spatialLeaves(), 8u);  // it learnt, and split its space
-    std::cout << "guide: " << guide.spatialLeaves() << " leaves, " << saveGuide(guide).size()
-              << " bytes; a unit's statistics at most " << statsBytes << " bytes\n";
+    const FarmTraining f = trainOnFarm(*farmScene, farmConfig(), tiles);
+    EXPECT_EQ(f.iterations, 3u);
+    EXPECT_FALSE(f.ended);
+    EXPECT_GT(f.guide.spatialLeaves(), 8u);  // it learnt, and split its space
+    std::cout << "guide: " << f.guide.spatialLeaves() << " leaves, " << saveGuide(f.guide).size()
+              << " bytes; a unit's statistics at most " << f.statsBytes << " bytes\n";
 
-    const Units farm = renderUnits(*farmScene, t, *state, tiles, image, kSeed, 0, false);
+    const Units farm = renderUnits(*farmScene, t, *f.state, tiles, image, kSeed, 0, false);
     for (size_t i = 0; i < tiles.size(); ++i) EXPECT_TRUE(sameTile(local[i], farm.tiles[i])) << i;
     // The comparison can fail: untrained, the same samples give other bits.
     const Units untrained =
@@ -723,6 +759,57 @@ TEST(GuidedFarm, TrainingUnitByUnitGivesTheLocalImageBitForBit) {
     farmScene->integrator()->trainable()->startTraining();
     renderTile(*farmScene, tiles[4], image, kSeed, *sampler, never);
     EXPECT_TRUE(sameTile(untrained.tiles[4], never));
+}
+
+// A guide that does not pay ends the training at the same iteration locally and on the farm,
+// before the end of its schedule, and both images are then rendered without a guide: path_mis's
+// image of the same samples.
+TEST(GuidedFarm, AGuideThatDoesNotPayIsLeftOutAlike) {
+    const GuidedSetup setup{2.0f, 0.99f};  // 1, 2, 4, 8 and 16 spp planned; no guide gains 99%
+    auto scene = guidedBox(setup), farmScene = guidedBox(setup);
+    const Trainable& t = *farmScene->integrator()->trainable();
+    const auto tiles = makeTiles(kRes, kRes, kTile);
+    const SampleRange image{0, kSpp};
+    TrainingOptions to;
+    to.tileSize = kTile;
+    to.seed = kSeed;
+    const TrainingResult trained = trainIntegrator(*scene, kSpp, to);
+    EXPECT_EQ(trained.planned, 5u);
+    EXPECT_TRUE(trained.ended);
+    EXPECT_EQ(trained.iterations, kFirstJudged + 1);
+    EXPECT_NE(trained.why.find("minGain 99%"), std::string::npos) << trained.why;
+
+    const FarmTraining f = trainOnFarm(*farmScene, farmConfig(setup), tiles);
+    EXPECT_TRUE(f.ended);
+    EXPECT_EQ(f.iterations, trained.iterations);
+    EXPECT_FALSE(f.guide.learnt());
+
+    auto pathMis = loadSceneString(
+        "<scene><integrator type=\"path_mis\"/>"
+        "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
+        "<integer name=\"width\" value=\"48\"/><integer name=\"height\" value=\"48\"/>"
+        "<transform name=\"toWorld\"><lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/>"
+        "</transform><rfilter type=\"gaussian\"/></camera>"
+        "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"16\"/></sampler>" +
+            testscenes::causticBoxMeshes() + "</scene>",
+        "path-mis.xml", std::string(TESSERA_SCENES_DIR) + "/cbox");
+    auto sampler = scene->sampler()->clone();
+    const Units farm = renderUnits(*farmScene, t, *f.state, tiles, image, kSeed, 0, false);
+    for (size_t i = 0; i < tiles.size(); ++i) {
+        WeightedTile local, mis;
+        renderTile(*scene, tiles[i], image, kSeed, *sampler, local);
+        renderTile(*std::static_pointer_cast<Scene>(pathMis), tiles[i], image, kSeed, *sampler,
+                   mis);
+        EXPECT_TRUE(sameTile(local, farm.tiles[i])) << i;
+        EXPECT_TRUE(sameTile(local, mis)) << i;
+    }
+    // With the guide kept, the same samples give other bits.
+    auto kept = guidedBox({2.0f, 0.0f});
+    trainIntegrator(*kept, kSpp, to);
+    WeightedTile guided, mis;
+    renderTile(*kept, tiles[4], image, kSeed, *sampler, guided);
+    renderTile(*std::static_pointer_cast<Scene>(pathMis), tiles[4], image, kSeed, *sampler, mis);
+    EXPECT_FALSE(sameTile(guided, mis));
 }
 
 // A binding refuses states and statistics that do not belong together.

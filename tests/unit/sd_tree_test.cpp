@@ -8,6 +8,8 @@
 #include <cstring>
 #include <random>
 
+#include "tessera/render/guiding/guide_config.h"
+
 namespace tessera {
 namespace {
 
@@ -178,6 +180,32 @@ TEST(SDTree, LeavesLearnTheirBsdfFraction) {
     if (few != l.leafOf(Point3f(0.1f)) && few != l.leafOf(Point3f(0.9f))) {
         EXPECT_EQ(l.bsdfFraction(few, 0.5f), 0.5f);
     }
+}
+
+// The moment ratio weighs the learnt fractions' second moments against the BSDF's alone,
+// over the leaves that learn one; keepsGuide ends the training on it from kFirstJudged on.
+TEST(SDTree, TheMomentRatioSaysWhetherTheGuidePays) {
+    GuideParams params;
+    auto s = GuideStats::next(Guide::first(), params);  // one leaf
+    EXPECT_LT(s->momentRatio(), 0);                     // nothing learnt: no ratio
+    // 300 vertices whose light came where the guide's density is 4 times the BSDF's: with
+    // fraction 0.1, f^2/p / (0.1 + 0.9 * 4) per record, against 1 with the BSDF alone.
+    for (int i = 0; i < 300; ++i) s->recordFraction(Point3f(0.5f), 1.0f, 1.0f, 4.0f);
+    EXPECT_NEAR(s->momentRatio(), 1 / 3.7, 1e-3);
+    GuideConfig c;  // minGain 0.3
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, *s));
+    auto poor = GuideStats::next(Guide::first(), params);
+    for (int i = 0; i < 300; ++i) poor->recordFraction(Point3f(0.5f), 1.0f, 1.0f, 0.25f);
+    EXPECT_DOUBLE_EQ(poor->momentRatio(), 1.0);  // the BSDF alone is best: nothing gained
+    EXPECT_FALSE(keepsGuide(c, kFirstJudged, *poor));
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged - 1, *poor));  // too early to judge
+    c.minGain = 0;
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, *poor));  // always kept
+    // A gain just below minGain does not pay; just above, it does.
+    c.minGain = 0.73f;
+    EXPECT_FALSE(keepsGuide(c, kFirstJudged, *s));
+    c.minGain = 0.72f;
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, *s));
 }
 
 // Values that are not finite or not positive are counted as records but add no energy.

@@ -40,6 +40,9 @@ std::string refuse(std::string_view name, bool integer, double value, GuideConfi
     } else if (name == "directionalThreshold") {
         if (!(f > 0 && f < 1)) return "must be between 0 and 1 (exclusive)";
         c.params.directionalThreshold = f;
+    } else if (name == "minGain") {
+        if (!(f >= 0 && f < 1)) return "must be at least 0 and below 1";
+        c.minGain = f;
     } else {  // guideKiB
         if (i < 64) return "must be at least 64";
         c.params.maxBytes = size_t(i) << 10;
@@ -59,6 +62,14 @@ std::vector<uint64_t> trainingSchedule(const GuideConfig& c, uint64_t imageSpp) 
         if (n > std::numeric_limits<uint64_t>::max() / 2) break;
     }
     return s;
+}
+
+bool keepsGuide(const GuideConfig& c, size_t k, const GuideStats& stats) {
+    if (k < kFirstJudged || c.minGain <= 0) return true;
+    const double ratio = stats.momentRatio();
+    // No leaf saw enough guided vertices to learn a fraction: nothing to judge by yet.
+    if (ratio < 0) return true;
+    return 1 - ratio >= double(c.minGain);
 }
 
 bool setGuideParameter(GuideConfig& c, std::string_view name, double value, std::string* why) {

@@ -276,6 +276,7 @@ Guide loadGuide(std::string_view bytes) {
         if (!isFraction(g.fraction_[l])) r.fail("leaf {} has fraction {}", l, g.fraction_[l]);
     }
     r.end();
+    g.setLearnt();
     return g;
 }
 

@@ -161,6 +161,10 @@ size_t SDLayout::bytes() const {
            quad.size() * sizeof(quad[0]);
 }
 
+void Guide::setLearnt() {
+    learnt_ = std::any_of(total_.begin(), total_.end(), [](float t) { return t > 0; });
+}
+
 Guide Guide::first() {
     Guide g;
     g.layout_.space.push_back({});
@@ -406,6 +410,19 @@ float GuideStats::bestFraction(uint32_t leaf) const {
     return lowest > 0 ? kBsdfFractions[best] : 0;
 }
 
+double GuideStats::momentRatio() const {
+    double guided = 0, bsdf = 0;
+    for (uint32_t l = 0; l < uint32_t(layout_.leafRoot.size()); ++l) {
+        const float a = bestFraction(l);
+        if (a == 0) continue;
+        const int k = int(std::find(std::begin(kBsdfFractions), std::end(kBsdfFractions), a) -
+                          std::begin(kBsdfFractions));
+        guided += moment(l, k).value();
+        bsdf += moment(l, kFractions - 1).value();
+    }
+    return bsdf > 0 ? guided / bsdf : -1.0;
+}
+
 void GuideStats::add(const GuideStats& o) {
     const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
     for (size_t i = 0; i < cells; ++i) cells_[i].add(o.cells_[i]);
@@ -482,6 +499,7 @@ Guide learn(const GuideStats& stats, double iterationSpp, const GuideParams& p) 
             records.push_back(records[l]);
         }
     }
+    g.setLearnt();
     return g;
 }
 

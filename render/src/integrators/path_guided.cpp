@@ -11,7 +11,7 @@
  * and statistics of its own to its thread (Trainable::bindThread), and Li uses those instead
  * of the trainer's.
  *
- * The last five parameters are read through guiding/guide_config.h, which a farm's
+ * The last six parameters are read through guiding/guide_config.h, which a farm's
  * coordinator reads too.
  *
  * Parameters:
@@ -34,7 +34,14 @@
  *   float directionalThreshold    share of a leaf's energy above which a directional cell
  *                                 splits (default 0.01)
  *   integer guideKiB              bound on the guide's size (default 16384)
+ *   float minGain                 the guide is kept only while it pays: from the third
+ *                                 iteration on, one whose statistics say the learnt fractions
+ *                                 would cut the guided vertices' second moment by less than
+ *                                 this share ends the training, and the image renders without
+ *                                 a guide, as path_mis (default 0.3; 0: always kept)
  */
+#include <fmt/format.h>
+
 #include <algorithm>
 
 #include "tessera/render/guiding/guide_config.h"
@@ -86,6 +93,7 @@ public:
     GuideConfig config;
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
+    double lastRatio_ = -1;             // the last iteration's GuideStats::momentRatio
 
     void startTraining() override {
         guide = std::make_unique<Guide>(Guide::first());
@@ -96,9 +104,22 @@ public:
         return tessera::trainingSchedule(config, imageSpp);
     }
     void beginIteration(size_t) override { stats = GuideStats::next(*guide, config.params); }
-    void endIteration(size_t, uint64_t spp) override {
-        if (spp > 0) guide = std::make_unique<Guide>(learn(*stats, double(spp), config.params));
+    bool endIteration(size_t k, uint64_t spp) override {
+        bool goOn = true;
+        if (spp > 0) {
+            goOn = keepsGuide(config, k, *stats);
+            lastRatio_ = stats->momentRatio();
+            guide = std::make_unique<Guide>(goOn ? learn(*stats, double(spp), config.params)
+                                                 : Guide::first());
+        }
         stats.reset();
+        return goOn;
+    }
+    std::string whyEnded() const override {
+        return fmt::format(
+            "the guide would cut the guided vertices' second moment by {:.1f}%, below minGain "
+            "{:.0f}%: the image renders without it",
+            100 * (1 - lastRatio_), 100 * config.minGain);
     }
 
     std::shared_ptr<const TrainedState> initialState() const override {
@@ -239,8 +260,11 @@ public:
 
     void preprocess(const Scene&) override { trainer_->startTraining(); }
     Trainable* trainable() const override { return trainer_.get(); }
+    // A guide that learnt nothing (none yet, or one left out because it did not pay) samples
+    // nothing but the BSDF: the image's paths are then path_mis's, on its code path.
     GuideSampling guideSampling() const override {
-        return {trainer_->guideHere(), bsdfFraction_, learnFraction_};
+        const Guide* g = trainer_->guideHere();
+        return {g && g->learnt() ? g : nullptr, bsdfFraction_, learnFraction_};
     }
     bool scalarOnly() const override { return trainer_->statsHere() != nullptr; }
 
@@ -279,9 +303,11 @@ Color3f PathGuided::Li(const Scene& scene, Sampler& sampler, const Ray3f& camera
     const bool lights = !scene.emitters().empty();
     // A farm unit's guide and statistics when one is bound to this thread, else the trainer's.
     const Guide* guide = trainer_->guideHere();
-    if (!guide) return PathTracer::Li(scene, sampler, cameraRay);  // not trained: path_mis
-    const GuideSampling guiding = guideSampling();
-    PathRecord rec(trainer_->statsHere());
+    GuideStats* stats = trainer_->statsHere();
+    // Not trained, or nothing to sample and nothing to record: path_mis.
+    if (!guide || (!stats && !guide->learnt())) return PathTracer::Li(scene, sampler, cameraRay);
+    const GuideSampling guiding{guide, bsdfFraction_, learnFraction_};
+    PathRecord rec(stats);
     PathState st;
     Ray3f ray = cameraRay;
     for (;;) {

@@ -34,6 +34,7 @@ TrainingResult trainIntegrator(const Scene& scene, uint64_t imageSpp, const Trai
         [&] { return scene.sampler()->clone(); });
     t->startTraining();
     const std::vector<uint64_t> schedule = t->trainingSchedule(imageSpp);
+    res.planned = schedule.size();
     uint64_t first = 0;
     for (size_t k = 0; k < schedule.size(); ++k) {
         const auto t0 = Clock::now();
@@ -50,13 +51,18 @@ TrainingResult trainIntegrator(const Scene& scene, uint64_t imageSpp, const Trai
             t->endIteration(k, 0);
             break;
         }
-        t->endIteration(k, schedule[k]);
+        const bool goOn = t->endIteration(k, schedule[k]);
         first = range.end;
         res.iterations = k + 1;
         res.spp = first;
         if (opts.onIteration)
             opts.onIteration(k, schedule[k],
                              std::chrono::duration<double>(Clock::now() - t0).count());
+        if (!goOn) {
+            res.ended = true;
+            res.why = t->whyEnded();
+            break;
+        }
     }
     res.seconds = std::chrono::duration<double>(Clock::now() - start).count();
     return res;

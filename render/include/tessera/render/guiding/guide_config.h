@@ -16,7 +16,21 @@ struct GuideConfig {
     GuideParams params;
     int trainingSpp = 1;            // samples per pixel of the first iteration; each next doubles
     float trainingBudget = 0.125f;  // training samples at most, as a share of the image's
+    // The guide is kept only while it pays: from iteration kFirstJudged on, an iteration whose
+    // statistics say the guide would cut its guided vertices' second moment by less than this
+    // share (1 - GuideStats::momentRatio()) ends the training, and the image is rendered
+    // without a guide. 0: the guide is always kept.
+    float minGain = 0.3f;
 };
+
+// The first iteration whose statistics judge the guide: the two before it learn from 1 and
+// 3 spp of records, too few to say what a guide of the region can do.
+inline constexpr size_t kFirstJudged = 2;
+
+// Whether the guide iteration `k` rendered with is kept (its statistics `stats`): false ends
+// the training, and the image renders without a guide. The farm's coordinator and the local
+// trainer decide alike.
+bool keepsGuide(const GuideConfig& c, size_t k, const GuideStats& stats);
 
 // path_guided's parameters that shape the training, by their XML names: the coordinator and
 // the integrator read exactly these (setGuideParameter).
@@ -24,19 +38,17 @@ struct GuideParameter {
     const char* name;
     bool integer;  // an <integer>, else a <float>
 };
-inline constexpr GuideParameter kGuideParameters[] = {{"trainingSpp", true},
-                                                      {"trainingBudget", false},
-                                                      {"spatialThreshold", false},
-                                                      {"directionalThreshold", false},
-                                                      {"guideKiB", true}};
+inline constexpr GuideParameter kGuideParameters[] = {
+    {"trainingSpp", true},           {"trainingBudget", false}, {"spatialThreshold", false},
+    {"directionalThreshold", false}, {"guideKiB", true},        {"minGain", false}};
 
 // The spp of each training iteration for an image of imageSpp: trainingSpp, twice that, ...
 // while their sum stays within trainingBudget * imageSpp.
 std::vector<uint64_t> trainingSchedule(const GuideConfig& c, uint64_t imageSpp);
 
 // Sets path_guided's parameter `name` (its XML name: trainingSpp, trainingBudget,
-// spatialThreshold, directionalThreshold, guideKiB) to `value`. Returns true for those names
-// (false for any other name, nothing set); *why is set non-empty when the value is refused
+// spatialThreshold, directionalThreshold, guideKiB, minGain) to `value`. Returns true for those
+// names (false for any other name, nothing set); *why is set non-empty when the value is refused
 // (the integrator's message, e.g. "must be at least 1"), and then nothing is set. The float
 // parameters are rounded to float first, as the scene's <float> gives them, and the integers
 // must be integers.

@@ -97,6 +97,8 @@ public:
     const SDLayout& layout() const { return layout_; }
     uint32_t leafOf(const Point3f& p) const { return layout_.leafOf(p); }
     bool hasEnergy(uint32_t leaf) const { return total_[leaf] > 0; }
+    // Whether some leaf has energy: a guide without any samples nothing but the BSDF.
+    bool learnt() const { return learnt_; }
     // The BSDF fraction leaf `leaf` learnt (GuideStats::recordFraction), else `fallback`.
     float bsdfFraction(uint32_t leaf, float fallback) const {
         return fraction_[leaf] > 0 ? fraction_[leaf] : fallback;
@@ -125,6 +127,8 @@ private:
     std::vector<std::array<float, 4>> energy_;  // per directional node
     std::vector<float> total_;                  // per spatial leaf
     std::vector<float> fraction_;               // per spatial leaf; 0: none learnt
+    bool learnt_ = false;                       // some total_ above 0
+    void setLearnt();
 };
 
 // A sum of non-negative values in 128-bit fixed point (resolution 2^-32), exact and the same
@@ -204,6 +208,11 @@ public:
 
     // The learnt fraction of leaf `leaf`: 0 with too few records.
     float bestFraction(uint32_t leaf) const;
+    // Over the leaves that learn a fraction: the sum of their second moments under the
+    // fractions they learn, over the same under the BSDF alone (fraction 1). It estimates
+    // what guiding these leaves as learnt leaves of the guided vertices' second moment
+    // (1: nothing gained). Negative when no leaf learns a fraction.
+    double momentRatio() const;
 
 private:
     friend void addStats(GuideStats&, std::string_view, const StatsExpectation&);

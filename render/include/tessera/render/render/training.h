@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <string>
 
 #include "tessera/render/render/render_core.h"
 
@@ -27,6 +28,11 @@ struct TrainingResult {
     uint64_t spp = 0;       // their samples per pixel together
     double seconds = 0;
     bool interrupted = false;
+    // The integrator ended it after `iterations`, at the end of its schedule or before
+    // (path_guided: its guide did not pay, and the image renders without one).
+    bool ended = false;
+    std::string why;     // why it ended (Trainable::whyEnded)
+    size_t planned = 0;  // iterations in the schedule
 };
 
 // Runs the scene integrator's training for an image of `imageSpp` samples per pixel; nothing
