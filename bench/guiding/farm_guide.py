@@ -4,16 +4,19 @@ workers on this machine render SCENE with path_guided and then with path_mis (sa
 spp and seed), and it reports per training iteration the guide's bytes (the blob every
 worker fetches once), the statistics' bytes (what the iteration's units sent instead of
 tiles) and when the iteration was learnt, the training's CPU seconds, the job's wall time,
-and the workers' peak memory (VmHWM) for each integrator. Prints one JSON object. Not a test:
-it asserts nothing.
+and the workers' peak memory (VmHWM) for each integrator. path_guided runs with `minGain`
+0 unless --min-gain says otherwise, so that every iteration is trained and shipped whatever
+the guide gains (the default, 0.3, leaves a guide that does not pay out after the third).
+Prints one JSON object. Not a test: it asserts nothing.
 
   bench/guiding/farm_guide.py --bin build/bin [--scene scenes/cbox/cbox.xml] [--spp 256]
-                              [--resolution 128x128]
+                              [--resolution 128x128] [--min-gain 0]
 """
 import argparse
 import json
 import os
 import re
+import shutil
 import sys
 import time
 
@@ -34,13 +37,33 @@ def peak_mib(pid):
     return None
 
 
+def guided_scene(f, a):
+    """A copy of the scene's folder whose scene names path_guided with minGain a.min_gain."""
+    folder = f.path("guided-scene")
+    shutil.copytree(os.path.dirname(os.path.abspath(a.scene)), folder)
+    xml = open(a.scene).read()
+    guided = ('<integrator type="path_guided"><float name="minGain" value="%g"/></integrator>'
+              % a.min_gain)
+    xml, n = re.subn(r"<integrator[^>]*/>|<integrator.*?</integrator>", guided, xml, count=1,
+                     flags=re.S)
+    if n != 1:
+        sys.exit("%s: no <integrator> element to replace" % a.scene)
+    path = os.path.join(folder, os.path.basename(a.scene))
+    with open(path, "w") as out:
+        out.write(xml)
+    return path
+
+
 def run_job(f, a, integrator, seed):
     """One job on two fresh workers: its record, its wall time and the workers' peak memory."""
     for name in ("w1", "w2"):
         f.start_worker(name + integrator, threads=1)
     t0 = time.time()
-    job, _ = f.submit(a.scene, "--spp", a.spp, "--seed", seed, "--resolution", a.resolution,
-                      "--integrator", integrator, "-o", f.path(integrator + ".exr"), wait=True)
+    # The guided scene names its integrator: an --integrator override would take its defaults.
+    scene, override = ((guided_scene(f, a), ()) if integrator == "path_guided" else
+                       (a.scene, ("--integrator", integrator)))
+    job, _ = f.submit(scene, "--spp", a.spp, "--seed", seed, "--resolution", a.resolution,
+                      *override, "-o", f.path(integrator + ".exr"), wait=True)
     wall = time.time() - t0
     peaks = [peak_mib(f.workers[n + integrator][0].pid) for n in ("w1", "w2")]
     for name in ("w1", "w2"):
@@ -56,6 +79,7 @@ def main():
     ap.add_argument("--spp", type=int, default=256)
     ap.add_argument("--resolution", default="128x128")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--min-gain", type=float, default=0.0)
     a = ap.parse_args()
     farm_harness.ARGS = argparse.Namespace(bin=os.path.abspath(a.bin), work=os.path.abspath(a.work))
     res = {"scene": os.path.relpath(a.scene, REPO), "spp": a.spp, "resolution": a.resolution,
@@ -71,7 +95,8 @@ def main():
                                "statistics_bytes": int(m.group(5)),
                                "learnt_at_seconds": float(m.group(6)),
                                "learn_seconds": float(m.group(7))})
-        res["path_guided"] = {"iterations": iterations,
+        res["path_guided"] = {"iterations": iterations, "min_gain": a.min_gain,
+                              "guide_left_out": bool(j.get("training_guide_left_out", False)),
                               "training_cpu_seconds": j["training_cpu_seconds"],
                               "render_seconds": j["render_seconds"], "wall_seconds": wall,
                               "worker_peak_mib": peaks}

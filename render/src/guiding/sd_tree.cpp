@@ -296,6 +296,10 @@ GuideStats::GuideStats(SDLayout layout)
     for (size_t i = 0; i < leaves; ++i) count_[i] = 0, fractionRecords_[i] = 0;
 }
 
+std::unique_ptr<GuideStats> GuideStats::sameLayout(const GuideStats& o) {
+    return std::unique_ptr<GuideStats>(new GuideStats(o.layout_));
+}
+
 std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& p) {
     const SDLayout& from = g.layout_;
     SDLayout to;

@@ -41,6 +41,7 @@
  *                                 a guide, as path_mis (default 0.3; 0: always kept)
  */
 #include <fmt/format.h>
+#include <tbb/enumerable_thread_specific.h>
 
 #include <algorithm>
 
@@ -94,6 +95,8 @@ public:
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
     double lastRatio_ = -1;             // the last iteration's GuideStats::momentRatio
+    // Each render thread's records of the iteration (added to `stats` when it ends).
+    mutable tbb::enumerable_thread_specific<std::unique_ptr<GuideStats>> threadStats_;
 
     void startTraining() override {
         guide = std::make_unique<Guide>(Guide::first());
@@ -103,9 +106,17 @@ public:
     std::vector<uint64_t> trainingSchedule(uint64_t imageSpp) const override {
         return tessera::trainingSchedule(config, imageSpp);
     }
-    void beginIteration(size_t) override { stats = GuideStats::next(*guide, config.params); }
+    void beginIteration(size_t) override {
+        stats = GuideStats::next(*guide, config.params);
+        threadStats_.clear();
+    }
     bool endIteration(size_t k, uint64_t spp) override {
         bool goOn = true;
+        // The threads' records, whole: integer sums, the same in any order.
+        if (spp > 0)
+            for (const std::unique_ptr<GuideStats>& t : threadStats_)
+                if (t) stats->add(*t);
+        threadStats_.clear();
         if (spp > 0) {
             goOn = keepsGuide(config, k, *stats);
             lastRatio_ = stats->momentRatio();
@@ -154,7 +165,11 @@ public:
         return tGuideBinding.owner == this ? tGuideBinding.guide : guide.get();
     }
     GuideStats* statsHere() const {
-        return tGuideBinding.owner == this ? tGuideBinding.stats : stats.get();
+        if (tGuideBinding.owner == this) return tGuideBinding.stats;
+        if (!stats) return nullptr;
+        std::unique_ptr<GuideStats>& mine = threadStats_.local();
+        if (!mine) mine = GuideStats::sameLayout(*stats);
+        return mine.get();
     }
 
 private:

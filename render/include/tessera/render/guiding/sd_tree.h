@@ -155,6 +155,10 @@ public:
     // spatial leaves and cube as g's. Each spatial leaf's directional nodes follow one another,
     // the leaves' in the order of the leaves.
     static std::unique_ptr<GuideStats> next(const Guide& g, const GuideParams& p);
+    // Empty statistics laid out as `o` (no carried-over energy): what one render thread
+    // records into before its sums are added to o's (add()), so that threads do not contend
+    // for the cells they share.
+    static std::unique_ptr<GuideStats> sameLayout(const GuideStats& o);
 
     // One record: radiance `value` (luminance over the density of d) arriving at p from d.
     // Thread-safe; the totals do not depend on the order of the calls.
