@@ -11,6 +11,9 @@ relMSE, CPU seconds and efficiency, and the median of the per-seed efficiency ra
 
     bench/guiding/efficiency.py --bin build/bin/tessera --out /tmp/guiding > table.md
 
+path_guided runs with its defaults; with --min-gain it renders a copy of each scene that names
+path_guided with that minGain (0: the guide is kept whatever it gains).
+
 Python 3, stdlib only. Progress goes to stderr, the table to stdout (and OUT/table.md).
 """
 import argparse
@@ -24,6 +27,8 @@ ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
 _spec = importlib.util.spec_from_file_location("estimate_table", os.path.join(HERE, "..", "convergence", "estimate_table.py"))
 et = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(et)
+sys.path.insert(0, HERE)
+from guided_scene import guided_scene  # noqa: E402
 
 DEFAULT_SCENES = [
     "scenes/cbox/cbox.xml",
@@ -36,12 +41,16 @@ DEFAULT_SCENES = [
 def render(args, scene, ref, integrator, seed):
     """(true relMSE without the reference's noise, CPU seconds) of one render."""
     stem = os.path.splitext(os.path.basename(scene))[0]
+    override = ("--integrator", integrator)
+    if integrator == "path_guided" and args.min_gain is not None:
+        scene = guided_scene(scene, os.path.join(args.out, "guided-" + stem), args.min_gain)
+        override = ()
     run_dir = os.path.join(args.out, "runs")
     os.makedirs(run_dir, exist_ok=True)
     out = os.path.join(run_dir, f"{stem}-{integrator}-seed{seed}.exr")
     csv_path = out[: -len(".exr")] + ".csv"
     et.run([args.bin, "render", scene, "--resolution", f"{args.res}x{args.res}", "--spp", str(args.spp),
-            "--seed", str(seed), "--integrator", integrator, "--threads", str(args.threads),
+            "--seed", str(seed), *override, "--threads", str(args.threads),
             "--reference", ref, "--log", csv_path, "-o", out])
     meta, rows = et.read_log(csv_path)
     self_noise = float(meta.get("reference_self_relmse") or 0.0)
@@ -59,6 +68,7 @@ def main():
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--ref-spp", type=int, default=8192)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--min-gain", type=float, default=None)
     args = ap.parse_args()
     args.ref_sampler = "independent"
 
@@ -79,8 +89,9 @@ def main():
             f"| {med([r[1] for r in res['path_mis']]):.2f} | {med([r[1] for r in res['path_guided']]):.2f} "
             f"| {med(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) |")
     table = "\n".join(lines) + "\n"
-    note = (f"\n{args.res}x{args.res}, {args.spp} spp, {args.seeds} seeds, {args.threads} threads; references "
-            f"path_mis at {args.ref_spp} spp (their own noise taken off).\n")
+    gain = "" if args.min_gain is None else f", path_guided with minGain {args.min_gain:g}"
+    note = (f"\n{args.res}x{args.res}, {args.spp} spp, {args.seeds} seeds, {args.threads} threads{gain}; "
+            f"references path_mis at {args.ref_spp} spp (their own noise taken off).\n")
     with open(os.path.join(args.out, "table.md"), "w") as f:
         f.write(table + note)
     sys.stdout.write(table + note)

@@ -16,7 +16,6 @@ import argparse
 import json
 import os
 import re
-import shutil
 import sys
 import time
 
@@ -24,6 +23,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, os.path.join(REPO, "tests", "integration"))
 import farm_harness  # noqa: E402
+from guided_scene import guided_scene  # noqa: E402
 
 LEARNT = re.compile(r"job=(\S+) event=guide-learnt iteration=(\d+)/(\d+) guide_bytes=(\d+) "
                     r"statistics_bytes=(\d+) job_seconds=([0-9.]+) seconds=([0-9.]+)")
@@ -37,30 +37,14 @@ def peak_mib(pid):
     return None
 
 
-def guided_scene(f, a):
-    """A copy of the scene's folder whose scene names path_guided with minGain a.min_gain."""
-    folder = f.path("guided-scene")
-    shutil.copytree(os.path.dirname(os.path.abspath(a.scene)), folder)
-    xml = open(a.scene).read()
-    guided = ('<integrator type="path_guided"><float name="minGain" value="%g"/></integrator>'
-              % a.min_gain)
-    xml, n = re.subn(r"<integrator[^>]*/>|<integrator.*?</integrator>", guided, xml, count=1,
-                     flags=re.S)
-    if n != 1:
-        sys.exit("%s: no <integrator> element to replace" % a.scene)
-    path = os.path.join(folder, os.path.basename(a.scene))
-    with open(path, "w") as out:
-        out.write(xml)
-    return path
-
-
 def run_job(f, a, integrator, seed):
     """One job on two fresh workers: its record, its wall time and the workers' peak memory."""
     for name in ("w1", "w2"):
         f.start_worker(name + integrator, threads=1)
     t0 = time.time()
     # The guided scene names its integrator: an --integrator override would take its defaults.
-    scene, override = ((guided_scene(f, a), ()) if integrator == "path_guided" else
+    scene, override = ((guided_scene(a.scene, f.path("guided-scene"), a.min_gain), ())
+                       if integrator == "path_guided" else
                        (a.scene, ("--integrator", integrator)))
     job, _ = f.submit(scene, "--spp", a.spp, "--seed", seed, "--resolution", a.resolution,
                       *override, "-o", f.path(integrator + ".exr"), wait=True)
