@@ -16,6 +16,9 @@ Each scene stresses the estimate in its own way; all are path_mis, 128x128, 8 sp
 - tiny-light-glass.xml: a light of 1% of the Cornell box light's area, same power, right
   above a glass ball: its caustic on the floor is only found by BSDF sampling through the
   glass, so the image has heavy tails.
+- shaded-light.xml: the diffuse Cornell room whose light shines onto a shade just below it:
+  the room is lit only by what the shade and the ceiling around it send back, which light
+  sampling never reaches (light a guided path tracer is meant to find).
 
 The rooms span x in [-1, 1], y in [0, 2], z in [-1, 1]. Walls face inwards, emitters face
 where their light goes (the area emitter is one-sided).
@@ -131,6 +134,10 @@ def main():
     write_quads("light-cbox.obj", ceiling_light(CBOX_LIGHT_SIDE), "Ceiling light as in scenes/cbox, facing down")
     write_quads("light-small.obj", ceiling_light(small), f"Small ceiling light, side {small}, facing down")
     write_quads("light-tiny.obj", ceiling_light(tiny), f"Tiny ceiling light, side {tiny}, facing down")
+    shade, sy = 0.4, 1.9
+    write_quads("light-shade.obj", [([(-shade, sy, -shade), (shade, sy, -shade), (shade, sy, shade),
+                                      (-shade, sy, shade)], (0, 1, 0))],
+                f"A shade under the ceiling light, y = {sy}, side {2 * shade}, facing up")
 
     # Window: an opening in the left wall; its emitter stands outside, twice its size.
     wy0, wy1, wz0, wz1 = 1.1, 1.5, -0.7, -0.3
@@ -165,6 +172,10 @@ def main():
                 "a light of 1% of the Cornell box light's area, same power, above a glass ball (heavy tails)",
                 room + [("left.obj", RED), ("glass-under-light.obj", GLASS),
                         ("light-tiny.obj", emitter(same_power(tiny)))])
+    write_scene("shaded-light.xml",
+                "the diffuse Cornell room with a shade under its light (indirect light only)",
+                room + [("left.obj", RED), ("sphere-left.obj", WHITE), ("sphere-right.obj", WHITE),
+                        ("light-shade.obj", WHITE), ("light-cbox.obj", emitter(CBOX_LIGHT_RADIANCE))])
 
 
 if __name__ == "__main__":
