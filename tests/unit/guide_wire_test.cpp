@@ -607,19 +607,32 @@ std::string guidedParams(const GuidedSetup& g) {
         g.trainingBudget, g.minGain);
 }
 
-std::shared_ptr<Scene> guidedBox(const GuidedSetup& g = {}) {
+// The box with the integrator element `integrator`.
+std::shared_ptr<Scene> box(const std::string& integrator) {
     const std::string meshes = testscenes::causticBoxMeshes();
     const std::string xml = fmt::format(
-        "<scene>\n<integrator type=\"path_guided\">{}</integrator>\n"
+        "<scene>\n{}\n"
         "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
         "<integer name=\"width\" value=\"{}\"/><integer name=\"height\" value=\"{}\"/>"
         "<transform name=\"toWorld\"><lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/>"
         "</transform><rfilter type=\"gaussian\"/></camera>\n"
         "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"{}\"/></sampler>\n"
         "{}</scene>\n",
-        guidedParams(g), kRes, kRes, kSpp, meshes);
+        integrator, kRes, kRes, kSpp, meshes);
     return std::static_pointer_cast<Scene>(
         loadSceneString(xml, "guided-farm.xml", std::string(TESSERA_SCENES_DIR) + "/cbox"));
+}
+
+std::shared_ptr<Scene> guidedBox(const GuidedSetup& g = {}) {
+    return box("<integrator type=\"path_guided\">" + guidedParams(g) + "</integrator>");
+}
+
+// A local render's training options for the box.
+TrainingOptions localTraining() {
+    TrainingOptions to;
+    to.tileSize = kTile;
+    to.seed = kSeed;
+    return to;
 }
 
 // The coordinator's reading of the same parameters (guide_config.h).
@@ -725,10 +738,7 @@ TEST(GuidedFarm, TrainingUnitByUnitGivesTheLocalImageBitForBit) {
     ASSERT_EQ(tiles.size(), 9u);
     const SampleRange image{0, kSpp};
 
-    TrainingOptions to;
-    to.tileSize = kTile;
-    to.seed = kSeed;
-    const TrainingResult trained = trainIntegrator(*scene, kSpp, to);
+    const TrainingResult trained = trainIntegrator(*scene, kSpp, localTraining());
     ASSERT_EQ(trained.iterations, 3u);
     EXPECT_FALSE(trained.ended);
     std::vector<WeightedTile> local(tiles.size());
@@ -770,10 +780,7 @@ TEST(GuidedFarm, AGuideThatDoesNotPayIsLeftOutAlike) {
     const Trainable& t = *farmScene->integrator()->trainable();
     const auto tiles = makeTiles(kRes, kRes, kTile);
     const SampleRange image{0, kSpp};
-    TrainingOptions to;
-    to.tileSize = kTile;
-    to.seed = kSeed;
-    const TrainingResult trained = trainIntegrator(*scene, kSpp, to);
+    const TrainingResult trained = trainIntegrator(*scene, kSpp, localTraining());
     EXPECT_EQ(trained.planned, 5u);
     EXPECT_TRUE(trained.ended);
     EXPECT_EQ(trained.iterations, kFirstJudged + 1);
@@ -784,31 +791,22 @@ TEST(GuidedFarm, AGuideThatDoesNotPayIsLeftOutAlike) {
     EXPECT_EQ(f.iterations, trained.iterations);
     EXPECT_FALSE(f.guide.learnt());
 
-    auto pathMis = loadSceneString(
-        "<scene><integrator type=\"path_mis\"/>"
-        "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
-        "<integer name=\"width\" value=\"48\"/><integer name=\"height\" value=\"48\"/>"
-        "<transform name=\"toWorld\"><lookat origin=\"0,1,3.7\" target=\"0,1,0\" up=\"0,1,0\"/>"
-        "</transform><rfilter type=\"gaussian\"/></camera>"
-        "<sampler type=\"independent\"><integer name=\"sampleCount\" value=\"16\"/></sampler>" +
-            testscenes::causticBoxMeshes() + "</scene>",
-        "path-mis.xml", std::string(TESSERA_SCENES_DIR) + "/cbox");
+    auto pathMis = box("<integrator type=\"path_mis\"/>");
     auto sampler = scene->sampler()->clone();
     const Units farm = renderUnits(*farmScene, t, *f.state, tiles, image, kSeed, 0, false);
     for (size_t i = 0; i < tiles.size(); ++i) {
         WeightedTile local, mis;
         renderTile(*scene, tiles[i], image, kSeed, *sampler, local);
-        renderTile(*std::static_pointer_cast<Scene>(pathMis), tiles[i], image, kSeed, *sampler,
-                   mis);
+        renderTile(*pathMis, tiles[i], image, kSeed, *sampler, mis);
         EXPECT_TRUE(sameTile(local, farm.tiles[i])) << i;
         EXPECT_TRUE(sameTile(local, mis)) << i;
     }
     // With the guide kept, the same samples give other bits.
     auto kept = guidedBox({2.0f, 0.0f});
-    trainIntegrator(*kept, kSpp, to);
+    trainIntegrator(*kept, kSpp, localTraining());
     WeightedTile guided, mis;
     renderTile(*kept, tiles[4], image, kSeed, *sampler, guided);
-    renderTile(*std::static_pointer_cast<Scene>(pathMis), tiles[4], image, kSeed, *sampler, mis);
+    renderTile(*pathMis, tiles[4], image, kSeed, *sampler, mis);
     EXPECT_FALSE(sameTile(guided, mis));
 }
 
