@@ -33,14 +33,16 @@ int status(const StatusArgs& a) {
                    j.spp(), j.seed(), j.integrator_name(), j.priority());
         fmt::print("units      {} tiles of {} px x {} passes = {}\n", j.tiles(), j.tile_size(),
                    j.passes(), j.units_total());
-        if (j.training_iterations() > 0)
+        if (j.training_iterations() > 0 && j.training_guide_left_out())
+            fmt::print(
+                "training   {} iterations run, {:.2f} CPU-s (before the image's units); the last "
+                "one's guide did not pay: the image renders without a guide\n",
+                j.training_iterations_done(), j.training_cpu_seconds());
+        else if (j.training_iterations() > 0)
             fmt::print(
                 "training   {} of {} iterations learnt, {:.2f} CPU-s (before the image's "
-                "units){}\n",
-                j.training_iterations_done(), j.training_iterations(), j.training_cpu_seconds(),
-                j.training_guide_left_out()
-                    ? "; the guide did not pay: the image renders without it"
-                    : "");
+                "units)\n",
+                j.training_iterations_done(), j.training_iterations(), j.training_cpu_seconds());
         fmt::print("progress   {} ({} leased)\n", progressText(j), j.units_leased());
         std::string time = fmt::format(
             "submitted {} ago", formatSeconds(std::max(0.0, farm::nowUnix() - j.submitted_unix())));

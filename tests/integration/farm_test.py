@@ -386,7 +386,7 @@ def case_guided_left_out(f):
     same_image(f, f.path("farm.exr"), f.path("path_mis.exr"))
     check(guided_job_record(f, job, iterations=3), "the guide should have been left out")
     r = f.tessera("status", job, check_rc=0)
-    check("the guide did not pay" in r.stdout, "status: %r" % r.stdout)
+    check("guide did not pay" in r.stdout, "status: %r" % r.stdout)
 
 
 def case_guided_worker_killed(f):

@@ -692,6 +692,7 @@ struct FarmTraining {
     Guide guide = Guide::first();
     size_t iterations = 0;
     bool ended = false;
+    double ratio = -1;  // the last iteration's GuideStats::momentRatio
     size_t statsBytes = 0;
 };
 FarmTraining trainOnFarm(const Scene& farmScene, const GuideConfig& config,
@@ -712,6 +713,7 @@ FarmTraining trainOnFarm(const Scene& farmScene, const GuideConfig& config,
         }
         f.iterations = k + 1;
         first = range.end;
+        f.ratio = stats->momentRatio();
         if (!keepsGuide(config, k, *stats)) {
             f.ended = true;
             f.guide = Guide::first();
@@ -789,7 +791,9 @@ TEST(GuidedFarm, AGuideThatDoesNotPayIsLeftOutAlike) {
     const FarmTraining f = trainOnFarm(*farmScene, farmConfig(setup), tiles);
     EXPECT_TRUE(f.ended);
     EXPECT_EQ(f.iterations, trained.iterations);
-    EXPECT_FALSE(f.guide.learnt());
+    // The local render judged the guide by the farm's figure.
+    const std::string gain = fmt::format("by {:.1f}%", 100 * (1 - f.ratio));
+    EXPECT_NE(trained.why.find(gain), std::string::npos) << trained.why << " vs " << gain;
 
     auto pathMis = box("<integrator type=\"path_mis\"/>");
     auto sampler = scene->sampler()->clone();

@@ -27,9 +27,12 @@ std::shared_ptr<Scene> smallBox(const std::string& integrator, const std::string
         meshes += std::string("<mesh type=\"obj\"><string name=\"filename\" value=\"meshes/") + m +
                   ".obj\"/><bsdf type=\"diffuse\"><color name=\"albedo\" value=\"0.6 0.5 "
                   "0.4\"/></bsdf></mesh>\n";
+    // path_guided keeps its guide whatever it gains, so that its guided paths are compared.
+    const std::string keep =
+        integrator == "path_guided" ? "<float name=\"minGain\" value=\"0\"/>" : "";
     std::string xml =
-        "<scene>\n<integrator type=\"" + integrator +
-        "\"/>\n"
+        "<scene>\n<integrator type=\"" + integrator + "\">" + keep +
+        "</integrator>\n"
         "<camera type=\"perspective\"><float name=\"fov\" value=\"38\"/>"
         "<integer name=\"width\" value=\"64\"/><integer name=\"height\" value=\"64\"/>"
         "<transform name=\"toWorld\">"

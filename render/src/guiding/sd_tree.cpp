@@ -284,20 +284,26 @@ double FixedSum::value() const {
            kFixedScale;
 }
 
-GuideStats::GuideStats(SDLayout layout)
+GuideStats::GuideStats(SDLayout layout, bool withPrior)
     : layout_(std::move(layout)), digest_(layoutDigestOf(layout_)) {
     for (int a = 0; a < 3; ++a) lo_[a] = kInfinity, hi_[a] = -kInfinity;
     const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
     cells_ = std::make_unique<FixedSum[]>(cells);
     count_ = std::make_unique<std::atomic<uint64_t>[]>(leaves);
-    prior_.assign(cells, 0.0);
+    if (withPrior) prior_.assign(cells, 0.0);
     moments_ = std::make_unique<FixedSum[]>(leaves * kFractions);
     fractionRecords_ = std::make_unique<std::atomic<uint64_t>[]>(leaves);
     for (size_t i = 0; i < leaves; ++i) count_[i] = 0, fractionRecords_[i] = 0;
 }
 
 std::unique_ptr<GuideStats> GuideStats::sameLayout(const GuideStats& o) {
-    return std::unique_ptr<GuideStats>(new GuideStats(o.layout_));
+    return std::unique_ptr<GuideStats>(new GuideStats(o.layout_, false));
+}
+
+size_t GuideStats::bytes() const {
+    const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
+    return layout_.bytes() + cells * sizeof(FixedSum) + prior_.size() * sizeof(double) +
+           leaves * (2 * sizeof(std::atomic<uint64_t>) + kFractions * sizeof(FixedSum));
 }
 
 std::unique_ptr<GuideStats> GuideStats::next(const Guide& g, const GuideParams& p) {

@@ -44,6 +44,7 @@
 #include <tbb/enumerable_thread_specific.h>
 
 #include <algorithm>
+#include <atomic>
 
 #include "tessera/render/guiding/guide_config.h"
 #include "tessera/render/guiding/guide_wire.h"
@@ -95,8 +96,15 @@ public:
     std::unique_ptr<Guide> guide;
     std::unique_ptr<GuideStats> stats;  // set while an iteration trains
     double lastRatio_ = -1;             // the last iteration's GuideStats::momentRatio
-    // Each render thread's records of the iteration (added to `stats` when it ends).
-    mutable tbb::enumerable_thread_specific<std::unique_ptr<GuideStats>> threadStats_;
+    // Each render thread's records of the iteration (added to `stats` when it ends), while
+    // the copies take at most kThreadStatsBytes together; threads beyond record into `stats`.
+    struct ThreadStats {
+        std::unique_ptr<GuideStats> stats;
+        bool shared = false;
+    };
+    static constexpr size_t kThreadStatsBytes = size_t(256) << 20;
+    mutable tbb::enumerable_thread_specific<ThreadStats> threadStats_;
+    mutable std::atomic<size_t> threadStatsBytes_{0};
 
     void startTraining() override {
         guide = std::make_unique<Guide>(Guide::first());
@@ -109,14 +117,16 @@ public:
     void beginIteration(size_t) override {
         stats = GuideStats::next(*guide, config.params);
         threadStats_.clear();
+        threadStatsBytes_ = 0;
     }
     bool endIteration(size_t k, uint64_t spp) override {
         bool goOn = true;
         // The threads' records, whole: integer sums, the same in any order.
         if (spp > 0)
-            for (const std::unique_ptr<GuideStats>& t : threadStats_)
-                if (t) stats->add(*t);
+            for (const ThreadStats& t : threadStats_)
+                if (t.stats) stats->add(*t.stats);
         threadStats_.clear();
+        threadStatsBytes_ = 0;
         if (spp > 0) {
             goOn = keepsGuide(config, k, *stats);
             lastRatio_ = stats->momentRatio();
@@ -167,9 +177,16 @@ public:
     GuideStats* statsHere() const {
         if (tGuideBinding.owner == this) return tGuideBinding.stats;
         if (!stats) return nullptr;
-        std::unique_ptr<GuideStats>& mine = threadStats_.local();
-        if (!mine) mine = GuideStats::sameLayout(*stats);
-        return mine.get();
+        ThreadStats& mine = threadStats_.local();
+        if (!mine.stats && !mine.shared) {
+            // A copy of its own while the copies stay within the bound, else the shared ones.
+            const size_t b = stats->bytes();
+            if (threadStatsBytes_.fetch_add(b) + b <= kThreadStatsBytes)
+                mine.stats = GuideStats::sameLayout(*stats);
+            else
+                mine.shared = true;
+        }
+        return mine.shared ? stats.get() : mine.stats.get();
     }
 
 private:

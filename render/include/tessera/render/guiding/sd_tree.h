@@ -155,10 +155,12 @@ public:
     // spatial leaves and cube as g's. Each spatial leaf's directional nodes follow one another,
     // the leaves' in the order of the leaves.
     static std::unique_ptr<GuideStats> next(const Guide& g, const GuideParams& p);
-    // Empty statistics laid out as `o` (no carried-over energy): what one render thread
-    // records into before its sums are added to o's (add()), so that threads do not contend
-    // for the cells they share.
+    // Empty statistics laid out as `o`, without carried-over energy (prior() is not to be
+    // read): what one render thread records into before its sums are added to o's (add()),
+    // so that threads do not contend for the cells they share.
     static std::unique_ptr<GuideStats> sameLayout(const GuideStats& o);
+    // The bytes these statistics take (layout, sums, counts, carried-over energy).
+    size_t bytes() const;
 
     // One record: radiance `value` (luminance over the density of d) arriving at p from d.
     // Thread-safe; the totals do not depend on the order of the calls.
@@ -220,7 +222,7 @@ public:
 
 private:
     friend void addStats(GuideStats&, std::string_view, const StatsExpectation&);
-    explicit GuideStats(SDLayout layout);
+    explicit GuideStats(SDLayout layout, bool withPrior = true);
     // Widens the bounds to hold p (points with a coordinate that is not finite are left out).
     void extend(const Point3f& p);
     void extend(const Point3f& lo, const Point3f& hi);
