@@ -125,19 +125,24 @@ uint32_t SDLayout::leafOf(const Point3f& p) const {
             float v = (coord(p, a) - coord(origin, a)) / size;
             q[a] = std::isfinite(v) ? std::clamp(v, 0.0f, 0x1.fffffep-1f) : 0.0f;
         }
+    // The walk is a chain of dependent loads, and which half a point falls in is as good as
+    // random from one node to the next: the coordinates stay in registers and the halves are
+    // chosen without branches. 2v and 2v - 1 are exact in float for v in [0, 1) and stay
+    // below 1.
+    float x = q[0], y = q[1], z = q[2];
     uint32_t n = 0;
-    while (space[n].child[0] != 0) {
+    for (;;) {
         const SpaceNode& s = space[n];
-        float& v = q[s.axis];
-        if (v < 0.5f) {
-            v *= 2;
-            n = s.child[0];
-        } else {
-            v = std::min(2 * v - 1, 0x1.fffffep-1f);
-            n = s.child[1];
-        }
+        if (s.child[0] == 0) return s.leaf;
+        const uint32_t a = s.axis;
+        const float v = a == 0 ? x : (a == 1 ? y : z);
+        const uint32_t upper = v >= 0.5f;
+        const float w = 2 * v - float(upper);
+        x = a == 0 ? w : x;
+        y = a == 1 ? w : y;
+        z = a == 2 ? w : z;
+        n = s.child[upper];
     }
-    return space[n].leaf;
 }
 
 void SDLayout::cellOf(uint32_t root, Point2f p, uint32_t& node, uint32_t& quadrant) const {
