@@ -56,6 +56,23 @@ TEST(SDTree, SquareMappingRoundTrips) {
     }
 }
 
+// The mapping's arctangent agrees with libm's to a few float ulp of pi over every quadrant,
+// the axes and the signed zeros.
+TEST(SDTree, ItsArctangentIsLibms) {
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-1, 1);
+    double worst = 0;
+    for (int i = 0; i < 1000000; ++i) {
+        const float y = u(rng), x = u(rng);
+        worst =
+            std::max(worst, std::abs(double(guideAtan2(y, x)) - std::atan2(double(y), double(x))));
+    }
+    EXPECT_LT(worst, 1e-6) << worst;
+    for (float y : {0.0f, -0.0f, 1.0f, -1.0f, 1e-30f, -1e-30f})
+        for (float x : {0.0f, -0.0f, 1.0f, -1.0f, 1e-30f, -1e-30f})
+            EXPECT_NEAR(guideAtan2(y, x), std::atan2(y, x), 1e-6) << y << " " << x;
+}
+
 TEST(SDTree, AnEmptyGuideHasNoDistribution) {
     Guide g = Guide::first();
     EXPECT_FALSE(g.hasEnergy(g.leafOf(Point3f(0.0f))));

@@ -102,9 +102,30 @@ uint64_t layoutDigestOf(const SDLayout& L) {
 
 }  // namespace
 
+float guideAtan2(float y, float x) {
+    // Cephes' single-precision arctangent (a few ulp from libm's) without branches: the guide
+    // maps every direction it samples, weighs or records, and libm's atan2 took a tenth of a
+    // guided render. The ratio of the smaller to the larger magnitude is in [0, 1], reduced
+    // to [-tan(pi/8), tan(pi/8)] once.
+    const float ax = std::abs(x), ay = std::abs(y);
+    const float hi = std::max(ax, ay), lo = std::min(ax, ay);
+    const float t = hi > 0 ? lo / hi : 0.0f;
+    const bool reduce = t > 0.41421356237309503f;
+    const float a = reduce ? (t - 1) / (t + 1) : t;
+    const float z = a * a;
+    float r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z -
+               3.33329491539e-1f) *
+                  z * a +
+              a;
+    r += reduce ? 0.78539816339744831f : 0.0f;
+    r = ay > ax ? 1.57079632679489662f - r : r;
+    r = std::signbit(x) ? 3.14159265358979324f - r : r;
+    return std::signbit(y) ? -r : r;
+}
+
 Point2f directionToSquare(const Vector3f& d) {
     float cosTheta = std::clamp(d.z, -1.0f, 1.0f);
-    float phi = std::atan2(d.y, d.x);
+    float phi = guideAtan2(d.y, d.x);
     if (phi < 0) phi += 2 * kPi;
     float x = (cosTheta + 1) * 0.5f, y = phi * (0.5f * kInvPi);
     // Keep both in [0, 1): the cells are half-open.

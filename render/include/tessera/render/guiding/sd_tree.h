@@ -58,6 +58,8 @@ struct GuideParams {
 
 // Where the sphere of directions meets the unit square, both ways.
 Point2f directionToSquare(const Vector3f& d);
+// atan2(y, x) in [-pi, pi], within a few ulp of libm's, for directionToSquare.
+float guideAtan2(float y, float x);
 Vector3f squareToDirection(Point2f p);
 
 // The shape of an SD-tree, without its values.
