@@ -104,9 +104,9 @@ uint64_t layoutDigestOf(const SDLayout& L) {
 
 float guideAtan2(float y, float x) {
     // Cephes' single-precision arctangent (a few ulp from libm's) without branches: the guide
-    // maps every direction it samples, weighs or records, and libm's atan2 took a tenth of a
-    // guided render. The ratio of the smaller to the larger magnitude is in [0, 1], reduced
-    // to [-tan(pi/8), tan(pi/8)] once.
+    // maps every direction it samples, weighs or records, so this sits on the guided paths'
+    // hot path, where libm's call and its branches cost. The ratio of the smaller to the
+    // larger magnitude is in [0, 1], reduced to [-tan(pi/8), tan(pi/8)] once.
     const float ax = std::abs(x), ay = std::abs(y);
     const float hi = std::max(ax, ay), lo = std::min(ax, ay);
     const float t = hi > 0 ? lo / hi : 0.0f;

@@ -99,7 +99,7 @@ public:
     const SDLayout& layout() const { return layout_; }
     uint32_t leafOf(const Point3f& p) const { return layout_.leafOf(p); }
     bool hasEnergy(uint32_t leaf) const { return total_[leaf] > 0; }
-    // Whether some leaf has energy: a guide without any samples nothing but the BSDF.
+    // Whether some leaf has energy: a guide without energy samples nothing but the BSDF.
     bool learnt() const { return learnt_; }
     // The BSDF fraction leaf `leaf` learnt (GuideStats::recordFraction), else `fallback`.
     float bsdfFraction(uint32_t leaf, float fallback) const {
@@ -217,9 +217,9 @@ public:
     // The learnt fraction of leaf `leaf`: 0 with too few records.
     float bestFraction(uint32_t leaf) const;
     // Over the leaves that learn a fraction: the sum of their second moments under the
-    // fractions they learn, over the same under the BSDF alone (fraction 1). It estimates
-    // what guiding these leaves as learnt leaves of the guided vertices' second moment
-    // (1: nothing gained). Negative when no leaf learns a fraction.
+    // fractions they learn, over the same under the BSDF alone (fraction 1). It estimates the
+    // share of the guided vertices' second moment that is left when those leaves sample with
+    // their learnt fractions (1: nothing gained). Negative when no leaf learns a fraction.
     double momentRatio() const;
 
 private:
