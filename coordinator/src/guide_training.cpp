@@ -146,8 +146,9 @@ std::optional<GuideTraining::Learning> GuideTraining::beginLearning() {
 
 GuideTraining::Learnt GuideTraining::learnGuide(const Learning& l) {
     Learnt out;
-    out.kept = keepsGuide(l.config, l.iteration, *l.stats);
-    out.gain = 1 - l.stats->momentRatio();
+    const double ratio = l.stats->momentRatio();
+    out.kept = keepsGuide(l.config, l.iteration, ratio);
+    out.gain = 1 - ratio;
     if (!out.kept) return out;
     out.guide = std::make_unique<Guide>(learn(*l.stats, l.spp, l.config.params));
     out.bytes = std::make_shared<const std::string>(saveGuide(*out.guide));

@@ -210,19 +210,19 @@ TEST(SDTree, TheMomentRatioSaysWhetherTheGuidePays) {
     for (int i = 0; i < 300; ++i) s->recordFraction(Point3f(0.5f), 1.0f, 1.0f, 4.0f);
     EXPECT_NEAR(s->momentRatio(), 1 / 3.7, 1e-3);
     GuideConfig c;  // minGain 0.3
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged, *s));
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, s->momentRatio()));
     auto poor = GuideStats::next(Guide::first(), params);
     for (int i = 0; i < 300; ++i) poor->recordFraction(Point3f(0.5f), 1.0f, 1.0f, 0.25f);
     EXPECT_DOUBLE_EQ(poor->momentRatio(), 1.0);  // the BSDF alone is best: nothing gained
-    EXPECT_FALSE(keepsGuide(c, kFirstJudged, *poor));
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged - 1, *poor));  // too early to judge
+    EXPECT_FALSE(keepsGuide(c, kFirstJudged, poor->momentRatio()));
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged - 1, poor->momentRatio()));  // too early to judge
     c.minGain = 0;
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged, *poor));  // always kept
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, poor->momentRatio()));  // always kept
     // A gain just below minGain does not pay; just above, it does.
     c.minGain = 0.73f;
-    EXPECT_FALSE(keepsGuide(c, kFirstJudged, *s));
+    EXPECT_FALSE(keepsGuide(c, kFirstJudged, s->momentRatio()));
     c.minGain = 0.72f;
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged, *s));
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, s->momentRatio()));
 }
 
 // Values that are not finite or not positive are counted as records but add no energy.

@@ -64,12 +64,11 @@ std::vector<uint64_t> trainingSchedule(const GuideConfig& c, uint64_t imageSpp) 
     return s;
 }
 
-bool keepsGuide(const GuideConfig& c, size_t k, const GuideStats& stats) {
+bool keepsGuide(const GuideConfig& c, size_t k, double momentRatio) {
     if (k < kFirstJudged || c.minGain <= 0) return true;
-    const double ratio = stats.momentRatio();
     // No leaf saw enough guided vertices to learn a fraction: nothing to judge by yet.
-    if (ratio < 0) return true;
-    return 1 - ratio >= double(c.minGain);
+    if (momentRatio < 0) return true;
+    return 1 - momentRatio >= double(c.minGain);
 }
 
 bool setGuideParameter(GuideConfig& c, std::string_view name, double value, std::string* why) {

@@ -128,8 +128,8 @@ public:
         threadStats_.clear();
         threadStatsBytes_ = 0;
         if (spp > 0) {
-            goOn = keepsGuide(config, k, *stats);
             lastRatio_ = stats->momentRatio();
+            goOn = keepsGuide(config, k, lastRatio_);
             guide = std::make_unique<Guide>(goOn ? learn(*stats, double(spp), config.params)
                                                  : Guide::first());
         }
@@ -173,6 +173,11 @@ public:
     // training starts).
     const Guide* guideHere() const {
         return tGuideBinding.owner == this ? tGuideBinding.guide : guide.get();
+    }
+    // Whether renders on this thread record (as statsHere() would say, without making the
+    // thread's copy).
+    bool recordsHere() const {
+        return tGuideBinding.owner == this ? tGuideBinding.stats != nullptr : stats != nullptr;
     }
     GuideStats* statsHere() const {
         if (tGuideBinding.owner == this) return tGuideBinding.stats;
@@ -298,7 +303,7 @@ public:
         const Guide* g = trainer_->guideHere();
         return {g && g->learnt() ? g : nullptr, bsdfFraction_, learnFraction_};
     }
-    bool scalarOnly() const override { return trainer_->statsHere() != nullptr; }
+    bool scalarOnly() const override { return trainer_->recordsHere(); }
 
     Color3f Li(const Scene& scene, Sampler& sampler, const Ray3f& cameraRay) const override;
 

@@ -27,10 +27,10 @@ struct GuideConfig {
 // 3 spp of records, too few to say what a guide of the region can do.
 inline constexpr size_t kFirstJudged = 2;
 
-// Whether the guide iteration `k` rendered with is kept (its statistics `stats`): false ends
-// the training, and the image renders without a guide. The farm's coordinator and the local
-// trainer decide alike.
-bool keepsGuide(const GuideConfig& c, size_t k, const GuideStats& stats);
+// Whether the guide iteration `k` rendered with is kept, from `momentRatio`, that iteration's
+// GuideStats::momentRatio(): false ends the training, and the image renders without a guide.
+// The farm's coordinator and the local trainer decide alike.
+bool keepsGuide(const GuideConfig& c, size_t k, double momentRatio);
 
 // path_guided's parameters that shape the training, by their XML names: the coordinator and
 // the integrator read exactly these (setGuideParameter).
