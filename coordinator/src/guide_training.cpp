@@ -141,13 +141,14 @@ GuideTraining::Outcome GuideTraining::accept(uint32_t u, std::string_view bytes,
 std::optional<GuideTraining::Learning> GuideTraining::beginLearning() {
     if (!complete_ || learning_ || released_ || done()) return std::nullopt;
     learning_ = true;
-    return Learning{stats_, double(schedule_[iteration_]), config_, iteration_};
+    return Learning{stats_, double(schedule_[iteration_]), config_, iteration_,
+                    uint32_t(schedule_.size())};
 }
 
 GuideTraining::Learnt GuideTraining::learnGuide(const Learning& l) {
     Learnt out;
     const double ratio = l.stats->momentRatio();
-    out.kept = keepsGuide(l.config, l.iteration, ratio);
+    out.kept = keepsGuide(l.config, l.iteration, l.planned, ratio);
     out.gain = 1 - ratio;
     if (!out.kept) return out;
     out.guide = std::make_unique<Guide>(learn(*l.stats, l.spp, l.config.params));

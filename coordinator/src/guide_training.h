@@ -101,6 +101,7 @@ public:
         double spp = 0;
         GuideConfig config;
         uint32_t iteration = 0;
+        uint32_t planned = 0;  // the schedule's iterations
     };
     // kept false: the guide did not pay (keepsGuide), no guide was learnt, and the training
     // ends. gain: what the iteration's statistics said the guide cuts (1 - momentRatio).

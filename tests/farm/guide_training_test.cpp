@@ -190,6 +190,72 @@ TEST(GuideTrainingLearning, OnceAndOnlyIntoTheIterationItWasFor) {
     EXPECT_EQ(ended.iterationsDone(), 0u);
 }
 
+// A guide that does not pay ends the training where the local trainer ends it: a schedule too
+// short to reach kFirstJudged is judged at its last iteration, and the image then carries no
+// guide; with minGain 0 the same statistics keep it.
+TEST(GuideTrainingLearning, AShortTrainingIsJudgedAtItsLastIteration) {
+    GuideParams params;
+    params.spatialThreshold = 12000;
+    params.directionalThreshold = 0.01f;
+    params.maxBytes = size_t(16) << 20;
+    v1::GuideFacts f;
+    f.set_training_spp(1);
+    f.set_training_budget(0.125f);  // 32 spp: iterations of 1 and 2 spp
+    f.set_spatial_threshold(params.spatialThreshold);
+    f.set_directional_threshold(double(params.directionalThreshold));
+    f.set_max_guide_bytes(params.maxBytes);
+    job::UnitLayout image;
+    image.width = 64;
+    image.height = 32;
+    image.tileSize = 32;
+    image.spp = 32;
+    // Every unit's statistics, laid out from the guide it renders with, say that the BSDF
+    // alone samples best: the guide gains nothing.
+    auto trainIteration = [&](GuideTraining& t) {
+        while (t.hasPending()) {
+            const uint32_t u = t.take();
+            v1::WorkUnit wu;
+            t.describeUnit(u, &wu);
+            Guide g = Guide::first();
+            if (wu.guide().has_digest()) {
+                auto blob = t.blob(farm::fromProto(wu.guide().digest()));
+                ASSERT_TRUE(blob);
+                g = loadGuide(*blob);
+            }
+            auto stats = GuideStats::next(g, params);
+            for (int i = 0; i < 300; ++i) {
+                stats->record(Point3f(0, 0, 0), Vector3f(0, 0, 1), 1.0f);
+                stats->recordFraction(Point3f(0, 0, 0), 1.0f, 1.0f, 0.25f);
+            }
+            std::string why;
+            bool complete = false;
+            const uint64_t spp = wu.sample_end() - wu.sample_begin();
+            ASSERT_EQ(t.accept(u, saveStats(*stats, wu.guide().iteration(), 32 * 32 * spp), &why,
+                               &complete),
+                      GuideTraining::Outcome::Taken)
+                << why;
+        }
+        std::optional<GuideTraining::Learning> l = t.beginLearning();
+        ASSERT_TRUE(l);
+        ASSERT_TRUE(t.install(*l, GuideTraining::learnGuide(*l)));
+    };
+    for (const float minGain : {0.3f, 0.0f}) {
+        f.set_min_gain(minGain);
+        GuideTraining t(f, image);
+        ASSERT_EQ(t.iterations(), 2u);
+        trainIteration(t);  // the first renders with no guide learnt: not judged
+        EXPECT_FALSE(t.guideLeftOut());
+        EXPECT_FALSE(t.done());
+        trainIteration(t);
+        EXPECT_TRUE(t.done());
+        EXPECT_EQ(t.iterationsDone(), 2u);
+        EXPECT_EQ(t.guideLeftOut(), minGain > 0) << minGain;
+        v1::WorkUnit wu;
+        t.describeImageUnit(&wu);
+        EXPECT_EQ(wu.guide().has_digest(), minGain == 0) << minGain;
+    }
+}
+
 TEST_F(GuideTrainingTest, OtherIntegratorsCarryNoGuide) {
     start();
     submit(0, 4, 1);

@@ -714,7 +714,7 @@ FarmTraining trainOnFarm(const Scene& farmScene, const GuideConfig& config,
         f.iterations = k + 1;
         first = range.end;
         f.ratio = stats->momentRatio();
-        if (!keepsGuide(config, k, f.ratio)) {
+        if (!keepsGuide(config, k, schedule.size(), f.ratio)) {
             f.ended = true;
             f.guide = Guide::first();
             f.state = t.initialState();

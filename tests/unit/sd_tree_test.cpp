@@ -138,7 +138,11 @@ TEST(SDTree, StatisticsDoNotDependOnOrder) {
     }
     auto a = GuideStats::next(g, params);
     for (const Rec& r : recs) a->record(r.p, r.d, r.v);
-    auto b = GuideStats::next(g, params), c = GuideStats::next(g, params);
+    // c as the iteration's statistics, b as a render thread's copy of their layout.
+    auto c = GuideStats::next(g, params);
+    auto b = GuideStats::sameLayout(*c);
+    EXPECT_EQ(b->bytes(), c->sameLayoutBytes());
+    EXPECT_LT(c->sameLayoutBytes(), c->bytes());  // the copy carries no energy over
     std::shuffle(recs.begin(), recs.end(), rng);
     for (size_t i = 0; i < recs.size(); ++i)
         (i % 3 ? b : c)->record(recs[i].p, recs[i].d, recs[i].v);
@@ -200,7 +204,8 @@ TEST(SDTree, LeavesLearnTheirBsdfFraction) {
 }
 
 // The moment ratio weighs the learnt fractions' second moments against the BSDF's alone,
-// over the leaves that learn one; keepsGuide ends the training on it from kFirstJudged on.
+// over the leaves that learn one; keepsGuide ends the training on it from kFirstJudged on, or
+// at the last iteration of a shorter schedule.
 TEST(SDTree, TheMomentRatioSaysWhetherTheGuidePays) {
     GuideParams params;
     auto s = GuideStats::next(Guide::first(), params);  // one leaf
@@ -209,20 +214,29 @@ TEST(SDTree, TheMomentRatioSaysWhetherTheGuidePays) {
     // fraction 0.1, f^2/p / (0.1 + 0.9 * 4) per record, against 1 with the BSDF alone.
     for (int i = 0; i < 300; ++i) s->recordFraction(Point3f(0.5f), 1.0f, 1.0f, 4.0f);
     EXPECT_NEAR(s->momentRatio(), 1 / 3.7, 1e-3);
-    GuideConfig c;  // minGain 0.3
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged, s->momentRatio()));
+    GuideConfig c;          // minGain 0.3
+    const size_t plan = 5;  // iterations of a long schedule
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, plan, s->momentRatio()));
     auto poor = GuideStats::next(Guide::first(), params);
     for (int i = 0; i < 300; ++i) poor->recordFraction(Point3f(0.5f), 1.0f, 1.0f, 0.25f);
     EXPECT_DOUBLE_EQ(poor->momentRatio(), 1.0);  // the BSDF alone is best: nothing gained
-    EXPECT_FALSE(keepsGuide(c, kFirstJudged, poor->momentRatio()));
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged - 1, poor->momentRatio()));  // too early to judge
+    EXPECT_FALSE(keepsGuide(c, kFirstJudged, plan, poor->momentRatio()));
+    EXPECT_FALSE(keepsGuide(c, plan - 1, plan, poor->momentRatio()));
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged - 1, plan, poor->momentRatio()));  // too early
+    // A schedule too short to reach kFirstJudged is judged at its last iteration, but not at
+    // its first, which rendered with no guide learnt.
+    EXPECT_FALSE(keepsGuide(c, 1, 2, poor->momentRatio()));
+    EXPECT_TRUE(keepsGuide(c, 1, 2, s->momentRatio()));
+    EXPECT_TRUE(keepsGuide(c, 0, 2, poor->momentRatio()));
+    EXPECT_TRUE(keepsGuide(c, 0, 1, poor->momentRatio()));
     c.minGain = 0;
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged, poor->momentRatio()));  // always kept
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, plan, poor->momentRatio()));  // always kept
+    EXPECT_TRUE(keepsGuide(c, 1, 2, poor->momentRatio()));
     // A gain just below minGain does not pay; just above, it does.
     c.minGain = 0.73f;
-    EXPECT_FALSE(keepsGuide(c, kFirstJudged, s->momentRatio()));
+    EXPECT_FALSE(keepsGuide(c, kFirstJudged, plan, s->momentRatio()));
     c.minGain = 0.72f;
-    EXPECT_TRUE(keepsGuide(c, kFirstJudged, s->momentRatio()));
+    EXPECT_TRUE(keepsGuide(c, kFirstJudged, plan, s->momentRatio()));
 }
 
 // Values that are not finite or not positive are counted as records but add no energy.

@@ -64,8 +64,9 @@ std::vector<uint64_t> trainingSchedule(const GuideConfig& c, uint64_t imageSpp) 
     return s;
 }
 
-bool keepsGuide(const GuideConfig& c, size_t k, double momentRatio) {
-    if (k < kFirstJudged || c.minGain <= 0) return true;
+bool keepsGuide(const GuideConfig& c, size_t k, size_t planned, double momentRatio) {
+    const bool judged = k >= kFirstJudged || (k >= 1 && k + 1 == planned);
+    if (!judged || c.minGain <= 0) return true;
     // No leaf saw enough guided vertices to learn a fraction: nothing to judge by yet.
     if (momentRatio < 0) return true;
     return 1 - momentRatio >= double(c.minGain);

@@ -326,9 +326,11 @@ std::unique_ptr<GuideStats> GuideStats::sameLayout(const GuideStats& o) {
     return std::unique_ptr<GuideStats>(new GuideStats(o.layout_, false));
 }
 
-size_t GuideStats::bytes() const {
+size_t GuideStats::bytes() const { return sameLayoutBytes() + prior_.size() * sizeof(double); }
+
+size_t GuideStats::sameLayoutBytes() const {
     const size_t cells = layout_.quad.size() * 4, leaves = layout_.leafRoot.size();
-    return layout_.bytes() + cells * sizeof(FixedSum) + prior_.size() * sizeof(double) +
+    return layout_.bytes() + cells * sizeof(FixedSum) +
            leaves * (2 * sizeof(std::atomic<uint64_t>) + kFractions * sizeof(FixedSum));
 }
 

@@ -119,7 +119,7 @@ public:
         threadStats_.clear();
         threadStatsBytes_ = 0;
     }
-    bool endIteration(size_t k, uint64_t spp) override {
+    bool endIteration(size_t k, size_t planned, uint64_t spp) override {
         bool goOn = true;
         // The threads' records, whole: integer sums, the same in any order.
         if (spp > 0)
@@ -129,7 +129,7 @@ public:
         threadStatsBytes_ = 0;
         if (spp > 0) {
             lastRatio_ = stats->momentRatio();
-            goOn = keepsGuide(config, k, lastRatio_);
+            goOn = keepsGuide(config, k, planned, lastRatio_);
             guide = std::make_unique<Guide>(goOn ? learn(*stats, double(spp), config.params)
                                                  : Guide::first());
         }
@@ -185,7 +185,7 @@ public:
         ThreadStats& mine = threadStats_.local();
         if (!mine.stats && !mine.shared) {
             // A copy of its own while the copies stay within the bound, else the shared ones.
-            const size_t b = stats->bytes();
+            const size_t b = stats->sameLayoutBytes();
             if (threadStatsBytes_.fetch_add(b) + b <= kThreadStatsBytes)
                 mine.stats = GuideStats::sameLayout(*stats);
             else

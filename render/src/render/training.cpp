@@ -48,10 +48,10 @@ TrainingResult trainIntegrator(const Scene& scene, uint64_t imageSpp, const Trai
         if (opts.stop && opts.stop->load()) {
             // What the cut iteration recorded depends on which tiles ran: forget it.
             res.interrupted = true;
-            t->endIteration(k, 0);
+            t->endIteration(k, schedule.size(), 0);
             break;
         }
-        const bool goOn = t->endIteration(k, schedule[k]);
+        const bool goOn = t->endIteration(k, schedule.size(), schedule[k]);
         first = range.end;
         res.iterations = k + 1;
         res.spp = first;

@@ -16,21 +16,25 @@ struct GuideConfig {
     GuideParams params;
     int trainingSpp = 1;            // samples per pixel of the first iteration; each next doubles
     float trainingBudget = 0.125f;  // training samples at most, as a share of the image's
-    // The guide is kept only while it pays: from iteration kFirstJudged on, an iteration whose
-    // statistics say the guide would cut its guided vertices' second moment by less than this
-    // share (1 - GuideStats::momentRatio()) ends the training, and the image is rendered
-    // without a guide. 0: the guide is always kept.
+    // The guide is kept only while it pays: an iteration judged (keepsGuide) whose statistics
+    // say the guide would cut its guided vertices' second moment by less than this share
+    // (1 - GuideStats::momentRatio()) ends the training, and the image is rendered without a
+    // guide. 0: the guide is always kept.
     float minGain = 0.3f;
 };
 
-// The first iteration whose statistics judge the guide: the two before it learn from 1 and
-// 3 spp of records, too few to say what a guide of the region can do.
+// The first iteration whose statistics judge the guide in a long training: the two before it
+// learn from the schedule's first two, smallest shares of records, too few to say what a
+// guide of the region can do.
 inline constexpr size_t kFirstJudged = 2;
 
-// Whether the guide iteration `k` rendered with is kept, from `momentRatio`, that iteration's
-// GuideStats::momentRatio(): false ends the training, and the image renders without a guide.
-// The farm's coordinator and the local trainer decide alike.
-bool keepsGuide(const GuideConfig& c, size_t k, double momentRatio);
+// Whether the guide iteration `k` of a schedule of `planned` iterations rendered with is kept,
+// from `momentRatio`, that iteration's GuideStats::momentRatio(): false ends the training,
+// and the image renders without a guide. Judged from kFirstJudged on, and at the last
+// iteration of a shorter schedule (from the second: the first renders with no guide learnt),
+// so that a short render does not keep a guide nothing has weighed. The farm's coordinator
+// and the local trainer decide alike.
+bool keepsGuide(const GuideConfig& c, size_t k, size_t planned, double momentRatio);
 
 // path_guided's parameters that shape the training, by their XML names: the coordinator and
 // the integrator read exactly these (setGuideParameter).

@@ -163,6 +163,8 @@ public:
     static std::unique_ptr<GuideStats> sameLayout(const GuideStats& o);
     // The bytes these statistics take (layout, sums, counts, carried-over energy).
     size_t bytes() const;
+    // The bytes a sameLayout copy of them takes (no carried-over energy).
+    size_t sameLayoutBytes() const;
 
     // One record: radiance `value` (luminance over the density of d) arriving at p from d.
     // Thread-safe; the totals do not depend on the order of the calls.

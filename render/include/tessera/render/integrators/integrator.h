@@ -57,10 +57,11 @@ public:
     virtual std::vector<uint64_t> trainingSchedule(uint64_t imageSpp) const = 0;
     // Before iteration `k` of the schedule renders: record what its paths find.
     virtual void beginIteration(size_t k) = 0;
-    // After it: learn from the records (no render runs meanwhile). spp 0: the iteration was
-    // cut short; forget its records and keep what was learnt before it. Returns false when
-    // the training ends here, before the rest of the schedule.
-    virtual bool endIteration(size_t k, uint64_t spp) = 0;
+    // After it, of a schedule of `planned` iterations: learn from the records (no render runs
+    // meanwhile). spp 0: the iteration was cut short; forget its records and keep what was
+    // learnt before it. Returns false when the training ends here, before the rest of the
+    // schedule.
+    virtual bool endIteration(size_t k, size_t planned, uint64_t spp) = 0;
     // Why the last endIteration ended the training, for the user.
     virtual std::string whyEnded() const { return {}; }
 
