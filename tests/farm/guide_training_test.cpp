@@ -140,20 +140,37 @@ TEST(GuideTrainingMemory, AJobsTrainingCountsAgainstTheMemoryLimits) {
     EXPECT_EQ(jobMemoryBytes(s), plain + 7 * (uint64_t(16) << 20));
 }
 
-// Learning runs without the farm's lock: it is handed out once, and what it learnt is
-// installed only while the training still waits for it.
-TEST(GuideTrainingLearning, OnceAndOnlyIntoTheIterationItWasFor) {
+// The facts of a job whose training GuideTrainingLearning drives by hand (trainingSpp 1,
+// trainingBudget 0.125) and, in *params, the guide parameters they give.
+v1::GuideFacts learningFacts(GuideParams* params = nullptr) {
+    GuideParams p;
+    p.spatialThreshold = 12000;
+    p.directionalThreshold = 0.01f;
+    p.maxBytes = size_t(16) << 20;
+    if (params) *params = p;
     v1::GuideFacts f;
     f.set_training_spp(1);
     f.set_training_budget(0.125f);
-    f.set_spatial_threshold(12000);
-    f.set_directional_threshold(double(0.01f));
-    f.set_max_guide_bytes(uint64_t(16) << 20);
+    f.set_spatial_threshold(p.spatialThreshold);
+    f.set_directional_threshold(double(p.directionalThreshold));
+    f.set_max_guide_bytes(p.maxBytes);
+    return f;
+}
+// Its image: 64x32 in 2 tiles of 32, at `spp`.
+job::UnitLayout learningImage(uint64_t spp) {
     job::UnitLayout image;
     image.width = 64;
     image.height = 32;
     image.tileSize = 32;
-    image.spp = 64;
+    image.spp = spp;
+    return image;
+}
+
+// Learning runs without the farm's lock: it is handed out once, and what it learnt is
+// installed only while the training still waits for it.
+TEST(GuideTrainingLearning, OnceAndOnlyIntoTheIterationItWasFor) {
+    const v1::GuideFacts f = learningFacts();
+    const job::UnitLayout image = learningImage(64);
     auto completeIteration = [&](GuideTraining& t) {
         while (t.hasPending()) {
             const uint32_t u = t.take();
@@ -195,20 +212,8 @@ TEST(GuideTrainingLearning, OnceAndOnlyIntoTheIterationItWasFor) {
 // guide; with minGain 0 the same statistics keep it.
 TEST(GuideTrainingLearning, AShortTrainingIsJudgedAtItsLastIteration) {
     GuideParams params;
-    params.spatialThreshold = 12000;
-    params.directionalThreshold = 0.01f;
-    params.maxBytes = size_t(16) << 20;
-    v1::GuideFacts f;
-    f.set_training_spp(1);
-    f.set_training_budget(0.125f);  // 32 spp: iterations of 1 and 2 spp
-    f.set_spatial_threshold(params.spatialThreshold);
-    f.set_directional_threshold(double(params.directionalThreshold));
-    f.set_max_guide_bytes(params.maxBytes);
-    job::UnitLayout image;
-    image.width = 64;
-    image.height = 32;
-    image.tileSize = 32;
-    image.spp = 32;
+    v1::GuideFacts f = learningFacts(&params);
+    const job::UnitLayout image = learningImage(32);  // iterations of 1 and 2 spp
     // Every unit's statistics, laid out from the guide it renders with, say that the BSDF
     // alone samples best: the guide gains nothing.
     auto trainIteration = [&](GuideTraining& t) {
