@@ -387,6 +387,14 @@ def case_guided_left_out(f):
     check(guided_job_record(f, job, iterations=3), "the guide should have been left out")
     r = f.tessera("status", job, check_rc=0)
     check("guide did not pay" in r.stdout, "status: %r" % r.stdout)
+    # A schedule too short to reach the third iteration (32 spp train 1 + 2) is judged at
+    # its last, alike.
+    r = f.tessera("render", scene, "-o", f.path("short.exr"), "--spp", 32, "--seed", 4,
+                  "--threads", 2, check_rc=0)
+    check("training: ended after 2 of 2 iterations" in r.stderr, "short: %r" % r.stderr)
+    job, _ = f.submit(scene, "--spp", 32, "--seed", 4, "-o", f.path("short-farm.exr"), wait=True)
+    same_image(f, f.path("short-farm.exr"), f.path("short.exr"))
+    check(guided_job_record(f, job, iterations=2), "the short job's guide should be left out")
 
 
 def case_guided_worker_killed(f):
