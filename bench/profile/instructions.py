@@ -5,9 +5,12 @@ usage: bench/profile/instructions.py [--build build] [--scene scenes/cbox/cbox.x
                                      [--size 96] [--spp 8] [--integrator NAME]
                                      [--render-core wavefront|scalar] [--json OUT.json]
 
-Runs `tessera render` single-threaded under valgrind's callgrind twice: the image asked for,
-and a 8x8 image at 1 spp; the difference, divided by the difference in camera samples, is
-the cost of one sample without start-up, scene load and output. Each function's own
+Runs `tessera render` single-threaded under valgrind's callgrind twice, each time in one pass:
+the image asked for, and the same image at half its spp. The difference, divided by the
+difference in camera samples, is what one more sample costs: start-up, scene load, the
+per-pixel work of merging a pass, estimating its error and writing the image are the same in
+both runs and drop out (at the bench's passes of 32 spp and more they are a small share of a
+sample's cost, and a profile at few samples per pass would count them as if per sample). Each function's own
 instructions (not its callees') are put in one stage by its name; code inlined into the
 path loop counts as the path loop's. Instruction counts, unlike times, do not change with
 the load of a shared machine; they do not show cache misses or how many instructions a
@@ -66,7 +69,8 @@ def callgrind(tessera, scene, size, spp, extra, work):
     out = os.path.join(work, "cg.%dx%d" % (size, spp))
     cmd = ["valgrind", "--tool=callgrind", "--callgrind-out-file=" + out, tessera, "render", scene,
            "--threads", "1", "--no-log", "-o", os.path.join(work, "o.exr"),
-           "--resolution", "%dx%d" % (size, size), "--spp", str(spp)] + extra
+           "--resolution", "%dx%d" % (size, size), "--spp", str(spp), "--pass-spp", str(spp)]
+    cmd += extra
     r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     if r.returncode != 0:
         sys.exit("instructions: %s failed:\n%s" % (" ".join(cmd), r.stderr[-2000:]))
@@ -98,7 +102,7 @@ def stages(funcs):
                 if re.search(pat, name):
                     break
             else:
-                stage = "other (start-up, parsing, output, libc)"
+                stage = "other (libc, allocation, the rest)"
         s[stage] = s.get(stage, 0) + n
     return s
 
@@ -123,10 +127,13 @@ def main():
     extra = ["--render-core", a.render_core]
     if a.integrator:
         extra += ["--integrator", a.integrator]
+    if a.spp < 2:
+        sys.exit("instructions: --spp must be at least 2 (the second run renders half of it)")
+    half = a.spp // 2
     with tempfile.TemporaryDirectory() as work:
         big_total, big = callgrind(tessera, a.scene, a.size, a.spp, extra, work)
-        small_total, small = callgrind(tessera, a.scene, 8, 1, extra, work)
-    samples = a.size * a.size * a.spp - 64
+        small_total, small = callgrind(tessera, a.scene, a.size, half, extra, work)
+    samples = a.size * a.size * (a.spp - half)
     sb, ss = stages(big), stages(small)
     per = {k: (sb.get(k, 0) - ss.get(k, 0)) / samples for k in set(sb) | set(ss)}
     total = (big_total - small_total) / samples
