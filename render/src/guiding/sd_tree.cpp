@@ -435,26 +435,29 @@ void GuideStats::recordFraction(uint32_t leaf, const Point3f& p, float f2OverPdf
     }
 }
 
-float GuideStats::bestFraction(uint32_t leaf) const {
+int GuideStats::bestFractionIndex(uint32_t leaf) const {
     // Fewer records say little about a second moment (heavy tails).
     constexpr uint64_t kMinRecords = 256;
-    if (fractionRecords_[leaf].load(std::memory_order_relaxed) < kMinRecords) return 0;
+    if (fractionRecords_[leaf].load(std::memory_order_relaxed) < kMinRecords) return -1;
     int best = -1;
     double lowest = 0;
     for (int k = 0; k < kFractions; ++k) {
-        double m = moments_[size_t(leaf) * kFractions + k].value();
+        double m = moment(leaf, k).value();
         if (best < 0 || m < lowest) best = k, lowest = m;
     }
-    return lowest > 0 ? kBsdfFractions[best] : 0;
+    return lowest > 0 ? best : -1;
+}
+
+float GuideStats::bestFraction(uint32_t leaf) const {
+    const int k = bestFractionIndex(leaf);
+    return k < 0 ? 0.0f : kBsdfFractions[k];
 }
 
 double GuideStats::momentRatio() const {
     double guided = 0, bsdf = 0;
     for (uint32_t l = 0; l < uint32_t(layout_.leafRoot.size()); ++l) {
-        const float a = bestFraction(l);
-        if (a == 0) continue;
-        const int k = int(std::find(std::begin(kBsdfFractions), std::end(kBsdfFractions), a) -
-                          std::begin(kBsdfFractions));
+        const int k = bestFractionIndex(l);
+        if (k < 0) continue;
         guided += moment(l, k).value();
         bsdf += moment(l, kFractions - 1).value();
     }

@@ -227,6 +227,9 @@ public:
 private:
     friend void addStats(GuideStats&, std::string_view, const StatsExpectation&);
     explicit GuideStats(SDLayout layout, bool withPrior = true);
+    // The candidate (index into kBsdfFractions) leaf `leaf` learns; -1 with too few records
+    // or no second moment.
+    int bestFractionIndex(uint32_t leaf) const;
     // Widens the bounds to hold p (points with a coordinate that is not finite are left out).
     void extend(const Point3f& p);
     void extend(const Point3f& lo, const Point3f& hi);
