@@ -170,7 +170,7 @@ bool GuideTraining::install(const Learning& l, Learnt learnt) {
     } else {
         // The guide did not pay: the training ends here, and the image's units carry no
         // guide, as a local render's image has none.
-        guide_ = std::make_unique<Guide>(Guide::first());
+        guide_.reset();
         current_.reset();
         digest_ = Digest{};
         guideBytes_ = 0;
